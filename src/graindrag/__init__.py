@@ -1,0 +1,19 @@
+"""graindrag: discrete element simulations of granular drag.
+
+The engine: soft spheres with a linear spring-dashpot normal force, a tangential
+spring and dashpot capped by Coulomb friction (thesis Eqns 3.1-3.3), torques and
+rotation, gravity, a box periodic in x and z with a floor at y = 0, and velocity
+Verlet or fourth-order Adams-Bashforth time integration.
+"""
+
+from graindrag.errors import ConfigError, SimulationBlowUp
+from graindrag.materials import ContactTable, Material, contact_time, damping_ratio, thesis_grain
+from graindrag.simulation import Simulation
+from graindrag.state import Box, State, cubic_lattice
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Box", "ConfigError", "ContactTable", "Material", "Simulation", "SimulationBlowUp",
+    "State", "contact_time", "cubic_lattice", "damping_ratio", "thesis_grain", "__version__",
+]

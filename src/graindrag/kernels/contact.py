@@ -1,0 +1,142 @@
+"""The contact law: linear spring-dashpot with tangential history (thesis Eqns 3.1-3.3).
+
+One statement of the physics, written as a plain function of scalars so that the
+same source compiles for the CPU (``numba.njit``) and later for a GPU
+(``numba.cuda.jit(device=True)``).
+
+Legend (SI units; ``i`` and ``j`` are the two bodies, ``j`` may be the floor)
+
+=========== ===============================================================
+del         x_i - x_j (minimum image), m; for the floor (0, y_i, 0)
+rsq         |del|^2, m^2
+radsum      r_i + r_j, m (r_i alone for the floor)
+vr          v_i - v_j, m/s
+wr          r_i omega_i + r_j omega_j, m rad/s (r_i omega_i for the floor)
+meff        m_i m_j / (m_i + m_j), kg; the other body's mass when one is
+            driven or is the floor
+kn, kt      normal and tangential spring stiffness, N/m
+zeta        normal damping ratio, from the restitution e:
+            zeta = -ln e / sqrt(pi^2 + ln^2 e)
+xt          tangential / normal damping ratio: eta_t = xt * eta_n
+mu          Coulomb friction coefficient
+=========== ===============================================================
+
+Conventions, chosen to equal LAMMPS ``pair gran/hooke/history`` (``dampflag 1``)
+term by term, with ``gamma_n = eta_n / meff`` and ``gamma_t = xt * gamma_n``:
+
+* normal (Eqn 3.2): F_n = (kn delta_n - eta_n v_n) n with delta_n = radsum - r,
+  n = del / r, v_n = vr . n and eta_n = 2 zeta sqrt(kn meff), so that an isolated
+  pair rebounds with restitution e and stays in contact for
+  t_c = pi / (omega_0 sqrt(1 - zeta^2)), omega_0 = sqrt(kn / meff).
+  With ``no_attraction`` the total normal force is clamped at zero
+  (LAMMPS ``limit_damping``).
+* tangential (Eqn 3.3): the relative velocity of the contact point is
+  v_tr = v_t - wr x n.  The stored displacement xi is first advanced,
+  xi += v_tr dt, then projected onto the current tangent plane (not rescaled),
+  and F_t = -(kt xi + eta_t v_tr).  If |F_t| > mu |F_n| the force is scaled
+  down to mu |F_n| and xi is set to the spring elongation that gives the
+  scaled force: xi = -(F_t + eta_t v_tr) / kt.  (If xi was zero, F_t = 0.)
+* torques (Eqn 3.5): tau_i = -r_i n x F_t and tau_j = -r_j n x F_t; the
+  function returns tor = n x F_t.
+* history is advanced only when ``update`` is true; the set-up force
+  evaluation before a run does not advance it, as in LAMMPS.
+
+Reference: LAMMPS documentation of ``pair_style gran/hooke/history``;
+L. E. Silbert et al., Phys. Rev. E 64, 051302 (2001).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+def hooke_history_law(
+    delx, dely, delz, rsq, radsum,
+    vrx, vry, vrz, wrx, wry, wrz,
+    meff, kn, kt, zeta, xt, mu, no_attraction,
+    h0, h1, h2, dt, update,
+):
+    """Force on body i and the new tangential history for one touching contact.
+
+    Returns ``(fx, fy, fz, torx, tory, torz, h0, h1, h2, fn)``: the force on i (N),
+    ``tor = n x F_t`` (N; the torque on i is ``-r_i * tor``), the updated history
+    (m) and the magnitude of the normal force (N).  The caller guarantees
+    ``rsq < radsum**2``.
+    """
+    r = math.sqrt(rsq)
+    rinv = 1.0 / r
+    rsqinv = 1.0 / rsq
+
+    # normal and tangential parts of the relative velocity
+    vnnr = vrx * delx + vry * dely + vrz * delz
+    vnx = delx * vnnr * rsqinv
+    vny = dely * vnnr * rsqinv
+    vnz = delz * vnnr * rsqinv
+    vtx = vrx - vnx
+    vty = vry - vny
+    vtz = vrz - vnz
+
+    # (r_i w_i + r_j w_j) / r
+    wx = wrx * rinv
+    wy = wry * rinv
+    wz = wrz * rinv
+
+    # normal force: spring + dashpot, eta_n from the damping ratio
+    eta_n = 2.0 * zeta * math.sqrt(kn * meff)
+    damp = eta_n * vnnr * rsqinv
+    ccel = kn * (radsum - r) * rinv - damp
+    if no_attraction and ccel < 0.0:
+        ccel = 0.0
+
+    # relative velocity of the contact point, tangential
+    vtrx = vtx - (delz * wy - dely * wz)
+    vtry = vty - (delx * wz - delz * wx)
+    vtrz = vtz - (dely * wx - delx * wy)
+
+    # advance, measure and project the tangential displacement
+    if update:
+        h0 += vtrx * dt
+        h1 += vtry * dt
+        h2 += vtrz * dt
+    shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+    if update:
+        rsht = (h0 * delx + h1 * dely + h2 * delz) * rsqinv
+        h0 -= rsht * delx
+        h1 -= rsht * dely
+        h2 -= rsht * delz
+
+    # tangential spring + dashpot
+    eta_t = xt * eta_n
+    fs1 = -(kt * h0 + eta_t * vtrx)
+    fs2 = -(kt * h1 + eta_t * vtry)
+    fs3 = -(kt * h2 + eta_t * vtrz)
+
+    # Coulomb cap with the spring rescaled on slip
+    fs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+    fn = mu * abs(ccel * r)
+    if fs > fn:
+        if shrmag != 0.0:
+            scale = fn / fs
+            h0 = scale * (h0 + eta_t * vtrx / kt) - eta_t * vtrx / kt
+            h1 = scale * (h1 + eta_t * vtry / kt) - eta_t * vtry / kt
+            h2 = scale * (h2 + eta_t * vtrz / kt) - eta_t * vtrz / kt
+            fs1 *= scale
+            fs2 *= scale
+            fs3 *= scale
+        else:
+            fs1 = 0.0
+            fs2 = 0.0
+            fs3 = 0.0
+
+    fx = delx * ccel + fs1
+    fy = dely * ccel + fs2
+    fz = delz * ccel + fs3
+    torx = rinv * (dely * fs3 - delz * fs2)
+    tory = rinv * (delz * fs1 - delx * fs3)
+    torz = rinv * (delx * fs2 - dely * fs1)
+    return fx, fy, fz, torx, tory, torz, h0, h1, h2, abs(ccel * r)
+
+
+contact_law = njit(inline="always", cache=True)(hooke_history_law)

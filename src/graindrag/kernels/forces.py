@@ -1,0 +1,232 @@
+"""Force kernels: the pair loop over the half list, the floor, gravity.
+
+The pair loop is split into ``nchunk`` contiguous row ranges of about equal pair
+count, one per thread.  Each chunk adds the forces and torques it produces into
+its own buffer ``fbuf[c]`` / ``tbuf[c]`` (no two threads ever write the same
+memory, so the reaction pass is race-free and the sum order is fixed: results do
+not depend on thread timing).  ``finish_forces`` then sums the buffers into
+``f`` and ``tau`` (zeroing them for the next step) and adds the floor contact
+and gravity for each particle in the same pass.
+
+Contact parameters come from tables indexed by species, shape (S + 1, S + 1);
+the last index is the floor.  ``inv_mass`` is zero for driven bodies, so that
+meff is the other body's mass (as LAMMPS does for frozen atoms).
+
+``stats[c]`` receives per chunk: number of touching pairs, the largest overlap
+as a fraction of the smaller radius, and the two particles of that overlap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from graindrag.kernels.contact import contact_law
+
+
+@njit(parallel=True, cache=True)
+def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chunk_rows,
+                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, no_attraction, dt, update,
+                fbuf, tbuf, stats):
+    nchunk = chunk_rows.shape[0] - 1
+    hx = 0.5 * lx
+    hz = 0.5 * lz
+    for c in prange(nchunk):
+        fb = fbuf[c]
+        tb = tbuf[c]
+        ncontact = 0
+        worst = 0.0
+        wi = -1
+        wj = -1
+        for i in range(chunk_rows[c], chunk_rows[c + 1]):
+            xi = x[i, 0]
+            yi = x[i, 1]
+            zi = x[i, 2]
+            ri = radius[i]
+            si = species[i]
+            imi = inv_mass[i]
+            fix = 0.0
+            fiy = 0.0
+            fiz = 0.0
+            tix = 0.0
+            tiy = 0.0
+            tiz = 0.0
+            for k in range(row_ptr[i], row_ptr[i + 1]):
+                j = nbr[k]
+                delx = xi - x[j, 0]
+                if delx > hx:
+                    delx -= lx
+                elif delx < -hx:
+                    delx += lx
+                dely = yi - x[j, 1]
+                delz = zi - x[j, 2]
+                if delz > hz:
+                    delz -= lz
+                elif delz < -hz:
+                    delz += lz
+                rsq = delx * delx + dely * dely + delz * delz
+                rj = radius[j]
+                radsum = ri + rj
+                if rsq >= radsum * radsum:
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
+                    continue
+                ncontact += 1
+                sj = species[j]
+                meff = 1.0 / (imi + inv_mass[j])
+                fx, fy, fz, tx, ty, tz, h0, h1, h2, fn = contact_law(
+                    delx, dely, delz, rsq, radsum,
+                    v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
+                    ri * omega[i, 0] + rj * omega[j, 0],
+                    ri * omega[i, 1] + rj * omega[j, 1],
+                    ri * omega[i, 2] + rj * omega[j, 2],
+                    meff, kn_t[si, sj], kt_t[si, sj], zeta_t[si, sj], xt_t[si, sj],
+                    mu_t[si, sj], no_attraction, hist[k, 0], hist[k, 1], hist[k, 2],
+                    dt, update)
+                hist[k, 0] = h0
+                hist[k, 1] = h1
+                hist[k, 2] = h2
+                fix += fx
+                fiy += fy
+                fiz += fz
+                tix -= ri * tx
+                tiy -= ri * ty
+                tiz -= ri * tz
+                fb[j, 0] -= fx
+                fb[j, 1] -= fy
+                fb[j, 2] -= fz
+                tb[j, 0] -= rj * tx
+                tb[j, 1] -= rj * ty
+                tb[j, 2] -= rj * tz
+                ov = (radsum - np.sqrt(rsq)) / min(ri, rj)
+                if ov > worst:
+                    worst = ov
+                    wi = i
+                    wj = j
+            fb[i, 0] += fix
+            fb[i, 1] += fiy
+            fb[i, 2] += fiz
+            tb[i, 0] += tix
+            tb[i, 1] += tiy
+            tb[i, 2] += tiz
+        stats[c, 0] = ncontact
+        stats[c, 1] = worst
+        stats[c, 2] = wi
+        stats[c, 3] = wj
+
+
+@njit(inline="always")
+def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t, kt_t,
+                  zeta_t, xt_t, mu_t, no_attraction, floor_hist, dt, update):
+    """Contact of particle i with the floor y = 0 (the floor is fixed, meff = m_i)."""
+    ri = radius[i]
+    y = x[i, 1]
+    if y >= ri or inv_mass[i] == 0.0:
+        floor_hist[i, 0] = 0.0
+        floor_hist[i, 1] = 0.0
+        floor_hist[i, 2] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    si = species[i]
+    fx, fy, fz, tx, ty, tz, h0, h1, h2, fn = contact_law(
+        0.0, y, 0.0, y * y, ri,
+        v[i, 0], v[i, 1], v[i, 2],
+        ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
+        1.0 / inv_mass[i], kn_t[si, floor_species], kt_t[si, floor_species],
+        zeta_t[si, floor_species], xt_t[si, floor_species], mu_t[si, floor_species],
+        no_attraction, floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
+    floor_hist[i, 0] = h0
+    floor_hist[i, 1] = h1
+    floor_hist[i, 2] = h2
+    return True, fx, fy, fz, -ri * tx, -ri * ty, -ri * tz, (ri - y) / ri
+
+
+@njit(parallel=True, cache=True)
+def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, floor_on,
+                  floor_species, kn_t, kt_t, zeta_t, xt_t, mu_t, no_attraction, floor_hist,
+                  dt, update, gx, gy, gz, floor_force, floor_stats):
+    """f = sum of chunk buffers + floor + gravity; buffers are zeroed.
+
+    ``floor_force[i]`` receives the floor's force on i (N), ``floor_stats[i]`` the
+    floor overlap as a fraction of r_i (0 without contact).
+    """
+    nchunk = fbuf.shape[0]
+    n = f.shape[0]
+    for i in prange(n):
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        qx = 0.0
+        qy = 0.0
+        qz = 0.0
+        for c in range(nchunk):
+            sx += fbuf[c, i, 0]
+            sy += fbuf[c, i, 1]
+            sz += fbuf[c, i, 2]
+            qx += tbuf[c, i, 0]
+            qy += tbuf[c, i, 1]
+            qz += tbuf[c, i, 2]
+            fbuf[c, i, 0] = 0.0
+            fbuf[c, i, 1] = 0.0
+            fbuf[c, i, 2] = 0.0
+            tbuf[c, i, 0] = 0.0
+            tbuf[c, i, 1] = 0.0
+            tbuf[c, i, 2] = 0.0
+        floor_stats[i] = 0.0
+        floor_force[i, 0] = 0.0
+        floor_force[i, 1] = 0.0
+        floor_force[i, 2] = 0.0
+        if floor_on:
+            touch, fx, fy, fz, tx, ty, tz, ov = floor_contact(
+                i, x, v, omega, radius, inv_mass, species, floor_species, kn_t, kt_t,
+                zeta_t, xt_t, mu_t, no_attraction, floor_hist, dt, update)
+            if touch:
+                sx += fx
+                sy += fy
+                sz += fz
+                qx += tx
+                qy += ty
+                qz += tz
+                floor_force[i, 0] = fx
+                floor_force[i, 1] = fy
+                floor_force[i, 2] = fz
+                floor_stats[i] = ov
+        if inv_mass[i] != 0.0:
+            m = 1.0 / inv_mass[i]
+            sx += m * gx
+            sy += m * gy
+            sz += m * gz
+        f[i, 0] = sx
+        f[i, 1] = sy
+        f[i, 2] = sz
+        tau[i, 0] = qx
+        tau[i, 1] = qy
+        tau[i, 2] = qz
+
+
+@njit(parallel=True, cache=True)
+def first_nonfinite(x, v):
+    """Index of the first particle with a non-finite position or velocity, or -1."""
+    n = x.shape[0]
+    bad = np.full(n, False)
+    for i in prange(n):
+        s = x[i, 0] + x[i, 1] + x[i, 2] + v[i, 0] + v[i, 1] + v[i, 2]
+        bad[i] = not np.isfinite(s)
+    for i in range(n):
+        if bad[i]:
+            return i
+    return -1
+
+
+@njit(parallel=True, cache=True)
+def kinetic_energy(v, omega, inv_mass, inv_inertia):
+    """(translational, rotational) kinetic energy of the free particles, J."""
+    n = v.shape[0]
+    et = np.zeros(n)
+    er = np.zeros(n)
+    for i in prange(n):
+        if inv_mass[i] != 0.0:
+            et[i] = 0.5 / inv_mass[i] * (v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2)
+        if inv_inertia[i] != 0.0:
+            er[i] = 0.5 / inv_inertia[i] * (omega[i, 0] ** 2 + omega[i, 1] ** 2 + omega[i, 2] ** 2)
+    return et.sum(), er.sum()

@@ -1,0 +1,297 @@
+"""Cell list and Verlet (neighbour) list kernels.
+
+The box is periodic in x and z (lengths ``lx``, ``lz``) and open in y.  Grains
+("small" particles) are binned in cells at least ``cutoff = 2 r_max + skin`` wide;
+"large" particles (the intruder) are not binned, so that one big body does not
+blow up the cell size: each large particle scans every cell its own reach
+``r_L + r_max + skin`` overlaps.
+
+The list is a half list in compressed-row form: row ``i`` holds neighbours ``j``
+at ``nbr[row_ptr[i]:row_ptr[i + 1]]``.  Small-small pairs live in the row of the
+smaller index (``j > i``); every pair with a large particle lives in the large
+particle's row.  A pair is listed when ``|x_i - x_j| < r_i + r_j + skin``
+(minimum image).
+
+Tangential history (3 floats per listed pair, the displacement of i relative
+to j) is carried across rebuilds through a per-particle table of the old
+touching contacts: pair (a, b) with history h appears as (b, +h) under a and
+(a, -h) under b, so a pair keeps its history whichever row it lands in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(parallel=True, cache=True)
+def wrap_periodic(x, image, lx, lz):
+    """Wrap x and z into [0, L) and count the crossings in ``image``."""
+    n = x.shape[0]
+    for i in prange(n):
+        sx = math.floor(x[i, 0] / lx)
+        if sx != 0.0:
+            x[i, 0] -= sx * lx
+            image[i, 0] += int(sx)
+            if x[i, 0] >= lx:  # round-off at the upper edge
+                x[i, 0] -= lx
+                image[i, 0] += 1
+        sz = math.floor(x[i, 2] / lz)
+        if sz != 0.0:
+            x[i, 2] -= sz * lz
+            image[i, 2] += int(sz)
+            if x[i, 2] >= lz:
+                x[i, 2] -= lz
+                image[i, 2] += 1
+
+
+@njit(parallel=True, cache=True)
+def max_displacement_sq(x, x_ref, lx, lz):
+    """Largest squared displacement (minimum image) since the last build."""
+    n = x.shape[0]
+    best = np.zeros(n)
+    for i in prange(n):
+        dx = x[i, 0] - x_ref[i, 0]
+        dx -= lx * round(dx / lx)
+        dy = x[i, 1] - x_ref[i, 1]
+        dz = x[i, 2] - x_ref[i, 2]
+        dz -= lz * round(dz / lz)
+        best[i] = dx * dx + dy * dy + dz * dz
+    return best.max() if n > 0 else 0.0
+
+
+@njit(cache=True)
+def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
+    """Counting sort of the small particles into cells.
+
+    Returns ``(cell_start, cell_atoms, cell_of)``: atoms of cell c are
+    ``cell_atoms[cell_start[c]:cell_start[c + 1]]``; ``cell_of[i]`` is -1 for
+    large particles.  Cell index = (iy * ncz + iz) * ncx + ix.
+    """
+    n = x.shape[0]
+    ncell = ncx * ncy * ncz
+    cell_of = np.empty(n, np.int64)
+    counts = np.zeros(ncell + 1, np.int64)
+    for i in range(n):
+        if large[i]:
+            cell_of[i] = -1
+            continue
+        ix = min(max(int(x[i, 0] / cx), 0), ncx - 1)
+        iy = min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1)
+        iz = min(max(int(x[i, 2] / cz), 0), ncz - 1)
+        c = (iy * ncz + iz) * ncx + ix
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    cell_start = counts.copy()
+    cell_atoms = np.empty(counts[ncell], np.int64)
+    fill = counts[:ncell].copy()
+    for i in range(n):
+        c = cell_of[i]
+        if c >= 0:
+            cell_atoms[fill[c]] = i
+            fill[c] += 1
+    return cell_start, cell_atoms, cell_of
+
+
+@njit(cache=True)
+def old_contacts_by_particle(row_ptr, nbr, hist, new_index, n):
+    """Table of touching contacts (nonzero history) keyed by new particle index."""
+    nrow = row_ptr.shape[0] - 1
+    counts = np.zeros(n + 1, np.int64)
+    for i in range(nrow):
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                counts[new_index[i] + 1] += 1
+                counts[new_index[nbr[k]] + 1] += 1
+    for a in range(n):
+        counts[a + 1] += counts[a]
+    ptr = counts.copy()
+    other = np.empty(counts[n], np.int64)
+    h = np.empty((counts[n], 3))
+    fill = counts[:n].copy()
+    for i in range(nrow):
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                a = new_index[i]
+                b = new_index[nbr[k]]
+                p = fill[a]
+                other[p] = b
+                h[p, 0] = hist[k, 0]
+                h[p, 1] = hist[k, 1]
+                h[p, 2] = hist[k, 2]
+                fill[a] += 1
+                p = fill[b]
+                other[p] = a
+                h[p, 0] = -hist[k, 0]
+                h[p, 1] = -hist[k, 1]
+                h[p, 2] = -hist[k, 2]
+                fill[b] += 1
+    return ptr, other, h
+
+
+@njit(inline="always")
+def _axis_range(lo, hi, ncell, periodic):
+    """Cells [lo, hi] along one axis: (first, count, wrap)."""
+    if periodic:
+        if hi - lo + 1 >= ncell:
+            return 0, ncell, False
+        return lo, hi - lo + 1, True
+    lo = max(lo, 0)
+    hi = min(hi, ncell - 1)
+    return lo, max(hi - lo + 1, 0), False
+
+
+@njit(inline="always")
+def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atoms,
+              y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
+              nbr, hist, oc_ptr, oc_other, oc_hist):
+    """Count (fill=False) or write (fill=True) the neighbours of row i."""
+    xi = x[i, 0]
+    yi = x[i, 1]
+    zi = x[i, 2]
+    ri = radius[i]
+    hx = 0.5 * lx
+    hz = 0.5 * lz
+    count = 0
+    reach = ri + rmax_small + skin
+    if large[i]:
+        ax0 = int(math.floor((xi - reach) / cx))
+        ax1 = int(math.floor((xi + reach) / cx))
+        ay0 = int(math.floor((yi - reach - y0) / cy))
+        ay1 = int(math.floor((yi + reach - y0) / cy))
+        az0 = int(math.floor((zi - reach) / cz))
+        az1 = int(math.floor((zi + reach) / cz))
+    else:
+        ix = min(max(int(xi / cx), 0), ncx - 1)
+        iy = min(max(int((yi - y0) / cy), 0), ncy - 1)
+        iz = min(max(int(zi / cz), 0), ncz - 1)
+        ax0 = ix - 1
+        ax1 = ix + 1
+        ay0 = iy - 1
+        ay1 = iy + 1
+        az0 = iz - 1
+        az1 = iz + 1
+    fx0, nxr, wx = _axis_range(ax0, ax1, ncx, True)
+    fy0, nyr, wy = _axis_range(ay0, ay1, ncy, False)
+    fz0, nzr, wz = _axis_range(az0, az1, ncz, True)
+    for b in range(nyr):
+        cyi = fy0 + b
+        for c in range(nzr):
+            czi = fz0 + c
+            if wz:
+                czi = czi % ncz
+            for a in range(nxr):
+                cxi = fx0 + a
+                if wx:
+                    cxi = cxi % ncx
+                cell = (cyi * ncz + czi) * ncx + cxi
+                for p in range(cell_start[cell], cell_start[cell + 1]):
+                    j = cell_atoms[p]
+                    if not large[i] and j <= i:
+                        continue
+                    dx = xi - x[j, 0]
+                    if dx > hx:
+                        dx -= lx
+                    elif dx < -hx:
+                        dx += lx
+                    dy = yi - x[j, 1]
+                    dz = zi - x[j, 2]
+                    if dz > hz:
+                        dz -= lz
+                    elif dz < -hz:
+                        dz += lz
+                    cut = ri + radius[j] + skin
+                    if dx * dx + dy * dy + dz * dz < cut * cut:
+                        if fill:
+                            k = start + count
+                            nbr[k] = j
+                            hist[k, 0] = 0.0
+                            hist[k, 1] = 0.0
+                            hist[k, 2] = 0.0
+                            for q in range(oc_ptr[i], oc_ptr[i + 1]):
+                                if oc_other[q] == j:
+                                    hist[k, 0] = oc_hist[q, 0]
+                                    hist[k, 1] = oc_hist[q, 1]
+                                    hist[k, 2] = oc_hist[q, 2]
+                                    break
+                        count += 1
+    # large-large pairs, in the row of the smaller index
+    if large[i]:
+        for q in range(large_ids.shape[0]):
+            j = large_ids[q]
+            if j <= i:
+                continue
+            dx = xi - x[j, 0]
+            dx -= lx * round(dx / lx)
+            dy = yi - x[j, 1]
+            dz = zi - x[j, 2]
+            dz -= lz * round(dz / lz)
+            cut = ri + radius[j] + skin
+            if dx * dx + dy * dy + dz * dz < cut * cut:
+                if fill:
+                    k = start + count
+                    nbr[k] = j
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
+                    for q2 in range(oc_ptr[i], oc_ptr[i + 1]):
+                        if oc_other[q2] == j:
+                            hist[k, 0] = oc_hist[q2, 0]
+                            hist[k, 1] = oc_hist[q2, 1]
+                            hist[k, 2] = oc_hist[q2, 2]
+                            break
+                count += 1
+    return count
+
+
+@njit(parallel=True, cache=True)
+def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
+                    y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small):
+    """Row lengths of the half list; returns row_ptr (n + 1,)."""
+    n = x.shape[0]
+    counts = np.zeros(n + 1, np.int64)
+    dummy_i = np.empty(0, np.int32)
+    dummy_h = np.empty((0, 3))
+    dummy_p = np.zeros(1, np.int64)
+    dummy_o = np.empty(0, np.int64)
+    for i in prange(n):
+        counts[i + 1] = _scan_row(i, False, 0, x, radius, large, large_ids, cell_start,
+                                  cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
+                                  rmax_small, dummy_i, dummy_h, dummy_p, dummy_o, dummy_h)
+    for i in range(n):
+        counts[i + 1] += counts[i]
+    return counts
+
+
+@njit(parallel=True, cache=True)
+def fill_neighbors(row_ptr, nbr, hist, x, radius, large, large_ids, cell_start, cell_atoms,
+                   y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
+                   oc_ptr, oc_other, oc_hist):
+    """Write the half list into ``nbr`` and carry the old histories into ``hist``."""
+    n = x.shape[0]
+    for i in prange(n):
+        _scan_row(i, True, row_ptr[i], x, radius, large, large_ids, cell_start, cell_atoms,
+                  y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
+                  nbr, hist, oc_ptr, oc_other, oc_hist)
+
+
+@njit(cache=True)
+def brute_force_pairs(x, radius, lx, lz, skin):
+    """Every pair within r_i + r_j + skin by the O(N^2) double loop (reference)."""
+    n = x.shape[0]
+    out = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = x[i, 0] - x[j, 0]
+            dx -= lx * round(dx / lx)
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            dz -= lz * round(dz / lz)
+            cut = radius[i] + radius[j] + skin
+            if dx * dx + dy * dy + dz * dz < cut * cut:
+                out.append((i, j))
+    return out

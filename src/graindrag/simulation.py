@@ -1,0 +1,409 @@
+"""The simulation: binds a state, materials and numerics to the kernels.
+
+The step order is written once, in :meth:`Simulation.step`::
+
+    t_f = integrator.before_forces()     # Verlet: half kick + drift (t_f = t + dt)
+                                         # Adams-Bashforth: nothing  (t_f = t)
+    motion(t_f)                          # driven bodies take their prescribed x, v
+    neighbours: rebuild if any particle moved more than skin / 2 since the last
+                build (wrap into the periodic box, sort spatially every
+                ``sort_every`` steps, carry the tangential history over)
+    forces: pair contacts (history advanced), floor, gravity
+    integrator.after_forces()            # Verlet: half kick; AB: the whole update
+    step += 1, t += dt
+    every ``check_every`` steps: blow-up check (non-finite values, overlap beyond
+                ``max_overlap_fraction`` of the smaller radius)
+
+Internally particles are kept in a spatially sorted order; every public reader
+returns arrays in the order of the input state (particle id).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numba
+import numpy as np
+
+from graindrag.errors import ConfigError, SimulationBlowUp
+from graindrag.integrators import INTEGRATORS, stability_limit
+from graindrag.kernels import forces as KF
+from graindrag.kernels import neighbors as KN
+from graindrag.materials import ContactTable, Material, contact_time
+from graindrag.state import Box, State
+
+
+class Simulation:
+    """A DEM simulation of spheres in a box periodic in x and z with a floor at y = 0.
+
+    Parameters
+    ----------
+    state : State
+        Initial particles (copied).
+    box : Box
+        Periodic lengths and whether the floor is present.
+    materials : list of Material
+        ``materials[s]`` is the material of species s.
+    dt_s : float
+        Time step.  Refused when beyond the integrator's stability limit for the
+        stiffest, lightest contact; a warning is issued below 10 steps per contact.
+    floor_material : Material, optional
+        Defaults to ``materials[0]``.
+    gravity_m_per_s2 : 3 floats
+        Any direction (a tilted vector stands in for an inclined floor).
+    integrator : "verlet" or "ab4"
+    skin_m : float, optional
+        Verlet skin; default 0.1 of the smallest grain diameter.
+    no_attraction : bool
+        Clamp the normal contact force at zero (LAMMPS ``limit_damping``).
+    sort_every : int
+        Re-sort particles spatially at the first rebuild after this many steps.
+    max_overlap_fraction : float
+        Largest overlap / smaller radius tolerated before the run is stopped.
+    check_every : int
+        Steps between blow-up checks.
+    large_radius_factor : float
+        Particles larger than this times the smallest radius are not binned in
+        cells (they scan the cells they overlap instead).
+    """
+
+    def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
+                 floor_material: Material | None = None,
+                 gravity_m_per_s2=(0.0, -9.81, 0.0), integrator: str = "verlet",
+                 skin_m: float | None = None, no_attraction: bool = False,
+                 sort_every: int = 1000, max_overlap_fraction: float = 0.5,
+                 check_every: int = 100, large_radius_factor: float = 2.0):
+        if not isinstance(state, State):
+            raise ConfigError("state", type(state).__name__, "must be a graindrag State")
+        if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
+            raise ConfigError("dt_s", dt_s, "must be a finite number > 0")
+        if integrator not in INTEGRATORS:
+            raise ConfigError("integrator", integrator, f"must be one of {sorted(INTEGRATORS)}")
+        g = np.asarray(gravity_m_per_s2, dtype=np.float64)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ConfigError("gravity_m_per_s2", gravity_m_per_s2, "must be 3 finite numbers")
+        if state.n and state.species.max() >= len(materials):
+            raise ConfigError("species", int(state.species.max()),
+                              f"only {len(materials)} material(s) given")
+        if not (0 < max_overlap_fraction <= 1):
+            raise ConfigError("max_overlap_fraction", max_overlap_fraction, "must be in (0, 1]")
+        for name, val in (("sort_every", sort_every), ("check_every", check_every)):
+            if not (isinstance(val, int) and val >= 1):
+                raise ConfigError(name, val, "must be an integer >= 1")
+
+        self.box = box
+        self.table = ContactTable(list(materials), floor_material)
+        self.dt = float(dt_s)
+        self.gravity = g
+        self.no_attraction = bool(no_attraction)
+        self.sort_every = sort_every
+        self.max_overlap_fraction = float(max_overlap_fraction)
+        self.check_every = check_every
+        self.step_count = 0
+        self.time_s = 0.0
+        self.motions = []
+
+        n = state.n
+        self.n = n
+        self.x = state.position_m.copy()
+        self.v = state.velocity_m_per_s.copy()
+        self.omega = state.omega_rad_per_s.copy()
+        self.radius = state.radius_m.copy()
+        self.mass = state.mass_kg.copy()
+        self.species = state.species.copy()
+        self.driven = state.driven.copy()
+        self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
+        self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
+        self.ids = np.arange(n, dtype=np.int64)
+        self.image = np.zeros((n, 3), dtype=np.int64)
+        self.f = np.zeros((n, 3))
+        self.tau = np.zeros((n, 3))
+        self.floor_force = np.zeros((n, 3))
+        self.floor_overlap = np.zeros(n)
+        self.floor_hist = np.zeros((n, 3))
+
+        rmin = float(self.radius.min()) if n else 1.0
+        self.large = self.radius > large_radius_factor * rmin
+        small = ~self.large
+        self.rmax_small = float(self.radius[small].max()) if small.any() else rmin
+        self.skin = 0.2 * rmin if skin_m is None else float(skin_m)
+        if not (self.skin > 0 and math.isfinite(self.skin)):
+            raise ConfigError("skin_m", skin_m, "must be a finite number > 0")
+        cutoff = 2 * self.rmax_small + self.skin
+        largest = float(self.radius.max()) if n else rmin
+        for axis, length in (("length_x_m", box.length_x_m), ("length_z_m", box.length_z_m)):
+            if length < 2 * (largest + self.rmax_small + self.skin) or length < 2 * cutoff:
+                raise ConfigError(f"box.{axis}", length,
+                                  "shorter than twice the largest contact reach "
+                                  f"({2 * (largest + self.rmax_small + self.skin):.4g} m)")
+
+        self.contact_report = self._check_time_step(integrator)
+
+        self.nthreads = numba.get_num_threads()
+        self.fbuf = np.zeros((self.nthreads, n, 3))
+        self.tbuf = np.zeros((self.nthreads, n, 3))
+        self.stats = np.zeros((self.nthreads, 4))
+        self.row_ptr = np.zeros(n + 1, np.int64)
+        self.nbr = np.zeros(0, np.int32)
+        self.hist = np.zeros((0, 3))
+        self.x_ref = self.x.copy()
+        self.last_sort_step = None
+        self.n_builds = 0
+
+        self.integrator = INTEGRATORS[integrator]()
+        self.integrator.attach(self)
+        self._rebuild()
+        self._compute_forces(update=False)
+
+    # ------------------------------------------------------------------ checks
+    def _check_time_step(self, integrator: str) -> dict:
+        """Contact time and stability of every kind of contact present."""
+        kinds = []
+        free = ~self.driven
+        species_free = np.unique(self.species[free])
+        m_min = {int(s): float(self.mass[free & (self.species == s)].min()) for s in species_free}
+        for a in species_free:
+            for b in species_free:
+                if b < a:
+                    continue
+                meff = m_min[a] * m_min[b] / (m_min[a] + m_min[b])
+                kinds.append((f"species {a}-{b}", a, b, meff))
+            if self.box.floor:
+                kinds.append((f"species {a}-floor", a, self.table.floor_species, m_min[a]))
+            for d in np.unique(self.species[self.driven]):
+                kinds.append((f"species {a}-driven species {d}", a, int(d), m_min[a]))
+        worst = None
+        for label, a, b, meff in kinds:
+            kn = self.table.kn[a, b]
+            zeta = float(self.table.zeta[a, b])
+            omega0 = math.sqrt(kn / meff)
+            limit = stability_limit(integrator, round(zeta, 12))
+            tc = contact_time(kn, meff, zeta)
+            if omega0 * self.dt > limit:
+                raise ConfigError("dt_s", self.dt,
+                                  f"beyond the {integrator} stability limit "
+                                  f"{limit / omega0:.3g} s for the {label} contact "
+                                  f"(contact time {tc:.3g} s)")
+            if worst is None or tc < worst["contact_time_s"]:
+                worst = dict(pair=label, contact_time_s=tc, omega0_rad_per_s=omega0,
+                             zeta=zeta, dt_limit_s=limit / omega0,
+                             steps_per_contact=tc / self.dt)
+        if worst is not None and worst["steps_per_contact"] < 10:
+            warnings.warn(f"dt_s = {self.dt:g} resolves the {worst['pair']} contact "
+                          f"(t_c = {worst['contact_time_s']:.3g} s) with only "
+                          f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=3)
+        return worst or {}
+
+    # ------------------------------------------------------------- neighbours
+    def _grid(self):
+        cutoff = 2 * self.rmax_small + self.skin
+        lx, lz = self.box.length_x_m, self.box.length_z_m
+        ncx = max(1, int(lx // cutoff))
+        ncz = max(1, int(lz // cutoff))
+        ys = self.x[~self.large, 1] if (~self.large).any() else self.x[:, 1]
+        y0 = float(ys.min()) - cutoff if ys.size else 0.0
+        y1 = float(ys.max()) + cutoff if ys.size else 1.0
+        cy = cutoff
+        ncy = max(1, int((y1 - y0) // cy) + 1)
+        limit = 4 * self.n + 1000
+        if ncx * ncy * ncz > limit:  # a few particles far up: coarser in y
+            ncy = max(1, limit // (ncx * ncz))
+            cy = (y1 - y0) / ncy * (1 + 1e-12)
+        return y0, lx / ncx, cy, lz / ncz, ncx, ncy, ncz
+
+    def _permute(self, perm):
+        for name in ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
+                     "inv_inertia", "ids", "image", "f", "tau", "floor_hist", "large",
+                     "floor_force", "floor_overlap"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
+        self.integrator.permute(perm)
+
+    def _rebuild(self):
+        lx, lz = self.box.length_x_m, self.box.length_z_m
+        KN.wrap_periodic(self.x, self.image, lx, lz)
+        y0, cx, cy, cz, ncx, ncy, ncz = self._grid()
+        cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
+                                                     ncx, ncy, ncz)
+        new_index = np.arange(self.n, dtype=np.int64)
+        if self.last_sort_step is None or self.step_count - self.last_sort_step >= self.sort_every:
+            perm = np.concatenate([cell_atoms, np.flatnonzero(self.large)])
+            new_index = np.empty(self.n, np.int64)
+            new_index[perm] = np.arange(self.n)
+            self._permute(perm)
+            cell_atoms = np.arange(cell_atoms.shape[0], dtype=np.int64)
+            self.last_sort_step = self.step_count
+        oc_ptr, oc_other, oc_hist = KN.old_contacts_by_particle(
+            self.row_ptr, self.nbr, self.hist, new_index, self.n)
+        large_ids = np.flatnonzero(self.large).astype(np.int64)
+        args = (self.x, self.radius, self.large, large_ids, cell_start, cell_atoms,
+                y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
+        row_ptr = KN.count_neighbors(*args)
+        nnz = int(row_ptr[-1])
+        nbr = np.empty(nnz, np.int32)
+        hist = np.empty((nnz, 3))
+        KN.fill_neighbors(row_ptr, nbr, hist, *args, oc_ptr, oc_other, oc_hist)
+        self.row_ptr, self.nbr, self.hist = row_ptr, nbr, hist
+        self.x_ref = self.x.copy()
+        targets = np.linspace(0, nnz, self.nthreads + 1)
+        chunk = np.searchsorted(row_ptr, targets, side="left").astype(np.int64)
+        chunk[0], chunk[-1] = 0, self.n
+        self.chunk_rows = np.maximum.accumulate(chunk)
+        self.n_builds += 1
+
+    def _neighbours_due(self) -> bool:
+        d2 = KN.max_displacement_sq(self.x, self.x_ref, self.box.length_x_m,
+                                    self.box.length_z_m)
+        return d2 > (0.5 * self.skin) ** 2
+
+    # ----------------------------------------------------------------- forces
+    def _compute_forces(self, update: bool):
+        kn, kt, zeta, xt, mu = self.table.arrays()
+        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.inv_mass, self.species,
+                       self.row_ptr, self.nbr, self.hist, self.chunk_rows,
+                       self.box.length_x_m, self.box.length_z_m, kn, kt, zeta, xt, mu,
+                       self.no_attraction, self.dt, update, self.fbuf, self.tbuf, self.stats)
+        g = self.gravity
+        KF.finish_forces(self.fbuf, self.tbuf, self.f, self.tau, self.x, self.v, self.omega,
+                         self.radius, self.inv_mass, self.species, self.box.floor,
+                         self.table.floor_species, kn, kt, zeta, xt, mu, self.no_attraction,
+                         self.floor_hist, self.dt, update, g[0], g[1], g[2],
+                         self.floor_force, self.floor_overlap)
+
+    # ------------------------------------------------------------------- step
+    def prescribe(self, particle_ids, motion):
+        """Drive particles: ``motion(t_s) -> (position_m (k, 3), velocity_m_per_s (k, 3))``.
+
+        The particles must be ``driven`` in the state.  Called at every step with
+        the time at which forces are evaluated.
+        """
+        ids = np.atleast_1d(np.asarray(particle_ids, dtype=np.int64))
+        inv = self._index_of()
+        if not np.all(self.driven[inv[ids]]):
+            raise ConfigError("particle_ids", ids.tolist(), "only driven particles can be prescribed")
+        self.motions.append((ids, motion))
+
+    def _apply_motions(self, t):
+        if not self.motions:
+            return
+        inv = self._index_of()
+        for ids, motion in self.motions:
+            pos, vel = motion(t)
+            k = inv[ids]
+            self.x[k] = pos
+            self.image[k] = 0
+            self.v[k] = vel
+
+    def step(self):
+        """Advance one time step (the one place that knows the order)."""
+        dt = self.dt
+        t_f = self.time_s + self.integrator.before_forces(dt)
+        self._apply_motions(t_f)
+        if self._neighbours_due():
+            self._rebuild()
+        self._compute_forces(update=True)
+        self.integrator.after_forces(dt)
+        self.step_count += 1
+        self.time_s = self.step_count * dt
+        if self.step_count % self.check_every == 0:
+            self.check()
+
+    def run(self, n_steps: int, callback=None, every: int = 0):
+        """Advance ``n_steps``; ``callback(sim)`` every ``every`` steps if given."""
+        for _ in range(int(n_steps)):
+            self.step()
+            if callback is not None and every and self.step_count % every == 0:
+                callback(self)
+
+    def check(self):
+        """Raise :class:`SimulationBlowUp` on non-finite values or a runaway overlap."""
+        bad = KF.first_nonfinite(self.x, self.v)
+        if bad >= 0:
+            raise SimulationBlowUp(self.step_count, int(self.ids[bad]),
+                                   "non-finite position or velocity")
+        c = int(np.argmax(self.stats[:, 1]))
+        worst = self.stats[c, 1]
+        if worst > self.max_overlap_fraction:
+            raise SimulationBlowUp(self.step_count, int(self.ids[int(self.stats[c, 2])]),
+                                   f"overlap {worst:.3g} of the smaller radius with particle "
+                                   f"{int(self.ids[int(self.stats[c, 3])])} exceeds "
+                                   f"max_overlap_fraction {self.max_overlap_fraction}")
+        k = int(np.argmax(self.floor_overlap)) if self.n else 0
+        if self.n and self.floor_overlap[k] > self.max_overlap_fraction:
+            raise SimulationBlowUp(self.step_count, int(self.ids[k]),
+                                   f"floor overlap {self.floor_overlap[k]:.3g} of the radius "
+                                   f"exceeds max_overlap_fraction {self.max_overlap_fraction}")
+
+    # ---------------------------------------------------------------- readers
+    def _index_of(self):
+        inv = np.empty(self.n, np.int64)
+        inv[self.ids] = np.arange(self.n)
+        return inv
+
+    def _by_id(self, arr):
+        out = np.empty_like(arr)
+        out[self.ids] = arr
+        return out
+
+    @property
+    def position_m(self):
+        """Positions wrapped into the periodic box, by particle id (a copy)."""
+        return self._by_id(self.x)
+
+    @property
+    def unwrapped_position_m(self):
+        lx, lz = self.box.length_x_m, self.box.length_z_m
+        return self._by_id(self.x + self.image * np.array([lx, 0.0, lz]))
+
+    @property
+    def velocity_m_per_s(self):
+        return self._by_id(self.v)
+
+    @property
+    def omega_rad_per_s(self):
+        return self._by_id(self.omega)
+
+    @property
+    def force_N(self):
+        """Total force on each particle (contacts + floor + gravity; no gravity on driven)."""
+        return self._by_id(self.f)
+
+    @property
+    def torque_N_m(self):
+        return self._by_id(self.tau)
+
+    @property
+    def floor_force_N(self):
+        """Force of the floor on each particle."""
+        return self._by_id(self.floor_force)
+
+    @property
+    def state(self) -> State:
+        """A copy of the current state, in particle-id order."""
+        return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
+                     self._by_id(self.radius), self._by_id(self.mass), self._by_id(self.species),
+                     self._by_id(self.driven))
+
+    def contacts(self):
+        """Touching pairs (id_i, id_j) and the force on i from j (N), from the current list."""
+        i_rows = np.repeat(np.arange(self.n), np.diff(self.row_ptr))
+        j = self.nbr.astype(np.int64)
+        d = self.x[i_rows] - self.x[j]
+        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
+        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
+        touch = np.einsum("ij,ij->i", d, d) < (self.radius[i_rows] + self.radius[j]) ** 2
+        return self.ids[i_rows[touch]], self.ids[j[touch]]
+
+    def diagnostics(self) -> dict:
+        """Kinetic energies (J), contact counts and the largest overlaps (fractions)."""
+        et, er = KF.kinetic_energy(self.v, self.omega, self.inv_mass, self.inv_inertia)
+        return dict(
+            step=self.step_count, time_s=self.time_s,
+            kinetic_translational_J=float(et), kinetic_rotational_J=float(er),
+            contacts=int(self.stats[:, 0].sum()),
+            floor_contacts=int(np.count_nonzero(self.floor_overlap)),
+            max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
+            max_floor_overlap_fraction=float(self.floor_overlap.max()) if self.n else 0.0,
+            neighbour_builds=self.n_builds,
+            pairs_listed=int(self.row_ptr[-1]),
+        )

@@ -1,0 +1,125 @@
+"""The particle state: a struct of arrays with checked shapes, and the box."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from graindrag.errors import ConfigError
+from graindrag.materials import Material
+
+
+class Box(BaseModel):
+    """Periodic in x and z with these lengths; a floor at y = 0; open above (y up)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    length_x_m: float = Field(gt=0, allow_inf_nan=False)
+    length_z_m: float = Field(gt=0, allow_inf_nan=False)
+    floor: bool = True
+
+
+def _as(arr, shape, dtype, name):
+    a = np.array(arr, dtype=dtype, copy=True)
+    if a.shape != shape:
+        raise ConfigError(name, f"array of shape {a.shape}", f"expected shape {shape}")
+    return a
+
+
+@dataclass
+class State:
+    """Positions, velocities and properties of N spheres (SI units, y up).
+
+    ``driven`` marks bodies whose motion is prescribed (the intruder): forces
+    never move them, and their contacts use the other body's mass as the
+    effective mass.  Moments of inertia are those of solid spheres, 2/5 m r^2.
+    """
+
+    position_m: np.ndarray
+    velocity_m_per_s: np.ndarray
+    omega_rad_per_s: np.ndarray
+    radius_m: np.ndarray
+    mass_kg: np.ndarray
+    species: np.ndarray
+    driven: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        n = len(np.asarray(self.radius_m))
+        self.position_m = _as(self.position_m, (n, 3), np.float64, "position_m")
+        self.velocity_m_per_s = _as(self.velocity_m_per_s, (n, 3), np.float64,
+                                    "velocity_m_per_s")
+        self.omega_rad_per_s = _as(self.omega_rad_per_s, (n, 3), np.float64, "omega_rad_per_s")
+        self.radius_m = _as(self.radius_m, (n,), np.float64, "radius_m")
+        self.mass_kg = _as(self.mass_kg, (n,), np.float64, "mass_kg")
+        self.species = _as(self.species, (n,), np.int64, "species")
+        if self.driven is None:
+            self.driven = np.zeros(n, dtype=bool)
+        self.driven = _as(self.driven, (n,), bool, "driven")
+        for name in ("position_m", "velocity_m_per_s", "omega_rad_per_s", "radius_m", "mass_kg"):
+            a = getattr(self, name)
+            if not np.all(np.isfinite(a)):
+                i = int(np.argwhere(~np.isfinite(a))[0][0])
+                raise ConfigError(f"{name}[{i}]", a[i].tolist(), "must be finite")
+        for name in ("radius_m", "mass_kg"):
+            a = getattr(self, name)
+            if n and a.min() <= 0:
+                i = int(np.argmin(a))
+                raise ConfigError(f"{name}[{i}]", float(a[i]), "must be > 0")
+        if n and self.species.min() < 0:
+            i = int(np.argmin(self.species))
+            raise ConfigError(f"species[{i}]", int(self.species[i]), "must be >= 0")
+
+    @property
+    def n(self) -> int:
+        return self.radius_m.shape[0]
+
+    @property
+    def inertia_kg_m2(self) -> np.ndarray:
+        return 0.4 * self.mass_kg * self.radius_m**2
+
+    def copy(self) -> "State":
+        return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
+                     self.radius_m, self.mass_kg, self.species, self.driven)
+
+    @classmethod
+    def spheres(cls, position_m, radius_m, materials: list[Material], species=0,
+                velocity_m_per_s=None, omega_rad_per_s=None, driven=None) -> "State":
+        """Spheres whose masses follow from their radii and their materials' densities."""
+        position_m = np.asarray(position_m, dtype=np.float64)
+        n = position_m.shape[0]
+        radius_m = np.broadcast_to(np.asarray(radius_m, dtype=np.float64), (n,))
+        species = np.broadcast_to(np.asarray(species, dtype=np.int64), (n,))
+        if n and species.max() >= len(materials):
+            raise ConfigError("species", int(species.max()),
+                              f"only {len(materials)} material(s) given")
+        density = np.array([m.density_kg_per_m3 for m in materials])[species]
+        mass = density * (4.0 / 3.0) * math.pi * radius_m**3
+        zeros = np.zeros((n, 3))
+        return cls(position_m,
+                   zeros if velocity_m_per_s is None else velocity_m_per_s,
+                   zeros if omega_rad_per_s is None else omega_rad_per_s,
+                   radius_m, mass, species, driven)
+
+
+def cubic_lattice(box: Box, radius_m: float, spacing_m: float, n_layers: int,
+                  y0_m: float | None = None) -> np.ndarray:
+    """Centres of a simple cubic lattice filling the box footprint, n_layers high.
+
+    The lattice has ``floor(L / spacing)`` sites along x and z and starts at
+    ``y0_m`` (default: one radius above the floor plus half the spare spacing).
+    """
+    nx = int(box.length_x_m // spacing_m)
+    nz = int(box.length_z_m // spacing_m)
+    if nx < 1 or nz < 1:
+        raise ConfigError("spacing_m", spacing_m, "larger than the box")
+    if y0_m is None:
+        y0_m = radius_m + 0.5 * (spacing_m - 2 * radius_m)
+    ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(n_layers), np.arange(nz), indexing="ij")
+    dx = box.length_x_m / nx
+    dz = box.length_z_m / nz
+    pos = np.stack([(ix.ravel() + 0.5) * dx, y0_m + iy.ravel() * spacing_m,
+                    (iz.ravel() + 0.5) * dz], axis=1)
+    return pos

@@ -1,0 +1,170 @@
+"""LAMMPS side by side: the same state and physics as a LAMMPS data file and input deck.
+
+The PyPI ``lammps`` wheel links against ``libmpi.so.12``, which the ``mpich``
+wheel installs under the environment's ``lib/``; :func:`import_lammps` loads it
+first, so no user ever sets ``LD_LIBRARY_PATH`` by hand.
+
+Physics mapping (our contact law is LAMMPS ``gran/hooke/history`` term by term):
+
+* grains: ``pair_style gran/hooke/history kn kt gamma_n gamma_t mu 1`` with
+  ``gamma_n = 2 zeta sqrt(kn / meff)`` for the grain-grain meff (m/2 for one grain
+  size: LAMMPS has one global gamma_n, so this mapping is exact only for a single
+  grain size and material) and ``gamma_t = xt gamma_n``;
+* floor: ``fix wall/gran granular hooke kn gamma_n damping mass_velocity tangential
+  linear_history kt xt mu yplane 0 NULL`` with meff = m (classic
+  ``fix wall/gran hooke/history`` did not accumulate tangential history for a
+  flat wall in the 22 Jul 2025 build; the granular form does);
+* ``fix gravity``, ``fix nve/sphere`` (velocity Verlet), periodic x and z.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+INSTALL_HINT = "LAMMPS is not installed: pip install 'graindrag[lammps]' (brings lammps and mpich)"
+
+
+def mpi_library_dir() -> Path | None:
+    """The folder holding the mpich wheel's libmpi.so.12, if there is one."""
+    for base in (sys.prefix, sys.base_prefix, os.path.dirname(os.path.dirname(sys.executable))):
+        d = Path(base) / "lib"
+        if (d / "libmpi.so.12").exists():
+            return d
+    return None
+
+
+def import_lammps():
+    """Import the ``lammps`` module after loading the MPI library it links to."""
+    d = mpi_library_dir()
+    if d is not None:
+        ctypes.CDLL(str(d / "libmpi.so.12"), mode=ctypes.RTLD_GLOBAL)
+    try:
+        import lammps  # noqa: PLC0415
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ImportError(INSTALL_HINT) from exc
+    return lammps
+
+
+def lammps_available() -> bool:
+    try:
+        import_lammps()
+        return True
+    except (ImportError, OSError):
+        return False
+
+
+def write_data_file(path, sim, y_top_m: float | None = None):
+    """Write the simulation's current state as a LAMMPS ``atom_style sphere`` data file.
+
+    Atom ids are particle ids + 1; atom types are species + 1.
+    """
+    st = sim.state
+    lx, lz = sim.box.length_x_m, sim.box.length_z_m
+    x = st.position_m.copy()
+    x[:, 0] %= lx
+    x[:, 2] %= lz
+    ntypes = len(sim.table.materials)
+    ytop = y_top_m if y_top_m is not None else float((x[:, 1] + st.radius_m).max()) * 1.5
+    vol = 4.0 / 3.0 * math.pi * st.radius_m**3
+    dens = st.mass_kg / vol
+    lines = ["graindrag state", "", f"{st.n} atoms", f"{ntypes} atom types", "",
+             f"0 {lx:.17g} xlo xhi", f"0 {ytop:.17g} ylo yhi", f"0 {lz:.17g} zlo zhi", "", "Atoms # sphere", ""]
+    r17 = lambda a: " ".join(f"{float(t):.17g}" for t in a)  # noqa: E731
+    for i in range(st.n):
+        lines.append(f"{i + 1} {st.species[i] + 1} {r17((2 * st.radius_m[i], dens[i]))} "
+                     f"{r17(x[i])}")
+    lines += ["", "Velocities", ""]
+    v, w = st.velocity_m_per_s, st.omega_rad_per_s
+    for i in range(st.n):
+        lines.append(f"{i + 1} {r17(v[i])} {r17(w[i])}")
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0) -> list[str]:
+    """LAMMPS commands for the same physics as ``sim`` (one grain size, one material)."""
+    if len(sim.table.materials) != 1 or sim.driven.any():
+        raise ValueError("the LAMMPS deck maps one grain material without driven bodies")
+    m = float(sim.mass.min())
+    if not np.allclose(sim.mass, m, rtol=1e-12):
+        raise ValueError("gran/hooke/history has one gamma_n: the deck needs one grain size")
+    kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in sim.table.arrays())
+    meff = 0.5 * m
+    gamma_n = 2 * zeta * math.sqrt(kn / meff)
+    f = sim.table.floor_species
+    kn_w, kt_w, zeta_w, xt_w, mu_w = (float(a[0, f]) for a in sim.table.arrays())
+    gamma_w = 2 * zeta_w * math.sqrt(kn_w / m)
+    g = sim.gravity
+    gmag = float(np.linalg.norm(g))
+    lim = " limit_damping" if sim.no_attraction else ""
+    cmds = [
+        "units si", "atom_style sphere", "atom_modify map array", "boundary p fm p",
+        "comm_modify vel yes", f"read_data {data_file}",
+        f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} {mu!r} 1{lim}",
+        "pair_coeff * *",
+        f"neighbor {sim.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
+        f"timestep {sim.dt!r}",
+        "fix integrate all nve/sphere",
+    ]
+    if gmag > 0:
+        d = [float(t) for t in g / gmag]
+        cmds.append(f"fix gravity all gravity {gmag!r} vector {d[0]!r} {d[1]!r} {d[2]!r}")
+    if sim.box.floor:
+        cmds.append(f"fix floor all wall/gran granular hooke {kn_w!r} {gamma_w!r} damping "
+                    f"mass_velocity tangential linear_history {kt_w!r} {xt_w!r} {mu_w!r}"
+                    f"{' limit_damping' if sim.no_attraction else ''} yplane 0.0 NULL")
+    if thermo_every:
+        cmds.append(f"thermo {thermo_every}")
+    cmds.append(f"run {n_steps}")
+    return cmds
+
+
+def run_inprocess(sim, workdir, n_steps: int):
+    """Run the same state for n_steps in LAMMPS (one process); returns x, v, omega by id."""
+    lammps = import_lammps()
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    data = workdir / "state.data"
+    write_data_file(data, sim)
+    lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        for c in input_deck(sim, str(data), n_steps):
+            lmp.command(c)
+        nlocal = lmp.extract_global("nlocal")
+        ids = np.array(lmp.numpy.extract_atom("id")[:nlocal]).astype(np.int64) - 1
+        order = np.argsort(ids)
+        x = np.array(lmp.numpy.extract_atom("x")[:nlocal])[order]
+        v = np.array(lmp.numpy.extract_atom("v")[:nlocal])[order]
+        w = np.array(lmp.numpy.extract_atom("omega")[:nlocal])[order]
+    finally:
+        lmp.close()
+    return x, v, w
+
+
+def lmp_executable() -> Path:
+    lammps = import_lammps()
+    return Path(lammps.__file__).parent / "lmp"
+
+
+def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600) -> dict:
+    """Run an input deck with ``mpirun -np ranks``; returns the loop time parsed from the log."""
+    env = dict(os.environ)
+    d = mpi_library_dir()
+    if d is not None:
+        env["LD_LIBRARY_PATH"] = f"{d}:{env.get('LD_LIBRARY_PATH', '')}"
+    env.setdefault("OMP_NUM_THREADS", "1")
+    mpirun = Path(sys.prefix) / "bin" / "mpirun"
+    cmd = [str(mpirun), "-np", str(ranks), str(lmp_executable()), "-in", str(deck_path),
+           "-log", str(log_path), "-screen", "none", "-nocite"]
+    subprocess.run(cmd, check=True, env=env, timeout=timeout_s)
+    text = Path(log_path).read_text()
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms",
+                       text)
+    return [dict(seconds=float(a), procs=int(b), steps=int(c), atoms=int(d)) for a, b, c, d in loops]

@@ -76,7 +76,7 @@ def write_data_file(path, sim, y_top_m: float | None = None):
     vol = 4.0 / 3.0 * math.pi * st.radius_m**3
     dens = st.mass_kg / vol
     lines = ["graindrag state", "", f"{st.n} atoms", f"{ntypes} atom types", "",
-             f"0 {lx:.17g} xlo xhi", f"0 {ytop:.17g} ylo yhi", f"0 {lz:.17g} zlo zhi", "", "Atoms # sphere", ""]
+             f"0 {lx:.17g} xlo xhi", f"{min(0.0, float(x[:, 1].min()) - 1e-3):.17g} {ytop:.17g} ylo yhi", f"0 {lz:.17g} zlo zhi", "", "Atoms # sphere", ""]
     r17 = lambda a: " ".join(f"{float(t):.17g}" for t in a)  # noqa: E731
     for i in range(st.n):
         lines.append(f"{i + 1} {st.species[i] + 1} {r17((2 * st.radius_m[i], dens[i]))} "
@@ -105,7 +105,8 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0) -> list
     gmag = float(np.linalg.norm(g))
     lim = " limit_damping" if sim.no_attraction else ""
     cmds = [
-        "units si", "atom_style sphere", "atom_modify map array", "boundary p fm p",
+        "units si", "atom_style sphere", "atom_modify map array",
+        f"boundary p {'fm' if sim.box.floor else 'm'} p",
         "comm_modify vel yes", f"read_data {data_file}",
         f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} {mu!r} 1{lim}",
         "pair_coeff * *",

@@ -1,0 +1,31 @@
+import numpy as np
+import pytest
+
+import graindrag as gd
+
+D = 1.2e-3  # thesis grain diameter, m
+R = 0.5 * D
+
+
+@pytest.fixture
+def grain():
+    return gd.thesis_grain()
+
+
+def two_body_dt(material, meff, fraction=50):
+    """dt = t_c / fraction for a contact of this effective mass."""
+    zeta = gd.damping_ratio(material.restitution)
+    return gd.contact_time(material.stiffness_normal_N_per_m, meff, zeta) / fraction
+
+
+def poured_bed(n_layers=6, width_d=8, seed=0, steps=20000, material=None, dt=1e-5):
+    """A small bed poured from a jittered cubic lattice and left to settle."""
+    m = material or gd.thesis_grain()
+    box = gd.Box(length_x_m=width_d * D, length_z_m=width_d * D)
+    rng = np.random.default_rng(seed)
+    pos = gd.cubic_lattice(box, R, 1.05 * D, n_layers)
+    pos += rng.uniform(-0.02 * D, 0.02 * D, pos.shape)
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.02, pos.shape))
+    sim = gd.Simulation(st, box, [m], dt)
+    sim.run(steps)
+    return sim

@@ -1,0 +1,77 @@
+"""Binary normal collisions against the damped linear oscillator (thesis Eqn 3.2)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import graindrag as gd
+from conftest import D, R, two_body_dt
+
+
+def collide(material, integrator, dt, with_floor, v0=0.1):
+    """Run one head-on collision; returns (restitution, contact time) measured.
+
+    The contact start and end are found by linear interpolation of the overlap
+    between steps.
+    """
+    box = gd.Box(length_x_m=40 * D, length_z_m=40 * D, floor=with_floor)
+    if with_floor:
+        pos = [[20 * D, R + 0.05 * D, 20 * D]]
+        vel = [[0.0, -v0, 0.0]]
+    else:
+        pos = [[20 * D - R - 0.05 * D, 10 * D, 20 * D], [20 * D + R + 0.05 * D, 10 * D, 20 * D]]
+        vel = [[v0 / 2, 0.0, 0.0], [-v0 / 2, 0.0, 0.0]]
+    st = gd.State.spheres(np.array(pos), R, [material], velocity_m_per_s=np.array(vel))
+    sim = gd.Simulation(st, box, [material], dt, gravity_m_per_s2=(0, 0, 0),
+                        integrator=integrator)
+
+    def gap():
+        p = sim.position_m
+        return p[0, 1] - R if with_floor else (p[1, 0] - p[0, 0]) - 2 * R
+
+    def normal_speed():
+        v = sim.velocity_m_per_s
+        return v[0, 1] if with_floor else v[1, 0] - v[0, 0]
+
+    t_in = t_out = None
+    g_prev, t_prev = gap(), sim.time_s
+    for _ in range(100000):
+        sim.step()
+        g = gap()
+        if t_in is None and g < 0 <= g_prev:
+            t_in = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - g)
+        if t_in is not None and g >= 0 > g_prev:
+            t_out = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - g)
+            break
+        g_prev, t_prev = g, sim.time_s
+    sim.run(5)
+    return normal_speed() / v0, t_out - t_in
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+@pytest.mark.parametrize("with_floor", [False, True], ids=["grain-grain", "grain-floor"])
+def test_restitution_and_contact_time_match_damped_oscillator(grain, integrator, with_floor):
+    m = grain.density_kg_per_m3 * 4 / 3 * math.pi * R**3
+    meff = m if with_floor else m / 2
+    zeta = gd.damping_ratio(grain.restitution)
+    tc = gd.contact_time(grain.stiffness_normal_N_per_m, meff, zeta)
+    e, t = collide(grain, integrator, two_body_dt(grain, meff), with_floor)
+    assert e == pytest.approx(grain.restitution, rel=0.01)
+    assert t == pytest.approx(tc, rel=0.01)
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_thesis_time_step_drift_is_recorded_and_small(grain, integrator):
+    """At the thesis's dt = 1e-5 s (about 12 steps per contact): record the drift.
+
+    The figures are printed (pytest -s) and written up in docs/verification.md; the
+    bound asserted here is the one stated there.
+    """
+    m = grain.density_kg_per_m3 * 4 / 3 * math.pi * R**3
+    zeta = gd.damping_ratio(grain.restitution)
+    tc = gd.contact_time(grain.stiffness_normal_N_per_m, m / 2, zeta)
+    e, t = collide(grain, integrator, 1e-5, with_floor=False)
+    de, dtc = e / grain.restitution - 1, t / tc - 1
+    print(f"{integrator} at dt = 1e-5 s: restitution {de:+.2%}, contact time {dtc:+.2%}")
+    assert abs(de) < 0.03 and abs(dtc) < 0.03

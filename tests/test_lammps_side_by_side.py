@@ -1,0 +1,58 @@
+"""The same initial state in LAMMPS and in graindrag (velocity Verlet), side by side.
+
+LAMMPS: ``pair_style gran/hooke/history``, ``fix wall/gran granular hooke ...
+tangential linear_history`` for the floor, ``fix gravity``, ``fix nve/sphere``.
+The test does not skip when LAMMPS is missing: CI installs it (``[lammps]``).
+
+The two codes sum contact forces in different orders, so they differ by round-off
+at the first step; dense granular dynamics amplify that difference exponentially.
+Measured on this 2016-grain bed: about 1e-11 d after 1000 steps from the
+still-settling state used here, but 1e-8 to 3e-6 d from the violent early pour
+(3000 steps in), where the growth is about 20x per 100 steps.
+"""
+
+import numpy as np
+import pytest
+
+import graindrag as gd
+from graindrag import lammps_bridge
+from conftest import D, R
+
+
+def min_image(d, box):
+    d = d.copy()
+    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
+    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
+    return d
+
+
+@pytest.fixture(scope="module")
+def settling_state():
+    """About 2000 grains that are falling, colliding and resting on the floor."""
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=12 * D, length_z_m=12 * D)
+    rng = np.random.default_rng(3)
+    pos = gd.cubic_lattice(box, R, 1.01 * D, 14)
+    pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
+    pre = gd.Simulation(st, box, [m], 1e-5)
+    pre.run(6000)  # a bed still settling: lasting contacts, sliding, rolling
+    return pre.state, box, m
+
+
+@pytest.mark.lammps
+@pytest.mark.parametrize("no_attraction", [False, True])
+def test_positions_after_1000_steps_agree_with_lammps(tmp_path, settling_state, no_attraction):
+    st, box, m = settling_state
+    sim = gd.Simulation(st, box, [m], 1e-5, no_attraction=no_attraction)
+    d0 = sim.diagnostics()
+    assert d0["contacts"] > st.n and d0["floor_contacts"] > 100  # a dense, touching state
+    x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
+    sim.run(1000)
+    dx = np.abs(min_image(sim.position_m - x_l, box)).max()
+    moved = np.abs(min_image(sim.position_m - st.position_m, box)).max()
+    assert moved > 0.01 * D  # the comparison is not between two resting states
+    assert dx < 1e-8 * D
+    assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
+    assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()

@@ -1,0 +1,165 @@
+"""The neighbour list against brute force, and periodic boundaries against explicit images."""
+
+import numpy as np
+import pytest
+from numba import njit
+
+import graindrag as gd
+from graindrag.kernels import neighbors as KN
+from graindrag.kernels.contact import contact_law
+from conftest import D, R
+
+
+def listed_pairs(sim):
+    rows = np.repeat(np.arange(sim.n), np.diff(sim.row_ptr))
+    a, b = sim.ids[rows], sim.ids[sim.nbr.astype(np.int64)]
+    return {(min(p, q), max(p, q)) for p, q in zip(a.tolist(), b.tolist())}
+
+
+def random_state(rng, n, box, with_intruder):
+    pos = np.column_stack([rng.uniform(0, box.length_x_m, n), rng.uniform(0, 6 * D, n),
+                           rng.uniform(0, box.length_z_m, n)])
+    radius = np.full(n, R)
+    driven = np.zeros(n, bool)
+    if with_intruder:
+        radius[0], driven[0] = 2.5 * D, True
+        pos[0] = [0.3 * D, 3 * D, box.length_z_m - 0.2 * D]  # straddles both periodic edges
+    return gd.State.spheres(pos, radius, [gd.thesis_grain()], driven=driven)
+
+
+@pytest.mark.parametrize("with_intruder", [False, True])
+@pytest.mark.parametrize("width_d", [3, 7])  # 3 d: fewer than 3 cells across
+def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
+    rng = np.random.default_rng(width_d)
+    box = gd.Box(length_x_m=max(width_d, 7) * D, length_z_m=width_d * D * (2 if with_intruder else 1)
+                 if not with_intruder else 7 * D)
+    st = random_state(rng, 300, box, with_intruder)
+    sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
+                        max_overlap_fraction=1.0)
+    x = sim.position_m
+    ref = set(KN.brute_force_pairs(x, st.radius_m, box.length_x_m, box.length_z_m, sim.skin))
+    assert len(ref) > 100
+    assert listed_pairs(sim) == ref
+    assert sum(np.diff(sim.row_ptr)) == len(ref)  # each pair listed once
+
+
+@njit(cache=True)
+def _brute_force_forces(x, v, w, radius, inv_mass, lx, lz, kn, kt, zeta, xt, mu, hist,
+                        floor_hist, dt, update, gy, f, t):
+    """O(N^2) reference: every pair tested every step, history in an N x N table."""
+    n = x.shape[0]
+    f[:] = 0.0
+    t[:] = 0.0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = x[i, 0] - x[j, 0]
+            dx -= lx * np.round(dx / lx)
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            dz -= lz * np.round(dz / lz)
+            rsq = dx * dx + dy * dy + dz * dz
+            rs = radius[i] + radius[j]
+            if rsq >= rs * rs:
+                hist[i, j, :] = 0.0
+                continue
+            out = contact_law(dx, dy, dz, rsq, rs, v[i, 0] - v[j, 0], v[i, 1] - v[j, 1],
+                              v[i, 2] - v[j, 2], radius[i] * w[i, 0] + radius[j] * w[j, 0],
+                              radius[i] * w[i, 1] + radius[j] * w[j, 1],
+                              radius[i] * w[i, 2] + radius[j] * w[j, 2],
+                              1.0 / (inv_mass[i] + inv_mass[j]), kn, kt, zeta, xt, mu, False,
+                              hist[i, j, 0], hist[i, j, 1], hist[i, j, 2], dt, update)
+            for d in range(3):
+                f[i, d] += out[d]
+                f[j, d] -= out[d]
+                t[i, d] -= radius[i] * out[3 + d]
+                t[j, d] -= radius[j] * out[3 + d]
+                hist[i, j, d] = out[6 + d]
+    for i in range(n):
+        if inv_mass[i] == 0.0:
+            continue
+        y = x[i, 1]
+        if y < radius[i]:
+            out = contact_law(0.0, y, 0.0, y * y, radius[i], v[i, 0], v[i, 1], v[i, 2],
+                              radius[i] * w[i, 0], radius[i] * w[i, 1], radius[i] * w[i, 2],
+                              1.0 / inv_mass[i], kn, kt, zeta, xt, mu, False,
+                              floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
+            for d in range(3):
+                f[i, d] += out[d]
+                t[i, d] -= radius[i] * out[3 + d]
+                floor_hist[i, d] = out[6 + d]
+        else:
+            floor_hist[i, :] = 0.0
+        f[i, 1] += gy / inv_mass[i]
+
+
+def brute_force_trajectory(st, box, mat, dt, n_steps):
+    x, v, w = st.position_m.copy(), st.velocity_m_per_s.copy(), st.omega_rad_per_s.copy()
+    inv_m = np.where(st.driven, 0.0, 1.0 / st.mass_kg)
+    inv_i = np.where(st.driven, 0.0, 1.0 / st.inertia_kg_m2)
+    n = st.n
+    hist, fh = np.zeros((n, n, 3)), np.zeros((n, 3))
+    f, t = np.zeros((n, 3)), np.zeros((n, 3))
+    tab = gd.ContactTable([mat])
+    p = [float(a[0, 0]) for a in tab.arrays()]
+    args = (box.length_x_m, box.length_z_m, *p)
+    _brute_force_forces(x, v, w, st.radius_m, inv_m, *args, hist, fh, dt, False, -9.81, f, t)
+    for _ in range(n_steps):
+        v += 0.5 * dt * f * inv_m[:, None]
+        w += 0.5 * dt * t * inv_i[:, None]
+        x += dt * v
+        _brute_force_forces(x, v, w, st.radius_m, inv_m, *args, hist, fh, dt, True, -9.81, f, t)
+        v += 0.5 * dt * f * inv_m[:, None]
+        w += 0.5 * dt * t * inv_i[:, None]
+    return x, v, w
+
+
+def test_trajectory_equals_brute_force_through_many_rebuilds():
+    mat = gd.thesis_grain()
+    box = gd.Box(length_x_m=7 * D, length_z_m=7 * D)
+    rng = np.random.default_rng(5)
+    pos = gd.cubic_lattice(box, R, 1.02 * D, 4)
+    pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
+    radius = np.full(len(pos), R)
+    driven = np.zeros(len(pos), bool)
+    vel = rng.normal(0, 0.05, pos.shape)
+    # a driven intruder ploughing through at constant velocity, across the periodic edge
+    pos = np.vstack([pos, [6.5 * D, 2.5 * D, 3.5 * D]])
+    radius = np.append(radius, 1.5 * D)
+    driven = np.append(driven, True)
+    vel = np.vstack([vel, [0.3, 0.0, 0.0]])
+    st = gd.State.spheres(pos, radius, [mat], velocity_m_per_s=vel, driven=driven)
+    sim = gd.Simulation(st, box, [mat], 1e-5, skin_m=0.05 * R, sort_every=1)
+    n_steps = 1500
+    sim.run(n_steps)
+    assert sim.n_builds > 30
+    x, v, w = brute_force_trajectory(st, box, mat, 1e-5, n_steps)
+    d = sim.unwrapped_position_m - x
+    # the two sum forces in different orders: round-off, amplified by the dense
+    # dynamics, reaches ~6e-9 d after 1500 steps; a missed or doubled pair would
+    # show at the scale of an overlap (1e-3 d)
+    assert np.abs(d).max() < 1e-8 * D
+    assert np.abs(sim.omega_rad_per_s - w).max() < 1e-6 * np.abs(w).max()
+
+
+def test_periodic_box_equals_explicit_images():
+    """A box of width L equals the middle of a 3L x 3L box holding 9 copies of it."""
+    mat = gd.thesis_grain()
+    box = gd.Box(length_x_m=6 * D, length_z_m=6 * D)
+    rng = np.random.default_rng(2)
+    pos = gd.cubic_lattice(box, R, 1.02 * D, 4)
+    pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
+    vel = rng.normal(0, 0.05, pos.shape)
+    small = gd.Simulation(gd.State.spheres(pos, R, [mat], velocity_m_per_s=vel), box, [mat], 1e-5)
+    big_box = gd.Box(length_x_m=18 * D, length_z_m=18 * D)
+    shifts = [(a * 6 * D, 0.0, c * 6 * D) for a in range(3) for c in range(3)]
+    big_pos = np.vstack([pos + s for s in shifts])
+    big = gd.Simulation(gd.State.spheres(big_pos, R, [mat], velocity_m_per_s=np.tile(vel, (9, 1))),
+                        big_box, [mat], 1e-5)
+    small.run(1000)
+    big.run(1000)
+    assert small.n_builds > 5
+    ref = small.unwrapped_position_m
+    n = len(pos)
+    got = big.unwrapped_position_m
+    for k, s in enumerate(shifts):
+        assert np.abs(got[k * n:(k + 1) * n] - s - ref).max() < 1e-10 * D

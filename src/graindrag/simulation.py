@@ -111,12 +111,12 @@ class Simulation:
         self.omega = state.omega_rad_per_s.copy()
         self.radius = state.radius_m.copy()
         self.mass = state.mass_kg.copy()
-        self.species = state.species.copy()
+        self.species = state.species.astype(np.int32)
         self.driven = state.driven.copy()
         self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
         self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
         self.ids = np.arange(n, dtype=np.int64)
-        self.image = np.zeros((n, 3), dtype=np.int64)
+        self.image = np.zeros((n, 3), dtype=np.int32)
         self.f = np.zeros((n, 3))
         self.tau = np.zeros((n, 3))
         self.floor_force = np.zeros((n, 3))
@@ -225,16 +225,12 @@ class Simulation:
         y0, cx, cy, cz, ncx, ncy, ncz = self._grid()
         cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
                                                      ncx, ncy, ncz)
-        new_index = np.arange(self.n, dtype=np.int64)
+        old_of_new = np.arange(self.n, dtype=np.int64)
         if self.last_sort_step is None or self.step_count - self.last_sort_step >= self.sort_every:
-            perm = np.concatenate([cell_atoms, np.flatnonzero(self.large)])
-            new_index = np.empty(self.n, np.int64)
-            new_index[perm] = np.arange(self.n)
-            self._permute(perm)
+            old_of_new = np.concatenate([cell_atoms, np.flatnonzero(self.large)])
+            self._permute(old_of_new)
             cell_atoms = np.arange(cell_atoms.shape[0], dtype=np.int64)
             self.last_sort_step = self.step_count
-        oc_ptr, oc_other, oc_hist = KN.old_contacts_by_particle(
-            self.row_ptr, self.nbr, self.hist, new_index, self.n)
         large_ids = np.flatnonzero(self.large).astype(np.int64)
         args = (self.x, self.radius, self.large, large_ids, cell_start, cell_atoms,
                 y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
@@ -242,7 +238,8 @@ class Simulation:
         nnz = int(row_ptr[-1])
         nbr = np.empty(nnz, np.int32)
         hist = np.empty((nnz, 3))
-        KN.fill_neighbors(row_ptr, nbr, hist, *args, oc_ptr, oc_other, oc_hist)
+        KN.fill_neighbors(row_ptr, nbr, hist, *args, old_of_new, self.row_ptr, self.nbr,
+                          self.hist)
         self.row_ptr, self.nbr, self.hist = row_ptr, nbr, hist
         self.x_ref = self.x.copy()
         targets = np.linspace(0, nnz, self.nthreads + 1)
@@ -253,7 +250,7 @@ class Simulation:
 
     def _neighbours_due(self) -> bool:
         d2 = KN.max_displacement_sq(self.x, self.x_ref, self.box.length_x_m,
-                                    self.box.length_z_m)
+                                    self.box.length_z_m, self.nthreads)
         return d2 > (0.5 * self.skin) ** 2
 
     # ----------------------------------------------------------------- forces

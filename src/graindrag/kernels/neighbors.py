@@ -13,9 +13,10 @@ particle's row.  A pair is listed when ``|x_i - x_j| < r_i + r_j + skin``
 (minimum image).
 
 Tangential history (3 floats per listed pair, the displacement of i relative
-to j) is carried across rebuilds through a per-particle table of the old
-touching contacts: pair (a, b) with history h appears as (b, +h) under a and
-(a, -h) under b, so a pair keeps its history whichever row it lands in.
+to j) is carried across rebuilds: each new pair looks itself up in the old list,
+in the old rows of both of its particles (negating the history when the pair
+was stored the other way round), so a pair keeps its history whichever row it
+lands in after a re-sort.  Pairs not touching carry zero history.
 """
 
 from __future__ import annotations
@@ -48,18 +49,21 @@ def wrap_periodic(x, image, lx, lz):
 
 
 @njit(parallel=True, cache=True)
-def max_displacement_sq(x, x_ref, lx, lz):
+def max_displacement_sq(x, x_ref, lx, lz, nchunk):
     """Largest squared displacement (minimum image) since the last build."""
     n = x.shape[0]
-    best = np.zeros(n)
-    for i in prange(n):
-        dx = x[i, 0] - x_ref[i, 0]
-        dx -= lx * round(dx / lx)
-        dy = x[i, 1] - x_ref[i, 1]
-        dz = x[i, 2] - x_ref[i, 2]
-        dz -= lz * round(dz / lz)
-        best[i] = dx * dx + dy * dy + dz * dz
-    return best.max() if n > 0 else 0.0
+    best = np.zeros(nchunk)
+    for c in prange(nchunk):
+        m = 0.0
+        for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+            dx = x[i, 0] - x_ref[i, 0]
+            dx -= lx * round(dx / lx)
+            dy = x[i, 1] - x_ref[i, 1]
+            dz = x[i, 2] - x_ref[i, 2]
+            dz -= lz * round(dz / lz)
+            m = max(m, dx * dx + dy * dy + dz * dz)
+        best[c] = m
+    return best.max()
 
 
 @njit(cache=True)
@@ -97,40 +101,18 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     return cell_start, cell_atoms, cell_of
 
 
-@njit(cache=True)
-def old_contacts_by_particle(row_ptr, nbr, hist, new_index, n):
-    """Table of touching contacts (nonzero history) keyed by new particle index."""
-    nrow = row_ptr.shape[0] - 1
-    counts = np.zeros(n + 1, np.int64)
-    for i in range(nrow):
-        for k in range(row_ptr[i], row_ptr[i + 1]):
-            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
-                counts[new_index[i] + 1] += 1
-                counts[new_index[nbr[k]] + 1] += 1
-    for a in range(n):
-        counts[a + 1] += counts[a]
-    ptr = counts.copy()
-    other = np.empty(counts[n], np.int64)
-    h = np.empty((counts[n], 3))
-    fill = counts[:n].copy()
-    for i in range(nrow):
-        for k in range(row_ptr[i], row_ptr[i + 1]):
-            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
-                a = new_index[i]
-                b = new_index[nbr[k]]
-                p = fill[a]
-                other[p] = b
-                h[p, 0] = hist[k, 0]
-                h[p, 1] = hist[k, 1]
-                h[p, 2] = hist[k, 2]
-                fill[a] += 1
-                p = fill[b]
-                other[p] = a
-                h[p, 0] = -hist[k, 0]
-                h[p, 1] = -hist[k, 1]
-                h[p, 2] = -hist[k, 2]
-                fill[b] += 1
-    return ptr, other, h
+@njit(inline="always")
+def _old_history(i, j, old_of_new, old_ptr, old_nbr, old_hist):
+    """History of pair (i, j) (new indices) in the old list, seen from i; zeros if absent."""
+    oi = old_of_new[i]
+    oj = old_of_new[j]
+    for q in range(old_ptr[oi], old_ptr[oi + 1]):
+        if old_nbr[q] == oj:
+            return old_hist[q, 0], old_hist[q, 1], old_hist[q, 2]
+    for q in range(old_ptr[oj], old_ptr[oj + 1]):
+        if old_nbr[q] == oi:
+            return -old_hist[q, 0], -old_hist[q, 1], -old_hist[q, 2]
+    return 0.0, 0.0, 0.0
 
 
 @njit(inline="always")
@@ -148,7 +130,7 @@ def _axis_range(lo, hi, ncell, periodic):
 @njit(inline="always")
 def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atoms,
               y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
-              nbr, hist, oc_ptr, oc_other, oc_hist):
+              nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
     """Count (fill=False) or write (fill=True) the neighbours of row i."""
     xi = x[i, 0]
     yi = x[i, 1]
@@ -209,15 +191,8 @@ def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atom
                         if fill:
                             k = start + count
                             nbr[k] = j
-                            hist[k, 0] = 0.0
-                            hist[k, 1] = 0.0
-                            hist[k, 2] = 0.0
-                            for q in range(oc_ptr[i], oc_ptr[i + 1]):
-                                if oc_other[q] == j:
-                                    hist[k, 0] = oc_hist[q, 0]
-                                    hist[k, 1] = oc_hist[q, 1]
-                                    hist[k, 2] = oc_hist[q, 2]
-                                    break
+                            hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(
+                                i, j, old_of_new, old_ptr, old_nbr, old_hist)
                         count += 1
     # large-large pairs, in the row of the smaller index
     if large[i]:
@@ -235,15 +210,8 @@ def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atom
                 if fill:
                     k = start + count
                     nbr[k] = j
-                    hist[k, 0] = 0.0
-                    hist[k, 1] = 0.0
-                    hist[k, 2] = 0.0
-                    for q2 in range(oc_ptr[i], oc_ptr[i + 1]):
-                        if oc_other[q2] == j:
-                            hist[k, 0] = oc_hist[q2, 0]
-                            hist[k, 1] = oc_hist[q2, 1]
-                            hist[k, 2] = oc_hist[q2, 2]
-                            break
+                    hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(
+                        i, j, old_of_new, old_ptr, old_nbr, old_hist)
                 count += 1
     return count
 
@@ -257,11 +225,11 @@ def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
     dummy_i = np.empty(0, np.int32)
     dummy_h = np.empty((0, 3))
     dummy_p = np.zeros(1, np.int64)
-    dummy_o = np.empty(0, np.int64)
     for i in prange(n):
         counts[i + 1] = _scan_row(i, False, 0, x, radius, large, large_ids, cell_start,
                                   cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                                  rmax_small, dummy_i, dummy_h, dummy_p, dummy_o, dummy_h)
+                                  rmax_small, dummy_i, dummy_h, dummy_p, dummy_p, dummy_i,
+                                  dummy_h)
     for i in range(n):
         counts[i + 1] += counts[i]
     return counts
@@ -270,13 +238,17 @@ def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
 @njit(parallel=True, cache=True)
 def fill_neighbors(row_ptr, nbr, hist, x, radius, large, large_ids, cell_start, cell_atoms,
                    y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
-                   oc_ptr, oc_other, oc_hist):
-    """Write the half list into ``nbr`` and carry the old histories into ``hist``."""
+                   old_of_new, old_ptr, old_nbr, old_hist):
+    """Write the half list into ``nbr`` and carry the old histories into ``hist``.
+
+    ``old_of_new[i]`` is the index particle i had when the old list
+    (``old_ptr``, ``old_nbr``, ``old_hist``) was built.
+    """
     n = x.shape[0]
     for i in prange(n):
         _scan_row(i, True, row_ptr[i], x, radius, large, large_ids, cell_start, cell_atoms,
                   y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
-                  nbr, hist, oc_ptr, oc_other, oc_hist)
+                  nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
 
 
 @njit(cache=True)

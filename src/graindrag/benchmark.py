@@ -1,0 +1,198 @@
+"""Engine benchmark: graindrag on all cores against LAMMPS with 1 and 2 MPI ranks.
+
+Usage:  graindrag bench [--sizes 20000 150000 500000] [--out bench/results/engine.json]
+   or:  python bench/engine.py ...
+
+For each size, on the identical state, interleaved in one run:
+  * rest: a settled dense bed (thesis grain, dt = 1e-5 s), no list rebuilds;
+  * flow: a bed in mid-pour (grains raining onto the bed), with list rebuilds.
+Beds larger than the tile (about 20,000 grains, poured and settled once and
+cached under bench/results/) are made by tiling it across the periodic x and z.
+
+graindrag runs in a child process so that its peak memory can be measured:
+bytes per particle = (peak RSS - RSS after imports and kernel compilation) / N.
+LAMMPS runs the same deck as graindrag.lammps_bridge writes for the side-by-side
+test (gran/hooke/history, granular floor, nve/sphere) with ``mpirun -np 1|2``;
+its time is the "Loop time" of the timed ``run`` after a warm-up ``run``.
+Figures: particle-steps per second, and the ratio graindrag / LAMMPS(2 ranks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+D = 1.2e-3
+R = 0.5 * D
+TILE_D = 32  # tile footprint, grain diameters
+DT = 1e-5
+
+
+def tile_states(cache: Path):
+    """(settled tile, mid-pour tile) as npz files, made once and cached."""
+    import graindrag as gd
+
+    rest, flow = cache / "tile_rest.npz", cache / "tile_flow.npz"
+    if rest.exists() and flow.exists():
+        return rest, flow
+    cache.mkdir(parents=True, exist_ok=True)
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=TILE_D * D, length_z_m=TILE_D * D)
+    rng = np.random.default_rng(2026)
+    pos = gd.cubic_lattice(box, R, 1.1 * D, 24)
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape))
+    sim = gd.Simulation(st, box, [m], DT)
+    print(f"pouring the {sim.n}-grain tile ...", flush=True)
+    sim.run(4000)
+    save(flow, sim)
+    for _ in range(100):
+        sim.run(1000)
+        d = sim.diagnostics()
+        if d["kinetic_translational_J"] / sim.n < 1e-9 * st.mass_kg[0] * 9.81 * D:
+            break
+    print(f"tile settled after {sim.step_count} steps", flush=True)
+    save(rest, sim)
+    return rest, flow
+
+
+def save(path, sim):
+    s = sim.state
+    np.savez(path, x=s.position_m, v=s.velocity_m_per_s, w=s.omega_rad_per_s,
+             lx=sim.box.length_x_m, lz=sim.box.length_z_m)
+
+
+def tiled(path, n_target):
+    """State arrays of the tile repeated a x c times (a * c * N_tile ~ n_target)."""
+    t = np.load(path)
+    n = len(t["x"])
+    k = max(1, round(n_target / n))
+    a = int(np.ceil(np.sqrt(k)))
+    while k % a:
+        a -= 1
+    c = k // a
+    lx, lz = float(t["lx"]), float(t["lz"])
+    shifts = [(i * lx, 0.0, j * lz) for i in range(a) for j in range(c)]
+    x = np.vstack([t["x"] + s for s in shifts])
+    return x, np.tile(t["v"], (k, 1)), np.tile(t["w"], (k, 1)), a * lx, c * lz
+
+
+CHILD = r'''
+import json, resource, sys, time, numpy as np, psutil
+import graindrag as gd
+args = json.loads(sys.argv[1])
+m = gd.thesis_grain()
+# compile / load cached kernels on a tiny bed first: the baseline includes them
+tb = gd.Box(length_x_m=8e-3, length_z_m=8e-3)
+p = gd.cubic_lattice(tb, 6e-4, 1.3e-3, 2)
+gd.Simulation(gd.State.spheres(p, 6e-4, [m]), tb, [m], 1e-5).run(20)
+base = psutil.Process().memory_info().rss
+d = np.load(args["state"])
+box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
+st = gd.State.spheres(d["x"], 6e-4, [m], velocity_m_per_s=d["v"], omega_rad_per_s=d["w"])
+del d
+sim = gd.Simulation(st, box, [m], 1e-5)
+del st
+sim.run(args["warmup"])
+b0 = sim.n_builds
+t0 = time.perf_counter()
+sim.run(args["steps"])
+el = time.perf_counter() - t0
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
+                      bytes_per_particle=(peak - base) / sim.n, threads=sim.nthreads)))
+'''
+
+
+def run_graindrag(state_npz, steps, warmup):
+    out = subprocess.run([sys.executable, "-c", CHILD,
+                          json.dumps(dict(state=str(state_npz), steps=steps, warmup=warmup))],
+                         check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def run_lammps(state_npz, steps, warmup, ranks, workdir):
+    import graindrag as gd
+    from graindrag import lammps_bridge as lb
+
+    d = np.load(state_npz)
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
+    st = gd.State.spheres(d["x"], R, [m], velocity_m_per_s=d["v"], omega_rad_per_s=d["w"])
+    sim = gd.Simulation(st, box, [m], DT)
+    data = Path(workdir) / "bed.data"
+    if not data.exists():
+        lb.write_data_file(data, sim)
+    deck = lb.input_deck(sim, str(data), warmup)
+    deck.append(f"run {steps}")
+    deck_path = Path(workdir) / "in.bench"
+    deck_path.write_text("\n".join(deck) + "\n")
+    loops = lb.run_mpi(deck_path, ranks, Path(workdir) / f"log.{ranks}")
+    return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[20000, 150000, 500000])
+    ap.add_argument("--particle-steps", type=float, default=5e7,
+                    help="timed particle-steps per run (steps = this / N, 50..2000)")
+    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--out", type=Path, default=Path("bench/results/engine.json"))
+    args = ap.parse_args(argv)
+    rest_tile, flow_tile = tile_states(args.out.parent)
+    import graindrag as gd
+
+    rows = []
+    for n_target in args.sizes:
+        steps = int(min(2000, max(50, args.particle_steps / n_target)))
+        for case, tile in (("rest", rest_tile), ("flow", flow_tile)):
+            with tempfile.TemporaryDirectory() as tmp:
+                x, v, w, lx, lz = tiled(tile, n_target)
+                state = Path(tmp) / "state.npz"
+                np.savez(state, x=x, v=v, w=w, lx=lx, lz=lz)
+                n = len(x)
+                row = dict(size=n, case=case, steps=steps)
+                g = run_graindrag(state, steps, warmup=20)
+                row["graindrag_pstep_per_s"] = n * steps / g["seconds"]
+                row["graindrag_threads"] = g["threads"]
+                row["graindrag_builds"] = g["builds"]
+                row["graindrag_bytes_per_particle"] = g["bytes_per_particle"]
+                for r in args.ranks:
+                    lm = run_lammps(state, steps, 20, r, tmp)
+                    row[f"lammps_{r}_pstep_per_s"] = n * steps / lm["seconds"]
+                if 2 in args.ranks:
+                    row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
+                                                / row["lammps_2_pstep_per_s"])
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+    meta = dict(machine=platform.node(), processor=platform.processor() or platform.machine(),
+                cpus=os.cpu_count(), python=platform.python_version(),
+                graindrag=gd.__version__, date=time.strftime("%Y-%m-%d %H:%M"), dt_s=DT)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(dict(meta=meta, rows=rows), indent=2))
+    os.replace(tmp, args.out)
+    print_table(rows)
+
+
+def print_table(rows):
+    print(f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "
+          f"{'LAMMPS-2':>11} {'ratio':>6} {'B/part':>7}")
+    for r in rows:
+        print(f"{r['size']:>8} {r['case']:>5} {r['steps']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
+              f"{r.get('lammps_1_pstep_per_s', float('nan')):>11.3e} "
+              f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} "
+              f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
+              f"{r['graindrag_bytes_per_particle']:>7.0f}")
+
+
+if __name__ == "__main__":
+    main()

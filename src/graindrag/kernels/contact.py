@@ -60,14 +60,14 @@ def hooke_history_law(
 ):
     """Force on body i and the new tangential history for one touching contact.
 
-    Returns ``(fx, fy, fz, torx, tory, torz, h0, h1, h2, fn)``: the force on i (N),
+    Returns ``(fx, fy, fz, torx, tory, torz, h0, h1, h2, r)``: the force on i (N),
     ``tor = n x F_t`` (N; the torque on i is ``-r_i * tor``), the updated history
-    (m) and the magnitude of the normal force (N).  The caller guarantees
+    (m) and the centre distance r (m).  The caller guarantees
     ``rsq < radsum**2``.
     """
     r = math.sqrt(rsq)
     rinv = 1.0 / r
-    rsqinv = 1.0 / rsq
+    rsqinv = rinv * rinv
 
     # normal and tangential parts of the relative velocity
     vnnr = vrx * delx + vry * dely + vrz * delz
@@ -100,7 +100,7 @@ def hooke_history_law(
         h0 += vtrx * dt
         h1 += vtry * dt
         h2 += vtrz * dt
-    shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+    shrmag_sq = h0 * h0 + h1 * h1 + h2 * h2
     if update:
         rsht = (h0 * delx + h1 * dely + h2 * delz) * rsqinv
         h0 -= rsht * delx
@@ -113,12 +113,13 @@ def hooke_history_law(
     fs2 = -(kt * h1 + eta_t * vtry)
     fs3 = -(kt * h2 + eta_t * vtrz)
 
-    # Coulomb cap with the spring rescaled on slip
-    fs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+    # Coulomb cap with the spring rescaled on slip (squares compared: no sqrt
+    # unless the contact slides)
+    fs_sq = fs1 * fs1 + fs2 * fs2 + fs3 * fs3
     fn = mu * abs(ccel * r)
-    if fs > fn:
-        if shrmag != 0.0:
-            scale = fn / fs
+    if fs_sq > fn * fn:
+        if shrmag_sq != 0.0:
+            scale = fn / math.sqrt(fs_sq)
             h0 = scale * (h0 + eta_t * vtrx / kt) - eta_t * vtrx / kt
             h1 = scale * (h1 + eta_t * vtry / kt) - eta_t * vtry / kt
             h2 = scale * (h2 + eta_t * vtrz / kt) - eta_t * vtrz / kt
@@ -136,7 +137,7 @@ def hooke_history_law(
     torx = rinv * (dely * fs3 - delz * fs2)
     tory = rinv * (delz * fs1 - delx * fs3)
     torz = rinv * (delx * fs2 - dely * fs1)
-    return fx, fy, fz, torx, tory, torz, h0, h1, h2, abs(ccel * r)
+    return fx, fy, fz, torx, tory, torz, h0, h1, h2, r
 
 
-contact_law = njit(inline="always", cache=True)(hooke_history_law)
+contact_law = njit(inline="always", cache=True, error_model="numpy")(hooke_history_law)

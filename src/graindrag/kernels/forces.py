@@ -24,7 +24,11 @@ from numba import njit, prange
 from graindrag.kernels.contact import contact_law
 
 
-@njit(parallel=True, cache=True)
+# no nnan/ninf: the blow-up checks must still see NaN and inf
+FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chunk_rows,
                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, no_attraction, dt, update,
                 fbuf, tbuf, stats):
@@ -68,14 +72,15 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
                 rj = radius[j]
                 radsum = ri + rj
                 if rsq >= radsum * radsum:
-                    hist[k, 0] = 0.0
-                    hist[k, 1] = 0.0
-                    hist[k, 2] = 0.0
+                    if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                        hist[k, 0] = 0.0
+                        hist[k, 1] = 0.0
+                        hist[k, 2] = 0.0
                     continue
                 ncontact += 1
                 sj = species[j]
                 meff = 1.0 / (imi + inv_mass[j])
-                fx, fy, fz, tx, ty, tz, h0, h1, h2, fn = contact_law(
+                fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
                     delx, dely, delz, rsq, radsum,
                     v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
                     ri * omega[i, 0] + rj * omega[j, 0],
@@ -99,7 +104,7 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
                 tb[j, 0] -= rj * tx
                 tb[j, 1] -= rj * ty
                 tb[j, 2] -= rj * tz
-                ov = (radsum - np.sqrt(rsq)) / min(ri, rj)
+                ov = (radsum - r) / min(ri, rj)
                 if ov > worst:
                     worst = ov
                     wi = i
@@ -128,7 +133,7 @@ def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t
         floor_hist[i, 2] = 0.0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     si = species[i]
-    fx, fy, fz, tx, ty, tz, h0, h1, h2, fn = contact_law(
+    fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
         0.0, y, 0.0, y * y, ri,
         v[i, 0], v[i, 1], v[i, 2],
         ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
@@ -141,7 +146,7 @@ def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t
     return True, fx, fy, fz, -ri * tx, -ri * ty, -ri * tz, (ri - y) / ri
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, floor_on,
                   floor_species, kn_t, kt_t, zeta_t, xt_t, mu_t, no_attraction, floor_hist,
                   dt, update, gx, gy, gz, floor_force, floor_stats):

@@ -201,7 +201,7 @@ class Simulation:
         lx, lz = self.box.length_x_m, self.box.length_z_m
         ncx = max(1, int(lx // cutoff))
         ncz = max(1, int(lz // cutoff))
-        ys = self.x[~self.large, 1] if (~self.large).any() else self.x[:, 1]
+        ys = self.x[:, 1]
         y0 = float(ys.min()) - cutoff if ys.size else 0.0
         y1 = float(ys.max()) + cutoff if ys.size else 1.0
         cy = cutoff
@@ -249,8 +249,7 @@ class Simulation:
         self.n_builds += 1
 
     def _neighbours_due(self) -> bool:
-        d2 = KN.max_displacement_sq(self.x, self.x_ref, self.box.length_x_m,
-                                    self.box.length_z_m, self.nthreads)
+        d2 = KN.max_displacement_sq(self.x, self.x_ref, self.nthreads)
         return d2 > (0.5 * self.skin) ** 2
 
     # ----------------------------------------------------------------- forces

@@ -120,9 +120,11 @@ def hooke_history_law(
     if fs_sq > fn * fn:
         if shrmag_sq != 0.0:
             scale = fn / math.sqrt(fs_sq)
-            h0 = scale * (h0 + eta_t * vtrx / kt) - eta_t * vtrx / kt
-            h1 = scale * (h1 + eta_t * vtry / kt) - eta_t * vtry / kt
-            h2 = scale * (h2 + eta_t * vtrz / kt) - eta_t * vtrz / kt
+            # xi = scale (xi + eta_t v_tr / kt) - eta_t v_tr / kt
+            c = (scale - 1.0) * eta_t / kt
+            h0 = scale * h0 + c * vtrx
+            h1 = scale * h1 + c * vtry
+            h2 = scale * h2 + c * vtrz
             fs1 *= scale
             fs2 *= scale
             fs3 *= scale

@@ -49,18 +49,20 @@ def wrap_periodic(x, image, lx, lz):
 
 
 @njit(parallel=True, cache=True)
-def max_displacement_sq(x, x_ref, lx, lz, nchunk):
-    """Largest squared displacement (minimum image) since the last build."""
+def max_displacement_sq(x, x_ref, nchunk):
+    """Largest squared displacement since the last build.
+
+    Positions are wrapped only at builds, so the plain difference is the
+    displacement.
+    """
     n = x.shape[0]
     best = np.zeros(nchunk)
     for c in prange(nchunk):
         m = 0.0
         for i in range(c * n // nchunk, (c + 1) * n // nchunk):
             dx = x[i, 0] - x_ref[i, 0]
-            dx -= lx * round(dx / lx)
             dy = x[i, 1] - x_ref[i, 1]
             dz = x[i, 2] - x_ref[i, 2]
-            dz -= lz * round(dz / lz)
             m = max(m, dx * dx + dy * dy + dz * dz)
         best[c] = m
     return best.max()
@@ -128,91 +130,109 @@ def _axis_range(lo, hi, ncell, periodic):
 
 
 @njit(inline="always")
+def _wrap(c, n):
+    """c into [0, n) for |c| within a period or so (integer modulo is slow)."""
+    while c < 0:
+        c += n
+    while c >= n:
+        c -= n
+    return c
+
+
+@njit(inline="always")
+def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k,
+              nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
+    """1 if j is within r_i + r_j + skin of i (written at k when filling), else 0."""
+    dx = xi - x[j, 0]
+    if dx > 0.5 * lx:
+        dx -= lx
+    elif dx < -0.5 * lx:
+        dx += lx
+    dy = yi - x[j, 1]
+    dz = zi - x[j, 2]
+    if dz > 0.5 * lz:
+        dz -= lz
+    elif dz < -0.5 * lz:
+        dz += lz
+    cut = ri + radius[j] + skin
+    if dx * dx + dy * dy + dz * dz >= cut * cut:
+        return 0
+    if fill:
+        nbr[k] = j
+        hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(i, j, old_of_new, old_ptr, old_nbr,
+                                                          old_hist)
+    return 1
+
+
+@njit(inline="always")
 def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atoms,
               y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
               nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
-    """Count (fill=False) or write (fill=True) the neighbours of row i."""
+    """Count (fill=False) or write (fill=True) the neighbours of row i.
+
+    A small particle scans its own cell (partners of higher index) and, when the
+    grid has at least 3 cells along x and z, the 13 cells of the forward half
+    shell (each neighbouring cell pair is then examined once); on a narrower grid
+    it scans all 27 cells and keeps partners of higher index.  A large particle
+    scans every cell its reach overlaps, then the other large particles.
+    """
     xi = x[i, 0]
     yi = x[i, 1]
     zi = x[i, 2]
     ri = radius[i]
-    hx = 0.5 * lx
-    hz = 0.5 * lz
     count = 0
-    reach = ri + rmax_small + skin
-    if large[i]:
-        ax0 = int(math.floor((xi - reach) / cx))
-        ax1 = int(math.floor((xi + reach) / cx))
-        ay0 = int(math.floor((yi - reach - y0) / cy))
-        ay1 = int(math.floor((yi + reach - y0) / cy))
-        az0 = int(math.floor((zi - reach) / cz))
-        az1 = int(math.floor((zi + reach) / cz))
-    else:
+    if not large[i]:
         ix = min(max(int(xi / cx), 0), ncx - 1)
         iy = min(max(int((yi - y0) / cy), 0), ncy - 1)
         iz = min(max(int(zi / cz), 0), ncz - 1)
-        ax0 = ix - 1
-        ax1 = ix + 1
-        ay0 = iy - 1
-        ay1 = iy + 1
-        az0 = iz - 1
-        az1 = iz + 1
-    fx0, nxr, wx = _axis_range(ax0, ax1, ncx, True)
-    fy0, nyr, wy = _axis_range(ay0, ay1, ncy, False)
-    fz0, nzr, wz = _axis_range(az0, az1, ncz, True)
+        half = ncx >= 3 and ncz >= 3
+        for oy in range(0 if half else -1, 2):
+            cyi = iy + oy
+            if cyi < 0 or cyi >= ncy:
+                continue
+            for oz in range(-1, 2):
+                if (half and oy == 0 and oz < 0) or (ncz < 3 and oz == -1) or (ncz == 1 and oz == 1):
+                    continue
+                czi = _wrap(iz + oz, ncz)
+                for ox in range(-1, 2):
+                    if half and oy == 0 and oz == 0 and ox < 0:
+                        continue
+                    if (ncx < 3 and ox == -1) or (ncx == 1 and ox == 1):
+                        continue  # fewer than 3 cells along x: each cell once
+                    cell = (cyi * ncz + czi) * ncx + _wrap(ix + ox, ncx)
+                    own = oy == 0 and oz == 0 and ox == 0
+                    for p in range(cell_start[cell], cell_start[cell + 1]):
+                        j = cell_atoms[p]
+                        if (own or not half) and j <= i:
+                            continue
+                        count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
+                                           start + count, nbr, hist, old_of_new, old_ptr,
+                                           old_nbr, old_hist)
+        return count
+    reach = ri + rmax_small + skin
+    fx0, nxr, wx = _axis_range(int(math.floor((xi - reach) / cx)),
+                               int(math.floor((xi + reach) / cx)), ncx, True)
+    fy0, nyr, wy = _axis_range(int(math.floor((yi - reach - y0) / cy)),
+                               int(math.floor((yi + reach - y0) / cy)), ncy, False)
+    fz0, nzr, wz = _axis_range(int(math.floor((zi - reach) / cz)),
+                               int(math.floor((zi + reach) / cz)), ncz, True)
     for b in range(nyr):
         cyi = fy0 + b
         for c in range(nzr):
-            czi = fz0 + c
-            if wz:
-                czi = czi % ncz
+            czi = _wrap(fz0 + c, ncz) if wz else fz0 + c
             for a in range(nxr):
-                cxi = fx0 + a
-                if wx:
-                    cxi = cxi % ncx
+                cxi = _wrap(fx0 + a, ncx) if wx else fx0 + a
                 cell = (cyi * ncz + czi) * ncx + cxi
                 for p in range(cell_start[cell], cell_start[cell + 1]):
-                    j = cell_atoms[p]
-                    if not large[i] and j <= i:
-                        continue
-                    dx = xi - x[j, 0]
-                    if dx > hx:
-                        dx -= lx
-                    elif dx < -hx:
-                        dx += lx
-                    dy = yi - x[j, 1]
-                    dz = zi - x[j, 2]
-                    if dz > hz:
-                        dz -= lz
-                    elif dz < -hz:
-                        dz += lz
-                    cut = ri + radius[j] + skin
-                    if dx * dx + dy * dy + dz * dz < cut * cut:
-                        if fill:
-                            k = start + count
-                            nbr[k] = j
-                            hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(
-                                i, j, old_of_new, old_ptr, old_nbr, old_hist)
-                        count += 1
-    # large-large pairs, in the row of the smaller index
-    if large[i]:
-        for q in range(large_ids.shape[0]):
-            j = large_ids[q]
-            if j <= i:
-                continue
-            dx = xi - x[j, 0]
-            dx -= lx * round(dx / lx)
-            dy = yi - x[j, 1]
-            dz = zi - x[j, 2]
-            dz -= lz * round(dz / lz)
-            cut = ri + radius[j] + skin
-            if dx * dx + dy * dy + dz * dz < cut * cut:
-                if fill:
-                    k = start + count
-                    nbr[k] = j
-                    hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(
-                        i, j, old_of_new, old_ptr, old_nbr, old_hist)
-                count += 1
+                    count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz,
+                                       skin, fill, start + count, nbr, hist, old_of_new,
+                                       old_ptr, old_nbr, old_hist)
+    for q in range(large_ids.shape[0]):  # large-large, in the row of the smaller index
+        j = large_ids[q]
+        if j > i:
+            count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
+                               start + count, nbr, hist, old_of_new, old_ptr, old_nbr,
+                               old_hist)
     return count
 
 

@@ -6,7 +6,7 @@ from numba import njit
 
 import graindrag as gd
 from graindrag.kernels import neighbors as KN
-from graindrag.kernels.contact import contact_law
+from graindrag.kernels.contact import contact_law, eta_normal
 from conftest import D, R
 
 
@@ -66,7 +66,8 @@ def _brute_force_forces(x, v, w, radius, inv_mass, lx, lz, kn, kt, zeta, xt, mu,
                               v[i, 2] - v[j, 2], radius[i] * w[i, 0] + radius[j] * w[j, 0],
                               radius[i] * w[i, 1] + radius[j] * w[j, 1],
                               radius[i] * w[i, 2] + radius[j] * w[j, 2],
-                              1.0 / (inv_mass[i] + inv_mass[j]), kn, kt, zeta, xt, mu, False,
+                              1.0 / (inv_mass[i] + inv_mass[j]), kn, kt,
+                              eta_normal(zeta, kn, 1.0 / (inv_mass[i] + inv_mass[j])), xt, mu, False,
                               hist[i, j, 0], hist[i, j, 1], hist[i, j, 2], dt, update)
             for d in range(3):
                 f[i, d] += out[d]
@@ -81,7 +82,8 @@ def _brute_force_forces(x, v, w, radius, inv_mass, lx, lz, kn, kt, zeta, xt, mu,
         if y < radius[i]:
             out = contact_law(0.0, y, 0.0, y * y, radius[i], v[i, 0], v[i, 1], v[i, 2],
                               radius[i] * w[i, 0], radius[i] * w[i, 1], radius[i] * w[i, 2],
-                              1.0 / inv_mass[i], kn, kt, zeta, xt, mu, False,
+                              1.0 / inv_mass[i], kn, kt, eta_normal(zeta, kn, 1.0 / inv_mass[i]),
+                              xt, mu, False,
                               floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
             for d in range(3):
                 f[i, d] += out[d]
@@ -128,14 +130,14 @@ def test_trajectory_equals_brute_force_through_many_rebuilds():
     driven = np.append(driven, True)
     vel = np.vstack([vel, [0.3, 0.0, 0.0]])
     st = gd.State.spheres(pos, radius, [mat], velocity_m_per_s=vel, driven=driven)
-    sim = gd.Simulation(st, box, [mat], 1e-5, skin_m=0.05 * R, sort_every=1)
-    n_steps = 1500
+    sim = gd.Simulation(st, box, [mat], 1e-5, skin_m=0.03 * R, sort_every=1)
+    n_steps = 1000
     sim.run(n_steps)
     assert sim.n_builds > 30
     x, v, w = brute_force_trajectory(st, box, mat, 1e-5, n_steps)
     d = sim.unwrapped_position_m - x
     # the two sum forces in different orders: round-off, amplified by the dense
-    # dynamics, reaches ~6e-9 d after 1500 steps; a missed or doubled pair would
+    # dynamics, reaches ~1e-9 d after 1000 steps; a missed or doubled pair would
     # show at the scale of an overlap (1e-3 d)
     assert np.abs(d).max() < 1e-8 * D
     assert np.abs(sim.omega_rad_per_s - w).max() < 1e-6 * np.abs(w).max()

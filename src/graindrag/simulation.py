@@ -139,6 +139,7 @@ class Simulation:
                                   f"({2 * (largest + self.rmax_small + self.skin):.4g} m)")
 
         self.contact_report = self._check_time_step(integrator)
+        self.meff_t, self.etan_t = self._uniform_pair_tables()
 
         self.nthreads = numba.get_num_threads()
         self.fbuf = np.zeros((self.nthreads, n, 3))
@@ -194,6 +195,34 @@ class Simulation:
                           f"(t_c = {worst['contact_time_s']:.3g} s) with only "
                           f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=3)
         return worst or {}
+
+    def _uniform_pair_tables(self):
+        """meff and eta_n per species pair where every free particle pair shares them.
+
+        Computed with the kernels' own operations, so the values are identical to
+        what a kernel would compute per contact; 0 marks pairs without one value.
+        """
+        from graindrag.kernels.contact import damping_coefficient
+
+        s = self.table.kn.shape[0]
+        meff_t = np.zeros((s, s))
+        etan_t = np.zeros((s, s))
+        inv = {}
+        free = ~self.driven
+        for a in range(s - 1):
+            ims = self.inv_mass[free & (self.species == a)]
+            if ims.size and np.all(ims == ims[0]):
+                inv[a] = float(ims[0])
+        for a, ia in inv.items():
+            for b, ib in inv.items():
+                meff_t[a, b] = 1.0 / (ia + ib)
+                etan_t[a, b] = damping_coefficient(self.table.zeta[a, b], self.table.kn[a, b],
+                                                   meff_t[a, b])
+            f = self.table.floor_species
+            meff_t[a, f] = 1.0 / ia
+            etan_t[a, f] = damping_coefficient(self.table.zeta[a, f], self.table.kn[a, f],
+                                               meff_t[a, f])
+        return meff_t, etan_t
 
     # ------------------------------------------------------------- neighbours
     def _grid(self):
@@ -258,11 +287,13 @@ class Simulation:
         KF.pair_forces(self.x, self.v, self.omega, self.radius, self.inv_mass, self.species,
                        self.row_ptr, self.nbr, self.hist, self.chunk_rows,
                        self.box.length_x_m, self.box.length_z_m, kn, kt, zeta, xt, mu,
-                       self.no_attraction, self.dt, update, self.fbuf, self.tbuf, self.stats)
+                       self.meff_t, self.etan_t, self.no_attraction, self.dt, update, self.fbuf,
+                       self.tbuf, self.stats)
         g = self.gravity
         KF.finish_forces(self.fbuf, self.tbuf, self.f, self.tau, self.x, self.v, self.omega,
                          self.radius, self.inv_mass, self.species, self.box.floor,
-                         self.table.floor_species, kn, kt, zeta, xt, mu, self.no_attraction,
+                         self.table.floor_species, kn, kt, zeta, xt, mu, self.meff_t,
+                         self.etan_t, self.no_attraction,
                          self.floor_hist, self.dt, update, g[0], g[1], g[2],
                          self.floor_force, self.floor_overlap)
 

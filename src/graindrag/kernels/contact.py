@@ -15,8 +15,10 @@ wr          r_i omega_i + r_j omega_j, m rad/s (r_i omega_i for the floor)
 meff        m_i m_j / (m_i + m_j), kg; the other body's mass when one is
             driven or is the floor
 kn, kt      normal and tangential spring stiffness, N/m
-zeta        normal damping ratio, from the restitution e:
-            zeta = -ln e / sqrt(pi^2 + ln^2 e)
+eta_n       normal damping coefficient, N s/m: eta_n = 2 zeta sqrt(kn meff) with
+            the damping ratio zeta = -ln e / sqrt(pi^2 + ln^2 e) from the
+            restitution e (the caller computes it, or takes it from a table
+            when every pair of two species has the same meff)
 xt          tangential / normal damping ratio: eta_t = xt * eta_n
 mu          Coulomb friction coefficient
 =========== ===============================================================
@@ -55,7 +57,7 @@ from numba import njit
 def hooke_history_law(
     delx, dely, delz, rsq, radsum,
     vrx, vry, vrz, wrx, wry, wrz,
-    meff, kn, kt, zeta, xt, mu, no_attraction,
+    meff, kn, kt, eta_n, xt, mu, no_attraction,
     h0, h1, h2, dt, update,
 ):
     """Force on body i and the new tangential history for one touching contact.
@@ -83,8 +85,7 @@ def hooke_history_law(
     wy = wry * rinv
     wz = wrz * rinv
 
-    # normal force: spring + dashpot, eta_n from the damping ratio
-    eta_n = 2.0 * zeta * math.sqrt(kn * meff)
+    # normal force: spring + dashpot
     damp = eta_n * vnnr * rsqinv
     ccel = kn * (radsum - r) * rinv - damp
     if no_attraction and ccel < 0.0:
@@ -143,3 +144,11 @@ def hooke_history_law(
 
 
 contact_law = njit(inline="always", cache=True, error_model="numpy")(hooke_history_law)
+
+
+def damping_coefficient(zeta, kn, meff):
+    """eta_n = 2 zeta sqrt(kn meff), N s/m."""
+    return 2.0 * zeta * math.sqrt(kn * meff)
+
+
+eta_normal = njit(inline="always", cache=True, error_model="numpy")(damping_coefficient)

@@ -9,7 +9,10 @@ not depend on thread timing).  ``finish_forces`` then sums the buffers into
 and gravity for each particle in the same pass.
 
 Contact parameters come from tables indexed by species, shape (S + 1, S + 1);
-the last index is the floor.  ``inv_mass`` is zero for driven bodies, so that
+the last index is the floor.  ``meff_t[a, b] > 0`` marks species pairs whose free
+particles all have the same effective mass; their meff and eta_n are then read
+from ``meff_t`` and ``etan_t`` instead of being computed per contact (a square
+root and a division saved; the values are bit-identical).  ``inv_mass`` is zero for driven bodies, so that
 meff is the other body's mass (as LAMMPS does for frozen atoms).
 
 ``stats[c]`` receives per chunk: number of touching pairs, the largest overlap
@@ -21,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import contact_law
+from graindrag.kernels.contact import contact_law, eta_normal
 
 
 # no nnan/ninf: the blow-up checks must still see NaN and inf
@@ -30,8 +33,8 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chunk_rows,
-                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, no_attraction, dt, update,
-                fbuf, tbuf, stats):
+                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
+                update, fbuf, tbuf, stats):
     nchunk = chunk_rows.shape[0] - 1
     hx = 0.5 * lx
     hz = 0.5 * lz
@@ -79,15 +82,21 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
                     continue
                 ncontact += 1
                 sj = species[j]
-                meff = 1.0 / (imi + inv_mass[j])
+                imj = inv_mass[j]
+                kn = kn_t[si, sj]
+                meff = meff_t[si, sj]
+                if meff > 0.0 and imi != 0.0 and imj != 0.0:
+                    eta_n = etan_t[si, sj]
+                else:
+                    meff = 1.0 / (imi + imj)
+                    eta_n = eta_normal(zeta_t[si, sj], kn, meff)
                 fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
                     delx, dely, delz, rsq, radsum,
                     v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
                     ri * omega[i, 0] + rj * omega[j, 0],
                     ri * omega[i, 1] + rj * omega[j, 1],
                     ri * omega[i, 2] + rj * omega[j, 2],
-                    meff, kn_t[si, sj], kt_t[si, sj], zeta_t[si, sj], xt_t[si, sj],
-                    mu_t[si, sj], no_attraction, hist[k, 0], hist[k, 1], hist[k, 2],
+                    meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction, hist[k, 0], hist[k, 1], hist[k, 2],
                     dt, update)
                 hist[k, 0] = h0
                 hist[k, 1] = h1
@@ -123,7 +132,7 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
 
 @njit(inline="always")
 def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t, kt_t,
-                  zeta_t, xt_t, mu_t, no_attraction, floor_hist, dt, update):
+                  zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist, dt, update):
     """Contact of particle i with the floor y = 0 (the floor is fixed, meff = m_i)."""
     ri = radius[i]
     y = x[i, 1]
@@ -133,13 +142,19 @@ def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t
         floor_hist[i, 2] = 0.0
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     si = species[i]
+    kn = kn_t[si, floor_species]
+    meff = meff_t[si, floor_species]
+    if meff > 0.0:
+        eta_n = etan_t[si, floor_species]
+    else:
+        meff = 1.0 / inv_mass[i]
+        eta_n = eta_normal(zeta_t[si, floor_species], kn, meff)
     fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
         0.0, y, 0.0, y * y, ri,
         v[i, 0], v[i, 1], v[i, 2],
         ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
-        1.0 / inv_mass[i], kn_t[si, floor_species], kt_t[si, floor_species],
-        zeta_t[si, floor_species], xt_t[si, floor_species], mu_t[si, floor_species],
-        no_attraction, floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
+        meff, kn, kt_t[si, floor_species], eta_n, xt_t[si, floor_species],
+        mu_t[si, floor_species], no_attraction, floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
     floor_hist[i, 0] = h0
     floor_hist[i, 1] = h1
     floor_hist[i, 2] = h2
@@ -148,8 +163,8 @@ def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, floor_on,
-                  floor_species, kn_t, kt_t, zeta_t, xt_t, mu_t, no_attraction, floor_hist,
-                  dt, update, gx, gy, gz, floor_force, floor_stats):
+                  floor_species, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction,
+                  floor_hist, dt, update, gx, gy, gz, floor_force, floor_stats):
     """f = sum of chunk buffers + floor + gravity; buffers are zeroed.
 
     ``floor_force[i]`` receives the floor's force on i (N), ``floor_stats[i]`` the
@@ -184,7 +199,7 @@ def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, fl
         if floor_on:
             touch, fx, fy, fz, tx, ty, tz, ov = floor_contact(
                 i, x, v, omega, radius, inv_mass, species, floor_species, kn_t, kt_t,
-                zeta_t, xt_t, mu_t, no_attraction, floor_hist, dt, update)
+                zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist, dt, update)
             if touch:
                 sx += fx
                 sy += fy

@@ -154,13 +154,19 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k,
         dz -= lz
     elif dz < -0.5 * lz:
         dz += lz
-    cut = ri + radius[j] + skin
-    if dx * dx + dy * dy + dz * dz >= cut * cut:
+    rs = ri + radius[j]
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 >= (rs + skin) * (rs + skin):
         return 0
     if fill:
         nbr[k] = j
-        hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(i, j, old_of_new, old_ptr, old_nbr,
-                                                          old_hist)
+        if d2 < rs * rs:  # only touching pairs carry history
+            hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(i, j, old_of_new, old_ptr,
+                                                              old_nbr, old_hist)
+        else:
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
     return 1
 
 

@@ -119,9 +119,10 @@ class Simulation:
         self.image = np.zeros((n, 3), dtype=np.int32)
         self.f = np.zeros((n, 3))
         self.tau = np.zeros((n, 3))
-        self.floor_force = np.zeros((n, 3))
-        self.floor_overlap = np.zeros(n)
-        self.floor_hist = np.zeros((n, 3))
+        self.floor_idx = np.zeros(0, np.int64)   # particles near the floor (compact)
+        self.floor_force = np.zeros((0, 3))
+        self.floor_overlap = np.zeros(0)
+        self.floor_hist = np.zeros((0, 3))
 
         rmin = float(self.radius.min()) if n else 1.0
         self.large = self.radius > large_radius_factor * rmin
@@ -148,7 +149,7 @@ class Simulation:
         self.row_ptr = np.zeros(n + 1, np.int64)
         self.nbr = np.zeros(0, np.int32)
         self.hist = np.zeros((0, 3))
-        self.x_ref = self.x.copy()
+        self.x_ref = self.x.astype(np.float32)
         self.last_sort_step = None
         self.n_builds = 0
 
@@ -243,8 +244,7 @@ class Simulation:
 
     def _permute(self, perm):
         for name in ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
-                     "inv_inertia", "ids", "image", "f", "tau", "floor_hist", "large",
-                     "floor_force", "floor_overlap"):
+                     "inv_inertia", "ids", "image", "f", "tau", "large"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         self.integrator.permute(perm)
 
@@ -255,11 +255,16 @@ class Simulation:
         cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
                                                      ncx, ncy, ncz)
         old_of_new = np.arange(self.n, dtype=np.int64)
+        new_floor_of_old = self.floor_idx
         if self.last_sort_step is None or self.step_count - self.last_sort_step >= self.sort_every:
             old_of_new = np.concatenate([cell_atoms, np.flatnonzero(self.large)])
             self._permute(old_of_new)
+            new_of_old = np.empty(self.n, np.int64)
+            new_of_old[old_of_new] = np.arange(self.n)
+            new_floor_of_old = new_of_old[self.floor_idx]
             cell_atoms = np.arange(cell_atoms.shape[0], dtype=np.int64)
             self.last_sort_step = self.step_count
+        self._rebuild_floor_list(new_floor_of_old)
         large_ids = np.flatnonzero(self.large).astype(np.int64)
         args = (self.x, self.radius, self.large, large_ids, cell_start, cell_atoms,
                 y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
@@ -270,16 +275,33 @@ class Simulation:
         KN.fill_neighbors(row_ptr, nbr, hist, *args, old_of_new, self.row_ptr, self.nbr,
                           self.hist)
         self.row_ptr, self.nbr, self.hist = row_ptr, nbr, hist
-        self.x_ref = self.x.copy()
+        self.x_ref = self.x.astype(np.float32)  # enough to measure displacements of skin/2
         targets = np.linspace(0, nnz, self.nthreads + 1)
         chunk = np.searchsorted(row_ptr, targets, side="left").astype(np.int64)
         chunk[0], chunk[-1] = 0, self.n
         self.chunk_rows = np.maximum.accumulate(chunk)
+        self.coord_scale = float(np.abs(self.x).max()) if self.n else 0.0
         self.n_builds += 1
+
+    def _rebuild_floor_list(self, old_slots_new_index):
+        """List the free particles within r + skin of the floor; carry their histories."""
+        if not self.box.floor:
+            return
+        near = np.flatnonzero((self.x[:, 1] < self.radius + self.skin) & (self.inv_mass > 0))
+        slot = np.full(self.n, -1, np.int32)
+        slot[old_slots_new_index] = np.arange(old_slots_new_index.shape[0], dtype=np.int32)
+        s = slot[near]
+        hist = np.zeros((near.shape[0], 3))
+        hist[s >= 0] = self.floor_hist[s[s >= 0]]
+        self.floor_idx, self.floor_hist = near, hist
+        self.floor_force = np.zeros((near.shape[0], 3))
+        self.floor_overlap = np.zeros(near.shape[0])
 
     def _neighbours_due(self) -> bool:
         d2 = KN.max_displacement_sq(self.x, self.x_ref, self.nthreads)
-        return d2 > (0.5 * self.skin) ** 2
+        # x_ref is float32: allow for its rounding (relative 6e-8 of the coordinates)
+        margin = 1.2e-7 * self.coord_scale
+        return d2 > (0.5 * self.skin - margin) ** 2
 
     # ----------------------------------------------------------------- forces
     def _compute_forces(self, update: bool):
@@ -290,12 +312,13 @@ class Simulation:
                        self.meff_t, self.etan_t, self.no_attraction, self.dt, update, self.fbuf,
                        self.tbuf, self.stats)
         g = self.gravity
-        KF.finish_forces(self.fbuf, self.tbuf, self.f, self.tau, self.x, self.v, self.omega,
-                         self.radius, self.inv_mass, self.species, self.box.floor,
-                         self.table.floor_species, kn, kt, zeta, xt, mu, self.meff_t,
-                         self.etan_t, self.no_attraction,
-                         self.floor_hist, self.dt, update, g[0], g[1], g[2],
-                         self.floor_force, self.floor_overlap)
+        KF.finish_forces(self.fbuf, self.tbuf, self.f, self.tau, self.inv_mass, g[0], g[1], g[2])
+        if self.floor_idx.shape[0]:
+            KF.floor_forces(self.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
+                            self.radius, self.inv_mass, self.species, self.table.floor_species,
+                            kn, kt, zeta, xt, mu, self.meff_t, self.etan_t, self.no_attraction,
+                            self.floor_hist, self.dt, update, self.floor_force,
+                            self.floor_overlap)
 
     # ------------------------------------------------------------------- step
     def prescribe(self, particle_ids, motion):
@@ -355,9 +378,9 @@ class Simulation:
                                    f"overlap {worst:.3g} of the smaller radius with particle "
                                    f"{int(self.ids[int(self.stats[c, 3])])} exceeds "
                                    f"max_overlap_fraction {self.max_overlap_fraction}")
-        k = int(np.argmax(self.floor_overlap)) if self.n else 0
-        if self.n and self.floor_overlap[k] > self.max_overlap_fraction:
-            raise SimulationBlowUp(self.step_count, int(self.ids[k]),
+        k = int(np.argmax(self.floor_overlap)) if self.floor_overlap.size else 0
+        if self.floor_overlap.size and self.floor_overlap[k] > self.max_overlap_fraction:
+            raise SimulationBlowUp(self.step_count, int(self.ids[self.floor_idx[k]]),
                                    f"floor overlap {self.floor_overlap[k]:.3g} of the radius "
                                    f"exceeds max_overlap_fraction {self.max_overlap_fraction}")
 
@@ -401,8 +424,10 @@ class Simulation:
 
     @property
     def floor_force_N(self):
-        """Force of the floor on each particle."""
-        return self._by_id(self.floor_force)
+        """Force of the floor on each particle, by particle id."""
+        full = np.zeros((self.n, 3))
+        full[self.floor_idx] = self.floor_force
+        return self._by_id(full)
 
     @property
     def state(self) -> State:
@@ -430,7 +455,8 @@ class Simulation:
             contacts=int(self.stats[:, 0].sum()),
             floor_contacts=int(np.count_nonzero(self.floor_overlap)),
             max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
-            max_floor_overlap_fraction=float(self.floor_overlap.max()) if self.n else 0.0,
+            max_floor_overlap_fraction=(float(self.floor_overlap.max())
+                                        if self.floor_overlap.size else 0.0),
             neighbour_builds=self.n_builds,
             pairs_listed=int(self.row_ptr[-1]),
         )

@@ -5,8 +5,8 @@ count, one per thread.  Each chunk adds the forces and torques it produces into
 its own buffer ``fbuf[c]`` / ``tbuf[c]`` (no two threads ever write the same
 memory, so the reaction pass is race-free and the sum order is fixed: results do
 not depend on thread timing).  ``finish_forces`` then sums the buffers into
-``f`` and ``tau`` (zeroing them for the next step) and adds the floor contact
-and gravity for each particle in the same pass.
+``f`` and ``tau`` (zeroing them for the next step) and adds gravity;
+``floor_forces`` adds the floor contacts of the few particles near the floor.
 
 Contact parameters come from tables indexed by species, shape (S + 1, S + 1);
 the last index is the floor.  ``meff_t[a, b] > 0`` marks species pairs whose free
@@ -130,46 +130,9 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
         stats[c, 3] = wj
 
 
-@njit(inline="always")
-def floor_contact(i, x, v, omega, radius, inv_mass, species, floor_species, kn_t, kt_t,
-                  zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist, dt, update):
-    """Contact of particle i with the floor y = 0 (the floor is fixed, meff = m_i)."""
-    ri = radius[i]
-    y = x[i, 1]
-    if y >= ri or inv_mass[i] == 0.0:
-        floor_hist[i, 0] = 0.0
-        floor_hist[i, 1] = 0.0
-        floor_hist[i, 2] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    si = species[i]
-    kn = kn_t[si, floor_species]
-    meff = meff_t[si, floor_species]
-    if meff > 0.0:
-        eta_n = etan_t[si, floor_species]
-    else:
-        meff = 1.0 / inv_mass[i]
-        eta_n = eta_normal(zeta_t[si, floor_species], kn, meff)
-    fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
-        0.0, y, 0.0, y * y, ri,
-        v[i, 0], v[i, 1], v[i, 2],
-        ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
-        meff, kn, kt_t[si, floor_species], eta_n, xt_t[si, floor_species],
-        mu_t[si, floor_species], no_attraction, floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
-    floor_hist[i, 0] = h0
-    floor_hist[i, 1] = h1
-    floor_hist[i, 2] = h2
-    return True, fx, fy, fz, -ri * tx, -ri * ty, -ri * tz, (ri - y) / ri
-
-
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, floor_on,
-                  floor_species, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction,
-                  floor_hist, dt, update, gx, gy, gz, floor_force, floor_stats):
-    """f = sum of chunk buffers + floor + gravity; buffers are zeroed.
-
-    ``floor_force[i]`` receives the floor's force on i (N), ``floor_stats[i]`` the
-    floor overlap as a fraction of r_i (0 without contact).
-    """
+def finish_forces(fbuf, tbuf, f, tau, inv_mass, gx, gy, gz):
+    """f = sum of the chunk buffers + gravity (none on driven bodies); buffers zeroed."""
     nchunk = fbuf.shape[0]
     n = f.shape[0]
     for i in prange(n):
@@ -192,25 +155,6 @@ def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, fl
             tbuf[c, i, 0] = 0.0
             tbuf[c, i, 1] = 0.0
             tbuf[c, i, 2] = 0.0
-        floor_stats[i] = 0.0
-        floor_force[i, 0] = 0.0
-        floor_force[i, 1] = 0.0
-        floor_force[i, 2] = 0.0
-        if floor_on:
-            touch, fx, fy, fz, tx, ty, tz, ov = floor_contact(
-                i, x, v, omega, radius, inv_mass, species, floor_species, kn_t, kt_t,
-                zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist, dt, update)
-            if touch:
-                sx += fx
-                sy += fy
-                sz += fz
-                qx += tx
-                qy += ty
-                qz += tz
-                floor_force[i, 0] = fx
-                floor_force[i, 1] = fy
-                floor_force[i, 2] = fz
-                floor_stats[i] = ov
         if inv_mass[i] != 0.0:
             m = 1.0 / inv_mass[i]
             sx += m * gx
@@ -222,6 +166,60 @@ def finish_forces(fbuf, tbuf, f, tau, x, v, omega, radius, inv_mass, species, fl
         tau[i, 0] = qx
         tau[i, 1] = qy
         tau[i, 2] = qz
+
+
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
+def floor_forces(floor_idx, f, tau, x, v, omega, radius, inv_mass, species, floor_species,
+                 kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist,
+                 dt, update, floor_force, floor_overlap):
+    """Contacts with the floor y = 0 of the particles listed near it (meff = m_i).
+
+    ``floor_idx`` lists the free particles within r + skin of the floor at the last
+    neighbour build (only they can touch it before the next); slot s holds the
+    tangential history, the floor's force on the particle (N) and the overlap as
+    a fraction of the radius (0 without contact).
+    """
+    for s in prange(floor_idx.shape[0]):
+        i = floor_idx[s]
+        ri = radius[i]
+        y = x[i, 1]
+        if y >= ri:
+            floor_hist[s, 0] = 0.0
+            floor_hist[s, 1] = 0.0
+            floor_hist[s, 2] = 0.0
+            floor_force[s, 0] = 0.0
+            floor_force[s, 1] = 0.0
+            floor_force[s, 2] = 0.0
+            floor_overlap[s] = 0.0
+            continue
+        si = species[i]
+        kn = kn_t[si, floor_species]
+        meff = meff_t[si, floor_species]
+        if meff > 0.0:
+            eta_n = etan_t[si, floor_species]
+        else:
+            meff = 1.0 / inv_mass[i]
+            eta_n = eta_normal(zeta_t[si, floor_species], kn, meff)
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
+            0.0, y, 0.0, y * y, ri,
+            v[i, 0], v[i, 1], v[i, 2],
+            ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
+            meff, kn, kt_t[si, floor_species], eta_n, xt_t[si, floor_species],
+            mu_t[si, floor_species], no_attraction, floor_hist[s, 0], floor_hist[s, 1],
+            floor_hist[s, 2], dt, update)
+        floor_hist[s, 0] = h0
+        floor_hist[s, 1] = h1
+        floor_hist[s, 2] = h2
+        floor_force[s, 0] = fx
+        floor_force[s, 1] = fy
+        floor_force[s, 2] = fz
+        floor_overlap[s] = (ri - y) / ri
+        f[i, 0] += fx
+        f[i, 1] += fy
+        f[i, 2] += fz
+        tau[i, 0] -= ri * tx
+        tau[i, 1] -= ri * ty
+        tau[i, 2] -= ri * tz
 
 
 @njit(parallel=True, cache=True)

@@ -10,7 +10,8 @@ Beds larger than the tile (about 20,000 grains, poured and settled once and
 cached under bench/results/) are made by tiling it across the periodic x and z.
 
 graindrag runs in a child process so that its peak memory can be measured:
-bytes per particle = (peak RSS - RSS after imports and kernel compilation) / N.
+bytes per particle = (peak RSS - RSS after imports, kernel compilation and the
+input State) / N, i.e. what the engine itself adds for a bed the user holds.
 LAMMPS runs the same deck as graindrag.lammps_bridge writes for the side-by-side
 test (gran/hooke/history, granular floor, nve/sphere) with ``mpirun -np 1|2``;
 its time is the "Loop time" of the timed ``run`` after a warm-up ``run``.
@@ -94,11 +95,11 @@ m = gd.thesis_grain()
 tb = gd.Box(length_x_m=8e-3, length_z_m=8e-3)
 p = gd.cubic_lattice(tb, 6e-4, 1.3e-3, 2)
 gd.Simulation(gd.State.spheres(p, 6e-4, [m]), tb, [m], 1e-5).run(20)
-base = psutil.Process().memory_info().rss
 d = np.load(args["state"])
 box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
 st = gd.State.spheres(d["x"], 6e-4, [m], velocity_m_per_s=d["v"], omega_rad_per_s=d["w"])
 del d
+base = psutil.Process().memory_info().rss  # the user's State is not the engine's memory
 sim = gd.Simulation(st, box, [m], 1e-5)
 del st
 sim.run(args["warmup"])
@@ -145,6 +146,8 @@ def main(argv=None):
     ap.add_argument("--particle-steps", type=float, default=5e7,
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="interleaved repetitions; the median of each engine is reported")
     ap.add_argument("--out", type=Path, default=Path("bench/results/engine.json"))
     args = ap.parse_args(argv)
     rest_tile, flow_tile = tile_states(args.out.parent)
@@ -159,15 +162,19 @@ def main(argv=None):
                 state = Path(tmp) / "state.npz"
                 np.savez(state, x=x, v=v, w=w, lx=lx, lz=lz)
                 n = len(x)
-                row = dict(size=n, case=case, steps=steps)
-                g = run_graindrag(state, steps, warmup=20)
-                row["graindrag_pstep_per_s"] = n * steps / g["seconds"]
+                row = dict(size=n, case=case, steps=steps, repeats=args.repeats)
+                times = {"graindrag": [], **{f"lammps_{r}": [] for r in args.ranks}}
+                for _ in range(args.repeats):  # interleaved: graindrag, LAMMPS 1, LAMMPS 2, ...
+                    g = run_graindrag(state, steps, warmup=20)
+                    times["graindrag"].append(g["seconds"])
+                    for r in args.ranks:
+                        times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
+                for name, ts in times.items():
+                    row[f"{name}_pstep_per_s"] = n * steps / float(np.median(ts))
+                    row[f"{name}_seconds"] = ts
                 row["graindrag_threads"] = g["threads"]
                 row["graindrag_builds"] = g["builds"]
                 row["graindrag_bytes_per_particle"] = g["bytes_per_particle"]
-                for r in args.ranks:
-                    lm = run_lammps(state, steps, 20, r, tmp)
-                    row[f"lammps_{r}_pstep_per_s"] = n * steps / lm["seconds"]
                 if 2 in args.ranks:
                     row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
                                                 / row["lammps_2_pstep_per_s"])

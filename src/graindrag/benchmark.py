@@ -87,7 +87,7 @@ def tiled(path, n_target):
 
 
 CHILD = r'''
-import json, resource, sys, time, numpy as np, psutil
+import json, sys, time, numpy as np, psutil
 import graindrag as gd
 args = json.loads(sys.argv[1])
 m = gd.thesis_grain()
@@ -107,7 +107,8 @@ b0 = sim.n_builds
 t0 = time.perf_counter()
 sim.run(args["steps"])
 el = time.perf_counter() - t0
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+# VmHWM: this process's own peak (ru_maxrss would include the parent's RSS at fork)
+peak = int([l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]) * 1024
 print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
                       bytes_per_particle=(peak - base) / sim.n, threads=sim.nthreads)))
 '''

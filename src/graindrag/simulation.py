@@ -98,6 +98,7 @@ class Simulation:
         self.gravity = g
         self.no_attraction = bool(no_attraction)
         self.sort_every = sort_every
+        self.sort_block = 4
         self.max_overlap_fraction = float(max_overlap_fraction)
         self.check_every = check_every
         self.step_count = 0
@@ -247,6 +248,7 @@ class Simulation:
                      "inv_inertia", "ids", "image", "f", "tau", "large"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         self.integrator.permute(perm)
+        self._inv = None
 
     def _rebuild(self):
         lx, lz = self.box.length_x_m, self.box.length_z_m
@@ -257,12 +259,15 @@ class Simulation:
         old_of_new = np.arange(self.n, dtype=np.int64)
         new_floor_of_old = self.floor_idx
         if self.last_sort_step is None or self.step_count - self.last_sort_step >= self.sort_every:
-            old_of_new = np.concatenate([cell_atoms, np.flatnonzero(self.large)])
+            order = KN.blocked_order(self.x, self.large, y0, cx, cy, cz, ncx, ncy, ncz,
+                                     self.sort_block)
+            old_of_new = np.concatenate([order, np.flatnonzero(self.large)])
             self._permute(old_of_new)
             new_of_old = np.empty(self.n, np.int64)
             new_of_old[old_of_new] = np.arange(self.n)
             new_floor_of_old = new_of_old[self.floor_idx]
-            cell_atoms = np.arange(cell_atoms.shape[0], dtype=np.int64)
+            cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
+                                                         ncx, ncy, ncz)
             self.last_sort_step = self.step_count
         self._rebuild_floor_list(new_floor_of_old)
         large_ids = np.flatnonzero(self.large).astype(np.int64)
@@ -386,9 +391,12 @@ class Simulation:
 
     # ---------------------------------------------------------------- readers
     def _index_of(self):
-        inv = np.empty(self.n, np.int64)
-        inv[self.ids] = np.arange(self.n)
-        return inv
+        """Internal index of each particle id (cached until the next re-sort)."""
+        if getattr(self, "_inv", None) is None:
+            inv = np.empty(self.n, np.int64)
+            inv[self.ids] = np.arange(self.n)
+            self._inv = inv
+        return self._inv
 
     def _by_id(self, arr):
         out = np.empty_like(arr)

@@ -103,6 +103,45 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     return cell_start, cell_atoms, cell_of
 
 
+@njit(cache=True)
+def blocked_order(x, large, y0, cx, cy, cz, ncx, ncy, ncz, block):
+    """Order of the small particles for a spatial re-sort (counting sort).
+
+    Cells are grouped in columns of ``block`` x ``block`` cells in x and z; columns
+    come one after the other, and inside a column cells go layer by layer in y.
+    Neighbours above a particle are then about block^2 cells further on in
+    memory (instead of a whole x-z layer), which keeps a pair's partners in cache
+    for beds of any footprint.
+    """
+    n = x.shape[0]
+    nbx = (ncx + block - 1) // block
+    nbz = (ncz + block - 1) // block
+    bb = block * block
+    nkey = nbx * nbz * ncy * bb
+    key = np.empty(n, np.int64)
+    counts = np.zeros(nkey + 1, np.int64)
+    for i in range(n):
+        if large[i]:
+            key[i] = -1
+            continue
+        ix = min(max(int(x[i, 0] / cx), 0), ncx - 1)
+        iy = min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1)
+        iz = min(max(int(x[i, 2] / cz), 0), ncz - 1)
+        k = (((iz // block) * nbx + ix // block) * ncy + iy) * bb + (iz % block) * block \
+            + ix % block
+        key[i] = k
+        counts[k + 1] += 1
+    for k in range(nkey):
+        counts[k + 1] += counts[k]
+    order = np.empty(counts[nkey], np.int64)
+    for i in range(n):
+        k = key[i]
+        if k >= 0:
+            order[counts[k]] = i
+            counts[k] += 1
+    return order
+
+
 @njit(inline="always")
 def _old_history(i, j, old_of_new, old_ptr, old_nbr, old_hist):
     """History of pair (i, j) (new indices) in the old list, seen from i; zeros if absent."""

@@ -165,3 +165,28 @@ def test_periodic_box_equals_explicit_images():
     got = big.unwrapped_position_m
     for k, s in enumerate(shifts):
         assert np.abs(got[k * n:(k + 1) * n] - s - ref).max() < 1e-10 * D
+
+
+def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room():
+    mat = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    rng = np.random.default_rng(7)
+    pos = gd.cubic_lattice(box, R, 1.01 * D, 5)
+    st = gd.State.spheres(pos, R, [mat], velocity_m_per_s=rng.normal(0, 0.1, pos.shape))
+    sim = gd.Simulation(st, box, [mat], 1e-5)
+    sim.run(500)
+    y0, cx, cy, cz, ncx, ncy, ncz = sim._grid()
+    cs, ca, _ = KN.bin_particles(sim.x, sim.large, y0, cx, cy, cz, ncx, ncy, ncz)
+    args = (sim.x, sim.radius, sim.large, np.flatnonzero(sim.large), cs, ca, y0, cx, cy, cz,
+            ncx, ncy, ncz, box.length_x_m, box.length_z_m, sim.skin, sim.rmax_small)
+    old = (np.arange(sim.n), sim.row_ptr, sim.nbr, sim.hist)
+    row_ptr = KN.count_neighbors(*args)
+    nbr = np.empty(row_ptr[-1], np.int32)
+    hist = np.empty((row_ptr[-1], 3))
+    KN.fill_neighbors(row_ptr, nbr, hist, *args, *old)
+    one = sim._build_one_pass(args, old)
+    assert one is not None
+    assert np.array_equal(one[0], row_ptr) and np.array_equal(one[1], nbr)
+    assert np.array_equal(one[2], hist) and np.count_nonzero(hist) > 100
+    sim.row_ptr = np.zeros_like(sim.row_ptr)  # pretend the last list was empty: no room
+    assert sim._build_one_pass(args, old) is None

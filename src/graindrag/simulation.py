@@ -273,13 +273,17 @@ class Simulation:
         large_ids = np.flatnonzero(self.large).astype(np.int64)
         args = (self.x, self.radius, self.large, large_ids, cell_start, cell_atoms,
                 y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
-        row_ptr = KN.count_neighbors(*args)
-        nnz = int(row_ptr[-1])
-        nbr = np.empty(nnz, np.int32)
-        hist = np.empty((nnz, 3))
-        KN.fill_neighbors(row_ptr, nbr, hist, *args, old_of_new, self.row_ptr, self.nbr,
-                          self.hist)
-        self.row_ptr, self.nbr, self.hist = row_ptr, nbr, hist
+        old = (old_of_new, self.row_ptr, self.nbr, self.hist)
+        built = self._build_one_pass(args, old) if self.n_builds else None
+        if built is None:  # first build, or a chunk ran out of room: count, then fill
+            row_ptr = KN.count_neighbors(*args)
+            nnz = int(row_ptr[-1])
+            nbr = np.empty(nnz, np.int32)
+            hist = np.empty((nnz, 3))
+            KN.fill_neighbors(row_ptr, nbr, hist, *args, *old)
+            built = row_ptr, nbr, hist
+        self.row_ptr, self.nbr, self.hist = built
+        row_ptr, nnz = self.row_ptr, int(self.row_ptr[-1])
         self.x_ref = self.x.astype(np.float32)  # enough to measure displacements of skin/2
         targets = np.linspace(0, nnz, self.nthreads + 1)
         chunk = np.searchsorted(row_ptr, targets, side="left").astype(np.int64)
@@ -287,6 +291,29 @@ class Simulation:
         self.chunk_rows = np.maximum.accumulate(chunk)
         self.coord_scale = float(np.abs(self.x).max()) if self.n else 0.0
         self.n_builds += 1
+
+    def _build_one_pass(self, args, old):
+        """Neighbour list in one scan, each thread's rows written into room sized from
+        the last list (25 % slack), then closed up; None if some room was too small."""
+        n, t = self.n, self.nthreads
+        chunk_rows = np.linspace(0, n, t + 1).astype(np.int64)
+        room = (1.25 * self.row_ptr[-1] * np.diff(chunk_rows) / max(n, 1)).astype(np.int64) + 256
+        base = np.concatenate([[0], np.cumsum(room)])
+        nbr = np.empty(int(base[-1]), np.int32)
+        hist = np.empty((int(base[-1]), 3))
+        row_len = np.empty(n, np.int64)
+        used = KN.fill_neighbors_chunked(chunk_rows, base, row_len, nbr, hist, *args, *old)
+        if np.any(used > room):
+            return None
+        at = int(used[0])
+        for c in range(1, t):  # close the gaps between the threads' blocks
+            b, u = int(base[c]), int(used[c])
+            nbr[at:at + u] = nbr[b:b + u]
+            hist[at:at + u] = hist[b:b + u]
+            at += u
+        row_ptr = np.zeros(n + 1, np.int64)
+        np.cumsum(row_len, out=row_ptr[1:])
+        return row_ptr, nbr[:at], hist[:at]
 
     def _rebuild_floor_list(self, old_slots_new_index):
         """List the free particles within r + skin of the floor; carry their histories."""

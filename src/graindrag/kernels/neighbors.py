@@ -179,9 +179,9 @@ def _wrap(c, n):
 
 
 @njit(inline="always")
-def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k,
+def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit,
               nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
-    """1 if j is within r_i + r_j + skin of i (written at k when filling), else 0."""
+    """1 if j is within r_i + r_j + skin of i (written at k < limit when filling), else 0."""
     dx = xi - x[j, 0]
     if dx > 0.5 * lx:
         dx -= lx
@@ -197,7 +197,7 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k,
     d2 = dx * dx + dy * dy + dz * dz
     if d2 >= (rs + skin) * (rs + skin):
         return 0
-    if fill:
+    if fill and k < limit:
         nbr[k] = j
         if d2 < rs * rs:  # only touching pairs carry history
             hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(i, j, old_of_new, old_ptr,
@@ -210,10 +210,10 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k,
 
 
 @njit(inline="always")
-def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atoms,
+def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, cell_atoms,
               y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
               nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
-    """Count (fill=False) or write (fill=True) the neighbours of row i.
+    """Count (fill=False) or write (fill=True, below index ``limit``) the neighbours of row i.
 
     A small particle scans its own cell (partners of higher index) and, when the
     grid has at least 3 cells along x and z, the 13 cells of the forward half
@@ -251,7 +251,7 @@ def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atom
                         if (own or not half) and j <= i:
                             continue
                         count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                                           start + count, nbr, hist, old_of_new, old_ptr,
+                                           start + count, limit, nbr, hist, old_of_new, old_ptr,
                                            old_nbr, old_hist)
         return count
     reach = ri + rmax_small + skin
@@ -270,13 +270,13 @@ def _scan_row(i, fill, start, x, radius, large, large_ids, cell_start, cell_atom
                 cell = (cyi * ncz + czi) * ncx + cxi
                 for p in range(cell_start[cell], cell_start[cell + 1]):
                     count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz,
-                                       skin, fill, start + count, nbr, hist, old_of_new,
+                                       skin, fill, start + count, limit, nbr, hist, old_of_new,
                                        old_ptr, old_nbr, old_hist)
     for q in range(large_ids.shape[0]):  # large-large, in the row of the smaller index
         j = large_ids[q]
         if j > i:
             count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                               start + count, nbr, hist, old_of_new, old_ptr, old_nbr,
+                               start + count, limit, nbr, hist, old_of_new, old_ptr, old_nbr,
                                old_hist)
     return count
 
@@ -291,7 +291,7 @@ def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
     dummy_h = np.empty((0, 3))
     dummy_p = np.zeros(1, np.int64)
     for i in prange(n):
-        counts[i + 1] = _scan_row(i, False, 0, x, radius, large, large_ids, cell_start,
+        counts[i + 1] = _scan_row(i, False, 0, 0, x, radius, large, large_ids, cell_start,
                                   cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
                                   rmax_small, dummy_i, dummy_h, dummy_p, dummy_p, dummy_i,
                                   dummy_h)
@@ -311,9 +311,33 @@ def fill_neighbors(row_ptr, nbr, hist, x, radius, large, large_ids, cell_start, 
     """
     n = x.shape[0]
     for i in prange(n):
-        _scan_row(i, True, row_ptr[i], x, radius, large, large_ids, cell_start, cell_atoms,
+        _scan_row(i, True, row_ptr[i], row_ptr[i + 1], x, radius, large, large_ids, cell_start, cell_atoms,
                   y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
                   nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
+
+
+@njit(parallel=True, cache=True)
+def fill_neighbors_chunked(chunk_rows, base, row_len, nbr, hist, x, radius, large, large_ids,
+                           cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
+                           rmax_small, old_of_new, old_ptr, old_nbr, old_hist):
+    """One-pass build: chunk c writes its rows from ``base[c]`` on, never at or past
+    ``base[c + 1]``.  Returns the number of entries each chunk needed; where that
+    exceeds its room, the chunk's rows are incomplete and the caller rebuilds with
+    the exact two-pass count and fill.
+    """
+    nchunk = chunk_rows.shape[0] - 1
+    used = np.zeros(nchunk, np.int64)
+    for c in prange(nchunk):
+        k = base[c]
+        limit = base[c + 1]
+        for i in range(chunk_rows[c], chunk_rows[c + 1]):
+            cnt = _scan_row(i, True, k, limit, x, radius, large, large_ids, cell_start,
+                            cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
+                            rmax_small, nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
+            row_len[i] = cnt
+            k += cnt
+        used[c] = k - base[c]
+    return used
 
 
 @njit(cache=True)

@@ -174,7 +174,7 @@ def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room(
     pos = gd.cubic_lattice(box, R, 1.01 * D, 5)
     st = gd.State.spheres(pos, R, [mat], velocity_m_per_s=rng.normal(0, 0.1, pos.shape))
     sim = gd.Simulation(st, box, [mat], 1e-5)
-    sim.run(500)
+    sim.run(4000)  # a bed with lasting contacts
     y0, cx, cy, cz, ncx, ncy, ncz = sim._grid()
     cs, ca, _ = KN.bin_particles(sim.x, sim.large, y0, cx, cy, cz, ncx, ncy, ncz)
     args = (sim.x, sim.radius, sim.large, np.flatnonzero(sim.large), cs, ca, y0, cx, cy, cz,

@@ -55,19 +55,22 @@ def demo(layers: int = typer.Option(8, help="lattice layers poured"),
     typer.echo(f"{sim.n} grains, dt = 1e-5 s, contact time {sim.contact_report['contact_time_s']:.3g} s")
     t0 = time.perf_counter()
     mg_d = st.mass_kg[0] * 9.81 * d
+    settled = False
     with Progress() as bar:
         task = bar.add_task("pouring", total=60)
         for _ in range(60):
             sim.run(1000)
             ke = sim.diagnostics()["kinetic_translational_J"] / sim.n
             bar.update(task, advance=1, description=f"t = {sim.time_s:.2f} s, KE/(m g d) = {ke / mg_d:.1e}")
-            if ke < 1e-8 * mg_d:
+            if ke < 1e-7 * mg_d:
+                settled = True
                 break
     el = time.perf_counter() - t0
     diag = sim.diagnostics()
     weight = st.mass_kg.sum() * 9.81
     top = np.percentile(sim.position_m[:, 1], 99) + d / 2
-    typer.echo(f"settled after {sim.time_s:.2f} s simulated ({el:.1f} s wall, "
+    word = "settled (KE per grain < 1e-7 m g d)" if settled else "not settled"
+    typer.echo(f"{word} after {sim.time_s:.2f} s simulated ({el:.1f} s wall, "
                f"{sim.n * sim.step_count / el:.3g} particle-steps/s)")
     typer.echo(f"free surface ~ {top / d:.1f} d, contacts per grain {2 * diag['contacts'] / sim.n:.2f}, "
                f"floor load / weight = {sim.floor_force_N[:, 1].sum() / weight:.6f}")

@@ -38,13 +38,6 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
     nchunk = chunk_rows.shape[0] - 1
     hx = 0.5 * lx
     hz = 0.5 * lz
-    one_species = kn_t.shape[0] == 2  # one grain species (plus the floor)
-    kn0 = kn_t[0, 0]
-    kt0 = kt_t[0, 0]
-    xt0 = xt_t[0, 0]
-    mu0 = mu_t[0, 0]
-    meff0 = meff_t[0, 0]
-    etan0 = etan_t[0, 0]
     for c in prange(nchunk):
         fb = fbuf[c]
         tb = tbuf[c]
@@ -88,23 +81,12 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
                         hist[k, 2] = 0.0
                     continue
                 ncontact += 1
+                sj = species[j]
                 imj = inv_mass[j]
-                if one_species:  # hoisted parameters, no table look-ups
-                    sj = si
-                    kn = kn0
-                    kt = kt0
-                    xt = xt0
-                    mu = mu0
-                    meff = meff0
-                else:
-                    sj = species[j]
-                    kn = kn_t[si, sj]
-                    kt = kt_t[si, sj]
-                    xt = xt_t[si, sj]
-                    mu = mu_t[si, sj]
-                    meff = meff_t[si, sj]
+                kn = kn_t[si, sj]
+                meff = meff_t[si, sj]
                 if meff > 0.0 and imi != 0.0 and imj != 0.0:
-                    eta_n = etan0 if one_species else etan_t[si, sj]
+                    eta_n = etan_t[si, sj]
                 else:
                     meff = 1.0 / (imi + imj)
                     eta_n = eta_normal(zeta_t[si, sj], kn, meff)
@@ -114,7 +96,7 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
                     ri * omega[i, 0] + rj * omega[j, 0],
                     ri * omega[i, 1] + rj * omega[j, 1],
                     ri * omega[i, 2] + rj * omega[j, 2],
-                    meff, kn, kt, eta_n, xt, mu, no_attraction, hist[k, 0], hist[k, 1], hist[k, 2],
+                    meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction, hist[k, 0], hist[k, 1], hist[k, 2],
                     dt, update)
                 hist[k, 0] = h0
                 hist[k, 1] = h1

@@ -71,7 +71,10 @@ def test_thesis_time_step_drift_is_recorded_and_small(grain, integrator):
     m = grain.density_kg_per_m3 * 4 / 3 * math.pi * R**3
     zeta = gd.damping_ratio(grain.restitution)
     tc = gd.contact_time(grain.stiffness_normal_N_per_m, m / 2, zeta)
-    e, t = collide(grain, integrator, 1e-5, with_floor=False)
+    # head-on: no tangential motion; friction 0 so that the check looks at the normal
+    # mode only (AB4 with friction is refused at 1e-5 s, see test_input_errors...)
+    e, t = collide(grain.model_copy(update={"friction": 0.0}), integrator, 1e-5,
+                   with_floor=False)
     de, dtc = e / grain.restitution - 1, t / tc - 1
     print(f"{integrator} at dt = 1e-5 s: restitution {de:+.2%}, contact time {dtc:+.2%}")
     assert abs(de) < 0.03 and abs(dtc) < 0.03

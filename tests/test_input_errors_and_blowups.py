@@ -97,3 +97,47 @@ def test_non_finite_velocity_stops_with_step_and_particle():
     with pytest.raises(gd.SimulationBlowUp, match="particle id 1") as e:
         sim.run(10)
     assert e.value.step == 5
+
+
+def sheared_pair(integrator, dt, allow=False):
+    """A compressed periodic row of 4 grains (no gravity), its grains nudged sideways.
+
+    Every grain keeps two contacts, so the tangential spring-and-spin mode of the
+    grain pairs is excited and stays excited.
+    """
+    m = gd.thesis_grain()
+    pitch = 2 * R - 0.02 * R
+    box = gd.Box(length_x_m=4 * pitch, length_z_m=20 * D, floor=False)
+    pos = np.array([[(k + 0.5) * pitch, 5 * D, 5 * D] for k in range(4)])
+    rng = np.random.default_rng(0)
+    vel = np.column_stack([np.zeros(4), rng.normal(0, 1e-4, (4, 2))])
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=vel,
+                          omega_rad_per_s=rng.normal(0, 0.1, (4, 3)))
+    return gd.Simulation(st, box, [m], dt, gravity_m_per_s2=(0, 0, 0), integrator=integrator,
+                         allow_unstable_dt=allow, max_overlap_fraction=1.0)
+
+
+def test_ab4_at_thesis_time_step_is_refused_for_the_tangential_mode():
+    """omega_t / omega_n = sqrt(3.5 kt / kn) = 1.75: AB4 at 1e-5 s is unstable (0.47 > 0.41)."""
+    with pytest.raises(gd.ConfigError, match=r"ab4 stability limit .* \(tangential\)"):
+        sheared_pair("ab4", 1e-5)
+    sheared_pair("ab4", 8e-6)        # inside the limit
+    sheared_pair("verlet", 1e-5)     # Verlet's limit is 4x wider
+
+
+def test_bed_settles_with_verlet_but_not_with_ab4_at_the_thesis_time_step():
+    """Measured, and the reason the presets use velocity Verlet (docs/verification.md)."""
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=6 * D, length_z_m=6 * D)
+    rng = np.random.default_rng(0)
+    pos = gd.cubic_lattice(box, R, 1.05 * D, 6)
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.02, pos.shape))
+
+    def ke_after(integrator, dt, t_end=0.6):
+        sim = gd.Simulation(st, box, [m], dt, integrator=integrator, allow_unstable_dt=True,
+                            max_overlap_fraction=1.0)
+        sim.run(int(t_end / dt))
+        return sim.diagnostics()["kinetic_translational_J"] / sim.n / (st.mass_kg[0] * 9.81 * D)
+
+    assert ke_after("verlet", 1e-5) < 1e-6
+    assert ke_after("ab4", 1e-5) > 1e-5

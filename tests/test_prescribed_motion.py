@@ -20,7 +20,8 @@ def test_driven_intruder_follows_constant_acceleration_exactly(integrator):
     st = gd.State.spheres(pos, radius, [m], driven=driven,
                           velocity_m_per_s=np.vstack([rng.normal(0, 0.01, (len(pos) - 1, 3)),
                                                       [[0.0, 0.0, 0.0]]]))
-    sim = gd.Simulation(st, box, [m], 1e-5, integrator=integrator)
+    sim = gd.Simulation(st, box, [m], 1e-5 if integrator == "verlet" else 8e-6,
+                        integrator=integrator)
     k = st.n - 1
     x0, v_i, a = np.array(pos[k]), 0.05, 5.0
 

@@ -141,3 +141,57 @@ def stability_limit(integrator: str, zeta: float) -> float:
 
 def steps_per_contact(dt_s: float, omega0: float, zeta: float) -> float:
     return math.pi / (omega0 * math.sqrt(1.0 - zeta**2)) / dt_s
+
+
+def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") -> dict:
+    """Refuse dt beyond the stability limit of any contact mode; warn when fewer than 10
+    steps resolve the shortest normal contact.
+
+    ``kinds``: (label, stiffness, zeta, mass) for every mode that can occur (see
+    :func:`contact_modes`).
+    Returns the report of the shortest contact.
+    """
+    import warnings
+
+    from graindrag.errors import ConfigError
+
+    worst = None
+    for label, kn, zeta, meff in kinds:
+        zeta = float(zeta)
+        omega0 = math.sqrt(kn / meff)
+        limit = stability_limit(integrator, round(zeta, 12))
+        tc = math.pi / (omega0 * math.sqrt(1.0 - zeta**2))
+        if omega0 * dt_s > limit:
+            raise ConfigError(field, dt_s,
+                              f"beyond the {integrator} stability limit {limit / omega0:.3g} s "
+                              f"for the {label} contact (contact time {tc:.3g} s)")
+        if "(tangential)" in label:  # t_c is the duration of the normal contact
+            continue
+        if worst is None or tc < worst["contact_time_s"]:
+            worst = dict(pair=label, contact_time_s=tc, omega0_rad_per_s=omega0, zeta=zeta,
+                         dt_limit_s=limit / omega0, steps_per_contact=tc / dt_s)
+    if worst is not None and worst["steps_per_contact"] < 10:
+        warnings.warn(f"{field} = {dt_s:g} resolves the {worst['pair']} contact "
+                      f"(t_c = {worst['contact_time_s']:.3g} s) with only "
+                      f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=4)
+    return worst or {}
+
+
+def contact_modes(label, kn, kt, zeta, xt, inv_m_i, inv_m_j, mu=1.0):
+    """The normal and the tangential oscillator of one kind of contact.
+
+    Normal: stiffness kn on m_eff = 1 / (1/m_i + 1/m_j), damping ratio zeta.
+    Tangential (solid spheres, with rotation: r^2 / I = 2.5 / m): stiffness kt on
+    m_t = 1 / (3.5/m_i + 3.5/m_j), damped by eta_t = xt eta_n.  For two equal grains
+    omega_t / omega_n = sqrt(3.5 kt / kn): with the thesis's kt = 700, kn = 800 N/m
+    the tangential mode is the faster one (1.75x).  ``inv_m_j = 0`` for the floor or
+    a driven body.  Without friction (mu = 0) the tangential spring never acts.
+    """
+    meff = 1.0 / (inv_m_i + inv_m_j)
+    eta_n = 2.0 * zeta * math.sqrt(kn * meff)
+    m_t = 1.0 / (3.5 * inv_m_i + 3.5 * inv_m_j)
+    zeta_t = min(xt * eta_n / (2.0 * math.sqrt(kt * m_t)), 0.999)
+    modes = [(f"{label} (normal)", kn, zeta, meff)]
+    if mu > 0:
+        modes.append((f"{label} (tangential)", kt, zeta_t, m_t))
+    return modes

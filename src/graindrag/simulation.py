@@ -21,16 +21,15 @@ returns arrays in the order of the input state (particle id).
 from __future__ import annotations
 
 import math
-import warnings
 
 import numba
 import numpy as np
 
 from graindrag.errors import ConfigError, SimulationBlowUp
-from graindrag.integrators import INTEGRATORS, stability_limit
+from graindrag.integrators import INTEGRATORS, check_time_step, contact_modes
 from graindrag.kernels import forces as KF
 from graindrag.kernels import neighbors as KN
-from graindrag.materials import ContactTable, Material, contact_time
+from graindrag.materials import ContactTable, Material
 from graindrag.state import Box, State
 
 
@@ -66,6 +65,8 @@ class Simulation:
     large_radius_factor : float
         Particles larger than this times the smallest radius are not binned in
         cells (they scan the cells they overlap instead).
+    allow_unstable_dt : bool
+        Run even when dt is beyond a stability limit (for studying the instability).
     """
 
     def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
@@ -73,7 +74,8 @@ class Simulation:
                  gravity_m_per_s2=(0.0, -9.81, 0.0), integrator: str = "verlet",
                  skin_m: float | None = None, no_attraction: bool = False,
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
-                 check_every: int = 100, large_radius_factor: float = 2.0):
+                 check_every: int = 100, large_radius_factor: float = 2.0,
+                 allow_unstable_dt: bool = False):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
@@ -140,7 +142,12 @@ class Simulation:
                                   "shorter than twice the largest contact reach "
                                   f"({2 * (largest + self.rmax_small + self.skin):.4g} m)")
 
-        self.contact_report = self._check_time_step(integrator)
+        try:
+            self.contact_report = self._check_time_step(integrator)
+        except ConfigError:
+            if not allow_unstable_dt:
+                raise
+            self.contact_report = {}
         self.meff_t, self.etan_t = self._uniform_pair_tables()
 
         self.nthreads = numba.get_num_threads()
@@ -165,38 +172,20 @@ class Simulation:
         kinds = []
         free = ~self.driven
         species_free = np.unique(self.species[free])
-        m_min = {int(s): float(self.mass[free & (self.species == s)].min()) for s in species_free}
+        m_min = {int(a): float(self.mass[free & (self.species == a)].min()) for a in species_free}
+        t = self.table
         for a in species_free:
-            for b in species_free:
-                if b < a:
-                    continue
-                meff = m_min[a] * m_min[b] / (m_min[a] + m_min[b])
-                kinds.append((f"species {a}-{b}", a, b, meff))
+            count = {int(b): int(np.count_nonzero(free & (self.species == b))) for b in species_free}
+            partners = [(f"species {a}-{b}", b, 1.0 / m_min[b]) for b in species_free
+                        if b > a or (b == a and count[int(a)] > 1)]
             if self.box.floor:
-                kinds.append((f"species {a}-floor", a, self.table.floor_species, m_min[a]))
-            for d in np.unique(self.species[self.driven]):
-                kinds.append((f"species {a}-driven species {d}", a, int(d), m_min[a]))
-        worst = None
-        for label, a, b, meff in kinds:
-            kn = self.table.kn[a, b]
-            zeta = float(self.table.zeta[a, b])
-            omega0 = math.sqrt(kn / meff)
-            limit = stability_limit(integrator, round(zeta, 12))
-            tc = contact_time(kn, meff, zeta)
-            if omega0 * self.dt > limit:
-                raise ConfigError("dt_s", self.dt,
-                                  f"beyond the {integrator} stability limit "
-                                  f"{limit / omega0:.3g} s for the {label} contact "
-                                  f"(contact time {tc:.3g} s)")
-            if worst is None or tc < worst["contact_time_s"]:
-                worst = dict(pair=label, contact_time_s=tc, omega0_rad_per_s=omega0,
-                             zeta=zeta, dt_limit_s=limit / omega0,
-                             steps_per_contact=tc / self.dt)
-        if worst is not None and worst["steps_per_contact"] < 10:
-            warnings.warn(f"dt_s = {self.dt:g} resolves the {worst['pair']} contact "
-                          f"(t_c = {worst['contact_time_s']:.3g} s) with only "
-                          f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=3)
-        return worst or {}
+                partners.append((f"species {a}-floor", t.floor_species, 0.0))
+            partners += [(f"species {a}-driven species {d}", int(d), 0.0)
+                         for d in np.unique(self.species[self.driven])]
+            for label, b, inv_mb in partners:
+                kinds += contact_modes(label, t.kn[a, b], t.kt[a, b], t.zeta[a, b], t.xt[a, b],
+                                       1.0 / m_min[a], inv_mb, t.mu[a, b])
+        return check_time_step(self.dt, integrator, kinds)
 
     def _uniform_pair_tables(self):
         """meff and eta_n per species pair where every free particle pair shares them.
@@ -480,6 +469,19 @@ class Simulation:
         d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
         touch = np.einsum("ij,ij->i", d, d) < (self.radius[i_rows] + self.radius[j]) ** 2
         return self.ids[i_rows[touch]], self.ids[j[touch]]
+
+    def contacts_of(self, particle_id: int) -> int:
+        """Number of particles touching this one (the floor not counted)."""
+        i = int(self._index_of()[particle_id])
+        js = [self.nbr[self.row_ptr[i]:self.row_ptr[i + 1]].astype(np.int64)]
+        ks = np.flatnonzero(self.nbr == i)
+        js.append(np.searchsorted(self.row_ptr, ks, side="right") - 1)
+        j = np.concatenate(js)
+        d = self.x[j] - self.x[i]
+        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
+        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
+        return int(np.count_nonzero(np.einsum("ij,ij->i", d, d)
+                                    < (self.radius[j] + self.radius[i]) ** 2))
 
     def diagnostics(self) -> dict:
         """Kinetic energies (J), contact counts and the largest overlaps (fractions)."""

@@ -1,0 +1,173 @@
+"""Beds: poured from a cubic lattice, settled by a stated criterion, reported, cached.
+
+Settled means: kinetic energy per grain below ``bed.settle_kinetic_fraction`` x
+m_p g d_p *and* every grain slower than ``bed.settle_speed_m_per_s``, checked every
+1000 steps; a bed that has not settled after ``bed.max_settle_time_s`` is an error.
+
+Beds are cached under ``$GRAINDRAG_CACHE`` (default ``~/.cache/graindrag``) keyed by
+``Scenario.bed_digest()`` (grains, bed, numerics, graindrag version), as an .npz of
+the state and a .json of the report and provenance, both written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from graindrag.errors import ConfigError
+from graindrag.scenario import Scenario
+from graindrag.simulation import Simulation
+from graindrag.state import Box, State, cubic_lattice
+
+G = 9.81
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("GRAINDRAG_CACHE", Path.home() / ".cache" / "graindrag"))
+
+
+def box_of(sc: Scenario) -> Box:
+    return Box(length_x_m=sc.bed.length_x_m, length_z_m=sc.bed.length_z_m)
+
+
+def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
+    mats = materials or [sc.grains.material(), sc.intruder.material()]
+    return Simulation(state, box_of(sc), mats, sc.numerics.dt_s,
+                      integrator=sc.numerics.integrator,
+                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m)
+
+
+def settled(sim: Simulation, sc: Scenario) -> tuple[bool, float, float]:
+    """(criterion met, kinetic energy per grain / (m_p g d_p), largest grain speed m/s)."""
+    free = ~sim.driven
+    ke = 0.5 * np.sum(sim.mass[free, None] * sim.v[free] ** 2) / max(free.sum(), 1)
+    ke_ratio = ke / (sc.grain_mass_kg * G * sc.grains.diameter_m)
+    vmax = float(np.sqrt((sim.v[free] ** 2).sum(axis=1)).max()) if free.any() else 0.0
+    ok = ke_ratio < sc.bed.settle_kinetic_fraction and vmax < sc.bed.settle_speed_m_per_s
+    return ok, float(ke_ratio), vmax
+
+
+def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what="bed"):
+    """Run until settled; returns (time taken, ke ratio, vmax)."""
+    t0 = sim.time_s
+    while True:
+        sim.run(1000)
+        ok, ke, vmax = settled(sim, sc)
+        if progress is not None:
+            progress(sim, ke, vmax)
+        if ok:
+            return sim.time_s - t0, ke, vmax
+        if sim.time_s - t0 > max_time_s:
+            raise RuntimeError(f"the {what} did not settle within {max_time_s} s: kinetic energy "
+                               f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
+                               f" fastest grain {vmax:.2e} m/s "
+                               f"(limit {sc.bed.settle_speed_m_per_s:g}); raise "
+                               "bed.max_settle_time_s or loosen the criterion")
+
+
+def pour(sc: Scenario, progress=None) -> tuple[State, dict]:
+    """Pour the scenario's bed from a cubic lattice with random velocities and settle it."""
+    d = sc.grains.diameter_m
+    box = box_of(sc)
+    spacing = sc.bed.lattice_spacing_factor * d
+    per_layer = int(box.length_x_m // spacing) * int(box.length_z_m // spacing)
+    if per_layer < 1:
+        raise ConfigError("bed.length_x_m", box.length_x_m, "too small for one grain")
+    layers = max(1, math.ceil(sc.n_grains_estimate() / per_layer))
+    pos = cubic_lattice(box, 0.5 * d, spacing, layers)
+    rng = np.random.default_rng(sc.bed.seed)
+    vel = rng.normal(0.0, sc.bed.initial_speed_m_per_s / math.sqrt(3), pos.shape)
+    state = State.spheres(pos, 0.5 * d, [sc.grains.material()], velocity_m_per_s=vel)
+    sim = make_simulation(sc, state, [sc.grains.material()])
+    t, ke, vmax = settle(sim, sc, sc.bed.max_settle_time_s, progress)
+    rep = report(sim, sc)
+    rep.update(settle_time_s=t, kinetic_ratio=ke, max_speed_m_per_s=vmax, lattice_layers=layers)
+    return sim.state, rep
+
+
+def free_surface_m(x: np.ndarray, radius: np.ndarray, box: Box, column_m: float) -> float:
+    """Mean over columns (column_m wide in x and z) of the highest grain top."""
+    nx = max(1, int(box.length_x_m // column_m))
+    nz = max(1, int(box.length_z_m // column_m))
+    ix = np.minimum((x[:, 0] % box.length_x_m) / box.length_x_m * nx, nx - 1).astype(int)
+    iz = np.minimum((x[:, 2] % box.length_z_m) / box.length_z_m * nz, nz - 1).astype(int)
+    top = np.full(nx * nz, np.nan)
+    np.fmax.at(top, ix * nz + iz, x[:, 1] + radius)
+    return float(np.nanmean(top))
+
+
+def packing_profile(x, radius, box: Box, slab_m: float, y_max_m: float):
+    """Packing fraction in horizontal slabs (exact sphere-slab volumes)."""
+    nslab = max(1, int(math.ceil(y_max_m / slab_m)))
+    vol = np.zeros(nslab)
+
+    def prim(t, r):  # integral of pi (r^2 - s^2) ds from 0 to t
+        return math.pi * (r * r * t - t**3 / 3)
+
+    for off in range(int(math.ceil(2 * radius.max() / slab_m)) + 1):
+        k = np.floor((x[:, 1] - radius) / slab_m).astype(int) + off
+        lo = k * slab_m - x[:, 1]
+        hi = lo + slab_m
+        a = np.clip(lo, -radius, radius)
+        b = np.clip(hi, -radius, radius)
+        v = prim(b, radius) - prim(a, radius)
+        ok = (k >= 0) & (k < nslab) & (v > 0)
+        np.add.at(vol, k[ok], v[ok])
+    centers = (np.arange(nslab) + 0.5) * slab_m
+    return centers, vol / (box.length_x_m * box.length_z_m * slab_m)
+
+
+def report(sim: Simulation, sc: Scenario) -> dict:
+    d = sc.grains.diameter_m
+    x = sim.position_m
+    free = ~sim._by_id(sim.driven)
+    r = sim._by_id(sim.radius)
+    surface = free_surface_m(x[free], r[free], sim.box, 2 * d)
+    y, phi = packing_profile(x[free], r[free], sim.box, 0.5 * d, surface + d)
+    bulk = phi[(y > 0.2 * surface) & (y < 0.8 * surface)]
+    diag = sim.diagnostics()
+    return dict(n_grains=int(free.sum()), free_surface_m=surface,
+                packing_fraction_bulk=float(bulk.mean()) if bulk.size else float("nan"),
+                packing_profile_y_m=y.tolist(), packing_profile=phi.tolist(),
+                coordination_number=2.0 * diag["contacts"] / max(int(free.sum()), 1),
+                floor_load_over_weight=float(sim.floor_force_N[:, 1].sum()
+                                             / (sim._by_id(sim.mass)[free].sum() * G)))
+
+
+def _atomic_write(path: Path, write):
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dict]:
+    """The settled bed of this scenario, from the cache if it was poured before."""
+    from graindrag import __version__
+
+    root = cache_dir() / "beds"
+    key = sc.bed_digest()
+    npz, meta = root / f"{key}.npz", root / f"{key}.json"
+    if use_cache and npz.exists() and meta.exists():
+        data = np.load(npz)
+        st = State(data["x"], data["v"], data["w"], data["r"], data["m"], data["s"])
+        rep = json.loads(meta.read_text())["report"]
+        rep["cached"] = True
+        return st, rep
+    st, rep = pour(sc, progress)
+    root.mkdir(parents=True, exist_ok=True)
+
+    def save(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, x=st.position_m, v=st.velocity_m_per_s, w=st.omega_rad_per_s,
+                     r=st.radius_m, m=st.mass_kg, s=st.species)
+
+    _atomic_write(npz, save)
+    prov = dict(report=rep, digest=key, graindrag=__version__, seed=sc.bed.seed,
+                scenario=sc.model_dump(mode="json"))
+    _atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
+    rep["cached"] = False
+    return st, rep

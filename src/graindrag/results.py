@@ -1,0 +1,74 @@
+"""Results of a drag experiment: an xarray Dataset with units and provenance.
+
+Written to netCDF (HDF5, via h5netcdf) atomically: to a temporary name first, then
+renamed, so a crash never leaves a half-written file that looks complete.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+COLUMNS = [
+    ("time_s", "s", "time since the intruder started moving"),
+    ("x_m", "m", "intruder centre x (unwrapped)"), ("y_m", "m", "intruder centre y"),
+    ("z_m", "m", "intruder centre z (unwrapped)"),
+    ("vx_m_per_s", "m/s", ""), ("vy_m_per_s", "m/s", ""), ("vz_m_per_s", "m/s", ""),
+    ("acceleration_m_per_s2", "m/s^2", "prescribed acceleration"),
+    ("fx_N", "N", "contact force on the intruder"), ("fy_N", "N", ""), ("fz_N", "N", ""),
+    ("tx_N_m", "N m", "contact torque on the intruder"), ("ty_N_m", "N m", ""),
+    ("tz_N_m", "N m", ""),
+    ("drag_N", "N", "-F . e, positive when opposing the motion along e"),
+    ("drag_star", "1", "F* = drag / (m_p g)"),
+    ("froude", "1", "Fr = 2 v / sqrt(g R)"),
+    ("depth_m", "m", "depth of the intruder centre below the free surface"),
+    ("displacement_m", "m", "distance travelled along the motion"),
+    ("contacts", "1", "grains touching the intruder"),
+]
+
+
+class Results:
+    """Time series of one run plus its provenance; ``dataset`` is an xarray.Dataset."""
+
+    def __init__(self, dataset: xr.Dataset):
+        self.dataset = dataset
+        self.bed_report = None
+
+    @classmethod
+    def from_rows(cls, rows: np.ndarray, sc) -> "Results":
+        from graindrag import __version__
+
+        rows = rows.reshape(-1, len(COLUMNS))
+        t = rows[:, 0]
+        data = {name: ("time", rows[:, c], {"units": u, "long_name": doc or name})
+                for c, (name, u, doc) in enumerate(COLUMNS) if c > 0}
+        ds = xr.Dataset(data, coords={"time": ("time", t, {"units": "s"})})
+        ds.attrs.update(scenario_toml=sc.to_toml(), scenario_digest=sc.digest(),
+                        bed_digest=sc.bed_digest(), seed=sc.bed.seed, graindrag_version=__version__,
+                        motion=sc.motion.kind, title=f"graindrag drag run {sc.name}")
+        return cls(ds)
+
+    def write(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        self.dataset.to_netcdf(tmp, engine="h5netcdf")
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def read(cls, path) -> "Results":
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            return cls(ds.load())
+
+    def steady_mean(self, skip_fraction: float = 0.5):
+        """Mean F* and its standard error from block averages over the last part of the run."""
+        fs = self.dataset["drag_star"].values
+        tail = fs[int(len(fs) * skip_fraction):]
+        nb = max(2, min(10, len(tail) // 4))
+        blocks = np.array_split(tail, nb)
+        means = np.array([b.mean() for b in blocks if len(b)])
+        return float(tail.mean()), float(means.std(ddof=1) / np.sqrt(len(means)))

@@ -1,0 +1,300 @@
+"""Scenarios: everything a drag experiment needs, validated before any computation.
+
+A scenario is a frozen pydantic model read from (and written to) TOML. SI units,
+with the unit in every dimensional name. Unknown keys, non-positive physical
+values, an intruder that does not fit under the free surface, a domain narrower
+than 5 intruder diameters and a time step beyond the integrator's stability limit
+are each refused with one error naming the field and the value.
+
+Presets (``preset(name)``):
+
+* ``thesis``: Tables 3-1 to 3-3 at full scale: 160 x 65 d_p footprint, 40 d_p bed,
+  ~480,000 grains of 1.2 mm, intruder of 5 d_p, dt = 1e-5 s.
+* ``small``: the same physics in a 48 x 26 x 24 d_p bed (~34,000 grains), still more
+  than 5 intruder diameters wide.
+* ``tiny``: a 26 x 26 x 10 d_p bed (~7,000 grains), for tests and the demo.
+
+Integrator: all presets use velocity Verlet. The thesis used Adams-Bashforth 4 at
+dt = 1e-5 s; with its k_t = 700 N/m the tangential (spring + spin) mode of two
+grains has omega dt = 0.47 there, beyond AB4's stability limit of 0.41, so graindrag
+refuses that combination, and a small bed poured with AB4 at 1e-5 s (forced) never
+calms down while Verlet settles it (tests/test_input_errors_and_blowups.py).
+``numerics.integrator = "ab4"`` remains available with a smaller dt.
+
+Friction: all presets use 0.2, the value of the thesis's Tables 3-2 and 3-3 (its
+text says 0.1; set ``grains.friction = 0.1`` for that).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+import tomli_w
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from graindrag.errors import ConfigError
+from graindrag.integrators import check_time_step, contact_modes
+from graindrag.materials import Material, damping_ratio
+
+RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class MaterialSpec(_Frozen):
+    density_kg_per_m3: float = Field(2500.0, gt=0, allow_inf_nan=False)
+    stiffness_normal_N_per_m: float = Field(800.0, gt=0, allow_inf_nan=False)
+    stiffness_tangential_N_per_m: float = Field(700.0, gt=0, allow_inf_nan=False)
+    restitution: float = Field(0.7, gt=0, le=1)
+    friction: float = Field(0.2, ge=0, allow_inf_nan=False)
+    tangential_damping_ratio: float = Field(0.5, ge=0, allow_inf_nan=False)
+
+    def material(self) -> Material:
+        return Material(**self.model_dump(include=set(Material.model_fields)))
+
+
+class GrainSpec(MaterialSpec):
+    diameter_m: float = Field(1.2e-3, gt=0, allow_inf_nan=False)
+
+
+class IntruderSpec(MaterialSpec):
+    diameter_m: float = Field(6.0e-3, gt=0, allow_inf_nan=False)
+    depth_m: float = Field(12e-3, gt=0, allow_inf_nan=False,
+                           description="depth of the intruder's centre below the free surface")
+
+
+class BedSpec(_Frozen):
+    length_x_m: float = Field(gt=0, allow_inf_nan=False)
+    length_z_m: float = Field(gt=0, allow_inf_nan=False)
+    height_m: float = Field(gt=0, allow_inf_nan=False, description="settled bed height aimed at")
+    seed: int = 0
+    lattice_spacing_factor: float = Field(1.1, ge=1.0, le=3.0)
+    initial_speed_m_per_s: float = Field(0.05, ge=0, allow_inf_nan=False)
+    settle_kinetic_fraction: float = Field(
+        1e-6, gt=0, description="settled when kinetic energy per grain < this x m_p g d_p")
+    settle_speed_m_per_s: float = Field(1e-3, gt=0, description="... and every grain slower")
+    max_settle_time_s: float = Field(2.0, gt=0)
+
+
+class MotionSpec(_Frozen):
+    """How the intruder is driven once immersed and settled.
+
+    ``steady``: constant velocity along x; ``accelerating``: v = v_i + a t along x
+    (the thesis's Eqn 3.6 writes a t^2, a typo); ``vertical``: constant velocity
+    downwards from its immersed position; ``table``: piecewise-linear v(t) along x.
+    """
+
+    kind: Literal["steady", "accelerating", "vertical", "table"] = "steady"
+    velocity_m_per_s: float = Field(0.1, ge=0, allow_inf_nan=False)
+    initial_velocity_m_per_s: float = Field(0.0, ge=0, allow_inf_nan=False)
+    acceleration_m_per_s2: float = Field(0.0, ge=0, allow_inf_nan=False)
+    times_s: tuple[float, ...] = ()
+    velocities_m_per_s: tuple[float, ...] = ()
+    travel_m: float = Field(6e-3, gt=0, allow_inf_nan=False, description="distance to travel")
+    settle_time_s: float = Field(0.02, ge=0, description="resettling with the intruder held")
+
+    @model_validator(mode="after")
+    def _table(self):
+        if self.kind == "table":
+            if len(self.times_s) < 2 or len(self.times_s) != len(self.velocities_m_per_s):
+                raise ValueError(f"motion.times_s = {list(self.times_s)}: a table needs >= 2 "
+                                 "times and as many velocities_m_per_s")
+            if any(b <= a for a, b in zip(self.times_s, self.times_s[1:])):
+                raise ValueError(f"motion.times_s = {list(self.times_s)}: must increase")
+        if self.kind in ("steady", "vertical") and self.velocity_m_per_s <= 0:
+            raise ValueError(f"motion.velocity_m_per_s = {self.velocity_m_per_s}: must be > 0")
+        if self.kind == "accelerating" and self.acceleration_m_per_s2 <= 0 \
+                and self.initial_velocity_m_per_s <= 0:
+            raise ValueError("motion.acceleration_m_per_s2 = 0 with initial_velocity_m_per_s = 0:"
+                             " the intruder would never move")
+        return self
+
+    def velocity(self, t: float) -> float:
+        if self.kind in ("steady", "vertical"):
+            return self.velocity_m_per_s
+        if self.kind == "accelerating":
+            return self.initial_velocity_m_per_s + self.acceleration_m_per_s2 * t
+        import numpy as np
+
+        return float(np.interp(t, self.times_s, self.velocities_m_per_s))
+
+    def displacement(self, t: float) -> float:
+        if self.kind in ("steady", "vertical"):
+            return self.velocity_m_per_s * t
+        if self.kind == "accelerating":
+            return self.initial_velocity_m_per_s * t + 0.5 * self.acceleration_m_per_s2 * t * t
+        import numpy as np
+
+        ts = np.asarray(self.times_s)
+        vs = np.asarray(self.velocities_m_per_s)
+        if t <= ts[0]:
+            return vs[0] * t
+        seg = np.minimum(ts[1:], t) - ts[:-1]
+        seg = np.clip(seg, 0, None)
+        tcl = np.minimum(ts[1:], t)
+        vend = np.interp(tcl, ts, vs)
+        area = float(np.sum(0.5 * (vs[:-1] + vend) * seg)) + vs[0] * ts[0]
+        if t > ts[-1]:
+            area += vs[-1] * (t - ts[-1])
+        return area
+
+    def duration_s(self) -> float:
+        """Time to cover ``travel_m`` (bisection on the displacement)."""
+        lo, hi = 0.0, 1.0
+        while self.displacement(hi) < self.travel_m:
+            hi *= 2
+            if hi > 1e6:
+                raise ValueError(f"motion.travel_m = {self.travel_m}: never reached")
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            if self.displacement(mid) < self.travel_m:
+                lo = mid
+            else:
+                hi = mid
+        return hi
+
+
+class NumericsSpec(_Frozen):
+    dt_s: float = Field(1e-5, gt=0, allow_inf_nan=False)
+    integrator: Literal["verlet", "ab4"] = "verlet"
+    skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
+
+
+class OutputSpec(_Frozen):
+    record_every_steps: int = Field(100, ge=1)
+    snapshot_every_steps: int = Field(0, ge=0, description="0: no particle snapshots")
+    checkpoint_every_s: float = Field(300.0, gt=0, description="wall-clock seconds")
+
+
+class Scenario(_Frozen):
+    name: str = "scenario"
+    grains: GrainSpec = GrainSpec()
+    intruder: IntruderSpec = IntruderSpec()
+    bed: BedSpec
+    motion: MotionSpec = MotionSpec()
+    numerics: NumericsSpec = NumericsSpec()
+    output: OutputSpec = OutputSpec()
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        d, big = self.grains.diameter_m, self.intruder.diameter_m
+        b = self.bed
+        for field, length in (("bed.length_x_m", b.length_x_m), ("bed.length_z_m", b.length_z_m)):
+            if length < 5 * big:
+                raise ConfigError(field, length, f"narrower than 5 intruder diameters ({5 * big:g} m)")
+        if self.intruder.depth_m < 0.5 * big:
+            raise ConfigError("intruder.depth_m", self.intruder.depth_m,
+                              f"the intruder (diameter {big:g} m) would stick out of the surface")
+        if self.intruder.depth_m + 0.5 * big > b.height_m - d:
+            raise ConfigError("intruder.depth_m", self.intruder.depth_m,
+                              f"the intruder does not fit under the free surface of a "
+                              f"{b.height_m:g} m bed (needs depth + D/2 <= height - d_p)")
+        if b.height_m < 2 * d:
+            raise ConfigError("bed.height_m", b.height_m, "less than two grain diameters")
+        self.check_time_step()
+        return self
+
+    # ------------------------------------------------------------ derived
+    @property
+    def grain_mass_kg(self) -> float:
+        return self.grains.density_kg_per_m3 * math.pi / 6 * self.grains.diameter_m**3
+
+    @property
+    def intruder_radius_m(self) -> float:
+        return 0.5 * self.intruder.diameter_m
+
+    def n_grains_estimate(self) -> int:
+        b, d = self.bed, self.grains.diameter_m
+        return int(RANDOM_PACKING * b.length_x_m * b.length_z_m * b.height_m / (math.pi / 6 * d**3))
+
+    def check_time_step(self) -> dict:
+        g, i = self.grains.material(), self.intruder.material()
+        from graindrag.materials import ContactTable
+
+        tab = ContactTable([g, i])
+        im = 1.0 / self.grain_mass_kg
+        kinds = []
+        for label, b, inv_b in (("grain-grain", 0, im), ("grain-floor", 2, 0.0),
+                                ("grain-intruder", 1, 0.0)):
+            kinds += contact_modes(label, tab.kn[0, b], tab.kt[0, b], tab.zeta[0, b],
+                                   tab.xt[0, b], im, inv_b, tab.mu[0, b])
+        return check_time_step(self.numerics.dt_s, self.numerics.integrator, kinds,
+                               field="numerics.dt_s")
+
+    def froude(self, v):
+        """Fr = 2 v / sqrt(g R) for the intruder radius R."""
+        return 2 * v / math.sqrt(9.81 * self.intruder_radius_m)
+
+    def velocity_for_froude(self, fr: float) -> float:
+        return fr * math.sqrt(9.81 * self.intruder_radius_m) / 2
+
+    # ---------------------------------------------------------- identity
+    def bed_digest(self) -> str:
+        """Digest of everything that determines the poured bed (not the intruder)."""
+        from graindrag import __version__
+
+        key = dict(grains=self.grains.model_dump(), bed=self.bed.model_dump(),
+                   numerics=self.numerics.model_dump(), version=__version__)
+        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+    def digest(self) -> str:
+        from graindrag import __version__
+
+        key = dict(scenario=self.model_dump(mode="json"), version=__version__)
+        return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+    # --------------------------------------------------------------- TOML
+    def to_toml(self) -> str:
+        return tomli_w.dumps(self.model_dump(mode="json"))
+
+    @classmethod
+    def from_toml(cls, text: str) -> "Scenario":
+        return cls.model_validate(tomllib.loads(text))
+
+    @classmethod
+    def load(cls, path) -> "Scenario":
+        p = Path(path)
+        if p.suffix != ".toml" and p.name in PRESETS:
+            return preset(p.name)
+        return cls.from_toml(p.read_text())
+
+    def with_changes(self, **sections) -> "Scenario":
+        """A copy with some sections' fields changed: ``with_changes(motion={"velocity_m_per_s": 1})``."""
+        data = self.model_dump()
+        for sec, vals in sections.items():
+            if isinstance(vals, dict):
+                data[sec] = {**data[sec], **vals}
+            else:
+                data[sec] = vals
+        return Scenario.model_validate(data)
+
+
+def _preset(name, lx_d, lz_d, h_d, depth_d, integrator="verlet", d=1.2e-3, big_d=5.0):
+    return Scenario(
+        name=name,
+        grains=GrainSpec(diameter_m=d),
+        intruder=IntruderSpec(diameter_m=big_d * d, depth_m=depth_d * d),
+        bed=BedSpec(length_x_m=lx_d * d, length_z_m=lz_d * d, height_m=h_d * d),
+        motion=MotionSpec(kind="steady", velocity_m_per_s=0.1, travel_m=big_d * d),
+        numerics=NumericsSpec(dt_s=1e-5, integrator=integrator),
+    )
+
+
+PRESETS = {
+    "thesis": lambda: _preset("thesis", 160, 65, 40, 20),
+    "small": lambda: _preset("small", 48, 26, 24, 12),
+    "tiny": lambda: _preset("tiny", 26, 26, 10, 5),
+}
+
+
+def preset(name: str) -> Scenario:
+    if name not in PRESETS:
+        raise ConfigError("preset", name, f"must be one of {sorted(PRESETS)}")
+    return PRESETS[name]()

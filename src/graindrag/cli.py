@@ -1,4 +1,4 @@
-"""Command line: ``graindrag bench``, ``graindrag demo``, ``graindrag info``."""
+"""Command line: ``graindrag demo | run | bed | info | bench``."""
 
 from __future__ import annotations
 
@@ -11,20 +11,104 @@ import typer
 app = typer.Typer(add_completion=False, help="graindrag: DEM simulations of granular drag.")
 
 
+def _load(scenario: str):
+    from graindrag.scenario import PRESETS, Scenario, preset
+
+    if scenario in PRESETS:
+        return preset(scenario)
+    return Scenario.load(scenario)
+
+
+def _bars():
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(),
+                    TextColumn("{task.fields[info]}"), TimeRemainingColumn())
+
+
+def _bed_progress(bar, task):
+    def cb(sim, ke, vmax):
+        bar.update(task, advance=1, info=f"t = {sim.time_s:.2f} s  KE/(m g d) = {ke:.1e}  "
+                                         f"v_max = {vmax:.1e} m/s")
+    return cb
+
+
+def _run_progress(bar, label):
+    state = {}
+
+    def make(lbl=label):
+        def cb(sim, rec, done, total):
+            if "task" not in state:
+                state["task"] = bar.add_task(lbl, total=total, info="")
+                state["t0"], state["s0"] = time.perf_counter(), done
+            row = rec.rows[-1]
+            rate = (done - state["s0"]) / max(time.perf_counter() - state["t0"], 1e-9)
+            bar.update(state["task"], completed=done,
+                       info=f"t = {row[0]:.3f} s  Fr = {row[-4]:.3g}  F* = {row[-5]:.1f}  "
+                            f"{rate:.0f} steps/s")
+        return cb
+    return make
+
+
 @app.command()
-def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], help="bed sizes (grains)"),
-          out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
-          particle_steps: float = typer.Option(5e7, help="timed particle-steps per run")):
-    """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
-    from graindrag.benchmark import main
+def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
+         preset_name: str = typer.Option("tiny", "--preset", help="scenario preset"),
+         travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters")):
+    """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
+    from graindrag import demo as D
+    from graindrag.scenario import preset
 
-    argv = ["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps", str(particle_steps)]
-    main(argv)
+    base = preset(preset_name)
+    travel = travel_d * base.grains.diameter_m if travel_d else None
+    typer.echo(f"scenario '{preset_name}': ~{base.n_grains_estimate()} grains, intruder "
+               f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/")
+    with _bars() as bar:
+        bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
+        mk = lambda label: _run_progress(bar, label)()  # noqa: E731
+        results, png = D.run(out, base, travel, progress=mk,
+                             bed_progress=_bed_progress(bar, bed_task))
+    for label, res in results:
+        mean, err = res.steady_mean()
+        typer.echo(f"  {label:18s} F* = {mean:8.1f} +- {err:.1f} (second half of the run)")
+    typer.echo(f"figure: {png}")
 
 
 @app.command()
-def info():
-    """What this installation has: threads, Numba, LAMMPS."""
+def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset name"),
+        out: Path = typer.Option(Path("graindrag-runs"), help="output folder")):
+    """Run one drag experiment and write its results (netCDF)."""
+    from graindrag import experiment
+
+    sc = _load(scenario)
+    with _bars() as bar:
+        bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
+        res = experiment.run(sc, progress=_run_progress(bar, sc.name)(),
+                             bed_progress=_bed_progress(bar, bed_task))
+    path = res.write(out / f"{sc.name}-{sc.digest()}.nc")
+    mean, err = res.steady_mean()
+    typer.echo(f"F* = {mean:.2f} +- {err:.2f} over the second half; results: {path}")
+
+
+@app.command()
+def bed(scenario: str = typer.Argument(..., help="scenario TOML file or preset name")):
+    """Pour and settle a scenario's bed (or take it from the cache) and report it."""
+    from graindrag import bed as B
+
+    sc = _load(scenario)
+    with _bars() as bar:
+        task = bar.add_task("bed (pour + settle)", total=None, info="")
+        _, rep = B.bed(sc, progress=_bed_progress(bar, task))
+    d = sc.grains.diameter_m
+    typer.echo(f"{rep['n_grains']} grains{' (cached)' if rep.get('cached') else ''}; free surface "
+               f"{rep['free_surface_m'] / d:.2f} d_p; bulk packing fraction "
+               f"{rep['packing_fraction_bulk']:.3f}; coordination number "
+               f"{rep['coordination_number']:.2f}; floor load / weight "
+               f"{rep['floor_load_over_weight']:.5f}")
+
+
+@app.command()
+def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file or preset")):
+    """What a scenario implies (grains, memory, contact time, steps, time here) or what is installed."""
     import numba
 
     import graindrag as gd
@@ -32,48 +116,54 @@ def info():
 
     typer.echo(f"graindrag {gd.__version__}, numba {numba.__version__}, "
                f"{numba.get_num_threads()} threads")
-    typer.echo(f"LAMMPS: {'available' if lammps_bridge.lammps_available() else lammps_bridge.INSTALL_HINT}")
+    typer.echo("LAMMPS: " + ("available" if lammps_bridge.lammps_available()
+                             else lammps_bridge.INSTALL_HINT))
+    if scenario is None:
+        return
+    sc = _load(scenario)
+    n = sc.n_grains_estimate()
+    rep = sc.check_time_step()
+    pour_steps = int(0.6 / sc.numerics.dt_s)  # measured: a 10 d_p bed settles in ~0.6 s
+    run_steps = int(sc.motion.duration_s() / sc.numerics.dt_s)
+    rate = _measured_rate()
+    mem = 520 * n + 150 * n  # engine ~500 B/particle (bench/README.md) + the state
+    typer.echo(f"scenario '{sc.name}': ~{n:,} grains, {mem / 1e9:.2f} GB")
+    typer.echo(f"contact time {rep['contact_time_s']:.3g} s ({rep['pair']}), "
+               f"{rep['steps_per_contact']:.1f} steps per contact, dt limit {rep['dt_limit_s']:.3g} s")
+    typer.echo(f"pour ~{pour_steps:,} steps (more for deep beds), run {run_steps:,} steps "
+               f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
+    est = n * (pour_steps + run_steps) / rate
+    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine): "
+               f"~{est / 3600:.1f} h for the pour and the run")
 
 
-@app.command()
-def demo(layers: int = typer.Option(8, help="lattice layers poured"),
-         width_d: int = typer.Option(16, help="box width in grain diameters"),
-         seed: int = typer.Option(0)):
-    """Pour and settle a small bed of thesis grains and report it (engine demo)."""
+def _measured_rate() -> float:
     import numpy as np
-    from rich.progress import Progress
 
     import graindrag as gd
 
     d = 1.2e-3
     m = gd.thesis_grain()
-    box = gd.Box(length_x_m=width_d * d, length_z_m=width_d * d)
-    rng = np.random.default_rng(seed)
-    pos = gd.cubic_lattice(box, d / 2, 1.1 * d, layers)
-    st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape))
+    box = gd.Box(length_x_m=24 * d, length_z_m=24 * d)
+    pos = gd.cubic_lattice(box, d / 2, 1.0 * d, 8)
+    st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=np.zeros_like(pos))
     sim = gd.Simulation(st, box, [m], 1e-5)
-    typer.echo(f"{sim.n} grains, dt = 1e-5 s, contact time {sim.contact_report['contact_time_s']:.3g} s")
-    t0 = time.perf_counter()
-    mg_d = st.mass_kg[0] * 9.81 * d
-    settled = False
-    with Progress() as bar:
-        task = bar.add_task("pouring", total=60)
-        for _ in range(60):
-            sim.run(1000)
-            ke = sim.diagnostics()["kinetic_translational_J"] / sim.n
-            bar.update(task, advance=1, description=f"t = {sim.time_s:.2f} s, KE/(m g d) = {ke / mg_d:.1e}")
-            if ke < 1e-7 * mg_d:
-                settled = True
-                break
-    el = time.perf_counter() - t0
-    diag = sim.diagnostics()
-    weight = st.mass_kg.sum() * 9.81
-    top = np.percentile(sim.position_m[:, 1], 99) + d / 2
-    word = "settled (KE per grain < 1e-7 m g d)" if settled else "not settled"
-    typer.echo(f"{word} after {sim.time_s:.2f} s simulated ({el:.1f} s wall, "
-               f"{sim.n * sim.step_count / el:.3g} particle-steps/s)")
-    typer.echo(f"free surface ~ {top / d:.1f} d, contacts per grain {2 * diag['contacts'] / sim.n:.2f}, "
-               f"floor load / weight = {sim.floor_force_N[:, 1].sum() / weight:.6f}")
+    sim.run(50)
+    t = time.perf_counter()
+    sim.run(300)
+    return sim.n * 300 / (time.perf_counter() - t)
+
+
+@app.command()
+def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], help="bed sizes (grains)"),
+          out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
+          particle_steps: float = typer.Option(5e7, help="timed particle-steps per run"),
+          repeats: int = typer.Option(2, help="interleaved repetitions")):
+    """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
+    from graindrag.benchmark import main
+
+    main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
+          str(particle_steps), "--repeats", str(repeats)])
 
 
 if __name__ == "__main__":

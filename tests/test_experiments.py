@@ -1,0 +1,136 @@
+"""Scenarios, beds and drag experiments (issue 3), on a bed of ~1,800 grains."""
+
+import math
+import os
+
+import numpy as np
+import pydantic
+import pytest
+
+from graindrag import bed as B
+from graindrag import demo, experiment
+from graindrag.results import Results
+from graindrag.scenario import Scenario, preset
+
+D = 1.2e-3
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    old = os.environ.get("GRAINDRAG_CACHE")
+    os.environ["GRAINDRAG_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if old is None:
+        del os.environ["GRAINDRAG_CACHE"]
+    else:
+        os.environ["GRAINDRAG_CACHE"] = old
+
+
+def small(**changes) -> Scenario:
+    base = dict(name="test", intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
+                bed={"length_x_m": 16 * D, "length_z_m": 16 * D, "height_m": 6 * D,
+                     "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3},
+                motion={"kind": "steady", "velocity_m_per_s": 0.05, "travel_m": 0.5 * D,
+                        "settle_time_s": 0.005},
+                output={"record_every_steps": 20})
+    for k, v in changes.items():
+        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
+    return Scenario.model_validate(base)
+
+
+@pytest.mark.parametrize("name", ["thesis", "small", "tiny"])
+def test_presets_round_trip_through_toml(name):
+    sc = preset(name)
+    assert Scenario.from_toml(sc.to_toml()) == sc
+    assert sc.grains.friction == 0.2  # Tables 3-2/3-3 (the text's 0.1 is reachable)
+
+
+def test_thesis_preset_is_full_scale():
+    sc = preset("thesis")
+    assert 4.5e5 < sc.n_grains_estimate() < 5.2e5
+    assert sc.bed.length_x_m == pytest.approx(160 * D) and sc.intruder.diameter_m == 5 * D
+
+
+@pytest.mark.parametrize("change,field,value", [
+    ({"grains": {"diameter_m": -1e-3}}, "diameter_m", "-0.001"),
+    ({"grains": {"restitution": 0.0}}, "restitution", "0.0"),
+    ({"bed": {"lenght_x_m": 1.0}}, "lenght_x_m", "1.0"),
+    ({"intruder": {"depth_m": 6e-3}}, "intruder.depth_m", "0.006"),
+    ({"bed": {"length_z_m": 0.012}}, "bed.length_z_m", "0.012"),
+    ({"numerics": {"dt_s": 1e-4}}, "numerics.dt_s", "0.0001"),
+])
+def test_bad_scenario_is_refused_naming_field_and_value(change, field, value):
+    with pytest.raises(pydantic.ValidationError) as e:
+        small(**change)
+    text = str(e.value)
+    assert field in text and value in text
+
+
+def test_pour_settles_by_the_criterion_and_is_cached(cache):
+    sc = small()
+    st, rep = B.bed(sc)
+    assert rep["cached"] is False
+    assert rep["kinetic_ratio"] < sc.bed.settle_kinetic_fraction
+    assert rep["max_speed_m_per_s"] < sc.bed.settle_speed_m_per_s
+    assert rep["floor_load_over_weight"] == pytest.approx(1.0, abs=5e-3)  # loose criterion
+    assert 0.55 < rep["packing_fraction_bulk"] < 0.65
+    assert 4 * D < rep["free_surface_m"] < 8 * D
+    st2, rep2 = B.bed(sc)
+    assert rep2["cached"] is True and np.array_equal(st2.position_m, st.position_m)
+
+
+@pytest.mark.parametrize("motion", [
+    {"kind": "steady", "velocity_m_per_s": 0.05},
+    {"kind": "accelerating", "initial_velocity_m_per_s": 0.01, "acceleration_m_per_s2": 5.0},
+    {"kind": "vertical", "velocity_m_per_s": 0.05},
+    {"kind": "table", "times_s": (0.0, 0.005, 0.02), "velocities_m_per_s": (0.0, 0.08, 0.02)},
+])
+def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
+    sc = small(motion=motion)
+    res = experiment.run(sc)
+    ds = res.dataset
+    t = ds["time"].values
+    s = np.array([sc.motion.displacement(tt) for tt in t])
+    v = np.array([sc.motion.velocity(tt) for tt in t])
+    axis = "y_m" if motion["kind"] == "vertical" else "x_m"
+    sign = -1 if motion["kind"] == "vertical" else 1
+    x = ds[axis].values
+    assert np.allclose(sign * (x - x[0]), s - s[0], atol=1e-12)
+    vel = ds["vy_m_per_s" if motion["kind"] == "vertical" else "vx_m_per_s"].values
+    assert np.allclose(sign * vel, v, atol=1e-12)
+    assert ds["displacement_m"].values[-1] >= sc.motion.travel_m - 1e-9
+    assert np.all(ds["contacts"].values > 0) or motion["kind"] == "vertical"
+    assert np.allclose(ds["froude"].values, 2 * np.abs(vel) / math.sqrt(9.81 * 1.5 * D))
+
+
+def test_resting_intruder_carries_what_the_floor_does_not(cache):
+    """Held still in a settled bed: floor load + grains' push on the intruder = their weight."""
+    sc = small()
+    grains, rep = B.bed(sc)
+    state, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
+    sim = B.make_simulation(sc, state)
+    B.settle(sim, sc, 1.0, what="bed around the intruder")
+    k = state.n - 1
+    weight = state.mass_kg[:-1].sum() * 9.81
+    support = sim.floor_force_N[:, 1].sum() - sim.force_N[k, 1]  # the grains push down on it
+    assert -sim.force_N[k, 1] > 0.002 * weight  # the intruder does carry grains
+    assert support == pytest.approx(weight, rel=1e-3)
+
+
+def test_results_are_written_atomically_with_provenance(cache, tmp_path):
+    sc = small()
+    res = experiment.run(sc)
+    path = res.write(tmp_path / "run.nc")
+    assert not (tmp_path / "run.nc.tmp").exists()
+    back = Results.read(path)
+    assert Scenario.from_toml(back.dataset.attrs["scenario_toml"]) == sc
+    assert back.dataset.attrs["scenario_digest"] == sc.digest()
+    assert back.dataset["drag_N"].attrs["units"] == "N"
+    np.testing.assert_array_equal(back.dataset["drag_star"].values, res.dataset["drag_star"].values)
+
+
+def test_demo_completes_at_small_scale(cache, tmp_path):
+    results, png = demo.run(tmp_path, base=small(), travel_m=0.3 * D)
+    assert png.exists() and png.stat().st_size > 10000
+    assert len(results) == len(demo.STEADY_FROUDE) + 1
+    assert len(list(tmp_path.glob("*.nc"))) == len(results)

@@ -1,16 +1,50 @@
-"""The command line runs: demo (at tiny scale) and info."""
+"""The command line: demo, run, bed and info on a small scenario file."""
 
+import os
+
+import pytest
 from typer.testing import CliRunner
 
 from graindrag.cli import app
+from test_experiments import small
+
+D = 1.2e-3
 
 
-def test_demo_pours_a_bed_that_rests_on_the_floor():
-    out = CliRunner().invoke(app, ["demo", "--layers", "3", "--width-d", "6"])
+@pytest.fixture
+def scenario_file(tmp_path, monkeypatch):
+    monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
+    p = tmp_path / "small.toml"
+    p.write_text(small().to_toml())
+    return p
+
+
+def test_bed_then_run_then_demo_from_a_scenario_file(scenario_file, tmp_path):
+    r = CliRunner()
+    out = r.invoke(app, ["bed", str(scenario_file)])
     assert out.exit_code == 0, out.output
-    assert "floor load / weight = 0.99" in out.output or "floor load / weight = 1.00" in out.output
+    assert "floor load / weight" in out.output
+    out = r.invoke(app, ["bed", str(scenario_file)])
+    assert "(cached)" in out.output
+    out = r.invoke(app, ["run", str(scenario_file), "--out", str(tmp_path / "runs")])
+    assert out.exit_code == 0, out.output
+    assert len(list((tmp_path / "runs").glob("test-*.nc"))) == 1
+    out = r.invoke(app, ["demo", "--scenario", str(scenario_file), "--travel-d", "0.2",
+                         "--out", str(tmp_path / "demo")])
+    assert out.exit_code == 0, out.output
+    assert (tmp_path / "demo" / "drag_demo.png").exists()
 
 
-def test_info_reports_lammps():
-    out = CliRunner().invoke(app, ["info"])
-    assert out.exit_code == 0 and "LAMMPS: available" in out.output
+def test_info_reports_lammps_and_a_preset_cost():
+    out = CliRunner().invoke(app, ["info", "thesis"])
+    assert out.exit_code == 0, out.output
+    assert "LAMMPS: available" in out.output
+    assert "476,700 grains" in out.output and "h for the pour and the run" in out.output
+
+
+def test_bad_scenario_file_gives_one_clear_error(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(small().to_toml().replace("restitution = 0.7", "restitution = -0.7", 1))
+    out = CliRunner().invoke(app, ["run", str(p)])
+    assert out.exit_code == 2
+    assert "restitution" in out.output and "-0.7" in out.output

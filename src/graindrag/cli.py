@@ -12,11 +12,19 @@ app = typer.Typer(add_completion=False, help="graindrag: DEM simulations of gran
 
 
 def _load(scenario: str):
+    """The scenario of a preset name or a TOML file; bad input ends with one clear message."""
+    import pydantic
+
+    from graindrag.errors import ConfigError
     from graindrag.scenario import PRESETS, Scenario, preset
 
-    if scenario in PRESETS:
-        return preset(scenario)
-    return Scenario.load(scenario)
+    try:
+        if scenario in PRESETS:
+            return preset(scenario)
+        return Scenario.load(scenario)
+    except (pydantic.ValidationError, ConfigError, OSError, ValueError) as exc:
+        typer.echo(f"error in scenario {scenario}: {exc}", err=True)
+        raise typer.Exit(2)
 
 
 def _bars():
@@ -53,14 +61,14 @@ def _run_progress(bar, label):
 @app.command()
 def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
          preset_name: str = typer.Option("tiny", "--preset", help="scenario preset"),
+         scenario: Optional[str] = typer.Option(None, help="base scenario TOML (overrides --preset)"),
          travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters")):
     """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
     from graindrag import demo as D
-    from graindrag.scenario import preset
 
-    base = preset(preset_name)
+    base = _load(scenario or preset_name)
     travel = travel_d * base.grains.diameter_m if travel_d else None
-    typer.echo(f"scenario '{preset_name}': ~{base.n_grains_estimate()} grains, intruder "
+    typer.echo(f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
                f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/")
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")

@@ -83,16 +83,21 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
 
 @app.command()
 def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset name"),
-        out: Path = typer.Option(Path("graindrag-runs"), help="output folder")):
-    """Run one drag experiment and write its results (netCDF)."""
+        out: Path = typer.Option(Path("graindrag-runs"), help="output folder"),
+        resume: bool = typer.Option(False, help="continue from the run's checkpoint")):
+    """Run one drag experiment and write its results (netCDF); checkpoints as it goes."""
     from graindrag import experiment
 
     sc = _load(scenario)
+    stem = out / f"{sc.name}-{sc.digest()}"
+    ckpt = stem.with_suffix(".ckpt.npz")
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
         res = experiment.run(sc, progress=_run_progress(bar, sc.name)(),
-                             bed_progress=_bed_progress(bar, bed_task))
-    path = res.write(out / f"{sc.name}-{sc.digest()}.nc")
+                             bed_progress=_bed_progress(bar, bed_task), checkpoint_path=ckpt,
+                             resume=resume)
+    path = res.write(stem.with_suffix(".nc"))
+    ckpt.unlink(missing_ok=True)
     mean, err = res.steady_mean()
     typer.echo(f"F* = {mean:.2f} +- {err:.2f} over the second half; results: {path}")
 

@@ -20,7 +20,9 @@ centre below the free surface, number of touching grains.
 from __future__ import annotations
 
 import math
+import os
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -92,34 +94,70 @@ def _motion_function(sc: Scenario, x0, e, t0):
     return motion
 
 
-def run(sc: Scenario, progress=None, bed_progress=None, checkpoint=None) -> Results:
-    """Run the whole experiment of a scenario; returns its Results."""
+def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
+        resume: bool = False) -> Results:
+    """Run the whole experiment of a scenario; returns its Results.
+
+    With ``checkpoint_path``, the run is saved there (atomically) every
+    ``output.checkpoint_every_s`` of wall time; ``resume=True`` continues from it, and
+    the continued run equals an uninterrupted one bit for bit (same thread count).
+    """
+    import time
+
     grains, rep = bedmod.bed(sc, progress=bed_progress)
     surface = rep["free_surface_m"]
     state, centre = immersed_state(sc, grains, surface)
     sim = bedmod.make_simulation(sc, state)
     k = state.n - 1
-    # the bed settles again around the intruder, held still
-    if sc.motion.settle_time_s > 0:
-        sim.run(int(round(sc.motion.settle_time_s / sc.numerics.dt_s)))
     e = np.array([0.0, -1.0, 0.0]) if sc.motion.kind == "vertical" else np.array([1.0, 0.0, 0.0])
     if sc.motion.kind != "vertical" and sc.motion.travel_m > sc.bed.length_x_m - \
             2 * sc.intruder.diameter_m:
         warnings.warn(f"motion.travel_m = {sc.motion.travel_m:g} approaches the periodic length "
                       f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
-    t0 = sim.time_s
-    sim.prescribe([k], _motion_function(sc, centre, e, t0))
-    rec = DragRecorder(sc, k, e, surface, t0, centre)
-    n_steps = int(math.ceil(sc.motion.duration_s() / sc.numerics.dt_s))
+    dt = sc.numerics.dt_s
+    n_settle = int(round(sc.motion.settle_time_s / dt))
+    n_motion = int(math.ceil(sc.motion.duration_s() / dt))
     every = sc.output.record_every_steps
-    done = 0
-    while done < n_steps:
-        chunk = min(every, n_steps - done)
+    t0 = n_settle * dt
+    rec = DragRecorder(sc, k, e, surface, t0, centre)
+    done = 0  # steps of both phases
+    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
+        with np.load(checkpoint_path) as saved:
+            if str(saved["digest"]) != sc.digest():
+                raise ValueError(f"checkpoint {checkpoint_path} belongs to another scenario")
+            sim.restore(dict(saved))
+            rec.rows = [list(r) for r in saved["rows"]]
+            done = int(saved["done"])
+    motion_set = False
+    last_save = time.perf_counter()
+    while done < n_settle + n_motion:
+        if done >= n_settle and not motion_set:
+            sim.prescribe([k], _motion_function(sc, centre, e, t0))
+            motion_set = True
+        if done < n_settle:
+            chunk = min(every, n_settle - done)
+        else:
+            chunk = min(every, n_settle + n_motion - done)
         sim.run(chunk)
         done += chunk
-        rec.sample(sim)
-        if progress is not None:
-            progress(sim, rec, done, n_steps)
+        if done > n_settle:
+            rec.sample(sim)
+            if progress is not None:
+                progress(sim, rec, done - n_settle, n_motion)
+        if checkpoint_path is not None and \
+                time.perf_counter() - last_save > sc.output.checkpoint_every_s:
+            save_checkpoint(checkpoint_path, sim, rec, done, sc)
+            last_save = time.perf_counter()
     res = rec.finalize(sim)
     res.bed_report = rep
     return res
+
+
+def save_checkpoint(path, sim, rec, done, sc):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
+            len(rec.rows), -1), done=done, digest=sc.digest())
+    os.replace(tmp, path)

@@ -39,6 +39,12 @@ class VelocityVerlet:
     def permute(self, perm):
         pass
 
+    def saved(self):
+        return {}
+
+    def restore(self, saved):
+        pass
+
     def before_forces(self, dt):
         s = self.sim
         K.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
@@ -78,6 +84,16 @@ class AdamsBashforth4:
     def permute(self, perm):
         for name in ("hist_v", "hist_a", "hist_alpha"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:, perm]))
+
+    def saved(self):
+        return dict(hist_v=self.hist_v, hist_a=self.hist_a, hist_alpha=self.hist_alpha,
+                    counters=np.array([self.head, self.steps_done]))
+
+    def restore(self, saved):
+        self.hist_v = np.array(saved["hist_v"])
+        self.hist_a = np.array(saved["hist_a"])
+        self.hist_alpha = np.array(saved["hist_alpha"])
+        self.head, self.steps_done = (int(c) for c in saved["counters"])
 
     def before_forces(self, dt):
         return 0.0

@@ -405,6 +405,46 @@ class Simulation:
                                    f"floor overlap {self.floor_overlap[k]:.3g} of the radius "
                                    f"exceeds max_overlap_fraction {self.max_overlap_fraction}")
 
+    # ------------------------------------------------------------ checkpoint
+    _SAVED_ARRAYS = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
+                     "inv_inertia", "ids", "image", "f", "tau", "floor_idx", "floor_force",
+                     "floor_overlap", "floor_hist", "large", "row_ptr", "nbr", "hist", "x_ref",
+                     "chunk_rows", "stats")
+    _SAVED_SCALARS = ("step_count", "time_s", "last_sort_step", "n_builds", "coord_scale")
+
+    def checkpoint(self) -> dict:
+        """Everything needed to continue bit for bit (copies): arrays and counters.
+
+        The neighbour list and its histories are saved as they are, so that the
+        continued run sums forces in the same order as an uninterrupted one.
+        Prescribed motions are functions: the caller prescribes them again.
+        """
+        out = {f"sim_{k}": np.array(getattr(self, k)) for k in self._SAVED_ARRAYS}
+        out["sim_scalars"] = np.array([np.nan if getattr(self, k) is None else getattr(self, k)
+                                       for k in self._SAVED_SCALARS], dtype=np.float64)
+        out.update({f"integrator_{k}": np.array(v) for k, v in self.integrator.saved().items()})
+        return out
+
+    def restore(self, saved: dict):
+        """Continue from :meth:`checkpoint` output (same particles, materials, numerics)."""
+        for k in self._SAVED_ARRAYS:
+            setattr(self, k, np.array(saved[f"sim_{k}"]))
+        for k, v in zip(self._SAVED_SCALARS, saved["sim_scalars"]):
+            if k in ("step_count", "n_builds"):
+                v = int(v)
+            elif k == "last_sort_step":
+                v = None if np.isnan(v) else int(v)
+            else:
+                v = float(v)
+            setattr(self, k, v)
+        self.integrator.restore({k[len("integrator_"):]: v for k, v in saved.items()
+                                 if k.startswith("integrator_")})
+        if self.chunk_rows.shape[0] - 1 != self.nthreads:  # another thread count: re-split
+            self.fbuf = np.zeros((self.chunk_rows.shape[0] - 1, self.n, 3))
+            self.tbuf = np.zeros_like(self.fbuf)
+            self.stats = np.zeros((self.chunk_rows.shape[0] - 1, 4))
+        self._inv = None
+
     # ---------------------------------------------------------------- readers
     def _index_of(self):
         """Internal index of each particle id (cached until the next re-sort)."""

@@ -1,0 +1,65 @@
+"""A run killed with SIGKILL part-way and resumed equals an uninterrupted run."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from graindrag import experiment
+from graindrag.results import Results
+from test_experiments import small
+
+D = 1.2e-3
+
+
+def test_killed_run_resumes_to_the_same_drag_series(tmp_path):
+    env = dict(os.environ, GRAINDRAG_CACHE=str(tmp_path / "cache"))
+    sc = small(motion={"travel_m": 3 * D}, output={"checkpoint_every_s": 0.2,
+                                                    "record_every_steps": 20})
+    scen = tmp_path / "s.toml"
+    scen.write_text(sc.to_toml())
+    out = tmp_path / "runs"
+    cmd = [sys.executable, "-m", "graindrag.cli", "run", str(scen), "--out", str(out)]
+    ckpt = out / f"{sc.name}-{sc.digest()}.ckpt.npz"
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert ckpt.exists(), "no checkpoint was written"
+    first = np.load(ckpt)["done"]
+    while time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+        try:
+            if np.load(ckpt)["done"] > first:
+                break
+        except (OSError, ValueError, KeyError):
+            pass
+    assert proc.poll() is None, "the run finished before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = int(np.load(ckpt)["done"])
+    assert not (out / f"{sc.name}-{sc.digest()}.nc").exists()
+
+    done = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+    resumed = Results.read(out / f"{sc.name}-{sc.digest()}.nc").dataset
+    assert not ckpt.exists()
+
+    old = os.environ.get("GRAINDRAG_CACHE")
+    os.environ["GRAINDRAG_CACHE"] = env["GRAINDRAG_CACHE"]
+    try:
+        ref = experiment.run(sc).dataset  # uninterrupted, same bed
+    finally:
+        if old is None:
+            del os.environ["GRAINDRAG_CACHE"]
+        else:
+            os.environ["GRAINDRAG_CACHE"] = old
+    n_settle = int(round(sc.motion.settle_time_s / sc.numerics.dt_s))
+    assert 0 < killed_at < n_settle + int(sc.motion.duration_s() / sc.numerics.dt_s)
+    assert resumed.sizes["time"] == ref.sizes["time"]
+    np.testing.assert_array_equal(resumed["drag_N"].values, ref["drag_N"].values)
+    np.testing.assert_array_equal(resumed["x_m"].values, ref["x_m"].values)

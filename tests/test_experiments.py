@@ -134,3 +134,23 @@ def test_demo_completes_at_small_scale(cache, tmp_path):
     assert png.exists() and png.stat().st_size > 10000
     assert len(results) == len(demo.STEADY_FROUDE) + 1
     assert len(list(tmp_path.glob("*.nc"))) == len(results)
+
+
+def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):
+    import meshio
+
+    sc = small(output={"snapshot_every_steps": 200, "record_every_steps": 20})
+    experiment.run(sc, snapshot_dir=tmp_path)
+    vtus = sorted(tmp_path.glob("*.vtu"))
+    dumps = sorted(tmp_path.glob("*.dump"))
+    assert len(vtus) == len(dumps) >= 3
+    mesh = meshio.read(vtus[-1])
+    n = mesh.points.shape[0]
+    assert set(mesh.point_data) >= {"velocity", "force", "contacts", "radius"}
+    assert mesh.point_data["contacts"].max() > 3  # a packed bed
+    text = dumps[-1].read_text().splitlines()
+    assert text[0] == "ITEM: TIMESTEP" and int(text[3]) == n
+    assert text[8].startswith("ITEM: ATOMS id type radius x y z vx vy vz fx fy fz contacts")
+    rows = np.loadtxt(dumps[-1], skiprows=9)
+    assert rows.shape == (n, 13)
+    np.testing.assert_allclose(rows[:, 3:6], mesh.points, rtol=1e-9, atol=1e-12)

@@ -95,7 +95,7 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
         res = experiment.run(sc, progress=_run_progress(bar, sc.name)(),
                              bed_progress=_bed_progress(bar, bed_task), checkpoint_path=ckpt,
-                             resume=resume)
+                             resume=resume, snapshot_dir=Path(f"{stem}-snapshots"))
     path = res.write(stem.with_suffix(".nc"))
     ckpt.unlink(missing_ok=True)
     mean, err = res.steady_mean()

@@ -95,12 +95,14 @@ def _motion_function(sc: Scenario, x0, e, t0):
 
 
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
-        resume: bool = False) -> Results:
+        resume: bool = False, snapshot_dir=None) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
 
     With ``checkpoint_path``, the run is saved there (atomically) every
     ``output.checkpoint_every_s`` of wall time; ``resume=True`` continues from it, and
     the continued run equals an uninterrupted one bit for bit (same thread count).
+    With ``snapshot_dir`` and ``output.snapshot_every_steps`` > 0, particle snapshots
+    (VTK and LAMMPS dump) are written there during the motion.
     """
     import time
 
@@ -140,6 +142,12 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             chunk = min(every, n_settle + n_motion - done)
         sim.run(chunk)
         done += chunk
+        snap = sc.output.snapshot_every_steps
+        if snapshot_dir is not None and snap and done > n_settle and \
+                (done - n_settle) // snap != (done - chunk - n_settle) // snap:
+            from graindrag.snapshots import write_snapshot
+
+            write_snapshot(snapshot_dir, sim, sim.step_count)
         if done > n_settle:
             rec.sample(sim)
             if progress is not None:

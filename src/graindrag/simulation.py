@@ -510,6 +510,18 @@ class Simulation:
         touch = np.einsum("ij,ij->i", d, d) < (self.radius[i_rows] + self.radius[j]) ** 2
         return self.ids[i_rows[touch]], self.ids[j[touch]]
 
+    def contact_counts(self):
+        """Number of touching neighbours of each particle (floor not counted), by id."""
+        rows = np.repeat(np.arange(self.n), np.diff(self.row_ptr))
+        j = self.nbr.astype(np.int64)
+        d = self.x[rows] - self.x[j]
+        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
+        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
+        touch = np.einsum("ij,ij->i", d, d) < (self.radius[rows] + self.radius[j]) ** 2
+        counts = np.bincount(rows[touch], minlength=self.n) + np.bincount(j[touch],
+                                                                          minlength=self.n)
+        return self._by_id(counts)
+
     def contacts_of(self, particle_id: int) -> int:
         """Number of particles touching this one (the floor not counted)."""
         i = int(self._index_of()[particle_id])

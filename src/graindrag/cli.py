@@ -136,17 +136,21 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     sc = _load(scenario)
     n = sc.n_grains_estimate()
     rep = sc.check_time_step()
-    pour_steps = int(0.6 / sc.numerics.dt_s)  # measured: a 10 d_p bed settles in ~0.6 s
+    # measured: the 10 d_p tiny bed settles in ~0.6 s; deeper beds fall and settle longer
+    pour_s = 0.6 * (sc.bed.height_m / (10 * sc.grains.diameter_m)) ** 0.5
+    pour_steps = int(pour_s / sc.numerics.dt_s)
     run_steps = int(sc.motion.duration_s() / sc.numerics.dt_s)
     rate = _measured_rate()
     mem = 520 * n + 150 * n  # engine ~500 B/particle (bench/README.md) + the state
     typer.echo(f"scenario '{sc.name}': ~{n:,} grains, {mem / 1e9:.2f} GB")
     typer.echo(f"contact time {rep['contact_time_s']:.3g} s ({rep['pair']}), "
-               f"{rep['steps_per_contact']:.1f} steps per contact, dt limit {rep['dt_limit_s']:.3g} s")
-    typer.echo(f"pour ~{pour_steps:,} steps (more for deep beds), run {run_steps:,} steps "
+               f"{rep['steps_per_contact']:.1f} steps per contact; dt limit {rep['dt_limit_s']:.3g} s "
+               f"({rep['dt_limit_mode']})")
+    typer.echo(f"pour ~{pour_steps:,} steps (estimate), run {run_steps:,} steps "
                f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
     est = n * (pour_steps + run_steps) / rate
-    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine): "
+    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine, 4,600 grains; "
+               f"beds of 10^5+ run 20-40 % slower per grain, bench/README.md): "
                f"~{est / 3600:.1f} h for the pour and the run")
 
 

@@ -172,11 +172,14 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") ->
     from graindrag.errors import ConfigError
 
     worst = None
+    dt_limit, binding = math.inf, ""
     for label, kn, zeta, meff in kinds:
         zeta = float(zeta)
         omega0 = math.sqrt(kn / meff)
         limit = stability_limit(integrator, round(zeta, 12))
         tc = math.pi / (omega0 * math.sqrt(1.0 - zeta**2))
+        if limit / omega0 < dt_limit:
+            dt_limit, binding = limit / omega0, label
         if omega0 * dt_s > limit:
             raise ConfigError(field, dt_s,
                               f"beyond the {integrator} stability limit {limit / omega0:.3g} s "
@@ -190,6 +193,8 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") ->
         warnings.warn(f"{field} = {dt_s:g} resolves the {worst['pair']} contact "
                       f"(t_c = {worst['contact_time_s']:.3g} s) with only "
                       f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=4)
+    if worst is not None:
+        worst.update(dt_limit_s=dt_limit, dt_limit_mode=binding)
     return worst or {}
 
 

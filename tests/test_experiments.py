@@ -154,3 +154,17 @@ def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):
     rows = np.loadtxt(dumps[-1], skiprows=9)
     assert rows.shape == (n, 13)
     np.testing.assert_allclose(rows[:, 3:6], mesh.points, rtol=1e-9, atol=1e-12)
+
+
+def test_intruder_follows_a_python_callable_profile_exactly(cache):
+    sc = small(motion={"travel_m": 0.4 * D})
+    omega = 200.0
+
+    def profile(t):  # v = 0.05 (1 - cos w t): starts from rest
+        return 0.05 * (t - np.sin(omega * t) / omega), 0.05 * (1 - np.cos(omega * t))
+
+    ds = experiment.run(sc, profile=profile).dataset
+    t = ds["time"].values
+    s = np.array([profile(tt)[0] for tt in t])
+    np.testing.assert_allclose(ds["x_m"].values - ds["x_m"].values[0], s - s[0], atol=1e-12)
+    np.testing.assert_allclose(ds["vx_m_per_s"].values, [profile(tt)[1] for tt in t], atol=1e-12)

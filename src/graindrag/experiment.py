@@ -84,18 +84,22 @@ class DragRecorder:
         return Results.from_rows(np.array(self.rows), self.sc)
 
 
-def _motion_function(sc: Scenario, x0, e, t0):
+def _motion_function(sc: Scenario, x0, e, t0, profile=None):
+    """x(t), v(t) of the intruder: the scenario's motion, or ``profile(t) -> (s, v)``."""
     m = sc.motion
+    if profile is None:
+        def profile(t):
+            return m.displacement(t), m.velocity(t)
 
     def motion(t):
-        s = m.displacement(max(t - t0, 0.0))
-        return (x0 + s * e)[None], (m.velocity(max(t - t0, 0.0)) * e)[None]
+        s, v = profile(max(t - t0, 0.0))
+        return (x0 + s * e)[None], (v * e)[None]
 
     return motion
 
 
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
-        resume: bool = False, snapshot_dir=None) -> Results:
+        resume: bool = False, snapshot_dir=None, profile=None) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
 
     With ``checkpoint_path``, the run is saved there (atomically) every
@@ -103,6 +107,9 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     the continued run equals an uninterrupted one bit for bit (same thread count).
     With ``snapshot_dir`` and ``output.snapshot_every_steps`` > 0, particle snapshots
     (VTK and LAMMPS dump) are written there during the motion.
+    ``profile(t) -> (displacement_m, velocity_m_per_s)`` along the motion direction
+    replaces the scenario's motion (any Python callable; ``motion.travel_m`` still
+    sets when the run ends, with ``motion.kind`` giving the direction).
     """
     import time
 
@@ -118,7 +125,15 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                       f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
     dt = sc.numerics.dt_s
     n_settle = int(round(sc.motion.settle_time_s / dt))
-    n_motion = int(math.ceil(sc.motion.duration_s() / dt))
+    if profile is None:
+        n_motion = int(math.ceil(sc.motion.duration_s() / dt))
+    else:
+        t_end = dt
+        while profile(t_end)[0] < sc.motion.travel_m:
+            t_end *= 1.25
+            if t_end > 1e4:
+                raise ValueError("profile never covers motion.travel_m")
+        n_motion = int(math.ceil(t_end / dt))
     every = sc.output.record_every_steps
     t0 = n_settle * dt
     rec = DragRecorder(sc, k, e, surface, t0, centre)
@@ -134,7 +149,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     last_save = time.perf_counter()
     while done < n_settle + n_motion:
         if done >= n_settle and not motion_set:
-            sim.prescribe([k], _motion_function(sc, centre, e, t0))
+            sim.prescribe([k], _motion_function(sc, centre, e, t0, profile))
             motion_set = True
         if done < n_settle:
             chunk = min(every, n_settle - done)

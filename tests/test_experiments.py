@@ -168,3 +168,10 @@ def test_intruder_follows_a_python_callable_profile_exactly(cache):
     s = np.array([profile(tt)[0] for tt in t])
     np.testing.assert_allclose(ds["x_m"].values - ds["x_m"].values[0], s - s[0], atol=1e-12)
     np.testing.assert_allclose(ds["vx_m_per_s"].values, [profile(tt)[1] for tt in t], atol=1e-12)
+
+
+def test_travel_close_to_the_periodic_length_warns(cache):
+    sc = small(motion={"velocity_m_per_s": 1.0, "travel_m": 13 * D},
+               output={"record_every_steps": 200})
+    with pytest.warns(UserWarning, match="meets its own wake"):
+        experiment.run(sc)

@@ -283,10 +283,10 @@ class Simulation:
 
     def _build_one_pass(self, args, old):
         """Neighbour list in one scan, each thread's rows written into room sized from
-        the last list (25 % slack), then closed up; None if some room was too small."""
+        the last list (10 % slack), then closed up; None if some room was too small."""
         n, t = self.n, self.nthreads
         chunk_rows = np.linspace(0, n, t + 1).astype(np.int64)
-        room = (1.25 * self.row_ptr[-1] * np.diff(chunk_rows) / max(n, 1)).astype(np.int64) + 256
+        room = (1.1 * self.row_ptr[-1] * np.diff(chunk_rows) / max(n, 1)).astype(np.int64) + 256
         base = np.concatenate([[0], np.cumsum(room)])
         nbr = np.empty(int(base[-1]), np.int32)
         hist = np.empty((int(base[-1]), 3))

@@ -44,7 +44,7 @@ def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
 
 
 @njit(cache=True)
-def _brute_force_forces(x, v, w, radius, inv_mass, lx, lz, kn, kt, zeta, xt, mu, hist,
+def _brute_force_forces(x, v, w, radius, inv_mass, mass, lx, lz, kn, kt, zeta, xt, mu, hist,
                         floor_hist, dt, update, gy, f, t):
     """O(N^2) reference: every pair tested every step, history in an N x N table."""
     n = x.shape[0]
@@ -66,8 +66,9 @@ def _brute_force_forces(x, v, w, radius, inv_mass, lx, lz, kn, kt, zeta, xt, mu,
                               v[i, 2] - v[j, 2], radius[i] * w[i, 0] + radius[j] * w[j, 0],
                               radius[i] * w[i, 1] + radius[j] * w[j, 1],
                               radius[i] * w[i, 2] + radius[j] * w[j, 2],
-                              1.0 / (inv_mass[i] + inv_mass[j]), kn, kt,
-                              eta_normal(zeta, kn, 1.0 / (inv_mass[i] + inv_mass[j])), xt, mu, False,
+                              mass[i] * mass[j] / (mass[i] + mass[j]), kn, kt,
+                              eta_normal(zeta, kn, mass[i] * mass[j] / (mass[i] + mass[j])), xt,
+                              mu, False,
                               hist[i, j, 0], hist[i, j, 1], hist[i, j, 2], dt, update)
             for d in range(3):
                 f[i, d] += out[d]
@@ -82,7 +83,7 @@ def _brute_force_forces(x, v, w, radius, inv_mass, lx, lz, kn, kt, zeta, xt, mu,
         if y < radius[i]:
             out = contact_law(0.0, y, 0.0, y * y, radius[i], v[i, 0], v[i, 1], v[i, 2],
                               radius[i] * w[i, 0], radius[i] * w[i, 1], radius[i] * w[i, 2],
-                              1.0 / inv_mass[i], kn, kt, eta_normal(zeta, kn, 1.0 / inv_mass[i]),
+                              mass[i], kn, kt, eta_normal(zeta, kn, mass[i]),
                               xt, mu, False,
                               floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
             for d in range(3):
@@ -104,12 +105,14 @@ def brute_force_trajectory(st, box, mat, dt, n_steps):
     tab = gd.ContactTable([mat])
     p = [float(a[0, 0]) for a in tab.arrays()]
     args = (box.length_x_m, box.length_z_m, *p)
-    _brute_force_forces(x, v, w, st.radius_m, inv_m, *args, hist, fh, dt, False, -9.81, f, t)
+    _brute_force_forces(x, v, w, st.radius_m, inv_m, st.mass_kg, *args, hist, fh, dt, False,
+                        -9.81, f, t)
     for _ in range(n_steps):
         v += 0.5 * dt * f * inv_m[:, None]
         w += 0.5 * dt * t * inv_i[:, None]
         x += dt * v
-        _brute_force_forces(x, v, w, st.radius_m, inv_m, *args, hist, fh, dt, True, -9.81, f, t)
+        _brute_force_forces(x, v, w, st.radius_m, inv_m, st.mass_kg, *args, hist, fh, dt, True,
+                            -9.81, f, t)
         v += 0.5 * dt * f * inv_m[:, None]
         w += 0.5 * dt * t * inv_i[:, None]
     return x, v, w

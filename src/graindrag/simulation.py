@@ -188,7 +188,7 @@ class Simulation:
         return check_time_step(self.dt, integrator, kinds)
 
     def _uniform_pair_tables(self):
-        """meff and eta_n per species pair where every free particle pair shares them.
+        """m_eff and eta_n per species pair where all its particle pairs share them.
 
         Computed with the kernels' own operations, so the values are identical to
         what a kernel would compute per contact; 0 marks pairs without one value.
@@ -198,21 +198,19 @@ class Simulation:
         s = self.table.kn.shape[0]
         meff_t = np.zeros((s, s))
         etan_t = np.zeros((s, s))
-        inv = {}
-        free = ~self.driven
+        mass_of = {}
         for a in range(s - 1):
-            ims = self.inv_mass[free & (self.species == a)]
-            if ims.size and np.all(ims == ims[0]):
-                inv[a] = float(ims[0])
-        for a, ia in inv.items():
-            for b, ib in inv.items():
-                meff_t[a, b] = 1.0 / (ia + ib)
+            ms = self.mass[self.species == a]
+            if ms.size and np.all(ms == ms[0]):
+                mass_of[a] = float(ms[0])
+        f = self.table.floor_species
+        for a, ma in mass_of.items():
+            for b, mb in mass_of.items():
+                meff_t[a, b] = ma * mb / (ma + mb)
                 etan_t[a, b] = damping_coefficient(self.table.zeta[a, b], self.table.kn[a, b],
                                                    meff_t[a, b])
-            f = self.table.floor_species
-            meff_t[a, f] = 1.0 / ia
-            etan_t[a, f] = damping_coefficient(self.table.zeta[a, f], self.table.kn[a, f],
-                                               meff_t[a, f])
+            meff_t[a, f] = ma
+            etan_t[a, f] = damping_coefficient(self.table.zeta[a, f], self.table.kn[a, f], ma)
         return meff_t, etan_t
 
     # ------------------------------------------------------------- neighbours
@@ -327,7 +325,7 @@ class Simulation:
     # ----------------------------------------------------------------- forces
     def _compute_forces(self, update: bool):
         kn, kt, zeta, xt, mu = self.table.arrays()
-        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.inv_mass, self.species,
+        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
                        self.row_ptr, self.nbr, self.hist, self.chunk_rows,
                        self.box.length_x_m, self.box.length_z_m, kn, kt, zeta, xt, mu,
                        self.meff_t, self.etan_t, self.no_attraction, self.dt, update, self.fbuf,
@@ -336,7 +334,7 @@ class Simulation:
         KF.finish_forces(self.fbuf, self.tbuf, self.f, self.tau, self.inv_mass, g[0], g[1], g[2])
         if self.floor_idx.shape[0]:
             KF.floor_forces(self.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
-                            self.radius, self.inv_mass, self.species, self.table.floor_species,
+                            self.radius, self.mass, self.species, self.table.floor_species,
                             kn, kt, zeta, xt, mu, self.meff_t, self.etan_t, self.no_attraction,
                             self.floor_hist, self.dt, update, self.floor_force,
                             self.floor_overlap)

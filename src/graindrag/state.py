@@ -34,8 +34,9 @@ class State:
     """Positions, velocities and properties of N spheres (SI units, y up).
 
     ``driven`` marks bodies whose motion is prescribed (the intruder): forces
-    never move them, and their contacts use the other body's mass as the
-    effective mass.  Moments of inertia are those of solid spheres, 2/5 m r^2.
+    never move them; their own mass still enters the contacts' effective mass,
+    m_i m_j / (m_i + m_j), as for atoms moved by LAMMPS ``fix move``.  Moments of
+    inertia are those of solid spheres, 2/5 m r^2.
     """
 
     position_m: np.ndarray

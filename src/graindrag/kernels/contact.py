@@ -12,8 +12,8 @@ rsq         |del|^2, m^2
 radsum      r_i + r_j, m (r_i alone for the floor)
 vr          v_i - v_j, m/s
 wr          r_i omega_i + r_j omega_j, m rad/s (r_i omega_i for the floor)
-meff        m_i m_j / (m_i + m_j), kg; the other body's mass when one is
-            driven or is the floor
+meff        m_i m_j / (m_i + m_j), kg, with each body's own mass (driven
+            bodies too, as LAMMPS ``fix move``); m_i against the floor
 kn, kt      normal and tangential spring stiffness, N/m
 eta_n       normal damping coefficient, N s/m: eta_n = 2 zeta sqrt(kn meff) with
             the damping ratio zeta = -ln e / sqrt(pi^2 + ln^2 e) from the

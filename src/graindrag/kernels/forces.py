@@ -9,11 +9,12 @@ not depend on thread timing).  ``finish_forces`` then sums the buffers into
 ``floor_forces`` adds the floor contacts of the few particles near the floor.
 
 Contact parameters come from tables indexed by species, shape (S + 1, S + 1);
-the last index is the floor.  ``meff_t[a, b] > 0`` marks species pairs whose free
-particles all have the same effective mass; their meff and eta_n are then read
-from ``meff_t`` and ``etan_t`` instead of being computed per contact (a square
-root and a division saved; the values are bit-identical).  ``inv_mass`` is zero for driven bodies, so that
-meff is the other body's mass (as LAMMPS does for frozen atoms).
+the last index is the floor.  m_eff = m_i m_j / (m_i + m_j) with every body's own
+mass, driven ones included (as LAMMPS computes it for atoms moved by ``fix
+move``); against the floor m_eff = m_i.  ``meff_t[a, b] > 0`` marks species pairs
+whose particles all have one mass per species; their m_eff and eta_n are then read
+from ``meff_t`` and ``etan_t`` instead of being computed per contact (a square root
+and a division saved; the values are bit-identical).
 
 ``stats[c]`` receives per chunk: number of touching pairs, the largest overlap
 as a fraction of the smaller radius, and the two particles of that overlap.
@@ -32,7 +33,7 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chunk_rows,
+def pair_forces(x, v, omega, radius, mass, species, row_ptr, nbr, hist, chunk_rows,
                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
                 update, fbuf, tbuf, stats):
     nchunk = chunk_rows.shape[0] - 1
@@ -51,7 +52,7 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
             zi = x[i, 2]
             ri = radius[i]
             si = species[i]
-            imi = inv_mass[i]
+            mi = mass[i]
             fix = 0.0
             fiy = 0.0
             fiz = 0.0
@@ -82,13 +83,13 @@ def pair_forces(x, v, omega, radius, inv_mass, species, row_ptr, nbr, hist, chun
                     continue
                 ncontact += 1
                 sj = species[j]
-                imj = inv_mass[j]
                 kn = kn_t[si, sj]
                 meff = meff_t[si, sj]
-                if meff > 0.0 and imi != 0.0 and imj != 0.0:
+                if meff > 0.0:
                     eta_n = etan_t[si, sj]
                 else:
-                    meff = 1.0 / (imi + imj)
+                    mj = mass[j]
+                    meff = mi * mj / (mi + mj)
                     eta_n = eta_normal(zeta_t[si, sj], kn, meff)
                 fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
                     delx, dely, delz, rsq, radsum,
@@ -169,7 +170,7 @@ def finish_forces(fbuf, tbuf, f, tau, inv_mass, gx, gy, gz):
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def floor_forces(floor_idx, f, tau, x, v, omega, radius, inv_mass, species, floor_species,
+def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_species,
                  kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist,
                  dt, update, floor_force, floor_overlap):
     """Contacts with the floor y = 0 of the particles listed near it (meff = m_i).
@@ -198,7 +199,7 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, inv_mass, species, floo
         if meff > 0.0:
             eta_n = etan_t[si, floor_species]
         else:
-            meff = 1.0 / inv_mass[i]
+            meff = mass[i]
             eta_n = eta_normal(zeta_t[si, floor_species], kn, meff)
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
             0.0, y, 0.0, y * y, ri,

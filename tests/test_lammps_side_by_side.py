@@ -56,3 +56,32 @@ def test_positions_after_1000_steps_agree_with_lammps(tmp_path, settling_state, 
     assert dx < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()
+
+
+@pytest.mark.lammps
+def test_bed_exported_to_lammps_and_read_back_is_the_same_bed(tmp_path, settling_state):
+    """graindrag -> data file -> LAMMPS (read_data, write_data) -> graindrag."""
+    st, box, m = settling_state
+    sim = gd.Simulation(st, box, [m], 1e-5)
+    ours = tmp_path / "ours.data"
+    lammps_bridge.write_data_file(ours, sim)
+    lammps = lammps_bridge.import_lammps()
+    lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        for c in ["units si", "atom_style sphere", "atom_modify map array", "boundary p fm p",
+                  f"read_data {ours}", f"write_data {tmp_path / 'back.data'}"]:
+            lmp.command(c)
+    finally:
+        lmp.close()
+    for path in (ours, tmp_path / "back.data"):
+        back, (lx, lz), _ = lammps_bridge.read_data_file(path)
+        assert (lx, lz) == (box.length_x_m, box.length_z_m)
+        d = back.position_m - st.position_m
+        d[:, 0] -= lx * np.round(d[:, 0] / lx)
+        d[:, 2] -= lz * np.round(d[:, 2] / lz)
+        assert np.abs(d).max() < 1e-15
+        np.testing.assert_allclose(back.radius_m, st.radius_m, rtol=1e-15)
+        np.testing.assert_allclose(back.mass_kg, st.mass_kg, rtol=1e-14)
+        np.testing.assert_allclose(back.velocity_m_per_s, st.velocity_m_per_s, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(back.omega_rad_per_s, st.omega_rad_per_s, rtol=1e-15, atol=0)
+        assert np.array_equal(back.species, st.species)

@@ -148,7 +148,7 @@ def main(argv=None):
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
     ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=2,
-                    help="interleaved repetitions; the median of each engine is reported")
+                    help="interleaved repetitions; each engine's fastest is reported")
     ap.add_argument("--out", type=Path, default=Path("bench/results/engine.json"))
     args = ap.parse_args(argv)
     rest_tile, flow_tile = tile_states(args.out.parent)
@@ -170,8 +170,8 @@ def main(argv=None):
                     times["graindrag"].append(g["seconds"])
                     for r in args.ranks:
                         times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
-                for name, ts in times.items():
-                    row[f"{name}_pstep_per_s"] = n * steps / float(np.median(ts))
+                for name, ts in times.items():  # fastest repetition: least disturbed
+                    row[f"{name}_pstep_per_s"] = n * steps / float(np.min(ts))
                     row[f"{name}_seconds"] = ts
                 row["graindrag_threads"] = g["threads"]
                 row["graindrag_builds"] = g["builds"]

@@ -169,3 +169,56 @@ def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600) -> dict:
     loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms",
                        text)
     return [dict(seconds=float(a), procs=int(b), steps=int(c), atoms=int(d)) for a, b, c, d in loops]
+
+
+def read_data_file(path):
+    """Read a LAMMPS ``atom_style sphere`` data file (as ``write_data_file`` or LAMMPS's
+    ``write_data`` produce) into (State, box lengths (lx, lz), y bounds).
+
+    Atom ids become particle order (sorted by id); types become species (type - 1);
+    mass = density * 4/3 pi r^3.
+    """
+    from graindrag.state import State
+
+    lines = Path(path).read_text().splitlines()
+    n = None
+    bounds = {}
+    sections = {}
+    i = 0
+    while i < len(lines):
+        t = lines[i].split("#")[0].strip()
+        if t.endswith(" atoms"):
+            n = int(t.split()[0])
+        for ax in ("x", "y", "z"):
+            if t.endswith(f"{ax}lo {ax}hi"):
+                lo, hi = (float(v) for v in t.split()[:2])
+                bounds[ax] = (lo, hi)
+        head = t.split()[0] if t else ""
+        if head in ("Atoms", "Velocities"):
+            rows = []
+            i += 1
+            while i < len(lines) and not lines[i].strip():
+                i += 1
+            while i < len(lines) and lines[i].strip():
+                rows.append([float(v) for v in lines[i].split("#")[0].split()])
+                i += 1
+            sections[head] = np.array(rows)
+            continue
+        i += 1
+    atoms = sections["Atoms"]
+    order = np.argsort(atoms[:, 0])
+    atoms = atoms[order]
+    if atoms.shape[0] != n:
+        raise ValueError(f"{path}: header says {n} atoms, Atoms section has {atoms.shape[0]}")
+    radius = 0.5 * atoms[:, 2]
+    mass = atoms[:, 3] * 4.0 / 3.0 * math.pi * radius**3
+    v = np.zeros((n, 3))
+    w = np.zeros((n, 3))
+    if "Velocities" in sections:
+        vel = sections["Velocities"]
+        vel = vel[np.argsort(vel[:, 0])]
+        v, w = vel[:, 1:4], vel[:, 4:7]
+    st = State(atoms[:, 4:7], v, w, radius, mass, atoms[:, 1].astype(np.int64) - 1)
+    lx = bounds["x"][1] - bounds["x"][0]
+    lz = bounds["z"][1] - bounds["z"][0]
+    return st, (lx, lz), bounds["y"]

@@ -498,24 +498,20 @@ class Simulation:
                      self._by_id(self.radius), self._by_id(self.mass), self._by_id(self.species),
                      self._by_id(self.driven))
 
-    def contacts(self):
-        """Touching pairs (id_i, id_j) and the force on i from j (N), from the current list."""
-        i_rows = np.repeat(np.arange(self.n), np.diff(self.row_ptr))
-        j = self.nbr.astype(np.int64)
-        d = self.x[i_rows] - self.x[j]
+    def _touching(self, i, j):
+        """Which of the index pairs (i, j) overlap (minimum image)."""
+        d = self.x[i] - self.x[j]
         d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
         d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
-        touch = np.einsum("ij,ij->i", d, d) < (self.radius[i_rows] + self.radius[j]) ** 2
-        return self.ids[i_rows[touch]], self.ids[j[touch]]
+        return np.einsum("ij,ij->i", d, d) < (self.radius[i] + self.radius[j]) ** 2
+
+    def _listed_pairs(self):
+        return np.repeat(np.arange(self.n), np.diff(self.row_ptr)), self.nbr.astype(np.int64)
 
     def contact_counts(self):
         """Number of touching neighbours of each particle (floor not counted), by id."""
-        rows = np.repeat(np.arange(self.n), np.diff(self.row_ptr))
-        j = self.nbr.astype(np.int64)
-        d = self.x[rows] - self.x[j]
-        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
-        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
-        touch = np.einsum("ij,ij->i", d, d) < (self.radius[rows] + self.radius[j]) ** 2
+        rows, j = self._listed_pairs()
+        touch = self._touching(rows, j)
         counts = np.bincount(rows[touch], minlength=self.n) + np.bincount(j[touch],
                                                                           minlength=self.n)
         return self._by_id(counts)
@@ -523,15 +519,16 @@ class Simulation:
     def contacts_of(self, particle_id: int) -> int:
         """Number of particles touching this one (the floor not counted)."""
         i = int(self._index_of()[particle_id])
-        js = [self.nbr[self.row_ptr[i]:self.row_ptr[i + 1]].astype(np.int64)]
         ks = np.flatnonzero(self.nbr == i)
-        js.append(np.searchsorted(self.row_ptr, ks, side="right") - 1)
-        j = np.concatenate(js)
-        d = self.x[j] - self.x[i]
-        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
-        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
-        return int(np.count_nonzero(np.einsum("ij,ij->i", d, d)
-                                    < (self.radius[j] + self.radius[i]) ** 2))
+        j = np.concatenate([self.nbr[self.row_ptr[i]:self.row_ptr[i + 1]].astype(np.int64),
+                            np.searchsorted(self.row_ptr, ks, side="right") - 1])
+        return int(np.count_nonzero(self._touching(np.full(j.shape, i), j)))
+
+    def contacts(self):
+        """Touching pairs as (id_i, id_j) arrays."""
+        rows, j = self._listed_pairs()
+        touch = self._touching(rows, j)
+        return self.ids[rows[touch]], self.ids[j[touch]]
 
     def diagnostics(self) -> dict:
         """Kinetic energies (J), contact counts and the largest overlaps (fractions)."""

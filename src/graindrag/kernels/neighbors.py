@@ -68,6 +68,14 @@ def max_displacement_sq(x, x_ref, nchunk):
     return best.max()
 
 
+@njit(inline="always")
+def cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz):
+    """(ix, iy, iz) of the cell holding particle i (clamped into the grid)."""
+    return (min(max(int(x[i, 0] / cx), 0), ncx - 1),
+            min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1),
+            min(max(int(x[i, 2] / cz), 0), ncz - 1))
+
+
 @njit(cache=True)
 def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     """Counting sort of the small particles into cells.
@@ -84,9 +92,7 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
         if large[i]:
             cell_of[i] = -1
             continue
-        ix = min(max(int(x[i, 0] / cx), 0), ncx - 1)
-        iy = min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1)
-        iz = min(max(int(x[i, 2] / cz), 0), ncz - 1)
+        ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
         c = (iy * ncz + iz) * ncx + ix
         cell_of[i] = c
         counts[c + 1] += 1
@@ -124,9 +130,7 @@ def blocked_order(x, large, y0, cx, cy, cz, ncx, ncy, ncz, block):
         if large[i]:
             key[i] = -1
             continue
-        ix = min(max(int(x[i, 0] / cx), 0), ncx - 1)
-        iy = min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1)
-        iz = min(max(int(x[i, 2] / cz), 0), ncz - 1)
+        ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
         k = (((iz // block) * nbx + ix // block) * ncy + iy) * bb + (iz % block) * block \
             + ix % block
         key[i] = k
@@ -227,9 +231,7 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
     ri = radius[i]
     count = 0
     if not large[i]:
-        ix = min(max(int(xi / cx), 0), ncx - 1)
-        iy = min(max(int((yi - y0) / cy), 0), ncy - 1)
-        iz = min(max(int(zi / cz), 0), ncz - 1)
+        ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
         half = ncx >= 3 and ncz >= 3
         for oy in range(0 if half else -1, 2):
             cyi = iy + oy

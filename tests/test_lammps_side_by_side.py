@@ -85,3 +85,38 @@ def test_bed_exported_to_lammps_and_read_back_is_the_same_bed(tmp_path, settling
         np.testing.assert_allclose(back.velocity_m_per_s, st.velocity_m_per_s, rtol=1e-15, atol=0)
         np.testing.assert_allclose(back.omega_rad_per_s, st.omega_rad_per_s, rtol=1e-15, atol=0)
         assert np.array_equal(back.species, st.species)
+
+
+@pytest.mark.lammps
+def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
+    """An intruder ploughing at 0.05 m/s through a settled bed, 1000 steps, both codes.
+
+    LAMMPS: the intruder as type 2 under ``fix move linear``, the force on it from
+    ``compute reduce``; graindrag with ``damping="lammps_gran"`` (one gamma_n).
+    """
+    from graindrag import bed as B
+    from graindrag import experiment
+    from test_experiments import small
+
+    monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
+    sc = small()
+    grains, rep = B.bed(sc)
+    st, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
+    st.velocity_m_per_s[-1] = [0.05, 0.0, 0.0]
+    mats = [sc.grains.material(), sc.intruder.material()]
+    sim = gd.Simulation(st, B.box_of(sc), mats, 1e-5, skin_m=sc.numerics.skin_fraction * D,
+                        damping="lammps_gran")
+    out = tmp_path / "force.txt"
+    x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, 1000, force_file=str(out))
+    ours = []
+    for _ in range(1000):
+        sim.step()
+        ours.append(sim.force_N[-1])
+    ours = np.array(ours)
+    theirs = np.loadtxt(out)[:, 1:4]
+    theirs = theirs[-1000:]  # LAMMPS also writes the set-up step 0
+    scale = np.abs(theirs).max()
+    assert scale > 1e-4  # the grains push on it
+    # measured: 5e-9 of the largest force after 1000 steps (round-off, amplified)
+    assert np.abs(ours - theirs).max() < 1e-7 * scale
+    assert np.abs(min_image(sim.position_m - x_l, sim.box)).max() < 1e-10 * D

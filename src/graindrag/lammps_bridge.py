@@ -88,14 +88,28 @@ def write_data_file(path, sim, y_top_m: float | None = None):
     Path(path).write_text("\n".join(lines) + "\n")
 
 
-def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0) -> list[str]:
-    """LAMMPS commands for the same physics as ``sim`` (one grain size, one material)."""
-    if len(sim.table.materials) != 1 or sim.driven.any():
-        raise ValueError("the LAMMPS deck maps one grain material without driven bodies")
-    m = float(sim.mass.min())
-    if not np.allclose(sim.mass, m, rtol=1e-12):
-        raise ValueError("gran/hooke/history has one gamma_n: the deck needs one grain size")
+def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
+               force_file: str | None = None) -> list[str]:
+    """LAMMPS commands for the same physics as ``sim``.
+
+    Grains are species 0 (type 1), all of one size and material.  Driven bodies
+    (species 1, type 2, e.g. an intruder of the grains' material) move with their
+    current velocity (``fix move linear``); with ``force_file`` the total force on
+    them is written there every step (``fix ave/time``).  With an intruder, build
+    ``sim`` with ``damping="lammps_gran"``: gran/hooke/history has one gamma_n.
+    """
     kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in sim.table.arrays())
+    mats = sim.table.materials
+    if any(m != mats[0] for m in mats[1:]):
+        raise ValueError("gran/hooke/history has one set of coefficients: one material only")
+    free = ~sim.driven
+    m = float(sim.mass[free].min())
+    if not np.allclose(sim.mass[free], m, rtol=1e-12):
+        raise ValueError("gran/hooke/history has one gamma_n: the grains need one size")
+    if sim.driven.any() and sim.damping != "lammps_gran":
+        raise ValueError("with a driven body, build the Simulation with damping='lammps_gran'")
+    if np.any(sim.species[free] != 0) or np.any(sim.species[sim.driven] != 1):
+        raise ValueError("grains must be species 0 and driven bodies species 1")
     meff = 0.5 * m
     gamma_n = 2 * zeta * math.sqrt(kn / meff)
     f = sim.table.floor_species
@@ -104,6 +118,7 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0) -> list
     g = sim.gravity
     gmag = float(np.linalg.norm(g))
     lim = " limit_damping" if sim.no_attraction else ""
+    grains = "grains" if sim.driven.any() else "all"
     cmds = [
         "units si", "atom_style sphere", "atom_modify map array",
         f"boundary p {'fm' if sim.box.floor else 'm'} p",
@@ -112,22 +127,30 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0) -> list
         "pair_coeff * *",
         f"neighbor {sim.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
         f"timestep {sim.dt!r}",
-        "fix integrate all nve/sphere",
     ]
+    if sim.driven.any():
+        v = [float(t) for t in sim.v[sim.driven][0]]
+        cmds += ["group grains type 1", "group driven type 2",
+                 f"fix drive driven move linear {v[0]!r} {v[1]!r} {v[2]!r}"]
+    cmds.append(f"fix integrate {grains} nve/sphere")
     if gmag > 0:
         d = [float(t) for t in g / gmag]
-        cmds.append(f"fix gravity all gravity {gmag!r} vector {d[0]!r} {d[1]!r} {d[2]!r}")
+        cmds.append(f"fix gravity {grains} gravity {gmag!r} vector {d[0]!r} {d[1]!r} {d[2]!r}")
     if sim.box.floor:
-        cmds.append(f"fix floor all wall/gran granular hooke {kn_w!r} {gamma_w!r} damping "
+        cmds.append(f"fix floor {grains} wall/gran granular hooke {kn_w!r} {gamma_w!r} damping "
                     f"mass_velocity tangential linear_history {kt_w!r} {xt_w!r} {mu_w!r}"
                     f"{' limit_damping' if sim.no_attraction else ''} yplane 0.0 NULL")
+    if force_file and sim.driven.any():
+        cmds += ["compute fdrv driven reduce sum fx fy fz",
+                 f"fix fout all ave/time 1 1 1 c_fdrv[1] c_fdrv[2] c_fdrv[3] file {force_file} "
+                 "format \" %.17g\""]
     if thermo_every:
         cmds.append(f"thermo {thermo_every}")
     cmds.append(f"run {n_steps}")
     return cmds
 
 
-def run_inprocess(sim, workdir, n_steps: int):
+def run_inprocess(sim, workdir, n_steps: int, force_file: str | None = None):
     """Run the same state for n_steps in LAMMPS (one process); returns x, v, omega by id."""
     lammps = import_lammps()
     workdir = Path(workdir)
@@ -136,7 +159,7 @@ def run_inprocess(sim, workdir, n_steps: int):
     write_data_file(data, sim)
     lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
-        for c in input_deck(sim, str(data), n_steps):
+        for c in input_deck(sim, str(data), n_steps, force_file=force_file):
             lmp.command(c)
         nlocal = lmp.extract_global("nlocal")
         ids = np.array(lmp.numpy.extract_atom("id")[:nlocal]).astype(np.int64) - 1

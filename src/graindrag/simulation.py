@@ -67,6 +67,12 @@ class Simulation:
         cells (they scan the cells they overlap instead).
     allow_unstable_dt : bool
         Run even when dt is beyond a stability limit (for studying the instability).
+    damping : "per_pair" or "lammps_gran"
+        ``per_pair`` (default): eta_n = 2 zeta sqrt(k_n m_eff) for every pair, so every
+        pair rebounds with its restitution.  ``lammps_gran``: LAMMPS ``gran/*`` pair
+        styles' one global gamma_n, taken from the species-0 grain-grain pair, with
+        eta_n = m_eff gamma_n for every particle pair (the floor keeps its own, as
+        ``fix wall/gran`` does); for side-by-side runs with an intruder.
     """
 
     def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
@@ -75,7 +81,7 @@ class Simulation:
                  skin_m: float | None = None, no_attraction: bool = False,
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
                  check_every: int = 100, large_radius_factor: float = 2.0,
-                 allow_unstable_dt: bool = False):
+                 allow_unstable_dt: bool = False, damping: str = "per_pair"):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
@@ -148,6 +154,9 @@ class Simulation:
             if not allow_unstable_dt:
                 raise
             self.contact_report = {}
+        if damping not in ("per_pair", "lammps_gran"):
+            raise ConfigError("damping", damping, "must be 'per_pair' or 'lammps_gran'")
+        self.damping = damping
         self.meff_t, self.etan_t = self._uniform_pair_tables()
 
         self.nthreads = numba.get_num_threads()
@@ -204,11 +213,18 @@ class Simulation:
             if ms.size and np.all(ms == ms[0]):
                 mass_of[a] = float(ms[0])
         f = self.table.floor_species
+        if self.damping == "lammps_gran":
+            if len(mass_of) != s - 1 or 0 not in mass_of:
+                raise ConfigError("damping", self.damping,
+                                  "needs one mass per species (LAMMPS has one global gamma_n)")
+            m0 = mass_of[0] * mass_of[0] / (mass_of[0] + mass_of[0])
+            gamma_n = damping_coefficient(self.table.zeta[0, 0], self.table.kn[0, 0], m0) / m0
         for a, ma in mass_of.items():
             for b, mb in mass_of.items():
                 meff_t[a, b] = ma * mb / (ma + mb)
-                etan_t[a, b] = damping_coefficient(self.table.zeta[a, b], self.table.kn[a, b],
-                                                   meff_t[a, b])
+                etan_t[a, b] = (meff_t[a, b] * gamma_n if self.damping == "lammps_gran" else
+                                damping_coefficient(self.table.zeta[a, b], self.table.kn[a, b],
+                                                    meff_t[a, b]))
             meff_t[a, f] = ma
             etan_t[a, f] = damping_coefficient(self.table.zeta[a, f], self.table.kn[a, f], ma)
         return meff_t, etan_t

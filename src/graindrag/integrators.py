@@ -155,10 +155,6 @@ def stability_limit(integrator: str, zeta: float) -> float:
     return lo
 
 
-def steps_per_contact(dt_s: float, omega0: float, zeta: float) -> float:
-    return math.pi / (omega0 * math.sqrt(1.0 - zeta**2)) / dt_s
-
-
 def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") -> dict:
     """Refuse dt beyond the stability limit of any contact mode; warn when fewer than 10
     steps resolve the shortest normal contact.

@@ -84,7 +84,6 @@ class ContactTable:
         self.kn = table(lambda m: m.stiffness_normal_N_per_m)
         self.kt = table(lambda m: m.stiffness_tangential_N_per_m)
         restitution = table(lambda m: m.restitution)
-        self.restitution = restitution
         self.zeta = np.vectorize(damping_ratio)(restitution).reshape(s, s)
         self.xt = table(lambda m: m.tangential_damping_ratio)
         self.mu = table(lambda m: m.friction)

@@ -42,6 +42,9 @@ def _bed_progress(bar, task):
 
 
 def _run_progress(bar, label):
+    from graindrag.results import COLUMNS
+
+    col = {name: c for c, (name, _, _) in enumerate(COLUMNS)}
     state = {}
 
     def make(lbl=label):
@@ -52,7 +55,8 @@ def _run_progress(bar, label):
             row = rec.rows[-1]
             rate = (done - state["s0"]) / max(time.perf_counter() - state["t0"], 1e-9)
             bar.update(state["task"], completed=done,
-                       info=f"t = {row[0]:.3f} s  Fr = {row[-4]:.3g}  F* = {row[-5]:.1f}  "
+                       info=f"t = {row[col['time_s']]:.3f} s  Fr = {row[col['froude']]:.3g}  "
+                            f"F* = {row[col['drag_star']]:.1f}  "
                             f"{rate:.0f} steps/s")
         return cb
     return make

@@ -69,10 +69,8 @@ class DragRecorder:
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
         k = self.k
-        x = sim.unwrapped_position_m[k]
-        v = sim.velocity_m_per_s[k]
-        f = sim.force_N[k]
-        tq = sim.torque_N_m[k]
+        p = sim.particle(k)
+        x, v, f, tq = p["position_m"], p["velocity_m_per_s"], p["force_N"], p["torque_N_m"]
         speed = float(v @ self.e)
         drag = -float(f @ self.e)
         acc = self.sc.motion.acceleration_m_per_s2 if self.sc.motion.kind == "accelerating" else 0.0

@@ -473,6 +473,15 @@ class Simulation:
         out[self.ids] = arr
         return out
 
+    def particle(self, particle_id: int) -> dict:
+        """One particle's unwrapped position, velocity, force and torque (copies), without
+        reordering the whole state as the array readers do."""
+        i = int(self._index_of()[particle_id])
+        lx, lz = self.box.length_x_m, self.box.length_z_m
+        return dict(position_m=self.x[i] + self.image[i] * np.array([lx, 0.0, lz]),
+                    velocity_m_per_s=self.v[i].copy(), force_N=self.f[i].copy(),
+                    torque_N_m=self.tau[i].copy())
+
     @property
     def position_m(self):
         """Positions wrapped into the periodic box, by particle id (a copy)."""

@@ -77,6 +77,29 @@ def cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz):
 
 
 @njit(cache=True)
+def counting_sort(key, nkey):
+    """Stable counting sort of the indices with key >= 0 (keys below nkey).
+
+    Returns ``(start, order)``: the indices with key k are
+    ``order[start[k]:start[k + 1]]``, in increasing index order.
+    """
+    counts = np.zeros(nkey + 1, np.int64)
+    for i in range(key.shape[0]):
+        if key[i] >= 0:
+            counts[key[i] + 1] += 1
+    for k in range(nkey):
+        counts[k + 1] += counts[k]
+    start = counts.copy()
+    order = np.empty(counts[nkey], np.int64)
+    for i in range(key.shape[0]):
+        k = key[i]
+        if k >= 0:
+            order[counts[k]] = i
+            counts[k] += 1
+    return start, order
+
+
+@njit(cache=True)
 def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     """Counting sort of the small particles into cells.
 
@@ -85,27 +108,14 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     large particles.  Cell index = (iy * ncz + iz) * ncx + ix.
     """
     n = x.shape[0]
-    ncell = ncx * ncy * ncz
     cell_of = np.empty(n, np.int64)
-    counts = np.zeros(ncell + 1, np.int64)
     for i in range(n):
         if large[i]:
             cell_of[i] = -1
-            continue
-        ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
-        c = (iy * ncz + iz) * ncx + ix
-        cell_of[i] = c
-        counts[c + 1] += 1
-    for c in range(ncell):
-        counts[c + 1] += counts[c]
-    cell_start = counts.copy()
-    cell_atoms = np.empty(counts[ncell], np.int64)
-    fill = counts[:ncell].copy()
-    for i in range(n):
-        c = cell_of[i]
-        if c >= 0:
-            cell_atoms[fill[c]] = i
-            fill[c] += 1
+        else:
+            ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
+            cell_of[i] = (iy * ncz + iz) * ncx + ix
+    cell_start, cell_atoms = counting_sort(cell_of, ncx * ncy * ncz)
     return cell_start, cell_atoms, cell_of
 
 
@@ -123,27 +133,15 @@ def blocked_order(x, large, y0, cx, cy, cz, ncx, ncy, ncz, block):
     nbx = (ncx + block - 1) // block
     nbz = (ncz + block - 1) // block
     bb = block * block
-    nkey = nbx * nbz * ncy * bb
     key = np.empty(n, np.int64)
-    counts = np.zeros(nkey + 1, np.int64)
     for i in range(n):
         if large[i]:
             key[i] = -1
-            continue
-        ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
-        k = (((iz // block) * nbx + ix // block) * ncy + iy) * bb + (iz % block) * block \
-            + ix % block
-        key[i] = k
-        counts[k + 1] += 1
-    for k in range(nkey):
-        counts[k + 1] += counts[k]
-    order = np.empty(counts[nkey], np.int64)
-    for i in range(n):
-        k = key[i]
-        if k >= 0:
-            order[counts[k]] = i
-            counts[k] += 1
-    return order
+        else:
+            ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
+            key[i] = (((iz // block) * nbx + ix // block) * ncy + iy) * bb \
+                + (iz % block) * block + ix % block
+    return counting_sort(key, nbx * nbz * ncy * bb)[1]
 
 
 @njit(inline="always")

@@ -12,6 +12,14 @@ def grain():
     return gd.thesis_grain()
 
 
+def min_image(d, box):
+    """Displacements d (N, 3) brought to their minimum image in the periodic x and z."""
+    d = np.array(d, dtype=float)
+    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
+    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
+    return d
+
+
 def two_body_dt(material, meff, fraction=50):
     """dt = t_c / fraction for a contact of this effective mass."""
     zeta = gd.damping_ratio(material.restitution)

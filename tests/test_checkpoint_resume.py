@@ -7,7 +7,6 @@ import sys
 import time
 
 import numpy as np
-import pytest
 
 from graindrag import experiment
 from graindrag.results import Results

@@ -1,6 +1,5 @@
 """The command line: demo, run, bed and info on a small scenario file."""
 
-import os
 
 import pytest
 from typer.testing import CliRunner

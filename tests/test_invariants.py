@@ -1,12 +1,11 @@
 """Invariants: a bed at rest weighs on the floor; internal forces cancel; no damping keeps energy."""
 
-import math
 
 import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, poured_bed, two_body_dt
+from conftest import D, R, min_image, poured_bed, two_body_dt
 
 
 def test_settled_bed_presses_on_floor_with_its_weight():
@@ -26,12 +25,9 @@ def test_settled_bed_presses_on_floor_with_its_weight():
 def elastic_energy(sim, kn):
     """Spring energy of all touching contacts (pairs and floor), J."""
     x, r = sim.position_m, sim.state.radius_m
-    lx, lz = sim.box.length_x_m, sim.box.length_z_m
     e = 0.0
     for i in range(sim.n):
-        d = x[i] - x[i + 1:]
-        d[:, 0] -= lx * np.round(d[:, 0] / lx)
-        d[:, 2] -= lz * np.round(d[:, 2] / lz)
+        d = min_image(x[i] - x[i + 1:], sim.box)
         ov = r[i] + r[i + 1:] - np.linalg.norm(d, axis=1)
         e += 0.5 * kn * np.sum(ov[ov > 0] ** 2)
     fl = r - x[:, 1]

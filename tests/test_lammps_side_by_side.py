@@ -16,14 +16,7 @@ import pytest
 
 import graindrag as gd
 from graindrag import lammps_bridge
-from conftest import D, R
-
-
-def min_image(d, box):
-    d = d.copy()
-    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
-    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
-    return d
+from conftest import D, R, min_image
 
 
 @pytest.fixture(scope="module")
@@ -76,9 +69,7 @@ def test_bed_exported_to_lammps_and_read_back_is_the_same_bed(tmp_path, settling
     for path in (ours, tmp_path / "back.data"):
         back, (lx, lz), _ = lammps_bridge.read_data_file(path)
         assert (lx, lz) == (box.length_x_m, box.length_z_m)
-        d = back.position_m - st.position_m
-        d[:, 0] -= lx * np.round(d[:, 0] / lx)
-        d[:, 2] -= lz * np.round(d[:, 2] / lz)
+        d = min_image(back.position_m - st.position_m, box)
         assert np.abs(d).max() < 1e-15
         np.testing.assert_allclose(back.radius_m, st.radius_m, rtol=1e-15)
         np.testing.assert_allclose(back.mass_kg, st.mass_kg, rtol=1e-14)

@@ -39,7 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from graindrag.errors import ConfigError
 from graindrag.integrators import check_time_step, contact_modes
-from graindrag.materials import Material, damping_ratio
+from graindrag.materials import Material
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
 

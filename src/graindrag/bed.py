@@ -38,7 +38,8 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
     mats = materials or [sc.grains.material(), sc.intruder.material()]
     return Simulation(state, box_of(sc), mats, sc.numerics.dt_s,
                       integrator=sc.numerics.integrator,
-                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m)
+                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+                      damping=sc.numerics.damping)
 
 
 def settled(sim: Simulation, sc: Scenario) -> tuple[bool, float, float]:
@@ -145,11 +146,24 @@ def _atomic_write(path: Path, write):
 
 
 def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dict]:
-    """The settled bed of this scenario, from the cache if it was poured before."""
-    from graindrag import __version__
+    """The settled bed of this scenario, from the cache if it was poured before.
 
+    With ``bed.pour_material`` the bed is the one poured with that material (shared
+    with every scenario poured the same way); the grains then get their own density.
+    """
     root = cache_dir() / "beds"
     key = sc.bed_digest()
+    st, rep = _poured(sc.pour_scenario(), progress, use_cache, root, key)
+    if sc.bed.pour_material is not None:  # the grains take their own density
+        mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m**3
+        st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
+                   st.species)
+    return st, rep
+
+
+def _poured(sc: Scenario, progress, use_cache, root, key):
+    from graindrag import __version__
+
     npz, meta = root / f"{key}.npz", root / f"{key}.json"
     if use_cache and npz.exists() and meta.exists():
         data = np.load(npz)

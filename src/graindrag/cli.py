@@ -1,4 +1,4 @@
-"""Command line: ``graindrag demo | run | bed | info | bench``."""
+"""Command line: ``graindrag demo | run | study | report | bed | info | bench``."""
 
 from __future__ import annotations
 
@@ -88,11 +88,21 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
 @app.command()
 def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset name"),
         out: Path = typer.Option(Path("graindrag-runs"), help="output folder"),
-        resume: bool = typer.Option(False, help="continue from the run's checkpoint")):
+        resume: bool = typer.Option(False, help="continue from the run's checkpoint"),
+        backend: str = typer.Option("graindrag", help="graindrag | lammps"),
+        ranks: int = typer.Option(1, min=1, help="LAMMPS: MPI ranks (1: in this process)"),
+        deck_only: bool = typer.Option(False, help="LAMMPS: write the data file and input "
+                                       "deck, print the command, and stop")):
     """Run one drag experiment and write its results (netCDF); checkpoints as it goes."""
     from graindrag import experiment
 
     sc = _load(scenario)
+    if backend not in ("graindrag", "lammps"):
+        typer.echo(f"error: backend = {backend!r}: must be 'graindrag' or 'lammps'", err=True)
+        raise typer.Exit(2)
+    if backend == "lammps":
+        _run_lammps(sc.with_changes(numerics={"damping": "lammps_gran"}), out, ranks, deck_only)
+        return
     stem = out / f"{sc.name}-{sc.digest()}"
     ckpt = stem.with_suffix(".ckpt.npz")
     with _bars() as bar:
@@ -104,6 +114,115 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
     ckpt.unlink(missing_ok=True)
     mean, err = res.steady_mean()
     typer.echo(f"F* = {mean:.2f} +- {err:.2f} over the second half; results: {path}")
+
+
+def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
+    from graindrag import lammps_backend as LBk
+    from graindrag import lammps_bridge
+
+    if not lammps_bridge.lammps_available():
+        typer.echo(f"error: {lammps_bridge.INSTALL_HINT}", err=True)
+        raise typer.Exit(2)
+    stem = out / f"{sc.name}-{sc.digest()}"
+    work = Path(f"{stem}-lammps")
+    typer.echo("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs)")
+    with _bars() as bar:
+        bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
+        prep = LBk.prepare(sc, work, ranks, bed_progress=_bed_progress(bar, bed_task))
+    import shlex
+
+    typer.echo(f"deck: {prep['deck']}\nrun it with:  cd {work} && {shlex.join(prep['command'])}")
+    if deck_only:
+        typer.echo(f"then read the results back with:  graindrag collect {work}")
+        return
+    t0 = time.perf_counter()
+    LBk.execute(prep, ranks)
+    res = LBk.collect(work, sc)
+    res.dataset.attrs["lammps_ranks"] = ranks
+    path = res.write(stem.with_suffix(".nc"))
+    mean, err = res.steady_mean()
+    typer.echo(f"LAMMPS ({ranks} rank{'s' if ranks > 1 else ''}) ran in "
+               f"{time.perf_counter() - t0:.1f} s; F* = {mean:.2f} +- {err:.2f} over the second "
+               f"half; results: {path}")
+
+
+@app.command()
+def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run that "
+                                          "'graindrag run --backend lammps' prepared")):
+    """Read a finished LAMMPS run (e.g. from a cluster) back into graindrag results."""
+    from graindrag import lammps_backend as LBk
+
+    if not (workdir / "graindrag.toml").exists():
+        typer.echo(f"error: {workdir} holds no run prepared by graindrag", err=True)
+        raise typer.Exit(2)
+    res = LBk.collect(workdir)
+    path = res.write(workdir.with_name(workdir.name.removesuffix("-lammps") + ".nc"))
+    mean, err = res.steady_mean()
+    typer.echo(f"F* = {mean:.2f} +- {err:.2f} over the second half; results: {path}")
+
+
+@app.command()
+def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | thesis"),
+          scale: str = typer.Option("tiny", help="tiny | small | thesis"),
+          out: Optional[Path] = typer.Option(None, help="study folder (default "
+                                             "graindrag-studies/NAME-SCALE)"),
+          scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "
+                                        "machine), 'serial', or a Dask scheduler address"),
+          workers: Optional[int] = typer.Option(None, help="local Dask workers (default: "
+                                                "one per core)"),
+          threads: Optional[int] = typer.Option(None, help="Numba threads per run (LAMMPS: "
+                                                "MPI ranks)"),
+          backend: str = typer.Option("graindrag", help="graindrag | lammps"),
+          report: bool = typer.Option(True, help="write report.html at the end")):
+    """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
+
+    A re-run skips the runs already finished; a killed sweep resumes.
+    """
+    from graindrag.errors import ConfigError
+    from graindrag.studies import plan, sweep
+
+    try:
+        runs = plan.for_backend(plan.plan(name, scale), backend)
+    except ConfigError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2)
+    folder = out or Path("graindrag-studies") / f"{name}-{scale}"
+    uniq = sweep.unique_runs(runs)
+    typer.echo(f"study '{name}' at scale '{scale}': {len(uniq)} runs -> {folder}/")
+    t0 = time.perf_counter()
+    with _bars() as bar:
+        task = bar.add_task("runs", total=len(uniq), info="")
+
+        def progress(run, status, wall):
+            bar.update(task, advance=1, info=f"{run.study}/{run.variant}/{run.label}: "
+                                             f"{status} ({wall:.0f} s)")
+
+        status = sweep.execute(runs, folder, scheduler=scheduler, workers=workers,
+                               threads_per_run=threads, backend=backend, progress=progress,
+                               name=name, scale_name=scale)
+    failed = {k: v for k, v in status.items() if v not in ("done", "skipped")}
+    typer.echo(f"{sum(v == 'done' for v in status.values())} runs done, "
+               f"{sum(v == 'skipped' for v in status.values())} already there, {len(failed)} "
+               f"failed, in {(time.perf_counter() - t0) / 60:.1f} min")
+    for k, v in failed.items():
+        typer.echo(f"  FAILED {k}: {v}", err=True)
+    if report:
+        from graindrag.studies.report import write_report
+
+        typer.echo(f"report: {write_report(folder)}")
+    if failed:
+        raise typer.Exit(1)
+
+
+@app.command("report")
+def report_cmd(study_dir: Path = typer.Argument(..., help="a study folder")):
+    """Write STUDY_DIR/report.html: figures, fits and the thesis's numbers beside ours."""
+    from graindrag.studies.report import write_report
+
+    if not (study_dir / "study.json").exists():
+        typer.echo(f"error: {study_dir} is not a study folder (no study.json)", err=True)
+        raise typer.Exit(2)
+    typer.echo(f"report: {write_report(study_dir)}")
 
 
 @app.command()

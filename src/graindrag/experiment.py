@@ -14,7 +14,12 @@ Step by step (``run``):
 Recorded (per sample): time, position, velocity, prescribed acceleration, the
 contact force and torque on the intruder, drag = -F . e (positive when it opposes
 the motion along e), F* = drag / (m_p g), Fr = 2 v / sqrt(g R), depth of the
-centre below the free surface, number of touching grains.
+centre below the free surface, number of touching grains, and the number of
+grains moving along e faster than 10, 25 and 50 % of the intruder (thesis Fig 4-6).
+
+At the end of the run a field frame is attached (``field_frame``): the grains of
+the mid-plane slice through the intruder with their velocities (Fig 3-9) and the
+contact network around the intruder with each contact's force (force chains).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from graindrag import bed as bedmod
-from graindrag.results import Results
+from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import State
@@ -74,9 +79,13 @@ class DragRecorder:
         speed = float(v @ self.e)
         drag = -float(f @ self.e)
         acc = self.sc.motion.acceleration_m_per_s2 if self.sc.motion.kind == "accelerating" else 0.0
+        along = sim.velocity_m_per_s @ self.e
+        along[k] = -np.inf
+        comoving = [int(np.count_nonzero(along > frac * speed)) if speed > 0 else 0
+                    for frac in COMOVING_FRACTIONS]
         self.rows.append([t, *x, *v, acc, *f, *tq, drag, drag / (self.sc.grain_mass_kg * G),
                           self.sc.froude(speed), self.surface - x[1],
-                          float((x - self.x0) @ self.e), sim.contacts_of(k)])
+                          float((x - self.x0) @ self.e), sim.contacts_of(k), *comoving])
 
     def finalize(self, sim) -> Results:
         return Results.from_rows(np.array(self.rows), self.sc)
@@ -170,8 +179,58 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             save_checkpoint(checkpoint_path, sim, rec, done, sc)
             last_save = time.perf_counter()
     res = rec.finalize(sim)
+    res.add_frame(field_frame(sim, sc, k, e, surface))
     res.bed_report = rep
     return res
+
+
+def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surface_m: float,
+                slice_half_width_d: float = 0.5, network_radius_D: float = 2.0) -> dict:
+    """Fields around the intruder now, as dataset variables ``{name: (dims, values, attrs)}``.
+
+    ``slice_*``: grains whose centres lie within ``slice_half_width_d`` grain
+    diameters of the vertical mid-plane through the intruder along its motion
+    (for horizontal motion the x-y plane at the intruder's z); their position and
+    velocity.  ``contact_*``: every grain-grain or grain-intruder contact whose
+    point lies within ``network_radius_D`` intruder diameters of the intruder
+    centre, with its force (``Simulation.contact_forces``).  A measurement only.
+    """
+    d, big = sc.grains.diameter_m, sc.intruder.diameter_m
+    lx, lz = sim.box.length_x_m, sim.box.length_z_m
+    xi = sim.particle(intruder_id)["position_m"]
+    x = sim.position_m
+    dz = x[:, 2] - xi[2]
+    dz -= lz * np.round(dz / lz)
+    sel = np.flatnonzero(np.abs(dz) < slice_half_width_d * d)
+    sel = sel[sel != intruder_id]
+    rel = x[sel] - xi
+    rel[:, 0] -= lx * np.round(rel[:, 0] / lx)
+    c = sim.contact_forces()
+    cp = c["position_m"] - xi
+    cp[:, 0] -= lx * np.round(cp[:, 0] / lx)
+    cp[:, 2] -= lz * np.round(cp[:, 2] / lz)
+    near = np.linalg.norm(cp, axis=1) < network_radius_D * big
+    fn = np.einsum("ij,ij->i", c["force_N"][near], c["normal"][near])
+    xyz = ("x", "y", "z")
+    return {
+        "slice_position_m": (("slice_grain", "xyz"), rel, {
+            "units": "m", "long_name": "grain centre relative to the intruder (x unwrapped)"}),
+        "slice_velocity_m_per_s": (("slice_grain", "xyz"), sim.velocity_m_per_s[sel], {
+            "units": "m/s"}),
+        "contact_position_m": (("contact", "xyz"), cp[near], {
+            "units": "m", "long_name": "contact point relative to the intruder centre"}),
+        "contact_normal": (("contact", "xyz"), c["normal"][near], {"units": "1"}),
+        "contact_force_N": (("contact", "xyz"), c["force_N"][near], {
+            "units": "N", "long_name": "force of j on i"}),
+        "contact_normal_force_N": (("contact",), fn, {
+            "units": "N", "long_name": "normal force (positive: compressive)"}),
+        "contact_with_intruder": (("contact",), ((c["id_i"][near] == intruder_id) |
+                                  (c["id_j"][near] == intruder_id)).astype(np.int8),
+                                  {"units": "1"}),
+        "frame_surface_height_m": ((), surface_m - xi[1], {
+            "units": "m", "long_name": "free surface above the intruder centre"}),
+        "xyz": (("xyz",), np.array(xyz), {}),
+    }
 
 
 def save_checkpoint(path, sim, rec, done, sc):
@@ -180,5 +239,5 @@ def save_checkpoint(path, sim, rec, done, sc):
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as fh:
         np.savez(fh, **sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
-            len(rec.rows), -1), done=done, digest=sc.digest())
+            len(rec.rows), len(COLUMNS)), done=done, digest=sc.digest())
     os.replace(tmp, path)

@@ -88,20 +88,25 @@ def write_data_file(path, sim, y_top_m: float | None = None):
     Path(path).write_text("\n".join(lines) + "\n")
 
 
-def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
-               force_file: str | None = None) -> list[str]:
-    """LAMMPS commands for the same physics as ``sim``.
+def physics_commands(sim, data_file: str) -> list[str]:
+    """LAMMPS commands for the physics of ``sim``: units, the data file, the contact
+    law, the floor, gravity and ``nve/sphere`` on the grains (driven bodies, species 1
+    = type 2, form the group ``driven``; no fix moves them yet).
 
-    Grains are species 0 (type 1), all of one size and material.  Driven bodies
-    (species 1, type 2, e.g. an intruder of the grains' material) move with their
-    current velocity (``fix move linear``); with ``force_file`` the total force on
-    them is written there every step (``fix ave/time``).  With an intruder, build
-    ``sim`` with ``damping="lammps_gran"``: gran/hooke/history has one gamma_n.
+    Grains are species 0 (type 1), all of one size and one set of contact
+    coefficients.  With a driven body, ``sim`` must use ``damping="lammps_gran"``:
+    gran/hooke/history has one gamma_n.
     """
     kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in sim.table.arrays())
     mats = sim.table.materials
-    if any(m != mats[0] for m in mats[1:]):
-        raise ValueError("gran/hooke/history has one set of coefficients: one material only")
+    contact = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m", "restitution",
+               "friction", "tangential_damping_ratio")
+    for m_ in mats[1:]:
+        for name in contact:
+            if getattr(m_, name) != getattr(mats[0], name):
+                raise ValueError(f"gran/hooke/history has one set of contact coefficients: "
+                                 f"{name} = {getattr(m_, name)} differs from the grains' "
+                                 f"{getattr(mats[0], name)}")
     free = ~sim.driven
     m = float(sim.mass[free].min())
     if not np.allclose(sim.mass[free], m, rtol=1e-12):
@@ -129,9 +134,7 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
         f"timestep {sim.dt!r}",
     ]
     if sim.driven.any():
-        v = [float(t) for t in sim.v[sim.driven][0]]
-        cmds += ["group grains type 1", "group driven type 2",
-                 f"fix drive driven move linear {v[0]!r} {v[1]!r} {v[2]!r}"]
+        cmds += ["group grains type 1", "group driven type 2"]
     cmds.append(f"fix integrate {grains} nve/sphere")
     if gmag > 0:
         d = [float(t) for t in g / gmag]
@@ -140,6 +143,21 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
         cmds.append(f"fix floor {grains} wall/gran granular hooke {kn_w!r} {gamma_w!r} damping "
                     f"mass_velocity tangential linear_history {kt_w!r} {xt_w!r} {mu_w!r}"
                     f"{' limit_damping' if sim.no_attraction else ''} yplane 0.0 NULL")
+    return cmds
+
+
+def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
+               force_file: str | None = None) -> list[str]:
+    """LAMMPS commands for the same physics as ``sim`` (``physics_commands``), driven
+    bodies moving on with their current velocity (``fix move linear``), and a run.
+
+    With ``force_file`` the total force on the driven bodies is written there every
+    step (``fix ave/time``, full precision: the default %g loses digits).
+    """
+    cmds = physics_commands(sim, data_file)
+    if sim.driven.any():
+        v = [float(t) for t in sim.v[sim.driven][0]]
+        cmds.append(f"fix drive driven move linear {v[0]!r} {v[1]!r} {v[2]!r}")
     if force_file and sim.driven.any():
         cmds += ["compute fdrv driven reduce sum fx fy fz",
                  f"fix fout all ave/time 1 1 1 c_fdrv[1] c_fdrv[2] c_fdrv[3] file {force_file} "

@@ -27,7 +27,11 @@ COLUMNS = [
     ("depth_m", "m", "depth of the intruder centre below the free surface"),
     ("displacement_m", "m", "distance travelled along the motion"),
     ("contacts", "1", "grains touching the intruder"),
+    ("grains_comoving_10", "1", "grains whose velocity along e exceeds 10 % of the intruder's"),
+    ("grains_comoving_25", "1", "... 25 % of the intruder's"),
+    ("grains_comoving_50", "1", "... 50 % of the intruder's"),
 ]
+COMOVING_FRACTIONS = (0.1, 0.25, 0.5)
 
 
 class Results:
@@ -36,6 +40,11 @@ class Results:
     def __init__(self, dataset: xr.Dataset):
         self.dataset = dataset
         self.bed_report = None
+
+    def add_frame(self, frame: dict):
+        """Attach a snapshot of fields (``graindrag.experiment.field_frame``) to the dataset."""
+        for name, (dims, values, attrs) in frame.items():
+            self.dataset[name] = (dims, values, attrs)
 
     @classmethod
     def from_rows(cls, rows: np.ndarray, sc) -> "Results":

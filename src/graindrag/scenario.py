@@ -81,6 +81,11 @@ class BedSpec(_Frozen):
         1e-6, gt=0, description="settled when kinetic energy per grain < this x m_p g d_p")
     settle_speed_m_per_s: float = Field(1e-3, gt=0, description="... and every grain slower")
     max_settle_time_s: float = Field(2.0, gt=0)
+    pour_material: MaterialSpec | None = Field(
+        None, description="material the bed is poured with (None: the grains' own); the "
+        "grains then take their own material and resettle with the intruder held")
+    pour_dt_s: float | None = Field(None, gt=0, allow_inf_nan=False,
+                                    description="time step of the pour (None: numerics.dt_s)")
 
 
 class MotionSpec(_Frozen):
@@ -165,6 +170,10 @@ class NumericsSpec(_Frozen):
     dt_s: float = Field(1e-5, gt=0, allow_inf_nan=False)
     integrator: Literal["verlet", "ab4"] = "verlet"
     skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
+    damping: Literal["per_pair", "lammps_gran"] = Field(
+        "per_pair", description="per_pair: eta_n from each pair's m_eff and restitution; "
+        "lammps_gran: one gamma_n = eta_n / m_eff of the grain-grain pair for all pairs, as "
+        "LAMMPS gran/hooke/history (differs only for pairs with the intruder)")
 
 
 class OutputSpec(_Frozen):
@@ -199,7 +208,20 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             raise ConfigError("bed.height_m", b.height_m, "less than two grain diameters")
         self.check_time_step()
+        if self.bed.pour_material is not None or self.bed.pour_dt_s is not None:
+            self.pour_scenario().check_time_step()
         return self
+
+    def pour_scenario(self) -> "Scenario":
+        """The scenario whose grains and time step make the bed (itself when not overridden)."""
+        if self.bed.pour_material is None and self.bed.pour_dt_s is None:
+            return self
+        grains = self.grains if self.bed.pour_material is None else GrainSpec(
+            diameter_m=self.grains.diameter_m, **self.bed.pour_material.model_dump())
+        dt = self.bed.pour_dt_s or self.numerics.dt_s
+        return self.with_changes(grains=grains.model_dump(),
+                                 bed={"pour_material": None, "pour_dt_s": None},
+                                 numerics={"dt_s": dt})
 
     # ------------------------------------------------------------ derived
     @property
@@ -240,8 +262,10 @@ class Scenario(_Frozen):
         """Digest of everything that determines the poured bed (not the intruder)."""
         from graindrag import __version__
 
-        key = dict(grains=self.grains.model_dump(), bed=self.bed.model_dump(),
-                   numerics=self.numerics.model_dump(), version=__version__)
+        ps = self.pour_scenario()  # a bed poured with another material shares its digest
+        key = dict(grains=ps.grains.model_dump(), bed=ps.bed.model_dump(),
+                   numerics=ps.numerics.model_dump(exclude={"damping"}),  # grains only
+                   version=__version__)
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     def digest(self) -> str:
@@ -252,7 +276,7 @@ class Scenario(_Frozen):
 
     # --------------------------------------------------------------- TOML
     def to_toml(self) -> str:
-        return tomli_w.dumps(self.model_dump(mode="json"))
+        return tomli_w.dumps(self.model_dump(mode="json", exclude_none=True))
 
     @classmethod
     def from_toml(cls, text: str) -> "Scenario":

@@ -555,6 +555,34 @@ class Simulation:
         touch = self._touching(rows, j)
         return self.ids[rows[touch]], self.ids[j[touch]]
 
+    def contact_forces(self):
+        """Every touching grain pair with its contact force; a measurement (no state change).
+
+        Returns a dict of arrays, one row per contact: ``id_i``, ``id_j``,
+        ``force_N`` (the force of j on i, (P, 3)), ``normal`` (unit vector from j to
+        i), ``branch_m`` (x_i - x_j, minimum image) and ``position_m`` (the contact
+        point).  The law is re-evaluated from the current positions, velocities and
+        stored tangential displacements (the step's own evaluation used the
+        half-step velocities, so dashpot terms can differ at O(dt)).
+        """
+        rows, j = self._listed_pairs()
+        touch = self._touching(rows, j)
+        k = np.flatnonzero(touch)
+        rows, j = rows[touch], j[touch]
+        kn, kt, zeta, xt, mu = self.table.arrays()
+        force, normal = KF.listed_contact_forces(
+            rows, j, self.x, self.v, self.omega, self.radius, self.mass, self.species,
+            np.ascontiguousarray(self.hist[k]), self.box.length_x_m, self.box.length_z_m,
+            kn, kt, zeta, xt, mu, self.meff_t, self.etan_t, self.no_attraction, self.dt)
+        d = self.x[rows] - self.x[j]
+        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
+        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
+        dist = np.linalg.norm(d, axis=1)
+        point = self.x[j] + d * ((self.radius[j] + 0.5 * (self.radius[rows] + self.radius[j]
+                                                          - dist)) / dist)[:, None]
+        return dict(id_i=self.ids[rows], id_j=self.ids[j], force_N=force, normal=normal,
+                    branch_m=d, position_m=point)
+
     def diagnostics(self) -> dict:
         """Kinetic energies (J), contact counts and the largest overlaps (fractions)."""
         et, er = KF.kinetic_energy(self.v, self.omega, self.inv_mass, self.inv_inertia)

@@ -32,6 +32,17 @@ from graindrag.kernels.contact import contact_law, eta_normal
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
+@njit(inline="always", cache=True, error_model="numpy")
+def pair_meff_eta(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
+    """(m_eff, eta_n) of a contact: from the uniform-pair tables where they apply,
+    else m_i m_j / (m_i + m_j) (m_i alone against the floor, ``mj`` = inf)."""
+    meff = meff_t[si, sj]
+    if meff > 0.0:
+        return meff, etan_t[si, sj]
+    meff = mi if mj == np.inf else mi * mj / (mi + mj)
+    return meff, eta_normal(zeta_t[si, sj], kn, meff)
+
+
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def pair_forces(x, v, omega, radius, mass, species, row_ptr, nbr, hist, chunk_rows,
                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
@@ -84,13 +95,7 @@ def pair_forces(x, v, omega, radius, mass, species, row_ptr, nbr, hist, chunk_ro
                 ncontact += 1
                 sj = species[j]
                 kn = kn_t[si, sj]
-                meff = meff_t[si, sj]
-                if meff > 0.0:
-                    eta_n = etan_t[si, sj]
-                else:
-                    mj = mass[j]
-                    meff = mi * mj / (mi + mj)
-                    eta_n = eta_normal(zeta_t[si, sj], kn, meff)
+                meff, eta_n = pair_meff_eta(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
                 fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
                     delx, dely, delz, rsq, radsum,
                     v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
@@ -195,12 +200,8 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_sp
             continue
         si = species[i]
         kn = kn_t[si, floor_species]
-        meff = meff_t[si, floor_species]
-        if meff > 0.0:
-            eta_n = etan_t[si, floor_species]
-        else:
-            meff = mass[i]
-            eta_n = eta_normal(zeta_t[si, floor_species], kn, meff)
+        meff, eta_n = pair_meff_eta(si, floor_species, mass[i], np.inf, kn, zeta_t, meff_t,
+                                    etan_t)
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
             0.0, y, 0.0, y * y, ri,
             v[i, 0], v[i, 1], v[i, 2],
@@ -249,3 +250,46 @@ def kinetic_energy(v, omega, inv_mass, inv_inertia):
         if inv_inertia[i] != 0.0:
             er[i] = 0.5 / inv_inertia[i] * (omega[i, 0] ** 2 + omega[i, 1] ** 2 + omega[i, 2] ** 2)
     return et.sum(), er.sum()
+
+
+@njit(cache=True, error_model="numpy")
+def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_of_pair, lx, lz,
+                          kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt):
+    """Force on i of each touching listed pair (i, j): the contact law re-evaluated.
+
+    A measurement: the tangential history is read, never advanced (``update`` false),
+    so the state is unchanged.  m_eff and eta_n as in ``pair_forces``.  Returns (force on i (P, 3), unit normal from j to i (P, 3)).
+    """
+    p = rows.shape[0]
+    force = np.zeros((p, 3))
+    normal = np.zeros((p, 3))
+    for q in range(p):
+        i = rows[q]
+        j = cols[q]
+        delx = x[i, 0] - x[j, 0]
+        delx -= lx * np.round(delx / lx)
+        dely = x[i, 1] - x[j, 1]
+        delz = x[i, 2] - x[j, 2]
+        delz -= lz * np.round(delz / lz)
+        rsq = delx * delx + dely * dely + delz * delz
+        ri = radius[i]
+        rj = radius[j]
+        si = species[i]
+        sj = species[j]
+        kn = kn_t[si, sj]
+        meff, eta_n = pair_meff_eta(si, sj, mass[i], mass[j], kn, zeta_t, meff_t, etan_t)
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
+            delx, dely, delz, rsq, ri + rj,
+            v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
+            ri * omega[i, 0] + rj * omega[j, 0],
+            ri * omega[i, 1] + rj * omega[j, 1],
+            ri * omega[i, 2] + rj * omega[j, 2],
+            meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
+            hist_of_pair[q, 0], hist_of_pair[q, 1], hist_of_pair[q, 2], dt, False)
+        force[q, 0] = fx
+        force[q, 1] = fy
+        force[q, 2] = fz
+        normal[q, 0] = delx / r
+        normal[q, 1] = dely / r
+        normal[q, 2] = delz / r
+    return force, normal

@@ -1,0 +1,268 @@
+"""LAMMPS as a second backend: a whole drag experiment of a scenario, run by LAMMPS.
+
+``run(sc, ranks)`` = ``prepare`` + LAMMPS (in this process for one rank, ``mpirun
+-np ranks`` for more) + ``collect``.  For a cluster, ``prepare`` alone writes the
+data file and the input deck and returns the exact command; ``collect`` reads the
+results back into the same Results dataset as our engine's.
+
+What LAMMPS runs is the experiment of ``graindrag.experiment.run``, step for step:
+the scenario's bed (poured by graindrag and cached, then exported as a LAMMPS data
+file), the intruder placed the same way (type 2), ``motion.settle_time_s`` of
+resettling with the intruder held, then the prescribed motion, in one ``run``,
+as ``fix move variable`` with equal-style variables of the time t since the motion
+started (zero before): x = v t (steady), v_i t + a t^2 / 2
+(accelerating), the piecewise-quadratic integral of a table (table), or -v t in y
+(vertical).  Every ``output.record_every_steps`` steps ``fix ave/time`` writes, at
+full precision, the force and torque on the intruder (``compute reduce``), the
+grains touching it (``compute contact/atom``) and the grains moving with it
+(atom-style variables).  At the end the grains of the mid-plane slice are dumped
+(the field frame's slice; LAMMPS runs carry no contact-force network).
+
+Physics: ``lammps_bridge.physics_commands`` (gran/hooke/history, the granular
+floor, nve/sphere).  LAMMPS has one gamma_n = eta_n / m_eff for all pairs, so the
+grain-intruder damping differs from our default per-pair eta_n; this backend runs
+the scenario as ``numerics.damping = "lammps_gran"``, and a scenario that asks for
+``per_pair`` gets a warning saying so.  Our engine with ``lammps_gran`` and this
+backend agree to round-off over the first thousand steps (tests/test_lammps_backend.py).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from graindrag import bed as bedmod
+from graindrag import lammps_bridge as LB
+from graindrag.experiment import immersed_state
+from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
+from graindrag.scenario import Scenario
+from graindrag.simulation import Simulation
+
+G = 9.81
+RECORD_FILE = "record.txt"
+FINAL_DUMP = "final.dump"
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def motion_expressions(sc: Scenario, t: str = "v_t") -> tuple[str, str]:
+    """(displacement, speed) along the motion as LAMMPS equal-style expressions of ``t``."""
+    m = sc.motion
+    if m.kind in ("steady", "vertical"):
+        return f"{_num(m.velocity_m_per_s)}*{t}", _num(m.velocity_m_per_s)
+    if m.kind == "accelerating":
+        v0, a = _num(m.initial_velocity_m_per_s), _num(m.acceleration_m_per_s2)
+        return f"{v0}*{t}+0.5*{a}*{t}*{t}", f"{v0}+{a}*{t}"
+    ts, vs = list(m.times_s), list(m.velocities_m_per_s)
+    s_end = [m.displacement(tk) for tk in ts]
+    disp = f"{_num(s_end[-1])}+{_num(vs[-1])}*({t}-{_num(ts[-1])})"
+    speed = _num(vs[-1])
+    for k in range(len(ts) - 2, -1, -1):
+        slope = (vs[k + 1] - vs[k]) / (ts[k + 1] - ts[k])
+        dt_ = f"({t}-{_num(ts[k])})"
+        seg_s = f"{_num(s_end[k])}+{_num(vs[k])}*{dt_}+0.5*{_num(slope)}*{dt_}*{dt_}"
+        seg_v = f"{_num(vs[k])}+{_num(slope)}*{dt_}"
+        disp = f"ternary({t}<{_num(ts[k + 1])},{seg_s},{disp})"
+        speed = f"ternary({t}<{_num(ts[k + 1])},{seg_v},{speed})"
+    disp = f"ternary({t}<{_num(ts[0])},{_num(vs[0])}*{t},{disp})"
+    speed = f"ternary({t}<{_num(ts[0])},{_num(vs[0])},{speed})"
+    return disp, speed
+
+
+def _simulation(sc: Scenario, state) -> Simulation:
+    if sc.numerics.integrator != "verlet":
+        from graindrag.errors import ConfigError
+
+        raise ConfigError("numerics.integrator", sc.numerics.integrator,
+                          "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
+    return Simulation(state, bedmod.box_of(sc), [sc.grains.material(), sc.intruder.material()],
+                      sc.numerics.dt_s, integrator="verlet",
+                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+                      damping="lammps_gran")
+
+
+def steps(sc: Scenario) -> tuple[int, int]:
+    """(settle steps, motion steps), as ``experiment.run`` counts them."""
+    dt = sc.numerics.dt_s
+    return int(round(sc.motion.settle_time_s / dt)), int(math.ceil(sc.motion.duration_s() / dt))
+
+
+def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
+    """Write ``bed.data`` and ``in.drag`` for LAMMPS into ``workdir``; return the paths,
+    the command that runs them, and what ``collect`` needs."""
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    grains, rep = bedmod.bed(sc, progress=bed_progress)
+    surface = rep["free_surface_m"]
+    state, centre = immersed_state(sc, grains, surface)
+    sim = _simulation(sc, state)
+    LB.write_data_file(workdir / "bed.data", sim, y_top_m=float(
+        max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)))
+    n_settle, n_motion = steps(sc)
+    every = sc.output.record_every_steps
+    vertical = sc.motion.kind == "vertical"
+    e = (0.0, -1.0, 0.0) if vertical else (1.0, 0.0, 0.0)
+    disp, speed = motion_expressions(sc)
+    cmds = LB.physics_commands(sim, "bed.data")
+    # One run for the settle and the motion (a second run would recompute the forces
+    # with full-step velocities at its set-up and depart from an uninterrupted
+    # Verlet integration); the timestep starts at t0 so that the motion starts at a
+    # multiple of the recording interval, as the samples of graindrag's own run.
+    t0 = (every - n_settle % every) % every
+    start = t0 + n_settle
+    cmds += [f"reset_timestep {t0}",
+             f"variable t equal (step-{start})*{_num(sc.numerics.dt_s)}",
+             f"variable on equal step>{start}",
+             f"variable s equal v_on*({disp})", f"variable speed equal v_on*({speed})",
+             "variable sneg equal -v_s", "variable vneg equal -v_speed",
+             "variable zero equal 0.0"]
+    # every component given: a NULL one would be integrated from the forces (as fix nve)
+    if vertical:
+        cmds.append("fix drive driven move variable v_zero v_sneg v_zero v_zero v_vneg v_zero")
+    else:
+        cmds.append("fix drive driven move variable v_s v_zero v_zero v_speed v_zero v_zero")
+    along = f"vx*{_num(e[0])}+vy*{_num(e[1])}+vz*{_num(e[2])}"
+    cmds += [f"variable along atom {along}"]
+    names = []
+    for frac in COMOVING_FRACTIONS:
+        tag = f"c{int(round(100 * frac))}"
+        cmds.append(f"variable {tag} atom (v_along>{_num(frac)}*v_speed)*(v_speed>0)")
+        names.append(f"v_{tag}")
+    cmds += ["compute fdrv driven reduce sum fx fy fz",
+             "compute tq driven property/atom tqx tqy tqz",
+             "compute tdrv driven reduce sum c_tq[1] c_tq[2] c_tq[3]",
+             "compute cnt all contact/atom",
+             "compute cdrv driven reduce sum c_cnt",
+             f"compute comov grains reduce sum {' '.join(names)}",
+             f"fix rec all ave/time {every} 1 {every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
+             f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3] "
+             f"file {RECORD_FILE} format \" %.17g\"",
+             "thermo 1000",
+             f"run {n_settle + n_motion}",
+             f"write_dump all custom {FINAL_DUMP} id type x y z vx vy vz "
+             "modify format float %.17g"]
+    deck = workdir / "in.drag"
+    deck.write_text("\n".join(cmds) + "\n")
+    meta = dict(surface_m=surface, centre_m=centre.tolist(), intruder_id=state.n,
+                n_settle=n_settle, n_motion=n_motion, direction=e, motion_start_step=start)
+    (workdir / "graindrag.toml").write_text(sc.to_toml())
+    import json
+
+    (workdir / "graindrag-meta.json").write_text(json.dumps(meta))
+    mpirun = Path(sys.prefix) / "bin" / "mpirun"
+    command = [str(mpirun), "-np", str(ranks), str(LB.lmp_executable()), "-in", "in.drag",
+               "-log", "log.lammps", "-screen", "none", "-nocite"]
+    return dict(deck=deck, data=workdir / "bed.data", workdir=workdir, command=command,
+                bed_report=rep, **meta)
+
+
+def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> None:
+    """Run a prepared deck: in this process (one rank) or with mpirun."""
+    import os
+
+    workdir = Path(prep["workdir"])
+    if ranks == 1:
+        lammps = LB.import_lammps()
+        cwd = os.getcwd()
+        os.chdir(workdir)
+        lmp = lammps.lammps(cmdargs=["-log", "log.lammps", "-screen", "none", "-nocite"])
+        try:
+            lmp.file("in.drag")
+        finally:
+            lmp.close()
+            os.chdir(cwd)
+        return
+    import subprocess
+
+    env = dict(os.environ)
+    d = LB.mpi_library_dir()
+    if d is not None:
+        env["LD_LIBRARY_PATH"] = f"{d}:{env.get('LD_LIBRARY_PATH', '')}"
+    env.setdefault("OMP_NUM_THREADS", "1")
+    cmd = list(prep["command"])
+    cmd[2] = str(ranks)
+    subprocess.run(cmd, check=True, env=env, cwd=workdir, timeout=timeout_s)
+
+
+def _read_record(path) -> np.ndarray:
+    rows = [line.split() for line in Path(path).read_text().splitlines()
+            if line.strip() and not line.startswith("#")]
+    return np.array(rows, dtype=float)
+
+
+def collect(workdir, sc: Scenario | None = None) -> Results:
+    """Read a finished LAMMPS run of ``prepare`` back into Results."""
+    import json
+
+    workdir = Path(workdir)
+    sc = sc or Scenario.from_toml((workdir / "graindrag.toml").read_text())
+    meta = json.loads((workdir / "graindrag-meta.json").read_text())
+    rec = _read_record(workdir / RECORD_FILE)
+    start = meta["motion_start_step"]
+    rec = rec[rec[:, 0] > start]  # samples after the motion started
+    rec[:, 0] -= start
+    dt = sc.numerics.dt_s
+    e = np.array(meta["direction"])
+    x0 = np.array(meta["centre_m"])
+    rows = []
+    acc = sc.motion.acceleration_m_per_s2 if sc.motion.kind == "accelerating" else 0.0
+    for r in rec:
+        t = r[0] * dt
+        s, v = sc.motion.displacement(t), sc.motion.velocity(t)
+        x = x0 + s * e
+        vel = v * e
+        f, tq = r[1:4], r[4:7]
+        drag = -float(f @ e)
+        rows.append([t, *x, *vel, acc, *f, *tq, drag, drag / (sc.grain_mass_kg * G),
+                     sc.froude(v), meta["surface_m"] - x[1], s, r[7], *r[8:11]])
+    res = Results.from_rows(np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), sc)
+    res.dataset.attrs.update(backend="lammps", numerics_damping="lammps_gran",
+                             lammps_workdir=str(workdir))
+    dump = workdir / FINAL_DUMP
+    if dump.exists():
+        res.add_frame(_slice_frame(dump, sc, meta, x0 + sc.motion.displacement(
+            meta["n_motion"] * dt) * e))
+    return res
+
+
+def _slice_frame(dump, sc, meta, xi) -> dict:
+    lines = Path(dump).read_text().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")) + 1
+    a = np.array([ln.split() for ln in lines[start:]], dtype=float)
+    a = a[a[:, 1] == 1]  # grains
+    lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
+    rel = a[:, 2:5] - xi
+    rel[:, 0] -= lx * np.round(rel[:, 0] / lx)
+    rel[:, 2] -= lz * np.round(rel[:, 2] / lz)
+    sel = np.abs(rel[:, 2]) < 0.5 * sc.grains.diameter_m
+    return {
+        "slice_position_m": (("slice_grain", "xyz"), rel[sel], {"units": "m"}),
+        "slice_velocity_m_per_s": (("slice_grain", "xyz"), a[sel, 5:8], {"units": "m/s"}),
+        "frame_surface_height_m": ((), meta["surface_m"] - xi[1], {"units": "m"}),
+        "xyz": (("xyz",), np.array(["x", "y", "z"]), {}),
+    }
+
+
+def run(sc: Scenario, ranks: int = 1, workdir=None, bed_progress=None) -> Results:
+    """The whole experiment of ``sc`` in LAMMPS with ``ranks`` MPI ranks."""
+    if not LB.lammps_available():
+        raise ImportError(LB.INSTALL_HINT)
+    if sc.numerics.damping != "lammps_gran":
+        warnings.warn("the LAMMPS backend uses one gamma_n for all pairs (numerics.damping = "
+                      "'lammps_gran'); graindrag's default 'per_pair' damps grain-intruder "
+                      "contacts differently", stacklevel=2)
+    if workdir is None:
+        workdir = tempfile.mkdtemp(prefix="graindrag-lammps-")
+    prep = prepare(sc, workdir, ranks, bed_progress=bed_progress)
+    execute(prep, ranks)
+    res = collect(workdir, sc)
+    res.dataset.attrs["lammps_ranks"] = ranks
+    res.bed_report = prep["bed_report"]
+    return res

@@ -1,0 +1,235 @@
+"""Run a study's scenarios: serially, on a local Dask cluster, or on a Dask scheduler.
+
+Layout of a study folder::
+
+    study.json            the plan: every run (key, study, variant, scenario TOML),
+                          provenance, and after each run its wall time
+    runs/<key>.nc         results of one run (key = scenario digest), written
+                          atomically when the run has finished
+    runs/<key>.ckpt.npz   checkpoint of a run in progress (removed when done)
+
+A re-run skips every run whose ``runs/<key>.nc`` exists; a run killed part-way
+continues from its checkpoint.  Beds are poured first (one task per distinct bed
+digest, cached in ``$GRAINDRAG_CACHE``) so that no two workers pour the same bed.
+
+Workers return each result as a dataset and the client writes it, so a remote
+cluster needs no shared file system for results (checkpoints stay on the worker).
+Each task sets the Numba thread count it was given: with ``threads_per_run`` = 1 a
+run gives the same numbers bit for bit wherever it runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from graindrag.studies.plan import Run
+
+
+def result_path(study_dir, key: str) -> Path:
+    return Path(study_dir) / "runs" / f"{key}.nc"
+
+
+def _atomic_write_bytes(path: Path, data: bytes):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+def _atomic_write_json(path: Path, obj):
+    _atomic_write_bytes(path, json.dumps(obj, indent=1, default=str).encode())
+
+
+# ------------------------------------------------------------------ tasks
+# top-level functions of plain arguments: they travel to Dask workers by pickle
+
+
+def _set_threads(threads):
+    import numba
+
+    if threads:
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+
+
+def bed_task(scenario_toml: str, threads: int | None = None) -> str:
+    """Pour (or find in the cache) the bed of a scenario; returns its digest."""
+    from graindrag import bed
+    from graindrag.scenario import Scenario
+
+    _set_threads(threads)
+    sc = Scenario.from_toml(scenario_toml)
+    bed.bed(sc)
+    return sc.bed_digest()
+
+
+def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None,
+             backend: str = "graindrag", *_after) -> tuple[object, float, dict]:
+    """One drag experiment; returns (its xarray Dataset, wall seconds, where it ran).
+
+    ``scratch``: the checkpoint file (graindrag) or the folder of the LAMMPS deck,
+    data file and log (lammps, with ``threads`` MPI ranks).
+
+    The dataset travels back by pickle and the client writes the netCDF file
+    (xarray's netCDF writer inside a Dask worker would take a cluster-wide lock).
+    """
+    from graindrag.scenario import Scenario
+
+    _set_threads(threads)
+    sc = Scenario.from_toml(scenario_toml)
+    t0 = time.perf_counter()
+    if backend == "lammps":
+        from graindrag import lammps_backend
+
+        res = lammps_backend.run(sc, ranks=int(threads or 1), workdir=scratch)
+    else:
+        from graindrag import experiment
+
+        res = experiment.run(sc, checkpoint_path=scratch, resume=True)
+        if scratch:
+            Path(scratch).unlink(missing_ok=True)
+    wall = time.perf_counter() - t0
+    import numba
+
+    where = dict(host=platform.node(), numba_threads=numba.get_num_threads(), backend=backend)
+    return res.dataset, wall, where
+
+
+# --------------------------------------------------------------- execution
+
+
+def unique_runs(runs: list[Run]) -> list[Run]:
+    seen, out = set(), []
+    for r in runs:
+        if r.key not in seen:
+            seen.add(r.key)
+            out.append(r)
+    return out
+
+
+def write_manifest(study_dir, name: str, scale_name: str, runs: list[Run], extra=None):
+    from graindrag import __version__
+
+    path = Path(study_dir) / "study.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    man = dict(study=name, scale=scale_name, graindrag_version=__version__,
+               created=old.get("created", datetime.now(timezone.utc).isoformat()),
+               machine=dict(platform=platform.platform(), processor=platform.processor(),
+                            cpus=os.cpu_count()),
+               runs=[r.describe() for r in runs], timings=old.get("timings", {}),
+               sweeps=old.get("sweeps", []))
+    man.update(extra or {})
+    _atomic_write_json(path, man)
+    return man
+
+
+def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers: int | None = None,
+            threads_per_run: int | None = None, backend: str = "graindrag", progress=None,
+            name: str = "study", scale_name: str = "?") -> dict:
+    """Run every run not finished yet; returns {key: "done" | "skipped" | error text}.
+
+    ``scheduler``: ``"serial"`` (in this process), ``"local"`` (a local Dask cluster of
+    ``workers`` processes, default one per core, each run on ``cores // workers``
+    Numba threads unless ``threads_per_run`` is given), or the
+    address of a running Dask scheduler (``tcp://host:8786``).
+    ``progress(run, status, wall_s)`` is called as runs finish.
+    """
+    study_dir = Path(study_dir)
+    (study_dir / "runs").mkdir(parents=True, exist_ok=True)
+    man = write_manifest(study_dir, name, scale_name, runs)
+    todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
+    status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
+    t_start = time.perf_counter()
+    cores = os.cpu_count() or 1
+    if scheduler == "serial":
+        threads = threads_per_run or cores
+        beds_done = set()
+        for r in todo:
+            def call(r=r, toml=r.scenario.to_toml()):
+                if r.scenario.bed_digest() not in beds_done:
+                    beds_done.add(bed_task(toml, threads))
+                return run_task(toml, _ckpt(study_dir, r, backend), threads, backend)
+
+            status[r.key] = _finish(study_dir, man, r, call, progress)
+    else:
+        status.update(_execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run,
+                                    backend, progress, cores))
+    man["sweeps"].append(dict(finished=datetime.now(timezone.utc).isoformat(),
+                              wall_s=time.perf_counter() - t_start, scheduler=scheduler,
+                              workers=workers, backend=backend,
+                              runs_done=sum(v == "done" for v in status.values()),
+                              runs_skipped=sum(v == "skipped" for v in status.values())))
+    _atomic_write_json(study_dir / "study.json", man)
+    return status
+
+
+def _ckpt(study_dir, r: Run, backend):
+    if backend == "lammps":
+        return str(Path(study_dir) / "lammps" / r.key)
+    return str(Path(study_dir) / "runs" / f"{r.key}.ckpt.npz")
+
+
+def _finish(study_dir, man, r: Run, call, progress):
+    try:
+        data, wall, where = call()
+    except Exception as exc:  # a failed run is reported; the others go on
+        msg = f"{type(exc).__name__}: {exc}"
+        man["timings"][r.key] = dict(error=msg)
+        _atomic_write_json(Path(study_dir) / "study.json", man)
+        if progress:
+            progress(r, msg, 0.0)
+        return msg
+    from graindrag.results import Results
+
+    Results(data).write(result_path(study_dir, r.key))
+    man["timings"][r.key] = dict(wall_s=wall, **where)
+    _atomic_write_json(Path(study_dir) / "study.json", man)
+    if progress:
+        progress(r, "done", wall)
+    return "done"
+
+
+def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, backend, progress,
+                  cores):
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler in (None, "local"):
+        workers = workers or max(1, cores)
+        threads = threads_per_run or max(1, cores // workers)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0")
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+        threads = threads_per_run
+    status = {}
+    try:
+        beds = {}  # both backends start from graindrag's poured beds
+        for r in todo:
+            dg = r.scenario.bed_digest()
+            if dg not in beds:
+                beds[dg] = client.submit(bed_task, r.scenario.to_toml(), threads,
+                                         key=f"bed-{dg}", pure=False)
+        futures = {}
+        # the longest runs first, so the sweep does not end waiting on one of them
+        order = sorted(todo, key=lambda r: -r.scenario.n_grains_estimate()
+                       * r.scenario.motion.duration_s() / r.scenario.numerics.dt_s)
+        for r in order:
+            after = [beds[r.scenario.bed_digest()]] if beds else []
+            fut = client.submit(run_task, r.scenario.to_toml(), _ckpt(study_dir, r, backend),
+                                threads, backend, *after, key=f"run-{r.key}", pure=False,
+                                retries=0)
+            futures[fut] = r
+        for fut in as_completed(list(futures)):
+            r = futures[fut]
+            status[r.key] = _finish(study_dir, man, r, fut.result, progress)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return status

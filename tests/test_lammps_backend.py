@@ -1,0 +1,152 @@
+"""LAMMPS as a second backend (issue 5): whole experiments of a scenario run by LAMMPS and
+read back into Results, against graindrag's own engine on the same scenario."""
+
+import os
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from graindrag import experiment
+from graindrag import lammps_backend as LBk
+from graindrag import lammps_bridge as LB
+from graindrag.cli import app
+from graindrag.studies import analysis as A
+from graindrag.studies import plan as P
+from graindrag.studies import sweep as S
+from test_studies import micro
+
+pytestmark = pytest.mark.lammps
+D = 1.2e-3
+K = 10  # micro() records every 10 steps
+
+
+@pytest.fixture(scope="module", autouse=True)
+def cache(tmp_path_factory):
+    old = os.environ.get("GRAINDRAG_CACHE")
+    os.environ["GRAINDRAG_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if old is None:
+        del os.environ["GRAINDRAG_CACHE"]
+    else:
+        os.environ["GRAINDRAG_CACHE"] = old
+
+
+def both(sc, tmp_path, ranks=1):
+    sc = sc.with_changes(numerics={"damping": "lammps_gran"})
+    ours = experiment.run(sc).dataset
+    theirs = LBk.run(sc, ranks=ranks, workdir=tmp_path / "lammps").dataset
+    return ours, theirs
+
+
+MOTIONS = {
+    "steady": dict(velocity_m_per_s=0.2),
+    "accelerating": dict(kind="accelerating", initial_velocity_m_per_s=0.01,
+                         acceleration_m_per_s2=20.0),
+    "table": dict(kind="table", times_s=(0.0, 0.002, 0.005), velocities_m_per_s=(0.0, 0.3, 0.1)),
+    "vertical": dict(kind="vertical", velocity_m_per_s=0.2),
+}
+
+
+@pytest.mark.parametrize("kind", MOTIONS)
+def test_drag_series_over_the_first_thousand_steps_agrees_to_round_off(kind, tmp_path):
+    """The same scenario in both backends (velocity Verlet, one gamma_n): 200 steps of
+    resettling, then 1000 steps of each kind of motion, sampled every 10 steps."""
+    sc = micro(**MOTIONS[kind]).with_changes(motion={"travel_m": 2.5 * D, "settle_time_s": 0.002})
+    ours, theirs = both(sc, tmp_path)
+    n = 1000 // K
+    assert ours.sizes["time"] >= n and theirs.sizes["time"] >= n
+    np.testing.assert_allclose(theirs["time"].values[:n], ours["time"].values[:n], rtol=1e-12)
+    for name in ("x_m", "y_m", "vx_m_per_s", "vy_m_per_s", "displacement_m"):
+        np.testing.assert_allclose(theirs[name].values[:n], ours[name].values[:n], rtol=1e-12,
+                                   atol=1e-15)
+    scale = np.abs(ours["fx_N"].values[:n]).max() + np.abs(ours["fy_N"].values[:n]).max()
+    assert scale > 1e-3  # the intruder pushes through grains: a force worth comparing
+    for name in ("fx_N", "fy_N", "fz_N", "drag_N"):
+        np.testing.assert_allclose(theirs[name].values[:n], ours[name].values[:n], rtol=0,
+                                   atol=1e-6 * scale, err_msg=name)
+    for name in ("contacts", "grains_comoving_10", "grains_comoving_50"):
+        np.testing.assert_array_equal(theirs[name].values[:n], ours[name].values[:n], name)
+    assert theirs.attrs["backend"] == "lammps"
+    assert theirs.attrs["scenario_digest"] == ours.attrs["scenario_digest"]
+
+
+def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):
+    sc = micro().with_changes(numerics={"damping": "lammps_gran"},
+                              motion={"travel_m": 1.0 * D, "settle_time_s": 0.001})
+    one = LBk.run(sc, ranks=1, workdir=tmp_path / "one").dataset
+    two = LBk.run(sc, ranks=2, workdir=tmp_path / "two").dataset
+    assert (tmp_path / "two" / "log.lammps").read_text().count("on 2 procs") >= 1
+    scale = np.abs(one["fx_N"].values).max()
+    np.testing.assert_allclose(two["drag_N"].values, one["drag_N"].values, atol=1e-6 * scale)
+
+
+def test_table_motion_expression_equals_the_scenario_motion():
+    """The piecewise-quadratic LAMMPS variable against MotionSpec, evaluated by LAMMPS."""
+    sc = micro(**MOTIONS["table"])
+    disp, speed = LBk.motion_expressions(sc, t="v_tt")
+    lmp = LB.import_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        for t in (0.0, 0.0007, 0.002, 0.0031, 0.005, 0.009):
+            lmp.command(f"variable tt equal {t!r}")
+            lmp.command(f"variable s equal {disp}")
+            lmp.command(f"variable v equal {speed}")
+            assert lmp.extract_variable("s") == pytest.approx(sc.motion.displacement(t),
+                                                              rel=1e-12, abs=1e-18)
+            assert lmp.extract_variable("v") == pytest.approx(sc.motion.velocity(t), rel=1e-12)
+    finally:
+        lmp.close()
+
+
+def test_steady_drag_at_three_froude_numbers_agrees_between_backends(tmp_path):
+    """A steady sweep at tiny scale in both backends: the block-averaged drag agrees within
+    twice the combined standard error (the runs are the same physics, so after the first
+    thousand steps only chaos separates them)."""
+    runs = P.for_backend(P.steady_runs(P.scale("tiny"), froude=(0.3, 1.0, 3.0)), "lammps")
+    g = S.execute(runs, tmp_path / "g", scheduler="serial", backend="graindrag")
+    l_ = S.execute(runs, tmp_path / "l", scheduler="serial", backend="lammps")
+    assert set(g.values()) == {"done"} and set(l_.values()) == {"done"}
+    import xarray as xr
+
+    for r in runs:
+        a = xr.open_dataset(S.result_path(tmp_path / "g", r.key), engine="h5netcdf").load()
+        b = xr.open_dataset(S.result_path(tmp_path / "l", r.key), engine="h5netcdf").load()
+        sa, sb = A.steady_value(a), A.steady_value(b)
+        err = np.hypot(sa["se"], sb["se"])
+        assert abs(sa["mean"] - sb["mean"]) < 2 * err, (r.label, sa, sb)
+        assert b.attrs["backend"] == "lammps"
+
+
+def test_cli_run_backend_lammps_and_deck_for_a_cluster(tmp_path):
+    p = tmp_path / "micro.toml"
+    p.write_text(micro(travel_m=0.3 * D).to_toml())
+    r = CliRunner().invoke(app, ["run", str(p), "--backend", "lammps", "--out",
+                                 str(tmp_path / "runs")])
+    assert r.exit_code == 0, r.output
+    assert "LAMMPS (1 rank) ran" in r.output
+    assert len(list((tmp_path / "runs").glob("micro-*.nc"))) == 1
+    r = CliRunner().invoke(app, ["run", str(p), "--backend", "lammps", "--ranks", "2",
+                                 "--deck-only", "--out", str(tmp_path / "deck")])
+    assert r.exit_code == 0, r.output
+    assert "mpirun -np 2" in r.output and "graindrag collect" in r.output
+    work = next((tmp_path / "deck").glob("*-lammps"))
+    assert (work / "in.drag").exists() and (work / "bed.data").exists()
+    assert not (work / "record.txt").exists()
+    # run the printed command as a cluster user would, then read the results back
+    prep = {"workdir": work, "command": LBk.prepare(
+        micro(travel_m=0.3 * D).with_changes(numerics={"damping": "lammps_gran"}), work,
+        2)["command"]}
+    LBk.execute(prep, 2)
+    r = CliRunner().invoke(app, ["collect", str(work)])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "deck" / (work.name.removesuffix("-lammps") + ".nc")).exists()
+
+
+def test_asking_for_lammps_without_it_says_how_to_install(monkeypatch, tmp_path):
+    monkeypatch.setattr(LB, "lammps_available", lambda: False)
+    p = tmp_path / "micro.toml"
+    p.write_text(micro().to_toml())
+    r = CliRunner().invoke(app, ["run", str(p), "--backend", "lammps"])
+    assert r.exit_code == 2 and "pip install 'graindrag[lammps]'" in r.output
+    with pytest.raises(ImportError, match="graindrag\\[lammps\\]"):
+        LBk.run(micro())

@@ -1,0 +1,220 @@
+"""Studies (issue 4): the analyses against synthetic data with known answers, the plans,
+the Dask sweep against a serial one, resuming, and the report's verdicts."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from graindrag.scenario import Scenario
+from graindrag.studies import analysis as A
+from graindrag.studies import plan as P
+from graindrag.studies import report as Rp
+from graindrag.studies import sweep as S
+
+D = 1.2e-3
+
+
+# ------------------------------------------------------------- statistics
+
+def ar1(n, phi, sigma, rng):
+    x = np.zeros(n)
+    e = rng.normal(0, sigma, n)
+    for i in range(1, n):
+        x[i] = phi * x[i - 1] + e[i]
+    return x
+
+
+def test_batch_means_error_of_a_correlated_series_matches_theory():
+    """AR(1) with phi = 0.8: the error of the mean is sqrt((1+phi)/(1-phi)) = 3x s/sqrt(n);
+    batch means recover it (averaged over realisations), the naive estimate does not."""
+    rng = np.random.default_rng(1)
+    n, phi = 4000, 0.8
+    est = [A.batch_means_se(ar1(n, phi, 1.0, rng)) for _ in range(200)]
+    sd = 1.0 / math.sqrt(1 - phi**2)
+    exact = sd * math.sqrt((1 + phi) / (1 - phi)) / math.sqrt(n)
+    assert abs(np.mean(est) / exact - 1) < 0.15
+    assert sd / math.sqrt(n) < 0.5 * exact  # why a plain s/sqrt(n) would not do
+
+
+def test_mser_finds_the_end_of_a_start_up_transient():
+    rng = np.random.default_rng(2)
+    t = np.arange(600)
+    y = 50 * (1 - np.exp(-t / 30.0)) + rng.normal(0, 1.0, t.size)  # settles by ~150
+    d = A.mser_start(y)
+    assert 60 <= d <= 250
+    assert abs(y[d:].mean() - 50) < 0.5
+    assert A.mser_start(rng.normal(0, 1, 600)) < 100  # stationary: little is cut
+
+
+def test_steady_fit_recovers_plateau_and_slope():
+    fr = np.array([0.01, 0.03, 0.1, 0.3, 1, 2, 3, 5, 10])
+    true = 40 + 6 * np.maximum(fr - 1, 0)
+    rng = np.random.default_rng(3)
+    se = np.full(fr.size, 0.5)
+    fit = A.steady_fit(fr, true + rng.normal(0, 0.5, fr.size), se)
+    assert abs(fit["plateau"] - 40) < 3 * fit["plateau_se"] + 1e-9
+    assert abs(fit["slope"] - 6) < 3 * fit["slope_se"]
+    assert fit["model"](0.05) == pytest.approx(fit["plateau"])
+
+
+def test_power_law_fit_recovers_the_exponent():
+    z = np.linspace(5, 40, 30)
+    rng = np.random.default_rng(4)
+    f = 2.0 * z**1.3 * np.exp(rng.normal(0, 0.03, z.size))
+    fit = A.power_law_fit(z, f)
+    assert abs(fit["exponent"] - 1.3) < 3 * fit["exponent_se"]
+    assert fit["exponent_se"] < 0.05
+
+
+def test_eqn_4_2_fit_recovers_table_4_1_coefficients():
+    a, b, c = A.THESIS_TABLE_4_1[1.0]
+    fr = A.froude_edges(0.01, 2.0, 6)
+    rng = np.random.default_rng(5)
+    y = a * fr**b + c + rng.normal(0, 0.002, fr.size)
+    fit = A.power_fit(fr, y, np.full(fr.size, 0.002), p0=(-0.2, -0.3, 1.2))
+    assert fit["ok"]
+    for k, v in zip("abc", (a, b, c)):
+        assert abs(fit[k] - v) < 4 * fit[k + "_se"], k
+    assert not A.power_fit(fr[:3], y[:3], np.ones(3))["ok"]  # too few points: said, not faked
+
+
+def test_fabric_of_isotropic_and_aligned_normals():
+    rng = np.random.default_rng(6)
+    n = rng.normal(size=(20000, 3))
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    iso = A.fabric(n, np.ones(len(n)))
+    assert iso["anisotropy"] < 0.03
+    assert np.allclose(iso["eigenvalues"], 1 / 3, atol=0.02)
+    aligned = n.copy()
+    aligned[:, 1:] *= 0.1  # squeezed towards x
+    aligned /= np.linalg.norm(aligned, axis=1)[:, None]
+    al = A.fabric(aligned, np.ones(len(n)))
+    assert al["anisotropy"] > 0.7
+    exact = A.fabric(np.sign(n[:, :1]) * np.array([[1.0, 0, 0]]), np.ones(len(n)))
+    assert exact["anisotropy"] == pytest.approx(1.0)
+    assert min(abs(al["major_angle_deg"]), abs(abs(al["major_angle_deg"]) - 180)) < 5
+
+
+def test_report_calls_a_disagreement_a_disagreement():
+    assert Rp._verdict(1.31, 1.3, 0.02)[1] == "ok"
+    v, cls = Rp._verdict(1.0, 1.3, 0.02)
+    assert cls == "bad" and "DISAGREES" in v
+    assert Rp._verdict(float("nan"), 1.3)[1] == "bad"
+
+
+# -------------------------------------------------------------------- plans
+
+def test_parametric_variants_change_one_grain_property_each():
+    base = P.variant_scenario(P.scale("tiny"), "baseline")
+    for name, change in P.VARIANTS.items():
+        if not change:
+            continue
+        v = P.variant_scenario(P.scale("tiny"), name)
+        (field, value), = change.items()
+        assert getattr(v.grains, field) == value
+        diff = {k for k, x in v.grains.model_dump().items()
+                if x != base.grains.model_dump()[k]}
+        assert diff == {field}
+        assert v.intruder == base.intruder
+        assert v.bed_digest() == base.bed_digest()  # tiny: the baseline bed, resettled
+        assert (v.numerics.dt_s == P.STIFF_DT_S) == (field == "stiffness_normal_N_per_m")
+    thesis = [P.variant_scenario(P.scale("thesis"), n).bed_digest() for n in P.VARIANTS]
+    assert len(set(thesis)) == len(thesis)  # thesis scale: each variant pours its own
+
+
+def test_accelerating_runs_reach_the_target_froude_or_the_box():
+    sc = P.scale("small")
+    for r in P.accelerating_runs(sc):
+        s = r.scenario
+        assert s.froude(s.motion.initial_velocity_m_per_s) == pytest.approx(0.01)
+        v_end = s.motion.velocity(s.motion.duration_s())
+        assert s.froude(v_end) >= sc.unsteady_froude_max * 0.999 or \
+            s.motion.travel_m == pytest.approx(s.bed.length_x_m - 2 * s.intruder.diameter_m)
+
+
+def test_pour_material_gives_the_grains_their_own_density(tmp_path, monkeypatch):
+    from graindrag import bed as B
+
+    monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path))
+    base = micro()
+    heavy = base.with_changes(grains={"density_kg_per_m3": 5000.0},
+                              bed={"pour_material": base.grains.model_dump(
+                                  exclude={"diameter_m"})})
+    st0, _ = B.bed(base)
+    st1, rep = B.bed(heavy)
+    assert rep["cached"]  # the same pour
+    assert np.allclose(st1.mass_kg, 2 * st0.mass_kg, rtol=1e-12)
+    assert np.array_equal(st1.position_m, st0.position_m)
+
+
+# ---------------------------------------------------------------- sweeps
+
+def micro(**motion) -> Scenario:
+    return Scenario.model_validate(dict(
+        name="micro", intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
+        bed={"length_x_m": 16 * D, "length_z_m": 16 * D, "height_m": 6 * D,
+             "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3},
+        motion={"kind": "steady", "velocity_m_per_s": 0.2, "travel_m": 0.3 * D,
+                "settle_time_s": 0.002, **motion},
+        output={"record_every_steps": 10}))
+
+
+def micro_runs():
+    a = micro()
+    b = micro(kind="accelerating", initial_velocity_m_per_s=0.01, acceleration_m_per_s2=20.0,
+              velocity_m_per_s=0.1)
+    return [P.Run("steady", "baseline", "v = 0.2", a, {"froude": a.froude(0.2)}),
+            P.Run("unsteady", "baseline", "a = 20", b, {"acceleration": 20.0})]
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweeps")
+    old = os.environ.get("GRAINDRAG_CACHE")
+    os.environ["GRAINDRAG_CACHE"] = str(root / "cache")
+    runs = micro_runs()
+    serial = S.execute(runs, root / "serial", scheduler="serial", threads_per_run=1)
+    dask = S.execute(runs, root / "dask", scheduler="local", workers=2, threads_per_run=1)
+    yield root, runs, serial, dask
+    if old is None:
+        del os.environ["GRAINDRAG_CACHE"]
+    else:
+        os.environ["GRAINDRAG_CACHE"] = old
+
+
+def test_a_sweep_through_dask_equals_the_same_runs_done_serially(sweeps):
+    root, runs, serial, dask = sweeps
+    assert set(serial.values()) == {"done"} and set(dask.values()) == {"done"}
+    for r in runs:
+        with xr.open_dataset(S.result_path(root / "serial", r.key), engine="h5netcdf") as a, \
+                xr.open_dataset(S.result_path(root / "dask", r.key), engine="h5netcdf") as b:
+            assert a.sizes["time"] > 5
+            for name in ("drag_N", "fx_N", "fy_N", "contacts", "grains_comoving_50"):
+                np.testing.assert_array_equal(a[name].values, b[name].values)
+            assert a.attrs["scenario_digest"] == b.attrs["scenario_digest"] == r.key
+
+
+def test_a_rerun_skips_finished_runs_and_redoes_only_the_missing_one(sweeps):
+    root, runs, _, _ = sweeps
+    folder = root / "serial"
+    again = S.execute(runs, folder, scheduler="serial", threads_per_run=1)
+    assert set(again.values()) == {"skipped"}
+    lost = S.result_path(folder, runs[1].key)
+    before = xr.open_dataset(lost, engine="h5netcdf").load()
+    lost.unlink()  # as if the sweep had been killed before this run finished
+    third = S.execute(runs, folder, scheduler="serial", threads_per_run=1)
+    assert third == {runs[0].key: "skipped", runs[1].key: "done"}
+    after = xr.open_dataset(lost, engine="h5netcdf").load()
+    np.testing.assert_array_equal(before["drag_N"].values, after["drag_N"].values)
+
+
+def test_a_failing_run_is_reported_and_the_others_finish(tmp_path, sweeps):
+    runs = micro_runs()
+    bad = micro(travel_m=0.3 * D).with_changes(bed={"max_settle_time_s": 1e-4,
+                                                    "seed": 99})
+    status = S.execute(runs + [P.Run("steady", "baseline", "bad", bad, {})], tmp_path,
+                       scheduler="serial", threads_per_run=1)
+    assert status[runs[0].key] == "done" and "did not settle" in status[bad.digest()]

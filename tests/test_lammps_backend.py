@@ -98,23 +98,30 @@ def test_table_motion_expression_equals_the_scenario_motion():
         lmp.close()
 
 
-def test_steady_drag_at_three_froude_numbers_agrees_between_backends(tmp_path):
-    """A steady sweep at tiny scale in both backends: the block-averaged drag agrees within
-    twice the combined standard error (the runs are the same physics, so after the first
-    thousand steps only chaos separates them)."""
-    runs = P.for_backend(P.steady_runs(P.scale("tiny"), froude=(0.3, 1.0, 3.0)), "lammps")
-    g = S.execute(runs, tmp_path / "g", scheduler="serial", backend="graindrag")
-    l_ = S.execute(runs, tmp_path / "l", scheduler="serial", backend="lammps")
-    assert set(g.values()) == {"done"} and set(l_.values()) == {"done"}
+def test_study_steady_on_lammps_agrees_with_graindrag_at_three_froude_numbers(tmp_path):
+    """`graindrag study steady --backend lammps --scale tiny`, then graindrag's engine on the
+    same scenarios (one gamma_n) at three Froude numbers: the block-averaged steady drag
+    agrees within twice the combined standard error."""
+    folder = tmp_path / "steady-lammps"
+    r = CliRunner().invoke(app, ["study", "steady", "--backend", "lammps", "--scale", "tiny",
+                                 "--out", str(folder)])
+    assert r.exit_code == 0, r.output
+    assert (folder / "report.html").exists()
+    runs = P.for_backend(P.plan("steady", "tiny"), "lammps")
+    assert all(S.result_path(folder, x.key).exists() for x in runs)
+    three = [x for x in runs if x.params["froude"] in (0.3, 1.0, 3.0)]
+    assert len(three) == 3
+    g = S.execute(three, tmp_path / "g", scheduler="serial", backend="graindrag")
+    assert set(g.values()) == {"done"}
     import xarray as xr
 
-    for r in runs:
-        a = xr.open_dataset(S.result_path(tmp_path / "g", r.key), engine="h5netcdf").load()
-        b = xr.open_dataset(S.result_path(tmp_path / "l", r.key), engine="h5netcdf").load()
+    for x in three:
+        a = xr.open_dataset(S.result_path(tmp_path / "g", x.key), engine="h5netcdf").load()
+        b = xr.open_dataset(S.result_path(folder, x.key), engine="h5netcdf").load()
+        assert b.attrs["backend"] == "lammps" and "backend" not in a.attrs
         sa, sb = A.steady_value(a), A.steady_value(b)
         err = np.hypot(sa["se"], sb["se"])
-        assert abs(sa["mean"] - sb["mean"]) < 2 * err, (r.label, sa, sb)
-        assert b.attrs["backend"] == "lammps"
+        assert abs(sa["mean"] - sb["mean"]) < 2 * err, (x.label, sa, sb)
 
 
 def test_cli_run_backend_lammps_and_deck_for_a_cluster(tmp_path):

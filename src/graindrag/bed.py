@@ -161,6 +161,15 @@ def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dic
     return st, rep
 
 
+def cached(sc: Scenario):
+    """The scenario's bed (State, report) if it is in the cache, else None (never pours)."""
+    root = cache_dir() / "beds"
+    key = sc.bed_digest()
+    if not ((root / f"{key}.npz").exists() and (root / f"{key}.json").exists()):
+        return None
+    return bed(sc)
+
+
 def _poured(sc: Scenario, progress, use_cache, root, key):
     from graindrag import __version__
 

@@ -310,6 +310,157 @@ def fig_force_chains(study, s, out):
             "weighted by normal force.")
 
 
+def fig3_2_contact_law(out):
+    """The contact law itself (kernels.contact.hooke_history_law, the function the engine
+    compiles): normal force against overlap through a collision, and the tangential
+    force against tangential displacement with the Coulomb cap."""
+    from graindrag.kernels.contact import damping_coefficient, hooke_history_law
+    from graindrag.materials import damping_ratio, thesis_grain
+
+    plt = _plt()
+    m = thesis_grain()
+    d = 1.2e-3
+    mass = m.density_kg_per_m3 * np.pi / 6 * d**3
+    meff = 0.5 * mass
+    kn, kt = m.stiffness_normal_N_per_m, m.stiffness_tangential_N_per_m
+    eta = damping_coefficient(damping_ratio(m.restitution), kn, meff)
+    # a head-on collision at 0.1 m/s, integrated with the law itself
+    dt, x, v = 1e-7, d, -0.1
+    rows = []
+    while True:
+        r = x
+        if r >= d and v > 0:
+            break
+        if r < d:
+            f = hooke_history_law(r, 0.0, 0.0, r * r, d, v, 0.0, 0.0, 0.0, 0.0, 0.0, meff, kn,
+                                  kt, eta, m.tangential_damping_ratio, m.friction, False,
+                                  0.0, 0.0, 0.0, dt, False)[0]
+        else:
+            f = 0.0
+        rows.append((d - r, f))
+        v += f / meff * dt
+        x += v * dt
+    ov, fn = np.array(rows).T
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
+    a1.plot(ov / d * 100, fn * 1e3, "-")
+    a1.plot(ov / d * 100, kn * ov * 1e3, "k--", lw=0.8, label="spring alone, k_n delta")
+    a1.set_xlabel("overlap delta (% of d_p)")
+    a1.set_ylabel("normal force (mN)")
+    a1.set_title("normal (Eqn 3.2): head-on at 0.1 m/s (no clamp)", fontsize=9)
+    a1.legend()
+    # tangential: a contact pressed with a fixed overlap, sheared at constant speed
+    delta = 0.002 * d
+    h = np.zeros(3)
+    xs, ft = [], []
+    for k in range(1000):
+        out_ = hooke_history_law(d - delta, 0.0, 0.0, (d - delta) ** 2, d, 0.0, 0.0, 1e-3, 0.0,
+                                 0.0, 0.0, meff, kn, kt, eta, m.tangential_damping_ratio,
+                                 m.friction, False, h[0], h[1], h[2], 1e-6, True)
+        h = np.array(out_[6:9])
+        xs.append((k + 1) * 1e-9)
+        ft.append(-out_[2])
+    a2.plot(np.array(xs) * 1e9, np.array(ft) * 1e3)
+    a2.axhline(m.friction * kn * delta * 1e3, color="k", ls="--", lw=0.8, label="mu F_n")
+    a2.set_xlabel("tangential displacement (nm)")
+    a2.set_ylabel("tangential force (mN)")
+    a2.set_title("tangential (Eqn 3.3): spring + dashpot, Coulomb cap", fontsize=9)
+    a2.legend()
+    fig.suptitle("Fig 3-2: the linear spring-dashpot law (thesis grain, one contact)")
+    _save(fig, out, "fig3_2_contact_law")
+    return ("The contact law evaluated by the very function the engine compiles: the normal "
+            "force through a head-on collision (hysteresis from the dashpot), and the tangential "
+            "force of a contact sheared at constant speed, growing with the spring until the "
+            "Coulomb cap mu F_n holds it.")
+
+
+def _setup_axes(ax, x, r, lx, ly_top, centre, R, d, plane, title):
+    from matplotlib.collections import EllipseCollection
+
+    a, b = plane
+    ec = EllipseCollection(2 * r / d, 2 * r / d, 0, units="xy", offsets=x[:, [a, b]] / d,
+                           transOffset=ax.transData, facecolors=plt_color(x[:, 1] / ly_top),
+                           edgecolors="none", alpha=0.8)
+    ax.add_collection(ec)
+    import matplotlib.pyplot as plt
+
+    ax.add_patch(plt.Circle((centre[a] / d, centre[b] / d), R / d, color="tab:red", alpha=0.9))
+    ax.set_xlim(0, lx / d)
+    ax.set_ylim(0, ly_top / d + 2 if b == 1 else None)
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=8)
+
+
+def plt_color(v):
+    import matplotlib.pyplot as plt
+
+    return plt.cm.YlOrBr(0.25 + 0.6 * np.clip(v, 0, 1))
+
+
+def fig_setup(study, out, kind, name, figno):
+    """Simulation set-up (Figs 3-6 and 3-12): the bed and the intruder, from the cache."""
+    from graindrag import bed as B
+    from graindrag.experiment import immersed_state
+
+    es = study.select(variant="baseline", kind=kind)
+    if not es:
+        return None
+    sc = es[0].scenario
+    got = B.cached(sc)
+    if got is None:
+        return None
+    grains, rep = got
+    st, centre = immersed_state(sc, grains, rep["free_surface_m"])
+    plt = _plt()
+    d, R = sc.grains.diameter_m, sc.intruder_radius_m
+    x, r = st.position_m[:-1], st.radius_m[:-1]
+    top = rep["free_surface_m"]
+    near = np.abs(x[:, 2] - centre[2]) < 0.5 * d
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True,
+                                 gridspec_kw={"width_ratios": [sc.bed.length_x_m,
+                                                               sc.bed.length_z_m]})
+    _setup_axes(a1, x[near], r[near], sc.bed.length_x_m, top, centre, R, d, (0, 1),
+                f"side (x-y) slice through the intruder, {rep['n_grains']:,} grains, "
+                f"free surface {top / d:.1f} d_p")
+    near_x = np.abs(x[:, 0] - centre[0]) < 0.5 * d
+    _setup_axes(a2, x[near_x], r[near_x], sc.bed.length_z_m, top, centre, R, d, (2, 1),
+                "end (z-y) slice")
+    for a, lab in ((a1, "x (d_p)"), (a2, "z (d_p)")):
+        a.set_xlabel(lab)
+        a.set_ylabel("y (d_p)")
+    arrow = (0, -1) if kind == "vertical" else (1, 0)
+    a1.annotate("", xy=(centre[0] / d + 4 * arrow[0] + 3 * arrow[0],
+                        centre[1] / d + 7 * arrow[1]),
+                xytext=(centre[0] / d, centre[1] / d), arrowprops=dict(arrowstyle="->", lw=2))
+    fig.suptitle(f"Fig {figno}: simulation set-up ({'vertical' if kind == 'vertical' else 'horizontal'}"
+                 f" motion), periodic in x and z, floor at y = 0")
+    _save(fig, out, name)
+    return (f"The poured, settled bed ({sc.bed.length_x_m / d:.0f} x {sc.bed.length_z_m / d:.0f} "
+            f"d_p footprint, packing fraction {rep['packing_fraction_bulk']:.3f}, coordination "
+            f"{rep['coordination_number']:.2f}) with the intruder in place; grains within 0.5 d_p"
+            " of the section planes, shaded by height.")
+
+
+def fig3_10_velocity_profiles(study, out):
+    es = list({e.key: e for e in study.select(variant="baseline")
+               if e.scenario.motion.kind in ("accelerating", "steady")}.values())
+    if not es:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), constrained_layout=True)
+    for e in sorted(es, key=lambda e: (e.scenario.motion.kind, e.label)):
+        ds = e.ds
+        style = "-" if e.scenario.motion.kind == "accelerating" else ":"
+        ax.plot(ds["time"].values, ds["froude"].values, style, lw=1, label=e.label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("time since the start (s)")
+    ax.set_ylabel("Fr")
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title("Fig 3-10: intruder velocity profiles (v = v_i + a t; dotted: steady)")
+    _save(fig, out, "fig3_10_velocity_profiles")
+    return "Froude number of the intruder against time for every baseline run."
+
+
 def draw_all(study, s, out) -> dict:
     """Every figure; returns {name: (png path, caption)} for those that could be drawn."""
     out = Path(out)
@@ -319,8 +470,13 @@ def draw_all(study, s, out) -> dict:
         if caption:
             figs[name] = (out / f"{name}.png", caption)
 
+    add("fig3_2_contact_law", fig3_2_contact_law(out))
+    add("fig3_6_setup", fig_setup(study, out, "steady", "fig3_6_setup", "3-6 / 3-8"))
     add("fig3_9_velocity_slice", fig3_9_velocity_slice(study, s, out))
+    add("fig3_10_velocity_profiles", fig3_10_velocity_profiles(study, out))
     add("fig3_11_steady_drag", fig3_11_steady(s, out))
+    add("fig3_12_vertical_setup", fig_setup(study, out, "vertical", "fig3_12_vertical_setup",
+                                            "3-12"))
     add("fig3_13_vertical", fig3_13_vertical(s, out))
     add("fig4_1_unsteady", fig4_1_unsteady(s, out))
     for name in PAIRS:

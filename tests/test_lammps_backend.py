@@ -157,3 +157,55 @@ def test_asking_for_lammps_without_it_says_how_to_install(monkeypatch, tmp_path)
     assert r.exit_code == 2 and "pip install 'graindrag[lammps]'" in r.output
     with pytest.raises(ImportError, match="graindrag\\[lammps\\]"):
         LBk.run(micro())
+
+
+def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):
+    """graindrag's bed -> LAMMPS (read_data, write_dump, write_data) -> graindrag: the same
+    grains, and a scenario can start from either file instead of a pour."""
+    from graindrag import bed as B
+
+    sc = micro()
+    grains, rep = B.bed(sc)
+    sim = B.make_simulation(sc, grains, [sc.grains.material()])
+    LB.write_data_file(tmp_path / "in.data", sim)
+    lmp = LB.import_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        for c in LB.physics_commands(sim, str(tmp_path / "in.data")):
+            lmp.command(c)
+        lmp.command("run 0")
+        lmp.command(f"write_dump all custom {tmp_path / 'bed.dump'} id type radius x y z vx vy "
+                    "vz omegax omegay omegaz modify format float %.17g")
+        lmp.command(f"write_data {tmp_path / 'bed.data'}")
+    finally:
+        lmp.close()
+    for name in ("bed.dump", "bed.data"):
+        sc2 = sc.with_changes(bed={"import_file": str(tmp_path / name)})
+        st, rep2 = B.bed(sc2)
+        assert rep2["imported_from"].endswith(name)
+        d = st.position_m - grains.position_m
+        d[:, 0] -= sc.bed.length_x_m * np.round(d[:, 0] / sc.bed.length_x_m)
+        d[:, 2] -= sc.bed.length_z_m * np.round(d[:, 2] / sc.bed.length_z_m)
+        assert np.abs(d).max() < 1e-15
+        np.testing.assert_allclose(st.velocity_m_per_s, grains.velocity_m_per_s, rtol=1e-14,
+                                   atol=1e-20)
+        np.testing.assert_allclose(st.mass_kg, grains.mass_kg, rtol=1e-14)
+        assert rep2["n_grains"] == rep["n_grains"]
+        assert rep2["free_surface_m"] == pytest.approx(rep["free_surface_m"], rel=1e-12)
+        assert sc2.bed_digest() != sc.bed_digest()
+    res = experiment.run(sc.with_changes(bed={"import_file": str(tmp_path / "bed.dump")},
+                                         motion={"travel_m": 0.1 * D}))
+    assert res.dataset.sizes["time"] > 0
+
+
+def test_an_imported_bed_of_another_box_is_refused(tmp_path):
+    from graindrag import bed as B
+    from graindrag.errors import ConfigError
+
+    sc = micro()
+    grains, _ = B.bed(sc)
+    sim = B.make_simulation(sc, grains, [sc.grains.material()])
+    LB.write_data_file(tmp_path / "in.data", sim)
+    wider = sc.with_changes(bed={"import_file": str(tmp_path / "in.data"),
+                                 "length_x_m": 20 * D})
+    with pytest.raises(ConfigError, match="bed.length_x_m"):
+        B.bed(wider)

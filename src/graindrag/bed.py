@@ -90,6 +90,35 @@ def pour(sc: Scenario, progress=None) -> tuple[State, dict]:
     return sim.state, rep
 
 
+def imported(sc: Scenario) -> tuple[State, dict]:
+    """A bed from a LAMMPS data file or dump (``bed.import_file``), checked against the
+    scenario (box lengths, one grain size) and reported like a poured one."""
+    from graindrag import lammps_bridge as LB
+
+    path = sc.bed.import_file
+    rho = [sc.grains.density_kg_per_m3, sc.intruder.density_kg_per_m3]
+    if str(path).endswith(".data"):
+        st, (lx, lz), _ = LB.read_data_file(path)
+    else:
+        st, (lx, lz), _ = LB.read_dump(path, densities_kg_per_m3=rho)
+    for field, want, got in (("bed.length_x_m", sc.bed.length_x_m, lx),
+                             ("bed.length_z_m", sc.bed.length_z_m, lz)):
+        if abs(got - want) > 1e-9 * want:
+            raise ConfigError(field, want, f"{path} has a box {got!r} m long in this direction")
+    if np.any(st.species != 0) or not np.allclose(st.radius_m, 0.5 * sc.grains.diameter_m,
+                                                  rtol=1e-9):
+        raise ConfigError("bed.import_file", path, "must hold grains of type 1 only, of "
+                          f"diameter grains.diameter_m = {sc.grains.diameter_m}")
+    mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m**3
+    st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
+               st.species)
+    sim = make_simulation(sc, st, [sc.grains.material()])
+    rep = report(sim, sc)
+    ok, ke, vmax = settled(sim, sc)
+    rep.update(imported_from=str(path), kinetic_ratio=ke, max_speed_m_per_s=vmax)
+    return sim.state, rep
+
+
 def free_surface_m(x: np.ndarray, radius: np.ndarray, box: Box, column_m: float) -> float:
     """Mean over columns (column_m wide in x and z) of the highest grain top."""
     nx = max(1, int(box.length_x_m // column_m))
@@ -180,7 +209,7 @@ def _poured(sc: Scenario, progress, use_cache, root, key):
         rep = json.loads(meta.read_text())["report"]
         rep["cached"] = True
         return st, rep
-    st, rep = pour(sc, progress)
+    st, rep = imported(sc) if sc.bed.import_file else pour(sc, progress)
     root.mkdir(parents=True, exist_ok=True)
 
     def save(tmp):

@@ -263,3 +263,66 @@ def read_data_file(path):
     lx = bounds["x"][1] - bounds["x"][0]
     lz = bounds["z"][1] - bounds["z"][0]
     return st, (lx, lz), bounds["y"]
+
+
+def read_dump(path, densities_kg_per_m3=None):
+    """Read the last frame of a LAMMPS text dump (``dump custom``) into (State, (lx, lz),
+    timestep).
+
+    Columns are found by name: ``id``, ``type``, positions ``x y z`` (or ``xu yu zu``,
+    or scaled ``xs ys zs``), optional ``vx vy vz``, ``omegax omegay omegaz``,
+    ``radius`` (or ``diameter``) and ``mass``.  Without ``mass`` the mass is
+    density x 4/3 pi r^3 with ``densities_kg_per_m3[type - 1]``.  Atom ids become the
+    particle order; types become species (type - 1).
+    """
+    from graindrag.state import State
+
+    lines = Path(path).read_text().splitlines()
+    starts = [i for i, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP")]
+    if not starts:
+        raise ValueError(f"{path}: not a LAMMPS text dump (no 'ITEM: TIMESTEP')")
+    i0 = starts[-1]
+    timestep = int(lines[i0 + 1])
+    n = int(lines[i0 + 3])
+    bounds = [[float(v) for v in lines[i0 + 5 + k].split()[:2]] for k in range(3)]
+    cols = lines[i0 + 8].split()[2:]
+    data = np.array([ln.split() for ln in lines[i0 + 9:i0 + 9 + n]], dtype=float)
+    if data.shape[0] != n:
+        raise ValueError(f"{path}: {n} atoms announced, {data.shape[0]} read")
+    col = {c: k for k, c in enumerate(cols)}
+
+    def get(names, default=None):
+        if all(c in col for c in names):
+            return data[:, [col[c] for c in names]]
+        if default is not None:
+            return np.full((n, len(names)), default)
+        raise ValueError(f"{path}: dump has no columns {' '.join(names)} (has {' '.join(cols)})")
+
+    for need in ("id", "type"):
+        if need not in col:
+            raise ValueError(f"{path}: dump has no '{need}' column")
+    order = np.argsort(data[:, col["id"]])
+    data = data[order]
+    if all(c in col for c in ("x", "y", "z")):
+        x = get(("x", "y", "z"))
+    elif all(c in col for c in ("xu", "yu", "zu")):
+        x = get(("xu", "yu", "zu"))
+    else:
+        s = get(("xs", "ys", "zs"))
+        x = np.column_stack([b[0] + s[:, k] * (b[1] - b[0]) for k, b in enumerate(bounds)])
+    if "radius" in col:
+        r = data[:, col["radius"]]
+    elif "diameter" in col:
+        r = 0.5 * data[:, col["diameter"]]
+    else:
+        raise ValueError(f"{path}: dump has no 'radius' or 'diameter' column")
+    species = data[:, col["type"]].astype(np.int64) - 1
+    if "mass" in col:
+        m = data[:, col["mass"]]
+    else:
+        if densities_kg_per_m3 is None:
+            raise ValueError(f"{path}: dump has no 'mass' column; give densities_kg_per_m3")
+        m = np.asarray(densities_kg_per_m3, float)[species] * 4.0 / 3.0 * math.pi * r**3
+    st = State(x, get(("vx", "vy", "vz"), 0.0), get(("omegax", "omegay", "omegaz"), 0.0), r, m,
+               species)
+    return st, (bounds[0][1] - bounds[0][0], bounds[2][1] - bounds[2][0]), timestep

@@ -86,6 +86,9 @@ class BedSpec(_Frozen):
         "grains then take their own material and resettle with the intruder held")
     pour_dt_s: float | None = Field(None, gt=0, allow_inf_nan=False,
                                     description="time step of the pour (None: numerics.dt_s)")
+    import_file: str | None = Field(
+        None, description="a settled bed made elsewhere, used instead of a pour: a LAMMPS "
+        "data file (.data) or text dump (.dump) of the grains (type 1), in this box")
 
 
 class MotionSpec(_Frozen):
@@ -210,6 +213,8 @@ class Scenario(_Frozen):
         self.check_time_step()
         if self.bed.pour_material is not None or self.bed.pour_dt_s is not None:
             self.pour_scenario().check_time_step()
+        if self.bed.import_file is not None and not Path(self.bed.import_file).is_file():
+            raise ConfigError("bed.import_file", self.bed.import_file, "no such file")
         return self
 
     def pour_scenario(self) -> "Scenario":
@@ -266,6 +271,9 @@ class Scenario(_Frozen):
         key = dict(grains=ps.grains.model_dump(), bed=ps.bed.model_dump(),
                    numerics=ps.numerics.model_dump(exclude={"damping"}),  # grains only
                    version=__version__)
+        if self.bed.import_file is not None:  # the file's content, not its name
+            key["import_sha256"] = hashlib.sha256(Path(self.bed.import_file).read_bytes()
+                                                  ).hexdigest()
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     def digest(self) -> str:

@@ -10,7 +10,9 @@ from typer.testing import CliRunner
 from graindrag.cli import app
 from graindrag.studies import plan
 
-FIGURES = ("fig3_9_velocity_slice", "fig3_11_steady_drag", "fig3_13_vertical", "fig4_1_unsteady",
+FIGURES = ("fig3_2_contact_law", "fig3_6_setup", "fig3_9_velocity_slice",
+           "fig3_10_velocity_profiles", "fig3_11_steady_drag", "fig3_12_vertical_setup",
+           "fig3_13_vertical", "fig4_1_unsteady",
            "fig4_2_density", "fig4_3_stiffness", "fig4_4_restitution", "fig4_5_friction",
            "fig4_6_comoving", "fig4_7_fit", "extra_f_prime_vs_displacement", "extra_force_chains")
 

@@ -35,8 +35,17 @@ def box_of(sc: Scenario) -> Box:
 
 
 def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
+    """The engine of the scenario's ``numerics.device`` for this state."""
     mats = materials or [sc.grains.material(), sc.intruder.material()]
-    return Simulation(state, box_of(sc), mats, sc.numerics.dt_s,
+    cls = Simulation
+    if sc.numerics.device == "cuda":
+        from graindrag.gpu.simulation import CudaSimulation, cuda_available
+
+        if not cuda_available():
+            raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
+                              "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate one")
+        cls = CudaSimulation
+    return cls(state, box_of(sc), mats, sc.numerics.dt_s,
                       integrator=sc.numerics.integrator,
                       skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
                       damping=sc.numerics.damping)
@@ -44,10 +53,11 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
 
 def settled(sim: Simulation, sc: Scenario) -> tuple[bool, float, float]:
     """(criterion met, kinetic energy per grain / (m_p g d_p), largest grain speed m/s)."""
-    free = ~sim.driven
-    ke = 0.5 * np.sum(sim.mass[free, None] * sim.v[free] ** 2) / max(free.sum(), 1)
+    free = ~sim._by_id(sim.driven)
+    v = sim.velocity_m_per_s  # by id (from the device for the CUDA engine)
+    ke = 0.5 * np.sum(sim._by_id(sim.mass)[free, None] * v[free] ** 2) / max(free.sum(), 1)
     ke_ratio = ke / (sc.grain_mass_kg * G * sc.grains.diameter_m)
-    vmax = float(np.sqrt((sim.v[free] ** 2).sum(axis=1)).max()) if free.any() else 0.0
+    vmax = float(np.sqrt((v[free] ** 2).sum(axis=1)).max()) if free.any() else 0.0
     ok = ke_ratio < sc.bed.settle_kinetic_fraction and vmax < sc.bed.settle_speed_m_per_s
     return ok, float(ke_ratio), vmax
 

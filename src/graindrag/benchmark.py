@@ -1,6 +1,7 @@
 """Engine benchmark: graindrag on all cores against LAMMPS with 1 and 2 MPI ranks.
 
 Usage:  graindrag bench [--sizes 20000 150000 500000] [--out bench/results/engine.json]
+        graindrag bench --device cuda --sizes 150000 500000   (CUDA engine beside the CPU's)
    or:  python bench/engine.py ...
 
 For each size, on the identical state, interleaved in one run:
@@ -100,23 +101,39 @@ box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
 st = gd.State.spheres(d["x"], 6e-4, [m], velocity_m_per_s=d["v"], omega_rad_per_s=d["w"])
 del d
 base = psutil.Process().memory_info().rss  # the user's State is not the engine's memory
-sim = gd.Simulation(st, box, [m], 1e-5)
+if args.get("device") == "cuda":
+    from numba import cuda
+    from graindrag.gpu.simulation import CudaSimulation
+    free0 = cuda.current_context().get_memory_info()[0]
+    sim = CudaSimulation(st, box, [m], 1e-5)
+else:
+    sim = gd.Simulation(st, box, [m], 1e-5)
 del st
 sim.run(args["warmup"])
 b0 = sim.n_builds
+if args.get("device") == "cuda":
+    cuda.synchronize()
 t0 = time.perf_counter()
 sim.run(args["steps"])
+if args.get("device") == "cuda":
+    cuda.synchronize()
 el = time.perf_counter() - t0
-# VmHWM: this process's own peak (ru_maxrss would include the parent's RSS at fork)
-peak = int([l for l in open("/proc/self/status") if l.startswith("VmHWM")][0].split()[1]) * 1024
+if args.get("device") == "cuda":  # device memory the engine holds
+    used = free0 - cuda.current_context().get_memory_info()[0]
+else:
+    # VmHWM: this process's own peak (ru_maxrss would include the parent's RSS at fork)
+    peak = int([l for l in open("/proc/self/status")
+                if l.startswith("VmHWM")][0].split()[1]) * 1024
+    used = peak - base
 print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
-                      bytes_per_particle=(peak - base) / sim.n, threads=sim.nthreads)))
+                      bytes_per_particle=used / sim.n, threads=getattr(sim, "nthreads", 0))))
 '''
 
 
-def run_graindrag(state_npz, steps, warmup):
+def run_graindrag(state_npz, steps, warmup, device="cpu"):
     out = subprocess.run([sys.executable, "-c", CHILD,
-                          json.dumps(dict(state=str(state_npz), steps=steps, warmup=warmup))],
+                          json.dumps(dict(state=str(state_npz), steps=steps, warmup=warmup,
+                                          device=device))],
                          check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -146,11 +163,16 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[20000, 150000, 500000])
     ap.add_argument("--particle-steps", type=float, default=5e7,
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
-    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--ranks", type=int, nargs="*", default=None,
+                    help="LAMMPS ranks (default 1 2; none with --device cuda)")
+    ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu",
+                    help="cuda: time the CUDA engine beside the CPU engine on this machine")
     ap.add_argument("--repeats", type=int, default=2,
                     help="interleaved repetitions; each engine's fastest is reported")
     ap.add_argument("--out", type=Path, default=Path("bench/results/engine.json"))
     args = ap.parse_args(argv)
+    if args.ranks is None:
+        args.ranks = [] if args.device == "cuda" else [1, 2]
     rest_tile, flow_tile = tile_states(args.out.parent)
     import graindrag as gd
 
@@ -165,9 +187,15 @@ def main(argv=None):
                 n = len(x)
                 row = dict(size=n, case=case, steps=steps, repeats=args.repeats)
                 times = {"graindrag": [], **{f"lammps_{r}": [] for r in args.ranks}}
+                if args.device == "cuda":
+                    times["graindrag_cuda"] = []
                 for _ in range(args.repeats):  # interleaved: graindrag, LAMMPS 1, LAMMPS 2, ...
                     g = run_graindrag(state, steps, warmup=20)
                     times["graindrag"].append(g["seconds"])
+                    if args.device == "cuda":
+                        gc = run_graindrag(state, 10 * steps, warmup=20, device="cuda")
+                        times["graindrag_cuda"].append(gc["seconds"] / 10)
+                        row["cuda_bytes_per_particle"] = gc["bytes_per_particle"]
                     for r in args.ranks:
                         times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
                 for name, ts in times.items():  # fastest repetition: least disturbed
@@ -192,6 +220,13 @@ def main(argv=None):
 
 
 def print_table(rows):
+    if rows and "graindrag_cuda_pstep_per_s" in rows[0]:
+        print(f"{'N':>8} {'case':>5} {'CPU engine':>11} {'CUDA engine':>12} {'GPU B/part':>10}")
+        for r in rows:
+            print(f"{r['size']:>8} {r['case']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
+                  f"{r['graindrag_cuda_pstep_per_s']:>12.3e} "
+                  f"{r.get('cuda_bytes_per_particle', float('nan')):>10.0f}")
+        return
     print(f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "
           f"{'LAMMPS-2':>11} {'ratio':>6} {'B/part':>7}")
     for r in rows:

@@ -27,6 +27,15 @@ def _load(scenario: str):
         raise typer.Exit(2)
 
 
+def _with_device(sc, device):
+    if device is None:
+        return sc
+    if device not in ("cpu", "cuda"):
+        typer.echo(f"error: device = {device!r}: must be 'cpu' or 'cuda'", err=True)
+        raise typer.Exit(2)
+    return sc.with_changes(numerics={"device": device})
+
+
 def _bars():
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -92,11 +101,13 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         backend: str = typer.Option("graindrag", help="graindrag | lammps"),
         ranks: int = typer.Option(1, min=1, help="LAMMPS: MPI ranks (1: in this process)"),
         deck_only: bool = typer.Option(False, help="LAMMPS: write the data file and input "
-                                       "deck, print the command, and stop")):
+                                       "deck, print the command, and stop"),
+        device: Optional[str] = typer.Option(None, help="cpu | cuda (overrides "
+                                             "numerics.device)")):
     """Run one drag experiment and write its results (netCDF); checkpoints as it goes."""
     from graindrag import experiment
 
-    sc = _load(scenario)
+    sc = _with_device(_load(scenario), device)
     if backend not in ("graindrag", "lammps"):
         typer.echo(f"error: backend = {backend!r}: must be 'graindrag' or 'lammps'", err=True)
         raise typer.Exit(2)
@@ -173,6 +184,7 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
           threads: Optional[int] = typer.Option(None, help="Numba threads per run (LAMMPS: "
                                                 "MPI ranks)"),
           backend: str = typer.Option("graindrag", help="graindrag | lammps"),
+          device: Optional[str] = typer.Option(None, help="graindrag backend: cpu | cuda"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
@@ -183,6 +195,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
 
     try:
         runs = plan.for_backend(plan.plan(name, scale), backend)
+        if device is not None:
+            runs = plan.on_device(runs, device)
     except ConfigError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2)
@@ -298,12 +312,14 @@ def _measured_rate() -> float:
 def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], help="bed sizes (grains)"),
           out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
           particle_steps: float = typer.Option(5e7, help="timed particle-steps per run"),
-          repeats: int = typer.Option(2, help="interleaved repetitions")):
+          repeats: int = typer.Option(2, help="interleaved repetitions"),
+          device: str = typer.Option("cpu", help="cuda: the CUDA engine beside the CPU "
+                                     "engine (no LAMMPS)")):
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
     from graindrag.benchmark import main
 
     main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
-          str(particle_steps), "--repeats", str(repeats)])
+          str(particle_steps), "--repeats", str(repeats), "--device", device])
 
 
 if __name__ == "__main__":

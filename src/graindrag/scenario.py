@@ -173,6 +173,9 @@ class NumericsSpec(_Frozen):
     dt_s: float = Field(1e-5, gt=0, allow_inf_nan=False)
     integrator: Literal["verlet", "ab4"] = "verlet"
     skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
+    device: Literal["cpu", "cuda"] = Field(
+        "cpu", description="cpu: the Numba CPU engine; cuda: the same step on a CUDA GPU "
+        "(graindrag.gpu, double precision, velocity Verlet)")
     damping: Literal["per_pair", "lammps_gran"] = Field(
         "per_pair", description="per_pair: eta_n from each pair's m_eff and restitution; "
         "lammps_gran: one gamma_n = eta_n / m_eff of the grain-grain pair for all pairs, as "
@@ -211,6 +214,9 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             raise ConfigError("bed.height_m", b.height_m, "less than two grain diameters")
         self.check_time_step()
+        if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
+            raise ConfigError("numerics.integrator", self.numerics.integrator,
+                              "the CUDA engine integrates with velocity Verlet only")
         if self.bed.pour_material is not None or self.bed.pour_dt_s is not None:
             self.pour_scenario().check_time_step()
         if self.bed.import_file is not None and not Path(self.bed.import_file).is_file():
@@ -268,8 +274,11 @@ class Scenario(_Frozen):
         from graindrag import __version__
 
         ps = self.pour_scenario()  # a bed poured with another material shares its digest
-        key = dict(grains=ps.grains.model_dump(), bed=ps.bed.model_dump(),
-                   numerics=ps.numerics.model_dump(exclude={"damping"}),  # grains only
+        # defaults left out (here and in ``digest``): a field added later with a default
+        # leaves the digests of existing scenarios, their cached beds and results, alone
+        key = dict(grains=ps.grains.model_dump(exclude_defaults=True),
+                   bed=ps.bed.model_dump(exclude_defaults=True),
+                   numerics=ps.numerics.model_dump(exclude={"damping"}, exclude_defaults=True),
                    version=__version__)
         if self.bed.import_file is not None:  # the file's content, not its name
             key["import_sha256"] = hashlib.sha256(Path(self.bed.import_file).read_bytes()
@@ -279,7 +288,8 @@ class Scenario(_Frozen):
     def digest(self) -> str:
         from graindrag import __version__
 
-        key = dict(scenario=self.model_dump(mode="json"), version=__version__)
+        key = dict(scenario=self.model_dump(mode="json", exclude_defaults=True),
+                   version=__version__)
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     # --------------------------------------------------------------- TOML

@@ -179,6 +179,8 @@ def fields(study: Study, s) -> dict:
     cand = list(steady.values()) + list({e.key: e for e in study.select(
         variant="baseline", kind="accelerating")}.values())
     for e in cand:
+        if "contact_normal" not in e.ds:  # LAMMPS runs carry no contact network
+            continue
         f = A.fabric(e.ds["contact_normal"].values, e.ds["contact_normal_force_N"].values)
         fab.append(dict(key=e.key, label=e.label, kind=e.scenario.motion.kind,
                         froude_end=float(e.ds["froude"].values[-1]), **f))

@@ -264,8 +264,10 @@ def fig_displacement(study, s, out):
 
 
 def fig_force_chains(study, s, out):
-    steady = {e.key: e for e in study.select(variant="baseline", kind="steady")}
-    acc = {e.key: e for e in study.select(variant="baseline", kind="accelerating")}
+    steady = {e.key: e for e in study.select(variant="baseline", kind="steady")
+              if "contact_normal" in e.ds}
+    acc = {e.key: e for e in study.select(variant="baseline", kind="accelerating")
+           if "contact_normal" in e.ds}
     if not steady:
         return None
     plt = _plt()

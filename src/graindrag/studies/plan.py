@@ -69,13 +69,13 @@ class Scale:
 
 
 SCALES = {
-    "tiny": Scale("tiny", "tiny", steady_froude=(0.1, 0.3, 1.0, 3.0), travel_D=0.5,
+    "tiny": Scale("tiny", "tiny", steady_froude=(0.3, 1.0, 3.0), travel_D=0.3,
                   accelerations_m_per_s2=(1.0, 5.0, 10.0),
                   parametric_accelerations_m_per_s2=(1.0, 10.0),
-                  parametric_steady_froude=(0.3, 1.0, 3.0),
+                  parametric_steady_froude=(1.0, 3.0),
                   vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.1, 0.2),
-                  repour_variants=False, settle_time_s=0.01, record_every_steps=50,
-                  vertical_record_every_steps=25),
+                  repour_variants=False, unsteady_froude_max=1.0, settle_time_s=0.005,
+                  record_every_steps=50, vertical_record_every_steps=25),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),
@@ -203,6 +203,14 @@ def for_backend(runs: list[Run], backend: str) -> list[Run]:
         raise ConfigError("backend", backend, "must be 'graindrag' or 'lammps'")
     return [Run(r.study, r.variant, r.label, r.scenario.with_changes(
         numerics={"damping": "lammps_gran"}), r.params) for r in runs]
+
+
+def on_device(runs: list[Run], device: str) -> list[Run]:
+    """The runs on another ``numerics.device`` ("cpu" or "cuda")."""
+    if device not in ("cpu", "cuda"):
+        raise ConfigError("device", device, "must be 'cpu' or 'cuda'")
+    return [Run(r.study, r.variant, r.label, r.scenario.with_changes(
+        numerics={"device": device}), r.params) for r in runs]
 
 
 def plan(study: str, scale_name: str) -> list[Run]:

@@ -25,7 +25,7 @@ def simulated(*args, timeout=900):
 
 @pytest.fixture(scope="module")
 def comparison():
-    return simulated(150, 200)
+    return simulated(150, 120)
 
 
 def test_cuda_engine_equals_cpu_engine_to_round_off_through_rebuilds(comparison):

@@ -135,11 +135,10 @@ def test_accelerating_runs_reach_the_target_froude_or_the_box():
             s.motion.travel_m == pytest.approx(s.bed.length_x_m - 2 * s.intruder.diameter_m)
 
 
-def test_pour_material_gives_the_grains_their_own_density(tmp_path, monkeypatch):
+def test_pour_material_gives_the_grains_their_own_density(sweeps):
     from graindrag import bed as B
 
-    monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path))
-    base = micro()
+    base = micro()  # its bed is in the cache of the sweeps already
     heavy = base.with_changes(grains={"density_kg_per_m3": 5000.0},
                               bed={"pour_material": base.grains.model_dump(
                                   exclude={"diameter_m"})})

@@ -102,8 +102,9 @@ with the scenario and provenance in its attributes).</p>
 
 SCALE_NOTES = {
     "tiny": ("Scale tiny: a 26 x 26 x 10 d_p bed (the intruder only 5 d_p below the surface), "
-             "0.3 diameters of travel, accelerations up to Fr = 1 and few points per curve. It checks that every study, "
-             "fit and figure works; its numbers are not expected to match the thesis."),
+             "0.3 diameters of travel, accelerations up to Fr = 1 and few points per curve. "
+             "It checks that every study, fit and figure works; its numbers are not expected "
+             "to match the thesis."),
     "small": ("Scale small: a 48 x 26 x 24 d_p bed (the thesis's: 160 x 65 x 40), vertical bed "
               "26 x 26 x 40 d_p (thesis: 80 x 80 x 140), fewer Froude numbers and "
               "accelerations, parametric variants on the baseline bed."),

@@ -87,15 +87,15 @@ def unsteady_table(acc_entries, steady) -> dict:
         fit = A.power_fit(binned["froude"], binned["mean"], binned["se"], p0=p0)
         low = A.low_froude_f_prime(fr, fp)
         fit001 = float(A.power_model(fit, 0.01)) if fit["ok"] else float("nan")
-        if np.isfinite(fit001):
+        reach = float(fr.min()) if len(fr) else float("nan")
+        if not reach <= 0.02:  # the fit would be extrapolated: no number is better
+            f001, how = float("nan"), f"no sample below Fr = 0.02 (first at Fr = {reach:.3g})"
+        elif np.isfinite(fit001):
             f001, how = fit001, "fit at Fr = 0.01"
         elif np.isfinite(low["mean"]):
             f001, how = low["mean"], "mean of F' over Fr < 0.02 (fit ill-determined)"
-        elif len(binned["mean"]):
-            f001, how = float(binned["mean"][0]), (f"lowest bin, Fr = {binned['froude'][0]:.3g} "
-                                                   "(fit ill-determined)")
         else:
-            f001, how = float("nan"), "no data"
+            f001, how = float("nan"), "fit ill-determined, < 2 samples below Fr = 0.02"
         out[a] = dict(key=e.key, froude=fr, f_prime=fp, binned=binned, fit=fit, low=low,
                       fit_at_001=fit001, f_prime_001=f001, f_prime_001_how=how,
                       displacement_m=e.ds["displacement_m"].values,

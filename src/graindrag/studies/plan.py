@@ -167,9 +167,13 @@ def accelerating_runs(sc: Scale, variant="baseline", accelerations=None,
     runs = []
     for a in accelerations or sc.accelerations_m_per_s2:
         travel = min(max((v1**2 - v0**2) / (2 * a), sc.travel_D * D), cap)
+        # sample often enough that Fr grows by at most 0.002 between samples
+        dfr_per_step = base.froude(a * base.numerics.dt_s)
+        every = int(min(sc.record_every_steps, max(1, 0.002 / dfr_per_step)))
         s = base.with_changes(name=f"{base.name}-accelerating-a{a:g}",
                               motion={"kind": "accelerating", "initial_velocity_m_per_s": v0,
-                                      "acceleration_m_per_s2": a, "travel_m": travel})
+                                      "acceleration_m_per_s2": a, "travel_m": travel},
+                              output={"record_every_steps": every})
         runs.append(Run(study, variant, f"a = {a:g} m/s2", s,
                         {"acceleration": a, "initial_froude": sc.initial_froude}))
     return runs

@@ -127,6 +127,9 @@ def physics_commands(sim, data_file: str) -> list[str]:
     cmds = [
         "units si", "atom_style sphere", "atom_modify map array",
         f"boundary p {'fm' if sim.box.floor else 'm'} p",
+        # ranks split the periodic x-z footprint, never the height: the grains lie in the
+        # bottom of a box whose top is left open, so a cut in y would idle a rank
+        "processors * 1 *",
         "comm_modify vel yes", f"read_data {data_file}",
         f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} {mu!r} 1{lim}",
         "pair_coeff * *",

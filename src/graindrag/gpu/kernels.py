@@ -1,9 +1,10 @@
 """CUDA kernels (Numba) for the whole step: neighbour list, contact forces, floor,
 gravity, velocity Verlet.
 
-The contact law is ``graindrag.kernels.contact.hooke_history_law``: the very source
-the CPU engine compiles with ``njit``, compiled here with ``cuda.jit(device=True)``.
-Nothing of the physics is restated in this file.
+The contact law (``hooke_history_law``) and the rule for a contact's m_eff and eta_n
+(``pair_mass_and_damping``) are the very functions of ``graindrag.kernels.contact``
+that the CPU engine compiles with ``njit``, compiled here with
+``cuda.jit(device=True)``.  Nothing of the physics is restated in this file.
 
 Layout: one thread per particle.  The neighbour list is a *full* list in
 compressed rows (each pair appears in the rows of both of its particles, each row
@@ -23,10 +24,10 @@ import math
 
 from numba import cuda
 
-from graindrag.kernels.contact import damping_coefficient, hooke_history_law
+from graindrag.kernels.contact import hooke_history_law, pair_mass_and_damping
 
 law = cuda.jit(device=True, inline=True)(hooke_history_law)
-eta_normal = cuda.jit(device=True, inline=True)(damping_coefficient)
+mass_and_damping = cuda.jit(device=True, inline=True)(pair_mass_and_damping)
 
 from numba.cuda import config as _config  # noqa: E402
 
@@ -273,13 +274,7 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
         nc += 1
         sj = species[j]
         kn = kn_t[si, sj]
-        meff = meff_t[si, sj]
-        if meff > 0.0:
-            eta_n = etan_t[si, sj]
-        else:
-            mj = mass[j]
-            meff = mi * mj / (mi + mj)
-            eta_n = eta_normal(zeta_t[si, sj], kn, meff)
+        meff, eta_n = mass_and_damping(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = law(
             delx, dely, delz, rsq, radsum,
             v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
@@ -308,12 +303,7 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
     if has_floor and inv_mass[i] != 0.0 and yi < ri:
         fs = floor_species
         kn = kn_t[si, fs]
-        meff = meff_t[si, fs]
-        if meff > 0.0:
-            eta_n = etan_t[si, fs]
-        else:
-            meff = mi
-            eta_n = eta_normal(zeta_t[si, fs], kn, meff)
+        meff, eta_n = mass_and_damping(si, fs, mi, math.inf, kn, zeta_t, meff_t, etan_t)
         ffx, ffy, ffz, tx, ty, tz, h0, h1, h2, r = law(
             0.0, yi, 0.0, yi * yi, ri, v[i, 0], v[i, 1], v[i, 2],
             ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],

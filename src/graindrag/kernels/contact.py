@@ -143,6 +143,18 @@ def hooke_history_law(
     return fx, fy, fz, torx, tory, torz, h0, h1, h2, r
 
 
+def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
+    """(m_eff, eta_n) of a contact between species si and sj (sj = the floor's with
+    ``mj`` = inf): from the uniform-pair tables where ``meff_t[si, sj] > 0``, else
+    m_eff = m_i m_j / (m_i + m_j) (m_i against the floor) and eta_n = 2 zeta sqrt(kn m_eff).
+    Like the law, a plain function of scalars and arrays for both targets."""
+    meff = meff_t[si, sj]
+    if meff > 0.0:
+        return meff, etan_t[si, sj]
+    meff = mi if mj == math.inf else mi * mj / (mi + mj)
+    return meff, 2.0 * zeta_t[si, sj] * math.sqrt(kn * meff)
+
+
 contact_law = njit(inline="always", cache=True, error_model="numpy")(hooke_history_law)
 
 

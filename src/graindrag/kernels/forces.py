@@ -22,25 +22,19 @@ as a fraction of the smaller radius, and the two particles of that overlap.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import contact_law, eta_normal
+from graindrag.kernels.contact import contact_law, pair_mass_and_damping
 
 
 # no nnan/ninf: the blow-up checks must still see NaN and inf
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@njit(inline="always", cache=True, error_model="numpy")
-def pair_meff_eta(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
-    """(m_eff, eta_n) of a contact: from the uniform-pair tables where they apply,
-    else m_i m_j / (m_i + m_j) (m_i alone against the floor, ``mj`` = inf)."""
-    meff = meff_t[si, sj]
-    if meff > 0.0:
-        return meff, etan_t[si, sj]
-    meff = mi if mj == np.inf else mi * mj / (mi + mj)
-    return meff, eta_normal(zeta_t[si, sj], kn, meff)
+pair_meff_eta = njit(inline="always", cache=True, error_model="numpy")(pair_mass_and_damping)
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
@@ -200,7 +194,7 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_sp
             continue
         si = species[i]
         kn = kn_t[si, floor_species]
-        meff, eta_n = pair_meff_eta(si, floor_species, mass[i], np.inf, kn, zeta_t, meff_t,
+        meff, eta_n = pair_meff_eta(si, floor_species, mass[i], math.inf, kn, zeta_t, meff_t,
                                     etan_t)
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
             0.0, y, 0.0, y * y, ri,

@@ -45,6 +45,8 @@ MOTIONS = {
                          acceleration_m_per_s2=20.0),
     "table": dict(kind="table", times_s=(0.0, 0.002, 0.005), velocities_m_per_s=(0.0, 0.3, 0.1)),
     "vertical": dict(kind="vertical", velocity_m_per_s=0.2),
+    "lead_in": dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=20.0,
+                    lead_in_m=0.2 * D),
 }
 
 
@@ -81,13 +83,15 @@ def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):
     np.testing.assert_allclose(two["drag_N"].values, one["drag_N"].values, atol=1e-6 * scale)
 
 
-def test_table_motion_expression_equals_the_scenario_motion():
-    """The piecewise-quadratic LAMMPS variable against MotionSpec, evaluated by LAMMPS."""
-    sc = micro(**MOTIONS["table"])
+@pytest.mark.parametrize("kind", ["table", "lead_in"])
+def test_motion_expression_equals_the_scenario_motion(kind):
+    """The LAMMPS variables (piecewise quadratic; steady lead-in then acceleration) against
+    MotionSpec, evaluated by LAMMPS."""
+    sc = micro(**MOTIONS[kind])
     disp, speed = LBk.motion_expressions(sc, t="v_tt")
     lmp = LB.import_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
-        for t in (0.0, 0.0007, 0.002, 0.0031, 0.005, 0.009):
+        for t in (0.0, 0.0007, 0.002, 0.00239, 0.0031, 0.005, 0.009):
             lmp.command(f"variable tt equal {t!r}")
             lmp.command(f"variable s equal {disp}")
             lmp.command(f"variable v equal {speed}")

@@ -39,3 +39,26 @@ def test_driven_intruder_follows_constant_acceleration_exactly(integrator):
             assert sim.velocity_m_per_s[k] == pytest.approx(motion(t_f)[1][0], abs=1e-15)
         seen_force = max(seen_force, np.abs(sim.force_N[k]).max())
     assert seen_force > 0  # the grains did push on it
+
+
+def test_accelerating_motion_with_a_steady_lead_in():
+    """v = v_i over the lead-in, then v_i + a (t - t_lead); x is the integral of v; the
+    prescribed acceleration is zero during the lead-in."""
+    from graindrag.scenario import MotionSpec
+
+    m = MotionSpec(kind="accelerating", initial_velocity_m_per_s=0.05, acceleration_m_per_s2=2.0,
+                   lead_in_m=1e-3, travel_m=5e-3)
+    tl = m.lead_in_s()
+    assert tl == pytest.approx(0.02)
+    for t in (0.0, 0.5 * tl, tl, 1.5 * tl, 3 * tl):
+        h = 1e-7
+        assert (m.displacement(t + h) - m.displacement(t - h)) / (2 * h) == \
+            pytest.approx(m.velocity(t), rel=1e-6, abs=1e-9)
+    assert m.velocity(0.5 * tl) == 0.05 and m.acceleration(0.5 * tl) == 0.0
+    assert m.acceleration(2 * tl) == 2.0
+    assert m.displacement(tl) == pytest.approx(1e-3)
+    assert m.displacement(m.duration_s()) == pytest.approx(5e-3, rel=1e-9)
+    with pytest.raises(ValueError, match="lead_in_m"):
+        MotionSpec(kind="steady", lead_in_m=1e-3)
+    with pytest.raises(ValueError, match="lead_in_m"):
+        MotionSpec(kind="accelerating", acceleration_m_per_s2=1.0, lead_in_m=1e-3)

@@ -217,3 +217,27 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path, sweeps):
     status = S.execute(runs + [P.Run("steady", "baseline", "bad", bad, {})], tmp_path,
                        scheduler="serial", threads_per_run=1)
     assert status[runs[0].key] == "done" and "did not settle" in status[bad.digest()]
+
+
+def test_a_steady_lead_in_is_added_to_the_travel_and_left_out_of_f_prime():
+    sc = P.scale("small")
+    plain, = P.accelerating_runs(sc, accelerations=(1.0,))
+    led, = P.accelerating_runs(sc, accelerations=(1.0,), lead_in_D=0.5)
+    D = led.scenario.intruder.diameter_m
+    assert led.scenario.motion.lead_in_m == pytest.approx(0.5 * D)
+    assert led.scenario.motion.travel_m == pytest.approx(plain.scenario.motion.travel_m + 0.5 * D)
+    assert led.key != plain.key
+    assert P.plan("unsteady", "tiny")[0].key == P.accelerating_runs(P.scale("tiny"))[0].key
+    # F' uses only the accelerating part of a run
+    from graindrag.studies.collect import Entry, unsteady_table
+
+    t = np.linspace(0, 0.1, 200)
+    acc = np.where(t < 0.05, 0.0, 1.0)
+    fr = np.where(t < 0.05, 0.01, 0.01 + t)
+    ds = xr.Dataset({"froude": ("time", fr), "drag_star": ("time", np.where(t < 0.05, 7.0, 1.0)),
+                     "acceleration_m_per_s2": ("time", acc), "displacement_m": ("time", t)},
+                    coords={"time": t})
+    e = Entry("k", "unsteady", "baseline", "a = 1", {"acceleration": 1.0}, led.scenario, ds)
+    steady = dict(fit=dict(model=lambda x: np.ones_like(np.asarray(x, float))))
+    u = unsteady_table([e], steady)[1.0]
+    assert np.all(u["f_prime"] == 1.0) and len(u["f_prime"]) == int((acc > 0).sum())

@@ -185,6 +185,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
                                                 "MPI ranks)"),
           backend: str = typer.Option("graindrag", help="graindrag | lammps"),
           device: Optional[str] = typer.Option(None, help="graindrag backend: cpu | cuda"),
+          lead_in: float = typer.Option(0.0, min=0.0, help="accelerating runs first move this "
+                                        "many intruder diameters at the initial speed"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
@@ -194,7 +196,7 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     from graindrag.studies import plan, sweep
 
     try:
-        runs = plan.for_backend(plan.plan(name, scale), backend)
+        runs = plan.for_backend(plan.plan(name, scale, lead_in_D=lead_in), backend)
         if device is not None:
             runs = plan.on_device(runs, device)
     except ConfigError as exc:

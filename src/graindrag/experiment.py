@@ -78,7 +78,7 @@ class DragRecorder:
         x, v, f, tq = p["position_m"], p["velocity_m_per_s"], p["force_N"], p["torque_N_m"]
         speed = float(v @ self.e)
         drag = -float(f @ self.e)
-        acc = self.sc.motion.acceleration_m_per_s2 if self.sc.motion.kind == "accelerating" else 0.0
+        acc = self.sc.motion.acceleration(t)
         along = sim.velocity_m_per_s @ self.e
         along[k] = -np.inf
         comoving = [int(np.count_nonzero(along > frac * speed)) if speed > 0 else 0

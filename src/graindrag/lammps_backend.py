@@ -59,6 +59,10 @@ def motion_expressions(sc: Scenario, t: str = "v_t") -> tuple[str, str]:
         return f"{_num(m.velocity_m_per_s)}*{t}", _num(m.velocity_m_per_s)
     if m.kind == "accelerating":
         v0, a = _num(m.initial_velocity_m_per_s), _num(m.acceleration_m_per_s2)
+        if m.lead_in_m > 0:  # steady at v0 until the lead-in time, then accelerating
+            tl = _num(m.lead_in_s())
+            ta = f"ternary({t}>{tl},{t}-{tl},0.0)"
+            return f"{v0}*{t}+0.5*{a}*{ta}*{ta}", f"{v0}+{a}*{ta}"
         return f"{v0}*{t}+0.5*{a}*{t}*{t}", f"{v0}+{a}*{t}"
     ts, vs = list(m.times_s), list(m.velocities_m_per_s)
     s_end = [m.displacement(tk) for tk in ts]
@@ -212,9 +216,9 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     e = np.array(meta["direction"])
     x0 = np.array(meta["centre_m"])
     rows = []
-    acc = sc.motion.acceleration_m_per_s2 if sc.motion.kind == "accelerating" else 0.0
     for r in rec:
         t = r[0] * dt
+        acc = sc.motion.acceleration(t)
         s, v = sc.motion.displacement(t), sc.motion.velocity(t)
         x = x0 + s * e
         vel = v * e

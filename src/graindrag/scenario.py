@@ -105,6 +105,9 @@ class MotionSpec(_Frozen):
     acceleration_m_per_s2: float = Field(0.0, ge=0, allow_inf_nan=False)
     times_s: tuple[float, ...] = ()
     velocities_m_per_s: tuple[float, ...] = ()
+    lead_in_m: float = Field(0.0, ge=0, allow_inf_nan=False, description=(
+        "accelerating only: distance first travelled at initial_velocity_m_per_s, so that the "
+        "acceleration starts from an established steady drag (part of travel_m)"))
     travel_m: float = Field(6e-3, gt=0, allow_inf_nan=False, description="distance to travel")
     settle_time_s: float = Field(0.02, ge=0, description="resettling with the intruder held")
 
@@ -122,13 +125,34 @@ class MotionSpec(_Frozen):
                 and self.initial_velocity_m_per_s <= 0:
             raise ValueError("motion.acceleration_m_per_s2 = 0 with initial_velocity_m_per_s = 0:"
                              " the intruder would never move")
+        if self.lead_in_m > 0:
+            if self.kind != "accelerating":
+                raise ValueError(f"motion.lead_in_m = {self.lead_in_m}: only for accelerating "
+                                 "motion")
+            if self.initial_velocity_m_per_s <= 0:
+                raise ValueError(f"motion.lead_in_m = {self.lead_in_m} needs "
+                                 "initial_velocity_m_per_s > 0")
+            if self.lead_in_m >= self.travel_m:
+                raise ValueError(f"motion.lead_in_m = {self.lead_in_m}: not less than "
+                                 f"travel_m = {self.travel_m}")
         return self
+
+    def lead_in_s(self) -> float:
+        """Duration of the steady lead-in before the acceleration starts."""
+        return self.lead_in_m / self.initial_velocity_m_per_s if self.lead_in_m > 0 else 0.0
+
+    def acceleration(self, t: float) -> float:
+        """The prescribed acceleration at time t (zero during a lead-in)."""
+        if self.kind != "accelerating" or t < self.lead_in_s():
+            return 0.0
+        return self.acceleration_m_per_s2
 
     def velocity(self, t: float) -> float:
         if self.kind in ("steady", "vertical"):
             return self.velocity_m_per_s
         if self.kind == "accelerating":
-            return self.initial_velocity_m_per_s + self.acceleration_m_per_s2 * t
+            ta = max(t - self.lead_in_s(), 0.0)
+            return self.initial_velocity_m_per_s + self.acceleration_m_per_s2 * ta
         import numpy as np
 
         return float(np.interp(t, self.times_s, self.velocities_m_per_s))
@@ -137,7 +161,8 @@ class MotionSpec(_Frozen):
         if self.kind in ("steady", "vertical"):
             return self.velocity_m_per_s * t
         if self.kind == "accelerating":
-            return self.initial_velocity_m_per_s * t + 0.5 * self.acceleration_m_per_s2 * t * t
+            ta = max(t - self.lead_in_s(), 0.0)
+            return self.initial_velocity_m_per_s * t + 0.5 * self.acceleration_m_per_s2 * ta * ta
         import numpy as np
 
         ts = np.asarray(self.times_s)

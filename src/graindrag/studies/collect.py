@@ -82,6 +82,8 @@ def unsteady_table(acc_entries, steady) -> dict:
     for e in sorted(acc_entries, key=lambda e: e.params["acceleration"]):
         a = e.params["acceleration"]
         fr, fp = A.unsteady_f_prime(e.ds, model)
+        accelerating = e.ds["acceleration_m_per_s2"].values > 0  # not the steady lead-in
+        fr, fp = fr[accelerating], fp[accelerating]
         binned = A.bin_in_froude(fr, fp, edges)
         p0 = A.THESIS_TABLE_4_1.get(a, (-0.1, -0.2, 1.0))
         fit = A.power_fit(binned["froude"], binned["mean"], binned["se"], p0=p0)
@@ -98,7 +100,7 @@ def unsteady_table(acc_entries, steady) -> dict:
             f001, how = float("nan"), "fit ill-determined, < 2 samples below Fr = 0.02"
         out[a] = dict(key=e.key, froude=fr, f_prime=fp, binned=binned, fit=fit, low=low,
                       fit_at_001=fit001, f_prime_001=f001, f_prime_001_how=how,
-                      displacement_m=e.ds["displacement_m"].values,
+                      displacement_m=e.ds["displacement_m"].values[accelerating],
                       froude_max=float(fr.max()))
     return out
 

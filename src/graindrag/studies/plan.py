@@ -158,24 +158,32 @@ def steady_runs(sc: Scale, variant="baseline", froude=None, study="steady") -> l
 
 
 def accelerating_runs(sc: Scale, variant="baseline", accelerations=None,
-                      study="unsteady") -> list[Run]:
+                      study="unsteady", lead_in_D: float = 0.0) -> list[Run]:
+    """Accelerating runs from Fr = initial_froude; with ``lead_in_D`` > 0 the intruder
+    first moves that many diameters at the initial speed (a steady lead-in, so that the
+    acceleration starts from an established drag rather than from rest)."""
     base = variant_scenario(sc, variant)
     D = base.intruder.diameter_m
     v0 = base.velocity_for_froude(sc.initial_froude)
     v1 = base.velocity_for_froude(sc.unsteady_froude_max)
-    cap = base.bed.length_x_m - 2 * D
+    lead = lead_in_D * D
+    cap = base.bed.length_x_m - 2 * D - lead
+    if cap <= 0:
+        raise ConfigError("lead_in_D", lead_in_D, "leaves no room to accelerate in the box")
     runs = []
     for a in accelerations or sc.accelerations_m_per_s2:
-        travel = min(max((v1**2 - v0**2) / (2 * a), sc.travel_D * D), cap)
+        travel = min(max((v1**2 - v0**2) / (2 * a), sc.travel_D * D), cap) + lead
         # sample often enough that Fr grows by at most 0.002 between samples
         dfr_per_step = base.froude(a * base.numerics.dt_s)
         every = int(min(sc.record_every_steps, max(1, 0.002 / dfr_per_step)))
         s = base.with_changes(name=f"{base.name}-accelerating-a{a:g}",
                               motion={"kind": "accelerating", "initial_velocity_m_per_s": v0,
-                                      "acceleration_m_per_s2": a, "travel_m": travel},
+                                      "acceleration_m_per_s2": a, "travel_m": travel,
+                                      "lead_in_m": lead},
                               output={"record_every_steps": every})
         runs.append(Run(study, variant, f"a = {a:g} m/s2", s,
-                        {"acceleration": a, "initial_froude": sc.initial_froude}))
+                        {"acceleration": a, "initial_froude": sc.initial_froude,
+                         "lead_in_D": lead_in_D}))
     return runs
 
 
@@ -217,9 +225,10 @@ def on_device(runs: list[Run], device: str) -> list[Run]:
         numerics={"device": device}), r.params) for r in runs]
 
 
-def plan(study: str, scale_name: str) -> list[Run]:
+def plan(study: str, scale_name: str, lead_in_D: float = 0.0) -> list[Run]:
     """Every run of a study (``steady``, ``vertical``, ``unsteady``, ``parametric``,
-    ``thesis`` = all) at a scale (duplicates share a key and run once)."""
+    ``thesis`` = all) at a scale (duplicates share a key and run once); ``lead_in_D``
+    gives the accelerating runs a steady lead-in of that many intruder diameters."""
     sc = scale(scale_name)
     names = STUDIES if study == "thesis" else (study,)
     for n in names:
@@ -232,11 +241,11 @@ def plan(study: str, scale_name: str) -> list[Run]:
         elif n == "vertical":
             runs += vertical_runs(sc)
         elif n == "unsteady":
-            runs += accelerating_runs(sc) + steady_runs(sc, study="unsteady")
+            runs += accelerating_runs(sc, lead_in_D=lead_in_D) + steady_runs(sc, study="unsteady")
         elif n == "parametric":
             for variant in VARIANTS:
                 runs += accelerating_runs(sc, variant, sc.parametric_accelerations_m_per_s2,
-                                          study="parametric")
+                                          study="parametric", lead_in_D=lead_in_D)
                 runs += steady_runs(sc, variant, sc.parametric_steady_froude,
                                     study="parametric")
     return runs

@@ -1,3 +1,6 @@
+import contextlib
+import os
+
 import numpy as np
 import pytest
 
@@ -37,3 +40,17 @@ def poured_bed(n_layers=6, width_d=8, seed=0, steps=20000, material=None, dt=1e-
     sim = gd.Simulation(st, box, [m], dt)
     sim.run(steps)
     return sim
+
+
+@contextlib.contextmanager
+def cache_at(path):
+    """Beds cached under ``path`` (``$GRAINDRAG_CACHE``) for the duration; restored after."""
+    old = os.environ.get("GRAINDRAG_CACHE")
+    os.environ["GRAINDRAG_CACHE"] = str(path)
+    try:
+        yield path
+    finally:
+        if old is None:
+            del os.environ["GRAINDRAG_CACHE"]
+        else:
+            os.environ["GRAINDRAG_CACHE"] = old

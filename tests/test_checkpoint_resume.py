@@ -10,6 +10,7 @@ import numpy as np
 
 from graindrag import experiment
 from graindrag.results import Results
+from conftest import cache_at
 from test_experiments import small
 
 D = 1.2e-3
@@ -48,15 +49,8 @@ def test_killed_run_resumes_to_the_same_drag_series(tmp_path):
     resumed = Results.read(out / f"{sc.name}-{sc.digest()}.nc").dataset
     assert not ckpt.exists()
 
-    old = os.environ.get("GRAINDRAG_CACHE")
-    os.environ["GRAINDRAG_CACHE"] = env["GRAINDRAG_CACHE"]
-    try:
+    with cache_at(env["GRAINDRAG_CACHE"]):
         ref = experiment.run(sc).dataset  # uninterrupted, same bed
-    finally:
-        if old is None:
-            del os.environ["GRAINDRAG_CACHE"]
-        else:
-            os.environ["GRAINDRAG_CACHE"] = old
     n_settle = int(round(sc.motion.settle_time_s / sc.numerics.dt_s))
     assert 0 < killed_at < n_settle + int(sc.motion.duration_s() / sc.numerics.dt_s)
     assert resumed.sizes["time"] == ref.sizes["time"]

@@ -1,11 +1,11 @@
 """Scenarios, beds and drag experiments (issue 3), on a bed of ~1,800 grains."""
 
 import math
-import os
 
 import numpy as np
 import pydantic
 import pytest
+from conftest import cache_at
 
 from graindrag import bed as B
 from graindrag import demo, experiment
@@ -17,13 +17,8 @@ D = 1.2e-3
 
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory):
-    old = os.environ.get("GRAINDRAG_CACHE")
-    os.environ["GRAINDRAG_CACHE"] = str(tmp_path_factory.mktemp("cache"))
-    yield
-    if old is None:
-        del os.environ["GRAINDRAG_CACHE"]
-    else:
-        os.environ["GRAINDRAG_CACHE"] = old
+    with cache_at(tmp_path_factory.mktemp("cache")):
+        yield
 
 
 def small(**changes) -> Scenario:

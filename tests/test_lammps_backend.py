@@ -1,10 +1,10 @@
 """LAMMPS as a second backend (issue 5): whole experiments of a scenario run by LAMMPS and
 read back into Results, against graindrag's own engine on the same scenario."""
 
-import os
 
 import numpy as np
 import pytest
+from conftest import cache_at
 from typer.testing import CliRunner
 
 from graindrag import experiment
@@ -23,13 +23,8 @@ K = 10  # micro() records every 10 steps
 
 @pytest.fixture(scope="module", autouse=True)
 def cache(tmp_path_factory):
-    old = os.environ.get("GRAINDRAG_CACHE")
-    os.environ["GRAINDRAG_CACHE"] = str(tmp_path_factory.mktemp("cache"))
-    yield
-    if old is None:
-        del os.environ["GRAINDRAG_CACHE"]
-    else:
-        os.environ["GRAINDRAG_CACHE"] = old
+    with cache_at(tmp_path_factory.mktemp("cache")):
+        yield
 
 
 def both(sc, tmp_path, ranks=1):

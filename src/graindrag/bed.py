@@ -124,7 +124,7 @@ def imported(sc: Scenario) -> tuple[State, dict]:
                st.species)
     sim = make_simulation(sc, st, [sc.grains.material()])
     rep = report(sim, sc)
-    ok, ke, vmax = settled(sim, sc)
+    _, ke, vmax = settled(sim, sc)
     rep.update(imported_from=str(path), kinetic_ratio=ke, max_speed_m_per_s=vmax)
     return sim.state, rep
 

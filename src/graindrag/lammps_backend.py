@@ -28,6 +28,7 @@ backend agree to round-off over the first thousand steps (tests/test_lammps_back
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import tempfile
@@ -157,8 +158,6 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     meta = dict(surface_m=surface, centre_m=centre.tolist(), intruder_id=state.n,
                 n_settle=n_settle, n_motion=n_motion, direction=e, motion_start_step=start)
     (workdir / "graindrag.toml").write_text(sc.to_toml())
-    import json
-
     (workdir / "graindrag-meta.json").write_text(json.dumps(meta))
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
     command = [str(mpirun), "-np", str(ranks), str(LB.lmp_executable()), "-in", "in.drag",
@@ -203,8 +202,6 @@ def _read_record(path) -> np.ndarray:
 
 def collect(workdir, sc: Scenario | None = None) -> Results:
     """Read a finished LAMMPS run of ``prepare`` back into Results."""
-    import json
-
     workdir = Path(workdir)
     sc = sc or Scenario.from_toml((workdir / "graindrag.toml").read_text())
     meta = json.loads((workdir / "graindrag-meta.json").read_text())

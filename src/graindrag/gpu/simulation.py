@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from graindrag.errors import ConfigError, SimulationBlowUp
+from graindrag.integrators import VelocityVerlet
 from graindrag.simulation import Simulation
 
 
@@ -27,22 +28,11 @@ def cuda_available() -> bool:
         return False
 
 
-class _DeviceVerlet:
-    """Velocity Verlet on the device (the CPU engine's ``VelocityVerlet`` hooks)."""
-
-    name = "verlet"
-
-    def attach(self, sim):
-        self.sim = sim
+class _DeviceVerlet(VelocityVerlet):
+    """Velocity Verlet with its two kicks (and the drift) on the device."""
 
     def permute(self, perm):
         raise RuntimeError("the CUDA engine does not re-sort particles")
-
-    def saved(self):
-        return {}
-
-    def restore(self, saved):
-        pass
 
     def before_forces(self, dt):
         from graindrag.gpu import kernels as G
@@ -103,7 +93,7 @@ class CudaSimulation(Simulation):
             worst=cuda.device_array(n), partner=cuda.device_array(n, np.int64),
             row_ptr=cuda.to_device(np.zeros(n + 1, np.int64)),
             nbr=cuda.to_device(np.zeros(1, np.int32)), hist=cuda.to_device(np.zeros((1, 3))),
-            x_ref=cuda.to_device(self.x.copy()))
+            x_ref=cuda.to_device(self.x.copy()), max_disp=cuda.device_array(1))
         self._host_stale = False
 
     def _pull(self):
@@ -132,7 +122,8 @@ class CudaSimulation(Simulation):
     def _neighbours_due(self) -> bool:
         from graindrag.gpu import kernels as G
 
-        out = self._cuda.to_device(np.zeros(1))
+        out = self.dev["max_disp"]
+        out.copy_to_device(np.zeros(1))
         G.k_max_displacement[G.blocks(self.n), G.THREADS](self.dev["x"], self.dev["x_ref"], out)
         return float(out.copy_to_host()[0]) > (0.5 * self.skin) ** 2
 

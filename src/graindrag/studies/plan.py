@@ -213,16 +213,19 @@ def for_backend(runs: list[Run], backend: str) -> list[Run]:
         return runs
     if backend != "lammps":
         raise ConfigError("backend", backend, "must be 'graindrag' or 'lammps'")
-    return [Run(r.study, r.variant, r.label, r.scenario.with_changes(
-        numerics={"damping": "lammps_gran"}), r.params) for r in runs]
+    return _with_numerics(runs, damping="lammps_gran")
 
 
 def on_device(runs: list[Run], device: str) -> list[Run]:
     """The runs on another ``numerics.device`` ("cpu" or "cuda")."""
     if device not in ("cpu", "cuda"):
         raise ConfigError("device", device, "must be 'cpu' or 'cuda'")
-    return [Run(r.study, r.variant, r.label, r.scenario.with_changes(
-        numerics={"device": device}), r.params) for r in runs]
+    return _with_numerics(runs, device=device)
+
+
+def _with_numerics(runs: list[Run], **numerics) -> list[Run]:
+    return [Run(r.study, r.variant, r.label, r.scenario.with_changes(numerics=numerics),
+                r.params) for r in runs]
 
 
 def plan(study: str, scale_name: str, lead_in_D: float = 0.0) -> list[Run]:

@@ -2,11 +2,11 @@
 the Dask sweep against a serial one, resuming, and the report's verdicts."""
 
 import math
-import os
 
 import numpy as np
 import pytest
 import xarray as xr
+from conftest import cache_at
 
 from graindrag.scenario import Scenario
 from graindrag.studies import analysis as A
@@ -172,16 +172,11 @@ def micro_runs():
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory):
     root = tmp_path_factory.mktemp("sweeps")
-    old = os.environ.get("GRAINDRAG_CACHE")
-    os.environ["GRAINDRAG_CACHE"] = str(root / "cache")
-    runs = micro_runs()
-    serial = S.execute(runs, root / "serial", scheduler="serial", threads_per_run=1)
-    dask = S.execute(runs, root / "dask", scheduler="local", workers=2, threads_per_run=1)
-    yield root, runs, serial, dask
-    if old is None:
-        del os.environ["GRAINDRAG_CACHE"]
-    else:
-        os.environ["GRAINDRAG_CACHE"] = old
+    with cache_at(root / "cache"):
+        runs = micro_runs()
+        serial = S.execute(runs, root / "serial", scheduler="serial", threads_per_run=1)
+        dask = S.execute(runs, root / "dask", scheduler="local", workers=2, threads_per_run=1)
+        yield root, runs, serial, dask
 
 
 def test_a_sweep_through_dask_equals_the_same_runs_done_serially(sweeps):
@@ -241,3 +236,45 @@ def test_a_steady_lead_in_is_added_to_the_travel_and_left_out_of_f_prime():
     steady = dict(fit=dict(model=lambda x: np.ones_like(np.asarray(x, float))))
     u = unsteady_table([e], steady)[1.0]
     assert np.all(u["f_prime"] == 1.0) and len(u["f_prime"]) == int((acc > 0).sum())
+
+
+def test_vertical_profile_keeps_the_submerged_range_before_the_floor():
+    """Only samples with the intruder fully under the surface (lowest point >= D deep) and
+    its lowest point more than 1 D above the floor enter the fit, averaged per grain diameter."""
+    d, R = D, 2.5 * D
+    surface = 30 * d
+    depth = np.linspace(-R, surface - R, 400)          # centre depth below the surface
+    y = surface - depth
+    ds = xr.Dataset({"depth_m": ("time", depth), "y_m": ("time", y),
+                     "drag_star": ("time", 3.0 * ((depth + R) / d) ** 1.3)},
+                    coords={"time": np.arange(400.0)})
+    z, f = A.vertical_profile(ds, R, d)
+    assert z.min() >= 2 * R / d and z.max() <= (surface - 2 * R) / d  # bottom >= D above floor
+    assert len(z) >= 10
+    assert A.power_law_fit(z, f)["exponent"] == pytest.approx(1.3, abs=0.02)
+
+
+def test_zone_of_influence_and_the_free_surface_check():
+    """Grains faster than 10 % of the intruder within 2 D, a still surface: reach 2 D and
+    the surface undisturbed; a fast grain at the surface makes it disturbed."""
+    Dm, v = 6e-3, 0.1
+    rel = np.array([[2 * Dm, 0.0, 0.0], [0.0, -Dm, 0.0], [5 * Dm, 0.0, 0.0],
+                    [0.0, 9e-3, 0.0]])
+    vel = np.array([[0.05, 0, 0], [0.02, 0, 0], [0.001, 0, 0], [0.0001, 0, 0]])
+    ds = xr.Dataset({"slice_position_m": (("g", "xyz"), rel),
+                     "slice_velocity_m_per_s": (("g", "xyz"), vel),
+                     "frame_surface_height_m": ((), 9.5e-3)})
+    z = A.zone_of_influence(ds, v, Dm, D)
+    assert z["reach_D"] == pytest.approx(2.0)
+    assert z["surface_undisturbed"] and z["surface_speed_over_intruder"] == pytest.approx(1e-3)
+    ds["slice_velocity_m_per_s"][3, 0] = 0.03
+    assert not A.zone_of_influence(ds, v, Dm, D)["surface_undisturbed"]
+
+
+def test_a_serial_sweep_leaves_the_callers_thread_count_alone(sweeps):
+    """Its runs used one Numba thread each, in this process; the count is restored."""
+    import numba
+
+    _, _, serial, _ = sweeps
+    assert set(serial.values()) == {"done"}
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS

@@ -20,6 +20,7 @@ run gives the same numbers bit for bit wherever it runs.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -49,11 +50,19 @@ def _atomic_write_json(path: Path, obj):
 # top-level functions of plain arguments: they travel to Dask workers by pickle
 
 
-def _set_threads(threads):
+@contextlib.contextmanager
+def _threads(threads):
+    """Numba threads for one task, the caller's count restored afterwards (a serial sweep
+    runs its tasks in the caller's process)."""
     import numba
 
+    before = numba.get_num_threads()
     if threads:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 def bed_task(scenario_toml: str, threads: int | None = None) -> str:
@@ -61,9 +70,9 @@ def bed_task(scenario_toml: str, threads: int | None = None) -> str:
     from graindrag import bed
     from graindrag.scenario import Scenario
 
-    _set_threads(threads)
     sc = Scenario.from_toml(scenario_toml)
-    bed.bed(sc)
+    with _threads(threads):
+        bed.bed(sc)
     return sc.bed_digest()
 
 
@@ -79,23 +88,24 @@ def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None
     """
     from graindrag.scenario import Scenario
 
-    _set_threads(threads)
     sc = Scenario.from_toml(scenario_toml)
     t0 = time.perf_counter()
-    if backend == "lammps":
-        from graindrag import lammps_backend
+    with _threads(threads):
+        import numba
 
-        res = lammps_backend.run(sc, ranks=int(threads or 1), workdir=scratch)
-    else:
-        from graindrag import experiment
+        where = dict(host=platform.node(), numba_threads=numba.get_num_threads(),
+                     backend=backend)
+        if backend == "lammps":
+            from graindrag import lammps_backend
 
-        res = experiment.run(sc, checkpoint_path=scratch, resume=True)
-        if scratch:
-            Path(scratch).unlink(missing_ok=True)
+            res = lammps_backend.run(sc, ranks=int(threads or 1), workdir=scratch)
+        else:
+            from graindrag import experiment
+
+            res = experiment.run(sc, checkpoint_path=scratch, resume=True)
+            if scratch:
+                Path(scratch).unlink(missing_ok=True)
     wall = time.perf_counter() - t0
-    import numba
-
-    where = dict(host=platform.node(), numba_threads=numba.get_num_threads(), backend=backend)
     return res.dataset, wall, where
 
 

@@ -110,4 +110,6 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     assert scale > 1e-4  # the grains push on it
     # measured: 5e-9 of the largest force after 1000 steps (round-off, amplified)
     assert np.abs(ours - theirs).max() < 1e-7 * scale
-    assert np.abs(min_image(sim.position_m - x_l, sim.box)).max() < 1e-10 * D
+    # measured: 1e-10 to 2e-10 D, depending on the order in which forces are summed
+    # (round-off amplified by the contacts over 1000 steps)
+    assert np.abs(min_image(sim.position_m - x_l, sim.box)).max() < 1e-9 * D

@@ -119,31 +119,6 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     return cell_start, cell_atoms, cell_of
 
 
-@njit(cache=True)
-def blocked_order(x, large, y0, cx, cy, cz, ncx, ncy, ncz, block):
-    """Order of the small particles for a spatial re-sort (counting sort).
-
-    Cells are grouped in columns of ``block`` x ``block`` cells in x and z; columns
-    come one after the other, and inside a column cells go layer by layer in y.
-    Neighbours above a particle are then about block^2 cells further on in
-    memory (instead of a whole x-z layer), which keeps a pair's partners in cache
-    for beds of any footprint.
-    """
-    n = x.shape[0]
-    nbx = (ncx + block - 1) // block
-    nbz = (ncz + block - 1) // block
-    bb = block * block
-    key = np.empty(n, np.int64)
-    for i in range(n):
-        if large[i]:
-            key[i] = -1
-        else:
-            ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
-            key[i] = (((iz // block) * nbx + ix // block) * ncy + iy) * bb \
-                + (iz % block) * block + ix % block
-    return counting_sort(key, nbx * nbz * ncy * bb)[1]
-
-
 @njit(inline="always")
 def _old_history(i, j, old_of_new, old_ptr, old_nbr, old_hist):
     """History of pair (i, j) (new indices) in the old list, seen from i; zeros if absent."""

@@ -193,3 +193,55 @@ def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room(
     assert np.array_equal(one[2], hist) and np.count_nonzero(hist) > 100
     sim.row_ptr = np.zeros_like(sim.row_ptr)  # pretend the last list was empty: no room
     assert sim._build_one_pass(args, old) is None
+
+
+def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit():
+    """The pair loop's split into thread chunks (own rows written in place, reactions on
+    partners outside a chunk in its spill windows) only reorders the sums: a settled
+    periodic bed with a driven intruder, many contacts across the periodic x and z edges
+    (whose partners can have lower indices than the row), gives the same forces for one
+    chunk and for 16, to round-off, and the same bits on every repetition."""
+    mat = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    rng = np.random.default_rng(11)
+    pos = gd.cubic_lattice(box, R, 1.01 * D, 6)
+    st = gd.State.spheres(pos, R, [mat], velocity_m_per_s=rng.normal(0, 0.1, pos.shape))
+    sim = gd.Simulation(st, box, [mat], 1e-5)
+    sim.run(3000)
+    s = sim.state
+    big = np.vstack([s.position_m, [0.2 * D, 2.0 * D, 7.9 * D]])  # across both edges
+    st2 = gd.State.spheres(big, np.append(s.radius_m, 1.5 * D), [mat],
+                           velocity_m_per_s=np.vstack([s.velocity_m_per_s, [0.1, 0, 0]]),
+                           omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
+                           driven=np.append(np.zeros(s.n, bool), True))
+    sim = gd.Simulation(st2, box, [mat], 1e-5, max_overlap_fraction=1.0)
+    n_small = sim.n - 1
+    rows = np.repeat(np.arange(sim.n), np.diff(sim.row_ptr))
+    touching = sim._touching(rows, sim.nbr.astype(np.int64))
+    wrapped = np.abs(sim.x[rows, 0] - sim.x[sim.nbr, 0]) > 0.5 * box.length_x_m
+    assert np.count_nonzero(touching & wrapped & (sim.nbr < rows)) > 10
+
+    def forces(split):
+        sim.chunk_rows = np.asarray(split, np.int64)
+        sim._size_spills()
+        sim.stats = np.zeros((len(split), 4))
+        sim._compute_forces(update=False)
+        return sim.f.copy(), sim.tau.copy(), sim.stats.copy()
+
+    f1, t1, s1 = forces([0, n_small])
+    split = np.linspace(0, n_small, 17).astype(np.int64)
+    f16, t16, s16 = forces(split)
+    for c in range(16):  # every partner of a chunk's rows inside its windows
+        lo, hi = split[c], split[c + 1]
+        j = sim.nbr[sim.row_ptr[lo]:sim.row_ptr[hi]]
+        below, above = sim.spill_len[c]
+        assert j.min() >= lo - below and j.max() < hi + above
+    assert np.abs(sim.spill_len[:, 0]).max() > 0  # some partners below a chunk
+    scale = np.abs(f1).max()
+    assert np.abs(f16 - f1).max() < 1e-13 * scale
+    assert np.abs(t16 - t1).max() < 1e-13 * np.abs(t1).max()
+    assert s16[:, 0].sum() == s1[:, 0].sum() == np.count_nonzero(touching)
+    assert np.isclose(s16[:, 1].max(), s1[:, 1].max(), rtol=1e-12)
+    for _ in range(30):
+        f, t, _s = forces(split)
+        assert np.array_equal(f, f16) and np.array_equal(t, t16)

@@ -159,9 +159,7 @@ class Simulation:
         self.meff_t, self.etan_t = self._uniform_pair_tables()
 
         self.nthreads = numba.get_num_threads()
-        self.fbuf = np.zeros((self.nthreads, n, 3))
-        self.tbuf = np.zeros((self.nthreads, n, 3))
-        self.stats = np.zeros((self.nthreads, 4))
+        self.stats = np.zeros((self.nthreads + 1, 4))
         self.row_ptr = np.zeros(n + 1, np.int64)
         self.nbr = np.zeros(0, np.int32)
         self.hist = np.zeros((0, 3))
@@ -289,12 +287,26 @@ class Simulation:
         self.row_ptr, self.nbr, self.hist = built
         row_ptr, nnz = self.row_ptr, int(self.row_ptr[-1])
         self.x_ref = self.x.astype(np.float32)  # enough to measure displacements of skin/2
-        targets = np.linspace(0, nnz, self.nthreads + 1)
-        chunk = np.searchsorted(row_ptr, targets, side="left").astype(np.int64)
-        chunk[0], chunk[-1] = 0, self.n
+        # the small particles' rows in chunks of about equal pair count (large ones last)
+        n_small = self.n - int(np.count_nonzero(self.large))
+        if self.large[:n_small].any():
+            raise RuntimeError("internal order: large particles must follow the small ones")
+        targets = np.linspace(0, row_ptr[n_small], self.nthreads + 1)
+        chunk = np.searchsorted(row_ptr[:n_small + 1], targets, side="left").astype(np.int64)
+        chunk[0], chunk[-1] = 0, n_small
         self.chunk_rows = np.maximum.accumulate(chunk)
+        self._size_spills()
         self.coord_scale = float(np.abs(self.x).max()) if self.n else 0.0
         self.n_builds += 1
+
+    def _size_spills(self):
+        """Spill windows of the chunks for the current list (see ``kernels.forces``)."""
+        self.spill_len = KF.spill_lengths(self.chunk_rows, self.row_ptr, self.nbr)
+        w = int(self.spill_len.sum(axis=1).max()) if self.spill_len.size else 0
+        nchunk = self.chunk_rows.shape[0] - 1
+        if getattr(self, "spill_f", None) is None or self.spill_f.shape[:2] != (nchunk, w):
+            self.spill_f = np.zeros((nchunk, w, 3))
+            self.spill_t = np.zeros((nchunk, w, 3))
 
     def _build_one_pass(self, args, old):
         """Neighbour list in one scan, each thread's rows written into room sized from
@@ -342,13 +354,13 @@ class Simulation:
     # ----------------------------------------------------------------- forces
     def _compute_forces(self, update: bool):
         kn, kt, zeta, xt, mu = self.table.arrays()
-        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
-                       self.row_ptr, self.nbr, self.hist, self.chunk_rows,
-                       self.box.length_x_m, self.box.length_z_m, kn, kt, zeta, xt, mu,
-                       self.meff_t, self.etan_t, self.no_attraction, self.dt, update, self.fbuf,
-                       self.tbuf, self.stats)
         g = self.gravity
-        KF.finish_forces(self.fbuf, self.tbuf, self.f, self.tau, self.inv_mass, g[0], g[1], g[2])
+        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
+                       self.inv_mass, self.row_ptr, self.nbr, self.hist, self.chunk_rows,
+                       self.box.length_x_m, self.box.length_z_m, kn, kt, zeta, xt, mu,
+                       self.meff_t, self.etan_t, self.no_attraction, self.dt, update,
+                       g[0], g[1], g[2], self.f, self.tau, self.spill_f, self.spill_t,
+                       self.spill_len, self.stats)
         if self.floor_idx.shape[0]:
             KF.floor_forces(self.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
                             self.radius, self.mass, self.species, self.table.floor_species,
@@ -454,10 +466,10 @@ class Simulation:
             setattr(self, k, v)
         self.integrator.restore({k[len("integrator_"):]: v for k, v in saved.items()
                                  if k.startswith("integrator_")})
-        if self.chunk_rows.shape[0] - 1 != self.nthreads:  # another thread count: re-split
-            self.fbuf = np.zeros((self.chunk_rows.shape[0] - 1, self.n, 3))
-            self.tbuf = np.zeros_like(self.fbuf)
-            self.stats = np.zeros((self.chunk_rows.shape[0] - 1, 4))
+        # the saved split is kept (another thread count then sums in the same order)
+        self._size_spills()
+        if self.stats.shape[0] != self.chunk_rows.shape[0]:
+            self.stats = np.zeros((self.chunk_rows.shape[0], 4))
         self._inv = None
 
     # ---------------------------------------------------------------- readers

@@ -1,12 +1,24 @@
 """Force kernels: the pair loop over the half list, the floor, gravity.
 
-The pair loop is split into ``nchunk`` contiguous row ranges of about equal pair
-count, one per thread.  Each chunk adds the forces and torques it produces into
-its own buffer ``fbuf[c]`` / ``tbuf[c]`` (no two threads ever write the same
-memory, so the reaction pass is race-free and the sum order is fixed: results do
-not depend on thread timing).  ``finish_forces`` then sums the buffers into
-``f`` and ``tau`` (zeroing them for the next step) and adds gravity;
-``floor_forces`` adds the floor contacts of the few particles near the floor.
+The rows of the small particles (``0 .. n_small - 1``; the large ones, the
+intruders, come after them in the internal order) are split into ``nchunk``
+contiguous ranges ``[lo_c, hi_c)`` of about equal pair count, one per thread.
+A chunk writes its rows' forces and the reactions on partners inside its own
+range straight into ``f`` and ``tau``; a reaction on a partner outside it goes
+into the chunk's spill windows, which cover the ``below = spill_len[c, 0]``
+indices under ``lo_c`` (slots ``j - lo_c + below``) and the ``spill_len[c, 1]``
+indices from ``hi_c`` on (slots ``below + j - hi_c``).  Their lengths are set at
+each list build from the partners the chunk's rows have; with particles in cell
+order partners lie within about one layer of cells (most have higher indices;
+pairs across the periodic x or z boundary can have lower ones).  No two threads write the same
+memory, so the reaction pass is race-free; after the threads join, the spills
+are added in chunk order and the rows of the large particles are done serially
+(a large particle's row holds every pair it has).  The sum order is fixed: results
+do not depend on thread timing.  No per-thread copy of the whole force array is
+kept, summed or zeroed.
+
+Gravity (none on driven bodies) is where each particle's force starts; the
+floor contacts of the few particles near the floor are added by ``floor_forces``.
 
 Contact parameters come from tables indexed by species, shape (S + 1, S + 1);
 the last index is the floor.  m_eff = m_i m_j / (m_i + m_j) with every body's own
@@ -16,8 +28,9 @@ whose particles all have one mass per species; their m_eff and eta_n are then re
 from ``meff_t`` and ``etan_t`` instead of being computed per contact (a square root
 and a division saved; the values are bit-identical).
 
-``stats[c]`` receives per chunk: number of touching pairs, the largest overlap
-as a fraction of the smaller radius, and the two particles of that overlap.
+``stats[c]`` receives per chunk (the last row: the large particles' rows): number
+of touching pairs, the largest overlap as a fraction of the smaller radius, and
+the two particles of that overlap.
 """
 
 from __future__ import annotations
@@ -37,21 +50,83 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 pair_meff_eta = njit(inline="always", cache=True, error_model="numpy")(pair_mass_and_damping)
 
 
+@njit(inline="always", error_model="numpy", fastmath=FAST)
+def _listed_pair(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+                 hx, hz, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                 no_attraction, dt, update):
+    """One listed pair: (touching, fx, fy, fz, torx, tory, torz, rj, overlap); the force
+    on i and ``n x F_t`` as the law returns them, the overlap r_i + r_j - r (m).  A pair
+    apart has its history cleared."""
+    delx = xi - x[j, 0]
+    if delx > hx:
+        delx -= lx
+    elif delx < -hx:
+        delx += lx
+    dely = yi - x[j, 1]
+    delz = zi - x[j, 2]
+    if delz > hz:
+        delz -= lz
+    elif delz < -hz:
+        delz += lz
+    rsq = delx * delx + dely * dely + delz * delz
+    rj = radius[j]
+    radsum = ri + rj
+    if rsq >= radsum * radsum:
+        if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0
+    sj = species[j]
+    kn = kn_t[si, sj]
+    meff, eta_n = pair_meff_eta(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
+    fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
+        delx, dely, delz, rsq, radsum,
+        v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
+        ri * omega[i, 0] + rj * omega[j, 0],
+        ri * omega[i, 1] + rj * omega[j, 1],
+        ri * omega[i, 2] + rj * omega[j, 2],
+        meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
+        hist[k, 0], hist[k, 1], hist[k, 2], dt, update)
+    hist[k, 0] = h0
+    hist[k, 1] = h1
+    hist[k, 2] = h2
+    return True, fx, fy, fz, tx, ty, tz, rj, radsum - r
+
+
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def pair_forces(x, v, omega, radius, mass, species, row_ptr, nbr, hist, chunk_rows,
+def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, chunk_rows,
                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
-                update, fbuf, tbuf, stats):
+                update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats):
+    """f, tau = gravity + every listed contact (see the module docstring)."""
     nchunk = chunk_rows.shape[0] - 1
+    n = x.shape[0]
+    n_small = chunk_rows[nchunk]
     hx = 0.5 * lx
     hz = 0.5 * lz
     for c in prange(nchunk):
-        fb = fbuf[c]
-        tb = tbuf[c]
+        lo = chunk_rows[c]
+        hi = chunk_rows[c + 1]
+        sf = spill_f[c]
+        st = spill_t[c]
+        below = spill_len[c, 0]
+        for q in range(below + spill_len[c, 1]):
+            for d in range(3):
+                sf[q, d] = 0.0
+                st[q, d] = 0.0
+        for i in range(lo, hi):
+            g = 0.0 if inv_mass[i] == 0.0 else mass[i]
+            f[i, 0] = g * gx
+            f[i, 1] = g * gy
+            f[i, 2] = g * gz
+            tau[i, 0] = 0.0
+            tau[i, 1] = 0.0
+            tau[i, 2] = 0.0
         ncontact = 0
         worst = 0.0
         wi = -1
         wj = -1
-        for i in range(chunk_rows[c], chunk_rows[c + 1]):
+        for i in range(lo, hi):
             xi = x[i, 0]
             yi = x[i, 1]
             zi = x[i, 2]
@@ -66,106 +141,128 @@ def pair_forces(x, v, omega, radius, mass, species, row_ptr, nbr, hist, chunk_ro
             tiz = 0.0
             for k in range(row_ptr[i], row_ptr[i + 1]):
                 j = nbr[k]
-                delx = xi - x[j, 0]
-                if delx > hx:
-                    delx -= lx
-                elif delx < -hx:
-                    delx += lx
-                dely = yi - x[j, 1]
-                delz = zi - x[j, 2]
-                if delz > hz:
-                    delz -= lz
-                elif delz < -hz:
-                    delz += lz
-                rsq = delx * delx + dely * dely + delz * delz
-                rj = radius[j]
-                radsum = ri + rj
-                if rsq >= radsum * radsum:
-                    if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
-                        hist[k, 0] = 0.0
-                        hist[k, 1] = 0.0
-                        hist[k, 2] = 0.0
+                touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
+                    i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+                    hx, hz, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                    no_attraction, dt, update)
+                if not touch:
                     continue
                 ncontact += 1
-                sj = species[j]
-                kn = kn_t[si, sj]
-                meff, eta_n = pair_meff_eta(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
-                fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
-                    delx, dely, delz, rsq, radsum,
-                    v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
-                    ri * omega[i, 0] + rj * omega[j, 0],
-                    ri * omega[i, 1] + rj * omega[j, 1],
-                    ri * omega[i, 2] + rj * omega[j, 2],
-                    meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction, hist[k, 0], hist[k, 1], hist[k, 2],
-                    dt, update)
-                hist[k, 0] = h0
-                hist[k, 1] = h1
-                hist[k, 2] = h2
                 fix += fx
                 fiy += fy
                 fiz += fz
                 tix -= ri * tx
                 tiy -= ri * ty
                 tiz -= ri * tz
-                fb[j, 0] -= fx
-                fb[j, 1] -= fy
-                fb[j, 2] -= fz
-                tb[j, 0] -= rj * tx
-                tb[j, 1] -= rj * ty
-                tb[j, 2] -= rj * tz
-                ov = (radsum - r) / min(ri, rj)
-                if ov > worst:
-                    worst = ov
+                if lo <= j < hi:
+                    f[j, 0] -= fx
+                    f[j, 1] -= fy
+                    f[j, 2] -= fz
+                    tau[j, 0] -= rj * tx
+                    tau[j, 1] -= rj * ty
+                    tau[j, 2] -= rj * tz
+                else:
+                    q = j - lo + below if j < lo else below + j - hi
+                    sf[q, 0] -= fx
+                    sf[q, 1] -= fy
+                    sf[q, 2] -= fz
+                    st[q, 0] -= rj * tx
+                    st[q, 1] -= rj * ty
+                    st[q, 2] -= rj * tz
+                if ov > worst * min(ri, rj):  # no division unless a new worst
+                    worst = ov / min(ri, rj)
                     wi = i
                     wj = j
-            fb[i, 0] += fix
-            fb[i, 1] += fiy
-            fb[i, 2] += fiz
-            tb[i, 0] += tix
-            tb[i, 1] += tiy
-            tb[i, 2] += tiz
+            f[i, 0] += fix
+            f[i, 1] += fiy
+            f[i, 2] += fiz
+            tau[i, 0] += tix
+            tau[i, 1] += tiy
+            tau[i, 2] += tiz
         stats[c, 0] = ncontact
         stats[c, 1] = worst
         stats[c, 2] = wi
         stats[c, 3] = wj
+    # serial: the spills in chunk order, then the large particles' rows
+    for c in range(nchunk):
+        below = spill_len[c, 0]
+        first = chunk_rows[c] - below
+        for q in range(below):
+            for d in range(3):
+                f[first + q, d] += spill_f[c, q, d]
+                tau[first + q, d] += spill_t[c, q, d]
+        hi = chunk_rows[c + 1]
+        for q in range(spill_len[c, 1]):
+            for d in range(3):
+                f[hi + q, d] += spill_f[c, below + q, d]
+                tau[hi + q, d] += spill_t[c, below + q, d]
+    for i in range(n_small, n):
+        g = 0.0 if inv_mass[i] == 0.0 else mass[i]
+        f[i, 0] = g * gx
+        f[i, 1] = g * gy
+        f[i, 2] = g * gz
+        tau[i, 0] = 0.0
+        tau[i, 1] = 0.0
+        tau[i, 2] = 0.0
+    ncontact = 0
+    worst = 0.0
+    wi = -1
+    wj = -1
+    for i in range(n_small, n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        ri = radius[i]
+        si = species[i]
+        mi = mass[i]
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            j = nbr[k]
+            touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
+                i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+                hx, hz, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                no_attraction, dt, update)
+            if not touch:
+                continue
+            ncontact += 1
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[i, 2] += fz
+            tau[i, 0] -= ri * tx
+            tau[i, 1] -= ri * ty
+            tau[i, 2] -= ri * tz
+            f[j, 0] -= fx
+            f[j, 1] -= fy
+            f[j, 2] -= fz
+            tau[j, 0] -= rj * tx
+            tau[j, 1] -= rj * ty
+            tau[j, 2] -= rj * tz
+            if ov > worst * min(ri, rj):
+                worst = ov / min(ri, rj)
+                wi = i
+                wj = j
+    stats[nchunk, 0] = ncontact
+    stats[nchunk, 1] = worst
+    stats[nchunk, 2] = wi
+    stats[nchunk, 3] = wj
 
 
-@njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def finish_forces(fbuf, tbuf, f, tau, inv_mass, gx, gy, gz):
-    """f = sum of the chunk buffers + gravity (none on driven bodies); buffers zeroed."""
-    nchunk = fbuf.shape[0]
-    n = f.shape[0]
-    for i in prange(n):
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        qx = 0.0
-        qy = 0.0
-        qz = 0.0
-        for c in range(nchunk):
-            sx += fbuf[c, i, 0]
-            sy += fbuf[c, i, 1]
-            sz += fbuf[c, i, 2]
-            qx += tbuf[c, i, 0]
-            qy += tbuf[c, i, 1]
-            qz += tbuf[c, i, 2]
-            fbuf[c, i, 0] = 0.0
-            fbuf[c, i, 1] = 0.0
-            fbuf[c, i, 2] = 0.0
-            tbuf[c, i, 0] = 0.0
-            tbuf[c, i, 1] = 0.0
-            tbuf[c, i, 2] = 0.0
-        if inv_mass[i] != 0.0:
-            m = 1.0 / inv_mass[i]
-            sx += m * gx
-            sy += m * gy
-            sz += m * gz
-        f[i, 0] = sx
-        f[i, 1] = sy
-        f[i, 2] = sz
-        tau[i, 0] = qx
-        tau[i, 1] = qy
-        tau[i, 2] = qz
+@njit(cache=True)
+def spill_lengths(chunk_rows, row_ptr, nbr):
+    """Per chunk c: (lo_c - the lowest partner index, 1 + the highest - hi_c), each at
+    least 0: the lengths of its spill windows below and above its own rows."""
+    nchunk = chunk_rows.shape[0] - 1
+    out = np.zeros((nchunk, 2), np.int64)
+    for c in range(nchunk):
+        lo = chunk_rows[c]
+        hi = chunk_rows[c + 1]
+        below = 0
+        above = 0
+        for k in range(row_ptr[lo], row_ptr[hi]):
+            below = max(below, lo - nbr[k])
+            above = max(above, nbr[k] - hi + 1)
+        out[c, 0] = below
+        out[c, 1] = above
+    return out
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)

@@ -7,9 +7,11 @@ blow up the cell size: each large particle scans every cell its own reach
 ``r_L + r_max + skin`` overlaps.
 
 The list is a half list in compressed-row form: row ``i`` holds neighbours ``j``
-at ``nbr[row_ptr[i]:row_ptr[i + 1]]``.  Small-small pairs live in the row of the
-smaller index (``j > i``); every pair with a large particle lives in the large
-particle's row.  A pair is listed when ``|x_i - x_j| < r_i + r_j + skin``
+at ``nbr[row_ptr[i]:row_ptr[i + 1]]``.  A small-small pair is listed once: in
+the row of the particle from whose cell the other's lies in the forward half shell
+(the smaller index inside one cell; in particle cell order mostly ``j > i``, but a
+pair across the periodic x or z boundary can have ``j < i``); every pair with a
+large particle lives in the large particle's row.  A pair is listed when ``|x_i - x_j| < r_i + r_j + skin``
 (minimum image).
 
 Tangential history (3 floats per listed pair, the displacement of i relative

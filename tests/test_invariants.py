@@ -69,3 +69,34 @@ def test_undamped_frictionless_collisions_keep_energy(integrator):
         sim.run(1000, callback=count, every=1)
         assert abs(total_energy(sim, 800) / e0 - 1) < bound
     assert seen["impacts"] > 50
+
+
+def test_large_freed_arrays_are_reused_not_unmapped_after_a_simulation_is_made():
+    """graindrag._malloc: once a Simulation exists, glibc serves a 48 MB array (a
+    505k-grain neighbour list's size) from its heap rather than a fresh mmap, so list
+    rebuilds do not fault in new pages; mallinfo2's hblkhd counts mmapped bytes."""
+    import ctypes
+    import sys
+
+    from graindrag import _malloc
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("glibc only")
+    libc = ctypes.CDLL("libc.so.6")
+    if not hasattr(libc, "mallinfo2"):
+        pytest.skip("glibc without mallinfo2")
+
+    class Info(ctypes.Structure):
+        _fields_ = [(f, ctypes.c_size_t) for f in ("arena", "ordblks", "smblks", "hblks",
+                                                   "hblkhd", "usmblks", "fsmblks", "uordblks",
+                                                   "fordblks", "keepcost")]
+
+    libc.mallinfo2.restype = Info
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    pos = gd.cubic_lattice(box, R, 1.1 * D, 2)
+    gd.Simulation(gd.State.spheres(pos, R, [gd.thesis_grain()]), box, [gd.thesis_grain()], 1e-5)
+    assert _malloc.keep_freed_memory()
+    before = libc.mallinfo2().hblkhd
+    a = np.ones(6_000_000)  # 48 MB
+    assert libc.mallinfo2().hblkhd - before < a.nbytes  # not an mmapped block
+    del a

@@ -186,13 +186,20 @@ def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room(
     row_ptr = KN.count_neighbors(*args)
     nbr = np.empty(row_ptr[-1], np.int32)
     hist = np.empty((row_ptr[-1], 3))
-    KN.fill_neighbors(row_ptr, nbr, hist, *args, *old)
-    one = sim._build_one_pass(args, old)
+    touch = np.empty(sim.n, np.int32)
+    KN.fill_neighbors(row_ptr, nbr, hist, touch, *args, *old)
+    touch_one = np.empty(sim.n, np.int32)
+    one = sim._build_one_pass(args, old, touch_one)
     assert one is not None
     assert np.array_equal(one[0], row_ptr) and np.array_equal(one[1], nbr)
     assert np.array_equal(one[2], hist) and np.count_nonzero(hist) > 100
+    # touching pairs per row (the cost weights of the threads' split)
+    rows = np.repeat(np.arange(sim.n), np.diff(row_ptr))
+    t = sim._touching(rows, nbr.astype(np.int64))
+    assert np.array_equal(touch, np.bincount(rows[t], minlength=sim.n))
+    assert np.array_equal(touch_one, touch)
     sim.row_ptr = np.zeros_like(sim.row_ptr)  # pretend the last list was empty: no room
-    assert sim._build_one_pass(args, old) is None
+    assert sim._build_one_pass(args, old, touch_one) is None
 
 
 def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit():
@@ -245,3 +252,38 @@ def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit
     for _ in range(30):
         f, t, _s = forces(split)
         assert np.array_equal(f, f16) and np.array_equal(t, t16)
+
+
+def test_contact_count_and_comoving_count_of_intruders_equal_brute_force():
+    """contacts_of reads only the large particles' rows; count_moving_along counts on the
+    internal order: both equal a brute-force count over every pair / every particle, for
+    two touching intruders and for a grain."""
+    rng = np.random.default_rng(3)
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    st = random_state(rng, 400, box, with_intruder=True)
+    pos, radius, driven = st.position_m, st.radius_m, st.driven
+    pos[1] = pos[0] + [4.9 * D, 0.1 * D, 0.0]  # a second intruder touching the first
+    radius[1], driven[1] = 2.5 * D, True
+    vel = rng.normal(0, 0.1, pos.shape)
+    st = gd.State.spheres(pos, radius, [gd.thesis_grain()], driven=driven, velocity_m_per_s=vel)
+    sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
+                        max_overlap_fraction=1.0)
+    x = sim.position_m
+    for p in (0, 1, 5):
+        d = x - x[p]
+        d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
+        d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
+        touch = np.einsum("ij,ij->i", d, d) < (radius + radius[p]) ** 2
+        touch[p] = False
+        assert sim.contacts_of(p) == np.count_nonzero(touch)
+        if p < 2:
+            assert touch[1 - p] and np.count_nonzero(touch) > 5
+    e = np.array([0.6, 0.0, 0.8])
+    speeds = [-0.05, 0.0, 0.07]
+    along = sim.velocity_m_per_s @ e
+    for skip in (None, 0):
+        keep = np.ones(sim.n, bool)
+        if skip is not None:
+            keep[skip] = False
+        want = [np.count_nonzero(along[keep] > s) for s in speeds]
+        assert list(sim.count_moving_along(e, speeds, exclude_id=skip)) == want

@@ -79,10 +79,11 @@ class DragRecorder:
         speed = float(v @ self.e)
         drag = -float(f @ self.e)
         acc = self.sc.motion.acceleration(t)
-        along = sim.velocity_m_per_s @ self.e
-        along[k] = -np.inf
-        comoving = [int(np.count_nonzero(along > frac * speed)) if speed > 0 else 0
-                    for frac in COMOVING_FRACTIONS]
+        if speed > 0:
+            comoving = [int(c) for c in sim.count_moving_along(
+                self.e, [frac * speed for frac in COMOVING_FRACTIONS], exclude_id=k)]
+        else:
+            comoving = [0] * len(COMOVING_FRACTIONS)
         self.rows.append([t, *x, *v, acc, *f, *tq, drag, drag / (self.sc.grain_mass_kg * G),
                           self.sc.froude(speed), self.surface - x[1],
                           float((x - self.x0) @ self.e), sim.contacts_of(k), *comoving])

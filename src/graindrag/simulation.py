@@ -25,6 +25,7 @@ import math
 import numba
 import numpy as np
 
+from graindrag._malloc import keep_freed_memory
 from graindrag.errors import ConfigError, SimulationBlowUp
 from graindrag.integrators import INTEGRATORS, check_time_step, contact_modes
 from graindrag.kernels import forces as KF
@@ -100,6 +101,7 @@ class Simulation:
             if not (isinstance(val, int) and val >= 1):
                 raise ConfigError(name, val, "must be an integer >= 1")
 
+        keep_freed_memory()  # list rebuilds reuse freed memory (see graindrag._malloc)
         self.box = box
         self.table = ContactTable(list(materials), floor_material)
         self.dt = float(dt_s)
@@ -258,6 +260,7 @@ class Simulation:
                                                      ncx, ncy, ncz)
         old_of_new = np.arange(self.n, dtype=np.int64)
         new_floor_of_old = self.floor_idx
+        sorted_now = False
         if self.last_sort_step is None or self.step_count - self.last_sort_step >= self.sort_every:
             # cell order (layer by layer in y, then z, then x): a row's partners lie in
             # the same and the next layer, a few monotonic streams through memory that
@@ -271,33 +274,51 @@ class Simulation:
             cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
                                                          ncx, ncy, ncz)
             self.last_sort_step = self.step_count
+            sorted_now = True
         self._rebuild_floor_list(new_floor_of_old)
         large_ids = np.flatnonzero(self.large).astype(np.int64)
         args = (self.x, self.radius, self.large, large_ids, cell_start, cell_atoms,
                 y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
         old = (old_of_new, self.row_ptr, self.nbr, self.hist)
-        built = self._build_one_pass(args, old) if self.n_builds else None
+        row_touch = np.empty(self.n, np.int32)
+        built = (self._build_one_pass(args, old, row_touch, sorted_now) if self.n_builds
+                 else None)
         if built is None:  # first build, or a chunk ran out of room: count, then fill
             row_ptr = KN.count_neighbors(*args)
             nnz = int(row_ptr[-1])
             nbr = np.empty(nnz, np.int32)
             hist = np.empty((nnz, 3))
-            KN.fill_neighbors(row_ptr, nbr, hist, *args, *old)
+            KN.fill_neighbors(row_ptr, nbr, hist, row_touch, *args, *old)
             built = row_ptr, nbr, hist
         self.row_ptr, self.nbr, self.hist = built
-        row_ptr, nnz = self.row_ptr, int(self.row_ptr[-1])
-        self.x_ref = self.x.astype(np.float32)  # enough to measure displacements of skin/2
-        # the small particles' rows in chunks of about equal pair count (large ones last)
+        if self.x_ref.shape == self.x.shape:  # enough to measure displacements of skin/2
+            np.copyto(self.x_ref, self.x, casting="same_kind")
+        else:
+            self.x_ref = self.x.astype(np.float32)
+        self._split_rows(row_touch)
+        self.coord_scale = float(max(self.x.max(), -self.x.min())) if self.n else 0.0
+        self.n_builds += 1
+
+    # a touching pair costs the pair loop about 4 times a listed pair apart (the
+    # law against the distance test; measured on settled and pouring beds)
+    TOUCH_WEIGHT = 3
+
+    def _split_rows(self, row_touch):
+        """The small particles' rows (the large ones come last) in one chunk per thread of
+        about equal cost, a row costing its listed pairs + TOUCH_WEIGHT x its touching
+        ones: in cell order the dense bottom of a bed has more touching pairs per listed
+        pair than its loose top."""
         n_small = self.n - int(np.count_nonzero(self.large))
         if self.large[:n_small].any():
             raise RuntimeError("internal order: large particles must follow the small ones")
-        targets = np.linspace(0, row_ptr[n_small], self.nthreads + 1)
-        chunk = np.searchsorted(row_ptr[:n_small + 1], targets, side="left").astype(np.int64)
+        cost = np.zeros(n_small + 1, np.int64)
+        np.cumsum(np.diff(self.row_ptr[:n_small + 1]) + self.TOUCH_WEIGHT
+                  * row_touch[:n_small].astype(np.int64), out=cost[1:])
+        targets = np.linspace(0, cost[-1], self.nthreads + 1)
+        chunk = np.searchsorted(cost, targets, side="left").astype(np.int64)
         chunk[0], chunk[-1] = 0, n_small
         self.chunk_rows = np.maximum.accumulate(chunk)
         self._size_spills()
-        self.coord_scale = float(np.abs(self.x).max()) if self.n else 0.0
-        self.n_builds += 1
 
     def _size_spills(self):
         """Spill windows of the chunks for the current list (see ``kernels.forces``)."""
@@ -308,18 +329,31 @@ class Simulation:
             self.spill_f = np.zeros((nchunk, w, 3))
             self.spill_t = np.zeros((nchunk, w, 3))
 
-    def _build_one_pass(self, args, old):
+    def _build_one_pass(self, args, old, row_touch, sorted_now=True):
         """Neighbour list in one scan, each thread's rows written into room sized from
-        the last list (10 % slack), then closed up; None if some room was too small."""
+        the last list, then closed up; None if some room was too small.
+
+        Each particle is expected to have as many partners as its row had in the last
+        list (``old[0]`` maps new indices to old ones); the threads' row ranges split
+        that estimate evenly (in cell order the dense bottom of a bed and its sparse
+        top have very different rows), and each gets 10 % slack."""
         n, t = self.n, self.nthreads
-        chunk_rows = np.linspace(0, n, t + 1).astype(np.int64)
-        room = (1.1 * self.row_ptr[-1] * np.diff(chunk_rows) / max(n, 1)).astype(np.int64) + 256
+        if sorted_now:
+            est = np.zeros(n + 1, np.int64)
+            np.cumsum(np.diff(self.row_ptr)[old[0]], out=est[1:])
+        else:  # same order as the last list
+            est = self.row_ptr
+        chunk_rows = np.searchsorted(est, np.linspace(0, est[-1], t + 1)).astype(np.int64)
+        chunk_rows[0], chunk_rows[-1] = 0, n
+        chunk_rows = np.maximum.accumulate(chunk_rows)
+        room = (1.1 * np.diff(est[chunk_rows])).astype(np.int64) + 256
         base = np.concatenate([[0], np.cumsum(room)])
         nbr = np.empty(int(base[-1]), np.int32)
         hist = np.empty((int(base[-1]), 3))
         row_len = np.empty(n, np.int64)
-        used = KN.fill_neighbors_chunked(chunk_rows, base, row_len, nbr, hist, *args, *old)
-        if np.any(used > room):
+        used = KN.fill_neighbors_chunked(chunk_rows, base, row_len, row_touch, nbr, hist, *args,
+                                         *old)
+        if np.any(used >= room):  # the last slot of a room is the kernel's scratch
             return None
         at = int(used[0])
         for c in range(1, t):  # close the gaps between the threads' blocks
@@ -555,12 +589,30 @@ class Simulation:
         return self._by_id(counts)
 
     def contacts_of(self, particle_id: int) -> int:
-        """Number of particles touching this one (the floor not counted)."""
+        """Number of particles touching this one (the floor not counted).
+
+        A large particle (an intruder) holds all its pairs in its own row, but for
+        those with other large particles of lower index: only those rows are read.
+        """
         i = int(self._index_of()[particle_id])
-        ks = np.flatnonzero(self.nbr == i)
-        j = np.concatenate([self.nbr[self.row_ptr[i]:self.row_ptr[i + 1]].astype(np.int64),
-                            np.searchsorted(self.row_ptr, ks, side="right") - 1])
+        own = self.nbr[self.row_ptr[i]:self.row_ptr[i + 1]].astype(np.int64)
+        if self.large[i]:
+            others = [q for q in np.flatnonzero(self.large)
+                      if q != i and np.any(self.nbr[self.row_ptr[q]:self.row_ptr[q + 1]] == i)]
+            j = np.concatenate([own, np.asarray(others, np.int64)])
+        else:
+            ks = np.flatnonzero(self.nbr == i)
+            j = np.concatenate([own, np.searchsorted(self.row_ptr, ks, side="right") - 1])
         return int(np.count_nonzero(self._touching(np.full(j.shape, i), j)))
+
+    def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
+        """How many particles (but ``exclude_id``) move along the unit vector ``direction``
+        faster than each of ``speeds_m_per_s``: a measurement on the internal arrays,
+        without reordering them by id."""
+        e = np.asarray(direction, np.float64)
+        skip = -1 if exclude_id is None else int(self._index_of()[exclude_id])
+        return KF.count_faster_along(self.v, e[0], e[1], e[2],
+                                     np.asarray(speeds_m_per_s, np.float64), skip)
 
     def contacts(self):
         """Touching pairs as (id_i, id_j) arrays."""

@@ -218,6 +218,10 @@ class CudaSimulation(Simulation):
         self._pull()
         return super().particle(particle_id)
 
+    def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
+        self._pull()
+        return super().count_moving_along(direction, speeds_m_per_s, exclude_id)
+
     def contacts_of(self, particle_id: int) -> int:
         return int(self.dev["ncontact"][int(particle_id):int(particle_id) + 1].copy_to_host()[0])
 

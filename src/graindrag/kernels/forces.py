@@ -343,6 +343,24 @@ def kinetic_energy(v, omega, inv_mass, inv_inertia):
     return et.sum(), er.sum()
 
 
+@njit(parallel=True, cache=True)
+def count_faster_along(v, ex, ey, ez, speeds, skip):
+    """How many particles (all but index ``skip``) have v . e above each of ``speeds``."""
+    n = v.shape[0]
+    m = speeds.shape[0]
+    nchunk = min(n, 64)
+    counts = np.zeros((max(nchunk, 1), m), np.int64)
+    for c in prange(nchunk):
+        for i in range(c * n // nchunk, (c + 1) * n // nchunk):
+            if i == skip:
+                continue
+            a = v[i, 0] * ex + v[i, 1] * ey + v[i, 2] * ez
+            for q in range(m):
+                if a > speeds[q]:
+                    counts[c, q] += 1
+    return counts.sum(axis=0)
+
+
 @njit(cache=True, error_model="numpy")
 def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_of_pair, lx, lz,
                           kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt):

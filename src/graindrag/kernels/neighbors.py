@@ -158,9 +158,14 @@ def _wrap(c, n):
 
 
 @njit(inline="always")
-def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit,
-              nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
-    """1 if j is within r_i + r_j + skin of i (written at k < limit when filling), else 0."""
+def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit, nbr):
+    """1 if j is within r_i + r_j + skin of i, else 0.
+
+    ``fill``: 0 counts only; 1 writes j at k when it is a neighbour and k < limit;
+    2 writes every candidate at min(k, limit) (no branch on the distance; the
+    caller keeps slot ``limit`` as scratch), a neighbour then being kept by the
+    caller's advancing k.
+    """
     dx = xi - x[j, 0]
     if dx > 0.5 * lx:
         dx -= lx
@@ -174,25 +179,51 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit,
         dz += lz
     rs = ri + radius[j]
     d2 = dx * dx + dy * dy + dz * dz
-    if d2 >= (rs + skin) * (rs + skin):
-        return 0
-    if fill and k < limit:
+    inside = d2 < (rs + skin) * (rs + skin)
+    if fill == 2:  # branch-free: write every candidate, keep it by advancing k (slot
+        nbr[min(k, limit)] = j  # ``limit`` is scratch, left free by the caller)
+    elif fill == 1 and inside and k < limit:
         nbr[k] = j
-        if d2 < rs * rs:  # only touching pairs carry history
+    return 1 if inside else 0
+
+
+@njit(inline="always")
+def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, old_ptr,
+                       old_nbr, old_hist):
+    """Histories of row i's new entries ``start .. end - 1``: from the old list for
+    touching pairs, zero for the others; returns how many touch.  A second, short
+    pass over the row just written (in cache), which keeps the candidate scan free
+    of it."""
+    touching = 0
+    for k in range(start, end):
+        j = nbr[k]
+        dx = x[i, 0] - x[j, 0]
+        if dx > 0.5 * lx:
+            dx -= lx
+        elif dx < -0.5 * lx:
+            dx += lx
+        dy = x[i, 1] - x[j, 1]
+        dz = x[i, 2] - x[j, 2]
+        if dz > 0.5 * lz:
+            dz -= lz
+        elif dz < -0.5 * lz:
+            dz += lz
+        rs = radius[i] + radius[j]
+        if dx * dx + dy * dy + dz * dz < rs * rs:  # only touching pairs carry history
             hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(i, j, old_of_new, old_ptr,
                                                               old_nbr, old_hist)
+            touching += 1
         else:
             hist[k, 0] = 0.0
             hist[k, 1] = 0.0
             hist[k, 2] = 0.0
-    return 1
+    return touching
 
 
 @njit(inline="always")
 def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, cell_atoms,
-              y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
-              nbr, hist, old_of_new, old_ptr, old_nbr, old_hist):
-    """Count (fill=False) or write (fill=True, below index ``limit``) the neighbours of row i.
+              y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small, nbr):
+    """Count (fill=0) or write (fill=1 or 2, see ``_try_pair``) the neighbours of row i.
 
     A small particle scans its own cell (partners of higher index) and, when the
     grid has at least 3 cells along x and z, the 13 cells of the forward half
@@ -208,6 +239,30 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
     if not large[i]:
         ix, iy, iz = cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz)
         half = ncx >= 3 and ncz >= 3
+        if half and 1 <= ix <= ncx - 2:
+            # away from the x edges the half shell is 6 runs of consecutive cells
+            # (cells are numbered x fastest): the own cell (partners of higher index),
+            # the next cell along x, then 3-cell strips at (oy, oz) = (0, 1), (1, -1),
+            # (1, 0), (1, 1): fewer, longer loops than 14 single cells
+            cell = (iy * ncz + iz) * ncx + ix
+            for p in range(cell_start[cell], cell_start[cell + 1]):
+                j = cell_atoms[p]
+                if j > i:
+                    count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
+                                       start + count, limit, nbr)
+            for p in range(cell_start[cell + 1], cell_start[cell + 2]):
+                count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz, skin,
+                                   fill, start + count, limit, nbr)
+            for q in range(4):
+                cyi = iy + (0 if q == 0 else 1)
+                if cyi >= ncy:
+                    continue
+                czi = _wrap(iz + (1 if q == 0 else q - 2), ncz)
+                first = (cyi * ncz + czi) * ncx + ix - 1
+                for p in range(cell_start[first], cell_start[first + 3]):
+                    count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz,
+                                       skin, fill, start + count, limit, nbr)
+            return count
         for oy in range(0 if half else -1, 2):
             cyi = iy + oy
             if cyi < 0 or cyi >= ncy:
@@ -228,8 +283,7 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
                         if (own or not half) and j <= i:
                             continue
                         count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                                           start + count, limit, nbr, hist, old_of_new, old_ptr,
-                                           old_nbr, old_hist)
+                                           start + count, limit, nbr)
         return count
     reach = ri + rmax_small + skin
     fx0, nxr, wx = _axis_range(int(math.floor((xi - reach) / cx)),
@@ -247,14 +301,12 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
                 cell = (cyi * ncz + czi) * ncx + cxi
                 for p in range(cell_start[cell], cell_start[cell + 1]):
                     count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz,
-                                       skin, fill, start + count, limit, nbr, hist, old_of_new,
-                                       old_ptr, old_nbr, old_hist)
+                                       skin, fill, start + count, limit, nbr)
     for q in range(large_ids.shape[0]):  # large-large, in the row of the smaller index
         j = large_ids[q]
         if j > i:
             count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                               start + count, limit, nbr, hist, old_of_new, old_ptr, old_nbr,
-                               old_hist)
+                               start + count, limit, nbr)
     return count
 
 
@@ -265,52 +317,54 @@ def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
     n = x.shape[0]
     counts = np.zeros(n + 1, np.int64)
     dummy_i = np.empty(0, np.int32)
-    dummy_h = np.empty((0, 3))
-    dummy_p = np.zeros(1, np.int64)
     for i in prange(n):
-        counts[i + 1] = _scan_row(i, False, 0, 0, x, radius, large, large_ids, cell_start,
+        counts[i + 1] = _scan_row(i, 0, 0, 0, x, radius, large, large_ids, cell_start,
                                   cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                                  rmax_small, dummy_i, dummy_h, dummy_p, dummy_p, dummy_i,
-                                  dummy_h)
+                                  rmax_small, dummy_i)
     for i in range(n):
         counts[i + 1] += counts[i]
     return counts
 
 
 @njit(parallel=True, cache=True)
-def fill_neighbors(row_ptr, nbr, hist, x, radius, large, large_ids, cell_start, cell_atoms,
-                   y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
+def fill_neighbors(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, cell_start,
+                   cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
                    old_of_new, old_ptr, old_nbr, old_hist):
-    """Write the half list into ``nbr`` and carry the old histories into ``hist``.
+    """Write the half list into ``nbr``, carry the old histories into ``hist`` and count
+    each row's touching pairs into ``row_touch``.
 
     ``old_of_new[i]`` is the index particle i had when the old list
     (``old_ptr``, ``old_nbr``, ``old_hist``) was built.
     """
     n = x.shape[0]
     for i in prange(n):
-        _scan_row(i, True, row_ptr[i], row_ptr[i + 1], x, radius, large, large_ids, cell_start, cell_atoms,
-                  y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
-                  nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
+        _scan_row(i, 1, row_ptr[i], row_ptr[i + 1], x, radius, large, large_ids, cell_start,
+                  cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small, nbr)
+        row_touch[i] = _carry_row_history(i, row_ptr[i], row_ptr[i + 1], x, radius, lx, lz,
+                                          nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
 
 
 @njit(parallel=True, cache=True)
-def fill_neighbors_chunked(chunk_rows, base, row_len, nbr, hist, x, radius, large, large_ids,
-                           cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
+def fill_neighbors_chunked(chunk_rows, base, row_len, row_touch, nbr, hist, x, radius, large,
+                           large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
                            rmax_small, old_of_new, old_ptr, old_nbr, old_hist):
-    """One-pass build: chunk c writes its rows from ``base[c]`` on, never at or past
-    ``base[c + 1]``.  Returns the number of entries each chunk needed; where that
-    exceeds its room, the chunk's rows are incomplete and the caller rebuilds with
-    the exact two-pass count and fill.
+    """One-pass build: chunk c writes its rows from ``base[c]`` on, never past
+    ``base[c + 1] - 1`` (its scratch slot).  Returns the number of entries each chunk
+    needed; where that reaches its room, the chunk's rows are incomplete and the
+    caller rebuilds with the exact two-pass count and fill.
     """
     nchunk = chunk_rows.shape[0] - 1
     used = np.zeros(nchunk, np.int64)
     for c in prange(nchunk):
         k = base[c]
-        limit = base[c + 1]
+        limit = base[c + 1] - 1  # the chunk's last slot is scratch
         for i in range(chunk_rows[c], chunk_rows[c + 1]):
-            cnt = _scan_row(i, True, k, limit, x, radius, large, large_ids, cell_start,
+            cnt = _scan_row(i, 2, k, limit, x, radius, large, large_ids, cell_start,
                             cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                            rmax_small, nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
+                            rmax_small, nbr)
+            row_touch[i] = _carry_row_history(i, k, min(k + cnt, limit), x, radius, lx, lz,
+                                              nbr, hist, old_of_new, old_ptr, old_nbr,
+                                              old_hist)
             row_len[i] = cnt
             k += cnt
         used[c] = k - base[c]

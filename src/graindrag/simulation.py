@@ -163,7 +163,7 @@ class Simulation:
         self.nthreads = numba.get_num_threads()
         self.stats = np.zeros((self.nthreads + 1, 4))
         self.row_ptr = np.zeros(n + 1, np.int64)
-        self.nbr = np.zeros(0, np.int32)
+        self.nbr = np.zeros(0, np.uint32)
         self.hist = np.zeros((0, 3))
         self.x_ref = self.x.astype(np.float32)
         self.last_sort_step = None
@@ -286,7 +286,7 @@ class Simulation:
         if built is None:  # first build, or a chunk ran out of room: count, then fill
             row_ptr = KN.count_neighbors(*args)
             nnz = int(row_ptr[-1])
-            nbr = np.empty(nnz, np.int32)
+            nbr = np.empty(nnz, np.uint32)
             hist = np.empty((nnz, 3))
             KN.fill_neighbors(row_ptr, nbr, hist, row_touch, *args, *old)
             built = row_ptr, nbr, hist
@@ -348,7 +348,7 @@ class Simulation:
         chunk_rows = np.maximum.accumulate(chunk_rows)
         room = (1.1 * np.diff(est[chunk_rows])).astype(np.int64) + 256
         base = np.concatenate([[0], np.cumsum(room)])
-        nbr = np.empty(int(base[-1]), np.int32)
+        nbr = np.empty(int(base[-1]), np.uint32)
         hist = np.empty((int(base[-1]), 3))
         row_len = np.empty(n, np.int64)
         used = KN.fill_neighbors_chunked(chunk_rows, base, row_len, row_touch, nbr, hist, *args,

@@ -95,7 +95,13 @@ m = gd.thesis_grain()
 # compile / load cached kernels on a tiny bed first: the baseline includes them
 tb = gd.Box(length_x_m=8e-3, length_z_m=8e-3)
 p = gd.cubic_lattice(tb, 6e-4, 1.3e-3, 2)
-gd.Simulation(gd.State.spheres(p, 6e-4, [m]), tb, [m], 1e-5).run(20)
+warm = gd.Simulation(gd.State.spheres(p, 6e-4, [m]), tb, [m], 1e-5)
+warm.run(20)
+warm._rebuild()  # the one-pass build, and a re-sort, so that every kernel is loaded
+warm.last_sort_step = -10**9
+warm._rebuild()
+warm.run(20)
+del warm
 d = np.load(args["state"])
 box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
 st = gd.State.spheres(d["x"], 6e-4, [m], velocity_m_per_s=d["v"], omega_rad_per_s=d["w"])

@@ -191,11 +191,16 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit, nbr
 @njit(inline="always")
 def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, old_ptr,
                        old_nbr, old_hist):
-    """Histories of row i's new entries ``start .. end - 1``: from the old list for
-    touching pairs, zero for the others; returns how many touch.  A second, short
-    pass over the row just written (in cache), which keeps the candidate scan free
-    of it."""
-    touching = 0
+    """Histories of row i's new entries ``start .. end - 1``, touching pairs moved first.
+
+    Touching pairs take their history from the old list, the others zero; returns how
+    many touch.  A second, short pass over the row just written (in cache), which
+    keeps the candidate scan free of it.  Putting a row's touching pairs before the
+    ones apart turns the pair loop's touching test from a coin toss per pair (half
+    the listed pairs touch in a pour) into about one mispredicted branch per row;
+    contacts change little before the next rebuild.
+    """
+    touching = start  # entries start .. touching - 1 touch, touching .. k - 1 do not
     for k in range(start, end):
         j = nbr[k]
         dx = x[i, 0] - x[j, 0]
@@ -210,15 +215,16 @@ def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, 
         elif dz < -0.5 * lz:
             dz += lz
         rs = radius[i] + radius[j]
+        hist[k, 0] = 0.0
+        hist[k, 1] = 0.0
+        hist[k, 2] = 0.0
         if dx * dx + dy * dy + dz * dz < rs * rs:  # only touching pairs carry history
-            hist[k, 0], hist[k, 1], hist[k, 2] = _old_history(i, j, old_of_new, old_ptr,
-                                                              old_nbr, old_hist)
+            nbr[k] = nbr[touching]
+            nbr[touching] = j
+            hist[touching, 0], hist[touching, 1], hist[touching, 2] = _old_history(
+                i, j, old_of_new, old_ptr, old_nbr, old_hist)
             touching += 1
-        else:
-            hist[k, 0] = 0.0
-            hist[k, 1] = 0.0
-            hist[k, 2] = 0.0
-    return touching
+    return touching - start
 
 
 @njit(inline="always")

@@ -1,8 +1,8 @@
 """CUDA kernels (Numba) for the whole step: neighbour list, contact forces, floor,
 gravity, velocity Verlet.
 
-The contact law (``hooke_history_law``) and the rule for a contact's m_eff and eta_n
-(``pair_mass_and_damping``) are the very functions of ``graindrag.kernels.contact``
+The contact law (``hooke_history_law``), the rule for a contact's m_eff and eta_n
+(``pair_mass_and_damping``) and the minimum image (``minimum_image``) are the very functions of ``graindrag.kernels.contact``
 that the CPU engine compiles with ``njit``, compiled here with
 ``cuda.jit(device=True)``.  Nothing of the physics is restated in this file.
 
@@ -24,10 +24,11 @@ import math
 
 from numba import cuda
 
-from graindrag.kernels.contact import hooke_history_law, pair_mass_and_damping
+from graindrag.kernels.contact import hooke_history_law, minimum_image, pair_mass_and_damping
 
 law = cuda.jit(device=True, inline=True)(hooke_history_law)
 mass_and_damping = cuda.jit(device=True, inline=True)(pair_mass_and_damping)
+min_image = cuda.jit(device=True, inline=True)(minimum_image)
 
 from numba.cuda import config as _config  # noqa: E402
 
@@ -107,11 +108,9 @@ def k_cell_fill(cell, cell_start, cursor, cell_atoms):
 
 @cuda.jit(device=True, inline=True)
 def _near(i, j, x, radius, lx, lz, skin):
-    dx = x[i, 0] - x[j, 0]
-    dx -= lx * math.floor(dx / lx + 0.5)
+    dx = min_image(x[i, 0] - x[j, 0], lx)
     dy = x[i, 1] - x[j, 1]
-    dz = x[i, 2] - x[j, 2]
-    dz -= lz * math.floor(dz / lz + 0.5)
+    dz = min_image(x[i, 2] - x[j, 2], lz)
     cut = radius[i] + radius[j] + skin
     return dx * dx + dy * dy + dz * dz < cut * cut
 
@@ -233,8 +232,6 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
-    hx = 0.5 * lx
-    hz = 0.5 * lz
     xi = x[i, 0]
     yi = x[i, 1]
     zi = x[i, 2]
@@ -252,17 +249,9 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
     wj = -1
     for k in range(row_ptr[i], row_ptr[i + 1]):
         j = nbr[k]
-        delx = xi - x[j, 0]
-        if delx > hx:
-            delx -= lx
-        elif delx < -hx:
-            delx += lx
+        delx = min_image(xi - x[j, 0], lx)
         dely = yi - x[j, 1]
-        delz = zi - x[j, 2]
-        if delz > hz:
-            delz -= lz
-        elif delz < -hz:
-            delz += lz
+        delz = min_image(zi - x[j, 2], lz)
         rsq = delx * delx + dely * dely + delz * delz
         rj = radius[j]
         radsum = ri + rj

@@ -143,6 +143,17 @@ def hooke_history_law(
     return fx, fy, fz, torx, tory, torz, h0, h1, h2, r
 
 
+def minimum_image(d, length):
+    """A separation component d (m) along a periodic axis of this length, as its
+    nearest image; for positions wrapped into the box (|d| < length).  The CPU pair
+    loop and list build and the CUDA kernels all take their separations from it."""
+    if d > 0.5 * length:
+        return d - length
+    if d < -0.5 * length:
+        return d + length
+    return d
+
+
 def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
     """(m_eff, eta_n) of a contact between species si and sj (sj = the floor's with
     ``mj`` = inf): from the uniform-pair tables where ``meff_t[si, sj] > 0``, else
@@ -156,6 +167,7 @@ def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
 
 
 contact_law = njit(inline="always", cache=True, error_model="numpy")(hooke_history_law)
+min_image = njit(inline="always", cache=True, error_model="numpy")(minimum_image)
 
 
 def damping_coefficient(zeta, kn, meff):

@@ -40,7 +40,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import contact_law, pair_mass_and_damping
+from graindrag.kernels.contact import contact_law, min_image, pair_mass_and_damping
 
 
 # no nnan/ninf: the blow-up checks must still see NaN and inf
@@ -52,22 +52,14 @@ pair_meff_eta = njit(inline="always", cache=True, error_model="numpy")(pair_mass
 
 @njit(inline="always", error_model="numpy", fastmath=FAST)
 def _listed_pair(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                 hx, hz, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
                  no_attraction, dt, update):
     """One listed pair: (touching, fx, fy, fz, torx, tory, torz, rj, overlap); the force
     on i and ``n x F_t`` as the law returns them, the overlap r_i + r_j - r (m).  A pair
     apart has its history cleared."""
-    delx = xi - x[j, 0]
-    if delx > hx:
-        delx -= lx
-    elif delx < -hx:
-        delx += lx
+    delx = min_image(xi - x[j, 0], lx)
     dely = yi - x[j, 1]
-    delz = zi - x[j, 2]
-    if delz > hz:
-        delz -= lz
-    elif delz < -hz:
-        delz += lz
+    delz = min_image(zi - x[j, 2], lz)
     rsq = delx * delx + dely * dely + delz * delz
     rj = radius[j]
     radsum = ri + rj
@@ -102,8 +94,6 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
     nchunk = chunk_rows.shape[0] - 1
     n = x.shape[0]
     n_small = chunk_rows[nchunk]
-    hx = 0.5 * lx
-    hz = 0.5 * lz
     for c in prange(nchunk):
         lo = chunk_rows[c]
         hi = chunk_rows[c + 1]
@@ -143,7 +133,7 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
                 j = nbr[k]
                 touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
                     i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                    hx, hz, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                    lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
                     no_attraction, dt, update)
                 if not touch:
                     continue
@@ -219,7 +209,7 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
             j = nbr[k]
             touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
                 i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                hx, hz, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
                 no_attraction, dt, update)
             if not touch:
                 continue

@@ -29,6 +29,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from graindrag.kernels.contact import min_image
+
 
 @njit(parallel=True, cache=True)
 def wrap_periodic(x, image, lx, lz):
@@ -167,17 +169,9 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit, nbr
     caller keeps slot ``limit`` as scratch), a neighbour then being kept by the
     caller's advancing k.
     """
-    dx = xi - x[j, 0]
-    if dx > 0.5 * lx:
-        dx -= lx
-    elif dx < -0.5 * lx:
-        dx += lx
+    dx = min_image(xi - x[j, 0], lx)
     dy = yi - x[j, 1]
-    dz = zi - x[j, 2]
-    if dz > 0.5 * lz:
-        dz -= lz
-    elif dz < -0.5 * lz:
-        dz += lz
+    dz = min_image(zi - x[j, 2], lz)
     rs = ri + radius[j]
     d2 = dx * dx + dy * dy + dz * dz
     inside = d2 < (rs + skin) * (rs + skin)
@@ -203,17 +197,9 @@ def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, 
     touching = start  # entries start .. touching - 1 touch, touching .. k - 1 do not
     for k in range(start, end):
         j = nbr[k]
-        dx = x[i, 0] - x[j, 0]
-        if dx > 0.5 * lx:
-            dx -= lx
-        elif dx < -0.5 * lx:
-            dx += lx
+        dx = min_image(x[i, 0] - x[j, 0], lx)
         dy = x[i, 1] - x[j, 1]
-        dz = x[i, 2] - x[j, 2]
-        if dz > 0.5 * lz:
-            dz -= lz
-        elif dz < -0.5 * lz:
-            dz += lz
+        dz = min_image(x[i, 2] - x[j, 2], lz)
         rs = radius[i] + radius[j]
         hist[k, 0] = 0.0
         hist[k, 1] = 0.0

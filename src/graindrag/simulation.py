@@ -331,7 +331,8 @@ class Simulation:
 
     def _build_one_pass(self, args, old, row_touch, sorted_now=True):
         """Neighbour list in one scan, each thread's rows written into room sized from
-        the last list, then closed up; None if some room was too small.
+        the last list, then moved to their place with their histories; None if some
+        room was too small.
 
         Each particle is expected to have as many partners as its row had in the last
         list (``old[0]`` maps new indices to old ones); the threads' row ranges split
@@ -348,22 +349,20 @@ class Simulation:
         chunk_rows = np.maximum.accumulate(chunk_rows)
         room = (1.1 * np.diff(est[chunk_rows])).astype(np.int64) + 256
         base = np.concatenate([[0], np.cumsum(room)])
-        nbr = np.empty(int(base[-1]), np.uint32)
-        hist = np.empty((int(base[-1]), 3))
+        scratch = np.empty(int(base[-1]), np.uint32)
         row_len = np.empty(n, np.int64)
-        used = KN.fill_neighbors_chunked(chunk_rows, base, row_len, row_touch, nbr, hist, *args,
-                                         *old)
+        used = KN.scan_neighbors_chunked(chunk_rows, base, row_len, scratch, *args)
         if np.any(used >= room):  # the last slot of a room is the kernel's scratch
             return None
-        at = int(used[0])
-        for c in range(1, t):  # close the gaps between the threads' blocks
-            b, u = int(base[c]), int(used[c])
-            nbr[at:at + u] = nbr[b:b + u]
-            hist[at:at + u] = hist[b:b + u]
-            at += u
         row_ptr = np.zeros(n + 1, np.int64)
         np.cumsum(row_len, out=row_ptr[1:])
-        return row_ptr, nbr[:at], hist[:at]
+        nnz = int(row_ptr[-1])
+        nbr = np.empty(nnz, np.uint32)
+        hist = np.empty((nnz, 3))
+        x, radius, lx, lz = args[0], args[1], args[13], args[14]
+        KN.place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, x, radius,
+                      lx, lz, *old)
+        return row_ptr, nbr, hist
 
     def _rebuild_floor_list(self, old_slots_new_index):
         """List the free particles within r + skin of the floor; carry their histories."""

@@ -236,13 +236,13 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
     stats[nchunk, 3] = wj
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def spill_lengths(chunk_rows, row_ptr, nbr):
     """Per chunk c: (lo_c - the lowest partner index, 1 + the highest - hi_c), each at
     least 0: the lengths of its spill windows below and above its own rows."""
     nchunk = chunk_rows.shape[0] - 1
     out = np.zeros((nchunk, 2), np.int64)
-    for c in range(nchunk):
+    for c in prange(nchunk):
         lo = chunk_rows[c]
         hi = chunk_rows[c + 1]
         below = 0

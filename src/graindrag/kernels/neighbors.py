@@ -104,7 +104,7 @@ def counting_sort(key, nkey):
     return start, order
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     """Counting sort of the small particles into cells.
 
@@ -114,7 +114,7 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
     """
     n = x.shape[0]
     cell_of = np.empty(n, np.int64)
-    for i in range(n):
+    for i in prange(n):
         if large[i]:
             cell_of[i] = -1
         else:
@@ -338,13 +338,14 @@ def fill_neighbors(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, c
 
 
 @njit(parallel=True, cache=True)
-def fill_neighbors_chunked(chunk_rows, base, row_len, row_touch, nbr, hist, x, radius, large,
-                           large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                           rmax_small, old_of_new, old_ptr, old_nbr, old_hist):
-    """One-pass build: chunk c writes its rows from ``base[c]`` on, never past
-    ``base[c + 1] - 1`` (its scratch slot).  Returns the number of entries each chunk
-    needed; where that reaches its room, the chunk's rows are incomplete and the
-    caller rebuilds with the exact two-pass count and fill.
+def scan_neighbors_chunked(chunk_rows, base, row_len, scratch, x, radius, large, large_ids,
+                           cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
+                           rmax_small):
+    """One-pass build, part 1: chunk c writes its rows' partners into ``scratch`` from
+    ``base[c]`` on, never past ``base[c + 1] - 1`` (its scratch slot), and each row's
+    length into ``row_len``.  Returns the number of entries each chunk needed; where
+    that reaches its room, the chunk's rows are incomplete and the caller rebuilds
+    with the exact two-pass count and fill.
     """
     nchunk = chunk_rows.shape[0] - 1
     used = np.zeros(nchunk, np.int64)
@@ -354,14 +355,30 @@ def fill_neighbors_chunked(chunk_rows, base, row_len, row_touch, nbr, hist, x, r
         for i in range(chunk_rows[c], chunk_rows[c + 1]):
             cnt = _scan_row(i, 2, k, limit, x, radius, large, large_ids, cell_start,
                             cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                            rmax_small, nbr)
-            row_touch[i] = _carry_row_history(i, k, min(k + cnt, limit), x, radius, lx, lz,
-                                              nbr, hist, old_of_new, old_ptr, old_nbr,
-                                              old_hist)
+                            rmax_small, scratch)
             row_len[i] = cnt
             k += cnt
         used[c] = k - base[c]
     return used
+
+
+@njit(parallel=True, cache=True)
+def place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, x, radius, lx, lz,
+               old_of_new, old_ptr, old_nbr, old_hist):
+    """One-pass build, part 2: each chunk moves its rows from ``scratch`` to their
+    final place in ``nbr`` (rows given by ``row_ptr``) and carries their histories
+    there (touching pairs first, see ``_carry_row_history``); no copy of the
+    histories is moved afterwards."""
+    nchunk = chunk_rows.shape[0] - 1
+    for c in prange(nchunk):
+        src = base[c]
+        for i in range(chunk_rows[c], chunk_rows[c + 1]):
+            for k in range(row_ptr[i], row_ptr[i + 1]):
+                nbr[k] = scratch[src]
+                src += 1
+            row_touch[i] = _carry_row_history(i, row_ptr[i], row_ptr[i + 1], x, radius, lx, lz,
+                                              nbr, hist, old_of_new, old_ptr, old_nbr,
+                                              old_hist)
 
 
 @njit(cache=True)

@@ -7,7 +7,7 @@ from numba import njit
 import graindrag as gd
 from graindrag.kernels import neighbors as KN
 from graindrag.kernels.contact import contact_law, eta_normal
-from conftest import D, R
+from conftest import D, R, poured_bed
 
 
 def listed_pairs(sim):
@@ -209,12 +209,8 @@ def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit
     (whose partners can have lower indices than the row), gives the same forces for one
     chunk and for 16, to round-off, and the same bits on every repetition."""
     mat = gd.thesis_grain()
-    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
-    rng = np.random.default_rng(11)
-    pos = gd.cubic_lattice(box, R, 1.01 * D, 6)
-    st = gd.State.spheres(pos, R, [mat], velocity_m_per_s=rng.normal(0, 0.1, pos.shape))
-    sim = gd.Simulation(st, box, [mat], 1e-5)
-    sim.run(3000)
+    sim = poured_bed(n_layers=6, width_d=8, seed=11, steps=3000)
+    box = sim.box
     s = sim.state
     big = np.vstack([s.position_m, [0.2 * D, 2.0 * D, 7.9 * D]])  # across both edges
     st2 = gd.State.spheres(big, np.append(s.radius_m, 1.5 * D), [mat],

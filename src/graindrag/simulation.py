@@ -359,9 +359,8 @@ class Simulation:
         nnz = int(row_ptr[-1])
         nbr = np.empty(nnz, np.uint32)
         hist = np.empty((nnz, 3))
-        x, radius, lx, lz = args[0], args[1], args[13], args[14]
-        KN.place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, x, radius,
-                      lx, lz, *old)
+        KN.place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, self.x,
+                      self.radius, self.box.length_x_m, self.box.length_z_m, *old)
         return row_ptr, nbr, hist
 
     def _rebuild_floor_list(self, old_slots_new_index):

@@ -2,7 +2,7 @@
 gravity, velocity Verlet.
 
 The contact law (``hooke_history_law``), the rule for a contact's m_eff and eta_n
-(``pair_mass_and_damping``) and the minimum image (``minimum_image``) are the very functions of ``graindrag.kernels.contact``
+(``pair_mass_and_damping``), the minimum image and the periodic wrap are the very functions of ``graindrag.kernels.contact``
 that the CPU engine compiles with ``njit``, compiled here with
 ``cuda.jit(device=True)``.  Nothing of the physics is restated in this file.
 
@@ -24,11 +24,13 @@ import math
 
 from numba import cuda
 
-from graindrag.kernels.contact import hooke_history_law, minimum_image, pair_mass_and_damping
+from graindrag.kernels.contact import (hooke_history_law, minimum_image,
+                                       pair_mass_and_damping, wrap_coordinate)
 
 law = cuda.jit(device=True, inline=True)(hooke_history_law)
 mass_and_damping = cuda.jit(device=True, inline=True)(pair_mass_and_damping)
 min_image = cuda.jit(device=True, inline=True)(minimum_image)
+wrap_coord = cuda.jit(device=True, inline=True)(wrap_coordinate)
 
 from numba.cuda import config as _config  # noqa: E402
 
@@ -47,20 +49,10 @@ def k_wrap(x, image, lx, lz):
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
-    sx = math.floor(x[i, 0] / lx)
-    if sx != 0.0:
-        x[i, 0] -= sx * lx
-        image[i, 0] += int(sx)
-        if x[i, 0] >= lx:
-            x[i, 0] -= lx
-            image[i, 0] += 1
-    sz = math.floor(x[i, 2] / lz)
-    if sz != 0.0:
-        x[i, 2] -= sz * lz
-        image[i, 2] += int(sz)
-        if x[i, 2] >= lz:
-            x[i, 2] -= lz
-            image[i, 2] += 1
+    x[i, 0], dx = wrap_coord(x[i, 0], lx)
+    image[i, 0] += dx
+    x[i, 2], dz = wrap_coord(x[i, 2], lz)
+    image[i, 2] += dz
 
 
 @cuda.jit

@@ -154,6 +154,20 @@ def minimum_image(d, length):
     return d
 
 
+def wrap_coordinate(c, length):
+    """A coordinate c (m) wrapped into [0, length) and the number of periods it was moved
+    by (the image count to add); the CPU and CUDA wrap kernels both use it."""
+    s = math.floor(c / length)
+    if s == 0.0:
+        return c, 0
+    c -= s * length
+    n = int(s)
+    if c >= length:  # round-off at the upper edge
+        c -= length
+        n += 1
+    return c, n
+
+
 def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
     """(m_eff, eta_n) of a contact between species si and sj (sj = the floor's with
     ``mj`` = inf): from the uniform-pair tables where ``meff_t[si, sj] > 0``, else
@@ -168,6 +182,7 @@ def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
 
 contact_law = njit(inline="always", cache=True, error_model="numpy")(hooke_history_law)
 min_image = njit(inline="always", cache=True, error_model="numpy")(minimum_image)
+wrap_coord = njit(inline="always", cache=True, error_model="numpy")(wrap_coordinate)
 
 
 def damping_coefficient(zeta, kn, meff):

@@ -86,6 +86,87 @@ def _listed_pair(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, spe
     return True, fx, fy, fz, tx, ty, tz, rj, radsum - r
 
 
+@njit(inline="always")
+def _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz):
+    """f = gravity (none on driven bodies), tau = 0 for particles lo .. hi - 1."""
+    for i in range(lo, hi):
+        g = 0.0 if inv_mass[i] == 0.0 else mass[i]
+        f[i, 0] = g * gx
+        f[i, 1] = g * gy
+        f[i, 2] = g * gz
+        tau[i, 0] = 0.0
+        tau[i, 1] = 0.0
+        tau[i, 2] = 0.0
+
+
+@njit(inline="always", error_model="numpy", fastmath=FAST)
+def _rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
+                 row_ptr, nbr, hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                 no_attraction, dt, update, f, tau):
+    """The contacts of rows lo .. hi - 1: each row's force into f[i], the reaction on a
+    partner in own_lo .. own_hi - 1 into f[j], on any other into the spill windows
+    (slot j - own_lo + below below them, below + j - own_hi above).  Returns (touching
+    pairs, largest overlap / smaller radius, its two particles)."""
+    ncontact = 0
+    worst = 0.0
+    wi = -1
+    wj = -1
+    for i in range(lo, hi):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        ri = radius[i]
+        si = species[i]
+        mi = mass[i]
+        fix = 0.0
+        fiy = 0.0
+        fiz = 0.0
+        tix = 0.0
+        tiy = 0.0
+        tiz = 0.0
+        for k in range(row_ptr[i], row_ptr[i + 1]):
+            j = nbr[k]
+            touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
+                i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                no_attraction, dt, update)
+            if not touch:
+                continue
+            ncontact += 1
+            fix += fx
+            fiy += fy
+            fiz += fz
+            tix -= ri * tx
+            tiy -= ri * ty
+            tiz -= ri * tz
+            if own_lo <= j < own_hi:
+                f[j, 0] -= fx
+                f[j, 1] -= fy
+                f[j, 2] -= fz
+                tau[j, 0] -= rj * tx
+                tau[j, 1] -= rj * ty
+                tau[j, 2] -= rj * tz
+            else:
+                q = j - own_lo + below if j < own_lo else below + j - own_hi
+                sf[q, 0] -= fx
+                sf[q, 1] -= fy
+                sf[q, 2] -= fz
+                st[q, 0] -= rj * tx
+                st[q, 1] -= rj * ty
+                st[q, 2] -= rj * tz
+            if ov > worst * min(ri, rj):  # no division unless a new worst
+                worst = ov / min(ri, rj)
+                wi = i
+                wj = j
+        f[i, 0] += fix
+        f[i, 1] += fiy
+        f[i, 2] += fiz
+        tau[i, 0] += tix
+        tau[i, 1] += tiy
+        tau[i, 2] += tiz
+    return ncontact, worst, wi, wj
+
+
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, chunk_rows,
                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
@@ -104,76 +185,13 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
             for d in range(3):
                 sf[q, d] = 0.0
                 st[q, d] = 0.0
-        for i in range(lo, hi):
-            g = 0.0 if inv_mass[i] == 0.0 else mass[i]
-            f[i, 0] = g * gx
-            f[i, 1] = g * gy
-            f[i, 2] = g * gz
-            tau[i, 0] = 0.0
-            tau[i, 1] = 0.0
-            tau[i, 2] = 0.0
-        ncontact = 0
-        worst = 0.0
-        wi = -1
-        wj = -1
-        for i in range(lo, hi):
-            xi = x[i, 0]
-            yi = x[i, 1]
-            zi = x[i, 2]
-            ri = radius[i]
-            si = species[i]
-            mi = mass[i]
-            fix = 0.0
-            fiy = 0.0
-            fiz = 0.0
-            tix = 0.0
-            tiy = 0.0
-            tiz = 0.0
-            for k in range(row_ptr[i], row_ptr[i + 1]):
-                j = nbr[k]
-                touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
-                    i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                    lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
-                    no_attraction, dt, update)
-                if not touch:
-                    continue
-                ncontact += 1
-                fix += fx
-                fiy += fy
-                fiz += fz
-                tix -= ri * tx
-                tiy -= ri * ty
-                tiz -= ri * tz
-                if lo <= j < hi:
-                    f[j, 0] -= fx
-                    f[j, 1] -= fy
-                    f[j, 2] -= fz
-                    tau[j, 0] -= rj * tx
-                    tau[j, 1] -= rj * ty
-                    tau[j, 2] -= rj * tz
-                else:
-                    q = j - lo + below if j < lo else below + j - hi
-                    sf[q, 0] -= fx
-                    sf[q, 1] -= fy
-                    sf[q, 2] -= fz
-                    st[q, 0] -= rj * tx
-                    st[q, 1] -= rj * ty
-                    st[q, 2] -= rj * tz
-                if ov > worst * min(ri, rj):  # no division unless a new worst
-                    worst = ov / min(ri, rj)
-                    wi = i
-                    wj = j
-            f[i, 0] += fix
-            f[i, 1] += fiy
-            f[i, 2] += fiz
-            tau[i, 0] += tix
-            tau[i, 1] += tiy
-            tau[i, 2] += tiz
-        stats[c, 0] = ncontact
-        stats[c, 1] = worst
-        stats[c, 2] = wi
-        stats[c, 3] = wj
-    # serial: the spills in chunk order, then the large particles' rows
+        _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz)
+        stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _rows_forces(
+            lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr, nbr,
+            hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
+            update, f, tau)
+    # serial: the spills in chunk order, then the large particles' rows (every partner
+    # written in place)
     for c in range(nchunk):
         below = spill_len[c, 0]
         first = chunk_rows[c] - below
@@ -186,54 +204,11 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
             for d in range(3):
                 f[hi + q, d] += spill_f[c, below + q, d]
                 tau[hi + q, d] += spill_t[c, below + q, d]
-    for i in range(n_small, n):
-        g = 0.0 if inv_mass[i] == 0.0 else mass[i]
-        f[i, 0] = g * gx
-        f[i, 1] = g * gy
-        f[i, 2] = g * gz
-        tau[i, 0] = 0.0
-        tau[i, 1] = 0.0
-        tau[i, 2] = 0.0
-    ncontact = 0
-    worst = 0.0
-    wi = -1
-    wj = -1
-    for i in range(n_small, n):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        zi = x[i, 2]
-        ri = radius[i]
-        si = species[i]
-        mi = mass[i]
-        for k in range(row_ptr[i], row_ptr[i + 1]):
-            j = nbr[k]
-            touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
-                i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
-                no_attraction, dt, update)
-            if not touch:
-                continue
-            ncontact += 1
-            f[i, 0] += fx
-            f[i, 1] += fy
-            f[i, 2] += fz
-            tau[i, 0] -= ri * tx
-            tau[i, 1] -= ri * ty
-            tau[i, 2] -= ri * tz
-            f[j, 0] -= fx
-            f[j, 1] -= fy
-            f[j, 2] -= fz
-            tau[j, 0] -= rj * tx
-            tau[j, 1] -= rj * ty
-            tau[j, 2] -= rj * tz
-            if ov > worst * min(ri, rj):
-                worst = ov / min(ri, rj)
-                wi = i
-                wj = j
-    stats[nchunk, 0] = ncontact
-    stats[nchunk, 1] = worst
-    stats[nchunk, 2] = wi
-    stats[nchunk, 3] = wj
+    _start_forces(n_small, n, f, tau, mass, inv_mass, gx, gy, gz)
+    stats[nchunk, 0], stats[nchunk, 1], stats[nchunk, 2], stats[nchunk, 3] = _rows_forces(
+        n_small, n, 0, n, 0, spill_f[0], spill_t[0], x, v, omega, radius, mass, species,
+        row_ptr, nbr, hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+        no_attraction, dt, update, f, tau)
 
 
 @njit(parallel=True, cache=True)

@@ -29,7 +29,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import min_image
+from graindrag.kernels.contact import min_image, wrap_coord
 
 
 @njit(parallel=True, cache=True)
@@ -37,20 +37,10 @@ def wrap_periodic(x, image, lx, lz):
     """Wrap x and z into [0, L) and count the crossings in ``image``."""
     n = x.shape[0]
     for i in prange(n):
-        sx = math.floor(x[i, 0] / lx)
-        if sx != 0.0:
-            x[i, 0] -= sx * lx
-            image[i, 0] += int(sx)
-            if x[i, 0] >= lx:  # round-off at the upper edge
-                x[i, 0] -= lx
-                image[i, 0] += 1
-        sz = math.floor(x[i, 2] / lz)
-        if sz != 0.0:
-            x[i, 2] -= sz * lz
-            image[i, 2] += int(sz)
-            if x[i, 2] >= lz:
-                x[i, 2] -= lz
-                image[i, 2] += 1
+        x[i, 0], dx = wrap_coord(x[i, 0], lx)
+        image[i, 0] += dx
+        x[i, 2], dz = wrap_coord(x[i, 2], lz)
+        image[i, 2] += dz
 
 
 @njit(parallel=True, cache=True)

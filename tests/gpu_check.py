@@ -1,7 +1,13 @@
 """CPU engine against the CUDA engine on the same system (run under the CUDA simulator by
 tests/test_gpu_backend.py, or on a real GPU by bench/gpu_check.sh).
 
-    python tests/gpu_check.py N_GRAINS STEPS   -> prints one JSON line of differences
+    python tests/gpu_check.py N_GRAINS STEPS          -> one JSON line of differences
+    python tests/gpu_check.py single N_GRAINS STEPS   -> the same for precision="single",
+                                                         and head-on collisions
+    python tests/gpu_check.py units                   -> device scans and reductions
+    python tests/gpu_check.py ci N_GRAINS STEPS STEPS_SINGLE
+                                                      -> all three and the blow-up, one
+                                                         JSON object (the tests' form)
 """
 
 import json
@@ -40,11 +46,12 @@ def system(n_target, seed=0):
     return st, box, [grain, grain]
 
 
-def main(n_target, steps):
+def main(n_target, steps, precision="double"):
     st, box, mats = system(n_target)
     out = {}
     sims = {}
-    for name, cls in (("cpu", gd.Simulation), ("cuda", CudaSimulation)):
+    for name, cls in (("cpu", gd.Simulation),
+                      ("cuda", lambda *a, **k: CudaSimulation(*a, precision=precision, **k))):
         sim = cls(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3)
         k = st.n - 1
         x0 = st.position_m[k].copy()
@@ -67,7 +74,17 @@ def main(n_target, steps):
         contacts_cpu=a.diagnostics()["contacts"], contacts_cuda=b.diagnostics()["contacts"],
         intruder_contacts=[a.contacts_of(st.n - 1), b.contacts_of(st.n - 1)],
         floor_load_diff=float(np.abs(a.floor_force_N - b.floor_force_N).max()),
-        moved_over_d=float(np.abs(a.unwrapped_position_m - st.position_m)[:-1].max() / 1.2e-3))
+        moved_over_d=float(np.abs(a.unwrapped_position_m - st.position_m)[:-1].max() / 1.2e-3),
+        device_bytes_per_particle=b.device_bytes() / st.n)
+    # the recorder's per-sample readers: one body's rows and the co-moving counts
+    k = st.n - 1
+    pa, pb = a.particle(k), b.particle(k)
+    out["particle_rows_diff"] = max(float(np.abs(pa[q] - pb[q]).max() / max(np.abs(pa[q]).max(),
+                                                                          1e-300))
+                                    for q in pa)
+    speeds = np.array([0.0, 0.01, 0.05, 0.1])
+    out["comoving_cpu"] = a.count_moving_along([1.0, 0, 0], speeds, exclude_id=k).tolist()
+    out["comoving_cuda"] = b.count_moving_along([1.0, 0, 0], speeds, exclude_id=k).tolist()
     ca, cb = a.contact_forces(), b.contact_forces()
 
     def table(c):
@@ -88,7 +105,7 @@ def main(n_target, steps):
     b.restore(saved)
     b.run(20)
     out["restore_dx"] = float(np.abs(b.unwrapped_position_m - x1).max())
-    print(json.dumps(out))
+    return out
 
 
 def blowup():
@@ -104,13 +121,97 @@ def blowup():
     try:
         sim.run(5)
     except SimulationBlowUp as exc:
-        print(json.dumps({"blowup": str(exc)}))
-        return
-    print(json.dumps({"blowup": None}))
+        return {"blowup": str(exc)}
+    return {"blowup": None}
+
+
+def collision(cls, with_floor, dt=4e-6, v0=0.1):
+    """A head-on collision at coordinates of a thesis-size bed (x = 0.18 m, y = 0.07 m):
+    (restitution, contact time) from the overlap crossing zero, interpolated.  The box is
+    a thesis bed's length in x and narrow in z (fewer cells for the simulator to scan)."""
+    d = 1.2e-3
+    r = d / 2
+    g = gd.thesis_grain(friction=0.0)
+    box = gd.Box(length_x_m=160 * d, length_z_m=5 * d, floor=with_floor)
+    if with_floor:
+        pos, vel = [[0.18, r + 0.01 * d, 0.004]], [[0.0, -v0, 0.0]]
+    else:
+        pos = [[0.18 - r - 0.005 * d, 0.07, 0.004], [0.18 + r + 0.005 * d, 0.07, 0.004]]
+        vel = [[v0 / 2, 0.0, 0.0], [-v0 / 2, 0.0, 0.0]]
+    st = gd.State.spheres(np.array(pos), r, [g], velocity_m_per_s=np.array(vel))
+    sim = cls(st, box, [g], dt, gravity_m_per_s2=(0, 0, 0))
+
+    def gap():
+        p = sim.unwrapped_position_m
+        return p[0, 1] - r if with_floor else (p[1, 0] - p[0, 0]) - 2 * r
+
+    t_in = t_out = None
+    g_prev, t_prev = gap(), sim.time_s
+    for _ in range(2000):
+        sim.step()
+        gp = gap()
+        if t_in is None and gp < 0 <= g_prev:
+            t_in = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - gp)
+        if t_in is not None and gp >= 0 > g_prev:
+            t_out = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - gp)
+            break
+        g_prev, t_prev = gp, sim.time_s
+    v = sim.velocity_m_per_s
+    e = (v[0, 1] if with_floor else v[1, 0] - v[0, 0]) / v0
+    return e, t_out - t_in
+
+
+def single(n_target, steps):
+    """precision="single" against the CPU engine (double): the intruder system, then
+    head-on collisions (grain-grain, grain-floor) at the coordinates of a thesis bed."""
+    out = main(n_target, steps, precision="single")
+    for wall in (False, True):
+        name = "floor" if wall else "pair"
+        e64, t64 = collision(gd.Simulation, wall)
+        e32, t32 = collision(lambda *a, **k: CudaSimulation(*a, precision="single", **k), wall)
+        out[f"{name}_restitution"] = [e64, e32]
+        out[f"{name}_contact_time"] = [t64, t32]
+    return out
+
+
+def units():
+    """The device scan against numpy's cumsum (sizes over one, two and three levels of
+    chunks, over one block of threads and more, and none), the y-range reduction."""
+    from numba import cuda
+
+    from graindrag.gpu import kernels as G
+
+    rng = np.random.default_rng(1)
+    out = {"scan_ok": [], "sizes": []}
+    c = G.SCAN_CHUNK
+    for n in (0, 1, c, c + 1, c * G.THREADS + 3, c**2 + 5, 2 * c**2 + 7, 3 * c * G.THREADS):
+        vals = rng.integers(0, 40, n).astype(np.int64)
+        res = cuda.to_device(np.full(n + 1, -99, np.int64))
+        G.exclusive_scan(cuda.to_device(vals if n else np.zeros(1, np.int64)), n, res)
+        want = np.concatenate([[0], np.cumsum(vals)])
+        out["sizes"].append(n)
+        out["scan_ok"].append(bool(np.array_equal(res.copy_to_host(), want)))
+    x = rng.normal(0.0, 1.0, (c * G.THREADS + 5, 3))
+    m = G.chunks(len(x))
+    lo, hi = cuda.device_array(m), cuda.device_array(m)
+    G.k_yrange_chunks[G.blocks(m), G.THREADS](cuda.to_device(x), c, lo, hi)
+    out["yrange_ok"] = bool(lo.copy_to_host().min() == x[:, 1].min()
+                            and hi.copy_to_host().max() == x[:, 1].max())
+    return out
 
 
 if __name__ == "__main__":
-    if sys.argv[1] == "blowup":
-        blowup()
+    mode = sys.argv[1]
+    if mode == "blowup":
+        res = blowup()
+    elif mode == "single":
+        res = single(int(sys.argv[2]), int(sys.argv[3]))
+    elif mode == "units":
+        res = units()
+    elif mode == "ci":
+        n, steps, steps_single = map(int, sys.argv[2:5])
+        res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
+                   blowup=blowup())
     else:
-        main(int(sys.argv[1]), int(sys.argv[2]))
+        res = main(int(mode), int(sys.argv[2]))
+    print(json.dumps(res))

@@ -24,13 +24,20 @@ def simulated(*args, timeout=900):
 
 
 @pytest.fixture(scope="module")
-def comparison():
-    return simulated(150, 120)
+def checks():
+    """Every simulated check in one process (the simulator's start-up is paid once)."""
+    return simulated("ci", 150, 300, 120)
+
+
+@pytest.fixture(scope="module")
+def comparison(checks):
+    return checks["double"]
 
 
 def test_cuda_engine_equals_cpu_engine_to_round_off_through_rebuilds(comparison):
     c = comparison
-    assert c["builds_cuda"] >= 3 and c["builds_cpu"] >= 3  # several rebuilds on the way
+    assert c["steps"] == 300
+    assert c["builds_cuda"] >= 10 and c["builds_cpu"] >= 10  # many rebuilds on the way
     assert c["moved_over_d"] > 0.1                           # grains really moved
     assert c["contacts_cpu"] > 0 and c["contacts_cpu"] == c["contacts_cuda"]
     assert c["max_dx_over_d"] < 1e-11
@@ -52,10 +59,51 @@ def test_cuda_engine_checkpoint_restores_bit_for_bit(comparison):
     assert comparison["restore_dx"] == 0.0
 
 
-def test_cuda_engine_stops_a_blow_up_naming_the_particle():
-    out = simulated("blowup", timeout=300)
+def test_cuda_engine_stops_a_blow_up_naming_the_particle(checks):
+    out = checks["blowup"]
     assert out["blowup"] is not None and "overlap" in out["blowup"]
     assert "particle 0" in out["blowup"] or "particle 1" in out["blowup"]
+
+
+def test_device_scans_and_reductions_equal_numpy(checks):
+    u = checks["units"]
+    assert u["scan_ok"] == [True] * len(u["sizes"]) and len(u["sizes"]) == 8
+    assert u["yrange_ok"]
+
+
+def test_cuda_engine_per_sample_readers_equal_the_cpu_engine(comparison):
+    """The recorder's reads (one body's rows, co-moving counts) come from the device alone."""
+    c = comparison
+    assert c["particle_rows_diff"] < 1e-10
+    assert c["comoving_cpu"] == c["comoving_cuda"] and c["comoving_cpu"][0] > 0
+
+
+def test_cuda_engine_device_memory_per_particle(comparison):
+    """What a bed costs on the device (both neighbour lists counted): the figure behind
+    the 'how large a bed fits' line in bench/README.md."""
+    assert 100 < comparison["device_bytes_per_particle"] < 2000
+
+
+def test_single_precision_error_on_the_verification_cases(checks):
+    """precision="single" (float32 state, forces and histories) against the CPU engine in
+    double: the bounds are the measured errors (docs/verification.md) with a margin of
+    about 3; a lost history or a wrong cast fails them by orders of magnitude."""
+    s = checks["single"]
+    assert s["builds_cuda"] >= 3 and s["contacts_cpu"] == s["contacts_cuda"] > 0
+    assert 0 < s["max_df_over_fmax"] < 2e-3
+    assert 0 < s["max_dx_over_d"] < 6e-5
+    assert s["max_pair_force_diff"] < 2e-3
+    fa, fb = s["intruder_force_cpu"], s["intruder_force_cuda"]
+    assert max(abs(a - b) for a, b in zip(fa, fb)) < 2e-3 * max(abs(v) for v in fa)
+    # head-on collisions at a thesis bed's coordinates (x = 0.18 m): float32 positions
+    # resolve the overlap to ~1e-8 m of ~1e-5 m (measured: restitution 0.65 %, contact
+    # time 0.15 % off; against the floor, at y ~ r, 3e-5 and 1e-5)
+    for name, bound_e, bound_t in (("pair", 0.02, 5e-3), ("floor", 1e-4, 1e-4)):
+        e64, e32 = s[f"{name}_restitution"]
+        t64, t32 = s[f"{name}_contact_time"]
+        assert 0.6 < e64 < 0.8
+        assert abs(e32 / e64 - 1) < bound_e and abs(t32 / t64 - 1) < bound_t
+    assert s["restore_dx"] == 0.0
 
 
 def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
@@ -75,3 +123,21 @@ def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
         B.make_simulation(sc, st, [sc.grains.material()])
     with pytest.raises(Exception, match="Verlet"):
         sc.with_changes(numerics={"integrator": "ab4", "dt_s": 2e-6})
+
+
+def test_single_precision_is_a_cuda_option_and_named_when_wrong():
+    import numpy as np
+
+    import graindrag as gd
+    from graindrag.gpu.simulation import CudaSimulation
+    from graindrag.scenario import preset
+
+    with pytest.raises(Exception, match="numerics.precision = 'single'"):  # pydantic wraps it
+        preset("tiny").with_changes(numerics={"precision": "single"})
+    assert preset("tiny").with_changes(
+        numerics={"device": "cuda", "precision": "single"}).numerics.precision == "single"
+    g = gd.thesis_grain()
+    st = gd.State.spheres(np.array([[0.01, 0.01, 0.01]]), 6e-4, [g])
+    with pytest.raises(ConfigError, match="precision.*'half'"):
+        CudaSimulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
+                       precision="half")

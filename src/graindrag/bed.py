@@ -44,11 +44,14 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
         if not cuda_available():
             raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
                               "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate one")
+        kw = {"precision": sc.numerics.precision}
         cls = CudaSimulation
+    else:
+        kw = {}
     return cls(state, box_of(sc), mats, sc.numerics.dt_s,
-                      integrator=sc.numerics.integrator,
-                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-                      damping=sc.numerics.damping)
+               integrator=sc.numerics.integrator,
+               skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+               damping=sc.numerics.damping, **kw)
 
 
 def settled(sim: Simulation, sc: Scenario) -> tuple[bool, float, float]:

@@ -111,7 +111,7 @@ if args.get("device") == "cuda":
     from numba import cuda
     from graindrag.gpu.simulation import CudaSimulation
     free0 = cuda.current_context().get_memory_info()[0]
-    sim = CudaSimulation(st, box, [m], 1e-5)
+    sim = CudaSimulation(st, box, [m], 1e-5, precision=args.get("precision", "double"))
 else:
     sim = gd.Simulation(st, box, [m], 1e-5)
 del st
@@ -136,10 +136,10 @@ print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
 '''
 
 
-def run_graindrag(state_npz, steps, warmup, device="cpu"):
+def run_graindrag(state_npz, steps, warmup, device="cpu", precision="double"):
     out = subprocess.run([sys.executable, "-c", CHILD,
                           json.dumps(dict(state=str(state_npz), steps=steps, warmup=warmup,
-                                          device=device))],
+                                          device=device, precision=precision))],
                          check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -195,6 +195,7 @@ def main(argv=None):
                 times = {"graindrag": [], **{f"lammps_{r}": [] for r in args.ranks}}
                 if args.device == "cuda":
                     times["graindrag_cuda"] = []
+                    times["graindrag_cuda_single"] = []
                 for _ in range(args.repeats):  # interleaved: graindrag, LAMMPS 1, LAMMPS 2, ...
                     g = run_graindrag(state, steps, warmup=20)
                     times["graindrag"].append(g["seconds"])
@@ -202,6 +203,10 @@ def main(argv=None):
                         gc = run_graindrag(state, 10 * steps, warmup=20, device="cuda")
                         times["graindrag_cuda"].append(gc["seconds"] / 10)
                         row["cuda_bytes_per_particle"] = gc["bytes_per_particle"]
+                        gs = run_graindrag(state, 10 * steps, warmup=20, device="cuda",
+                                           precision="single")
+                        times["graindrag_cuda_single"].append(gs["seconds"] / 10)
+                        row["cuda_single_bytes_per_particle"] = gs["bytes_per_particle"]
                     for r in args.ranks:
                         times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
                 for name, ts in times.items():  # fastest repetition: least disturbed
@@ -227,10 +232,12 @@ def main(argv=None):
 
 def print_table(rows):
     if rows and "graindrag_cuda_pstep_per_s" in rows[0]:
-        print(f"{'N':>8} {'case':>5} {'CPU engine':>11} {'CUDA engine':>12} {'GPU B/part':>10}")
+        print(f"{'N':>8} {'case':>5} {'CPU engine':>11} {'CUDA double':>12} "
+              f"{'CUDA single':>12} {'GPU B/part':>10}")
         for r in rows:
             print(f"{r['size']:>8} {r['case']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
                   f"{r['graindrag_cuda_pstep_per_s']:>12.3e} "
+                  f"{r['graindrag_cuda_single_pstep_per_s']:>12.3e} "
                   f"{r.get('cuda_bytes_per_particle', float('nan')):>10.0f}")
         return
     print(f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "

@@ -200,7 +200,12 @@ class NumericsSpec(_Frozen):
     skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
     device: Literal["cpu", "cuda"] = Field(
         "cpu", description="cpu: the Numba CPU engine; cuda: the same step on a CUDA GPU "
-        "(graindrag.gpu, double precision, velocity Verlet)")
+        "(graindrag.gpu, velocity Verlet)")
+    precision: Literal["double", "single"] = Field(
+        "double", description="double (default, both engines); single: the CUDA engine "
+        "stores positions, velocities, forces and tangential histories in float32 (half "
+        "the memory; the error is measured in docs/verification.md: ~1 % on a grain-grain "
+        "collision at the far end of a thesis-size bed)")
     damping: Literal["per_pair", "lammps_gran"] = Field(
         "per_pair", description="per_pair: eta_n from each pair's m_eff and restitution; "
         "lammps_gran: one gamma_n = eta_n / m_eff of the grain-grain pair for all pairs, as "
@@ -242,6 +247,10 @@ class Scenario(_Frozen):
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
             raise ConfigError("numerics.integrator", self.numerics.integrator,
                               "the CUDA engine integrates with velocity Verlet only")
+        if self.numerics.precision != "double" and self.numerics.device != "cuda":
+            raise ConfigError("numerics.precision", self.numerics.precision,
+                              "the CPU engine computes in double precision only; single "
+                              "precision is an option of numerics.device = 'cuda'")
         if self.bed.pour_material is not None or self.bed.pour_dt_s is not None:
             self.pour_scenario().check_time_step()
         if self.bed.import_file is not None and not Path(self.bed.import_file).is_file():

@@ -229,14 +229,17 @@ class Simulation:
         return meff_t, etan_t
 
     # ------------------------------------------------------------- neighbours
-    def _grid(self):
+    def _grid(self, ymin=None, ymax=None):
+        """Cells of at least the cutoff, over the particles' y range (from the host's
+        positions unless given): (y0, cx, cy, cz, ncx, ncy, ncz)."""
         cutoff = 2 * self.rmax_small + self.skin
         lx, lz = self.box.length_x_m, self.box.length_z_m
         ncx = max(1, int(lx // cutoff))
         ncz = max(1, int(lz // cutoff))
-        ys = self.x[:, 1]
-        y0 = float(ys.min()) - cutoff if ys.size else 0.0
-        y1 = float(ys.max()) + cutoff if ys.size else 1.0
+        if ymin is None and self.n:
+            ymin, ymax = float(self.x[:, 1].min()), float(self.x[:, 1].max())
+        y0 = ymin - cutoff if self.n else 0.0
+        y1 = ymax + cutoff if self.n else 1.0
         cy = cutoff
         ncy = max(1, int((y1 - y0) // cy) + 1)
         limit = 4 * self.n + 1000

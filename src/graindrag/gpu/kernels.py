@@ -1,10 +1,12 @@
 """CUDA kernels (Numba) for the whole step: neighbour list, contact forces, floor,
-gravity, velocity Verlet.
+gravity, velocity Verlet, and the device-side scans and reductions they need.
 
-The contact law (``hooke_history_law``), the rule for a contact's m_eff and eta_n
-(``pair_mass_and_damping``), the minimum image and the periodic wrap are the very functions of ``graindrag.kernels.contact``
-that the CPU engine compiles with ``njit``, compiled here with
-``cuda.jit(device=True)``.  Nothing of the physics is restated in this file.
+The physics is not restated here: the contact law (``hooke_history_law``), the rule
+for a contact's m_eff and eta_n (``pair_mass_and_damping``), the minimum image, the
+periodic wrap, the per-pair and floor set-up around the law (``make_pair_contact``,
+``make_floor_contact``) and the Verlet kick and drift of a particle
+(``kernels.integrate.kick_drift_one``, ``kick_one``) are the very functions the CPU
+engine compiles with ``njit``, compiled here with ``cuda.jit(device=True)``.
 
 Layout: one thread per particle.  The neighbour list is a *full* list in
 compressed rows (each pair appears in the rows of both of its particles, each row
@@ -15,31 +17,121 @@ exchange of i and j, so the two copies stay opposite to round-off.  Grains are
 binned in cells at least 2 r_max + skin wide; large bodies (the intruder) are not
 binned: they scan every cell their reach overlaps, and every grain checks them
 explicitly.  Lists are built in two passes (count, then fill after a scan of the
-row lengths) and each new pair takes its history from the old row of its particle.
+row lengths, on the device) and each new pair takes its history from the old row of
+its particle.
+
+Nothing in a step waits on the host but one 4-byte read (has any particle moved
+half the skin?); a rebuild reads the y range (one value per block) and the list's
+length.  Array arguments are typed by their dtype: the same kernels serve double
+precision and the ``single`` option (float32 state, forces and histories; each
+pair's arithmetic is still carried in double, by Numba's promotion of float32 with
+float64 operands).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import cuda
 
-from graindrag.kernels.contact import (hooke_history_law, minimum_image,
-                                       pair_mass_and_damping, wrap_coordinate)
+from graindrag.kernels.contact import (hooke_history_law, make_floor_contact, make_pair_contact,
+                                       minimum_image, pair_mass_and_damping, wrap_coordinate)
+from graindrag.kernels.integrate import kick_drift_one, kick_one
 
-law = cuda.jit(device=True, inline=True)(hooke_history_law)
-mass_and_damping = cuda.jit(device=True, inline=True)(pair_mass_and_damping)
-min_image = cuda.jit(device=True, inline=True)(minimum_image)
-wrap_coord = cuda.jit(device=True, inline=True)(wrap_coordinate)
+# plain device functions: every numba-cuda version takes them (the meaning of ``inline``
+# changed between versions), and LLVM inlines them into the kernels
+device = cuda.jit(device=True)
+law = device(hooke_history_law)
+mass_and_damping = device(pair_mass_and_damping)
+min_image = device(minimum_image)
+wrap_coord = device(wrap_coordinate)
+pair_contact = device(make_pair_contact(law, mass_and_damping, min_image))
+floor_contact = device(make_floor_contact(law, mass_and_damping))
+kick_drift_i = device(kick_drift_one)
+kick_i = device(kick_one)
 
 from numba.cuda import config as _config  # noqa: E402
 
 # the CUDA simulator runs every thread as a Python thread: smaller blocks waste fewer
 THREADS = 32 if _config.ENABLE_CUDASIM else 128
+# elements per thread in the scans and reductions (a serial run each; small under the
+# simulator, so that its tests reach three levels of the recursion at small sizes)
+SCAN_CHUNK = 4 if _config.ENABLE_CUDASIM else 64
+# the tables of the contact law, packed into one (7, S + 1, S + 1) array (fewer kernel
+# arguments: Numba's launch cost grows with their number)
+TABLES = ("kn", "kt", "zeta", "xt", "mu", "meff", "etan")
 
 
 def blocks(n: int) -> int:
     return max(1, (n + THREADS - 1) // THREADS)
+
+
+# ------------------------------------------------------------------ device scans
+
+@cuda.jit
+def k_scan_chunks(vals, n, chunk, out, sums):
+    """Thread t: out[i + 1] = vals[t chunk] + ... + vals[i] over its chunk of ``chunk``
+    elements, sums[t] = the chunk's total; out[0] = 0.  No shared memory and no barrier
+    (a serial run of consecutive elements per thread)."""
+    t = cuda.grid(1)
+    if t >= sums.shape[0]:
+        return
+    if t == 0:
+        out[0] = 0
+    s = 0
+    for i in range(t * chunk, min(n, (t + 1) * chunk)):
+        s += vals[i]
+        out[i + 1] = s
+    sums[t] = s
+
+
+@cuda.jit
+def k_scan_add(out, n, chunk, offsets):
+    """Add to each chunk's partial sums the total of the chunks before it."""
+    i = cuda.grid(1)
+    if i < n:
+        out[i + 1] += offsets[i // chunk]
+
+
+def exclusive_scan(vals, n, out):
+    """out[0] = 0, out[k] = vals[0] + ... + vals[k - 1] for k = 1 .. n, on the device
+    (int64; the chunks' totals scanned recursively).  No copy to the host."""
+    m = chunks(n)
+    sums = cuda.device_array(m, np.int64)
+    k_scan_chunks[blocks(m), THREADS](vals, n, SCAN_CHUNK, out, sums)
+    if m > 1:
+        offsets = cuda.device_array(m + 1, np.int64)
+        exclusive_scan(sums, m, offsets)
+        k_scan_add[blocks(n), THREADS](out, n, SCAN_CHUNK, offsets)
+
+
+@cuda.jit
+def k_fill(a, value):
+    i = cuda.grid(1)
+    if i < a.shape[0]:
+        a[i] = value
+
+
+@cuda.jit
+def k_yrange_chunks(x, chunk, lo, hi):
+    """Per thread, over its chunk of particles: the lowest and highest y (the host
+    takes the extremes of these few values)."""
+    t = cuda.grid(1)
+    if t >= lo.shape[0]:
+        return
+    a = math.inf
+    b = -math.inf
+    for i in range(t * chunk, min(x.shape[0], (t + 1) * chunk)):
+        a = min(a, x[i, 1])
+        b = max(b, x[i, 1])
+    lo[t] = a
+    hi[t] = b
+
+
+def chunks(n: int) -> int:
+    """Threads of the chunked scans and reductions over n elements."""
+    return max(1, (n + SCAN_CHUNK - 1) // SCAN_CHUNK)
 
 
 # --------------------------------------------------------------- neighbours
@@ -55,16 +147,7 @@ def k_wrap(x, image, lx, lz):
     image[i, 2] += dz
 
 
-@cuda.jit
-def k_yrange(x, out):
-    """out[0] = min y, out[1] = max y (atomics; out preset to +inf, -inf)."""
-    i = cuda.grid(1)
-    if i < x.shape[0]:
-        cuda.atomic.min(out, 0, x[i, 1])
-        cuda.atomic.max(out, 1, x[i, 1])
-
-
-@cuda.jit(device=True, inline=True)
+@cuda.jit(device=True)
 def _cell_of(x, i, y0, cx, cy, cz, ncx, ncy, ncz):
     a = min(max(int(x[i, 0] / cx), 0), ncx - 1)
     b = min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1)
@@ -98,7 +181,7 @@ def k_cell_fill(cell, cell_start, cursor, cell_atoms):
     cell_atoms[cell_start[k] + s] = i
 
 
-@cuda.jit(device=True, inline=True)
+@cuda.jit(device=True)
 def _near(i, j, x, radius, lx, lz, skin):
     dx = min_image(x[i, 0] - x[j, 0], lx)
     dy = x[i, 1] - x[j, 1]
@@ -107,7 +190,7 @@ def _near(i, j, x, radius, lx, lz, skin):
     return dx * dx + dy * dy + dz * dz < cut * cut
 
 
-@cuda.jit(device=True, inline=True)
+@cuda.jit(device=True)
 def _axis(lo, hi, n, periodic):
     """First cell and count of cells along an axis covering [lo, hi] (cell units)."""
     a = int(math.floor(lo))
@@ -123,7 +206,7 @@ def _axis(lo, hi, n, periodic):
     return a, b - a + 1
 
 
-@cuda.jit(device=True, inline=True)
+@cuda.jit(device=True)
 def _scan(i, x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy,
           ncz, lx, lz, skin, rmax_small, nbr, at, write):
     """Neighbours of i: count them, or (``write``) store them from nbr[at]."""
@@ -204,26 +287,45 @@ def k_fill_rows(x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy,
 
 
 @cuda.jit
-def k_max_displacement(x, x_ref, out):
+def k_moved_too_far(x, x_ref, limit_sq, flag):
+    """flag[0] = 1 if any particle moved more than sqrt(limit_sq) since the last build
+    (only those threads write: no atomics, no contention)."""
     i = cuda.grid(1)
     if i < x.shape[0]:
         d0 = x[i, 0] - x_ref[i, 0]
         d1 = x[i, 1] - x_ref[i, 1]
         d2 = x[i, 2] - x_ref[i, 2]
-        cuda.atomic.max(out, 0, d0 * d0 + d1 * d1 + d2 * d2)
+        if d0 * d0 + d1 * d1 + d2 * d2 > limit_sq:
+            flag[0] = 1
+
+
+@cuda.jit
+def k_copy_rows(src, dst):
+    i = cuda.grid(1)
+    if i < src.shape[0]:
+        for d in range(3):
+            dst[i, d] = src[i, d]
 
 
 # ------------------------------------------------------------------- forces
 
 @cuda.jit
-def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, lx, lz,
-             kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, floor_species, has_floor,
-             no_attraction, dt, update, gx, gy, gz, f, tau, floor_hist, floor_force,
-             ncontact, worst, partner):
-    """Total force and torque on particle i: contacts (full row), floor, gravity."""
+def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, tables, lx, lz,
+             floor_species, has_floor, no_attraction, dt, update, gx, gy, gz, f, tau,
+             floor_hist, floor_force, ncontact, worst, partner):
+    """Total force and torque on particle i: contacts (full row), floor, gravity; per
+    particle the number of touching pairs and its largest overlap (fraction of the
+    smaller radius) with the partner (-2: the floor)."""
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
+    kn_t = tables[0]
+    kt_t = tables[1]
+    zeta_t = tables[2]
+    xt_t = tables[3]
+    mu_t = tables[4]
+    meff_t = tables[5]
+    etan_t = tables[6]
     xi = x[i, 0]
     yi = x[i, 1]
     zi = x[i, 2]
@@ -241,39 +343,19 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
     wj = -1
     for k in range(row_ptr[i], row_ptr[i + 1]):
         j = nbr[k]
-        delx = min_image(xi - x[j, 0], lx)
-        dely = yi - x[j, 1]
-        delz = min_image(zi - x[j, 2], lz)
-        rsq = delx * delx + dely * dely + delz * delz
-        rj = radius[j]
-        radsum = ri + rj
-        if rsq >= radsum * radsum:
-            hist[k, 0] = 0.0
-            hist[k, 1] = 0.0
-            hist[k, 2] = 0.0
+        touch, fx, fy, fz, tx, ty, tz, rj, ov = pair_contact(
+            i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+            lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt, update)
+        if not touch:
             continue
         nc += 1
-        sj = species[j]
-        kn = kn_t[si, sj]
-        meff, eta_n = mass_and_damping(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = law(
-            delx, dely, delz, rsq, radsum,
-            v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
-            ri * omega[i, 0] + rj * omega[j, 0],
-            ri * omega[i, 1] + rj * omega[j, 1],
-            ri * omega[i, 2] + rj * omega[j, 2],
-            meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
-            hist[k, 0], hist[k, 1], hist[k, 2], dt, update)
-        hist[k, 0] = h0
-        hist[k, 1] = h1
-        hist[k, 2] = h2
         fx_ += fx
         fy_ += fy
         fz_ += fz
         tx_ -= ri * tx
         ty_ -= ri * ty
         tz_ -= ri * tz
-        ov = (radsum - r) / min(ri, rj)
+        ov = ov / min(ri, rj)
         if ov > wv:
             wv = ov
             wj = j
@@ -281,25 +363,17 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
     ffx = 0.0
     ffy = 0.0
     ffz = 0.0
-    if has_floor and inv_mass[i] != 0.0 and yi < ri:
-        fs = floor_species
-        kn = kn_t[si, fs]
-        meff, eta_n = mass_and_damping(si, fs, mi, math.inf, kn, zeta_t, meff_t, etan_t)
-        ffx, ffy, ffz, tx, ty, tz, h0, h1, h2, r = law(
-            0.0, yi, 0.0, yi * yi, ri, v[i, 0], v[i, 1], v[i, 2],
-            ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
-            meff, kn, kt_t[si, fs], eta_n, xt_t[si, fs], mu_t[si, fs], no_attraction,
-            floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
-        floor_hist[i, 0] = h0
-        floor_hist[i, 1] = h1
-        floor_hist[i, 2] = h2
-        tx_ -= ri * tx
-        ty_ -= ri * ty
-        tz_ -= ri * tz
-        ov = (ri - yi) / ri
-        if ov > wv:
-            wv = ov
-            wj = -2
+    if has_floor and inv_mass[i] != 0.0:
+        touch, ffx, ffy, ffz, tx, ty, tz, ov = floor_contact(
+            i, x, v, omega, radius, mass, species, floor_species, kn_t, kt_t, zeta_t, xt_t,
+            mu_t, meff_t, etan_t, no_attraction, floor_hist, i, dt, update)
+        if touch:
+            tx_ -= ri * tx
+            ty_ -= ri * ty
+            tz_ -= ri * tz
+            if ov > wv:
+                wv = ov
+                wj = -2
     else:
         floor_hist[i, 0] = 0.0
         floor_hist[i, 1] = 0.0
@@ -328,40 +402,43 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, l
 @cuda.jit
 def k_kick_drift(x, v, omega, f, tau, inv_mass, inv_inertia, dt):
     i = cuda.grid(1)
-    if i >= x.shape[0]:
-        return
-    half = 0.5 * dt
-    a = half * inv_mass[i]
-    b = half * inv_inertia[i]
-    for d in range(3):
-        v[i, d] += a * f[i, d]
-        omega[i, d] += b * tau[i, d]
-        x[i, d] += dt * v[i, d]
+    if i < x.shape[0]:
+        kick_drift_i(i, x, v, omega, f, tau, inv_mass, inv_inertia, dt)
 
 
 @cuda.jit
 def k_kick(v, omega, f, tau, inv_mass, inv_inertia, dt):
     i = cuda.grid(1)
-    if i >= v.shape[0]:
-        return
-    half = 0.5 * dt
-    a = half * inv_mass[i]
-    b = half * inv_inertia[i]
-    for d in range(3):
-        v[i, d] += a * f[i, d]
-        omega[i, d] += b * tau[i, d]
+    if i < v.shape[0]:
+        kick_i(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
 
 
 @cuda.jit
-def k_set_rows(x, v, image, idx, pos, vel):
-    """Prescribed bodies: position (unwrapped, image reset) and velocity."""
+def k_set_body(x, v, image, i, px, py, pz, vx, vy, vz):
+    """One prescribed body: position (unwrapped, image reset) and velocity, as scalar
+    arguments (no host-to-device copy, no synchronisation)."""
+    if cuda.grid(1) == 0:
+        x[i, 0] = px
+        x[i, 1] = py
+        x[i, 2] = pz
+        v[i, 0] = vx
+        v[i, 1] = vy
+        v[i, 2] = vz
+        image[i, 0] = 0
+        image[i, 1] = 0
+        image[i, 2] = 0
+
+
+@cuda.jit
+def k_set_rows(x, v, image, idx, posvel):
+    """Many prescribed bodies: posvel[q] = (position, velocity) of body idx[q]."""
     q = cuda.grid(1)
     if q >= idx.shape[0]:
         return
     i = idx[q]
     for d in range(3):
-        x[i, d] = pos[q, d]
-        v[i, d] = vel[q, d]
+        x[i, d] = posvel[q, d]
+        v[i, d] = posvel[q, 3 + d]
         image[i, d] = 0
 
 
@@ -372,3 +449,28 @@ def k_nonfinite(x, v, out):
         s = x[i, 0] + x[i, 1] + x[i, 2] + v[i, 0] + v[i, 1] + v[i, 2]
         if not math.isfinite(s):
             cuda.atomic.min(out, 0, i)
+
+
+@cuda.jit
+def k_count_faster(v, ex, ey, ez, speeds, skip, counts):
+    """counts[q] += 1 for every particle but ``skip`` with v . e > speeds[q] (atomics
+    only from the particles that count)."""
+    i = cuda.grid(1)
+    if i >= v.shape[0] or i == skip:
+        return
+    a = v[i, 0] * ex + v[i, 1] * ey + v[i, 2] * ez
+    for q in range(speeds.shape[0]):
+        if a > speeds[q]:
+            cuda.atomic.add(counts, q, 1)
+
+
+@cuda.jit
+def k_body_rows(x, v, f, tau, image, i, out):
+    """out = (x_i, v_i, f_i, tau_i, image_i) as 15 doubles: one copy per sample."""
+    d = cuda.grid(1)
+    if d < 3:
+        out[d] = x[i, d]
+        out[3 + d] = v[i, d]
+        out[6 + d] = f[i, d]
+        out[9 + d] = tau[i, d]
+        out[12 + d] = image[i, d]

@@ -4,7 +4,10 @@ It is a :class:`graindrag.simulation.Simulation`: the same constructor, checks,
 tables, step order (``Simulation.step``), prescribed motions, readers and
 diagnostics; only the primitive operations run on the device (``gpu.kernels``):
 the neighbour list, the forces (contacts, floor, gravity) and velocity Verlet.
-Readers copy from the device when called.  Double precision throughout.
+Readers copy from the device when called; the drag recorder's per-sample reads
+(one body's rows, its contact count, the co-moving counts) copy a few numbers, not
+the arrays.  Double precision by default; ``precision="single"`` stores the state,
+forces and histories in float32.
 
 Without a GPU it runs under Numba's CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``),
 which the tests use at tiny sizes.
@@ -53,20 +56,38 @@ class _DeviceVerlet(VelocityVerlet):
                                             d["inv_inertia"], dt)
 
 
+PRECISIONS = {"double": np.float64, "single": np.float32}
+
+
 class CudaSimulation(Simulation):
-    """A Simulation whose arrays live on a CUDA device; same API, velocity Verlet only."""
+    """A Simulation whose arrays live on a CUDA device; same API, velocity Verlet only.
 
-    _DEVICE_ARRAYS = ("x", "v", "omega", "image", "f", "tau", "floor_hist")
+    ``precision``: ``"double"`` (default) or ``"single"``: positions, velocities, spins,
+    forces, torques and tangential histories stored in float32 (half the memory and
+    memory traffic); particle properties and tables stay double, and each pair's
+    arithmetic is carried in double.  Its error on the verification cases is measured
+    in tests/test_gpu_backend.py and docs/verification.md.
+    """
 
-    def __init__(self, state, box, materials, dt_s, **kw):
+    _DEVICE_ARRAYS = ("x", "v", "omega", "image", "f", "tau")
+    # bodies up to this many per prescribed motion are set by scalar kernel arguments
+    # (no copy); more go through one host-to-device copy
+    SCALAR_BODIES = 4
+
+    def __init__(self, state, box, materials, dt_s, *, precision: str = "double", **kw):
         if kw.get("integrator", "verlet") != "verlet":
             raise ConfigError("integrator", kw["integrator"],
                               "the CUDA engine integrates with velocity Verlet only")
+        if precision not in PRECISIONS:
+            raise ConfigError("precision", precision, f"must be one of {sorted(PRECISIONS)}")
         from numba import cuda
 
         self._cuda = cuda
+        self.precision = precision
+        self.real = PRECISIONS[precision]
         self.dev = None
         self._host_stale = False
+        self._motion_idx = {}
         kw["sort_every"] = 10**12  # the device list needs no spatial sort
         super().__init__(state, box, materials, dt_s, **kw)
         self.integrator = _DeviceVerlet()
@@ -76,32 +97,54 @@ class CudaSimulation(Simulation):
     def _upload(self):
         cuda = self._cuda
         n = self.n
+        real = self.real
+        from graindrag.gpu import kernels as G
+
         kn, kt, zeta, xt, mu = self.table.arrays()
+        tables = np.ascontiguousarray(np.stack([kn, kt, zeta, xt, mu, self.meff_t, self.etan_t]))
+        n_small = int(n - np.count_nonzero(self.large))
+
+        def put(a, dtype=None):
+            return cuda.to_device(np.ascontiguousarray(a if dtype is None else a.astype(dtype)))
+
         self.dev = dict(
-            x=cuda.to_device(self.x), v=cuda.to_device(self.v), omega=cuda.to_device(self.omega),
-            image=cuda.to_device(self.image), f=cuda.to_device(self.f),
-            tau=cuda.to_device(self.tau), radius=cuda.to_device(self.radius),
-            mass=cuda.to_device(self.mass), species=cuda.to_device(self.species),
-            inv_mass=cuda.to_device(self.inv_mass), inv_inertia=cuda.to_device(self.inv_inertia),
-            large=cuda.to_device(self.large.astype(np.int8)),
-            large_ids=cuda.to_device(np.flatnonzero(self.large).astype(np.int64)),
-            kn=cuda.to_device(kn), kt=cuda.to_device(kt), zeta=cuda.to_device(zeta),
-            xt=cuda.to_device(xt), mu=cuda.to_device(mu), meff_t=cuda.to_device(self.meff_t),
-            etan_t=cuda.to_device(self.etan_t),
-            floor_hist=cuda.to_device(np.zeros((n, 3))),
-            floor_force=cuda.device_array((n, 3)), ncontact=cuda.device_array(n, np.int32),
-            worst=cuda.device_array(n), partner=cuda.device_array(n, np.int64),
-            row_ptr=cuda.to_device(np.zeros(n + 1, np.int64)),
-            nbr=cuda.to_device(np.zeros(1, np.int32)), hist=cuda.to_device(np.zeros((1, 3))),
-            x_ref=cuda.to_device(self.x.copy()), max_disp=cuda.device_array(1))
+            x=put(self.x, real), v=put(self.v, real), omega=put(self.omega, real),
+            image=put(self.image), f=put(self.f, real), tau=put(self.tau, real),
+            radius=put(self.radius), mass=put(self.mass), species=put(self.species),
+            inv_mass=put(self.inv_mass), inv_inertia=put(self.inv_inertia),
+            large=put(self.large, np.int8),
+            large_ids=put(np.flatnonzero(self.large).astype(np.int64)),
+            tables=put(tables),
+            floor_hist=put(np.zeros((n, 3), real)),
+            floor_force=put(np.zeros((n, 3), real)), ncontact=put(np.zeros(n, np.int32)),
+            worst=put(np.zeros(n)), partner=put(np.full(n, -1, np.int64)),
+            row_ptr=put(np.zeros(n + 1, np.int64)), nbr=put(np.zeros(1, np.int32)),
+            hist=put(np.zeros((1, 3), real)),
+            spare_row_ptr=put(np.zeros(n + 1, np.int64)), spare_nbr=put(np.zeros(1, np.int32)),
+            spare_hist=put(np.zeros((1, 3), real)),
+            row_len=put(np.zeros(n, np.int64)), cell=put(np.zeros(n, np.int64)),
+            cell_atoms=put(np.zeros(max(n_small, 1), np.int64)),
+            count=put(np.zeros(1, np.int64)), cursor=put(np.zeros(1, np.int64)),
+            cell_start=put(np.zeros(2, np.int64)),
+            ylo=put(np.zeros(G.chunks(n))), yhi=put(np.zeros(G.chunks(n))),
+            x_ref=put(self.x, real), flag=put(np.zeros(1, np.int32)),
+            bad=put(np.zeros(1, np.int64)), no_nbr=put(np.zeros(1, np.int32)),
+            body=put(np.zeros(15)))
+        self._flag_host = np.zeros(1, np.int32)
         self._host_stale = False
+
+    def device_bytes(self) -> int:
+        """Bytes of device memory the engine's arrays hold (the neighbour list twice: the
+        current one and the one the next rebuild fills)."""
+        return int(sum(a.nbytes for a in self.dev.values())) if self.dev else 0
 
     def _pull(self):
         """Bring the host copies up to date (readers, checkpoints, checks)."""
         if self.dev is None or not self._host_stale:
             return
         for name in self._DEVICE_ARRAYS:
-            setattr(self, name, self.dev[name].copy_to_host())
+            a = self.dev[name].copy_to_host()
+            setattr(self, name, a if a.dtype == np.int32 else a.astype(np.float64))
         self._host_stale = False
 
     # ------------------------------------------------------ step primitives
@@ -110,74 +153,80 @@ class CudaSimulation(Simulation):
             return
         from graindrag.gpu import kernels as G
 
-        for ids, motion in self.motions:
+        d = self.dev
+        for q, (ids, motion) in enumerate(self.motions):
             pos, vel = motion(t)
-            idx = np.ascontiguousarray(ids, dtype=np.int64)  # no re-sort: index = id
-            G.k_set_rows[G.blocks(len(idx)), G.THREADS](
-                self.dev["x"], self.dev["v"], self.dev["image"], idx,
-                np.ascontiguousarray(pos, dtype=np.float64),
-                np.ascontiguousarray(vel, dtype=np.float64))
+            pos = np.asarray(pos, np.float64).reshape(-1, 3)
+            vel = np.asarray(vel, np.float64).reshape(-1, 3)
+            if len(ids) <= self.SCALAR_BODIES:  # index = id: the device never re-sorts
+                for b, i in enumerate(ids):
+                    G.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
+                                       pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2])
+            else:
+                if q not in self._motion_idx:
+                    self._motion_idx[q] = self._cuda.to_device(
+                        np.ascontiguousarray(ids, dtype=np.int64))
+                idx = self._motion_idx[q]
+                posvel = self._cuda.to_device(np.ascontiguousarray(np.hstack([pos, vel])))
+                G.k_set_rows[G.blocks(len(ids)), G.THREADS](d["x"], d["v"], d["image"], idx,
+                                                             posvel)
         self._host_stale = True
 
     def _neighbours_due(self) -> bool:
         from graindrag.gpu import kernels as G
 
-        out = self.dev["max_disp"]
-        out.copy_to_device(np.zeros(1))
-        G.k_max_displacement[G.blocks(self.n), G.THREADS](self.dev["x"], self.dev["x_ref"], out)
-        return float(out.copy_to_host()[0]) > (0.5 * self.skin) ** 2
+        d = self.dev
+        G.k_moved_too_far[G.blocks(self.n), G.THREADS](d["x"], d["x_ref"],
+                                                        (0.5 * self.skin) ** 2, d["flag"])
+        d["flag"].copy_to_host(self._flag_host)  # the step's one wait on the device
+        return bool(self._flag_host[0])
+
+    def _room(self, name, size, shape_tail=(), dtype=np.int64):
+        """The device buffer ``name`` with at least ``size`` rows (grown by a quarter)."""
+        a = self.dev[name]
+        if a.shape[0] < size:
+            a = self._cuda.device_array((int(size * 1.25) + 64, *shape_tail), dtype)
+            self.dev[name] = a
+        return a
 
     def _rebuild(self):
         from graindrag.gpu import kernels as G
 
-        cuda = self._cuda
         if self.dev is None:
             self._upload()
         d = self.dev
         n = self.n
         nb = G.blocks(n)
+        T = G.THREADS
         lx, lz = self.box.length_x_m, self.box.length_z_m
-        G.k_wrap[nb, G.THREADS](d["x"], d["image"], lx, lz)
-        yr = cuda.to_device(np.array([np.inf, -np.inf]))
-        G.k_yrange[nb, G.THREADS](d["x"], yr)
-        ymin, ymax = yr.copy_to_host()
-        cutoff = 2 * self.rmax_small + self.skin
-        ncx = max(1, int(lx // cutoff))
-        ncz = max(1, int(lz // cutoff))
-        y0 = float(ymin) - cutoff
-        cy = cutoff
-        ncy = max(1, int((float(ymax) + cutoff - y0) // cy) + 1)
-        limit = 4 * n + 1000
-        if ncx * ncy * ncz > limit:
-            ncy = max(1, limit // (ncx * ncz))
-            cy = (float(ymax) + cutoff - y0) / ncy * (1 + 1e-12)
-        cx, cz = lx / ncx, lz / ncz
+        G.k_wrap[nb, T](d["x"], d["image"], lx, lz)
+        G.k_yrange_chunks[G.blocks(G.chunks(n)), T](d["x"], G.SCAN_CHUNK, d["ylo"], d["yhi"])
+        ymin = float(d["ylo"].copy_to_host().min())
+        ymax = float(d["yhi"].copy_to_host().max())
+        y0, cx, cy, cz, ncx, ncy, ncz = self._grid(ymin, ymax)
         ncell = ncx * ncy * ncz
-        cell = cuda.device_array(n, np.int64)
-        count = cuda.to_device(np.zeros(ncell, np.int64))
-        G.k_cell_count[nb, G.THREADS](d["x"], d["large"], y0, cx, cy, cz, ncx, ncy, ncz, cell,
-                                       count)
-        start = np.zeros(ncell + 1, np.int64)
-        np.cumsum(count.copy_to_host(), out=start[1:])
-        cell_start = cuda.to_device(start)
-        cursor = cuda.to_device(np.zeros(ncell, np.int64))
-        cell_atoms = cuda.device_array(max(int(start[-1]), 1), np.int64)
-        G.k_cell_fill[nb, G.THREADS](cell, cell_start, cursor, cell_atoms)
-        grid = (d["x"], d["radius"], d["large"], d["large_ids"], cell_start, cell_atoms, y0, cx,
-                cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
-        row_len = cuda.device_array(n, np.int64)
-        G.k_count_rows[nb, G.THREADS](*grid, row_len, cuda.device_array(1, np.int32))
-        row_ptr = np.zeros(n + 1, np.int64)
-        np.cumsum(row_len.copy_to_host(), out=row_ptr[1:])
-        nnz = int(row_ptr[-1])
-        d_row_ptr = cuda.to_device(row_ptr)
-        nbr = cuda.device_array(max(nnz, 1), np.int32)
-        hist = cuda.device_array((max(nnz, 1), 3))
-        G.k_fill_rows[nb, G.THREADS](*grid, d_row_ptr, nbr, hist, d["row_ptr"], d["nbr"],
-                                      d["hist"])
-        d["row_ptr"], d["nbr"], d["hist"] = d_row_ptr, nbr, hist
-        d["x_ref"] = cuda.to_device(d["x"].copy_to_host())
-        self.row_ptr = row_ptr
+        count = self._room("count", ncell)[:ncell]
+        cursor = self._room("cursor", ncell)[:ncell]
+        cell_start = self._room("cell_start", ncell + 1)[:ncell + 1]
+        G.k_fill[G.blocks(ncell), T](count, 0)
+        G.k_fill[G.blocks(ncell), T](cursor, 0)
+        G.k_cell_count[nb, T](d["x"], d["large"], y0, cx, cy, cz, ncx, ncy, ncz, d["cell"],
+                              count)
+        G.exclusive_scan(count, ncell, cell_start)
+        G.k_cell_fill[nb, T](d["cell"], cell_start, cursor, d["cell_atoms"])
+        grid = (d["x"], d["radius"], d["large"], d["large_ids"], cell_start, d["cell_atoms"],
+                y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
+        G.k_count_rows[nb, T](*grid, d["row_len"], d["no_nbr"])
+        row_ptr = d["spare_row_ptr"]
+        G.exclusive_scan(d["row_len"], n, row_ptr)
+        nnz = int(row_ptr[n:n + 1].copy_to_host()[0])
+        nbr = self._room("spare_nbr", nnz, (), np.int32)
+        hist = self._room("spare_hist", nnz, (3,), self.real)
+        G.k_fill_rows[nb, T](*grid, row_ptr, nbr, hist, d["row_ptr"], d["nbr"], d["hist"])
+        d["spare_row_ptr"], d["spare_nbr"], d["spare_hist"] = d["row_ptr"], d["nbr"], d["hist"]
+        d["row_ptr"], d["nbr"], d["hist"] = row_ptr, nbr, hist
+        G.k_copy_rows[nb, T](d["x"], d["x_ref"])
+        G.k_fill[1, T](d["flag"], 0)
         self.pairs_listed = nnz
         self.n_builds += 1
         self._host_stale = True
@@ -189,25 +238,25 @@ class CudaSimulation(Simulation):
         g = self.gravity
         G.k_forces[G.blocks(self.n), G.THREADS](
             d["x"], d["v"], d["omega"], d["radius"], d["mass"], d["species"], d["inv_mass"],
-            d["row_ptr"], d["nbr"], d["hist"], self.box.length_x_m, self.box.length_z_m,
-            d["kn"], d["kt"], d["zeta"], d["xt"], d["mu"], d["meff_t"], d["etan_t"],
-            self.table.floor_species, bool(self.box.floor), self.no_attraction, self.dt, update,
-            g[0], g[1], g[2], d["f"], d["tau"], d["floor_hist"], d["floor_force"],
-            d["ncontact"], d["worst"], d["partner"])
+            d["row_ptr"], d["nbr"], d["hist"], d["tables"], self.box.length_x_m,
+            self.box.length_z_m, self.table.floor_species, bool(self.box.floor),
+            self.no_attraction, self.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
+            d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"])
         self._host_stale = True
 
     def check(self):
         from graindrag.gpu import kernels as G
 
-        out = self._cuda.to_device(np.array([self.n], np.int64))
-        G.k_nonfinite[G.blocks(self.n), G.THREADS](self.dev["x"], self.dev["v"], out)
-        bad = int(out.copy_to_host()[0])
+        d = self.dev
+        G.k_fill[1, G.THREADS](d["bad"], self.n)
+        G.k_nonfinite[G.blocks(self.n), G.THREADS](d["x"], d["v"], d["bad"])
+        bad = int(d["bad"].copy_to_host()[0])
         if bad < self.n:
             raise SimulationBlowUp(self.step_count, bad, "non-finite position or velocity")
-        worst = self.dev["worst"].copy_to_host()
+        worst = d["worst"].copy_to_host()
         i = int(np.argmax(worst)) if self.n else 0
         if self.n and worst[i] > self.max_overlap_fraction:
-            j = int(self.dev["partner"].copy_to_host()[i])
+            j = int(d["partner"][i:i + 1].copy_to_host()[0])
             what = "the floor" if j == -2 else f"particle {j}"
             raise SimulationBlowUp(self.step_count, i,
                                    f"overlap {worst[i]:.3g} of the smaller radius with {what} "
@@ -215,34 +264,65 @@ class CudaSimulation(Simulation):
 
     # --------------------------------------------------------------- readers
     def particle(self, particle_id: int) -> dict:
-        self._pull()
-        return super().particle(particle_id)
+        """One body's rows, gathered on the device and copied at once (the recorder's
+        per-sample read)."""
+        from graindrag.gpu import kernels as G
+
+        d = self.dev
+        G.k_body_rows[1, G.THREADS](d["x"], d["v"], d["f"], d["tau"], d["image"],
+                                    int(particle_id), d["body"])  # index = id: no re-sort
+        r = d["body"].copy_to_host()
+        lx, lz = self.box.length_x_m, self.box.length_z_m
+        return dict(position_m=r[0:3] + r[12:15] * np.array([lx, 0.0, lz]),
+                    velocity_m_per_s=r[3:6], force_N=r[6:9], torque_N_m=r[9:12])
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
-        self._pull()
-        return super().count_moving_along(direction, speeds_m_per_s, exclude_id)
+        """As the CPU engine's, counted on the device (only the counts come back)."""
+        from graindrag.gpu import kernels as G
+
+        e = np.asarray(direction, np.float64)
+        speeds = np.ascontiguousarray(speeds_m_per_s, np.float64)
+        cached = getattr(self, "_speeds", None)
+        if cached is None or not np.array_equal(cached[0], speeds):  # uploaded once per run
+            cached = (speeds.copy(), self._cuda.to_device(speeds),
+                      self._cuda.device_array(len(speeds), np.int64))
+            self._speeds = cached
+        _, d_speeds, counts = cached
+        G.k_fill[G.blocks(len(speeds)), G.THREADS](counts, 0)
+        skip = -1 if exclude_id is None else int(exclude_id)
+        G.k_count_faster[G.blocks(self.n), G.THREADS](self.dev["v"], e[0], e[1], e[2],
+                                                       d_speeds, skip, counts)
+        return counts.copy_to_host()
 
     def contacts_of(self, particle_id: int) -> int:
         return int(self.dev["ncontact"][int(particle_id):int(particle_id) + 1].copy_to_host()[0])
 
+    def _host_list(self):
+        """(row_ptr, nbr, hist) of the current list, copied from the device."""
+        d = self.dev
+        nnz = self.pairs_listed
+        return (d["row_ptr"].copy_to_host(), d["nbr"][:max(nnz, 1)].copy_to_host()[:nnz],
+                d["hist"][:max(nnz, 1)].copy_to_host()[:nnz])
+
     def _listed_pairs(self):
         """Each pair once (i < j) from the device's full list."""
-        nbr = self.dev["nbr"].copy_to_host()[: self.pairs_listed].astype(np.int64)
-        rows = np.repeat(np.arange(self.n), np.diff(self.row_ptr))
+        row_ptr, nbr, _ = self._host_list()
+        nbr = nbr.astype(np.int64)
+        rows = np.repeat(np.arange(self.n), np.diff(row_ptr))
         keep = rows < nbr
         self._pair_slots = np.flatnonzero(keep)
         return rows[keep], nbr[keep]
 
     def contact_forces(self):
         self._pull()
-        hist_full = self.dev["hist"].copy_to_host()[: self.pairs_listed]
-        rows, j = self._listed_pairs()
-        self.hist = hist_full[self._pair_slots]  # the (i, j) copies, i < j
+        _, _, hist_full = self._host_list()
+        self._listed_pairs()
+        self.hist = hist_full[self._pair_slots].astype(np.float64)  # the (i, j) copies, i < j
         return super().contact_forces()
 
     @property
     def floor_force_N(self):
-        return self.dev["floor_force"].copy_to_host()
+        return self.dev["floor_force"].copy_to_host().astype(np.float64)
 
     def diagnostics(self) -> dict:
         self._pull()
@@ -255,30 +335,33 @@ class CudaSimulation(Simulation):
                     kinetic_rotational_J=float(er), contacts=int(nc.sum()) // 2,
                     max_overlap_fraction=float(worst.max()) if self.n else 0.0,
                     neighbour_builds=self.n_builds, pairs_listed=self.pairs_listed // 2,
-                    device="cuda")
+                    device="cuda", precision=self.precision, device_bytes=self.device_bytes())
 
     def checkpoint(self) -> dict:
         self._pull()
         d = self.dev
+        row_ptr, nbr, hist = self._host_list()
         return dict(sim_x=self.x.copy(), sim_v=self.v.copy(), sim_omega=self.omega.copy(),
                     sim_image=self.image.copy(), sim_f=self.f.copy(), sim_tau=self.tau.copy(),
-                    sim_floor_hist=d["floor_hist"].copy_to_host(), sim_row_ptr=self.row_ptr.copy(),
-                    sim_nbr=d["nbr"].copy_to_host(), sim_hist=d["hist"].copy_to_host(),
-                    sim_x_ref=d["x_ref"].copy_to_host(),
+                    sim_floor_hist=d["floor_hist"].copy_to_host(), sim_row_ptr=row_ptr,
+                    sim_nbr=nbr, sim_hist=hist, sim_x_ref=d["x_ref"].copy_to_host(),
                     sim_scalars=np.array([self.step_count, self.time_s, self.n_builds,
                                           self.pairs_listed], dtype=np.float64))
 
     def restore(self, saved: dict):
         cuda = self._cuda
+        d = self.dev
         for name in ("x", "v", "omega", "image", "f", "tau"):
             setattr(self, name, np.array(saved[f"sim_{name}"]))
-            self.dev[name] = cuda.to_device(getattr(self, name))
-        self.dev["floor_hist"] = cuda.to_device(np.array(saved["sim_floor_hist"]))
-        self.row_ptr = np.array(saved["sim_row_ptr"])
-        self.dev["row_ptr"] = cuda.to_device(self.row_ptr)
-        self.dev["nbr"] = cuda.to_device(np.array(saved["sim_nbr"]))
-        self.dev["hist"] = cuda.to_device(np.array(saved["sim_hist"]))
-        self.dev["x_ref"] = cuda.to_device(np.array(saved["sim_x_ref"]))
+            a = getattr(self, name)
+            d[name] = cuda.to_device(a if name == "image" else a.astype(self.real))
+        d["floor_hist"] = cuda.to_device(np.array(saved["sim_floor_hist"], self.real))
+        d["row_ptr"] = cuda.to_device(np.array(saved["sim_row_ptr"], np.int64))
+        nbr = np.array(saved["sim_nbr"], np.int32)
+        hist = np.array(saved["sim_hist"], self.real).reshape(-1, 3)
+        d["nbr"] = cuda.to_device(np.concatenate([nbr, np.zeros(1, np.int32)]))
+        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
+        d["x_ref"] = cuda.to_device(np.array(saved["sim_x_ref"], self.real))
         sc = saved["sim_scalars"]
         self.step_count, self.time_s = int(sc[0]), float(sc[1])
         self.n_builds, self.pairs_listed = int(sc[2]), int(sc[3])

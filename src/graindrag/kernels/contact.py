@@ -1,8 +1,11 @@
 """The contact law: linear spring-dashpot with tangential history (thesis Eqns 3.1-3.3).
 
-One statement of the physics, written as a plain function of scalars so that the
-same source compiles for the CPU (``numba.njit``) and later for a GPU
-(``numba.cuda.jit(device=True)``).
+One statement of the physics, written as plain functions of scalars and arrays so
+that the same source compiles for the CPU (``numba.njit``) and for a GPU
+(``numba.cuda.jit(device=True)``): the law itself, the m_eff / eta_n rule, the
+minimum image and periodic wrap, and the per-pair and floor set-up around the law
+(``make_pair_contact``, ``make_floor_contact``: factories that take the target's
+compiled helpers).
 
 Legend (SI units; ``i`` and ``j`` are the two bodies, ``j`` may be the floor)
 
@@ -178,6 +181,91 @@ def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
         return meff, etan_t[si, sj]
     meff = mi if mj == math.inf else mi * mj / (mi + mj)
     return meff, 2.0 * zeta_t[si, sj] * math.sqrt(kn * meff)
+
+
+def make_pair_contact(law, meff_eta, image):
+    """The whole of one listed pair, as one function for both targets: given the
+    target's compiled ``law`` (``hooke_history_law``), ``meff_eta``
+    (``pair_mass_and_damping``) and ``image`` (``minimum_image``), returns
+
+    ``pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
+    hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
+    update) -> (touching, fx, fy, fz, torx, tory, torz, rj, overlap)``
+
+    for the pair (i, j) whose tangential history is ``hist[k]``: the force on i and
+    ``n x F_t`` as the law returns them, r_j and the overlap r_i + r_j - r (m).  A
+    pair apart has its history cleared (written only when not already zero).  The CPU
+    pair loop (``kernels.forces``) compiles it with ``njit``, the CUDA force kernel
+    (``gpu.kernels``) with ``cuda.jit(device=True)``."""
+
+    def pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
+                     hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                     no_attraction, dt, update):
+        delx = image(xi - x[j, 0], lx)
+        dely = yi - x[j, 1]
+        delz = image(zi - x[j, 2], lz)
+        rsq = delx * delx + dely * dely + delz * delz
+        rj = radius[j]
+        radsum = ri + rj
+        if rsq >= radsum * radsum:
+            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0
+        sj = species[j]
+        kn = kn_t[si, sj]
+        meff, eta_n = meff_eta(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = law(
+            delx, dely, delz, rsq, radsum,
+            v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
+            ri * omega[i, 0] + rj * omega[j, 0],
+            ri * omega[i, 1] + rj * omega[j, 1],
+            ri * omega[i, 2] + rj * omega[j, 2],
+            meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
+            hist[k, 0], hist[k, 1], hist[k, 2], dt, update)
+        hist[k, 0] = h0
+        hist[k, 1] = h1
+        hist[k, 2] = h2
+        return True, fx, fy, fz, tx, ty, tz, rj, radsum - r
+
+    return pair_contact
+
+
+def make_floor_contact(law, meff_eta):
+    """The contact of particle i with the floor y = 0, as one function for both targets
+    (see :func:`make_pair_contact`):
+
+    ``floor_contact(i, x, v, omega, radius, mass, species, fs, kn_t, kt_t, zeta_t, xt_t,
+    mu_t, meff_t, etan_t, no_attraction, hist, s, dt, update) -> (touching, fx, fy, fz,
+    torx, tory, torz, overlap)``
+
+    with the history in ``hist[s]`` (cleared when apart), the floor's species ``fs`` and
+    m_eff = m_i; the overlap as a fraction of r_i."""
+
+    def floor_contact(i, x, v, omega, radius, mass, species, fs, kn_t, kt_t, zeta_t, xt_t,
+                      mu_t, meff_t, etan_t, no_attraction, hist, s, dt, update):
+        ri = radius[i]
+        y = x[i, 1]
+        if y >= ri:
+            hist[s, 0] = 0.0
+            hist[s, 1] = 0.0
+            hist[s, 2] = 0.0
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        si = species[i]
+        kn = kn_t[si, fs]
+        meff, eta_n = meff_eta(si, fs, mass[i], math.inf, kn, zeta_t, meff_t, etan_t)
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = law(
+            0.0, y, 0.0, y * y, ri, v[i, 0], v[i, 1], v[i, 2],
+            ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
+            meff, kn, kt_t[si, fs], eta_n, xt_t[si, fs], mu_t[si, fs], no_attraction,
+            hist[s, 0], hist[s, 1], hist[s, 2], dt, update)
+        hist[s, 0] = h0
+        hist[s, 1] = h1
+        hist[s, 2] = h2
+        return True, fx, fy, fz, tx, ty, tz, (ri - y) / ri
+
+    return floor_contact
 
 
 contact_law = njit(inline="always", cache=True, error_model="numpy")(hooke_history_law)

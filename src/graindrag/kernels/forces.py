@@ -35,12 +35,12 @@ the two particles of that overlap.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import contact_law, min_image, pair_mass_and_damping
+from graindrag.kernels.contact import (contact_law, make_floor_contact, make_pair_contact,
+                                       min_image, pair_mass_and_damping)
 
 
 # no nnan/ninf: the blow-up checks must still see NaN and inf
@@ -50,40 +50,12 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 pair_meff_eta = njit(inline="always", cache=True, error_model="numpy")(pair_mass_and_damping)
 
 
-@njit(inline="always", error_model="numpy", fastmath=FAST)
-def _listed_pair(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                 lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
-                 no_attraction, dt, update):
-    """One listed pair: (touching, fx, fy, fz, torx, tory, torz, rj, overlap); the force
-    on i and ``n x F_t`` as the law returns them, the overlap r_i + r_j - r (m).  A pair
-    apart has its history cleared."""
-    delx = min_image(xi - x[j, 0], lx)
-    dely = yi - x[j, 1]
-    delz = min_image(zi - x[j, 2], lz)
-    rsq = delx * delx + dely * dely + delz * delz
-    rj = radius[j]
-    radsum = ri + rj
-    if rsq >= radsum * radsum:
-        if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
-            hist[k, 0] = 0.0
-            hist[k, 1] = 0.0
-            hist[k, 2] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0
-    sj = species[j]
-    kn = kn_t[si, sj]
-    meff, eta_n = pair_meff_eta(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
-    fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
-        delx, dely, delz, rsq, radsum,
-        v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
-        ri * omega[i, 0] + rj * omega[j, 0],
-        ri * omega[i, 1] + rj * omega[j, 1],
-        ri * omega[i, 2] + rj * omega[j, 2],
-        meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
-        hist[k, 0], hist[k, 1], hist[k, 2], dt, update)
-    hist[k, 0] = h0
-    hist[k, 1] = h1
-    hist[k, 2] = h2
-    return True, fx, fy, fz, tx, ty, tz, rj, radsum - r
+# one listed pair, the floor contact: the shared statements of kernels.contact, compiled
+# for the CPU (the CUDA force kernel compiles the same functions)
+_listed_pair = njit(inline="always", error_model="numpy", fastmath=FAST)(
+    make_pair_contact(contact_law, pair_meff_eta, min_image))
+_floor_contact = njit(inline="always", error_model="numpy", fastmath=FAST)(
+    make_floor_contact(contact_law, pair_meff_eta))
 
 
 @njit(inline="always")
@@ -243,41 +215,21 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_sp
     """
     for s in prange(floor_idx.shape[0]):
         i = floor_idx[s]
-        ri = radius[i]
-        y = x[i, 1]
-        if y >= ri:
-            floor_hist[s, 0] = 0.0
-            floor_hist[s, 1] = 0.0
-            floor_hist[s, 2] = 0.0
-            floor_force[s, 0] = 0.0
-            floor_force[s, 1] = 0.0
-            floor_force[s, 2] = 0.0
-            floor_overlap[s] = 0.0
-            continue
-        si = species[i]
-        kn = kn_t[si, floor_species]
-        meff, eta_n = pair_meff_eta(si, floor_species, mass[i], math.inf, kn, zeta_t, meff_t,
-                                    etan_t)
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
-            0.0, y, 0.0, y * y, ri,
-            v[i, 0], v[i, 1], v[i, 2],
-            ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
-            meff, kn, kt_t[si, floor_species], eta_n, xt_t[si, floor_species],
-            mu_t[si, floor_species], no_attraction, floor_hist[s, 0], floor_hist[s, 1],
-            floor_hist[s, 2], dt, update)
-        floor_hist[s, 0] = h0
-        floor_hist[s, 1] = h1
-        floor_hist[s, 2] = h2
+        touch, fx, fy, fz, tx, ty, tz, ov = _floor_contact(
+            i, x, v, omega, radius, mass, species, floor_species, kn_t, kt_t, zeta_t, xt_t,
+            mu_t, meff_t, etan_t, no_attraction, floor_hist, s, dt, update)
         floor_force[s, 0] = fx
         floor_force[s, 1] = fy
         floor_force[s, 2] = fz
-        floor_overlap[s] = (ri - y) / ri
-        f[i, 0] += fx
-        f[i, 1] += fy
-        f[i, 2] += fz
-        tau[i, 0] -= ri * tx
-        tau[i, 1] -= ri * ty
-        tau[i, 2] -= ri * tz
+        floor_overlap[s] = ov
+        if touch:
+            ri = radius[i]
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[i, 2] += fz
+            tau[i, 0] -= ri * tx
+            tau[i, 1] -= ri * ty
+            tau[i, 2] -= ri * tz
 
 
 @njit(parallel=True, cache=True)

@@ -22,27 +22,42 @@ from __future__ import annotations
 from numba import njit, prange
 
 
+def kick_drift_one(i, x, v, omega, f, tau, inv_mass, inv_inertia, dt):
+    """Particle i's half kick and drift: the one statement of the first half of a Verlet
+    step, compiled here for the CPU and in ``gpu.kernels`` for CUDA."""
+    half = 0.5 * dt
+    a = half * inv_mass[i]
+    b = half * inv_inertia[i]
+    for d in range(3):
+        v[i, d] += a * f[i, d]
+        omega[i, d] += b * tau[i, d]
+        x[i, d] += dt * v[i, d]
+
+
+def kick_one(i, v, omega, f, tau, inv_mass, inv_inertia, dt):
+    """Particle i's closing half kick (both targets, as ``kick_drift_one``)."""
+    half = 0.5 * dt
+    a = half * inv_mass[i]
+    b = half * inv_inertia[i]
+    for d in range(3):
+        v[i, d] += a * f[i, d]
+        omega[i, d] += b * tau[i, d]
+
+
+_kick_drift = njit(inline="always")(kick_drift_one)
+_kick = njit(inline="always")(kick_one)
+
+
 @njit(parallel=True, cache=True)
 def verlet_kick_drift(x, v, omega, f, tau, inv_mass, inv_inertia, dt):
-    half = 0.5 * dt
     for i in prange(x.shape[0]):
-        a = half * inv_mass[i]
-        b = half * inv_inertia[i]
-        for d in range(3):
-            v[i, d] += a * f[i, d]
-            omega[i, d] += b * tau[i, d]
-            x[i, d] += dt * v[i, d]
+        _kick_drift(i, x, v, omega, f, tau, inv_mass, inv_inertia, dt)
 
 
 @njit(parallel=True, cache=True)
 def verlet_kick(v, omega, f, tau, inv_mass, inv_inertia, dt):
-    half = 0.5 * dt
     for i in prange(v.shape[0]):
-        a = half * inv_mass[i]
-        b = half * inv_inertia[i]
-        for d in range(3):
-            v[i, d] += a * f[i, d]
-            omega[i, d] += b * tau[i, d]
+        _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
 
 
 @njit(parallel=True, cache=True)

@@ -125,40 +125,15 @@ def blowup():
     return {"blowup": None}
 
 
-def collision(cls, with_floor, dt=4e-6, v0=0.1):
-    """A head-on collision at coordinates of a thesis-size bed (x = 0.18 m, y = 0.07 m):
-    (restitution, contact time) from the overlap crossing zero, interpolated.  The box is
-    a thesis bed's length in x and narrow in z (fewer cells for the simulator to scan)."""
-    d = 1.2e-3
-    r = d / 2
-    g = gd.thesis_grain(friction=0.0)
-    box = gd.Box(length_x_m=160 * d, length_z_m=5 * d, floor=with_floor)
-    if with_floor:
-        pos, vel = [[0.18, r + 0.01 * d, 0.004]], [[0.0, -v0, 0.0]]
-    else:
-        pos = [[0.18 - r - 0.005 * d, 0.07, 0.004], [0.18 + r + 0.005 * d, 0.07, 0.004]]
-        vel = [[v0 / 2, 0.0, 0.0], [-v0 / 2, 0.0, 0.0]]
-    st = gd.State.spheres(np.array(pos), r, [g], velocity_m_per_s=np.array(vel))
-    sim = cls(st, box, [g], dt, gravity_m_per_s2=(0, 0, 0))
+def collision(engine, with_floor):
+    """test_binary_collision's head-on collision (friction 0, v = 0.1 m/s, dt = 4e-6 s) at
+    the coordinates of a thesis-size bed's far end (x = 0.18 m, y = 0.07 m), in a box of a
+    thesis bed's length in x and narrow in z (fewer cells for the simulator to scan):
+    (restitution, contact time)."""
+    from test_binary_collision import collide
 
-    def gap():
-        p = sim.unwrapped_position_m
-        return p[0, 1] - r if with_floor else (p[1, 0] - p[0, 0]) - 2 * r
-
-    t_in = t_out = None
-    g_prev, t_prev = gap(), sim.time_s
-    for _ in range(2000):
-        sim.step()
-        gp = gap()
-        if t_in is None and gp < 0 <= g_prev:
-            t_in = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - gp)
-        if t_in is not None and gp >= 0 > g_prev:
-            t_out = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - gp)
-            break
-        g_prev, t_prev = gp, sim.time_s
-    v = sim.velocity_m_per_s
-    e = (v[0, 1] if with_floor else v[1, 0] - v[0, 0]) / v0
-    return e, t_out - t_in
+    return collide(gd.thesis_grain(friction=0.0), "verlet", 4e-6, with_floor, engine=engine,
+                   at_m=(0.18, 0.07, 0.004), box_d=(160, 5), gap_d=0.01)
 
 
 def single(n_target, steps):

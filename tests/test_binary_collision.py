@@ -9,22 +9,26 @@ import graindrag as gd
 from conftest import D, R, two_body_dt
 
 
-def collide(material, integrator, dt, with_floor, v0=0.1):
+def collide(material, integrator, dt, with_floor, v0=0.1, engine=gd.Simulation, at_m=None,
+            box_d=(40, 40), gap_d=0.05):
     """Run one head-on collision; returns (restitution, contact time) measured.
 
     The contact start and end are found by linear interpolation of the overlap
-    between steps.
+    between steps.  ``engine`` builds the simulation (the CUDA engine's check passes
+    its own); the collision is at ``at_m`` (default: mid-box, 10 D up; the floor
+    collision at the floor below it) in a box of ``box_d`` diameters, starting
+    ``gap_d`` diameters apart.
     """
-    box = gd.Box(length_x_m=40 * D, length_z_m=40 * D, floor=with_floor)
+    box = gd.Box(length_x_m=box_d[0] * D, length_z_m=box_d[1] * D, floor=with_floor)
+    cx, cy, cz = at_m if at_m is not None else (box_d[0] / 2 * D, 10 * D, box_d[1] / 2 * D)
     if with_floor:
-        pos = [[20 * D, R + 0.05 * D, 20 * D]]
+        pos = [[cx, R + gap_d * D, cz]]
         vel = [[0.0, -v0, 0.0]]
     else:
-        pos = [[20 * D - R - 0.05 * D, 10 * D, 20 * D], [20 * D + R + 0.05 * D, 10 * D, 20 * D]]
+        pos = [[cx - R - gap_d / 2 * D, cy, cz], [cx + R + gap_d / 2 * D, cy, cz]]
         vel = [[v0 / 2, 0.0, 0.0], [-v0 / 2, 0.0, 0.0]]
     st = gd.State.spheres(np.array(pos), R, [material], velocity_m_per_s=np.array(vel))
-    sim = gd.Simulation(st, box, [material], dt, gravity_m_per_s2=(0, 0, 0),
-                        integrator=integrator)
+    sim = engine(st, box, [material], dt, gravity_m_per_s2=(0, 0, 0), integrator=integrator)
 
     def gap():
         p = sim.position_m

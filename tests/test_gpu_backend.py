@@ -106,6 +106,27 @@ def test_single_precision_error_on_the_verification_cases(checks):
     assert s["restore_dx"] == 0.0
 
 
+def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
+    """numba-cuda's own compiler (NVVM, no GPU and no simulator) builds PTX for sm_90 of
+    every kernel, double and single; in single precision the force kernel loads float32
+    and computes in double, as documented."""
+    p = subprocess.run([sys.executable, str(HERE / "gpu_ptx_check.py")], capture_output=True,
+                       text=True, timeout=600, env={k: v for k, v in os.environ.items()
+                                                    if k != "NUMBA_ENABLE_CUDASIM"})
+    lines = [json.loads(line) for line in p.stdout.strip().splitlines()]
+    assert [r["precision"] for r in lines] == ["float64", "float32"], p.stdout + p.stderr
+    for r in lines:
+        assert r["missing"] == [], r["missing"]  # a kernel without a case here
+        bad = {k: v for k, v in r["kernels"].items() if not isinstance(v, int)}
+        assert not bad, bad
+        assert len(r["kernels"]) >= 19
+    double, single = lines
+    assert double["forces_arith"].get("f32", 0) == 0 and double["forces_loads"]["f32"] == 0
+    assert single["forces_loads"]["f32"] > 0
+    assert single["forces_arith"]["f64"] > 10 * single["forces_arith"].get("f32", 0)
+    assert p.returncode == 0
+
+
 def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
     from graindrag import bed as B
     from graindrag.gpu.simulation import cuda_available

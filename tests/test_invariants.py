@@ -100,3 +100,30 @@ def test_large_freed_arrays_are_reused_not_unmapped_after_a_simulation_is_made()
     a = np.ones(6_000_000)  # 48 MB
     assert libc.mallinfo2().hblkhd - before < a.nbytes  # not an mmapped block
     del a
+
+
+def test_contact_forces_sum_to_each_grains_contact_force_and_leave_the_state_alone():
+    """Simulation.contact_forces (the force-chain measurement) against the step's own
+    forces: a moving, touching lattice, evaluated where the step evaluated it (a fresh
+    simulation: set-up forces from zero histories, velocities unchanged since)."""
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    rng = np.random.default_rng(3)
+    pos = gd.cubic_lattice(box, R, 0.98 * D, 4) + rng.uniform(-0.01 * D, 0.01 * D, (256, 3))
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
+    sim = gd.Simulation(st, box, [m], 1e-5)
+    before = sim.state
+    c = sim.contact_forces()
+    assert len(c["id_i"]) > 300  # an overlapping lattice: most neighbours touch
+    total = np.zeros((sim.n, 3))
+    np.add.at(total, c["id_i"], c["force_N"])
+    np.add.at(total, c["id_j"], -c["force_N"])
+    contact = sim.force_N - sim.floor_force_N - st.mass_kg[:, None] * np.array([0, -9.81, 0])
+    assert np.abs(total - contact).max() < 1e-12 * np.abs(contact).max()
+    # unit normals from j to i, branch vectors of length < r_i + r_j
+    assert np.allclose(np.linalg.norm(c["normal"], axis=1), 1.0)
+    assert np.all(np.linalg.norm(c["branch_m"], axis=1) < 2 * R)
+    after = sim.state
+    for name in ("position_m", "velocity_m_per_s", "omega_rad_per_s"):
+        assert np.array_equal(getattr(before, name), getattr(after, name))

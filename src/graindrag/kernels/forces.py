@@ -35,6 +35,7 @@ the two particles of that overlap.
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 from numba import njit, prange
@@ -284,7 +285,9 @@ def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_o
     """Force on i of each touching listed pair (i, j): the contact law re-evaluated.
 
     A measurement: the tangential history is read, never advanced (``update`` false),
-    so the state is unchanged.  m_eff and eta_n as in ``pair_forces``.  Returns (force on i (P, 3), unit normal from j to i (P, 3)).
+    so the state is unchanged; the pair is evaluated by the pair loop's own
+    ``_listed_pair``.  The pairs passed are touching ones.  Returns (force on i (P, 3),
+    unit normal from j to i (P, 3)).
     """
     p = rows.shape[0]
     force = np.zeros((p, 3))
@@ -292,29 +295,17 @@ def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_o
     for q in range(p):
         i = rows[q]
         j = cols[q]
-        delx = x[i, 0] - x[j, 0]
-        delx -= lx * np.round(delx / lx)
-        dely = x[i, 1] - x[j, 1]
-        delz = x[i, 2] - x[j, 2]
-        delz -= lz * np.round(delz / lz)
-        rsq = delx * delx + dely * dely + delz * delz
-        ri = radius[i]
-        rj = radius[j]
-        si = species[i]
-        sj = species[j]
-        kn = kn_t[si, sj]
-        meff, eta_n = pair_meff_eta(si, sj, mass[i], mass[j], kn, zeta_t, meff_t, etan_t)
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = contact_law(
-            delx, dely, delz, rsq, ri + rj,
-            v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
-            ri * omega[i, 0] + rj * omega[j, 0],
-            ri * omega[i, 1] + rj * omega[j, 1],
-            ri * omega[i, 2] + rj * omega[j, 2],
-            meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
-            hist_of_pair[q, 0], hist_of_pair[q, 1], hist_of_pair[q, 2], dt, False)
+        touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
+            i, j, q, x[i, 0], x[i, 1], x[i, 2], radius[i], species[i], mass[i], x, v, omega,
+            radius, mass, species, hist_of_pair, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t,
+            meff_t, etan_t, no_attraction, dt, False)
         force[q, 0] = fx
         force[q, 1] = fy
         force[q, 2] = fz
+        delx = min_image(x[i, 0] - x[j, 0], lx)
+        dely = x[i, 1] - x[j, 1]
+        delz = min_image(x[i, 2] - x[j, 2], lz)
+        r = math.sqrt(delx * delx + dely * dely + delz * delz)
         normal[q, 0] = delx / r
         normal[q, 1] = dely / r
         normal[q, 2] = delz / r

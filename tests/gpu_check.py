@@ -46,13 +46,17 @@ def system(n_target, seed=0):
     return st, box, [grain, grain]
 
 
-def main(n_target, steps, precision="double"):
+def main(n_target, steps, precision="double", scalar_bodies=None):
+    """CPU engine against CUDA engine; ``scalar_bodies=0`` sends the intruder's prescribed
+    motion through the many-bodies path (one host-to-device copy) instead."""
     st, box, mats = system(n_target)
     out = {}
     sims = {}
     for name, cls in (("cpu", gd.Simulation),
                       ("cuda", lambda *a, **k: CudaSimulation(*a, precision=precision, **k))):
         sim = cls(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3)
+        if name == "cuda" and scalar_bodies is not None:
+            sim.SCALAR_BODIES = scalar_bodies
         k = st.n - 1
         x0 = st.position_m[k].copy()
         sim.prescribe([k], lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None],
@@ -186,7 +190,7 @@ if __name__ == "__main__":
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
-                   blowup=blowup())
+                   blowup=blowup(), copied_motion=main(n, 30, scalar_bodies=0))
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

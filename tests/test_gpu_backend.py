@@ -55,6 +55,15 @@ def test_cuda_engine_force_on_the_intruder_and_per_contact_forces(comparison):
     assert c["floor_load_diff"] < 1e-12
 
 
+def test_cuda_engine_prescribed_motion_of_many_bodies_path(checks):
+    """Above SCALAR_BODIES bodies a motion goes to the device as one array: same run."""
+    c = checks["copied_motion"]
+    assert c["max_dx_over_d"] < 1e-11 and c["max_df_over_fmax"] < 1e-10
+    fa, fb = c["intruder_force_cpu"], c["intruder_force_cuda"]
+    assert max(abs(a - b) for a, b in zip(fa, fb)) <= 1e-10 * max(abs(v) for v in fa)
+    assert c["builds_cuda"] == c["builds_cpu"] >= 2
+
+
 def test_cuda_engine_checkpoint_restores_bit_for_bit(comparison):
     assert comparison["restore_dx"] == 0.0
 

@@ -63,8 +63,8 @@ class CudaSimulation(Simulation):
     """A Simulation whose arrays live on a CUDA device; same API, velocity Verlet only.
 
     ``precision``: ``"double"`` (default) or ``"single"``: positions, velocities, spins,
-    forces, torques and tangential histories stored in float32 (half the memory and
-    memory traffic); particle properties and tables stay double, and each pair's
+    forces, torques and tangential histories stored in float32 (a third less device
+    memory, less memory traffic); particle properties and tables stay double, and each pair's
     arithmetic is carried in double.  Its error on the verification cases is measured
     in tests/test_gpu_backend.py and docs/verification.md.
     """

@@ -46,7 +46,6 @@ for real in (np.float64, np.float32):
         "k_count_rows": grid + (i64, i32),
         "k_fill_rows": grid + (i64, i32, X, i64, i32, X),
         "k_moved_too_far": (X, X, 0.1, i32),
-        "k_copy_rows": (X, X),
         "k_forces": (X, X, X, f1, f1, i32, f1, i64, i32, X, tables, 1.0, 1.0, 1, True, False,
                      1e-5, True, 0.0, -9.81, 0.0, X, X, X, X, i32, f1, i64),
         "k_kick_drift": (X, X, X, X, X, f1, f1, 1e-5),

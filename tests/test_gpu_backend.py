@@ -128,7 +128,7 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
         assert r["missing"] == [], r["missing"]  # a kernel without a case here
         bad = {k: v for k, v in r["kernels"].items() if not isinstance(v, int)}
         assert not bad, bad
-        assert len(r["kernels"]) >= 19
+        assert len(r["kernels"]) >= 18
     double, single = lines
     assert double["forces_arith"].get("f32", 0) == 0 and double["forces_loads"]["f32"] == 0
     assert single["forces_loads"]["f32"] > 0

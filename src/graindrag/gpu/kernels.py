@@ -5,7 +5,7 @@ The physics is not restated here: the contact law (``hooke_history_law``), the r
 for a contact's m_eff and eta_n (``pair_mass_and_damping``), the minimum image, the
 periodic wrap, the per-pair and floor set-up around the law (``make_pair_contact``,
 ``make_floor_contact``) and the Verlet kick and drift of a particle
-(``kernels.integrate.kick_drift_one``, ``kick_one``) are the very functions the CPU
+(``kernels.integrate.kick_one``, ``drift_one``) are the very functions the CPU
 engine compiles with ``njit``, compiled here with ``cuda.jit(device=True)``.
 
 Layout: one thread per particle.  The neighbour list is a *full* list in
@@ -37,7 +37,7 @@ from numba import cuda
 
 from graindrag.kernels.contact import (hooke_history_law, make_floor_contact, make_pair_contact,
                                        minimum_image, pair_mass_and_damping, wrap_coordinate)
-from graindrag.kernels.integrate import kick_drift_one, kick_one
+from graindrag.kernels.integrate import drift_one, kick_one
 
 # plain device functions: every numba-cuda version takes them (the meaning of ``inline``
 # changed between versions), and LLVM inlines them into the kernels
@@ -48,8 +48,8 @@ min_image = device(minimum_image)
 wrap_coord = device(wrap_coordinate)
 pair_contact = device(make_pair_contact(law, mass_and_damping, min_image))
 floor_contact = device(make_floor_contact(law, mass_and_damping))
-kick_drift_i = device(kick_drift_one)
 kick_i = device(kick_one)
+drift_i = device(drift_one)
 
 from numba.cuda import config as _config  # noqa: E402
 
@@ -58,9 +58,6 @@ THREADS = 32 if _config.ENABLE_CUDASIM else 128
 # elements per thread in the scans and reductions (a serial run each; small under the
 # simulator, so that its tests reach three levels of the recursion at small sizes)
 SCAN_CHUNK = 4 if _config.ENABLE_CUDASIM else 64
-# the tables of the contact law, packed into one (7, S + 1, S + 1) array (fewer kernel
-# arguments: Numba's launch cost grows with their number)
-TABLES = ("kn", "kt", "zeta", "xt", "mu", "meff", "etan")
 
 
 def blocks(n: int) -> int:
@@ -299,14 +296,6 @@ def k_moved_too_far(x, x_ref, limit_sq, flag):
             flag[0] = 1
 
 
-@cuda.jit
-def k_copy_rows(src, dst):
-    i = cuda.grid(1)
-    if i < src.shape[0]:
-        for d in range(3):
-            dst[i, d] = src[i, d]
-
-
 # ------------------------------------------------------------------- forces
 
 @cuda.jit
@@ -319,6 +308,8 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, t
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
+    # the law's tables packed into one (7, S + 1, S + 1) argument (Numba's launch cost
+    # grows with the number of arguments), in the order CudaSimulation._upload stacks them
     kn_t = tables[0]
     kt_t = tables[1]
     zeta_t = tables[2]
@@ -403,7 +394,8 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, t
 def k_kick_drift(x, v, omega, f, tau, inv_mass, inv_inertia, dt):
     i = cuda.grid(1)
     if i < x.shape[0]:
-        kick_drift_i(i, x, v, omega, f, tau, inv_mass, inv_inertia, dt)
+        kick_i(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
+        drift_i(i, x, v, dt)
 
 
 @cuda.jit

@@ -101,6 +101,7 @@ class CudaSimulation(Simulation):
         from graindrag.gpu import kernels as G
 
         kn, kt, zeta, xt, mu = self.table.arrays()
+        # one argument for the law's tables, unpacked in this order by k_forces
         tables = np.ascontiguousarray(np.stack([kn, kt, zeta, xt, mu, self.meff_t, self.etan_t]))
         n_small = int(n - np.count_nonzero(self.large))
 
@@ -225,7 +226,7 @@ class CudaSimulation(Simulation):
         G.k_fill_rows[nb, T](*grid, row_ptr, nbr, hist, d["row_ptr"], d["nbr"], d["hist"])
         d["spare_row_ptr"], d["spare_nbr"], d["spare_hist"] = d["row_ptr"], d["nbr"], d["hist"]
         d["row_ptr"], d["nbr"], d["hist"] = row_ptr, nbr, hist
-        G.k_copy_rows[nb, T](d["x"], d["x_ref"])
+        d["x_ref"].copy_to_device(d["x"])  # device to device
         G.k_fill[1, T](d["flag"], 0)
         self.pairs_listed = nnz
         self.n_builds += 1

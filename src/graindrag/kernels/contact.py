@@ -248,9 +248,10 @@ def make_floor_contact(law, meff_eta):
         ri = radius[i]
         y = x[i, 1]
         if y >= ri:
-            hist[s, 0] = 0.0
-            hist[s, 1] = 0.0
-            hist[s, 2] = 0.0
+            if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
+                hist[s, 0] = 0.0
+                hist[s, 1] = 0.0
+                hist[s, 2] = 0.0
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         si = species[i]
         kn = kn_t[si, fs]

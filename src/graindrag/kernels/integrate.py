@@ -22,36 +22,32 @@ from __future__ import annotations
 from numba import njit, prange
 
 
-def kick_drift_one(i, x, v, omega, f, tau, inv_mass, inv_inertia, dt):
-    """Particle i's half kick and drift: the one statement of the first half of a Verlet
-    step, compiled here for the CPU and in ``gpu.kernels`` for CUDA."""
+def kick_one(i, v, omega, f, tau, inv_mass, inv_inertia, dt):
+    """Particle i's half kick: the one statement of it, compiled here for the CPU and in
+    ``gpu.kernels`` for CUDA."""
     half = 0.5 * dt
     a = half * inv_mass[i]
     b = half * inv_inertia[i]
     for d in range(3):
         v[i, d] += a * f[i, d]
         omega[i, d] += b * tau[i, d]
+
+
+def drift_one(i, x, v, dt):
+    """Particle i's drift with its half-step velocity (both targets, as ``kick_one``)."""
+    for d in range(3):
         x[i, d] += dt * v[i, d]
 
 
-def kick_one(i, v, omega, f, tau, inv_mass, inv_inertia, dt):
-    """Particle i's closing half kick (both targets, as ``kick_drift_one``)."""
-    half = 0.5 * dt
-    a = half * inv_mass[i]
-    b = half * inv_inertia[i]
-    for d in range(3):
-        v[i, d] += a * f[i, d]
-        omega[i, d] += b * tau[i, d]
-
-
-_kick_drift = njit(inline="always")(kick_drift_one)
 _kick = njit(inline="always")(kick_one)
+_drift = njit(inline="always")(drift_one)
 
 
 @njit(parallel=True, cache=True)
 def verlet_kick_drift(x, v, omega, f, tau, inv_mass, inv_inertia, dt):
     for i in prange(x.shape[0]):
-        _kick_drift(i, x, v, omega, f, tau, inv_mass, inv_inertia, dt)
+        _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
+        _drift(i, x, v, dt)
 
 
 @njit(parallel=True, cache=True)

@@ -7,7 +7,8 @@ Verlet or fourth-order Adams-Bashforth time integration.
 """
 
 from graindrag.errors import ConfigError, SimulationBlowUp
-from graindrag.materials import ContactTable, Material, contact_time, damping_ratio, thesis_grain
+from graindrag.materials import (ContactTable, Material, clamped_restitution, contact_time,
+                                 damping_ratio, thesis_grain)
 from graindrag.simulation import Simulation
 from graindrag.state import Box, State, cubic_lattice
 
@@ -15,5 +16,6 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Box", "ConfigError", "ContactTable", "Material", "Simulation", "SimulationBlowUp",
-    "State", "contact_time", "cubic_lattice", "damping_ratio", "thesis_grain", "__version__",
+    "State", "clamped_restitution", "contact_time", "cubic_lattice", "damping_ratio",
+    "thesis_grain", "__version__",
 ]

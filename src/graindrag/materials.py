@@ -51,12 +51,40 @@ def thesis_grain(**overrides) -> Material:
     return Material(**values)
 
 
-def damping_ratio(restitution: float) -> float:
-    """zeta of the linear spring-dashpot that rebounds with this restitution."""
+def damping_ratio(restitution: float, clamped: bool = False) -> float:
+    """zeta of the linear spring-dashpot that rebounds with this restitution.
+
+    ``clamped=False``: the contact lasts until the overlap closes,
+    e = exp(-pi zeta / sqrt(1 - zeta^2)).  ``clamped=True``: the normal force is
+    clamped at F_n >= 0 (``no_attraction``), so the bodies leave the contact when the
+    spring-dashpot force first reaches zero; ``clamped_restitution`` is then inverted
+    (by bisection: it falls monotonically with zeta).
+    """
     if restitution >= 1.0:
         return 0.0
+    if clamped:
+        lo, hi = 0.0, 0.999999
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if clamped_restitution(mid) > restitution else (lo, mid)
+        return 0.5 * (lo + hi)
     ln_e = math.log(restitution)
     return -ln_e / math.sqrt(math.pi**2 + ln_e**2)
+
+
+def clamped_restitution(zeta: float) -> float:
+    """Restitution of the linear spring-dashpot with its force clamped at F_n >= 0.
+
+    With x(t) = v0/omega_d e^(-beta t) sin(omega_d t) the force k x + c x' first
+    vanishes at omega_d t* = atan2(2 zeta sqrt(1 - zeta^2), 2 zeta^2 - 1), where the
+    velocity is exactly -v0 e^(-beta t*); the bodies then separate at that speed, so
+    e = exp(-zeta / sqrt(1 - zeta^2) * omega_d t*) (Schwager & Poeschel, Phys. Rev. E
+    75, 051304, 2007).  For the thesis's e = 0.7 damping this is 0.718; for 0.2, 0.325.
+    """
+    if zeta <= 0.0:
+        return 1.0
+    w = math.sqrt(1.0 - zeta * zeta)
+    return math.exp(-zeta / w * math.atan2(2.0 * zeta * w, 2.0 * zeta * zeta - 1.0))
 
 
 def contact_time(stiffness_N_per_m: float, meff_kg: float, zeta: float) -> float:
@@ -68,7 +96,8 @@ def contact_time(stiffness_N_per_m: float, meff_kg: float, zeta: float) -> float
 class ContactTable:
     """Per-species-pair parameter tables, shape (S + 1, S + 1); index S is the floor."""
 
-    def __init__(self, materials: list[Material], floor: Material | None = None):
+    def __init__(self, materials: list[Material], floor: Material | None = None,
+                 clamped: bool = False):
         if not materials:
             raise ValueError("materials: at least one material is needed")
         mats = list(materials) + [floor if floor is not None else materials[0]]
@@ -84,7 +113,7 @@ class ContactTable:
         self.kn = table(lambda m: m.stiffness_normal_N_per_m)
         self.kt = table(lambda m: m.stiffness_tangential_N_per_m)
         restitution = table(lambda m: m.restitution)
-        self.zeta = np.vectorize(damping_ratio)(restitution).reshape(s, s)
+        self.zeta = np.vectorize(lambda e: damping_ratio(e, clamped))(restitution).reshape(s, s)
         self.xt = table(lambda m: m.tangential_damping_ratio)
         self.mu = table(lambda m: m.friction)
 

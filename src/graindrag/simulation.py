@@ -56,7 +56,16 @@ class Simulation:
     skin_m : float, optional
         Verlet skin; default 0.1 of the smallest grain diameter.
     no_attraction : bool
-        Clamp the normal contact force at zero (LAMMPS ``limit_damping``).
+        Clamp the normal contact force at zero (LAMMPS ``limit_damping``).  The
+        bodies then leave a contact when its force first vanishes, before the overlap
+        closes, and rebound faster than the restitution says: 0.718 for e = 0.7, 0.325
+        for e = 0.2 (``materials.clamped_restitution``, measured in
+        ``test_binary_collision.py``).
+    clamp_damping : "lammps" or "restitution"
+        With ``no_attraction``: ``lammps`` (default) keeps the damping of the unclamped
+        law (as LAMMPS does); ``restitution`` re-solves zeta so that the clamped rebound
+        has the materials' restitution exactly (``damping_ratio(e, clamped=True)``;
+        the LAMMPS deck then carries that gamma_n).
     sort_every : int
         Re-sort particles spatially at the first rebuild after this many steps.
     max_overlap_fraction : float
@@ -80,6 +89,7 @@ class Simulation:
                  floor_material: Material | None = None,
                  gravity_m_per_s2=(0.0, -9.81, 0.0), integrator: str = "verlet",
                  skin_m: float | None = None, no_attraction: bool = False,
+                 clamp_damping: str = "lammps",
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
                  check_every: int = 100, large_radius_factor: float = 2.0,
                  allow_unstable_dt: bool = False, damping: str = "per_pair"):
@@ -101,9 +111,15 @@ class Simulation:
             if not (isinstance(val, int) and val >= 1):
                 raise ConfigError(name, val, "must be an integer >= 1")
 
+        if clamp_damping not in ("lammps", "restitution"):
+            raise ConfigError("clamp_damping", clamp_damping, "must be 'lammps' or 'restitution'")
+        if clamp_damping == "restitution" and not no_attraction:
+            raise ConfigError("clamp_damping", clamp_damping, "needs no_attraction=True")
+
         keep_freed_memory()  # list rebuilds reuse freed memory (see graindrag._malloc)
         self.box = box
-        self.table = ContactTable(list(materials), floor_material)
+        self.table = ContactTable(list(materials), floor_material,
+                                  clamped=clamp_damping == "restitution")
         self.dt = float(dt_s)
         self.gravity = g
         self.no_attraction = bool(no_attraction)
@@ -133,6 +149,8 @@ class Simulation:
         self.floor_force = np.zeros((0, 3))
         self.floor_overlap = np.zeros(0)
         self.floor_hist = np.zeros((0, 3))
+        # largest overlaps since the last check: (fraction, id, partner id, step)
+        self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
 
         rmin = float(self.radius.min()) if n else 1.0
         self.large = self.radius > large_radius_factor * rmin
@@ -402,6 +420,23 @@ class Simulation:
                             kn, kt, zeta, xt, mu, self.meff_t, self.etan_t, self.no_attraction,
                             self.floor_hist, self.dt, update, self.floor_force,
                             self.floor_overlap)
+        if update:
+            self._track_overlaps()
+
+    def _track_overlaps(self):
+        """Keep the largest grain and floor overlaps since the last blow-up check, with
+        their particle ids (a few array reads a step; the check sees every step's worst,
+        not only the last step's)."""
+        s = self.stats
+        c = int(np.argmax(s[:, 1]))
+        if s[c, 1] > self._worst_pair[0]:
+            self._worst_pair = (float(s[c, 1]), int(self.ids[int(s[c, 2])]),
+                                int(self.ids[int(s[c, 3])]), self.step_count + 1)
+        if self.floor_overlap.size:
+            k = int(np.argmax(self.floor_overlap))
+            if self.floor_overlap[k] > self._worst_floor[0]:
+                self._worst_floor = (float(self.floor_overlap[k]),
+                                     int(self.ids[self.floor_idx[k]]), -1, self.step_count + 1)
 
     # ------------------------------------------------------------------- step
     def prescribe(self, particle_ids, motion):
@@ -420,11 +455,15 @@ class Simulation:
         if not self.motions:
             return
         inv = self._index_of()
+        shift = np.array([self.box.length_x_m, 0.0, self.box.length_z_m])
         for ids, motion in self.motions:
             pos, vel = motion(t)
             k = inv[ids]
-            self.x[k] = pos
-            self.image[k] = 0
+            # the prescribed (unwrapped) position in the frame of the last build: the
+            # image count is the one that build gave, so the body moves continuously
+            # like a free particle and only a rebuild wraps it (writing it unwrapped
+            # with image 0 made every step after a crossing of x = L a rebuild)
+            self.x[k] = np.asarray(pos, np.float64) - self.image[k] * shift
             self.v[k] = vel
 
     def step(self):
@@ -454,17 +493,14 @@ class Simulation:
         if bad >= 0:
             raise SimulationBlowUp(self.step_count, int(self.ids[bad]),
                                    "non-finite position or velocity")
-        c = int(np.argmax(self.stats[:, 1]))
-        worst = self.stats[c, 1]
+        (worst, i, j, at), (fworst, fi, _, fat) = self._worst_pair, self._worst_floor
+        self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         if worst > self.max_overlap_fraction:
-            raise SimulationBlowUp(self.step_count, int(self.ids[int(self.stats[c, 2])]),
-                                   f"overlap {worst:.3g} of the smaller radius with particle "
-                                   f"{int(self.ids[int(self.stats[c, 3])])} exceeds "
-                                   f"max_overlap_fraction {self.max_overlap_fraction}")
-        k = int(np.argmax(self.floor_overlap)) if self.floor_overlap.size else 0
-        if self.floor_overlap.size and self.floor_overlap[k] > self.max_overlap_fraction:
-            raise SimulationBlowUp(self.step_count, int(self.ids[self.floor_idx[k]]),
-                                   f"floor overlap {self.floor_overlap[k]:.3g} of the radius "
+            raise SimulationBlowUp(at, i, f"overlap {worst:.3g} of the smaller radius with "
+                                   f"particle {j} exceeds max_overlap_fraction "
+                                   f"{self.max_overlap_fraction}")
+        if fworst > self.max_overlap_fraction:
+            raise SimulationBlowUp(fat, fi, f"floor overlap {fworst:.3g} of the radius "
                                    f"exceeds max_overlap_fraction {self.max_overlap_fraction}")
 
     # ------------------------------------------------------------ checkpoint
@@ -644,7 +680,8 @@ class Simulation:
         d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
         d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
         dist = np.linalg.norm(d, axis=1)
-        point = self.x[j] + d * ((self.radius[j] + 0.5 * (self.radius[rows] + self.radius[j]
+        # the middle of the overlap: r_j - delta/2 from j's centre towards i
+        point = self.x[j] + d * ((self.radius[j] - 0.5 * (self.radius[rows] + self.radius[j]
                                                           - dist)) / dist)[:, None]
         return dict(id_i=self.ids[rows], id_j=self.ids[j], force_N=force, normal=normal,
                     branch_m=d, position_m=point)

@@ -5,23 +5,28 @@ m_p g d_p *and* every grain slower than ``bed.settle_speed_m_per_s``, checked ev
 1000 steps; a bed that has not settled after ``bed.max_settle_time_s`` is an error.
 
 Beds are cached under ``$GRAINDRAG_CACHE`` (default ``~/.cache/graindrag``) keyed by
-``Scenario.bed_digest()`` (grains, bed, numerics, graindrag version), as an .npz of
-the state and a .json of the report and provenance, both written atomically.
+``Scenario.bed_digest()`` (grains, bed, numerics, graindrag version and the engine's
+``kernels.PHYSICS_VERSION``), as an .npz of the state with its contact history (the
+tangential springs of every grain pair and floor contact) and a .json of the report,
+the provenance and the .npz's SHA-256, both written atomically.  A cached bed that
+fails its checksum or cannot be read is reported in one line and poured again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from graindrag.errors import ConfigError
+from graindrag.errors import ConfigError, CorruptFile
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
-from graindrag.state import Box, State, cubic_lattice
+from graindrag.state import Box, ContactHistory, State, cubic_lattice
 
 G = 9.81
 
@@ -199,7 +204,7 @@ def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dic
     if sc.bed.pour_material is not None:  # the grains take their own density
         mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m**3
         st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
-                   st.species)
+                   st.species, history=st.history)
     return st, rep
 
 
@@ -212,26 +217,63 @@ def cached(sc: Scenario):
     return bed(sc)
 
 
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _load_cached(npz: Path, meta: Path) -> tuple[State, dict]:
+    """A cached bed, checked against the checksum its JSON records; raises
+    :class:`CorruptFile` (one line: which file, what is wrong) on any damage."""
+    try:
+        prov = json.loads(meta.read_text())
+        want = prov["npz_sha256"]
+        rep = prov["report"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise CorruptFile(meta, f"unreadable or incomplete ({type(e).__name__})") from None
+    got = file_sha256(npz)
+    if got != want:
+        raise CorruptFile(npz, f"checksum {got[:12]}... differs from the recorded {want[:12]}...")
+    try:
+        with np.load(npz) as data:
+            hist = ContactHistory(data["hist_pairs"], data["hist_pair_xi"], data["hist_floor"],
+                                  data["hist_floor_xi"])
+            st = State(data["x"], data["v"], data["w"], data["r"], data["m"], data["s"],
+                       history=hist)
+    except Exception as e:  # a file that passes its checksum but not its layout
+        raise CorruptFile(npz, f"unreadable ({type(e).__name__}: {e})") from None
+    return st, rep
+
+
 def _poured(sc: Scenario, progress, use_cache, root, key):
     from graindrag import __version__
+    from graindrag.kernels import PHYSICS_VERSION
 
     npz, meta = root / f"{key}.npz", root / f"{key}.json"
     if use_cache and npz.exists() and meta.exists():
-        data = np.load(npz)
-        st = State(data["x"], data["v"], data["w"], data["r"], data["m"], data["s"])
-        rep = json.loads(meta.read_text())["report"]
-        rep["cached"] = True
-        return st, rep
+        try:
+            st, rep = _load_cached(npz, meta)
+            rep["cached"] = True
+            return st, rep
+        except CorruptFile as e:
+            print(f"{e}; pouring the bed again", file=sys.stderr, flush=True)
     st, rep = imported(sc) if sc.bed.import_file else pour(sc, progress)
     root.mkdir(parents=True, exist_ok=True)
+    h = st.history if st.history is not None else ContactHistory.empty()
 
     def save(tmp):
         with open(tmp, "wb") as fh:
             np.savez(fh, x=st.position_m, v=st.velocity_m_per_s, w=st.omega_rad_per_s,
-                     r=st.radius_m, m=st.mass_kg, s=st.species)
+                     r=st.radius_m, m=st.mass_kg, s=st.species, hist_pairs=h.pair_ids,
+                     hist_pair_xi=h.pair_xi_m, hist_floor=h.floor_ids,
+                     hist_floor_xi=h.floor_xi_m)
 
     _atomic_write(npz, save)
-    prov = dict(report=rep, digest=key, graindrag=__version__, seed=sc.bed.seed,
+    prov = dict(report=rep, digest=key, graindrag=__version__, physics=PHYSICS_VERSION,
+                seed=sc.bed.seed, npz_sha256=file_sha256(npz),
                 scenario=sc.model_dump(mode="json"))
     _atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
     rep["cached"] = False

@@ -23,3 +23,11 @@ class SimulationBlowUp(RuntimeError):
 
 class CapacityError(RuntimeError):
     """A fixed-capacity buffer is too small."""
+
+
+class CorruptFile(ValueError):
+    """A file graindrag wrote (cached bed, checkpoint) is damaged: names it and why."""
+
+    def __init__(self, path, reason: str):
+        self.path = path
+        super().__init__(f"{path}: {reason}")

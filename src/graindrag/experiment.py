@@ -24,6 +24,7 @@ contact network around the intruder with each contact's force (force chains).
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import warnings
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from graindrag import bed as bedmod
+from graindrag.errors import CorruptFile
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
@@ -41,7 +43,8 @@ G = 9.81
 
 
 def immersed_state(sc: Scenario, grains: State, surface_m: float) -> tuple[State, np.ndarray]:
-    """Grains plus the intruder (last particle); grains it overlaps removed."""
+    """Grains plus the intruder (last particle); grains it overlaps removed (the others
+    keep their contact history)."""
     R = sc.intruder_radius_m
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
     if sc.motion.kind == "vertical":
@@ -54,11 +57,15 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float) -> tuple[State
     keep = np.linalg.norm(d, axis=1) >= R + grains.radius_m
     n = int(keep.sum())
     mass = sc.intruder.density_kg_per_m3 * 4 / 3 * math.pi * R**3
+    history = None
+    if grains.history is not None:  # the kept grains keep their springs, renumbered
+        history = grains.history.renumbered(np.where(keep, np.cumsum(keep) - 1, -1))
     st = State(np.vstack([grains.position_m[keep], centre]),
                np.vstack([grains.velocity_m_per_s[keep], np.zeros(3)]),
                np.vstack([grains.omega_rad_per_s[keep], np.zeros(3)]),
                np.append(grains.radius_m[keep], R), np.append(grains.mass_kg[keep], mass),
-               np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+               np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True),
+               history)
     return st, centre
 
 
@@ -147,12 +154,14 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     rec = DragRecorder(sc, k, e, surface, t0, centre)
     done = 0  # steps of both phases
     if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
-        with np.load(checkpoint_path) as saved:
-            if str(saved["digest"]) != sc.digest():
-                raise ValueError(f"checkpoint {checkpoint_path} belongs to another scenario")
-            sim.restore(dict(saved))
-            rec.rows = [list(r) for r in saved["rows"]]
-            done = int(saved["done"])
+        saved = load_checkpoint(checkpoint_path)
+        if str(saved["digest"]) != sc.digest():
+            raise CorruptFile(checkpoint_path, "belongs to another scenario (digest "
+                              f"{saved['digest']}, this one {sc.digest()}); resume with that "
+                              "scenario or delete the file")
+        sim.restore(saved)
+        rec.rows = [list(r) for r in saved["rows"]]
+        done = int(saved["done"])
     motion_set = False
     last_save = time.perf_counter()
     while done < n_settle + n_motion:
@@ -234,11 +243,42 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     }
 
 
+def _arrays_sha256(arrays: dict) -> str:
+    """SHA-256 of named arrays: names, dtypes, shapes and bytes, in name order."""
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
 def save_checkpoint(path, sim, rec, done, sc):
+    """The run so far, written atomically, with the SHA-256 of its arrays inside."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
+    arrays = dict(**sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
+        len(rec.rows), len(COLUMNS)), done=np.array(done), digest=np.array(sc.digest()))
     with open(tmp, "wb") as fh:
-        np.savez(fh, **sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
-            len(rec.rows), len(COLUMNS)), done=done, digest=sc.digest())
+        np.savez(fh, **arrays, checksum=np.array(_arrays_sha256(arrays)))
     os.replace(tmp, path)
+
+
+_RESTART = "delete it to start the run afresh, or put back a good copy"
+
+
+def load_checkpoint(path) -> dict:
+    """A checkpoint's arrays, checked against the checksum inside; a truncated or damaged
+    file raises :class:`CorruptFile` naming it and what to do (never a traceback of the
+    zip reader)."""
+    try:
+        with np.load(path) as f:
+            saved = {k: f[k] for k in f.files}
+    except Exception as e:
+        raise CorruptFile(path, f"unreadable checkpoint ({type(e).__name__}); {_RESTART}") \
+            from None
+    want = str(saved.pop("checksum", ""))
+    if not want or _arrays_sha256(saved) != want:
+        raise CorruptFile(path, f"checkpoint fails its checksum; {_RESTART}")
+    return saved

@@ -304,8 +304,10 @@ class Scenario(_Frozen):
 
     # ---------------------------------------------------------- identity
     def bed_digest(self) -> str:
-        """Digest of everything that determines the poured bed (not the intruder)."""
+        """Digest of everything that determines the poured bed (not the intruder), the
+        engine's physics version included."""
         from graindrag import __version__
+        from graindrag.kernels import PHYSICS_VERSION
 
         ps = self.pour_scenario()  # a bed poured with another material shares its digest
         # defaults left out (here and in ``digest``): a field added later with a default
@@ -313,7 +315,7 @@ class Scenario(_Frozen):
         key = dict(grains=ps.grains.model_dump(exclude_defaults=True),
                    bed=ps.bed.model_dump(exclude_defaults=True),
                    numerics=ps.numerics.model_dump(exclude={"damping"}, exclude_defaults=True),
-                   version=__version__)
+                   version=__version__, physics=PHYSICS_VERSION)
         if self.bed.import_file is not None:  # the file's content, not its name
             key["import_sha256"] = hashlib.sha256(Path(self.bed.import_file).read_bytes()
                                                   ).hexdigest()

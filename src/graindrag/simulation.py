@@ -31,7 +31,7 @@ from graindrag.integrators import INTEGRATORS, check_time_step, contact_modes
 from graindrag.kernels import forces as KF
 from graindrag.kernels import neighbors as KN
 from graindrag.materials import ContactTable, Material
-from graindrag.state import Box, State
+from graindrag.state import Box, ContactHistory, State
 
 
 class Simulation:
@@ -190,7 +190,31 @@ class Simulation:
         self.integrator = INTEGRATORS[integrator]()
         self.integrator.attach(self)
         self._rebuild()
+        if state.history is not None:
+            self._seed_history(state.history)
         self._compute_forces(update=False)
+
+    def _seed_history(self, h: ContactHistory):
+        """Give the listed pairs and floor contacts the springs of ``h`` (by id; a pair
+        listed as (b, a) gets -xi of (a, b)); springs of pairs not listed are dropped."""
+        n = self.n
+        rows, cols = self._listed_pairs()
+        if h.pair_ids.shape[0] and rows.size:
+            key = h.pair_ids[:, 0] * n + h.pair_ids[:, 1]
+            order = np.argsort(key)
+            ks = key[order]
+            a, b = self.ids[rows], self.ids[cols]
+            for sign, k in ((1.0, a * n + b), (-1.0, b * n + a)):
+                at = np.minimum(np.searchsorted(ks, k), ks.size - 1)
+                hit = ks[at] == k
+                self.hist[hit] = sign * h.pair_xi_m[order[at[hit]]]
+        if self.box.floor and h.floor_ids.size and self.floor_idx.size:
+            order = np.argsort(h.floor_ids)
+            ks = h.floor_ids[order]
+            fid = self.ids[self.floor_idx]
+            at = np.minimum(np.searchsorted(ks, fid), ks.size - 1)
+            hit = ks[at] == fid
+            self.floor_hist[hit] = h.floor_xi_m[order[at[hit]]]
 
     # ------------------------------------------------------------------ checks
     def _check_time_step(self, integrator: str) -> dict:
@@ -602,10 +626,21 @@ class Simulation:
 
     @property
     def state(self) -> State:
-        """A copy of the current state, in particle-id order."""
+        """A copy of the current state, in particle-id order, with its contact history
+        (a Simulation built from it continues with the same tangential springs)."""
         return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
                      self._by_id(self.radius), self._by_id(self.mass), self._by_id(self.species),
-                     self._by_id(self.driven))
+                     self._by_id(self.driven), self.contact_history())
+
+    def contact_history(self) -> ContactHistory:
+        """The non-zero tangential springs of the grain pairs and floor contacts, by id
+        (copies; a measurement)."""
+        rows, cols = self._listed_pairs()
+        nz = np.any(self.hist != 0.0, axis=1)
+        fz = np.any(self.floor_hist != 0.0, axis=1)
+        return ContactHistory(np.stack([self.ids[rows[nz]], self.ids[cols[nz]]], axis=1),
+                              self.hist[nz].copy(), self.ids[self.floor_idx[fz]],
+                              self.floor_hist[fz].copy())
 
     def _touching(self, i, j):
         """Which of the index pairs (i, j) overlap (minimum image)."""

@@ -30,6 +30,52 @@ def _as(arr, shape, dtype, name):
 
 
 @dataclass
+class ContactHistory:
+    """The tangential springs of a packing, by particle id (thesis Eqn 3.3's xi).
+
+    ``pair_ids[p] = (a, b)`` with ``pair_xi_m[p]`` the accumulated tangential
+    displacement of a relative to b at their contact (m; the pair (b, a) has
+    ``-pair_xi_m[p]``); ``floor_ids[q]`` with ``floor_xi_m[q]`` that of a grain on the
+    floor.  Only non-zero springs are listed.  A settled bed carries its frictional
+    support in them: a bed rebuilt without them resettles from zeroed springs.
+    """
+
+    pair_ids: np.ndarray
+    pair_xi_m: np.ndarray
+    floor_ids: np.ndarray
+    floor_xi_m: np.ndarray
+
+    def __post_init__(self):
+        p = len(np.asarray(self.pair_ids).reshape(-1, 2))
+        q = len(np.asarray(self.floor_ids).reshape(-1))
+        self.pair_ids = _as(np.asarray(self.pair_ids).reshape(-1, 2), (p, 2), np.int64,
+                            "history.pair_ids")
+        self.pair_xi_m = _as(self.pair_xi_m, (p, 3), np.float64, "history.pair_xi_m")
+        self.floor_ids = _as(np.asarray(self.floor_ids).reshape(-1), (q,), np.int64,
+                             "history.floor_ids")
+        self.floor_xi_m = _as(self.floor_xi_m, (q, 3), np.float64, "history.floor_xi_m")
+
+    @classmethod
+    def empty(cls) -> "ContactHistory":
+        return cls(np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros(0, np.int64),
+                   np.zeros((0, 3)))
+
+    def renumbered(self, new_id_of_old: np.ndarray) -> "ContactHistory":
+        """The springs after a renumbering (``new_id_of_old[i] < 0``: particle removed,
+        its springs dropped)."""
+        new = np.asarray(new_id_of_old, np.int64)
+        a, b = new[self.pair_ids[:, 0]], new[self.pair_ids[:, 1]]
+        keep = (a >= 0) & (b >= 0)
+        f = new[self.floor_ids]
+        return ContactHistory(np.stack([a[keep], b[keep]], axis=1), self.pair_xi_m[keep],
+                              f[f >= 0], self.floor_xi_m[f >= 0])
+
+    def arrays(self) -> dict:
+        return dict(pair_ids=self.pair_ids, pair_xi_m=self.pair_xi_m,
+                    floor_ids=self.floor_ids, floor_xi_m=self.floor_xi_m)
+
+
+@dataclass
 class State:
     """Positions, velocities and properties of N spheres (SI units, y up).
 
@@ -46,6 +92,7 @@ class State:
     mass_kg: np.ndarray
     species: np.ndarray
     driven: np.ndarray = field(default=None)
+    history: ContactHistory | None = field(default=None)
 
     def __post_init__(self):
         n = len(np.asarray(self.radius_m))
@@ -72,6 +119,13 @@ class State:
         if n and self.species.min() < 0:
             i = int(np.argmin(self.species))
             raise ConfigError(f"species[{i}]", int(self.species[i]), "must be >= 0")
+        if self.history is not None:
+            h = self.history
+            for name, ids in (("history.pair_ids", h.pair_ids), ("history.floor_ids",
+                                                                h.floor_ids)):
+                if ids.size and (ids.min() < 0 or ids.max() >= n):
+                    raise ConfigError(name, int(ids.max() if ids.max() >= n else ids.min()),
+                                      f"must be particle ids in [0, {n})")
 
     @property
     def n(self) -> int:
@@ -83,7 +137,8 @@ class State:
 
     def copy(self) -> "State":
         return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
-                     self.radius_m, self.mass_kg, self.species, self.driven)
+                     self.radius_m, self.mass_kg, self.species, self.driven,
+                     None if self.history is None else ContactHistory(**self.history.arrays()))
 
     @classmethod
     def spheres(cls, position_m, radius_m, materials: list[Material], species=0,

@@ -1,0 +1,127 @@
+"""Beds carry their contact histories; damaged beds and checkpoints are caught in one line."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import graindrag as gd
+from conftest import D, cache_at, poured_bed
+from graindrag import bed as B
+from graindrag import experiment
+from graindrag.errors import CorruptFile
+from test_experiments import small
+
+
+def test_a_bed_rebuilt_from_its_state_continues_with_its_tangential_springs():
+    """A settled bed continued in place and the same bed rebuilt from ``sim.state`` (which
+    carries the springs) agree to round-off after 2000 steps; rebuilt without the
+    springs, the bed sags as friction is remobilised (1e-4 d against 1e-12 d)."""
+    sim = poured_bed(n_layers=6, width_d=8, steps=20000)
+    st = sim.state
+    assert st.history is not None and len(st.history.pair_ids) > 2 * sim.n
+    bare = st.copy()
+    bare.history = None
+    m = gd.thesis_grain()
+    with_h = gd.Simulation(st, sim.box, [m], sim.dt)
+    without = gd.Simulation(bare, sim.box, [m], sim.dt)
+    for s in (sim, with_h, without):
+        s.run(2000)
+    err_with = np.abs(with_h.position_m - sim.position_m).max() / D
+    err_without = np.abs(without.position_m - sim.position_m).max() / D
+    assert err_with < 1e-9
+    assert err_without > 1e-6
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    with cache_at(tmp_path_factory.mktemp("cache")) as path:
+        yield path
+
+
+def test_run_from_the_cached_bed_equals_the_run_from_the_bed_in_memory(cache):
+    sc = small()
+    res_poured = experiment.run(sc)          # pours: the bed in memory
+    assert res_poured.bed_report["cached"] is False
+    res_cached = experiment.run(sc)          # the same bed read back from the cache
+    assert res_cached.bed_report["cached"] is True
+    st, _ = B.bed(sc)
+    assert len(st.history.pair_ids) > st.n and len(st.history.floor_ids) > 0
+    for name in ("drag_N", "x_m", "contacts"):
+        np.testing.assert_array_equal(res_cached.dataset[name].values,
+                                      res_poured.dataset[name].values)
+
+
+def _cached_files(sc):
+    key = sc.bed_digest()
+    root = B.cache_dir() / "beds"
+    return root / f"{key}.npz", root / f"{key}.json"
+
+
+@pytest.mark.parametrize("damage", ["truncated", "one byte changed", "json cut"])
+def test_a_damaged_cached_bed_is_reported_in_one_line_and_poured_again(cache, capfd, damage):
+    sc = small()
+    B.bed(sc)
+    npz, meta = _cached_files(sc)
+    good = npz.read_bytes()
+    if damage == "truncated":
+        npz.write_bytes(good[: len(good) // 2])
+    elif damage == "one byte changed":
+        bad = bytearray(good)
+        bad[len(bad) // 2] ^= 0xFF
+        npz.write_bytes(bytes(bad))
+    else:
+        meta.write_text(meta.read_text()[:40])
+    capfd.readouterr()
+    st, rep = B.bed(sc)
+    err = capfd.readouterr().err.strip().splitlines()
+    assert rep["cached"] is False
+    assert len(err) == 1 and "pouring the bed again" in err[0], err
+    assert str(npz if damage != "json cut" else meta) in err[0]
+    assert "Traceback" not in "\n".join(err)
+    st2, rep2 = B.bed(sc)            # the re-poured bed is cached again, and good
+    assert rep2["cached"] is True
+    np.testing.assert_array_equal(st2.position_m, st.position_m)
+
+
+def test_the_cli_re_pours_a_damaged_bed_without_a_traceback(cache, tmp_path):
+    sc = small()
+    B.bed(sc)
+    npz, _ = _cached_files(sc)
+    npz.write_bytes(npz.read_bytes()[:1000])    # a partial copy, as a new user might make
+    scen = tmp_path / "s.toml"
+    scen.write_text(sc.to_toml())
+    env = dict(os.environ, GRAINDRAG_CACHE=str(cache))
+    out = subprocess.run([sys.executable, "-m", "graindrag.cli", "bed", str(scen)], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+    assert "pouring the bed again" in out.stderr
+    assert "grains" in out.stdout
+
+
+def test_a_damaged_checkpoint_is_refused_with_what_to_do(cache, tmp_path):
+    sc = small(output={"checkpoint_every_s": 1e-9, "record_every_steps": 20})
+    ckpt = tmp_path / "run.ckpt.npz"
+    experiment.run(sc, checkpoint_path=ckpt)
+    assert ckpt.exists()
+    saved = experiment.load_checkpoint(ckpt)      # a good one loads
+    assert int(saved["done"]) > 0
+    good = ckpt.read_bytes()
+    for bad in (good[: len(good) // 3], good[:-200] + bytes(200)):
+        ckpt.write_bytes(bad)
+        with pytest.raises(CorruptFile) as e:
+            experiment.run(sc, checkpoint_path=ckpt, resume=True)
+        msg = str(e.value)
+        assert "\n" not in msg and str(ckpt) in msg and "delete it" in msg
+
+
+def test_the_bed_digest_changes_with_the_physics_version(monkeypatch):
+    import graindrag.kernels as K
+
+    sc = small()
+    before = sc.bed_digest()
+    monkeypatch.setattr(K, "PHYSICS_VERSION", K.PHYSICS_VERSION + "-other")
+    assert sc.bed_digest() != before

@@ -91,6 +91,27 @@ def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
     sign = -1 if motion["kind"] == "vertical" else 1
     x = ds[axis].values
     assert np.allclose(sign * (x - x[0]), s - s[0], atol=1e-12)
+    # time alignment: the displacement recorded at time t is the motion's s(t) itself
+    # (not s(t +- dt): a one-step shift is 5e-7 m here), from the start point
+    np.testing.assert_allclose(ds["displacement_m"].values, s, rtol=0, atol=1e-12)
+    assert np.all(np.diff(t) > 0) and t[0] == pytest.approx(sc.output.record_every_steps
+                                                            * sc.numerics.dt_s, rel=1e-9)
+    # the recorded force is the sum of the grains' contact forces on the intruder,
+    # re-evaluated independently from the final state (Simulation.contact_forces, in
+    # the field frame): they differ only by the dashpot's O(dt) velocity lag
+    on = ds["contact_with_intruder"].values.astype(bool)
+    assert on.sum() == ds["contacts"].values[-1]
+    f_frame = ds["contact_force_N"].values[on]
+    fn = ds["contact_normal"].values[on]
+    rel = ds["contact_position_m"].values[on]
+    # orient each contact's force as the force on the intruder: its normal points
+    # from j to i, and the contact point lies on the intruder's side opposite i's
+    # centre when the intruder is j
+    on_intruder = np.where(np.einsum("ij,ij->i", rel, fn)[:, None] < 0, f_frame, -f_frame)
+    f_last = np.array([ds[c].values[-1] for c in ("fx_N", "fy_N", "fz_N")])
+    assert np.linalg.norm(on_intruder.sum(axis=0) - f_last) < 0.05 * np.linalg.norm(f_last)
+    drag = -f_last @ (np.array([0, -1.0, 0]) if motion["kind"] == "vertical" else [1.0, 0, 0])
+    assert ds["drag_N"].values[-1] == pytest.approx(drag, rel=1e-12)
     vel = ds["vy_m_per_s" if motion["kind"] == "vertical" else "vx_m_per_s"].values
     assert np.allclose(sign * vel, v, atol=1e-12)
     assert ds["displacement_m"].values[-1] >= sc.motion.travel_m - 1e-9

@@ -16,13 +16,13 @@ def listed_pairs(sim):
     return {(min(p, q), max(p, q)) for p, q in zip(a.tolist(), b.tolist())}
 
 
-def random_state(rng, n, box, with_intruder):
+def random_state(rng, n, box, with_intruder, intruder_radius=2.5 * D):
     pos = np.column_stack([rng.uniform(0, box.length_x_m, n), rng.uniform(0, 6 * D, n),
                            rng.uniform(0, box.length_z_m, n)])
     radius = np.full(n, R)
     driven = np.zeros(n, bool)
     if with_intruder:
-        radius[0], driven[0] = 2.5 * D, True
+        radius[0], driven[0] = intruder_radius, True
         pos[0] = [0.3 * D, 3 * D, box.length_z_m - 0.2 * D]  # straddles both periodic edges
     return gd.State.spheres(pos, radius, [gd.thesis_grain()], driven=driven)
 
@@ -30,12 +30,23 @@ def random_state(rng, n, box, with_intruder):
 @pytest.mark.parametrize("with_intruder", [False, True])
 @pytest.mark.parametrize("width_d", [3, 7])  # 3 d: fewer than 3 cells across
 def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
+    """Grains alone: the narrow direction is z; with a large body (not binned, it scans
+    the cells it overlaps) the narrow one is x, and at 3 d the body is 1.6 d across (a
+    5 d body needs a box of 6.2 d), so that both the narrow grid and the large body's
+    scan over a grid of 2 cells, each cell met from both sides, are exercised."""
     rng = np.random.default_rng(width_d)
-    box = gd.Box(length_x_m=max(width_d, 7) * D, length_z_m=width_d * D * (2 if with_intruder else 1)
-                 if not with_intruder else 7 * D)
-    st = random_state(rng, 300, box, with_intruder)
+    if with_intruder:
+        box = gd.Box(length_x_m=width_d * D, length_z_m=7 * D)
+        st = random_state(rng, 300 * width_d // 7, box, True,
+                          2.5 * D if width_d >= 7 else 0.8 * D)
+    else:
+        box = gd.Box(length_x_m=7 * D, length_z_m=width_d * D)
+        st = random_state(rng, 300, box, False)
     sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
-                        max_overlap_fraction=1.0)
+                        max_overlap_fraction=1.0, large_radius_factor=1.5)
+    _, cx, _, cz, ncx, _, ncz = sim._grid()
+    assert (ncx if with_intruder else ncz) == (2 if width_d == 3 else 6)
+    assert sim.large[sim._index_of()[0]] == with_intruder
     x = sim.position_m
     ref = set(KN.brute_force_pairs(x, st.radius_m, box.length_x_m, box.length_z_m, sim.skin))
     assert len(ref) > 100

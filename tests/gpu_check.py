@@ -5,9 +5,13 @@ tests/test_gpu_backend.py, or on a real GPU by bench/gpu_check.sh).
     python tests/gpu_check.py single N_GRAINS STEPS   -> the same for precision="single",
                                                          and head-on collisions
     python tests/gpu_check.py units                   -> device scans and reductions
+    python tests/gpu_check.py slow STEPS              -> a free grain at 1e-4 m/s at
+                                                         x = 0.19 m, both precisions
+    python tests/gpu_check.py crossing STEPS          -> a driven body across x = L:
+                                                         list builds, unwrapped position
     python tests/gpu_check.py ci N_GRAINS STEPS STEPS_SINGLE
-                                                      -> all three and the blow-up, one
-                                                         JSON object (the tests' form)
+                                                      -> all of these and the blow-up,
+                                                         one JSON object (the tests' form)
 """
 
 import json
@@ -46,6 +50,25 @@ def system(n_target, seed=0):
     return st, box, [grain, grain]
 
 
+# the engine's arrays by what they scale with (tests/test_gpu_backend.py checks the bytes
+# per grain against the layout); everything else is the cells' counts and a few scalars
+PER_GRAIN = ("x", "x_ref", "v", "omega", "f", "tau", "floor_hist", "floor_force", "image",
+             "radius", "mass", "inv_mass", "inv_inertia", "worst", "partner", "species",
+             "ncontact", "large", "row_ptr", "spare_row_ptr", "row_len", "cell", "cell_atoms",
+             "ylo", "yhi")
+LISTS = ("nbr", "hist", "spare_nbr", "spare_hist")
+
+
+def memory(sim):
+    from graindrag.gpu import kernels as G
+
+    per_grain = sum(sim.dev[k].nbytes for k in PER_GRAIN)
+    lists = sum(sim.dev[k].nbytes for k in LISTS)
+    return dict(per_grain=per_grain / sim.n, lists=lists, list_entries=sim.pairs_listed,
+                other=sim.device_bytes() - per_grain - lists, scan_chunk=G.SCAN_CHUNK,
+                itemsize=np.dtype(sim.real).itemsize, n=sim.n)
+
+
 def main(n_target, steps, precision="double", scalar_bodies=None):
     """CPU engine against CUDA engine; ``scalar_bodies=0`` sends the intruder's prescribed
     motion through the many-bodies path (one host-to-device copy) instead."""
@@ -79,7 +102,13 @@ def main(n_target, steps, precision="double", scalar_bodies=None):
         intruder_contacts=[a.contacts_of(st.n - 1), b.contacts_of(st.n - 1)],
         floor_load_diff=float(np.abs(a.floor_force_N - b.floor_force_N).max()),
         moved_over_d=float(np.abs(a.unwrapped_position_m - st.position_m)[:-1].max() / 1.2e-3),
-        device_bytes_per_particle=b.device_bytes() / st.n)
+        device_bytes_per_particle=b.device_bytes() / st.n, memory=memory(b),
+        # scales for the round-off estimates of tests/test_gpu_backend.py
+        dt=a.dt, skin=a.skin, fscale=float(fscale), intruder_speed=0.3,
+        v0_max=float(np.abs(st.velocity_m_per_s[:-1]).max()),
+        kn=float(a.table.kn.max()), kt=float(a.table.kt.max()),
+        # eta_n = 2 zeta sqrt(k_n m_eff), m_eff at most a grain's mass (one large body)
+        eta_max=float(2 * a.table.zeta.max() * np.sqrt(a.table.kn.max() * st.mass_kg[:-1].max())))
     # the recorder's per-sample readers: one body's rows and the co-moving counts
     k = st.n - 1
     pa, pb = a.particle(k), b.particle(k)
@@ -153,6 +182,67 @@ def single(n_target, steps):
     return out
 
 
+def slow_grain(steps, dt=1e-5, speed=1e-4, at_x=0.19):
+    """One free grain (no contact, no gravity) at x = 0.19 m, near a thesis bed's far end,
+    drifting at 1e-4 m/s along x for ``steps`` steps: its displacement in each precision
+    and v t.  dt v = 1e-9 m is below float32's resolution there (1.5e-8 m): a float32
+    position would not move."""
+    d = 1.2e-3
+    g = gd.thesis_grain()
+    box = gd.Box(length_x_m=0.2, length_z_m=5 * d)
+    st = gd.State.spheres(np.array([[at_x, 0.07, 2.5 * d]]), d / 2, [g],
+                          velocity_m_per_s=np.array([[speed, 0.0, 0.0]]))
+    out = {"steps": steps, "dt": dt, "speed": speed, "x": at_x, "vt": speed * steps * dt}
+    for precision in ("double", "single"):
+        sim = CudaSimulation(st, box, [g], dt, gravity_m_per_s2=(0.0, 0.0, 0.0),
+                             precision=precision)
+        sim.run(steps)
+        out[f"moved_{precision}"] = float(sim.unwrapped_position_m[0, 0] - at_x)
+    return out
+
+
+def crossing(steps, precision="double", speed=1.0, dt=1e-5):
+    """A driven intruder of 3 d_p moving at ``speed`` along x across the periodic
+    boundary x = L (starting 0.3 mm before it), four grains at rest out of its reach, no
+    gravity: only the intruder's motion calls for list builds.  The builds counted (the
+    constructor's included), its unwrapped position against the prescribed one, and the
+    same for the CPU engine."""
+    d = 1.2e-3
+    g = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * d, length_z_m=8 * d)
+    big = 1.5 * d
+    x0 = np.array([8 * d - 0.3e-3, 5 * d, 2 * d])
+    grains = np.array([[1 * d, d, 6 * d], [3 * d, d, 6 * d], [5 * d, d, 6 * d], [7 * d, d, 6 * d]])
+    m = g.density_kg_per_m3 * 4 / 3 * np.pi * big**3
+    n = len(grains)
+    st = gd.State(np.vstack([grains, x0]), np.vstack([np.zeros((n, 3)), [speed, 0, 0]]),
+                  np.zeros((n + 1, 3)), np.append(np.full(n, d / 2), big),
+                  np.append(np.full(n, g.density_kg_per_m3 * np.pi / 6 * d**3), m),
+                  np.zeros(n + 1, np.int64), np.append(np.zeros(n, bool), True))
+    out = {"steps": steps, "dt": dt, "speed": speed, "length_x_m": box.length_x_m}
+    for name, cls in (("cpu", gd.Simulation),
+                      ("cuda", lambda *a, **k: CudaSimulation(*a, precision=precision, **k))):
+        sim = cls(st, box, [g], dt, skin_m=0.1 * d, gravity_m_per_s2=(0.0, 0.0, 0.0))
+        last = {}
+
+        def motion(t, last=last):
+            last["x"] = x0 + np.array([speed * t, 0.0, 0.0])
+            return last["x"][None], np.array([[speed, 0.0, 0.0]])
+
+        sim.prescribe([n], motion)
+        sim.run(steps)
+        out[f"builds_{name}"] = sim.n_builds
+        out[f"skin_{name}"] = sim.skin
+        out[f"unwrapped_diff_{name}"] = float(np.abs(sim.unwrapped_position_m[n]
+                                                     - last["x"]).max())
+        out[f"particle_diff_{name}"] = float(np.abs(sim.particle(n)["position_m"]
+                                                    - last["x"]).max())
+        out[f"wrapped_x_{name}"] = float(sim.position_m[n, 0])
+        out[f"prescribed_x_{name}"] = float(last["x"][0])
+        out[f"grains_moved_{name}"] = float(np.abs(sim.unwrapped_position_m[:n] - grains).max())
+    return out
+
+
 def units():
     """The device scan against numpy's cumsum (sizes over one, two and three levels of
     chunks, over one block of threads and more, and none), the y-range reduction."""
@@ -187,10 +277,16 @@ if __name__ == "__main__":
         res = single(int(sys.argv[2]), int(sys.argv[3]))
     elif mode == "units":
         res = units()
+    elif mode == "slow":
+        res = slow_grain(int(sys.argv[2]))
+    elif mode == "crossing":
+        res = crossing(int(sys.argv[2]), *sys.argv[3:4])
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
-                   blowup=blowup(), copied_motion=main(n, 30, scalar_bodies=0))
+                   blowup=blowup(), copied_motion=main(n, 30, scalar_bodies=0),
+                   slow_grain=slow_grain(200), crossing=crossing(120),
+                   crossing_single=crossing(120, "single"))
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

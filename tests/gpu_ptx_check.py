@@ -1,7 +1,10 @@
 """Compile every CUDA kernel of graindrag.gpu.kernels to PTX for the H100 (sm_90) with
 numba-cuda's real compiler: no GPU needed (NVVM comes from the nvidia-cuda-nvcc wheel), and
 not the simulator.  Both precisions; for each, one JSON line: per kernel, the PTX's length
-or the compiler's error, and in the force kernel the count of f32/f64 arithmetic and loads.
+or the compiler's error, in the force kernel the count of f32/f64 arithmetic and loads, and
+in the drift the width of the position stores.  The arguments are typed as
+CudaSimulation._upload makes them: positions (x, and x_ref) float64 in both precisions,
+velocities, spins, forces, torques and histories in the precision's type.
 
     python tests/gpu_ptx_check.py        (run by tests/test_gpu_backend.py)
 """
@@ -30,31 +33,32 @@ def sig_of(*args):
 n = 10
 ok = True
 for real in (np.float64, np.float32):
-    X = a(n, 3, dt=real)
+    X = a(n, 3, dt=real)   # v, omega, f, tau, histories, floor forces
+    P = a(n, 3)            # positions: float64 in both precisions
     I32 = a(n, 3, dt=np.int32)
     f1 = a(n); i64 = a(n, dt=np.int64); i32 = a(n, dt=np.int32); i8 = a(n, dt=np.int8)
     tables = a(7, 3, 3)
-    grid = (X, f1, i8, i64, i64, i64, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, 1.0, 1.0, 0.1, 0.5)
+    grid = (P, f1, i8, i64, i64, i64, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, 1.0, 1.0, 0.1, 0.5)
     cases = {
         "k_scan_chunks": (i64, 5, 4, i64, i64),
         "k_scan_add": (i64, 5, 4, i64),
         "k_fill": (i64, 0),
-        "k_yrange_chunks": (X, 4, f1, f1),
-        "k_wrap": (X, I32, 1.0, 1.0),
-        "k_cell_count": (X, i8, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, i64, i64),
+        "k_yrange_chunks": (P, 4, f1, f1),
+        "k_wrap": (P, I32, 1.0, 1.0),
+        "k_cell_count": (P, i8, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, i64, i64),
         "k_cell_fill": (i64, i64, i64, i64),
         "k_count_rows": grid + (i64, i32),
         "k_fill_rows": grid + (i64, i32, X, i64, i32, X),
-        "k_moved_too_far": (X, X, 0.1, i32),
-        "k_forces": (X, X, X, f1, f1, i32, f1, i64, i32, X, tables, 1.0, 1.0, 1, True, False,
+        "k_moved_too_far": (P, P, 0.1, i32),
+        "k_forces": (P, X, X, f1, f1, i32, f1, i64, i32, X, tables, 1.0, 1.0, 1, True, False,
                      1e-5, True, 0.0, -9.81, 0.0, X, X, X, X, i32, f1, i64),
-        "k_kick_drift": (X, X, X, X, X, f1, f1, 1e-5),
+        "k_kick_drift": (P, X, X, X, X, f1, f1, 1e-5),
         "k_kick": (X, X, X, X, f1, f1, 1e-5),
-        "k_set_body": (X, X, I32, 3, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0),
-        "k_set_rows": (X, X, I32, i64, a(2, 6)),
-        "k_nonfinite": (X, X, i64),
+        "k_set_body": (P, X, I32, 3, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 1.0, 1.0),
+        "k_set_rows": (P, X, I32, i64, a(2, 6), 1.0, 1.0),
+        "k_nonfinite": (P, X, i64),
         "k_count_faster": (X, 1.0, 0.0, 0.0, f1, -1, i64),
-        "k_body_rows": (X, X, X, X, I32, 3, f1),
+        "k_body_rows": (P, X, X, X, I32, 3, f1),
     }
     names = [k for k in dir(G) if k.startswith("k_")]
     missing = set(names) - set(cases)
@@ -74,5 +78,9 @@ for real in (np.float64, np.float32):
                              ptx)
             out["forces_arith"] = dict(Counter(ops))
             out["forces_loads"] = {t: ptx.count(f"ld.global.{t}") for t in ("f32", "f64")}
+        if name == "k_kick_drift" and isinstance(out["kernels"][name], int):
+            # x += dt v: the stores are the three position components (the kicks store v
+            # and omega in the precision's type)
+            out["drift_stores"] = {t: ptx.count(f"st.global.{t}") for t in ("f32", "f64")}
     print(json.dumps(out))
 sys.exit(0 if ok else 1)

@@ -1,6 +1,8 @@
 """The CUDA engine (issue 6), run under Numba's CUDA simulator where there is no GPU:
 the same forces and trajectories as the CPU engine to round-off, through neighbour-list
-rebuilds, with a driven intruder (a "large" body) ploughing through grains."""
+rebuilds, with a driven intruder (a "large" body) ploughing through grains; single
+precision's error; a slow grain far from the origin and a driven body across x = L
+(issue 12)."""
 
 import json
 import os
@@ -8,11 +10,26 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from graindrag.errors import ConfigError
 
 HERE = Path(__file__).parent
+
+# Two kinds of bound below.  Derived ones are written as expressions of the run's scales:
+EPS32 = 2.0**-24  # float32: a stored value is off by at most this fraction of it
+EPS64 = 2.0**-53  # float64: the same for double
+# Regression bounds are not derived: the CPU engine (a half list with spills) and the
+# CUDA engine (a full row per thread) sum each particle's forces in a different order,
+# and 119 colliding grains amplify that round-off over 300 steps by a factor no simple
+# estimate gives.  They are the values measured under the simulator on 2026-12-16 (in
+# brackets), with a margin of about 100: a physics error (a lost history, a wrong cast,
+# a missed pair) is 1e-6 or more.
+REGRESSION_DX_OVER_D = 1e-11       # positions / d_p              [1.1e-13]
+REGRESSION_DF_OVER_FMAX = 1e-10    # forces / the largest force   [1.4e-12; pairs 1.4e-12;
+#                                    the intruder's 3.6e-14; the per-sample rows 1.3e-13]
+REGRESSION_FLOOR_N = 1e-12         # floor force, N               [5.7e-15]
 
 
 def simulated(*args, timeout=900):
@@ -34,14 +51,23 @@ def comparison(checks):
     return checks["double"]
 
 
+def fewest_builds(c, steps):
+    """Builds the driven intruder alone forces: one at the start, then one whenever it has
+    moved more than skin / 2 (at most skin / 2 + v dt between two builds)."""
+    v, dt = c["intruder_speed"], c["dt"]
+    return 1 + int(v * steps * dt / (0.5 * c["skin"] + v * dt))
+
+
 def test_cuda_engine_equals_cpu_engine_to_round_off_through_rebuilds(comparison):
     c = comparison
     assert c["steps"] == 300
-    assert c["builds_cuda"] >= 10 and c["builds_cpu"] >= 10  # many rebuilds on the way
-    assert c["moved_over_d"] > 0.1                           # grains really moved
+    # many rebuilds on the way (measured 28)
+    assert c["builds_cuda"] == c["builds_cpu"] >= fewest_builds(c, 300) == 15
+    # grains really moved (measured 0.70 d; precondition, not a bound)
+    assert c["moved_over_d"] > 0.1
     assert c["contacts_cpu"] > 0 and c["contacts_cpu"] == c["contacts_cuda"]
-    assert c["max_dx_over_d"] < 1e-11
-    assert c["max_df_over_fmax"] < 1e-10
+    assert c["max_dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["max_df_over_fmax"] < REGRESSION_DF_OVER_FMAX
     assert c["intruder_contacts"][0] == c["intruder_contacts"][1] > 0
 
 
@@ -50,18 +76,21 @@ def test_cuda_engine_force_on_the_intruder_and_per_contact_forces(comparison):
     fa, fb = c["intruder_force_cpu"], c["intruder_force_cuda"]
     scale = max(abs(v) for v in fa)
     assert scale > 0
-    assert max(abs(a - b) for a, b in zip(fa, fb)) < 1e-10 * scale
-    assert c["pairs_equal"] and c["n_pairs"] > 0 and 0 <= c["max_pair_force_diff"] < 1e-10
-    assert c["floor_load_diff"] < 1e-12
+    assert max(abs(a - b) for a, b in zip(fa, fb)) < REGRESSION_DF_OVER_FMAX * scale
+    assert c["pairs_equal"] and c["n_pairs"] > 0
+    assert 0 <= c["max_pair_force_diff"] < REGRESSION_DF_OVER_FMAX
+    assert c["floor_load_diff"] < REGRESSION_FLOOR_N
 
 
 def test_cuda_engine_prescribed_motion_of_many_bodies_path(checks):
     """Above SCALAR_BODIES bodies a motion goes to the device as one array: same run."""
-    c = checks["copied_motion"]
-    assert c["max_dx_over_d"] < 1e-11 and c["max_df_over_fmax"] < 1e-10
+    c = checks["copied_motion"]  # measured 3.6e-16 d, 9.7e-14, 0 (30 steps)
+    assert c["max_dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["max_df_over_fmax"] < REGRESSION_DF_OVER_FMAX
     fa, fb = c["intruder_force_cpu"], c["intruder_force_cuda"]
-    assert max(abs(a - b) for a, b in zip(fa, fb)) <= 1e-10 * max(abs(v) for v in fa)
-    assert c["builds_cuda"] == c["builds_cpu"] >= 2
+    assert max(abs(a - b) for a, b in zip(fa, fb)) <= (REGRESSION_DF_OVER_FMAX
+                                                        * max(abs(v) for v in fa))
+    assert c["builds_cuda"] == c["builds_cpu"] >= fewest_builds(c, 30) == 2
 
 
 def test_cuda_engine_checkpoint_restores_bit_for_bit(comparison):
@@ -83,42 +112,115 @@ def test_device_scans_and_reductions_equal_numpy(checks):
 def test_cuda_engine_per_sample_readers_equal_the_cpu_engine(comparison):
     """The recorder's reads (one body's rows, co-moving counts) come from the device alone."""
     c = comparison
-    assert c["particle_rows_diff"] < 1e-10
+    assert c["particle_rows_diff"] < REGRESSION_DF_OVER_FMAX
     assert c["comoving_cpu"] == c["comoving_cuda"] and c["comoving_cpu"][0] > 0
 
 
-def test_cuda_engine_device_memory_per_particle(comparison):
-    """What a bed costs on the device (both neighbour lists counted): the figure behind
-    the 'how large a bed fits' line in bench/README.md."""
-    assert 100 < comparison["device_bytes_per_particle"] < 2000
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_cuda_engine_device_memory_per_particle(checks, precision):
+    """What a bed costs on the device: the figures behind the 'how large a bed fits' lines
+    in README.md and bench/README.md.  Per grain, with s the bytes of a float in the
+    precision (8, 4): positions and the list's reference positions in float64 (2 x 24),
+    v, omega, f, tau, the floor's history and force (6 x 3 s), the image (12), radius,
+    mass, 1/m, 1/I, worst overlap, its partner (6 x 8), species and contact count (2 x 4),
+    the large flag (1), five int64 index arrays (row offsets twice, row lengths, cells,
+    cell members: 40), and the y-range reduction's two doubles per SCAN_CHUNK grains:
+    157 + 18 s + 16 / SCAN_CHUNK bytes, 301 (double) and 229 (single) on a GPU.  Each
+    entry of a neighbour list costs 4 + 3 s bytes (index, history), 28 and 16."""
+    c = checks[precision]
+    m = c["memory"]
+    s = m["itemsize"]
+    assert s == {"double": 8, "single": 4}[precision]
+    layout = 157 + 18 * s + 16 / m["scan_chunk"]
+    # row offsets have n + 1 rows, the cells' members exclude the intruder, the reduction
+    # rounds up to whole chunks: a few bytes in all apart
+    assert abs(m["per_grain"] - layout) <= 24 / m["n"]
+    assert m["lists"] >= m["list_entries"] * (4 + 3 * s)  # the current list at least
 
 
 def test_single_precision_error_on_the_verification_cases(checks):
-    """precision="single" (float32 state, forces and histories) against the CPU engine in
-    double: the bounds are the measured errors (docs/verification.md) with a margin of
-    about 3; a lost history or a wrong cast fails them by orders of magnitude."""
+    """precision="single" (float64 positions; float32 velocities, spins, forces and
+    histories) against the CPU engine in double.  Bounds derived from float32's rounding:
+    each step stores v twice (the two kicks) and f once, each off by at most EPS32 of
+    its value; the errors are taken to add up linearly, times 2 for their propagation
+    through the contacts (an oscillator over its contact: no growth beyond O(1)).  A lost
+    history or a wrong cast fails them by orders of magnitude; float32 positions (the
+    code before issue 12) failed the collision's by 300."""
     s = checks["single"]
-    assert s["builds_cuda"] >= 3 and s["contacts_cpu"] == s["contacts_cuda"] > 0
-    assert 0 < s["max_df_over_fmax"] < 2e-3
-    assert 0 < s["max_dx_over_d"] < 6e-5
-    assert s["max_pair_force_diff"] < 2e-3
+    steps, dt = s["steps"], s["dt"]
+    assert s["builds_cuda"] == s["builds_cpu"] >= fewest_builds(s, steps) == 6
+    assert s["contacts_cpu"] == s["contacts_cuda"] > 0
+    # no grain is faster than its start or than a rebound off the 0.3 m/s intruder
+    vmax = max(s["v0_max"], 2 * s["intruder_speed"])
+    dv = 2 * (2 * steps + 2) * EPS32 * vmax               # 1.7e-5 m/s  [measured 2.2e-6]
+    dx = steps * dt * dv                                    # 2.1e-8 m    [5.4e-7 d_p]
+    # a pair's force: springs on twice the position error (normal overlap, tangential
+    # displacement), dashpot on twice the velocity error, and the float32 store
+    df = (s["kn"] + s["kt"]) * 2 * dx + s["eta_max"] * 2 * dv + EPS32 * s["fscale"]
+    assert 0 < s["max_dv"] < dv
+    assert 0 < s["max_dx_over_d"] < dx / 1.2e-3
+    assert 0 < s["max_df_over_fmax"] < df / s["fscale"]      # 5.1e-3     [1.1e-5]
+    assert s["max_pair_force_diff"] < df / s["fscale"]       #            [1.1e-5]
     fa, fb = s["intruder_force_cpu"], s["intruder_force_cuda"]
-    assert max(abs(a - b) for a, b in zip(fa, fb)) < 2e-3 * max(abs(v) for v in fa)
-    # head-on collisions at a thesis bed's coordinates (x = 0.18 m): float32 positions
-    # resolve the overlap to ~1e-8 m of ~1e-5 m (measured: restitution 0.65 %, contact
-    # time 0.15 % off; against the floor, at y ~ r, 3e-5 and 1e-5)
-    for name, bound_e, bound_t in (("pair", 0.02, 5e-3), ("floor", 1e-4, 1e-4)):
+    assert max(abs(a - b) for a, b in zip(fa, fb)) < df      # 6.3e-5 N   [1.7e-8 N]
+    # head-on collisions at a thesis bed's coordinates (x = 0.18 m, v = 0.1 m/s, dt = 4e-6
+    # s); the approach from a gap of 0.01 d_p and the departure take less than the contact
+    # time t_c itself, so the run has at most 2 t_c / dt steps; e = v_out / v_in reads two
+    # velocities made of (1 + e) v_in of impulse.  Measured: restitution -2.3e-7, contact
+    # time +7.6e-9 (float32 positions: +0.65 %, -0.15 %); against the floor, at y ~ r,
+    # +5.6e-8 and +8.8e-9.
+    for name in ("pair", "floor"):
         e64, e32 = s[f"{name}_restitution"]
         t64, t32 = s[f"{name}_contact_time"]
         assert 0.6 < e64 < 0.8
-        assert abs(e32 / e64 - 1) < bound_e and abs(t32 / t64 - 1) < bound_t
+        n = 2 * t64 / 4e-6
+        bound = 2 * (2 * n + 2) * EPS32 * (1 + e64) / e64   # 3.5e-5 (pair), 4.9e-5 (floor)
+        assert abs(e32 / e64 - 1) < bound and abs(t32 / t64 - 1) < bound
     assert s["restore_dx"] == 0.0
+
+
+def test_single_precision_keeps_a_slow_grain_moving_far_from_the_origin(checks):
+    """Issue 12: a grain at x = 0.19 m (a thesis bed's far end) moving at 1e-4 m/s, slower
+    than the settle speed and the intruder at Fr = 0.01.  Its drift per step, dt v = 1e-9
+    m, is below float32's half spacing there (7.5e-9 m), so a float32 position never
+    moves (the code before: 0 instead of 2e-7 m); positions are float64 in both
+    precisions, and single moves as double does."""
+    c = checks["slow_grain"]
+    assert c["speed"] * c["dt"] < 0.5 * float(np.spacing(np.float32(c["x"])))  # the case
+    steps, x, vt = c["steps"], c["x"], c["vt"]
+    rounding = steps * EPS64 * x  # each step's x + dt v rounded to double: 4.2e-15 m
+    assert abs(c["moved_double"] - vt) <= rounding                        # [1.1e-16 m]
+    # single's v is float32(1e-4): off by EPS32 of v t at most
+    assert abs(c["moved_single"] - c["moved_double"]) <= vt * EPS32 + 2 * rounding  # [5.6e-15]
+    assert abs(c["moved_single"] - vt) <= vt * EPS32 + rounding
+
+
+@pytest.mark.parametrize("run", ["crossing", "crossing_single"])
+def test_driven_body_across_the_periodic_boundary_rebuilds_as_its_skin_implies(checks, run):
+    """Issue 12: a driven intruder moving at 1 m/s across x = L, nothing else moving.  The
+    list is built once at the start and again whenever the body has moved skin / 2 since
+    the last build; 2 more allowed (round-off at the trigger, a wrap at the crossing).
+    Writing its position unwrapped (image 0) against the wrapped reference rebuilt every
+    step after the crossing (93 builds in 120 steps instead of 19).  Its unwrapped
+    position is the prescribed one, to the wrap's two roundings."""
+    c = checks[run]
+    travelled = c["speed"] * c["steps"] * c["dt"]
+    assert c["prescribed_x_cuda"] > c["length_x_m"] > c["prescribed_x_cuda"] - travelled
+    for engine in ("cuda", "cpu"):
+        half_skin = 0.5 * c[f"skin_{engine}"]
+        most = 1 + travelled / half_skin + 2                       # 23
+        fewest = 1 + int(travelled / (half_skin + c["speed"] * c["dt"]))  # 18
+        assert fewest <= c[f"builds_{engine}"] <= most, (engine, c)  # [cuda 19, cpu 21]
+        assert c[f"grains_moved_{engine}"] == 0.0  # only the intruder calls for builds
+        exact = 4 * EPS64 * c[f"prescribed_x_{engine}"]  # x = p - i L, then x + i L
+        assert c[f"unwrapped_diff_{engine}"] <= exact
+        assert c[f"particle_diff_{engine}"] <= exact
 
 
 def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
     """numba-cuda's own compiler (NVVM, no GPU and no simulator) builds PTX for sm_90 of
     every kernel, double and single; in single precision the force kernel loads float32
-    and computes in double, as documented."""
+    and computes in double, and positions stay float64, as documented."""
     p = subprocess.run([sys.executable, str(HERE / "gpu_ptx_check.py")], capture_output=True,
                        text=True, timeout=600, env={k: v for k, v in os.environ.items()
                                                     if k != "NUMBA_ENABLE_CUDASIM"})
@@ -133,6 +235,10 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
     assert double["forces_arith"].get("f32", 0) == 0 and double["forces_loads"]["f32"] == 0
     assert single["forces_loads"]["f32"] > 0
     assert single["forces_arith"]["f64"] > 10 * single["forces_arith"].get("f32", 0)
+    # the drift stores x (3 components) in float64 in both precisions, and the kick's
+    # v and omega (6) in the precision's type (issue 12: float32 x lost dt v < 7.5e-9 m)
+    assert double["drift_stores"] == {"f32": 0, "f64": 9}
+    assert single["drift_stores"] == {"f32": 6, "f64": 3}
     assert p.returncode == 0
 
 
@@ -162,7 +268,7 @@ def test_single_precision_is_a_cuda_option_and_named_when_wrong():
     from graindrag.gpu.simulation import CudaSimulation
     from graindrag.scenario import preset
 
-    with pytest.raises(Exception, match="numerics.precision = 'single'"):  # pydantic wraps it
+    with pytest.raises(Exception, match=r"numerics\.precision.*'single'"):  # pydantic wraps it
         preset("tiny").with_changes(numerics={"precision": "single"})
     assert preset("tiny").with_changes(
         numerics={"device": "cuda", "precision": "single"}).numerics.precision == "single"

@@ -23,9 +23,9 @@ its particle.
 Nothing in a step waits on the host but one 4-byte read (has any particle moved
 half the skin?); a rebuild reads the y range (one value per block) and the list's
 length.  Array arguments are typed by their dtype: the same kernels serve double
-precision and the ``single`` option (float32 state, forces and histories; each
-pair's arithmetic is still carried in double, by Numba's promotion of float32 with
-float64 operands).
+precision and the ``single`` option (positions in float64, the rest of the state,
+forces and histories in float32; each pair's arithmetic is still carried in double,
+by Numba's promotion of float32 with float64 operands).
 """
 
 from __future__ import annotations
@@ -405,33 +405,37 @@ def k_kick(v, omega, f, tau, inv_mass, inv_inertia, dt):
         kick_i(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
 
 
+@cuda.jit(device=True)
+def _set_prescribed(x, v, image, i, px, py, pz, vx, vy, vz, lx, lz):
+    """Body i at the prescribed (unwrapped) position in the frame of the last list build:
+    x = p - image L with the image count that build gave (as the CPU engine's
+    ``_apply_motions``), so the body moves continuously, like a free particle, from the
+    build's wrapped reference position, and only a rebuild wraps it (written unwrapped
+    with image 0, every step after a crossing of x = L was a rebuild).  Its velocity."""
+    x[i, 0] = px - image[i, 0] * lx
+    x[i, 1] = py
+    x[i, 2] = pz - image[i, 2] * lz
+    v[i, 0] = vx
+    v[i, 1] = vy
+    v[i, 2] = vz
+
+
 @cuda.jit
-def k_set_body(x, v, image, i, px, py, pz, vx, vy, vz):
-    """One prescribed body: position (unwrapped, image reset) and velocity, as scalar
+def k_set_body(x, v, image, i, px, py, pz, vx, vy, vz, lx, lz):
+    """One prescribed body: position (in the last build's frame) and velocity, as scalar
     arguments (no host-to-device copy, no synchronisation)."""
     if cuda.grid(1) == 0:
-        x[i, 0] = px
-        x[i, 1] = py
-        x[i, 2] = pz
-        v[i, 0] = vx
-        v[i, 1] = vy
-        v[i, 2] = vz
-        image[i, 0] = 0
-        image[i, 1] = 0
-        image[i, 2] = 0
+        _set_prescribed(x, v, image, i, px, py, pz, vx, vy, vz, lx, lz)
 
 
 @cuda.jit
-def k_set_rows(x, v, image, idx, posvel):
+def k_set_rows(x, v, image, idx, posvel, lx, lz):
     """Many prescribed bodies: posvel[q] = (position, velocity) of body idx[q]."""
     q = cuda.grid(1)
     if q >= idx.shape[0]:
         return
-    i = idx[q]
-    for d in range(3):
-        x[i, d] = posvel[q, d]
-        v[i, d] = posvel[q, 3 + d]
-        image[i, d] = 0
+    _set_prescribed(x, v, image, idx[q], posvel[q, 0], posvel[q, 1], posvel[q, 2],
+                    posvel[q, 3], posvel[q, 4], posvel[q, 5], lx, lz)
 
 
 @cuda.jit

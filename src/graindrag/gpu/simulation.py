@@ -6,8 +6,8 @@ diagnostics; only the primitive operations run on the device (``gpu.kernels``):
 the neighbour list, the forces (contacts, floor, gravity) and velocity Verlet.
 Readers copy from the device when called; the drag recorder's per-sample reads
 (one body's rows, its contact count, the co-moving counts) copy a few numbers, not
-the arrays.  Double precision by default; ``precision="single"`` stores the state,
-forces and histories in float32.
+the arrays.  Double precision by default; ``precision="single"`` stores velocities,
+spins, forces and histories in float32 and keeps positions in float64.
 
 Without a GPU it runs under Numba's CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``),
 which the tests use at tiny sizes.
@@ -62,11 +62,14 @@ PRECISIONS = {"double": np.float64, "single": np.float32}
 class CudaSimulation(Simulation):
     """A Simulation whose arrays live on a CUDA device; same API, velocity Verlet only.
 
-    ``precision``: ``"double"`` (default) or ``"single"``: positions, velocities, spins,
-    forces, torques and tangential histories stored in float32 (a third less device
-    memory, less memory traffic); particle properties and tables stay double, and each pair's
-    arithmetic is carried in double.  Its error on the verification cases is measured
-    in tests/test_gpu_backend.py and docs/verification.md.
+    ``precision``: ``"double"`` (default) or ``"single"``: velocities, spins, forces,
+    torques and tangential histories stored in float32 (a third less device memory on a
+    settled bed, counting both neighbour lists: about 540 against 840 bytes per grain;
+    less memory traffic).  Positions (and the list's reference positions) stay float64
+    in both: at x ~ 0.19 m float32 resolves 1.5e-8 m, and a drift dt v below that, any
+    |v| < 7.5e-4 m/s at dt = 1e-5 s, would be lost.  Particle properties and tables stay
+    double, and each pair's arithmetic is carried in double.  Its error on the
+    verification cases is measured in tests/test_gpu_backend.py and docs/verification.md.
     """
 
     _DEVICE_ARRAYS = ("x", "v", "omega", "image", "f", "tau")
@@ -109,7 +112,7 @@ class CudaSimulation(Simulation):
             return cuda.to_device(np.ascontiguousarray(a if dtype is None else a.astype(dtype)))
 
         self.dev = dict(
-            x=put(self.x, real), v=put(self.v, real), omega=put(self.omega, real),
+            x=put(self.x, np.float64), v=put(self.v, real), omega=put(self.omega, real),
             image=put(self.image), f=put(self.f, real), tau=put(self.tau, real),
             radius=put(self.radius), mass=put(self.mass), species=put(self.species),
             inv_mass=put(self.inv_mass), inv_inertia=put(self.inv_inertia),
@@ -128,7 +131,7 @@ class CudaSimulation(Simulation):
             count=put(np.zeros(1, np.int64)), cursor=put(np.zeros(1, np.int64)),
             cell_start=put(np.zeros(2, np.int64)),
             ylo=put(np.zeros(G.chunks(n))), yhi=put(np.zeros(G.chunks(n))),
-            x_ref=put(self.x, real), flag=put(np.zeros(1, np.int32)),
+            x_ref=put(self.x, np.float64), flag=put(np.zeros(1, np.int32)),
             bad=put(np.zeros(1, np.int64)), no_nbr=put(np.zeros(1, np.int32)),
             body=put(np.zeros(15)))
         self._flag_host = np.zeros(1, np.int32)
@@ -136,7 +139,9 @@ class CudaSimulation(Simulation):
 
     def device_bytes(self) -> int:
         """Bytes of device memory the engine's arrays hold (the neighbour list twice: the
-        current one and the one the next rebuild fills)."""
+        current one and the one the next rebuild fills).  Per grain 301 bytes in double,
+        229 in single (positions and reference positions stay float64), plus 28 (16) per
+        entry of each list and its quarter of headroom; the cells' counts on top."""
         return int(sum(a.nbytes for a in self.dev.values())) if self.dev else 0
 
     def _pull(self):
@@ -155,6 +160,9 @@ class CudaSimulation(Simulation):
         from graindrag.gpu import kernels as G
 
         d = self.dev
+        # positions in the frame of the last build (x = p - image L, the image that build
+        # gave): an unwrapped one past x = L would be a rebuild every step
+        lx, lz = self.box.length_x_m, self.box.length_z_m
         for q, (ids, motion) in enumerate(self.motions):
             pos, vel = motion(t)
             pos = np.asarray(pos, np.float64).reshape(-1, 3)
@@ -162,7 +170,8 @@ class CudaSimulation(Simulation):
             if len(ids) <= self.SCALAR_BODIES:  # index = id: the device never re-sorts
                 for b, i in enumerate(ids):
                     G.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
-                                       pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2])
+                                       pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2],
+                                       lx, lz)
             else:
                 if q not in self._motion_idx:
                     self._motion_idx[q] = self._cuda.to_device(
@@ -170,7 +179,7 @@ class CudaSimulation(Simulation):
                 idx = self._motion_idx[q]
                 posvel = self._cuda.to_device(np.ascontiguousarray(np.hstack([pos, vel])))
                 G.k_set_rows[G.blocks(len(ids)), G.THREADS](d["x"], d["v"], d["image"], idx,
-                                                             posvel)
+                                                             posvel, lx, lz)
         self._host_stale = True
 
     def _neighbours_due(self) -> bool:
@@ -314,6 +323,41 @@ class CudaSimulation(Simulation):
         self._pair_slots = np.flatnonzero(keep)
         return rows[keep], nbr[keep]
 
+    def _seed_history(self, h):
+        """The springs of ``h`` into the device's full list (row i of the pair (i, j) holds
+        xi, row j holds -xi) and its per-particle floor history (index = id here: the
+        device never re-sorts)."""
+        row_ptr, nbr, _ = self._host_list()
+        n, nnz = self.n, self.pairs_listed
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(row_ptr))
+        cols = nbr.astype(np.int64)
+        hist = np.zeros((nnz, 3))
+        if h.pair_ids.shape[0] and nnz:
+            key = h.pair_ids[:, 0] * n + h.pair_ids[:, 1]
+            order = np.argsort(key)
+            ks = key[order]
+            for sign, k in ((1.0, rows * n + cols), (-1.0, cols * n + rows)):
+                at = np.minimum(np.searchsorted(ks, k), ks.size - 1)
+                hit = ks[at] == k
+                hist[hit] = sign * h.pair_xi_m[order[at[hit]]]
+            self.dev["hist"][:nnz].copy_to_device(np.ascontiguousarray(hist, self.real))
+        if self.box.floor and h.floor_ids.size:
+            fh = np.zeros((n, 3))
+            fh[h.floor_ids] = h.floor_xi_m
+            self.dev["floor_hist"].copy_to_device(np.ascontiguousarray(fh, self.real))
+
+    def contact_history(self):
+        from graindrag.state import ContactHistory
+
+        row_ptr, nbr, hist = self._host_list()
+        rows = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(row_ptr))
+        cols = nbr.astype(np.int64)
+        keep = (rows < cols) & np.any(hist != 0.0, axis=1)
+        fh = self.dev["floor_hist"].copy_to_host().astype(np.float64)
+        fz = np.flatnonzero(np.any(fh != 0.0, axis=1))
+        return ContactHistory(np.stack([rows[keep], cols[keep]], axis=1),
+                              hist[keep].astype(np.float64), fz, fh[fz])
+
     def contact_forces(self):
         self._pull()
         _, _, hist_full = self._host_list()
@@ -355,14 +399,15 @@ class CudaSimulation(Simulation):
         for name in ("x", "v", "omega", "image", "f", "tau"):
             setattr(self, name, np.array(saved[f"sim_{name}"]))
             a = getattr(self, name)
-            d[name] = cuda.to_device(a if name == "image" else a.astype(self.real))
+            d[name] = cuda.to_device(a if name == "image" else
+                                     a.astype(np.float64 if name == "x" else self.real))
         d["floor_hist"] = cuda.to_device(np.array(saved["sim_floor_hist"], self.real))
         d["row_ptr"] = cuda.to_device(np.array(saved["sim_row_ptr"], np.int64))
         nbr = np.array(saved["sim_nbr"], np.int32)
         hist = np.array(saved["sim_hist"], self.real).reshape(-1, 3)
         d["nbr"] = cuda.to_device(np.concatenate([nbr, np.zeros(1, np.int32)]))
         d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
-        d["x_ref"] = cuda.to_device(np.array(saved["sim_x_ref"], self.real))
+        d["x_ref"] = cuda.to_device(np.array(saved["sim_x_ref"], np.float64))
         sc = saved["sim_scalars"]
         self.step_count, self.time_s = int(sc[0]), float(sc[1])
         self.n_builds, self.pairs_listed = int(sc[2]), int(sc[3])

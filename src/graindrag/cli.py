@@ -1,19 +1,95 @@
-"""Command line: ``graindrag demo | run | study | report | bed | info | bench``."""
+"""Command line: ``graindrag demo | run | study | report | bed | info | bench``.
+
+Bad input ends with exit code 2 and one line per problem on stderr
+(``section.field: what is wrong (got VALUE)``), never a traceback.  On a cold Numba
+cache the commands that compute first compile the kernels on a tiny simulation and
+say so (``compiling kernels (first run only) ... done in 74 s``); progress goes to a
+terminal as bars and to a log (any other output) as a line every 15 s.
+"""
 
 from __future__ import annotations
 
+import sys
+import threading
 import time
 from pathlib import Path
 from typing import List, Optional
 
 import typer
+from typer.core import TyperCommand, TyperGroup
 
-app = typer.Typer(add_completion=False, help="graindrag: DEM simulations of granular drag.")
+
+def _echo_config_error(exc, header: str = "error") -> None:
+    """A ConfigError on stderr: one line per problem."""
+    lines = getattr(exc, "lines", None) or [str(exc)]
+    if len(lines) == 1:
+        typer.echo(f"{header}: {lines[0]}", err=True)
+    else:
+        typer.echo(f"{header}:", err=True)
+        for line in lines:
+            typer.echo(f"  {line}", err=True)
+
+
+class _Commands(TyperGroup):
+    """The app's group: a ConfigError from any command is printed as its lines (exit 2),
+    not as a traceback."""
+
+    def invoke(self, ctx):
+        from graindrag.errors import ConfigError
+
+        try:
+            return super().invoke(ctx)
+        except ConfigError as exc:
+            _echo_config_error(exc)
+            raise typer.Exit(2)
+
+
+class _SpreadCommand(TyperCommand):
+    """A command whose list options (``spread``) also take several values after one flag,
+    ``--sizes 150000 500000``, or comma-separated, ``--sizes 150000,500000``, besides
+    the repeated ``--sizes 150000 --sizes 500000`` of Typer.  Only for commands without
+    positional arguments (the values after the flag are all taken)."""
+
+    spread = ("--sizes",)
+
+    def parse_args(self, ctx, args):
+        return super().parse_args(ctx, _spread_values(list(args), self.spread))
+
+
+def _spread_values(args: list, names) -> list:
+    """``--name a b,c`` -> ``--name a --name b --name c`` (up to the next option)."""
+    out, i = [], 0
+    while i < len(args):
+        arg = args[i]
+        if arg == "--":
+            out += args[i:]
+            break
+        name, eq, first = arg.partition("=")
+        if name not in names:
+            out.append(arg)
+            i += 1
+            continue
+        values = [first] if eq else []
+        i += 1
+        while i < len(args) and not args[i].startswith("-"):
+            values.append(args[i])
+            i += 1
+        values = [v for chunk in values for v in chunk.split(",") if v.strip()]
+        if not values:
+            out.append(arg)  # the parser says what is missing
+        for v in values:
+            out += [name, v.strip()]
+    return out
+
+
+app = typer.Typer(add_completion=False, cls=_Commands,
+                  help="graindrag: DEM simulations of granular drag.")
 
 
 def _load(scenario: str):
-    """The scenario of a preset name or a TOML file; bad input ends with one clear message."""
-    import pydantic
+    """The scenario of a preset name or a TOML file; bad input ends with one line per
+    problem on stderr and exit code 2."""
+    import tomllib
 
     from graindrag.errors import ConfigError
     from graindrag.scenario import PRESETS, Scenario, preset
@@ -22,9 +98,16 @@ def _load(scenario: str):
         if scenario in PRESETS:
             return preset(scenario)
         return Scenario.load(scenario)
-    except (pydantic.ValidationError, ConfigError, OSError, ValueError) as exc:
+    except ConfigError as exc:
+        _echo_config_error(exc, f"error in scenario {scenario}")
+    except tomllib.TOMLDecodeError as exc:
+        typer.echo(f"error in scenario {scenario}: not valid TOML: {exc}", err=True)
+    except FileNotFoundError:
+        typer.echo(f"error: scenario {scenario}: no such file, and not a preset "
+                   f"({', '.join(PRESETS)})", err=True)
+    except (OSError, ValueError) as exc:
         typer.echo(f"error in scenario {scenario}: {exc}", err=True)
-        raise typer.Exit(2)
+    raise typer.Exit(2)
 
 
 def _with_device(sc, device):
@@ -37,10 +120,157 @@ def _with_device(sc, device):
 
 
 def _bars():
+    """Progress bars on a terminal; elsewhere (a log, a pipe) lines every 15 s."""
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    if not Console().is_terminal:
+        return _ProgressLines()
     return Progress(TextColumn("{task.description}"), BarColumn(),
                     TextColumn("{task.fields[info]}"), TimeRemainingColumn())
+
+
+class _ProgressLines:
+    """The part of rich's Progress the commands use, written as plain lines (flushed):
+    each task's first update, then at most one line per task every ``every_s``, and
+    each task's last state at the end."""
+
+    def __init__(self, every_s: float = 15.0):
+        self.every_s = every_s
+        self.tasks = {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        for task in self.tasks.values():
+            if task["dirty"]:
+                self._print(task)
+        return False
+
+    def add_task(self, description, total=None, info="", **_):
+        key = len(self.tasks)
+        self.tasks[key] = dict(description=description, total=total, completed=0, info=info,
+                               last=None, dirty=False)
+        return key
+
+    def update(self, key, advance=None, completed=None, info=None, **_):
+        task = self.tasks[key]
+        if advance is not None:
+            task["completed"] += advance
+        if completed is not None:
+            task["completed"] = completed
+        if info is not None:
+            task["info"] = info
+        task["dirty"] = True
+        if task["last"] is None or time.monotonic() - task["last"] >= self.every_s:
+            self._print(task)
+
+    def _print(self, task):
+        done = ""
+        if task["total"]:
+            done = f" {100 * task['completed'] / task['total']:3.0f} %"
+        typer.echo(f"{task['description']}:{done}  {task['info']}".rstrip())
+        task["last"], task["dirty"] = time.monotonic(), False
+
+
+class _CompileNotice:
+    """While Numba compiles (its ``numba:compile`` events), ``compiling kernels (first
+    run only) ...`` with the elapsed time every ``tick_s``, then ``done in N s``; silent
+    when every kernel comes from the cache.  Flushed: a log shows it as it happens."""
+
+    def __init__(self, tick_s: float = 10.0):
+        from numba.core import event
+
+        self.tick_s, self.t0, self._stop = tick_s, None, threading.Event()
+        notice = self
+
+        class Listener(event.Listener):
+            def on_start(self, ev):
+                if notice.t0 is None:
+                    notice.t0 = time.perf_counter()
+                    typer.echo("compiling kernels (first run only) ...", nl=False)
+                    threading.Thread(target=notice._tick, daemon=True).start()
+
+            def on_end(self, ev):
+                pass
+
+        self.listener = Listener()
+
+    def _tick(self):
+        while not self._stop.wait(self.tick_s):
+            typer.echo(f" {time.perf_counter() - self.t0:.0f} s ...", nl=False)
+
+    def __enter__(self):
+        from numba.core import event
+
+        event.register("numba:compile", self.listener)
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        from numba.core import event
+
+        event.unregister("numba:compile", self.listener)
+        self._stop.set()
+        if self.t0 is not None:
+            end = "failed" if kind is not None else "done"
+            typer.echo(f" {end} in {time.perf_counter() - self.t0:.0f} s")
+        return False
+
+
+def _warm_kernels(sc=None, run: bool = True):
+    """Compile the CPU engine's kernels (or load them from Numba's cache, one for every
+    command and process: ``__pycache__`` beside the kernels or ``$NUMBA_CACHE_DIR``) on
+    a tiny simulation of the scenario's materials and numerics, before the real work;
+    see :class:`_CompileNotice`.  ``run``: also what a drag run uses beyond a pour (a
+    driven intruder, its samples, the contact network).  Nothing for ``device = cuda``."""
+    if sc is not None and sc.numerics.device != "cpu":
+        return
+    with _CompileNotice():
+        _tiny_simulation(sc, run)
+
+
+def _tiny_simulation(sc=None, run: bool = True):
+    """Two grains (one on the floor) and, with ``run``, a driven intruder, moved through
+    a few neighbour-list builds: every kernel a pour or a run calls, called once."""
+    import numpy as np
+
+    import graindrag as gd
+    from graindrag import bed as B
+    from graindrag.scenario import preset
+
+    sc = sc or preset("tiny")
+    d, big = sc.grains.diameter_m, sc.intruder.diameter_m
+    lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
+    pos = [[0.25 * lx, 0.5 * d, 0.25 * lz], [0.25 * lx + 1.5 * d, 0.5 * d, 0.25 * lz]]
+    vel = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]  # crosses skin / 2 within a few steps
+    radius, species, driven = [0.5 * d] * 2, [0, 0], [False, False]
+    mats = [sc.grains.material()]
+    if run:
+        pos.append([0.5 * lx, 2 * d + 0.5 * big, 0.5 * lz])
+        vel.append([0.0, 0.0, 0.0])
+        radius.append(0.5 * big)
+        species.append(1)
+        driven.append(True)
+        mats.append(sc.intruder.material())
+    st = gd.State.spheres(np.array(pos), np.array(radius), mats, species=np.array(species),
+                          velocity_m_per_s=np.array(vel), driven=np.array(driven))
+    sim = B.make_simulation(sc, st, mats)
+    if run:
+        x0 = np.array(pos[-1])
+        sim.prescribe([2], lambda t: ((x0 + [0.1 * t, 0.0, 0.0])[None],
+                                      np.array([[0.1, 0.0, 0.0]])))
+    for _ in range(100):  # the first list is built in two passes, later ones in one
+        sim.run(20)
+        if sim.n_builds >= 3:
+            break
+    sim.check()
+    B.settled(sim, sc)
+    sim.diagnostics()
+    if run:
+        sim.count_moving_along([1.0, 0.0, 0.0], [0.01, 0.1], exclude_id=2)
+        sim.contacts_of(2)
+        sim.contact_forces()
 
 
 def _bed_progress(bar, task):
@@ -83,6 +313,7 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
     travel = travel_d * base.grains.diameter_m if travel_d else None
     typer.echo(f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
                f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/")
+    _warm_kernels(base)
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
         mk = lambda label: _run_progress(bar, label)()  # noqa: E731
@@ -116,6 +347,7 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         return
     stem = out / f"{sc.name}-{sc.digest()}"
     ckpt = stem.with_suffix(".ckpt.npz")
+    _warm_kernels(sc)
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
         res = experiment.run(sc, progress=_run_progress(bar, sc.name)(),
@@ -137,6 +369,7 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
     stem = out / f"{sc.name}-{sc.digest()}"
     work = Path(f"{stem}-lammps")
     typer.echo("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs)")
+    _warm_kernels(sc, run=False)  # graindrag pours the bed
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
         prep = LBk.prepare(sc, work, ranks, bed_progress=_bed_progress(bar, bed_task))
@@ -200,11 +433,13 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
         if device is not None:
             runs = plan.on_device(runs, device)
     except ConfigError as exc:
-        typer.echo(f"error: {exc}", err=True)
+        _echo_config_error(exc)
         raise typer.Exit(2)
     folder = out or Path("graindrag-studies") / f"{name}-{scale}"
     uniq = sweep.unique_runs(runs)
     typer.echo(f"study '{name}' at scale '{scale}': {len(uniq)} runs -> {folder}/")
+    if scheduler in ("local", "serial") and (device or "cpu") == "cpu":
+        _warm_kernels(run=backend == "graindrag")  # here, not in every worker at once
     t0 = time.perf_counter()
     with _bars() as bar:
         task = bar.add_task("runs", total=len(uniq), info="")
@@ -247,6 +482,7 @@ def bed(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
     from graindrag import bed as B
 
     sc = _load(scenario)
+    _warm_kernels(sc, run=False)  # (loaded from the cache in a second)
     with _bars() as bar:
         task = bar.add_task("bed (pour + settle)", total=None, info="")
         _, rep = B.bed(sc, progress=_bed_progress(bar, task))
@@ -275,6 +511,7 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     sc = _load(scenario)
     n = sc.n_grains_estimate()
     rep = sc.check_time_step()
+    _warm_kernels(run=False)  # the measured rate below is the step's, not the compiler's
     # measured: the 10 d_p tiny bed settles in ~0.6 s; deeper beds fall and settle longer
     pour_s = 0.6 * (sc.bed.height_m / (10 * sc.grains.diameter_m)) ** 0.5
     pour_steps = int(pour_s / sc.numerics.dt_s)
@@ -310,8 +547,10 @@ def _measured_rate() -> float:
     return sim.n * 300 / (time.perf_counter() - t)
 
 
-@app.command()
-def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], help="bed sizes (grains)"),
+@app.command(cls=_SpreadCommand)
+def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N ...]",
+                                          help="bed sizes (grains): --sizes 150000 500000, "
+                                          "150000,500000 or --sizes repeated"),
           out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
           particle_steps: float = typer.Option(5e7, help="timed particle-steps per run"),
           repeats: int = typer.Option(2, help="interleaved repetitions"),
@@ -320,6 +559,7 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], help="bed siz
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
     from graindrag.benchmark import main
 
+    _warm_kernels(run=False)  # the CPU engine's runs (child processes) load them
     main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
           str(particle_steps), "--repeats", str(repeats), "--device", device])
 

@@ -27,25 +27,63 @@ text says 0.1; set ``grains.friction = 0.1`` for that).
 
 from __future__ import annotations
 
+import contextvars
 import hashlib
 import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import ClassVar, Literal
 
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from graindrag.errors import ConfigError
+from graindrag.errors import ConfigError, ScenarioError
 from graindrag.integrators import check_time_step, contact_modes
 from graindrag.materials import Material
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
 
 
+# how deep in (nested) validation we are: only the outermost turns pydantic's error
+# into a ScenarioError (nested sections' errors reach it with their full location)
+_depth = contextvars.ContextVar("graindrag_validation_depth", default=0)
+
+
+def _validated(cls, validate):
+    token = _depth.set(_depth.get() + 1)
+    try:
+        return validate()
+    except ValidationError as exc:
+        if _depth.get() > 1 or isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError.from_validation_error(exc, cls, cls._section) from None
+    finally:
+        _depth.reset(token)
+
+
 class _Frozen(BaseModel):
+    """A section of a scenario; bad values raise :class:`ScenarioError` (one line each:
+    ``section.field: what is wrong (got VALUE)``)."""
+
     model_config = ConfigDict(frozen=True, extra="forbid")
+    _section: ClassVar[str] = ""  # where its fields sit in a scenario (for messages)
+
+    def __init__(self, /, **data):
+        _validated(type(self), lambda: super(_Frozen, self).__init__(**data))
+
+    @classmethod
+    def model_validate(cls, obj, **kwargs):
+        return _validated(cls, lambda: super(_Frozen, cls).model_validate(obj, **kwargs))
+
+    @classmethod
+    def model_validate_json(cls, json_data, **kwargs):
+        return _validated(cls, lambda: super(_Frozen, cls).model_validate_json(json_data,
+                                                                              **kwargs))
+
+    @classmethod
+    def model_validate_strings(cls, obj, **kwargs):
+        return _validated(cls, lambda: super(_Frozen, cls).model_validate_strings(obj, **kwargs))
 
 
 class MaterialSpec(_Frozen):
@@ -61,16 +99,19 @@ class MaterialSpec(_Frozen):
 
 
 class GrainSpec(MaterialSpec):
+    _section: ClassVar[str] = "grains"
     diameter_m: float = Field(1.2e-3, gt=0, allow_inf_nan=False)
 
 
 class IntruderSpec(MaterialSpec):
+    _section: ClassVar[str] = "intruder"
     diameter_m: float = Field(6.0e-3, gt=0, allow_inf_nan=False)
     depth_m: float = Field(12e-3, gt=0, allow_inf_nan=False,
                            description="depth of the intruder's centre below the free surface")
 
 
 class BedSpec(_Frozen):
+    _section: ClassVar[str] = "bed"
     length_x_m: float = Field(gt=0, allow_inf_nan=False)
     length_z_m: float = Field(gt=0, allow_inf_nan=False)
     height_m: float = Field(gt=0, allow_inf_nan=False, description="settled bed height aimed at")
@@ -99,6 +140,8 @@ class MotionSpec(_Frozen):
     downwards from its immersed position; ``table``: piecewise-linear v(t) along x.
     """
 
+    _section: ClassVar[str] = "motion"
+
     kind: Literal["steady", "accelerating", "vertical", "table"] = "steady"
     velocity_m_per_s: float = Field(0.1, ge=0, allow_inf_nan=False)
     initial_velocity_m_per_s: float = Field(0.0, ge=0, allow_inf_nan=False)
@@ -115,26 +158,27 @@ class MotionSpec(_Frozen):
     def _table(self):
         if self.kind == "table":
             if len(self.times_s) < 2 or len(self.times_s) != len(self.velocities_m_per_s):
-                raise ValueError(f"motion.times_s = {list(self.times_s)}: a table needs >= 2 "
-                                 "times and as many velocities_m_per_s")
+                raise ConfigError("motion.times_s", list(self.times_s), "a table needs >= 2 "
+                                  "times and as many velocities_m_per_s")
             if any(b <= a for a, b in zip(self.times_s, self.times_s[1:])):
-                raise ValueError(f"motion.times_s = {list(self.times_s)}: must increase")
+                raise ConfigError("motion.times_s", list(self.times_s), "must increase")
         if self.kind in ("steady", "vertical") and self.velocity_m_per_s <= 0:
-            raise ValueError(f"motion.velocity_m_per_s = {self.velocity_m_per_s}: must be > 0")
+            raise ConfigError("motion.velocity_m_per_s", self.velocity_m_per_s,
+                              f"must be > 0 for {self.kind} motion")
         if self.kind == "accelerating" and self.acceleration_m_per_s2 <= 0 \
                 and self.initial_velocity_m_per_s <= 0:
-            raise ValueError("motion.acceleration_m_per_s2 = 0 with initial_velocity_m_per_s = 0:"
-                             " the intruder would never move")
+            raise ConfigError("motion.acceleration_m_per_s2", self.acceleration_m_per_s2,
+                              "with initial_velocity_m_per_s = 0 the intruder would never move")
         if self.lead_in_m > 0:
             if self.kind != "accelerating":
-                raise ValueError(f"motion.lead_in_m = {self.lead_in_m}: only for accelerating "
-                                 "motion")
+                raise ConfigError("motion.lead_in_m", self.lead_in_m,
+                                  "only for accelerating motion")
             if self.initial_velocity_m_per_s <= 0:
-                raise ValueError(f"motion.lead_in_m = {self.lead_in_m} needs "
-                                 "initial_velocity_m_per_s > 0")
+                raise ConfigError("motion.lead_in_m", self.lead_in_m,
+                                  "needs initial_velocity_m_per_s > 0")
             if self.lead_in_m >= self.travel_m:
-                raise ValueError(f"motion.lead_in_m = {self.lead_in_m}: not less than "
-                                 f"travel_m = {self.travel_m}")
+                raise ConfigError("motion.lead_in_m", self.lead_in_m,
+                                  f"not less than travel_m = {self.travel_m}")
         return self
 
     def lead_in_s(self) -> float:
@@ -195,6 +239,7 @@ class MotionSpec(_Frozen):
 
 
 class NumericsSpec(_Frozen):
+    _section: ClassVar[str] = "numerics"
     dt_s: float = Field(1e-5, gt=0, allow_inf_nan=False)
     integrator: Literal["verlet", "ab4"] = "verlet"
     skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
@@ -213,6 +258,7 @@ class NumericsSpec(_Frozen):
 
 
 class OutputSpec(_Frozen):
+    _section: ClassVar[str] = "output"
     record_every_steps: int = Field(100, ge=1)
     snapshot_every_steps: int = Field(0, ge=0, description="0: no particle snapshots")
     checkpoint_every_s: float = Field(300.0, gt=0, description="wall-clock seconds")
@@ -229,32 +275,53 @@ class Scenario(_Frozen):
 
     @model_validator(mode="after")
     def _consistent(self):
+        problems = []  # every one is reported, one line each
+
+        def check(fn, dt_field="numerics.dt_s", note=""):
+            try:
+                fn()
+            except (ConfigError, ValidationError) as exc:
+                if not isinstance(exc, ConfigError):  # the pour scenario's own validation
+                    exc = ScenarioError.from_validation_error(exc, Scenario)
+                problems.extend((dt_field, v, r + note) if f == "numerics.dt_s" else (f, v, r)
+                                for f, v, r in exc.problems)
+
+        def refuse(field, value, reason):
+            problems.append((field, value, reason))
+
         d, big = self.grains.diameter_m, self.intruder.diameter_m
         b = self.bed
         for field, length in (("bed.length_x_m", b.length_x_m), ("bed.length_z_m", b.length_z_m)):
             if length < 5 * big:
-                raise ConfigError(field, length, f"narrower than 5 intruder diameters ({5 * big:g} m)")
+                refuse(field, length, f"narrower than 5 intruder diameters ({5 * big:g} m)")
         if self.intruder.depth_m < 0.5 * big:
-            raise ConfigError("intruder.depth_m", self.intruder.depth_m,
-                              f"the intruder (diameter {big:g} m) would stick out of the surface")
+            refuse("intruder.depth_m", self.intruder.depth_m,
+                   f"the intruder (diameter {big:g} m) would stick out of the surface")
         if self.intruder.depth_m + 0.5 * big > b.height_m - d:
-            raise ConfigError("intruder.depth_m", self.intruder.depth_m,
-                              f"the intruder does not fit under the free surface of a "
-                              f"{b.height_m:g} m bed (needs depth + D/2 <= height - d_p)")
+            refuse("intruder.depth_m", self.intruder.depth_m,
+                   f"the intruder does not fit under the free surface of a "
+                   f"{b.height_m:g} m bed (needs depth + D/2 <= height - d_p)")
         if b.height_m < 2 * d:
-            raise ConfigError("bed.height_m", b.height_m, "less than two grain diameters")
-        self.check_time_step()
+            refuse("bed.height_m", b.height_m, "less than two grain diameters")
+        check(self.check_time_step)
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
-            raise ConfigError("numerics.integrator", self.numerics.integrator,
-                              "the CUDA engine integrates with velocity Verlet only")
+            refuse("numerics.integrator", self.numerics.integrator,
+                   "the CUDA engine integrates with velocity Verlet only")
         if self.numerics.precision != "double" and self.numerics.device != "cuda":
-            raise ConfigError("numerics.precision", self.numerics.precision,
-                              "the CPU engine computes in double precision only; single "
-                              "precision is an option of numerics.device = 'cuda'")
+            refuse("numerics.precision", self.numerics.precision,
+                   "the CPU engine computes in double precision only; single "
+                   "precision is an option of numerics.device = 'cuda'")
         if self.bed.pour_material is not None or self.bed.pour_dt_s is not None:
-            self.pour_scenario().check_time_step()
+            if self.bed.pour_dt_s is not None:  # the pour's own time step
+                check(lambda: self.pour_scenario().check_time_step(), "bed.pour_dt_s")
+            else:
+                check(lambda: self.pour_scenario().check_time_step(),
+                      note=" while pouring with bed.pour_material")
         if self.bed.import_file is not None and not Path(self.bed.import_file).is_file():
-            raise ConfigError("bed.import_file", self.bed.import_file, "no such file")
+            refuse("bed.import_file", self.bed.import_file, "no such file")
+        if problems:
+            seen = set()  # each once (the pour scenario repeats the bed's), in order
+            raise ConfigError.of([p for p in problems if not (repr(p) in seen or seen.add(repr(p)))])
         return self
 
     def pour_scenario(self) -> "Scenario":

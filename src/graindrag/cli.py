@@ -9,7 +9,6 @@ terminal as bars and to a log (any other output) as a line every 15 s.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from pathlib import Path

@@ -248,9 +248,10 @@ class NumericsSpec(_Frozen):
         "(graindrag.gpu, velocity Verlet)")
     precision: Literal["double", "single"] = Field(
         "double", description="double (default, both engines); single: the CUDA engine "
-        "stores positions, velocities, forces and tangential histories in float32 (half "
-        "the memory; the error is measured in docs/verification.md: ~1 % on a grain-grain "
-        "collision at the far end of a thesis-size bed)")
+        "stores velocities, forces and tangential histories in float32 and positions in "
+        "float64 (about a third less memory; the error is measured in "
+        "docs/verification.md: 2e-7 on a grain-grain collision's restitution at the far "
+        "end of a thesis-size bed)")
     damping: Literal["per_pair", "lammps_gran"] = Field(
         "per_pair", description="per_pair: eta_n from each pair's m_eff and restitution; "
         "lammps_gran: one gamma_n = eta_n / m_eff of the grain-grain pair for all pairs, as "
@@ -320,8 +321,8 @@ class Scenario(_Frozen):
         if self.bed.import_file is not None and not Path(self.bed.import_file).is_file():
             refuse("bed.import_file", self.bed.import_file, "no such file")
         if problems:
-            seen = set()  # each once (the pour scenario repeats the bed's), in order
-            raise ConfigError.of([p for p in problems if not (repr(p) in seen or seen.add(repr(p)))])
+            once = {repr(p): p for p in problems}  # the pour scenario repeats the bed's
+            raise ConfigError.of(list(once.values()))
         return self
 
     def pour_scenario(self) -> "Scenario":

@@ -243,6 +243,50 @@ def crossing(steps, precision="double", speed=1.0, dt=1e-5):
     return out
 
 
+def history(steps=100, precision="double"):
+    """A bed settled on the CPU, rebuilt from its ``state`` (with its contact springs) by
+    the CUDA engine and by the CPU engine: the springs the CUDA engine reads back equal
+    the CPU engine's, and the two engines continue alike; without the springs the CUDA
+    run departs from the CPU one by the remobilised friction."""
+    d = 1.2e-3
+    grain = gd.thesis_grain()
+    box = gd.Box(length_x_m=6 * d, length_z_m=6 * d)
+    rng = np.random.default_rng(3)
+    pos = gd.cubic_lattice(box, d / 2, 1.01 * d, 4)
+    pos += rng.uniform(-0.03 * d, 0.03 * d, pos.shape)
+    cpu = gd.Simulation(gd.State.spheres(pos, d / 2, [grain]), box, [grain], 1e-5)
+    cpu.run(15000)
+    st = cpu.state
+    # the set-up force evaluation rescales the springs of sliding contacts to the
+    # Coulomb limit (as LAMMPS's setup does): compare with the CPU engine built alike
+    ref = gd.Simulation(st, box, [grain], 1e-5)
+    h = ref.contact_history()
+    gpu = CudaSimulation(st, box, [grain], 1e-5, precision=precision)
+    back = gpu.contact_history()
+
+    def springs(hh):
+        return {tuple(p): x for p, x in zip(hh.pair_ids.tolist(), hh.pair_xi_m)}
+
+    want, got = springs(h), springs(back)
+    # the CUDA list holds each pair as (i, j) with i < j: orient the CPU's the same way
+    want = {(min(a, b), max(a, b)): (x if a < b else -x) for (a, b), x in want.items()}
+    common = set(want) & set(got)
+    pair_err = max(float(np.abs(want[k] - got[k]).max()) for k in common) if common else 0.0
+    floor_err = float(np.abs(np.sort(back.floor_ids) - np.sort(h.floor_ids)).max()) \
+        if back.floor_ids.size == h.floor_ids.size else float("inf")
+    bare = st.copy()
+    bare.history = None
+    gpu_bare = CudaSimulation(bare, box, [grain], 1e-5, precision=precision)
+    for s in (gpu, ref, gpu_bare):
+        s.run(steps)
+    scale = float(np.abs(h.pair_xi_m).max())
+    return dict(pairs=len(want), pairs_back=len(got), pairs_common=len(common),
+                pair_err_over_max=pair_err / scale, floor_ids_err=floor_err,
+                floors=int(h.floor_ids.size),
+                dx_with=float(np.abs(gpu.position_m - ref.position_m).max() / d),
+                dx_without=float(np.abs(gpu_bare.position_m - ref.position_m).max() / d))
+
+
 def units():
     """The device scan against numpy's cumsum (sizes over one, two and three levels of
     chunks, over one block of threads and more, and none), the y-range reduction."""
@@ -281,12 +325,14 @@ if __name__ == "__main__":
         res = slow_grain(int(sys.argv[2]))
     elif mode == "crossing":
         res = crossing(int(sys.argv[2]), *sys.argv[3:4])
+    elif mode == "history":
+        res = history(int(sys.argv[2]))
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
                    blowup=blowup(), copied_motion=main(n, 30, scalar_bodies=0),
                    slow_grain=slow_grain(200), crossing=crossing(120),
-                   crossing_single=crossing(120, "single"))
+                   crossing_single=crossing(120, "single"), history=history())
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

@@ -277,3 +277,17 @@ def test_single_precision_is_a_cuda_option_and_named_when_wrong():
     with pytest.raises(ConfigError, match="precision.*'half'"):
         CudaSimulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
                        precision="half")
+
+
+def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
+    """Issue 12: a bed's ``state`` carries its tangential springs; the CUDA engine seeds
+    its full list (both directions) and floor history from them, reads back the CPU
+    engine's springs (to the round-off of the set-up evaluation's Coulomb rescale of
+    sliding contacts) and continues as the CPU engine does; without the springs it
+    departs by the remobilised friction (5e-5 d in 100 steps)."""
+    c = checks["history"]
+    assert c["pairs"] > 100 and c["pairs_back"] == c["pairs_common"] == c["pairs"]
+    assert c["floors"] > 10 and c["floor_ids_err"] == 0.0
+    assert c["pair_err_over_max"] < 1e3 * EPS64 * 100      # [4.8e-13]
+    assert c["dx_with"] < REGRESSION_DX_OVER_D             # [8e-15]
+    assert c["dx_without"] > 1e4 * REGRESSION_DX_OVER_D    # [5e-5]

@@ -72,3 +72,23 @@ def test_spread_values():
                                                     "--sizes", "3"]
     assert f(["--sizes"], ["--sizes"]) == ["--sizes"]
     assert f(["--out", "1", "2"], ["--sizes"]) == ["--out", "1", "2"]
+
+
+def test_the_kernel_cache_is_renewed_by_an_edit_of_any_kernel_source(tmp_path):
+    """Numba checks a cached kernel against its own file only; the pair loop inlines the
+    law of kernels/contact.py, so the cache directory is named after every kernel source:
+    an edit of contact.py alone must give a new directory (and so fresh machine code)."""
+    import shutil
+    from pathlib import Path
+
+    import graindrag
+    from graindrag._numba_cache import cache_dir
+
+    pkg = tmp_path / "graindrag"
+    shutil.copytree(Path(graindrag.__file__).parent, pkg,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    before = cache_dir(pkg)
+    assert before == cache_dir(pkg)          # stable
+    law = pkg / "kernels" / "contact.py"
+    law.write_text(law.read_text() + "\n# an edit of the law alone\n")
+    assert cache_dir(pkg) != before

@@ -1,0 +1,40 @@
+"""One Numba cache for every command, keyed by the kernels' sources.
+
+Numba checks a cached kernel against the time stamp of its own source file only
+(numba's known limitation for functions that call or inline functions of other
+modules): ``kernels/forces.py``'s pair loop inlines ``kernels/contact.py``'s law, so
+after an edit of the law alone the old machine code would be loaded from the cache.
+Here the cache directory is named after a SHA-256 of every kernel source
+(``kernels/*.py``, ``gpu/*.py``), so any change compiles afresh, and every command,
+test and Dask worker of one version shares one cache.  ``NUMBA_CACHE_DIR`` set by
+the user wins.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+
+def cache_dir(package: Path | None = None) -> Path:
+    """The cache directory of the kernels under ``package`` (default: this one)."""
+    here = Path(__file__).parent if package is None else Path(package)
+    h = hashlib.sha256()
+    for p in sorted(here.glob("kernels/*.py")) + sorted(here.glob("gpu/*.py")):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return root / "graindrag-numba" / h.hexdigest()[:16]
+
+
+def configure() -> None:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    path = str(cache_dir())
+    os.environ["NUMBA_CACHE_DIR"] = path  # for processes started from this one
+    if "numba" in sys.modules:  # imported before graindrag: set its config as well
+        from numba.core import config
+
+        config.CACHE_DIR = path

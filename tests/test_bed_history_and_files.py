@@ -125,3 +125,22 @@ def test_the_bed_digest_changes_with_the_physics_version(monkeypatch):
     before = sc.bed_digest()
     monkeypatch.setattr(K, "PHYSICS_VERSION", K.PHYSICS_VERSION + "-other")
     assert sc.bed_digest() != before
+
+
+def test_the_cli_refuses_a_damaged_checkpoint_in_one_line(cache, tmp_path):
+    from typer.testing import CliRunner
+
+    from graindrag.cli import app
+
+    sc = small()
+    scen = tmp_path / "s.toml"
+    scen.write_text(sc.to_toml())
+    out = tmp_path / "runs"
+    out.mkdir()
+    ckpt = out / f"{sc.name}-{sc.digest()}.ckpt.npz"
+    ckpt.write_bytes(b"PK\x03\x04 a partial copy")
+    r = CliRunner().invoke(app, ["run", str(scen), "--out", str(out), "--resume"])
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.output.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and str(ckpt) in lines[0] and "delete it" in lines[0]
+    assert "Traceback" not in r.output

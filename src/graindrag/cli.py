@@ -31,16 +31,23 @@ def _echo_config_error(exc, header: str = "error") -> None:
 
 class _Commands(TyperGroup):
     """The app's group: a ConfigError from any command is printed as its lines (exit 2),
-    not as a traceback."""
+    not as a traceback; so is a damaged file (CorruptFile: which file, what to do) and a
+    run that blew up (SimulationBlowUp: the step and the particle)."""
 
     def invoke(self, ctx):
-        from graindrag.errors import ConfigError
+        from graindrag.errors import ConfigError, CorruptFile, SimulationBlowUp
 
         try:
             return super().invoke(ctx)
         except ConfigError as exc:
             _echo_config_error(exc)
             raise typer.Exit(2)
+        except CorruptFile as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2)
+        except SimulationBlowUp as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(3)
 
 
 class _SpreadCommand(TyperCommand):

@@ -99,45 +99,127 @@ def test_non_finite_velocity_stops_with_step_and_particle():
     assert e.value.step == 5
 
 
-def sheared_pair(integrator, dt, allow=False):
-    """A compressed periodic row of 4 grains (no gravity), its grains nudged sideways.
-
-    Every grain keeps two contacts, so the tangential spring-and-spin mode of the
-    grain pairs is excited and stays excited.
-    """
-    m = gd.thesis_grain()
-    pitch = 2 * R - 0.02 * R
-    box = gd.Box(length_x_m=4 * pitch, length_z_m=20 * D, floor=False)
-    pos = np.array([[(k + 0.5) * pitch, 5 * D, 5 * D] for k in range(4)])
-    rng = np.random.default_rng(0)
-    vel = np.column_stack([np.zeros(4), rng.normal(0, 1e-4, (4, 2))])
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=vel,
-                          omega_rad_per_s=rng.normal(0, 0.1, (4, 3)))
-    return gd.Simulation(st, box, [m], dt, gravity_m_per_s2=(0, 0, 0), integrator=integrator,
-                         allow_unstable_dt=allow, max_overlap_fraction=1.0)
-
-
-def test_ab4_at_thesis_time_step_is_refused_for_the_tangential_mode():
-    """omega_t / omega_n = sqrt(3.5 kt / kn) = 1.75: AB4 at 1e-5 s is unstable (0.47 > 0.41)."""
-    with pytest.raises(gd.ConfigError, match=r"ab4 stability limit .* \(tangential\)"):
-        sheared_pair("ab4", 1e-5)
-    sheared_pair("ab4", 8e-6)        # inside the limit
-    sheared_pair("verlet", 1e-5)     # Verlet's limit is 4x wider
-
-
-def test_bed_settles_with_verlet_but_not_with_ab4_at_the_thesis_time_step():
-    """Measured, and the reason the presets use velocity Verlet (docs/verification.md)."""
-    m = gd.thesis_grain()
-    box = gd.Box(length_x_m=6 * D, length_z_m=6 * D)
-    rng = np.random.default_rng(0)
-    pos = gd.cubic_lattice(box, R, 1.05 * D, 6)
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.02, pos.shape))
-
-    def ke_after(integrator, dt, t_end=0.6):
-        sim = gd.Simulation(st, box, [m], dt, integrator=integrator, allow_unstable_dt=True,
+def sheared_floor_grain(integrator, dt, steps=300, allow=True):
+    """A grain resting on the floor (friction 1000: it sticks), started at 1e-4 m/s
+    along x: its tangential spring-and-spin mode, omega_t = sqrt(3.5 k_t / m), run with
+    the real law.  Returns (simulation, |xi| at each step)."""
+    m = gd.thesis_grain(friction=1e3)
+    mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
+    st = gd.State.spheres(np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]), R, [m],
+                          velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # fewer than 10 steps per contact
+        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
+                            integrator=integrator, allow_unstable_dt=allow,
                             max_overlap_fraction=1.0)
-        sim.run(int(t_end / dt))
-        return sim.diagnostics()["kinetic_translational_J"] / sim.n / (st.mass_kg[0] * 9.81 * D)
+    amp = []
+    for _ in range(steps):
+        sim.step()
+        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
+    return sim, np.array(amp)
 
-    assert ke_after("verlet", 1e-5) < 1e-6
-    assert ke_after("ab4", 1e-5) > 1e-5
+
+def growth(amp):
+    """Largest |xi| over the last 50 steps / over the first 10."""
+    return amp[-50:].max() / amp[:10].max()
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_time_step_refusal_is_where_a_real_run_grows(integrator):
+    """The dt the pair check refuses is where the real law's tangential mode grows: just
+    inside the reported limit the run decays, just beyond it grows (measured, section 1
+    of docs/verification.md; AB4's limit is its coded scheme's, omega_t dt = 0.581)."""
+    sim, _ = sheared_floor_grain(integrator, 1e-6, steps=1, allow=False)
+    rep = sim.contact_report
+    assert rep["dt_limit_mode"] == "species 0-floor (tangential)"
+    dt_limit = rep["dt_limit_s"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(gd.ConfigError, match=rf"{integrator} stability limit .*floor "
+                           r"\(tangential\)"):
+            sheared_floor_grain(integrator, 1.03 * dt_limit, allow=False)
+    _, inside = sheared_floor_grain(integrator, 0.97 * dt_limit, allow=False)
+    _, beyond = sheared_floor_grain(integrator, 1.03 * dt_limit)
+    assert growth(inside) < 0.1 and growth(beyond) > 10
+
+
+def test_ab4_tangential_mode_is_stable_where_the_abandoned_model_said_unstable():
+    """An AB4-integrated xi (the model this replaced) is unstable above omega_t dt = 0.405
+    at this damping; the coded scheme decays at 0.50 and 0.55 and grows at 0.62."""
+    from graindrag.integrators import stability_limit
+
+    zeta = gd.damping_ratio(0.7)
+    assert stability_limit("ab4", zeta, "normal") < 0.41
+    mass = gd.State.spheres(np.zeros((1, 3)), R, [gd.thesis_grain()]).mass_kg[0]
+    w_t = math.sqrt(3.5 * 700 / mass)
+    for h, stable in ((0.50, True), (0.55, True), (0.62, False)):
+        sim, amp = sheared_floor_grain("ab4", h / w_t, allow=h > 0.581)
+        assert (growth(amp) < 0.1) if stable else (growth(amp) > 10), (h, growth(amp))
+
+
+@pytest.fixture(scope="module")
+def settled_bed():
+    from conftest import poured_bed
+
+    return poured_bed(steps=40000)  # 0.4 s: at rest (kinetic energy ~1e-12 m g d per grain)
+
+
+def resumed(sim, integrator, dt, seed=1, perturb_m_per_s=1e-6):
+    """The bed of ``sim`` continued with another integrator and dt, its tangential
+    histories kept (a checkpoint), every grain nudged by ~1e-6 m/s and ~1e-6/r rad/s."""
+    m = gd.thesis_grain()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        new = gd.Simulation(sim.state, sim.box, [m], dt, integrator=integrator,
+                            allow_unstable_dt=True, max_overlap_fraction=1.0)
+    saved = dict(sim.checkpoint())
+    if integrator == "ab4":  # AB4 starts again from order 1
+        zeros = np.zeros((3, sim.n, 3))
+        saved.update(integrator_hist_v=zeros, integrator_hist_a=zeros,
+                     integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
+    new.restore(saved)
+    rng = np.random.default_rng(seed)
+    new.v += rng.normal(0, perturb_m_per_s, new.v.shape)
+    new.omega += rng.normal(0, perturb_m_per_s / R, new.omega.shape)
+    return new
+
+
+def kinetic_growth(sim, integrator, dt, t_s=0.01):
+    """(kinetic energy after t_s / at the start, rms frequency of the velocity field at
+    the end / the bed's omega_max) of the nudged bed continued at dt."""
+    from graindrag.stability import largest_frequency, network_of, rms_frequency
+
+    new = resumed(sim, integrator, dt)
+
+    def ke():
+        d = new.diagnostics()
+        return d["kinetic_translational_J"] + d["kinetic_rotational_J"]
+
+    k0 = ke()
+    new.run(int(round(t_s / dt)))
+    w_max = largest_frequency(network_of(sim))["omega_max_rad_per_s"]
+    return ke() / k0, rms_frequency(new) / w_max
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_poured_bed_stays_at_rest_exactly_inside_the_bed_limit(settled_bed, integrator):
+    """The bed check's dt limit (its fastest mode, the grains' co-rotation on their
+    tangential springs) is where a poured bed of thesis grains, nudged, stops coming to
+    rest: at 0.95 x the limit its kinetic energy decays 1000-fold in 0.01 s and what is
+    left is in slow modes (rms frequency ~0.02 omega_max); at 1.05 x it grows and fills
+    the top mode (> 0.25).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
+    bed at rest; Verlet there (0.5 x its limit) does."""
+    from graindrag.stability import check_bed
+
+    limit = check_bed(settled_bed, integrator, 1e-6)["dt_limit_s"]
+    ke, w = kinetic_growth(settled_bed, integrator, 0.95 * limit)
+    assert ke < 1e-2 and w < 0.1
+    ke, w = kinetic_growth(settled_bed, integrator, 1.05 * limit)
+    assert ke > 10 and w > 0.2
+    ke, w = kinetic_growth(settled_bed, integrator, 1e-5)
+    if integrator == "ab4":
+        assert 1e-5 > 1.6 * limit
+        assert ke > 10 and w > 0.2
+    else:
+        assert 1e-5 < 0.6 * limit
+        assert ke < 1e-2 and w < 0.1

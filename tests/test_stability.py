@@ -1,0 +1,330 @@
+"""The stability model of the coded schemes, the bed-level frequency estimate, and the
+order of convergence of the tangential rebound (docs/verification.md, issue 12.1).
+
+The real-run checks of the dt refusal and of a bed kept at rest are in
+test_input_errors_and_blowups.py; bench/stability_bed.py and bench/convergence.py
+make the full measurements.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import graindrag as gd
+from conftest import D, R, poured_bed
+from graindrag import stability as S
+from graindrag.integrators import growth_per_step, spectral_radius, stability_limit
+
+ZETA = gd.damping_ratio(0.7)  # the thesis's damping ratio, 0.1128
+MASS = 2500 * math.pi / 6 * D**3
+
+
+@pytest.fixture(scope="module")
+def bed():
+    return poured_bed()
+
+
+# ------------------------------------------------------------------ pair limits
+def test_pair_limits_of_the_coded_schemes():
+    """Verlet accumulates xi as it drifts x: one limit.  AB4 accumulates xi by an Euler
+    step: its tangential limit is 0.581 at the thesis's damping, not the 0.405 of an
+    AB4-integrated spring."""
+    assert stability_limit("verlet", 0.0) == pytest.approx(2.0, abs=1e-6)
+    for mode in ("normal", "tangential"):
+        assert stability_limit("verlet", ZETA, mode) == pytest.approx(1.7871, abs=1e-3)
+    assert stability_limit("ab4", 0.0) == pytest.approx(0.4300, abs=1e-3)
+    assert stability_limit("ab4", ZETA, "normal") == pytest.approx(0.4051, abs=1e-3)
+    assert stability_limit("ab4", ZETA, "tangential") == pytest.approx(0.5812, abs=1e-3)
+    assert stability_limit("ab4", 0.0, "tangential") == pytest.approx(math.sqrt(0.6), abs=1e-3)
+    # damping narrows both schemes' intervals: the undamped limit is not conservative
+    assert stability_limit("ab4", 0.2, "tangential") < stability_limit("ab4", ZETA, "tangential")
+    assert stability_limit("verlet", 0.2) < stability_limit("verlet", ZETA)
+
+
+def test_thesis_pair_is_inside_both_pair_limits_at_1e_5_s():
+    modes = gd.integrators.contact_modes("grain-grain", 800, 700, ZETA, 0.5, 1 / MASS, 1 / MASS)
+    (_, kn, zn, mn, _), (_, kt, zt, mt, spring) = modes
+    assert spring == "tangential" and zt == pytest.approx(ZETA, rel=1e-9)  # xt = 0.5
+    w_t = math.sqrt(kt / mt)
+    assert w_t * 1e-5 == pytest.approx(0.465, abs=2e-3)
+    assert w_t * 1e-5 < stability_limit("ab4", zt, "tangential")
+    assert w_t * 1e-5 > stability_limit("ab4", zt, "normal")  # what the old model said
+
+
+# --------------------------------------------------------------- network operator
+def _network(sim, unit_mass=False):
+    net = S.network_of(sim)
+    if unit_mass:
+        net.sqrt_inv_mass = np.where(net.sqrt_inv_mass > 0, 1.0, 0.0)
+        net.sqrt_inv_inertia = np.where(net.sqrt_inv_inertia > 0, 1.0, 0.0)
+    return net
+
+
+def _floor_grain(material=None, **kw):
+    m = material or gd.thesis_grain(friction=1e3)
+    y0 = R - MASS * 9.81 / m.stiffness_normal_N_per_m
+    st = gd.State.spheres(np.array([[10 * D, y0, 10 * D]]), R, [m], **kw)
+    return gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], 1e-6)
+
+
+def test_one_grain_on_the_floor_has_the_analytic_frequencies():
+    """sqrt(kn/m) (normal), sqrt(3.5 kt/m) twice (slip + spin), three zero modes."""
+    net = _network(_floor_grain())
+    w2 = np.sort(np.linalg.eigvalsh(net.dense()))
+    want = np.sort([800 / MASS, 3.5 * 700 / MASS, 3.5 * 700 / MASS, 0, 0, 0])
+    np.testing.assert_allclose(w2, want, atol=1e-9 * want.max())
+    top = S.largest_frequency(net)
+    assert top["omega_max_rad_per_s"] == pytest.approx(math.sqrt(3.5 * 700 / MASS), rel=1e-9)
+    assert top["normal_share"] < 1e-9 and top["rotation_share"] == pytest.approx(2.5 / 3.5)
+    # modal damping of the tangential mode: xt eta_n / (2 sqrt(kt m_t)) = zeta here
+    assert top["zeta"] == pytest.approx(ZETA, rel=1e-6)
+
+
+def test_two_grains_and_a_chain_have_the_analytic_frequencies():
+    m = gd.thesis_grain()
+    pitch = 2 * R - 1e-3 * R
+    for n in (2, 3):
+        pos = np.array([[5 * D + k * pitch, 5 * D, 5 * D] for k in range(n)])
+        st = gd.State.spheres(pos, R, [m])
+        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D, floor=False),
+                            [m], 1e-6, gravity_m_per_s2=(0, 0, 0))
+        w2 = np.linalg.eigvalsh(_network(sim).dense())
+        if n == 2:  # normal 2 kn / m; slip + both spins 7 kt / m, twice
+            want = [2 * 800 / MASS, 7 * 700 / MASS, 7 * 700 / MASS]
+            np.testing.assert_allclose(np.sort(w2)[-3:], np.sort(want), rtol=1e-9)
+        else:  # the chain's normal modes kn/m x (1, 3) are among them
+            for lam in (800 / MASS, 3 * 800 / MASS):
+                assert np.min(np.abs(w2 - lam)) < 1e-9 * lam
+        top = S.largest_frequency(_network(sim))["omega_max_rad_per_s"]
+        assert top == pytest.approx(math.sqrt(w2.max()), rel=1e-9)
+
+
+def test_operator_signs_match_the_contact_law(bed):
+    """K of the network equals the law's linear response on the poured bed: positions
+    displaced (normal springs) and the tangential history advanced by dt v_tr
+    (tangential springs, through translation and spin), forces and torques, to the
+    geometric stiffness left out (~1e-4); friction raised so that no contact slides."""
+    sim = bed
+    net = _network(sim, unit_mass=True)
+    rng = np.random.default_rng(3)
+    free = (sim.inv_mass > 0)[:, None]
+    f0, t0 = sim.f.copy(), sim.tau.copy()
+    x0, h0, fh0 = sim.x.copy(), sim.hist.copy(), sim.floor_hist.copy()
+    v0, w0, dt0, mu0 = sim.v.copy(), sim.omega.copy(), sim.dt, sim.table.mu.copy()
+    sim.table.mu[:] = 1e3  # every contact sticks (the network's assumption)
+    try:
+        # normal springs: a small displacement, no velocity, no history update
+        dx = rng.normal(0, 1e-10, sim.x.shape) * free
+        sim.v[:] = 0
+        sim.omega[:] = 0
+        sim._compute_forces(update=False)
+        fa, ta = sim.f.copy(), sim.tau.copy()
+        sim.x += dx
+        sim._compute_forces(update=False)
+        df, dtau = sim.f - fa, sim.tau - ta
+        k_dx = net.apply(np.hstack([dx, np.zeros_like(dx)]), tangential=np.zeros_like(net.kt))
+        # to the geometric stiffness left out (~1e-4)
+        np.testing.assert_allclose(-df, k_dx[:, :3], atol=1e-3 * np.abs(k_dx).max())
+        sim.x[:] = x0
+        # tangential springs: the history advanced by dt * v_tr with two dt; the dashpots
+        # (the same v in both) cancel in the difference
+        v = rng.normal(0, 1e-6, sim.v.shape) * free
+        w = rng.normal(0, 1e-6 / R, sim.omega.shape) * free
+        out = []
+        for dt in (1e-4, 2e-4):
+            sim.dt = dt
+            sim.hist[:], sim.floor_hist[:] = h0, fh0
+            sim.v[:], sim.omega[:] = v, w
+            sim._compute_forces(update=True)
+            out.append((sim.f.copy(), sim.tau.copy()))
+        df = out[1][0] - out[0][0]
+        dtau = out[1][1] - out[0][1]
+        k_q = net.apply(np.hstack([v, w]) * 1e-4, normal=np.zeros_like(net.kn))
+        scale = np.abs(k_q).max()
+        np.testing.assert_allclose(-df, k_q[:, :3], atol=1e-3 * scale)
+        np.testing.assert_allclose(-dtau, k_q[:, 3:], atol=1e-3 * scale)
+    finally:
+        sim.x[:], sim.hist[:], sim.floor_hist[:] = x0, h0, fh0
+        sim.v[:], sim.omega[:], sim.dt, sim.table.mu[:] = v0, w0, dt0, mu0
+        sim.f[:], sim.tau[:] = f0, t0
+
+
+def _dense_bed_limit(net, integrator):
+    """min over the modes of the dense matrix of limit(zeta, s) / omega.  Only modes
+    that can bind are judged: with L_min the smallest limit at the largest modal
+    damping (the limits fall with damping), a mode below omega_max L_min / L_top
+    cannot have a smaller dt limit than the top mode."""
+    w2, vecs = np.linalg.eigh(net.dense())
+    info = []
+    for k in np.flatnonzero(w2 > 1e-8 * w2.max()):
+        en, et, ec = net.energies(vecs[:, k])
+        om = math.sqrt(w2[k])
+        info.append((om, ec / (2 * om), en / (en + et)))
+    info = np.array(info)
+    z_max = info[:, 1].max()
+    assert z_max < 0.5
+    l_min = min(stability_limit(integrator, z_max, s) for s in np.linspace(0, 1, 11))
+    om_top, z_top, s_top = info[np.argmax(info[:, 0])]
+    l_top = stability_limit(integrator, round(z_top, 3), round(s_top, 2))
+    best = l_top / om_top
+    for om, z, s in info[info[:, 0] > om_top * l_min / l_top]:
+        best = min(best, stability_limit(integrator, round(z, 3), round(s, 2)) / om)
+    return best, om_top
+
+
+def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
+    net = S.network_of(bed)
+    w2 = np.linalg.eigvalsh(net.dense())
+    top = S.largest_frequency(net, iterations=40)
+    assert top["iterations"] <= 40
+    assert top["omega_max_rad_per_s"] == pytest.approx(math.sqrt(w2.max()), rel=1e-3)
+    # thesis grains: the top mode is the grains' co-rotation on their tangential springs,
+    # ~3.2 x the pair's normal frequency
+    assert top["normal_share"] < 0.05 and top["rotation_share"] > 0.8
+    assert 2.8 < top["omega_max_rad_per_s"] / math.sqrt(1600 / MASS) < 3.6
+    # the plain recurrence (as for large beds) gives the same top value
+    theta, _, _, _ = S.lanczos_top(net.apply, 6 * net.n_bodies, 60, 1e-6, max_basis_bytes=0)
+    assert math.sqrt(theta[0]) == pytest.approx(math.sqrt(w2.max()), rel=1e-3)
+
+
+@pytest.mark.parametrize("kt_factor", [1.0, 0.1], ids=["thesis kt", "kt / 10"])
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_bed_limit_equals_the_dense_all_mode_limit(bed, integrator, kt_factor):
+    """The binding mode from a few Ritz pairs (and the normal springs alone) gives the
+    dt limit that judging every mode of the dense matrix gives, within 1 %; with a soft
+    tangential spring a normal mode binds."""
+    net = S.network_of(bed)
+    net.kt = net.kt * kt_factor
+    net.ct = net.ct * kt_factor
+    want, _ = _dense_bed_limit(net, integrator)
+    got = S.bed_limit(net, integrator)
+    assert got["dt_limit_s"] == pytest.approx(want, rel=1e-2)
+    assert got["dt_limit_s"] <= want * 1.001  # not beyond the dense answer
+    if kt_factor < 1:
+        assert got["mode"].startswith("normal")
+
+
+def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
+    with pytest.raises(gd.ConfigError, match=r"numerics.dt_s = 1e-05: beyond the ab4 stability "
+                       r"limit: the tangential-spring, rotation-dominated \('gear'\) mode of "
+                       r"the bed .* largest stable dt 5\.\d+e-06 s"):
+        S.check_bed(bed, "ab4", 1e-5)
+    state = bed.x.copy(), bed.v.copy(), bed.hist.copy(), bed.step_count
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rep = S.check_bed(bed, "verlet", 1e-5)
+    assert rep["omega_dt"] == pytest.approx(rep["omega_max_rad_per_s"] * 1e-5)
+    assert 0.75 < rep["omega_dt"] < 0.95 and rep["limit"] > 1.5
+    with pytest.warns(UserWarning, match="within 10 % of the verlet stability limit"):
+        S.check_bed(bed, "verlet", 0.95 * rep["dt_limit_s"])
+    after = bed.x, bed.v, bed.hist, bed.step_count
+    assert all(np.array_equal(a, b) for a, b in zip(state, after))
+
+
+# -------------------------------------------------------- tangential model, real runs
+def sheared_grain(integrator, omega_t_dt, steps=400, u0=1e-4):
+    """A grain resting on the floor (sticking: mu = 1000), started sliding at u0: its
+    tangential spring-and-spin mode, omega_t = sqrt(3.5 kt / m), run with the real law.
+    Returns the tangential history |xi| per step."""
+    m = gd.thesis_grain(friction=1e3)
+    y0 = R - MASS * 9.81 / 800
+    st = gd.State.spheres(np.array([[10 * D, y0, 10 * D]]), R, [m],
+                          velocity_m_per_s=np.array([[u0, 0.0, 0.0]]))
+    dt = omega_t_dt / math.sqrt(3.5 * 700 / MASS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # < 10 steps per contact
+        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
+                            integrator=integrator, allow_unstable_dt=True,
+                            max_overlap_fraction=1.0)
+    amp = []
+    for _ in range(steps):
+        sim.step()
+        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
+    return np.array(amp)
+
+
+def measured_growth(amp, omega_dt):
+    """Amplitude factor per step: a fit of log(envelope) (the maximum over each period)
+    while it stays between 1e-8 and 1e4 of its start."""
+    p = int(math.ceil(2 * math.pi / omega_dt)) + 1
+    env = np.array([amp[k:k + p].max() for k in range(0, len(amp) - p, p)])
+    ok = np.flatnonzero((env < 1e4 * env[1]) & (env > 1e-8 * env[1]))
+    ok = ok[ok >= 1]
+    ok = ok[:np.argmax(np.diff(np.r_[ok, 10**9]) > 1) + 1]
+    return math.exp(np.polyfit(ok * p, np.log(env[ok]), 1)[0])
+
+
+@pytest.mark.parametrize("integrator,h", [("ab4", 0.50), ("ab4", 0.59), ("ab4", 0.62),
+                                          ("verlet", 1.75), ("verlet", 1.78)])
+def test_tangential_growth_rate_of_a_real_run_is_the_models(integrator, h):
+    """The measured amplitude factor per step of the real law's tangential mode equals
+    the coded scheme's model within 1 %; the old model (xi integrated by AB4) said
+    1.15 per step at omega dt = 0.5, where the run decays."""
+    got = measured_growth(sheared_grain(integrator, h), h)
+    assert got == pytest.approx(growth_per_step(integrator, h, ZETA, "tangential"), rel=1e-2)
+    if integrator == "ab4" and h == 0.5:
+        assert got < 0.9 and spectral_radius("ab4", 0.5, ZETA, "normal") > 1.15
+
+
+# ----------------------------------------------------------- order of convergence
+def oblique_impact(integrator, n_per_contact, material, v=(0.05, -0.1), offset=0.0):
+    """A grain arriving at the floor (touching at t = 0) with v = (tangential, normal),
+    no spin, no gravity, dt = t_c / (n + offset).  Returns the error of the contact
+    point's tangential rebound velocity v_x + r w_z against the exact sticking solution
+    (the tangential damped oscillator on m_t = m / 3.5 over the contact time t_c)."""
+    zeta = gd.damping_ratio(material.restitution)
+    kn, kt = material.stiffness_normal_N_per_m, material.stiffness_tangential_N_per_m
+    tc = gd.contact_time(kn, MASS, zeta)
+    eta_n = 2 * zeta * math.sqrt(kn * MASS)
+    m_t = MASS / 3.5
+    w_t = math.sqrt(kt / m_t)
+    z_t = material.tangential_damping_ratio * eta_n / (2 * math.sqrt(kt * m_t))
+    wd = w_t * math.sqrt(1 - z_t**2)
+    exact = v[0] * math.exp(-z_t * w_t * tc) * (math.cos(wd * tc)
+                                                 - z_t / math.sqrt(1 - z_t**2) * math.sin(wd * tc))
+    dt = tc / (n_per_contact + offset)
+    st = gd.State.spheres(np.array([[10 * D, R, 10 * D]]), R, [material],
+                          velocity_m_per_s=np.array([[v[0], v[1], 0.0]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [material], dt,
+                            gravity_m_per_s2=(0, 0, 0), integrator=integrator,
+                            allow_unstable_dt=True)
+    sim.run(int(1.3 * tc / dt) + 5)
+    assert sim.position_m[0, 1] > R  # left the floor
+    vel, w = sim.velocity_m_per_s[0], sim.omega_rad_per_s[0]
+    return vel[0] + R * w[2] - exact
+
+
+def orders(errors):
+    e = np.abs(np.asarray(errors))
+    return np.log2(e[:-1] / e[1:])
+
+
+NS = (40, 80, 160, 320)
+
+
+def test_ab4_tangential_rebound_converges_at_first_order():
+    """The history is accumulated by an Euler step (local error O(dt^2)): order 1,
+    at the thesis's damping and without damping alike."""
+    for mat in (gd.thesis_grain(friction=1e3),
+                gd.thesis_grain(friction=1e3, restitution=1.0, tangential_damping_ratio=0.0)):
+        p = orders([oblique_impact("ab4", n, mat) for n in NS])
+        assert np.all((p > 0.85) & (p < 1.15)), p
+
+
+def test_verlet_tangential_rebound_order():
+    """Second order where the law is smooth (no dashpots, the separation mid-step);
+    first order with the thesis's dashpots (evaluated with the half-step velocity, and
+    switched on with the contact), with an error 3x and more below AB4's."""
+    elastic = gd.thesis_grain(friction=1e3, restitution=1.0, tangential_damping_ratio=0.0)
+    p = orders([oblique_impact("verlet", n, elastic, offset=0.5) for n in NS])
+    assert np.all((p > 1.85) & (p < 2.15)), p
+    thesis = gd.thesis_grain(friction=1e3)
+    ev = np.array([oblique_impact("verlet", n, thesis, offset=0.5) for n in NS])
+    ea = np.array([oblique_impact("ab4", n, thesis, offset=0.5) for n in NS])
+    p = orders(ev)
+    assert np.all((p > 0.85) & (p < 1.25)), p
+    assert np.all(np.abs(ev) < np.abs(ea) / 3)

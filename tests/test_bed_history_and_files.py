@@ -144,3 +144,21 @@ def test_the_cli_refuses_a_damaged_checkpoint_in_one_line(cache, tmp_path):
     lines = [ln for ln in r.output.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and str(ckpt) in lines[0] and "delete it" in lines[0]
     assert "Traceback" not in r.output
+
+
+def test_an_experiment_refuses_a_time_step_its_bed_cannot_take(cache):
+    """AB4 at 7e-6 s passes every pair's check (the fastest, the grain-grain tangential
+    mode, allows 1.25e-5 s) but not the bed's: the rotation-dominated 'gear' mode of the
+    packed contact network (omega ~ 8.6e4 rad/s) allows ~5.4e-6 s.  The bed is poured at
+    4e-6 s (``bed.pour_dt_s``), and the experiment stops before its first step, naming
+    the mode and the largest stable dt; the poured bed's report carries its check."""
+    sc = small(numerics={"integrator": "ab4", "dt_s": 7e-6}, bed={"pour_dt_s": 4e-6})
+    with pytest.raises(gd.ConfigError) as e:
+        experiment.run(sc)
+    msg = str(e.value)
+    assert msg.startswith("numerics.dt_s") and "gear" in msg and "largest stable dt" in msg
+    dt_max = float(msg.split("largest stable dt ")[1].split(" s")[0])
+    assert 4.5e-6 < dt_max < 6.5e-6
+    _, rep = B.bed(sc)
+    assert rep["stability"]["integrator"] == "ab4" and rep["stability"]["dt_s"] == 4e-6
+    assert rep["stability"]["omega_dt"] < rep["stability"]["limit"]

@@ -76,8 +76,7 @@ def test_thesis_time_step_drift_is_recorded_and_small(grain, integrator):
     m = grain.density_kg_per_m3 * 4 / 3 * math.pi * R**3
     zeta = gd.damping_ratio(grain.restitution)
     tc = gd.contact_time(grain.stiffness_normal_N_per_m, m / 2, zeta)
-    # head-on: no tangential motion; friction 0 so that the check looks at the normal
-    # mode only (AB4 with friction is refused at 1e-5 s, see test_input_errors...)
+    # head-on: friction 0 so that the check looks at the normal mode only
     e, t = collide(grain.model_copy(update={"friction": 0.0}), integrator, 1e-5,
                    with_floor=False)
     de, dtc = e / grain.restitution - 1, t / tc - 1

@@ -81,6 +81,10 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
         if ok:
             return sim.time_s - t0, ke, vmax
         if sim.time_s - t0 > max_time_s:
+            # a dt beyond the bed's stability limit never settles: say so first
+            from graindrag.stability import check_bed
+
+            check_bed(sim)
             raise RuntimeError(f"the {what} did not settle within {max_time_s} s: kinetic energy "
                                f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
                                f" fastest grain {vmax:.2e} m/s "
@@ -104,8 +108,19 @@ def pour(sc: Scenario, progress=None) -> tuple[State, dict]:
     sim = make_simulation(sc, state, [sc.grains.material()])
     t, ke, vmax = settle(sim, sc, sc.bed.max_settle_time_s, progress)
     rep = report(sim, sc)
-    rep.update(settle_time_s=t, kinetic_ratio=ke, max_speed_m_per_s=vmax, lattice_layers=layers)
+    rep.update(settle_time_s=t, kinetic_ratio=ke, max_speed_m_per_s=vmax, lattice_layers=layers,
+               stability=bed_stability(sim))
     return sim.state, rep
+
+
+def bed_stability(sim) -> dict:
+    """The time step against the fastest mode of the bed's contact network
+    (:func:`graindrag.stability.check_bed`: refuses beyond the integrator's limit naming
+    the mode and the largest stable dt, warns within 10 %); its report, JSON-ready."""
+    from graindrag.stability import check_bed
+
+    rep = check_bed(sim)
+    return {k: (v if isinstance(v, (str, int)) else float(v)) for k, v in rep.items()}
 
 
 def imported(sc: Scenario) -> tuple[State, dict]:

@@ -132,6 +132,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     surface = rep["free_surface_m"]
     state, centre = immersed_state(sc, grains, surface)
     sim = bedmod.make_simulation(sc, state)
+    stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
     k = state.n - 1
     e = np.array([0.0, -1.0, 0.0]) if sc.motion.kind == "vertical" else np.array([1.0, 0.0, 0.0])
     if sc.motion.kind != "vertical" and sc.motion.travel_m > sc.bed.length_x_m - \
@@ -190,7 +191,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             last_save = time.perf_counter()
     res = rec.finalize(sim)
     res.add_frame(field_frame(sim, sc, k, e, surface))
-    res.bed_report = rep
+    res.bed_report = dict(rep, stability_at_start=stability)
     return res
 
 

@@ -4,7 +4,8 @@ A scenario is a frozen pydantic model read from (and written to) TOML. SI units,
 with the unit in every dimensional name. Unknown keys, non-positive physical
 values, an intruder that does not fit under the free surface, a domain narrower
 than 5 intruder diameters and a time step beyond the integrator's stability limit
-are each refused with one error naming the field and the value.
+for a contact pair (the bed's collective modes are checked on the poured bed) are
+each refused with one error naming the field and the value.
 
 Presets (``preset(name)``):
 
@@ -14,12 +15,16 @@ Presets (``preset(name)``):
   than 5 intruder diameters wide.
 * ``tiny``: a 26 x 26 x 10 d_p bed (~7,000 grains), for tests and the demo.
 
-Integrator: all presets use velocity Verlet. The thesis used Adams-Bashforth 4 at
-dt = 1e-5 s; with its k_t = 700 N/m the tangential (spring + spin) mode of two
-grains has omega dt = 0.47 there, beyond AB4's stability limit of 0.41, so graindrag
-refuses that combination, and a small bed poured with AB4 at 1e-5 s (forced) never
-calms down while Verlet settles it (tests/test_input_errors_and_blowups.py).
-``numerics.integrator = "ab4"`` remains available with a smaller dt.
+Integrator: all presets use velocity Verlet at dt = 1e-5 s. The thesis used
+Adams-Bashforth 4 at dt = 1e-5 s. One pair of its grains is stable there: as coded,
+the tangential mode has omega dt = 0.465, inside AB4's 0.581, and the normal mode
+0.266, inside 0.405. A packed bed is not: its fastest mode, grains co-rotating on
+their tangential springs (omega ~ 8.6e4 rad/s, ~3.2 x the pair's normal frequency),
+has omega dt = 0.86 against AB4's limit 0.46, and a poured bed does not stay at rest
+(bench/stability-bed.md). Verlet's limit for that mode is 1.63.
+``numerics.integrator = "ab4"`` needs dt <= ~4.8e-6 s. The pair modes are checked
+here; every bed is checked after pouring and when an experiment starts
+(``graindrag.stability.check_bed``).
 
 Friction: all presets use 0.2, the value of the thesis's Tables 3-2 and 3-3 (its
 text says 0.1; set ``grains.friction = 0.1`` for that).

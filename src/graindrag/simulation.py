@@ -46,8 +46,10 @@ class Simulation:
     materials : list of Material
         ``materials[s]`` is the material of species s.
     dt_s : float
-        Time step.  Refused when beyond the integrator's stability limit for the
-        stiffest, lightest contact; a warning is issued below 10 steps per contact.
+        Time step.  Refused when beyond the integrator's stability limit for any pair
+        mode (normal or tangential) of the stiffest, lightest contact; a warning is
+        issued below 10 steps per contact.  A packed bed's collective modes are
+        faster: ``graindrag.stability.check_bed(sim)``.
     floor_material : Material, optional
         Defaults to ``materials[0]``.
     gravity_m_per_s2 : 3 floats

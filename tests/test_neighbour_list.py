@@ -54,6 +54,22 @@ def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
     assert sum(np.diff(sim.row_ptr)) == len(ref)  # each pair listed once
 
 
+@pytest.mark.parametrize("guess", [0, 1, 64])
+def test_neighbour_list_built_from_a_wrong_row_estimate_is_still_complete(monkeypatch, guess):
+    """The list is built in one scan into room sized by an estimate (the first build: a
+    guessed number of partners a row); a room too small is scanned again with twice the
+    slack, a room too large only costs memory: the pairs equal brute force either way."""
+    monkeypatch.setattr(gd.Simulation, "FIRST_ROW_GUESS", guess)
+    rng = np.random.default_rng(5)
+    box = gd.Box(length_x_m=7 * D, length_z_m=7 * D)
+    st = random_state(rng, 400, box, True)
+    sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
+                        max_overlap_fraction=1.0)
+    ref = set(KN.brute_force_pairs(sim.position_m, st.radius_m, box.length_x_m,
+                                   box.length_z_m, sim.skin))
+    assert listed_pairs(sim) == ref and sum(np.diff(sim.row_ptr)) == len(ref)
+
+
 @njit(cache=True)
 def _brute_force_forces(x, v, w, radius, inv_mass, mass, lx, lz, kn, kt, zeta, xt, mu, hist,
                         floor_hist, dt, update, gy, f, t):
@@ -135,11 +151,16 @@ def test_trajectory_equals_brute_force_through_many_rebuilds():
     rng = np.random.default_rng(5)
     pos = gd.cubic_lattice(box, R, 1.02 * D, 4)
     pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
+    # a driven intruder ploughing through at constant velocity, across the periodic edge
+    # (the grains it would overlap by more than the blow-up limit removed)
+    centre = np.array([6.5 * D, 2.5 * D, 3.5 * D])
+    gap = pos - centre
+    gap[:, 0] -= box.length_x_m * np.round(gap[:, 0] / box.length_x_m)
+    pos = pos[np.linalg.norm(gap, axis=1) > 1.5 * D + 0.6 * R]
     radius = np.full(len(pos), R)
     driven = np.zeros(len(pos), bool)
     vel = rng.normal(0, 0.05, pos.shape)
-    # a driven intruder ploughing through at constant velocity, across the periodic edge
-    pos = np.vstack([pos, [6.5 * D, 2.5 * D, 3.5 * D]])
+    pos = np.vstack([pos, centre])
     radius = np.append(radius, 1.5 * D)
     driven = np.append(driven, True)
     vel = np.vstack([vel, [0.3, 0.0, 0.0]])

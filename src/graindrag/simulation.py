@@ -26,7 +26,7 @@ import numba
 import numpy as np
 
 from graindrag._malloc import keep_freed_memory
-from graindrag.errors import ConfigError, SimulationBlowUp
+from graindrag.errors import CapacityError, ConfigError, SimulationBlowUp
 from graindrag.integrators import INTEGRATORS, check_time_step, contact_modes
 from graindrag.kernels import forces as KF
 from graindrag.kernels import neighbors as KN
@@ -328,15 +328,18 @@ class Simulation:
                 y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
         old = (old_of_new, self.row_ptr, self.nbr, self.hist)
         row_touch = np.empty(self.n, np.int32)
-        built = (self._build_one_pass(args, old, row_touch, sorted_now) if self.n_builds
-                 else None)
-        if built is None:  # first build, or a chunk ran out of room: count, then fill
-            row_ptr = KN.count_neighbors(*args)
-            nnz = int(row_ptr[-1])
-            nbr = np.empty(nnz, np.uint32)
-            hist = np.empty((nnz, 3))
-            KN.fill_neighbors(row_ptr, nbr, hist, row_touch, *args, *old)
-            built = row_ptr, nbr, hist
+        # rows sized from the last list (the first build: FIRST_ROW_GUESS partners a
+        # row); a chunk that ran out of room is scanned again with twice the slack.  One
+        # builder for every build: a run compiles no second (count, then fill) path.
+        guess = None if self.n_builds else self.FIRST_ROW_GUESS
+        slack = 1.1
+        built = self._build_one_pass(args, old, row_touch, sorted_now, slack, guess)
+        while built is None:
+            slack *= 2.0
+            if slack > 1e4:
+                raise CapacityError("neighbour list: a thread's rows outgrew 1e4 x their "
+                                    "estimate")
+            built = self._build_one_pass(args, old, row_touch, sorted_now, slack, guess)
         self.row_ptr, self.nbr, self.hist = built
         if self.x_ref.shape == self.x.shape:  # enough to measure displacements of skin/2
             np.copyto(self.x_ref, self.x, casting="same_kind")
@@ -376,7 +379,12 @@ class Simulation:
             self.spill_f = np.zeros((nchunk, w, 3))
             self.spill_t = np.zeros((nchunk, w, 3))
 
-    def _build_one_pass(self, args, old, row_touch, sorted_now=True):
+    # partners expected per row at the first build (a dense packing of equal spheres
+    # lists ~6 per row of a half list with a skin of 0.1 d; large bodies fit in the
+    # 256 spare slots of a chunk or trigger a rescan)
+    FIRST_ROW_GUESS = 8
+
+    def _build_one_pass(self, args, old, row_touch, sorted_now=True, slack=1.1, per_row=None):
         """Neighbour list in one scan, each thread's rows written into room sized from
         the last list, then moved to their place with their histories; None if some
         room was too small.
@@ -384,9 +392,13 @@ class Simulation:
         Each particle is expected to have as many partners as its row had in the last
         list (``old[0]`` maps new indices to old ones); the threads' row ranges split
         that estimate evenly (in cell order the dense bottom of a bed and its sparse
-        top have very different rows), and each gets 10 % slack."""
+        top have very different rows), and each gets ``slack`` x its estimate (10 %
+        more by default) and 256 slots (as many more as the slack); ``per_row``: that many partners for every row
+        instead (no last list)."""
         n, t = self.n, self.nthreads
-        if sorted_now:
+        if per_row is not None:
+            est = np.arange(n + 1, dtype=np.int64) * int(per_row)
+        elif sorted_now:
             est = np.zeros(n + 1, np.int64)
             np.cumsum(np.diff(self.row_ptr)[old[0]], out=est[1:])
         else:  # same order as the last list
@@ -394,7 +406,7 @@ class Simulation:
         chunk_rows = np.searchsorted(est, np.linspace(0, est[-1], t + 1)).astype(np.int64)
         chunk_rows[0], chunk_rows[-1] = 0, n
         chunk_rows = np.maximum.accumulate(chunk_rows)
-        room = (1.1 * np.diff(est[chunk_rows])).astype(np.int64) + 256
+        room = (slack * np.diff(est[chunk_rows])).astype(np.int64) + int(256 * slack / 1.1)
         base = np.concatenate([[0], np.cumsum(room)])
         scratch = np.empty(int(base[-1]), np.uint32)
         row_len = np.empty(n, np.int64)

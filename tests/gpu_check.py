@@ -158,6 +158,32 @@ def blowup():
     return {"blowup": None}
 
 
+def blowup_between_checks(check_every=200):
+    """A head-on collision at 2 m/s whose overlap passes 0.05 of the radius for a few steps
+    and is over long before the check at step ``check_every``: the check still stops it
+    (the largest overlap since the last check is kept on the device)."""
+    from graindrag.errors import SimulationBlowUp
+
+    d = 1.2e-3
+    g = gd.thesis_grain(friction=0.0)
+    box = gd.Box(length_x_m=40 * d, length_z_m=40 * d)
+    c = [20 * d, 10 * d, 20 * d]
+    pos = np.array([[c[0] - 0.55 * d, c[1], c[2]], [c[0] + 0.55 * d, c[1], c[2]]])
+    st = gd.State.spheres(pos, d / 2, [g], velocity_m_per_s=np.array([[1.0, 0, 0],
+                                                                       [-1.0, 0, 0]]))
+    tc = gd.contact_time(g.stiffness_normal_N_per_m, 0.5 * st.mass_kg[0],
+                         gd.damping_ratio(g.restitution))
+    sim = CudaSimulation(st, box, [g], tc / 40, gravity_m_per_s2=(0, 0, 0),
+                         check_every=check_every, max_overlap_fraction=0.05)
+    contact_over_at = int((0.1 * d / 2.0) / (tc / 40)) + 45
+    try:
+        sim.run(check_every)
+    except SimulationBlowUp as exc:
+        return {"message": str(exc), "step": exc.step, "contact_over_at": contact_over_at,
+                "check_every": check_every}
+    return {"message": None, "contact_over_at": contact_over_at, "check_every": check_every}
+
+
 def collision(engine, with_floor):
     """test_binary_collision's head-on collision (friction 0, v = 0.1 m/s, dt = 4e-6 s) at
     the coordinates of a thesis-size bed's far end (x = 0.18 m, y = 0.07 m), in a box of a
@@ -330,7 +356,8 @@ if __name__ == "__main__":
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
-                   blowup=blowup(), copied_motion=main(n, 30, scalar_bodies=0),
+                   blowup=blowup(), blowup_between=blowup_between_checks(),
+                   copied_motion=main(n, 30, scalar_bodies=0),
                    slow_grain=slow_grain(200), crossing=crossing(120),
                    crossing_single=crossing(120, "single"), history=history())
     else:

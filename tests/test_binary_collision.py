@@ -102,3 +102,5 @@ def test_force_clamp_raises_restitution_as_the_clamped_oscillator_says(grain, re
     e_fixed, _ = collide(mat, "verlet", dt, with_floor=False, no_attraction=True,
                          clamp_damping="restitution")
     assert e_fixed == pytest.approx(restitution, rel=0.005)
+    with pytest.raises(gd.ConfigError, match="below exp"):  # no zeta reaches e < e^-2
+        gd.damping_ratio(0.1, clamped=True)

@@ -128,6 +128,7 @@ def test_resting_intruder_carries_what_the_floor_does_not(cache):
     state, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
     sim = B.make_simulation(sc, state)
     B.settle(sim, sc, 1.0, what="bed around the intruder")
+    sim.run(20000)  # the criterion is loose here (5 mm/s): let the slow creep end
     k = state.n - 1
     weight = state.mass_kg[:-1].sum() * 9.81
     support = sim.floor_force_N[:, 1].sum() - sim.force_N[k, 1]  # the grains push down on it

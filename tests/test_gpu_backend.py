@@ -103,6 +103,15 @@ def test_cuda_engine_stops_a_blow_up_naming_the_particle(checks):
     assert "particle 0" in out["blowup"] or "particle 1" in out["blowup"]
 
 
+def test_cuda_engine_stops_an_overlap_that_passed_between_two_checks(checks):
+    """Issue 12: the device keeps the largest overlap since the last check (the last
+    step's alone is zero at the check here: the collision is over 100 steps before)."""
+    out = checks["blowup_between"]
+    assert out["contact_over_at"] + 50 < out["check_every"]
+    assert out["message"] is not None and "since the last check" in out["message"]
+    assert out["step"] == out["check_every"]
+
+
 def test_device_scans_and_reductions_equal_numpy(checks):
     u = checks["units"]
     assert u["scan_ok"] == [True] * len(u["sizes"]) and len(u["sizes"]) == 8

@@ -31,7 +31,9 @@ def settling_state():
                           omega_rad_per_s=rng.normal(0, 50, pos.shape))
     pre = gd.Simulation(st, box, [m], 1e-5)
     pre.run(6000)  # a bed still settling: lasting contacts, sliding, rolling
-    return pre.state, box, m
+    st = pre.state
+    st.history = None  # a LAMMPS data file carries no pair history: both start without
+    return st, box, m
 
 
 @pytest.mark.lammps
@@ -92,6 +94,7 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
     sc = small()
     grains, rep = B.bed(sc)
+    grains.history = None  # as the LAMMPS data file
     st, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
     st.velocity_m_per_s[-1] = [0.05, 0.0, 0.0]
     mats = [sc.grains.material(), sc.intruder.material()]

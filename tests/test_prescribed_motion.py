@@ -104,6 +104,8 @@ def test_driven_body_crossing_the_periodic_boundary_rebuilds_as_its_skin_implies
     assert travel > 2 * box.length_x_m
     implied = travel / (0.5 * sim.skin)
     assert sim.n_builds - builds0 <= implied + 3
+    # and it does rebuild: at least once per skin/2 + v dt of travel
+    assert sim.n_builds - builds0 >= int(travel / (0.5 * sim.skin + v * sim.dt))
     assert 0 <= sim.position_m[k, 0] < box.length_x_m + sim.skin
 
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graindrag.errors import ConfigError, CorruptFile
+from graindrag.errors import ConfigError, CorruptFile, NotSettled
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import Box, ContactHistory, State, cubic_lattice
@@ -85,7 +85,7 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
             from graindrag.stability import check_bed
 
             check_bed(sim)
-            raise RuntimeError(f"the {what} did not settle within {max_time_s} s: kinetic energy "
+            raise NotSettled(f"the {what} did not settle within {max_time_s} s: kinetic energy "
                                f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
                                f" fastest grain {vmax:.2e} m/s "
                                f"(limit {sc.bed.settle_speed_m_per_s:g}); raise "
@@ -202,9 +202,19 @@ def report(sim: Simulation, sc: Scenario) -> dict:
 
 
 def _atomic_write(path: Path, write):
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    """``write(tmp)`` to a temporary file of its own in the same folder, then renamed:
+    two processes pouring the same bed never write into one file."""
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(tmp)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dict]:

@@ -35,7 +35,7 @@ class _Commands(TyperGroup):
     run that blew up (SimulationBlowUp: the step and the particle)."""
 
     def invoke(self, ctx):
-        from graindrag.errors import ConfigError, CorruptFile, SimulationBlowUp
+        from graindrag.errors import ConfigError, CorruptFile, NotSettled, SimulationBlowUp
 
         try:
             return super().invoke(ctx)
@@ -45,7 +45,7 @@ class _Commands(TyperGroup):
         except CorruptFile as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2)
-        except SimulationBlowUp as exc:
+        except (SimulationBlowUp, NotSettled) as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(3)
 

@@ -181,7 +181,11 @@ def _rebuild_scenario_error(title, raw, model, prefix):
 
 
 class SimulationBlowUp(RuntimeError):
-    """The run became unphysical (non-finite values or a runaway overlap)."""
+    """The run became unphysical (non-finite values or a runaway overlap).
+
+    ``step``: for a runaway overlap, the step whose forces saw the largest overlap since
+    the last check (the run stops at the check after it); otherwise the step of the
+    check."""
 
     def __init__(self, step: int, particle: int, reason: str):
         self.step = step
@@ -191,6 +195,13 @@ class SimulationBlowUp(RuntimeError):
 
     def __reduce__(self):
         return type(self), (self.step, self.particle, self.reason)
+
+
+class NotSettled(RuntimeError):
+    """A bed (or a bed around the intruder) did not meet its settle criterion in time."""
+
+    def __reduce__(self):
+        return type(self), self.args
 
 
 class CapacityError(RuntimeError):

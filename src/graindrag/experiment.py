@@ -129,6 +129,9 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     import time
 
     grains, rep = bedmod.bed(sc, progress=bed_progress)
+    if not sc.bed.keep_contact_history:  # zeroed springs (as the LAMMPS backend starts)
+        grains = grains.copy()
+        grains.history = None
     surface = rep["free_surface_m"]
     state, centre = immersed_state(sc, grains, surface)
     sim = bedmod.make_simulation(sc, state)
@@ -279,7 +282,10 @@ def load_checkpoint(path) -> dict:
     except Exception as e:
         raise CorruptFile(path, f"unreadable checkpoint ({type(e).__name__}); {_RESTART}") \
             from None
-    want = str(saved.pop("checksum", ""))
-    if not want or _arrays_sha256(saved) != want:
+    if "checksum" not in saved:
+        raise CorruptFile(path, "checkpoint written by an older graindrag (no checksum): "
+                          "delete it to start the run afresh")
+    want = str(saved.pop("checksum"))
+    if _arrays_sha256(saved) != want:
         raise CorruptFile(path, f"checkpoint fails its checksum; {_RESTART}")
     return saved

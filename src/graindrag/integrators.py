@@ -296,7 +296,7 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") ->
     from graindrag.errors import ConfigError
 
     worst = None
-    dt_limit, binding = math.inf, ""
+    dt_limit, binding, binding_omega, binding_limit = math.inf, "", 0.0, 0.0
     for kind in kinds:
         label, kn, zeta, meff = kind[:4]
         spring = kind[4] if len(kind) > 4 else ("tangential" if "(tangential)" in label
@@ -306,17 +306,17 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") ->
         limit = stability_limit(integrator, zeta, spring)
         tc = math.pi / (omega0 * math.sqrt(1.0 - zeta**2))
         if limit / omega0 < dt_limit:
-            dt_limit, binding = limit / omega0, label
-        if omega0 * dt_s > limit:
-            raise ConfigError(field, dt_s,
-                              f"beyond the {integrator} stability limit {limit / omega0:.3g} s "
-                              f"for the {label} contact (omega dt = {omega0 * dt_s:.3g} > "
-                              f"{limit:.3g}; contact time {tc:.3g} s)")
+            dt_limit, binding, binding_omega, binding_limit = limit / omega0, label, omega0, limit
         if spring == "tangential":  # t_c is the duration of the normal contact
             continue
         if worst is None or tc < worst["contact_time_s"]:
             worst = dict(pair=label, contact_time_s=tc, omega0_rad_per_s=omega0, zeta=zeta,
                          dt_limit_s=limit / omega0, steps_per_contact=tc / dt_s)
+    if dt_s > dt_limit:  # named by the binding mode: the largest dt every mode allows
+        raise ConfigError(field, dt_s,
+                          f"beyond the {integrator} stability limit {dt_limit:.3g} s "
+                          f"for the {binding} contact (omega dt = {binding_omega * dt_s:.3g} > "
+                          f"{binding_limit:.3g})")
     if worst is not None and worst["steps_per_contact"] < 10:
         warnings.warn(f"{field} = {dt_s:g} resolves the {worst['pair']} contact "
                       f"(t_c = {worst['contact_time_s']:.3g} s) with only "

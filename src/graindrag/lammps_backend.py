@@ -105,6 +105,11 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     grains, rep = bedmod.bed(sc, progress=bed_progress)
+    if sc.bed.keep_contact_history and grains.history is not None and \
+            len(grains.history.pair_ids):
+        warnings.warn("a LAMMPS data file holds no pair history: this LAMMPS run starts from "
+                      "zeroed tangential springs (bed.keep_contact_history = false gives "
+                      "graindrag's engine the same start)", stacklevel=2)
     surface = rep["free_surface_m"]
     state, centre = immersed_state(sc, grains, surface)
     sim = _simulation(sc, state)

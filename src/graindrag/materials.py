@@ -63,6 +63,12 @@ def damping_ratio(restitution: float, clamped: bool = False) -> float:
     if restitution >= 1.0:
         return 0.0
     if clamped:
+        if restitution <= math.exp(-2.0):
+            from graindrag.errors import ConfigError
+
+            raise ConfigError("restitution", restitution, "below exp(-2) = 0.135, the "
+                              "slowest rebound of an underdamped contact with its force "
+                              "clamped at zero: use clamp_damping='lammps'")
         lo, hi = 0.0, 0.999999
         for _ in range(100):
             mid = 0.5 * (lo + hi)

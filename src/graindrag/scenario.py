@@ -135,6 +135,10 @@ class BedSpec(_Frozen):
     import_file: str | None = Field(
         None, description="a settled bed made elsewhere, used instead of a pour: a LAMMPS "
         "data file (.data) or text dump (.dump) of the grains (type 1), in this box")
+    keep_contact_history: bool = Field(
+        True, description="experiments start from the bed's tangential springs as it "
+        "settled (false: zeroed springs, as a LAMMPS data file gives the LAMMPS backend; "
+        "for side-by-side runs); not part of the bed's digest")
 
 
 class MotionSpec(_Frozen):
@@ -386,7 +390,8 @@ class Scenario(_Frozen):
         # defaults left out (here and in ``digest``): a field added later with a default
         # leaves the digests of existing scenarios, their cached beds and results, alone
         key = dict(grains=ps.grains.model_dump(exclude_defaults=True),
-                   bed=ps.bed.model_dump(exclude_defaults=True),
+                   bed=ps.bed.model_dump(exclude={"keep_contact_history"},
+                                         exclude_defaults=True),
                    numerics=ps.numerics.model_dump(exclude={"damping"}, exclude_defaults=True),
                    version=__version__, physics=PHYSICS_VERSION)
         if self.bed.import_file is not None:  # the file's content, not its name

@@ -153,6 +153,7 @@ class Simulation:
         self.floor_hist = np.zeros((0, 3))
         # largest overlaps since the last check: (fraction, id, partner id, step)
         self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
+        self._force_step = 0
 
         rmin = float(self.radius.min()) if n else 1.0
         self.large = self.radius > large_radius_factor * rmin
@@ -469,12 +470,12 @@ class Simulation:
         c = int(np.argmax(s[:, 1]))
         if s[c, 1] > self._worst_pair[0]:
             self._worst_pair = (float(s[c, 1]), int(self.ids[int(s[c, 2])]),
-                                int(self.ids[int(s[c, 3])]), self.step_count + 1)
+                                int(self.ids[int(s[c, 3])]), self._force_step)
         if self.floor_overlap.size:
             k = int(np.argmax(self.floor_overlap))
             if self.floor_overlap[k] > self._worst_floor[0]:
                 self._worst_floor = (float(self.floor_overlap[k]),
-                                     int(self.ids[self.floor_idx[k]]), -1, self.step_count + 1)
+                                     int(self.ids[self.floor_idx[k]]), -1, self._force_step)
 
     # ------------------------------------------------------------------- step
     def prescribe(self, particle_ids, motion):
@@ -507,7 +508,9 @@ class Simulation:
     def step(self):
         """Advance one time step (the one place that knows the order)."""
         dt = self.dt
-        t_f = self.time_s + self.integrator.before_forces(dt)
+        offset = self.integrator.before_forces(dt)
+        t_f = self.time_s + offset
+        self._force_step = self.step_count + (1 if offset > 0 else 0)  # the forces' time
         self._apply_motions(t_f)
         if self._neighbours_due():
             self._rebuild()
@@ -559,6 +562,7 @@ class Simulation:
         out["sim_scalars"] = np.array([np.nan if getattr(self, k) is None else getattr(self, k)
                                        for k in self._SAVED_SCALARS], dtype=np.float64)
         out.update({f"integrator_{k}": np.array(v) for k, v in self.integrator.saved().items()})
+        out["sim_worst"] = np.array([self._worst_pair, self._worst_floor], dtype=np.float64)
         return out
 
     def restore(self, saved: dict):
@@ -575,6 +579,10 @@ class Simulation:
             setattr(self, k, v)
         self.integrator.restore({k[len("integrator_"):]: v for k, v in saved.items()
                                  if k.startswith("integrator_")})
+        if "sim_worst" in saved:  # the overlaps seen since the last check
+            (a, b) = np.asarray(saved["sim_worst"])
+            self._worst_pair = (float(a[0]), int(a[1]), int(a[2]), int(a[3]))
+            self._worst_floor = (float(b[0]), int(b[1]), int(b[2]), int(b[3]))
         # the saved split is kept (another thread count then sums in the same order)
         self._size_spills()
         if self.stats.shape[0] != self.chunk_rows.shape[0]:

@@ -384,8 +384,11 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, t
     tau[i, 1] = ty_
     tau[i, 2] = tz_
     ncontact[i] = nc
-    worst[i] = wv
-    partner[i] = wj
+    # the largest overlap since the last blow-up check (which resets it), not only the
+    # last step's: a collision can exceed the limit between two checks
+    if wv > worst[i] or not update:
+        worst[i] = wv
+        partner[i] = wj
 
 
 # -------------------------------------------------------------- integration

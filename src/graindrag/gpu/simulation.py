@@ -264,13 +264,15 @@ class CudaSimulation(Simulation):
         if bad < self.n:
             raise SimulationBlowUp(self.step_count, bad, "non-finite position or velocity")
         worst = d["worst"].copy_to_host()
+        G.k_fill[G.blocks(self.n), G.THREADS](d["worst"], 0.0)  # the next interval's
         i = int(np.argmax(worst)) if self.n else 0
         if self.n and worst[i] > self.max_overlap_fraction:
             j = int(d["partner"][i:i + 1].copy_to_host()[0])
             what = "the floor" if j == -2 else f"particle {j}"
             raise SimulationBlowUp(self.step_count, i,
                                    f"overlap {worst[i]:.3g} of the smaller radius with {what} "
-                                   f"exceeds max_overlap_fraction {self.max_overlap_fraction}")
+                                   f"since the last check exceeds max_overlap_fraction "
+                                   f"{self.max_overlap_fraction}")
 
     # --------------------------------------------------------------- readers
     def particle(self, particle_id: int) -> dict:

@@ -205,7 +205,7 @@ def kinetic_growth(sim, integrator, dt, t_s=0.01):
 def test_poured_bed_stays_at_rest_exactly_inside_the_bed_limit(settled_bed, integrator):
     """The bed check's dt limit (its fastest mode, the grains' co-rotation on their
     tangential springs) is where a poured bed of thesis grains, nudged, stops coming to
-    rest: at 0.95 x the limit its kinetic energy decays 1000-fold in 0.01 s and what is
+    rest: at 0.95 x the limit its kinetic energy decays over 100-fold in 0.01 s and what is
     left is in slow modes (rms frequency ~0.02 omega_max); at 1.05 x it grows and fills
     the top mode (> 0.25).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
     bed at rest; Verlet there (0.5 x its limit) does."""

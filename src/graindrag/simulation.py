@@ -200,17 +200,9 @@ class Simulation:
     def _seed_history(self, h: ContactHistory):
         """Give the listed pairs and floor contacts the springs of ``h`` (by id; a pair
         listed as (b, a) gets -xi of (a, b)); springs of pairs not listed are dropped."""
-        n = self.n
         rows, cols = self._listed_pairs()
         if h.pair_ids.shape[0] and rows.size:
-            key = h.pair_ids[:, 0] * n + h.pair_ids[:, 1]
-            order = np.argsort(key)
-            ks = key[order]
-            a, b = self.ids[rows], self.ids[cols]
-            for sign, k in ((1.0, a * n + b), (-1.0, b * n + a)):
-                at = np.minimum(np.searchsorted(ks, k), ks.size - 1)
-                hit = ks[at] == k
-                self.hist[hit] = sign * h.pair_xi_m[order[at[hit]]]
+            self.hist[:] = h.pair_springs(self.ids[rows], self.ids[cols], self.n)
         if self.box.floor and h.floor_ids.size and self.floor_idx.size:
             order = np.argsort(h.floor_ids)
             ks = h.floor_ids[order]

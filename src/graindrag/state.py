@@ -70,6 +70,21 @@ class ContactHistory:
         return ContactHistory(np.stack([a[keep], b[keep]], axis=1), self.pair_xi_m[keep],
                               f[f >= 0], self.floor_xi_m[f >= 0])
 
+    def pair_springs(self, a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+        """xi of a relative to b for each pair (a[p], b[p]) of ids below ``n`` (zero for a
+        pair without a spring; -xi where the spring is stored as (b, a))."""
+        out = np.zeros((len(a), 3))
+        if not self.pair_ids.shape[0] or not len(a):
+            return out
+        key = self.pair_ids[:, 0] * n + self.pair_ids[:, 1]
+        order = np.argsort(key)
+        ks = key[order]
+        for sign, k in ((1.0, a * n + b), (-1.0, b * n + a)):
+            at = np.minimum(np.searchsorted(ks, k), ks.size - 1)
+            hit = ks[at] == k
+            out[hit] = sign * self.pair_xi_m[order[at[hit]]]
+        return out
+
     def arrays(self) -> dict:
         return dict(pair_ids=self.pair_ids, pair_xi_m=self.pair_xi_m,
                     floor_ids=self.floor_ids, floor_xi_m=self.floor_xi_m)

@@ -333,15 +333,8 @@ class CudaSimulation(Simulation):
         n, nnz = self.n, self.pairs_listed
         rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(row_ptr))
         cols = nbr.astype(np.int64)
-        hist = np.zeros((nnz, 3))
         if h.pair_ids.shape[0] and nnz:
-            key = h.pair_ids[:, 0] * n + h.pair_ids[:, 1]
-            order = np.argsort(key)
-            ks = key[order]
-            for sign, k in ((1.0, rows * n + cols), (-1.0, cols * n + rows)):
-                at = np.minimum(np.searchsorted(ks, k), ks.size - 1)
-                hit = ks[at] == k
-                hist[hit] = sign * h.pair_xi_m[order[at[hit]]]
+            hist = h.pair_springs(rows, cols, n)
             self.dev["hist"][:nnz].copy_to_device(np.ascontiguousarray(hist, self.real))
         if self.box.floor and h.floor_ids.size:
             fh = np.zeros((n, 3))

@@ -21,7 +21,6 @@ import threading
 import time
 
 import numpy as np
-import pytest
 import xarray as xr
 from conftest import cache_at
 from test_studies import micro

@@ -1,5 +1,6 @@
 import contextlib
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -54,3 +55,23 @@ def cache_at(path):
             del os.environ["GRAINDRAG_CACHE"]
         else:
             os.environ["GRAINDRAG_CACHE"] = old
+
+
+def sheared_floor_grain(integrator, dt, steps=300, allow=True):
+    """A grain resting on the floor (friction 1000: it sticks), started at 1e-4 m/s
+    along x: its tangential spring-and-spin mode, omega_t = sqrt(3.5 k_t / m), run with
+    the real law.  Returns (simulation, |xi| at each step)."""
+    m = gd.thesis_grain(friction=1e3)
+    mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
+    st = gd.State.spheres(np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]), R, [m],
+                          velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # fewer than 10 steps per contact
+        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
+                            integrator=integrator, allow_unstable_dt=allow,
+                            max_overlap_fraction=1.0)
+    amp = []
+    for _ in range(steps):
+        sim.step()
+        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
+    return sim, np.array(amp)

@@ -8,7 +8,7 @@ import pydantic
 import pytest
 
 import graindrag as gd
-from conftest import D, R
+from conftest import D, R, sheared_floor_grain
 
 
 def two_grains(gap=0.1 * D):
@@ -97,26 +97,6 @@ def test_non_finite_velocity_stops_with_step_and_particle():
     with pytest.raises(gd.SimulationBlowUp, match="particle id 1") as e:
         sim.run(10)
     assert e.value.step == 5
-
-
-def sheared_floor_grain(integrator, dt, steps=300, allow=True):
-    """A grain resting on the floor (friction 1000: it sticks), started at 1e-4 m/s
-    along x: its tangential spring-and-spin mode, omega_t = sqrt(3.5 k_t / m), run with
-    the real law.  Returns (simulation, |xi| at each step)."""
-    m = gd.thesis_grain(friction=1e3)
-    mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
-    st = gd.State.spheres(np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]), R, [m],
-                          velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # fewer than 10 steps per contact
-        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
-                            integrator=integrator, allow_unstable_dt=allow,
-                            max_overlap_fraction=1.0)
-    amp = []
-    for _ in range(steps):
-        sim.step()
-        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
-    return sim, np.array(amp)
 
 
 def growth(amp):

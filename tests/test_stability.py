@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, poured_bed
+from conftest import D, R, poured_bed, sheared_floor_grain
 from graindrag import stability as S
 from graindrag.integrators import growth_per_step, spectral_radius, stability_limit
 
@@ -224,25 +224,11 @@ def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
 
 
 # -------------------------------------------------------- tangential model, real runs
-def sheared_grain(integrator, omega_t_dt, steps=400, u0=1e-4):
-    """A grain resting on the floor (sticking: mu = 1000), started sliding at u0: its
-    tangential spring-and-spin mode, omega_t = sqrt(3.5 kt / m), run with the real law.
-    Returns the tangential history |xi| per step."""
-    m = gd.thesis_grain(friction=1e3)
-    y0 = R - MASS * 9.81 / 800
-    st = gd.State.spheres(np.array([[10 * D, y0, 10 * D]]), R, [m],
-                          velocity_m_per_s=np.array([[u0, 0.0, 0.0]]))
-    dt = omega_t_dt / math.sqrt(3.5 * 700 / MASS)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # < 10 steps per contact
-        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
-                            integrator=integrator, allow_unstable_dt=True,
-                            max_overlap_fraction=1.0)
-    amp = []
-    for _ in range(steps):
-        sim.step()
-        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
-    return np.array(amp)
+def sheared_grain(integrator, omega_t_dt, steps=400):
+    """conftest's sheared floor grain at omega_t dt (omega_t = sqrt(3.5 kt / m)):
+    its tangential history |xi| per step."""
+    return sheared_floor_grain(integrator, omega_t_dt / math.sqrt(3.5 * 700 / MASS),
+                               steps)[1]
 
 
 def measured_growth(amp, omega_dt):

@@ -14,7 +14,6 @@ fails its checksum or cannot be read is reported in one line and poured again.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag._files import atomic_write, file_sha256
 from graindrag.errors import ConfigError, CorruptFile, NotSettled
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
@@ -201,22 +201,6 @@ def report(sim: Simulation, sc: Scenario) -> dict:
                                              / (sim._by_id(sim.mass)[free].sum() * G)))
 
 
-def _atomic_write(path: Path, write):
-    """``write(tmp)`` to a temporary file of its own in the same folder, then renamed:
-    two processes pouring the same bed never write into one file."""
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dict]:
     """The settled bed of this scenario, from the cache if it was poured before.
 
@@ -240,14 +224,6 @@ def cached(sc: Scenario):
     if not ((root / f"{key}.npz").exists() and (root / f"{key}.json").exists()):
         return None
     return bed(sc)
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _load_cached(npz: Path, meta: Path) -> tuple[State, dict]:
@@ -296,10 +272,10 @@ def _poured(sc: Scenario, progress, use_cache, root, key):
                      hist_pair_xi=h.pair_xi_m, hist_floor=h.floor_ids,
                      hist_floor_xi=h.floor_xi_m)
 
-    _atomic_write(npz, save)
+    atomic_write(npz, save)
     prov = dict(report=rep, digest=key, graindrag=__version__, physics=PHYSICS_VERSION,
                 seed=sc.bed.seed, npz_sha256=file_sha256(npz),
                 scenario=sc.model_dump(mode="json"))
-    _atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
+    atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
     rep["cached"] = False
     return st, rep

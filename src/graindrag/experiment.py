@@ -26,13 +26,13 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from graindrag import bed as bedmod
+from graindrag._files import atomic_write
 from graindrag.errors import CorruptFile
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.scenario import Scenario
@@ -261,12 +261,14 @@ def save_checkpoint(path, sim, rec, done, sc):
     """The run so far, written atomically, with the SHA-256 of its arrays inside."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
     arrays = dict(**sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
         len(rec.rows), len(COLUMNS)), done=np.array(done), digest=np.array(sc.digest()))
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays, checksum=np.array(_arrays_sha256(arrays)))
-    os.replace(tmp, path)
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays, checksum=np.array(_arrays_sha256(arrays)))
+
+    atomic_write(path, write)
 
 
 _RESTART = "delete it to start the run afresh, or put back a good copy"

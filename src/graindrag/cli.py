@@ -226,7 +226,7 @@ class _CompileNotice:
 
 def _warm_kernels(sc=None, run: bool = True):
     """Compile the CPU engine's kernels (or load them from Numba's cache, one for every
-    command and process: ``__pycache__`` beside the kernels or ``$NUMBA_CACHE_DIR``) on
+    command and process: ``graindrag._numba_cache``, or ``$NUMBA_CACHE_DIR``) on
     a tiny simulation of the scenario's materials and numerics, before the real work;
     see :class:`_CompileNotice`.  ``run``: also what a drag run uses beyond a pour (a
     driven intruder, its samples, the contact network).  Nothing for ``device = cuda``."""
@@ -266,7 +266,7 @@ def _tiny_simulation(sc=None, run: bool = True):
         x0 = np.array(pos[-1])
         sim.prescribe([2], lambda t: ((x0 + [0.1 * t, 0.0, 0.0])[None],
                                       np.array([[0.1, 0.0, 0.0]])))
-    for _ in range(100):  # the first list is built in two passes, later ones in one
+    for _ in range(100):  # a few rebuilds: the first build and the later ones
         sim.run(20)
         if sim.n_builds >= 3:
             break

@@ -3,6 +3,11 @@
 Settled means: kinetic energy per grain below ``bed.settle_kinetic_fraction`` x
 m_p g d_p *and* every grain slower than ``bed.settle_speed_m_per_s``, checked every
 1000 steps; a bed that has not settled after ``bed.max_settle_time_s`` is an error.
+Once the kinetic criterion holds, grains still faster than the limit are rattlers
+(the contact law has no rolling resistance: a grain rolling on the flat floor keeps
+its speed): every grain's velocity and spin are then zeroed (the quench,
+``settle_check``) and the criterion checked again 1000 steps later; the report
+counts the quenches.
 
 Beds are cached under ``$GRAINDRAG_CACHE`` (default ``~/.cache/graindrag``) keyed by
 ``Scenario.bed_digest()`` (grains, bed, numerics, graindrag version and the engine's
@@ -59,57 +64,109 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
                damping=sc.numerics.damping, **kw)
 
 
-def settled(sim: Simulation, sc: Scenario) -> tuple[bool, float, float]:
-    """(criterion met, kinetic energy per grain / (m_p g d_p), largest grain speed m/s)."""
+def settled(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None
+            ) -> tuple[bool, float, float]:
+    """(criterion met, kinetic energy per grain / (m_p g d_p), largest grain speed m/s);
+    the speed limit is ``bed.settle_speed_m_per_s`` unless given."""
     free = ~sim._by_id(sim.driven)
     v = sim.velocity_m_per_s  # by id (from the device for the CUDA engine)
     ke = 0.5 * np.sum(sim._by_id(sim.mass)[free, None] * v[free] ** 2) / max(free.sum(), 1)
     ke_ratio = ke / (sc.grain_mass_kg * G * sc.grains.diameter_m)
     vmax = float(np.sqrt((v[free] ** 2).sum(axis=1)).max()) if free.any() else 0.0
-    ok = ke_ratio < sc.bed.settle_kinetic_fraction and vmax < sc.bed.settle_speed_m_per_s
+    limit = sc.bed.settle_speed_m_per_s if speed_limit_m_per_s is None else speed_limit_m_per_s
+    ok = ke_ratio < sc.bed.settle_kinetic_fraction and vmax < limit
     return ok, float(ke_ratio), vmax
 
 
-def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what="bed"):
-    """Run until settled; returns (time taken, ke ratio, vmax)."""
+def settle_check(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None):
+    """One check of the settle criterion, with the quench: once the kinetic criterion is
+    met but some grains are still faster than the limit (rattlers rolling on the floor or
+    in a cage: the contact law has no rolling resistance, so they never stop), the free
+    grains' velocities and spins are zeroed (``Simulation.stop_grains``; the springs and
+    forces stay) and the criterion is checked again at the next check.
+    Returns (settled, ke ratio, vmax, quenched)."""
+    ok, ke, vmax = settled(sim, sc, speed_limit_m_per_s)
+    if not ok and ke < sc.bed.settle_kinetic_fraction:
+        sim.stop_grains()
+        return False, ke, vmax, True
+    return ok, ke, vmax, False
+
+
+def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what="bed",
+           speed_limit_m_per_s: float | None = None) -> dict:
+    """Run until settled (checked every 1000 steps, with the quench of
+    :func:`settle_check`); returns dict(settle_time_s, kinetic_ratio, max_speed_m_per_s,
+    quenches, speed_limit_m_per_s)."""
     t0 = sim.time_s
+    quenches = 0
+    limit = sc.bed.settle_speed_m_per_s if speed_limit_m_per_s is None else speed_limit_m_per_s
     while True:
         sim.run(1000)
-        ok, ke, vmax = settled(sim, sc)
+        ok, ke, vmax, quenched = settle_check(sim, sc, limit)
+        quenches += quenched
         if progress is not None:
             progress(sim, ke, vmax)
         if ok:
-            return sim.time_s - t0, ke, vmax
+            return dict(settle_time_s=sim.time_s - t0, kinetic_ratio=ke, max_speed_m_per_s=vmax,
+                        quenches=quenches, speed_limit_m_per_s=limit)
         if sim.time_s - t0 > max_time_s:
-            # a dt beyond the bed's stability limit never settles: say so first
-            from graindrag.stability import check_bed
+            not_settled(sim, sc, what, max_time_s, ke, vmax, limit)
 
-            check_bed(sim)
-            raise NotSettled(f"the {what} did not settle within {max_time_s} s: kinetic energy "
-                               f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
-                               f" fastest grain {vmax:.2e} m/s "
-                               f"(limit {sc.bed.settle_speed_m_per_s:g}); raise "
-                               "bed.max_settle_time_s or loosen the criterion")
+
+def not_settled(sim, sc, what, max_time_s, ke, vmax, limit):
+    # a dt beyond the bed's stability limit never settles: say so first
+    from graindrag.stability import check_bed
+
+    check_bed(sim)
+    raise NotSettled(f"the {what} did not settle within {max_time_s} s: kinetic energy "
+                     f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
+                     f" fastest grain {vmax:.2e} m/s (limit {limit:g}); raise "
+                     "the max settle time or loosen the criterion")
 
 
 def pour(sc: Scenario, progress=None) -> tuple[State, dict]:
     """Pour the scenario's bed from a cubic lattice with random velocities and settle it."""
+    return _pour(sc, progress)
+
+
+def _pour(sc: Scenario, progress=None, intruder=None) -> tuple[State, dict]:
+    """The pour; ``intruder = (centre, radius, IntruderSpec)``: held there while the bed
+    is poured around it (lattice sites it overlaps left out, as many grains fewer as it
+    displaces at the random packing fraction; it is the last particle)."""
     d = sc.grains.diameter_m
     box = box_of(sc)
     spacing = sc.bed.lattice_spacing_factor * d
     per_layer = int(box.length_x_m // spacing) * int(box.length_z_m // spacing)
     if per_layer < 1:
         raise ConfigError("bed.length_x_m", box.length_x_m, "too small for one grain")
-    layers = max(1, math.ceil(sc.n_grains_estimate() / per_layer))
-    pos = cubic_lattice(box, 0.5 * d, spacing, layers)
+    want = sc.n_grains_estimate()
+    if intruder is not None:
+        centre, R, spec = intruder
+        want -= int(0.6 * (R / (0.5 * d)) ** 3)  # the grains it displaces
+        layers = max(1, math.ceil(want / per_layer)) + int(math.ceil(2 * R / spacing)) + 1
+        pos = cubic_lattice(box, 0.5 * d, spacing, layers)
+        far = np.linalg.norm(pos - centre, axis=1) > R + 0.5 * d + 0.05 * d
+        pos = pos[far][:want]  # the lattice fills layer by layer from the floor up
+    else:
+        layers = max(1, math.ceil(want / per_layer))
+        pos = cubic_lattice(box, 0.5 * d, spacing, layers)
     rng = np.random.default_rng(sc.bed.seed)
     vel = rng.normal(0.0, sc.bed.initial_speed_m_per_s / math.sqrt(3), pos.shape)
-    state = State.spheres(pos, 0.5 * d, [sc.grains.material()], velocity_m_per_s=vel)
-    sim = make_simulation(sc, state, [sc.grains.material()])
-    t, ke, vmax = settle(sim, sc, sc.bed.max_settle_time_s, progress)
+    mats = [sc.grains.material()]
+    state = State.spheres(pos, 0.5 * d, mats, velocity_m_per_s=vel)
+    if intruder is not None:
+        mats = [sc.grains.material(), spec.material()]
+        mass = spec.density_kg_per_m3 * 4 / 3 * math.pi * R**3
+        n = state.n
+        state = State(np.vstack([state.position_m, centre]),
+                      np.vstack([state.velocity_m_per_s, np.zeros(3)]),
+                      np.vstack([state.omega_rad_per_s, np.zeros(3)]),
+                      np.append(state.radius_m, R), np.append(state.mass_kg, mass),
+                      np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    sim = make_simulation(sc, state, mats)
+    how = settle(sim, sc, sc.bed.max_settle_time_s, progress)
     rep = report(sim, sc)
-    rep.update(settle_time_s=t, kinetic_ratio=ke, max_speed_m_per_s=vmax, lattice_layers=layers,
-               stability=bed_stability(sim))
+    rep.update(how, lattice_layers=layers, stability=bed_stability(sim))
     return sim.state, rep
 
 
@@ -242,14 +299,47 @@ def _load_cached(npz: Path, meta: Path) -> tuple[State, dict]:
         with np.load(npz) as data:
             hist = ContactHistory(data["hist_pairs"], data["hist_pair_xi"], data["hist_floor"],
                                   data["hist_floor_xi"])
+            driven = data["driven"] if "driven" in data.files else None
             st = State(data["x"], data["v"], data["w"], data["r"], data["m"], data["s"],
-                       history=hist)
+                       driven, history=hist)
     except Exception as e:  # a file that passes its checksum but not its layout
         raise CorruptFile(npz, f"unreadable ({type(e).__name__}: {e})") from None
     return st, rep
 
 
-def _poured(sc: Scenario, progress, use_cache, root, key):
+def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
+                    ) -> tuple[State, np.ndarray, dict]:
+    """The bed poured around the held intruder (``intruder.insertion = "pour_around"``):
+    grains (the last particle is the intruder, driven, at rest) with their contact
+    history, the intruder's centre, and the report (``intruder_depth_m``: the depth
+    actually reached below the settled surface).  Cached like a bed, keyed by the bed's
+    digest and the intruder."""
+    import hashlib
+
+    R = sc.intruder_radius_m
+    centre = np.array([0.25 * sc.bed.length_x_m, sc.bed.height_m - sc.intruder.depth_m,
+                       0.5 * sc.bed.length_z_m])
+    ident = json.dumps(dict(bed=sc.bed_digest(), intruder=sc.intruder.model_dump(
+        mode="json", exclude={"insertion", "grow_time_s", "grow_from_fraction"}),
+        centre=centre.tolist()), sort_keys=True)
+    key = "around-" + hashlib.sha256(ident.encode()).hexdigest()[:16]
+    ps = sc.pour_scenario()
+
+    def make(_sc, prog):
+        return _pour(ps, prog, intruder=(centre, R, sc.intruder))
+
+    st, rep = _poured(ps, progress, use_cache, cache_dir() / "beds", key, make=make)
+    rep["intruder_depth_m"] = float(rep["free_surface_m"] - centre[1])
+    if sc.bed.pour_material is not None:  # the grains take their own density
+        mass = st.mass_kg.copy()
+        g = st.species == 0
+        mass[g] = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m[g] ** 3
+        st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
+                   st.species, st.driven, history=st.history)
+    return st, centre, rep
+
+
+def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
     from graindrag import __version__
     from graindrag.kernels import PHYSICS_VERSION
 
@@ -261,14 +351,18 @@ def _poured(sc: Scenario, progress, use_cache, root, key):
             return st, rep
         except CorruptFile as e:
             print(f"{e}; pouring the bed again", file=sys.stderr, flush=True)
-    st, rep = imported(sc) if sc.bed.import_file else pour(sc, progress)
+    if make is not None:
+        st, rep = make(sc, progress)
+    else:
+        st, rep = imported(sc) if sc.bed.import_file else pour(sc, progress)
     root.mkdir(parents=True, exist_ok=True)
     h = st.history if st.history is not None else ContactHistory.empty()
 
     def save(tmp):
         with open(tmp, "wb") as fh:
             np.savez(fh, x=st.position_m, v=st.velocity_m_per_s, w=st.omega_rad_per_s,
-                     r=st.radius_m, m=st.mass_kg, s=st.species, hist_pairs=h.pair_ids,
+                     r=st.radius_m, m=st.mass_kg, s=st.species, driven=st.driven,
+                     hist_pairs=h.pair_ids,
                      hist_pair_xi=h.pair_xi_m, hist_floor=h.floor_ids,
                      hist_floor_xi=h.floor_xi_m)
 

@@ -35,6 +35,8 @@ from graindrag import bed as bedmod
 from graindrag._files import atomic_write
 from graindrag.errors import CorruptFile
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
+
+COLUMN_INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import State
@@ -42,9 +44,11 @@ from graindrag.state import State
 G = 9.81
 
 
-def immersed_state(sc: Scenario, grains: State, surface_m: float) -> tuple[State, np.ndarray]:
-    """Grains plus the intruder (last particle); grains it overlaps removed (the others
-    keep their contact history)."""
+def immersed_state(sc: Scenario, grains: State, surface_m: float,
+                   delete_radius_m: float | None = None) -> tuple[State, np.ndarray]:
+    """Grains plus the intruder (last particle); grains overlapping it (or, with
+    ``delete_radius_m``, a sphere of that radius at its centre) removed (the others keep
+    their contact history)."""
     R = sc.intruder_radius_m
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
     if sc.motion.kind == "vertical":
@@ -54,7 +58,8 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float) -> tuple[State
     d = grains.position_m - centre
     d[:, 0] -= lx * np.round(d[:, 0] / lx)
     d[:, 2] -= lz * np.round(d[:, 2] / lz)
-    keep = np.linalg.norm(d, axis=1) >= R + grains.radius_m
+    keep = np.linalg.norm(d, axis=1) >= (R if delete_radius_m is None else delete_radius_m) \
+        + grains.radius_m
     n = int(keep.sum())
     mass = sc.intruder.density_kg_per_m3 * 4 / 3 * math.pi * R**3
     history = None
@@ -67,6 +72,32 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float) -> tuple[State
                np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True),
                history)
     return st, centre
+
+
+def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray, float, dict]:
+    """The bed with the intruder in it, by ``intruder.insertion``; returns (state with
+    the intruder last, its centre, the free surface, the bed report with
+    ``insertion``: the method, grains deleted, the depth reached)."""
+    how = sc.intruder.insertion
+    R = sc.intruder_radius_m
+    if how == "pour_around":
+        state, centre, rep = bedmod.around_intruder(sc, progress=bed_progress)
+        if not sc.bed.keep_contact_history:
+            state = state.copy()
+            state.history = None
+        surface = rep["free_surface_m"]
+        info = dict(method=how, grains_deleted=0)
+    else:
+        grains, rep = bedmod.bed(sc, progress=bed_progress)
+        if not sc.bed.keep_contact_history:  # zeroed springs (as the LAMMPS backend starts)
+            grains = grains.copy()
+            grains.history = None
+        surface = rep["free_surface_m"]
+        r_del = sc.intruder.grow_from_fraction * R if how == "grow" else None
+        state, centre = immersed_state(sc, grains, surface, r_del)
+        info = dict(method=how, grains_deleted=int(grains.n - (state.n - 1)))
+    info["depth_m"] = float(surface - centre[1])
+    return state, centre, surface, dict(rep, insertion=info)
 
 
 class DragRecorder:
@@ -113,9 +144,34 @@ def _motion_function(sc: Scenario, x0, e, t0, profile=None):
     return motion
 
 
+SETTLE_CHECK_STEPS = 1000  # the immersed bed's settle criterion is checked this often
+STEADY_CHECK_SAMPLES = 20  # and an adaptive steady run's error every this many samples
+
+
+def steady_error(drag_star) -> tuple[float, bool]:
+    """Batch-means error of the steady mean (after the MSER-5 start) relative to the mean,
+    and whether the MSER start lies inside its search range (at its limit the run has not
+    reached steady state)."""
+    from graindrag.studies.analysis import batch_means_se, mser_start
+
+    y = np.asarray(drag_star, float)
+    d = mser_start(y)
+    tail = y[d:]
+    if len(tail) < 8 or not np.isfinite(tail).all() or tail.mean() == 0:
+        return math.inf, False
+    limit = (len(y) // 5) // 2 * 5
+    return float(batch_means_se(tail) / abs(tail.mean())), bool(d < limit or d == 0)
+
+
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         resume: bool = False, snapshot_dir=None, profile=None) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
+
+    Phases: the intruder is inserted (``intruder.insertion``), the bed settles around
+    it (at least ``motion.settle_time_s``, then until every grain is slower than
+    ``motion.settle_speed_fraction`` of the intruder's starting speed, with the quench
+    of ``bed.settle_check``), then the intruder moves (a steady run with
+    ``motion.steady_error_fraction`` stops once its steady mean is that precise).
 
     With ``checkpoint_path``, the run is saved there (atomically) every
     ``output.checkpoint_every_s`` of wall time; ``resume=True`` continues from it, and
@@ -126,37 +182,48 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     replaces the scenario's motion (any Python callable; ``motion.travel_m`` still
     sets when the run ends, with ``motion.kind`` giving the direction).
     """
+    import json
     import time
 
-    grains, rep = bedmod.bed(sc, progress=bed_progress)
-    if not sc.bed.keep_contact_history:  # zeroed springs (as the LAMMPS backend starts)
-        grains = grains.copy()
-        grains.history = None
-    surface = rep["free_surface_m"]
-    state, centre = immersed_state(sc, grains, surface)
+    state, centre, surface, rep = insert_intruder(sc, bed_progress)
     sim = bedmod.make_simulation(sc, state)
-    stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
     k = state.n - 1
-    e = np.array([0.0, -1.0, 0.0]) if sc.motion.kind == "vertical" else np.array([1.0, 0.0, 0.0])
-    if sc.motion.kind != "vertical" and sc.motion.travel_m > sc.bed.length_x_m - \
-            2 * sc.intruder.diameter_m:
-        warnings.warn(f"motion.travel_m = {sc.motion.travel_m:g} approaches the periodic length "
-                      f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
+    m = sc.motion
     dt = sc.numerics.dt_s
-    n_settle = int(round(sc.motion.settle_time_s / dt))
+    R = sc.intruder_radius_m
+    grow = sc.intruder.insertion == "grow"
+    r0 = sc.intruder.grow_from_fraction * R
+    n_grow = int(round(sc.intruder.grow_time_s / dt)) if grow else 0
+    grow_stages = max(1, min(100, n_grow // 20)) if grow else 0
+    if grow:
+        sim.set_radius(k, r0)
+    stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
+    e = np.array([0.0, -1.0, 0.0]) if m.kind == "vertical" else np.array([1.0, 0.0, 0.0])
+    if m.kind != "vertical" and m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
+        warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
+                      f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
+    n_min_settle = max(int(round(m.settle_time_s / dt)), n_grow)
+    v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
+    if m.settle_speed_fraction is None:
+        speed_limit = None
+    else:
+        speed_limit = m.settle_speed_fraction * v_start if v_start > 0 \
+            else sc.bed.settle_speed_m_per_s
     if profile is None:
-        n_motion = int(math.ceil(sc.motion.duration_s() / dt))
+        n_motion = int(math.ceil(m.duration_s() / dt))
     else:
         t_end = dt
-        while profile(t_end)[0] < sc.motion.travel_m:
+        while profile(t_end)[0] < m.travel_m:
             t_end *= 1.25
             if t_end > 1e4:
                 raise ValueError("profile never covers motion.travel_m")
         n_motion = int(math.ceil(t_end / dt))
     every = sc.output.record_every_steps
-    t0 = n_settle * dt
-    rec = DragRecorder(sc, k, e, surface, t0, centre)
+    rec = DragRecorder(sc, k, e, surface, 0.0, centre)
     done = 0  # steps of both phases
+    settle_end = -1  # the step at which the bed was settled (-1: settling)
+    quenches, settle_state = 0, (math.nan, math.nan)
+    stopped = False
     if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
         saved = load_checkpoint(checkpoint_path)
         if str(saved["digest"]) != sc.digest():
@@ -166,35 +233,96 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         sim.restore(saved)
         rec.rows = [list(r) for r in saved["rows"]]
         done = int(saved["done"])
+        if "phase" in saved:
+            settle_end, quenches = (int(v) for v in saved["phase"][:2])
+            settle_state = tuple(float(v) for v in saved["phase"][2:4])
+        else:  # a checkpoint of a run with a fixed settle time
+            settle_end = n_min_settle if done >= n_min_settle else -1
     motion_set = False
     last_save = time.perf_counter()
-    while done < n_settle + n_motion:
-        if done >= n_settle and not motion_set:
-            sim.prescribe([k], _motion_function(sc, centre, e, t0, profile))
-            motion_set = True
-        if done < n_settle:
-            chunk = min(every, n_settle - done)
-        else:
-            chunk = min(every, n_settle + n_motion - done)
-        sim.run(chunk)
-        done += chunk
-        snap = sc.output.snapshot_every_steps
-        if snapshot_dir is not None and snap and done > n_settle and \
-                (done - n_settle) // snap != (done - chunk - n_settle) // snap:
-            from graindrag.snapshots import write_snapshot
 
-            write_snapshot(snapshot_dir, sim, sim.step_count)
-        if done > n_settle:
+    def save():
+        save_checkpoint(checkpoint_path, sim, rec, done, sc,
+                        phase=np.array([settle_end, quenches, *settle_state], float))
+
+    while True:
+        if settle_end < 0:  # ------------------------------------------ settling
+            if grow and done < n_grow:
+                per = max(1, n_grow // grow_stages)
+                chunk = min(per - done % per, n_grow - done)
+                sim.set_radius(k, r0 + (R - r0) * min(1.0, (done // per + 1) * per / n_grow))
+            elif done < n_min_settle:
+                chunk = min(SETTLE_CHECK_STEPS, n_min_settle - done)
+            else:
+                chunk = SETTLE_CHECK_STEPS
+            if done >= n_min_settle and speed_limit is None:
+                chunk = 0
+            sim.run(chunk)
+            done += chunk
+            if done >= n_min_settle:
+                if speed_limit is None:
+                    ok, ke, vmax = bedmod.settled(sim, sc)
+                    ok, q = True, False
+                else:
+                    ok, ke, vmax, q = bedmod.settle_check(sim, sc, speed_limit)
+                quenches += q
+                settle_state = (ke, vmax)
+                if ok:
+                    settle_end = done
+                    rec.t0 = settle_end * dt
+                elif done * dt > m.max_settle_time_s:
+                    bedmod.not_settled(sim, sc, "bed around the intruder", m.max_settle_time_s,
+                                       ke, vmax, speed_limit)
+        else:  # ---------------------------------------------------------- motion
+            moved = done - settle_end
+            if moved >= n_motion or stopped:
+                break
+            if not motion_set:
+                rec.t0 = settle_end * dt
+                sim.prescribe([k], _motion_function(sc, centre, e, rec.t0, profile))
+                motion_set = True
+            chunk = min(every, n_motion - moved)
+            sim.run(chunk)
+            done += chunk
+            snap = sc.output.snapshot_every_steps
+            if snapshot_dir is not None and snap and \
+                    (done - settle_end) // snap != (done - chunk - settle_end) // snap:
+                from graindrag.snapshots import write_snapshot
+
+                write_snapshot(snapshot_dir, sim, sim.step_count)
             rec.sample(sim)
             if progress is not None:
-                progress(sim, rec, done - n_settle, n_motion)
+                progress(sim, rec, done - settle_end, n_motion)
+            if m.steady_error_fraction is not None and \
+                    len(rec.rows) % STEADY_CHECK_SAMPLES == 0 and \
+                    rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m:
+                err, inside = steady_error([r[COLUMN_INDEX["drag_star"]] for r in rec.rows])
+                stopped = inside and err < m.steady_error_fraction
         if checkpoint_path is not None and \
                 time.perf_counter() - last_save > sc.output.checkpoint_every_s:
-            save_checkpoint(checkpoint_path, sim, rec, done, sc)
+            save()
             last_save = time.perf_counter()
     res = rec.finalize(sim)
     res.add_frame(field_frame(sim, sc, k, e, surface))
-    res.bed_report = dict(rep, stability_at_start=stability)
+    steady = None
+    if m.steady_error_fraction is not None:
+        err, inside = steady_error(res.dataset["drag_star"].values)
+        steady = dict(target=m.steady_error_fraction, relative_error=err, mser_inside=inside,
+                      reached=bool(inside and err < m.steady_error_fraction),
+                      travel_m=float(res.dataset["displacement_m"].values[-1]))
+    run_rep = dict(insertion=rep["insertion"],
+                   settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
+                               max_speed_m_per_s=settle_state[1], quenches=quenches,
+                               speed_limit_m_per_s=speed_limit,
+                               starting_speed_m_per_s=v_start),
+                   steady_stop=steady,
+                   bed=dict(n_grains=rep["n_grains"], packing_fraction_bulk=rep[
+                       "packing_fraction_bulk"], settle_time_s=rep.get("settle_time_s"),
+                       quenches=rep.get("quenches"), max_speed_m_per_s=rep.get(
+                           "max_speed_m_per_s"), speed_limit_m_per_s=rep.get(
+                           "speed_limit_m_per_s", sc.bed.settle_speed_m_per_s)))
+    res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)
+    res.bed_report = dict(rep, stability_at_start=stability, run=run_rep)
     return res
 
 
@@ -257,12 +385,15 @@ def _arrays_sha256(arrays: dict) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(path, sim, rec, done, sc):
-    """The run so far, written atomically, with the SHA-256 of its arrays inside."""
+def save_checkpoint(path, sim, rec, done, sc, phase=None):
+    """The run so far, written atomically, with the SHA-256 of its arrays inside
+    (``phase``: settle end step, quenches, the last settle check's ke and vmax)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = dict(**sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
         len(rec.rows), len(COLUMNS)), done=np.array(done), digest=np.array(sc.digest()))
+    if phase is not None:
+        arrays["phase"] = np.asarray(phase, np.float64)
 
     def write(tmp):
         with open(tmp, "wb") as fh:

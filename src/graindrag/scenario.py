@@ -113,6 +113,15 @@ class IntruderSpec(MaterialSpec):
     diameter_m: float = Field(6.0e-3, gt=0, allow_inf_nan=False)
     depth_m: float = Field(12e-3, gt=0, allow_inf_nan=False,
                            description="depth of the intruder's centre below the free surface")
+    insertion: Literal["delete", "grow", "pour_around"] = Field(
+        "delete", description="how the intruder gets into the bed: 'delete' the grains it "
+        "overlaps in the settled bed; 'grow' it in place from grow_from_fraction of its "
+        "radius over grow_time_s while the grains relax (nothing deleted but the grains "
+        "inside the starting radius); 'pour_around': pour the bed with the intruder held "
+        "at bed.height_m - depth_m (the bed is then the intruder's own; the depth actually "
+        "reached is reported)")
+    grow_time_s: float = Field(0.05, gt=0, allow_inf_nan=False)
+    grow_from_fraction: float = Field(0.3, gt=0, lt=1)
 
 
 class BedSpec(_Frozen):
@@ -154,14 +163,31 @@ class MotionSpec(_Frozen):
     kind: Literal["steady", "accelerating", "vertical", "table"] = "steady"
     velocity_m_per_s: float = Field(0.1, ge=0, allow_inf_nan=False)
     initial_velocity_m_per_s: float = Field(0.0, ge=0, allow_inf_nan=False)
-    acceleration_m_per_s2: float = Field(0.0, ge=0, allow_inf_nan=False)
+    acceleration_m_per_s2: float = Field(0.0, allow_inf_nan=False, description=(
+        "accelerating: dv/dt after the lead-in (negative: decelerating, which needs "
+        "final_velocity_m_per_s)"))
+    final_velocity_m_per_s: float | None = Field(None, ge=0, allow_inf_nan=False, description=(
+        "accelerating: the speed at which the acceleration stops (the intruder goes on at "
+        "it); None: accelerate to the end of travel_m"))
     times_s: tuple[float, ...] = ()
     velocities_m_per_s: tuple[float, ...] = ()
     lead_in_m: float = Field(0.0, ge=0, allow_inf_nan=False, description=(
         "accelerating only: distance first travelled at initial_velocity_m_per_s, so that the "
         "acceleration starts from an established steady drag (part of travel_m)"))
     travel_m: float = Field(6e-3, gt=0, allow_inf_nan=False, description="distance to travel")
-    settle_time_s: float = Field(0.02, ge=0, description="resettling with the intruder held")
+    settle_time_s: float = Field(0.02, ge=0, description="resettling with the intruder held "
+                                 "(the least; it goes on until settled_speed_fraction is met)")
+    settle_speed_fraction: float | None = Field(
+        0.1, gt=0, description="settled for this run: every grain slower than this fraction "
+        "of the intruder's starting speed (and bed.settle_kinetic_fraction), checked every "
+        "1000 steps after settle_time_s; None: settle_time_s only")
+    max_settle_time_s: float = Field(2.0, gt=0, description="no settled state by then: error")
+    steady_error_fraction: float | None = Field(
+        None, gt=0, lt=1, description="steady only: stop once the batch-means standard error "
+        "of the steady F* (after the MSER-5 start) is below this fraction of it; travel_m "
+        "is then the most it travels")
+    min_travel_m: float = Field(0.0, ge=0, allow_inf_nan=False, description=(
+        "with steady_error_fraction: travel at least this far"))
 
     @model_validator(mode="after")
     def _table(self):
@@ -174,10 +200,27 @@ class MotionSpec(_Frozen):
         if self.kind in ("steady", "vertical") and self.velocity_m_per_s <= 0:
             raise ConfigError("motion.velocity_m_per_s", self.velocity_m_per_s,
                               f"must be > 0 for {self.kind} motion")
-        if self.kind == "accelerating" and self.acceleration_m_per_s2 <= 0 \
-                and self.initial_velocity_m_per_s <= 0:
-            raise ConfigError("motion.acceleration_m_per_s2", self.acceleration_m_per_s2,
+        a, vi, vf = (self.acceleration_m_per_s2, self.initial_velocity_m_per_s,
+                     self.final_velocity_m_per_s)
+        if self.kind == "accelerating" and a <= 0 and vi <= 0:
+            raise ConfigError("motion.acceleration_m_per_s2", a,
                               "with initial_velocity_m_per_s = 0 the intruder would never move")
+        if self.kind == "accelerating" and a < 0 and vf is None:
+            raise ConfigError("motion.acceleration_m_per_s2", a, "decelerating needs "
+                              "final_velocity_m_per_s (the intruder would turn back)")
+        if vf is not None:
+            if self.kind != "accelerating":
+                raise ConfigError("motion.final_velocity_m_per_s", vf,
+                                  "only for accelerating motion")
+            if a == 0 or (vf - vi) * a <= 0:
+                raise ConfigError("motion.final_velocity_m_per_s", vf, "not reached from "
+                                  f"initial_velocity_m_per_s = {vi} at acceleration {a}")
+        if self.steady_error_fraction is not None and self.kind != "steady":
+            raise ConfigError("motion.steady_error_fraction", self.steady_error_fraction,
+                              "only for steady motion")
+        if self.min_travel_m > self.travel_m:
+            raise ConfigError("motion.min_travel_m", self.min_travel_m,
+                              f"more than travel_m = {self.travel_m}")
         if self.lead_in_m > 0:
             if self.kind != "accelerating":
                 raise ConfigError("motion.lead_in_m", self.lead_in_m,
@@ -194,9 +237,24 @@ class MotionSpec(_Frozen):
         """Duration of the steady lead-in before the acceleration starts."""
         return self.lead_in_m / self.initial_velocity_m_per_s if self.lead_in_m > 0 else 0.0
 
+    def ramp_s(self) -> float:
+        """Duration of the acceleration (inf without a final velocity)."""
+        vf = self.final_velocity_m_per_s
+        if self.kind != "accelerating" or vf is None:
+            return math.inf
+        return (vf - self.initial_velocity_m_per_s) / self.acceleration_m_per_s2
+
+    def starting_speed_m_per_s(self) -> float:
+        """The intruder's speed as it starts moving (what 'settled' is measured against)."""
+        if self.kind == "table":
+            return abs(float(self.velocities_m_per_s[0]))
+        return self.velocity(0.0)
+
     def acceleration(self, t: float) -> float:
-        """The prescribed acceleration at time t (zero during a lead-in)."""
-        if self.kind != "accelerating" or t < self.lead_in_s():
+        """The prescribed acceleration at time t (zero during a lead-in and after the
+        final velocity is reached)."""
+        if self.kind != "accelerating" or t < self.lead_in_s() \
+                or t - self.lead_in_s() >= self.ramp_s():
             return 0.0
         return self.acceleration_m_per_s2
 
@@ -204,7 +262,7 @@ class MotionSpec(_Frozen):
         if self.kind in ("steady", "vertical"):
             return self.velocity_m_per_s
         if self.kind == "accelerating":
-            ta = max(t - self.lead_in_s(), 0.0)
+            ta = min(max(t - self.lead_in_s(), 0.0), self.ramp_s())
             return self.initial_velocity_m_per_s + self.acceleration_m_per_s2 * ta
         import numpy as np
 
@@ -215,7 +273,12 @@ class MotionSpec(_Frozen):
             return self.velocity_m_per_s * t
         if self.kind == "accelerating":
             ta = max(t - self.lead_in_s(), 0.0)
-            return self.initial_velocity_m_per_s * t + 0.5 * self.acceleration_m_per_s2 * ta * ta
+            tr = self.ramp_s()
+            tc = min(ta, tr)
+            s = self.initial_velocity_m_per_s * t + 0.5 * self.acceleration_m_per_s2 * tc * tc
+            if ta > tr:  # at the final velocity since tr
+                s += (self.final_velocity_m_per_s - self.initial_velocity_m_per_s) * (ta - tr)
+            return s
         import numpy as np
 
         ts = np.asarray(self.times_s)
@@ -314,6 +377,14 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             refuse("bed.height_m", b.height_m, "less than two grain diameters")
         check(self.check_time_step)
+        if self.intruder.insertion != "delete" and self.motion.kind == "vertical":
+            refuse("intruder.insertion", self.intruder.insertion, "a vertical run starts with "
+                   "the intruder on the surface: nothing to insert (use 'delete')")
+        if self.intruder.insertion == "grow" and self.numerics.device == "cuda":
+            refuse("intruder.insertion", "grow", "not available on the CUDA engine (use "
+                   "'delete' or 'pour_around')")
+        if self.intruder.insertion == "pour_around" and self.bed.import_file is not None:
+            refuse("intruder.insertion", "pour_around", "an imported bed is not poured")
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
             refuse("numerics.integrator", self.numerics.integrator,
                    "the CUDA engine integrates with velocity Verlet only")

@@ -138,6 +138,7 @@ class Simulation:
         self.v = state.velocity_m_per_s.copy()
         self.omega = state.omega_rad_per_s.copy()
         self.radius = state.radius_m.copy()
+        self._built_radius = state.radius_m.copy()  # by id: the most set_radius allows
         self.mass = state.mass_kg.copy()
         self.species = state.species.astype(np.int32)
         self.driven = state.driven.copy()
@@ -519,6 +520,29 @@ class Simulation:
             self.step()
             if callback is not None and every and self.step_count % every == 0:
                 callback(self)
+
+    def stop_grains(self):
+        """Zero the velocity and spin of every free grain (LAMMPS ``velocity all set 0 0 0``
+        on the grains): the settle's quench, which leaves the contact springs, and with
+        them the forces, as they are. Rattlers rolling on the flat floor (no rolling
+        resistance in Eqns 3.1-3.5) would otherwise keep their speed for ever."""
+        free = self.inv_mass > 0
+        self.v[free] = 0.0
+        self.omega[free] = 0.0
+
+    def set_radius(self, particle_id: int, radius_m: float):
+        """Change a driven body's radius (an intruder growing in place), not above the
+        radius it was built with (which sized the neighbour search); the neighbour list is
+        rebuilt at once."""
+        k = int(self._index_of()[particle_id])
+        if not self.driven[k]:
+            raise ConfigError("particle_id", particle_id, "only a driven body can change size")
+        top = float(self._built_radius[particle_id])
+        if not (0 < radius_m <= top * (1 + 1e-12)):
+            raise ConfigError("radius_m", radius_m, f"must be in (0, {top:g}] (the radius the "
+                              "engine was built with)")
+        self.radius[k] = float(radius_m)
+        self._rebuild()
 
     def check(self):
         """Raise :class:`SimulationBlowUp` on non-finite values or a runaway overlap."""

@@ -153,6 +153,16 @@ class CudaSimulation(Simulation):
             setattr(self, name, a if a.dtype == np.int32 else a.astype(np.float64))
         self._host_stale = False
 
+    def stop_grains(self):
+        self._pull()
+        super().stop_grains()
+        self.dev["v"].copy_to_device(np.ascontiguousarray(self.v.astype(self.real)))
+        self.dev["omega"].copy_to_device(np.ascontiguousarray(self.omega.astype(self.real)))
+
+    def set_radius(self, particle_id: int, radius_m: float):
+        raise ConfigError("intruder.insertion", "grow", "not available on the CUDA engine "
+                          "(use 'delete' or 'pour_around')")
+
     # ------------------------------------------------------ step primitives
     def _apply_motions(self, t):
         if not self.motions:

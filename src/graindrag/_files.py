@@ -18,6 +18,9 @@ def atomic_write(path: Path, write) -> None:
     tmp = Path(tmp)
     try:
         write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as open() would have made it (mkstemp: 0600)
         os.replace(tmp, path)
     finally:
         if tmp.exists():

@@ -412,8 +412,10 @@ def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run tha
 
 
 @app.command()
-def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | thesis"),
-          scale: str = typer.Option("tiny", help="tiny | small | thesis"),
+def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | "
+                                   "thesis; behind the answer: finite-size | insertion | answer"),
+          scale: str = typer.Option("tiny", help="tiny | small | thesis (thesis studies); "
+                                    "tiny | standard (finite-size, insertion, answer)"),
           out: Optional[Path] = typer.Option(None, help="study folder (default "
                                              "graindrag-studies/NAME-SCALE)"),
           scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "
@@ -426,6 +428,9 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
           device: Optional[str] = typer.Option(None, help="graindrag backend: cpu | cuda"),
           lead_in: float = typer.Option(0.0, min=0.0, help="accelerating runs first move this "
                                         "many intruder diameters at the initial speed"),
+          replicas: Optional[int] = typer.Option(None, help="finite-size, insertion, answer: "
+                                                 "independent beds (seeds) per run (default: "
+                                                 "the scale's, 3 at standard)"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
@@ -435,7 +440,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     from graindrag.studies import plan, sweep
 
     try:
-        runs = plan.for_backend(plan.plan(name, scale, lead_in_D=lead_in), backend)
+        runs = plan.for_backend(plan.plan(name, scale, lead_in_D=lead_in, replicas=replicas),
+                                backend)
         if device is not None:
             runs = plan.on_device(runs, device)
     except ConfigError as exc:

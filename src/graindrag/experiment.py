@@ -303,7 +303,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             save()
             last_save = time.perf_counter()
     res = rec.finalize(sim)
-    res.add_frame(field_frame(sim, sc, k, e, surface))
+    frame = field_frame(sim, sc, k, e, surface)
+    if sc.output.end_frame == "slice":
+        frame = {n: v for n, v in frame.items() if not n.startswith("contact_")}
+    res.add_frame(frame)
     steady = None
     if m.steady_error_fraction is not None:
         err, inside = steady_error(res.dataset["drag_star"].values)

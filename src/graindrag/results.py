@@ -1,12 +1,12 @@
 """Results of a drag experiment: an xarray Dataset with units and provenance.
 
-Written to netCDF (HDF5, via h5netcdf) atomically: to a temporary name first, then
-renamed, so a crash never leaves a half-written file that looks complete.
+Written to netCDF (HDF5, via h5netcdf, gzip-compressed) atomically: to a unique
+temporary name first, then renamed, so a crash never leaves a half-written file that
+looks complete.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -63,9 +63,13 @@ class Results:
     def write(self, path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        self.dataset.to_netcdf(tmp, engine="h5netcdf")
-        os.replace(tmp, path)
+        from graindrag._files import atomic_write
+
+        ds = self.dataset
+        # gzip-compressed (a study's run files are committed with it): numbers only
+        enc = {k: {"zlib": True, "complevel": 6} for k, v in ds.variables.items()
+               if v.dtype.kind in "fiu" and v.ndim > 0}
+        atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=enc))
         return path
 
     @classmethod

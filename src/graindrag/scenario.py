@@ -335,6 +335,10 @@ class OutputSpec(_Frozen):
     record_every_steps: int = Field(100, ge=1)
     snapshot_every_steps: int = Field(0, ge=0, description="0: no particle snapshots")
     checkpoint_every_s: float = Field(300.0, gt=0, description="wall-clock seconds")
+    end_frame: Literal["full", "slice"] = Field(
+        "full", description="what of the end state the results keep: 'full' the mid-plane "
+        "slice and the contact network within 2 D (force chains, fabric; ~0.5 MB), 'slice' "
+        "the slice only (the studies whose run files are committed)")
 
 
 class Scenario(_Frozen):

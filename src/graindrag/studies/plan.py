@@ -36,6 +36,9 @@ from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario, preset
 
 STUDIES = ("steady", "vertical", "unsteady", "parametric")
+#: the studies behind the answer (issue 13): see ``finite_size_runs``, ``insertion_runs``
+#: and ``answer_runs``
+ANSWER_STUDIES = ("finite-size", "insertion", "answer")
 
 #: one property of the grains changed at a time from the baseline (thesis 4.1)
 VARIANTS = {
@@ -228,15 +231,29 @@ def _with_numerics(runs: list[Run], **numerics) -> list[Run]:
                 r.params) for r in runs]
 
 
-def plan(study: str, scale_name: str, lead_in_D: float = 0.0) -> list[Run]:
+def plan(study: str, scale_name: str, lead_in_D: float = 0.0,
+         replicas: int | None = None) -> list[Run]:
     """Every run of a study (``steady``, ``vertical``, ``unsteady``, ``parametric``,
-    ``thesis`` = all) at a scale (duplicates share a key and run once); ``lead_in_D``
-    gives the accelerating runs a steady lead-in of that many intruder diameters."""
+    ``thesis`` = all; or one behind the answer: ``finite-size``, ``insertion``,
+    ``answer``) at a scale (duplicates share a key and run once); ``lead_in_D``
+    gives the thesis studies' accelerating runs a steady lead-in of that many intruder
+    diameters; ``replicas``: independent beds per run of the answer's studies."""
+    if study in ANSWER_STUDIES:
+        if lead_in_D:
+            raise ConfigError("lead_in", lead_in_D, f"the {study} study sets its own lead-ins")
+        if replicas is not None and replicas < 1:
+            raise ConfigError("replicas", replicas, "must be >= 1")
+        return {"finite-size": finite_size_runs, "insertion": insertion_runs,
+                "answer": answer_runs}[study](scale_name, replicas)
+    if replicas not in (None, 1):
+        raise ConfigError("replicas", replicas, f"the {study} study has one bed per run "
+                          f"(replicas are for {list(ANSWER_STUDIES)})")
     sc = scale(scale_name)
     names = STUDIES if study == "thesis" else (study,)
     for n in names:
         if n not in STUDIES:
-            raise ConfigError("study", study, f"must be one of {[*STUDIES, 'thesis']}")
+            raise ConfigError("study", study, f"must be one of "
+                              f"{[*STUDIES, 'thesis', *ANSWER_STUDIES]}")
     runs: list[Run] = []
     for n in names:
         if n == "steady":
@@ -252,3 +269,191 @@ def plan(study: str, scale_name: str, lead_in_D: float = 0.0) -> list[Run]:
                 runs += steady_runs(sc, variant, sc.parametric_steady_froude,
                                     study="parametric")
     return runs
+
+
+# ============================================================ the answer (issue 13)
+#: the four dimensions of a bed grown one at a time in the finite-size study
+DIMENSIONS = ("length", "width", "below", "cover")
+
+
+@dataclass(frozen=True)
+class BedShape:
+    """A bed by the four dimensions that can hold finite-size effects, in grain
+    diameters: periodic length along the motion (x), periodic width (z), grains below the
+    intruder's lowest point, and cover above its top.  The intruder is 5 d_p."""
+
+    length_d: float
+    width_d: float
+    below_d: float
+    cover_d: float
+
+    def grown(self, dimension: str, factor: float) -> "BedShape":
+        vals = dict(length_d=self.length_d, width_d=self.width_d, below_d=self.below_d,
+                    cover_d=self.cover_d)
+        vals[f"{dimension}_d"] *= factor
+        return BedShape(**vals)
+
+    def scenario(self, base: Scenario, name: str) -> Scenario:
+        d, D = base.grains.diameter_m, base.intruder.diameter_m
+        height = (self.below_d + self.cover_d) * d + D
+        return base.with_changes(
+            name=name, bed={"length_x_m": self.length_d * d, "length_z_m": self.width_d * d,
+                            "height_m": height},
+            intruder={"depth_m": self.cover_d * d + 0.5 * D})
+
+    def describe(self) -> dict:
+        return dict(length_d=self.length_d, width_d=self.width_d, below_d=self.below_d,
+                    cover_d=self.cover_d)
+
+
+@dataclass(frozen=True)
+class AnswerScale:
+    """How big the studies behind the answer are.
+
+    ``fs_*``: the finite-size study (steady F* at ``fs_froude`` while one dimension at a
+    time grows by ``fs_factors`` from ``fs_base``); ``bed``: the bed every other run
+    uses (the ``standard`` bed the finite-size table chose, or at ``tiny`` scale a
+    smoke-test bed); steady runs go on until their batch-means error is below
+    ``steady_error_fraction`` of the mean or ``max_travel_D`` (at least ``min_travel_D``).
+    """
+
+    name: str
+    fs_base: BedShape
+    fs_factors: tuple[float, ...]
+    fs_froude: tuple[float, ...]
+    bed: BedShape
+    replicas: int
+    steady_froude: tuple[float, ...]
+    accelerations_m_per_s2: tuple[float, ...]
+    decelerations: tuple[tuple[float, float, float], ...]  # (Fr from, Fr to, |a| m/s2)
+    lead_in_D: float
+    insertion_froude: float
+    variants: tuple[str, ...]
+    variant_froude: tuple[float, ...]
+    variant_accelerations_m_per_s2: tuple[float, ...]
+    vertical_widths_d: tuple[float, ...]
+    vertical_height_d: float
+    vertical_speed_m_per_s: float
+    steady_error_fraction: float = 0.02
+    min_travel_D: float = 1.0
+    max_travel_D: float = 4.0
+    settle_time_s: float = 0.02
+    record_every_steps: int = 100
+    initial_froude: float = 0.01
+    final_froude: float = 1.5
+    travel_D_fixed: float | None = None  # tiny: every run this far, whatever its error
+
+
+ANSWER_SCALES = {
+    "tiny": AnswerScale(
+        "tiny", fs_base=BedShape(26, 25, 1.5, 1.5), fs_factors=(1.0, 1.5), fs_froude=(0.3, 3.0),
+        bed=BedShape(26, 25, 2, 2), replicas=1, steady_froude=(0.3, 1.0, 3.0),
+        accelerations_m_per_s2=(10.0,), decelerations=((1.5, 0.3, 10.0),), lead_in_D=0.2,
+        insertion_froude=1.0, variants=("baseline",), variant_froude=(),
+        variant_accelerations_m_per_s2=(), vertical_widths_d=(25,), vertical_height_d=12,
+        vertical_speed_m_per_s=0.2, settle_time_s=0.005, record_every_steps=50,
+        initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3),
+    "standard": AnswerScale(
+        "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
+        fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
+        steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
+        accelerations_m_per_s2=(0.1, 1.0, 10.0),
+        decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)), lead_in_D=1.0,
+        insertion_froude=0.3, variants=("baseline", "friction 0.1", "friction 0.5"),
+        variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
+        vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1),
+}
+
+
+def answer_scale(name: str) -> AnswerScale:
+    if name not in ANSWER_SCALES:
+        raise ConfigError("scale", name, f"must be one of {sorted(ANSWER_SCALES)} for the "
+                          f"studies {list(ANSWER_STUDIES)}")
+    return ANSWER_SCALES[name]
+
+
+def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
+                 variant: str = "baseline", slowest_m_per_s: float | None = None) -> Scenario:
+    """The scenario of one bed: the thesis's materials (friction 0.2, Table 3-2) with
+    the variant's change, seed = replica; the bed settles until every grain is slower
+    than 10 % of the slowest starting speed it serves (or 1 mm/s, if that is slower)."""
+    base = preset("tiny").with_changes(
+        motion={"settle_time_s": sc.settle_time_s, "settle_speed_fraction": 0.1},
+        output={"record_every_steps": sc.record_every_steps, "checkpoint_every_s": 120.0,
+                "end_frame": "slice"})
+    change = VARIANTS[variant]
+    if change:
+        base = base.with_changes(grains=change)
+        if "stiffness_normal_N_per_m" in change:
+            base = base.with_changes(numerics={"dt_s": STIFF_DT_S})
+    s = shape.scenario(base, name)
+    bed = {"seed": replica, "max_settle_time_s": 3.0}
+    if slowest_m_per_s is not None:
+        bed["settle_speed_m_per_s"] = min(1e-3, 0.1 * slowest_m_per_s)
+    return s.with_changes(bed=bed)
+
+
+def _steady(sc: AnswerScale, base: Scenario, fr: float, name: str) -> Scenario:
+    D = base.intruder.diameter_m
+    room = base.bed.length_x_m - 2 * D  # beyond it the intruder meets its own wake
+    motion = {"kind": "steady", "velocity_m_per_s": base.velocity_for_froude(fr)}
+    if sc.travel_D_fixed is not None:
+        motion.update(travel_m=sc.travel_D_fixed * D)
+    else:
+        top = min(sc.max_travel_D * D, room)
+        motion.update(travel_m=top, steady_error_fraction=sc.steady_error_fraction,
+                      min_travel_m=min(sc.min_travel_D * D, top))
+    return base.with_changes(name=name, motion=motion)
+
+
+def finite_size_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """Steady runs at the scale's quasi-static and inertial Froude numbers in the base bed
+    and in beds with one dimension grown by each factor; ``replicas`` independent beds
+    (seeds) of each."""
+    sc = answer_scale(scale_name)
+    runs = []
+    for rep in range(replicas or sc.replicas):
+        for dim in DIMENSIONS:
+            for f in sc.fs_factors:
+                shape = sc.fs_base.grown(dim, f)
+                slow = min(sc.fs_froude)
+                for fr in sc.fs_froude:
+                    tag = f"{dim}x{f:g}" if f != 1.0 else "base"  # one base bed for all
+                    name = f"fs-{tag}-Fr{fr:g}-r{rep}"
+                    base = _answer_base(sc, shape, name, rep,
+                                        slowest_m_per_s=preset("tiny").velocity_for_froude(slow))
+                    runs.append(Run("finite-size", "baseline",
+                                    f"{dim} x{f:g}, Fr = {fr:g}" if f != 1.0 else
+                                    f"base, Fr = {fr:g}",
+                                    _steady(sc, base, fr, name),
+                                    {"froude": fr, "acceleration": 0.0, "replica": rep,
+                                     "dimension": dim if f != 1.0 else "base", "factor": f,
+                                     "shape": shape.describe()}))
+    return runs
+
+
+def insertion_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """Steady runs from rest at ``insertion_froude`` in the scale's bed, one per insertion
+    method and replica (each its own bed seed), for the drag build-up fit."""
+    sc = answer_scale(scale_name)
+    runs = []
+    for rep in range(replicas or sc.replicas):
+        for how in ("delete", "grow", "pour_around"):
+            name = f"insertion-{how}-r{rep}"
+            base = _answer_base(sc, sc.bed, name, rep)
+            s = _steady(sc, base, sc.insertion_froude, name)
+            # the build-up needs the run from rest at full resolution, and no early stop
+            D = base.intruder.diameter_m
+            s = s.with_changes(intruder={"insertion": how},
+                               motion={"steady_error_fraction": None, "min_travel_m": 0.0,
+                                       "travel_m": s.motion.travel_m if sc.travel_D_fixed
+                                       else min(2.0 * D, s.motion.travel_m)})
+            runs.append(Run("insertion", "baseline", f"{how}, Fr = {sc.insertion_froude:g}", s,
+                            {"froude": sc.insertion_froude, "acceleration": 0.0, "replica": rep,
+                             "insertion": how}))
+    return runs
+
+
+def answer_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """Placeholder until the answer study is planned."""
+    raise ConfigError("study", "answer", "not planned yet")

@@ -30,7 +30,8 @@ def cache(tmp_path_factory):
 def both(sc, tmp_path, ranks=1):
     # LAMMPS has one gamma_n and a data file carries no pair history: graindrag alike
     sc = sc.with_changes(numerics={"damping": "lammps_gran"},
-                         bed={"keep_contact_history": False})
+                         bed={"keep_contact_history": False},
+                         motion={"settle_speed_fraction": None})  # LAMMPS: settle_time_s
     ours = experiment.run(sc).dataset
     theirs = LBk.run(sc, ranks=ranks, workdir=tmp_path / "lammps").dataset
     return ours, theirs

@@ -119,10 +119,11 @@ def test_parametric_variants_change_one_grain_property_each():
                 if x != base.grains.model_dump()[k]}
         assert diff == {field}
         assert v.intruder == base.intruder
-        assert v.bed_digest() == base.bed_digest()  # tiny: the baseline bed, resettled
+        assert v.bed.pour_material is None  # poured with its own grains
         assert (v.numerics.dt_s == P.STIFF_DT_S) == (field == "stiffness_normal_N_per_m")
-    thesis = [P.variant_scenario(P.scale("thesis"), n).bed_digest() for n in P.VARIANTS]
-    assert len(set(thesis)) == len(thesis)  # thesis scale: each variant pours its own
+    for scale in P.SCALES:  # at every scale each variant pours its own bed
+        digests = [P.variant_scenario(P.scale(scale), n).bed_digest() for n in P.VARIANTS]
+        assert len(set(digests)) == len(digests)
 
 
 def test_accelerating_runs_reach_the_target_froude_or_the_box():

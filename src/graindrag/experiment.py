@@ -281,7 +281,11 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                 rec.t0 = settle_end * dt
                 sim.prescribe([k], _motion_function(sc, centre, e, rec.t0, profile))
                 motion_set = True
-            chunk = min(every, n_motion - moved)
+            step_every = every
+            if sc.output.ramp_record_every_steps is not None and profile is None and (
+                    m.acceleration(moved * dt) != 0 or m.acceleration((moved + every) * dt) != 0):
+                step_every = sc.output.ramp_record_every_steps
+            chunk = min(step_every, n_motion - moved)
             sim.run(chunk)
             done += chunk
             snap = sc.output.snapshot_every_steps

@@ -60,6 +60,12 @@ def motion_expressions(sc: Scenario, t: str = "v_t") -> tuple[str, str]:
         return f"{_num(m.velocity_m_per_s)}*{t}", _num(m.velocity_m_per_s)
     if m.kind == "accelerating":
         v0, a = _num(m.initial_velocity_m_per_s), _num(m.acceleration_m_per_s2)
+        if m.final_velocity_m_per_s is not None:  # the ramp ends at the final velocity
+            tl, tr = _num(m.lead_in_s()), _num(m.ramp_s())
+            dv = _num(m.final_velocity_m_per_s - m.initial_velocity_m_per_s)
+            ta = f"ternary({t}>{tl},{t}-{tl},0.0)"
+            tc = f"min({ta},{tr})"
+            return (f"{v0}*{t}+0.5*{a}*{tc}*{tc}+{dv}*max({ta}-{tr},0.0)", f"{v0}+{a}*{tc}")
         if m.lead_in_m > 0:  # steady at v0 until the lead-in time, then accelerating
             tl = _num(m.lead_in_s())
             ta = f"ternary({t}>{tl},{t}-{tl},0.0)"
@@ -104,6 +110,21 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     the command that runs them, and what ``collect`` needs."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
+    from graindrag.errors import ConfigError
+
+    if sc.intruder.insertion != "delete":
+        raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
+                          "inserts by deleting the grains the intruder overlaps ('delete')")
+    if sc.motion.steady_error_fraction is not None:
+        raise ConfigError("motion.steady_error_fraction", sc.motion.steady_error_fraction,
+                          "the LAMMPS backend runs the whole travel_m (set it to none)")
+    if sc.output.ramp_record_every_steps is not None:
+        raise ConfigError("output.ramp_record_every_steps", sc.output.ramp_record_every_steps,
+                          "the LAMMPS backend records every output.record_every_steps only")
+    if sc.motion.settle_speed_fraction is not None:
+        warnings.warn("the LAMMPS deck settles for motion.settle_time_s only (no check of "
+                      "motion.settle_speed_fraction); set it to none in graindrag's runs to "
+                      "compare them step for step", stacklevel=2)
     grains, rep = bedmod.bed(sc, progress=bed_progress)
     if sc.bed.keep_contact_history and grains.history is not None and \
             len(grains.history.pair_ids):

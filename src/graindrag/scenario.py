@@ -333,6 +333,9 @@ class NumericsSpec(_Frozen):
 class OutputSpec(_Frozen):
     _section: ClassVar[str] = "output"
     record_every_steps: int = Field(100, ge=1)
+    ramp_record_every_steps: int | None = Field(
+        None, ge=1, description="accelerating motion: the sampling interval while the "
+        "acceleration acts (lead-in and steady tail at record_every_steps); None: the same")
     snapshot_every_steps: int = Field(0, ge=0, description="0: no particle snapshots")
     checkpoint_every_s: float = Field(300.0, gt=0, description="wall-clock seconds")
     end_frame: Literal["full", "slice"] = Field(

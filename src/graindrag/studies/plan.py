@@ -21,11 +21,9 @@ Choices made where the thesis is silent, and said again in the report:
 * F_steady(Fr) for F' comes from the steady runs of the same material (plateau
   below Fr = 1, straight line above: ``analysis.steady_fit``);
 * parametric variants change one property of the *grains* (the intruder keeps its
-  Table 3-3 values).  At ``tiny`` and ``small`` scale they reuse the baseline bed
-  (``bed.pour_material`` = baseline: the grains take the variant's properties and
-  resettle with the intruder held); at ``thesis`` scale each variant pours its own
-  bed.  The stiff variant (k_n = 8000 N/m) runs at dt = 3e-6 s (12 steps per
-  contact; 1e-5 s would give 3.7).
+  Table 3-3 values), and each pours its own bed at every scale (the packing of
+  friction 0.5 is not that of friction 0.2).  The stiff variant (k_n = 8000 N/m) runs
+  at dt = 3e-6 s (12 steps per contact; 1e-5 s would give 3.7).
 """
 
 from __future__ import annotations
@@ -77,14 +75,14 @@ SCALES = {
                   parametric_accelerations_m_per_s2=(1.0, 10.0),
                   parametric_steady_froude=(1.0, 3.0),
                   vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.1, 0.2),
-                  repour_variants=False, unsteady_froude_max=1.0, settle_time_s=0.005,
+                  repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
                   record_every_steps=50, vertical_record_every_steps=25),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),
                    parametric_steady_froude=(0.3, 1.0, 3.0),
                    vertical_bed_d=(26, 26, 40), vertical_speeds_m_per_s=(0.05, 0.2),
-                   repour_variants=False),
+                   repour_variants=True),
     "thesis": Scale("thesis", "thesis",
                     steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0), travel_D=1.0,
                     accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
@@ -454,6 +452,78 @@ def insertion_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     return runs
 
 
+def _sampling(base: Scenario, sc: AnswerScale, a: float) -> int:
+    """Record often enough that Fr changes by at most 0.002 between samples."""
+    dfr_per_step = base.froude(abs(a) * base.numerics.dt_s)
+    return int(min(sc.record_every_steps, max(1, 0.002 / dfr_per_step)))
+
+
+def ramp_runs(sc: AnswerScale, base: Scenario, rep: int, variant: str, accelerations,
+              decelerations, study: str = "answer") -> list[Run]:
+    """Accelerating runs (Fr initial -> final, capped by the box) and decelerating runs
+    (Fr from -> to), each after a steady lead-in of ``lead_in_D`` at its first speed and
+    ending a tenth of a diameter after its ramp (or where the box ends)."""
+    D = base.intruder.diameter_m
+    lead = sc.lead_in_D * D
+    room = base.bed.length_x_m - 2 * D
+    runs = []
+    plans = [(sc.initial_froude, sc.final_froude, a) for a in accelerations] + \
+        [(f0, f1, -abs(a)) for f0, f1, a in decelerations]
+    for fr0, fr1, a in plans:
+        v0, v1 = base.velocity_for_froude(fr0), base.velocity_for_froude(fr1)
+        ramp = (v1**2 - v0**2) / (2 * a)
+        travel = min(lead + ramp + 0.1 * D, room)
+        if travel <= lead:
+            raise ConfigError("lead_in_D", sc.lead_in_D, "leaves no room for the ramp")
+        kind = "accelerating" if a > 0 else "decelerating"
+        name = f"{base.name}-{kind}-a{abs(a):g}-Fr{fr0:g}-{fr1:g}"
+        s = base.with_changes(name=name, motion={
+            "kind": "accelerating", "initial_velocity_m_per_s": v0, "acceleration_m_per_s2": a,
+            "final_velocity_m_per_s": v1, "lead_in_m": lead, "travel_m": travel},
+            output={"ramp_record_every_steps": _sampling(base, sc, a)})
+        runs.append(Run(study, variant, f"{kind} {abs(a):g} m/s2, Fr {fr0:g} -> {fr1:g}", s,
+                        {"acceleration": a, "initial_froude": fr0, "final_froude": fr1,
+                         "lead_in_D": sc.lead_in_D, "replica": rep, "kind": kind}))
+    return runs
+
+
 def answer_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
-    """Placeholder until the answer study is planned."""
-    raise ConfigError("study", "answer", "not planned yet")
+    """The study that answers the thesis's question, in the scale's ``bed`` (at standard
+    scale the bed the finite-size table chose), each run on ``replicas`` independent beds:
+    steady runs over the Froude range (adaptive length), accelerating and decelerating
+    runs with steady lead-ins, the material variants (each pouring its own bed), and
+    vertical runs in beds of growing width."""
+    sc = answer_scale(scale_name)
+    tiny = preset("tiny")
+    slowest = tiny.velocity_for_froude(min(sc.initial_froude, min(sc.steady_froude),
+                                           *(d[1] for d in sc.decelerations)))
+    runs = finite_size_runs(scale_name, replicas) + insertion_runs(scale_name, replicas)
+    for rep in range(replicas or sc.replicas):
+        for variant in sc.variants:
+            base = _answer_base(sc, sc.bed, f"answer-{_slug(variant)}-r{rep}", rep, variant,
+                                slowest_m_per_s=slowest)
+            frs = sc.steady_froude if variant == "baseline" else sc.variant_froude
+            for fr in frs:
+                runs.append(Run("answer", variant, f"steady Fr = {fr:g}",
+                                _steady(sc, base, fr, f"{base.name}-steady-Fr{fr:g}"),
+                                {"froude": fr, "acceleration": 0.0, "replica": rep,
+                                 "kind": "steady"}))
+            accs = sc.accelerations_m_per_s2 if variant == "baseline" else \
+                sc.variant_accelerations_m_per_s2
+            decs = sc.decelerations if variant == "baseline" else ()
+            runs += ramp_runs(sc, base, rep, variant, accs, decs)
+        for w in sc.vertical_widths_d:
+            shape = BedShape(max(w, 25.0), w, 0.0, 0.0)
+            base = _answer_base(sc, sc.bed, f"answer-vertical-w{w:g}-r{rep}", rep)
+            d, D = base.grains.diameter_m, base.intruder.diameter_m
+            h = sc.vertical_height_d * d
+            v = sc.vertical_speed_m_per_s
+            s = base.with_changes(
+                bed={"length_x_m": shape.length_d * d, "length_z_m": w * d, "height_m": h},
+                intruder={"depth_m": 0.5 * D},
+                motion={"kind": "vertical", "velocity_m_per_s": v, "travel_m": h - D - d,
+                        "steady_error_fraction": None, "min_travel_m": 0.0},
+                output={"record_every_steps": max(1, sc.record_every_steps // 2)})
+            runs.append(Run("answer", "baseline", f"vertical, width {w:g} d_p", s,
+                            {"velocity": v, "width_d": w, "replica": rep, "kind": "vertical"}))
+    return runs

@@ -197,6 +197,14 @@ def _fit_rows(s):
 
 
 def write_report(study_dir) -> Path:
+    import json
+
+    from graindrag.studies.plan import ANSWER_STUDIES
+
+    if json.loads((Path(study_dir) / "study.json").read_text()).get("study") in ANSWER_STUDIES:
+        from graindrag.studies import answer_report
+
+        return answer_report.write(study_dir)
     study = Study(study_dir)
     s = summarize(study)
     figs = draw_all(study, s, Path(study_dir) / "figures")

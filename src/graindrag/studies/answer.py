@@ -1,0 +1,259 @@
+"""The analyses behind the answer (issue 13): pure functions of arrays and run datasets.
+
+* ``ensemble``: mean of independent replicas and its standard error (the run-to-run
+  scatter; with one replica the within-run batch-means error, flagged);
+* ``steady_of``: a steady run's F* after the MSER-5 start, flagged ``steady = False``
+  when the start sits at MSER's search limit or the relative error misses its target;
+* ``finite_size_table`` / ``standard_shape``: F* as one bed dimension at a time grows,
+  the change per 1.5x step against max(SE of the difference, 3 %), and the smallest
+  bed that passes;
+* ``buildup_fit``: F(s) = F_ss (1 - exp(-s / lambda)) over a steady run from rest;
+* ``kumar_fit``: F*(Fr) in three regimes (Kumar, Reddy, Takada & Hayakawa 2017):
+  a plateau up to Fr_1, linear from Fr_1, and a quadratic term from Fr_2, the two
+  crossovers free;
+* ``added_mass``: F(t) = F_steady(v(t)) + m_a a(t) by least squares over the
+  accelerating and decelerating phases (lead-ins left out), in units of the mass of
+  grains the intruder displaces, phi rho_p V, with a bootstrap interval over runs;
+* ``hydrostatic_k``: K = F / (phi rho_p g h pi R^2).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import curve_fit
+
+from graindrag.studies import analysis as A
+
+G = 9.81
+RELATIVE_FLOOR = 0.03  # the finite-size table's 3 %
+
+
+# ------------------------------------------------------------------ ensembles
+
+def ensemble(values, within_se=None) -> dict:
+    """Mean of independent replicas, the standard error from their scatter
+    (std / sqrt n), and n; with one replica, its own (within-run) error and
+    ``scatter = False``."""
+    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    n = len(v)
+    if n == 0:
+        return dict(mean=math.nan, se=math.nan, n=0, scatter=False)
+    if n == 1:
+        se = float(within_se[0]) if within_se is not None and len(within_se) else math.nan
+        return dict(mean=float(v[0]), se=se, n=1, scatter=False)
+    return dict(mean=float(v.mean()), se=float(v.std(ddof=1) / math.sqrt(n)), n=n,
+                scatter=True)
+
+
+def steady_of(ds, target: float = 0.02) -> dict:
+    """Steady F* of one run (``analysis.steady_value``) with its flags: ``mser_inside``
+    (the MSER-5 start lies inside its search range), ``relative_error``, and ``steady``
+    (both: inside, and error below ``target``)."""
+    sv = A.steady_value(ds)
+    n = len(ds["drag_star"].values)
+    limit = (n // 5) // 2 * 5
+    inside = sv["start_index"] < limit or sv["start_index"] == 0
+    rel = abs(sv["se"] / sv["mean"]) if sv["mean"] else math.inf
+    return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
+                steady=bool(inside and rel < target))
+
+
+# --------------------------------------------------------------- finite size
+
+def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
+    """``rows``: dict(dimension, factor, froude, fstar (ensemble dict)) with the base
+    (factor 1) under every dimension.  Per Froude number and dimension, the levels in
+    order and, for each step to the next level, the relative change, its error, and
+    ``passes``: |change| < max(2-sided SE of the difference, ``floor``)."""
+    out = {}
+    for fr in sorted({r["froude"] for r in rows}):
+        per = {}
+        for dim in dict.fromkeys(r["dimension"] for r in rows if r["dimension"] != "base"):
+            levels = sorted((r for r in rows if r["froude"] == fr and
+                             (r["dimension"] == dim or r["dimension"] == "base")),
+                            key=lambda r: r["factor"])
+            steps = []
+            for a, b in zip(levels, levels[1:]):
+                fa, fb = a["fstar"], b["fstar"]
+                ch = (fb["mean"] - fa["mean"]) / fa["mean"]
+                se = math.hypot(fa["se"], fb["se"]) / abs(fa["mean"])
+                tol = max(se if np.isfinite(se) else 0.0, floor)
+                steps.append(dict(from_factor=a["factor"], to_factor=b["factor"],
+                                  change=float(ch), change_se=float(se), tolerance=float(tol),
+                                  passes=bool(abs(ch) < tol)))
+            per[dim] = dict(levels=[dict(factor=r["factor"], shape=r.get("shape"),
+                                         **r["fstar"]) for r in levels], steps=steps)
+        out[fr] = per
+    return out
+
+
+def standard_shape(table: dict, base: dict, factors) -> dict:
+    """Per dimension the smallest factor whose next 1.5x step passes at every Froude
+    number (``converged``); where none passes, the largest tested (``converged`` False).
+    ``base``: the base shape in d_p (length_d, width_d, below_d, cover_d)."""
+    choice = {}
+    for dim in ("length", "width", "below", "cover"):
+        ok = None
+        for f in factors[:-1]:
+            passes = []
+            for fr, per in table.items():
+                step = next((s for s in per.get(dim, {}).get("steps", [])
+                             if s["from_factor"] == f), None)
+                passes.append(step is not None and step["passes"])
+            if passes and all(passes):
+                ok = f
+                break
+        f = ok if ok is not None else factors[-1]
+        choice[dim] = dict(factor=f, d=base[f"{dim}_d"] * f, converged=ok is not None)
+    return choice
+
+
+# -------------------------------------------------------------------- build-up
+
+def _rise(s, f_ss, lam):
+    return f_ss * (1 - np.exp(-s / lam))
+
+
+def buildup_fit(displacement_m, drag, diameter_m: float) -> dict:
+    """F(s) = F_ss (1 - exp(-s / lambda)) by least squares over a run from rest;
+    lambda in metres and in intruder diameters, with standard errors; ``f0_over_fss``:
+    the drag of the first 2 % of D travelled over F_ss (1 for no build-up at all)."""
+    s, f = np.asarray(displacement_m, float), np.asarray(drag, float)
+    ok = np.isfinite(s) & np.isfinite(f)
+    s, f = s[ok], f[ok]
+    if len(s) < 8:
+        return dict(ok=False, lambda_m=math.nan, lambda_se_m=math.nan, lambda_D=math.nan,
+                    lambda_se_D=math.nan, f_ss=math.nan, f_ss_se=math.nan, f0_over_fss=math.nan)
+    f_ss0 = float(f[len(f) // 2:].mean())
+    try:
+        (f_ss, lam), cov = curve_fit(_rise, s, f, p0=(f_ss0, 0.1 * diameter_m),
+                                     bounds=([0, 1e-9], [10 * abs(f_ss0) + 1e-30, 10.0]))
+        ef, el = np.sqrt(np.diag(cov))
+        good = True
+    except (RuntimeError, ValueError):
+        f_ss, lam, ef, el, good = f_ss0, math.nan, math.nan, math.nan, False
+    first = f[s <= max(0.02 * diameter_m, s.min())]
+    return dict(ok=bool(good), lambda_m=float(lam), lambda_se_m=float(el),
+                lambda_D=float(lam / diameter_m), lambda_se_D=float(el / diameter_m),
+                f_ss=float(f_ss), f_ss_se=float(ef),
+                f0_over_fss=float(first.mean() / f_ss) if len(first) and f_ss else math.nan)
+
+
+# ------------------------------------------------------------------ steady law
+
+def _kumar(fr, f0, fr1, s, fr2, c):
+    fr = np.asarray(fr, float)
+    return f0 + s * np.maximum(fr - fr1, 0.0) + c * np.maximum(fr - fr2, 0.0) ** 2
+
+
+def kumar_fit(froude, fstar, se) -> dict:
+    """F*(Fr) = F0 + s max(Fr - Fr1, 0) + c max(Fr - Fr2, 0)^2: a plateau, a linear and a
+    quadratic regime (Kumar et al. 2017), Fr1 < Fr2 free, weighted by ``se``; parameter
+    standard errors from the covariance; ``ok`` False where it is ill-determined."""
+    fr, f, e = (np.asarray(a, float) for a in (froude, fstar, se))
+    e = np.where(np.isfinite(e) & (e > 0), e, np.nanmax(np.r_[e[np.isfinite(e)], 0.01 * abs(f)]))
+    names = ("plateau", "froude_1", "slope", "froude_2", "quadratic")
+    nan = {k: math.nan for k in names} | {f"{k}_se": math.nan for k in names}
+    if len(fr) < 6:
+        return dict(ok=False, reason=f"{len(fr)} Froude numbers for 5 parameters", **nan)
+    low = fr < 1
+    f0 = float(np.average(f[low], weights=1 / e[low] ** 2)) if low.any() else float(f.min())
+    best = None
+    for fr1 in (0.3, 0.6, 1.0, 1.5):  # a few starts: the hinges make the cost non-smooth
+        for fr2 in (2.0, 3.0, 5.0):
+            if fr2 <= fr1:
+                continue
+            try:
+                p, cov = curve_fit(_kumar, fr, f, p0=(f0, fr1, 1.0, fr2, 0.1), sigma=e,
+                                   bounds=([-np.inf, 1e-3, -np.inf, 1e-3, -np.inf],
+                                           [np.inf, 50, np.inf, 50, np.inf]), maxfev=20000)
+            except (RuntimeError, ValueError):
+                continue
+            chi2 = float(np.sum(((f - _kumar(fr, *p)) / e) ** 2))
+            if best is None or chi2 < best[0]:
+                best = (chi2, p, cov)
+    if best is None:
+        return dict(ok=False, reason="no fit converged", **nan)
+    chi2, p, cov = best
+    err = np.sqrt(np.clip(np.diag(cov), 0, None))
+    out = dict(zip(names, map(float, p))) | {f"{k}_se": float(v) for k, v in zip(names, err)}
+    out.update(ok=bool(np.all(np.isfinite(err)) and p[1] < p[3]), reason="",
+               chi2_per_dof=chi2 / max(len(fr) - 5, 1))
+    if p[1] >= p[3]:
+        out["reason"] = "the crossovers came out in the wrong order"
+    out["model"] = lambda x, p=tuple(p): _kumar(x, *p)
+    return out
+
+
+def hydrostatic_k(drag_N, packing_fraction, density_kg_per_m3, depth_m, radius_m):
+    """K = F / (phi rho_p g h pi R^2), h the depth of the intruder's centre."""
+    return np.asarray(drag_N, float) / (packing_fraction * density_kg_per_m3 * G
+                                        * depth_m * math.pi * radius_m**2)
+
+
+# ------------------------------------------------------------------ added mass
+
+def ramp_samples(ds) -> dict:
+    """The samples of an accelerating or decelerating run during its ramp (the lead-in
+    and the steady tail left out): Fr, v, a and the drag."""
+    a = ds["acceleration_m_per_s2"].values
+    m = a != 0
+    return dict(froude=ds["froude"].values[m], speed=ds["vx_m_per_s"].values[m], a=a[m],
+                drag_N=ds["drag_N"].values[m], displacement_m=ds["displacement_m"].values[m])
+
+
+def added_mass_of(runs: list[dict], steady_model, m_p_g: float) -> float:
+    """Least squares m_a over the ramps of ``runs`` (each ``ramp_samples``):
+    sum a (F - F_steady) / sum a^2, F_steady = m_p g F*_steady(Fr)."""
+    num = den = 0.0
+    for r in runs:
+        resid = r["drag_N"] - m_p_g * steady_model(r["froude"])
+        num += float(np.sum(r["a"] * resid))
+        den += float(np.sum(r["a"] ** 2))
+    return num / den if den > 0 else math.nan
+
+
+def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady, m_p_g: float,
+               displaced_mass_kg: float, n_boot: int = 400, seed: int = 0) -> dict:
+    """m_a in units of the displaced mass phi rho_p V, with a 95 % interval from a
+    bootstrap that resamples the ramp runs (within each acceleration) and, per Froude
+    number, the steady replicas that F_steady is refitted from.
+
+    ``ramp_runs``: dicts of ``ramp_samples`` plus ``acceleration`` (the run's nominal a);
+    ``steady_groups``: per Froude number the replicas' dict(froude, mean, se);
+    ``fit_steady(froude, mean, se) -> model``.
+    """
+    def model_of(groups):
+        fr = [g[0]["froude"] for g in groups]
+        mean = [np.mean([x["mean"] for x in g]) for g in groups]
+        se = [(np.std([x["mean"] for x in g], ddof=1) / math.sqrt(len(g))) if len(g) > 1
+              else g[0]["se"] for g in groups]
+        return fit_steady(fr, mean, se)
+
+    if not ramp_runs or not steady_groups:
+        return dict(value=math.nan, ci95=[math.nan, math.nan], n_runs=len(ramp_runs))
+    model = model_of(steady_groups)
+    value = added_mass_of(ramp_runs, model, m_p_g) / displaced_mass_kg
+    per_acc = {}
+    for r in ramp_runs:
+        per_acc.setdefault(r["acceleration"], []).append(r)
+    rng = np.random.default_rng(seed)
+    boot = []
+    for _ in range(n_boot):
+        runs = [g[i] for g in per_acc.values() for i in rng.integers(0, len(g), len(g))]
+        groups = [[g[i] for i in rng.integers(0, len(g), len(g))] for g in steady_groups]
+        try:
+            boot.append(added_mass_of(runs, model_of(groups), m_p_g) / displaced_mass_kg)
+        except (RuntimeError, ValueError, TypeError):
+            continue
+    boot = np.asarray([b for b in boot if np.isfinite(b)])
+    ci = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))] \
+        if len(boot) > 20 else [math.nan, math.nan]
+    by_acc = {a: added_mass_of(g, model, m_p_g) / displaced_mass_kg for a, g in per_acc.items()}
+    return dict(value=float(value), ci95=ci, unit="phi rho_p V (mass of grains displaced)",
+                n_runs=len(ramp_runs), n_boot=int(len(boot)), by_acceleration=by_acc,
+                sign="positive (drag raised while accelerating)" if ci[0] > 0 else
+                "negative (drag lowered while accelerating)" if ci[1] < 0 else
+                "not resolved (the interval includes 0)")

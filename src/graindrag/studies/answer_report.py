@@ -1,0 +1,732 @@
+"""Report of the studies behind the answer: ``summary.json``, figures and ``report.html``.
+
+``summarize(study)`` turns a study folder (any of ``finite-size``, ``insertion`` and
+``answer``: the answer study holds the other two) into plain numbers; ``write(dir)``
+draws the figures (300 dpi PNG and PDF), writes ``summary.json`` and the report, which
+leads with the added mass and its sign, and keeps every disagreement with the thesis
+in view.  Every number is an ensemble mean over independent beds (replicas) with the
+standard error of their scatter; where a study has one replica the error is the
+within-run batch-means error and the report says so.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from graindrag._files import atomic_write
+from graindrag.studies import analysis as A
+from graindrag.studies import answer as N
+from graindrag.studies.collect import Study
+from graindrag.studies.plan import ANSWER_SCALES, DIMENSIONS
+
+THESIS_BEDS_D = {  # length, width, below, cover in d_p (intruder 5 d_p)
+    "thesis (Tables 3-1, 3-3)": dict(length_d=160, width_d=65, below_d=17.5, cover_d=17.5),
+    "thesis-small (graindrag's earlier study)": dict(length_d=48, width_d=26, below_d=9.5,
+                                                     cover_d=9.5),
+}
+#: the thesis's F' reductions at a (m/s^2) it quotes: 17.6 % at 10 (friction 0.5)
+THESIS_F_PRIME = {a: A.power_model(dict(a=p[0], b=p[1], c=p[2]), 0.01)
+                  for a, p in A.THESIS_TABLE_4_1.items()}
+
+
+def _run_report(e) -> dict:
+    try:
+        return json.loads(e.ds.attrs.get("run_report", "{}"))
+    except ValueError:
+        return {}
+
+
+def _groups(entries, key):
+    out = {}
+    for e in entries:
+        out.setdefault(key(e), []).append(e)
+    return out
+
+
+def _uniq(entries):
+    return list({e.key: e for e in entries}.values())
+
+
+# ---------------------------------------------------------------- finite size
+
+def finite_size(study: Study) -> dict | None:
+    es = _uniq(study.select(study="finite-size"))
+    if not es:
+        return None
+    rows, runs = [], []
+    for (dim, f, fr), g in _groups(es, lambda e: (e.params["dimension"], e.params["factor"],
+                                                  e.params["froude"])).items():
+        st = [N.steady_of(e.ds) for e in g]
+        zones = []
+        for e in g:
+            sc = e.scenario
+            z = A.zone_of_influence(e.ds, sc.motion.velocity_m_per_s, sc.intruder.diameter_m,
+                                    sc.grains.diameter_m)
+            zones.append(z)
+            runs.append(dict(key=e.key, dimension=dim, factor=f, froude=fr,
+                             replica=e.params["replica"], steady=_pick(st[g.index(e)]),
+                             reach_D=z["reach_D"],
+                             surface_speed=z["surface_speed_over_intruder"]))
+        ok = [s for s in st if s["steady"] or s["mser_inside"]]
+        rows.append(dict(dimension=dim, factor=f, froude=fr, shape=g[0].params["shape"],
+                         fstar=N.ensemble([s["mean"] for s in ok], [s["se"] for s in ok]),
+                         not_steady=sum(not s["steady"] for s in st),
+                         reach_D=N.ensemble([z["reach_D"] for z in zones]),
+                         surface_speed=N.ensemble([z["surface_speed_over_intruder"]
+                                                   for z in zones])))
+    # the base bed under every dimension
+    base_rows = [r for r in rows if r["dimension"] == "base"]
+    table_rows = [r for r in rows if r["dimension"] != "base"]
+    for b in base_rows:
+        for dim in DIMENSIONS:
+            table_rows.append(dict(b, dimension=dim))
+    scale = ANSWER_SCALES[study.manifest["scale"]]
+    table = N.finite_size_table([dict(r, dimension=r["dimension"]) for r in table_rows
+                                 if r["dimension"] in DIMENSIONS] +
+                                [dict(b, dimension="base") for b in base_rows])
+    base = scale.fs_base.describe()
+    choice = N.standard_shape(table, base, scale.fs_factors)
+    zone = []
+    for b in base_rows:
+        shape = b["shape"]
+        zone.append(dict(froude=b["froude"], reach_D=b["reach_D"],
+                         half_width_D=shape["width_d"] / 2 / 5, cover_D=shape["cover_d"] / 5,
+                         surface_speed=b["surface_speed"]))
+    tested = {dim: max(f for f in scale.fs_factors) * base[f"{dim}_d"] for dim in DIMENSIONS}
+    thesis = {name: {dim: dict(d=dims[f"{dim}_d"], beyond_tested=dims[f"{dim}_d"] >= tested[dim],
+                               over_standard=dims[f"{dim}_d"] / choice[dim]["d"])
+                     for dim in DIMENSIONS} for name, dims in THESIS_BEDS_D.items()}
+    return dict(rows=[_jsonable(r) for r in rows], table=_jsonable(table), base=base,
+                factors=list(scale.fs_factors), standard=choice, zone=_jsonable(zone),
+                thesis_beds=thesis, runs=runs,
+                rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
+                     "at every Froude number of the study")
+
+
+def _pick(sv):
+    return {k: sv[k] for k in ("mean", "se", "steady", "mser_inside", "relative_error",
+                               "start_displacement_m", "samples")}
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items() if not callable(v)}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+# ------------------------------------------------------------------ insertion
+
+def insertion(study: Study) -> dict | None:
+    es = _uniq(study.select(study="insertion"))
+    if not es:
+        return None
+    out = {}
+    for how, g in _groups(es, lambda e: e.params["insertion"]).items():
+        D = g[0].scenario.intruder.diameter_m
+        fits, curves = [], []
+        for e in sorted(g, key=lambda e: e.params["replica"]):
+            s, f = e.ds["displacement_m"].values, e.ds["drag_N"].values
+            fit = N.buildup_fit(s, f, D)
+            fits.append(fit)
+            curves.append((s, f))
+        grid = np.linspace(0, min(c[0].max() for c in curves), 200)
+        mean_curve = np.mean([np.interp(grid, s, f) for s, f in curves], axis=0)
+        ens_fit = N.buildup_fit(grid, mean_curve, D)
+        f_ss = ens_fit["f_ss"]
+        transient = float(np.trapezoid(np.abs(mean_curve - f_ss), grid) / (f_ss * D)) \
+            if np.isfinite(f_ss) and f_ss else math.nan
+        rr = [_run_report(e) for e in g]
+        out[how] = dict(
+            lambda_D=N.ensemble([x["lambda_D"] for x in fits], [x["lambda_se_D"] for x in fits]),
+            lambda_D_of_mean_curve=ens_fit["lambda_D"],
+            lambda_se_D_of_mean_curve=ens_fit["lambda_se_D"],
+            f0_over_fss=N.ensemble([x["f0_over_fss"] for x in fits]),
+            transient_D=transient, replicas=len(g),
+            grains_deleted=N.ensemble([r.get("insertion", {}).get("grains_deleted", math.nan)
+                                       for r in rr]),
+            depth_reached_m=N.ensemble([r.get("insertion", {}).get("depth_m", math.nan)
+                                        for r in rr]),
+            settle_time_s=N.ensemble([r.get("settle", {}).get("time_s", math.nan) for r in rr]),
+            froude=g[0].params["froude"], per_replica=[_jsonable(f) for f in fits],
+            _curve=(grid / D, mean_curve / f_ss if f_ss else mean_curve),
+            _fit=ens_fit)
+    best = min(out, key=lambda k: out[k]["transient_D"] if np.isfinite(out[k]["transient_D"])
+               else math.inf)
+    return dict(methods=out, least_artefact=best,
+                rule="least artefact: the smallest integrated departure of the ensemble-mean "
+                     "drag from its steady value, int |F - F_ss| ds / (F_ss D), over the run "
+                     "from rest (a build-up from a void and an overshoot from compressed "
+                     "grains count alike)")
+
+
+# --------------------------------------------------------------------- answer
+
+def _steady_groups(entries):
+    """Per Froude number the replicas' steady values, the runs not steady flagged."""
+    groups, flagged = {}, []
+    for e in entries:
+        sv = N.steady_of(e.ds)
+        rr = _run_report(e).get("steady_stop") or {}
+        steady = sv["steady"] if not rr else bool(rr.get("reached") or sv["steady"])
+        row = dict(froude=e.params["froude"], mean=sv["mean"], se=sv["se"], key=e.key,
+                   replica=e.params.get("replica", 0), steady=steady,
+                   relative_error=sv["relative_error"], mser_inside=sv["mser_inside"],
+                   travel_D=float(e.ds["displacement_m"].values[-1]
+                                  / e.scenario.intruder.diameter_m))
+        if steady or sv["mser_inside"]:
+            groups.setdefault(row["froude"], []).append(row)
+        if not steady:
+            flagged.append(row)
+    return dict(sorted(groups.items())), flagged
+
+
+def _hinge(fr, mean, se):
+    return A.steady_fit(fr, mean, se)["model"]
+
+
+def _kumar_or_hinge(fr, mean, se):
+    k = N.kumar_fit(fr, mean, se)
+    return k["model"] if k.get("ok") else _hinge(fr, mean, se)
+
+
+def answer(study: Study) -> dict | None:
+    es = _uniq([e for e in study.select(study="answer")])
+    if not es:
+        return None
+    out = dict(variants={})
+    for var, ve in _groups(es, lambda e: e.variant).items():
+        steady_e = [e for e in ve if e.params.get("kind") == "steady"]
+        ramp_e = [e for e in ve if e.params.get("kind") in ("accelerating", "decelerating")]
+        groups, flagged = _steady_groups(steady_e)
+        table = []
+        for fr, g in groups.items():
+            ens = N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+            e0 = next(e for e in steady_e if e.key == g[0]["key"])
+            sc = e0.scenario
+            phi = _run_report(e0).get("bed", {}).get("packing_fraction_bulk", 0.6)
+            depth = float(np.mean(e0.ds["depth_m"].values))
+            k = N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * 9.81, phi,
+                                sc.grains.density_kg_per_m3, depth, sc.intruder_radius_m)
+            table.append(dict(froude=fr, fstar=ens, K=float(k), packing_fraction=phi,
+                              depth_m=depth, replicas=len(g)))
+        fr = [r["froude"] for r in table]
+        mean = [r["fstar"]["mean"] for r in table]
+        se = [r["fstar"]["se"] for r in table]
+        kumar = N.kumar_fit(fr, mean, se) if len(fr) >= 6 else dict(ok=False, reason=(
+            f"{len(fr)} Froude numbers"))
+        hinge = A.steady_fit(fr, mean, se) if fr else None
+        model = kumar["model"] if kumar.get("ok") else (hinge["model"] if hinge else None)
+        vres = dict(steady=table, not_steady=flagged, kumar=kumar, hinge=hinge,
+                    steady_model="kumar" if kumar.get("ok") else "hinge")
+        if model is not None and ramp_e:
+            sc0 = ramp_e[0].scenario
+            m_p_g = sc0.grain_mass_kg * 9.81
+            phi = np.mean([r["packing_fraction"] for r in table]) if table else 0.6
+            V = math.pi / 6 * sc0.intruder.diameter_m ** 3
+            m_disp = phi * sc0.grains.density_kg_per_m3 * V
+            ramps = []
+            fprime = {}
+            for e in ramp_e:
+                r = N.ramp_samples(e.ds)
+                r["acceleration"] = e.params["acceleration"]
+                ramps.append(r)
+                fp = e.ds["drag_star"].values / model(e.ds["froude"].values)
+                acc = e.ds["acceleration_m_per_s2"].values != 0
+                fprime.setdefault(e.params["acceleration"], []).append(dict(
+                    froude=e.ds["froude"].values[acc], f_prime=fp[acc],
+                    displacement_D=e.ds["displacement_m"].values[acc] / sc0.intruder.diameter_m,
+                    replica=e.params.get("replica", 0), lead_in_D=e.params.get("lead_in_D")))
+            steady_groups = [[x for x in g] for g in groups.values()]
+            fit = _kumar_or_hinge if kumar.get("ok") else _hinge
+            vres["added_mass"] = N.added_mass(ramps, steady_groups, fit, m_p_g, m_disp)
+            vres["added_mass"]["displaced_mass_kg"] = m_disp
+            vres["f_prime"] = _f_prime_table(fprime)
+            vres["_fprime_raw"] = fprime
+            vres["_ramps"] = ramps
+            vres["_model"] = model
+            vres["_m"] = (m_p_g, m_disp)
+        out["variants"][var] = vres
+    # vertical -------------------------------------------------------------
+    vert = {}
+    for w, g in _groups([e for e in es if e.params.get("kind") == "vertical"],
+                        lambda e: e.params["width_d"]).items():
+        fits, prof = [], []
+        for e in g:
+            sc = e.scenario
+            z, f = A.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
+            fits.append(A.power_law_fit(z, f))
+            prof.append((z, f))
+        vert[w] = dict(exponent=N.ensemble([x["exponent"] for x in fits],
+                                           [x["exponent_se"] for x in fits]),
+                       fit_range_d=[float(min(p[0].min() for p in prof if len(p[0]))),
+                                    float(max(p[0].max() for p in prof if len(p[0])))]
+                       if any(len(p[0]) for p in prof) else None,
+                       replicas=len(g), _profiles=prof, _fits=fits)
+    out["vertical"] = dict(sorted(vert.items()))
+    return out
+
+
+def _f_prime_table(fprime) -> dict:
+    """Per acceleration: F' binned in Fr, per replica and then their ensemble."""
+    out = {}
+    for a, reps in sorted(fprime.items()):
+        lo = min(float(np.min(r["froude"])) for r in reps if len(r["froude"]))
+        hi = max(float(np.max(r["froude"])) for r in reps if len(r["froude"]))
+        edges = A.froude_edges(max(lo, 1e-3) * 0.9999, hi * 1.0001, per_decade=5)
+        per = [A.bin_in_froude(r["froude"], r["f_prime"], edges) for r in reps]
+        centres = sorted({float(c) for p in per for c in p["froude"]})
+        rows = []
+        for c in centres:
+            vals = [float(p["mean"][list(p["froude"]).index(c)]) for p in per
+                    if c in list(p["froude"])]
+            ses = [float(p["se"][list(p["froude"]).index(c)]) for p in per
+                   if c in list(p["froude"])]
+            rows.append(dict(froude=c, **N.ensemble(vals, ses)))
+        first = [r for r in rows if r["froude"] <= 2 * lo]
+        out[a] = dict(bins=rows, lead_in_D=reps[0]["lead_in_D"], replicas=len(reps),
+                      first_bin=first[0] if first else None,
+                      thesis_f_prime_at_001=THESIS_F_PRIME.get(abs(a)) if a > 0 else None)
+    return out
+
+
+# ------------------------------------------------------------------- summary
+
+def summarize(study: Study) -> dict:
+    s = dict(study=study.manifest["study"], scale=study.manifest["scale"],
+             missing=study.missing, runs=len({e.key for e in study.entries}))
+    reps = sorted({e.params.get("replica", 0) for e in study.entries})
+    s["replicas"] = len(reps)
+    s["finite_size"] = finite_size(study)
+    s["insertion"] = insertion(study)
+    s["answer"] = answer(study)
+    return s
+
+
+def summary_json(s) -> dict:
+    """The summary.json of the issue: finite_size, insertion, replicas, added_mass,
+    steady_regimes, f_prime, vertical_exponent (and the rest, JSON-ready)."""
+    base = (s.get("answer") or {}).get("variants", {}).get("baseline", {})
+    am = base.get("added_mass")
+    out = dict(study=s["study"], scale=s["scale"], replicas=s["replicas"],
+               runs=s["runs"], runs_missing=len(s["missing"]),
+               finite_size=_public(s["finite_size"]),
+               insertion=_public(s["insertion"]),
+               added_mass=_public(am) if am else None,
+               steady_regimes=_public(base.get("kumar")) if base else None,
+               steady_table=_public(base.get("steady")) if base else None,
+               not_steady=_public(base.get("not_steady")) if base else None,
+               f_prime=_public(base.get("f_prime")) if base else None,
+               variants={v: dict(added_mass=_public(r.get("added_mass")),
+                                 f_prime=_public(r.get("f_prime")),
+                                 steady=_public(r.get("steady")))
+                         for v, r in ((s.get("answer") or {}).get("variants") or {}).items()
+                         if v != "baseline"},
+               vertical_exponent={str(w): _public(dict(exponent=v["exponent"],
+                                                       fit_range_d=v["fit_range_d"],
+                                                       replicas=v["replicas"]))
+                                  for w, v in ((s.get("answer") or {}).get("vertical")
+                                               or {}).items()},
+               thesis_vertical_exponent=A.THESIS_EXPONENT)
+    return out
+
+
+def _public(x):
+    if isinstance(x, dict):
+        return {str(k): _public(v) for k, v in x.items()
+                if not str(k).startswith("_") and not callable(v)}
+    return _jsonable(x) if not isinstance(x, (list, tuple)) else [_public(v) for v in x]
+
+
+# ------------------------------------------------------------------- figures
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
+                         "savefig.dpi": 300})
+    return plt
+
+
+def _save(fig, out: Path, name: str) -> Path:
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out / f"{name}.png", dpi=300)
+    fig.savefig(out / f"{name}.pdf")
+    plt.close(fig)
+    return out / f"{name}.png"
+
+
+def _acc_color(a, accs):
+    plt = _plt()
+    accs = sorted(set(accs))
+    i = accs.index(a)
+    return plt.cm.viridis(0.05 + 0.85 * i / max(len(accs) - 1, 1))
+
+
+def fig_finite_size(fs, out):
+    plt = _plt()
+    frs = sorted(fs["table"], key=float)
+    fig, axes = plt.subplots(1, len(frs), figsize=(3.4 * len(frs), 3.2), constrained_layout=True,
+                             squeeze=False)
+    for ax, fr in zip(axes[0], frs):
+        for i, dim in enumerate(DIMENSIONS):
+            lv = fs["table"][fr].get(dim, {}).get("levels", [])
+            if not lv:
+                continue
+            f = [x["factor"] for x in lv]
+            m = np.array([x["mean"] if x["mean"] is not None else np.nan for x in lv])
+            e = np.array([x["se"] if x["se"] is not None else np.nan for x in lv])
+            ax.errorbar(np.array(f) * (1 + 0.02 * (i - 1.5)), m / m[0], yerr=e / m[0], fmt="o-",
+                        capsize=2, ms=3, label=dim)
+        ax.axhspan(0.97, 1.03, color="0.85", zorder=0, label="+-3 %")
+        ax.set_xscale("log")
+        ax.set_xlabel("factor on the base bed's dimension")
+        ax.set_ylabel("F* / F*(base)")
+        ax.set_title(f"Fr = {float(fr):g}")
+        ax.legend(fontsize=7)
+    return _save(fig, out, "finite_size")
+
+
+def fig_insertion(ins, out):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.2, 3.4), constrained_layout=True)
+    for how, m in ins["methods"].items():
+        s, f = m["_curve"]
+        line, = ax.plot(s, f, lw=1, label=f"{how}: lambda = {_pm(m['lambda_D'])} D")
+        fit = m["_fit"]
+        if fit["ok"]:
+            ax.plot(s, 1 - np.exp(-s / fit["lambda_D"]), "--", color=line.get_color(), lw=0.8)
+    ax.axhline(1, color="k", lw=0.6)
+    ax.set_xlabel("s / D (distance travelled from rest)")
+    ax.set_ylabel("F / F_ss (ensemble mean)")
+    ax.legend(fontsize=7)
+    return _save(fig, out, "insertion")
+
+
+def fig_steady(v, out, name="steady_law"):
+    plt = _plt()
+    t = v["steady"]
+    fr = np.array([r["froude"] for r in t])
+    m = np.array([r["fstar"]["mean"] for r in t])
+    e = np.array([r["fstar"]["se"] for r in t])
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    ax.errorbar(fr, m, yerr=e, fmt="o", capsize=3, color="k", label="graindrag (ensemble)")
+    x = np.logspace(np.log10(fr.min() / 1.3), np.log10(fr.max() * 1.3), 300)
+    if v["kumar"].get("ok"):
+        ax.plot(x, v["kumar"]["model"](x), "-", color="tab:red", lw=1,
+                label="three regimes (Kumar et al. 2017)")
+    if v["hinge"]:
+        ax.plot(x, v["hinge"]["model"](x), ":", color="tab:blue", lw=1,
+                label="thesis's form: plateau, linear above Fr = 1")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Fr = 2v / sqrt(gR)")
+    ax.set_ylabel("F* = F / (m_p g)")
+    ax.legend(fontsize=7)
+    return _save(fig, out, name)
+
+
+def fig_f_prime(v, out):
+    plt = _plt()
+    fp = v["f_prime"]
+    accs = list(fp)
+    fig, ax = plt.subplots(figsize=(5.6, 3.8), constrained_layout=True)
+    for a in accs:
+        c = _acc_color(a, accs)
+        b = fp[a]["bins"]
+        x = np.array([r["froude"] for r in b])
+        y = np.array([r["mean"] for r in b])
+        e = np.array([r["se"] for r in b])
+        kind = "accelerating" if a > 0 else "decelerating"
+        ax.errorbar(x, y, yerr=e, fmt="o-" if a > 0 else "s--", ms=3, capsize=2, color=c,
+                    lw=0.8, label=f"{kind} {abs(a):g} m/s2")
+        if a > 0 and abs(a) in A.THESIS_TABLE_4_1:
+            p = A.THESIS_TABLE_4_1[abs(a)]
+            xx = np.logspace(np.log10(max(x.min(), 0.01)), np.log10(x.max()), 100)
+            ax.plot(xx, A.power_model(dict(a=p[0], b=p[1], c=p[2]), xx), ":", color=c, lw=1.2,
+                    label=f"thesis Table 4-1, {a:g} m/s2")
+    ax.axhline(1, color="k", lw=0.6)
+    ax.set_xscale("log")
+    ax.set_xlabel("Fr")
+    ax.set_ylabel("F' = F* / F*_steady(Fr)")
+    ax.legend(fontsize=6, ncol=2)
+    return _save(fig, out, "f_prime")
+
+
+def fig_added_mass(v, out):
+    plt = _plt()
+    m_p_g, m_disp = v["_m"]
+    model = v["_model"]
+    accs = sorted({r["acceleration"] for r in v["_ramps"]})
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    for r in v["_ramps"]:
+        resid = (r["drag_N"] - m_p_g * model(r["froude"])) / (m_disp * 9.81)
+        c = _acc_color(r["acceleration"], accs)
+        ax.errorbar([np.mean(r["a"]) / 9.81], [np.mean(resid)],
+                    yerr=[np.std(resid) / math.sqrt(max(len(resid) / 20, 1))], fmt="o",
+                    color=c, capsize=2, ms=4)
+    am = v["added_mass"]
+    x = np.linspace(-max(abs(a) for a in accs), max(abs(a) for a in accs), 10) / 9.81
+    ax.plot(x, am["value"] * x, "k-", lw=1, label=f"m_a = {am['value']:.3g} phi rho_p V")
+    for lim in am["ci95"]:
+        if lim is not None and np.isfinite(lim):
+            ax.plot(x, lim * x, "k:", lw=0.7)
+    ax.set_xlabel("a / g")
+    ax.set_ylabel("(F - F_steady(v)) / (phi rho_p V g)")
+    ax.legend(fontsize=7)
+    return _save(fig, out, "added_mass")
+
+
+def fig_vertical(vert, out):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    ws = list(vert)
+    for i, w in enumerate(ws):
+        c = plt.cm.cividis(0.1 + 0.8 * i / max(len(ws) - 1, 1))
+        for (z, f), fit in zip(vert[w]["_profiles"], vert[w]["_fits"]):
+            ax.plot(z, f, "o", ms=2, color=c, alpha=0.6)
+        ax.plot([], [], "o", color=c, label=f"width {float(w):g} d_p: n = "
+                f"{_pm(vert[w]['exponent'])}")
+    allz = np.concatenate([p[0] for w in ws for p in vert[w]["_profiles"] if len(p[0])] or
+                          [np.array([1.0])])
+    if allz.size > 1:
+        zz = np.linspace(allz.min(), allz.max(), 10)
+        f0 = np.median([p[1][0] for w in ws for p in vert[w]["_profiles"] if len(p[1])])
+        ax.plot(zz, f0 * (zz / zz[0]) ** A.THESIS_EXPONENT, "k:", label="thesis slope 1.3")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("z / d_p (depth of the lowest point)")
+    ax.set_ylabel("F*")
+    ax.legend(fontsize=7)
+    return _save(fig, out, "vertical")
+
+
+# -------------------------------------------------------------------- report
+
+def _pm(e, spec=".3g"):
+    if not e or e.get("mean") is None or not np.isfinite(e["mean"]):
+        return "n/a"
+    se = e.get("se")
+    tail = f" +- {se:{spec}}" if se is not None and np.isfinite(se) else ""
+    flag = "" if e.get("scatter", True) else " (1 replica: within-run error)"
+    return f"{e['mean']:{spec}}{tail}{flag}"
+
+
+TEMPLATE = """<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>graindrag: {{ title }}</title>
+<style>
+body { font-family: system-ui, sans-serif; max-width: 1050px; margin: 2em auto; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.2em; font-size: 0.88em; }
+td, th { border: 1px solid #ccc; padding: 3px 7px; text-align: right; }
+th { background: #f3f3f3; } td.l, th.l { text-align: left; }
+.bad { color: #b00; font-weight: bold; } .ok { color: #070; }
+.answer { border: 2px solid #333; padding: 0.6em 1em; background: #fafafa; }
+figure { margin: 1em 0 2em; } figure img { max-width: 100%; }
+figcaption { font-size: 0.85em; color: #444; }
+</style></head><body>
+<h1>{{ title }}</h1>
+<p>graindrag {{ version }}; study <code>{{ s.study }}</code> at scale <code>{{ s.scale }}</code>;
+{{ s.runs }} runs, {{ s.replicas }} replica(s) (independent beds, seeds 0..{{ s.replicas - 1 }});
+{% if s.missing %}<span class="bad">{{ s.missing|length }} runs not finished yet (left out of every
+number below)</span>{% else %}every run finished{% endif %}; machine {{ machine }};
+sweep wall time {{ wall }}.</p>
+{% for p in lead %}<div class="answer">{{ p|safe }}</div>{% endfor %}
+{% if disagreements %}<h2>Where we disagree with the thesis</h2><ul>
+{% for d in disagreements %}<li class="bad">{{ d }}</li>{% endfor %}</ul>{% endif %}
+{% for sec in sections %}<h2>{{ sec.title }}</h2>{{ sec.html|safe }}{% endfor %}
+{% for f in figures %}<figure><img src="data:image/png;base64,{{ f.data }}" alt="{{ f.name }}">
+<figcaption><b>Figure {{ loop.index }} ({{ f.name }}).</b> {{ f.caption }}</figcaption></figure>
+{% endfor %}
+</body></html>
+"""
+
+
+def _table(head, rows):
+    h = "".join(f"<th>{c}</th>" for c in head)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><tr>{h}</tr>{body}</table>"
+
+
+def write(study_dir) -> Path:
+    study_dir = Path(study_dir)
+    study = Study(study_dir)
+    s = summarize(study)
+    summ = summary_json(s)
+    atomic_write(study_dir / "summary.json",
+                 lambda tmp: tmp.write_text(json.dumps(summ, indent=1)))
+    out = study_dir / "figures"
+    figs, sections, lead, disagree = [], [], [], []
+    fs, ins, ans = s["finite_size"], s["insertion"], s["answer"]
+    base = (ans or {}).get("variants", {}).get("baseline", {})
+    am = base.get("added_mass")
+    if am and np.isfinite(am["value"]):
+        lo, hi = am["ci95"]
+        lead.append(
+            f"<b>Added (virtual) mass: m_a = {am['value']:.3g} phi rho_p V, 95 % interval "
+            f"[{lo:.3g}, {hi:.3g}]</b> from {am['n_runs']} accelerating and decelerating runs "
+            f"(lead-ins left out; bootstrap over runs and steady replicas): its sign is "
+            f"<b>{am['sign']}</b>. The thesis's Eqn 4.1 has a negative virtual mass (drag "
+            f"lowered by acceleration); added-mass studies (Aguilar &amp; Goldman 2016; Athani &amp; "
+            f"Rognon 2019) a positive one.")
+        if lo > 0:
+            disagree.append(f"Sign of the virtual mass: ours is positive (m_a = {am['value']:.3g}"
+                            f" phi rho_p V, 95 % [{lo:.3g}, {hi:.3g}]); the thesis's is negative.")
+    elif ans is not None:
+        lead.append("<b>Added mass: not measured yet</b> (no finished accelerating run with a "
+                    "steady law to compare with).")
+    if base.get("f_prime"):
+        rows = []
+        for a, t in base["f_prime"].items():
+            fb = t["first_bin"]
+            th = t["thesis_f_prime_at_001"]
+            rows.append([f"{'accelerating' if a > 0 else 'decelerating'} {abs(a):g}",
+                         f"{t['lead_in_D']:g}", t["replicas"],
+                         f"{fb['froude']:.3g}" if fb else "n/a", _pm(fb) if fb else "n/a",
+                         f"{th:.3f}" if th is not None else "-"])
+            if fb and th is not None and np.isfinite(fb["mean"]) and fb.get("se") and \
+                    abs(fb["mean"] - th) > 2 * fb["se"]:
+                disagree.append(f"F' at the start of the {a:g} m/s2 ramp: ours {_pm(fb)} at "
+                                f"Fr = {fb['froude']:.3g}, the thesis's Table 4-1 fit "
+                                f"{th:.3f} at Fr = 0.01 (difference {fb['mean'] - th:+.3f}).")
+        lead.append("<b>F' with steady lead-ins</b> at the first Froude bin of each ramp:" +
+                    _table(["run", "lead-in (D)", "replicas", "Fr", "F'", "thesis F'(0.01)"],
+                           rows))
+    # finite size --------------------------------------------------------------
+    if fs:
+        rows = []
+        for fr, per in fs["table"].items():
+            for dim, t in per.items():
+                for st in t["steps"]:
+                    rows.append([f"{float(fr):g}", dim, f"{st['from_factor']:g} -> "
+                                 f"{st['to_factor']:g}", f"{100 * st['change']:+.1f}",
+                                 f"{100 * st['change_se']:.1f}", f"{100 * st['tolerance']:.1f}",
+                                 '<span class="ok">passes</span>' if st["passes"] else
+                                 '<span class="bad">fails</span>'])
+        std = fs["standard"]
+        srows = [[d, f"{c['factor']:g}", f"{c['d']:.3g}", "yes" if c["converged"] else
+                  '<span class="bad">no: largest tested</span>'] for d, c in std.items()]
+        zrows = [[f"{z['froude']:g}", _pm(z["reach_D"]), f"{z['half_width_D']:.2f}",
+                  f"{z['cover_D']:.2f}", _pm(z["surface_speed"])] for z in fs["zone"]]
+        trows = [[name] + [f"{v['d']:g} ({v['over_standard']:.2f} x standard"
+                           f"{', beyond tested' if v['beyond_tested'] else ''})"
+                           for v in dims.values()] for name, dims in fs["thesis_beds"].items()]
+        lvl = []
+        for r in fs["rows"]:
+            lvl.append([r["dimension"], f"{r['factor']:g}", f"{r['froude']:g}",
+                        _pm(r["fstar"]), r["not_steady"]])
+        sections.append(dict(title="Finite size: the standard bed", html=(
+            f"<p>Steady F* at Fr = {', '.join(f'{float(f):g}' for f in fs['table'])} while one "
+            f"dimension of the base bed ({fs['base']}) grows by {fs['factors']}. Rule: "
+            f"{fs['rule']}.</p>" + _table(["Fr", "dimension", "step", "change (%)",
+                                           "SE (%)", "tolerance (%)", ""], rows) +
+            "<p>The standard bed (per dimension the smallest level whose next step passes):</p>" +
+            _table(["dimension", "factor", "d_p", "converged"], srows) +
+            "<p>Zone of influence in the base bed (grains faster than 10 % of the intruder, "
+            "from its centre, at the end of the run) against the half-width and the cover:</p>" +
+            _table(["Fr", "reach (D)", "half-width (D)", "cover (D)",
+                    "top-layer speed / v"], zrows) +
+            "<p>Where the thesis's beds stand (d_p):</p>" +
+            _table(["bed", *DIMENSIONS], trows) +
+            "<details><summary>every level</summary>" +
+            _table(["dimension", "factor", "Fr", "F*", "runs not steady"], lvl) +
+            "</details>")))
+        figs.append(("finite_size", fig_finite_size(fs, out),
+                     "Steady F* relative to the base bed as one dimension grows (ensemble means, "
+                     "error bars: standard errors of the replicas' scatter); grey: +-3 %."))
+    if ins:
+        rows = [[how, _pm(m["lambda_D"]), f"{m['lambda_D_of_mean_curve']:.3g} +- "
+                 f"{m['lambda_se_D_of_mean_curve']:.2g}", _pm(m["f0_over_fss"]),
+                 f"{m['transient_D']:.3g}", _pm(m["grains_deleted"], ".0f"),
+                 _pm(m["settle_time_s"])] for how, m in ins["methods"].items()]
+        sections.append(dict(title="Insertion", html=(
+            f"<p>Steady runs from rest at Fr = {next(iter(ins['methods'].values()))['froude']:g}"
+            f"; F(s) = F_ss (1 - exp(-s / lambda)) fitted per replica and to the ensemble-mean "
+            f"curve. {ins['rule']}. Least artefact: <b>{ins['least_artefact']}</b>.</p>" +
+            _table(["method", "lambda (D), replicas", "lambda (D), mean curve",
+                    "F(0) / F_ss", "transient (D)", "grains deleted", "settle (s)"], rows))))
+        figs.append(("insertion", fig_insertion(ins, out),
+                     "Ensemble-mean drag from rest over its steady value for each insertion "
+                     "method; dashed: the fitted rise 1 - exp(-s / lambda)."))
+    if ans:
+        for var, v in ans["variants"].items():
+            if not v["steady"]:
+                continue
+            rows = [[f"{r['froude']:g}", _pm(r["fstar"]), f"{r['K']:.3g}", r["replicas"]]
+                    for r in v["steady"]]
+            k = v["kumar"]
+            kt = (f"plateau {k['plateau']:.3g} +- {k['plateau_se']:.2g} up to Fr_1 = "
+                  f"{k['froude_1']:.3g} +- {k['froude_1_se']:.2g}; slope {k['slope']:.3g} +- "
+                  f"{k['slope_se']:.2g}; quadratic from Fr_2 = {k['froude_2']:.3g} +- "
+                  f"{k['froude_2_se']:.2g} (coefficient {k['quadratic']:.3g} +- "
+                  f"{k['quadratic_se']:.2g})") if k.get("ok") else \
+                f"three-regime fit not determined ({k.get('reason')})"
+            flag = "".join(f"<li>Fr = {x['froude']:g}, replica {x['replica']}: relative error "
+                           f"{100 * x['relative_error']:.1f} % after {x['travel_D']:.2f} D"
+                           f"{'' if x['mser_inside'] else ', MSER start at its limit'}</li>"
+                           for x in v["not_steady"])
+            sections.append(dict(title=f"Steady law ({var})", html=(
+                "<p>F* divides the drag by the weight of one grain, m_p g. K = F / (phi rho_p g "
+                f"h pi R^2) with h the depth of the centre. {kt}.</p>" +
+                _table(["Fr", "F*", "K", "replicas"], rows) +
+                (f"<p class='bad'>Not steady (left out of the fits when MSER's start is at its "
+                 f"limit; kept, flagged, when only the 2 % target was missed):</p><ul>{flag}</ul>"
+                 if flag else ""))))
+            if var == "baseline":
+                figs.append(("steady_law", fig_steady(v, out),
+                             "Steady drag against Froude number (log axes), ensemble means "
+                             "with standard errors; red: the three-regime fit; blue dotted: the "
+                             "thesis's plateau-and-line form."))
+            if v.get("f_prime") and var == "baseline":
+                figs.append(("f_prime", fig_f_prime(v, out),
+                             "F' = F*/F*_steady(Fr) along the ramps after their steady lead-ins, "
+                             "binned in Fr (ensemble means and standard errors; one colour per "
+                             "acceleration); dotted: the thesis's Table 4-1 fit for the same "
+                             "acceleration."))
+                figs.append(("added_mass", fig_added_mass(v, out),
+                             "Drag above the steady law during each ramp, per run, against the "
+                             "acceleration; line: the fitted m_a (dotted: 95 % interval)."))
+        if ans["vertical"]:
+            rows = [[f"{float(w):g}", _pm(v["exponent"]), v["replicas"],
+                     f"{v['fit_range_d'][0]:.1f} - {v['fit_range_d'][1]:.1f}"
+                     if v["fit_range_d"] else "n/a"] for w, v in ans["vertical"].items()]
+            sections.append(dict(title="Vertical penetration", html=(
+                "<p>F = c z^n fitted over the fully submerged range before the floor is felt "
+                f"(thesis: n = {A.THESIS_EXPONENT} in an 80 d_p wide bed).</p>" +
+                _table(["width (d_p)", "n", "replicas", "fit range z (d_p)"], rows))))
+            figs.append(("vertical", fig_vertical(ans["vertical"], out),
+                         "Force on the intruder pushed down at constant speed against depth "
+                         "for each bed width (log axes); dotted: slope 1.3 (thesis)."))
+    man = study.manifest
+    sweeps = man.get("sweeps", [])
+    wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \
+        if sweeps else "n/a"
+    m = man.get("machine", {})
+    page = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
+        title=f"Does acceleration change granular drag? ({s['study']}, {s['scale']})",
+        version=man.get("graindrag_version"), s=s, lead=lead, disagreements=disagree,
+        sections=sections, machine=f"{m.get('platform', '?')}, {m.get('cpus', '?')} CPUs",
+        wall=wall, figures=[dict(name=n, caption=c, data=base64.b64encode(
+            Path(p).read_bytes()).decode()) for n, p, c in figs if p])
+    path = study_dir / "report.html"
+    atomic_write(path, lambda tmp: tmp.write_text(page))
+    return path

@@ -1,0 +1,273 @@
+"""The methods behind the answer (issue 13): insertion, settling for the run, decelerating
+and adaptive steady motion, and the analyses (build-up, three regimes, added mass,
+finite-size rule), each against what it must give by construction of the physics."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import cache_at
+
+import graindrag as gd
+from graindrag import bed as B
+from graindrag import experiment
+from graindrag.errors import ConfigError, ScenarioError
+from graindrag.scenario import MotionSpec, Scenario
+from graindrag.studies import answer as N
+
+D = 1.2e-3
+R = 0.5 * D
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    with cache_at(tmp_path_factory.mktemp("cache")):
+        yield
+
+
+def small(**changes) -> Scenario:
+    base = dict(name="test", intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
+                bed={"length_x_m": 16 * D, "length_z_m": 16 * D, "height_m": 6 * D,
+                     "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3},
+                motion={"kind": "steady", "velocity_m_per_s": 0.05, "travel_m": 0.5 * D,
+                        "settle_time_s": 0.005},
+                output={"record_every_steps": 20})
+    for k, v in changes.items():
+        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
+    return Scenario.model_validate(base)
+
+
+# ------------------------------------------------------------------ motion
+
+def test_decelerating_ramp_integrates_to_its_displacement_and_holds_the_final_speed():
+    m = MotionSpec(kind="accelerating", initial_velocity_m_per_s=0.2,
+                   acceleration_m_per_s2=-10.0, final_velocity_m_per_s=0.01, lead_in_m=2e-3,
+                   travel_m=8e-3)
+    lead = m.lead_in_s()
+    assert lead == pytest.approx(0.01)
+    ramp = m.ramp_s()
+    assert ramp == pytest.approx(0.019)
+    t = np.linspace(0, m.duration_s(), 20001)
+    v = np.array([m.velocity(x) for x in t])
+    s = np.array([m.displacement(x) for x in t])
+    # the displacement is the integral of the velocity (trapezoid, exact for piecewise linear)
+    integral = np.concatenate([[0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+    assert np.allclose(s, integral, atol=1e-9)
+    assert m.velocity(lead + 0.5 * ramp) == pytest.approx(0.2 - 10 * 0.5 * ramp)
+    assert m.velocity(lead + ramp + 0.05) == pytest.approx(0.01)
+    assert m.acceleration(0.5 * lead) == 0 and m.acceleration(lead + 0.5 * ramp) == -10.0
+    assert m.acceleration(lead + ramp + 1e-4) == 0
+    assert m.starting_speed_m_per_s() == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("motion, field", [
+    (dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=-1.0),
+     "motion.acceleration_m_per_s2"),
+    (dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=-1.0,
+          final_velocity_m_per_s=0.2), "motion.final_velocity_m_per_s"),
+    (dict(kind="steady", velocity_m_per_s=0.1, final_velocity_m_per_s=0.2),
+     "motion.final_velocity_m_per_s"),
+    (dict(kind="vertical", velocity_m_per_s=0.1, steady_error_fraction=0.02),
+     "motion.steady_error_fraction"),
+])
+def test_impossible_ramps_are_refused_naming_the_field(motion, field):
+    with pytest.raises(ConfigError) as e:
+        MotionSpec(**motion)
+    assert field in str(e.value)
+
+
+def test_insertion_methods_are_refused_where_they_cannot_work():
+    with pytest.raises(ScenarioError, match="intruder.insertion"):
+        small(intruder={"insertion": "grow"}, motion={"kind": "vertical"})
+
+
+# ----------------------------------------------------------------- settling
+
+def test_a_rattler_rolling_on_the_floor_keeps_its_speed_until_the_quench_stops_it():
+    """No rolling resistance in the contact law: a sphere rolling without slipping on a
+    flat floor is a free motion (v = omega R, no force at the contact), so it never
+    settles by itself; the quench zeroes it and the settle criterion is met."""
+    m = gd.thesis_grain()
+    mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
+    v0 = 2e-3
+    st = gd.State.spheres(np.array([[5 * D, R - mass * 9.81 / 800, 5 * D]]), R, [m],
+                          velocity_m_per_s=np.array([[v0, 0.0, 0.0]]),
+                          omega_rad_per_s=np.array([[0.0, 0.0, -v0 / R]]))
+    sim = gd.Simulation(st, gd.Box(length_x_m=10 * D, length_z_m=10 * D), [m], 1e-5)
+    sim.run(5000)
+    assert sim.velocity_m_per_s[0, 0] == pytest.approx(v0, rel=1e-3)
+    sc = small(bed={"settle_speed_m_per_s": 1e-4, "settle_kinetic_fraction": 1e-3})
+    ok, ke, vmax = B.settled(sim, sc)
+    assert not ok and vmax == pytest.approx(v0, rel=1e-3)
+    ok, ke, vmax, quenched = B.settle_check(sim, sc)
+    assert quenched and not ok
+    sim.run(1000)
+    ok, ke, vmax, quenched = B.settle_check(sim, sc)
+    assert ok and not quenched and vmax < 1e-6
+
+
+def test_an_immersed_bed_settles_below_a_tenth_of_the_intruder_speed(cache):
+    sc = small(motion={"velocity_m_per_s": 0.01, "settle_speed_fraction": 0.1})
+    res = experiment.run(sc)
+    rep = res.bed_report["run"]["settle"]
+    assert rep["speed_limit_m_per_s"] == pytest.approx(1e-3)
+    assert rep["max_speed_m_per_s"] < 1e-3
+    assert rep["time_s"] >= sc.motion.settle_time_s
+    # the motion starts when the bed is settled: the first sample is one interval later
+    assert res.dataset["time"].values[0] == pytest.approx(
+        sc.output.record_every_steps * sc.numerics.dt_s)
+
+
+# --------------------------------------------------------------- insertion
+
+def test_a_growing_body_pushes_grains_out_instead_of_deleting_them():
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=12 * D, length_z_m=12 * D)
+    centre = np.array([6 * D, 3 * D, 6 * D])
+    shell = centre + 1.6 * D * np.array([[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1],
+                                         [0, 1, 0], [0.7, 0.7, 0]]) / np.linalg.norm(
+        [[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1], [0, 1, 0], [0.7, 0.7, 0]], axis=1)[:, None]
+    n = len(shell)
+    big = 1.5 * D
+    st = gd.State(np.vstack([shell, centre]), np.zeros((n + 1, 3)), np.zeros((n + 1, 3)),
+                  np.append(np.full(n, R), big), np.append(np.full(n, 2.26e-6), 1.0),
+                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    sim = gd.Simulation(st, box, [m, m], 1e-5, gravity_m_per_s2=(0, 0, 0))
+    with pytest.raises(ConfigError, match="radius_m"):
+        sim.set_radius(n, 1.1 * big)
+    sim.set_radius(n, 0.5 * D)
+    assert sim.contacts_of(n) == 0
+    for r in np.linspace(0.5 * D, big, 60):
+        sim.set_radius(n, r)
+        sim.run(100)
+    sim.run(3000)
+    d = np.linalg.norm(sim.position_m[:n] - centre, axis=1)
+    # every grain pushed to (about) contact distance and none lost
+    assert np.all(d > big + R - 0.02 * D)
+    assert sim.n == n + 1
+
+
+@pytest.mark.parametrize("how", ["grow", "pour_around"])
+def test_insertion_methods_give_an_intruder_in_a_settled_bed_at_its_depth(cache, how):
+    sc = small(intruder={"insertion": how, "grow_time_s": 0.01},
+               bed={"max_settle_time_s": 1.5})
+    res = experiment.run(sc)
+    ins = res.bed_report["insertion"]
+    assert ins["method"] == how
+    if how == "grow":
+        assert ins["grains_deleted"] <= 2  # only those inside 30 % of the radius
+        assert ins["depth_m"] == pytest.approx(sc.intruder.depth_m)
+    else:
+        assert ins["grains_deleted"] == 0
+        assert abs(ins["depth_m"] - sc.intruder.depth_m) < 1.0 * D  # the pour's own surface
+    ds = res.dataset
+    assert np.all(np.isfinite(ds["drag_N"].values)) and ds["drag_N"].values[-1] > 0
+    assert ds["contacts"].values[-1] > 3
+
+
+# ------------------------------------------------------------ steady stop
+
+def test_steady_error_falls_as_one_over_root_n_for_white_noise():
+    rng = np.random.default_rng(1)
+    y = 100 + 10 * rng.standard_normal(4000)
+    e1, inside = experiment.steady_error(y[:400])
+    e2, _ = experiment.steady_error(y)
+    assert inside
+    assert e1 == pytest.approx(10 / math.sqrt(400) / 100, rel=0.5)
+    assert e2 == pytest.approx(10 / math.sqrt(4000) / 100, rel=0.5)
+    # a series still rising all along: MSER's start sits at its limit, never steady
+    _, inside = experiment.steady_error(np.linspace(0, 100, 400) + rng.standard_normal(400))
+    assert not inside
+
+
+def test_an_adaptive_steady_run_stops_once_precise_enough(cache):
+    sc = small(motion={"travel_m": 3 * D, "steady_error_fraction": 0.5,
+                       "min_travel_m": 0.3 * D})
+    res = experiment.run(sc)
+    stop = res.bed_report["run"]["steady_stop"]
+    assert stop["reached"] and stop["relative_error"] < 0.5
+    assert 0.3 * D <= stop["travel_m"] < 3 * D
+
+
+# --------------------------------------------------------------- analyses
+
+def test_buildup_fit_recovers_the_length_of_an_exponential_rise():
+    rng = np.random.default_rng(2)
+    s = np.linspace(0, 2 * 6e-3, 500)
+    f = 1e-2 * (1 - np.exp(-s / (0.15 * 6e-3))) * (1 + 0.05 * rng.standard_normal(500))
+    fit = N.buildup_fit(s, f, 6e-3)
+    assert fit["ok"]
+    assert fit["lambda_D"] == pytest.approx(0.15, abs=3 * fit["lambda_se_D"] + 0.005)
+    assert fit["f_ss"] == pytest.approx(1e-2, rel=0.02)
+
+
+def test_kumar_fit_recovers_plateau_crossovers_and_quadratic_term():
+    fr = np.array([0.01, 0.03, 0.1, 0.3, 0.6, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0])
+    truth = dict(f0=20.0, fr1=0.8, s=4.0, fr2=3.0, c=1.5)
+    f = N._kumar(fr, *truth.values())
+    fit = N.kumar_fit(fr, f * (1 + 0.002 * np.sin(7 * fr)), 0.01 * f)
+    assert fit["ok"]
+    assert fit["plateau"] == pytest.approx(20.0, rel=0.01)
+    assert fit["froude_1"] == pytest.approx(0.8, abs=0.1)
+    assert fit["froude_2"] == pytest.approx(3.0, abs=0.4)
+    assert fit["quadratic"] == pytest.approx(1.5, rel=0.15)
+
+
+@pytest.mark.parametrize("m_a", [0.8, -0.3])
+def test_added_mass_fit_recovers_the_sign_and_size_of_a_known_added_mass(m_a):
+    """Synthetic ramps built as F = F_steady(v) + m_a a + noise (30 % of the drag, as granular drag fluctuates), accelerating and
+    decelerating, with F_steady refitted from noisy steady replicas."""
+    rng = np.random.default_rng(3)
+    m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
+
+    def fsteady(fr):
+        return 30 + 5 * np.maximum(np.asarray(fr) - 1, 0)
+
+    steady = [[dict(froude=fr, mean=fsteady(fr) * (1 + 0.01 * rng.standard_normal()), se=0.3)
+               for _ in range(3)] for fr in (0.01, 0.1, 0.3, 1, 2, 3, 5)]
+    runs = []
+    for a in (1.0, 10.0, -10.0):
+        for _ in range(3):
+            v = np.linspace(0.01, 0.13, 300)
+            fr = 2 * v / math.sqrt(9.81 * R_)
+            f = m_p_g * fsteady(fr) + m_a * m_disp * a
+            runs.append(dict(froude=fr, a=np.full(300, a), acceleration=a,
+                             drag_N=f + 0.3 * m_p_g * 30 * rng.standard_normal(300)))
+
+    def fit(fr, mean, se):
+        from graindrag.studies.analysis import steady_fit
+
+        return steady_fit(fr, mean, se)["model"]
+
+    out = N.added_mass(runs, steady, fit, m_p_g, m_disp, n_boot=200)
+    lo, hi = out["ci95"]
+    assert lo < out["value"] < hi and hi - lo < 0.2
+    # within its interval's width of the truth (a bootstrap over 3 replicas is narrow)
+    assert out["value"] == pytest.approx(m_a, abs=max(hi - lo, 0.01))
+    assert ("positive" in out["sign"]) == (m_a > 0)
+
+
+def test_finite_size_rule_picks_the_first_level_whose_next_step_is_within_tolerance():
+    def e(m, se=0.5):
+        return dict(mean=m, se=se, n=3, scatter=True)
+
+    rows = [dict(dimension="base", factor=1.0, froude=0.3, fstar=e(100))]
+    # width: 100 -> 110 (fails) -> 111 (passes); cover: 100 -> 101 (passes)
+    rows += [dict(dimension="width", factor=1.5, froude=0.3, fstar=e(110)),
+             dict(dimension="width", factor=2.25, froude=0.3, fstar=e(111)),
+             dict(dimension="cover", factor=1.5, froude=0.3, fstar=e(101)),
+             dict(dimension="cover", factor=2.25, froude=0.3, fstar=e(101.5))]
+    t = N.finite_size_table(rows)
+    assert not t[0.3]["width"]["steps"][0]["passes"] and t[0.3]["width"]["steps"][1]["passes"]
+    assert t[0.3]["cover"]["steps"][0]["passes"]
+    choice = N.standard_shape(t, dict(length_d=30, width_d=25, below_d=5, cover_d=5),
+                              (1.0, 1.5, 2.25))
+    assert choice["width"]["factor"] == 1.5 and choice["width"]["d"] == 37.5
+    assert choice["cover"]["factor"] == 1.0
+    assert not choice["length"]["converged"]  # never tested: no step, largest level
+
+
+def test_hydrostatic_coefficient_of_a_lithostatic_load_is_one():
+    phi, rho, h, Rr = 0.6, 2500.0, 0.012, 3e-3
+    f = phi * rho * 9.81 * h * math.pi * Rr**2
+    assert N.hydrostatic_k(f, phi, rho, h, Rr) == pytest.approx(1.0)

@@ -1,0 +1,43 @@
+"""`graindrag study finite-size --scale tiny` end to end (issue 13's CI check): the base bed
+and each dimension grown 1.5x, poured and run through a local Dask cluster; the report and
+summary.json carry the finite-size table, the standard-bed choice and the zone of
+influence; a second invocation skips every finished run."""
+
+import json
+
+from conftest import cache_at
+from typer.testing import CliRunner
+
+from graindrag.cli import app
+from graindrag.studies import plan
+
+
+def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path):
+    out = tmp_path / "fs"
+    runner = CliRunner()
+    with cache_at(tmp_path / "cache"):
+        r = runner.invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(out),
+                                "--workers", "2"])
+        assert r.exit_code == 0, r.output
+        runs = plan.plan("finite-size", "tiny")
+        keys = {x.key for x in runs}
+        assert len(keys) == 10  # base + 4 dimensions x 1.5, at Fr 0.3 and 3
+        assert all((out / "runs" / f"{k}.nc").exists() for k in keys)
+        summary = json.loads((out / "summary.json").read_text())
+        fs = summary["finite_size"]
+        for fr in ("0.3", "3.0"):
+            for dim in plan.DIMENSIONS:
+                (step,) = fs["table"][fr][dim]["steps"]  # one step: 1 -> 1.5
+                assert step["from_factor"] == 1.0 and step["to_factor"] == 1.5
+                assert step["tolerance"] >= 0.03
+                assert step["passes"] == (abs(step["change"]) < step["tolerance"])
+        assert set(fs["standard"]) == set(plan.DIMENSIONS)
+        assert {z["froude"] for z in fs["zone"]} == {0.3, 3.0}
+        assert all(z["reach_D"]["mean"] > 0.5 for z in fs["zone"])  # grains move beyond D/2
+        html = (out / "report.html").read_text()
+        assert "Finite size: the standard bed" in html and "Zone of influence" in html
+        assert (out / "figures" / "finite_size.png").exists()
+        assert (out / "figures" / "finite_size.pdf").exists()
+        again = runner.invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(out),
+                                    "--no-report"])
+        assert again.exit_code == 0 and "0 runs done, 10 already there" in again.output

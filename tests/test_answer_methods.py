@@ -155,7 +155,11 @@ def test_insertion_methods_give_an_intruder_in_a_settled_bed_at_its_depth(cache,
     ins = res.bed_report["insertion"]
     assert ins["method"] == how
     if how == "grow":
-        assert ins["grains_deleted"] <= 2  # only those inside 30 % of the radius
+        # only those inside 30 % of the radius: a fraction of what deleting removes
+        grains, rep = B.bed(sc)
+        st, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
+        deleted = grains.n - (st.n - 1)
+        assert ins["grains_deleted"] < deleted / 4
         assert ins["depth_m"] == pytest.approx(sc.intruder.depth_m)
     else:
         assert ins["grains_deleted"] == 0
@@ -271,3 +275,27 @@ def test_hydrostatic_coefficient_of_a_lithostatic_load_is_one():
     phi, rho, h, Rr = 0.6, 2500.0, 0.012, 3e-3
     f = phi * rho * 9.81 * h * math.pi * Rr**2
     assert N.hydrostatic_k(f, phi, rho, h, Rr) == pytest.approx(1.0)
+
+
+def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
+    import json
+
+    from graindrag.studies import plan as P
+    from graindrag.studies import sweep as S
+
+    runs = P.finite_size_runs("tiny")[:3]
+    other = tmp_path / "other"
+    S.write_manifest(other, "finite-size", "tiny", runs)
+    S.result_path(other, runs[0].key).parent.mkdir(parents=True, exist_ok=True)
+    S.result_path(other, runs[0].key).write_bytes(b"finished run")
+    man = json.loads((other / "study.json").read_text())
+    man["timings"][runs[0].key] = dict(wall_s=12.5)
+    (other / "study.json").write_text(json.dumps(man))
+    here = tmp_path / "here"
+    man = S.write_manifest(here, "answer", "tiny", runs)
+    assert S.adopt(here, man, runs, [other]) == 1
+    assert S.result_path(here, runs[0].key).read_bytes() == b"finished run"
+    t = json.loads((here / "study.json").read_text())["timings"][runs[0].key]
+    assert t["wall_s"] == 12.5 and t["adopted_from"] == str(other)
+    assert not S.result_path(here, runs[1].key).exists()
+    assert S.adopt(here, man, runs, [other]) == 0  # nothing left to take over

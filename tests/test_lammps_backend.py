@@ -29,9 +29,7 @@ def cache(tmp_path_factory):
 
 def both(sc, tmp_path, ranks=1):
     # LAMMPS has one gamma_n and a data file carries no pair history: graindrag alike
-    sc = sc.with_changes(numerics={"damping": "lammps_gran"},
-                         bed={"keep_contact_history": False},
-                         motion={"settle_speed_fraction": None})  # LAMMPS: settle_time_s
+    sc = LBk.as_lammps_runs_it(sc).with_changes(bed={"keep_contact_history": False})
     ours = experiment.run(sc).dataset
     theirs = LBk.run(sc, ranks=ranks, workdir=tmp_path / "lammps").dataset
     return ours, theirs
@@ -72,8 +70,8 @@ def test_drag_series_over_the_first_thousand_steps_agrees_to_round_off(kind, tmp
 
 
 def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):
-    sc = micro().with_changes(numerics={"damping": "lammps_gran"},
-                              motion={"travel_m": 1.0 * D, "settle_time_s": 0.001})
+    sc = LBk.as_lammps_runs_it(micro()).with_changes(
+        motion={"travel_m": 1.0 * D, "settle_time_s": 0.001})
     one = LBk.run(sc, ranks=1, workdir=tmp_path / "one").dataset
     two = LBk.run(sc, ranks=2, workdir=tmp_path / "two").dataset
     assert (tmp_path / "two" / "log.lammps").read_text().count("on 2 procs") >= 1
@@ -143,8 +141,7 @@ def test_cli_run_backend_lammps_and_deck_for_a_cluster(tmp_path):
     assert not (work / "record.txt").exists()
     # run the printed command as a cluster user would, then read the results back
     prep = {"workdir": work, "command": LBk.prepare(
-        micro(travel_m=0.3 * D).with_changes(numerics={"damping": "lammps_gran"}), work,
-        2)["command"]}
+        LBk.as_lammps_runs_it(micro(travel_m=0.3 * D)), work, 2)["command"]}
     LBk.execute(prep, 2)
     r = CliRunner().invoke(app, ["collect", str(work)])
     assert r.exit_code == 0, r.output
@@ -158,7 +155,7 @@ def test_asking_for_lammps_without_it_says_how_to_install(monkeypatch, tmp_path)
     r = CliRunner().invoke(app, ["run", str(p), "--backend", "lammps"])
     assert r.exit_code == 2 and "pip install 'graindrag[lammps]'" in r.output
     with pytest.raises(ImportError, match="graindrag\\[lammps\\]"):
-        LBk.run(micro())
+        LBk.run(LBk.as_lammps_runs_it(micro()))
 
 
 def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):

@@ -30,7 +30,15 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path):
                 (step,) = fs["table"][fr][dim]["steps"]  # one step: 1 -> 1.5
                 assert step["from_factor"] == 1.0 and step["to_factor"] == 1.5
                 assert step["tolerance"] >= 0.03
+                if step["change"] is None:  # a level whose run is not steady (0.3 D)
+                    assert not step["passes"]
+                    continue
+                lv = fs["table"][fr][dim]["levels"]
+                assert step["change"] == (lv[1]["mean"] - lv[0]["mean"]) / lv[0]["mean"]
                 assert step["passes"] == (abs(step["change"]) < step["tolerance"])
+        # at Fr = 3 the drag is steady within 0.3 D: every step is measured
+        assert all(fs["table"]["3.0"][d]["steps"][0]["change"] is not None
+                   for d in plan.DIMENSIONS)
         assert set(fs["standard"]) == set(plan.DIMENSIONS)
         assert {z["froude"] for z in fs["zone"]} == {0.3, 3.0}
         assert all(z["reach_D"]["mean"] > 0.5 for z in fs["zone"])  # grains move beyond D/2

@@ -349,7 +349,9 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         typer.echo(f"error: backend = {backend!r}: must be 'graindrag' or 'lammps'", err=True)
         raise typer.Exit(2)
     if backend == "lammps":
-        _run_lammps(sc.with_changes(numerics={"damping": "lammps_gran"}), out, ranks, deck_only)
+        from graindrag.lammps_backend import as_lammps_runs_it
+
+        _run_lammps(as_lammps_runs_it(sc), out, ranks, deck_only)
         return
     stem = out / f"{sc.name}-{sc.digest()}"
     ckpt = stem.with_suffix(".ckpt.npz")
@@ -374,7 +376,7 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
         raise typer.Exit(2)
     stem = out / f"{sc.name}-{sc.digest()}"
     work = Path(f"{stem}-lammps")
-    typer.echo("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs)")
+    typer.echo(LBk.LAMMPS_NOTE)
     _warm_kernels(sc, run=False)  # graindrag pours the bed
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
@@ -431,6 +433,9 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
           replicas: Optional[int] = typer.Option(None, help="finite-size, insertion, answer: "
                                                  "independent beds (seeds) per run (default: "
                                                  "the scale's, 3 at standard)"),
+          reuse_from: List[Path] = typer.Option([], help="another study folder whose finished "
+                                                "runs of the same scenarios are taken over "
+                                                "(repeatable)"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
@@ -462,7 +467,7 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
 
         status = sweep.execute(runs, folder, scheduler=scheduler, workers=workers,
                                threads_per_run=threads, backend=backend, progress=progress,
-                               name=name, scale_name=scale)
+                               name=name, scale_name=scale, reuse_from=reuse_from)
     failed = {k: v for k, v in status.items() if v not in ("done", "skipped")}
     typer.echo(f"{sum(v == 'done' for v in status.values())} runs done, "
                f"{sum(v == 'skipped' for v in status.values())} already there, {len(failed)} "

@@ -53,6 +53,20 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
+def as_lammps_runs_it(sc: Scenario) -> Scenario:
+    """The scenario as the LAMMPS deck runs it: one gamma_n for all pairs
+    (``numerics.damping = "lammps_gran"``), the intruder inserted by deleting the grains it
+    overlaps, and the immersed bed settled for ``motion.settle_time_s`` (no speed check).
+    graindrag's engine runs the same scenario alike, for side-by-side runs."""
+    return sc.with_changes(numerics={"damping": "lammps_gran"}, intruder={"insertion": "delete"},
+                           motion={"settle_speed_fraction": None})
+
+
+LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs), "
+               "intruder.insertion = 'delete', motion.settle_speed_fraction = none (the deck "
+               "settles for motion.settle_time_s)")
+
+
 def motion_expressions(sc: Scenario, t: str = "v_t") -> tuple[str, str]:
     """(displacement, speed) along the motion as LAMMPS equal-style expressions of ``t``."""
     m = sc.motion
@@ -114,7 +128,8 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
 
     if sc.intruder.insertion != "delete":
         raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
-                          "inserts by deleting the grains the intruder overlaps ('delete')")
+                          "inserts by deleting the grains the intruder overlaps (set 'delete'; "
+                          "as_lammps_runs_it does)")
     if sc.motion.steady_error_fraction is not None:
         raise ConfigError("motion.steady_error_fraction", sc.motion.steady_error_fraction,
                           "the LAMMPS backend runs the whole travel_m (set it to none)")
@@ -122,9 +137,9 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         raise ConfigError("output.ramp_record_every_steps", sc.output.ramp_record_every_steps,
                           "the LAMMPS backend records every output.record_every_steps only")
     if sc.motion.settle_speed_fraction is not None:
-        warnings.warn("the LAMMPS deck settles for motion.settle_time_s only (no check of "
-                      "motion.settle_speed_fraction); set it to none in graindrag's runs to "
-                      "compare them step for step", stacklevel=2)
+        raise ConfigError("motion.settle_speed_fraction", sc.motion.settle_speed_fraction,
+                          "the LAMMPS deck settles for motion.settle_time_s only (set it to "
+                          "none; as_lammps_runs_it does)")
     grains, rep = bedmod.bed(sc, progress=bed_progress)
     if sc.bed.keep_contact_history and grains.history is not None and \
             len(grains.history.pair_ids):

@@ -114,7 +114,9 @@ class IntruderSpec(MaterialSpec):
     depth_m: float = Field(12e-3, gt=0, allow_inf_nan=False,
                            description="depth of the intruder's centre below the free surface")
     insertion: Literal["delete", "grow", "pour_around"] = Field(
-        "delete", description="how the intruder gets into the bed: 'delete' the grains it "
+        "grow", description="how the intruder gets into the bed (default 'grow': the least "
+        "artefact of the three in the insertion study, docs/studies/answer-standard): "
+        "'delete' the grains it "
         "overlaps in the settled bed; 'grow' it in place from grow_from_fraction of its "
         "radius over grow_time_s while the grains relax (nothing deleted but the grains "
         "inside the starting radius); 'pour_around': pour the bed with the intruder held "
@@ -482,6 +484,9 @@ class Scenario(_Frozen):
 
         key = dict(scenario=self.model_dump(mode="json", exclude_defaults=True),
                    version=__version__)
+        # how the intruder was inserted, always (its default changed from 'delete' to
+        # 'grow': a scenario that leaves it out must not take an older run's digest)
+        key["insertion"] = self.intruder.insertion
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     # --------------------------------------------------------------- TOML

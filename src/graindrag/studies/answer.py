@@ -77,8 +77,11 @@ def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
             steps = []
             for a, b in zip(levels, levels[1:]):
                 fa, fb = a["fstar"], b["fstar"]
-                ch = (fb["mean"] - fa["mean"]) / fa["mean"]
-                se = math.hypot(fa["se"], fb["se"]) / abs(fa["mean"])
+                if fa["n"] and fb["n"]:
+                    ch = (fb["mean"] - fa["mean"]) / fa["mean"]
+                    se = math.hypot(fa["se"], fb["se"]) / abs(fa["mean"])
+                else:  # a level without a steady run: not measured, never passes
+                    ch = se = math.nan
                 tol = max(se if np.isfinite(se) else 0.0, floor)
                 steps.append(dict(from_factor=a["factor"], to_factor=b["factor"],
                                   change=float(ch), change_se=float(se), tolerance=float(tol),

@@ -53,6 +53,39 @@ def _uniq(entries):
     return list({e.key: e for e in entries}.values())
 
 
+# ------------------------------------------------------------------- settling
+
+def settling(study: Study) -> dict:
+    """How settled each bed and each immersed state was when its run started: the
+    criterion (every grain slower than the limit) and what was reached."""
+    rows = []
+    for e in _uniq(study.select()):
+        rr = _run_report(e)
+        st, bd = rr.get("settle") or {}, rr.get("bed") or {}
+        if not st:
+            continue
+        rows.append(dict(key=e.key, limit=st.get("speed_limit_m_per_s"),
+                         vmax=st.get("max_speed_m_per_s"), time_s=st.get("time_s"),
+                         quenches=st.get("quenches"), start_speed=st.get(
+                             "starting_speed_m_per_s"), bed_limit=bd.get("speed_limit_m_per_s"),
+                         bed_vmax=bd.get("max_speed_m_per_s"), bed_quenches=bd.get("quenches")))
+    if not rows:
+        return dict(runs=0)
+
+    def arr(k):
+        return np.array([r[k] if r[k] is not None else np.nan for r in rows], float)
+
+    ratio = arr("vmax") / arr("limit")
+    return dict(runs=len(rows), all_below=bool(np.all(ratio < 1)),
+                worst_vmax_over_limit=float(np.nanmax(ratio)),
+                limit_over_start_speed=float(np.nanmax(arr("limit") / arr("start_speed"))),
+                settle_time_s=[float(np.nanmin(arr("time_s"))), float(np.nanmax(arr("time_s")))],
+                quenches_max=int(np.nanmax(arr("quenches"))),
+                bed_limit_m_per_s=[float(np.nanmin(arr("bed_limit"))),
+                                   float(np.nanmax(arr("bed_limit")))],
+                bed_worst_vmax_over_limit=float(np.nanmax(arr("bed_vmax") / arr("bed_limit"))))
+
+
 # ---------------------------------------------------------------- finite size
 
 def finite_size(study: Study) -> dict | None:
@@ -80,16 +113,9 @@ def finite_size(study: Study) -> dict | None:
                          reach_D=N.ensemble([z["reach_D"] for z in zones]),
                          surface_speed=N.ensemble([z["surface_speed_over_intruder"]
                                                    for z in zones])))
-    # the base bed under every dimension
     base_rows = [r for r in rows if r["dimension"] == "base"]
-    table_rows = [r for r in rows if r["dimension"] != "base"]
-    for b in base_rows:
-        for dim in DIMENSIONS:
-            table_rows.append(dict(b, dimension=dim))
     scale = ANSWER_SCALES[study.manifest["scale"]]
-    table = N.finite_size_table([dict(r, dimension=r["dimension"]) for r in table_rows
-                                 if r["dimension"] in DIMENSIONS] +
-                                [dict(b, dimension="base") for b in base_rows])
+    table = N.finite_size_table(rows)  # the base bed is every dimension's first level
     base = scale.fs_base.describe()
     choice = N.standard_shape(table, base, scale.fs_factors)
     zone = []
@@ -102,8 +128,8 @@ def finite_size(study: Study) -> dict | None:
     thesis = {name: {dim: dict(d=dims[f"{dim}_d"], beyond_tested=dims[f"{dim}_d"] >= tested[dim],
                                over_standard=dims[f"{dim}_d"] / choice[dim]["d"])
                      for dim in DIMENSIONS} for name, dims in THESIS_BEDS_D.items()}
-    return dict(rows=[_jsonable(r) for r in rows], table=_jsonable(table), base=base,
-                factors=list(scale.fs_factors), standard=choice, zone=_jsonable(zone),
+    return dict(rows=rows, table=table, base=base,
+                factors=list(scale.fs_factors), standard=choice, zone=zone,
                 thesis_beds=thesis, runs=runs,
                 rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
                      "at every Froude number of the study")
@@ -312,6 +338,7 @@ def summarize(study: Study) -> dict:
              missing=study.missing, runs=len({e.key for e in study.entries}))
     reps = sorted({e.params.get("replica", 0) for e in study.entries})
     s["replicas"] = len(reps)
+    s["settling"] = settling(study)
     s["finite_size"] = finite_size(study)
     s["insertion"] = insertion(study)
     s["answer"] = answer(study)
@@ -324,7 +351,7 @@ def summary_json(s) -> dict:
     base = (s.get("answer") or {}).get("variants", {}).get("baseline", {})
     am = base.get("added_mass")
     out = dict(study=s["study"], scale=s["scale"], replicas=s["replicas"],
-               runs=s["runs"], runs_missing=len(s["missing"]),
+               runs=s["runs"], runs_missing=len(s["missing"]), settling=s["settling"],
                finite_size=_public(s["finite_size"]),
                insertion=_public(s["insertion"]),
                added_mass=_public(am) if am else None,
@@ -400,6 +427,8 @@ def fig_finite_size(fs, out):
                         capsize=2, ms=3, label=dim)
         ax.axhspan(0.97, 1.03, color="0.85", zorder=0, label="+-3 %")
         ax.set_xscale("log")
+        ax.set_xticks(fs["factors"], [f"{f:g}" for f in fs["factors"]])
+        ax.minorticks_off()
         ax.set_xlabel("factor on the base bed's dimension")
         ax.set_ylabel("F* / F*(base)")
         ax.set_title(f"Fr = {float(fr):g}")
@@ -523,6 +552,10 @@ def fig_vertical(vert, out):
 
 # -------------------------------------------------------------------- report
 
+def _pct(x, spec=".1f"):
+    return f"{100 * x:{spec}}" if x is not None and np.isfinite(x) else "n/a"
+
+
 def _pm(e, spec=".3g"):
     if not e or e.get("mean") is None or not np.isfinite(e["mean"]):
         return "n/a"
@@ -611,17 +644,32 @@ def write(study_dir) -> Path:
         lead.append("<b>F' with steady lead-ins</b> at the first Froude bin of each ramp:" +
                     _table(["run", "lead-in (D)", "replicas", "Fr", "F'", "thesis F'(0.01)"],
                            rows))
+    st = s["settling"]
+    if st.get("runs"):
+        sections.append(dict(title="Settled for each run", html=(
+            f"<p>Every one of the {st['runs']} runs started once every grain was slower than "
+            f"{st['limit_over_start_speed']:.2g} of the intruder's starting speed (and the "
+            f"kinetic energy per grain below 1e-6 m_p g d_p): the fastest grain at the start "
+            f"was at most {st['worst_vmax_over_limit']:.2f} of that limit "
+            f"({'all below' if st['all_below'] else 'NOT all below'}); the immersed beds "
+            f"settled in {st['settle_time_s'][0]:.3g} - {st['settle_time_s'][1]:.3g} s with up "
+            f"to {st['quenches_max']} quench(es) (rattlers stopped, see bed.settle_check). The "
+            f"beds were poured until every grain was slower than "
+            f"{st['bed_limit_m_per_s'][0]:.2g} - {st['bed_limit_m_per_s'][1]:.2g} m/s (fastest "
+            f"at most {st['bed_worst_vmax_over_limit']:.2f} of it).</p>")))
     # finite size --------------------------------------------------------------
     if fs:
         rows = []
         for fr, per in fs["table"].items():
             for dim, t in per.items():
                 for st in t["steps"]:
+                    measured = np.isfinite(st["change"])
                     rows.append([f"{float(fr):g}", dim, f"{st['from_factor']:g} -> "
-                                 f"{st['to_factor']:g}", f"{100 * st['change']:+.1f}",
-                                 f"{100 * st['change_se']:.1f}", f"{100 * st['tolerance']:.1f}",
+                                 f"{st['to_factor']:g}", _pct(st["change"], "+.1f"),
+                                 _pct(st["change_se"]), _pct(st["tolerance"]),
                                  '<span class="ok">passes</span>' if st["passes"] else
-                                 '<span class="bad">fails</span>'])
+                                 '<span class="bad">fails</span>' if measured else
+                                 '<span class="bad">not measured (runs not steady)</span>'])
         std = fs["standard"]
         srows = [[d, f"{c['factor']:g}", f"{c['d']:.3g}", "yes" if c["converged"] else
                   '<span class="bad">no: largest tested</span>'] for d, c in std.items()]

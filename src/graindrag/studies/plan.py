@@ -207,14 +207,18 @@ def vertical_runs(sc: Scale) -> list[Run]:
 
 
 def for_backend(runs: list[Run], backend: str) -> list[Run]:
-    """The runs as a backend runs them: LAMMPS has one gamma_n for all pairs, so its
-    runs are the scenarios with ``numerics.damping = "lammps_gran"`` (and keys of
-    their own); graindrag runs them as they are."""
+    """The runs as a backend runs them: LAMMPS has one gamma_n for all pairs, inserts by
+    deleting and settles for a fixed time, so its runs are the scenarios as
+    ``lammps_backend.as_lammps_runs_it`` makes them (with keys of their own); graindrag
+    runs them as they are."""
     if backend == "graindrag":
         return runs
     if backend != "lammps":
         raise ConfigError("backend", backend, "must be 'graindrag' or 'lammps'")
-    return _with_numerics(runs, damping="lammps_gran")
+    from graindrag.lammps_backend import as_lammps_runs_it
+
+    return [Run(r.study, r.variant, r.label, as_lammps_runs_it(r.scenario), r.params)
+            for r in runs]
 
 
 def on_device(runs: list[Run], device: str) -> list[Run]:
@@ -394,7 +398,13 @@ def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
 def _steady(sc: AnswerScale, base: Scenario, fr: float, name: str) -> Scenario:
     D = base.intruder.diameter_m
     room = base.bed.length_x_m - 2 * D  # beyond it the intruder meets its own wake
-    motion = {"kind": "steady", "velocity_m_per_s": base.velocity_for_froude(fr)}
+    v = base.velocity_for_froude(fr)
+    motion = {"kind": "steady", "velocity_m_per_s": v}
+    # a sample at least every twentieth of a grain diameter travelled (Fr = 10: every 7)
+    every = int(min(sc.record_every_steps,
+                    max(1, round(0.05 * base.grains.diameter_m / (v * base.numerics.dt_s)))))
+    if every != base.output.record_every_steps:
+        base = base.with_changes(output={"record_every_steps": every})
     if sc.travel_D_fixed is not None:
         motion.update(travel_m=sc.travel_D_fixed * D)
     else:

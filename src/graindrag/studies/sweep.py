@@ -139,7 +139,7 @@ def write_manifest(study_dir, name: str, scale_name: str, runs: list[Run], extra
 
 def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers: int | None = None,
             threads_per_run: int | None = None, backend: str = "graindrag", progress=None,
-            name: str = "study", scale_name: str = "?") -> dict:
+            name: str = "study", scale_name: str = "?", reuse_from=()) -> dict:
     """Run every run not finished yet; returns {key: "done" | "skipped" | error text}.
 
     ``scheduler``: ``"serial"`` (in this process), ``"local"`` (a local Dask cluster of
@@ -147,10 +147,14 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     Numba threads unless ``threads_per_run`` is given), or the
     address of a running Dask scheduler (``tcp://host:8786``).
     ``progress(run, status, wall_s)`` is called as runs finish.
+    ``reuse_from``: other study folders whose finished runs of the same scenarios (the
+    same keys) are taken over, files and timings, instead of being run again.
     """
     study_dir = Path(study_dir)
     (study_dir / "runs").mkdir(parents=True, exist_ok=True)
     man = write_manifest(study_dir, name, scale_name, runs)
+    if reuse_from:
+        adopt(study_dir, man, runs, reuse_from)
     todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
     status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
     t_start = time.perf_counter()
@@ -175,6 +179,30 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
                               runs_skipped=sum(v == "skipped" for v in status.values())))
     _atomic_write_json(study_dir / "study.json", man)
     return status
+
+
+def adopt(study_dir, man, runs: list[Run], others) -> int:
+    """Copy the finished run files (and their timings) of ``runs`` that ``others`` (study
+    folders) hold and this one does not; returns how many."""
+    import shutil
+
+    from graindrag._files import atomic_write
+
+    n = 0
+    for other in others:
+        other = Path(other)
+        try:
+            timings = json.loads((other / "study.json").read_text()).get("timings", {})
+        except (OSError, ValueError):
+            timings = {}
+        for r in unique_runs(runs):
+            src, dst = result_path(other, r.key), result_path(study_dir, r.key)
+            if src.exists() and not dst.exists():
+                atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))
+                man["timings"][r.key] = dict(timings.get(r.key, {}), adopted_from=str(other))
+                n += 1
+    _atomic_write_json(Path(study_dir) / "study.json", man)
+    return n
 
 
 def _ckpt(study_dir, r: Run, backend):

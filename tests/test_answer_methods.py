@@ -78,7 +78,11 @@ def test_impossible_ramps_are_refused_naming_the_field(motion, field):
 
 def test_insertion_methods_are_refused_where_they_cannot_work():
     with pytest.raises(ScenarioError, match="intruder.insertion"):
-        small(intruder={"insertion": "grow"}, motion={"kind": "vertical"})
+        small(intruder={"insertion": "grow"}, numerics={"device": "cuda"})
+    # a vertical run starts on the surface: nothing is inserted, whatever the field says
+    a = small(intruder={"insertion": "grow"}, motion={"kind": "vertical"})
+    b = small(intruder={"insertion": "delete"}, motion={"kind": "vertical"})
+    assert a.insertion_method == b.insertion_method == "surface"
 
 
 # ----------------------------------------------------------------- settling

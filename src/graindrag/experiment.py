@@ -78,7 +78,7 @@ def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray,
     """The bed with the intruder in it, by ``intruder.insertion``; returns (state with
     the intruder last, its centre, the free surface, the bed report with
     ``insertion``: the method, grains deleted, the depth reached)."""
-    how = sc.intruder.insertion
+    how = sc.insertion_method
     R = sc.intruder_radius_m
     if how == "pour_around":
         state, centre, rep = bedmod.around_intruder(sc, progress=bed_progress)
@@ -191,7 +191,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     m = sc.motion
     dt = sc.numerics.dt_s
     R = sc.intruder_radius_m
-    grow = sc.intruder.insertion == "grow"
+    grow = sc.insertion_method == "grow"
     r0 = sc.intruder.grow_from_fraction * R
     n_grow = int(round(sc.intruder.grow_time_s / dt)) if grow else 0
     grow_stages = max(1, min(100, n_grow // 20)) if grow else 0

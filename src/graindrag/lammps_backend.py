@@ -126,7 +126,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     workdir.mkdir(parents=True, exist_ok=True)
     from graindrag.errors import ConfigError
 
-    if sc.intruder.insertion != "delete":
+    if sc.insertion_method not in ("delete", "surface"):
         raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
                           "inserts by deleting the grains the intruder overlaps (set 'delete'; "
                           "as_lammps_runs_it does)")

@@ -386,13 +386,10 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             refuse("bed.height_m", b.height_m, "less than two grain diameters")
         check(self.check_time_step)
-        if self.intruder.insertion != "delete" and self.motion.kind == "vertical":
-            refuse("intruder.insertion", self.intruder.insertion, "a vertical run starts with "
-                   "the intruder on the surface: nothing to insert (use 'delete')")
-        if self.intruder.insertion == "grow" and self.numerics.device == "cuda":
+        if self.insertion_method == "grow" and self.numerics.device == "cuda":
             refuse("intruder.insertion", "grow", "not available on the CUDA engine (use "
                    "'delete' or 'pour_around')")
-        if self.intruder.insertion == "pour_around" and self.bed.import_file is not None:
+        if self.insertion_method == "pour_around" and self.bed.import_file is not None:
             refuse("intruder.insertion", "pour_around", "an imported bed is not poured")
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
             refuse("numerics.integrator", self.numerics.integrator,
@@ -426,6 +423,13 @@ class Scenario(_Frozen):
                                  numerics={"dt_s": dt})
 
     # ------------------------------------------------------------ derived
+    @property
+    def insertion_method(self) -> str:
+        """How the intruder gets into the bed: ``intruder.insertion``, or "surface" for a
+        vertical run (it starts resting on the free surface, the grains it would overlap
+        deleted: nothing is inserted, whatever the field says)."""
+        return "surface" if self.motion.kind == "vertical" else self.intruder.insertion
+
     @property
     def grain_mass_kg(self) -> float:
         return self.grains.density_kg_per_m3 * math.pi / 6 * self.grains.diameter_m**3
@@ -486,7 +490,7 @@ class Scenario(_Frozen):
                    version=__version__)
         # how the intruder was inserted, always (its default changed from 'delete' to
         # 'grow': a scenario that leaves it out must not take an older run's digest)
-        key["insertion"] = self.intruder.insertion
+        key["insertion"] = self.insertion_method
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     # --------------------------------------------------------------- TOML

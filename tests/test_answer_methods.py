@@ -303,3 +303,34 @@ def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
     assert t["wall_s"] == 12.5 and t["adopted_from"] == str(other)
     assert not S.result_path(here, runs[1].key).exists()
     assert S.adopt(here, man, runs, [other]) == 0  # nothing left to take over
+
+
+def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache, tmp_path,
+                                                                           monkeypatch):
+    sc = small(intruder={"insertion": "grow", "grow_time_s": 0.01},
+               output={"checkpoint_every_s": 1e-6})
+    ref = experiment.run(sc).dataset
+    real = experiment.save_checkpoint
+    calls = []
+
+    class Killed(Exception):
+        pass
+
+    def save(*a, **k):
+        real(*a, **k)
+        calls.append(1)
+        if len(calls) == 3:
+            raise Killed
+
+    monkeypatch.setattr(experiment, "save_checkpoint", save)
+    ck = tmp_path / "ck.npz"
+    with pytest.raises(Killed):
+        experiment.run(sc, checkpoint_path=ck)
+    monkeypatch.setattr(experiment, "save_checkpoint", real)
+    saved = experiment.load_checkpoint(ck)
+    assert saved["phase"][0] == -1  # killed while still growing and settling
+    k = int(np.flatnonzero(saved["sim_ids"] == saved["sim_ids"].max())[0])
+    assert saved["sim_radius"][k] < sc.intruder_radius_m  # part-grown
+    res = experiment.run(sc, checkpoint_path=ck, resume=True).dataset
+    assert np.array_equal(res["drag_N"].values, ref["drag_N"].values)
+    assert np.array_equal(res["time"].values, ref["time"].values)

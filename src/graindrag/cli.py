@@ -436,6 +436,9 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
           reuse_from: List[Path] = typer.Option([], help="another study folder whose finished "
                                                 "runs of the same scenarios are taken over "
                                                 "(repeatable)"),
+          dry_run: bool = typer.Option(False, "--dry-run", help="print the runs and what they "
+                                       "cost at the rate measured now on this machine; run "
+                                       "nothing"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
@@ -454,6 +457,9 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
         raise typer.Exit(2)
     folder = out or Path("graindrag-studies") / f"{name}-{scale}"
     uniq = sweep.unique_runs(runs)
+    if dry_run:
+        _study_cost(uniq, folder)
+        return
     typer.echo(f"study '{name}' at scale '{scale}': {len(uniq)} runs -> {folder}/")
     if scheduler in ("local", "serial") and (device or "cpu") == "cpu":
         _warm_kernels(run=backend == "graindrag")  # here, not in every worker at once
@@ -480,6 +486,44 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
         typer.echo(f"report: {write_report(folder)}")
     if failed:
         raise typer.Exit(1)
+
+
+def _study_cost(runs, folder: Path):
+    """Each part's particle-steps (pours once per bed, motions at their full travel) and
+    the hours they take at the rate measured now (adaptive steady runs may stop sooner)."""
+    from graindrag.studies import sweep
+
+    _warm_kernels(run=False)
+    rate = _measured_rate()
+    parts, beds = {}, {}
+    for r in runs:
+        sc = r.scenario
+        n = sc.n_grains_estimate()
+        pour = 0.3 * (sc.bed.height_m / (10 * sc.grains.diameter_m)) ** 0.5 / sc.numerics.dt_s
+        beds.setdefault(sc.bed_digest(), n * pour)
+        done = sweep.result_path(folder, r.key).exists()
+        key = (r.study, r.params.get("kind", sc.motion.kind))
+        p = parts.setdefault(key, [0, 0, 0.0])
+        p[0] += 1
+        p[1] += done
+        if not done:
+            p[2] += n * (sc.motion.duration_s() + sc.motion.settle_time_s + 0.05) / sc.numerics.dt_s
+    typer.echo(f"{len(runs)} runs, {len(beds)} beds; rate measured now "
+               f"{rate:.3g} particle-steps/s (4,600 grains, {numba_threads()} threads)")
+    total = sum(beds.values()) / rate
+    typer.echo(f"  beds: {sum(beds.values()):.3g} particle-steps, {total / 3600:.2f} h")
+    for (study, kind), (n, done, cost) in sorted(parts.items()):
+        typer.echo(f"  {study:12s} {kind:13s} {n:3d} runs ({done} finished): "
+                   f"{cost:.3g} particle-steps, {cost / rate / 3600:.2f} h")
+        total += cost / rate
+    typer.echo(f"total ~{total / 3600:.1f} h on this machine (at most: adaptive steady runs "
+               "stop when precise enough)")
+
+
+def numba_threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
 
 
 @app.command("report")

@@ -28,6 +28,11 @@ here; every bed is checked after pouring and when an experiment starts
 
 Friction: all presets use 0.2, the value of the thesis's Tables 3-2 and 3-3 (its
 text says 0.1; set ``grains.friction = 0.1`` for that).
+
+Insertion: ``intruder.insertion = "grow"`` by default (the intruder grows in place
+from 0.3 of its radius while the grains relax); the thesis deleted the grains it
+overlaps (``"delete"``), which leaves a void that the drag of a run from rest takes
+about one intruder diameter of travel to fill (docs/studies/insertion-standard).
 """
 
 from __future__ import annotations

@@ -360,7 +360,7 @@ ANSWER_SCALES = {
         fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
         steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
         accelerations_m_per_s2=(0.1, 1.0, 10.0),
-        decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)), lead_in_D=1.0,
+        decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)), lead_in_D=0.5,
         insertion_froude=0.3, variants=("baseline", "friction 0.1", "friction 0.5"),
         variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
         vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1),

@@ -757,9 +757,24 @@ def write(study_dir) -> Path:
             rows = [[f"{float(w):g}", _pm(v["exponent"]), v["replicas"],
                      f"{v['fit_range_d'][0]:.1f} - {v['fit_range_d'][1]:.1f}"
                      if v["fit_range_d"] else "n/a"] for w, v in ans["vertical"].items()]
+            widest = max(ans["vertical"], key=float)
+            ex = ans["vertical"][widest]["exponent"]
+            if ex["n"] and np.isfinite(ex["mean"]):
+                tol = 2 * ex["se"] if ex.get("se") and np.isfinite(ex["se"]) else 0.1 * 1.3
+                reached = abs(ex["mean"] - A.THESIS_EXPONENT) <= tol
+                diff = ex["mean"] - A.THESIS_EXPONENT
+                verdict = (f"In the widest bed ({float(widest):g} d_p) n = {_pm(ex)}: the "
+                           f"thesis's {A.THESIS_EXPONENT} is " +
+                           ("reached (within 2 SE)." if reached else
+                            f"NOT reached (a difference of {diff:+.2f})."))
+                if not reached:
+                    disagree.append(f"Vertical exponent: {_pm(ex)} in a {float(widest):g} d_p "
+                                    f"wide bed against the thesis's {A.THESIS_EXPONENT}.")
+            else:
+                verdict = "No vertical run has finished."
             sections.append(dict(title="Vertical penetration", html=(
                 "<p>F = c z^n fitted over the fully submerged range before the floor is felt "
-                f"(thesis: n = {A.THESIS_EXPONENT} in an 80 d_p wide bed).</p>" +
+                f"(thesis: n = {A.THESIS_EXPONENT} in an 80 d_p wide bed). {verdict}</p>" +
                 _table(["width (d_p)", "n", "replicas", "fit range z (d_p)"], rows))))
             figs.append(("vertical", fig_vertical(ans["vertical"], out),
                          "Force on the intruder pushed down at constant speed against depth "

@@ -344,6 +344,7 @@ class AnswerScale:
     initial_froude: float = 0.01
     final_froude: float = 1.5
     travel_D_fixed: float | None = None  # tiny: every run this far, whatever its error
+    with_parts: bool = True  # the answer study holds the finite-size and insertion runs
 
 
 ANSWER_SCALES = {
@@ -364,6 +365,17 @@ ANSWER_SCALES = {
         insertion_froude=0.3, variants=("baseline", "friction 0.1", "friction 0.5"),
         variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
         vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1),
+    # a first measurement of the added mass in the finite-size study's base bed (not yet
+    # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
+    # sign both ways (accelerating 1 and 10 m/s^2 from Fr 0.3, decelerating back to it)
+    "quick": AnswerScale(
+        "quick", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
+        fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
+        steady_froude=(0.3, 0.5, 1.0, 1.5, 2.0, 3.0), accelerations_m_per_s2=(1.0, 10.0),
+        decelerations=((1.5, 0.3, 1.0), (1.5, 0.3, 10.0)), lead_in_D=0.5,
+        insertion_froude=0.3, variants=("baseline",), variant_froude=(),
+        variant_accelerations_m_per_s2=(), vertical_widths_d=(), vertical_height_d=40,
+        vertical_speed_m_per_s=0.1, initial_froude=0.3, final_froude=1.5, with_parts=False),
 }
 
 
@@ -441,14 +453,15 @@ def finite_size_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
 
 
 def insertion_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
-    """Steady runs from rest at ``insertion_froude`` in the scale's bed, one per insertion
-    method and replica (each its own bed seed), for the drag build-up fit."""
+    """Steady runs from rest at ``insertion_froude`` in the finite-size study's base bed,
+    one per insertion method and replica (each its own bed seed), for the drag build-up
+    fit."""
     sc = answer_scale(scale_name)
     runs = []
     for rep in range(replicas or sc.replicas):
         for how in ("delete", "grow", "pour_around"):
             name = f"insertion-{how}-r{rep}"
-            base = _answer_base(sc, sc.bed, name, rep)
+            base = _answer_base(sc, sc.fs_base, name, rep)
             s = _steady(sc, base, sc.insertion_froude, name)
             # the build-up needs the run from rest at full resolution, and no early stop
             D = base.intruder.diameter_m
@@ -507,7 +520,8 @@ def answer_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     tiny = preset("tiny")
     slowest = tiny.velocity_for_froude(min(sc.initial_froude, min(sc.steady_froude),
                                            *(d[1] for d in sc.decelerations)))
-    runs = finite_size_runs(scale_name, replicas) + insertion_runs(scale_name, replicas)
+    runs = finite_size_runs(scale_name, replicas) + insertion_runs(scale_name, replicas) \
+        if sc.with_parts else []
     for rep in range(replicas or sc.replicas):
         for variant in sc.variants:
             base = _answer_base(sc, sc.bed, f"answer-{_slug(variant)}-r{rep}", rep, variant,

@@ -198,6 +198,7 @@ def adopt(study_dir, man, runs: list[Run], others) -> int:
         for r in unique_runs(runs):
             src, dst = result_path(other, r.key), result_path(study_dir, r.key)
             if src.exists() and not dst.exists():
+                dst.parent.mkdir(parents=True, exist_ok=True)
                 atomic_write(dst, lambda tmp, src=src: shutil.copyfile(src, tmp))
                 man["timings"][r.key] = dict(timings.get(r.key, {}), adopted_from=str(other))
                 n += 1

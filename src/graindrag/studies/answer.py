@@ -190,6 +190,20 @@ def kumar_fit(froude, fstar, se) -> dict:
     return out
 
 
+def interpolated_steady(froude, fstar):
+    """F*_steady(Fr): the measured steady values interpolated linearly in log Fr (held at
+    the end values outside the measured range)."""
+    fr = np.asarray(froude, float)
+    f = np.asarray(fstar, float)
+    order = np.argsort(fr)
+    lfr, f = np.log(fr[order]), f[order]
+
+    def model(x):
+        return np.interp(np.log(np.clip(np.asarray(x, float), 1e-12, None)), lfr, f)
+
+    return model
+
+
 def hydrostatic_k(drag_N, packing_fraction, density_kg_per_m3, depth_m, radius_m):
     """K = F / (phi rho_p g h pi R^2), h the depth of the intruder's centre."""
     return np.asarray(drag_N, float) / (packing_fraction * density_kg_per_m3 * G

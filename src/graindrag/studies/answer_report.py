@@ -222,13 +222,14 @@ def _steady_groups(entries):
     return dict(sorted(groups.items())), flagged
 
 
-def _hinge(fr, mean, se):
-    return A.steady_fit(fr, mean, se)["model"]
+STEADY_MODEL = ("F_steady(Fr) for F' and the added mass: the ensemble-mean steady F* "
+                "interpolated linearly in log Fr between the measured Froude numbers (held at "
+                "the end values outside them): no assumed law, so a law's misfit cannot pass "
+                "for an acceleration effect")
 
 
-def _kumar_or_hinge(fr, mean, se):
-    k = N.kumar_fit(fr, mean, se)
-    return k["model"] if k.get("ok") else _hinge(fr, mean, se)
+def _interpolated(fr, mean, se=None):
+    return N.interpolated_steady(fr, mean)
 
 
 def answer(study: Study) -> dict | None:
@@ -257,9 +258,9 @@ def answer(study: Study) -> dict | None:
         kumar = N.kumar_fit(fr, mean, se) if len(fr) >= 6 else dict(ok=False, reason=(
             f"{len(fr)} Froude numbers"))
         hinge = A.steady_fit(fr, mean, se) if fr else None
-        model = kumar["model"] if kumar.get("ok") else (hinge["model"] if hinge else None)
+        model = N.interpolated_steady(fr, mean) if fr else None
         vres = dict(steady=table, not_steady=flagged, kumar=kumar, hinge=hinge,
-                    steady_model="kumar" if kumar.get("ok") else "hinge")
+                    steady_model=STEADY_MODEL)
         if model is not None and ramp_e:
             sc0 = ramp_e[0].scenario
             m_p_g = sc0.grain_mass_kg * 9.81
@@ -279,8 +280,16 @@ def answer(study: Study) -> dict | None:
                     displacement_D=e.ds["displacement_m"].values[acc] / sc0.intruder.diameter_m,
                     replica=e.params.get("replica", 0), lead_in_D=e.params.get("lead_in_D")))
             steady_groups = [[x for x in g] for g in groups.values()]
-            fit = _kumar_or_hinge if kumar.get("ok") else _hinge
-            vres["added_mass"] = N.added_mass(ramps, steady_groups, fit, m_p_g, m_disp)
+            vres["added_mass"] = N.added_mass(ramps, steady_groups, _interpolated, m_p_g,
+                                              m_disp)
+            for part, keep in (("accelerating", lambda r: r["acceleration"] > 0),
+                               ("decelerating", lambda r: r["acceleration"] < 0)):
+                sub = [r for r in ramps if keep(r)]
+                if sub:
+                    one = N.added_mass(sub, steady_groups, _interpolated, m_p_g, m_disp)
+                    vres["added_mass"][f"{part}_only"] = dict(value=one["value"],
+                                                              ci95=one["ci95"],
+                                                              n_runs=one["n_runs"])
             vres["added_mass"]["displaced_mass_kg"] = m_disp
             vres["f_prime"] = _f_prime_table(fprime)
             vres["_fprime_raw"] = fprime
@@ -356,6 +365,7 @@ def summary_json(s) -> dict:
                insertion=_public(s["insertion"]),
                added_mass=_public(am) if am else None,
                steady_regimes=_public(base.get("kumar")) if base else None,
+               steady_model=STEADY_MODEL,
                steady_table=_public(base.get("steady")) if base else None,
                not_steady=_public(base.get("not_steady")) if base else None,
                f_prime=_public(base.get("f_prime")) if base else None,
@@ -620,7 +630,12 @@ def write(study_dir) -> Path:
             f"(lead-ins left out; bootstrap over runs and steady replicas): its sign is "
             f"<b>{am['sign']}</b>. The thesis's Eqn 4.1 has a negative virtual mass (drag "
             f"lowered by acceleration); added-mass studies (Aguilar &amp; Goldman 2016; Athani &amp; "
-            f"Rognon 2019) a positive one.")
+            f"Rognon 2019) a positive one." +
+            "".join(f" {part.capitalize()} runs alone: m_a = {am[part + '_only']['value']:.3g}"
+                    f" [{am[part + '_only']['ci95'][0]:.3g}, {am[part + '_only']['ci95'][1]:.3g}]"
+                    f" ({am[part + '_only']['n_runs']} runs)."
+                    for part in ("accelerating", "decelerating") if part + "_only" in am) +
+            f" {STEADY_MODEL}.")
         if lo > 0:
             disagree.append(f"Sign of the virtual mass: ours is positive (m_a = {am['value']:.3g}"
                             f" phi rho_p V, 95 % [{lo:.3g}, {hi:.3g}]); the thesis's is negative.")

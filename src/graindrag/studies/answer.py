@@ -182,10 +182,15 @@ def kumar_fit(froude, fstar, se) -> dict:
     chi2, p, cov = best
     err = np.sqrt(np.clip(np.diag(cov), 0, None))
     out = dict(zip(names, map(float, p))) | {f"{k}_se": float(v) for k, v in zip(names, err)}
-    out.update(ok=bool(np.all(np.isfinite(err)) and p[1] < p[3]), reason="",
+    determined = bool(np.all(np.isfinite(err)) and err[0] < abs(p[0]) and err[1] < p[1]
+                      and err[3] < p[3])
+    out.update(ok=bool(determined and p[1] < p[3]), reason="",
                chi2_per_dof=chi2 / max(len(fr) - 5, 1))
     if p[1] >= p[3]:
         out["reason"] = "the crossovers came out in the wrong order"
+    elif not determined:  # e.g. a crossover at the end of the measured range
+        out["reason"] = (f"ill-determined (Fr_1 = {p[1]:.3g} +- {err[1]:.2g}, Fr_2 = "
+                         f"{p[3]:.3g} +- {err[3]:.2g}): the Froude range does not fix them")
     out["model"] = lambda x, p=tuple(p): _kumar(x, *p)
     return out
 

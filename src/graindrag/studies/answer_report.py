@@ -334,9 +334,13 @@ def _f_prime_table(fprime) -> dict:
                    if c in list(p["froude"])]
             rows.append(dict(froude=c, **N.ensemble(vals, ses)))
         first = [r for r in rows if r["froude"] <= 2 * lo]
+        fb = first[0] if first else None
+        p = A.THESIS_TABLE_4_1.get(a) if a > 0 else None
+        for r in rows:  # the thesis's Table 4-1 fit at the same Froude number
+            r["thesis"] = float(A.power_model(dict(a=p[0], b=p[1], c=p[2]), r["froude"])) \
+                if p else None
         out[a] = dict(bins=rows, lead_in_D=reps[0]["lead_in_D"], replicas=len(reps),
-                      first_bin=first[0] if first else None,
-                      thesis_f_prime_at_001=THESIS_F_PRIME.get(abs(a)) if a > 0 else None)
+                      first_bin=fb, thesis_f_prime_at_001=THESIS_F_PRIME.get(a) if p else None)
     return out
 
 
@@ -646,19 +650,21 @@ def write(study_dir) -> Path:
         rows = []
         for a, t in base["f_prime"].items():
             fb = t["first_bin"]
-            th = t["thesis_f_prime_at_001"]
+            th = fb.get("thesis") if fb else None
             rows.append([f"{'accelerating' if a > 0 else 'decelerating'} {abs(a):g}",
                          f"{t['lead_in_D']:g}", t["replicas"],
                          f"{fb['froude']:.3g}" if fb else "n/a", _pm(fb) if fb else "n/a",
-                         f"{th:.3f}" if th is not None else "-"])
+                         f"{th:.3f}" if th is not None else "-",
+                         f"{t['thesis_f_prime_at_001']:.3f}"
+                         if t["thesis_f_prime_at_001"] is not None else "-"])
             if fb and th is not None and np.isfinite(fb["mean"]) and fb.get("se") and \
                     abs(fb["mean"] - th) > 2 * fb["se"]:
                 disagree.append(f"F' at the start of the {a:g} m/s2 ramp: ours {_pm(fb)} at "
-                                f"Fr = {fb['froude']:.3g}, the thesis's Table 4-1 fit "
-                                f"{th:.3f} at Fr = 0.01 (difference {fb['mean'] - th:+.3f}).")
+                                f"Fr = {fb['froude']:.3g}, the thesis's Table 4-1 fit there "
+                                f"{th:.3f} (difference {fb['mean'] - th:+.3f}).")
         lead.append("<b>F' with steady lead-ins</b> at the first Froude bin of each ramp:" +
-                    _table(["run", "lead-in (D)", "replicas", "Fr", "F'", "thesis F'(0.01)"],
-                           rows))
+                    _table(["run", "lead-in (D)", "replicas", "Fr", "F'",
+                            "thesis (Table 4-1) at this Fr", "thesis at Fr = 0.01"], rows))
     st = s["settling"]
     if st.get("runs"):
         sections.append(dict(title="Settled for each run", html=(

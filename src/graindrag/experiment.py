@@ -204,7 +204,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                       f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
     n_min_settle = max(int(round(m.settle_time_s / dt)), n_grow)
     v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
-    if m.settle_speed_fraction is None:
+    if m.settle_speed_fraction == 0:
         speed_limit = None
     else:
         speed_limit = m.settle_speed_fraction * v_start if v_start > 0 \

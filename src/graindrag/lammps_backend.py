@@ -59,11 +59,11 @@ def as_lammps_runs_it(sc: Scenario) -> Scenario:
     overlaps, and the immersed bed settled for ``motion.settle_time_s`` (no speed check).
     graindrag's engine runs the same scenario alike, for side-by-side runs."""
     return sc.with_changes(numerics={"damping": "lammps_gran"}, intruder={"insertion": "delete"},
-                           motion={"settle_speed_fraction": None})
+                           motion={"settle_speed_fraction": 0.0})
 
 
 LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs), "
-               "intruder.insertion = 'delete', motion.settle_speed_fraction = none (the deck "
+               "intruder.insertion = 'delete', motion.settle_speed_fraction = 0 (the deck "
                "settles for motion.settle_time_s)")
 
 
@@ -132,14 +132,14 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
                           "as_lammps_runs_it does)")
     if sc.motion.steady_error_fraction is not None:
         raise ConfigError("motion.steady_error_fraction", sc.motion.steady_error_fraction,
-                          "the LAMMPS backend runs the whole travel_m (set it to none)")
+                          "the LAMMPS backend runs the whole travel_m (leave it out)")
     if sc.output.ramp_record_every_steps is not None:
         raise ConfigError("output.ramp_record_every_steps", sc.output.ramp_record_every_steps,
                           "the LAMMPS backend records every output.record_every_steps only")
-    if sc.motion.settle_speed_fraction is not None:
+    if sc.motion.settle_speed_fraction != 0:
         raise ConfigError("motion.settle_speed_fraction", sc.motion.settle_speed_fraction,
                           "the LAMMPS deck settles for motion.settle_time_s only (set it to "
-                          "none; as_lammps_runs_it does)")
+                          "0; as_lammps_runs_it does)")
     grains, rep = bedmod.bed(sc, progress=bed_progress)
     if sc.bed.keep_contact_history and grains.history is not None and \
             len(grains.history.pair_ids):

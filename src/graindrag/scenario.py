@@ -183,11 +183,11 @@ class MotionSpec(_Frozen):
         "acceleration starts from an established steady drag (part of travel_m)"))
     travel_m: float = Field(6e-3, gt=0, allow_inf_nan=False, description="distance to travel")
     settle_time_s: float = Field(0.02, ge=0, description="resettling with the intruder held "
-                                 "(the least; it goes on until settled_speed_fraction is met)")
-    settle_speed_fraction: float | None = Field(
-        0.1, gt=0, description="settled for this run: every grain slower than this fraction "
-        "of the intruder's starting speed (and bed.settle_kinetic_fraction), checked every "
-        "1000 steps after settle_time_s; None: settle_time_s only")
+                                 "(the least; it goes on until settle_speed_fraction is met)")
+    settle_speed_fraction: float = Field(
+        0.1, ge=0, allow_inf_nan=False, description="settled for this run: every grain slower "
+        "than this fraction of the intruder's starting speed (and bed.settle_kinetic_fraction),"
+        " checked every 1000 steps after settle_time_s; 0: settle_time_s only")
     max_settle_time_s: float = Field(2.0, gt=0, description="no settled state by then: error")
     steady_error_fraction: float | None = Field(
         None, gt=0, lt=1, description="steady only: stop once the batch-means standard error "

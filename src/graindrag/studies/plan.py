@@ -345,6 +345,7 @@ class AnswerScale:
     final_froude: float = 1.5
     travel_D_fixed: float | None = None  # tiny: every run this far, whatever its error
     with_parts: bool = True  # the answer study holds the finite-size and insertion runs
+    grow_time_s: float | None = None  # the intruder's growth (None: the scenario default)
 
 
 ANSWER_SCALES = {
@@ -355,7 +356,7 @@ ANSWER_SCALES = {
         insertion_froude=1.0, variants=("baseline",), variant_froude=(),
         variant_accelerations_m_per_s2=(), vertical_widths_d=(25,), vertical_height_d=12,
         vertical_speed_m_per_s=0.2, settle_time_s=0.005, record_every_steps=50,
-        initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3),
+        initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
         fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
@@ -401,6 +402,8 @@ def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
         if "stiffness_normal_N_per_m" in change:
             base = base.with_changes(numerics={"dt_s": STIFF_DT_S})
     s = shape.scenario(base, name)
+    if sc.grow_time_s is not None:
+        s = s.with_changes(intruder={"grow_time_s": sc.grow_time_s})
     bed = {"seed": replica, "max_settle_time_s": 3.0}
     if slowest_m_per_s is not None:
         bed["settle_speed_m_per_s"] = min(1e-3, 0.1 * slowest_m_per_s)

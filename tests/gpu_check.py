@@ -313,6 +313,38 @@ def history(steps=100, precision="double"):
                 dx_without=float(np.abs(gpu_bare.position_m - ref.position_m).max() / d))
 
 
+def growing(steps=60, stages=6):
+    """A driven body among grains, grown in stages by ``set_radius`` on both engines (the
+    default insertion): the same trajectories to round-off."""
+    d = 1.2e-3
+    grain = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * d, length_z_m=8 * d)
+    rng = np.random.default_rng(5)
+    pos = gd.cubic_lattice(box, d / 2, 1.05 * d, 4)
+    pos += rng.uniform(-0.02 * d, 0.02 * d, pos.shape)
+    centre = np.array([4 * d, 2.2 * d, 4 * d])
+    R = 1.5 * d
+    far = np.linalg.norm(pos - centre, axis=1) > 0.45 * R + 0.5 * d
+    pos = pos[far]
+    n = len(pos)
+    st = gd.State(np.vstack([pos, centre]), np.zeros((n + 1, 3)), np.zeros((n + 1, 3)),
+                  np.append(np.full(n, d / 2), R), np.append(np.full(n, 2.26e-6), 1.0),
+                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    sims = [gd.Simulation(st, box, [grain, grain], 1e-5),
+            CudaSimulation(st, box, [grain, grain], 1e-5)]
+    for s in sims:
+        for r in np.linspace(0.4 * R, R, stages):
+            s.set_radius(n, r)
+            s.run(steps // stages)
+    cpu, gpu = sims
+    f = np.abs(cpu.force_N).max()
+    return dict(n=n, dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
+                df_over_fmax=float(np.abs(gpu.force_N - cpu.force_N).max() / f),
+                contacts_cpu=int(cpu.contacts_of(n)), contacts_cuda=int(gpu.contacts_of(n)),
+                radius_cuda=float(gpu.particle(n)["radius_m"]) if "radius_m" in
+                gpu.particle(n) else float(gpu.radius[n]), radius=R)
+
+
 def units():
     """The device scan against numpy's cumsum (sizes over one, two and three levels of
     chunks, over one block of threads and more, and none), the y-range reduction."""
@@ -353,13 +385,16 @@ if __name__ == "__main__":
         res = crossing(int(sys.argv[2]), *sys.argv[3:4])
     elif mode == "history":
         res = history(int(sys.argv[2]))
+    elif mode == "growing":
+        res = growing()
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
                    blowup=blowup(), blowup_between=blowup_between_checks(),
                    copied_motion=main(n, 30, scalar_bodies=0),
                    slow_grain=slow_grain(200), crossing=crossing(120),
-                   crossing_single=crossing(120, "single"), history=history())
+                   crossing_single=crossing(120, "single"), history=history(),
+                   growing=growing())
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

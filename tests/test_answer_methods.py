@@ -76,9 +76,11 @@ def test_impossible_ramps_are_refused_naming_the_field(motion, field):
     assert field in str(e.value)
 
 
-def test_insertion_methods_are_refused_where_they_cannot_work():
+def test_insertion_methods_are_refused_where_they_cannot_work(tmp_path):
+    bed = tmp_path / "bed.data"
+    bed.write_text("a LAMMPS data file")
     with pytest.raises(ScenarioError, match="intruder.insertion"):
-        small(intruder={"insertion": "grow"}, numerics={"device": "cuda"})
+        small(intruder={"insertion": "pour_around"}, bed={"import_file": str(bed)})
     # a vertical run starts on the surface: nothing is inserted, whatever the field says
     a = small(intruder={"insertion": "grow"}, motion={"kind": "vertical"})
     b = small(intruder={"insertion": "delete"}, motion={"kind": "vertical"})

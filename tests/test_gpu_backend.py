@@ -300,3 +300,13 @@ def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
     assert c["pair_err_over_max"] < 1e3 * EPS64 * 100      # [4.8e-13]
     assert c["dx_with"] < REGRESSION_DX_OVER_D             # [8e-15]
     assert c["dx_without"] > 1e4 * REGRESSION_DX_OVER_D    # [5e-5]
+
+
+def test_cuda_engine_grows_an_intruder_in_place_as_the_cpu_engine_does(checks):
+    """The default insertion (``set_radius`` in stages) on both engines: same contacts and
+    trajectories to round-off."""
+    c = checks["growing"]
+    assert c["radius_cuda"] == c["radius"]
+    assert c["contacts_cuda"] == c["contacts_cpu"] > 3
+    assert c["dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["df_over_fmax"] < REGRESSION_DF_OVER_FMAX

@@ -391,9 +391,6 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             refuse("bed.height_m", b.height_m, "less than two grain diameters")
         check(self.check_time_step)
-        if self.insertion_method == "grow" and self.numerics.device == "cuda":
-            refuse("intruder.insertion", "grow", "not available on the CUDA engine (use "
-                   "'delete' or 'pour_around')")
         if self.insertion_method == "pour_around" and self.bed.import_file is not None:
             refuse("intruder.insertion", "pour_around", "an imported bed is not poured")
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":

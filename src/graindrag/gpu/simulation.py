@@ -160,8 +160,20 @@ class CudaSimulation(Simulation):
         self.dev["omega"].copy_to_device(np.ascontiguousarray(self.omega.astype(self.real)))
 
     def set_radius(self, particle_id: int, radius_m: float):
-        raise ConfigError("intruder.insertion", "grow", "not available on the CUDA engine "
-                          "(use 'delete' or 'pour_around')")
+        """As the CPU engine's (a driven body growing in place): the radius on the host
+        and on the device, then the device's neighbour list rebuilt."""
+        self._pull()
+        k = int(particle_id)  # the CUDA engine never re-sorts: index = id
+        if not self.driven[k]:
+            raise ConfigError("particle_id", particle_id, "only a driven body can change size")
+        top = float(self._built_radius[particle_id])
+        if not (0 < radius_m <= top * (1 + 1e-12)):
+            raise ConfigError("radius_m", radius_m, f"must be in (0, {top:g}] (the radius the "
+                              "engine was built with)")
+        self.radius[k] = float(radius_m)
+        if self.dev is not None:
+            self.dev["radius"].copy_to_device(np.ascontiguousarray(self.radius))
+        self._rebuild()
 
     # ------------------------------------------------------ step primitives
     def _apply_motions(self, t):

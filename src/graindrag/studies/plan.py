@@ -76,7 +76,10 @@ SCALES = {
                   parametric_steady_froude=(1.0, 3.0),
                   vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.1, 0.2),
                   repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
-                  record_every_steps=50, vertical_record_every_steps=25),
+                  record_every_steps=50, vertical_record_every_steps=25,
+                  # a smoke test: from Fr = 0.01 each immersed bed would settle to 0.086
+                  # mm/s (10 % of the intruder), ~0.4 s of settling per accelerating run
+                  initial_froude=0.1),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),

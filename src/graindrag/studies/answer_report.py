@@ -75,8 +75,12 @@ def settling(study: Study) -> dict:
     def arr(k):
         return np.array([r[k] if r[k] is not None else np.nan for r in rows], float)
 
+    if all(r["limit"] is None for r in rows):  # settle_speed_fraction = 0 (a smoke test)
+        return dict(runs=len(rows), speed_criterion=False,
+                    settle_time_s=[float(np.nanmin(arr("time_s"))),
+                                   float(np.nanmax(arr("time_s")))])
     ratio = arr("vmax") / arr("limit")
-    return dict(runs=len(rows), all_below=bool(np.all(ratio < 1)),
+    return dict(runs=len(rows), speed_criterion=True, all_below=bool(np.all(ratio < 1)),
                 worst_vmax_over_limit=float(np.nanmax(ratio)),
                 limit_over_start_speed=float(np.nanmax(arr("limit") / arr("start_speed"))),
                 settle_time_s=[float(np.nanmin(arr("time_s"))), float(np.nanmax(arr("time_s")))],
@@ -666,7 +670,12 @@ def write(study_dir) -> Path:
                     _table(["run", "lead-in (D)", "replicas", "Fr", "F'",
                             "thesis (Table 4-1) at this Fr", "thesis at Fr = 0.01"], rows))
     st = s["settling"]
-    if st.get("runs"):
+    if st.get("runs") and not st.get("speed_criterion"):
+        sections.append(dict(title="Settling", html=(
+            f"<p class='bad'>The {st['runs']} runs settled for a fixed time only "
+            f"({st['settle_time_s'][0]:.3g} - {st['settle_time_s'][1]:.3g} s; "
+            "motion.settle_speed_fraction = 0): a smoke test, not settled for the run.</p>")))
+    elif st.get("runs"):
         sections.append(dict(title="Settled for each run", html=(
             f"<p>Every one of the {st['runs']} runs started once every grain was slower than "
             f"{st['limit_over_start_speed']:.2g} of the intruder's starting speed (and the "

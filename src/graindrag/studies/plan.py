@@ -65,6 +65,7 @@ class Scale:
     initial_froude: float = 0.01
     unsteady_froude_max: float = 1.5
     settle_time_s: float = 0.02
+    settle_speed_fraction: float = 0.1  # motion.settle_speed_fraction (0: settle_time_s only)
     record_every_steps: int = 100
     vertical_record_every_steps: int = 50
 
@@ -77,9 +78,10 @@ SCALES = {
                   vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.1, 0.2),
                   repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
                   record_every_steps=50, vertical_record_every_steps=25,
-                  # a smoke test: from Fr = 0.01 each immersed bed would settle to 0.086
-                  # mm/s (10 % of the intruder), ~0.4 s of settling per accelerating run
-                  initial_froude=0.1),
+                  # a smoke test of the pipeline: the immersed bed settles for
+                  # settle_time_s only (to 10 % of a Fr = 0.01 intruder, 0.086 mm/s, would
+                  # take ~0.4 s of settling per accelerating run)
+                  settle_speed_fraction=0.0),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),
@@ -123,7 +125,8 @@ def scale(name: str) -> Scale:
 
 def base_scenario(sc: Scale) -> Scenario:
     base = preset(sc.bed_preset)
-    return base.with_changes(motion={"settle_time_s": sc.settle_time_s},
+    return base.with_changes(motion={"settle_time_s": sc.settle_time_s,
+                                     "settle_speed_fraction": sc.settle_speed_fraction},
                              output={"record_every_steps": sc.record_every_steps,
                                      "checkpoint_every_s": 120.0})
 
@@ -349,6 +352,7 @@ class AnswerScale:
     travel_D_fixed: float | None = None  # tiny: every run this far, whatever its error
     with_parts: bool = True  # the answer study holds the finite-size and insertion runs
     grow_time_s: float | None = None  # the intruder's growth (None: the scenario default)
+    settle_speed_fraction: float = 0.1  # 0 at tiny: a smoke test settles for settle_time_s
 
 
 ANSWER_SCALES = {
@@ -359,7 +363,8 @@ ANSWER_SCALES = {
         insertion_froude=1.0, variants=("baseline",), variant_froude=(),
         variant_accelerations_m_per_s2=(), vertical_widths_d=(25,), vertical_height_d=12,
         vertical_speed_m_per_s=0.2, settle_time_s=0.005, record_every_steps=50,
-        initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01),
+        initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01,
+        settle_speed_fraction=0.0),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
         fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
@@ -396,7 +401,8 @@ def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
     the variant's change, seed = replica; the bed settles until every grain is slower
     than 10 % of the slowest starting speed it serves (or 1 mm/s, if that is slower)."""
     base = preset("tiny").with_changes(
-        motion={"settle_time_s": sc.settle_time_s, "settle_speed_fraction": 0.1},
+        motion={"settle_time_s": sc.settle_time_s,
+                "settle_speed_fraction": sc.settle_speed_fraction},
         output={"record_every_steps": sc.record_every_steps, "checkpoint_every_s": 120.0,
                 "end_frame": "slice"})
     change = VARIANTS[variant]

@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 from conftest import cache_at
+from test_experiments import small
 
 import graindrag as gd
 from graindrag import bed as B
 from graindrag import experiment
 from graindrag.errors import ConfigError, ScenarioError
-from graindrag.scenario import MotionSpec, Scenario
+from graindrag.scenario import MotionSpec
 from graindrag.studies import answer as N
 
 D = 1.2e-3
@@ -23,18 +24,6 @@ R = 0.5 * D
 def cache(tmp_path_factory):
     with cache_at(tmp_path_factory.mktemp("cache")):
         yield
-
-
-def small(**changes) -> Scenario:
-    base = dict(name="test", intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
-                bed={"length_x_m": 16 * D, "length_z_m": 16 * D, "height_m": 6 * D,
-                     "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3},
-                motion={"kind": "steady", "velocity_m_per_s": 0.05, "travel_m": 0.5 * D,
-                        "settle_time_s": 0.005},
-                output={"record_every_steps": 20})
-    for k, v in changes.items():
-        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
-    return Scenario.model_validate(base)
 
 
 # ------------------------------------------------------------------ motion

@@ -16,6 +16,7 @@ import graindrag as gd
 from conftest import D, R, poured_bed, sheared_floor_grain
 from graindrag import stability as S
 from graindrag.integrators import growth_per_step, spectral_radius, stability_limit
+from graindrag.kernels.contact import P_MU
 
 ZETA = gd.damping_ratio(0.7)  # the thesis's damping ratio, 0.1128
 MASS = 2500 * math.pi / 6 * D**3
@@ -112,8 +113,8 @@ def test_operator_signs_match_the_contact_law(bed):
     free = (sim.inv_mass > 0)[:, None]
     f0, t0 = sim.f.copy(), sim.tau.copy()
     x0, h0, fh0 = sim.x.copy(), sim.hist.copy(), sim.floor_hist.copy()
-    v0, w0, dt0, mu0 = sim.v.copy(), sim.omega.copy(), sim.dt, sim.table.mu.copy()
-    sim.table.mu[:] = 1e3  # every contact sticks (the network's assumption)
+    v0, w0, dt0, mu0 = sim.v.copy(), sim.omega.copy(), sim.dt, sim.params[..., P_MU].copy()
+    sim.params[..., P_MU] = 1e3  # every contact sticks (the network's assumption)
     try:
         # normal springs: a small displacement, no velocity, no history update
         dx = rng.normal(0, 1e-10, sim.x.shape) * free
@@ -147,7 +148,7 @@ def test_operator_signs_match_the_contact_law(bed):
         np.testing.assert_allclose(-dtau, k_q[:, 3:], atol=1e-3 * scale)
     finally:
         sim.x[:], sim.hist[:], sim.floor_hist[:] = x0, h0, fh0
-        sim.v[:], sim.omega[:], sim.dt, sim.table.mu[:] = v0, w0, dt0, mu0
+        sim.v[:], sim.omega[:], sim.dt, sim.params[..., P_MU] = v0, w0, dt0, mu0
         sim.f[:], sim.tau[:] = f0, t0
 
 

@@ -61,7 +61,7 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
     return cls(state, box_of(sc), mats, sc.numerics.dt_s,
                integrator=sc.numerics.integrator,
                skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-               damping=sc.numerics.damping, **kw)
+               damping=sc.numerics.damping, contact_model=sc.grains.contact(), **kw)
 
 
 def settled(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None

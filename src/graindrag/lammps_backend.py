@@ -55,10 +55,12 @@ def _num(x: float) -> str:
 
 def as_lammps_runs_it(sc: Scenario) -> Scenario:
     """The scenario as the LAMMPS deck runs it: one gamma_n for all pairs
-    (``numerics.damping = "lammps_gran"``), the intruder inserted by deleting the grains it
+    (``numerics.damping = "lammps_gran"``; Hertz-Mindlin's ``pair granular`` damps per pair
+    as graindrag does), the intruder inserted by deleting the grains it
     overlaps, and the immersed bed settled for ``motion.settle_time_s`` (no speed check).
     graindrag's engine runs the same scenario alike, for side-by-side runs."""
-    return sc.with_changes(numerics={"damping": "lammps_gran"}, intruder={"insertion": "delete"},
+    damping = "lammps_gran" if sc.grains.contact_model == "linear_history" else "per_pair"
+    return sc.with_changes(numerics={"damping": damping}, intruder={"insertion": "delete"},
                            motion={"settle_speed_fraction": 0.0})
 
 
@@ -107,10 +109,12 @@ def _simulation(sc: Scenario, state) -> Simulation:
 
         raise ConfigError("numerics.integrator", sc.numerics.integrator,
                           "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
+    model = sc.grains.contact()
     return Simulation(state, bedmod.box_of(sc), [sc.grains.material(), sc.intruder.material()],
                       sc.numerics.dt_s, integrator="verlet",
                       skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-                      damping="lammps_gran")
+                      damping="lammps_gran" if model.name == "linear_history" else "per_pair",
+                      contact_model=model)
 
 
 def steps(sc: Scenario) -> tuple[int, int]:

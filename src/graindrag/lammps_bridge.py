@@ -71,7 +71,7 @@ def write_data_file(path, sim, y_top_m: float | None = None):
     x = st.position_m.copy()
     x[:, 0] %= lx
     x[:, 2] %= lz
-    ntypes = len(sim.table.materials)
+    ntypes = len(sim.materials)
     ytop = y_top_m if y_top_m is not None else float((x[:, 1] + st.radius_m).max()) * 1.5
     vol = 4.0 / 3.0 * math.pi * st.radius_m**3
     dens = st.mass_kg / vol
@@ -93,36 +93,18 @@ def physics_commands(sim, data_file: str) -> list[str]:
     law, the floor, gravity and ``nve/sphere`` on the grains (driven bodies, species 1
     = type 2, form the group ``driven``; no fix moves them yet).
 
-    Grains are species 0 (type 1), all of one size and one set of contact
-    coefficients.  With a driven body, ``sim`` must use ``damping="lammps_gran"``:
-    gran/hooke/history has one gamma_n.
+    Grains are species 0 (type 1).  The contact law is the model's
+    (``model.lammps_contact``): for the linear model ``gran/hooke/history``, which needs
+    grains of one size and one set of contact coefficients, and with a driven body
+    ``damping="lammps_gran"`` (it has one gamma_n); for Hertz-Mindlin ``pair granular``
+    with every type pair's coefficients.
     """
-    kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in sim.table.arrays())
-    mats = sim.table.materials
-    contact = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m", "restitution",
-               "friction", "tangential_damping_ratio")
-    for m_ in mats[1:]:
-        for name in contact:
-            if getattr(m_, name) != getattr(mats[0], name):
-                raise ValueError(f"gran/hooke/history has one set of contact coefficients: "
-                                 f"{name} = {getattr(m_, name)} differs from the grains' "
-                                 f"{getattr(mats[0], name)}")
     free = ~sim.driven
-    m = float(sim.mass[free].min())
-    if not np.allclose(sim.mass[free], m, rtol=1e-12):
-        raise ValueError("gran/hooke/history has one gamma_n: the grains need one size")
-    if sim.driven.any() and sim.damping != "lammps_gran":
-        raise ValueError("with a driven body, build the Simulation with damping='lammps_gran'")
     if np.any(sim.species[free] != 0) or np.any(sim.species[sim.driven] != 1):
         raise ValueError("grains must be species 0 and driven bodies species 1")
-    meff = 0.5 * m
-    gamma_n = 2 * zeta * math.sqrt(kn / meff)
-    f = sim.table.floor_species
-    kn_w, kt_w, zeta_w, xt_w, mu_w = (float(a[0, f]) for a in sim.table.arrays())
-    gamma_w = 2 * zeta_w * math.sqrt(kn_w / m)
+    pair, wall = sim.model.lammps_contact(sim)  # the contact model's own mapping
     g = sim.gravity
     gmag = float(np.linalg.norm(g))
-    lim = " limit_damping" if sim.no_attraction else ""
     grains = "grains" if sim.driven.any() else "all"
     cmds = [
         "units si", "atom_style sphere", "atom_modify map array",
@@ -131,8 +113,7 @@ def physics_commands(sim, data_file: str) -> list[str]:
         # bottom of a box whose top is left open, so a cut in y would idle a rank
         "processors * 1 *",
         "comm_modify vel yes", f"read_data {data_file}",
-        f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} {mu!r} 1{lim}",
-        "pair_coeff * *",
+        *pair,
         f"neighbor {sim.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
         f"timestep {sim.dt!r}",
     ]
@@ -143,9 +124,7 @@ def physics_commands(sim, data_file: str) -> list[str]:
         d = [float(t) for t in g / gmag]
         cmds.append(f"fix gravity {grains} gravity {gmag!r} vector {d[0]!r} {d[1]!r} {d[2]!r}")
     if sim.box.floor:
-        cmds.append(f"fix floor {grains} wall/gran granular hooke {kn_w!r} {gamma_w!r} damping "
-                    f"mass_velocity tangential linear_history {kt_w!r} {xt_w!r} {mu_w!r}"
-                    f"{' limit_damping' if sim.no_attraction else ''} yplane 0.0 NULL")
+        cmds.append(f"fix floor {grains} wall/gran granular {wall} yplane 0.0 NULL")
     return cmds
 
 

@@ -9,6 +9,10 @@ coefficient is the geometric mean of the two materials' values,
 ``pair_coeff i j`` is not given.  Two bodies of one material get that material's
 values exactly.  The floor is a material too (by default the grains').
 
+Each contact model reads the fields it needs (``graindrag.contact_models``): the
+linear model the two stiffnesses, Hertz-Mindlin Young's modulus and the Poisson ratio;
+a model refuses a material without them, naming the field.
+
 Thesis values (Tables 3-2 and 3-3): density 2500 kg/m^3, k_n = 800 N/m,
 k_t = 700 N/m, restitution 0.7, friction 0.2.  The thesis text (Sec. 3.2) gives
 friction 0.1 for the same baseline; we follow the tables (0.2), and
@@ -34,12 +38,16 @@ class Material(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     density_kg_per_m3: float = Field(gt=0, allow_inf_nan=False)
-    stiffness_normal_N_per_m: float = Field(gt=0, allow_inf_nan=False)
-    stiffness_tangential_N_per_m: float = Field(gt=0, allow_inf_nan=False)
+    # the linear_history model's springs
+    stiffness_normal_N_per_m: float | None = Field(None, gt=0, allow_inf_nan=False)
+    stiffness_tangential_N_per_m: float | None = Field(None, gt=0, allow_inf_nan=False)
     restitution: float = Field(gt=0, le=1, description="normal coefficient of restitution")
     friction: float = Field(ge=0, allow_inf_nan=False, description="Coulomb coefficient")
     tangential_damping_ratio: float = Field(
         default=0.5, ge=0, allow_inf_nan=False, description="eta_t / eta_n")
+    # the hertz_mindlin model's elasticity
+    youngs_modulus_Pa: float | None = Field(None, gt=0, allow_inf_nan=False)
+    poisson_ratio: float | None = Field(None, gt=-1, lt=0.5, allow_inf_nan=False)
 
 
 def thesis_grain(**overrides) -> Material:

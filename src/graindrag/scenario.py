@@ -49,7 +49,7 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from graindrag.errors import ConfigError, ScenarioError
-from graindrag.integrators import check_time_step, contact_modes
+from graindrag.integrators import check_time_step
 from graindrag.materials import Material
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
@@ -103,6 +103,10 @@ class MaterialSpec(_Frozen):
     restitution: float = Field(0.7, gt=0, le=1)
     friction: float = Field(0.2, ge=0, allow_inf_nan=False)
     tangential_damping_ratio: float = Field(0.5, ge=0, allow_inf_nan=False)
+    youngs_modulus_Pa: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="grains.contact_model = "
+        "'hertz_mindlin' reads this and poisson_ratio (the stiffnesses are then unused)")
+    poisson_ratio: float | None = Field(None, gt=-1, lt=0.5, allow_inf_nan=False)
 
     def material(self) -> Material:
         return Material(**self.model_dump(include=set(Material.model_fields)))
@@ -111,6 +115,24 @@ class MaterialSpec(_Frozen):
 class GrainSpec(MaterialSpec):
     _section: ClassVar[str] = "grains"
     diameter_m: float = Field(1.2e-3, gt=0, allow_inf_nan=False)
+    contact_model: Literal["linear_history", "hertz_mindlin"] = Field(
+        "linear_history", description="the law of every contact (grains, intruder, floor; "
+        "graindrag.contact_models): linear_history, the thesis's spring-dashpot (reads the "
+        "stiffnesses), or hertz_mindlin, Hertz-Mindlin with history as LAMMPS pair granular "
+        "(reads youngs_modulus_Pa and poisson_ratio of the grains and of the intruder; the "
+        "floor is of the grains' material)")
+    hertz_damping: Literal["coeff_restitution", "tsuji"] = Field(
+        "coeff_restitution", description="hertz_mindlin's normal damping: coeff_restitution "
+        "rebounds with the restitution at every speed (LAMMPS damping coeff_restitution); "
+        "tsuji is LAMMPS's polynomial, which rebounds faster (0.778 for 0.7)")
+
+    def contact(self):
+        """The contact model object (``graindrag.contact_models``)."""
+        from graindrag.contact_models import HertzMindlin, LinearHistory
+
+        if self.contact_model == "hertz_mindlin":
+            return HertzMindlin(damping=self.hertz_damping)
+        return LinearHistory()
 
 
 class IntruderSpec(MaterialSpec):
@@ -391,6 +413,10 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             refuse("bed.height_m", b.height_m, "less than two grain diameters")
         check(self.check_time_step)
+        if self.grains.contact_model != "linear_history" and self.numerics.damping != "per_pair":
+            refuse("numerics.damping", self.numerics.damping,
+                   f"one gamma_n is LAMMPS gran/*'s linear model: {self.grains.contact_model} "
+                   "damps per pair")
         if self.insertion_method == "pour_around" and self.bed.import_file is not None:
             refuse("intruder.insertion", "pour_around", "an imported bed is not poured")
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
@@ -446,15 +472,19 @@ class Scenario(_Frozen):
 
     def check_time_step(self) -> dict:
         g, i = self.grains.material(), self.intruder.material()
-        from graindrag.materials import ContactTable
-
-        tab = ContactTable([g, i])
+        model = self.grains.contact()
+        for sec, m in (("grains", g), ("intruder", i)):
+            for name in model.required:
+                if getattr(m, name) is None:
+                    raise ConfigError(f"{sec}.{name}", None, "needed by grains.contact_model "
+                                      f"= {model.name!r}")
+        params = model.pack([g, i], None, {})
         im = 1.0 / self.grain_mass_kg
+        r, big = 0.5 * self.grains.diameter_m, self.intruder_radius_m
         kinds = []
-        for label, b, inv_b in (("grain-grain", 0, im), ("grain-floor", 2, 0.0),
-                                ("grain-intruder", 1, 0.0)):
-            kinds += contact_modes(label, tab.kn[0, b], tab.kt[0, b], tab.zeta[0, b],
-                                   tab.xt[0, b], im, inv_b, tab.mu[0, b])
+        for label, b, inv_b, rb in (("grain-grain", 0, im, r), ("grain-floor", 2, 0.0, None),
+                                    ("grain-intruder", 1, 0.0, big)):
+            kinds += model.modes(label, params[0, b], im, inv_b, r, rb)
         return check_time_step(self.numerics.dt_s, self.numerics.integrator, kinds,
                                field="numerics.dt_s")
 

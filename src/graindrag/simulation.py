@@ -27,10 +27,11 @@ import numpy as np
 
 from graindrag._malloc import keep_freed_memory
 from graindrag.errors import CapacityError, ConfigError, SimulationBlowUp
-from graindrag.integrators import INTEGRATORS, check_time_step, contact_modes
+from graindrag.integrators import INTEGRATORS, check_time_step
 from graindrag.kernels import forces as KF
 from graindrag.kernels import neighbors as KN
-from graindrag.materials import ContactTable, Material
+from graindrag.contact_models import model_named
+from graindrag.materials import Material
 from graindrag.state import Box, ContactHistory, State
 
 
@@ -85,6 +86,10 @@ class Simulation:
         styles' one global gamma_n, taken from the species-0 grain-grain pair, with
         eta_n = m_eff gamma_n for every particle pair (the floor keeps its own, as
         ``fix wall/gran`` does); for side-by-side runs with an intruder.
+    contact_model : "linear_history", "hertz_mindlin" or a model object
+        The contact law and how the materials bind to it (``graindrag.contact_models``);
+        ``sim.params`` holds its packed parameters, ``params[s_i, s_j, :]`` (the last
+        species the floor).
     """
 
     def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
@@ -94,7 +99,8 @@ class Simulation:
                  clamp_damping: str = "lammps",
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
                  check_every: int = 100, large_radius_factor: float = 2.0,
-                 allow_unstable_dt: bool = False, damping: str = "per_pair"):
+                 allow_unstable_dt: bool = False, damping: str = "per_pair",
+                 contact_model="linear_history"):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
@@ -120,8 +126,15 @@ class Simulation:
 
         keep_freed_memory()  # list rebuilds reuse freed memory (see graindrag._malloc)
         self.box = box
-        self.table = ContactTable(list(materials), floor_material,
-                                  clamped=clamp_damping == "restitution")
+        self.model = model_named(contact_model)
+        self._clamped = clamp_damping == "restitution"
+        self.materials = tuple(materials)
+        self.floor_material = floor_material if floor_material is not None else materials[0]
+        self.model.check_materials(list(materials) + [self.floor_material])
+        self.floor_species = len(materials)
+        # the linear model's per-pair tables, as LAMMPS's gran/* decks are written from them
+        self.table = (self.model.table(materials, floor_material, clamped=self._clamped)
+                      if self.model.name == "linear_history" else None)
         self.dt = float(dt_s)
         self.gravity = g
         self.no_attraction = bool(no_attraction)
@@ -180,7 +193,8 @@ class Simulation:
         if damping not in ("per_pair", "lammps_gran"):
             raise ConfigError("damping", damping, "must be 'per_pair' or 'lammps_gran'")
         self.damping = damping
-        self.meff_t, self.etan_t = self._uniform_pair_tables()
+        self.params = self.model.pack(materials, self.floor_material, self._mass_of_species(),
+                                      damping=damping, clamped=self._clamped)
 
         self.nthreads = numba.get_num_threads()
         self.stats = np.zeros((self.nthreads + 1, 4))
@@ -219,52 +233,37 @@ class Simulation:
         free = ~self.driven
         species_free = np.unique(self.species[free])
         m_min = {int(a): float(self.mass[free & (self.species == a)].min()) for a in species_free}
-        t = self.table
+        r_min = {int(a): float(self.radius[free & (self.species == a)].min())
+                 for a in species_free}
+        driven = np.unique(self.species[self.driven])
+        r_driven = {int(d): float(self.radius[self.driven & (self.species == d)].min())
+                    for d in driven}
+        params = self.model.pack(self.materials, self.floor_material, {},
+                                 damping="per_pair", clamped=self._clamped)
         for a in species_free:
             count = {int(b): int(np.count_nonzero(free & (self.species == b))) for b in species_free}
-            partners = [(f"species {a}-{b}", b, 1.0 / m_min[b]) for b in species_free
+            partners = [(f"species {a}-{b}", b, 1.0 / m_min[b], r_min[b]) for b in species_free
                         if b > a or (b == a and count[int(a)] > 1)]
             if self.box.floor:
-                partners.append((f"species {a}-floor", t.floor_species, 0.0))
-            partners += [(f"species {a}-driven species {d}", int(d), 0.0)
-                         for d in np.unique(self.species[self.driven])]
-            for label, b, inv_mb in partners:
-                kinds += contact_modes(label, t.kn[a, b], t.kt[a, b], t.zeta[a, b], t.xt[a, b],
-                                       1.0 / m_min[a], inv_mb, t.mu[a, b])
+                partners.append((f"species {a}-floor", self.floor_species, 0.0, None))
+            partners += [(f"species {a}-driven species {d}", int(d), 0.0, r_driven[int(d)])
+                         for d in driven]
+            for label, b, inv_mb, rb in partners:
+                kinds += self.model.modes(label, params[a, b], 1.0 / m_min[a], inv_mb,
+                                          r_min[a], rb)
+        if self.model.name == "hertz_mindlin":
+            self.model.check_rayleigh([self.materials[a] for a in species_free],
+                                      float(self.radius[free].min()), self.dt)
         return check_time_step(self.dt, integrator, kinds)
 
-    def _uniform_pair_tables(self):
-        """m_eff and eta_n per species pair where all its particle pairs share them.
-
-        Computed with the kernels' own operations, so the values are identical to
-        what a kernel would compute per contact; 0 marks pairs without one value.
-        """
-        from graindrag.kernels.contact import damping_coefficient
-
-        s = self.table.kn.shape[0]
-        meff_t = np.zeros((s, s))
-        etan_t = np.zeros((s, s))
-        mass_of = {}
-        for a in range(s - 1):
+    def _mass_of_species(self) -> dict:
+        """{species: the mass all its particles share} for the species that have one."""
+        out = {}
+        for a in range(len(self.materials)):
             ms = self.mass[self.species == a]
             if ms.size and np.all(ms == ms[0]):
-                mass_of[a] = float(ms[0])
-        f = self.table.floor_species
-        if self.damping == "lammps_gran":
-            if len(mass_of) != s - 1 or 0 not in mass_of:
-                raise ConfigError("damping", self.damping,
-                                  "needs one mass per species (LAMMPS has one global gamma_n)")
-            m0 = mass_of[0] * mass_of[0] / (mass_of[0] + mass_of[0])
-            gamma_n = damping_coefficient(self.table.zeta[0, 0], self.table.kn[0, 0], m0) / m0
-        for a, ma in mass_of.items():
-            for b, mb in mass_of.items():
-                meff_t[a, b] = ma * mb / (ma + mb)
-                etan_t[a, b] = (meff_t[a, b] * gamma_n if self.damping == "lammps_gran" else
-                                damping_coefficient(self.table.zeta[a, b], self.table.kn[a, b],
-                                                    meff_t[a, b]))
-            meff_t[a, f] = ma
-            etan_t[a, f] = damping_coefficient(self.table.zeta[a, f], self.table.kn[a, f], ma)
-        return meff_t, etan_t
+                out[a] = float(ms[0])
+        return out
 
     # ------------------------------------------------------------- neighbours
     def _grid(self, ymin=None, ymax=None):
@@ -438,18 +437,18 @@ class Simulation:
 
     # ----------------------------------------------------------------- forces
     def _compute_forces(self, update: bool):
-        kn, kt, zeta, xt, mu = self.table.arrays()
         g = self.gravity
+        model = self.model.kernel_id
         KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
                        self.inv_mass, self.row_ptr, self.nbr, self.hist, self.chunk_rows,
-                       self.box.length_x_m, self.box.length_z_m, kn, kt, zeta, xt, mu,
-                       self.meff_t, self.etan_t, self.no_attraction, self.dt, update,
+                       self.box.length_x_m, self.box.length_z_m, model, self.params,
+                       self.no_attraction, self.dt, update,
                        g[0], g[1], g[2], self.f, self.tau, self.spill_f, self.spill_t,
                        self.spill_len, self.stats)
         if self.floor_idx.shape[0]:
             KF.floor_forces(self.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
-                            self.radius, self.mass, self.species, self.table.floor_species,
-                            kn, kt, zeta, xt, mu, self.meff_t, self.etan_t, self.no_attraction,
+                            self.radius, self.mass, self.species, self.floor_species,
+                            model, self.params, self.no_attraction,
                             self.floor_hist, self.dt, update, self.floor_force,
                             self.floor_overlap)
         if update:
@@ -744,11 +743,10 @@ class Simulation:
         touch = self._touching(rows, j)
         k = np.flatnonzero(touch)
         rows, j = rows[touch], j[touch]
-        kn, kt, zeta, xt, mu = self.table.arrays()
         force, normal = KF.listed_contact_forces(
             rows, j, self.x, self.v, self.omega, self.radius, self.mass, self.species,
             np.ascontiguousarray(self.hist[k]), self.box.length_x_m, self.box.length_z_m,
-            kn, kt, zeta, xt, mu, self.meff_t, self.etan_t, self.no_attraction, self.dt)
+            self.model.kernel_id, self.params, self.no_attraction, self.dt)
         d = self.x[rows] - self.x[j]
         d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
         d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)

@@ -84,6 +84,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graindrag.errors import ConfigError
+from graindrag.kernels.contact import P_MEFF, P_MU
 
 
 @dataclass
@@ -314,40 +315,38 @@ def _min_image(d, lx, lz):
 def network_of(sim) -> ContactNetwork:
     """The touching contacts of a :class:`graindrag.Simulation` (read only): the
     listed pairs that overlap (minimum image), the floor contacts (y < r of a free
-    particle), with the simulation's tables (k_n, k_t, and eta_n from its m_eff /
-    eta_n rule, eta_t = xt eta_n; k_t = eta_t = 0 for pairs without friction)."""
+    particle), with the stiffnesses and damping its contact model gives each at its
+    overlap (``model.linearised``: the linear model's constants, Hertz-Mindlin's tangent
+    stiffnesses; k_t = eta_t = 0 for pairs without friction)."""
     if hasattr(sim, "_pull"):  # the CUDA engine: its host copies brought up to date
         sim._pull()
     rows, nbr = sim._listed_pairs()  # each listed pair once, internal order
     rows, nbr = np.asarray(rows, np.int64), np.asarray(nbr, np.int64)
     x, radius, mass, species = sim.x, sim.radius, sim.mass, sim.species
     lx, lz = sim.box.length_x_m, sim.box.length_z_m
-    kn_t, kt_t, zeta_t, xt_t, mu_t = sim.table.arrays()
-    meff_t, etan_t = sim.meff_t, sim.etan_t
+    params, model = sim.params, sim.model
     n = sim.n
 
     d = _min_image(x[rows] - x[nbr], lx, lz)
     dist = np.sqrt(np.einsum("ij,ij->i", d, d))
     touch = dist < radius[rows] + radius[nbr]
     i, j, d, dist = rows[touch], nbr[touch], d[touch], dist[touch]
-    si, sj = species[i], species[j]
-    meff = np.where(meff_t[si, sj] > 0, meff_t[si, sj], mass[i] * mass[j] / (mass[i] + mass[j]))
-    kn = kn_t[si, sj]
-    cn = np.where(meff_t[si, sj] > 0, etan_t[si, sj], 2.0 * zeta_t[si, sj] * np.sqrt(kn * meff))
-    fric = mu_t[si, sj] > 0
+    p = params[species[i], species[j]]
+    meff = np.where(p[:, P_MEFF] > 0, p[:, P_MEFF], mass[i] * mass[j] / (mass[i] + mass[j]))
+    kn, kt, cn, ct = model.linearised(p, radius[i] + radius[j] - dist,
+                                      radius[i] * radius[j] / (radius[i] + radius[j]), meff)
+    fric = p[:, P_MU] > 0
     parts = [(i, j, d / dist[:, None], radius[i], radius[j], kn,
-              np.where(fric, kt_t[si, sj], 0.0), cn, np.where(fric, xt_t[si, sj] * cn, 0.0))]
+              np.where(fric, kt, 0.0), cn, np.where(fric, ct, 0.0))]
     if sim.box.floor:
         f = np.flatnonzero((x[:, 1] < radius) & (sim.inv_mass > 0))
-        fs = sim.table.floor_species
-        sf = species[f]
-        kn = kn_t[sf, fs]
-        cn = np.where(meff_t[sf, fs] > 0, etan_t[sf, fs],
-                      2.0 * zeta_t[sf, fs] * np.sqrt(kn * mass[f]))
-        fric = mu_t[sf, fs] > 0
+        p = params[species[f], sim.floor_species]
+        meff = np.where(p[:, P_MEFF] > 0, p[:, P_MEFF], mass[f])
+        kn, kt, cn, ct = model.linearised(p, radius[f] - x[f, 1], radius[f], meff)
+        fric = p[:, P_MU] > 0
         parts.append((f, np.full(f.shape, n), np.tile([0.0, 1.0, 0.0], (f.shape[0], 1)),
-                      radius[f], np.zeros(f.shape), kn, np.where(fric, kt_t[sf, fs], 0.0), cn,
-                      np.where(fric, xt_t[sf, fs] * cn, 0.0)))
+                      radius[f], np.zeros(f.shape), kn, np.where(fric, kt, 0.0), cn,
+                      np.where(fric, ct, 0.0)))
     cols = [np.concatenate([p[k] for p in parts]) for k in range(9)]
     return ContactNetwork(np.sqrt(sim.inv_mass), np.sqrt(sim.inv_inertia),
                           cols[0].astype(np.int64), cols[1].astype(np.int64),

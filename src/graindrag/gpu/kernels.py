@@ -1,8 +1,8 @@
 """CUDA kernels (Numba) for the whole step: neighbour list, contact forces, floor,
 gravity, velocity Verlet, and the device-side scans and reductions they need.
 
-The physics is not restated here: the contact law (``hooke_history_law``), the rule
-for a contact's m_eff and eta_n (``pair_mass_and_damping``), the minimum image, the
+The physics is not restated here: the contact models' laws and the dispatch between
+them (``kernels.contact.make_contact_law``), the minimum image, the
 periodic wrap, the per-pair and floor set-up around the law (``make_pair_contact``,
 ``make_floor_contact``) and the Verlet kick and drift of a particle
 (``kernels.integrate.kick_one``, ``drift_one``) are the very functions the CPU
@@ -35,19 +35,22 @@ import math
 import numpy as np
 from numba import cuda
 
-from graindrag.kernels.contact import (hooke_history_law, make_floor_contact, make_pair_contact,
-                                       minimum_image, pair_mass_and_damping, wrap_coordinate)
+from graindrag.kernels.contact import (hooke_history_law, make_contact_law,
+                                       make_linear_history_contact,
+                                       make_floor_contact, make_pair_contact, minimum_image,
+                                       wrap_coordinate)
+from graindrag.kernels.hertz_mindlin import hertz_mindlin_contact
 from graindrag.kernels.integrate import drift_one, kick_one
 
 # plain device functions: every numba-cuda version takes them (the meaning of ``inline``
 # changed between versions), and LLVM inlines them into the kernels
 device = cuda.jit(device=True)
-law = device(hooke_history_law)
-mass_and_damping = device(pair_mass_and_damping)
+law = device(make_contact_law(device(make_linear_history_contact(device(hooke_history_law))),
+                              device(hertz_mindlin_contact)))
 min_image = device(minimum_image)
 wrap_coord = device(wrap_coordinate)
-pair_contact = device(make_pair_contact(law, mass_and_damping, min_image))
-floor_contact = device(make_floor_contact(law, mass_and_damping))
+pair_contact = device(make_pair_contact(law, min_image))
+floor_contact = device(make_floor_contact(law))
 kick_i = device(kick_one)
 drift_i = device(drift_one)
 
@@ -299,7 +302,8 @@ def k_moved_too_far(x, x_ref, limit_sq, flag):
 # ------------------------------------------------------------------- forces
 
 @cuda.jit
-def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, tables, lx, lz,
+def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, model, params,
+             lx, lz,
              floor_species, has_floor, no_attraction, dt, update, gx, gy, gz, f, tau,
              floor_hist, floor_force, ncontact, worst, partner):
     """Total force and torque on particle i: contacts (full row), floor, gravity; per
@@ -308,15 +312,6 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, t
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
-    # the law's tables packed into one (7, S + 1, S + 1) argument (Numba's launch cost
-    # grows with the number of arguments), in the order CudaSimulation._upload stacks them
-    kn_t = tables[0]
-    kt_t = tables[1]
-    zeta_t = tables[2]
-    xt_t = tables[3]
-    mu_t = tables[4]
-    meff_t = tables[5]
-    etan_t = tables[6]
     xi = x[i, 0]
     yi = x[i, 1]
     zi = x[i, 2]
@@ -334,18 +329,19 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, t
     wj = -1
     for k in range(row_ptr[i], row_ptr[i + 1]):
         j = nbr[k]
-        touch, fx, fy, fz, tx, ty, tz, rj, ov = pair_contact(
+        touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = pair_contact(
             i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-            lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt, update)
+            lx, lz, model, params, no_attraction, dt, update)
         if not touch:
             continue
         nc += 1
         fx_ += fx
         fy_ += fy
         fz_ += fz
-        tx_ -= ri * tx
-        ty_ -= ri * ty
-        tz_ -= ri * tz
+        ai = ri - cut  # the lever arm (kernels.contact.make_contact_law)
+        tx_ -= ai * tx
+        ty_ -= ai * ty
+        tz_ -= ai * tz
         ov = ov / min(ri, rj)
         if ov > wv:
             wv = ov
@@ -355,13 +351,14 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, t
     ffy = 0.0
     ffz = 0.0
     if has_floor and inv_mass[i] != 0.0:
-        touch, ffx, ffy, ffz, tx, ty, tz, ov = floor_contact(
-            i, x, v, omega, radius, mass, species, floor_species, kn_t, kt_t, zeta_t, xt_t,
-            mu_t, meff_t, etan_t, no_attraction, floor_hist, i, dt, update)
+        touch, ffx, ffy, ffz, tx, ty, tz, ov, cut = floor_contact(
+            i, x, v, omega, radius, mass, species, floor_species, model, params,
+            no_attraction, floor_hist, i, dt, update)
         if touch:
-            tx_ -= ri * tx
-            ty_ -= ri * ty
-            tz_ -= ri * tz
+            ai = ri - cut
+            tx_ -= ai * tx
+            ty_ -= ai * ty
+            tz_ -= ai * tz
             if ov > wv:
                 wv = ov
                 wj = -2

@@ -103,9 +103,6 @@ class CudaSimulation(Simulation):
         real = self.real
         from graindrag.gpu import kernels as G
 
-        kn, kt, zeta, xt, mu = self.table.arrays()
-        # one argument for the law's tables, unpacked in this order by k_forces
-        tables = np.ascontiguousarray(np.stack([kn, kt, zeta, xt, mu, self.meff_t, self.etan_t]))
         n_small = int(n - np.count_nonzero(self.large))
 
         def put(a, dtype=None):
@@ -118,7 +115,7 @@ class CudaSimulation(Simulation):
             inv_mass=put(self.inv_mass), inv_inertia=put(self.inv_inertia),
             large=put(self.large, np.int8),
             large_ids=put(np.flatnonzero(self.large).astype(np.int64)),
-            tables=put(tables),
+            params=put(self.params),
             floor_hist=put(np.zeros((n, 3), real)),
             floor_force=put(np.zeros((n, 3), real)), ncontact=put(np.zeros(n, np.int32)),
             worst=put(np.zeros(n)), partner=put(np.full(n, -1, np.int64)),
@@ -270,8 +267,8 @@ class CudaSimulation(Simulation):
         g = self.gravity
         G.k_forces[G.blocks(self.n), G.THREADS](
             d["x"], d["v"], d["omega"], d["radius"], d["mass"], d["species"], d["inv_mass"],
-            d["row_ptr"], d["nbr"], d["hist"], d["tables"], self.box.length_x_m,
-            self.box.length_z_m, self.table.floor_species, bool(self.box.floor),
+            d["row_ptr"], d["nbr"], d["hist"], self.model.kernel_id, d["params"],
+            self.box.length_x_m, self.box.length_z_m, self.floor_species, bool(self.box.floor),
             self.no_attraction, self.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
             d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"])
         self._host_stale = True

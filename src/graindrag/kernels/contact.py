@@ -171,26 +171,93 @@ def wrap_coordinate(c, length):
     return c, n
 
 
-def pair_mass_and_damping(si, sj, mi, mj, kn, zeta_t, meff_t, etan_t):
-    """(m_eff, eta_n) of a contact between species si and sj (sj = the floor's with
-    ``mj`` = inf): from the uniform-pair tables where ``meff_t[si, sj] > 0``, else
-    m_eff = m_i m_j / (m_i + m_j) (m_i against the floor) and eta_n = 2 zeta sqrt(kn m_eff).
-    Like the law, a plain function of scalars and arrays for both targets."""
-    meff = meff_t[si, sj]
+# The packed parameter array of a contact model: ``params[si, sj, :]`` for species si, sj
+# (the last species the floor).  Slots every model shares (the kernels and the
+# measurements read them without knowing the model); a model's own slots follow.
+P_MU = 0      # Coulomb friction coefficient
+P_XT = 1      # tangential / normal damping ratio, eta_t = xt eta_n
+P_MEFF = 2    # m_eff of the species pair where all its particle pairs share one, else 0
+P_ETAN = 3    # eta_n (N s/m) where P_MEFF is set and the model's eta_n is constant, else 0
+# linear_history's own slots
+P_KN = 4      # normal stiffness, N/m
+P_KT = 5      # tangential stiffness, N/m
+P_ZETA = 6    # normal damping ratio from the restitution
+LINEAR_HISTORY_PARAMS = 7
+
+# the models the kernels dispatch on (``graindrag.contact_models`` binds them)
+LINEAR_HISTORY = 0
+HERTZ_MINDLIN = 1
+
+
+def pair_mass(p, si, sj, mi, mj):
+    """m_eff of a contact (kg): ``p[si, sj, P_MEFF]`` where the species pair has one,
+    else m_i m_j / (m_i + m_j) (m_i against the floor, ``mj`` = inf)."""
+    meff = p[si, sj, P_MEFF]
     if meff > 0.0:
-        return meff, etan_t[si, sj]
-    meff = mi if mj == math.inf else mi * mj / (mi + mj)
-    return meff, 2.0 * zeta_t[si, sj] * math.sqrt(kn * meff)
+        return meff
+    return mi if mj == math.inf else mi * mj / (mi + mj)
 
 
-def make_pair_contact(law, meff_eta, image):
+def make_linear_history_contact(hooke):
+    """The linear model's law in the form every model's law has (``make_contact_law``),
+    given :func:`hooke_history_law` compiled for the target: m_eff and
+    eta_n = 2 zeta sqrt(kn m_eff) (or the species pair's tabled values, the same numbers)
+    from the packed parameters, then the law.  ``reff`` is not used (a constant stiffness
+    needs no contact radius); the torque's lever arm is the radius (``cut`` = 0)."""
+
+    def linear_history_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry,
+                               wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update):
+        kn = p[si, sj, P_KN]
+        meff = p[si, sj, P_MEFF]
+        if meff > 0.0:
+            eta_n = p[si, sj, P_ETAN]
+        else:
+            meff = mi if mj == math.inf else mi * mj / (mi + mj)
+            eta_n = 2.0 * p[si, sj, P_ZETA] * math.sqrt(kn * meff)
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = hooke(
+            delx, dely, delz, rsq, radsum, vrx, vry, vrz, wrx, wry, wrz, meff, kn,
+            p[si, sj, P_KT], eta_n, p[si, sj, P_XT], p[si, sj, P_MU], no_attraction,
+            h0, h1, h2, dt, update)
+        return fx, fy, fz, tx, ty, tz, h0, h1, h2, r, 0.0
+
+    return linear_history_contact
+
+
+def make_contact_law(linear, hertz):
+    """The law of the model numbered ``model`` (``LINEAR_HISTORY``, ``HERTZ_MINDLIN``), as
+    one function for both targets, given each model's law compiled for the target:
+
+    ``law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz, mi, mj,
+    p, si, sj, no_attraction, h0, h1, h2, dt, update) -> (fx, fy, fz, torx, tory, torz,
+    h0, h1, h2, r, cut)``
+
+    with the separation ``del`` = x_i - x_j (m), r_i + r_j and R_eff = r_i r_j / (r_i + r_j)
+    (r_i for the floor), the relative velocity v_i - v_j, r_i w_i + r_j w_j, the masses
+    (``mj`` = inf for the floor) and the packed parameters; returned as
+    :func:`hooke_history_law` returns them and ``cut``: the torque on a body is
+    -(r_body - cut) n x F_t (0 for the classic law, delta / 2 for a law that puts the force
+    at the middle of the overlap, as LAMMPS ``pair granular``).  One branch a contact, taken
+    the same way by every contact of a run."""
+
+    def law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz, mi, mj,
+            p, si, sj, no_attraction, h0, h1, h2, dt, update):
+        if model == HERTZ_MINDLIN:
+            return hertz(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
+                         mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update)
+        return linear(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
+                      mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update)
+
+    return law
+
+
+def make_pair_contact(law, image):
     """The whole of one listed pair, as one function for both targets: given the
-    target's compiled ``law`` (``hooke_history_law``), ``meff_eta``
-    (``pair_mass_and_damping``) and ``image`` (``minimum_image``), returns
+    target's compiled ``law`` (from :func:`make_contact_law`) and ``image``
+    (``minimum_image``), returns
 
     ``pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
-    hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
-    update) -> (touching, fx, fy, fz, torx, tory, torz, rj, overlap)``
+    hist, lx, lz, model, params, no_attraction, dt, update) -> (touching, fx, fy, fz, torx,
+    tory, torz, rj, overlap, cut)``
 
     for the pair (i, j) whose tangential history is ``hist[k]``: the force on i and
     ``n x F_t`` as the law returns them, r_j and the overlap r_i + r_j - r (m).  A
@@ -199,8 +266,7 @@ def make_pair_contact(law, meff_eta, image):
     (``gpu.kernels``) with ``cuda.jit(device=True)``."""
 
     def pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
-                     hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
-                     no_attraction, dt, update):
+                     hist, lx, lz, model, params, no_attraction, dt, update):
         delx = image(xi - x[j, 0], lx)
         dely = yi - x[j, 1]
         delz = image(zi - x[j, 2], lz)
@@ -212,39 +278,37 @@ def make_pair_contact(law, meff_eta, image):
                 hist[k, 0] = 0.0
                 hist[k, 1] = 0.0
                 hist[k, 2] = 0.0
-            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0
-        sj = species[j]
-        kn = kn_t[si, sj]
-        meff, eta_n = meff_eta(si, sj, mi, mass[j], kn, zeta_t, meff_t, etan_t)
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = law(
-            delx, dely, delz, rsq, radsum,
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0, 0.0
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r, cut = law(
+            model, delx, dely, delz, rsq, radsum, ri * rj / radsum,
             v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
             ri * omega[i, 0] + rj * omega[j, 0],
             ri * omega[i, 1] + rj * omega[j, 1],
             ri * omega[i, 2] + rj * omega[j, 2],
-            meff, kn, kt_t[si, sj], eta_n, xt_t[si, sj], mu_t[si, sj], no_attraction,
+            mi, mass[j], params, si, species[j], no_attraction,
             hist[k, 0], hist[k, 1], hist[k, 2], dt, update)
         hist[k, 0] = h0
         hist[k, 1] = h1
         hist[k, 2] = h2
-        return True, fx, fy, fz, tx, ty, tz, rj, radsum - r
+        return True, fx, fy, fz, tx, ty, tz, rj, radsum - r, cut
 
     return pair_contact
 
 
-def make_floor_contact(law, meff_eta):
+def make_floor_contact(law):
     """The contact of particle i with the floor y = 0, as one function for both targets
     (see :func:`make_pair_contact`):
 
-    ``floor_contact(i, x, v, omega, radius, mass, species, fs, kn_t, kt_t, zeta_t, xt_t,
-    mu_t, meff_t, etan_t, no_attraction, hist, s, dt, update) -> (touching, fx, fy, fz,
-    torx, tory, torz, overlap)``
+    ``floor_contact(i, x, v, omega, radius, mass, species, fs, model, params,
+    no_attraction, hist, s, dt, update) -> (touching, fx, fy, fz, torx, tory, torz,
+    overlap, cut)``
 
-    with the history in ``hist[s]`` (cleared when apart), the floor's species ``fs`` and
-    m_eff = m_i; the overlap as a fraction of r_i."""
+    with the history in ``hist[s]`` (cleared when apart), the floor's species ``fs``,
+    m_eff = m_i and R_eff = r_i; the overlap as a fraction of r_i.  The lever arm of the
+    floor's torque is r_i whatever the law (``cut`` = 0, as LAMMPS ``fix wall/gran``)."""
 
-    def floor_contact(i, x, v, omega, radius, mass, species, fs, kn_t, kt_t, zeta_t, xt_t,
-                      mu_t, meff_t, etan_t, no_attraction, hist, s, dt, update):
+    def floor_contact(i, x, v, omega, radius, mass, species, fs, model, params,
+                      no_attraction, hist, s, dt, update):
         ri = radius[i]
         y = x[i, 1]
         if y >= ri:
@@ -252,19 +316,16 @@ def make_floor_contact(law, meff_eta):
                 hist[s, 0] = 0.0
                 hist[s, 1] = 0.0
                 hist[s, 2] = 0.0
-            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        si = species[i]
-        kn = kn_t[si, fs]
-        meff, eta_n = meff_eta(si, fs, mass[i], math.inf, kn, zeta_t, meff_t, etan_t)
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = law(
-            0.0, y, 0.0, y * y, ri, v[i, 0], v[i, 1], v[i, 2],
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r, _ = law(
+            model, 0.0, y, 0.0, y * y, ri, ri, v[i, 0], v[i, 1], v[i, 2],
             ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
-            meff, kn, kt_t[si, fs], eta_n, xt_t[si, fs], mu_t[si, fs], no_attraction,
+            mass[i], math.inf, params, species[i], fs, no_attraction,
             hist[s, 0], hist[s, 1], hist[s, 2], dt, update)
         hist[s, 0] = h0
         hist[s, 1] = h1
         hist[s, 2] = h2
-        return True, fx, fy, fz, tx, ty, tz, (ri - y) / ri
+        return True, fx, fy, fz, tx, ty, tz, (ri - y) / ri, 0.0
 
     return floor_contact
 

@@ -20,13 +20,15 @@ kept, summed or zeroed.
 Gravity (none on driven bodies) is where each particle's force starts; the
 floor contacts of the few particles near the floor are added by ``floor_forces``.
 
-Contact parameters come from tables indexed by species, shape (S + 1, S + 1);
-the last index is the floor.  m_eff = m_i m_j / (m_i + m_j) with every body's own
-mass, driven ones included (as LAMMPS computes it for atoms moved by ``fix
-move``); against the floor m_eff = m_i.  ``meff_t[a, b] > 0`` marks species pairs
-whose particles all have one mass per species; their m_eff and eta_n are then read
-from ``meff_t`` and ``etan_t`` instead of being computed per contact (a square root
-and a division saved; the values are bit-identical).
+Contact parameters come from the contact model's packed array ``params[S + 1, S + 1,
+P]`` (the last species the floor; ``graindrag.contact_models``), and ``model`` says
+which law reads them (``kernels.contact.make_contact_law``).  m_eff = m_i m_j / (m_i +
+m_j) with every body's own mass, driven ones included (as LAMMPS computes it for atoms
+moved by ``fix move``); against the floor m_eff = m_i.  Where every particle pair of a
+species pair has one m_eff, ``params[a, b, P_MEFF]`` holds it (and the linear model's
+eta_n) so it is read, not computed per contact (a square root and a division saved;
+the values are bit-identical).  Torques use the lever arm the law returns (r, or
+r - delta/2 for a law that puts the force at the middle of the overlap).
 
 ``stats[c]`` receives per chunk (the last row: the large particles' rows): number
 of touching pairs, the largest overlap as a fraction of the smaller radius, and
@@ -40,23 +42,27 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import (contact_law, make_floor_contact, make_pair_contact,
-                                       min_image, pair_mass_and_damping)
+from graindrag.kernels.contact import (hooke_history_law, make_contact_law,
+                                       make_linear_history_contact,
+                                       make_floor_contact, make_pair_contact, min_image)
+from graindrag.kernels.hertz_mindlin import hertz_mindlin_contact
 
 
 # no nnan/ninf: the blow-up checks must still see NaN and inf
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-pair_meff_eta = njit(inline="always", cache=True, error_model="numpy")(pair_mass_and_damping)
+def _cpu(fn):
+    return njit(inline="always", error_model="numpy", fastmath=FAST)(fn)
 
 
-# one listed pair, the floor contact: the shared statements of kernels.contact, compiled
-# for the CPU (the CUDA force kernel compiles the same functions)
-_listed_pair = njit(inline="always", error_model="numpy", fastmath=FAST)(
-    make_pair_contact(contact_law, pair_meff_eta, min_image))
-_floor_contact = njit(inline="always", error_model="numpy", fastmath=FAST)(
-    make_floor_contact(contact_law, pair_meff_eta))
+# every model's law, the dispatch between them, one listed pair, the floor contact: the
+# shared statements of kernels.contact and the model modules compiled for the CPU (the
+# CUDA force kernel compiles the same functions)
+_law = _cpu(make_contact_law(_cpu(make_linear_history_contact(_cpu(hooke_history_law))),
+                             _cpu(hertz_mindlin_contact)))
+_listed_pair = _cpu(make_pair_contact(_law, min_image))
+_floor_contact = _cpu(make_floor_contact(_law))
 
 
 @njit(inline="always")
@@ -74,7 +80,7 @@ def _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz):
 
 @njit(inline="always", error_model="numpy", fastmath=FAST)
 def _rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
-                 row_ptr, nbr, hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+                 row_ptr, nbr, hist, lx, lz, model, params,
                  no_attraction, dt, update, f, tau):
     """The contacts of rows lo .. hi - 1: each row's force into f[i], the reaction on a
     partner in own_lo .. own_hi - 1 into f[j], on any other into the spill windows
@@ -99,34 +105,35 @@ def _rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mas
         tiz = 0.0
         for k in range(row_ptr[i], row_ptr[i + 1]):
             j = nbr[k]
-            touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
+            touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = _listed_pair(
                 i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
-                no_attraction, dt, update)
+                lx, lz, model, params, no_attraction, dt, update)
             if not touch:
                 continue
             ncontact += 1
             fix += fx
             fiy += fy
             fiz += fz
-            tix -= ri * tx
-            tiy -= ri * ty
-            tiz -= ri * tz
+            ai = ri - cut  # lever arms: the radius, or less (kernels.contact)
+            aj = rj - cut
+            tix -= ai * tx
+            tiy -= ai * ty
+            tiz -= ai * tz
             if own_lo <= j < own_hi:
                 f[j, 0] -= fx
                 f[j, 1] -= fy
                 f[j, 2] -= fz
-                tau[j, 0] -= rj * tx
-                tau[j, 1] -= rj * ty
-                tau[j, 2] -= rj * tz
+                tau[j, 0] -= aj * tx
+                tau[j, 1] -= aj * ty
+                tau[j, 2] -= aj * tz
             else:
                 q = j - own_lo + below if j < own_lo else below + j - own_hi
                 sf[q, 0] -= fx
                 sf[q, 1] -= fy
                 sf[q, 2] -= fz
-                st[q, 0] -= rj * tx
-                st[q, 1] -= rj * ty
-                st[q, 2] -= rj * tz
+                st[q, 0] -= aj * tx
+                st[q, 1] -= aj * ty
+                st[q, 2] -= aj * tz
             if ov > worst * min(ri, rj):  # no division unless a new worst
                 worst = ov / min(ri, rj)
                 wi = i
@@ -142,7 +149,7 @@ def _rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mas
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, chunk_rows,
-                lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
+                lx, lz, model, params, no_attraction, dt,
                 update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats):
     """f, tau = gravity + every listed contact (see the module docstring)."""
     nchunk = chunk_rows.shape[0] - 1
@@ -161,7 +168,7 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
         _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz)
         stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _rows_forces(
             lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr, nbr,
-            hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt,
+            hist, lx, lz, model, params, no_attraction, dt,
             update, f, tau)
     # serial: the spills in chunk order, then the large particles' rows (every partner
     # written in place)
@@ -180,7 +187,7 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
     _start_forces(n_small, n, f, tau, mass, inv_mass, gx, gy, gz)
     stats[nchunk, 0], stats[nchunk, 1], stats[nchunk, 2], stats[nchunk, 3] = _rows_forces(
         n_small, n, 0, n, 0, spill_f[0], spill_t[0], x, v, omega, radius, mass, species,
-        row_ptr, nbr, hist, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t,
+        row_ptr, nbr, hist, lx, lz, model, params,
         no_attraction, dt, update, f, tau)
 
 
@@ -205,7 +212,7 @@ def spill_lengths(chunk_rows, row_ptr, nbr):
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_species,
-                 kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, floor_hist,
+                 model, params, no_attraction, floor_hist,
                  dt, update, floor_force, floor_overlap):
     """Contacts with the floor y = 0 of the particles listed near it (meff = m_i).
 
@@ -216,21 +223,21 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_sp
     """
     for s in prange(floor_idx.shape[0]):
         i = floor_idx[s]
-        touch, fx, fy, fz, tx, ty, tz, ov = _floor_contact(
-            i, x, v, omega, radius, mass, species, floor_species, kn_t, kt_t, zeta_t, xt_t,
-            mu_t, meff_t, etan_t, no_attraction, floor_hist, s, dt, update)
+        touch, fx, fy, fz, tx, ty, tz, ov, cut = _floor_contact(
+            i, x, v, omega, radius, mass, species, floor_species, model, params, no_attraction,
+            floor_hist, s, dt, update)
         floor_force[s, 0] = fx
         floor_force[s, 1] = fy
         floor_force[s, 2] = fz
         floor_overlap[s] = ov
         if touch:
-            ri = radius[i]
+            ai = radius[i] - cut
             f[i, 0] += fx
             f[i, 1] += fy
             f[i, 2] += fz
-            tau[i, 0] -= ri * tx
-            tau[i, 1] -= ri * ty
-            tau[i, 2] -= ri * tz
+            tau[i, 0] -= ai * tx
+            tau[i, 1] -= ai * ty
+            tau[i, 2] -= ai * tz
 
 
 @njit(parallel=True, cache=True)
@@ -281,7 +288,7 @@ def count_faster_along(v, ex, ey, ez, speeds, skip):
 
 @njit(cache=True, error_model="numpy")
 def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_of_pair, lx, lz,
-                          kn_t, kt_t, zeta_t, xt_t, mu_t, meff_t, etan_t, no_attraction, dt):
+                          model, params, no_attraction, dt):
     """Force on i of each touching listed pair (i, j): the contact law re-evaluated.
 
     A measurement: the tangential history is read, never advanced (``update`` false),
@@ -295,10 +302,9 @@ def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_o
     for q in range(p):
         i = rows[q]
         j = cols[q]
-        touch, fx, fy, fz, tx, ty, tz, rj, ov = _listed_pair(
+        touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = _listed_pair(
             i, j, q, x[i, 0], x[i, 1], x[i, 2], radius[i], species[i], mass[i], x, v, omega,
-            radius, mass, species, hist_of_pair, lx, lz, kn_t, kt_t, zeta_t, xt_t, mu_t,
-            meff_t, etan_t, no_attraction, dt, False)
+            radius, mass, species, hist_of_pair, lx, lz, model, params, no_attraction, dt, False)
         force[q, 0] = fx
         force[q, 1] = fy
         force[q, 2] = fz

@@ -1,0 +1,212 @@
+"""Hertz-Mindlin with tangential history, bound to materials (Young's modulus, Poisson
+ratio, restitution, friction): the law is ``kernels.hertz_mindlin.hertz_mindlin_contact``,
+the one LAMMPS ``pair granular hertz/material E e nu damping coeff_restitution
+tangential mindlin NULL xt mu`` evaluates (tests/test_hertz_mindlin.py).
+
+Mixing between two materials (LAMMPS ``pair granular``'s rules when ``pair_coeff i j``
+is not given): E_eff = 1 / ((1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j),
+G_eff = 1 / (2 (2 - nu_i)(1 + nu_i)/E_i + 2 (2 - nu_j)(1 + nu_j)/E_j), the restitution,
+friction and tangential damping ratio as geometric means; the damping factor from the
+mixed restitution.  The floor is a material like the others (by default the grains').
+
+Time step: the stiffness of a Hertz contact grows with its overlap, so its oscillator
+modes are taken at the overlap of a head-on collision at ``reference_speed_m_per_s``
+(1 m/s by default, above every intruder speed of the thesis's studies):
+delta_max = (15 m_eff v^2 / (16 E_eff sqrt(R_eff)))^(2/5), where the tangent
+stiffness is 2 E_eff a and the tangential one 8 G_eff a.  The Rayleigh time
+t_R = pi r sqrt(rho / G) / (0.1631 nu + 0.8766) of the smallest grain is reported and a
+time step above 0.2 t_R warned of (the usual rule for Hertz-Mindlin beds).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from graindrag.errors import ConfigError
+from graindrag.kernels import contact as KC
+from graindrag.kernels import hertz_mindlin as KH
+
+
+def mix_modulus(e1, nu1, e2, nu2):
+    """E_eff, Pa (LAMMPS ``mix_stiffnessE``)."""
+    return 1.0 / ((1.0 - nu1 * nu1) / e1 + (1.0 - nu2 * nu2) / e2)
+
+
+def mix_shear(e1, nu1, e2, nu2):
+    """G_eff, Pa (LAMMPS ``mix_stiffnessG``)."""
+    return 1.0 / (2.0 * (2.0 - nu1) * (1.0 + nu1) / e1 + 2.0 * (2.0 - nu2) * (1.0 + nu2) / e2)
+
+
+DAMPINGS = ("coeff_restitution", "tsuji", "viscoelastic")
+
+
+class HertzMindlin:
+    """Hertz normal force, Mindlin tangential stiffness with history, Coulomb limit, and
+    the normal damping ``damping``:
+
+    * ``"coeff_restitution"`` (default): eta_n = alpha sqrt(m_eff k_n a) with the alpha
+      that makes every impact rebound with the materials' restitution, at any speed
+      (LAMMPS ``damping coeff_restitution``, LIGGGHTS ``model hertz``);
+    * ``"tsuji"``: Tsuji's polynomial alpha(e) as LAMMPS ``damping tsuji`` (22 Jul 2025):
+      speed independent too, but the rebound is faster than e (0.778 for e = 0.7);
+    * ``"viscoelastic"``: eta_n = eta_0 m_eff a, eta_0 = ``viscoelastic_eta0_per_m_s``
+      (LAMMPS ``damping viscoelastic``; the restitution then depends on the speed).
+    """
+
+    name = "hertz_mindlin"
+    kernel_id = KC.HERTZ_MINDLIN
+    n_params = KH.HERTZ_MINDLIN_PARAMS
+    required = ("youngs_modulus_Pa", "poisson_ratio")
+
+    def __init__(self, damping: str = "coeff_restitution", reference_speed_m_per_s: float = 1.0,
+                 viscoelastic_eta0_per_m_s: float | None = None):
+        if damping not in DAMPINGS:
+            raise ConfigError("hertz damping", damping, f"must be one of {list(DAMPINGS)}")
+        if damping == "viscoelastic" and not (viscoelastic_eta0_per_m_s or 0) > 0:
+            raise ConfigError("viscoelastic_eta0_per_m_s", viscoelastic_eta0_per_m_s,
+                              "must be > 0 with damping='viscoelastic'")
+        if not (math.isfinite(reference_speed_m_per_s) and reference_speed_m_per_s > 0):
+            raise ConfigError("reference_speed_m_per_s", reference_speed_m_per_s, "must be > 0")
+        self.damping = damping
+        self.reference_speed_m_per_s = float(reference_speed_m_per_s)
+        self.eta0 = float(viscoelastic_eta0_per_m_s or 0.0)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and vars(self) == vars(other)
+
+    def __hash__(self):
+        return hash((self.name, self.damping, self.reference_speed_m_per_s, self.eta0))
+
+    def check_materials(self, materials):
+        for k, m in enumerate(materials):
+            for name in self.required:
+                if getattr(m, name) is None:
+                    raise ConfigError(name, None, f"material {k} needs it for the {self.name} "
+                                      "contact model")
+
+    def pack(self, materials, floor, mass_of_species: dict, *, damping="per_pair",
+             clamped=False):
+        """params[S + 1, S + 1, P] (the floor last); ``damping`` must be ``per_pair``
+        (LAMMPS's one-gamma_n ``gran/*`` styles are linear)."""
+        if damping != "per_pair":
+            raise ConfigError("damping", damping, "the hertz_mindlin model damps per pair")
+        if clamped:
+            raise ConfigError("clamp_damping", "restitution",
+                              "not defined for the hertz_mindlin model")
+        mats = list(materials) + [floor if floor is not None else materials[0]]
+        self.check_materials(mats)
+        s = len(mats)
+        p = np.zeros((s, s, self.n_params))
+        for a, ma in enumerate(mats):
+            for b, mb in enumerate(mats):
+                e_ab = math.sqrt(ma.restitution * mb.restitution)
+                p[a, b, KH.P_E] = mix_modulus(ma.youngs_modulus_Pa, ma.poisson_ratio,
+                                              mb.youngs_modulus_Pa, mb.poisson_ratio)
+                p[a, b, KH.P_G] = mix_shear(ma.youngs_modulus_Pa, ma.poisson_ratio,
+                                            mb.youngs_modulus_Pa, mb.poisson_ratio)
+                p[a, b, KC.P_MU] = math.sqrt(ma.friction * mb.friction)
+                p[a, b, KC.P_XT] = math.sqrt(ma.tangential_damping_ratio
+                                             * mb.tangential_damping_ratio)
+                if self.damping == "coeff_restitution":
+                    p[a, b, KH.P_DAMP] = KH.restitution_alpha(e_ab)
+                elif self.damping == "tsuji":
+                    p[a, b, KH.P_DAMP] = KH.tsuji_alpha(e_ab)
+                else:
+                    p[a, b, KH.P_DAMP] = self.eta0
+                    p[a, b, KH.P_DAMPKIND] = 1.0
+        f = s - 1
+        for a, ma in mass_of_species.items():
+            for b, mb in mass_of_species.items():
+                p[a, b, KC.P_MEFF] = ma * mb / (ma + mb)
+            p[a, f, KC.P_MEFF] = ma
+        return p
+
+    # ------------------------------------------------------------ time step
+    def peak_overlap(self, p, meff, reff, speed):
+        """Largest overlap of an undamped head-on collision at ``speed``, m."""
+        return (15.0 * meff * speed**2 / (16.0 * p[KH.P_E] * math.sqrt(reff))) ** 0.4
+
+    def _zeta(self, p, meff, a):
+        knfac = 4.0 / 3.0 * p[KH.P_E] * a
+        eta = (p[KH.P_DAMP] * meff * a if self.damping == "viscoelastic"
+               else p[KH.P_DAMP] * math.sqrt(meff * knfac))
+        return eta, min(eta / (2.0 * math.sqrt(2.0 * p[KH.P_E] * a * meff)), 0.999)
+
+    def modes(self, label, p, inv_m_i, inv_m_j, r_i=None, r_j=None):
+        """Normal and tangential oscillators at the peak overlap of a collision at the
+        reference speed: (label, stiffness, zeta, mass, spring)."""
+        meff = 1.0 / (inv_m_i + inv_m_j)
+        reff = r_i if not r_j else r_i * r_j / (r_i + r_j)
+        a = math.sqrt(self.peak_overlap(p, meff, reff, self.reference_speed_m_per_s) * reff)
+        eta, zeta = self._zeta(p, meff, a)
+        modes = [(f"{label} (normal)", 2.0 * p[KH.P_E] * a, zeta, meff, "normal")]
+        if p[KC.P_MU] > 0:
+            m_t = 1.0 / (3.5 * inv_m_i + 3.5 * inv_m_j)
+            kt = 8.0 * p[KH.P_G] * a
+            zeta_t = min(p[KC.P_XT] * eta / (2.0 * math.sqrt(kt * m_t)), 0.999)
+            modes.append((f"{label} (tangential)", kt, zeta_t, m_t, "tangential"))
+        return modes
+
+    def check_rayleigh(self, materials, radius_m, dt_s):
+        """The Rayleigh time of the smallest grain of each material (s); warns when
+        dt_s > 0.2 of the shortest."""
+        t_r = min(math.pi * radius_m * math.sqrt(m.density_kg_per_m3 * 2 * (1 + m.poisson_ratio)
+                                                 / m.youngs_modulus_Pa)
+                  / (0.1631 * m.poisson_ratio + 0.8766) for m in materials)
+        if dt_s > 0.2 * t_r:
+            warnings.warn(f"dt_s = {dt_s:g} is {dt_s / t_r:.2f} of the Rayleigh time "
+                          f"{t_r:.3g} s (Hertz-Mindlin beds are usually run below 0.2)",
+                          stacklevel=4)
+        return t_r
+
+    def linearised(self, p, delta, reff, meff):
+        """(k_n, k_t, eta_n, eta_t) per contact at its overlap: the tangent stiffnesses
+        dF_n/d delta = 2 E_eff a and 8 G_eff a, and the law's damping."""
+        a = np.sqrt(np.maximum(delta, 0.0) * reff)
+        knfac = 4.0 / 3.0 * p[:, KH.P_E] * a
+        eta = np.where(p[:, KH.P_DAMPKIND] == 0.0, p[:, KH.P_DAMP] * np.sqrt(meff * knfac),
+                       p[:, KH.P_DAMP] * meff * a)
+        return 2.0 * p[:, KH.P_E] * a, 8.0 * p[:, KH.P_G] * a, eta, p[:, KC.P_XT] * eta
+
+    def collision_time(self, p, meff, reff, speed_m_per_s):
+        """Duration of an undamped head-on Hertz collision at this speed, s:
+        t_c = 2 (delta_max / v) int_0^1 (1 - x^(5/2))^(-1/2) dx
+        = (4/5) B(2/5, 1/2) (15/16)^(2/5) (m_eff^2 / (R_eff E_eff^2 v))^(1/5)
+        = 2.868 (m_eff^2 / (R_eff E_eff^2 v))^(1/5) (Johnson, Contact Mechanics, 11.4)."""
+        beta = math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
+        return (0.8 * beta * (15.0 / 16.0) ** 0.4
+                * (meff**2 / (reff * p[KH.P_E] ** 2 * speed_m_per_s)) ** 0.2)
+
+    # ----------------------------------------------------------------- LAMMPS
+    def _lammps_args(self, p, e_ab, limit):
+        """``hertz/material ... tangential mindlin ...`` with this pair's mixed values.
+
+        LAMMPS mixes E and nu itself (and, for a type pair not given explicitly, mixes E
+        twice in Mindlin's k_t); here each pair is written out with E = 2 E_eff and
+        nu = 0 (so that LAMMPS's E / (2 (1 - nu^2)) is E_eff) and the tangential stiffness
+        8 G_eff given, not NULL: the same numbers as the kernels, for any mixing."""
+        damp = f"damping {self.damping}"
+        e_arg = p[KH.P_DAMP] if self.damping == "viscoelastic" else e_ab
+        return (f"hertz/material {float(2.0 * p[KH.P_E])!r} {float(e_arg)!r} 0.0 {damp} "
+                f"tangential mindlin {float(8.0 * p[KH.P_G])!r} {float(p[KC.P_XT])!r} "
+                f"{float(p[KC.P_MU])!r}{limit}")
+
+    def lammps_contact(self, sim):
+        """(pair commands, the ``fix wall/gran granular`` model arguments): ``pair_style
+        granular`` with an explicit ``pair_coeff`` per type pair, and the floor's."""
+        mats = list(sim.materials) + [sim.floor_material]
+        limit = " limit_damping" if sim.no_attraction else ""
+        n = len(sim.materials)
+        pair = ["pair_style granular"]
+        for a in range(n):
+            for b in range(a, n):
+                e_ab = math.sqrt(mats[a].restitution * mats[b].restitution)
+                pair.append(f"pair_coeff {a + 1} {b + 1} "
+                            + self._lammps_args(sim.params[a, b], e_ab, limit))
+        e_w = math.sqrt(mats[0].restitution * mats[-1].restitution)
+        if np.any(sim.species[~sim.driven] != 0):
+            raise ValueError("the floor of the LAMMPS deck is written for species 0's grains")
+        return pair, self._lammps_args(sim.params[0, n], e_w, limit)

@@ -1,0 +1,131 @@
+"""The linear spring-dashpot with tangential history (thesis Eqns 3.1-3.5), bound to
+materials: the law is ``kernels.contact.hooke_history_law``; LAMMPS
+``pair_style gran/hooke/history`` computes the same (tests/test_lammps_side_by_side.py).
+
+Packed parameters (``kernels.contact``): ``P_MU``, ``P_XT``, ``P_MEFF``, ``P_ETAN`` (shared
+by every model), ``P_KN``, ``P_KT`` (N/m) and ``P_ZETA`` (the damping ratio of the pair's
+restitution).  Mixing: the geometric mean of the two materials' values
+(``materials.ContactTable``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from graindrag.errors import ConfigError
+from graindrag.kernels import contact as KC
+
+
+class LinearHistory:
+    """k_n, k_t constant; eta_n = 2 zeta sqrt(k_n m_eff) from the restitution (or LAMMPS
+    ``gran/*``'s one gamma_n with ``damping="lammps_gran"``)."""
+
+    name = "linear_history"
+    kernel_id = KC.LINEAR_HISTORY
+    n_params = KC.LINEAR_HISTORY_PARAMS
+    required = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m")
+
+    def __eq__(self, other):
+        return type(other) is type(self)
+
+    def __hash__(self):
+        return hash(self.name)
+
+    def check_materials(self, materials):
+        for k, m in enumerate(materials):
+            for name in self.required:
+                if getattr(m, name) is None:
+                    raise ConfigError(name, None, f"material {k} needs it for the {self.name} "
+                                      "contact model")
+
+    def table(self, materials, floor, clamped=False):
+        from graindrag.materials import ContactTable
+
+        self.check_materials(list(materials) + ([floor] if floor is not None else []))
+        return ContactTable(list(materials), floor, clamped=clamped)
+
+    def pack(self, materials, floor, mass_of_species: dict, *, damping="per_pair",
+             clamped=False):
+        """params[S + 1, S + 1, P] for species of these materials (the floor last).
+
+        ``mass_of_species``: {species: the one mass of its particles} for the species that
+        have one; their pairs get m_eff and eta_n tabled (computed with the kernels' own
+        operations, so identical to what a kernel computes per contact)."""
+        t = self.table(materials, floor, clamped)
+        s = t.kn.shape[0]
+        p = np.zeros((s, s, self.n_params))
+        p[..., KC.P_KN], p[..., KC.P_KT], p[..., KC.P_ZETA] = t.kn, t.kt, t.zeta
+        p[..., KC.P_XT], p[..., KC.P_MU] = t.xt, t.mu
+        f = t.floor_species
+        if damping == "lammps_gran":
+            if len(mass_of_species) != s - 1 or 0 not in mass_of_species:
+                raise ConfigError("damping", damping,
+                                  "needs one mass per species (LAMMPS has one global gamma_n)")
+            m0 = mass_of_species[0] * mass_of_species[0] / (2 * mass_of_species[0])
+            gamma_n = KC.damping_coefficient(t.zeta[0, 0], t.kn[0, 0], m0) / m0
+        for a, ma in mass_of_species.items():
+            for b, mb in mass_of_species.items():
+                meff = ma * mb / (ma + mb)
+                p[a, b, KC.P_MEFF] = meff
+                p[a, b, KC.P_ETAN] = (meff * gamma_n if damping == "lammps_gran" else
+                                      KC.damping_coefficient(t.zeta[a, b], t.kn[a, b], meff))
+            p[a, f, KC.P_MEFF] = ma
+            p[a, f, KC.P_ETAN] = KC.damping_coefficient(t.zeta[a, f], t.kn[a, f], ma)
+        return p
+
+    def modes(self, label, p, inv_m_i, inv_m_j, r_i=None, r_j=None):
+        """The normal and tangential oscillators of a contact with parameters
+        ``p = params[a, b]`` (``integrators.contact_modes``)."""
+        from graindrag.integrators import contact_modes
+
+        return contact_modes(label, p[KC.P_KN], p[KC.P_KT], p[KC.P_ZETA], p[KC.P_XT],
+                             inv_m_i, inv_m_j, p[KC.P_MU])
+
+    def linearised(self, p, delta, reff, meff):
+        """(k_n, k_t, eta_n, eta_t) per contact, arrays: the law's stiffnesses and
+        damping (constant here) for the linear stability analysis; ``p`` rows of params."""
+        kn = p[:, KC.P_KN]
+        eta = np.where(p[:, KC.P_MEFF] > 0, p[:, KC.P_ETAN],
+                       2.0 * p[:, KC.P_ZETA] * np.sqrt(kn * meff))
+        return kn, p[:, KC.P_KT], eta, p[:, KC.P_XT] * eta
+
+    def collision_time(self, p, meff, reff=None, speed_m_per_s=None):
+        """Duration of an isolated contact, s."""
+        return math.pi / (math.sqrt(p[KC.P_KN] / meff) * math.sqrt(1.0 - p[KC.P_ZETA] ** 2))
+
+    def lammps_contact(self, sim):
+        """(pair commands, the ``fix wall/gran granular`` model arguments) for ``sim``:
+        ``gran/hooke/history`` with gamma_n = eta_n / m_eff of the grain pair (one set of
+        coefficients, grains of one size) and the floor's ``hooke ... tangential
+        linear_history`` (classic ``wall/gran hooke/history`` keeps no tangential history
+        for a flat wall in the 22 Jul 2025 build)."""
+        t = sim.table
+        kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in t.arrays())
+        mats = t.materials
+        contact = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m", "restitution",
+                   "friction", "tangential_damping_ratio")
+        for m_ in mats[1:]:
+            for name in contact:
+                if getattr(m_, name) != getattr(mats[0], name):
+                    raise ValueError(f"gran/hooke/history has one set of contact coefficients: "
+                                     f"{name} = {getattr(m_, name)} differs from the grains' "
+                                     f"{getattr(mats[0], name)}")
+        free = ~sim.driven
+        m = float(sim.mass[free].min())
+        if not np.allclose(sim.mass[free], m, rtol=1e-12):
+            raise ValueError("gran/hooke/history has one gamma_n: the grains need one size")
+        if sim.driven.any() and sim.damping != "lammps_gran":
+            raise ValueError("with a driven body, build the Simulation with damping='lammps_gran'")
+        meff = 0.5 * m
+        gamma_n = 2 * zeta * math.sqrt(kn / meff)
+        f = t.floor_species
+        kn_w, kt_w, zeta_w, xt_w, mu_w = (float(a[0, f]) for a in t.arrays())
+        gamma_w = 2 * zeta_w * math.sqrt(kn_w / m)
+        lim = " limit_damping" if sim.no_attraction else ""
+        pair = [f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} "
+                f"{mu!r} 1{lim}", "pair_coeff * *"]
+        wall = (f"hooke {kn_w!r} {gamma_w!r} damping mass_velocity tangential linear_history "
+                f"{kt_w!r} {xt_w!r} {mu_w!r}{lim}")
+        return pair, wall

@@ -1,0 +1,164 @@
+"""The Hertz-Mindlin contact law with tangential history, as LAMMPS ``pair granular``
+``hertz/material E e nu damping coeff_restitution tangential mindlin NULL xt mu``
+evaluates it.
+
+A plain function of scalars and arrays, compiled for the CPU and for CUDA like the
+linear law (``kernels.contact``), with the same arguments and results
+(``make_contact_law``).
+
+Legend (SI units; ``i`` and ``j`` the two bodies, ``j`` may be the floor)
+
+=========== ===============================================================
+delta       overlap r_i + r_j - r, m
+reff        R_eff = r_i r_j / (r_i + r_j), m (r_i against the floor)
+a           contact radius sqrt(delta R_eff), m
+E_eff       1 / ((1 - nu_i^2) / E_i + (1 - nu_j^2) / E_j), Pa (``P_E``)
+G_eff       1 / (2 (2 - nu_i)(1 + nu_i) / E_i + 2 (2 - nu_j)(1 + nu_j) / E_j), Pa (``P_G``)
+k_n a       the normal stiffness of the moment, k_n = 4/3 E_eff (F_ne = k_n a delta)
+k_t a       tangential stiffness, k_t = 8 G_eff (Mindlin, no slip annulus)
+alpha       damping factor from the restitution e (``P_DAMP``): by default
+            sqrt(5) (-ln e) / sqrt(pi^2 + ln^2 e), which gives the rebound e
+            exactly (LAMMPS ``damping coeff_restitution``); or Tsuji's polynomial
+            1.2728 - 4.2783 e + 11.087 e^2 - 22.348 e^3 + 27.467 e^4
+            - 18.022 e^5 + 4.8218 e^6 (LAMMPS ``damping tsuji``)
+eta_n       alpha sqrt(m_eff k_n a); or eta_0 m_eff a
+            (``viscoelastic``, ``P_DAMPKIND`` = 1, eta_0 in 1/(m s))
+xt          eta_t = xt eta_n
+mu          Coulomb coefficient; |F_t| <= mu |F_n| with F_n the total normal force
+=========== ===============================================================
+
+Order of operations (LAMMPS ``GranularModel::calculate_forces`` with the sub-models
+``hertz/material``, ``coeff_restitution`` (or ``tsuji``), ``mindlin``):
+
+1. F_n = k_n a delta - eta_n v_n, clamped at 0 with ``no_attraction`` (``limit_damping``).
+2. history (when ``update``): if the stored displacement xi has a normal part
+   (|xi . n| k_t a > 1e-10 mu |F_n|), it is projected onto the tangent plane and
+   rescaled to its old length (the frame rotates with the contact); then
+   xi += v_tr dt.
+3. F_t = -(k_t a xi + eta_t v_tr); above mu |F_n| it is scaled down to mu |F_n| and xi
+   set to the spring that gives it, xi = -(F_t + eta_t v_tr) / (k_t a).
+4. The force acts at the middle of the overlap: the torque on a body is
+   -(r - delta / 2) n x F_t (``cut`` = delta / 2).
+
+Reference: LAMMPS documentation of ``pair_style granular`` (normal ``hertz/material``,
+damping ``coeff_restitution``: Brilliantov et al., Phys. Rev. E 53, 5382 (1996), as in
+LIGGGHTS's ``model hertz``; ``tsuji``: Tsuji et al., Powder Technol. 71, 239 (1992);
+tangential ``mindlin``:
+Mindlin, J. Appl. Mech. 16, 259 (1949)).
+"""
+
+from __future__ import annotations
+
+import math
+
+from graindrag.kernels.contact import P_MEFF, P_MU, P_XT
+
+# Hertz-Mindlin's own slots of the packed parameters
+P_E = 4         # E_eff, Pa
+P_G = 5         # G_eff, Pa
+P_DAMP = 6      # alpha (dimensionless), or eta_0 (1/(m s)) for viscoelastic
+P_DAMPKIND = 7  # 0: alpha sqrt(m_eff k_n a) (coeff_restitution, tsuji), 1: viscoelastic
+HERTZ_MINDLIN_PARAMS = 8
+
+EPSILON = 1e-10  # LAMMPS granular's threshold for rotating the history frame
+
+
+def restitution_alpha(restitution):
+    """The damping factor that gives a Hertz contact the restitution e exactly:
+    alpha = sqrt(5) (-ln e) / sqrt(pi^2 + ln^2 e), written as LAMMPS ``damping
+    coeff_restitution`` computes it (sqrt(3/2) 2 sqrt(5/6) = sqrt(5)); the same as
+    LIGGGHTS's 2 sqrt(5/6) beta sqrt(S_n m_eff) with S_n = 2 E_eff a."""
+    logcor = math.log(restitution)
+    damp = -1.22474487139158894067 * 1.82574185835055380345 * logcor
+    return damp / math.sqrt(math.pi * math.pi + logcor * logcor)
+
+
+def tsuji_alpha(restitution):
+    """Tsuji's damping factor alpha(e) as the polynomial LAMMPS ``damping tsuji`` has
+    (22 Jul 2025 build); with it a Hertz contact rebounds faster than e (0.778 for
+    e = 0.7, 0.616 for 0.5: tests/test_hertz_mindlin.py)."""
+    e = restitution
+    return (1.2728 - 4.2783 * e + 11.087 * e**2 - 22.348 * e**3 + 27.467 * e**4
+            - 18.022 * e**5 + 4.8218 * e**6)
+
+
+def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
+                          mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update):
+    """Force on body i, ``n x F_t``, the new history, r and ``cut`` = delta / 2 (see the
+    module docstring); the arguments as for every model's law
+    (``kernels.contact.make_contact_law``)."""
+    r = math.sqrt(rsq)
+    rinv = 1.0 / r
+    nx = delx * rinv
+    ny = dely * rinv
+    nz = delz * rinv
+    delta = radsum - r
+    a = math.sqrt(delta * reff)
+    meff = p[si, sj, P_MEFF]
+    if meff <= 0.0:
+        meff = mi if mj == math.inf else mi * mj / (mi + mj)
+
+    # normal: Hertz spring + damping
+    knfac = 4.0 / 3.0 * p[si, sj, P_E] * a
+    fne = knfac * delta
+    if p[si, sj, P_DAMPKIND] == 0.0:
+        eta_n = p[si, sj, P_DAMP] * math.sqrt(max(0.0, meff * knfac))
+    else:
+        eta_n = p[si, sj, P_DAMP] * meff * a
+    vnnr = vrx * nx + vry * ny + vrz * nz
+    fn = fne - eta_n * vnnr
+    if no_attraction and fn < 0.0:
+        fn = 0.0
+
+    # relative tangential velocity of the contact point: v_t - (r_i w_i + r_j w_j) x n
+    vtx = vrx - vnnr * nx
+    vty = vry - vnnr * ny
+    vtz = vrz - vnnr * nz
+    vtrx = vtx - (wry * nz - wrz * ny)
+    vtry = vty - (wrz * nx - wrx * nz)
+    vtrz = vtz - (wrx * ny - wry * nx)
+
+    kt = 8.0 * p[si, sj, P_G] * a
+    eta_t = p[si, sj, P_XT] * eta_n
+    fscrit = p[si, sj, P_MU] * abs(fn)
+    if update:
+        rsht = h0 * nx + h1 * ny + h2 * nz
+        if abs(rsht) * kt > EPSILON * fscrit:
+            shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            h0 -= rsht * nx
+            h1 -= rsht * ny
+            h2 -= rsht * nz
+            prjmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            scale = shrmag / prjmag if prjmag > 0.0 else 0.0
+            h0 *= scale
+            h1 *= scale
+            h2 *= scale
+        h0 += vtrx * dt
+        h1 += vtry * dt
+        h2 += vtrz * dt
+
+    fs1 = -kt * h0 - eta_t * vtrx
+    fs2 = -kt * h1 - eta_t * vtry
+    fs3 = -kt * h2 - eta_t * vtrz
+    magfs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+    if magfs > fscrit:
+        if h0 * h0 + h1 * h1 + h2 * h2 != 0.0:
+            s = fscrit / magfs
+            fs1 *= s
+            fs2 *= s
+            fs3 *= s
+            h0 = -(fs1 + eta_t * vtrx) / kt
+            h1 = -(fs2 + eta_t * vtry) / kt
+            h2 = -(fs3 + eta_t * vtrz) / kt
+        else:
+            fs1 = 0.0
+            fs2 = 0.0
+            fs3 = 0.0
+
+    fx = fn * nx + fs1
+    fy = fn * ny + fs2
+    fz = fn * nz + fs3
+    torx = ny * fs3 - nz * fs2
+    tory = nz * fs1 - nx * fs3
+    torz = nx * fs2 - ny * fs1
+    return fx, fy, fz, torx, tory, torz, h0, h1, h2, r, 0.5 * delta

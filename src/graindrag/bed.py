@@ -133,7 +133,7 @@ def _pour(sc: Scenario, progress=None, intruder=None) -> tuple[State, dict]:
     """The pour; ``intruder = (centre, radius, IntruderSpec)``: held there while the bed
     is poured around it (lattice sites it overlaps left out, as many grains fewer as it
     displaces at the random packing fraction; it is the last particle)."""
-    d = sc.grains.diameter_m
+    d = sc.grains.largest_diameter_m  # the lattice is spaced for the largest grain
     box = box_of(sc)
     spacing = sc.bed.lattice_spacing_factor * d
     per_layer = int(box.length_x_m // spacing) * int(box.length_z_m // spacing)
@@ -153,7 +153,9 @@ def _pour(sc: Scenario, progress=None, intruder=None) -> tuple[State, dict]:
     rng = np.random.default_rng(sc.bed.seed)
     vel = rng.normal(0.0, sc.bed.initial_speed_m_per_s / math.sqrt(3), pos.shape)
     mats = [sc.grains.material()]
-    state = State.spheres(pos, 0.5 * d, mats, velocity_m_per_s=vel)
+    # sizes from their own stream: a mono bed's velocities are those it always had
+    radius = 0.5 * sc.grains.diameters(pos.shape[0], np.random.default_rng([sc.bed.seed, 1]))
+    state = State.spheres(pos, radius, mats, velocity_m_per_s=vel)
     if intruder is not None:
         mats = [sc.grains.material(), spec.material()]
         mass = spec.density_kg_per_m3 * 4 / 3 * math.pi * R**3

@@ -41,6 +41,7 @@ import contextvars
 import hashlib
 import json
 import math
+import numpy as np
 import tomllib
 from pathlib import Path
 from typing import ClassVar, Literal
@@ -125,6 +126,72 @@ class GrainSpec(MaterialSpec):
         "coeff_restitution", description="hertz_mindlin's normal damping: coeff_restitution "
         "rebounds with the restitution at every speed (LAMMPS damping coeff_restitution); "
         "tsuji is LAMMPS's polynomial, which rebounds faster (0.778 for 0.7)")
+
+    size_distribution: Literal["mono", "uniform", "lognormal"] = Field(
+        "mono", description="grain diameters: mono (all diameter_m), uniform in "
+        "[diameter_min_m, diameter_max_m], or lognormal with median diameter_m and "
+        "diameter_log_sigma (the standard deviation of ln d) truncated to those bounds; "
+        "drawn from bed.seed, poured and cached as a mono bed is")
+    diameter_min_m: float | None = Field(None, gt=0, allow_inf_nan=False)
+    diameter_max_m: float | None = Field(None, gt=0, allow_inf_nan=False)
+    diameter_log_sigma: float | None = Field(None, gt=0, le=1, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        if self.size_distribution == "mono":
+            for name in ("diameter_min_m", "diameter_max_m", "diameter_log_sigma"):
+                if getattr(self, name) is not None:
+                    raise ConfigError(f"grains.{name}", getattr(self, name),
+                                      "only with size_distribution 'uniform' or 'lognormal'")
+            return self
+        lo, hi = self.diameter_min_m, self.diameter_max_m
+        for name, v in (("diameter_min_m", lo), ("diameter_max_m", hi)):
+            if v is None:
+                raise ConfigError(f"grains.{name}", None,
+                                  f"needed by size_distribution {self.size_distribution!r}")
+        if not lo <= self.diameter_m <= hi or lo == hi:
+            raise ConfigError("grains.diameter_m", self.diameter_m,
+                              f"must lie in [diameter_min_m, diameter_max_m] = [{lo:g}, {hi:g}] "
+                              "with min < max")
+        if hi > 2 * lo:
+            raise ConfigError("grains.diameter_max_m", hi, "more than twice diameter_min_m: "
+                              "the engine bins grains up to twice the smallest radius in "
+                              "its cells (larger ones are treated as intruders)")
+        if (self.size_distribution == "lognormal") != (self.diameter_log_sigma is not None):
+            raise ConfigError("grains.diameter_log_sigma", self.diameter_log_sigma,
+                              "needed by (and only by) size_distribution 'lognormal'")
+        return self
+
+    def diameters(self, n: int, rng) -> np.ndarray:
+        """n diameters of the distribution, m (all diameter_m when mono)."""
+        if self.size_distribution == "mono":
+            return np.full(n, self.diameter_m)
+        lo, hi = self.diameter_min_m, self.diameter_max_m
+        if self.size_distribution == "uniform":
+            return rng.uniform(lo, hi, n)
+        out = np.empty(0)
+        while out.size < n:  # truncation by rejection
+            d = self.diameter_m * np.exp(rng.normal(0.0, self.diameter_log_sigma, 2 * n + 16))
+            out = np.concatenate([out, d[(d >= lo) & (d <= hi)]])
+        return out[:n]
+
+    @property
+    def largest_diameter_m(self) -> float:
+        return self.diameter_m if self.size_distribution == "mono" else self.diameter_max_m
+
+    @property
+    def smallest_diameter_m(self) -> float:
+        return self.diameter_m if self.size_distribution == "mono" else self.diameter_min_m
+
+    def mean_cube_m3(self) -> float:
+        """<d^3> of the distribution, m^3 (uniform: exact; lognormal: 2e5 draws of a fixed
+        seed)."""
+        if self.size_distribution == "mono":
+            return self.diameter_m**3
+        if self.size_distribution == "uniform":
+            lo, hi = self.diameter_min_m, self.diameter_max_m
+            return (hi**4 - lo**4) / (4 * (hi - lo))
+        return float(np.mean(self.diameters(200_000, np.random.default_rng(12345)) ** 3))
 
     def contact(self):
         """The contact model object (``graindrag.contact_models``)."""
@@ -467,8 +534,9 @@ class Scenario(_Frozen):
         return 0.5 * self.intruder.diameter_m
 
     def n_grains_estimate(self) -> int:
-        b, d = self.bed, self.grains.diameter_m
-        return int(RANDOM_PACKING * b.length_x_m * b.length_z_m * b.height_m / (math.pi / 6 * d**3))
+        b = self.bed
+        return int(RANDOM_PACKING * b.length_x_m * b.length_z_m * b.height_m
+                   / (math.pi / 6 * self.grains.mean_cube_m3()))
 
     def check_time_step(self) -> dict:
         g, i = self.grains.material(), self.intruder.material()
@@ -479,8 +547,8 @@ class Scenario(_Frozen):
                     raise ConfigError(f"{sec}.{name}", None, "needed by grains.contact_model "
                                       f"= {model.name!r}")
         params = model.pack([g, i], None, {})
-        im = 1.0 / self.grain_mass_kg
-        r, big = 0.5 * self.grains.diameter_m, self.intruder_radius_m
+        r, big = 0.5 * self.grains.smallest_diameter_m, self.intruder_radius_m
+        im = 1.0 / (self.grains.density_kg_per_m3 * 4 / 3 * math.pi * r**3)  # the lightest
         kinds = []
         for label, b, inv_b, rb in (("grain-grain", 0, im, r), ("grain-floor", 2, 0.0, None),
                                     ("grain-intruder", 1, 0.0, big)):

@@ -345,6 +345,31 @@ def growing(steps=60, stages=6):
                 gpu.particle(n) else float(gpu.radius[n]), radius=R)
 
 
+def hertz(steps=60):
+    """Polydisperse Hertz-Mindlin grains (radii in [0.9, 1.1] r) pressed against each
+    other and the floor: both engines compile the same law (``contact_model="hertz_mindlin"``)."""
+    d = 1.2e-3
+    grain = gd.Material(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
+                        restitution=0.7, friction=0.3)
+    box = gd.Box(length_x_m=6 * d, length_z_m=6 * d)
+    rng = np.random.default_rng(7)
+    pos = gd.cubic_lattice(box, 0.5 * d, 1.0 * d, 3, y0_m=0.5 * d)  # touching, pressed
+    pos += rng.uniform(-0.02 * d, 0.02 * d, pos.shape)
+    st = gd.State.spheres(pos, rng.uniform(0.45 * d, 0.55 * d, len(pos)), [grain],
+                          velocity_m_per_s=rng.normal(0, 0.1, pos.shape),
+                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
+    sims = [gd.Simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin"),
+            CudaSimulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin")]
+    for s in sims:
+        s.run(steps)
+    cpu, gpu = sims
+    return dict(n=st.n, contacts=int(cpu.diagnostics()["contacts"]),
+                floor_contacts=int(cpu.diagnostics()["floor_contacts"]),
+                dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
+                dw_over_wmax=float(np.abs(gpu.omega_rad_per_s - cpu.omega_rad_per_s).max()
+                                   / np.abs(cpu.omega_rad_per_s).max()))
+
+
 def units():
     """The device scan against numpy's cumsum (sizes over one, two and three levels of
     chunks, over one block of threads and more, and none), the y-range reduction."""
@@ -387,6 +412,8 @@ if __name__ == "__main__":
         res = history(int(sys.argv[2]))
     elif mode == "growing":
         res = growing()
+    elif mode == "hertz":
+        res = hertz()
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
@@ -394,7 +421,7 @@ if __name__ == "__main__":
                    copied_motion=main(n, 30, scalar_bodies=0),
                    slow_grain=slow_grain(200), crossing=crossing(120),
                    crossing_single=crossing(120, "single"), history=history(),
-                   growing=growing())
+                   growing=growing(), hertz=hertz())
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

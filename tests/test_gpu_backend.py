@@ -32,7 +32,7 @@ REGRESSION_DF_OVER_FMAX = 1e-10    # forces / the largest force   [1.4e-12; pair
 REGRESSION_FLOOR_N = 1e-12         # floor force, N               [5.7e-15]
 
 
-def simulated(*args, timeout=900):
+def simulated(*args, timeout=1500):
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
     p = subprocess.run([sys.executable, str(HERE / "gpu_check.py"), *map(str, args)], env=env,
                        capture_output=True, text=True, timeout=timeout)
@@ -310,3 +310,12 @@ def test_cuda_engine_grows_an_intruder_in_place_as_the_cpu_engine_does(checks):
     assert c["contacts_cuda"] == c["contacts_cpu"] > 3
     assert c["dx_over_d"] < REGRESSION_DX_OVER_D
     assert c["df_over_fmax"] < REGRESSION_DF_OVER_FMAX
+
+
+def test_cuda_engine_runs_hertz_mindlin_as_the_cpu_engine_does(checks):
+    """Polydisperse Hertz-Mindlin grains in contact with each other and the floor: the law
+    compiled for CUDA gives the CPU engine's trajectories to round-off."""
+    c = checks["hertz"]
+    assert c["contacts"] > 50 and c["floor_contacts"] > 2
+    assert c["dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["dw_over_wmax"] < REGRESSION_DF_OVER_FMAX

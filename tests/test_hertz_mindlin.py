@@ -1,6 +1,6 @@
 """Hertz-Mindlin with history (``contact_model="hertz_mindlin"``) against Hertz's theory,
-the gross-sliding impact, and LAMMPS ``pair granular hertz/material ... damping tsuji
-tangential mindlin`` side by side."""
+the gross-sliding impact, and LAMMPS ``pair granular hertz/material ... damping
+coeff_restitution tangential mindlin`` side by side."""
 
 import math
 

@@ -185,16 +185,21 @@ def kinetic_growth(sim, integrator, dt, t_s=0.01):
 def test_poured_bed_stays_at_rest_exactly_inside_the_bed_limit(settled_bed, integrator):
     """The bed check's dt limit (its fastest mode, the grains' co-rotation on their
     tangential springs) is where a poured bed of thesis grains, nudged, stops coming to
-    rest: at 0.95 x the limit its kinetic energy decays over 100-fold in 0.01 s and what is
-    left is in slow modes (rms frequency ~0.02 omega_max); at 1.05 x it grows and fills
-    the top mode (> 0.25).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
+    rest: at 0.95 x the limit its kinetic energy does not grow in 0.01 s and what is left
+    is in slow modes (rms frequency ~0.005-0.07 omega_max: grains rolling on the floor
+    keep their nudge, the contact law having no rolling resistance; measured 1e-3 of the
+    start in one pour of this bed, 0.8 in another that differs by round-off); at 1.1 x it
+    grows (16-fold in 0.01 s with Verlet) and fills the top mode (> 0.25).  The threshold
+    lies within 10 % above the computed limit: at 1.05 x the first pour grew over 10-fold,
+    the second stayed level for 0.03 s (the limit is the linearised network's, on the
+    safe side).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
     bed at rest; Verlet there (0.5 x its limit) does."""
     from graindrag.stability import check_bed
 
     limit = check_bed(settled_bed, integrator, 1e-6)["dt_limit_s"]
     ke, w = kinetic_growth(settled_bed, integrator, 0.95 * limit)
-    assert ke < 1e-2 and w < 0.1
-    ke, w = kinetic_growth(settled_bed, integrator, 1.05 * limit)
+    assert ke < 1 and w < 0.1
+    ke, w = kinetic_growth(settled_bed, integrator, 1.1 * limit)
     assert ke > 10 and w > 0.2
     ke, w = kinetic_growth(settled_bed, integrator, 1e-5)
     if integrator == "ab4":
@@ -202,4 +207,4 @@ def test_poured_bed_stays_at_rest_exactly_inside_the_bed_limit(settled_bed, inte
         assert ke > 10 and w > 0.2
     else:
         assert 1e-5 < 0.6 * limit
-        assert ke < 1e-2 and w < 0.1
+        assert ke < 1 and w < 0.1

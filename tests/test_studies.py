@@ -8,7 +8,7 @@ import pytest
 import xarray as xr
 from conftest import cache_at
 
-from graindrag.scenario import Scenario
+from graindrag.scenario import MaterialSpec, Scenario
 from graindrag.studies import analysis as A
 from graindrag.studies import plan as P
 from graindrag.studies import report as Rp
@@ -142,7 +142,7 @@ def test_pour_material_gives_the_grains_their_own_density(sweeps):
     base = micro()  # its bed is in the cache of the sweeps already
     heavy = base.with_changes(grains={"density_kg_per_m3": 5000.0},
                               bed={"pour_material": base.grains.model_dump(
-                                  exclude={"diameter_m"})})
+                                  include=set(MaterialSpec.model_fields))})
     st0, _ = B.bed(base)
     st1, rep = B.bed(heavy)
     assert rep["cached"]  # the same pour

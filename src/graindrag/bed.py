@@ -27,13 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag._files import atomic_write, file_sha256
 from graindrag.errors import ConfigError, CorruptFile, NotSettled
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import Box, ContactHistory, State, cubic_lattice
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 
 
 def cache_dir() -> Path:
@@ -61,16 +62,16 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
     return cls(state, box_of(sc), mats, sc.numerics.dt_s,
                integrator=sc.numerics.integrator,
                skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-               damping=sc.numerics.damping, contact_model=sc.grains.contact(), **kw)
+               damping=sc.numerics.damping, contact_model=sc.contact_model(), **kw)
 
 
 def settled(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None
             ) -> tuple[bool, float, float]:
     """(criterion met, kinetic energy per grain / (m_p g d_p), largest grain speed m/s);
     the speed limit is ``bed.settle_speed_m_per_s`` unless given."""
-    free = ~sim._by_id(sim.driven)
+    free = ~sim.driven_by_id
     v = sim.velocity_m_per_s  # by id (from the device for the CUDA engine)
-    ke = 0.5 * np.sum(sim._by_id(sim.mass)[free, None] * v[free] ** 2) / max(free.sum(), 1)
+    ke = 0.5 * np.sum(sim.mass_kg[free, None] * v[free] ** 2) / max(free.sum(), 1)
     ke_ratio = ke / (sc.grain_mass_kg * G * sc.grains.diameter_m)
     vmax = float(np.sqrt((v[free] ** 2).sum(axis=1)).max()) if free.any() else 0.0
     limit = sc.bed.settle_speed_m_per_s if speed_limit_m_per_s is None else speed_limit_m_per_s
@@ -246,8 +247,8 @@ def packing_profile(x, radius, box: Box, slab_m: float, y_max_m: float):
 def report(sim: Simulation, sc: Scenario) -> dict:
     d = sc.grains.diameter_m
     x = sim.position_m
-    free = ~sim._by_id(sim.driven)
-    r = sim._by_id(sim.radius)
+    free = ~sim.driven_by_id
+    r = sim.radius_m
     surface = free_surface_m(x[free], r[free], sim.box, 2 * d)
     y, phi = packing_profile(x[free], r[free], sim.box, 0.5 * d, surface + d)
     bulk = phi[(y > 0.2 * surface) & (y < 0.8 * surface)]
@@ -257,7 +258,7 @@ def report(sim: Simulation, sc: Scenario) -> dict:
                 packing_profile_y_m=y.tolist(), packing_profile=phi.tolist(),
                 coordination_number=2.0 * diag["contacts"] / max(int(free.sum()), 1),
                 floor_load_over_weight=float(sim.floor_force_N[:, 1].sum()
-                                             / (sim._by_id(sim.mass)[free].sum() * G)))
+                                             / (sim.mass_kg[free].sum() * G)))
 
 
 def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dict]:
@@ -322,7 +323,8 @@ def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
     centre = np.array([0.25 * sc.bed.length_x_m, sc.bed.height_m - sc.intruder.depth_m,
                        0.5 * sc.bed.length_z_m])
     ident = json.dumps(dict(bed=sc.bed_digest(), intruder=sc.intruder.model_dump(
-        mode="json", exclude={"insertion", "grow_time_s", "grow_from_fraction"}),
+        mode="json", exclude={"insertion", "grow_time_s", "grow_from_fraction"},
+        exclude_none=True),  # fields added later as None leave the keys alone
         centre=centre.tolist()), sort_keys=True)
     key = "around-" + hashlib.sha256(ident.encode()).hexdigest()[:16]
     ps = sc.pour_scenario()

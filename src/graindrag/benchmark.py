@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+
 D = 1.2e-3
 R = 0.5 * D
 TILE_D = 32  # tile footprint, grain diameters
@@ -59,7 +61,8 @@ def tile_states(cache: Path):
     for _ in range(100):
         sim.run(1000)
         d = sim.diagnostics()
-        if d["kinetic_translational_J"] / sim.n < 1e-9 * st.mass_kg[0] * 9.81 * D:
+        if d["kinetic_translational_J"] / sim.n < 1e-9 * st.mass_kg[0] * STANDARD_GRAVITY_M_PER_S2 \
+                * D:
             break
     print(f"tile settled after {sim.step_count} steps", flush=True)
     save(rest, sim)

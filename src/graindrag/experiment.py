@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
 from graindrag._files import atomic_write
 from graindrag.errors import CorruptFile
@@ -41,7 +42,7 @@ from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import State
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 
 
 def immersed_state(sc: Scenario, grains: State, surface_m: float,

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
 from graindrag import lammps_bridge as LB
 from graindrag.experiment import immersed_state
@@ -44,7 +45,7 @@ from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 RECORD_FILE = "record.txt"
 FINAL_DUMP = "final.dump"
 
@@ -64,7 +65,8 @@ def as_lammps_runs_it(sc: Scenario) -> Scenario:
                            motion={"settle_speed_fraction": 0.0})
 
 
-LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs), "
+LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs; "
+               "hertz_mindlin: per pair, as pair granular), "
                "intruder.insertion = 'delete', motion.settle_speed_fraction = 0 (the deck "
                "settles for motion.settle_time_s)")
 
@@ -109,7 +111,7 @@ def _simulation(sc: Scenario, state) -> Simulation:
 
         raise ConfigError("numerics.integrator", sc.numerics.integrator,
                           "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
-    model = sc.grains.contact()
+    model = sc.contact_model()
     return Simulation(state, bedmod.box_of(sc), [sc.grains.material(), sc.intruder.material()],
                       sc.numerics.dt_s, integrator="verlet",
                       skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,

@@ -115,6 +115,13 @@ class ContactTable:
         if not materials:
             raise ValueError("materials: at least one material is needed")
         mats = list(materials) + [floor if floor is not None else materials[0]]
+        for k, m in enumerate(mats):
+            for name in ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m"):
+                if getattr(m, name) is None:
+                    from graindrag.errors import ConfigError
+
+                    raise ConfigError(name, None, f"material {k} has none (the linear "
+                                      "model's tables need both stiffnesses)")
         self.materials = tuple(materials)
         self.floor_material = mats[-1]
         self.floor_species = len(materials)

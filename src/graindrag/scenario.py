@@ -49,6 +49,7 @@ from typing import ClassVar, Literal
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError, ScenarioError
 from graindrag.integrators import check_time_step
 from graindrag.materials import Material
@@ -193,12 +194,21 @@ class GrainSpec(MaterialSpec):
             return (hi**4 - lo**4) / (4 * (hi - lo))
         return float(np.mean(self.diameters(200_000, np.random.default_rng(12345)) ** 3))
 
-    def contact(self):
-        """The contact model object (``graindrag.contact_models``)."""
+    @model_validator(mode="after")
+    def _contact_fields(self):
+        if self.contact_model == "linear_history" and self.hertz_damping != "coeff_restitution":
+            raise ConfigError("grains.hertz_damping", self.hertz_damping,
+                              "only with contact_model 'hertz_mindlin'")
+        return self
+
+    def contact(self, impact_speed_m_per_s: float = 1.0):
+        """The contact model object (``graindrag.contact_models``); Hertz-Mindlin's time
+        step is checked at this impact speed (``Scenario.impact_speed_m_per_s``)."""
         from graindrag.contact_models import HertzMindlin, LinearHistory
 
         if self.contact_model == "hertz_mindlin":
-            return HertzMindlin(damping=self.hertz_damping)
+            return HertzMindlin(damping=self.hertz_damping,
+                                reference_speed_m_per_s=impact_speed_m_per_s)
         return LinearHistory()
 
 
@@ -510,8 +520,10 @@ class Scenario(_Frozen):
         """The scenario whose grains and time step make the bed (itself when not overridden)."""
         if self.bed.pour_material is None and self.bed.pour_dt_s is None:
             return self
-        grains = self.grains if self.bed.pour_material is None else GrainSpec(
-            diameter_m=self.grains.diameter_m, **self.bed.pour_material.model_dump())
+        # the pour material replaces the grains' material fields only: sizes and the
+        # contact model are the grains' own
+        grains = self.grains if self.bed.pour_material is None else self.grains.model_copy(
+            update=self.bed.pour_material.model_dump())
         dt = self.bed.pour_dt_s or self.numerics.dt_s
         return self.with_changes(grains=grains.model_dump(),
                                  bed={"pour_material": None, "pour_dt_s": None},
@@ -540,7 +552,7 @@ class Scenario(_Frozen):
 
     def check_time_step(self) -> dict:
         g, i = self.grains.material(), self.intruder.material()
-        model = self.grains.contact()
+        model = self.contact_model()
         for sec, m in (("grains", g), ("intruder", i)):
             for name in model.required:
                 if getattr(m, name) is None:
@@ -556,12 +568,30 @@ class Scenario(_Frozen):
         return check_time_step(self.numerics.dt_s, self.numerics.integrator, kinds,
                                field="numerics.dt_s")
 
+    def impact_speed_m_per_s(self) -> float:
+        """The fastest impact the scenario's contacts see, for a stiffness that grows with
+        the overlap (Hertz): 1 m/s, or grains falling from the top of the pour lattice
+        (about 1.6 bed heights: sqrt(2 g 1.6 h)), or the intruder's fastest speed, the most."""
+        m = self.motion
+        top = max(m.velocity_m_per_s, m.initial_velocity_m_per_s,
+                  m.final_velocity_m_per_s or 0.0)
+        if m.kind == "accelerating" and m.final_velocity_m_per_s is None:
+            top = max(top, m.initial_velocity_m_per_s + max(m.acceleration_m_per_s2, 0.0)
+                      * m.duration_s())
+        if m.kind == "table":
+            top = max([top, *map(abs, m.velocities_m_per_s)])
+        return max(1.0, math.sqrt(2 * STANDARD_GRAVITY_M_PER_S2 * 1.6 * self.bed.height_m), top)
+
+    def contact_model(self):
+        """The contact model of ``grains.contact_model`` for this scenario."""
+        return self.grains.contact(self.impact_speed_m_per_s())
+
     def froude(self, v):
         """Fr = 2 v / sqrt(g R) for the intruder radius R."""
-        return 2 * v / math.sqrt(9.81 * self.intruder_radius_m)
+        return 2 * v / math.sqrt(STANDARD_GRAVITY_M_PER_S2 * self.intruder_radius_m)
 
     def velocity_for_froude(self, fr: float) -> float:
-        return fr * math.sqrt(9.81 * self.intruder_radius_m) / 2
+        return fr * math.sqrt(STANDARD_GRAVITY_M_PER_S2 * self.intruder_radius_m) / 2
 
     # ---------------------------------------------------------- identity
     def bed_digest(self) -> str:

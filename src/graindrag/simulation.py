@@ -25,6 +25,7 @@ import math
 import numba
 import numpy as np
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag._malloc import keep_freed_memory
 from graindrag.errors import CapacityError, ConfigError, SimulationBlowUp
 from graindrag.integrators import INTEGRATORS, check_time_step
@@ -94,7 +95,7 @@ class Simulation:
 
     def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
                  floor_material: Material | None = None,
-                 gravity_m_per_s2=(0.0, -9.81, 0.0), integrator: str = "verlet",
+                 gravity_m_per_s2=(0.0, -STANDARD_GRAVITY_M_PER_S2, 0.0), integrator: str = "verlet",
                  skin_m: float | None = None, no_attraction: bool = False,
                  clamp_damping: str = "lammps",
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
@@ -617,6 +618,23 @@ class Simulation:
         out = np.empty_like(arr)
         out[self.ids] = arr
         return out
+
+    # per-particle properties by id (copies), for measurements outside the engine
+    @property
+    def radius_m(self):
+        return self._by_id(self.radius)
+
+    @property
+    def mass_kg(self):
+        return self._by_id(self.mass)
+
+    @property
+    def species_by_id(self):
+        return self._by_id(self.species)
+
+    @property
+    def driven_by_id(self):
+        return self._by_id(self.driven)
 
     def particle(self, particle_id: int) -> dict:
         """One particle's unwrapped position, velocity, force and torque (copies), without

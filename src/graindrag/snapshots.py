@@ -14,8 +14,8 @@ import numpy as np
 
 
 def particle_fields(sim) -> dict:
-    return dict(id=np.arange(sim.n), species=sim._by_id(sim.species).astype(np.int64),
-                radius=sim._by_id(sim.radius), velocity=sim.velocity_m_per_s,
+    return dict(id=np.arange(sim.n), species=sim.species_by_id.astype(np.int64),
+                radius=sim.radius_m, velocity=sim.velocity_m_per_s,
                 force=sim.force_N, contacts=sim.contact_counts())
 
 

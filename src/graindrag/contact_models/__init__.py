@@ -12,8 +12,9 @@ LAMMPS.
 ``linear_history`` linear spring-dashpot with tangential history (thesis Eqns 3.1-3.5;
                    LAMMPS ``gran/hooke/history``), :class:`LinearHistory`
 ``hertz_mindlin``  Hertz normal force, Mindlin tangential stiffness with history,
-                   Tsuji damping (LAMMPS ``pair granular hertz/material ... damping
-                   tsuji tangential mindlin``), :class:`HertzMindlin`
+                   damping that gives the restitution (LAMMPS ``pair granular
+                   hertz/material ... damping coeff_restitution tangential mindlin``;
+                   ``tsuji`` and ``viscoelastic`` reachable), :class:`HertzMindlin`
 =================  ================================================================
 
 Adding a model: its law (a plain function of scalars and arrays in ``kernels/``, the

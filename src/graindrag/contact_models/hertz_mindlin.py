@@ -64,7 +64,7 @@ class HertzMindlin:
     def __init__(self, damping: str = "coeff_restitution", reference_speed_m_per_s: float = 1.0,
                  viscoelastic_eta0_per_m_s: float | None = None):
         if damping not in DAMPINGS:
-            raise ConfigError("hertz damping", damping, f"must be one of {list(DAMPINGS)}")
+            raise ConfigError("grains.hertz_damping", damping, f"must be one of {list(DAMPINGS)}")
         if damping == "viscoelastic" and not (viscoelastic_eta0_per_m_s or 0) > 0:
             raise ConfigError("viscoelastic_eta0_per_m_s", viscoelastic_eta0_per_m_s,
                               "must be > 0 with damping='viscoelastic'")

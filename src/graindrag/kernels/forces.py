@@ -59,6 +59,8 @@ def _cpu(fn):
 # every model's law, the dispatch between them, one listed pair, the floor contact: the
 # shared statements of kernels.contact and the model modules compiled for the CPU (the
 # CUDA force kernel compiles the same functions)
+# (under fastmath the linear law's round-off differs from before the tier by about an
+# ulp in frictional contacts: the same physics, not the same bits; see docs/verification.md)
 _law = _cpu(make_contact_law(_cpu(make_linear_history_contact(_cpu(hooke_history_law))),
                              _cpu(hertz_mindlin_contact)))
 _listed_pair = _cpu(make_pair_contact(_law, min_image))

@@ -24,9 +24,10 @@ import math
 import numpy as np
 from scipy.optimize import curve_fit
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.studies import analysis as A
 
-G = 9.81
+G = STANDARD_GRAVITY_M_PER_S2
 RELATIVE_FLOOR = 0.03  # the finite-size table's 3 %
 
 

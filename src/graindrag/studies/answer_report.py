@@ -19,6 +19,7 @@ from pathlib import Path
 import jinja2
 import numpy as np
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag._files import atomic_write
 from graindrag.studies import analysis as A
 from graindrag.studies import answer as N
@@ -252,7 +253,7 @@ def answer(study: Study) -> dict | None:
             sc = e0.scenario
             phi = _run_report(e0).get("bed", {}).get("packing_fraction_bulk", 0.6)
             depth = float(np.mean(e0.ds["depth_m"].values))
-            k = N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * 9.81, phi,
+            k = N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
                                 sc.grains.density_kg_per_m3, depth, sc.intruder_radius_m)
             table.append(dict(froude=fr, fstar=ens, K=float(k), packing_fraction=phi,
                               depth_m=depth, replicas=len(g)))
@@ -267,7 +268,7 @@ def answer(study: Study) -> dict | None:
                     steady_model=STEADY_MODEL)
         if model is not None and ramp_e:
             sc0 = ramp_e[0].scenario
-            m_p_g = sc0.grain_mass_kg * 9.81
+            m_p_g = sc0.grain_mass_kg * G
             phi = np.mean([r["packing_fraction"] for r in table]) if table else 0.6
             V = math.pi / 6 * sc0.intruder.diameter_m ** 3
             m_disp = phi * sc0.grains.density_kg_per_m3 * V
@@ -527,13 +528,13 @@ def fig_added_mass(v, out):
     accs = sorted({r["acceleration"] for r in v["_ramps"]})
     fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
     for r in v["_ramps"]:
-        resid = (r["drag_N"] - m_p_g * model(r["froude"])) / (m_disp * 9.81)
+        resid = (r["drag_N"] - m_p_g * model(r["froude"])) / (m_disp * G)
         c = _acc_color(r["acceleration"], accs)
-        ax.errorbar([np.mean(r["a"]) / 9.81], [np.mean(resid)],
+        ax.errorbar([np.mean(r["a"]) / G], [np.mean(resid)],
                     yerr=[np.std(resid) / math.sqrt(max(len(resid) / 20, 1))], fmt="o",
                     color=c, capsize=2, ms=4)
     am = v["added_mass"]
-    x = np.linspace(-max(abs(a) for a in accs), max(abs(a) for a in accs), 10) / 9.81
+    x = np.linspace(-max(abs(a) for a in accs), max(abs(a) for a in accs), 10) / G
     ax.plot(x, am["value"] * x, "k-", lw=1, label=f"m_a = {am['value']:.3g} phi rho_p V")
     for lim in am["ci95"]:
         if lim is not None and np.isfinite(lim):

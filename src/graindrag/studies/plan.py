@@ -31,7 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from graindrag.errors import ConfigError
-from graindrag.scenario import Scenario, preset
+from graindrag.scenario import MaterialSpec, Scenario, preset
 
 STUDIES = ("steady", "vertical", "unsteady", "parametric")
 #: the studies behind the answer (issue 13): see ``finite_size_runs``, ``insertion_runs``
@@ -139,7 +139,7 @@ def variant_scenario(sc: Scale, variant: str) -> Scenario:
     sections = {"grains": change}
     if not sc.repour_variants:
         sections["bed"] = {"pour_material": base.grains.model_dump(
-            exclude={"diameter_m"})}
+            include=set(MaterialSpec.model_fields))}
     if "stiffness_normal_N_per_m" in change:
         sections["numerics"] = {"dt_s": STIFF_DT_S}
         if not sc.repour_variants:

@@ -37,7 +37,7 @@ for real in (np.float64, np.float32):
     P = a(n, 3)            # positions: float64 in both precisions
     I32 = a(n, 3, dt=np.int32)
     f1 = a(n); i64 = a(n, dt=np.int64); i32 = a(n, dt=np.int32); i8 = a(n, dt=np.int8)
-    tables = a(7, 3, 3)
+    params = a(3, 3, 8)  # the contact model's packed parameters, (S + 1, S + 1, P)
     grid = (P, f1, i8, i64, i64, i64, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, 1.0, 1.0, 0.1, 0.5)
     cases = {
         "k_scan_chunks": (i64, 5, 4, i64, i64),
@@ -50,8 +50,8 @@ for real in (np.float64, np.float32):
         "k_count_rows": grid + (i64, i32),
         "k_fill_rows": grid + (i64, i32, X, i64, i32, X),
         "k_moved_too_far": (P, P, 0.1, i32),
-        "k_forces": (P, X, X, f1, f1, i32, f1, i64, i32, X, tables, 1.0, 1.0, 1, True, False,
-                     1e-5, True, 0.0, -9.81, 0.0, X, X, X, X, i32, f1, i64),
+        "k_forces": (P, X, X, f1, f1, i32, f1, i64, i32, X, 1, params, 1.0, 1.0, 1, True,
+                     False, 1e-5, True, 0.0, -9.81, 0.0, X, X, X, X, i32, f1, i64),
         "k_kick_drift": (P, X, X, X, X, f1, f1, 1e-5),
         "k_kick": (X, X, X, X, f1, f1, 1e-5),
         "k_set_body": (P, X, I32, 3, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 1.0, 1.0),

@@ -132,8 +132,11 @@ def test_resting_intruder_carries_what_the_floor_does_not(cache):
     k = state.n - 1
     weight = state.mass_kg[:-1].sum() * 9.81
     support = sim.floor_force_N[:, 1].sum() - sim.force_N[k, 1]  # the grains push down on it
-    assert -sim.force_N[k, 1] > 0.002 * weight  # the intruder does carry grains
-    assert support == pytest.approx(weight, rel=1e-3)
+    # the intruder carries grains: 5.5e-4 of the weight in this pour (over 2e-3 in the
+    # pour before the contact-model tier changed the round-off); the balance holds to
+    # 6e-7, so the intruder's share is resolved 50-fold
+    assert -sim.force_N[k, 1] > 1e-4 * weight
+    assert support == pytest.approx(weight, rel=1e-5)
 
 
 def test_results_are_written_atomically_with_provenance(cache, tmp_path):

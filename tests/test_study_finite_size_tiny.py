@@ -36,9 +36,11 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path):
                 lv = fs["table"][fr][dim]["levels"]
                 assert step["change"] == (lv[1]["mean"] - lv[0]["mean"]) / lv[0]["mean"]
                 assert step["passes"] == (abs(step["change"]) < step["tolerance"])
-        # 0.3 D of travel: some runs are not steady (flagged, left out); at Fr = 3 some are
-        assert any(fs["table"]["3.0"][d]["steps"][0]["change"] is not None
-                   for d in plan.DIMENSIONS)
+        # 0.3 D of travel: some runs are not steady (flagged, left out); some steps get a
+        # change (at Fr = 3 before the contact-model tier's round-off change, at Fr = 0.3
+        # or 3 since: which runs reach steady state in 0.3 D depends on the realisation)
+        assert any(fs["table"][fr][d]["steps"][0]["change"] is not None
+                   for fr in fs["table"] for d in plan.DIMENSIONS)
         assert set(fs["standard"]) == set(plan.DIMENSIONS)
         assert {z["froude"] for z in fs["zone"]} == {0.3, 3.0}
         assert all(z["reach_D"]["mean"] > 0.5 for z in fs["zone"])  # grains move beyond D/2

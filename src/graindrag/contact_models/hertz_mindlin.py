@@ -25,6 +25,7 @@ import warnings
 
 import numpy as np
 
+from graindrag.contact_models.base import ContactModelBase
 from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
 from graindrag.kernels import hertz_mindlin as KH
@@ -43,7 +44,7 @@ def mix_shear(e1, nu1, e2, nu2):
 DAMPINGS = ("coeff_restitution", "tsuji", "viscoelastic")
 
 
-class HertzMindlin:
+class HertzMindlin(ContactModelBase):
     """Hertz normal force, Mindlin tangential stiffness with history, Coulomb limit, and
     the normal damping ``damping``:
 
@@ -79,13 +80,6 @@ class HertzMindlin:
 
     def __hash__(self):
         return hash((self.name, self.damping, self.reference_speed_m_per_s, self.eta0))
-
-    def check_materials(self, materials):
-        for k, m in enumerate(materials):
-            for name in self.required:
-                if getattr(m, name) is None:
-                    raise ConfigError(name, None, f"material {k} needs it for the {self.name} "
-                                      "contact model")
 
     def pack(self, materials, floor, mass_of_species: dict, *, damping="per_pair",
              clamped=False):

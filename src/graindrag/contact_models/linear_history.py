@@ -14,11 +14,12 @@ import math
 
 import numpy as np
 
+from graindrag.contact_models.base import ContactModelBase
 from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
 
 
-class LinearHistory:
+class LinearHistory(ContactModelBase):
     """k_n, k_t constant; eta_n = 2 zeta sqrt(k_n m_eff) from the restitution (or LAMMPS
     ``gran/*``'s one gamma_n with ``damping="lammps_gran"``)."""
 
@@ -32,13 +33,6 @@ class LinearHistory:
 
     def __hash__(self):
         return hash(self.name)
-
-    def check_materials(self, materials):
-        for k, m in enumerate(materials):
-            for name in self.required:
-                if getattr(m, name) is None:
-                    raise ConfigError(name, None, f"material {k} needs it for the {self.name} "
-                                      "contact model")
 
     def table(self, materials, floor, clamped=False):
         from graindrag.materials import ContactTable

@@ -81,8 +81,8 @@ def resumed(sim, integrator, dt, seed=1, perturb=1e-6):
                      integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
     new.restore(saved)
     rng = np.random.default_rng(seed)
-    new.v[:] = rng.normal(0, perturb, new.v.shape)
-    new.omega[:] = rng.normal(0, perturb / R, new.omega.shape)
+    new.engine.v[:] = rng.normal(0, perturb, new.engine.v.shape)
+    new.engine.omega[:] = rng.normal(0, perturb / R, new.engine.omega.shape)
     return new
 
 
@@ -126,7 +126,7 @@ def sheared_grain_growth(integrator, h, steps=400):
     amp = []
     for _ in range(steps):
         sim.step()
-        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
+        amp.append(float(np.linalg.norm(sim.engine.neighbours.floor_hist[0])))
     amp = np.array(amp)
     p = int(math.ceil(2 * math.pi / h)) + 1
     env = np.array([amp[k:k + p].max() for k in range(0, len(amp) - p, p)])

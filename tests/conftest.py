@@ -73,5 +73,5 @@ def sheared_floor_grain(integrator, dt, steps=300, allow=True):
     amp = []
     for _ in range(steps):
         sim.step()
-        amp.append(float(np.linalg.norm(sim.floor_hist[0])))
+        amp.append(float(np.linalg.norm(sim.engine.neighbours.floor_hist[0])))
     return sim, np.array(amp)

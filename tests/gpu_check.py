@@ -21,7 +21,11 @@ import time
 import numpy as np
 
 import graindrag as gd
-from graindrag.gpu.simulation import CudaSimulation
+
+
+def cuda_simulation(*args, **kw):
+    """A Simulation holding the CUDA engine."""
+    return gd.Simulation(*args, device="cuda", **kw)
 
 
 def system(n_target, seed=0):
@@ -62,11 +66,12 @@ LISTS = ("nbr", "hist", "spare_nbr", "spare_hist")
 def memory(sim):
     from graindrag.gpu import kernels as G
 
-    per_grain = sum(sim.dev[k].nbytes for k in PER_GRAIN)
-    lists = sum(sim.dev[k].nbytes for k in LISTS)
-    return dict(per_grain=per_grain / sim.n, lists=lists, list_entries=sim.pairs_listed,
-                other=sim.device_bytes() - per_grain - lists, scan_chunk=G.SCAN_CHUNK,
-                itemsize=np.dtype(sim.real).itemsize, n=sim.n)
+    eng = sim.engine
+    per_grain = sum(eng.dev[k].nbytes for k in PER_GRAIN)
+    lists = sum(eng.dev[k].nbytes for k in LISTS)
+    return dict(per_grain=per_grain / sim.n, lists=lists, list_entries=eng.pairs_listed,
+                other=eng.device_bytes() - per_grain - lists, scan_chunk=G.SCAN_CHUNK,
+                itemsize=np.dtype(eng.real).itemsize, n=sim.n)
 
 
 def main(n_target, steps, precision="double", scalar_bodies=None):
@@ -76,10 +81,10 @@ def main(n_target, steps, precision="double", scalar_bodies=None):
     out = {}
     sims = {}
     for name, cls in (("cpu", gd.Simulation),
-                      ("cuda", lambda *a, **k: CudaSimulation(*a, precision=precision, **k))):
+                      ("cuda", lambda *a, **k: cuda_simulation(*a, precision=precision, **k))):
         sim = cls(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3)
         if name == "cuda" and scalar_bodies is not None:
-            sim.SCALAR_BODIES = scalar_bodies
+            sim.engine.SCALAR_BODIES = scalar_bodies
         k = st.n - 1
         x0 = st.position_m[k].copy()
         sim.prescribe([k], lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None],
@@ -102,7 +107,7 @@ def main(n_target, steps, precision="double", scalar_bodies=None):
         intruder_contacts=[a.contacts_of(st.n - 1), b.contacts_of(st.n - 1)],
         floor_load_diff=float(np.abs(a.floor_force_N - b.floor_force_N).max()),
         moved_over_d=float(np.abs(a.unwrapped_position_m - st.position_m)[:-1].max() / 1.2e-3),
-        device_bytes_per_particle=b.device_bytes() / st.n, memory=memory(b),
+        device_bytes_per_particle=b.engine.device_bytes() / st.n, memory=memory(b),
         # scales for the round-off estimates of tests/test_gpu_backend.py
         dt=a.dt, skin=a.skin, fscale=float(fscale), intruder_speed=0.3,
         v0_max=float(np.abs(st.velocity_m_per_s[:-1]).max()),
@@ -138,6 +143,32 @@ def main(n_target, steps, precision="double", scalar_bodies=None):
     b.restore(saved)
     b.run(20)
     out["restore_dx"] = float(np.abs(b.unwrapped_position_m - x1).max())
+    out["diagnostics_keys_equal"] = sorted(a.diagnostics()) == sorted(b.diagnostics())
+    out["checkpoint_keys"] = sorted(k for k in saved if not k.startswith("cuda_"))
+    out["checkpoint_keys_cpu"] = sorted(k for k in a.checkpoint() if not k.startswith(
+        ("sim_", "integrator_")))
+
+    def motion_of(sim):
+        x0 = st.position_m[st.n - 1].copy()
+        sim.prescribe([st.n - 1], lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None],
+                                                     np.array([[0.3, 0.0, 0.0]])))
+        return sim
+
+    # one format across devices: the CUDA checkpoint continued by the CPU engine, and the
+    # CPU engine's by the CUDA engine, follow the same trajectory to round-off
+    cpu = motion_of(gd.Simulation(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3))
+    cpu.restore(saved)
+    cpu.run(20)
+    out["cuda_to_cpu_dx_over_d"] = float(np.abs(cpu.unwrapped_position_m - x1).max() / 1.2e-3)
+    saved_a = a.checkpoint()
+    gpu = motion_of(cuda_simulation(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3,
+                                    precision=precision))
+    gpu.restore(saved_a)
+    gpu.run(10)
+    a.run(10)
+    out["cpu_to_cuda_dx_over_d"] = float(np.abs(gpu.unwrapped_position_m
+                                                - a.unwrapped_position_m).max() / 1.2e-3)
+    out["cpu_to_cuda_clock"] = [gpu.step_count, a.step_count]
     return out
 
 
@@ -150,7 +181,7 @@ def blowup():
     box = gd.Box(length_x_m=10 * d, length_z_m=10 * d)
     pos = np.array([[5 * d, 3 * d, 5 * d], [5 * d + 0.05 * d, 3 * d, 5 * d]])
     st = gd.State.spheres(pos, d / 2, [g])
-    sim = CudaSimulation(st, box, [g], 1e-5, check_every=1)
+    sim = cuda_simulation(st, box, [g], 1e-5, check_every=1)
     try:
         sim.run(5)
     except SimulationBlowUp as exc:
@@ -173,7 +204,7 @@ def blowup_between_checks(check_every=200):
                                                                        [-1.0, 0, 0]]))
     tc = gd.contact_time(g.stiffness_normal_N_per_m, 0.5 * st.mass_kg[0],
                          gd.damping_ratio(g.restitution))
-    sim = CudaSimulation(st, box, [g], tc / 40, gravity_m_per_s2=(0, 0, 0),
+    sim = cuda_simulation(st, box, [g], tc / 40, gravity_m_per_s2=(0, 0, 0),
                          check_every=check_every, max_overlap_fraction=0.05)
     contact_over_at = int((0.1 * d / 2.0) / (tc / 40)) + 45
     try:
@@ -202,7 +233,7 @@ def single(n_target, steps):
     for wall in (False, True):
         name = "floor" if wall else "pair"
         e64, t64 = collision(gd.Simulation, wall)
-        e32, t32 = collision(lambda *a, **k: CudaSimulation(*a, precision="single", **k), wall)
+        e32, t32 = collision(lambda *a, **k: cuda_simulation(*a, precision="single", **k), wall)
         out[f"{name}_restitution"] = [e64, e32]
         out[f"{name}_contact_time"] = [t64, t32]
     return out
@@ -220,7 +251,7 @@ def slow_grain(steps, dt=1e-5, speed=1e-4, at_x=0.19):
                           velocity_m_per_s=np.array([[speed, 0.0, 0.0]]))
     out = {"steps": steps, "dt": dt, "speed": speed, "x": at_x, "vt": speed * steps * dt}
     for precision in ("double", "single"):
-        sim = CudaSimulation(st, box, [g], dt, gravity_m_per_s2=(0.0, 0.0, 0.0),
+        sim = cuda_simulation(st, box, [g], dt, gravity_m_per_s2=(0.0, 0.0, 0.0),
                              precision=precision)
         sim.run(steps)
         out[f"moved_{precision}"] = float(sim.unwrapped_position_m[0, 0] - at_x)
@@ -247,7 +278,7 @@ def crossing(steps, precision="double", speed=1.0, dt=1e-5):
                   np.zeros(n + 1, np.int64), np.append(np.zeros(n, bool), True))
     out = {"steps": steps, "dt": dt, "speed": speed, "length_x_m": box.length_x_m}
     for name, cls in (("cpu", gd.Simulation),
-                      ("cuda", lambda *a, **k: CudaSimulation(*a, precision=precision, **k))):
+                      ("cuda", lambda *a, **k: cuda_simulation(*a, precision=precision, **k))):
         sim = cls(st, box, [g], dt, skin_m=0.1 * d, gravity_m_per_s2=(0.0, 0.0, 0.0))
         last = {}
 
@@ -287,7 +318,7 @@ def history(steps=100, precision="double"):
     # Coulomb limit (as LAMMPS's setup does): compare with the CPU engine built alike
     ref = gd.Simulation(st, box, [grain], 1e-5)
     h = ref.contact_history()
-    gpu = CudaSimulation(st, box, [grain], 1e-5, precision=precision)
+    gpu = cuda_simulation(st, box, [grain], 1e-5, precision=precision)
     back = gpu.contact_history()
 
     def springs(hh):
@@ -302,7 +333,7 @@ def history(steps=100, precision="double"):
         if back.floor_ids.size == h.floor_ids.size else float("inf")
     bare = st.copy()
     bare.history = None
-    gpu_bare = CudaSimulation(bare, box, [grain], 1e-5, precision=precision)
+    gpu_bare = cuda_simulation(bare, box, [grain], 1e-5, precision=precision)
     for s in (gpu, ref, gpu_bare):
         s.run(steps)
     scale = float(np.abs(h.pair_xi_m).max())
@@ -331,7 +362,7 @@ def growing(steps=60, stages=6):
                   np.append(np.full(n, d / 2), R), np.append(np.full(n, 2.26e-6), 1.0),
                   np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
     sims = [gd.Simulation(st, box, [grain, grain], 1e-5),
-            CudaSimulation(st, box, [grain, grain], 1e-5)]
+            cuda_simulation(st, box, [grain, grain], 1e-5)]
     for s in sims:
         for r in np.linspace(0.4 * R, R, stages):
             s.set_radius(n, r)
@@ -359,7 +390,7 @@ def hertz(steps=60):
                           velocity_m_per_s=rng.normal(0, 0.1, pos.shape),
                           omega_rad_per_s=rng.normal(0, 50, pos.shape))
     sims = [gd.Simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin"),
-            CudaSimulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin")]
+            cuda_simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin")]
     for s in sims:
         s.run(steps)
     cpu, gpu = sims

@@ -3,7 +3,7 @@ numba-cuda's real compiler: no GPU needed (NVVM comes from the nvidia-cuda-nvcc 
 not the simulator.  Both precisions; for each, one JSON line: per kernel, the PTX's length
 or the compiler's error, in the force kernel the count of f32/f64 arithmetic and loads, and
 in the drift the width of the position stores.  The arguments are typed as
-CudaSimulation._upload makes them: positions (x, and x_ref) float64 in both precisions,
+CudaEngine._upload makes them: positions (x, and x_ref) float64 in both precisions,
 velocities, spins, forces, torques and histories in the precision's type.
 
     python tests/gpu_ptx_check.py        (run by tests/test_gpu_backend.py)

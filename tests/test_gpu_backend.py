@@ -97,6 +97,20 @@ def test_cuda_engine_checkpoint_restores_bit_for_bit(comparison):
     assert comparison["restore_dx"] == 0.0
 
 
+def test_one_checkpoint_format_and_one_diagnostics_dict_across_devices(comparison):
+    """Issue 14: both engines write the same portable checkpoint (state by id, springs,
+    last forces) beside their own arrays, and either continues from the other's: the
+    trajectories after 20 (10) steps agree to the round-off bound of the engines'
+    comparison; the diagnostics have the same keys."""
+    c = comparison
+    assert c["diagnostics_keys_equal"]
+    assert c["checkpoint_keys"] == c["checkpoint_keys_cpu"]
+    assert "portable_position_m" in c["checkpoint_keys"]
+    assert c["cuda_to_cpu_dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["cpu_to_cuda_dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["cpu_to_cuda_clock"][0] == c["cpu_to_cuda_clock"][1]
+
+
 def test_cuda_engine_stops_a_blow_up_naming_the_particle(checks):
     out = checks["blowup"]
     assert out["blowup"] is not None and "overlap" in out["blowup"]
@@ -253,7 +267,7 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
 
 def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
     from graindrag import bed as B
-    from graindrag.gpu.simulation import cuda_available
+    from graindrag.gpu.engine import cuda_available
     from graindrag.scenario import preset
 
     if cuda_available():
@@ -274,7 +288,6 @@ def test_single_precision_is_a_cuda_option_and_named_when_wrong():
     import numpy as np
 
     import graindrag as gd
-    from graindrag.gpu.simulation import CudaSimulation
     from graindrag.scenario import preset
 
     with pytest.raises(Exception, match=r"numerics\.precision.*'single'"):  # pydantic wraps it
@@ -284,8 +297,11 @@ def test_single_precision_is_a_cuda_option_and_named_when_wrong():
     g = gd.thesis_grain()
     st = gd.State.spheres(np.array([[0.01, 0.01, 0.01]]), 6e-4, [g])
     with pytest.raises(ConfigError, match="precision.*'half'"):
-        CudaSimulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
-                       precision="half")
+        gd.Simulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
+                      device="cuda", precision="half")
+    with pytest.raises(ConfigError, match="precision.*'single'.*CPU engine"):
+        gd.Simulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
+                      precision="single")
 
 
 def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):

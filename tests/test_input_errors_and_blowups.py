@@ -93,7 +93,7 @@ def test_non_finite_velocity_stops_with_step_and_particle():
     m = gd.thesis_grain()
     sim = gd.Simulation(gd.State.spheres(pos, R, [m]), box, [m], 1e-5, check_every=5)
     sim.run(3)
-    sim.v[sim._index_of()[1], 0] = np.nan  # corrupt particle id 1
+    sim.engine.v[sim.engine.index_of()[1], 0] = np.nan  # corrupt particle id 1
     with pytest.raises(gd.SimulationBlowUp, match="particle id 1") as e:
         sim.run(10)
     assert e.value.step == 5
@@ -159,8 +159,8 @@ def resumed(sim, integrator, dt, seed=1, perturb_m_per_s=1e-6):
                      integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
     new.restore(saved)
     rng = np.random.default_rng(seed)
-    new.v += rng.normal(0, perturb_m_per_s, new.v.shape)
-    new.omega += rng.normal(0, perturb_m_per_s / R, new.omega.shape)
+    new.engine.v += rng.normal(0, perturb_m_per_s, new.engine.v.shape)
+    new.engine.omega += rng.normal(0, perturb_m_per_s / R, new.engine.omega.shape)
     return new
 
 

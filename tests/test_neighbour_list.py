@@ -5,14 +5,14 @@ import pytest
 from numba import njit
 
 import graindrag as gd
+from graindrag.cpu.neighbour_list import NeighbourList
 from graindrag.kernels import neighbors as KN
 from graindrag.kernels.contact import contact_law, eta_normal
 from conftest import D, R, poured_bed
 
 
 def listed_pairs(sim):
-    rows = np.repeat(np.arange(sim.n), np.diff(sim.row_ptr))
-    a, b = sim.ids[rows], sim.ids[sim.nbr.astype(np.int64)]
+    a, b = sim.listed_pairs()
     return {(min(p, q), max(p, q)) for p, q in zip(a.tolist(), b.tolist())}
 
 
@@ -44,14 +44,14 @@ def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
         st = random_state(rng, 300, box, False)
     sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
                         max_overlap_fraction=1.0, large_radius_factor=1.5)
-    _, cx, _, cz, ncx, _, ncz = sim._grid()
+    _, cx, _, cz, ncx, _, ncz = sim.engine.neighbours.grid(sim.engine.x)
     assert (ncx if with_intruder else ncz) == (2 if width_d == 3 else 6)
-    assert sim.large[sim._index_of()[0]] == with_intruder
+    assert sim.engine.large[sim.engine.index_of()[0]] == with_intruder
     x = sim.position_m
     ref = set(KN.brute_force_pairs(x, st.radius_m, box.length_x_m, box.length_z_m, sim.skin))
     assert len(ref) > 100
     assert listed_pairs(sim) == ref
-    assert sum(np.diff(sim.row_ptr)) == len(ref)  # each pair listed once
+    assert sum(np.diff(sim.engine.neighbours.row_ptr)) == len(ref)  # each pair listed once
 
 
 @pytest.mark.parametrize("guess", [0, 1, 64])
@@ -59,7 +59,7 @@ def test_neighbour_list_built_from_a_wrong_row_estimate_is_still_complete(monkey
     """The list is built in one scan into room sized by an estimate (the first build: a
     guessed number of partners a row); a room too small is scanned again with twice the
     slack, a room too large only costs memory: the pairs equal brute force either way."""
-    monkeypatch.setattr(gd.Simulation, "FIRST_ROW_GUESS", guess)
+    monkeypatch.setattr(NeighbourList, "FIRST_ROW_GUESS", guess)
     rng = np.random.default_rng(5)
     box = gd.Box(length_x_m=7 * D, length_z_m=7 * D)
     st = random_state(rng, 400, box, True)
@@ -67,7 +67,7 @@ def test_neighbour_list_built_from_a_wrong_row_estimate_is_still_complete(monkey
                         max_overlap_fraction=1.0)
     ref = set(KN.brute_force_pairs(sim.position_m, st.radius_m, box.length_x_m,
                                    box.length_z_m, sim.skin))
-    assert listed_pairs(sim) == ref and sum(np.diff(sim.row_ptr)) == len(ref)
+    assert listed_pairs(sim) == ref and sum(np.diff(sim.engine.neighbours.row_ptr)) == len(ref)
 
 
 @njit(cache=True)
@@ -210,28 +210,29 @@ def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room(
     st = gd.State.spheres(pos, R, [mat], velocity_m_per_s=rng.normal(0, 0.1, pos.shape))
     sim = gd.Simulation(st, box, [mat], 1e-5)
     sim.run(4000)  # a bed with lasting contacts
-    y0, cx, cy, cz, ncx, ncy, ncz = sim._grid()
-    cs, ca, _ = KN.bin_particles(sim.x, sim.large, y0, cx, cy, cz, ncx, ncy, ncz)
-    args = (sim.x, sim.radius, sim.large, np.flatnonzero(sim.large), cs, ca, y0, cx, cy, cz,
-            ncx, ncy, ncz, box.length_x_m, box.length_z_m, sim.skin, sim.rmax_small)
-    old = (np.arange(sim.n), sim.row_ptr, sim.nbr, sim.hist)
+    eng, nl = sim.engine, sim.engine.neighbours
+    y0, cx, cy, cz, ncx, ncy, ncz = nl.grid(eng.x)
+    cs, ca, _ = KN.bin_particles(eng.x, eng.large, y0, cx, cy, cz, ncx, ncy, ncz)
+    args = (eng.x, eng.radius, eng.large, np.flatnonzero(eng.large), cs, ca, y0, cx, cy, cz,
+            ncx, ncy, ncz, box.length_x_m, box.length_z_m, nl.skin, nl.rmax_small)
+    old = (np.arange(sim.n), nl.row_ptr, nl.nbr, nl.hist)
     row_ptr = KN.count_neighbors(*args)
     nbr = np.empty(row_ptr[-1], np.int32)
     hist = np.empty((row_ptr[-1], 3))
     touch = np.empty(sim.n, np.int32)
     KN.fill_neighbors(row_ptr, nbr, hist, touch, *args, *old)
     touch_one = np.empty(sim.n, np.int32)
-    one = sim._build_one_pass(args, old, touch_one)
+    one = nl.build_one_pass(eng, args, old, touch_one)
     assert one is not None
     assert np.array_equal(one[0], row_ptr) and np.array_equal(one[1], nbr)
     assert np.array_equal(one[2], hist) and np.count_nonzero(hist) > 100
     # touching pairs per row (the cost weights of the threads' split)
     rows = np.repeat(np.arange(sim.n), np.diff(row_ptr))
-    t = sim._touching(rows, nbr.astype(np.int64))
+    t = sim._touching(eng, rows, nbr.astype(np.int64))
     assert np.array_equal(touch, np.bincount(rows[t], minlength=sim.n))
     assert np.array_equal(touch_one, touch)
-    sim.row_ptr = np.zeros_like(sim.row_ptr)  # pretend the last list was empty: no room
-    assert sim._build_one_pass(args, old, touch_one) is None
+    nl.row_ptr = np.zeros_like(nl.row_ptr)  # pretend the last list was empty: no room
+    assert nl.build_one_pass(eng, args, old, touch_one) is None
 
 
 def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit():
@@ -250,28 +251,29 @@ def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit
                            omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
                            driven=np.append(np.zeros(s.n, bool), True))
     sim = gd.Simulation(st2, box, [mat], 1e-5, max_overlap_fraction=1.0)
+    eng, nl = sim.engine, sim.engine.neighbours
     n_small = sim.n - 1
-    rows = np.repeat(np.arange(sim.n), np.diff(sim.row_ptr))
-    touching = sim._touching(rows, sim.nbr.astype(np.int64))
-    wrapped = np.abs(sim.x[rows, 0] - sim.x[sim.nbr, 0]) > 0.5 * box.length_x_m
-    assert np.count_nonzero(touching & wrapped & (sim.nbr < rows)) > 10
+    rows = np.repeat(np.arange(sim.n), np.diff(nl.row_ptr))
+    touching = sim._touching(eng, rows, nl.nbr.astype(np.int64))
+    wrapped = np.abs(eng.x[rows, 0] - eng.x[nl.nbr, 0]) > 0.5 * box.length_x_m
+    assert np.count_nonzero(touching & wrapped & (nl.nbr < rows)) > 10
 
     def forces(split):
-        sim.chunk_rows = np.asarray(split, np.int64)
-        sim._size_spills()
-        sim.stats = np.zeros((len(split), 4))
-        sim._compute_forces(update=False)
-        return sim.f.copy(), sim.tau.copy(), sim.stats.copy()
+        nl.chunk_rows = np.asarray(split, np.int64)
+        nl.size_spills()
+        eng.stats = np.zeros((len(split), 4))
+        eng.compute_forces(update=False, step=0)
+        return eng.f.copy(), eng.tau.copy(), eng.stats.copy()
 
     f1, t1, s1 = forces([0, n_small])
     split = np.linspace(0, n_small, 17).astype(np.int64)
     f16, t16, s16 = forces(split)
     for c in range(16):  # every partner of a chunk's rows inside its windows
         lo, hi = split[c], split[c + 1]
-        j = sim.nbr[sim.row_ptr[lo]:sim.row_ptr[hi]]
-        below, above = sim.spill_len[c]
+        j = nl.nbr[nl.row_ptr[lo]:nl.row_ptr[hi]]
+        below, above = nl.spill_len[c]
         assert j.min() >= lo - below and j.max() < hi + above
-    assert np.abs(sim.spill_len[:, 0]).max() > 0  # some partners below a chunk
+    assert np.abs(nl.spill_len[:, 0]).max() > 0  # some partners below a chunk
     scale = np.abs(f1).max()
     assert np.abs(f16 - f1).max() < 1e-13 * scale
     assert np.abs(t16 - t1).max() < 1e-13 * np.abs(t1).max()

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from graindrag.contact_models import LinearHistory
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels.contact import P_MEFF
 from graindrag.scenario import GrainSpec, preset
@@ -107,12 +108,19 @@ def test_polydisperse_bed_pours_settles_and_carries_its_weight(tmp_path, monkeyp
 
 
 @pytest.mark.lammps
-def test_polydisperse_hertz_bed_agrees_with_lammps(tmp_path):
-    """800 Hertz-Mindlin grains of radii uniform in [0.8 R, 1.2 R], still settling, 1000
-    steps in both codes (``pair granular``: R_eff and m_eff per pair in both)."""
+@pytest.mark.parametrize("law", ["hertz_mindlin", "linear_history"])
+def test_polydisperse_bed_agrees_with_lammps_pair_granular(tmp_path, law):
+    """800 grains of radii uniform in [0.8 R, 1.2 R], still settling, 1000 steps in both
+    codes with ``pair granular`` (R_eff, m_eff and eta_n per particle pair in both):
+    Hertz-Mindlin (``hertz/material ... tangential mindlin``), and the linear law with its
+    ``pair_granular`` conventions (``hooke ... damping coeff_restitution tangential
+    linear_history``)."""
     from graindrag import lammps_bridge
 
-    m = hertz_grain()
+    if law == "hertz_mindlin":
+        m, model = hertz_grain(), "hertz_mindlin"
+    else:
+        m, model = gd.thesis_grain(), LinearHistory(style="pair_granular")
     box = gd.Box(length_x_m=10 * D, length_z_m=10 * D)
     rng = np.random.default_rng(9)
     pos = gd.cubic_lattice(box, 1.2 * R, 1.25 * D, 10)
@@ -120,14 +128,54 @@ def test_polydisperse_hertz_bed_agrees_with_lammps(tmp_path):
     radius = rng.uniform(0.8 * R, 1.2 * R, pos.shape[0])
     st = gd.State.spheres(pos, radius, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
                           omega_rad_per_s=rng.normal(0, 50, pos.shape))
-    pre = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin")
+    pre = gd.Simulation(st, box, [m], 1e-5, contact_model=model)
     pre.run(5000)
     st = pre.state
     st.history = None
-    sim = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin")
+    sim = gd.Simulation(st, box, [m], 1e-5, contact_model=model)
     assert sim.diagnostics()["contacts"] > st.n
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
     sim.run(1000)
     assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.01 * D
     assert np.abs(min_image(sim.position_m - x_l, box)).max() < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
+    assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()
+
+
+def test_linear_law_of_unequal_grains_on_lammps_needs_the_pair_granular_style():
+    """pair granular's linear law has other conventions than gran/hooke/history: a
+    polydisperse linear bed of the default style is refused for the LAMMPS deck, naming
+    the option."""
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=10 * D, length_z_m=10 * D)
+    pos = gd.cubic_lattice(box, 1.2 * R, 1.25 * D, 2)
+    radius = np.linspace(0.8 * R, 1.2 * R, pos.shape[0])
+    sim = gd.Simulation(gd.State.spheres(pos, radius, [m]), box, [m], 1e-5)
+    with pytest.raises(ValueError, match="style='pair_granular'"):
+        sim.model.lammps_contact(sim)
+
+
+def test_lever_arm_at_the_middle_of_the_overlap_is_r_minus_half_delta():
+    """Two grains pressed together and sheared, no gravity: the torque on each is its
+    tangential force times r - delta/2 with style="pair_granular", times r by default
+    (gran/hooke/history; the step's own force and torque)."""
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=20 * D, length_z_m=20 * D)
+    pos = np.array([[10 * D, 5 * D, 10 * D], [10 * D, 5 * D + 2 * R - 0.02 * D, 10 * D]])
+    vel = np.array([[0.01, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    lever = {}
+    for point in ("gran_hooke_history", "pair_granular"):
+        sim = gd.Simulation(gd.State.spheres(pos, R, [m], velocity_m_per_s=vel), box, [m],
+                            1e-6, gravity_m_per_s2=(0, 0, 0),
+                            contact_model=LinearHistory(style=point))
+        sim.run(5)
+        d = min_image((sim.position_m[0] - sim.position_m[1])[None], box)[0]
+        n = d / np.linalg.norm(d)
+        f = sim.force_N[0]
+        ft = f - np.dot(f, n) * n
+        assert np.linalg.norm(ft) > 1e-3 * np.linalg.norm(f)
+        lever[point] = (np.linalg.norm(sim.torque_N_m[0]) / np.linalg.norm(ft),
+                        2 * R - np.linalg.norm(d))
+    assert lever["gran_hooke_history"][0] == pytest.approx(R, rel=1e-9)
+    assert lever["pair_granular"][0] == pytest.approx(R - 0.5 * lever["pair_granular"][1],
+                                                      rel=1e-6)

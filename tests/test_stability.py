@@ -108,38 +108,39 @@ def test_operator_signs_match_the_contact_law(bed):
     (tangential springs, through translation and spin), forces and torques, to the
     geometric stiffness left out (~1e-4); friction raised so that no contact slides."""
     sim = bed
+    eng, nl = sim.engine, sim.engine.neighbours  # the CPU engine's own arrays
     net = _network(sim, unit_mass=True)
     rng = np.random.default_rng(3)
-    free = (sim.inv_mass > 0)[:, None]
-    f0, t0 = sim.f.copy(), sim.tau.copy()
-    x0, h0, fh0 = sim.x.copy(), sim.hist.copy(), sim.floor_hist.copy()
-    v0, w0, dt0, mu0 = sim.v.copy(), sim.omega.copy(), sim.dt, sim.params[..., P_MU].copy()
+    free = (eng.inv_mass > 0)[:, None]
+    f0, t0 = eng.f.copy(), eng.tau.copy()
+    x0, h0, fh0 = eng.x.copy(), nl.hist.copy(), nl.floor_hist.copy()
+    v0, w0, dt0, mu0 = eng.v.copy(), eng.omega.copy(), sim.dt, sim.params[..., P_MU].copy()
     sim.params[..., P_MU] = 1e3  # every contact sticks (the network's assumption)
     try:
         # normal springs: a small displacement, no velocity, no history update
-        dx = rng.normal(0, 1e-10, sim.x.shape) * free
-        sim.v[:] = 0
-        sim.omega[:] = 0
-        sim._compute_forces(update=False)
-        fa, ta = sim.f.copy(), sim.tau.copy()
-        sim.x += dx
-        sim._compute_forces(update=False)
-        df, dtau = sim.f - fa, sim.tau - ta
+        dx = rng.normal(0, 1e-10, eng.x.shape) * free
+        eng.v[:] = 0
+        eng.omega[:] = 0
+        eng.compute_forces(update=False, step=0)
+        fa, ta = eng.f.copy(), eng.tau.copy()
+        eng.x += dx
+        eng.compute_forces(update=False, step=0)
+        df, dtau = eng.f - fa, eng.tau - ta
         k_dx = net.apply(np.hstack([dx, np.zeros_like(dx)]), tangential=np.zeros_like(net.kt))
         # to the geometric stiffness left out (~1e-4)
         np.testing.assert_allclose(-df, k_dx[:, :3], atol=1e-3 * np.abs(k_dx).max())
-        sim.x[:] = x0
+        eng.x[:] = x0
         # tangential springs: the history advanced by dt * v_tr with two dt; the dashpots
         # (the same v in both) cancel in the difference
-        v = rng.normal(0, 1e-6, sim.v.shape) * free
-        w = rng.normal(0, 1e-6 / R, sim.omega.shape) * free
+        v = rng.normal(0, 1e-6, eng.v.shape) * free
+        w = rng.normal(0, 1e-6 / R, eng.omega.shape) * free
         out = []
         for dt in (1e-4, 2e-4):
             sim.dt = dt
-            sim.hist[:], sim.floor_hist[:] = h0, fh0
-            sim.v[:], sim.omega[:] = v, w
-            sim._compute_forces(update=True)
-            out.append((sim.f.copy(), sim.tau.copy()))
+            nl.hist[:], nl.floor_hist[:] = h0, fh0
+            eng.v[:], eng.omega[:] = v, w
+            eng.compute_forces(update=True, step=0)
+            out.append((eng.f.copy(), eng.tau.copy()))
         df = out[1][0] - out[0][0]
         dtau = out[1][1] - out[0][1]
         k_q = net.apply(np.hstack([v, w]) * 1e-4, normal=np.zeros_like(net.kn))
@@ -147,9 +148,9 @@ def test_operator_signs_match_the_contact_law(bed):
         np.testing.assert_allclose(-df, k_q[:, :3], atol=1e-3 * scale)
         np.testing.assert_allclose(-dtau, k_q[:, 3:], atol=1e-3 * scale)
     finally:
-        sim.x[:], sim.hist[:], sim.floor_hist[:] = x0, h0, fh0
-        sim.v[:], sim.omega[:], sim.dt, sim.params[..., P_MU] = v0, w0, dt0, mu0
-        sim.f[:], sim.tau[:] = f0, t0
+        eng.x[:], nl.hist[:], nl.floor_hist[:] = x0, h0, fh0
+        eng.v[:], eng.omega[:], sim.dt, sim.params[..., P_MU] = v0, w0, dt0, mu0
+        eng.f[:], eng.tau[:] = f0, t0
 
 
 def _dense_bed_limit(net, integrator):
@@ -212,7 +213,8 @@ def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
                        r"limit: the tangential-spring, rotation-dominated \('gear'\) mode of "
                        r"the bed .* largest stable dt 5\.\d+e-06 s"):
         S.check_bed(bed, "ab4", 1e-5)
-    state = bed.x.copy(), bed.v.copy(), bed.hist.copy(), bed.step_count
+    eng = bed.engine
+    state = eng.x.copy(), eng.v.copy(), eng.neighbours.hist.copy(), bed.step_count
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rep = S.check_bed(bed, "verlet", 1e-5)
@@ -220,7 +222,7 @@ def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
     assert 0.75 < rep["omega_dt"] < 0.95 and rep["limit"] > 1.5
     with pytest.warns(UserWarning, match="within 10 % of the verlet stability limit"):
         S.check_bed(bed, "verlet", 0.95 * rep["dt_limit_s"])
-    after = bed.x, bed.v, bed.hist, bed.step_count
+    after = eng.x, eng.v, eng.neighbours.hist, bed.step_count
     assert all(np.array_equal(a, b) for a, b in zip(state, after))
 
 

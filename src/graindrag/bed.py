@@ -48,21 +48,17 @@ def box_of(sc: Scenario) -> Box:
 def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
     """The engine of the scenario's ``numerics.device`` for this state."""
     mats = materials or [sc.grains.material(), sc.intruder.material()]
-    cls = Simulation
     if sc.numerics.device == "cuda":
-        from graindrag.gpu.simulation import CudaSimulation, cuda_available
+        from graindrag.gpu.engine import cuda_available
 
         if not cuda_available():
             raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
                               "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate one")
-        kw = {"precision": sc.numerics.precision}
-        cls = CudaSimulation
-    else:
-        kw = {}
-    return cls(state, box_of(sc), mats, sc.numerics.dt_s,
-               integrator=sc.numerics.integrator,
-               skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-               damping=sc.numerics.damping, contact_model=sc.contact_model(), **kw)
+    return Simulation(state, box_of(sc), mats, sc.numerics.dt_s,
+                      integrator=sc.numerics.integrator,
+                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+                      damping=sc.numerics.damping, contact_model=sc.contact_model(),
+                      device=sc.numerics.device, precision=sc.numerics.precision)
 
 
 def settled(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None

@@ -100,9 +100,9 @@ tb = gd.Box(length_x_m=8e-3, length_z_m=8e-3)
 p = gd.cubic_lattice(tb, 6e-4, 1.3e-3, 2)
 warm = gd.Simulation(gd.State.spheres(p, 6e-4, [m]), tb, [m], 1e-5)
 warm.run(20)
-warm._rebuild()  # the one-pass build, and a re-sort, so that every kernel is loaded
-warm.last_sort_step = -10**9
-warm._rebuild()
+warm.engine.rebuild()  # the one-pass build, and a re-sort, so that every kernel is loaded
+warm.engine.neighbours.last_sort_step = -10**9
+warm.engine.rebuild()
 warm.run(20)
 del warm
 d = np.load(args["state"])
@@ -112,9 +112,9 @@ del d
 base = psutil.Process().memory_info().rss  # the user's State is not the engine's memory
 if args.get("device") == "cuda":
     from numba import cuda
-    from graindrag.gpu.simulation import CudaSimulation
     free0 = cuda.current_context().get_memory_info()[0]
-    sim = CudaSimulation(st, box, [m], 1e-5, precision=args.get("precision", "double"))
+    sim = gd.Simulation(st, box, [m], 1e-5, device="cuda",
+                        precision=args.get("precision", "double"))
 else:
     sim = gd.Simulation(st, box, [m], 1e-5)
 del st

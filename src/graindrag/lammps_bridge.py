@@ -99,13 +99,13 @@ def physics_commands(sim, data_file: str) -> list[str]:
     ``damping="lammps_gran"`` (it has one gamma_n); for Hertz-Mindlin ``pair granular``
     with every type pair's coefficients.
     """
-    free = ~sim.driven
-    if np.any(sim.species[free] != 0) or np.any(sim.species[sim.driven] != 1):
+    free = ~sim.driven_by_id
+    if np.any(sim.species_by_id[free] != 0) or np.any(sim.species_by_id[sim.driven_by_id] != 1):
         raise ValueError("grains must be species 0 and driven bodies species 1")
     pair, wall = sim.model.lammps_contact(sim)  # the contact model's own mapping
     g = sim.gravity
     gmag = float(np.linalg.norm(g))
-    grains = "grains" if sim.driven.any() else "all"
+    grains = "grains" if sim.driven_by_id.any() else "all"
     cmds = [
         "units si", "atom_style sphere", "atom_modify map array",
         f"boundary p {'fm' if sim.box.floor else 'm'} p",
@@ -117,7 +117,7 @@ def physics_commands(sim, data_file: str) -> list[str]:
         f"neighbor {sim.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
         f"timestep {sim.dt!r}",
     ]
-    if sim.driven.any():
+    if sim.driven_by_id.any():
         cmds += ["group grains type 1", "group driven type 2"]
     cmds.append(f"fix integrate {grains} nve/sphere")
     if gmag > 0:
@@ -137,10 +137,10 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
     step (``fix ave/time``, full precision: the default %g loses digits).
     """
     cmds = physics_commands(sim, data_file)
-    if sim.driven.any():
-        v = [float(t) for t in sim.v[sim.driven][0]]
+    if sim.driven_by_id.any():
+        v = [float(t) for t in sim.velocity_m_per_s[sim.driven_by_id][0]]
         cmds.append(f"fix drive driven move linear {v[0]!r} {v[1]!r} {v[2]!r}")
-    if force_file and sim.driven.any():
+    if force_file and sim.driven_by_id.any():
         cmds += ["compute fdrv driven reduce sum fx fy fz",
                  f"fix fout all ave/time 1 1 1 c_fdrv[1] c_fdrv[2] c_fdrv[3] file {force_file} "
                  "format \" %.17g\""]

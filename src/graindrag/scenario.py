@@ -128,6 +128,14 @@ class GrainSpec(MaterialSpec):
         "rebounds with the restitution at every speed (LAMMPS damping coeff_restitution); "
         "tsuji is LAMMPS's polynomial, which rebounds faster (0.778 for 0.7)")
 
+    linear_history_style: Literal["gran_hooke_history", "pair_granular"] = Field(
+        "gran_hooke_history", description="linear_history's conventions: gran_hooke_history "
+        "(thesis Eqns 3.1-3.5, LAMMPS pair gran/hooke/history: the tangential force at the "
+        "radius, the history advanced then projected) or pair_granular (LAMMPS pair "
+        "granular hooke ... tangential linear_history: at the middle of the overlap, the "
+        "history projected and rescaled then advanced), which the LAMMPS backend needs for "
+        "grains of unequal sizes")
+
     size_distribution: Literal["mono", "uniform", "lognormal"] = Field(
         "mono", description="grain diameters: mono (all diameter_m), uniform in "
         "[diameter_min_m, diameter_max_m], or lognormal with median diameter_m and "
@@ -199,6 +207,10 @@ class GrainSpec(MaterialSpec):
         if self.contact_model == "linear_history" and self.hertz_damping != "coeff_restitution":
             raise ConfigError("grains.hertz_damping", self.hertz_damping,
                               "only with contact_model 'hertz_mindlin'")
+        if self.contact_model == "hertz_mindlin" and \
+                self.linear_history_style != "gran_hooke_history":
+            raise ConfigError("grains.linear_history_style", self.linear_history_style,
+                              "only with contact_model 'linear_history'")
         return self
 
     def contact(self, impact_speed_m_per_s: float = 1.0):
@@ -209,7 +221,7 @@ class GrainSpec(MaterialSpec):
         if self.contact_model == "hertz_mindlin":
             return HertzMindlin(damping=self.hertz_damping,
                                 reference_speed_m_per_s=impact_speed_m_per_s)
-        return LinearHistory()
+        return LinearHistory(style=self.linear_history_style)
 
 
 class IntruderSpec(MaterialSpec):

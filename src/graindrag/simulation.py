@@ -1,4 +1,4 @@
-"""The simulation: binds a state, materials and numerics to the kernels.
+"""The simulation: binds a state, materials and numerics to an engine.
 
 The step order is written once, in :meth:`Simulation.step`::
 
@@ -14,26 +14,39 @@ The step order is written once, in :meth:`Simulation.step`::
     every ``check_every`` steps: blow-up check (non-finite values, overlap beyond
                 ``max_overlap_fraction`` of the smaller radius)
 
-Internally particles are kept in a spatially sorted order; every public reader
-returns arrays in the order of the input state (particle id).
+The Simulation holds its parts: the contact model (``graindrag.contact_models``:
+the law, its packed parameters, its dt modes) and an engine, the backend that owns
+the particles' arrays and runs each item above on them: ``device="cpu"``
+(:class:`graindrag.cpu.engine.CpuEngine`: a neighbour list, Numba force kernels and an
+integrator) or ``device="cuda"`` (:class:`graindrag.gpu.engine.CudaEngine`).  Both
+have one protocol (see ``cpu.engine``); the Simulation's readers, checkpoints and
+diagnostics are written once against it, so they are the same on both devices.
+
+Internally an engine keeps particles in its own order; every public reader returns
+arrays in the order of the input state (particle id).
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag._malloc import keep_freed_memory
-from graindrag.errors import CapacityError, ConfigError, SimulationBlowUp
+from graindrag.errors import ConfigError, CorruptFile
 from graindrag.integrators import INTEGRATORS, check_time_step
 from graindrag.kernels import forces as KF
-from graindrag.kernels import neighbors as KN
 from graindrag.contact_models import model_named
 from graindrag.materials import Material
 from graindrag.state import Box, ContactHistory, State
+
+# a checkpoint's layout: ``format``, ``device``, ``clock`` (step, time), ``portable_*``
+# (the state by particle id with its contact springs and last forces: any engine
+# continues from it) and the engine's own exact arrays (``sim_*`` for the CPU engine,
+# ``cuda_*`` for the CUDA one: the same engine continues bit for bit from them)
+CHECKPOINT_FORMAT = "graindrag-simulation-2"
+DEVICES = ("cpu", "cuda")
 
 
 class Simulation:
@@ -91,7 +104,14 @@ class Simulation:
         The contact law and how the materials bind to it (``graindrag.contact_models``);
         ``sim.params`` holds its packed parameters, ``params[s_i, s_j, :]`` (the last
         species the floor).
+    device : "cpu" or "cuda"
+        The engine that holds the particles and runs the step (``sim.engine``).  The
+        CUDA engine integrates with velocity Verlet only and never re-sorts.
+    precision : "double" or "single"
+        The CUDA engine's storage of velocities, spins, forces and histories
+        (``gpu.engine``); the CPU engine is double only.
     """
+
 
     def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
                  floor_material: Material | None = None,
@@ -101,13 +121,25 @@ class Simulation:
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
                  check_every: int = 100, large_radius_factor: float = 2.0,
                  allow_unstable_dt: bool = False, damping: str = "per_pair",
-                 contact_model="linear_history"):
+                 contact_model="linear_history", device: str = "cpu",
+                 precision: str = "double"):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
             raise ConfigError("dt_s", dt_s, "must be a finite number > 0")
         if integrator not in INTEGRATORS:
             raise ConfigError("integrator", integrator, f"must be one of {sorted(INTEGRATORS)}")
+        if device not in DEVICES:
+            raise ConfigError("device", device, f"must be one of {list(DEVICES)}")
+        if device == "cuda" and integrator != "verlet":
+            raise ConfigError("integrator", integrator,
+                              "the CUDA engine integrates with velocity Verlet only")
+        if precision not in ("double", "single"):
+            raise ConfigError("precision", precision, "must be one of ['double', 'single']")
+        if precision != "double" and device != "cuda":
+            raise ConfigError("precision", precision, "the CPU engine computes in double "
+                              "precision only; single precision is an option of "
+                              "device = 'cuda'")
         g = np.asarray(gravity_m_per_s2, dtype=np.float64)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ConfigError("gravity_m_per_s2", gravity_m_per_s2, "must be 3 finite numbers")
@@ -145,330 +177,116 @@ class Simulation:
         self.step_count = 0
         self.time_s = 0.0
         self.motions = []
+        self.device = device
+        self.precision = precision
+        self._integrator_name = integrator
 
         n = state.n
         self.n = n
-        self.x = state.position_m.copy()
-        self.v = state.velocity_m_per_s.copy()
-        self.omega = state.omega_rad_per_s.copy()
-        self.radius = state.radius_m.copy()
-        self._built_radius = state.radius_m.copy()  # by id: the most set_radius allows
-        self.mass = state.mass_kg.copy()
-        self.species = state.species.astype(np.int32)
-        self.driven = state.driven.copy()
-        self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
-        self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
-        self.ids = np.arange(n, dtype=np.int64)
-        self.image = np.zeros((n, 3), dtype=np.int32)
-        self.f = np.zeros((n, 3))
-        self.tau = np.zeros((n, 3))
-        self.floor_idx = np.zeros(0, np.int64)   # particles near the floor (compact)
-        self.floor_force = np.zeros((0, 3))
-        self.floor_overlap = np.zeros(0)
-        self.floor_hist = np.zeros((0, 3))
-        # largest overlaps since the last check: (fraction, id, partner id, step)
-        self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
-        self._force_step = 0
+        # the particle table by id: what the engine was built with
+        self._built_radius = state.radius_m.copy()  # the most set_radius allows
+        self._mass = state.mass_kg.copy()
+        self._species = state.species.astype(np.int32)
+        self._driven = state.driven.copy()
 
-        rmin = float(self.radius.min()) if n else 1.0
-        self.large = self.radius > large_radius_factor * rmin
-        small = ~self.large
-        self.rmax_small = float(self.radius[small].max()) if small.any() else rmin
+        radius = state.radius_m
+        rmin = float(radius.min()) if n else 1.0
+        self._large = radius > large_radius_factor * rmin
+        small = ~self._large
+        self._rmax_small = float(radius[small].max()) if small.any() else rmin
         self.skin = 0.2 * rmin if skin_m is None else float(skin_m)
         if not (self.skin > 0 and math.isfinite(self.skin)):
             raise ConfigError("skin_m", skin_m, "must be a finite number > 0")
-        cutoff = 2 * self.rmax_small + self.skin
-        largest = float(self.radius.max()) if n else rmin
+        cutoff = 2 * self._rmax_small + self.skin
+        largest = float(radius.max()) if n else rmin
         for axis, length in (("length_x_m", box.length_x_m), ("length_z_m", box.length_z_m)):
-            if length < 2 * (largest + self.rmax_small + self.skin) or length < 2 * cutoff:
+            if length < 2 * (largest + self._rmax_small + self.skin) or length < 2 * cutoff:
                 raise ConfigError(f"box.{axis}", length,
                                   "shorter than twice the largest contact reach "
-                                  f"({2 * (largest + self.rmax_small + self.skin):.4g} m)")
-
-        try:
-            self.contact_report = self._check_time_step(integrator)
-        except ConfigError:
-            if not allow_unstable_dt:
-                raise
-            self.contact_report = {}
+                                  f"({2 * (largest + self._rmax_small + self.skin):.4g} m)")
         if damping not in ("per_pair", "lammps_gran"):
             raise ConfigError("damping", damping, "must be 'per_pair' or 'lammps_gran'")
         self.damping = damping
         self.params = self.model.pack(materials, self.floor_material, self._mass_of_species(),
                                       damping=damping, clamped=self._clamped)
+        try:
+            self.contact_report = self._check_time_step(integrator, radius)
+        except ConfigError:
+            if not allow_unstable_dt:
+                raise
+            self.contact_report = {}
+        self.engine = self._make_engine(state)
 
-        self.nthreads = numba.get_num_threads()
-        self.stats = np.zeros((self.nthreads + 1, 4))
-        self.row_ptr = np.zeros(n + 1, np.int64)
-        self.nbr = np.zeros(0, np.uint32)
-        self.hist = np.zeros((0, 3))
-        self.x_ref = self.x.astype(np.float32)
-        self.last_sort_step = None
-        self.n_builds = 0
+    def _make_engine(self, state: State, forces=None):
+        """The device's engine for ``state``, its list built, its springs seeded and its
+        forces computed (or set to ``forces``: (f, tau) by id, a continued run's)."""
+        kw = dict(large=self._large, rmax_small=self._rmax_small)
+        if self.device == "cuda":
+            from graindrag.gpu.engine import CudaEngine
 
-        self.integrator = INTEGRATORS[integrator]()
-        self.integrator.attach(self)
-        self._rebuild()
+            engine = CudaEngine(self, state, precision=self.precision, **kw)
+        else:
+            from graindrag.cpu.engine import CpuEngine
+
+            engine = CpuEngine(self, state, self._integrator_name, sort_every=self.sort_every,
+                               **kw)
+        self.engine = engine
+        engine.rebuild()
         if state.history is not None:
-            self._seed_history(state.history)
-        self._compute_forces(update=False)
+            engine.seed_history(state.history)
+        engine.compute_forces(update=False, step=self.step_count)
+        if forces is not None:
+            engine.set_forces(*forces)
+        return engine
 
-    def _seed_history(self, h: ContactHistory):
-        """Give the listed pairs and floor contacts the springs of ``h`` (by id; a pair
-        listed as (b, a) gets -xi of (a, b)); springs of pairs not listed are dropped."""
-        rows, cols = self._listed_pairs()
-        if h.pair_ids.shape[0] and rows.size:
-            self.hist[:] = h.pair_springs(self.ids[rows], self.ids[cols], self.n)
-        if self.box.floor and h.floor_ids.size and self.floor_idx.size:
-            order = np.argsort(h.floor_ids)
-            ks = h.floor_ids[order]
-            fid = self.ids[self.floor_idx]
-            at = np.minimum(np.searchsorted(ks, fid), ks.size - 1)
-            hit = ks[at] == fid
-            self.floor_hist[hit] = h.floor_xi_m[order[at[hit]]]
+    @property
+    def integrator(self):
+        """The engine's integrator (``name``: "verlet" or "ab4")."""
+        return self.engine.integrator
+
+    @property
+    def n_builds(self) -> int:
+        return self.engine.n_builds
 
     # ------------------------------------------------------------------ checks
-    def _check_time_step(self, integrator: str) -> dict:
+    def _check_time_step(self, integrator: str, radius) -> dict:
         """Contact time and stability of every kind of contact present."""
         kinds = []
-        free = ~self.driven
-        species_free = np.unique(self.species[free])
-        m_min = {int(a): float(self.mass[free & (self.species == a)].min()) for a in species_free}
-        r_min = {int(a): float(self.radius[free & (self.species == a)].min())
-                 for a in species_free}
-        driven = np.unique(self.species[self.driven])
-        r_driven = {int(d): float(self.radius[self.driven & (self.species == d)].min())
-                    for d in driven}
+        species, mass, driven = self._species, self._mass, self._driven
+        free = ~driven
+        species_free = np.unique(species[free])
+        m_min = {int(a): float(mass[free & (species == a)].min()) for a in species_free}
+        r_min = {int(a): float(radius[free & (species == a)].min()) for a in species_free}
+        kinds_driven = np.unique(species[driven])
+        r_driven = {int(d): float(radius[driven & (species == d)].min()) for d in kinds_driven}
+        # the dt modes of per-pair damping whatever ``damping`` says, and without the
+        # shared m_eff (each mode takes its own masses)
         params = self.model.pack(self.materials, self.floor_material, {},
                                  damping="per_pair", clamped=self._clamped)
         for a in species_free:
-            count = {int(b): int(np.count_nonzero(free & (self.species == b))) for b in species_free}
+            count = {int(b): int(np.count_nonzero(free & (species == b))) for b in species_free}
             partners = [(f"species {a}-{b}", b, 1.0 / m_min[b], r_min[b]) for b in species_free
                         if b > a or (b == a and count[int(a)] > 1)]
             if self.box.floor:
                 partners.append((f"species {a}-floor", self.floor_species, 0.0, None))
             partners += [(f"species {a}-driven species {d}", int(d), 0.0, r_driven[int(d)])
-                         for d in driven]
+                         for d in kinds_driven]
             for label, b, inv_mb, rb in partners:
                 kinds += self.model.modes(label, params[a, b], 1.0 / m_min[a], inv_mb,
                                           r_min[a], rb)
         if self.model.name == "hertz_mindlin":
             self.model.check_rayleigh([self.materials[a] for a in species_free],
-                                      float(self.radius[free].min()), self.dt)
+                                      float(radius[free].min()), self.dt)
         return check_time_step(self.dt, integrator, kinds)
 
     def _mass_of_species(self) -> dict:
         """{species: the mass all its particles share} for the species that have one."""
         out = {}
         for a in range(len(self.materials)):
-            ms = self.mass[self.species == a]
+            ms = self._mass[self._species == a]
             if ms.size and np.all(ms == ms[0]):
                 out[a] = float(ms[0])
         return out
-
-    # ------------------------------------------------------------- neighbours
-    def _grid(self, ymin=None, ymax=None):
-        """Cells of at least the cutoff, over the particles' y range (from the host's
-        positions unless given): (y0, cx, cy, cz, ncx, ncy, ncz)."""
-        cutoff = 2 * self.rmax_small + self.skin
-        lx, lz = self.box.length_x_m, self.box.length_z_m
-        ncx = max(1, int(lx // cutoff))
-        ncz = max(1, int(lz // cutoff))
-        if ymin is None and self.n:
-            ymin, ymax = float(self.x[:, 1].min()), float(self.x[:, 1].max())
-        y0 = ymin - cutoff if self.n else 0.0
-        y1 = ymax + cutoff if self.n else 1.0
-        cy = cutoff
-        ncy = max(1, int((y1 - y0) // cy) + 1)
-        limit = 4 * self.n + 1000
-        if ncx * ncy * ncz > limit:  # a few particles far up: coarser in y
-            ncy = max(1, limit // (ncx * ncz))
-            cy = (y1 - y0) / ncy * (1 + 1e-12)
-        return y0, lx / ncx, cy, lz / ncz, ncx, ncy, ncz
-
-    def _permute(self, perm):
-        for name in ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
-                     "inv_inertia", "ids", "image", "f", "tau", "large"):
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
-        self.integrator.permute(perm)
-        self._inv = None
-
-    def _rebuild(self):
-        lx, lz = self.box.length_x_m, self.box.length_z_m
-        KN.wrap_periodic(self.x, self.image, lx, lz)
-        y0, cx, cy, cz, ncx, ncy, ncz = self._grid()
-        cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
-                                                     ncx, ncy, ncz)
-        old_of_new = np.arange(self.n, dtype=np.int64)
-        new_floor_of_old = self.floor_idx
-        sorted_now = False
-        if self.last_sort_step is None or self.step_count - self.last_sort_step >= self.sort_every:
-            # cell order (layer by layer in y, then z, then x): a row's partners lie in
-            # the same and the next layer, a few monotonic streams through memory that
-            # the hardware prefetcher follows (measured 15-20 % faster pair loop at
-            # 141k-505k grains than 4 x 4-cell columns, and faster than Morton order)
-            old_of_new = np.concatenate([cell_atoms, np.flatnonzero(self.large)])
-            self._permute(old_of_new)
-            new_of_old = np.empty(self.n, np.int64)
-            new_of_old[old_of_new] = np.arange(self.n)
-            new_floor_of_old = new_of_old[self.floor_idx]
-            cell_start, cell_atoms, _ = KN.bin_particles(self.x, self.large, y0, cx, cy, cz,
-                                                         ncx, ncy, ncz)
-            self.last_sort_step = self.step_count
-            sorted_now = True
-        self._rebuild_floor_list(new_floor_of_old)
-        large_ids = np.flatnonzero(self.large).astype(np.int64)
-        args = (self.x, self.radius, self.large, large_ids, cell_start, cell_atoms,
-                y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
-        old = (old_of_new, self.row_ptr, self.nbr, self.hist)
-        row_touch = np.empty(self.n, np.int32)
-        # rows sized from the last list (the first build: FIRST_ROW_GUESS partners a
-        # row); a chunk that ran out of room is scanned again with twice the slack.  One
-        # builder for every build: a run compiles no second (count, then fill) path.
-        guess = None if self.n_builds else self.FIRST_ROW_GUESS
-        slack = 1.1
-        built = self._build_one_pass(args, old, row_touch, sorted_now, slack, guess)
-        while built is None:
-            slack *= 2.0
-            if slack > 1e4:
-                raise CapacityError("neighbour list: a thread's rows outgrew 1e4 x their "
-                                    "estimate")
-            built = self._build_one_pass(args, old, row_touch, sorted_now, slack, guess)
-        self.row_ptr, self.nbr, self.hist = built
-        if self.x_ref.shape == self.x.shape:  # enough to measure displacements of skin/2
-            np.copyto(self.x_ref, self.x, casting="same_kind")
-        else:
-            self.x_ref = self.x.astype(np.float32)
-        self._split_rows(row_touch)
-        self.coord_scale = float(max(self.x.max(), -self.x.min())) if self.n else 0.0
-        self.n_builds += 1
-
-    # a touching pair costs the pair loop about 4 times a listed pair apart (the
-    # law against the distance test; measured on settled and pouring beds)
-    TOUCH_WEIGHT = 3
-
-    def _split_rows(self, row_touch):
-        """The small particles' rows (the large ones come last) in one chunk per thread of
-        about equal cost, a row costing its listed pairs + TOUCH_WEIGHT x its touching
-        ones: in cell order the dense bottom of a bed has more touching pairs per listed
-        pair than its loose top."""
-        n_small = self.n - int(np.count_nonzero(self.large))
-        if self.large[:n_small].any():
-            raise RuntimeError("internal order: large particles must follow the small ones")
-        cost = np.zeros(n_small + 1, np.int64)
-        np.cumsum(np.diff(self.row_ptr[:n_small + 1]) + self.TOUCH_WEIGHT
-                  * row_touch[:n_small].astype(np.int64), out=cost[1:])
-        targets = np.linspace(0, cost[-1], self.nthreads + 1)
-        chunk = np.searchsorted(cost, targets, side="left").astype(np.int64)
-        chunk[0], chunk[-1] = 0, n_small
-        self.chunk_rows = np.maximum.accumulate(chunk)
-        self._size_spills()
-
-    def _size_spills(self):
-        """Spill windows of the chunks for the current list (see ``kernels.forces``)."""
-        self.spill_len = KF.spill_lengths(self.chunk_rows, self.row_ptr, self.nbr)
-        w = int(self.spill_len.sum(axis=1).max()) if self.spill_len.size else 0
-        nchunk = self.chunk_rows.shape[0] - 1
-        if getattr(self, "spill_f", None) is None or self.spill_f.shape[:2] != (nchunk, w):
-            self.spill_f = np.zeros((nchunk, w, 3))
-            self.spill_t = np.zeros((nchunk, w, 3))
-
-    # partners expected per row at the first build (a dense packing of equal spheres
-    # lists ~6 per row of a half list with a skin of 0.1 d; large bodies fit in the
-    # 256 spare slots of a chunk or trigger a rescan)
-    FIRST_ROW_GUESS = 8
-
-    def _build_one_pass(self, args, old, row_touch, sorted_now=True, slack=1.1, per_row=None):
-        """Neighbour list in one scan, each thread's rows written into room sized from
-        the last list, then moved to their place with their histories; None if some
-        room was too small.
-
-        Each particle is expected to have as many partners as its row had in the last
-        list (``old[0]`` maps new indices to old ones); the threads' row ranges split
-        that estimate evenly (in cell order the dense bottom of a bed and its sparse
-        top have very different rows), and each gets ``slack`` x its estimate (10 %
-        more by default) and 256 slots (as many more as the slack); ``per_row``: that many partners for every row
-        instead (no last list)."""
-        n, t = self.n, self.nthreads
-        if per_row is not None:
-            est = np.arange(n + 1, dtype=np.int64) * int(per_row)
-        elif sorted_now:
-            est = np.zeros(n + 1, np.int64)
-            np.cumsum(np.diff(self.row_ptr)[old[0]], out=est[1:])
-        else:  # same order as the last list
-            est = self.row_ptr
-        chunk_rows = np.searchsorted(est, np.linspace(0, est[-1], t + 1)).astype(np.int64)
-        chunk_rows[0], chunk_rows[-1] = 0, n
-        chunk_rows = np.maximum.accumulate(chunk_rows)
-        room = (slack * np.diff(est[chunk_rows])).astype(np.int64) + int(256 * slack / 1.1)
-        base = np.concatenate([[0], np.cumsum(room)])
-        scratch = np.empty(int(base[-1]), np.uint32)
-        row_len = np.empty(n, np.int64)
-        used = KN.scan_neighbors_chunked(chunk_rows, base, row_len, scratch, *args)
-        if np.any(used >= room):  # the last slot of a room is the kernel's scratch
-            return None
-        row_ptr = np.zeros(n + 1, np.int64)
-        np.cumsum(row_len, out=row_ptr[1:])
-        nnz = int(row_ptr[-1])
-        nbr = np.empty(nnz, np.uint32)
-        hist = np.empty((nnz, 3))
-        KN.place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, self.x,
-                      self.radius, self.box.length_x_m, self.box.length_z_m, *old)
-        return row_ptr, nbr, hist
-
-    def _rebuild_floor_list(self, old_slots_new_index):
-        """List the free particles within r + skin of the floor; carry their histories."""
-        if not self.box.floor:
-            return
-        near = np.flatnonzero((self.x[:, 1] < self.radius + self.skin) & (self.inv_mass > 0))
-        slot = np.full(self.n, -1, np.int32)
-        slot[old_slots_new_index] = np.arange(old_slots_new_index.shape[0], dtype=np.int32)
-        s = slot[near]
-        hist = np.zeros((near.shape[0], 3))
-        hist[s >= 0] = self.floor_hist[s[s >= 0]]
-        self.floor_idx, self.floor_hist = near, hist
-        self.floor_force = np.zeros((near.shape[0], 3))
-        self.floor_overlap = np.zeros(near.shape[0])
-
-    def _neighbours_due(self) -> bool:
-        d2 = KN.max_displacement_sq(self.x, self.x_ref, self.nthreads)
-        # x_ref is float32: allow for its rounding (relative 6e-8 of the coordinates)
-        margin = 1.2e-7 * self.coord_scale
-        return d2 > (0.5 * self.skin - margin) ** 2
-
-    # ----------------------------------------------------------------- forces
-    def _compute_forces(self, update: bool):
-        g = self.gravity
-        model = self.model.kernel_id
-        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
-                       self.inv_mass, self.row_ptr, self.nbr, self.hist, self.chunk_rows,
-                       self.box.length_x_m, self.box.length_z_m, model, self.params,
-                       self.no_attraction, self.dt, update,
-                       g[0], g[1], g[2], self.f, self.tau, self.spill_f, self.spill_t,
-                       self.spill_len, self.stats)
-        if self.floor_idx.shape[0]:
-            KF.floor_forces(self.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
-                            self.radius, self.mass, self.species, self.floor_species,
-                            model, self.params, self.no_attraction,
-                            self.floor_hist, self.dt, update, self.floor_force,
-                            self.floor_overlap)
-        if update:
-            self._track_overlaps()
-
-    def _track_overlaps(self):
-        """Keep the largest grain and floor overlaps since the last blow-up check, with
-        their particle ids (a few array reads a step; the check sees every step's worst,
-        not only the last step's)."""
-        s = self.stats
-        c = int(np.argmax(s[:, 1]))
-        if s[c, 1] > self._worst_pair[0]:
-            self._worst_pair = (float(s[c, 1]), int(self.ids[int(s[c, 2])]),
-                                int(self.ids[int(s[c, 3])]), self._force_step)
-        if self.floor_overlap.size:
-            k = int(np.argmax(self.floor_overlap))
-            if self.floor_overlap[k] > self._worst_floor[0]:
-                self._worst_floor = (float(self.floor_overlap[k]),
-                                     int(self.ids[self.floor_idx[k]]), -1, self._force_step)
 
     # ------------------------------------------------------------------- step
     def prescribe(self, particle_ids, motion):
@@ -478,37 +296,27 @@ class Simulation:
         the time at which forces are evaluated.
         """
         ids = np.atleast_1d(np.asarray(particle_ids, dtype=np.int64))
-        inv = self._index_of()
-        if not np.all(self.driven[inv[ids]]):
+        if not np.all(self._driven[ids]):
             raise ConfigError("particle_ids", ids.tolist(), "only driven particles can be prescribed")
         self.motions.append((ids, motion))
 
     def _apply_motions(self, t):
-        if not self.motions:
-            return
-        inv = self._index_of()
-        shift = np.array([self.box.length_x_m, 0.0, self.box.length_z_m])
         for ids, motion in self.motions:
             pos, vel = motion(t)
-            k = inv[ids]
-            # the prescribed (unwrapped) position in the frame of the last build: the
-            # image count is the one that build gave, so the body moves continuously
-            # like a free particle and only a rebuild wraps it (writing it unwrapped
-            # with image 0 made every step after a crossing of x = L a rebuild)
-            self.x[k] = np.asarray(pos, np.float64) - self.image[k] * shift
-            self.v[k] = vel
+            self.engine.set_bodies(ids, pos, vel)
 
     def step(self):
         """Advance one time step (the one place that knows the order)."""
         dt = self.dt
-        offset = self.integrator.before_forces(dt)
+        engine = self.engine
+        offset = engine.integrator.before_forces(dt)
         t_f = self.time_s + offset
-        self._force_step = self.step_count + (1 if offset > 0 else 0)  # the forces' time
+        force_step = self.step_count + (1 if offset > 0 else 0)  # the forces' time
         self._apply_motions(t_f)
-        if self._neighbours_due():
-            self._rebuild()
-        self._compute_forces(update=True)
-        self.integrator.after_forces(dt)
+        if engine.neighbours_due():
+            engine.rebuild()
+        engine.compute_forces(update=True, step=force_step)
+        engine.integrator.after_forces(dt)
         self.step_count += 1
         self.time_s = self.step_count * dt
         if self.step_count % self.check_every == 0:
@@ -526,226 +334,204 @@ class Simulation:
         on the grains): the settle's quench, which leaves the contact springs, and with
         them the forces, as they are. Rattlers rolling on the flat floor (no rolling
         resistance in Eqns 3.1-3.5) would otherwise keep their speed for ever."""
-        free = self.inv_mass > 0
-        self.v[free] = 0.0
-        self.omega[free] = 0.0
+        self.engine.stop_grains()
 
     def set_radius(self, particle_id: int, radius_m: float):
         """Change a driven body's radius (an intruder growing in place), not above the
         radius it was built with (which sized the neighbour search); the neighbour list is
         rebuilt at once."""
-        k = int(self._index_of()[particle_id])
-        if not self.driven[k]:
+        if not self._driven[int(particle_id)]:
             raise ConfigError("particle_id", particle_id, "only a driven body can change size")
         top = float(self._built_radius[particle_id])
         if not (0 < radius_m <= top * (1 + 1e-12)):
             raise ConfigError("radius_m", radius_m, f"must be in (0, {top:g}] (the radius the "
                               "engine was built with)")
-        self.radius[k] = float(radius_m)
-        self._rebuild()
+        self.engine.set_radius(int(particle_id), float(radius_m))
 
     def check(self):
         """Raise :class:`SimulationBlowUp` on non-finite values or a runaway overlap."""
-        bad = KF.first_nonfinite(self.x, self.v)
-        if bad >= 0:
-            raise SimulationBlowUp(self.step_count, int(self.ids[bad]),
-                                   "non-finite position or velocity")
-        (worst, i, j, at), (fworst, fi, _, fat) = self._worst_pair, self._worst_floor
-        self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
-        if worst > self.max_overlap_fraction:
-            raise SimulationBlowUp(at, i, f"overlap {worst:.3g} of the smaller radius with "
-                                   f"particle {j} exceeds max_overlap_fraction "
-                                   f"{self.max_overlap_fraction}")
-        if fworst > self.max_overlap_fraction:
-            raise SimulationBlowUp(fat, fi, f"floor overlap {fworst:.3g} of the radius "
-                                   f"exceeds max_overlap_fraction {self.max_overlap_fraction}")
+        self.engine.check(self.step_count, self.max_overlap_fraction)
 
     # ------------------------------------------------------------ checkpoint
-    _SAVED_ARRAYS = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
-                     "inv_inertia", "ids", "image", "f", "tau", "floor_idx", "floor_force",
-                     "floor_overlap", "floor_hist", "large", "row_ptr", "nbr", "hist", "x_ref",
-                     "chunk_rows", "stats")
-    _SAVED_SCALARS = ("step_count", "time_s", "last_sort_step", "n_builds", "coord_scale")
-
     def checkpoint(self) -> dict:
-        """Everything needed to continue bit for bit (copies): arrays and counters.
+        """Everything needed to continue (copies), in one format on both devices.
 
-        The neighbour list and its histories are saved as they are, so that the
-        continued run sums forces in the same order as an uninterrupted one.
-        Prescribed motions are functions: the caller prescribes them again.
+        ``portable_*``: the state by particle id (unwrapped positions, velocities, spins,
+        radii, the last step's forces and torques, every non-zero contact spring): any
+        engine, of either device, continues from it (the same physics; the sums of forces
+        then run in another order, so the same to round-off).  The engine's own arrays
+        (its order, neighbour list and integrator history) are saved beside them: the
+        same device continues bit for bit.  Prescribed motions are functions: the caller
+        prescribes them again.
         """
-        out = {f"sim_{k}": np.array(getattr(self, k)) for k in self._SAVED_ARRAYS}
-        out["sim_scalars"] = np.array([np.nan if getattr(self, k) is None else getattr(self, k)
-                                       for k in self._SAVED_SCALARS], dtype=np.float64)
-        out.update({f"integrator_{k}": np.array(v) for k, v in self.integrator.saved().items()})
-        out["sim_worst"] = np.array([self._worst_pair, self._worst_floor], dtype=np.float64)
+        h = self.contact_history()
+        out = dict(format=np.array(CHECKPOINT_FORMAT), device=np.array(self.device),
+                   clock=np.array([self.step_count, self.time_s], np.float64),
+                   portable_position_m=self.unwrapped_position_m,
+                   portable_velocity_m_per_s=self.velocity_m_per_s,
+                   portable_omega_rad_per_s=self.omega_rad_per_s,
+                   portable_radius_m=self.radius_m, portable_force_N=self.force_N,
+                   portable_torque_N_m=self.torque_N_m, portable_pair_ids=h.pair_ids,
+                   portable_pair_xi_m=h.pair_xi_m, portable_floor_ids=h.floor_ids,
+                   portable_floor_xi_m=h.floor_xi_m)
+        out.update(self.engine.exact_state())
         return out
 
-    def restore(self, saved: dict):
-        """Continue from :meth:`checkpoint` output (same particles, materials, numerics)."""
-        for k in self._SAVED_ARRAYS:
-            setattr(self, k, np.array(saved[f"sim_{k}"]))
-        for k, v in zip(self._SAVED_SCALARS, saved["sim_scalars"]):
-            if k in ("step_count", "n_builds"):
-                v = int(v)
-            elif k == "last_sort_step":
-                v = None if np.isnan(v) else int(v)
-            else:
-                v = float(v)
-            setattr(self, k, v)
-        self.integrator.restore({k[len("integrator_"):]: v for k, v in saved.items()
-                                 if k.startswith("integrator_")})
-        if "sim_worst" in saved:  # the overlaps seen since the last check
-            (a, b) = np.asarray(saved["sim_worst"])
-            self._worst_pair = (float(a[0]), int(a[1]), int(a[2]), int(a[3]))
-            self._worst_floor = (float(b[0]), int(b[1]), int(b[2]), int(b[3]))
-        # the saved split is kept (another thread count then sums in the same order)
-        self._size_spills()
-        if self.stats.shape[0] != self.chunk_rows.shape[0]:
-            self.stats = np.zeros((self.chunk_rows.shape[0], 4))
-        self._inv = None
+    def restore(self, saved: dict, exact: bool = True):
+        """Continue from :meth:`checkpoint` output (same particles, materials, numerics).
+
+        From the engine's own arrays when they are this device's (bit for bit), else
+        (or with ``exact=False``) from the portable state.  A checkpoint written before
+        the portable state existed (CPU arrays only) is read as the CPU engine's."""
+        fmt = str(saved["format"]) if "format" in saved else None
+        device = str(saved["device"]) if "device" in saved else "cpu"
+        if fmt not in (None, CHECKPOINT_FORMAT):
+            raise CorruptFile("checkpoint", f"format {fmt!r}, expected {CHECKPOINT_FORMAT!r}")
+        if "clock" in saved:
+            step, t = saved["clock"]
+        else:
+            step, t = saved["sim_scalars"][:2]
+        n_saved = (saved["portable_position_m"].shape[0] if "portable_position_m" in saved
+                   else saved["sim_x"].shape[0])
+        if n_saved != self.n:
+            raise CorruptFile("checkpoint", f"holds {n_saved} particles, this simulation {self.n}")
+        self.step_count, self.time_s = int(step), float(t)
+        if exact and device == self.device and self.engine.has_exact(saved):
+            self.engine.restore_exact(saved)
+            return
+        if fmt is None:
+            raise CorruptFile("checkpoint", "has no portable state (written by an older "
+                              "graindrag for the CPU engine); restore it on device 'cpu'")
+        st = State(saved["portable_position_m"], saved["portable_velocity_m_per_s"],
+                   saved["portable_omega_rad_per_s"], saved["portable_radius_m"], self._mass,
+                   self._species, self._driven,
+                   ContactHistory(saved["portable_pair_ids"], saved["portable_pair_xi_m"],
+                                  saved["portable_floor_ids"], saved["portable_floor_xi_m"]))
+        self._make_engine(st, forces=(saved["portable_force_N"], saved["portable_torque_N_m"]))
 
     # ---------------------------------------------------------------- readers
-    def _index_of(self):
-        """Internal index of each particle id (cached until the next re-sort)."""
-        if getattr(self, "_inv", None) is None:
-            inv = np.empty(self.n, np.int64)
-            inv[self.ids] = np.arange(self.n)
-            self._inv = inv
-        return self._inv
-
-    def _by_id(self, arr):
+    def _by_id(self, name):
+        """The engine's array ``name`` in particle-id order (a copy)."""
+        h = self.engine.host()
+        arr = getattr(h, name)
         out = np.empty_like(arr)
-        out[self.ids] = arr
+        out[h.ids] = arr
         return out
 
     # per-particle properties by id (copies), for measurements outside the engine
     @property
     def radius_m(self):
-        return self._by_id(self.radius)
+        return self._by_id("radius")
 
     @property
     def mass_kg(self):
-        return self._by_id(self.mass)
+        return self._mass.copy()
 
     @property
     def species_by_id(self):
-        return self._by_id(self.species)
+        return self._species.copy()
 
     @property
     def driven_by_id(self):
-        return self._by_id(self.driven)
+        return self._driven.copy()
 
     def particle(self, particle_id: int) -> dict:
         """One particle's unwrapped position, velocity, force and torque (copies), without
         reordering the whole state as the array readers do."""
-        i = int(self._index_of()[particle_id])
-        lx, lz = self.box.length_x_m, self.box.length_z_m
-        return dict(position_m=self.x[i] + self.image[i] * np.array([lx, 0.0, lz]),
-                    velocity_m_per_s=self.v[i].copy(), force_N=self.f[i].copy(),
-                    torque_N_m=self.tau[i].copy())
+        return self.engine.particle(int(particle_id))
 
     @property
     def position_m(self):
         """Positions wrapped into the periodic box, by particle id (a copy)."""
-        return self._by_id(self.x)
+        return self._by_id("x")
 
     @property
     def unwrapped_position_m(self):
         lx, lz = self.box.length_x_m, self.box.length_z_m
-        return self._by_id(self.x + self.image * np.array([lx, 0.0, lz]))
+        h = self.engine.host()
+        out = np.empty_like(h.x)
+        out[h.ids] = h.x + h.image * np.array([lx, 0.0, lz])
+        return out
 
     @property
     def velocity_m_per_s(self):
-        return self._by_id(self.v)
+        return self._by_id("v")
 
     @property
     def omega_rad_per_s(self):
-        return self._by_id(self.omega)
+        return self._by_id("omega")
 
     @property
     def force_N(self):
         """Total force on each particle (contacts + floor + gravity; no gravity on driven)."""
-        return self._by_id(self.f)
+        return self._by_id("f")
 
     @property
     def torque_N_m(self):
-        return self._by_id(self.tau)
+        return self._by_id("tau")
 
     @property
     def floor_force_N(self):
         """Force of the floor on each particle, by particle id."""
-        full = np.zeros((self.n, 3))
-        full[self.floor_idx] = self.floor_force
-        return self._by_id(full)
+        h = self.engine.host()
+        full = self.engine.floor_force_by_index()
+        out = np.empty_like(full)
+        out[h.ids] = full
+        return out
 
     @property
     def state(self) -> State:
         """A copy of the current state, in particle-id order, with its contact history
         (a Simulation built from it continues with the same tangential springs)."""
         return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
-                     self._by_id(self.radius), self._by_id(self.mass), self._by_id(self.species),
-                     self._by_id(self.driven), self.contact_history())
+                     self.radius_m, self.mass_kg, self.species_by_id, self.driven_by_id,
+                     self.contact_history())
 
     def contact_history(self) -> ContactHistory:
         """The non-zero tangential springs of the grain pairs and floor contacts, by id
         (copies; a measurement)."""
-        rows, cols = self._listed_pairs()
-        nz = np.any(self.hist != 0.0, axis=1)
-        fz = np.any(self.floor_hist != 0.0, axis=1)
-        return ContactHistory(np.stack([self.ids[rows[nz]], self.ids[cols[nz]]], axis=1),
-                              self.hist[nz].copy(), self.ids[self.floor_idx[fz]],
-                              self.floor_hist[fz].copy())
+        return self.engine.contact_history()
 
-    def _touching(self, i, j):
-        """Which of the index pairs (i, j) overlap (minimum image)."""
-        d = self.x[i] - self.x[j]
-        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
-        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
-        return np.einsum("ij,ij->i", d, d) < (self.radius[i] + self.radius[j]) ** 2
+    @staticmethod
+    def _touching(h, i, j):
+        """Which of the index pairs (i, j) of the host arrays ``h`` overlap (minimum
+        image)."""
+        d = _min_image(h.x[i] - h.x[j], h.sim.box)
+        return np.einsum("ij,ij->i", d, d) < (h.radius[i] + h.radius[j]) ** 2
 
-    def _listed_pairs(self):
-        return np.repeat(np.arange(self.n), np.diff(self.row_ptr)), self.nbr.astype(np.int64)
+    def listed_pairs(self):
+        """(id_i, id_j): each pair of the engine's neighbour list once (a measurement)."""
+        h = self.engine.host()
+        rows, cols, _ = self.engine.pairs()
+        return h.ids[rows], h.ids[cols]
 
     def contact_counts(self):
         """Number of touching neighbours of each particle (floor not counted), by id."""
-        rows, j = self._listed_pairs()
-        touch = self._touching(rows, j)
+        h = self.engine.host()
+        rows, j, _ = self.engine.pairs()
+        touch = self._touching(h, rows, j)
         counts = np.bincount(rows[touch], minlength=self.n) + np.bincount(j[touch],
                                                                           minlength=self.n)
-        return self._by_id(counts)
+        out = np.empty_like(counts)
+        out[h.ids] = counts
+        return out
 
     def contacts_of(self, particle_id: int) -> int:
-        """Number of particles touching this one (the floor not counted).
-
-        A large particle (an intruder) holds all its pairs in its own row, but for
-        those with other large particles of lower index: only those rows are read.
-        """
-        i = int(self._index_of()[particle_id])
-        own = self.nbr[self.row_ptr[i]:self.row_ptr[i + 1]].astype(np.int64)
-        if self.large[i]:
-            others = [q for q in np.flatnonzero(self.large)
-                      if q != i and np.any(self.nbr[self.row_ptr[q]:self.row_ptr[q + 1]] == i)]
-            j = np.concatenate([own, np.asarray(others, np.int64)])
-        else:
-            ks = np.flatnonzero(self.nbr == i)
-            j = np.concatenate([own, np.searchsorted(self.row_ptr, ks, side="right") - 1])
-        return int(np.count_nonzero(self._touching(np.full(j.shape, i), j)))
+        """Number of particles touching this one (the floor not counted)."""
+        return self.engine.contacts_of(int(particle_id), self._touching)
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         """How many particles (but ``exclude_id``) move along the unit vector ``direction``
-        faster than each of ``speeds_m_per_s``: a measurement on the internal arrays,
+        faster than each of ``speeds_m_per_s``: a measurement on the engine's arrays,
         without reordering them by id."""
-        e = np.asarray(direction, np.float64)
-        skip = -1 if exclude_id is None else int(self._index_of()[exclude_id])
-        return KF.count_faster_along(self.v, e[0], e[1], e[2],
-                                     np.asarray(speeds_m_per_s, np.float64), skip)
+        return self.engine.count_moving_along(direction, speeds_m_per_s, exclude_id)
 
     def contacts(self):
         """Touching pairs as (id_i, id_j) arrays."""
-        rows, j = self._listed_pairs()
-        touch = self._touching(rows, j)
-        return self.ids[rows[touch]], self.ids[j[touch]]
+        h = self.engine.host()
+        rows, j, _ = self.engine.pairs()
+        touch = self._touching(h, rows, j)
+        return h.ids[rows[touch]], h.ids[j[touch]]
 
     def contact_forces(self):
         """Every touching grain pair with its contact force; a measurement (no state change).
@@ -757,35 +543,38 @@ class Simulation:
         stored tangential displacements (the step's own evaluation used the
         half-step velocities, so dashpot terms can differ at O(dt)).
         """
-        rows, j = self._listed_pairs()
-        touch = self._touching(rows, j)
+        h = self.engine.host()
+        rows, j, hist = self.engine.pairs()
+        touch = self._touching(h, rows, j)
         k = np.flatnonzero(touch)
         rows, j = rows[touch], j[touch]
         force, normal = KF.listed_contact_forces(
-            rows, j, self.x, self.v, self.omega, self.radius, self.mass, self.species,
-            np.ascontiguousarray(self.hist[k]), self.box.length_x_m, self.box.length_z_m,
-            self.model.kernel_id, self.params, self.no_attraction, self.dt)
-        d = self.x[rows] - self.x[j]
-        d[:, 0] -= self.box.length_x_m * np.round(d[:, 0] / self.box.length_x_m)
-        d[:, 2] -= self.box.length_z_m * np.round(d[:, 2] / self.box.length_z_m)
+            rows, j, h.x, h.v, h.omega, h.radius, h.mass, h.species,
+            np.ascontiguousarray(hist[k], np.float64), self.box.length_x_m,
+            self.box.length_z_m, self.model.kernel_id, self.params, self.no_attraction,
+            self.dt)
+        d = _min_image(h.x[rows] - h.x[j], self.box)
         dist = np.linalg.norm(d, axis=1)
         # the middle of the overlap: r_j - delta/2 from j's centre towards i
-        point = self.x[j] + d * ((self.radius[j] - 0.5 * (self.radius[rows] + self.radius[j]
-                                                          - dist)) / dist)[:, None]
-        return dict(id_i=self.ids[rows], id_j=self.ids[j], force_N=force, normal=normal,
+        point = h.x[j] + d * ((h.radius[j] - 0.5 * (h.radius[rows] + h.radius[j]
+                                                    - dist)) / dist)[:, None]
+        return dict(id_i=h.ids[rows], id_j=h.ids[j], force_N=force, normal=normal,
                     branch_m=d, position_m=point)
 
     def diagnostics(self) -> dict:
-        """Kinetic energies (J), contact counts and the largest overlaps (fractions)."""
-        et, er = KF.kinetic_energy(self.v, self.omega, self.inv_mass, self.inv_inertia)
-        return dict(
-            step=self.step_count, time_s=self.time_s,
-            kinetic_translational_J=float(et), kinetic_rotational_J=float(er),
-            contacts=int(self.stats[:, 0].sum()),
-            floor_contacts=int(np.count_nonzero(self.floor_overlap)),
-            max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
-            max_floor_overlap_fraction=(float(self.floor_overlap.max())
-                                        if self.floor_overlap.size else 0.0),
-            neighbour_builds=self.n_builds,
-            pairs_listed=int(self.row_ptr[-1]),
-        )
+        """Kinetic energies (J), contact counts, the largest overlaps (fractions), list
+        builds and the engine's memory: the same keys on both devices."""
+        h = self.engine.host()
+        et, er = KF.kinetic_energy(h.v, h.omega, h.inv_mass, h.inv_inertia)
+        return dict(step=self.step_count, time_s=self.time_s,
+                    kinetic_translational_J=float(et), kinetic_rotational_J=float(er),
+                    **self.engine.contact_stats(), device=self.device,
+                    precision=self.precision)
+
+
+def _min_image(d, box):
+    """Displacements ``d`` (k, 3) to their minimum image in the periodic x and z."""
+    d = np.array(d, np.float64)
+    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
+    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
+    return d

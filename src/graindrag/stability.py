@@ -318,11 +318,10 @@ def network_of(sim) -> ContactNetwork:
     particle), with the stiffnesses and damping its contact model gives each at its
     overlap (``model.linearised``: the linear model's constants, Hertz-Mindlin's tangent
     stiffnesses; k_t = eta_t = 0 for pairs without friction)."""
-    if hasattr(sim, "_pull"):  # the CUDA engine: its host copies brought up to date
-        sim._pull()
-    rows, nbr = sim._listed_pairs()  # each listed pair once, internal order
+    h = sim.engine.host()  # the engine's arrays, in its own index order
+    rows, nbr, _ = sim.engine.pairs()  # each listed pair once
     rows, nbr = np.asarray(rows, np.int64), np.asarray(nbr, np.int64)
-    x, radius, mass, species = sim.x, sim.radius, sim.mass, sim.species
+    x, radius, mass, species = h.x, h.radius, h.mass, h.species
     lx, lz = sim.box.length_x_m, sim.box.length_z_m
     params, model = sim.params, sim.model
     n = sim.n
@@ -339,7 +338,7 @@ def network_of(sim) -> ContactNetwork:
     parts = [(i, j, d / dist[:, None], radius[i], radius[j], kn,
               np.where(fric, kt, 0.0), cn, np.where(fric, ct, 0.0))]
     if sim.box.floor:
-        f = np.flatnonzero((x[:, 1] < radius) & (sim.inv_mass > 0))
+        f = np.flatnonzero((x[:, 1] < radius) & (h.inv_mass > 0))
         p = params[species[f], sim.floor_species]
         meff = np.where(p[:, P_MEFF] > 0, p[:, P_MEFF], mass[f])
         kn, kt, cn, ct = model.linearised(p, radius[f] - x[f, 1], radius[f], meff)
@@ -348,7 +347,7 @@ def network_of(sim) -> ContactNetwork:
                       radius[f], np.zeros(f.shape), kn, np.where(fric, kt, 0.0), cn,
                       np.where(fric, ct, 0.0)))
     cols = [np.concatenate([p[k] for p in parts]) for k in range(9)]
-    return ContactNetwork(np.sqrt(sim.inv_mass), np.sqrt(sim.inv_inertia),
+    return ContactNetwork(np.sqrt(h.inv_mass), np.sqrt(h.inv_inertia),
                           cols[0].astype(np.int64), cols[1].astype(np.int64),
                           np.ascontiguousarray(cols[2], np.float64), *cols[3:])
 
@@ -364,7 +363,8 @@ def rms_frequency(sim) -> float:
                                                         net.sqrt_inv_mass, 1.0), 0.0)
     i = np.where(net.sqrt_inv_inertia > 0, 1.0 / np.where(net.sqrt_inv_inertia > 0,
                                                            net.sqrt_inv_inertia, 1.0), 0.0)
-    x = np.hstack([sim.v * m[:, None], sim.omega * i[:, None]])
+    h = sim.engine.host()  # the network's index order
+    x = np.hstack([h.v * m[:, None], h.omega * i[:, None]])
     xx = float(np.sum(x * x))
     return math.sqrt(max(float(np.sum(x * net.apply(x))) / xx, 0.0)) if xx > 0 else 0.0
 

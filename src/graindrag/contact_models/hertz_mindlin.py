@@ -201,6 +201,6 @@ class HertzMindlin(ContactModelBase):
                 pair.append(f"pair_coeff {a + 1} {b + 1} "
                             + self._lammps_args(sim.params[a, b], e_ab, limit))
         e_w = math.sqrt(mats[0].restitution * mats[-1].restitution)
-        if np.any(sim.species[~sim.driven] != 0):
+        if np.any(sim.species_by_id[~sim.driven_by_id] != 0):
             raise ValueError("the floor of the LAMMPS deck is written for species 0's grains")
         return pair, self._lammps_args(sim.params[0, n], e_w, limit)

@@ -17,6 +17,7 @@ import numpy as np
 from graindrag.contact_models.base import ContactModelBase
 from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
+from graindrag.kernels import hertz_mindlin as KH
 
 
 class LinearHistory(ContactModelBase):
@@ -27,12 +28,30 @@ class LinearHistory(ContactModelBase):
     kernel_id = KC.LINEAR_HISTORY
     n_params = KC.LINEAR_HISTORY_PARAMS
     required = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m")
+    STYLES = ("gran_hooke_history", "pair_granular")
+
+    def __init__(self, style: str = "gran_hooke_history"):
+        """``style``: which of LAMMPS's two linear laws, which differ in two conventions.
+        ``"gran_hooke_history"`` (default; thesis Eqns 3.1-3.5, ``pair gran/hooke/history``):
+        the tangential force acts at the radius (lever arm r), and the history is
+        advanced, then projected onto the tangent plane.  ``"pair_granular"`` (``pair
+        granular hooke ... damping coeff_restitution tangential linear_history``, the
+        LAMMPS mapping of grains of unequal sizes): the force acts at the middle of the
+        overlap (r - delta/2; the floor's at r in both, as LAMMPS walls), and the history
+        is projected and rescaled to its length, then advanced; the law is
+        ``kernels.hertz_mindlin``'s with ``P_NORMAL`` = 1."""
+        if style not in self.STYLES:
+            raise ConfigError("style", style, f"must be one of {list(self.STYLES)}")
+        self.style = style
+        if style == "pair_granular":
+            self.kernel_id = KC.HERTZ_MINDLIN
+            self.n_params = KH.HERTZ_MINDLIN_PARAMS
 
     def __eq__(self, other):
-        return type(other) is type(self)
+        return type(other) is type(self) and other.style == self.style
 
     def __hash__(self):
-        return hash(self.name)
+        return hash((self.name, self.style))
 
     def table(self, materials, floor, clamped=False):
         from graindrag.materials import ContactTable
@@ -53,6 +72,8 @@ class LinearHistory(ContactModelBase):
         p[..., KC.P_KN], p[..., KC.P_KT], p[..., KC.P_ZETA] = t.kn, t.kt, t.zeta
         p[..., KC.P_XT], p[..., KC.P_MU] = t.xt, t.mu
         f = t.floor_species
+        if self.style == "pair_granular":  # the same k_n, k_t, zeta slots (P_E, P_G, P_DAMP)
+            p[..., KH.P_NORMAL] = 1.0
         if damping == "lammps_gran":
             if len(mass_of_species) != s - 1 or 0 not in mass_of_species:
                 raise ConfigError("damping", damping,
@@ -96,6 +117,11 @@ class LinearHistory(ContactModelBase):
         linear_history`` (classic ``wall/gran hooke/history`` keeps no tangential history
         for a flat wall in the 22 Jul 2025 build)."""
         t = sim.table
+        free = ~sim.driven_by_id
+        m = float(sim.mass_kg[free].min())
+        if not np.allclose(sim.mass_kg[free], m, rtol=1e-12) or \
+                self.style == "pair_granular":
+            return self._lammps_granular(sim)
         kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in t.arrays())
         mats = t.materials
         contact = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m", "restitution",
@@ -106,11 +132,7 @@ class LinearHistory(ContactModelBase):
                     raise ValueError(f"gran/hooke/history has one set of contact coefficients: "
                                      f"{name} = {getattr(m_, name)} differs from the grains' "
                                      f"{getattr(mats[0], name)}")
-        free = ~sim.driven
-        m = float(sim.mass[free].min())
-        if not np.allclose(sim.mass[free], m, rtol=1e-12):
-            raise ValueError("gran/hooke/history has one gamma_n: the grains need one size")
-        if sim.driven.any() and sim.damping != "lammps_gran":
+        if sim.driven_by_id.any() and sim.damping != "lammps_gran":
             raise ValueError("with a driven body, build the Simulation with damping='lammps_gran'")
         meff = 0.5 * m
         gamma_n = 2 * zeta * math.sqrt(kn / meff)
@@ -123,3 +145,48 @@ class LinearHistory(ContactModelBase):
         wall = (f"hooke {kn_w!r} {gamma_w!r} damping mass_velocity tangential linear_history "
                 f"{kt_w!r} {xt_w!r} {mu_w!r}{lim}")
         return pair, wall
+
+    def _lammps_granular(self, sim):
+        """Grains of unequal sizes (or ``style="pair_granular"``): ``pair_style
+        granular`` with a ``pair_coeff`` per type pair, ``hooke k_n e damping
+        coeff_restitution tangential linear_history k_t x_t mu`` (LAMMPS then
+        computes eta_n = 2 zeta sqrt(k_n m_eff) per particle pair, as the per-pair damping
+        does, with zeta from the e given: the pair's own zeta written as the restitution of
+        the unclamped law, ``materials.restitution_of_damping``), and the floor's ``hooke
+        ... damping coeff_restitution``.  Its conventions differ from gran/hooke/history's
+        (see ``__init__``): the Simulation must have ``style="pair_granular"``.  (This
+        build's ``linear_history_classic``, meant to be gran/hooke/history's tangential
+        law within pair granular, does not give gran/hooke/history's forces: a sticking
+        oblique contact spins 23 % faster; measured, so not used.)"""
+        if self.style != "pair_granular":
+            raise ValueError("grains of unequal sizes map to LAMMPS pair granular, whose "
+                             "linear law has other conventions than gran/hooke/history: "
+                             "build the Simulation with "
+                             "LinearHistory(style='pair_granular') "
+                             "([grains] linear_history_style = \"pair_granular\")")
+        if sim.damping != "per_pair":
+            raise ValueError("pair granular's damping is per particle pair: build the "
+                             "Simulation with damping='per_pair'")
+        if np.any(sim.species_by_id[~sim.driven_by_id] != 0):
+            raise ValueError("the floor of the LAMMPS deck is written for species 0's grains")
+        lim = " limit_damping" if sim.no_attraction else ""
+        n = len(sim.materials)
+        p = sim.params
+
+        def args(a, b):
+            kn, kt, xt, mu = (float(p[a, b, k]) for k in (KC.P_KN, KC.P_KT, KC.P_XT, KC.P_MU))
+            e = restitution_of_damping(float(p[a, b, KC.P_ZETA]))
+            return (f"hooke {kn!r} {e!r} damping coeff_restitution tangential "
+                    f"linear_history {kt!r} {xt!r} {mu!r}{lim}")
+
+        pair = ["pair_style granular"]
+        pair += [f"pair_coeff {a + 1} {b + 1} " + args(a, b)
+                 for a in range(n) for b in range(a, n)]
+        return pair, args(0, n)
+
+
+def restitution_of_damping(zeta: float) -> float:
+    """The restitution e of the unclamped linear spring-dashpot of damping ratio zeta,
+    exp(-pi zeta / sqrt(1 - zeta^2)): the inverse of zeta = -ln e / sqrt(pi^2 + ln^2 e),
+    the damping LAMMPS ``coeff_restitution`` derives from e for ``hooke``."""
+    return math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta))

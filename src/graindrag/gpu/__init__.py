@@ -1,12 +1,13 @@
-"""The CUDA backend: the engine's step on a GPU (``numerics.device = "cuda"``).
+"""The CUDA backend: the engine's step on a GPU (``Simulation(..., device="cuda")``,
+``numerics.device = "cuda"``).
 
-``CudaSimulation`` is imported lazily so that ``import graindrag`` never needs CUDA.
+``CudaEngine`` is imported lazily so that ``import graindrag`` never needs CUDA.
 """
 
 
 def __getattr__(name):
-    if name in ("CudaSimulation", "cuda_available"):
-        from graindrag.gpu import simulation
+    if name in ("CudaEngine", "cuda_available"):
+        from graindrag.gpu import engine
 
-        return getattr(simulation, name)
+        return getattr(engine, name)
     raise AttributeError(name)

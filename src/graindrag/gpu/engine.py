@@ -1,13 +1,14 @@
-"""``CudaSimulation``: the engine's Simulation with its state on a CUDA device.
+"""``CudaEngine``: the engine a :class:`graindrag.Simulation` holds for ``device="cuda"``.
 
-It is a :class:`graindrag.simulation.Simulation`: the same constructor, checks,
-tables, step order (``Simulation.step``), prescribed motions, readers and
-diagnostics; only the primitive operations run on the device (``gpu.kernels``):
-the neighbour list, the forces (contacts, floor, gravity) and velocity Verlet.
-Readers copy from the device when called; the drag recorder's per-sample reads
-(one body's rows, its contact count, the co-moving counts) copy a few numbers, not
-the arrays.  Double precision by default; ``precision="single"`` stores velocities,
-spins, forces and histories in float32 and keeps positions in float64.
+The same protocol as the CPU engine (``cpu.engine``): the Simulation keeps the step
+order, the motions, the checks of its input, the readers, the checkpoint format and the
+diagnostics; this engine runs the primitive operations on the device
+(``gpu.kernels``): the neighbour list, the forces (contacts, floor, gravity) and
+velocity Verlet.  Its host copies (``host()``) are brought up to date when read; the
+drag recorder's per-sample reads (one body's rows, its contact count, the co-moving
+counts) copy a few numbers, not the arrays.  Double precision by default;
+``precision="single"`` stores velocities, spins, forces and histories in float32 and
+keeps positions in float64.  It never re-sorts: index = particle id.
 
 Without a GPU it runs under Numba's CUDA simulator (``NUMBA_ENABLE_CUDASIM=1``),
 which the tests use at tiny sizes.
@@ -17,9 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from graindrag.cpu.neighbour_list import cell_grid
 from graindrag.errors import ConfigError, SimulationBlowUp
 from graindrag.integrators import VelocityVerlet
-from graindrag.simulation import Simulation
+from graindrag.state import ContactHistory
 
 
 def cuda_available() -> bool:
@@ -31,11 +33,24 @@ def cuda_available() -> bool:
         return False
 
 
-class _DeviceVerlet(VelocityVerlet):
-    """Velocity Verlet with its two kicks (and the drift) on the device."""
+class _DeviceVerlet:
+    """Velocity Verlet (the scheme of ``integrators.VelocityVerlet``, whose stability
+    analysis it shares) with its two kicks and the drift on the device."""
+
+    name = VelocityVerlet.name
+    amplification = staticmethod(VelocityVerlet.amplification)
+
+    def attach(self, engine):
+        self.sim = engine
 
     def permute(self, perm):
         raise RuntimeError("the CUDA engine does not re-sort particles")
+
+    def saved(self):
+        return {}
+
+    def restore(self, saved):
+        pass
 
     def before_forces(self, dt):
         from graindrag.gpu import kernels as G
@@ -59,8 +74,8 @@ class _DeviceVerlet(VelocityVerlet):
 PRECISIONS = {"double": np.float64, "single": np.float32}
 
 
-class CudaSimulation(Simulation):
-    """A Simulation whose arrays live on a CUDA device; same API, velocity Verlet only.
+class CudaEngine:
+    """The particles of a Simulation on a CUDA device; velocity Verlet only.
 
     ``precision``: ``"double"`` (default) or ``"single"``: velocities, spins, forces,
     torques and tangential histories stored in float32 (a third less device memory on a
@@ -72,29 +87,48 @@ class CudaSimulation(Simulation):
     verification cases is measured in tests/test_gpu_backend.py and docs/verification.md.
     """
 
+    device = "cuda"
     _DEVICE_ARRAYS = ("x", "v", "omega", "image", "f", "tau")
     # bodies up to this many per prescribed motion are set by scalar kernel arguments
     # (no copy); more go through one host-to-device copy
     SCALAR_BODIES = 4
 
-    def __init__(self, state, box, materials, dt_s, *, precision: str = "double", **kw):
-        if kw.get("integrator", "verlet") != "verlet":
-            raise ConfigError("integrator", kw["integrator"],
-                              "the CUDA engine integrates with velocity Verlet only")
+    def __init__(self, sim, state, *, precision: str = "double", large, rmax_small):
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, f"must be one of {sorted(PRECISIONS)}")
         from numba import cuda
 
         self._cuda = cuda
+        self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
         self.precision = precision
         self.real = PRECISIONS[precision]
+        n = state.n
+        self.n = n
+        # host copies (index = id), brought up to date from the device when read
+        self.x = state.position_m.copy()
+        self.v = state.velocity_m_per_s.copy()
+        self.omega = state.omega_rad_per_s.copy()
+        self.radius = state.radius_m.copy()
+        self.mass = state.mass_kg.copy()
+        self.species = state.species.astype(np.int32)
+        self.driven = state.driven.copy()
+        self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
+        self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
+        self.ids = np.arange(n, dtype=np.int64)
+        self.image = np.zeros((n, 3), dtype=np.int32)
+        self.f = np.zeros((n, 3))
+        self.tau = np.zeros((n, 3))
+        self.large = np.asarray(large, bool).copy()
+        self.rmax_small = rmax_small
+        self.skin = sim.skin
+        self.n_builds = 0
+        self.pairs_listed = 0
         self.dev = None
         self._host_stale = False
         self._motion_idx = {}
-        kw["sort_every"] = 10**12  # the device list needs no spatial sort
-        super().__init__(state, box, materials, dt_s, **kw)
         self.integrator = _DeviceVerlet()
         self.integrator.attach(self)
+        self._upload()
 
     # ------------------------------------------------------------ transfers
     def _upload(self):
@@ -115,7 +149,7 @@ class CudaSimulation(Simulation):
             inv_mass=put(self.inv_mass), inv_inertia=put(self.inv_inertia),
             large=put(self.large, np.int8),
             large_ids=put(np.flatnonzero(self.large).astype(np.int64)),
-            params=put(self.params),
+            params=put(self.sim.params),
             floor_hist=put(np.zeros((n, 3), real)),
             floor_force=put(np.zeros((n, 3), real)), ncontact=put(np.zeros(n, np.int32)),
             worst=put(np.zeros(n)), partner=put(np.full(n, -1, np.int64)),
@@ -152,56 +186,55 @@ class CudaSimulation(Simulation):
 
     def stop_grains(self):
         self._pull()
-        super().stop_grains()
+        free = self.inv_mass > 0
+        self.v[free] = 0.0
+        self.omega[free] = 0.0
         self.dev["v"].copy_to_device(np.ascontiguousarray(self.v.astype(self.real)))
         self.dev["omega"].copy_to_device(np.ascontiguousarray(self.omega.astype(self.real)))
 
     def set_radius(self, particle_id: int, radius_m: float):
-        """As the CPU engine's (a driven body growing in place): the radius on the host
-        and on the device, then the device's neighbour list rebuilt."""
+        """A driven body's new radius (checked by the Simulation) on the host and the
+        device, then the device's neighbour list rebuilt."""
         self._pull()
-        k = int(particle_id)  # the CUDA engine never re-sorts: index = id
-        if not self.driven[k]:
-            raise ConfigError("particle_id", particle_id, "only a driven body can change size")
-        top = float(self._built_radius[particle_id])
-        if not (0 < radius_m <= top * (1 + 1e-12)):
-            raise ConfigError("radius_m", radius_m, f"must be in (0, {top:g}] (the radius the "
-                              "engine was built with)")
-        self.radius[k] = float(radius_m)
-        if self.dev is not None:
-            self.dev["radius"].copy_to_device(np.ascontiguousarray(self.radius))
-        self._rebuild()
+        self.radius[int(particle_id)] = float(radius_m)  # index = id: no re-sort
+        self.dev["radius"].copy_to_device(np.ascontiguousarray(self.radius))
+        self.rebuild()
+
+    def set_forces(self, f_by_id, tau_by_id):
+        """The forces and torques of the last step (by id), as a continued run needs."""
+        self._pull()
+        self.f[:] = f_by_id
+        self.tau[:] = tau_by_id
+        self.dev["f"].copy_to_device(np.ascontiguousarray(self.f.astype(self.real)))
+        self.dev["tau"].copy_to_device(np.ascontiguousarray(self.tau.astype(self.real)))
 
     # ------------------------------------------------------ step primitives
-    def _apply_motions(self, t):
-        if not self.motions:
-            return
+    def set_bodies(self, ids, pos, vel):
         from graindrag.gpu import kernels as G
 
         d = self.dev
         # positions in the frame of the last build (x = p - image L, the image that build
         # gave): an unwrapped one past x = L would be a rebuild every step
-        lx, lz = self.box.length_x_m, self.box.length_z_m
-        for q, (ids, motion) in enumerate(self.motions):
-            pos, vel = motion(t)
-            pos = np.asarray(pos, np.float64).reshape(-1, 3)
-            vel = np.asarray(vel, np.float64).reshape(-1, 3)
-            if len(ids) <= self.SCALAR_BODIES:  # index = id: the device never re-sorts
-                for b, i in enumerate(ids):
-                    G.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
-                                       pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2],
-                                       lx, lz)
-            else:
-                if q not in self._motion_idx:
-                    self._motion_idx[q] = self._cuda.to_device(
-                        np.ascontiguousarray(ids, dtype=np.int64))
-                idx = self._motion_idx[q]
-                posvel = self._cuda.to_device(np.ascontiguousarray(np.hstack([pos, vel])))
-                G.k_set_rows[G.blocks(len(ids)), G.THREADS](d["x"], d["v"], d["image"], idx,
-                                                             posvel, lx, lz)
+        lx, lz = self.sim.box.length_x_m, self.sim.box.length_z_m
+        pos = np.asarray(pos, np.float64).reshape(-1, 3)
+        vel = np.asarray(vel, np.float64).reshape(-1, 3)
+        if len(ids) <= self.SCALAR_BODIES:  # index = id: the device never re-sorts
+            for b, i in enumerate(ids):
+                G.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
+                                   pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2],
+                                   lx, lz)
+        else:
+            key = (id(ids), len(ids))
+            if key not in self._motion_idx:
+                self._motion_idx[key] = (ids, self._cuda.to_device(
+                    np.ascontiguousarray(ids, dtype=np.int64)))
+            idx = self._motion_idx[key][1]
+            posvel = self._cuda.to_device(np.ascontiguousarray(np.hstack([pos, vel])))
+            G.k_set_rows[G.blocks(len(ids)), G.THREADS](d["x"], d["v"], d["image"], idx,
+                                                         posvel, lx, lz)
         self._host_stale = True
 
-    def _neighbours_due(self) -> bool:
+    def neighbours_due(self) -> bool:
         from graindrag.gpu import kernels as G
 
         d = self.dev
@@ -218,21 +251,20 @@ class CudaSimulation(Simulation):
             self.dev[name] = a
         return a
 
-    def _rebuild(self):
+    def rebuild(self):
         from graindrag.gpu import kernels as G
 
-        if self.dev is None:
-            self._upload()
         d = self.dev
         n = self.n
         nb = G.blocks(n)
         T = G.THREADS
-        lx, lz = self.box.length_x_m, self.box.length_z_m
+        lx, lz = self.sim.box.length_x_m, self.sim.box.length_z_m
         G.k_wrap[nb, T](d["x"], d["image"], lx, lz)
         G.k_yrange_chunks[G.blocks(G.chunks(n)), T](d["x"], G.SCAN_CHUNK, d["ylo"], d["yhi"])
         ymin = float(d["ylo"].copy_to_host().min())
         ymax = float(d["yhi"].copy_to_host().max())
-        y0, cx, cy, cz, ncx, ncy, ncz = self._grid(ymin, ymax)
+        y0, cx, cy, cz, ncx, ncy, ncz = cell_grid(n, ymin, ymax, 2 * self.rmax_small + self.skin,
+                                                  lx, lz)
         ncell = ncx * ncy * ncz
         count = self._room("count", ncell)[:ncell]
         cursor = self._room("cursor", ncell)[:ncell]
@@ -260,20 +292,21 @@ class CudaSimulation(Simulation):
         self.n_builds += 1
         self._host_stale = True
 
-    def _compute_forces(self, update: bool):
+    def compute_forces(self, update: bool, step: int = 0):
         from graindrag.gpu import kernels as G
 
+        s = self.sim
         d = self.dev
-        g = self.gravity
+        g = s.gravity
         G.k_forces[G.blocks(self.n), G.THREADS](
             d["x"], d["v"], d["omega"], d["radius"], d["mass"], d["species"], d["inv_mass"],
-            d["row_ptr"], d["nbr"], d["hist"], self.model.kernel_id, d["params"],
-            self.box.length_x_m, self.box.length_z_m, self.floor_species, bool(self.box.floor),
-            self.no_attraction, self.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
+            d["row_ptr"], d["nbr"], d["hist"], s.model.kernel_id, d["params"],
+            s.box.length_x_m, s.box.length_z_m, s.floor_species, bool(s.box.floor),
+            s.no_attraction, s.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
             d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"])
         self._host_stale = True
 
-    def check(self):
+    def check(self, step: int, max_overlap_fraction: float):
         from graindrag.gpu import kernels as G
 
         d = self.dev
@@ -281,19 +314,27 @@ class CudaSimulation(Simulation):
         G.k_nonfinite[G.blocks(self.n), G.THREADS](d["x"], d["v"], d["bad"])
         bad = int(d["bad"].copy_to_host()[0])
         if bad < self.n:
-            raise SimulationBlowUp(self.step_count, bad, "non-finite position or velocity")
+            raise SimulationBlowUp(step, bad, "non-finite position or velocity")
         worst = d["worst"].copy_to_host()
         G.k_fill[G.blocks(self.n), G.THREADS](d["worst"], 0.0)  # the next interval's
         i = int(np.argmax(worst)) if self.n else 0
-        if self.n and worst[i] > self.max_overlap_fraction:
+        if self.n and worst[i] > max_overlap_fraction:
             j = int(d["partner"][i:i + 1].copy_to_host()[0])
             what = "the floor" if j == -2 else f"particle {j}"
-            raise SimulationBlowUp(self.step_count, i,
+            raise SimulationBlowUp(step, i,
                                    f"overlap {worst[i]:.3g} of the smaller radius with {what} "
                                    f"since the last check exceeds max_overlap_fraction "
-                                   f"{self.max_overlap_fraction}")
+                                   f"{max_overlap_fraction}")
 
     # --------------------------------------------------------------- readers
+    def index_of(self):
+        return self.ids
+
+    def host(self):
+        """The host copies (index = id), brought up to date."""
+        self._pull()
+        return self
+
     def particle(self, particle_id: int) -> dict:
         """One body's rows, gathered on the device and copied at once (the recorder's
         per-sample read)."""
@@ -303,7 +344,7 @@ class CudaSimulation(Simulation):
         G.k_body_rows[1, G.THREADS](d["x"], d["v"], d["f"], d["tau"], d["image"],
                                     int(particle_id), d["body"])  # index = id: no re-sort
         r = d["body"].copy_to_host()
-        lx, lz = self.box.length_x_m, self.box.length_z_m
+        lx, lz = self.sim.box.length_x_m, self.sim.box.length_z_m
         return dict(position_m=r[0:3] + r[12:15] * np.array([lx, 0.0, lz]),
                     velocity_m_per_s=r[3:6], force_N=r[6:9], torque_N_m=r[9:12])
 
@@ -325,26 +366,30 @@ class CudaSimulation(Simulation):
                                                        d_speeds, skip, counts)
         return counts.copy_to_host()
 
-    def contacts_of(self, particle_id: int) -> int:
+    def contacts_of(self, particle_id: int, touching=None) -> int:
+        """Counted by the force kernel on the device (one number comes back)."""
         return int(self.dev["ncontact"][int(particle_id):int(particle_id) + 1].copy_to_host()[0])
 
     def _host_list(self):
-        """(row_ptr, nbr, hist) of the current list, copied from the device."""
+        """(row_ptr, nbr, hist) of the current full list, copied from the device."""
         d = self.dev
         nnz = self.pairs_listed
         return (d["row_ptr"].copy_to_host(), d["nbr"][:max(nnz, 1)].copy_to_host()[:nnz],
                 d["hist"][:max(nnz, 1)].copy_to_host()[:nnz])
 
-    def _listed_pairs(self):
-        """Each pair once (i < j) from the device's full list."""
-        row_ptr, nbr, _ = self._host_list()
+    def pairs(self):
+        """(rows, cols, hist): each pair once (i < j) from the device's full list (where
+        row i holds xi of the pair and row j -xi), with its spring in double."""
+        row_ptr, nbr, hist = self._host_list()
         nbr = nbr.astype(np.int64)
         rows = np.repeat(np.arange(self.n), np.diff(row_ptr))
         keep = rows < nbr
-        self._pair_slots = np.flatnonzero(keep)
-        return rows[keep], nbr[keep]
+        return rows[keep], nbr[keep], hist[keep].astype(np.float64)
 
-    def _seed_history(self, h):
+    def floor_force_by_index(self):
+        return self.dev["floor_force"].copy_to_host().astype(np.float64)
+
+    def seed_history(self, h):
         """The springs of ``h`` into the device's full list (row i of the pair (i, j) holds
         xi, row j holds -xi) and its per-particle floor history (index = id here: the
         device never re-sorts)."""
@@ -355,89 +400,71 @@ class CudaSimulation(Simulation):
         if h.pair_ids.shape[0] and nnz:
             hist = h.pair_springs(rows, cols, n)
             self.dev["hist"][:nnz].copy_to_device(np.ascontiguousarray(hist, self.real))
-        if self.box.floor and h.floor_ids.size:
+        if self.sim.box.floor and h.floor_ids.size:
             fh = np.zeros((n, 3))
             fh[h.floor_ids] = h.floor_xi_m
             self.dev["floor_hist"].copy_to_device(np.ascontiguousarray(fh, self.real))
 
     def contact_history(self):
-        from graindrag.state import ContactHistory
-
-        row_ptr, nbr, hist = self._host_list()
-        rows = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(row_ptr))
-        cols = nbr.astype(np.int64)
-        keep = (rows < cols) & np.any(hist != 0.0, axis=1)
+        rows, cols, hist = self.pairs()
+        keep = np.any(hist != 0.0, axis=1)
         fh = self.dev["floor_hist"].copy_to_host().astype(np.float64)
         fz = np.flatnonzero(np.any(fh != 0.0, axis=1))
-        return ContactHistory(np.stack([rows[keep], cols[keep]], axis=1),
-                              hist[keep].astype(np.float64), fz, fh[fz])
+        return ContactHistory(np.stack([rows[keep], cols[keep]], axis=1), hist[keep], fz,
+                              fh[fz])
 
-    def contact_forces(self):
+    def contact_stats(self) -> dict:
+        """As the CPU engine's (touching pairs and floor contacts, the largest overlaps of
+        the current positions), measured on the host copies; and the device's memory."""
         self._pull()
-        _, _, hist_full = self._host_list()
-        self._listed_pairs()
-        self.hist = hist_full[self._pair_slots].astype(np.float64)  # the (i, j) copies, i < j
-        return super().contact_forces()
-
-    @property
-    def floor_force_N(self):
-        return self.dev["floor_force"].copy_to_host().astype(np.float64)
-
-    def diagnostics(self) -> dict:
-        self._pull()
-        from graindrag.kernels import forces as KF
-
-        et, er = KF.kinetic_energy(self.v, self.omega, self.inv_mass, self.inv_inertia)
-        nc = self.dev["ncontact"].copy_to_host()
-        worst = self.dev["worst"].copy_to_host()
-        return dict(step=self.step_count, time_s=self.time_s, kinetic_translational_J=float(et),
-                    kinetic_rotational_J=float(er), contacts=int(nc.sum()) // 2,
-                    max_overlap_fraction=float(worst.max()) if self.n else 0.0,
+        rows, cols, _ = self.pairs()
+        box = self.sim.box
+        d = self.x[rows] - self.x[cols]
+        d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
+        d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
+        gap = self.radius[rows] + self.radius[cols] - np.sqrt(np.einsum("ij,ij->i", d, d))
+        touch = gap > 0
+        frac = gap[touch] / np.minimum(self.radius[rows], self.radius[cols])[touch]
+        on_floor = (self.x[:, 1] < self.radius) & (self.inv_mass > 0) & bool(box.floor)
+        ffrac = (self.radius - self.x[:, 1])[on_floor] / self.radius[on_floor]
+        return dict(contacts=int(np.count_nonzero(touch)),
+                    floor_contacts=int(np.count_nonzero(on_floor)),
+                    max_overlap_fraction=float(frac.max()) if frac.size else 0.0,
+                    max_floor_overlap_fraction=float(ffrac.max()) if ffrac.size else 0.0,
                     neighbour_builds=self.n_builds, pairs_listed=self.pairs_listed // 2,
-                    device="cuda", precision=self.precision, device_bytes=self.device_bytes())
+                    memory_bytes=self.device_bytes())
 
-    def checkpoint(self) -> dict:
+    # ------------------------------------------------------------ checkpoint
+    def has_exact(self, saved) -> bool:
+        return "cuda_x" in saved and str(saved.get("cuda_precision", "")) == self.precision
+
+    def exact_state(self) -> dict:
         self._pull()
         d = self.dev
         row_ptr, nbr, hist = self._host_list()
-        return dict(sim_x=self.x.copy(), sim_v=self.v.copy(), sim_omega=self.omega.copy(),
-                    sim_image=self.image.copy(), sim_f=self.f.copy(), sim_tau=self.tau.copy(),
-                    sim_floor_hist=d["floor_hist"].copy_to_host(), sim_row_ptr=row_ptr,
-                    sim_nbr=nbr, sim_hist=hist, sim_x_ref=d["x_ref"].copy_to_host(),
-                    sim_scalars=np.array([self.step_count, self.time_s, self.n_builds,
-                                          self.pairs_listed], dtype=np.float64))
+        return dict(cuda_x=self.x.copy(), cuda_v=self.v.copy(), cuda_omega=self.omega.copy(),
+                    cuda_image=self.image.copy(), cuda_f=self.f.copy(), cuda_tau=self.tau.copy(),
+                    cuda_radius=self.radius.copy(),
+                    cuda_floor_hist=d["floor_hist"].copy_to_host(), cuda_row_ptr=row_ptr,
+                    cuda_nbr=nbr, cuda_hist=hist, cuda_x_ref=d["x_ref"].copy_to_host(),
+                    cuda_precision=np.array(self.precision),
+                    cuda_counters=np.array([self.n_builds, self.pairs_listed], np.int64))
 
-    def restore(self, saved: dict):
+    def restore_exact(self, saved: dict):
         cuda = self._cuda
         d = self.dev
-        for name in ("x", "v", "omega", "image", "f", "tau"):
-            setattr(self, name, np.array(saved[f"sim_{name}"]))
+        for name in ("x", "v", "omega", "image", "f", "tau", "radius"):
+            setattr(self, name, np.array(saved[f"cuda_{name}"]))
             a = getattr(self, name)
             d[name] = cuda.to_device(a if name == "image" else
-                                     a.astype(np.float64 if name == "x" else self.real))
-        d["floor_hist"] = cuda.to_device(np.array(saved["sim_floor_hist"], self.real))
-        d["row_ptr"] = cuda.to_device(np.array(saved["sim_row_ptr"], np.int64))
-        nbr = np.array(saved["sim_nbr"], np.int32)
-        hist = np.array(saved["sim_hist"], self.real).reshape(-1, 3)
+                                     a.astype(np.float64 if name in ("x", "radius")
+                                              else self.real))
+        d["floor_hist"] = cuda.to_device(np.array(saved["cuda_floor_hist"], self.real))
+        d["row_ptr"] = cuda.to_device(np.array(saved["cuda_row_ptr"], np.int64))
+        nbr = np.array(saved["cuda_nbr"], np.int32)
+        hist = np.array(saved["cuda_hist"], self.real).reshape(-1, 3)
         d["nbr"] = cuda.to_device(np.concatenate([nbr, np.zeros(1, np.int32)]))
         d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
-        d["x_ref"] = cuda.to_device(np.array(saved["sim_x_ref"], np.float64))
-        sc = saved["sim_scalars"]
-        self.step_count, self.time_s = int(sc[0]), float(sc[1])
-        self.n_builds, self.pairs_listed = int(sc[2]), int(sc[3])
+        d["x_ref"] = cuda.to_device(np.array(saved["cuda_x_ref"], np.float64))
+        self.n_builds, self.pairs_listed = (int(c) for c in saved["cuda_counters"])
         self._host_stale = False
-
-
-def _pulling(name):
-    base = getattr(Simulation, name)
-
-    def get(self):
-        self._pull()
-        return base.fget(self)
-
-    return property(get, doc=base.__doc__)
-
-
-for _name in ("position_m", "unwrapped_position_m", "velocity_m_per_s", "omega_rad_per_s",
-              "force_N", "torque_N_m", "state"):
-    setattr(CudaSimulation, _name, _pulling(_name))

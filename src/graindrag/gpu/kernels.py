@@ -409,7 +409,7 @@ def k_kick(v, omega, f, tau, inv_mass, inv_inertia, dt):
 def _set_prescribed(x, v, image, i, px, py, pz, vx, vy, vz, lx, lz):
     """Body i at the prescribed (unwrapped) position in the frame of the last list build:
     x = p - image L with the image count that build gave (as the CPU engine's
-    ``_apply_motions``), so the body moves continuously, like a free particle, from the
+    ``CudaEngine.set_bodies``), so the body moves continuously, like a free particle, from the
     build's wrapped reference position, and only a rebuild wraps it (written unwrapped
     with image 0, every step after a crossing of x = L was a rebuild).  Its velocity."""
     x[i, 0] = px - image[i, 0] * lx

@@ -1,6 +1,8 @@
 """The Hertz-Mindlin contact law with tangential history, as LAMMPS ``pair granular``
 ``hertz/material E e nu damping coeff_restitution tangential mindlin NULL xt mu``
-evaluates it.
+evaluates it; and, with ``P_NORMAL`` = 1, pair granular's linear law ``hooke k_n e
+damping coeff_restitution tangential linear_history k_t xt mu`` (the same steps with
+constant stiffnesses: the linear model's LAMMPS mapping for grains of unequal sizes).
 
 A plain function of scalars and arrays, compiled for the CPU and for CUDA like the
 linear law (``kernels.contact``), with the same arguments and results
@@ -58,7 +60,11 @@ P_E = 4         # E_eff, Pa
 P_G = 5         # G_eff, Pa
 P_DAMP = 6      # alpha (dimensionless), or eta_0 (1/(m s)) for viscoelastic
 P_DAMPKIND = 7  # 0: alpha sqrt(m_eff k_n a) (coeff_restitution, tsuji), 1: viscoelastic
-HERTZ_MINDLIN_PARAMS = 8
+P_NORMAL = 8    # 0: hertz/material (above); 1: hooke, LAMMPS pair granular's linear law:
+#                 k_n = P_E and k_t = P_G constant (N/m), eta_n = 2 zeta sqrt(m_eff k_n)
+#                 with zeta = P_DAMP (coeff_restitution), the linear model's slots
+#                 (``contact_models.LinearHistory(style="pair_granular")``)
+HERTZ_MINDLIN_PARAMS = 9
 
 EPSILON = 1e-10  # LAMMPS granular's threshold for rotating the history frame
 
@@ -98,13 +104,19 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
     if meff <= 0.0:
         meff = mi if mj == math.inf else mi * mj / (mi + mj)
 
-    # normal: Hertz spring + damping
-    knfac = 4.0 / 3.0 * p[si, sj, P_E] * a
-    fne = knfac * delta
-    if p[si, sj, P_DAMPKIND] == 0.0:
-        eta_n = p[si, sj, P_DAMP] * math.sqrt(max(0.0, meff * knfac))
+    # normal: Hertz spring + damping (or pair granular's hooke: constant stiffnesses)
+    if p[si, sj, P_NORMAL] == 0.0:
+        knfac = 4.0 / 3.0 * p[si, sj, P_E] * a
+        kt = 8.0 * p[si, sj, P_G] * a
+        if p[si, sj, P_DAMPKIND] == 0.0:
+            eta_n = p[si, sj, P_DAMP] * math.sqrt(max(0.0, meff * knfac))
+        else:
+            eta_n = p[si, sj, P_DAMP] * meff * a
     else:
-        eta_n = p[si, sj, P_DAMP] * meff * a
+        knfac = p[si, sj, P_E]
+        kt = p[si, sj, P_G]
+        eta_n = 2.0 * p[si, sj, P_DAMP] * math.sqrt(max(0.0, meff * knfac))
+    fne = knfac * delta
     vnnr = vrx * nx + vry * ny + vrz * nz
     fn = fne - eta_n * vnnr
     if no_attraction and fn < 0.0:
@@ -118,7 +130,6 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
     vtry = vty - (wrz * nx - wrx * nz)
     vtrz = vtz - (wrx * ny - wry * nx)
 
-    kt = 8.0 * p[si, sj, P_G] * a
     eta_t = p[si, sj, P_XT] * eta_n
     fscrit = p[si, sj, P_MU] * abs(fn)
     if update:

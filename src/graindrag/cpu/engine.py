@@ -1,0 +1,299 @@
+"""The CPU engine: the particles' arrays, in a spatially sorted order, and the parts that
+act on them: a neighbour list (``cpu.neighbour_list``), the force kernels
+(``kernels.forces``, Numba threads) and an integrator (``graindrag.integrators``).
+
+It is the backend a :class:`graindrag.Simulation` holds for ``device="cpu"``; the
+Simulation keeps the step order, the prescribed motions, the checks of its input and
+the public readers.  The engine's protocol (the CUDA engine, ``gpu.engine``, has the
+same one): ``set_bodies``, ``neighbours_due``, ``rebuild``, ``compute_forces``,
+``check``, ``stop_grains``, ``set_radius``, ``seed_history``, ``host()`` (the arrays in
+the engine's index order, with ``ids``), ``pairs()``, ``particle``,
+``count_moving_along``, ``contacts_of``, ``contact_history``, ``contact_stats``,
+``exact_state`` / ``restore_exact`` (bit-for-bit continuation on the same engine) and
+``set_forces``.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from graindrag.cpu.neighbour_list import NeighbourList
+from graindrag.errors import SimulationBlowUp
+from graindrag.integrators import INTEGRATORS
+from graindrag.kernels import forces as KF
+from graindrag.state import ContactHistory
+
+
+class CpuEngine:
+    """The particles of a Simulation on the CPU (index order: cell order, large bodies
+    last; ``ids[k]`` is the particle id at index k)."""
+
+    device = "cpu"
+    precision = "double"
+    # the engine's own arrays a checkpoint saves, then its neighbour list's
+    _SAVED_ARRAYS = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
+                     "inv_inertia", "ids", "image", "f", "tau", "large", "stats")
+    _PERMUTED = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
+                 "inv_inertia", "ids", "image", "f", "tau", "large")
+
+    def __init__(self, sim, state, integrator: str, *, large, rmax_small, sort_every):
+        self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
+        n = state.n
+        self.n = n
+        self.x = state.position_m.copy()
+        self.v = state.velocity_m_per_s.copy()
+        self.omega = state.omega_rad_per_s.copy()
+        self.radius = state.radius_m.copy()
+        self.mass = state.mass_kg.copy()
+        self.species = state.species.astype(np.int32)
+        self.driven = state.driven.copy()
+        self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
+        self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
+        self.ids = np.arange(n, dtype=np.int64)
+        self.image = np.zeros((n, 3), dtype=np.int32)
+        self.f = np.zeros((n, 3))
+        self.tau = np.zeros((n, 3))
+        self.large = np.asarray(large, bool).copy()
+        self.nthreads = numba.get_num_threads()
+        self.stats = np.zeros((self.nthreads + 1, 4))
+        # largest overlaps since the last check: (fraction, id, partner id, step)
+        self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
+        self._inv = None
+        self.neighbours = NeighbourList(n, sim.box, sim.skin, rmax_small, self.nthreads,
+                                        sort_every)
+        self.integrator = INTEGRATORS[integrator]()
+        self.integrator.attach(self)
+
+    # ------------------------------------------------------------ step parts
+    def permute(self, perm):
+        """Put the particles in the order ``perm`` (new index -> old index)."""
+        for name in self._PERMUTED:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
+        self.integrator.permute(perm)
+        self._inv = None
+
+    def set_bodies(self, ids, pos, vel):
+        """Driven bodies at their prescribed unwrapped positions and velocities."""
+        k = self.index_of()[ids]
+        shift = np.array([self.sim.box.length_x_m, 0.0, self.sim.box.length_z_m])
+        # the prescribed (unwrapped) position in the frame of the last build: the
+        # image count is the one that build gave, so the body moves continuously
+        # like a free particle and only a rebuild wraps it (writing it unwrapped
+        # with image 0 made every step after a crossing of x = L a rebuild)
+        self.x[k] = np.asarray(pos, np.float64) - self.image[k] * shift
+        self.v[k] = vel
+
+    def neighbours_due(self) -> bool:
+        return self.neighbours.due(self.x)
+
+    def rebuild(self):
+        self.neighbours.rebuild(self, self.sim.step_count)
+
+    def compute_forces(self, update: bool, step: int):
+        s, nl = self.sim, self.neighbours
+        g = s.gravity
+        model = s.model.kernel_id
+        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
+                       self.inv_mass, nl.row_ptr, nl.nbr, nl.hist, nl.chunk_rows,
+                       s.box.length_x_m, s.box.length_z_m, model, s.params,
+                       s.no_attraction, s.dt, update,
+                       g[0], g[1], g[2], self.f, self.tau, nl.spill_f, nl.spill_t,
+                       nl.spill_len, self.stats)
+        if nl.floor_idx.shape[0]:
+            KF.floor_forces(nl.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
+                            self.radius, self.mass, self.species, s.floor_species,
+                            model, s.params, s.no_attraction,
+                            nl.floor_hist, s.dt, update, nl.floor_force, nl.floor_overlap)
+        if update:
+            self._track_overlaps(step)
+
+    def _track_overlaps(self, step):
+        """Keep the largest grain and floor overlaps since the last blow-up check, with
+        their particle ids (a few array reads a step; the check sees every step's worst,
+        not only the last step's)."""
+        s = self.stats
+        c = int(np.argmax(s[:, 1]))
+        if s[c, 1] > self._worst_pair[0]:
+            self._worst_pair = (float(s[c, 1]), int(self.ids[int(s[c, 2])]),
+                                int(self.ids[int(s[c, 3])]), step)
+        fo = self.neighbours.floor_overlap
+        if fo.size:
+            k = int(np.argmax(fo))
+            if fo[k] > self._worst_floor[0]:
+                self._worst_floor = (float(fo[k]), int(self.ids[self.neighbours.floor_idx[k]]),
+                                     -1, step)
+
+    def check(self, step: int, max_overlap_fraction: float):
+        """Raise :class:`SimulationBlowUp` on non-finite values or a runaway overlap."""
+        bad = KF.first_nonfinite(self.x, self.v)
+        if bad >= 0:
+            raise SimulationBlowUp(step, int(self.ids[bad]), "non-finite position or velocity")
+        (worst, i, j, at), (fworst, fi, _, fat) = self._worst_pair, self._worst_floor
+        self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
+        if worst > max_overlap_fraction:
+            raise SimulationBlowUp(at, i, f"overlap {worst:.3g} of the smaller radius with "
+                                   f"particle {j} exceeds max_overlap_fraction "
+                                   f"{max_overlap_fraction}")
+        if fworst > max_overlap_fraction:
+            raise SimulationBlowUp(fat, fi, f"floor overlap {fworst:.3g} of the radius "
+                                   f"exceeds max_overlap_fraction {max_overlap_fraction}")
+
+    # -------------------------------------------------------- state changes
+    def stop_grains(self):
+        free = self.inv_mass > 0
+        self.v[free] = 0.0
+        self.omega[free] = 0.0
+
+    def set_radius(self, particle_id: int, radius_m: float):
+        self.radius[int(self.index_of()[particle_id])] = float(radius_m)
+        self.rebuild()
+
+    def set_forces(self, f_by_id, tau_by_id):
+        """The forces and torques of the last step (by id), as a continued run needs."""
+        self.f[:] = np.asarray(f_by_id)[self.ids]
+        self.tau[:] = np.asarray(tau_by_id)[self.ids]
+
+    def seed_history(self, h: ContactHistory):
+        """Give the listed pairs and floor contacts the springs of ``h`` (by id; a pair
+        listed as (b, a) gets -xi of (a, b)); springs of pairs not listed are dropped."""
+        nl = self.neighbours
+        rows, cols = nl.pairs()
+        if h.pair_ids.shape[0] and rows.size:
+            nl.hist[:] = h.pair_springs(self.ids[rows], self.ids[cols], self.n)
+        if self.sim.box.floor and h.floor_ids.size and nl.floor_idx.size:
+            order = np.argsort(h.floor_ids)
+            ks = h.floor_ids[order]
+            fid = self.ids[nl.floor_idx]
+            at = np.minimum(np.searchsorted(ks, fid), ks.size - 1)
+            hit = ks[at] == fid
+            nl.floor_hist[hit] = h.floor_xi_m[order[at[hit]]]
+
+    # -------------------------------------------------------------- readers
+    def index_of(self):
+        """Internal index of each particle id (cached until the next re-sort)."""
+        if self._inv is None:
+            inv = np.empty(self.n, np.int64)
+            inv[self.ids] = np.arange(self.n)
+            self._inv = inv
+        return self._inv
+
+    def host(self):
+        """The arrays in index order (here the engine's own: no copy)."""
+        return self
+
+    def pairs(self):
+        """(rows, cols, hist): each listed pair once, in index order, with its spring."""
+        rows, cols = self.neighbours.pairs()
+        return rows, cols, self.neighbours.hist
+
+    def floor_force_by_index(self):
+        full = np.zeros((self.n, 3))
+        full[self.neighbours.floor_idx] = self.neighbours.floor_force
+        return full
+
+    def particle(self, particle_id: int) -> dict:
+        i = int(self.index_of()[particle_id])
+        b = self.sim.box
+        return dict(position_m=self.x[i] + self.image[i] * np.array([b.length_x_m, 0.0,
+                                                                     b.length_z_m]),
+                    velocity_m_per_s=self.v[i].copy(), force_N=self.f[i].copy(),
+                    torque_N_m=self.tau[i].copy())
+
+    def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
+        e = np.asarray(direction, np.float64)
+        skip = -1 if exclude_id is None else int(self.index_of()[exclude_id])
+        return KF.count_faster_along(self.v, e[0], e[1], e[2],
+                                     np.asarray(speeds_m_per_s, np.float64), skip)
+
+    def contacts_of(self, particle_id: int, touching) -> int:
+        """Number of particles touching this one (the floor not counted).
+
+        A large particle (an intruder) holds all its pairs in its own row, but for
+        those with other large particles of lower index: only those rows are read.
+        """
+        nl = self.neighbours
+        i = int(self.index_of()[particle_id])
+        own = nl.nbr[nl.row_ptr[i]:nl.row_ptr[i + 1]].astype(np.int64)
+        if self.large[i]:
+            others = [q for q in np.flatnonzero(self.large)
+                      if q != i and np.any(nl.nbr[nl.row_ptr[q]:nl.row_ptr[q + 1]] == i)]
+            j = np.concatenate([own, np.asarray(others, np.int64)])
+        else:
+            ks = np.flatnonzero(nl.nbr == i)
+            j = np.concatenate([own, np.searchsorted(nl.row_ptr, ks, side="right") - 1])
+        return int(np.count_nonzero(touching(self, np.full(j.shape, i), j)))
+
+    def contact_history(self) -> ContactHistory:
+        nl = self.neighbours
+        rows, cols = nl.pairs()
+        nz = np.any(nl.hist != 0.0, axis=1)
+        fz = np.any(nl.floor_hist != 0.0, axis=1)
+        return ContactHistory(np.stack([self.ids[rows[nz]], self.ids[cols[nz]]], axis=1),
+                              nl.hist[nz].copy(), self.ids[nl.floor_idx[fz]],
+                              nl.floor_hist[fz].copy())
+
+    def contact_stats(self) -> dict:
+        """Touching pairs and floor contacts, and the largest overlaps (fractions of the
+        smaller radius) of the last force evaluation."""
+        nl = self.neighbours
+        return dict(contacts=int(self.stats[:, 0].sum()),
+                    floor_contacts=int(np.count_nonzero(nl.floor_overlap)),
+                    max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
+                    max_floor_overlap_fraction=(float(nl.floor_overlap.max())
+                                                if nl.floor_overlap.size else 0.0),
+                    neighbour_builds=nl.n_builds, pairs_listed=int(nl.row_ptr[-1]),
+                    memory_bytes=self.memory_bytes())
+
+    def memory_bytes(self) -> int:
+        """Bytes the engine's arrays hold (particles, list, histories, spills)."""
+        arrays = [getattr(self, k) for k in self._SAVED_ARRAYS]
+        nl = self.neighbours
+        arrays += [getattr(nl, k) for k in NeighbourList.SAVED_ARRAYS]
+        arrays += [nl.spill_f, nl.spill_t, nl.spill_len]
+        return int(sum(a.nbytes for a in arrays if a is not None))
+
+    @property
+    def n_builds(self) -> int:
+        return self.neighbours.n_builds
+
+    # ------------------------------------------------------------ checkpoint
+    def exact_state(self) -> dict:
+        """Everything needed to continue bit for bit (copies): the arrays in index order,
+        the neighbour list and its histories as they are (so that the continued run sums
+        forces in the same order), the integrator's history."""
+        nl = self.neighbours
+        out = {f"sim_{k}": np.array(getattr(self, k)) for k in self._SAVED_ARRAYS}
+        out.update({f"sim_{k}": np.array(getattr(nl, k)) for k in NeighbourList.SAVED_ARRAYS})
+        s = self.sim
+        out["sim_scalars"] = np.array([s.step_count, s.time_s,
+                                       np.nan if nl.last_sort_step is None
+                                       else nl.last_sort_step, nl.n_builds, nl.coord_scale],
+                                      dtype=np.float64)
+        out.update({f"integrator_{k}": np.array(v) for k, v in self.integrator.saved().items()})
+        out["sim_worst"] = np.array([self._worst_pair, self._worst_floor], dtype=np.float64)
+        return out
+
+    def has_exact(self, saved) -> bool:
+        return "sim_x" in saved
+
+    def restore_exact(self, saved: dict):
+        nl = self.neighbours
+        for k in self._SAVED_ARRAYS:
+            setattr(self, k, np.array(saved[f"sim_{k}"]))
+        for k in NeighbourList.SAVED_ARRAYS:
+            setattr(nl, k, np.array(saved[f"sim_{k}"]))
+        sc = saved["sim_scalars"]
+        nl.last_sort_step = None if np.isnan(sc[2]) else int(sc[2])
+        nl.n_builds, nl.coord_scale = int(sc[3]), float(sc[4])
+        self.integrator.restore({k[len("integrator_"):]: v for k, v in saved.items()
+                                 if k.startswith("integrator_")})
+        if "sim_worst" in saved:  # the overlaps seen since the last check
+            (a, b) = np.asarray(saved["sim_worst"])
+            self._worst_pair = (float(a[0]), int(a[1]), int(a[2]), int(a[3]))
+            self._worst_floor = (float(b[0]), int(b[1]), int(b[2]), int(b[3]))
+        # the saved split is kept (another thread count then sums in the same order)
+        nl.size_spills()
+        if self.stats.shape[0] != nl.chunk_rows.shape[0]:
+            self.stats = np.zeros((nl.chunk_rows.shape[0], 4))
+        self._inv = None

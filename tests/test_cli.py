@@ -39,6 +39,7 @@ def test_info_reports_lammps_and_a_preset_cost():
     assert out.exit_code == 0, out.output
     assert "LAMMPS: available" in out.output
     assert "476,700 grains" in out.output and "h for the pour and the run" in out.output
+    assert "contact model linear_history (gran_hooke_history), grains mono" in out.output
 
 
 def test_bad_scenario_file_gives_one_clear_error(tmp_path):

@@ -577,31 +577,44 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     pour_s = 0.6 * (sc.bed.height_m / (10 * sc.grains.diameter_m)) ** 0.5
     pour_steps = int(pour_s / sc.numerics.dt_s)
     run_steps = int(sc.motion.duration_s() / sc.numerics.dt_s)
-    rate = _measured_rate()
+    model = sc.contact_model()
+    rate = _measured_rate(sc)
     mem = 520 * n + 150 * n  # engine ~500 B/particle (bench/README.md) + the state
     typer.echo(f"scenario '{sc.name}': ~{n:,} grains, {mem / 1e9:.2f} GB")
+    g = sc.grains
+    typer.echo(f"contact model {model.name}"
+               + (f" ({model.style})" if model.name == "linear_history" else
+                  f" (damping {model.damping})")
+               + f", grains {g.size_distribution}"
+               + ("" if g.size_distribution == "mono" else
+                  f" in [{g.diameter_min_m:.3g}, {g.diameter_max_m:.3g}] m"))
     typer.echo(f"contact time {rep['contact_time_s']:.3g} s ({rep['pair']}), "
                f"{rep['steps_per_contact']:.1f} steps per contact; dt limit {rep['dt_limit_s']:.3g} s "
                f"({rep['dt_limit_mode']})")
     typer.echo(f"pour ~{pour_steps:,} steps (estimate), run {run_steps:,} steps "
                f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
     est = n * (pour_steps + run_steps) / rate
-    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine, 4,600 grains; "
+    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine with this "
+               f"contact law, 4,600 grains; "
                f"beds of 10^5+ run 20-40 % slower per grain, bench/README.md): "
                f"~{est / 3600:.1f} h for the pour and the run")
 
 
-def _measured_rate() -> float:
+def _measured_rate(sc=None) -> float:
+    """Particle-steps per second of a 4,608-grain lattice at rest, of the scenario's grains
+    and contact law (the thesis's grains and linear law without one)."""
     import numpy as np
 
     import graindrag as gd
 
-    d = 1.2e-3
-    m = gd.thesis_grain()
+    d = 1.2e-3 if sc is None else sc.grains.diameter_m
+    m = gd.thesis_grain() if sc is None else sc.grains.material()
+    dt = 1e-5 if sc is None else sc.numerics.dt_s
+    model = "linear_history" if sc is None else sc.contact_model()
     box = gd.Box(length_x_m=24 * d, length_z_m=24 * d)
     pos = gd.cubic_lattice(box, d / 2, 1.0 * d, 8)
     st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=np.zeros_like(pos))
-    sim = gd.Simulation(st, box, [m], 1e-5)
+    sim = gd.Simulation(st, box, [m], dt, contact_model=model)
     sim.run(50)
     t = time.perf_counter()
     sim.run(300)

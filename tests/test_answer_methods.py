@@ -266,6 +266,44 @@ def test_finite_size_rule_picks_the_first_level_whose_next_step_is_within_tolera
     assert not choice["length"]["converged"]  # never tested: no step, largest level
 
 
+def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension():
+    """Drag grows with depth (F ~ z): a cover whose F* grows as the intruder's depth
+    z = cover + D/2 passes on F*/z; F*/z growing 10 % more fails. A dimension with extra
+    factors is chosen among them, from the level on which every further step passes (a
+    step that passes before one that fails is not convergence)."""
+    from graindrag.studies.answer_report import _per_depth
+    from graindrag.studies.plan import BedShape, answer_scale
+
+    base = BedShape(30, 25, 5, 5)
+
+    def row(dim, f, fstar):
+        shape = base.grown(dim, f).describe() if dim != "base" else base.describe()
+        return dict(dimension=dim, factor=f, froude=0.3, shape=shape,
+                    fstar=dict(mean=fstar, se=0.5, n=3, scatter=True))
+
+    z = {f: 5 * f + 2.5 for f in (1.0, 1.5, 2.25, 3.375)}
+    hydro = [row("base", 1.0, 100.0)] + [row("cover", f, 100.0 * z[f] / z[1.0])
+                                         for f in (1.5, 2.25)]
+    t = N.finite_size_table([_per_depth(r, base) for r in hydro])
+    assert all(s["passes"] for s in t[0.3]["cover"]["steps"])
+    assert not N.finite_size_table(hydro)[0.3]["cover"]["steps"][0]["passes"]  # raw F* grows
+    deeper = [hydro[0], row("cover", 1.5, 100.0 * z[1.5] / z[1.0]),
+              row("cover", 2.25, 110.0 * z[2.25] / z[1.0]),
+              row("cover", 3.375, 110.5 * z[3.375] / z[1.0])]
+    t = N.finite_size_table([_per_depth(r, base) for r in deeper])
+    sc = answer_scale("standard")
+    assert sc.fs_factors_of("cover") == (1.0, 1.5, 2.25, 3.375)
+    choice = N.standard_shape(t, base.describe(), sc.fs_factors_of)
+    # its first step passes but the next fails: converged only from 2.25 on
+    assert not t[0.3]["cover"]["steps"][1]["passes"] and t[0.3]["cover"]["steps"][2]["passes"]
+    assert choice["cover"]["factor"] == 2.25 and choice["cover"]["converged"]
+    deeper[1] = row("cover", 1.5, 110.0 * z[1.5] / z[1.0])  # now the first step fails too
+    t = N.finite_size_table([_per_depth(r, base) for r in deeper])
+    choice = N.standard_shape(t, base.describe(), sc.fs_factors_of)
+    assert choice["cover"]["factor"] == 1.5 and choice["cover"]["converged"]
+    assert choice["cover"]["d"] == 7.5
+
+
 def test_hydrostatic_coefficient_of_a_lithostatic_load_is_one():
     phi, rho, h, Rr = 0.6, 2500.0, 0.012, 3e-3
     f = phi * rho * 9.81 * h * math.pi * Rr**2

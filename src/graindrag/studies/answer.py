@@ -94,22 +94,29 @@ def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
 
 
 def standard_shape(table: dict, base: dict, factors) -> dict:
-    """Per dimension the smallest factor whose next 1.5x step passes at every Froude
-    number (``converged``); where none passes, the largest tested (``converged`` False).
-    ``base``: the base shape in d_p (length_d, width_d, below_d, cover_d)."""
+    """Per dimension the smallest factor from which every further 1.5x step passes at
+    every Froude number (``converged``; a step passing before one that fails is not
+    convergence); where the last step fails, the largest tested (``converged`` False).
+    ``base``: the base shape in d_p (length_d, width_d, below_d, cover_d); ``factors``:
+    the factors tested, or a function of the dimension giving them."""
     choice = {}
     for dim in ("length", "width", "below", "cover"):
-        ok = None
-        for f in factors[:-1]:
-            passes = []
+        dim_factors = factors(dim) if callable(factors) else factors
+
+        def passes_from(f):
+            out = []
             for fr, per in table.items():
                 step = next((s for s in per.get(dim, {}).get("steps", [])
                              if s["from_factor"] == f), None)
-                passes.append(step is not None and step["passes"])
-            if passes and all(passes):
-                ok = f
+                out.append(step is not None and step["passes"])
+            return bool(out) and all(out)
+
+        ok = None
+        for k in range(len(dim_factors) - 2, -1, -1):  # from the last step back
+            if not passes_from(dim_factors[k]):
                 break
-        f = ok if ok is not None else factors[-1]
+            ok = dim_factors[k]
+        f = ok if ok is not None else dim_factors[-1]
         choice[dim] = dict(factor=f, d=base[f"{dim}_d"] * f, converged=ok is not None)
     return choice
 

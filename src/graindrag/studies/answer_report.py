@@ -120,24 +120,45 @@ def finite_size(study: Study) -> dict | None:
                                                    for z in zones])))
     base_rows = [r for r in rows if r["dimension"] == "base"]
     scale = ANSWER_SCALES[study.manifest["scale"]]
-    table = N.finite_size_table(rows)  # the base bed is every dimension's first level
+    # the cover sets the intruder's depth, and granular drag grows with depth (F ~ z, the
+    # hydrostatic-like law: the depth study's subject), so growing it is not a test of
+    # the bed's size: the cover's steps compare F* / z (z the depth of the intruder's
+    # centre below the surface), the other dimensions' F*
+    table = N.finite_size_table([_per_depth(r, scale.fs_base) for r in rows])
     base = scale.fs_base.describe()
-    choice = N.standard_shape(table, base, scale.fs_factors)
+    choice = N.standard_shape(table, base, scale.fs_factors_of)
     zone = []
     for b in base_rows:
         shape = b["shape"]
         zone.append(dict(froude=b["froude"], reach_D=b["reach_D"],
                          half_width_D=shape["width_d"] / 2 / 5, cover_D=shape["cover_d"] / 5,
                          surface_speed=b["surface_speed"]))
-    tested = {dim: max(f for f in scale.fs_factors) * base[f"{dim}_d"] for dim in DIMENSIONS}
+    tested = {dim: max(scale.fs_factors_of(dim)) * base[f"{dim}_d"] for dim in DIMENSIONS}
     thesis = {name: {dim: dict(d=dims[f"{dim}_d"], beyond_tested=dims[f"{dim}_d"] >= tested[dim],
                                over_standard=dims[f"{dim}_d"] / choice[dim]["d"])
                      for dim in DIMENSIONS} for name, dims in THESIS_BEDS_D.items()}
     return dict(rows=rows, table=table, base=base,
-                factors=list(scale.fs_factors), standard=choice, zone=zone,
+                factors=sorted({f for d in DIMENSIONS for f in scale.fs_factors_of(d)}),
+                standard=choice, zone=zone,
                 thesis_beds=thesis, runs=runs,
+                raw_table=N.finite_size_table(rows),
                 rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
-                     "at every Froude number of the study")
+                     "at every Froude number of the study; for the cover, of F* / z (z the "
+                     "intruder's depth: drag grows with depth, F ~ z, which is physics, not "
+                     "a finite-size effect)")
+
+
+def _per_depth(row, base_shape):
+    """A finite-size row with, for the cover, F* scaled by z_base / z (z = cover + D/2, the
+    depth of the intruder's centre, D = 5 d_p)."""
+    if row["dimension"] != "cover":
+        return row
+    z0 = base_shape.cover_d + 2.5
+    z = row["shape"]["cover_d"] + 2.5
+    f = dict(row["fstar"])
+    for k in ("mean", "se"):
+        f[k] = f[k] * z0 / z
+    return dict(row, fstar=f)
 
 
 def _pick(sv):
@@ -449,7 +470,7 @@ def fig_finite_size(fs, out):
         ax.set_xticks(fs["factors"], [f"{f:g}" for f in fs["factors"]])
         ax.minorticks_off()
         ax.set_xlabel("factor on the base bed's dimension")
-        ax.set_ylabel("F* / F*(base)")
+        ax.set_ylabel("F* / F*(base)  (cover: F*/z / its base value)")
         ax.set_title(f"Fr = {float(fr):g}")
         ax.legend(fontsize=7)
     return _save(fig, out, "finite_size")
@@ -718,7 +739,8 @@ def write(study_dir) -> Path:
             f"dimension of the base bed ({fs['base']}) grows by {fs['factors']}. Rule: "
             f"{fs['rule']}.</p>" + _table(["Fr", "dimension", "step", "change (%)",
                                            "SE (%)", "tolerance (%)", ""], rows) +
-            "<p>The standard bed (per dimension the smallest level whose next step passes):</p>" +
+            "<p>The standard bed (per dimension the smallest level from which every further "
+            "step passes; not converged: the largest tested):</p>" +
             _table(["dimension", "factor", "d_p", "converged"], srows) +
             "<p>Zone of influence in the base bed (grains faster than 10 % of the intruder, "
             "from its centre, at the end of the run) against the half-width and the cover:</p>" +
@@ -730,8 +752,10 @@ def write(study_dir) -> Path:
             _table(["dimension", "factor", "Fr", "F*", "runs not steady"], lvl) +
             "</details>")))
         figs.append(("finite_size", fig_finite_size(fs, out),
-                     "Steady F* relative to the base bed as one dimension grows (ensemble means, "
-                     "error bars: standard errors of the replicas' scatter); grey: +-3 %."))
+                     "Steady F* relative to the base bed as one dimension grows (for the cover, "
+                     "F* per depth of the intruder's centre, F*/z: drag grows with depth); "
+                     "ensemble means, error bars: standard errors of the replicas' scatter; "
+                     "grey: +-3 %."))
     if ins:
         rows = [[how, _pm(m["lambda_D"]), f"{m['lambda_D_of_mean_curve']:.3g} +- "
                  f"{m['lambda_se_D_of_mean_curve']:.2g}", _pm(m["f0_over_fss"]),

@@ -353,6 +353,12 @@ class AnswerScale:
     with_parts: bool = True  # the answer study holds the finite-size and insertion runs
     grow_time_s: float | None = None  # the intruder's growth (None: the scenario default)
     settle_speed_fraction: float = 0.1  # 0 at tiny: a smoke test settles for settle_time_s
+    # factors beyond ``fs_factors`` for some dimensions: where the table had not passed
+    fs_extra: tuple[tuple[str, tuple[float, ...]], ...] = ()
+
+    def fs_factors_of(self, dimension: str) -> tuple[float, ...]:
+        """The factors the finite-size study grows ``dimension`` by."""
+        return self.fs_factors + dict(self.fs_extra).get(dimension, ())
 
 
 ANSWER_SCALES = {
@@ -373,7 +379,10 @@ ANSWER_SCALES = {
         decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)), lead_in_D=0.5,
         insertion_froude=0.3, variants=("baseline", "friction 0.1", "friction 0.5"),
         variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
-        vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1),
+        vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1,
+        # the first table (2026-12-17): the width's steps at Fr 0.3 (-4.8 +- 4.0 %, +5.9 +-
+        # 4.4 %) and the cover's second (F*/z +12.5 +- 3.6 % at Fr 0.3) did not pass
+        fs_extra=(("width", (3.375,)), ("cover", (3.375,)))),
     # a first measurement of the added mass in the finite-size study's base bed (not yet
     # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
     # sign both ways (accelerating 1 and 10 m/s^2 from Fr 0.3, decelerating back to it)
@@ -446,7 +455,7 @@ def finite_size_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     runs = []
     for rep in range(replicas or sc.replicas):
         for dim in DIMENSIONS:
-            for f in sc.fs_factors:
+            for f in sc.fs_factors_of(dim):
                 shape = sc.fs_base.grown(dim, f)
                 slow = min(sc.fs_froude)
                 for fr in sc.fs_froude:

@@ -24,6 +24,23 @@ def min_image(d, box):
     return d
 
 
+def intruder_force_in_both(sim, tmp_path, steps=1000):
+    """The force on the last particle (a driven intruder moving on at its velocity) at
+    every step of ``steps`` in graindrag and in LAMMPS (``fix move linear``, ``compute
+    reduce``) from the same state: (ours (steps, 3), LAMMPS's (steps, 3), LAMMPS's
+    final positions by id)."""
+    from graindrag import lammps_bridge
+
+    out = tmp_path / "force.txt"
+    x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, steps, force_file=str(out))
+    ours = []
+    for _ in range(steps):
+        sim.step()
+        ours.append(sim.force_N[-1])
+    theirs = np.loadtxt(out)[:, 1:4][-steps:]  # LAMMPS also writes the set-up step 0
+    return np.array(ours), theirs, x_l
+
+
 def two_body_dt(material, meff, fraction=50):
     """dt = t_c / fraction for a contact of this effective mass."""
     zeta = gd.damping_ratio(material.restitution)

@@ -10,7 +10,7 @@ import pytest
 import graindrag as gd
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
-from conftest import D, R, min_image
+from conftest import D, R, intruder_force_in_both, min_image
 from test_binary_collision import collide
 
 # a soft glass-like grain: E = 5 MPa keeps a 1.2 mm grain's Hertz contact at ~1e-5 s
@@ -99,21 +99,12 @@ def test_oblique_impact_in_gross_sliding_rebounds_as_coulomb_says():
     floor's lever arm is R, as LAMMPS's wall).  The normal force is clamped at zero
     (``no_attraction``): unclamped, the dashpot pulls at the end of the contact and the
     Coulomb limit mu |F_n| then adds friction without normal impulse (2 % more here)."""
+    from test_friction_analytic import impact
+
     mat = hertz_grain()
     v_n, v_t, mu = 0.1, 0.5, mat.friction
-    box = gd.Box(length_x_m=40 * D, length_z_m=40 * D)
-    st = gd.State.spheres(np.array([[20 * D, R + 0.01 * D, 20 * D]]), R, [mat],
-                          velocity_m_per_s=np.array([[v_t, -v_n, 0.0]]))
-    tc = HertzMindlin().collision_time(hertz_params(mat), st.mass_kg[0], R, v_n)
-    sim = gd.Simulation(st, box, [mat], tc / 50, gravity_m_per_s2=(0, 0, 0),
-                        contact_model="hertz_mindlin", no_attraction=True)
-    touched = False
-    for _ in range(100000):
-        sim.step()
-        touched |= sim.floor_force_N[0, 1] != 0
-        if touched and sim.position_m[0, 1] > R + 0.001 * D:
-            break
-    v, w = sim.velocity_m_per_s[0], sim.omega_rad_per_s[0]
+    tc = HertzMindlin().collision_time(hertz_params(mat), grain_mass(), R, v_n)
+    v, w = impact(mat, v_n, v_t, True, "verlet", dt_s=tc / 50, contact_model="hertz_mindlin")
     j_n = v[1] + v_n  # normal impulse per unit mass, measured
     assert v[0] == pytest.approx(v_t - mu * j_n, rel=0.02)
     assert w[2] == pytest.approx(-2.5 * mu * j_n / R, rel=0.02)
@@ -186,7 +177,6 @@ def test_hertz_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, hertz_sett
     """A 4 d intruder of another material (E = 70 MPa, nu = 0.22, friction 0.5: every
     mixing rule at work) ploughing at 0.05 m/s through the Hertz bed, 1000 steps in both
     codes (LAMMPS: ``fix move linear``, the force on it from ``compute reduce``)."""
-    from graindrag import lammps_bridge
     from graindrag.state import State
 
     st, box, m = hertz_settling_state
@@ -205,14 +195,7 @@ def test_hertz_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, hertz_sett
                  np.append(st.mass_kg[keep], 7800.0 * 4 / 3 * math.pi * big**3),
                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
     sim = gd.Simulation(both, box, [m, steel], 1e-5, contact_model="hertz_mindlin")
-    out = tmp_path / "force.txt"
-    x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, 1000, force_file=str(out))
-    ours = []
-    for _ in range(1000):
-        sim.step()
-        ours.append(sim.force_N[-1])
-    ours = np.array(ours)
-    theirs = np.loadtxt(out)[:, 1:4][-1000:]  # LAMMPS also writes the set-up step 0
+    ours, theirs, x_l = intruder_force_in_both(sim, tmp_path)
     scale = np.abs(theirs).max()
     assert scale > 1e-4 and sim.contacts_of(n) > 5  # the grains push on it
     assert np.abs(ours - theirs).max() < 1e-7 * scale

@@ -16,7 +16,7 @@ import pytest
 
 import graindrag as gd
 from graindrag import lammps_bridge
-from conftest import D, R, min_image
+from conftest import D, R, intruder_force_in_both, min_image
 
 
 @pytest.fixture(scope="module")
@@ -100,15 +100,7 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     mats = [sc.grains.material(), sc.intruder.material()]
     sim = gd.Simulation(st, B.box_of(sc), mats, 1e-5, skin_m=sc.numerics.skin_fraction * D,
                         damping="lammps_gran")
-    out = tmp_path / "force.txt"
-    x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, 1000, force_file=str(out))
-    ours = []
-    for _ in range(1000):
-        sim.step()
-        ours.append(sim.force_N[-1])
-    ours = np.array(ours)
-    theirs = np.loadtxt(out)[:, 1:4]
-    theirs = theirs[-1000:]  # LAMMPS also writes the set-up step 0
+    ours, theirs, x_l = intruder_force_in_both(sim, tmp_path)
     scale = np.abs(theirs).max()
     assert scale > 1e-4  # the grains push on it
     # measured: 5e-9 of the largest force after 1000 steps (round-off, amplified)

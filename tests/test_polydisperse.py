@@ -1,8 +1,6 @@
 """Polydisperse grains: every pair rebounds with its restitution, beds pour with their
-size distribution, and a polydisperse Hertz-Mindlin bed runs as in LAMMPS ``pair
-granular``."""
-
-import math
+size distribution, and polydisperse Hertz-Mindlin and linear beds run as in LAMMPS
+``pair granular``."""
 
 import numpy as np
 import pytest

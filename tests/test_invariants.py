@@ -1,5 +1,7 @@
-"""Invariants: a bed at rest weighs on the floor; internal forces cancel; no damping keeps energy."""
+"""Invariants: a bed at rest weighs on the floor; internal forces cancel; no damping keeps
+energy; the linear law's drag series as recorded before the contact-model tier."""
 
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,3 +129,40 @@ def test_contact_forces_sum_to_each_grains_contact_force_and_leave_the_state_alo
     after = sim.state
     for name in ("position_m", "velocity_m_per_s", "omega_rad_per_s"):
         assert np.array_equal(getattr(before, name), getattr(after, name))
+
+
+def test_linear_drag_series_unchanged_by_the_contact_tier_and_the_engine_redesign():
+    """Issue 14: the drag on an intruder ploughing at 0.05 m/s for 600 steps through a
+    4-layer poured bed, against the series the engine recorded before the contact-model
+    tier (commit a8e5818, tests/data). Measured on the 2-core VM: the same bits through
+    the engine redesign (commit f39043c against this one), 2.2e-7 of the largest force
+    against the pre-tier engine (the dispatch changed a frictional force's last bit,
+    which the contacts amplify over the run); a physics change (a lost history, another
+    lever arm) is 1e-2 or more."""
+    recorded = np.load(Path(__file__).parent / "data" /
+                       "drag_series_before_the_contact_tier.npy")
+    sim = poured_bed(n_layers=4, width_d=8, seed=11, steps=2000)
+    s = sim.state
+    mat = gd.thesis_grain()
+    centre = np.array([0.25 * sim.box.length_x_m, 0.6 * float(s.position_m[:, 1].max()),
+                       0.5 * sim.box.length_z_m])
+    d = s.position_m - centre
+    d[:, 0] -= sim.box.length_x_m * np.round(d[:, 0] / sim.box.length_x_m)
+    d[:, 2] -= sim.box.length_z_m * np.round(d[:, 2] / sim.box.length_z_m)
+    keep = np.linalg.norm(d, axis=1) >= 1.5 * D + R
+    n = int(keep.sum())
+    st = gd.State.spheres(np.vstack([s.position_m[keep], centre]),
+                          np.append(s.radius_m[keep], 1.5 * D), [mat],
+                          velocity_m_per_s=np.vstack([s.velocity_m_per_s[keep], [0.05, 0, 0]]),
+                          omega_rad_per_s=np.vstack([s.omega_rad_per_s[keep], [0, 0, 0]]),
+                          driven=np.append(np.zeros(n, bool), True))
+    run = gd.Simulation(st, sim.box, [mat], 1e-5)
+    run.prescribe([n], lambda t: ((centre + np.array([0.05 * t, 0, 0]))[None],
+                                  np.array([[0.05, 0, 0]])))
+    series = []
+    for _ in range(len(recorded)):
+        run.step()
+        series.append(run.particle(n)["force_N"])
+    scale = np.abs(recorded).max()
+    assert scale > 1e-3  # the grains push on it
+    assert np.abs(np.array(series) - recorded).max() < 1e-5 * scale

@@ -40,7 +40,7 @@ from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 COLUMN_INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
-from graindrag.state import State
+from graindrag.state import State, minimum_image
 
 G = STANDARD_GRAVITY_M_PER_S2
 
@@ -56,9 +56,7 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float,
         centre = np.array([0.5 * lx, surface_m + R, 0.5 * lz])
     else:
         centre = np.array([0.25 * lx, surface_m - sc.intruder.depth_m, 0.5 * lz])
-    d = grains.position_m - centre
-    d[:, 0] -= lx * np.round(d[:, 0] / lx)
-    d[:, 2] -= lz * np.round(d[:, 2] / lz)
+    d = minimum_image(grains.position_m - centre, lx, lz)
     keep = np.linalg.norm(d, axis=1) >= (R if delete_radius_m is None else delete_radius_m) \
         + grains.radius_m
     n = int(keep.sum())
@@ -353,18 +351,15 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     dz -= lz * np.round(dz / lz)
     sel = np.flatnonzero(np.abs(dz) < slice_half_width_d * d)
     sel = sel[sel != intruder_id]
-    rel = x[sel] - xi
-    rel[:, 0] -= lx * np.round(rel[:, 0] / lx)
+    rel = minimum_image(x[sel] - xi, lx, lz)  # z too: a slice can straddle z = 0
     c = sim.contact_forces()
-    cp = c["position_m"] - xi
-    cp[:, 0] -= lx * np.round(cp[:, 0] / lx)
-    cp[:, 2] -= lz * np.round(cp[:, 2] / lz)
+    cp = minimum_image(c["position_m"] - xi, lx, lz)
     near = np.linalg.norm(cp, axis=1) < network_radius_D * big
     fn = np.einsum("ij,ij->i", c["force_N"][near], c["normal"][near])
     xyz = ("x", "y", "z")
     return {
         "slice_position_m": (("slice_grain", "xyz"), rel, {
-            "units": "m", "long_name": "grain centre relative to the intruder (x unwrapped)"}),
+            "units": "m", "long_name": "grain centre relative to the intruder (minimum image)"}),
         "slice_velocity_m_per_s": (("slice_grain", "xyz"), sim.velocity_m_per_s[sel], {
             "units": "m/s"}),
         "contact_position_m": (("contact", "xyz"), cp[near], {

@@ -42,6 +42,7 @@ from graindrag import bed as bedmod
 from graindrag import lammps_bridge as LB
 from graindrag.experiment import immersed_state
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
+from graindrag.state import minimum_image
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 
@@ -286,9 +287,7 @@ def _slice_frame(dump, sc, meta, xi) -> dict:
     a = np.array([ln.split() for ln in lines[start:]], dtype=float)
     a = a[a[:, 1] == 1]  # grains
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
-    rel = a[:, 2:5] - xi
-    rel[:, 0] -= lx * np.round(rel[:, 0] / lx)
-    rel[:, 2] -= lz * np.round(rel[:, 2] / lz)
+    rel = minimum_image(a[:, 2:5] - xi, lx, lz)
     sel = np.abs(rel[:, 2]) < 0.5 * sc.grains.diameter_m
     return {
         "slice_position_m": (("slice_grain", "xyz"), rel[sel], {"units": "m"}),

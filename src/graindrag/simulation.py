@@ -496,7 +496,7 @@ class Simulation:
     def _touching(h, i, j):
         """Which of the index pairs (i, j) of the host arrays ``h`` overlap (minimum
         image)."""
-        d = _min_image(h.x[i] - h.x[j], h.sim.box)
+        d = h.sim.box.minimum_image(h.x[i] - h.x[j])
         return np.einsum("ij,ij->i", d, d) < (h.radius[i] + h.radius[j]) ** 2
 
     def listed_pairs(self):
@@ -553,7 +553,7 @@ class Simulation:
             np.ascontiguousarray(hist[k], np.float64), self.box.length_x_m,
             self.box.length_z_m, self.model.kernel_id, self.params, self.no_attraction,
             self.dt)
-        d = _min_image(h.x[rows] - h.x[j], self.box)
+        d = self.box.minimum_image(h.x[rows] - h.x[j])
         dist = np.linalg.norm(d, axis=1)
         # the middle of the overlap: r_j - delta/2 from j's centre towards i
         point = h.x[j] + d * ((h.radius[j] - 0.5 * (h.radius[rows] + h.radius[j]
@@ -571,10 +571,3 @@ class Simulation:
                     **self.engine.contact_stats(), device=self.device,
                     precision=self.precision)
 
-
-def _min_image(d, box):
-    """Displacements ``d`` (k, 3) to their minimum image in the periodic x and z."""
-    d = np.array(d, np.float64)
-    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
-    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
-    return d

@@ -85,6 +85,7 @@ import numpy as np
 
 from graindrag.errors import ConfigError
 from graindrag.kernels.contact import P_MEFF, P_MU
+from graindrag.state import minimum_image
 
 
 @dataclass
@@ -305,11 +306,7 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
 
 
 # ------------------------------------------------------------- from a Simulation
-def _min_image(d, lx, lz):
-    d = np.array(d, np.float64)
-    d[:, 0] -= lx * np.round(d[:, 0] / lx)
-    d[:, 2] -= lz * np.round(d[:, 2] / lz)
-    return d
+_min_image = minimum_image
 
 
 def network_of(sim) -> ContactNetwork:

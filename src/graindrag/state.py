@@ -12,6 +12,15 @@ from graindrag.errors import ConfigError
 from graindrag.materials import Material
 
 
+def minimum_image(d, length_x_m: float, length_z_m: float):
+    """Displacements ``d`` (k, 3) brought to their minimum image in the periodic x and z
+    (a copy; the kernels have their own, ``kernels.contact.min_image``)."""
+    d = np.array(d, np.float64)
+    d[:, 0] -= length_x_m * np.round(d[:, 0] / length_x_m)
+    d[:, 2] -= length_z_m * np.round(d[:, 2] / length_z_m)
+    return d
+
+
 class Box(BaseModel):
     """Periodic in x and z with these lengths; a floor at y = 0; open above (y up)."""
 
@@ -20,6 +29,10 @@ class Box(BaseModel):
     length_x_m: float = Field(gt=0, allow_inf_nan=False)
     length_z_m: float = Field(gt=0, allow_inf_nan=False)
     floor: bool = True
+
+    def minimum_image(self, d):
+        """``d`` (k, 3) to its minimum image in this box (a copy)."""
+        return minimum_image(d, self.length_x_m, self.length_z_m)
 
 
 def _as(arr, shape, dtype, name):

@@ -419,9 +419,7 @@ class CudaEngine:
         self._pull()
         rows, cols, _ = self.pairs()
         box = self.sim.box
-        d = self.x[rows] - self.x[cols]
-        d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
-        d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
+        d = box.minimum_image(self.x[rows] - self.x[cols])
         gap = self.radius[rows] + self.radius[cols] - np.sqrt(np.einsum("ij,ij->i", d, d))
         touch = gap > 0
         frac = gap[touch] / np.minimum(self.radius[rows], self.radius[cols])[touch]

@@ -10,6 +10,63 @@ import graindrag as gd
 D = 1.2e-3  # thesis grain diameter, m
 R = 0.5 * D
 
+# --------------------------------------------- the simulated CUDA checks, in the background
+# tests/test_gpu_backend.py's checks run the CUDA engine under Numba's simulator: about a
+# quarter hour of one core in one process.  They start when the suite is collected, in a
+# child process beside the other tests, and their tests run last, so that the two cores
+# share the work instead of the suite waiting for the simulator at the end.
+GPU_CHECK_ARGS = ("ci", 150, 300, 120)
+_gpu_checks = {}
+
+
+def pytest_collection_modifyitems(session, config, items):
+    gpu = [it for it in items if it.fspath.basename == "test_gpu_backend.py"]
+    if not gpu:
+        return
+    items[:] = [it for it in items if it not in gpu] + gpu
+    if (any("checks" in getattr(it, "fixturenames", ()) for it in gpu) and not _gpu_checks
+            and not config.option.collectonly):
+        start_gpu_checks()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    proc = _gpu_checks.get("proc")
+    if proc is not None and proc.poll() is None:  # a session stopped early: no orphan
+        proc.kill()
+
+
+def start_gpu_checks():
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
+    script = Path(__file__).parent / "gpu_check.py"
+    _gpu_checks.update(proc=subprocess.Popen([sys.executable, str(script),
+                                              *map(str, GPU_CHECK_ARGS)],
+                                             stdout=out, stderr=err, text=True, env=env),
+                       out=out, err=err)
+
+
+def gpu_checks(timeout_s=2400):
+    """The simulated CUDA checks' results (started at collection, or now), waiting for
+    them; the child's output in the assertion message if it failed."""
+    import json
+
+    if not _gpu_checks:
+        start_gpu_checks()
+    c = _gpu_checks
+    if "result" not in c:
+        rc = c["proc"].wait(timeout=timeout_s)
+        c["out"].seek(0)
+        c["err"].seek(0)
+        text, errors = c["out"].read(), c["err"].read()
+        assert rc == 0, text + errors
+        c["result"] = json.loads(text.strip().splitlines()[-1])
+    return c["result"]
+
 
 @pytest.fixture
 def grain():

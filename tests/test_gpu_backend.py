@@ -32,18 +32,13 @@ REGRESSION_DF_OVER_FMAX = 1e-10    # forces / the largest force   [1.4e-12; pair
 REGRESSION_FLOOR_N = 1e-12         # floor force, N               [5.7e-15]
 
 
-def simulated(*args, timeout=1500):
-    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
-    p = subprocess.run([sys.executable, str(HERE / "gpu_check.py"), *map(str, args)], env=env,
-                       capture_output=True, text=True, timeout=timeout)
-    assert p.returncode == 0, p.stdout + p.stderr
-    return json.loads(p.stdout.strip().splitlines()[-1])
-
-
 @pytest.fixture(scope="module")
 def checks():
-    """Every simulated check in one process (the simulator's start-up is paid once)."""
-    return simulated("ci", 150, 300, 120)
+    """Every simulated check in one process (the simulator's start-up is paid once),
+    started in the background when the suite was collected (conftest)."""
+    from conftest import gpu_checks
+
+    return gpu_checks()
 
 
 @pytest.fixture(scope="module")

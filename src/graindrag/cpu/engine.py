@@ -25,6 +25,21 @@ from graindrag.kernels import forces as KF
 from graindrag.state import ContactHistory
 
 
+def particle_arrays(state) -> dict:
+    """The per-particle arrays an engine holds, from a State (copies, index = id): x, v,
+    omega, radius, mass, species, driven, inv_mass and inv_inertia (0 for driven bodies),
+    ids, image, f, tau.  Both engines start from them."""
+    n = state.n
+    driven = state.driven.copy()
+    return dict(x=state.position_m.copy(), v=state.velocity_m_per_s.copy(),
+                omega=state.omega_rad_per_s.copy(), radius=state.radius_m.copy(),
+                mass=state.mass_kg.copy(), species=state.species.astype(np.int32),
+                driven=driven, inv_mass=np.where(driven, 0.0, 1.0 / state.mass_kg),
+                inv_inertia=np.where(driven, 0.0, 1.0 / state.inertia_kg_m2),
+                ids=np.arange(n, dtype=np.int64), image=np.zeros((n, 3), dtype=np.int32),
+                f=np.zeros((n, 3)), tau=np.zeros((n, 3)))
+
+
 class CpuEngine:
     """The particles of a Simulation on the CPU (index order: cell order, large bodies
     last; ``ids[k]`` is the particle id at index k)."""
@@ -41,19 +56,7 @@ class CpuEngine:
         self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
         n = state.n
         self.n = n
-        self.x = state.position_m.copy()
-        self.v = state.velocity_m_per_s.copy()
-        self.omega = state.omega_rad_per_s.copy()
-        self.radius = state.radius_m.copy()
-        self.mass = state.mass_kg.copy()
-        self.species = state.species.astype(np.int32)
-        self.driven = state.driven.copy()
-        self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
-        self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
-        self.ids = np.arange(n, dtype=np.int64)
-        self.image = np.zeros((n, 3), dtype=np.int32)
-        self.f = np.zeros((n, 3))
-        self.tau = np.zeros((n, 3))
+        self.__dict__.update(particle_arrays(state))
         self.large = np.asarray(large, bool).copy()
         self.nthreads = numba.get_num_threads()
         self.stats = np.zeros((self.nthreads + 1, 4))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from graindrag.cpu.engine import particle_arrays
 from graindrag.cpu.neighbour_list import cell_grid
 from graindrag.errors import ConfigError, SimulationBlowUp
 from graindrag.integrators import VelocityVerlet
@@ -102,22 +103,9 @@ class CudaEngine:
         self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
         self.precision = precision
         self.real = PRECISIONS[precision]
-        n = state.n
-        self.n = n
+        self.n = state.n
         # host copies (index = id), brought up to date from the device when read
-        self.x = state.position_m.copy()
-        self.v = state.velocity_m_per_s.copy()
-        self.omega = state.omega_rad_per_s.copy()
-        self.radius = state.radius_m.copy()
-        self.mass = state.mass_kg.copy()
-        self.species = state.species.astype(np.int32)
-        self.driven = state.driven.copy()
-        self.inv_mass = np.where(self.driven, 0.0, 1.0 / self.mass)
-        self.inv_inertia = np.where(self.driven, 0.0, 1.0 / state.inertia_kg_m2)
-        self.ids = np.arange(n, dtype=np.int64)
-        self.image = np.zeros((n, 3), dtype=np.int32)
-        self.f = np.zeros((n, 3))
-        self.tau = np.zeros((n, 3))
+        self.__dict__.update(particle_arrays(state))
         self.large = np.asarray(large, bool).copy()
         self.rmax_small = rmax_small
         self.skin = sim.skin

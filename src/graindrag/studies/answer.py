@@ -101,7 +101,12 @@ def standard_shape(table: dict, base: dict, factors) -> dict:
     the factors tested, or a function of the dimension giving them."""
     choice = {}
     for dim in ("length", "width", "below", "cover"):
-        dim_factors = factors(dim) if callable(factors) else factors
+        planned = factors(dim) if callable(factors) else factors
+        # the levels measured at every Froude number (a planned level not yet run is no
+        # evidence either way)
+        dim_factors = [f for f in planned if table and all(
+            any(lv["factor"] == f for lv in per.get(dim, {}).get("levels", []))
+            for per in table.values())] or list(planned)
 
         def passes_from(f):
             out = []
@@ -117,7 +122,8 @@ def standard_shape(table: dict, base: dict, factors) -> dict:
                 break
             ok = dim_factors[k]
         f = ok if ok is not None else dim_factors[-1]
-        choice[dim] = dict(factor=f, d=base[f"{dim}_d"] * f, converged=ok is not None)
+        choice[dim] = dict(factor=f, d=base[f"{dim}_d"] * f, converged=ok is not None,
+                           not_yet_measured=[g for g in planned if g not in dim_factors])
     return choice
 
 

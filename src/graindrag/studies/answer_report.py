@@ -724,7 +724,9 @@ def write(study_dir) -> Path:
                                  '<span class="bad">not measured (runs not steady)</span>'])
         std = fs["standard"]
         srows = [[d, f"{c['factor']:g}", f"{c['d']:.3g}", "yes" if c["converged"] else
-                  '<span class="bad">no: largest tested</span>'] for d, c in std.items()]
+                  '<span class="bad">no: largest tested</span>',
+                  ", ".join(f"{g:g}" for g in c.get("not_yet_measured", [])) or "-"]
+                 for d, c in std.items()]
         zrows = [[f"{z['froude']:g}", _pm(z["reach_D"]), f"{z['half_width_D']:.2f}",
                   f"{z['cover_D']:.2f}", _pm(z["surface_speed"])] for z in fs["zone"]]
         trows = [[name] + [f"{v['d']:g} ({v['over_standard']:.2f} x standard"
@@ -741,7 +743,8 @@ def write(study_dir) -> Path:
                                            "SE (%)", "tolerance (%)", ""], rows) +
             "<p>The standard bed (per dimension the smallest level from which every further "
             "step passes; not converged: the largest tested):</p>" +
-            _table(["dimension", "factor", "d_p", "converged"], srows) +
+            _table(["dimension", "factor", "d_p", "converged",
+                    "planned levels not yet run"], srows) +
             "<p>Zone of influence in the base bed (grains faster than 10 % of the intruder, "
             "from its centre, at the end of the run) against the half-width and the cover:</p>" +
             _table(["Fr", "reach (D)", "half-width (D)", "cover (D)",

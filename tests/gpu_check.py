@@ -372,8 +372,7 @@ def growing(steps=60, stages=6):
     return dict(n=n, dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
                 df_over_fmax=float(np.abs(gpu.force_N - cpu.force_N).max() / f),
                 contacts_cpu=int(cpu.contacts_of(n)), contacts_cuda=int(gpu.contacts_of(n)),
-                radius_cuda=float(gpu.particle(n)["radius_m"]) if "radius_m" in
-                gpu.particle(n) else float(gpu.radius[n]), radius=R)
+                radius_cuda=float(gpu.radius_m[n]), radius=R)
 
 
 def hertz(steps=60):

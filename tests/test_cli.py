@@ -1,9 +1,11 @@
-"""The command line: demo, run, bed and info on a small scenario file."""
+"""The command line: demo (the README's main job, here on a small scenario file), run,
+bed and info."""
 
 
 import pytest
 from typer.testing import CliRunner
 
+from graindrag import demo
 from graindrag.cli import app
 from test_experiments import small
 
@@ -31,7 +33,10 @@ def test_bed_then_run_then_demo_from_a_scenario_file(scenario_file, tmp_path):
     out = r.invoke(app, ["demo", "--scenario", str(scenario_file), "--travel-d", "0.2",
                          "--out", str(tmp_path / "demo")])
     assert out.exit_code == 0, out.output
-    assert (tmp_path / "demo" / "drag_demo.png").exists()
+    png = tmp_path / "demo" / "drag_demo.png"
+    assert png.exists() and png.stat().st_size > 10000
+    # the demo's steady runs and its accelerating run, one file each
+    assert len(list((tmp_path / "demo").glob("*.nc"))) == len(demo.STEADY_FROUDE) + 1
 
 
 def test_info_reports_lammps_and_a_preset_cost():

@@ -8,7 +8,7 @@ import pytest
 from conftest import cache_at
 
 from graindrag import bed as B
-from graindrag import demo, experiment
+from graindrag import experiment
 from graindrag.results import Results
 from graindrag.scenario import Scenario, preset
 
@@ -149,13 +149,6 @@ def test_results_are_written_atomically_with_provenance(cache, tmp_path):
     assert back.dataset.attrs["scenario_digest"] == sc.digest()
     assert back.dataset["drag_N"].attrs["units"] == "N"
     np.testing.assert_array_equal(back.dataset["drag_star"].values, res.dataset["drag_star"].values)
-
-
-def test_demo_completes_at_small_scale(cache, tmp_path):
-    results, png = demo.run(tmp_path, base=small(), travel_m=0.3 * D)
-    assert png.exists() and png.stat().st_size > 10000
-    assert len(results) == len(demo.STEADY_FROUDE) + 1
-    assert len(list(tmp_path.glob("*.nc"))) == len(results)
 
 
 def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):

@@ -5,8 +5,10 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 
 import numpy as np
+import pytest
 
 from graindrag import experiment
 from graindrag.results import Results
@@ -56,3 +58,37 @@ def test_killed_run_resumes_to_the_same_drag_series(tmp_path):
     assert resumed.sizes["time"] == ref.sizes["time"]
     np.testing.assert_array_equal(resumed["drag_N"].values, ref["drag_N"].values)
     np.testing.assert_array_equal(resumed["x_m"].values, ref["x_m"].values)
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_the_portable_checkpoint_continues_as_the_uninterrupted_run(integrator):
+    """A checkpoint's portable state (by id: positions, velocities, spins, springs, last
+    forces, AB4's history) rebuilds an engine that continues colliding grains as the run
+    that was not interrupted (the same bits here: one device, the same thread count);
+    without AB4's history the continued run departs (2e-5 d in 200 steps)."""
+    import graindrag as gd
+
+    R = 6e-4
+    D = 2 * R
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    rng = np.random.default_rng(3)
+    pos = gd.cubic_lattice(box, R, 1.01 * D, 3)
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        a = gd.Simulation(st, box, [m], 2e-6, integrator=integrator)
+        a.run(300)
+        saved = a.checkpoint()
+        a.run(200)
+        b = gd.Simulation(st, box, [m], 2e-6, integrator=integrator)
+        b.restore(saved, exact=False)
+        b.run(200)
+        assert b.step_count == a.step_count
+        assert np.array_equal(a.unwrapped_position_m, b.unwrapped_position_m)
+        if integrator == "ab4":
+            c = gd.Simulation(st, box, [m], 2e-6, integrator=integrator)
+            c.restore({k: v for k, v in saved.items()
+                       if not k.startswith("portable_integrator")}, exact=False)
+            c.run(200)
+            assert np.abs(a.unwrapped_position_m - c.unwrapped_position_m).max() > 1e-7 * D

@@ -237,6 +237,8 @@ class Simulation:
         engine.compute_forces(update=False, step=self.step_count)
         if forces is not None:
             engine.set_forces(*forces)
+            if state.history is not None:  # the set-up evaluation caps a sliding contact's
+                engine.seed_history(state.history)  # spring: a continued run keeps its own
         return engine
 
     @property
@@ -374,6 +376,15 @@ class Simulation:
                    portable_torque_N_m=self.torque_N_m, portable_pair_ids=h.pair_ids,
                    portable_pair_xi_m=h.pair_xi_m, portable_floor_ids=h.floor_ids,
                    portable_floor_xi_m=h.floor_xi_m)
+        integ = self.engine.integrator
+        if integ.name == "ab4":  # its history by id (a portable restore continues it)
+            ids = self.engine.host().ids
+            for k in ("hist_v", "hist_a", "hist_alpha"):
+                a = getattr(integ, k)
+                by_id = np.empty_like(a)
+                by_id[:, ids] = a
+                out[f"portable_integrator_{k}"] = by_id
+            out["portable_integrator_counters"] = np.array([integ.head, integ.steps_done])
         out.update(self.engine.exact_state())
         return out
 
@@ -407,7 +418,16 @@ class Simulation:
                    self._species, self._driven,
                    ContactHistory(saved["portable_pair_ids"], saved["portable_pair_xi_m"],
                                   saved["portable_floor_ids"], saved["portable_floor_xi_m"]))
-        self._make_engine(st, forces=(saved["portable_force_N"], saved["portable_torque_N_m"]))
+        engine = self._make_engine(st, forces=(saved["portable_force_N"],
+                                               saved["portable_torque_N_m"]))
+        integ = engine.integrator
+        if integ.name == "ab4" and "portable_integrator_counters" in saved:
+            ids = engine.host().ids  # index k holds particle ids[k]
+            for k in ("hist_v", "hist_a", "hist_alpha"):
+                setattr(integ, k, np.ascontiguousarray(
+                    np.asarray(saved[f"portable_integrator_{k}"])[:, ids]))
+            integ.head, integ.steps_done = (int(c) for c in
+                                            saved["portable_integrator_counters"])
 
     # ---------------------------------------------------------------- readers
     def _by_id(self, name):

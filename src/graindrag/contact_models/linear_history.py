@@ -66,6 +66,9 @@ class LinearHistory(ContactModelBase):
         ``mass_of_species``: {species: the one mass of its particles} for the species that
         have one; their pairs get m_eff and eta_n tabled (computed with the kernels' own
         operations, so identical to what a kernel computes per contact)."""
+        if self.style == "pair_granular" and damping == "lammps_gran":
+            raise ConfigError("damping", damping, "LinearHistory(style='pair_granular') "
+                              "damps per particle pair (LAMMPS pair granular); use 'per_pair'")
         t = self.table(materials, floor, clamped)
         s = t.kn.shape[0]
         p = np.zeros((s, s, self.n_params))

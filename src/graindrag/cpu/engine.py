@@ -295,6 +295,8 @@ class CpuEngine:
             (a, b) = np.asarray(saved["sim_worst"])
             self._worst_pair = (float(a[0]), int(a[1]), int(a[2]), int(a[3]))
             self._worst_floor = (float(b[0]), int(b[1]), int(b[2]), int(b[3]))
+        else:
+            self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         # the saved split is kept (another thread count then sums in the same order)
         nl.size_spills()
         if self.stats.shape[0] != nl.chunk_rows.shape[0]:

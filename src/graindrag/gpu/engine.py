@@ -453,4 +453,18 @@ class CudaEngine:
         d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
         d["x_ref"] = cuda.to_device(np.array(saved["cuda_x_ref"], np.float64))
         self.n_builds, self.pairs_listed = (int(c) for c in saved["cuda_counters"])
+        # the readers of the restored state (contact counts, floor forces): one force
+        # evaluation without history update, then the saved forces back
+        self.compute_forces(update=False)
+        # that evaluation caps a sliding contact's spring: the saved springs back
+        d["floor_hist"] = cuda.to_device(np.array(saved["cuda_floor_hist"], self.real))
+        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
+        d["f"] = cuda.to_device(np.asarray(saved["cuda_f"]).astype(self.real))
+        d["tau"] = cuda.to_device(np.asarray(saved["cuda_tau"]).astype(self.real))
+        self.f, self.tau = np.array(saved["cuda_f"]), np.array(saved["cuda_tau"])
+        # the overlaps since the last check start again (not those of the run before)
+        from graindrag.gpu import kernels as G
+
+        G.k_fill[G.blocks(self.n), G.THREADS](d["worst"], 0.0)
+        G.k_fill[G.blocks(self.n), G.THREADS](d["partner"], -1)
         self._host_stale = False

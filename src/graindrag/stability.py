@@ -306,8 +306,6 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
 
 
 # ------------------------------------------------------------- from a Simulation
-_min_image = minimum_image
-
 
 def network_of(sim) -> ContactNetwork:
     """The touching contacts of a :class:`graindrag.Simulation` (read only): the
@@ -323,7 +321,7 @@ def network_of(sim) -> ContactNetwork:
     params, model = sim.params, sim.model
     n = sim.n
 
-    d = _min_image(x[rows] - x[nbr], lx, lz)
+    d = minimum_image(x[rows] - x[nbr], lx, lz)
     dist = np.sqrt(np.einsum("ij,ij->i", d, d))
     touch = dist < radius[rows] + radius[nbr]
     i, j, d, dist = rows[touch], nbr[touch], d[touch], dist[touch]

@@ -26,6 +26,12 @@ def pytest_collection_modifyitems(session, config, items):
     items[:] = [it for it in items if it not in gpu] + gpu
     if (any("checks" in getattr(it, "fixturenames", ()) for it in gpu) and not _gpu_checks
             and not config.option.collectonly):
+        # the CPU kernels first, here: the child compares against the CPU engine and would
+        # otherwise compile the same kernels at the same time (a fresh machine: ~2 min of
+        # one core twice); it then loads them from the shared cache
+        from graindrag.cli import _warm_kernels
+
+        _warm_kernels()
         start_gpu_checks()
 
 

@@ -1,4 +1,5 @@
-"""One Numba cache for every command, keyed by the kernels' sources.
+"""One Numba cache for every command, keyed by the kernels' sources (and the OpenMP wait
+policy its threads run with).
 
 Numba checks a cached kernel against the time stamp of its own source file only
 (numba's known limitation for functions that call or inline functions of other
@@ -30,6 +31,14 @@ def cache_dir(package: Path | None = None) -> Path:
 
 
 def configure() -> None:
+    # Numba's OpenMP threads sleep when idle instead of spinning (libgomp reads this when
+    # the threading layer starts, at the first parallel kernel).  Uncontended the step
+    # rate is the same within this VM's noise (7,900 grains: 0.57-0.89 ms a step either
+    # way); with more threads than cores (a Dask sweep's workers, the test suite's child
+    # process beside it) spinning threads starve each other: a one-grain test measured
+    # 2.4 s passive and over 300 s spinning while a study ran on the same 2 cores.  A
+    # value the user sets wins.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     path = str(cache_dir())

@@ -415,9 +415,10 @@ def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run tha
 
 @app.command()
 def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | "
-                                   "thesis; behind the answer: finite-size | insertion | answer"),
+                                   "thesis; behind the answer: finite-size | insertion | "
+                                   "answer; the thesis's future work: depth"),
           scale: str = typer.Option("tiny", help="tiny | small | thesis (thesis studies); "
-                                    "tiny | standard (finite-size, insertion, answer)"),
+                                    "tiny | standard (finite-size, insertion, answer, depth)"),
           out: Optional[Path] = typer.Option(None, help="study folder (default "
                                              "graindrag-studies/NAME-SCALE)"),
           scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag.errors import ConfigError
+
 INSTALL_HINT = "LAMMPS is not installed: pip install 'graindrag[lammps]' (brings lammps and mpich)"
 
 
@@ -124,7 +126,16 @@ def physics_commands(sim, data_file: str) -> list[str]:
         d = [float(t) for t in g / gmag]
         cmds.append(f"fix gravity {grains} gravity {gmag!r} vector {d[0]!r} {d[1]!r} {d[2]!r}")
     if sim.box.floor:
-        cmds.append(f"fix floor {grains} wall/gran granular {wall} yplane 0.0 NULL")
+        wiggle = ""
+        vib = sim.floor_motion
+        if vib is not None:
+            # wiggle counts its time from the step the fix is defined: here, now
+            if abs(vib.start_time_s - sim.time_s) > 0.5 * sim.dt:
+                raise ConfigError("floor.start_time_s", vib.start_time_s,
+                                  f"LAMMPS's wiggle starts when its fix is defined (t = "
+                                  f"{sim.time_s:g} s here): start the vibration then")
+            wiggle = " " + vib.lammps_keyword()
+        cmds.append(f"fix floor {grains} wall/gran granular {wall} yplane 0.0 NULL{wiggle}")
     return cmds
 
 

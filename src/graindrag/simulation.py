@@ -177,6 +177,10 @@ class Simulation:
         self.step_count = 0
         self.time_s = 0.0
         self.motions = []
+        # the floor: the plane y = floor_state[0] moving at floor_state[1:] (fixed unless
+        # vibrate_floor gives it a motion)
+        self.floor_motion = None
+        self.floor_state = np.zeros(4)
         self.device = device
         self.precision = precision
         self._integrator_name = integrator
@@ -302,7 +306,24 @@ class Simulation:
             raise ConfigError("particle_ids", ids.tolist(), "only driven particles can be prescribed")
         self.motions.append((ids, motion))
 
+    def vibrate_floor(self, vibration):
+        """Move the floor (``graindrag.floor.FloorVibration``, LAMMPS ``wiggle``'s
+        convention); ``None`` fixes it again at y = 0.  The floor list is rebuilt at once
+        for the floor's highest position."""
+        if vibration is not None and not self.box.floor:
+            raise ConfigError("floor", vibration, "the box has no floor to vibrate")
+        self.floor_motion = vibration
+        self.floor_state[:] = 0.0 if vibration is None else vibration.state(self.time_s)
+        self.engine.rebuild()
+
+    @property
+    def floor_top_m(self) -> float:
+        """The highest the floor gets (0 for a fixed floor)."""
+        return 0.0 if self.floor_motion is None else self.floor_motion.top_m
+
     def _apply_motions(self, t):
+        if self.floor_motion is not None:
+            self.floor_state[:] = self.floor_motion.state(t)
         for ids, motion in self.motions:
             pos, vel = motion(t)
             self.engine.set_bodies(ids, pos, vel)

@@ -107,7 +107,8 @@ class CpuEngine:
             KF.floor_forces(nl.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
                             self.radius, self.mass, self.species, s.floor_species,
                             model, s.params, s.no_attraction,
-                            nl.floor_hist, s.dt, update, nl.floor_force, nl.floor_overlap)
+                            nl.floor_hist, s.dt, update, nl.floor_force, nl.floor_overlap,
+                            *s.floor_state)
         if update:
             self._track_overlaps(step)
 

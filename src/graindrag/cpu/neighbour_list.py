@@ -210,10 +210,13 @@ class NeighbourList:
         return row_ptr, nbr, hist
 
     def _rebuild_floor_list(self, eng, old_slots_new_index):
-        """List the free particles within r + skin of the floor; carry their histories."""
+        """List the free particles within r + skin of the floor's highest position (0 for
+        a fixed floor; a vibrated one rises to ``sim.floor_top_m``); carry their
+        histories."""
         if not self.box.floor:
             return
-        near = np.flatnonzero((eng.x[:, 1] < eng.radius + self.skin) & (eng.inv_mass > 0))
+        top = eng.sim.floor_top_m
+        near = np.flatnonzero((eng.x[:, 1] < eng.radius + self.skin + top) & (eng.inv_mass > 0))
         slot = np.full(self.n, -1, np.int32)
         slot[old_slots_new_index] = np.arange(old_slots_new_index.shape[0], dtype=np.int32)
         s = slot[near]

@@ -291,7 +291,8 @@ class CudaEngine:
             d["row_ptr"], d["nbr"], d["hist"], s.model.kernel_id, d["params"],
             s.box.length_x_m, s.box.length_z_m, s.floor_species, bool(s.box.floor),
             s.no_attraction, s.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
-            d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"])
+            d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"],
+            *s.floor_state)
         self._host_stale = True
 
     def check(self, step: int, max_overlap_fraction: float):
@@ -411,8 +412,9 @@ class CudaEngine:
         gap = self.radius[rows] + self.radius[cols] - np.sqrt(np.einsum("ij,ij->i", d, d))
         touch = gap > 0
         frac = gap[touch] / np.minimum(self.radius[rows], self.radius[cols])[touch]
-        on_floor = (self.x[:, 1] < self.radius) & (self.inv_mass > 0) & bool(box.floor)
-        ffrac = (self.radius - self.x[:, 1])[on_floor] / self.radius[on_floor]
+        gap = self.x[:, 1] - self.sim.floor_state[0]
+        on_floor = (gap < self.radius) & (self.inv_mass > 0) & bool(box.floor)
+        ffrac = (self.radius - gap)[on_floor] / self.radius[on_floor]
         return dict(contacts=int(np.count_nonzero(touch)),
                     floor_contacts=int(np.count_nonzero(on_floor)),
                     max_overlap_fraction=float(frac.max()) if frac.size else 0.0,

@@ -305,8 +305,9 @@ def k_moved_too_far(x, x_ref, limit_sq, flag):
 def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, model, params,
              lx, lz,
              floor_species, has_floor, no_attraction, dt, update, gx, gy, gz, f, tau,
-             floor_hist, floor_force, ncontact, worst, partner):
-    """Total force and torque on particle i: contacts (full row), floor, gravity; per
+             floor_hist, floor_force, ncontact, worst, partner, yf, vfx, vfy, vfz):
+    """Total force and torque on particle i: contacts (full row), floor (the plane y = yf
+    moving at vf), gravity; per
     particle the number of touching pairs and its largest overlap (fraction of the
     smaller radius) with the partner (-2: the floor)."""
     i = cuda.grid(1)
@@ -353,7 +354,7 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, m
     if has_floor and inv_mass[i] != 0.0:
         touch, ffx, ffy, ffz, tx, ty, tz, ov, cut = floor_contact(
             i, x, v, omega, radius, mass, species, floor_species, model, params,
-            no_attraction, floor_hist, i, dt, update)
+            no_attraction, floor_hist, i, dt, update, yf, vfx, vfy, vfz)
         if touch:
             ai = ri - cut
             tx_ -= ai * tx

@@ -300,17 +300,20 @@ def make_floor_contact(law):
     (see :func:`make_pair_contact`):
 
     ``floor_contact(i, x, v, omega, radius, mass, species, fs, model, params,
-    no_attraction, hist, s, dt, update) -> (touching, fx, fy, fz, torx, tory, torz,
-    overlap, cut)``
+    no_attraction, hist, s, dt, update, yf, vfx, vfy, vfz) -> (touching, fx, fy, fz, torx,
+    tory, torz, overlap, cut)``
 
     with the history in ``hist[s]`` (cleared when apart), the floor's species ``fs``,
-    m_eff = m_i and R_eff = r_i; the overlap as a fraction of r_i.  The lever arm of the
-    floor's torque is r_i whatever the law (``cut`` = 0, as LAMMPS ``fix wall/gran``)."""
+    m_eff = m_i and R_eff = r_i; the overlap as a fraction of r_i.  The floor is the plane
+    y = ``yf`` moving with velocity (vfx, vfy, vfz) (0 and 0 for a fixed floor; a vibrated
+    floor, ``graindrag.floor``): the law sees the gap y_i - yf and the relative velocity
+    v_i - v_floor, as LAMMPS ``fix wall/gran ... wiggle``.  The lever arm of the floor's
+    torque is r_i whatever the law (``cut`` = 0, as LAMMPS ``fix wall/gran``)."""
 
     def floor_contact(i, x, v, omega, radius, mass, species, fs, model, params,
-                      no_attraction, hist, s, dt, update):
+                      no_attraction, hist, s, dt, update, yf, vfx, vfy, vfz):
         ri = radius[i]
-        y = x[i, 1]
+        y = x[i, 1] - yf
         if y >= ri:
             if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
                 hist[s, 0] = 0.0
@@ -318,7 +321,7 @@ def make_floor_contact(law):
                 hist[s, 2] = 0.0
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r, _ = law(
-            model, 0.0, y, 0.0, y * y, ri, ri, v[i, 0], v[i, 1], v[i, 2],
+            model, 0.0, y, 0.0, y * y, ri, ri, v[i, 0] - vfx, v[i, 1] - vfy, v[i, 2] - vfz,
             ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
             mass[i], math.inf, params, species[i], fs, no_attraction,
             hist[s, 0], hist[s, 1], hist[s, 2], dt, update)

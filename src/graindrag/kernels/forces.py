@@ -215,11 +215,12 @@ def spill_lengths(chunk_rows, row_ptr, nbr):
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_species,
                  model, params, no_attraction, floor_hist,
-                 dt, update, floor_force, floor_overlap):
-    """Contacts with the floor y = 0 of the particles listed near it (meff = m_i).
+                 dt, update, floor_force, floor_overlap, yf, vfx, vfy, vfz):
+    """Contacts with the floor y = yf (velocity vf; 0 for a fixed floor) of the particles
+    listed near it (meff = m_i).
 
-    ``floor_idx`` lists the free particles within r + skin of the floor at the last
-    neighbour build (only they can touch it before the next); slot s holds the
+    ``floor_idx`` lists the free particles within r + skin of the floor's highest position
+    at the last neighbour build (only they can touch it before the next); slot s holds the
     tangential history, the floor's force on the particle (N) and the overlap as
     a fraction of the radius (0 without contact).
     """
@@ -227,7 +228,7 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_sp
         i = floor_idx[s]
         touch, fx, fy, fz, tx, ty, tz, ov, cut = _floor_contact(
             i, x, v, omega, radius, mass, species, floor_species, model, params, no_attraction,
-            floor_hist, s, dt, update)
+            floor_hist, s, dt, update, yf, vfx, vfy, vfz)
         floor_force[s, 0] = fx
         floor_force[s, 1] = fy
         floor_force[s, 2] = fz

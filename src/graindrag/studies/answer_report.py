@@ -381,6 +381,9 @@ def summarize(study: Study) -> dict:
     s["finite_size"] = finite_size(study)
     s["insertion"] = insertion(study)
     s["answer"] = answer(study)
+    from graindrag.studies import depth_report
+
+    s["depth"] = depth_report.depth(study)
     return s
 
 
@@ -409,7 +412,8 @@ def summary_json(s) -> dict:
                                                        replicas=v["replicas"]))
                                   for w, v in ((s.get("answer") or {}).get("vertical")
                                                or {}).items()},
-               thesis_vertical_exponent=A.THESIS_EXPONENT)
+               thesis_vertical_exponent=A.THESIS_EXPONENT,
+               depth=_public(s.get("depth")))
     return out
 
 
@@ -837,13 +841,25 @@ def write(study_dir) -> Path:
             figs.append(("vertical", fig_vertical(ans["vertical"], out),
                          "Force on the intruder pushed down at constant speed against depth "
                          "for each bed width (log axes); dotted: slope 1.3 (thesis)."))
+    if s.get("depth") and s["depth"]["rows"]:
+        from graindrag.studies import depth_report
+
+        html, dlead = depth_report.section(s["depth"], _pm, _table)
+        sections.append(dict(title="Drag against immersion depth", html=html))
+        lead.append("<b>Depth</b>: " + "; ".join(dlead) + ".")
+        figs.append(("depth", depth_report.figure(s["depth"], out),
+                     "Left: steady drag against the depth of the intruder's centre below the "
+                     "free surface, one colour per Froude number (ensemble means, error bars: "
+                     "standard errors), lines: the weighted linear fits. Right: the added mass "
+                     "of the ramps at two depths with its 95 % bootstrap interval."))
     man = study.manifest
     sweeps = man.get("sweeps", [])
     wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \
         if sweeps else "n/a"
     m = man.get("machine", {})
     page = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
-        title=f"Does acceleration change granular drag? ({s['study']}, {s['scale']})",
+        title=(f"Granular drag against immersion depth ({s['scale']})" if s["study"] == "depth"
+               else f"Does acceleration change granular drag? ({s['study']}, {s['scale']})"),
         version=man.get("graindrag_version"), s=s, lead=lead, disagreements=disagree,
         sections=sections, machine=f"{m.get('platform', '?')}, {m.get('cpus', '?')} CPUs",
         wall=wall, figures=[dict(name=n, caption=c, data=base64.b64encode(

@@ -36,7 +36,7 @@ from graindrag.scenario import MaterialSpec, Scenario, preset
 STUDIES = ("steady", "vertical", "unsteady", "parametric")
 #: the studies behind the answer (issue 13): see ``finite_size_runs``, ``insertion_runs``
 #: and ``answer_runs``
-ANSWER_STUDIES = ("finite-size", "insertion", "answer")
+ANSWER_STUDIES = ("finite-size", "insertion", "answer", "depth")
 
 #: one property of the grains changed at a time from the baseline (thesis 4.1)
 VARIANTS = {
@@ -73,7 +73,9 @@ class Scale:
 SCALES = {
     "tiny": Scale("tiny", "tiny", steady_froude=(0.3, 1.0, 3.0), travel_D=0.3,
                   accelerations_m_per_s2=(1.0, 5.0, 10.0),
-                  parametric_accelerations_m_per_s2=(1.0, 10.0),
+                  # one acceleration per variant (its a = 1 run, ~17,500 steps, was the
+                  # slowest of the scale's runs; the baseline keeps a = 1 in "unsteady")
+                  parametric_accelerations_m_per_s2=(10.0,),
                   parametric_steady_froude=(1.0, 3.0),
                   vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.1, 0.2),
                   repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
@@ -252,7 +254,7 @@ def plan(study: str, scale_name: str, lead_in_D: float = 0.0,
         if replicas is not None and replicas < 1:
             raise ConfigError("replicas", replicas, "must be >= 1")
         return {"finite-size": finite_size_runs, "insertion": insertion_runs,
-                "answer": answer_runs}[study](scale_name, replicas)
+                "answer": answer_runs, "depth": depth_runs}[study](scale_name, replicas)
     if replicas not in (None, 1):
         raise ConfigError("replicas", replicas, f"the {study} study has one bed per run "
                           f"(replicas are for {list(ANSWER_STUDIES)})")
@@ -355,6 +357,18 @@ class AnswerScale:
     settle_speed_fraction: float = 0.1  # 0 at tiny: a smoke test settles for settle_time_s
     # factors beyond ``fs_factors`` for some dimensions: where the table had not passed
     fs_extra: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    # the depth study (the thesis's future work): one bed of ``depth_height_d`` (the
+    # ``bed``'s length and width), the intruder's top ``depth_covers_d`` below the surface;
+    # steady runs at ``depth_froude`` at every depth, and at ``depth_ramp_covers_d`` also
+    # at ``depth_ramp_froude`` (F_steady over the ramp) and ramps at
+    # ``depth_accelerations_m_per_s2`` over ``depth_ramp_froude_range``
+    depth_height_d: float = 0.0
+    depth_covers_d: tuple[float, ...] = ()
+    depth_froude: tuple[float, ...] = (0.3, 3.0)
+    depth_ramp_covers_d: tuple[float, ...] = ()
+    depth_ramp_froude: tuple[float, ...] = ()
+    depth_accelerations_m_per_s2: tuple[float, ...] = ()
+    depth_ramp_froude_range: tuple[float, float] = (0.3, 1.5)
 
     def fs_factors_of(self, dimension: str) -> tuple[float, ...]:
         """The factors the finite-size study grows ``dimension`` by."""
@@ -370,7 +384,9 @@ ANSWER_SCALES = {
         variant_accelerations_m_per_s2=(), vertical_widths_d=(25,), vertical_height_d=12,
         vertical_speed_m_per_s=0.2, settle_time_s=0.005, record_every_steps=50,
         initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01,
-        settle_speed_fraction=0.0),
+        settle_speed_fraction=0.0, depth_height_d=13, depth_covers_d=(1, 3, 5),
+        depth_ramp_covers_d=(1, 5), depth_ramp_froude=(1.5,),
+        depth_accelerations_m_per_s2=(10.0,)),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
         fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
@@ -382,7 +398,12 @@ ANSWER_SCALES = {
         vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1,
         # the first table (2026-12-17): the width's steps at Fr 0.3 (-4.8 +- 4.0 %, +5.9 +-
         # 4.4 %) and the cover's second (F*/z +12.5 +- 3.6 % at Fr 0.3) did not pass
-        fs_extra=(("width", (3.375,)), ("cover", (3.375,)))),
+        fs_extra=(("width", (3.375,)), ("cover", (3.375,))),
+        # from just submerged (top 1 d_p under the surface) to 5 d_p above the floor of a
+        # 40 d_p bed (the thesis's depth)
+        depth_height_d=40, depth_covers_d=(1, 2.5, 5, 10, 15, 20, 25, 30),
+        depth_ramp_covers_d=(2.5, 20), depth_ramp_froude=(0.5, 1.0, 1.5),
+        depth_accelerations_m_per_s2=(1.0, 10.0)),
     # a first measurement of the added mass in the finite-size study's base bed (not yet
     # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
     # sign both ways (accelerating 1 and 10 m/s^2 from Fr 0.3, decelerating back to it)
@@ -503,15 +524,18 @@ def _sampling(base: Scenario, sc: AnswerScale, a: float) -> int:
 
 
 def ramp_runs(sc: AnswerScale, base: Scenario, rep: int, variant: str, accelerations,
-              decelerations, study: str = "answer") -> list[Run]:
-    """Accelerating runs (Fr initial -> final, capped by the box) and decelerating runs
-    (Fr from -> to), each after a steady lead-in of ``lead_in_D`` at its first speed and
-    ending a tenth of a diameter after its ramp (or where the box ends)."""
+              decelerations, study: str = "answer", froude_range=None,
+              params=None) -> list[Run]:
+    """Accelerating runs (Fr initial -> final, or over ``froude_range``, capped by the
+    box) and decelerating runs (Fr from -> to), each after a steady lead-in of
+    ``lead_in_D`` at its first speed and ending a tenth of a diameter after its ramp (or
+    where the box ends); ``params`` added to each run's."""
     D = base.intruder.diameter_m
     lead = sc.lead_in_D * D
     room = base.bed.length_x_m - 2 * D
     runs = []
-    plans = [(sc.initial_froude, sc.final_froude, a) for a in accelerations] + \
+    fr_a, fr_b = froude_range or (sc.initial_froude, sc.final_froude)
+    plans = [(fr_a, fr_b, a) for a in accelerations] + \
         [(f0, f1, -abs(a)) for f0, f1, a in decelerations]
     for fr0, fr1, a in plans:
         v0, v1 = base.velocity_for_froude(fr0), base.velocity_for_froude(fr1)
@@ -527,7 +551,45 @@ def ramp_runs(sc: AnswerScale, base: Scenario, rep: int, variant: str, accelerat
             output={"ramp_record_every_steps": _sampling(base, sc, a)})
         runs.append(Run(study, variant, f"{kind} {abs(a):g} m/s2, Fr {fr0:g} -> {fr1:g}", s,
                         {"acceleration": a, "initial_froude": fr0, "final_froude": fr1,
-                         "lead_in_D": sc.lead_in_D, "replica": rep, "kind": kind}))
+                         "lead_in_D": sc.lead_in_D, "replica": rep, "kind": kind,
+                         **(params or {})}))
+    return runs
+
+
+def depth_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """The depth study: in one bed per replica (``depth_height_d`` high, the scale's bed
+    length and width), the intruder grown at each depth (its top ``depth_covers_d`` below
+    the surface); steady runs at ``depth_froude``, and at ``depth_ramp_covers_d`` the
+    ramps and the steady runs their F_steady needs."""
+    sc = answer_scale(scale_name)
+    if not sc.depth_covers_d:
+        raise ConfigError("scale", scale_name, "has no depth study")
+    d, D = preset("tiny").grains.diameter_m, preset("tiny").intruder.diameter_m
+    slow = preset("tiny").velocity_for_froude(min(*sc.depth_froude, *sc.depth_ramp_froude,
+                                                  sc.depth_ramp_froude_range[0]))
+    runs = []
+    for rep in range(replicas or sc.replicas):
+        for cover in sc.depth_covers_d:
+            below = sc.depth_height_d - cover - D / d
+            if below < 1:
+                raise ConfigError("depth_covers_d", cover, f"leaves {below:g} d_p below the "
+                                  f"intruder in a {sc.depth_height_d:g} d_p bed")
+            shape = BedShape(sc.bed.length_d, sc.bed.width_d, below, cover)
+            name = f"depth-c{cover:g}-r{rep}"
+            base = _answer_base(sc, shape, name, rep, slowest_m_per_s=slow)
+            ramp = cover in sc.depth_ramp_covers_d
+            frs = sorted(set(sc.depth_froude) | (set(sc.depth_ramp_froude) | {
+                sc.depth_ramp_froude_range[0]} if ramp else set()))
+            info = {"cover_d": cover, "depth_d": cover + 0.5 * D / d, "replica": rep}
+            for fr in frs:
+                runs.append(Run("depth", "baseline", f"cover {cover:g} d_p, Fr = {fr:g}",
+                                _steady(sc, base, fr, f"{name}-steady-Fr{fr:g}"),
+                                {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
+            if ramp:
+                runs += [Run(r.study, r.variant, f"cover {cover:g} d_p, {r.label}", r.scenario,
+                             r.params) for r in ramp_runs(
+                    sc, base, rep, "baseline", sc.depth_accelerations_m_per_s2, (),
+                    study="depth", froude_range=sc.depth_ramp_froude_range, params=info)]
     return runs
 
 

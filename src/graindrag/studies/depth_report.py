@@ -1,0 +1,229 @@
+"""The depth study (``graindrag study depth``; the thesis's future work, Chapter 6): steady
+drag against the depth of the intruder's centre below the free surface at a
+quasi-static and an inertial Froude number, the fitted law F* = F*_0 + (dF*/dh) h with
+its hydrostatic coefficient, and the added mass of the ramps at two depths (does depth
+change the acceleration effect?).
+
+The analysis reads the runs of ``plan.depth_runs``; ``answer_report`` puts its section,
+figure and ``summary.json`` entry (``depth``) into the study's report.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
+from graindrag.studies import answer as N
+
+HYDROSTATIC = ("K = F / (phi rho_p g h pi R^2) (h: depth of the intruder's centre below the "
+               "free surface, phi: the bed's bulk packing fraction); K_slope = (dF/dh) / "
+               "(phi rho_p g pi R^2) from the fitted line, the part of the drag that grows "
+               "like a hydrostatic pressure")
+
+
+def line_fit(x, y, se) -> dict:
+    """Weighted least squares y = a + b x (weights 1/se^2 where every se is finite and
+    positive, else equal), the errors from the weights scaled up by the reduced chi^2 when
+    it exceeds 1 (scatter the error bars do not cover); with 2 points, the errors from the
+    points' own."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    se = np.asarray(se, float)
+    n = len(x)
+    if n < 2 or np.ptp(x) == 0:
+        return dict(ok=False, reason=f"{n} depth(s)")
+    weighted = bool(np.all(np.isfinite(se)) and np.all(se > 0))
+    w = 1.0 / se**2 if weighted else np.ones(n)
+    A = np.stack([np.ones(n), x], axis=1)
+    cov = np.linalg.inv(A.T @ (A * w[:, None]))
+    a, b = cov @ (A.T @ (w * y))
+    resid = y - (a + b * x)
+    dof = n - 2
+    chi2 = float(np.sum(w * resid**2))
+    if not weighted:  # no error bars: the scatter about the line is the error
+        cov = cov * (chi2 / dof) if dof > 0 else cov * math.nan
+    elif dof > 0 and chi2 / dof > 1:
+        cov = cov * (chi2 / dof)
+    return dict(ok=True, intercept=float(a), slope=float(b),
+                intercept_se=float(math.sqrt(cov[0, 0])), slope_se=float(math.sqrt(cov[1, 1])),
+                n=n, reduced_chi2=chi2 / dof if dof > 0 else math.nan, weighted=weighted)
+
+
+def depth(study) -> dict | None:
+    """Per depth and Froude number the ensemble-mean steady F* and K; per Froude number
+    the line F*(h) and K_slope; per ramp depth the added mass (``answer.added_mass``) with
+    F_steady from the steady runs at that depth."""
+    from graindrag.studies.answer_report import (_interpolated, _run_report, _steady_groups,
+                                                 _uniq)
+
+    es = _uniq([e for e in study.select(study="depth")])
+    if not es:
+        return None
+    covers = sorted({e.params["cover_d"] for e in es})
+    rows, per_cover, flagged = [], {}, []
+    for c in covers:
+        steady_e = [e for e in es if e.params["cover_d"] == c and e.params["kind"] == "steady"]
+        groups, bad = _steady_groups(steady_e)
+        flagged += [dict(x, cover_d=c) for x in bad]
+        per_cover[c] = dict(groups=groups, steady=steady_e)
+        for fr, g in groups.items():
+            ens = N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+            runs = [e for e in steady_e if e.key in {x["key"] for x in g}]
+            sc = runs[0].scenario
+            h = float(np.mean([np.mean(e.ds["depth_m"].values) for e in runs]))
+            phi = float(np.mean([_run_report(e).get("bed", {}).get("packing_fraction_bulk",
+                                                                    0.6) for e in runs]))
+            k = float(N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
+                                      sc.grains.density_kg_per_m3, h, sc.intruder_radius_m))
+            rows.append(dict(cover_d=c, depth_d=h / sc.grains.diameter_m, depth_m=h,
+                             froude=fr, fstar=ens, K=k, packing_fraction=phi,
+                             replicas=len(g)))
+    if not rows:
+        return dict(rows=[], laws={}, ramps={}, not_steady=flagged, covers=covers)
+    sc = next(e for e in es).scenario
+    d, R = sc.grains.diameter_m, sc.intruder_radius_m
+    phi = float(np.mean([r["packing_fraction"] for r in rows]))
+    laws = {}
+    for fr in sorted({r["froude"] for r in rows}):
+        rs = [r for r in rows if r["froude"] == fr]
+        fit = line_fit([r["depth_m"] for r in rs], [r["fstar"]["mean"] for r in rs],
+                       [r["fstar"]["se"] for r in rs])
+        if fit["ok"]:
+            # F = F* m_p g: dF/dh = K phi rho_p g pi R^2
+            to_k = sc.grain_mass_kg / (phi * sc.grains.density_kg_per_m3 * math.pi * R**2)
+            fit.update(slope_per_d=fit["slope"] * d, slope_per_d_se=fit["slope_se"] * d,
+                       K_slope=fit["slope"] * to_k, K_slope_se=fit["slope_se"] * to_k,
+                       intercept_over_deepest=fit["intercept"] / max(
+                           r["fstar"]["mean"] for r in rs))
+        laws[fr] = dict(fit=fit, depth_range_d=[min(r["depth_d"] for r in rs),
+                                                max(r["depth_d"] for r in rs)])
+    ramps = {}
+    for c in covers:
+        ramp_e = [e for e in es if e.params["cover_d"] == c
+                  and e.params["kind"] in ("accelerating", "decelerating")]
+        groups = per_cover[c]["groups"]
+        if not ramp_e or len(groups) < 2:
+            continue
+        fr = list(groups)
+        mean = [float(np.mean([x["mean"] for x in g])) for g in groups.values()]
+        model = N.interpolated_steady(fr, mean)
+        s0 = ramp_e[0].scenario
+        m_p_g = s0.grain_mass_kg * G
+        m_disp = phi * s0.grains.density_kg_per_m3 * math.pi / 6 * s0.intruder.diameter_m**3
+        samples, fprime = [], []
+        for e in ramp_e:
+            r = N.ramp_samples(e.ds)
+            r["acceleration"] = e.params["acceleration"]
+            samples.append(r)
+            if len(r["froude"]):
+                fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))
+        am = N.added_mass(samples, [list(g) for g in groups.values()], _interpolated, m_p_g,
+                          m_disp)
+        ramps[c] = dict(added_mass=am, f_prime_mean=N.ensemble(fprime),
+                        depth_d=c + 0.5 * s0.intruder.diameter_m / d,
+                        froude_range=[float(min(fr)), float(max(fr))],
+                        accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
+                        runs=len(ramp_e))
+    verdict = None
+    if len(ramps) >= 2:
+        (c1, r1), (c2, r2) = sorted(ramps.items())[0], sorted(ramps.items())[-1]
+        (lo1, hi1), (lo2, hi2) = r1["added_mass"]["ci95"], r2["added_mass"]["ci95"]
+        if all(np.isfinite([lo1, hi1, lo2, hi2])):
+            apart = hi1 < lo2 or hi2 < lo1
+            verdict = dict(shallow_cover_d=c1, deep_cover_d=c2, intervals_apart=bool(apart),
+                           text=("depth changes the added mass: the 95 % intervals at cover "
+                                 f"{c1:g} and {c2:g} d_p do not overlap") if apart else
+                           (f"no change of the added mass with depth resolved: the 95 % "
+                            f"intervals at cover {c1:g} and {c2:g} d_p overlap"))
+    return dict(rows=rows, laws=laws, ramps=ramps, not_steady=flagged, covers=covers,
+                packing_fraction=phi, hydrostatic=HYDROSTATIC, verdict=verdict)
+
+
+def figure(dres, out):
+    """F* against the depth of the centre per Froude number with the fitted lines; the
+    added mass at each ramp depth with its 95 % interval."""
+    from graindrag.studies.answer_report import _plt, _save
+
+    if not dres or not dres["rows"]:
+        return None
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.6, 3.3), constrained_layout=True,
+                                 gridspec_kw=dict(width_ratios=[1.6, 1]))
+    frs = sorted(dres["laws"])
+    for i, fr in enumerate(frs):
+        color = plt.cm.plasma(0.1 + 0.75 * i / max(len(frs) - 1, 1))
+        rs = sorted((r for r in dres["rows"] if r["froude"] == fr), key=lambda r: r["depth_d"])
+        h = np.array([r["depth_d"] for r in rs])
+        ax.errorbar(h, [r["fstar"]["mean"] for r in rs], yerr=[r["fstar"]["se"] for r in rs],
+                    fmt="o", capsize=3, color=color, label=f"Fr = {fr:g}")
+        fit = dres["laws"][fr]["fit"]
+        if fit["ok"]:
+            x = np.linspace(0, h.max() * 1.05, 50)
+            ax.plot(x, fit["intercept"] + fit["slope_per_d"] * x, "-", lw=1, color=color)
+    ax.set_xlabel("depth of the intruder's centre h / d_p")
+    ax.set_ylabel("steady F* = F / (m_p g)")
+    ax.set_xlim(left=0)
+    ax.legend(fontsize=7)
+    ramps = sorted(dres["ramps"].items())
+    for c, r in ramps:
+        am = r["added_mass"]
+        lo, hi = am["ci95"]
+        v = am["value"]
+        bx.errorbar([r["depth_d"]], [v], yerr=[[v - lo if np.isfinite(lo) else 0],
+                                               [hi - v if np.isfinite(hi) else 0]],
+                    fmt="s", capsize=4, color="k")
+    bx.axhline(0, color="grey", lw=0.8)
+    bx.set_xlabel("depth h / d_p")
+    bx.set_ylabel("added mass m_a / (phi rho_p V)")
+    if ramps:
+        xs = [r["depth_d"] for _, r in ramps]
+        bx.set_xlim(min(xs) - 2, max(xs) + 2)
+    return _save(fig, out, "depth")
+
+
+def section(dres, pm, table) -> tuple[str, list[str]]:
+    """The report's HTML for the depth study and its lead sentences."""
+    rows = [[f"{r['cover_d']:g}", f"{r['depth_d']:.2f}", f"{r['froude']:g}", pm(r["fstar"]),
+             f"{r['K']:.3g}", r["replicas"]] for r in dres["rows"]]
+    laws = []
+    lead = []
+    for fr, law in dres["laws"].items():
+        f = law["fit"]
+        if not f["ok"]:
+            laws.append([f"{fr:g}", "n/a", "n/a", "n/a", f.get("reason", "")])
+            continue
+        laws.append([f"{fr:g}", f"{f['intercept']:.3g} +- {f['intercept_se']:.2g}",
+                     f"{f['slope_per_d']:.3g} +- {f['slope_per_d_se']:.2g}",
+                     f"{f['K_slope']:.3g} +- {f['K_slope_se']:.2g}",
+                     f"{law['depth_range_d'][0]:.1f} - {law['depth_range_d'][1]:.1f} d_p, "
+                     f"{f['n']} depths" + (f", reduced chi2 {f['reduced_chi2']:.2g}"
+                                           if np.isfinite(f["reduced_chi2"]) else "")])
+        lead.append(f"Fr = {fr:g}: F* = {f['intercept']:.3g} + {f['slope_per_d']:.3g} h/d_p "
+                    f"(K_slope = {f['K_slope']:.3g} +- {f['K_slope_se']:.2g})")
+    rrows = []
+    for c, r in sorted(dres["ramps"].items()):
+        am = r["added_mass"]
+        rrows.append([f"{c:g}", f"{r['depth_d']:.2f}", ", ".join(f"{a:g}" for a in
+                                                                  r["accelerations"]),
+                      f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
+                      pm(r["f_prime_mean"]), r["runs"]])
+    flag = "".join(f"<li>cover {x['cover_d']:g} d_p, Fr = {x['froude']:g}, replica "
+                   f"{x['replica']}: relative error {100 * x['relative_error']:.1f} %</li>"
+                   for x in dres["not_steady"])
+    html = (f"<p>Steady F* with the intruder's centre at depth h below the free surface (one "
+            f"bed per replica, the intruder grown in place at each depth). {HYDROSTATIC}.</p>" +
+            table(["cover (d_p)", "h (d_p)", "Fr", "F*", "K", "replicas"], rows) +
+            "<p>Linear law F* = F*_0 + (dF*/dh) h per Froude number (weighted by the "
+            "ensemble standard errors, scaled by the reduced chi^2 where it exceeds 1):</p>" +
+            table(["Fr", "F*_0", "dF*/d(h/d_p)", "K_slope", "fit range"], laws) +
+            ("<p>Ramps (after a steady lead-in) at two depths: the added mass with F_steady "
+             "interpolated from the steady runs at the same depth, and the mean F' over the "
+             "ramp:</p>" + table(["cover (d_p)", "h (d_p)", "a (m/s2)",
+                                   "m_a / (phi rho_p V), 95 %", "mean F'", "runs"], rrows)
+             if rrows else "") +
+            (f"<p>{dres['verdict']['text']}.</p>" if dres.get("verdict") else "") +
+            (f"<p class='bad'>Not steady:</p><ul>{flag}</ul>" if flag else ""))
+    if dres.get("verdict"):
+        lead.append(dres["verdict"]["text"])
+    return html, lead

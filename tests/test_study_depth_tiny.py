@@ -1,0 +1,101 @@
+"""`graindrag study depth --scale tiny` end to end (issue 16's CI check for the depth study):
+one bed, the intruder grown at three depths, steady runs at a quasi-static and an
+inertial Froude number, ramps at two depths; the report and summary.json carry the drag
+against depth, its fitted line and hydrostatic coefficient, and the added mass per depth.
+And the line fit itself against exact and hand-computed cases."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import cache_at
+from typer.testing import CliRunner
+
+from graindrag.cli import app
+from graindrag.errors import ConfigError
+from graindrag.studies import plan
+from graindrag.studies.depth_report import line_fit
+
+
+def test_the_depth_line_recovers_an_exact_line_and_weights_its_points():
+    h = np.array([1.0, 2.0, 4.0, 7.0])
+    fit = line_fit(h, 3.0 + 0.5 * h, np.full(4, 0.1))
+    assert fit["slope"] == pytest.approx(0.5, rel=1e-12)
+    assert fit["intercept"] == pytest.approx(3.0, rel=1e-12)
+    # exact points: chi2 = 0, so the errors are those of the error bars alone:
+    # var(b) = 1 / (w (n Sxx - Sx^2) / n) with w = 1 / 0.1^2
+    sxx = np.sum((h - h.mean()) ** 2)
+    assert fit["slope_se"] == pytest.approx(0.1 / math.sqrt(sxx), rel=1e-10)
+    # a point with a huge error bar is ignored; an outlier with a small one is not
+    y = 3.0 + 0.5 * h
+    y[3] += 10.0
+    loose = line_fit(h, y, [0.1, 0.1, 0.1, 1e6])
+    assert loose["slope"] == pytest.approx(0.5, abs=1e-6)
+    tight = line_fit(h, y, [0.1, 0.1, 0.1, 0.1])
+    assert tight["slope"] > 1.0 and tight["reduced_chi2"] > 1
+    assert tight["slope_se"] > fit["slope_se"] * math.sqrt(tight["reduced_chi2"]) * 0.999
+    assert not line_fit([1.0], [2.0], [0.1])["ok"]
+
+
+def test_the_depth_plan_puts_every_depth_in_one_bed():
+    runs = plan.plan("depth", "tiny")
+    assert len({r.scenario.bed_digest() for r in runs}) == 1  # one pour per replica
+    covers = sorted({r.params["cover_d"] for r in runs})
+    assert covers == [1, 3, 5]
+    d = runs[0].scenario.grains.diameter_m
+    D = runs[0].scenario.intruder.diameter_m
+    for r in runs:
+        assert r.scenario.intruder.depth_m == pytest.approx(r.params["cover_d"] * d + D / 2)
+    ramps = [r for r in runs if r.params["kind"] == "accelerating"]
+    assert sorted(r.params["cover_d"] for r in ramps) == [1, 5]
+    # a depth that leaves no grains under the intruder is refused, naming the field
+    bad = dataclasses.replace(plan.ANSWER_SCALES["tiny"], name="bad", depth_covers_d=(9,))
+    plan.ANSWER_SCALES["bad"] = bad
+    try:
+        with pytest.raises(ConfigError, match="depth_covers_d"):
+            plan.depth_runs("bad")
+    finally:
+        del plan.ANSWER_SCALES["bad"]
+
+
+def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
+    out = tmp_path / "depth"
+    runner = CliRunner()
+    with cache_at(tmp_path / "cache"):
+        r = runner.invoke(app, ["study", "depth", "--scale", "tiny", "--out", str(out),
+                                "--workers", "2"])
+        assert r.exit_code == 0, r.output
+        keys = {x.key for x in plan.plan("depth", "tiny")}
+        assert f"{len(keys)} runs done" in r.output
+        summary = json.loads((out / "summary.json").read_text())
+        dep = summary["depth"]
+        assert {row["cover_d"] for row in dep["rows"]} == {1, 3, 5}
+        for fr in ("0.3", "3.0"):
+            fit = dep["laws"][fr]["fit"]
+            assert fit["ok"] and fit["n"] == 3
+            # the line through the table's own points (recomputed here)
+            rs = [x for x in dep["rows"] if x["froude"] == float(fr)]
+            again = line_fit([x["depth_m"] for x in rs], [x["fstar"]["mean"] for x in rs],
+                             [x["fstar"]["se"] for x in rs])
+            assert fit["slope"] == pytest.approx(again["slope"])
+            # K_slope is the slope in hydrostatic units: dF/dh / (phi rho_p g pi R^2)
+            sc = plan.plan("depth", "tiny")[0].scenario
+            want = (fit["slope"] * sc.grain_mass_kg
+                    / (dep["packing_fraction"] * sc.grains.density_kg_per_m3 * math.pi
+                       * sc.intruder_radius_m ** 2))
+            assert fit["K_slope"] == pytest.approx(want)
+            # measured depths sit near the nominal ones (the free surface is measured)
+            for x in rs:
+                assert abs(x["depth_d"] - (x["cover_d"] + 2.5)) < 1.0
+        assert set(dep["ramps"]) == {"1", "5"}
+        for ramp in dep["ramps"].values():
+            assert ramp["added_mass"]["value"] is not None
+        html = (out / "report.html").read_text()
+        assert "Drag against immersion depth" in html and "K_slope" in html
+        assert (out / "figures" / "depth.png").exists()
+        assert (out / "figures" / "depth.pdf").exists()
+        again = runner.invoke(app, ["study", "depth", "--scale", "tiny", "--out", str(out),
+                                    "--no-report"])
+        assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output

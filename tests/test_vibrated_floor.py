@@ -1,0 +1,141 @@
+"""A vibrated floor (issue 16's fluidised bed by vibration): the floor moves as LAMMPS
+``fix wall/gran ... wiggle`` moves it, s(t) = A (1 - cos w t), and the contact law takes
+its velocity.  Checked against the analytic take-off of a grain resting on the floor
+(it leaves when the floor decelerates faster than gravity, cos w t = -1/Gamma, and never
+for Gamma < 1) and against LAMMPS side by side on the same bed."""
+
+import math
+
+import numpy as np
+import pytest
+
+import graindrag as gd
+from graindrag import lammps_bridge
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.errors import ConfigError
+from graindrag.floor import FloorVibration
+from conftest import D, R, min_image
+
+G = STANDARD_GRAVITY_M_PER_S2  # the thesis's 9.81
+
+
+KN = 2000.0
+
+
+def resting_grain(kn=KN, dt=2e-6):
+    """One grain at rest on the floor (its static compression mg/kn, 1e-5 d; contact
+    time 0.1 ms)."""
+    m = gd.thesis_grain(stiffness_normal_N_per_m=kn, stiffness_tangential_N_per_m=0.875 * kn,
+                        restitution=0.5, friction=0.2)
+    mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
+    st = gd.State.spheres(np.array([[5 * D, R - mass * G / kn, 5 * D]]), R, [m])
+    return gd.Simulation(st, gd.Box(length_x_m=10 * D, length_z_m=10 * D), [m], dt)
+
+
+def gap_series(sim, vib, periods=1.0, every=5):
+    """(w t, gap between the grain's bottom and the floor) over ``periods`` periods."""
+    sim.vibrate_floor(vib)
+    n = int(round(periods / vib.frequency_hz / sim.dt))
+    out = []
+    for _ in range(n // every):
+        sim.run(every)
+        y = sim.position_m[0, 1] - R - sim.floor_state[0]
+        out.append((vib.omega_rad_per_s * (sim.time_s - vib.start_time_s), y))
+    return np.array(out)
+
+
+def test_the_floor_moves_as_lammps_wiggle_moves_a_wall():
+    vib = FloorVibration(1e-3, 50.0)
+    w = 2 * math.pi * 50
+    for t in (0.0013, 0.007, 0.0151):
+        y, vx, vy, vz = vib.state(t)
+        assert y == pytest.approx(1e-3 * (1 - math.cos(w * t)), rel=1e-14)
+        assert vy == pytest.approx(1e-3 * w * math.sin(w * t), rel=1e-14)
+        assert vx == vz == 0.0
+    # the velocity is the derivative of the displacement
+    h = 1e-7
+    assert (vib.state(0.004 + h)[0] - vib.state(0.004 - h)[0]) / (2 * h) == pytest.approx(
+        vib.state(0.004)[2], rel=1e-6)
+    assert vib.gamma() == pytest.approx(1e-3 * w**2 / G)
+    assert vib.top_m == 2e-3 and FloorVibration(1e-3, 50.0, axis="x").top_m == 0.0
+    assert "wiggle y 0.001 0.02" in vib.lammps_keyword()
+    with pytest.raises(ConfigError, match="floor.axis"):
+        FloorVibration(1e-3, 50.0, axis="w")
+    with pytest.raises(ConfigError, match="floor.amplitude_m"):
+        FloorVibration(-1e-3, 50.0)
+
+
+@pytest.mark.parametrize("gamma", [0.5, 0.9])
+def test_below_gamma_one_a_resting_grain_never_leaves_the_floor(gamma):
+    f = 40.0
+    amp = gamma * G / (2 * math.pi * f) ** 2
+    sim = resting_grain()
+    series = gap_series(sim, FloorVibration(amp, f), periods=2.0)
+    # in contact throughout: the gap stays at the static compression (negative), within
+    # the spring's response to the floor's acceleration, m a / kn
+    assert series[:, 1].max() < 0.0
+    assert np.abs(series[:, 1]).max() < 3.5 * sim.mass_kg[0] * G / KN
+
+
+@pytest.mark.parametrize("gamma", [1.5, 2.5])
+def test_above_gamma_one_the_grain_takes_off_where_the_floor_decelerates_at_g(gamma):
+    f = 40.0
+    amp = gamma * G / (2 * math.pi * f) ** 2
+    vib = FloorVibration(amp, f)
+    sim = resting_grain()
+    series = gap_series(sim, vib, periods=0.75, every=1)
+    lifted = np.flatnonzero(series[:, 1] > 0)
+    assert lifted.size, "the grain never left the floor"
+    phase = series[lifted[0], 0]
+    want = math.acos(-1.0 / gamma)  # cos w t = -1 / Gamma
+    # the spring releases its static compression over a fraction of a contact time (0.1 ms,
+    # 0.025 rad at 40 Hz) before the gap opens: the take-off lags the rigid-body phase by
+    # about that, no more
+    assert want <= phase < want + 0.03, (phase, want)
+    # and it flies: the grain's height rises above the floor's by more than its compression
+    assert series[:, 1].max() > 10 * sim.mass_kg[0] * G / KN
+
+
+def test_a_shaken_floor_rolls_a_resting_grain_at_two_sevenths_of_its_speed():
+    """Horizontal vibration: the plane stays at y = 0 and only its velocity acts, through
+    the tangential law.  A sphere that rolls without slipping on a plate accelerating at
+    a_p has a_c + alpha R = a_p and f R = I alpha with f = m a_c, so a_c = a_p / (1 + m R^2
+    / I) = 2/7 a_p: it moves at 2/7 of the plate's speed (the friction needed, 2/7 m a_p
+    with a_p at most A w^2 = 1.6 m/s^2, stays below mu m g = 2.0 m/s^2 m: it sticks)."""
+    sim = resting_grain()
+    vib = FloorVibration(1e-4, 20.0, axis="x")
+    sim.vibrate_floor(vib)
+    sim.run(int(round(0.25 / 20.0 / sim.dt)))  # a quarter period: the floor at full speed
+    assert sim.floor_state[0] == 0.0
+    assert sim.velocity_m_per_s[0, 0] / vib.state(sim.time_s)[1] == pytest.approx(2 / 7,
+                                                                                 rel=0.03)
+    assert abs(sim.position_m[0, 1] - R) < 1e-4 * D
+
+
+@pytest.mark.lammps
+def test_a_bed_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path):
+    m = gd.thesis_grain()
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    rng = np.random.default_rng(4)
+    pos = gd.cubic_lattice(box, R, 1.01 * D, 4)
+    pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
+    pre = gd.Simulation(gd.State.spheres(pos, R, [m]), box, [m], 1e-5)
+    pre.run(3000)
+    st = pre.state
+    st.history = None  # a data file carries no springs: both start without
+    sim = gd.Simulation(st, box, [m], 1e-5)
+    f = 60.0
+    vib = FloorVibration(2.0 * G / (2 * math.pi * f) ** 2, f)  # Gamma = 2
+    sim.vibrate_floor(vib)
+    x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1500)
+    sim.run(1500)
+    moved = np.abs(sim.position_m - st.position_m).max()
+    assert moved > 0.05 * D  # the bed was thrown up
+    dx = np.abs(min_image(sim.position_m - x_l, box)).max()
+    assert dx < 1e-7 * D, dx / D
+    assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-5 * np.abs(v_l).max()
+    # a vibration started at another time than the deck's is refused, not shifted
+    late = gd.Simulation(st, box, [m], 1e-5)
+    late.vibrate_floor(FloorVibration(1e-4, f, start_time_s=0.01))
+    with pytest.raises(ConfigError, match="floor.start_time_s"):
+        lammps_bridge.physics_commands(late, "bed.data")

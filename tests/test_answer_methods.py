@@ -244,6 +244,10 @@ def test_added_mass_fit_recovers_the_sign_and_size_of_a_known_added_mass(m_a):
     # within its interval's width of the truth (a bootstrap over 3 replicas is narrow)
     assert out["value"] == pytest.approx(m_a, abs=max(hi - lo, 0.01))
     assert ("positive" in out["sign"]) == (m_a > 0)
+    # one run per acceleration: no scatter to resample, so no interval (not a zero-width one)
+    one = N.added_mass(runs[::3], steady, fit, m_p_g, m_disp, n_boot=50)
+    assert np.isfinite(one["value"]) and np.all(np.isnan(one["ci95"]))
+    assert "no interval" in one["sign"]
 
 
 def test_finite_size_rule_picks_the_first_level_whose_next_step_is_within_tolerance():

@@ -71,12 +71,20 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         assert f"{len(keys)} runs done" in r.output
         summary = json.loads((out / "summary.json").read_text())
         dep = summary["depth"]
-        assert {row["cover_d"] for row in dep["rows"]} == {1, 3, 5}
+        assert {row["cover_d"] for row in dep["rows"]} <= {1, 3, 5}
+        fitted = 0
         for fr in ("0.3", "3.0"):
-            fit = dep["laws"][fr]["fit"]
-            assert fit["ok"] and fit["n"] == 3
-            # the line through the table's own points (recomputed here)
             rs = [x for x in dep["rows"] if x["froude"] == float(fr)]
+            fit = dep["laws"][fr]["fit"]
+            # a line wherever two depths have a run kept (which runs MSER keeps after 0.6 D
+            # depends on the realisation)
+            assert fit["ok"] == (len({x["cover_d"] for x in rs}) >= 2)
+            if not fit["ok"]:
+                continue
+            fitted += 1
+            assert fit["n"] == len(rs)
+            assert fit["slope"] > 0  # the drag grows with depth
+            # the line through the table's own points (recomputed here)
             again = line_fit([x["depth_m"] for x in rs], [x["fstar"]["mean"] for x in rs],
                              [x["fstar"]["se"] for x in rs])
             assert fit["slope"] == pytest.approx(again["slope"])
@@ -89,9 +97,17 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
             # measured depths sit near the nominal ones (the free surface is measured)
             for x in rs:
                 assert abs(x["depth_d"] - (x["cover_d"] + 2.5)) < 1.0
+        assert fitted >= 1
         assert set(dep["ramps"]) == {"1", "5"}
         for ramp in dep["ramps"].values():
             assert ramp["added_mass"]["value"] is not None
+            # one replica: one run per acceleration, so no interval and no verdict on depth
+            assert ramp["added_mass"]["ci95"] == [None, None]
+        assert dep["verdict"]["intervals_apart"] is None
+        # every run is in the table or flagged as not steady (MSER at its limit: left out)
+        steady_keys = {x.key for x in plan.plan("depth", "tiny") if x.params["kind"] == "steady"}
+        assert len(dep["rows"]) + sum(not x["mser_inside"] for x in dep["not_steady"]) \
+            >= len(steady_keys)
         html = (out / "report.html").read_text()
         assert "Drag against immersion depth" in html and "K_slope" in html
         assert (out / "figures" / "depth.png").exists()

@@ -285,11 +285,15 @@ def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_stead
         except (RuntimeError, ValueError, TypeError):
             continue
     boot = np.asarray([b for b in boot if np.isfinite(b)])
+    # an acceleration with one run has no run-to-run scatter to resample: the bootstrap
+    # would give an interval of zero width for it, so no interval is given
+    single = any(len(g) < 2 for g in per_acc.values())
     ci = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))] \
-        if len(boot) > 20 else [math.nan, math.nan]
+        if len(boot) > 20 and not single else [math.nan, math.nan]
     by_acc = {a: added_mass_of(g, model, m_p_g) / displaced_mass_kg for a, g in per_acc.items()}
     return dict(value=float(value), ci95=ci, unit="phi rho_p V (mass of grains displaced)",
                 n_runs=len(ramp_runs), n_boot=int(len(boot)), by_acceleration=by_acc,
                 sign="positive (drag raised while accelerating)" if ci[0] > 0 else
                 "negative (drag lowered while accelerating)" if ci[1] < 0 else
-                "not resolved (the interval includes 0)")
+                ("not resolved (one run per acceleration: no interval)" if single else
+                 "not resolved (the interval includes 0)"))

@@ -129,7 +129,12 @@ def depth(study) -> dict | None:
     if len(ramps) >= 2:
         (c1, r1), (c2, r2) = sorted(ramps.items())[0], sorted(ramps.items())[-1]
         (lo1, hi1), (lo2, hi2) = r1["added_mass"]["ci95"], r2["added_mass"]["ci95"]
-        if all(np.isfinite([lo1, hi1, lo2, hi2])):
+        if not all(np.isfinite([lo1, hi1, lo2, hi2])):
+            verdict = dict(shallow_cover_d=c1, deep_cover_d=c2, intervals_apart=None,
+                           text=f"the added mass at cover {c1:g} and {c2:g} d_p has no "
+                                "interval (one run per acceleration): whether depth changes "
+                                "it is not resolved")
+        else:
             apart = hi1 < lo2 or hi2 < lo1
             verdict = dict(shallow_cover_d=c1, deep_cover_d=c2, intervals_apart=bool(apart),
                            text=("depth changes the added mass: the 95 % intervals at cover "

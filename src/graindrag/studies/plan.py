@@ -369,6 +369,7 @@ class AnswerScale:
     depth_ramp_froude: tuple[float, ...] = ()
     depth_accelerations_m_per_s2: tuple[float, ...] = ()
     depth_ramp_froude_range: tuple[float, float] = (0.3, 1.5)
+    depth_travel_D: float | None = None  # the steady runs' fixed travel (None: as the scale's)
 
     def fs_factors_of(self, dimension: str) -> tuple[float, ...]:
         """The factors the finite-size study grows ``dimension`` by."""
@@ -385,6 +386,7 @@ ANSWER_SCALES = {
         vertical_speed_m_per_s=0.2, settle_time_s=0.005, record_every_steps=50,
         initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01,
         settle_speed_fraction=0.0, depth_height_d=13, depth_covers_d=(1, 3, 5),
+        depth_travel_D=0.6,  # 0.3 D from rest is not steady by MSER: nothing to fit
         depth_ramp_covers_d=(1, 5), depth_ramp_froude=(1.5,),
         depth_accelerations_m_per_s2=(10.0,)),
     "standard": AnswerScale(
@@ -582,8 +584,11 @@ def depth_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                 sc.depth_ramp_froude_range[0]} if ramp else set()))
             info = {"cover_d": cover, "depth_d": cover + 0.5 * D / d, "replica": rep}
             for fr in frs:
+                steady = _steady(sc, base, fr, f"{name}-steady-Fr{fr:g}")
+                if sc.depth_travel_D is not None:
+                    steady = steady.with_changes(motion={"travel_m": sc.depth_travel_D * D})
                 runs.append(Run("depth", "baseline", f"cover {cover:g} d_p, Fr = {fr:g}",
-                                _steady(sc, base, fr, f"{name}-steady-Fr{fr:g}"),
+                                steady,
                                 {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
             if ramp:
                 runs += [Run(r.study, r.variant, f"cover {cover:g} d_p, {r.label}", r.scenario,

@@ -33,11 +33,34 @@ def small(**changes) -> Scenario:
     return Scenario.model_validate(base)
 
 
-@pytest.mark.parametrize("name", ["thesis", "small", "tiny"])
+@pytest.mark.parametrize("name", ["thesis", "small", "tiny", "standard"])
 def test_presets_round_trip_through_toml(name):
     sc = preset(name)
     assert Scenario.from_toml(sc.to_toml()) == sc
     assert sc.grains.friction == 0.2  # Tables 3-2/3-3 (the text's 0.1 is reachable)
+
+
+def test_standard_preset_is_the_bed_the_finite_size_table_chose():
+    """The committed finite-size study's choice (per dimension the smallest level from which
+    every further 1.5x step passes), as the preset and the answer study's bed."""
+    import json
+    from pathlib import Path
+
+    from graindrag.studies import plan
+
+    summary = Path(__file__).parents[1] / "docs/studies/finite-size-standard/summary.json"
+    chosen = json.loads(summary.read_text())["finite_size"]["standard"]
+    assert all(c["converged"] and not c["not_yet_measured"] for c in chosen.values())
+    sc = preset("standard")
+    cover = chosen["cover"]["d"] * D
+    assert sc.bed.length_x_m == pytest.approx(chosen["length"]["d"] * D)
+    assert sc.bed.length_z_m == pytest.approx(chosen["width"]["d"] * D)
+    assert sc.intruder.depth_m == pytest.approx(cover + 0.5 * sc.intruder.diameter_m)
+    assert sc.bed.height_m == pytest.approx(chosen["below"]["d"] * D + cover
+                                            + sc.intruder.diameter_m)
+    bed = plan.ANSWER_SCALES["standard"].bed
+    assert (bed.length_d, bed.width_d, bed.below_d, bed.cover_d) == tuple(
+        chosen[k]["d"] for k in ("length", "width", "below", "cover"))
 
 
 def test_thesis_preset_is_full_scale():

@@ -676,6 +676,11 @@ PRESETS = {
     "thesis": lambda: _preset("thesis", 160, 65, 40, 20),
     "small": lambda: _preset("small", 48, 26, 24, 12),
     "tiny": lambda: _preset("tiny", 26, 26, 10, 5),
+    # the bed the finite-size study chose (docs/studies/finite-size-standard: from each
+    # level of length, width, grains below and cover on, every 1.5x step changes the
+    # steady F* at Fr 0.3 and 3 by less than its ensemble SE or 3 %): 45 d_p long, 37.5
+    # wide, 5 below the intruder, 11.25 of cover above it (its centre 13.75 d_p deep)
+    "standard": lambda: _preset("standard", 45, 37.5, 21.25, 13.75),
 }
 
 

@@ -391,7 +391,8 @@ ANSWER_SCALES = {
         depth_accelerations_m_per_s2=(10.0,)),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
-        fs_froude=(0.3, 3.0), bed=BedShape(30, 25, 5, 5), replicas=3,
+        # the bed: the finite-size table's choice (the scenario preset "standard")
+        fs_froude=(0.3, 3.0), bed=BedShape(45, 37.5, 5, 11.25), replicas=3,
         steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
         accelerations_m_per_s2=(0.1, 1.0, 10.0),
         decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)), lead_in_D=0.5,
@@ -399,7 +400,8 @@ ANSWER_SCALES = {
         variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
         vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1,
         # the first table (2026-12-17): the width's steps at Fr 0.3 (-4.8 +- 4.0 %, +5.9 +-
-        # 4.4 %) and the cover's second (F*/z +12.5 +- 3.6 % at Fr 0.3) did not pass
+        # 4.4 %) and the cover's second (F*/z +12.5 +- 3.6 % at Fr 0.3) did not pass; with
+        # these levels every step from width 37.5 and cover 11.25 d_p on passes
         fs_extra=(("width", (3.375,)), ("cover", (3.375,))),
         # from just submerged (top 1 d_p under the surface) to 5 d_p above the floor of a
         # 40 d_p bed (the thesis's depth)

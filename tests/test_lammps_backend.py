@@ -51,6 +51,26 @@ def test_drag_series_over_the_first_thousand_steps_agrees_to_round_off(kind, tmp
     """The same scenario in both backends (velocity Verlet, one gamma_n): 200 steps of
     resettling, then 1000 steps of each kind of motion, sampled every 10 steps."""
     sc = micro(**MOTIONS[kind]).with_changes(motion={"travel_m": 2.5 * D, "settle_time_s": 0.002})
+    _agree_over_the_first_thousand_steps(sc, tmp_path)
+
+
+def test_a_run_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path):
+    """The floor vibrated (Gamma = 1.5 at 100 Hz, from the insertion on) under a steady
+    intruder: LAMMPS's wiggle fix is defined when its run starts, so both floors move
+    alike."""
+    import math
+
+    f = 100.0
+    sc = micro(velocity_m_per_s=0.2).with_changes(
+        motion={"travel_m": 2.5 * D, "settle_time_s": 0.002},
+        floor={"vibration_amplitude_m": 1.5 * 9.81 / (2 * math.pi * f) ** 2,
+               "vibration_frequency_hz": f, "vibration_time_s": 0.002})
+    ours = _agree_over_the_first_thousand_steps(sc, tmp_path)
+    rep = __import__("json").loads(ours.attrs["run_report"])
+    assert rep["floor"]["gamma"] == pytest.approx(1.5)
+
+
+def _agree_over_the_first_thousand_steps(sc, tmp_path):
     ours, theirs = both(sc, tmp_path)
     n = 1000 // K
     assert ours.sizes["time"] >= n and theirs.sizes["time"] >= n
@@ -67,6 +87,7 @@ def test_drag_series_over_the_first_thousand_steps_agrees_to_round_off(kind, tmp
         np.testing.assert_array_equal(theirs[name].values[:n], ours[name].values[:n], name)
     assert theirs.attrs["backend"] == "lammps"
     assert theirs.attrs["scenario_digest"] == ours.attrs["scenario_digest"]
+    return ours
 
 
 def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):

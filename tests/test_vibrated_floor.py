@@ -139,3 +139,22 @@ def test_a_bed_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path):
     late.vibrate_floor(FloorVibration(1e-4, f, start_time_s=0.01))
     with pytest.raises(ConfigError, match="floor.start_time_s"):
         lammps_bridge.physics_commands(late, "bed.data")
+
+
+def test_a_scenario_vibration_needs_both_amplitude_and_frequency_and_enough_steps():
+    from graindrag.errors import ScenarioError
+    from graindrag.scenario import preset
+
+    with pytest.raises(ScenarioError, match="floor.vibration_frequency_hz"):
+        preset("tiny").with_changes(floor={"vibration_amplitude_m": 1e-4})
+    with pytest.raises(ScenarioError, match="fewer than 100 steps a period"):
+        preset("tiny").with_changes(floor={"vibration_amplitude_m": 1e-4,
+                                           "vibration_frequency_hz": 2000.0})
+    sc = preset("tiny").with_changes(floor={"vibration_amplitude_m": 1e-4,
+                                            "vibration_frequency_hz": 50.0})
+    vib = sc.floor.vibration()
+    assert vib.amplitude_m == 1e-4 and vib.frequency_hz == 50.0 and vib.start_time_s == 0.0
+    # a fixed floor leaves the scenario's digest (and its cached results) as they were
+    assert preset("tiny").with_changes(floor={}).digest() == preset("tiny").digest()
+    assert sc.digest() != preset("tiny").digest()
+    assert sc.bed_digest() == preset("tiny").bed_digest()  # poured on the fixed floor

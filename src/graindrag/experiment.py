@@ -197,13 +197,18 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     if grow:
         sim.set_radius(k, r0)
     stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
+    vibration = sc.floor.vibration()
+    if vibration is not None:  # from the start of the experiment on (t = 0)
+        sim.vibrate_floor(vibration)
     e = np.array([0.0, -1.0, 0.0]) if m.kind == "vertical" else np.array([1.0, 0.0, 0.0])
     if m.kind != "vertical" and m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
         warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
                       f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
     n_min_settle = max(int(round(m.settle_time_s / dt)), n_grow)
+    if vibration is not None:
+        n_min_settle = max(n_min_settle, int(round(sc.floor.vibration_time_s / dt)))
     v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
-    if m.settle_speed_fraction == 0:
+    if m.settle_speed_fraction == 0 or vibration is not None:  # a vibrated bed never settles
         speed_limit = None
     else:
         speed_limit = m.settle_speed_fraction * v_start if v_start > 0 \
@@ -317,6 +322,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                       reached=bool(inside and err < m.steady_error_fraction),
                       travel_m=float(res.dataset["displacement_m"].values[-1]))
     run_rep = dict(insertion=rep["insertion"],
+                   floor=None if vibration is None else dict(
+                       amplitude_m=vibration.amplitude_m, frequency_hz=vibration.frequency_hz,
+                       axis=vibration.axis, gamma=vibration.gamma(),
+                       vibrated_before_motion_s=settle_end * dt),
                    settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
                                max_speed_m_per_s=settle_state[1], quenches=quenches,
                                speed_limit_m_per_s=speed_limit,

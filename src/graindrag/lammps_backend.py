@@ -121,9 +121,13 @@ def _simulation(sc: Scenario, state) -> Simulation:
 
 
 def steps(sc: Scenario) -> tuple[int, int]:
-    """(settle steps, motion steps), as ``experiment.run`` counts them."""
+    """(settle steps, motion steps), as ``experiment.run`` counts them (a vibrated floor:
+    at least ``floor.vibration_time_s`` before the motion)."""
     dt = sc.numerics.dt_s
-    return int(round(sc.motion.settle_time_s / dt)), int(math.ceil(sc.motion.duration_s() / dt))
+    settle = int(round(sc.motion.settle_time_s / dt))
+    if sc.floor.vibrated:
+        settle = max(settle, int(round(sc.floor.vibration_time_s / dt)))
+    return settle, int(math.ceil(sc.motion.duration_s() / dt))
 
 
 def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
@@ -156,6 +160,9 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     surface = rep["free_surface_m"]
     state, centre = immersed_state(sc, grains, surface)
     sim = _simulation(sc, state)
+    vibration = sc.floor.vibration()
+    if vibration is not None:
+        sim.vibrate_floor(vibration)
     LB.write_data_file(workdir / "bed.data", sim, y_top_m=float(
         max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)))
     n_settle, n_motion = steps(sc)
@@ -170,7 +177,11 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     # multiple of the recording interval, as the samples of graindrag's own run.
     t0 = (every - n_settle % every) % every
     start = t0 + n_settle
-    cmds += [f"reset_timestep {t0}",
+    # a vibrated floor's wiggle counts its time from the step its fix is defined: after
+    # the timestep is set, so that it starts with the run, as graindrag's does
+    floor_fix = [c for c in cmds if c.startswith("fix floor ")] if vibration else []
+    cmds = [c for c in cmds if c not in floor_fix]
+    cmds += [f"reset_timestep {t0}", *floor_fix,
              f"variable t equal (step-{start})*{_num(sc.numerics.dt_s)}",
              f"variable on equal step>{start}",
              f"variable s equal v_on*({disp})", f"variable speed equal v_on*({speed})",

@@ -462,6 +462,36 @@ class OutputSpec(_Frozen):
         "the slice only (the studies whose run files are committed)")
 
 
+class FloorSpec(_Frozen):
+    """A vibrated floor (``graindrag.floor.FloorVibration``, LAMMPS ``wiggle``'s motion
+    s(t) = A (1 - cos 2 pi f t)): 0 amplitude and frequency, the default, a fixed floor.
+    The bed is poured on the fixed floor; the vibration starts with the experiment (when
+    the intruder is inserted) and goes on through the motion."""
+
+    _section: ClassVar[str] = "floor"
+    vibration_amplitude_m: float = Field(0.0, ge=0, allow_inf_nan=False)
+    vibration_frequency_hz: float = Field(0.0, ge=0, allow_inf_nan=False)
+    vibration_axis: Literal["x", "y", "z"] = Field(
+        "y", description="y: up and down; x or z: shaken in its own plane")
+    vibration_time_s: float = Field(
+        0.1, gt=0, allow_inf_nan=False, description="the bed with the held intruder is "
+        "vibrated at least this long before the intruder moves; a vibrated bed never "
+        "settles, so the settle's speed criterion is not applied to it")
+
+    @property
+    def vibrated(self) -> bool:
+        return self.vibration_amplitude_m > 0
+
+    def vibration(self):
+        """The FloorVibration, or None for a fixed floor."""
+        if not self.vibrated:
+            return None
+        from graindrag.floor import FloorVibration
+
+        return FloorVibration(self.vibration_amplitude_m, self.vibration_frequency_hz,
+                              self.vibration_axis, 0.0)
+
+
 class Scenario(_Frozen):
     name: str = "scenario"
     grains: GrainSpec = GrainSpec()
@@ -470,6 +500,7 @@ class Scenario(_Frozen):
     motion: MotionSpec = MotionSpec()
     numerics: NumericsSpec = NumericsSpec()
     output: OutputSpec = OutputSpec()
+    floor: FloorSpec = FloorSpec()
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -489,6 +520,16 @@ class Scenario(_Frozen):
 
         d, big = self.grains.diameter_m, self.intruder.diameter_m
         b = self.bed
+        fl = self.floor
+        if (fl.vibration_amplitude_m > 0) != (fl.vibration_frequency_hz > 0):
+            refuse("floor.vibration_frequency_hz" if fl.vibration_amplitude_m > 0 else
+                   "floor.vibration_amplitude_m",
+                   fl.vibration_frequency_hz if fl.vibration_amplitude_m > 0 else
+                   fl.vibration_amplitude_m,
+                   "a vibration needs both an amplitude and a frequency > 0")
+        elif fl.vibrated and fl.vibration_frequency_hz * self.numerics.dt_s > 0.01:
+            refuse("floor.vibration_frequency_hz", fl.vibration_frequency_hz,
+                   f"fewer than 100 steps a period at dt = {self.numerics.dt_s:g} s")
         for field, length in (("bed.length_x_m", b.length_x_m), ("bed.length_z_m", b.length_z_m)):
             if length < 5 * big:
                 refuse(field, length, f"narrower than 5 intruder diameters ({5 * big:g} m)")

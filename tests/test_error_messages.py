@@ -172,7 +172,7 @@ def test_cli_missing_file_and_bad_toml(tmp_path):
     out = CliRunner().invoke(app, ["run", str(tmp_path / "nosuch.toml")])
     assert out.exit_code == 2
     assert out.output.strip() == (f"error: scenario {tmp_path / 'nosuch.toml'}: no such file, "
-                                  "and not a preset (thesis, small, tiny)")
+                                  "and not a preset (thesis, small, tiny, standard)")
     p = tmp_path / "syntax.toml"
     p.write_text("[bed\n")
     out = CliRunner().invoke(app, ["run", str(p)])

@@ -51,7 +51,7 @@ for real in (np.float64, np.float32):
         "k_fill_rows": grid + (i64, i32, X, i64, i32, X),
         "k_moved_too_far": (P, P, 0.1, i32),
         "k_forces": (P, X, X, f1, f1, i32, f1, i64, i32, X, 1, params, 1.0, 1.0, 1, True,
-                     False, 1e-5, True, 0.0, -9.81, 0.0, X, X, X, X, i32, f1, i64),
+                     False, 1e-5, True, 0.0, -9.81, 0.0, X, X, X, X, i32, f1, i64, 0.0, 0.0, 0.0, 0.0),
         "k_kick_drift": (P, X, X, X, X, f1, f1, 1e-5),
         "k_kick": (X, X, X, X, f1, f1, 1e-5),
         "k_set_body": (P, X, I32, 3, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 1.0, 1.0),

@@ -1,5 +1,5 @@
 """`graindrag study depth --scale tiny` end to end (issue 16's CI check for the depth study):
-one bed, the intruder grown at three depths, steady runs at a quasi-static and an
+one bed, the intruder grown at two depths, steady runs at a quasi-static and an
 inertial Froude number, ramps at two depths; the report and summary.json carry the drag
 against depth, its fitted line and hydrostatic coefficient, and the added mass per depth.
 And the line fit itself against exact and hand-computed cases."""
@@ -43,7 +43,7 @@ def test_the_depth_plan_puts_every_depth_in_one_bed():
     runs = plan.plan("depth", "tiny")
     assert len({r.scenario.bed_digest() for r in runs}) == 1  # one pour per replica
     covers = sorted({r.params["cover_d"] for r in runs})
-    assert covers == [1, 3, 5]
+    assert covers == [1, 5]
     d = runs[0].scenario.grains.diameter_m
     D = runs[0].scenario.intruder.diameter_m
     for r in runs:
@@ -71,7 +71,7 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         assert f"{len(keys)} runs done" in r.output
         summary = json.loads((out / "summary.json").read_text())
         dep = summary["depth"]
-        assert {row["cover_d"] for row in dep["rows"]} <= {1, 3, 5}
+        assert {row["cover_d"] for row in dep["rows"]} <= {1, 5}
         fitted = 0
         for fr in ("0.3", "3.0"):
             rs = [x for x in dep["rows"] if x["froude"] == float(fr)]

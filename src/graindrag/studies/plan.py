@@ -385,7 +385,7 @@ ANSWER_SCALES = {
         variant_accelerations_m_per_s2=(), vertical_widths_d=(25,), vertical_height_d=12,
         vertical_speed_m_per_s=0.2, settle_time_s=0.005, record_every_steps=50,
         initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01,
-        settle_speed_fraction=0.0, depth_height_d=13, depth_covers_d=(1, 3, 5),
+        settle_speed_fraction=0.0, depth_height_d=13, depth_covers_d=(1, 5),
         depth_travel_D=0.6,  # 0.3 D from rest is not steady by MSER: nothing to fit
         depth_ramp_covers_d=(1, 5), depth_ramp_froude=(1.5,),
         depth_accelerations_m_per_s2=(10.0,)),

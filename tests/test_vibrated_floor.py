@@ -158,3 +158,20 @@ def test_a_scenario_vibration_needs_both_amplitude_and_frequency_and_enough_step
     assert preset("tiny").with_changes(floor={}).digest() == preset("tiny").digest()
     assert sc.digest() != preset("tiny").digest()
     assert sc.bed_digest() == preset("tiny").bed_digest()  # poured on the fixed floor
+
+
+def test_importing_graindrag_makes_idle_openmp_threads_sleep_unless_the_user_chose():
+    """OMP_WAIT_POLICY=PASSIVE by default (spinning threads starve each other when
+    processes share the cores); a policy the user set is kept."""
+    import os
+    import subprocess
+    import sys
+
+    code = "import os, graindrag; print(os.environ['OMP_WAIT_POLICY'])"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "PASSIVE"
+    out = subprocess.run([sys.executable, "-c", code], env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
+                         capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "ACTIVE"

@@ -66,7 +66,7 @@ def depth(study) -> dict | None:
         steady_e = [e for e in es if e.params["cover_d"] == c and e.params["kind"] == "steady"]
         groups, bad = _steady_groups(steady_e)
         flagged += [dict(x, cover_d=c) for x in bad]
-        per_cover[c] = dict(groups=groups, steady=steady_e)
+        per_cover[c] = dict(groups=groups)
         for fr, g in groups.items():
             ens = N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
             runs = [e for e in steady_e if e.key in {x["key"] for x in g}]

@@ -181,6 +181,9 @@ class Simulation:
         # vibrate_floor gives it a motion)
         self.floor_motion = None
         self.floor_state = np.zeros(4)
+        # a prescribed upward gas flow (flow_gas) and its voidage cells
+        self.gas = None
+        self._gas_grid = None
         self.device = device
         self.precision = precision
         self._integrator_name = integrator
@@ -316,6 +319,30 @@ class Simulation:
         self.floor_state[:] = 0.0 if vibration is None else vibration.state(self.time_s)
         self.engine.rebuild()
 
+    def flow_gas(self, gas):
+        """Blow a prescribed upward gas flow through the bed (``graindrag.gas.GasFlow``,
+        one-way coupled); ``None`` stops it.  Not on the CUDA engine."""
+        if gas is not None and self.device != "cpu":
+            raise ConfigError("gas", gas.superficial_velocity_m_per_s,
+                              "the gas flow runs on the CPU engine only (numerics.device "
+                              f"= {self.device!r})")
+        from graindrag.gas import VoidageGrid
+
+        self.gas = gas
+        self._gas_grid = None if gas is None else VoidageGrid(self.box, gas.cell_size_m)
+
+    @property
+    def gas_force_N(self):
+        """The gas's force (interaction and buoyancy) on each particle at the last step,
+        by particle id (zeros without a gas flow)."""
+        if self.gas is None or getattr(self.engine, "gas_force", None) is None:
+            return np.zeros((self.n, 3))
+        return self._by_id("gas_force")
+
+    def voidage_cells(self):
+        """(grid, voidage of each cell) of the last step's gas forces, or None."""
+        return None if self._gas_grid is None else (self._gas_grid, self._gas_grid.eps.copy())
+
     @property
     def floor_top_m(self) -> float:
         """The highest the floor gets (0 for a fixed floor)."""
@@ -339,6 +366,8 @@ class Simulation:
         if engine.neighbours_due():
             engine.rebuild()
         engine.compute_forces(update=True, step=force_step)
+        if self.gas is not None:
+            engine.add_gas_forces(self.gas, self._gas_grid, self.gas.velocity_at(t_f))
         engine.integrator.after_forces(dt)
         self.step_count += 1
         self.time_s = self.step_count * dt

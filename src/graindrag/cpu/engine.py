@@ -73,6 +73,8 @@ class CpuEngine:
         """Put the particles in the order ``perm`` (new index -> old index)."""
         for name in self._PERMUTED:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
+        if getattr(self, "gas_force", None) is not None:
+            self.gas_force = np.ascontiguousarray(self.gas_force[perm])
         self.integrator.permute(perm)
         self._inv = None
 
@@ -111,6 +113,22 @@ class CpuEngine:
                             *s.floor_state)
         if update:
             self._track_overlaps(step)
+
+    def add_gas_forces(self, gas, grid, u_m_per_s):
+        """Add the gas flow's force on every free grain (``kernels.gas``), its voidage
+        from this step's positions; kept per particle in ``gas_force``."""
+        from graindrag.gas import LAWS
+        from graindrag.kernels import gas as KG
+
+        if getattr(self, "gas_force", None) is None or self.gas_force.shape[0] != self.n:
+            self.gas_force = np.zeros((self.n, 3))
+        skip = self.inv_mass == 0.0
+        grid.update(self.x, self.radius, skip)
+        g = self.sim.gravity
+        KG.gas_forces(self.x, self.v, self.radius, self.mass, self.inv_mass, self.f,
+                      *grid.args(), LAWS[gas.drag_law], float(u_m_per_s),
+                      gas.density_kg_per_m3, gas.viscosity_pa_s, g[0], g[1], g[2],
+                      self.gas_force)
 
     def _track_overlaps(self, step):
         """Keep the largest grain and floor overlaps since the last blow-up check, with

@@ -68,6 +68,7 @@ class Scale:
     settle_speed_fraction: float = 0.1  # motion.settle_speed_fraction (0: settle_time_s only)
     record_every_steps: int = 100
     vertical_record_every_steps: int = 50
+    grow_time_s: float | None = None  # the intruder's growth (None: the scenario default)
 
 
 SCALES = {
@@ -83,7 +84,10 @@ SCALES = {
                   # a smoke test of the pipeline: the immersed bed settles for
                   # settle_time_s only (to 10 % of a Fr = 0.01 intruder, 0.086 mm/s, would
                   # take ~0.4 s of settling per accelerating run)
-                  settle_speed_fraction=0.0),
+                  settle_speed_fraction=0.0,
+                  # the growth at 0.01 s as the answer study's tiny scale (the default
+                  # 0.05 s was 5,000 of a run's ~6,000 steps at Fr = 3)
+                  grow_time_s=0.01),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),
@@ -127,10 +131,13 @@ def scale(name: str) -> Scale:
 
 def base_scenario(sc: Scale) -> Scenario:
     base = preset(sc.bed_preset)
-    return base.with_changes(motion={"settle_time_s": sc.settle_time_s,
-                                     "settle_speed_fraction": sc.settle_speed_fraction},
-                             output={"record_every_steps": sc.record_every_steps,
-                                     "checkpoint_every_s": 120.0})
+    changes = dict(motion={"settle_time_s": sc.settle_time_s,
+                           "settle_speed_fraction": sc.settle_speed_fraction},
+                   output={"record_every_steps": sc.record_every_steps,
+                           "checkpoint_every_s": 120.0})
+    if sc.grow_time_s is not None:
+        changes["intruder"] = {"grow_time_s": sc.grow_time_s}
+    return base.with_changes(**changes)
 
 
 def variant_scenario(sc: Scale, variant: str) -> Scenario:

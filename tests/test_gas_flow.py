@@ -160,3 +160,32 @@ def test_a_gas_flow_is_refused_clearly_where_it_cannot_run():
         GasFlow(1.0, 3 * D, drag_law="stokes")
     with pytest.raises(ConfigError, match="gas.cell_size_m"):
         GasFlow(1.0, 0.0)
+
+
+def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
+    """[gas] in a scenario: the run's report carries U, the law's and Ergun's U_mf at the
+    bed's bulk packing and U / U_mf; the LAMMPS backend and the CUDA engine refuse it in
+    one line, naming the field."""
+    import json
+
+    from conftest import cache_at
+    from graindrag import experiment, lammps_backend
+    from graindrag.scenario import Scenario, preset
+
+    sc = preset("tiny").with_changes(
+        bed={"length_x_m": 12 * D, "length_z_m": 12 * D, "height_m": 10 * D},
+        intruder={"diameter_m": 2.0 * D, "depth_m": 4 * D, "insertion": "delete"},
+        motion={"velocity_m_per_s": 0.1, "travel_m": 0.5 * D, "settle_time_s": 0.001},
+        gas={"superficial_velocity_m_per_s": 0.3, "flow_time_s": 0.002})
+    with cache_at(tmp_path):
+        res = experiment.run(sc)
+    rep = json.loads(res.dataset.attrs["run_report"])["gas"]
+    assert rep["superficial_velocity_m_per_s"] == 0.3 and rep["drag_law"] == "di_felice"
+    assert 0.35 < rep["bulk_voidage"] < 0.45
+    assert rep["u_mf_law_m_per_s"] > rep["u_mf_ergun_m_per_s"] > 0.3
+    assert rep["u_over_u_mf"] == pytest.approx(0.3 / rep["u_mf_law_m_per_s"])
+    with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s"):
+        lammps_backend.prepare(sc, tmp_path / "lmp")
+    with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s.*CPU engine"):
+        Scenario.model_validate({**sc.model_dump(), "numerics": {
+            **sc.model_dump()["numerics"], "device": "cuda"}})

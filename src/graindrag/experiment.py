@@ -162,6 +162,23 @@ def steady_error(drag_star) -> tuple[float, bool]:
     return float(batch_means_se(tail) / abs(tail.mean())), bool(d < limit or d == 0)
 
 
+def _gas_report(sc, gas, bed_rep, flown_s):
+    """The gas flow and the minimum-fluidisation velocities its law and Ergun's equation
+    predict at the bed's bulk packing fraction."""
+    from graindrag.gas import ergun_minimum_fluidisation, minimum_fluidisation
+
+    eps = 1.0 - bed_rep["packing_fraction_bulk"]
+    args = (eps, sc.grains.diameter_m, sc.grains.density_kg_per_m3, gas.density_kg_per_m3,
+            gas.viscosity_pa_s)
+    u_law, u_ergun = minimum_fluidisation(gas.drag_law, *args), ergun_minimum_fluidisation(*args)
+    u = gas.superficial_velocity_m_per_s
+    return dict(superficial_velocity_m_per_s=u, drag_law=gas.drag_law,
+                density_kg_per_m3=gas.density_kg_per_m3, viscosity_pa_s=gas.viscosity_pa_s,
+                voidage_cell_m=gas.cell_size_m, bulk_voidage=eps,
+                u_mf_law_m_per_s=u_law, u_mf_ergun_m_per_s=u_ergun, u_over_u_mf=u / u_law,
+                flown_before_motion_s=flown_s)
+
+
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         resume: bool = False, snapshot_dir=None, profile=None) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
@@ -200,6 +217,9 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     vibration = sc.floor.vibration()
     if vibration is not None:  # from the start of the experiment on (t = 0)
         sim.vibrate_floor(vibration)
+    gas = sc.gas.flow(sc.grains.diameter_m)
+    if gas is not None:  # so is the gas flow
+        sim.flow_gas(gas)
     e = np.array([0.0, -1.0, 0.0]) if m.kind == "vertical" else np.array([1.0, 0.0, 0.0])
     if m.kind != "vertical" and m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
         warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
@@ -207,8 +227,11 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     n_min_settle = max(int(round(m.settle_time_s / dt)), n_grow)
     if vibration is not None:
         n_min_settle = max(n_min_settle, int(round(sc.floor.vibration_time_s / dt)))
+    if gas is not None:
+        n_min_settle = max(n_min_settle, int(round(sc.gas.flow_time_s / dt)))
     v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
-    if m.settle_speed_fraction == 0 or vibration is not None:  # a vibrated bed never settles
+    if m.settle_speed_fraction == 0 or vibration is not None or gas is not None:
+        # a vibrated or fluidised bed never settles
         speed_limit = None
     else:
         speed_limit = m.settle_speed_fraction * v_start if v_start > 0 \
@@ -326,6 +349,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                        amplitude_m=vibration.amplitude_m, frequency_hz=vibration.frequency_hz,
                        axis=vibration.axis, gamma=vibration.gamma(),
                        vibrated_before_motion_s=settle_end * dt),
+                   gas=None if gas is None else _gas_report(sc, gas, rep, settle_end * dt),
                    settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
                                max_speed_m_per_s=settle_state[1], quenches=quenches,
                                speed_limit_m_per_s=speed_limit,

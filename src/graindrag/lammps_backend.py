@@ -141,6 +141,10 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
                           "inserts by deleting the grains the intruder overlaps (set 'delete'; "
                           "as_lammps_runs_it does)")
+    if sc.gas.on:
+        raise ConfigError("gas.superficial_velocity_m_per_s", sc.gas.superficial_velocity_m_per_s,
+                          "LAMMPS has no drag law of a gas through the bed's local voidage "
+                          "(a CFD-DEM coupling such as CFDEMcoupling does): run it on graindrag")
     if sc.motion.steady_error_fraction is not None:
         raise ConfigError("motion.steady_error_fraction", sc.motion.steady_error_fraction,
                           "the LAMMPS backend runs the whole travel_m (leave it out)")

@@ -492,6 +492,44 @@ class FloorSpec(_Frozen):
                               self.vibration_axis, 0.0)
 
 
+class GasSpec(_Frozen):
+    """A prescribed upward gas flow through the bed, one-way coupled (``graindrag.gas``:
+    the gas is not solved; every free grain feels the drag law at its cell's voidage,
+    and the gas's buoyancy): 0 superficial velocity, the default, no gas.  Like a
+    vibration it starts with the experiment (when the intruder is inserted)."""
+
+    _section: ClassVar[str] = "gas"
+    superficial_velocity_m_per_s: float = Field(
+        0.0, ge=0, allow_inf_nan=False, description="U, upward (the flow rate over the "
+        "bed's cross-section)")
+    density_kg_per_m3: float = Field(1.204, gt=0, allow_inf_nan=False,
+                                     description="air at 20 C by default")
+    viscosity_pa_s: float = Field(1.825e-5, gt=0, allow_inf_nan=False,
+                                  description="air at 20 C by default")
+    drag_law: Literal["di_felice", "ergun_wen_yu"] = Field(
+        "di_felice", description="Di Felice (1994), or Ergun below a voidage of 0.8 and "
+        "Wen-Yu above (Gidaspow 1994); Di Felice's dense-bed drag is below Ergun's")
+    voidage_cell_d: float = Field(3.0, ge=1, allow_inf_nan=False,
+                                  description="the voidage cells' size in grain diameters")
+    flow_time_s: float = Field(
+        0.1, gt=0, allow_inf_nan=False, description="the gas blows through the bed with "
+        "the held intruder at least this long before the intruder moves; the settle's "
+        "speed criterion is not applied (a fluidised bed never settles)")
+
+    @property
+    def on(self) -> bool:
+        return self.superficial_velocity_m_per_s > 0
+
+    def flow(self, grain_diameter_m: float):
+        """The GasFlow, or None without a gas."""
+        if not self.on:
+            return None
+        from graindrag.gas import GasFlow
+
+        return GasFlow(self.superficial_velocity_m_per_s, self.voidage_cell_d * grain_diameter_m,
+                       self.density_kg_per_m3, self.viscosity_pa_s, self.drag_law)
+
+
 class Scenario(_Frozen):
     name: str = "scenario"
     grains: GrainSpec = GrainSpec()
@@ -501,6 +539,7 @@ class Scenario(_Frozen):
     numerics: NumericsSpec = NumericsSpec()
     output: OutputSpec = OutputSpec()
     floor: FloorSpec = FloorSpec()
+    gas: GasSpec = GasSpec()
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -552,6 +591,10 @@ class Scenario(_Frozen):
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
             refuse("numerics.integrator", self.numerics.integrator,
                    "the CUDA engine integrates with velocity Verlet only")
+        if self.gas.on and self.numerics.device != "cpu":
+            refuse("gas.superficial_velocity_m_per_s", self.gas.superficial_velocity_m_per_s,
+                   "the gas flow runs on the CPU engine only (numerics.device = "
+                   f"{self.numerics.device!r})")
         if self.numerics.precision != "double" and self.numerics.device != "cuda":
             refuse("numerics.precision", self.numerics.precision,
                    "the CPU engine computes in double precision only; single "

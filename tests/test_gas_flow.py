@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.gas import GasFlow, ergun_minimum_fluidisation
 from conftest import D, R, poured_bed
 
 RHO_P = 2500.0
 RHO_F, MU = 1.204, 1.825e-5   # air at 20 C
-G = 9.80665
+G = STANDARD_GRAVITY_M_PER_S2  # graindrag's g (the thesis's 9.81)
 
 
 def di_felice(eps, w):

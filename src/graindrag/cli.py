@@ -416,9 +416,10 @@ def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run tha
 @app.command()
 def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | "
                                    "thesis; behind the answer: finite-size | insertion | "
-                                   "answer; the thesis's future work: depth"),
+                                   "answer; the thesis's future work: depth | fluidised"),
           scale: str = typer.Option("tiny", help="tiny | small | thesis (thesis studies); "
-                                    "tiny | standard (finite-size, insertion, answer, depth)"),
+                                    "tiny | standard (finite-size, insertion, answer, depth, "
+                                    "fluidised)"),
           out: Optional[Path] = typer.Option(None, help="study folder (default "
                                              "graindrag-studies/NAME-SCALE)"),
           scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "

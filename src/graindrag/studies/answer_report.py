@@ -384,6 +384,9 @@ def summarize(study: Study) -> dict:
     from graindrag.studies import depth_report
 
     s["depth"] = depth_report.depth(study)
+    from graindrag.studies import fluidised_report
+
+    s["fluidised"] = fluidised_report.fluidised(study)
     return s
 
 
@@ -413,7 +416,8 @@ def summary_json(s) -> dict:
                                   for w, v in ((s.get("answer") or {}).get("vertical")
                                                or {}).items()},
                thesis_vertical_exponent=A.THESIS_EXPONENT,
-               depth=_public(s.get("depth")))
+               depth=_public(s.get("depth")),
+               fluidised=_public(s.get("fluidised")))
     return out
 
 
@@ -852,6 +856,20 @@ def write(study_dir) -> Path:
                      "free surface, one colour per Froude number (ensemble means, error bars: "
                      "standard errors), lines: the weighted linear fits. Right: the added mass "
                      "of the ramps at two depths with its 95 % bootstrap interval."))
+    if s.get("fluidised") and s["fluidised"]["conditions"]:
+        from graindrag.studies import fluidised_report
+
+        html, flead = fluidised_report.section(s["fluidised"], _pm, _table)
+        sections.append(dict(title="Drag in a fluidised bed", html=html))
+        if flead:
+            lead.append("<b>Fluidised</b>: " + "; ".join(flead) + ".")
+        figs.append(("fluidised", fluidised_report.figure(s["fluidised"], out),
+                     "Left: steady drag in a bed on a vertically vibrated floor over the drag "
+                     "in the bed as poured, against Gamma, one colour per Froude number "
+                     "(ensemble means, error bars: standard errors). Middle: the same against "
+                     "U / U_mf of a prescribed upward gas flow (one-way coupled). Right: the "
+                     "added mass of the ramps under each condition with its 95 % bootstrap "
+                     "interval."))
     man = study.manifest
     sweeps = man.get("sweeps", [])
     wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \
@@ -859,6 +877,8 @@ def write(study_dir) -> Path:
     m = man.get("machine", {})
     page = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
         title=(f"Granular drag against immersion depth ({s['scale']})" if s["study"] == "depth"
+               else f"Granular drag in a fluidised bed ({s['scale']})"
+               if s["study"] == "fluidised"
                else f"Does acceleration change granular drag? ({s['study']}, {s['scale']})"),
         version=man.get("graindrag_version"), s=s, lead=lead, disagreements=disagree,
         sections=sections, machine=f"{m.get('platform', '?')}, {m.get('cpus', '?')} CPUs",

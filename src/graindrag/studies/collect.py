@@ -154,7 +154,9 @@ def reductions(variants) -> list[dict]:
         for a, theirs in ((0.1, r_lo), (10.0, r_hi)):
             f1, how1 = fprime(v1, a)
             f2, how2 = fprime(v2, a)
-            ours = 100 * (f1 - f2) / f1 if np.isfinite(f1) and np.isfinite(f2) else np.nan
+            # (an F' fitted to 0 at Fr = 0.01, as a tiny run's can be, has no reduction)
+            ours = 100 * (f1 - f2) / f1 if np.isfinite(f1) and np.isfinite(f2) and f1 != 0 \
+                else np.nan
             rows.append(dict(change=f"{v1} -> {v2}", acceleration=a, thesis_percent=theirs,
                              ours_percent=ours, how=how1 if how1 == how2 else f"{how1} / {how2}"))
     var, a, theirs = A.THESIS_MAX_REDUCTION

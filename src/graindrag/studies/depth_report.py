@@ -50,12 +50,40 @@ def line_fit(x, y, se) -> dict:
                 n=n, reduced_chi2=chi2 / dof if dof > 0 else math.nan, weighted=weighted)
 
 
+def ramp_effect(ramp_e, groups, phi) -> dict | None:
+    """The added mass (``answer.added_mass``) and mean F' of the ramps ``ramp_e``, with
+    F_steady interpolated from the steady ``groups`` (Froude number -> runs) of the same
+    bed and condition; None without ramps or with fewer than two steady speeds."""
+    from graindrag.studies.answer_report import _interpolated
+
+    if not ramp_e or len(groups) < 2:
+        return None
+    fr = list(groups)
+    mean = [float(np.mean([x["mean"] for x in g])) for g in groups.values()]
+    model = N.interpolated_steady(fr, mean)
+    s0 = ramp_e[0].scenario
+    m_p_g = s0.grain_mass_kg * G
+    m_disp = phi * s0.grains.density_kg_per_m3 * math.pi / 6 * s0.intruder.diameter_m**3
+    samples, fprime = [], []
+    for e in ramp_e:
+        r = N.ramp_samples(e.ds)
+        r["acceleration"] = e.params["acceleration"]
+        samples.append(r)
+        if len(r["froude"]):
+            fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))
+    am = N.added_mass(samples, [list(g) for g in groups.values()], _interpolated, m_p_g,
+                      m_disp)
+    return dict(added_mass=am, f_prime_mean=N.ensemble(fprime),
+                froude_range=[float(min(fr)), float(max(fr))],
+                accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
+                runs=len(ramp_e))
+
+
 def depth(study) -> dict | None:
     """Per depth and Froude number the ensemble-mean steady F* and K; per Froude number
     the line F*(h) and K_slope; per ramp depth the added mass (``answer.added_mass``) with
     F_steady from the steady runs at that depth."""
-    from graindrag.studies.answer_report import (_interpolated, _run_report, _steady_groups,
-                                                 _uniq)
+    from graindrag.studies.answer_report import _run_report, _steady_groups, _uniq
 
     es = _uniq([e for e in study.select(study="depth")])
     if not es:
@@ -102,29 +130,11 @@ def depth(study) -> dict | None:
     for c in covers:
         ramp_e = [e for e in es if e.params["cover_d"] == c
                   and e.params["kind"] in ("accelerating", "decelerating")]
-        groups = per_cover[c]["groups"]
-        if not ramp_e or len(groups) < 2:
-            continue
-        fr = list(groups)
-        mean = [float(np.mean([x["mean"] for x in g])) for g in groups.values()]
-        model = N.interpolated_steady(fr, mean)
-        s0 = ramp_e[0].scenario
-        m_p_g = s0.grain_mass_kg * G
-        m_disp = phi * s0.grains.density_kg_per_m3 * math.pi / 6 * s0.intruder.diameter_m**3
-        samples, fprime = [], []
-        for e in ramp_e:
-            r = N.ramp_samples(e.ds)
-            r["acceleration"] = e.params["acceleration"]
-            samples.append(r)
-            if len(r["froude"]):
-                fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))
-        am = N.added_mass(samples, [list(g) for g in groups.values()], _interpolated, m_p_g,
-                          m_disp)
-        ramps[c] = dict(added_mass=am, f_prime_mean=N.ensemble(fprime),
-                        depth_d=c + 0.5 * s0.intruder.diameter_m / d,
-                        froude_range=[float(min(fr)), float(max(fr))],
-                        accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
-                        runs=len(ramp_e))
+        r = ramp_effect(ramp_e, per_cover[c]["groups"], phi)
+        if r is not None:
+            s0 = ramp_e[0].scenario
+            r["depth_d"] = c + 0.5 * s0.intruder.diameter_m / d
+            ramps[c] = r
     verdict = None
     if len(ramps) >= 2:
         (c1, r1), (c2, r2) = sorted(ramps.items())[0], sorted(ramps.items())[-1]

@@ -28,15 +28,18 @@ Choices made where the thesis is silent, and said again in the report:
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.scenario import MaterialSpec, Scenario, preset
 
 STUDIES = ("steady", "vertical", "unsteady", "parametric")
 #: the studies behind the answer (issue 13): see ``finite_size_runs``, ``insertion_runs``
 #: and ``answer_runs``
-ANSWER_STUDIES = ("finite-size", "insertion", "answer", "depth")
+ANSWER_STUDIES = ("finite-size", "insertion", "answer", "depth", "fluidised")
 
 #: one property of the grains changed at a time from the baseline (thesis 4.1)
 VARIANTS = {
@@ -68,7 +71,9 @@ class Scale:
     settle_speed_fraction: float = 0.1  # motion.settle_speed_fraction (0: settle_time_s only)
     record_every_steps: int = 100
     vertical_record_every_steps: int = 50
-    grow_time_s: float | None = None  # the intruder's growth (None: the scenario default)
+    # the beds' settle criterion (None: the scenario's defaults, 1e-6 m_p g d_p and 1 mm/s)
+    bed_settle_kinetic_fraction: float | None = None
+    bed_settle_speed_m_per_s: float | None = None
 
 
 SCALES = {
@@ -85,9 +90,11 @@ SCALES = {
                   # settle_time_s only (to 10 % of a Fr = 0.01 intruder, 0.086 mm/s, would
                   # take ~0.4 s of settling per accelerating run)
                   settle_speed_fraction=0.0,
-                  # the growth at 0.01 s as the answer study's tiny scale (the default
-                  # 0.05 s was 5,000 of a run's ~6,000 steps at Fr = 3)
-                  grow_time_s=0.01),
+                  # the smoke test's beds settle to 1e-5 m_p g d_p and 3 mm/s: 20,000
+                  # steps instead of 28,000 for the same packing (0.5998 both); the
+                  # intruder keeps the default 0.05 s growth (grown in 0.01 - 0.03 s it
+                  # left a void or a pushed bed: F* = 0 or -220 over the first 0.02 Fr)
+                  bed_settle_kinetic_fraction=1e-5, bed_settle_speed_m_per_s=3e-3),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),
@@ -135,8 +142,11 @@ def base_scenario(sc: Scale) -> Scenario:
                            "settle_speed_fraction": sc.settle_speed_fraction},
                    output={"record_every_steps": sc.record_every_steps,
                            "checkpoint_every_s": 120.0})
-    if sc.grow_time_s is not None:
-        changes["intruder"] = {"grow_time_s": sc.grow_time_s}
+    bed = {k: v for k, v in (("settle_kinetic_fraction", sc.bed_settle_kinetic_fraction),
+                             ("settle_speed_m_per_s", sc.bed_settle_speed_m_per_s))
+           if v is not None}
+    if bed:
+        changes["bed"] = bed
     return base.with_changes(**changes)
 
 
@@ -261,7 +271,8 @@ def plan(study: str, scale_name: str, lead_in_D: float = 0.0,
         if replicas is not None and replicas < 1:
             raise ConfigError("replicas", replicas, "must be >= 1")
         return {"finite-size": finite_size_runs, "insertion": insertion_runs,
-                "answer": answer_runs, "depth": depth_runs}[study](scale_name, replicas)
+                "answer": answer_runs, "depth": depth_runs,
+                "fluidised": fluidised_runs}[study](scale_name, replicas)
     if replicas not in (None, 1):
         raise ConfigError("replicas", replicas, f"the {study} study has one bed per run "
                           f"(replicas are for {list(ANSWER_STUDIES)})")
@@ -377,6 +388,22 @@ class AnswerScale:
     depth_accelerations_m_per_s2: tuple[float, ...] = ()
     depth_ramp_froude_range: tuple[float, float] = (0.3, 1.5)
     depth_travel_D: float | None = None  # the steady runs' fixed travel (None: as the scale's)
+    # the fluidised study (the thesis's future work): in the scale's ``bed``, the bed as
+    # poured ("none"), vertically vibrated at each ``fluid_gammas`` (at
+    # ``fluid_frequency_hz``) and blown through by a gas at each ``fluid_u_over_umf`` (of
+    # the ``fluid_drag_law``'s U_mf at a nominal bulk packing of 0.6; the runs report it at
+    # the bed's measured one); steady runs at ``fluid_froude`` and ramps at
+    # ``fluid_accelerations_m_per_s2`` over ``fluid_ramp_froude_range`` in each; the
+    # vibration or gas on for ``fluid_time_s`` before the intruder moves
+    fluid_gammas: tuple[float, ...] = ()
+    fluid_u_over_umf: tuple[float, ...] = ()
+    fluid_frequency_hz: float = 50.0
+    fluid_drag_law: str = "di_felice"
+    fluid_froude: tuple[float, ...] = (0.3, 3.0)
+    fluid_accelerations_m_per_s2: tuple[float, ...] = ()
+    fluid_ramp_froude_range: tuple[float, float] = (0.3, 1.5)
+    fluid_time_s: float = 0.1
+    fluid_travel_D: float | None = None  # the steady runs' fixed travel (None: as the scale's)
 
     def fs_factors_of(self, dimension: str) -> tuple[float, ...]:
         """The factors the finite-size study grows ``dimension`` by."""
@@ -395,7 +422,12 @@ ANSWER_SCALES = {
         settle_speed_fraction=0.0, depth_height_d=13, depth_covers_d=(1, 5),
         depth_travel_D=0.6,  # 0.3 D from rest is not steady by MSER: nothing to fit
         depth_ramp_covers_d=(1, 5), depth_ramp_froude=(1.5,),
-        depth_accelerations_m_per_s2=(10.0,)),
+        depth_accelerations_m_per_s2=(10.0,),
+        # the fluidised study's steady runs 0.6 D (0.3 D is not steady by MSER) at Fr 1 and
+        # 3, the ramp between them: the cheapest speeds that give both
+        fluid_gammas=(2.0,), fluid_u_over_umf=(0.8,), fluid_froude=(1.0, 3.0),
+        fluid_accelerations_m_per_s2=(10.0,), fluid_ramp_froude_range=(1.0, 3.0),
+        fluid_time_s=0.02, fluid_travel_D=0.6),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
         # the bed: the finite-size table's choice (the scenario preset "standard")
@@ -414,7 +446,9 @@ ANSWER_SCALES = {
         # 40 d_p bed (the thesis's depth)
         depth_height_d=40, depth_covers_d=(1, 2.5, 5, 10, 15, 20, 25, 30),
         depth_ramp_covers_d=(2.5, 20), depth_ramp_froude=(0.5, 1.0, 1.5),
-        depth_accelerations_m_per_s2=(1.0, 10.0)),
+        depth_accelerations_m_per_s2=(1.0, 10.0),
+        fluid_gammas=(0.5, 1.0, 2.0, 3.0), fluid_u_over_umf=(0.4, 0.8, 1.0, 1.2),
+        fluid_froude=(0.3, 0.5, 1.0, 1.5, 3.0), fluid_accelerations_m_per_s2=(10.0,)),
     # a first measurement of the added mass in the finite-size study's base bed (not yet
     # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
     # sign both ways (accelerating 1 and 10 m/s^2 from Fr 0.3, decelerating back to it)
@@ -604,6 +638,70 @@ def depth_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                              r.params) for r in ramp_runs(
                     sc, base, rep, "baseline", sc.depth_accelerations_m_per_s2, (),
                     study="depth", froude_range=sc.depth_ramp_froude_range, params=info)]
+    return runs
+
+
+FLUID_NOMINAL_PACKING = 0.6
+
+
+def fluid_conditions(sc: AnswerScale, grains) -> list[dict]:
+    """The fluidised study's conditions: none, each vibration, each gas flow (the
+    scenario sections they change and the parameters that name them)."""
+    from graindrag.gas import minimum_fluidisation
+
+    out = [dict(condition="none", label="as poured", changes={}, gamma=0.0, u_over_umf=0.0)]
+    w = 2 * math.pi * sc.fluid_frequency_hz
+    for gam in sc.fluid_gammas:
+        amp = gam * STANDARD_GRAVITY_M_PER_S2 / w**2
+        out.append(dict(condition="vibrated", label=f"vibrated, Gamma = {gam:g}",
+                        gamma=gam, u_over_umf=0.0, amplitude_m=amp,
+                        changes={"floor": {"vibration_amplitude_m": amp,
+                                           "vibration_frequency_hz": sc.fluid_frequency_hz,
+                                           "vibration_time_s": sc.fluid_time_s}}))
+    u_mf = minimum_fluidisation(sc.fluid_drag_law, 1 - FLUID_NOMINAL_PACKING,
+                                grains.diameter_m, grains.density_kg_per_m3)
+    for q in sc.fluid_u_over_umf:
+        out.append(dict(condition="gas", label=f"gas, U = {q:g} U_mf", gamma=0.0,
+                        u_over_umf=q, u_mf_nominal_m_per_s=u_mf,
+                        changes={"gas": {"superficial_velocity_m_per_s": q * u_mf,
+                                         "drag_law": sc.fluid_drag_law,
+                                         "flow_time_s": sc.fluid_time_s}}))
+    return out
+
+
+def fluidised_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """The fluidised study: in the scale's bed (one per replica, shared by every
+    condition: the vibration and the gas start with the experiment), steady runs at
+    ``fluid_froude`` and ramps at ``fluid_accelerations_m_per_s2`` under each of
+    :func:`fluid_conditions`."""
+    sc = answer_scale(scale_name)
+    if not (sc.fluid_gammas or sc.fluid_u_over_umf):
+        raise ConfigError("scale", scale_name, "has no fluidised study")
+    slow = preset("tiny").velocity_for_froude(min(*sc.fluid_froude,
+                                                  sc.fluid_ramp_froude_range[0]))
+    runs = []
+    for rep in range(replicas or sc.replicas):
+        base0 = _answer_base(sc, sc.bed, f"fluid-r{rep}", rep, slowest_m_per_s=slow)
+        for cond in fluid_conditions(sc, base0.grains):
+            base = base0.with_changes(**cond["changes"]) if cond["changes"] else base0
+            tag = cond["condition"] + (f"-G{cond['gamma']:g}" if cond["gamma"] else "") + \
+                (f"-U{cond['u_over_umf']:g}" if cond["u_over_umf"] else "")
+            info = {k: v for k, v in cond.items() if k not in ("changes", "label")}
+            info["replica"] = rep
+            frs = sorted(set(sc.fluid_froude) | ({sc.fluid_ramp_froude_range[0],
+                                                  sc.fluid_ramp_froude_range[1]}
+                                                 if sc.fluid_accelerations_m_per_s2 else set()))
+            for fr in frs:
+                s = _steady(sc, base, fr, f"fluid-{tag}-r{rep}-steady-Fr{fr:g}")
+                if sc.fluid_travel_D is not None:
+                    s = s.with_changes(motion={"travel_m": sc.fluid_travel_D *
+                                               base.intruder.diameter_m})
+                runs.append(Run("fluidised", "baseline", f"{cond['label']}, Fr = {fr:g}", s,
+                                {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
+            runs += [Run(r.study, r.variant, f"{cond['label']}, {r.label}", r.scenario,
+                         r.params) for r in ramp_runs(
+                sc, base, rep, "baseline", sc.fluid_accelerations_m_per_s2, (),
+                study="fluidised", froude_range=sc.fluid_ramp_froude_range, params=info)]
     return runs
 
 

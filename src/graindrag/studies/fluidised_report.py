@@ -1,0 +1,178 @@
+"""The fluidised study (``graindrag study fluidised``; the thesis's future work, Chapter 6:
+"a fluidised bed and its effect on the drag reduction"): the steady drag and the
+acceleration effect (added mass, mean F') of the intruder in the bed as poured, under a
+vertically vibrated floor at each Gamma, and blown through by a prescribed upward gas
+flow at each U / U_mf, in the same bed.
+
+Both ways of fluidising are labelled as what they are: the vibration is the floor's
+sinusoidal motion (``graindrag.floor``); the gas is one-way coupled (``graindrag.gas``:
+a drag law at the local voidage, the gas itself not solved).  The analysis reads the
+runs of ``plan.fluidised_runs``; ``answer_report`` puts its section, figure and
+``summary.json`` entry (``fluidised``) into the study's report.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from graindrag.studies import answer as N
+from graindrag.studies.depth_report import ramp_effect
+
+KINDS = {"none": "as poured", "vibrated": "vibrated floor", "gas": "gas flow (one-way coupled)"}
+
+
+def _key(p):
+    return (p["condition"], float(p.get("gamma", 0.0)), float(p.get("u_over_umf", 0.0)))
+
+
+def _label(key):
+    kind, gam, q = key
+    if kind == "vibrated":
+        return f"vibrated, Gamma = {gam:g}"
+    if kind == "gas":
+        return f"gas, U = {q:g} U_mf (nominal)"
+    return "as poured"
+
+
+def fluidised(study) -> dict | None:
+    """Per condition and Froude number the ensemble-mean steady F* and its ratio to the
+    bed as poured; per condition the ramps' added mass and mean F'; the gas runs' U / U_mf
+    at the bed's measured packing, the vibrated runs' Gamma."""
+    from graindrag.studies.answer_report import _run_report, _steady_groups, _uniq
+
+    es = _uniq([e for e in study.select(study="fluidised")])
+    if not es:
+        return None
+    keys = sorted({_key(e.params) for e in es}, key=lambda k: (list(KINDS).index(k[0]),
+                                                                k[1], k[2]))
+    conditions, flagged = {}, []
+    for k in keys:
+        mine = [e for e in es if _key(e.params) == k]
+        steady_e = [e for e in mine if e.params["kind"] == "steady"]
+        groups, bad = _steady_groups(steady_e)
+        flagged += [dict(x, condition=_label(k)) for x in bad]
+        reps = [_run_report(e) for e in mine]
+        phi = float(np.nanmean([r.get("bed", {}).get("packing_fraction_bulk", math.nan)
+                                for r in reps] or [math.nan]))
+        gas = [r["gas"] for r in reps if r.get("gas")]
+        steady = {fr: N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+                  for fr, g in groups.items()}
+        ramp_e = [e for e in mine if e.params["kind"] in ("accelerating", "decelerating")]
+        conditions[k] = dict(
+            kind=k[0], label=_label(k), gamma=k[1], u_over_umf_nominal=k[2],
+            u_over_umf=(float(np.mean([g["u_over_u_mf"] for g in gas])) if gas else None),
+            u_mf_law_m_per_s=(float(np.mean([g["u_mf_law_m_per_s"] for g in gas]))
+                              if gas else None),
+            u_mf_ergun_m_per_s=(float(np.mean([g["u_mf_ergun_m_per_s"] for g in gas]))
+                                if gas else None),
+            drag_law=gas[0]["drag_law"] if gas else None,
+            packing_fraction=phi, steady=steady,
+            ramps=ramp_effect(ramp_e, groups, phi if np.isfinite(phi) else 0.6),
+            runs=len(mine))
+    ref = conditions.get(("none", 0.0, 0.0))
+    for c in conditions.values():
+        c["ratio"] = {}
+        if ref is None:
+            continue
+        for fr, ens in c["steady"].items():
+            r0 = ref["steady"].get(fr)
+            if r0 is None or not (r0["mean"] > 0):
+                continue
+            q = ens["mean"] / r0["mean"]
+            rel = math.hypot(ens["se"] / ens["mean"], r0["se"] / r0["mean"]) \
+                if ens["mean"] else math.nan
+            c["ratio"][fr] = dict(mean=q, se=abs(q) * rel)
+    return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
+                not_steady=flagged,
+                note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
+                      "Gamma = A (2 pi f)^2 / g; gas: a prescribed uniform upward flow, "
+                      "one-way coupled (the drag law at each grain's cell voidage, the gas "
+                      "not solved), U_mf that of the law at the bed's bulk packing"))
+
+
+def figure(fres, out):
+    """Steady F* over the bed as poured against Gamma and against U / U_mf, one colour
+    per Froude number; the added mass per condition with its 95 % interval."""
+    from graindrag.studies.answer_report import _plt, _save
+
+    if not fres or not fres["conditions"]:
+        return None
+    plt = _plt()
+    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(9.6, 3.2), constrained_layout=True)
+    conds = fres["conditions"]
+    frs = sorted({fr for c in conds for fr in c["ratio"]})
+    for i, fr in enumerate(frs):
+        color = plt.cm.plasma(0.1 + 0.75 * i / max(len(frs) - 1, 1))
+        for axis, kind, xof in ((ax, "vibrated", lambda c: c["gamma"]),
+                                (bx, "gas", lambda c: c["u_over_umf"]
+                                 if c["u_over_umf"] is not None else c["u_over_umf_nominal"])):
+            pts = [(0.0, 1.0, 0.0)] + sorted(
+                (xof(c), c["ratio"][fr]["mean"], c["ratio"][fr]["se"]) for c in conds
+                if c["kind"] == kind and fr in c["ratio"])
+            x, y, e = (np.array(v) for v in zip(*pts))
+            axis.errorbar(x, y, yerr=e, fmt="o-", capsize=3, lw=1, color=color,
+                          label=f"Fr = {fr:g}")
+    for axis, xl in ((ax, "Gamma = A (2 pi f)^2 / g (vibrated floor)"),
+                     (bx, "U / U_mf (gas flow, one-way coupled)")):
+        axis.axhline(1, color="grey", lw=0.8)
+        axis.set_xlabel(xl)
+        axis.set_ylabel("steady F* / F* as poured")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    xs, labels = [], []
+    for j, c in enumerate(conds):
+        r = c.get("ramps")
+        if not r:
+            continue
+        am = r["added_mass"]
+        lo, hi = am["ci95"]
+        v = am["value"]
+        cx.errorbar([j], [v], yerr=[[v - lo if np.isfinite(lo) else 0],
+                                    [hi - v if np.isfinite(hi) else 0]],
+                    fmt="s", capsize=4, color="k")
+        xs.append(j)
+        labels.append(c["label"].replace(" (nominal)", ""))
+    cx.axhline(0, color="grey", lw=0.8)
+    cx.set_xticks(xs, labels, rotation=30, ha="right", fontsize=7)
+    cx.set_ylabel("added mass m_a / (phi rho_p V)")
+    return _save(fig, out, "fluidised")
+
+
+def section(fres, pm, table) -> tuple[str, list[str]]:
+    """The report's HTML for the fluidised study and its lead sentences."""
+    rows, lead = [], []
+    for c in fres["conditions"]:
+        extra = (f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf {c['u_mf_law_m_per_s']:.3g}"
+                 f" m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s)" if c["kind"] == "gas"
+                 and c["u_over_umf"] is not None else
+                 f"Gamma = {c['gamma']:g}" if c["kind"] == "vibrated" else "-")
+        for fr, ens in c["steady"].items():
+            q = c["ratio"].get(fr)
+            rows.append([c["label"], extra, f"{fr:g}", pm(ens),
+                         f"{q['mean']:.3f} +- {q['se']:.2g}" if q else "-", ens["n"]])
+    rrows = []
+    for c in fres["conditions"]:
+        r = c.get("ramps")
+        if not r:
+            continue
+        am = r["added_mass"]
+        rrows.append([c["label"], ", ".join(f"{a:g}" for a in r["accelerations"]),
+                      f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
+                      pm(r["f_prime_mean"]), r["runs"]])
+        lead.append(f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
+                    f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]")
+    flag = "".join(f"<li>{x['condition']}, Fr = {x['froude']:g}, replica {x['replica']}: "
+                   f"relative error {100 * x['relative_error']:.1f} %</li>"
+                   for x in fres["not_steady"])
+    html = (f"<p>The same bed as poured, vibrated and blown through by a gas ({fres['note']}). "
+            "The vibration or the gas starts when the intruder is inserted and runs for a "
+            "fixed time before it moves (a fluidised bed never settles).</p>" +
+            table(["condition", "", "Fr", "steady F*", "F* / F* as poured", "replicas"], rows) +
+            ("<p>Ramps after a steady lead-in: the added mass with F_steady interpolated from "
+             "the steady runs under the same condition, and the mean F' over the ramp:</p>" +
+             table(["condition", "a (m/s2)", "m_a / (phi rho_p V), 95 %", "mean F'", "runs"],
+                   rrows) if rrows else "") +
+            (f"<p class='bad'>Not steady (left out):</p><ul>{flag}</ul>" if flag else ""))
+    return html, lead

@@ -1,0 +1,81 @@
+"""`graindrag study fluidised --scale tiny` end to end (issue 16's CI check for the
+fluidised study): one bed as poured, on a vibrated floor (Gamma = 2) and blown through by
+a gas (0.8 U_mf); steady runs and a ramp under each; the report and summary.json carry
+the drag under each condition against the bed as poured and the added mass per
+condition."""
+
+import json
+import math
+
+import pytest
+from conftest import cache_at
+from test_gas_flow import G, RHO_F, RHO_P, di_felice
+from typer.testing import CliRunner
+
+from graindrag.cli import app
+from graindrag.studies import plan
+
+
+def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
+    runs = plan.plan("fluidised", "tiny")
+    assert len({r.scenario.bed_digest() for r in runs}) == 1  # the conditions share it
+    kinds = {r.params["condition"] for r in runs}
+    assert kinds == {"none", "vibrated", "gas"}
+    for r in runs:
+        sc = r.scenario
+        if r.params["condition"] == "vibrated":
+            fl = sc.floor
+            gamma = fl.vibration_amplitude_m * (2 * math.pi * fl.vibration_frequency_hz) ** 2 / G
+            assert gamma == pytest.approx(2.0) and fl.vibration_axis == "y"
+            assert not sc.gas.on
+        elif r.params["condition"] == "gas":
+            u = sc.gas.superficial_velocity_m_per_s
+            # U / 0.8 carries a grain's buoyant weight by Di Felice's law at eps = 0.4
+            weight = (RHO_P - RHO_F) * G * math.pi / 6 * sc.grains.diameter_m ** 3
+            assert di_felice(0.4, u / 0.8) == pytest.approx(weight, rel=1e-6)
+            assert not sc.floor.vibrated
+        else:
+            assert not sc.gas.on and not sc.floor.vibrated
+    # a steady run per speed and a ramp under every condition
+    for k in kinds:
+        mine = [r for r in runs if r.params["condition"] == k]
+        assert sorted(r.params["froude"] for r in mine if r.params["kind"] == "steady") \
+            == [1.0, 3.0]
+        assert [r.params["acceleration"] for r in mine if r.params["kind"] != "steady"] == [10.0]
+
+
+def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
+    out = tmp_path / "fluidised"
+    runner = CliRunner()
+    with cache_at(tmp_path / "cache"):
+        r = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
+                                "--workers", "2"])
+        assert r.exit_code == 0, r.output
+        keys = {x.key for x in plan.plan("fluidised", "tiny")}
+        assert f"{len(keys)} runs done" in r.output
+        fl = json.loads((out / "summary.json").read_text())["fluidised"]
+        conds = {c["kind"]: c for c in fl["conditions"]}
+        assert set(conds) == {"none", "vibrated", "gas"}
+        gas = conds["gas"]
+        # U / U_mf at the bed's measured packing: U over the law's U_mf there
+        u = plan.plan("fluidised", "tiny")[-1].scenario.gas.superficial_velocity_m_per_s
+        assert gas["u_over_umf"] == pytest.approx(u / gas["u_mf_law_m_per_s"], rel=1e-9)
+        assert abs(gas["u_over_umf"] - 0.8) < 0.1
+        assert gas["u_mf_law_m_per_s"] > gas["u_mf_ergun_m_per_s"]
+        assert 0.55 < conds["none"]["packing_fraction"] < 0.65
+        assert conds["vibrated"]["gamma"] == 2.0
+        for c in fl["conditions"]:
+            for fr, q in c["ratio"].items():
+                want = c["steady"][fr]["mean"] / conds["none"]["steady"][fr]["mean"]
+                assert q["mean"] == pytest.approx(want)
+        # every steady run is in a table or flagged as not steady
+        n_steady = sum(1 for x in plan.plan("fluidised", "tiny") if x.params["kind"] == "steady")
+        assert sum(len(c["steady"]) for c in fl["conditions"]) + sum(
+            not x["mser_inside"] for x in fl["not_steady"]) >= n_steady
+        html = (out / "report.html").read_text()
+        assert "Drag in a fluidised bed" in html and "one-way coupled" in html
+        assert (out / "figures" / "fluidised.png").exists()
+        assert (out / "figures" / "fluidised.pdf").exists()
+        again = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
+                                    "--no-report"])
+        assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output

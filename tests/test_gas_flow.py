@@ -98,9 +98,9 @@ def test_a_lone_grain_rises_at_the_speed_that_leaves_it_its_terminal_slip():
     still.run(1)
     assert still.gas_force_N[0] == pytest.approx([0, RHO_F * math.pi / 6 * D ** 3 * G, 0],
                                                  rel=1e-4, abs=1e-15)
-    sim = lone_grain(y_d=3, gravity=(0.0, -G, 0.0), dt=1e-4)
+    sim = lone_grain(y_d=3, gravity=(0.0, -G, 0.0), dt=4e-4)  # 1e-3 of the relaxation time
     sim.flow_gas(GasFlow(u_t + 0.5, 3.9 * D))
-    sim.run(40000)  # 4 s, ~9 relaxation times (m / dF/dw ~ U_t / 1.6 g)
+    sim.run(10000)  # 4 s, ~9 relaxation times (m / dF/dw ~ U_t / 1.6 g)
     assert sim.velocity_m_per_s[0, 1] == pytest.approx(0.5 / eps, rel=1e-3)
 
 

@@ -64,6 +64,15 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
         assert gas["u_mf_law_m_per_s"] > gas["u_mf_ergun_m_per_s"]
         assert 0.55 < conds["none"]["packing_fraction"] < 0.65
         assert conds["vibrated"]["gamma"] == 2.0
+        # the layer profiles just before the motion: one snapshot of the settled bed per
+        # run, ten of the gas-blown bed over its last 1000 steps; the bed's middle layers
+        # near its bulk packing, the temperature measured in each
+        assert conds["none"]["profile"]["snapshots"] == conds["none"]["runs"]
+        assert conds["gas"]["profile"]["snapshots"] == 10 * conds["gas"]["runs"]
+        for c in conds.values():
+            p = c["profile"]
+            assert 0.5 < max(p["packing_fraction"]) < 0.7
+            assert all(t is not None and t >= 0 for t in p["granular_temperature_m2_per_s2"][:6])
         for c in fl["conditions"]:
             for fr, q in c["ratio"].items():
                 want = c["steady"][fr]["mean"] / conds["none"]["steady"][fr]["mean"]
@@ -76,6 +85,7 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
         assert "Drag in a fluidised bed" in html and "one-way coupled" in html
         assert (out / "figures" / "fluidised.png").exists()
         assert (out / "figures" / "fluidised.pdf").exists()
+        assert (out / "figures" / "fluidised_profiles.png").exists()
         again = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
                                     "--no-report"])
         assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output

@@ -175,3 +175,36 @@ def test_importing_graindrag_makes_idle_openmp_threads_sleep_unless_the_user_cho
     out = subprocess.run([sys.executable, "-c", code], env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
                          capture_output=True, text=True, check=True).stdout.strip()
     assert out == "ACTIVE"
+
+
+def test_the_layer_profile_reads_packing_and_granular_temperature_without_changing_the_bed():
+    """experiment.LayerProfile on a hand-made state: two layers of known grains, one
+    moving in a known way: its packing fraction is the grains' volume over the layer's,
+    its granular temperature <|v - <v>|^2> / 3; the driven body is left out; and the
+    simulation continues exactly as one never measured."""
+    import graindrag as gd
+    from graindrag.experiment import LayerProfile
+
+    m = gd.thesis_grain()
+    d = 1.2e-3
+    box = gd.Box(length_x_m=10 * d, length_z_m=10 * d)
+    pos = np.array([[1, 0.6, 1], [4, 0.6, 4], [7, 0.6, 7], [2, 1.5, 2], [6, 1.5, 6],
+                    [5, 1.5, 2]]) * d
+    vel = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [0.1, 0, 0], [-0.1, 0.2, 0],
+                    [9.0, 9.0, 9.0]])
+    st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=vel)
+    st.driven[5] = True
+    sim = gd.Simulation(st, box, [m], 1e-6, gravity_m_per_s2=(0, 0, 0))
+    twin = gd.Simulation(st, box, [m], 1e-6, gravity_m_per_s2=(0, 0, 0))
+    prof = LayerProfile(box.length_x_m * box.length_z_m, d, 3)
+    prof.add(sim, skip_id=5)
+    rep = prof.report()
+    vp = np.pi / 6 * d**3
+    assert rep["packing_fraction"] == pytest.approx([3 * vp / (100 * d**3),
+                                                     2 * vp / (100 * d**3), 0.0])
+    # layer 1: v = (0.1, 0, 0) and (-0.1, 0.2, 0), mean (0, 0.1, 0): deviations 0.02 each
+    t = rep["granular_temperature_m2_per_s2"]
+    assert t[0] == pytest.approx(0.0) and t[1] == pytest.approx(0.02 / 3) and t[2] is None
+    sim.run(50)
+    twin.run(50)
+    assert np.array_equal(sim.position_m, twin.position_m)

@@ -162,6 +162,49 @@ def steady_error(drag_star) -> tuple[float, bool]:
     return float(batch_means_se(tail) / abs(tail.mean())), bool(d < limit or d == 0)
 
 
+class LayerProfile:
+    """The bed's packing fraction and granular temperature against height, averaged over
+    snapshots (a measurement: it reads the simulation, never changes it).  Layers of
+    ``dy_m`` from the floor; a grain counts in the layer of its centre (its whole volume);
+    the granular temperature of a layer is T = <|v - <v>|^2> / 3 over its free grains
+    (m^2/s^2), the mean velocity <v> the layer's own (a vibrated bed's layers move)."""
+
+    def __init__(self, area_m2: float, dy_m: float, n_layers: int):
+        self.area, self.dy, self.n = area_m2, dy_m, n_layers
+        self.volume = np.zeros(n_layers)
+        self.temperature = np.zeros(n_layers)
+        self.counts = np.zeros(n_layers)
+        self.snapshots = 0
+
+    def add(self, sim: Simulation, skip_id: int):
+        free = ~sim.driven_by_id
+        free[skip_id] = False
+        y = sim.position_m[free, 1]
+        v = sim.velocity_m_per_s[free]
+        r = sim.radius_m[free]
+        k = np.clip((y / self.dy).astype(int), 0, self.n - 1)
+        self.volume += np.bincount(k, 4 / 3 * np.pi * r**3, self.n)
+        n = np.bincount(k, minlength=self.n).astype(float)
+        mean = np.stack([np.bincount(k, v[:, a], self.n) for a in range(3)], 1) \
+            / np.maximum(n, 1)[:, None]
+        dev = np.sum((v - mean[k]) ** 2, axis=1) / 3
+        self.temperature += np.bincount(k, dev, self.n)
+        self.counts += n
+        self.snapshots += 1
+
+    def report(self) -> dict:
+        s = max(self.snapshots, 1)
+        t = np.where(self.counts > 0, self.temperature / np.maximum(self.counts, 1), np.nan)
+        return dict(layer_m=self.dy, snapshots=self.snapshots,
+                    y_m=((np.arange(self.n) + 0.5) * self.dy).tolist(),
+                    packing_fraction=(self.volume / (s * self.area * self.dy)).tolist(),
+                    granular_temperature_m2_per_s2=[None if not np.isfinite(x) else float(x)
+                                                    for x in t])
+
+
+PROFILE_SNAPSHOTS = 10
+
+
 def _gas_report(sc, gas, bed_rep, flown_s):
     """The gas flow and the minimum-fluidisation velocities its law and Ergun's equation
     predict at the bed's bulk packing fraction."""
@@ -267,6 +310,18 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             settle_end = n_min_settle if done >= n_min_settle else -1
     motion_set = False
     last_save = time.perf_counter()
+    # the bed's layer profile just before the motion: over the last vibration period (or
+    # the last 1000 steps) of a vibrated or gas-blown bed, in PROFILE_SNAPSHOTS snapshots;
+    # of a settled bed, one snapshot
+    fluidised = vibration is not None or gas is not None
+    window = 0
+    if fluidised:
+        window = int(round(1.0 / (vibration.frequency_hz * dt))) if vibration is not None \
+            else SETTLE_CHECK_STEPS
+        window = min(window, n_min_settle)
+    profile_top = sc.bed.height_m + 2 * sc.intruder.diameter_m
+    layers = LayerProfile(sc.bed.length_x_m * sc.bed.length_z_m, sc.grains.diameter_m,
+                          max(1, int(math.ceil(profile_top / sc.grains.diameter_m))))
 
     def save():
         save_checkpoint(checkpoint_path, sim, rec, done, sc,
@@ -278,14 +333,19 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                 per = max(1, n_grow // grow_stages)
                 chunk = min(per - done % per, n_grow - done)
                 sim.set_radius(k, r0 + (R - r0) * min(1.0, (done // per + 1) * per / n_grow))
+            elif window and n_min_settle - window <= done < n_min_settle:
+                chunk = max(1, window // PROFILE_SNAPSHOTS)
+                chunk = min(chunk, n_min_settle - done)
             elif done < n_min_settle:
-                chunk = min(SETTLE_CHECK_STEPS, n_min_settle - done)
+                chunk = min(SETTLE_CHECK_STEPS, n_min_settle - done - window)
             else:
                 chunk = SETTLE_CHECK_STEPS
             if done >= n_min_settle and speed_limit is None:
                 chunk = 0
             sim.run(chunk)
             done += chunk
+            if window and n_min_settle - window < done <= n_min_settle and done >= n_grow:
+                layers.add(sim, k)
             if done >= n_min_settle:
                 if speed_limit is None:
                     ok, ke, vmax = bedmod.settled(sim, sc)
@@ -297,6 +357,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                 if ok:
                     settle_end = done
                     rec.t0 = settle_end * dt
+                    if not window:
+                        layers.add(sim, k)
                 elif done * dt > m.max_settle_time_s:
                     bedmod.not_settled(sim, sc, "bed around the intruder", m.max_settle_time_s,
                                        ke, vmax, speed_limit)
@@ -350,6 +412,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                        axis=vibration.axis, gamma=vibration.gamma(),
                        vibrated_before_motion_s=settle_end * dt),
                    gas=None if gas is None else _gas_report(sc, gas, rep, settle_end * dt),
+                   bed_profile=layers.report(),
                    settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
                                max_speed_m_per_s=settle_state[1], quenches=quenches,
                                speed_limit_m_per_s=speed_limit,

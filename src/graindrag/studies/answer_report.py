@@ -870,6 +870,12 @@ def write(study_dir) -> Path:
                      "U / U_mf of a prescribed upward gas flow (one-way coupled). Right: the "
                      "added mass of the ramps under each condition with its 95 % bootstrap "
                      "interval."))
+        figs.append(("fluidised_profiles", fluidised_report.profile_figure(s["fluidised"], out),
+                     "The bed's packing fraction (left) and granular temperature T = <|v - "
+                     "<v>|^2> / 3 (right, log axis) in layers of one grain diameter, just "
+                     "before the intruder moves: as poured one snapshot of the settled bed, "
+                     "vibrated over the last period and with the gas over the last 1000 "
+                     "steps (10 snapshots); the mean over each condition's runs."))
     man = study.manifest
     sweeps = man.get("sweeps", [])
     wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \

@@ -36,6 +36,14 @@ def _label(key):
     return "as poured"
 
 
+def _finite_mean(rows) -> list:
+    """Column means over the finite entries (None where a column has none)."""
+    ok = np.isfinite(rows)
+    n = ok.sum(axis=0)
+    tot = np.where(ok, rows, 0.0).sum(axis=0)
+    return [float(t / c) if c else None for t, c in zip(tot, n)]
+
+
 def fluidised(study) -> dict | None:
     """Per condition and Froude number the ensemble-mean steady F* and its ratio to the
     bed as poured; per condition the ramps' added mass and mean F'; the gas runs' U / U_mf
@@ -60,6 +68,17 @@ def fluidised(study) -> dict | None:
         steady = {fr: N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
                   for fr, g in groups.items()}
         ramp_e = [e for e in mine if e.params["kind"] in ("accelerating", "decelerating")]
+        profs = [r["bed_profile"] for r in reps if r.get("bed_profile")]
+        profile = None
+        if profs:
+            n = min(len(p["y_m"]) for p in profs)
+            tem = np.array([[np.nan if t is None else t for t in p[
+                "granular_temperature_m2_per_s2"][:n]] for p in profs], float)
+            profile = dict(y_m=profs[0]["y_m"][:n], runs=len(profs),
+                           snapshots=int(sum(p["snapshots"] for p in profs)),
+                           packing_fraction=np.mean([p["packing_fraction"][:n] for p in profs],
+                                                    axis=0).tolist(),
+                           granular_temperature_m2_per_s2=_finite_mean(tem))
         conditions[k] = dict(
             kind=k[0], label=_label(k), gamma=k[1], u_over_umf_nominal=k[2],
             u_over_umf=(float(np.mean([g["u_over_u_mf"] for g in gas])) if gas else None),
@@ -68,7 +87,7 @@ def fluidised(study) -> dict | None:
             u_mf_ergun_m_per_s=(float(np.mean([g["u_mf_ergun_m_per_s"] for g in gas]))
                                 if gas else None),
             drag_law=gas[0]["drag_law"] if gas else None,
-            packing_fraction=phi, steady=steady,
+            packing_fraction=phi, steady=steady, profile=profile,
             ramps=ramp_effect(ramp_e, groups, phi if np.isfinite(phi) else 0.6),
             runs=len(mine))
     ref = conditions.get(("none", 0.0, 0.0))
@@ -138,6 +157,35 @@ def figure(fres, out):
     cx.set_xticks(xs, labels, rotation=30, ha="right", fontsize=7)
     cx.set_ylabel("added mass m_a / (phi rho_p V)")
     return _save(fig, out, "fluidised")
+
+
+def profile_figure(fres, out):
+    """The bed's packing fraction and granular temperature against height just before
+    the intruder moves, one line per condition (mean over its runs)."""
+    from graindrag.studies.answer_report import _plt, _save
+
+    conds = [c for c in (fres or {}).get("conditions", []) if c.get("profile")]
+    if not conds:
+        return None
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.0, 3.4), constrained_layout=True,
+                                 sharey=True)
+    for i, c in enumerate(conds):
+        p = c["profile"]
+        color = plt.cm.viridis(0.1 + 0.8 * i / max(len(conds) - 1, 1))
+        d = p["y_m"][1] - p["y_m"][0] if len(p["y_m"]) > 1 else 1.0
+        y = np.array(p["y_m"]) / d
+        phi = np.array(p["packing_fraction"])
+        t = np.array([np.nan if v is None else v for v in p["granular_temperature_m2_per_s2"]])
+        ax.plot(phi, y, "-", color=color, lw=1.2, label=c["label"].replace(" (nominal)", ""))
+        ok = np.isfinite(t) & (t > 0)
+        bx.plot(t[ok], y[ok], "o-", ms=2.5, color=color, lw=1)
+    ax.set_xlabel("packing fraction (layers of 1 d_p)")
+    ax.set_ylabel("height y / d_p")
+    bx.set_xscale("log")
+    bx.set_xlabel("granular temperature T (m^2/s^2)")
+    ax.legend(fontsize=7)
+    return _save(fig, out, "fluidised_profiles")
 
 
 def section(fres, pm, table) -> tuple[str, list[str]]:

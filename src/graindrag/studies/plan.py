@@ -83,7 +83,8 @@ SCALES = {
                   # slowest of the scale's runs; the baseline keeps a = 1 in "unsteady")
                   parametric_accelerations_m_per_s2=(10.0,),
                   parametric_steady_froude=(1.0, 3.0),
-                  vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.1, 0.2),
+                  # (0.2 and 0.4 m/s: the push at 0.1 m/s was the scale's slowest run, 76 s)
+                  vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.2, 0.4),
                   repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
                   record_every_steps=50, vertical_record_every_steps=25,
                   # a smoke test of the pipeline: the immersed bed settles for

@@ -53,3 +53,39 @@ def test_bad_scenario_file_gives_one_clear_error(tmp_path):
     out = CliRunner().invoke(app, ["run", str(p)])
     assert out.exit_code == 2
     assert "restitution" in out.output and "-0.7" in out.output
+
+
+def test_a_study_s_dry_run_estimates_what_is_left_from_its_finished_runs(tmp_path):
+    """`--dry-run` of a study with finished runs: besides the rate measured now, the hours
+    left at the rate those runs realised (their planned particle-steps over their wall
+    times): twice the wall times give twice the hours; no timings, no such line."""
+    import json
+    import re
+
+    from graindrag.studies import plan, sweep
+
+    runs = sweep.unique_runs(plan.plan("finite-size", "tiny"))
+    folder = tmp_path / "fs"
+    (folder / "runs").mkdir(parents=True)
+
+    def hours_left(scale):
+        timings = {}
+        for r in runs[:4]:
+            sweep.result_path(folder, r.key).write_bytes(b"")
+            timings[r.key] = {"wall_s": 1e4 * scale, "numba_threads": 1,
+                              "backend": "graindrag"}
+        (folder / "study.json").write_text(json.dumps({"timings": timings}))
+        out = CliRunner().invoke(app, ["study", "finite-size", "--scale", "tiny", "--out",
+                                       str(folder), "--dry-run"]).output
+        m = re.search(r"the runs left ~([0-9.]+) h", out)
+        return float(m.group(1)) if m else None, out
+
+    one, out = hours_left(1.0)
+    assert one is not None and one > 1, out
+    assert re.search(r"\(4 finished\)", out)
+    two, _ = hours_left(2.0)
+    assert two == pytest.approx(2 * one, rel=0.02)
+    (folder / "study.json").write_text(json.dumps({"timings": {}}))
+    out = CliRunner().invoke(app, ["study", "finite-size", "--scale", "tiny", "--out",
+                                   str(folder), "--dry-run"]).output
+    assert "finished runs realised" not in out

@@ -21,11 +21,44 @@ G = STANDARD_GRAVITY_M_PER_S2  # graindrag's g (the thesis's 9.81)
 
 
 def di_felice(eps, w):
-    """Di Felice (1994): F = 1/2 C_d rho_f (pi d^2/4) w^2 eps^-chi, w superficial slip."""
+    """Di Felice (1994): the drag F_d = 1/2 C_d rho_f (pi d^2/4) w^2 eps^-chi (w the
+    superficial slip), which in a uniform suspension balances eps times the buoyant
+    weight (chi from Richardson-Zaki's n - 1); graindrag applies the total force,
+    drag and the pressure gradient's share, F_d / eps."""
     re = RHO_F * D * w / MU
     cd = (0.63 + 4.8 / math.sqrt(re)) ** 2
     chi = 3.7 - 0.65 * math.exp(-(1.5 - math.log10(re)) ** 2 / 2)
-    return 0.5 * cd * RHO_F * math.pi * D ** 2 / 4 * w ** 2 * eps ** -chi
+    return 0.5 * cd * RHO_F * math.pi * D ** 2 / 4 * w ** 2 * eps ** -chi / eps
+
+
+def test_di_felice_s_drag_carries_eps_times_the_weight_at_richardson_zaki_s_expansion():
+    """The physics behind dividing Di Felice's drag by eps: at low Re a suspension of
+    voidage eps is held by U = U_t eps^n (Richardson-Zaki, n = 4.65), and there his drag
+    (chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)^2 / 2) -> 3.65 + ...) is eps times the
+    buoyant weight, so the total force (drag / eps) carries the weight; at Re -> 0 the
+    viscous limit of the total, 0.96 eps^-4.7 Stokes drags, is within 12 % of Ergun's
+    150 (1 - eps) / (18 eps^3) at eps = 0.4."""
+    from graindrag.gas import force_on_grain
+
+    eps = 0.4
+    ergun = 150 * (1 - eps) / (18 * eps ** 3)
+    w = 1e-6   # Re = 8e-5
+    stokes = 3 * math.pi * MU * D * w
+    total = force_on_grain("di_felice", eps, w, D) / stokes
+    assert total == pytest.approx(0.96 * eps ** -4.7, rel=0.01)
+    assert total == pytest.approx(ergun, rel=0.12)
+    # a lone grain (eps -> 1): the isolated sphere's drag C_d = (0.63 + 4.8/sqrt Re)^2
+    w = 2.0
+    re = RHO_F * D * w / MU
+    iso = 0.5 * (0.63 + 4.8 / math.sqrt(re)) ** 2 * RHO_F * math.pi * D ** 2 / 4 * w ** 2
+    assert force_on_grain("di_felice", 1.0, w, D) == pytest.approx(iso, rel=1e-12)
+    assert force_on_grain("ergun_wen_yu", 1.0, w, D) == pytest.approx(
+        0.5 * 24 / re * (1 + 0.15 * re ** 0.687) * RHO_F * math.pi * D ** 2 / 4 * w ** 2,
+        rel=1e-12)
+    # above Re = 1000 Wen-Yu's C_d is 0.44
+    w = 20.0
+    assert force_on_grain("ergun_wen_yu", 1.0, w, D) == pytest.approx(
+        0.5 * 0.44 * RHO_F * math.pi * D ** 2 / 4 * w ** 2, rel=1e-12)
 
 
 def gidaspow(eps, w):
@@ -123,12 +156,13 @@ def _carried(sim, u, law, steps=3000):
     return 1 - np.mean(floor) / weight, (np.mean(floor) + np.mean(gas)) / weight
 
 
-def test_a_packed_bed_fluidises_at_ergun_s_velocity(packed_bed):
-    """A 14-layer bed (10.6 d_p deep, 1,694 grains) with the Ergun / Wen-Yu law: the
-    floor's load and the gas's force together carry the weight (momentum balance); the
-    carried fraction at U = 0.4 and 0.8 U_mf(Ergun), fitted by a U + b U^2 (Ergun's
-    form), reaches 1 within 10 % of Ergun's U_mf at the bed's bulk voidage; with Di
-    Felice's law the bed needs a larger U (its dense-bed drag is lower than Ergun's)."""
+def test_a_packed_bed_is_carried_at_ergun_s_velocity_and_fluidises_above_it(packed_bed):
+    """A 14-layer bed (10.6 d_p deep, 1,694 grains) held by its floor: the floor's load
+    and the gas's force together carry the weight (momentum balance); the fraction the
+    gas carries at U = 0.4 and 0.8 U_mf(Ergun), fitted by a U + b U^2 (Ergun's form) and
+    extrapolated, reaches 1 within 10 % of Ergun's U_mf at the bed's bulk voidage with
+    the Ergun law, and within 10 % of Di Felice's own U_mf with his (both laws within
+    15 % of each other); at 1.3 U_mf (Ergun law) the bed leaves its floor and expands."""
     sim = packed_bed
     y = sim.position_m[:, 1]
     top = y.max()
@@ -151,7 +185,16 @@ def test_a_packed_bed_fluidises_at_ergun_s_velocity(packed_bed):
         sim.flow_gas(None)
         sim.run(1000)
     assert measured["ergun_wen_yu"] == pytest.approx(u_e, rel=0.10)
-    assert measured["di_felice"] > 1.3 * measured["ergun_wen_yu"]
+    from graindrag.gas import minimum_fluidisation
+
+    assert measured["di_felice"] == pytest.approx(
+        minimum_fluidisation("di_felice", 1 - phi, D, RHO_P), rel=0.10)
+    assert measured["di_felice"] == pytest.approx(measured["ergun_wen_yu"], rel=0.15)
+    # above U_mf: the floor carries (almost) nothing and the bed rises
+    y0 = sim.position_m[:, 1].mean()
+    c, _ = _carried(sim, 1.3 * u_e, "ergun_wen_yu", steps=3000)
+    assert c > 0.9
+    assert sim.position_m[:, 1].mean() > y0 + 0.05 * D
 
 
 def test_a_gas_flow_is_refused_clearly_where_it_cannot_run():
@@ -183,8 +226,13 @@ def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
     rep = json.loads(res.dataset.attrs["run_report"])["gas"]
     assert rep["superficial_velocity_m_per_s"] == 0.3 and rep["drag_law"] == "di_felice"
     assert 0.35 < rep["bulk_voidage"] < 0.45
-    assert rep["u_mf_law_m_per_s"] > rep["u_mf_ergun_m_per_s"] > 0.3
-    assert rep["u_over_u_mf"] == pytest.approx(0.3 / rep["u_mf_law_m_per_s"])
+    # the law's U_mf is where the test's own Di Felice force carries a grain's weight
+    weight = (RHO_P - RHO_F) * G * math.pi / 6 * D ** 3
+    assert di_felice(rep["bulk_voidage"], rep["u_mf_law_m_per_s"]) == pytest.approx(
+        weight, rel=1e-6)
+    assert 0.3 < rep["u_mf_ergun_m_per_s"] < 1.5
+    # the gas acted: at U = 0.3 m/s it carried part of the bed's weight at the start
+    assert 0.1 < rep["weight_carried_fraction"] < 0.9
     with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s"):
         lammps_backend.prepare(sc, tmp_path / "lmp")
     with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s.*CPU engine"):

@@ -73,7 +73,7 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         dep = summary["depth"]
         assert {row["cover_d"] for row in dep["rows"]} <= {1, 5}
         fitted = 0
-        for fr in ("0.3", "3.0"):
+        for fr in ("1.0", "3.0"):
             rs = [x for x in dep["rows"] if x["froude"] == float(fr)]
             fit = dep["laws"][fr]["fit"]
             # a line wherever two depths have a run kept (which runs MSER keeps after 0.6 D

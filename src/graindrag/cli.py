@@ -416,10 +416,11 @@ def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run tha
 @app.command()
 def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | "
                                    "thesis; behind the answer: finite-size | insertion | "
-                                   "answer; the thesis's future work: depth | fluidised"),
+                                   "answer; the thesis's future work: depth | fluidised | "
+                                   "intruders"),
           scale: str = typer.Option("tiny", help="tiny | small | thesis (thesis studies); "
                                     "tiny | standard (finite-size, insertion, answer, depth, "
-                                    "fluidised)"),
+                                    "fluidised, intruders)"),
           out: Optional[Path] = typer.Option(None, help="study folder (default "
                                              "graindrag-studies/NAME-SCALE)"),
           scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "
@@ -492,12 +493,26 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
 
 def _study_cost(runs, folder: Path):
     """Each part's particle-steps (pours once per bed, motions at their full travel) and
-    the hours they take at the rate measured now (adaptive steady runs may stop sooner)."""
+    the hours they take at the rate measured now (adaptive steady runs may stop sooner);
+    and, once runs of the study have finished, at the rate those runs realised (their
+    planned particle-steps over their wall times, in this study's own beds: the
+    representative size, and adaptive runs' early stops included)."""
+    import json
+
     from graindrag.studies import sweep
 
     _warm_kernels(run=False)
     rate = _measured_rate()
     parts, beds = {}, {}
+    timings = {}
+    manifest = folder / "study.json"
+    if manifest.exists():
+        try:
+            timings = json.loads(manifest.read_text()).get("timings", {})
+        except ValueError:
+            timings = {}
+    cal_cost = cal_wall = 0.0
+    threads = set()
     for r in runs:
         sc = r.scenario
         n = sc.n_grains_estimate()
@@ -508,18 +523,36 @@ def _study_cost(runs, folder: Path):
         p = parts.setdefault(key, [0, 0, 0.0])
         p[0] += 1
         p[1] += done
+        cost = n * (sc.motion.duration_s() + sc.motion.settle_time_s + 0.05) / sc.numerics.dt_s
+        t = timings.get(r.key, {})
+        if done and t.get("wall_s") and t.get("backend", "graindrag") == "graindrag":
+            cal_cost += cost
+            cal_wall += t["wall_s"]
+            threads.add(t.get("numba_threads"))
         if not done:
-            p[2] += n * (sc.motion.duration_s() + sc.motion.settle_time_s + 0.05) / sc.numerics.dt_s
+            p[2] += cost
     typer.echo(f"{len(runs)} runs, {len(beds)} beds; rate measured now "
                f"{rate:.3g} particle-steps/s (4,600 grains, {numba_threads()} threads)")
     total = sum(beds.values()) / rate
+    left = 0.0
     typer.echo(f"  beds: {sum(beds.values()):.3g} particle-steps, {total / 3600:.2f} h")
     for (study, kind), (n, done, cost) in sorted(parts.items()):
         typer.echo(f"  {study:12s} {kind:13s} {n:3d} runs ({done} finished): "
                    f"{cost:.3g} particle-steps, {cost / rate / 3600:.2f} h")
         total += cost / rate
+        left += cost
     typer.echo(f"total ~{total / 3600:.1f} h on this machine (at most: adaptive steady runs "
                "stop when precise enough)")
+    if cal_wall > 0:
+        import os
+
+        per_run = cal_cost / cal_wall
+        workers = max(1, os.cpu_count() or 1)
+        th = ", ".join(str(x) for x in sorted(x for x in threads if x is not None)) or "?"
+        typer.echo(f"at the rate the finished runs realised ({per_run:.3g} planned "
+                   f"particle-steps per second of a run on {th} thread(s), "
+                   f"{workers} runs at a time): the runs left ~{left / per_run / workers / 3600:.1f} h"
+                   " (beds poured first, not included)")
 
 
 def numba_threads() -> int:

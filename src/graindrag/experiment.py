@@ -46,31 +46,65 @@ G = STANDARD_GRAVITY_M_PER_S2
 
 
 def immersed_state(sc: Scenario, grains: State, surface_m: float,
-                   delete_radius_m: float | None = None) -> tuple[State, np.ndarray]:
-    """Grains plus the intruder (last particle); grains overlapping it (or, with
-    ``delete_radius_m``, a sphere of that radius at its centre) removed (the others keep
-    their contact history)."""
+                   delete_radius_fraction: float | None = None) -> tuple[State, np.ndarray]:
+    """Grains plus the intruders: the companions (``sc.companions``, in order), then the
+    first intruder (the last particle); grains overlapping an intruder (or, with
+    ``delete_radius_fraction``, a sphere of that fraction of its radius at its centre)
+    removed (the others keep their contact history).  Returns the state and the first
+    intruder's centre."""
     R = sc.intruder_radius_m
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
     if sc.motion.kind == "vertical":
         centre = np.array([0.5 * lx, surface_m + R, 0.5 * lz])
     else:
         centre = np.array([0.25 * lx, surface_m - sc.intruder.depth_m, 0.5 * lz])
-    d = minimum_image(grains.position_m - centre, lx, lz)
-    keep = np.linalg.norm(d, axis=1) >= (R if delete_radius_m is None else delete_radius_m) \
-        + grains.radius_m
+    centres = intruder_centres(sc, centre)
+    radii = intruder_radii(sc)
+    keep = np.ones(grains.n, bool)
+    for c, r in zip(centres, radii):
+        d = minimum_image(grains.position_m - c, lx, lz)
+        reach = r if delete_radius_fraction is None else delete_radius_fraction * r
+        keep &= np.linalg.norm(d, axis=1) >= reach + grains.radius_m
     n = int(keep.sum())
-    mass = sc.intruder.density_kg_per_m3 * 4 / 3 * math.pi * R**3
+    m = len(centres)
+    # the companions first, the first intruder last (its index is state.n - 1)
+    order = list(range(1, m)) + [0]
+    pos = np.array([centres[i] for i in order])
+    rad = np.array([radii[i] for i in order])
+    mass = sc.intruder.density_kg_per_m3 * 4 / 3 * math.pi * rad**3
     history = None
     if grains.history is not None:  # the kept grains keep their springs, renumbered
         history = grains.history.renumbered(np.where(keep, np.cumsum(keep) - 1, -1))
-    st = State(np.vstack([grains.position_m[keep], centre]),
-               np.vstack([grains.velocity_m_per_s[keep], np.zeros(3)]),
-               np.vstack([grains.omega_rad_per_s[keep], np.zeros(3)]),
-               np.append(grains.radius_m[keep], R), np.append(grains.mass_kg[keep], mass),
-               np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True),
-               history)
+    st = State(np.vstack([grains.position_m[keep], pos]),
+               np.vstack([grains.velocity_m_per_s[keep], np.zeros((m, 3))]),
+               np.vstack([grains.omega_rad_per_s[keep], np.zeros((m, 3))]),
+               np.append(grains.radius_m[keep], rad), np.append(grains.mass_kg[keep], mass),
+               np.append(np.zeros(n, np.int64), np.ones(m, np.int64)),
+               np.append(np.zeros(n, bool), np.ones(m, bool)), history)
     return st, centre
+
+
+def intruder_centres(sc: Scenario, centre) -> list:
+    """The intruders' centres, the first's first: its centre plus each companion's
+    offset, wrapped into the periodic box."""
+    out = []
+    for off in sc.intruder_offsets_m():
+        c = np.asarray(centre, float) + off
+        c[0] %= sc.bed.length_x_m
+        c[2] %= sc.bed.length_z_m
+        out.append(c)
+    out[0] = np.asarray(centre, float)
+    return out
+
+
+def intruder_radii(sc: Scenario) -> list:
+    return [sc.intruder_radius_m] + [0.5 * sc.companion_diameter_m(c) for c in sc.companions]
+
+
+def intruder_ids(sc: Scenario, n: int) -> list:
+    """The intruders' particle ids in a state of n particles, the first's first."""
+    m = len(sc.companions)
+    return [n - 1] + list(range(n - 1 - m, n - 1))
 
 
 def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray, float, dict]:
@@ -78,7 +112,6 @@ def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray,
     the intruder last, its centre, the free surface, the bed report with
     ``insertion``: the method, grains deleted, the depth reached)."""
     how = sc.insertion_method
-    R = sc.intruder_radius_m
     if how == "pour_around":
         state, centre, rep = bedmod.around_intruder(sc, progress=bed_progress)
         if not sc.bed.keep_contact_history:
@@ -92,9 +125,10 @@ def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray,
             grains = grains.copy()
             grains.history = None
         surface = rep["free_surface_m"]
-        r_del = sc.intruder.grow_from_fraction * R if how == "grow" else None
-        state, centre = immersed_state(sc, grains, surface, r_del)
-        info = dict(method=how, grains_deleted=int(grains.n - (state.n - 1)))
+        frac = sc.intruder.grow_from_fraction if how == "grow" else None
+        state, centre = immersed_state(sc, grains, surface, frac)
+        info = dict(method=how, grains_deleted=int(grains.n - (state.n - 1
+                                                               - len(sc.companions))))
     info["depth_m"] = float(surface - centre[1])
     return state, centre, surface, dict(rep, insertion=info)
 
@@ -103,10 +137,14 @@ class DragRecorder:
     """Samples the intruder (prepare / sample / finalize); never changes the state."""
 
     def __init__(self, sc: Scenario, intruder_id: int, direction, surface_m: float, t0: float,
-                 x0: np.ndarray):
+                 x0: np.ndarray, others=()):
         self.sc, self.k, self.e = sc, intruder_id, np.asarray(direction, float)
         self.surface, self.t0, self.x0 = surface_m, t0, x0
         self.rows = []
+        # several intruders: (id, starting centre) of every one, the first's first; per
+        # sample each one's drag, displacement and speed along e
+        self.others = list(others)
+        self.intruder_rows = []
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
@@ -124,14 +162,41 @@ class DragRecorder:
         self.rows.append([t, *x, *v, acc, *f, *tq, drag, drag / (self.sc.grain_mass_kg * G),
                           self.sc.froude(speed), self.surface - x[1],
                           float((x - self.x0) @ self.e), sim.contacts_of(k), *comoving])
+        if self.others:
+            row = []
+            for i, x0 in self.others:
+                q = sim.particle(i)
+                row += [-float(q["force_N"] @ self.e),
+                        float((q["position_m"] - x0) @ self.e),
+                        float(q["velocity_m_per_s"] @ self.e)]
+            self.intruder_rows.append(row)
 
     def finalize(self, sim) -> Results:
-        return Results.from_rows(np.array(self.rows), self.sc)
+        res = Results.from_rows(np.array(self.rows), self.sc)
+        if self.others:
+            a = np.array(self.intruder_rows, float).reshape(len(self.rows), len(self.others), 3)
+            ds = res.dataset
+            ds["intruder_drag_N"] = (("time", "intruder"), a[:, :, 0], {
+                "units": "N", "long_name": "-F . e on each intruder (0: the first)"})
+            ds["intruder_drag_star"] = (("time", "intruder"),
+                                        a[:, :, 0] / (self.sc.grain_mass_kg * G),
+                                        {"units": "1", "long_name": "drag / (m_p g)"})
+            ds["intruder_displacement_m"] = (("time", "intruder"), a[:, :, 1], {
+                "units": "m", "long_name": "distance travelled along e"})
+            ds["intruder_speed_m_per_s"] = (("time", "intruder"), a[:, :, 2],
+                                            {"units": "m/s", "long_name": "v . e"})
+            ds["intruder_diameter_m"] = (("intruder",), 2 * np.array(
+                intruder_radii(self.sc)), {"units": "m"})
+            ds["intruder_offset_m"] = (("intruder", "xyz"), np.array(
+                self.sc.intruder_offsets_m()), {"units": "m", "long_name": "centre offset "
+                                                "from the first intruder's at the start"})
+        return res
 
 
-def _motion_function(sc: Scenario, x0, e, t0, profile=None):
-    """x(t), v(t) of the intruder: the scenario's motion, or ``profile(t) -> (s, v)``."""
-    m = sc.motion
+def _motion_function(sc: Scenario, x0, e, t0, profile=None, motion_spec=None):
+    """x(t), v(t) of the intruder: the scenario's motion (or ``motion_spec``), or
+    ``profile(t) -> (s, v)``."""
+    m = sc.motion if motion_spec is None else motion_spec
     if profile is None:
         def profile(t):
             return m.displacement(t), m.velocity(t)
@@ -180,9 +245,11 @@ class LayerProfile:
         free = ~sim.driven_by_id
         free[skip_id] = False
         y = sim.position_m[free, 1]
-        v = sim.velocity_m_per_s[free]
-        r = sim.radius_m[free]
-        k = np.clip((y / self.dy).astype(int), 0, self.n - 1)
+        k = np.maximum((y / self.dy).astype(int), 0)
+        inside = k < self.n          # grains thrown above the top layer are left out
+        k = k[inside]
+        v = sim.velocity_m_per_s[free][inside]
+        r = sim.radius_m[free][inside]
         self.volume += np.bincount(k, 4 / 3 * np.pi * r**3, self.n)
         n = np.bincount(k, minlength=self.n).astype(float)
         mean = np.stack([np.bincount(k, v[:, a], self.n) for a in range(3)], 1) \
@@ -192,8 +259,22 @@ class LayerProfile:
         self.counts += n
         self.snapshots += 1
 
-    def report(self) -> dict:
-        s = max(self.snapshots, 1)
+    def saved(self) -> np.ndarray:
+        """Its sums, for a checkpoint."""
+        return np.concatenate([self.volume, self.temperature, self.counts, [self.snapshots]])
+
+    def restore(self, a):
+        a = np.asarray(a, float)
+        if a.size != 3 * self.n + 1:
+            return
+        self.volume, self.temperature, self.counts = (a[i * self.n:(i + 1) * self.n].copy()
+                                                      for i in range(3))
+        self.snapshots = int(a[-1])
+
+    def report(self) -> dict | None:
+        if self.snapshots == 0:
+            return None
+        s = self.snapshots
         t = np.where(self.counts > 0, self.temperature / np.maximum(self.counts, 1), np.nan)
         return dict(layer_m=self.dy, snapshots=self.snapshots,
                     y_m=((np.arange(self.n) + 0.5) * self.dy).tolist(),
@@ -247,15 +328,17 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     state, centre, surface, rep = insert_intruder(sc, bed_progress)
     sim = bedmod.make_simulation(sc, state)
     k = state.n - 1
+    ids = intruder_ids(sc, state.n)   # the first (k), then the companions
+    radii = intruder_radii(sc)
+    starts = intruder_centres(sc, centre)
     m = sc.motion
     dt = sc.numerics.dt_s
-    R = sc.intruder_radius_m
     grow = sc.insertion_method == "grow"
-    r0 = sc.intruder.grow_from_fraction * R
     n_grow = int(round(sc.intruder.grow_time_s / dt)) if grow else 0
     grow_stages = max(1, min(100, n_grow // 20)) if grow else 0
     if grow:
-        sim.set_radius(k, r0)
+        for i, r in zip(ids, radii):
+            sim.set_radius(i, sc.intruder.grow_from_fraction * r)
     stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
     vibration = sc.floor.vibration()
     if vibration is not None:  # from the start of the experiment on (t = 0)
@@ -289,31 +372,17 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                 raise ValueError("profile never covers motion.travel_m")
         n_motion = int(math.ceil(t_end / dt))
     every = sc.output.record_every_steps
-    rec = DragRecorder(sc, k, e, surface, 0.0, centre)
+    rec = DragRecorder(sc, k, e, surface, 0.0, centre,
+                       others=list(zip(ids, starts)) if sc.companions else ())
     done = 0  # steps of both phases
     settle_end = -1  # the step at which the bed was settled (-1: settling)
     quenches, settle_state = 0, (math.nan, math.nan)
     stopped = False
-    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
-        saved = load_checkpoint(checkpoint_path)
-        if str(saved["digest"]) != sc.digest():
-            raise CorruptFile(checkpoint_path, "belongs to another scenario (digest "
-                              f"{saved['digest']}, this one {sc.digest()}); resume with that "
-                              "scenario or delete the file")
-        sim.restore(saved)
-        rec.rows = [list(r) for r in saved["rows"]]
-        done = int(saved["done"])
-        if "phase" in saved:
-            settle_end, quenches = (int(v) for v in saved["phase"][:2])
-            settle_state = tuple(float(v) for v in saved["phase"][2:4])
-        else:  # a checkpoint of a run with a fixed settle time
-            settle_end = n_min_settle if done >= n_min_settle else -1
-    motion_set = False
-    last_save = time.perf_counter()
     # the bed's layer profile just before the motion: over the last vibration period (or
     # the last 1000 steps) of a vibrated or gas-blown bed, in PROFILE_SNAPSHOTS snapshots;
     # of a settled bed, one snapshot
     fluidised = vibration is not None or gas is not None
+    gas_carried = math.nan  # the share of the grains' weight the gas carries at the start
     window = 0
     if fluidised:
         window = int(round(1.0 / (vibration.frequency_hz * dt))) if vibration is not None \
@@ -322,20 +391,47 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     profile_top = sc.bed.height_m + 2 * sc.intruder.diameter_m
     layers = LayerProfile(sc.bed.length_x_m * sc.bed.length_z_m, sc.grains.diameter_m,
                           max(1, int(math.ceil(profile_top / sc.grains.diameter_m))))
+    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
+        saved = load_checkpoint(checkpoint_path)
+        if str(saved["digest"]) != sc.digest():
+            raise CorruptFile(checkpoint_path, "belongs to another scenario (digest "
+                              f"{saved['digest']}, this one {sc.digest()}); resume with that "
+                              "scenario or delete the file")
+        sim.restore(saved)
+        rec.rows = [list(r) for r in saved["rows"]]
+        if "intruder_rows" in saved:
+            rec.intruder_rows = [list(r) for r in saved["intruder_rows"]]
+        if "layer_profile" in saved:
+            layers.restore(saved["layer_profile"][:-1])
+            gas_carried = float(saved["layer_profile"][-1])
+        done = int(saved["done"])
+        if "phase" in saved:
+            settle_end, quenches = (int(v) for v in saved["phase"][:2])
+            settle_state = tuple(float(v) for v in saved["phase"][2:4])
+        else:  # a checkpoint of a run with a fixed settle time
+            settle_end = n_min_settle if done >= n_min_settle else -1
+    motion_set = False
+    last_save = time.perf_counter()
 
     def save():
         save_checkpoint(checkpoint_path, sim, rec, done, sc,
-                        phase=np.array([settle_end, quenches, *settle_state], float))
+                        phase=np.array([settle_end, quenches, *settle_state], float),
+                        layer_profile=np.append(layers.saved(), gas_carried))
 
     while True:
         if settle_end < 0:  # ------------------------------------------ settling
             if grow and done < n_grow:
                 per = max(1, n_grow // grow_stages)
                 chunk = min(per - done % per, n_grow - done)
-                sim.set_radius(k, r0 + (R - r0) * min(1.0, (done // per + 1) * per / n_grow))
+                grown = min(1.0, (done // per + 1) * per / n_grow)
+                for i, r in zip(ids, radii):
+                    f0 = sc.intruder.grow_from_fraction * r
+                    sim.set_radius(i, f0 + (r - f0) * grown)
             elif window and n_min_settle - window <= done < n_min_settle:
-                chunk = max(1, window // PROFILE_SNAPSHOTS)
-                chunk = min(chunk, n_min_settle - done)
+                # to the next of PROFILE_SNAPSHOTS evenly spaced snapshots of the window
+                start = n_min_settle - window
+                j = (done - start) * PROFILE_SNAPSHOTS // window + 1
+                chunk = max(1, start + -(-j * window // PROFILE_SNAPSHOTS) - done)
             elif done < n_min_settle:
                 chunk = min(SETTLE_CHECK_STEPS, n_min_settle - done - window)
             else:
@@ -359,6 +455,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                     rec.t0 = settle_end * dt
                     if not window:
                         layers.add(sim, k)
+                    if gas is not None:
+                        free = ~sim.driven_by_id
+                        gas_carried = float(sim.gas_force_N[free, 1].sum()
+                                            / (sim.mass_kg[free].sum() * G))
                 elif done * dt > m.max_settle_time_s:
                     bedmod.not_settled(sim, sc, "bed around the intruder", m.max_settle_time_s,
                                        ke, vmax, speed_limit)
@@ -369,6 +469,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             if not motion_set:
                 rec.t0 = settle_end * dt
                 sim.prescribe([k], _motion_function(sc, centre, e, rec.t0, profile))
+                for i, c, x0 in zip(ids[1:], sc.companions, starts[1:]):
+                    sim.prescribe([i], _motion_function(sc, x0, e, rec.t0, None, c.motion))
                 motion_set = True
             step_every = every
             if sc.output.ramp_record_every_steps is not None and profile is None and (
@@ -407,11 +509,16 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                       reached=bool(inside and err < m.steady_error_fraction),
                       travel_m=float(res.dataset["displacement_m"].values[-1]))
     run_rep = dict(insertion=rep["insertion"],
+                   intruders=None if not sc.companions else dict(
+                       diameter_m=[2 * r for r in radii],
+                       offset_m=[o.tolist() for o in sc.intruder_offsets_m()]),
                    floor=None if vibration is None else dict(
                        amplitude_m=vibration.amplitude_m, frequency_hz=vibration.frequency_hz,
                        axis=vibration.axis, gamma=vibration.gamma(),
                        vibrated_before_motion_s=settle_end * dt),
-                   gas=None if gas is None else _gas_report(sc, gas, rep, settle_end * dt),
+                   gas=None if gas is None else dict(
+                       _gas_report(sc, gas, rep, settle_end * dt),
+                       weight_carried_fraction=gas_carried),
                    bed_profile=layers.report(),
                    settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
                                max_speed_m_per_s=settle_state[1], quenches=quenches,
@@ -484,7 +591,7 @@ def _arrays_sha256(arrays: dict) -> str:
     return h.hexdigest()
 
 
-def save_checkpoint(path, sim, rec, done, sc, phase=None):
+def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None):
     """The run so far, written atomically, with the SHA-256 of its arrays inside
     (``phase``: settle end step, quenches, the last settle check's ke and vmax)."""
     path = Path(path)
@@ -493,6 +600,11 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None):
         len(rec.rows), len(COLUMNS)), done=np.array(done), digest=np.array(sc.digest()))
     if phase is not None:
         arrays["phase"] = np.asarray(phase, np.float64)
+    if layer_profile is not None:
+        arrays["layer_profile"] = np.asarray(layer_profile, np.float64)
+    if rec.others:
+        arrays["intruder_rows"] = np.array(rec.intruder_rows, np.float64).reshape(
+            len(rec.intruder_rows), 3 * len(rec.others))
 
     def write(tmp):
         with open(tmp, "wb") as fh:

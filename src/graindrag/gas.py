@@ -18,10 +18,10 @@ grains' added mass and lift.  For those, a CFD-DEM code solves the gas on a mesh
 minimum-fluidisation velocity and the weight the gas carries are what the law
 predicts, and ``minimum_fluidisation`` and ``ergun_minimum_fluidisation`` say which.
 
-Di Felice's law (the default) carries a packed bed's weight at a higher U than
-Ergun's equation: in the viscous limit its force is 0.96 eps^-3.7 Stokes drags
-against Ergun's 150 (1 - eps) / (18 eps^3), 2.7 times less at eps = 0.4.  The
-``ergun_wen_yu`` law (Gidaspow) follows Ergun in dense cells.
+Di Felice's law (the default), as the total force (its drag over eps), is close to
+Ergun's equation in a packed bed: in the viscous limit 0.96 eps^-4.7 Stokes drags
+against Ergun's 150 (1 - eps) / (18 eps^3), 10 % less at eps = 0.4.  The
+``ergun_wen_yu`` law (Gidaspow) is Ergun's in dense cells.
 """
 
 from __future__ import annotations

@@ -137,6 +137,9 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     workdir.mkdir(parents=True, exist_ok=True)
     from graindrag.errors import ConfigError
 
+    if sc.companions:
+        raise ConfigError("companions", len(sc.companions), "the LAMMPS backend drives one "
+                          "intruder (several: run them on graindrag)")
     if sc.insertion_method not in ("delete", "surface"):
         raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
                           "inserts by deleting the grains the intruder overlaps (set 'delete'; "

@@ -530,6 +530,22 @@ class GasSpec(_Frozen):
                        self.density_kg_per_m3, self.viscosity_pa_s, self.drag_law)
 
 
+class CompanionSpec(_Frozen):
+    """Another intruder beside the first (``[intruder]``), of the same material: its
+    diameter (the first's if left out), its centre's offset from the first's (along the
+    motion +x, across it +z, and deeper +y down), and its own motion (the first's if left
+    out: the two move together).  Each is inserted as the first is (``delete`` or
+    ``grow``), held through the settle and driven from the same instant; the run lasts the
+    first's motion.  ``[[companions]]`` in TOML."""
+
+    diameter_m: float | None = Field(None, gt=0, allow_inf_nan=False)
+    along_m: float = Field(0.0, allow_inf_nan=False, description="offset along the motion")
+    across_m: float = Field(0.0, allow_inf_nan=False, description="offset across it (z)")
+    below_m: float = Field(0.0, allow_inf_nan=False,
+                           description="offset in depth (positive: deeper)")
+    motion: MotionSpec | None = None
+
+
 class Scenario(_Frozen):
     name: str = "scenario"
     grains: GrainSpec = GrainSpec()
@@ -540,6 +556,8 @@ class Scenario(_Frozen):
     output: OutputSpec = OutputSpec()
     floor: FloorSpec = FloorSpec()
     gas: GasSpec = GasSpec()
+    companions: list[CompanionSpec] = Field(
+        [], description="further intruders beside the first, each with its drag recorded")
 
     @model_validator(mode="after")
     def _consistent(self):
@@ -591,6 +609,7 @@ class Scenario(_Frozen):
         if self.numerics.device == "cuda" and self.numerics.integrator != "verlet":
             refuse("numerics.integrator", self.numerics.integrator,
                    "the CUDA engine integrates with velocity Verlet only")
+        self._check_companions(refuse)
         if self.gas.on and self.numerics.device != "cpu":
             refuse("gas.superficial_velocity_m_per_s", self.gas.superficial_velocity_m_per_s,
                    "the gas flow runs on the CPU engine only (numerics.device = "
@@ -611,6 +630,49 @@ class Scenario(_Frozen):
             once = {repr(p): p for p in problems}  # the pour scenario repeats the bed's
             raise ConfigError.of(list(once.values()))
         return self
+
+    def _check_companions(self, refuse):
+        if not self.companions:
+            return
+        if self.motion.kind == "vertical":
+            refuse("companions", len(self.companions), "a vertical run has one intruder")
+        if self.insertion_method == "pour_around":
+            refuse("intruder.insertion", "pour_around", "several intruders are inserted by "
+                   "'delete' or 'grow'")
+        d, b = self.grains.diameter_m, self.bed
+        centres = self.intruder_offsets_m()
+        radii = [self.intruder_radius_m] + [0.5 * self.companion_diameter_m(c)
+                                            for c in self.companions]
+        for i, c in enumerate(self.companions):
+            depth = self.intruder.depth_m + c.below_m
+            r = radii[i + 1]
+            if depth < r:
+                refuse(f"companions[{i}].below_m", c.below_m,
+                       f"the intruder (diameter {2 * r:g} m) would stick out of the surface")
+            if depth + r > b.height_m - d:
+                refuse(f"companions[{i}].below_m", c.below_m,
+                       "the intruder does not fit under the free surface")
+            if c.motion is not None and c.motion.kind == "vertical":
+                refuse(f"companions[{i}].motion.kind", "vertical",
+                       "companions move horizontally (along +x)")
+            for j in range(i + 1):
+                gap = centres[i + 1] - centres[j]
+                gap[0] -= b.length_x_m * round(gap[0] / b.length_x_m)
+                gap[2] -= b.length_z_m * round(gap[2] / b.length_z_m)
+                if float(np.linalg.norm(gap)) < radii[i + 1] + radii[j]:
+                    refuse(f"companions[{i}]", dict(along_m=c.along_m, across_m=c.across_m,
+                                                    below_m=c.below_m),
+                           "overlaps " + ("the first intruder" if j == 0 else
+                                          f"companions[{j - 1}]"))
+
+    def companion_diameter_m(self, c: "CompanionSpec") -> float:
+        return self.intruder.diameter_m if c.diameter_m is None else c.diameter_m
+
+    def intruder_offsets_m(self) -> list:
+        """Each intruder's centre relative to the first's (x along the motion, y up, z
+        across), the first's (0, 0, 0) first."""
+        return [np.zeros(3)] + [np.array([c.along_m, -c.below_m, c.across_m])
+                                for c in self.companions]
 
     def pour_scenario(self) -> "Scenario":
         """The scenario whose grains and time step make the bed (itself when not overridden)."""

@@ -1,16 +1,19 @@
 """Kernels of the prescribed upward gas flow (``graindrag.gas``): the voidage of the
 cells by the particle-centroid method and the fluid-particle force on every free grain.
 
-Laws (``law``): 0 Di Felice (1994), 1 Ergun / Wen-Yu (Gidaspow 1994).  Both give the
-*total* fluid-particle interaction force on a grain (the drag with the part of the
-pressure gradient it sets up: with no gas solved, that part has nowhere else to come
-from), so that the forces on the grains of a layer sum to the layer's pressure drop;
-the hydrostatic buoyancy of the gas, -rho_f V_p g, is added apart.  With the gas's
+Laws (``law``): 0 Di Felice (1994), 1 Ergun / Wen-Yu (Gidaspow 1994).  Both are applied
+as the *total* fluid-particle force on a grain: the drag with the share of the pressure
+gradient it sets up (with no gas solved, that share has nowhere else to come from), so
+that the forces on the grains of a layer sum to the layer's pressure drop.  The drag
+laws give the drag alone, which in a uniform bed is eps times the total (the pressure
+gradient carries the rest): the total is the drag over eps, as CFDEMcoupling's
+``DiFeliceDrag`` model B and Gidaspow's coefficient in the fluid's momentum balance
+have it.  The hydrostatic buoyancy of the gas, -rho_f V_p g, is added apart.  With the gas's
 interstitial velocity u = (0, U / eps, 0) in a cell of voidage eps, a grain moving at v
 has the superficial slip w = eps (u - v) and the particle Reynolds number
 Re = rho_f d |w| / mu:
 
-    Di Felice:   F = 1/2 C_d rho_f (pi d^2 / 4) |w| w eps^-chi,
+    Di Felice:   F = 1/2 C_d rho_f (pi d^2 / 4) |w| w eps^-chi / eps,
                  C_d = (0.63 + 4.8 / sqrt Re)^2,
                  chi = 3.7 - 0.65 exp(-(1.5 - log10 Re)^2 / 2)
     Ergun (eps < 0.8):
@@ -19,8 +22,10 @@ Re = rho_f d |w| / mu:
                  F = (pi d^2 / 8) C_d rho_f |w| w eps^-4.65,
                  C_d = 24 / Re (1 + 0.15 Re^0.687) (Re < 1000), 0.44 above
 
-(the Ergun branch is Ergun's pressure drop shared among the (1 - eps) / V_p grains of
-a unit volume; at eps = 1 both laws are the drag of an isolated sphere).
+(Di Felice's paper's force is the first line without the last 1 / eps: chi comes from
+Richardson and Zaki's expansion with the drag balancing eps times the buoyant weight;
+the Ergun branch is Ergun's pressure drop shared among the (1 - eps) / V_p grains of a
+unit volume; at eps = 1 both laws are the drag of an isolated sphere).
 """
 
 import math
@@ -76,7 +81,7 @@ def force_factor(law, eps, wmag, d, rho_f, mu):
             chi = 3.7
         # 1/2 C_d rho (pi d^2/4) |w| = (pi d / 8) mu (0.63 sqrt(Re) + 4.8)^2, finite at Re = 0
         a = 0.63 * math.sqrt(re) + 4.8
-        return math.pi * d / 8.0 * mu * a * a * eps ** (-chi)
+        return math.pi * d / 8.0 * mu * a * a * eps ** (-chi - 1.0)
     vp = math.pi / 6.0 * d * d * d
     if eps < 0.8:
         return vp * (150.0 * (1.0 - eps) * mu / (eps ** 3 * d * d)

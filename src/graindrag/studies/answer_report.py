@@ -387,6 +387,9 @@ def summarize(study: Study) -> dict:
     from graindrag.studies import fluidised_report
 
     s["fluidised"] = fluidised_report.fluidised(study)
+    from graindrag.studies import intruders_report
+
+    s["intruders"] = intruders_report.intruders(study)
     return s
 
 
@@ -417,7 +420,8 @@ def summary_json(s) -> dict:
                                                or {}).items()},
                thesis_vertical_exponent=A.THESIS_EXPONENT,
                depth=_public(s.get("depth")),
-               fluidised=_public(s.get("fluidised")))
+               fluidised=_public(s.get("fluidised")),
+               intruders=_public(s.get("intruders")))
     return out
 
 
@@ -876,6 +880,19 @@ def write(study_dir) -> Path:
                      "before the intruder moves: as poured one snapshot of the settled bed, "
                      "vibrated over the last period and with the gas over the last 1000 "
                      "steps (10 snapshots); the mean over each condition's runs."))
+    if s.get("intruders") and s["intruders"]["rows"]:
+        from graindrag.studies import intruders_report
+
+        html, ilead = intruders_report.section(s["intruders"], _pm, _table)
+        sections.append(dict(title="Two intruders", html=html))
+        if ilead:
+            lead.append("<b>Two intruders</b>: " + "; ".join(ilead) + ".")
+        figs.append(("intruders", intruders_report.figure(s["intruders"], out),
+                     "Steady drag of each of two intruders moving together over the single "
+                     "intruder's, against their centre spacing s / D: side by side (across "
+                     "the motion), in tandem (the companion behind) and staggered; one colour "
+                     "per Froude number, filled: the first intruder, open: the companion "
+                     "(ensemble means, error bars: standard errors)."))
     man = study.manifest
     sweeps = man.get("sweeps", [])
     wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \
@@ -885,6 +902,8 @@ def write(study_dir) -> Path:
         title=(f"Granular drag against immersion depth ({s['scale']})" if s["study"] == "depth"
                else f"Granular drag in a fluidised bed ({s['scale']})"
                if s["study"] == "fluidised"
+               else f"Granular drag on two intruders ({s['scale']})"
+               if s["study"] == "intruders"
                else f"Does acceleration change granular drag? ({s['study']}, {s['scale']})"),
         version=man.get("graindrag_version"), s=s, lead=lead, disagreements=disagree,
         sections=sections, machine=f"{m.get('platform', '?')}, {m.get('cpus', '?')} CPUs",

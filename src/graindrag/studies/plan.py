@@ -39,7 +39,7 @@ from graindrag.scenario import MaterialSpec, Scenario, preset
 STUDIES = ("steady", "vertical", "unsteady", "parametric")
 #: the studies behind the answer (issue 13): see ``finite_size_runs``, ``insertion_runs``
 #: and ``answer_runs``
-ANSWER_STUDIES = ("finite-size", "insertion", "answer", "depth", "fluidised")
+ANSWER_STUDIES = ("finite-size", "insertion", "answer", "depth", "fluidised", "intruders")
 
 #: one property of the grains changed at a time from the baseline (thesis 4.1)
 VARIANTS = {
@@ -78,11 +78,13 @@ class Scale:
 
 SCALES = {
     "tiny": Scale("tiny", "tiny", steady_froude=(0.3, 1.0, 3.0), travel_D=0.3,
-                  accelerations_m_per_s2=(1.0, 5.0, 10.0),
+                  # (CI time: the baseline's a = 1 ramp, the scale's slowest, and the
+                  # variants' Fr = 1 runs left out)
+                  accelerations_m_per_s2=(5.0, 10.0),
                   # one acceleration per variant (its a = 1 run, ~17,500 steps, was the
-                  # slowest of the scale's runs; the baseline keeps a = 1 in "unsteady")
+                  # slowest of the scale's runs)
                   parametric_accelerations_m_per_s2=(10.0,),
-                  parametric_steady_froude=(1.0, 3.0),
+                  parametric_steady_froude=(3.0,),
                   # (0.2 and 0.4 m/s: the push at 0.1 m/s was the scale's slowest run, 76 s)
                   vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.2, 0.4),
                   repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
@@ -273,7 +275,8 @@ def plan(study: str, scale_name: str, lead_in_D: float = 0.0,
             raise ConfigError("replicas", replicas, "must be >= 1")
         return {"finite-size": finite_size_runs, "insertion": insertion_runs,
                 "answer": answer_runs, "depth": depth_runs,
-                "fluidised": fluidised_runs}[study](scale_name, replicas)
+                "fluidised": fluidised_runs,
+                "intruders": intruders_runs}[study](scale_name, replicas)
     if replicas not in (None, 1):
         raise ConfigError("replicas", replicas, f"the {study} study has one bed per run "
                           f"(replicas are for {list(ANSWER_STUDIES)})")
@@ -405,6 +408,25 @@ class AnswerScale:
     fluid_ramp_froude_range: tuple[float, float] = (0.3, 1.5)
     fluid_time_s: float = 0.1
     fluid_travel_D: float | None = None  # the steady runs' fixed travel (None: as the scale's)
+    # the intruders study (the thesis's future work): a second intruder beside the first
+    # (``intr_side_D``: centre spacings across the motion, in D), behind it
+    # (``intr_tandem_D``: along), and staggered ((spacing in D, angle from the motion in
+    # degrees) in ``intr_staggered``); each pair in the scale's bed lengthened or widened
+    # by the spacing (so that each intruder's periodic image on its far side is as far as
+    # the single intruder's); steady runs at ``intr_froude``, ramps at
+    # ``intr_accelerations_m_per_s2`` of the single intruder and of the closest side-by-side
+    # pair; the single intruder in the scale's bed is the reference
+    intr_side_D: tuple[float, ...] = ()
+    intr_tandem_D: tuple[float, ...] = ()
+    intr_staggered: tuple[tuple[float, float], ...] = ()
+    intr_froude: tuple[float, ...] = (0.3, 3.0)
+    intr_accelerations_m_per_s2: tuple[float, ...] = ()
+    intr_ramp_froude_range: tuple[float, float] = (0.3, 1.5)
+    intr_travel_D: float | None = None
+    # the beds' settle criterion (None: 1e-6 m_p g d_p, and 1 mm/s or 10 % of the slowest
+    # starting speed the bed serves)
+    bed_settle_kinetic_fraction: float | None = None
+    bed_settle_speed_m_per_s: float | None = None
 
     def fs_factors_of(self, dimension: str) -> tuple[float, ...]:
         """The factors the finite-size study grows ``dimension`` by."""
@@ -422,13 +444,18 @@ ANSWER_SCALES = {
         initial_froude=0.3, final_froude=1.5, travel_D_fixed=0.3, grow_time_s=0.01,
         settle_speed_fraction=0.0, depth_height_d=13, depth_covers_d=(1, 5),
         depth_travel_D=0.6,  # 0.3 D from rest is not steady by MSER: nothing to fit
-        depth_ramp_covers_d=(1, 5), depth_ramp_froude=(1.5,),
-        depth_accelerations_m_per_s2=(10.0,),
+        # Fr 1 and 3, the ramp between them (Fr 0.3's runs were the scale's slowest)
+        depth_froude=(1.0, 3.0), depth_ramp_covers_d=(1, 5), depth_ramp_froude=(),
+        depth_ramp_froude_range=(1.0, 3.0), depth_accelerations_m_per_s2=(10.0,),
+        # the smoke tests' beds settle to 1e-5 m_p g d_p and 3 mm/s (as the thesis tiny's)
+        bed_settle_kinetic_fraction=1e-5, bed_settle_speed_m_per_s=3e-3,
         # the fluidised study's steady runs 0.6 D (0.3 D is not steady by MSER) at Fr 1 and
         # 3, the ramp between them: the cheapest speeds that give both
         fluid_gammas=(2.0,), fluid_u_over_umf=(0.8,), fluid_froude=(1.0, 3.0),
         fluid_accelerations_m_per_s2=(10.0,), fluid_ramp_froude_range=(1.0, 3.0),
-        fluid_time_s=0.02, fluid_travel_D=0.6),
+        fluid_time_s=0.02, fluid_travel_D=0.6,
+        intr_side_D=(1.5,), intr_tandem_D=(2.0,), intr_froude=(1.0, 3.0),
+        intr_travel_D=0.6),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),
         # the bed: the finite-size table's choice (the scenario preset "standard")
@@ -449,7 +476,10 @@ ANSWER_SCALES = {
         depth_ramp_covers_d=(2.5, 20), depth_ramp_froude=(0.5, 1.0, 1.5),
         depth_accelerations_m_per_s2=(1.0, 10.0),
         fluid_gammas=(0.5, 1.0, 2.0, 3.0), fluid_u_over_umf=(0.4, 0.8, 1.0, 1.2),
-        fluid_froude=(0.3, 0.5, 1.0, 1.5, 3.0), fluid_accelerations_m_per_s2=(10.0,)),
+        fluid_froude=(0.3, 0.5, 1.0, 1.5, 3.0), fluid_accelerations_m_per_s2=(10.0,),
+        intr_side_D=(1.2, 1.5, 2.0, 3.0, 5.0), intr_tandem_D=(1.5, 2.0, 3.0, 5.0),
+        intr_staggered=((2.0, 45.0), (3.0, 45.0)), intr_froude=(0.3, 3.0),
+        intr_accelerations_m_per_s2=(10.0,)),
     # a first measurement of the added mass in the finite-size study's base bed (not yet
     # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
     # sign both ways (accelerating 1 and 10 m/s^2 from Fr 0.3, decelerating back to it)
@@ -492,6 +522,10 @@ def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
     bed = {"seed": replica, "max_settle_time_s": 3.0}
     if slowest_m_per_s is not None:
         bed["settle_speed_m_per_s"] = min(1e-3, 0.1 * slowest_m_per_s)
+    if sc.bed_settle_speed_m_per_s is not None:
+        bed["settle_speed_m_per_s"] = sc.bed_settle_speed_m_per_s
+    if sc.bed_settle_kinetic_fraction is not None:
+        bed["settle_kinetic_fraction"] = sc.bed_settle_kinetic_fraction
     return s.with_changes(bed=bed)
 
 
@@ -703,6 +737,74 @@ def fluidised_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                          r.params) for r in ramp_runs(
                 sc, base, rep, "baseline", sc.fluid_accelerations_m_per_s2, (),
                 study="fluidised", froude_range=sc.fluid_ramp_froude_range, params=info)]
+    return runs
+
+
+def intruder_arrangements(sc: AnswerScale) -> list[dict]:
+    """The intruders study's arrangements: the single intruder, then each pair (the
+    companion's offset from the first intruder in D, and the bed's growth in d_p)."""
+    out = [dict(arrangement="single", spacing_D=0.0, angle_deg=0.0, along_D=0.0,
+                across_D=0.0)]
+    for sp in sc.intr_side_D:
+        out.append(dict(arrangement="side by side", spacing_D=sp, angle_deg=90.0,
+                        along_D=0.0, across_D=sp))
+    for sp in sc.intr_tandem_D:
+        out.append(dict(arrangement="tandem", spacing_D=sp, angle_deg=0.0, along_D=-sp,
+                        across_D=0.0))
+    for sp, ang in sc.intr_staggered:
+        a = math.radians(ang)
+        out.append(dict(arrangement="staggered", spacing_D=sp, angle_deg=ang,
+                        along_D=-sp * math.cos(a), across_D=sp * math.sin(a)))
+    return out
+
+
+def intruders_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """The intruders study: the single intruder in the scale's bed, and each arrangement
+    of :func:`intruder_arrangements` in that bed lengthened by |along| and widened by
+    |across| (one bed each, per replica); steady runs at ``intr_froude``; ramps of the
+    single intruder and of the closest side-by-side pair."""
+    sc = answer_scale(scale_name)
+    if not (sc.intr_side_D or sc.intr_tandem_D or sc.intr_staggered):
+        raise ConfigError("scale", scale_name, "has no intruders study")
+    tiny = preset("tiny")
+    D_d = tiny.intruder.diameter_m / tiny.grains.diameter_m
+    slow = tiny.velocity_for_froude(min(*sc.intr_froude, sc.intr_ramp_froude_range[0]))
+    closest = min(sc.intr_side_D) if sc.intr_side_D else None
+    runs = []
+    for rep in range(replicas or sc.replicas):
+        for arr in intruder_arrangements(sc):
+            shape = BedShape(sc.bed.length_d + abs(arr["along_D"]) * D_d,
+                             sc.bed.width_d + abs(arr["across_D"]) * D_d,
+                             sc.bed.below_d, sc.bed.cover_d)
+            tag = "single" if arr["arrangement"] == "single" else \
+                f"{arr['arrangement'].replace(' ', '')}-s{arr['spacing_D']:g}-a{arr['angle_deg']:g}"
+            base = _answer_base(sc, shape, f"intr-{tag}-r{rep}", rep, slowest_m_per_s=slow)
+            if arr["arrangement"] != "single":
+                D = base.intruder.diameter_m
+                base = base.with_changes(companions=[{"along_m": arr["along_D"] * D,
+                                                      "across_m": arr["across_D"] * D}])
+            info = dict(arr, replica=rep, shape=shape.describe())
+            label = "single intruder" if arr["arrangement"] == "single" else \
+                f"{arr['arrangement']} at {arr['spacing_D']:g} D" + (
+                    f", {arr['angle_deg']:g} deg" if arr["arrangement"] == "staggered" else "")
+            ramp = sc.intr_accelerations_m_per_s2 and (
+                arr["arrangement"] == "single" or (arr["arrangement"] == "side by side"
+                                                   and arr["spacing_D"] == closest))
+            frs = sorted(set(sc.intr_froude) | ({*sc.intr_ramp_froude_range} if ramp else set()))
+            for fr in frs:
+                s = _steady(sc, base, fr, f"{base.name}-steady-Fr{fr:g}")
+                if sc.intr_travel_D is not None:
+                    s = s.with_changes(motion={"travel_m": sc.intr_travel_D *
+                                               base.intruder.diameter_m})
+                runs.append(Run("intruders", "baseline", f"{label}, Fr = {fr:g}", s,
+                                {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
+            if ramp:
+                runs += [Run(r.study, r.variant, f"{label}, {r.label}", r.scenario, r.params)
+                         for r in ramp_runs(sc, base, rep, "baseline",
+                                            sc.intr_accelerations_m_per_s2, (),
+                                            study="intruders",
+                                            froude_range=sc.intr_ramp_froude_range,
+                                            params=info)]
     return runs
 
 

@@ -1,0 +1,69 @@
+"""Several intruders in one bed (issue 16; `[[companions]]` in a scenario): each one's drag
+recorded (netCDF variables with an `intruder` dimension), and far apart each feels the
+drag of a single intruder: two intruders 16 d_p apart across the motion in a 32 d_p wide
+periodic box are, by symmetry, the periodic images of one intruder in a 16 d_p box."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import D, cache_at
+from test_experiments import small
+
+from graindrag import experiment, lammps_backend
+from graindrag.errors import ConfigError
+from graindrag.scenario import Scenario
+
+TRAVEL = 4.5 * D   # 1.5 intruder diameters at 0.05 m/s (Fr 0.75)
+
+
+def _tail_mean(series):
+    """Mean of the second half and its standard error from 8 block means."""
+    tail = np.asarray(series)[len(series) // 2:]
+    blocks = np.array([b.mean() for b in np.array_split(tail, 8)])
+    return float(tail.mean()), float(blocks.std(ddof=1) / np.sqrt(len(blocks)))
+
+
+def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(tmp_path):
+    fast = {"grow_time_s": 0.01}   # both grown in place, quickly (CI time)
+    one = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast)
+    two = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast,
+                companions=[{"across_m": 16 * D}])
+    with cache_at(tmp_path / "cache"):
+        r1 = experiment.run(one)
+        r2 = experiment.run(two, checkpoint_path=tmp_path / "two.ckpt.npz")
+    ds = r2.dataset
+    assert ds["intruder_drag_N"].shape == (ds.sizes["time"], 2)
+    # the first intruder's column is the run's own drag series
+    assert np.array_equal(ds["intruder_drag_N"].values[:, 0], ds["drag_N"].values)
+    # both moved as prescribed, together
+    disp = ds["intruder_displacement_m"].values
+    assert disp[-1] == pytest.approx([TRAVEL, TRAVEL], rel=2e-3)
+    assert ds["intruder_offset_m"].values[1] == pytest.approx([0, 0, 16 * D])
+    rep = json.loads(ds.attrs["run_report"])
+    assert rep["intruders"]["diameter_m"] == pytest.approx([3 * D, 3 * D])
+    single = _tail_mean(r1.dataset["drag_N"].values)
+    for i in range(2):
+        each = _tail_mean(ds["intruder_drag_N"].values[:, i])
+        assert abs(each[0] - single[0]) < 3 * np.hypot(each[1], single[1]) + 0.05 * single[0], \
+            (i, each, single)
+    assert single[0] > 0
+
+
+def test_several_intruders_are_refused_where_they_cannot_be(tmp_path):
+    """Overlapping companions, a vertical run, an intruder out of the bed and the LAMMPS
+    backend are refused in one line naming the field."""
+    with pytest.raises(ConfigError, match=r"companions\[0\].*overlaps the first"):
+        small(companions=[{"along_m": 2 * D}])
+    with pytest.raises(ConfigError, match=r"companions\[1\].*overlaps companions\[0\]"):
+        small(bed={"length_z_m": 40 * D}, companions=[{"across_m": 10 * D},
+                                                       {"across_m": 12 * D}])
+    with pytest.raises(ConfigError, match=r"companions\[0\].below_m"):
+        small(companions=[{"across_m": 8 * D, "below_m": -2.5 * D}])
+    with pytest.raises(ConfigError, match="companions"):
+        small(motion={"kind": "vertical", "velocity_m_per_s": 0.1},
+              companions=[{"across_m": 8 * D}])
+    sc = small(companions=[{"across_m": 8 * D, "diameter_m": 2 * D}])
+    assert Scenario.from_toml(sc.to_toml()) == sc     # [[companions]] round-trips
+    with pytest.raises(ConfigError, match="companions"):
+        lammps_backend.prepare(sc, tmp_path / "lammps")

@@ -31,11 +31,12 @@ def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(tmp_path):
                 companions=[{"across_m": 16 * D}])
     with cache_at(tmp_path / "cache"):
         r1 = experiment.run(one)
-        r2 = experiment.run(two, checkpoint_path=tmp_path / "two.ckpt.npz")
+        r2 = experiment.run(two)
     ds = r2.dataset
     assert ds["intruder_drag_N"].shape == (ds.sizes["time"], 2)
-    # the first intruder's column is the run's own drag series
+    # the first intruder's column is the run's own drag series, the companion's its own
     assert np.array_equal(ds["intruder_drag_N"].values[:, 0], ds["drag_N"].values)
+    assert not np.array_equal(ds["intruder_drag_N"].values[:, 1], ds["drag_N"].values)
     # both moved as prescribed, together
     disp = ds["intruder_displacement_m"].values
     assert disp[-1] == pytest.approx([TRAVEL, TRAVEL], rel=2e-3)

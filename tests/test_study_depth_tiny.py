@@ -98,12 +98,21 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
             for x in rs:
                 assert abs(x["depth_d"] - (x["cover_d"] + 2.5)) < 1.0
         assert fitted >= 1
-        assert set(dep["ramps"]) == {"1", "5"}
+        # a ramp's added mass wherever both of its steady speeds were kept at its depth
+        # (F_steady over the ramp needs two; which runs MSER keeps after 0.6 D depends on
+        # the realisation)
+        for c in ("1", "5"):
+            kept = {x["froude"] for x in dep["rows"] if x["cover_d"] == float(c)}
+            assert (c in dep["ramps"]) == (len(kept) >= 2), (c, kept)
+        assert dep["ramps"], "no depth kept both steady speeds"
         for ramp in dep["ramps"].values():
             assert ramp["added_mass"]["value"] is not None
             # one replica: one run per acceleration, so no interval and no verdict on depth
             assert ramp["added_mass"]["ci95"] == [None, None]
-        assert dep["verdict"]["intervals_apart"] is None
+        if len(dep["ramps"]) == 2:
+            assert dep["verdict"]["intervals_apart"] is None
+        else:
+            assert dep["verdict"] is None
         # every run is in the table or flagged as not steady (MSER at its limit: left out)
         steady_keys = {x.key for x in plan.plan("depth", "tiny") if x.params["kind"] == "steady"}
         assert len(dep["rows"]) + sum(not x["mser_inside"] for x in dep["not_steady"]) \

@@ -157,6 +157,10 @@ class DragRecorder:
         if speed > 0:
             comoving = [int(c) for c in sim.count_moving_along(
                 self.e, [frac * speed for frac in COMOVING_FRACTIONS], exclude_id=k)]
+            for i, _ in self.others[1:]:   # the companions are not grains
+                vi = float(sim.particle(i)["velocity_m_per_s"] @ self.e)
+                comoving = [n - (vi > frac * speed)
+                            for n, frac in zip(comoving, COMOVING_FRACTIONS)]
         else:
             comoving = [0] * len(COMOVING_FRACTIONS)
         self.rows.append([t, *x, *v, acc, *f, *tq, drag, drag / (self.sc.grain_mass_kg * G),
@@ -470,7 +474,11 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                 rec.t0 = settle_end * dt
                 sim.prescribe([k], _motion_function(sc, centre, e, rec.t0, profile))
                 for i, c, x0 in zip(ids[1:], sc.companions, starts[1:]):
-                    sim.prescribe([i], _motion_function(sc, x0, e, rec.t0, None, c.motion))
+                    # without a motion of its own a companion moves with the first, by the
+                    # profile if one drives the first
+                    sim.prescribe([i], _motion_function(sc, x0, e, rec.t0,
+                                                        profile if c.motion is None else None,
+                                                        c.motion))
                 motion_set = True
             step_every = every
             if sc.output.ramp_record_every_steps is not None and profile is None and (
@@ -553,7 +561,7 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     dz = x[:, 2] - xi[2]
     dz -= lz * np.round(dz / lz)
     sel = np.flatnonzero(np.abs(dz) < slice_half_width_d * d)
-    sel = sel[sel != intruder_id]
+    sel = sel[~sim.driven_by_id[sel]]   # grains only (every intruder left out)
     rel = minimum_image(x[sel] - xi, lx, lz)  # z too: a slice can straddle z = 0
     c = sim.contact_forces()
     cp = minimum_image(c["position_m"] - xi, lx, lz)

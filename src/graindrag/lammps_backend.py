@@ -133,13 +133,14 @@ def steps(sc: Scenario) -> tuple[int, int]:
 def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     """Write ``bed.data`` and ``in.drag`` for LAMMPS into ``workdir``; return the paths,
     the command that runs them, and what ``collect`` needs."""
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
     from graindrag.errors import ConfigError
 
     if sc.companions:
         raise ConfigError("companions", len(sc.companions), "the LAMMPS backend drives one "
                           "intruder (several: run them on graindrag)")
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+
     if sc.insertion_method not in ("delete", "surface"):
         raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
                           "inserts by deleting the grains the intruder overlaps (set 'delete'; "

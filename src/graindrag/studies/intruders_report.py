@@ -99,6 +99,9 @@ def intruders(study) -> dict | None:
                 ramps[_label(k)] = r
     for row in rows:
         ref = single.get(row["froude"])
+        if row["arrangement"] == "single":   # the reference itself: exactly 1
+            row["ratio"] = {"first": dict(mean=1.0, se=0.0)}
+            continue
         row["ratio"] = {w: (_ratio(v, ref) if ref else None) for w, v in row["fstar"].items()}
     return dict(rows=rows, ramps=ramps, not_steady=flagged,
                 note=("s: centre-to-centre spacing over the intruder diameter D; each pair "

@@ -14,6 +14,12 @@ from graindrag import experiment, lammps_backend
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario
 
+@pytest.fixture(scope="module")
+def pair_bed_cache(tmp_path_factory):
+    """One cache for the module's runs: they share the 16 x 32 d_p bed (one pour)."""
+    return tmp_path_factory.mktemp("pair-bed-cache")
+
+
 TRAVEL = 4.5 * D   # 1.5 intruder diameters at 0.05 m/s (Fr 0.75)
 
 
@@ -24,12 +30,12 @@ def _tail_mean(series):
     return float(tail.mean()), float(blocks.std(ddof=1) / np.sqrt(len(blocks)))
 
 
-def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(tmp_path):
+def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(pair_bed_cache):
     fast = {"grow_time_s": 0.01}   # both grown in place, quickly (CI time)
     one = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast)
     two = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast,
                 companions=[{"across_m": 16 * D}])
-    with cache_at(tmp_path / "cache"):
+    with cache_at(pair_bed_cache):
         r1 = experiment.run(one)
         r2 = experiment.run(two)
     ds = r2.dataset
@@ -68,3 +74,32 @@ def test_several_intruders_are_refused_where_they_cannot_be(tmp_path):
     assert Scenario.from_toml(sc.to_toml()) == sc     # [[companions]] round-trips
     with pytest.raises(ConfigError, match="companions"):
         lammps_backend.prepare(sc, tmp_path / "lammps")
+
+
+def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_path,
+                                                                          pair_bed_cache):
+    """Each intruder's series is in the checkpoint: a run stopped after 20 samples and
+    resumed from its last checkpoint ends with the same series, bit for bit, as the run
+    that was never stopped."""
+    fast = {"grow_time_s": 0.01}
+    two = small(motion={"travel_m": 1.5 * D}, bed={"length_z_m": 32 * D}, intruder=fast,
+                companions=[{"across_m": 16 * D}], output={"checkpoint_every_s": 1e-3})
+
+    class Crash(Exception):
+        pass
+
+    def crash(sim, rec, moved, n_motion):
+        if len(rec.rows) == 20:
+            raise Crash
+
+    ck = tmp_path / "two.ckpt.npz"
+    with cache_at(pair_bed_cache):
+        whole = experiment.run(two)
+        with pytest.raises(Crash):
+            experiment.run(two, progress=crash, checkpoint_path=ck)
+        assert ck.exists()
+        again = experiment.run(two, checkpoint_path=ck, resume=True)
+    for name in ("drag_N", "intruder_drag_N", "intruder_displacement_m",
+                 "intruder_speed_m_per_s"):
+        assert np.array_equal(whole.dataset[name].values, again.dataset[name].values), name
+    assert whole.dataset.sizes["time"] > 20

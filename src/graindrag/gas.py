@@ -95,10 +95,6 @@ class VoidageGrid:
                         self.ncy, self.ncz, EPS_MIN, self.eps)
         return self.eps
 
-    @property
-    def cell_volume_m3(self) -> float:
-        return self.cx * self.cy * self.cz
-
     def args(self):
         return (self.eps, self.y0, self.cx, self.cy, self.cz, self.ncx, self.ncy, self.ncz)
 

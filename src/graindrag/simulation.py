@@ -339,10 +339,6 @@ class Simulation:
             return np.zeros((self.n, 3))
         return self._by_id("gas_force")
 
-    def voidage_cells(self):
-        """(grid, voidage of each cell) of the last step's gas forces, or None."""
-        return None if self._gas_grid is None else (self._gas_grid, self._gas_grid.eps.copy())
-
     @property
     def floor_top_m(self) -> float:
         """The highest the floor gets (0 for a fixed floor)."""

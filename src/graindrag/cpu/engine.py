@@ -20,8 +20,10 @@ import numpy as np
 
 from graindrag.cpu.neighbour_list import NeighbourList
 from graindrag.errors import SimulationBlowUp
+from graindrag.gas import LAWS
 from graindrag.integrators import INTEGRATORS
 from graindrag.kernels import forces as KF
+from graindrag.kernels import gas as KG
 from graindrag.state import ContactHistory
 
 
@@ -117,9 +119,6 @@ class CpuEngine:
     def add_gas_forces(self, gas, grid, u_m_per_s):
         """Add the gas flow's force on every free grain (``kernels.gas``), its voidage
         from this step's positions; kept per particle in ``gas_force``."""
-        from graindrag.gas import LAWS
-        from graindrag.kernels import gas as KG
-
         if getattr(self, "gas_force", None) is None or self.gas_force.shape[0] != self.n:
             self.gas_force = np.zeros((self.n, 3))
         skip = self.inv_mass == 0.0

@@ -849,50 +849,46 @@ def write(study_dir) -> Path:
             figs.append(("vertical", fig_vertical(ans["vertical"], out),
                          "Force on the intruder pushed down at constant speed against depth "
                          "for each bed width (log axes); dotted: slope 1.3 (thesis)."))
-    if s.get("depth") and s["depth"]["rows"]:
-        from graindrag.studies import depth_report
+    # the thesis's future work: each study's section, lead and figures from its module
+    from graindrag.studies import depth_report, fluidised_report, intruders_report
 
-        html, dlead = depth_report.section(s["depth"], _pm, _table)
-        sections.append(dict(title="Drag against immersion depth", html=html))
-        lead.append("<b>Depth</b>: " + "; ".join(dlead) + ".")
-        figs.append(("depth", depth_report.figure(s["depth"], out),
-                     "Left: steady drag against the depth of the intruder's centre below the "
-                     "free surface, one colour per Froude number (ensemble means, error bars: "
-                     "standard errors), lines: the weighted linear fits. Right: the added mass "
-                     "of the ramps at two depths with its 95 % bootstrap interval."))
-    if s.get("fluidised") and s["fluidised"]["conditions"]:
-        from graindrag.studies import fluidised_report
-
-        html, flead = fluidised_report.section(s["fluidised"], _pm, _table)
-        sections.append(dict(title="Drag in a fluidised bed", html=html))
+    future = (
+        ("depth", "rows", depth_report, "Drag against immersion depth", "Depth", [
+            ("depth", depth_report.figure,
+             "Left: steady drag against the depth of the intruder's centre below the free "
+             "surface, one colour per Froude number (ensemble means, error bars: standard "
+             "errors), lines: the weighted linear fits. Right: the added mass of the ramps "
+             "at two depths with its 95 % bootstrap interval.")]),
+        ("fluidised", "conditions", fluidised_report, "Drag in a fluidised bed", "Fluidised", [
+            ("fluidised", fluidised_report.figure,
+             "Left: steady drag in a bed on a vertically vibrated floor over the drag in the "
+             "bed as poured, against Gamma, one colour per Froude number (ensemble means, "
+             "error bars: standard errors). Middle: the same against U / U_mf of a "
+             "prescribed upward gas flow (one-way coupled). Right: the added mass of the "
+             "ramps under each condition with its 95 % bootstrap interval."),
+            ("fluidised_profiles", fluidised_report.profile_figure,
+             "The bed's packing fraction (left) and granular temperature T = <|v - <v>|^2> "
+             "/ 3 (right, log axis) in layers of one grain diameter, just before the "
+             "intruder moves: as poured one snapshot of the settled bed, vibrated over the "
+             "last period and with the gas over the last 1000 steps (10 snapshots); the "
+             "mean over each condition's runs.")]),
+        ("intruders", "rows", intruders_report, "Two intruders", "Two intruders", [
+            ("intruders", intruders_report.figure,
+             "Steady drag of each of two intruders moving together over the single "
+             "intruder's, against their centre spacing s / D: side by side (across the "
+             "motion), in tandem (the companion behind) and staggered; one colour per Froude "
+             "number, filled: the first intruder, open: the companion (ensemble means, error "
+             "bars: standard errors).")]),
+    )
+    for key, filled, module, title, who, figures in future:
+        res = s.get(key)
+        if not (res and res[filled]):
+            continue
+        html, flead = module.section(res, _pm, _table)
+        sections.append(dict(title=title, html=html))
         if flead:
-            lead.append("<b>Fluidised</b>: " + "; ".join(flead) + ".")
-        figs.append(("fluidised", fluidised_report.figure(s["fluidised"], out),
-                     "Left: steady drag in a bed on a vertically vibrated floor over the drag "
-                     "in the bed as poured, against Gamma, one colour per Froude number "
-                     "(ensemble means, error bars: standard errors). Middle: the same against "
-                     "U / U_mf of a prescribed upward gas flow (one-way coupled). Right: the "
-                     "added mass of the ramps under each condition with its 95 % bootstrap "
-                     "interval."))
-        figs.append(("fluidised_profiles", fluidised_report.profile_figure(s["fluidised"], out),
-                     "The bed's packing fraction (left) and granular temperature T = <|v - "
-                     "<v>|^2> / 3 (right, log axis) in layers of one grain diameter, just "
-                     "before the intruder moves: as poured one snapshot of the settled bed, "
-                     "vibrated over the last period and with the gas over the last 1000 "
-                     "steps (10 snapshots); the mean over each condition's runs."))
-    if s.get("intruders") and s["intruders"]["rows"]:
-        from graindrag.studies import intruders_report
-
-        html, ilead = intruders_report.section(s["intruders"], _pm, _table)
-        sections.append(dict(title="Two intruders", html=html))
-        if ilead:
-            lead.append("<b>Two intruders</b>: " + "; ".join(ilead) + ".")
-        figs.append(("intruders", intruders_report.figure(s["intruders"], out),
-                     "Steady drag of each of two intruders moving together over the single "
-                     "intruder's, against their centre spacing s / D: side by side (across "
-                     "the motion), in tandem (the companion behind) and staggered; one colour "
-                     "per Froude number, filled: the first intruder, open: the companion "
-                     "(ensemble means, error bars: standard errors)."))
+            lead.append(f"<b>{who}</b>: " + "; ".join(flead) + ".")
+        figs += [(name, fig(res, out), caption) for name, fig, caption in figures]
     man = study.manifest
     sweeps = man.get("sweeps", [])
     wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \

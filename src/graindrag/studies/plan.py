@@ -529,7 +529,10 @@ def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
     return s.with_changes(bed=bed)
 
 
-def _steady(sc: AnswerScale, base: Scenario, fr: float, name: str) -> Scenario:
+def _steady(sc: AnswerScale, base: Scenario, fr: float, name: str,
+            travel_D: float | None = None) -> Scenario:
+    """A steady run at ``fr`` (adaptive, or the scale's fixed travel; ``travel_D``
+    intruder diameters if given)."""
     D = base.intruder.diameter_m
     room = base.bed.length_x_m - 2 * D  # beyond it the intruder meets its own wake
     v = base.velocity_for_froude(fr)
@@ -545,7 +548,10 @@ def _steady(sc: AnswerScale, base: Scenario, fr: float, name: str) -> Scenario:
         top = min(sc.max_travel_D * D, room)
         motion.update(travel_m=top, steady_error_fraction=sc.steady_error_fraction,
                       min_travel_m=min(sc.min_travel_D * D, top))
-    return base.with_changes(name=name, motion=motion)
+    s = base.with_changes(name=name, motion=motion)
+    if travel_D is not None:
+        s = s.with_changes(motion={"travel_m": travel_D * D})
+    return s
 
 
 def finite_size_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
@@ -605,7 +611,7 @@ def _sampling(base: Scenario, sc: AnswerScale, a: float) -> int:
 
 def ramp_runs(sc: AnswerScale, base: Scenario, rep: int, variant: str, accelerations,
               decelerations, study: str = "answer", froude_range=None,
-              params=None) -> list[Run]:
+              params=None, label_prefix: str = "") -> list[Run]:
     """Accelerating runs (Fr initial -> final, or over ``froude_range``, capped by the
     box) and decelerating runs (Fr from -> to), each after a steady lead-in of
     ``lead_in_D`` at its first speed and ending a tenth of a diameter after its ramp (or
@@ -629,7 +635,8 @@ def ramp_runs(sc: AnswerScale, base: Scenario, rep: int, variant: str, accelerat
             "kind": "accelerating", "initial_velocity_m_per_s": v0, "acceleration_m_per_s2": a,
             "final_velocity_m_per_s": v1, "lead_in_m": lead, "travel_m": travel},
             output={"ramp_record_every_steps": _sampling(base, sc, a)})
-        runs.append(Run(study, variant, f"{kind} {abs(a):g} m/s2, Fr {fr0:g} -> {fr1:g}", s,
+        runs.append(Run(study, variant, f"{label_prefix}{kind} {abs(a):g} m/s2, Fr {fr0:g} -> "
+                        f"{fr1:g}", s,
                         {"acceleration": a, "initial_froude": fr0, "final_froude": fr1,
                          "lead_in_D": sc.lead_in_D, "replica": rep, "kind": kind,
                          **(params or {})}))
@@ -662,17 +669,14 @@ def depth_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                 sc.depth_ramp_froude_range[0]} if ramp else set()))
             info = {"cover_d": cover, "depth_d": cover + 0.5 * D / d, "replica": rep}
             for fr in frs:
-                steady = _steady(sc, base, fr, f"{name}-steady-Fr{fr:g}")
-                if sc.depth_travel_D is not None:
-                    steady = steady.with_changes(motion={"travel_m": sc.depth_travel_D * D})
+                steady = _steady(sc, base, fr, f"{name}-steady-Fr{fr:g}", sc.depth_travel_D)
                 runs.append(Run("depth", "baseline", f"cover {cover:g} d_p, Fr = {fr:g}",
                                 steady,
                                 {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
             if ramp:
-                runs += [Run(r.study, r.variant, f"cover {cover:g} d_p, {r.label}", r.scenario,
-                             r.params) for r in ramp_runs(
-                    sc, base, rep, "baseline", sc.depth_accelerations_m_per_s2, (),
-                    study="depth", froude_range=sc.depth_ramp_froude_range, params=info)]
+                runs += ramp_runs(sc, base, rep, "baseline", sc.depth_accelerations_m_per_s2, (),
+                                  study="depth", froude_range=sc.depth_ramp_froude_range,
+                                  params=info, label_prefix=f"cover {cover:g} d_p, ")
     return runs
 
 
@@ -727,16 +731,13 @@ def fluidised_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                                                   sc.fluid_ramp_froude_range[1]}
                                                  if sc.fluid_accelerations_m_per_s2 else set()))
             for fr in frs:
-                s = _steady(sc, base, fr, f"fluid-{tag}-r{rep}-steady-Fr{fr:g}")
-                if sc.fluid_travel_D is not None:
-                    s = s.with_changes(motion={"travel_m": sc.fluid_travel_D *
-                                               base.intruder.diameter_m})
+                s = _steady(sc, base, fr, f"fluid-{tag}-r{rep}-steady-Fr{fr:g}",
+                            sc.fluid_travel_D)
                 runs.append(Run("fluidised", "baseline", f"{cond['label']}, Fr = {fr:g}", s,
                                 {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
-            runs += [Run(r.study, r.variant, f"{cond['label']}, {r.label}", r.scenario,
-                         r.params) for r in ramp_runs(
-                sc, base, rep, "baseline", sc.fluid_accelerations_m_per_s2, (),
-                study="fluidised", froude_range=sc.fluid_ramp_froude_range, params=info)]
+            runs += ramp_runs(sc, base, rep, "baseline", sc.fluid_accelerations_m_per_s2, (),
+                              study="fluidised", froude_range=sc.fluid_ramp_froude_range,
+                              params=info, label_prefix=f"{cond['label']}, ")
     return runs
 
 
@@ -792,19 +793,13 @@ def intruders_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                                                    and arr["spacing_D"] == closest))
             frs = sorted(set(sc.intr_froude) | ({*sc.intr_ramp_froude_range} if ramp else set()))
             for fr in frs:
-                s = _steady(sc, base, fr, f"{base.name}-steady-Fr{fr:g}")
-                if sc.intr_travel_D is not None:
-                    s = s.with_changes(motion={"travel_m": sc.intr_travel_D *
-                                               base.intruder.diameter_m})
+                s = _steady(sc, base, fr, f"{base.name}-steady-Fr{fr:g}", sc.intr_travel_D)
                 runs.append(Run("intruders", "baseline", f"{label}, Fr = {fr:g}", s,
                                 {"froude": fr, "acceleration": 0.0, "kind": "steady", **info}))
             if ramp:
-                runs += [Run(r.study, r.variant, f"{label}, {r.label}", r.scenario, r.params)
-                         for r in ramp_runs(sc, base, rep, "baseline",
-                                            sc.intr_accelerations_m_per_s2, (),
-                                            study="intruders",
-                                            froude_range=sc.intr_ramp_froude_range,
-                                            params=info)]
+                runs += ramp_runs(sc, base, rep, "baseline", sc.intr_accelerations_m_per_s2, (),
+                                  study="intruders", froude_range=sc.intr_ramp_froude_range,
+                                  params=info, label_prefix=f"{label}, ")
     return runs
 
 

@@ -367,3 +367,53 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
     res = experiment.run(sc, checkpoint_path=ck, resume=True).dataset
     assert np.array_equal(res["drag_N"].values, ref["drag_N"].values)
     assert np.array_equal(res["time"].values, ref["time"].values)
+
+
+def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch):
+    """The standard scale was cut after runs had finished: the cut must drop runs, never
+    change a kept run's scenario (its digest names its finished result file)."""
+    import dataclasses
+
+    from graindrag.studies import plan
+
+    cut = plan.answer_runs("standard")
+    full_scale = dataclasses.replace(plan.ANSWER_SCALES["standard"], replica_limits=())
+    monkeypatch.setitem(plan.ANSWER_SCALES, "standard", full_scale)
+    full = plan.answer_runs("standard")
+    assert {r.key for r in cut} < {r.key for r in full}
+    answer = [r for r in cut if r.study == "answer"]
+    reps = {}
+    for r in answer:
+        reps.setdefault(f"{r.variant}: {r.label}", set()).add(r.params["replica"])
+    assert "baseline: steady Fr = 0.01" not in reps
+    assert reps["baseline: steady Fr = 0.03"] == {0}
+    assert reps["friction 0.5: steady Fr = 0.1"] == {0, 1}
+    assert reps["baseline: vertical, width 60 d_p"] == {0}
+    assert reps["baseline: steady Fr = 0.1"] == {0, 1, 2}
+    # the finite-size and insertion runs are not the answer study's to cut
+    assert len([r for r in cut if r.study != "answer"]) == \
+        len([r for r in full if r.study != "answer"])
+
+
+def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypatch):
+    from graindrag.studies import plan
+    from graindrag.studies import sweep as S
+
+    runs = [r for r in plan.answer_runs("tiny") if r.study == "answer"][:4]
+    seen = []
+    key_of = {r.scenario.to_toml(): r.key for r in runs}
+
+    def not_run(toml, ckpt, threads, backend):
+        seen.append(key_of[toml])
+        raise RuntimeError("not run")
+
+    monkeypatch.setattr(S, "run_task", not_run)
+    monkeypatch.setattr(S, "bed_task", lambda toml, threads: None)
+    cost = {r.key: S.run_cost(r) for r in runs}
+    for order, sign in (("shortest", 1), ("longest", -1)):
+        seen.clear()
+        S.execute(runs, tmp_path / order, scheduler="serial", order=order)
+        assert [sign * cost[k] for k in seen] == sorted(sign * cost[k] for k in seen)
+        assert len(seen) == len(runs) and len(set(cost.values())) > 1
+    with pytest.raises(ConfigError, match="order"):
+        S.execute(runs, tmp_path / "x", scheduler="serial", order="fastest")

@@ -442,6 +442,9 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
           dry_run: bool = typer.Option(False, "--dry-run", help="print the runs and what they "
                                        "cost at the rate measured now on this machine; run "
                                        "nothing"),
+          order: str = typer.Option("longest", help="longest | shortest: which runs go "
+                                    "first (shortest: a study spread over several sessions "
+                                    "finishes the most runs in each)"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
@@ -451,6 +454,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     from graindrag.studies import plan, sweep
 
     try:
+        if order not in sweep.ORDERS:
+            raise ConfigError("order", order, f"must be one of {list(sweep.ORDERS)}")
         runs = plan.for_backend(plan.plan(name, scale, lead_in_D=lead_in, replicas=replicas),
                                 backend)
         if device is not None:
@@ -476,7 +481,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
 
         status = sweep.execute(runs, folder, scheduler=scheduler, workers=workers,
                                threads_per_run=threads, backend=backend, progress=progress,
-                               name=name, scale_name=scale, reuse_from=reuse_from)
+                               name=name, scale_name=scale, reuse_from=reuse_from,
+                               order=order)
     failed = {k: v for k, v in status.items() if v not in ("done", "skipped")}
     typer.echo(f"{sum(v == 'done' for v in status.values())} runs done, "
                f"{sum(v == 'skipped' for v in status.values())} already there, {len(failed)} "

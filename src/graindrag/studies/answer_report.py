@@ -251,7 +251,8 @@ def _steady_groups(entries):
 STEADY_MODEL = ("F_steady(Fr) for F' and the added mass: the ensemble-mean steady F* "
                 "interpolated linearly in log Fr between the measured Froude numbers (held at "
                 "the end values outside them): no assumed law, so a law's misfit cannot pass "
-                "for an acceleration effect")
+                "for an acceleration effect. Ramp samples outside the measured Froude range are "
+                "left out of the added-mass fit and of F' (the report counts them)")
 
 
 def _interpolated(fr, mean, se=None):
@@ -295,12 +296,19 @@ def answer(study: Study) -> dict | None:
             m_disp = phi * sc0.grains.density_kg_per_m3 * V
             ramps = []
             fprime = {}
+            lo, hi = min(fr) * (1 - 1e-9), max(fr) * (1 + 1e-9)
+            outside = total = 0
             for e in ramp_e:
                 r = N.ramp_samples(e.ds)
+                inside = (r["froude"] >= lo) & (r["froude"] <= hi)
+                outside += int(np.sum(~inside))
+                total += len(inside)
+                r = {k: x[inside] for k, x in r.items()}
                 r["acceleration"] = e.params["acceleration"]
                 ramps.append(r)
                 fp = e.ds["drag_star"].values / model(e.ds["froude"].values)
-                acc = e.ds["acceleration_m_per_s2"].values != 0
+                frv = e.ds["froude"].values
+                acc = (e.ds["acceleration_m_per_s2"].values != 0) & (frv >= lo) & (frv <= hi)
                 fprime.setdefault(e.params["acceleration"], []).append(dict(
                     froude=e.ds["froude"].values[acc], f_prime=fp[acc],
                     displacement_D=e.ds["displacement_m"].values[acc] / sc0.intruder.diameter_m,
@@ -317,6 +325,8 @@ def answer(study: Study) -> dict | None:
                                                               ci95=one["ci95"],
                                                               n_runs=one["n_runs"])
             vres["added_mass"]["displaced_mass_kg"] = m_disp
+            vres["added_mass"]["froude_range"] = [float(min(fr)), float(max(fr))]
+            vres["added_mass"]["ramp_samples_outside_range"] = [outside, total]
             vres["f_prime"] = _f_prime_table(fprime)
             vres["_fprime_raw"] = fprime
             vres["_ramps"] = ramps
@@ -677,7 +687,11 @@ def write(study_dir) -> Path:
                     f" [{am[part + '_only']['ci95'][0]:.3g}, {am[part + '_only']['ci95'][1]:.3g}]"
                     f" ({am[part + '_only']['n_runs']} runs)."
                     for part in ("accelerating", "decelerating") if part + "_only" in am) +
-            f" {STEADY_MODEL}.")
+            f" {STEADY_MODEL}" + (
+                f": {am['ramp_samples_outside_range'][0]} of "
+                f"{am['ramp_samples_outside_range'][1]} ramp samples lay outside Fr "
+                f"{am['froude_range'][0]:g}-{am['froude_range'][1]:g}."
+                if am.get('ramp_samples_outside_range', [0])[0] else "."))
         if lo > 0:
             disagree.append(f"Sign of the virtual mass: ours is positive (m_a = {am['value']:.3g}"
                             f" phi rho_p V, 95 % [{lo:.3g}, {hi:.3g}]); the thesis's is negative.")

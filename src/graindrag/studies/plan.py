@@ -379,6 +379,10 @@ class AnswerScale:
     settle_speed_fraction: float = 0.1  # 0 at tiny: a smoke test settles for settle_time_s
     # factors beyond ``fs_factors`` for some dimensions: where the table had not passed
     fs_extra: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    # fewer replicas for some runs of the answer study: (prefix, n) keeps the replicas
+    # 0..n-1 of every run whose "variant: label" starts with prefix (n = 0 drops it);
+    # dropping runs leaves the others' digests, and so their finished results, as they are
+    replica_limits: tuple[tuple[str, int], ...] = ()
     # the depth study (the thesis's future work): one bed of ``depth_height_d`` (the
     # ``bed``'s length and width), the intruder's top ``depth_covers_d`` below the surface;
     # steady runs at ``depth_froude`` at every depth, and at ``depth_ramp_covers_d`` also
@@ -463,6 +467,16 @@ ANSWER_SCALES = {
         steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
         accelerations_m_per_s2=(0.1, 1.0, 10.0),
         decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)), lead_in_D=0.5,
+        # cut to the issue's ~20 CPU-hours (2026-12-17, after 79 runs had finished): the
+        # ramps start at Fr 0.1 (a 0.5 D lead-in at Fr 0.01 is 1.4 CPU-h a run, the ramp
+        # itself minutes); no steady run at Fr 0.01 (2.9-11.5 CPU-h each) and one at 0.03;
+        # the friction variants on two beds, the 60 d_p vertical bed on one. The beds
+        # still settle for Fr 0.01 (the decelerations end there), so no finished run's
+        # digest changed
+        initial_froude=0.1,
+        replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 1),
+                        ("friction 0.1:", 2), ("friction 0.5:", 2),
+                        ("baseline: vertical, width 60 d_p", 1)),
         insertion_froude=0.3, variants=("baseline", "friction 0.1", "friction 0.5"),
         variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
         vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1,
@@ -843,4 +857,12 @@ def answer_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                 output={"record_every_steps": max(1, sc.record_every_steps // 2)})
             runs.append(Run("answer", "baseline", f"vertical, width {w:g} d_p", s,
                             {"velocity": v, "width_d": w, "replica": rep, "kind": "vertical"}))
-    return runs
+    return [r for r in runs if r.study != "answer" or _within_replica_limits(sc, r)]
+
+
+def _within_replica_limits(sc: AnswerScale, r: Run) -> bool:
+    name = f"{r.variant}: {r.label}"
+    for prefix, n in sc.replica_limits:
+        if name.startswith(prefix):
+            return r.params.get("replica", 0) < n
+    return True

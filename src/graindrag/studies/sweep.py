@@ -137,9 +137,19 @@ def write_manifest(study_dir, name: str, scale_name: str, runs: list[Run], extra
     return man
 
 
+ORDERS = {"longest": -1.0, "shortest": 1.0}
+
+
+def run_cost(r: Run) -> float:
+    """A run's planned particle-steps (its motion at full travel)."""
+    sc = r.scenario
+    return sc.n_grains_estimate() * sc.motion.duration_s() / sc.numerics.dt_s
+
+
 def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers: int | None = None,
             threads_per_run: int | None = None, backend: str = "graindrag", progress=None,
-            name: str = "study", scale_name: str = "?", reuse_from=()) -> dict:
+            name: str = "study", scale_name: str = "?", reuse_from=(),
+            order: str = "longest") -> dict:
     """Run every run not finished yet; returns {key: "done" | "skipped" | error text}.
 
     ``scheduler``: ``"serial"`` (in this process), ``"local"`` (a local Dask cluster of
@@ -149,13 +159,21 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     ``progress(run, status, wall_s)`` is called as runs finish.
     ``reuse_from``: other study folders whose finished runs of the same scenarios (the
     same keys) are taken over, files and timings, instead of being run again.
+    ``order``: ``"longest"`` first (the sweep does not end waiting on one long run) or
+    ``"shortest"`` first (a sweep stopped part way has finished the most runs: for a
+    study spread over several sessions).
     """
+    if order not in ORDERS:
+        from graindrag.errors import ConfigError
+
+        raise ConfigError("order", order, f"must be one of {list(ORDERS)}")
     study_dir = Path(study_dir)
     (study_dir / "runs").mkdir(parents=True, exist_ok=True)
     man = write_manifest(study_dir, name, scale_name, runs)
     if reuse_from:
         adopt(study_dir, man, runs, reuse_from)
     todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
+    todo = sorted(todo, key=lambda r: ORDERS[order] * run_cost(r))
     status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
     t_start = time.perf_counter()
     cores = os.cpu_count() or 1
@@ -255,10 +273,7 @@ def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, bac
                 beds[dg] = client.submit(bed_task, r.scenario.to_toml(), threads,
                                          key=f"bed-{dg}", pure=False)
         futures = {}
-        # the longest runs first, so the sweep does not end waiting on one of them
-        order = sorted(todo, key=lambda r: -r.scenario.n_grains_estimate()
-                       * r.scenario.motion.duration_s() / r.scenario.numerics.dt_s)
-        for r in order:
+        for r in todo:  # in the order execute chose
             after = [beds[r.scenario.bed_digest()]] if beds else []
             fut = client.submit(run_task, r.scenario.to_toml(), _ckpt(study_dir, r, backend),
                                 threads, backend, *after, key=f"run-{r.key}", pure=False,

@@ -11,6 +11,7 @@ from graindrag import experiment
 from graindrag import lammps_backend as LBk
 from graindrag import lammps_bridge as LB
 from graindrag.cli import app
+from graindrag.errors import ConfigError
 from graindrag.studies import analysis as A
 from graindrag.studies import plan as P
 from graindrag.studies import sweep as S
@@ -88,6 +89,39 @@ def _agree_over_the_first_thousand_steps(sc, tmp_path):
     assert theirs.attrs["backend"] == "lammps"
     assert theirs.attrs["scenario_digest"] == ours.attrs["scenario_digest"]
     return ours
+
+
+def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_group(
+        tmp_path):
+    """Two intruders side by side (the second on a ramp of its own): one ``fix move``
+    group each in LAMMPS; each one's drag, displacement and speed agree with graindrag's
+    over the first thousand steps, to round-off. (A companion of another diameter is
+    refused for the linear model: graindrag mirrors LAMMPS's one gamma_n per species
+    mass.)"""
+    sc = micro(velocity_m_per_s=0.2).with_changes(
+        motion={"travel_m": 2.5 * D, "settle_time_s": 0.002},
+        bed={"length_z_m": 20 * D},
+        companions=[{"across_m": 9 * D, "motion": {
+            "kind": "accelerating", "initial_velocity_m_per_s": 0.05,
+            "acceleration_m_per_s2": 30.0, "travel_m": 2.5 * D}}])
+    ours = _agree_over_the_first_thousand_steps(sc, tmp_path)
+    theirs = LBk.collect(tmp_path / "lammps").dataset
+    n = 1000 // K
+    assert ours.sizes["intruder"] == theirs.sizes["intruder"] == 2
+    a, b = ours["intruder_drag_N"].values[:n], theirs["intruder_drag_N"].values[:n]
+    scale = np.abs(a).max()
+    assert np.abs(a[:, 1]).max() > 1e-3 * scale > 0  # the companion pushes grains too
+    np.testing.assert_allclose(b, a, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(b[:, 0], theirs["drag_N"].values[:n], rtol=1e-12)
+    for name in ("intruder_displacement_m", "intruder_speed_m_per_s"):
+        np.testing.assert_allclose(theirs[name].values[:n], ours[name].values[:n],
+                                   rtol=1e-12, atol=1e-15, err_msg=name)
+    assert ours["intruder_speed_m_per_s"].values[n - 1, 1] > 0.05 + 20.0 * 0.009  # ramping
+    np.testing.assert_array_equal(theirs["intruder_diameter_m"].values,
+                                  ours["intruder_diameter_m"].values)
+    other = sc.with_changes(companions=[{"across_m": 9 * D, "diameter_m": 2 * D}])
+    with pytest.raises(ConfigError, match=r"companions\[0\].diameter_m"):
+        LBk.prepare(LBk.as_lammps_runs_it(other), tmp_path / "other")
 
 
 def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):
@@ -219,7 +253,6 @@ def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):
 
 def test_an_imported_bed_of_another_box_is_refused(tmp_path):
     from graindrag import bed as B
-    from graindrag.errors import ConfigError
 
     sc = micro()
     grains, _ = B.bed(sc)

@@ -10,7 +10,7 @@ import pytest
 from conftest import D, cache_at
 from test_experiments import small
 
-from graindrag import experiment, lammps_backend
+from graindrag import experiment
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario
 
@@ -58,8 +58,8 @@ def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(pair_bed_cache
 
 
 def test_several_intruders_are_refused_where_they_cannot_be(tmp_path):
-    """Overlapping companions, a vertical run, an intruder out of the bed and the LAMMPS
-    backend are refused in one line naming the field."""
+    """Overlapping companions, a vertical run and an intruder out of the bed are refused
+    in one line naming the field."""
     with pytest.raises(ConfigError, match=r"companions\[0\].*overlaps the first"):
         small(companions=[{"along_m": 2 * D}])
     with pytest.raises(ConfigError, match=r"companions\[1\].*overlaps companions\[0\]"):
@@ -72,8 +72,6 @@ def test_several_intruders_are_refused_where_they_cannot_be(tmp_path):
               companions=[{"across_m": 8 * D}])
     sc = small(companions=[{"across_m": 8 * D, "diameter_m": 2 * D}])
     assert Scenario.from_toml(sc.to_toml()) == sc     # [[companions]] round-trips
-    with pytest.raises(ConfigError, match="companions"):
-        lammps_backend.prepare(sc, tmp_path / "lammps")
 
 
 def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_path,
@@ -103,3 +101,87 @@ def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_p
                  "intruder_speed_m_per_s"):
         assert np.array_equal(whole.dataset[name].values, again.dataset[name].values), name
     assert whole.dataset.sizes["time"] > 20
+
+
+def test_an_adaptive_run_stops_only_once_every_intruder_is_steady(pair_bed_cache):
+    """The adaptive steady stop watches each intruder's drag, not only the first's: a
+    companion whose drag still rises (MSER finds no steady start) keeps the run going;
+    a real adaptive run of two reports each intruder's stop, and stops only when every
+    one is precise enough."""
+    rng = np.random.default_rng(1)
+    rec = experiment.DragRecorder(small(), 0, (1.0, 0.0, 0.0), 0.0, 0.0, np.zeros(3),
+                                  others=[(0, np.zeros(3)), (1, np.zeros(3))])
+    n = 200
+    first = 100 + rng.normal(0, 5, n)                    # steady: 0.5 % error
+    rising = np.linspace(10, 200, n) + rng.normal(0, 5, n)
+    rec.rows = [[0.0] * experiment.COLUMN_INDEX["drag_star"] + [f] for f in first]
+    rec.intruder_rows = [[f, 0.0, 0.0, g, 0.0, 0.0] for f, g in zip(first, rising)]
+    (e0, in0), (e1, in1) = experiment._steady_errors(rec)
+    assert in0 and e0 < 0.02 and not in1
+    fast = {"grow_time_s": 0.01}
+    adaptive = {"travel_m": 2.4 * D, "steady_error_fraction": 0.2, "min_travel_m": 0.3 * D}
+    ramp = {"kind": "accelerating", "initial_velocity_m_per_s": 0.01,
+            "acceleration_m_per_s2": 10.0, "travel_m": 2.4 * D}
+    two = small(motion=adaptive, bed={"length_z_m": 32 * D}, intruder=fast,
+                companions=[{"across_m": 16 * D, "motion": ramp}])
+    with cache_at(pair_bed_cache):
+        ds = experiment.run(two).dataset
+    stop = json.loads(ds.attrs["run_report"])["steady_stop"]
+    each = stop["per_intruder"]
+    assert len(each) == 2 and each[0]["relative_error"] == stop["relative_error"]
+    assert stop["reached"] == all(p["reached"] for p in each)
+    for j, p in enumerate(each):   # each one's error is that of its own series
+        err, inside = experiment.steady_error(ds["intruder_drag_N"].values[:, j])
+        assert p["relative_error"] == pytest.approx(err, rel=1e-9)
+    if stop["travel_m"] < 2.4 * D * 0.99:   # stopped early: every intruder was steady
+        assert all(p["reached"] for p in each)
+
+
+def test_a_companion_on_its_own_faster_motion_that_catches_the_first_is_refused():
+    """Tandem, the follower 2 D behind on a faster steady motion: it would reach the first
+    intruder part way through the run; the scenario is refused naming the companion's
+    motion and the instant. Slower, or beside the first, it is accepted."""
+    Di = 3 * D
+    behind = {"along_m": -2 * Di}
+    with pytest.raises(ConfigError, match=r"companions\[0\]\.motion.*runs into the first "
+                                          r"intruder at t = 0\.0[0-9]+ s"):
+        small(motion={"travel_m": 4 * Di}, bed={"length_x_m": 40 * D},
+              companions=[dict(behind, motion={"velocity_m_per_s": 0.1, "travel_m": 4 * Di})])
+    small(motion={"travel_m": 4 * Di}, bed={"length_x_m": 40 * D},
+          companions=[dict(behind, motion={"velocity_m_per_s": 0.04, "travel_m": 4 * Di})])
+    small(motion={"travel_m": 4 * Di}, bed={"length_z_m": 32 * D},
+          companions=[{"across_m": 16 * D, "motion": {"velocity_m_per_s": 0.5,
+                                                      "travel_m": 4 * Di}}])
+
+
+def test_companions_are_neither_comoving_grains_nor_in_the_slice(pair_bed_cache):
+    """Every grain at rest and both intruders moving at v: no grain moves with the first
+    (a companion moving at v is not counted), and the mid-plane slice of the field frame
+    holds grains only, though a tandem companion lies in it."""
+    from graindrag import bed as bedmod
+
+    Di = 3 * D
+    sc = small(bed={"length_x_m": 32 * D}, companions=[{"along_m": -2 * Di}])
+    with cache_at(pair_bed_cache):
+        state, centre, surface, _ = experiment.insert_intruder(sc)
+    ids = experiment.intruder_ids(sc, state.n)
+    state.velocity_m_per_s[:] = 0.0
+    state.velocity_m_per_s[ids] = (0.05, 0.0, 0.0)
+    sim = bedmod.make_simulation(sc, state)
+    e = np.array([1.0, 0.0, 0.0])
+    rec = experiment.DragRecorder(sc, ids[0], e, surface, 0.0, centre,
+                                  others=list(zip(ids, experiment.intruder_centres(sc,
+                                                                                  centre))))
+    rec.sample(sim)
+    comoving = rec.rows[-1][-len(experiment.COMOVING_FRACTIONS):]
+    assert comoving == [0] * len(experiment.COMOVING_FRACTIONS)
+    # the same count with only the first left out sees the companion: the test can fail
+    assert list(sim.count_moving_along(e, [0.5 * 0.05], exclude_id=ids[0])) == [1]
+    frame = experiment.field_frame(sim, sc, ids[0], e, surface)
+    n_slice = len(frame["slice_position_m"][1])
+    x = sim.position_m
+    dz = x[:, 2] - x[ids[0], 2]
+    dz -= sc.bed.length_z_m * np.round(dz / sc.bed.length_z_m)
+    in_plane = np.abs(dz) < 0.5 * D
+    assert in_plane[ids[1]]                       # the companion is in the plane
+    assert n_slice == int(in_plane.sum()) - 2     # and left out of the slice, as the first

@@ -133,6 +133,23 @@ def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray,
     return state, centre, surface, dict(rep, insertion=info)
 
 
+def add_intruder_series(ds, sc: Scenario, a: np.ndarray) -> None:
+    """Several intruders: each one's series into ``ds`` along an ``intruder`` dimension
+    (0: the first); ``a[time, intruder]`` = (drag, displacement, speed) along e."""
+    ds["intruder_drag_N"] = (("time", "intruder"), a[:, :, 0], {
+        "units": "N", "long_name": "-F . e on each intruder (0: the first)"})
+    ds["intruder_drag_star"] = (("time", "intruder"), a[:, :, 0] / (sc.grain_mass_kg * G),
+                                {"units": "1", "long_name": "drag / (m_p g)"})
+    ds["intruder_displacement_m"] = (("time", "intruder"), a[:, :, 1], {
+        "units": "m", "long_name": "distance travelled along e"})
+    ds["intruder_speed_m_per_s"] = (("time", "intruder"), a[:, :, 2],
+                                    {"units": "m/s", "long_name": "v . e"})
+    ds["intruder_diameter_m"] = (("intruder",), 2 * np.array(intruder_radii(sc)),
+                                 {"units": "m"})
+    ds["intruder_offset_m"] = (("intruder", "xyz"), np.array(sc.intruder_offsets_m()), {
+        "units": "m", "long_name": "centre offset from the first intruder's at the start"})
+
+
 class DragRecorder:
     """Samples the intruder (prepare / sample / finalize); never changes the state."""
 
@@ -179,21 +196,7 @@ class DragRecorder:
         res = Results.from_rows(np.array(self.rows), self.sc)
         if self.others:
             a = np.array(self.intruder_rows, float).reshape(len(self.rows), len(self.others), 3)
-            ds = res.dataset
-            ds["intruder_drag_N"] = (("time", "intruder"), a[:, :, 0], {
-                "units": "N", "long_name": "-F . e on each intruder (0: the first)"})
-            ds["intruder_drag_star"] = (("time", "intruder"),
-                                        a[:, :, 0] / (self.sc.grain_mass_kg * G),
-                                        {"units": "1", "long_name": "drag / (m_p g)"})
-            ds["intruder_displacement_m"] = (("time", "intruder"), a[:, :, 1], {
-                "units": "m", "long_name": "distance travelled along e"})
-            ds["intruder_speed_m_per_s"] = (("time", "intruder"), a[:, :, 2],
-                                            {"units": "m/s", "long_name": "v . e"})
-            ds["intruder_diameter_m"] = (("intruder",), 2 * np.array(
-                intruder_radii(self.sc)), {"units": "m"})
-            ds["intruder_offset_m"] = (("intruder", "xyz"), np.array(
-                self.sc.intruder_offsets_m()), {"units": "m", "long_name": "centre offset "
-                                                "from the first intruder's at the start"})
+            add_intruder_series(res.dataset, self.sc, a)
         return res
 
 
@@ -229,6 +232,14 @@ def steady_error(drag_star) -> tuple[float, bool]:
         return math.inf, False
     limit = (len(y) // 5) // 2 * 5
     return float(batch_means_se(tail) / abs(tail.mean())), bool(d < limit or d == 0)
+
+
+def _steady_errors(rec: DragRecorder) -> list:
+    """``steady_error`` of each intruder's drag so far, the first's first."""
+    out = [steady_error([r[COLUMN_INDEX["drag_star"]] for r in rec.rows])]
+    for j in range(1, len(rec.others)):
+        out.append(steady_error([row[3 * j] for row in rec.intruder_rows]))
+    return out
 
 
 class LayerProfile:
@@ -499,8 +510,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             if m.steady_error_fraction is not None and \
                     len(rec.rows) % STEADY_CHECK_SAMPLES == 0 and \
                     rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m:
-                err, inside = steady_error([r[COLUMN_INDEX["drag_star"]] for r in rec.rows])
-                stopped = inside and err < m.steady_error_fraction
+                stopped = all(inside and err < m.steady_error_fraction
+                              for err, inside in _steady_errors(rec))
         if checkpoint_path is not None and \
                 time.perf_counter() - last_save > sc.output.checkpoint_every_s:
             save()
@@ -512,10 +523,15 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     res.add_frame(frame)
     steady = None
     if m.steady_error_fraction is not None:
-        err, inside = steady_error(res.dataset["drag_star"].values)
+        each = _steady_errors(rec)
+        err, inside = each[0]
         steady = dict(target=m.steady_error_fraction, relative_error=err, mser_inside=inside,
-                      reached=bool(inside and err < m.steady_error_fraction),
+                      reached=all(i and e < m.steady_error_fraction for e, i in each),
                       travel_m=float(res.dataset["displacement_m"].values[-1]))
+        if sc.companions:  # the run stops once every intruder's mean is precise enough
+            steady["per_intruder"] = [
+                dict(relative_error=e, mser_inside=i,
+                     reached=bool(i and e < m.steady_error_fraction)) for e, i in each]
     run_rep = dict(insertion=rep["insertion"],
                    intruders=None if not sc.companions else dict(
                        diameter_m=[2 * r for r in radii],

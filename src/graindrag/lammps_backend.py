@@ -40,7 +40,7 @@ import numpy as np
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
 from graindrag import lammps_bridge as LB
-from graindrag.experiment import immersed_state
+from graindrag.experiment import add_intruder_series, immersed_state, intruder_ids
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.state import minimum_image
 from graindrag.scenario import Scenario
@@ -48,6 +48,7 @@ from graindrag.simulation import Simulation
 
 G = STANDARD_GRAVITY_M_PER_S2
 RECORD_FILE = "record.txt"
+INTRUDERS_FILE = "intruders.txt"  # several intruders: each one's force
 FINAL_DUMP = "final.dump"
 
 
@@ -72,9 +73,10 @@ LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n fo
                "settles for motion.settle_time_s)")
 
 
-def motion_expressions(sc: Scenario, t: str = "v_t") -> tuple[str, str]:
-    """(displacement, speed) along the motion as LAMMPS equal-style expressions of ``t``."""
-    m = sc.motion
+def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, str]:
+    """(displacement, speed) along the motion (``sc.motion``, or ``motion``: a companion's
+    own) as LAMMPS equal-style expressions of ``t``."""
+    m = sc.motion if motion is None else motion
     if m.kind in ("steady", "vertical"):
         return f"{_num(m.velocity_m_per_s)}*{t}", _num(m.velocity_m_per_s)
     if m.kind == "accelerating":
@@ -135,9 +137,13 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     the command that runs them, and what ``collect`` needs."""
     from graindrag.errors import ConfigError
 
-    if sc.companions:
-        raise ConfigError("companions", len(sc.companions), "the LAMMPS backend drives one "
-                          "intruder (several: run them on graindrag)")
+    if sc.grains.contact_model == "linear_history":
+        for j, c in enumerate(sc.companions):
+            if sc.companion_diameter_m(c) != sc.intruder.diameter_m:
+                raise ConfigError(f"companions[{j}].diameter_m", c.diameter_m,
+                                  "gran/hooke/history's one gamma_n is mirrored per species "
+                                  "mass: on the LAMMPS backend a companion has the first "
+                                  "intruder's diameter (or use hertz_mindlin)")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
 
@@ -196,10 +202,22 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
              "variable sneg equal -v_s", "variable vneg equal -v_speed",
              "variable zero equal 0.0"]
     # every component given: a NULL one would be integrated from the forces (as fix nve)
+    first = "driven"
+    ids = intruder_ids(sc, state.n)  # the first, then the companions
+    if sc.companions:  # one group and one fix move per intruder (LAMMPS ids are ours + 1)
+        cmds += [f"group intr{j} id {i + 1}" for j, i in enumerate(ids)]
+        first = "intr0"
     if vertical:
-        cmds.append("fix drive driven move variable v_zero v_sneg v_zero v_zero v_vneg v_zero")
+        cmds.append(f"fix drive {first} move variable v_zero v_sneg v_zero v_zero v_vneg "
+                    "v_zero")
     else:
-        cmds.append("fix drive driven move variable v_s v_zero v_zero v_speed v_zero v_zero")
+        cmds.append(f"fix drive {first} move variable v_s v_zero v_zero v_speed v_zero v_zero")
+    for j, c in enumerate(sc.companions, start=1):
+        # without a motion of its own a companion moves with the first
+        dj, vj = motion_expressions(sc, motion=c.motion) if c.motion else (disp, speed)
+        cmds += [f"variable s{j} equal v_on*({dj})", f"variable speed{j} equal v_on*({vj})",
+                 f"fix drive{j} intr{j} move variable v_s{j} v_zero v_zero v_speed{j} v_zero "
+                 "v_zero"]
     along = f"vx*{_num(e[0])}+vy*{_num(e[1])}+vz*{_num(e[2])}"
     cmds += [f"variable along atom {along}"]
     names = []
@@ -207,16 +225,21 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         tag = f"c{int(round(100 * frac))}"
         cmds.append(f"variable {tag} atom (v_along>{_num(frac)}*v_speed)*(v_speed>0)")
         names.append(f"v_{tag}")
-    cmds += ["compute fdrv driven reduce sum fx fy fz",
-             "compute tq driven property/atom tqx tqy tqz",
-             "compute tdrv driven reduce sum c_tq[1] c_tq[2] c_tq[3]",
+    cmds += [f"compute fdrv {first} reduce sum fx fy fz",
+             f"compute tq {first} property/atom tqx tqy tqz",
+             f"compute tdrv {first} reduce sum c_tq[1] c_tq[2] c_tq[3]",
              "compute cnt all contact/atom",
-             "compute cdrv driven reduce sum c_cnt",
+             f"compute cdrv {first} reduce sum c_cnt",
              f"compute comov grains reduce sum {' '.join(names)}",
              f"fix rec all ave/time {every} 1 {every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
              f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3] "
-             f"file {RECORD_FILE} format \" %.17g\"",
-             "thermo 1000",
+             f"file {RECORD_FILE} format \" %.17g\""]
+    if sc.companions:  # each intruder's force, the first's first
+        cmds += [f"compute f{j} intr{j} reduce sum fx fy fz" for j in range(len(ids))]
+        cols = " ".join(f"c_f{j}[{k}]" for j in range(len(ids)) for k in (1, 2, 3))
+        cmds.append(f"fix reci all ave/time {every} 1 {every} {cols} file {INTRUDERS_FILE} "
+                    "format \" %.17g\"")
+    cmds += ["thermo 1000",
              f"run {n_settle + n_motion}",
              f"write_dump all custom {FINAL_DUMP} id type x y z vx vy vz "
              "modify format float %.17g"]
@@ -291,6 +314,17 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
         rows.append([t, *x, *vel, acc, *f, *tq, drag, drag / (sc.grain_mass_kg * G),
                      sc.froude(v), meta["surface_m"] - x[1], s, r[7], *r[8:11]])
     res = Results.from_rows(np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), sc)
+    if sc.companions:
+        rec_i = _read_record(workdir / INTRUDERS_FILE)
+        rec_i = rec_i[rec_i[:, 0] > start]
+        t = (rec_i[:, 0] - start) * dt
+        motions = [sc.motion] + [c.motion or sc.motion for c in sc.companions]
+        a = np.empty((len(t), len(motions), 3))
+        for j, m in enumerate(motions):
+            a[:, j, 0] = -(rec_i[:, 1 + 3 * j:4 + 3 * j] @ e)
+            a[:, j, 1] = [m.displacement(tk) for tk in t]
+            a[:, j, 2] = [m.velocity(tk) for tk in t]
+        add_intruder_series(res.dataset, sc, a)
     res.dataset.attrs.update(backend="lammps", numerics_damping="lammps_gran",
                              lammps_workdir=str(workdir))
     dump = workdir / FINAL_DUMP

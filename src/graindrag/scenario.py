@@ -664,6 +664,39 @@ class Scenario(_Frozen):
                                                     below_m=c.below_m),
                            "overlaps " + ("the first intruder" if j == 0 else
                                           f"companions[{j - 1}]"))
+        self._check_companion_paths(refuse, centres, radii)
+
+    def _check_companion_paths(self, refuse, centres, radii):
+        """Intruders on motions of their own must not run into one another while the
+        first moves: their centres' distances (periodic in x and z) at instants no more than
+        a quarter radius of relative travel apart (at least 2,001) and at every motion's
+        own breakpoints."""
+        if all(c.motion is None for c in self.companions):
+            return
+        b = self.bed
+        T = self.motion.duration_s()
+        motions = [self.motion] + [c.motion or self.motion for c in self.companions]
+        # fine enough that no pair's relative displacement skips a quarter radius
+        span = max(abs(m.displacement(T)) for m in motions) * 2
+        n = int(min(200_001, max(2001, math.ceil(span / (0.25 * min(radii))) + 1)))
+        ts = set(np.linspace(0.0, T, n).tolist())
+        for m in motions:
+            ts.update(t for t in (*m.times_s, m.lead_in_s() if m.kind == "accelerating"
+                                  else 0.0) if 0 <= t <= T)
+        ts = np.array(sorted(ts))
+        s = np.array([[m.displacement(t) for t in ts] for m in motions])
+        for i in range(1, len(motions)):
+            for j in range(i):
+                gap = centres[i] - centres[j]
+                dx = gap[0] + s[i] - s[j]
+                dx -= b.length_x_m * np.round(dx / b.length_x_m)
+                dz = gap[2] - b.length_z_m * round(gap[2] / b.length_z_m)
+                dist = np.sqrt(dx**2 + gap[1] ** 2 + dz**2)
+                hit = np.nonzero(dist < radii[i] + radii[j])[0]
+                if len(hit):
+                    refuse(f"companions[{i - 1}].motion", motions[i].kind,
+                           f"runs into {'the first intruder' if j == 0 else f'companions[{j - 1}]'}"
+                           f" at t = {ts[hit[0]]:.4g} s of the motion")
 
     def companion_diameter_m(self, c: "CompanionSpec") -> float:
         return self.intruder.diameter_m if c.diameter_m is None else c.diameter_m

@@ -71,7 +71,9 @@ def intruders(study) -> dict | None:
             for i in range(n_int):
                 sv = N.steady_of(_column(e, i))
                 rr = _run_report(e).get("steady_stop") or {}
-                ok = sv["steady"] or (i == 0 and bool(rr.get("reached")))
+                each = rr.get("per_intruder")  # the run's own stop, per intruder
+                ok = sv["steady"] or bool(each[i]["reached"] if each else
+                                          (i == 0 and rr.get("reached")))
                 if ok or sv["mser_inside"]:
                     per_fr.setdefault(fr, {}).setdefault(i, []).append(sv)
                     if i == 0:

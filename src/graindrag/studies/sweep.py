@@ -267,14 +267,16 @@ def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, bac
     status = {}
     try:
         beds = {}  # both backends start from graindrag's poured beds
-        for r in todo:
+        futures = {}
+        for r in todo:  # in the order execute chose
+            # each bed submitted just before its first run: Dask runs ready tasks in the
+            # order they were submitted, so a bed poured late does not hold up the runs
+            # before it (pouring every bed first would)
             dg = r.scenario.bed_digest()
             if dg not in beds:
                 beds[dg] = client.submit(bed_task, r.scenario.to_toml(), threads,
                                          key=f"bed-{dg}", pure=False)
-        futures = {}
-        for r in todo:  # in the order execute chose
-            after = [beds[r.scenario.bed_digest()]] if beds else []
+            after = [beds[dg]]
             fut = client.submit(run_task, r.scenario.to_toml(), _ckpt(study_dir, r, backend),
                                 threads, backend, *after, key=f"run-{r.key}", pure=False,
                                 retries=0)

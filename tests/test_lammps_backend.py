@@ -45,6 +45,10 @@ MOTIONS = {
     "lead_in": dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=20.0,
                     lead_in_m=0.2 * D),
 }
+# a lead-in, a ramp and the final speed held (the answer study's ramps): the expression only
+EXPRESSIONS = dict(MOTIONS, ramp_to_final=dict(
+    kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=20.0,
+    lead_in_m=0.2 * D, final_velocity_m_per_s=0.14))
 
 
 @pytest.mark.parametrize("kind", MOTIONS)
@@ -71,9 +75,11 @@ def test_a_run_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path):
     assert rep["floor"]["gamma"] == pytest.approx(1.5)
 
 
-def _agree_over_the_first_thousand_steps(sc, tmp_path):
+def _agree_over_the_first_thousand_steps(sc, tmp_path, n_steps=1000):
     ours, theirs = both(sc, tmp_path)
-    n = 1000 // K
+    n = int(np.searchsorted(ours["time"].values, n_steps * sc.numerics.dt_s * (1 + 1e-9),
+                            side="right"))
+    assert n >= n_steps // K
     assert ours.sizes["time"] >= n and theirs.sizes["time"] >= n
     np.testing.assert_allclose(theirs["time"].values[:n], ours["time"].values[:n], rtol=1e-12)
     for name in ("x_m", "y_m", "vx_m_per_s", "vy_m_per_s", "displacement_m"):
@@ -89,6 +95,24 @@ def _agree_over_the_first_thousand_steps(sc, tmp_path):
     assert theirs.attrs["backend"] == "lammps"
     assert theirs.attrs["scenario_digest"] == ours.attrs["scenario_digest"]
     return ours
+
+
+def test_a_ramp_sampled_more_often_and_an_adaptive_run_go_through_lammps(tmp_path):
+    """A lead-in then a ramp recorded every 2 steps while it accelerates (every 10
+    otherwise): LAMMPS records at the common divisor and the backend keeps graindrag's
+    samples, so both series are the same samples and agree to round-off. An adaptive
+    steady run goes the whole travel on both (as_lammps_runs_it)."""
+    sc = micro(**MOTIONS["lead_in"]).with_changes(
+        motion={"travel_m": 2.5 * D, "settle_time_s": 0.002, "final_velocity_m_per_s": 0.14},
+        output={"ramp_record_every_steps": 2})
+    ours = _agree_over_the_first_thousand_steps(sc, tmp_path / "ramp")
+    steps = np.round(ours["time"].values / sc.numerics.dt_s).astype(int)
+    assert set(np.diff(steps)) == {2, 10}   # both intervals in the series compared
+    adaptive = micro().with_changes(motion={"travel_m": 1.0 * D, "steady_error_fraction": 0.5,
+                                            "min_travel_m": 0.1 * D})
+    as_run = LBk.as_lammps_runs_it(adaptive)
+    assert as_run.motion.steady_error_fraction is None
+    assert as_run.motion.travel_m == adaptive.motion.travel_m
 
 
 def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_group(
@@ -134,15 +158,15 @@ def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):
     np.testing.assert_allclose(two["drag_N"].values, one["drag_N"].values, atol=1e-6 * scale)
 
 
-@pytest.mark.parametrize("kind", ["table", "lead_in"])
+@pytest.mark.parametrize("kind", ["table", "lead_in", "ramp_to_final"])
 def test_motion_expression_equals_the_scenario_motion(kind):
     """The LAMMPS variables (piecewise quadratic; steady lead-in then acceleration) against
     MotionSpec, evaluated by LAMMPS."""
-    sc = micro(**MOTIONS[kind])
+    sc = micro(**EXPRESSIONS[kind])
     disp, speed = LBk.motion_expressions(sc, t="v_tt")
     lmp = LB.import_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
-        for t in (0.0, 0.0007, 0.002, 0.00239, 0.0031, 0.005, 0.009):
+        for t in (0.0, 0.0007, 0.002, 0.00239, 0.0031, 0.0043, 0.005, 0.009):
             lmp.command(f"variable tt equal {t!r}")
             lmp.command(f"variable s equal {disp}")
             lmp.command(f"variable v equal {speed}")

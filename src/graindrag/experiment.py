@@ -234,6 +234,29 @@ def steady_error(drag_star) -> tuple[float, bool]:
     return float(batch_means_se(tail) / abs(tail.mean())), bool(d < limit or d == 0)
 
 
+def next_chunk(sc: Scenario, moved: int, n_motion: int, ramp_sampling: bool = True) -> int:
+    """Steps to the next sample of the motion, ``moved`` steps into it: every
+    ``output.record_every_steps``, or ``ramp_record_every_steps`` while the intruder
+    accelerates (now or by the next regular sample); the last sample at the end."""
+    every = sc.output.record_every_steps
+    ramp = sc.output.ramp_record_every_steps
+    dt = sc.numerics.dt_s
+    a = sc.motion.acceleration
+    if ramp is not None and ramp_sampling and (a(moved * dt) != 0
+                                               or a((moved + every) * dt) != 0):
+        every = ramp
+    return min(every, n_motion - moved)
+
+
+def sample_steps(sc: Scenario, n_motion: int) -> list:
+    """The motion's steps at which ``run`` samples (``next_chunk`` from 0 to the end)."""
+    out, moved = [], 0
+    while moved < n_motion:
+        moved += next_chunk(sc, moved, n_motion)
+        out.append(moved)
+    return out
+
+
 def _steady_errors(rec: DragRecorder) -> list:
     """``steady_error`` of each intruder's drag so far, the first's first."""
     out = [steady_error([r[COLUMN_INDEX["drag_star"]] for r in rec.rows])]
@@ -386,7 +409,6 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             if t_end > 1e4:
                 raise ValueError("profile never covers motion.travel_m")
         n_motion = int(math.ceil(t_end / dt))
-    every = sc.output.record_every_steps
     rec = DragRecorder(sc, k, e, surface, 0.0, centre,
                        others=list(zip(ids, starts)) if sc.companions else ())
     done = 0  # steps of both phases
@@ -491,11 +513,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                                                         profile if c.motion is None else None,
                                                         c.motion))
                 motion_set = True
-            step_every = every
-            if sc.output.ramp_record_every_steps is not None and profile is None and (
-                    m.acceleration(moved * dt) != 0 or m.acceleration((moved + every) * dt) != 0):
-                step_every = sc.output.ramp_record_every_steps
-            chunk = min(step_every, n_motion - moved)
+            chunk = next_chunk(sc, moved, n_motion, profile is None)
             sim.run(chunk)
             done += chunk
             snap = sc.output.snapshot_every_steps

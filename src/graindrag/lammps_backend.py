@@ -40,7 +40,8 @@ import numpy as np
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
 from graindrag import lammps_bridge as LB
-from graindrag.experiment import add_intruder_series, immersed_state, intruder_ids
+from graindrag.experiment import add_intruder_series, immersed_state, intruder_ids, \
+    sample_steps
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.state import minimum_image
 from graindrag.scenario import Scenario
@@ -60,17 +61,22 @@ def as_lammps_runs_it(sc: Scenario) -> Scenario:
     """The scenario as the LAMMPS deck runs it: one gamma_n for all pairs
     (``numerics.damping = "lammps_gran"``; Hertz-Mindlin's ``pair granular`` damps per pair
     as graindrag does), the intruder inserted by deleting the grains it
-    overlaps, and the immersed bed settled for ``motion.settle_time_s`` (no speed check).
+    overlaps, the immersed bed settled for ``motion.settle_time_s`` (no speed check), and
+    an adaptive steady run's whole ``travel_m`` (no stop once precise enough).
     graindrag's engine runs the same scenario alike, for side-by-side runs."""
     damping = "lammps_gran" if sc.grains.contact_model == "linear_history" else "per_pair"
+    motion = {"settle_speed_fraction": 0.0}
+    if sc.motion.steady_error_fraction is not None:
+        motion.update(steady_error_fraction=None, min_travel_m=0.0)
     return sc.with_changes(numerics={"damping": damping}, intruder={"insertion": "delete"},
-                           motion={"settle_speed_fraction": 0.0})
+                           motion=motion)
 
 
 LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs; "
                "hertz_mindlin: per pair, as pair granular), "
                "intruder.insertion = 'delete', motion.settle_speed_fraction = 0 (the deck "
-               "settles for motion.settle_time_s)")
+               "settles for motion.settle_time_s), motion.steady_error_fraction = None (the "
+               "whole travel)")
 
 
 def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, str]:
@@ -85,8 +91,10 @@ def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, 
             tl, tr = _num(m.lead_in_s()), _num(m.ramp_s())
             dv = _num(m.final_velocity_m_per_s - m.initial_velocity_m_per_s)
             ta = f"ternary({t}>{tl},{t}-{tl},0.0)"
-            tc = f"min({ta},{tr})"
-            return (f"{v0}*{t}+0.5*{a}*{tc}*{tc}+{dv}*max({ta}-{tr},0.0)", f"{v0}+{a}*{tc}")
+            # LAMMPS's min() and max() are special functions of computes, not of numbers
+            tc = f"ternary({ta}<{tr},{ta},{tr})"
+            after = f"ternary({ta}>{tr},{ta}-{tr},0.0)"
+            return (f"{v0}*{t}+0.5*{a}*{tc}*{tc}+{dv}*{after}", f"{v0}+{a}*{tc}")
         if m.lead_in_m > 0:  # steady at v0 until the lead-in time, then accelerating
             tl = _num(m.lead_in_s())
             ta = f"ternary({t}>{tl},{t}-{tl},0.0)"
@@ -158,9 +166,6 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     if sc.motion.steady_error_fraction is not None:
         raise ConfigError("motion.steady_error_fraction", sc.motion.steady_error_fraction,
                           "the LAMMPS backend runs the whole travel_m (leave it out)")
-    if sc.output.ramp_record_every_steps is not None:
-        raise ConfigError("output.ramp_record_every_steps", sc.output.ramp_record_every_steps,
-                          "the LAMMPS backend records every output.record_every_steps only")
     if sc.motion.settle_speed_fraction != 0:
         raise ConfigError("motion.settle_speed_fraction", sc.motion.settle_speed_fraction,
                           "the LAMMPS deck settles for motion.settle_time_s only (set it to "
@@ -181,6 +186,9 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)))
     n_settle, n_motion = steps(sc)
     every = sc.output.record_every_steps
+    # ramps sampled more often: LAMMPS records at the common divisor of both intervals
+    # and ``collect`` keeps the samples graindrag's run takes (``experiment.sample_steps``)
+    rec_every = math.gcd(every, sc.output.ramp_record_every_steps or every)
     vertical = sc.motion.kind == "vertical"
     e = (0.0, -1.0, 0.0) if vertical else (1.0, 0.0, 0.0)
     disp, speed = motion_expressions(sc)
@@ -231,13 +239,14 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
              "compute cnt all contact/atom",
              f"compute cdrv {first} reduce sum c_cnt",
              f"compute comov grains reduce sum {' '.join(names)}",
-             f"fix rec all ave/time {every} 1 {every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
+             f"fix rec all ave/time {rec_every} 1 {rec_every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
              f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3] "
              f"file {RECORD_FILE} format \" %.17g\""]
     if sc.companions:  # each intruder's force, the first's first
         cmds += [f"compute f{j} intr{j} reduce sum fx fy fz" for j in range(len(ids))]
         cols = " ".join(f"c_f{j}[{k}]" for j in range(len(ids)) for k in (1, 2, 3))
-        cmds.append(f"fix reci all ave/time {every} 1 {every} {cols} file {INTRUDERS_FILE} "
+        cmds.append(f"fix reci all ave/time {rec_every} 1 {rec_every} {cols} file "
+                    f"{INTRUDERS_FILE} "
                     "format \" %.17g\"")
     cmds += ["thermo 1000",
              f"run {n_settle + n_motion}",
@@ -290,6 +299,12 @@ def _read_record(path) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
+def _sampled(rec: np.ndarray, start: int, sc: Scenario, n_motion: int) -> np.ndarray:
+    """Rows of a record (first column: the step) at the motion's sample steps."""
+    want = np.array(sample_steps(sc, n_motion)) + start
+    return np.isin(rec[:, 0].astype(np.int64), want)
+
+
 def collect(workdir, sc: Scenario | None = None) -> Results:
     """Read a finished LAMMPS run of ``prepare`` back into Results."""
     workdir = Path(workdir)
@@ -297,7 +312,8 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     meta = json.loads((workdir / "graindrag-meta.json").read_text())
     rec = _read_record(workdir / RECORD_FILE)
     start = meta["motion_start_step"]
-    rec = rec[rec[:, 0] > start]  # samples after the motion started
+    keep = _sampled(rec, start, sc, meta["n_motion"])
+    rec = rec[keep]  # the samples of graindrag's run, after the motion started
     rec[:, 0] -= start
     dt = sc.numerics.dt_s
     e = np.array(meta["direction"])
@@ -316,7 +332,7 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     res = Results.from_rows(np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), sc)
     if sc.companions:
         rec_i = _read_record(workdir / INTRUDERS_FILE)
-        rec_i = rec_i[rec_i[:, 0] > start]
+        rec_i = rec_i[_sampled(rec_i, start, sc, meta["n_motion"])]
         t = (rec_i[:, 0] - start) * dt
         motions = [sc.motion] + [c.motion or sc.motion for c in sc.companions]
         a = np.empty((len(t), len(motions), 3))

@@ -400,6 +400,10 @@ def summarize(study: Study) -> dict:
     from graindrag.studies import intruders_report
 
     s["intruders"] = intruders_report.intruders(study)
+    sc = ANSWER_SCALES.get(s["scale"])
+    s["plan"] = None if sc is None or s["study"] != "answer" else dict(
+        ramps_froude=[sc.initial_froude, sc.final_froude], replicas=sc.replicas,
+        replica_limits=[dict(runs=p, replicas=n) for p, n in sc.replica_limits])
     return s
 
 
@@ -431,7 +435,8 @@ def summary_json(s) -> dict:
                thesis_vertical_exponent=A.THESIS_EXPONENT,
                depth=_public(s.get("depth")),
                fluidised=_public(s.get("fluidised")),
-               intruders=_public(s.get("intruders")))
+               intruders=_public(s.get("intruders")),
+               plan=s.get("plan"))
     return out
 
 
@@ -903,6 +908,14 @@ def write(study_dir) -> Path:
         if flead:
             lead.append(f"<b>{who}</b>: " + "; ".join(flead) + ".")
         figs += [(name, fig(res, out), caption) for name, fig, caption in figures]
+    plan = s.get("plan")
+    if plan and plan["replica_limits"]:
+        lead.append(
+            f"<b>Plan, cut to its CPU budget:</b> ramps over Fr {plan['ramps_froude'][0]:g}-"
+            f"{plan['ramps_froude'][1]:g}; {plan['replicas']} replicas except " +
+            "; ".join(f"\u201c{x['runs']}\u201d: " +
+                      ("not run" if x["replicas"] == 0 else f"{x['replicas']}")
+                      for x in plan["replica_limits"]) + ".")
     man = study.manifest
     sweeps = man.get("sweeps", [])
     wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \

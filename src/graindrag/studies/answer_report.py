@@ -357,6 +357,9 @@ def _f_prime_table(fprime) -> dict:
     """Per acceleration: F' binned in Fr, per replica and then their ensemble."""
     out = {}
     for a, reps in sorted(fprime.items()):
+        reps = [r for r in reps if len(r["froude"])]
+        if not reps:   # no sample inside the measured steady range
+            continue
         lo = min(float(np.min(r["froude"])) for r in reps if len(r["froude"]))
         hi = max(float(np.max(r["froude"])) for r in reps if len(r["froude"]))
         edges = A.froude_edges(max(lo, 1e-3) * 0.9999, hi * 1.0001, per_decade=5)

@@ -417,3 +417,44 @@ def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypat
         assert len(seen) == len(runs) and len(set(cost.values())) > 1
     with pytest.raises(ConfigError, match="order"):
         S.execute(runs, tmp_path / "x", scheduler="serial", order="fastest")
+
+
+def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch):
+    """Submits batched into one graph update share one Dask priority, and Dask then runs
+    them in no set order: the sweep gives each run (and its bed) its rank, so one worker
+    runs the shortest of the runs it can run first when asked to."""
+    import time
+
+    from distributed import LocalCluster
+
+    from graindrag.studies import plan
+    from graindrag.studies import sweep as S
+
+    runs = S.unique_runs(plan.answer_runs("tiny"))   # several beds
+    key_of = {r.scenario.to_toml(): r.key for r in runs}
+    log = tmp_path / "order.txt"   # the task is pickled by value: a list would be a copy
+
+    def not_run(toml, ckpt, threads, backend, *beds):
+        with open(log, "a") as f:
+            f.write(key_of[toml] + "\n")
+        time.sleep(0.02)
+        raise RuntimeError("not run")
+
+    def bed(toml, threads):
+        time.sleep(0.0)
+
+    monkeypatch.setattr(S, "run_task", not_run)
+    monkeypatch.setattr(S, "bed_task", bed)
+    cost = {r.key: S.run_cost(r) for r in runs}
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        S.execute(runs, tmp_path / "s", scheduler=cluster.scheduler_address,
+                  threads_per_run=1, order="shortest")
+    seen = log.read_text().split()
+    assert len(seen) == len(runs) and len(set(cost.values())) > 1
+    # a worker runs what is ready: the runs of a bed already poured, shortest first (a
+    # bed waits in the scheduler's queue, so the next bed's runs may come later)
+    bed = {r.key: r.scenario.bed_digest() for r in runs}
+    for dg in set(bed.values()):
+        mine = [cost[k] for k in seen if bed[k] == dg]
+        assert mine == sorted(mine), dg

@@ -268,18 +268,20 @@ def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, bac
     try:
         beds = {}  # both backends start from graindrag's poured beds
         futures = {}
-        for r in todo:  # in the order execute chose
-            # each bed submitted just before its first run: Dask runs ready tasks in the
-            # order they were submitted, so a bed poured late does not hold up the runs
-            # before it (pouring every bed first would)
+        for i, r in enumerate(todo):  # in the order execute chose
+            # explicit priorities (higher first): submits batched into one graph update
+            # all get the same one, and Dask then runs them in no particular order; each
+            # bed ranks with its first run, so a bed poured late does not hold up the
+            # runs before it
+            rank = 2 * (len(todo) - i)
             dg = r.scenario.bed_digest()
             if dg not in beds:
                 beds[dg] = client.submit(bed_task, r.scenario.to_toml(), threads,
-                                         key=f"bed-{dg}", pure=False)
+                                         key=f"bed-{dg}", pure=False, priority=rank + 1)
             after = [beds[dg]]
             fut = client.submit(run_task, r.scenario.to_toml(), _ckpt(study_dir, r, backend),
                                 threads, backend, *after, key=f"run-{r.key}", pure=False,
-                                retries=0)
+                                retries=0, priority=rank)
             futures[fut] = r
         for fut in as_completed(list(futures)):
             r = futures[fut]

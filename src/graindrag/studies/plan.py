@@ -383,6 +383,8 @@ class AnswerScale:
     # 0..n-1 of every run whose "variant: label" starts with prefix (n = 0 drops it);
     # dropping runs leaves the others' digests, and so their finished results, as they are
     replica_limits: tuple[tuple[str, int], ...] = ()
+    # the future-work studies' (depth, fluidised, intruders) independent beds (None: replicas)
+    future_work_replicas: int | None = None
     # the depth study (the thesis's future work): one bed of ``depth_height_d`` (the
     # ``bed``'s length and width), the intruder's top ``depth_covers_d`` below the surface;
     # steady runs at ``depth_froude`` at every depth, and at ``depth_ramp_covers_d`` also
@@ -486,13 +488,17 @@ ANSWER_SCALES = {
         fs_extra=(("width", (3.375,)), ("cover", (3.375,))),
         # from just submerged (top 1 d_p under the surface) to 5 d_p above the floor of a
         # 40 d_p bed (the thesis's depth)
-        depth_height_d=40, depth_covers_d=(1, 2.5, 5, 10, 15, 20, 25, 30),
+        # the future-work studies cut to ~5 h each on 2 cores (2026-12-17, before any had
+        # run; the finite-size study's adaptive runs went 1.4 D on average at Fr 0.3 and
+        # the whole 4 D at Fr 3): two beds each, fewer depths, conditions and spacings
+        future_work_replicas=2,
+        depth_height_d=40, depth_covers_d=(1, 2.5, 5, 10, 20, 30),
         depth_ramp_covers_d=(2.5, 20), depth_ramp_froude=(0.5, 1.0, 1.5),
         depth_accelerations_m_per_s2=(1.0, 10.0),
-        fluid_gammas=(0.5, 1.0, 2.0, 3.0), fluid_u_over_umf=(0.4, 0.8, 1.0, 1.2),
+        fluid_gammas=(0.5, 2.0, 3.0), fluid_u_over_umf=(0.4, 0.8, 1.2),
         fluid_froude=(0.3, 0.5, 1.0, 1.5, 3.0), fluid_accelerations_m_per_s2=(10.0,),
-        intr_side_D=(1.2, 1.5, 2.0, 3.0, 5.0), intr_tandem_D=(1.5, 2.0, 3.0, 5.0),
-        intr_staggered=((2.0, 45.0), (3.0, 45.0)), intr_froude=(0.3, 3.0),
+        intr_side_D=(1.2, 1.5, 2.0, 3.0, 5.0), intr_tandem_D=(1.5, 2.0, 3.0),
+        intr_staggered=((2.0, 45.0),), intr_froude=(0.3, 3.0),
         intr_accelerations_m_per_s2=(10.0,)),
     # a first measurement of the added mass in the finite-size study's base bed (not yet
     # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
@@ -669,7 +675,7 @@ def depth_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     slow = preset("tiny").velocity_for_froude(min(*sc.depth_froude, *sc.depth_ramp_froude,
                                                   sc.depth_ramp_froude_range[0]))
     runs = []
-    for rep in range(replicas or sc.replicas):
+    for rep in range(replicas or sc.future_work_replicas or sc.replicas):
         for cover in sc.depth_covers_d:
             below = sc.depth_height_d - cover - D / d
             if below < 1:
@@ -733,7 +739,7 @@ def fluidised_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     slow = preset("tiny").velocity_for_froude(min(*sc.fluid_froude,
                                                   sc.fluid_ramp_froude_range[0]))
     runs = []
-    for rep in range(replicas or sc.replicas):
+    for rep in range(replicas or sc.future_work_replicas or sc.replicas):
         base0 = _answer_base(sc, sc.bed, f"fluid-r{rep}", rep, slowest_m_per_s=slow)
         for cond in fluid_conditions(sc, base0.grains):
             base = base0.with_changes(**cond["changes"]) if cond["changes"] else base0
@@ -786,7 +792,7 @@ def intruders_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     slow = tiny.velocity_for_froude(min(*sc.intr_froude, sc.intr_ramp_froude_range[0]))
     closest = min(sc.intr_side_D) if sc.intr_side_D else None
     runs = []
-    for rep in range(replicas or sc.replicas):
+    for rep in range(replicas or sc.future_work_replicas or sc.replicas):
         for arr in intruder_arrangements(sc):
             shape = BedShape(sc.bed.length_d + abs(arr["along_D"]) * D_d,
                              sc.bed.width_d + abs(arr["across_D"]) * D_d,

@@ -89,3 +89,17 @@ def test_a_study_s_dry_run_estimates_what_is_left_from_its_finished_runs(tmp_pat
     out = CliRunner().invoke(app, ["study", "finite-size", "--scale", "tiny", "--out",
                                    str(folder), "--dry-run"]).output
     assert "finished runs realised" not in out
+
+
+def test_cost_estimates_measure_the_rate_at_a_representative_size():
+    """Issue 15: the rate behind `info` and `--dry-run` is measured on a lattice of the
+    scenario's own size, capped where the rate per grain has flattened, not on the
+    small bed whose fixed cost per step made the estimates several times too long."""
+    from graindrag.cli import RATE_LATTICE_MAX, _measured_rate
+
+    rate, n = _measured_rate(n_grains=8000)
+    assert 7000 < n < 9000 and rate > 0
+    _, n = _measured_rate(n_grains=10 * RATE_LATTICE_MAX)
+    assert 0.9 * RATE_LATTICE_MAX < n <= RATE_LATTICE_MAX
+    out = CliRunner().invoke(app, ["info", "thesis"]).output
+    assert f"a {n:,}-grain lattice at rest" in out

@@ -508,7 +508,8 @@ def _study_cost(runs, folder: Path):
     from graindrag.studies import sweep
 
     _warm_kernels(run=False)
-    rate = _measured_rate()
+    sizes = sorted(r.scenario.n_grains_estimate() for r in runs)
+    rate, n_rate = _measured_rate(n_grains=sizes[len(sizes) // 2] if sizes else None)
     parts, beds = {}, {}
     timings = {}
     manifest = folder / "study.json"
@@ -538,7 +539,8 @@ def _study_cost(runs, folder: Path):
         if not done:
             p[2] += cost
     typer.echo(f"{len(runs)} runs, {len(beds)} beds; rate measured now "
-               f"{rate:.3g} particle-steps/s (4,600 grains, {numba_threads()} threads)")
+               f"{rate:.3g} particle-steps/s ({n_rate:,}-grain lattice at rest, the runs' median "
+               f"size up to {RATE_LATTICE_MAX:,}; {numba_threads()} threads)")
     total = sum(beds.values()) / rate
     left = 0.0
     typer.echo(f"  beds: {sum(beds.values()):.3g} particle-steps, {total / 3600:.2f} h")
@@ -619,7 +621,7 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     pour_steps = int(pour_s / sc.numerics.dt_s)
     run_steps = int(sc.motion.duration_s() / sc.numerics.dt_s)
     model = sc.contact_model()
-    rate = _measured_rate(sc)
+    rate, n_rate = _measured_rate(sc)
     mem = 520 * n + 150 * n  # engine ~500 B/particle (bench/README.md) + the state
     typer.echo(f"scenario '{sc.name}': ~{n:,} grains, {mem / 1e9:.2f} GB")
     g = sc.grains
@@ -636,14 +638,22 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
                f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
     est = n * (pour_steps + run_steps) / rate
     typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine with this "
-               f"contact law, 4,600 grains; "
-               f"beds of 10^5+ run 20-40 % slower per grain, bench/README.md): "
+               f"contact law, a {n_rate:,}-grain lattice at rest; larger beds run at about "
+               f"the same rate per grain, bench/README.md): "
                f"~{est / 3600:.1f} h for the pour and the run")
 
 
-def _measured_rate(sc=None) -> float:
-    """Particle-steps per second of a 4,608-grain lattice at rest, of the scenario's grains
-    and contact law (the thesis's grains and linear law without one)."""
+#: the largest lattice the rate is measured on: per grain, beds from ~2e4 grains on run
+#: at one rate (bench/README.md: 1.99e7, 1.95e7, 1.91e7 particle-steps/s at 20k, 141k,
+#: 505k), smaller ones slower (a fixed cost per step: issue 15)
+RATE_LATTICE_MAX = 20_000
+
+
+def _measured_rate(sc=None, n_grains: int | None = None) -> tuple[float, int]:
+    """(particle-steps per second, grains) of a lattice at rest of the scenario's grains
+    and contact law (the thesis's grains and linear law without one), 8 layers deep, of
+    about ``n_grains`` (the scenario's own estimate; at least 4,608 and at most
+    ``RATE_LATTICE_MAX``): the representative size, not the small-bed rate."""
     import numpy as np
 
     import graindrag as gd
@@ -652,14 +662,17 @@ def _measured_rate(sc=None) -> float:
     m = gd.thesis_grain() if sc is None else sc.grains.material()
     dt = 1e-5 if sc is None else sc.numerics.dt_s
     model = "linear_history" if sc is None else sc.contact_model()
-    box = gd.Box(length_x_m=24 * d, length_z_m=24 * d)
+    n = n_grains if n_grains is not None else (sc.n_grains_estimate() if sc else 4608)
+    side = int(max(24, min(round((n / 8) ** 0.5), round((RATE_LATTICE_MAX / 8) ** 0.5))))
+    box = gd.Box(length_x_m=side * d, length_z_m=side * d)
     pos = gd.cubic_lattice(box, d / 2, 1.0 * d, 8)
     st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=np.zeros_like(pos))
     sim = gd.Simulation(st, box, [m], dt, contact_model=model)
-    sim.run(50)
+    sim.run(30)
+    steps = max(50, int(1.5e6 / sim.n))  # ~0.1-0.2 s of stepping
     t = time.perf_counter()
-    sim.run(300)
-    return sim.n * 300 / (time.perf_counter() - t)
+    sim.run(steps)
+    return sim.n * steps / (time.perf_counter() - t), sim.n
 
 
 @app.command(cls=_SpreadCommand)

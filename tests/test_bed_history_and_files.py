@@ -162,3 +162,49 @@ def test_an_experiment_refuses_a_time_step_its_bed_cannot_take(cache):
     _, rep = B.bed(sc)
     assert rep["stability"]["integrator"] == "ab4" and rep["stability"]["dt_s"] == 4e-6
     assert rep["stability"]["omega_dt"] < rep["stability"]["limit"]
+
+
+class _Stop(Exception):
+    pass
+
+
+def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, capfd):
+    """A long pour checkpoints beside the cache entry it makes: stopped after its third
+    settle check (as a killed session stops it) and poured again, it goes on from its
+    last checkpoint to the bed the pour never stopped makes, bit for bit, springs
+    included; the checkpoint is gone once the bed is cached. A damaged pour checkpoint is
+    reported in one line and the pour starts afresh."""
+    sc = small(output={"checkpoint_every_s": 1e-6})   # a checkpoint at every check
+    with cache_at(tmp_path / "whole"):
+        whole, rep_whole = B.bed(sc)
+    calls = []
+
+    def stop_third(sim, ke, vmax):
+        calls.append(sim.time_s)
+        if len(calls) == 3:
+            raise _Stop
+
+    with cache_at(tmp_path / "stopped"):
+        with pytest.raises(_Stop):
+            B.bed(sc, progress=stop_third)
+        ckpt = tmp_path / "stopped" / "beds" / f"{sc.bed_digest()}.pour.ckpt.npz"
+        assert ckpt.exists()
+        resumed, rep = B.bed(sc)
+        assert "resuming the bed at t = " in capfd.readouterr().err
+        assert not ckpt.exists()
+    for a, b in ((whole.position_m, resumed.position_m),
+                 (whole.velocity_m_per_s, resumed.velocity_m_per_s),
+                 (whole.omega_rad_per_s, resumed.omega_rad_per_s),
+                 (whole.history.pair_xi_m, resumed.history.pair_xi_m),
+                 (whole.history.pair_ids, resumed.history.pair_ids)):
+        np.testing.assert_array_equal(a, b)
+    assert rep["settle_time_s"] == rep_whole["settle_time_s"] > calls[-1]
+    with cache_at(tmp_path / "damaged"):
+        with pytest.raises(_Stop):
+            B.bed(sc, progress=lambda *a: (_ for _ in ()).throw(_Stop()))
+        ckpt = tmp_path / "damaged" / "beds" / f"{sc.bed_digest()}.pour.ckpt.npz"
+        ckpt.write_bytes(ckpt.read_bytes()[:1000])
+        again, _ = B.bed(sc)
+        err = capfd.readouterr().err
+        assert "settling the bed afresh" in err and "Traceback" not in err
+    np.testing.assert_array_equal(again.position_m, whole.position_m)

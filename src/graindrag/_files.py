@@ -33,3 +33,50 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def arrays_sha256(arrays: dict) -> str:
+    """SHA-256 of named arrays: names, dtypes, shapes and bytes, in name order."""
+    import numpy as np
+
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save_arrays(path: Path, arrays: dict) -> None:
+    """Named arrays as one .npz, written atomically with their SHA-256 inside."""
+    import numpy as np
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays, checksum=np.array(arrays_sha256(arrays)))
+
+    atomic_write(path, write)
+
+
+def load_arrays(path: Path, what: str = "checkpoint") -> dict:
+    """The arrays of :func:`save_arrays`, checked against the checksum inside; a truncated
+    or damaged file raises ``CorruptFile`` naming it (never a traceback of the zip
+    reader)."""
+    import numpy as np
+
+    from graindrag.errors import CorruptFile
+
+    try:
+        with np.load(path) as f:
+            saved = {k: f[k] for k in f.files}
+    except Exception as e:
+        raise CorruptFile(path, f"unreadable {what} ({type(e).__name__})") from None
+    if "checksum" not in saved:
+        raise CorruptFile(path, f"{what} without a checksum")
+    want = str(saved.pop("checksum"))
+    if arrays_sha256(saved) != want:
+        raise CorruptFile(path, f"{what} fails its checksum")
+    return saved

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
-from graindrag._files import atomic_write, file_sha256
+from graindrag._files import atomic_write, file_sha256, load_arrays, save_arrays
 from graindrag.errors import ConfigError, CorruptFile, NotSettled
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
@@ -90,17 +90,44 @@ def settle_check(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | Non
 
 
 def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what="bed",
-           speed_limit_m_per_s: float | None = None) -> dict:
+           speed_limit_m_per_s: float | None = None, checkpoint=None) -> dict:
     """Run until settled (checked every 1000 steps, with the quench of
     :func:`settle_check`); returns dict(settle_time_s, kinetic_ratio, max_speed_m_per_s,
-    quenches, speed_limit_m_per_s)."""
+    quenches, speed_limit_m_per_s).
+
+    ``checkpoint = (path, every_s, key)``: the settling so far is saved there (atomically,
+    with a checksum) at a check at least ``every_s`` of wall time after the last save, and
+    a settle that finds a checkpoint of the same ``key`` there goes on from it, to the
+    same state, bit for bit, as one never stopped (with the same threads).  A damaged
+    checkpoint is reported and the settle starts afresh."""
+    import time
+
     t0 = sim.time_s
     quenches = 0
     limit = sc.bed.settle_speed_m_per_s if speed_limit_m_per_s is None else speed_limit_m_per_s
+    last_save = time.perf_counter()
+    if checkpoint is not None and Path(checkpoint[0]).exists():
+        try:
+            saved = load_arrays(checkpoint[0], "pour checkpoint")
+            if str(saved.get("key")) != checkpoint[2]:
+                raise CorruptFile(checkpoint[0], "belongs to another bed")
+            t0, quenches = float(saved.pop("settle_t0")), int(saved.pop("settle_quenches"))
+            saved.pop("key")
+            sim.restore(saved)
+            print(f"{checkpoint[0]}: resuming the {what} at t = {sim.time_s:.4g} s",
+                  file=sys.stderr, flush=True)
+        except CorruptFile as e:
+            print(f"{e}; settling the {what} afresh", file=sys.stderr, flush=True)
     while True:
         sim.run(1000)
         ok, ke, vmax, quenched = settle_check(sim, sc, limit)
         quenches += quenched
+        if checkpoint is not None and not ok and \
+                time.perf_counter() - last_save >= checkpoint[1]:
+            save_arrays(checkpoint[0], dict(**sim.checkpoint(), key=np.array(checkpoint[2]),
+                                            settle_t0=np.array(t0),
+                                            settle_quenches=np.array(quenches)))
+            last_save = time.perf_counter()
         if progress is not None:
             progress(sim, ke, vmax)
         if ok:
@@ -121,12 +148,13 @@ def not_settled(sim, sc, what, max_time_s, ke, vmax, limit):
                      "the max settle time or loosen the criterion")
 
 
-def pour(sc: Scenario, progress=None) -> tuple[State, dict]:
-    """Pour the scenario's bed from a cubic lattice with random velocities and settle it."""
-    return _pour(sc, progress)
+def pour(sc: Scenario, progress=None, checkpoint=None) -> tuple[State, dict]:
+    """Pour the scenario's bed from a cubic lattice with random velocities and settle it
+    (``checkpoint``: as :func:`settle`'s)."""
+    return _pour(sc, progress, checkpoint=checkpoint)
 
 
-def _pour(sc: Scenario, progress=None, intruder=None) -> tuple[State, dict]:
+def _pour(sc: Scenario, progress=None, intruder=None, checkpoint=None) -> tuple[State, dict]:
     """The pour; ``intruder = (centre, radius, IntruderSpec)``: held there while the bed
     is poured around it (lattice sites it overlaps left out, as many grains fewer as it
     displaces at the random packing fraction; it is the last particle)."""
@@ -163,7 +191,7 @@ def _pour(sc: Scenario, progress=None, intruder=None) -> tuple[State, dict]:
                       np.append(state.radius_m, R), np.append(state.mass_kg, mass),
                       np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
     sim = make_simulation(sc, state, mats)
-    how = settle(sim, sc, sc.bed.max_settle_time_s, progress)
+    how = settle(sim, sc, sc.bed.max_settle_time_s, progress, checkpoint=checkpoint)
     rep = report(sim, sc)
     rep.update(how, lattice_layers=layers, stability=bed_stability(sim))
     return sim.state, rep
@@ -325,8 +353,8 @@ def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
     key = "around-" + hashlib.sha256(ident.encode()).hexdigest()[:16]
     ps = sc.pour_scenario()
 
-    def make(_sc, prog):
-        return _pour(ps, prog, intruder=(centre, R, sc.intruder))
+    def make(_sc, prog, checkpoint):
+        return _pour(ps, prog, intruder=(centre, R, sc.intruder), checkpoint=checkpoint)
 
     st, rep = _poured(ps, progress, use_cache, cache_dir() / "beds", key, make=make)
     rep["intruder_depth_m"] = float(rep["free_surface_m"] - centre[1])
@@ -351,11 +379,14 @@ def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
             return st, rep
         except CorruptFile as e:
             print(f"{e}; pouring the bed again", file=sys.stderr, flush=True)
-    if make is not None:
-        st, rep = make(sc, progress)
-    else:
-        st, rep = imported(sc) if sc.bed.import_file else pour(sc, progress)
     root.mkdir(parents=True, exist_ok=True)
+    # a long pour is checkpointed beside the cache entry it makes and resumed from there
+    ckpt = root / f"{key}.pour.ckpt.npz"
+    checkpoint = (ckpt, sc.output.checkpoint_every_s, key)
+    if make is not None:
+        st, rep = make(sc, progress, checkpoint)
+    else:
+        st, rep = imported(sc) if sc.bed.import_file else pour(sc, progress, checkpoint)
     h = st.history if st.history is not None else ContactHistory.empty()
 
     def save(tmp):
@@ -371,5 +402,6 @@ def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
                 seed=sc.bed.seed, npz_sha256=file_sha256(npz),
                 scenario=sc.model_dump(mode="json"))
     atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
+    ckpt.unlink(missing_ok=True)
     rep["cached"] = False
     return st, rep

@@ -422,7 +422,8 @@ def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypat
 def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch):
     """Submits batched into one graph update share one Dask priority, and Dask then runs
     them in no set order: the sweep gives each run (and its bed) its rank, so one worker
-    runs the shortest of the runs it can run first when asked to."""
+    runs the runs of a poured bed shortest first when asked to (found: without the ranks
+    it did not). Which bed is poured when is Dask's: the scheduler queues bed tasks."""
     import time
 
     from distributed import LocalCluster

@@ -174,9 +174,12 @@ def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, c
     last checkpoint to the bed the pour never stopped makes, bit for bit, springs
     included; the checkpoint is gone once the bed is cached. A damaged pour checkpoint is
     reported in one line and the pour starts afresh."""
-    sc = small(output={"checkpoint_every_s": 1e-6})   # a checkpoint at every check
-    with cache_at(tmp_path / "whole"):
-        whole, rep_whole = B.bed(sc)
+    sc = small(output={"checkpoint_every_s": 1e-6},   # a checkpoint at every check
+               bed={"length_x_m": 10 * D, "length_z_m": 10 * D, "height_m": 5 * D},
+               intruder={"diameter_m": 2 * D, "depth_m": 2 * D})
+    with cache_at(tmp_path / "whole"):   # the reference saves none (output is not in the
+        whole, rep_whole = B.bed(sc.with_changes(output={"checkpoint_every_s": 1e9}))
+        assert not list((tmp_path / "whole" / "beds").glob("*.ckpt.npz"))  # bed digest)
     calls = []
 
     def stop_third(sim, ke, vmax):

@@ -101,7 +101,8 @@ def test_a_ramp_sampled_more_often_and_an_adaptive_run_go_through_lammps(tmp_pat
     """A lead-in then a ramp recorded every 2 steps while it accelerates (every 10
     otherwise): LAMMPS records at the common divisor and the backend keeps graindrag's
     samples, so both series are the same samples and agree to round-off. An adaptive
-    steady run goes the whole travel on both (as_lammps_runs_it)."""
+    steady run is refused as it is and, as as_lammps_runs_it makes it, its deck runs the
+    whole travel (no stop once precise enough)."""
     sc = micro(**MOTIONS["lead_in"]).with_changes(
         motion={"travel_m": 2.5 * D, "settle_time_s": 0.002, "final_velocity_m_per_s": 0.14},
         output={"ramp_record_every_steps": 2})
@@ -111,9 +112,12 @@ def test_a_ramp_sampled_more_often_and_an_adaptive_run_go_through_lammps(tmp_pat
     adaptive = micro().with_changes(motion={"travel_m": 1.0 * D, "steady_error_fraction": 0.5,
                                             "min_travel_m": 0.1 * D})
     as_run = LBk.as_lammps_runs_it(adaptive)
-    assert as_run.motion.steady_error_fraction is None
-    assert as_run.motion.travel_m == adaptive.motion.travel_m
-
+    with pytest.raises(ConfigError, match="steady_error_fraction"):
+        LBk.prepare(as_run.with_changes(motion={"steady_error_fraction": 0.5}),
+                    tmp_path / "refused")      # adaptive as it is: refused, naming it
+    prep = LBk.prepare(as_run, tmp_path / "adaptive")     # as LAMMPS runs it: the whole
+    assert prep["n_motion"] == LBk.steps(as_run)[1] == \
+        int(np.ceil(1.0 * D / 0.2 / as_run.numerics.dt_s))  # travel at 0.2 m/s
 
 def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_group(
         tmp_path):

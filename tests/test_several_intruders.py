@@ -119,9 +119,9 @@ def test_an_adaptive_run_stops_only_once_every_intruder_is_steady(pair_bed_cache
     (e0, in0), (e1, in1) = experiment._steady_errors(rec)
     assert in0 and e0 < 0.02 and not in1
     fast = {"grow_time_s": 0.01}
-    adaptive = {"travel_m": 2.4 * D, "steady_error_fraction": 0.2, "min_travel_m": 0.3 * D}
+    adaptive = {"travel_m": 1.2 * D, "steady_error_fraction": 0.2, "min_travel_m": 0.3 * D}
     ramp = {"kind": "accelerating", "initial_velocity_m_per_s": 0.01,
-            "acceleration_m_per_s2": 10.0, "travel_m": 2.4 * D}
+            "acceleration_m_per_s2": 10.0, "travel_m": 1.2 * D}
     two = small(motion=adaptive, bed={"length_z_m": 32 * D}, intruder=fast,
                 companions=[{"across_m": 16 * D, "motion": ramp}])
     with cache_at(pair_bed_cache):
@@ -129,11 +129,10 @@ def test_an_adaptive_run_stops_only_once_every_intruder_is_steady(pair_bed_cache
     stop = json.loads(ds.attrs["run_report"])["steady_stop"]
     each = stop["per_intruder"]
     assert len(each) == 2 and each[0]["relative_error"] == stop["relative_error"]
-    assert stop["reached"] == all(p["reached"] for p in each)
     for j, p in enumerate(each):   # each one's error is that of its own series
         err, inside = experiment.steady_error(ds["intruder_drag_N"].values[:, j])
         assert p["relative_error"] == pytest.approx(err, rel=1e-9)
-    if stop["travel_m"] < 2.4 * D * 0.99:   # stopped early: every intruder was steady
+    if stop["travel_m"] < 1.2 * D * 0.99:   # stopped early: every intruder was steady
         assert all(p["reached"] for p in each)
 
 

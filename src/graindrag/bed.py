@@ -116,7 +116,11 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
             sim.restore(saved)
             print(f"{checkpoint[0]}: resuming the {what} at t = {sim.time_s:.4g} s",
                   file=sys.stderr, flush=True)
-        except CorruptFile as e:
+        except (CorruptFile, KeyError, ValueError) as e:
+            # damaged, or written by a version whose engine saves other arrays
+            Path(checkpoint[0]).unlink(missing_ok=True)
+            if not isinstance(e, CorruptFile):
+                e = CorruptFile(checkpoint[0], f"not this engine's ({type(e).__name__}: {e})")
             print(f"{e}; settling the {what} afresh", file=sys.stderr, flush=True)
     while True:
         sim.run(1000)

@@ -508,8 +508,9 @@ def _study_cost(runs, folder: Path):
     from graindrag.studies import sweep
 
     _warm_kernels(run=False)
-    sizes = sorted(r.scenario.n_grains_estimate() for r in runs)
-    rate, n_rate = _measured_rate(n_grains=sizes[len(sizes) // 2] if sizes else None)
+    by_size = sorted(runs, key=lambda r: r.scenario.n_grains_estimate())
+    mid = by_size[len(by_size) // 2].scenario if by_size else None
+    rate, n_rate = _measured_rate(mid)   # the median run's grains, law and size
     parts, beds = {}, {}
     timings = {}
     manifest = folder / "study.json"
@@ -539,8 +540,9 @@ def _study_cost(runs, folder: Path):
         if not done:
             p[2] += cost
     typer.echo(f"{len(runs)} runs, {len(beds)} beds; rate measured now "
-               f"{rate:.3g} particle-steps/s ({n_rate:,}-grain lattice at rest, the runs' median "
-               f"size up to {RATE_LATTICE_MAX:,}; {numba_threads()} threads)")
+               f"{rate:.3g} particle-steps/s ({n_rate:,}-grain lattice at rest of the median run's "
+               f"grains and law, its size up to {RATE_LATTICE_MAX:,}; {numba_threads()} threads;"
+               " a lattice lists fewer pairs than a random bed and never rebuilds: optimistic)")
     total = sum(beds.values()) / rate
     left = 0.0
     typer.echo(f"  beds: {sum(beds.values()):.3g} particle-steps, {total / 3600:.2f} h")

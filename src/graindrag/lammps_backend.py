@@ -187,7 +187,10 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     n_settle, n_motion = steps(sc)
     every = sc.output.record_every_steps
     # ramps sampled more often: LAMMPS records at the common divisor of both intervals
-    # and ``collect`` keeps the samples graindrag's run takes (``experiment.sample_steps``)
+    # and ``collect`` keeps the samples graindrag's run takes (``experiment.sample_steps``);
+    # from the motion's start only. Where the divisor is small (the answer study's
+    # 10 m/s^2 ramps sample every step) LAMMPS evaluates its records (contact/atom, the
+    # co-moving counts) that often through the whole motion: slower, same samples
     rec_every = math.gcd(every, sc.output.ramp_record_every_steps or every)
     vertical = sc.motion.kind == "vertical"
     e = (0.0, -1.0, 0.0) if vertical else (1.0, 0.0, 0.0)
@@ -241,13 +244,12 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
              f"compute comov grains reduce sum {' '.join(names)}",
              f"fix rec all ave/time {rec_every} 1 {rec_every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
              f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3] "
-             f"file {RECORD_FILE} format \" %.17g\""]
+             f"start {start} file {RECORD_FILE} format \" %.17g\""]
     if sc.companions:  # each intruder's force, the first's first
         cmds += [f"compute f{j} intr{j} reduce sum fx fy fz" for j in range(len(ids))]
         cols = " ".join(f"c_f{j}[{k}]" for j in range(len(ids)) for k in (1, 2, 3))
-        cmds.append(f"fix reci all ave/time {rec_every} 1 {rec_every} {cols} file "
-                    f"{INTRUDERS_FILE} "
-                    "format \" %.17g\"")
+        cmds.append(f"fix reci all ave/time {rec_every} 1 {rec_every} {cols} start {start} "
+                    f"file {INTRUDERS_FILE} format \" %.17g\"")
     cmds += ["thermo 1000",
              f"run {n_settle + n_motion}",
              f"write_dump all custom {FINAL_DUMP} id type x y z vx vy vz "

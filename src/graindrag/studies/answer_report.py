@@ -305,7 +305,8 @@ def answer(study: Study) -> dict | None:
                 total += len(inside)
                 r = {k: x[inside] for k, x in r.items()}
                 r["acceleration"] = e.params["acceleration"]
-                ramps.append(r)
+                if len(r["froude"]):   # a ramp wholly outside the range is not in the fit
+                    ramps.append(r)
                 fp = e.ds["drag_star"].values / model(e.ds["froude"].values)
                 frv = e.ds["froude"].values
                 acc = (e.ds["acceleration_m_per_s2"].values != 0) & (frv >= lo) & (frv <= hi)

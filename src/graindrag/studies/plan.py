@@ -379,8 +379,9 @@ class AnswerScale:
     settle_speed_fraction: float = 0.1  # 0 at tiny: a smoke test settles for settle_time_s
     # factors beyond ``fs_factors`` for some dimensions: where the table had not passed
     fs_extra: tuple[tuple[str, tuple[float, ...]], ...] = ()
-    # fewer replicas for some runs of the answer study: (prefix, n) keeps the replicas
-    # 0..n-1 of every run whose "variant: label" starts with prefix (n = 0 drops it);
+    # fewer replicas for some runs of the answer study: (name, n) keeps the replicas
+    # 0..n-1 of the runs whose "variant: label" is name, or of every run of a variant
+    # when name is "variant:" (n = 0 drops them);
     # dropping runs leaves the others' digests, and so their finished results, as they are
     replica_limits: tuple[tuple[str, int], ...] = ()
     # the future-work studies' (depth, fluidised, intruders) independent beds (None: replicas)
@@ -868,7 +869,7 @@ def answer_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
 
 def _within_replica_limits(sc: AnswerScale, r: Run) -> bool:
     name = f"{r.variant}: {r.label}"
-    for prefix, n in sc.replica_limits:
-        if name.startswith(prefix):
+    for prefix, n in sc.replica_limits:  # a whole "variant: label", or "variant:" for all
+        if name == prefix or (prefix.endswith(":") and name.startswith(prefix)):
             return r.params.get("replica", 0) < n
     return True

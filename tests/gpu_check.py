@@ -400,6 +400,34 @@ def hertz(steps=60):
                                    / np.abs(cpu.omega_rad_per_s).max()))
 
 
+def gas(steps=30, laws=("di_felice", "ergun_wen_yu")):
+    """A bed of grains (and a driven intruder) blown through by a gas at 1.5 m/s, each
+    law in turn: both engines compile kernels.gas's functions; the CUDA engine sums the
+    cells' volumes with atomics (no fixed order), so the two agree to round-off."""
+    from graindrag.gas import GasFlow
+
+    out = {}
+    for law in laws:
+        st, box, mats = system(400, seed=3)
+        sims = [gd.Simulation(st, box, mats, 1e-5), cuda_simulation(st, box, mats, 1e-5)]
+        k = st.n - 1
+        for s in sims:
+            s.flow_gas(GasFlow(1.5, 3.6e-3, drag_law=law))
+            s.prescribe([k], lambda t, x0=st.position_m[k].copy(): ((x0 + [0.3 * t, 0, 0])[None],
+                                                                    np.array([[0.3, 0, 0]])))
+            s.run(steps)
+        cpu, gpu = sims
+        g_cpu, g_gpu = cpu.gas_force_N, gpu.gas_force_N
+        out[law] = dict(
+            n=st.n, gas_force_max=float(np.abs(g_cpu).max()),
+            intruder_gas_force=float(np.abs(g_gpu[k]).max()),
+            dgas_over_max=float(np.abs(g_gpu - g_cpu).max() / np.abs(g_cpu).max()),
+            dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / 1.2e-3),
+            dv_over_vmax=float(np.abs(gpu.velocity_m_per_s - cpu.velocity_m_per_s).max()
+                               / np.abs(cpu.velocity_m_per_s).max()))
+    return out
+
+
 def units():
     """The device scan against numpy's cumsum (sizes over one, two and three levels of
     chunks, over one block of threads and more, and none), the y-range reduction."""
@@ -444,6 +472,8 @@ if __name__ == "__main__":
         res = growing()
     elif mode == "hertz":
         res = hertz()
+    elif mode == "gas":
+        res = gas()
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
         res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
@@ -451,7 +481,8 @@ if __name__ == "__main__":
                    copied_motion=main(n, 30, scalar_bodies=0),
                    slow_grain=slow_grain(200), crossing=crossing(120),
                    crossing_single=crossing(120, "single"), history=history(),
-                   growing=growing(), hertz=hertz())
+                   growing=growing(), hertz=hertz(),
+                   gas=gas(laws=("ergun_wen_yu",)))  # the two laws share all but the factor
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

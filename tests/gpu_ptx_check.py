@@ -59,6 +59,11 @@ for real in (np.float64, np.float32):
         "k_nonfinite": (P, X, i64),
         "k_count_faster": (X, 1.0, 0.0, 0.0, f1, -1, i64),
         "k_body_rows": (P, X, X, X, I32, 3, f1),
+        # the gas flow: voidage (float64 cells) and the force on each grain
+        "k_voidage_add": (P, f1, f1, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, f1),
+        "k_voidage_finish": (f1, 1.0, 0.2),
+        "k_gas_forces": (P, X, f1, f1, X, f1, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, 0, 1.0, 1.2, 1.8e-5,
+                         0.0, -9.81, 0.0, X),
     }
     names = [k for k in dir(G) if k.startswith("k_")]
     missing = set(names) - set(cases)

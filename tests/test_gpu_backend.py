@@ -330,3 +330,15 @@ def test_cuda_engine_runs_hertz_mindlin_as_the_cpu_engine_does(checks):
     assert c["contacts"] > 50 and c["floor_contacts"] > 2
     assert c["dx_over_d"] < REGRESSION_DX_OVER_D
     assert c["dw_over_wmax"] < REGRESSION_DF_OVER_FMAX
+
+
+def test_cuda_engine_blows_the_gas_flow_through_the_bed_as_the_cpu_engine_does(checks):
+    """The prescribed gas flow on the CUDA engine: kernels.gas's cell and force functions
+    compiled for the device, the cells' volumes summed with atomics (no fixed order, so
+    round-off, not bits): the same per-grain gas force and the same trajectories as the
+    CPU engine, none on the driven intruder."""
+    c = checks["gas"]["ergun_wen_yu"]
+    assert c["gas_force_max"] > 0 and c["intruder_gas_force"] == 0.0
+    assert c["dgas_over_max"] < REGRESSION_DF_OVER_FMAX
+    assert c["dx_over_d"] < REGRESSION_DX_OVER_D
+    assert c["dv_over_vmax"] < REGRESSION_DF_OVER_FMAX

@@ -610,10 +610,6 @@ class Scenario(_Frozen):
             refuse("numerics.integrator", self.numerics.integrator,
                    "the CUDA engine integrates with velocity Verlet only")
         self._check_companions(refuse)
-        if self.gas.on and self.numerics.device != "cpu":
-            refuse("gas.superficial_velocity_m_per_s", self.gas.superficial_velocity_m_per_s,
-                   "the gas flow runs on the CPU engine only (numerics.device = "
-                   f"{self.numerics.device!r})")
         if self.numerics.precision != "double" and self.numerics.device != "cuda":
             refuse("numerics.precision", self.numerics.precision,
                    "the CPU engine computes in double precision only; single "
@@ -669,20 +665,33 @@ class Scenario(_Frozen):
     def _check_companion_paths(self, refuse, centres, radii):
         """Intruders on motions of their own must not run into one another while the
         first moves: their centres' distances (periodic in x and z) at instants no more than
-        a quarter radius of relative travel apart (at least 2,001) and at every motion's
-        own breakpoints."""
+        a quarter of the smallest radius of relative travel apart (at least 2,001; from the
+        largest speed, which a piecewise-linear speed reaches at a breakpoint) and at every
+        motion's breakpoints."""
         if all(c.motion is None for c in self.companions):
             return
         b = self.bed
         T = self.motion.duration_s()
         motions = [self.motion] + [c.motion or self.motion for c in self.companions]
-        # fine enough that no pair's relative displacement skips a quarter radius
-        span = max(abs(m.displacement(T)) for m in motions) * 2
-        n = int(min(200_001, max(2001, math.ceil(span / (0.25 * min(radii))) + 1)))
-        ts = set(np.linspace(0.0, T, n).tolist())
+        # every motion's breakpoints (a table's times, a ramp's start and end): its speed
+        # is linear between them, so the largest speed is at one of them
+        breaks = {0.0, T}
         for m in motions:
-            ts.update(t for t in (*m.times_s, m.lead_in_s() if m.kind == "accelerating"
-                                  else 0.0) if 0 <= t <= T)
+            breaks.update(m.times_s)
+            if m.kind == "accelerating":
+                breaks.add(m.lead_in_s())
+                if m.final_velocity_m_per_s is not None:
+                    breaks.add(m.lead_in_s() + m.ramp_s())
+        breaks = sorted(t for t in breaks if 0 <= t <= T)
+        vmax = max(abs(m.velocity(t)) for m in motions for t in breaks)
+        # instants no more than a quarter of the smallest radius of relative travel apart
+        n = int(max(2001, math.ceil(T * 2 * vmax / (0.25 * min(radii))) + 1))
+        if n > 2_000_001:
+            refuse("companions", len(self.companions), "their motions are too long to "
+                   "check for collisions (over 2e6 instants): shorten the travel")
+            return
+        ts = set(np.linspace(0.0, T, n).tolist())
+        ts.update(breaks)
         ts = np.array(sorted(ts))
         s = np.array([[m.displacement(t) for t in ts] for m in motions])
         for i in range(1, len(motions)):

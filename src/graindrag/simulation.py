@@ -321,11 +321,8 @@ class Simulation:
 
     def flow_gas(self, gas):
         """Blow a prescribed upward gas flow through the bed (``graindrag.gas.GasFlow``,
-        one-way coupled); ``None`` stops it.  Not on the CUDA engine."""
-        if gas is not None and self.device != "cpu":
-            raise ConfigError("gas", gas.superficial_velocity_m_per_s,
-                              "the gas flow runs on the CPU engine only (numerics.device "
-                              f"= {self.device!r})")
+        one-way coupled); ``None`` stops it.  On either engine (CUDA: the same functions
+        compiled for the device, the cells' volumes summed with atomics)."""
         from graindrag.gas import VoidageGrid
 
         self.gas = gas
@@ -335,7 +332,7 @@ class Simulation:
     def gas_force_N(self):
         """The gas's force (interaction and buoyancy) on each particle at the last step,
         by particle id (zeros without a gas flow)."""
-        if self.gas is None or getattr(self.engine, "gas_force", None) is None:
+        if self.gas is None or getattr(self.engine.host(), "gas_force", None) is None:
             return np.zeros((self.n, 3))
         return self._by_id("gas_force")
 

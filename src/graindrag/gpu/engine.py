@@ -167,7 +167,7 @@ class CudaEngine:
         """Bring the host copies up to date (readers, checkpoints, checks)."""
         if self.dev is None or not self._host_stale:
             return
-        for name in self._DEVICE_ARRAYS:
+        for name in self._DEVICE_ARRAYS + (("gas_force",) if "gas_force" in self.dev else ()):
             a = self.dev[name].copy_to_host()
             setattr(self, name, a if a.dtype == np.int32 else a.astype(np.float64))
         self._host_stale = False
@@ -293,6 +293,43 @@ class CudaEngine:
             s.no_attraction, s.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
             d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"],
             *s.floor_state)
+        self._host_stale = True
+
+    def add_gas_forces(self, gas, grid, u_m_per_s):
+        """Add the gas flow's force on every free grain (``kernels.gas``'s functions
+        compiled for the device): the cells' voidage from this step's positions (the
+        grid's rows up to the highest particle, as ``gas.VoidageGrid.update``; summed with
+        atomics, so in no fixed order), then each grain's force; kept per grain in the
+        device array ``gas_force``."""
+        import math
+
+        from graindrag.gas import EPS_MIN, LAWS
+        from graindrag.gpu import kernels as G
+
+        d = self.dev
+        m = G.chunks(self.n)
+        if "gas_ylo" not in d or d["gas_ylo"].shape[0] != m:
+            d["gas_ylo"] = self._cuda.device_array(m)
+            d["gas_yhi"] = self._cuda.device_array(m)
+            d["gas_force"] = self._cuda.device_array((self.n, 3), d["f"].dtype)
+        G.k_yrange_chunks[G.blocks(m), G.THREADS](d["x"], G.SCAN_CHUNK, d["gas_ylo"],
+                                                  d["gas_yhi"])
+        top = float(d["gas_yhi"].copy_to_host().max()) if self.n else 0.0
+        grid.ncy = max(1, int(math.floor((top - grid.y0) / grid.cy)) + 1)
+        ncell = grid.ncx * grid.ncy * grid.ncz
+        if "gas_eps" not in d or d["gas_eps"].shape[0] != ncell:
+            d["gas_eps"] = self._cuda.device_array(ncell)
+        G.k_fill[G.blocks(ncell), G.THREADS](d["gas_eps"], 0.0)
+        geom = (grid.y0, grid.cx, grid.cy, grid.cz, grid.ncx, grid.ncy, grid.ncz)
+        G.k_voidage_add[G.blocks(self.n), G.THREADS](d["x"], d["radius"], d["inv_mass"],
+                                                     *geom, d["gas_eps"])
+        G.k_voidage_finish[G.blocks(ncell), G.THREADS](d["gas_eps"],
+                                                       grid.cx * grid.cy * grid.cz, EPS_MIN)
+        g = self.sim.gravity
+        G.k_gas_forces[G.blocks(self.n), G.THREADS](
+            d["x"], d["v"], d["radius"], d["inv_mass"], d["f"], d["gas_eps"], *geom,
+            LAWS[gas.drag_law], float(u_m_per_s), gas.density_kg_per_m3, gas.viscosity_pa_s,
+            g[0], g[1], g[2], d["gas_force"])
         self._host_stale = True
 
     def check(self, step: int, max_overlap_fraction: float):

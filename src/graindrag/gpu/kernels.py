@@ -39,6 +39,7 @@ from graindrag.kernels.contact import (hooke_history_law, make_contact_law,
                                        make_linear_history_contact,
                                        make_floor_contact, make_pair_contact, minimum_image,
                                        wrap_coordinate)
+from graindrag.kernels import gas as KG
 from graindrag.kernels.hertz_mindlin import hertz_mindlin_contact
 from graindrag.kernels.integrate import drift_one, kick_one
 
@@ -471,3 +472,56 @@ def k_body_rows(x, v, f, tau, image, i, out):
         out[6 + d] = f[i, d]
         out[9 + d] = tau[i, d]
         out[12 + d] = image[i, d]
+
+
+# ------------------------------------------------ the prescribed gas flow (graindrag.gas)
+# the CPU kernels' own functions (kernels.gas), compiled for the device
+gas_cell = device(KG.cell_of)
+gas_grain_force = device(KG.make_grain_force(device(KG.factor_of)))
+
+
+@cuda.jit
+def k_voidage_add(x, radius, inv_mass, y0, cx, cy, cz, ncx, ncy, ncz, solid):
+    """solid[cell] += the volume of every free grain whose centre is in the cell (the
+    intruder and grains above the grid left out; atomics: the sum order is not fixed)."""
+    i = cuda.grid(1)
+    if i >= x.shape[0] or inv_mass[i] == 0.0:
+        return
+    c = gas_cell(x[i, 0], x[i, 1], x[i, 2], y0, cx, cy, cz, ncx, ncy, ncz)
+    if c >= 0:
+        r = radius[i]
+        cuda.atomic.add(solid, c, 4.0 / 3.0 * math.pi * r * r * r)
+
+
+@cuda.jit
+def k_voidage_finish(solid, cell_volume, eps_min):
+    """solid (volume) -> voidage 1 - solid / V_cell, at least eps_min, in place."""
+    c = cuda.grid(1)
+    if c < solid.shape[0]:
+        e = 1.0 - solid[c] / cell_volume
+        solid[c] = e if e > eps_min else eps_min
+
+
+@cuda.jit
+def k_gas_forces(x, v, radius, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, ncy, ncz, law,
+                 u_sup, rho_f, mu, gx, gy, gz, out):
+    """f += the gas's force on every free grain (kernels.gas.gas_forces); ``out`` the same
+    per grain (0 for driven bodies)."""
+    i = cuda.grid(1)
+    if i >= x.shape[0]:
+        return
+    if inv_mass[i] == 0.0:
+        out[i, 0] = 0.0
+        out[i, 1] = 0.0
+        out[i, 2] = 0.0
+        return
+    c = gas_cell(x[i, 0], x[i, 1], x[i, 2], y0, cx, cy, cz, ncx, ncy, ncz)
+    eps = 1.0 if c < 0 else eps_cell[c]
+    fx, fy, fz = gas_grain_force(law, eps, v[i, 0], v[i, 1], v[i, 2], 2.0 * radius[i], u_sup,
+                                 rho_f, mu, gx, gy, gz)
+    f[i, 0] += fx
+    f[i, 1] += fy
+    f[i, 2] += fz
+    out[i, 0] = fx
+    out[i, 1] = fy
+    out[i, 2] = fz

@@ -57,8 +57,9 @@ def cell_voidage(x, radius, skip, y0, cx, cy, cz, ncx, ncy, ncz, eps_min, eps):
         eps[c] = e if e > eps_min else eps_min
 
 
-@njit(inline="always")
-def _cell(x, y, z, y0, cx, cy, cz, ncx, ncy, ncz):
+def cell_of(x, y, z, y0, cx, cy, cz, ncx, ncy, ncz):
+    """The voidage cell of a point (-1 above the grid; the bottom row below it): one
+    function for both targets (the CUDA kernels compile it too)."""
     ix = int(math.floor(x / cx)) % ncx
     iz = int(math.floor(z / cz)) % ncz
     iy = int(math.floor((y - y0) / cy))
@@ -69,8 +70,10 @@ def _cell(x, y, z, y0, cx, cy, cz, ncx, ncy, ncz):
     return (ix * ncy + iy) * ncz + iz
 
 
-@njit(inline="always")
-def force_factor(law, eps, wmag, d, rho_f, mu):
+_cell = njit(inline="always")(cell_of)
+
+
+def factor_of(law, eps, wmag, d, rho_f, mu):
     """The factor k of F = k w (N per m/s of superficial slip) of one grain."""
     re = rho_f * d * wmag / mu
     if law == DI_FELICE:
@@ -91,6 +94,30 @@ def force_factor(law, eps, wmag, d, rho_f, mu):
     return math.pi * d * d / 8.0 * cdre * mu / d * eps ** (-4.65)
 
 
+force_factor = njit(inline="always")(factor_of)
+
+
+def make_grain_force(factor):
+    """``grain_force(law, eps, vx, vy, vz, d, u_sup, rho_f, mu, gx, gy, gz) -> (fx, fy,
+    fz)``: the gas's force on one free grain of diameter d moving at v in a cell of
+    voidage eps (the interaction force of ``law`` and the buoyancy), given the target's
+    compiled ``factor`` (:func:`factor_of`): one function for the CPU and CUDA kernels."""
+
+    def grain_force(law, eps, vx, vy, vz, d, u_sup, rho_f, mu, gx, gy, gz):
+        wx = -eps * vx
+        wy = eps * (u_sup / eps - vy)
+        wz = -eps * vz
+        wmag = math.sqrt(wx * wx + wy * wy + wz * wz)
+        k = factor(law, eps, wmag, d, rho_f, mu)
+        b = -rho_f * math.pi / 6.0 * d * d * d
+        return k * wx + b * gx, k * wy + b * gy, k * wz + b * gz
+
+    return grain_force
+
+
+_grain_force = njit(inline="always")(make_grain_force(force_factor))
+
+
 @njit(parallel=True, cache=True)
 def gas_forces(x, v, radius, mass, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, ncy, ncz,
                law, u_sup, rho_f, mu, gx, gy, gz, force_out):
@@ -105,16 +132,8 @@ def gas_forces(x, v, radius, mass, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, n
             continue
         c = _cell(x[i, 0], x[i, 1], x[i, 2], y0, cx, cy, cz, ncx, ncy, ncz)
         eps = 1.0 if c < 0 else eps_cell[c]
-        d = 2.0 * radius[i]
-        wx = -eps * v[i, 0]
-        wy = eps * (u_sup / eps - v[i, 1])
-        wz = -eps * v[i, 2]
-        wmag = math.sqrt(wx * wx + wy * wy + wz * wz)
-        k = force_factor(law, eps, wmag, d, rho_f, mu)
-        b = -rho_f * math.pi / 6.0 * d * d * d
-        fx = k * wx + b * gx
-        fy = k * wy + b * gy
-        fz = k * wz + b * gz
+        fx, fy, fz = _grain_force(law, eps, v[i, 0], v[i, 1], v[i, 2], 2.0 * radius[i],
+                                  u_sup, rho_f, mu, gx, gy, gz)
         f[i, 0] += fx
         f[i, 1] += fy
         f[i, 2] += fz

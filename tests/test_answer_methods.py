@@ -441,9 +441,8 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
         time.sleep(0.02)
         raise RuntimeError("not run")
 
-    def bed(toml, threads):
-        time.sleep(0.0)
-
+    def bed(toml, threads):   # long enough for every submit to arrive meanwhile: the
+        time.sleep(0.3)       # order below is then Dask's choice, not the race
     monkeypatch.setattr(S, "run_task", not_run)
     monkeypatch.setattr(S, "bed_task", bed)
     cost = {r.key: S.run_cost(r) for r in runs}

@@ -208,8 +208,8 @@ def test_a_gas_flow_is_refused_clearly_where_it_cannot_run():
 
 def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
     """[gas] in a scenario: the run's report carries U, the law's and Ergun's U_mf at the
-    bed's bulk packing and U / U_mf; the LAMMPS backend and the CUDA engine refuse it in
-    one line, naming the field."""
+    bed's bulk packing and U / U_mf; the LAMMPS backend refuses it in one line, naming the
+    field; the CUDA engine takes it (tests/test_gpu_backend.py runs it)."""
     import json
 
     from conftest import cache_at
@@ -235,6 +235,6 @@ def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
     assert 0.1 < rep["weight_carried_fraction"] < 0.9
     with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s"):
         lammps_backend.prepare(sc, tmp_path / "lmp")
-    with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s.*CPU engine"):
-        Scenario.model_validate({**sc.model_dump(), "numerics": {
-            **sc.model_dump()["numerics"], "device": "cuda"}})
+    on_cuda = Scenario.model_validate({**sc.model_dump(), "numerics": {
+        **sc.model_dump()["numerics"], "device": "cuda"}})
+    assert on_cuda.gas.on and on_cuda.numerics.device == "cuda"

@@ -1,7 +1,7 @@
 """`graindrag study intruders --scale tiny` end to end (issue 16's CI check for the
 intruders study): the single intruder, a side-by-side pair at 1.5 D and a tandem pair at
-2 D, each pair in the single intruder's bed grown by its offset, steady runs at Fr 1 and
-3; the report and summary.json carry each intruder's drag against the single
+2 D, each pair in the single intruder's bed grown by its offset, steady runs at Fr 3 (Fr 1
+left out for CI time); the report and summary.json carry each intruder's drag against the single
 intruder's."""
 
 import json

@@ -85,8 +85,9 @@ SCALES = {
                   # slowest of the scale's runs)
                   parametric_accelerations_m_per_s2=(10.0,),
                   parametric_steady_froude=(3.0,),
-                  # (0.2 and 0.4 m/s: the push at 0.1 m/s was the scale's slowest run, 76 s)
-                  vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.2, 0.4),
+                  # (0.4 m/s: the push at 0.1 m/s was the scale's slowest run, 76 s, and
+                  # 0.2 m/s the next, 20 % of the scale's particle-steps: CI time)
+                  vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.4,),
                   repour_variants=True, unsteady_froude_max=1.0, settle_time_s=0.005,
                   record_every_steps=50, vertical_record_every_steps=25,
                   # a smoke test of the pipeline: the immersed bed settles for
@@ -461,7 +462,8 @@ ANSWER_SCALES = {
         fluid_gammas=(2.0,), fluid_u_over_umf=(0.8,), fluid_froude=(1.0, 3.0),
         fluid_accelerations_m_per_s2=(10.0,), fluid_ramp_froude_range=(1.0, 3.0),
         fluid_time_s=0.02, fluid_travel_D=0.6,
-        intr_side_D=(1.5,), intr_tandem_D=(2.0,), intr_froude=(1.0, 3.0),
+        # (Fr 3 only: the Fr 1 runs were three quarters of the smoke run's steps; CI time)
+        intr_side_D=(1.5,), intr_tandem_D=(2.0,), intr_froude=(3.0,),
         intr_travel_D=0.6),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),

@@ -290,3 +290,18 @@ def test_an_imported_bed_of_another_box_is_refused(tmp_path):
                                  "length_x_m": 20 * D})
     with pytest.raises(ConfigError, match="bed.length_x_m"):
         B.bed(wider)
+
+
+def test_a_lammps_record_cut_short_is_reported_not_read_as_a_shorter_run(tmp_path):
+    """A record that lost samples (a run killed part way, a file cut) is refused in one
+    line naming the file and the first missing step, not collected as a shorter run."""
+    from graindrag.errors import CorruptFile
+
+    sc = LBk.as_lammps_runs_it(micro()).with_changes(
+        motion={"travel_m": 0.5 * D, "settle_time_s": 0.001})
+    LBk.run(sc, workdir=tmp_path / "run")
+    rec = tmp_path / "run" / LBk.RECORD_FILE
+    lines = rec.read_text().splitlines()
+    rec.write_text("\n".join(lines[:len(lines) // 2]) + "\n")
+    with pytest.raises(CorruptFile, match=r"record.txt: \d+ of the motion's samples missing"):
+        LBk.collect(tmp_path / "run")

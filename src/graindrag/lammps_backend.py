@@ -302,9 +302,18 @@ def _read_record(path) -> np.ndarray:
 
 
 def _sampled(rec: np.ndarray, start: int, sc: Scenario, n_motion: int) -> np.ndarray:
-    """Rows of a record (first column: the step) at the motion's sample steps."""
+    """Rows of a record (first column: the step) at the motion's sample steps; every
+    sample step but the last (a partial chunk, not a multiple of the interval LAMMPS
+    records at) must be there, or the record is incomplete (a run cut short)."""
+    from graindrag.errors import CorruptFile
+
     want = np.array(sample_steps(sc, n_motion)) + start
-    return np.isin(rec[:, 0].astype(np.int64), want)
+    steps = rec[:, 0].astype(np.int64)
+    lost = np.setdiff1d(want[:-1], steps)
+    if lost.size:
+        raise CorruptFile(RECORD_FILE, f"{lost.size} of the motion's samples missing (the "
+                          f"first at step {int(lost[0])}): the LAMMPS run did not finish")
+    return np.isin(steps, want)
 
 
 def collect(workdir, sc: Scenario | None = None) -> Results:

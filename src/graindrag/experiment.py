@@ -24,7 +24,6 @@ contact network around the intruder with each contact's force (force chains).
 
 from __future__ import annotations
 
-import hashlib
 import math
 import warnings
 from pathlib import Path
@@ -33,7 +32,7 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
-from graindrag._files import atomic_write
+from graindrag._files import arrays_sha256, save_arrays
 from graindrag.errors import CorruptFile
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 
@@ -623,21 +622,9 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     }
 
 
-def _arrays_sha256(arrays: dict) -> str:
-    """SHA-256 of named arrays: names, dtypes, shapes and bytes, in name order."""
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        a = np.ascontiguousarray(arrays[k])
-        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
 def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None):
     """The run so far, written atomically, with the SHA-256 of its arrays inside
     (``phase``: settle end step, quenches, the last settle check's ke and vmax)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = dict(**sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
         len(rec.rows), len(COLUMNS)), done=np.array(done), digest=np.array(sc.digest()))
     if phase is not None:
@@ -647,12 +634,7 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None):
     if rec.others:
         arrays["intruder_rows"] = np.array(rec.intruder_rows, np.float64).reshape(
             len(rec.intruder_rows), 3 * len(rec.others))
-
-    def write(tmp):
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays, checksum=np.array(_arrays_sha256(arrays)))
-
-    atomic_write(path, write)
+    save_arrays(path, arrays)
 
 
 _RESTART = "delete it to start the run afresh, or put back a good copy"
@@ -672,6 +654,6 @@ def load_checkpoint(path) -> dict:
         raise CorruptFile(path, "checkpoint written by an older graindrag (no checksum): "
                           "delete it to start the run afresh")
     want = str(saved.pop("checksum"))
-    if _arrays_sha256(saved) != want:
+    if arrays_sha256(saved) != want:
         raise CorruptFile(path, f"checkpoint fails its checksum; {_RESTART}")
     return saved

@@ -85,12 +85,16 @@ class VoidageGrid:
         self.ncy = 0
         self.eps = np.ones(0)
 
+    def fit_rows(self, top_m: float) -> int:
+        """Rows from the floor up to the one holding ``top_m`` (the highest particle);
+        returns the number of cells (both engines size their voidage by it)."""
+        self.ncy = max(1, int(math.floor((top_m - self.y0) / self.cy)) + 1)
+        return self.ncx * self.ncy * self.ncz
+
     def update(self, x, radius, skip):
-        top = float(x[:, 1].max()) if x.shape[0] else 0.0
-        ncy = max(1, int(math.floor((top - self.y0) / self.cy)) + 1)
-        if ncy != self.ncy:
-            self.ncy = ncy
-            self.eps = np.ones(self.ncx * ncy * self.ncz)
+        ncell = self.fit_rows(float(x[:, 1].max()) if x.shape[0] else 0.0)
+        if self.eps.shape[0] != ncell:
+            self.eps = np.ones(ncell)
         KG.cell_voidage(x, radius, skip, self.y0, self.cx, self.cy, self.cz, self.ncx,
                         self.ncy, self.ncz, EPS_MIN, self.eps)
         return self.eps

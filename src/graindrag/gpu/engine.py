@@ -301,8 +301,6 @@ class CudaEngine:
         grid's rows up to the highest particle, as ``gas.VoidageGrid.update``; summed with
         atomics, so in no fixed order), then each grain's force; kept per grain in the
         device array ``gas_force``."""
-        import math
-
         from graindrag.gas import EPS_MIN, LAWS
         from graindrag.gpu import kernels as G
 
@@ -314,9 +312,7 @@ class CudaEngine:
             d["gas_force"] = self._cuda.device_array((self.n, 3), d["f"].dtype)
         G.k_yrange_chunks[G.blocks(m), G.THREADS](d["x"], G.SCAN_CHUNK, d["gas_ylo"],
                                                   d["gas_yhi"])
-        top = float(d["gas_yhi"].copy_to_host().max()) if self.n else 0.0
-        grid.ncy = max(1, int(math.floor((top - grid.y0) / grid.cy)) + 1)
-        ncell = grid.ncx * grid.ncy * grid.ncz
+        ncell = grid.fit_rows(float(d["gas_yhi"].copy_to_host().max()) if self.n else 0.0)
         if "gas_eps" not in d or d["gas_eps"].shape[0] != ncell:
             d["gas_eps"] = self._cuda.device_array(ncell)
         G.k_fill[G.blocks(ncell), G.THREADS](d["gas_eps"], 0.0)

@@ -108,3 +108,26 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     # measured: 1e-10 to 2e-10 D, depending on the order in which forces are summed
     # (round-off amplified by the contacts over 1000 steps)
     assert np.abs(min_image(sim.position_m - x_l, sim.box)).max() < 1e-9 * D
+
+
+@pytest.mark.lammps
+def test_lammps_openmp_styles_of_the_bench_agree_with_graindrag(tmp_path, settling_state):
+    """The bench's third LAMMPS (one rank, ``-sf omp -pk omp 2``: pair
+    gran/hooke/history/omp, ...) runs the same physics: the positions after 1000 steps
+    agree with graindrag as the plain styles' do (the threads sum forces in another
+    order, so to round-off grown over the run, not to the bit)."""
+    st, box, m = settling_state
+    sim = gd.Simulation(st, box, [m], 1e-5)
+    data = tmp_path / "state.data"
+    lammps_bridge.write_data_file(data, sim)
+    deck = lammps_bridge.input_deck(sim, str(data), 1000)
+    deck.append(f"write_data {tmp_path / 'end.data'}")
+    (tmp_path / "in.omp").write_text("\n".join(deck) + "\n")
+    loops = lammps_bridge.run_mpi(tmp_path / "in.omp", 1, tmp_path / "log.omp", threads=2)
+    assert loops[-1]["steps"] == 1000 and loops[-1]["atoms"] == st.n
+    assert "2 OpenMP" in (tmp_path / "log.omp").read_text()  # the threaded styles ran
+    end, _, _ = lammps_bridge.read_data_file(tmp_path / "end.data")
+    sim.run(1000)
+    dx = np.abs(min_image(sim.position_m - end.position_m, box)).max()
+    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.01 * D
+    assert dx < 1e-8 * D

@@ -91,7 +91,7 @@ def tiled(path, n_target):
 
 
 CHILD = r'''
-import json, sys, time, numpy as np, psutil
+import json, sys, time, numba, numpy as np, psutil
 import graindrag as gd
 args = json.loads(sys.argv[1])
 m = gd.thesis_grain()
@@ -135,7 +135,7 @@ else:
                 if l.startswith("VmHWM")][0].split()[1]) * 1024
     used = peak - base
 print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
-                      bytes_per_particle=used / sim.n, threads=getattr(sim, "nthreads", 0))))
+                      bytes_per_particle=used / sim.n, threads=numba.get_num_threads())))
 '''
 
 
@@ -147,7 +147,7 @@ def run_graindrag(state_npz, steps, warmup, device="cpu", precision="double"):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def run_lammps(state_npz, steps, warmup, ranks, workdir):
+def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
     import graindrag as gd
     from graindrag import lammps_bridge as lb
 
@@ -163,8 +163,10 @@ def run_lammps(state_npz, steps, warmup, ranks, workdir):
     deck.append(f"run {steps}")
     deck_path = Path(workdir) / "in.bench"
     deck_path.write_text("\n".join(deck) + "\n")
-    loops = lb.run_mpi(deck_path, ranks, Path(workdir) / f"log.{ranks}")
-    return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks)
+    loops = lb.run_mpi(deck_path, ranks, Path(workdir) / f"log.{ranks}.{threads}",
+                       threads=threads)
+    return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks,
+                threads=threads)
 
 
 def main(argv=None):
@@ -174,6 +176,9 @@ def main(argv=None):
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
     ap.add_argument("--ranks", type=int, nargs="*", default=None,
                     help="LAMMPS ranks (default 1 2; none with --device cuda)")
+    ap.add_argument("--omp", type=int, default=None,
+                    help="also LAMMPS's OPENMP package on 1 rank with this many threads "
+                    "(default: all cores; 0: not run)")
     ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu",
                     help="cuda: time the CUDA engine beside the CPU engine on this machine")
     ap.add_argument("--repeats", type=int, default=2,
@@ -182,6 +187,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.ranks is None:
         args.ranks = [] if args.device == "cuda" else [1, 2]
+    if args.omp is None:
+        args.omp = 0 if args.device == "cuda" else (os.cpu_count() or 1)
     rest_tile, flow_tile = tile_states(args.out.parent)
     import graindrag as gd
 
@@ -196,6 +203,8 @@ def main(argv=None):
                 n = len(x)
                 row = dict(size=n, case=case, steps=steps, repeats=args.repeats)
                 times = {"graindrag": [], **{f"lammps_{r}": [] for r in args.ranks}}
+                if args.omp:
+                    times[f"lammps_omp{args.omp}"] = []
                 if args.device == "cuda":
                     times["graindrag_cuda"] = []
                     times["graindrag_cuda_single"] = []
@@ -212,6 +221,9 @@ def main(argv=None):
                         row["cuda_single_bytes_per_particle"] = gs["bytes_per_particle"]
                     for r in args.ranks:
                         times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
+                    if args.omp:  # 1 rank, OpenMP threads (pair gran/hooke/history/omp ...)
+                        times[f"lammps_omp{args.omp}"].append(
+                            run_lammps(state, steps, 20, 1, tmp, threads=args.omp)["seconds"])
                 for name, ts in times.items():  # fastest repetition: least disturbed
                     row[f"{name}_pstep_per_s"] = n * steps / float(np.min(ts))
                     row[f"{name}_seconds"] = ts
@@ -221,6 +233,10 @@ def main(argv=None):
                 if 2 in args.ranks:
                     row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
                                                 / row["lammps_2_pstep_per_s"])
+                if args.omp:
+                    row["lammps_omp_threads"] = args.omp
+                    row["ratio_vs_lammps_omp"] = (row["graindrag_pstep_per_s"]
+                                                  / row[f"lammps_omp{args.omp}_pstep_per_s"])
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     meta = dict(machine=platform.node(), processor=platform.processor() or platform.machine(),
@@ -244,12 +260,14 @@ def print_table(rows):
                   f"{r.get('cuda_bytes_per_particle', float('nan')):>10.0f}")
         return
     print(f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "
-          f"{'LAMMPS-2':>11} {'ratio':>6} {'B/part':>7}")
+          f"{'LAMMPS-2':>11} {'LAMMPS-omp':>11} {'ratio':>6} {'r-omp':>6} {'B/part':>7}")
     for r in rows:
+        omp = r.get(f"lammps_omp{r.get('lammps_omp_threads')}_pstep_per_s", float("nan"))
         print(f"{r['size']:>8} {r['case']:>5} {r['steps']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
               f"{r.get('lammps_1_pstep_per_s', float('nan')):>11.3e} "
-              f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} "
+              f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} {omp:>11.3e} "
               f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
+              f"{r.get('ratio_vs_lammps_omp', float('nan')):>6.2f} "
               f"{r['graindrag_bytes_per_particle']:>7.0f}")
 
 

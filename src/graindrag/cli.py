@@ -684,6 +684,8 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N
           out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
           particle_steps: float = typer.Option(5e7, help="timed particle-steps per run"),
           repeats: int = typer.Option(2, help="interleaved repetitions"),
+          omp: int = typer.Option(-1, help="threads of the LAMMPS OPENMP run on 1 rank "
+                                  "(-sf omp); -1: all cores, 0: none"),
           device: str = typer.Option("cpu", help="cuda: the CUDA engine beside the CPU "
                                      "engine (no LAMMPS)")):
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
@@ -691,7 +693,8 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N
 
     _warm_kernels(run=False)  # the CPU engine's runs (child processes) load them
     main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
-          str(particle_steps), "--repeats", str(repeats), "--device", device])
+          str(particle_steps), "--repeats", str(repeats), "--device", device,
+          *(["--omp", str(omp)] if omp >= 0 else [])])
 
 
 if __name__ == "__main__":

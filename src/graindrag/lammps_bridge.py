@@ -188,20 +188,30 @@ def lmp_executable() -> Path:
     return Path(lammps.__file__).parent / "lmp"
 
 
-def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600) -> dict:
-    """Run an input deck with ``mpirun -np ranks``; returns the loop time parsed from the log."""
+def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600, threads: int = 0
+            ) -> list[dict]:
+    """Run an input deck with ``mpirun -np ranks``; returns each run's loop time parsed from
+    the log.  ``threads`` > 0: LAMMPS's OPENMP package, ``-sf omp -pk omp threads`` with
+    that many OpenMP threads per rank (every style of the deck that has an ``/omp``
+    variant uses it); 0: the plain styles with one thread per rank."""
     env = dict(os.environ)
     d = mpi_library_dir()
     if d is not None:
         env["LD_LIBRARY_PATH"] = f"{d}:{env.get('LD_LIBRARY_PATH', '')}"
-    env.setdefault("OMP_NUM_THREADS", "1")
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
     cmd = [str(mpirun), "-np", str(ranks), str(lmp_executable()), "-in", str(deck_path),
            "-log", str(log_path), "-screen", "none", "-nocite"]
+    if threads > 0:
+        env["OMP_NUM_THREADS"] = str(threads)
+        cmd += ["-sf", "omp", "-pk", "omp", str(threads)]
+    else:
+        env.setdefault("OMP_NUM_THREADS", "1")
     subprocess.run(cmd, check=True, env=env, timeout=timeout_s)
     text = Path(log_path).read_text()
-    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms",
-                       text)
+    # "Loop time of T on P procs for S steps with N atoms", with OpenMP threads
+    # "... on P procs (R MPI x T OpenMP) for ..."
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs(?: \([^)]*\))? for (\d+) "
+                       r"steps with (\d+) atoms", text)
     return [dict(seconds=float(a), procs=int(b), steps=int(c), atoms=int(d)) for a, b, c, d in loops]
 
 

@@ -214,3 +214,16 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
                 np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
     assert not list((tmp_path / "cluster" / "runs").glob("*.ckpt.npz"))
     assert not list((tmp_path / "cluster" / "runs").glob("*.tmp"))
+
+
+def test_a_local_sweep_has_no_heartbeat_deadline_to_restart_a_stopped_worker():
+    """A local sweep stopped (SIGSTOP, a suspended laptop) for longer than Dask's default
+    5-minute worker heartbeat deadline must not come back to find its workers restarted
+    and its running runs sent back to their checkpoints (seen on the standard answer
+    study): the local cluster's scheduler has no deadline, Dask's default has one."""
+    from distributed import LocalCluster
+
+    with S.local_cluster(1) as cluster:
+        assert cluster.scheduler.worker_ttl is None
+    with LocalCluster(n_workers=0, dashboard_address=":0") as plain:
+        assert plain.scheduler.worker_ttl is not None  # the deadline the sweep removes

@@ -172,6 +172,7 @@ def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20000, 150000, 500000])
+    ap.add_argument("--cases", nargs="+", choices=["rest", "flow"], default=["rest", "flow"])
     ap.add_argument("--particle-steps", type=float, default=5e7,
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
     ap.add_argument("--ranks", type=int, nargs="*", default=None,
@@ -196,6 +197,8 @@ def main(argv=None):
     for n_target in args.sizes:
         steps = int(min(2000, max(50, args.particle_steps / n_target)))
         for case, tile in (("rest", rest_tile), ("flow", flow_tile)):
+            if case not in args.cases:
+                continue
             with tempfile.TemporaryDirectory() as tmp:
                 x, v, w, lx, lz = tiled(tile, n_target)
                 state = Path(tmp) / "state.npz"
@@ -240,6 +243,7 @@ def main(argv=None):
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     meta = dict(machine=platform.node(), processor=platform.processor() or platform.machine(),
+                cpu_model=cpu_model(),
                 cpus=os.cpu_count(), python=platform.python_version(),
                 graindrag=gd.__version__, date=time.strftime("%Y-%m-%d %H:%M"), dt_s=DT)
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -247,6 +251,20 @@ def main(argv=None):
     tmp.write_text(json.dumps(dict(meta=meta, rows=rows), indent=2))
     os.replace(tmp, args.out)
     print_table(rows)
+
+
+def cpu_model() -> str:
+    """The CPU's model name with its family and model numbers (/proc/cpuinfo; a VM may
+    hide the name: "AMD EPYC", "Intel(R) Xeon(R) Processor"), or "" where unreadable."""
+    try:
+        info = {}
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            k, _, v = line.partition(":")
+            info.setdefault(k.strip(), v.strip())
+        return f"{info.get('model name', '?')} (family {info.get('cpu family', '?')}, " \
+               f"model {info.get('model', '?')})"
+    except OSError:
+        return ""
 
 
 def print_table(rows):

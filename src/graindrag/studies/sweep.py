@@ -250,16 +250,32 @@ def _finish(study_dir, man, r: Run, call, progress):
     return "done"
 
 
+def local_cluster(workers: int):
+    """A Dask cluster of ``workers`` processes on this machine, one thread each.
+
+    Its workers are this machine's own processes, whose nanny sees one die: the
+    scheduler is given no heartbeat deadline (Dask's default restarts a worker silent for
+    5 minutes), so that a sweep whose machine was suspended, or which was stopped
+    (SIGSTOP) for longer, goes on where it was; with the deadline, a 5-minute stop of the
+    standard answer study restarted both workers and sent their runs back to their last
+    checkpoints."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set({"distributed.scheduler.worker-ttl": None}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=":0")
+
+
 def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, backend, progress,
                   cores):
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     cluster = None
     if scheduler in (None, "local"):
         workers = workers or max(1, cores)
         threads = threads_per_run or max(1, cores // workers)
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=":0")
+        cluster = local_cluster(workers)
         client = Client(cluster)
     else:
         client = Client(scheduler)

@@ -531,7 +531,7 @@ def _study_cost(runs, folder: Path):
         p = parts.setdefault(key, [0, 0, 0.0])
         p[0] += 1
         p[1] += done
-        cost = n * (sc.motion.duration_s() + sc.motion.settle_time_s + 0.05) / sc.numerics.dt_s
+        cost = sweep.run_cost(r)
         t = timings.get(r.key, {})
         if done and t.get("wall_s") and t.get("backend", "graindrag") == "graindrag":
             cal_cost += cost

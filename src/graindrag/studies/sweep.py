@@ -141,9 +141,13 @@ ORDERS = {"longest": -1.0, "shortest": 1.0}
 
 
 def run_cost(r: Run) -> float:
-    """A run's planned particle-steps (its motion at full travel)."""
+    """A run's planned particle-steps: its motion at full travel, its settle and, for an
+    intruder grown in place, the growth (the sweep's order and ``graindrag study
+    --dry-run``'s estimate both use it)."""
     sc = r.scenario
-    return sc.n_grains_estimate() * sc.motion.duration_s() / sc.numerics.dt_s
+    grow = sc.intruder.grow_time_s if sc.insertion_method == "grow" else 0.0
+    return sc.n_grains_estimate() * (sc.motion.duration_s() + sc.motion.settle_time_s
+                                      + grow) / sc.numerics.dt_s
 
 
 def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers: int | None = None,

@@ -125,7 +125,8 @@ def test_lammps_openmp_styles_of_the_bench_agree_with_graindrag(tmp_path, settli
     (tmp_path / "in.omp").write_text("\n".join(deck) + "\n")
     loops = lammps_bridge.run_mpi(tmp_path / "in.omp", 1, tmp_path / "log.omp", threads=2)
     assert loops[-1]["steps"] == 1000 and loops[-1]["atoms"] == st.n
-    assert "2 OpenMP" in (tmp_path / "log.omp").read_text()  # the threaded styles ran
+    log = (tmp_path / "log.omp").read_text()
+    assert "2 OpenMP" in log and "pair gran/hooke/history/omp" in log  # the threaded styles
     end, _, _ = lammps_bridge.read_data_file(tmp_path / "end.data")
     sim.run(1000)
     dx = np.abs(min_image(sim.position_m - end.position_m, box)).max()

@@ -38,7 +38,11 @@ def configure() -> None:
     # process beside it) spinning threads starve each other: a one-grain test measured
     # 2.4 s passive and over 300 s spinning while a study ran on the same 2 cores.  A
     # value the user sets wins.
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+    if "OMP_WAIT_POLICY" not in os.environ:
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+        # marked, so that a LAMMPS started from here (lammps_bridge.run_mpi) runs with
+        # its own default rather than graindrag's choice
+        os.environ["GRAINDRAG_SET_OMP_WAIT_POLICY"] = "1"
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     path = str(cache_dir())

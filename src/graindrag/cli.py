@@ -646,8 +646,9 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
 
 
 #: the largest lattice the rate is measured on: per grain, beds from ~2e4 grains on run
-#: at one rate (bench/README.md: 1.99e7, 1.95e7, 1.91e7 particle-steps/s at 20k, 141k,
-#: 505k), smaller ones slower (a fixed cost per step: issue 15)
+#: at about one rate (bench/README.md: 1.99e7, 1.95e7, 1.91e7 particle-steps/s at 20k,
+#: 141k, 505k on the Intel VM; 1.3e7, 1.1e7-1.5e7, 1.1e7-1.25e7 on the AMD VM), smaller
+#: ones slower (a fixed cost per step: issue 15)
 RATE_LATTICE_MAX = 20_000
 
 

@@ -201,6 +201,8 @@ def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600, threads: i
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
     cmd = [str(mpirun), "-np", str(ranks), str(lmp_executable()), "-in", str(deck_path),
            "-log", str(log_path), "-screen", "none", "-nocite"]
+    if env.pop("GRAINDRAG_SET_OMP_WAIT_POLICY", None):  # graindrag's default, not the user's
+        env.pop("OMP_WAIT_POLICY", None)
     if threads > 0:
         env["OMP_NUM_THREADS"] = str(threads)
         cmd += ["-sf", "omp", "-pk", "omp", str(threads)]

@@ -177,6 +177,28 @@ def test_importing_graindrag_makes_idle_openmp_threads_sleep_unless_the_user_cho
     assert out == "ACTIVE"
 
 
+def test_lammps_runs_under_its_own_openmp_wait_policy_unless_the_user_chose_one():
+    """The PASSIVE policy graindrag sets for itself at import is not passed to an
+    mpirun of LAMMPS (its OpenMP threads keep their own default); a policy the user
+    set is; OMP_NUM_THREADS is the OpenMP thread count, else 1 unless set."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import os, graindrag; from graindrag.lammps_bridge import lammps_environment as e; "
+            "a = e(os.environ, 2, '/mpi/lib'); b = e(os.environ, 0); "
+            "print(a.get('OMP_WAIT_POLICY'), a['OMP_NUM_THREADS'], b['OMP_NUM_THREADS'], "
+            "a['LD_LIBRARY_PATH'].split(':')[0], os.environ['OMP_WAIT_POLICY'])")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "GRAINDRAG_SET_OMP_WAIT_POLICY")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["None", "2", "1", "/mpi/lib", "PASSIVE"]  # graindrag's own, not LAMMPS's
+    out = subprocess.run([sys.executable, "-c", code], env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["ACTIVE", "2", "1", "/mpi/lib", "ACTIVE"]
+
+
 def test_the_layer_profile_reads_packing_and_granular_temperature_without_changing_the_bed():
     """experiment.LayerProfile on a hand-made state: two layers of known grains, one
     moving in a known way: its packing fraction is the grains' volume over the layer's,

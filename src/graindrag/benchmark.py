@@ -206,8 +206,9 @@ def main(argv=None):
                 n = len(x)
                 row = dict(size=n, case=case, steps=steps, repeats=args.repeats)
                 times = {"graindrag": [], **{f"lammps_{r}": [] for r in args.ranks}}
-                if args.omp:
-                    times[f"lammps_omp{args.omp}"] = []
+                omp_key = f"lammps_omp{args.omp}" if args.omp else None
+                if omp_key:
+                    times[omp_key] = []
                 if args.device == "cuda":
                     times["graindrag_cuda"] = []
                     times["graindrag_cuda_single"] = []
@@ -224,8 +225,8 @@ def main(argv=None):
                         row["cuda_single_bytes_per_particle"] = gs["bytes_per_particle"]
                     for r in args.ranks:
                         times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
-                    if args.omp:  # 1 rank, OpenMP threads (pair gran/hooke/history/omp ...)
-                        times[f"lammps_omp{args.omp}"].append(
+                    if omp_key:  # 1 rank, OpenMP threads (pair gran/hooke/history/omp ...)
+                        times[omp_key].append(
                             run_lammps(state, steps, 20, 1, tmp, threads=args.omp)["seconds"])
                 for name, ts in times.items():  # fastest repetition: least disturbed
                     row[f"{name}_pstep_per_s"] = n * steps / float(np.min(ts))
@@ -236,10 +237,10 @@ def main(argv=None):
                 if 2 in args.ranks:
                     row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
                                                 / row["lammps_2_pstep_per_s"])
-                if args.omp:
+                if omp_key:
                     row["lammps_omp_threads"] = args.omp
                     row["ratio_vs_lammps_omp"] = (row["graindrag_pstep_per_s"]
-                                                  / row[f"lammps_omp{args.omp}_pstep_per_s"])
+                                                  / row[f"{omp_key}_pstep_per_s"])
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     meta = dict(machine=platform.node(), processor=platform.processor() or platform.machine(),

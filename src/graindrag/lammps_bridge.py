@@ -188,27 +188,37 @@ def lmp_executable() -> Path:
     return Path(lammps.__file__).parent / "lmp"
 
 
+def lammps_environment(environ, threads: int, mpi_lib_dir=None) -> dict:
+    """The environment an ``mpirun`` of LAMMPS gets: ``environ`` with the mpich wheel's
+    library directory first on LD_LIBRARY_PATH; OMP_NUM_THREADS = ``threads`` (OpenMP
+    runs) or 1 unless set; and without the OMP_WAIT_POLICY graindrag set for itself at
+    import (marked by GRAINDRAG_SET_OMP_WAIT_POLICY), so LAMMPS's OpenMP threads run under
+    their own default; a policy the user set is passed on."""
+    env = dict(environ)
+    if mpi_lib_dir is not None:
+        env["LD_LIBRARY_PATH"] = f"{mpi_lib_dir}:{env.get('LD_LIBRARY_PATH', '')}"
+    if env.pop("GRAINDRAG_SET_OMP_WAIT_POLICY", None):  # graindrag's default, not the user's
+        env.pop("OMP_WAIT_POLICY", None)
+    if threads > 0:
+        env["OMP_NUM_THREADS"] = str(threads)
+    else:
+        env.setdefault("OMP_NUM_THREADS", "1")
+    return env
+
+
 def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600, threads: int = 0
             ) -> list[dict]:
     """Run an input deck with ``mpirun -np ranks``; returns each run's loop time parsed from
     the log.  ``threads`` > 0: LAMMPS's OPENMP package, ``-sf omp -pk omp threads`` with
     that many OpenMP threads per rank (every style of the deck that has an ``/omp``
     variant uses it); 0: the plain styles with one thread per rank."""
-    env = dict(os.environ)
-    d = mpi_library_dir()
-    if d is not None:
-        env["LD_LIBRARY_PATH"] = f"{d}:{env.get('LD_LIBRARY_PATH', '')}"
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
     cmd = [str(mpirun), "-np", str(ranks), str(lmp_executable()), "-in", str(deck_path),
            "-log", str(log_path), "-screen", "none", "-nocite"]
-    if env.pop("GRAINDRAG_SET_OMP_WAIT_POLICY", None):  # graindrag's default, not the user's
-        env.pop("OMP_WAIT_POLICY", None)
     if threads > 0:
-        env["OMP_NUM_THREADS"] = str(threads)
         cmd += ["-sf", "omp", "-pk", "omp", str(threads)]
-    else:
-        env.setdefault("OMP_NUM_THREADS", "1")
-    subprocess.run(cmd, check=True, env=env, timeout=timeout_s)
+    subprocess.run(cmd, check=True, env=lammps_environment(os.environ, threads, mpi_library_dir()),
+                   timeout=timeout_s)
     text = Path(log_path).read_text()
     # "Loop time of T on P procs for S steps with N atoms", with OpenMP threads
     # "... on P procs (R MPI x T OpenMP) for ..."

@@ -458,3 +458,38 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
     for dg in set(bed.values()):
         mine = [cost[k] for k in seen if bed[k] == dg]
         assert mine == sorted(mine), dg
+
+
+def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_preset(
+        monkeypatch):
+    """Replica counts and the ramps' Froude range are read from the manifest's runs, so a
+    preset changed after the runs cannot misdescribe them; groups of a variant that all
+    share one reduced count collapse to "variant:"; a group the cut left out entirely is
+    in no manifest and is named from the preset."""
+    import dataclasses
+
+    from graindrag.studies import answer_report as R
+    from graindrag.studies import plan
+
+    def run(variant, label, n, **params):
+        return [dict(study="answer", variant=variant, label=label,
+                     params=dict(params, replica=i)) for i in range(n)]
+
+    runs = (run("baseline", "steady Fr = 0.3", 3, kind="steady")
+            + run("baseline", "steady Fr = 0.03", 1, kind="steady")
+            + run("baseline", "accelerating 1 m/s2", 3, kind="accelerating",
+                  initial_froude=0.2, final_froude=1.2)
+            + run("friction 0.5", "steady Fr = 1", 2, kind="steady")
+            + run("friction 0.5", "steady Fr = 3", 2, kind="steady")
+            + [dict(study="finite-size", variant="baseline", label="base", params={})] * 5)
+    manifest = dict(scale="standard", runs=runs)
+    monkeypatch.setitem(plan.ANSWER_SCALES, "standard", dataclasses.replace(
+        plan.ANSWER_SCALES["standard"], replicas=7, initial_froude=0.05,
+        replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 4))))
+    monkeypatch.setattr(R, "ANSWER_SCALES", plan.ANSWER_SCALES)
+    p = R.planned(manifest)
+    assert p["ramps_froude"] == [0.2, 1.2] and p["replicas"] == 3
+    assert p["replica_limits"] == [dict(runs="baseline: steady Fr = 0.01", replicas=0),
+                                   dict(runs="baseline: steady Fr = 0.03", replicas=1),
+                                   dict(runs="friction 0.5:", replicas=2)]
+    assert R.planned(dict(scale="standard", runs=runs[-5:])) is None

@@ -404,11 +404,38 @@ def summarize(study: Study) -> dict:
     from graindrag.studies import intruders_report
 
     s["intruders"] = intruders_report.intruders(study)
-    sc = ANSWER_SCALES.get(s["scale"])
-    s["plan"] = None if sc is None or s["study"] != "answer" else dict(
-        ramps_froude=[sc.initial_froude, sc.final_froude], replicas=sc.replicas,
-        replica_limits=[dict(runs=p, replicas=n) for p, n in sc.replica_limits])
+    s["plan"] = None if s["study"] != "answer" else planned(study.manifest)
     return s
+
+
+def planned(manifest: dict) -> dict | None:
+    """What the study's own manifest planned (not today's presets, which may have moved
+    on): the ramps' Froude range, the replicas of most run groups ("variant: label"),
+    the groups planned with fewer, and the groups the scale's replica limits left out
+    entirely (0: in no manifest, so named from the preset)."""
+    runs = [r for r in manifest.get("runs", []) if r.get("study") == "answer"]
+    if not runs:
+        return None
+    counts: dict[str, int] = {}
+    for r in runs:
+        g = f"{r['variant']}: {r['label']}"
+        counts[g] = counts.get(g, 0) + 1
+    most = max(counts.values())
+    ramps = [r["params"] for r in runs if r["params"].get("kind") == "accelerating"]
+    limits = []
+    for var in dict.fromkeys(r["variant"] for r in runs):
+        mine = {g: n for g, n in counts.items() if g.startswith(f"{var}: ")}
+        if len(set(mine.values())) == 1 and next(iter(mine.values())) < most:
+            limits.append(dict(runs=f"{var}:", replicas=next(iter(mine.values()))))  # all
+        else:
+            limits += [dict(runs=g, replicas=n) for g, n in mine.items() if n < most]
+    sc = ANSWER_SCALES.get(manifest.get("scale"))
+    for prefix, n in (sc.replica_limits if sc else ()):
+        if n == 0 and not any(g.startswith(prefix) for g in counts):
+            limits.append(dict(runs=prefix, replicas=0))
+    return dict(ramps_froude=[min(p["initial_froude"] for p in ramps),
+                              max(p["final_froude"] for p in ramps)] if ramps else None,
+                replicas=most, replica_limits=sorted(limits, key=lambda x: x["runs"]))
 
 
 def summary_json(s) -> dict:
@@ -915,8 +942,9 @@ def write(study_dir) -> Path:
     plan = s.get("plan")
     if plan and plan["replica_limits"]:
         lead.append(
-            f"<b>Plan, cut to its CPU budget:</b> ramps over Fr {plan['ramps_froude'][0]:g}-"
-            f"{plan['ramps_froude'][1]:g}; {plan['replicas']} replicas except " +
+            "<b>Plan, cut to its CPU budget:</b> " +
+            (f"ramps over Fr {plan['ramps_froude'][0]:g}-{plan['ramps_froude'][1]:g}; "
+             if plan["ramps_froude"] else "") + f"{plan['replicas']} replicas except " +
             "; ".join(f"\u201c{x['runs']}\u201d: " +
                       ("not run" if x["replicas"] == 0 else f"{x['replicas']}")
                       for x in plan["replica_limits"]) + ".")

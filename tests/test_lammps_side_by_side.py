@@ -113,22 +113,27 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
 @pytest.mark.lammps
 def test_lammps_openmp_styles_of_the_bench_agree_with_graindrag(tmp_path, settling_state):
     """The bench's third LAMMPS (one rank, ``-sf omp -pk omp 2``: pair
-    gran/hooke/history/omp, ...) runs the same physics: the positions after 1000 steps
-    agree with graindrag as the plain styles' do (the threads sum forces in another
-    order, so to round-off grown over the run, not to the bit)."""
+    gran/hooke/history/omp, ...) runs the same physics: the positions after 300 steps
+    agree with graindrag to round-off grown over the run (measured 2.2e-13 D; the
+    threads sum forces in another order, so not to the bit).  Not 1000 steps: a
+    contact that ends one step sooner drops its tangential spring force kt xi a step
+    sooner (the model's one discontinuity), and between 300 and 1000 steps of this bed
+    that turns the threads' reordered round-off into 5e-6 D (LAMMPS OpenMP against
+    LAMMPS plain: the same; graindrag against LAMMPS plain stays at 1e-11 D: the
+    same summation order)."""
     st, box, m = settling_state
     sim = gd.Simulation(st, box, [m], 1e-5)
     data = tmp_path / "state.data"
     lammps_bridge.write_data_file(data, sim)
-    deck = lammps_bridge.input_deck(sim, str(data), 1000)
+    deck = lammps_bridge.input_deck(sim, str(data), 300)
     deck.append(f"write_data {tmp_path / 'end.data'}")
     (tmp_path / "in.omp").write_text("\n".join(deck) + "\n")
     loops = lammps_bridge.run_mpi(tmp_path / "in.omp", 1, tmp_path / "log.omp", threads=2)
-    assert loops[-1]["steps"] == 1000 and loops[-1]["atoms"] == st.n
+    assert loops[-1]["steps"] == 300 and loops[-1]["atoms"] == st.n
     log = (tmp_path / "log.omp").read_text()
     assert "2 OpenMP" in log and "pair gran/hooke/history/omp" in log  # the threaded styles
     end, _, _ = lammps_bridge.read_data_file(tmp_path / "end.data")
-    sim.run(1000)
+    sim.run(300)
     dx = np.abs(min_image(sim.position_m - end.position_m, box)).max()
-    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.01 * D
-    assert dx < 1e-8 * D
+    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.1 * D
+    assert dx < 1e-10 * D

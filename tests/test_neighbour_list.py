@@ -284,6 +284,78 @@ def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit
         assert np.array_equal(f, f16) and np.array_equal(t, t16)
 
 
+def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forces():
+    """The small particles' rows of one species of equal masses run the linear law with
+    the species pair's constants (no per-pair species, mass or m_eff lookups): along a
+    run with an intruder (its own species) ploughing through a settled bed, each step's
+    forces, torques, advanced histories and contact counts equal the general loop's to
+    an ulp (fastmath may fuse the arithmetic differently), with sliding contacts among
+    them; where the small rows' m_eff is not one value (two sizes of one species) or
+    the model is Hertz-Mindlin, the kernel keeps the general loop: the same bits."""
+    from graindrag.cpu.engine import uniform_species
+    from graindrag.kernels.contact import P_MEFF
+
+    mat = gd.thesis_grain()
+    s = poured_bed(n_layers=6, width_d=8, seed=11, steps=3000).state
+    n = s.n
+    x0 = np.array([0.5 * D, 6.5 * D, 4.0 * D])
+
+    def simulation(radius, model="linear_history", mat=mat):
+        st = gd.State.spheres(np.vstack([s.position_m, x0]), np.append(radius, 1.5 * D),
+                              [mat, mat], species=np.append(np.zeros(n, int), 1),
+                              velocity_m_per_s=np.vstack([s.velocity_m_per_s, [0.3, -0.05, 0]]),
+                              omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
+                              driven=np.append(np.zeros(n, bool), True))
+        sim = gd.Simulation(st, gd.Box(length_x_m=8 * D, length_z_m=8 * D), [mat, mat],
+                            1e-5, contact_model=model)
+        sim.prescribe([n], lambda t: ((x0 + np.array([0.3 * t, -0.05 * t, 0]))[None],
+                                      np.array([[0.3, -0.05, 0]])))
+        return sim
+
+    def both(sim):
+        eng, nl = sim.engine, sim.engine.neighbours
+        hist0, floor0 = nl.hist.copy(), nl.floor_hist.copy()
+        out = []
+        for u in (uniform_species(eng.species, eng.large), -1):
+            eng._uniform = u
+            nl.hist[:], nl.floor_hist[:] = hist0, floor0
+            eng.compute_forces(update=True, step=0)
+            out.append((eng.f.copy(), eng.tau.copy(), nl.hist.copy(), eng.stats.copy()))
+        nl.hist[:], nl.floor_hist[:] = hist0, floor0
+        eng._uniform = uniform_species(eng.species, eng.large)
+        return out
+
+    sim = simulation(s.radius_m)
+    assert sim.engine._uniform == 0 and sim.params[0, 0, P_MEFF] > 0
+    assert uniform_species(sim.engine.species, np.zeros(n + 1, bool)) == -1  # intruder a row
+    sliding = 0
+    for _ in range(6):
+        sim.run(300)
+        (fu, tu, hu, su), (fg, tg, hg, sg) = both(sim)
+        assert np.abs(fu - fg).max() <= 1e-13 * np.abs(fg).max()
+        assert np.abs(tu - tg).max() <= 1e-13 * np.abs(tg).max()
+        assert np.abs(hu - hg).max() <= 1e-12 * np.abs(hg).max()
+        assert np.array_equal(su[:, 0], sg[:, 0])
+        assert np.abs(fu - fg).max() < np.abs(fg).max() * 1e-6 and np.abs(fg).max() > 0
+        sliding = max(sliding, _sliding_contacts(sim, mat.friction))
+    assert sliding > 5  # the Coulomb cap (history rescaled) is exercised
+    hertz = gd.thesis_grain(youngs_modulus_Pa=5e6, poisson_ratio=0.3)
+    for radius, model, m in ((np.where(np.arange(n) % 2, 1.1, 1.0) * R, "linear_history", mat),
+                             (s.radius_m, "hertz_mindlin", hertz)):
+        sim = simulation(radius, model, m)
+        sim.run(300)
+        (fu, tu, hu, su), (fg, tg, hg, sg) = both(sim)
+        assert np.array_equal(fu, fg) and np.array_equal(tu, tg) and np.array_equal(hu, hg)
+
+
+def _sliding_contacts(sim, friction) -> int:
+    """Touching listed pairs whose tangential force is at the Coulomb limit."""
+    c = sim.contact_forces()
+    fn = np.einsum("ij,ij->i", c["force_N"], c["normal"])
+    ft = c["force_N"] - fn[:, None] * c["normal"]
+    return int(np.count_nonzero(np.linalg.norm(ft, axis=1) >= 0.999 * friction * np.abs(fn)))
+
+
 def test_contact_count_and_comoving_count_of_intruders_equal_brute_force():
     """contacts_of reads only the large particles' rows; count_moving_along counts on the
     internal order: both equal a brute-force count over every pair / every particle, for

@@ -42,6 +42,15 @@ def particle_arrays(state) -> dict:
                 f=np.zeros((n, 3)), tau=np.zeros((n, 3)))
 
 
+def uniform_species(species, large) -> int:
+    """The one species of every small particle (the rows ``kernels.forces.pair_forces``
+    may run with one set of constants), or -1 where they have several or there are none."""
+    small = species[~np.asarray(large, bool)]
+    if small.size == 0 or np.any(small != small[0]):
+        return -1
+    return int(small[0])
+
+
 class CpuEngine:
     """The particles of a Simulation on the CPU (index order: cell order, large bodies
     last; ``ids[k]`` is the particle id at index k)."""
@@ -60,6 +69,7 @@ class CpuEngine:
         self.n = n
         self.__dict__.update(particle_arrays(state))
         self.large = np.asarray(large, bool).copy()
+        self._uniform = uniform_species(self.species, self.large)
         self.nthreads = numba.get_num_threads()
         self.stats = np.zeros((self.nthreads + 1, 4))
         # largest overlaps since the last check: (fraction, id, partner id, step)
@@ -106,7 +116,7 @@ class CpuEngine:
                        s.box.length_x_m, s.box.length_z_m, model, s.params,
                        s.no_attraction, s.dt, update,
                        g[0], g[1], g[2], self.f, self.tau, nl.spill_f, nl.spill_t,
-                       nl.spill_len, self.stats)
+                       nl.spill_len, self.stats, self._uniform)
         if nl.floor_idx.shape[0]:
             KF.floor_forces(nl.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
                             self.radius, self.mass, self.species, s.floor_species,
@@ -320,3 +330,4 @@ class CpuEngine:
         if self.stats.shape[0] != nl.chunk_rows.shape[0]:
             self.stats = np.zeros((nl.chunk_rows.shape[0], 4))
         self._inv = None
+        self._uniform = uniform_species(self.species, self.large)

@@ -223,6 +223,28 @@ def make_linear_history_contact(hooke):
     return linear_history_contact
 
 
+# the constants of :func:`make_uniform_linear_law`'s packed array
+U_MEFF, U_KN, U_KT, U_ETAN, U_XT, U_MU = range(6)
+
+
+def make_uniform_linear_law(hooke):
+    """The linear model's law for contacts that all share one set of constants, in the
+    form of :func:`make_contact_law`'s ``law`` (so :func:`make_pair_contact` takes it):
+    ``p`` is the 1-D array (m_eff, kn, kt, eta_n, xt, mu) (``U_*``), the species pair's
+    tabled values; ``model``, the masses, the species and ``reff`` are not read (so the
+    pair loop's lookups of them fall away when compiled).  The same arithmetic as
+    :func:`make_linear_history_contact` on a tabled species pair."""
+
+    def uniform_linear_law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx,
+                           wry, wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update):
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, r = hooke(
+            delx, dely, delz, rsq, radsum, vrx, vry, vrz, wrx, wry, wrz, p[U_MEFF], p[U_KN],
+            p[U_KT], p[U_ETAN], p[U_XT], p[U_MU], no_attraction, h0, h1, h2, dt, update)
+        return fx, fy, fz, tx, ty, tz, h0, h1, h2, r, 0.0
+
+    return uniform_linear_law
+
+
 def make_contact_law(linear, hertz):
     """The law of the model numbered ``model`` (``LINEAR_HISTORY``, ``HERTZ_MINDLIN``), as
     one function for both targets, given each model's law compiled for the target:

@@ -27,7 +27,12 @@ m_j) with every body's own mass, driven ones included (as LAMMPS computes it for
 moved by ``fix move``); against the floor m_eff = m_i.  Where every particle pair of a
 species pair has one m_eff, ``params[a, b, P_MEFF]`` holds it (and the linear model's
 eta_n) so it is read, not computed per contact (a square root and a division saved;
-the values are bit-identical).  Torques use the lever arm the law returns (r, or
+the values are bit-identical).  Where every small particle is of one species of equal
+masses under the linear law (a drag bed of one grain size), their rows run with that
+species pair's constants (``kernels.contact.make_uniform_linear_law``: no per-pair species,
+mass or m_eff lookups, no model dispatch; the engine passes ``uniform``), the same
+arithmetic to an ulp (fastmath may fuse it differently; tested against the general
+loop).  Torques use the lever arm the law returns (r, or
 r - delta/2 for a law that puts the force at the middle of the overlap).
 
 ``stats[c]`` receives per chunk (the last row: the large particles' rows): number
@@ -42,7 +47,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import (hooke_history_law, make_contact_law,
+from graindrag.kernels.contact import (LINEAR_HISTORY, P_ETAN, P_KN, P_KT, P_MEFF, P_MU,
+                                       P_XT, U_ETAN, U_KN, U_KT, U_MEFF, U_MU, U_XT,
+                                       hooke_history_law, make_contact_law,
+                                       make_uniform_linear_law,
                                        make_linear_history_contact,
                                        make_floor_contact, make_pair_contact, min_image)
 from graindrag.kernels.hertz_mindlin import hertz_mindlin_contact
@@ -80,83 +88,110 @@ def _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz):
         tau[i, 2] = 0.0
 
 
-@njit(inline="always", error_model="numpy", fastmath=FAST)
-def _rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
-                 row_ptr, nbr, hist, lx, lz, model, params,
-                 no_attraction, dt, update, f, tau):
-    """The contacts of rows lo .. hi - 1: each row's force into f[i], the reaction on a
-    partner in own_lo .. own_hi - 1 into f[j], on any other into the spill windows
-    (slot j - own_lo + below below them, below + j - own_hi above).  Returns (touching
-    pairs, largest overlap / smaller radius, its two particles)."""
-    ncontact = 0
-    worst = 0.0
-    wi = -1
-    wj = -1
-    for i in range(lo, hi):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        zi = x[i, 2]
-        ri = radius[i]
-        si = species[i]
-        mi = mass[i]
-        fix = 0.0
-        fiy = 0.0
-        fiz = 0.0
-        tix = 0.0
-        tiy = 0.0
-        tiz = 0.0
-        for k in range(row_ptr[i], row_ptr[i + 1]):
-            j = nbr[k]
-            touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = _listed_pair(
-                i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                lx, lz, model, params, no_attraction, dt, update)
-            if not touch:
-                continue
-            ncontact += 1
-            fix += fx
-            fiy += fy
-            fiz += fz
-            ai = ri - cut  # lever arms: the radius, or less (kernels.contact)
-            aj = rj - cut
-            tix -= ai * tx
-            tiy -= ai * ty
-            tiz -= ai * tz
-            if own_lo <= j < own_hi:
-                f[j, 0] -= fx
-                f[j, 1] -= fy
-                f[j, 2] -= fz
-                tau[j, 0] -= aj * tx
-                tau[j, 1] -= aj * ty
-                tau[j, 2] -= aj * tz
-            else:
-                q = j - own_lo + below if j < own_lo else below + j - own_hi
-                sf[q, 0] -= fx
-                sf[q, 1] -= fy
-                sf[q, 2] -= fz
-                st[q, 0] -= aj * tx
-                st[q, 1] -= aj * ty
-                st[q, 2] -= aj * tz
-            if ov > worst * min(ri, rj):  # no division unless a new worst
-                worst = ov / min(ri, rj)
-                wi = i
-                wj = j
-        f[i, 0] += fix
-        f[i, 1] += fiy
-        f[i, 2] += fiz
-        tau[i, 0] += tix
-        tau[i, 1] += tiy
-        tau[i, 2] += tiz
-    return ncontact, worst, wi, wj
+def _make_rows_forces(pair):
+    """The rows loop of :func:`pair_forces` over one listed pair's function ``pair``
+    (:func:`kernels.contact.make_pair_contact` with the law it is given)."""
+
+    def rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
+                     row_ptr, nbr, hist, lx, lz, model, params,
+                     no_attraction, dt, update, f, tau):
+        """The contacts of rows lo .. hi - 1: each row's force into f[i], the reaction on a
+        partner in own_lo .. own_hi - 1 into f[j], on any other into the spill windows
+        (slot j - own_lo + below below them, below + j - own_hi above).  Returns (touching
+        pairs, largest overlap / smaller radius, its two particles)."""
+        ncontact = 0
+        worst = 0.0
+        wi = -1
+        wj = -1
+        for i in range(lo, hi):
+            xi = x[i, 0]
+            yi = x[i, 1]
+            zi = x[i, 2]
+            ri = radius[i]
+            si = species[i]
+            mi = mass[i]
+            fix = 0.0
+            fiy = 0.0
+            fiz = 0.0
+            tix = 0.0
+            tiy = 0.0
+            tiz = 0.0
+            for k in range(row_ptr[i], row_ptr[i + 1]):
+                j = nbr[k]
+                touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = pair(
+                    i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+                    lx, lz, model, params, no_attraction, dt, update)
+                if not touch:
+                    continue
+                ncontact += 1
+                fix += fx
+                fiy += fy
+                fiz += fz
+                ai = ri - cut  # lever arms: the radius, or less (kernels.contact)
+                aj = rj - cut
+                tix -= ai * tx
+                tiy -= ai * ty
+                tiz -= ai * tz
+                if own_lo <= j < own_hi:
+                    f[j, 0] -= fx
+                    f[j, 1] -= fy
+                    f[j, 2] -= fz
+                    tau[j, 0] -= aj * tx
+                    tau[j, 1] -= aj * ty
+                    tau[j, 2] -= aj * tz
+                else:
+                    q = j - own_lo + below if j < own_lo else below + j - own_hi
+                    sf[q, 0] -= fx
+                    sf[q, 1] -= fy
+                    sf[q, 2] -= fz
+                    st[q, 0] -= aj * tx
+                    st[q, 1] -= aj * ty
+                    st[q, 2] -= aj * tz
+                if ov > worst * min(ri, rj):  # no division unless a new worst
+                    worst = ov / min(ri, rj)
+                    wi = i
+                    wj = j
+            f[i, 0] += fix
+            f[i, 1] += fiy
+            f[i, 2] += fiz
+            tau[i, 0] += tix
+            tau[i, 1] += tiy
+            tau[i, 2] += tiz
+        return ncontact, worst, wi, wj
+
+    return njit(inline="always", error_model="numpy", fastmath=FAST)(rows_forces)
+
+
+# every row's pairs through the model's law; the small particles' rows, where all their
+# pairs share one species of equal masses under the linear law, through one set of
+# constants (the per-pair species, mass and m_eff lookups and the dispatch left out):
+# the same arithmetic, ~15 % less time a step at rest (bench/README.md)
+_rows_forces = _make_rows_forces(_listed_pair)
+_uniform_rows_forces = _make_rows_forces(_cpu(make_pair_contact(
+    _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image)))
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
 def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, chunk_rows,
                 lx, lz, model, params, no_attraction, dt,
-                update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats):
-    """f, tau = gravity + every listed contact (see the module docstring)."""
+                update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats, uniform=-1):
+    """f, tau = gravity + every listed contact (see the module docstring).  ``uniform``:
+    the one species of every small particle where the linear law's constants of its pairs
+    are tabled (the small rows then run :func:`_uniform_rows_forces`), else -1."""
     nchunk = chunk_rows.shape[0] - 1
     n = x.shape[0]
     n_small = chunk_rows[nchunk]
+    u = uniform
+    if u >= 0 and (model != LINEAR_HISTORY or params[u, u, P_MEFF] <= 0.0):
+        u = -1
+    consts = np.zeros(6)  # make_uniform_linear_law's (U_MEFF, U_KN, ...)
+    if u >= 0:
+        consts[U_MEFF] = params[u, u, P_MEFF]
+        consts[U_KN] = params[u, u, P_KN]
+        consts[U_KT] = params[u, u, P_KT]
+        consts[U_ETAN] = params[u, u, P_ETAN]
+        consts[U_XT] = params[u, u, P_XT]
+        consts[U_MU] = params[u, u, P_MU]
     for c in prange(nchunk):
         lo = chunk_rows[c]
         hi = chunk_rows[c + 1]
@@ -168,10 +203,15 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
                 sf[q, d] = 0.0
                 st[q, d] = 0.0
         _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz)
-        stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _rows_forces(
-            lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr, nbr,
-            hist, lx, lz, model, params, no_attraction, dt,
-            update, f, tau)
+        if u >= 0:
+            stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _uniform_rows_forces(
+                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
+                nbr, hist, lx, lz, model, consts, no_attraction, dt, update, f, tau)
+        else:
+            stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _rows_forces(
+                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
+                nbr, hist, lx, lz, model, params, no_attraction, dt,
+                update, f, tau)
     # serial: the spills in chunk order, then the large particles' rows (every partner
     # written in place)
     for c in range(nchunk):

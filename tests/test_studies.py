@@ -206,6 +206,44 @@ def test_a_rerun_skips_finished_runs_and_redoes_only_the_missing_one(sweeps):
     np.testing.assert_array_equal(before["drag_N"].values, after["drag_N"].values)
 
 
+def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
+        tmp_path, sweeps, monkeypatch):
+    """A sweep's entry in study.json is written when it starts and brought up to date as
+    each run finishes: stopped (here: interrupted) in its second run, it still records the
+    first run and the wall time up to it, and the report says it stopped part way; the
+    rerun that finishes adds its own entry."""
+    import json
+
+    from graindrag.studies.collect import sweep_wall
+
+    root, runs, _, _ = sweeps
+    real = S.run_task
+    calls = []
+
+    def second_is_stopped(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the session ends
+        return real(*a, **k)
+
+    monkeypatch.setattr(S, "run_task", second_is_stopped)
+    with cache_at(root / "cache"), pytest.raises(KeyboardInterrupt):
+        S.execute(runs, tmp_path, scheduler="serial", threads_per_run=1, order="shortest")
+    man = json.loads((tmp_path / "study.json").read_text())
+    (entry,) = man["sweeps"]
+    first = next(k for k, t in man["timings"].items() if "wall_s" in t)
+    assert entry["finished"] is None and entry["runs_done"] == 1
+    assert man["timings"][first]["wall_s"] <= entry["wall_s"] < 600
+    assert "1 stopped part way" in sweep_wall(man["sweeps"], "min")
+    monkeypatch.setattr(S, "run_task", real)
+    with cache_at(root / "cache"):
+        status = S.execute(runs, tmp_path, scheduler="serial", threads_per_run=1)
+    assert sorted(status.values()) == ["done", "skipped"]
+    man = json.loads((tmp_path / "study.json").read_text())
+    assert [e["runs_done"] for e in man["sweeps"]] == [1, 1] and man["sweeps"][1]["finished"]
+    assert "2 sweep(s), 1 stopped part way" in sweep_wall(man["sweeps"], "h")
+
+
 def test_a_failing_run_is_reported_and_the_others_finish(tmp_path, sweeps):
     runs = micro_runs()
     bad = micro(travel_m=0.3 * D).with_changes(bed={"max_settle_time_s": 1e-4,

@@ -23,7 +23,7 @@ from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag._files import atomic_write
 from graindrag.studies import analysis as A
 from graindrag.studies import answer as N
-from graindrag.studies.collect import Study
+from graindrag.studies.collect import Study, sweep_wall
 from graindrag.studies.plan import ANSWER_SCALES, DIMENSIONS
 
 THESIS_BEDS_D = {  # length, width, below, cover in d_p (intruder 5 d_p)
@@ -950,8 +950,7 @@ def write(study_dir) -> Path:
                       for x in plan["replica_limits"]) + ".")
     man = study.manifest
     sweeps = man.get("sweeps", [])
-    wall = f"{sum(w['wall_s'] for w in sweeps) / 3600:.2f} h over {len(sweeps)} sweep(s)" \
-        if sweeps else "n/a"
+    wall = sweep_wall(sweeps, "h")
     m = man.get("machine", {})
     page = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
         title=(f"Granular drag against immersion depth ({s['scale']})" if s["study"] == "depth"

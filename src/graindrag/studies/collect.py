@@ -190,3 +190,17 @@ def fields(study: Study, s) -> dict:
                         froude_end=float(e.ds["froude"].values[-1]), **f))
     out["fabric"] = fab
     return out
+
+
+def sweep_wall(sweeps: list, unit: str = "h") -> str:
+    """The study's sweeps' wall time for a report, in hours ("h") or minutes ("min"):
+    their sum, how many, and how many stopped part way (a sweep's entry is brought up to
+    date as each of its runs finishes, so a stopped one counts to its last finished
+    run; entries from before that carry only a finished sweep's time)."""
+    if not sweeps:
+        return "n/a"
+    total = sum(w.get("wall_s", 0.0) for w in sweeps) / (3600 if unit == "h" else 60)
+    stopped = sum(1 for w in sweeps if w.get("started") and not w.get("finished"))
+    out = f"{total:.{2 if unit == 'h' else 1}f} {unit} over {len(sweeps)} sweep(s)"
+    return out + (f", {stopped} stopped part way (counted to their last finished run)"
+                  if stopped else "")

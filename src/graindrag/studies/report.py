@@ -16,7 +16,7 @@ import jinja2
 import numpy as np
 
 from graindrag.studies import analysis as A
-from graindrag.studies.collect import Study, summarize
+from graindrag.studies.collect import Study, summarize, sweep_wall
 from graindrag.studies.figures import draw_all
 
 TEMPLATE = """<!doctype html>
@@ -210,8 +210,7 @@ def write_report(study_dir) -> Path:
     figs = draw_all(study, s, Path(study_dir) / "figures")
     man = study.manifest
     sweeps = man.get("sweeps", [])
-    wall = f"{sum(w['wall_s'] for w in sweeps) / 60:.1f} min over {len(sweeps)} sweep(s)" \
-        if sweeps else "n/a"
+    wall = sweep_wall(sweeps, "min")
     m = man.get("machine", {})
     seen, runs = set(), []
     for e in study.entries:

@@ -180,6 +180,13 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     todo = sorted(todo, key=lambda r: ORDERS[order] * run_cost(r))
     status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
     t_start = time.perf_counter()
+    # this sweep's entry, written now and brought up to date as each run finishes, so a
+    # sweep stopped part way (a session's end) still records its wall time to its last
+    # finished run
+    man["sweeps"].append(dict(started=datetime.now(timezone.utc).isoformat(), finished=None,
+                              wall_s=0.0, scheduler=scheduler, workers=workers,
+                              backend=backend, runs_done=0, runs_skipped=len(status)))
+    _atomic_write_json(study_dir / "study.json", man)
     cores = os.cpu_count() or 1
     if scheduler == "serial":
         threads = threads_per_run or cores
@@ -194,11 +201,9 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     else:
         status.update(_execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run,
                                     backend, progress, cores))
-    man["sweeps"].append(dict(finished=datetime.now(timezone.utc).isoformat(),
-                              wall_s=time.perf_counter() - t_start, scheduler=scheduler,
-                              workers=workers, backend=backend,
-                              runs_done=sum(v == "done" for v in status.values()),
-                              runs_skipped=sum(v == "skipped" for v in status.values())))
+    man["sweeps"][-1].update(finished=datetime.now(timezone.utc).isoformat(),
+                             wall_s=time.perf_counter() - t_start,
+                             runs_done=sum(v == "done" for v in status.values()))
     _atomic_write_json(study_dir / "study.json", man)
     return status
 
@@ -248,6 +253,11 @@ def _finish(study_dir, man, r: Run, call, progress):
 
     Results(data).write(result_path(study_dir, r.key))
     man["timings"][r.key] = dict(wall_s=wall, **where)
+    sweep = man["sweeps"][-1] if man.get("sweeps") else {}
+    if sweep.get("started") and not sweep.get("finished"):  # this sweep, still running
+        now = datetime.now(timezone.utc)
+        sweep["wall_s"] = (now - datetime.fromisoformat(sweep["started"])).total_seconds()
+        sweep["runs_done"] = sweep.get("runs_done", 0) + 1
     _atomic_write_json(Path(study_dir) / "study.json", man)
     if progress:
         progress(r, "done", wall)

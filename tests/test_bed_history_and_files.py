@@ -19,8 +19,12 @@ def test_a_bed_rebuilt_from_its_state_continues_with_its_tangential_springs():
     """A settled bed continued in place and the same bed rebuilt from ``sim.state`` (which
     carries the springs) agree to round-off after 2000 steps; rebuilt without the
     springs, the bed sags as friction is remobilised (1e-4 d against 1e-12 d)."""
-    sim = poured_bed(n_layers=6, width_d=8, steps=20000)
+    sim = poured_bed(n_layers=6, width_d=8, steps=30000)
     st = sim.state
+    # settled (the premise: a grain still moving makes the continuation chaotic; after
+    # 20000 steps one of this pour's grains still moved at 1 cm/s, and the two copies
+    # then parted by 4e-6 d from round-off)
+    assert np.abs(st.velocity_m_per_s).max() < 1e-3
     assert st.history is not None and len(st.history.pair_ids) > 2 * sim.n
     bare = st.copy()
     bare.history = None

@@ -179,9 +179,12 @@ def _dense_bed_limit(net, integrator):
 def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
     net = S.network_of(bed)
     w2 = np.linalg.eigvalsh(net.dense())
-    top = S.largest_frequency(net, iterations=40)
-    assert top["iterations"] <= 40
-    assert top["omega_max_rad_per_s"] == pytest.approx(math.sqrt(w2.max()), rel=1e-3)
+    # converged within the default 60 iterations (56-58 in the pours seen: the top of
+    # this spectrum is a cluster, its upper two 0.2 % apart; 40 iterations stopped at a
+    # 2.4 % residual, 0.14 % low)
+    top = S.largest_frequency(net)
+    assert top["iterations"] <= 60 and top["residual"] < 1e-4
+    assert top["omega_max_rad_per_s"] == pytest.approx(math.sqrt(w2.max()), rel=1e-6)
     # thesis grains: the top mode is the grains' co-rotation on their tangential springs,
     # ~3.2 x the pair's normal frequency
     assert top["normal_share"] < 0.05 and top["rotation_share"] > 0.8

@@ -194,6 +194,21 @@ def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
     assert math.sqrt(theta[0]) == pytest.approx(math.sqrt(w2.max()), rel=1e-3)
 
 
+def test_a_bed_check_whose_top_mode_has_not_converged_says_so(bed):
+    """Ritz values approach omega_max from below, so an unconverged top value would put
+    the dt limit too high: cut to 10 iterations the check warns, naming the residual; at
+    the default 60 it converges and stays silent."""
+    import warnings
+
+    with pytest.warns(UserWarning, match="did not converge in 10 Lanczos iterations"):
+        few = S.check_bed(bed, "verlet", 1e-7, iterations=10)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        full = S.check_bed(bed, "verlet", 1e-7)
+    assert few["residual"] > S.UNCONVERGED_RESIDUAL > full["residual"]
+    assert few["omega_max_rad_per_s"] < full["omega_max_rad_per_s"]
+
+
 @pytest.mark.parametrize("kt_factor", [1.0, 0.1], ids=["thesis kt", "kt / 10"])
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])
 def test_bed_limit_equals_the_dense_all_mode_limit(bed, integrator, kt_factor):

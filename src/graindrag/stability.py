@@ -396,8 +396,13 @@ def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
     if best is None:
         return None
     best = {k: v for k, v in best.items() if k != "vector"}
-    best.update(omega_max_rad_per_s=top["omega_max_rad_per_s"], iterations=top["iterations"])
+    best.update(omega_max_rad_per_s=top["omega_max_rad_per_s"], iterations=top["iterations"],
+                residual=top["residual"])
     return best
+
+
+# a top Ritz value with a larger relative residual bound is reported as not converged
+UNCONVERGED_RESIDUAL = 1e-3
 
 
 def check_bed(sim, integrator: str | None = None, dt: float | None = None,
@@ -415,7 +420,9 @@ def check_bed(sim, integrator: str | None = None, dt: float | None = None,
     ``omega_dt``, ``limit`` and ``dt_limit_s`` of the binding mode (its omega dt,
     the integrator's limit for it, the largest stable dt), ``mode`` (its name),
     ``normal_share``, ``rotation_share``, ``zeta`` and ``binding_omega_rad_per_s``
-    (of the binding mode), ``contacts``, ``iterations``, ``integrator``, ``dt_s``.
+    (of the binding mode), ``contacts``, ``iterations``, ``integrator``, ``dt_s`` and
+    ``residual`` (the top Ritz value's relative residual bound; above
+    ``UNCONVERGED_RESIDUAL`` a warning says omega_max may be too low).
     """
     integrator = integrator or getattr(sim.integrator, "name", "verlet")
     dt = float(sim.dt if dt is None else dt)
@@ -432,7 +439,14 @@ def check_bed(sim, integrator: str | None = None, dt: float | None = None,
                normal_share=best["normal_share"], rotation_share=best["rotation_share"],
                zeta=best["zeta"], binding_omega_rad_per_s=best["omega_rad_per_s"],
                contacts=net.n_contacts, iterations=best["iterations"], integrator=integrator,
-               dt_s=dt)
+               dt_s=dt, residual=best["residual"])
+    if rep["residual"] > UNCONVERGED_RESIDUAL:  # Ritz values are lower bounds: omega_max
+        # may be higher, the dt limit lower, than found
+        warnings.warn(f"the bed's fastest mode did not converge in {rep['iterations']} "
+                      f"Lanczos iterations (relative residual {rep['residual']:.2g}): "
+                      f"omega_max {rep['omega_max_rad_per_s']:.4g} rad/s may be too low and "
+                      f"the dt limit {rep['dt_limit_s']:.3g} s too high; check with more "
+                      "iterations", stacklevel=2)
     text = (f"the {rep['mode']} mode of the bed (omega = {rep['binding_omega_rad_per_s']:.4g} "
             f"rad/s, damping ratio {rep['zeta']:.3f}) has omega dt = {rep['omega_dt']:.3g}")
     if rep["omega_dt"] > rep["limit"]:

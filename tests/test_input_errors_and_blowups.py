@@ -189,13 +189,14 @@ def test_poured_bed_stays_at_rest_exactly_inside_the_bed_limit(settled_bed, inte
     is in slow modes (rms frequency ~0.005-0.07 omega_max: grains rolling on the floor
     keep their nudge, the contact law having no rolling resistance; measured 1e-3 of the
     start in one pour of this bed, 0.8 in another that differs by round-off); at 1.2 x it
-    grows (16-fold in 0.01 s with Verlet) and fills the top mode (> 0.25).  The threshold
-    lies within 20 % above the computed limit: at 1.05 x the first pour grew over 10-fold,
-    the second stayed level for 0.03 s; at 1.1 x the first grew 16-fold in 0.01 s, a
-    third (the pour after the grains' rows went onto one set of constants, 2026-12-18:
-    the same bed to round-off) 2.2-fold and then stayed level to 0.02 s, the top mode
-    filled (0.22; the unstable mode local, its growth stopped as its contacts open), and
-    1.2 x grew it 16-fold (the limit is the linearised network's, on the safe side).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
+    grows over 10-fold in 0.01 s and fills the top mode (rms frequency > 0.2 omega_max).
+    The threshold lies within 20 % above the computed limit (the limit is the linearised
+    network's, on the safe side).  Measured with Verlet: at 1.05 x the first pour grew
+    over 10-fold, the second stayed level for 0.03 s; at 1.1 x the first grew 16-fold in
+    0.01 s (rms frequency > 0.25); a third pour (after the grains' rows went onto one set
+    of constants, 2026-12-18: the same bed to round-off) grew 2.2-fold at 1.1 x and then
+    stayed level to 0.02 s (rms frequency 0.22: the unstable mode local, its growth
+    stopped as its contacts open), and 16.3-fold at 1.2 x (rms frequency 0.29).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
     bed at rest; Verlet there (0.5 x its limit) does."""
     from graindrag.stability import check_bed
 

@@ -288,8 +288,9 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
     """The small particles' rows of one species of equal masses run the linear law with
     the species pair's constants (no per-pair species, mass or m_eff lookups): along a
     run with an intruder (its own species) ploughing through a settled bed, each step's
-    forces, torques, advanced histories and contact counts equal the general loop's to
-    an ulp (fastmath may fuse the arithmetic differently), with sliding contacts among
+    forces, torques, advanced histories, contact counts and largest overlaps equal the
+    general loop's to round-off (1e-13 of the largest force; fastmath may fuse the
+    arithmetic differently), with sliding grain-grain contacts among
     them; where the small rows' m_eff is not one value (two sizes of one species) or
     the model is Hertz-Mindlin, the kernel keeps the general loop: the same bits."""
     from graindrag.cpu.engine import uniform_species
@@ -312,22 +313,46 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
                                       np.array([[0.3, -0.05, 0]])))
         return sim
 
-    def both(sim):
+    def both(sim, species=None):
+        """(uniform path, general loop) of one force evaluation from the same state,
+        histories advanced; the state (histories, forces) left as it was.  ``species``:
+        the engine's species replaced for the evaluations."""
         eng, nl = sim.engine, sim.engine.neighbours
-        hist0, floor0 = nl.hist.copy(), nl.floor_hist.copy()
+        saved = nl.hist.copy(), nl.floor_hist.copy(), eng.f.copy(), eng.tau.copy()
+        own = eng.species
+        if species is not None:
+            eng.species = species
         out = []
-        for u in (uniform_species(eng.species, eng.large), -1):
+        for u in (uniform_species(own, eng.large), -1):
             eng._uniform = u
-            nl.hist[:], nl.floor_hist[:] = hist0, floor0
+            nl.hist[:], nl.floor_hist[:] = saved[0], saved[1]
             eng.compute_forces(update=True, step=0)
             out.append((eng.f.copy(), eng.tau.copy(), nl.hist.copy(), eng.stats.copy()))
-        nl.hist[:], nl.floor_hist[:] = hist0, floor0
+        nl.hist[:], nl.floor_hist[:], eng.f[:], eng.tau[:] = saved
+        eng.species = own
         eng._uniform = uniform_species(eng.species, eng.large)
         return out
 
     sim = simulation(s.radius_m)
     assert sim.engine._uniform == 0 and sim.params[0, 0, P_MEFF] > 0
     assert uniform_species(sim.engine.species, np.zeros(n + 1, bool)) == -1  # intruder a row
+    sim.run(300)
+    # the constant path runs: with the grains relabelled as the intruder's species (whose
+    # own pairs have another m_eff, so another eta_n), it still gives the grains' forces,
+    # which the general loop then does not
+    # (compared on the grains that neither the intruder's own row, always the general
+    # loop, nor the floor, whose contact reads the species, reaches)
+    eng, nl = sim.engine, sim.engine.neighbours
+    relabelled = np.where(eng.large, eng.species, 1).astype(np.int32)
+    apart = ~eng.large.copy()
+    apart[nl.floor_idx] = False
+    for k in np.flatnonzero(eng.large):
+        apart[nl.nbr[nl.row_ptr[k]:nl.row_ptr[k + 1]]] = False
+    (fu, _, _, _), (fg, _, _, _) = both(sim)
+    (fr, _, _, _), (fgr, _, _, _) = both(sim, relabelled)
+    assert sim.params[1, 1, P_MEFF] != sim.params[0, 0, P_MEFF] and apart.sum() > n // 2
+    assert np.array_equal(fr[apart], fu[apart])
+    assert np.abs(fgr[apart] - fg[apart]).max() > 1e-6 * np.abs(fg[apart]).max()
     sliding = 0
     for _ in range(6):
         sim.run(300)
@@ -335,10 +360,11 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
         assert np.abs(fu - fg).max() <= 1e-13 * np.abs(fg).max()
         assert np.abs(tu - tg).max() <= 1e-13 * np.abs(tg).max()
         assert np.abs(hu - hg).max() <= 1e-12 * np.abs(hg).max()
-        assert np.array_equal(su[:, 0], sg[:, 0])
+        assert np.array_equal(su[:, 0], sg[:, 0])  # touching pairs
+        assert np.allclose(su[:, 1], sg[:, 1], rtol=1e-12, atol=0)  # largest overlaps
         assert np.abs(fu - fg).max() < np.abs(fg).max() * 1e-6 and np.abs(fg).max() > 0
-        sliding = max(sliding, _sliding_contacts(sim, mat.friction))
-    assert sliding > 5  # the Coulomb cap (history rescaled) is exercised
+        sliding = max(sliding, _sliding_contacts(sim, mat.friction, n))
+    assert sliding > 5  # the Coulomb cap (history rescaled) is exercised in grain rows
     hertz = gd.thesis_grain(youngs_modulus_Pa=5e6, poisson_ratio=0.3)
     for radius, model, m in ((np.where(np.arange(n) % 2, 1.1, 1.0) * R, "linear_history", mat),
                              (s.radius_m, "hertz_mindlin", hertz)):
@@ -348,12 +374,15 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
         assert np.array_equal(fu, fg) and np.array_equal(tu, tg) and np.array_equal(hu, hg)
 
 
-def _sliding_contacts(sim, friction) -> int:
-    """Touching listed pairs whose tangential force is at the Coulomb limit."""
+def _sliding_contacts(sim, friction, n_grains) -> int:
+    """Touching grain-grain pairs (ids below ``n_grains``) whose tangential force is at
+    the Coulomb limit."""
     c = sim.contact_forces()
     fn = np.einsum("ij,ij->i", c["force_N"], c["normal"])
     ft = c["force_N"] - fn[:, None] * c["normal"]
-    return int(np.count_nonzero(np.linalg.norm(ft, axis=1) >= 0.999 * friction * np.abs(fn)))
+    grains = (c["id_i"] < n_grains) & (c["id_j"] < n_grains)
+    return int(np.count_nonzero(grains & (np.linalg.norm(ft, axis=1)
+                                          >= 0.999 * friction * np.abs(fn))))
 
 
 def test_contact_count_and_comoving_count_of_intruders_equal_brute_force():

@@ -373,17 +373,21 @@ def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
     ratio; the binding mode is the one with the smallest limit / omega.  Returns that
     mode's dict (``omega_rad_per_s``, ``normal_share``, ``rotation_share``, ``zeta``,
     ``mode``, ``limit``, ``dt_limit_s``) with ``omega_max_rad_per_s`` and
-    ``iterations`` of the network; ``None`` without contacts.
+    ``iterations`` of the network and ``residual`` (the larger relative residual bound
+    of the two top Ritz values, the network's and its normal springs'); ``None`` without
+    contacts.
     """
     from graindrag.integrators import stability_limit
 
     top = largest_frequency(net, iterations=iterations)
     cands = list(top["modes"])
+    residual = top["residual"]
     if net.n_contacts and np.any(net.kt > 0):
         alone = largest_frequency(net, iterations=iterations, tangential=np.zeros_like(net.kt),
                                   modes=1, tol=1e-3, seed=1)
         cands += [dict(m, normal_share=1.0, mode="normal-spring (normal springs alone), "
                        + m["mode"].split(", ")[1]) for m in alone["modes"][:1]]
+        residual = max(residual, alone["residual"])
     best = None
     for c in cands:
         if c["omega_rad_per_s"] <= 0:
@@ -397,7 +401,7 @@ def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
         return None
     best = {k: v for k, v in best.items() if k != "vector"}
     best.update(omega_max_rad_per_s=top["omega_max_rad_per_s"], iterations=top["iterations"],
-                residual=top["residual"])
+                residual=residual)
     return best
 
 
@@ -421,7 +425,7 @@ def check_bed(sim, integrator: str | None = None, dt: float | None = None,
     the integrator's limit for it, the largest stable dt), ``mode`` (its name),
     ``normal_share``, ``rotation_share``, ``zeta`` and ``binding_omega_rad_per_s``
     (of the binding mode), ``contacts``, ``iterations``, ``integrator``, ``dt_s`` and
-    ``residual`` (the top Ritz value's relative residual bound; above
+    ``residual`` (the top Ritz values' relative residual bound, :func:`bed_limit`; above
     ``UNCONVERGED_RESIDUAL`` a warning says omega_max may be too low).
     """
     integrator = integrator or getattr(sim.integrator, "name", "verlet")
@@ -442,7 +446,7 @@ def check_bed(sim, integrator: str | None = None, dt: float | None = None,
                dt_s=dt, residual=best["residual"])
     if rep["residual"] > UNCONVERGED_RESIDUAL:  # Ritz values are lower bounds: omega_max
         # may be higher, the dt limit lower, than found
-        warnings.warn(f"the bed's fastest mode did not converge in {rep['iterations']} "
+        warnings.warn(f"the bed's fastest modes did not converge in {rep['iterations']} "
                       f"Lanczos iterations (relative residual {rep['residual']:.2g}): "
                       f"omega_max {rep['omega_max_rad_per_s']:.4g} rad/s may be too low and "
                       f"the dt limit {rep['dt_limit_s']:.3g} s too high; check with more "

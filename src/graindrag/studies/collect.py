@@ -202,5 +202,5 @@ def sweep_wall(sweeps: list, unit: str = "h") -> str:
     total = sum(w.get("wall_s", 0.0) for w in sweeps) / (3600 if unit == "h" else 60)
     stopped = sum(1 for w in sweeps if w.get("started") and not w.get("finished"))
     out = f"{total:.{2 if unit == 'h' else 1}f} {unit} over {len(sweeps)} sweep(s)"
-    return out + (f", {stopped} stopped part way (counted to their last finished run)"
-                  if stopped else "")
+    return out + (f", {stopped} stopped part way or running (counted to their last "
+                  "finished run)" if stopped else "")

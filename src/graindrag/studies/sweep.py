@@ -179,7 +179,6 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
     todo = sorted(todo, key=lambda r: ORDERS[order] * run_cost(r))
     status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
-    t_start = time.perf_counter()
     # this sweep's entry, written now and brought up to date as each run finishes, so a
     # sweep stopped part way (a session's end) still records its wall time to its last
     # finished run
@@ -201,8 +200,8 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     else:
         status.update(_execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run,
                                     backend, progress, cores))
+    _sweep_progress(man)
     man["sweeps"][-1].update(finished=datetime.now(timezone.utc).isoformat(),
-                             wall_s=time.perf_counter() - t_start,
                              runs_done=sum(v == "done" for v in status.values()))
     _atomic_write_json(study_dir / "study.json", man)
     return status
@@ -239,12 +238,24 @@ def _ckpt(study_dir, r: Run, backend):
     return str(Path(study_dir) / "runs" / f"{r.key}.ckpt.npz")
 
 
+def _sweep_progress(man, done: int = 0):
+    """This sweep's entry (the manifest's last, while running) brought up to date: its
+    wall time so far, from its start (one clock, the UTC wall clock, for the entry's
+    every update and its end), and ``done`` more finished runs."""
+    sweep = man["sweeps"][-1] if man.get("sweeps") else {}
+    if sweep.get("started") and not sweep.get("finished"):
+        now = datetime.now(timezone.utc)
+        sweep["wall_s"] = (now - datetime.fromisoformat(sweep["started"])).total_seconds()
+        sweep["runs_done"] = sweep.get("runs_done", 0) + done
+
+
 def _finish(study_dir, man, r: Run, call, progress):
     try:
         data, wall, where = call()
     except Exception as exc:  # a failed run is reported; the others go on
         msg = f"{type(exc).__name__}: {exc}"
         man["timings"][r.key] = dict(error=msg)
+        _sweep_progress(man)
         _atomic_write_json(Path(study_dir) / "study.json", man)
         if progress:
             progress(r, msg, 0.0)
@@ -253,11 +264,7 @@ def _finish(study_dir, man, r: Run, call, progress):
 
     Results(data).write(result_path(study_dir, r.key))
     man["timings"][r.key] = dict(wall_s=wall, **where)
-    sweep = man["sweeps"][-1] if man.get("sweeps") else {}
-    if sweep.get("started") and not sweep.get("finished"):  # this sweep, still running
-        now = datetime.now(timezone.utc)
-        sweep["wall_s"] = (now - datetime.fromisoformat(sweep["started"])).total_seconds()
-        sweep["runs_done"] = sweep.get("runs_done", 0) + 1
+    _sweep_progress(man, done=1)
     _atomic_write_json(Path(study_dir) / "study.json", man)
     if progress:
         progress(r, "done", wall)

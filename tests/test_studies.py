@@ -216,26 +216,29 @@ def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
 
     from graindrag.studies.collect import sweep_wall
 
+    import time
+
     root, runs, _, _ = sweeps
-    real = S.run_task
+    key_of = {r.scenario.to_toml(): r.key for r in runs}
     calls = []
 
-    def second_is_stopped(*a, **k):
+    def run_task(toml, *a, **k):  # the fixture's finished result, after a second's work
         calls.append(1)
         if len(calls) == 2:
             raise KeyboardInterrupt  # the session ends
-        return real(*a, **k)
+        time.sleep(1.0)
+        with xr.open_dataset(S.result_path(root / "serial", key_of[toml]),
+                             engine="h5netcdf") as ds:
+            return ds.load(), 1.0, {"host": "test"}
 
-    monkeypatch.setattr(S, "run_task", second_is_stopped)
+    monkeypatch.setattr(S, "run_task", run_task)
     with cache_at(root / "cache"), pytest.raises(KeyboardInterrupt):
         S.execute(runs, tmp_path, scheduler="serial", threads_per_run=1, order="shortest")
     man = json.loads((tmp_path / "study.json").read_text())
     (entry,) = man["sweeps"]
-    first = next(k for k, t in man["timings"].items() if "wall_s" in t)
     assert entry["finished"] is None and entry["runs_done"] == 1
-    assert man["timings"][first]["wall_s"] <= entry["wall_s"] < 600
+    assert 1.0 <= entry["wall_s"] < 600
     assert "1 stopped part way" in sweep_wall(man["sweeps"], "min")
-    monkeypatch.setattr(S, "run_task", real)
     with cache_at(root / "cache"):
         status = S.execute(runs, tmp_path, scheduler="serial", threads_per_run=1)
     assert sorted(status.values()) == ["done", "skipped"]

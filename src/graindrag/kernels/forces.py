@@ -165,7 +165,7 @@ def _make_rows_forces(pair):
 # every row's pairs through the model's law; the small particles' rows, where all their
 # pairs share one species of equal masses under the linear law, through one set of
 # constants (the per-pair species, mass and m_eff lookups and the dispatch left out):
-# the same arithmetic, ~15 % less time a step at rest (bench/README.md)
+# the same arithmetic, 13-20 % less time a step at rest (1-2 threads, bench/README.md)
 _rows_forces = _make_rows_forces(_listed_pair)
 _uniform_rows_forces = _make_rows_forces(_cpu(make_pair_contact(
     _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image)))

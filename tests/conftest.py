@@ -15,17 +15,54 @@ R = 0.5 * D
 # quarter hour of one core in one process.  They start when the suite is collected, in a
 # child process beside the other tests, and their tests run last, so that the two cores
 # share the work instead of the suite waiting for the simulator at the end.
+#
+# Under pytest-xdist (scripts/test.sh runs ``-n 2``) the controller compiles the CPU
+# kernels once before the workers start (two workers compiling the same kernels into one
+# cache at once would each pay ~2 min of one core) and then starts the child itself (it
+# lives for the whole session, as no worker does); whichever worker runs the CUDA tests
+# reads the child's result from the files it writes, in a folder named in the workers'
+# environment.
 GPU_CHECK_ARGS = ("ci", 150, 300, 120)
+GPU_DIR_ENV = "GRAINDRAG_TEST_GPU_CHECKS"
+GPU_TESTS = "test_gpu_backend.py"
 _gpu_checks = {}
 
 
+def _gpu_tests_asked_for(config) -> bool:
+    """Whether the command's paths hold the CUDA tests (the controller collects nothing)."""
+    from pathlib import Path
+
+    here = Path(__file__).parent.resolve()
+    start = Path(config.invocation_params.dir)
+    for arg in config.args or [str(here)]:
+        p = (start / str(arg).split("::")[0]).resolve()
+        if p == here / GPU_TESTS or (p.is_dir() and (here == p or p in here.parents)):
+            return True
+    return False
+
+
+def pytest_configure(config):
+    if (hasattr(config, "workerinput") or config.option.collectonly
+            or getattr(config.option, "numprocesses", None) in (None, 0)):
+        return
+    import tempfile
+
+    from graindrag.cli import _warm_kernels
+
+    _warm_kernels()
+    shared = tempfile.mkdtemp(prefix="graindrag-gpu-checks-")
+    os.environ[GPU_DIR_ENV] = shared   # the workers inherit it
+    if _gpu_tests_asked_for(config):
+        start_gpu_checks(shared)
+
+
 def pytest_collection_modifyitems(session, config, items):
-    gpu = [it for it in items if it.fspath.basename == "test_gpu_backend.py"]
+    gpu = [it for it in items if it.fspath.basename == GPU_TESTS]
     if not gpu:
         return
     items[:] = [it for it in items if it not in gpu] + gpu
     if (any("checks" in getattr(it, "fixturenames", ()) for it in gpu) and not _gpu_checks
-            and not config.option.collectonly):
+            and not config.option.collectonly and GPU_DIR_ENV not in os.environ):
         # the CPU kernels first, here: the child compares against the CPU engine and would
         # otherwise compile the same kernels at the same time (a fresh machine: ~2 min of
         # one core twice); it then loads them from the shared cache
@@ -41,34 +78,78 @@ def pytest_sessionfinish(session, exitstatus):
         proc.kill()
 
 
-def start_gpu_checks():
+def start_gpu_checks(shared=None):
+    """The child, its output in files: in ``shared`` (another worker may read them) or in
+    temporary ones."""
     import subprocess
     import sys
     import tempfile
     from pathlib import Path
 
-    out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+    if shared:
+        out = open(os.path.join(shared, "out.txt"), "w+")
+        err = open(os.path.join(shared, "err.txt"), "w+")
+    else:
+        out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
     script = Path(__file__).parent / "gpu_check.py"
     _gpu_checks.update(proc=subprocess.Popen([sys.executable, str(script),
                                               *map(str, GPU_CHECK_ARGS)],
                                              stdout=out, stderr=err, text=True, env=env),
-                       out=out, err=err)
+                       out=out, err=err, shared=shared)
+    if shared:   # the exit status, for a worker that did not start it
+        import threading
+
+        def wait_and_record(proc=_gpu_checks["proc"]):
+            rc = proc.wait()
+            out.flush()
+            err.flush()
+            tmp = os.path.join(shared, "rc.tmp")
+            with open(tmp, "w") as f:
+                f.write(str(rc))
+            os.replace(tmp, os.path.join(shared, "rc"))
+
+        threading.Thread(target=wait_and_record, daemon=True).start()
+
+
+def _shared_result(shared, timeout_s):
+    """The child's exit status and output from the shared folder, waiting for them."""
+    import time
+
+    rc_file = os.path.join(shared, "rc")
+    t0 = time.monotonic()
+    while not os.path.exists(rc_file):
+        if time.monotonic() - t0 > timeout_s:
+            raise TimeoutError(f"the simulated CUDA checks wrote no result in {timeout_s} s "
+                               f"({shared})")
+        time.sleep(1.0)
+    with open(rc_file) as f:
+        rc = int(f.read())
+    with open(os.path.join(shared, "out.txt")) as f:
+        text = f.read()
+    with open(os.path.join(shared, "err.txt")) as f:
+        errors = f.read()
+    return rc, text, errors
 
 
 def gpu_checks(timeout_s=2400):
-    """The simulated CUDA checks' results (started at collection, or now), waiting for
-    them; the child's output in the assertion message if it failed."""
+    """The simulated CUDA checks' results (started at collection, here or by another
+    worker, or now), waiting for them; the child's output in the assertion message if it
+    failed."""
     import json
 
-    if not _gpu_checks:
-        start_gpu_checks()
     c = _gpu_checks
+    shared = os.environ.get(GPU_DIR_ENV)
     if "result" not in c:
-        rc = c["proc"].wait(timeout=timeout_s)
-        c["out"].seek(0)
-        c["err"].seek(0)
-        text, errors = c["out"].read(), c["err"].read()
+        if shared and os.path.exists(os.path.join(shared, "out.txt")):
+            rc, text, errors = _shared_result(shared, timeout_s)
+        else:
+            if "proc" not in c:
+                start_gpu_checks()
+            rc = c["proc"].wait(timeout=timeout_s)
+            c["out"].seek(0)
+            c["err"].seek(0)
+            text, errors = c["out"].read(), c["err"].read()
         assert rc == 0, text + errors
         c["result"] = json.loads(text.strip().splitlines()[-1])
     return c["result"]

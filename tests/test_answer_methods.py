@@ -493,3 +493,26 @@ def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_pr
                                    dict(runs="baseline: steady Fr = 0.03", replicas=1),
                                    dict(runs="friction 0.5:", replicas=2)]
     assert R.planned(dict(scale="standard", runs=runs[-5:])) is None
+
+
+def test_a_log_axis_of_less_than_two_decades_is_labelled_with_plain_round_values():
+    """F' against Fr spans 0.4-1.5: its ticks read 0.4 ... 1.5, not 4x10^-1; a wide axis
+    keeps Matplotlib's decades."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from graindrag.studies.answer_report import plain_log_ticks
+
+    fig, ax = plt.subplots()
+    ax.set_xscale("log")
+    ax.set_xlim(0.35, 1.6)
+    ticks = plain_log_ticks(ax)
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels()]
+    assert labels == ["0.4", "0.5", "0.6", "0.8", "1", "1.5"]
+    assert all(0.35 <= t <= 1.6 for t in ticks)
+    ax.set_xlim(0.03, 10)
+    assert plain_log_ticks(ax) == []
+    plt.close(fig)

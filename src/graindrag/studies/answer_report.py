@@ -501,6 +501,30 @@ def _save(fig, out: Path, name: str) -> Path:
     return out / f"{name}.png"
 
 
+def plain_log_ticks(ax, axis="x", most=6):
+    """On a log axis spanning less than about 1.5 decades (where Matplotlib labels ticks
+    as 4x10^-1): ticks at round values (1, 1.5, 2, 3, 4, 5, 6, 8 times a power of ten)
+    inside the limits, labelled plainly (0.4, 1.5); wider axes keep their decades."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    lo, hi = sorted(ax.get_xlim() if axis == "x" else ax.get_ylim())
+    if not (lo > 0 and hi / lo < 10**1.5):
+        return []
+    k0, k1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
+    ticks = [m * 10.0**k for k in range(k0, k1 + 1) for m in (1, 1.5, 2, 3, 4, 5, 6, 8)
+             if lo <= m * 10.0**k <= hi]
+    while len(ticks) > most:   # every other one, keeping the powers of ten
+        ticks = [t for i, t in enumerate(ticks)
+                 if i % 2 == 0 or abs(np.log10(t) - round(np.log10(t))) < 1e-9]
+        if len(ticks) > most:
+            ticks = ticks[::2]
+    a = ax.xaxis if axis == "x" else ax.yaxis
+    a.set_major_locator(FixedLocator(ticks))
+    a.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    a.set_minor_formatter(NullFormatter())
+    return ticks
+
+
 def _acc_color(a, accs):
     plt = _plt()
     accs = sorted(set(accs))
@@ -594,6 +618,7 @@ def fig_f_prime(v, out):
                     label=f"thesis Table 4-1, {a:g} m/s2")
     ax.axhline(1, color="k", lw=0.6)
     ax.set_xscale("log")
+    plain_log_ticks(ax)
     ax.set_xlabel("Fr")
     ax.set_ylabel("F' = F* / F*_steady(Fr)")
     ax.legend(fontsize=6, ncol=2)

@@ -516,3 +516,54 @@ def test_a_log_axis_of_less_than_two_decades_is_labelled_with_plain_round_values
     ax.set_xlim(0.03, 10)
     assert plain_log_ticks(ax) == []
     plt.close(fig)
+
+
+def test_added_mass_interval_is_over_beds_and_a_bed_s_own_steady_drag_cancels():
+    """Ramps and steady runs on one bed share its packing: synthetic beds (F* ~ 2000 and
+    m_a a ~ 20 % of the drag at 10 m/s^2, as measured) whose steady drag differs by -6, 0
+    and +6 % (their ramps carrying the same offset) and whose added mass is 4.6, 5.6 and
+    6.6, each with two accelerating ramps and one decelerating.  Per bed, m_a against that
+    bed's own steady runs recovers the bed's value (against the beds' mean steady drag the
+    offset would shift it by about 0.5); the interval is the pooled value +- t(0.975, 2)
+    x the per-bed values' standard error, wider than the bootstrap over runs, which sees
+    only the scatter within each bed."""
+    from scipy import stats
+
+    rng = np.random.default_rng(5)
+    m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
+    offsets, m_bed = (-0.06, 0.0, 0.06), (4.6, 5.6, 6.6)
+
+    def fsteady(fr):
+        return 2000 + 100 * np.maximum(np.asarray(fr) - 1, 0)
+
+    steady = [[dict(froude=fr, mean=fsteady(fr) * (1 + offsets[b]), se=20, replica=b)
+               for b in range(3)] for fr in (0.1, 0.3, 1, 2, 3)]
+    runs = []
+    for b in range(3):
+        for a in (10.0, 10.0, -10.0):
+            v = np.linspace(0.02, 0.13, 300)
+            fr = 2 * v / math.sqrt(9.81 * R_)
+            f = m_p_g * fsteady(fr) * (1 + offsets[b]) + m_bed[b] * m_disp * a
+            runs.append(dict(froude=fr, a=np.full(300, a), acceleration=a, replica=b,
+                             drag_N=f + 0.05 * m_p_g * 2000 * rng.standard_normal(300)))
+
+    def fit(fr, mean, se):
+        return N.interpolated_steady(fr, mean)
+
+    out = N.added_mass(runs, steady, fit, m_p_g, m_disp, n_boot=100)
+    per = out["by_bed"]["per_bed"]
+    for b in range(3):
+        assert per[b] == pytest.approx(m_bed[b], abs=0.15)  # noise: 0.04 (1 SD)
+    # the same bed's ramps against the beds' mean steady drag: shifted by the offset
+    mean_model = N.interpolated_steady([g[0]["froude"] for g in steady],
+                                       [np.mean([x["mean"] for x in g]) for g in steady])
+    shifted = N.added_mass_of([r for r in runs if r["replica"] == 2], mean_model,
+                              m_p_g) / m_disp
+    assert shifted - m_bed[2] > 0.3
+    vals = np.array(list(per.values()))
+    half = stats.t.ppf(0.975, 2) * vals.std(ddof=1) / math.sqrt(3)
+    assert out["ci95"] == pytest.approx([out["value"] - half, out["value"] + half])
+    assert out["ci95"][0] < 5.6 < out["ci95"][1]
+    lo, hi = out["ci95_run_bootstrap"]
+    assert hi - lo < 0.5 * (out["ci95"][1] - out["ci95"][0])
+    assert "3 beds" in out["interval"] and "positive" in out["sign"]

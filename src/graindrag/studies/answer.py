@@ -253,9 +253,12 @@ def added_mass_of(runs: list[dict], steady_model, m_p_g: float) -> float:
 
 def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady, m_p_g: float,
                displaced_mass_kg: float, n_boot: int = 400, seed: int = 0) -> dict:
-    """m_a in units of the displaced mass phi rho_p V, with a 95 % interval from a
-    bootstrap that resamples the ramp runs (within each acceleration) and, per Froude
-    number, the steady replicas that F_steady is refitted from.
+    """m_a in units of the displaced mass phi rho_p V with a 95 % interval.  Where the
+    ramps come from two or more beds (``replica``), the interval is the bed-level one
+    (:func:`added_mass_by_bed`): the pooled value +- t x the per-bed values' standard
+    error.  Otherwise (and kept as ``ci95_run_bootstrap``) a bootstrap that resamples the
+    ramp runs (within each acceleration) and, per Froude number, the steady replicas that
+    F_steady is refitted from.
 
     ``ramp_runs``: dicts of ``ramp_samples`` plus ``acceleration`` (the run's nominal a);
     ``steady_groups``: per Froude number the replicas' dict(froude, mean, se);
@@ -291,9 +294,131 @@ def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_stead
     ci = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))] \
         if len(boot) > 20 and not single else [math.nan, math.nan]
     by_acc = {a: added_mass_of(g, model, m_p_g) / displaced_mass_kg for a, g in per_acc.items()}
+    # the interval: over beds where the runs come from two or more (runs on one bed share
+    # its packing, so their scatter understates the bed-to-bed one)
+    beds = added_mass_by_bed(ramp_runs, steady_groups, fit_steady, m_p_g, displaced_mass_kg,
+                             value=value) if len({r.get("replica", 0) for r in ramp_runs}) > 1 \
+        else None
+    ci_runs = ci
+    if beds is not None:
+        ci = beds["ci95"]
+        interval = (f"over {beds['n_beds']} beds: the pooled value +- t(0.975, "
+                    f"{beds['n_beds'] - 1}) x the standard error of the per-bed values")
+    else:
+        interval = ("a bootstrap over the runs of one bed (within-bed scatter only)"
+                    if not single else "none (one run per acceleration)")
     return dict(value=float(value), ci95=ci, unit="phi rho_p V (mass of grains displaced)",
+                interval=interval, ci95_run_bootstrap=ci_runs, by_bed=beds,
                 n_runs=len(ramp_runs), n_boot=int(len(boot)), by_acceleration=by_acc,
                 sign="positive (drag raised while accelerating)" if ci[0] > 0 else
                 "negative (drag lowered while accelerating)" if ci[1] < 0 else
                 ("not resolved (one run per acceleration: no interval)" if single else
                  "not resolved (the interval includes 0)"))
+
+
+def _steady_model_of_bed(steady_groups, replica, fit_steady):
+    """F_steady from one bed's own steady runs; a Froude number that bed has no steady
+    run at takes the other beds' mean (``steady_groups``: per Fr the replicas' rows with
+    ``replica``)."""
+    fr, mean = [], []
+    for g in steady_groups:
+        own = [x["mean"] for x in g if x.get("replica", 0) == replica]
+        fr.append(g[0]["froude"])
+        mean.append(np.mean(own) if own else np.mean([x["mean"] for x in g]))
+    return fit_steady(fr, mean, None)
+
+
+def added_mass_by_bed(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady,
+                      m_p_g: float, displaced_mass_kg: float, value: float | None = None
+                      ) -> dict:
+    """The bed-level interval of m_a.  A study's ramps and steady runs on one replica start
+    from one poured bed, so they are not independent of each other: the independent unit
+    is the bed.  Per bed, m_a from its own ramps against its own steady runs; the interval
+    is ``value`` (the pooled estimate; the beds' mean if None) +- t(0.975, n_beds - 1)
+    times the standard error of the per-bed values."""
+    from scipy import stats
+
+    beds = sorted({r.get("replica", 0) for r in ramp_runs})
+    per_bed = {}
+    for b in beds:
+        model = _steady_model_of_bed(steady_groups, b, fit_steady)
+        per_bed[b] = added_mass_of([r for r in ramp_runs if r.get("replica", 0) == b], model,
+                                   m_p_g) / displaced_mass_kg
+    vals = np.array([v for v in per_bed.values() if np.isfinite(v)])
+    centre = float(np.mean(vals)) if value is None else float(value)
+    if len(vals) < 2:
+        return dict(per_bed=per_bed, n_beds=len(vals), se=math.nan,
+                    ci95=[math.nan, math.nan], t=math.nan)
+    se = float(np.std(vals, ddof=1) / math.sqrt(len(vals)))
+    t = float(stats.t.ppf(0.975, len(vals) - 1))
+    return dict(per_bed={int(k): float(v) for k, v in per_bed.items()}, n_beds=len(vals),
+                se=se, t=t, ci95=[centre - t * se, centre + t * se],
+                beds_positive=int(np.sum(vals > 0)))
+
+
+def added_mass_with_offset(ramp_runs: list[dict], steady_model, m_p_g: float,
+                           displaced_mass_kg: float) -> dict:
+    """m_a with a common offset c of the drag from the steady reference, fitted together:
+    F - F_steady = m_a a + c.  An offset (the ramps' drag above or below the steady runs'
+    whatever the acceleration: a longer travel, a different history) adds to the
+    accelerating runs' m_a and takes from the decelerating runs'; with both in the fit it
+    is separated from m_a.  ``c`` in m_p g and as a fraction of the mean F_steady."""
+    a_all, r_all, fs_all = [], [], []
+    for r in ramp_runs:
+        fs = m_p_g * steady_model(r["froude"])
+        a_all.append(r["a"])
+        r_all.append(r["drag_N"] - fs)
+        fs_all.append(fs)
+    if not a_all:
+        return dict(value=math.nan, offset_m_p_g=math.nan, offset_fraction=math.nan)
+    a, res, fs = np.concatenate(a_all), np.concatenate(r_all), np.concatenate(fs_all)
+    if len(np.unique(np.sign(a))) < 2:
+        return dict(value=math.nan, offset_m_p_g=math.nan, offset_fraction=math.nan,
+                    reason="needs accelerating and decelerating ramps")
+    X = np.column_stack([a, np.ones_like(a)])
+    (m, c), *_ = np.linalg.lstsq(X, res, rcond=None)
+    return dict(value=float(m / displaced_mass_kg), offset_m_p_g=float(c / m_p_g),
+                offset_fraction=float(c / np.mean(fs)))
+
+
+def added_mass_in_windows(ramp_runs: list[dict], steady_model, m_p_g: float,
+                          displaced_mass_kg: float, edges) -> list[dict]:
+    """m_a over Froude windows [edges[i], edges[i+1]) of the ramps (is one constant m_a a
+    description, or does it change along the ramp?), accelerating and decelerating
+    together and apart."""
+    rows = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        def cut(r, lo=lo, hi=hi):
+            m = (r["froude"] >= lo) & (r["froude"] < hi)
+            return {k: (v[m] if isinstance(v, np.ndarray) else v) for k, v in r.items()}
+
+        part = [cut(r) for r in ramp_runs]
+        part = [r for r in part if len(r["a"])]
+        row = dict(froude=[float(lo), float(hi)], n_samples=int(sum(len(r["a"]) for r in part)))
+        for name, keep in (("both", lambda r: True), ("accelerating", lambda r: r["acceleration"] > 0),
+                           ("decelerating", lambda r: r["acceleration"] < 0)):
+            sub = [r for r in part if keep(r)]
+            row[name] = added_mass_of(sub, steady_model, m_p_g) / displaced_mass_kg \
+                if sub else math.nan
+        rows.append(row)
+    return rows
+
+
+def ramp_offsets(ramp_runs: list[dict], steady_model, m_p_g: float,
+                 displaced_mass_kg: float, m_a: float) -> dict:
+    """Per nominal acceleration: the mean of F - F_steady - m_a a over its ramps as a
+    fraction of F_steady (what the fitted m_a leaves), the acceleration term m_a a as the
+    same fraction (the effect a ramp has to resolve), and the ramps' travel in D."""
+    out = {}
+    for acc in sorted({r["acceleration"] for r in ramp_runs}):
+        rs = [r for r in ramp_runs if r["acceleration"] == acc]
+        left, term, travel = [], [], []
+        for r in rs:
+            fs = m_p_g * steady_model(r["froude"])
+            left.append(float(np.mean((r["drag_N"] - fs - m_a * displaced_mass_kg * r["a"]) / fs)))
+            term.append(float(np.mean(m_a * displaced_mass_kg * r["a"] / fs)))
+            if "displacement_m" in r and len(r["displacement_m"]):
+                travel.append(float(np.ptp(r["displacement_m"])))
+        out[float(acc)] = dict(residual_fraction=left, term_fraction=float(np.mean(term)),
+                               travel_m=travel)
+    return out

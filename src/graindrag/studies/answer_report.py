@@ -250,9 +250,13 @@ def _steady_groups(entries):
 
 STEADY_MODEL = ("F_steady(Fr) for F' and the added mass: the ensemble-mean steady F* "
                 "interpolated linearly in log Fr between the measured Froude numbers (held at "
-                "the end values outside them): no assumed law, so a law's misfit cannot pass "
-                "for an acceleration effect. Ramp samples outside the measured Froude range are "
-                "left out of the added-mass fit and of F' (the report counts them)")
+                "the end values outside them): no law fitted over the range, only the "
+                "interpolation between its points assumed. A misfit of this reference (or a "
+                "drag that differs between the ramps' and the steady runs' travel and history) "
+                "common to accelerating and decelerating runs adds to the one's m_a and takes "
+                "from the other's: their agreement, and the fit with a common offset, test "
+                "it. Ramp samples outside the measured Froude range are left out of the "
+                "added-mass fit and of F' (the report counts them)")
 
 
 def _interpolated(fr, mean, se=None):
@@ -305,6 +309,7 @@ def answer(study: Study) -> dict | None:
                 total += len(inside)
                 r = {k: x[inside] for k, x in r.items()}
                 r["acceleration"] = e.params["acceleration"]
+                r["replica"] = e.params.get("replica", 0)
                 if len(r["froude"]):   # a ramp wholly outside the range is not in the fit
                     ramps.append(r)
                 fp = e.ds["drag_star"].values / model(e.ds["froude"].values)
@@ -325,8 +330,19 @@ def answer(study: Study) -> dict | None:
                     vres["added_mass"][f"{part}_only"] = dict(value=one["value"],
                                                               ci95=one["ci95"],
                                                               n_runs=one["n_runs"])
-            vres["added_mass"]["displaced_mass_kg"] = m_disp
-            vres["added_mass"]["froude_range"] = [float(min(fr)), float(max(fr))]
+            am = vres["added_mass"]
+            am["displaced_mass_kg"] = m_disp
+            am["intruder_diameter_m"] = sc0.intruder.diameter_m
+            am["with_offset"] = N.added_mass_with_offset(ramps, model, m_p_g, m_disp)
+            fit_lo = min((float(r["froude"].min()) for r in ramps), default=math.nan)
+            fit_hi = max((float(r["froude"].max()) for r in ramps), default=math.nan)
+            if np.isfinite(fit_lo) and fit_hi > fit_lo:
+                mid = math.sqrt(fit_lo * fit_hi)
+                am["froude_windows"] = N.added_mass_in_windows(
+                    ramps, model, m_p_g, m_disp, [fit_lo, mid, fit_hi * (1 + 1e-9)])
+            am["residuals"] = N.ramp_offsets(ramps, model, m_p_g, m_disp, am["value"])
+            am["froude_range"] = [fit_lo, fit_hi]   # the ramps' samples in the fit
+            am["steady_froude_range"] = [float(min(fr)), float(max(fr))]
             vres["added_mass"]["ramp_samples_outside_range"] = [outside, total]
             vres["f_prime"] = _f_prime_table(fprime)
             vres["_fprime_raw"] = fprime
@@ -723,6 +739,73 @@ def _table(head, rows):
     return f"<table><tr>{h}</tr>{body}</table>"
 
 
+def _span(xs) -> str:
+    lo, hi = min(xs), max(xs)
+    return f"{lo:.2g}" if f"{lo:.2g}" == f"{hi:.2g}" else f"{lo:.2g}-{hi:.2g}"
+
+
+def _added_mass_lead(am) -> str:
+    """The report's lead on the added mass: the value with its bed-level interval, then
+    what it rests on (the a^2 weighting, the Froude windows, a common offset, what the
+    smallest acceleration resolves)."""
+    lo, hi = am["ci95"]
+    beds = am.get("by_bed") or {}
+    txt = (f"<b>Added (virtual) mass: m_a = {am['value']:.3g} phi rho_p V, 95 % interval "
+           f"[{lo:.3g}, {hi:.3g}]</b> from {am['n_runs']} accelerating and decelerating runs "
+           f"(lead-ins left out); the interval {am.get('interval', '')}"
+           + (" (per bed: " + ", ".join(f"{v:.3g}" for v in beds["per_bed"].values()) + ")"
+              if beds.get("per_bed") else "")
+           + (f"; a bootstrap over runs within each acceleration, which ignores that a "
+              f"bed's runs share its packing, gives [{am['ci95_run_bootstrap'][0]:.3g}, "
+              f"{am['ci95_run_bootstrap'][1]:.3g}]" if beds and
+              np.all(np.isfinite(am.get("ci95_run_bootstrap", [math.nan]))) else "")
+           + f". Its sign is <b>{am['sign']}</b>. The thesis's Eqn 4.1 has a negative "
+           "virtual mass (drag lowered by acceleration); added-mass studies (Aguilar &amp; "
+           "Goldman 2016; Athani &amp; Rognon 2019) a positive one.")
+    txt += "".join(f" {part.capitalize()} runs alone: m_a = {am[part + '_only']['value']:.3g}"
+                   f" [{am[part + '_only']['ci95'][0]:.3g}, {am[part + '_only']['ci95'][1]:.3g}]"
+                   f" ({am[part + '_only']['n_runs']} runs)."
+                   for part in ("accelerating", "decelerating") if part + "_only" in am)
+    by = am.get("by_acceleration") or {}
+    if by:
+        txt += (" The least-squares estimate weights each sample by a^2, so the largest "
+                "|a| carries it; per nominal acceleration: " +
+                ", ".join(f"{float(a):+g} m/s2: {v:.3g}" for a, v in
+                          sorted(by.items(), key=lambda x: float(x[0]))) + ".")
+    res = am.get("residuals") or {}
+    for a, r in sorted(res.items(), key=lambda x: abs(float(x[0]))):
+        if r["residual_fraction"] and abs(r["term_fraction"]) < 0.02:
+            trav = [t / am["intruder_diameter_m"] for t in r["travel_m"]] \
+                if am.get("intruder_diameter_m") else []
+            txt += (f" At {float(a):+g} m/s2 the term m_a a is {100 * r['term_fraction']:+.2g} % "
+                    f"of the steady drag, while these ramps' drag departs from the steady "
+                    f"reference by " + ", ".join(f"{100 * x:+.2g} %" for x in
+                                                 r["residual_fraction"]) +
+                    (f" over {_span(trav)} D of ramp" if trav else "") +
+                    ": an acceleration this small is below what the steady reference resolves, "
+                    "so it neither tests nor contradicts a constant m_a.")
+    wo = am.get("with_offset") or {}
+    if np.isfinite(wo.get("value", math.nan)):
+        txt += (f" Fitted with a common offset c of the ramps' drag from the steady "
+                f"reference (F - F_steady = m_a a + c, which a misfit of the steady reference "
+                f"common to accelerating and decelerating runs would be): m_a = "
+                f"{wo['value']:.3g}, c = {100 * wo['offset_fraction']:+.2g} % of the steady "
+                "drag.")
+    win = am.get("froude_windows") or []
+    if len(win) > 1:
+        txt += (" By Froude window of the ramps (both kinds / accelerating / decelerating): " +
+                "; ".join(f"Fr {w['froude'][0]:.2g}-{w['froude'][1]:.2g}: {w['both']:.3g} / "
+                          f"{w['accelerating']:.3g} / {w['decelerating']:.3g}" for w in win) +
+                f". So one constant m_a is an average over Fr {am['froude_range'][0]:.2g}-"
+                f"{am['froude_range'][1]:.2g}, not a constant the runs show.")
+    txt += f" {STEADY_MODEL}" + (
+        f": {am['ramp_samples_outside_range'][0]} of {am['ramp_samples_outside_range'][1]} "
+        f"ramp samples lay outside the steady runs' Fr {am['steady_froude_range'][0]:g}-"
+        f"{am['steady_froude_range'][1]:g}." if am.get('ramp_samples_outside_range', [0])[0]
+        else ".")
+    return txt
+
+
 def write(study_dir) -> Path:
     study_dir = Path(study_dir)
     study = Study(study_dir)
@@ -737,22 +820,7 @@ def write(study_dir) -> Path:
     am = base.get("added_mass")
     if am and np.isfinite(am["value"]):
         lo, hi = am["ci95"]
-        lead.append(
-            f"<b>Added (virtual) mass: m_a = {am['value']:.3g} phi rho_p V, 95 % interval "
-            f"[{lo:.3g}, {hi:.3g}]</b> from {am['n_runs']} accelerating and decelerating runs "
-            f"(lead-ins left out; bootstrap over runs and steady replicas): its sign is "
-            f"<b>{am['sign']}</b>. The thesis's Eqn 4.1 has a negative virtual mass (drag "
-            f"lowered by acceleration); added-mass studies (Aguilar &amp; Goldman 2016; Athani &amp; "
-            f"Rognon 2019) a positive one." +
-            "".join(f" {part.capitalize()} runs alone: m_a = {am[part + '_only']['value']:.3g}"
-                    f" [{am[part + '_only']['ci95'][0]:.3g}, {am[part + '_only']['ci95'][1]:.3g}]"
-                    f" ({am[part + '_only']['n_runs']} runs)."
-                    for part in ("accelerating", "decelerating") if part + "_only" in am) +
-            f" {STEADY_MODEL}" + (
-                f": {am['ramp_samples_outside_range'][0]} of "
-                f"{am['ramp_samples_outside_range'][1]} ramp samples lay outside Fr "
-                f"{am['froude_range'][0]:g}-{am['froude_range'][1]:g}."
-                if am.get('ramp_samples_outside_range', [0])[0] else "."))
+        lead.append(_added_mass_lead(am))
         if lo > 0:
             disagree.append(f"Sign of the virtual mass: ours is positive (m_a = {am['value']:.3g}"
                             f" phi rho_p V, 95 % [{lo:.3g}, {hi:.3g}]); the thesis's is negative.")

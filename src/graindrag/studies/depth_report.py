@@ -68,6 +68,7 @@ def ramp_effect(ramp_e, groups, phi) -> dict | None:
     for e in ramp_e:
         r = N.ramp_samples(e.ds)
         r["acceleration"] = e.params["acceleration"]
+        r["replica"] = e.params.get("replica", 0)
         samples.append(r)
         if len(r["froude"]):
             fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))

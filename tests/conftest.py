@@ -54,9 +54,23 @@ def pytest_configure(config):
     os.environ[GPU_DIR_ENV] = shared   # the workers inherit it
     if _gpu_tests_asked_for(config):
         start_gpu_checks(shared)
+        _gpu_checks["made_dir"] = shared
+    else:
+        os.rmdir(shared)
+
+
+# The longest files first (measured on two workers, 2026-12-18: 1.5-6 min each): each
+# file runs on one worker, and in alphabetical order these came last, leaving one worker
+# alone with the thesis and finite-size studies for the last 5 min.
+LONGEST_FIRST = ("test_study_thesis_tiny.py", "test_sweep_cluster.py",
+                 "test_study_fluidised_tiny.py", "test_study_intruders_tiny.py",
+                 "test_study_depth_tiny.py", "test_study_finite_size_tiny.py", "test_cli.py",
+                 "test_several_intruders.py", "test_lammps_backend.py")
 
 
 def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda it: rank.get(it.fspath.basename, len(rank)))   # stable
     gpu = [it for it in items if it.fspath.basename == GPU_TESTS]
     if not gpu:
         return
@@ -76,6 +90,13 @@ def pytest_sessionfinish(session, exitstatus):
     proc = _gpu_checks.get("proc")
     if proc is not None and proc.poll() is None:  # a session stopped early: no orphan
         proc.kill()
+    shared = _gpu_checks.get("made_dir")
+    if shared:   # the controller's folder for the workers, gone with the session
+        import shutil
+
+        for f in ("out", "err"):
+            _gpu_checks[f].close()
+        shutil.rmtree(shared, ignore_errors=True)
 
 
 def start_gpu_checks(shared=None):

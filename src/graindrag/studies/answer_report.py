@@ -1001,14 +1001,15 @@ def write(study_dir) -> Path:
              "Left: steady drag against the depth of the intruder's centre below the free "
              "surface, one colour per Froude number (ensemble means, error bars: standard "
              "errors), lines: the weighted linear fits. Right: the added mass of the ramps "
-             "at two depths with its 95 % bootstrap interval.")]),
+             "at two depths with its 95 % interval (over beds where there are two or more).")]),
         ("fluidised", "conditions", fluidised_report, "Drag in a fluidised bed", "Fluidised", [
             ("fluidised", fluidised_report.figure,
              "Left: steady drag in a bed on a vertically vibrated floor over the drag in the "
              "bed as poured, against Gamma, one colour per Froude number (ensemble means, "
              "error bars: standard errors). Middle: the same against U / U_mf of a "
              "prescribed upward gas flow (one-way coupled). Right: the added mass of the "
-             "ramps under each condition with its 95 % bootstrap interval."),
+             "ramps under each condition with its 95 % interval (over beds where there are two "
+             "or more)."),
             ("fluidised_profiles", fluidised_report.profile_figure,
              "The bed's packing fraction (left) and granular temperature T = <|v - <v>|^2> "
              "/ 3 (right, log axis) in layers of one grain diameter, just before the "

@@ -395,7 +395,8 @@ def added_mass_in_windows(ramp_runs: list[dict], steady_model, m_p_g: float,
         part = [cut(r) for r in ramp_runs]
         part = [r for r in part if len(r["a"])]
         row = dict(froude=[float(lo), float(hi)], n_samples=int(sum(len(r["a"]) for r in part)))
-        for name, keep in (("both", lambda r: True), ("accelerating", lambda r: r["acceleration"] > 0),
+        for name, keep in (("both", lambda r: True),
+                           ("accelerating", lambda r: r["acceleration"] > 0),
                            ("decelerating", lambda r: r["acceleration"] < 0)):
             sub = [r for r in part if keep(r)]
             row[name] = added_mass_of(sub, steady_model, m_p_g) / displaced_mass_kg \

@@ -840,9 +840,16 @@ def write(study_dir) -> Path:
                          if t["thesis_f_prime_at_001"] is not None else "-"])
             if fb and th is not None and np.isfinite(fb["mean"]) and fb.get("se") and \
                     abs(fb["mean"] - th) > 2 * fb["se"]:
+                res = ((am or {}).get("residuals") or {}).get(float(a)) or {}
+                small = res and abs(res.get("term_fraction", 1.0)) < 0.02
                 disagree.append(f"F' at the start of the {a:g} m/s2 ramp: ours {_pm(fb)} at "
                                 f"Fr = {fb['froude']:.3g}, the thesis's Table 4-1 fit there "
-                                f"{th:.3f} (difference {fb['mean'] - th:+.3f}).")
+                                f"{th:.3f} (difference {fb['mean'] - th:+.3f})" + (
+                                    f"; at this acceleration m_a a is "
+                                    f"{100 * res['term_fraction']:.2g} % of the drag, so the "
+                                    "difference measures how far these ramps' drag sits from "
+                                    "the steady reference, not an effect of acceleration."
+                                    if small else "."))
         lead.append("<b>F' with steady lead-ins</b> at the first Froude bin of each ramp:" +
                     _table(["run", "lead-in (D)", "replicas", "Fr", "F'",
                             "thesis (Table 4-1) at this Fr", "thesis at Fr = 0.01"], rows))

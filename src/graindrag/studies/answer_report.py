@@ -647,18 +647,23 @@ def fig_added_mass(v, out):
     model = v["_model"]
     accs = sorted({r["acceleration"] for r in v["_ramps"]})
     fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    labelled = set()
     for r in v["_ramps"]:
         resid = (r["drag_N"] - m_p_g * model(r["froude"])) / (m_disp * G)
-        c = _acc_color(r["acceleration"], accs)
+        a = r["acceleration"]
         ax.errorbar([np.mean(r["a"]) / G], [np.mean(resid)],
                     yerr=[np.std(resid) / math.sqrt(max(len(resid) / 20, 1))], fmt="o",
-                    color=c, capsize=2, ms=4)
+                    color=_acc_color(a, accs), capsize=2, ms=4,
+                    label=None if a in labelled else f"{a:+g} m/s2")
+        labelled.add(a)
     am = v["added_mass"]
     x = np.linspace(-max(abs(a) for a in accs), max(abs(a) for a in accs), 10) / G
     ax.plot(x, am["value"] * x, "k-", lw=1, label=f"m_a = {am['value']:.3g} phi rho_p V")
+    shown = False
     for lim in am["ci95"]:
         if lim is not None and np.isfinite(lim):
-            ax.plot(x, lim * x, "k:", lw=0.7)
+            ax.plot(x, lim * x, "k:", lw=0.7, label=None if shown else "95 % interval")
+            shown = True
     ax.set_xlabel("a / g")
     ax.set_ylabel("(F - F_steady(v)) / (phi rho_p V g)")
     ax.legend(fontsize=7)
@@ -971,8 +976,12 @@ def write(study_dir) -> Path:
                              "acceleration); dotted: the thesis's Table 4-1 fit for the same "
                              "acceleration."))
                 figs.append(("added_mass", fig_added_mass(v, out),
-                             "Drag above the steady law during each ramp, per run, against the "
-                             "acceleration; line: the fitted m_a (dotted: 95 % interval)."))
+                             "Drag above the steady reference during each ramp (the mean over "
+                             "the ramp, one point per run, one colour per nominal acceleration) "
+                             "against the acceleration; error bars: the standard deviation of "
+                             "the residual over the square root of the samples / 20 (within one "
+                             "run, not the scatter between runs); line: the fitted m_a, dotted: "
+                             "its 95 % interval over beds."))
         if ans["vertical"]:
             rows = [[f"{float(w):g}", _pm(v["exponent"]), v["replicas"],
                      f"{v['fit_range_d'][0]:.1f} - {v['fit_range_d'][1]:.1f}"

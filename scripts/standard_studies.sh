@@ -5,7 +5,8 @@
 # fluidised, intruders). Each writes its report when its last run is done.
 #   nohup setsid scripts/standard_studies.sh > standard-studies.log 2>&1 &
 # Commit docs/studies/*-standard/runs/*.nc and study.json as they appear: only
-# committed results survive a fresh machine. Stops at the first study that fails.
+# committed results survive a fresh machine (scripts/commit_study_runs.sh does it every
+# 10 min). Stops at the first study that fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # yield the cores to interactive work (the autogroup setsid made; Linux only)

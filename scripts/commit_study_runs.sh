@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Commit the standard studies' finished run files (and their study.json) as they appear,
+# every ${1:-600} seconds, beside scripts/standard_studies.sh:
+#   nohup setsid scripts/commit_study_runs.sh > commit-runs.log 2>&1 &
+# Only those paths go into each commit (`git commit -- paths`): whatever else is staged or
+# changed in the work tree stays out of it.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+every=${1:-600}
+while true; do
+    sleep "$every"
+    mapfile -t new < <(git ls-files --others --exclude-standard -- 'docs/studies/*-standard/runs/*.nc')
+    [ "${#new[@]}" -eq 0 ] && continue
+    manifests=()
+    for f in "${new[@]}"; do manifests+=("$(dirname "$(dirname "$f")")/study.json"); done
+    mapfile -t manifests < <(printf '%s\n' "${manifests[@]}" | sort -u)
+    git add -- "${new[@]}" "${manifests[@]}" &&
+        git commit -q -m "studies: ${#new[@]} finished standard run(s) committed" \
+            -- "${new[@]}" "${manifests[@]}" &&
+        echo "$(date -u +%T) committed ${new[*]}"
+done

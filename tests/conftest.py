@@ -54,7 +54,6 @@ def pytest_configure(config):
     os.environ[GPU_DIR_ENV] = shared   # the workers inherit it
     if _gpu_tests_asked_for(config):
         start_gpu_checks(shared)
-        _gpu_checks["made_dir"] = shared
     else:
         os.rmdir(shared)
 
@@ -90,7 +89,7 @@ def pytest_sessionfinish(session, exitstatus):
     proc = _gpu_checks.get("proc")
     if proc is not None and proc.poll() is None:  # a session stopped early: no orphan
         proc.kill()
-    shared = _gpu_checks.get("made_dir")
+    shared = _gpu_checks.get("shared")
     if shared:   # the controller's folder for the workers, gone with the session
         import shutil
 

@@ -312,8 +312,8 @@ def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_stead
                 n_runs=len(ramp_runs), n_boot=int(len(boot)), by_acceleration=by_acc,
                 sign="positive (drag raised while accelerating)" if ci[0] > 0 else
                 "negative (drag lowered while accelerating)" if ci[1] < 0 else
-                ("not resolved (one run per acceleration: no interval)" if single else
-                 "not resolved (the interval includes 0)"))
+                ("not resolved (one run per acceleration: no interval)"
+                 if single and beds is None else "not resolved (the interval includes 0)"))
 
 
 def _steady_model_of_bed(steady_groups, replica, fit_steady):

@@ -343,7 +343,7 @@ def answer(study: Study) -> dict | None:
             am["residuals"] = N.ramp_offsets(ramps, model, m_p_g, m_disp, am["value"])
             am["froude_range"] = [fit_lo, fit_hi]   # the ramps' samples in the fit
             am["steady_froude_range"] = [float(min(fr)), float(max(fr))]
-            vres["added_mass"]["ramp_samples_outside_range"] = [outside, total]
+            am["ramp_samples_outside_range"] = [outside, total]
             vres["f_prime"] = _f_prime_table(fprime)
             vres["_fprime_raw"] = fprime
             vres["_ramps"] = ramps

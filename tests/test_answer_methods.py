@@ -567,3 +567,30 @@ def test_added_mass_interval_is_over_beds_and_a_bed_s_own_steady_drag_cancels():
     lo, hi = out["ci95_run_bootstrap"]
     assert hi - lo < 0.5 * (out["ci95"][1] - out["ci95"][0])
     assert "3 beds" in out["interval"] and "positive" in out["sign"]
+
+
+def test_a_common_offset_is_fitted_apart_from_the_added_mass_and_windows_see_a_change():
+    """Synthetic ramps F = F_steady (1 + 3 %) + m_a a with m_a = 5 below Fr 0.5 and 2 above:
+    fitted without an offset the 3 % shifts m_a (accelerating ramps outnumber decelerating
+    ones 2 : 1); with it, c = 3 % of F_steady and m_a is the pooled 5 / 2 mix; the Froude
+    windows give 5 and 2; the term m_a a as a fraction of the drag is what was put in."""
+    m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
+    runs = []
+    for a in (10.0, 10.0, -10.0):
+        fr = np.linspace(0.2, 1.0, 400)
+        m = np.where(fr < 0.5, 5.0, 2.0)
+        runs.append(dict(froude=fr, a=np.full(400, a), acceleration=a,
+                         drag_N=m_p_g * 2000 * 1.03 + m * m_disp * a))
+    model = N.interpolated_steady([0.1, 1.0, 3.0], [2000.0, 2000.0, 2000.0])
+    wo = N.added_mass_with_offset(runs, model, m_p_g, m_disp)
+    assert wo["offset_fraction"] == pytest.approx(0.03, rel=1e-6)
+    plain = N.added_mass_of(runs, model, m_p_g) / m_disp
+    # the offset's share: c sum(a) / sum(a^2) / m_disp = 0.26
+    assert plain - wo["value"] == pytest.approx(0.03 * m_p_g * 2000 / 30 / m_disp, rel=1e-6)
+    # the 3 % offset adds to each window's (accelerating-heavy) fit the same way as to
+    # the whole: compare the windows through the offset-free ramps
+    clean = [dict(r, drag_N=r["drag_N"] - m_p_g * 2000 * 0.03) for r in runs]
+    win = N.added_mass_in_windows(clean, model, m_p_g, m_disp, [0.2, 0.5, 1.0 + 1e-9])
+    assert [w["both"] for w in win] == pytest.approx([5.0, 2.0], rel=1e-9)
+    off = N.ramp_offsets(clean, model, m_p_g, m_disp, 2.0)
+    assert off[10.0]["term_fraction"] == pytest.approx(2.0 * m_disp * 10 / (m_p_g * 2000))

@@ -4,6 +4,14 @@
 # from its checkpoint): the answer study, then the future-work studies (depth,
 # fluidised, intruders). Each writes its report when its last run is done.
 #   nohup setsid scripts/standard_studies.sh > standard-studies.log 2>&1 &
+# Lanes: `scripts/standard_studies.sh STUDY...` takes the studies in the order given,
+# one sweep of one worker per lane (`--workers 1 --threads 1` whenever more than one
+# lane may run). Each study is locked while a lane runs it (flock on
+# docs/studies/NAME-standard.lock): a second lane started beside the first, e.g.
+#   nohup setsid scripts/standard_studies.sh answer depth fluidised intruders > a.log 2>&1 &
+#   nohup setsid scripts/standard_studies.sh intruders fluidised depth > b.log 2>&1 &
+# skips a study the other lane holds and goes on to the next, so two cores run two
+# single-thread sweeps and no two sweeps write one folder.
 # Commit docs/studies/*-standard/runs/*.nc and study.json as they appear: only
 # committed results survive a fresh machine (scripts/commit_study_runs.sh does it every
 # 10 min). Stops at the first study that fails.
@@ -12,12 +20,28 @@ cd "$(dirname "$0")/.."
 # yield the cores to interactive work (the autogroup setsid made; Linux only)
 echo 19 > /proc/self/autogroup 2>/dev/null || true
 gd=${GRAINDRAG:-.venv/bin/graindrag}
-echo "start $(date -u +%FT%TZ)"
-"$gd" study answer --scale standard --out docs/studies/answer-standard \
-    --reuse-from docs/studies/finite-size-standard \
-    --reuse-from docs/studies/insertion-standard --order shortest
-for s in depth fluidised intruders; do
+if [ "$#" -eq 0 ]; then
+    set -- answer depth fluidised intruders
+    lane=()
+else
+    lane=(--workers 1 --threads 1)
+fi
+echo "start $(date -u +%FT%TZ): $*"
+for s in "$@"; do
+    out="docs/studies/$s-standard"
+    extra=()
+    if [ "$s" = answer ]; then
+        extra=(--reuse-from docs/studies/finite-size-standard
+               --reuse-from docs/studies/insertion-standard)
+    fi
+    exec 9> "$out.lock"
+    if ! flock -n 9; then
+        echo "$s held by another lane: skipped $(date -u +%FT%TZ)"
+        continue
+    fi
     echo "$s start $(date -u +%FT%TZ)"
-    "$gd" study "$s" --scale standard --out "docs/studies/$s-standard" --order shortest
+    "$gd" study "$s" --scale standard --out "$out" --order shortest "${lane[@]}" "${extra[@]}"
+    echo "$s done $(date -u +%FT%TZ)"
+    exec 9>&-
 done
 echo "done $(date -u +%FT%TZ)"

@@ -594,3 +594,41 @@ def test_a_common_offset_is_fitted_apart_from_the_added_mass_and_windows_see_a_c
     assert [w["both"] for w in win] == pytest.approx([5.0, 2.0], rel=1e-9)
     off = N.ramp_offsets(clean, model, m_p_g, m_disp, 2.0)
     assert off[10.0]["term_fraction"] == pytest.approx(2.0 * m_disp * 10 / (m_p_g * 2000))
+
+
+def test_runs_of_one_bed_poured_twice_into_different_packings_are_flagged():
+    """A bed digest hashes the pour's inputs, not its result: a fresh machine that rounds
+    differently pours another packing of the same seed. The report finds it from each
+    run's recorded state checksum (or, in older files, the bed's packing fraction)."""
+    import json
+    from types import SimpleNamespace
+
+    from graindrag.studies.answer_report import _packings_html, packings
+
+    def entry(key, label, replica, digest, bed, how="grow"):
+        ds = SimpleNamespace(attrs=dict(bed_digest=digest, run_report=json.dumps(
+            dict(bed=bed, insertion=dict(method=how)))))
+        return SimpleNamespace(key=key, label=label, params=dict(replica=replica), ds=ds)
+
+    es = [entry("a", "steady Fr = 0.3", 0, "bed0", dict(state_sha256="1111")),
+          entry("b", "ramp", 0, "bed0", dict(state_sha256="1111")),
+          entry("c", "steady Fr = 0.03", 0, "bed0", dict(state_sha256="2222")),
+          entry("d", "steady Fr = 0.3", 1, "bed1", dict(packing_fraction_bulk=0.5990282266842941)),
+          entry("e", "ramp", 1, "bed1", dict(packing_fraction_bulk=0.5990282266842941)),
+          # pouring around the intruder makes its own packing by design: not a mix-up
+          entry("f", "pour_around", 1, "bed1", dict(packing_fraction_bulk=0.5979), "pour_around")]
+    study = SimpleNamespace(select=lambda **kw: es)
+    pk = packings(study)
+    assert pk["beds"] == 3
+    assert len(pk["mixed"]) == 1
+    m = pk["mixed"][0]
+    assert (m["bed_digest"], m["replica"], sorted(m["runs_per_packing"])) == ("bed0", 0, [1, 2])
+    assert m["packings"]["2222"] == ["steady Fr = 0.03"]
+    assert "1 of 3 beds" in _packings_html(pk)
+    # one bit of the packing fraction is another packing
+    es[4].ds.attrs["run_report"] = json.dumps(dict(bed=dict(
+        packing_fraction_bulk=np.nextafter(0.5990282266842941, 1.0)), insertion=dict(method="grow")))
+    assert len(packings(study)["mixed"]) == 2
+    es[2].ds.attrs["run_report"] = es[0].ds.attrs["run_report"]
+    es[4].ds.attrs["run_report"] = es[3].ds.attrs["run_report"]
+    assert packings(study)["mixed"] == [] and "One packing per bed" in _packings_html(packings(study))

@@ -95,6 +95,21 @@ def test_pour_settles_by_the_criterion_and_is_cached(cache):
     assert 4 * D < rep["free_surface_m"] < 8 * D
     st2, rep2 = B.bed(sc)
     assert rep2["cached"] is True and np.array_equal(st2.position_m, st.position_m)
+    # the packing's checksum survives the cache, and tells a bed rounded differently apart
+    assert rep2["state_sha256"] == rep["state_sha256"] == B.state_fingerprint(st)
+    x = st.position_m.copy()
+    x[7, 1] = np.nextafter(x[7, 1], 1.0)  # one ulp of one coordinate
+    moved = B.State(x, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, st.mass_kg,
+                    st.species, history=st.history)
+    assert B.state_fingerprint(moved) != rep["state_sha256"]
+    h = st.history.arrays()
+    assert len(h["pair_xi_m"]) > 0  # a settled bed holds its springs
+    h["pair_xi_m"] = h["pair_xi_m"].copy()
+    h["pair_xi_m"][0, 0] = np.nextafter(h["pair_xi_m"][0, 0], 1.0)
+    sprung = B.State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m,
+                     st.mass_kg, st.species, history=B.ContactHistory(**h))
+    assert B.state_fingerprint(sprung) != rep["state_sha256"]
+    assert B.state_fingerprint(st) == rep["state_sha256"]  # nothing above changed the bed
 
 
 @pytest.mark.parametrize("motion", [
@@ -172,6 +187,15 @@ def test_results_are_written_atomically_with_provenance(cache, tmp_path):
     assert back.dataset.attrs["scenario_digest"] == sc.digest()
     assert back.dataset["drag_N"].attrs["units"] == "N"
     np.testing.assert_array_equal(back.dataset["drag_star"].values, res.dataset["drag_star"].values)
+    # what else rounds the run: the build, and the packing it started from
+    import json
+
+    import numba
+    build = json.loads(back.dataset.attrs["build"])
+    assert build["numba"] == numba.__version__ and build["cpu"] and build["numba_threads"] >= 1
+    grains, _ = B.bed(sc)
+    bed_rep = json.loads(back.dataset.attrs["run_report"])["bed"]
+    assert bed_rep["state_sha256"] == B.state_fingerprint(grains)
 
 
 def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):

@@ -19,6 +19,7 @@ fails its checksum or cannot be read is reported in one line and poured again.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -371,6 +372,22 @@ def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
     return st, centre, rep
 
 
+def state_fingerprint(st: State) -> str:
+    """SHA-256 (16 hex digits) of a packing's state: positions, velocities, spins, radii and
+    tangential springs, bit for bit. Two beds of one digest poured by builds that round
+    differently (another CPU's code generation under fastmath, another Numba thread
+    count, another Numba or LLVM) are different packings; this tells them apart where
+    the digest, which hashes only the inputs, cannot."""
+    h = hashlib.sha256()
+    hist = st.history if st.history is not None else ContactHistory.empty()
+    for a in (st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m,
+              hist.pair_ids, hist.pair_xi_m, hist.floor_ids, hist.floor_xi_m):
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
 def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
     from graindrag import __version__
     from graindrag.kernels import PHYSICS_VERSION
@@ -380,6 +397,7 @@ def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
         try:
             st, rep = _load_cached(npz, meta)
             rep["cached"] = True
+            rep["state_sha256"] = state_fingerprint(st)
             return st, rep
         except CorruptFile as e:
             print(f"{e}; pouring the bed again", file=sys.stderr, flush=True)
@@ -408,4 +426,5 @@ def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
     atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
     ckpt.unlink(missing_ok=True)
     rep["cached"] = False
+    rep["state_sha256"] = state_fingerprint(st)
     return st, rep

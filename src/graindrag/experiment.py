@@ -570,7 +570,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                        "packing_fraction_bulk"], settle_time_s=rep.get("settle_time_s"),
                        quenches=rep.get("quenches"), max_speed_m_per_s=rep.get(
                            "max_speed_m_per_s"), speed_limit_m_per_s=rep.get(
-                           "speed_limit_m_per_s", sc.bed.settle_speed_m_per_s)))
+                           "speed_limit_m_per_s", sc.bed.settle_speed_m_per_s),
+                       state_sha256=rep.get("state_sha256")))
     res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)
     res.bed_report = dict(rep, stability_at_start=stability, run=run_rep)
     return res

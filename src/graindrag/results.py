@@ -7,6 +7,7 @@ looks complete.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,23 @@ COLUMNS = [
 COMOVING_FRACTIONS = (0.1, 0.25, 0.5)
 
 
+def build_info() -> dict:
+    """What rounds this run's arithmetic besides its inputs: the versions of Numba, LLVM
+    (llvmlite) and NumPy, the CPU the kernels were compiled for (fastmath lets LLVM fuse
+    and reorder per CPU) and the Numba thread count. Runs of one scenario digest agree bit
+    for bit only where these agree."""
+    import llvmlite
+    import numba
+
+    try:
+        import llvmlite.binding as ll
+        cpu = ll.get_host_cpu_name()
+    except Exception:  # pragma: no cover - llvmlite without a native target
+        cpu = "unknown"
+    return dict(numba=numba.__version__, llvmlite=llvmlite.__version__,
+                numpy=np.__version__, cpu=cpu, numba_threads=int(numba.get_num_threads()))
+
+
 class Results:
     """Time series of one run plus its provenance; ``dataset`` is an xarray.Dataset."""
 
@@ -57,7 +75,8 @@ class Results:
         ds = xr.Dataset(data, coords={"time": ("time", t, {"units": "s"})})
         ds.attrs.update(scenario_toml=sc.to_toml(), scenario_digest=sc.digest(),
                         bed_digest=sc.bed_digest(), seed=sc.bed.seed, graindrag_version=__version__,
-                        motion=sc.motion.kind, title=f"graindrag drag run {sc.name}")
+                        motion=sc.motion.kind, title=f"graindrag drag run {sc.name}",
+                        build=json.dumps(build_info()))
         return cls(ds)
 
     def write(self, path) -> Path:

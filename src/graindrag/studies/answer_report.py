@@ -91,6 +91,39 @@ def settling(study: Study) -> dict:
                 bed_worst_vmax_over_limit=float(np.nanmax(arr("bed_vmax") / arr("bed_limit"))))
 
 
+def _fingerprint(bd: dict):
+    """A run's bed packing: its state checksum (run files from 2026-12-18 on), else the
+    poured bed's packing fraction to the last bit (older files), else None."""
+    if bd.get("state_sha256"):
+        return str(bd["state_sha256"])
+    if bd.get("packing_fraction_bulk") is not None:
+        return f"phi={float(bd['packing_fraction_bulk'])!r}"
+    return None
+
+
+def packings(study: Study) -> dict:
+    """Whether the runs that share a bed (one bed digest, one insertion method) started
+    from one packing. A bed digest hashes the inputs of the pour; a bed poured again on a
+    machine whose build rounds differently (a fresh machine of another CPU, another
+    Numba thread count) is another packing of the same seed, so the runs of one replica
+    may not share the packing the bed-level interval assumes. Per bed: the packings seen
+    and the runs on each; ``mixed`` lists the beds with more than one."""
+    beds = {}
+    for e in _uniq(study.select()):
+        rr = _run_report(e)
+        fp = _fingerprint(rr.get("bed") or {})
+        if fp is None:
+            continue
+        how = (rr.get("insertion") or {}).get("method", "")
+        key = (e.ds.attrs.get("bed_digest", ""), how)
+        b = beds.setdefault(key, dict(bed_digest=key[0], insertion=how,
+                                      replica=e.params.get("replica", 0), packings={}))
+        b["packings"].setdefault(fp, []).append(e.label)
+    mixed = [dict(b, runs_per_packing=[len(v) for v in b["packings"].values()])
+             for b in beds.values() if len(b["packings"]) > 1]
+    return dict(beds=len(beds), mixed=mixed)
+
+
 # ---------------------------------------------------------------- finite size
 
 def finite_size(study: Study) -> dict | None:
@@ -408,6 +441,7 @@ def summarize(study: Study) -> dict:
     reps = sorted({e.params.get("replica", 0) for e in study.entries})
     s["replicas"] = len(reps)
     s["settling"] = settling(study)
+    s["packings"] = packings(study)
     s["finite_size"] = finite_size(study)
     s["insertion"] = insertion(study)
     s["answer"] = answer(study)
@@ -454,6 +488,26 @@ def planned(manifest: dict) -> dict | None:
                 replicas=most, replica_limits=sorted(limits, key=lambda x: x["runs"]))
 
 
+def _packings_html(pk) -> str:
+    """One paragraph: whether every bed's runs started from one packing."""
+    if not pk or not pk.get("beds"):
+        return ""
+    if not pk["mixed"]:
+        return (f"<p>One packing per bed: the runs on each of the {pk['beds']} beds started "
+                "from the same poured state (its checksum, or in older files its packing "
+                "fraction to the last bit).</p>")
+    items = "".join(
+        f"<li>bed {m['bed_digest']} (replica {m['replica']}): {len(m['packings'])} packings, "
+        f"runs per packing {m['runs_per_packing']}; "
+        + "; ".join(f"{', '.join(v[:3])}{' ...' if len(v) > 3 else ''}"
+                    for v in m["packings"].values()) + "</li>" for m in pk["mixed"])
+    return (f"<p class='bad'>{len(pk['mixed'])} of {pk['beds']} beds were poured more than "
+            "once into different packings (a fresh machine whose build rounds differently: "
+            "another CPU's code generation, another Numba thread count). Their runs are "
+            "counted under their replica, so that replica's per-bed values mix two "
+            "packings:</p><ul>" + items + "</ul>")
+
+
 def summary_json(s) -> dict:
     """The summary.json of the issue: finite_size, insertion, replicas, added_mass,
     steady_regimes, f_prime, vertical_exponent (and the rest, JSON-ready)."""
@@ -461,6 +515,7 @@ def summary_json(s) -> dict:
     am = base.get("added_mass")
     out = dict(study=s["study"], scale=s["scale"], replicas=s["replicas"],
                runs=s["runs"], runs_missing=len(s["missing"]), settling=s["settling"],
+               packings=s.get("packings"),
                finite_size=_public(s["finite_size"]),
                insertion=_public(s["insertion"]),
                added_mass=_public(am) if am else None,
@@ -875,7 +930,8 @@ def write(study_dir) -> Path:
             f"to {st['quenches_max']} quench(es) (rattlers stopped, see bed.settle_check). The "
             f"beds were poured until every grain was slower than "
             f"{st['bed_limit_m_per_s'][0]:.2g} - {st['bed_limit_m_per_s'][1]:.2g} m/s (fastest "
-            f"at most {st['bed_worst_vmax_over_limit']:.2f} of it).</p>")))
+            f"at most {st['bed_worst_vmax_over_limit']:.2f} of it).</p>" + _packings_html(
+                s.get("packings")))))
     # finite size --------------------------------------------------------------
     if fs:
         rows = []

@@ -574,7 +574,7 @@ def test_a_common_offset_is_fitted_apart_from_the_added_mass_and_windows_see_a_c
     fitted without an offset the 3 % shifts m_a (accelerating ramps outnumber decelerating
     ones 2 : 1); with it, c = 3 % of F_steady and m_a is the pooled 5 / 2 mix; the Froude
     windows give 5 and 2; the term m_a a as a fraction of the drag is what was put in."""
-    m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
+    m_p_g, m_disp = 2.2e-5, 1.7e-4
     runs = []
     for a in (10.0, 10.0, -10.0):
         fr = np.linspace(0.2, 1.0, 400)

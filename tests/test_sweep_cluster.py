@@ -32,7 +32,8 @@ D = 1.2e-3
 
 START_S = 90      # scheduler file written, both workers connected
 KILL_BY_S = 120   # a run seen executing long enough to be killed mid-run
-SWEEP_S = 240     # the whole sweep through the scheduler
+SWEEP_S = 600     # the whole sweep through the scheduler: a hang guard (240 s was not enough
+#                   with the suite on two workers and two study sweeps beside it)
 STOP_S = 10       # after terminate, before kill
 
 

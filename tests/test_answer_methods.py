@@ -339,7 +339,7 @@ def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
 
 
 def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache, tmp_path,
-                                                                           monkeypatch):
+                                                                           monkeypatch, capfd):
     sc = small(intruder={"insertion": "grow", "grow_time_s": 0.01},
                output={"checkpoint_every_s": 1e-6})
     ref = experiment.run(sc).dataset
@@ -364,9 +364,18 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
     assert saved["phase"][0] == -1  # killed while still growing and settling
     k = int(np.flatnonzero(saved["sim_ids"] == saved["sim_ids"].max())[0])
     assert saved["sim_radius"][k] < sc.intruder_radius_m  # part-grown
+    # resumed where the cache now holds another packing of the bed (a fresh machine that
+    # poured it again): the run goes on from its checkpoint and records where it started
+    monkeypatch.setattr(B, "state_fingerprint", lambda st: "another packing")
+    capfd.readouterr()
     res = experiment.run(sc, checkpoint_path=ck, resume=True).dataset
     assert np.array_equal(res["drag_N"].values, ref["drag_N"].values)
     assert np.array_equal(res["time"].values, ref["time"].values)
+    import json
+    started = json.loads(res.attrs["run_report"])["bed"]
+    assert started == json.loads(ref.attrs["run_report"])["bed"]
+    assert started["state_sha256"] not in (None, "another packing")
+    assert "is another packing than the one ck.npz started from" in capfd.readouterr().err
 
 
 def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch):
@@ -599,36 +608,49 @@ def test_a_common_offset_is_fitted_apart_from_the_added_mass_and_windows_see_a_c
 def test_runs_of_one_bed_poured_twice_into_different_packings_are_flagged():
     """A bed digest hashes the pour's inputs, not its result: a fresh machine that rounds
     differently pours another packing of the same seed. The report finds it from each
-    run's recorded state checksum (or, in older files, the bed's packing fraction)."""
+    run's recorded state checksum where every run of the bed has one, else from the bed's
+    packing fraction to the last bit (older files record no checksum)."""
     import json
     from types import SimpleNamespace
 
     from graindrag.studies.answer_report import _packings_html, packings
 
-    def entry(key, label, replica, digest, bed, how="grow"):
+    PHI = 0.5990282266842941
+
+    def entry(key, label, replica, digest, bed, how="grow", depth=0.01):
         ds = SimpleNamespace(attrs=dict(bed_digest=digest, run_report=json.dumps(
             dict(bed=bed, insertion=dict(method=how)))))
-        return SimpleNamespace(key=key, label=label, params=dict(replica=replica), ds=ds)
+        sc = SimpleNamespace(intruder=SimpleNamespace(diameter_m=6e-3, depth_m=depth))
+        return SimpleNamespace(key=key, label=label, params=dict(replica=replica), ds=ds,
+                               scenario=sc)
 
-    es = [entry("a", "steady Fr = 0.3", 0, "bed0", dict(state_sha256="1111")),
-          entry("b", "ramp", 0, "bed0", dict(state_sha256="1111")),
-          entry("c", "steady Fr = 0.03", 0, "bed0", dict(state_sha256="2222")),
-          entry("d", "steady Fr = 0.3", 1, "bed1", dict(packing_fraction_bulk=0.5990282266842941)),
-          entry("e", "ramp", 1, "bed1", dict(packing_fraction_bulk=0.5990282266842941)),
-          # pouring around the intruder makes its own packing by design: not a mix-up
-          entry("f", "pour_around", 1, "bed1", dict(packing_fraction_bulk=0.5979), "pour_around")]
+    es = [entry("a", "steady Fr = 0.3", 0, "bed0", dict(state_sha256="1111", packing_fraction_bulk=PHI)),
+          entry("b", "ramp", 0, "bed0", dict(state_sha256="1111", packing_fraction_bulk=PHI)),
+          entry("c", "steady Fr = 0.03", 0, "bed0", dict(state_sha256="2222", packing_fraction_bulk=0.5986)),
+          # an older file and a newer one of one packing: compared by phi, not flagged
+          entry("d", "steady Fr = 0.3", 1, "bed1", dict(packing_fraction_bulk=PHI)),
+          entry("e", "ramp", 1, "bed1", dict(state_sha256="3333", packing_fraction_bulk=PHI)),
+          # deleting and growing start from the one cached bed: compared with each other
+          entry("g", "delete", 1, "bed1", dict(packing_fraction_bulk=PHI), "delete"),
+          # pouring around the intruder makes its own packing by design: a bed of its own
+          # per intruder position, so two depths are not a mix-up
+          entry("f", "pour_around", 1, "bed1", dict(packing_fraction_bulk=0.5979), "pour_around"),
+          entry("h", "pour_around deep", 1, "bed1", dict(packing_fraction_bulk=0.5971),
+                "pour_around", depth=0.02)]
     study = SimpleNamespace(select=lambda **kw: es)
     pk = packings(study)
-    assert pk["beds"] == 3
+    assert pk["beds"] == 4
     assert len(pk["mixed"]) == 1
     m = pk["mixed"][0]
     assert (m["bed_digest"], m["replica"], sorted(m["runs_per_packing"])) == ("bed0", 0, [1, 2])
-    assert m["packings"]["2222"] == ["steady Fr = 0.03"]
-    assert "1 of 3 beds" in _packings_html(pk)
-    # one bit of the packing fraction is another packing
-    es[4].ds.attrs["run_report"] = json.dumps(dict(bed=dict(
-        packing_fraction_bulk=np.nextafter(0.5990282266842941, 1.0)), insertion=dict(method="grow")))
-    assert len(packings(study)["mixed"]) == 2
+    assert m["packings"]["2222"] == ["steady Fr = 0.03"] and m["compared_by"] == "state checksum"
+    assert "1 of 4 beds" in _packings_html(pk)
+    # one bit of the packing fraction is another packing (bed1 has a file without checksum)
+    es[5].ds.attrs["run_report"] = json.dumps(dict(bed=dict(
+        packing_fraction_bulk=np.nextafter(PHI, 1.0)), insertion=dict(method="delete")))
+    mixed = {m["bed_digest"]: m for m in packings(study)["mixed"]}
+    assert sorted(mixed) == ["bed0", "bed1"] and mixed["bed1"]["compared_by"] == "packing fraction"
+    assert sorted(mixed["bed1"]["runs_per_packing"]) == [1, 2]
     es[2].ds.attrs["run_report"] = es[0].ds.attrs["run_report"]
-    es[4].ds.attrs["run_report"] = es[3].ds.attrs["run_report"]
+    es[5].ds.attrs["run_report"] = es[3].ds.attrs["run_report"]
     assert packings(study)["mixed"] == [] and "One packing per bed" in _packings_html(packings(study))

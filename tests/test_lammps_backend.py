@@ -2,6 +2,8 @@
 read back into Results, against graindrag's own engine on the same scenario."""
 
 
+import json
+
 import numpy as np
 import pytest
 from conftest import cache_at
@@ -81,6 +83,9 @@ def _agree_over_the_first_thousand_steps(sc, tmp_path, n_steps=1000):
                             side="right"))
     assert n >= n_steps // K
     assert ours.sizes["time"] >= n and theirs.sizes["time"] >= n
+    # each file names the build that did its arithmetic
+    assert json.loads(theirs.attrs["build"])["backend"] == "lammps"
+    assert "numba" in json.loads(ours.attrs["build"])
     np.testing.assert_allclose(theirs["time"].values[:n], ours["time"].values[:n], rtol=1e-12)
     for name in ("x_m", "y_m", "vx_m_per_s", "vy_m_per_s", "displacement_m"):
         np.testing.assert_allclose(theirs[name].values[:n], ours[name].values[:n], rtol=1e-12,

@@ -24,7 +24,9 @@ contact network around the intruder with each contact's force (force chains).
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 import warnings
 from pathlib import Path
 
@@ -434,6 +436,14 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                               f"{saved['digest']}, this one {sc.digest()}); resume with that "
                               "scenario or delete the file")
         sim.restore(saved)
+        if "bed_report" in saved:  # the packing the run started from, not today's cache's
+            started = json.loads(str(saved["bed_report"]))
+            if started.get("state_sha256") != rep.get("state_sha256"):
+                print(f"the cached bed {sc.bed_digest()} is another packing than the one "
+                      f"{Path(checkpoint_path).name} started from (poured again by another "
+                      "build); the run goes on from its checkpoint and records the packing "
+                      "it started from", file=sys.stderr, flush=True)
+            rep = dict(rep, **started)
         rec.rows = [list(r) for r in saved["rows"]]
         if "intruder_rows" in saved:
             rec.intruder_rows = [list(r) for r in saved["intruder_rows"]]
@@ -449,10 +459,13 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     motion_set = False
     last_save = time.perf_counter()
 
+    started_from = {k: rep.get(k) for k in BED_REPORT_KEYS}
+
     def save():
         save_checkpoint(checkpoint_path, sim, rec, done, sc,
                         phase=np.array([settle_end, quenches, *settle_state], float),
-                        layer_profile=np.append(layers.saved(), gas_carried))
+                        layer_profile=np.append(layers.saved(), gas_carried),
+                        bed_report=started_from)
 
     while True:
         if settle_end < 0:  # ------------------------------------------ settling
@@ -623,7 +636,12 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     }
 
 
-def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None):
+# the bed's report a run records (``run_report.bed``), kept in its checkpoint
+BED_REPORT_KEYS = ("n_grains", "packing_fraction_bulk", "settle_time_s", "quenches",
+                   "max_speed_m_per_s", "speed_limit_m_per_s", "state_sha256")
+
+
+def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, bed_report=None):
     """The run so far, written atomically, with the SHA-256 of its arrays inside
     (``phase``: settle end step, quenches, the last settle check's ke and vmax)."""
     arrays = dict(**sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
@@ -632,6 +650,8 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None):
         arrays["phase"] = np.asarray(phase, np.float64)
     if layer_profile is not None:
         arrays["layer_profile"] = np.asarray(layer_profile, np.float64)
+    if bed_report is not None:
+        arrays["bed_report"] = np.array(json.dumps(bed_report, default=float))
     if rec.others:
         arrays["intruder_rows"] = np.array(rec.intruder_rows, np.float64).reshape(
             len(rec.intruder_rows), 3 * len(rec.others))

@@ -316,6 +316,15 @@ def _sampled(rec: np.ndarray, start: int, sc: Scenario, n_motion: int) -> np.nda
     return np.isin(steps, want)
 
 
+def _version(dist: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def collect(workdir, sc: Scenario | None = None) -> Results:
     """Read a finished LAMMPS run of ``prepare`` back into Results."""
     workdir = Path(workdir)
@@ -352,8 +361,11 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
             a[:, j, 1] = [m.displacement(tk) for tk in t]
             a[:, j, 2] = [m.velocity(tk) for tk in t]
         add_intruder_series(res.dataset, sc, a)
+    # the arithmetic was LAMMPS's: not the Numba build Results records for graindrag's runs
     res.dataset.attrs.update(backend="lammps", numerics_damping="lammps_gran",
-                             lammps_workdir=str(workdir))
+                             lammps_workdir=str(workdir),
+                             build=json.dumps(dict(backend="lammps",
+                                                   lammps_package=_version("lammps"))))
     dump = workdir / FINAL_DUMP
     if dump.exists():
         res.add_frame(_slice_frame(dump, sc, meta, x0 + sc.motion.displacement(

@@ -12,6 +12,7 @@ within-run batch-means error and the report says so.
 from __future__ import annotations
 
 import base64
+from html import escape as _escape
 import json
 import math
 from pathlib import Path
@@ -91,36 +92,49 @@ def settling(study: Study) -> dict:
                 bed_worst_vmax_over_limit=float(np.nanmax(arr("bed_vmax") / arr("bed_limit"))))
 
 
-def _fingerprint(bd: dict):
-    """A run's bed packing: its state checksum (run files from 2026-12-18 on), else the
-    poured bed's packing fraction to the last bit (older files), else None."""
-    if bd.get("state_sha256"):
-        return str(bd["state_sha256"])
-    if bd.get("packing_fraction_bulk") is not None:
-        return f"phi={float(bd['packing_fraction_bulk'])!r}"
-    return None
+def _bed_key(e, rr):
+    """Which cached bed a run started from: its bed digest (every insertion but
+    ``pour_around`` takes the one cached bed of that digest), and for ``pour_around`` also
+    the intruder it was poured around (cached by digest, intruder and centre)."""
+    how = (rr.get("insertion") or {}).get("method", "")
+    digest = e.ds.attrs.get("bed_digest", "")
+    if how != "pour_around":
+        return (digest,), how
+    i = getattr(getattr(e, "scenario", None), "intruder", None)
+    return (digest, how, getattr(i, "diameter_m", None), getattr(i, "depth_m", None)), how
 
 
 def packings(study: Study) -> dict:
-    """Whether the runs that share a bed (one bed digest, one insertion method) started
-    from one packing. A bed digest hashes the inputs of the pour; a bed poured again on a
-    machine whose build rounds differently (a fresh machine of another CPU, another
-    Numba thread count) is another packing of the same seed, so the runs of one replica
-    may not share the packing the bed-level interval assumes. Per bed: the packings seen
-    and the runs on each; ``mixed`` lists the beds with more than one."""
+    """Whether the runs that share a cached bed started from one packing. A bed digest
+    hashes the inputs of the pour; a bed poured again on a machine whose build rounds
+    differently (a fresh machine of another CPU, another Numba thread count) is another
+    packing of the same seed, so the runs of one replica may not share the packing the
+    bed-level interval assumes. Runs are compared by their recorded state checksum where
+    every run of the bed has one (files from 2026-12-18 on), else by the poured bed's
+    packing fraction to the last bit (which every file records). Per bed: the packings
+    seen and the runs on each; ``mixed`` lists the beds with more than one."""
     beds = {}
     for e in _uniq(study.select()):
         rr = _run_report(e)
-        fp = _fingerprint(rr.get("bed") or {})
-        if fp is None:
+        bd = rr.get("bed") or {}
+        if bd.get("packing_fraction_bulk") is None and not bd.get("state_sha256"):
             continue
-        how = (rr.get("insertion") or {}).get("method", "")
-        key = (e.ds.attrs.get("bed_digest", ""), how)
+        key, how = _bed_key(e, rr)
         b = beds.setdefault(key, dict(bed_digest=key[0], insertion=how,
-                                      replica=e.params.get("replica", 0), packings={}))
-        b["packings"].setdefault(fp, []).append(e.label)
-    mixed = [dict(b, runs_per_packing=[len(v) for v in b["packings"].values()])
-             for b in beds.values() if len(b["packings"]) > 1]
+                                      replica=e.params.get("replica", 0), runs=[]))
+        b["runs"].append((bd.get("state_sha256"), bd.get("packing_fraction_bulk"), e.label))
+    mixed = []
+    for b in beds.values():
+        runs = b.pop("runs")
+        use_sha = all(sha for sha, _, _ in runs)
+        groups = {}
+        for sha, phi, label in runs:
+            fp = str(sha) if use_sha else f"phi={float(phi)!r}" if phi is not None else "?"
+            groups.setdefault(fp, []).append(label)
+        b["packings"] = groups
+        b["compared_by"] = "state checksum" if use_sha else "packing fraction"
+        if len(groups) > 1:
+            mixed.append(dict(b, runs_per_packing=[len(v) for v in groups.values()]))
     return dict(beds=len(beds), mixed=mixed)
 
 
@@ -499,12 +513,13 @@ def _packings_html(pk) -> str:
     items = "".join(
         f"<li>bed {m['bed_digest']} (replica {m['replica']}): {len(m['packings'])} packings, "
         f"runs per packing {m['runs_per_packing']}; "
-        + "; ".join(f"{', '.join(v[:3])}{' ...' if len(v) > 3 else ''}"
-                    for v in m["packings"].values()) + "</li>" for m in pk["mixed"])
+        + "; ".join(f"{_escape(', '.join(v[:3]))}{' ...' if len(v) > 3 else ''}"
+                    for v in m["packings"].values())
+        + f" (compared by {m['compared_by']})</li>" for m in pk["mixed"])
     return (f"<p class='bad'>{len(pk['mixed'])} of {pk['beds']} beds were poured more than "
             "once into different packings (a fresh machine whose build rounds differently: "
             "another CPU's code generation, another Numba thread count). Their runs are "
-            "counted under their replica, so that replica's per-bed values mix two "
+            "counted under their replica, so that replica's per-bed values mix "
             "packings:</p><ul>" + items + "</ul>")
 
 
@@ -918,7 +933,8 @@ def write(study_dir) -> Path:
         sections.append(dict(title="Settling", html=(
             f"<p class='bad'>The {st['runs']} runs settled for a fixed time only "
             f"({st['settle_time_s'][0]:.3g} - {st['settle_time_s'][1]:.3g} s; "
-            "motion.settle_speed_fraction = 0): a smoke test, not settled for the run.</p>")))
+            "motion.settle_speed_fraction = 0): a smoke test, not settled for the run.</p>"
+            + _packings_html(s.get("packings")))))
     elif st.get("runs"):
         sections.append(dict(title="Settled for each run", html=(
             f"<p>Every one of the {st['runs']} runs started once every grain was slower than "

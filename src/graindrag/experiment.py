@@ -459,7 +459,9 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     motion_set = False
     last_save = time.perf_counter()
 
-    started_from = {k: rep.get(k) for k in BED_REPORT_KEYS}
+    # the bed the run started from, as its report and its checkpoint keep it
+    started_from = dict({k: rep.get(k) for k in BED_REPORT_KEYS}, speed_limit_m_per_s=rep.get(
+        "speed_limit_m_per_s", sc.bed.settle_speed_m_per_s))
 
     def save():
         save_checkpoint(checkpoint_path, sim, rec, done, sc,
@@ -579,12 +581,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                                speed_limit_m_per_s=speed_limit,
                                starting_speed_m_per_s=v_start),
                    steady_stop=steady,
-                   bed=dict(n_grains=rep["n_grains"], packing_fraction_bulk=rep[
-                       "packing_fraction_bulk"], settle_time_s=rep.get("settle_time_s"),
-                       quenches=rep.get("quenches"), max_speed_m_per_s=rep.get(
-                           "max_speed_m_per_s"), speed_limit_m_per_s=rep.get(
-                           "speed_limit_m_per_s", sc.bed.settle_speed_m_per_s),
-                       state_sha256=rep.get("state_sha256")))
+                   bed=started_from)
     res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)
     res.bed_report = dict(rep, stability_at_start=stability, run=run_rep)
     return res

@@ -12,9 +12,9 @@ within-run batch-means error and the report says so.
 from __future__ import annotations
 
 import base64
-from html import escape as _escape
 import json
 import math
+from html import escape as _escape
 from pathlib import Path
 
 import jinja2

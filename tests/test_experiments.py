@@ -1,5 +1,6 @@
 """Scenarios, beds and drag experiments (issue 3), on a bed of ~1,800 grains."""
 
+import json
 import math
 
 import numpy as np
@@ -237,3 +238,41 @@ def test_travel_close_to_the_periodic_length_warns(cache):
                output={"record_every_steps": 200})
     with pytest.warns(UserWarning, match="meets its own wake"):
         experiment.run(sc)
+
+
+def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_gives(tmp_path,
+                                                                                   capsys):
+    """Two speeds with one settle reference share the bed settled around the intruder: the
+    second run starts from the cached state, and its drag series equals, bit for bit, the
+    run that settles itself (use_cache=False). A damaged entry is said and settled afresh."""
+    from graindrag.bed import cache_dir
+    from graindrag.experiment import IMMERSION_CACHE
+
+    ref_speed = {"settle_reference_speed_m_per_s": 0.05}
+    slow = small(motion=dict(ref_speed, velocity_m_per_s=0.05))
+    fast = small(motion=dict(ref_speed, velocity_m_per_s=0.2, travel_m=1.0 * D))
+    own = small(motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D})  # its own limit
+
+    def settle(res):
+        return json.loads(res.dataset.attrs["run_report"])["settle"]
+
+    with cache_at(tmp_path):
+        first = settle(experiment.run(slow))
+        shared = experiment.run(fast)
+        alone = experiment.run(fast, use_cache=False)
+        other = settle(experiment.run(own))
+        entries = sorted((cache_dir() / IMMERSION_CACHE).glob("*.npz"))
+        entries[0].write_bytes(entries[0].read_bytes()[:1000])  # truncated
+        entries[1].write_bytes(entries[1].read_bytes()[:1000])
+        again = experiment.run(fast)
+    s, a = settle(shared), settle(alone)
+    assert not first["immersion"]["from_cache"] and s["immersion"]["from_cache"]
+    assert s["immersion"]["key"] == first["immersion"]["key"] != other["immersion"]["key"]
+    assert a["immersion"] is None and other["speed_limit_m_per_s"] == pytest.approx(4 * s["speed_limit_m_per_s"])
+    assert (s["time_s"], s["quenches"], s["max_speed_m_per_s"]) == \
+        (a["time_s"], a["quenches"], a["max_speed_m_per_s"])
+    for name in ("drag_N", "x_m", "time"):
+        np.testing.assert_array_equal(shared.dataset[name].values, alone.dataset[name].values)
+        np.testing.assert_array_equal(again.dataset[name].values, alone.dataset[name].values)
+    assert not settle(again)["immersion"]["from_cache"]
+    assert "cached immersion" in capsys.readouterr().err

@@ -24,6 +24,7 @@ contact network around the intruder with each contact's force (force chains).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import sys
@@ -34,7 +35,7 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
-from graindrag._files import arrays_sha256, save_arrays
+from graindrag._files import arrays_sha256, load_arrays, save_arrays
 from graindrag.errors import CorruptFile
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 
@@ -342,8 +343,47 @@ def _gas_report(sc, gas, bed_rep, flown_s):
                 flown_before_motion_s=flown_s)
 
 
+IMMERSION_CACHE = "immersed"  # under bed.cache_dir(): settled beds around the intruders
+
+
+def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256: str | None
+                     ) -> str:
+    """The key of the bed settled around the intruders, before any motion: what sets it
+    (the scenario less its name, output and motions; whether the intruder rests on the
+    surface; the settle's speed limit), the packing it started from (its fingerprint:
+    another build's pour is another packing) and the Numba thread count (another count
+    rounds differently). Runs of one key start moving from one state, bit for bit."""
+    import numba
+
+    from graindrag import __version__
+
+    d = sc.model_dump(mode="json", exclude_defaults=True)
+    for k in ("name", "output", "motion"):
+        d.pop(k, None)
+    for c in d.get("companions", ()):
+        c.pop("motion", None)
+    key = dict(scenario=d, insertion=sc.insertion_method, vertical=sc.motion.kind == "vertical",
+               settle_time_s=sc.motion.settle_time_s, speed_limit_m_per_s=speed_limit_m_per_s,
+               bed=bed_sha256, threads=numba.get_num_threads(), version=__version__)
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _cached_immersion(path: Path) -> dict | None:
+    """The cached immersion's arrays, or None (none there, or damaged: said, then settled
+    afresh)."""
+    if not path.exists():
+        return None
+    try:
+        return load_arrays(path, "cached immersion")
+    except CorruptFile as e:
+        print(f"{e}; settling around the intruder afresh", file=sys.stderr, flush=True)
+        path.unlink(missing_ok=True)
+        return None
+
+
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
-        resume: bool = False, snapshot_dir=None, profile=None) -> Results:
+        resume: bool = False, snapshot_dir=None, profile=None,
+        use_cache: bool = True) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
 
     Phases: the intruder is inserted (``intruder.insertion``), the bed settles around
@@ -357,6 +397,11 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     the continued run equals an uninterrupted one bit for bit (same thread count).
     With ``snapshot_dir`` and ``output.snapshot_every_steps`` > 0, particle snapshots
     (VTK and LAMMPS dump) are written there during the motion.
+    With ``use_cache``, the bed settled around the intruders is kept in the cache
+    (:func:`immersion_digest`) and a run of the same key starts moving from it (the
+    same state, bit for bit, as settling again): the runs of one bed and intruder
+    placement at several speeds settle once when they share
+    ``motion.settle_reference_speed_m_per_s``.
     ``profile(t) -> (displacement_m, velocity_m_per_s)`` along the motion direction
     replaces the scenario's motion (any Python callable; ``motion.travel_m`` still
     sets when the run ends, with ``motion.kind`` giving the direction).
@@ -395,11 +440,12 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     if gas is not None:
         n_min_settle = max(n_min_settle, int(round(sc.gas.flow_time_s / dt)))
     v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
+    v_ref = m.settle_reference_speed_m_per_s or v_start
     if m.settle_speed_fraction == 0 or vibration is not None or gas is not None:
         # a vibrated or fluidised bed never settles
         speed_limit = None
     else:
-        speed_limit = m.settle_speed_fraction * v_start if v_start > 0 \
+        speed_limit = m.settle_speed_fraction * v_ref if v_ref > 0 \
             else sc.bed.settle_speed_m_per_s
     if profile is None:
         n_motion = int(math.ceil(m.duration_s() / dt))
@@ -456,6 +502,21 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             settle_state = tuple(float(v) for v in saved["phase"][2:4])
         else:  # a checkpoint of a run with a fixed settle time
             settle_end = n_min_settle if done >= n_min_settle else -1
+    immersion = None
+    if use_cache:
+        key = immersion_digest(sc, speed_limit, rep.get("state_sha256"))
+        immersion = dict(key=key, from_cache=False,
+                         path=bedmod.cache_dir() / IMMERSION_CACHE / f"{key}.npz")
+        cached = _cached_immersion(immersion["path"]) if done == 0 else None
+        if cached is not None:
+            sim.restore(cached)
+            done = settle_end = int(cached["done"])
+            quenches = int(cached["phase"][0])
+            settle_state = tuple(float(v) for v in cached["phase"][1:3])
+            layers.restore(cached["layer_profile"][:-1])
+            gas_carried = float(cached["layer_profile"][-1])
+            rec.t0 = settle_end * dt
+            immersion["from_cache"] = True
     motion_set = False
     last_save = time.perf_counter()
 
@@ -510,6 +571,11 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                         free = ~sim.driven_by_id
                         gas_carried = float(sim.gas_force_N[free, 1].sum()
                                             / (sim.mass_kg[free].sum() * G))
+                    if immersion is not None:
+                        save_arrays(immersion["path"], dict(
+                            **sim.checkpoint(), done=np.array(done),
+                            phase=np.array([quenches, *settle_state], float),
+                            layer_profile=np.append(layers.saved(), gas_carried)))
                 elif done * dt > m.max_settle_time_s:
                     bedmod.not_settled(sim, sc, "bed around the intruder", m.max_settle_time_s,
                                        ke, vmax, speed_limit)
@@ -579,7 +645,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                    settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
                                max_speed_m_per_s=settle_state[1], quenches=quenches,
                                speed_limit_m_per_s=speed_limit,
-                               starting_speed_m_per_s=v_start),
+                               starting_speed_m_per_s=v_start, reference_speed_m_per_s=v_ref,
+                               immersion=None if immersion is None else dict(
+                                   key=immersion["key"],
+                                   from_cache=immersion["from_cache"])),
                    steady_stop=steady,
                    bed=started_from)
     res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)

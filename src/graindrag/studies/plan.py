@@ -552,6 +552,15 @@ def _answer_base(sc: AnswerScale, shape: BedShape, name: str, replica: int,
     return s.with_changes(bed=bed)
 
 
+def _shared_settle(base: Scenario, slowest_m_per_s: float) -> Scenario:
+    """Every run of the bed settles around the intruder to the criterion of its slowest
+    (``motion.settle_reference_speed_m_per_s``): the runs at every speed start from one
+    settled state, which the experiment settles once and caches (the depth and fluidised
+    studies; 2026-12-18, when the depth runs' resettling of a 77,520-grain bed was 85 %
+    of a run at Fr 3: 0.5-0.67 s of the 0.6-0.76 s simulated)."""
+    return base.with_changes(motion={"settle_reference_speed_m_per_s": slowest_m_per_s})
+
+
 def _steady(sc: AnswerScale, base: Scenario, fr: float, name: str,
             travel_D: float | None = None) -> Scenario:
     """A steady run at ``fr`` (adaptive, or the scale's fixed travel; ``travel_D``
@@ -686,7 +695,8 @@ def depth_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                                   f"intruder in a {sc.depth_height_d:g} d_p bed")
             shape = BedShape(sc.bed.length_d, sc.bed.width_d, below, cover)
             name = f"depth-c{cover:g}-r{rep}"
-            base = _answer_base(sc, shape, name, rep, slowest_m_per_s=slow)
+            base = _shared_settle(_answer_base(sc, shape, name, rep, slowest_m_per_s=slow),
+                                  slow)
             ramp = cover in sc.depth_ramp_covers_d
             frs = sorted(set(sc.depth_froude) | (set(sc.depth_ramp_froude) | {
                 sc.depth_ramp_froude_range[0]} if ramp else set()))
@@ -743,7 +753,8 @@ def fluidised_runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                                                   sc.fluid_ramp_froude_range[0]))
     runs = []
     for rep in range(replicas or sc.future_work_replicas or sc.replicas):
-        base0 = _answer_base(sc, sc.bed, f"fluid-r{rep}", rep, slowest_m_per_s=slow)
+        base0 = _shared_settle(_answer_base(sc, sc.bed, f"fluid-r{rep}", rep,
+                                            slowest_m_per_s=slow), slow)
         for cond in fluid_conditions(sc, base0.grains):
             base = base0.with_changes(**cond["changes"]) if cond["changes"] else base0
             tag = cond["condition"] + (f"-G{cond['gamma']:g}" if cond["gamma"] else "") + \

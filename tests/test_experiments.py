@@ -243,36 +243,44 @@ def test_travel_close_to_the_periodic_length_warns(cache):
 def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_gives(tmp_path,
                                                                                    capsys):
     """Two speeds with one settle reference share the bed settled around the intruder: the
-    second run starts from the cached state, and its drag series equals, bit for bit, the
-    run that settles itself (use_cache=False). A damaged entry is said and settled afresh."""
+    second run starts from the cached state, and its drag series, settle and layer profile
+    equal, bit for bit, the run that settles itself (use_cache=False). Another reference
+    is another entry; a run without one caches nothing; a damaged entry is said and
+    settled afresh."""
     from graindrag.bed import cache_dir
     from graindrag.experiment import IMMERSION_CACHE
 
-    ref_speed = {"settle_reference_speed_m_per_s": 0.05}
-    slow = small(motion=dict(ref_speed, velocity_m_per_s=0.05))
-    fast = small(motion=dict(ref_speed, velocity_m_per_s=0.2, travel_m=1.0 * D))
-    own = small(motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D})  # its own limit
+    slow = small(motion={"velocity_m_per_s": 0.05, "settle_reference_speed_m_per_s": 0.05})
+    fast = small(motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D,
+                         "settle_reference_speed_m_per_s": 0.05})
+    own = small(motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D,
+                        "settle_reference_speed_m_per_s": 0.2})
 
-    def settle(res):
-        return json.loads(res.dataset.attrs["run_report"])["settle"]
+    def report(res):
+        return json.loads(res.dataset.attrs["run_report"])
 
     with cache_at(tmp_path):
-        first = settle(experiment.run(slow))
+        experiment.run(small())  # no reference: no entry
+        assert not (cache_dir() / IMMERSION_CACHE).exists()
+        first = report(experiment.run(slow))["settle"]
         shared = experiment.run(fast)
         alone = experiment.run(fast, use_cache=False)
-        other = settle(experiment.run(own))
+        other = report(experiment.run(own))["settle"]
         entries = sorted((cache_dir() / IMMERSION_CACHE).glob("*.npz"))
-        entries[0].write_bytes(entries[0].read_bytes()[:1000])  # truncated
-        entries[1].write_bytes(entries[1].read_bytes()[:1000])
+        assert len(entries) == 2
+        for f in entries:
+            f.write_bytes(f.read_bytes()[:1000])  # truncated
         again = experiment.run(fast)
-    s, a = settle(shared), settle(alone)
-    assert not first["immersion"]["from_cache"] and s["immersion"]["from_cache"]
-    assert s["immersion"]["key"] == first["immersion"]["key"] != other["immersion"]["key"]
-    assert a["immersion"] is None and other["speed_limit_m_per_s"] == pytest.approx(4 * s["speed_limit_m_per_s"])
-    assert (s["time_s"], s["quenches"], s["max_speed_m_per_s"]) == \
-        (a["time_s"], a["quenches"], a["max_speed_m_per_s"])
+    s, a = report(shared), report(alone)
+    assert not first["immersion"]["from_cache"] and s["settle"]["immersion"]["from_cache"]
+    assert s["settle"]["immersion"]["key"] == first["immersion"]["key"] != \
+        other["immersion"]["key"]
+    assert a["settle"]["immersion"] is None
+    assert other["speed_limit_m_per_s"] == pytest.approx(4 * s["settle"]["speed_limit_m_per_s"])
+    assert s["settle"] == dict(a["settle"], immersion=s["settle"]["immersion"])
+    assert s["bed_profile"] == a["bed_profile"]
     for name in ("drag_N", "x_m", "time"):
         np.testing.assert_array_equal(shared.dataset[name].values, alone.dataset[name].values)
         np.testing.assert_array_equal(again.dataset[name].values, alone.dataset[name].values)
-    assert not settle(again)["immersion"]["from_cache"]
+    assert not report(again)["settle"]["immersion"]["from_cache"]
     assert "cached immersion" in capsys.readouterr().err

@@ -344,6 +344,7 @@ def _gas_report(sc, gas, bed_rep, flown_s):
 
 
 IMMERSION_CACHE = "immersed"  # under bed.cache_dir(): settled beds around the intruders
+IMMERSION_VERSION = 1  # raise when the insertion or the settle around the intruder changes
 
 
 def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256: str | None
@@ -351,11 +352,14 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
     """The key of the bed settled around the intruders, before any motion: what sets it
     (the scenario less its name, output and motions; whether the intruder rests on the
     surface; the settle's speed limit), the packing it started from (its fingerprint:
-    another build's pour is another packing) and the Numba thread count (another count
-    rounds differently). Runs of one key start moving from one state, bit for bit."""
-    import numba
-
+    another build's pour is another packing), the build (``results.build_info``: Numba,
+    LLVM, NumPy, the CPU, the thread count: another rounds differently) and the versions
+    of the physics, of the checkpoint format and of the insertion and settle code. Runs of
+    one key start moving from one state, bit for bit."""
     from graindrag import __version__
+    from graindrag.kernels import PHYSICS_VERSION
+    from graindrag.results import build_info
+    from graindrag.simulation import CHECKPOINT_FORMAT
 
     d = sc.model_dump(mode="json", exclude_defaults=True)
     for k in ("name", "output", "motion"):
@@ -364,7 +368,9 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
         c.pop("motion", None)
     key = dict(scenario=d, insertion=sc.insertion_method, vertical=sc.motion.kind == "vertical",
                settle_time_s=sc.motion.settle_time_s, speed_limit_m_per_s=speed_limit_m_per_s,
-               bed=bed_sha256, threads=numba.get_num_threads(), version=__version__)
+               bed=bed_sha256, build=build_info(), version=__version__,
+               physics=PHYSICS_VERSION, checkpoint=CHECKPOINT_FORMAT,
+               immersion=IMMERSION_VERSION)
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -379,6 +385,17 @@ def _cached_immersion(path: Path) -> dict | None:
         print(f"{e}; settling around the intruder afresh", file=sys.stderr, flush=True)
         path.unlink(missing_ok=True)
         return None
+
+
+def _fits(cached: dict, sim: Simulation, max_settle_time_s: float, dt: float) -> bool:
+    """Whether a cached immersion is one this run can start from: this engine's format
+    and particle count (else it settles afresh), settled within the run's own limit (a
+    run with a tighter max_settle_time_s settles itself, and fails as it would)."""
+    from graindrag.simulation import CHECKPOINT_FORMAT
+
+    return (str(cached.get("format")) == CHECKPOINT_FORMAT
+            and cached["portable_position_m"].shape[0] == sim.n
+            and int(cached["done"]) * dt <= max_settle_time_s)
 
 
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
@@ -397,11 +414,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     the continued run equals an uninterrupted one bit for bit (same thread count).
     With ``snapshot_dir`` and ``output.snapshot_every_steps`` > 0, particle snapshots
     (VTK and LAMMPS dump) are written there during the motion.
-    With ``use_cache``, the bed settled around the intruders is kept in the cache
-    (:func:`immersion_digest`) and a run of the same key starts moving from it (the
-    same state, bit for bit, as settling again): the runs of one bed and intruder
-    placement at several speeds settle once when they share
-    ``motion.settle_reference_speed_m_per_s``.
+    With ``use_cache`` and ``motion.settle_reference_speed_m_per_s`` set (the opt-in: runs
+    at several speeds that share the settle criterion), the bed settled around the
+    intruders is kept in the cache (:func:`immersion_digest`) and a run of the same key
+    starts moving from it: the same state, bit for bit, as settling again.
     ``profile(t) -> (displacement_m, velocity_m_per_s)`` along the motion direction
     replaces the scenario's motion (any Python callable; ``motion.travel_m`` still
     sets when the run ends, with ``motion.kind`` giving the direction).
@@ -475,6 +491,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     profile_top = sc.bed.height_m + 2 * sc.intruder.diameter_m
     layers = LayerProfile(sc.bed.length_x_m * sc.bed.length_z_m, sc.grains.diameter_m,
                           max(1, int(math.ceil(profile_top / sc.grains.diameter_m))))
+    saved_phase = ()  # a checkpoint's: settle end, quenches, ke, vmax, from the cache
     if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
         saved = load_checkpoint(checkpoint_path)
         if str(saved["digest"]) != sc.digest():
@@ -498,16 +515,19 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             gas_carried = float(saved["layer_profile"][-1])
         done = int(saved["done"])
         if "phase" in saved:
+            saved_phase = saved["phase"]
             settle_end, quenches = (int(v) for v in saved["phase"][:2])
             settle_state = tuple(float(v) for v in saved["phase"][2:4])
         else:  # a checkpoint of a run with a fixed settle time
             settle_end = n_min_settle if done >= n_min_settle else -1
     immersion = None
-    if use_cache:
+    if use_cache and m.settle_reference_speed_m_per_s > 0:
         key = immersion_digest(sc, speed_limit, rep.get("state_sha256"))
-        immersion = dict(key=key, from_cache=False,
+        immersion = dict(key=key, from_cache=len(saved_phase) > 4 and bool(saved_phase[4]),
                          path=bedmod.cache_dir() / IMMERSION_CACHE / f"{key}.npz")
         cached = _cached_immersion(immersion["path"]) if done == 0 else None
+        if cached is not None and not _fits(cached, sim, m.max_settle_time_s, dt):
+            cached = None  # another engine's, or settled later than this run allows
         if cached is not None:
             sim.restore(cached)
             done = settle_end = int(cached["done"])
@@ -526,7 +546,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
 
     def save():
         save_checkpoint(checkpoint_path, sim, rec, done, sc,
-                        phase=np.array([settle_end, quenches, *settle_state], float),
+                        phase=np.array([settle_end, quenches, *settle_state,
+                                        bool(immersion and immersion["from_cache"])], float),
                         layer_profile=np.append(layers.saved(), gas_carried),
                         bed_report=started_from)
 

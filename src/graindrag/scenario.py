@@ -301,8 +301,9 @@ class MotionSpec(_Frozen):
         " checked every 1000 steps after settle_time_s; 0: settle_time_s only")
     settle_reference_speed_m_per_s: float = Field(
         0.0, ge=0, allow_inf_nan=False, description="the speed settle_speed_fraction is a "
-        "fraction of; 0: the intruder's starting speed.  Runs that differ only in their motion "
-        "and share it settle to one state (the experiment caches it: one settle serves them)")
+        "fraction of; 0: the intruder's starting speed.  Set, it opts in to the immersion "
+        "cache: runs that differ only in their motion and share it settle to one state, "
+        "which the experiment settles once and caches")
     max_settle_time_s: float = Field(2.0, gt=0, description="no settled state by then: error")
     steady_error_fraction: float | None = Field(
         None, gt=0, lt=1, description="steady only: stop once the batch-means standard error "
@@ -365,10 +366,6 @@ class MotionSpec(_Frozen):
         if self.kind != "accelerating" or vf is None:
             return math.inf
         return (vf - self.initial_velocity_m_per_s) / self.acceleration_m_per_s2
-
-    def settle_reference_m_per_s(self) -> float:
-        """The speed the run's settle criterion refers to (settle_speed_fraction of it)."""
-        return self.settle_reference_speed_m_per_s or self.starting_speed_m_per_s()
 
     def starting_speed_m_per_s(self) -> float:
         """The intruder's speed as it starts moving (what 'settled' is measured against)."""

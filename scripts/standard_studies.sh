@@ -20,6 +20,15 @@ cd "$(dirname "$0")/.."
 # yield the cores to interactive work (the autogroup setsid made; Linux only)
 echo 19 > /proc/self/autogroup 2>/dev/null || true
 gd=${GRAINDRAG:-.venv/bin/graindrag}
+# the beds are poured again on a fresh machine: the same packings need the same build
+"$(dirname "$gd")/python" - <<'PY' || true
+import importlib.metadata as md, pathlib, re
+want = dict(re.findall(r"^(\S+)==(\S+)", pathlib.Path("docs/studies/constraints.txt").read_text(), re.M))
+have = {k: md.version(k) for k in want}
+if have != want:
+    print(f"warning: installed {have}, the studies' runs used {want}: beds poured again here "
+          "may be other packings (pip install -c docs/studies/constraints.txt)", flush=True)
+PY
 if [ "$#" -eq 0 ]; then
     set -- answer depth fluidised intruders
     lane=()

@@ -344,7 +344,7 @@ def _gas_report(sc, gas, bed_rep, flown_s):
 
 
 IMMERSION_CACHE = "immersed"  # under bed.cache_dir(): settled beds around the intruders
-IMMERSION_VERSION = 1  # raise when the insertion or the settle around the intruder changes
+IMMERSION_VERSION = 2  # raise when the insertion or the settle around the intruder changes
 
 
 def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256: str | None
@@ -531,8 +531,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         if cached is not None:
             sim.restore(cached)
             done = settle_end = int(cached["done"])
-            quenches = int(cached["phase"][0])
-            settle_state = tuple(float(v) for v in cached["phase"][1:3])
+            quenches = int(cached["phase"][1])  # the phase as a checkpoint keeps it
+            settle_state = tuple(float(v) for v in cached["phase"][2:4])
             layers.restore(cached["layer_profile"][:-1])
             gas_carried = float(cached["layer_profile"][-1])
             rec.t0 = settle_end * dt
@@ -595,7 +595,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                     if immersion is not None:
                         save_arrays(immersion["path"], dict(
                             **sim.checkpoint(), done=np.array(done),
-                            phase=np.array([quenches, *settle_state], float),
+                            phase=np.array([done, quenches, *settle_state], float),
                             layer_profile=np.append(layers.saved(), gas_carried)))
                 elif done * dt > m.max_settle_time_s:
                     bedmod.not_settled(sim, sc, "bed around the intruder", m.max_settle_time_s,

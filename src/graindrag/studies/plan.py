@@ -557,7 +557,7 @@ def _shared_settle(base: Scenario, slowest_m_per_s: float) -> Scenario:
     (``motion.settle_reference_speed_m_per_s``): the runs at every speed start from one
     settled state, which the experiment settles once and caches (the depth and fluidised
     studies; 2026-12-18, when the depth runs' resettling of a 77,520-grain bed was 85 %
-    of a run at Fr 3: 0.5-0.67 s of the 0.6-0.76 s simulated)."""
+    of a run at Fr 3: 0.49 and 0.67 s of the 0.58 and 0.75 s simulated)."""
     return base.with_changes(motion={"settle_reference_speed_m_per_s": slowest_m_per_s})
 
 

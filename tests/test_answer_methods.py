@@ -654,3 +654,54 @@ def test_runs_of_one_bed_poured_twice_into_different_packings_are_flagged():
     es[2].ds.attrs["run_report"] = es[0].ds.attrs["run_report"]
     es[5].ds.attrs["run_report"] = es[3].ds.attrs["run_report"]
     assert packings(study)["mixed"] == [] and "One packing per bed" in _packings_html(packings(study))
+
+
+def test_settling_summary_counts_vibrated_and_gas_runs_apart_from_the_speed_criterion():
+    """A bed on a vibrated floor or in a gas flow never settles: its run starts after a
+    fixed time with no speed limit. The report counts those runs apart (with their fastest
+    grain over the intruder's speed) instead of calling the criterion missed, and gives
+    the limit over each run's own speed as a range where the runs of one immersion settled
+    to the criterion of the slowest (``settle_reference_speed_m_per_s``)."""
+    import json
+    from types import SimpleNamespace
+
+    from graindrag.studies.answer_report import settling
+
+    def entry(key, limit, vmax, start, ref=None, floor=None, gas=None):
+        settle = dict(speed_limit_m_per_s=limit, max_speed_m_per_s=vmax, time_s=0.1,
+                      quenches=1, starting_speed_m_per_s=start, reference_speed_m_per_s=ref)
+        rr = dict(settle=settle, bed=dict(speed_limit_m_per_s=1e-3, max_speed_m_per_s=5e-4),
+                  floor=floor, gas=gas)
+        return SimpleNamespace(key=key, ds=SimpleNamespace(attrs=dict(run_report=json.dumps(rr))))
+
+    es = [entry("slow", 0.01, 0.009, 0.1, ref=0.1),      # the reference itself: 0.1 of v
+          entry("fast", 0.01, 0.002, 1.0, ref=0.1),      # settled to the slow run's limit
+          entry("vib", None, 0.5, 1.0, ref=0.1, floor=dict(gamma=2.0)),
+          entry("gas", None, 0.03, 1.0, ref=0.1, gas=dict(u_over_u_mf=0.8))]
+    st = settling(SimpleNamespace(select=lambda **kw: es))
+    assert (st["runs"], st["criterion_runs"], st["driven_runs"]) == (4, 2, 2)
+    assert st["all_below"] and st["worst_vmax_over_limit"] == pytest.approx(0.9)
+    assert st["limit_over_start_speed_range"] == pytest.approx([0.01, 0.1])
+    assert st["limit_over_reference_speed"] == pytest.approx(0.1)
+    assert st["driven_vmax_over_start_speed"] == pytest.approx([0.03, 0.5])
+    # a run of the criterion that started too fast is still caught
+    es.append(entry("bad", 0.01, 0.02, 0.1, ref=0.1))
+    st = settling(SimpleNamespace(select=lambda **kw: es))
+    assert not st["all_below"] and st["worst_vmax_over_limit"] == pytest.approx(2.0)
+    # no criterion and nothing driven: the smoke test's fixed settle
+    smoke = [entry("s", None, 0.3, 1.0)]
+    assert settling(SimpleNamespace(select=lambda **kw: smoke))["speed_criterion"] is False
+
+
+def test_values_short_of_their_precision_target_are_listed_as_kept_or_left_out():
+    """The report's list of steady values short of the 2 % target says of each whether
+    it is in the ensemble means (its MSER cut inside the run) or left out (MSER at its
+    limit), as the analysis decides (``answer_report._steady_groups``)."""
+    from graindrag.studies.answer_report import short_of_target_html
+
+    html = short_of_target_html(
+        [dict(name="a", relative_error=0.025, mser_inside=True),
+         dict(name="b", relative_error=0.31, mser_inside=False)], lambda x: x["name"])
+    assert "<li>a: relative error 2.5 %, kept (MSER cut inside the run)</li>" in html
+    assert "<li>b: relative error 31.0 %, left out (MSER at its limit)</li>" in html
+    assert short_of_target_html([], lambda x: x) == ""

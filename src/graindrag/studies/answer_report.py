@@ -55,11 +55,28 @@ def _uniq(entries):
     return list({e.key: e for e in entries}.values())
 
 
+def short_of_target_html(rows, where) -> str:
+    """The steady values short of their precision target as an HTML list, each marked
+    kept (its MSER cut inside the run: in the ensemble mean, its scatter in the +-) or
+    left out (MSER at its limit); ``where(row)`` names the run."""
+    if not rows:
+        return ""
+    items = "".join(
+        f"<li>{where(x)}: relative error {100 * x['relative_error']:.1f} %, "
+        + ("kept (MSER cut inside the run)" if x.get("mser_inside")
+           else "left out (MSER at its limit)") + "</li>" for x in rows)
+    return ("<p class='bad'>Short of the precision target: kept in the ensemble means where "
+            "the MSER cut lies inside the run (their scatter is in the +-), left out where "
+            f"MSER hit its limit:</p><ul>{items}</ul>")
+
+
 # ------------------------------------------------------------------- settling
 
 def settling(study: Study) -> dict:
     """How settled each bed and each immersed state was when its run started: the
-    criterion (every grain slower than the limit) and what was reached."""
+    criterion (every grain slower than the limit) and what was reached. A run on a
+    vibrated floor or in a gas flow (``driven``) has no speed criterion (such a bed never
+    settles): it starts after its fixed vibration or flow time, counted apart."""
     rows = []
     for e in _uniq(study.select()):
         rr = _run_report(e)
@@ -70,26 +87,42 @@ def settling(study: Study) -> dict:
                          vmax=st.get("max_speed_m_per_s"), time_s=st.get("time_s"),
                          quenches=st.get("quenches"), start_speed=st.get(
                              "starting_speed_m_per_s"), bed_limit=bd.get("speed_limit_m_per_s"),
+                         reference=st.get("reference_speed_m_per_s"),
+                         driven=st.get("speed_limit_m_per_s") is None
+                         and bool(rr.get("floor") or rr.get("gas")),
                          bed_vmax=bd.get("max_speed_m_per_s"), bed_quenches=bd.get("quenches")))
     if not rows:
         return dict(runs=0)
 
-    def arr(k):
-        return np.array([r[k] if r[k] is not None else np.nan for r in rows], float)
+    def arr(k, rs=rows):
+        return np.array([r[k] if r[k] is not None else np.nan for r in rs], float)
 
-    if all(r["limit"] is None for r in rows):  # settle_speed_fraction = 0 (a smoke test)
-        return dict(runs=len(rows), speed_criterion=False,
-                    settle_time_s=[float(np.nanmin(arr("time_s"))),
-                                   float(np.nanmax(arr("time_s")))])
-    ratio = arr("vmax") / arr("limit")
-    return dict(runs=len(rows), speed_criterion=True, all_below=bool(np.all(ratio < 1)),
-                worst_vmax_over_limit=float(np.nanmax(ratio)),
-                limit_over_start_speed=float(np.nanmax(arr("limit") / arr("start_speed"))),
-                settle_time_s=[float(np.nanmin(arr("time_s"))), float(np.nanmax(arr("time_s")))],
-                quenches_max=int(np.nanmax(arr("quenches"))),
-                bed_limit_m_per_s=[float(np.nanmin(arr("bed_limit"))),
-                                   float(np.nanmax(arr("bed_limit")))],
-                bed_worst_vmax_over_limit=float(np.nanmax(arr("bed_vmax") / arr("bed_limit"))))
+    crit = [r for r in rows if r["limit"] is not None]
+    driven = [r for r in rows if r["driven"]]
+    common = dict(settle_time_s=[float(np.nanmin(arr("time_s"))),
+                                 float(np.nanmax(arr("time_s")))])
+    if not crit and not driven:  # settle_speed_fraction = 0 (a smoke test)
+        return dict(runs=len(rows), speed_criterion=False, **common)
+    out = dict(runs=len(rows), speed_criterion=bool(crit), criterion_runs=len(crit),
+               driven_runs=len(driven), **common,
+               quenches_max=int(np.nanmax(arr("quenches"))),
+               bed_limit_m_per_s=[float(np.nanmin(arr("bed_limit"))),
+                                  float(np.nanmax(arr("bed_limit")))],
+               bed_worst_vmax_over_limit=float(np.nanmax(arr("bed_vmax") / arr("bed_limit"))))
+    if crit:
+        ratio = arr("vmax", crit) / arr("limit", crit)
+        over_start = arr("limit", crit) / arr("start_speed", crit)
+        over_ref = arr("limit", crit) / arr("reference", crit)
+        out.update(all_below=bool(np.all(ratio < 1)), worst_vmax_over_limit=float(np.nanmax(ratio)),
+                   limit_over_start_speed=float(np.nanmax(over_start)),
+                   limit_over_start_speed_range=[float(np.nanmin(over_start)),
+                                                 float(np.nanmax(over_start))],
+                   limit_over_reference_speed=(float(np.nanmax(over_ref))
+                                               if np.isfinite(over_ref).any() else None))
+    if driven:
+        v = arr("vmax", driven) / arr("start_speed", driven)
+        out.update(driven_vmax_over_start_speed=[float(np.nanmin(v)), float(np.nanmax(v))])
+    return out
 
 
 def _bed_key(e, rr):
@@ -936,18 +969,39 @@ def write(study_dir) -> Path:
             "motion.settle_speed_fraction = 0): a smoke test, not settled for the run.</p>"
             + _packings_html(s.get("packings")))))
     elif st.get("runs"):
-        sections.append(dict(title="Settled for each run", html=(
-            f"<p>Every one of the {st['runs']} runs started once every grain was slower than "
-            f"{st['limit_over_start_speed']:.2g} of the intruder's starting speed (and the "
-            f"kinetic energy per grain below 1e-6 m_p g d_p): the fastest grain at the start "
-            f"was at most {st['worst_vmax_over_limit']:.2f} of that limit "
-            f"({'all below' if st['all_below'] else 'NOT all below'}); the immersed beds "
-            f"settled in {st['settle_time_s'][0]:.3g} - {st['settle_time_s'][1]:.3g} s with up "
-            f"to {st['quenches_max']} quench(es) (rattlers stopped, see bed.settle_check). The "
-            f"beds were poured until every grain was slower than "
-            f"{st['bed_limit_m_per_s'][0]:.2g} - {st['bed_limit_m_per_s'][1]:.2g} m/s (fastest "
-            f"at most {st['bed_worst_vmax_over_limit']:.2f} of it).</p>" + _packings_html(
-                s.get("packings")))))
+        html = ""
+        if st.get("criterion_runs"):
+            lo, hi = st["limit_over_start_speed_range"]
+            frac = f"{hi:.2g}" if abs(hi - lo) <= 1e-9 * hi else f"{lo:.2g} - {hi:.2g}"
+            ref = (f" ({st['limit_over_reference_speed']:.2g} of the settle's reference "
+                   "speed, the slowest of the runs sharing the bed and intruder placement: "
+                   "motion.settle_reference_speed_m_per_s)"
+                   if st.get("limit_over_reference_speed")
+                   and abs(st["limit_over_reference_speed"] - hi) > 1e-9 * hi else "")
+            who = (f"Every one of the {st['criterion_runs']} runs" if not st.get("driven_runs")
+                   else f"The {st['criterion_runs']} run(s) settled to the speed criterion")
+            html += (
+                f"<p>{who} started once every "
+                f"grain was slower than {frac} of the intruder's starting speed{ref} (and the "
+                f"kinetic energy per grain below 1e-6 m_p g d_p): the fastest grain at the "
+                f"start was at most {st['worst_vmax_over_limit']:.2f} of that limit "
+                f"({'all below' if st['all_below'] else 'NOT all below'}).</p>")
+        if st.get("driven_runs"):
+            lo, hi = st["driven_vmax_over_start_speed"]
+            html += (
+                f"<p>{st['driven_runs']} run(s) on a vibrated floor or in a gas flow had no "
+                "speed criterion (such a bed never settles): each started after its fixed "
+                "vibration or flow time, its fastest grain then at "
+                f"{lo:.2g} - {hi:.2g} of the intruder's starting speed.</p>")
+        html += (
+            f"<p>The immersed beds settled in {st['settle_time_s'][0]:.3g} - "
+            f"{st['settle_time_s'][1]:.3g} s with up to {st['quenches_max']} quench(es) "
+            "(rattlers stopped, see bed.settle_check). The beds were poured until every grain "
+            f"was slower than {st['bed_limit_m_per_s'][0]:.2g} - "
+            f"{st['bed_limit_m_per_s'][1]:.2g} m/s (fastest at most "
+            f"{st['bed_worst_vmax_over_limit']:.2f} of it).</p>")
+        sections.append(dict(title="Settled for each run",
+                             html=html + _packings_html(s.get("packings"))))
     # finite size --------------------------------------------------------------
     if fs:
         rows = []

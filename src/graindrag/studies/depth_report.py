@@ -74,8 +74,11 @@ def ramp_effect(ramp_e, groups, phi) -> dict | None:
             fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))
     am = N.added_mass(samples, [list(g) for g in groups.values()], _interpolated, m_p_g,
                       m_disp)
+    ramp_fr = np.concatenate([r["froude"] for r in samples]) if samples else np.array([])
     return dict(added_mass=am, f_prime_mean=N.ensemble(fprime),
-                froude_range=[float(min(fr)), float(max(fr))],
+                froude_range=([float(ramp_fr.min()), float(ramp_fr.max())] if ramp_fr.size
+                              else [math.nan, math.nan]),       # the ramps' samples
+                steady_froude_range=[float(min(fr)), float(max(fr))],  # F_steady's runs
                 accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
                 runs=len(ramp_e))
 
@@ -200,6 +203,8 @@ def figure(dres, out):
 
 def section(dres, pm, table) -> tuple[str, list[str]]:
     """The report's HTML for the depth study and its lead sentences."""
+    from graindrag.studies.answer_report import short_of_target_html
+
     rows = [[f"{r['cover_d']:g}", f"{r['depth_d']:.2f}", f"{r['froude']:g}", pm(r["fstar"]),
              f"{r['K']:.3g}", r["replicas"]] for r in dres["rows"]]
     laws = []
@@ -224,9 +229,9 @@ def section(dres, pm, table) -> tuple[str, list[str]]:
                                                                   r["accelerations"]),
                       f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
                       pm(r["f_prime_mean"]), r["runs"]])
-    flag = "".join(f"<li>cover {x['cover_d']:g} d_p, Fr = {x['froude']:g}, replica "
-                   f"{x['replica']}: relative error {100 * x['relative_error']:.1f} %</li>"
-                   for x in dres["not_steady"])
+    flag = short_of_target_html(
+        dres["not_steady"], lambda x: f"cover {x['cover_d']:g} d_p, Fr = {x['froude']:g}, "
+                                      f"replica {x['replica']}")
     html = (f"<p>Steady F* with the intruder's centre at depth h below the free surface (one "
             f"bed per replica, the intruder grown in place at each depth). {HYDROSTATIC}.</p>" +
             table(["cover (d_p)", "h (d_p)", "Fr", "F*", "K", "replicas"], rows) +
@@ -239,7 +244,7 @@ def section(dres, pm, table) -> tuple[str, list[str]]:
                                    "m_a / (phi rho_p V), 95 %", "mean F'", "runs"], rrows)
              if rrows else "") +
             (f"<p>{dres['verdict']['text']}.</p>" if dres.get("verdict") else "") +
-            (f"<p class='bad'>Not steady:</p><ul>{flag}</ul>" if flag else ""))
+            flag)
     if dres.get("verdict"):
         lead.append(dres["verdict"]["text"])
     return html, lead

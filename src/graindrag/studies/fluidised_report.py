@@ -190,6 +190,8 @@ def profile_figure(fres, out):
 
 def section(fres, pm, table) -> tuple[str, list[str]]:
     """The report's HTML for the fluidised study and its lead sentences."""
+    from graindrag.studies.answer_report import short_of_target_html
+
     rows, lead = [], []
     for c in fres["conditions"]:
         extra = (f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf {c['u_mf_law_m_per_s']:.3g}"
@@ -211,9 +213,9 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
                       pm(r["f_prime_mean"]), r["runs"]])
         lead.append(f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
                     f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]")
-    flag = "".join(f"<li>{x['condition']}, Fr = {x['froude']:g}, replica {x['replica']}: "
-                   f"relative error {100 * x['relative_error']:.1f} %</li>"
-                   for x in fres["not_steady"])
+    flag = short_of_target_html(
+        fres["not_steady"], lambda x: f"{x['condition']}, Fr = {x['froude']:g}, replica "
+                                      f"{x['replica']}")
     html = (f"<p>The same bed as poured, vibrated and blown through by a gas ({fres['note']}). "
             "The vibration or the gas starts when the intruder is inserted and runs for a "
             "fixed time before it moves (a fluidised bed never settles).</p>" +
@@ -222,5 +224,5 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
              "the steady runs under the same condition, and the mean F' over the ramp:</p>" +
              table(["condition", "a (m/s2)", "m_a / (phi rho_p V), 95 %", "mean F'", "runs"],
                    rrows) if rrows else "") +
-            (f"<p class='bad'>Not steady (left out):</p><ul>{flag}</ul>" if flag else ""))
+            flag)
     return html, lead

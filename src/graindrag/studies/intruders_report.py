@@ -154,6 +154,8 @@ def figure(ires, out):
 
 def section(ires, pm, table) -> tuple[str, list[str]]:
     """The report's HTML for the intruders study and its lead sentences."""
+    from graindrag.studies.answer_report import short_of_target_html
+
     rows, lead = [], []
     for r in ires["rows"]:
         f, c = r["fstar"].get("first"), r["fstar"].get("companion")
@@ -170,9 +172,9 @@ def section(ires, pm, table) -> tuple[str, list[str]]:
         rrows.append([lab, ", ".join(f"{a:g}" for a in r["accelerations"]),
                       f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
                       pm(r["f_prime_mean"]), r["runs"]])
-    flag = "".join(f"<li>{x['arrangement']}, {x['intruder']}, Fr = {x['froude']:g}, replica "
-                   f"{x['replica']}: relative error {100 * x['relative_error']:.1f} %</li>"
-                   for x in ires["not_steady"])
+    flag = short_of_target_html(
+        ires["not_steady"], lambda x: f"{x['arrangement']}, {x['intruder']}, Fr = "
+                                      f"{x['froude']:g}, replica {x['replica']}")
     html = (f"<p>Two intruders moving together ({ires['note']}).</p>" +
             table(["arrangement", "Fr", "F* first", "F* companion", "first / single",
                    "companion / single", "replicas"], rows) +
@@ -180,6 +182,5 @@ def section(ires, pm, table) -> tuple[str, list[str]]:
              "steady runs of the same arrangement):</p>" +
              table(["arrangement", "a (m/s2)", "m_a / (phi rho_p V), 95 %", "mean F'",
                     "runs"], rrows) if rrows else "") +
-            (f"<p class='bad'>Not steady (left out where MSER hit its limit):</p>"
-             f"<ul>{flag}</ul>" if flag else ""))
+            flag)
     return html, lead

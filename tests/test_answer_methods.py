@@ -705,3 +705,45 @@ def test_values_short_of_their_precision_target_are_listed_as_kept_or_left_out()
     assert "<li>a: relative error 2.5 %, kept (MSER cut inside the run)</li>" in html
     assert "<li>b: relative error 31.0 %, left out (MSER at its limit)</li>" in html
     assert short_of_target_html([], lambda x: x) == ""
+
+
+def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
+    """On a vibrated floor the drag repeats over the bed's cycle (two floor periods where
+    its flight doubles the period) with an amplitude as large as its mean. Over 4.7
+    cycles, as at Fr 3, a mean that ends part-way through a cycle is biased by the phase
+    it ends at, and batch means that cut through the cycles read the modulation as noise.
+    The whole-cycle mean recovers the cycle average; its error is the cycles' scatter."""
+    import xarray as xr
+
+    from graindrag.studies import analysis as A
+    from graindrag.studies import answer as N
+
+    f0, amp, cycle = 1500.0, 1400.0, 0.04          # N-ish, N, s: two periods at 50 Hz
+    t = np.arange(1, 4.7 * 87 + 1) * (cycle / 87)   # 87 samples per cycle, 4.7 cycles
+    rng = np.random.default_rng(3)
+
+    def run(noise):
+        y = f0 + amp * np.sin(2 * np.pi * t / cycle) + noise * rng.standard_normal(t.size)
+        return xr.Dataset(dict(drag_star=("time", y), displacement_m=("time", 0.25 * t)),
+                          coords=dict(time=t))
+
+    ds = run(0.0)
+    whole = A.cycle_steady_value(ds, cycle)
+    assert whole["cycles"] == 4 and whole["cycles_in_run"] == 4
+    assert whole["mean"] == pytest.approx(f0, rel=1e-9)     # a pure cycle: exact
+    assert whole["se"] == pytest.approx(0.0, abs=1e-9)
+    # the samples' mean ends 0.7 of a cycle in: off by amp * (1 - cos(1.4 pi)) / (2 pi 4.7)
+    assert abs(float(ds["drag_star"].mean()) - f0) > 0.03 * f0
+    # with noise on top: the mean within its own error, the error the noise's over cycles
+    sv = N.cycle_steady_of(run(300.0), cycle)
+    assert abs(sv["mean"] - f0) < 4 * sv["se"]
+    assert sv["se"] == pytest.approx(300 / math.sqrt(87 * 4), rel=0.8)   # 4 cycle means
+    assert sv["mser_inside"] and sv["steady"] == (sv["relative_error"] < 0.02)
+    # a transient first cycle is dropped
+    y = ds["drag_star"].values.copy()
+    y[t < cycle] += 5000.0
+    sv = A.cycle_steady_value(ds.assign(drag_star=("time", y)), cycle)
+    assert sv["start_cycle"] == 1 and sv["mean"] == pytest.approx(f0, rel=1e-9)
+    # one whole cycle gives no error: never steady
+    short = N.cycle_steady_of(ds.isel(time=slice(0, 100)), cycle)
+    assert not short["mser_inside"] and not short["steady"]

@@ -73,6 +73,32 @@ def steady_value(ds, column: str = "drag_star") -> dict:
                 start_displacement_m=float(ds["displacement_m"].values[d]), samples=len(tail))
 
 
+def cycle_steady_value(ds, cycle_s: float, column: str = "drag_star") -> dict:
+    """Steady mean of a column driven at a period: the mean over whole cycles of
+    ``cycle_s`` (counted from the first sample), its error from the cycles' scatter.
+
+    A vibrated floor modulates the drag at its period (or at twice it, where the bed's
+    flight doubles it: seen at Gamma = 2 and 3). Batch means that cut through the cycles
+    take the modulation for noise, and a mean over a part-cycle is biased by the phase
+    it ends at. Here each cycle's mean is one sample: MSER (``mser_start`` on the cycle
+    means, batch 1) drops the first cycles that are still transient, and the rest give
+    the mean and its standard error (std / sqrt n, n >= 2 cycles; else nan)."""
+    y = ds[column].values
+    t = ds["time"].values
+    k = int(np.floor((t[-1] - t[0]) / cycle_s + 1e-9))
+    which = np.floor((t - t[0]) / cycle_s + 1e-9).astype(int)
+    means = np.array([y[which == i].mean() for i in range(k) if np.any(which == i)])
+    d = mser_start(means, batch=1) if len(means) >= 4 else 0
+    rest = means[d:]
+    first = int(np.argmax(which >= d)) if len(rest) else 0
+    return dict(mean=float(rest.mean()) if len(rest) else math.nan,
+                se=float(rest.std(ddof=1) / math.sqrt(len(rest))) if len(rest) >= 2 else math.nan,
+                start_index=first, start_cycle=int(d), cycles=int(len(rest)),
+                cycle_s=float(cycle_s), cycles_in_run=int(len(means)),
+                start_displacement_m=float(ds["displacement_m"].values[first]),
+                samples=int(np.sum((which >= d) & (which < k))))
+
+
 # ----------------------------------------------------------------- steady
 
 def _hinge(fr, f0, s):

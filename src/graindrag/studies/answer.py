@@ -61,6 +61,17 @@ def steady_of(ds, target: float = 0.02) -> dict:
                 steady=bool(inside and rel < target))
 
 
+def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
+    """``steady_of`` for a run driven at a period (a vibrated floor): the whole-cycle
+    mean (``analysis.cycle_steady_value``) with the same flags; ``mser_inside``: the
+    MSER start lies in the first half of the cycles, with at least 2 cycles left."""
+    sv = A.cycle_steady_value(ds, cycle_s)
+    inside = sv["cycles"] >= 2 and sv["start_cycle"] <= sv["cycles_in_run"] // 2
+    rel = abs(sv["se"] / sv["mean"]) if sv["mean"] and np.isfinite(sv["se"]) else math.inf
+    return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
+                steady=bool(inside and rel < target))
+
+
 # --------------------------------------------------------------- finite size
 
 def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:

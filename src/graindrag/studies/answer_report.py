@@ -309,16 +309,21 @@ def insertion(study: Study) -> dict | None:
 
 # --------------------------------------------------------------------- answer
 
-def _steady_groups(entries):
-    """Per Froude number the replicas' steady values, the runs not steady flagged."""
+def _steady_groups(entries, cycle_s=None):
+    """Per Froude number the replicas' steady values, the runs not steady flagged.
+    ``cycle_s(e)``: the period a run is driven at (None: not driven), whose steady value
+    is then the whole-cycle mean (``answer.cycle_steady_of``), flagged by its own error
+    only (the run's own stop, by batch means, does not see the cycles)."""
     groups, flagged = {}, []
     for e in entries:
-        sv = N.steady_of(e.ds)
+        cyc = cycle_s(e) if cycle_s else None
+        sv = N.cycle_steady_of(e.ds, cyc) if cyc else N.steady_of(e.ds)
         rr = _run_report(e).get("steady_stop") or {}
-        steady = sv["steady"] if not rr else bool(rr.get("reached") or sv["steady"])
+        steady = sv["steady"] if (not rr or cyc) else bool(rr.get("reached") or sv["steady"])
         row = dict(froude=e.params["froude"], mean=sv["mean"], se=sv["se"], key=e.key,
                    replica=e.params.get("replica", 0), steady=steady,
                    relative_error=sv["relative_error"], mser_inside=sv["mser_inside"],
+                   cycles=sv.get("cycles"),
                    travel_D=float(e.ds["displacement_m"].values[-1]
                                   / e.scenario.intruder.diameter_m))
         if steady or sv["mser_inside"]:

@@ -44,6 +44,21 @@ def _finite_mean(rows) -> list:
     return [float(t / c) if c else None for t, c in zip(tot, n)]
 
 
+# the cycle a vibrated bed's drag repeats over, in floor periods: the bed's flight
+# doubles the period at Gamma = 2 and 3 (per-period means alternate high and low)
+CYCLE_PERIODS = 2
+
+
+def _cycle_s(e):
+    """The cycle of a run on a vibrated floor (``CYCLE_PERIODS`` floor periods), else
+    None."""
+    from graindrag.studies.answer_report import _run_report
+
+    fl = _run_report(e).get("floor") or {}
+    f = fl.get("frequency_hz")
+    return CYCLE_PERIODS / f if f else None
+
+
 def fluidised(study) -> dict | None:
     """Per condition and Froude number the ensemble-mean steady F* and its ratio to the
     bed as poured; per condition the ramps' added mass and mean F'; the gas runs' U / U_mf
@@ -59,7 +74,7 @@ def fluidised(study) -> dict | None:
     for k in keys:
         mine = [e for e in es if _key(e.params) == k]
         steady_e = [e for e in mine if e.params["kind"] == "steady"]
-        groups, bad = _steady_groups(steady_e)
+        groups, bad = _steady_groups(steady_e, cycle_s=_cycle_s)
         flagged += [dict(x, condition=_label(k)) for x in bad]
         reps = [_run_report(e) for e in mine]
         phi = float(np.nanmean([r.get("bed", {}).get("packing_fraction_bulk", math.nan)
@@ -106,7 +121,10 @@ def fluidised(study) -> dict | None:
     return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
                 not_steady=flagged,
                 note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
-                      "Gamma = A (2 pi f)^2 / g; gas: a prescribed uniform upward flow, "
+                      "Gamma = A (2 pi f)^2 / g, its steady drag the mean over whole cycles "
+                      f"of {CYCLE_PERIODS} floor periods (the drag repeats over two where the "
+                      "bed's flight doubles the period), its error from the cycles' scatter; "
+                      "gas: a prescribed uniform upward flow, "
                       "one-way coupled (the drag law at each grain's cell voidage, the gas "
                       "not solved), U_mf that of the law at the bed's bulk packing"))
 

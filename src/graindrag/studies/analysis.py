@@ -77,8 +77,8 @@ def cycle_steady_value(ds, cycle_s: float, column: str = "drag_star") -> dict:
     """Steady mean of a column driven at a period: the mean over whole cycles of
     ``cycle_s`` (counted from the first sample), its error from the cycles' scatter.
 
-    A vibrated floor modulates the drag at its period (or at twice it, where the bed's
-    flight doubles it: seen at Gamma = 2 and 3). Batch means that cut through the cycles
+    A vibrated floor modulates the drag at its period (or at twice it: a period-doubled
+    response, seen at Gamma = 2 and 3). Batch means that cut through the cycles
     take the modulation for noise, and a mean over a part-cycle is biased by the phase
     it ends at. Here each cycle's mean is one sample: MSER (``mser_start`` on the cycle
     means, batch 1) drops the first cycles that are still transient, and the rest give

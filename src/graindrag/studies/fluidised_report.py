@@ -44,8 +44,8 @@ def _finite_mean(rows) -> list:
     return [float(t / c) if c else None for t, c in zip(tot, n)]
 
 
-# the cycle a vibrated bed's drag repeats over, in floor periods: the bed's flight
-# doubles the period at Gamma = 2 and 3 (per-period means alternate high and low)
+# the cycle a vibrated bed's drag repeats over, in floor periods: at Gamma = 2 and 3 the
+# standard runs' per-period means alternate high and low (a period-doubled response)
 CYCLE_PERIODS = 2
 
 
@@ -122,8 +122,8 @@ def fluidised(study) -> dict | None:
                 not_steady=flagged,
                 note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
                       "Gamma = A (2 pi f)^2 / g, its steady drag the mean over whole cycles "
-                      f"of {CYCLE_PERIODS} floor periods (the drag repeats over two where the "
-                      "bed's flight doubles the period), its error from the cycles' scatter; "
+                      f"of {CYCLE_PERIODS} floor periods (the drag repeats over two at Gamma = 2 "
+                      "and 3: a period-doubled response), its error from the cycles' scatter; "
                       "gas: a prescribed uniform upward flow, "
                       "one-way coupled (the drag law at each grain's cell voidage, the gas "
                       "not solved), U_mf that of the law at the bed's bulk packing"))

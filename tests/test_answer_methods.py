@@ -747,3 +747,32 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
     # one whole cycle gives no error: never steady
     short = N.cycle_steady_of(ds.isel(time=slice(0, 100)), cycle)
     assert not short["mser_inside"] and not short["steady"]
+
+
+def test_a_ramp_shorter_than_two_cycles_of_a_vibrated_floor_is_no_added_mass_measurement():
+    """At 10 m/s^2 from Fr 0.3 to 1.5 the standard ramp lasts 0.01 s, half a period of the
+    50 Hz floor: its samples see one phase of a drag that swings by about itself over a
+    cycle, and the m_a a term is a sixth of the drag. The fluidised analysis marks such
+    ramps (``phase_dominated``) and keeps them out of the report's lead; a ramp over many
+    cycles, or on a fixed floor, is not marked."""
+    import json
+    from types import SimpleNamespace
+
+    import xarray as xr
+
+    from graindrag.studies import fluidised_report as F
+
+    def ramp(duration_s, hz):
+        t = np.linspace(0, duration_s + 0.02, 400)
+        a = np.where((t > 0.01) & (t <= 0.01 + duration_s), 10.0, 0.0)
+        floor = dict(frequency_hz=hz, gamma=2.0) if hz else None
+        ds = xr.Dataset(dict(acceleration_m_per_s2=("time", a)), coords=dict(time=t))
+        ds.attrs["run_report"] = json.dumps(dict(floor=floor))
+        return SimpleNamespace(ds=ds)
+
+    short = F._vibrated_ramps([ramp(0.0103, 50.0)], dict(added_mass={}))
+    assert short["phase_dominated"] and short["ramp_floor_periods"] == pytest.approx(0.5, abs=0.03)
+    long = F._vibrated_ramps([ramp(0.5, 50.0)], dict(added_mass={}))
+    assert not long["phase_dominated"] and long["ramp_floor_periods"] == pytest.approx(25, rel=0.01)
+    fixed = F._vibrated_ramps([ramp(0.0103, None)], dict(added_mass={}))
+    assert "phase_dominated" not in fixed

@@ -59,6 +59,30 @@ def _cycle_s(e):
     return CYCLE_PERIODS / f if f else None
 
 
+def _vibrated_ramps(ramp_e, r):
+    """The ramps' result with, on a vibrated floor, how many floor periods a ramp lasts
+    (``ramp_floor_periods``, the shortest) and ``phase_dominated``: fewer than two cycles.
+    Its samples then see part of a cycle, and the drag's swing over a cycle (the std of
+    its phase-binned mean: 0.4 of the drag at Gamma = 0.5, 1-1.6 at Gamma = 2-3 in the
+    standard runs at Fr 3) outweighs the m_a a term (about 0.15 of it for m_a = 3 phi
+    rho_p V at 10 m/s^2): that added mass measures the vibration's phase, not the
+    acceleration, and the beds, started in phase, do not show it in their scatter."""
+    if r is None:
+        return None
+    cyc = [_cycle_s(e) for e in ramp_e]
+    if not any(cyc):
+        return r
+    spans = []
+    for e, c in zip(ramp_e, cyc):
+        a = e.ds["acceleration_m_per_s2"].values
+        t = e.ds["time"].values[a != 0]
+        if c and t.size:
+            spans.append((float(t[-1] - t[0]), c))
+    periods = min(s / (c / CYCLE_PERIODS) for s, c in spans) if spans else math.nan
+    return dict(r, ramp_floor_periods=float(periods),
+                phase_dominated=bool(not periods >= 2 * CYCLE_PERIODS))
+
+
 def fluidised(study) -> dict | None:
     """Per condition and Froude number the ensemble-mean steady F* and its ratio to the
     bed as poured; per condition the ramps' added mass and mean F'; the gas runs' U / U_mf
@@ -103,7 +127,8 @@ def fluidised(study) -> dict | None:
                                 if gas else None),
             drag_law=gas[0]["drag_law"] if gas else None,
             packing_fraction=phi, steady=steady, profile=profile,
-            ramps=ramp_effect(ramp_e, groups, phi if np.isfinite(phi) else 0.6),
+            ramps=_vibrated_ramps(ramp_e, ramp_effect(ramp_e, groups,
+                                                      phi if np.isfinite(phi) else 0.6)),
             runs=len(mine))
     ref = conditions.get(("none", 0.0, 0.0))
     for c in conditions.values():
@@ -226,11 +251,15 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
         if not r:
             continue
         am = r["added_mass"]
+        phase = (f" (NOT a measurement: the ramp lasts {r['ramp_floor_periods']:.2g} floor "
+                 "periods, the vibration's phase dominates)" if r.get("phase_dominated")
+                 else "")
         rrows.append([c["label"], ", ".join(f"{a:g}" for a in r["accelerations"]),
-                      f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
+                      f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]" + phase,
                       pm(r["f_prime_mean"]), r["runs"]])
-        lead.append(f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
-                    f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]")
+        if not phase:
+            lead.append(f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
+                        f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]")
     flag = short_of_target_html(
         fres["not_steady"], lambda x: f"{x['condition']}, Fr = {x['froude']:g}, replica "
                                       f"{x['replica']}")

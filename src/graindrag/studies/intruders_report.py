@@ -126,8 +126,13 @@ def figure(ires, out):
     plt = _plt()
     arrs = [a for a in ("side by side", "tandem", "staggered")
             if any(r["arrangement"] == a for r in rows)]
-    fig, axes = plt.subplots(1, len(arrs), figsize=(3.4 * len(arrs), 3.2),
-                             constrained_layout=True, squeeze=False)
+    # each panel its own y scale (side by side spans 0.87-1.02, tandem 0.44-1.06); a
+    # panel of one spacing (staggered) narrow, its axis around that spacing
+    spacings = {a: sorted({r["spacing_D"] for r in rows if r["arrangement"] == a}) for a in arrs}
+    widths = [1.0 if len(spacings[a]) > 1 else 0.45 for a in arrs]
+    fig, axes = plt.subplots(1, len(arrs), figsize=(3.4 * sum(widths) + 0.6, 3.2),
+                             constrained_layout=True, squeeze=False,
+                             gridspec_kw=dict(width_ratios=widths))
     frs = sorted({r["froude"] for r in rows})
     for ax, arr in zip(axes[0], arrs):
         for j, fr in enumerate(frs):
@@ -145,7 +150,13 @@ def figure(ires, out):
                             label=f"Fr = {fr:g}, {w}")
         ax.axhline(1, color="grey", lw=0.8)
         ax.set_xlabel("spacing s / D")
-        ax.set_title(arr, fontsize=9)
+        if len(spacings[arr]) == 1:
+            s0 = spacings[arr][0]
+            ax.set_xlim(s0 - 0.5, s0 + 0.5)
+            ax.set_xticks([s0])
+        angles = sorted({r["angle_deg"] for r in rows if r["arrangement"] == arr})
+        ax.set_title(arr + (f" at {angles[0]:g} deg" if arr == "staggered" and
+                            len(angles) == 1 else ""), fontsize=9)
     axes[0][0].set_ylabel("steady F* / F* of the single intruder")
     if axes[0][0].get_legend_handles_labels()[0]:
         axes[0][0].legend(fontsize=6)

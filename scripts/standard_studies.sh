@@ -49,7 +49,7 @@ for s in "$@"; do
         continue
     fi
     echo "$s start $(date -u +%FT%TZ)"
-    "$gd" study "$s" --scale standard --out "$out" --order shortest "${lane[@]}" "${extra[@]}"
+    "$gd" study "$s" --scale standard --out "$out" --order grouped "${lane[@]}" "${extra[@]}"
     echo "$s done $(date -u +%FT%TZ)"
     exec 9>&-
 done

@@ -776,3 +776,39 @@ def test_a_ramp_shorter_than_two_cycles_of_a_vibrated_floor_is_no_added_mass_mea
     assert not long["phase_dominated"] and long["ramp_floor_periods"] == pytest.approx(25, rel=0.01)
     fixed = F._vibrated_ramps([ramp(0.0103, None)], dict(added_mass={}))
     assert "phase_dominated" not in fixed
+
+
+def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
+    """``--order grouped`` keeps the runs that start from one cached immersion (one bed
+    and intruder placement, settled once to the slowest speed's criterion) together, so
+    a session's end leaves at most one group settled but unfinished. The standard depth
+    and fluidised plans settle 12 and 14 times for their 44 and 84 runs (README); the
+    groups with runs finished go first; within a group the shortest run first."""
+    from graindrag.studies import plan
+    from graindrag.studies import sweep as S
+
+    for study, n_runs, n_groups in (("depth", 44, 12), ("fluidised", 84, 14)):
+        runs = S.unique_runs(plan.plan(study, "standard"))
+        assert len(runs) == n_runs
+        assert len({S.immersion_group(r) for r in runs}) == n_groups
+    runs = S.unique_runs(plan.plan("depth", "standard"))
+    done = [runs[5]]                  # one finished run: its group's settle may be cached
+    todo = [r for r in runs if r.key != done[0].key]
+    order = S.order_runs(todo, "grouped", done)
+    assert sorted(r.key for r in order) == sorted(r.key for r in todo)
+    groups = [S.immersion_group(r) for r in order]
+    # each group's runs contiguous, the started group first, shortest first within
+    assert len([g for i, g in enumerate(groups) if i == 0 or g != groups[i - 1]]) == 12
+    assert groups[0] == S.immersion_group(done[0])
+    for g in set(groups):
+        costs = [S.run_cost(r) for r in order if S.immersion_group(r) == g]
+        assert costs == sorted(costs)
+    # a run stopped part way (a checkpoint) goes first, its group with it
+    order = S.order_runs(todo, "grouped", done, {todo[30].key})
+    assert order[0].key == todo[30].key
+    n = sum(S.immersion_group(r) == S.immersion_group(todo[30]) for r in todo)
+    assert {S.immersion_group(r) for r in order[:n]} == {S.immersion_group(todo[30])}
+    # a run that settles for itself (no reference speed) is a group of its own
+    lone = [r for r in plan.answer_runs("tiny") if r.study == "answer"][:3]
+    assert all(S.immersion_group(r) is None for r in lone)
+    assert len(S.order_runs(lone, "grouped")) == 3

@@ -442,9 +442,11 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
           dry_run: bool = typer.Option(False, "--dry-run", help="print the runs and what they "
                                        "cost at the rate measured now on this machine; run "
                                        "nothing"),
-          order: str = typer.Option("longest", help="longest | shortest: which runs go "
-                                    "first (shortest: a study spread over several sessions "
-                                    "finishes the most runs in each)"),
+          order: str = typer.Option("longest", help="longest | shortest | grouped: which "
+                                    "runs go first (shortest: a study spread over several "
+                                    "sessions finishes the most runs in each; grouped: the "
+                                    "runs of one cached immersion one after another, so a "
+                                    "session's end loses at most one group's settle)"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 

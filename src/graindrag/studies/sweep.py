@@ -137,7 +137,44 @@ def write_manifest(study_dir, name: str, scale_name: str, runs: list[Run], extra
     return man
 
 
-ORDERS = {"longest": -1.0, "shortest": 1.0}
+ORDERS = {"longest": -1.0, "shortest": 1.0, "grouped": 1.0}
+
+
+def immersion_group(r: Run) -> str | None:
+    """Which cached immersion a run starts from (``experiment.immersion_digest`` without
+    the packing's fingerprint: the runs of one bed and intruder placement that settle to
+    one ``motion.settle_reference_speed_m_per_s``); None where the run settles for
+    itself."""
+    from graindrag.experiment import immersion_digest
+
+    m = r.scenario.motion
+    if not m.settle_reference_speed_m_per_s > 0:
+        return None
+    return immersion_digest(r.scenario, m.settle_speed_fraction
+                            * m.settle_reference_speed_m_per_s, None)
+
+
+def order_runs(todo: list[Run], order: str, done: list[Run] = (),
+               partial: set = frozenset()) -> list[Run]:
+    """``todo`` in the sweep's order: by planned cost (``shortest`` or ``longest``
+    first), or ``grouped``: the runs of one cached immersion one after another, the
+    shortest first, so that at most the group in progress has settled without its runs
+    finished when a session ends (a fresh machine has no cache; each group cut part way
+    settles again there). Groups with runs already finished (whose settle this machine
+    may have cached) first, a group with a run stopped part way (its key in ``partial``:
+    it has a checkpoint) before them and that run first in it, then by planned cost."""
+    if order != "grouped":
+        return sorted(todo, key=lambda r: ORDERS[order] * run_cost(r))
+    groups: dict = {}
+    for r in todo:
+        groups.setdefault(immersion_group(r) or r.key, []).append(r)
+    started = {immersion_group(r) for r in done} - {None}
+    resumed = {g for g, rs in groups.items() if any(r.key in partial for r in rs)}
+    ranked = sorted(groups.items(), key=lambda kv: (kv[0] not in resumed,
+                                                    kv[0] not in started,
+                                                    sum(run_cost(r) for r in kv[1])))
+    return [r for _, g in ranked
+            for r in sorted(g, key=lambda r: (r.key not in partial, run_cost(r)))]
 
 
 def run_cost(r: Run) -> float:
@@ -163,9 +200,10 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     ``progress(run, status, wall_s)`` is called as runs finish.
     ``reuse_from``: other study folders whose finished runs of the same scenarios (the
     same keys) are taken over, files and timings, instead of being run again.
-    ``order``: ``"longest"`` first (the sweep does not end waiting on one long run) or
+    ``order``: ``"longest"`` first (the sweep does not end waiting on one long run),
     ``"shortest"`` first (a sweep stopped part way has finished the most runs: for a
-    study spread over several sessions).
+    study spread over several sessions) or ``"grouped"`` (``order_runs``: the runs of
+    one cached immersion together; with one worker no two of them settle at once).
     """
     if order not in ORDERS:
         from graindrag.errors import ConfigError
@@ -177,7 +215,9 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     if reuse_from:
         adopt(study_dir, man, runs, reuse_from)
     todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
-    todo = sorted(todo, key=lambda r: ORDERS[order] * run_cost(r))
+    todo_keys = {r.key for r in todo}
+    todo = order_runs(todo, order, [r for r in unique_runs(runs) if r.key not in todo_keys],
+                      {r.key for r in todo if Path(_ckpt(study_dir, r, backend)).exists()})
     status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
     # this sweep's entry, written now and brought up to date as each run finishes, so a
     # sweep stopped part way (a session's end) still records its wall time to its last

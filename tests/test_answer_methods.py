@@ -688,6 +688,9 @@ def test_settling_summary_counts_vibrated_and_gas_runs_apart_from_the_speed_crit
     es.append(entry("bad", 0.01, 0.02, 0.1, ref=0.1))
     st = settling(SimpleNamespace(select=lambda **kw: es))
     assert not st["all_below"] and st["worst_vmax_over_limit"] == pytest.approx(2.0)
+    # only driven runs: counted as such, not taken for a smoke test's fixed settle
+    only = settling(SimpleNamespace(select=lambda **kw: es[2:4]))
+    assert (only["criterion_runs"], only["driven_runs"]) == (0, 2)
     # no criterion and nothing driven: the smoke test's fixed settle
     smoke = [entry("s", None, 0.3, 1.0)]
     assert settling(SimpleNamespace(select=lambda **kw: smoke))["speed_criterion"] is False
@@ -705,6 +708,9 @@ def test_values_short_of_their_precision_target_are_listed_as_kept_or_left_out()
     assert "<li>a: relative error 2.5 %, kept (MSER cut inside the run)</li>" in html
     assert "<li>b: relative error 31.0 %, left out (MSER at its limit)</li>" in html
     assert short_of_target_html([], lambda x: x) == ""
+    html = short_of_target_html([dict(name="c", relative_error=math.inf, mser_inside=False)],
+                                lambda x: x["name"])
+    assert "<li>c: no error (fewer than 2 whole cycles), left out" in html
 
 
 def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
@@ -744,6 +750,14 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
     y[t < cycle] += 5000.0
     sv = A.cycle_steady_value(ds.assign(drag_star=("time", y)), cycle)
     assert sv["start_cycle"] == 1 and sv["mean"] == pytest.approx(f0, rel=1e-9)
+    # a drag still drifting over its 9 whole cycles: MSER's start at its limit, left out
+    t10 = np.arange(1, 10 * 87 + 1) * (cycle / 87)
+    drift = xr.Dataset(dict(drag_star=("time", f0 * (1 + t10 / t10[-1])
+                                       + amp * np.sin(2 * np.pi * t10 / cycle)),
+                            displacement_m=("time", 0.25 * t10)), coords=dict(time=t10))
+    sv = N.cycle_steady_of(drift, cycle)
+    assert sv["cycles_in_run"] == 9 and sv["start_cycle"] == 4   # 9 // 2: its limit
+    assert not sv["mser_inside"] and not sv["steady"]
     # one whole cycle gives no error: never steady
     short = N.cycle_steady_of(ds.isel(time=slice(0, 100)), cycle)
     assert not short["mser_inside"] and not short["steady"]

@@ -347,6 +347,19 @@ IMMERSION_CACHE = "immersed"  # under bed.cache_dir(): settled beds around the i
 IMMERSION_VERSION = 2  # raise when the insertion or the settle around the intruder changes
 
 
+def settle_speed_limit(sc: Scenario, v_start_m_per_s: float) -> float | None:
+    """The speed every grain must be below before the motion starts: the settle fraction
+    of the reference speed (``motion.settle_reference_speed_m_per_s``, else the starting
+    speed ``v_start_m_per_s``; the bed's own settle speed if both are 0); None where the
+    bed never settles (a vibrated floor, a gas flow) or the fraction is 0 (a fixed
+    settle time)."""
+    m = sc.motion
+    if m.settle_speed_fraction == 0 or sc.floor.vibrated or sc.gas.on:
+        return None
+    v_ref = m.settle_reference_speed_m_per_s or v_start_m_per_s
+    return m.settle_speed_fraction * v_ref if v_ref > 0 else sc.bed.settle_speed_m_per_s
+
+
 def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256: str | None
                      ) -> str:
     """The key of the bed settled around the intruders, before any motion: what sets it
@@ -457,12 +470,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         n_min_settle = max(n_min_settle, int(round(sc.gas.flow_time_s / dt)))
     v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
     v_ref = m.settle_reference_speed_m_per_s or v_start
-    if m.settle_speed_fraction == 0 or vibration is not None or gas is not None:
-        # a vibrated or fluidised bed never settles
-        speed_limit = None
-    else:
-        speed_limit = m.settle_speed_fraction * v_ref if v_ref > 0 \
-            else sc.bed.settle_speed_m_per_s
+    speed_limit = settle_speed_limit(sc, v_start)
     if profile is None:
         n_motion = int(math.ceil(m.duration_s() / dt))
     else:

@@ -87,16 +87,18 @@ def cycle_steady_value(ds, cycle_s: float, column: str = "drag_star") -> dict:
     t = ds["time"].values
     k = int(np.floor((t[-1] - t[0]) / cycle_s + 1e-9))
     which = np.floor((t - t[0]) / cycle_s + 1e-9).astype(int)
-    means = np.array([y[which == i].mean() for i in range(k) if np.any(which == i)])
+    ids = [i for i in range(k) if np.any(which == i)]   # whole cycles with samples
+    means = np.array([y[which == i].mean() for i in ids])
     d = mser_start(means, batch=1) if len(means) >= 4 else 0
     rest = means[d:]
-    first = int(np.argmax(which >= d)) if len(rest) else 0
+    c0 = ids[d] if len(rest) else k
+    first = int(np.argmax(which >= c0)) if len(rest) else 0
     return dict(mean=float(rest.mean()) if len(rest) else math.nan,
                 se=float(rest.std(ddof=1) / math.sqrt(len(rest))) if len(rest) >= 2 else math.nan,
                 start_index=first, start_cycle=int(d), cycles=int(len(rest)),
                 cycle_s=float(cycle_s), cycles_in_run=int(len(means)),
                 start_displacement_m=float(ds["displacement_m"].values[first]),
-                samples=int(np.sum((which >= d) & (which < k))))
+                samples=int(np.sum((which >= c0) & (which < k))))
 
 
 # ----------------------------------------------------------------- steady

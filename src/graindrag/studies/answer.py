@@ -64,9 +64,11 @@ def steady_of(ds, target: float = 0.02) -> dict:
 def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
     """``steady_of`` for a run driven at a period (a vibrated floor): the whole-cycle
     mean (``analysis.cycle_steady_value``) with the same flags; ``mser_inside``: the
-    MSER start lies in the first half of the cycles, with at least 2 cycles left."""
+    MSER start lies inside its search range (the first half of the cycles, its last
+    cycle excluded, as ``steady_of``), with at least 2 cycles left."""
     sv = A.cycle_steady_value(ds, cycle_s)
-    inside = sv["cycles"] >= 2 and sv["start_cycle"] <= sv["cycles_in_run"] // 2
+    limit = sv["cycles_in_run"] // 2
+    inside = sv["cycles"] >= 2 and (sv["start_cycle"] < limit or sv["start_cycle"] == 0)
     rel = abs(sv["se"] / sv["mean"]) if sv["mean"] and np.isfinite(sv["se"]) else math.inf
     return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
                 steady=bool(inside and rel < target))

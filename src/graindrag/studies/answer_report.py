@@ -61,13 +61,19 @@ def short_of_target_html(rows, where) -> str:
     left out (MSER at its limit); ``where(row)`` names the run."""
     if not rows:
         return ""
+    def err(x):
+        e = x["relative_error"]
+        return (f"relative error {100 * e:.1f} %" if np.isfinite(e)
+                else "no error (fewer than 2 whole cycles)")
+
     items = "".join(
-        f"<li>{where(x)}: relative error {100 * x['relative_error']:.1f} %, "
+        f"<li>{where(x)}: {err(x)}, "
         + ("kept (MSER cut inside the run)" if x.get("mser_inside")
            else "left out (MSER at its limit)") + "</li>" for x in rows)
-    return ("<p class='bad'>Short of the precision target: kept in the ensemble means where "
-            "the MSER cut lies inside the run (their scatter is in the +-), left out where "
-            f"MSER hit its limit:</p><ul>{items}</ul>")
+    return ("<p class='bad'>Not steady (short of the precision target, or MSER at its "
+            "limit): kept in the ensemble means where the MSER cut lies inside the run "
+            "(their scatter is in the +-), left out where MSER hit its limit:</p>"
+            f"<ul>{items}</ul>")
 
 
 # ------------------------------------------------------------------- settling
@@ -967,7 +973,7 @@ def write(study_dir) -> Path:
                     _table(["run", "lead-in (D)", "replicas", "Fr", "F'",
                             "thesis (Table 4-1) at this Fr", "thesis at Fr = 0.01"], rows))
     st = s["settling"]
-    if st.get("runs") and not st.get("speed_criterion"):
+    if st.get("runs") and not st.get("speed_criterion") and not st.get("driven_runs"):
         sections.append(dict(title="Settling", html=(
             f"<p class='bad'>The {st['runs']} runs settled for a fixed time only "
             f"({st['settle_time_s'][0]:.3g} - {st['settle_time_s'][1]:.3g} s; "

@@ -251,9 +251,11 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
         if not r:
             continue
         am = r["added_mass"]
-        phase = (f" (NOT a measurement: the ramp lasts {r['ramp_floor_periods']:.2g} floor "
-                 "periods, the vibration's phase dominates)" if r.get("phase_dominated")
-                 else "")
+        n_per = r.get("ramp_floor_periods")
+        phase = ("" if not r.get("phase_dominated") else
+                 f" (NOT a measurement: the shortest ramp lasts {n_per:.2g} floor periods, "
+                 "the vibration's phase dominates)" if n_per is not None and np.isfinite(n_per)
+                 else " (NOT a measurement: no ramp samples to time against the floor)")
         rrows.append([c["label"], ", ".join(f"{a:g}" for a in r["accelerations"]),
                       f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]" + phase,
                       pm(r["f_prime_mean"]), r["runs"]])

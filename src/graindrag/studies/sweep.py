@@ -145,13 +145,13 @@ def immersion_group(r: Run) -> str | None:
     the packing's fingerprint: the runs of one bed and intruder placement that settle to
     one ``motion.settle_reference_speed_m_per_s``); None where the run settles for
     itself."""
-    from graindrag.experiment import immersion_digest
+    from graindrag.experiment import immersion_digest, settle_speed_limit
 
     m = r.scenario.motion
     if not m.settle_reference_speed_m_per_s > 0:
         return None
-    return immersion_digest(r.scenario, m.settle_speed_fraction
-                            * m.settle_reference_speed_m_per_s, None)
+    # the reference speed is set: the starting speed does not enter the limit
+    return immersion_digest(r.scenario, settle_speed_limit(r.scenario, 0.0), None)
 
 
 def order_runs(todo: list[Run], order: str, done: list[Run] = (),

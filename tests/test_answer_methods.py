@@ -826,3 +826,17 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     lone = [r for r in plan.answer_runs("tiny") if r.study == "answer"][:3]
     assert all(S.immersion_group(r) is None for r in lone)
     assert len(S.order_runs(lone, "grouped")) == 3
+    # two workers: two groups at a time, their runs interleaved, so the two workers
+    # start on two groups and neither settles the other's again
+    one = S.order_runs(todo, "grouped", done)
+    two = S.order_runs(todo, "grouped", done, workers=2)
+    assert sorted(r.key for r in two) == sorted(r.key for r in todo)
+    g2 = [S.immersion_group(r) for r in two]
+    first = list(dict.fromkeys(groups))   # the one-worker order of the groups
+    assert g2[0] == first[0] and g2[1] == first[1]
+    n01 = sum(g in first[:2] for g in groups)
+    assert set(g2[:n01]) == set(first[:2])                # the first two groups first
+    assert all(g2[i] != g2[i + 1] for i in range(min(4, n01 - 1)))  # alternating
+    for g in set(g2):                     # each group's runs still shortest first
+        assert [r.key for r in two if S.immersion_group(r) == g] == \
+            [r.key for r in one if S.immersion_group(r) == g]

@@ -446,7 +446,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
                                     "runs go first (shortest: a study spread over several "
                                     "sessions finishes the most runs in each; grouped: the "
                                     "runs of one cached immersion one after another, so a "
-                                    "session's end loses at most one group's settle)"),
+                                    "session's end loses at most one group's settle; with several "
+                                    "workers they start on different groups)"),
           report: bool = typer.Option(True, help="write report.html at the end")):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 

@@ -155,14 +155,18 @@ def immersion_group(r: Run) -> str | None:
 
 
 def order_runs(todo: list[Run], order: str, done: list[Run] = (),
-               partial: set = frozenset()) -> list[Run]:
+               partial: set = frozenset(), workers: int = 1) -> list[Run]:
     """``todo`` in the sweep's order: by planned cost (``shortest`` or ``longest``
     first), or ``grouped``: the runs of one cached immersion one after another, the
     shortest first, so that at most the group in progress has settled without its runs
     finished when a session ends (a fresh machine has no cache; each group cut part way
     settles again there). Groups with runs already finished (whose settle this machine
     may have cached) first, a group with a run stopped part way (its key in ``partial``:
-    it has a checkpoint) before them and that run first in it, then by planned cost."""
+    it has a checkpoint) before them and that run first in it, then by planned cost.
+    With ``workers`` > 1 the groups are taken ``workers`` at a time and their runs
+    interleaved (the first run of each, then the second of each, ...): the workers start
+    on different groups, and a group's later runs start once its first has settled and
+    cached, instead of every worker settling the same group at once."""
     if order != "grouped":
         return sorted(todo, key=lambda r: ORDERS[order] * run_cost(r))
     groups: dict = {}
@@ -173,8 +177,13 @@ def order_runs(todo: list[Run], order: str, done: list[Run] = (),
     ranked = sorted(groups.items(), key=lambda kv: (kv[0] not in resumed,
                                                     kv[0] not in started,
                                                     sum(run_cost(r) for r in kv[1])))
-    return [r for _, g in ranked
-            for r in sorted(g, key=lambda r: (r.key not in partial, run_cost(r)))]
+    lists = [sorted(g, key=lambda r: (r.key not in partial, run_cost(r))) for _, g in ranked]
+    w = max(1, int(workers))
+    out = []
+    for c in range(0, len(lists), w):
+        chunk = lists[c:c + w]
+        out += [g[i] for i in range(max(map(len, chunk))) for g in chunk if i < len(g)]
+    return out
 
 
 def run_cost(r: Run) -> float:
@@ -216,8 +225,10 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
         adopt(study_dir, man, runs, reuse_from)
     todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
     todo_keys = {r.key for r in todo}
+    n_workers = 1 if scheduler == "serial" else (workers or os.cpu_count() or 1)
     todo = order_runs(todo, order, [r for r in unique_runs(runs) if r.key not in todo_keys],
-                      {r.key for r in todo if Path(_ckpt(study_dir, r, backend)).exists()})
+                      {r.key for r in todo if Path(_ckpt(study_dir, r, backend)).exists()},
+                      workers=n_workers)
     status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
     # this sweep's entry, written now and brought up to date as each run finishes, so a
     # sweep stopped part way (a session's end) still records its wall time to its last

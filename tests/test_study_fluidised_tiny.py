@@ -64,6 +64,11 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
         assert gas["u_mf_law_m_per_s"] > gas["u_mf_ergun_m_per_s"]
         assert 0.55 < conds["none"]["packing_fraction"] < 0.65
         assert conds["vibrated"]["gamma"] == 2.0
+        # the share of the weight the gas carries at the start, over the gas runs: below
+        # U_mf the floor still carries part of it (the tiny bed's gas carried 55 %)
+        lo, hi = gas["weight_carried_fraction"]
+        assert 0.3 < lo <= hi < 1.0
+        assert conds["none"]["weight_carried_fraction"] is None
         # the layer profiles just before the motion: one snapshot of the settled bed per
         # run, ten of the gas-blown bed over its last 1000 steps; the bed's middle layers
         # near its bulk packing, the temperature measured in each
@@ -83,6 +88,7 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
             not x["mser_inside"] for x in fl["not_steady"]) >= n_steady
         html = (out / "report.html").read_text()
         assert "Drag in a fluidised bed" in html and "one-way coupled" in html
+        assert f"the gas carries {lo:.3f}" in html
         assert (out / "figures" / "fluidised.png").exists()
         assert (out / "figures" / "fluidised.pdf").exists()
         assert (out / "figures" / "fluidised_profiles.png").exists()

@@ -126,6 +126,12 @@ def fluidised(study) -> dict | None:
             u_mf_ergun_m_per_s=(float(np.mean([g["u_mf_ergun_m_per_s"] for g in gas]))
                                 if gas else None),
             drag_law=gas[0]["drag_law"] if gas else None,
+            # the share of the free grains' weight the gas carries at the motion's start
+            # (each run's report), over the condition's runs: [min, max]
+            weight_carried_fraction=(
+                [float(min(w)), float(max(w))] if (w := [
+                    g["weight_carried_fraction"] for g in gas
+                    if np.isfinite(g.get("weight_carried_fraction", math.nan))]) else None),
             packing_fraction=phi, steady=steady, profile=profile,
             ramps=_vibrated_ramps(ramp_e, ramp_effect(ramp_e, groups,
                                                       phi if np.isfinite(phi) else 0.6)),
@@ -238,7 +244,10 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
     rows, lead = [], []
     for c in fres["conditions"]:
         extra = (f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf {c['u_mf_law_m_per_s']:.3g}"
-                 f" m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s)" if c["kind"] == "gas"
+                 f" m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s"
+                 + (f"; the gas carries {c['weight_carried_fraction'][0]:.3f}"
+                    f" - {c['weight_carried_fraction'][1]:.3f} of the weight at the start"
+                    if c.get("weight_carried_fraction") else "") + ")" if c["kind"] == "gas"
                  and c["u_over_umf"] is not None else
                  f"Gamma = {c['gamma']:g}" if c["kind"] == "vibrated" else "-")
         for fr, ens in c["steady"].items():

@@ -840,3 +840,20 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     for g in set(g2):                     # each group's runs still shortest first
         assert [r.key for r in two if S.immersion_group(r) == g] == \
             [r.key for r in one if S.immersion_group(r) == g]
+
+
+def test_two_beds_that_agree_by_chance_keep_the_runs_own_error_beside_their_scatter():
+    """Two replicas' scatter can fall far below what their own errors allow (the
+    fluidised study at 1.2 U_mf: two beds agreeing to 0.05 % with runs of 20 % error).
+    The ensemble keeps sqrt(sum se_i^2) / n beside the scatter's SE, skipping a failed
+    replica with its error; one replica keeps its own error as before."""
+    from graindrag.studies.answer import ensemble
+
+    e = ensemble([100.0, 100.1], [5.0, 5.0])
+    assert e["se"] == pytest.approx(0.05) and e["n"] == 2
+    assert e["within_se"] == pytest.approx(math.sqrt(50.0) / 2)
+    e = ensemble([1.0, math.nan, 3.0], [1.0, 100.0, 1.0])
+    assert e["n"] == 2 and e["within_se"] == pytest.approx(math.sqrt(2.0) / 2)
+    assert "within_se" not in ensemble([1.0, 3.0])
+    one = ensemble([7.0], [0.3])
+    assert one["se"] == 0.3 and not one["scatter"] and "within_se" not in one

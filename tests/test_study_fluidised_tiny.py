@@ -82,6 +82,7 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
             for fr, q in c["ratio"].items():
                 want = c["steady"][fr]["mean"] / conds["none"]["steady"][fr]["mean"]
                 assert q["mean"] == pytest.approx(want)
+                assert q["within_se"] > 0  # from the runs' own errors (one replica each)
         # every steady run is in a table or flagged as not steady
         n_steady = sum(1 for x in plan.plan("fluidised", "tiny") if x.params["kind"] == "steady")
         assert sum(len(c["steady"]) for c in fl["conditions"]) + sum(

@@ -36,16 +36,25 @@ RELATIVE_FLOOR = 0.03  # the finite-size table's 3 %
 def ensemble(values, within_se=None) -> dict:
     """Mean of independent replicas, the standard error from their scatter
     (std / sqrt n), and n; with one replica, its own (within-run) error and
-    ``scatter = False``."""
-    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    ``scatter = False``. With several and ``within_se`` (each replica's own error, in
+    the order of ``values``) also ``within_se``, the mean's error from the replicas' own
+    errors, sqrt(sum se_i^2) / n: with two replicas the scatter can fall far below it by
+    chance (two values that happen to agree), which a reader then sees."""
+    ok = [i for i, x in enumerate(values) if np.isfinite(x)]
+    v = np.asarray([values[i] for i in ok], float)
     n = len(v)
     if n == 0:
         return dict(mean=math.nan, se=math.nan, n=0, scatter=False)
     if n == 1:
         se = float(within_se[0]) if within_se is not None and len(within_se) else math.nan
         return dict(mean=float(v[0]), se=se, n=1, scatter=False)
-    return dict(mean=float(v.mean()), se=float(v.std(ddof=1) / math.sqrt(n)), n=n,
-                scatter=True)
+    out = dict(mean=float(v.mean()), se=float(v.std(ddof=1) / math.sqrt(n)), n=n,
+               scatter=True)
+    if within_se is not None and len(within_se) == len(values):
+        w = np.asarray([within_se[i] for i in ok], float)
+        if np.all(np.isfinite(w)):
+            out["within_se"] = float(math.sqrt(float(np.sum(w ** 2))) / n)
+    return out
 
 
 def steady_of(ds, target: float = 0.02) -> dict:

@@ -149,6 +149,11 @@ def fluidised(study) -> dict | None:
             rel = math.hypot(ens["se"] / ens["mean"], r0["se"] / r0["mean"]) \
                 if ens["mean"] else math.nan
             c["ratio"][fr] = dict(mean=q, se=abs(q) * rel)
+            # the same from the runs' own errors (``ensemble``'s within_se; one run: its se)
+            w = [e.get("within_se", e["se"] if e["n"] == 1 else math.nan) for e in (ens, r0)]
+            if ens["mean"] and all(np.isfinite(w)):
+                c["ratio"][fr]["within_se"] = abs(q) * math.hypot(w[0] / ens["mean"],
+                                                                  w[1] / r0["mean"])
     return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
                 not_steady=flagged,
                 note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
@@ -253,7 +258,10 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
         for fr, ens in c["steady"].items():
             q = c["ratio"].get(fr)
             rows.append([c["label"], extra, f"{fr:g}", pm(ens),
-                         f"{q['mean']:.3f} +- {q['se']:.2g}" if q else "-", ens["n"]])
+                         (f"{q['mean']:.3f} +- {q['se']:.2g}"
+                          + (f" (from the runs' own errors: +- {q['within_se']:.2g})"
+                             if ens["n"] > 1 and q.get("within_se", 0) > q["se"] else ""))
+                         if q else "-", ens["n"]])
     rrows = []
     for c in fres["conditions"]:
         r = c.get("ramps")

@@ -145,15 +145,12 @@ def fluidised(study) -> dict | None:
             r0 = ref["steady"].get(fr)
             if r0 is None or not (r0["mean"] > 0):
                 continue
-            q = ens["mean"] / r0["mean"]
-            rel = math.hypot(ens["se"] / ens["mean"], r0["se"] / r0["mean"]) \
-                if ens["mean"] else math.nan
-            c["ratio"][fr] = dict(mean=q, se=abs(q) * rel)
+            c["ratio"][fr] = dict(mean=ens["mean"] / r0["mean"],
+                                  se=_ratio_se(ens, r0, ens["se"], r0["se"]))
             # the same from the runs' own errors (``ensemble``'s within_se; one run: its se)
             w = [e.get("within_se", e["se"] if e["n"] == 1 else math.nan) for e in (ens, r0)]
             if ens["mean"] and all(np.isfinite(w)):
-                c["ratio"][fr]["within_se"] = abs(q) * math.hypot(w[0] / ens["mean"],
-                                                                  w[1] / r0["mean"])
+                c["ratio"][fr]["within_se"] = _ratio_se(ens, r0, *w)
     return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
                 not_steady=flagged,
                 note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
@@ -242,19 +239,35 @@ def profile_figure(fres, out):
     return _save(fig, out, "fluidised_profiles")
 
 
+def _ratio_se(a: dict, b: dict, se_a: float, se_b: float) -> float:
+    """The error of a["mean"] / b["mean"] from errors ``se_a`` and ``se_b`` of the two
+    (independent; first order)."""
+    if not a["mean"]:
+        return math.nan
+    return abs(a["mean"] / b["mean"]) * math.hypot(se_a / a["mean"], se_b / b["mean"])
+
+
+def _condition_cell(c: dict) -> str:
+    """The report table's cell saying what a condition is (its gas or vibration)."""
+    if c["kind"] == "vibrated":
+        return f"Gamma = {c['gamma']:g}"
+    if c["kind"] != "gas" or c["u_over_umf"] is None:
+        return "-"
+    cell = (f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf "
+            f"{c['u_mf_law_m_per_s']:.3g} m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s")
+    if c.get("weight_carried_fraction"):
+        lo, hi = c["weight_carried_fraction"]
+        cell += f"; the gas carries {lo:.3f} - {hi:.3f} of the weight at the start"
+    return cell + ")"
+
+
 def section(fres, pm, table) -> tuple[str, list[str]]:
     """The report's HTML for the fluidised study and its lead sentences."""
     from graindrag.studies.answer_report import short_of_target_html
 
     rows, lead = [], []
     for c in fres["conditions"]:
-        extra = (f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf {c['u_mf_law_m_per_s']:.3g}"
-                 f" m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s"
-                 + (f"; the gas carries {c['weight_carried_fraction'][0]:.3f}"
-                    f" - {c['weight_carried_fraction'][1]:.3f} of the weight at the start"
-                    if c.get("weight_carried_fraction") else "") + ")" if c["kind"] == "gas"
-                 and c["u_over_umf"] is not None else
-                 f"Gamma = {c['gamma']:g}" if c["kind"] == "vibrated" else "-")
+        extra = _condition_cell(c)
         for fr, ens in c["steady"].items():
             q = c["ratio"].get(fr)
             rows.append([c["label"], extra, f"{fr:g}", pm(ens),

@@ -225,11 +225,14 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
         adopt(study_dir, man, runs, reuse_from)
     todo = [r for r in unique_runs(runs) if not result_path(study_dir, r.key).exists()]
     todo_keys = {r.key for r in todo}
-    n_workers = 1 if scheduler == "serial" else (workers or os.cpu_count() or 1)
-    todo = order_runs(todo, order, [r for r in unique_runs(runs) if r.key not in todo_keys],
-                      {r.key for r in todo if Path(_ckpt(study_dir, r, backend)).exists()},
-                      workers=n_workers)
-    status = {r.key: "skipped" for r in unique_runs(runs) if r not in todo}
+    done = [r for r in unique_runs(runs) if r.key not in todo_keys]
+    partial = {r.key for r in todo if Path(_ckpt(study_dir, r, backend)).exists()}
+
+    def ordered(width: int) -> list[Run]:
+        """``todo`` in the sweep's order for ``width`` workers running at once."""
+        return order_runs(todo, order, done, partial, workers=width)
+
+    status = {r.key: "skipped" for r in unique_runs(runs) if r.key not in todo_keys}
     # this sweep's entry, written now and brought up to date as each run finishes, so a
     # sweep stopped part way (a session's end) still records its wall time to its last
     # finished run
@@ -241,7 +244,7 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     if scheduler == "serial":
         threads = threads_per_run or cores
         beds_done = set()
-        for r in todo:
+        for r in ordered(1):
             def call(r=r, toml=r.scenario.to_toml()):
                 if r.scenario.bed_digest() not in beds_done:
                     beds_done.add(bed_task(toml, threads))
@@ -249,8 +252,8 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
 
             status[r.key] = _finish(study_dir, man, r, call, progress)
     else:
-        status.update(_execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run,
-                                    backend, progress, cores))
+        status.update(_execute_dask(ordered, study_dir, man, scheduler, workers,
+                                    threads_per_run, backend, progress, cores))
     _sweep_progress(man)
     man["sweeps"][-1].update(finished=datetime.now(timezone.utc).isoformat(),
                              runs_done=sum(v == "done" for v in status.values()))
@@ -339,8 +342,10 @@ def local_cluster(workers: int):
                             dashboard_address=":0")
 
 
-def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, backend, progress,
-                  cores):
+def _execute_dask(ordered, study_dir, man, scheduler, workers, threads_per_run, backend,
+                  progress, cores):
+    """The runs on a Dask cluster, in ``ordered(width)``'s order for the cluster's width:
+    ``workers``, or for a running scheduler given none the workers it has now."""
     from distributed import Client, as_completed
 
     cluster = None
@@ -353,6 +358,7 @@ def _execute_dask(todo, study_dir, man, scheduler, workers, threads_per_run, bac
         client = Client(scheduler)
         threads = threads_per_run
     status = {}
+    todo = ordered(workers or len(client.scheduler_info().get("workers", {})) or 1)
     try:
         beds = {}  # both backends start from graindrag's poured beds
         futures = {}

@@ -16,7 +16,8 @@ from typer.testing import CliRunner
 from graindrag.cli import app
 from graindrag.errors import ConfigError
 from graindrag.studies import plan
-from graindrag.studies.depth_report import line_fit
+from graindrag.studies import answer as N
+from graindrag.studies.depth_report import depth_change, line_fit
 
 
 def test_the_depth_line_recovers_an_exact_line_and_weights_its_points():
@@ -111,6 +112,7 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
             assert ramp["added_mass"]["ci95"] == [None, None]
         if len(dep["ramps"]) == 2:
             assert dep["verdict"]["intervals_apart"] is None
+            assert dep["verdict"]["change"] is None  # one bed: no bed-by-bed difference
         else:
             assert dep["verdict"] is None
         # every run is in the table or flagged as not steady (MSER at its limit: left out)
@@ -124,3 +126,53 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         again = runner.invoke(app, ["study", "depth", "--scale", "tiny", "--out", str(out),
                                     "--no-report"])
         assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output
+
+
+def _synthetic_beds_added_mass(m_bed, rng):
+    """``answer.added_mass`` of synthetic ramps on three beds (F* ~ 2000 and m_a a ~ 20 %
+    of the drag at 10 m/s^2, as measured; each bed's steady drag offset by -6, 0, +6 %,
+    its ramps carrying the same offset) whose added masses are ``m_bed``."""
+    m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
+    offsets = (-0.06, 0.0, 0.06)
+
+    def fsteady(fr):
+        return 2000 + 100 * np.maximum(np.asarray(fr) - 1, 0)
+
+    steady = [[dict(froude=fr, mean=fsteady(fr) * (1 + offsets[b]), se=20, replica=b)
+               for b in range(3)] for fr in (0.1, 0.3, 1, 2, 3)]
+    runs = []
+    for b in range(3):
+        for a in (10.0, 10.0, -10.0):
+            v = np.linspace(0.02, 0.13, 300)
+            fr = 2 * v / math.sqrt(9.81 * R_)
+            f = m_p_g * fsteady(fr) * (1 + offsets[b]) + m_bed[b] * m_disp * a
+            runs.append(dict(froude=fr, a=np.full(300, a), acceleration=a, replica=b,
+                             drag_N=f + 0.05 * m_p_g * 2000 * rng.standard_normal(300)))
+    return N.added_mass(runs, steady, lambda fr, mean, se: N.interpolated_steady(fr, mean),
+                        m_p_g, m_disp, n_boot=50)
+
+
+@pytest.mark.parametrize("shift", [1.0, 0.0])
+def test_a_change_of_the_added_mass_with_depth_is_measured_bed_by_bed(shift):
+    """Beds whose added mass spreads by 1 phi rho_p V (4.6, 5.6, 6.6) from bed to bed,
+    each raised by ``shift`` at the deeper position: the two depths' bed-level 95 %
+    intervals overlap (each +- t(0.975, 2) x 0.58 ~ 2.5), but the difference taken bed by
+    bed cancels the bed's own part and resolves a shift of 1 (noise ~0.06 per bed); with
+    no shift its interval holds 0."""
+    rng = np.random.default_rng(11)
+    shallow = _synthetic_beds_added_mass((4.6, 5.6, 6.6), rng)
+    deep = _synthetic_beds_added_mass((4.6 + shift, 5.6 + shift, 6.6 + shift), rng)
+    (lo1, hi1), (lo2, hi2) = shallow["ci95"], deep["ci95"]
+    assert not (hi1 < lo2 or hi2 < lo1)  # overlapping intervals: no verdict that way
+    ch = depth_change(shallow, deep)
+    assert ch["n_beds"] == 3
+    assert ch["mean"] == pytest.approx(shift, abs=0.15)
+    lo, hi = ch["ci95"]
+    if shift:
+        assert lo > 0 and hi - lo < 1.5
+    else:
+        assert lo < 0 < hi
+    # one bed at either depth: no bed-by-bed difference
+    one = dict(shallow, by_bed=dict(per_bed={0: shallow["by_bed"]["per_bed"][0]}))
+    assert depth_change(one, deep) is None
+    assert depth_change(dict(shallow, by_bed=None), deep) is None

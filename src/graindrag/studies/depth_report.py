@@ -83,6 +83,27 @@ def ramp_effect(ramp_e, groups, phi) -> dict | None:
                 runs=len(ramp_e))
 
 
+def depth_change(shallow: dict, deep: dict) -> dict | None:
+    """The change of the added mass from the shallow to the deep ramps, bed by bed: each
+    bed has ramps at both depths, so the difference of its two values cancels what the bed
+    adds to both (its packing); the interval is the mean difference +- t(0.975, n - 1)
+    times its standard error over the n beds.  ``shallow``, ``deep``: ``added_mass``
+    results; None unless two or more beds have a value at both depths."""
+    from scipy import stats
+
+    a = ((shallow or {}).get("by_bed") or {}).get("per_bed") or {}
+    b = ((deep or {}).get("by_bed") or {}).get("per_bed") or {}
+    both = sorted(k for k in set(a) & set(b) if np.isfinite(a[k]) and np.isfinite(b[k]))
+    if len(both) < 2:
+        return None
+    diff = np.array([b[k] - a[k] for k in both], float)
+    se = float(np.std(diff, ddof=1) / math.sqrt(len(diff)))
+    t = float(stats.t.ppf(0.975, len(diff) - 1))
+    m = float(diff.mean())
+    return dict(per_bed={int(k): float(b[k] - a[k]) for k in both}, n_beds=len(both),
+                mean=m, se=se, t=t, ci95=[m - t * se, m + t * se])
+
+
 def depth(study) -> dict | None:
     """Per depth and Froude number the ensemble-mean steady F* and K; per Froude number
     the line F*(h) and K_slope; per ramp depth the added mass (``answer.added_mass``) with
@@ -142,19 +163,29 @@ def depth(study) -> dict | None:
     verdict = None
     if len(ramps) >= 2:
         (c1, r1), (c2, r2) = sorted(ramps.items())[0], sorted(ramps.items())[-1]
+        change = depth_change(r1["added_mass"], r2["added_mass"])
+        verdict = dict(shallow_cover_d=c1, deep_cover_d=c2, change=change,
+                       intervals_apart=None, text=None)
         (lo1, hi1), (lo2, hi2) = r1["added_mass"]["ci95"], r2["added_mass"]["ci95"]
-        if not all(np.isfinite([lo1, hi1, lo2, hi2])):
-            verdict = dict(shallow_cover_d=c1, deep_cover_d=c2, intervals_apart=None,
-                           text=f"the added mass at cover {c1:g} and {c2:g} d_p has no "
-                                "interval (one run per acceleration): whether depth changes "
-                                "it is not resolved")
+        if all(np.isfinite([lo1, hi1, lo2, hi2])):
+            verdict["intervals_apart"] = bool(hi1 < lo2 or hi2 < lo1)
+        if change is not None:
+            lo, hi = change["ci95"]
+            verdict["text"] = (
+                f"the added mass at cover {c2:g} d_p minus that at {c1:g} d_p, bed by bed "
+                f"({change['n_beds']} beds): {change['mean']:.3g} [{lo:.3g}, {hi:.3g}] (95 %); "
+                + ("depth changes the added mass" if lo > 0 or hi < 0 else
+                   "no change of the added mass with depth resolved"))
+        elif verdict["intervals_apart"] is not None:
+            verdict["text"] = (
+                (f"depth changes the added mass: the 95 % intervals at cover {c1:g} and "
+                 f"{c2:g} d_p do not overlap") if verdict["intervals_apart"] else
+                (f"no change of the added mass with depth resolved: the 95 % intervals at "
+                 f"cover {c1:g} and {c2:g} d_p overlap (one bed: no bed-by-bed difference)"))
         else:
-            apart = hi1 < lo2 or hi2 < lo1
-            verdict = dict(shallow_cover_d=c1, deep_cover_d=c2, intervals_apart=bool(apart),
-                           text=("depth changes the added mass: the 95 % intervals at cover "
-                                 f"{c1:g} and {c2:g} d_p do not overlap") if apart else
-                           (f"no change of the added mass with depth resolved: the 95 % "
-                            f"intervals at cover {c1:g} and {c2:g} d_p overlap"))
+            verdict["text"] = (f"the added mass at cover {c1:g} and {c2:g} d_p has no "
+                               "interval (one run per acceleration): whether depth changes "
+                               "it is not resolved")
     return dict(rows=rows, laws=laws, ramps=ramps, not_steady=flagged, covers=covers,
                 packing_fraction=phi, hydrostatic=HYDROSTATIC, verdict=verdict)
 

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 from conftest import cache_at
+from test_answer_methods import SYNTHETIC_M_DISP, SYNTHETIC_M_P_G, synthetic_beds
 from typer.testing import CliRunner
 
 from graindrag.cli import app
@@ -129,27 +130,11 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
 
 
 def _synthetic_beds_added_mass(m_bed, rng):
-    """``answer.added_mass`` of synthetic ramps on three beds (F* ~ 2000 and m_a a ~ 20 %
-    of the drag at 10 m/s^2, as measured; each bed's steady drag offset by -6, 0, +6 %,
-    its ramps carrying the same offset) whose added masses are ``m_bed``."""
-    m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
-    offsets = (-0.06, 0.0, 0.06)
-
-    def fsteady(fr):
-        return 2000 + 100 * np.maximum(np.asarray(fr) - 1, 0)
-
-    steady = [[dict(froude=fr, mean=fsteady(fr) * (1 + offsets[b]), se=20, replica=b)
-               for b in range(3)] for fr in (0.1, 0.3, 1, 2, 3)]
-    runs = []
-    for b in range(3):
-        for a in (10.0, 10.0, -10.0):
-            v = np.linspace(0.02, 0.13, 300)
-            fr = 2 * v / math.sqrt(9.81 * R_)
-            f = m_p_g * fsteady(fr) * (1 + offsets[b]) + m_bed[b] * m_disp * a
-            runs.append(dict(froude=fr, a=np.full(300, a), acceleration=a, replica=b,
-                             drag_N=f + 0.05 * m_p_g * 2000 * rng.standard_normal(300)))
+    """``answer.added_mass`` of the three synthetic beds of ``test_answer_methods`` whose
+    added masses are ``m_bed``."""
+    steady, runs = synthetic_beds(m_bed, rng)
     return N.added_mass(runs, steady, lambda fr, mean, se: N.interpolated_steady(fr, mean),
-                        m_p_g, m_disp, n_boot=50)
+                        SYNTHETIC_M_P_G, SYNTHETIC_M_DISP, n_boot=50)
 
 
 @pytest.mark.parametrize("shift", [1.0, 0.0])

@@ -78,19 +78,44 @@ def _rebound_of_hertz_dashpot(alpha):
     return -s.y_events[0][0][1]
 
 
-def test_tsuji_damping_rebounds_as_its_polynomial_says_not_at_e():
-    """LAMMPS's ``tsuji`` alpha(e) (kept reachable as ``HertzMindlin(damping="tsuji")``)
-    does not give e: the Hertz-dashpot equation with its alpha(0.7) rebounds at 0.778, and
-    so does the engine; the default's alpha gives 0.700 in that same equation."""
-    e_tsuji = _rebound_of_hertz_dashpot(KH.tsuji_alpha(0.7))
-    assert e_tsuji == pytest.approx(0.7777, abs=2e-3)
-    assert _rebound_of_hertz_dashpot(KH.restitution_alpha(0.7)) == pytest.approx(0.7, abs=1e-4)
-    mat = hertz_grain(friction=0.0)
+@pytest.mark.parametrize("restitution", [0.5, 0.7, 0.9])
+def test_tsuji_damping_rebounds_at_the_restitution(restitution):
+    """Tsuji's alpha(e) is defined with the particle mass (2 m_eff for equal spheres), so
+    the law's eta_n = sqrt(2) alpha sqrt(m_eff k_n a): the Hertz-dashpot equation with it
+    rebounds at e (0.4999, 0.6999, 0.9002), and so does the engine, grain on grain and
+    grain on floor, within 1 % (without the sqrt(2): 0.616, 0.778, 0.928)."""
+    assert _rebound_of_hertz_dashpot(KH.tsuji_alpha(restitution)) == pytest.approx(
+        restitution, abs=5e-4)
+    mat = hertz_grain(restitution=restitution, friction=0.0)
     m = grain_mass()
     model = HertzMindlin(damping="tsuji")
-    tc = model.collision_time(model.pack([mat], None, {})[0, 0], m / 2, R / 2, 0.1)
+    p = model.pack([mat], None, {})[0, 0]
+    for with_floor, meff, reff in ((False, m / 2, R / 2), (True, m, R)):
+        tc = model.collision_time(p, meff, reff, 0.1)
+        e, _ = collide(mat, "verlet", tc / 50, with_floor, v0=0.1, contact_model=model)
+        assert e == pytest.approx(restitution, rel=0.01), with_floor
+
+
+def test_lammps_2025_tsuji_compatibility_rebounds_faster_than_e():
+    """``damping="tsuji_lammps_2025"`` keeps LAMMPS's ``damping tsuji`` before PR #5113
+    (the polynomial on m_eff): its dashpot rebounds at 0.778 for e = 0.7, and so does the
+    engine; the LAMMPS deck writes it as ``damping tsuji``, the corrected ``tsuji`` as
+    ``coeff_restitution`` with the restitution of the same factor."""
+    e_old = _rebound_of_hertz_dashpot(KH.tsuji_alpha_lammps_2025(0.7))
+    assert e_old == pytest.approx(0.7777, abs=2e-3)
+    mat = hertz_grain(friction=0.0)
+    m = grain_mass()
+    model = HertzMindlin(damping="tsuji_lammps_2025")
+    p = model.pack([mat], None, {})[0, 0]
+    tc = model.collision_time(p, m / 2, R / 2, 0.1)
     e, _ = collide(mat, "verlet", tc / 50, False, v0=0.1, contact_model=model)
-    assert e == pytest.approx(e_tsuji, rel=0.01)
+    assert e == pytest.approx(e_old, rel=0.01)
+    assert "damping tsuji " in model._lammps_args(p, 0.7, "")
+    fixed = HertzMindlin(damping="tsuji")
+    pf = fixed.pack([mat], None, {})[0, 0]
+    e_equiv = KH.restitution_of_alpha(pf[KH.P_DAMP])
+    assert KH.restitution_alpha(e_equiv) == pytest.approx(pf[KH.P_DAMP], rel=1e-13)
+    assert f"{e_equiv!r} 0.0 damping coeff_restitution" in fixed._lammps_args(pf, 0.7, "")
 
 
 def test_oblique_impact_in_gross_sliding_rebounds_as_coulomb_says():
@@ -153,13 +178,17 @@ def hertz_settling_state():
 
 
 @pytest.mark.lammps
-@pytest.mark.parametrize("no_attraction", [False, True])
+@pytest.mark.parametrize("no_attraction,damping", [(False, "coeff_restitution"),
+                                                   (True, "coeff_restitution"),
+                                                   (True, "tsuji"), (True, "tsuji_lammps_2025")])
 def test_hertz_positions_after_1000_steps_agree_with_lammps(tmp_path, hertz_settling_state,
-                                                            no_attraction):
+                                                            no_attraction, damping):
+    """Also Tsuji's damping, corrected (written to LAMMPS as ``coeff_restitution`` of the
+    same factor) and as LAMMPS 2025's ``damping tsuji`` (the compatibility option)."""
     from graindrag import lammps_bridge
 
     st, box, m = hertz_settling_state
-    sim = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin",
+    sim = gd.Simulation(st, box, [m], 1e-5, contact_model=HertzMindlin(damping=damping),
                         no_attraction=no_attraction)
     d0 = sim.diagnostics()
     assert d0["contacts"] > st.n and d0["floor_contacts"] > 50  # a dense, touching state

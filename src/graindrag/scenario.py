@@ -123,10 +123,14 @@ class GrainSpec(MaterialSpec):
         "stiffnesses), or hertz_mindlin, Hertz-Mindlin with history as LAMMPS pair granular "
         "(reads youngs_modulus_Pa and poisson_ratio of the grains and of the intruder; the "
         "floor is of the grains' material)")
-    hertz_damping: Literal["coeff_restitution", "tsuji"] = Field(
+    hertz_damping: Literal["coeff_restitution", "tsuji", "tsuji_lammps_2025"] = Field(
         "coeff_restitution", description="hertz_mindlin's normal damping: coeff_restitution "
         "rebounds with the restitution at every speed (LAMMPS damping coeff_restitution); "
-        "tsuji is LAMMPS's polynomial, which rebounds faster (0.778 for 0.7)")
+        "tsuji is Tsuji's polynomial with its sqrt(2) (the particle mass, 2 m_eff), "
+        "rebounding at e within 2e-4 (LAMMPS damping tsuji since PR #5113, July 2026); "
+        "tsuji_lammps_2025 is the polynomial without it, as LAMMPS damping tsuji before "
+        "that (the 22 Jul 2025 release): it rebounds faster (0.778 for 0.7), kept for "
+        "side-by-side runs with those versions")
 
     linear_history_style: Literal["gran_hooke_history", "pair_granular"] = Field(
         "gran_hooke_history", description="linear_history's conventions: gran_hooke_history "

@@ -41,7 +41,7 @@ def mix_shear(e1, nu1, e2, nu2):
     return 1.0 / (2.0 * (2.0 - nu1) * (1.0 + nu1) / e1 + 2.0 * (2.0 - nu2) * (1.0 + nu2) / e2)
 
 
-DAMPINGS = ("coeff_restitution", "tsuji", "viscoelastic")
+DAMPINGS = ("coeff_restitution", "tsuji", "tsuji_lammps_2025", "viscoelastic")
 
 
 class HertzMindlin(ContactModelBase):
@@ -51,8 +51,16 @@ class HertzMindlin(ContactModelBase):
     * ``"coeff_restitution"`` (default): eta_n = alpha sqrt(m_eff k_n a) with the alpha
       that makes every impact rebound with the materials' restitution, at any speed
       (LAMMPS ``damping coeff_restitution``, LIGGGHTS ``model hertz``);
-    * ``"tsuji"``: Tsuji's polynomial alpha(e) as LAMMPS ``damping tsuji`` (22 Jul 2025):
-      speed independent too, but the rebound is faster than e (0.778 for e = 0.7);
+    * ``"tsuji"``: eta_n = sqrt(2) alpha(e) sqrt(m_eff k_n a) with Tsuji's polynomial
+      alpha(e) (defined with the particle mass, 2 m_eff): speed independent, rebounding at
+      e within 2e-4 (0.4999, 0.6999, 0.9002 for 0.5, 0.7, 0.9); LAMMPS ``damping tsuji``
+      since lammps/lammps PR #5113 (July 2026).  The LAMMPS deck writes it as ``damping
+      coeff_restitution`` with the restitution whose factor is this alpha (the same
+      eta_n), so every LAMMPS version runs it;
+    * ``"tsuji_lammps_2025"``: the polynomial alone on m_eff, as LAMMPS ``damping tsuji``
+      before PR #5113 (the 22 Jul 2025 wheel and every earlier release with
+      ``pair granular``): rebounds faster than e (0.778 for 0.7, 0.616 for 0.5); kept only
+      for side-by-side runs with those versions;
     * ``"viscoelastic"``: eta_n = eta_0 m_eff a, eta_0 = ``viscoelastic_eta0_per_m_s``
       (LAMMPS ``damping viscoelastic``; the restitution then depends on the speed).
     """
@@ -108,6 +116,8 @@ class HertzMindlin(ContactModelBase):
                     p[a, b, KH.P_DAMP] = KH.restitution_alpha(e_ab)
                 elif self.damping == "tsuji":
                     p[a, b, KH.P_DAMP] = KH.tsuji_alpha(e_ab)
+                elif self.damping == "tsuji_lammps_2025":
+                    p[a, b, KH.P_DAMP] = KH.tsuji_alpha_lammps_2025(e_ab)
                 else:
                     p[a, b, KH.P_DAMP] = self.eta0
                     p[a, b, KH.P_DAMPKIND] = 1.0
@@ -184,6 +194,10 @@ class HertzMindlin(ContactModelBase):
         8 G_eff given, not NULL: the same numbers as the kernels, for any mixing."""
         damp = f"damping {self.damping}"
         e_arg = p[KH.P_DAMP] if self.damping == "viscoelastic" else e_ab
+        if self.damping == "tsuji":  # the corrected factor, as coeff_restitution's own
+            damp, e_arg = "damping coeff_restitution", KH.restitution_of_alpha(p[KH.P_DAMP])
+        elif self.damping == "tsuji_lammps_2025":
+            damp = "damping tsuji"
         return (f"hertz/material {float(2.0 * p[KH.P_E])!r} {float(e_arg)!r} 0.0 {damp} "
                 f"tangential mindlin {float(8.0 * p[KH.P_G])!r} {float(p[KC.P_XT])!r} "
                 f"{float(p[KC.P_MU])!r}{limit}")

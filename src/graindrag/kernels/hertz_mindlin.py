@@ -20,9 +20,11 @@ k_n a       the normal stiffness of the moment, k_n = 4/3 E_eff (F_ne = k_n a de
 k_t a       tangential stiffness, k_t = 8 G_eff (Mindlin, no slip annulus)
 alpha       damping factor from the restitution e (``P_DAMP``): by default
             sqrt(5) (-ln e) / sqrt(pi^2 + ln^2 e), which gives the rebound e
-            exactly (LAMMPS ``damping coeff_restitution``); or Tsuji's polynomial
-            1.2728 - 4.2783 e + 11.087 e^2 - 22.348 e^3 + 27.467 e^4
-            - 18.022 e^5 + 4.8218 e^6 (LAMMPS ``damping tsuji``)
+            exactly (LAMMPS ``damping coeff_restitution``); or sqrt(2) times Tsuji's
+            polynomial 1.2728 - 4.2783 e + 11.087 e^2 - 22.348 e^3 + 27.467 e^4
+            - 18.022 e^5 + 4.8218 e^6 (``tsuji``: Tsuji's alpha is defined with the
+            particle mass, 2 m_eff; LAMMPS ``damping tsuji`` since PR #5113), or the
+            polynomial alone (``tsuji_lammps_2025``, LAMMPS ``damping tsuji`` before)
 eta_n       alpha sqrt(m_eff k_n a); or eta_0 m_eff a
             (``viscoelastic``, ``P_DAMPKIND`` = 1, eta_0 in 1/(m s))
 xt          eta_t = xt eta_n
@@ -64,7 +66,16 @@ P_NORMAL = 8    # 0: hertz/material (above); 1: hooke, LAMMPS pair granular's li
 #                 k_n = P_E and k_t = P_G constant (N/m), eta_n = 2 zeta sqrt(m_eff k_n)
 #                 with zeta = P_DAMP (coeff_restitution), the linear model's slots
 #                 (``contact_models.LinearHistory(style="pair_granular")``)
-HERTZ_MINDLIN_PARAMS = 9
+P_TANGENTIAL = 9  # the tangential history (LAMMPS ``tangential <name>``): 0 ``mindlin``
+#                 (the displacement xi), 1 ``mindlin/force`` (the spring force), 2
+#                 ``mindlin_rescale`` (xi, scaled by a / a_old when the contact unloads),
+#                 3 ``mindlin_rescale/force`` (the force, so scaled); 2 and 3 keep a_old
+#                 in a 4th history slot (``TANGENTIAL_HISTORY_WIDTH``)
+HERTZ_MINDLIN_PARAMS = 10
+
+# LAMMPS's names of the tangential histories, by ``P_TANGENTIAL``
+TANGENTIAL_MODELS = ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force")
+TANGENTIAL_HISTORY_WIDTH = (3, 3, 4, 4)  # floats per contact each needs
 
 EPSILON = 1e-10  # LAMMPS granular's threshold for rotating the history frame
 
@@ -79,17 +90,43 @@ def restitution_alpha(restitution):
     return damp / math.sqrt(math.pi * math.pi + logcor * logcor)
 
 
-def tsuji_alpha(restitution):
-    """Tsuji's damping factor alpha(e) as the polynomial LAMMPS ``damping tsuji`` has
-    (22 Jul 2025 build); with it a Hertz contact rebounds faster than e (0.778 for
-    e = 0.7, 0.616 for 0.5: tests/test_hertz_mindlin.py)."""
+def tsuji_polynomial(restitution):
+    """Tsuji's alpha(e) as fitted (Tsuji et al. 1992): 1.2728 - 4.2783 e + 11.087 e^2
+    - 22.348 e^3 + 27.467 e^4 - 18.022 e^5 + 4.8218 e^6, defined with the particle's
+    mass m, eta_n = alpha sqrt(m k_n a), which is 2 m_eff for two equal spheres."""
     e = restitution
     return (1.2728 - 4.2783 * e + 11.087 * e**2 - 22.348 * e**3 + 27.467 * e**4
             - 18.022 * e**5 + 4.8218 * e**6)
 
 
+def tsuji_alpha(restitution):
+    """Tsuji's damping factor on the law's m_eff: sqrt(2) alpha(e), since Tsuji's alpha
+    multiplies sqrt(m k_n a) with m = 2 m_eff (``tsuji_polynomial``).  The Hertz dashpot
+    with it rebounds at 0.4999, 0.6999 and 0.9002 for e = 0.5, 0.7 and 0.9
+    (tests/test_hertz_mindlin.py); it equals ``restitution_alpha`` to 2e-3.  LAMMPS
+    ``damping tsuji`` gained the same factor in lammps/lammps PR #5113 (July 2026)."""
+    return math.sqrt(2.0) * tsuji_polynomial(restitution)
+
+
+def tsuji_alpha_lammps_2025(restitution):
+    """The polynomial alone on m_eff, as LAMMPS ``damping tsuji`` evaluates it before
+    PR #5113 (the 22 Jul 2025 wheel installed here): rebounds faster than e (0.778 for
+    e = 0.7, 0.616 for 0.5).  Kept only as the compatibility option
+    ``damping="tsuji_lammps_2025"`` for side-by-side runs with those LAMMPS versions."""
+    return tsuji_polynomial(restitution)
+
+
+def restitution_of_alpha(alpha):
+    """The restitution e whose ``restitution_alpha(e)`` is alpha (the inverse:
+    -ln e = pi alpha / sqrt(5 - alpha^2), alpha < sqrt(5)); how the LAMMPS deck writes
+    a damping factor that has no LAMMPS keyword as ``damping coeff_restitution``."""
+    if not 0.0 <= alpha < math.sqrt(5.0):
+        raise ValueError(f"alpha = {alpha!r} has no restitution (0 <= alpha < sqrt(5))")
+    return math.exp(-math.pi * alpha / math.sqrt(5.0 - alpha * alpha))
+
+
 def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
-                          mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update):
+                          mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt, update):
     """Force on body i, ``n x F_t``, the new history, r and ``cut`` = delta / 2 (see the
     module docstring); the arguments as for every model's law
     (``kernels.contact.make_contact_law``)."""
@@ -132,9 +169,19 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
 
     eta_t = p[si, sj, P_XT] * eta_n
     fscrit = p[si, sj, P_MU] * abs(fn)
+    # the history's kind: mindlin (0) stores the displacement xi, the /force kinds (1, 3)
+    # the spring force -k_t a xi; the rescale kinds (2, 3) shrink it by a / a_old on
+    # unloading, with a_old the contact radius of the last update in h3
+    kind = p[si, sj, P_TANGENTIAL]
+    force_kind = kind == 1.0 or kind == 3.0
+    if kind >= 2.0 and a < h3:  # before the update, as LAMMPS (also when not updating)
+        s = a / h3
+        h0 *= s
+        h1 *= s
+        h2 *= s
     if update:
         rsht = h0 * nx + h1 * ny + h2 * nz
-        if abs(rsht) * kt > EPSILON * fscrit:
+        if abs(rsht) * (1.0 if force_kind else kt) > EPSILON * fscrit:
             shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
             h0 -= rsht * nx
             h1 -= rsht * ny
@@ -144,13 +191,26 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
             h0 *= scale
             h1 *= scale
             h2 *= scale
-        h0 += vtrx * dt
-        h1 += vtry * dt
-        h2 += vtrz * dt
+        if force_kind:
+            c = -kt * dt
+            h0 += c * vtrx
+            h1 += c * vtry
+            h2 += c * vtrz
+        else:
+            h0 += vtrx * dt
+            h1 += vtry * dt
+            h2 += vtrz * dt
+        if kind >= 2.0:
+            h3 = a
 
-    fs1 = -kt * h0 - eta_t * vtrx
-    fs2 = -kt * h1 - eta_t * vtry
-    fs3 = -kt * h2 - eta_t * vtrz
+    if force_kind:
+        fs1 = h0 - eta_t * vtrx
+        fs2 = h1 - eta_t * vtry
+        fs3 = h2 - eta_t * vtrz
+    else:
+        fs1 = -kt * h0 - eta_t * vtrx
+        fs2 = -kt * h1 - eta_t * vtry
+        fs3 = -kt * h2 - eta_t * vtrz
     magfs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
     if magfs > fscrit:
         if h0 * h0 + h1 * h1 + h2 * h2 != 0.0:
@@ -158,9 +218,14 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
             fs1 *= s
             fs2 *= s
             fs3 *= s
-            h0 = -(fs1 + eta_t * vtrx) / kt
-            h1 = -(fs2 + eta_t * vtry) / kt
-            h2 = -(fs3 + eta_t * vtrz) / kt
+            if force_kind:  # the spring's share of the capped force
+                h0 = fs1 + eta_t * vtrx
+                h1 = fs2 + eta_t * vtry
+                h2 = fs3 + eta_t * vtrz
+            else:
+                h0 = -(fs1 + eta_t * vtrx) / kt
+                h1 = -(fs2 + eta_t * vtry) / kt
+                h2 = -(fs3 + eta_t * vtrz) / kt
         else:
             fs1 = 0.0
             fs2 = 0.0
@@ -172,4 +237,4 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
     torx = ny * fs3 - nz * fs2
     tory = nz * fs1 - nx * fs3
     torz = nx * fs2 - ny * fs1
-    return fx, fy, fz, torx, tory, torz, h0, h1, h2, r, 0.5 * delta
+    return fx, fy, fz, torx, tory, torz, h0, h1, h2, h3, r, 0.5 * delta

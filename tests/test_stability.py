@@ -184,7 +184,12 @@ def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
     # 2.4 % residual, 0.14 % low)
     top = S.largest_frequency(net)
     assert top["iterations"] <= 60 and top["residual"] < 1e-4
-    assert top["omega_max_rad_per_s"] == pytest.approx(math.sqrt(w2.max()), rel=1e-6)
+    assert top["omega_ritz_rad_per_s"] == pytest.approx(math.sqrt(w2.max()), rel=1e-6)
+    # the Ritz value is below the top eigenvalue; the reported bound, Ritz value plus its
+    # residual norm, is above it, by no more than that residual
+    assert top["omega_ritz_rad_per_s"] <= math.sqrt(w2.max()) * (1 + 1e-12)
+    lam_bound = top["omega_max_rad_per_s"] ** 2
+    assert w2.max() <= lam_bound <= w2.max() * (1 + 2 * top["residual"])
     # thesis grains: the top mode is the grains' co-rotation on their tangential springs,
     # ~3.2 x the pair's normal frequency
     assert top["normal_share"] < 0.05 and top["rotation_share"] > 0.8
@@ -196,8 +201,9 @@ def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
 
 def test_a_bed_check_whose_top_mode_has_not_converged_says_so(bed):
     """Ritz values approach omega_max from below, so an unconverged top value would put
-    the dt limit too high: cut to 10 iterations the check warns, naming the residual; at
-    the default 60 it converges and stays silent."""
+    the dt limit too high: cut to 10 iterations the check warns, naming the residual, and
+    reports the Ritz value plus its residual norm, above the converged omega_max; at the
+    default 60 it converges and stays silent."""
     import warnings
 
     with pytest.warns(UserWarning, match="did not converge in 10 Lanczos iterations"):
@@ -206,7 +212,9 @@ def test_a_bed_check_whose_top_mode_has_not_converged_says_so(bed):
         warnings.simplefilter("error")
         full = S.check_bed(bed, "verlet", 1e-7)
     assert few["residual"] > S.UNCONVERGED_RESIDUAL > full["residual"]
-    assert few["omega_max_rad_per_s"] < full["omega_max_rad_per_s"]
+    # its Ritz value alone would be low; the bound it reports (Ritz value + residual
+    # norm) is on the safe side of the converged one (found 84465 against 84051 rad/s)
+    assert few["omega_max_rad_per_s"] > full["omega_max_rad_per_s"]
 
 
 @pytest.mark.parametrize("kt_factor", [1.0, 0.1], ids=["thesis kt", "kt / 10"])
@@ -335,3 +343,138 @@ def test_verlet_tangential_rebound_order():
     p = orders(ev)
     assert np.all((p > 0.85) & (p < 1.25)), p
     assert np.all(np.abs(ev) < np.abs(ea) / 3)
+
+
+# ------------------------------------------------ a displaced floor (review, issue 37)
+def test_floor_contacts_are_taken_at_the_floor_s_height():
+    """The network reads the floor where it is (``sim.floor_state``), not at y = 0: a grain
+    resting on a floor raised to the top of a vibration (2A = 0.4 d) has the floor contact,
+    overlap and frequencies of the same grain on a fixed floor."""
+    from graindrag.floor import FloorVibration
+
+    m = gd.thesis_grain(friction=1e3)
+    delta = MASS * 9.81 / m.stiffness_normal_N_per_m
+    amp, freq = 0.2 * D, 50.0
+    box = gd.Box(length_x_m=20 * D, length_z_m=20 * D)
+    fixed = _floor_grain(m)
+    st = gd.State.spheres(np.array([[10 * D, 2 * amp + R - delta, 10 * D]]), R, [m])
+    raised = gd.Simulation(st, box, [m], 1e-6)
+    raised.vibrate_floor(FloorVibration(amp, freq, start_time_s=-0.5 / freq))  # at its top
+    assert raised.floor_state[0] == pytest.approx(2 * amp, rel=1e-12)
+    net, ref = S.network_of(raised), S.network_of(fixed)
+    assert net.n_contacts == ref.n_contacts == 1
+    np.testing.assert_allclose(np.linalg.eigvalsh(net.dense()), np.linalg.eigvalsh(ref.dense()),
+                               atol=1e-9 * 3.5 * 700 / MASS)
+    assert S.check_bed(raised, "verlet", 1e-6)["dt_limit_s"] == pytest.approx(
+        S.check_bed(fixed, "verlet", 1e-6)["dt_limit_s"], rel=1e-9)
+
+
+# ------------------------------------------- Hertz-Mindlin beds (review, issue 37)
+HERTZ_BED = dict(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
+                 restitution=0.7, friction=0.2)
+
+
+@pytest.fixture(scope="module")
+def hertz_bed():
+    """384 soft Hertz-Mindlin grains (E = 5 MPa, friction 0.2) poured and left at rest
+    (0.4 s; kinetic energy ~1e-13 J): its contacts carry tangential springs, some at the
+    Coulomb limit (kc up to 0.066 k_n, mu / 3 = 0.067)."""
+    m = gd.Material(**HERTZ_BED)
+    box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
+    rng = np.random.default_rng(0)
+    pos = gd.cubic_lattice(box, R, 1.05 * D, 6)
+    pos += rng.uniform(-0.02 * D, 0.02 * D, pos.shape)
+    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.02, pos.shape))
+    sim = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin")
+    sim.run(40000)
+    return sim
+
+
+def test_hertz_operator_is_the_law_s_response_with_the_overlap_coupling(hertz_bed):
+    """At a fixed history a displacement changes Hertz-Mindlin's tangential force through
+    k_t ~ a (dF_t/d delta = -k_t xi / (2 delta)): the network's operator with that term
+    (its true, non-symmetric block) is the law's response to 6e-4 of the largest force
+    change (the geometric stiffness left out); without it 2.5e-2.  Every contact sticks
+    (friction raised), as the network assumes."""
+    sim = hertz_bed
+    eng = sim.engine
+    net = _network(sim, unit_mass=True)
+    assert net.kc.max() > 0.05 * net.kn[net.kc.argmax()]
+    free = (eng.inv_mass > 0)[:, None]
+    x0, v0, w0 = eng.x.copy(), eng.v.copy(), eng.omega.copy()
+    f0, t0, mu0 = eng.f.copy(), eng.tau.copy(), sim.params[..., P_MU].copy()
+    sim.params[..., P_MU] = 1e3
+    try:
+        dx = np.random.default_rng(3).normal(0, 1e-10, eng.x.shape) * free
+        eng.v[:] = 0
+        eng.omega[:] = 0
+        eng.compute_forces(update=False, step=0)
+        fa, ta = eng.f.copy(), eng.tau.copy()
+        eng.x += dx
+        eng.compute_forces(update=False, step=0)
+        df, dtau = eng.f - fa, eng.tau - ta
+    finally:
+        eng.x[:], eng.v[:], eng.omega[:] = x0, v0, w0
+        eng.f[:], eng.tau[:], sim.params[..., P_MU] = f0, t0, mu0
+    X = np.hstack([dx, np.zeros_like(dx)])
+    no_t = np.zeros_like(net.kt)
+    k = net.apply(X, tangential=no_t, coupling=net.kc, symmetric=False)
+    scale = np.abs(k).max()
+    assert np.abs(-df - k[:, :3]).max() < 1e-3 * scale
+    assert np.abs(-dtau - k[:, 3:]).max() < 1e-6 * scale
+    without = net.apply(X, tangential=no_t, coupling=np.zeros_like(net.kc), symmetric=False)
+    assert np.abs(-df - without[:, :3]).max() > 1e-2 * scale
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_hertz_bed_limit_equals_the_dense_all_mode_limit(hertz_bed, integrator):
+    """Under Hertz-Mindlin (tangent stiffnesses at each overlap, the overlap coupling in
+    its symmetric part) the Lanczos limit equals the dense all-mode one within 1e-5
+    (found 5.7358e-05 s Verlet, 1.7218e-05 s AB4: a gear mode at 29,010 rad/s)."""
+    net = S.network_of(hertz_bed)
+    want, _ = _dense_bed_limit(net, integrator)
+    got = S.bed_limit(net, integrator)
+    assert got["dt_limit_s"] == pytest.approx(want, rel=1e-4)
+    assert got["dt_limit_s"] <= want * (1 + 1e-9)
+
+
+def _nudged_growth(sim, integrator, dt, t_s=0.01, seed=1, perturb_m_per_s=1e-6):
+    """(kinetic energy after t_s / at the start, rms frequency at the end / omega_max) of
+    the bed continued at dt with another integrator from its checkpoint (the springs
+    kept), every grain nudged by ~1e-6 m/s and ~1e-6 / r rad/s."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        new = gd.Simulation(sim.state, sim.box, sim.materials, dt, integrator=integrator,
+                            contact_model=sim.model, allow_unstable_dt=True,
+                            max_overlap_fraction=1.0)
+    saved = dict(sim.checkpoint())
+    if integrator == "ab4":  # AB4 starts again from order 1
+        zeros = np.zeros((3, sim.n, 3))
+        saved.update(integrator_hist_v=zeros, integrator_hist_a=zeros,
+                     integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
+    new.restore(saved)
+    rng = np.random.default_rng(seed)
+    new.engine.v += rng.normal(0, perturb_m_per_s, new.engine.v.shape)
+    new.engine.omega += rng.normal(0, perturb_m_per_s / R, new.engine.omega.shape)
+
+    def ke():
+        d = new.diagnostics()
+        return d["kinetic_translational_J"] + d["kinetic_rotational_J"]
+
+    k0 = ke()
+    new.run(int(round(t_s / dt)))
+    w_max = S.largest_frequency(S.network_of(sim))["omega_max_rad_per_s"]
+    return ke() / k0, S.rms_frequency(new) / w_max
+
+
+@pytest.mark.parametrize("integrator", ["verlet", "ab4"])
+def test_hertz_bed_stays_at_rest_at_0_95_and_grows_at_1_05_of_its_limit(hertz_bed, integrator):
+    """The bed check's limit is where the nudged Hertz-Mindlin bed stops coming to rest:
+    at 0.95 x its kinetic energy falls in 0.01 s (0.987 of the start, what is left in
+    slow modes, rms frequency 0.003 omega_max); at 1.05 x it grows 77-fold (Verlet) and
+    2,700-fold (AB4), filling the top modes (rms frequency 0.28 and 0.70)."""
+    limit = S.check_bed(hertz_bed, integrator, 1e-7)["dt_limit_s"]
+    ke, w = _nudged_growth(hertz_bed, integrator, 0.95 * limit)
+    assert ke < 1 and w < 0.05
+    ke, w = _nudged_growth(hertz_bed, integrator, 1.05 * limit)
+    assert ke > 10 and w > 0.2

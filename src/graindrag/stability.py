@@ -96,7 +96,10 @@ class ContactNetwork:
     i.e. held, bodies); contacts c with bodies ``i[c]`` and ``j[c]`` (``j = N``: the
     floor or another fixed wall), unit normal ``n[c]`` from j to i, radii ``ri``, ``rj``
     (``rj`` unused for a wall), springs ``kn``, ``kt`` (N/m) and dashpots ``cn``, ``ct``
-    (N s/m).
+    (N s/m); ``kc`` (N/m) and the unit tangent ``tdir`` (optional): the tangential
+    force's dependence on the overlap, a separation d_n changing the force on i by
+    kc d_n tdir (Hertz-Mindlin's k_t ~ a: kc = k_t |xi| / (2 delta), tdir = xi / |xi|;
+    zero for constant stiffnesses), entered through its symmetric part (:meth:`apply`).
     """
 
     sqrt_inv_mass: np.ndarray
@@ -110,6 +113,13 @@ class ContactNetwork:
     kt: np.ndarray
     cn: np.ndarray
     ct: np.ndarray
+    kc: np.ndarray | None = None
+    tdir: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.kc is None:
+            self.kc = np.zeros(self.i.shape[0])
+            self.tdir = np.zeros((self.i.shape[0], 3))
 
     @property
     def n_bodies(self) -> int:
@@ -131,16 +141,35 @@ class ContactNetwork:
         dn = np.einsum("ij,ij->i", d, self.n)
         return dn, d - dn[:, None] * self.n
 
-    def apply(self, x, normal=None, tangential=None):
+    def apply(self, x, normal=None, tangential=None, coupling=None, symmetric=True):
         """y = M^(-1/2) K M^(-1/2) x for x of shape (N, 6) (or 6N), with the per-contact
         normal and tangential coefficients given (default the springs kn, kt; pass
-        cn, ct for the damping operator, or a zero array to drop one spring)."""
+        cn, ct for the damping operator, or a zero array to drop one spring).
+
+        ``coupling`` (default ``kc`` with the default springs, else none): the
+        tangential force's dependence on the overlap.  Its stiffness block per contact,
+        [[k_n, 0], [-kc, k_t]] in (d_n, d_t . tdir), is not symmetric (the normal force
+        does not depend on the tangential displacement); the operator takes its
+        symmetric part, off-diagonal -kc / 2 both ways.  By Bendixson's theorem the
+        largest eigenvalue of that symmetric part bounds the real part of every
+        eigenvalue of the true (non-symmetric) operator from above; the skew part,
+        kc / 2, only adds imaginary parts.  ``symmetric=False`` applies the true block
+        (the law's linear response at a fixed history, for checks)."""
         shape = np.shape(x)
         x = np.asarray(x, np.float64).reshape(self.n_bodies, 6)
+        if coupling is None:
+            coupling = self.kc if normal is None and tangential is None else 0.0 * self.kc
         normal = self.kn if normal is None else normal
         tangential = self.kt if tangential is None else tangential
         dn, dt = self._relative(x)
         f = (normal * dn)[:, None] * self.n + tangential[:, None] * dt
+        if np.any(coupling):
+            dtt = np.einsum("ij,ij->i", dt, self.tdir)
+            if symmetric:
+                f -= 0.5 * (coupling * dn)[:, None] * self.tdir + \
+                    (0.5 * coupling * dtt)[:, None] * self.n
+            else:
+                f -= (coupling * dn)[:, None] * self.tdir
         tq = np.cross(self.n, f)  # n x f: only the tangential part
         nb1 = self.n_bodies + 1
         y = np.zeros((nb1, 6))
@@ -154,14 +183,17 @@ class ContactNetwork:
         return y.reshape(shape)
 
     def energies(self, x):
-        """(normal, tangential, damping) quadratic forms x . A_n x, x . A_t x, x . C x."""
+        """(normal, tangential, damping) quadratic forms x . A_n x, x . A_t x, x . C x;
+        the overlap coupling's cross term -kc d_n (d_t . tdir) is counted as the
+        tangential spring's."""
         x = np.asarray(x, np.float64).reshape(self.n_bodies, 6)
         dn, dt = self._relative(x)
         dt2 = np.einsum("ij,ij->i", dt, dt)
-        return (float(np.sum(self.kn * dn**2)), float(np.sum(self.kt * dt2)),
+        cross = -self.kc * dn * np.einsum("ij,ij->i", dt, self.tdir)
+        return (float(np.sum(self.kn * dn**2)), float(np.sum(self.kt * dt2 + cross)),
                 float(np.sum(self.cn * dn**2 + self.ct * dt2)))
 
-    def dense(self, normal=None, tangential=None):
+    def dense(self, normal=None, tangential=None, coupling=None):
         """The operator as a dense (6N, 6N) matrix, built column by column with
         :meth:`apply` (for checks on small systems)."""
         m = 6 * self.n_bodies
@@ -169,7 +201,7 @@ class ContactNetwork:
         e = np.zeros(m)
         for k in range(m):
             e[k] = 1.0
-            out[:, k] = self.apply(e, normal, tangential)
+            out[:, k] = self.apply(e, normal, tangential, coupling)
             e[k] = 0.0
         return 0.5 * (out + out.T)
 
@@ -278,29 +310,34 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
     name); ``modes``: the same (with ``vector``, the unit mass-weighted mode shape
     (N, 6), and ``residual``) for up to ``modes`` top Ritz pairs converged to 1 %;
     ``iterations`` and ``residual`` (the top Ritz value's residual bound, relative).
-    Ritz values are lower bounds: the estimate approaches omega_max from below.
-    A network without contacts has omega_max = 0.
+    Ritz values are lower bounds, so every frequency reported is the safe bound
+    sqrt(theta + |r|) of its Ritz value theta and residual norm |r| = |beta_k s_k| (an
+    eigenvalue lies within |r| of theta); ``omega_ritz_rad_per_s`` is the Ritz value's
+    own.  A network without contacts has omega_max = 0.
     """
     size = 6 * net.n_bodies
     if net.n_contacts == 0 or size == 0:
-        return dict(omega_max_rad_per_s=0.0, normal_share=1.0, rotation_share=0.0, zeta=0.0,
-                    mode="none (no contacts)", modes=[], iterations=0, residual=0.0)
+        return dict(omega_max_rad_per_s=0.0, omega_ritz_rad_per_s=0.0, normal_share=1.0,
+                    rotation_share=0.0, zeta=0.0, mode="none (no contacts)", modes=[],
+                    iterations=0, residual=0.0)
     kn = net.kn if normal is None else normal
     kt = net.kt if tangential is None else tangential
     sub = net if normal is None and tangential is None else ContactNetwork(
         **{**net.__dict__, "kn": kn, "kt": kt, "cn": np.where(kn > 0, net.cn, 0.0),
-           "ct": np.where(kt > 0, net.ct, 0.0)})
+           "ct": np.where(kt > 0, net.ct, 0.0), "kc": np.where(kt > 0, net.kc, 0.0)})
     theta, vecs, resid, k = lanczos_top(lambda v: sub.apply(v), size, iterations, tol, seed,
                                         n_vectors=modes)
     out = []
     for lam, vec, res in zip(theta, vecs, resid):
         if out and res > 1e-2 * theta[0]:
             continue
-        d = _describe(sub, vec, lam)
+        d = _describe(sub, vec, lam + res)
         d["residual"] = float(res / max(theta[0], 1e-300))
+        d["omega_ritz_rad_per_s"] = math.sqrt(max(lam, 0.0))
         out.append(d)
     top = out[0]
-    return dict(omega_max_rad_per_s=top["omega_rad_per_s"], normal_share=top["normal_share"],
+    return dict(omega_max_rad_per_s=top["omega_rad_per_s"],
+                omega_ritz_rad_per_s=top["omega_ritz_rad_per_s"], normal_share=top["normal_share"],
                 rotation_share=top["rotation_share"], zeta=top["zeta"], mode=top["mode"],
                 modes=out, iterations=k, residual=float(resid[0] / max(theta[0], 1e-300)))
 
@@ -309,12 +346,15 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
 
 def network_of(sim) -> ContactNetwork:
     """The touching contacts of a :class:`graindrag.Simulation` (read only): the
-    listed pairs that overlap (minimum image), the floor contacts (y < r of a free
-    particle), with the stiffnesses and damping its contact model gives each at its
-    overlap (``model.linearised``: the linear model's constants, Hertz-Mindlin's tangent
-    stiffnesses; k_t = eta_t = 0 for pairs without friction)."""
+    listed pairs that overlap (minimum image), the floor contacts (y - y_floor < r of a
+    free particle, y_floor the floor's height now, ``sim.floor_state``), with the
+    stiffnesses and damping its contact model gives each at its overlap
+    (``model.linearised``: the linear model's constants, Hertz-Mindlin's tangent
+    stiffnesses; k_t = eta_t = 0 for pairs without friction) and the tangential force's
+    dependence on the overlap at the contact's stored spring xi
+    (``model.tangential_overlap_coupling``)."""
     h = sim.engine.host()  # the engine's arrays, in its own index order
-    rows, nbr, _ = sim.engine.pairs()  # each listed pair once
+    rows, nbr, hist = sim.engine.pairs()  # each listed pair once, with its spring
     rows, nbr = np.asarray(rows, np.int64), np.asarray(nbr, np.int64)
     x, radius, mass, species = h.x, h.radius, h.mass, h.species
     lx, lz = sim.box.length_x_m, sim.box.length_z_m
@@ -325,26 +365,39 @@ def network_of(sim) -> ContactNetwork:
     dist = np.sqrt(np.einsum("ij,ij->i", d, d))
     touch = dist < radius[rows] + radius[nbr]
     i, j, d, dist = rows[touch], nbr[touch], d[touch], dist[touch]
+    xi = np.asarray(hist)[touch, :3]
     p = params[species[i], species[j]]
     meff = np.where(p[:, P_MEFF] > 0, p[:, P_MEFF], mass[i] * mass[j] / (mass[i] + mass[j]))
-    kn, kt, cn, ct = model.linearised(p, radius[i] + radius[j] - dist,
-                                      radius[i] * radius[j] / (radius[i] + radius[j]), meff)
+    delta = radius[i] + radius[j] - dist
+    reff = radius[i] * radius[j] / (radius[i] + radius[j])
+    kn, kt, cn, ct = model.linearised(p, delta, reff, meff)
+    normal = d / dist[:, None]
+    kc, tdir = model.tangential_overlap_coupling(p, delta, reff, xi, normal)
     fric = p[:, P_MU] > 0
-    parts = [(i, j, d / dist[:, None], radius[i], radius[j], kn,
-              np.where(fric, kt, 0.0), cn, np.where(fric, ct, 0.0))]
+    parts = [(i, j, normal, radius[i], radius[j], kn, np.where(fric, kt, 0.0), cn,
+              np.where(fric, ct, 0.0), np.where(fric, kc, 0.0), tdir)]
     if sim.box.floor:
-        f = np.flatnonzero((x[:, 1] < radius) & (h.inv_mass > 0))
+        y0 = float(sim.floor_state[0])
+        f = np.flatnonzero((x[:, 1] - y0 < radius) & (h.inv_mass > 0))
+        fh = sim.engine.contact_history()  # the floor springs, by particle id
+        xi_of = np.zeros((n, 3))
+        xi_of[np.asarray(sim.engine.index_of())[fh.floor_ids]] = fh.floor_xi_m[:, :3]
+        xi = xi_of[f]
         p = params[species[f], sim.floor_species]
         meff = np.where(p[:, P_MEFF] > 0, p[:, P_MEFF], mass[f])
-        kn, kt, cn, ct = model.linearised(p, radius[f] - x[f, 1], radius[f], meff)
+        delta = radius[f] - (x[f, 1] - y0)
+        kn, kt, cn, ct = model.linearised(p, delta, radius[f], meff)
+        normal = np.tile([0.0, 1.0, 0.0], (f.shape[0], 1))
+        kc, tdir = model.tangential_overlap_coupling(p, delta, radius[f], xi, normal)
         fric = p[:, P_MU] > 0
-        parts.append((f, np.full(f.shape, n), np.tile([0.0, 1.0, 0.0], (f.shape[0], 1)),
-                      radius[f], np.zeros(f.shape), kn, np.where(fric, kt, 0.0), cn,
-                      np.where(fric, ct, 0.0)))
-    cols = [np.concatenate([p[k] for p in parts]) for k in range(9)]
+        parts.append((f, np.full(f.shape, n), normal, radius[f], np.zeros(f.shape), kn,
+                      np.where(fric, kt, 0.0), cn, np.where(fric, ct, 0.0),
+                      np.where(fric, kc, 0.0), tdir))
+    cols = [np.concatenate([p[k] for p in parts]) for k in range(11)]
     return ContactNetwork(np.sqrt(h.inv_mass), np.sqrt(h.inv_inertia),
                           cols[0].astype(np.int64), cols[1].astype(np.int64),
-                          np.ascontiguousarray(cols[2], np.float64), *cols[3:])
+                          np.ascontiguousarray(cols[2], np.float64), *cols[3:9],
+                          kc=cols[9], tdir=np.ascontiguousarray(cols[10], np.float64))
 
 
 def rms_frequency(sim) -> float:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from graindrag.errors import ConfigError
 
 
@@ -11,6 +13,9 @@ class ContactModelBase:
 
     name: str = ""
     required: tuple[str, ...] = ()
+    # floats of tangential history per contact the law keeps (the engines' history
+    # arrays have this many columns; ``kernels.contact.make_contact_law``)
+    history_width: int = 3
 
     def check_materials(self, materials):
         for k, m in enumerate(materials):
@@ -18,3 +23,11 @@ class ContactModelBase:
                 if getattr(m, name) is None:
                     raise ConfigError(name, None, f"material {k} needs it for the {self.name} "
                                       "contact model")
+
+    def tangential_overlap_coupling(self, p, delta, reff, xi, normal):
+        """(kc, tdir) per contact for the stability analysis: how the tangential force
+        changes with the overlap at the stored spring ``xi`` (rows, m), a separation d_n
+        changing the force on i by kc d_n tdir (N/m, unit vectors in the tangent plane of
+        ``normal``).  None for a model whose tangential stiffness does not depend on the
+        overlap (this default)."""
+        return np.zeros(np.shape(delta)), np.zeros((np.shape(delta)[0], 3))

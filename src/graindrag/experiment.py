@@ -164,6 +164,10 @@ class DragRecorder:
         # sample each one's drag, displacement and speed along e
         self.others = list(others)
         self.intruder_rows = []
+        # the free grains' momentum balance per sample (Simulation.momentum_balance):
+        # momentum, force (dP/dt), floor, gas, driven, residual: 3 each
+        self.balance_rows = []
+        self.weight = None
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
@@ -193,13 +197,64 @@ class DragRecorder:
                         float((q["position_m"] - x0) @ self.e),
                         float(q["velocity_m_per_s"] @ self.e)]
             self.intruder_rows.append(row)
+        b = sim.momentum_balance()
+        self.weight = b["weight"]
+        self.balance_rows.append([v for k in BALANCE_PARTS for v in b[k]])
 
     def finalize(self, sim) -> Results:
         res = Results.from_rows(np.array(self.rows), self.sc)
         if self.others:
             a = np.array(self.intruder_rows, float).reshape(len(self.rows), len(self.others), 3)
             add_intruder_series(res.dataset, self.sc, a)
+        if self.weight is None:
+            self.weight = sim.momentum_balance()["weight"]
+        add_momentum_balance(res.dataset, self.e, self.weight,
+                             np.array(self.balance_rows, float).reshape(-1, len(BALANCE_PARTS), 3),
+                             len(self.rows))
         return res
+
+
+BALANCE_PARTS = ("momentum", "force", "floor", "gas", "driven", "residual")
+
+
+def add_momentum_balance(ds, e, weight, b: np.ndarray, n_samples: int) -> None:
+    """The free grains' momentum balance into ``ds`` (``b[sample, part, xyz]`` in the
+    order of ``BALANCE_PARTS``; samples a resumed run recorded before it kept them are
+    NaN), with the drag on the driven bodies split along e into the grains' momentum
+    change and the floor's load (with the weight and the gas):
+    drag = -driven . e = force . e - (floor + weight + gas) . e."""
+    full = np.full((n_samples, len(BALANCE_PARTS), 3), np.nan)
+    if b.shape[0]:
+        full[n_samples - b.shape[0]:] = b
+    b = full
+    e = np.asarray(e, float)
+    weight = np.asarray(weight, float)
+    meta = {"momentum": ("grains_momentum_kg_m_per_s", "kg m/s",
+                         "total momentum of the free grains"),
+            "force": ("grains_force_N", "N", "total force on the free grains (contacts, floor, "
+                      "gravity, gas): dP/dt"),
+            "floor": ("floor_force_N", "N", "the floor's total force on the free grains"),
+            "gas": ("gas_force_N", "N", "the gas's total force on the free grains"),
+            "driven": ("driven_force_N", "N", "the grains' contact force on all driven bodies"),
+            "residual": ("momentum_residual_N", "N", "driven - (floor + weight + gas - dP/dt): "
+                         "zero to round-off (pair forces equal and opposite)")}
+    for k, part in enumerate(BALANCE_PARTS):
+        name, units, doc = meta[part]
+        ds[name] = (("time", "xyz"), b[:, k], {"units": units, "long_name": doc})
+    ds["grains_weight_N"] = (("xyz",), weight, {"units": "N",
+                                                "long_name": "sum of m g over the free grains"})
+    scale = np.nanmax(np.abs(b[:, 1:5]), initial=0.0)
+    scale = max(scale, float(np.abs(weight).max()))
+    res = np.sqrt(np.sum(b[:, 5] ** 2, axis=1))
+    ds["momentum_residual_fraction"] = (("time",), res / scale, {
+        "units": "1", "long_name": "|momentum_residual_N| / the largest force of the balance"})
+    ds["drag_momentum_N"] = (("time",), b[:, 1] @ e, {
+        "units": "N", "long_name": "the grains' momentum change along e, dP/dt . e: its part "
+        "of the drag on the driven bodies"})
+    ds["drag_floor_N"] = (("time",), -(b[:, 2] + weight + b[:, 3]) @ e, {
+        "units": "N", "long_name": "the floor's load (with the grains' weight and the gas) "
+        "along -e: the rest of the drag on the driven bodies"})
+    ds.attrs["momentum_residual_worst"] = float(np.nanmax(res / scale, initial=0.0))
 
 
 def _motion_function(sc: Scenario, x0, e, t0, profile=None, motion_spec=None):
@@ -518,6 +573,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         rec.rows = [list(r) for r in saved["rows"]]
         if "intruder_rows" in saved:
             rec.intruder_rows = [list(r) for r in saved["intruder_rows"]]
+        if "balance_rows" in saved:  # older checkpoints: those samples are NaN
+            rec.balance_rows = [list(r) for r in saved["balance_rows"]]
         if "layer_profile" in saved:
             layers.restore(saved["layer_profile"][:-1])
             gas_carried = float(saved["layer_profile"][-1])
@@ -750,6 +807,8 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, be
     if rec.others:
         arrays["intruder_rows"] = np.array(rec.intruder_rows, np.float64).reshape(
             len(rec.intruder_rows), 3 * len(rec.others))
+    arrays["balance_rows"] = np.array(rec.balance_rows, np.float64).reshape(
+        len(rec.balance_rows), 3 * len(BALANCE_PARTS))
     save_arrays(path, arrays)
 
 

@@ -52,6 +52,27 @@ def build_info() -> dict:
                 numpy=np.__version__, cpu=cpu, numba_threads=int(numba.get_num_threads()))
 
 
+def code_version() -> str:
+    """The source this graindrag runs from: the git commit of its checkout, with
+    ``+dirty`` when tracked files differ from it (``git describe``-like, read with git if
+    the package sits in a work tree), else the package version."""
+    import subprocess
+
+    from graindrag import __version__
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                              text=True, timeout=10)
+        if head.returncode != 0:
+            return __version__
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."],
+                               cwd=here, capture_output=True, text=True, timeout=10)
+        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return __version__
+
+
 class Results:
     """Time series of one run plus its provenance; ``dataset`` is an xarray.Dataset."""
 
@@ -76,7 +97,7 @@ class Results:
         ds.attrs.update(scenario_toml=sc.to_toml(), scenario_digest=sc.digest(),
                         bed_digest=sc.bed_digest(), seed=sc.bed.seed, graindrag_version=__version__,
                         motion=sc.motion.kind, title=f"graindrag drag run {sc.name}",
-                        build=json.dumps(build_info()))
+                        build=json.dumps(build_info()), code_version=code_version())
         return cls(ds)
 
     def write(self, path) -> Path:

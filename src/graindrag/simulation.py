@@ -533,6 +533,32 @@ class Simulation:
     def torque_N_m(self):
         return self._by_id("tau")
 
+    def momentum_balance(self) -> dict:
+        """The free grains' momentum balance now (SI, vectors of 3; a measurement).
+
+        In a box periodic in x and z the grain-grain forces cancel in pairs, so the
+        grains' contact force on the driven bodies (``driven``) equals the floor's force
+        on the free grains plus their weight and the gas's force on them, less the rate
+        of change of their momentum: driven = floor + weight + gas - dP/dt, with dP/dt =
+        ``force``, the total force on the free grains (contacts, floor, gravity, gas).
+        ``residual`` is driven - (floor + weight + gas - force): zero to round-off where
+        every pair force is equal and opposite and no periodic image is dropped (a force
+        on one body of a pair alone, or a contact across the boundary seen from one side
+        only, shows in it).  ``momentum``: P = sum m v of the free grains."""
+        h = self.engine.host()
+        free = h.inv_mass > 0
+        m = h.mass[free]
+        floor_all = self.engine.floor_force_by_index()
+        gas = getattr(h, "gas_force", None) if self.gas is not None else None
+        out = dict(momentum=(m[:, None] * h.v[free]).sum(axis=0),
+                   force=h.f[free].sum(axis=0), floor=floor_all[free].sum(axis=0),
+                   weight=float(m.sum()) * np.asarray(self.gravity, np.float64),
+                   gas=np.zeros(3) if gas is None else np.asarray(gas)[free].sum(axis=0),
+                   driven=h.f[~free].sum(axis=0) - floor_all[~free].sum(axis=0))
+        out["residual"] = out["driven"] - (out["floor"] + out["weight"] + out["gas"]
+                                           - out["force"])
+        return out
+
     @property
     def floor_force_N(self):
         """Force of the floor on each particle, by particle id."""

@@ -269,6 +269,14 @@ def plan(study: str, scale_name: str, lead_in_D: float = 0.0,
     ``answer``) at a scale (duplicates share a key and run once); ``lead_in_D``
     gives the thesis studies' accelerating runs a steady lead-in of that many intruder
     diameters; ``replicas``: independent beds per run of the answer's studies."""
+    from graindrag.studies.registry import STUDY_MODULES  # they import this module's builders
+
+    if study in STUDY_MODULES:
+        if lead_in_D:
+            raise ConfigError("lead_in", lead_in_D, f"the {study} study sets its own lead-ins")
+        if replicas is not None and replicas < 1:
+            raise ConfigError("replicas", replicas, "must be >= 1")
+        return STUDY_MODULES[study]().runs(scale_name, replicas)
     if study in ANSWER_STUDIES:
         if lead_in_D:
             raise ConfigError("lead_in", lead_in_D, f"the {study} study sets its own lead-ins")

@@ -53,22 +53,24 @@ def build_info() -> dict:
 
 
 def code_version() -> str:
-    """The source this graindrag runs from: the git commit of its checkout, with
-    ``+dirty`` when tracked files differ from it (``git describe``-like, read with git if
-    the package sits in a work tree), else the package version."""
+    """The source this graindrag runs from: ``commit <hash> tree <hash>`` of its git
+    checkout (the tree hash names the content: a branch rebuilt elsewhere from the same
+    files has the same tree), with ``+dirty`` when tracked files differ from it; else the
+    package version."""
     import subprocess
 
     from graindrag import __version__
 
     here = Path(__file__).resolve().parent
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
-                              text=True, timeout=10)
+        head = subprocess.run(["git", "rev-parse", "HEAD", "HEAD^{tree}"], cwd=here,
+                              capture_output=True, text=True, timeout=10)
         if head.returncode != 0:
             return __version__
+        commit, tree = head.stdout.split()
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."],
                                cwd=here, capture_output=True, text=True, timeout=10)
-        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+        return f"commit {commit} tree {tree}" + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return __version__
 

@@ -103,3 +103,67 @@ def test_cost_estimates_measure_the_rate_at_a_representative_size():
     assert 0.9 * RATE_LATTICE_MAX < n <= RATE_LATTICE_MAX
     out = CliRunner().invoke(app, ["info", "thesis"]).output
     assert f"a {n:,}-grain lattice at rest" in out
+
+
+def _cuda_scenario(tmp_path):
+    from graindrag.scenario import preset
+
+    p = tmp_path / "on_cuda.toml"
+    p.write_text(preset("tiny").with_changes(numerics={"device": "cuda"}).to_toml())
+    return p
+
+
+def test_info_on_a_cuda_scenario_without_a_gpu_says_so_and_gives_no_cpu_rate(tmp_path,
+                                                                              monkeypatch):
+    """Issue 37, item 7: `info` names the device the scenario asks for and whether this
+    machine has it; without one (this machine, or a CUDA driver that finds none) it says
+    it cannot rate it, instead of the CPU's rate as the scenario's, and exits 0."""
+    from graindrag.gpu import engine
+
+    if engine.cuda_available():   # a machine with a GPU: make it one without
+        monkeypatch.setattr(engine, "cuda_available", lambda: False)
+    out = CliRunner().invoke(app, ["info", str(_cuda_scenario(tmp_path))])
+    assert out.exit_code == 0, out.output
+    assert "device cuda (numerics.device): not available on this machine" in out.output
+    assert "its rate cannot be measured here" in out.output
+    assert "no time estimate" in out.output
+    assert "particle-steps/s" not in out.output and "h for the pour" not in out.output
+    # what does not need the device is still reported
+    assert "contact time" in out.output and "grains" in out.output
+
+
+def test_info_rates_a_cuda_scenario_on_the_cuda_device_where_there_is_one(tmp_path,
+                                                                          monkeypatch):
+    """With a device found, the rate is measured on it (``_measured_rate(...,
+    device="cuda")``, here a stand-in: no GPU on the test machine) and said to be its;
+    Numba's simulator is named and not rated."""
+    import numba
+    from numba import cuda
+
+    from graindrag import cli
+    from graindrag.gpu import engine
+
+    asked = []
+
+    def rate(sc, n_grains=None, device="cpu"):
+        asked.append((device, sc.numerics.device))
+        return 3.0e8, 20000
+
+    class Device:
+        name = b"Stand-in GPU"
+
+    monkeypatch.setattr(engine, "cuda_available", lambda: True)
+    monkeypatch.setattr(cuda, "get_current_device", lambda: Device())
+    monkeypatch.setattr(numba.config, "ENABLE_CUDASIM", 0)
+    monkeypatch.setattr(cli, "_measured_rate", rate)
+    out = CliRunner().invoke(app, ["info", str(_cuda_scenario(tmp_path))])
+    assert out.exit_code == 0, out.output
+    assert asked == [("cuda", "cuda")]
+    assert "device cuda (numerics.device): available (Stand-in GPU), double precision" \
+        in out.output
+    assert "at 3e+08 particle-steps/s (measured now on this machine's CUDA device" in out.output
+    monkeypatch.setattr(numba.config, "ENABLE_CUDASIM", 1)
+    out = CliRunner().invoke(app, ["info", str(_cuda_scenario(tmp_path))])
+    assert out.exit_code == 0, out.output
+    assert "simulated (NUMBA_ENABLE_CUDASIM=1)" in out.output and "no time estimate" in out.output
+    assert len(asked) == 1

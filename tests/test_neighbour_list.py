@@ -54,6 +54,85 @@ def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
     assert sum(np.diff(sim.engine.neighbours.row_ptr)) == len(ref)  # each pair listed once
 
 
+def _pairs_within(x, radius, lx, lz, reach):
+    """Every pair (i < j) with |x_i - x_j| < r_i + r_j + reach, the x and z separations
+    taken to their minimum image: the O(N^2) reference, vectorised (independent of
+    ``kernels.neighbors``)."""
+    d = x[:, None, :] - x[None, :, :]
+    d[..., 0] -= lx * np.round(d[..., 0] / lx)
+    d[..., 2] -= lz * np.round(d[..., 2] / lz)
+    cut = radius[:, None] + radius[None, :] + reach
+    i, j = np.nonzero(np.triu(np.einsum("ijk,ijk->ij", d, d) < cut * cut, 1))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_as_it_moves():
+    """Grain radii spread over the factor 2 the engine bins as grains (0.5 R to R, both
+    ends present: R = 2 r_min is still a grain, ``large_radius_factor``) and a driven
+    5 d intruder straddling both periodic edges and moving across them, in a periodic box;
+    the grains overlap slightly at first and move at ~0.3 m/s.  Right after each build
+    the list is every pair within r_i + r_j + skin of brute force (minimum image); at every
+    step between builds it holds every touching pair, and every pair within
+    r_i + r_j + skin - 2 (the largest displacement since the build)."""
+    rng = np.random.default_rng(11)
+    box = gd.Box(length_x_m=8 * D, length_z_m=7 * D)
+    lx, lz = box.length_x_m, box.length_z_m
+    big = 2.5 * D
+    pos = [np.array([lx - 0.5 * D, 3.0 * D, lz - 0.2 * D])]
+    radius = [big]
+    sizes = np.concatenate([[0.5 * R, R], rng.uniform(0.5 * R, R, 3000)])
+    for r in sizes:   # random sequential placement, overlaps of up to 2 % allowed
+        for _ in range(20):
+            p = np.array([rng.uniform(0, lx), rng.uniform(r, 6 * D), rng.uniform(0, lz)])
+            d = np.array(pos) - p
+            d[:, 0] -= lx * np.round(d[:, 0] / lx)
+            d[:, 2] -= lz * np.round(d[:, 2] / lz)
+            if np.all(np.linalg.norm(d, axis=1) >= 0.98 * (np.array(radius) + r)):
+                pos.append(p)
+                radius.append(r)
+                break
+        if len(pos) == 501:
+            break
+    pos, radius = np.array(pos), np.array(radius)
+    assert len(pos) == 501 and radius[1] == 0.5 * R and radius[2] == R
+    driven = np.zeros(len(pos), bool)
+    driven[0] = True
+    vel = rng.normal(0, 0.3, pos.shape)
+    vel[0] = [1.0, 0.0, 0.6]
+    mat = gd.thesis_grain()
+    st = gd.State.spheres(pos, radius, [mat], velocity_m_per_s=vel, driven=driven)
+    # dt resolves the smallest grains' contact (17 steps); the skin is 0.1 d
+    sim = gd.Simulation(st, box, [mat], 2.5e-6, gravity_m_per_s2=(0, 0, 0), skin_m=0.1 * D,
+                        max_overlap_fraction=1.0)
+    large = sim.engine.large[sim.engine.index_of()]   # by id
+    assert large[0] and not large[1:].any()   # the grains, R = 2 r_min included, binned
+    skin = sim.skin
+    builds, x_built, checked = -1, None, 0
+    for _ in range(400):
+        x = sim.position_m
+        listed = listed_pairs(sim)
+        if sim.n_builds != builds:   # a fresh list: exactly brute force's
+            builds, x_built = sim.n_builds, x.copy()
+            ref = _pairs_within(x, radius, lx, lz, skin)
+            assert listed == ref, (sorted(ref - listed)[:5], sorted(listed - ref)[:5])
+            assert sum(np.diff(sim.engine.neighbours.row_ptr)) == len(ref)
+            assert any(0 in p for p in ref) and len(ref) > 300
+            checked += 1
+        else:
+            moved = x - x_built
+            moved[:, 0] -= lx * np.round(moved[:, 0] / lx)
+            moved[:, 2] -= lz * np.round(moved[:, 2] / lz)
+            dmax = float(np.sqrt(np.einsum("ij,ij->i", moved, moved).max()))
+            assert dmax <= 0.5 * skin
+            must = _pairs_within(x, radius, lx, lz, skin - 2 * dmax)
+            assert must <= listed, sorted(must - listed)[:5]
+        touching = _pairs_within(x, radius, lx, lz, 0.0)
+        assert touching <= listed, sorted(touching - listed)[:5]
+        sim.step()
+    assert checked > 10   # many builds, the intruder across both edges
+    assert np.abs(sim.unwrapped_position_m[0] - pos[0])[[0, 2]].min() > 0.2 * D
+
+
 @pytest.mark.parametrize("guess", [0, 1, 64])
 def test_neighbour_list_built_from_a_wrong_row_estimate_is_still_complete(monkeypatch, guess):
     """The list is built in one scan into room sized by an estimate (the first build: a

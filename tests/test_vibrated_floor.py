@@ -97,15 +97,23 @@ def test_above_gamma_one_the_grain_takes_off_where_the_floor_decelerates_at_g(ga
     assert series[:, 1].max() > 10 * sim.mass_kg[0] * G / KN
 
 
-def lattice_bed(settle_steps):
+# a soft glass-like Hertz grain (tests/test_hertz_mindlin.py's): E = 5 MPa keeps its
+# Hertz contact near 1e-5 s
+HERTZ = dict(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
+             restitution=0.7, friction=0.2)
+
+
+def lattice_bed(settle_steps, contact_model="linear_history"):
     """Four layers of thesis grains (7 x 7 per layer, 196) placed as a jittered lattice and
-    left to settle for ``settle_steps`` of 1e-5 s on the fixed floor: (state, box, grain)."""
-    m = gd.thesis_grain()
+    left to settle for ``settle_steps`` of 1e-5 s on the fixed floor: (state, box, grain).
+    With ``contact_model="hertz_mindlin"`` the grains are the Hertz grain ``HERTZ``."""
+    m = gd.thesis_grain() if contact_model == "linear_history" else gd.Material(**HERTZ)
     box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
     rng = np.random.default_rng(4)
     pos = gd.cubic_lattice(box, R, 1.01 * D, 4)
     pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
-    pre = gd.Simulation(gd.State.spheres(pos, R, [m]), box, [m], 1e-5)
+    pre = gd.Simulation(gd.State.spheres(pos, R, [m]), box, [m], 1e-5,
+                        contact_model=contact_model)
     pre.run(settle_steps)
     return pre.state, box, m
 
@@ -177,22 +185,36 @@ def test_a_shaken_floor_rolls_a_resting_grain_at_two_sevenths_of_its_speed():
 
 
 @pytest.mark.lammps
-def test_a_bed_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path):
-    st, box, m = lattice_bed(3000)
+@pytest.mark.parametrize("axis", ["y", "x"], ids=["vertical", "in-plane"])
+@pytest.mark.parametrize("contact_model", ["linear_history", "hertz_mindlin"])
+def test_a_bed_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path, contact_model, axis):
+    """Gamma = 2 at 60 Hz, 1500 steps (0.9 period) from a bed settled 3000 steps: up and
+    down (``wiggle y``: the bed is thrown up) or shaken in the floor's plane (``wiggle x``:
+    only the floor's velocity acts, through the tangential law), linear or Hertz-Mindlin
+    grains (``HERTZ``).  Measured (2026-12-25): positions agree to 2.1e-10 d (linear, y),
+    3.3e-9 d (linear, x), 1.8e-11 d (Hertz, y), 3.0e-12 d (Hertz, x); velocities to
+    1.0e-8, 2.4e-7, 1.1e-10, 2.4e-11 of the largest."""
+    st, box, m = lattice_bed(3000, contact_model)
     st.history = None  # a data file carries no springs: both start without
-    sim = gd.Simulation(st, box, [m], 1e-5)
+    sim = gd.Simulation(st, box, [m], 1e-5, contact_model=contact_model)
     f = 60.0
-    vib = FloorVibration(2.0 * G / (2 * math.pi * f) ** 2, f)  # Gamma = 2
+    vib = FloorVibration(2.0 * G / (2 * math.pi * f) ** 2, f, axis=axis)  # Gamma = 2
     sim.vibrate_floor(vib)
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1500)
     sim.run(1500)
-    moved = np.abs(sim.position_m - st.position_m).max()
-    assert moved > 0.05 * D  # the bed was thrown up
+    moved = np.abs(min_image(sim.position_m - st.position_m, box))
+    if axis == "y":
+        assert moved.max() > 0.05 * D  # the bed was thrown up
+    else:   # the plane stays at y = 0 and drags the bed: at the end the floor moves at
+        # -0.031 m/s and the bed's mean vx is -0.0052 m/s (+0.0008 vibrated along y)
+        assert sim.floor_state[0] == 0.0 and sim.floor_state[1] < -0.02
+        assert sim.velocity_m_per_s[:, 0].mean() < -0.003
     dx = np.abs(min_image(sim.position_m - x_l, box)).max()
     assert dx < 1e-7 * D, dx / D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-5 * np.abs(v_l).max()
+    assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-5 * np.abs(w_l).max()
     # a vibration started at another time than the deck's is refused, not shifted
-    late = gd.Simulation(st, box, [m], 1e-5)
+    late = gd.Simulation(st, box, [m], 1e-5, contact_model=contact_model)
     late.vibrate_floor(FloorVibration(1e-4, f, start_time_s=0.01))
     with pytest.raises(ConfigError, match="floor.start_time_s"):
         lammps_bridge.physics_commands(late, "bed.data")

@@ -605,7 +605,8 @@ def bed(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
 
 @app.command()
 def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file or preset")):
-    """What a scenario implies (grains, memory, contact time, steps, time here) or what is installed."""
+    """What a scenario implies (its device and whether it is here, grains, memory,
+    contact time, steps, time here on that device) or what is installed."""
     import numba
 
     import graindrag as gd
@@ -620,13 +621,17 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     sc = _load(scenario)
     n = sc.n_grains_estimate()
     rep = sc.check_time_step()
-    _warm_kernels(run=False)  # the measured rate below is the step's, not the compiler's
+    device, rateable = _device_report(sc)
+    typer.echo(device)
+    if rateable and sc.numerics.device == "cpu":
+        _warm_kernels(run=False)  # the measured rate below is the step's, not the compiler's
     # measured: the 10 d_p tiny bed settles in ~0.6 s; deeper beds fall and settle longer
     pour_s = 0.6 * (sc.bed.height_m / (10 * sc.grains.diameter_m)) ** 0.5
     pour_steps = int(pour_s / sc.numerics.dt_s)
     run_steps = int(sc.motion.duration_s() / sc.numerics.dt_s)
     model = sc.contact_model()
-    rate, n_rate = _measured_rate(sc)
+    rate, n_rate = (_measured_rate(sc, device=sc.numerics.device) if rateable
+                    else (None, 0))
     mem = 520 * n + 150 * n  # engine ~500 B/particle (bench/README.md) + the state
     typer.echo(f"scenario '{sc.name}': ~{n:,} grains, {mem / 1e9:.2f} GB")
     g = sc.grains
@@ -641,11 +646,44 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
                f"({rep['dt_limit_mode']})")
     typer.echo(f"pour ~{pour_steps:,} steps (estimate), run {run_steps:,} steps "
                f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
+    if rate is None:
+        typer.echo(f"no time estimate: the scenario's device ({sc.numerics.device}) cannot "
+                   "be rated on this machine (see above); the CPU's rate is not its rate")
+        return
     est = n * (pour_steps + run_steps) / rate
-    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on this machine with this "
+    where = ("this machine's CPU" if sc.numerics.device == "cpu"
+             else f"this machine's CUDA device, {sc.numerics.precision} precision")
+    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on {where} with this "
                f"contact law, a {n_rate:,}-grain lattice at rest; larger beds run at about "
                f"the same rate per grain, bench/README.md): "
                f"~{est / 3600:.1f} h for the pour and the run")
+
+
+def _device_report(sc) -> tuple[str, bool]:
+    """(a line naming the device the scenario asks for (``numerics.device``) and whether
+    this machine has it, whether ``info`` can rate the scenario on it): the CPU always;
+    a CUDA device when Numba finds one (not Numba's simulator, whose rate is no GPU's).
+    ``graindrag run`` refuses a cuda scenario where no device is found
+    (``bed.make_simulation``)."""
+    import numba
+
+    if sc.numerics.device == "cpu":
+        return f"device cpu (numerics.device): {numba.get_num_threads()} Numba threads", True
+    from graindrag.gpu.engine import cuda_available
+
+    if not cuda_available():
+        return ("device cuda (numerics.device): not available on this machine (no CUDA "
+                "device or driver found): `graindrag run` refuses this scenario here, and "
+                "its rate cannot be measured here"), False
+    if numba.config.ENABLE_CUDASIM:
+        return ("device cuda (numerics.device): simulated (NUMBA_ENABLE_CUDASIM=1), no GPU: "
+                "the simulator's rate is no device's, so it is not rated"), False
+    from numba import cuda
+
+    name = cuda.get_current_device().name
+    name = name.decode() if isinstance(name, bytes) else str(name)
+    return (f"device cuda (numerics.device): available ({name}), "
+            f"{sc.numerics.precision} precision"), True
 
 
 #: the largest lattice the rate is measured on: per grain, beds from ~2e4 grains on run
@@ -655,11 +693,13 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
 RATE_LATTICE_MAX = 20_000
 
 
-def _measured_rate(sc=None, n_grains: int | None = None) -> tuple[float, int]:
+def _measured_rate(sc=None, n_grains: int | None = None, device: str = "cpu"
+                   ) -> tuple[float, int]:
     """(particle-steps per second, grains) of a lattice at rest of the scenario's grains
     and contact law (the thesis's grains and linear law without one), 8 layers deep, of
     about ``n_grains`` (the scenario's own estimate; at least 4,608 and at most
-    ``RATE_LATTICE_MAX``): the representative size, not the small-bed rate."""
+    ``RATE_LATTICE_MAX``): the representative size, not the small-bed rate.  On
+    ``device`` (the CPU unless told: ``info`` passes the scenario's, where it is there)."""
     import numpy as np
 
     import graindrag as gd
@@ -673,11 +713,21 @@ def _measured_rate(sc=None, n_grains: int | None = None) -> tuple[float, int]:
     box = gd.Box(length_x_m=side * d, length_z_m=side * d)
     pos = gd.cubic_lattice(box, d / 2, 1.0 * d, 8)
     st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=np.zeros_like(pos))
-    sim = gd.Simulation(st, box, [m], dt, contact_model=model)
-    sim.run(30)
-    steps = max(50, int(1.5e6 / sim.n))  # ~0.1-0.2 s of stepping
+    sim = gd.Simulation(st, box, [m], dt, contact_model=model, device=device,
+                        precision="double" if sc is None or device == "cpu"
+                        else sc.numerics.precision)
+    sim.run(30)  # on a CUDA device: its kernels compiled here, not timed
+    # ~0.1-0.2 s of stepping on the CPU; ten times the steps on a GPU (as bench times it)
+    steps = max(50, int(1.5e6 / sim.n)) * (10 if device == "cuda" else 1)
+    sync = lambda: None  # noqa: E731
+    if device == "cuda":
+        from numba import cuda
+
+        sync = cuda.synchronize
+    sync()
     t = time.perf_counter()
     sim.run(steps)
+    sync()
     return sim.n * steps / (time.perf_counter() - t), sim.n
 
 

@@ -66,9 +66,13 @@ def _pairs_within(x, radius, lx, lz, reach):
     return set(zip(i.tolist(), j.tolist()))
 
 
-def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_as_it_moves():
+@pytest.mark.parametrize("r_max", [1.0, 2.0], ids=["0.5-1 R", "0.5-2 R"])
+def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_as_it_moves(
+        r_max):
     """Grain radii spread over the factor 2 the engine bins as grains (0.5 R to R, both
-    ends present: R = 2 r_min is still a grain, ``large_radius_factor``) and a driven
+    ends present: R = 2 r_min is still a grain, ``large_radius_factor``), or over a factor
+    4 (0.5 R to 2 R: the grains above 2 r_min go the large bodies' way, each its own row
+    against the bins and the other large ones), and a driven
     5 d intruder straddling both periodic edges and moving across them, in a periodic box;
     the grains overlap slightly at first and move at ~0.3 m/s.  Right after each build
     the list is every pair within r_i + r_j + skin of brute force (minimum image); at every
@@ -80,7 +84,8 @@ def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_
     big = 2.5 * D
     pos = [np.array([lx - 0.5 * D, 3.0 * D, lz - 0.2 * D])]
     radius = [big]
-    sizes = np.concatenate([[0.5 * R, R], rng.uniform(0.5 * R, R, 3000)])
+    sizes = np.concatenate([[0.5 * R, r_max * R], rng.uniform(0.5 * R, r_max * R, 3000)])
+    n_bodies = 501 if r_max == 1.0 else 281   # what the box holds loosely
     for r in sizes:   # random sequential placement, overlaps of up to 2 % allowed
         for _ in range(20):
             p = np.array([rng.uniform(0, lx), rng.uniform(r, 6 * D), rng.uniform(0, lz)])
@@ -91,10 +96,10 @@ def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_
                 pos.append(p)
                 radius.append(r)
                 break
-        if len(pos) == 501:
+        if len(pos) == n_bodies:
             break
     pos, radius = np.array(pos), np.array(radius)
-    assert len(pos) == 501 and radius[1] == 0.5 * R and radius[2] == R
+    assert len(pos) == n_bodies and radius[1] == 0.5 * R and radius[2] == r_max * R
     driven = np.zeros(len(pos), bool)
     driven[0] = True
     vel = rng.normal(0, 0.3, pos.shape)
@@ -105,7 +110,10 @@ def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_
     sim = gd.Simulation(st, box, [mat], 2.5e-6, gravity_m_per_s2=(0, 0, 0), skin_m=0.1 * D,
                         max_overlap_fraction=1.0)
     large = sim.engine.large[sim.engine.index_of()]   # by id
-    assert large[0] and not large[1:].any()   # the grains, R = 2 r_min included, binned
+    assert large[0]
+    # the grains up to R = 2 r_min binned, the larger ones (0.5-2 R) large bodies
+    np.testing.assert_array_equal(large[1:], radius[1:] > 2 * 0.5 * R)
+    assert r_max == 1.0 or large.sum() > 30   # 48 here
     skin = sim.skin
     builds, x_built, checked = -1, None, 0
     for _ in range(400):

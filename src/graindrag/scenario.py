@@ -131,6 +131,13 @@ class GrainSpec(MaterialSpec):
         "tsuji_lammps_2025 is the polynomial without it, as LAMMPS damping tsuji before "
         "that (the 22 Jul 2025 release): it rebounds faster (0.778 for 0.7), kept for "
         "side-by-side runs with those versions")
+    hertz_tangential: Literal["mindlin", "mindlin/force", "mindlin_rescale",
+                              "mindlin_rescale/force"] = Field(
+        "mindlin", description="hertz_mindlin's tangential history, LAMMPS's four Mindlin "
+        "kinds: mindlin stores the displacement (the force follows k_t a both ways), "
+        "mindlin/force the spring force (each increment at the stiffness of its moment), "
+        "mindlin_rescale and mindlin_rescale/force either, scaled by a / a_old when the "
+        "contact unloads (a 4th history float; the CUDA engine's double precision only)")
 
     linear_history_style: Literal["gran_hooke_history", "pair_granular"] = Field(
         "gran_hooke_history", description="linear_history's conventions: gran_hooke_history "
@@ -211,6 +218,9 @@ class GrainSpec(MaterialSpec):
         if self.contact_model == "linear_history" and self.hertz_damping != "coeff_restitution":
             raise ConfigError("grains.hertz_damping", self.hertz_damping,
                               "only with contact_model 'hertz_mindlin'")
+        if self.contact_model == "linear_history" and self.hertz_tangential != "mindlin":
+            raise ConfigError("grains.hertz_tangential", self.hertz_tangential,
+                              "only with contact_model 'hertz_mindlin'")
         if self.contact_model == "hertz_mindlin" and \
                 self.linear_history_style != "gran_hooke_history":
             raise ConfigError("grains.linear_history_style", self.linear_history_style,
@@ -224,7 +234,8 @@ class GrainSpec(MaterialSpec):
 
         if self.contact_model == "hertz_mindlin":
             return HertzMindlin(damping=self.hertz_damping,
-                                reference_speed_m_per_s=impact_speed_m_per_s)
+                                reference_speed_m_per_s=impact_speed_m_per_s,
+                                tangential=self.hertz_tangential)
         return LinearHistory(style=self.linear_history_style)
 
 
@@ -619,6 +630,12 @@ class Scenario(_Frozen):
             refuse("numerics.integrator", self.numerics.integrator,
                    "the CUDA engine integrates with velocity Verlet only")
         self._check_companions(refuse)
+        if self.gas.on and self.motion.kind == "vertical":
+            refuse("gas.superficial_velocity_m_per_s", self.gas.superficial_velocity_m_per_s,
+                   "the intruder feels no gas force, so a vertical run would leave out the "
+                   "gas's pressure force on it (near U_mf about V_I (1 - eps)(rho_p - rho_f) "
+                   "g, the weight of the grains it displaces): a gas flow needs a "
+                   "horizontal motion")
         if self.numerics.precision != "double" and self.numerics.device != "cuda":
             refuse("numerics.precision", self.numerics.precision,
                    "the CPU engine computes in double precision only; single "

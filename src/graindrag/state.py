@@ -51,6 +51,11 @@ class ContactHistory:
     ``-pair_xi_m[p]``); ``floor_ids[q]`` with ``floor_xi_m[q]`` that of a grain on the
     floor.  Only non-zero springs are listed.  A settled bed carries its frictional
     support in them: a bed rebuilt without them resettles from zeroed springs.
+
+    A law that keeps a 4th float per contact (``hertz_mindlin``'s ``mindlin_rescale``
+    kinds: the contact radius of the last update, m) has it as a 4th column of both
+    arrays; it is the pair's, not negated for (b, a).  ``with_width`` pads (zeros: as a
+    contact that starts) or drops it for an engine of the other width.
     """
 
     pair_ids: np.ndarray
@@ -63,10 +68,32 @@ class ContactHistory:
         q = len(np.asarray(self.floor_ids).reshape(-1))
         self.pair_ids = _as(np.asarray(self.pair_ids).reshape(-1, 2), (p, 2), np.int64,
                             "history.pair_ids")
-        self.pair_xi_m = _as(self.pair_xi_m, (p, 3), np.float64, "history.pair_xi_m")
+        w = np.shape(self.pair_xi_m)[1] if np.ndim(self.pair_xi_m) == 2 else 3
+        w = w if w in (3, 4) else 3
+        self.pair_xi_m = _as(self.pair_xi_m, (p, w), np.float64, "history.pair_xi_m")
         self.floor_ids = _as(np.asarray(self.floor_ids).reshape(-1), (q,), np.int64,
                              "history.floor_ids")
-        self.floor_xi_m = _as(self.floor_xi_m, (q, 3), np.float64, "history.floor_xi_m")
+        self.floor_xi_m = _as(self.floor_xi_m, (q, w), np.float64, "history.floor_xi_m")
+
+    @property
+    def width(self) -> int:
+        """Floats per contact: 3, or 4 with the contact radius of the last update."""
+        return self.pair_xi_m.shape[1]
+
+    def with_width(self, width: int) -> "ContactHistory":
+        """This history with ``width`` columns (itself if it has them): a 4th column of
+        zeros added, or dropped."""
+        if width == self.width:
+            return self
+
+        def fit(a):
+            out = np.zeros((a.shape[0], width))
+            k = min(width, a.shape[1])
+            out[:, :k] = a[:, :k]
+            return out
+
+        return ContactHistory(self.pair_ids, fit(self.pair_xi_m), self.floor_ids,
+                              fit(self.floor_xi_m))
 
     @classmethod
     def empty(cls) -> "ContactHistory":
@@ -85,8 +112,9 @@ class ContactHistory:
 
     def pair_springs(self, a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
         """xi of a relative to b for each pair (a[p], b[p]) of ids below ``n`` (zero for a
-        pair without a spring; -xi where the spring is stored as (b, a))."""
-        out = np.zeros((len(a), 3))
+        pair without a spring; -xi where the spring is stored as (b, a); a 4th column as
+        it is)."""
+        out = np.zeros((len(a), self.width))
         if not self.pair_ids.shape[0] or not len(a):
             return out
         key = self.pair_ids[:, 0] * n + self.pair_ids[:, 1]
@@ -95,7 +123,8 @@ class ContactHistory:
         for sign, k in ((1.0, a * n + b), (-1.0, b * n + a)):
             at = np.minimum(np.searchsorted(ks, k), ks.size - 1)
             hit = ks[at] == k
-            out[hit] = sign * self.pair_xi_m[order[at[hit]]]
+            out[hit] = self.pair_xi_m[order[at[hit]]]
+            out[hit, :3] *= sign
         return out
 
     def arrays(self) -> dict:

@@ -1,7 +1,9 @@
 """Hertz-Mindlin with tangential history, bound to materials (Young's modulus, Poisson
 ratio, restitution, friction): the law is ``kernels.hertz_mindlin.hertz_mindlin_contact``,
 the one LAMMPS ``pair granular hertz/material E e nu damping coeff_restitution
-tangential mindlin NULL xt mu`` evaluates (tests/test_hertz_mindlin.py).
+tangential mindlin NULL xt mu`` evaluates (tests/test_hertz_mindlin.py), or with
+``tangential mindlin/force``, ``mindlin_rescale`` or ``mindlin_rescale/force``
+(``HertzMindlin(tangential=...)``, tests/test_mindlin_variants.py).
 
 Mixing between two materials (LAMMPS ``pair granular``'s rules when ``pair_coeff i j``
 is not given): E_eff = 1 / ((1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j),
@@ -63,6 +65,30 @@ class HertzMindlin(ContactModelBase):
       for side-by-side runs with those versions;
     * ``"viscoelastic"``: eta_n = eta_0 m_eff a, eta_0 = ``viscoelastic_eta0_per_m_s``
       (LAMMPS ``damping viscoelastic``; the restitution then depends on the speed).
+
+    and the tangential history ``tangential``, LAMMPS's four Mindlin kinds (each side by
+    side with the 22 Jul 2025 wheel in tests/test_mindlin_variants.py):
+
+    * ``"mindlin"`` (default): the stored displacement xi, F_t = -k_t a xi: the spring
+      follows the contact radius both ways, so a contact unloaded at fixed xi loses
+      tangential force in proportion to a (and a loaded one gains it);
+    * ``"mindlin/force"``: the stored spring force, advanced by -k_t a v_tr dt: the
+      stiffness of the moment applies to each increment only, so unloading keeps the force
+      built up (until the Coulomb cap trims it);
+    * ``"mindlin_rescale"``: xi, scaled by a / a_old whenever the contact radius shrinks
+      below that of the last update (a 4th history float; not on loading), so the force
+      on unloading falls as (a / a_old)^2;
+    * ``"mindlin_rescale/force"``: the force, scaled by a / a_old on unloading.
+
+    The studies run the thesis's linear law (a constant k_t: its spring keeps its force
+    through a load change, as ``mindlin/force``'s, and the question does not arise).  For
+    Hertz-Mindlin runs the default stays plain ``mindlin``: LAMMPS's basic kind, the one
+    every earlier Hertz-Mindlin check and result was made with (its arithmetic unchanged
+    bit for bit), and it needs no 4th history float; ``mindlin_rescale/force``, the
+    incremental force (LAMMPS's source cites Thornton et al., Powder Technol. 2013,
+    pp. 30-46, eq. 18) shed on unloading, is the one to choose for runs whose contacts
+    unload while they stick.  The kinds give different trajectories (the
+    settling bed of the tests departs from plain ``mindlin``'s by 3-7e-4 d in 1000 steps).
     """
 
     name = "hertz_mindlin"
@@ -71,9 +97,12 @@ class HertzMindlin(ContactModelBase):
     required = ("youngs_modulus_Pa", "poisson_ratio")
 
     def __init__(self, damping: str = "coeff_restitution", reference_speed_m_per_s: float = 1.0,
-                 viscoelastic_eta0_per_m_s: float | None = None):
+                 viscoelastic_eta0_per_m_s: float | None = None, tangential: str = "mindlin"):
         if damping not in DAMPINGS:
             raise ConfigError("grains.hertz_damping", damping, f"must be one of {list(DAMPINGS)}")
+        if tangential not in KH.TANGENTIAL_MODELS:
+            raise ConfigError("grains.hertz_tangential", tangential,
+                              f"must be one of {list(KH.TANGENTIAL_MODELS)}")
         if damping == "viscoelastic" and not (viscoelastic_eta0_per_m_s or 0) > 0:
             raise ConfigError("viscoelastic_eta0_per_m_s", viscoelastic_eta0_per_m_s,
                               "must be > 0 with damping='viscoelastic'")
@@ -82,12 +111,16 @@ class HertzMindlin(ContactModelBase):
         self.damping = damping
         self.reference_speed_m_per_s = float(reference_speed_m_per_s)
         self.eta0 = float(viscoelastic_eta0_per_m_s or 0.0)
+        self.tangential = tangential
+        kind = KH.TANGENTIAL_MODELS.index(tangential)
+        self.history_width = KH.TANGENTIAL_HISTORY_WIDTH[kind]
 
     def __eq__(self, other):
         return type(other) is type(self) and vars(self) == vars(other)
 
     def __hash__(self):
-        return hash((self.name, self.damping, self.reference_speed_m_per_s, self.eta0))
+        return hash((self.name, self.damping, self.reference_speed_m_per_s, self.eta0,
+                     self.tangential))
 
     def pack(self, materials, floor, mass_of_species: dict, *, damping="per_pair",
              clamped=False):
@@ -112,6 +145,7 @@ class HertzMindlin(ContactModelBase):
                 p[a, b, KC.P_MU] = math.sqrt(ma.friction * mb.friction)
                 p[a, b, KC.P_XT] = math.sqrt(ma.tangential_damping_ratio
                                              * mb.tangential_damping_ratio)
+                p[a, b, KH.P_TANGENTIAL] = KH.TANGENTIAL_MODELS.index(self.tangential)
                 if self.damping == "coeff_restitution":
                     p[a, b, KH.P_DAMP] = KH.restitution_alpha(e_ab)
                 elif self.damping == "tsuji":
@@ -175,6 +209,36 @@ class HertzMindlin(ContactModelBase):
                        p[:, KH.P_DAMP] * meff * a)
         return 2.0 * p[:, KH.P_E] * a, 8.0 * p[:, KH.P_G] * a, eta, p[:, KC.P_XT] * eta
 
+    def tangential_overlap_coupling(self, p, delta, reff, xi, normal):
+        """(kc, tdir): how the tangential force changes with the overlap at the stored
+        history ``xi`` (its first three columns), a separation d_n (delta falling by d_n)
+        changing the force on i by kc d_n tdir.  ``mindlin``: F_t = -k_t(a) xi with
+        k_t = 8 G_eff a and a = sqrt(delta R_eff), so kc = k_t |xi_t| / (2 delta), tdir =
+        xi_t / |xi_t| (xi_t: in the tangent plane; at the Coulomb limit, k_t |xi| = mu F_n,
+        kc = mu k_n,tangent / 3).  ``mindlin_rescale``: on unloading xi also shrinks by
+        a / a_old, doubling that (the bound taken, loading or not).  ``mindlin/force``:
+        the stored force does not depend on the overlap, kc = 0.
+        ``mindlin_rescale/force``: on unloading the stored force F shrinks by a / a_old,
+        kc = |F_t| / (2 delta) along -F_t.  Zero for pair granular's hooke (constant
+        stiffnesses)."""
+        xi = np.asarray(xi, np.float64)[:, :3]
+        xt = xi - np.einsum("ij,ij->i", xi, normal)[:, None] * normal
+        mag = np.sqrt(np.einsum("ij,ij->i", xt, xt))
+        d = np.maximum(np.asarray(delta, np.float64), 1e-300)
+        a = np.sqrt(np.maximum(delta, 0.0) * reff)
+        kind = getattr(self, "tangential", "mindlin")
+        if kind == "mindlin/force":
+            factor = np.zeros_like(mag)
+        elif kind == "mindlin_rescale/force":
+            factor = mag / (2.0 * d)
+        else:
+            factor = (2.0 if kind == "mindlin_rescale" else 1.0) * \
+                8.0 * p[:, KH.P_G] * a * mag / (2.0 * d)
+        kc = np.where(p[:, KH.P_NORMAL] == 0.0, factor, 0.0)
+        unit = np.where(mag[:, None] > 0, xt / np.where(mag > 0, mag, 1.0)[:, None], 0.0)
+        tdir = -unit if kind.endswith("/force") else unit  # the force kinds store -k_t a xi
+        return kc, tdir
+
     def collision_time(self, p, meff, reff, speed_m_per_s):
         """Duration of an undamped head-on Hertz collision at this speed, s:
         t_c = 2 (delta_max / v) int_0^1 (1 - x^(5/2))^(-1/2) dx
@@ -186,7 +250,8 @@ class HertzMindlin(ContactModelBase):
 
     # ----------------------------------------------------------------- LAMMPS
     def _lammps_args(self, p, e_ab, limit):
-        """``hertz/material ... tangential mindlin ...`` with this pair's mixed values.
+        """``hertz/material ... tangential mindlin ...`` with this pair's mixed values
+        (``mindlin``, or the kind ``tangential`` names: LAMMPS's own keyword).
 
         LAMMPS mixes E and nu itself (and, for a type pair not given explicitly, mixes E
         twice in Mindlin's k_t); here each pair is written out with E = 2 E_eff and
@@ -199,7 +264,8 @@ class HertzMindlin(ContactModelBase):
         elif self.damping == "tsuji_lammps_2025":
             damp = "damping tsuji"
         return (f"hertz/material {float(2.0 * p[KH.P_E])!r} {float(e_arg)!r} 0.0 {damp} "
-                f"tangential mindlin {float(8.0 * p[KH.P_G])!r} {float(p[KC.P_XT])!r} "
+                f"tangential {self.tangential} {float(8.0 * p[KH.P_G])!r} "
+                f"{float(p[KC.P_XT])!r} "
                 f"{float(p[KC.P_MU])!r}{limit}")
 
     def lammps_contact(self, sim):

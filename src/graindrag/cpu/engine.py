@@ -76,7 +76,7 @@ class CpuEngine:
         self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         self._inv = None
         self.neighbours = NeighbourList(n, sim.box, sim.skin, rmax_small, self.nthreads,
-                                        sort_every)
+                                        sort_every, sim.model.history_width)
         self.integrator = INTEGRATORS[integrator]()
         self.integrator.attach(self)
 
@@ -189,6 +189,7 @@ class CpuEngine:
         """Give the listed pairs and floor contacts the springs of ``h`` (by id; a pair
         listed as (b, a) gets -xi of (a, b)); springs of pairs not listed are dropped."""
         nl = self.neighbours
+        h = h.with_width(nl.width)
         rows, cols = nl.pairs()
         if h.pair_ids.shape[0] and rows.size:
             nl.hist[:] = h.pair_springs(self.ids[rows], self.ids[cols], self.n)

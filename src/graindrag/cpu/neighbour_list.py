@@ -51,8 +51,9 @@ class NeighbourList:
     FIRST_ROW_GUESS = 8
 
     def __init__(self, n: int, box, skin_m: float, rmax_small: float, nthreads: int,
-                 sort_every: int):
+                 sort_every: int, history_width: int = 3):
         self.n = n
+        self.width = int(history_width)  # floats of history per contact (the model's)
         self.box = box
         self.skin = skin_m
         self.rmax_small = rmax_small
@@ -60,11 +61,11 @@ class NeighbourList:
         self.sort_every = sort_every
         self.row_ptr = np.zeros(n + 1, np.int64)
         self.nbr = np.zeros(0, np.uint32)
-        self.hist = np.zeros((0, 3))
+        self.hist = np.zeros((0, self.width))
         self.floor_idx = np.zeros(0, np.int64)   # particles near the floor (compact)
         self.floor_force = np.zeros((0, 3))
         self.floor_overlap = np.zeros(0)
-        self.floor_hist = np.zeros((0, 3))
+        self.floor_hist = np.zeros((0, self.width))
         self.x_ref = np.zeros((0, 3), np.float32)
         self.chunk_rows = np.zeros(nthreads + 1, np.int64)
         self.last_sort_step = None
@@ -204,7 +205,7 @@ class NeighbourList:
         np.cumsum(row_len, out=row_ptr[1:])
         nnz = int(row_ptr[-1])
         nbr = np.empty(nnz, np.uint32)
-        hist = np.empty((nnz, 3))
+        hist = np.empty((nnz, self.width))
         KN.place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, eng.x,
                       eng.radius, self.box.length_x_m, self.box.length_z_m, *old)
         return row_ptr, nbr, hist
@@ -220,7 +221,7 @@ class NeighbourList:
         slot = np.full(self.n, -1, np.int32)
         slot[old_slots_new_index] = np.arange(old_slots_new_index.shape[0], dtype=np.int32)
         s = slot[near]
-        hist = np.zeros((near.shape[0], 3))
+        hist = np.zeros((near.shape[0], self.width))
         hist[s >= 0] = self.floor_hist[s[s >= 0]]
         self.floor_idx, self.floor_hist = near, hist
         self.floor_force = np.zeros((near.shape[0], 3))

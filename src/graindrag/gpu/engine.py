@@ -103,6 +103,13 @@ class CudaEngine:
         self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
         self.precision = precision
         self.real = PRECISIONS[precision]
+        self.width = sim.model.history_width  # floats of history per contact
+        if self.width > 3 and precision == "single":
+            # the 4th float is a_old, compared with this step's a: stored in float32 it
+            # reads as above a half the time and shrinks a resting contact's spring by
+            # ~3e-8 a step
+            raise ConfigError("precision", precision, "the mindlin_rescale tangential "
+                              "histories need precision 'double'")
         self.n = state.n
         # host copies (index = id), brought up to date from the device when read
         self.__dict__.update(particle_arrays(state))
@@ -138,13 +145,13 @@ class CudaEngine:
             large=put(self.large, np.int8),
             large_ids=put(np.flatnonzero(self.large).astype(np.int64)),
             params=put(self.sim.params),
-            floor_hist=put(np.zeros((n, 3), real)),
+            floor_hist=put(np.zeros((n, self.width), real)),
             floor_force=put(np.zeros((n, 3), real)), ncontact=put(np.zeros(n, np.int32)),
             worst=put(np.zeros(n)), partner=put(np.full(n, -1, np.int64)),
             row_ptr=put(np.zeros(n + 1, np.int64)), nbr=put(np.zeros(1, np.int32)),
-            hist=put(np.zeros((1, 3), real)),
+            hist=put(np.zeros((1, self.width), real)),
             spare_row_ptr=put(np.zeros(n + 1, np.int64)), spare_nbr=put(np.zeros(1, np.int32)),
-            spare_hist=put(np.zeros((1, 3), real)),
+            spare_hist=put(np.zeros((1, self.width), real)),
             row_len=put(np.zeros(n, np.int64)), cell=put(np.zeros(n, np.int64)),
             cell_atoms=put(np.zeros(max(n_small, 1), np.int64)),
             count=put(np.zeros(1, np.int64)), cursor=put(np.zeros(1, np.int64)),
@@ -270,7 +277,7 @@ class CudaEngine:
         G.exclusive_scan(d["row_len"], n, row_ptr)
         nnz = int(row_ptr[n:n + 1].copy_to_host()[0])
         nbr = self._room("spare_nbr", nnz, (), np.int32)
-        hist = self._room("spare_hist", nnz, (3,), self.real)
+        hist = self._room("spare_hist", nnz, (self.width,), self.real)
         G.k_fill_rows[nb, T](*grid, row_ptr, nbr, hist, d["row_ptr"], d["nbr"], d["hist"])
         d["spare_row_ptr"], d["spare_nbr"], d["spare_hist"] = d["row_ptr"], d["nbr"], d["hist"]
         d["row_ptr"], d["nbr"], d["hist"] = row_ptr, nbr, hist
@@ -416,6 +423,7 @@ class CudaEngine:
         xi, row j holds -xi) and its per-particle floor history (index = id here: the
         device never re-sorts)."""
         row_ptr, nbr, _ = self._host_list()
+        h = h.with_width(self.width)
         n, nnz = self.n, self.pairs_listed
         rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(row_ptr))
         cols = nbr.astype(np.int64)
@@ -423,7 +431,7 @@ class CudaEngine:
             hist = h.pair_springs(rows, cols, n)
             self.dev["hist"][:nnz].copy_to_device(np.ascontiguousarray(hist, self.real))
         if self.sim.box.floor and h.floor_ids.size:
-            fh = np.zeros((n, 3))
+            fh = np.zeros((n, self.width))
             fh[h.floor_ids] = h.floor_xi_m
             self.dev["floor_hist"].copy_to_device(np.ascontiguousarray(fh, self.real))
 
@@ -483,9 +491,10 @@ class CudaEngine:
         d["floor_hist"] = cuda.to_device(np.array(saved["cuda_floor_hist"], self.real))
         d["row_ptr"] = cuda.to_device(np.array(saved["cuda_row_ptr"], np.int64))
         nbr = np.array(saved["cuda_nbr"], np.int32)
-        hist = np.array(saved["cuda_hist"], self.real).reshape(-1, 3)
+        hist = np.array(saved["cuda_hist"], self.real).reshape(-1, self.width)
         d["nbr"] = cuda.to_device(np.concatenate([nbr, np.zeros(1, np.int32)]))
-        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
+        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, self.width),
+                                                                  self.real)]))
         d["x_ref"] = cuda.to_device(np.array(saved["cuda_x_ref"], np.float64))
         self.n_builds, self.pairs_listed = (int(c) for c in saved["cuda_counters"])
         # the readers of the restored state (contact counts, floor forces): one force
@@ -493,7 +502,8 @@ class CudaEngine:
         self.compute_forces(update=False)
         # that evaluation caps a sliding contact's spring: the saved springs back
         d["floor_hist"] = cuda.to_device(np.array(saved["cuda_floor_hist"], self.real))
-        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, 3), self.real)]))
+        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, self.width),
+                                                                  self.real)]))
         d["f"] = cuda.to_device(np.asarray(saved["cuda_f"]).astype(self.real))
         d["tau"] = cuda.to_device(np.asarray(saved["cuda_tau"]).astype(self.real))
         self.f, self.tau = np.array(saved["cuda_f"]), np.array(saved["cuda_tau"])

@@ -278,13 +278,11 @@ def k_fill_rows(x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy,
         while o < o1 and old_nbr[o] < j:
             o += 1
         if o < o1 and old_nbr[o] == j:
-            hist[a, 0] = old_hist[o, 0]
-            hist[a, 1] = old_hist[o, 1]
-            hist[a, 2] = old_hist[o, 2]
+            for c in range(hist.shape[1]):  # 3 floats, or 4 (make_contact_law's h3)
+                hist[a, c] = old_hist[o, c]
         else:
-            hist[a, 0] = 0.0
-            hist[a, 1] = 0.0
-            hist[a, 2] = 0.0
+            for c in range(hist.shape[1]):
+                hist[a, c] = 0.0
 
 
 @cuda.jit
@@ -365,9 +363,8 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, m
                 wv = ov
                 wj = -2
     else:
-        floor_hist[i, 0] = 0.0
-        floor_hist[i, 1] = 0.0
-        floor_hist[i, 2] = 0.0
+        for c in range(floor_hist.shape[1]):
+            floor_hist[i, c] = 0.0
     floor_force[i, 0] = ffx
     floor_force[i, 1] = ffy
     floor_force[i, 2] = ffz

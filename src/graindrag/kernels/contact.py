@@ -206,7 +206,8 @@ def make_linear_history_contact(hooke):
     needs no contact radius); the torque's lever arm is the radius (``cut`` = 0)."""
 
     def linear_history_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry,
-                               wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update):
+                               wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt,
+                               update):
         kn = p[si, sj, P_KN]
         meff = p[si, sj, P_MEFF]
         if meff > 0.0:
@@ -218,7 +219,7 @@ def make_linear_history_contact(hooke):
             delx, dely, delz, rsq, radsum, vrx, vry, vrz, wrx, wry, wrz, meff, kn,
             p[si, sj, P_KT], eta_n, p[si, sj, P_XT], p[si, sj, P_MU], no_attraction,
             h0, h1, h2, dt, update)
-        return fx, fy, fz, tx, ty, tz, h0, h1, h2, r, 0.0
+        return fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, 0.0
 
     return linear_history_contact
 
@@ -236,11 +237,12 @@ def make_uniform_linear_law(hooke):
     :func:`make_linear_history_contact` on a tabled species pair."""
 
     def uniform_linear_law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx,
-                           wry, wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update):
+                           wry, wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt,
+                           update):
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = hooke(
             delx, dely, delz, rsq, radsum, vrx, vry, vrz, wrx, wry, wrz, p[U_MEFF], p[U_KN],
             p[U_KT], p[U_ETAN], p[U_XT], p[U_MU], no_attraction, h0, h1, h2, dt, update)
-        return fx, fy, fz, tx, ty, tz, h0, h1, h2, r, 0.0
+        return fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, 0.0
 
     return uniform_linear_law
 
@@ -250,29 +252,32 @@ def make_contact_law(linear, hertz):
     one function for both targets, given each model's law compiled for the target:
 
     ``law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz, mi, mj,
-    p, si, sj, no_attraction, h0, h1, h2, dt, update) -> (fx, fy, fz, torx, tory, torz,
-    h0, h1, h2, r, cut)``
+    p, si, sj, no_attraction, h0, h1, h2, h3, dt, update) -> (fx, fy, fz, torx, tory, torz,
+    h0, h1, h2, h3, r, cut)``
 
     with the separation ``del`` = x_i - x_j (m), r_i + r_j and R_eff = r_i r_j / (r_i + r_j)
     (r_i for the floor), the relative velocity v_i - v_j, r_i w_i + r_j w_j, the masses
-    (``mj`` = inf for the floor) and the packed parameters; returned as
-    :func:`hooke_history_law` returns them and ``cut``: the torque on a body is
+    (``mj`` = inf for the floor), the packed parameters and the history (h0, h1, h2) with
+    a fourth float h3 that only some laws keep (``hertz_mindlin``'s ``mindlin_rescale``
+    kinds: the contact radius of the last update; the others pass it through, and the
+    callers store it only where the history array has a 4th column); returned as
+    :func:`hooke_history_law` returns them, with h3, and ``cut``: the torque on a body is
     -(r_body - cut) n x F_t (0 for the classic law, delta / 2 for a law that puts the force
     at the middle of the overlap, as LAMMPS ``pair granular``).  One branch a contact, taken
     the same way by every contact of a run."""
 
     def law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz, mi, mj,
-            p, si, sj, no_attraction, h0, h1, h2, dt, update):
+            p, si, sj, no_attraction, h0, h1, h2, h3, dt, update):
         if model == HERTZ_MINDLIN:
             return hertz(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
-                         mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update)
+                         mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt, update)
         return linear(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
-                      mi, mj, p, si, sj, no_attraction, h0, h1, h2, dt, update)
+                      mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt, update)
 
     return law
 
 
-def make_pair_contact(law, image):
+def make_pair_contact(law, image, wide_history=True):
     """The whole of one listed pair, as one function for both targets: given the
     target's compiled ``law`` (from :func:`make_contact_law`) and ``image``
     (``minimum_image``), returns
@@ -281,7 +286,9 @@ def make_pair_contact(law, image):
     hist, lx, lz, model, params, no_attraction, dt, update) -> (touching, fx, fy, fz, torx,
     tory, torz, rj, overlap, cut)``
 
-    for the pair (i, j) whose tangential history is ``hist[k]``: the force on i and
+    for the pair (i, j) whose tangential history is ``hist[k]`` (3 floats, or 4 for a law
+    that keeps a 4th, see :func:`make_contact_law`; ``wide_history`` False compiles the
+    3-float case alone, for a law that never keeps one): the force on i and
     ``n x F_t`` as the law returns them, r_j and the overlap r_i + r_j - r (m).  A
     pair apart has its history cleared (written only when not already zero).  The CPU
     pair loop (``kernels.forces``) compiles it with ``njit``, the CUDA force kernel
@@ -295,23 +302,28 @@ def make_pair_contact(law, image):
         rsq = delx * delx + dely * dely + delz * delz
         rj = radius[j]
         radsum = ri + rj
+        wide = wide_history and hist.shape[1] > 3
         if rsq >= radsum * radsum:
             if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
                 hist[k, 0] = 0.0
                 hist[k, 1] = 0.0
                 hist[k, 2] = 0.0
+            if wide:
+                hist[k, 3] = 0.0
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0, 0.0
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r, cut = law(
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, cut = law(
             model, delx, dely, delz, rsq, radsum, ri * rj / radsum,
             v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
             ri * omega[i, 0] + rj * omega[j, 0],
             ri * omega[i, 1] + rj * omega[j, 1],
             ri * omega[i, 2] + rj * omega[j, 2],
             mi, mass[j], params, si, species[j], no_attraction,
-            hist[k, 0], hist[k, 1], hist[k, 2], dt, update)
+            hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3] if wide else 0.0, dt, update)
         hist[k, 0] = h0
         hist[k, 1] = h1
         hist[k, 2] = h2
+        if wide:
+            hist[k, 3] = h3
         return True, fx, fy, fz, tx, ty, tz, rj, radsum - r, cut
 
     return pair_contact
@@ -336,20 +348,25 @@ def make_floor_contact(law):
                       no_attraction, hist, s, dt, update, yf, vfx, vfy, vfz):
         ri = radius[i]
         y = x[i, 1] - yf
+        wide = hist.shape[1] > 3
         if y >= ri:
             if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
                 hist[s, 0] = 0.0
                 hist[s, 1] = 0.0
                 hist[s, 2] = 0.0
+            if wide:
+                hist[s, 3] = 0.0
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        fx, fy, fz, tx, ty, tz, h0, h1, h2, r, _ = law(
+        fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, _ = law(
             model, 0.0, y, 0.0, y * y, ri, ri, v[i, 0] - vfx, v[i, 1] - vfy, v[i, 2] - vfz,
             ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
             mass[i], math.inf, params, species[i], fs, no_attraction,
-            hist[s, 0], hist[s, 1], hist[s, 2], dt, update)
+            hist[s, 0], hist[s, 1], hist[s, 2], hist[s, 3] if wide else 0.0, dt, update)
         hist[s, 0] = h0
         hist[s, 1] = h1
         hist[s, 2] = h2
+        if wide:
+            hist[s, 3] = h3
         return True, fx, fy, fz, tx, ty, tz, (ri - y) / ri, 0.0
 
     return floor_contact

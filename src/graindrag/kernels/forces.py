@@ -168,7 +168,7 @@ def _make_rows_forces(pair):
 # the same arithmetic, 13-20 % less time a step at rest (1-2 threads, bench/README.md)
 _rows_forces = _make_rows_forces(_listed_pair)
 _uniform_rows_forces = _make_rows_forces(_cpu(make_pair_contact(
-    _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image)))
+    _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image, False)))
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)

@@ -44,6 +44,20 @@ Order of operations (LAMMPS ``GranularModel::calculate_forces`` with the sub-mod
 4. The force acts at the middle of the overlap: the torque on a body is
    -(r - delta / 2) n x F_t (``cut`` = delta / 2).
 
+The tangential history's kind (``P_TANGENTIAL``; LAMMPS ``tangential <kind>``,
+``GranSubModTangentialMindlin::calculate_forces`` and its subclasses, the same in the
+22 Jul 2025 wheel):
+
+* ``mindlin`` (0): as above (its statements kept apart, bit for bit as before the kinds).
+* ``mindlin/force`` (1): the history is the spring force F_s = -k_t a xi itself; step 2
+  rotates it when |F_s . n| > 1e-10 mu |F_n| (no k_t a) and adds -k_t a v_tr dt; step 3
+  is F_t = F_s - eta_t v_tr, the capped spring F_s = F_t + eta_t v_tr.  A load change
+  leaves the spring's force as it was (each increment has the stiffness of its moment).
+* ``mindlin_rescale`` (2), ``mindlin_rescale/force`` (3): as 0 and 1, and first (before
+  step 2, also when not ``update``, as LAMMPS): if a < a_old, the history is scaled by
+  a / a_old, a_old being the contact radius of the last update, which step 2 stores in a
+  4th float (h3; 0 for a new contact: nothing scaled).  Unloading sheds the spring.
+
 Reference: LAMMPS documentation of ``pair_style granular`` (normal ``hertz/material``,
 damping ``coeff_restitution``: Brilliantov et al., Phys. Rev. E 53, 5382 (1996), as in
 LIGGGHTS's ``model hertz``; ``tsuji``: Tsuji et al., Powder Technol. 71, 239 (1992);
@@ -169,67 +183,101 @@ def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wr
 
     eta_t = p[si, sj, P_XT] * eta_n
     fscrit = p[si, sj, P_MU] * abs(fn)
-    # the history's kind: mindlin (0) stores the displacement xi, the /force kinds (1, 3)
-    # the spring force -k_t a xi; the rescale kinds (2, 3) shrink it by a / a_old on
-    # unloading, with a_old the contact radius of the last update in h3
     kind = p[si, sj, P_TANGENTIAL]
-    force_kind = kind == 1.0 or kind == 3.0
-    if kind >= 2.0 and a < h3:  # before the update, as LAMMPS (also when not updating)
-        s = a / h3
-        h0 *= s
-        h1 *= s
-        h2 *= s
-    if update:
-        rsht = h0 * nx + h1 * ny + h2 * nz
-        if abs(rsht) * (1.0 if force_kind else kt) > EPSILON * fscrit:
-            shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
-            h0 -= rsht * nx
-            h1 -= rsht * ny
-            h2 -= rsht * nz
-            prjmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
-            scale = shrmag / prjmag if prjmag > 0.0 else 0.0
-            h0 *= scale
-            h1 *= scale
-            h2 *= scale
-        if force_kind:
-            c = -kt * dt
-            h0 += c * vtrx
-            h1 += c * vtry
-            h2 += c * vtrz
-        else:
+    if kind == 0.0:  # mindlin: the stored displacement xi
+        if update:
+            rsht = h0 * nx + h1 * ny + h2 * nz
+            if abs(rsht) * kt > EPSILON * fscrit:
+                shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                h0 -= rsht * nx
+                h1 -= rsht * ny
+                h2 -= rsht * nz
+                prjmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                scale = shrmag / prjmag if prjmag > 0.0 else 0.0
+                h0 *= scale
+                h1 *= scale
+                h2 *= scale
             h0 += vtrx * dt
             h1 += vtry * dt
             h2 += vtrz * dt
-        if kind >= 2.0:
-            h3 = a
 
-    if force_kind:
-        fs1 = h0 - eta_t * vtrx
-        fs2 = h1 - eta_t * vtry
-        fs3 = h2 - eta_t * vtrz
-    else:
         fs1 = -kt * h0 - eta_t * vtrx
         fs2 = -kt * h1 - eta_t * vtry
         fs3 = -kt * h2 - eta_t * vtrz
-    magfs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
-    if magfs > fscrit:
-        if h0 * h0 + h1 * h1 + h2 * h2 != 0.0:
-            s = fscrit / magfs
-            fs1 *= s
-            fs2 *= s
-            fs3 *= s
-            if force_kind:  # the spring's share of the capped force
-                h0 = fs1 + eta_t * vtrx
-                h1 = fs2 + eta_t * vtry
-                h2 = fs3 + eta_t * vtrz
-            else:
+        magfs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+        if magfs > fscrit:
+            if h0 * h0 + h1 * h1 + h2 * h2 != 0.0:
+                s = fscrit / magfs
+                fs1 *= s
+                fs2 *= s
+                fs3 *= s
                 h0 = -(fs1 + eta_t * vtrx) / kt
                 h1 = -(fs2 + eta_t * vtry) / kt
                 h2 = -(fs3 + eta_t * vtrz) / kt
+            else:
+                fs1 = 0.0
+                fs2 = 0.0
+                fs3 = 0.0
+    else:
+        # the other kinds (module docstring): /force (1, 3) stores the spring force
+        # -k_t a xi, advanced by -k_t a v_tr dt; rescale (2, 3) first shrinks it by
+        # a / a_old when the contact radius fell below a_old = h3, that of the last
+        # update (also when not updating, as LAMMPS)
+        force_kind = kind == 1.0 or kind == 3.0
+        if kind >= 2.0 and a < h3:
+            s = a / h3
+            h0 *= s
+            h1 *= s
+            h2 *= s
+        if update:
+            rsht = h0 * nx + h1 * ny + h2 * nz
+            if abs(rsht) * (1.0 if force_kind else kt) > EPSILON * fscrit:
+                shrmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                h0 -= rsht * nx
+                h1 -= rsht * ny
+                h2 -= rsht * nz
+                prjmag = math.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+                scale = shrmag / prjmag if prjmag > 0.0 else 0.0
+                h0 *= scale
+                h1 *= scale
+                h2 *= scale
+            if force_kind:
+                c = -kt * dt
+                h0 += c * vtrx
+                h1 += c * vtry
+                h2 += c * vtrz
+            else:
+                h0 += vtrx * dt
+                h1 += vtry * dt
+                h2 += vtrz * dt
+            if kind >= 2.0:
+                h3 = a
+        if force_kind:
+            fs1 = h0 - eta_t * vtrx
+            fs2 = h1 - eta_t * vtry
+            fs3 = h2 - eta_t * vtrz
         else:
-            fs1 = 0.0
-            fs2 = 0.0
-            fs3 = 0.0
+            fs1 = -kt * h0 - eta_t * vtrx
+            fs2 = -kt * h1 - eta_t * vtry
+            fs3 = -kt * h2 - eta_t * vtrz
+        magfs = math.sqrt(fs1 * fs1 + fs2 * fs2 + fs3 * fs3)
+        if magfs > fscrit:
+            if h0 * h0 + h1 * h1 + h2 * h2 != 0.0:
+                s = fscrit / magfs
+                fs1 *= s
+                fs2 *= s
+                fs3 *= s
+                h0 = fs1 + eta_t * vtrx  # the spring's share of the capped force
+                h1 = fs2 + eta_t * vtry
+                h2 = fs3 + eta_t * vtrz
+                if not force_kind:
+                    h0 = -h0 / kt
+                    h1 = -h1 / kt
+                    h2 = -h2 / kt
+            else:
+                fs1 = 0.0
+                fs2 = 0.0
+                fs3 = 0.0
 
     fx = fn * nx + fs1
     fy = fn * ny + fs2

@@ -19,7 +19,10 @@ Tangential history (3 floats per listed pair, the displacement of i relative
 to j) is carried across rebuilds: each new pair looks itself up in the old list,
 in the old rows of both of its particles (negating the history when the pair
 was stored the other way round), so a pair keeps its history whichever row it
-lands in after a re-sort.  Pairs not touching carry zero history.
+lands in after a re-sort.  Pairs not touching carry zero history.  A history array
+of 4 columns (a law that keeps a 4th float, ``kernels.contact.make_contact_law``)
+carries the 4th too, not negated (a scalar of the pair: LAMMPS's
+``transfer_history_factor`` +1).
 """
 
 from __future__ import annotations
@@ -116,16 +119,20 @@ def bin_particles(x, large, y0, cx, cy, cz, ncx, ncy, ncz):
 
 @njit(inline="always")
 def _old_history(i, j, old_of_new, old_ptr, old_nbr, old_hist):
-    """History of pair (i, j) (new indices) in the old list, seen from i; zeros if absent."""
+    """History of pair (i, j) (new indices) in the old list, seen from i (and its 4th
+    float, 0 for a 3-column history); zeros if absent."""
     oi = old_of_new[i]
     oj = old_of_new[j]
+    wide = old_hist.shape[1] > 3
     for q in range(old_ptr[oi], old_ptr[oi + 1]):
         if old_nbr[q] == oj:
-            return old_hist[q, 0], old_hist[q, 1], old_hist[q, 2]
+            return (old_hist[q, 0], old_hist[q, 1], old_hist[q, 2],
+                    old_hist[q, 3] if wide else 0.0)
     for q in range(old_ptr[oj], old_ptr[oj + 1]):
         if old_nbr[q] == oi:
-            return -old_hist[q, 0], -old_hist[q, 1], -old_hist[q, 2]
-    return 0.0, 0.0, 0.0
+            return (-old_hist[q, 0], -old_hist[q, 1], -old_hist[q, 2],
+                    old_hist[q, 3] if wide else 0.0)
+    return 0.0, 0.0, 0.0, 0.0
 
 
 @njit(inline="always")
@@ -185,6 +192,7 @@ def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, 
     contacts change little before the next rebuild.
     """
     touching = start  # entries start .. touching - 1 touch, touching .. k - 1 do not
+    wide = hist.shape[1] > 3
     for k in range(start, end):
         j = nbr[k]
         dx = min_image(x[i, 0] - x[j, 0], lx)
@@ -194,11 +202,17 @@ def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, 
         hist[k, 0] = 0.0
         hist[k, 1] = 0.0
         hist[k, 2] = 0.0
+        if wide:
+            hist[k, 3] = 0.0
         if dx * dx + dy * dy + dz * dz < rs * rs:  # only touching pairs carry history
             nbr[k] = nbr[touching]
             nbr[touching] = j
-            hist[touching, 0], hist[touching, 1], hist[touching, 2] = _old_history(
-                i, j, old_of_new, old_ptr, old_nbr, old_hist)
+            h0, h1, h2, h3 = _old_history(i, j, old_of_new, old_ptr, old_nbr, old_hist)
+            hist[touching, 0] = h0
+            hist[touching, 1] = h1
+            hist[touching, 2] = h2
+            if wide:
+                hist[touching, 3] = h3
             touching += 1
     return touching - start
 

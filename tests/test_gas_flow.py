@@ -1,8 +1,9 @@
 """A prescribed upward gas flow (graindrag.gas, the thesis's future work: a bed fluidised
 by gas): the force on a lone grain against the drag laws written out here from their
-papers, a lone grain's steady rise against the terminal slip those laws give, and a
-packed bed's minimum-fluidisation velocity, measured from the load left on the floor,
-against Ergun's equation."""
+papers, a lone grain's steady rise against the terminal slip those laws give, a fixed
+bed's pressure drop against each law summed over its cells and against Ergun's equation
+at several superficial velocities, each law's minimum-fluidisation velocity measured
+from the floor's load as the gas is raised in steps, and the refusals."""
 
 import math
 
@@ -12,7 +13,7 @@ import pytest
 import graindrag as gd
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
-from graindrag.gas import GasFlow, ergun_minimum_fluidisation
+from graindrag.gas import GasFlow
 from conftest import D, R, poured_bed
 
 RHO_P = 2500.0
@@ -139,62 +140,168 @@ def test_a_lone_grain_rises_at_the_speed_that_leaves_it_its_terminal_slip():
 
 @pytest.fixture(scope="module")
 def packed_bed():
+    """A 14-layer bed (1,694 grains, 12 x 12 d_p, 10.6 d_p deep) poured and settled; the
+    tests copy its state and never step it."""
     return poured_bed(n_layers=14, width_d=12, seed=3, steps=30000)
 
 
-def _carried(sim, u, law, steps=3000):
-    """Fraction of the bed's weight the gas carries at U: 1 - floor load / weight (the
-    mean over the last third of the run), and (floor + gas) / weight."""
+VP = math.pi / 6 * D ** 3
+
+
+def _copy(bed, dt=1e-5, at_rest=False):
+    """A Simulation from the bed's state (with its contact springs); ``at_rest``: every
+    grain's velocity and spin zeroed."""
+    st = bed.state
+    if at_rest:
+        st = gd.State(st.position_m, np.zeros_like(st.velocity_m_per_s),
+                      np.zeros_like(st.omega_rad_per_s), st.radius_m, st.mass_kg,
+                      st.species, st.driven, st.history)
+    return gd.Simulation(st, bed.box, [gd.thesis_grain()], dt)
+
+
+def _bed_size(bed):
+    """The bed's grain count N, floor area A, height L and mean voidage 1 - N V_p / (A L),
+    with L twice the grains' mean centre height (a uniform bed's; 10.63 d_p here, its
+    highest centre at 10.57 d_p)."""
+    n, area = len(bed.radius_m), bed.box.length_x_m * bed.box.length_z_m
+    height = 2 * bed.position_m[:, 1].mean()
+    return n, area, height, 1 - n * VP / (area * height)
+
+
+def ergun_dp_per_length(eps, u):
+    """Ergun (1952): the frictional pressure drop per length of a packed bed of voidage eps
+    at the superficial velocity u."""
+    return (150 * MU * u * (1 - eps) ** 2 / (eps ** 3 * D ** 2)
+            + 1.75 * RHO_F * u ** 2 * (1 - eps) / (eps ** 3 * D))
+
+
+def _cells(x):
+    """The particle-centroid voidage of the cells holding grains, written out here: the
+    12 d_p period split into 4 cells of 3 d_p, rows of 3 d_p from the floor; returns each
+    cell's voidage and grain count."""
+    c = 3 * D
+    key = np.floor(x / c).astype(int)
+    key[:, [0, 2]] %= 4
+    _, counts = np.unique(key, axis=0, return_counts=True)
+    return 1 - counts * VP / c ** 3, counts
+
+
+LAW_FORMULA = {"ergun_wen_yu": gidaspow, "di_felice": di_felice}
+
+
+def _in_cells(law, x, u):
+    """The law, written out here, summed over the grains at x at their cells' voidages."""
+    eps_c, count = _cells(x)
+    return sum(k * LAW_FORMULA[law](e, u) for e, k in zip(eps_c, count))
+
+
+@pytest.mark.parametrize("law, at_mean_band, ergun_band",
+                         [("ergun_wen_yu", (1.0, 1.05), (0.99, 1.05)),
+                          ("di_felice", (1.0, 1.12), (0.92, 1.04))])
+def test_a_fixed_bed_s_pressure_drop_is_its_drag_law_s_and_near_ergun_s(
+        packed_bed, law, at_mean_band, ergun_band):
+    """One-way coupling: the gas's momentum balance across the bed gives its frictional
+    pressure drop dP = (sum of the gas's forces on the grains - their buoyancy
+    N rho_f V_p g) / A (the forces are each law's total force, its drag over eps, with the
+    buoyancy added apart; the hydrostatic rho_f g L, 0.15 Pa, is left out of dP).  The
+    settled bed held at rest (velocities zeroed, one step of 1e-9 s: no grain moves) at
+    U = 0.05, 0.2, 0.8 and 3 m/s (Re = 4 to 238; Ergun's inertial term 11 % to 87 % of
+    his whole):
+
+    * dP is the law, written out here, summed over the grains at their cells' voidages
+      (binned here), to 1e-9 (measured: 2e-12);
+    * dP is 1.016 - 1.033 (Ergun) and 1.068 - 1.080 (Di Felice, steeper in eps) times
+      the law at the bed's mean voidage (0.421, L = 10.63 d_p): the 3 d_p cells' spread
+      of voidage (sd 0.03) raises the sum more than the half-empty top row lowers it
+      (bands 1 - 1.05 and 1 - 1.12);
+    * against Ergun's equation at that voidage and height, L dP/L(eps, U): the Ergun law
+      gives 1.016 - 1.033 of it (band 0.99 - 1.05), Di Felice's 0.948 - 1.007 (band
+      0.92 - 1.04; his formula at the bed's voidage is 0.88 - 0.93 of Ergun's).
+    A law with a coefficient 20 % off fails the first at every U, and the others where
+    that coefficient's term carries the pressure drop (the kernel perturbed by hand)."""
+    n, area, height, eps = _bed_size(packed_bed)
+    assert 0.40 < eps < 0.44
+    assert _cells(packed_bed.position_m)[0].max() < 0.8   # all on Gidaspow's Ergun branch
+    rows = []
+    for u in (0.05, 0.2, 0.8, 3.0):
+        sim = _copy(packed_bed, dt=1e-9, at_rest=True)
+        sim.flow_gas(GasFlow(u, 3 * D, drag_law=law))
+        sim.run(1)
+        dp = (sim.gas_force_N[:, 1].sum() - n * RHO_F * VP * G) / area
+        at_mean = n * LAW_FORMULA[law](eps, u) / area
+        ergun = height * ergun_dp_per_length(eps, u)
+        rows.append((u, dp / (_in_cells(law, sim.position_m, u) / area), dp / at_mean,
+                     dp / ergun))
+        if law == "ergun_wen_yu":
+            assert at_mean == pytest.approx(ergun, rel=1e-12)
+    table = "\n".join("U = %g: dP / in cells %.6f, / law at mean eps %.4f, / Ergun %.4f"
+                      % r for r in rows)
+    for u, in_cells, at_mean, ergun in rows:
+        assert in_cells == pytest.approx(1.0, abs=1e-9), table
+        assert at_mean_band[0] < at_mean < at_mean_band[1], table
+        assert ergun_band[0] < ergun < ergun_band[1], table
+
+
+def _root(f, lo=1e-3, hi=10.0):
+    """The U in (lo, hi) where the increasing f(U) crosses 0 (bisection)."""
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("law", ["ergun_wen_yu", "di_felice"])
+def test_the_floor_unloads_at_the_law_s_minimum_fluidisation_velocity(packed_bed, law):
+    """The gas raised in steps through the settled bed, 0.35 (1,000 steps) then 0.7, 0.8,
+    ..., 1.2 times the law's U_mf at the bed's mean voidage (the law, written out here,
+    carrying a grain's buoyant weight at 0.421: 0.754 m/s for Ergun's, his equation's
+    pressure drop balancing (1 - eps)(rho_p - rho_f) g L; 0.790 for Di Felice's), 2,000
+    steps each: the floor's load (its contact force on the grains over their weight, the
+    mean of 20 samples over each stage's last 1,000 steps) falls on the fixed-bed
+    branch, 0.39 / 0.27 / 0.12 (Ergun) and 0.38 / 0.22 / 0.09 (Di Felice) at 0.7 / 0.8 /
+    0.9, and 1 - load fitted there by a f + b f^2 reaches zero at 0.976 (Ergun) and 0.956
+    (Di Felice) of the law's U_mf at the mean voidage (band +- 7 %), 0.990 and 0.996 of
+    the U at which the law summed over the settled bed's cells (as in the fixed-bed
+    test: 2 % and 7 % more than at the mean voidage) carries its buoyant weight (band
+    +- 3 %).  From the first stage past it the floor carries under 6 % (2 - 4 %: the
+    grains of the bottom row of cells, looser at the floor, feel less and rest there)
+    and the bed rises (its mean height by 0.55 and 0.47 d_p at 1.2 U_mf).  The kernel's
+    law perturbed by hand (20 % on a coefficient) puts the zero outside one band or
+    both."""
+    n, _, _, eps = _bed_size(packed_bed)
+    formula = LAW_FORMULA[law]
+    buoyant = (RHO_P - RHO_F) * G * VP
+    u_mf = _root(lambda u: formula(eps, u) - buoyant)
+    u_cells = _root(lambda u: _in_cells(law, packed_bed.position_m, u) - n * buoyant)
+    assert 0.6 < u_mf < 0.9   # 1.2 mm glass beads in air
+    sim = _copy(packed_bed)
     weight = sim.mass_kg.sum() * G
-    sim.flow_gas(GasFlow(u, 3 * D, drag_law=law))
-    floor, gas = [], []
-    sim.run(2 * steps // 3)
-    for _ in range(10):
-        sim.run(steps // 30)
-        floor.append(sim.floor_force_N[:, 1].sum())
-        gas.append(sim.gas_force_N[:, 1].sum())
-    return 1 - np.mean(floor) / weight, (np.mean(floor) + np.mean(gas)) / weight
-
-
-def test_a_packed_bed_is_carried_at_ergun_s_velocity_and_fluidises_above_it(packed_bed):
-    """A 14-layer bed (10.6 d_p deep, 1,694 grains) held by its floor: the floor's load
-    and the gas's force together carry the weight (momentum balance); the fraction the
-    gas carries at U = 0.4 and 0.8 U_mf(Ergun), fitted by a U + b U^2 (Ergun's form) and
-    extrapolated, reaches 1 within 10 % of Ergun's U_mf at the bed's bulk voidage with
-    the Ergun law, and within 10 % of Di Felice's own U_mf with his (both laws within
-    15 % of each other); at 1.3 U_mf (Ergun law) the bed leaves its floor and expands."""
-    sim = packed_bed
-    y = sim.position_m[:, 1]
-    top = y.max()
-    inner = (y > 3 * D) & (y < top - 3 * D)
-    phi = inner.sum() * math.pi / 6 * D ** 3 / (sim.box.length_x_m * sim.box.length_z_m
-                                                 * (top - 6 * D))
-    assert 0.57 < phi < 0.63
-    u_e = ergun_minimum_fluidisation(1 - phi, D, RHO_P)
-    assert 0.3 < u_e < 1.5   # ~0.7 m/s for 1.2 mm glass beads in air
-    measured = {}
-    for law in ("ergun_wen_yu", "di_felice"):
-        pts = []
-        for frac in (0.4, 0.8):
-            c, balance = _carried(sim, frac * u_e, law)
-            assert balance == pytest.approx(1.0, abs=0.03), (law, frac)
-            pts.append((frac * u_e, c))
-        (u1, c1), (u2, c2) = pts
-        a, b = np.linalg.solve([[u1, u1 * u1], [u2, u2 * u2]], [c1, c2])
-        measured[law] = (-a + math.sqrt(a * a + 4 * b)) / (2 * b)
-        sim.flow_gas(None)
-        sim.run(1000)
-    assert measured["ergun_wen_yu"] == pytest.approx(u_e, rel=0.10)
-    from graindrag.gas import minimum_fluidisation
-
-    assert measured["di_felice"] == pytest.approx(
-        minimum_fluidisation("di_felice", 1 - phi, D, RHO_P), rel=0.10)
-    assert measured["di_felice"] == pytest.approx(measured["ergun_wen_yu"], rel=0.15)
-    # above U_mf: the floor carries (almost) nothing and the bed rises
     y0 = sim.position_m[:, 1].mean()
-    c, _ = _carried(sim, 1.3 * u_e, "ergun_wen_yu", steps=3000)
-    assert c > 0.9
-    assert sim.position_m[:, 1].mean() > y0 + 0.05 * D
+    sim.flow_gas(GasFlow(0.35 * u_mf, 3 * D, drag_law=law))
+    sim.run(1000)
+    fracs, loads = np.array([0.7, 0.8, 0.9, 1.0, 1.1, 1.2]), []
+    for f in fracs:
+        sim.flow_gas(GasFlow(f * u_mf, 3 * D, drag_law=law))
+        sim.run(1000)
+        samples = []
+        for _ in range(20):
+            sim.run(50)
+            samples.append(sim.floor_force_N[:, 1].sum() / weight)
+        loads.append(float(np.mean(samples)))
+    loads = np.array(loads)
+    loaded = loads > 0.06
+    assert loaded[:2].all() and np.all(np.diff(loads[loaded]) < 0), loads
+    # the fixed-bed branch, 1 - load = a f + b f^2 (Ergun's form), to where it reaches 0
+    a, b = np.linalg.lstsq(np.c_[fracs[loaded], fracs[loaded] ** 2], 1 - loads[loaded],
+                           rcond=None)[0]
+    measured = (-a + math.sqrt(a * a + 4 * b)) / (2 * b)
+    note = f"loads {np.round(loads, 4)}: U_mf {measured:.4f} x {u_mf:.4f} m/s " \
+        f"(in cells: {u_cells / u_mf:.4f} x)"
+    assert measured == pytest.approx(1.0, abs=0.07), note
+    assert measured * u_mf == pytest.approx(u_cells, rel=0.03), note
+    # fluidised: the floor unloaded from the first stage past it, and the bed expanded
+    assert (fracs > measured).sum() >= 2 and np.all(loads[fracs > measured] < 0.06), note
+    assert sim.position_m[:, 1].mean() > y0 + 0.3 * D, note
 
 
 def test_a_gas_flow_is_refused_clearly_where_it_cannot_run():
@@ -204,6 +311,23 @@ def test_a_gas_flow_is_refused_clearly_where_it_cannot_run():
         GasFlow(1.0, 3 * D, drag_law="stokes")
     with pytest.raises(ConfigError, match="gas.cell_size_m"):
         GasFlow(1.0, 0.0)
+
+
+def test_a_vertical_run_in_a_gas_flow_is_refused_naming_the_field():
+    """The intruder feels no gas force: the gas's pressure force on it, about
+    V_I (1 - eps)(rho_p - rho_f) g near U_mf, would be missing from a vertical run's
+    recorded resistance (a horizontal run's drag, along x, has no share of it), so a
+    scenario with [gas] and a vertical motion is refused in one line naming
+    gas.superficial_velocity_m_per_s; without the gas it is accepted."""
+    from graindrag.scenario import preset
+
+    vertical = preset("tiny").with_changes(motion={"kind": "vertical",
+                                                   "velocity_m_per_s": 0.1})
+    assert not vertical.gas.on
+    with pytest.raises(ConfigError, match=r"^gas\.superficial_velocity_m_per_s: the "
+                       r"intruder feels no gas force.*horizontal motion \(got 0\.3\)$"):
+        vertical.with_changes(gas={"superficial_velocity_m_per_s": 0.3})
+    assert preset("tiny").with_changes(gas={"superficial_velocity_m_per_s": 0.3}).gas.on
 
 
 def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):

@@ -8,7 +8,16 @@ the fluid-particle force of a drag law at its cell's voidage and its own velocit
 voidage is the particle-centroid average over cells of about ``cell_size_m`` (3 grain
 diameters by default, the usual lower bound of CFD-DEM cells), recomputed every step;
 the intruder is left out of it (the gas is taken not to see it) and feels no gas force,
-so the recorded drag stays the grains' contact force.
+so the recorded drag stays the grains' contact force.  That leaves out the gas's
+pressure force on the intruder, vertical, about V_I (1 - eps)(rho_p - rho_f) g near
+U_mf: a horizontal run's drag (along x) has no share of it, and a scenario with a gas
+and a vertical motion is refused (``gas.superficial_velocity_m_per_s``).
+
+The interaction forces on a layer's grains sum to its frictional pressure drop times
+the floor area (what the gas's momentum balance gives with its inertia left out,
+U / eps being taken as the flow); tests/test_gas_flow.py
+checks it on a fixed bed against each law summed over the cells and Ergun's equation,
+and measures each law's U_mf from the floor's load as the gas is raised.
 
 What one-way coupling leaves out: the gas's own momentum balance (the flow does not
 divert around denser regions, the intruder or bubbles; U / eps is local mass balance

@@ -310,10 +310,13 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
     name); ``modes``: the same (with ``vector``, the unit mass-weighted mode shape
     (N, 6), and ``residual``) for up to ``modes`` top Ritz pairs converged to 1 %;
     ``iterations`` and ``residual`` (the top Ritz value's residual bound, relative).
-    Ritz values are lower bounds, so every frequency reported is the safe bound
-    sqrt(theta + |r|) of its Ritz value theta and residual norm |r| = |beta_k s_k| (an
-    eigenvalue lies within |r| of theta); ``omega_ritz_rad_per_s`` is the Ritz value's
-    own.  A network without contacts has omega_max = 0.
+    Ritz values are lower bounds, so every frequency reported is the upper bound
+    sqrt(theta + |r|) of its Ritz value theta and residual norm |r| = |beta_k s_k|: an
+    eigenvalue lies within |r| of theta, and from a random start the top Ritz value
+    approximates the top eigenvalue (Lanczos converges to the extreme ones first; only an
+    eigenvector with no component in the start vector, of probability zero, is missed by
+    any Krylov method); ``omega_ritz_rad_per_s`` is the Ritz value's own.  A network
+    without contacts has omega_max = 0.
     """
     size = 6 * net.n_bodies
     if net.n_contacts == 0 or size == 0:

@@ -1,9 +1,11 @@
 """Every ``graindrag ...`` command the documentation quotes parses (issue 12, item 7).
 
-The command lines of README.md, docs/*.md, bench/README.md and bench/*.sh (code blocks,
-inline code, shell lines and the backquoted commands of shell comments; ``graindrag``,
-``.venv/bin/graindrag``, ``$PY -m graindrag.cli``) go through the real command line's
-argument parsing, subcommand included, without running anything.
+The command lines of README.md, every page of the documentation site (docs/**/*.md),
+bench/README.md, bench/*.sh and the comments of examples/*.toml (code blocks, inline code,
+shell lines, the backquoted commands of shell comments and the command lines of the
+examples' comments; ``graindrag``, ``.venv/bin/graindrag``, ``$PY -m graindrag.cli``) go
+through the real command line's argument parsing, subcommand included, without running
+anything.
 """
 
 import re
@@ -16,7 +18,7 @@ import typer
 from graindrag.cli import app
 
 ROOT = Path(__file__).parents[1]
-SOURCES = ["README.md", "docs/*.md", "bench/README.md", "bench/*.sh"]
+SOURCES = ["README.md", "docs/**/*.md", "bench/README.md", "bench/*.sh", "examples/*.toml"]
 WRAPPERS = {"time", "nohup", "exec", "env", "command"}  # words that run the next one
 SHELLS = {"bash", "sh", "shell", "console", "zsh"}  # code blocks of commands
 PROGRAM = re.compile(r"(\S*/bin/|\./)?graindrag")  # graindrag, .venv/bin/graindrag
@@ -92,6 +94,11 @@ def _lines(path: Path):
         for m in re.finditer(r"`([^`]+)`", joined):  # inline code, across a line break too
             yield joined.count("\n", 0, m.start()) + 1, m.group(1).replace("\n", " "), True
         return
+    if path.suffix == ".toml":  # a scenario: the commands its comments give
+        for n, line in enumerate(text, 1):
+            if line.lstrip().startswith("#"):
+                yield n, line.lstrip()[1:].strip(), False
+        return
     n, joined, start = 0, "", 0
     for n, line in enumerate(text, 1):  # shell: continuation lines joined
         if line.lstrip().startswith("#"):
@@ -140,9 +147,11 @@ def parse(args, name_only=False):
 
 def test_the_documentation_is_read():
     where = {w.split(":")[0] for w, *_ in COMMANDS}
-    assert {"README.md", "bench/README.md", "bench/gpu_check.sh"} <= where
+    assert {"README.md", "bench/README.md", "bench/gpu_check.sh", "docs/getting-started.md",
+            "docs/tutorial.md", "docs/guide/studies.md", "examples/steady.toml"} <= where
     lines = [" ".join(a) for _, _, a, _ in COMMANDS]
     assert "demo" in lines  # the README's first command, after its && chain
+    assert "run my_intruder.toml" in lines and "run examples/steady.toml" in lines
     assert "bench --device cuda --sizes 150000 500000" in lines
     assert any(a.startswith("bench --device cuda --sizes 150000 500000 --repeats 1 --out ")
                for a in lines)  # bench/gpu_check.sh: "$PY" -m graindrag.cli, continued

@@ -201,7 +201,12 @@ def write_report(study_dir) -> Path:
 
     from graindrag.studies.plan import ANSWER_STUDIES
 
-    if json.loads((Path(study_dir) / "study.json").read_text()).get("study") in ANSWER_STUDIES:
+    from graindrag.studies.registry import STUDY_MODULES
+
+    name = json.loads((Path(study_dir) / "study.json").read_text()).get("study")
+    if name in STUDY_MODULES:   # a study of its own module: its own report
+        return STUDY_MODULES[name]().write_report(study_dir)
+    if name in ANSWER_STUDIES:
         from graindrag.studies import answer_report
 
         return answer_report.write(study_dir)

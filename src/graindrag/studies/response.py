@@ -218,3 +218,10 @@ def runs(scale_name: str, replicas: int | None = None, parts=PARTS) -> list[Run]
                                 "insertion": "delete", "cover_d": sc.bed.cover_d}))
     del d, D
     return out
+
+
+def write_report(folder):
+    """The study's summary.json, figures and report.html (``response_report.write``)."""
+    from graindrag.studies import response_report
+
+    return response_report.write(folder)

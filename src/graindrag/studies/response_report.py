@@ -1,0 +1,1813 @@
+"""Report of the response study (issue 34): ``summary.json``, figures and ``report.html``.
+
+What it computes, from the study folder alone (``write(folder)``; missing runs are listed
+and left out of every number):
+
+* **Steady reference per bed.** Each bed has steady references at the two ends of the
+  ramps' Froude range. Between them F_steady(Fr) = F_lo + (F_hi - F_lo) g(Fr), g the
+  shape of the standard answer study's ensemble steady law (its ``steady_table``,
+  interpolated linearly in log Fr, ``answer.interpolated_steady``), normalised so that
+  g(Fr_lo) = 0 and g(Fr_hi) = 1. A reference whose MSER start sits at its search limit
+  (``experiment.steady_error``'s flag) is flagged and its bed left out of every number
+  that needs F_steady. A second, *position-matched* reference takes each reference's
+  drag at the same displacement (bin means over ``POSITION_BIN_D``, interpolated between
+  bin centres) instead of its mean.
+* **Model-free added mass** per |a|: at matched Fr (``FR_BINS`` bins over the ramps'
+  common range) the accelerating and decelerating ramps of a bed give
+  (F_acc - F_dec) / (2 |a|) (no reference needed: the steady drag cancels) and
+  (F'_acc - F'_dec) / 2; per bed the mean over the bins, then the mean over beds with a
+  t interval (n_beds - 1 degrees of freedom).
+* **Response models** fitted to Delta F = F - F_steady(Fr(t)) on the ramp and hold
+  samples, binned in travel since the ramp began (``TRAVEL_BIN_D``), weighted by the
+  noise of a bin mean; their out-of-sample errors (fit on some beds, predict the others;
+  and, separately, leave one |a| out) in units of that noise; parameters with jackknife
+  intervals over beds; the one that predicts best chosen (a constant added mass only
+  if it predicts as well within the uncertainty).
+* The mobilised momentum (the extra drag split into the grains' momentum change and the
+  floor's load), the momentum identity's residual per run, the depth and convergence
+  parts, and the thesis's protocol.
+"""
+
+from __future__ import annotations
+
+import base64
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from html import escape as _escape
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from graindrag._files import atomic_write
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
+from graindrag.experiment import steady_error
+from graindrag.studies import analysis as A
+from graindrag.studies import answer as N
+from graindrag.studies.answer_report import (TEMPLATE, THESIS_F_PRIME, _plt, _public,
+                                             _run_report, _save, _table, plain_log_ticks)
+from graindrag.studies.collect import Study, sweep_wall
+
+TRAVEL_BIN_D = 0.02      # travel bins of the fits and of the noise (intruder diameters)
+SPLIT_BIN_D = 0.05       # travel bins of the momentum split and the figures
+POSITION_BIN_D = 0.1     # the position-matched references' bins
+FR_BINS = 8              # Froude bins of the model-free number over the ramps' range
+THETA_GRID_D = np.geomspace(0.003, 3.0, 49)   # the models' length scales (D)
+ANSWER_SUMMARY = (Path(__file__).resolve().parents[3] / "docs" / "studies" / "answer-standard"
+                  / "summary.json")
+
+NOISE_DEFINITION = (
+    "the noise of a bin mean: per bed and reference, the steady part of the reference run "
+    "(after its MSER-5 start) is cut into bins of the same travel width as the fits' "
+    f"({TRAVEL_BIN_D:g} D) and the standard deviation of the bin means taken; pooled over "
+    "beds (root mean square) at each end of the Froude range and interpolated linearly in "
+    "Fr between them. An error in noise units is the root mean square over the predicted "
+    "bins of (binned Delta F - binned prediction) / that noise at the bin's Fr: 1 is a "
+    "prediction as good as the run-to-run noise of the binned drag allows (the noise of "
+    "F_steady's two means adds a little more)")
+
+
+# ------------------------------------------------------------------------- data
+
+@dataclass
+class Run:
+    """One run's series and what the analyses need of its plan."""
+
+    key: str
+    label: str
+    part: str
+    replica: int
+    kind: str
+    acceleration: float
+    fr0: float
+    fr1: float
+    cover_d: float
+    D: float
+    m_p_g: float
+    m_disp: float          # phi rho_p V (kg)
+    phi: float
+    t: np.ndarray
+    s: np.ndarray
+    v: np.ndarray
+    fr: np.ndarray
+    F: np.ndarray
+    F_mom: np.ndarray
+    F_floor: np.ndarray
+    contacts: np.ndarray
+    comoving: dict
+    residual_worst: float
+    P: np.ndarray = None   # the free grains' momentum along the motion (kg m/s)
+    t0: float = 0.0        # ramp start and end (time since the motion began, s)
+    t1: float = 0.0
+    s0: float = 0.0        # and travel (m)
+    s1: float = 0.0
+    v0: float = 0.0
+    v1: float = 0.0
+    steady: dict = field(default_factory=dict)
+    ds: object = None
+
+    @property
+    def sigma(self):
+        """Travel since the ramp began (m)."""
+        return self.s - self.s0
+
+
+def _run(e) -> Run:
+    ds, sc, p = e.ds, e.scenario, e.params
+    rr = _run_report(e)
+    phi = (rr.get("bed") or {}).get("packing_fraction_bulk") or 0.6
+    D = sc.intruder.diameter_m
+    V = math.pi / 6 * D ** 3
+    x = lambda name: np.asarray(ds[name].values, float) if name in ds else \
+        np.full(ds.sizes["time"], np.nan)
+    com = {k: x(f"grains_comoving_{k}") for k in (10, 25, 50)}
+    kind = p.get("kind", sc.motion.kind)
+    r = Run(e.key, e.label, p.get("part", e.variant), int(p.get("replica", 0)), kind,
+            float(p.get("acceleration", 0.0)), float(p.get("initial_froude", p.get("froude", 0))),
+            float(p.get("final_froude", p.get("froude", 0))), float(p.get("cover_d", 0.0)), D,
+            sc.grain_mass_kg * G, phi * sc.grains.density_kg_per_m3 * V, float(phi),
+            x("time"), x("displacement_m"), x("vx_m_per_s"), x("froude"), x("drag_N"),
+            x("drag_momentum_N"), x("drag_floor_N"), x("contacts"), com,
+            float(ds.attrs.get("momentum_residual_worst", math.nan)), ds=ds,
+            P=np.asarray(ds["grains_momentum_kg_m_per_s"].values[:, 0], float)
+            if "grains_momentum_kg_m_per_s" in ds else None)
+    m = sc.motion
+    if kind in ("accelerating", "decelerating"):
+        r.t0 = m.lead_in_s()
+        r.t1 = r.t0 + m.ramp_s()
+        r.s0 = m.lead_in_m
+        r.s1 = float(m.displacement(r.t1))
+        r.v0, r.v1 = m.initial_velocity_m_per_s, m.final_velocity_m_per_s
+    else:
+        r.v0 = r.v1 = m.velocity_m_per_s
+        sv = N.steady_of(ds)
+        err, inside = steady_error(ds["drag_star"].values)
+        r.steady = dict(sv, flag_inside=bool(inside), relative_error=float(err),
+                        mean_N=sv["mean"] * r.m_p_g, se_N=sv["se"] * r.m_p_g)
+    return r
+
+
+@dataclass
+class Bed:
+    replica: int
+    refs: dict            # Fr -> Run
+    ramps: list           # Runs
+    fr_lo: float
+    fr_hi: float
+
+    def usable(self, strict: bool = True) -> bool:
+        """Both references there and (``strict``) steady by ``experiment.steady_error``'s
+        flag."""
+        return all(fr in self.refs and (self.refs[fr].steady.get("flag_inside") or not strict)
+                   for fr in (self.fr_lo, self.fr_hi))
+
+
+def families(runs: list[Run], fr_range) -> dict:
+    """The runs by family (the ramps part; the depth part per cover; the convergence
+    part), each a dict replica -> Bed."""
+    out = {}
+    for r in runs:
+        if r.part == "thesis":
+            continue
+        fam = ("depth", r.cover_d) if r.part == "depth" else (r.part, None)
+        beds = out.setdefault(fam, {})
+        b = beds.setdefault(r.replica, Bed(r.replica, {}, [], *fr_range))
+        if r.kind == "steady":
+            b.refs[r.fr0] = r
+        else:
+            b.ramps.append(r)
+    return out
+
+
+# ------------------------------------------------------------ steady reference
+
+def steady_shape(fr_lo: float, fr_hi: float, path: Path = ANSWER_SUMMARY):
+    """g(Fr) with g(fr_lo) = 0, g(fr_hi) = 1: the shape of the standard answer study's
+    ensemble steady law (``steady_table``, interpolated linearly in log Fr and held at its
+    end values outside it); linear in log Fr where that file is not there (said)."""
+    info = dict(fr_lo=fr_lo, fr_hi=fr_hi)
+    try:
+        table = json.loads(Path(path).read_text())["steady_table"]
+        fr = [r["froude"] for r in table]
+        f = [r["fstar"]["mean"] for r in table]
+        law = N.interpolated_steady(fr, f)
+        lo, hi = float(law(fr_lo)), float(law(fr_hi))
+        if not hi != lo:
+            raise ValueError("flat")
+        info.update(source=str(Path(path).relative_to(Path(path).parents[3]))
+                    if len(Path(path).parents) > 3 else str(path),
+                    table_froude=fr, table_fstar=f, law_at_ends=[lo, hi])
+
+        def g(x, law=law, lo=lo, hi=hi):
+            return (law(x) - lo) / (hi - lo)
+    except (OSError, KeyError, ValueError):
+        info.update(source="fallback: linear in log Fr (the answer study's summary.json not "
+                           "found)")
+
+        def g(x):
+            return np.log(np.clip(np.asarray(x, float), 1e-12, None) / fr_lo) / \
+                math.log(fr_hi / fr_lo)
+    info["rule"] = ("F_steady(Fr) = F_lo + (F_hi - F_lo) g(Fr) per bed, F_lo and F_hi the "
+                    "bed's steady references (MSER-5 steady means) at Fr "
+                    f"{fr_lo:g} and {fr_hi:g}, g the shape of the standard answer study's "
+                    "ensemble steady law (its 45 x 37.5 d_p bed and materials are the standard "
+                    "scale's, its beds 0-2 the same seeds; at another scale only the shape is "
+                    "borrowed) interpolated linearly in log Fr, g(Fr_lo) = 0, g(Fr_hi) = 1")
+    xs = np.linspace(fr_lo, fr_hi, 9)
+    info["g_on_range"] = [[float(a), float(b)] for a, b in zip(xs, g(xs))]
+    return g, info
+
+
+def _profile(ref: Run, col: np.ndarray, width_m: float):
+    """The reference's column as a function of displacement: bin means over ``width_m``
+    (from the start of the run), interpolated between bin centres, held at the ends."""
+    k = np.floor(ref.s / width_m).astype(int)
+    n = np.bincount(k)
+    tot = np.bincount(k, weights=col)
+    ok = n > 0
+    c = (np.arange(len(n)) + 0.5)[ok] * width_m
+    m = tot[ok] / n[ok]
+    return lambda s: np.interp(s, c, m)
+
+
+class Reference:
+    """A bed's F_steady(Fr) (mean references) and F_steady(Fr, s) (position-matched), of
+    the drag and of its two parts."""
+
+    def __init__(self, bed: Bed, g):
+        self.bed, self.g = bed, g
+        lo, hi = bed.refs[bed.fr_lo], bed.refs[bed.fr_hi]
+        self.F_lo, self.F_hi = lo.steady["mean_N"], hi.steady["mean_N"]
+        w = POSITION_BIN_D * lo.D
+        self.pos = {name: (_profile(lo, getattr(lo, name), w), _profile(hi, getattr(hi, name), w))
+                    for name in ("F", "F_mom", "F_floor")}
+        self.mean_parts = {name: (_steady_part_mean(lo, getattr(lo, name)),
+                                  _steady_part_mean(hi, getattr(hi, name)))
+                           for name in ("F", "F_mom", "F_floor")}
+
+    def __call__(self, fr):
+        return self.F_lo + (self.F_hi - self.F_lo) * self.g(fr)
+
+    def at(self, fr, s, name="F"):
+        plo, phi_ = self.pos[name]
+        a, b = plo(s), phi_(s)
+        return a + (b - a) * self.g(fr)
+
+
+def _steady_part_mean(ref: Run, col):
+    i = ref.steady.get("start_index", 0)
+    return float(np.nanmean(col[i:]))
+
+
+def position_variation(bed: Bed) -> dict:
+    """How far each reference's drag varies with position (bins of POSITION_BIN_D over its
+    steady part: the rms of bin mean / mean - 1) and the correlation of the two references'
+    profiles at the same positions (a shared packing makes it positive)."""
+    out, prof = {}, {}
+    for fr in (bed.fr_lo, bed.fr_hi):
+        r = bed.refs[fr]
+        i = r.steady.get("start_index", 0)
+        w = POSITION_BIN_D * r.D
+        k = np.floor(r.s[i:] / w).astype(int)
+        n = np.bincount(k)
+        m = np.bincount(k, weights=r.F[i:])
+        ok = n >= 2
+        means = m[ok] / n[ok]
+        prof[fr] = dict(zip(np.nonzero(ok)[0], means))
+        out[str(fr)] = dict(rms_fraction=float(np.std(means) / np.mean(means)) if len(means) > 1
+                            else math.nan, bins=int(ok.sum()))
+    common = sorted(set(prof[bed.fr_lo]) & set(prof[bed.fr_hi]))
+    corr = math.nan
+    if len(common) >= 3:
+        a = np.array([prof[bed.fr_lo][k] for k in common])
+        b = np.array([prof[bed.fr_hi][k] for k in common])
+        corr = float(np.corrcoef(a, b)[0, 1])
+    out["correlation"] = corr
+    out["common_bins"] = len(common)
+    return out
+
+
+def noise_of(beds: list[Bed], width_D: float = TRAVEL_BIN_D) -> dict:
+    """The noise of a bin mean of the drag (see NOISE_DEFINITION) at each end of the Froude
+    range, and ``at(fr)``."""
+    ends = {}
+    for fr in (beds[0].fr_lo, beds[0].fr_hi):
+        per = []
+        for b in beds:
+            r = b.refs[fr]
+            i = r.steady.get("start_index", 0)
+            k = np.floor(r.s[i:] / (width_D * r.D)).astype(int)
+            n = np.bincount(k)
+            m = np.bincount(k, weights=r.F[i:])
+            ok = n > 0
+            if ok.sum() >= 3:
+                per.append(float(np.std(m[ok] / n[ok], ddof=1)))
+        ends[fr] = float(np.sqrt(np.mean(np.square(per)))) if per else math.nan
+    frs = sorted(ends)
+    vals = [ends[f] for f in frs]
+    if not np.all(np.isfinite(vals)):
+        fill = np.nanmean(vals) if np.isfinite(vals).any() else 1.0
+        vals = [v if np.isfinite(v) else fill for v in vals]
+    mpg = beds[0].refs[frs[0]].m_p_g
+    return dict(width_D=width_D, at_ends_N={str(f): ends[f] for f in frs},
+                at_ends_m_p_g={str(f): ends[f] / mpg for f in frs},
+                at=lambda fr, frs=frs, vals=vals: np.interp(fr, frs, vals),
+                definition=NOISE_DEFINITION)
+
+
+# ---------------------------------------------------------------- statistics
+
+def t_interval(values) -> dict:
+    """Mean of independent values (beds) with its standard error and the 95 % t interval
+    (n - 1 degrees of freedom); no interval from fewer than two."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    n = len(v)
+    if n == 0:
+        return dict(mean=math.nan, se=math.nan, n=0, ci95=[math.nan, math.nan])
+    if n == 1:
+        return dict(mean=float(v[0]), se=math.nan, n=1, ci95=[math.nan, math.nan])
+    se = float(v.std(ddof=1) / math.sqrt(n))
+    t = float(stats.t.ppf(0.975, n - 1))
+    return dict(mean=float(v.mean()), se=se, n=n, t=t,
+                ci95=[float(v.mean() - t * se), float(v.mean() + t * se)])
+
+
+def _bin_means(idx, values, nbins):
+    n = np.bincount(idx, minlength=nbins)
+    s = np.bincount(idx, weights=values, minlength=nbins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return s / n, n
+
+
+# ---------------------------------------------------------- model-free number
+
+def model_free(beds: list[Bed], refs: dict, position: bool = False) -> dict:
+    """Per |a|: (F_acc - F_dec) / (2 |a|) in phi rho_p V at matched Fr (FR_BINS bins over
+    the common range; ramp samples only) and (F'_acc - F'_dec) / 2, per bed the mean over
+    the bins, then over beds (t interval). F' needs the bed's F_steady (``refs``, mean or
+    ``position``-matched); the mass needs none."""
+    mags = sorted({abs(r.acceleration) for b in beds for r in b.ramps})
+    out = {}
+    for mag in mags:
+        per_bed, per_bed_fp, bins = {}, {}, {}
+        edges = None
+        for b in beds:
+            acc = [r for r in b.ramps if r.acceleration == mag]
+            dec = [r for r in b.ramps if r.acceleration == -mag]
+            if not acc or not dec:
+                continue
+            acc, dec = acc[0], dec[0]
+            lo, hi = sorted((acc.fr0, acc.fr1))
+            edges = np.linspace(lo, hi, FR_BINS + 1)
+            ref = refs.get(b.replica)
+            vals, fps = [], []
+            for k in range(FR_BINS):
+                parts = []
+                for r in (acc, dec):
+                    m = (r.t > r.t0) & (r.t <= r.t1) & (r.fr >= edges[k]) & (r.fr < edges[k + 1])
+                    if m.sum() < 2:
+                        break
+                    fs = (ref.at(r.fr[m], r.s[m]) if position else ref(r.fr[m])) \
+                        if ref is not None else None
+                    parts.append((r.F[m].mean(), (r.F[m] / fs).mean() if fs is not None
+                                  else math.nan))
+                if len(parts) < 2:
+                    continue
+                m_k = (parts[0][0] - parts[1][0]) / (2 * mag) / acc.m_disp
+                fp_k = (parts[0][1] - parts[1][1]) / 2
+                vals.append(m_k)
+                fps.append(fp_k)
+                bins.setdefault(k, []).append((m_k, fp_k))
+            if vals:
+                per_bed[b.replica] = float(np.mean(vals))
+                if ref is not None:
+                    per_bed_fp[b.replica] = float(np.mean(fps))
+        if not per_bed:
+            continue
+        by_fr = []
+        for k in sorted(bins):
+            ms, fps = zip(*bins[k])
+            by_fr.append(dict(froude=[float(edges[k]), float(edges[k + 1])],
+                              mass=t_interval(ms), f_prime_half_difference=t_interval(fps)))
+        out[float(mag)] = dict(mass=dict(**t_interval(per_bed.values()), per_bed=per_bed),
+                               f_prime_half_difference=dict(**t_interval(per_bed_fp.values()),
+                                                            per_bed=per_bed_fp),
+                               by_froude=by_fr, a_over_g=float(mag / G))
+    return out
+
+
+# ---------------------------------------------------------------- the models
+
+MODELS = {
+    "constant": dict(
+        label="constant added mass", formula="Delta F = m_a a(t)", params=["m_a"],
+        theta=None),
+    "mobilised": dict(
+        label="mobilised mass building with travel",
+        formula="Delta F = m (1 - exp(-s / l)) a(t), s the travel since the ramp began",
+        params=["m"], theta="l_D"),
+    "mobilised_momentum": dict(
+        label="mobilised momentum",
+        formula="Delta F = d/dt [M(s) (v - v0)], M(s) = m (1 - exp(-s / l))",
+        params=["m"], theta="l_D"),
+    "memory_travel": dict(
+        label="linear memory kernel in travel",
+        formula="Delta F(s) = m_0 a(s) + (m_1 / l) int exp(-(s - s') / l) a(s') ds'",
+        params=["m_0", "m_1"], theta="l_D"),
+    "memory_time": dict(
+        label="linear memory kernel in time",
+        formula="Delta F(t) = m_0 a(t) + (m_1 / tau) int exp(-(t - t') / tau) a(t') dt'",
+        params=["m_0", "m_1"], theta="tau_s"),
+    "asymmetric_memory": dict(
+        label="memory kernel in travel, separate for acceleration and deceleration",
+        formula="the travel kernel's m_0, m_1 separately for a > 0 (m_0+, m_1+) and a < 0 "
+                "(m_0-, m_1-), one l",
+        params=["m_0+", "m_1+", "m_0-", "m_1-"], theta="l_D"),
+    "quadratic": dict(
+        label="added mass with an |a| a term",
+        formula="Delta F = (m_a + c |a| / g) a(t)", params=["m_a", "c"], theta=None),
+}
+CONSTANT = "constant"
+
+
+def _kernel(x, x0, x1, a, scale):
+    """(1/scale) int_{x0}^{min(x, x1)} exp(-(x - x')/scale) a dx' for a constant a on
+    [x0, x1]: 0 before x0, a (1 - exp(-(x - x0)/scale)) on the ramp, and
+    a (exp(-(x - x1)/scale) - exp(-(x - x0)/scale)) after it."""
+    out = np.zeros_like(x)
+    on = (x > x0) & (x <= x1)
+    out[on] = a * (1 - np.exp(-(x[on] - x0) / scale))
+    after = x > x1
+    out[after] = a * (np.exp(-(x[after] - x1) / scale) - np.exp(-(x[after] - x0) / scale))
+    return out
+
+
+def basis(r: Run, model: str, theta: float | None) -> np.ndarray:
+    """The model's columns at every sample of a run (N per phi rho_p V of amplitude):
+    Delta F = columns @ amplitudes."""
+    a_t = np.where((r.t > r.t0) & (r.t <= r.t1), r.acceleration, 0.0)
+    sig = np.clip(r.sigma, 0.0, None)
+    md = r.m_disp
+    if model == CONSTANT:
+        cols = [a_t]
+    elif model == "quadratic":
+        cols = [a_t, a_t * np.abs(a_t) / G]
+    elif model == "mobilised":
+        cols = [a_t * (1 - np.exp(-sig / (theta * r.D)))]
+    elif model == "mobilised_momentum":
+        l = theta * r.D
+        cols = [a_t * (1 - np.exp(-sig / l)) + np.exp(-sig / l) * r.v * (r.v - r.v0) / l]
+    elif model in ("memory_travel", "asymmetric_memory"):
+        k = _kernel(r.s, r.s0, r.s1, r.acceleration, theta * r.D)
+        cols = [a_t, k]
+        if model == "asymmetric_memory":
+            z = np.zeros_like(a_t)
+            cols = cols + [z, z] if r.acceleration > 0 else [z, z] + cols
+    elif model == "memory_time":
+        cols = [a_t, _kernel(r.t, r.t0, r.t1, r.acceleration, theta)]
+    else:
+        raise KeyError(model)
+    return md * np.column_stack(cols)
+
+
+class Fitter:
+    """The models on a set of ramp runs, binned in travel since the ramp began; what is
+    fitted and predicted is the bin mean of Delta F = F - F_steady (``position``: the
+    position-matched reference), weighted by 1 / noise^2 of the bin."""
+
+    def __init__(self, beds: list[Bed], refs: dict, noise, position: bool = False,
+                 width_D: float = TRAVEL_BIN_D):
+        self.runs = [r for b in beds for r in b.ramps if b.replica in refs]
+        self.noise, self.width = noise, width_D
+        self.data, self._cache = {}, {}
+        v = [r.v0 for r in self.runs] + [r.v1 for r in self.runs]
+        self.v_ref = float(np.sqrt(min(v) * max(v))) if v else 1.0
+        self.D = self.runs[0].D if self.runs else 1.0
+        for r in self.runs:
+            ref = refs[r.replica]
+            keep = r.sigma >= 0
+            idx = np.floor(r.sigma[keep] / (width_D * r.D)).astype(int)
+            nb = int(idx.max()) + 1 if len(idx) else 0
+            fs = ref.at(r.fr[keep], r.s[keep]) if position else ref(r.fr[keep])
+            y, n = _bin_means(idx, r.F[keep] - fs, nb)
+            frb, _ = _bin_means(idx, r.fr[keep], nb)
+            fsb, _ = _bin_means(idx, fs, nb)
+            ok = n > 0
+            self.data[r.key] = dict(keep=keep, idx=idx, nb=nb, ok=ok, y=y[ok], fr=frb[ok],
+                                    fs=fsb[ok], sigma=(np.arange(nb)[ok] + 0.5) * width_D,
+                                    noise=noise(frb[ok]), run=r)
+
+    def thetas(self, model):
+        t = MODELS[model]["theta"]
+        if t is None:
+            return [None]
+        if t == "tau_s":
+            return list(THETA_GRID_D * self.D / self.v_ref)
+        return list(THETA_GRID_D)
+
+    def binned_basis(self, r: Run, model, theta):
+        key = (r.key, model, theta)
+        if key not in self._cache:
+            d = self.data[r.key]
+            X = basis(r, model, theta)[d["keep"]]
+            cols = [_bin_means(d["idx"], X[:, j], d["nb"])[0][d["ok"]] for j in range(X.shape[1])]
+            self._cache[key] = np.column_stack(cols)
+        return self._cache[key]
+
+    def fit(self, model, runs) -> dict:
+        """Least squares over the bins of ``runs`` (weighted by 1 / noise^2) of the
+        amplitudes at each length or time scale of the grid; the scale with the least
+        residual (``at_edge``: at an end of the grid)."""
+        best = None
+        runs = [r for r in runs if len(self.data[r.key]["y"])]
+        if not runs:
+            return None
+        for th in self.thetas(model):
+            X = np.vstack([self.binned_basis(r, model, th) / self.data[r.key]["noise"][:, None]
+                           for r in runs])
+            y = np.concatenate([self.data[r.key]["y"] / self.data[r.key]["noise"] for r in runs])
+            if not len(y):
+                return None
+            c, *_ = np.linalg.lstsq(X, y, rcond=None)
+            sse = float(np.sum((y - X @ c) ** 2))
+            if best is None or sse < best["sse"] - 1e-12 * abs(sse):
+                best = dict(coef=c, theta=th, sse=sse, n=len(y))
+        grid = self.thetas(model)
+        best["at_edge"] = best["theta"] is not None and best["theta"] in (grid[0], grid[-1])
+        return best
+
+    def predict(self, model, fit, r: Run) -> np.ndarray:
+        return self.binned_basis(r, model, fit["theta"]) @ fit["coef"]
+
+    def residuals(self, model, fit, runs) -> dict:
+        """(binned Delta F - binned prediction) / noise per run key (fit None: Delta F = 0)."""
+        out = {}
+        for r in runs:
+            d = self.data[r.key]
+            p = self.predict(model, fit, r) if fit is not None else 0.0
+            out[r.key] = (d["y"] - p) / d["noise"]
+        return out
+
+    def params(self, model, fit) -> dict:
+        names = MODELS[model]["params"]
+        out = {n: float(c) for n, c in zip(names, fit["coef"])}
+        t = MODELS[model]["theta"]
+        if t is not None:
+            out[t] = float(fit["theta"])
+        return out
+
+
+def _rms(res_list) -> float:
+    x = np.concatenate([np.asarray(v, float) for v in res_list]) if res_list else np.array([])
+    return float(np.sqrt(np.mean(x ** 2))) if len(x) else math.nan
+
+
+def bed_folds(replicas) -> list[tuple[list, list]]:
+    """Fit on the rest, predict ``k`` beds: every set of k = max(1, round(n / 3)) beds held
+    out (6 beds: the 15 pairs; 2 beds: 1-vs-1 both ways)."""
+    reps = sorted(replicas)
+    if len(reps) < 2:
+        return []
+    k = max(1, round(len(reps) / 3))
+    return [([b for b in reps if b not in test], list(test))
+            for test in itertools.combinations(reps, k)]
+
+
+def magnitude_folds(mags) -> list[tuple[list, float]]:
+    """Leave one |a| out: fit on the others, predict it."""
+    mags = sorted(mags)
+    if len(mags) < 2:
+        return []
+    return [([m for m in mags if m != test], test) for test in mags]
+
+
+def compare_models(fitter: Fitter, models=None) -> dict:
+    """Every model's parameters (fit on all beds; jackknife 95 % intervals over beds), its
+    in-sample error and its out-of-sample errors in noise units (bed folds; leave one |a|
+    out), and the chosen one."""
+    models = list(models or MODELS)
+    runs = fitter.runs
+    reps = sorted({r.replica for r in runs})
+    mags = sorted({abs(r.acceleration) for r in runs})
+    folds, mfolds = bed_folds(reps), magnitude_folds(mags)
+    out = {}
+    null = {}
+    for name in ["none"] + models:
+        model = None if name == "none" else name
+        row = dict(label="no response (Delta F = 0)" if model is None else MODELS[name]["label"],
+                   formula="Delta F = 0" if model is None else MODELS[name]["formula"])
+        full = fitter.fit(model, runs) if model else None
+        if model:
+            row["params"] = fitter.params(model, full)
+            row["theta_at_grid_edge"] = bool(full["at_edge"])
+            row["in_sample_error"] = _rms(list(fitter.residuals(model, full, runs).values()))
+            row["parameters"] = _jackknife(fitter, model, runs, reps, row["params"])
+        # bed folds
+        per_bed_res, fold_rows = {b: [] for b in reps}, []
+        for train, test in folds:
+            tr = [r for r in runs if r.replica in train]
+            te = [r for r in runs if r.replica in test]
+            if not tr or not te:
+                continue
+            f = fitter.fit(model, tr) if model else None
+            res = fitter.residuals(model, f, te)
+            for r in te:
+                per_bed_res[r.replica].append(res[r.key])
+            fold_rows.append(dict(train=train, test=test, error=_rms(list(res.values())),
+                                  params=fitter.params(model, f) if model else None))
+        per_bed = {b: _rms(v) for b, v in per_bed_res.items() if v}
+        row["bed_folds"] = dict(error=_rms([x for v in per_bed_res.values() for x in v]),
+                                se=t_interval(per_bed.values())["se"], per_bed=per_bed,
+                                folds=fold_rows, n_folds=len(folds))
+        # leave one |a| out
+        mrows, mres = [], []
+        for train, test in mfolds:
+            tr = [r for r in runs if abs(r.acceleration) in train]
+            te = [r for r in runs if abs(r.acceleration) == test]
+            if not tr or not te:
+                continue
+            f = fitter.fit(model, tr) if model else None
+            res = fitter.residuals(model, f, te)
+            mres += list(res.values())
+            mrows.append(dict(train=train, test=test, error=_rms(list(res.values())),
+                              params=fitter.params(model, f) if model else None))
+        row["magnitude_folds"] = dict(error=_rms(mres), folds=mrows, n_folds=len(mfolds))
+        (null if model is None else out)[name] = row
+    choice = choose(out)
+    for name, row in out.items():
+        row["chosen"] = name == choice["chosen"]
+    return dict(models=out, no_response=null["none"], selection=choice,
+                n_beds=len(reps), magnitudes=mags, validity=_validity(fitter),
+                fitted_on="Delta F = F - F_steady(Fr(t)) on the ramp and hold samples, bin "
+                          f"means over {fitter.width:g} D of travel since the ramp began, "
+                          "weighted by 1 / noise^2 of the bin",
+                folds=dict(beds=[dict(train=a, test=b) for a, b in folds],
+                           magnitudes=[dict(train=a, test=b) for a, b in mfolds]))
+
+
+def _jackknife(fitter, model, runs, reps, full) -> dict:
+    """Per parameter: the fit on all beds, and the jackknife over beds (leave one bed out):
+    SE = sqrt((n-1)/n sum (x_i - mean)^2), interval value +- t(0.975, n-1) SE (length
+    scales in log)."""
+    per = []
+    for b in reps:
+        rest = [r for r in runs if r.replica != b]
+        if rest and len(reps) > 1:
+            per.append(fitter.params(model, fitter.fit(model, rest)))
+    out = {}
+    n = len(per)
+    for k, v in full.items():
+        log = k in ("l_D", "tau_s")
+        xs = np.array([p[k] for p in per], float)
+        if n < 2:
+            out[k] = dict(value=v, ci95=[math.nan, math.nan], se=math.nan, jackknife=list(xs))
+            continue
+        z = np.log(xs) if log else xs
+        se = math.sqrt((n - 1) / n * float(np.sum((z - z.mean()) ** 2)))
+        t = float(stats.t.ppf(0.975, n - 1))
+        c = math.log(v) if log else v
+        lo, hi = c - t * se, c + t * se
+        out[k] = dict(value=v, se=se if not log else math.nan,
+                      se_log=se if log else None,
+                      ci95=[math.exp(lo), math.exp(hi)] if log else [lo, hi],
+                      jackknife=[float(x) for x in xs])
+    return out
+
+
+def choose(models: dict) -> dict:
+    """The model with the smallest bed-fold error (leave one |a| out where there are no bed
+    folds); the constant added mass instead if its error exceeds that one's by no more than
+    the standard error of their per-bed difference (the one-standard-error rule)."""
+    def err(row):
+        e = row["bed_folds"]["error"]
+        return e if np.isfinite(e) else row["magnitude_folds"]["error"]
+
+    scored = {k: err(v) for k, v in models.items() if np.isfinite(err(v))}
+    if not scored:
+        return dict(chosen=None, rule="no out-of-sample error (fewer than 2 beds and 2 |a|)")
+    by = "bed folds" if any(np.isfinite(v["bed_folds"]["error"]) for v in models.values()) \
+        else "leave one |a| out"
+    best = min(scored, key=scored.get)
+    diff = dict(mean=math.nan, se=math.nan)
+    chosen = best
+    if best != CONSTANT and CONSTANT in scored:
+        pc = models[CONSTANT]["bed_folds"]["per_bed"]
+        pb = models[best]["bed_folds"]["per_bed"]
+        d = [pc[b] - pb[b] for b in pc if b in pb]
+        ti = t_interval(d)
+        diff = dict(mean=scored[CONSTANT] - scored[best], se=ti["se"], per_bed_mean=ti["mean"],
+                    n=ti["n"])
+        if np.isfinite(ti["se"]) and ti["mean"] <= ti["se"]:
+            chosen = CONSTANT
+    # information: the model with the fewest parameters within one SE (paired over beds)
+    # of the smallest error (a superset that wins by chance is no evidence for its terms)
+    def n_par(k):
+        return len(MODELS[k]["params"]) + (MODELS[k]["theta"] is not None)
+
+    within = []
+    for k in scored:
+        pk, pb = models[k]["bed_folds"]["per_bed"], models[best]["bed_folds"]["per_bed"]
+        d = t_interval([pk[b] - pb[b] for b in pk if b in pb])
+        if k == best or (np.isfinite(d["se"]) and d["mean"] <= d["se"]):
+            within.append(k)
+    simplest = min(within, key=lambda k: (n_par(k), scored[k])) if within else None
+    lo = models[chosen]["magnitude_folds"]["error"]
+    best_mag = min((k for k in models if np.isfinite(models[k]["magnitude_folds"]["error"])),
+                   key=lambda k: models[k]["magnitude_folds"]["error"], default=None)
+    return dict(chosen=chosen, smallest_error=best, by=by, within_one_se_of_best=within,
+                simplest_within_one_se=simplest,
+                constant_minus_best=diff, chosen_magnitude_fold_error=lo,
+                best_by_magnitude_folds=best_mag,
+                rule=("the smallest out-of-sample error in noise units over the bed folds "
+                      "(each bed's error the rms over the folds that predict it); the constant "
+                      "added mass instead where its per-bed excess over that model is no "
+                      "larger than its standard error over beds (one-standard-error rule)"))
+
+
+def _validity(fitter: Fitter) -> dict:
+    if not fitter.runs:
+        return {}
+    frs = np.concatenate([fitter.data[r.key]["fr"] for r in fitter.runs])
+    sig = np.concatenate([fitter.data[r.key]["sigma"] for r in fitter.runs])
+    return dict(froude=[float(frs.min()), float(frs.max())],
+                a_over_g=sorted({float(r.acceleration / G) for r in fitter.runs}),
+                travel_since_ramp_start_D=[0.0, float(sig.max() + fitter.width / 2)],
+                ramp_travel_D=sorted({round(float((r.s1 - r.s0) / r.D), 4)
+                                      for r in fitter.runs}))
+
+
+def fitted_law(fitter: Fitter, model: str) -> dict:
+    """One model fitted on every bed of a family (the depth covers: the chosen law per
+    cover), parameters with jackknife intervals."""
+    runs = fitter.runs
+    if not runs:
+        return None
+    f = fitter.fit(model, runs)
+    p = fitter.params(model, f)
+    return dict(model=model, parameters=_jackknife(fitter, model, runs,
+                                                    sorted({r.replica for r in runs}), p),
+                in_sample_error=_rms(list(fitter.residuals(model, f, runs).values())),
+                n_beds=len({r.replica for r in runs}))
+
+
+# ------------------------------------------------------------ momentum split
+
+def _at(x, xp, fp):
+    """fp interpolated at x over the finite samples (NaN: a resumed run's early samples)."""
+    ok = np.isfinite(fp)
+    return np.interp(x, xp[ok], fp[ok]) if ok.sum() >= 2 else np.full_like(np.asarray(x, float),
+                                                                          np.nan)
+
+
+def _ref_momentum_rate(ref: "Reference", sa, sb, fr):
+    """The position-matched references' mean dP/dt over travel [sa, sb] (their momentum
+    records: Delta P over the time they take to cross it, Delta s / v), mixed in Fr with g."""
+    b = ref.bed
+    out = []
+    for fr_ref in (b.fr_lo, b.fr_hi):
+        r = b.refs[fr_ref]
+        dp = _at(sb, r.s, r.P) - _at(sa, r.s, r.P)
+        out.append(dp * r.v0 / (sb - sa))
+    g = ref.g(fr)
+    return out[0] + (out[1] - out[0]) * g
+
+
+def momentum_split(beds: list[Bed], refs: dict) -> dict:
+    """Per ramp (signed a): the extra drag against the position-matched reference and its
+    split into the grains' momentum change and the floor's load, binned in travel since the
+    ramp began (SPLIT_BIN_D), mean and 95 % interval over beds; and the impulses over the
+    ramp and over the hold per (v1 - v0) in phi rho_p V (an impulse mass).
+
+    The momentum part of a bin is exact from the momentum record: Delta P / Delta t of the
+    free grains over the bin (the time average of dP/dt; the instantaneous dP/dt of the
+    samples carries the floor's per-step fluctuations), less the references' own (their
+    Delta P over the same travel per the time they take, mixed in Fr with g); the floor
+    part is the extra drag less it (drag = dP/dt + floor load, sample by sample)."""
+    out = {}
+    for a in sorted({r.acceleration for b in beds for r in b.ramps}):
+        per_bin, imp = {}, {"ramp": [], "hold": [], "total": []}
+        for b in beds:
+            if b.replica not in refs or any(b.refs[f].P is None for f in b.refs):
+                continue
+            ref = refs[b.replica]
+            for r in (x for x in b.ramps if x.acceleration == a):
+                if r.P is None:
+                    continue
+                extra = r.F - ref.at(r.fr, r.s)
+                w = SPLIT_BIN_D * r.D
+                k0 = -int(round(min(r.s0, 2 * w) / w))
+                k1 = int(np.floor(r.sigma[-1] / w))
+                for k in range(k0, k1):
+                    sa, sb = r.s0 + k * w, r.s0 + (k + 1) * w
+                    m = (r.s >= sa) & (r.s < sb)
+                    if m.sum() < 2:
+                        continue
+                    ta, tb = np.interp([sa, sb], r.s, r.t)
+                    mom = (_at(tb, r.t, r.P) - _at(ta, r.t, r.P)) / (tb - ta)
+                    mom -= float(np.mean(_ref_momentum_rate(ref, sa, sb, r.fr[m])))
+                    tot = float(np.mean(extra[m]))
+                    if np.isfinite(mom):
+                        per_bin.setdefault(k, []).append([tot, mom, tot - mom])
+                dv = r.v1 - r.v0
+                for span, (ta, tb) in (("ramp", (r.t0, r.t1)), ("hold", (r.t1, r.t[-1])),
+                                       ("total", (r.t0, r.t[-1]))):
+                    m = (r.t >= ta) & (r.t <= tb)
+                    if m.sum() < 2:
+                        continue
+                    sa, sb = np.interp([ta, tb], r.t, r.s)
+                    j = float(np.trapezoid(extra[m], r.t[m]))
+                    dp = _at(tb, r.t, r.P) - _at(ta, r.t, r.P)
+                    g = float(ref.g(np.mean(r.fr[m])))
+                    dref = [(_at(sb, x.s, x.P) - _at(sa, x.s, x.P)) for x in
+                            (b.refs[b.fr_lo], b.refs[b.fr_hi])]
+                    jm = dp - (dref[0] + (dref[1] - dref[0]) * g)
+                    u = dv * r.m_disp
+                    if np.isfinite(jm):
+                        imp[span].append([j / u, jm / u, (j - jm) / u])
+        if not per_bin:
+            continue
+        bins = []
+        for k in sorted(per_bin):
+            v = np.array(per_bin[k])
+            bins.append(dict(travel_D=float((k + 0.5) * SPLIT_BIN_D),
+                             extra=t_interval(v[:, 0]), momentum=t_interval(v[:, 1]),
+                             floor=t_interval(v[:, 2])))
+        impulses = {}
+        for span, rows in imp.items():
+            if rows:
+                v = np.array(rows)
+                impulses[span] = dict(extra=t_interval(v[:, 0]), momentum=t_interval(v[:, 1]),
+                                      floor=t_interval(v[:, 2]))
+        out[float(a)] = dict(bins=bins, impulse_mass=impulses, unit_bins="N",
+                             unit_impulse="phi rho_p V (impulse / (v1 - v0))")
+    return out
+
+
+# ------------------------------------------------------------ after the ramp
+
+def after_ramp(beds: list[Bed], refs: dict) -> dict:
+    """Issue 34 item 8 from the ramps: the drag over the last half of the hold against the
+    reference (does it return?), the intruder's contacts during the ramp against the
+    references', and the co-moving grains (faster than 25 % of the intruder) as a mass."""
+    out = {}
+    for a in sorted({r.acceleration for b in beds for r in b.ramps}):
+        hold, cont, como = [], [], []
+        for b in beds:
+            if b.replica not in refs:
+                continue
+            ref = refs[b.replica]
+            for r in (x for x in b.ramps if x.acceleration == a):
+                end = r.s[-1]
+                m = r.s >= r.s1 + 0.5 * (end - r.s1)
+                if m.sum() >= 2 and end > r.s1:
+                    hold.append(float(np.mean(r.F[m] / ref(r.fr[m]) - 1)))
+                on = (r.t > r.t0) & (r.t <= r.t1)
+                lo, hi = b.refs[b.fr_lo], b.refs[b.fr_hi]
+                c_ref = [_steady_part_mean(x, x.contacts) for x in (lo, hi)]
+                g = ref.g(r.fr[on])
+                if on.sum():
+                    cont.append(float(np.mean(r.contacts[on] /
+                                              (c_ref[0] + (c_ref[1] - c_ref[0]) * g))))
+                    mp = r.m_p_g / G
+                    como.append(float(np.nanmean(r.comoving[25][on]) * mp / r.m_disp))
+        out[float(a)] = dict(hold_end_f_prime_minus_1=t_interval(hold),
+                             contacts_over_reference=t_interval(cont),
+                             comoving_25_mass=t_interval(como))
+    refs_com = {}
+    for fr in (beds[0].fr_lo, beds[0].fr_hi) if beds else ():
+        v = [_steady_part_mean(b.refs[fr], b.refs[fr].comoving[25]) * b.refs[fr].m_p_g / G
+             / b.refs[fr].m_disp for b in beds if fr in b.refs]
+        refs_com[str(fr)] = t_interval(v)
+    return dict(by_acceleration=out, comoving_25_mass_steady=refs_com,
+                units="F' - 1 over the last half of the hold; contacts / the references' "
+                      "(interpolated with g); co-moving grains (faster than 25 % of the "
+                      "intruder) x m_p in phi rho_p V")
+
+
+def lead_in_check(beds: list[Bed]) -> dict:
+    """The lead-in of a ramp repeats its starting speed's reference (same bed, same
+    settled state): the largest |F_ramp - F_ref| / F_ref at the sample times they share."""
+    worst, n = 0.0, 0
+    for b in beds:
+        for r in b.ramps:
+            ref = b.refs.get(r.fr0)
+            if ref is None:
+                continue
+            m = r.t < r.t0 - 1e-12
+            common, ia, ib = np.intersect1d(np.round(r.t[m], 12), np.round(ref.t, 12),
+                                            return_indices=True)
+            if len(common):
+                n += len(common)
+                dif = np.abs(r.F[m][ia] - ref.F[ib]) / np.abs(ref.steady["mean_N"])
+                worst = max(worst, float(dif.max()))
+    return dict(samples_compared=n, worst_relative_difference=worst if n else None)
+
+
+# ------------------------------------------------------------------ the parts
+
+def _refs(beds: list[Bed], g, strict: bool = True) -> tuple[dict, list]:
+    """Each usable bed's ``Reference`` and the references flagged (not steady, or short of
+    the 2 % target). ``strict`` False (a scale whose references have a fixed travel: tiny,
+    a smoke test) keeps references flagged not steady, so that every analysis runs;
+    otherwise a flagged reference's bed is left out of what needs F_steady."""
+    refs, flagged = {}, []
+    for b in beds:
+        for fr, r in sorted(b.refs.items()):
+            s = r.steady
+            if not s.get("flag_inside") or s.get("relative_error", 0) >= 0.02:
+                flagged.append(dict(key=r.key, replica=b.replica, froude=fr,
+                                    mser_inside=bool(s.get("flag_inside")),
+                                    relative_error=s.get("relative_error"),
+                                    used=bool(s.get("flag_inside")) or not strict))
+        if b.usable(strict):
+            refs[b.replica] = Reference(b, g)
+    return refs, flagged
+
+
+def _ref_table(beds: list[Bed]) -> list:
+    rows = []
+    for b in beds:
+        for fr, r in sorted(b.refs.items()):
+            s = r.steady
+            rows.append(dict(replica=b.replica, froude=fr, key=r.key, fstar=s["mean"],
+                             se=s["se"], relative_error=s["relative_error"],
+                             mser_inside=s["flag_inside"], start_D=s["start_displacement_m"] / r.D,
+                             travel_D=float(r.s[-1] / r.D)))
+    return rows
+
+
+def _references_summary(beds: list[Bed], strict: bool = True) -> dict:
+    out = {}
+    for fr in (beds[0].fr_lo, beds[0].fr_hi):
+        v = [b.refs[fr].steady["mean"] for b in beds
+             if fr in b.refs and (b.refs[fr].steady.get("flag_inside") or not strict)]
+        out[str(fr)] = t_interval(v)
+    return out
+
+
+def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | None:
+    """The thesis's protocol (insertion by deletion, from rest, no lead-in): F' by Fr with
+    95 % intervals over beds, F' by travel from the start, and the travel over which
+    F' < 1 from the start; beside the thesis's Table 4-1 fits. F_steady from the
+    same-seed ramps bed's references (the mean of the other beds' where that bed has
+    none)."""
+    th = [r for r in runs if r.part == "thesis"]
+    if not th:
+        return None
+    out = {}
+    for a in sorted({r.acceleration for r in th}):
+        rs = [r for r in th if r.acceleration == a]
+        fr_min = min(r.fr0 for r in rs)
+        edges = A.froude_edges(fr_min * 0.9999, fr_hi * 1.0001, per_decade=5)
+        per_bin, crossing, curves, flags = {}, [], [], []
+        for r in rs:
+            ref = ramp_refs.get(r.replica)
+            if ref is None and ramp_refs:
+                flags.append(r.replica)
+                ref = _mean_reference(list(ramp_refs.values()))
+            if ref is None:
+                continue
+            fp = r.F / ref(r.fr)
+            ramp = r.t <= r.t1
+            for k in range(len(edges) - 1):
+                m = ramp & (r.fr >= edges[k]) & (r.fr < edges[k + 1])
+                if m.sum() >= 2:
+                    per_bin.setdefault(k, []).append(float(fp[m].mean()))
+            w = TRAVEL_BIN_D * r.D
+            idx = np.floor(r.s / w).astype(int)
+            fb, n = _bin_means(idx, fp, int(idx.max()) + 1)
+            ok = n > 0
+            above = np.nonzero(ok & (fb >= 1))[0]
+            crossing.append(float(above[0] * TRAVEL_BIN_D) if len(above) else math.nan)
+            curves.append(dict(replica=r.replica, travel_D=((np.arange(len(fb)) + 0.5)[ok]
+                                                            * TRAVEL_BIN_D).tolist(),
+                               f_prime=fb[ok].tolist(), ramp_end_D=float(r.s1 / r.D)))
+        p = A.THESIS_TABLE_4_1.get(a)
+        bins = []
+        for k in sorted(per_bin):
+            c = float(math.sqrt(edges[k] * edges[k + 1]))
+            bins.append(dict(froude=c, froude_range=[float(edges[k]), float(edges[k + 1])],
+                             f_prime=t_interval(per_bin[k]),
+                             thesis=float(A.power_model(dict(a=p[0], b=p[1], c=p[2]), c))
+                             if p else None))
+        never = [r.replica for r, c in zip(rs, crossing) if not np.isfinite(c)]
+        out[float(a)] = dict(
+            bins=bins, replicas=len(rs), travel_below_1_D=t_interval(crossing),
+            never_reached_1=never, curves=curves,
+            other_beds_reference=flags,
+            thesis_table_4_1=dict(a=p[0], b=p[1], c=p[2]) if p else None,
+            thesis_f_prime_at_001=THESIS_F_PRIME.get(a),
+            first_bin=bins[0] if bins else None)
+    return dict(by_acceleration=out,
+                steady_reference="F_steady(Fr) of the same-seed bed of the ramps part (its "
+                                 "references at the ends of the ramps' range, g below Fr_lo "
+                                 "from the answer study's law, held below its lowest Fr)",
+                travel_rule=f"travel from the start to the first {TRAVEL_BIN_D:g} D bin whose "
+                            "mean F' reaches 1 (nan: never within the run)",
+                thesis_quoted=_thesis_quoted(sorted(out)))
+
+
+def _thesis_quoted(accs) -> str:
+    """The thesis's numbers compared with (its Table 4-1 fits, F'(0.01) from them, and
+    chapter 5's 17.6 %)."""
+    rows = [f"(a, b, c) = {A.THESIS_TABLE_4_1[a]} at {a:g} m/s2, F'(0.01) = "
+            f"{THESIS_F_PRIME[a]:.3f}" for a in accs if a in A.THESIS_TABLE_4_1]
+    return ("Table 4-1, F' = a Fr^b + c (Eqn 4.2 as F'): " + ("; ".join(rows) if rows else
+            "no acceleration of this scale is in the table") +
+            f"; chapter 5: {A.THESIS_MAX_REDUCTION[2]} % below steady at "
+            f"{A.THESIS_MAX_REDUCTION[1]:g} m/s2 ({A.THESIS_MAX_REDUCTION[0]})")
+
+
+def _mean_reference(refs: list):
+    F_lo = float(np.mean([r.F_lo for r in refs]))
+    F_hi = float(np.mean([r.F_hi for r in refs]))
+    g = refs[0].g
+    return lambda fr: F_lo + (F_hi - F_lo) * g(fr)
+
+
+def depth_part(fams: dict, g, chosen: str | None, strict: bool = True) -> dict | None:
+    covers = sorted(c for (p, c) in fams if p == "depth")
+    if not covers:
+        return None
+    rows = []
+    for c in covers:
+        beds = list(fams[("depth", c)].values())
+        refs, flagged = _refs(beds, g, strict)
+        mf = model_free(beds, refs)
+        r0 = next((r for b in beds for r in b.ramps), None)
+        if r0 is None:
+            continue
+        R = r0.D / 2
+        column = 0.75 * (c * _grain_d(r0)) / R     # phi rho_p pi R^2 c / (phi rho_p V)
+        law = None
+        if chosen and refs:
+            fitter = Fitter(beds, refs, noise_of([b for b in beds if b.replica in refs]))
+            law = fitted_law(fitter, chosen)
+        ma = {k: v["mass"] for k, v in mf.items()}
+        rows.append(dict(cover_d=c, overburden_column=column, displaced=1.0, model_free=ma,
+                         mass_over_column={k: _ratio(v, column) for k, v in ma.items()},
+                         chosen_law=law, references=_references_summary(beds, strict),
+                         not_steady=flagged, beds=len(beds)))
+    verdict = {}
+    for mag in sorted({k for r in rows for k in r["model_free"]}):
+        pts = [(r["cover_d"], r["model_free"][mag], r["overburden_column"]) for r in rows
+               if mag in r["model_free"]]
+        verdict[mag] = dict(constant_mass=_constancy([p[1] for p in pts]),
+                            constant_over_column=_constancy([_ratio(p[1], p[2]) for p in pts]))
+    return dict(rows=rows, verdict=verdict,
+                column_rule="the overburden column: the grains above the intruder's top in a "
+                            "cylinder of its radius, phi rho_p pi R^2 c for a cover c, in units "
+                            "of the displaced mass phi rho_p V (= 0.75 c / R)",
+                test="chi^2 of a constant across covers with each cover's standard error over "
+                     "beds; p > 0.05: consistent with scaling that way")
+
+
+def _grain_d(r: Run) -> float:
+    return (6 * (r.m_p_g / G) / (math.pi * r.m_disp / (r.phi * math.pi / 6 * r.D ** 3))) ** (1 / 3)
+
+
+def _ratio(e: dict, c: float) -> dict:
+    return {k: (v / c if isinstance(v, float) and k in ("mean", "se") else
+                [x / c for x in v] if k == "ci95" else v) for k, v in e.items()}
+
+
+def _constancy(es: list) -> dict:
+    m = np.array([e["mean"] for e in es], float)
+    s = np.array([e["se"] for e in es], float)
+    ok = np.isfinite(m) & np.isfinite(s) & (s > 0)
+    if ok.sum() < 2:
+        return dict(chi2=math.nan, dof=int(ok.sum()) - 1, p=math.nan)
+    w = 1 / s[ok] ** 2
+    mu = float(np.sum(w * m[ok]) / w.sum())
+    chi2 = float(np.sum(w * (m[ok] - mu) ** 2))
+    dof = int(ok.sum()) - 1
+    return dict(weighted_mean=mu, chi2=chi2, dof=dof, p=float(stats.chi2.sf(chi2, dof)),
+                consistent=bool(stats.chi2.sf(chi2, dof) > 0.05))
+
+
+def convergence_part(fams: dict, g, std_mf: dict, std_beds: list,
+                     strict: bool = True) -> dict | None:
+    big = fams.get(("convergence", None))
+    if not big:
+        return None
+    beds = list(big.values())
+    refs, flagged = _refs(beds, g, strict)
+    mf = model_free(beds, refs)
+    rows = []
+    for mag, v in mf.items():
+        s = std_mf.get(mag)
+        if s:
+            for what in ("mass", "f_prime_half_difference"):
+                rows.append(dict(quantity=f"model-free {what.replace('_', ' ')}, |a| = {mag:g}",
+                                 **_rule(s[what], v[what])))
+    st, bg = _references_summary(std_beds, strict), _references_summary(beds, strict)
+    for fr in st:
+        if fr in bg:
+            rows.append(dict(quantity=f"steady reference F* at Fr {fr}", **_rule(st[fr], bg[fr])))
+    return dict(rows=rows, not_steady=flagged, beds=len(beds),
+                rule="passes when |change| < 1.96 x the combined standard error (the beds' "
+                     "scatter of each bed, sqrt(se_1^2 + se_2^2)) and |change| < 3 % of the "
+                     "standard bed's value; the standard bed: every bed of the ramps part")
+
+
+def _rule(a: dict, b: dict) -> dict:
+    ch = b["mean"] - a["mean"]
+    se = math.hypot(a["se"], b["se"]) if np.isfinite(a["se"]) and np.isfinite(b["se"]) \
+        else math.nan
+    rel = ch / a["mean"] if a["mean"] else math.nan
+    within_se = bool(abs(ch) < 1.96 * se) if np.isfinite(se) else None
+    within_3 = bool(abs(rel) < 0.03) if np.isfinite(rel) else None
+    return dict(standard=a["mean"], standard_se=a["se"], large=b["mean"], large_se=b["se"],
+                change=ch, change_relative=rel, combined_se=se, within_1_96_se=within_se,
+                within_3_percent=within_3,
+                passes=bool(within_se and within_3) if within_se is not None else None)
+
+
+def momentum_balance(runs: list[Run]) -> dict:
+    per = {r.key: dict(label=r.label, part=r.part, worst_residual_fraction=r.residual_worst)
+           for r in runs}
+    w = [(v["worst_residual_fraction"], k) for k, v in per.items()
+         if np.isfinite(v["worst_residual_fraction"])]
+    worst = max(w) if w else (math.nan, None)
+    return dict(per_run=per, worst=worst[0], worst_run=worst[1],
+                identity="drag = dP/dt . e + floor load (floor + weight + gas along -e); "
+                         "momentum_residual_fraction = |residual| / the largest force of the "
+                         "balance, per sample; the worst over the run in its attrs")
+
+
+# ------------------------------------------------------------------- summary
+
+def summarize(study: Study) -> dict:
+    from graindrag.studies import response as R
+
+    man = study.manifest
+    rs = R.scale(man["scale"])
+    fr_range = tuple(rs.froude_range)
+    runs = [_run(e) for e in {e.key + e.params.get("part", ""): e
+                              for e in study.select()}.values()]
+    uniq = {r.key: r for r in runs}
+    g, sinfo = steady_shape(*fr_range)
+    strict = rs.reference_travel_D is None
+    sinfo["policy"] = (
+        "a reference whose MSER-5 start sits at its search limit (experiment.steady_error's "
+        "flag) is flagged and its bed left out of every number that needs F_steady; one "
+        "short of the 2 % precision target is flagged and kept" if strict else
+        "smoke-test scale (references of a fixed travel): references flagged not steady are "
+        "listed and KEPT, so that every analysis runs; its numbers test the code, not the "
+        "physics")
+    fams = families(runs, fr_range)
+    ramp_beds = list(fams.get(("ramps", None), {}).values())
+    # what the study's (fixed) definitions plan, against the results there: a sweep
+    # run part by part has only the parts begun in its study.json
+    plan = R.runs(man["scale"])
+    planned = {}
+    for r in plan:
+        planned.setdefault(r.params["part"], set()).add(r.key)
+    missing = [dict(key=r.key, part=r.params["part"], label=r.label,
+                    replica=r.params.get("replica")) for r in plan if r.key not in uniq]
+    s = dict(study=man["study"], scale=man["scale"], runs=len({r.key for r in plan}),
+             runs_done=len(uniq), missing=sorted({m["key"] for m in missing}),
+             missing_runs=missing,
+             parts={p: dict(planned=len(k), done=len(k & set(uniq))) for p, k in planned.items()},
+             replicas=len(ramp_beds))
+    s["momentum_balance"] = momentum_balance(list(uniq.values()))
+    refs, flagged = _refs(ramp_beds, g, strict) if ramp_beds else ({}, [])
+    sinfo["per_bed"] = _ref_table(ramp_beds)
+    sinfo["not_steady"] = flagged
+    sinfo["beds_usable"] = sorted(refs)
+    sinfo["references"] = _references_summary(ramp_beds, strict) if ramp_beds else {}
+    s["steady_reference"] = sinfo
+    usable = [b for b in ramp_beds if b.replica in refs]
+    s["noise"] = noise_of(usable) if usable else None
+    s["_fams"], s["_refs"], s["_g"], s["_beds"] = fams, refs, g, ramp_beds
+    s["_strict"] = strict
+    s["model_free_added_mass"] = dict(
+        by_magnitude=model_free(ramp_beds, refs),
+        unit="mass: (F_acc - F_dec) / (2 |a|) in phi rho_p V (phi the bed's packing fraction, "
+             "V the intruder's volume); f_prime_half_difference: (F'_acc - F'_dec) / 2",
+        method=f"ramp samples in {FR_BINS} equal Froude bins over the ramps' range; per bed and "
+               "bin the accelerating minus the decelerating ramp's mean; per bed the mean over "
+               "the bins; the mean over beds with the 95 % t interval (n_beds - 1 degrees of "
+               "freedom). The mass needs no steady reference (the steady drag cancels at "
+               "matched Fr); F' uses each bed's F_steady (beds with a reference flagged not "
+               "steady are left out of F')",
+        beds_for_f_prime=sorted(refs))
+    if usable:
+        fitter = Fitter(usable, refs, s["noise"]["at"])
+        s["response_models"] = compare_models(fitter)
+        s["response_models"]["noise_definition"] = NOISE_DEFINITION
+        s["_fitter"] = fitter
+        chosen = s["response_models"]["selection"]["chosen"]
+        s["momentum_balance"]["mobilised"] = momentum_split(usable, refs)
+        s["after_ramp"] = after_ramp(usable, refs)
+        s["position_matching"] = position_matching(usable, refs, s, chosen)
+    else:
+        s["response_models"] = dict(models={}, selection=dict(
+            chosen=None, rule="no bed with both steady references"))
+        chosen = None
+        s["momentum_balance"]["mobilised"] = None
+        s["after_ramp"] = None
+        s["position_matching"] = None
+    s["lead_in_check"] = lead_in_check(ramp_beds)
+    s["added_mass_vs_cover"] = depth_part(fams, g, chosen, strict)
+    s["acceleration_convergence"] = convergence_part(
+        fams, g, s["model_free_added_mass"]["by_magnitude"], ramp_beds, strict)
+    s["thesis_protocol"] = thesis_protocol(list(uniq.values()), refs, fr_range[1])
+    return s
+
+
+def position_matching(beds: list[Bed], refs: dict, s: dict, chosen: str | None) -> dict:
+    """How far the references' drag varies along the bed, and what a position-matched
+    reference changes: the model-free F' difference and the constant and chosen laws'
+    parameters with each reference."""
+    var = {b.replica: position_variation(b) for b in beds}
+    mf_pos = model_free(beds, refs, position=True)
+    mf = s["model_free_added_mass"]["by_magnitude"]
+    fp = {mag: dict(mean_reference=mf[mag]["f_prime_half_difference"]["mean"],
+                    position_matched=v["f_prime_half_difference"]["mean"],
+                    position_matched_ci95=v["f_prime_half_difference"]["ci95"])
+          for mag, v in mf_pos.items() if mag in mf}
+    laws = {}
+    fpos = Fitter(beds, refs, s["noise"]["at"], position=True)
+    for model in dict.fromkeys([CONSTANT, chosen]):
+        if model is None:
+            continue
+        f0 = s["_fitter"].fit(model, s["_fitter"].runs)
+        f1 = fpos.fit(model, fpos.runs)
+        laws[model] = dict(mean_reference=s["_fitter"].params(model, f0),
+                           position_matched=fpos.params(model, f1),
+                           error_mean_reference=_rms(list(s["_fitter"].residuals(
+                               model, f0, s["_fitter"].runs).values())),
+                           error_position_matched=_rms(list(fpos.residuals(
+                               model, f1, fpos.runs).values())))
+    rms = [v[str(fr)]["rms_fraction"] for v in var.values() for fr in (beds[0].fr_lo,
+                                                                      beds[0].fr_hi)]
+    return dict(per_bed=var, rms_fraction_mean=float(np.nanmean(rms)) if rms else math.nan,
+                correlation=t_interval([v["correlation"] for v in var.values()]),
+                f_prime_half_difference=fp, laws=laws, bin_D=POSITION_BIN_D,
+                rule=f"the position-matched reference: each reference's bin means over "
+                     f"{POSITION_BIN_D:g} D of its displacement, interpolated between bin "
+                     "centres to the ramp sample's displacement, combined in Fr with g")
+
+
+SUMMARY_KEYS = ("study", "scale", "runs", "runs_done", "missing_runs", "parts", "replicas",
+                "momentum_balance", "steady_reference", "noise", "model_free_added_mass",
+                "response_models", "position_matching", "after_ramp", "lead_in_check",
+                "added_mass_vs_cover", "acceleration_convergence", "thesis_protocol")
+
+
+def summary_json(s: dict) -> dict:
+    out = {k: _public(s.get(k)) for k in SUMMARY_KEYS}
+    sr = out["steady_reference"]
+    if sr:
+        sr.pop("table_froude", None)
+    return out
+
+
+# ------------------------------------------------------------------- figures
+
+def _ens_curve(rows, key):
+    x = np.array([r[key]["mean"] for r in rows], float)
+    lo = np.array([r[key]["ci95"][0] for r in rows], float)
+    hi = np.array([r[key]["ci95"][1] for r in rows], float)
+    return x, lo, hi
+
+
+def _binned_over_beds(fitter: Fitter, runs, what, model=None, fit=None, x="sigma"):
+    """Per bin index (travel) or per Fr bin: the mean over runs of a binned quantity:
+    F' (``what`` = "fprime") of the data or of a model's prediction."""
+    per = {}
+    for r in runs:
+        d = fitter.data[r.key]
+        y = d["y"] if model is None else fitter.predict(model, fit, r)
+        fp = 1 + y / d["fs"]
+        for k, (sg, v) in enumerate(zip(d["sigma"], fp)):
+            per.setdefault(round(float(sg), 6), []).append(float(v))
+    xs = sorted(per)
+    ens = [t_interval(per[k]) for k in xs]
+    return np.array(xs), ens
+
+
+def fig_travel(s, out: Path):
+    """F' against travel since the ramp began (bins), the hold visible, with the constant
+    and the chosen law's predictions (fit on every bed)."""
+    fitter = s.get("_fitter")
+    rm = s["response_models"]
+    chosen = rm["selection"].get("chosen")
+    if fitter is None or chosen is None:
+        return None
+    plt = _plt()
+    mags = sorted({abs(r.acceleration) for r in fitter.runs})
+    fig, axes = plt.subplots(1, len(mags), figsize=(3.1 * len(mags), 3.2), sharey=True,
+                             constrained_layout=True, squeeze=False)
+    fits = {m: fitter.fit(m, fitter.runs) for m in dict.fromkeys([CONSTANT, chosen])}
+    for ax, mag in zip(axes[0], mags):
+        for sign, col, mk in ((1, "tab:red", "o"), (-1, "tab:blue", "s")):
+            runs = [r for r in fitter.runs if r.acceleration == sign * mag]
+            if not runs:
+                continue
+            x, ens = _binned_over_beds(fitter, runs, "fprime")
+            m = np.array([e["mean"] for e in ens])
+            se = np.array([e["se"] if np.isfinite(e["se"]) else 0 for e in ens])
+            ax.errorbar(x, m, yerr=se if len(runs) > 1 else None, fmt=mk, ms=2.5,
+                        color=col, lw=0.6, capsize=1.5, alpha=0.8,
+                        label="accelerating" if sign > 0 else "decelerating")
+            for model, ls in ((CONSTANT, "--"), (chosen, "-")):
+                if model == CONSTANT and chosen == CONSTANT and ls == "-":
+                    continue
+                xp, ep = _binned_over_beds(fitter, runs, "fprime", model, fits[model])
+                ax.plot(xp, [e["mean"] for e in ep], ls, color=col, lw=1.1)
+            ramp = np.mean([(r.s1 - r.s0) / r.D for r in runs])
+            ax.axvline(ramp, color=col, lw=0.6, ls=":")
+        ax.axhline(1, color="k", lw=0.5)
+        ax.set_title(rf"$|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$", fontsize=9)
+        ax.set_xlabel(r"travel since the ramp began, $s/D$")
+    axes[0][0].set_ylabel(r"$F' = F / F_\mathrm{steady}(\mathrm{Fr})$")
+    axes[0][0].plot([], [], "k--", lw=1.1, label=r"constant $m_a$")
+    if chosen != CONSTANT:
+        axes[0][0].plot([], [], "k-", lw=1.1, label=f"chosen: {chosen.replace('_', ' ')}")
+    axes[0][0].legend(fontsize=6)
+    return _save(fig, out, "f_prime_travel")
+
+
+def fig_froude(s, out: Path):
+    """F' along the ramps against Fr (ramp samples binned in Fr), with the constant and the
+    chosen law's predictions."""
+    fitter = s.get("_fitter")
+    rm = s["response_models"]
+    chosen = rm["selection"].get("chosen")
+    if fitter is None or chosen is None:
+        return None
+    plt = _plt()
+    mags = sorted({abs(r.acceleration) for r in fitter.runs})
+    fits = {m: fitter.fit(m, fitter.runs) for m in dict.fromkeys([CONSTANT, chosen])}
+    fig, axes = plt.subplots(1, len(mags), figsize=(3.1 * len(mags), 3.2), sharey=True,
+                             constrained_layout=True, squeeze=False)
+    refs = s["_refs"]
+    for ax, mag in zip(axes[0], mags):
+        for sign, col, mk in ((1, "tab:red", "o"), (-1, "tab:blue", "s")):
+            runs = [r for r in fitter.runs if r.acceleration == sign * mag]
+            if not runs:
+                continue
+            lo, hi = sorted((runs[0].fr0, runs[0].fr1))
+            edges = np.linspace(lo, hi, FR_BINS + 1)
+            per = {k: {"data": [], CONSTANT: [], chosen: []} for k in range(FR_BINS)}
+            for r in runs:
+                on = (r.t > r.t0) & (r.t <= r.t1)
+                fs = refs[r.replica](r.fr[on])
+                preds = {m: basis(r, m, fits[m]["theta"])[on] @ fits[m]["coef"] for m in fits}
+                for k in range(FR_BINS):
+                    mm = (r.fr[on] >= edges[k]) & (r.fr[on] < edges[k + 1])
+                    if mm.sum() < 2:
+                        continue
+                    per[k]["data"].append(float(np.mean(r.F[on][mm] / fs[mm])))
+                    for m in fits:
+                        per[k][m].append(float(np.mean(1 + preds[m][mm] / fs[mm])))
+            ks = [k for k in per if per[k]["data"]]
+            xc = 0.5 * (edges[:-1] + edges[1:])[ks]
+            ens = [t_interval(per[k]["data"]) for k in ks]
+            m = np.array([e["mean"] for e in ens])
+            se = np.array([e["se"] if np.isfinite(e["se"]) else 0 for e in ens])
+            ax.errorbar(xc, m, yerr=se if len(runs) > 1 else None, fmt=mk, ms=3,
+                        color=col, capsize=2, lw=0.6,
+                        label="accelerating" if sign > 0 else "decelerating")
+            ax.plot(xc, [np.mean(per[k][CONSTANT]) for k in ks], "--", color=col, lw=1.1)
+            if chosen != CONSTANT:
+                ax.plot(xc, [np.mean(per[k][chosen]) for k in ks], "-", color=col, lw=1.1)
+        ax.axhline(1, color="k", lw=0.5)
+        ax.set_title(rf"$|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$", fontsize=9)
+        ax.set_xlabel(r"$\mathrm{Fr} = 2v/\sqrt{gR}$")
+    axes[0][0].set_ylabel(r"$F' = F / F_\mathrm{steady}(\mathrm{Fr})$ (ramp)")
+    axes[0][0].plot([], [], "k--", lw=1.1, label=r"constant $m_a$")
+    if chosen != CONSTANT:
+        axes[0][0].plot([], [], "k-", lw=1.1, label=f"chosen: {chosen.replace('_', ' ')}")
+    axes[0][0].legend(fontsize=6)
+    return _save(fig, out, "f_prime_froude")
+
+
+def fig_split(s, out: Path):
+    sp = (s["momentum_balance"] or {}).get("mobilised")
+    if not sp:
+        return None
+    plt = _plt()
+    mags = sorted({abs(a) for a in sp})
+    fig, axes = plt.subplots(1, len(mags), figsize=(3.1 * len(mags), 3.2), sharey=True,
+                             constrained_layout=True, squeeze=False)
+    mpg = s["_fitter"].runs[0].m_p_g
+    for ax, mag in zip(axes[0], mags):
+        for sign, ls in ((1, "-"), (-1, "--")):
+            v = sp.get(float(sign * mag))
+            if not v:
+                continue
+            x = np.array([b["travel_D"] for b in v["bins"]])
+            for part, col in (("extra", "k"), ("momentum", "tab:orange"), ("floor", "tab:green")):
+                m = np.array([b[part]["mean"] for b in v["bins"]], float)
+                se = np.array([b[part]["se"] for b in v["bins"]], float)
+                ax.plot(x, m / mpg, ls, color=col, lw=1)
+                if np.isfinite(se).any():
+                    ax.fill_between(x, (m - se) / mpg, (m + se) / mpg, color=col, alpha=0.15,
+                                    lw=0)
+            ends = [(r.s1 - r.s0) / r.D for r in s["_fitter"].runs if r.acceleration == sign * mag]
+            if ends:
+                ax.axvline(np.mean(ends), color="0.4", lw=0.6, ls=":")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_title(rf"$|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$", fontsize=9)
+        ax.set_xlabel(r"travel since the ramp began, $s/D$")
+    axes[0][0].set_ylabel(r"extra drag $\Delta F / (m_p g)$")
+    for part, col in (("extra drag", "k"), ("grains' momentum change", "tab:orange"),
+                      ("floor load", "tab:green")):
+        axes[0][0].plot([], [], color=col, label=part)
+    axes[0][0].plot([], [], "k-", label="accelerating")
+    axes[0][0].plot([], [], "k--", label="decelerating")
+    axes[0][0].legend(fontsize=6)
+    return _save(fig, out, "momentum_split")
+
+
+def fig_model_free(s, out: Path):
+    mf = s["model_free_added_mass"]["by_magnitude"]
+    if not mf:
+        return None
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(7.0, 3.2), constrained_layout=True)
+    mags = sorted(mf)
+    for i, mag in enumerate(mags):
+        v = mf[mag]["mass"]
+        lo, hi = v["ci95"]
+        err = [[v["mean"] - lo], [hi - v["mean"]]] if np.isfinite(lo) else None
+        a1.errorbar([mag / G], [v["mean"]], yerr=err, fmt="o", color="k", capsize=3)
+        for b, x in mf[mag]["mass"]["per_bed"].items():
+            a1.plot([mag / G * 1.03], [x], ".", color="0.6", ms=3)
+        c = plt.cm.viridis(0.1 + 0.8 * i / max(len(mags) - 1, 1))
+        rows = mf[mag]["by_froude"]
+        x = np.array([np.mean(r["froude"]) for r in rows])
+        m = np.array([r["f_prime_half_difference"]["mean"] for r in rows], float)
+        se = np.array([r["f_prime_half_difference"]["se"] for r in rows], float)
+        a2.plot(x, m, "o-", ms=3, color=c, lw=1, label=rf"$|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$")
+        if np.isfinite(se).any():
+            a2.fill_between(x, m - se, m + se, color=c, alpha=0.2, lw=0)
+    a1.axhline(0, color="k", lw=0.5)
+    a1.set_xscale("log")
+    a1.set_xlim(min(mags) / G / 1.5, max(mags) / G * 1.5)
+    plain_log_ticks(a1)
+    a1.set_xlabel(r"$|a|/g$")
+    a1.set_ylabel(r"$(F_\mathrm{acc} - F_\mathrm{dec}) / (2|a|)\ /\ (\phi\rho_p V)$")
+    a2.axhline(0, color="k", lw=0.5)
+    a2.set_xlabel(r"$\mathrm{Fr}$")
+    a2.set_ylabel(r"$(F'_\mathrm{acc} - F'_\mathrm{dec}) / 2$")
+    a2.legend(fontsize=6)
+    return _save(fig, out, "model_free_added_mass")
+
+
+def fig_models(s, out: Path):
+    rm = s["response_models"]
+    if not rm.get("models"):
+        return None
+    plt = _plt()
+    names = list(rm["models"])
+    fig, ax = plt.subplots(figsize=(6.2, 3.0), constrained_layout=True)
+    x = np.arange(len(names) + 1)
+    rows = [rm["no_response"]] + [rm["models"][n] for n in names]
+    e1 = [r["bed_folds"]["error"] for r in rows]
+    s1 = [r["bed_folds"]["se"] for r in rows]
+    e2 = [r["magnitude_folds"]["error"] for r in rows]
+    ax.errorbar(x - 0.1, e1, yerr=[v if np.isfinite(v) else 0 for v in s1], fmt="o",
+                color="k", capsize=2, label="bed folds (error bars: SE over beds)")
+    ax.plot(x + 0.1, e2, "s", color="tab:purple", ms=4, label="leave one |a| out")
+    ax.axhline(1, color="k", lw=0.5, ls=":")
+    ax.set_xticks(x, ["none"] + [n.replace("_", "\n") for n in names], fontsize=6)
+    ax.set_ylabel("out-of-sample error (noise units)")
+    ch = rm["selection"].get("chosen")
+    if ch:
+        ax.axvline(names.index(ch) + 1, color="tab:red", lw=0.8, alpha=0.5)
+    ax.legend(fontsize=6)
+    return _save(fig, out, "model_errors")
+
+
+def fig_thesis(s, out: Path):
+    th = s.get("thesis_protocol")
+    if not th:
+        return None
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(7.0, 3.2), constrained_layout=True)
+    accs = sorted(th["by_acceleration"])
+    for i, a in enumerate(accs):
+        v = th["by_acceleration"][a]
+        c = plt.cm.viridis(0.1 + 0.8 * i / max(len(accs) - 1, 1))
+        b = v["bins"]
+        if b:
+            x = np.array([r["froude"] for r in b])
+            m, lo, hi = _ens_curve(b, "f_prime")
+            a1.plot(x, m, "o-", ms=3, color=c, lw=1, label=rf"$a = {a:g}\ \mathrm{{m\,s^{{-2}}}}$")
+            if np.isfinite(lo).any():
+                a1.fill_between(x, lo, hi, color=c, alpha=0.2, lw=0)
+            if v["thesis_table_4_1"]:
+                t = v["thesis_table_4_1"]
+                xx = np.geomspace(max(x.min(), 0.01), x.max(), 100)
+                a1.plot(xx, A.power_model(t, xx), ":", color=c, lw=1.2)
+        for cv in v["curves"]:
+            a2.plot(cv["travel_D"], cv["f_prime"], "-", color=c, lw=0.8, alpha=0.8)
+        if v["curves"]:
+            a2.axvline(np.mean([cv["ramp_end_D"] for cv in v["curves"]]), color=c, lw=0.6,
+                       ls=":")
+    if any(th["by_acceleration"][a]["thesis_table_4_1"] for a in accs):
+        a1.plot([], [], "k:", label="thesis Table 4-1")
+    for ax in (a1, a2):
+        ax.axhline(1, color="k", lw=0.5)
+    a1.set_xscale("log")
+    plain_log_ticks(a1)
+    a1.set_xlabel(r"$\mathrm{Fr}$")
+    a1.set_ylabel(r"$F' = F / F_\mathrm{steady}(\mathrm{Fr})$")
+    a1.legend(fontsize=6)
+    a2.set_xlabel(r"travel from rest, $s/D$")
+    a2.set_ylabel(r"$F'$ (bins of %g $D$, one line per bed)" % TRAVEL_BIN_D)
+    return _save(fig, out, "thesis_protocol")
+
+
+def fig_depth(s, out: Path):
+    dp = s.get("added_mass_vs_cover")
+    if not dp or not dp["rows"]:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.6, 3.2), constrained_layout=True)
+    for mag in sorted({k for r in dp["rows"] for k in r["model_free"]}):
+        pts = [(r["cover_d"], r["model_free"][mag]) for r in dp["rows"] if mag in r["model_free"]]
+        x = [p[0] for p in pts]
+        m = np.array([p[1]["mean"] for p in pts])
+        ci = np.array([p[1]["ci95"] for p in pts], float)
+        err = np.abs(ci.T - m) if np.isfinite(ci).all() else None
+        ax.errorbar(x, m, yerr=err, fmt="o", capsize=3, label=rf"model-free, $|a| = {mag:g}$")
+    cs = np.array([r["cover_d"] for r in dp["rows"]])
+    ax.plot(cs, [r["overburden_column"] for r in dp["rows"]], "k--", lw=1,
+            label="overburden column")
+    ax.axhline(1, color="k", lw=0.6, ls=":", label="displaced mass")
+    ax.set_xlabel(r"cover above the intruder ($d_p$)")
+    ax.set_ylabel(r"added mass / $(\phi\rho_p V)$")
+    ax.legend(fontsize=6)
+    return _save(fig, out, "added_mass_vs_cover")
+
+
+# -------------------------------------------------------------------- report
+
+def _ci(e, spec=".3g"):
+    if not e or e.get("mean") is None or not np.isfinite(e["mean"]):
+        return "n/a"
+    lo, hi = e.get("ci95", [math.nan, math.nan])
+    if lo is not None and np.isfinite(lo):
+        return f"{e['mean']:{spec}} [{lo:{spec}}, {hi:{spec}}]"
+    return f"{e['mean']:{spec}} (n = {e.get('n', 1)}: no interval)"
+
+
+def _param(p, spec=".3g"):
+    lo, hi = p["ci95"]
+    return f"{p['value']:{spec}}" + (f" [{lo:{spec}}, {hi:{spec}}]" if np.isfinite(lo) else "")
+
+
+def _sections(s) -> tuple[list, list]:
+    lead, sec = [], []
+    rm = s["response_models"]
+    sel = rm.get("selection", {})
+    ch = sel.get("chosen")
+    if ch:
+        row = rm["models"][ch]
+        v = rm["validity"]
+        lead.append(
+            f"<b>Response law chosen by prediction: {row['label']}</b> "
+            f"({_escape(row['formula'])}); "
+            + ", ".join(f"{k} = {_param(p)}" for k, p in row["parameters"].items())
+            + f" (masses in phi rho_p V, 95 % jackknife intervals over {rm['n_beds']} beds). "
+            f"Out-of-sample error {row['bed_folds']['error']:.3g} noise units over the bed "
+            f"folds, {row['magnitude_folds']['error']:.3g} leaving one |a| out (no response: "
+            f"{rm['no_response']['bed_folds']['error']:.3g}; constant m_a: "
+            f"{rm['models'][CONSTANT]['bed_folds']['error']:.3g}). Valid over Fr "
+            f"{v['froude'][0]:.3g}-{v['froude'][1]:.3g}, a/g in "
+            f"{', '.join(f'{x:+.3g}' for x in v['a_over_g'])}, travel since the ramp began "
+            f"0-{v['travel_since_ramp_start_D'][1]:.3g} D. Rule: {sel['rule']}; the model "
+            f"with the fewest parameters within one standard error of the best: "
+            f"{sel.get('simplest_within_one_se')}.")
+    else:
+        lead.append(f"<b>No response law chosen</b>: {sel.get('rule', 'no ramps')}.")
+    mf = s["model_free_added_mass"]["by_magnitude"]
+    if mf:
+        lead.append("<b>Model-free added mass</b> (F_acc - F_dec)/(2|a|) at matched Fr, "
+                    "phi rho_p V, mean over beds [95 % t interval]: " + "; ".join(
+                        f"|a| = {m:g} m/s2: {_ci(v['mass'])}, (F'_acc - F'_dec)/2 = "
+                        f"{_ci(v['f_prime_half_difference'])}" for m, v in mf.items()) + ".")
+    sp = (s["momentum_balance"] or {}).get("mobilised") or {}
+    if sp:
+        txt = []
+        for a, v in sp.items():
+            i = v["impulse_mass"].get("total") or {}
+            if i:
+                txt.append(f"{a:+g} m/s2: {_ci(i['extra'])} of which grains' momentum "
+                           f"{_ci(i['momentum'])}, floor {_ci(i['floor'])}")
+        lead.append("<b>Where the extra force goes</b> (impulse of the extra drag over ramp and "
+                    "hold per (v1 - v0), in phi rho_p V, mean over beds [95 %]): "
+                    + "; ".join(txt) + ".")
+    th = s.get("thesis_protocol")
+    if th:
+        txt = []
+        for a, v in th["by_acceleration"].items():
+            fb = v["first_bin"]
+            txt.append(f"a = {a:g} m/s2: F' = {_ci(fb['f_prime']) if fb else 'n/a'} in the "
+                       f"first Fr bin ({fb['froude']:.3g})" if fb else f"a = {a:g}: no bin")
+            txt[-1] += (f" (thesis F'(0.01) = {v['thesis_f_prime_at_001']:.3f})"
+                        if v["thesis_f_prime_at_001"] is not None else "")
+            txt[-1] += f", F' &lt; 1 over the first {_ci(v['travel_below_1_D'])} D from rest"
+        lead.append("<b>The thesis's protocol</b> (from rest, insertion by deletion): "
+                    + "; ".join(txt) + ".")
+    if s["missing_runs"]:
+        parts = ", ".join(f"{p}: {v['done']} of {v['planned']}" for p, v in s["parts"].items())
+        lead.append(f"<span class='bad'>{len(s['missing'])} runs not finished</span> (done per "
+                    f"part: {parts}); every number is from the finished runs only.")
+    # models table
+    if rm.get("models"):
+        mpg = s["_fitter"].runs[0].m_p_g
+        rows = []
+        for name, r in [("none", rm["no_response"])] + list(rm["models"].items()):
+            par = ", ".join(f"{k} = {_param(p)}" for k, p in r.get("parameters", {}).items())
+            rows.append([("<b>%s</b>" % name) if r.get("chosen") else name,
+                         _escape(r["formula"]),
+                         par or "-", f"{r.get('in_sample_error', math.nan):.3g}",
+                         f"{r['bed_folds']['error']:.3g} +- {r['bed_folds']['se']:.2g}",
+                         f"{r['magnitude_folds']['error']:.3g}"])
+        sec.append(dict(title="Response models, chosen by out-of-sample prediction", html=(
+            f"<p>Fitted to {rm['fitted_on']}. Folds: {len(rm['folds']['beds'])} bed folds "
+            f"(fit on the rest, predict the held-out beds), {len(rm['folds']['magnitudes'])} "
+            f"leave-one-|a|-out folds. Noise unit: {NOISE_DEFINITION}; measured: " +
+            ", ".join(f"{float(v) / mpg:.3g} m_p g at Fr {k}" for k, v in
+                      s["noise"]["at_ends_N"].items()) + ". Parameter intervals: "
+            "jackknife over beds, t(0.975, n_beds - 1) (length and time scales in log). "
+            f"Selection: {sel.get('rule')}.</p>" +
+            _table(["model", "formula", "parameters (fit on all beds) [95 %]", "in sample",
+                    "bed folds (+- SE over beds)", "leave one |a| out"], rows))))
+    sr = s["steady_reference"]
+    rows = [[r["replica"], f"{r['froude']:g}", f"{r['fstar']:.4g} +- {r['se']:.2g}",
+             f"{100 * r['relative_error']:.1f} %", "yes" if r["mser_inside"] else
+             "<span class='bad'>no: %s</span>" % ("left out" if s["_strict"] else
+                                                  "kept (smoke-test scale)"),
+             f"{r['start_D']:.2f}",
+             f"{r['travel_D']:.2f}"] for r in sr.get("per_bed", [])]
+    pm = s.get("position_matching") or {}
+    pm_txt = ""
+    if pm:
+        pm_txt = (f"<p>Position matching: each reference's drag in bins of {pm['bin_D']:g} D "
+                  f"along the bed varies by {100 * pm['rms_fraction_mean']:.2g} % rms about its "
+                  f"mean; the two references' profiles correlate with r = {_ci(pm['correlation'])}"
+                  " (mean over beds; a shared packing gives r &gt; 0). With the position-matched "
+                  "reference: " + "; ".join(
+                      f"(F'_acc - F'_dec)/2 at |a| = {m:g}: {v['mean_reference']:.3g} -> "
+                      f"{v['position_matched']:.3g}" for m, v in
+                      pm["f_prime_half_difference"].items()) + "; " + "; ".join(
+                      f"{k}: " + ", ".join(f"{p} {v['mean_reference'][p]:.3g} -> "
+                                           f"{v['position_matched'][p]:.3g}"
+                                           for p in v["mean_reference"]) +
+                      f" (in-sample error {v['error_mean_reference']:.3g} -> "
+                      f"{v['error_position_matched']:.3g})" for k, v in pm["laws"].items())
+                  + ".</p>")
+    sec.append(dict(title="Steady reference", html=(
+        f"<p>{sr['rule']}; the law's source: {sr['source']}. {sr['policy']}. g over the "
+        "range: " +
+        ", ".join(f"g({a:.3g}) = {b:.3f}" for a, b in sr["g_on_range"]) + ".</p>" +
+        _table(["bed", "Fr", "F* (MSER mean +- batch SE)", "relative error", "MSER inside",
+                "steady from (D)", "travel (D)"], rows) + pm_txt)))
+    mb = s["momentum_balance"]
+    sp = mb.get("mobilised") or {}
+    rows = []
+    for a, v in sp.items():
+        for span in ("ramp", "hold", "total"):
+            if span in v["impulse_mass"]:
+                i = v["impulse_mass"][span]
+                rows.append([f"{a:+g}", span, _ci(i["extra"]), _ci(i["momentum"]),
+                             _ci(i["floor"])])
+    sec.append(dict(title="Momentum balance and the mobilised momentum", html=(
+        f"<p>{mb['identity']}. Worst residual fraction over the {len(mb['per_run'])} runs: "
+        f"{mb['worst']:.3g} (run {mb['worst_run']}).</p>" +
+        ("<p>Where the extra force goes: the impulse of the extra drag (against the "
+         "position-matched reference) over the ramp, over the hold and in all, split into the "
+         "grains' momentum change and the floor's load, divided by (v1 - v0) phi rho_p V "
+         "(an impulse mass; a constant added mass m_a gives m_a over the ramp and 0 over "
+         "the hold); mean over beds [95 % t interval]:</p>" +
+         _table(["a (m/s2)", "span", "extra drag", "grains' momentum", "floor load"], rows)
+         if rows else ""))))
+    ar = s.get("after_ramp") or {}
+    if ar:
+        rows = [[f"{a:+g}", _ci(v["hold_end_f_prime_minus_1"]), _ci(v["contacts_over_reference"]),
+                 _ci(v["comoving_25_mass"])] for a, v in ar["by_acceleration"].items()]
+        sec.append(dict(title="After the ramp (issue 34 item 8)", html=(
+            f"<p>{ar['units']}. Co-moving mass in the steady references: " +
+            ", ".join(f"Fr {k}: {_ci(v)}" for k, v in ar["comoving_25_mass_steady"].items()) +
+            f". Lead-in check: {s['lead_in_check']}.</p>" +
+            _table(["a (m/s2)", "F' - 1, end of hold", "contacts / reference (ramp)",
+                    "co-moving mass (ramp)"], rows))))
+    dp = s.get("added_mass_vs_cover")
+    if dp:
+        rows = [[f"{r['cover_d']:g}", f"{r['overburden_column']:.3g}",
+                 "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["model_free"].items()),
+                 "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["mass_over_column"].items()),
+                 ", ".join(f"{k} = {_param(p)}" for k, p in
+                           (r["chosen_law"] or {}).get("parameters", {}).items()) or "-"]
+                for r in dp["rows"]]
+        sec.append(dict(title="Depth: added mass against cover", html=(
+            f"<p>{dp['column_rule']}. {dp['test']}: " + "; ".join(
+                f"|a| = {m:g}: constant mass p = {v['constant_mass'].get('p', math.nan):.2g}, "
+                f"constant per column p = {v['constant_over_column'].get('p', math.nan):.2g}"
+                for m, v in dp["verdict"].items()) + ".</p>" +
+            _table(["cover (d_p)", "column / (phi rho_p V)", "model-free mass",
+                    "mass / column", "chosen law"], rows))))
+    cv = s.get("acceleration_convergence")
+    if cv:
+        rows = [[r["quantity"], f"{r['standard']:.4g} +- {r['standard_se']:.2g}",
+                 f"{r['large']:.4g} +- {r['large_se']:.2g}",
+                 f"{100 * r['change_relative']:+.1f} %", f"{r['combined_se']:.2g}",
+                 {True: "<span class='ok'>passes</span>", False: "<span class='bad'>fails</span>",
+                  None: "n/a"}[r["passes"]]] for r in cv["rows"]]
+        sec.append(dict(title="Convergence of the acceleration effect", html=(
+            f"<p>{cv['rule']}.</p>" + _table(["quantity", "standard bed", "large bed",
+                                              "change", "combined SE", "95 % rule"], rows))))
+    th = s.get("thesis_protocol")
+    if th:
+        rows = []
+        for a, v in th["by_acceleration"].items():
+            fb = v["first_bin"]
+            rows.append([f"{a:g}", v["replicas"],
+                         f"{fb['froude']:.3g}: {_ci(fb['f_prime'])}" if fb else "n/a",
+                         f"{fb['thesis']:.3f}" if fb and fb["thesis"] is not None else "-",
+                         f"{v['thesis_f_prime_at_001']:.3f}"
+                         if v["thesis_f_prime_at_001"] is not None else "-",
+                         _ci(v["travel_below_1_D"]),
+                         ", ".join(map(str, v["never_reached_1"])) or "-"])
+        sec.append(dict(title="The thesis's protocol in the standard bed", html=(
+            f"<p>Insertion by deletion, from rest, no lead-in. {th['steady_reference']}. "
+            f"Travel below F' = 1: {th['travel_rule']}. The thesis: {th['thesis_quoted']}.</p>"
+            + _table(["a (m/s2)", "beds", "first Fr bin: F' [95 %]", "thesis Table 4-1 there",
+                      "thesis F'(0.01)", "travel with F' < 1 from rest (D)",
+                      "beds never at 1"], rows))))
+    return lead, sec
+
+
+def write(study_dir) -> Path:
+    study_dir = Path(study_dir)
+    study = Study(study_dir)
+    s = summarize(study)
+    atomic_write(study_dir / "summary.json",
+                 lambda tmp: tmp.write_text(json.dumps(summary_json(s), indent=1)))
+    out = study_dir / "figures"
+    lead, sections = _sections(s)
+    chosen = s["response_models"].get("selection", {}).get("chosen")
+    figs = [
+        ("f_prime_froude", fig_froude,
+         "F' = F/F_steady(Fr) along the ramps (ramp samples in Fr bins; red: accelerating, "
+         "blue: decelerating), mean over beds, error bars: standard errors over beds; dashed: "
+         f"the constant added mass's prediction, solid: the chosen law's ({chosen}), both fitted "
+         "on every bed."),
+        ("f_prime_travel", fig_travel,
+         "F' against travel since the ramp began (bins of %g D) through the ramp and the hold "
+         "(dotted: the ramp's end), mean over beds, error bars: standard errors over beds; "
+         "dashed: constant added mass, solid: the chosen law." % TRAVEL_BIN_D),
+        ("momentum_split", fig_split,
+         "The extra drag (against the position-matched steady reference) and its split into "
+         "the grains' momentum change (dP/dt) and the floor's load, in bins of %g D of travel "
+         "since the ramp began (negative: the end of the lead-in), in units of one grain's "
+         "weight; the momentum part from the momentum record (Delta P / Delta t over each "
+         "bin); lines: mean over beds, bands: +- one standard error over beds; solid: "
+         "accelerating, dashed: decelerating." % SPLIT_BIN_D),
+        ("model_free_added_mass", fig_model_free,
+         "Left: the model-free added mass (F_acc - F_dec)/(2|a|) at matched Fr by |a|/g, mean "
+         "over beds with its 95 % t interval (grey: the beds); right: (F'_acc - F'_dec)/2 by "
+         "Froude bin, bands: +- one standard error over beds."),
+        ("model_errors", fig_models,
+         "Each candidate's out-of-sample error in noise units (1: as good as the noise "
+         "allows): predicting held-out beds (error bars: standard error over the beds) and "
+         "a held-out |a|; red line: the chosen law."),
+        ("thesis_protocol", fig_thesis,
+         "The thesis's protocol: left, F' by Froude number from rest, mean over beds, bands: "
+         "95 % t intervals over beds (none with one bed); dotted: the thesis's Table 4-1 fit "
+         "at the same a. Right: F' against travel from rest, one line per bed (dotted: the "
+         "ramp's end, the hold after it)."),
+        ("added_mass_vs_cover", fig_depth,
+         "Model-free added mass against the cover (error bars: 95 % t intervals over beds), "
+         "with the displaced mass and the overburden column."),
+    ]
+    drawn = []
+    for name, fn, cap in figs:
+        p = fn(s, out)
+        if p:
+            drawn.append(dict(name=name, caption=cap,
+                              data=base64.b64encode(Path(p).read_bytes()).decode()))
+    man = study.manifest
+    m = man.get("machine", {})
+    import jinja2
+
+    page = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
+        title=f"How granular drag responds to acceleration ({s['scale']})",
+        version=man.get("graindrag_version"),
+        s=dict(study=s["study"], scale=s["scale"], runs=s["runs"],
+               replicas=max(s["replicas"], 1), missing=s["missing"]),
+        lead=lead, disagreements=[], sections=sections,
+        machine=f"{m.get('platform', '?')}, {m.get('cpus', '?')} CPUs",
+        wall=sweep_wall(man.get("sweeps", []), "h"), figures=drawn)
+    path = study_dir / "report.html"
+    atomic_write(path, lambda tmp: tmp.write_text(page))
+    return path

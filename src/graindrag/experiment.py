@@ -9,7 +9,11 @@ Step by step (``run``):
    it for ``motion.settle_time_s`` with the intruder held still;
 3. the intruder follows its prescribed motion exactly (along +x, or -y for
    ``vertical``) over ``motion.travel_m``; every ``output.record_every_steps``
-   steps a :class:`DragRecorder` samples it.
+   steps a :class:`DragRecorder` samples it.  A free, force or spring motion
+   (``motion.is_free``) releases it instead (``Simulation.release``: it starts resting
+   on the surface for ``free``, at its depth for ``force`` and ``spring``), with the
+   applied force or the spring (``Simulation.apply_force``), until it has come to
+   rest, travelled ``travel_m`` or run ``max_time_s`` (a spring: the puller's travel).
 
 Recorded (per sample): time, position, velocity, prescribed acceleration, the
 contact force and torque on the intruder, drag = -F . e (positive when it opposes
@@ -20,6 +24,14 @@ grains moving along e faster than 10, 25 and 50 % of the intruder (thesis Fig 4-
 At the end of the run a field frame is attached (``field_frame``): the grains of
 the mid-plane slice through the intruder with their velocities (Fig 3-9) and the
 contact network around the intruder with each contact's force (force chains).
+
+A free motion also records (``add_free_series``) the intruder's spin, the applied force
+(the constant force or the spring's), the spring's extension and the penetration (the
+lowest point's depth below the free surface); the contact force (``fx_N`` ...) is the
+force on it less its weight and the applied force.  The run report's ``free`` holds the
+penetration, the stopping time and how the run ended; a ``free`` run's dataset holds the
+crater: the free surface's height on a grid around the impact point at the release and
+at the end (``crater_*``).
 """
 
 from __future__ import annotations
@@ -56,7 +68,7 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float,
     intruder's centre."""
     R = sc.intruder_radius_m
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
-    if sc.motion.kind == "vertical":
+    if sc.insertion_method == "surface":  # vertical and free: resting on the surface
         centre = np.array([0.5 * lx, surface_m + R, 0.5 * lz])
     else:
         centre = np.array([0.25 * lx, surface_m - sc.intruder.depth_m, 0.5 * lz])
@@ -168,12 +180,20 @@ class DragRecorder:
         # momentum, force (dP/dt), floor, gas, driven, residual: 3 each
         self.balance_rows = []
         self.weight = None
+        # a free motion: per sample the spin (3), the applied force (3), the spring's
+        # extension along e and the penetration (``FREE_PARTS``); the crater's profile
+        # at the release (``crater_profile``)
+        self.free_rows = []
+        self.crater0 = None
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
         k = self.k
         p = sim.particle(k)
-        x, v, f, tq = p["position_m"], p["velocity_m_per_s"], p["force_N"], p["torque_N_m"]
+        x, v, tq = p["position_m"], p["velocity_m_per_s"], p["torque_N_m"]
+        # the contact force: a released intruder's force less its weight and the applied
+        # force (a driven one's force is its contact force)
+        f = sim.contact_force_of(k, p)
         speed = float(v @ self.e)
         drag = -float(f @ self.e)
         acc = self.sc.motion.acceleration(t)
@@ -200,12 +220,23 @@ class DragRecorder:
         b = sim.momentum_balance()
         self.weight = b["weight"]
         self.balance_rows.append([v for k in BALANCE_PARTS for v in b[k]])
+        m = self.sc.motion
+        if m.is_free:
+            applied, ext = free_load(self.sc, x, self.x0, t), math.nan
+            if m.kind == "spring":
+                ext = float((spring_point(self.sc, self.x0, t) - x) @ self.e)
+            pen = self.surface - (x[1] - self.sc.intruder_radius_m) if m.kind == "free" \
+                else math.nan
+            self.free_rows.append([*p["omega_rad_per_s"], *applied, ext, pen])
 
     def finalize(self, sim) -> Results:
         res = Results.from_rows(np.array(self.rows), self.sc)
         if self.others:
             a = np.array(self.intruder_rows, float).reshape(len(self.rows), len(self.others), 3)
             add_intruder_series(res.dataset, self.sc, a)
+        if self.sc.motion.is_free:
+            add_free_series(res.dataset, self.sc,
+                            np.array(self.free_rows, float).reshape(-1, len(FREE_PARTS)))
         if self.weight is None:
             self.weight = sim.momentum_balance()["weight"]
         add_momentum_balance(res.dataset, self.e, self.weight,
@@ -215,6 +246,186 @@ class DragRecorder:
 
 
 BALANCE_PARTS = ("momentum", "force", "floor", "gas", "driven", "residual")
+FREE_PARTS = ("wx", "wy", "wz", "ax", "ay", "az", "extension", "penetration")
+# the crater's grid: columns of one grain diameter, to this many intruder diameters
+# either side of the impact point (at most half the box)
+CRATER_HALF_WIDTH_D = 3.0
+
+
+def spring_point(sc: Scenario, x0, t: float) -> np.ndarray:
+    """spring: where the puller is at time t of the motion (it starts at x0)."""
+    return np.asarray(x0, float) + sc.motion.puller_velocity() * t
+
+
+def free_load(sc: Scenario, x, x0, t: float) -> np.ndarray:
+    """The applied force of a free motion on the intruder at x, time t of the motion:
+    the constant force, the spring's k (p - x), or none (free)."""
+    m = sc.motion
+    if m.kind == "force":
+        return np.array(m.applied_force_N, float)
+    if m.kind == "spring":
+        return m.spring_stiffness_N_per_m * (spring_point(sc, x0, t) - np.asarray(x, float))
+    return np.zeros(3)
+
+
+def add_free_series(ds, sc: Scenario, a: np.ndarray) -> None:
+    """A free motion's series into ``ds`` (``a[sample, FREE_PARTS]``; a resumed run's
+    samples from before it kept them are NaN)."""
+    n = ds.sizes["time"]
+    full = np.full((n, len(FREE_PARTS)), np.nan)
+    if a.shape[0]:
+        full[n - a.shape[0]:] = a
+    ds["spin_rad_per_s"] = (("time", "xyz"), full[:, 0:3], {
+        "units": "rad/s", "long_name": "the intruder's angular velocity"})
+    ds["applied_force_N"] = (("time", "xyz"), full[:, 3:6], {
+        "units": "N", "long_name": "the applied force on the intruder (motion.kind force: "
+        "applied_force_N; spring: k (puller - centre)); not in fx_N, the contact force"})
+    if sc.motion.kind == "spring":
+        k = sc.motion.spring_stiffness_N_per_m
+        ds["spring_extension_m"] = (("time",), full[:, 6], {
+            "units": "m", "long_name": "(puller - centre) . e: the spring's extension along "
+            "the pull"})
+        ds["spring_force_N"] = (("time",), k * full[:, 6], {
+            "units": "N", "long_name": "the spring's force along the pull, k extension"})
+    if sc.motion.kind == "free":
+        ds["penetration_m"] = (("time",), full[:, 7], {
+            "units": "m", "long_name": "depth of the intruder's lowest point below the "
+            "initial free surface"})
+
+
+def crater_profile(sim: Simulation, sc: Scenario, centre) -> tuple:
+    """The free surface around the impact point now (``surface_grid`` of the grains)."""
+    grains = ~sim.bodies_by_id
+    return surface_grid(sim.position_m[grains], sim.radius_m[grains], sc, centre)
+
+
+def surface_grid(x, r, sc: Scenario, centre) -> tuple:
+    """The free surface of the grains at x (radii r) around ``centre``: the highest grain
+    top (m) in each column of one grain diameter on a square grid centred on it (x, z),
+    ``CRATER_HALF_WIDTH_D`` intruder diameters either side (at most half the box); NaN
+    where a column holds no grain.  Returns (x offsets, z offsets, heights [x, z])."""
+    d = sc.grains.diameter_m
+    lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
+    out = []
+    for length in (lx, lz):
+        half = min(CRATER_HALF_WIDTH_D * sc.intruder.diameter_m, 0.5 * length)
+        n = max(1, int(2 * half // d))
+        out.append((n, (np.arange(n) - 0.5 * (n - 1)) * d))
+    (nx, ox), (nz, oz) = out
+    x, r = np.asarray(x, float), np.asarray(r, float)
+    rel = minimum_image(x - np.asarray(centre, float), lx, lz)
+    ix = np.floor(rel[:, 0] / d + 0.5 * nx).astype(int)
+    iz = np.floor(rel[:, 2] / d + 0.5 * nz).astype(int)
+    inside = (ix >= 0) & (ix < nx) & (iz >= 0) & (iz < nz)
+    top = np.full(nx * nz, np.nan)
+    np.fmax.at(top, ix[inside] * nz + iz[inside], (x[:, 1] + r)[inside])
+    return ox, oz, top.reshape(nx, nz)
+
+
+def add_crater(ds, profile0, profile1, surface_m: float) -> None:
+    """The crater's profiles (``crater_profile``) at the release and at the end."""
+    ox, oz, h0 = profile0
+    h1 = profile1[2]
+    ds["crater_x_m"] = (("crater_x",), ox, {"units": "m", "long_name": "column centre x "
+                                            "relative to the impact point"})
+    ds["crater_z_m"] = (("crater_z",), oz, {"units": "m", "long_name": "column centre z "
+                                            "relative to the impact point"})
+    for name, h, when in (("crater_initial_height_m", h0, "at the release"),
+                          ("crater_height_m", h1, "at the end of the run")):
+        ds[name] = (("crater_x", "crater_z"), h - surface_m, {
+            "units": "m", "long_name": f"highest grain top of each column {when}, above "
+            "the initial free surface (NaN: an empty column)"})
+
+
+def stopping_time(t, speed, threshold: float, starting_speed: float = math.inf):
+    """When the speed fell below ``threshold`` for good: the time of the first sample of
+    the last stretch below it (0 when every sample is, and the run started below it);
+    None when the last sample is not below it."""
+    t, speed = np.asarray(t, float), np.asarray(speed, float)
+    if not len(t) or speed[-1] >= threshold:
+        return None
+    above = np.flatnonzero(speed >= threshold)
+    if above.size:
+        return float(t[above[-1] + 1])
+    return 0.0 if starting_speed < threshold else float(t[0])
+
+
+def free_report(sc: Scenario, rec: "DragRecorder", ended: str) -> dict:
+    """The run report's ``free``: how the run ended; the stopping time (free, force);
+    for free the penetration (the lowest point's depth below the initial free surface)
+    at the end and the deepest; for spring the extension's mean over the run."""
+    m = sc.motion
+    rows = np.array(rec.rows, float).reshape(-1, len(COLUMNS))
+    t = rows[:, COLUMN_INDEX["time_s"]]
+    v = rows[:, [COLUMN_INDEX[c] for c in ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s")]]
+    speed = np.sqrt((v**2).sum(axis=1))
+    out = dict(kind=m.kind, ended=ended, hold_rotation=m.holds_rotation,
+               final_speed_m_per_s=float(speed[-1]) if len(speed) else None,
+               travel_m=float(rows[-1, COLUMN_INDEX["displacement_m"]]) if len(rows) else None)
+    if m.kind in ("free", "force"):
+        out.update(rest_speed_m_per_s=m.rest_speed, rest_time_s=m.rest_time,
+                   stopping_time_s=stopping_time(t, speed, m.rest_speed,
+                                                 m.starting_speed_m_per_s()))
+    if m.kind == "free":
+        pen = np.array(rec.free_rows, float).reshape(-1, len(FREE_PARTS))[:, 7]
+        out.update(drop_height_m=m.drop_height_m or 0.0,
+                   impact_speed_m_per_s=m.impact_velocity_m_per_s(),
+                   penetration_m=float(pen[-1]) if len(pen) else None,
+                   max_penetration_m=float(np.nanmax(pen)) if len(pen) else None)
+    if m.kind == "force":
+        out.update(applied_force_N=list(m.applied_force_N), gravity=m.gravity_on_intruder)
+    if m.kind == "spring":
+        ext = np.array(rec.free_rows, float).reshape(-1, len(FREE_PARTS))[:, 6]
+        out.update(stiffness_N_per_m=m.spring_stiffness_N_per_m,
+                   puller_velocity_m_per_s=m.puller_velocity().tolist(),
+                   gravity=m.gravity_on_intruder,
+                   mean_extension_m=float(np.nanmean(ext)) if len(ext) else None)
+    return out
+
+
+def at_rest(sc: Scenario, rec: "DragRecorder") -> bool:
+    """Whether the intruder of a free or force run has been slower than
+    ``motion.rest_speed_m_per_s`` for ``motion.rest_time_s`` (in samples)."""
+    m = sc.motion
+    rows = rec.rows
+    if not rows:
+        return False
+    t = [r[0] for r in rows]
+    speed = [math.sqrt(r[4] ** 2 + r[5] ** 2 + r[6] ** 2) for r in rows]
+    t_stop = stopping_time(t, speed, m.rest_speed, m.starting_speed_m_per_s())
+    return t_stop is not None and t[-1] - t_stop >= m.rest_time * (1 - 1e-9)
+
+
+def start_free_motion(sim: Simulation, sc: Scenario, k: int, x0, t0: float,
+                      rec: "DragRecorder") -> None:
+    """Release the intruder ``k`` (a run resumed after the release finds it free) at the
+    start of a free motion, with its applied force: the constant force, or the spring to
+    the puller (starting at x0 at time t0); its weight cancelled where
+    ``motion.intruder_gravity`` is false.  A free run keeps the crater's profile at the
+    release."""
+    from graindrag.errors import ConfigError
+
+    m = sc.motion
+    if sim.driven_by_id[k]:
+        v0 = m.impact_velocity_m_per_s() * m.direction() if m.kind == "free" else None
+        try:
+            sim.release([k], hold_rotation=m.holds_rotation, velocity_m_per_s=v0)
+        except ConfigError as exc:
+            raise ConfigError("motion.kind", m.kind, "the intruder cannot be released: "
+                              f"{exc.field} {exc.reason}") from None
+        if m.kind == "free":
+            rec.crater0 = crater_profile(sim, sc, x0)
+    cancel = np.zeros(3) if m.gravity_on_intruder else \
+        -float(sim.mass_kg[k]) * np.asarray(sim.gravity, float)
+    if m.kind == "force":
+        sim.apply_force([k], (free_load(sc, x0, x0, 0.0) + cancel)[None])
+    elif m.kind == "spring":
+        x0 = np.asarray(x0, float)
+
+        def spring(t, x, v):
+            return (free_load(sc, x[0], x0, t - t0) + cancel)[None]
+
+        sim.apply_force([k], spring)
 
 
 def add_momentum_balance(ds, e, weight, b: np.ndarray, n_samples: int) -> None:
@@ -434,7 +645,8 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
         d.pop(k, None)
     for c in d.get("companions", ()):
         c.pop("motion", None)
-    key = dict(scenario=d, insertion=sc.insertion_method, vertical=sc.motion.kind == "vertical",
+    key = dict(scenario=d, insertion=sc.insertion_method,
+               vertical=sc.insertion_method == "surface",  # resting on the surface
                settle_time_s=sc.motion.settle_time_s, speed_limit_m_per_s=speed_limit_m_per_s,
                bed=bed_sha256, build=build_info(), version=__version__,
                physics=PHYSICS_VERSION, checkpoint=CHECKPOINT_FORMAT,
@@ -493,6 +705,11 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     import json
     import time
 
+    if profile is not None and sc.motion.is_free:
+        from graindrag.errors import ConfigError
+
+        raise ConfigError("motion.kind", sc.motion.kind, "a profile prescribes the motion: "
+                          "the intruder's dynamics decide a free one")
     state, centre, surface, rep = insert_intruder(sc, bed_progress)
     sim = bedmod.make_simulation(sc, state)
     k = state.n - 1
@@ -514,8 +731,9 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     gas = sc.gas.flow(sc.grains.diameter_m)
     if gas is not None:  # so is the gas flow
         sim.flow_gas(gas)
-    e = np.array([0.0, -1.0, 0.0]) if m.kind == "vertical" else np.array([1.0, 0.0, 0.0])
-    if m.kind != "vertical" and m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
+    e = m.direction()  # -y (vertical, free), along the force or the puller, else +x
+    if sc.insertion_method != "surface" and \
+            m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
         warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
                       f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
     n_min_settle = max(int(round(m.settle_time_s / dt)), n_grow)
@@ -541,6 +759,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     settle_end = -1  # the step at which the bed was settled (-1: settling)
     quenches, settle_state = 0, (math.nan, math.nan)
     stopped = False
+    ended = "time"  # how a free motion ended: "rest", "travel" or "time"
     # the bed's layer profile just before the motion: over the last vibration period (or
     # the last 1000 steps) of a vibrated or gas-blown bed, in PROFILE_SNAPSHOTS snapshots;
     # of a settled bed, one snapshot
@@ -575,6 +794,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             rec.intruder_rows = [list(r) for r in saved["intruder_rows"]]
         if "balance_rows" in saved:  # older checkpoints: those samples are NaN
             rec.balance_rows = [list(r) for r in saved["balance_rows"]]
+        if "free_rows" in saved:
+            rec.free_rows = [list(r) for r in saved["free_rows"]]
+        if "crater_initial" in saved:
+            rec.crater0 = tuple(np.array(saved[f"crater_initial_{c}"]) for c in "xzh")
         if "layer_profile" in saved:
             layers.restore(saved["layer_profile"][:-1])
             gas_carried = float(saved["layer_profile"][-1])
@@ -669,6 +892,10 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             moved = done - settle_end
             if moved >= n_motion or stopped:
                 break
+            if not motion_set and m.is_free:  # released: its own dynamics from now on
+                rec.t0 = settle_end * dt
+                start_free_motion(sim, sc, k, centre, rec.t0, rec)
+                motion_set = True
             if not motion_set:
                 rec.t0 = settle_end * dt
                 sim.prescribe([k], _motion_function(sc, centre, e, rec.t0, profile))
@@ -696,11 +923,18 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                     rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m:
                 stopped = all(inside and err < m.steady_error_fraction
                               for err, inside in _steady_errors(rec))
+            if m.stops_at_rest and at_rest(sc, rec):
+                stopped, ended = True, "rest"
+            elif m.kind in ("free", "force") and \
+                    rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.travel_m:
+                stopped, ended = True, "travel"
         if checkpoint_path is not None and \
                 time.perf_counter() - last_save > sc.output.checkpoint_every_s:
             save()
             last_save = time.perf_counter()
     res = rec.finalize(sim)
+    if m.kind == "free" and rec.crater0 is not None:
+        add_crater(res.dataset, rec.crater0, crater_profile(sim, sc, centre), surface)
     frame = field_frame(sim, sc, k, e, surface)
     if sc.output.end_frame == "slice":
         frame = {n: v for n, v in frame.items() if not n.startswith("contact_")}
@@ -736,6 +970,7 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
                                    key=immersion["key"],
                                    from_cache=immersion["from_cache"])),
                    steady_stop=steady,
+                   free=free_report(sc, rec, ended) if m.is_free else None,
                    bed=started_from)
     res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)
     res.bed_report = dict(rep, stability_at_start=stability, run=run_rep)
@@ -760,7 +995,7 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     dz = x[:, 2] - xi[2]
     dz -= lz * np.round(dz / lz)
     sel = np.flatnonzero(np.abs(dz) < slice_half_width_d * d)
-    sel = sel[~sim.driven_by_id[sel]]   # grains only (every intruder left out)
+    sel = sel[~sim.bodies_by_id[sel]]   # grains only (every intruder left out)
     rel = minimum_image(x[sel] - xi, lx, lz)  # z too: a slice can straddle z = 0
     c = sim.contact_forces()
     cp = minimum_image(c["position_m"] - xi, lx, lz)
@@ -809,6 +1044,13 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, be
             len(rec.intruder_rows), 3 * len(rec.others))
     arrays["balance_rows"] = np.array(rec.balance_rows, np.float64).reshape(
         len(rec.balance_rows), 3 * len(BALANCE_PARTS))
+    if sc.motion.is_free:
+        arrays["free_rows"] = np.array(rec.free_rows, np.float64).reshape(
+            len(rec.free_rows), len(FREE_PARTS))
+        if rec.crater0 is not None:
+            arrays["crater_initial"] = np.array(True)
+            arrays.update({f"crater_initial_{c}": np.asarray(a, np.float64)
+                           for c, a in zip("xzh", rec.crater0)})
     save_arrays(path, arrays)
 
 

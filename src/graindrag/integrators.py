@@ -74,6 +74,10 @@ class VelocityVerlet:
     def restore(self, saved):
         pass
 
+    def restart(self, idx):
+        """Bodies (engine indices) that start moving under their own forces now: Verlet
+        keeps no history."""
+
     def before_forces(self, dt):
         s = self.sim
         K.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
@@ -128,6 +132,17 @@ class AdamsBashforth4:
         self.hist_a = np.array(saved["hist_a"])
         self.hist_alpha = np.array(saved["hist_alpha"])
         self.head, self.steps_done = (int(c) for c in saved["counters"])
+
+    def restart(self, idx):
+        """Bodies (engine indices) released now: their past derivatives (those of a
+        driven body: its prescribed velocity, no acceleration) replaced by the present ones,
+        as if they had moved so before (a start-up of the scheme with history: first
+        order over their first three steps)."""
+        s = self.sim
+        idx = np.asarray(idx, np.int64)
+        self.hist_v[:, idx] = s.v[idx]
+        self.hist_a[:, idx] = s.f[idx] * s.inv_mass[idx, None]
+        self.hist_alpha[:, idx] = s.tau[idx] * s.inv_inertia[idx, None]
 
     def before_forces(self, dt):
         return 0.0

@@ -18,6 +18,18 @@ grains touching it (``compute contact/atom``) and the grains moving with it
 (atom-style variables).  At the end the grains of the mid-plane slice are dumped
 (the field frame's slice; LAMMPS runs carry no contact-force network).
 
+A motion the intruder's dynamics decide (``motion.is_free``: free, force, spring) runs
+in two ``run`` commands: the settle with the intruder held (in no integrating fix), then
+its release: ``velocity ... set`` (a drop's speed at the surface), ``fix nve/sphere``
+(``fix nve`` with ``hold_rotation``), its own ``fix gravity`` (unless
+``intruder_gravity`` is false), its own ``fix wall/gran`` (the floor), and ``fix
+addforce``, constant (force) or of equal-style variables k (p(t) - xcm) of the puller's
+position (spring).  The second run's set-up evaluates the forces again at the
+release, as ``Simulation.release`` does.  The intruder's unwrapped position, velocity
+and spin are recorded; the contact force is LAMMPS's total force on it less its weight
+and the applied force.  The deck runs ``max_time_s`` (a spring: the puller's travel)
+whole: no stop at rest (``motion.stop_at_rest = false``; as_lammps_runs_it sets it).
+
 Physics: ``lammps_bridge.physics_commands`` (gran/hooke/history, the granular
 floor, nve/sphere).  LAMMPS has one gamma_n = eta_n / m_eff for all pairs, so the
 grain-intruder damping differs from our default per-pair eta_n; this backend runs
@@ -34,14 +46,16 @@ import sys
 import tempfile
 import warnings
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
 from graindrag import lammps_bridge as LB
-from graindrag.experiment import add_intruder_series, immersed_state, intruder_ids, \
-    sample_steps
+from graindrag.experiment import FREE_PARTS, add_crater, add_free_series, \
+    add_intruder_series, free_load, free_report, immersed_state, intruder_ids, \
+    sample_steps, spring_point, surface_grid
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 from graindrag.state import minimum_image
 from graindrag.scenario import Scenario
@@ -51,6 +65,7 @@ G = STANDARD_GRAVITY_M_PER_S2
 RECORD_FILE = "record.txt"
 INTRUDERS_FILE = "intruders.txt"  # several intruders: each one's force
 FINAL_DUMP = "final.dump"
+RELEASE_DUMP = "release.dump"  # a free motion: every atom at the release
 
 
 def _num(x: float) -> str:
@@ -68,6 +83,8 @@ def as_lammps_runs_it(sc: Scenario) -> Scenario:
     motion = {"settle_speed_fraction": 0.0}
     if sc.motion.steady_error_fraction is not None:
         motion.update(steady_error_fraction=None, min_travel_m=0.0)
+    if sc.motion.kind in ("free", "force"):  # the deck runs max_time_s whole
+        motion.update(stop_at_rest=False)
     return sc.with_changes(numerics={"damping": damping}, intruder={"insertion": "delete"},
                            motion=motion)
 
@@ -170,6 +187,13 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         raise ConfigError("motion.settle_speed_fraction", sc.motion.settle_speed_fraction,
                           "the LAMMPS deck settles for motion.settle_time_s only (set it to "
                           "0; as_lammps_runs_it does)")
+    if sc.motion.stops_at_rest:
+        raise ConfigError("motion.stop_at_rest", sc.motion.stop_at_rest, "the LAMMPS deck "
+                          "runs max_time_s whole (set it false; as_lammps_runs_it does)")
+    if sc.motion.is_free and sc.floor.vibrated:
+        raise ConfigError("floor.vibration_amplitude_m", sc.floor.vibration_amplitude_m,
+                          f"a {sc.motion.kind} intruder gets its floor fix at the release, "
+                          "where LAMMPS's wiggle would start again: run it on graindrag")
     grains, rep = bedmod.bed(sc, progress=bed_progress)
     if sc.bed.keep_contact_history and grains.history is not None and \
             len(grains.history.pair_ids):
@@ -193,8 +217,10 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     # co-moving counts) that often through the whole motion: slower, same samples
     rec_every = math.gcd(every, sc.output.ramp_record_every_steps or every)
     vertical = sc.motion.kind == "vertical"
-    e = (0.0, -1.0, 0.0) if vertical else (1.0, 0.0, 0.0)
-    disp, speed = motion_expressions(sc)
+    free = sc.motion.is_free
+    e = tuple(float(c) for c in sc.motion.direction())
+    if not free:
+        disp, speed = motion_expressions(sc)
     cmds = LB.physics_commands(sim, "bed.data")
     # One run for the settle and the motion (a second run would recompute the forces
     # with full-step velocities at its set-up and depart from an uninterrupted
@@ -208,17 +234,23 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     cmds = [c for c in cmds if c not in floor_fix]
     cmds += [f"reset_timestep {t0}", *floor_fix,
              f"variable t equal (step-{start})*{_num(sc.numerics.dt_s)}",
-             f"variable on equal step>{start}",
-             f"variable s equal v_on*({disp})", f"variable speed equal v_on*({speed})",
-             "variable sneg equal -v_s", "variable vneg equal -v_speed",
-             "variable zero equal 0.0"]
+             f"variable on equal step>{start}"]
+    if free:  # its speed along e (0 while it is held)
+        cmds.append("variable speed equal " + "+".join(
+            f"vcm(driven,{ax})*({_num(c)})" for ax, c in zip("xyz", e) if c != 0))
+    else:
+        cmds += [f"variable s equal v_on*({disp})", f"variable speed equal v_on*({speed})",
+                 "variable sneg equal -v_s", "variable vneg equal -v_speed",
+                 "variable zero equal 0.0"]
     # every component given: a NULL one would be integrated from the forces (as fix nve)
     first = "driven"
     ids = intruder_ids(sc, state.n)  # the first, then the companions
     if sc.companions:  # one group and one fix move per intruder (LAMMPS ids are ours + 1)
         cmds += [f"group intr{j} id {i + 1}" for j, i in enumerate(ids)]
         first = "intr0"
-    if vertical:
+    if free:
+        pass  # held by no integrating fix until the release
+    elif vertical:
         cmds.append(f"fix drive {first} move variable v_zero v_sneg v_zero v_zero v_vneg "
                     "v_zero")
     else:
@@ -241,23 +273,36 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
              f"compute tdrv {first} reduce sum c_tq[1] c_tq[2] c_tq[3]",
              "compute cnt all contact/atom",
              f"compute cdrv {first} reduce sum c_cnt",
-             f"compute comov grains reduce sum {' '.join(names)}",
-             f"fix rec all ave/time {rec_every} 1 {rec_every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
-             f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3] "
+             f"compute comov grains reduce sum {' '.join(names)}"]
+    body = ""
+    if free:  # its unwrapped position, velocity and spin (one atom: the group's sums)
+        props = "xu yu zu vx vy vz omegax omegay omegaz"
+        cmds += [f"compute pxi {first} property/atom {props}",
+                 f"compute pxr {first} reduce sum "
+                 + " ".join(f"c_pxi[{j}]" for j in range(1, 10))]
+        body = " " + " ".join(f"c_pxr[{j}]" for j in range(1, 10))
+    cmds += [f"fix rec all ave/time {rec_every} 1 {rec_every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
+             f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3]{body} "
              f"start {start} file {RECORD_FILE} format \" %.17g\""]
     if sc.companions:  # each intruder's force, the first's first
         cmds += [f"compute f{j} intr{j} reduce sum fx fy fz" for j in range(len(ids))]
         cols = " ".join(f"c_f{j}[{k}]" for j in range(len(ids)) for k in (1, 2, 3))
         cmds.append(f"fix reci all ave/time {rec_every} 1 {rec_every} {cols} start {start} "
                     f"file {INTRUDERS_FILE} format \" %.17g\"")
-    cmds += ["thermo 1000",
-             f"run {n_settle + n_motion}",
-             f"write_dump all custom {FINAL_DUMP} id type x y z vx vy vz "
-             "modify format float %.17g"]
+    dump = "id type x y z vx vy vz radius modify format float %.17g"
+    if free:  # the settle, the release (the crater's first profile), the motion
+        cmds += ["thermo 1000", f"run {n_settle}",
+                 f"write_dump all custom {RELEASE_DUMP} {dump}",
+                 *release_commands(sc, sim, centre), f"run {n_motion}"]
+    else:
+        cmds += ["thermo 1000", f"run {n_settle + n_motion}"]
+    cmds.append(f"write_dump all custom {FINAL_DUMP} {dump}")
     deck = workdir / "in.drag"
     deck.write_text("\n".join(cmds) + "\n")
     meta = dict(surface_m=surface, centre_m=centre.tolist(), intruder_id=state.n,
-                n_settle=n_settle, n_motion=n_motion, direction=e, motion_start_step=start)
+                n_settle=n_settle, n_motion=n_motion, direction=e, motion_start_step=start,
+                intruder_mass_kg=float(state.mass_kg[-1]),
+                gravity_m_per_s2=[float(g) for g in sim.gravity])
     (workdir / "graindrag.toml").write_text(sc.to_toml())
     (workdir / "graindrag-meta.json").write_text(json.dumps(meta))
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
@@ -265,6 +310,54 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
                "-log", "log.lammps", "-screen", "none", "-nocite"]
     return dict(deck=deck, data=workdir / "bed.data", workdir=workdir, command=command,
                 bed_report=rep, **meta)
+
+
+def release_commands(sc: Scenario, sim: Simulation, centre) -> list[str]:
+    """The intruder's release (group ``driven``) for a free motion, between the settle's
+    run and the motion's: its speed, its integration, its weight, its floor, its
+    applied force (constant, or the spring's equal-style variables of the puller)."""
+    m = sc.motion
+    cmds = []
+    if m.kind == "free" and m.impact_velocity_m_per_s() > 0:
+        v = m.impact_velocity_m_per_s() * m.direction()
+        cmds.append(f"velocity driven set {_num(v[0])} {_num(v[1])} {_num(v[2])} units box")
+    cmds.append(f"fix nvei driven {'nve' if m.holds_rotation else 'nve/sphere'}")
+    g = np.asarray(sim.gravity, float)
+    gmag = float(np.linalg.norm(g))
+    if m.gravity_on_intruder and gmag > 0:
+        d = g / gmag
+        cmds.append(f"fix gravi driven gravity {gmag!r} vector {_num(d[0])} {_num(d[1])} "
+                    f"{_num(d[2])}")
+    if sim.box.floor:
+        cmds.append(f"fix floori driven wall/gran granular {_intruder_wall(sim)} yplane 0.0 "
+                    "NULL")
+    if m.kind == "force":
+        f = m.applied_force_N
+        cmds.append(f"fix push driven addforce {_num(f[0])} {_num(f[1])} {_num(f[2])}")
+    elif m.kind == "spring":
+        k, vp = m.spring_stiffness_N_per_m, m.puller_velocity()
+        for ax, c, v in zip("xyz", centre, vp):
+            cmds += [f"variable p{ax} equal {_num(c)}+({_num(v)})*v_t",
+                     f"variable fs{ax} equal {_num(k)}*(v_p{ax}-xcm(driven,{ax}))"]
+        cmds.append("fix push driven addforce v_fsx v_fsy v_fsz")
+    return cmds
+
+
+def _intruder_wall(sim: Simulation) -> str:
+    """The floor's ``fix wall/gran granular`` arguments for the intruder: the grains'
+    (``model.lammps_contact``), its damping gamma_n = 2 zeta sqrt(k_n / m) from its own
+    mass where they give one ``mass_velocity`` gamma for the grains' (graindrag's floor
+    damps each body with its own mass)."""
+    import re
+
+    _, wall = sim.model.lammps_contact(sim)
+    head = re.match(r"hooke (\S+) (\S+) damping mass_velocity", wall)
+    if head is None or sim.table is None:
+        return wall  # damped per particle already (coeff_restitution)
+    t, f = sim.table, sim.table.floor_species
+    kn, zeta = float(t.kn[1, f]), float(t.zeta[1, f])
+    gamma = 2 * zeta * math.sqrt(kn / float(sim.mass_kg[-1]))
+    return f"hooke {head.group(1)} {gamma!r} damping mass_velocity" + wall[head.end():]
 
 
 def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> None:
@@ -338,18 +431,36 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     dt = sc.numerics.dt_s
     e = np.array(meta["direction"])
     x0 = np.array(meta["centre_m"])
-    rows = []
+    m = sc.motion
+    rows, free_rows = [], []
+    weight = (meta.get("intruder_mass_kg", 0.0) * np.array(meta.get("gravity_m_per_s2", 0.0))
+              if m.is_free and m.gravity_on_intruder else np.zeros(3))
     for r in rec:
         t = r[0] * dt
-        acc = sc.motion.acceleration(t)
-        s, v = sc.motion.displacement(t), sc.motion.velocity(t)
-        x = x0 + s * e
-        vel = v * e
+        acc = 0.0 if m.is_free else m.acceleration(t)
         f, tq = r[1:4], r[4:7]
+        if m.is_free:  # recorded: its unwrapped position, velocity, spin
+            x, vel, w = r[11:14], r[14:17], r[17:20]
+            applied = free_load(sc, x, x0, t)
+            f = f - weight - applied  # the contact force
+            v, s = float(vel @ e), float((x - x0) @ e)
+            ext = float((spring_point(sc, x0, t) - x) @ e) if m.kind == "spring" else math.nan
+            pen = meta["surface_m"] - (x[1] - sc.intruder_radius_m) if m.kind == "free" \
+                else math.nan
+            free_rows.append([*w, *applied, ext, pen])
+        else:
+            s, v = m.displacement(t), m.velocity(t)
+            x = x0 + s * e
+            vel = v * e
         drag = -float(f @ e)
         rows.append([t, *x, *vel, acc, *f, *tq, drag, drag / (sc.grain_mass_kg * G),
                      sc.froude(v), meta["surface_m"] - x[1], s, r[7], *r[8:11]])
     res = Results.from_rows(np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), sc)
+    if m.is_free:
+        free_rows = np.array(free_rows, float).reshape(-1, len(FREE_PARTS))
+        add_free_series(res.dataset, sc, free_rows)
+        report = free_report(sc, SimpleNamespace(rows=rows, free_rows=free_rows), "time")
+        res.dataset.attrs["run_report"] = json.dumps(dict(free=report), default=float)
     if sc.companions:
         rec_i = _read_record(workdir / INTRUDERS_FILE)
         rec_i = rec_i[_sampled(rec_i, start, sc, meta["n_motion"])]
@@ -368,15 +479,29 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
                                                    lammps_package=_version("lammps"))))
     dump = workdir / FINAL_DUMP
     if dump.exists():
-        res.add_frame(_slice_frame(dump, sc, meta, x0 + sc.motion.displacement(
-            meta["n_motion"] * dt) * e))
+        if m.is_free:  # where the intruder ended, and the crater (free)
+            end = _read_dump_rows(dump)
+            xi = end[end[:, 1] == 2][0, 2:5]
+            if m.kind == "free" and (workdir / RELEASE_DUMP).exists():
+                at = _read_dump_rows(workdir / RELEASE_DUMP)
+                add_crater(res.dataset, *(surface_grid(a[a[:, 1] == 1, 2:5],
+                                                       a[a[:, 1] == 1, 8], sc, x0)
+                                          for a in (at, end)), meta["surface_m"])
+        else:
+            xi = x0 + sc.motion.displacement(meta["n_motion"] * dt) * e
+        res.add_frame(_slice_frame(dump, sc, meta, xi))
     return res
 
 
-def _slice_frame(dump, sc, meta, xi) -> dict:
+def _read_dump_rows(dump) -> np.ndarray:
+    """The atoms of a one-frame text dump, as rows of numbers."""
     lines = Path(dump).read_text().splitlines()
     start = next(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")) + 1
-    a = np.array([ln.split() for ln in lines[start:]], dtype=float)
+    return np.array([ln.split() for ln in lines[start:]], dtype=float)
+
+
+def _slice_frame(dump, sc, meta, xi) -> dict:
+    a = _read_dump_rows(dump)
     a = a[a[:, 1] == 1]  # grains
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
     rel = minimum_image(a[:, 2:5] - xi, lx, lz)

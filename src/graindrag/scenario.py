@@ -50,7 +50,7 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
-from graindrag.errors import ConfigError, ScenarioError
+from graindrag.errors import NO_VALUE, ConfigError, ScenarioError
 from graindrag.integrators import check_time_step
 from graindrag.materials import Material
 
@@ -283,17 +283,87 @@ class BedSpec(_Frozen):
         "for side-by-side runs); not part of the bed's digest")
 
 
+# the motions the intruder's own dynamics decide (released after the settle)
+FREE_KINDS = ("free", "force", "spring")
+DEFAULT_MAX_TIME_S = 1.0      # free and force runs: the longest, unless max_time_s says
+DEFAULT_REST_SPEED_M_PER_S = 1e-3
+DEFAULT_REST_TIME_S = 5e-3
+# each kind-specific field of the free kinds, and the kinds that take it
+FREE_FIELDS = {"drop_height_m": ("free",), "hold_rotation": FREE_KINDS,
+               "applied_force_N": ("force",), "intruder_gravity": ("force", "spring"),
+               "spring_stiffness_N_per_m": ("spring",),
+               "puller_velocity_m_per_s": ("spring",), "max_time_s": FREE_KINDS,
+               "stop_at_rest": ("free", "force"), "rest_speed_m_per_s": ("free", "force"),
+               "rest_time_s": ("free", "force")}
+
+
 class MotionSpec(_Frozen):
     """How the intruder is driven once immersed and settled.
 
-    ``steady``: constant velocity along x; ``accelerating``: v = v_i + a t along x
-    (the thesis's Eqn 3.6 writes a t^2, a typo); ``vertical``: constant velocity
-    downwards from its immersed position; ``table``: piecewise-linear v(t) along x.
+    Prescribed: ``steady``: constant velocity along x; ``accelerating``: v = v_i + a t
+    along x (the thesis's Eqn 3.6 writes a t^2, a typo); ``vertical``: constant
+    velocity downwards from its immersed position; ``table``: piecewise-linear v(t)
+    along x.
+
+    Decided by the intruder's dynamics (released after the settle, then integrated like
+    a grain: its own mass from ``intruder.density_kg_per_m3``, its translation and
+    rotation, gravity on it): ``free``: it starts resting on the free surface (as
+    ``vertical``) and is released at the speed of a drop from ``drop_height_m``,
+    sqrt(2 g h) downwards (an impact; 0: released at rest, sinking); ``force``: held
+    at ``intruder.depth_m`` (as ``steady``), then pushed by the constant
+    ``applied_force_N``, gravity optional (``intruder_gravity``); ``spring``: held at
+    depth, then pulled by a linear spring (zero rest length, ``spring_stiffness_N_per_m``)
+    from its centre to a point starting there and moving at ``puller_velocity_m_per_s``.
+    A free or force run ends when the intruder has come to rest (slower than
+    ``rest_speed_m_per_s`` for ``rest_time_s``), has travelled ``travel_m`` along the
+    motion, or at ``max_time_s``; a spring run when the puller has travelled
+    ``travel_m`` (or at ``max_time_s``).
     """
 
     _section: ClassVar[str] = "motion"
 
-    kind: Literal["steady", "accelerating", "vertical", "table"] = "steady"
+    kind: Literal["steady", "accelerating", "vertical", "table", "free", "force", "spring"] = \
+        Field("steady", description="prescribed: 'steady', 'accelerating', 'vertical', "
+              "'table'; decided by the intruder's dynamics (released after the settle, "
+              "integrated like a grain with its own density and gravity on it): 'free' "
+              "(an impact from drop_height_m onto the free surface, or sinking from it), "
+              "'force' (a constant applied_force_N at intruder.depth_m), 'spring' "
+              "(pulled at depth through a spring of spring_stiffness_N_per_m by a point "
+              "moving at puller_velocity_m_per_s)")
+    drop_height_m: float | None = Field(
+        None, ge=0, allow_inf_nan=False, description="free: the height h of the drop "
+        "(from rest to the intruder's bottom at the free surface): it starts resting on "
+        "the surface at v = sqrt(2 g h) downwards, no steps spent falling (default 0: "
+        "released at rest)")
+    hold_rotation: bool | None = Field(
+        None, description="free, force, spring: hold the intruder's rotation (its spin "
+        "stays 0; translation only); default false")
+    applied_force_N: tuple[float, float, float] | None = Field(
+        None, description="force (needed): the constant force on the intruder (x along "
+        "the bed's length, y up, z across), N; the motion's direction is along it")
+    intruder_gravity: bool | None = Field(
+        None, description="force, spring: gravity on the intruder (default true; false: "
+        "its weight is cancelled, as if neutrally buoyant); a free intruder always falls")
+    spring_stiffness_N_per_m: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="spring (needed): the spring's "
+        "stiffness k, N/m; the spring force is k (p - x), p the puller, x the centre")
+    puller_velocity_m_per_s: float | tuple[float, float, float] | None = Field(
+        None, description="spring (needed): the puller's constant velocity: a speed "
+        "along +x, or a vector (m/s); the puller starts at the intruder's centre")
+    max_time_s: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="free, force, spring: the longest "
+        f"the motion runs (default {DEFAULT_MAX_TIME_S:g} s for free and force; a spring "
+        "run lasts the puller's travel_m)")
+    stop_at_rest: bool | None = Field(
+        None, description="free, force: end the run once the intruder has come to rest "
+        "(default true; false: it runs max_time_s or travel_m, as the LAMMPS deck does)")
+    rest_speed_m_per_s: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="free, force: at rest below this "
+        f"speed (default {DEFAULT_REST_SPEED_M_PER_S:g} m/s); the stopping time is when "
+        "it falls below it for good")
+    rest_time_s: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="free, force: at rest once slower "
+        f"than rest_speed_m_per_s this long, in samples (default {DEFAULT_REST_TIME_S:g} s)")
     velocity_m_per_s: float = Field(0.1, ge=0, allow_inf_nan=False)
     initial_velocity_m_per_s: float = Field(0.0, ge=0, allow_inf_nan=False)
     acceleration_m_per_s2: float = Field(0.0, allow_inf_nan=False, description=(
@@ -307,7 +377,9 @@ class MotionSpec(_Frozen):
     lead_in_m: float = Field(0.0, ge=0, allow_inf_nan=False, description=(
         "accelerating only: distance first travelled at initial_velocity_m_per_s, so that the "
         "acceleration starts from an established steady drag (part of travel_m)"))
-    travel_m: float = Field(6e-3, gt=0, allow_inf_nan=False, description="distance to travel")
+    travel_m: float = Field(6e-3, gt=0, allow_inf_nan=False, description="distance to travel "
+                            "(free and force: the most the intruder travels along the "
+                            "motion before the run ends; spring: the puller's travel)")
     settle_time_s: float = Field(0.02, ge=0, description="resettling with the intruder held "
                                  "(the least; it goes on until settle_speed_fraction is met)")
     settle_speed_fraction: float = Field(
@@ -329,6 +401,7 @@ class MotionSpec(_Frozen):
 
     @model_validator(mode="after")
     def _table(self):
+        self._free_fields()
         if self.kind == "table":
             if len(self.times_s) < 2 or len(self.times_s) != len(self.velocities_m_per_s):
                 raise ConfigError("motion.times_s", list(self.times_s), "a table needs >= 2 "
@@ -371,6 +444,92 @@ class MotionSpec(_Frozen):
                                   f"not less than travel_m = {self.travel_m}")
         return self
 
+    def _free_fields(self):
+        """The fields of the free kinds: each only for its kinds, the needed ones there,
+        finite and non-zero vectors."""
+        for name, kinds in FREE_FIELDS.items():
+            val = getattr(self, name)
+            if val is not None and self.kind not in kinds:
+                raise ConfigError(f"motion.{name}", val, f"only for kind "
+                                  f"{' or '.join(repr(k) for k in kinds)} (kind is "
+                                  f"{self.kind!r})")
+        if self.kind == "force":
+            f = self.applied_force_N
+            if f is None:
+                raise ConfigError("motion.applied_force_N", NO_VALUE, "kind 'force' needs the "
+                                  "force, 3 numbers (N)")
+            if not all(math.isfinite(c) for c in f):
+                raise ConfigError("motion.applied_force_N", list(f), "must be 3 finite numbers")
+            if not any(f):
+                raise ConfigError("motion.applied_force_N", list(f), "is zero (kind 'free' "
+                                  "lets the intruder sink under gravity)")
+        if self.kind == "spring":
+            if self.spring_stiffness_N_per_m is None:
+                raise ConfigError("motion.spring_stiffness_N_per_m", NO_VALUE,
+                                  "kind 'spring' needs the spring's stiffness (N/m, > 0)")
+            vp = self.puller_velocity_m_per_s
+            if vp is None:
+                raise ConfigError("motion.puller_velocity_m_per_s", NO_VALUE, "kind 'spring' "
+                                  "needs the puller's velocity (a speed along +x, or 3 numbers)")
+            vec = [vp] if isinstance(vp, (int, float)) else list(vp)
+            if not all(math.isfinite(c) for c in vec):
+                raise ConfigError("motion.puller_velocity_m_per_s", vp, "must be finite")
+            if not any(vec):
+                raise ConfigError("motion.puller_velocity_m_per_s", vp, "is zero: the "
+                                  "spring would never pull")
+        if self.kind == "free" and self.intruder_gravity is False:
+            raise ConfigError("motion.intruder_gravity", False, "a free intruder falls")
+
+    @property
+    def is_free(self) -> bool:
+        """Whether the intruder's own dynamics decide its motion (free, force, spring)."""
+        return self.kind in FREE_KINDS
+
+    @property
+    def holds_rotation(self) -> bool:
+        return bool(self.hold_rotation)
+
+    @property
+    def gravity_on_intruder(self) -> bool:
+        return self.intruder_gravity is not False
+
+    @property
+    def stops_at_rest(self) -> bool:
+        return self.kind in ("free", "force") and self.stop_at_rest is not False
+
+    @property
+    def rest_speed(self) -> float:
+        return self.rest_speed_m_per_s or DEFAULT_REST_SPEED_M_PER_S
+
+    @property
+    def rest_time(self) -> float:
+        return self.rest_time_s or DEFAULT_REST_TIME_S
+
+    def impact_velocity_m_per_s(self) -> float:
+        """free: the speed of the drop at the surface, sqrt(2 g drop_height_m)."""
+        return math.sqrt(2 * STANDARD_GRAVITY_M_PER_S2 * (self.drop_height_m or 0.0))
+
+    def puller_velocity(self) -> np.ndarray:
+        """spring: the puller's velocity vector (m/s)."""
+        vp = self.puller_velocity_m_per_s
+        if isinstance(vp, (int, float)):
+            return np.array([float(vp), 0.0, 0.0])
+        return np.array(vp, float)
+
+    def direction(self) -> np.ndarray:
+        """The unit vector e the run's drag, displacement and speed are measured along:
+        -y for vertical and free, along the force or the puller for force and spring,
+        +x otherwise."""
+        if self.kind in ("vertical", "free"):
+            return np.array([0.0, -1.0, 0.0])
+        if self.kind == "force":
+            f = np.array(self.applied_force_N, float)
+            return f / np.linalg.norm(f)
+        if self.kind == "spring":
+            v = self.puller_velocity()
+            return v / np.linalg.norm(v)
+        return np.array([1.0, 0.0, 0.0])
+
     def lead_in_s(self) -> float:
         """Duration of the steady lead-in before the acceleration starts."""
         return self.lead_in_m / self.initial_velocity_m_per_s if self.lead_in_m > 0 else 0.0
@@ -383,7 +542,15 @@ class MotionSpec(_Frozen):
         return (vf - self.initial_velocity_m_per_s) / self.acceleration_m_per_s2
 
     def starting_speed_m_per_s(self) -> float:
-        """The intruder's speed as it starts moving (what 'settled' is measured against)."""
+        """The intruder's speed as it starts moving (what 'settled' is measured against):
+        free, the drop's speed at the surface; force, 0 (from rest); spring, the
+        puller's."""
+        if self.kind == "free":
+            return self.impact_velocity_m_per_s()
+        if self.kind == "force":
+            return 0.0
+        if self.kind == "spring":
+            return float(np.linalg.norm(self.puller_velocity()))
         if self.kind == "table":
             return abs(float(self.velocities_m_per_s[0]))
         return self.velocity(0.0)
@@ -396,7 +563,13 @@ class MotionSpec(_Frozen):
             return 0.0
         return self.acceleration_m_per_s2
 
+    def _prescribed(self):
+        if self.is_free:
+            raise ValueError(f"motion.kind = {self.kind!r}: the intruder's dynamics decide "
+                             "its motion (no prescribed velocity or displacement)")
+
     def velocity(self, t: float) -> float:
+        self._prescribed()
         if self.kind in ("steady", "vertical"):
             return self.velocity_m_per_s
         if self.kind == "accelerating":
@@ -407,6 +580,7 @@ class MotionSpec(_Frozen):
         return float(np.interp(t, self.times_s, self.velocities_m_per_s))
 
     def displacement(self, t: float) -> float:
+        self._prescribed()
         if self.kind in ("steady", "vertical"):
             return self.velocity_m_per_s * t
         if self.kind == "accelerating":
@@ -433,7 +607,13 @@ class MotionSpec(_Frozen):
         return area
 
     def duration_s(self) -> float:
-        """Time to cover ``travel_m`` (bisection on the displacement)."""
+        """Time to cover ``travel_m`` (bisection on the displacement); the free kinds:
+        ``max_time_s`` (free, force), the puller's travel (spring)."""
+        if self.kind == "spring":
+            t = self.travel_m / float(np.linalg.norm(self.puller_velocity()))
+            return min(t, self.max_time_s) if self.max_time_s else t
+        if self.is_free:
+            return self.max_time_s or DEFAULT_MAX_TIME_S
         lo, hi = 0.0, 1.0
         while self.displacement(hi) < self.travel_m:
             hi *= 2
@@ -630,6 +810,11 @@ class Scenario(_Frozen):
             refuse("numerics.integrator", self.numerics.integrator,
                    "the CUDA engine integrates with velocity Verlet only")
         self._check_companions(refuse)
+        if self.gas.on and self.motion.is_free:
+            refuse("gas.superficial_velocity_m_per_s", self.gas.superficial_velocity_m_per_s,
+                   f"a {self.motion.kind} intruder moves under its own forces, and the gas "
+                   "model has no force on a large body (its grains' drag law would be "
+                   "applied to it): a gas flow needs a prescribed horizontal motion")
         if self.gas.on and self.motion.kind == "vertical":
             refuse("gas.superficial_velocity_m_per_s", self.gas.superficial_velocity_m_per_s,
                    "the intruder feels no gas force, so a vertical run would leave out the "
@@ -656,8 +841,9 @@ class Scenario(_Frozen):
     def _check_companions(self, refuse):
         if not self.companions:
             return
-        if self.motion.kind == "vertical":
-            refuse("companions", len(self.companions), "a vertical run has one intruder")
+        if self.motion.kind == "vertical" or self.motion.is_free:
+            refuse("companions", len(self.companions), f"a {self.motion.kind} run has one "
+                   "intruder")
         if self.insertion_method == "pour_around":
             refuse("intruder.insertion", "pour_around", "several intruders are inserted by "
                    "'delete' or 'grow'")
@@ -759,9 +945,10 @@ class Scenario(_Frozen):
     @property
     def insertion_method(self) -> str:
         """How the intruder gets into the bed: ``intruder.insertion``, or "surface" for a
-        vertical run (it starts resting on the free surface, the grains it would overlap
-        deleted: nothing is inserted, whatever the field says)."""
-        return "surface" if self.motion.kind == "vertical" else self.intruder.insertion
+        vertical or free run (it starts resting on the free surface, the grains it would
+        overlap deleted: nothing is inserted, whatever the field says)."""
+        return "surface" if self.motion.kind in ("vertical", "free") \
+            else self.intruder.insertion
 
     @property
     def grain_mass_kg(self) -> float:
@@ -787,9 +974,12 @@ class Scenario(_Frozen):
         params = model.pack([g, i], None, {})
         r, big = 0.5 * self.grains.smallest_diameter_m, self.intruder_radius_m
         im = 1.0 / (self.grains.density_kg_per_m3 * 4 / 3 * math.pi * r**3)  # the lightest
+        # a released intruder's own mass enters its contacts (a driven one: none)
+        inv_i = (1.0 / (self.intruder.density_kg_per_m3 * 4 / 3 * math.pi * big**3)
+                 if self.motion.is_free else 0.0)
         kinds = []
         for label, b, inv_b, rb in (("grain-grain", 0, im, r), ("grain-floor", 2, 0.0, None),
-                                    ("grain-intruder", 1, 0.0, big)):
+                                    ("grain-intruder", 1, inv_i, big)):
             kinds += model.modes(label, params[0, b], im, inv_b, r, rb)
         return check_time_step(self.numerics.dt_s, self.numerics.integrator, kinds,
                                field="numerics.dt_s")
@@ -806,6 +996,8 @@ class Scenario(_Frozen):
                       * m.duration_s())
         if m.kind == "table":
             top = max([top, *map(abs, m.velocities_m_per_s)])
+        if m.is_free:  # the drop's speed at the surface, the puller's (0 for a force)
+            top = m.starting_speed_m_per_s()
         return max(1.0, math.sqrt(2 * STANDARD_GRAVITY_M_PER_S2 * 1.6 * self.bed.height_m), top)
 
     def contact_model(self):

@@ -8,7 +8,9 @@ The step order is written once, in :meth:`Simulation.step`::
     neighbours: rebuild if any particle moved more than skin / 2 since the last
                 build (wrap into the periodic box, sort spatially every
                 ``sort_every`` steps, carry the tangential history over)
-    forces: pair contacts (history advanced), floor, gravity
+    forces: pair contacts (history advanced), floor, gravity (on every body not
+                driven), the gas flow if any
+    loads(t_f)                           # applied forces (apply_force) added to f
     integrator.after_forces()            # Verlet: half kick; AB: the whole update
     step += 1, t += dt
     every ``check_every`` steps: blow-up check (non-finite values, overlap beyond
@@ -24,6 +26,13 @@ diagnostics are written once against it, so they are the same on both devices.
 
 Internally an engine keeps particles in its own order; every public reader returns
 arrays in the order of the input state (particle id).
+
+Bodies: the particles ``driven`` in the input state are its bodies (the intruders, not
+grains).  A driven body follows its prescribed motion; :meth:`Simulation.release` lets
+it move under its own dynamics from then on (integrated like a grain, with gravity on
+it, or with its rotation held), and :meth:`Simulation.apply_force` adds a force to a
+released body at every step (a constant force, a spring to a moving point).  A released
+body stays a body: :meth:`Simulation.momentum_balance` keeps it apart from the grains.
 """
 
 from __future__ import annotations
@@ -47,6 +56,10 @@ from graindrag.state import Box, ContactHistory, State
 # ``cuda_*`` for the CUDA one: the same engine continues bit for bit from them)
 CHECKPOINT_FORMAT = "graindrag-simulation-2"
 DEVICES = ("cpu", "cuda")
+# a body is released only where it overlaps no particle (nor the floor) by more than this
+# fraction of the smaller radius: the contacts of a settled bed are below ~2e-3 of it, an
+# overlap of a few per cent would throw the body out
+RELEASE_OVERLAP_FRACTION = 0.05
 
 
 class Simulation:
@@ -195,6 +208,14 @@ class Simulation:
         self._mass = state.mass_kg.copy()
         self._species = state.species.astype(np.int32)
         self._driven = state.driven.copy()
+        # the bodies that are not grains: the driven ones, and those released since
+        self._bodies = state.driven.copy()
+        self._held = np.zeros(n, bool)  # released bodies whose rotation is held
+        # applied forces (apply_force): (ids, force(t, x, v) or a constant (k, 3)), and the
+        # total of them that the engine's f holds now, by body id
+        self.loads = []
+        self._applied = {}
+        self._allow_unstable_dt = bool(allow_unstable_dt)
 
         radius = state.radius_m
         rmin = float(radius.min()) if n else 1.0
@@ -348,6 +369,208 @@ class Simulation:
             pos, vel = motion(t)
             self.engine.set_bodies(ids, pos, vel)
 
+    # ------------------------------------------------- bodies' own dynamics
+    def release(self, particle_ids, hold_rotation: bool = False, velocity_m_per_s=None,
+                max_overlap_fraction: float = RELEASE_OVERLAP_FRACTION):
+        """Let driven bodies move under their own dynamics from now on.
+
+        Each is integrated like a grain from the next step: ``inv_mass`` = 1 / m and
+        ``inv_inertia`` = 1 / (2/5 m r^2) (0 with ``hold_rotation``: its spin is kept as
+        it is, 0 for a body that was driven), gravity on it; it leaves its prescribed
+        motion and ``driven``; it stays a body (``bodies_by_id``), apart from the grains
+        in :meth:`momentum_balance`.  ``velocity_m_per_s`` ((k, 3) or (3,)): its velocity
+        at the release (an impact's speed at the surface); else the one it has.
+
+        Refused where a body overlaps a particle or the floor by more than
+        ``max_overlap_fraction`` of the smaller radius (the contact would throw it out),
+        and where dt is beyond the stability limit of a contact with the free body.
+
+        The forces are evaluated again at the release, at the positions and velocities
+        of now, with the bodies free (gravity on them, their new velocity in the
+        dashpots, the applied forces), as a LAMMPS run's set-up evaluates them: the next
+        step's first half kick uses them.  (Under Verlet the forces of the step just
+        taken were evaluated with the half-step velocities and the bodies still held.)
+        """
+        ids = self._ids(particle_ids)
+        if not np.all(self._driven[ids]):
+            raise ConfigError("particle_ids", ids.tolist(), "only driven bodies can be "
+                              "released (the others move freely already)")
+        k = ids.size
+        vel = None
+        if velocity_m_per_s is not None:
+            vel = np.array(np.broadcast_to(np.asarray(velocity_m_per_s, np.float64), (k, 3)))
+            if not np.all(np.isfinite(vel)):
+                raise ConfigError("velocity_m_per_s", vel.tolist(), "must be finite")
+        self._check_release_overlap(ids, float(max_overlap_fraction))
+        self._drop_motions(ids)
+        radius = self.radius_m[ids]
+        inv_mass = 1.0 / self._mass[ids]
+        inv_inertia = (np.zeros(k) if hold_rotation
+                       else 1.0 / (0.4 * self._mass[ids] * radius**2))
+        driven_before = self._driven.copy()
+        self._driven[ids] = False
+        try:  # the free body's contacts are a little faster than the driven body's
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.contact_report = self._check_time_step(self._integrator_name,
+                                                            self.radius_m)
+        except ConfigError:
+            if not self._allow_unstable_dt:
+                self._driven = driven_before
+                raise
+        self._held[ids] = bool(hold_rotation)
+        engine = self.engine
+        engine.set_free(ids, inv_mass, inv_inertia)
+        if vel is not None:
+            engine.set_velocity(ids, vel)
+        engine.rebuild()  # the floor list takes the free bodies in
+        self._evaluate_forces()
+        engine.integrator.restart(engine.index_of()[ids])
+
+    def apply_force(self, particle_ids, force):
+        """Add a force to released bodies at every step, after the contacts, gravity and
+        the gas, at the forces' time (before the integrator's update).
+
+        ``force``: ``force(t_s, position_m, velocity_m_per_s) -> (k, 3)`` N, given the
+        bodies' unwrapped positions and velocities at that time (under Verlet: the
+        half-step velocities, as the contacts see them), or a constant, (k, 3) or (3,).
+        The force of now is added at once (the next step's first half kick uses it).  A
+        function is not saved by :meth:`checkpoint`: after a restore apply it again (the
+        engine's forces then stay as saved)."""
+        ids = self._ids(particle_ids)
+        if np.any(self._driven[ids]) or not np.all(self._bodies[ids]):
+            raise ConfigError("particle_ids", ids.tolist(), "forces are applied to released "
+                              "bodies only (release them first)")
+        if callable(force):
+            load = force
+        else:
+            load = np.array(np.broadcast_to(np.asarray(force, np.float64), (ids.size, 3)))
+        first = self._load_of(ids, load, self.time_s)
+        if not np.all(np.isfinite(first)):
+            raise ConfigError("force", first.tolist(), "must be finite")
+        self.loads.append((ids, load))
+        totals = self._load_totals(self.time_s)
+        for i, total in totals.items():  # what f holds already (a restored run: all of it)
+            delta = total - self._applied.get(i, 0.0)
+            if np.any(delta != 0.0):
+                self.engine.add_forces(np.array([i]), delta[None])
+        self._applied = totals
+
+    def _ids(self, particle_ids):
+        ids = np.atleast_1d(np.asarray(particle_ids, dtype=np.int64))
+        if ids.size == 0 or ids.min() < 0 or ids.max() >= self.n or \
+                np.unique(ids).size != ids.size:
+            raise ConfigError("particle_ids", ids.tolist(), f"must be distinct particle ids "
+                              f"in [0, {self.n})")
+        return ids
+
+    def _check_release_overlap(self, ids, limit):
+        x, r = self.position_m, self.radius_m
+        for i in ids:
+            d = self.box.minimum_image(x - x[i])
+            gap = r + r[i] - np.sqrt(np.einsum("ij,ij->i", d, d))
+            gap[i] = -np.inf
+            frac = gap / np.minimum(r, r[i])
+            j = int(np.argmax(frac))
+            if frac[j] > limit:
+                raise ConfigError("particle_ids", int(i), f"overlaps particle {j} by "
+                                  f"{frac[j]:.3g} of the smaller radius (more than "
+                                  f"{limit:g}): released there it would be thrown out")
+            if self.box.floor:
+                into = (r[i] - (x[i, 1] - self.floor_state[0])) / r[i]
+                if into > limit:
+                    raise ConfigError("particle_ids", int(i), f"overlaps the floor by "
+                                      f"{into:.3g} of its radius (more than {limit:g})")
+
+    def _drop_motions(self, ids):
+        """The prescribed motions without the bodies ``ids`` (a motion of several bodies
+        keeps the others)."""
+        kept = []
+        for mids, motion in self.motions:
+            stay = ~np.isin(mids, ids)
+            if stay.all():
+                kept.append((mids, motion))
+            elif stay.any():
+                def part(t, motion=motion, stay=stay):
+                    pos, vel = motion(t)
+                    return np.asarray(pos)[stay], np.asarray(vel)[stay]
+                kept.append((mids[stay], part))
+        self.motions = kept
+
+    def _load_of(self, ids, load, t):
+        if not callable(load):
+            return load
+        rows = [self.engine.particle(int(i)) for i in ids]
+        pos = np.array([p["position_m"] for p in rows])
+        vel = np.array([p["velocity_m_per_s"] for p in rows])
+        out = np.asarray(load(t, pos, vel), np.float64)
+        return np.array(np.broadcast_to(out, (ids.size, 3)))
+
+    def _load_totals(self, t) -> dict:
+        """{body id: the sum of its applied forces at time t}."""
+        totals = {}
+        for ids, load in self.loads:
+            for i, f in zip(ids.tolist(), self._load_of(ids, load, t)):
+                totals[i] = totals[i] + f if i in totals else f.copy()
+        return totals
+
+    def _add_loads(self, t):
+        """Add the applied forces at time t to the freshly computed f."""
+        totals = self._load_totals(t)
+        if totals:
+            ids = np.fromiter(totals, np.int64, len(totals))
+            self.engine.add_forces(ids, np.array([totals[i] for i in ids.tolist()]))
+        self._applied = totals
+
+    def _evaluate_forces(self):
+        """The forces of now, evaluated again without advancing the springs (a run's
+        set-up): contacts, floor, gravity, the gas, the applied forces."""
+        engine = self.engine
+        engine.compute_forces(update=False, step=self.step_count)
+        if self.gas is not None:
+            engine.add_gas_forces(self.gas, self._gas_grid, self.gas.velocity_at(self.time_s))
+        self._add_loads(self.time_s)
+
+    def _refree(self):
+        """Give the engine the released bodies' inverse masses and inertias (after a
+        restore: the engine was built from the state's ``driven``)."""
+        ids = np.flatnonzero(self._bodies & ~self._driven)
+        if ids.size:
+            m, r = self._mass[ids], self.radius_m[ids]
+            self.engine.set_free(ids, 1.0 / m, np.where(self._held[ids], 0.0,
+                                                        1.0 / (0.4 * m * r**2)))
+
+    @property
+    def bodies_by_id(self):
+        """The bodies (not grains): the particles driven in the input state, released or
+        not (a copy)."""
+        return self._bodies.copy()
+
+    @property
+    def applied_force_N(self):
+        """The applied forces (apply_force) in the engine's forces now, by particle id."""
+        out = np.zeros((self.n, 3))
+        for i, f in self._applied.items():
+            out[i] = f
+        return out
+
+    def contact_force_of(self, particle_id: int, row: dict | None = None):
+        """The contact force (grains, bodies and the floor) on one particle now: its total
+        force less its weight (a body not driven), its applied force and the gas's
+        (``row``: its :meth:`particle` of now, if read already)."""
+        i = int(particle_id)
+        row = self.engine.particle(i) if row is None else row
+        f = np.array(row["force_N"], np.float64)
+        if not self._driven[i]:
+            f -= self._mass[i] * self.gravity
+        if i in self._applied:
+            f -= self._applied[i]
+        if self.gas is not None and not self._driven[i]:
+            f -= self.gas_force_N[i]
+        return f
+
     def step(self):
         """Advance one time step (the one place that knows the order)."""
         dt = self.dt
@@ -361,6 +584,8 @@ class Simulation:
         engine.compute_forces(update=True, step=force_step)
         if self.gas is not None:
             engine.add_gas_forces(self.gas, self._gas_grid, self.gas.velocity_at(t_f))
+        if self.loads:
+            self._add_loads(t_f)
         engine.integrator.after_forces(dt)
         self.step_count += 1
         self.time_s = self.step_count * dt
@@ -378,8 +603,9 @@ class Simulation:
         """Zero the velocity and spin of every free grain (LAMMPS ``velocity all set 0 0 0``
         on the grains): the settle's quench, which leaves the contact springs, and with
         them the forces, as they are. Rattlers rolling on the flat floor (no rolling
-        resistance in Eqns 3.1-3.5) would otherwise keep their speed for ever."""
-        self.engine.stop_grains()
+        resistance in Eqns 3.1-3.5) would otherwise keep their speed for ever.  A released
+        body (a body, not a grain) keeps its velocity."""
+        self.engine.stop_grains(np.flatnonzero(self._bodies & ~self._driven))
 
     def set_radius(self, particle_id: int, radius_m: float):
         """Change a driven body's radius (an intruder growing in place), not above the
@@ -410,6 +636,7 @@ class Simulation:
         prescribes them again.
         """
         h = self.contact_history()
+        applied = sorted(self._applied)
         out = dict(format=np.array(CHECKPOINT_FORMAT), device=np.array(self.device),
                    clock=np.array([self.step_count, self.time_s], np.float64),
                    portable_position_m=self.unwrapped_position_m,
@@ -418,7 +645,14 @@ class Simulation:
                    portable_radius_m=self.radius_m, portable_force_N=self.force_N,
                    portable_torque_N_m=self.torque_N_m, portable_pair_ids=h.pair_ids,
                    portable_pair_xi_m=h.pair_xi_m, portable_floor_ids=h.floor_ids,
-                   portable_floor_xi_m=h.floor_xi_m)
+                   portable_floor_xi_m=h.floor_xi_m,
+                   # which bodies are driven, released (with their rotation held), and the
+                   # applied forces the saved forces hold
+                   portable_driven=self._driven.copy(), portable_bodies=self._bodies.copy(),
+                   portable_held_rotation=self._held.copy(),
+                   portable_applied_ids=np.array(applied, np.int64),
+                   portable_applied_force_N=np.array([self._applied[i] for i in applied],
+                                                     np.float64).reshape(-1, 3))
         integ = self.engine.integrator
         if integ.name == "ab4":  # its history by id (a portable restore continues it)
             ids = self.engine.host().ids
@@ -450,8 +684,16 @@ class Simulation:
         if n_saved != self.n:
             raise CorruptFile("checkpoint", f"holds {n_saved} particles, this simulation {self.n}")
         self.step_count, self.time_s = int(step), float(t)
+        if "portable_driven" in saved:  # released bodies: free in the continued run too
+            self._driven = np.array(saved["portable_driven"], bool)
+            self._bodies = np.array(saved["portable_bodies"], bool)
+            self._held = np.array(saved["portable_held_rotation"], bool)
+            self._applied = {int(i): np.array(f, np.float64) for i, f in
+                             zip(saved["portable_applied_ids"],
+                                 saved["portable_applied_force_N"])}
         if exact and device == self.device and self.engine.has_exact(saved):
             self.engine.restore_exact(saved)
+            self._refree()
             return
         if fmt is None:
             raise CorruptFile("checkpoint", "has no portable state (written by an older "
@@ -471,6 +713,7 @@ class Simulation:
                     np.asarray(saved[f"portable_integrator_{k}"])[:, ids]))
             integ.head, integ.steps_done = (int(c) for c in
                                             saved["portable_integrator_counters"])
+        self._refree()
 
     # ---------------------------------------------------------------- readers
     def _by_id(self, name):
@@ -499,8 +742,8 @@ class Simulation:
         return self._driven.copy()
 
     def particle(self, particle_id: int) -> dict:
-        """One particle's unwrapped position, velocity, force and torque (copies), without
-        reordering the whole state as the array readers do."""
+        """One particle's unwrapped position, velocity, spin, force and torque (copies),
+        without reordering the whole state as the array readers do."""
         return self.engine.particle(int(particle_id))
 
     @property
@@ -526,35 +769,53 @@ class Simulation:
 
     @property
     def force_N(self):
-        """Total force on each particle (contacts + floor + gravity; no gravity on driven)."""
+        """Total force on each particle (contacts + floor + gravity + gas + applied
+        forces; no gravity on driven bodies)."""
         return self._by_id("f")
 
     @property
     def torque_N_m(self):
         return self._by_id("tau")
 
-    def momentum_balance(self) -> dict:
+    def momentum_balance(self, bodies=None) -> dict:
         """The free grains' momentum balance now (SI, vectors of 3; a measurement).
 
+        The grains are the particles that are not ``bodies`` (ids; default the bodies,
+        ``bodies_by_id``: the driven ones and those released).
         In a box periodic in x and z the grain-grain forces cancel in pairs, so the
-        grains' contact force on the driven bodies (``driven``) equals the floor's force
-        on the free grains plus their weight and the gas's force on them, less the rate
-        of change of their momentum: driven = floor + weight + gas - dP/dt, with dP/dt =
+        grains' contact force on the bodies (``driven``: each body's total force less
+        the floor's, its weight where it is free, its applied force and the gas's) equals
+        the floor's force on the free grains plus their weight and the gas's force on
+        them, less the rate of change of their momentum: driven = floor + weight + gas -
+        dP/dt, with dP/dt =
         ``force``, the total force on the free grains (contacts, floor, gravity, gas).
         ``residual`` is driven - (floor + weight + gas - force): zero to round-off where
         every pair force is equal and opposite and no periodic image is dropped (a force
         on one body of a pair alone, or a contact across the boundary seen from one side
         only, shows in it).  ``momentum``: P = sum m v of the free grains."""
         h = self.engine.host()
-        free = h.inv_mass > 0
+        if bodies is None:
+            is_body = self._bodies
+        else:
+            is_body = np.zeros(self.n, bool)
+            is_body[np.asarray(bodies, np.int64)] = True
+        free = ~is_body[h.ids]  # the grains, in the engine's order
         m = h.mass[free]
+        g = np.asarray(self.gravity, np.float64)
         floor_all = self.engine.floor_force_by_index()
         gas = getattr(h, "gas_force", None) if self.gas is not None else None
+        gas = np.zeros((self.n, 3)) if gas is None else np.asarray(gas, np.float64)
+        body = ~free
+        integrated = body & (h.inv_mass > 0)  # released: gravity on them
+        loads = np.zeros(3)
+        for i, f in self._applied.items():
+            if is_body[i]:
+                loads = loads + f
+        driven = (h.f[body].sum(axis=0) - floor_all[body].sum(axis=0) - gas[body].sum(axis=0)
+                  - float(h.mass[integrated].sum()) * g - loads)
         out = dict(momentum=(m[:, None] * h.v[free]).sum(axis=0),
                    force=h.f[free].sum(axis=0), floor=floor_all[free].sum(axis=0),
-                   weight=float(m.sum()) * np.asarray(self.gravity, np.float64),
-                   gas=np.zeros(3) if gas is None else np.asarray(gas)[free].sum(axis=0),
-                   driven=h.f[~free].sum(axis=0) - floor_all[~free].sum(axis=0))
+                   weight=float(m.sum()) * g, gas=gas[free].sum(axis=0), driven=driven)
         out["residual"] = out["driven"] - (out["floor"] + out["weight"] + out["gas"]
                                            - out["force"])
         return out

@@ -6,7 +6,8 @@ It is the backend a :class:`graindrag.Simulation` holds for ``device="cpu"``; th
 Simulation keeps the step order, the prescribed motions, the checks of its input and
 the public readers.  The engine's protocol (the CUDA engine, ``gpu.engine``, has the
 same one): ``set_bodies``, ``neighbours_due``, ``rebuild``, ``compute_forces``,
-``check``, ``stop_grains``, ``set_radius``, ``seed_history``, ``host()`` (the arrays in
+``check``, ``stop_grains``, ``set_radius``, ``set_free``, ``set_velocity``,
+``add_forces``, ``seed_history``, ``host()`` (the arrays in
 the engine's index order, with ``ids``), ``pairs()``, ``particle``,
 ``count_moving_along``, ``contacts_of``, ``contact_history``, ``contact_stats``,
 ``exact_state`` / ``restore_exact`` (bit-for-bit continuation on the same engine) and
@@ -171,10 +172,27 @@ class CpuEngine:
                                    f"exceeds max_overlap_fraction {max_overlap_fraction}")
 
     # -------------------------------------------------------- state changes
-    def stop_grains(self):
+    def stop_grains(self, skip_ids=()):
         free = self.inv_mass > 0
+        if len(skip_ids):
+            free[self.index_of()[np.asarray(skip_ids, np.int64)]] = False
         self.v[free] = 0.0
         self.omega[free] = 0.0
+
+    def set_free(self, ids, inv_mass, inv_inertia):
+        """Bodies (by id) integrated from now on with these inverse masses and inertias
+        (a released body; inv_inertia 0 holds its rotation)."""
+        k = self.index_of()[np.asarray(ids, np.int64)]
+        self.inv_mass[k] = inv_mass
+        self.inv_inertia[k] = inv_inertia
+        self.driven[k] = False
+
+    def set_velocity(self, ids, vel):
+        self.v[self.index_of()[np.asarray(ids, np.int64)]] = vel
+
+    def add_forces(self, ids, forces):
+        """Add forces (k, 3) to the bodies ``ids`` (applied forces, after the contacts)."""
+        self.f[self.index_of()[np.asarray(ids, np.int64)]] += forces
 
     def set_radius(self, particle_id: int, radius_m: float):
         self.radius[int(self.index_of()[particle_id])] = float(radius_m)
@@ -229,8 +247,8 @@ class CpuEngine:
         b = self.sim.box
         return dict(position_m=self.x[i] + self.image[i] * np.array([b.length_x_m, 0.0,
                                                                      b.length_z_m]),
-                    velocity_m_per_s=self.v[i].copy(), force_N=self.f[i].copy(),
-                    torque_N_m=self.tau[i].copy())
+                    velocity_m_per_s=self.v[i].copy(), omega_rad_per_s=self.omega[i].copy(),
+                    force_N=self.f[i].copy(), torque_N_m=self.tau[i].copy())
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         e = np.asarray(direction, np.float64)

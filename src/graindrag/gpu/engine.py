@@ -53,6 +53,9 @@ class _DeviceVerlet:
     def restore(self, saved):
         pass
 
+    def restart(self, idx):
+        pass
+
     def before_forces(self, dt):
         from graindrag.gpu import kernels as G
 
@@ -179,9 +182,10 @@ class CudaEngine:
             setattr(self, name, a if a.dtype == np.int32 else a.astype(np.float64))
         self._host_stale = False
 
-    def stop_grains(self):
+    def stop_grains(self, skip_ids=()):
         self._pull()
         free = self.inv_mass > 0
+        free[np.asarray(skip_ids, np.int64)] = False  # index = id
         self.v[free] = 0.0
         self.omega[free] = 0.0
         self.dev["v"].copy_to_device(np.ascontiguousarray(self.v.astype(self.real)))
@@ -194,6 +198,31 @@ class CudaEngine:
         self.radius[int(particle_id)] = float(radius_m)  # index = id: no re-sort
         self.dev["radius"].copy_to_device(np.ascontiguousarray(self.radius))
         self.rebuild()
+
+    def set_free(self, ids, inv_mass, inv_inertia):
+        """Released bodies (by id = index): their inverse masses and inertias on the host
+        and the device (the force kernel's gravity and floor, the kicks read them)."""
+        ids = np.asarray(ids, np.int64)
+        self.inv_mass[ids] = inv_mass
+        self.inv_inertia[ids] = inv_inertia
+        self.driven[ids] = False
+        self.dev["inv_mass"].copy_to_device(np.ascontiguousarray(self.inv_mass))
+        self.dev["inv_inertia"].copy_to_device(np.ascontiguousarray(self.inv_inertia))
+
+    def set_velocity(self, ids, vel):
+        self._pull()
+        self.v[np.asarray(ids, np.int64)] = vel
+        self.dev["v"].copy_to_device(np.ascontiguousarray(self.v.astype(self.real)))
+
+    def add_forces(self, ids, forces):
+        """Applied forces (k, 3) added on the device, body by body (scalar arguments)."""
+        from graindrag.gpu import kernels as G
+
+        forces = np.asarray(forces, np.float64).reshape(-1, 3)
+        for i, f in zip(np.asarray(ids, np.int64).tolist(), forces):
+            G.k_add_body_force[1, 1](self.dev["f"], int(i), float(f[0]), float(f[1]),
+                                     float(f[2]))
+        self._host_stale = True
 
     def set_forces(self, f_by_id, tau_by_id):
         """The forces and torques of the last step (by id), as a continued run needs."""
@@ -373,9 +402,12 @@ class CudaEngine:
         G.k_body_rows[1, G.THREADS](d["x"], d["v"], d["f"], d["tau"], d["image"],
                                     int(particle_id), d["body"])  # index = id: no re-sort
         r = d["body"].copy_to_host()
+        i = int(particle_id)
+        w = d["omega"][i:i + 1].copy_to_host()[0].astype(np.float64)
         lx, lz = self.sim.box.length_x_m, self.sim.box.length_z_m
         return dict(position_m=r[0:3] + r[12:15] * np.array([lx, 0.0, lz]),
-                    velocity_m_per_s=r[3:6], force_N=r[6:9], torque_N_m=r[9:12])
+                    velocity_m_per_s=r[3:6], omega_rad_per_s=w, force_N=r[6:9],
+                    torque_N_m=r[9:12])
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         """As the CPU engine's, counted on the device (only the counts come back)."""

@@ -428,6 +428,16 @@ def k_set_body(x, v, image, i, px, py, pz, vx, vy, vz, lx, lz):
 
 
 @cuda.jit
+def k_add_body_force(f, i, fx, fy, fz):
+    """An applied force added to body i's force, as scalar arguments (no copy, no
+    synchronisation)."""
+    if cuda.grid(1) == 0:
+        f[i, 0] += fx
+        f[i, 1] += fy
+        f[i, 2] += fz
+
+
+@cuda.jit
 def k_set_rows(x, v, image, idx, posvel, lx, lz):
     """Many prescribed bodies: posvel[q] = (position, velocity) of body idx[q]."""
     q = cuda.grid(1)

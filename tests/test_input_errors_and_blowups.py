@@ -146,12 +146,13 @@ def settled_bed():
 
 def resumed(sim, integrator, dt, seed=1, perturb_m_per_s=1e-6):
     """The bed of ``sim`` continued with another integrator and dt, its tangential
-    histories kept (a checkpoint), every grain nudged by ~1e-6 m/s and ~1e-6/r rad/s."""
-    m = gd.thesis_grain()
+    histories kept (a checkpoint), every grain nudged by ~1e-6 m/s and ~1e-6/r rad/s;
+    its materials and contact model are the bed's."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        new = gd.Simulation(sim.state, sim.box, [m], dt, integrator=integrator,
-                            allow_unstable_dt=True, max_overlap_fraction=1.0)
+        new = gd.Simulation(sim.state, sim.box, list(sim.materials), dt, integrator=integrator,
+                            contact_model=sim.model, allow_unstable_dt=True,
+                            max_overlap_fraction=1.0)
     saved = dict(sim.checkpoint())
     if integrator == "ab4":  # AB4 starts again from order 1
         zeros = np.zeros((3, sim.n, 3))

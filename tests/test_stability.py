@@ -438,43 +438,16 @@ def test_hertz_bed_limit_equals_the_dense_all_mode_limit(hertz_bed, integrator):
     assert got["dt_limit_s"] <= want * (1 + 1e-9)
 
 
-def _nudged_growth(sim, integrator, dt, t_s=0.01, seed=1, perturb_m_per_s=1e-6):
-    """(kinetic energy after t_s / at the start, rms frequency at the end / omega_max) of
-    the bed continued at dt with another integrator from its checkpoint (the springs
-    kept), every grain nudged by ~1e-6 m/s and ~1e-6 / r rad/s."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        new = gd.Simulation(sim.state, sim.box, sim.materials, dt, integrator=integrator,
-                            contact_model=sim.model, allow_unstable_dt=True,
-                            max_overlap_fraction=1.0)
-    saved = dict(sim.checkpoint())
-    if integrator == "ab4":  # AB4 starts again from order 1
-        zeros = np.zeros((3, sim.n, 3))
-        saved.update(integrator_hist_v=zeros, integrator_hist_a=zeros,
-                     integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
-    new.restore(saved)
-    rng = np.random.default_rng(seed)
-    new.engine.v += rng.normal(0, perturb_m_per_s, new.engine.v.shape)
-    new.engine.omega += rng.normal(0, perturb_m_per_s / R, new.engine.omega.shape)
-
-    def ke():
-        d = new.diagnostics()
-        return d["kinetic_translational_J"] + d["kinetic_rotational_J"]
-
-    k0 = ke()
-    new.run(int(round(t_s / dt)))
-    w_max = S.largest_frequency(S.network_of(sim))["omega_max_rad_per_s"]
-    return ke() / k0, S.rms_frequency(new) / w_max
-
-
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])
 def test_hertz_bed_stays_at_rest_at_0_95_and_grows_at_1_05_of_its_limit(hertz_bed, integrator):
     """The bed check's limit is where the nudged Hertz-Mindlin bed stops coming to rest:
     at 0.95 x its kinetic energy falls in 0.01 s (0.987 of the start, what is left in
     slow modes, rms frequency 0.003 omega_max); at 1.05 x it grows 77-fold (Verlet) and
     2,700-fold (AB4), filling the top modes (rms frequency 0.28 and 0.70)."""
+    from test_input_errors_and_blowups import kinetic_growth
+
     limit = S.check_bed(hertz_bed, integrator, 1e-7)["dt_limit_s"]
-    ke, w = _nudged_growth(hertz_bed, integrator, 0.95 * limit)
+    ke, w = kinetic_growth(hertz_bed, integrator, 0.95 * limit)
     assert ke < 1 and w < 0.05
-    ke, w = _nudged_growth(hertz_bed, integrator, 1.05 * limit)
+    ke, w = kinetic_growth(hertz_bed, integrator, 1.05 * limit)
     assert ke > 10 and w > 0.2

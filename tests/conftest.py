@@ -22,10 +22,14 @@ R = 0.5 * D
 # lives for the whole session, as no worker does); whichever worker runs the CUDA tests
 # reads the child's result from the files it writes, in a folder named in the workers'
 # environment.
-GPU_CHECK_ARGS = ("ci", 150, 300, 120)
+GPU_CHECK_ARGS = ("ci", 150, 100, 100)
 GPU_DIR_ENV = "GRAINDRAG_TEST_GPU_CHECKS"
 GPU_TESTS = "test_gpu_backend.py"
 _gpu_checks = {}
+# the bed cache the tiny studies' tests share (the controller's folder, named in the
+# workers' environment): see shared_bed_cache
+SHARED_BEDS_ENV = "GRAINDRAG_TEST_SHARED_BEDS"
+_shared_beds = {}
 
 
 def _gpu_tests_asked_for(config) -> bool:
@@ -41,6 +45,18 @@ def _gpu_tests_asked_for(config) -> bool:
     return False
 
 
+def _one_thread_per_core(workers: int) -> None:
+    """NUMBA_NUM_THREADS = cores / workers (at least 1) for the workers, the CUDA child and
+    every process they start, unless the user set it: the workers, the child and the tiny
+    studies' Dask workers already fill the cores, and a parallel region whose threads wait
+    for a descheduled partner runs several times slower (two small test files on two
+    cores with a study beside them: 23-75 s on 2 threads, 5-7 s on 1).  Set before this
+    process's first kernel launches Numba's threads (Numba refuses a change after that);
+    the workers inherit it."""
+    if "NUMBA_NUM_THREADS" not in os.environ:
+        os.environ["NUMBA_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(workers, 1)))
+
+
 def pytest_configure(config):
     if (hasattr(config, "workerinput") or config.option.collectonly
             or getattr(config.option, "numprocesses", None) in (None, 0)):
@@ -49,7 +65,12 @@ def pytest_configure(config):
 
     from graindrag.cli import _warm_kernels
 
+    n = config.option.numprocesses
+    _one_thread_per_core(n if isinstance(n, int) else os.cpu_count() or 1)
     _warm_kernels()
+    if SHARED_BEDS_ENV not in os.environ:
+        _shared_beds["dir"] = tempfile.mkdtemp(prefix="graindrag-test-beds-")
+        os.environ[SHARED_BEDS_ENV] = _shared_beds["dir"]   # the workers inherit it
     shared = tempfile.mkdtemp(prefix="graindrag-gpu-checks-")
     os.environ[GPU_DIR_ENV] = shared   # the workers inherit it
     if _gpu_tests_asked_for(config):
@@ -60,10 +81,13 @@ def pytest_configure(config):
 
 # The longest files first (measured on two workers, 2026-12-18: 1.5-6 min each): each
 # file runs on one worker, and in alphabetical order these came last, leaving one worker
-# alone with the thesis and finite-size studies for the last 5 min.
-LONGEST_FIRST = ("test_study_thesis_tiny.py", "test_sweep_cluster.py",
-                 "test_study_fluidised_tiny.py", "test_study_intruders_tiny.py",
-                 "test_study_depth_tiny.py", "test_study_finite_size_tiny.py", "test_cli.py",
+# alone with the thesis and finite-size studies for the last 5 min.  pytest-xdist gives
+# each worker two files to start with (1 and 3 to the first, 2 and 4 to the second):
+# the finite-size study pours the beds the intruders study (after it on its worker) and
+# the fluidised study (later) find in the shared bed cache (shared_bed_cache).
+LONGEST_FIRST = ("test_study_thesis_tiny.py", "test_study_finite_size_tiny.py",
+                 "test_sweep_cluster.py", "test_study_intruders_tiny.py",
+                 "test_study_depth_tiny.py", "test_study_fluidised_tiny.py", "test_cli.py",
                  "test_several_intruders.py", "test_lammps_backend.py")
 
 
@@ -86,6 +110,10 @@ def pytest_collection_modifyitems(session, config, items):
 
 
 def pytest_sessionfinish(session, exitstatus):
+    if "dir" in _shared_beds:   # the controller's (a worker's session ends first)
+        import shutil
+
+        shutil.rmtree(_shared_beds.pop("dir"), ignore_errors=True)
     proc = _gpu_checks.get("proc")
     if proc is not None and proc.poll() is None:  # a session stopped early: no orphan
         proc.kill()
@@ -222,6 +250,26 @@ def poured_bed(n_layers=6, width_d=8, seed=0, steps=20000, material=None, dt=1e-
     sim = gd.Simulation(st, box, [m], dt)
     sim.run(steps)
     return sim
+
+
+def shared_bed_cache(tmp_path_factory):
+    """The bed cache of the tiny studies' tests, one for the session (every worker): the
+    finite-size, fluidised and intruders studies at tiny scale share their beds
+    (``plan.ANSWER_SCALES["tiny"]``), and the thesis study's baseline bed is the LAMMPS
+    steady study's (tests/test_lammps_backend.py), so whichever test comes first pours
+    them (the files are ordered so that the finite-size and thesis studies do:
+    ``LONGEST_FIRST``).  Two workers pouring one bed at once is safe: ``bed._poured``
+    writes the .npz and its .json atomically (each replaced whole), and the sharers pour
+    on one Numba thread count on any machine (the three run ``--workers 2``; the thesis
+    and the LAMMPS steady study a worker per core, one thread each): the same bits."""
+    from pathlib import Path
+
+    path = os.environ.get(SHARED_BEDS_ENV)
+    if path:
+        return Path(path)
+    path = tmp_path_factory.getbasetemp() / "shared-beds"   # one process: its own
+    path.mkdir(exist_ok=True)
+    return path
 
 
 @contextlib.contextmanager

@@ -76,9 +76,13 @@ def memory(sim):
                 itemsize=np.dtype(eng.real).itemsize, n=sim.n)
 
 
-def main(n_target, steps, precision="double", scalar_bodies=None):
+def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=True):
     """CPU engine against CUDA engine; ``scalar_bodies=0`` sends the intruder's prescribed
-    motion through the many-bodies path (one host-to-device copy) instead."""
+    motion through the many-bodies path (one host-to-device copy) instead; without
+    ``checkpoints`` the run alone (no checkpoint restored, no continuation on the other
+    device: under the simulator they are most of a short comparison's launches), with
+    ``checkpoints="restore"`` the CUDA run's own checkpoint restored, not the other
+    device's continuation."""
     st, box, mats = system(n_target)
     out = {}
     sims = {}
@@ -138,6 +142,8 @@ def main(n_target, steps, precision="double", scalar_bodies=None):
     out.update(pairs_equal=bool(np.array_equal(ka, kb)), n_pairs=int(len(ka)),
                max_pair_force_diff=float(np.abs(fa - fb).max() / fscale) if len(ka) == len(kb)
                and len(ka) else -1.0)
+    if not checkpoints:
+        return out
     # a checkpoint taken, the run continued, restored and continued again: the same state
     saved = b.checkpoint()
     b.run(20)
@@ -149,6 +155,8 @@ def main(n_target, steps, precision="double", scalar_bodies=None):
     out["checkpoint_keys"] = sorted(k for k in saved if not k.startswith("cuda_"))
     out["checkpoint_keys_cpu"] = sorted(k for k in a.checkpoint() if not k.startswith(
         ("sim_", "integrator_")))
+    if checkpoints == "restore":
+        return out
 
     def motion_of(sim):
         x0 = st.position_m[st.n - 1].copy()
@@ -228,10 +236,13 @@ def collision(engine, with_floor):
                    at_m=(0.18, 0.07, 0.004), box_d=(160, 5), gap_d=0.01)
 
 
-def single(n_target, steps):
+def single(n_target, steps, portable=True):
     """precision="single" against the CPU engine (double): the intruder system, then
-    head-on collisions (grain-grain, grain-floor) at the coordinates of a thesis bed."""
-    out = main(n_target, steps, precision="single")
+    head-on collisions (grain-grain, grain-floor) at the coordinates of a thesis bed;
+    without ``portable`` no continuation of the checkpoints on the other device (the
+    double comparison's check)."""
+    out = main(n_target, steps, precision="single",
+               checkpoints=True if portable else "restore")
     for wall in (False, True):
         name = "floor" if wall else "pair"
         e64, t64 = collision(gd.Simulation, wall)
@@ -402,7 +413,7 @@ def hertz(steps=60):
                                    / np.abs(cpu.omega_rad_per_s).max()))
 
 
-def gas(steps=30, laws=("di_felice", "ergun_wen_yu")):
+def gas(steps=30, laws=("di_felice", "ergun_wen_yu"), n_target=400):
     """A bed of grains (and a driven intruder) blown through by a gas at 1.5 m/s, each
     law in turn: both engines compile kernels.gas's functions; the CUDA engine sums the
     cells' volumes with atomics (no fixed order), so the two agree to round-off."""
@@ -410,7 +421,7 @@ def gas(steps=30, laws=("di_felice", "ergun_wen_yu")):
 
     out = {}
     for law in laws:
-        st, box, mats = system(400, seed=3)
+        st, box, mats = system(n_target, seed=3)
         sims = [gd.Simulation(st, box, mats, 1e-5), cuda_simulation(st, box, mats, 1e-5)]
         k = st.n - 1
         for s in sims:
@@ -527,13 +538,19 @@ if __name__ == "__main__":
         res = vibrated()
     elif mode == "ci":
         n, steps, steps_single = map(int, sys.argv[2:5])
-        res = dict(units=units(), double=main(n, steps), single=single(n, steps_single),
-                   blowup=blowup(), blowup_between=blowup_between_checks(),
-                   copied_motion=main(n, 30, scalar_bodies=0),
-                   slow_grain=slow_grain(200), crossing=crossing(120),
-                   crossing_single=crossing(120, "single"), history=history(),
-                   growing=growing(), hertz=hertz(),
-                   gas=gas(laws=("ergun_wen_yu",)),  # the two laws share all but the factor
+        # under the simulator each step costs every launch's threads in Python: the
+        # shortest runs that still cross what each test checks (rebuilds, the boundary x = L,
+        # the springs' effect, contacts of the grown body), and the many-bodies path
+        # without the checkpoint round trips the double comparison already makes
+        res = dict(units=units(), double=main(n, steps),
+                   single=single(n, steps_single, portable=False),
+                   blowup=blowup(), blowup_between=blowup_between_checks(150),
+                   copied_motion=main(n, 30, scalar_bodies=0, checkpoints=False),
+                   slow_grain=slow_grain(50), crossing=crossing(60),
+                   crossing_single=crossing(60, "single"), history=history(30),
+                   growing=growing(30), hertz=hertz(30),
+                   # the two laws share all but the factor
+                   gas=gas(laws=("ergun_wen_yu",), n_target=n),
                    vibrated=vibrated())
     else:
         res = main(int(mode), int(sys.argv[2]))

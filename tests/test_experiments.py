@@ -116,7 +116,9 @@ def test_pour_settles_by_the_criterion_and_is_cached(cache):
 @pytest.mark.parametrize("motion", [
     {"kind": "steady", "velocity_m_per_s": 0.05},
     {"kind": "accelerating", "initial_velocity_m_per_s": 0.01, "acceleration_m_per_s2": 5.0},
-    {"kind": "vertical", "velocity_m_per_s": 0.05},
+    # down from resting on the surface: 1 d_p (0.5 d_p ended above the grains in a bed
+    # poured on one Numba thread, leaving the force check below nothing to compare)
+    {"kind": "vertical", "velocity_m_per_s": 0.05, "travel_m": D},
     {"kind": "table", "times_s": (0.0, 0.005, 0.02), "velocities_m_per_s": (0.0, 0.08, 0.02)},
 ])
 def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
@@ -139,7 +141,7 @@ def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
     # re-evaluated independently from the final state (Simulation.contact_forces, in
     # the field frame): they differ only by the dashpot's O(dt) velocity lag
     on = ds["contact_with_intruder"].values.astype(bool)
-    assert on.sum() == ds["contacts"].values[-1]
+    assert on.sum() == ds["contacts"].values[-1] > 0  # the intruder pushes on grains
     f_frame = ds["contact_force_N"].values[on]
     fn = ds["contact_normal"].values[on]
     rel = ds["contact_position_m"].values[on]

@@ -24,7 +24,8 @@ EPS64 = 2.0**-53  # float64: the same for double
 # CUDA engine (a full row per thread) sum each particle's forces in a different order,
 # and 119 colliding grains amplify that round-off over 300 steps by a factor no simple
 # estimate gives.  They are the values measured under the simulator on 2026-12-16 (in
-# brackets), with a margin of about 100: a physics error (a lost history, a wrong cast,
+# brackets, 300 steps; the check runs 100 since 2026-12-25, 11 rebuilds: 6.1e-15 d,
+# 9.7e-13), with a margin of about 100: a physics error (a lost history, a wrong cast,
 # a missed pair) is 1e-6 or more.
 REGRESSION_DX_OVER_D = 1e-11       # positions / d_p              [1.1e-13]
 REGRESSION_DF_OVER_FMAX = 1e-10    # forces / the largest force   [1.4e-12; pairs 1.4e-12;
@@ -55,10 +56,10 @@ def fewest_builds(c, steps):
 
 def test_cuda_engine_equals_cpu_engine_to_round_off_through_rebuilds(comparison):
     c = comparison
-    assert c["steps"] == 300
-    # many rebuilds on the way (measured 28)
-    assert c["builds_cuda"] == c["builds_cpu"] >= fewest_builds(c, 300) == 15
-    # grains really moved (measured 0.70 d; precondition, not a bound)
+    assert c["steps"] == 100
+    # many rebuilds on the way (measured 11; 28 in 300 steps)
+    assert c["builds_cuda"] == c["builds_cpu"] >= fewest_builds(c, 100) == 5
+    # grains really moved (measured 0.30 d; precondition, not a bound)
     assert c["moved_over_d"] > 0.1
     assert c["contacts_cpu"] > 0 and c["contacts_cpu"] == c["contacts_cuda"]
     assert c["max_dx_over_d"] < REGRESSION_DX_OVER_D
@@ -114,7 +115,8 @@ def test_cuda_engine_stops_a_blow_up_naming_the_particle(checks):
 
 def test_cuda_engine_stops_an_overlap_that_passed_between_two_checks(checks):
     """Issue 12: the device keeps the largest overlap since the last check (the last
-    step's alone is zero at the check here: the collision is over 100 steps before)."""
+    step's alone is zero at the check here: the collision is over 85 steps before, the
+    check at step 150)."""
     out = checks["blowup_between"]
     assert out["contact_over_at"] + 50 < out["check_every"]
     assert out["message"] is not None and "since the last check" in out["message"]
@@ -166,21 +168,23 @@ def test_single_precision_error_on_the_verification_cases(checks):
     code before issue 12) failed the collision's by 300."""
     s = checks["single"]
     steps, dt = s["steps"], s["dt"]
-    assert s["builds_cuda"] == s["builds_cpu"] >= fewest_builds(s, steps) == 6
+    assert steps == 100   # measured 11 builds
+    assert s["builds_cuda"] == s["builds_cpu"] >= fewest_builds(s, steps) == 5
     assert s["contacts_cpu"] == s["contacts_cuda"] > 0
     # no grain is faster than its start or than a rebound off the 0.3 m/s intruder
     vmax = max(s["v0_max"], 2 * s["intruder_speed"])
-    dv = 2 * (2 * steps + 2) * EPS32 * vmax               # 1.7e-5 m/s  [measured 2.2e-6]
-    dx = steps * dt * dv                                    # 2.1e-8 m    [5.4e-7 d_p]
+    dv = 2 * (2 * steps + 2) * EPS32 * vmax               # 1.4e-5 m/s  [measured 1.1e-6]
+    dx = steps * dt * dv                                    # 1.4e-8 m    [3.8e-7 d_p]
     # a pair's force: springs on twice the position error (normal overlap, tangential
     # displacement), dashpot on twice the velocity error, and the float32 store
     df = (s["kn"] + s["kt"]) * 2 * dx + s["eta_max"] * 2 * dv + EPS32 * s["fscale"]
     assert 0 < s["max_dv"] < dv
     assert 0 < s["max_dx_over_d"] < dx / 1.2e-3
-    assert 0 < s["max_df_over_fmax"] < df / s["fscale"]      # 5.1e-3     [1.1e-5]
-    assert s["max_pair_force_diff"] < df / s["fscale"]       #            [1.1e-5]
+    assert 0 < s["max_df_over_fmax"] < df / s["fscale"]      # 9.5e-3     [3.2e-5]
+    assert s["max_pair_force_diff"] < df / s["fscale"]       #            [1.2e-5]
     fa, fb = s["intruder_force_cpu"], s["intruder_force_cuda"]
-    assert max(abs(a - b) for a, b in zip(fa, fb)) < df      # 6.3e-5 N   [1.7e-8 N]
+    assert max(abs(v) for v in fa) > 0   # grains push on it at the end (from step ~80)
+    assert max(abs(a - b) for a, b in zip(fa, fb)) < df      # 4.4e-5 N   [3.7e-8 N]
     # head-on collisions at a thesis bed's coordinates (x = 0.18 m, v = 0.1 m/s, dt = 4e-6
     # s); the approach from a gap of 0.01 d_p and the departure take less than the contact
     # time t_c itself, so the run has at most 2 t_c / dt steps; e = v_out / v_in reads two
@@ -219,16 +223,17 @@ def test_driven_body_across_the_periodic_boundary_rebuilds_as_its_skin_implies(c
     list is built once at the start and again whenever the body has moved skin / 2 since
     the last build; 2 more allowed (round-off at the trigger, a wrap at the crossing).
     Writing its position unwrapped (image 0) against the wrapped reference rebuilt every
-    step after the crossing (93 builds in 120 steps instead of 19).  Its unwrapped
-    position is the prescribed one, to the wrap's two roundings."""
+    step after the crossing (93 builds in 120 steps instead of 19; the check runs 60
+    steps, the crossing at the 30th: 10 builds, that bug ~35).  Its unwrapped position is
+    the prescribed one, to the wrap's two roundings."""
     c = checks[run]
     travelled = c["speed"] * c["steps"] * c["dt"]
     assert c["prescribed_x_cuda"] > c["length_x_m"] > c["prescribed_x_cuda"] - travelled
     for engine in ("cuda", "cpu"):
         half_skin = 0.5 * c[f"skin_{engine}"]
-        most = 1 + travelled / half_skin + 2                       # 23
-        fewest = 1 + int(travelled / (half_skin + c["speed"] * c["dt"]))  # 18
-        assert fewest <= c[f"builds_{engine}"] <= most, (engine, c)  # [cuda 19, cpu 21]
+        most = 1 + travelled / half_skin + 2                       # 13
+        fewest = 1 + int(travelled / (half_skin + c["speed"] * c["dt"]))  # 9
+        assert fewest <= c[f"builds_{engine}"] <= most, (engine, c)  # [cuda 10, cpu 11]
         assert c[f"grains_moved_{engine}"] == 0.0  # only the intruder calls for builds
         exact = 4 * EPS64 * c[f"prescribed_x_{engine}"]  # x = p - i L, then x + i L
         assert c[f"unwrapped_diff_{engine}"] <= exact
@@ -304,7 +309,8 @@ def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
     its full list (both directions) and floor history from them, reads back the CPU
     engine's springs (to the round-off of the set-up evaluation's Coulomb rescale of
     sliding contacts) and continues as the CPU engine does; without the springs it
-    departs by the remobilised friction (5e-5 d in 100 steps)."""
+    departs by the remobilised friction (5e-5 d in 100 steps; the check runs 30: 3.4e-5
+    d)."""
     c = checks["history"]
     assert c["pairs"] > 100 and c["pairs_back"] == c["pairs_common"] == c["pairs"]
     assert c["floors"] > 10 and c["floor_ids_err"] == 0.0

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import cache_at
+from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag import experiment
@@ -186,20 +186,22 @@ def test_motion_expression_equals_the_scenario_motion(kind):
         lmp.close()
 
 
-def test_study_steady_on_lammps_agrees_with_graindrag_at_three_froude_numbers(tmp_path):
+def test_study_steady_on_lammps_agrees_with_graindrag_at_three_froude_numbers(
+        tmp_path, tmp_path_factory):
     """`graindrag study steady --backend lammps --scale tiny`, then graindrag's engine on the
     same scenarios (one gamma_n) at three Froude numbers: the block-averaged steady drag
     agrees within twice the combined standard error."""
     folder = tmp_path / "steady-lammps"
-    r = CliRunner().invoke(app, ["study", "steady", "--backend", "lammps", "--scale", "tiny",
-                                 "--out", str(folder)])
-    assert r.exit_code == 0, r.output
-    assert (folder / "report.html").exists()
-    runs = P.for_backend(P.plan("steady", "tiny"), "lammps")
-    assert all(S.result_path(folder, x.key).exists() for x in runs)
-    three = [x for x in runs if x.params["froude"] in (0.3, 1.0, 3.0)]
-    assert len(three) == 3
-    g = S.execute(three, tmp_path / "g", scheduler="serial", backend="graindrag")
+    with cache_at(shared_bed_cache(tmp_path_factory)):  # the thesis tiny study's bed
+        r = CliRunner().invoke(app, ["study", "steady", "--backend", "lammps", "--scale",
+                                     "tiny", "--out", str(folder)])
+        assert r.exit_code == 0, r.output
+        assert (folder / "report.html").exists()
+        runs = P.for_backend(P.plan("steady", "tiny"), "lammps")
+        assert all(S.result_path(folder, x.key).exists() for x in runs)
+        three = [x for x in runs if x.params["froude"] in (0.3, 1.0, 3.0)]
+        assert len(three) == 3
+        g = S.execute(three, tmp_path / "g", scheduler="serial", backend="graindrag")
     assert set(g.values()) == {"done"}
     import xarray as xr
 

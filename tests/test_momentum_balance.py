@@ -19,7 +19,8 @@ from test_experiments import small
 def ploughed():
     """A poured 384-grain bed with a driven 3 d intruder straddling the periodic boundary
     x = L (grains within reach removed), moving at 0.05 m/s along +x into the grains
-    across it for 0.6 d."""
+    across it for 0.8 d (6-8 of them touching it through the boundary then, poured on one
+    Numba thread or two; after 0.6 d 3 on one)."""
     bed = poured_bed()
     st = bed.state
     box = bed.box
@@ -38,7 +39,7 @@ def ploughed():
     sim = gd.Simulation(both, box, [m], 1e-5)
     sim.prescribe([n], lambda t: (centre[None] + np.array([[0.05 * t, 0, 0]]),
                                   np.array([[0.05, 0.0, 0.0]])))
-    sim.run(1500)  # the grains meet the intruder's front
+    sim.run(2000)  # the grains meet the intruder's front
     return sim, n
 
 

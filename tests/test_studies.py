@@ -320,3 +320,36 @@ def test_a_serial_sweep_leaves_the_callers_thread_count_alone(sweeps):
     _, _, serial, _ = sweeps
     assert set(serial.values()) == {"done"}
     assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS
+    # under the suite's workers (tests/conftest.py: NUMBA_NUM_THREADS = cores / workers,
+    # 1 on two cores) the count above cannot tell a restored count from a lost one: a
+    # serial sweep again in a process of 2 threads, its run's experiment replaced by one
+    # that records the count it runs with (the bed found in the sweeps' cache)
+    import json
+    import os
+    import subprocess
+    import sys
+
+    root, runs, _, _ = sweeps
+    code = f"""
+import json, numba
+from graindrag import experiment
+from graindrag.scenario import Scenario
+from graindrag.studies import plan as P, sweep as S
+seen = []
+def run(sc, **kw):
+    seen.append(numba.get_num_threads())
+    raise RuntimeError("not run")
+experiment.run = run
+before = numba.get_num_threads()
+r = P.Run("steady", "baseline", "x", Scenario.from_toml({runs[0].scenario.to_toml()!r}), {{}})
+status = S.execute([r], {str(root / "threads")!r}, scheduler="serial", threads_per_run=1)
+print(json.dumps(dict(before=before, seen=seen, after=numba.get_num_threads(),
+                      status=list(status.values()))))
+"""
+    env = dict(os.environ, NUMBA_NUM_THREADS="2", GRAINDRAG_CACHE=str(root / "cache"))
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["status"] == ["RuntimeError: not run"]
+    assert out["before"] == 2 and out["seen"] == [1] and out["after"] == 2, out

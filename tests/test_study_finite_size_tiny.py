@@ -5,17 +5,17 @@ influence; a second invocation skips every finished run."""
 
 import json
 
-from conftest import cache_at
+from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag.cli import app
 from graindrag.studies import plan
 
 
-def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path):
+def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_factory):
     out = tmp_path / "fs"
     runner = CliRunner()
-    with cache_at(tmp_path / "cache"):
+    with cache_at(shared_bed_cache(tmp_path_factory)):  # its beds: the intruders study's
         r = runner.invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output

@@ -8,7 +8,7 @@ import json
 import math
 
 import pytest
-from conftest import cache_at
+from conftest import cache_at, shared_bed_cache
 from test_gas_flow import G, RHO_F, RHO_P, di_felice
 from typer.testing import CliRunner
 
@@ -44,10 +44,10 @@ def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
         assert [r.params["acceleration"] for r in mine if r.params["kind"] != "steady"] == [10.0]
 
 
-def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path):
+def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_factory):
     out = tmp_path / "fluidised"
     runner = CliRunner()
-    with cache_at(tmp_path / "cache"):
+    with cache_at(shared_bed_cache(tmp_path_factory)):  # the finite-size study's base bed
         r = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output

@@ -1,13 +1,13 @@
 """`graindrag study intruders --scale tiny` end to end (issue 16's CI check for the
-intruders study): the single intruder, a side-by-side pair at 1.5 D and a tandem pair at
-2 D, each pair in the single intruder's bed grown by its offset, steady runs at Fr 3 (Fr 1
-left out for CI time); the report and summary.json carry each intruder's drag against the single
-intruder's."""
+intruders study): the single intruder, a side-by-side pair at 2.5 D and a tandem pair at
+2.6 D, each pair in the single intruder's bed grown by its offset (the finite-size study's
+beds grown 1.5x, poured once for both), steady runs at Fr 3 (Fr 1 left out for CI time);
+the report and summary.json carry each intruder's drag against the single intruder's."""
 
 import json
 
 import pytest
-from conftest import cache_at
+from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag.cli import app
@@ -32,10 +32,10 @@ def test_the_intruders_plan_widens_and_lengthens_each_pair_s_bed():
     assert {r.params["arrangement"] for r in runs} == {"single", "side by side", "tandem"}
 
 
-def test_intruders_study_at_tiny_scale_writes_its_section(tmp_path):
+def test_intruders_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_factory):
     out = tmp_path / "intruders"
     runner = CliRunner()
-    with cache_at(tmp_path / "cache"):
+    with cache_at(shared_bed_cache(tmp_path_factory)):  # the finite-size study's beds
         r = runner.invoke(app, ["study", "intruders", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output

@@ -6,6 +6,7 @@ import json
 import re
 
 import pytest
+from conftest import shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag.cli import app
@@ -92,8 +93,11 @@ def test_the_verdict_rules_are_checked_on_a_hand_made_report():
         check_verdicts(good + red.format(o="5.0", c="ok", v="agrees"))
 
 
-def test_study_thesis_tiny_runs_and_its_report_renders(tmp_path, monkeypatch):
-    monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
+def test_study_thesis_tiny_runs_and_its_report_renders(tmp_path, monkeypatch,
+                                                       tmp_path_factory):
+    # the shared cache: its baseline bed is the LAMMPS steady study's
+    # (tests/test_lammps_backend.py, later in the session)
+    monkeypatch.setenv("GRAINDRAG_CACHE", str(shared_bed_cache(tmp_path_factory)))
     out = tmp_path / "thesis-tiny"
     r = CliRunner().invoke(app, ["study", "thesis", "--scale", "tiny", "--out", str(out)])
     assert r.exit_code == 0, r.output

@@ -74,6 +74,11 @@ class Scale:
     # the beds' settle criterion (None: the scenario's defaults, 1e-6 m_p g d_p and 1 mm/s)
     bed_settle_kinetic_fraction: float | None = None
     bed_settle_speed_m_per_s: float | None = None
+    # the runs of one bed (and one intruder placement) start from one immersion, settled
+    # once and cached (``motion.settle_reference_speed_m_per_s`` = the initial Froude
+    # number's speed); only where the settle does not depend on the run's own speed
+    # (``settle_speed_fraction`` 0): there the shared state is the one each run would settle
+    shared_immersion: bool = False
 
 
 SCALES = {
@@ -98,7 +103,11 @@ SCALES = {
                   # steps instead of 28,000 for the same packing (0.5998 both); the
                   # intruder keeps the default 0.05 s growth (grown in 0.01 - 0.03 s it
                   # left a void or a pushed bed: F* = 0 or -220 over the first 0.02 Fr)
-                  bed_settle_kinetic_fraction=1e-5, bed_settle_speed_m_per_s=3e-3),
+                  bed_settle_kinetic_fraction=1e-5, bed_settle_speed_m_per_s=3e-3,
+                  # the growth (5,500 of a run's 5,750-10,300 steps, 18,300 of the stiff
+                  # variant's) once per bed: the baseline's five runs and each variant's
+                  # two start from one immersion (CI time)
+                  shared_immersion=True),
     "small": Scale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
                    travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
                    parametric_accelerations_m_per_s2=(1.0, 10.0),
@@ -151,6 +160,12 @@ def base_scenario(sc: Scale) -> Scenario:
            if v is not None}
     if bed:
         changes["bed"] = bed
+    if sc.shared_immersion:
+        if sc.settle_speed_fraction != 0:
+            raise ConfigError("shared_immersion", True, "the settle would depend on each "
+                              "run's speed (settle_speed_fraction > 0)")
+        changes["motion"]["settle_reference_speed_m_per_s"] = \
+            base.velocity_for_froude(sc.initial_froude)
     return base.with_changes(**changes)
 
 
@@ -451,7 +466,11 @@ class AnswerScale:
 
 ANSWER_SCALES = {
     "tiny": AnswerScale(
-        "tiny", fs_base=BedShape(26, 25, 1.5, 1.5), fs_factors=(1.0, 1.5), fs_froude=(0.3, 3.0),
+        # the finite-size study's base is the smoke tests' bed, and the intruders study's
+        # pairs widen and lengthen it as the finite-size study grows it (2.5 D across, 2.6 D
+        # along: 1.5 x 25 and 1.5 x 26 d_p): the four beds of the fluidised, intruders and
+        # finite-size studies are one set, poured once where the tests share a bed cache
+        "tiny", fs_base=BedShape(26, 25, 2, 2), fs_factors=(1.0, 1.5), fs_froude=(0.3, 3.0),
         bed=BedShape(26, 25, 2, 2), replicas=1, steady_froude=(0.3, 1.0, 3.0),
         accelerations_m_per_s2=(10.0,), decelerations=((1.5, 0.3, 10.0),), lead_in_D=0.2,
         insertion_froude=1.0, variants=("baseline",), variant_froude=(),
@@ -471,7 +490,7 @@ ANSWER_SCALES = {
         fluid_accelerations_m_per_s2=(10.0,), fluid_ramp_froude_range=(1.0, 3.0),
         fluid_time_s=0.02, fluid_travel_D=0.6,
         # (Fr 3 only: the Fr 1 runs were three quarters of the smoke run's steps; CI time)
-        intr_side_D=(1.5,), intr_tandem_D=(2.0,), intr_froude=(3.0,),
+        intr_side_D=(2.5,), intr_tandem_D=(2.6,), intr_froude=(3.0,),
         intr_travel_D=0.6),
     "standard": AnswerScale(
         "standard", fs_base=BedShape(30, 25, 5, 5), fs_factors=(1.0, 1.5, 2.25),

@@ -2,10 +2,10 @@
 # The issue-6 device check, as one short prepared script for a machine with a CUDA GPU
 # (the project's H100 through `run`, or any GPU box):
 #   1. the CUDA engine against the CPU engine on the same 150,000-grain system, 200 steps
-#      through neighbour-list rebuilds, with a driven intruder (tests/gpu_check.py);
+#      through neighbour-list rebuilds, with a driven intruder (bench/cuda/gpu_check.py);
 #   2. `graindrag bench --device cuda` at 150k and 500k grains beside the CPU engine, in
 #      double and single precision;
-#   3. the single-precision comparison and collisions (tests/gpu_check.py single).
+#   3. the single-precision comparison and collisions (bench/cuda/gpu_check.py single).
 # Results go to ${OUT:-bench/results}/ (gpu_check.json, gpu_bench.json, gpu_single.json,
 # nvidia-smi.txt, log).
 #
@@ -28,8 +28,8 @@ export PYTHONPATH="$PWD/src:${PYTHONPATH:-}" PYTHONUNBUFFERED=1
 nvidia-smi > "$OUT/nvidia-smi.txt" 2>&1
 {
   "$PY" -c "import numba, numba.cuda as c; print('numba', numba.__version__, c.is_available(), c.get_current_device().name)"
-  timeout 150 "$PY" tests/gpu_check.py 150000 200 > "$OUT/gpu_check.json"; cat "$OUT/gpu_check.json"
+  timeout 150 "$PY" bench/cuda/gpu_check.py 150000 200 > "$OUT/gpu_check.json"; cat "$OUT/gpu_check.json"
   timeout 300 "$PY" -m graindrag.cli bench --device cuda --sizes 150000 500000 --repeats 1 \
       --out "$OUT/gpu_bench.json"
-  timeout 90 "$PY" tests/gpu_check.py single 150000 200 > "$OUT/gpu_single.json"; cat "$OUT/gpu_single.json"
+  timeout 90 "$PY" bench/cuda/gpu_check.py single 150000 200 > "$OUT/gpu_single.json"; cat "$OUT/gpu_single.json"
 } 2>&1 | tee "$OUT/log"

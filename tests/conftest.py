@@ -55,6 +55,11 @@ def _one_thread_per_core(workers: int) -> None:
     the workers inherit it."""
     if "NUMBA_NUM_THREADS" not in os.environ:
         os.environ["NUMBA_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(workers, 1)))
+        # numba read the environment when graindrag imported it: read it again now, before
+        # the first launch (a later compile's reload would otherwise refuse the change)
+        from numba.core import config
+
+        config.reload_config()
 
 
 def pytest_configure(config):
@@ -140,7 +145,7 @@ def start_gpu_checks(shared=None):
     else:
         out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
-    script = Path(__file__).parent / "gpu_check.py"
+    script = Path(__file__).resolve().parents[1] / "bench" / "cuda" / "gpu_check.py"
     _gpu_checks.update(proc=subprocess.Popen([sys.executable, str(script),
                                               *map(str, GPU_CHECK_ARGS)],
                                              stdout=out, stderr=err, text=True, env=env),

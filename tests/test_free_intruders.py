@@ -240,14 +240,14 @@ def test_release_and_apply_force_refuse_bad_input_naming_it():
 
 # -------------------------------------------------------------- the CUDA engine
 def test_the_cuda_engine_releases_and_pushes_a_body_as_the_cpu_engine_does():
-    """Under the CUDA simulator (tests/free_gpu_check.py): a body thrown into a few grains
+    """Under the CUDA simulator (bench/cuda/free_gpu_check.py): a body thrown into a few grains
     with a spring and a constant force; positions, velocities, spins, its contact force
     and the applied forces as the CPU engine's to round-off after 150 steps, the momentum
     balance's residual at round-off with the body's weight and loads kept out of its
     contact force, and the CUDA run's checkpoint continued on the CPU engine with the
     body free."""
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
-    p = subprocess.run([sys.executable, str(HERE / "free_gpu_check.py"), "150"],
+    p = subprocess.run([sys.executable, str(HERE.parent / "bench" / "cuda" / "free_gpu_check.py"), "150"],
                        capture_output=True, text=True, timeout=900, env=env)
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])

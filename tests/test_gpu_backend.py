@@ -244,7 +244,7 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
     """numba-cuda's own compiler (NVVM, no GPU and no simulator) builds PTX for sm_90 of
     every kernel, double and single; in single precision the force kernel loads float32
     and computes in double, and positions stay float64, as documented."""
-    p = subprocess.run([sys.executable, str(HERE / "gpu_ptx_check.py")], capture_output=True,
+    p = subprocess.run([sys.executable, str(HERE.parent / "bench" / "cuda" / "gpu_ptx_check.py")], capture_output=True,
                        text=True, timeout=600, env={k: v for k, v in os.environ.items()
                                                     if k != "NUMBA_ENABLE_CUDASIM"})
     lines = [json.loads(line) for line in p.stdout.strip().splitlines()]

@@ -1,17 +1,17 @@
 """CPU engine against the CUDA engine on the same system (run under the CUDA simulator by
 tests/test_gpu_backend.py, or on a real GPU by bench/gpu_check.sh).
 
-    python tests/gpu_check.py N_GRAINS STEPS          -> one JSON line of differences
-    python tests/gpu_check.py single N_GRAINS STEPS   -> the same for precision="single",
+    python bench/cuda/gpu_check.py N_GRAINS STEPS          -> one JSON line of differences
+    python bench/cuda/gpu_check.py single N_GRAINS STEPS   -> the same for precision="single",
                                                          and head-on collisions
-    python tests/gpu_check.py units                   -> device scans and reductions
-    python tests/gpu_check.py slow STEPS              -> a free grain at 1e-4 m/s at
+    python bench/cuda/gpu_check.py units                   -> device scans and reductions
+    python bench/cuda/gpu_check.py slow STEPS              -> a free grain at 1e-4 m/s at
                                                          x = 0.19 m, both precisions
-    python tests/gpu_check.py crossing STEPS          -> a driven body across x = L:
+    python bench/cuda/gpu_check.py crossing STEPS          -> a driven body across x = L:
                                                          list builds, unwrapped position
-    python tests/gpu_check.py vibrated                -> a floor vibrated at Gamma = 3 (up
+    python bench/cuda/gpu_check.py vibrated                -> a floor vibrated at Gamma = 3 (up
                                                          and down, and in its plane)
-    python tests/gpu_check.py ci N_GRAINS STEPS STEPS_SINGLE
+    python bench/cuda/gpu_check.py ci N_GRAINS STEPS STEPS_SINGLE
                                                       -> all of these and the blow-up,
                                                          one JSON object (the tests' form)
 """
@@ -19,10 +19,15 @@ tests/test_gpu_backend.py, or on a real GPU by bench/gpu_check.sh).
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import graindrag as gd
+
+# the head-on collision harness is the tests' own (tests/test_binary_collision.py): the
+# CUDA engine's collisions are measured exactly as the CPU engine's are
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 
 
 def cuda_simulation(*args, **kw):

@@ -1,7 +1,7 @@
 """A released body on the CPU engine against the CUDA engine (run under the CUDA simulator
 by tests/test_free_intruders.py, or on a real GPU):
 
-    python tests/free_gpu_check.py STEPS   -> one JSON line of differences
+    python bench/cuda/free_gpu_check.py STEPS   -> one JSON line of differences
 
 A driven 3 d body above a few grains on the floor is released with a downward velocity,
 its rotation free, and pulled by a spring to a moving point plus a constant force

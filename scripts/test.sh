@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -e '.[test,lammps]'
+.venv/bin/python -m pip install --quiet -c constraints.txt -e '.[test,lammps]'
 workers=${GRAINDRAG_TEST_WORKERS:-$(nproc)}
 [ "$workers" -gt 4 ] && workers=4
 exec .venv/bin/python -m pytest -q -n "$workers" --dist loadfile --no-loadscope-reorder "$@"

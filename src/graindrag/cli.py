@@ -17,6 +17,8 @@ from typing import List, Optional
 import typer
 from typer.core import TyperCommand, TyperGroup
 
+from graindrag.extras import require
+
 
 def _echo_config_error(exc, header: str = "error") -> None:
     """A ConfigError on stderr: one line per problem."""
@@ -35,14 +37,15 @@ class _Commands(TyperGroup):
     run that blew up (SimulationBlowUp: the step and the particle)."""
 
     def invoke(self, ctx):
-        from graindrag.errors import ConfigError, CorruptFile, NotSettled, SimulationBlowUp
+        from graindrag.errors import (ConfigError, CorruptFile, MissingExtra, NotSettled,
+                                      SimulationBlowUp)
 
         try:
             return super().invoke(ctx)
         except ConfigError as exc:
             _echo_config_error(exc)
             raise typer.Exit(2)
-        except CorruptFile as exc:
+        except (CorruptFile, MissingExtra) as exc:
             typer.echo(f"error: {exc}", err=True)
             raise typer.Exit(2)
         except (SimulationBlowUp, NotSettled) as exc:
@@ -313,6 +316,7 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
          scenario: Optional[str] = typer.Option(None, help="base scenario TOML (overrides --preset)"),
          travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters")):
     """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
+    require("studies", "graindrag demo (its figure)")
     from graindrag import demo as D
 
     base = _load(scenario or preset_name)
@@ -453,6 +457,7 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
 
     A re-run skips the runs already finished; a killed sweep resumes.
     """
+    require("studies", "graindrag study")
     from graindrag.errors import ConfigError
     from graindrag.studies import plan, sweep
 
@@ -577,6 +582,7 @@ def numba_threads() -> int:
 @app.command("report")
 def report_cmd(study_dir: Path = typer.Argument(..., help="a study folder")):
     """Write STUDY_DIR/report.html: figures, fits and the thesis's numbers beside ours."""
+    require("studies", "graindrag report")
     from graindrag.studies.report import write_report
 
     if not (study_dir / "study.json").exists():
@@ -743,6 +749,7 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N
           device: str = typer.Option("cpu", help="cuda: the CUDA engine beside the CPU "
                                      "engine (no LAMMPS)")):
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
+    require("lammps", "graindrag bench")
     from graindrag.benchmark import main
 
     _warm_kernels(run=False)  # the CPU engine's runs (child processes) load them

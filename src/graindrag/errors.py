@@ -218,3 +218,8 @@ class CorruptFile(ValueError):
 
     def __reduce__(self):
         return type(self), (self.path, self.reason)
+
+
+class MissingExtra(ImportError):
+    """An optional part of graindrag was asked for without the extra that provides it
+    (graindrag.extras): one line naming the extra, the install command and the modules."""

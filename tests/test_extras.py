@@ -17,16 +17,11 @@ BLOCKED = sorted({m.split(".")[0] for ms in extras.MODULES.values() for m in ms
                   if m != "numba.cuda"} | {"mpi4py", "numba_cuda"})
 
 CHILD = textwrap.dedent("""
-    import importlib.abc, sys
-    BLOCKED = set(sys.argv[1].split(","))
-
-    class Block(importlib.abc.MetaPathFinder):
-        def find_spec(self, name, path=None, target=None):
-            if name.split(".")[0] in BLOCKED:
-                raise ModuleNotFoundError(f"No module named {name!r} (blocked)", name=name)
-            return None
-
-    sys.meta_path.insert(0, Block())
+    import sys
+    # a None in sys.modules is how Python marks a module absent: import raises
+    # ModuleNotFoundError and importlib.util.find_spec answers None, as when not installed
+    for name in sys.argv[1].split(","):
+        sys.modules[name] = None
     sys.argv = ["graindrag", *sys.argv[2:]]
     from graindrag.cli import app
     app()

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from scipy.optimize import curve_fit
 
+from graindrag.steady_state import batch_means_se, mser_start
+
 # --------------------------------------------------------- thesis's numbers
 THESIS_EXPONENT = 1.3  # Eqn 3.7, Fig 3-13
 #: Table 4-1: F'_unsteady = a Fr^b + c per acceleration (m/s^2)
@@ -35,34 +37,6 @@ THESIS_MAX_REDUCTION = ("friction 0.5", 10.0, 17.6)
 
 
 # ------------------------------------------------------------ statistics
-
-def batch_means_se(x: np.ndarray, max_batches: int = 10) -> float:
-    """Standard error of the mean of a correlated series from contiguous batch means."""
-    x = np.asarray(x, float)
-    nb = max(2, min(max_batches, len(x) // 4))
-    if len(x) < 2:
-        return float("nan")
-    if len(x) < 8:
-        return float(x.std(ddof=1) / math.sqrt(len(x)))
-    means = np.array([b.mean() for b in np.array_split(x, nb)])
-    return float(means.std(ddof=1) / math.sqrt(nb))
-
-
-def mser_start(x: np.ndarray, batch: int = 5) -> int:
-    """MSER-5 truncation point (a sample index) within the first half of the series."""
-    x = np.asarray(x, float)
-    nb = len(x) // batch
-    if nb < 4:
-        return 0
-    b = x[: nb * batch].reshape(nb, batch).mean(axis=1)
-    best, best_d = math.inf, 0
-    for d in range(nb // 2 + 1):
-        rest = b[d:]
-        stat = rest.var() / len(rest)
-        if stat < best:
-            best, best_d = stat, d
-    return best_d * batch
-
 
 def steady_value(ds, column: str = "drag_star") -> dict:
     """Steady mean of a column after the MSER-5 start, with its batch-means error."""

@@ -61,22 +61,24 @@ def save_arrays(path: Path, arrays: dict) -> None:
     atomic_write(path, write)
 
 
-def load_arrays(path: Path, what: str = "checkpoint") -> dict:
+def load_arrays(path: Path, what: str = "checkpoint", advice: str | None = None) -> dict:
     """The arrays of :func:`save_arrays`, checked against the checksum inside; a truncated
-    or damaged file raises ``CorruptFile`` naming it (never a traceback of the zip
-    reader)."""
+    or damaged file raises ``CorruptFile`` naming it and, with ``advice``, what to do
+    (never a traceback of the zip reader)."""
     import numpy as np
 
     from graindrag.errors import CorruptFile
 
+    then = "" if advice is None else f"; {advice}"
     try:
         with np.load(path) as f:
             saved = {k: f[k] for k in f.files}
     except Exception as e:
-        raise CorruptFile(path, f"unreadable {what} ({type(e).__name__})") from None
+        raise CorruptFile(path, f"unreadable {what} ({type(e).__name__}){then}") from None
     if "checksum" not in saved:
-        raise CorruptFile(path, f"{what} without a checksum")
+        raise CorruptFile(path, f"{what} without a checksum (written by an older graindrag)"
+                          f"{then}")
     want = str(saved.pop("checksum"))
     if arrays_sha256(saved) != want:
-        raise CorruptFile(path, f"{what} fails its checksum")
+        raise CorruptFile(path, f"{what} fails its checksum{then}")
     return saved

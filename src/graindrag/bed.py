@@ -47,19 +47,9 @@ def box_of(sc: Scenario) -> Box:
 
 
 def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
-    """The engine of the scenario's ``numerics.device`` for this state."""
-    mats = materials or [sc.grains.material(), sc.intruder.material()]
-    if sc.numerics.device == "cuda":
-        from graindrag.gpu.engine import cuda_available
-
-        if not cuda_available():
-            raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
-                              "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate one")
-    return Simulation(state, box_of(sc), mats, sc.numerics.dt_s,
-                      integrator=sc.numerics.integrator,
-                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-                      damping=sc.numerics.damping, contact_model=sc.contact_model(),
-                      device=sc.numerics.device, precision=sc.numerics.precision)
+    """The engine of the scenario's ``numerics.device`` for this state
+    (:meth:`Simulation.from_scenario`, the one factory; kept under this name)."""
+    return Simulation.from_scenario(sc, state, materials)
 
 
 def settled(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None
@@ -195,7 +185,7 @@ def _pour(sc: Scenario, progress=None, intruder=None, checkpoint=None) -> tuple[
                       np.vstack([state.omega_rad_per_s, np.zeros(3)]),
                       np.append(state.radius_m, R), np.append(state.mass_kg, mass),
                       np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
-    sim = make_simulation(sc, state, mats)
+    sim = Simulation.from_scenario(sc, state, mats)
     how = settle(sim, sc, sc.bed.max_settle_time_s, progress, checkpoint=checkpoint)
     rep = report(sim, sc)
     rep.update(how, lattice_layers=layers, stability=bed_stability(sim))
@@ -234,7 +224,7 @@ def imported(sc: Scenario) -> tuple[State, dict]:
     mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m**3
     st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
                st.species)
-    sim = make_simulation(sc, st, [sc.grains.material()])
+    sim = Simulation.from_scenario(sc, st, [sc.grains.material()])
     rep = report(sim, sc)
     _, ke, vmax = settled(sim, sc)
     rep.update(imported_from=str(path), kinetic_ratio=ke, max_speed_m_per_s=vmax)

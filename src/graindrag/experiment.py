@@ -47,16 +47,17 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
-from graindrag._files import arrays_sha256, load_arrays, save_arrays
-from graindrag.errors import CorruptFile
+from graindrag._files import load_arrays, save_arrays
+from graindrag.errors import ConfigError, CorruptFile
+from graindrag.operations import Loop, On, Operation, Periodic, WallClock, as_operation
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
-
-COLUMN_INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import State, minimum_image
+from graindrag.steady_state import steady_error
 
 G = STANDARD_GRAVITY_M_PER_S2
+COLUMN_INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 
 
 def immersed_state(sc: Scenario, grains: State, surface_m: float,
@@ -228,6 +229,40 @@ class DragRecorder:
             pen = self.surface - (x[1] - self.sc.intruder_radius_m) if m.kind == "free" \
                 else math.nan
             self.free_rows.append([*p["omega_rad_per_s"], *applied, ext, pen])
+
+    def latest(self) -> dict | None:
+        """The last sample by column name (``results.COLUMNS``), or None before the first."""
+        if not self.rows:
+            return None
+        return dict(zip(COLUMN_INDEX, self.rows[-1]))
+
+    def arrays(self) -> dict:
+        """Its samples so far as a checkpoint keeps them (``restore`` reads them back)."""
+        out = dict(rows=np.array(self.rows, dtype=np.float64).reshape(len(self.rows),
+                                                                      len(COLUMNS)))
+        if self.others:
+            out["intruder_rows"] = np.array(self.intruder_rows, np.float64).reshape(
+                len(self.intruder_rows), 3 * len(self.others))
+        out["balance_rows"] = np.array(self.balance_rows, np.float64).reshape(
+            len(self.balance_rows), 3 * len(BALANCE_PARTS))
+        if self.sc.motion.is_free:
+            out["free_rows"] = np.array(self.free_rows, np.float64).reshape(
+                len(self.free_rows), len(FREE_PARTS))
+            if self.crater0 is not None:
+                out["crater_initial"] = np.array(True)
+                out.update({f"crater_initial_{c}": np.asarray(a, np.float64)
+                            for c, a in zip("xzh", self.crater0)})
+        return out
+
+    def restore(self, saved: dict) -> None:
+        """The samples of a checkpoint (``arrays``); an older checkpoint's missing
+        series stay empty (those samples are NaN in the results)."""
+        self.rows = [list(r) for r in saved["rows"]]
+        for name in ("intruder_rows", "balance_rows", "free_rows"):
+            if name in saved:
+                setattr(self, name, [list(r) for r in saved[name]])
+        if "crater_initial" in saved:
+            self.crater0 = tuple(np.array(saved[f"crater_initial_{c}"]) for c in "xzh")
 
     def finalize(self, sim) -> Results:
         res = Results.from_rows(np.array(self.rows), self.sc)
@@ -487,21 +522,6 @@ SETTLE_CHECK_STEPS = 1000  # the immersed bed's settle criterion is checked this
 STEADY_CHECK_SAMPLES = 20  # and an adaptive steady run's error every this many samples
 
 
-def steady_error(drag_star) -> tuple[float, bool]:
-    """Batch-means error of the steady mean (after the MSER-5 start) relative to the mean,
-    and whether the MSER start lies inside its search range (at its limit the run has not
-    reached steady state)."""
-    from graindrag.studies.analysis import batch_means_se, mser_start
-
-    y = np.asarray(drag_star, float)
-    d = mser_start(y)
-    tail = y[d:]
-    if len(tail) < 8 or not np.isfinite(tail).all() or tail.mean() == 0:
-        return math.inf, False
-    limit = (len(y) // 5) // 2 * 5
-    return float(batch_means_se(tail) / abs(tail.mean())), bool(d < limit or d == 0)
-
-
 def next_chunk(sc: Scenario, moved: int, n_motion: int, ramp_sampling: bool = True) -> int:
     """Steps to the next sample of the motion, ``moved`` steps into it: every
     ``output.record_every_steps``, or ``ramp_record_every_steps`` while the intruder
@@ -516,11 +536,11 @@ def next_chunk(sc: Scenario, moved: int, n_motion: int, ramp_sampling: bool = Tr
     return min(every, n_motion - moved)
 
 
-def sample_steps(sc: Scenario, n_motion: int) -> list:
+def sample_steps(sc: Scenario, n_motion: int, ramp_sampling: bool = True) -> list:
     """The motion's steps at which ``run`` samples (``next_chunk`` from 0 to the end)."""
     out, moved = [], 0
     while moved < n_motion:
-        moved += next_chunk(sc, moved, n_motion)
+        moved += next_chunk(sc, moved, n_motion, ramp_sampling)
         out.append(moved)
     return out
 
@@ -678,9 +698,441 @@ def _fits(cached: dict, sim: Simulation, max_settle_time_s: float, dt: float) ->
             and int(cached["done"]) * dt <= max_settle_time_s)
 
 
+def settle_steps(sc: Scenario, vibration=None, gas=None) -> dict:
+    """The settle's step counts: ``grow`` (the intruder grows over these steps, in
+    ``grow_stages`` stages), ``min`` (the settle lasts at least this long: the settle
+    time, the growth, the floor's vibration and the gas flow before the motion) and
+    ``window`` (a vibrated or gas-blown bed's layer profile is averaged over these last
+    steps of it: a vibration period, or SETTLE_CHECK_STEPS; 0: a settled bed's, one
+    snapshot at the end)."""
+    dt = sc.numerics.dt_s
+    grow = sc.insertion_method == "grow"
+    n_grow = int(round(sc.intruder.grow_time_s / dt)) if grow else 0
+    n_min = max(int(round(sc.motion.settle_time_s / dt)), n_grow)
+    if vibration is not None:
+        n_min = max(n_min, int(round(sc.floor.vibration_time_s / dt)))
+    if gas is not None:
+        n_min = max(n_min, int(round(sc.gas.flow_time_s / dt)))
+    window = 0
+    if vibration is not None or gas is not None:
+        window = int(round(1.0 / (vibration.frequency_hz * dt))) if vibration is not None \
+            else SETTLE_CHECK_STEPS
+        window = min(window, n_min)
+    return dict(grow=n_grow, grow_stages=max(1, min(100, n_grow // 20)) if grow else 0,
+                min=n_min, window=window)
+
+
+def motion_steps(sc: Scenario, profile=None) -> int:
+    """The motion's steps: its duration, or the time a ``profile`` takes to cover
+    ``motion.travel_m``."""
+    dt = sc.numerics.dt_s
+    if profile is None:
+        return int(math.ceil(sc.motion.duration_s() / dt))
+    t_end = dt
+    while profile(t_end)[0] < sc.motion.travel_m:
+        t_end *= 1.25
+        if t_end > 1e4:
+            raise ValueError("profile never covers motion.travel_m")
+    return int(math.ceil(t_end / dt))
+
+
+def profile_steps(n_grow: int, n_min: int, window: int) -> list:
+    """The steps at which a vibrated or gas-blown bed's layer profile is snapshotted:
+    PROFILE_SNAPSHOTS evenly spaced over the settle's last ``window`` steps (up to
+    ``n_min``), none while the intruder still grows (where growth ends inside the window,
+    at its end, then at the rest of them)."""
+    if not window:
+        return []
+    start = n_min - window
+    done = max(start, n_grow)
+    out = [done] if start < done <= n_min else []
+    while done < n_min:
+        j = (done - start) * PROFILE_SNAPSHOTS // window + 1
+        done += max(1, start + -(-j * window // PROFILE_SNAPSHOTS) - done)
+        out.append(done)
+    return out
+
+
+def snapshot_steps(samples: list, every: int) -> list:
+    """The samples at which a run writes particle snapshots: the first at or after each
+    multiple of ``output.snapshot_every_steps`` (steps into the motion)."""
+    return [s for p, s in zip([0] + samples, samples) if s // every != p // every]
+
+
+class Experiment:
+    """One drag experiment of a scenario, as two loops of operations on triggers
+    (:mod:`graindrag.operations`): the settle around the intruder (the intruder growing,
+    the layer profile, the settle check, the checkpoint), then the motion (particle
+    snapshots, the recorder, progress, the steady-state and rest stops, the operations
+    attached by the caller, the checkpoint).  ``run()`` returns the Results; the
+    arguments are :func:`run`'s.
+
+    ``attach(fn, trigger=None, interval=None)`` adds an operation to the motion:
+    ``fn(experiment)`` every ``interval`` steps of the motion, or where ``trigger``
+    (``Periodic``, ``On``, ``After``, ``WallClock``) fires, after the recorder's sample
+    and the stops (so it sees this stop's sample) and before the checkpoint. A measurement
+    reads ``experiment.sim`` (``step``: steps into the motion; ``recorder.rows``: the
+    samples so far) and never changes it; ``experiment.stop(reason)`` ends the motion
+    there.  Stepping splits at the stops only (``Simulation.run(a)`` then ``run(b)`` is
+    ``run(a + b)``), so an attached measurement leaves the drag series as it was, bit
+    for bit; a resumed run calls it again from where its checkpoint was written."""
+
+    def __init__(self, sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
+                 resume: bool = False, snapshot_dir=None, profile=None, use_cache: bool = True,
+                 operations=()):
+        if profile is not None and sc.motion.is_free:
+            raise ConfigError("motion.kind", sc.motion.kind, "a profile prescribes the motion: "
+                              "the intruder's dynamics decide a free one")
+        self.sc, self.profile, self.use_cache = sc, profile, use_cache
+        self.progress, self.bed_progress = progress, bed_progress
+        self.checkpoint_path = None if checkpoint_path is None else Path(checkpoint_path)
+        self.resume = resume
+        self.snapshot_dir = None if snapshot_dir is None else Path(snapshot_dir)
+        self.operations = [as_operation(op) for op in operations]
+        self.loop = self.checkpointer = None
+        # how far the run is, as its checkpoint keeps it: the step the bed settled at (-1:
+        # settling), the settle's quenches and last check (ke, vmax), the gas's share of
+        # the weight at the start, whether the settled bed came from the cache
+        self.settle_end, self.quenches, self.settle_state = -1, 0, (math.nan, math.nan)
+        self.gas_carried, self.from_cache = math.nan, False
+        self.ended = "time"  # how a free motion ended: "rest", "travel" or "time"
+
+    def attach(self, fn, trigger=None, interval: int | None = None, name: str | None = None):
+        """An operation on the motion (see the class docstring); returns it."""
+        op = as_operation(fn, trigger, interval, name)
+        self.operations.append(op)
+        return op
+
+    @property
+    def step(self) -> int:
+        """Steps into the current loop's phase (the motion: since the bed settled)."""
+        return 0 if self.loop is None else self.loop.step
+
+    def stop(self, reason: str = "stopped") -> None:
+        """End the current loop at this stop (its other operations still act)."""
+        self.loop.stop(reason)
+
+    def run(self) -> Results:
+        self._build()
+        self._restore()
+        self.checkpointer = None if self.checkpoint_path is None else Operation(
+            self._save_checkpoint, WallClock(self.sc.output.checkpoint_every_s), "checkpoint")
+        if self.settle_end < 0:
+            self._settle()
+        self._move()
+        return self._results()
+
+    # ---------------------------------------------------------------- the setup
+    def _build(self) -> None:
+        """The bed with the intruders in it, the simulation, the step counts, the
+        recorder and the layer profile."""
+        sc, m = self.sc, self.sc.motion
+        state, self.centre, self.surface, self.rep = insert_intruder(sc, self.bed_progress)
+        self.sim = sim = Simulation.from_scenario(sc, state)
+        self.k = state.n - 1
+        self.ids = intruder_ids(sc, state.n)   # the first (k), then the companions
+        self.radii = intruder_radii(sc)
+        self.vibration = sc.floor.vibration()
+        self.gas = sc.gas.flow(sc.grains.diameter_m)
+        self.n = settle_steps(sc, self.vibration, self.gas)
+        self.n_motion = motion_steps(sc, self.profile)
+        if self.n["grow"]:  # from grow_from_fraction of its radius, in stages (_grow)
+            for i, r in zip(self.ids, self.radii):
+                sim.set_radius(i, sc.intruder.grow_from_fraction * r)
+        self.stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
+        if self.vibration is not None:  # from the start of the experiment on (t = 0)
+            sim.vibrate_floor(self.vibration)
+        if self.gas is not None:  # so is the gas flow
+            sim.flow_gas(self.gas)
+        self.e = m.direction()  # -y (vertical, free), along the force or the puller, else +x
+        if sc.insertion_method != "surface" and \
+                m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
+            warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
+                          f"{sc.bed.length_x_m:g} m: the intruder meets its own wake",
+                          stacklevel=4)
+        self.v_start = m.starting_speed_m_per_s() if self.profile is None \
+            else abs(self.profile(0.0)[1])
+        self.speed_limit = settle_speed_limit(sc, self.v_start)
+        self.starts = intruder_centres(sc, self.centre)
+        self.recorder = DragRecorder(sc, self.k, self.e, self.surface, 0.0, self.centre,
+                                     others=list(zip(self.ids, self.starts))
+                                     if sc.companions else ())
+        top = sc.bed.height_m + 2 * sc.intruder.diameter_m
+        self.layers = LayerProfile(sc.bed.length_x_m * sc.bed.length_z_m, sc.grains.diameter_m,
+                                   max(1, int(math.ceil(top / sc.grains.diameter_m))))
+
+    def _restore(self) -> None:
+        """From the run's checkpoint (``resume``), else from the bed settled around the
+        intruders in the cache (``use_cache`` and a settle reference speed)."""
+        sc = self.sc
+        if self.resume and self.checkpoint_path is not None and self.checkpoint_path.exists():
+            saved = self._read_checkpoint()
+            self._continue_from(saved)
+            self.recorder.restore(saved)
+        # the bed the run started from, as its report and its checkpoint keep it
+        rep = self.rep
+        self.started_from = dict({k: rep.get(k) for k in BED_REPORT_KEYS},
+                                 speed_limit_m_per_s=rep.get("speed_limit_m_per_s",
+                                                             sc.bed.settle_speed_m_per_s))
+        self.immersion = None
+        if not (self.use_cache and sc.motion.settle_reference_speed_m_per_s > 0):
+            return
+        key = immersion_digest(sc, self.speed_limit, rep.get("state_sha256"))
+        self.immersion = dict(key=key, path=bedmod.cache_dir() / IMMERSION_CACHE / f"{key}.npz")
+        cached = _cached_immersion(self.immersion["path"]) if self.sim.step_count == 0 else None
+        if cached is not None and _fits(cached, self.sim, sc.motion.max_settle_time_s,
+                                        sc.numerics.dt_s):
+            self._continue_from(cached)
+            self.from_cache = True
+
+    def _read_checkpoint(self) -> dict:
+        """The checkpoint's arrays, refused where it is another scenario's; the bed report
+        becomes the one of the packing the run started from."""
+        path, sc = self.checkpoint_path, self.sc
+        saved = load_checkpoint(path)
+        if str(saved["digest"]) != sc.digest():
+            raise CorruptFile(path, "belongs to another scenario (digest "
+                              f"{saved['digest']}, this one {sc.digest()}); resume with that "
+                              "scenario or delete the file")
+        if "bed_report" in saved:  # the packing the run started from, not today's cache's
+            started = json.loads(str(saved["bed_report"]))
+            if started.get("state_sha256") != self.rep.get("state_sha256"):
+                print(f"the cached bed {sc.bed_digest()} is another packing than the one "
+                      f"{path.name} started from (poured again by another build); the run "
+                      "goes on from its checkpoint and records the packing it started from",
+                      file=sys.stderr, flush=True)
+            self.rep = dict(self.rep, **started)
+        return saved
+
+    def _continue_from(self, saved: dict) -> None:
+        """The simulation, the settle's phase and the layer profile of saved arrays (a
+        checkpoint, or a cached immersion: its phase and profile as a checkpoint keeps
+        them)."""
+        self.sim.restore(saved)
+        if "layer_profile" in saved:
+            self.layers.restore(saved["layer_profile"][:-1])
+            self.gas_carried = float(saved["layer_profile"][-1])
+        if "phase" in saved:
+            phase = saved["phase"]
+            self.settle_end, self.quenches = int(phase[0]), int(phase[1])
+            self.settle_state = (float(phase[2]), float(phase[3]))
+            self.from_cache = len(phase) > 4 and bool(phase[4])
+        else:  # a checkpoint of a run with a fixed settle time
+            self.settle_end = self.n["min"] if int(saved["done"]) >= self.n["min"] else -1
+
+    # ------------------------------------------------------------ the settle
+    def _settle(self) -> None:
+        """The bed settles around the intruders (held; growing first, by
+        ``intruder.insertion = "grow"``): at least ``n["min"]`` steps, then until the
+        settle check passes (every SETTLE_CHECK_STEPS steps)."""
+        n = self.n
+        self.loop = loop = Loop(self.sim, self, max_stretch=SETTLE_CHECK_STEPS)
+        if n["grow"]:
+            per = max(1, n["grow"] // n["grow_stages"])
+            loop.attach(self._grow, On(range(0, n["grow"], per)), name="grow", before=True)
+        if n["window"]:
+            loop.attach(lambda exp: self.layers.add(self.sim, self.k),
+                        On(profile_steps(n["grow"], n["min"], n["window"])), name="layers")
+        check = loop.attach(self._settle_check, Periodic(SETTLE_CHECK_STEPS, phase=n["min"]),
+                            name="settle check")
+        if self.checkpointer is not None:
+            loop.operations.append(self.checkpointer)
+        if self.speed_limit is None and self.sim.step_count >= n["min"]:
+            check.act(self)  # a fixed settle time already over: settled now
+        else:
+            loop.run()
+
+    def _grow(self, exp) -> None:
+        """The intruders' radii for the growth stage starting now."""
+        n, done = self.n, self.sim.step_count
+        per = max(1, n["grow"] // n["grow_stages"])
+        grown = min(1.0, (done // per + 1) * per / n["grow"])
+        for i, r in zip(self.ids, self.radii):
+            f0 = self.sc.intruder.grow_from_fraction * r
+            self.sim.set_radius(i, f0 + (r - f0) * grown)
+
+    def _settle_check(self, exp) -> None:
+        """The settle criterion (``bed.settle_check``, with its quench; a fixed settle
+        time: settled); settled: the loop stops, too long: ``NotSettled``."""
+        sim, sc = self.sim, self.sc
+        if self.speed_limit is None:
+            ok, ke, vmax = bedmod.settled(sim, sc)
+            ok, quenched = True, False
+        else:
+            ok, ke, vmax, quenched = bedmod.settle_check(sim, sc, self.speed_limit)
+        self.quenches += quenched
+        self.settle_state = (ke, vmax)
+        if ok:
+            self._settled()
+            if self.loop is not None:
+                self.loop.stop("settled")
+        elif sim.step_count * sc.numerics.dt_s > sc.motion.max_settle_time_s:
+            bedmod.not_settled(sim, sc, "bed around the intruder", sc.motion.max_settle_time_s,
+                               ke, vmax, self.speed_limit)
+
+    def _settled(self) -> None:
+        """The bed is settled now: the layer profile of a settled bed, the gas's share of
+        the weight, the cached immersion written."""
+        sim, done = self.sim, self.sim.step_count
+        self.settle_end = done
+        self.recorder.t0 = done * self.sc.numerics.dt_s
+        if not self.n["window"]:
+            self.layers.add(sim, self.k)
+        if self.gas is not None:
+            free = ~sim.driven_by_id
+            self.gas_carried = float(sim.gas_force_N[free, 1].sum()
+                                     / (sim.mass_kg[free].sum() * G))
+        if self.immersion is not None:
+            save_arrays(self.immersion["path"], dict(
+                **sim.checkpoint(), done=np.array(done),
+                phase=np.array([done, self.quenches, *self.settle_state], float),
+                layer_profile=np.append(self.layers.saved(), self.gas_carried)))
+
+    # ------------------------------------------------------------ the motion
+    def _move(self) -> None:
+        """The intruders move (prescribed, or released) from the settled bed, sampled, to
+        the end of the motion or a stop."""
+        self.loop = loop = Loop(self.sim, self, origin=self.settle_end)
+        loop.operations.extend(self._motion_operations())
+        if loop.step < self.n_motion:
+            self._start_motion()
+        loop.run(until=self.n_motion)
+
+    def _motion_operations(self) -> list:
+        sc, m = self.sc, self.sc.motion
+        samples = sample_steps(sc, self.n_motion, self.profile is None)
+        at_samples = On(samples)
+        ops = []
+        snap = sc.output.snapshot_every_steps
+        if self.snapshot_dir is not None and snap:
+            ops.append(Operation(self._snapshot, On(snapshot_steps(samples, snap)), "snapshots"))
+        ops.append(Operation(lambda exp: self.recorder.sample(self.sim), at_samples, "recorder"))
+        if self.progress is not None:
+            ops.append(Operation(lambda exp: self.progress(self.sim, self.recorder, exp.step,
+                                                           self.n_motion),
+                                 at_samples, "progress"))
+        if m.steady_error_fraction is not None:
+            every = samples[STEADY_CHECK_SAMPLES - 1::STEADY_CHECK_SAMPLES]
+            ops.append(Operation(self._steady_stop, On(every), "steady stop"))
+        if m.stops_at_rest or m.kind in ("free", "force"):
+            ops.append(Operation(self._free_stop, at_samples, "rest or travel stop"))
+        ops += self.operations
+        if self.checkpointer is not None:
+            ops.append(self.checkpointer)
+        return ops
+
+    def _start_motion(self) -> None:
+        """The intruder released (a free motion) or prescribed its motion, the companions
+        theirs (without a motion of its own a companion moves with the first, by the
+        profile if one drives the first)."""
+        sc, sim, rec = self.sc, self.sim, self.recorder
+        rec.t0 = self.settle_end * sc.numerics.dt_s
+        if sc.motion.is_free:  # released: its own dynamics from now on
+            start_free_motion(sim, sc, self.k, self.centre, rec.t0, rec)
+            return
+        sim.prescribe([self.k], _motion_function(sc, self.centre, self.e, rec.t0, self.profile))
+        for i, c, x0 in zip(self.ids[1:], sc.companions, self.starts[1:]):
+            sim.prescribe([i], _motion_function(sc, x0, self.e, rec.t0,
+                                                self.profile if c.motion is None else None,
+                                                c.motion))
+
+    def _snapshot(self, exp) -> None:
+        from graindrag.snapshots import write_snapshot  # meshio: only where snapshots are
+
+        write_snapshot(self.snapshot_dir, self.sim, self.sim.step_count)
+
+    def _steady_stop(self, exp) -> None:
+        """An adaptive steady run stops once every intruder's steady mean is precise
+        enough (``motion.steady_error_fraction``), after ``motion.min_travel_m``."""
+        m, rec = self.sc.motion, self.recorder
+        if rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m and \
+                all(inside and err < m.steady_error_fraction
+                    for err, inside in _steady_errors(rec)):
+            exp.stop("steady")
+
+    def _free_stop(self, exp) -> None:
+        """A free or force run stops at rest, or once it has travelled ``travel_m``."""
+        m, rec = self.sc.motion, self.recorder
+        if m.stops_at_rest and at_rest(self.sc, rec):
+            self.ended = "rest"
+        elif m.kind in ("free", "force") and \
+                rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.travel_m:
+            self.ended = "travel"
+        else:
+            return
+        exp.stop(self.ended)
+
+    def _save_checkpoint(self, exp=None) -> None:
+        imm = bool(self.immersion and self.from_cache)
+        save_checkpoint(self.checkpoint_path, self.sim, self.recorder, self.sim.step_count,
+                        self.sc, phase=np.array([self.settle_end, self.quenches,
+                                                 *self.settle_state, imm], float),
+                        layer_profile=np.append(self.layers.saved(), self.gas_carried),
+                        bed_report=self.started_from)
+
+    # ------------------------------------------------------------ the results
+    def _results(self) -> Results:
+        sc, sim, rec = self.sc, self.sim, self.recorder
+        res = rec.finalize(sim)
+        if sc.motion.kind == "free" and rec.crater0 is not None:
+            add_crater(res.dataset, rec.crater0, crater_profile(sim, sc, self.centre),
+                       self.surface)
+        frame = field_frame(sim, sc, self.k, self.e, self.surface)
+        if sc.output.end_frame == "slice":
+            frame = {n: v for n, v in frame.items() if not n.startswith("contact_")}
+        res.add_frame(frame)
+        run_rep = self._run_report(res)
+        res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)
+        res.bed_report = dict(self.rep, stability_at_start=self.stability, run=run_rep)
+        return res
+
+    def _steady_report(self, res) -> dict | None:
+        m = self.sc.motion
+        if m.steady_error_fraction is None:
+            return None
+        each = _steady_errors(self.recorder)
+        err, inside = each[0]
+        out = dict(target=m.steady_error_fraction, relative_error=err, mser_inside=inside,
+                   reached=all(i and e < m.steady_error_fraction for e, i in each),
+                   travel_m=float(res.dataset["displacement_m"].values[-1]))
+        if self.sc.companions:  # the run stops once every intruder's mean is precise enough
+            out["per_intruder"] = [
+                dict(relative_error=e, mser_inside=i,
+                     reached=bool(i and e < m.steady_error_fraction)) for e, i in each]
+        return out
+
+    def _run_report(self, res) -> dict:
+        sc, vib, gas = self.sc, self.vibration, self.gas
+        t_settled = self.settle_end * sc.numerics.dt_s
+        imm = self.immersion
+        return dict(
+            insertion=self.rep["insertion"],
+            intruders=None if not sc.companions else dict(
+                diameter_m=[2 * r for r in self.radii],
+                offset_m=[o.tolist() for o in sc.intruder_offsets_m()]),
+            floor=None if vib is None else dict(
+                amplitude_m=vib.amplitude_m, frequency_hz=vib.frequency_hz, axis=vib.axis,
+                gamma=vib.gamma(), vibrated_before_motion_s=t_settled),
+            gas=None if gas is None else dict(
+                _gas_report(sc, gas, self.rep, t_settled),
+                weight_carried_fraction=self.gas_carried),
+            bed_profile=self.layers.report(),
+            settle=dict(time_s=t_settled, kinetic_ratio=self.settle_state[0],
+                        max_speed_m_per_s=self.settle_state[1], quenches=self.quenches,
+                        speed_limit_m_per_s=self.speed_limit,
+                        starting_speed_m_per_s=self.v_start,
+                        reference_speed_m_per_s=sc.motion.settle_reference_speed_m_per_s
+                        or self.v_start,
+                        immersion=None if imm is None else dict(
+                            key=imm["key"], from_cache=self.from_cache)),
+            steady_stop=self._steady_report(res),
+            free=free_report(sc, self.recorder, self.ended) if sc.motion.is_free else None,
+            bed=self.started_from)
+
+
 def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
         resume: bool = False, snapshot_dir=None, profile=None,
-        use_cache: bool = True) -> Results:
+        use_cache: bool = True, operations=()) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
 
     Phases: the intruder is inserted (``intruder.insertion``), the bed settles around
@@ -701,280 +1153,12 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     ``profile(t) -> (displacement_m, velocity_m_per_s)`` along the motion direction
     replaces the scenario's motion (any Python callable; ``motion.travel_m`` still
     sets when the run ends, with ``motion.kind`` giving the direction).
+    ``progress(sim, recorder, steps_moved, steps_of_the_motion)`` is called at every
+    sample; ``operations``: more operations on the motion
+    (``graindrag.operations.Operation(fn, trigger)``, see :class:`Experiment`).
     """
-    import json
-    import time
-
-    if profile is not None and sc.motion.is_free:
-        from graindrag.errors import ConfigError
-
-        raise ConfigError("motion.kind", sc.motion.kind, "a profile prescribes the motion: "
-                          "the intruder's dynamics decide a free one")
-    state, centre, surface, rep = insert_intruder(sc, bed_progress)
-    sim = bedmod.make_simulation(sc, state)
-    k = state.n - 1
-    ids = intruder_ids(sc, state.n)   # the first (k), then the companions
-    radii = intruder_radii(sc)
-    starts = intruder_centres(sc, centre)
-    m = sc.motion
-    dt = sc.numerics.dt_s
-    grow = sc.insertion_method == "grow"
-    n_grow = int(round(sc.intruder.grow_time_s / dt)) if grow else 0
-    grow_stages = max(1, min(100, n_grow // 20)) if grow else 0
-    if grow:
-        for i, r in zip(ids, radii):
-            sim.set_radius(i, sc.intruder.grow_from_fraction * r)
-    stability = bedmod.bed_stability(sim)  # the bed with the intruder, before any step
-    vibration = sc.floor.vibration()
-    if vibration is not None:  # from the start of the experiment on (t = 0)
-        sim.vibrate_floor(vibration)
-    gas = sc.gas.flow(sc.grains.diameter_m)
-    if gas is not None:  # so is the gas flow
-        sim.flow_gas(gas)
-    e = m.direction()  # -y (vertical, free), along the force or the puller, else +x
-    if sc.insertion_method != "surface" and \
-            m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
-        warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
-                      f"{sc.bed.length_x_m:g} m: the intruder meets its own wake", stacklevel=2)
-    n_min_settle = max(int(round(m.settle_time_s / dt)), n_grow)
-    if vibration is not None:
-        n_min_settle = max(n_min_settle, int(round(sc.floor.vibration_time_s / dt)))
-    if gas is not None:
-        n_min_settle = max(n_min_settle, int(round(sc.gas.flow_time_s / dt)))
-    v_start = m.starting_speed_m_per_s() if profile is None else abs(profile(0.0)[1])
-    v_ref = m.settle_reference_speed_m_per_s or v_start
-    speed_limit = settle_speed_limit(sc, v_start)
-    if profile is None:
-        n_motion = int(math.ceil(m.duration_s() / dt))
-    else:
-        t_end = dt
-        while profile(t_end)[0] < m.travel_m:
-            t_end *= 1.25
-            if t_end > 1e4:
-                raise ValueError("profile never covers motion.travel_m")
-        n_motion = int(math.ceil(t_end / dt))
-    rec = DragRecorder(sc, k, e, surface, 0.0, centre,
-                       others=list(zip(ids, starts)) if sc.companions else ())
-    done = 0  # steps of both phases
-    settle_end = -1  # the step at which the bed was settled (-1: settling)
-    quenches, settle_state = 0, (math.nan, math.nan)
-    stopped = False
-    ended = "time"  # how a free motion ended: "rest", "travel" or "time"
-    # the bed's layer profile just before the motion: over the last vibration period (or
-    # the last 1000 steps) of a vibrated or gas-blown bed, in PROFILE_SNAPSHOTS snapshots;
-    # of a settled bed, one snapshot
-    fluidised = vibration is not None or gas is not None
-    gas_carried = math.nan  # the share of the grains' weight the gas carries at the start
-    window = 0
-    if fluidised:
-        window = int(round(1.0 / (vibration.frequency_hz * dt))) if vibration is not None \
-            else SETTLE_CHECK_STEPS
-        window = min(window, n_min_settle)
-    profile_top = sc.bed.height_m + 2 * sc.intruder.diameter_m
-    layers = LayerProfile(sc.bed.length_x_m * sc.bed.length_z_m, sc.grains.diameter_m,
-                          max(1, int(math.ceil(profile_top / sc.grains.diameter_m))))
-    saved_phase = ()  # a checkpoint's: settle end, quenches, ke, vmax, from the cache
-    if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
-        saved = load_checkpoint(checkpoint_path)
-        if str(saved["digest"]) != sc.digest():
-            raise CorruptFile(checkpoint_path, "belongs to another scenario (digest "
-                              f"{saved['digest']}, this one {sc.digest()}); resume with that "
-                              "scenario or delete the file")
-        sim.restore(saved)
-        if "bed_report" in saved:  # the packing the run started from, not today's cache's
-            started = json.loads(str(saved["bed_report"]))
-            if started.get("state_sha256") != rep.get("state_sha256"):
-                print(f"the cached bed {sc.bed_digest()} is another packing than the one "
-                      f"{Path(checkpoint_path).name} started from (poured again by another "
-                      "build); the run goes on from its checkpoint and records the packing "
-                      "it started from", file=sys.stderr, flush=True)
-            rep = dict(rep, **started)
-        rec.rows = [list(r) for r in saved["rows"]]
-        if "intruder_rows" in saved:
-            rec.intruder_rows = [list(r) for r in saved["intruder_rows"]]
-        if "balance_rows" in saved:  # older checkpoints: those samples are NaN
-            rec.balance_rows = [list(r) for r in saved["balance_rows"]]
-        if "free_rows" in saved:
-            rec.free_rows = [list(r) for r in saved["free_rows"]]
-        if "crater_initial" in saved:
-            rec.crater0 = tuple(np.array(saved[f"crater_initial_{c}"]) for c in "xzh")
-        if "layer_profile" in saved:
-            layers.restore(saved["layer_profile"][:-1])
-            gas_carried = float(saved["layer_profile"][-1])
-        done = int(saved["done"])
-        if "phase" in saved:
-            saved_phase = saved["phase"]
-            settle_end, quenches = (int(v) for v in saved["phase"][:2])
-            settle_state = tuple(float(v) for v in saved["phase"][2:4])
-        else:  # a checkpoint of a run with a fixed settle time
-            settle_end = n_min_settle if done >= n_min_settle else -1
-    immersion = None
-    if use_cache and m.settle_reference_speed_m_per_s > 0:
-        key = immersion_digest(sc, speed_limit, rep.get("state_sha256"))
-        immersion = dict(key=key, from_cache=len(saved_phase) > 4 and bool(saved_phase[4]),
-                         path=bedmod.cache_dir() / IMMERSION_CACHE / f"{key}.npz")
-        cached = _cached_immersion(immersion["path"]) if done == 0 else None
-        if cached is not None and not _fits(cached, sim, m.max_settle_time_s, dt):
-            cached = None  # another engine's, or settled later than this run allows
-        if cached is not None:
-            sim.restore(cached)
-            done = settle_end = int(cached["done"])
-            quenches = int(cached["phase"][1])  # the phase as a checkpoint keeps it
-            settle_state = tuple(float(v) for v in cached["phase"][2:4])
-            layers.restore(cached["layer_profile"][:-1])
-            gas_carried = float(cached["layer_profile"][-1])
-            rec.t0 = settle_end * dt
-            immersion["from_cache"] = True
-    motion_set = False
-    last_save = time.perf_counter()
-
-    # the bed the run started from, as its report and its checkpoint keep it
-    started_from = dict({k: rep.get(k) for k in BED_REPORT_KEYS}, speed_limit_m_per_s=rep.get(
-        "speed_limit_m_per_s", sc.bed.settle_speed_m_per_s))
-
-    def save():
-        save_checkpoint(checkpoint_path, sim, rec, done, sc,
-                        phase=np.array([settle_end, quenches, *settle_state,
-                                        bool(immersion and immersion["from_cache"])], float),
-                        layer_profile=np.append(layers.saved(), gas_carried),
-                        bed_report=started_from)
-
-    while True:
-        if settle_end < 0:  # ------------------------------------------ settling
-            if grow and done < n_grow:
-                per = max(1, n_grow // grow_stages)
-                chunk = min(per - done % per, n_grow - done)
-                grown = min(1.0, (done // per + 1) * per / n_grow)
-                for i, r in zip(ids, radii):
-                    f0 = sc.intruder.grow_from_fraction * r
-                    sim.set_radius(i, f0 + (r - f0) * grown)
-            elif window and n_min_settle - window <= done < n_min_settle:
-                # to the next of PROFILE_SNAPSHOTS evenly spaced snapshots of the window
-                start = n_min_settle - window
-                j = (done - start) * PROFILE_SNAPSHOTS // window + 1
-                chunk = max(1, start + -(-j * window // PROFILE_SNAPSHOTS) - done)
-            elif done < n_min_settle:
-                chunk = min(SETTLE_CHECK_STEPS, n_min_settle - done - window)
-            else:
-                chunk = SETTLE_CHECK_STEPS
-            if done >= n_min_settle and speed_limit is None:
-                chunk = 0
-            sim.run(chunk)
-            done += chunk
-            if window and n_min_settle - window < done <= n_min_settle and done >= n_grow:
-                layers.add(sim, k)
-            if done >= n_min_settle:
-                if speed_limit is None:
-                    ok, ke, vmax = bedmod.settled(sim, sc)
-                    ok, q = True, False
-                else:
-                    ok, ke, vmax, q = bedmod.settle_check(sim, sc, speed_limit)
-                quenches += q
-                settle_state = (ke, vmax)
-                if ok:
-                    settle_end = done
-                    rec.t0 = settle_end * dt
-                    if not window:
-                        layers.add(sim, k)
-                    if gas is not None:
-                        free = ~sim.driven_by_id
-                        gas_carried = float(sim.gas_force_N[free, 1].sum()
-                                            / (sim.mass_kg[free].sum() * G))
-                    if immersion is not None:
-                        save_arrays(immersion["path"], dict(
-                            **sim.checkpoint(), done=np.array(done),
-                            phase=np.array([done, quenches, *settle_state], float),
-                            layer_profile=np.append(layers.saved(), gas_carried)))
-                elif done * dt > m.max_settle_time_s:
-                    bedmod.not_settled(sim, sc, "bed around the intruder", m.max_settle_time_s,
-                                       ke, vmax, speed_limit)
-        else:  # ---------------------------------------------------------- motion
-            moved = done - settle_end
-            if moved >= n_motion or stopped:
-                break
-            if not motion_set and m.is_free:  # released: its own dynamics from now on
-                rec.t0 = settle_end * dt
-                start_free_motion(sim, sc, k, centre, rec.t0, rec)
-                motion_set = True
-            if not motion_set:
-                rec.t0 = settle_end * dt
-                sim.prescribe([k], _motion_function(sc, centre, e, rec.t0, profile))
-                for i, c, x0 in zip(ids[1:], sc.companions, starts[1:]):
-                    # without a motion of its own a companion moves with the first, by the
-                    # profile if one drives the first
-                    sim.prescribe([i], _motion_function(sc, x0, e, rec.t0,
-                                                        profile if c.motion is None else None,
-                                                        c.motion))
-                motion_set = True
-            chunk = next_chunk(sc, moved, n_motion, profile is None)
-            sim.run(chunk)
-            done += chunk
-            snap = sc.output.snapshot_every_steps
-            if snapshot_dir is not None and snap and \
-                    (done - settle_end) // snap != (done - chunk - settle_end) // snap:
-                from graindrag.snapshots import write_snapshot
-
-                write_snapshot(snapshot_dir, sim, sim.step_count)
-            rec.sample(sim)
-            if progress is not None:
-                progress(sim, rec, done - settle_end, n_motion)
-            if m.steady_error_fraction is not None and \
-                    len(rec.rows) % STEADY_CHECK_SAMPLES == 0 and \
-                    rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m:
-                stopped = all(inside and err < m.steady_error_fraction
-                              for err, inside in _steady_errors(rec))
-            if m.stops_at_rest and at_rest(sc, rec):
-                stopped, ended = True, "rest"
-            elif m.kind in ("free", "force") and \
-                    rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.travel_m:
-                stopped, ended = True, "travel"
-        if checkpoint_path is not None and \
-                time.perf_counter() - last_save > sc.output.checkpoint_every_s:
-            save()
-            last_save = time.perf_counter()
-    res = rec.finalize(sim)
-    if m.kind == "free" and rec.crater0 is not None:
-        add_crater(res.dataset, rec.crater0, crater_profile(sim, sc, centre), surface)
-    frame = field_frame(sim, sc, k, e, surface)
-    if sc.output.end_frame == "slice":
-        frame = {n: v for n, v in frame.items() if not n.startswith("contact_")}
-    res.add_frame(frame)
-    steady = None
-    if m.steady_error_fraction is not None:
-        each = _steady_errors(rec)
-        err, inside = each[0]
-        steady = dict(target=m.steady_error_fraction, relative_error=err, mser_inside=inside,
-                      reached=all(i and e < m.steady_error_fraction for e, i in each),
-                      travel_m=float(res.dataset["displacement_m"].values[-1]))
-        if sc.companions:  # the run stops once every intruder's mean is precise enough
-            steady["per_intruder"] = [
-                dict(relative_error=e, mser_inside=i,
-                     reached=bool(i and e < m.steady_error_fraction)) for e, i in each]
-    run_rep = dict(insertion=rep["insertion"],
-                   intruders=None if not sc.companions else dict(
-                       diameter_m=[2 * r for r in radii],
-                       offset_m=[o.tolist() for o in sc.intruder_offsets_m()]),
-                   floor=None if vibration is None else dict(
-                       amplitude_m=vibration.amplitude_m, frequency_hz=vibration.frequency_hz,
-                       axis=vibration.axis, gamma=vibration.gamma(),
-                       vibrated_before_motion_s=settle_end * dt),
-                   gas=None if gas is None else dict(
-                       _gas_report(sc, gas, rep, settle_end * dt),
-                       weight_carried_fraction=gas_carried),
-                   bed_profile=layers.report(),
-                   settle=dict(time_s=settle_end * dt, kinetic_ratio=settle_state[0],
-                               max_speed_m_per_s=settle_state[1], quenches=quenches,
-                               speed_limit_m_per_s=speed_limit,
-                               starting_speed_m_per_s=v_start, reference_speed_m_per_s=v_ref,
-                               immersion=None if immersion is None else dict(
-                                   key=immersion["key"],
-                                   from_cache=immersion["from_cache"])),
-                   steady_stop=steady,
-                   free=free_report(sc, rec, ended) if m.is_free else None,
-                   bed=started_from)
-    res.dataset.attrs["run_report"] = json.dumps(run_rep, default=float)
-    res.bed_report = dict(rep, stability_at_start=stability, run=run_rep)
-    return res
+    return Experiment(sc, progress, bed_progress, checkpoint_path, resume, snapshot_dir,
+                      profile, use_cache, operations).run()
 
 
 def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surface_m: float,
@@ -992,8 +1176,7 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     lx, lz = sim.box.length_x_m, sim.box.length_z_m
     xi = sim.particle(intruder_id)["position_m"]
     x = sim.position_m
-    dz = x[:, 2] - xi[2]
-    dz -= lz * np.round(dz / lz)
+    dz = minimum_image(x - xi, lx, lz)[:, 2]
     sel = np.flatnonzero(np.abs(dz) < slice_half_width_d * d)
     sel = sel[~sim.bodies_by_id[sel]]   # grains only (every intruder left out)
     rel = minimum_image(x[sel] - xi, lx, lz)  # z too: a slice can straddle z = 0
@@ -1030,27 +1213,16 @@ BED_REPORT_KEYS = ("n_grains", "packing_fraction_bulk", "settle_time_s", "quench
 
 def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, bed_report=None):
     """The run so far, written atomically, with the SHA-256 of its arrays inside
-    (``phase``: settle end step, quenches, the last settle check's ke and vmax)."""
-    arrays = dict(**sim.checkpoint(), rows=np.array(rec.rows, dtype=np.float64).reshape(
-        len(rec.rows), len(COLUMNS)), done=np.array(done), digest=np.array(sc.digest()))
+    (``phase``: settle end step, quenches, the last settle check's ke and vmax, whether
+    the settled bed came from the cache)."""
+    arrays = dict(**sim.checkpoint(), done=np.array(done), digest=np.array(sc.digest()))
     if phase is not None:
         arrays["phase"] = np.asarray(phase, np.float64)
     if layer_profile is not None:
         arrays["layer_profile"] = np.asarray(layer_profile, np.float64)
     if bed_report is not None:
         arrays["bed_report"] = np.array(json.dumps(bed_report, default=float))
-    if rec.others:
-        arrays["intruder_rows"] = np.array(rec.intruder_rows, np.float64).reshape(
-            len(rec.intruder_rows), 3 * len(rec.others))
-    arrays["balance_rows"] = np.array(rec.balance_rows, np.float64).reshape(
-        len(rec.balance_rows), 3 * len(BALANCE_PARTS))
-    if sc.motion.is_free:
-        arrays["free_rows"] = np.array(rec.free_rows, np.float64).reshape(
-            len(rec.free_rows), len(FREE_PARTS))
-        if rec.crater0 is not None:
-            arrays["crater_initial"] = np.array(True)
-            arrays.update({f"crater_initial_{c}": np.asarray(a, np.float64)
-                           for c, a in zip("xzh", rec.crater0)})
+    arrays.update(rec.arrays())
     save_arrays(path, arrays)
 
 
@@ -1061,16 +1233,4 @@ def load_checkpoint(path) -> dict:
     """A checkpoint's arrays, checked against the checksum inside; a truncated or damaged
     file raises :class:`CorruptFile` naming it and what to do (never a traceback of the
     zip reader)."""
-    try:
-        with np.load(path) as f:
-            saved = {k: f[k] for k in f.files}
-    except Exception as e:
-        raise CorruptFile(path, f"unreadable checkpoint ({type(e).__name__}); {_RESTART}") \
-            from None
-    if "checksum" not in saved:
-        raise CorruptFile(path, "checkpoint written by an older graindrag (no checksum): "
-                          "delete it to start the run afresh")
-    want = str(saved.pop("checksum"))
-    if arrays_sha256(saved) != want:
-        raise CorruptFile(path, f"checkpoint fails its checksum; {_RESTART}")
-    return saved
+    return load_arrays(path, "checkpoint", advice=_RESTART)

@@ -245,6 +245,28 @@ class Simulation:
             self.contact_report = {}
         self.engine = self._make_engine(state)
 
+    @classmethod
+    def from_scenario(cls, sc, state: State, materials: list[Material] | None = None,
+                      box: Box | None = None) -> "Simulation":
+        """The Simulation a scenario (``graindrag.scenario.Scenario``) describes for this
+        state: its box (the bed's periodic lengths, unless ``box``), materials (the
+        grains', then the intruder's, unless ``materials``), time step, integrator, skin,
+        damping, contact model, device and precision.  The one place a scenario becomes
+        a simulation (the pour, the run, the kernels' warm-up, the rate estimate)."""
+        if sc.numerics.device == "cuda":
+            from graindrag.gpu.engine import cuda_available  # the CUDA engine: lazily
+
+            if not cuda_available():
+                raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
+                                  "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate "
+                                  "one")
+        mats = materials or [sc.grains.material(), sc.intruder.material()]
+        box = box or Box(length_x_m=sc.bed.length_x_m, length_z_m=sc.bed.length_z_m)
+        return cls(state, box, mats, sc.numerics.dt_s, integrator=sc.numerics.integrator,
+                   skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+                   damping=sc.numerics.damping, contact_model=sc.contact_model(),
+                   device=sc.numerics.device, precision=sc.numerics.precision)
+
     def _make_engine(self, state: State, forces=None):
         """The device's engine for ``state``, its list built, its springs seeded and its
         forces computed (or set to ``forces``: (f, tau) by id, a continued run's)."""

@@ -17,6 +17,9 @@ from typing import List, Optional
 import typer
 from typer.core import TyperCommand, TyperGroup
 
+from graindrag.cost import RATE_LATTICE_MAX  # noqa: F401 (the study cost's lattice)
+from graindrag.cost import measured_rate as _measured_rate
+
 
 def _echo_config_error(exc, header: str = "error") -> None:
     """A ConfigError on stderr: one line per problem."""
@@ -226,57 +229,15 @@ class _CompileNotice:
 
 def _warm_kernels(sc=None, run: bool = True):
     """Compile the CPU engine's kernels (or load them from Numba's cache, one for every
-    command and process: ``graindrag._numba_cache``, or ``$NUMBA_CACHE_DIR``) on
-    a tiny simulation of the scenario's materials and numerics, before the real work;
-    see :class:`_CompileNotice`.  ``run``: also what a drag run uses beyond a pour (a
-    driven intruder, its samples, the contact network).  Nothing for ``device = cuda``."""
+    command and process: ``graindrag._numba_cache``, or ``$NUMBA_CACHE_DIR``) before the
+    real work (``graindrag.warmup``), announced by :class:`_CompileNotice`.  ``run``: also
+    what a drag run uses beyond a pour.  Nothing for ``device = cuda``."""
+    from graindrag import warmup
+
     if sc is not None and sc.numerics.device != "cpu":
         return
     with _CompileNotice():
-        _tiny_simulation(sc, run)
-
-
-def _tiny_simulation(sc=None, run: bool = True):
-    """Two grains (one on the floor) and, with ``run``, a driven intruder, moved through
-    a few neighbour-list builds: every kernel a pour or a run calls, called once."""
-    import numpy as np
-
-    import graindrag as gd
-    from graindrag import bed as B
-    from graindrag.scenario import preset
-
-    sc = sc or preset("tiny")
-    d, big = sc.grains.diameter_m, sc.intruder.diameter_m
-    lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
-    pos = [[0.25 * lx, 0.5 * d, 0.25 * lz], [0.25 * lx + 1.5 * d, 0.5 * d, 0.25 * lz]]
-    vel = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]  # crosses skin / 2 within a few steps
-    radius, species, driven = [0.5 * d] * 2, [0, 0], [False, False]
-    mats = [sc.grains.material()]
-    if run:
-        pos.append([0.5 * lx, 2 * d + 0.5 * big, 0.5 * lz])
-        vel.append([0.0, 0.0, 0.0])
-        radius.append(0.5 * big)
-        species.append(1)
-        driven.append(True)
-        mats.append(sc.intruder.material())
-    st = gd.State.spheres(np.array(pos), np.array(radius), mats, species=np.array(species),
-                          velocity_m_per_s=np.array(vel), driven=np.array(driven))
-    sim = B.make_simulation(sc, st, mats)
-    if run:
-        x0 = np.array(pos[-1])
-        sim.prescribe([2], lambda t: ((x0 + [0.1 * t, 0.0, 0.0])[None],
-                                      np.array([[0.1, 0.0, 0.0]])))
-    for _ in range(100):  # a few rebuilds: the first build and the later ones
-        sim.run(20)
-        if sim.n_builds >= 3:
-            break
-    sim.check()
-    B.settled(sim, sc)
-    sim.diagnostics()
-    if run:
-        sim.count_moving_along([1.0, 0.0, 0.0], [0.01, 0.1], exclude_id=2)
-        sim.contacts_of(2)
-        sim.contact_forces()
+        warmup.compile_kernels(sc, run)
 
 
 def _bed_progress(bar, task):
@@ -286,25 +247,25 @@ def _bed_progress(bar, task):
     return cb
 
 
-def _run_progress(bar, label):
-    from graindrag.results import COLUMNS
+def _progress_bar(bar, label):
+    """A run's progress bar, as an operation on its motion (at every stop: the latest
+    sample's time, Fr and F*, and the steps per second)."""
+    from graindrag.operations import After, Operation
 
-    col = {name: c for c, (name, _, _) in enumerate(COLUMNS)}
     state = {}
 
-    def make(lbl=label):
-        def cb(sim, rec, done, total):
-            if "task" not in state:
-                state["task"] = bar.add_task(lbl, total=total, info="")
-                state["t0"], state["s0"] = time.perf_counter(), done
-            row = rec.rows[-1]
-            rate = (done - state["s0"]) / max(time.perf_counter() - state["t0"], 1e-9)
-            bar.update(state["task"], completed=done,
-                       info=f"t = {row[col['time_s']]:.3f} s  Fr = {row[col['froude']]:.3g}  "
-                            f"F* = {row[col['drag_star']]:.1f}  "
-                            f"{rate:.0f} steps/s")
-        return cb
-    return make
+    def show(exp):
+        if "task" not in state:
+            state["task"] = bar.add_task(label, total=exp.n_motion, info="")
+            state["t0"], state["s0"] = time.perf_counter(), exp.step
+        last = exp.recorder.latest()
+        if last is None:
+            return
+        rate = (exp.step - state["s0"]) / max(time.perf_counter() - state["t0"], 1e-9)
+        bar.update(state["task"], completed=exp.step,
+                   info=f"t = {last['time_s']:.3f} s  Fr = {last['froude']:.3g}  "
+                        f"F* = {last['drag_star']:.1f}  {rate:.0f} steps/s")
+    return Operation(show, After(0), "progress bar")
 
 
 @app.command()
@@ -322,8 +283,7 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
     _warm_kernels(base)
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-        mk = lambda label: _run_progress(bar, label)()  # noqa: E731
-        results, png = D.run(out, base, travel, progress=mk,
+        results, png = D.run(out, base, travel, progress=lambda lbl: _progress_bar(bar, lbl),
                              bed_progress=_bed_progress(bar, bed_task))
     for label, res in results:
         mean, err = res.steady_mean()
@@ -358,9 +318,10 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
     _warm_kernels(sc)
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-        res = experiment.run(sc, progress=_run_progress(bar, sc.name)(),
-                             bed_progress=_bed_progress(bar, bed_task), checkpoint_path=ckpt,
-                             resume=resume, snapshot_dir=Path(f"{stem}-snapshots"))
+        res = experiment.run(sc, bed_progress=_bed_progress(bar, bed_task),
+                             checkpoint_path=ckpt, resume=resume,
+                             snapshot_dir=Path(f"{stem}-snapshots"),
+                             operations=[_progress_bar(bar, sc.name)])
     path = res.write(stem.with_suffix(".nc"))
     ckpt.unlink(missing_ok=True)
     mean, err = res.steady_mean()
@@ -619,21 +580,19 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     if scenario is None:
         return
     sc = _load(scenario)
-    n = sc.n_grains_estimate()
     rep = sc.check_time_step()
     device, rateable = _device_report(sc)
     typer.echo(device)
     if rateable and sc.numerics.device == "cpu":
         _warm_kernels(run=False)  # the measured rate below is the step's, not the compiler's
-    # measured: the 10 d_p tiny bed settles in ~0.6 s; deeper beds fall and settle longer
-    pour_s = 0.6 * (sc.bed.height_m / (10 * sc.grains.diameter_m)) ** 0.5
-    pour_steps = int(pour_s / sc.numerics.dt_s)
-    run_steps = int(sc.motion.duration_s() / sc.numerics.dt_s)
+    from graindrag import cost
+
+    est = cost.estimate(sc)
     model = sc.contact_model()
     rate, n_rate = (_measured_rate(sc, device=sc.numerics.device) if rateable
                     else (None, 0))
-    mem = 520 * n + 150 * n  # engine ~500 B/particle (bench/README.md) + the state
-    typer.echo(f"scenario '{sc.name}': ~{n:,} grains, {mem / 1e9:.2f} GB")
+    typer.echo(f"scenario '{sc.name}': ~{est['grains']:,} grains, "
+               f"{est['memory_bytes'] / 1e9:.2f} GB")
     g = sc.grains
     typer.echo(f"contact model {model.name}"
                + (f" ({model.style})" if model.name == "linear_history" else
@@ -644,19 +603,18 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     typer.echo(f"contact time {rep['contact_time_s']:.3g} s ({rep['pair']}), "
                f"{rep['steps_per_contact']:.1f} steps per contact; dt limit {rep['dt_limit_s']:.3g} s "
                f"({rep['dt_limit_mode']})")
-    typer.echo(f"pour ~{pour_steps:,} steps (estimate), run {run_steps:,} steps "
+    typer.echo(f"pour ~{est['pour_steps']:,} steps (estimate), run {est['run_steps']:,} steps "
                f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
     if rate is None:
         typer.echo(f"no time estimate: the scenario's device ({sc.numerics.device}) cannot "
                    "be rated on this machine (see above); the CPU's rate is not its rate")
         return
-    est = n * (pour_steps + run_steps) / rate
     where = ("this machine's CPU" if sc.numerics.device == "cpu"
              else f"this machine's CUDA device, {sc.numerics.precision} precision")
     typer.echo(f"at {rate:.3g} particle-steps/s (measured now on {where} with this "
                f"contact law, a {n_rate:,}-grain lattice at rest; larger beds run at about "
                f"the same rate per grain, bench/README.md): "
-               f"~{est / 3600:.1f} h for the pour and the run")
+               f"~{cost.hours(est, rate):.1f} h for the pour and the run")
 
 
 def _device_report(sc) -> tuple[str, bool]:
@@ -664,7 +622,7 @@ def _device_report(sc) -> tuple[str, bool]:
     this machine has it, whether ``info`` can rate the scenario on it): the CPU always;
     a CUDA device when Numba finds one (not Numba's simulator, whose rate is no GPU's).
     ``graindrag run`` refuses a cuda scenario where no device is found
-    (``bed.make_simulation``)."""
+    (``Simulation.from_scenario``)."""
     import numba
 
     if sc.numerics.device == "cpu":
@@ -684,51 +642,6 @@ def _device_report(sc) -> tuple[str, bool]:
     name = name.decode() if isinstance(name, bytes) else str(name)
     return (f"device cuda (numerics.device): available ({name}), "
             f"{sc.numerics.precision} precision"), True
-
-
-#: the largest lattice the rate is measured on: per grain, beds from ~2e4 grains on run
-#: at about one rate (bench/README.md: 1.99e7, 1.95e7, 1.91e7 particle-steps/s at 20k,
-#: 141k, 505k on the Intel VM; 1.3e7, 1.1e7-1.5e7, 1.1e7-1.25e7 on the AMD VM), smaller
-#: ones slower (a fixed cost per step: issue 15)
-RATE_LATTICE_MAX = 20_000
-
-
-def _measured_rate(sc=None, n_grains: int | None = None, device: str = "cpu"
-                   ) -> tuple[float, int]:
-    """(particle-steps per second, grains) of a lattice at rest of the scenario's grains
-    and contact law (the thesis's grains and linear law without one), 8 layers deep, of
-    about ``n_grains`` (the scenario's own estimate; at least 4,608 and at most
-    ``RATE_LATTICE_MAX``): the representative size, not the small-bed rate.  On
-    ``device`` (the CPU unless told: ``info`` passes the scenario's, where it is there)."""
-    import numpy as np
-
-    import graindrag as gd
-
-    d = 1.2e-3 if sc is None else sc.grains.diameter_m
-    m = gd.thesis_grain() if sc is None else sc.grains.material()
-    dt = 1e-5 if sc is None else sc.numerics.dt_s
-    model = "linear_history" if sc is None else sc.contact_model()
-    n = n_grains if n_grains is not None else (sc.n_grains_estimate() if sc else 4608)
-    side = int(max(24, min(round((n / 8) ** 0.5), round((RATE_LATTICE_MAX / 8) ** 0.5))))
-    box = gd.Box(length_x_m=side * d, length_z_m=side * d)
-    pos = gd.cubic_lattice(box, d / 2, 1.0 * d, 8)
-    st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=np.zeros_like(pos))
-    sim = gd.Simulation(st, box, [m], dt, contact_model=model, device=device,
-                        precision="double" if sc is None or device == "cpu"
-                        else sc.numerics.precision)
-    sim.run(30)  # on a CUDA device: its kernels compiled here, not timed
-    # ~0.1-0.2 s of stepping on the CPU; ten times the steps on a GPU (as bench times it)
-    steps = max(50, int(1.5e6 / sim.n)) * (10 if device == "cuda" else 1)
-    sync = lambda: None  # noqa: E731
-    if device == "cuda":
-        from numba import cuda
-
-        sync = cuda.synchronize
-    sync()
-    t = time.perf_counter()
-    sim.run(steps)
-    sync()
-    return sim.n * steps / (time.perf_counter() - t), sim.n
 
 
 @app.command(cls=_SpreadCommand)

@@ -69,12 +69,14 @@ def plot(results, path: Path):
 
 def run(out_dir: Path, base: Scenario | None = None, travel_m: float | None = None,
         progress=None, bed_progress=None):
+    """Each run of ``scenarios`` written to ``out_dir`` and the figure; ``progress(label)``
+    gives an operation on each run's motion (a progress bar: ``graindrag.operations``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results = []
     for label, sc in scenarios(base, travel_m):
-        res = experiment.run(sc, progress=progress(label) if progress else None,
-                             bed_progress=bed_progress)
+        res = experiment.run(sc, bed_progress=bed_progress,
+                             operations=[progress(label)] if progress else ())
         res.write(out_dir / f"{sc.name}.nc")
         results.append((label, res))
     png = out_dir / "drag_demo.png"

@@ -31,8 +31,9 @@ def measured_rate(sc: Scenario | None = None, n_grains: int | None = None,
     ``info`` passes the scenario's, where it is there), in double precision on the CPU."""
     n = n_grains if n_grains is not None else (sc.n_grains_estimate() if sc else 4608)
     sc = sc or preset("thesis")
-    if device != sc.numerics.device:
-        sc = sc.with_changes(numerics={"device": device})
+    want = dict(device="cuda") if device == "cuda" else dict(device="cpu", precision="double")
+    if any(getattr(sc.numerics, k) != v for k, v in want.items()):
+        sc = sc.with_changes(numerics=want)
     d = sc.grains.diameter_m
     side = int(max(24, min(round((n / 8) ** 0.5), round((RATE_LATTICE_MAX / 8) ** 0.5))))
     box = Box(length_x_m=side * d, length_z_m=side * d)

@@ -15,6 +15,11 @@ Step by step (``run``):
    applied force or the spring (``Simulation.apply_force``), until it has come to
    rest, travelled ``travel_m`` or run ``max_time_s`` (a spring: the puller's travel).
 
+The run is an :class:`Experiment`: steps 2 and 3 are two loops of operations on
+triggers (``graindrag.operations``): the growth, the layer profile, the settle check and
+the checkpoint; then the snapshots, the recorder (:class:`DragRecorder`), the progress,
+the steady-state and rest stops, the caller's operations and the checkpoint.
+
 Recorded (per sample): time, position, velocity, prescribed acceleration, the
 contact force and torque on the intruder, drag = -F . e (positive when it opposes
 the motion along e), F* = drag / (m_p g), Fr = 2 v / sqrt(g R), depth of the

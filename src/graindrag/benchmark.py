@@ -139,6 +139,161 @@ print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
 '''
 
 
+# ------------------------------------------------------------- the drag run (issue 38)
+def drag_state(cache: Path, seed: int = 0) -> Path:
+    """The standard bed (scenario preset ``standard``, as the LAMMPS backend runs it:
+    one gamma_n, the intruder inserted by deleting the grains it overlaps) with the
+    intruder held in it and resettled for ``motion.settle_time_s`` then quenched and
+    resettled as long again: an npz of the state by id (the intruder last, driven),
+    made once and cached.  The bed is the studies' (``$GRAINDRAG_CACHE``), poured there
+    if not cached."""
+    from graindrag import bed as bedmod
+    from graindrag.experiment import insert_intruder
+    from graindrag.lammps_backend import as_lammps_runs_it
+    from graindrag.scenario import preset
+
+    path = cache / f"drag_standard_seed{seed}.npz"
+    if path.exists():
+        return path
+    cache.mkdir(parents=True, exist_ok=True)
+    sc = as_lammps_runs_it(preset("standard").with_changes(bed={"seed": seed}))
+    state, centre, surface, _ = insert_intruder(sc)
+    sim = bedmod.make_simulation(sc, state)
+    settle = int(round(sc.motion.settle_time_s / sc.numerics.dt_s))
+    print(f"settling the standard bed ({sim.n} particles) around the intruder ...", flush=True)
+    sim.run(settle)
+    sim.stop_grains()
+    sim.run(settle)
+    s = sim.state
+    np.savez(path, x=s.position_m, v=s.velocity_m_per_s, w=s.omega_rad_per_s,
+             r=s.radius_m, m=s.mass_kg, species=s.species, driven=s.driven,
+             lx=sim.box.length_x_m,
+             lz=sim.box.length_z_m, D=sc.intruder.diameter_m, seed=seed)
+    return path
+
+
+def drag_velocity(froude: float, diameter_m: float) -> float:
+    """The intruder's speed at Fr = 2 v / sqrt(g R)."""
+    return froude * (STANDARD_GRAVITY_M_PER_S2 * 0.5 * diameter_m) ** 0.5 / 2
+
+
+def drag_simulation(state_npz, froude: float, sleep: bool):
+    """The drag run's Simulation: the standard bed's state, the intruder moving along +x at
+    Fr (its velocity set: LAMMPS's ``fix move linear`` reads it), ``lammps_gran``
+    damping (as the deck), sleeping grains at the scenario's default thresholds when
+    ``sleep``."""
+    import graindrag as gd
+    from graindrag.scenario import preset
+
+    sc = preset("standard")
+    d = np.load(state_npz)
+    v = np.array(d["v"])
+    k = np.flatnonzero(d["driven"])
+    u = drag_velocity(froude, float(d["D"]))
+    v[k] = [u, 0.0, 0.0]
+    mats = [sc.grains.material(), sc.intruder.material()]
+    st = gd.State(d["x"], v, d["w"], d["r"], d["m"], d["species"], d["driven"])
+    box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
+    sim = gd.Simulation(st, box, mats, sc.numerics.dt_s, damping="lammps_gran",
+                        skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m)
+    x0 = st.position_m[k].copy()
+    sim.prescribe(k, lambda t: (x0 + np.outer(np.ones(len(k)), [u * t, 0.0, 0.0]),
+                                np.tile([u, 0.0, 0.0], (len(k), 1))))
+    if sleep:
+        th = sc.with_changes(numerics={"sleep": True}).sleep_thresholds()
+        sim.set_sleep(th)
+    return sim
+
+
+CHILD_DRAG = r'''
+import json, sys, time, numba, numpy as np
+from graindrag.benchmark import drag_simulation
+args = json.loads(sys.argv[1])
+sim = drag_simulation(args["state"], args["froude"], args["sleep"])
+sim.run(20)   # kernels compiled or loaded
+sim.run(args["warmup"] - 20)
+b0 = sim.n_builds
+asleep = []
+t0 = time.perf_counter()
+chunk = max(1, args["steps"] // 20)
+done = 0
+busy = 0.0
+while done < args["steps"]:
+    c = min(chunk, args["steps"] - done)
+    t1 = time.perf_counter()
+    sim.run(c)
+    busy += time.perf_counter() - t1
+    done += c
+    asleep.append(sim.asleep_count / sim.n)
+print(json.dumps(dict(seconds=busy, n=sim.n, builds=sim.n_builds - b0,
+                      asleep_share=float(np.mean(asleep)), asleep_last=asleep[-1],
+                      threads=numba.get_num_threads())))
+'''
+
+
+def run_graindrag_drag(state_npz, froude, steps, warmup, sleep):
+    out = subprocess.run([sys.executable, "-c", CHILD_DRAG,
+                          json.dumps(dict(state=str(state_npz), froude=froude, steps=steps,
+                                          warmup=warmup, sleep=sleep))],
+                         check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def run_lammps_drag(state_npz, froude, steps, warmup, ranks, workdir):
+    """The same drag run in LAMMPS (``lammps_bridge.input_deck``: the intruder moving on at
+    its velocity, ``fix move linear``), timed as ``run_lammps`` times the others."""
+    from graindrag import lammps_bridge as lb
+
+    sim = drag_simulation(state_npz, froude, sleep=False)
+    data = Path(workdir) / f"drag{froude}.data"
+    if not data.exists():
+        lb.write_data_file(data, sim)
+    deck = lb.input_deck(sim, str(data), warmup)
+    deck.append(f"run {steps}")
+    deck_path = Path(workdir) / f"in.drag{froude}"
+    deck_path.write_text("\n".join(deck) + "\n")
+    loops = lb.run_mpi(deck_path, ranks, Path(workdir) / f"log.drag{froude}.{ranks}")
+    return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks)
+
+
+def drag_rows(args):
+    """The drag-run case: for each Froude number, interleaved ``--repeats`` times, the
+    engine without sleep, with sleep, and LAMMPS with each of ``--ranks``."""
+    state = drag_state(args.out.parent, args.drag_seed)
+    rows = []
+    for fr in args.froude:
+        with tempfile.TemporaryDirectory() as tmp:
+            times = {"graindrag": [], "graindrag_sleep": [],
+                     **{f"lammps_{r}": [] for r in args.ranks}}
+            share = []
+            for _ in range(args.repeats):
+                g = run_graindrag_drag(state, fr, args.drag_steps, args.drag_warmup, False)
+                times["graindrag"].append(g["seconds"])
+                gs = run_graindrag_drag(state, fr, args.drag_steps, args.drag_warmup, True)
+                times["graindrag_sleep"].append(gs["seconds"])
+                share.append(gs["asleep_share"])
+                for r in args.ranks:
+                    times[f"lammps_{r}"].append(run_lammps_drag(
+                        state, fr, args.drag_steps, args.drag_warmup, r, tmp)["seconds"])
+            n = g["n"]
+            row = dict(size=n, case=f"drag Fr {fr:g}", froude=fr, steps=args.drag_steps,
+                       warmup_steps=args.drag_warmup, repeats=args.repeats,
+                       asleep_share=share, graindrag_threads=g["threads"],
+                       graindrag_builds=g["builds"], graindrag_sleep_builds=gs["builds"])
+            for name, ts in times.items():
+                row[f"{name}_pstep_per_s"] = n * args.drag_steps / float(np.min(ts))
+                row[f"{name}_seconds"] = ts
+            row["sleep_gain"] = row["graindrag_sleep_pstep_per_s"] / row["graindrag_pstep_per_s"]
+            if 2 in args.ranks:
+                row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
+                                            / row["lammps_2_pstep_per_s"])
+                row["sleep_ratio_vs_lammps_2"] = (row["graindrag_sleep_pstep_per_s"]
+                                                  / row["lammps_2_pstep_per_s"])
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return rows
+
+
 def run_graindrag(state_npz, steps, warmup, device="cpu", precision="double"):
     out = subprocess.run([sys.executable, "-c", CHILD,
                           json.dumps(dict(state=str(state_npz), steps=steps, warmup=warmup,
@@ -172,7 +327,17 @@ def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20000, 150000, 500000])
-    ap.add_argument("--cases", nargs="+", choices=["rest", "flow"], default=["rest", "flow"])
+    ap.add_argument("--cases", nargs="+", choices=["rest", "flow", "drag"],
+                    default=["rest", "flow", "drag"],
+                    help="drag: the standard bed (about 42k grains) with the intruder moving "
+                    "at each --froude, without and with sleeping grains (issue 38)")
+    ap.add_argument("--froude", type=float, nargs="+", default=[0.3, 3.0],
+                    help="the drag case's intruder speeds, Fr = 2 v / sqrt(g R)")
+    ap.add_argument("--drag-steps", type=int, default=2000, help="the drag case's timed steps")
+    ap.add_argument("--drag-warmup", type=int, default=2000,
+                    help="the drag case's steps before the timing (the intruder moving, the "
+                    "grains falling asleep)")
+    ap.add_argument("--drag-seed", type=int, default=0, help="the standard bed's seed")
     ap.add_argument("--particle-steps", type=float, default=5e7,
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
     ap.add_argument("--ranks", type=int, nargs="*", default=None,
@@ -190,11 +355,12 @@ def main(argv=None):
         args.ranks = [] if args.device == "cuda" else [1, 2]
     if args.omp is None:
         args.omp = 0 if args.device == "cuda" else (os.cpu_count() or 1)
-    rest_tile, flow_tile = tile_states(args.out.parent)
     import graindrag as gd
 
     rows = []
-    for n_target in args.sizes:
+    tiles = [c for c in args.cases if c in ("rest", "flow")]
+    rest_tile, flow_tile = tile_states(args.out.parent) if tiles else (None, None)
+    for n_target in args.sizes if tiles else ():
         steps = int(min(2000, max(50, args.particle_steps / n_target)))
         for case, tile in (("rest", rest_tile), ("flow", flow_tile)):
             if case not in args.cases:
@@ -243,6 +409,8 @@ def main(argv=None):
                                                   / row[f"{omp_key}_pstep_per_s"])
                 rows.append(row)
                 print(json.dumps(row), flush=True)
+    if "drag" in args.cases and args.device == "cpu":
+        rows += drag_rows(args)
     meta = dict(machine=platform.node(), processor=platform.processor() or platform.machine(),
                 cpu_model=cpu_model(),
                 cpus=os.cpu_count(), python=platform.python_version(),
@@ -277,6 +445,21 @@ def print_table(rows):
                   f"{r['graindrag_cuda_pstep_per_s']:>12.3e} "
                   f"{r['graindrag_cuda_single_pstep_per_s']:>12.3e} "
                   f"{r.get('cuda_bytes_per_particle', float('nan')):>10.0f}")
+        return
+    drag = [r for r in rows if r["case"].startswith("drag")]
+    rows = [r for r in rows if not r["case"].startswith("drag")]
+    if drag:
+        print(f"{'N':>8} {'case':>11} {'steps':>5} {'graindrag':>11} {'+ sleep':>11} "
+              f"{'asleep':>6} {'gain':>5} {'LAMMPS-2':>11} {'ratio':>6} {'r-sleep':>7}")
+        for r in drag:
+            print(f"{r['size']:>8} {r['case']:>11} {r['steps']:>5} "
+                  f"{r['graindrag_pstep_per_s']:>11.3e} "
+                  f"{r['graindrag_sleep_pstep_per_s']:>11.3e} "
+                  f"{np.mean(r['asleep_share']):>6.2f} {r['sleep_gain']:>5.2f} "
+                  f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} "
+                  f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
+                  f"{r.get('sleep_ratio_vs_lammps_2', float('nan')):>7.2f}")
+    if not rows:
         return
     print(f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "
           f"{'LAMMPS-2':>11} {'LAMMPS-omp':>11} {'ratio':>6} {'r-omp':>6} {'B/part':>7}")

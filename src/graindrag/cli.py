@@ -56,7 +56,7 @@ class _SpreadCommand(TyperCommand):
     the repeated ``--sizes 150000 --sizes 500000`` of Typer.  Only for commands without
     positional arguments (the values after the flag are all taken)."""
 
-    spread = ("--sizes",)
+    spread = ("--sizes", "--cases", "--froude")
 
     def parse_args(self, ctx, args):
         return super().parse_args(ctx, _spread_values(list(args), self.spread))
@@ -741,13 +741,20 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N
           omp: int = typer.Option(-1, help="threads of the LAMMPS OPENMP run on 1 rank "
                                   "(-sf omp); -1: all cores, 0: none"),
           device: str = typer.Option("cpu", help="cuda: the CUDA engine beside the CPU "
-                                     "engine (no LAMMPS)")):
+                                     "engine (no LAMMPS)"),
+          cases: List[str] = typer.Option(["rest", "flow", "drag"], metavar="CASE [CASE ...]",
+                                          help="rest, flow (the tiled beds) and drag (the "
+                                          "standard bed, the intruder moving, without and "
+                                          "with sleeping grains)"),
+          froude: List[float] = typer.Option([0.3, 3.0], metavar="FR [FR ...]",
+                                             help="the drag case's Froude numbers")):
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
     from graindrag.benchmark import main
 
     _warm_kernels(run=False)  # the CPU engine's runs (child processes) load them
     main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
           str(particle_steps), "--repeats", str(repeats), "--device", device,
+          "--cases", *cases, "--froude", *map(str, froude),
           *(["--omp", str(omp)] if omp >= 0 else [])])
 
 

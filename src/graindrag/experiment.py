@@ -52,7 +52,7 @@ from graindrag.errors import CorruptFile
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
 
 COLUMN_INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
-from graindrag.scenario import Scenario
+from graindrag.scenario import SLEEP_FIELDS, Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import State, minimum_image
 
@@ -185,6 +185,9 @@ class DragRecorder:
         # at the release (``crater_profile``)
         self.free_rows = []
         self.crater0 = None
+        # per sample: the grains asleep (graindrag.sleep; 0 without) and the kinetic
+        # energy of the free particles (translational, rotational), J
+        self.sleep_rows = []
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
@@ -217,6 +220,9 @@ class DragRecorder:
                         float((q["position_m"] - x0) @ self.e),
                         float(q["velocity_m_per_s"] @ self.e)]
             self.intruder_rows.append(row)
+        d = sim.diagnostics()
+        self.sleep_rows.append([d["grains_asleep"], d["kinetic_translational_J"],
+                                d["kinetic_rotational_J"]])
         b = sim.momentum_balance()
         self.weight = b["weight"]
         self.balance_rows.append([v for k in BALANCE_PARTS for v in b[k]])
@@ -242,7 +248,22 @@ class DragRecorder:
         add_momentum_balance(res.dataset, self.e, self.weight,
                              np.array(self.balance_rows, float).reshape(-1, len(BALANCE_PARTS), 3),
                              len(self.rows))
+        add_sleep_series(res.dataset, np.array(self.sleep_rows, float).reshape(-1, 3),
+                         len(self.rows))
         return res
+
+
+def add_sleep_series(ds, a: np.ndarray, n_samples: int) -> None:
+    """The grains asleep and the free particles' kinetic energy per sample into ``ds``
+    (samples a resumed run recorded before it kept them are NaN)."""
+    full = np.full((n_samples, 3), np.nan)
+    if a.shape[0]:
+        full[n_samples - a.shape[0]:] = a
+    ds["grains_asleep"] = (("time",), full[:, 0], {
+        "units": "1", "long_name": "grains asleep (numerics.sleep; 0 without)"})
+    ds["kinetic_energy_J"] = (("time", "rotation"), full[:, 1:], {
+        "units": "J", "long_name": "kinetic energy of the free particles: translational, "
+        "rotational"})
 
 
 BALANCE_PARTS = ("momentum", "force", "floor", "gas", "driven", "residual")
@@ -643,6 +664,9 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
     d = sc.model_dump(mode="json", exclude_defaults=True)
     for k in ("name", "output", "motion"):
         d.pop(k, None)
+    num = {k: v for k, v in d.pop("numerics", {}).items() if k not in SLEEP_FIELDS}
+    if num:  # (sleep acts in the motion only)
+        d["numerics"] = num
     for c in d.get("companions", ()):
         c.pop("motion", None)
     key = dict(scenario=d, insertion=sc.insertion_method,
@@ -796,6 +820,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             rec.balance_rows = [list(r) for r in saved["balance_rows"]]
         if "free_rows" in saved:
             rec.free_rows = [list(r) for r in saved["free_rows"]]
+        if "sleep_rows" in saved:
+            rec.sleep_rows = [list(r) for r in saved["sleep_rows"]]
         if "crater_initial" in saved:
             rec.crater0 = tuple(np.array(saved[f"crater_initial_{c}"]) for c in "xzh")
         if "layer_profile" in saved:
@@ -892,6 +918,8 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
             moved = done - settle_end
             if moved >= n_motion or stopped:
                 break
+            if not motion_set and sc.numerics.sleep:  # sleeping grains while it moves
+                sim.set_sleep(sc.sleep_thresholds())
             if not motion_set and m.is_free:  # released: its own dynamics from now on
                 rec.t0 = settle_end * dt
                 start_free_motion(sim, sc, k, centre, rec.t0, rec)
@@ -1044,6 +1072,7 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, be
             len(rec.intruder_rows), 3 * len(rec.others))
     arrays["balance_rows"] = np.array(rec.balance_rows, np.float64).reshape(
         len(rec.balance_rows), 3 * len(BALANCE_PARTS))
+    arrays["sleep_rows"] = np.array(rec.sleep_rows, np.float64).reshape(-1, 3)
     if sc.motion.is_free:
         arrays["free_rows"] = np.array(rec.free_rows, np.float64).reshape(
             len(rec.free_rows), len(FREE_PARTS))

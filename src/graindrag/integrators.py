@@ -50,6 +50,7 @@ from functools import lru_cache
 import numpy as np
 
 from graindrag.kernels import integrate as K
+from graindrag.kernels import sleep as KS
 
 AB_COEFFS = {
     1: np.array([1.0]),
@@ -80,11 +81,19 @@ class VelocityVerlet:
 
     def before_forces(self, dt):
         s = self.sim
+        if getattr(s, "sleep", None) is not None:  # sleeping grains are not integrated
+            KS.verlet_kick_drift_awake(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass,
+                                       s.inv_inertia, dt, s.asleep)
+            return dt
         K.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
         return dt
 
     def after_forces(self, dt):
         s = self.sim
+        if getattr(s, "sleep", None) is not None:
+            KS.verlet_kick_awake(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt,
+                                 s.asleep)
+            return
         K.verlet_kick(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
 
     @staticmethod

@@ -134,9 +134,9 @@ def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, 
 
 
 def _simulation(sc: Scenario, state) -> Simulation:
-    if sc.numerics.integrator != "verlet":
-        from graindrag.errors import ConfigError
+    from graindrag.errors import ConfigError
 
+    if sc.numerics.integrator != "verlet":
         raise ConfigError("numerics.integrator", sc.numerics.integrator,
                           "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
     model = sc.contact_model()
@@ -169,6 +169,9 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
                                   "gran/hooke/history's one gamma_n is mirrored per species "
                                   "mass: on the LAMMPS backend a companion has the first "
                                   "intruder's diameter (or use hertz_mindlin)")
+    if sc.numerics.sleep:
+        raise ConfigError("numerics.sleep", True, "LAMMPS has no sleeping grains: run the "
+                          "LAMMPS backend with numerics.sleep = false")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
 

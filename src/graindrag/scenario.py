@@ -628,6 +628,12 @@ class MotionSpec(_Frozen):
         return hi
 
 
+# the numerics of the motion alone (sleep acts while the intruder moves): not part of the
+# bed's digest nor of the settled immersion's
+SLEEP_FIELDS = ("sleep", "sleep_speed_fraction", "sleep_spin_fraction",
+                "sleep_force_fraction", "sleep_steps", "sleep_every_steps")
+
+
 class NumericsSpec(_Frozen):
     _section: ClassVar[str] = "numerics"
     dt_s: float = Field(1e-5, gt=0, allow_inf_nan=False)
@@ -646,6 +652,23 @@ class NumericsSpec(_Frozen):
         "per_pair", description="per_pair: eta_n from each pair's m_eff and restitution; "
         "lammps_gran: one gamma_n = eta_n / m_eff of the grain-grain pair for all pairs, as "
         "LAMMPS gran/hooke/history (differs only for pairs with the intruder)")
+    sleep: bool = Field(
+        False, description="sleeping grains during the motion (graindrag.sleep): a grain "
+        "below every sleep_* threshold for sleep_steps steps is no longer integrated and "
+        "its pairs with other sleeping grains are frozen; it wakes when its net force "
+        "exceeds the threshold or a grain or body touches it anew (CPU engine, verlet)")
+    sleep_speed_fraction: float = Field(
+        1e-3, ge=0, allow_inf_nan=False, description="sleep: |v| below this x sqrt(g d_p)")
+    sleep_spin_fraction: float = Field(
+        1e-3, ge=0, allow_inf_nan=False, description="sleep: |omega| below this x "
+        "sqrt(g / d_p)")
+    sleep_force_fraction: float = Field(
+        0.05, ge=0, allow_inf_nan=False, description="sleep: net force below this x the "
+        "grain's weight m_p g; a sleeping grain wakes above it")
+    sleep_steps: int = Field(200, ge=1, description="sleep: calm steps before a grain sleeps")
+    sleep_every_steps: int = Field(
+        50, ge=1, description="sleep: calm grains fall asleep at multiples of this many "
+        "steps (one update of the frozen sums for the batch)")
 
 
 class OutputSpec(_Frozen):
@@ -821,6 +844,16 @@ class Scenario(_Frozen):
                    "gas's pressure force on it (near U_mf about V_I (1 - eps)(rho_p - rho_f) "
                    "g, the weight of the grains it displaces): a gas flow needs a "
                    "horizontal motion")
+        if self.numerics.sleep:
+            if self.numerics.device != "cpu":
+                refuse("numerics.sleep", True, "sleeping grains are a feature of the CPU "
+                       "engine (numerics.device = 'cpu'); the CUDA engine has none")
+            elif self.numerics.integrator != "verlet":
+                refuse("numerics.sleep", True, "sleeping grains need numerics.integrator = "
+                       "'verlet' (AB4's history of a woken grain would be stale)")
+            if fl.vibrated or self.gas.on:
+                refuse("numerics.sleep", True, "a vibrated floor or a gas flow drives every "
+                       "grain: none would sleep")
         if self.numerics.precision != "double" and self.numerics.device != "cuda":
             refuse("numerics.precision", self.numerics.precision,
                    "the CPU engine computes in double precision only; single "
@@ -1000,6 +1033,19 @@ class Scenario(_Frozen):
             top = m.starting_speed_m_per_s()
         return max(1.0, math.sqrt(2 * STANDARD_GRAVITY_M_PER_S2 * 1.6 * self.bed.height_m), top)
 
+    def sleep_thresholds(self):
+        """The ``numerics.sleep_*`` thresholds in SI (``graindrag.sleep.SleepThresholds``),
+        or None where ``numerics.sleep`` is off."""
+        if not self.numerics.sleep:
+            return None
+        from graindrag.sleep import SleepThresholds
+
+        n = self.numerics
+        return SleepThresholds.scaled(self.grains.diameter_m, STANDARD_GRAVITY_M_PER_S2,
+                                      n.sleep_speed_fraction, n.sleep_spin_fraction,
+                                      n.sleep_force_fraction, n.sleep_steps,
+                                      n.sleep_every_steps)
+
     def contact_model(self):
         """The contact model of ``grains.contact_model`` for this scenario."""
         return self.grains.contact(self.impact_speed_m_per_s())
@@ -1024,7 +1070,8 @@ class Scenario(_Frozen):
         key = dict(grains=ps.grains.model_dump(exclude_defaults=True),
                    bed=ps.bed.model_dump(exclude={"keep_contact_history"},
                                          exclude_defaults=True),
-                   numerics=ps.numerics.model_dump(exclude={"damping"}, exclude_defaults=True),
+                   numerics=ps.numerics.model_dump(exclude={"damping", *SLEEP_FIELDS},
+                                                   exclude_defaults=True),
                    version=__version__, physics=PHYSICS_VERSION)
         if self.bed.import_file is not None:  # the file's content, not its name
             key["import_sha256"] = hashlib.sha256(Path(self.bed.import_file).read_bytes()

@@ -11,8 +11,11 @@ The step order is written once, in :meth:`Simulation.step`::
     forces: pair contacts (history advanced), floor, gravity (on every body not
                 driven), the gas flow if any
     loads(t_f)                           # applied forces (apply_force) added to f
+    sleep: wakes                         # (set_sleep) grains pushed past the force
+                                         # threshold, touched anew or by a body wake
     integrator.after_forces()            # Verlet: half kick; AB: the whole update
     step += 1, t += dt
+    sleep: calm counts; every ``every_steps`` steps the calm grains fall asleep
     every ``check_every`` steps: blow-up check (non-finite values, overlap beyond
                 ``max_overlap_fraction`` of the smaller radius)
 
@@ -123,6 +126,8 @@ class Simulation:
     precision : "double" or "single"
         The CUDA engine's storage of velocities, spins, forces and histories
         (``gpu.engine``); the CPU engine is double only.
+    sleep : graindrag.sleep.SleepThresholds, optional
+        Sleeping grains from the start (:meth:`set_sleep`); default none.
     """
 
 
@@ -135,7 +140,7 @@ class Simulation:
                  check_every: int = 100, large_radius_factor: float = 2.0,
                  allow_unstable_dt: bool = False, damping: str = "per_pair",
                  contact_model="linear_history", device: str = "cpu",
-                 precision: str = "double"):
+                 precision: str = "double", sleep=None):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
@@ -243,7 +248,10 @@ class Simulation:
             if not allow_unstable_dt:
                 raise
             self.contact_report = {}
+        self._sleep = None
         self.engine = self._make_engine(state)
+        if sleep is not None:
+            self.set_sleep(sleep)
 
     def _make_engine(self, state: State, forces=None):
         """The device's engine for ``state``, its list built, its springs seeded and its
@@ -316,6 +324,48 @@ class Simulation:
             ms = self._mass[self._species == a]
             if ms.size and np.all(ms == ms[0]):
                 out[a] = float(ms[0])
+        return out
+
+    # --------------------------------------------------------- sleeping grains
+    def set_sleep(self, thresholds):
+        """Let calm grains sleep from now on (``graindrag.sleep``: the rules, the step
+        order), with these :class:`graindrag.sleep.SleepThresholds`; None: every grain
+        awake again, sleeping no more.  A run that sleeps already keeps its state (a
+        resumed run's).  The CPU engine with velocity Verlet only."""
+        from graindrag.sleep import SleepThresholds
+
+        if thresholds is not None:
+            if not isinstance(thresholds, SleepThresholds):
+                raise ConfigError("sleep", thresholds, "must be a graindrag.sleep."
+                                  "SleepThresholds or None")
+            if self.device != "cpu":
+                raise ConfigError("numerics.sleep", True, "sleeping grains are a feature of "
+                                  "the CPU engine (device = 'cpu'); the CUDA engine has none")
+            if self._integrator_name != "verlet":
+                raise ConfigError("numerics.sleep", True, "sleeping grains need "
+                                  f"integrator = 'verlet' (not {self._integrator_name!r}: "
+                                  "AB4's history of a woken grain would be stale)")
+        self._sleep = thresholds
+        if self.device == "cpu":
+            self.engine.set_sleep(thresholds)
+
+    @property
+    def sleep(self):
+        """The sleep thresholds (``graindrag.sleep.SleepThresholds``), or None."""
+        return self._sleep
+
+    @property
+    def asleep_count(self) -> int:
+        """How many grains sleep now (0 without sleep)."""
+        return int(getattr(self.engine, "asleep_count", 0))
+
+    @property
+    def asleep_by_id(self):
+        """Which grains sleep now, by particle id (all False without sleep)."""
+        out = np.zeros(self.n, bool)
+        if self._sleep is not None:
+            h = self.engine.host()
+            out[h.ids] = h.asleep != 0
         return out
 
     # ------------------------------------------------------------------- step
@@ -586,9 +636,15 @@ class Simulation:
             engine.add_gas_forces(self.gas, self._gas_grid, self.gas.velocity_at(t_f))
         if self.loads:
             self._add_loads(t_f)
+        sleeping = self._sleep is not None
+        if sleeping:  # a vibrated floor or a gas flow drives every grain: none sleeps
+            driven_all = self.floor_motion is not None or self.gas is not None
+            engine.wake_grains(wake_all=driven_all)
         engine.integrator.after_forces(dt)
         self.step_count += 1
         self.time_s = self.step_count * dt
+        if sleeping and not driven_all:
+            engine.settle_grains(self.step_count)
         if self.step_count % self.check_every == 0:
             self.check()
 
@@ -662,6 +718,9 @@ class Simulation:
                 by_id[:, ids] = a
                 out[f"portable_integrator_{k}"] = by_id
             out["portable_integrator_counters"] = np.array([integ.head, integ.steps_done])
+        if self._sleep is not None:  # the thresholds and which grains sleep, by id
+            out["sleep_thresholds"] = self._sleep.as_array()
+            out["portable_asleep_ids"] = np.flatnonzero(self.asleep_by_id).astype(np.int64)
         out.update(self.engine.exact_state())
         return out
 
@@ -691,6 +750,11 @@ class Simulation:
             self._applied = {int(i): np.array(f, np.float64) for i, f in
                              zip(saved["portable_applied_ids"],
                                  saved["portable_applied_force_N"])}
+        from graindrag.sleep import SleepThresholds
+
+        # (the CUDA engine has no sleeping grains: a CPU run's continues there awake)
+        self._sleep = (SleepThresholds.from_array(saved["sleep_thresholds"])
+                       if "sleep_thresholds" in saved and self.device == "cpu" else None)
         if exact and device == self.device and self.engine.has_exact(saved):
             self.engine.restore_exact(saved)
             self._refree()
@@ -714,6 +778,8 @@ class Simulation:
             integ.head, integ.steps_done = (int(c) for c in
                                             saved["portable_integrator_counters"])
         self._refree()
+        if self._sleep is not None and self.device == "cpu":  # frozen sums made anew
+            engine.set_sleep(self._sleep, asleep_ids=saved["portable_asleep_ids"])
 
     # ---------------------------------------------------------------- readers
     def _by_id(self, name):
@@ -918,6 +984,6 @@ class Simulation:
         et, er = KF.kinetic_energy(h.v, h.omega, h.inv_mass, h.inv_inertia)
         return dict(step=self.step_count, time_s=self.time_s,
                     kinetic_translational_J=float(et), kinetic_rotational_J=float(er),
-                    **self.engine.contact_stats(), device=self.device,
-                    precision=self.precision)
+                    **self.engine.contact_stats(), grains_asleep=self.asleep_count,
+                    device=self.device, precision=self.precision)
 

@@ -25,6 +25,7 @@ from graindrag.gas import LAWS
 from graindrag.integrators import INTEGRATORS
 from graindrag.kernels import forces as KF
 from graindrag.kernels import gas as KG
+from graindrag.kernels import sleep as KS
 from graindrag.state import ContactHistory
 
 
@@ -63,6 +64,11 @@ class CpuEngine:
                      "inv_inertia", "ids", "image", "f", "tau", "large", "stats")
     _PERMUTED = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
                  "inv_inertia", "ids", "image", "f", "tau", "large")
+    # sleeping grains (``graindrag.sleep``): the thresholds, or None (sleep off); with
+    # them, per grain, the arrays below (``kernels.sleep``), permuted and saved with the
+    # others
+    sleep = None
+    _SLEEP_ARRAYS = ("asleep", "calm", "f_frozen", "tau_frozen")
 
     def __init__(self, sim, state, integrator: str, *, large, rmax_small, sort_every):
         self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
@@ -84,7 +90,7 @@ class CpuEngine:
     # ------------------------------------------------------------ step parts
     def permute(self, perm):
         """Put the particles in the order ``perm`` (new index -> old index)."""
-        for name in self._PERMUTED:
+        for name in self._PERMUTED + (self._SLEEP_ARRAYS if self.sleep is not None else ()):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         if getattr(self, "gas_force", None) is not None:
             self.gas_force = np.ascontiguousarray(self.gas_force[perm])
@@ -107,17 +113,29 @@ class CpuEngine:
 
     def rebuild(self):
         self.neighbours.rebuild(self, self.sim.step_count)
+        if self.sleep is not None:
+            self._transpose()
+            self._mark_rows(split=True)
 
     def compute_forces(self, update: bool, step: int):
         s, nl = self.sim, self.neighbours
         g = s.gravity
         model = s.model.kernel_id
-        KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
-                       self.inv_mass, nl.row_ptr, nl.nbr, nl.hist, nl.chunk_rows,
-                       s.box.length_x_m, s.box.length_z_m, model, s.params,
-                       s.no_attraction, s.dt, update,
-                       g[0], g[1], g[2], self.f, self.tau, nl.spill_f, nl.spill_t,
-                       nl.spill_len, self.stats, self._uniform)
+        if self.sleep is not None:
+            KF.pair_forces_sleeping(
+                self.x, self.v, self.omega, self.radius, self.mass, self.species,
+                self.inv_mass, nl.row_ptr, nl.nbr, nl.hist, nl.chunk_rows, s.box.length_x_m,
+                s.box.length_z_m, model, s.params, s.no_attraction, s.dt, update, g[0], g[1],
+                g[2], self.f, self.tau, nl.spill_f, nl.spill_t, nl.spill_len, self.stats,
+                self._uniform, self.asleep, self.row_skip, self.wake, self.f_frozen,
+                self.tau_frozen)
+        else:
+            KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
+                           self.inv_mass, nl.row_ptr, nl.nbr, nl.hist, nl.chunk_rows,
+                           s.box.length_x_m, s.box.length_z_m, model, s.params,
+                           s.no_attraction, s.dt, update,
+                           g[0], g[1], g[2], self.f, self.tau, nl.spill_f, nl.spill_t,
+                           nl.spill_len, self.stats, self._uniform)
         if nl.floor_idx.shape[0]:
             KF.floor_forces(nl.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
                             self.radius, self.mass, self.species, s.floor_species,
@@ -219,6 +237,111 @@ class CpuEngine:
             hit = ks[at] == fid
             nl.floor_hist[hit] = h.floor_xi_m[order[at[hit]]]
 
+    # ------------------------------------------------------- sleeping grains
+    def set_sleep(self, thresholds, asleep_ids=None):
+        """Sleeping grains with these thresholds (``graindrag.sleep.SleepThresholds``), or
+        none (None: every grain awake, the arrays dropped).  The state of a run that
+        sleeps already is kept (new thresholds apply from now on); ``asleep_ids``: these
+        grains asleep from now on (a portable restore), their frozen sums made anew."""
+        if thresholds is None:
+            self.sleep = None
+            for name in self._SLEEP_ARRAYS + ("wake", "changed", "changed_idx", "row_skip",
+                                              "_cols"):
+                self.__dict__.pop(name, None)
+            return
+        if self.sleep is not None and asleep_ids is None:  # sleeping already: kept as is
+            self.sleep = thresholds
+            return
+        self._allocate_sleep(thresholds)
+        self._transpose()
+        if asleep_ids is not None and len(asleep_ids):
+            k = self.index_of()[np.asarray(asleep_ids, np.int64)]
+            k = np.sort(k[~self.large[k] & (self.inv_mass[k] > 0) & (self.asleep[k] == 0)])
+            self.changed[k] = 1
+            self.asleep[k] = 1
+            self.v[k] = 0.0
+            self.omega[k] = 0.0
+            self.changed_idx[:k.size] = k
+            self._refreeze(k.size)
+        self._mark_rows(split=True)
+
+    def _allocate_sleep(self, thresholds):
+        """The sleep arrays (every grain awake), unless there already."""
+        if self.sleep is None:
+            n = self.n
+            self.asleep = np.zeros(n, np.uint8)
+            self.calm = np.zeros(n, np.int32)
+            self.f_frozen = np.zeros((n, 3))
+            self.tau_frozen = np.zeros((n, 3))
+            self.row_skip = np.zeros(n, np.uint8)
+            self.frozen_contacts = 0
+        self.sleep = thresholds
+        self.wake = np.zeros(self.n, np.uint8)
+        self.changed = np.zeros(self.n, np.uint8)
+        self.changed_idx = np.zeros(self.n, np.int64)
+        self._hist_scratch = np.zeros((1, self.neighbours.width))
+
+    def _transpose(self):
+        """The list by column (the rows each grain appears in), for the frozen sums."""
+        nl = self.neighbours
+        self._cols = KS.transpose(nl.row_ptr, nl.nbr, self.n)
+
+    def _force_threshold_sq(self) -> float:
+        g2 = float(np.dot(self.sim.gravity, self.sim.gravity))
+        return self.sleep.force_weight_fraction ** 2 * g2
+
+    def _refreeze(self, n_changed: int):
+        s, nl = self.sim, self.neighbours
+        col_ptr, col_pair, col_row = self._cols
+        self.frozen_contacts += int(KS.refreeze(
+            nl.row_ptr, nl.nbr, col_ptr, col_pair, col_row, nl.hist, self.changed,
+            self.changed_idx, n_changed, self.asleep, self.x, self.v, self.omega,
+            self.radius, self.mass, self.species, s.box.length_x_m, s.box.length_z_m,
+            s.model.kernel_id, s.params, s.no_attraction, s.dt, self.f_frozen,
+            self.tau_frozen, self._hist_scratch, self.row_skip))
+
+    def _mark_rows(self, split: bool):
+        """The rows the pair loop skips; with ``split``, the threads' rows split again
+        by the rows left."""
+        nl = self.neighbours
+        KS.mark_skipped_rows(nl.row_ptr, nl.nbr, self.asleep, self.row_skip)
+        self.row_skip[self.large] = 0  # the bodies' rows are always visited
+        if split:
+            nl.split_awake_rows(self, self.row_skip)
+            if self.stats.shape[0] != nl.chunk_rows.shape[0]:
+                self.stats = np.zeros((nl.chunk_rows.shape[0], 4))
+
+    def wake_grains(self, wake_all: bool = False) -> int:
+        """After the step's forces: wake the sleeping grains flagged by the pair loop or
+        whose net force exceeds the threshold (all with ``wake_all``); returns how many."""
+        n = int(KS.wake_grains(self.f, self.mass, self.asleep, self.wake, self.calm,
+                               self.changed, self.changed_idx, self._force_threshold_sq(),
+                               bool(wake_all)))
+        if n:  # (refreeze marks the rows to visit again)
+            self._refreeze(n)
+        return n
+
+    def settle_grains(self, step: int) -> int:
+        """After the step: count the calm steps of the awake grains; at a multiple of
+        ``every_steps``, put those calm for ``steps`` to sleep; returns how many fell
+        asleep."""
+        th = self.sleep
+        KS.count_calm(self.v, self.omega, self.f, self.mass, self.inv_mass, self.large,
+                      self.asleep, self.calm, th.speed_m_per_s ** 2, th.spin_rad_per_s ** 2,
+                      self._force_threshold_sq())
+        if step % th.every_steps:
+            return 0
+        n = int(KS.fall_asleep(self.v, self.omega, self.calm, th.steps, self.asleep,
+                               self.changed, self.changed_idx))
+        if n:
+            self._refreeze(n)
+        self._mark_rows(split=True)
+        return n
+
+    @property
+    def asleep_count(self) -> int:
+        return 0 if self.sleep is None else int(np.count_nonzero(self.asleep))
+
     # -------------------------------------------------------------- readers
     def index_of(self):
         """Internal index of each particle id (cached until the next re-sort)."""
@@ -287,7 +410,8 @@ class CpuEngine:
         """Touching pairs and floor contacts, and the largest overlaps (fractions of the
         smaller radius) of the last force evaluation."""
         nl = self.neighbours
-        return dict(contacts=int(self.stats[:, 0].sum()),
+        frozen = self.frozen_contacts if self.sleep is not None else 0
+        return dict(contacts=int(self.stats[:, 0].sum()) + frozen,
                     floor_contacts=int(np.count_nonzero(nl.floor_overlap)),
                     max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
                     max_floor_overlap_fraction=(float(nl.floor_overlap.max())
@@ -322,6 +446,12 @@ class CpuEngine:
                                       dtype=np.float64)
         out.update({f"integrator_{k}": np.array(v) for k, v in self.integrator.saved().items()})
         out["sim_worst"] = np.array([self._worst_pair, self._worst_floor], dtype=np.float64)
+        if self.sleep is not None:
+            out.update({f"sim_sleep_{k}": np.array(getattr(self, k))
+                        for k in self._SLEEP_ARRAYS + ("row_skip",)})
+            out["sim_sleep_row_touch"] = np.array(nl.row_touch)
+            out["sim_sleep_thresholds"] = self.sleep.as_array()
+            out["sim_sleep_frozen_contacts"] = np.array(self.frozen_contacts, np.int64)
         return out
 
     def has_exact(self, saved) -> bool:
@@ -350,3 +480,13 @@ class CpuEngine:
             self.stats = np.zeros((nl.chunk_rows.shape[0], 4))
         self._inv = None
         self._uniform = uniform_species(self.species, self.large)
+        self.set_sleep(None)
+        if "sim_sleep_thresholds" in saved:  # the sleep state as it was, bit for bit
+            from graindrag.sleep import SleepThresholds
+
+            self._allocate_sleep(SleepThresholds.from_array(saved["sim_sleep_thresholds"]))
+            for k in self._SLEEP_ARRAYS + ("row_skip",):
+                setattr(self, k, np.array(saved[f"sim_sleep_{k}"]))
+            nl.row_touch = np.array(saved["sim_sleep_row_touch"])
+            self.frozen_contacts = int(saved["sim_sleep_frozen_contacts"])
+            self._transpose()

@@ -72,6 +72,7 @@ class NeighbourList:
         self.n_builds = 0
         self.coord_scale = 0.0
         self.spill_f = None
+        self.row_touch = np.zeros(n, np.int32)
 
     @property
     def cutoff(self) -> float:
@@ -141,26 +142,35 @@ class NeighbourList:
             np.copyto(self.x_ref, eng.x, casting="same_kind")
         else:
             self.x_ref = eng.x.astype(np.float32)
+        self.row_touch = row_touch  # (sleeping grains split the rows again by it)
         self._split_rows(eng, row_touch)
         self.coord_scale = float(max(eng.x.max(), -eng.x.min())) if self.n else 0.0
         self.n_builds += 1
 
-    def _split_rows(self, eng, row_touch):
+    def _split_rows(self, eng, row_touch, row_skip=None):
         """The small particles' rows (the large ones come last) in one chunk per thread of
         about equal cost, a row costing its listed pairs + TOUCH_WEIGHT x its touching
         ones: in cell order the dense bottom of a bed has more touching pairs per listed
-        pair than its loose top."""
+        pair than its loose top.  ``row_skip``: rows the pair loop does not visit (the
+        sleeping grains', ``graindrag.sleep``), costing nothing."""
         n_small = self.n - int(np.count_nonzero(eng.large))
         if eng.large[:n_small].any():
             raise RuntimeError("internal order: large particles must follow the small ones")
+        row_cost = np.diff(self.row_ptr[:n_small + 1]) + self.TOUCH_WEIGHT \
+            * row_touch[:n_small].astype(np.int64)
+        if row_skip is not None:
+            row_cost[row_skip[:n_small] != 0] = 0
         cost = np.zeros(n_small + 1, np.int64)
-        np.cumsum(np.diff(self.row_ptr[:n_small + 1]) + self.TOUCH_WEIGHT
-                  * row_touch[:n_small].astype(np.int64), out=cost[1:])
+        np.cumsum(row_cost, out=cost[1:])
         targets = np.linspace(0, cost[-1], self.nthreads + 1)
         chunk = np.searchsorted(cost, targets, side="left").astype(np.int64)
         chunk[0], chunk[-1] = 0, n_small
         self.chunk_rows = np.maximum.accumulate(chunk)
         self.size_spills()
+
+    def split_awake_rows(self, eng, row_skip):
+        """Split the rows again, the skipped ones (``row_skip``) costing nothing."""
+        self._split_rows(eng, self.row_touch, row_skip)
 
     def size_spills(self):
         """Spill windows of the chunks for the current list (see ``kernels.forces``)."""

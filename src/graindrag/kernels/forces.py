@@ -233,6 +233,183 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
         no_attraction, dt, update, f, tau)
 
 
+# ------------------------------------------------------------------ sleeping grains
+def _make_sleeping_rows_forces(pair):
+    """The rows loop of :func:`pair_forces_sleeping`: :func:`_make_rows_forces`'s loop,
+    the same sums in the same order, with the pairs of two sleeping grains left out
+    (their forces are frozen in ``f_frozen``), the rows ``row_skip`` marks (a sleeping
+    grain whose partners all sleep) not visited, and the wakes it sees flagged in
+    ``wake``: the sleeping grain of a new contact with an awake one (a pair that touches
+    with no tangential history yet) and, with ``wake_on_touch`` (the large bodies'
+    rows), every sleeping grain a body touches (``graindrag.sleep``)."""
+
+    def rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
+                    row_ptr, nbr, hist, lx, lz, model, params,
+                    no_attraction, dt, update, f, tau, asleep, row_skip, wake, wake_on_touch):
+        ncontact = 0
+        worst = 0.0
+        wi = -1
+        wj = -1
+        for i in range(lo, hi):
+            if row_skip[i]:
+                continue
+            si_asleep = asleep[i] != 0
+            xi = x[i, 0]
+            yi = x[i, 1]
+            zi = x[i, 2]
+            ri = radius[i]
+            si = species[i]
+            mi = mass[i]
+            fix = 0.0
+            fiy = 0.0
+            fiz = 0.0
+            tix = 0.0
+            tiy = 0.0
+            tiz = 0.0
+            for k in range(row_ptr[i], row_ptr[i + 1]):
+                j = nbr[k]
+                sj_asleep = asleep[j] != 0
+                if si_asleep and sj_asleep:
+                    continue  # frozen
+                fresh = False
+                if si_asleep or sj_asleep:
+                    fresh = hist[k, 0] == 0.0 and hist[k, 1] == 0.0 and hist[k, 2] == 0.0
+                touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = pair(
+                    i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
+                    lx, lz, model, params, no_attraction, dt, update)
+                if not touch:
+                    continue
+                if update and (fresh or (wake_on_touch and sj_asleep)):
+                    if si_asleep:
+                        wake[i] = 1
+                    else:
+                        wake[j] = 1
+                ncontact += 1
+                fix += fx
+                fiy += fy
+                fiz += fz
+                ai = ri - cut
+                aj = rj - cut
+                tix -= ai * tx
+                tiy -= ai * ty
+                tiz -= ai * tz
+                if own_lo <= j < own_hi:
+                    f[j, 0] -= fx
+                    f[j, 1] -= fy
+                    f[j, 2] -= fz
+                    tau[j, 0] -= aj * tx
+                    tau[j, 1] -= aj * ty
+                    tau[j, 2] -= aj * tz
+                else:
+                    q = j - own_lo + below if j < own_lo else below + j - own_hi
+                    sf[q, 0] -= fx
+                    sf[q, 1] -= fy
+                    sf[q, 2] -= fz
+                    st[q, 0] -= aj * tx
+                    st[q, 1] -= aj * ty
+                    st[q, 2] -= aj * tz
+                if ov > worst * min(ri, rj):
+                    worst = ov / min(ri, rj)
+                    wi = i
+                    wj = j
+            f[i, 0] += fix
+            f[i, 1] += fiy
+            f[i, 2] += fiz
+            tau[i, 0] += tix
+            tau[i, 1] += tiy
+            tau[i, 2] += tiz
+        return ncontact, worst, wi, wj
+
+    return njit(inline="always", error_model="numpy", fastmath=FAST)(rows_forces)
+
+
+_sleeping_rows_forces = _make_sleeping_rows_forces(_listed_pair)
+_sleeping_uniform_rows_forces = _make_sleeping_rows_forces(_cpu(make_pair_contact(
+    _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image, False)))
+
+
+@njit(inline="always")
+def _start_sleeping_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz, f_frozen, tau_frozen):
+    """f = gravity (none on driven bodies) + the frozen pairs' sum, tau = their torques
+    (both exactly 0 for an awake grain)."""
+    for i in range(lo, hi):
+        g = 0.0 if inv_mass[i] == 0.0 else mass[i]
+        f[i, 0] = g * gx + f_frozen[i, 0]
+        f[i, 1] = g * gy + f_frozen[i, 1]
+        f[i, 2] = g * gz + f_frozen[i, 2]
+        tau[i, 0] = tau_frozen[i, 0]
+        tau[i, 1] = tau_frozen[i, 1]
+        tau[i, 2] = tau_frozen[i, 2]
+
+
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
+def pair_forces_sleeping(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist,
+                         chunk_rows, lx, lz, model, params, no_attraction, dt,
+                         update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats,
+                         uniform, asleep, row_skip, wake, f_frozen, tau_frozen):
+    """:func:`pair_forces` with sleeping grains (``graindrag.sleep``): f, tau = gravity +
+    the frozen forces of the pairs of two sleeping grains (``f_frozen``, ``tau_frozen``
+    per grain) + every other listed contact, computed as :func:`pair_forces` computes
+    it; the pairs of two sleeping grains are not visited.  ``wake[i]`` is set for a
+    sleeping grain that an awake one touches anew or a body touches (read and cleared
+    by ``kernels.sleep.wake_grains``)."""
+    nchunk = chunk_rows.shape[0] - 1
+    n = x.shape[0]
+    n_small = chunk_rows[nchunk]
+    u = uniform
+    if u >= 0 and (model != LINEAR_HISTORY or params[u, u, P_MEFF] <= 0.0):
+        u = -1
+    consts = np.zeros(6)
+    if u >= 0:
+        consts[U_MEFF] = params[u, u, P_MEFF]
+        consts[U_KN] = params[u, u, P_KN]
+        consts[U_KT] = params[u, u, P_KT]
+        consts[U_ETAN] = params[u, u, P_ETAN]
+        consts[U_XT] = params[u, u, P_XT]
+        consts[U_MU] = params[u, u, P_MU]
+    for c in prange(nchunk):
+        lo = chunk_rows[c]
+        hi = chunk_rows[c + 1]
+        sf = spill_f[c]
+        st = spill_t[c]
+        below = spill_len[c, 0]
+        for q in range(below + spill_len[c, 1]):
+            for d in range(3):
+                sf[q, d] = 0.0
+                st[q, d] = 0.0
+        _start_sleeping_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz, f_frozen,
+                               tau_frozen)
+        if u >= 0:
+            stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _sleeping_uniform_rows_forces(
+                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
+                nbr, hist, lx, lz, model, consts, no_attraction, dt, update, f, tau, asleep,
+                row_skip, wake, False)
+        else:
+            stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _sleeping_rows_forces(
+                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
+                nbr, hist, lx, lz, model, params, no_attraction, dt, update, f, tau, asleep,
+                row_skip, wake, False)
+    for c in range(nchunk):
+        below = spill_len[c, 0]
+        first = chunk_rows[c] - below
+        for q in range(below):
+            for d in range(3):
+                f[first + q, d] += spill_f[c, q, d]
+                tau[first + q, d] += spill_t[c, q, d]
+        hi = chunk_rows[c + 1]
+        for q in range(spill_len[c, 1]):
+            for d in range(3):
+                f[hi + q, d] += spill_f[c, below + q, d]
+                tau[hi + q, d] += spill_t[c, below + q, d]
+    _start_sleeping_forces(n_small, n, f, tau, mass, inv_mass, gx, gy, gz, f_frozen,
+                           tau_frozen)
+    stats[nchunk, 0], stats[nchunk, 1], stats[nchunk, 2], stats[nchunk, 3] = \
+        _sleeping_rows_forces(n_small, n, 0, n, 0, spill_f[0], spill_t[0], x, v, omega,
+                              radius, mass, species, row_ptr, nbr, hist, lx, lz, model,
+                              params, no_attraction, dt, update, f, tau, asleep, row_skip,
+                              wake, True)
+
+
 @njit(parallel=True, cache=True)
 def spill_lengths(chunk_rows, row_ptr, nbr):
     """Per chunk c: (lo_c - the lowest partner index, 1 + the highest - hi_c), each at

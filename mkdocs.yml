@@ -28,6 +28,7 @@ nav:
       - Running studies: guide/studies.md
       - LAMMPS backend: guide/lammps.md
       - CUDA engine: guide/cuda.md
+      - Sleeping grains: guide/sleep.md
       - Python API: guide/python.md
   - Studies and results:
       - Overview: studies/index.md

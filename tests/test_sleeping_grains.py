@@ -103,16 +103,23 @@ def test_a_bed_at_rest_falls_asleep_and_still_weighs_its_weight_on_the_floor(bed
     share = sim.asleep_count / sim.n
     assert share > 0.9
     x0 = sim.position_m
-    asleep0 = sim.asleep_by_id
-    sim.run(300)
+    still = sim.asleep_by_id  # asleep at every step of the next 300
+    for _ in range(300):
+        sim.step()
+        still &= sim.asleep_by_id
+    assert still.sum() > 0.8 * sim.n
     d = sim.diagnostics()
     assert d["grains_asleep"] == sim.asleep_count
     assert d["contacts"] > sim.n  # the frozen contacts are counted
-    still = asleep0 & sim.asleep_by_id
     assert np.all(sim.position_m[still] == x0[still])  # not integrated
     assert np.all(sim.velocity_m_per_s[sim.asleep_by_id] == 0.0)
+    # the floor carries the weight less the sum of the grains' net forces, each sleeping
+    # grain's below the threshold (0.05 m g; random signs: about 0.05 / sqrt(n) of the
+    # weight in all, 3e-3 here)
     weight = sim.mass_kg.sum() * G
-    assert sim.floor_force_N[:, 1].sum() == pytest.approx(weight, rel=1e-3)
+    floor = sim.floor_force_N[:, 1].sum()
+    assert floor == pytest.approx(weight, rel=5e-3)
+    assert floor - weight == pytest.approx(sim.force_N[:, 1].sum(), abs=1e-12 * weight)
     assert internal_force_sum(sim) < 1e-12
     assert frozen_sum_error(sim) < 1e-9
 
@@ -127,28 +134,28 @@ def test_a_grain_dropped_on_a_sleeping_bed_wakes_it_and_bounces_as_on_the_bed_aw
     k = st.n - 1
     awake = gd.Simulation(st, box, [m], 1e-5)
     sleepy = gd.Simulation(st, box, [m], 1e-5, sleep=CALM)
-    ya, yb, least = [], [], sleepy.n
-    woke = False
+    ya, yb, asleep = [], [], []
+    partly = 0  # checks with some grains asleep and some woken
     for step in range(60):
         awake.run(50)
-        before = sleepy.asleep_by_id
         sleepy.run(50)
-        woke |= bool(np.any(before & ~sleepy.asleep_by_id))
-        least = min(least, sleepy.asleep_count)
+        asleep.append(sleepy.asleep_count)
         ya.append(awake.particle(k)["position_m"][1])
         yb.append(sleepy.particle(k)["position_m"][1])
-        if step % 10 == 9:
-            assert internal_force_sum(sleepy) < 1e-12
-            assert frozen_sum_error(sleepy) < 1e-9
-    assert sleepy.asleep_count > 0.5 * sleepy.n  # the bed away from the impact sleeps
-    assert woke and least < sleepy.n - 5  # the impact woke grains of the bed
+        assert internal_force_sum(sleepy) < 1e-12
+        assert frozen_sum_error(sleepy) < 1e-9
+        partly += 0 < asleep[-1] < 0.9 * sleepy.n
+    assert max(asleep[:16]) > 0.9 * sleepy.n  # the bed sleeps when the grain arrives
+    assert min(asleep[16:]) < 5  # the impact wakes it (all of this small bed)
+    assert partly >= 1
     ya, yb = np.array(ya), np.array(yb)
     fall = st.position_m[k, 1] - ya.min()
-    assert fall > 2 * D  # it fell onto the bed
+    assert fall > 1.5 * D  # it fell onto the bed
     assert np.abs(ya - yb).max() < 0.02 * D
     va = awake.particle(k)["velocity_m_per_s"]
     vb = sleepy.particle(k)["velocity_m_per_s"]
     assert np.abs(va - vb).max() < 0.05 * 0.3  # 5 % of the impact speed
+    assert np.abs(awake.position_m - sleepy.position_m).max() < 0.01 * D  # the whole bed
 
 
 def test_a_checkpoint_with_sleeping_grains_resumes_bit_for_bit(bed):

@@ -140,23 +140,25 @@ print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
 
 
 # ------------------------------------------------------------- the drag run (issue 38)
-def drag_state(cache: Path, seed: int = 0) -> Path:
-    """The standard bed (scenario preset ``standard``, as the LAMMPS backend runs it:
-    one gamma_n, the intruder inserted by deleting the grains it overlaps) with the
-    intruder held in it and resettled for ``motion.settle_time_s`` then quenched and
-    resettled as long again: an npz of the state by id (the intruder last, driven),
-    made once and cached.  The bed is the studies' (``$GRAINDRAG_CACHE``), poured there
-    if not cached."""
+def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path:
+    """The standard bed (scenario preset ``standard``, or the scenario file ``scenario``,
+    as the LAMMPS backend runs it: one gamma_n, the intruder inserted by deleting the
+    grains it overlaps; ``bed.seed`` = ``seed``) with the intruder held in it and
+    resettled for ``motion.settle_time_s``, then quenched and resettled as long again:
+    an npz of the state by id (the intruder last, driven) and the scenario, made once and
+    cached.  The bed is the bed cache's (``$GRAINDRAG_CACHE``: the studies' beds),
+    poured there if not cached."""
     from graindrag import bed as bedmod
     from graindrag.experiment import insert_intruder
     from graindrag.lammps_backend import as_lammps_runs_it
-    from graindrag.scenario import preset
+    from graindrag.scenario import Scenario, preset
 
-    path = cache / f"drag_standard_seed{seed}.npz"
+    base = preset("standard") if scenario is None else Scenario.load(scenario)
+    sc = as_lammps_runs_it(base.with_changes(bed={"seed": seed}))
+    path = cache / f"drag_{sc.digest()}.npz"
     if path.exists():
         return path
     cache.mkdir(parents=True, exist_ok=True)
-    sc = as_lammps_runs_it(preset("standard").with_changes(bed={"seed": seed}))
     state, centre, surface, _ = insert_intruder(sc)
     sim = bedmod.make_simulation(sc, state)
     settle = int(round(sc.motion.settle_time_s / sc.numerics.dt_s))
@@ -168,7 +170,8 @@ def drag_state(cache: Path, seed: int = 0) -> Path:
     np.savez(path, x=s.position_m, v=s.velocity_m_per_s, w=s.omega_rad_per_s,
              r=s.radius_m, m=s.mass_kg, species=s.species, driven=s.driven,
              lx=sim.box.length_x_m,
-             lz=sim.box.length_z_m, D=sc.intruder.diameter_m, seed=seed)
+             lz=sim.box.length_z_m, D=sc.intruder.diameter_m, seed=seed,
+             scenario=sc.to_toml())
     return path
 
 
@@ -183,10 +186,10 @@ def drag_simulation(state_npz, froude: float, sleep: bool):
     damping (as the deck), sleeping grains at the scenario's default thresholds when
     ``sleep``."""
     import graindrag as gd
-    from graindrag.scenario import preset
+    from graindrag.scenario import Scenario
 
-    sc = preset("standard")
     d = np.load(state_npz)
+    sc = Scenario.from_toml(str(d["scenario"]))
     v = np.array(d["v"])
     k = np.flatnonzero(d["driven"])
     u = drag_velocity(froude, float(d["D"]))
@@ -259,7 +262,7 @@ def run_lammps_drag(state_npz, froude, steps, warmup, ranks, workdir):
 def drag_rows(args):
     """The drag-run case: for each Froude number, interleaved ``--repeats`` times, the
     engine without sleep, with sleep, and LAMMPS with each of ``--ranks``."""
-    state = drag_state(args.out.parent, args.drag_seed)
+    state = drag_state(args.out.parent, args.drag_seed, args.drag_scenario)
     rows = []
     for fr in args.froude:
         with tempfile.TemporaryDirectory() as tmp:
@@ -338,6 +341,8 @@ def main(argv=None):
                     help="the drag case's steps before the timing (the intruder moving, the "
                     "grains falling asleep)")
     ap.add_argument("--drag-seed", type=int, default=0, help="the standard bed's seed")
+    ap.add_argument("--drag-scenario", type=Path, default=None,
+                    help="the drag case's scenario (TOML; default the preset 'standard')")
     ap.add_argument("--particle-steps", type=float, default=5e7,
                     help="timed particle-steps per run (steps = this / N, 50..2000)")
     ap.add_argument("--ranks", type=int, nargs="*", default=None,

@@ -165,7 +165,8 @@ def main(argv=None):
             results.append(compare_pair(Results.read(a).dataset, Results.read(b).dataset, ref))
     th = preset("standard").with_changes(numerics={"sleep": True}).numerics
     summary = dict(thresholds={k: getattr(th, k) for k in (
-        "sleep_speed_fraction", "sleep_spin_fraction", "sleep_force_fraction", "sleep_steps",
+        "sleep_speed_fraction", "sleep_spin_fraction", "sleep_force_fraction",
+        "sleep_wake_force_fraction", "sleep_steps",
         "sleep_every_steps")}, pairs_finished=len(results), pairs=len(pairs),
         status={k: v for k, v in st.items() if v != "done"},
         **(summarise(results) if results else {}), runs=results)

@@ -201,6 +201,18 @@ def test_bad_sleep_thresholds_are_refused_in_one_line(field, value):
     assert e.value.field == f"sleep.{field}" and "\n" not in str(e.value)
 
 
+def test_a_wake_threshold_below_the_sleep_threshold_is_refused():
+    with pytest.raises(ConfigError) as e:
+        SleepThresholds(1e-4, 0.1, 0.5, wake_force_weight_fraction=0.2)
+    assert e.value.field == "sleep.wake_force_weight_fraction"
+    from graindrag.scenario import preset
+
+    with pytest.raises(ConfigError) as e:
+        preset("tiny").with_changes(numerics=dict(sleep=True, sleep_force_fraction=0.5,
+                                                  sleep_wake_force_fraction=0.2))
+    assert "numerics.sleep_wake_force_fraction" in {p[0] for p in e.value.problems}
+
+
 def test_sleep_is_refused_where_it_cannot_run(bed):
     from graindrag import lammps_backend
     from graindrag.scenario import preset
@@ -228,7 +240,8 @@ def test_sleep_is_refused_where_it_cannot_run(bed):
     assert e.value.field == "numerics.sleep"
     # the thresholds in SI from the scenario's fractions
     th = sc.with_changes(numerics=on).sleep_thresholds()
-    assert th.speed_m_per_s == pytest.approx(1e-3 * (G * sc.grains.diameter_m) ** 0.5, rel=1e-3)
+    assert th.speed_m_per_s == pytest.approx(0.01 * (G * sc.grains.diameter_m) ** 0.5, rel=1e-3)
+    assert th.wake_force_weight_fraction == 3.0
     assert sc.sleep_thresholds() is None
     # sleep acts in the motion only: the bed and the settled immersion are shared
     assert sc.with_changes(numerics=on).bed_digest() == sc.bed_digest()

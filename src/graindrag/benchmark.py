@@ -155,7 +155,7 @@ def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path
 
     base = preset("standard") if scenario is None else Scenario.load(scenario)
     sc = as_lammps_runs_it(base.with_changes(bed={"seed": seed}))
-    path = cache / f"drag_{sc.digest()}.npz"
+    path = cache / f"drag_{sc.digest()}-v2.npz"
     if path.exists():
         return path
     cache.mkdir(parents=True, exist_ok=True)
@@ -167,7 +167,10 @@ def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path
     sim.stop_grains()
     sim.run(settle)
     s = sim.state
+    h = s.history
     np.savez(path, x=s.position_m, v=s.velocity_m_per_s, w=s.omega_rad_per_s,
+             hist_pairs=h.pair_ids, hist_pair_xi=h.pair_xi_m, hist_floor=h.floor_ids,
+             hist_floor_xi=h.floor_xi_m,
              r=s.radius_m, m=s.mass_kg, species=s.species, driven=s.driven,
              lx=sim.box.length_x_m,
              lz=sim.box.length_z_m, D=sc.intruder.diameter_m, seed=seed,
@@ -187,6 +190,7 @@ def drag_simulation(state_npz, froude: float, sleep: bool):
     ``sleep``."""
     import graindrag as gd
     from graindrag.scenario import Scenario
+    from graindrag.state import ContactHistory
 
     d = np.load(state_npz)
     sc = Scenario.from_toml(str(d["scenario"]))
@@ -195,7 +199,9 @@ def drag_simulation(state_npz, froude: float, sleep: bool):
     u = drag_velocity(froude, float(d["D"]))
     v[k] = [u, 0.0, 0.0]
     mats = [sc.grains.material(), sc.intruder.material()]
-    st = gd.State(d["x"], v, d["w"], d["r"], d["m"], d["species"], d["driven"])
+    st = gd.State(d["x"], v, d["w"], d["r"], d["m"], d["species"], d["driven"],
+                  ContactHistory(d["hist_pairs"], d["hist_pair_xi"], d["hist_floor"],
+                                    d["hist_floor_xi"]))  # (a LAMMPS data file has none)
     box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
     sim = gd.Simulation(st, box, mats, sc.numerics.dt_s, damping="lammps_gran",
                         skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m)

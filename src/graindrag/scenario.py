@@ -631,7 +631,8 @@ class MotionSpec(_Frozen):
 # the numerics of the motion alone (sleep acts while the intruder moves): not part of the
 # bed's digest nor of the settled immersion's
 SLEEP_FIELDS = ("sleep", "sleep_speed_fraction", "sleep_spin_fraction",
-                "sleep_force_fraction", "sleep_steps", "sleep_every_steps")
+                "sleep_force_fraction", "sleep_wake_force_fraction", "sleep_steps",
+                "sleep_every_steps")
 
 
 class NumericsSpec(_Frozen):
@@ -658,14 +659,17 @@ class NumericsSpec(_Frozen):
         "its pairs with other sleeping grains are frozen; it wakes when its net force "
         "exceeds the threshold or a grain or body touches it anew (CPU engine, verlet)")
     sleep_speed_fraction: float = Field(
-        1e-3, ge=0, allow_inf_nan=False, description="sleep: |v| below this x sqrt(g d_p)")
+        0.01, ge=0, allow_inf_nan=False, description="sleep: |v| below this x sqrt(g d_p)")
     sleep_spin_fraction: float = Field(
-        1e-3, ge=0, allow_inf_nan=False, description="sleep: |omega| below this x "
+        0.01, ge=0, allow_inf_nan=False, description="sleep: |omega| below this x "
         "sqrt(g / d_p)")
     sleep_force_fraction: float = Field(
-        0.05, ge=0, allow_inf_nan=False, description="sleep: net force below this x the "
-        "grain's weight m_p g; a sleeping grain wakes above it")
-    sleep_steps: int = Field(200, ge=1, description="sleep: calm steps before a grain sleeps")
+        0.1, ge=0, allow_inf_nan=False, description="sleep: net force below this x the "
+        "grain's weight m_p g")
+    sleep_wake_force_fraction: float = Field(
+        3.0, ge=0, allow_inf_nan=False, description="sleep: a sleeping grain wakes when "
+        "its net force exceeds this x m_p g (at least sleep_force_fraction)")
+    sleep_steps: int = Field(50, ge=1, description="sleep: calm steps before a grain sleeps")
     sleep_every_steps: int = Field(
         50, ge=1, description="sleep: calm grains fall asleep at multiples of this many "
         "steps (one update of the frozen sums for the batch)")
@@ -851,6 +855,11 @@ class Scenario(_Frozen):
             elif self.numerics.integrator != "verlet":
                 refuse("numerics.sleep", True, "sleeping grains need numerics.integrator = "
                        "'verlet' (AB4's history of a woken grain would be stale)")
+            if self.numerics.sleep_wake_force_fraction < self.numerics.sleep_force_fraction:
+                refuse("numerics.sleep_wake_force_fraction",
+                       self.numerics.sleep_wake_force_fraction,
+                       "must be at least numerics.sleep_force_fraction "
+                       f"({self.numerics.sleep_force_fraction:g})")
             if fl.vibrated or self.gas.on:
                 refuse("numerics.sleep", True, "a vibrated floor or a gas flow drives every "
                        "grain: none would sleep")
@@ -1044,7 +1053,7 @@ class Scenario(_Frozen):
         return SleepThresholds.scaled(self.grains.diameter_m, STANDARD_GRAVITY_M_PER_S2,
                                       n.sleep_speed_fraction, n.sleep_spin_fraction,
                                       n.sleep_force_fraction, n.sleep_steps,
-                                      n.sleep_every_steps)
+                                      n.sleep_every_steps, n.sleep_wake_force_fraction)
 
     def contact_model(self):
         """The contact model of ``grains.contact_model`` for this scenario."""

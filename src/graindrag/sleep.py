@@ -12,8 +12,8 @@ force enters the sleeping grain's net force every step.
 
 A sleeping grain wakes at once (in the same step, before its second half kick) when
 
-* its net force (frozen part + awake part + gravity + floor) exceeds the force
-  threshold,
+* its net force (frozen part + awake part + gravity + floor) exceeds the wake
+  threshold (at least the sleep threshold),
 * an awake grain touches it anew (a touching pair that has no tangential history yet),
 * a body (an intruder, a driven or large particle) touches it, or
 * anything drives every grain: while the floor vibrates or the gas blows nothing sleeps.
@@ -43,11 +43,16 @@ class SleepThresholds:
 
     speed_m_per_s : a grain sleeps only while |v| < this
     spin_rad_per_s : ... and |omega| < this
-    force_weight_fraction : ... and |f| < this x its weight m |g|; it wakes when
-        |f| > this x m |g|
+    force_weight_fraction : ... and |f| < this x its weight m |g|
     steps : consecutive calm steps before it may sleep (>= 1)
     every_steps : grains fall asleep at steps that are multiples of this (>= 1): the
         frozen sums are brought up to date once for the whole batch
+    wake_force_weight_fraction : a sleeping grain wakes when |f| > this x m |g| (None:
+        ``force_weight_fraction``; at least it).  Above the sleep threshold it leaves a
+        margin for the force changes that putting a neighbour to sleep makes (its
+        dashpots lose its velocity: eta_n |v| per contact) and for the ringing of a
+        bed an intruder pushes, which would otherwise wake the sleepers' neighbours and
+        they theirs.
     """
 
     speed_m_per_s: float
@@ -55,9 +60,13 @@ class SleepThresholds:
     force_weight_fraction: float
     steps: int = 200
     every_steps: int = 50
+    wake_force_weight_fraction: float | None = None
 
     def __post_init__(self):
-        for name in ("speed_m_per_s", "spin_rad_per_s", "force_weight_fraction"):
+        if self.wake_force_weight_fraction is None:
+            object.__setattr__(self, "wake_force_weight_fraction", self.force_weight_fraction)
+        for name in ("speed_m_per_s", "spin_rad_per_s", "force_weight_fraction",
+                     "wake_force_weight_fraction"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or \
                     not math.isfinite(val) or val < 0:
@@ -66,23 +75,32 @@ class SleepThresholds:
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int) or val < 1:
                 raise ConfigError(f"sleep.{name}", val, "must be an integer >= 1")
+        if self.wake_force_weight_fraction < self.force_weight_fraction:
+            raise ConfigError("sleep.wake_force_weight_fraction",
+                              self.wake_force_weight_fraction, "must be at least "
+                              f"force_weight_fraction ({self.force_weight_fraction:g}): a "
+                              "grain put to sleep would wake at once")
 
     def as_array(self):
         """The thresholds as a checkpoint keeps them."""
         import numpy as np
 
         return np.array([self.speed_m_per_s, self.spin_rad_per_s, self.force_weight_fraction,
-                         self.steps, self.every_steps], np.float64)
+                         self.steps, self.every_steps, self.wake_force_weight_fraction],
+                        np.float64)
 
     @classmethod
     def from_array(cls, a) -> "SleepThresholds":
-        return cls(float(a[0]), float(a[1]), float(a[2]), int(a[3]), int(a[4]))
+        return cls(float(a[0]), float(a[1]), float(a[2]), int(a[3]), int(a[4]),
+                   float(a[5]) if len(a) > 5 else None)
 
     @classmethod
     def scaled(cls, grain_diameter_m: float, gravity_m_per_s2: float, speed_fraction: float,
-               spin_fraction: float, force_fraction: float, steps: int, every_steps: int):
+               spin_fraction: float, force_fraction: float, steps: int, every_steps: int,
+               wake_force_fraction: float | None = None):
         """Thresholds in the grain's units: speed in sqrt(g d), spin in sqrt(g / d), force
         in the grain's weight (the scenario's ``numerics.sleep_*``)."""
         g, d = float(gravity_m_per_s2), float(grain_diameter_m)
         return cls(speed_fraction * math.sqrt(g * d), spin_fraction * math.sqrt(g / d),
-                   float(force_fraction), int(steps), int(every_steps))
+                   float(force_fraction), int(steps), int(every_steps),
+                   None if wake_force_fraction is None else float(wake_force_fraction))

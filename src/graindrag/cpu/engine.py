@@ -286,9 +286,11 @@ class CpuEngine:
         nl = self.neighbours
         self._cols = KS.transpose(nl.row_ptr, nl.nbr, self.n)
 
-    def _force_threshold_sq(self) -> float:
+    def _force_threshold_sq(self, wake: bool = False) -> float:
         g2 = float(np.dot(self.sim.gravity, self.sim.gravity))
-        return self.sleep.force_weight_fraction ** 2 * g2
+        th = self.sleep
+        frac = th.wake_force_weight_fraction if wake else th.force_weight_fraction
+        return frac ** 2 * g2
 
     def _refreeze(self, n_changed: int):
         s, nl = self.sim, self.neighbours
@@ -315,8 +317,8 @@ class CpuEngine:
         """After the step's forces: wake the sleeping grains flagged by the pair loop or
         whose net force exceeds the threshold (all with ``wake_all``); returns how many."""
         n = int(KS.wake_grains(self.f, self.mass, self.asleep, self.wake, self.calm,
-                               self.changed, self.changed_idx, self._force_threshold_sq(),
-                               bool(wake_all)))
+                               self.changed, self.changed_idx,
+                               self._force_threshold_sq(wake=True), bool(wake_all)))
         if n:  # (refreeze marks the rows to visit again)
             self._refreeze(n)
         return n

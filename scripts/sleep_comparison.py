@@ -11,7 +11,9 @@ its first ``--beds`` beds: steady Fr 0.3 and Fr 3 and the +-10 m/s^2 ramps, each
 as committed (sleep off; its finished file is taken over from docs/studies/answer-standard
 unless ``--rerun-reference``) and again with ``numerics.sleep = true`` at the scenario's
 default thresholds (the same bed and the same settled immersion: sleep acts in the
-motion only, and is not part of either digest).  Writes FOLDER/runs/*.nc (the sweep's
+motion only, and is not part of either digest; one Numba thread a run, as the committed
+runs were made, so that the settle repeats theirs bit for bit and a pair differs by what
+sleep does and the chaos that follows).  ``--workers 2``: two runs at once.  Writes FOLDER/runs/*.nc (the sweep's
 layout) and FOLDER/summary.json:
 
 * steady: per bed the MSER steady F* with and without sleep, the difference and its SE
@@ -154,7 +156,7 @@ def main(argv=None):
               f"({wall:.0f} s)", flush=True)
 
     st = sweep.execute(runs, args.folder, scheduler="serial" if args.workers == 1 else "local",
-                       workers=args.workers, threads_per_run=None, progress=progress,
+                       workers=args.workers, threads_per_run=1, progress=progress,
                        name="sleep-comparison", scale_name="standard",
                        reuse_from=() if args.rerun_reference else (COMMITTED,),
                        order="grouped")

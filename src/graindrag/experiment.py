@@ -56,7 +56,7 @@ from graindrag._files import load_arrays, save_arrays
 from graindrag.errors import ConfigError, CorruptFile
 from graindrag.operations import Loop, On, Operation, Periodic, WallClock, as_operation
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
-from graindrag.scenario import Scenario
+from graindrag.scenario import SLEEP_FIELDS, Scenario
 from graindrag.simulation import Simulation
 from graindrag.state import State, minimum_image
 from graindrag.steady_state import steady_error
@@ -191,6 +191,9 @@ class DragRecorder:
         # at the release (``crater_profile``)
         self.free_rows = []
         self.crater0 = None
+        # per sample: the grains asleep (graindrag.sleep; 0 without) and the kinetic
+        # energy of the free particles (translational, rotational), J
+        self.sleep_rows = []
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
@@ -223,6 +226,9 @@ class DragRecorder:
                         float((q["position_m"] - x0) @ self.e),
                         float(q["velocity_m_per_s"] @ self.e)]
             self.intruder_rows.append(row)
+        d = sim.diagnostics()
+        self.sleep_rows.append([d["grains_asleep"], d["kinetic_translational_J"],
+                                d["kinetic_rotational_J"]])
         b = sim.momentum_balance()
         self.weight = b["weight"]
         self.balance_rows.append([v for k in BALANCE_PARTS for v in b[k]])
@@ -250,6 +256,7 @@ class DragRecorder:
                 len(self.intruder_rows), 3 * len(self.others))
         out["balance_rows"] = np.array(self.balance_rows, np.float64).reshape(
             len(self.balance_rows), 3 * len(BALANCE_PARTS))
+        out["sleep_rows"] = np.array(self.sleep_rows, np.float64).reshape(-1, 3)
         if self.sc.motion.is_free:
             out["free_rows"] = np.array(self.free_rows, np.float64).reshape(
                 len(self.free_rows), len(FREE_PARTS))
@@ -263,7 +270,7 @@ class DragRecorder:
         """The samples of a checkpoint (``arrays``); an older checkpoint's missing
         series stay empty (those samples are NaN in the results)."""
         self.rows = [list(r) for r in saved["rows"]]
-        for name in ("intruder_rows", "balance_rows", "free_rows"):
+        for name in ("intruder_rows", "balance_rows", "free_rows", "sleep_rows"):
             if name in saved:
                 setattr(self, name, [list(r) for r in saved[name]])
         if "crater_initial" in saved:
@@ -282,7 +289,22 @@ class DragRecorder:
         add_momentum_balance(res.dataset, self.e, self.weight,
                              np.array(self.balance_rows, float).reshape(-1, len(BALANCE_PARTS), 3),
                              len(self.rows))
+        add_sleep_series(res.dataset, np.array(self.sleep_rows, float).reshape(-1, 3),
+                         len(self.rows))
         return res
+
+
+def add_sleep_series(ds, a: np.ndarray, n_samples: int) -> None:
+    """The grains asleep and the free particles' kinetic energy per sample into ``ds``
+    (samples a resumed run recorded before it kept them are NaN)."""
+    full = np.full((n_samples, 3), np.nan)
+    if a.shape[0]:
+        full[n_samples - a.shape[0]:] = a
+    ds["grains_asleep"] = (("time",), full[:, 0], {
+        "units": "1", "long_name": "grains asleep (numerics.sleep; 0 without)"})
+    ds["kinetic_energy_J"] = (("time", "rotation"), full[:, 1:], {
+        "units": "J", "long_name": "kinetic energy of the free particles: translational, "
+        "rotational"})
 
 
 BALANCE_PARTS = ("momentum", "force", "floor", "gas", "driven", "residual")
@@ -668,6 +690,9 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
     d = sc.model_dump(mode="json", exclude_defaults=True)
     for k in ("name", "output", "motion"):
         d.pop(k, None)
+    num = {k: v for k, v in d.pop("numerics", {}).items() if k not in SLEEP_FIELDS}
+    if num:  # (sleep acts in the motion only)
+        d["numerics"] = num
     for c in d.get("companions", ()):
         c.pop("motion", None)
     key = dict(scenario=d, insertion=sc.insertion_method,
@@ -1032,6 +1057,8 @@ class Experiment:
         profile if one drives the first)."""
         sc, sim, rec = self.sc, self.sim, self.recorder
         rec.t0 = self.settle_end * sc.numerics.dt_s
+        if sc.numerics.sleep:  # sleeping grains while it moves
+            sim.set_sleep(sc.sleep_thresholds())
         if sc.motion.is_free:  # released: its own dynamics from now on
             start_free_motion(sim, sc, self.k, self.centre, rec.t0, rec)
             return

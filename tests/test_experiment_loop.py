@@ -28,6 +28,9 @@ REF = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(REF)
 REFERENCE = json.loads(REF.REFERENCE.read_text())
 SAME_BUILD = build_info() == REFERENCE["build"]
+# series a run gained after the reference was recorded (at 1d7ce8d), each a new variable
+# that leaves the others as they were: the sleeping grains' per-sample record
+ADDED_SINCE = {"grains_asleep", "kinetic_energy_J"}
 OTHER_BUILD = (f"recorded on {REFERENCE['build']}, this is {build_info()}: another build "
                "rounds differently (docs/guide/experiments.md)")
 
@@ -105,7 +108,7 @@ def test_the_run_gives_the_series_the_hand_scheduled_loop_recorded(name, cache, 
     ds, extra = REF.run_case(name, tmp_path)
     got = dict(REF.fingerprint(ds), **extra)
     want = REFERENCE["cases"][name]
-    assert sorted(got) == sorted(want)
+    assert sorted(set(got) - ADDED_SINCE) == sorted(want)
     assert [k for k in want if got[k] != want[k]] == []
 
 
@@ -134,7 +137,7 @@ def test_a_checkpoint_of_the_hand_scheduled_loop_resumes(name, cache, tmp_path):
         assert saved["phase"][0] == -1 and n == 0  # saved while still growing
     if SAME_BUILD:
         got, want = REF.fingerprint(res), REFERENCE["cases"][name]
-        assert [k for k in got if got[k] != want[k]] == []
+        assert [k for k in got if k not in ADDED_SINCE and got[k] != want[k]] == []
 
 
 def test_an_attached_operation_reads_the_run_and_leaves_its_series_bit_for_bit(cache):

@@ -758,5 +758,51 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N
           *(["--omp", str(omp)] if omp >= 0 else [])])
 
 
+repose_app = typer.Typer(help="The bed's angle of repose: a periodic bed tilted until it "
+                         "avalanches (graindrag.repose).")
+app.add_typer(repose_app, name="repose")
+
+
+class _SeedsCommand(_SpreadCommand):
+    spread = ("--seeds",)
+
+
+@repose_app.command("run", cls=_SeedsCommand)
+def repose_run(material: str = typer.Option("thesis-0.2", help="a graindrag.repose.MATERIALS name"),
+               seeds: List[int] = typer.Option([0, 1, 2], help="beds: --seeds 0 1 2"),
+               rate: float = typer.Option(10.0, help="tilt rate, deg/s (down: the same)"),
+               start: float = typer.Option(0.0, help="tilt reached first at 50 deg/s"),
+               length_x: float = typer.Option(20.0, help="bed length, d_p"),
+               length_z: float = typer.Option(10.0, help="bed width, d_p"),
+               height: float = typer.Option(12.0, help="bed depth, d_p"),
+               out: Path = typer.Option(Path("docs/studies/repose"), help="study folder")):
+    """Tilt beds until they avalanche and back until they stop; one runs/*.json each."""
+    from graindrag import repose as RP
+
+    protocol = RP.TiltProtocol(rate_deg_per_s=rate, start_deg=start)
+    for seed in seeds:
+        r = RP.measure(material, length_x_d=length_x, length_z_d=length_z, height_d=height,
+                       seed=seed, protocol=protocol)
+        path = RP.write_json(out / "runs" / f"{RP.run_name(r)}.json", r)
+        typer.echo(f"{path}: theta_max {r['theta_max_deg']:.2f} deg, theta_r "
+                   f"{r['theta_r_deg']:.2f} deg ({r['end']}), {r['cost']['tilt_cpu_s']:.0f} "
+                   "CPU s")
+
+
+@repose_app.command("report")
+def repose_report(folder: Path = typer.Argument(Path("docs/studies/repose"),
+                                                help="study folder (with runs/)")):
+    """summary.json (key angle_of_repose) and repose.png from a folder's runs."""
+    from graindrag import repose as RP
+
+    summary = RP.summarize(folder)
+    RP.write_json(folder / "summary.json", summary)
+    typer.echo(f"{folder / 'summary.json'}, {RP.figure(folder)}")
+    for mat, s in summary["angle_of_repose"].items():
+        typer.echo(f"{mat}: theta_max {s['theta_max_deg']['mean']:.2f}, theta_r "
+                   f"{s['theta_r_deg']['mean']:.2f} deg, mu {s['mu']['mean']:.3f} "
+                   f"({len(s['beds'])} beds at {s['rate_deg_per_s']:g} deg/s)")
+
+
 if __name__ == "__main__":
     app()

@@ -768,10 +768,13 @@ class _SeedsCommand(_SpreadCommand):
 
 
 @repose_app.command("run", cls=_SeedsCommand)
-def repose_run(material: str = typer.Option("thesis-0.2", help="a graindrag.repose.MATERIALS name"),
+def repose_run(material: str = typer.Option("thesis-0.2", help="graindrag.repose.MATERIALS"),
                seeds: List[int] = typer.Option([0, 1, 2], help="beds: --seeds 0 1 2"),
-               rate: float = typer.Option(10.0, help="tilt rate, deg/s (down: the same)"),
-               start: float = typer.Option(0.0, help="tilt reached first at 50 deg/s"),
+               rate: float = typer.Option(10.0, help="tilt rate up, deg/s"),
+               down_rate: Optional[float] = typer.Option(None, help="down, deg/s (default: "
+                                                         "a quarter of the rate)"),
+               start: Optional[float] = typer.Option(None, help="tilt reached first at 50 "
+                                                     "deg/s (default: the material's)"),
                length_x: float = typer.Option(20.0, help="bed length, d_p"),
                length_z: float = typer.Option(10.0, help="bed width, d_p"),
                height: float = typer.Option(12.0, help="bed depth, d_p"),
@@ -779,7 +782,10 @@ def repose_run(material: str = typer.Option("thesis-0.2", help="a graindrag.repo
     """Tilt beds until they avalanche and back until they stop; one runs/*.json each."""
     from graindrag import repose as RP
 
-    protocol = RP.TiltProtocol(rate_deg_per_s=rate, start_deg=start)
+    if start is None:
+        start = RP.MATERIALS.get(material, {}).get("start_deg", 0.0)
+    protocol = RP.TiltProtocol(rate_deg_per_s=rate, start_deg=start,
+                               down_rate_deg_per_s=down_rate or rate / 4)
     for seed in seeds:
         r = RP.measure(material, length_x_d=length_x, length_z_d=length_z, height_d=height,
                        seed=seed, protocol=protocol)

@@ -8,7 +8,8 @@ back until the flowing layer stops:
 1. the tilt rises at ``rate_deg_per_s`` (from ``start_deg``, reached first at
    ``approach_rate_deg_per_s``); every ``sample_every_steps`` the free grains' mean
    downslope speed <v_x> (mass-weighted) is read;
-2. once <v_x> >= ``flow_speed`` sqrt(g d_p) the bed is flowing: the tilt then falls at
+2. once <v_x> >= ``flow_speed`` sqrt(g d_p) the bed is flowing: the tilt is held there
+   for ``flow_hold_s`` (the avalanche develops into a flow of the layer), then falls at
    ``down_rate_deg_per_s`` until <v_x> stays below ``onset_speed`` sqrt(g d_p) for
    ``stop_hold_s``;
 3. from the recorded series: **theta_max** (the maximum angle of stability) is the tilt
@@ -43,23 +44,25 @@ from graindrag.errors import ConfigError
 
 G = STANDARD_GRAVITY_M_PER_S2
 
-#: the materials measured: the grains' fields (``[grains]`` of a scenario) and the time
-#: step.  The glass beads: soda-lime glass's density and Poisson ratio, a glass bead's
-#: restitution 0.9, friction 0.5 (Silbert et al., Phys. Rev. E 64, 051302, 2001), and
+#: the materials measured: the grains' fields (``[grains]`` of a scenario), the time
+#: step and the tilt the slow ramp starts from (reached at the approach rate; below where
+#: the bed creeps: for friction 0.2, theta_max was 18.51 deg from 0 and 18.70 from 8 deg
+#: at 10 deg/s, seed 0).  The glass beads: soda-lime glass's density and Poisson ratio,
+#: a glass bead's restitution 0.9, friction 0.5 (Silbert et al., Phys. Rev. E 64, 051302, 2001), and
 #: Young's modulus softened from glass's ~63 GPa to 5 MPa (as tests/test_hertz_mindlin.py
 #: and examples/hertz_mindlin_polydisperse.toml: a 1.2 mm grain's contact then lasts
 #: ~1e-4 s at 1 m/s, 10 steps of 1e-5 s; at 63 GPa dt would be ~3e-7 s)
 MATERIALS = {
-    "thesis-0.2": dict(grains=dict(friction=0.2), dt_s=1e-5,
+    "thesis-0.2": dict(grains=dict(friction=0.2), dt_s=1e-5, start_deg=8.0,
                        label=r"thesis grains, $\mu_p = 0.2$ (Table 3-2)"),
-    "thesis-0.1": dict(grains=dict(friction=0.1), dt_s=1e-5,
+    "thesis-0.1": dict(grains=dict(friction=0.1), dt_s=1e-5, start_deg=5.0,
                        label=r"thesis grains, $\mu_p = 0.1$ (Sec. 3.2)"),
-    "thesis-0.5": dict(grains=dict(friction=0.5), dt_s=1e-5,
+    "thesis-0.5": dict(grains=dict(friction=0.5), dt_s=1e-5, start_deg=12.0,
                        label=r"thesis grains, $\mu_p = 0.5$"),
     "glass-hm": dict(grains=dict(contact_model="hertz_mindlin", density_kg_per_m3=2500.0,
                                  youngs_modulus_Pa=5e6, poisson_ratio=0.22, restitution=0.9,
                                  friction=0.5),
-                     dt_s=1e-5, label=r"glass beads (Hertz-Mindlin, $E$ = 5 MPa), "
+                     dt_s=1e-5, start_deg=12.0, label=r"glass beads (Hertz-Mindlin, $E$ = 5 MPa), "
                      r"$\mu_p = 0.5$"),
 }
 # Student's t(0.975, n - 1) for the 95 % interval of a mean of n beds
@@ -89,6 +92,7 @@ class TiltProtocol:
     onset_speed: float = 0.01
     flow_speed: float = 0.1
     stop_hold_s: float = 0.05
+    flow_hold_s: float = 0.1
     max_tilt_deg: float = 45.0
     sample_every_steps: int = 100
 
@@ -99,6 +103,7 @@ class TiltProtocol:
         if self.down_rate_deg_per_s is not None:
             _positive("protocol.down_rate_deg_per_s", self.down_rate_deg_per_s)
         _positive("protocol.start_deg", self.start_deg, zero=True)
+        _positive("protocol.flow_hold_s", self.flow_hold_s, zero=True)
         _positive("protocol.sample_every_steps", self.sample_every_steps, integer=True)
         if self.flow_speed <= self.onset_speed:
             raise ConfigError("protocol.flow_speed", self.flow_speed,
@@ -117,14 +122,15 @@ class TiltProtocol:
 
 class TiltController:
     """The tilt program, theta(t) in degrees, driven by what the bed does: up (the approach
-    to ``start_deg``, then ``rate``) until the flow speed is reached, then down until the
-    bed has stayed below the onset speed for ``stop_hold_s``.  Pure Python: it is told the
-    speed (:meth:`observe`) and says the angle (:meth:`angle`)."""
+    to ``start_deg``, then ``rate``) until the flow speed is reached, held there for
+    ``flow_hold_s``, then down until the bed has stayed below the onset speed for
+    ``stop_hold_s`` (a flow that stops during the hold stops at the hold's tilt).  Pure
+    Python: it is told the speed (:meth:`observe`) and says the angle (:meth:`angle`)."""
 
     def __init__(self, protocol: TiltProtocol, speed_scale_m_per_s: float):
         self.p = protocol
         self.vs = float(speed_scale_m_per_s)
-        self.phase = "up"          # up -> down -> stopped, or up -> no_avalanche,
+        self.phase = "up"          # up -> hold -> down -> stopped, or up -> no_avalanche,
         self.t_turn = None         # down -> not_stopped
         self.theta_turn = None
         self._stop_since = None
@@ -140,17 +146,21 @@ class TiltController:
             if t_s <= t_a:
                 return p.approach_rate_deg_per_s * t_s
             return p.start_deg + p.rate_deg_per_s * (t_s - t_a)
-        return max(self.theta_turn - p.down_rate * (t_s - self.t_turn), 0.0)
+        t_down = t_s - self.t_turn - p.flow_hold_s
+        return self.theta_turn if t_down <= 0 else max(self.theta_turn - p.down_rate * t_down,
+                                                       0.0)
 
     def observe(self, t_s: float, speed_m_per_s: float):
         p = self.p
         theta = self.angle(t_s)
         if self.phase == "up":
             if speed_m_per_s >= p.flow_speed * self.vs:
-                self.phase, self.t_turn, self.theta_turn = "down", t_s, theta
+                self.phase, self.t_turn, self.theta_turn = "hold", t_s, theta
             elif theta >= p.max_tilt_deg:
                 self.phase = "no_avalanche"
-        elif self.phase == "down":
+        else:
+            if self.phase == "hold" and t_s - self.t_turn >= p.flow_hold_s:
+                self.phase = "down"
             if speed_m_per_s < p.onset_speed * self.vs:
                 if self._stop_since is None:
                     self._stop_since = t_s
@@ -158,7 +168,7 @@ class TiltController:
                     self.phase = "stopped"
             else:
                 self._stop_since = None
-            if self.phase == "down" and theta <= 0.0:
+            if self.phase in ("hold", "down") and theta <= 0.0:
                 self.phase = "not_stopped"
 
 
@@ -231,7 +241,7 @@ def read_angles(series: dict, protocol: TiltProtocol, speed_scale_m_per_s: float
     out["theta_max_deg"] = _crossing(theta, v, k_on, on)
     out["precursors"] = len(rises) - 1 if rises else 0
     if series["end"] == "stopped":
-        down = np.array([p == "down" for p in phase])
+        down = np.array([p != "up" for p in phase])
         below = v < on
         k = len(v) - 1  # the stop's first sample: the start of the last run below onset
         while k > 0 and below[k - 1] and down[k - 1]:
@@ -350,6 +360,8 @@ def measure(material="thesis-0.2", *, length_x_d: float = 20.0, length_z_d: floa
         mu_r=math.tan(math.radians(angles["theta_r_deg"])),
         theta_turn_deg=angles["theta_turn_deg"], precursors=angles["precursors"],
         end=angles["end"], avalanched=angles["end"] != "no_avalanche",
+        # a bed that failed within 2 deg of the start may have failed in the approach
+        near_start=bool(angles["theta_max_deg"] < protocol.start_deg + 2.0),
         stopped=angles["end"] == "stopped",
         bed=dict(length_x_d=length_x_d, length_z_d=length_z_d, height_d=height_d,
                  base_d=base_d, n_grains=int(sim.n), n_base=int((~free).sum()),

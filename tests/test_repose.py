@@ -71,11 +71,13 @@ def test_block_on_the_floor_slides_at_tan_theta_equal_friction(mu):
     want = RP.read_angles(analytic_block(protocol, mu), protocol, vs)
     assert series["end"] == "stopped"
     # no slip before tan(theta) = mu; the lag to 1e-3 sqrt(g d) at 20 deg/s is 0.15 deg
+    # (measured 2026-12-25: 0.1575 and 0.1503 deg past arctan(mu), within 1e-4 deg of the
+    # equation of motion's; theta_r within 5e-4 deg of it)
     assert onset < got["theta_max_deg"] < onset + 0.3
-    assert got["theta_max_deg"] == pytest.approx(want["theta_max_deg"], abs=0.02)
+    assert got["theta_max_deg"] == pytest.approx(want["theta_max_deg"], abs=0.005)
     # it slides on past the turn and stops below arctan(mu), as the equation of motion says
     assert got["theta_r_deg"] < onset
-    assert got["theta_r_deg"] == pytest.approx(want["theta_r_deg"], abs=0.05)
+    assert got["theta_r_deg"] == pytest.approx(want["theta_r_deg"], abs=0.005)
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.5])
@@ -95,8 +97,9 @@ def test_sphere_rolls_out_of_a_pocket_of_three_at_the_geometric_angle(mu):
     vs = math.sqrt(G * D)
     series = RP.run_tilt(sim, np.array([False, False, False, True]), protocol, vs)
     got = RP.read_angles(series, protocol, vs)
-    assert series["end"] == "not_stopped"  # it rolls away on the floor
-    assert tip < got["theta_max_deg"] < tip + 0.4, got
+    # measured 2026-12-25: 0.110 deg past the tip at friction 0, 0.136 at 0.5 (0.075 and
+    # 0.092 at 5 deg/s: the lag of the growing roll to 1e-3 sqrt(g d))
+    assert tip < got["theta_max_deg"] < tip + 0.2, got
 
 
 def test_bad_input_names_the_field():

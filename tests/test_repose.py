@@ -102,6 +102,35 @@ def test_sphere_rolls_out_of_a_pocket_of_three_at_the_geometric_angle(mu):
     assert tip < got["theta_max_deg"] < tip + 0.2, got
 
 
+def test_a_slip_the_bed_arrests_at_constant_tilt_is_not_the_avalanche():
+    """The controller on a made-up speed history: a slip at 10 deg that dies within the
+    hold, then an avalanche at 12 deg that stops at 11 deg on the way down."""
+    p = RP.TiltProtocol(rate_deg_per_s=10.0, start_deg=8.0, flow_hold_s=0.05)
+    ctl = RP.TiltController(p, 1.0)
+    rows, t, v = [], 0.0, 0.0
+    slip_t = None
+    while not ctl.done and t < 5:
+        t += 1e-3
+        th = ctl.angle(t)
+        if ctl.phase == "up" and ctl.slips == 0 and th >= 10.0 and slip_t is None:
+            slip_t = t
+        if slip_t is not None and ctl.slips == 0:  # 0.2 rising, then decaying
+            v = 0.2 * math.exp(-((t - slip_t) / 0.02) ** 2) + 0.02 * ((t - slip_t) < 0.01)
+        elif th >= 12.0 or ctl.phase in ("hold", "down"):
+            v = 0.5 if th > 11.0 else 0.0
+        else:
+            v = 0.0
+        rows.append((t, th, v, ctl.phase))
+        ctl.observe(t, v)
+    series = dict(time_s=np.array([r[0] for r in rows]), tilt_deg=np.array([r[1] for r in rows]),
+                  speed_m_per_s=np.array([r[2] for r in rows]), phase=[r[3] for r in rows],
+                  end=ctl.phase, theta_turn_deg=ctl.theta_turn, slips=ctl.slips)
+    got = RP.read_angles(series, p, 1.0)
+    assert got["end"] == "stopped" and got["slips"] == 1
+    assert got["theta_max_deg"] == pytest.approx(12.0, abs=0.02)
+    assert got["theta_r_deg"] == pytest.approx(11.0, abs=0.02)
+
+
 def test_bad_input_names_the_field():
     with pytest.raises(gd.ConfigError, match="protocol.rate_deg_per_s"):
         RP.TiltProtocol(rate_deg_per_s=-1.0)

@@ -12,10 +12,12 @@ back until the flowing layer stops:
    for ``flow_hold_s`` (the avalanche develops into a flow of the layer), then falls at
    ``down_rate_deg_per_s`` until <v_x> stays below ``onset_speed`` sqrt(g d_p) for
    ``stop_hold_s``;
+   a flow that has fallen below ``flow_speed`` by the end of the hold was a slip the bed
+   arrested at constant tilt, not an avalanche: the tilt rises again from there;
 3. from the recorded series: **theta_max** (the maximum angle of stability) is the tilt
-   at the last upward crossing of ``onset_speed`` before the flow, **theta_r** (the angle
-   of repose after the avalanche) the tilt at the downward crossing that began the final
-   stop, both interpolated between samples; mu = tan(theta) of each.
+   at the last upward crossing of ``onset_speed`` before the avalanche, **theta_r** (the
+   angle of repose after the avalanche) the tilt at the downward crossing that began the
+   final stop, both interpolated between samples; mu = tan(theta) of each.
 
 The tilt's lag: the bed needs time to reach ``flow_speed`` after it fails (theta_max is
 read at the crossing of the lower ``onset_speed``, so the lag is the time from failure to
@@ -124,15 +126,23 @@ class TiltController:
     """The tilt program, theta(t) in degrees, driven by what the bed does: up (the approach
     to ``start_deg``, then ``rate``) until the flow speed is reached, held there for
     ``flow_hold_s``, then down until the bed has stayed below the onset speed for
-    ``stop_hold_s`` (a flow that stops during the hold stops at the hold's tilt).  Pure
-    Python: it is told the speed (:meth:`observe`) and says the angle (:meth:`angle`)."""
+    ``stop_hold_s``.  A flow slower than the flow speed at the end of the hold was a slip
+    that the bed arrested at constant tilt, not an avalanche: the tilt rises again from
+    there (``slips`` counts them).  Pure Python: it is told the speed (:meth:`observe`)
+    and says the angle (:meth:`angle`)."""
 
     def __init__(self, protocol: TiltProtocol, speed_scale_m_per_s: float):
         self.p = protocol
         self.vs = float(speed_scale_m_per_s)
-        self.phase = "up"          # up -> hold -> down -> stopped, or up -> no_avalanche,
-        self.t_turn = None         # down -> not_stopped
+        # up -> hold -> down -> stopped (or hold -> up again: a slip); up -> no_avalanche;
+        # down -> not_stopped
+        self.phase = "up"
+        self.t_turn = None
         self.theta_turn = None
+        self.slips = 0
+        # the rising segment: theta = theta_up + rate (t - t_up) after the approach
+        self._t_up = protocol.start_deg / protocol.approach_rate_deg_per_s
+        self._theta_up = protocol.start_deg
         self._stop_since = None
 
     @property
@@ -142,10 +152,9 @@ class TiltController:
     def angle(self, t_s: float) -> float:
         p = self.p
         if self.phase == "up" or self.t_turn is None:
-            t_a = p.start_deg / p.approach_rate_deg_per_s
-            if t_s <= t_a:
+            if self.slips == 0 and t_s <= self._t_up:
                 return p.approach_rate_deg_per_s * t_s
-            return p.start_deg + p.rate_deg_per_s * (t_s - t_a)
+            return self._theta_up + p.rate_deg_per_s * (t_s - self._t_up)
         t_down = t_s - self.t_turn - p.flow_hold_s
         return self.theta_turn if t_down <= 0 else max(self.theta_turn - p.down_rate * t_down,
                                                        0.0)
@@ -158,9 +167,15 @@ class TiltController:
                 self.phase, self.t_turn, self.theta_turn = "hold", t_s, theta
             elif theta >= p.max_tilt_deg:
                 self.phase = "no_avalanche"
-        else:
-            if self.phase == "hold" and t_s - self.t_turn >= p.flow_hold_s:
-                self.phase = "down"
+        elif self.phase == "hold":
+            if t_s - self.t_turn >= p.flow_hold_s:
+                if speed_m_per_s >= p.flow_speed * self.vs:
+                    self.phase = "down"
+                else:  # arrested at constant tilt: a slip; rise again from here
+                    self.phase, self.slips = "up", self.slips + 1
+                    self._t_up, self._theta_up = t_s, self.theta_turn
+                    self.t_turn = self.theta_turn = None
+        elif self.phase == "down":
             if speed_m_per_s < p.onset_speed * self.vs:
                 if self._stop_since is None:
                     self._stop_since = t_s
@@ -168,7 +183,7 @@ class TiltController:
                     self.phase = "stopped"
             else:
                 self._stop_since = None
-            if self.phase in ("hold", "down") and theta <= 0.0:
+            if self.phase == "down" and theta <= 0.0:
                 self.phase = "not_stopped"
 
 
@@ -211,7 +226,8 @@ def run_tilt(sim, free, protocol: TiltProtocol, speed_scale_m_per_s: float,
     return dict(time_s=np.array([r[0] for r in rows]), tilt_deg=np.array([r[1] for r in rows]),
                 speed_m_per_s=np.array([r[2] for r in rows]),
                 kinetic_J=np.array([r[3] for r in rows]),
-                phase=[r[4] for r in rows], end=ctl.phase, theta_turn_deg=ctl.theta_turn)
+                phase=[r[4] for r in rows], end=ctl.phase, theta_turn_deg=ctl.theta_turn,
+                slips=ctl.slips)
 
 
 def _crossing(theta, v, k, level):
@@ -230,7 +246,8 @@ def read_angles(series: dict, protocol: TiltProtocol, speed_scale_m_per_s: float
     phase = series["phase"]
     on = protocol.onset_speed * speed_scale_m_per_s
     out = dict(theta_max_deg=math.nan, theta_r_deg=math.nan, precursors=0,
-               theta_turn_deg=series["theta_turn_deg"], end=series["end"])
+               theta_turn_deg=series["theta_turn_deg"], end=series["end"],
+               slips=series.get("slips", 0))
     up = [k for k, p in enumerate(phase) if p == "up"]
     if series["theta_turn_deg"] is None or not up:
         return out
@@ -359,6 +376,7 @@ def measure(material="thesis-0.2", *, length_x_d: float = 20.0, length_z_d: floa
         mu_max=math.tan(math.radians(angles["theta_max_deg"])),
         mu_r=math.tan(math.radians(angles["theta_r_deg"])),
         theta_turn_deg=angles["theta_turn_deg"], precursors=angles["precursors"],
+        slips=angles["slips"],
         end=angles["end"], avalanched=angles["end"] != "no_avalanche",
         # a bed that failed within 2 deg of the start may have failed in the approach
         near_start=bool(angles["theta_max_deg"] < protocol.start_deg + 2.0),

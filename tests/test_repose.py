@@ -92,8 +92,9 @@ def test_sphere_rolls_out_of_a_pocket_of_three_at_the_geometric_angle(mu):
     sim = gd.Simulation(st, gd.Box(length_x_m=10 * D, length_z_m=10 * D), [mat], 1e-5)
     sim.run(2000)  # it sinks into the pocket (1e-4 of its radius) and comes to rest
     tip = math.degrees(math.atan(1 / (2 * math.sqrt(2))))
+    # no hold: the sphere that has rolled out hits the floor within 0.1 s
     protocol = RP.TiltProtocol(rate_deg_per_s=10.0, start_deg=tip - 2.0, onset_speed=1e-3,
-                               flow_speed=1e-2, down_rate_deg_per_s=2000.0)
+                               flow_speed=1e-2, flow_hold_s=0.0, down_rate_deg_per_s=2000.0)
     vs = math.sqrt(G * D)
     series = RP.run_tilt(sim, np.array([False, False, False, True]), protocol, vs)
     got = RP.read_angles(series, protocol, vs)

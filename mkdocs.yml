@@ -39,6 +39,7 @@ nav:
       - Depth: studies/depth.md
       - Fluidised: studies/fluidised.md
       - Intruders: studies/intruders.md
+      - Angle of repose: studies/repose.md
       - Thesis studies (small): studies/thesis-small.md
   - The engine: engine.md
   - Verification: verification.md

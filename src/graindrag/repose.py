@@ -437,7 +437,8 @@ def mean_ci95(values) -> dict:
 
 def summarize(folder) -> dict:
     """The summary of a folder of runs (``runs/*.json``): per material and rate, theta_max,
-    theta_r and mu = tan(theta) over the beds, mean and 95 % interval (mu from each bed's
+    theta_avalanche (the tilt at which the avalanche reached the flow speed), theta_r and
+    mu = tan(theta) over the beds, mean and 95 % interval (mu from each bed's
     own tan); ``angle_of_repose``: per material, the slowest rate measured on the most
     beds; ``rate_check``: each material's angles at its rates side by side."""
     folder = Path(folder)
@@ -456,12 +457,15 @@ def summarize(folder) -> dict:
             by_rate[f"{rate:g}"] = dict(
                 rate_deg_per_s=rate, beds=sorted(r["seed"] for r in rs),
                 theta_max_deg=mean_ci95(r["theta_max_deg"] for r in rs if r["avalanched"]),
+                theta_avalanche_deg=mean_ci95(r["theta_turn_deg"] for r in rs
+                                              if r["avalanched"]),
                 theta_r_deg=mean_ci95(r["theta_r_deg"] for r in ok),
                 mu_max=mean_ci95(r["mu_max"] for r in rs if r["avalanched"]),
                 mu_r=mean_ci95(r["mu_r"] for r in ok),
                 not_avalanched=[r["seed"] for r in rs if not r["avalanched"]],
                 not_stopped=[r["seed"] for r in rs if r["avalanched"] and not r["stopped"]],
                 precursors=[r["precursors"] for r in rs],
+                slips=[r.get("slips", 0) for r in rs],
                 tilt_cpu_s=[r["cost"]["tilt_cpu_s"] for r in rs],
                 tilt_wall_s=[r["cost"]["tilt_wall_s"] for r in rs],
                 particle_steps=[r["cost"]["particle_steps"] for r in rs])
@@ -474,6 +478,7 @@ def summarize(folder) -> dict:
                                 rates=by_rate)
         chosen[mat] = dict(rate_deg_per_s=best["rate_deg_per_s"], beds=best["beds"],
                            theta_max_deg=best["theta_max_deg"],
+                           theta_avalanche_deg=best["theta_avalanche_deg"],
                            theta_r_deg=best["theta_r_deg"], mu=best["mu_r"],
                            mu_max=best["mu_max"])
         if len(by_rate) > 1:
@@ -503,7 +508,7 @@ def _rate_check(rates: dict) -> dict:
     b = {r["seed"]: r for r in rates[slow]}
     both = sorted(set(a) & set(b))
     out = dict(fast_rate_deg_per_s=fast, slow_rate_deg_per_s=slow, beds=both)
-    for key in ("theta_max_deg", "theta_r_deg"):
+    for key in ("theta_max_deg", "theta_turn_deg", "theta_r_deg"):
         out[f"{key}_slow_minus_fast"] = mean_ci95(b[s][key] - a[s][key] for s in both)
     return out
 
@@ -545,6 +550,9 @@ def figure(folder, out=None) -> Path:
                 ax.plot(r["theta_max_deg"], on, "^", color=c, ms=4)
             if math.isfinite(r["theta_r_deg"]):
                 ax.plot(r["theta_r_deg"], on, "v", color=c, ms=4)
+            if r["theta_turn_deg"] is not None:
+                ax.plot(r["theta_turn_deg"], r["protocol"]["flow_speed"], "o", color=c, ms=3,
+                        mfc="none")
         on = runs[0]["protocol"]["onset_speed"]
         ax.axhline(on, color="0.5", lw=0.6, ls=":")
         ax.set_yscale("log")
@@ -552,6 +560,19 @@ def figure(folder, out=None) -> Path:
         ax.set_xlabel(r"tilt $\theta$ (deg)")
         ax.set_title(next(r["label"] for r in runs if r["material"] == mat), fontsize=8)
     axes[0][0].set_ylabel(r"$\langle v_x \rangle / \sqrt{g\,d_p}$")
+    from matplotlib.lines import Line2D
+
+    k = "0.3"
+    handles = [Line2D([], [], color=k, ls="-", label=f"rising, {rates[0]:g} deg/s"),
+               Line2D([], [], color=k, ls="--", label="falling")]
+    if len(rates) > 1:
+        handles += [Line2D([], [], color=k, ls=":", label=f"rising, {rates[-1]:g} deg/s"),
+                    Line2D([], [], color=k, ls="-.", label="falling")]
+    handles += [Line2D([], [], color=k, ls="", marker="^", label=r"$\theta_{max}$"),
+                Line2D([], [], color=k, ls="", marker="o", mfc="none",
+                       label=r"$\theta_{aval}$"),
+                Line2D([], [], color=k, ls="", marker="v", label=r"$\theta_r$")]
+    axes[0][0].legend(handles=handles, fontsize=6, loc="lower right", frameon=False)
     out = Path(out) if out is not None else folder / "repose.png"
     from graindrag._files import atomic_write
 

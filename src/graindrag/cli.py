@@ -804,10 +804,7 @@ def repose_report(folder: Path = typer.Argument(Path("docs/studies/repose"),
     summary = RP.summarize(folder)
     RP.write_json(folder / "summary.json", summary)
     typer.echo(f"{folder / 'summary.json'}, {RP.figure(folder)}")
-    for mat, s in summary["angle_of_repose"].items():
-        typer.echo(f"{mat}: theta_max {s['theta_max_deg']['mean']:.2f}, theta_r "
-                   f"{s['theta_r_deg']['mean']:.2f} deg, mu {s['mu']['mean']:.3f} "
-                   f"({len(s['beds'])} beds at {s['rate_deg_per_s']:g} deg/s)")
+    typer.echo(RP.results_table(summary))
 
 
 if __name__ == "__main__":

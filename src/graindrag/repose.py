@@ -456,6 +456,7 @@ def summarize(folder) -> dict:
             ok = [r for r in rs if r["stopped"]]
             by_rate[f"{rate:g}"] = dict(
                 rate_deg_per_s=rate, beds=sorted(r["seed"] for r in rs),
+                down_rate_deg_per_s=rs[0]["protocol"]["down_rate_deg_per_s"] or rate,
                 theta_max_deg=mean_ci95(r["theta_max_deg"] for r in rs if r["avalanched"]),
                 theta_avalanche_deg=mean_ci95(r["theta_turn_deg"] for r in rs
                                               if r["avalanched"]),
@@ -492,6 +493,29 @@ def summarize(folder) -> dict:
               for r in runs],
         code_versions=sorted({r["code_version"] for r in runs}),
         summarized_by=_code_version())
+
+
+def results_table(summary: dict) -> str:
+    """The summary's angles as a Markdown table: mean [95 % interval] over the beds."""
+    def cell(stat, fmt="{:.2f}"):
+        if not stat.get("n"):
+            return "-"
+        text = fmt.format(stat["mean"])
+        if "ci95" in stat:
+            text += " [" + ", ".join(fmt.format(x) for x in stat["ci95"]) + "]"
+        return text
+
+    lines = ["| material | beds | rate up / down (deg/s) | theta_max (deg) | theta_aval (deg) "
+             "| theta_r (deg) | mu = tan theta_r | tan theta_max |",
+             "|---|---|---|---|---|---|---|---|"]
+    for mat, s in summary["angle_of_repose"].items():
+        rate = s["rate_deg_per_s"]
+        down = summary["materials"][mat]["rates"][f"{rate:g}"].get("down_rate_deg_per_s")
+        lines.append(f"| {mat} | {len(s['beds'])} | {rate:g} / {down:g} | "
+                     f"{cell(s['theta_max_deg'])} | {cell(s['theta_avalanche_deg'])} | "
+                     f"{cell(s['theta_r_deg'])} | {cell(s['mu'], '{:.3f}')} | "
+                     f"{cell(s['mu_max'], '{:.3f}')} |")
+    return "\n".join(lines)
 
 
 def _code_version():

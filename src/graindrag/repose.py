@@ -463,6 +463,8 @@ def summarize(folder) -> dict:
                 theta_r_deg=mean_ci95(r["theta_r_deg"] for r in ok),
                 mu_max=mean_ci95(r["mu_max"] for r in rs if r["avalanched"]),
                 mu_r=mean_ci95(r["mu_r"] for r in ok),
+                theta_peak_deg=mean_ci95(peak_angle(r["series"])[0] for r in ok),
+                peak_speed_over_sqrt_gd=[peak_angle(r["series"])[1] for r in ok],
                 not_avalanched=[r["seed"] for r in rs if not r["avalanched"]],
                 not_stopped=[r["seed"] for r in rs if r["avalanched"] and not r["stopped"]],
                 precursors=[r["precursors"] for r in rs],
@@ -480,6 +482,7 @@ def summarize(folder) -> dict:
         chosen[mat] = dict(rate_deg_per_s=best["rate_deg_per_s"], beds=best["beds"],
                            theta_max_deg=best["theta_max_deg"],
                            theta_avalanche_deg=best["theta_avalanche_deg"],
+                           theta_peak_deg=best["theta_peak_deg"],
                            theta_r_deg=best["theta_r_deg"], mu=best["mu_r"],
                            mu_max=best["mu_max"])
         if len(by_rate) > 1:
@@ -506,16 +509,32 @@ def results_table(summary: dict) -> str:
         return text
 
     lines = ["| material | beds | rate up / down (deg/s) | theta_max (deg) | theta_aval (deg) "
-             "| theta_r (deg) | mu = tan theta_r | tan theta_max |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| theta_r (deg) | mu = tan theta_r | tan theta_max | theta_peak (deg) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for mat, s in summary["angle_of_repose"].items():
         rate = s["rate_deg_per_s"]
         down = summary["materials"][mat]["rates"][f"{rate:g}"].get("down_rate_deg_per_s")
         lines.append(f"| {mat} | {len(s['beds'])} | {rate:g} / {down:g} | "
                      f"{cell(s['theta_max_deg'])} | {cell(s['theta_avalanche_deg'])} | "
                      f"{cell(s['theta_r_deg'])} | {cell(s['mu'], '{:.3f}')} | "
-                     f"{cell(s['mu_max'], '{:.3f}')} |")
+                     f"{cell(s['mu_max'], '{:.3f}')} | {cell(s['theta_peak_deg'])} |")
     return "\n".join(lines)
+
+
+def peak_angle(series: dict, window: int = 11) -> tuple[float, float]:
+    """(tilt, speed / sqrt(g d_p)) where the falling tilt's flow was fastest, from a run
+    file's series (its speed smoothed over ``window`` kept samples): there dv/dt = 0, so
+    tan(tilt) is the flowing layer's friction at that speed (mu(I) above its arrest
+    value)."""
+    th = np.asarray(series["tilt_deg"], float)
+    v = np.convolve(np.asarray(series["speed_over_sqrt_gd"], float), np.ones(window) / window,
+                    mode="same")
+    down = np.asarray(series["down"], bool)
+    falling = down & (np.diff(th, prepend=th[0]) < 0)
+    if not falling.any():
+        return math.nan, math.nan
+    k = np.flatnonzero(falling)[int(np.argmax(v[falling]))]
+    return float(th[k]), float(v[k])
 
 
 def _code_version():
@@ -534,6 +553,8 @@ def _rate_check(rates: dict) -> dict:
     out = dict(fast_rate_deg_per_s=fast, slow_rate_deg_per_s=slow, beds=both)
     for key in ("theta_max_deg", "theta_turn_deg", "theta_r_deg"):
         out[f"{key}_slow_minus_fast"] = mean_ci95(b[s][key] - a[s][key] for s in both)
+    out["theta_peak_deg_slow_minus_fast"] = mean_ci95(
+        peak_angle(b[s]["series"])[0] - peak_angle(a[s]["series"])[0] for s in both)
     return out
 
 

@@ -608,16 +608,19 @@ def figure(folder, out=None) -> Path:
     from matplotlib.lines import Line2D
 
     k = "0.3"
+    down = {r["protocol"]["rate_deg_per_s"]: r["protocol"]["down_rate_deg_per_s"] or
+            r["protocol"]["rate_deg_per_s"] for r in runs}
     handles = [Line2D([], [], color=k, ls="-", label=f"rising, {rates[0]:g} deg/s"),
-               Line2D([], [], color=k, ls="--", label="falling")]
+               Line2D([], [], color=k, ls="--", label=f"falling, {down[rates[0]]:g} deg/s")]
     if len(rates) > 1:
         handles += [Line2D([], [], color=k, ls=":", label=f"rising, {rates[-1]:g} deg/s"),
-                    Line2D([], [], color=k, ls="-.", label="falling")]
+                    Line2D([], [], color=k, ls="-.",
+                           label=f"falling, {down[rates[-1]]:g} deg/s")]
     handles += [Line2D([], [], color=k, ls="", marker="^", label=r"$\theta_{max}$"),
                 Line2D([], [], color=k, ls="", marker="o", mfc="none",
                        label=r"$\theta_{aval}$"),
                 Line2D([], [], color=k, ls="", marker="v", label=r"$\theta_r$")]
-    axes[0][0].legend(handles=handles, fontsize=6, loc="lower right", frameon=False)
+    axes[0][0].legend(handles=handles, fontsize=6, loc="upper left", frameon=False)
     out = Path(out) if out is not None else folder / "repose.png"
     from graindrag._files import atomic_write
 

@@ -255,7 +255,7 @@ def poured_bed(n_layers=6, width_d=8, seed=0, steps=20000, material=None, dt=1e-
 def shared_bed_cache(tmp_path_factory):
     """The bed cache of the tiny studies' tests, one for the session (every worker): the
     finite-size, fluidised and intruders studies at tiny scale share their beds
-    (``plan.ANSWER_SCALES["tiny"]``), and the thesis study's baseline bed is the LAMMPS
+    (``plan.BED_RULES["tiny"]``), and the thesis study's baseline bed is the LAMMPS
     steady study's (tests/test_lammps_backend.py), so whichever test comes first pours
     them (the files are ordered so that the finite-size and thesis studies do:
     ``LONGEST_FIRST``).  Two workers pouring one bed at once is safe: ``bed._poured``

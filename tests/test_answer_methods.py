@@ -14,7 +14,7 @@ from graindrag import bed as B
 from graindrag import experiment
 from graindrag.errors import ConfigError, ScenarioError
 from graindrag.scenario import MotionSpec
-from graindrag.studies import answer as N
+from graindrag.studies import added_mass as N
 
 D = 1.2e-3
 R = 0.5 * D
@@ -275,8 +275,9 @@ def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension(
     z = cover + D/2 passes on F*/z; F*/z growing 10 % more fails. A dimension with extra
     factors is chosen among them, from the level on which every further step passes (a
     step that passes before one that fails is not convergence)."""
-    from graindrag.studies.answer_report import _per_depth
-    from graindrag.studies.plan import BedShape, answer_scale
+    from graindrag.studies import finite_size
+    from graindrag.studies.finite_size import _per_depth
+    from graindrag.studies.plan import BedShape
 
     base = BedShape(30, 25, 5, 5)
 
@@ -295,15 +296,15 @@ def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension(
               row("cover", 2.25, 110.0 * z[2.25] / z[1.0]),
               row("cover", 3.375, 110.5 * z[3.375] / z[1.0])]
     t = N.finite_size_table([_per_depth(r, base) for r in deeper])
-    sc = answer_scale("standard")
-    assert sc.fs_factors_of("cover") == (1.0, 1.5, 2.25, 3.375)
-    choice = N.standard_shape(t, base.describe(), sc.fs_factors_of)
+    sc = finite_size.SCALES["standard"]
+    assert sc.factors_of("cover") == (1.0, 1.5, 2.25, 3.375)
+    choice = N.standard_shape(t, base.describe(), sc.factors_of)
     # its first step passes but the next fails: converged only from 2.25 on
     assert not t[0.3]["cover"]["steps"][1]["passes"] and t[0.3]["cover"]["steps"][2]["passes"]
     assert choice["cover"]["factor"] == 2.25 and choice["cover"]["converged"]
     deeper[1] = row("cover", 1.5, 110.0 * z[1.5] / z[1.0])  # now the first step fails too
     t = N.finite_size_table([_per_depth(r, base) for r in deeper])
-    choice = N.standard_shape(t, base.describe(), sc.fs_factors_of)
+    choice = N.standard_shape(t, base.describe(), sc.factors_of)
     assert choice["cover"]["factor"] == 1.5 and choice["cover"]["converged"]
     assert choice["cover"]["d"] == 7.5
 
@@ -317,10 +318,10 @@ def test_hydrostatic_coefficient_of_a_lithostatic_load_is_one():
 def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
     import json
 
-    from graindrag.studies import plan as P
+    from graindrag.studies import finite_size
     from graindrag.studies import sweep as S
 
-    runs = P.finite_size_runs("tiny")[:3]
+    runs = finite_size.runs("tiny")[:3]
     other = tmp_path / "other"
     S.write_manifest(other, "finite-size", "tiny", runs)
     S.result_path(other, runs[0].key).parent.mkdir(parents=True, exist_ok=True)
@@ -383,12 +384,12 @@ def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch)
     change a kept run's scenario (its digest names its finished result file)."""
     import dataclasses
 
-    from graindrag.studies import plan
+    from graindrag.studies import answer
 
-    cut = plan.answer_runs("standard")
-    full_scale = dataclasses.replace(plan.ANSWER_SCALES["standard"], replica_limits=())
-    monkeypatch.setitem(plan.ANSWER_SCALES, "standard", full_scale)
-    full = plan.answer_runs("standard")
+    cut = answer.runs("standard")
+    full_scale = dataclasses.replace(answer.SCALES["standard"], replica_limits=())
+    monkeypatch.setitem(answer.SCALES, "standard", full_scale)
+    full = answer.runs("standard")
     assert {r.key for r in cut} < {r.key for r in full}
     answer = [r for r in cut if r.study == "answer"]
     reps = {}
@@ -405,10 +406,10 @@ def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch)
 
 
 def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypatch):
-    from graindrag.studies import plan
+    from graindrag.studies import answer
     from graindrag.studies import sweep as S
 
-    runs = [r for r in plan.answer_runs("tiny") if r.study == "answer"][:4]
+    runs = [r for r in answer.runs("tiny") if r.study == "answer"][:4]
     seen = []
     key_of = {r.scenario.to_toml(): r.key for r in runs}
 
@@ -437,10 +438,10 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
 
     from distributed import LocalCluster
 
-    from graindrag.studies import plan
+    from graindrag.studies import answer
     from graindrag.studies import sweep as S
 
-    runs = S.unique_runs(plan.answer_runs("tiny"))   # several beds
+    runs = S.unique_runs(answer.runs("tiny"))   # several beds
     key_of = {r.scenario.to_toml(): r.key for r in runs}
     log = tmp_path / "order.txt"   # the task is pickled by value: a list would be a copy
 
@@ -477,8 +478,7 @@ def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_pr
     in no manifest and is named from the preset."""
     import dataclasses
 
-    from graindrag.studies import answer_report as R
-    from graindrag.studies import plan
+    from graindrag.studies import answer as R
 
     def run(variant, label, n, **params):
         return [dict(study="answer", variant=variant, label=label,
@@ -492,10 +492,9 @@ def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_pr
             + run("friction 0.5", "steady Fr = 3", 2, kind="steady")
             + [dict(study="finite-size", variant="baseline", label="base", params={})] * 5)
     manifest = dict(scale="standard", runs=runs)
-    monkeypatch.setitem(plan.ANSWER_SCALES, "standard", dataclasses.replace(
-        plan.ANSWER_SCALES["standard"], replicas=7, initial_froude=0.05,
+    monkeypatch.setitem(R.SCALES, "standard", dataclasses.replace(
+        R.SCALES["standard"], initial_froude=0.05,
         replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 4))))
-    monkeypatch.setattr(R, "ANSWER_SCALES", plan.ANSWER_SCALES)
     p = R.planned(manifest)
     assert p["ramps_froude"] == [0.2, 1.2] and p["replicas"] == 3
     assert p["replica_limits"] == [dict(runs="baseline: steady Fr = 0.01", replicas=0),
@@ -512,7 +511,7 @@ def test_a_log_axis_of_less_than_two_decades_is_labelled_with_plain_round_values
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from graindrag.studies.answer_report import plain_log_ticks
+    from graindrag.studies.report import plain_log_ticks
 
     fig, ax = plt.subplots()
     ax.set_xscale("log")
@@ -627,7 +626,8 @@ def test_runs_of_one_bed_poured_twice_into_different_packings_are_flagged():
     import json
     from types import SimpleNamespace
 
-    from graindrag.studies.answer_report import _packings_html, packings
+    from graindrag.studies.beds import packings
+    from graindrag.studies.beds import packings_html as _packings_html
 
     PHI = 0.5990282266842941
 
@@ -679,7 +679,7 @@ def test_settling_summary_counts_vibrated_and_gas_runs_apart_from_the_speed_crit
     import json
     from types import SimpleNamespace
 
-    from graindrag.studies.answer_report import settling
+    from graindrag.studies.beds import settling
 
     def entry(key, limit, vmax, start, ref=None, floor=None, gas=None):
         settle = dict(speed_limit_m_per_s=limit, max_speed_m_per_s=vmax, time_s=0.1,
@@ -713,8 +713,8 @@ def test_settling_summary_counts_vibrated_and_gas_runs_apart_from_the_speed_crit
 def test_values_short_of_their_precision_target_are_listed_as_kept_or_left_out():
     """The report's list of steady values short of the 2 % target says of each whether
     it is in the ensemble means (its MSER cut inside the run) or left out (MSER at its
-    limit), as the analysis decides (``answer_report._steady_groups``)."""
-    from graindrag.studies.answer_report import short_of_target_html
+    limit), as the analysis decides (``added_mass.steady_groups``)."""
+    from graindrag.studies.beds import short_of_target_html
 
     html = short_of_target_html(
         [dict(name="a", relative_error=0.025, mser_inside=True),
@@ -736,7 +736,7 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
     import xarray as xr
 
     from graindrag.studies import analysis as A
-    from graindrag.studies import answer as N
+    from graindrag.studies import added_mass as N
 
     f0, amp, cycle = 1500.0, 1400.0, 0.04          # N-ish, N, s: two periods at 50 Hz
     t = np.arange(1, 4.7 * 87 + 1) * (cycle / 87)   # 87 samples per cycle, 4.7 cycles
@@ -788,7 +788,7 @@ def test_a_ramp_shorter_than_two_cycles_of_a_vibrated_floor_is_no_added_mass_mea
 
     import xarray as xr
 
-    from graindrag.studies import fluidised_report as F
+    from graindrag.studies import fluidised as F
 
     def ramp(duration_s, hz):
         t = np.linspace(0, duration_s + 0.02, 400)
@@ -812,14 +812,14 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     a session's end leaves at most one group settled but unfinished. The standard depth
     and fluidised plans settle 12 and 14 times for their 44 and 84 runs (README); the
     groups with runs finished go first; within a group the shortest run first."""
-    from graindrag.studies import plan
+    from graindrag.studies import answer, registry
     from graindrag.studies import sweep as S
 
     for study, n_runs, n_groups in (("depth", 44, 12), ("fluidised", 84, 14)):
-        runs = S.unique_runs(plan.plan(study, "standard"))
+        runs = S.unique_runs(registry.runs(study, "standard"))
         assert len(runs) == n_runs
         assert len({S.immersion_group(r) for r in runs}) == n_groups
-    runs = S.unique_runs(plan.plan("depth", "standard"))
+    runs = S.unique_runs(registry.runs("depth", "standard"))
     done = [runs[5]]                  # one finished run: its group's settle may be cached
     todo = [r for r in runs if r.key != done[0].key]
     order = S.order_runs(todo, "grouped", done)
@@ -837,7 +837,7 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     n = sum(S.immersion_group(r) == S.immersion_group(todo[30]) for r in todo)
     assert {S.immersion_group(r) for r in order[:n]} == {S.immersion_group(todo[30])}
     # a run that settles for itself (no reference speed) is a group of its own
-    lone = [r for r in plan.answer_runs("tiny") if r.study == "answer"][:3]
+    lone = [r for r in answer.runs("tiny") if r.study == "answer"][:3]
     assert all(S.immersion_group(r) is None for r in lone)
     assert len(S.order_runs(lone, "grouped")) == 3
     # two workers: two groups at a time, their runs interleaved, so the two workers
@@ -861,7 +861,7 @@ def test_two_beds_that_agree_by_chance_keep_the_runs_own_error_beside_their_scat
     fluidised study at 1.2 U_mf: two beds agreeing to 0.05 % with runs of 20 % error).
     The ensemble keeps sqrt(sum se_i^2) / n beside the scatter's SE, skipping a failed
     replica with its error; one replica keeps its own error as before."""
-    from graindrag.studies.answer import ensemble
+    from graindrag.studies.added_mass import ensemble
 
     e = ensemble([100.0, 100.1], [5.0, 5.0])
     assert e["se"] == pytest.approx(0.05) and e["n"] == 2

@@ -62,9 +62,9 @@ def test_a_study_s_dry_run_estimates_what_is_left_from_its_finished_runs(tmp_pat
     import json
     import re
 
-    from graindrag.studies import plan, sweep
+    from graindrag.studies import registry, sweep
 
-    runs = sweep.unique_runs(plan.plan("finite-size", "tiny"))
+    runs = sweep.unique_runs(registry.runs("finite-size", "tiny"))
     folder = tmp_path / "fs"
     (folder / "runs").mkdir(parents=True)
 

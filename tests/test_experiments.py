@@ -59,7 +59,7 @@ def test_standard_preset_is_the_bed_the_finite_size_table_chose():
     assert sc.intruder.depth_m == pytest.approx(cover + 0.5 * sc.intruder.diameter_m)
     assert sc.bed.height_m == pytest.approx(chosen["below"]["d"] * D + cover
                                             + sc.intruder.diameter_m)
-    bed = plan.ANSWER_SCALES["standard"].bed
+    bed = plan.BED_RULES["standard"].bed
     assert (bed.length_d, bed.width_d, bed.below_d, bed.cover_d) == tuple(
         chosen[k]["d"] for k in ("length", "width", "below", "cover"))
 

@@ -16,6 +16,7 @@ from graindrag.cli import app
 from graindrag.errors import ConfigError
 from graindrag.studies import analysis as A
 from graindrag.studies import plan as P
+from graindrag.studies import registry
 from graindrag.studies import sweep as S
 from test_studies import micro
 
@@ -197,7 +198,7 @@ def test_study_steady_on_lammps_agrees_with_graindrag_at_three_froude_numbers(
                                      "tiny", "--out", str(folder)])
         assert r.exit_code == 0, r.output
         assert (folder / "report.html").exists()
-        runs = P.for_backend(P.plan("steady", "tiny"), "lammps")
+        runs = P.for_backend(registry.runs("steady", "tiny"), "lammps")
         assert all(S.result_path(folder, x.key).exists() for x in runs)
         three = [x for x in runs if x.params["froude"] in (0.3, 1.0, 3.0)]
         assert len(three) == 3

@@ -11,8 +11,9 @@ from conftest import cache_at
 from graindrag.scenario import MaterialSpec, Scenario
 from graindrag.studies import analysis as A
 from graindrag.studies import plan as P
-from graindrag.studies import report as Rp
+from graindrag.studies import registry
 from graindrag.studies import sweep as S
+from graindrag.studies import thesis as T
 
 D = 1.2e-3
 
@@ -99,20 +100,20 @@ def test_fabric_of_isotropic_and_aligned_normals():
 
 
 def test_report_calls_a_disagreement_a_disagreement():
-    assert Rp._verdict(1.31, 1.3, 0.02)[1] == "ok"
-    v, cls = Rp._verdict(1.0, 1.3, 0.02)
+    assert T._verdict(1.31, 1.3, 0.02)[1] == "ok"
+    v, cls = T._verdict(1.0, 1.3, 0.02)
     assert cls == "bad" and "DISAGREES" in v
-    assert Rp._verdict(float("nan"), 1.3)[1] == "bad"
+    assert T._verdict(float("nan"), 1.3)[1] == "bad"
 
 
 # -------------------------------------------------------------------- plans
 
 def test_parametric_variants_change_one_grain_property_each():
-    base = P.variant_scenario(P.scale("tiny"), "baseline")
+    base = T.variant_scenario(T.scale("tiny"), "baseline")
     for name, change in P.VARIANTS.items():
         if not change:
             continue
-        v = P.variant_scenario(P.scale("tiny"), name)
+        v = T.variant_scenario(T.scale("tiny"), name)
         (field, value), = change.items()
         assert getattr(v.grains, field) == value
         diff = {k for k, x in v.grains.model_dump().items()
@@ -121,14 +122,14 @@ def test_parametric_variants_change_one_grain_property_each():
         assert v.intruder == base.intruder
         assert v.bed.pour_material is None  # poured with its own grains
         assert (v.numerics.dt_s == P.STIFF_DT_S) == (field == "stiffness_normal_N_per_m")
-    for scale in P.SCALES:  # at every scale each variant pours its own bed
-        digests = [P.variant_scenario(P.scale(scale), n).bed_digest() for n in P.VARIANTS]
+    for scale in T.SCALES:  # at every scale each variant pours its own bed
+        digests = [T.variant_scenario(T.scale(scale), n).bed_digest() for n in P.VARIANTS]
         assert len(set(digests)) == len(digests)
 
 
 def test_accelerating_runs_reach_the_target_froude_or_the_box():
-    sc = P.scale("small")
-    for r in P.accelerating_runs(sc):
+    sc = T.scale("small")
+    for r in T.accelerating_runs(sc):
         s = r.scenario
         assert s.froude(s.motion.initial_velocity_m_per_s) == pytest.approx(0.01)
         v_end = s.motion.velocity(s.motion.duration_s())
@@ -257,16 +258,17 @@ def test_a_failing_run_is_reported_and_the_others_finish(tmp_path, sweeps):
 
 
 def test_a_steady_lead_in_is_added_to_the_travel_and_left_out_of_f_prime():
-    sc = P.scale("small")
-    plain, = P.accelerating_runs(sc, accelerations=(1.0,))
-    led, = P.accelerating_runs(sc, accelerations=(1.0,), lead_in_D=0.5)
+    sc = T.scale("small")
+    plain, = T.accelerating_runs(sc, accelerations=(1.0,))
+    led, = T.accelerating_runs(sc, accelerations=(1.0,), lead_in_D=0.5)
     D = led.scenario.intruder.diameter_m
     assert led.scenario.motion.lead_in_m == pytest.approx(0.5 * D)
     assert led.scenario.motion.travel_m == pytest.approx(plain.scenario.motion.travel_m + 0.5 * D)
     assert led.key != plain.key
-    assert P.plan("unsteady", "tiny")[0].key == P.accelerating_runs(P.scale("tiny"))[0].key
+    assert registry.runs("unsteady", "tiny")[0].key == T.accelerating_runs(T.scale("tiny"))[0].key
     # F' uses only the accelerating part of a run
-    from graindrag.studies.collect import Entry, unsteady_table
+    from graindrag.studies.collect import Entry
+    from graindrag.studies.thesis import unsteady_table
 
     t = np.linspace(0, 0.1, 200)
     acc = np.where(t < 0.05, 0.0, 1.0)

@@ -16,10 +16,10 @@ from typer.testing import CliRunner
 
 from graindrag.cli import app
 from graindrag.errors import ConfigError
-from graindrag.studies import plan
-from graindrag.studies import answer as N
-from graindrag.studies.depth_report import (depth_change, line_fit, local_slopes, point_error,
-                                            slope_change)
+from graindrag.studies import added_mass as N
+from graindrag.studies import depth, registry
+from graindrag.studies.depth import (depth_change, line_fit, local_slopes, point_error,
+                                     slope_change)
 
 
 def test_the_depth_line_recovers_an_exact_line_and_weights_its_points():
@@ -93,7 +93,7 @@ def test_a_depth_point_carries_the_larger_of_its_beds_scatter_and_its_runs_error
 
 
 def test_the_depth_plan_puts_every_depth_in_one_bed():
-    runs = plan.plan("depth", "tiny")
+    runs = registry.runs("depth", "tiny")
     assert len({r.scenario.bed_digest() for r in runs}) == 1  # one pour per replica
     covers = sorted({r.params["cover_d"] for r in runs})
     assert covers == [1, 5]
@@ -104,13 +104,13 @@ def test_the_depth_plan_puts_every_depth_in_one_bed():
     ramps = [r for r in runs if r.params["kind"] == "accelerating"]
     assert sorted(r.params["cover_d"] for r in ramps) == [1, 5]
     # a depth that leaves no grains under the intruder is refused, naming the field
-    bad = dataclasses.replace(plan.ANSWER_SCALES["tiny"], name="bad", depth_covers_d=(9,))
-    plan.ANSWER_SCALES["bad"] = bad
+    bad = dataclasses.replace(depth.SCALES["tiny"], covers_d=(9,))
+    depth.SCALES["bad"] = bad
     try:
-        with pytest.raises(ConfigError, match="depth_covers_d"):
-            plan.depth_runs("bad")
+        with pytest.raises(ConfigError, match="covers_d"):
+            depth.runs("bad")
     finally:
-        del plan.ANSWER_SCALES["bad"]
+        del depth.SCALES["bad"]
 
 
 def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
@@ -120,7 +120,7 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         r = runner.invoke(app, ["study", "depth", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output
-        keys = {x.key for x in plan.plan("depth", "tiny")}
+        keys = {x.key for x in registry.runs("depth", "tiny")}
         assert f"{len(keys)} runs done" in r.output
         summary = json.loads((out / "summary.json").read_text())
         dep = summary["depth"]
@@ -146,7 +146,7 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
                              [point_error(x["fstar"]) for x in rs])
             assert fit["slope"] == pytest.approx(again["slope"])
             # K_slope is the slope in hydrostatic units: dF/dh / (phi rho_p g pi R^2)
-            sc = plan.plan("depth", "tiny")[0].scenario
+            sc = registry.runs("depth", "tiny")[0].scenario
             want = (fit["slope"] * sc.grain_mass_kg
                     / (dep["packing_fraction"] * sc.grains.density_kg_per_m3 * math.pi
                        * sc.intruder_radius_m ** 2))
@@ -172,7 +172,8 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         else:
             assert dep["verdict"] is None
         # every run is in the table or flagged as not steady (MSER at its limit: left out)
-        steady_keys = {x.key for x in plan.plan("depth", "tiny") if x.params["kind"] == "steady"}
+        steady_keys = {x.key for x in registry.runs("depth", "tiny")
+                       if x.params["kind"] == "steady"}
         assert len(dep["rows"]) + sum(not x["mser_inside"] for x in dep["not_steady"]) \
             >= len(steady_keys)
         html = (out / "report.html").read_text()

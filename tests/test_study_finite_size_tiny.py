@@ -9,7 +9,7 @@ from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag.cli import app
-from graindrag.studies import plan
+from graindrag.studies import plan, registry
 
 
 def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_factory):
@@ -19,7 +19,7 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_fac
         r = runner.invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output
-        runs = plan.plan("finite-size", "tiny")
+        runs = registry.runs("finite-size", "tiny")
         keys = {x.key for x in runs}
         assert len(keys) == 10  # base + 4 dimensions x 1.5, at Fr 0.3 and 3
         assert all((out / "runs" / f"{k}.nc").exists() for k in keys)

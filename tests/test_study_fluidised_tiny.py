@@ -13,11 +13,11 @@ from test_gas_flow import G, RHO_F, RHO_P, di_felice
 from typer.testing import CliRunner
 
 from graindrag.cli import app
-from graindrag.studies import plan
+from graindrag.studies import registry
 
 
 def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
-    runs = plan.plan("fluidised", "tiny")
+    runs = registry.runs("fluidised", "tiny")
     assert len({r.scenario.bed_digest() for r in runs}) == 1  # the conditions share it
     kinds = {r.params["condition"] for r in runs}
     assert kinds == {"none", "vibrated", "gas"}
@@ -51,14 +51,14 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_fac
         r = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output
-        keys = {x.key for x in plan.plan("fluidised", "tiny")}
+        keys = {x.key for x in registry.runs("fluidised", "tiny")}
         assert f"{len(keys)} runs done" in r.output
         fl = json.loads((out / "summary.json").read_text())["fluidised"]
         conds = {c["kind"]: c for c in fl["conditions"]}
         assert set(conds) == {"none", "vibrated", "gas"}
         gas = conds["gas"]
         # U / U_mf at the bed's measured packing: U over the law's U_mf there
-        u = plan.plan("fluidised", "tiny")[-1].scenario.gas.superficial_velocity_m_per_s
+        u = registry.runs("fluidised", "tiny")[-1].scenario.gas.superficial_velocity_m_per_s
         assert gas["u_over_umf"] == pytest.approx(u / gas["u_mf_law_m_per_s"], rel=1e-9)
         assert abs(gas["u_over_umf"] - 0.8) < 0.1
         assert gas["u_mf_law_m_per_s"] > gas["u_mf_ergun_m_per_s"]
@@ -84,7 +84,8 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_fac
                 assert q["mean"] == pytest.approx(want)
                 assert q["within_se"] > 0  # from the runs' own errors (one replica each)
         # every steady run is in a table or flagged as not steady
-        n_steady = sum(1 for x in plan.plan("fluidised", "tiny") if x.params["kind"] == "steady")
+        n_steady = sum(1 for x in registry.runs("fluidised", "tiny")
+                       if x.params["kind"] == "steady")
         assert sum(len(c["steady"]) for c in fl["conditions"]) + sum(
             not x["mser_inside"] for x in fl["not_steady"]) >= n_steady
         html = (out / "report.html").read_text()

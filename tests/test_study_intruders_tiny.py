@@ -11,11 +11,11 @@ from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag.cli import app
-from graindrag.studies import plan
+from graindrag.studies import registry
 
 
 def test_the_intruders_plan_widens_and_lengthens_each_pair_s_bed():
-    runs = plan.plan("intruders", "tiny")
+    runs = registry.runs("intruders", "tiny")
     single = [r for r in runs if r.params["arrangement"] == "single"][0].scenario
     D = single.intruder.diameter_m
     for r in runs:
@@ -39,7 +39,7 @@ def test_intruders_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_fac
         r = runner.invoke(app, ["study", "intruders", "--scale", "tiny", "--out", str(out),
                                 "--workers", "2"])
         assert r.exit_code == 0, r.output
-        keys = {x.key for x in plan.plan("intruders", "tiny")}
+        keys = {x.key for x in registry.runs("intruders", "tiny")}
         assert f"{len(keys)} runs done" in r.output
         ir = json.loads((out / "summary.json").read_text())["intruders"]
         arrs = {row["arrangement"] for row in ir["rows"]}

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from graindrag.errors import ConfigError
-from graindrag.studies import plan
+from graindrag.studies import registry
 
 DATA = Path(__file__).parent / "data" / "study_run_keys.json"
 RECORDED = json.loads(DATA.read_text())
@@ -26,7 +26,7 @@ def _table(studies) -> tuple[dict, dict]:
     for s, scales in studies.items():
         for sc in scales:
             try:
-                runs = plan.plan(s, sc)
+                runs = registry.runs(s, sc)
             except ConfigError:
                 continue
             keys.setdefault(s, {})[sc] = sorted({r.key for r in runs})
@@ -45,11 +45,6 @@ def test_run_digests_of_every_scale_are_unchanged(study):
         assert meaning[study][sc] == RECORDED["meaning_sha256"][study][sc], (study, sc)
 
 
-if __name__ == "__main__":
-    every = {s: ("tiny", "small", "thesis") for s in
-             ("steady", "vertical", "unsteady", "parametric", "thesis")}
-    every.update({s: ("tiny", "standard", "quick") for s in
-                  ("finite-size", "insertion", "answer", "depth", "fluidised", "intruders")})
-    every["response"] = ("tiny", "standard")
-    k, m = _table(every)
+if __name__ == "__main__":   # every registered study at every one of its scales
+    k, m = _table({n: tuple(st.scales) for n, st in registry.studies().items()})
     DATA.write_text(json.dumps(dict(note=sys.argv[1], keys=k, meaning_sha256=m), indent=1))

@@ -10,7 +10,7 @@ from conftest import shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag.cli import app
-from graindrag.studies import plan
+from graindrag.studies import plan, registry
 
 FIGURES = ("fig3_2_contact_law", "fig3_6_setup", "fig3_9_velocity_slice",
            "fig3_10_velocity_profiles", "fig3_11_steady_drag", "fig3_12_vertical_setup",
@@ -101,7 +101,7 @@ def test_study_thesis_tiny_runs_and_its_report_renders(tmp_path, monkeypatch,
     out = tmp_path / "thesis-tiny"
     r = CliRunner().invoke(app, ["study", "thesis", "--scale", "tiny", "--out", str(out)])
     assert r.exit_code == 0, r.output
-    n = len({x.key for x in plan.plan("thesis", "tiny")})
+    n = len({x.key for x in registry.runs("thesis", "tiny")})
     assert f"{n} runs done, 0 already there, 0 failed" in r.output
     assert len(list((out / "runs").glob("*.nc"))) == n
     assert not list((out / "runs").glob("*.ckpt.npz"))
@@ -110,12 +110,15 @@ def test_study_thesis_tiny_runs_and_its_report_renders(tmp_path, monkeypatch,
     for name in FIGURES:
         assert (out / "figures" / f"{name}.png").exists(), name
         assert (out / "figures" / f"{name}.pdf").exists(), name
-        assert f"<b>{name}</b>" in html, name
+        assert f"({name}).</b>" in html, name
     assert len(re.findall(r"data:image/png;base64,", html)) == len(FIGURES)
     # every thesis number appears beside one of ours, with a verdict
     for thesis_value in ("1.3", "0.850", "0.820", "17.6", "4.4"):
         assert f">{thesis_value}<" in html, thesis_value
     assert check_verdicts(html) >= 5
+    summary = json.loads((out / "summary.json").read_text())   # the report's numbers
+    assert summary["steady"]["rows"] and summary["reductions"]
+    assert set(summary["variants"]) == set(plan.VARIANTS)
     man = json.loads((out / "study.json").read_text())
     assert len(man["timings"]) == n and all("wall_s" in t for t in man["timings"].values())
     again = CliRunner().invoke(app, ["study", "thesis", "--scale", "tiny", "--out", str(out),

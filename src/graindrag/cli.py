@@ -417,10 +417,10 @@ def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run tha
 def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | "
                                    "thesis; behind the answer: finite-size | insertion | "
                                    "answer; the thesis's future work: depth | fluidised | "
-                                   "intruders"),
+                                   "intruders; response (studies/registry.py lists them)"),
           scale: str = typer.Option("tiny", help="tiny | small | thesis (thesis studies); "
                                     "tiny | standard (finite-size, insertion, answer, depth, "
-                                    "fluidised, intruders)"),
+                                    "fluidised, intruders, response)"),
           out: Optional[Path] = typer.Option(None, help="study folder (default "
                                              "graindrag-studies/NAME-SCALE)"),
           scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "
@@ -454,13 +454,13 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     A re-run skips the runs already finished; a killed sweep resumes.
     """
     from graindrag.errors import ConfigError
-    from graindrag.studies import plan, sweep
+    from graindrag.studies import plan, registry, sweep
 
     try:
         if order not in sweep.ORDERS:
             raise ConfigError("order", order, f"must be one of {list(sweep.ORDERS)}")
-        runs = plan.for_backend(plan.plan(name, scale, lead_in_D=lead_in, replicas=replicas),
-                                backend)
+        runs = plan.for_backend(registry.runs(name, scale, lead_in_D=lead_in,
+                                              replicas=replicas), backend)
         if device is not None:
             runs = plan.on_device(runs, device)
     except ConfigError as exc:
@@ -493,7 +493,7 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     for k, v in failed.items():
         typer.echo(f"  FAILED {k}: {v}", err=True)
     if report:
-        from graindrag.studies.report import write_report
+        from graindrag.studies.registry import write_report
 
         typer.echo(f"report: {write_report(folder)}")
     if failed:
@@ -577,7 +577,7 @@ def numba_threads() -> int:
 @app.command("report")
 def report_cmd(study_dir: Path = typer.Argument(..., help="a study folder")):
     """Write STUDY_DIR/report.html: figures, fits and the thesis's numbers beside ours."""
-    from graindrag.studies.report import write_report
+    from graindrag.studies.registry import write_report
 
     if not (study_dir / "study.json").exists():
         typer.echo(f"error: {study_dir} is not a study folder (no study.json)", err=True)

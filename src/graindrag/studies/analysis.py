@@ -269,3 +269,8 @@ def zone_of_influence(ds, speed_m_per_s: float, diameter_m: float, d_m: float,
     return dict(reach_D=reach / diameter_m, surface_speed_over_intruder=surf,
                 surface_undisturbed=bool(np.isfinite(surf) and surf < fraction),
                 fraction=fraction)
+
+
+#: the thesis's F'(Fr = 0.01) per acceleration, from its Table 4-1 fits
+THESIS_F_PRIME = {a: power_model(dict(a=p[0], b=p[1], c=p[2]), 0.01)
+                  for a, p in THESIS_TABLE_4_1.items()}

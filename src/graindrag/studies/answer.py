@@ -1,447 +1,694 @@
-"""The analyses behind the answer (issue 13): pure functions of arrays and run datasets.
+"""The answer study (issue 13): does acceleration change granular drag?  In the bed the
+finite-size table chose, each run on independent beds (replicas): steady runs over the
+Froude range (adaptive length), accelerating and decelerating runs with steady lead-ins,
+the material variants (each pouring its own bed), and vertical runs in beds of growing
+width; at ``tiny`` and ``standard`` scale it holds the finite-size and insertion
+studies' runs too.
 
-* ``ensemble``: mean of independent replicas and its standard error (the run-to-run
-  scatter; with one replica the within-run batch-means error, flagged);
-* ``steady_of``: a steady run's F* after the MSER-5 start, flagged ``steady = False``
-  when the start sits at MSER's search limit or the relative error misses its target;
-* ``finite_size_table`` / ``standard_shape``: F* as one bed dimension at a time grows,
-  the change per 1.5x step against max(SE of the difference, 3 %), and the smallest
-  bed that passes;
-* ``buildup_fit``: F(s) = F_ss (1 - exp(-s / lambda)) over a steady run from rest;
-* ``kumar_fit``: F*(Fr) in three regimes (Kumar, Reddy, Takada & Hayakawa 2017):
-  a plateau up to Fr_1, linear from Fr_1, and a quadratic term from Fr_2, the two
-  crossovers free;
-* ``added_mass``: F(t) = F_steady(v(t)) + m_a a(t) by least squares over the
-  accelerating and decelerating phases (lead-ins left out), in units of the mass of
-  grains the intruder displaces, phi rho_p V, with a bootstrap interval over runs;
-* ``hydrostatic_k``: K = F / (phi rho_p g h pi R^2).
+Its report leads with the added mass and its sign and keeps every disagreement with the
+thesis in view.  Every number is an ensemble mean over independent beds (replicas) with
+the standard error of their scatter; where a study has one replica the error is the
+within-run batch-means error and the report says so.  The methods are in
+``added_mass``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import curve_fit
 
-from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
+from graindrag.scenario import preset
+from graindrag.studies import added_mass as N
 from graindrag.studies import analysis as A
+from graindrag.studies import beds, finite_size, insertion, report
+from graindrag.studies.base import Page, Study
+from graindrag.studies.collect import StudyFolder, groups, run_report, uniq
+from graindrag.studies.plan import BedShape, Run, bed_base, bed_rules, ramp_runs, scale_of, \
+    slug, steady_scenario
+from graindrag.studies.report import pm, public, span, table
 
-G = STANDARD_GRAVITY_M_PER_S2
-RELATIVE_FLOOR = 0.03  # the finite-size table's 3 %
+NAME = "answer"
 
 
-# ------------------------------------------------------------------ ensembles
+@dataclass(frozen=True)
+class AnswerScale:
+    """The answer study's runs at one scale (its bed and replicas: ``plan.BED_RULES``):
+    steady runs at ``steady_froude``; ramps from ``initial_froude`` to ``final_froude``
+    at ``accelerations_m_per_s2`` and ``decelerations`` (Fr from, Fr to, |a| m/s2);
+    the ``variants`` (``plan.VARIANTS``) other than the baseline at ``variant_froude``
+    and ``variant_accelerations_m_per_s2``; vertical runs in beds ``vertical_widths_d``
+    wide and ``vertical_height_d`` high at ``vertical_speed_m_per_s``."""
 
-def ensemble(values, within_se=None) -> dict:
-    """Mean of independent replicas, the standard error from their scatter
-    (std / sqrt n), and n; with one replica, its own (within-run) error and
-    ``scatter = False``. With several and ``within_se`` (each replica's own error, in
-    the order of ``values``) also ``within_se``, the mean's error from the replicas' own
-    errors, sqrt(sum se_i^2) / n: with two replicas the scatter can fall far below it by
-    chance (two values that happen to agree), which a reader then sees."""
-    ok = [i for i, x in enumerate(values) if np.isfinite(x)]
-    v = np.asarray([values[i] for i in ok], float)
-    n = len(v)
-    if n == 0:
-        return dict(mean=math.nan, se=math.nan, n=0, scatter=False)
-    if n == 1:
-        se = float(within_se[0]) if within_se is not None and len(within_se) else math.nan
-        return dict(mean=float(v[0]), se=se, n=1, scatter=False)
-    out = dict(mean=float(v.mean()), se=float(v.std(ddof=1) / math.sqrt(n)), n=n,
-               scatter=True)
-    if within_se is not None and len(within_se) == len(values):
-        w = np.asarray([within_se[i] for i in ok], float)
-        if np.all(np.isfinite(w)):
-            out["within_se"] = float(math.sqrt(float(np.sum(w ** 2))) / n)
+    steady_froude: tuple[float, ...]
+    accelerations_m_per_s2: tuple[float, ...]
+    decelerations: tuple[tuple[float, float, float], ...]
+    variants: tuple[str, ...]
+    variant_froude: tuple[float, ...]
+    variant_accelerations_m_per_s2: tuple[float, ...]
+    vertical_widths_d: tuple[float, ...]
+    vertical_height_d: float
+    vertical_speed_m_per_s: float
+    initial_froude: float = 0.01
+    final_froude: float = 1.5
+    with_parts: bool = True  # the study holds the finite-size and insertion runs
+    # fewer replicas for some runs: (name, n) keeps the replicas 0..n-1 of the runs whose
+    # "variant: label" is name, or of every run of a variant when name is "variant:" (n =
+    # 0 drops them); dropping runs leaves the others' digests, and so their finished
+    # results, as they are
+    replica_limits: tuple[tuple[str, int], ...] = ()
+
+
+SCALES = {
+    "tiny": AnswerScale(
+        steady_froude=(0.3, 1.0, 3.0), accelerations_m_per_s2=(10.0,),
+        decelerations=((1.5, 0.3, 10.0),), variants=("baseline",), variant_froude=(),
+        variant_accelerations_m_per_s2=(), vertical_widths_d=(25,), vertical_height_d=12,
+        vertical_speed_m_per_s=0.2, initial_froude=0.3, final_froude=1.5),
+    "standard": AnswerScale(
+        steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
+        accelerations_m_per_s2=(0.1, 1.0, 10.0),
+        decelerations=((1.5, 0.01, 1.0), (1.5, 0.01, 10.0)),
+        # cut to the issue's ~20 CPU-hours (2026-12-17, after 79 runs had finished): the
+        # ramps start at Fr 0.1 (a 0.5 D lead-in at Fr 0.01 is 1.4 CPU-h a run, the ramp
+        # itself minutes); no steady run at Fr 0.01 (2.9-11.5 CPU-h each) and one at 0.03;
+        # the friction variants on two beds, the 60 d_p vertical bed on one. The beds
+        # still settle for Fr 0.01 (the decelerations end there), so no finished run's
+        # digest changed
+        initial_froude=0.1,
+        replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 1),
+                        ("friction 0.1:", 2), ("friction 0.5:", 2),
+                        ("baseline: vertical, width 60 d_p", 1)),
+        variants=("baseline", "friction 0.1", "friction 0.5"),
+        variant_froude=(0.1, 1.0, 3.0), variant_accelerations_m_per_s2=(10.0,),
+        vertical_widths_d=(25, 40, 60), vertical_height_d=40, vertical_speed_m_per_s=0.1),
+    # a first measurement of the added mass in the finite-size study's base bed (not yet
+    # proven free of finite-size effects), over Fr 0.3 - 1.5, where runs are cheap: the
+    # sign both ways (accelerating 1 and 10 m/s^2 from Fr 0.3, decelerating back to it)
+    "quick": AnswerScale(
+        steady_froude=(0.3, 0.5, 1.0, 1.5, 2.0, 3.0), accelerations_m_per_s2=(1.0, 10.0),
+        decelerations=((1.5, 0.3, 1.0), (1.5, 0.3, 10.0)), variants=("baseline",),
+        variant_froude=(), variant_accelerations_m_per_s2=(), vertical_widths_d=(),
+        vertical_height_d=40, vertical_speed_m_per_s=0.1, initial_froude=0.3,
+        final_froude=1.5, with_parts=False),
+}
+
+
+def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """Every run of the study at a scale (with the finite-size and insertion runs where
+    ``with_parts``), each on ``replicas`` independent beds (the scale's by default)."""
+    sc = scale_of(SCALES, scale_name, NAME)
+    rules = bed_rules(scale_name, NAME)
+    tiny = preset("tiny")
+    slowest = tiny.velocity_for_froude(min(sc.initial_froude, min(sc.steady_froude),
+                                           *(d[1] for d in sc.decelerations)))
+    out = finite_size.runs(scale_name, replicas) + insertion.runs(scale_name, replicas) \
+        if sc.with_parts else []
+    for rep in range(replicas or rules.replicas):
+        for variant in sc.variants:
+            base = bed_base(rules, rules.bed, f"answer-{slug(variant)}-r{rep}", rep, variant,
+                            slowest_m_per_s=slowest)
+            frs = sc.steady_froude if variant == "baseline" else sc.variant_froude
+            for fr in frs:
+                out.append(Run(NAME, variant, f"steady Fr = {fr:g}",
+                               steady_scenario(rules, base, fr, f"{base.name}-steady-Fr{fr:g}"),
+                               {"froude": fr, "acceleration": 0.0, "replica": rep,
+                                "kind": "steady"}))
+            accs = sc.accelerations_m_per_s2 if variant == "baseline" else \
+                sc.variant_accelerations_m_per_s2
+            decs = sc.decelerations if variant == "baseline" else ()
+            out += ramp_runs(rules, base, rep, variant, accs, decs,
+                             (sc.initial_froude, sc.final_froude), NAME)
+        for w in sc.vertical_widths_d:
+            shape = BedShape(max(w, 25.0), w, 0.0, 0.0)
+            base = bed_base(rules, rules.bed, f"answer-vertical-w{w:g}-r{rep}", rep)
+            d, D = base.grains.diameter_m, base.intruder.diameter_m
+            h = sc.vertical_height_d * d
+            v = sc.vertical_speed_m_per_s
+            s = base.with_changes(
+                bed={"length_x_m": shape.length_d * d, "length_z_m": w * d, "height_m": h},
+                intruder={"depth_m": 0.5 * D},
+                motion={"kind": "vertical", "velocity_m_per_s": v, "travel_m": h - D - d,
+                        "steady_error_fraction": None, "min_travel_m": 0.0},
+                output={"record_every_steps": max(1, rules.record_every_steps // 2)})
+            out.append(Run(NAME, "baseline", f"vertical, width {w:g} d_p", s,
+                           {"velocity": v, "width_d": w, "replica": rep, "kind": "vertical"}))
+    return [r for r in out if r.study != NAME or _within_replica_limits(sc, r)]
+
+
+def _within_replica_limits(sc: AnswerScale, r: Run) -> bool:
+    name = f"{r.variant}: {r.label}"
+    for prefix, n in sc.replica_limits:  # a whole "variant: label", or "variant:" for all
+        if name == prefix or (prefix.endswith(":") and name.startswith(prefix)):
+            return r.params.get("replica", 0) < n
+    return True
+
+
+# ============================================================== summary
+
+STEADY_MODEL = ("F_steady(Fr) for F' and the added mass: the ensemble-mean steady F* "
+                "interpolated linearly in log Fr between the measured Froude numbers (held at "
+                "the end values outside them): no law fitted over the range, only the "
+                "interpolation between its points assumed. A misfit of this reference (or a "
+                "drag that differs between the ramps' and the steady runs' travel and history) "
+                "common to accelerating and decelerating runs adds to the one's m_a and takes "
+                "from the other's: their agreement, and the fit with a common offset, test "
+                "it. Ramp samples outside the measured Froude range are left out of the "
+                "added-mass fit and of F' (the report counts them)")
+
+
+def answer(study: StudyFolder) -> dict | None:
+    """Per variant the steady law (ensemble table, three-regime and hinge fits), the
+    added mass of the ramps and F' along them; per bed width the vertical exponent
+    (None: no answer run in the folder)."""
+    es = uniq(study.select(study=NAME))
+    if not es:
+        return None
+    out = dict(variants={})
+    for var, ve in groups(es, lambda e: e.variant).items():
+        steady_e = [e for e in ve if e.params.get("kind") == "steady"]
+        ramp_e = [e for e in ve if e.params.get("kind") in ("accelerating", "decelerating")]
+        by_fr, flagged = N.steady_groups(steady_e)
+        steady_rows = []
+        for fr, g in by_fr.items():
+            ens = N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+            e0 = next(e for e in steady_e if e.key == g[0]["key"])
+            sc = e0.scenario
+            phi = run_report(e0).get("bed", {}).get("packing_fraction_bulk", 0.6)
+            depth = float(np.mean(e0.ds["depth_m"].values))
+            k = N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
+                                sc.grains.density_kg_per_m3, depth, sc.intruder_radius_m)
+            steady_rows.append(dict(froude=fr, fstar=ens, K=float(k), packing_fraction=phi,
+                                    depth_m=depth, replicas=len(g)))
+        fr = [r["froude"] for r in steady_rows]
+        mean = [r["fstar"]["mean"] for r in steady_rows]
+        se = [r["fstar"]["se"] for r in steady_rows]
+        kumar = N.kumar_fit(fr, mean, se) if len(fr) >= 6 else dict(ok=False, reason=(
+            f"{len(fr)} Froude numbers"))
+        hinge = A.steady_fit(fr, mean, se) if fr else None
+        model = N.interpolated_steady(fr, mean) if fr else None
+        vres = dict(steady=steady_rows, not_steady=flagged, kumar=kumar, hinge=hinge,
+                    steady_model=STEADY_MODEL)
+        if model is not None and ramp_e:
+            sc0 = ramp_e[0].scenario
+            m_p_g = sc0.grain_mass_kg * G
+            phi = np.mean([r["packing_fraction"] for r in steady_rows]) if steady_rows else 0.6
+            V = math.pi / 6 * sc0.intruder.diameter_m ** 3
+            m_disp = phi * sc0.grains.density_kg_per_m3 * V
+            ramps = []
+            fprime = {}
+            lo, hi = min(fr) * (1 - 1e-9), max(fr) * (1 + 1e-9)
+            outside = total = 0
+            for e in ramp_e:
+                r = N.ramp_samples(e.ds)
+                inside = (r["froude"] >= lo) & (r["froude"] <= hi)
+                outside += int(np.sum(~inside))
+                total += len(inside)
+                r = {k: x[inside] for k, x in r.items()}
+                r["acceleration"] = e.params["acceleration"]
+                r["replica"] = e.params.get("replica", 0)
+                if len(r["froude"]):   # a ramp wholly outside the range is not in the fit
+                    ramps.append(r)
+                fp = e.ds["drag_star"].values / model(e.ds["froude"].values)
+                frv = e.ds["froude"].values
+                acc = (e.ds["acceleration_m_per_s2"].values != 0) & (frv >= lo) & (frv <= hi)
+                fprime.setdefault(e.params["acceleration"], []).append(dict(
+                    froude=e.ds["froude"].values[acc], f_prime=fp[acc],
+                    displacement_D=e.ds["displacement_m"].values[acc] / sc0.intruder.diameter_m,
+                    replica=e.params.get("replica", 0), lead_in_D=e.params.get("lead_in_D")))
+            steady_groups = [[x for x in g] for g in by_fr.values()]
+            vres["added_mass"] = N.added_mass(ramps, steady_groups, N.interpolated_steady, m_p_g,
+                                              m_disp)
+            for part, keep in (("accelerating", lambda r: r["acceleration"] > 0),
+                               ("decelerating", lambda r: r["acceleration"] < 0)):
+                sub = [r for r in ramps if keep(r)]
+                if sub:
+                    one = N.added_mass(sub, steady_groups, N.interpolated_steady, m_p_g, m_disp)
+                    vres["added_mass"][f"{part}_only"] = dict(value=one["value"],
+                                                              ci95=one["ci95"],
+                                                              n_runs=one["n_runs"])
+            am = vres["added_mass"]
+            am["displaced_mass_kg"] = m_disp
+            am["intruder_diameter_m"] = sc0.intruder.diameter_m
+            am["with_offset"] = N.added_mass_with_offset(ramps, model, m_p_g, m_disp)
+            fit_lo = min((float(r["froude"].min()) for r in ramps), default=math.nan)
+            fit_hi = max((float(r["froude"].max()) for r in ramps), default=math.nan)
+            if np.isfinite(fit_lo) and fit_hi > fit_lo:
+                mid = math.sqrt(fit_lo * fit_hi)
+                am["froude_windows"] = N.added_mass_in_windows(
+                    ramps, model, m_p_g, m_disp, [fit_lo, mid, fit_hi * (1 + 1e-9)])
+            am["residuals"] = N.ramp_offsets(ramps, model, m_p_g, m_disp, am["value"])
+            am["froude_range"] = [fit_lo, fit_hi]   # the ramps' samples in the fit
+            am["steady_froude_range"] = [float(min(fr)), float(max(fr))]
+            am["ramp_samples_outside_range"] = [outside, total]
+            vres["f_prime"] = _f_prime_table(fprime)
+            vres["_fprime_raw"] = fprime
+            vres["_ramps"] = ramps
+            vres["_model"] = model
+            vres["_m"] = (m_p_g, m_disp)
+        out["variants"][var] = vres
+    # vertical -------------------------------------------------------------
+    vert = {}
+    for w, g in groups([e for e in es if e.params.get("kind") == "vertical"],
+                        lambda e: e.params["width_d"]).items():
+        fits, prof = [], []
+        for e in g:
+            sc = e.scenario
+            z, f = A.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
+            fits.append(A.power_law_fit(z, f))
+            prof.append((z, f))
+        vert[w] = dict(exponent=N.ensemble([x["exponent"] for x in fits],
+                                           [x["exponent_se"] for x in fits]),
+                       fit_range_d=[float(min(p[0].min() for p in prof if len(p[0]))),
+                                    float(max(p[0].max() for p in prof if len(p[0])))]
+                       if any(len(p[0]) for p in prof) else None,
+                       replicas=len(g), _profiles=prof, _fits=fits)
+    out["vertical"] = dict(sorted(vert.items()))
     return out
 
 
-def steady_of(ds, target: float = 0.02) -> dict:
-    """Steady F* of one run (``analysis.steady_value``) with its flags: ``mser_inside``
-    (the MSER-5 start lies inside its search range), ``relative_error``, and ``steady``
-    (both: inside, and error below ``target``)."""
-    sv = A.steady_value(ds)
-    n = len(ds["drag_star"].values)
-    limit = (n // 5) // 2 * 5
-    inside = sv["start_index"] < limit or sv["start_index"] == 0
-    rel = abs(sv["se"] / sv["mean"]) if sv["mean"] else math.inf
-    return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
-                steady=bool(inside and rel < target))
-
-
-def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
-    """``steady_of`` for a run driven at a period (a vibrated floor): the whole-cycle
-    mean (``analysis.cycle_steady_value``) with the same flags; ``mser_inside``: the
-    MSER start lies inside its search range (the first half of the cycles, its last
-    cycle excluded, as ``steady_of``), with at least 2 cycles left."""
-    sv = A.cycle_steady_value(ds, cycle_s)
-    limit = sv["cycles_in_run"] // 2
-    inside = sv["cycles"] >= 2 and (sv["start_cycle"] < limit or sv["start_cycle"] == 0)
-    rel = abs(sv["se"] / sv["mean"]) if sv["mean"] and np.isfinite(sv["se"]) else math.inf
-    return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
-                steady=bool(inside and rel < target))
-
-
-# --------------------------------------------------------------- finite size
-
-def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
-    """``rows``: dict(dimension, factor, froude, fstar (ensemble dict)) with the base
-    (factor 1) under every dimension.  Per Froude number and dimension, the levels in
-    order and, for each step to the next level, the relative change, its error, and
-    ``passes``: |change| < max(2-sided SE of the difference, ``floor``)."""
+def _f_prime_table(fprime) -> dict:
+    """Per acceleration: F' binned in Fr, per replica and then their ensemble."""
     out = {}
-    for fr in sorted({r["froude"] for r in rows}):
-        per = {}
-        for dim in dict.fromkeys(r["dimension"] for r in rows if r["dimension"] != "base"):
-            levels = sorted((r for r in rows if r["froude"] == fr and
-                             (r["dimension"] == dim or r["dimension"] == "base")),
-                            key=lambda r: r["factor"])
-            steps = []
-            for a, b in zip(levels, levels[1:]):
-                fa, fb = a["fstar"], b["fstar"]
-                if fa["n"] and fb["n"]:
-                    ch = (fb["mean"] - fa["mean"]) / fa["mean"]
-                    se = math.hypot(fa["se"], fb["se"]) / abs(fa["mean"])
-                else:  # a level without a steady run: not measured, never passes
-                    ch = se = math.nan
-                tol = max(se if np.isfinite(se) else 0.0, floor)
-                steps.append(dict(from_factor=a["factor"], to_factor=b["factor"],
-                                  change=float(ch), change_se=float(se), tolerance=float(tol),
-                                  passes=bool(abs(ch) < tol)))
-            per[dim] = dict(levels=[dict(factor=r["factor"], shape=r.get("shape"),
-                                         **r["fstar"]) for r in levels], steps=steps)
-        out[fr] = per
-    return out
-
-
-def standard_shape(table: dict, base: dict, factors) -> dict:
-    """Per dimension the smallest factor from which every further 1.5x step passes at
-    every Froude number (``converged``; a step passing before one that fails is not
-    convergence); where the last step fails, the largest tested (``converged`` False).
-    ``base``: the base shape in d_p (length_d, width_d, below_d, cover_d); ``factors``:
-    the factors tested, or a function of the dimension giving them."""
-    choice = {}
-    for dim in ("length", "width", "below", "cover"):
-        planned = factors(dim) if callable(factors) else factors
-        # the levels measured at every Froude number (a planned level not yet run is no
-        # evidence either way)
-        dim_factors = [f for f in planned if table and all(
-            any(lv["factor"] == f for lv in per.get(dim, {}).get("levels", []))
-            for per in table.values())] or list(planned)
-
-        def passes_from(f):
-            out = []
-            for fr, per in table.items():
-                step = next((s for s in per.get(dim, {}).get("steps", [])
-                             if s["from_factor"] == f), None)
-                out.append(step is not None and step["passes"])
-            return bool(out) and all(out)
-
-        ok = None
-        for k in range(len(dim_factors) - 2, -1, -1):  # from the last step back
-            if not passes_from(dim_factors[k]):
-                break
-            ok = dim_factors[k]
-        f = ok if ok is not None else dim_factors[-1]
-        choice[dim] = dict(factor=f, d=base[f"{dim}_d"] * f, converged=ok is not None,
-                           not_yet_measured=[g for g in planned if g not in dim_factors])
-    return choice
-
-
-# -------------------------------------------------------------------- build-up
-
-def _rise(s, f_ss, lam):
-    return f_ss * (1 - np.exp(-s / lam))
-
-
-def buildup_fit(displacement_m, drag, diameter_m: float) -> dict:
-    """F(s) = F_ss (1 - exp(-s / lambda)) by least squares over a run from rest;
-    lambda in metres and in intruder diameters, with standard errors; ``f0_over_fss``:
-    the drag of the first 2 % of D travelled over F_ss (1 for no build-up at all)."""
-    s, f = np.asarray(displacement_m, float), np.asarray(drag, float)
-    ok = np.isfinite(s) & np.isfinite(f)
-    s, f = s[ok], f[ok]
-    if len(s) < 8:
-        return dict(ok=False, lambda_m=math.nan, lambda_se_m=math.nan, lambda_D=math.nan,
-                    lambda_se_D=math.nan, f_ss=math.nan, f_ss_se=math.nan, f0_over_fss=math.nan)
-    f_ss0 = float(f[len(f) // 2:].mean())
-    try:
-        (f_ss, lam), cov = curve_fit(_rise, s, f, p0=(f_ss0, 0.1 * diameter_m),
-                                     bounds=([0, 1e-9], [10 * abs(f_ss0) + 1e-30, 10.0]))
-        ef, el = np.sqrt(np.diag(cov))
-        good = True
-    except (RuntimeError, ValueError):
-        f_ss, lam, ef, el, good = f_ss0, math.nan, math.nan, math.nan, False
-    first = f[s <= max(0.02 * diameter_m, s.min())]
-    return dict(ok=bool(good), lambda_m=float(lam), lambda_se_m=float(el),
-                lambda_D=float(lam / diameter_m), lambda_se_D=float(el / diameter_m),
-                f_ss=float(f_ss), f_ss_se=float(ef),
-                f0_over_fss=float(first.mean() / f_ss) if len(first) and f_ss else math.nan)
-
-
-# ------------------------------------------------------------------ steady law
-
-def _kumar(fr, f0, fr1, s, fr2, c):
-    fr = np.asarray(fr, float)
-    return f0 + s * np.maximum(fr - fr1, 0.0) + c * np.maximum(fr - fr2, 0.0) ** 2
-
-
-def kumar_fit(froude, fstar, se) -> dict:
-    """F*(Fr) = F0 + s max(Fr - Fr1, 0) + c max(Fr - Fr2, 0)^2: a plateau, a linear and a
-    quadratic regime (Kumar et al. 2017), Fr1 < Fr2 free, weighted by ``se``; parameter
-    standard errors from the covariance; ``ok`` False where it is ill-determined."""
-    fr, f, e = (np.asarray(a, float) for a in (froude, fstar, se))
-    e = np.where(np.isfinite(e) & (e > 0), e, np.nanmax(np.r_[e[np.isfinite(e)], 0.01 * abs(f)]))
-    names = ("plateau", "froude_1", "slope", "froude_2", "quadratic")
-    nan = {k: math.nan for k in names} | {f"{k}_se": math.nan for k in names}
-    if len(fr) < 6:
-        return dict(ok=False, reason=f"{len(fr)} Froude numbers for 5 parameters", **nan)
-    low = fr < 1
-    f0 = float(np.average(f[low], weights=1 / e[low] ** 2)) if low.any() else float(f.min())
-    best = None
-    for fr1 in (0.3, 0.6, 1.0, 1.5):  # a few starts: the hinges make the cost non-smooth
-        for fr2 in (2.0, 3.0, 5.0):
-            if fr2 <= fr1:
-                continue
-            try:
-                p, cov = curve_fit(_kumar, fr, f, p0=(f0, fr1, 1.0, fr2, 0.1), sigma=e,
-                                   bounds=([-np.inf, 1e-3, -np.inf, 1e-3, -np.inf],
-                                           [np.inf, 50, np.inf, 50, np.inf]), maxfev=20000)
-            except (RuntimeError, ValueError):
-                continue
-            chi2 = float(np.sum(((f - _kumar(fr, *p)) / e) ** 2))
-            if best is None or chi2 < best[0]:
-                best = (chi2, p, cov)
-    if best is None:
-        return dict(ok=False, reason="no fit converged", **nan)
-    chi2, p, cov = best
-    err = np.sqrt(np.clip(np.diag(cov), 0, None))
-    out = dict(zip(names, map(float, p))) | {f"{k}_se": float(v) for k, v in zip(names, err)}
-    determined = bool(np.all(np.isfinite(err)) and err[0] < abs(p[0]) and err[1] < p[1]
-                      and err[3] < p[3])
-    out.update(ok=bool(determined and p[1] < p[3]), reason="",
-               chi2_per_dof=chi2 / max(len(fr) - 5, 1))
-    if p[1] >= p[3]:
-        out["reason"] = "the crossovers came out in the wrong order"
-    elif not determined:  # e.g. a crossover at the end of the measured range
-        out["reason"] = (f"ill-determined (Fr_1 = {p[1]:.3g} +- {err[1]:.2g}, Fr_2 = "
-                         f"{p[3]:.3g} +- {err[3]:.2g}): the Froude range does not fix them")
-    out["model"] = lambda x, p=tuple(p): _kumar(x, *p)
-    return out
-
-
-def interpolated_steady(froude, fstar):
-    """F*_steady(Fr): the measured steady values interpolated linearly in log Fr (held at
-    the end values outside the measured range)."""
-    fr = np.asarray(froude, float)
-    f = np.asarray(fstar, float)
-    order = np.argsort(fr)
-    lfr, f = np.log(fr[order]), f[order]
-
-    def model(x):
-        return np.interp(np.log(np.clip(np.asarray(x, float), 1e-12, None)), lfr, f)
-
-    return model
-
-
-def hydrostatic_k(drag_N, packing_fraction, density_kg_per_m3, depth_m, radius_m):
-    """K = F / (phi rho_p g h pi R^2), h the depth of the intruder's centre."""
-    return np.asarray(drag_N, float) / (packing_fraction * density_kg_per_m3 * G
-                                        * depth_m * math.pi * radius_m**2)
-
-
-# ------------------------------------------------------------------ added mass
-
-def ramp_samples(ds) -> dict:
-    """The samples of an accelerating or decelerating run during its ramp (the lead-in
-    and the steady tail left out): Fr, v, a and the drag."""
-    a = ds["acceleration_m_per_s2"].values
-    m = a != 0
-    return dict(froude=ds["froude"].values[m], speed=ds["vx_m_per_s"].values[m], a=a[m],
-                drag_N=ds["drag_N"].values[m], displacement_m=ds["displacement_m"].values[m])
-
-
-def added_mass_of(runs: list[dict], steady_model, m_p_g: float) -> float:
-    """Least squares m_a over the ramps of ``runs`` (each ``ramp_samples``):
-    sum a (F - F_steady) / sum a^2, F_steady = m_p g F*_steady(Fr)."""
-    num = den = 0.0
-    for r in runs:
-        resid = r["drag_N"] - m_p_g * steady_model(r["froude"])
-        num += float(np.sum(r["a"] * resid))
-        den += float(np.sum(r["a"] ** 2))
-    return num / den if den > 0 else math.nan
-
-
-def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady, m_p_g: float,
-               displaced_mass_kg: float, n_boot: int = 400, seed: int = 0) -> dict:
-    """m_a in units of the displaced mass phi rho_p V with a 95 % interval.  Where the
-    ramps come from two or more beds (``replica``), the interval is the bed-level one
-    (:func:`added_mass_by_bed`): the pooled value +- t x the per-bed values' standard
-    error.  Otherwise (and kept as ``ci95_run_bootstrap``) a bootstrap that resamples the
-    ramp runs (within each acceleration) and, per Froude number, the steady replicas that
-    F_steady is refitted from.
-
-    ``ramp_runs``: dicts of ``ramp_samples`` plus ``acceleration`` (the run's nominal a);
-    ``steady_groups``: per Froude number the replicas' dict(froude, mean, se);
-    ``fit_steady(froude, mean, se) -> model``.
-    """
-    def model_of(groups):
-        fr = [g[0]["froude"] for g in groups]
-        mean = [np.mean([x["mean"] for x in g]) for g in groups]
-        se = [(np.std([x["mean"] for x in g], ddof=1) / math.sqrt(len(g))) if len(g) > 1
-              else g[0]["se"] for g in groups]
-        return fit_steady(fr, mean, se)
-
-    if not ramp_runs or not steady_groups:
-        return dict(value=math.nan, ci95=[math.nan, math.nan], n_runs=len(ramp_runs))
-    model = model_of(steady_groups)
-    value = added_mass_of(ramp_runs, model, m_p_g) / displaced_mass_kg
-    per_acc = {}
-    for r in ramp_runs:
-        per_acc.setdefault(r["acceleration"], []).append(r)
-    rng = np.random.default_rng(seed)
-    boot = []
-    for _ in range(n_boot):
-        runs = [g[i] for g in per_acc.values() for i in rng.integers(0, len(g), len(g))]
-        groups = [[g[i] for i in rng.integers(0, len(g), len(g))] for g in steady_groups]
-        try:
-            boot.append(added_mass_of(runs, model_of(groups), m_p_g) / displaced_mass_kg)
-        except (RuntimeError, ValueError, TypeError):
+    for a, reps in sorted(fprime.items()):
+        reps = [r for r in reps if len(r["froude"])]
+        if not reps:   # no sample inside the measured steady range
             continue
-    boot = np.asarray([b for b in boot if np.isfinite(b)])
-    # an acceleration with one run has no run-to-run scatter to resample: the bootstrap
-    # would give an interval of zero width for it, so no interval is given
-    single = any(len(g) < 2 for g in per_acc.values())
-    ci = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))] \
-        if len(boot) > 20 and not single else [math.nan, math.nan]
-    by_acc = {a: added_mass_of(g, model, m_p_g) / displaced_mass_kg for a, g in per_acc.items()}
-    # the interval: over beds where the runs come from two or more (runs on one bed share
-    # its packing, so their scatter understates the bed-to-bed one)
-    beds = added_mass_by_bed(ramp_runs, steady_groups, fit_steady, m_p_g, displaced_mass_kg,
-                             value=value) if len({r.get("replica", 0) for r in ramp_runs}) > 1 \
-        else None
-    ci_runs = ci
-    if beds is not None:
-        ci = beds["ci95"]
-        interval = (f"over {beds['n_beds']} beds: the pooled value +- t(0.975, "
-                    f"{beds['n_beds'] - 1}) x the standard error of the per-bed values")
-    else:
-        interval = ("a bootstrap over the runs of one bed (within-bed scatter only)"
-                    if not single else "none (one run per acceleration)")
-    return dict(value=float(value), ci95=ci, unit="phi rho_p V (mass of grains displaced)",
-                interval=interval, ci95_run_bootstrap=ci_runs, by_bed=beds,
-                n_runs=len(ramp_runs), n_boot=int(len(boot)), by_acceleration=by_acc,
-                sign="positive (drag raised while accelerating)" if ci[0] > 0 else
-                "negative (drag lowered while accelerating)" if ci[1] < 0 else
-                ("not resolved (one run per acceleration: no interval)"
-                 if single and beds is None else "not resolved (the interval includes 0)"))
-
-
-def _steady_model_of_bed(steady_groups, replica, fit_steady):
-    """F_steady from one bed's own steady runs; a Froude number that bed has no steady
-    run at takes the other beds' mean (``steady_groups``: per Fr the replicas' rows with
-    ``replica``)."""
-    fr, mean = [], []
-    for g in steady_groups:
-        own = [x["mean"] for x in g if x.get("replica", 0) == replica]
-        fr.append(g[0]["froude"])
-        mean.append(np.mean(own) if own else np.mean([x["mean"] for x in g]))
-    return fit_steady(fr, mean, None)
-
-
-def added_mass_by_bed(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady,
-                      m_p_g: float, displaced_mass_kg: float, value: float | None = None
-                      ) -> dict:
-    """The bed-level interval of m_a.  A study's ramps and steady runs on one replica start
-    from one poured bed, so they are not independent of each other: the independent unit
-    is the bed.  Per bed, m_a from its own ramps against its own steady runs; the interval
-    is ``value`` (the pooled estimate; the beds' mean if None) +- t(0.975, n_beds - 1)
-    times the standard error of the per-bed values."""
-    from scipy import stats
-
-    beds = sorted({r.get("replica", 0) for r in ramp_runs})
-    per_bed = {}
-    for b in beds:
-        model = _steady_model_of_bed(steady_groups, b, fit_steady)
-        per_bed[b] = added_mass_of([r for r in ramp_runs if r.get("replica", 0) == b], model,
-                                   m_p_g) / displaced_mass_kg
-    vals = np.array([v for v in per_bed.values() if np.isfinite(v)])
-    centre = float(np.mean(vals)) if value is None else float(value)
-    if len(vals) < 2:
-        return dict(per_bed=per_bed, n_beds=len(vals), se=math.nan,
-                    ci95=[math.nan, math.nan], t=math.nan)
-    se = float(np.std(vals, ddof=1) / math.sqrt(len(vals)))
-    t = float(stats.t.ppf(0.975, len(vals) - 1))
-    return dict(per_bed={int(k): float(v) for k, v in per_bed.items()}, n_beds=len(vals),
-                se=se, t=t, ci95=[centre - t * se, centre + t * se],
-                beds_positive=int(np.sum(vals > 0)))
-
-
-def added_mass_with_offset(ramp_runs: list[dict], steady_model, m_p_g: float,
-                           displaced_mass_kg: float) -> dict:
-    """m_a with a common offset c of the drag from the steady reference, fitted together:
-    F - F_steady = m_a a + c.  An offset (the ramps' drag above or below the steady runs'
-    whatever the acceleration: a longer travel, a different history) adds to the
-    accelerating runs' m_a and takes from the decelerating runs'; with both in the fit it
-    is separated from m_a.  ``c`` in m_p g and as a fraction of the mean F_steady."""
-    a_all, r_all, fs_all = [], [], []
-    for r in ramp_runs:
-        fs = m_p_g * steady_model(r["froude"])
-        a_all.append(r["a"])
-        r_all.append(r["drag_N"] - fs)
-        fs_all.append(fs)
-    if not a_all:
-        return dict(value=math.nan, offset_m_p_g=math.nan, offset_fraction=math.nan)
-    a, res, fs = np.concatenate(a_all), np.concatenate(r_all), np.concatenate(fs_all)
-    if len(np.unique(np.sign(a))) < 2:
-        return dict(value=math.nan, offset_m_p_g=math.nan, offset_fraction=math.nan,
-                    reason="needs accelerating and decelerating ramps")
-    X = np.column_stack([a, np.ones_like(a)])
-    (m, c), *_ = np.linalg.lstsq(X, res, rcond=None)
-    return dict(value=float(m / displaced_mass_kg), offset_m_p_g=float(c / m_p_g),
-                offset_fraction=float(c / np.mean(fs)))
-
-
-def added_mass_in_windows(ramp_runs: list[dict], steady_model, m_p_g: float,
-                          displaced_mass_kg: float, edges) -> list[dict]:
-    """m_a over Froude windows [edges[i], edges[i+1]) of the ramps (is one constant m_a a
-    description, or does it change along the ramp?), accelerating and decelerating
-    together and apart."""
-    rows = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        def cut(r, lo=lo, hi=hi):
-            m = (r["froude"] >= lo) & (r["froude"] < hi)
-            return {k: (v[m] if isinstance(v, np.ndarray) else v) for k, v in r.items()}
-
-        part = [cut(r) for r in ramp_runs]
-        part = [r for r in part if len(r["a"])]
-        row = dict(froude=[float(lo), float(hi)], n_samples=int(sum(len(r["a"]) for r in part)))
-        for name, keep in (("both", lambda r: True),
-                           ("accelerating", lambda r: r["acceleration"] > 0),
-                           ("decelerating", lambda r: r["acceleration"] < 0)):
-            sub = [r for r in part if keep(r)]
-            row[name] = added_mass_of(sub, steady_model, m_p_g) / displaced_mass_kg \
-                if sub else math.nan
-        rows.append(row)
-    return rows
-
-
-def ramp_offsets(ramp_runs: list[dict], steady_model, m_p_g: float,
-                 displaced_mass_kg: float, m_a: float) -> dict:
-    """Per nominal acceleration: the mean of F - F_steady - m_a a over its ramps as a
-    fraction of F_steady (what the fitted m_a leaves), the acceleration term m_a a as the
-    same fraction (the effect a ramp has to resolve), and the ramps' travel in D."""
-    out = {}
-    for acc in sorted({r["acceleration"] for r in ramp_runs}):
-        rs = [r for r in ramp_runs if r["acceleration"] == acc]
-        left, term, travel = [], [], []
-        for r in rs:
-            fs = m_p_g * steady_model(r["froude"])
-            left.append(float(np.mean((r["drag_N"] - fs - m_a * displaced_mass_kg * r["a"]) / fs)))
-            term.append(float(np.mean(m_a * displaced_mass_kg * r["a"] / fs)))
-            if "displacement_m" in r and len(r["displacement_m"]):
-                travel.append(float(np.ptp(r["displacement_m"])))
-        out[float(acc)] = dict(residual_fraction=left, term_fraction=float(np.mean(term)),
-                               travel_m=travel)
+        lo = min(float(np.min(r["froude"])) for r in reps if len(r["froude"]))
+        hi = max(float(np.max(r["froude"])) for r in reps if len(r["froude"]))
+        edges = A.froude_edges(max(lo, 1e-3) * 0.9999, hi * 1.0001, per_decade=5)
+        per = [A.bin_in_froude(r["froude"], r["f_prime"], edges) for r in reps]
+        centres = sorted({float(c) for p in per for c in p["froude"]})
+        rows = []
+        for c in centres:
+            vals = [float(p["mean"][list(p["froude"]).index(c)]) for p in per
+                    if c in list(p["froude"])]
+            ses = [float(p["se"][list(p["froude"]).index(c)]) for p in per
+                   if c in list(p["froude"])]
+            rows.append(dict(froude=c, **N.ensemble(vals, ses)))
+        first = [r for r in rows if r["froude"] <= 2 * lo]
+        fb = first[0] if first else None
+        p = A.THESIS_TABLE_4_1.get(a) if a > 0 else None
+        for r in rows:  # the thesis's Table 4-1 fit at the same Froude number
+            r["thesis"] = float(A.power_model(dict(a=p[0], b=p[1], c=p[2]), r["froude"])) \
+                if p else None
+        out[a] = dict(bins=rows, lead_in_D=reps[0]["lead_in_D"], replicas=len(reps),
+                      first_bin=fb, thesis_f_prime_at_001=A.THESIS_F_PRIME.get(a) if p else None)
     return out
+
+
+def planned(manifest: dict) -> dict | None:
+    """What the study's own manifest planned (not today's presets, which may have moved
+    on): the ramps' Froude range, the replicas of most run groups ("variant: label"),
+    the groups planned with fewer, and the groups the scale's replica limits left out
+    entirely (0: in no manifest, so named from the preset)."""
+    runs = [r for r in manifest.get("runs", []) if r.get("study") == "answer"]
+    if not runs:
+        return None
+    counts: dict[str, int] = {}
+    for r in runs:
+        g = f"{r['variant']}: {r['label']}"
+        counts[g] = counts.get(g, 0) + 1
+    most = max(counts.values())
+    ramps = [r["params"] for r in runs if r["params"].get("kind") == "accelerating"]
+    limits = []
+    for var in dict.fromkeys(r["variant"] for r in runs):
+        mine = {g: n for g, n in counts.items() if g.startswith(f"{var}: ")}
+        if len(set(mine.values())) == 1 and next(iter(mine.values())) < most:
+            limits.append(dict(runs=f"{var}:", replicas=next(iter(mine.values()))))  # all
+        else:
+            limits += [dict(runs=g, replicas=n) for g, n in mine.items() if n < most]
+    sc = SCALES.get(manifest.get("scale"))
+    for prefix, n in (sc.replica_limits if sc else ()):
+        if n == 0 and not any(g.startswith(prefix) for g in counts):
+            limits.append(dict(runs=prefix, replicas=0))
+    return dict(ramps_froude=[min(p["initial_froude"] for p in ramps),
+                              max(p["final_froude"] for p in ramps)] if ramps else None,
+                replicas=most, replica_limits=sorted(limits, key=lambda x: x["runs"]))
+
+
+def summarize(folder: StudyFolder) -> dict:
+    """The head (``beds.summary``), the finite-size and insertion parts, this study's
+    and what its manifest planned."""
+    s = beds.summary(folder)
+    s["finite_size"] = finite_size.finite_size(folder)
+    s["insertion"] = insertion.insertion(folder)
+    s["answer"] = answer(folder)
+    s["plan"] = planned(folder.manifest)
+    return s
+
+
+def summary_json(s) -> dict:
+    """The summary.json of the issue: finite_size, insertion, replicas, added_mass,
+    steady_regimes, f_prime, vertical_exponent (and the rest, JSON-ready)."""
+    base = (s.get("answer") or {}).get("variants", {}).get("baseline", {})
+    am = base.get("added_mass")
+    return dict(beds.summary_head(s),
+                finite_size=public(s["finite_size"]),
+                insertion=public(s["insertion"]),
+                added_mass=public(am) if am else None,
+                steady_regimes=public(base.get("kumar")) if base else None,
+                steady_model=STEADY_MODEL,
+                steady_table=public(base.get("steady")) if base else None,
+                not_steady=public(base.get("not_steady")) if base else None,
+                f_prime=public(base.get("f_prime")) if base else None,
+                variants={v: dict(added_mass=public(r.get("added_mass")),
+                                  f_prime=public(r.get("f_prime")),
+                                  steady=public(r.get("steady")))
+                          for v, r in ((s.get("answer") or {}).get("variants") or {}).items()
+                          if v != "baseline"},
+                vertical_exponent={str(w): public(dict(exponent=v["exponent"],
+                                                       fit_range_d=v["fit_range_d"],
+                                                       replicas=v["replicas"]))
+                                   for w, v in ((s.get("answer") or {}).get("vertical")
+                                                or {}).items()},
+                thesis_vertical_exponent=A.THESIS_EXPONENT,
+                plan=s.get("plan"))
+
+
+# =============================================================== report
+
+def _acc_color(a, accs):
+    plt = report.plt()
+    accs = sorted(set(accs))
+    i = accs.index(a)
+    return plt.cm.viridis(0.05 + 0.85 * i / max(len(accs) - 1, 1))
+
+
+def fig_steady(v, out, name="steady_law"):
+    plt = report.plt()
+    t = v["steady"]
+    fr = np.array([r["froude"] for r in t])
+    m = np.array([r["fstar"]["mean"] for r in t])
+    e = np.array([r["fstar"]["se"] for r in t])
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    ax.errorbar(fr, m, yerr=e, fmt="o", capsize=3, color="k", label="graindrag (ensemble)")
+    x = np.logspace(np.log10(fr.min() / 1.3), np.log10(fr.max() * 1.3), 300)
+    if v["kumar"].get("ok"):
+        ax.plot(x, v["kumar"]["model"](x), "-", color="tab:red", lw=1,
+                label="three regimes (Kumar et al. 2017)")
+    if v["hinge"]:
+        ax.plot(x, v["hinge"]["model"](x), ":", color="tab:blue", lw=1,
+                label="thesis's form: plateau, linear above Fr = 1")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("Fr = 2v / sqrt(gR)")
+    ax.set_ylabel("F* = F / (m_p g)")
+    ax.legend(fontsize=7)
+    return report.save(fig, out, name)
+
+
+def fig_f_prime(v, out):
+    plt = report.plt()
+    fp = v["f_prime"]
+    accs = list(fp)
+    fig, ax = plt.subplots(figsize=(5.6, 3.8), constrained_layout=True)
+    for a in accs:
+        c = _acc_color(a, accs)
+        b = fp[a]["bins"]
+        x = np.array([r["froude"] for r in b])
+        y = np.array([r["mean"] for r in b])
+        e = np.array([r["se"] for r in b])
+        kind = "accelerating" if a > 0 else "decelerating"
+        ax.errorbar(x, y, yerr=e, fmt="o-" if a > 0 else "s--", ms=3, capsize=2, color=c,
+                    lw=0.8, label=f"{kind} {abs(a):g} m/s2")
+        if a > 0 and abs(a) in A.THESIS_TABLE_4_1:
+            p = A.THESIS_TABLE_4_1[abs(a)]
+            xx = np.logspace(np.log10(max(x.min(), 0.01)), np.log10(x.max()), 100)
+            ax.plot(xx, A.power_model(dict(a=p[0], b=p[1], c=p[2]), xx), ":", color=c, lw=1.2,
+                    label=f"thesis Table 4-1, {a:g} m/s2")
+    ax.axhline(1, color="k", lw=0.6)
+    ax.set_xscale("log")
+    report.plain_log_ticks(ax)
+    ax.set_xlabel("Fr")
+    ax.set_ylabel("F' = F* / F*_steady(Fr)")
+    ax.legend(fontsize=6, ncol=2)
+    return report.save(fig, out, "f_prime")
+
+
+def fig_added_mass(v, out):
+    plt = report.plt()
+    m_p_g, m_disp = v["_m"]
+    model = v["_model"]
+    accs = sorted({r["acceleration"] for r in v["_ramps"]})
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    labelled = set()
+    for r in v["_ramps"]:
+        resid = (r["drag_N"] - m_p_g * model(r["froude"])) / (m_disp * G)
+        a = r["acceleration"]
+        ax.errorbar([np.mean(r["a"]) / G], [np.mean(resid)],
+                    yerr=[np.std(resid) / math.sqrt(max(len(resid) / 20, 1))], fmt="o",
+                    color=_acc_color(a, accs), capsize=2, ms=4,
+                    label=None if a in labelled else f"{a:+g} m/s2")
+        labelled.add(a)
+    am = v["added_mass"]
+    x = np.linspace(-max(abs(a) for a in accs), max(abs(a) for a in accs), 10) / G
+    ax.plot(x, am["value"] * x, "k-", lw=1, label=f"m_a = {am['value']:.3g} phi rho_p V")
+    shown = False
+    for lim in am["ci95"]:
+        if lim is not None and np.isfinite(lim):
+            ax.plot(x, lim * x, "k:", lw=0.7, label=None if shown else "95 % interval")
+            shown = True
+    ax.set_xlabel("a / g")
+    ax.set_ylabel("(F - F_steady(v)) / (phi rho_p V g)")
+    ax.legend(fontsize=7)
+    return report.save(fig, out, "added_mass")
+
+
+def fig_vertical(vert, out):
+    plt = report.plt()
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), constrained_layout=True)
+    ws = list(vert)
+    for i, w in enumerate(ws):
+        c = plt.cm.cividis(0.1 + 0.8 * i / max(len(ws) - 1, 1))
+        for (z, f), fit in zip(vert[w]["_profiles"], vert[w]["_fits"]):
+            ax.plot(z, f, "o", ms=2, color=c, alpha=0.6)
+        ax.plot([], [], "o", color=c, label=f"width {float(w):g} d_p: n = "
+                f"{pm(vert[w]['exponent'])}")
+    allz = np.concatenate([p[0] for w in ws for p in vert[w]["_profiles"] if len(p[0])] or
+                          [np.array([1.0])])
+    if allz.size > 1:
+        zz = np.linspace(allz.min(), allz.max(), 10)
+        f0 = np.median([p[1][0] for w in ws for p in vert[w]["_profiles"] if len(p[1])])
+        ax.plot(zz, f0 * (zz / zz[0]) ** A.THESIS_EXPONENT, "k:", label="thesis slope 1.3")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("z / d_p (depth of the lowest point)")
+    ax.set_ylabel("F*")
+    ax.legend(fontsize=7)
+    return report.save(fig, out, "vertical")
+
+
+def _added_mass_lead(am) -> str:
+    """The report's lead on the added mass: the value with its bed-level interval, then
+    what it rests on (the a^2 weighting, the Froude windows, a common offset, what the
+    smallest acceleration resolves)."""
+    lo, hi = am["ci95"]
+    beds = am.get("by_bed") or {}
+    txt = (f"<b>Added (virtual) mass: m_a = {am['value']:.3g} phi rho_p V, 95 % interval "
+           f"[{lo:.3g}, {hi:.3g}]</b> from {am['n_runs']} accelerating and decelerating runs "
+           f"(lead-ins left out); the interval {am.get('interval', '')}"
+           + (" (per bed: " + ", ".join(f"{v:.3g}" for v in beds["per_bed"].values()) + ")"
+              if beds.get("per_bed") else "")
+           + (f"; a bootstrap over runs within each acceleration, which ignores that a "
+              f"bed's runs share its packing, gives [{am['ci95_run_bootstrap'][0]:.3g}, "
+              f"{am['ci95_run_bootstrap'][1]:.3g}]" if beds and
+              np.all(np.isfinite(am.get("ci95_run_bootstrap", [math.nan]))) else "")
+           + f". Its sign is <b>{am['sign']}</b>. The thesis's Eqn 4.1 has a negative "
+           "virtual mass (drag lowered by acceleration); added-mass studies (Aguilar &amp; "
+           "Goldman 2016; Athani &amp; Rognon 2019) a positive one.")
+    txt += "".join(f" {part.capitalize()} runs alone: m_a = {am[part + '_only']['value']:.3g}"
+                   f" [{am[part + '_only']['ci95'][0]:.3g}, {am[part + '_only']['ci95'][1]:.3g}]"
+                   f" ({am[part + '_only']['n_runs']} runs)."
+                   for part in ("accelerating", "decelerating") if part + "_only" in am)
+    by = am.get("by_acceleration") or {}
+    if by:
+        txt += (" The least-squares estimate weights each sample by a^2, so the largest "
+                "|a| carries it; per nominal acceleration: " +
+                ", ".join(f"{float(a):+g} m/s2: {v:.3g}" for a, v in
+                          sorted(by.items(), key=lambda x: float(x[0]))) + ".")
+    res = am.get("residuals") or {}
+    for a, r in sorted(res.items(), key=lambda x: abs(float(x[0]))):
+        if r["residual_fraction"] and abs(r["term_fraction"]) < 0.02:
+            trav = [t / am["intruder_diameter_m"] for t in r["travel_m"]] \
+                if am.get("intruder_diameter_m") else []
+            txt += (f" At {float(a):+g} m/s2 the term m_a a is {100 * r['term_fraction']:+.2g} % "
+                    f"of the steady drag, while these ramps' drag departs from the steady "
+                    f"reference by " + ", ".join(f"{100 * x:+.2g} %" for x in
+                                                 r["residual_fraction"]) +
+                    (f" over {span(trav)} D of ramp" if trav else "") +
+                    ": an acceleration this small is below what the steady reference resolves, "
+                    "so it neither tests nor contradicts a constant m_a.")
+    wo = am.get("with_offset") or {}
+    if np.isfinite(wo.get("value", math.nan)):
+        txt += (f" Fitted with a common offset c of the ramps' drag from the steady "
+                f"reference (F - F_steady = m_a a + c, which a misfit of the steady reference "
+                f"common to accelerating and decelerating runs would be): m_a = "
+                f"{wo['value']:.3g}, c = {100 * wo['offset_fraction']:+.2g} % of the steady "
+                "drag.")
+    win = am.get("froude_windows") or []
+    if len(win) > 1:
+        txt += (" By Froude window of the ramps (both kinds / accelerating / decelerating): " +
+                "; ".join(f"Fr {w['froude'][0]:.2g}-{w['froude'][1]:.2g}: {w['both']:.3g} / "
+                          f"{w['accelerating']:.3g} / {w['decelerating']:.3g}" for w in win) +
+                f". So one constant m_a is an average over Fr {am['froude_range'][0]:.2g}-"
+                f"{am['froude_range'][1]:.2g}, not a constant the runs show.")
+    txt += f" {STEADY_MODEL}" + (
+        f": {am['ramp_samples_outside_range'][0]} of {am['ramp_samples_outside_range'][1]} "
+        f"ramp samples lay outside the steady runs' Fr {am['steady_froude_range'][0]:g}-"
+        f"{am['steady_froude_range'][1]:g}." if am.get('ramp_samples_outside_range', [0])[0]
+        else ".")
+    return txt
+
+
+def part_page(s) -> Page:
+    """The answer's lead (the added mass, F' at the ramps' start, the plan's cuts), its
+    disagreements with the thesis, and its steady-law and vertical sections."""
+    out = Page(title="")
+    ans = s["answer"]
+    base = (ans or {}).get("variants", {}).get("baseline", {})
+    am = base.get("added_mass")
+    if am and np.isfinite(am["value"]):
+        lo, hi = am["ci95"]
+        out.lead.append(_added_mass_lead(am))
+        if lo > 0:
+            out.disagreements.append(
+                f"Sign of the virtual mass: ours is positive (m_a = {am['value']:.3g}"
+                f" phi rho_p V, 95 % [{lo:.3g}, {hi:.3g}]); the thesis's is negative.")
+    elif ans is not None:
+        out.lead.append("<b>Added mass: not measured yet</b> (no finished accelerating run "
+                        "with a steady law to compare with).")
+    if base.get("f_prime"):
+        rows = []
+        for a, t in base["f_prime"].items():
+            fb = t["first_bin"]
+            th = fb.get("thesis") if fb else None
+            rows.append([f"{'accelerating' if a > 0 else 'decelerating'} {abs(a):g}",
+                         f"{t['lead_in_D']:g}", t["replicas"],
+                         f"{fb['froude']:.3g}" if fb else "n/a", pm(fb) if fb else "n/a",
+                         f"{th:.3f}" if th is not None else "-",
+                         f"{t['thesis_f_prime_at_001']:.3f}"
+                         if t["thesis_f_prime_at_001"] is not None else "-"])
+            if fb and th is not None and np.isfinite(fb["mean"]) and fb.get("se") and \
+                    abs(fb["mean"] - th) > 2 * fb["se"]:
+                res = ((am or {}).get("residuals") or {}).get(float(a)) or {}
+                small = res and abs(res.get("term_fraction", 1.0)) < 0.02
+                out.disagreements.append(
+                    f"F' at the start of the {a:g} m/s2 ramp: ours {pm(fb)} at "
+                    f"Fr = {fb['froude']:.3g}, the thesis's Table 4-1 fit there "
+                    f"{th:.3f} (difference {fb['mean'] - th:+.3f})" + (
+                        f"; at this acceleration m_a a is "
+                        f"{100 * res['term_fraction']:.2g} % of the drag, so the "
+                        "difference measures how far these ramps' drag sits from "
+                        "the steady reference, not an effect of acceleration."
+                        if small else "."))
+        out.lead.append("<b>F' with steady lead-ins</b> at the first Froude bin of each ramp:"
+                        + table(["run", "lead-in (D)", "replicas", "Fr", "F'",
+                                 "thesis (Table 4-1) at this Fr", "thesis at Fr = 0.01"], rows))
+
+    if ans:
+        for var, v in ans["variants"].items():
+            if not v["steady"]:
+                continue
+            rows = [[f"{r['froude']:g}", pm(r["fstar"]), f"{r['K']:.3g}", r["replicas"]]
+                    for r in v["steady"]]
+            k = v["kumar"]
+            kt = (f"plateau {k['plateau']:.3g} +- {k['plateau_se']:.2g} up to Fr_1 = "
+                  f"{k['froude_1']:.3g} +- {k['froude_1_se']:.2g}; slope {k['slope']:.3g} +- "
+                  f"{k['slope_se']:.2g}; quadratic from Fr_2 = {k['froude_2']:.3g} +- "
+                  f"{k['froude_2_se']:.2g} (coefficient {k['quadratic']:.3g} +- "
+                  f"{k['quadratic_se']:.2g})") if k.get("ok") else \
+                f"three-regime fit not determined ({k.get('reason')})"
+            flag = "".join(f"<li>Fr = {x['froude']:g}, replica {x['replica']}: relative error "
+                           f"{100 * x['relative_error']:.1f} % after {x['travel_D']:.2f} D"
+                           f"{'' if x['mser_inside'] else ', MSER start at its limit'}</li>"
+                           for x in v["not_steady"])
+            out.sections.append(dict(title=f"Steady law ({var})", html=(
+                "<p>F* divides the drag by the weight of one grain, m_p g. K = F / (phi rho_p g "
+                f"h pi R^2) with h the depth of the centre. {kt}.</p>" +
+                table(["Fr", "F*", "K", "replicas"], rows) +
+                (f"<p class='bad'>Not steady (left out of the fits when MSER's start is at its "
+                 f"limit; kept, flagged, when only the 2 % target was missed):</p><ul>{flag}</ul>"
+                 if flag else ""))))
+        if ans["vertical"]:
+            rows = [[f"{float(w):g}", pm(v["exponent"]), v["replicas"],
+                     f"{v['fit_range_d'][0]:.1f} - {v['fit_range_d'][1]:.1f}"
+                     if v["fit_range_d"] else "n/a"] for w, v in ans["vertical"].items()]
+            widest = max(ans["vertical"], key=float)
+            ex = ans["vertical"][widest]["exponent"]
+            if ex["n"] and np.isfinite(ex["mean"]):
+                tol = 2 * ex["se"] if ex.get("se") and np.isfinite(ex["se"]) else 0.1 * 1.3
+                reached = abs(ex["mean"] - A.THESIS_EXPONENT) <= tol
+                diff = ex["mean"] - A.THESIS_EXPONENT
+                verdict = (f"In the widest bed ({float(widest):g} d_p) n = {pm(ex)}: the "
+                           f"thesis's {A.THESIS_EXPONENT} is " +
+                           ("reached (within 2 SE)." if reached else
+                            f"NOT reached (a difference of {diff:+.2f})."))
+                if not reached:
+                    out.disagreements.append(
+                        f"Vertical exponent: {pm(ex)} in a {float(widest):g} d_p "
+                        f"wide bed against the thesis's {A.THESIS_EXPONENT}.")
+            else:
+                verdict = "No vertical run has finished."
+            out.sections.append(dict(title="Vertical penetration", html=(
+                "<p>F = c z^n fitted over the fully submerged range before the floor is felt "
+                f"(thesis: n = {A.THESIS_EXPONENT} in an 80 d_p wide bed). {verdict}</p>" +
+                table(["width (d_p)", "n", "replicas", "fit range z (d_p)"], rows))))
+    plan = s.get("plan")
+    if plan and plan["replica_limits"]:
+        out.lead.append(
+            "<b>Plan, cut to its CPU budget:</b> " +
+            (f"ramps over Fr {plan['ramps_froude'][0]:g}-{plan['ramps_froude'][1]:g}; "
+             if plan["ramps_froude"] else "") + f"{plan['replicas']} replicas except " +
+            "; ".join(f"\u201c{x['runs']}\u201d: " +
+                      ("not run" if x["replicas"] == 0 else f"{x['replicas']}")
+                      for x in plan["replica_limits"]) + ".")
+    return out
+
+
+def figures(s, out) -> list:
+    """The finite-size and insertion parts' figures, then the steady law, F' and the added
+    mass (baseline) and the vertical runs'."""
+    figs = finite_size.figures(s, out) + insertion.figures(s, out)
+    ans = s["answer"]
+    if not ans:
+        return figs
+    for var, v in ans["variants"].items():
+        if not v["steady"] or var != "baseline":
+            continue
+        figs.append(("steady_law", fig_steady(v, out),
+                     "Steady drag against Froude number (log axes), ensemble means "
+                     "with standard errors; red: the three-regime fit; blue dotted: the "
+                     "thesis's plateau-and-line form."))
+        if v.get("f_prime"):
+            figs.append(("f_prime", fig_f_prime(v, out),
+                         "F' = F*/F*_steady(Fr) along the ramps after their steady lead-ins, "
+                         "binned in Fr (ensemble means and standard errors; one colour per "
+                         "acceleration); dotted: the thesis's Table 4-1 fit for the same "
+                         "acceleration."))
+            figs.append(("added_mass", fig_added_mass(v, out),
+                         "Drag above the steady reference during each ramp (the mean over "
+                         "the ramp, one point per run, one colour per nominal acceleration) "
+                         "against the acceleration; error bars: the standard deviation of "
+                         "the residual over the square root of the samples / 20 (within one "
+                         "run, not the scatter between runs); line: the fitted m_a, dotted: "
+                         "its 95 % interval over beds."))
+    if ans["vertical"]:
+        figs.append(("vertical", fig_vertical(ans["vertical"], out),
+                     "Force on the intruder pushed down at constant speed against depth "
+                     "for each bed width (log axes); dotted: slope 1.3 (thesis)."))
+    return figs
+
+
+def page(s, folder: StudyFolder) -> Page:
+    ans = part_page(s)
+    return beds.page(s, folder, f"Does acceleration change granular drag? ({s['study']}, "
+                     f"{s['scale']})", [finite_size.part_page(s["finite_size"]),
+                                        insertion.part_page(s["insertion"]), ans])
+
+
+STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
+                 page=page, summary_json=summary_json,
+                 about="does acceleration change granular drag? (the added mass)"),)

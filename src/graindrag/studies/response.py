@@ -1,7 +1,7 @@
 """The response study (issue 34): how granular drag responds to acceleration, with ramps
 that can test a model.
 
-Four parts, each in the answer study's bed (``plan.AnswerScale.bed``: at standard scale
+Four parts, each in the answer study's bed (``plan.BED_RULES``' ``bed``: at standard scale
 the 45 x 37.5 d_p bed the finite-size table chose, 5 d_p below the intruder and 11.25 d_p
 of cover), its runs on independent beds (seed = replica):
 
@@ -37,8 +37,11 @@ from dataclasses import dataclass
 
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario, preset
-from graindrag.studies.plan import (BedShape, Run, _answer_base, _sampling, _shared_settle,
-                                    _steady, answer_scale)
+from graindrag.studies import response_report
+from graindrag.studies.base import Study
+from graindrag.studies.collect import StudyFolder
+from graindrag.studies.plan import BedShape, Run, bed_base, bed_rules, sampling_every, \
+    scale_of, shared_settle, steady_scenario
 
 NAME = "response"
 PARTS = ("ramps", "depth", "convergence", "thesis")
@@ -46,8 +49,8 @@ PARTS = ("ramps", "depth", "convergence", "thesis")
 
 @dataclass(frozen=True)
 class ResponseScale:
-    """The response study's sizes (see the module docstring); ``answer``: the answer
-    study's scale whose bed, sampling and steady-run rules it takes."""
+    """The response study's sizes (see the module docstring); ``answer``: the scale of
+    ``plan.BED_RULES`` whose bed, sampling and steady-run rules it takes."""
 
     name: str
     answer: str
@@ -94,9 +97,7 @@ SCALES = {
 
 
 def scale(name: str) -> ResponseScale:
-    if name not in SCALES:
-        raise ConfigError("scale", name, f"must be one of {sorted(SCALES)} for the {NAME} study")
-    return SCALES[name]
+    return scale_of(SCALES, name, NAME)
 
 
 def _bed(rs: ResponseScale, shape: BedShape, name: str, rep: int, slowest_m_per_s: float,
@@ -104,17 +105,16 @@ def _bed(rs: ResponseScale, shape: BedShape, name: str, rep: int, slowest_m_per_
     """One bed's base scenario: the answer study's materials and rules, sampled every
     ``record_every_steps``, every run settling to one shared state (to 10 % of
     ``settle_m_per_s``, the slowest speed by default)."""
-    sc = answer_scale(rs.answer)
-    base = _answer_base(sc, shape, name, rep, slowest_m_per_s=slowest_m_per_s)
+    base = bed_base(bed_rules(rs.answer, NAME), shape, name, rep,
+                    slowest_m_per_s=slowest_m_per_s)
     base = base.with_changes(output={"record_every_steps": rs.record_every_steps})
-    return _shared_settle(base, settle_m_per_s or slowest_m_per_s)
+    return shared_settle(base, settle_m_per_s or slowest_m_per_s)
 
 
 def _reference(rs: ResponseScale, base: Scenario, fr: float, name: str) -> Scenario:
     """A steady reference at ``fr``: adaptive between ``reference_min_D`` and
     ``reference_max_D`` (the answer study's 2 % error target), or ``reference_travel_D``."""
-    sc = answer_scale(rs.answer)
-    s = _steady(sc, base, fr, name, rs.reference_travel_D)
+    s = steady_scenario(bed_rules(rs.answer, NAME), base, fr, name, rs.reference_travel_D)
     if rs.reference_travel_D is None:
         D = base.intruder.diameter_m
         room = base.bed.length_x_m - 2 * D
@@ -129,7 +129,7 @@ def ramp(rs: ResponseScale, base: Scenario, fr0: float, fr1: float, a: float, na
     """Fr ``fr0`` -> ``fr1`` at ``a`` (its sign from the direction) after a lead-in and
     followed by a hold (intruder diameters; the hold cut where the bed ends, said in the
     params)."""
-    sc = answer_scale(rs.answer)
+    rules = bed_rules(rs.answer, NAME)
     D = base.intruder.diameter_m
     v0, v1 = base.velocity_for_froude(fr0), base.velocity_for_froude(fr1)
     a = abs(a) if v1 > v0 else -abs(a)
@@ -144,7 +144,7 @@ def ramp(rs: ResponseScale, base: Scenario, fr0: float, fr1: float, a: float, na
               "acceleration_m_per_s2": a, "final_velocity_m_per_s": v1,
               "lead_in_m": lead, "travel_m": min(travel, room)}
     s = base.with_changes(name=name, motion=motion,
-                          output={"ramp_record_every_steps": _sampling(base, sc, a)})
+                          output={"ramp_record_every_steps": sampling_every(base, rules, a)})
     info = {"acceleration": a, "initial_froude": fr0, "final_froude": fr1,
             "lead_in_D": lead_in_D, "hold_D": (min(travel, room) - lead - ramp_m) / D,
             "ramp_D": ramp_m / D, "kind": "accelerating" if a > 0 else "decelerating"}
@@ -173,9 +173,8 @@ def _ramps_and_references(rs: ResponseScale, base: Scenario, rep: int, part: str
 def runs(scale_name: str, replicas: int | None = None, parts=PARTS) -> list[Run]:
     """Every run of the study at this scale (``replicas`` overrides the ramps' beds)."""
     rs = scale(scale_name)
-    sc = answer_scale(rs.answer)
+    sc = bed_rules(rs.answer, NAME)
     tiny = preset("tiny")
-    d, D = tiny.grains.diameter_m, tiny.intruder.diameter_m
     slow = tiny.velocity_for_froude(rs.froude_range[0])
     out: list[Run] = []
     if "ramps" in parts:
@@ -216,12 +215,16 @@ def runs(scale_name: str, replicas: int | None = None, parts=PARTS) -> list[Run]
                                f"{rs.thesis_initial_froude:g}", s,
                                {**p, "replica": rep, "part": "thesis",
                                 "insertion": "delete", "cover_d": sc.bed.cover_d}))
-    del d, D
     return out
 
 
-def write_report(folder):
-    """The study's summary.json, figures and report.html (``response_report.write``)."""
-    from graindrag.studies import response_report
+def summarize(folder: StudyFolder) -> dict:
+    """``response_report.summarize`` with the folder's scale and its planned runs."""
+    name = folder.manifest["scale"]
+    return response_report.summarize(folder, scale(name), runs(name))
 
-    return response_report.write(folder)
+
+STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize,
+                 figures=response_report.figures, page=response_report.page,
+                 summary_json=response_report.summary_json,
+                 about="how granular drag responds to acceleration (response models)"),)

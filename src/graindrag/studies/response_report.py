@@ -1,13 +1,13 @@
 """Report of the response study (issue 34): ``summary.json``, figures and ``report.html``.
 
-What it computes, from the study folder alone (``write(folder)``; missing runs are listed
-and left out of every number):
+What it computes, from the study folder alone (``report.write`` of the ``response``
+study; missing runs are listed and left out of every number):
 
 * **Steady reference per bed.** Each bed has steady references at the two ends of the
   ramps' Froude range. Between them F_steady(Fr) = F_lo + (F_hi - F_lo) g(Fr), g the
   shape of the standard answer study's ensemble steady law (its ``steady_table``,
-  interpolated linearly in log Fr, ``answer.interpolated_steady``), normalised so that
-  g(Fr_lo) = 0 and g(Fr_hi) = 1. A reference whose MSER start sits at its search limit
+  interpolated linearly in log Fr, ``added_mass.interpolated_steady``), normalised so
+  that g(Fr_lo) = 0 and g(Fr_hi) = 1. A reference whose MSER start sits at its search limit
   (``experiment.steady_error``'s flag) is flagged and its bed left out of every number
   that needs F_steady. A second, *position-matched* reference takes each reference's
   drag at the same displacement (bin means over ``POSITION_BIN_D``, interpolated between
@@ -30,7 +30,6 @@ and left out of every number):
 
 from __future__ import annotations
 
-import base64
 import itertools
 import json
 import math
@@ -41,14 +40,16 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from graindrag._files import atomic_write
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.experiment import steady_error
+from graindrag.studies import added_mass as N
 from graindrag.studies import analysis as A
-from graindrag.studies import answer as N
-from graindrag.studies.answer_report import (TEMPLATE, THESIS_F_PRIME, _plt, _public,
-                                             _run_report, _save, _table, plain_log_ticks)
-from graindrag.studies.collect import Study, sweep_wall
+from graindrag.studies.base import Page
+from graindrag.studies.collect import StudyFolder
+from graindrag.studies.collect import run_report as _run_report
+from graindrag.studies.report import header, plain_log_ticks, public as _public, save as _save, \
+    table as _table
+from graindrag.studies.report import plt as _plt
 
 TRAVEL_BIN_D = 0.02      # travel bins of the fits and of the noise (intruder diameters)
 SPLIT_BIN_D = 0.05       # travel bins of the momentum split and the figures
@@ -998,7 +999,7 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
             never_reached_1=never, curves=curves,
             other_beds_reference=flags,
             thesis_table_4_1=dict(a=p[0], b=p[1], c=p[2]) if p else None,
-            thesis_f_prime_at_001=THESIS_F_PRIME.get(a),
+            thesis_f_prime_at_001=A.THESIS_F_PRIME.get(a),
             first_bin=bins[0] if bins else None)
     return dict(by_acceleration=out,
                 steady_reference="F_steady(Fr) of the same-seed bed of the ramps part (its "
@@ -1013,7 +1014,7 @@ def _thesis_quoted(accs) -> str:
     """The thesis's numbers compared with (its Table 4-1 fits, F'(0.01) from them, and
     chapter 5's 17.6 %)."""
     rows = [f"(a, b, c) = {A.THESIS_TABLE_4_1[a]} at {a:g} m/s2, F'(0.01) = "
-            f"{THESIS_F_PRIME[a]:.3f}" for a in accs if a in A.THESIS_TABLE_4_1]
+            f"{A.THESIS_F_PRIME[a]:.3f}" for a in accs if a in A.THESIS_TABLE_4_1]
     return ("Table 4-1, F' = a Fr^b + c (Eqn 4.2 as F'): " + ("; ".join(rows) if rows else
             "no acceleration of this scale is in the table") +
             f"; chapter 5: {A.THESIS_MAX_REDUCTION[2]} % below steady at "
@@ -1139,11 +1140,10 @@ def momentum_balance(runs: list[Run]) -> dict:
 
 # ------------------------------------------------------------------- summary
 
-def summarize(study: Study) -> dict:
-    from graindrag.studies import response as R
-
+def summarize(study: StudyFolder, rs, plan: list) -> dict:
+    """Every number of the report, from the study folder, the study's scale ``rs``
+    (``response.ResponseScale``) and its planned runs ``plan`` (``response.runs``)."""
     man = study.manifest
-    rs = R.scale(man["scale"])
     fr_range = tuple(rs.froude_range)
     runs = [_run(e) for e in {e.key + e.params.get("part", ""): e
                               for e in study.select()}.values()]
@@ -1161,7 +1161,6 @@ def summarize(study: Study) -> dict:
     ramp_beds = list(fams.get(("ramps", None), {}).values())
     # what the study's (fixed) definitions plan, against the results there: a sweep
     # run part by part has only the parts begun in its study.json
-    plan = R.runs(man["scale"])
     planned = {}
     for r in plan:
         planned.setdefault(r.params["part"], set()).add(r.key)
@@ -1747,67 +1746,56 @@ def _sections(s) -> tuple[list, list]:
     return lead, sec
 
 
-def write(study_dir) -> Path:
-    study_dir = Path(study_dir)
-    study = Study(study_dir)
-    s = summarize(study)
-    atomic_write(study_dir / "summary.json",
-                 lambda tmp: tmp.write_text(json.dumps(summary_json(s), indent=1)))
-    out = study_dir / "figures"
-    lead, sections = _sections(s)
-    chosen = s["response_models"].get("selection", {}).get("chosen")
-    figs = [
-        ("f_prime_froude", fig_froude,
-         "F' = F/F_steady(Fr) along the ramps (ramp samples in Fr bins; red: accelerating, "
-         "blue: decelerating), mean over beds, error bars: standard errors over beds; dashed: "
-         f"the constant added mass's prediction, solid: the chosen law's ({chosen}), both fitted "
-         "on every bed."),
-        ("f_prime_travel", fig_travel,
-         "F' against travel since the ramp began (bins of %g D) through the ramp and the hold "
-         "(dotted: the ramp's end), mean over beds, error bars: standard errors over beds; "
-         "dashed: constant added mass, solid: the chosen law." % TRAVEL_BIN_D),
-        ("momentum_split", fig_split,
-         "The extra drag (against the position-matched steady reference) and its split into "
-         "the grains' momentum change (dP/dt) and the floor's load, in bins of %g D of travel "
-         "since the ramp began (negative: the end of the lead-in), in units of one grain's "
-         "weight; the momentum part from the momentum record (Delta P / Delta t over each "
-         "bin); lines: mean over beds, bands: +- one standard error over beds; solid: "
-         "accelerating, dashed: decelerating." % SPLIT_BIN_D),
-        ("model_free_added_mass", fig_model_free,
-         "Left: the model-free added mass (F_acc - F_dec)/(2|a|) at matched Fr by |a|/g, mean "
-         "over beds with its 95 % t interval (grey: the beds); right: (F'_acc - F'_dec)/2 by "
-         "Froude bin, bands: +- one standard error over beds."),
-        ("model_errors", fig_models,
-         "Each candidate's out-of-sample error in noise units (1: as good as the noise "
-         "allows): predicting held-out beds (error bars: standard error over the beds) and "
-         "a held-out |a|; red line: the chosen law."),
-        ("thesis_protocol", fig_thesis,
-         "The thesis's protocol: left, F' by Froude number from rest, mean over beds, bands: "
-         "95 % t intervals over beds (none with one bed); dotted: the thesis's Table 4-1 fit "
-         "at the same a. Right: F' against travel from rest, one line per bed (dotted: the "
-         "ramp's end, the hold after it)."),
-        ("added_mass_vs_cover", fig_depth,
-         "Model-free added mass against the cover (error bars: 95 % t intervals over beds), "
-         "with the displaced mass and the overburden column."),
-    ]
-    drawn = []
-    for name, fn, cap in figs:
-        p = fn(s, out)
-        if p:
-            drawn.append(dict(name=name, caption=cap,
-                              data=base64.b64encode(Path(p).read_bytes()).decode()))
-    man = study.manifest
-    m = man.get("machine", {})
-    import jinja2
+FIGURES = (  # (name, drawing function, caption; {chosen}: the chosen law)
+    ("f_prime_froude", "fig_froude",
+     "F' = F/F_steady(Fr) along the ramps (ramp samples in Fr bins; red: accelerating, "
+     "blue: decelerating), mean over beds, error bars: standard errors over beds; dashed: "
+     "the constant added mass's prediction, solid: the chosen law's ({chosen}), both fitted "
+     "on every bed."),
+    ("f_prime_travel", "fig_travel",
+     "F' against travel since the ramp began (bins of %g D) through the ramp and the hold "
+     "(dotted: the ramp's end), mean over beds, error bars: standard errors over beds; "
+     "dashed: constant added mass, solid: the chosen law." % TRAVEL_BIN_D),
+    ("momentum_split", "fig_split",
+     "The extra drag (against the position-matched steady reference) and its split into "
+     "the grains' momentum change (dP/dt) and the floor's load, in bins of %g D of travel "
+     "since the ramp began (negative: the end of the lead-in), in units of one grain's "
+     "weight; the momentum part from the momentum record (Delta P / Delta t over each "
+     "bin); lines: mean over beds, bands: +- one standard error over beds; solid: "
+     "accelerating, dashed: decelerating." % SPLIT_BIN_D),
+    ("model_free_added_mass", "fig_model_free",
+     "Left: the model-free added mass (F_acc - F_dec)/(2|a|) at matched Fr by |a|/g, mean "
+     "over beds with its 95 % t interval (grey: the beds); right: (F'_acc - F'_dec)/2 by "
+     "Froude bin, bands: +- one standard error over beds."),
+    ("model_errors", "fig_models",
+     "Each candidate's out-of-sample error in noise units (1: as good as the noise "
+     "allows): predicting held-out beds (error bars: standard error over the beds) and "
+     "a held-out |a|; red line: the chosen law."),
+    ("thesis_protocol", "fig_thesis",
+     "The thesis's protocol: left, F' by Froude number from rest, mean over beds, bands: "
+     "95 % t intervals over beds (none with one bed); dotted: the thesis's Table 4-1 fit "
+     "at the same a. Right: F' against travel from rest, one line per bed (dotted: the "
+     "ramp's end, the hold after it)."),
+    ("added_mass_vs_cover", "fig_depth",
+     "Model-free added mass against the cover (error bars: 95 % t intervals over beds), "
+     "with the displaced mass and the overburden column."),
+)
 
-    page = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
-        title=f"How granular drag responds to acceleration ({s['scale']})",
-        version=man.get("graindrag_version"),
-        s=dict(study=s["study"], scale=s["scale"], runs=s["runs"],
-               replicas=max(s["replicas"], 1), missing=s["missing"]),
-        lead=lead, disagreements=[], sections=sections,
-        machine=f"{m.get('platform', '?')}, {m.get('cpus', '?')} CPUs",
-        wall=sweep_wall(man.get("sweeps", []), "h"), figures=drawn)
-    path = study_dir / "report.html"
-    atomic_write(path, lambda tmp: tmp.write_text(page))
-    return path
+
+def figures(s, out) -> list:
+    """Every figure that can be drawn: [(name, png path, caption)]."""
+    chosen = s["response_models"].get("selection", {}).get("chosen")
+    drawn = []
+    for name, fn, cap in FIGURES:
+        p = globals()[fn](s, Path(out))
+        if p:
+            drawn.append((name, p, cap.replace("{chosen}", str(chosen))))
+    return drawn
+
+
+def page(s, folder: StudyFolder) -> Page:
+    lead, sections = _sections(s)
+    head = header(dict(study=s["study"], scale=s["scale"], runs=s["runs"],
+                       replicas=max(s["replicas"], 1), missing=s["missing"]), folder, "h")
+    return Page(title=f"How granular drag responds to acceleration ({s['scale']})",
+                header=head, lead=lead, sections=sections)

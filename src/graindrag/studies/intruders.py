@@ -5,18 +5,120 @@ spacings s / D, moving together; the steady drag of each against the single intr
 in the same bed shape, and the added mass of the closest side-by-side pair against the
 single intruder's.
 
-The analysis reads the runs of ``plan.intruders_runs``; ``answer_report`` puts its
-section, figure and ``summary.json`` entry (``intruders``) into the study's report.
+The study in one module: its sizes per scale (``SCALES``), its runs, the analysis
+(``intruders``: the ``summary.json`` entry ``intruders``), its figure and its report
+section.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from graindrag.studies import answer as N
-from graindrag.studies.depth_report import ramp_effect
+from graindrag.scenario import preset
+from graindrag.studies import added_mass as N
+from graindrag.studies import beds, report
+from graindrag.studies.base import Page, Study
+from graindrag.studies.collect import StudyFolder, run_report, uniq
+from graindrag.studies.plan import BedShape, Run, bed_base, bed_rules, scale_of, \
+    steady_and_ramps
+
+NAME = "intruders"
+
+
+@dataclass(frozen=True)
+class IntrudersScale:
+    """A second intruder beside the first (``side_D``: centre spacings across the
+    motion, in D), behind it (``tandem_D``: along), and staggered ((spacing in D, angle
+    from the motion in degrees) in ``staggered``); each pair in the scale's bed
+    lengthened or widened by the spacing (so that each intruder's periodic image on its
+    far side is as far as the single intruder's); steady runs at ``froude``
+    (``travel_D`` if given), ramps at ``accelerations_m_per_s2`` over
+    ``ramp_froude_range`` of the single intruder and of the closest side-by-side pair;
+    the single intruder in the scale's bed is the reference; ``replicas`` beds (None:
+    the scale's)."""
+
+    side_D: tuple[float, ...] = ()
+    tandem_D: tuple[float, ...] = ()
+    staggered: tuple[tuple[float, float], ...] = ()
+    froude: tuple[float, ...] = (0.3, 3.0)
+    accelerations_m_per_s2: tuple[float, ...] = ()
+    ramp_froude_range: tuple[float, float] = (0.3, 1.5)
+    travel_D: float | None = None
+    replicas: int | None = None
+
+
+SCALES = {
+    # (Fr 3 only: the Fr 1 runs were three quarters of the smoke run's steps; CI time);
+    # the pairs widen and lengthen the bed as the finite-size study grows it (one set of
+    # beds)
+    "tiny": IntrudersScale(side_D=(2.5,), tandem_D=(2.6,), froude=(3.0,), travel_D=0.6),
+    # cut to ~5 h on 2 cores (2026-12-17, before any had run): two beds, fewer spacings
+    "standard": IntrudersScale(side_D=(1.2, 1.5, 2.0, 3.0, 5.0), tandem_D=(1.5, 2.0, 3.0),
+                               staggered=((2.0, 45.0),), froude=(0.3, 3.0),
+                               accelerations_m_per_s2=(10.0,), replicas=2),
+}
+
+
+def arrangements(sc: IntrudersScale) -> list[dict]:
+    """The study's arrangements: the single intruder, then each pair (the companion's
+    offset from the first intruder in D)."""
+    out = [dict(arrangement="single", spacing_D=0.0, angle_deg=0.0, along_D=0.0,
+                across_D=0.0)]
+    for sp in sc.side_D:
+        out.append(dict(arrangement="side by side", spacing_D=sp, angle_deg=90.0,
+                        along_D=0.0, across_D=sp))
+    for sp in sc.tandem_D:
+        out.append(dict(arrangement="tandem", spacing_D=sp, angle_deg=0.0, along_D=-sp,
+                        across_D=0.0))
+    for sp, ang in sc.staggered:
+        a = math.radians(ang)
+        out.append(dict(arrangement="staggered", spacing_D=sp, angle_deg=ang,
+                        along_D=-sp * math.cos(a), across_D=sp * math.sin(a)))
+    return out
+
+
+def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """The single intruder in the scale's bed, and each arrangement of
+    :func:`arrangements` in that bed lengthened by |along| and widened by |across| (one
+    bed each, per replica); steady runs at ``froude``; ramps of the single intruder and
+    of the closest side-by-side pair."""
+    sc = scale_of(SCALES, scale_name, NAME)
+    rules = bed_rules(scale_name, NAME)
+    tiny = preset("tiny")
+    D_d = tiny.intruder.diameter_m / tiny.grains.diameter_m
+    slow = tiny.velocity_for_froude(min(*sc.froude, sc.ramp_froude_range[0]))
+    closest = min(sc.side_D) if sc.side_D else None
+    out = []
+    for rep in range(replicas or sc.replicas or rules.replicas):
+        for arr in arrangements(sc):
+            shape = BedShape(rules.bed.length_d + abs(arr["along_D"]) * D_d,
+                             rules.bed.width_d + abs(arr["across_D"]) * D_d,
+                             rules.bed.below_d, rules.bed.cover_d)
+            tag = "single" if arr["arrangement"] == "single" else \
+                f"{arr['arrangement'].replace(' ', '')}-s{arr['spacing_D']:g}-a{arr['angle_deg']:g}"
+            base = bed_base(rules, shape, f"intr-{tag}-r{rep}", rep, slowest_m_per_s=slow)
+            if arr["arrangement"] != "single":
+                D = base.intruder.diameter_m
+                base = base.with_changes(companions=[{"along_m": arr["along_D"] * D,
+                                                      "across_m": arr["across_D"] * D}])
+            info = dict(arr, replica=rep, shape=shape.describe())
+            label = "single intruder" if arr["arrangement"] == "single" else \
+                f"{arr['arrangement']} at {arr['spacing_D']:g} D" + (
+                    f", {arr['angle_deg']:g} deg" if arr["arrangement"] == "staggered" else "")
+            ramp = sc.accelerations_m_per_s2 and (
+                arr["arrangement"] == "single" or (arr["arrangement"] == "side by side"
+                                                   and arr["spacing_D"] == closest))
+            frs = sorted(set(sc.froude) | ({*sc.ramp_froude_range} if ramp else set()))
+            out += steady_and_ramps(rules, base, NAME, rep, frs,
+                                    sc.accelerations_m_per_s2 if ramp else (),
+                                    sc.ramp_froude_range, info, label, travel_D=sc.travel_D)
+    return out
+
+
+# ============================================================== summary
 
 WHO = ("first", "companion")
 
@@ -42,18 +144,15 @@ def _column(e, i):
 def _ratio(a, b):
     if not (b["mean"] and np.isfinite(b["mean"]) and np.isfinite(a["mean"])):
         return None
-    q = a["mean"] / b["mean"]
-    rel = math.hypot(a["se"] / a["mean"] if a["mean"] else math.nan, b["se"] / b["mean"])
-    return dict(mean=q, se=abs(q) * rel)
+    return dict(mean=a["mean"] / b["mean"], se=N.ratio_se(a["mean"], b["mean"], a["se"],
+                                                          b["se"]))
 
 
-def intruders(study) -> dict | None:
+def intruders(study: StudyFolder) -> dict | None:
     """Per arrangement and Froude number the ensemble-mean steady F* of each intruder
     and its ratio to the single intruder's; the ramps' added mass of the single
     intruder and of the closest side-by-side pair (the first intruder's drag)."""
-    from graindrag.studies.answer_report import _run_report, _uniq
-
-    es = _uniq([e for e in study.select(study="intruders")])
+    es = uniq(study.select(study=NAME))
     if not es:
         return None
     order = ("single", "side by side", "tandem", "staggered")
@@ -70,7 +169,7 @@ def intruders(study) -> dict | None:
             fr = e.params["froude"]
             for i in range(n_int):
                 sv = N.steady_of(_column(e, i))
-                rr = _run_report(e).get("steady_stop") or {}
+                rr = run_report(e).get("steady_stop") or {}
                 each = rr.get("per_intruder")  # the run's own stop, per intruder
                 ok = sv["steady"] or bool(each[i]["reached"] if each else
                                           (i == 0 and rr.get("reached")))
@@ -93,9 +192,9 @@ def intruders(study) -> dict | None:
                              replicas=max(x["n"] for x in each.values())))
         ramp_e = [e for e in mine if e.params["kind"] in ("accelerating", "decelerating")]
         if ramp_e:
-            phi = float(np.nanmean([_run_report(e).get("bed", {}).get(
+            phi = float(np.nanmean([run_report(e).get("bed", {}).get(
                 "packing_fraction_bulk", math.nan) for e in ramp_e] or [0.6]))
-            r = ramp_effect(ramp_e, dict(sorted(groups.items())),
+            r = N.ramp_effect(ramp_e, dict(sorted(groups.items())),
                             phi if np.isfinite(phi) else 0.6)
             if r is not None:
                 ramps[_label(k)] = r
@@ -114,16 +213,16 @@ def intruders(study) -> dict | None:
                       "together"))
 
 
+# =============================================================== report
+
 def figure(ires, out):
     """Steady F* of each intruder over the single intruder's against s / D, one panel
     per arrangement, one colour per Froude number (filled: the first, open: the
     companion)."""
-    from graindrag.studies.answer_report import _plt, _save
-
     rows = [r for r in (ires or {}).get("rows", []) if r["arrangement"] != "single"]
     if not rows:
         return None
-    plt = _plt()
+    plt = report.plt()
     arrs = [a for a in ("side by side", "tandem", "staggered")
             if any(r["arrangement"] == a for r in rows)]
     # each panel its own y scale (side by side spans 0.87-1.02, tandem 0.44-1.06); a
@@ -160,13 +259,11 @@ def figure(ires, out):
     axes[0][0].set_ylabel("steady F* / F* of the single intruder")
     if axes[0][0].get_legend_handles_labels()[0]:
         axes[0][0].legend(fontsize=6)
-    return _save(fig, out, "intruders")
+    return report.save(fig, out, "intruders")
 
 
-def section(ires, pm, table) -> tuple[str, list[str]]:
+def section(ires, pm=report.pm, table=report.table) -> tuple[str, list[str]]:
     """The report's HTML for the intruders study and its lead sentences."""
-    from graindrag.studies.answer_report import short_of_target_html
-
     rows, lead = [], []
     for r in ires["rows"]:
         f, c = r["fstar"].get("first"), r["fstar"].get("companion")
@@ -183,7 +280,7 @@ def section(ires, pm, table) -> tuple[str, list[str]]:
         rrows.append([lab, ", ".join(f"{a:g}" for a in r["accelerations"]),
                       f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
                       pm(r["f_prime_mean"]), r["runs"]])
-    flag = short_of_target_html(
+    flag = beds.short_of_target_html(
         ires["not_steady"], lambda x: f"{x['arrangement']}, {x['intruder']}, Fr = "
                                       f"{x['froude']:g}, replica {x['replica']}")
     html = (f"<p>Two intruders moving together ({ires['note']}).</p>" +
@@ -195,3 +292,39 @@ def section(ires, pm, table) -> tuple[str, list[str]]:
                     "runs"], rrows) if rrows else "") +
             flag)
     return html, lead
+
+
+def figures(s, out) -> list:
+    ires = s.get("intruders")
+    if not (ires and ires["rows"]):
+        return []
+    return [("intruders", figure(ires, out),
+             "Steady drag of each of two intruders moving together over the single "
+             "intruder's, against their centre spacing s / D: side by side (across the "
+             "motion), in tandem (the companion behind) and staggered; one colour per Froude "
+             "number, filled: the first intruder, open: the companion (ensemble means, error "
+             "bars: standard errors).")]
+
+
+def summarize(folder: StudyFolder) -> dict:
+    return dict(beds.summary(folder), intruders=intruders(folder))
+
+
+def summary_json(s) -> dict:
+    return dict(beds.summary_head(s), intruders=report.public(s["intruders"]))
+
+
+def page(s, folder: StudyFolder) -> Page:
+    part = Page(title="")
+    ires = s["intruders"]
+    if ires and ires["rows"]:
+        html, lead = section(ires)
+        part.sections.append(dict(title="Two intruders", html=html))
+        if lead:
+            part.lead.append("<b>Two intruders</b>: " + "; ".join(lead) + ".")
+    return beds.page(s, folder, f"Granular drag on two intruders ({s['scale']})", [part])
+
+
+STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
+                 page=page, summary_json=summary_json,
+                 about="the drag on each of two intruders (the thesis's future work)"),)

@@ -4,18 +4,97 @@ quasi-static and an inertial Froude number, the fitted law F* = F*_0 + (dF*/dh) 
 its hydrostatic coefficient, and the added mass of the ramps at two depths (does depth
 change the acceleration effect?).
 
-The analysis reads the runs of ``plan.depth_runs``; ``answer_report`` puts its section,
-figure and ``summary.json`` entry (``depth``) into the study's report.
+The study in one module: its sizes per scale (``SCALES``), its runs, the analysis
+(``depth``: the ``summary.json`` entry ``depth``), its figure and its report section.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
-from graindrag.studies import answer as N
+from graindrag.errors import ConfigError
+from graindrag.scenario import preset
+from graindrag.studies import added_mass as N
+from graindrag.studies import beds, report
+from graindrag.studies.base import Page, Study
+from graindrag.studies.collect import StudyFolder, run_report, uniq
+from graindrag.studies.plan import BedShape, Run, bed_base, bed_rules, scale_of, \
+    shared_settle, steady_and_ramps
+
+NAME = "depth"
+
+
+@dataclass(frozen=True)
+class DepthScale:
+    """One bed of ``height_d`` (the scale's bed's length and width) per replica, the
+    intruder's top ``covers_d`` below the surface; steady runs at ``froude`` at every
+    depth (``travel_D`` if given, else the scale's rule), and at ``ramp_covers_d`` also
+    at ``ramp_froude`` (F_steady over the ramp) and ramps at ``accelerations_m_per_s2``
+    over ``ramp_froude_range``; ``replicas`` beds (None: the scale's)."""
+
+    height_d: float
+    covers_d: tuple[float, ...]
+    froude: tuple[float, ...] = (0.3, 3.0)
+    ramp_covers_d: tuple[float, ...] = ()
+    ramp_froude: tuple[float, ...] = ()
+    accelerations_m_per_s2: tuple[float, ...] = ()
+    ramp_froude_range: tuple[float, float] = (0.3, 1.5)
+    travel_D: float | None = None
+    replicas: int | None = None
+
+
+SCALES = {
+    # Fr 1 and 3, the ramp between them (Fr 0.3's runs were the scale's slowest); 0.6 D:
+    # 0.3 D from rest is not steady by MSER (nothing to fit)
+    "tiny": DepthScale(height_d=13, covers_d=(1, 5), froude=(1.0, 3.0), ramp_covers_d=(1, 5),
+                       accelerations_m_per_s2=(10.0,), ramp_froude_range=(1.0, 3.0),
+                       travel_D=0.6),
+    # from just submerged (top 1 d_p under the surface) to 5 d_p above the floor of a
+    # 40 d_p bed (the thesis's depth); cut to ~5 h on 2 cores (2026-12-17, before any had
+    # run): two beds, fewer depths
+    "standard": DepthScale(height_d=40, covers_d=(1, 2.5, 5, 10, 20, 30),
+                           ramp_covers_d=(2.5, 20), ramp_froude=(0.5, 1.0, 1.5),
+                           accelerations_m_per_s2=(1.0, 10.0), replicas=2),
+}
+
+
+def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """In one bed per replica (``height_d`` high, the scale's bed length and width), the
+    intruder grown at each depth (its top ``covers_d`` below the surface); steady runs
+    at ``froude``, and at ``ramp_covers_d`` the ramps and the steady runs their
+    F_steady needs."""
+    sc = scale_of(SCALES, scale_name, NAME)
+    rules = bed_rules(scale_name, NAME)
+    d, D = preset("tiny").grains.diameter_m, preset("tiny").intruder.diameter_m
+    slow = preset("tiny").velocity_for_froude(min(*sc.froude, *sc.ramp_froude,
+                                                  sc.ramp_froude_range[0]))
+    out = []
+    for rep in range(replicas or sc.replicas or rules.replicas):
+        for cover in sc.covers_d:
+            below = sc.height_d - cover - D / d
+            if below < 1:
+                raise ConfigError("covers_d", cover, f"leaves {below:g} d_p below the "
+                                  f"intruder in a {sc.height_d:g} d_p bed")
+            shape = BedShape(rules.bed.length_d, rules.bed.width_d, below, cover)
+            name = f"depth-c{cover:g}-r{rep}"
+            base = shared_settle(bed_base(rules, shape, name, rep, slowest_m_per_s=slow), slow)
+            ramp = cover in sc.ramp_covers_d
+            frs = sorted(set(sc.froude) | (set(sc.ramp_froude) | {
+                sc.ramp_froude_range[0]} if ramp else set()))
+            info = {"cover_d": cover, "depth_d": cover + 0.5 * D / d, "replica": rep}
+            out += steady_and_ramps(rules, base, NAME, rep, frs,
+                                    sc.accelerations_m_per_s2 if ramp else (),
+                                    sc.ramp_froude_range, info, f"cover {cover:g} d_p",
+                                    travel_D=sc.travel_D)
+    return out
+
+
+# ============================================================== summary
 
 HYDROSTATIC = ("K = F / (phi rho_p g h pi R^2) (h: depth of the intruder's centre below the "
                "free surface, phi: the bed's bulk packing fraction); K_slope = (dF/dh) / "
@@ -51,7 +130,7 @@ def line_fit(x, y, se) -> dict:
 
 
 def point_error(ens: dict) -> float:
-    """The error a depth's ensemble mean ``ens`` (``answer.ensemble``) carries into the
+    """The error a depth's ensemble mean ``ens`` (``added_mass.ensemble``) carries into the
     fit and the figure: the larger of the beds' scatter (``se``) and the error from the
     runs' own (``within_se``).  Two beds can agree by chance far better than their runs'
     errors allow; such a point would otherwise pull the line as if it were exact."""
@@ -112,47 +191,12 @@ def slope_change(depth_d, fstar, err, i: int, j: int) -> dict:
     return dict(i=i, j=j, difference=sj - si, difference_se=d_se, ratio=r, ratio_se=r_se)
 
 
-def ramp_effect(ramp_e, groups, phi) -> dict | None:
-    """The added mass (``answer.added_mass``) and mean F' of the ramps ``ramp_e``, with
-    F_steady interpolated from the steady ``groups`` (Froude number -> runs) of the same
-    bed and condition; None without ramps or with fewer than two steady speeds."""
-    from graindrag.studies.answer_report import _interpolated
-
-    if not ramp_e or len(groups) < 2:
-        return None
-    fr = list(groups)
-    mean = [float(np.mean([x["mean"] for x in g])) for g in groups.values()]
-    model = N.interpolated_steady(fr, mean)
-    s0 = ramp_e[0].scenario
-    m_p_g = s0.grain_mass_kg * G
-    m_disp = phi * s0.grains.density_kg_per_m3 * math.pi / 6 * s0.intruder.diameter_m**3
-    samples, fprime = [], []
-    for e in ramp_e:
-        r = N.ramp_samples(e.ds)
-        r["acceleration"] = e.params["acceleration"]
-        r["replica"] = e.params.get("replica", 0)
-        samples.append(r)
-        if len(r["froude"]):
-            fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))
-    am = N.added_mass(samples, [list(g) for g in groups.values()], _interpolated, m_p_g,
-                      m_disp)
-    ramp_fr = np.concatenate([r["froude"] for r in samples]) if samples else np.array([])
-    return dict(added_mass=am, f_prime_mean=N.ensemble(fprime),
-                froude_range=([float(ramp_fr.min()), float(ramp_fr.max())] if ramp_fr.size
-                              else [math.nan, math.nan]),       # the ramps' samples
-                steady_froude_range=[float(min(fr)), float(max(fr))],  # F_steady's runs
-                accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
-                runs=len(ramp_e))
-
-
 def depth_change(shallow: dict, deep: dict) -> dict | None:
     """The change of the added mass from the shallow to the deep ramps, bed by bed: each
     bed has ramps at both depths, so the difference of its two values cancels what the bed
     adds to both (its packing); the interval is the mean difference +- t(0.975, n - 1)
     times its standard error over the n beds.  ``shallow``, ``deep``: ``added_mass``
     results; None unless two or more beds have a value at both depths."""
-    from scipy import stats
-
     a = ((shallow or {}).get("by_bed") or {}).get("per_bed") or {}
     b = ((deep or {}).get("by_bed") or {}).get("per_bed") or {}
     both = sorted(k for k in set(a) & set(b) if np.isfinite(a[k]) and np.isfinite(b[k]))
@@ -166,20 +210,19 @@ def depth_change(shallow: dict, deep: dict) -> dict | None:
                 mean=m, se=se, t=t, ci95=[m - t * se, m + t * se])
 
 
-def depth(study) -> dict | None:
+def depth(study: StudyFolder) -> dict | None:
     """Per depth and Froude number the ensemble-mean steady F* and K; per Froude number
-    the line F*(h) and K_slope; per ramp depth the added mass (``answer.added_mass``) with
-    F_steady from the steady runs at that depth."""
-    from graindrag.studies.answer_report import _run_report, _steady_groups, _uniq
-
-    es = _uniq([e for e in study.select(study="depth")])
+    the line F*(h) and K_slope; per ramp depth the added mass (``added_mass.added_mass``)
+    with F_steady from the steady runs at that depth (None: no depth run in the
+    folder)."""
+    es = uniq(study.select(study=NAME))
     if not es:
         return None
     covers = sorted({e.params["cover_d"] for e in es})
     rows, per_cover, flagged = [], {}, []
     for c in covers:
         steady_e = [e for e in es if e.params["cover_d"] == c and e.params["kind"] == "steady"]
-        groups, bad = _steady_groups(steady_e)
+        groups, bad = N.steady_groups(steady_e)
         flagged += [dict(x, cover_d=c) for x in bad]
         per_cover[c] = dict(groups=groups)
         for fr, g in groups.items():
@@ -187,7 +230,7 @@ def depth(study) -> dict | None:
             runs = [e for e in steady_e if e.key in {x["key"] for x in g}]
             sc = runs[0].scenario
             h = float(np.mean([np.mean(e.ds["depth_m"].values) for e in runs]))
-            phi = float(np.mean([_run_report(e).get("bed", {}).get("packing_fraction_bulk",
+            phi = float(np.mean([run_report(e).get("bed", {}).get("packing_fraction_bulk",
                                                                     0.6) for e in runs]))
             k = float(N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
                                       sc.grains.density_kg_per_m3, h, sc.intruder_radius_m))
@@ -227,7 +270,7 @@ def depth(study) -> dict | None:
     for c in covers:
         ramp_e = [e for e in es if e.params["cover_d"] == c
                   and e.params["kind"] in ("accelerating", "decelerating")]
-        r = ramp_effect(ramp_e, per_cover[c]["groups"], phi)
+        r = N.ramp_effect(ramp_e, per_cover[c]["groups"], phi)
         if r is not None:
             s0 = ramp_e[0].scenario
             r["depth_d"] = c + 0.5 * s0.intruder.diameter_m / d
@@ -262,15 +305,15 @@ def depth(study) -> dict | None:
                 packing_fraction=phi, hydrostatic=HYDROSTATIC, verdict=verdict)
 
 
+# =============================================================== report
+
 def figure(dres, out):
     """F* against the depth of the centre per Froude number with the fitted lines; the
     local slopes between adjacent depths (as K); the added mass at each ramp depth with
     its 95 % interval."""
-    from graindrag.studies.answer_report import _plt, _save
-
     if not dres or not dres["rows"]:
         return None
-    plt = _plt()
+    plt = report.plt()
     fig, (ax, lx, bx) = plt.subplots(1, 3, figsize=(10.4, 3.3), constrained_layout=True,
                                      gridspec_kw=dict(width_ratios=[1.5, 1.2, 0.8]))
     frs = sorted(dres["laws"])
@@ -315,13 +358,11 @@ def figure(dres, out):
     if ramps:
         xs = [r["depth_d"] for _, r in ramps]
         bx.set_xlim(min(xs) - 2, max(xs) + 2)
-    return _save(fig, out, "depth")
+    return report.save(fig, out, "depth")
 
 
-def section(dres, pm, table) -> tuple[str, list[str]]:
+def section(dres, pm=report.pm, table=report.table) -> tuple[str, list[str]]:
     """The report's HTML for the depth study and its lead sentences."""
-    from graindrag.studies.answer_report import short_of_target_html
-
     rows = [[f"{r['cover_d']:g}", f"{r['depth_d']:.2f}", f"{r['froude']:g}", pm(r["fstar"]),
              f"{point_error(r['fstar']):.3g}", f"{r['K']:.3g}", r["replicas"]]
             for r in dres["rows"]]
@@ -356,7 +397,7 @@ def section(dres, pm, table) -> tuple[str, list[str]]:
                                                                   r["accelerations"]),
                       f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]",
                       pm(r["f_prime_mean"]), r["runs"]])
-    flag = short_of_target_html(
+    flag = beds.short_of_target_html(
         dres["not_steady"], lambda x: f"cover {x['cover_d']:g} d_p, Fr = {x['froude']:g}, "
                                       f"replica {x['replica']}")
     html = (f"<p>Steady F* with the intruder's centre at depth h below the free surface (one "
@@ -385,3 +426,42 @@ def section(dres, pm, table) -> tuple[str, list[str]]:
     if dres.get("verdict"):
         lead.append(dres["verdict"]["text"])
     return html, lead
+
+
+def figures(s, out) -> list:
+    dres = s.get("depth")
+    if not (dres and dres["rows"]):
+        return []
+    return [("depth", figure(dres, out),
+             "Left: steady drag against the depth of the intruder's centre below the free "
+             "surface, one colour per Froude number (ensemble means, error bars: each "
+             "point's error, the larger of the beds' scatter and the runs' own), lines: the "
+             "weighted linear fits. Middle: the local slope between adjacent depths in "
+             "hydrostatic units (K; horizontal bars: the depth step; neighbouring values "
+             "share a point). Right: the added mass of the ramps at two depths with its 95 % "
+             "interval (over beds where there are two or more).")]
+
+
+def summarize(folder: StudyFolder) -> dict:
+    return dict(beds.summary(folder), depth=depth(folder))
+
+
+def summary_json(s) -> dict:
+    return dict(beds.summary_head(s), depth=report.public(s["depth"]))
+
+
+def page(s, folder: StudyFolder) -> Page:
+    part = Page(title="")
+    dres = s["depth"]
+    if dres and dres["rows"]:
+        html, lead = section(dres)
+        part.sections.append(dict(title="Drag against immersion depth", html=html))
+        if lead:
+            part.lead.append("<b>Depth</b>: " + "; ".join(lead) + ".")
+    return beds.page(s, folder, f"Granular drag against immersion depth ({s['scale']})",
+                     [part])
+
+
+STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
+                 page=page, summary_json=summary_json,
+                 about="drag against immersion depth (the thesis's future work)"),)

@@ -6,19 +6,115 @@ flow at each U / U_mf, in the same bed.
 
 Both ways of fluidising are labelled as what they are: the vibration is the floor's
 sinusoidal motion (``graindrag.floor``); the gas is one-way coupled (``graindrag.gas``:
-a drag law at the local voidage, the gas itself not solved).  The analysis reads the
-runs of ``plan.fluidised_runs``; ``answer_report`` puts its section, figure and
-``summary.json`` entry (``fluidised``) into the study's report.
+a drag law at the local voidage, the gas itself not solved).  The study in one module:
+its sizes per scale (``SCALES``), its runs, the analysis (``fluidised``: the
+``summary.json`` entry ``fluidised``), its figures and its report section.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from graindrag.studies import answer as N
-from graindrag.studies.depth_report import ramp_effect
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.gas import minimum_fluidisation
+from graindrag.scenario import preset
+from graindrag.studies import added_mass as N
+from graindrag.studies import beds, report
+from graindrag.studies.base import Page, Study
+from graindrag.studies.collect import StudyFolder, run_report, uniq
+from graindrag.studies.plan import Run, bed_base, bed_rules, scale_of, shared_settle, \
+    steady_and_ramps
+
+NAME = "fluidised"
+NOMINAL_PACKING = 0.6
+
+
+@dataclass(frozen=True)
+class FluidisedScale:
+    """In the scale's bed: the bed as poured ("none"), vertically vibrated at each
+    ``gammas`` (at ``frequency_hz``) and blown through by a gas at each ``u_over_umf`` (of
+    the ``drag_law``'s U_mf at a nominal bulk packing of 0.6; the runs report it at the
+    bed's measured one); steady runs at ``froude`` (``travel_D`` if given) and ramps at
+    ``accelerations_m_per_s2`` over ``ramp_froude_range`` in each; the vibration or gas on
+    for ``time_s`` before the intruder moves; ``replicas`` beds (None: the scale's)."""
+
+    gammas: tuple[float, ...]
+    u_over_umf: tuple[float, ...]
+    frequency_hz: float = 50.0
+    drag_law: str = "di_felice"
+    froude: tuple[float, ...] = (0.3, 3.0)
+    accelerations_m_per_s2: tuple[float, ...] = ()
+    ramp_froude_range: tuple[float, float] = (0.3, 1.5)
+    time_s: float = 0.1
+    travel_D: float | None = None
+    replicas: int | None = None
+
+
+SCALES = {
+    # steady runs 0.6 D (0.3 D is not steady by MSER) at Fr 1 and 3, the ramp between
+    # them: the cheapest speeds that give both
+    "tiny": FluidisedScale(gammas=(2.0,), u_over_umf=(0.8,), froude=(1.0, 3.0),
+                           accelerations_m_per_s2=(10.0,), ramp_froude_range=(1.0, 3.0),
+                           time_s=0.02, travel_D=0.6),
+    # cut to ~5 h on 2 cores (2026-12-17, before any had run): two beds, fewer conditions
+    "standard": FluidisedScale(gammas=(0.5, 2.0, 3.0), u_over_umf=(0.4, 0.8, 1.2),
+                               froude=(0.3, 0.5, 1.0, 1.5, 3.0),
+                               accelerations_m_per_s2=(10.0,), replicas=2),
+}
+
+
+def conditions(sc: FluidisedScale, grains) -> list[dict]:
+    """The study's conditions: none, each vibration, each gas flow (the scenario sections
+    they change and the parameters that name them)."""
+    out = [dict(condition="none", label="as poured", changes={}, gamma=0.0, u_over_umf=0.0)]
+    w = 2 * math.pi * sc.frequency_hz
+    for gam in sc.gammas:
+        amp = gam * STANDARD_GRAVITY_M_PER_S2 / w**2
+        out.append(dict(condition="vibrated", label=f"vibrated, Gamma = {gam:g}",
+                        gamma=gam, u_over_umf=0.0, amplitude_m=amp,
+                        changes={"floor": {"vibration_amplitude_m": amp,
+                                           "vibration_frequency_hz": sc.frequency_hz,
+                                           "vibration_time_s": sc.time_s}}))
+    u_mf = minimum_fluidisation(sc.drag_law, 1 - NOMINAL_PACKING, grains.diameter_m,
+                                grains.density_kg_per_m3)
+    for q in sc.u_over_umf:
+        out.append(dict(condition="gas", label=f"gas, U = {q:g} U_mf", gamma=0.0,
+                        u_over_umf=q, u_mf_nominal_m_per_s=u_mf,
+                        changes={"gas": {"superficial_velocity_m_per_s": q * u_mf,
+                                         "drag_law": sc.drag_law,
+                                         "flow_time_s": sc.time_s}}))
+    return out
+
+
+def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
+    """In the scale's bed (one per replica, shared by every condition: the vibration and
+    the gas start with the experiment), steady runs at ``froude`` and ramps at
+    ``accelerations_m_per_s2`` under each of :func:`conditions`."""
+    sc = scale_of(SCALES, scale_name, NAME)
+    rules = bed_rules(scale_name, NAME)
+    slow = preset("tiny").velocity_for_froude(min(*sc.froude, sc.ramp_froude_range[0]))
+    out = []
+    for rep in range(replicas or sc.replicas or rules.replicas):
+        base0 = shared_settle(bed_base(rules, rules.bed, f"fluid-r{rep}", rep,
+                                       slowest_m_per_s=slow), slow)
+        for cond in conditions(sc, base0.grains):
+            base = base0.with_changes(**cond["changes"]) if cond["changes"] else base0
+            tag = cond["condition"] + (f"-G{cond['gamma']:g}" if cond["gamma"] else "") + \
+                (f"-U{cond['u_over_umf']:g}" if cond["u_over_umf"] else "")
+            info = {k: v for k, v in cond.items() if k not in ("changes", "label")}
+            info["replica"] = rep
+            frs = sorted(set(sc.froude) | ({sc.ramp_froude_range[0], sc.ramp_froude_range[1]}
+                                           if sc.accelerations_m_per_s2 else set()))
+            out += steady_and_ramps(rules, base, NAME, rep, frs, sc.accelerations_m_per_s2,
+                                    sc.ramp_froude_range, info, cond["label"],
+                                    travel_D=sc.travel_D, steady_name=f"fluid-{tag}-r{rep}")
+    return out
+
+
+# ============================================================== summary
 
 KINDS = {"none": "as poured", "vibrated": "vibrated floor", "gas": "gas flow (one-way coupled)"}
 
@@ -52,9 +148,7 @@ CYCLE_PERIODS = 2
 def _cycle_s(e):
     """The cycle of a run on a vibrated floor (``CYCLE_PERIODS`` floor periods), else
     None."""
-    from graindrag.studies.answer_report import _run_report
-
-    fl = _run_report(e).get("floor") or {}
+    fl = run_report(e).get("floor") or {}
     f = fl.get("frequency_hz")
     return CYCLE_PERIODS / f if f else None
 
@@ -83,13 +177,11 @@ def _vibrated_ramps(ramp_e, r):
                 phase_dominated=bool(not periods >= 2 * CYCLE_PERIODS))
 
 
-def fluidised(study) -> dict | None:
+def fluidised(study: StudyFolder) -> dict | None:
     """Per condition and Froude number the ensemble-mean steady F* and its ratio to the
     bed as poured; per condition the ramps' added mass and mean F'; the gas runs' U / U_mf
     at the bed's measured packing, the vibrated runs' Gamma."""
-    from graindrag.studies.answer_report import _run_report, _steady_groups, _uniq
-
-    es = _uniq([e for e in study.select(study="fluidised")])
+    es = uniq(study.select(study=NAME))
     if not es:
         return None
     keys = sorted({_key(e.params) for e in es}, key=lambda k: (list(KINDS).index(k[0]),
@@ -98,9 +190,9 @@ def fluidised(study) -> dict | None:
     for k in keys:
         mine = [e for e in es if _key(e.params) == k]
         steady_e = [e for e in mine if e.params["kind"] == "steady"]
-        groups, bad = _steady_groups(steady_e, cycle_s=_cycle_s)
+        groups, bad = N.steady_groups(steady_e, cycle_s=_cycle_s)
         flagged += [dict(x, condition=_label(k)) for x in bad]
-        reps = [_run_report(e) for e in mine]
+        reps = [run_report(e) for e in mine]
         phi = float(np.nanmean([r.get("bed", {}).get("packing_fraction_bulk", math.nan)
                                 for r in reps] or [math.nan]))
         gas = [r["gas"] for r in reps if r.get("gas")]
@@ -133,7 +225,7 @@ def fluidised(study) -> dict | None:
                     g["weight_carried_fraction"] for g in gas
                     if np.isfinite(g.get("weight_carried_fraction", math.nan))]) else None),
             packing_fraction=phi, steady=steady, profile=profile,
-            ramps=_vibrated_ramps(ramp_e, ramp_effect(ramp_e, groups,
+            ramps=_vibrated_ramps(ramp_e, N.ramp_effect(ramp_e, groups,
                                                       phi if np.isfinite(phi) else 0.6)),
             runs=len(mine))
     ref = conditions.get(("none", 0.0, 0.0))
@@ -146,11 +238,11 @@ def fluidised(study) -> dict | None:
             if r0 is None or not (r0["mean"] > 0):
                 continue
             c["ratio"][fr] = dict(mean=ens["mean"] / r0["mean"],
-                                  se=_ratio_se(ens, r0, ens["se"], r0["se"]))
+                                  se=N.ratio_se(ens["mean"], r0["mean"], ens["se"], r0["se"]))
             # the same from the runs' own errors (``ensemble``'s within_se; one run: its se)
             w = [e.get("within_se", e["se"] if e["n"] == 1 else math.nan) for e in (ens, r0)]
             if ens["mean"] and all(np.isfinite(w)):
-                c["ratio"][fr]["within_se"] = _ratio_se(ens, r0, *w)
+                c["ratio"][fr]["within_se"] = N.ratio_se(ens["mean"], r0["mean"], *w)
     return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
                 not_steady=flagged,
                 note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
@@ -162,14 +254,14 @@ def fluidised(study) -> dict | None:
                       "not solved), U_mf that of the law at the bed's bulk packing"))
 
 
+# =============================================================== report
+
 def figure(fres, out):
     """Steady F* over the bed as poured against Gamma and against U / U_mf, one colour
     per Froude number; the added mass per condition with its 95 % interval."""
-    from graindrag.studies.answer_report import _plt, _save
-
     if not fres or not fres["conditions"]:
         return None
-    plt = _plt()
+    plt = report.plt()
     fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(9.6, 3.2), constrained_layout=True)
     conds = fres["conditions"]
     frs = sorted({fr for c in conds for fr in c["ratio"]})
@@ -207,18 +299,16 @@ def figure(fres, out):
     cx.axhline(0, color="grey", lw=0.8)
     cx.set_xticks(xs, labels, rotation=30, ha="right", fontsize=7)
     cx.set_ylabel("added mass m_a / (phi rho_p V)")
-    return _save(fig, out, "fluidised")
+    return report.save(fig, out, "fluidised")
 
 
 def profile_figure(fres, out):
     """The bed's packing fraction and granular temperature against height just before
     the intruder moves, one line per condition (mean over its runs)."""
-    from graindrag.studies.answer_report import _plt, _save
-
     conds = [c for c in (fres or {}).get("conditions", []) if c.get("profile")]
     if not conds:
         return None
-    plt = _plt()
+    plt = report.plt()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.0, 3.4), constrained_layout=True,
                                  sharey=True)
     for i, c in enumerate(conds):
@@ -236,15 +326,7 @@ def profile_figure(fres, out):
     bx.set_xscale("log")
     bx.set_xlabel("granular temperature T (m^2/s^2)")
     ax.legend(fontsize=7)
-    return _save(fig, out, "fluidised_profiles")
-
-
-def _ratio_se(a: dict, b: dict, se_a: float, se_b: float) -> float:
-    """The error of a["mean"] / b["mean"] from errors ``se_a`` and ``se_b`` of the two
-    (independent; first order)."""
-    if not a["mean"]:
-        return math.nan
-    return abs(a["mean"] / b["mean"]) * math.hypot(se_a / a["mean"], se_b / b["mean"])
+    return report.save(fig, out, "fluidised_profiles")
 
 
 def _condition_cell(c: dict) -> str:
@@ -261,10 +343,8 @@ def _condition_cell(c: dict) -> str:
     return cell + ")"
 
 
-def section(fres, pm, table) -> tuple[str, list[str]]:
+def section(fres, pm=report.pm, table=report.table) -> tuple[str, list[str]]:
     """The report's HTML for the fluidised study and its lead sentences."""
-    from graindrag.studies.answer_report import short_of_target_html
-
     rows, lead = [], []
     for c in fres["conditions"]:
         extra = _condition_cell(c)
@@ -292,7 +372,7 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
         if not phase:
             lead.append(f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
                         f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]")
-    flag = short_of_target_html(
+    flag = beds.short_of_target_html(
         fres["not_steady"], lambda x: f"{x['condition']}, Fr = {x['froude']:g}, replica "
                                       f"{x['replica']}")
     html = (f"<p>The same bed as poured, vibrated and blown through by a gas ({fres['note']}). "
@@ -305,3 +385,47 @@ def section(fres, pm, table) -> tuple[str, list[str]]:
                    rrows) if rrows else "") +
             flag)
     return html, lead
+
+
+def figures(s, out) -> list:
+    fres = s.get("fluidised")
+    if not (fres and fres["conditions"]):
+        return []
+    return [
+        ("fluidised", figure(fres, out),
+         "Left: steady drag in a bed on a vertically vibrated floor over the drag in the "
+         "bed as poured, against Gamma, one colour per Froude number (ensemble means, "
+         "error bars: standard errors). Middle: the same against U / U_mf of a "
+         "prescribed upward gas flow (one-way coupled). Right: the added mass of the "
+         "ramps under each condition with its 95 % interval (over beds where there are two "
+         "or more)."),
+        ("fluidised_profiles", profile_figure(fres, out),
+         "The bed's packing fraction (left) and granular temperature T = <|v - <v>|^2> "
+         "/ 3 (right, log axis) in layers of one grain diameter, just before the "
+         "intruder moves: as poured one snapshot of the settled bed, vibrated over the "
+         "last period and with the gas over the last 1000 steps (10 snapshots); the "
+         "mean over each condition's runs.")]
+
+
+def summarize(folder: StudyFolder) -> dict:
+    return dict(beds.summary(folder), fluidised=fluidised(folder))
+
+
+def summary_json(s) -> dict:
+    return dict(beds.summary_head(s), fluidised=report.public(s["fluidised"]))
+
+
+def page(s, folder: StudyFolder) -> Page:
+    part = Page(title="")
+    fres = s["fluidised"]
+    if fres and fres["conditions"]:
+        html, lead = section(fres)
+        part.sections.append(dict(title="Drag in a fluidised bed", html=html))
+        if lead:
+            part.lead.append("<b>Fluidised</b>: " + "; ".join(lead) + ".")
+    return beds.page(s, folder, f"Granular drag in a fluidised bed ({s['scale']})", [part])
+
+
+STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
+                 page=page, summary_json=summary_json,
+                 about="drag in a vibrated or gas-fluidised bed (the thesis's future work)"),)

@@ -1,4 +1,4 @@
-"""The thesis's figures of Chapters 3 and 4, redrawn from a study (PNG and PDF).
+"""The thesis's figures of Chapters 3 and 4, redrawn from a study (PNG at 130 dpi and PDF).
 
 Each function draws one figure, named after its counterpart in the thesis, and
 returns its caption; ``draw_all`` writes them all into ``<study>/figures``.
@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from graindrag.studies import analysis as A
+from graindrag.studies.report import plt as _plt
+from graindrag.studies.report import save
 
 PAIRS = {  # thesis figure: (panel a, panel b)
     "fig4_2_density": ("baseline", "density 5000 kg/m3"),
@@ -21,24 +23,8 @@ PAIRS = {  # thesis figure: (panel a, panel b)
 PAIR_TITLES = {"baseline": "baseline (2500 kg/m3, 800 N/m, e = 0.7, mu = 0.2)"}
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3})
-    return plt
-
-
 def _save(fig, out: Path, name: str):
-    out.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out / f"{name}.png", dpi=130)
-    fig.savefig(out / f"{name}.pdf")
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return out / f"{name}.png"
+    return save(fig, out, name, dpi=130)
 
 
 def _acc_colors(accs):

@@ -17,7 +17,7 @@ from typer.testing import CliRunner
 from graindrag.cli import app
 from graindrag.errors import ConfigError
 from graindrag.studies import added_mass as N
-from graindrag.studies import depth, registry
+from graindrag.studies import depth, plan, registry
 from graindrag.studies.depth import (depth_change, line_fit, local_slopes, point_error,
                                      slope_change)
 
@@ -92,7 +92,7 @@ def test_a_depth_point_carries_the_larger_of_its_beds_scatter_and_its_runs_error
     assert point_error(N.ensemble([650.0], [7.0])) == pytest.approx(7.0)
 
 
-def test_the_depth_plan_puts_every_depth_in_one_bed():
+def test_the_depth_plan_puts_every_depth_in_one_bed(monkeypatch):
     runs = registry.runs("depth", "tiny")
     assert len({r.scenario.bed_digest() for r in runs}) == 1  # one pour per replica
     covers = sorted({r.params["cover_d"] for r in runs})
@@ -104,13 +104,11 @@ def test_the_depth_plan_puts_every_depth_in_one_bed():
     ramps = [r for r in runs if r.params["kind"] == "accelerating"]
     assert sorted(r.params["cover_d"] for r in ramps) == [1, 5]
     # a depth that leaves no grains under the intruder is refused, naming the field
-    bad = dataclasses.replace(depth.SCALES["tiny"], covers_d=(9,))
-    depth.SCALES["bad"] = bad
-    try:
-        with pytest.raises(ConfigError, match="covers_d"):
-            depth.runs("bad")
-    finally:
-        del depth.SCALES["bad"]
+    monkeypatch.setitem(depth.SCALES, "bad", dataclasses.replace(depth.SCALES["tiny"],
+                                                                 covers_d=(9,)))
+    monkeypatch.setitem(plan.BED_RULES, "bad", plan.BED_RULES["tiny"])
+    with pytest.raises(ConfigError, match="covers_d"):
+        depth.runs("bad")
 
 
 def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):

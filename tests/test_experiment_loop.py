@@ -18,6 +18,7 @@ from conftest import cache_at
 
 import graindrag as gd
 from graindrag import experiment
+from graindrag.scenario import Scenario
 from graindrag.operations import After, Loop, On, Operation, Periodic, WallClock
 from graindrag.results import Results, build_info
 
@@ -104,7 +105,10 @@ def test_the_run_gives_the_series_the_hand_scheduled_loop_recorded(name, cache, 
     run report, bit for bit, and the snapshots' names and bytes (``graindrag run``)."""
     if not SAME_BUILD:
         pytest.skip(OTHER_BUILD)
-    assert REF.scenario(name).to_toml() == REFERENCE["scenarios"][name]
+    # the same scenario (fields added since take their defaults) and the same digest
+    sc = REF.scenario(name)
+    assert sc == Scenario.from_toml(REFERENCE["scenarios"][name])
+    assert sc.digest() == Scenario.from_toml(REFERENCE["scenarios"][name]).digest()
     ds, extra = REF.run_case(name, tmp_path)
     got = dict(REF.fingerprint(ds), **extra)
     want = REFERENCE["cases"][name]

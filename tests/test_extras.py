@@ -59,6 +59,7 @@ def test_a_scenario_runs_and_records_without_any_extra(tmp_path, core_env):
     (["study", "steady", "--dry-run"], "studies"),
     (["demo"], "studies"),
     (["report", "."], "studies"),
+    (["repose", "report", "."], "studies"),
 ])
 def test_a_command_that_needs_an_extra_refuses_in_one_line(tmp_path, core_env, command, extra):
     r = _graindrag(*command, cwd=tmp_path, env=core_env)

@@ -718,6 +718,7 @@ def repose_run(material: str = typer.Option("thesis-0.2", help="graindrag.repose
 def repose_report(folder: Path = typer.Argument(Path("docs/studies/repose"),
                                                 help="study folder (with runs/)")):
     """summary.json (key angle_of_repose) and repose.png from a folder's runs."""
+    require("studies", "graindrag repose report (its figure)")
     from graindrag import repose as RP
 
     summary = RP.summarize(folder)

@@ -379,6 +379,59 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
     assert "is another packing than the one ck.npz started from" in capfd.readouterr().err
 
 
+@pytest.mark.parametrize("kept", ["today", "before"])
+def test_a_checkpoint_resumes_where_the_cache_holds_another_number_of_grains(
+        cache, tmp_path, monkeypatch, capfd, kept):
+    """A fresh machine's build pours the bed again with one grain fewer (CI's failure of
+    2026-12-25: 898 grains in the checkpoint, 899 in the cache): the run goes on from its
+    checkpoint's particles, to the uninterrupted run's series bit for bit, from a
+    checkpoint of today's layout and from one written before it kept the masses, the
+    species and the start (``kept = "before"``)."""
+    from graindrag._files import save_arrays
+
+    sc = small(output={"checkpoint_every_s": 1e-6})
+    ref = experiment.run(sc).dataset
+    real = experiment.save_checkpoint
+
+    class Killed(Exception):
+        pass
+
+    def save(*a, **k):
+        real(*a, **k)
+        if len(a[2].rows) >= 3:  # in the motion, three samples taken
+            raise Killed
+
+    monkeypatch.setattr(experiment, "save_checkpoint", save)
+    ck = tmp_path / "ck.npz"
+    with pytest.raises(Killed):
+        experiment.run(sc, checkpoint_path=ck)
+    monkeypatch.setattr(experiment, "save_checkpoint", real)
+    saved = experiment.load_checkpoint(ck)
+    assert saved["phase"][0] > 0 and len(saved["rows"]) > 0  # killed in the motion
+    if kept == "before":
+        for key in ("start_m", "portable_mass_kg", "portable_species"):
+            saved.pop(key)
+        saved.pop("checksum", None)
+        save_arrays(ck, saved)
+    insert = experiment.insert_intruder
+
+    def one_grain_fewer(sc, progress=None):
+        st, centre, surface, rep = insert(sc, progress)
+        keep = np.arange(st.n) != 0
+        fewer = gd.State(st.position_m[keep], st.velocity_m_per_s[keep],
+                         st.omega_rad_per_s[keep], st.radius_m[keep], st.mass_kg[keep],
+                         st.species[keep], st.driven[keep])
+        return fewer, centre, surface, dict(rep, state_sha256="another packing")
+
+    monkeypatch.setattr(experiment, "insert_intruder", one_grain_fewer)
+    capfd.readouterr()
+    res = experiment.run(sc, checkpoint_path=ck, resume=True).dataset
+    for name in ("drag_N", "time", "position_m", "velocity_m_per_s"):
+        if name in ref:
+            assert np.array_equal(res[name].values, ref[name].values), name
+    assert "is another packing than the one ck.npz started from" in capfd.readouterr().err
+
+
 def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch):
     """The standard scale was cut after runs had finished: the cut must drop runs, never
     change a kept run's scenario (its digest names its finished result file)."""

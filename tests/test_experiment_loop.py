@@ -28,11 +28,16 @@ _spec = importlib.util.spec_from_file_location(
 REF = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(REF)
 REFERENCE = json.loads(REF.REFERENCE.read_text())
+# the build that wrote the checkpoints, and the series of each build recorded (the old code
+# run again on another, e.g. CI's one Numba thread per worker: ``other_builds``)
 SAME_BUILD = build_info() == REFERENCE["build"]
+SERIES = next((b["cases"] for b in [REFERENCE, *REFERENCE.get("other_builds", [])]
+               if b["build"] == build_info()), None)
 # series a run gained after the reference was recorded (at 1d7ce8d), each a new variable
 # that leaves the others as they were: the sleeping grains' per-sample record
 ADDED_SINCE = {"grains_asleep", "kinetic_energy_J"}
-OTHER_BUILD = (f"recorded on {REFERENCE['build']}, this is {build_info()}: another build "
+_BUILDS = [b["build"] for b in [REFERENCE, *REFERENCE.get("other_builds", [])]]
+OTHER_BUILD = (f"recorded on {_BUILDS}, this is {build_info()}: another build "
                "rounds differently (docs/guide/experiments.md)")
 
 
@@ -103,7 +108,7 @@ def test_a_loop_acts_its_operations_in_order_at_their_steps_and_steps_as_one_run
 def test_the_run_gives_the_series_the_hand_scheduled_loop_recorded(name, cache, tmp_path):
     """Every variable of the dataset (series, end frame, crater, momentum balance) and the
     run report, bit for bit, and the snapshots' names and bytes (``graindrag run``)."""
-    if not SAME_BUILD:
+    if SERIES is None:
         pytest.skip(OTHER_BUILD)
     # the same scenario (fields added since take their defaults) and the same digest
     sc = REF.scenario(name)
@@ -111,7 +116,7 @@ def test_the_run_gives_the_series_the_hand_scheduled_loop_recorded(name, cache, 
     assert sc.digest() == Scenario.from_toml(REFERENCE["scenarios"][name]).digest()
     ds, extra = REF.run_case(name, tmp_path)
     got = dict(REF.fingerprint(ds), **extra)
-    want = REFERENCE["cases"][name]
+    want = SERIES[name]
     assert sorted(set(got) - ADDED_SINCE) == sorted(want)
     assert [k for k in want if got[k] != want[k]] == []
 

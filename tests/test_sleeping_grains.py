@@ -163,10 +163,16 @@ def test_a_checkpoint_with_sleeping_grains_resumes_bit_for_bit(bed):
     m = gd.thesis_grain()
     st = with_dropped_grain(state, height_d=1.0)
     sim = gd.Simulation(st, box, [m], 1e-5, sleep=CALM)
-    sim.run(1200)
+    for _ in range(60):  # to the first grains asleep (when depends on the build's rounding)
+        sim.run(50)
+        if sim.asleep_count > 0:
+            break
     assert sim.asleep_count > 0
     saved = sim.checkpoint()
     sim.run(1500)
+    assert not np.array_equal(sim.asleep_by_id[saved["portable_asleep_ids"]],
+                              np.ones(len(saved["portable_asleep_ids"]), bool)) or \
+        sim.asleep_count != len(saved["portable_asleep_ids"])  # the drop woke some
     again = gd.Simulation(st, box, [m], 1e-5)
     again.restore(saved)
     assert again.sleep == CALM
@@ -184,8 +190,8 @@ def test_a_checkpoint_with_sleeping_grains_resumes_bit_for_bit(bed):
     np.testing.assert_array_equal(port.asleep_by_id, want)
     exact = gd.Simulation(st, box, [m], 1e-5)
     exact.restore(saved)
-    port.run(300)
-    exact.run(300)
+    port.run(300)  # (each grain's count of calm steps kept: without it, 13 grains fall
+    exact.run(300)  # asleep otherwise 9 steps on)
     assert np.abs(port.position_m - exact.position_m).max() < 1e-9 * D
 
 

@@ -72,12 +72,8 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float,
     ``delete_radius_fraction``, a sphere of that fraction of its radius at its centre)
     removed (the others keep their contact history).  Returns the state and the first
     intruder's centre."""
-    R = sc.intruder_radius_m
     lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
-    if sc.insertion_method == "surface":  # vertical and free: resting on the surface
-        centre = np.array([0.5 * lx, surface_m + R, 0.5 * lz])
-    else:
-        centre = np.array([0.25 * lx, surface_m - sc.intruder.depth_m, 0.5 * lz])
+    centre = start_centre(sc, surface_m)
     centres = intruder_centres(sc, centre)
     radii = intruder_radii(sc)
     keep = np.ones(grains.n, bool)
@@ -102,6 +98,22 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float,
                np.append(np.zeros(n, np.int64), np.ones(m, np.int64)),
                np.append(np.zeros(n, bool), np.ones(m, bool)), history)
     return st, centre
+
+
+def start_centre(sc: Scenario, surface_m: float) -> np.ndarray:
+    """The first intruder's centre at the start, in a bed whose free surface is at
+    ``surface_m``: resting on it (vertical and free, ``insertion = "surface"``), else a
+    quarter along x at its depth."""
+    lx, lz = sc.bed.length_x_m, sc.bed.length_z_m
+    if sc.insertion_method == "surface":
+        return np.array([0.5 * lx, surface_m + sc.intruder_radius_m, 0.5 * lz])
+    return np.array([0.25 * lx, surface_m - sc.intruder.depth_m, 0.5 * lz])
+
+
+def _saved_count(saved: dict) -> int:
+    """The number of particles a checkpoint holds."""
+    arr = saved["portable_position_m"] if "portable_position_m" in saved else saved["sim_x"]
+    return int(arr.shape[0])
 
 
 def intruder_centres(sc: Scenario, centre) -> list:
@@ -856,8 +868,13 @@ class Experiment:
     def _build(self) -> None:
         """The bed with the intruders in it, the simulation, the step counts, the
         recorder and the layer profile."""
+        state, self.centre, self.surface, self.rep = insert_intruder(self.sc, self.bed_progress)
+        self._setup(state)
+
+    def _setup(self, state: State) -> None:
+        """The simulation of ``state`` (the intruders last), its step counts, recorder and
+        layer profile (``centre``, ``surface`` and ``rep`` set)."""
         sc, m = self.sc, self.sc.motion
-        state, self.centre, self.surface, self.rep = insert_intruder(sc, self.bed_progress)
         self.sim = sim = Simulation.from_scenario(sc, state)
         self.k = state.n - 1
         self.ids = intruder_ids(sc, state.n)   # the first (k), then the companions
@@ -897,6 +914,8 @@ class Experiment:
         sc = self.sc
         if self.resume and self.checkpoint_path is not None and self.checkpoint_path.exists():
             saved = self._read_checkpoint()
+            if _saved_count(saved) != self.sim.n:  # another packing: the checkpoint's own
+                self._setup_from_checkpoint(saved)
             self._continue_from(saved)
             self.recorder.restore(saved)
         # the bed the run started from, as its report and its checkpoint keep it
@@ -914,6 +933,37 @@ class Experiment:
                                         sc.numerics.dt_s):
             self._continue_from(cached)
             self.from_cache = True
+
+    def _setup_from_checkpoint(self, saved: dict) -> None:
+        """The run set up on the particles of its checkpoint, where today's cached bed
+        is another packing with another number of grains (poured by another build): the
+        grains' masses follow from their radii (the pour's rule), the intruders' are
+        today's, the start from the surface of the packing the run started from."""
+        sc, old = self.sc, self.sim
+        n = _saved_count(saved)
+        ids_new, ids_old = intruder_ids(sc, n), intruder_ids(sc, old.n)
+        radius = np.array(saved["portable_radius_m"], np.float64)
+        radius[ids_new] = self.radii  # built at their full size (a growing one shrinks)
+        if "portable_mass_kg" in saved:
+            mass = np.array(saved["portable_mass_kg"], np.float64)
+            species = np.array(saved["portable_species"], np.int64)
+        else:  # a checkpoint written before it kept them
+            mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * radius**3
+            species = np.zeros(n, np.int64)
+            mass[ids_new] = old.mass_kg[ids_old]
+            species[ids_new] = old.species_by_id[ids_old]
+        driven = np.zeros(n, bool)
+        driven[ids_new] = old.driven_by_id[ids_old]
+        state = State(saved["portable_position_m"], saved["portable_velocity_m_per_s"],
+                      saved["portable_omega_rad_per_s"], radius, mass, species, driven)
+        if "start_m" in saved:  # the first intruder's centre and the surface at the start
+            start = np.asarray(saved["start_m"], np.float64)
+            self.centre, self.surface = start[:3].copy(), float(start[3])
+        else:  # an older checkpoint: from today's surface
+            self.surface = float(self.rep["free_surface_m"])
+            if sc.insertion_method != "pour_around":
+                self.centre = start_centre(sc, self.surface)
+        self._setup(state)
 
     def _read_checkpoint(self) -> dict:
         """The checkpoint's arrays, refused where it is another scenario's; the bed report
@@ -1100,7 +1150,8 @@ class Experiment:
                         self.sc, phase=np.array([self.settle_end, self.quenches,
                                                  *self.settle_state, imm], float),
                         layer_profile=np.append(self.layers.saved(), self.gas_carried),
-                        bed_report=self.started_from)
+                        bed_report=self.started_from,
+                        start_m=np.append(self.centre, self.surface))
 
     # ------------------------------------------------------------ the results
     def _results(self) -> Results:
@@ -1243,7 +1294,8 @@ BED_REPORT_KEYS = ("n_grains", "packing_fraction_bulk", "settle_time_s", "quench
                    "max_speed_m_per_s", "speed_limit_m_per_s", "state_sha256")
 
 
-def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, bed_report=None):
+def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, bed_report=None,
+                    start_m=None):
     """The run so far, written atomically, with the SHA-256 of its arrays inside
     (``phase``: settle end step, quenches, the last settle check's ke and vmax, whether
     the settled bed came from the cache)."""
@@ -1252,6 +1304,8 @@ def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, be
         arrays["phase"] = np.asarray(phase, np.float64)
     if layer_profile is not None:
         arrays["layer_profile"] = np.asarray(layer_profile, np.float64)
+    if start_m is not None:  # the first intruder's centre, the free surface
+        arrays["start_m"] = np.asarray(start_m, np.float64)
     if bed_report is not None:
         arrays["bed_report"] = np.array(json.dumps(bed_report, default=float))
     arrays.update(rec.arrays())

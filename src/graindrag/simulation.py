@@ -720,7 +720,8 @@ class Simulation:
                    portable_position_m=self.unwrapped_position_m,
                    portable_velocity_m_per_s=self.velocity_m_per_s,
                    portable_omega_rad_per_s=self.omega_rad_per_s,
-                   portable_radius_m=self.radius_m, portable_force_N=self.force_N,
+                   portable_radius_m=self.radius_m, portable_mass_kg=self._mass.copy(),
+                   portable_species=self._species.copy(), portable_force_N=self.force_N,
                    portable_torque_N_m=self.torque_N_m, portable_pair_ids=h.pair_ids,
                    portable_pair_xi_m=h.pair_xi_m, portable_floor_ids=h.floor_ids,
                    portable_floor_xi_m=h.floor_xi_m,
@@ -743,6 +744,8 @@ class Simulation:
         if self._sleep is not None:  # the thresholds and which grains sleep, by id
             out["sleep_thresholds"] = self._sleep.as_array()
             out["portable_asleep_ids"] = np.flatnonzero(self.asleep_by_id).astype(np.int64)
+            if self.device == "cpu" and getattr(self.engine, "sleep", None) is not None:
+                out["portable_calm_steps"] = self._by_id("calm")  # each grain's calm count
         out.update(self.engine.exact_state())
         return out
 
@@ -801,7 +804,8 @@ class Simulation:
                                             saved["portable_integrator_counters"])
         self._refree()
         if self._sleep is not None and self.device == "cpu":  # frozen sums made anew
-            engine.set_sleep(self._sleep, asleep_ids=saved["portable_asleep_ids"])
+            engine.set_sleep(self._sleep, asleep_ids=saved["portable_asleep_ids"],
+                             calm_by_id=saved.get("portable_calm_steps"))
 
     # ---------------------------------------------------------------- readers
     def _by_id(self, name):

@@ -9,7 +9,9 @@ in ``experiment_loop_reference.json`` was recorded by the code before that chang
     git archive 1d7ce8d src | tar -x -C /tmp/ref
     PYTHONPATH=/tmp/ref/src python tests/data/record_experiment_loop_reference.py record
 
-and the refactored code gives the same bits (``... check``, or the test). The run of a
+and the refactored code gives the same bits (``... check``, or the test). Another build's
+series (``other_builds``: the tests' one Numba thread per pytest-xdist worker on 2 cores) is
+added by the same code with ``... add`` (``NUMBA_NUM_THREADS=1``), the checkpoints kept. The run of a
 case depends on the build (a pour is reproduced bit for bit only by the same build:
 docs/guide/experiments.md), so the JSON keeps the build it was recorded with; the test
 compares bits only on that build. The checkpoints (``experiment_loop_*.ckpt.npz``) are
@@ -208,6 +210,12 @@ def main(mode: str) -> int:
                 print(f"checkpoint of {name}: done = {int(saved['done'])}", flush=True)
     got = dict(build=build_info(), cases=cases,
                scenarios={n: scenario(n).to_toml() for n in scenarios()})
+    if mode == "add":  # this build's series beside the recorded one's (its checkpoints kept)
+        ref = json.loads(REFERENCE.read_text())
+        others = [b for b in ref.get("other_builds", []) if b["build"] != got["build"]]
+        ref["other_builds"] = others + [dict(build=got["build"], cases=cases)]
+        REFERENCE.write_text(json.dumps(ref, indent=1, sort_keys=True))
+        return 0
     if mode == "record":
         REFERENCE.write_text(json.dumps(dict(got, recorded_by="commit 1d7ce8d (before issue "
                                              "36 item 2)"), indent=1, sort_keys=True))

@@ -238,11 +238,12 @@ class CpuEngine:
             nl.floor_hist[hit] = h.floor_xi_m[order[at[hit]]]
 
     # ------------------------------------------------------- sleeping grains
-    def set_sleep(self, thresholds, asleep_ids=None):
+    def set_sleep(self, thresholds, asleep_ids=None, calm_by_id=None):
         """Sleeping grains with these thresholds (``graindrag.sleep.SleepThresholds``), or
         none (None: every grain awake, the arrays dropped).  The state of a run that
         sleeps already is kept (new thresholds apply from now on); ``asleep_ids``: these
-        grains asleep from now on (a portable restore), their frozen sums made anew."""
+        grains asleep from now on (a portable restore), their frozen sums made anew, and
+        ``calm_by_id`` each grain's count of calm steps (by particle id)."""
         if thresholds is None:
             self.sleep = None
             for name in self._SLEEP_ARRAYS + ("wake", "changed", "changed_idx", "row_skip",
@@ -254,6 +255,8 @@ class CpuEngine:
             return
         self._allocate_sleep(thresholds)
         self._transpose()
+        if calm_by_id is not None:
+            self.calm[:] = np.asarray(calm_by_id, np.int32)[self.ids]
         if asleep_ids is not None and len(asleep_ids):
             k = self.index_of()[np.asarray(asleep_ids, np.int64)]
             k = np.sort(k[~self.large[k] & (self.inv_mass[k] > 0) & (self.asleep[k] == 0)])

@@ -53,8 +53,14 @@ def _one_thread_per_core(workers: int) -> None:
     cores with a study beside them: 23-75 s on 2 threads, 5-7 s on 1).  Set before this
     process's first kernel launches Numba's threads (Numba refuses a change after that);
     the workers inherit it."""
+    threads = str(max(1, (os.cpu_count() or 1) // max(workers, 1)))
+    # the same for the BLAS library's threads (NumPy's OpenBLAS, read when a process
+    # loads it: the workers and their children): its waiting threads spin, and the
+    # stability check's Lanczos ran 4x slower on 2 threads per worker (8.6 s a tiny run)
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, threads)
     if "NUMBA_NUM_THREADS" not in os.environ:
-        os.environ["NUMBA_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // max(workers, 1)))
+        os.environ["NUMBA_NUM_THREADS"] = threads
         # numba read the environment when graindrag imported it: read it again now, before
         # the first launch (a later compile's reload would otherwise refuse the change)
         from numba.core import config

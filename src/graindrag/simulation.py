@@ -903,11 +903,15 @@ class Simulation:
         for i, f in self._applied.items():
             if is_body[i]:
                 loads = loads + f
-        driven = (h.f[body].sum(axis=0) - floor_all[body].sum(axis=0) - gas[body].sum(axis=0)
-                  - float(h.mass[integrated].sum()) * g - loads)
-        out = dict(momentum=(m[:, None] * h.v[free]).sum(axis=0),
-                   force=h.f[free].sum(axis=0), floor=floor_all[free].sum(axis=0),
-                   weight=float(m.sum()) * g, gas=gas[free].sum(axis=0), driven=driven)
+        arrays = (h.mass, h.v, h.f, floor_all, gas)
+        if all(a.dtype == np.float64 for a in arrays):  # one pass, the same bits
+            sums = KF.momentum_sums(free, *arrays)
+        else:  # (NumPy sums another precision in that precision)
+            sums = [(m[:, None] * h.v[free]).sum(axis=0)] + [
+                a[sel].sum(axis=0) for sel in (free, body) for a in (h.f, floor_all, gas)]
+        driven = sums[4] - sums[5] - sums[6] - float(h.mass[integrated].sum()) * g - loads
+        out = dict(momentum=sums[0], force=sums[1], floor=sums[2],
+                   weight=float(m.sum()) * g, gas=sums[3], driven=driven)
         out["residual"] = out["driven"] - (out["floor"] + out["weight"] + out["gas"]
                                            - out["force"])
         return out

@@ -488,6 +488,28 @@ def kinetic_energy(v, omega, inv_mass, inv_inertia):
     return et.sum(), er.sum()
 
 
+@njit(cache=True)
+def momentum_sums(free, mass, v, f, floor, gas):
+    """The momentum balance's sums in one pass (``Simulation.momentum_balance``): rows 0-3
+    the free particles' sum m v, total force, floor force and gas force; rows 4-6 the
+    others' total, floor and gas forces.  Each a sequential sum in index order, as
+    NumPy sums the rows of an (n, 3) array: the same bits as ``a[mask].sum(axis=0)``."""
+    out = np.zeros((7, 3))
+    for i in range(free.shape[0]):
+        if free[i]:
+            for k in range(3):
+                out[0, k] += mass[i] * v[i, k]
+                out[1, k] += f[i, k]
+                out[2, k] += floor[i, k]
+                out[3, k] += gas[i, k]
+        else:
+            for k in range(3):
+                out[4, k] += f[i, k]
+                out[5, k] += floor[i, k]
+                out[6, k] += gas[i, k]
+    return out
+
+
 @njit(parallel=True, cache=True)
 def count_faster_along(v, ex, ey, ez, speeds, skip):
     """How many particles (all but index ``skip``) have v . e above each of ``speeds``."""

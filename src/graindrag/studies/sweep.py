@@ -46,6 +46,10 @@ def _atomic_write_json(path: Path, obj):
     _atomic_write_bytes(path, json.dumps(obj, indent=1, default=str).encode())
 
 
+# the variables that set the BLAS/OpenMP libraries' thread counts at their start
+BLAS_THREADS_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 # ------------------------------------------------------------------ tasks
 # top-level functions of plain arguments: they travel to Dask workers by pickle
 
@@ -337,9 +341,12 @@ def local_cluster(workers: int):
     import dask
     from distributed import LocalCluster
 
+    # one BLAS thread per worker process (the stability check's Lanczos): OpenBLAS's
+    # threads spin while they wait, and two workers' pairs on two cores ran it 4x slower
+    blas = {k: os.environ.get(k, "1") for k in BLAS_THREADS_ENV}
     with dask.config.set({"distributed.scheduler.worker-ttl": None}):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=":0")
+                            dashboard_address=":0", env=blas)
 
 
 def _execute_dask(ordered, study_dir, man, scheduler, workers, threads_per_run, backend,

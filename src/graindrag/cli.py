@@ -599,9 +599,7 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     typer.echo(f"scenario '{sc.name}': ~{est['grains']:,} grains, "
                f"{est['memory_bytes'] / 1e9:.2f} GB")
     g = sc.grains
-    typer.echo(f"contact model {model.name}"
-               + (f" ({model.style})" if model.name == "linear_history" else
-                  f" (damping {model.damping})")
+    typer.echo(f"contact model {model.describe()}"
                + f", grains {g.size_distribution}"
                + ("" if g.size_distribution == "mono" else
                   f" in [{g.diameter_min_m:.3g}, {g.diameter_max_m:.3g}] m"))

@@ -52,6 +52,7 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
+from graindrag.contact_models import ONE_GAMMA_N
 from graindrag import lammps_bridge as LB
 from graindrag.experiment import FREE_PARTS, add_crater, add_free_series, \
     add_intruder_series, free_load, free_report, immersed_state, intruder_ids, \
@@ -79,7 +80,7 @@ def as_lammps_runs_it(sc: Scenario) -> Scenario:
     overlaps, the immersed bed settled for ``motion.settle_time_s`` (no speed check), and
     an adaptive steady run's whole ``travel_m`` (no stop once precise enough).
     graindrag's engine runs the same scenario alike, for side-by-side runs."""
-    damping = "lammps_gran" if sc.grains.contact_model == "linear_history" else "per_pair"
+    damping = sc.contact_model().lammps_damping
     motion = {"settle_speed_fraction": 0.0}
     if sc.motion.steady_error_fraction is not None:
         motion.update(steady_error_fraction=None, min_travel_m=0.0)
@@ -143,7 +144,7 @@ def _simulation(sc: Scenario, state) -> Simulation:
     return Simulation(state, bedmod.box_of(sc), [sc.grains.material(), sc.intruder.material()],
                       sc.numerics.dt_s, integrator="verlet",
                       skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-                      damping="lammps_gran" if model.name == "linear_history" else "per_pair",
+                      damping=model.lammps_damping,
                       contact_model=model)
 
 
@@ -162,7 +163,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     the command that runs them, and what ``collect`` needs."""
     from graindrag.errors import ConfigError
 
-    if sc.grains.contact_model == "linear_history":
+    if sc.contact_model().lammps_damping == ONE_GAMMA_N:
         for j, c in enumerate(sc.companions):
             if sc.companion_diameter_m(c) != sc.intruder.diameter_m:
                 raise ConfigError(f"companions[{j}].diameter_m", c.diameter_m,

@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.contact_models import HertzMindlin
 from graindrag.errors import ConfigError
 
 G = STANDARD_GRAVITY_M_PER_S2
@@ -61,7 +62,7 @@ MATERIALS = {
                        label=r"thesis grains, $\mu_p = 0.1$ (Sec. 3.2)"),
     "thesis-0.5": dict(grains=dict(friction=0.5), dt_s=1e-5, start_deg=12.0,
                        label=r"thesis grains, $\mu_p = 0.5$"),
-    "glass-hm": dict(grains=dict(contact_model="hertz_mindlin", density_kg_per_m3=2500.0,
+    "glass-hm": dict(grains=dict(contact_model=HertzMindlin.name, density_kg_per_m3=2500.0,
                                  youngs_modulus_Pa=5e6, poisson_ratio=0.22, restitution=0.9,
                                  friction=0.5),
                      dt_s=1e-5, start_deg=12.0, label=r"glass beads (Hertz-Mindlin, $E$ = 5 MPa), "

@@ -49,9 +49,9 @@ from typing import ClassVar, Literal
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from graindrag import contact_models as CM
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import NO_VALUE, ConfigError, ScenarioError
-from graindrag.integrators import check_time_step
 from graindrag.materials import Material
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
@@ -117,35 +117,38 @@ class MaterialSpec(_Frozen):
 class GrainSpec(MaterialSpec):
     _section: ClassVar[str] = "grains"
     diameter_m: float = Field(1.2e-3, gt=0, allow_inf_nan=False)
-    contact_model: Literal["linear_history", "hertz_mindlin"] = Field(
-        "linear_history", description="the law of every contact (grains, intruder, floor; "
+    contact_model: Literal[CM.MODEL_NAMES] = Field(
+        CM.DEFAULT_MODEL, description="the law of every contact (grains, intruder, floor; "
         "graindrag.contact_models): linear_history, the thesis's spring-dashpot (reads the "
         "stiffnesses), or hertz_mindlin, Hertz-Mindlin with history as LAMMPS pair granular "
         "(reads youngs_modulus_Pa and poisson_ratio of the grains and of the intruder; the "
         "floor is of the grains' material)")
-    hertz_damping: Literal["coeff_restitution", "tsuji", "tsuji_lammps_2025"] = Field(
-        "coeff_restitution", description="hertz_mindlin's normal damping: coeff_restitution "
+    hertz_damping: Literal[CM.HertzMindlin.SCENARIO_DAMPINGS] = Field(
+        CM.OPTION_FIELDS["hertz_damping"][1],
+        description="hertz_mindlin's normal damping: coeff_restitution "
         "rebounds with the restitution at every speed (LAMMPS damping coeff_restitution); "
         "tsuji is Tsuji's polynomial with its sqrt(2) (the particle mass, 2 m_eff), "
         "rebounding at e within 2e-4 (LAMMPS damping tsuji since PR #5113, July 2026); "
         "tsuji_lammps_2025 is the polynomial without it, as LAMMPS damping tsuji before "
         "that (the 22 Jul 2025 release): it rebounds faster (0.778 for 0.7), kept for "
         "side-by-side runs with those versions")
-    hertz_tangential: Literal["mindlin", "mindlin/force", "mindlin_rescale",
-                              "mindlin_rescale/force"] = Field(
-        "mindlin", description="hertz_mindlin's tangential history, LAMMPS's four Mindlin "
+    hertz_tangential: Literal[CM.HertzMindlin.TANGENTIALS] = Field(
+        CM.OPTION_FIELDS["hertz_tangential"][1],
+        description="hertz_mindlin's tangential history, LAMMPS's four Mindlin "
         "kinds: mindlin stores the displacement (the force follows k_t a both ways), "
         "mindlin/force the spring force (each increment at the stiffness of its moment), "
         "mindlin_rescale and mindlin_rescale/force either, scaled by a / a_old when the "
         "contact unloads (a 4th history float; the CUDA engine's double precision only)")
 
-    linear_history_style: Literal["gran_hooke_history", "pair_granular"] = Field(
-        "gran_hooke_history", description="linear_history's conventions: gran_hooke_history "
+    linear_history_style: Literal[CM.LinearHistory.STYLES] = Field(
+        CM.OPTION_FIELDS["linear_history_style"][1],
+        description="linear_history's conventions: gran_hooke_history "
         "(thesis Eqns 3.1-3.5, LAMMPS pair gran/hooke/history: the tangential force at the "
         "radius, the history advanced then projected) or pair_granular (LAMMPS pair "
         "granular hooke ... tangential linear_history: at the middle of the overlap, the "
-        "history projected and rescaled then advanced), which the LAMMPS backend needs for "
-        "grains of unequal sizes")
+        "history projected and rescaled then advanced; contact_models."
+        "LinearHistoryPairGranular), which the LAMMPS backend needs for grains of unequal "
+        "sizes")
 
     size_distribution: Literal["mono", "uniform", "lognormal"] = Field(
         "mono", description="grain diameters: mono (all diameter_m), uniform in "
@@ -213,30 +216,31 @@ class GrainSpec(MaterialSpec):
             return (hi**4 - lo**4) / (4 * (hi - lo))
         return float(np.mean(self.diameters(200_000, np.random.default_rng(12345)) ** 3))
 
+    @model_validator(mode="before")
+    @classmethod
+    def _contact_section(cls, data):
+        """A ``[grains.contact]`` table becomes the flat fields it is stored as."""
+        return CM.contact_section(data)
+
     @model_validator(mode="after")
     def _contact_fields(self):
-        if self.contact_model == "linear_history" and self.hertz_damping != "coeff_restitution":
-            raise ConfigError("grains.hertz_damping", self.hertz_damping,
-                              "only with contact_model 'hertz_mindlin'")
-        if self.contact_model == "linear_history" and self.hertz_tangential != "mindlin":
-            raise ConfigError("grains.hertz_tangential", self.hertz_tangential,
-                              "only with contact_model 'hertz_mindlin'")
-        if self.contact_model == "hertz_mindlin" and \
-                self.linear_history_style != "gran_hooke_history":
-            raise ConfigError("grains.linear_history_style", self.linear_history_style,
-                              "only with contact_model 'linear_history'")
+        CM.check_options(self.contact_model, self._contact_options())
         return self
+
+    def _contact_options(self) -> dict:
+        return {f: getattr(self, f) for f in CM.OPTION_FIELDS}
 
     def contact(self, impact_speed_m_per_s: float = 1.0):
         """The contact model object (``graindrag.contact_models``); Hertz-Mindlin's time
         step is checked at this impact speed (``Scenario.impact_speed_m_per_s``)."""
-        from graindrag.contact_models import HertzMindlin, LinearHistory
+        return CM.model_of(self.contact_model, self._contact_options(), impact_speed_m_per_s)
 
-        if self.contact_model == "hertz_mindlin":
-            return HertzMindlin(damping=self.hertz_damping,
-                                reference_speed_m_per_s=impact_speed_m_per_s,
-                                tangential=self.hertz_tangential)
-        return LinearHistory(style=self.linear_history_style)
+
+GrainSpec.__doc__ = (
+    "The contact model's options may also be written as a table `[grains.contact]`, "
+    "`model` (for `contact_model`) and the model's own keys, each stored as the "
+    "`[grains]` field in brackets (a scenario's digest and `to_toml` use those): "
+    + CM.section_doc() + ".")
 
 
 class IntruderSpec(MaterialSpec):
@@ -827,9 +831,10 @@ class Scenario(_Frozen):
         if b.height_m < 2 * d:
             refuse("bed.height_m", b.height_m, "less than two grain diameters")
         check(self.check_time_step)
-        if self.grains.contact_model != "linear_history" and self.numerics.damping != "per_pair":
+        model = self.contact_model()
+        if model.lammps_damping == CM.PER_PAIR and self.numerics.damping != CM.PER_PAIR:
             refuse("numerics.damping", self.numerics.damping,
-                   f"one gamma_n is LAMMPS gran/*'s linear model: {self.grains.contact_model} "
+                   f"one gamma_n is LAMMPS gran/*'s linear model: {model.describe()} "
                    "damps per pair")
         if self.insertion_method == "pour_around" and self.bed.import_file is not None:
             refuse("intruder.insertion", "pour_around", "an imported bed is not poured")
@@ -1019,12 +1024,10 @@ class Scenario(_Frozen):
         # a released intruder's own mass enters its contacts (a driven one: none)
         inv_i = (1.0 / (self.intruder.density_kg_per_m3 * 4 / 3 * math.pi * big**3)
                  if self.motion.is_free else 0.0)
-        kinds = []
-        for label, b, inv_b, rb in (("grain-grain", 0, im, r), ("grain-floor", 2, 0.0, None),
-                                    ("grain-intruder", 1, inv_i, big)):
-            kinds += model.modes(label, params[0, b], im, inv_b, r, rb)
-        return check_time_step(self.numerics.dt_s, self.numerics.integrator, kinds,
-                               field="numerics.dt_s")
+        pairs = [("grain-grain", 0, 0, im, im, r, r), ("grain-floor", 0, 2, im, 0.0, r, None),
+                 ("grain-intruder", 0, 1, im, inv_i, r, big)]
+        return model.time_step_report(self.numerics.dt_s, self.numerics.integrator, params,
+                                      pairs, field="numerics.dt_s")
 
     def impact_speed_m_per_s(self) -> float:
         """The fastest impact the scenario's contacts see, for a stiffness that grows with

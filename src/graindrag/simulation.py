@@ -47,9 +47,9 @@ import numpy as np
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag._malloc import keep_freed_memory
 from graindrag.errors import ConfigError, CorruptFile
-from graindrag.integrators import INTEGRATORS, check_time_step
+from graindrag.integrators import INTEGRATORS
 from graindrag.kernels import forces as KF
-from graindrag.contact_models import model_named
+from graindrag.contact_models import DEFAULT_MODEL, PER_PAIR, model_named
 from graindrag.materials import Material
 from graindrag.state import Box, ContactHistory, State
 
@@ -116,7 +116,7 @@ class Simulation:
         styles' one global gamma_n, taken from the species-0 grain-grain pair, with
         eta_n = m_eff gamma_n for every particle pair (the floor keeps its own, as
         ``fix wall/gran`` does); for side-by-side runs with an intruder.
-    contact_model : "linear_history", "hertz_mindlin" or a model object
+    contact_model : a model's name ("linear_history", "hertz_mindlin") or a model object
         The contact law and how the materials bind to it (``graindrag.contact_models``);
         ``sim.params`` holds its packed parameters, ``params[s_i, s_j, :]`` (the last
         species the floor).
@@ -139,7 +139,7 @@ class Simulation:
                  sort_every: int = 1000, max_overlap_fraction: float = 0.5,
                  check_every: int = 100, large_radius_factor: float = 2.0,
                  allow_unstable_dt: bool = False, damping: str = "per_pair",
-                 contact_model="linear_history", device: str = "cpu",
+                 contact_model=DEFAULT_MODEL, device: str = "cpu",
                  precision: str = "double", sleep=None):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
@@ -184,8 +184,7 @@ class Simulation:
         self.model.check_materials(list(materials) + [self.floor_material])
         self.floor_species = len(materials)
         # the linear model's per-pair tables, as LAMMPS's gran/* decks are written from them
-        self.table = (self.model.table(materials, floor_material, clamped=self._clamped)
-                      if self.model.name == "linear_history" else None)
+        self.table = self.model.table(materials, floor_material, clamped=self._clamped)
         self.dt = float(dt_s)
         self.gravity = g
         self.no_attraction = bool(no_attraction)
@@ -311,7 +310,6 @@ class Simulation:
     # ------------------------------------------------------------------ checks
     def _check_time_step(self, integrator: str, radius) -> dict:
         """Contact time and stability of every kind of contact present."""
-        kinds = []
         species, mass, driven = self._species, self._mass, self._driven
         free = ~driven
         species_free = np.unique(species[free])
@@ -322,7 +320,8 @@ class Simulation:
         # the dt modes of per-pair damping whatever ``damping`` says, and without the
         # shared m_eff (each mode takes its own masses)
         params = self.model.pack(self.materials, self.floor_material, {},
-                                 damping="per_pair", clamped=self._clamped)
+                                 damping=PER_PAIR, clamped=self._clamped)
+        pairs = []
         for a in species_free:
             count = {int(b): int(np.count_nonzero(free & (species == b))) for b in species_free}
             partners = [(f"species {a}-{b}", b, 1.0 / m_min[b], r_min[b]) for b in species_free
@@ -331,13 +330,12 @@ class Simulation:
                 partners.append((f"species {a}-floor", self.floor_species, 0.0, None))
             partners += [(f"species {a}-driven species {d}", int(d), 0.0, r_driven[int(d)])
                          for d in kinds_driven]
-            for label, b, inv_mb, rb in partners:
-                kinds += self.model.modes(label, params[a, b], 1.0 / m_min[a], inv_mb,
-                                          r_min[a], rb)
-        if self.model.name == "hertz_mindlin":
-            self.model.check_rayleigh([self.materials[a] for a in species_free],
-                                      float(radius[free].min()), self.dt)
-        return check_time_step(self.dt, integrator, kinds)
+            pairs += [(label, a, b, 1.0 / m_min[a], inv_mb, r_min[a], rb)
+                      for label, b, inv_mb, rb in partners]
+        return self.model.time_step_report(
+            self.dt, integrator, params, pairs,
+            materials=[self.materials[a] for a in species_free],
+            smallest_radius_m=float(radius[free].min()) if free.any() else None)
 
     def _mass_of_species(self) -> dict:
         """{species: the mass all its particles share} for the species that have one."""

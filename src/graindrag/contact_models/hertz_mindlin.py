@@ -27,7 +27,7 @@ import warnings
 
 import numpy as np
 
-from graindrag.contact_models.base import ContactModelBase
+from graindrag.contact_models.base import PER_PAIR, ContactModelBase
 from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
 from graindrag.kernels import hertz_mindlin as KH
@@ -44,6 +44,7 @@ def mix_shear(e1, nu1, e2, nu2):
 
 
 DAMPINGS = ("coeff_restitution", "tsuji", "tsuji_lammps_2025", "viscoelastic")
+SCENARIO_DAMPINGS = DAMPINGS[:3]
 
 
 class HertzMindlin(ContactModelBase):
@@ -95,6 +96,12 @@ class HertzMindlin(ContactModelBase):
     kernel_id = KC.HERTZ_MINDLIN
     n_params = KH.HERTZ_MINDLIN_PARAMS
     required = ("youngs_modulus_Pa", "poisson_ratio")
+    DAMPINGS = DAMPINGS
+    # the dampings a scenario may name (viscoelastic needs eta_0, which it has no field for)
+    SCENARIO_DAMPINGS = SCENARIO_DAMPINGS
+    TANGENTIALS = KH.TANGENTIAL_MODELS
+    scenario_fields = {"damping": "hertz_damping", "tangential": "hertz_tangential"}
+    scenario_defaults = {"hertz_damping": DAMPINGS[0], "hertz_tangential": KH.TANGENTIAL_MODELS[0]}
 
     def __init__(self, damping: str = "coeff_restitution", reference_speed_m_per_s: float = 1.0,
                  viscoelastic_eta0_per_m_s: float | None = None, tangential: str = "mindlin"):
@@ -122,11 +129,23 @@ class HertzMindlin(ContactModelBase):
         return hash((self.name, self.damping, self.reference_speed_m_per_s, self.eta0,
                      self.tangential))
 
-    def pack(self, materials, floor, mass_of_species: dict, *, damping="per_pair",
+    @classmethod
+    def from_options(cls, options: dict, impact_speed_m_per_s: float = 1.0):
+        """The model of these ``[grains.contact]`` options, its time-step modes taken at
+        a head-on collision at ``impact_speed_m_per_s``."""
+        return cls(**options, reference_speed_m_per_s=impact_speed_m_per_s)
+
+    def scenario_options(self) -> dict:
+        return {"damping": self.damping, "tangential": self.tangential}
+
+    def describe(self) -> str:
+        return f"{self.name} (damping {self.damping})"
+
+    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR,
              clamped=False):
         """params[S + 1, S + 1, P] (the floor last); ``damping`` must be ``per_pair``
         (LAMMPS's one-gamma_n ``gran/*`` styles are linear)."""
-        if damping != "per_pair":
+        if damping != PER_PAIR:
             raise ConfigError("damping", damping, "the hertz_mindlin model damps per pair")
         if clamped:
             raise ConfigError("clamp_damping", "restitution",
@@ -188,7 +207,11 @@ class HertzMindlin(ContactModelBase):
             modes.append((f"{label} (tangential)", kt, zeta_t, m_t, "tangential"))
         return modes
 
-    def check_rayleigh(self, materials, radius_m, dt_s):
+    def check_time_scales(self, materials, radius_m, dt_s):
+        """Warns when dt_s > 0.2 of the Rayleigh time (``check_rayleigh``)."""
+        self.check_rayleigh(materials, radius_m, dt_s, stacklevel=6)
+
+    def check_rayleigh(self, materials, radius_m, dt_s, stacklevel=4):
         """The Rayleigh time of the smallest grain of each material (s); warns when
         dt_s > 0.2 of the shortest."""
         t_r = min(math.pi * radius_m * math.sqrt(m.density_kg_per_m3 * 2 * (1 + m.poisson_ratio)
@@ -197,7 +220,7 @@ class HertzMindlin(ContactModelBase):
         if dt_s > 0.2 * t_r:
             warnings.warn(f"dt_s = {dt_s:g} is {dt_s / t_r:.2f} of the Rayleigh time "
                           f"{t_r:.3g} s (Hertz-Mindlin beds are usually run below 0.2)",
-                          stacklevel=4)
+                          stacklevel=stacklevel)
         return t_r
 
     def linearised(self, p, delta, reff, meff):

@@ -14,38 +14,44 @@ import math
 
 import numpy as np
 
-from graindrag.contact_models.base import ContactModelBase
+from graindrag.contact_models.base import ONE_GAMMA_N, PER_PAIR, ContactModelBase
 from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
 from graindrag.kernels import hertz_mindlin as KH
 
+GRAN_HOOKE_HISTORY = "gran_hooke_history"  # the style of LAMMPS pair gran/hooke/history
+PAIR_GRANULAR = "pair_granular"            # ... of LAMMPS pair granular hooke
+
 
 class LinearHistory(ContactModelBase):
     """k_n, k_t constant; eta_n = 2 zeta sqrt(k_n m_eff) from the restitution (or LAMMPS
-    ``gran/*``'s one gamma_n with ``damping="lammps_gran"``)."""
+    ``gran/*``'s one gamma_n with ``damping="lammps_gran"``).
+
+    ``style``: which of LAMMPS's two linear laws, which differ in two conventions.
+    ``"gran_hooke_history"`` (default, this class; thesis Eqns 3.1-3.5, ``pair
+    gran/hooke/history``): the tangential force acts at the radius (lever arm r), and the
+    history is advanced, then projected onto the tangent plane.  ``"pair_granular"``:
+    :class:`LinearHistoryPairGranular`, the linear law written as LAMMPS ``pair granular
+    hooke`` (``LinearHistory(style="pair_granular")`` makes one)."""
 
     name = "linear_history"
     kernel_id = KC.LINEAR_HISTORY
     n_params = KC.LINEAR_HISTORY_PARAMS
     required = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m")
-    STYLES = ("gran_hooke_history", "pair_granular")
+    STYLES = (GRAN_HOOKE_HISTORY, PAIR_GRANULAR)
+    style = GRAN_HOOKE_HISTORY
+    lammps_damping = ONE_GAMMA_N  # gran/hooke/history's one gamma_n
+    scenario_fields = {"style": "linear_history_style"}
+    scenario_defaults = {"linear_history_style": GRAN_HOOKE_HISTORY}
 
-    def __init__(self, style: str = "gran_hooke_history"):
-        """``style``: which of LAMMPS's two linear laws, which differ in two conventions.
-        ``"gran_hooke_history"`` (default; thesis Eqns 3.1-3.5, ``pair gran/hooke/history``):
-        the tangential force acts at the radius (lever arm r), and the history is
-        advanced, then projected onto the tangent plane.  ``"pair_granular"`` (``pair
-        granular hooke ... damping coeff_restitution tangential linear_history``, the
-        LAMMPS mapping of grains of unequal sizes): the force acts at the middle of the
-        overlap (r - delta/2; the floor's at r in both, as LAMMPS walls), and the history
-        is projected and rescaled to its length, then advanced; the law is
-        ``kernels.hertz_mindlin``'s with ``P_NORMAL`` = 1."""
+    def __new__(cls, style: str = GRAN_HOOKE_HISTORY):
+        if cls is LinearHistory and style == PAIR_GRANULAR:
+            cls = LinearHistoryPairGranular
+        return super().__new__(cls)
+
+    def __init__(self, style: str = GRAN_HOOKE_HISTORY):
         if style not in self.STYLES:
             raise ConfigError("style", style, f"must be one of {list(self.STYLES)}")
-        self.style = style
-        if style == "pair_granular":
-            self.kernel_id = KC.HERTZ_MINDLIN
-            self.n_params = KH.HERTZ_MINDLIN_PARAMS
 
     def __eq__(self, other):
         return type(other) is type(self) and other.style == self.style
@@ -53,31 +59,37 @@ class LinearHistory(ContactModelBase):
     def __hash__(self):
         return hash((self.name, self.style))
 
+    def __reduce__(self):  # pickles as the class it is (``__new__`` picks it by style)
+        return (type(self), (self.style,))
+
+    def scenario_options(self) -> dict:
+        return {"style": self.style}
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.style})"
+
     def table(self, materials, floor, clamped=False):
         from graindrag.materials import ContactTable
 
         self.check_materials(list(materials) + ([floor] if floor is not None else []))
         return ContactTable(list(materials), floor, clamped=clamped)
 
-    def pack(self, materials, floor, mass_of_species: dict, *, damping="per_pair",
+    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR,
              clamped=False):
         """params[S + 1, S + 1, P] for species of these materials (the floor last).
 
         ``mass_of_species``: {species: the one mass of its particles} for the species that
         have one; their pairs get m_eff and eta_n tabled (computed with the kernels' own
         operations, so identical to what a kernel computes per contact)."""
-        if self.style == "pair_granular" and damping == "lammps_gran":
-            raise ConfigError("damping", damping, "LinearHistory(style='pair_granular') "
-                              "damps per particle pair (LAMMPS pair granular); use 'per_pair'")
+        self._check_damping(damping)
         t = self.table(materials, floor, clamped)
         s = t.kn.shape[0]
         p = np.zeros((s, s, self.n_params))
         p[..., KC.P_KN], p[..., KC.P_KT], p[..., KC.P_ZETA] = t.kn, t.kt, t.zeta
         p[..., KC.P_XT], p[..., KC.P_MU] = t.xt, t.mu
         f = t.floor_species
-        if self.style == "pair_granular":  # the same k_n, k_t, zeta slots (P_E, P_G, P_DAMP)
-            p[..., KH.P_NORMAL] = 1.0
-        if damping == "lammps_gran":
+        self._mark(p)
+        if damping == ONE_GAMMA_N:
             if len(mass_of_species) != s - 1 or 0 not in mass_of_species:
                 raise ConfigError("damping", damping,
                                   "needs one mass per species (LAMMPS has one global gamma_n)")
@@ -87,11 +99,17 @@ class LinearHistory(ContactModelBase):
             for b, mb in mass_of_species.items():
                 meff = ma * mb / (ma + mb)
                 p[a, b, KC.P_MEFF] = meff
-                p[a, b, KC.P_ETAN] = (meff * gamma_n if damping == "lammps_gran" else
+                p[a, b, KC.P_ETAN] = (meff * gamma_n if damping == ONE_GAMMA_N else
                                       KC.damping_coefficient(t.zeta[a, b], t.kn[a, b], meff))
             p[a, f, KC.P_MEFF] = ma
             p[a, f, KC.P_ETAN] = KC.damping_coefficient(t.zeta[a, f], t.kn[a, f], ma)
         return p
+
+    def _check_damping(self, damping):
+        """Refuse a damping the law's LAMMPS style has not (none here)."""
+
+    def _mark(self, p):
+        """Set the slots that tell the kernel which linear law (none here)."""
 
     def modes(self, label, p, inv_m_i, inv_m_j, r_i=None, r_j=None):
         """The normal and tangential oscillators of a contact with parameters
@@ -122,8 +140,7 @@ class LinearHistory(ContactModelBase):
         t = sim.table
         free = ~sim.driven_by_id
         m = float(sim.mass_kg[free].min())
-        if not np.allclose(sim.mass_kg[free], m, rtol=1e-12) or \
-                self.style == "pair_granular":
+        if not np.allclose(sim.mass_kg[free], m, rtol=1e-12):
             return self._lammps_granular(sim)
         kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in t.arrays())
         mats = t.materials
@@ -135,7 +152,7 @@ class LinearHistory(ContactModelBase):
                     raise ValueError(f"gran/hooke/history has one set of contact coefficients: "
                                      f"{name} = {getattr(m_, name)} differs from the grains' "
                                      f"{getattr(mats[0], name)}")
-        if sim.driven_by_id.any() and sim.damping != "lammps_gran":
+        if sim.driven_by_id.any() and sim.damping != ONE_GAMMA_N:
             raise ValueError("with a driven body, build the Simulation with damping='lammps_gran'")
         meff = 0.5 * m
         gamma_n = 2 * zeta * math.sqrt(kn / meff)
@@ -150,24 +167,24 @@ class LinearHistory(ContactModelBase):
         return pair, wall
 
     def _lammps_granular(self, sim):
-        """Grains of unequal sizes (or ``style="pair_granular"``): ``pair_style
+        """Grains of unequal sizes (:class:`LinearHistoryPairGranular`): ``pair_style
         granular`` with a ``pair_coeff`` per type pair, ``hooke k_n e damping
         coeff_restitution tangential linear_history k_t x_t mu`` (LAMMPS then
         computes eta_n = 2 zeta sqrt(k_n m_eff) per particle pair, as the per-pair damping
         does, with zeta from the e given: the pair's own zeta written as the restitution of
         the unclamped law, ``materials.restitution_of_damping``), and the floor's ``hooke
         ... damping coeff_restitution``.  Its conventions differ from gran/hooke/history's
-        (see ``__init__``): the Simulation must have ``style="pair_granular"``.  (This
+        (see the class): the Simulation must have ``style="pair_granular"``.  (This
         build's ``linear_history_classic``, meant to be gran/hooke/history's tangential
         law within pair granular, does not give gran/hooke/history's forces: a sticking
         oblique contact spins 23 % faster; measured, so not used.)"""
-        if self.style != "pair_granular":
+        if self.style != PAIR_GRANULAR:
             raise ValueError("grains of unequal sizes map to LAMMPS pair granular, whose "
                              "linear law has other conventions than gran/hooke/history: "
                              "build the Simulation with "
                              "LinearHistory(style='pair_granular') "
                              "([grains] linear_history_style = \"pair_granular\")")
-        if sim.damping != "per_pair":
+        if sim.damping != PER_PAIR:
             raise ValueError("pair granular's damping is per particle pair: build the "
                              "Simulation with damping='per_pair'")
         if np.any(sim.species_by_id[~sim.driven_by_id] != 0):
@@ -186,6 +203,39 @@ class LinearHistory(ContactModelBase):
         pair += [f"pair_coeff {a + 1} {b + 1} " + args(a, b)
                  for a in range(n) for b in range(a, n)]
         return pair, args(0, n)
+
+
+class LinearHistoryPairGranular(LinearHistory):
+    """The linear law written as LAMMPS ``pair granular hooke ... damping
+    coeff_restitution tangential linear_history`` (``[grains] linear_history_style =
+    "pair_granular"``; ``LinearHistory(style="pair_granular")``), the LAMMPS mapping of
+    grains of unequal sizes: the tangential force acts at the middle of the overlap
+    (r - delta/2; the floor's at r, as LAMMPS walls), and the history is projected and
+    rescaled to its length, then advanced.  Evaluated by the Hertz-Mindlin kernel
+    (``kernels.hertz_mindlin``) with ``P_NORMAL`` = 1: k_n, k_t and zeta in the slots
+    ``P_E``, ``P_G``, ``P_DAMP`` (the linear model's own); damped per particle pair."""
+
+    style = PAIR_GRANULAR
+    kernel_id = KC.HERTZ_MINDLIN
+    n_params = KH.HERTZ_MINDLIN_PARAMS
+    lammps_damping = PER_PAIR  # pair granular damps per particle pair
+
+    def __init__(self, style: str = PAIR_GRANULAR):
+        if style != PAIR_GRANULAR:
+            raise ConfigError("style", style, f"must be {PAIR_GRANULAR!r} (or use LinearHistory)")
+
+    def _check_damping(self, damping):
+        if damping == ONE_GAMMA_N:
+            raise ConfigError("damping", damping, "LinearHistory(style='pair_granular') "
+                              "damps per particle pair (LAMMPS pair granular); use 'per_pair'")
+
+    def _mark(self, p):
+        p[..., KH.P_NORMAL] = 1.0  # the same k_n, k_t, zeta slots (P_E, P_G, P_DAMP)
+
+    def lammps_contact(self, sim):
+        """(pair commands, the ``fix wall/gran granular`` model arguments): ``pair_style
+        granular`` whatever the sizes (``_lammps_granular``)."""
+        return self._lammps_granular(sim)
 
 
 def restitution_of_damping(zeta: float) -> float:

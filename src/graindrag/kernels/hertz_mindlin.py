@@ -79,7 +79,7 @@ P_DAMPKIND = 7  # 0: alpha sqrt(m_eff k_n a) (coeff_restitution, tsuji), 1: visc
 P_NORMAL = 8    # 0: hertz/material (above); 1: hooke, LAMMPS pair granular's linear law:
 #                 k_n = P_E and k_t = P_G constant (N/m), eta_n = 2 zeta sqrt(m_eff k_n)
 #                 with zeta = P_DAMP (coeff_restitution), the linear model's slots
-#                 (``contact_models.LinearHistory(style="pair_granular")``)
+#                 (``contact_models.LinearHistoryPairGranular``)
 P_TANGENTIAL = 9  # the tangential history (LAMMPS ``tangential <name>``): 0 ``mindlin``
 #                 (the displacement xi), 1 ``mindlin/force`` (the spring force), 2
 #                 ``mindlin_rescale`` (xi, scaled by a / a_old when the contact unloads),

@@ -6,7 +6,7 @@ fields (the ``[grains.contact]`` table, stored as the flat ``[grains]`` fields, 
 old and new spellings give one scenario and one digest) and its time-step modes; the
 time-step check is assembled in one place (``ContactModelBase.time_step_report``); the
 linear law written as LAMMPS ``pair granular`` is a class of its own
-(``LinearHistoryPairGranular``).
+(``LinearHistoryPairGranular``); the engines implement ``engines.Engine``.
 """
 
 import ast
@@ -27,6 +27,7 @@ from graindrag.contact_models import (
     LinearHistory,
     LinearHistoryPairGranular,
 )
+from graindrag.engines import Engine
 from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
 from graindrag.kernels import hertz_mindlin as KH
@@ -325,3 +326,29 @@ def test_hertz_warns_of_the_rayleigh_time_at_the_callers_line():
         gd.Simulation(gd.State.spheres(pos, r, [m]), box, [m], 0.1 * t_r,
                       contact_model=HertzMindlin())
     assert not [w for w in rec if "Rayleigh" in str(w.message)]
+
+
+# ------------------------------------------------------------------ the engines
+def _members(proto):
+    return {n for n in dir(proto) if not n.startswith("_")} | set(proto.__annotations__)
+
+
+def test_both_engines_implement_the_engine_protocol():
+    from graindrag.cpu.engine import CpuEngine
+    from graindrag.gpu.engine import CudaEngine
+
+    need = _members(Engine)
+    assert {"compute_forces", "rebuild", "pairs", "exact_state", "device"} <= need
+    for cls in (CpuEngine, CudaEngine):
+        src = Path(__import__(cls.__module__, fromlist=["x"]).__file__).read_text()
+        missing = sorted(n for n in need if not hasattr(cls, n) and f"self.{n} =" not in src)
+        assert missing == [], (cls.__name__, missing)
+
+
+def test_a_cpu_simulation_holds_an_engine():
+    m = gd.thesis_grain()
+    d = 1.2e-3
+    box = gd.Box(length_x_m=20 * d, length_z_m=20 * d)
+    sim = gd.Simulation(gd.State.spheres(np.array([[5 * d, 3 * d, 5 * d]]), 0.5 * d, [m]),
+                        box, [m], 1e-5)
+    assert isinstance(sim.engine, Engine)

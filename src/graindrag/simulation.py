@@ -50,6 +50,7 @@ from graindrag.errors import ConfigError, CorruptFile
 from graindrag.integrators import INTEGRATORS
 from graindrag.kernels import forces as KF
 from graindrag.contact_models import DEFAULT_MODEL, PER_PAIR, model_named
+from graindrag.engines import Engine
 from graindrag.materials import Material
 from graindrag.state import Box, ContactHistory, State
 
@@ -274,7 +275,7 @@ class Simulation:
                    damping=sc.numerics.damping, contact_model=sc.contact_model(),
                    device=sc.numerics.device, precision=sc.numerics.precision)
 
-    def _make_engine(self, state: State, forces=None):
+    def _make_engine(self, state: State, forces=None) -> Engine:
         """The device's engine for ``state``, its list built, its springs seeded and its
         forces computed (or set to ``forces``: (f, tau) by id, a continued run's)."""
         kw = dict(large=self._large, rmax_small=self._rmax_small)

@@ -328,6 +328,20 @@ def test_hertz_warns_of_the_rayleigh_time_at_the_callers_line():
     assert not [w for w in rec if "Rayleigh" in str(w.message)]
 
 
+def test_a_short_contact_is_warned_of_at_the_callers_line():
+    """Fewer than 10 steps a contact: the warning points at the line that built the
+    Simulation (the check goes through the model's ``time_step_report``)."""
+    m = gd.thesis_grain()
+    d = 1.2e-3
+    box = gd.Box(length_x_m=20 * d, length_z_m=20 * d)
+    pos = np.array([[5 * d, 3 * d, 5 * d], [7 * d, 3 * d, 5 * d]])
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        gd.Simulation(gd.State.spheres(pos, 0.5 * d, [m]), box, [m], 1.5e-5)
+    short = [w for w in rec if "steps (< 10)" in str(w.message)]
+    assert len(short) == 1 and short[0].filename == __file__, [w.filename for w in short]
+
+
 # ------------------------------------------------------------------ the engines
 def _members(proto):
     return {n for n in dir(proto) if not n.startswith("_")} | set(proto.__annotations__)

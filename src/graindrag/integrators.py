@@ -302,7 +302,8 @@ def _stability_limit(integrator: str, zeta: float, share: float) -> float:
     return lo
 
 
-def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") -> dict:
+def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s",
+                    stacklevel: int = 4) -> dict:
     """Refuse dt beyond the stability limit of any contact mode; warn when fewer than 10
     steps resolve the shortest normal contact.
 
@@ -344,7 +345,7 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") ->
     if worst is not None and worst["steps_per_contact"] < 10:
         warnings.warn(f"{field} = {dt_s:g} resolves the {worst['pair']} contact "
                       f"(t_c = {worst['contact_time_s']:.3g} s) with only "
-                      f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=4)
+                      f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=stacklevel)
     if worst is not None:
         worst.update(dt_limit_s=dt_limit, dt_limit_mode=binding)
     return worst or {}

@@ -151,7 +151,8 @@ class ContactModelBase(ABC):
             kinds += self.modes(label, params[a, b], inv_a, inv_b, r_a, r_b)
         if materials:
             self.check_time_scales(materials, smallest_radius_m, dt_s)
-        return check_time_step(dt_s, integrator, kinds, field=field)
+        # its warning points where the Simulation or the Scenario was made, as before
+        return check_time_step(dt_s, integrator, kinds, field=field, stacklevel=5)
 
     # ------------------------------------------------------------ analysis
     @abstractmethod

@@ -260,6 +260,23 @@ def test_the_lammps_deck_takes_its_damping_from_the_model():
     assert as_lammps_runs_it(_scenario(NEW_LINEAR)).numerics.damping == "per_pair"
 
 
+def test_the_linear_law_in_pair_granular_style_maps_to_a_pair_granular_deck():
+    """The LAMMPS backend builds its Simulation with the model's damping: the linear law
+    in pair granular style per pair (one gamma_n is refused by the model), and writes
+    ``pair_style granular`` with the linear ``hooke`` law for it."""
+    from graindrag.lammps_backend import _simulation, as_lammps_runs_it
+
+    sc = as_lammps_runs_it(_scenario(NEW_LINEAR))
+    d = sc.grains.diameter_m
+    pos = np.array([[5 * d, 3 * d, 5 * d], [7 * d, 3 * d, 5 * d]])
+    m = sc.grains.material()
+    sim = _simulation(sc, gd.State.spheres(pos, 0.5 * d, [m]))
+    assert sim.damping == "per_pair" and type(sim.model) is LinearHistoryPairGranular
+    pair, wall = sim.model.lammps_contact(sim)
+    assert pair[0] == "pair_style granular" and "hooke" in pair[1]
+    assert "damping coeff_restitution tangential linear_history" in wall
+
+
 def test_one_gamma_n_is_refused_for_a_law_damped_per_pair():
     for text in (OLD_HERTZ, NEW_LINEAR):
         with pytest.raises(ConfigError, match=r"^numerics.damping: .*damps per pair"):

@@ -101,6 +101,7 @@ def test_a_rattler_rolling_on_the_floor_keeps_its_speed_until_the_quench_stops_i
     assert ok and not quenched and vmax < 1e-6
 
 
+@pytest.mark.slow
 def test_an_immersed_bed_settles_below_a_tenth_of_the_intruder_speed(cache):
     sc = small(motion={"velocity_m_per_s": 0.01, "settle_speed_fraction": 0.1})
     res = experiment.run(sc)
@@ -142,6 +143,7 @@ def test_a_growing_body_pushes_grains_out_instead_of_deleting_them():
     assert sim.n == n + 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["grow", "pour_around"])
 def test_insertion_methods_give_an_intruder_in_a_settled_bed_at_its_depth(cache, how):
     sc = small(intruder={"insertion": how, "grow_time_s": 0.01},
@@ -179,6 +181,7 @@ def test_steady_error_falls_as_one_over_root_n_for_white_noise():
     assert not inside
 
 
+@pytest.mark.slow
 def test_an_adaptive_steady_run_stops_once_precise_enough(cache):
     sc = small(motion={"travel_m": 3 * D, "steady_error_fraction": 0.5,
                        "min_travel_m": 0.3 * D})
@@ -339,6 +342,7 @@ def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
     assert S.adopt(here, man, runs, [other]) == 0  # nothing left to take over
 
 
+@pytest.mark.slow
 def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache, tmp_path,
                                                                            monkeypatch, capfd):
     sc = small(intruder={"insertion": "grow", "grow_time_s": 0.01},
@@ -379,6 +383,7 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
     assert "is another packing than the one ck.npz started from" in capfd.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kept", ["today", "before"])
 def test_a_checkpoint_resumes_where_the_cache_holds_another_number_of_grains(
         cache, tmp_path, monkeypatch, capfd, kept):

@@ -45,6 +45,7 @@ def cache(tmp_path_factory):
         yield path
 
 
+@pytest.mark.slow
 def test_run_from_the_cached_bed_equals_the_run_from_the_bed_in_memory(cache):
     sc = small()
     res_poured = experiment.run(sc)          # pours: the bed in memory
@@ -64,6 +65,7 @@ def _cached_files(sc):
     return root / f"{key}.npz", root / f"{key}.json"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncated", "one byte changed", "json cut"])
 def test_a_damaged_cached_bed_is_reported_in_one_line_and_poured_again(cache, capfd, damage):
     sc = small()
@@ -90,6 +92,7 @@ def test_a_damaged_cached_bed_is_reported_in_one_line_and_poured_again(cache, ca
     np.testing.assert_array_equal(st2.position_m, st.position_m)
 
 
+@pytest.mark.slow
 def test_the_cli_re_pours_a_damaged_bed_without_a_traceback(cache, tmp_path):
     sc = small()
     B.bed(sc)
@@ -106,6 +109,7 @@ def test_the_cli_re_pours_a_damaged_bed_without_a_traceback(cache, tmp_path):
     assert "grains" in out.stdout
 
 
+@pytest.mark.slow
 def test_a_damaged_checkpoint_is_refused_with_what_to_do(cache, tmp_path):
     sc = small(output={"checkpoint_every_s": 1e-9, "record_every_steps": 20})
     ckpt = tmp_path / "run.ckpt.npz"
@@ -150,6 +154,7 @@ def test_the_cli_refuses_a_damaged_checkpoint_in_one_line(cache, tmp_path):
     assert "Traceback" not in r.output
 
 
+@pytest.mark.slow
 def test_an_experiment_refuses_a_time_step_its_bed_cannot_take(cache):
     """AB4 at 7e-6 s passes every pair's check (the fastest, the grain-grain tangential
     mode, allows 1.25e-5 s) but not the bed's: the rotation-dominated 'gear' mode of the
@@ -172,6 +177,7 @@ class _Stop(Exception):
     pass
 
 
+@pytest.mark.slow
 def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, capfd):
     """A long pour checkpoints beside the cache entry it makes: stopped after its third
     settle check (as a killed session stops it) and poured again, it goes on from its

@@ -18,6 +18,7 @@ from test_experiments import small
 D = 1.2e-3
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_to_the_same_drag_series(tmp_path):
     env = dict(os.environ, GRAINDRAG_CACHE=str(tmp_path / "cache"))
     sc = small(motion={"travel_m": 3 * D}, output={"checkpoint_every_s": 0.2,

@@ -20,6 +20,7 @@ def scenario_file(tmp_path, monkeypatch):
     return p
 
 
+@pytest.mark.slow
 def test_bed_then_run_then_demo_from_a_scenario_file(scenario_file, tmp_path):
     r = CliRunner()
     out = r.invoke(app, ["bed", str(scenario_file)])

@@ -85,6 +85,7 @@ def test_scenario_reference_has_every_section_and_field():
     assert '`"linear_history"`, `"hertz_mindlin"`' in text  # allowed values
 
 
+@pytest.mark.slow
 def test_mkdocs_build_strict(tmp_path):
     for module, package in (("mkdocs", "mkdocs"), ("material", "mkdocs-material"),
                             ("mkdocstrings", "mkdocstrings[python]"),
@@ -150,6 +151,7 @@ def test_the_site_has_python_snippets():
     assert {"guide/python.md", "tutorial.md"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", PYTHON_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_python_snippets_run(path, tmp_path, monkeypatch, capsys, small_runs_cache):
     from test_examples import shrink

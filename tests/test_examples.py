@@ -97,6 +97,7 @@ def test_example_validates_and_round_trips(path):
         assert sc.grains.size_distribution != "mono"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_example_runs_at_a_small_size(path, cache):
     sc = shrink(Scenario.load(path))

@@ -104,6 +104,7 @@ def test_a_loop_acts_its_operations_in_order_at_their_steps_and_steps_as_one_run
     assert Loop(sim, origin=42).run(until=5) is None and sim.step_count == 47
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(REFERENCE["cases"]))
 def test_the_run_gives_the_series_the_hand_scheduled_loop_recorded(name, cache, tmp_path):
     """Every variable of the dataset (series, end frame, crater, momentum balance) and the
@@ -121,6 +122,7 @@ def test_the_run_gives_the_series_the_hand_scheduled_loop_recorded(name, cache, 
     assert [k for k in want if got[k] != want[k]] == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["steady-cli", "grow-adaptive"])
 def test_a_checkpoint_of_the_hand_scheduled_loop_resumes(name, cache, tmp_path):
     """Checkpoints the loop before the operations wrote (one after the 4th sample of the
@@ -149,6 +151,7 @@ def test_a_checkpoint_of_the_hand_scheduled_loop_resumes(name, cache, tmp_path):
         assert [k for k in got if k not in ADDED_SINCE and got[k] != want[k]] == []
 
 
+@pytest.mark.slow
 def test_an_attached_operation_reads_the_run_and_leaves_its_series_bit_for_bit(cache):
     """A measurement every 7 steps of the motion (not a sample step: the loop stops for
     it) sees the step, the simulation and the samples so far, and the series is the
@@ -179,6 +182,7 @@ def test_an_attached_operation_reads_the_run_and_leaves_its_series_bit_for_bit(c
     np.testing.assert_array_equal(ds["drag_N"].values, plain["drag_N"].values[:3])
 
 
+@pytest.mark.slow
 def test_checkpoints_are_written_at_the_wall_clock_stops(cache, tmp_path, monkeypatch):
     """The checkpoint is one operation of both loops on a wall clock: with a short
     interval it is written in the settle and in the motion, each one readable."""

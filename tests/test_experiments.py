@@ -85,6 +85,7 @@ def test_bad_scenario_is_refused_naming_field_and_value(change, field, value):
     assert field in text and value in text
 
 
+@pytest.mark.slow
 def test_pour_settles_by_the_criterion_and_is_cached(cache):
     sc = small()
     st, rep = B.bed(sc)
@@ -121,6 +122,7 @@ def test_pour_settles_by_the_criterion_and_is_cached(cache):
     {"kind": "vertical", "velocity_m_per_s": 0.05, "travel_m": D},
     {"kind": "table", "times_s": (0.0, 0.005, 0.02), "velocities_m_per_s": (0.0, 0.08, 0.02)},
 ])
+@pytest.mark.slow
 def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
     sc = small(motion=motion)
     res = experiment.run(sc)
@@ -162,6 +164,7 @@ def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
     assert np.allclose(ds["froude"].values, 2 * np.abs(vel) / math.sqrt(9.81 * 1.5 * D))
 
 
+@pytest.mark.slow
 def test_resting_intruder_carries_what_the_floor_does_not(cache):
     """Held still in a settled bed: floor load + grains' push on the intruder = their weight."""
     sc = small()
@@ -180,6 +183,7 @@ def test_resting_intruder_carries_what_the_floor_does_not(cache):
     assert support == pytest.approx(weight, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_results_are_written_atomically_with_provenance(cache, tmp_path):
     sc = small()
     res = experiment.run(sc)
@@ -201,6 +205,7 @@ def test_results_are_written_atomically_with_provenance(cache, tmp_path):
     assert bed_rep["state_sha256"] == B.state_fingerprint(grains)
 
 
+@pytest.mark.slow
 def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):
     import meshio
 
@@ -221,6 +226,7 @@ def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):
     np.testing.assert_allclose(rows[:, 3:6], mesh.points, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_intruder_follows_a_python_callable_profile_exactly(cache):
     sc = small(motion={"travel_m": 0.4 * D})
     omega = 200.0
@@ -235,6 +241,7 @@ def test_intruder_follows_a_python_callable_profile_exactly(cache):
     np.testing.assert_allclose(ds["vx_m_per_s"].values, [profile(tt)[1] for tt in t], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_travel_close_to_the_periodic_length_warns(cache):
     sc = small(motion={"velocity_m_per_s": 1.0, "travel_m": 13 * D},
                output={"record_every_steps": 200})
@@ -242,6 +249,7 @@ def test_travel_close_to_the_periodic_length_warns(cache):
         experiment.run(sc)
 
 
+@pytest.mark.slow
 def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_gives(tmp_path,
                                                                                    capsys):
     """Two speeds with one settle reference share the bed settled around the intruder: the

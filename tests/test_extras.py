@@ -40,6 +40,7 @@ def core_env(tmp_path, monkeypatch):
     return dict(os.environ, GRAINDRAG_CACHE=str(tmp_path / "cache"))
 
 
+@pytest.mark.slow
 def test_a_scenario_runs_and_records_without_any_extra(tmp_path, core_env):
     sc = small(output={"record_every_steps": 20, "snapshot_every_steps": 200})
     p = tmp_path / "small.toml"
@@ -61,6 +62,7 @@ def test_a_scenario_runs_and_records_without_any_extra(tmp_path, core_env):
     (["report", "."], "studies"),
     (["repose", "report", "."], "studies"),
 ])
+@pytest.mark.slow
 def test_a_command_that_needs_an_extra_refuses_in_one_line(tmp_path, core_env, command, extra):
     r = _graindrag(*command, cwd=tmp_path, env=core_env)
     assert r.returncode == 2, r.stdout + r.stderr

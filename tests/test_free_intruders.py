@@ -239,6 +239,7 @@ def test_release_and_apply_force_refuse_bad_input_naming_it():
 
 
 # -------------------------------------------------------------- the CUDA engine
+@pytest.mark.slow
 def test_the_cuda_engine_releases_and_pushes_a_body_as_the_cpu_engine_does():
     """Under the CUDA simulator (bench/cuda/free_gpu_check.py): a body thrown into a few grains
     with a spring and a constant force; positions, velocities, spins, its contact force
@@ -282,6 +283,7 @@ def impact(cache):
     return sc, experiment.run(sc).dataset
 
 
+@pytest.mark.slow
 def test_an_impact_records_its_penetration_stopping_time_and_crater(impact):
     """Released resting on the surface at 0.3 m/s: the first sample's speed is the drop's
     and 10 steps of g at most (less where the grains have braked it); it stops (slower
@@ -483,6 +485,7 @@ LAMMPS_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.lammps
 @pytest.mark.parametrize("kind", LAMMPS_CASES)
 def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cache,

@@ -195,6 +195,7 @@ def _in_cells(law, x, u):
     return sum(k * LAW_FORMULA[law](e, u) for e, k in zip(eps_c, count))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law, at_mean_band, ergun_band",
                          [("ergun_wen_yu", (1.0, 1.05), (0.99, 1.05)),
                           ("di_felice", (1.0, 1.12), (0.92, 1.04))])
@@ -250,6 +251,7 @@ def _root(f, lo=1e-3, hi=10.0):
     return 0.5 * (lo + hi)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", ["ergun_wen_yu", "di_felice"])
 def test_the_floor_unloads_at_the_law_s_minimum_fluidisation_velocity(packed_bed, law):
     """The gas raised in steps through the settled bed, 0.35 (1,000 steps) then 0.7, 0.8,
@@ -330,6 +332,7 @@ def test_a_vertical_run_in_a_gas_flow_is_refused_naming_the_field():
     assert preset("tiny").with_changes(gas={"superficial_velocity_m_per_s": 0.3}).gas.on
 
 
+@pytest.mark.slow
 def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
     """[gas] in a scenario: the run's report carries U, the law's and Ergun's U_mf at the
     bed's bulk packing and U / U_mf; the LAMMPS backend refuses it in one line, naming the

@@ -240,6 +240,7 @@ def test_driven_body_across_the_periodic_boundary_rebuilds_as_its_skin_implies(c
         assert c[f"particle_diff_{engine}"] <= exact
 
 
+@pytest.mark.slow
 def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
     """numba-cuda's own compiler (NVVM, no GPU and no simulator) builds PTX for sm_90 of
     every kernel, double and single; in single precision the force kernel loads float32

@@ -54,6 +54,7 @@ EXPRESSIONS = dict(MOTIONS, ramp_to_final=dict(
     lead_in_m=0.2 * D, final_velocity_m_per_s=0.14))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", MOTIONS)
 def test_drag_series_over_the_first_thousand_steps_agrees_to_round_off(kind, tmp_path):
     """The same scenario in both backends (velocity Verlet, one gamma_n): 200 steps of
@@ -103,6 +104,7 @@ def _agree_over_the_first_thousand_steps(sc, tmp_path, n_steps=1000):
     return ours
 
 
+@pytest.mark.slow
 def test_a_ramp_sampled_more_often_and_an_adaptive_run_go_through_lammps(tmp_path):
     """A lead-in then a ramp recorded every 2 steps while it accelerates (every 10
     otherwise): LAMMPS records at the common divisor and the backend keeps graindrag's
@@ -125,6 +127,7 @@ def test_a_ramp_sampled_more_often_and_an_adaptive_run_go_through_lammps(tmp_pat
     assert prep["n_motion"] == LBk.steps(as_run)[1] == \
         int(np.ceil(1.0 * D / 0.2 / as_run.numerics.dt_s))  # travel at 0.2 m/s
 
+@pytest.mark.slow
 def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_group(
         tmp_path):
     """Two intruders side by side (the second on a ramp of its own): one ``fix move``
@@ -187,6 +190,7 @@ def test_motion_expression_equals_the_scenario_motion(kind):
         lmp.close()
 
 
+@pytest.mark.slow
 def test_study_steady_on_lammps_agrees_with_graindrag_at_three_froude_numbers(
         tmp_path, tmp_path_factory):
     """`graindrag study steady --backend lammps --scale tiny`, then graindrag's engine on the
@@ -249,6 +253,7 @@ def test_asking_for_lammps_without_it_says_how_to_install(monkeypatch, tmp_path)
         LBk.run(LBk.as_lammps_runs_it(micro()))
 
 
+@pytest.mark.slow
 def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):
     """graindrag's bed -> LAMMPS (read_data, write_dump, write_data) -> graindrag: the same
     grains, and a scenario can start from either file instead of a pour."""

@@ -80,6 +80,7 @@ def test_bed_exported_to_lammps_and_read_back_is_the_same_bed(tmp_path, settling
         assert np.array_equal(back.species, st.species)
 
 
+@pytest.mark.slow
 @pytest.mark.lammps
 def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     """An intruder ploughing at 0.05 m/s through a settled bed, 1000 steps, both codes.
@@ -110,6 +111,7 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     assert np.abs(min_image(sim.position_m - x_l, sim.box)).max() < 1e-9 * D
 
 
+@pytest.mark.slow
 @pytest.mark.lammps
 def test_lammps_openmp_styles_of_the_bench_agree_with_graindrag(tmp_path, settling_state):
     """The bench's third LAMMPS (one rank, ``-sf omp -pk omp 2``: pair

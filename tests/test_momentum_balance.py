@@ -98,6 +98,7 @@ def recorded(tmp_path_factory):
         return sc, experiment.run(sc).dataset
 
 
+@pytest.mark.slow
 def test_a_recorded_run_carries_its_balance_and_splits_its_drag(recorded):
     """Recorded at every step: the residual below 1e-11 at every sample; dP between
     samples equals dt times the mean of the recorded dP/dt at their ends (Verlet) to

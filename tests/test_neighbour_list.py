@@ -289,6 +289,7 @@ def test_periodic_box_equals_explicit_images():
         assert np.abs(got[k * n:(k + 1) * n] - s - ref).max() < 1e-10 * D
 
 
+@pytest.mark.slow
 def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room():
     mat = gd.thesis_grain()
     box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)

@@ -155,6 +155,7 @@ def test_cli_refuses_an_unknown_material_in_one_line():
     assert res.output.strip().splitlines()[-1].startswith("error: material: must be one of")
 
 
+@pytest.mark.slow
 def test_tiny_bed_end_to_end_angle_grows_with_friction(tmp_path, monkeypatch):
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
     protocol = RP.TiltProtocol(rate_deg_per_s=40.0, start_deg=4.0)

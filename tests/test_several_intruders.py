@@ -30,6 +30,7 @@ def _tail_mean(series):
     return float(tail.mean()), float(blocks.std(ddof=1) / np.sqrt(len(blocks)))
 
 
+@pytest.mark.slow
 def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(pair_bed_cache):
     fast = {"grow_time_s": 0.01}   # both grown in place, quickly (CI time)
     one = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast)
@@ -74,6 +75,7 @@ def test_several_intruders_are_refused_where_they_cannot_be(tmp_path):
     assert Scenario.from_toml(sc.to_toml()) == sc     # [[companions]] round-trips
 
 
+@pytest.mark.slow
 def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_path,
                                                                           pair_bed_cache):
     """Each intruder's series is in the checkpoint: a run stopped after 20 samples and
@@ -103,6 +105,7 @@ def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_p
     assert whole.dataset.sizes["time"] > 20
 
 
+@pytest.mark.slow
 def test_an_adaptive_run_stops_only_once_every_intruder_is_steady(pair_bed_cache):
     """The adaptive steady stop watches each intruder's drag, not only the first's: a
     companion whose drag still rises (MSER finds no steady start) keeps the run going;
@@ -153,6 +156,7 @@ def test_a_companion_on_its_own_faster_motion_that_catches_the_first_is_refused(
                                                       "travel_m": 4 * Di}}])
 
 
+@pytest.mark.slow
 def test_companions_are_neither_comoving_grains_nor_in_the_slice(pair_bed_cache):
     """Every grain at rest and both intruders moving at v: no grain moves with the first
     (a companion moving at v is not counted), and the mid-plane slice of the field frame

@@ -72,6 +72,7 @@ def internal_force_sum(sim) -> float:
     return float(np.abs(internal.sum(axis=0)).max() / (m.sum() * G))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["linear_history", "hertz_mindlin"])
 def test_zero_thresholds_let_nothing_sleep_and_the_run_equals_one_without_sleep(bed, model):
     state, box = bed
@@ -95,6 +96,7 @@ def test_zero_thresholds_let_nothing_sleep_and_the_run_equals_one_without_sleep(
         1e-8 * np.abs(ref.velocity_m_per_s).max()
 
 
+@pytest.mark.slow
 def test_a_bed_at_rest_falls_asleep_and_still_weighs_its_weight_on_the_floor(bed):
     state, box = bed
     m = gd.thesis_grain()

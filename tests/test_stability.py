@@ -426,6 +426,7 @@ def test_hertz_operator_is_the_law_s_response_with_the_overlap_coupling(hertz_be
     assert np.abs(-df - without[:, :3]).max() > 1e-2 * scale
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])
 def test_hertz_bed_limit_equals_the_dense_all_mode_limit(hertz_bed, integrator):
     """Under Hertz-Mindlin (tangent stiffnesses at each overlap, the overlap coupling in

@@ -137,6 +137,7 @@ def test_accelerating_runs_reach_the_target_froude_or_the_box():
             s.motion.travel_m == pytest.approx(s.bed.length_x_m - 2 * s.intruder.diameter_m)
 
 
+@pytest.mark.slow
 def test_pour_material_gives_the_grains_their_own_density(sweeps):
     from graindrag import bed as B
 
@@ -193,6 +194,7 @@ def test_a_sweep_through_dask_equals_the_same_runs_done_serially(sweeps):
             assert a.attrs["scenario_digest"] == b.attrs["scenario_digest"] == r.key
 
 
+@pytest.mark.slow
 def test_a_rerun_skips_finished_runs_and_redoes_only_the_missing_one(sweeps):
     root, runs, _, _ = sweeps
     folder = root / "serial"
@@ -248,6 +250,7 @@ def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
     assert "2 sweep(s), 1 stopped part way" in sweep_wall(man["sweeps"], "h")
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_reported_and_the_others_finish(tmp_path, sweeps):
     runs = micro_runs()
     bad = micro(travel_m=0.3 * D).with_changes(bed={"max_settle_time_s": 1e-4,

@@ -111,6 +111,7 @@ def test_the_depth_plan_puts_every_depth_in_one_bed(monkeypatch):
         depth.runs("bad")
 
 
+@pytest.mark.slow
 def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
     out = tmp_path / "depth"
     runner = CliRunner()

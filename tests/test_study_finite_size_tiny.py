@@ -3,6 +3,7 @@ and each dimension grown 1.5x, poured and run through a local Dask cluster; the 
 summary.json carry the finite-size table, the standard-bed choice and the zone of
 influence; a second invocation skips every finished run."""
 
+import pytest
 import json
 
 from conftest import cache_at, shared_bed_cache
@@ -12,6 +13,7 @@ from graindrag.cli import app
 from graindrag.studies import plan, registry
 
 
+@pytest.mark.slow
 def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_factory):
     out = tmp_path / "fs"
     runner = CliRunner()

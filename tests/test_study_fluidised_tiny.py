@@ -44,6 +44,7 @@ def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
         assert [r.params["acceleration"] for r in mine if r.params["kind"] != "steady"] == [10.0]
 
 
+@pytest.mark.slow
 def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_factory):
     out = tmp_path / "fluidised"
     runner = CliRunner()

@@ -32,6 +32,7 @@ def test_the_intruders_plan_widens_and_lengthens_each_pair_s_bed():
     assert {r.params["arrangement"] for r in runs} == {"single", "side by side", "tandem"}
 
 
+@pytest.mark.slow
 def test_intruders_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_factory):
     out = tmp_path / "intruders"
     runner = CliRunner()

@@ -205,6 +205,7 @@ def tiny(tmp_path_factory):
     return out, json.loads((out / "summary.json").read_text())
 
 
+@pytest.mark.slow
 def test_tiny_response_study_writes_every_key_of_the_issue(tiny):
     out, s = tiny
     keys = {r.key for r in response.runs("tiny")}

@@ -93,6 +93,7 @@ def test_the_verdict_rules_are_checked_on_a_hand_made_report():
         check_verdicts(good + red.format(o="5.0", c="ok", v="agrees"))
 
 
+@pytest.mark.slow
 def test_study_thesis_tiny_runs_and_its_report_renders(tmp_path, monkeypatch,
                                                        tmp_path_factory):
     # the shared cache: its baseline bed is the LAMMPS steady study's

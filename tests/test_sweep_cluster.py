@@ -12,6 +12,7 @@ restarts it: the survivor has to finish the killed worker's run.  Every process 
 stopped by the test (terminate, then kill), and every wait is bounded.
 """
 
+import pytest
 import json
 import os
 import signal
@@ -68,6 +69,7 @@ def _tail(path, n=3000):
         return ""
 
 
+@pytest.mark.slow
 def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
     from distributed import Client
 

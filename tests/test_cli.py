@@ -37,6 +37,17 @@ def test_bed_then_run_then_demo_from_a_scenario_file(scenario_file, tmp_path):
     assert png.exists() and png.stat().st_size > 10000
     # the demo's steady runs and its accelerating run, one file each
     assert len(list((tmp_path / "demo").glob("*.nc"))) == len(demo.STEADY_FROUDE) + 1
+    # each run's line says its samples; the accelerating run's its start-up from rest
+    assert out.output.count(" samples)") == len(demo.STEADY_FROUDE) + 1
+    assert "after the start-up from rest" in out.output
+    # the figure again from the run files, no simulation
+    png.unlink()
+    out = r.invoke(app, ["demo", "--replot", "--scenario", str(scenario_file),
+                         "--out", str(tmp_path / "demo")])
+    assert out.exit_code == 0, out.output
+    assert png.exists() and png.stat().st_size > 10000
+    out = r.invoke(app, ["demo", "--replot", "--out", str(tmp_path / "nothing")])
+    assert out.exit_code == 2 and "no run file" in out.output
 
 
 def test_info_reports_lammps_and_a_preset_cost():

@@ -274,23 +274,32 @@ def _progress_bar(bar, label):
 def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
          preset_name: str = typer.Option("tiny", "--preset", help="scenario preset"),
          scenario: Optional[str] = typer.Option(None, help="base scenario TOML (overrides --preset)"),
-         travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters")):
+         travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters"),
+         replot: bool = typer.Option(False, help="only draw the figure again, from the run "
+                                     "files already in --out (no simulation)")):
     """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
     require("studies", "graindrag demo (its figure)")
     from graindrag import demo as D
 
     base = _load(scenario or preset_name)
-    travel = travel_d * base.grains.diameter_m if travel_d else None
-    typer.echo(f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
-               f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/")
-    _warm_kernels(base)
-    with _bars() as bar:
-        bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-        results, png = D.run(out, base, travel, progress=lambda lbl: _progress_bar(bar, lbl),
-                             bed_progress=_bed_progress(bar, bed_task))
-    for label, res in results:
-        mean, err = res.steady_mean()
-        typer.echo(f"  {label:18s} F* = {mean:8.1f} +- {err:.1f} (second half of the run)")
+    if replot:
+        try:
+            results, png = D.replot(out, base)
+        except FileNotFoundError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(2)
+    else:
+        travel = travel_d * base.grains.diameter_m if travel_d else None
+        typer.echo(f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
+                   f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/")
+        _warm_kernels(base)
+        with _bars() as bar:
+            bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
+            results, png = D.run(out, base, travel,
+                                 progress=lambda lbl: _progress_bar(bar, lbl),
+                                 bed_progress=_bed_progress(bar, bed_task))
+    for line in D.summary_lines(results):
+        typer.echo(line)
     typer.echo(f"figure: {png}")
 
 

@@ -77,12 +77,6 @@ class FloorVibration:
         out[1 + k] = self.amplitude_m * w * math.sin(w * t)
         return out
 
-    def take_off_phase_rad(self, g_m_per_s2: float = STANDARD_GRAVITY_M_PER_S2) -> float:
-        """w t at which a grain resting on a vertically vibrated floor leaves it
-        (cos w t = -1 / Gamma), or nan for Gamma <= 1."""
-        gam = self.gamma(g_m_per_s2)
-        return math.acos(-1.0 / gam) if gam > 1 else math.nan
-
     def lammps_keyword(self) -> str:
         """The ``wiggle`` keyword of LAMMPS ``fix wall/gran`` for this motion."""
         return f"wiggle {self.axis} {self.amplitude_m!r} {1.0 / self.frequency_hz!r}"

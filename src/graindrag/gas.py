@@ -139,14 +139,6 @@ def minimum_fluidisation(law: str, eps: float, d_m: float, rho_p: float,
     return 0.5 * (lo + hi)
 
 
-def ergun_pressure_gradient(u_m_per_s: float, eps: float, d_m: float,
-                            rho_f: float = AIR_DENSITY_KG_PER_M3,
-                            mu: float = AIR_VISCOSITY_PA_S) -> float:
-    """Ergun's frictional pressure drop per length of a packed bed (Pa/m)."""
-    return (150 * (1 - eps) ** 2 * mu * u_m_per_s / (eps ** 3 * d_m ** 2)
-            + 1.75 * rho_f * (1 - eps) * u_m_per_s ** 2 / (eps ** 3 * d_m))
-
-
 def ergun_minimum_fluidisation(eps: float, d_m: float, rho_p: float,
                                rho_f: float = AIR_DENSITY_KG_PER_M3,
                                mu: float = AIR_VISCOSITY_PA_S,

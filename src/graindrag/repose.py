@@ -194,13 +194,6 @@ def set_tilt(sim, theta_deg: float, g_m_per_s2: float = G):
     sim.gravity[:] = (g_m_per_s2 * math.sin(th), -g_m_per_s2 * math.cos(th), 0.0)
 
 
-def downslope_speed(sim, free) -> float:
-    """The mass-weighted mean x velocity of the particles ``free`` (a boolean mask by id);
-    a measurement (copies)."""
-    m = sim.mass_kg[free]
-    return float(np.dot(m, sim.velocity_m_per_s[free, 0]) / m.sum())
-
-
 def run_tilt(sim, free, protocol: TiltProtocol, speed_scale_m_per_s: float,
              progress=None) -> dict:
     """Tilt ``sim`` by the protocol until the controller is done; the series of time (from

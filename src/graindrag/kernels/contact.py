@@ -189,15 +189,6 @@ LINEAR_HISTORY = 0
 HERTZ_MINDLIN = 1
 
 
-def pair_mass(p, si, sj, mi, mj):
-    """m_eff of a contact (kg): ``p[si, sj, P_MEFF]`` where the species pair has one,
-    else m_i m_j / (m_i + m_j) (m_i against the floor, ``mj`` = inf)."""
-    meff = p[si, sj, P_MEFF]
-    if meff > 0.0:
-        return meff
-    return mi if mj == math.inf else mi * mj / (mi + mj)
-
-
 def make_linear_history_contact(hooke):
     """The linear model's law in the form every model's law has (``make_contact_law``),
     given :func:`hooke_history_law` compiled for the target: m_eff and

@@ -213,14 +213,6 @@ def grain():
     return gd.thesis_grain()
 
 
-def min_image(d, box):
-    """Displacements d (N, 3) brought to their minimum image in the periodic x and z."""
-    d = np.array(d, dtype=float)
-    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
-    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
-    return d
-
-
 def intruder_force_in_both(sim, tmp_path, steps=1000):
     """The force on the last particle (a driven intruder moving on at its velocity) at
     every step of ``steps`` in graindrag and in LAMMPS (``fix move linear``, ``compute

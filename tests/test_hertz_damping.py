@@ -11,7 +11,7 @@ from scipy.special import beta
 
 import graindrag as gd
 from graindrag.contact_models import HertzMindlin
-from conftest import D, R, min_image
+from conftest import D, R
 from test_binary_collision import collide
 
 # a soft glass-like grain (tests/test_hertz_mindlin.py's): E = 5 MPa keeps a 1.2 mm
@@ -119,8 +119,8 @@ def test_a_viscoelastic_hertz_bed_agrees_with_lammps(tmp_path, no_attraction):
     assert d0["contacts"] > 100 and d0["floor_contacts"] > 20   # touching, on the floor
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 500)
     sim.run(500)
-    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.01 * D
-    dx = np.abs(min_image(sim.position_m - x_l, box)).max()
+    assert np.abs(box.minimum_image(sim.position_m - st.position_m)).max() > 0.01 * D
+    dx = np.abs(box.minimum_image(sim.position_m - x_l)).max()
     assert dx < 1e-8 * D, dx / D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()

@@ -10,7 +10,7 @@ import pytest
 import graindrag as gd
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
-from conftest import D, R, intruder_force_in_both, min_image
+from conftest import D, R, intruder_force_in_both
 from test_binary_collision import collide
 
 # a soft glass-like grain: E = 5 MPa keeps a 1.2 mm grain's Hertz contact at ~1e-5 s
@@ -194,9 +194,9 @@ def test_hertz_positions_after_1000_steps_agree_with_lammps(tmp_path, hertz_sett
     assert d0["contacts"] > st.n and d0["floor_contacts"] > 50  # a dense, touching state
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
     sim.run(1000)
-    moved = np.abs(min_image(sim.position_m - st.position_m, box)).max()
+    moved = np.abs(box.minimum_image(sim.position_m - st.position_m)).max()
     assert moved > 0.01 * D
-    assert np.abs(min_image(sim.position_m - x_l, box)).max() < 1e-8 * D
+    assert np.abs(box.minimum_image(sim.position_m - x_l)).max() < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()
 
@@ -214,7 +214,7 @@ def test_hertz_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, hertz_sett
     big = 2 * D
     top = float((st.position_m[:, 1] + R).max())
     centre = np.array([0.3 * box.length_x_m, top - 1.5 * big, 0.5 * box.length_z_m])
-    d = min_image(st.position_m - centre, box)
+    d = box.minimum_image(st.position_m - centre)
     keep = np.linalg.norm(d, axis=1) >= big + R
     n = int(keep.sum())
     both = State(np.vstack([st.position_m[keep], centre]),
@@ -228,7 +228,7 @@ def test_hertz_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, hertz_sett
     scale = np.abs(theirs).max()
     assert scale > 1e-4 and sim.contacts_of(n) > 5  # the grains push on it
     assert np.abs(ours - theirs).max() < 1e-7 * scale
-    assert np.abs(min_image(sim.position_m - x_l, box)).max() < 1e-8 * D
+    assert np.abs(box.minimum_image(sim.position_m - x_l)).max() < 1e-8 * D
 
 
 def test_scenario_with_hertz_mindlin_builds_that_engine_and_names_missing_fields():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, min_image, poured_bed, two_body_dt
+from conftest import D, R, poured_bed, two_body_dt
 
 
 def test_settled_bed_presses_on_floor_with_its_weight():
@@ -29,7 +29,7 @@ def elastic_energy(sim, kn):
     x, r = sim.position_m, sim.state.radius_m
     e = 0.0
     for i in range(sim.n):
-        d = min_image(x[i] - x[i + 1:], sim.box)
+        d = sim.box.minimum_image(x[i] - x[i + 1:])
         ov = r[i] + r[i + 1:] - np.linalg.norm(d, axis=1)
         e += 0.5 * kn * np.sum(ov[ov > 0] ** 2)
     fl = r - x[:, 1]

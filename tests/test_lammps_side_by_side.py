@@ -16,7 +16,7 @@ import pytest
 
 import graindrag as gd
 from graindrag import lammps_bridge
-from conftest import D, R, intruder_force_in_both, min_image
+from conftest import D, R, intruder_force_in_both
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +45,8 @@ def test_positions_after_1000_steps_agree_with_lammps(tmp_path, settling_state, 
     assert d0["contacts"] > st.n and d0["floor_contacts"] > 100  # a dense, touching state
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
     sim.run(1000)
-    dx = np.abs(min_image(sim.position_m - x_l, box)).max()
-    moved = np.abs(min_image(sim.position_m - st.position_m, box)).max()
+    dx = np.abs(box.minimum_image(sim.position_m - x_l)).max()
+    moved = np.abs(box.minimum_image(sim.position_m - st.position_m)).max()
     assert moved > 0.01 * D  # the comparison is not between two resting states
     assert dx < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
@@ -71,7 +71,7 @@ def test_bed_exported_to_lammps_and_read_back_is_the_same_bed(tmp_path, settling
     for path in (ours, tmp_path / "back.data"):
         back, (lx, lz), _ = lammps_bridge.read_data_file(path)
         assert (lx, lz) == (box.length_x_m, box.length_z_m)
-        d = min_image(back.position_m - st.position_m, box)
+        d = box.minimum_image(back.position_m - st.position_m)
         assert np.abs(d).max() < 1e-15
         np.testing.assert_allclose(back.radius_m, st.radius_m, rtol=1e-15)
         np.testing.assert_allclose(back.mass_kg, st.mass_kg, rtol=1e-14)
@@ -107,7 +107,7 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     assert np.abs(ours - theirs).max() < 1e-7 * scale
     # measured: 1e-10 to 2e-10 D, depending on the order in which forces are summed
     # (round-off amplified by the contacts over 1000 steps)
-    assert np.abs(min_image(sim.position_m - x_l, sim.box)).max() < 1e-9 * D
+    assert np.abs(sim.box.minimum_image(sim.position_m - x_l)).max() < 1e-9 * D
 
 
 @pytest.mark.lammps
@@ -134,6 +134,6 @@ def test_lammps_openmp_styles_of_the_bench_agree_with_graindrag(tmp_path, settli
     assert "2 OpenMP" in log and "pair gran/hooke/history/omp" in log  # the threaded styles
     end, _, _ = lammps_bridge.read_data_file(tmp_path / "end.data")
     sim.run(300)
-    dx = np.abs(min_image(sim.position_m - end.position_m, box)).max()
-    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.1 * D
+    dx = np.abs(box.minimum_image(sim.position_m - end.position_m)).max()
+    assert np.abs(box.minimum_image(sim.position_m - st.position_m)).max() > 0.1 * D
     assert dx < 1e-10 * D

@@ -13,7 +13,7 @@ import graindrag as gd
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
 from graindrag.state import ContactHistory
-from conftest import D, R, intruder_force_in_both, min_image
+from conftest import D, R, intruder_force_in_both
 from test_hertz_mindlin import hertz_grain, hertz_settling_state  # noqa: F401 (fixture)
 
 KINDS = ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force")
@@ -126,11 +126,11 @@ def test_each_variant_settling_bed_after_1000_steps_agrees_with_lammps(
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
     for s in sims.values():
         s.run(1000)
-    dx = np.abs(min_image(sim.position_m - x_l, box)).max()
+    dx = np.abs(box.minimum_image(sim.position_m - x_l)).max()
     assert dx < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()
-    plain = np.abs(min_image(sims["mindlin"].position_m - x_l, box)).max()
+    plain = np.abs(box.minimum_image(sims["mindlin"].position_m - x_l)).max()
     assert plain > 100 * max(dx, 1e-10 * D)
     print(f"{tangential}: {dx / D:.2e} d from LAMMPS, plain mindlin {plain / D:.2e} d")
 
@@ -150,7 +150,7 @@ def test_each_variant_drag_on_a_moving_intruder_agrees_with_lammps(
     big = 2 * D
     top = float((st.position_m[:, 1] + R).max())
     centre = np.array([0.3 * box.length_x_m, top - 1.5 * big, 0.5 * box.length_z_m])
-    d = min_image(st.position_m - centre, box)
+    d = box.minimum_image(st.position_m - centre)
     keep = np.linalg.norm(d, axis=1) >= big + R
     n = int(keep.sum())
     both = State(np.vstack([st.position_m[keep], centre]),
@@ -166,7 +166,7 @@ def test_each_variant_drag_on_a_moving_intruder_agrees_with_lammps(
     assert scale > 1e-4 and sim.contacts_of(n) > 5
     err = np.abs(ours - theirs).max()
     assert err < 1e-7 * scale
-    assert np.abs(min_image(sim.position_m - x_l, box)).max() < 1e-8 * D
+    assert np.abs(box.minimum_image(sim.position_m - x_l)).max() < 1e-8 * D
     plain = gd.Simulation(both, box, [m, steel], 1e-5, contact_model="hertz_mindlin")
     f_plain = []
     for _ in range(1000):

@@ -11,7 +11,7 @@ import pytest
 import graindrag as gd
 from graindrag import bed as B
 from graindrag import experiment
-from conftest import D, R, cache_at, min_image, poured_bed
+from conftest import D, R, cache_at, poured_bed
 from test_experiments import small
 
 
@@ -27,7 +27,7 @@ def ploughed():
     big = 1.5 * D
     top = float((st.position_m[:, 1] + R).max())
     centre = np.array([box.length_x_m - 1.0 * D, top - 2.2 * big, 0.5 * box.length_z_m])
-    keep = np.linalg.norm(min_image(st.position_m - centre, box), axis=1) >= big + R
+    keep = np.linalg.norm(box.minimum_image(st.position_m - centre), axis=1) >= big + R
     n = int(keep.sum())
     m = gd.thesis_grain()
     both = gd.State(np.vstack([st.position_m[keep], centre]),
@@ -55,7 +55,7 @@ def test_each_step_the_intruders_force_is_the_floor_s_and_weight_less_dp_dt(plou
     pos = sim.position_m
     d = pos[:k] - pos[k]
     across = np.abs(d[:, 0]) > 0.5 * sim.box.length_x_m  # touching through the boundary
-    touching = np.linalg.norm(min_image(d, sim.box), axis=1) < 1.5 * D + R
+    touching = np.linalg.norm(sim.box.minimum_image(d), axis=1) < 1.5 * D + R
     assert np.count_nonzero(across & touching) >= 5
     prev = sim.momentum_balance()
     worst = 0.0

@@ -10,7 +10,7 @@ from graindrag.contact_models import LinearHistory
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels.contact import P_MEFF
 from graindrag.scenario import GrainSpec, preset
-from conftest import D, R, min_image
+from conftest import D, R
 from test_hertz_mindlin import hertz_grain
 
 
@@ -134,8 +134,8 @@ def test_polydisperse_bed_agrees_with_lammps_pair_granular(tmp_path, law):
     assert sim.diagnostics()["contacts"] > st.n
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
     sim.run(1000)
-    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.01 * D
-    assert np.abs(min_image(sim.position_m - x_l, box)).max() < 1e-8 * D
+    assert np.abs(box.minimum_image(sim.position_m - st.position_m)).max() > 0.01 * D
+    assert np.abs(box.minimum_image(sim.position_m - x_l)).max() < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()
 
@@ -167,7 +167,7 @@ def test_lever_arm_at_the_middle_of_the_overlap_is_r_minus_half_delta():
                             1e-6, gravity_m_per_s2=(0, 0, 0),
                             contact_model=LinearHistory(style=point))
         sim.run(5)
-        d = min_image((sim.position_m[0] - sim.position_m[1])[None], box)[0]
+        d = box.minimum_image((sim.position_m[0] - sim.position_m[1])[None])[0]
         n = d / np.linalg.norm(d)
         f = sim.force_N[0]
         ft = f - np.dot(f, n) * n

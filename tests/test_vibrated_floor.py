@@ -15,7 +15,7 @@ from graindrag import lammps_bridge
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.floor import FloorVibration
-from conftest import D, R, min_image
+from conftest import D, R
 
 G = STANDARD_GRAVITY_M_PER_S2  # the thesis's 9.81
 
@@ -202,14 +202,14 @@ def test_a_bed_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path, contact_m
     sim.vibrate_floor(vib)
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1500)
     sim.run(1500)
-    moved = np.abs(min_image(sim.position_m - st.position_m, box))
+    moved = np.abs(box.minimum_image(sim.position_m - st.position_m))
     if axis == "y":
         assert moved.max() > 0.05 * D  # the bed was thrown up
     else:   # the plane stays at y = 0 and drags the bed: at the end the floor moves at
         # -0.031 m/s and the bed's mean vx is -0.0052 m/s (+0.0008 vibrated along y)
         assert sim.floor_state[0] == 0.0 and sim.floor_state[1] < -0.02
         assert sim.velocity_m_per_s[:, 0].mean() < -0.003
-    dx = np.abs(min_image(sim.position_m - x_l, box)).max()
+    dx = np.abs(box.minimum_image(sim.position_m - x_l)).max()
     assert dx < 1e-7 * D, dx / D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-5 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-5 * np.abs(w_l).max()

@@ -53,6 +53,7 @@ from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import NO_VALUE, ConfigError, ScenarioError
 from graindrag.integrators import check_time_step
 from graindrag.materials import Material
+from graindrag.state import minimum_image
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
 
@@ -906,9 +907,8 @@ class Scenario(_Frozen):
                 refuse(f"companions[{i}].motion.kind", "vertical",
                        "companions move horizontally (along +x)")
             for j in range(i + 1):
-                gap = centres[i + 1] - centres[j]
-                gap[0] -= b.length_x_m * round(gap[0] / b.length_x_m)
-                gap[2] -= b.length_z_m * round(gap[2] / b.length_z_m)
+                gap = minimum_image((centres[i + 1] - centres[j])[None], b.length_x_m,
+                                    b.length_z_m)[0]
                 if float(np.linalg.norm(gap)) < radii[i + 1] + radii[j]:
                     refuse(f"companions[{i}]", dict(along_m=c.along_m, across_m=c.across_m,
                                                     below_m=c.below_m),
@@ -950,11 +950,9 @@ class Scenario(_Frozen):
         s = np.array([[m.displacement(t) for t in ts] for m in motions])
         for i in range(1, len(motions)):
             for j in range(i):
-                gap = centres[i] - centres[j]
-                dx = gap[0] + s[i] - s[j]
-                dx -= b.length_x_m * np.round(dx / b.length_x_m)
-                dz = gap[2] - b.length_z_m * round(gap[2] / b.length_z_m)
-                dist = np.sqrt(dx**2 + gap[1] ** 2 + dz**2)
+                gap = np.tile(centres[i] - centres[j], (len(ts), 1))
+                gap[:, 0] += s[i] - s[j]
+                dist = np.linalg.norm(minimum_image(gap, b.length_x_m, b.length_z_m), axis=1)
                 hit = np.nonzero(dist < radii[i] + radii[j])[0]
                 if len(hit):
                     refuse(f"companions[{i - 1}].motion", motions[i].kind,

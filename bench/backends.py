@@ -19,7 +19,7 @@ from pathlib import Path
 
 from graindrag import __version__, experiment
 from graindrag import bed as B
-from graindrag import lammps_backend as LBk
+from graindrag.lammps import backend as LBk
 from graindrag.studies import analysis as A
 from graindrag.studies import plan as P
 

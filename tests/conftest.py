@@ -218,7 +218,7 @@ def intruder_force_in_both(sim, tmp_path, steps=1000):
     every step of ``steps`` in graindrag and in LAMMPS (``fix move linear``, ``compute
     reduce``) from the same state: (ours (steps, 3), LAMMPS's (steps, 3), LAMMPS's
     final positions by id)."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     out = tmp_path / "force.txt"
     x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, steps, force_file=str(out))

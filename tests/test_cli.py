@@ -118,7 +118,7 @@ def test_info_on_a_cuda_scenario_without_a_gpu_says_so_and_gives_no_cpu_rate(tmp
     """Issue 37, item 7: `info` names the device the scenario asks for and whether this
     machine has it; without one (this machine, or a CUDA driver that finds none) it says
     it cannot rate it, instead of the CPU's rate as the scenario's, and exits 0."""
-    from graindrag.gpu import engine
+    from graindrag.cuda import engine
 
     if engine.cuda_available():   # a machine with a GPU: make it one without
         monkeypatch.setattr(engine, "cuda_available", lambda: False)
@@ -141,7 +141,7 @@ def test_info_rates_a_cuda_scenario_on_the_cuda_device_where_there_is_one(tmp_pa
     from numba import cuda
 
     from graindrag import cli
-    from graindrag.gpu import engine
+    from graindrag.cuda import engine
 
     asked = []
 

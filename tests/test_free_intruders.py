@@ -433,7 +433,7 @@ def test_free_motions_refuse_a_gas_companions_a_profile_and_lammps_features(tmp_
     intruder), a profile (it prescribes the motion), and on the LAMMPS backend a stop at
     rest (the deck runs max_time_s) and a vibrated floor (the intruder's floor fix would
     start its wiggle at the release): each refused in one line naming the field."""
-    from graindrag import lammps_backend as LBk
+    from graindrag.lammps import backend as LBk
 
     free = dict(kind="free", drop_height_m=0.01)
     with pytest.raises(ConfigError, match=r"^gas.superficial_velocity_m_per_s"):
@@ -497,7 +497,7 @@ def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cach
     grow from round-off as a dense granular flow amplifies it (measured 5e-14 m,
     2.5e-10 m/s): positions within 1e-8 d, speeds and contact forces within 1e-6 of their
     scale; contacts and co-moving counts equal."""
-    from graindrag import lammps_backend as LBk
+    from graindrag.lammps import backend as LBk
 
     sc = LBk.as_lammps_runs_it(quick(**LAMMPS_CASES[kind])).with_changes(
         bed={"keep_contact_history": False})

@@ -337,7 +337,8 @@ def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
     import json
 
     from conftest import cache_at
-    from graindrag import experiment, lammps_backend
+    from graindrag import experiment
+    from graindrag.lammps import backend as lammps_backend
     from graindrag.scenario import Scenario, preset
 
     sc = preset("tiny").with_changes(

@@ -267,7 +267,7 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
 
 def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
     from graindrag import bed as B
-    from graindrag.gpu.engine import cuda_available
+    from graindrag.cuda.engine import cuda_available
     from graindrag.scenario import preset
 
     if cuda_available():

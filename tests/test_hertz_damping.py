@@ -99,7 +99,7 @@ def test_a_viscoelastic_hertz_bed_agrees_with_lammps(tmp_path, no_attraction):
     jittered lattice for 4000 steps and then run 500 more steps in both codes (LAMMPS
     ``pair granular hertz/material ... damping viscoelastic``, the floor ``fix wall/gran
     granular`` with the same law): positions to round-off."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     m = gd.Material(**{**HERTZ, "friction": 0.2})
     box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)

@@ -185,7 +185,7 @@ def test_hertz_positions_after_1000_steps_agree_with_lammps(tmp_path, hertz_sett
                                                             no_attraction, damping):
     """Also Tsuji's damping, corrected (written to LAMMPS as ``coeff_restitution`` of the
     same factor) and as LAMMPS 2025's ``damping tsuji`` (the compatibility option)."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     st, box, m = hertz_settling_state
     sim = gd.Simulation(st, box, [m], 1e-5, contact_model=HertzMindlin(damping=damping),

@@ -10,8 +10,8 @@ from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag import experiment
-from graindrag import lammps_backend as LBk
-from graindrag import lammps_bridge as LB
+from graindrag.lammps import backend as LBk
+from graindrag.lammps import bridge as LB
 from graindrag.cli import app
 from graindrag.errors import ConfigError
 from graindrag.studies import analysis as A

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from graindrag import lammps_bridge
+from graindrag.lammps import bridge as lammps_bridge
 from conftest import D, R, intruder_force_in_both
 
 

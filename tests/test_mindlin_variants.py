@@ -116,7 +116,7 @@ def test_each_variant_settling_bed_after_1000_steps_agrees_with_lammps(
     LAMMPS deck writes ``tangential <kind>``), against LAMMPS to round-off; the kind's
     own run differs from plain ``mindlin``'s by far more than that bound (the test would
     fail if the kind were silently ``mindlin``)."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     st, box, m = hertz_settling_state
     sims = {k: gd.Simulation(st, box, [m], 1e-5, contact_model=HertzMindlin(tangential=k),

@@ -6,7 +6,7 @@ from numba import njit
 
 import graindrag as gd
 from graindrag.cpu.neighbour_list import NeighbourList
-from graindrag.kernels import neighbors as KN
+from graindrag.kernels import neighbours as KN
 from graindrag.kernels.contact import contact_law, eta_normal
 from conftest import D, R, poured_bed
 
@@ -57,7 +57,7 @@ def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
 def _pairs_within(x, radius, lx, lz, reach):
     """Every pair (i < j) with |x_i - x_j| < r_i + r_j + reach, the x and z separations
     taken to their minimum image: the O(N^2) reference, vectorised (independent of
-    ``kernels.neighbors``)."""
+    ``kernels.neighbours``)."""
     d = x[:, None, :] - x[None, :, :]
     d[..., 0] -= lx * np.round(d[..., 0] / lx)
     d[..., 2] -= lz * np.round(d[..., 2] / lz)
@@ -303,11 +303,11 @@ def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room(
     args = (eng.x, eng.radius, eng.large, np.flatnonzero(eng.large), cs, ca, y0, cx, cy, cz,
             ncx, ncy, ncz, box.length_x_m, box.length_z_m, nl.skin, nl.rmax_small)
     old = (np.arange(sim.n), nl.row_ptr, nl.nbr, nl.hist)
-    row_ptr = KN.count_neighbors(*args)
+    row_ptr = KN.count_neighbours(*args)
     nbr = np.empty(row_ptr[-1], np.int32)
     hist = np.empty((row_ptr[-1], 3))
     touch = np.empty(sim.n, np.int32)
-    KN.fill_neighbors(row_ptr, nbr, hist, touch, *args, *old)
+    KN.fill_neighbours(row_ptr, nbr, hist, touch, *args, *old)
     touch_one = np.empty(sim.n, np.int32)
     one = nl.build_one_pass(eng, args, old, touch_one)
     assert one is not None

@@ -113,7 +113,7 @@ def test_polydisperse_bed_agrees_with_lammps_pair_granular(tmp_path, law):
     Hertz-Mindlin (``hertz/material ... tangential mindlin``), and the linear law with its
     ``pair_granular`` conventions (``hooke ... damping coeff_restitution tangential
     linear_history``)."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     if law == "hertz_mindlin":
         m, model = hertz_grain(), "hertz_mindlin"

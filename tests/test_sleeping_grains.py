@@ -220,7 +220,7 @@ def test_a_wake_threshold_below_the_sleep_threshold_is_refused():
 
 
 def test_sleep_is_refused_where_it_cannot_run(bed):
-    from graindrag import lammps_backend
+    from graindrag.lammps import backend as lammps_backend
     from graindrag.scenario import preset
 
     sc = preset("tiny")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from graindrag import lammps_bridge
+from graindrag.lammps import bridge as lammps_bridge
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.floor import FloorVibration
@@ -264,7 +264,7 @@ def test_lammps_runs_under_its_own_openmp_wait_policy_unless_the_user_chose_one(
     import subprocess
     import sys
 
-    code = ("import os, graindrag; from graindrag.lammps_bridge import lammps_environment as e; "
+    code = ("import os, graindrag; from graindrag.lammps.bridge import lammps_environment as e; "
             "a = e(os.environ, 2, '/mpi/lib'); b = e(os.environ, 0); "
             "print(a.get('OMP_WAIT_POLICY'), a['OMP_NUM_THREADS'], b['OMP_NUM_THREADS'], "
             "a['LD_LIBRARY_PATH'].split(':')[0], os.environ['OMP_WAIT_POLICY'])")

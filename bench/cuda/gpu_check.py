@@ -71,7 +71,7 @@ LISTS = ("nbr", "hist", "spare_nbr", "spare_hist")
 
 
 def memory(sim):
-    from graindrag.gpu import kernels as G
+    from graindrag.kernels import cuda as G
 
     eng = sim.engine
     per_grain = sum(eng.dev[k].nbytes for k in PER_GRAIN)
@@ -498,7 +498,7 @@ def units():
     chunks, over one block of threads and more, and none), the y-range reduction."""
     from numba import cuda
 
-    from graindrag.gpu import kernels as G
+    from graindrag.kernels import cuda as G
 
     rng = np.random.default_rng(1)
     out = {"scan_ok": [], "sizes": []}

@@ -1,4 +1,4 @@
-"""Compile every CUDA kernel of graindrag.gpu.kernels to PTX for the H100 (sm_90) with
+"""Compile every CUDA kernel of graindrag.kernels.cuda to PTX for the H100 (sm_90) with
 numba-cuda's real compiler: no GPU needed (NVVM comes from the nvidia-cuda-nvcc wheel), and
 not the simulator.  Both precisions; for each, one JSON line: per kernel, the PTX's length
 or the compiler's error, in the force kernel the count of f32/f64 arithmetic and loads, and
@@ -22,7 +22,7 @@ class _FakeDevice:  # device functions ask the current device for its compute ca
 
 
 _disp.get_current_device = lambda: _FakeDevice()
-import graindrag.gpu.kernels as G
+import graindrag.kernels.cuda as G
 
 def a(*shape, dt=np.float64):
     return np.zeros(shape, dt)

@@ -6,8 +6,8 @@ Numba checks a cached kernel against the time stamp of its own source file only
 modules): ``kernels/forces.py``'s pair loop inlines ``kernels/contact.py``'s law, so
 after an edit of the law alone the old machine code would be loaded from the cache.
 Here the cache directory is named after a SHA-256 of every kernel source
-(``kernels/*.py``, ``gpu/*.py``), so any change compiles afresh, and every command,
-test and Dask worker of one version shares one cache.  ``NUMBA_CACHE_DIR`` set by
+(``kernels/*.py``, the CUDA kernels' ``kernels/cuda.py`` among them), so any change
+compiles afresh, and every command, test and Dask worker of one version shares one cache.  ``NUMBA_CACHE_DIR`` set by
 the user wins.
 """
 
@@ -23,7 +23,7 @@ def cache_dir(package: Path | None = None) -> Path:
     """The cache directory of the kernels under ``package`` (default: this one)."""
     here = Path(__file__).parent if package is None else Path(package)
     h = hashlib.sha256()
-    for p in sorted(here.glob("kernels/*.py")) + sorted(here.glob("gpu/*.py")):
+    for p in sorted(here.glob("kernels/*.py")):
         h.update(p.name.encode())
         h.update(p.read_bytes())
     root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
@@ -40,7 +40,7 @@ def configure() -> None:
     # value the user sets wins.
     if "OMP_WAIT_POLICY" not in os.environ:
         os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
-        # marked, so that a LAMMPS started from here (lammps_bridge.run_mpi) runs with
+        # marked, so that a LAMMPS started from here (lammps.bridge.run_mpi) runs with
         # its own default rather than graindrag's choice
         os.environ["GRAINDRAG_SET_OMP_WAIT_POLICY"] = "1"
     if os.environ.get("NUMBA_CACHE_DIR"):

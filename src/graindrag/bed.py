@@ -205,7 +205,7 @@ def bed_stability(sim) -> dict:
 def imported(sc: Scenario) -> tuple[State, dict]:
     """A bed from a LAMMPS data file or dump (``bed.import_file``), checked against the
     scenario (box lengths, one grain size) and reported like a poured one."""
-    from graindrag import lammps_bridge as LB
+    from graindrag.lammps import bridge as LB
 
     path = sc.bed.import_file
     rho = [sc.grains.density_kg_per_m3, sc.intruder.density_kg_per_m3]

@@ -13,7 +13,7 @@ cached under bench/results/) are made by tiling it across the periodic x and z.
 graindrag runs in a child process so that its peak memory can be measured:
 bytes per particle = (peak RSS - RSS after imports, kernel compilation and the
 input State) / N, i.e. what the engine itself adds for a bed the user holds.
-LAMMPS runs the same deck as graindrag.lammps_bridge writes for the side-by-side
+LAMMPS runs the same deck as graindrag.lammps.bridge writes for the side-by-side
 test (gran/hooke/history, granular floor, nve/sphere) with ``mpirun -np 1|2``;
 its time is the "Loop time" of the timed ``run`` after a warm-up ``run``.
 Figures: particle-steps per second, and the ratio graindrag / LAMMPS(2 ranks).
@@ -150,7 +150,7 @@ def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path
     poured there if not cached."""
     from graindrag import bed as bedmod
     from graindrag.experiment import insert_intruder
-    from graindrag.lammps_backend import as_lammps_runs_it
+    from graindrag.lammps.backend import as_lammps_runs_it
     from graindrag.scenario import Scenario, preset
 
     base = preset("standard") if scenario is None else Scenario.load(scenario)
@@ -249,9 +249,9 @@ def run_graindrag_drag(state_npz, froude, steps, warmup, sleep):
 
 
 def run_lammps_drag(state_npz, froude, steps, warmup, ranks, workdir):
-    """The same drag run in LAMMPS (``lammps_bridge.input_deck``: the intruder moving on at
+    """The same drag run in LAMMPS (``lammps.bridge.input_deck``: the intruder moving on at
     its velocity, ``fix move linear``), timed as ``run_lammps`` times the others."""
-    from graindrag import lammps_bridge as lb
+    from graindrag.lammps import bridge as lb
 
     sim = drag_simulation(state_npz, froude, sleep=False)
     data = Path(workdir) / f"drag{froude}.data"
@@ -313,7 +313,7 @@ def run_graindrag(state_npz, steps, warmup, device="cpu", precision="double"):
 
 def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
     import graindrag as gd
-    from graindrag import lammps_bridge as lb
+    from graindrag.lammps import bridge as lb
 
     d = np.load(state_npz)
     m = gd.thesis_grain()

@@ -312,7 +312,7 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         typer.echo(f"error: backend = {backend!r}: must be 'graindrag' or 'lammps'", err=True)
         raise typer.Exit(2)
     if backend == "lammps":
-        from graindrag.lammps_backend import as_lammps_runs_it
+        from graindrag.lammps.backend import as_lammps_runs_it
 
         _run_lammps(as_lammps_runs_it(sc), out, ranks, deck_only)
         return
@@ -332,8 +332,8 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
 
 
 def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
-    from graindrag import lammps_backend as LBk
-    from graindrag import lammps_bridge
+    from graindrag.lammps import backend as LBk
+    from graindrag.lammps import bridge as lammps_bridge
 
     if not lammps_bridge.lammps_available():
         typer.echo(f"error: {lammps_bridge.INSTALL_HINT}", err=True)
@@ -366,7 +366,7 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
 def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run that "
                                           "'graindrag run --backend lammps' prepared")):
     """Read a finished LAMMPS run (e.g. from a cluster) back into graindrag results."""
-    from graindrag import lammps_backend as LBk
+    from graindrag.lammps import backend as LBk
 
     if not (workdir / "graindrag.toml").exists():
         typer.echo(f"error: {workdir} holds no run prepared by graindrag", err=True)
@@ -576,7 +576,7 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     import numba
 
     import graindrag as gd
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     typer.echo(f"graindrag {gd.__version__}, numba {numba.__version__}, "
                f"{numba.get_num_threads()} threads")
@@ -632,7 +632,7 @@ def _device_report(sc) -> tuple[str, bool]:
 
     if sc.numerics.device == "cpu":
         return f"device cpu (numerics.device): {numba.get_num_threads()} Numba threads", True
-    from graindrag.gpu.engine import cuda_available
+    from graindrag.cuda.engine import cuda_available
 
     if not cuda_available():
         return ("device cuda (numerics.device): not available on this machine (no CUDA "

@@ -643,7 +643,7 @@ class NumericsSpec(_Frozen):
     skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
     device: Literal["cpu", "cuda"] = Field(
         "cpu", description="cpu: the Numba CPU engine; cuda: the same step on a CUDA GPU "
-        "(graindrag.gpu, velocity Verlet)")
+        "(graindrag.cuda, velocity Verlet)")
     precision: Literal["double", "single"] = Field(
         "double", description="double (default, both engines); single: the CUDA engine "
         "stores velocities, forces and tangential histories in float32 and positions in "

@@ -23,7 +23,7 @@ The Simulation holds its parts: the contact model (``graindrag.contact_models``:
 the law, its packed parameters, its dt modes) and an engine, the backend that owns
 the particles' arrays and runs each item above on them: ``device="cpu"``
 (:class:`graindrag.cpu.engine.CpuEngine`: a neighbour list, Numba force kernels and an
-integrator) or ``device="cuda"`` (:class:`graindrag.gpu.engine.CudaEngine`).  Both
+integrator) or ``device="cuda"`` (:class:`graindrag.cuda.engine.CudaEngine`).  Both
 have one protocol (see ``cpu.engine``); the Simulation's readers, checkpoints and
 diagnostics are written once against it, so they are the same on both devices.
 
@@ -125,7 +125,7 @@ class Simulation:
         CUDA engine integrates with velocity Verlet only and never re-sorts.
     precision : "double" or "single"
         The CUDA engine's storage of velocities, spins, forces and histories
-        (``gpu.engine``); the CPU engine is double only.
+        (``cuda.engine``); the CPU engine is double only.
     sleep : graindrag.sleep.SleepThresholds, optional
         Sleeping grains from the start (:meth:`set_sleep`); default none.
     """
@@ -262,7 +262,7 @@ class Simulation:
         damping, contact model, device and precision.  The one place a scenario becomes
         a simulation (the pour, the run, the kernels' warm-up, the rate estimate)."""
         if sc.numerics.device == "cuda":
-            from graindrag.gpu.engine import cuda_available  # the CUDA engine: lazily
+            from graindrag.cuda.engine import cuda_available  # the CUDA engine: lazily
 
             if not cuda_available():
                 raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
@@ -280,7 +280,7 @@ class Simulation:
         forces computed (or set to ``forces``: (f, tau) by id, a continued run's)."""
         kw = dict(large=self._large, rmax_small=self._rmax_small)
         if self.device == "cuda":
-            from graindrag.gpu.engine import CudaEngine
+            from graindrag.cuda.engine import CudaEngine
 
             engine = CudaEngine(self, state, precision=self.precision, **kw)
         else:

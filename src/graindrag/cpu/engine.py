@@ -4,7 +4,7 @@ act on them: a neighbour list (``cpu.neighbour_list``), the force kernels
 
 It is the backend a :class:`graindrag.Simulation` holds for ``device="cpu"``; the
 Simulation keeps the step order, the prescribed motions, the checks of its input and
-the public readers.  The engine's protocol (the CUDA engine, ``gpu.engine``, has the
+the public readers.  The engine's protocol (the CUDA engine, ``cuda.engine``, has the
 same one): ``set_bodies``, ``neighbours_due``, ``rebuild``, ``compute_forces``,
 ``check``, ``stop_grains``, ``set_radius``, ``set_free``, ``set_velocity``,
 ``add_forces``, ``seed_history``, ``host()`` (the arrays in

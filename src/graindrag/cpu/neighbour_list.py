@@ -16,7 +16,7 @@ import numpy as np
 
 from graindrag.errors import CapacityError
 from graindrag.kernels import forces as KF
-from graindrag.kernels import neighbors as KN
+from graindrag.kernels import neighbours as KN
 
 
 def cell_grid(n: int, ymin: float, ymax: float, cutoff: float, lx: float, lz: float):
@@ -208,7 +208,7 @@ class NeighbourList:
         base = np.concatenate([[0], np.cumsum(room)])
         scratch = np.empty(int(base[-1]), np.uint32)
         row_len = np.empty(n, np.int64)
-        used = KN.scan_neighbors_chunked(chunk_rows, base, row_len, scratch, *args)
+        used = KN.scan_neighbours_chunked(chunk_rows, base, row_len, scratch, *args)
         if np.any(used >= room):  # the last slot of a room is the kernel's scratch
             return None
         row_ptr = np.zeros(n + 1, np.int64)

@@ -283,7 +283,7 @@ def make_pair_contact(law, image, wide_history=True):
     ``n x F_t`` as the law returns them, r_j and the overlap r_i + r_j - r (m).  A
     pair apart has its history cleared (written only when not already zero).  The CPU
     pair loop (``kernels.forces``) compiles it with ``njit``, the CUDA force kernel
-    (``gpu.kernels``) with ``cuda.jit(device=True)``."""
+    (``kernels.cuda``) with ``cuda.jit(device=True)``."""
 
     def pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
                      hist, lx, lz, model, params, no_attraction, dt, update):

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 def kick_one(i, v, omega, f, tau, inv_mass, inv_inertia, dt):
     """Particle i's half kick: the one statement of it, compiled here for the CPU and in
-    ``gpu.kernels`` for CUDA."""
+    ``kernels.cuda`` for CUDA."""
     half = 0.5 * dt
     a = half * inv_mass[i]
     b = half * inv_inertia[i]

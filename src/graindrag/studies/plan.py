@@ -70,13 +70,13 @@ def slug(text: str) -> str:
 def for_backend(runs: list[Run], backend: str) -> list[Run]:
     """The runs as a backend runs them: LAMMPS has one gamma_n for all pairs, inserts by
     deleting and settles for a fixed time, so its runs are the scenarios as
-    ``lammps_backend.as_lammps_runs_it`` makes them (with keys of their own); graindrag
+    ``lammps.backend.as_lammps_runs_it`` makes them (with keys of their own); graindrag
     runs them as they are."""
     if backend == "graindrag":
         return runs
     if backend != "lammps":
         raise ConfigError("backend", backend, "must be 'graindrag' or 'lammps'")
-    from graindrag.lammps_backend import as_lammps_runs_it  # only for LAMMPS sweeps
+    from graindrag.lammps.backend import as_lammps_runs_it  # only for LAMMPS sweeps
 
     return [Run(r.study, r.variant, r.label, as_lammps_runs_it(r.scenario), r.params)
             for r in runs]

@@ -96,7 +96,7 @@ def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None
         where = dict(host=platform.node(), numba_threads=numba.get_num_threads(),
                      backend=backend)
         if backend == "lammps":
-            from graindrag import lammps_backend
+            from graindrag.lammps import backend as lammps_backend
 
             res = lammps_backend.run(sc, ranks=int(threads or 1), workdir=scratch)
         else:

@@ -3,7 +3,7 @@
 The same protocol as the CPU engine (``cpu.engine``): the Simulation keeps the step
 order, the motions, the checks of its input, the readers, the checkpoint format and the
 diagnostics; this engine runs the primitive operations on the device
-(``gpu.kernels``): the neighbour list, the forces (contacts, floor, gravity) and
+(``kernels.cuda``): the neighbour list, the forces (contacts, floor, gravity) and
 velocity Verlet.  Its host copies (``host()``) are brought up to date when read; the
 drag recorder's per-sample reads (one body's rows, its contact count, the co-moving
 counts) copy a few numbers, not the arrays.  Double precision by default;
@@ -57,7 +57,7 @@ class _DeviceVerlet:
         pass
 
     def before_forces(self, dt):
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         s = self.sim
         d = s.dev
@@ -67,7 +67,7 @@ class _DeviceVerlet:
         return dt
 
     def after_forces(self, dt):
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         s = self.sim
         d = s.dev
@@ -133,7 +133,7 @@ class CudaEngine:
         cuda = self._cuda
         n = self.n
         real = self.real
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         n_small = int(n - np.count_nonzero(self.large))
 
@@ -216,7 +216,7 @@ class CudaEngine:
 
     def add_forces(self, ids, forces):
         """Applied forces (k, 3) added on the device, body by body (scalar arguments)."""
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         forces = np.asarray(forces, np.float64).reshape(-1, 3)
         for i, f in zip(np.asarray(ids, np.int64).tolist(), forces):
@@ -234,7 +234,7 @@ class CudaEngine:
 
     # ------------------------------------------------------ step primitives
     def set_bodies(self, ids, pos, vel):
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         d = self.dev
         # positions in the frame of the last build (x = p - image L, the image that build
@@ -259,7 +259,7 @@ class CudaEngine:
         self._host_stale = True
 
     def neighbours_due(self) -> bool:
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         d = self.dev
         G.k_moved_too_far[G.blocks(self.n), G.THREADS](d["x"], d["x_ref"],
@@ -276,7 +276,7 @@ class CudaEngine:
         return a
 
     def rebuild(self):
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         d = self.dev
         n = self.n
@@ -317,7 +317,7 @@ class CudaEngine:
         self._host_stale = True
 
     def compute_forces(self, update: bool, step: int = 0):
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         s = self.sim
         d = self.dev
@@ -338,7 +338,7 @@ class CudaEngine:
         atomics, so in no fixed order), then each grain's force; kept per grain in the
         device array ``gas_force``."""
         from graindrag.gas import EPS_MIN, LAWS
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         d = self.dev
         m = G.chunks(self.n)
@@ -365,7 +365,7 @@ class CudaEngine:
         self._host_stale = True
 
     def check(self, step: int, max_overlap_fraction: float):
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         d = self.dev
         G.k_fill[1, G.THREADS](d["bad"], self.n)
@@ -396,7 +396,7 @@ class CudaEngine:
     def particle(self, particle_id: int) -> dict:
         """One body's rows, gathered on the device and copied at once (the recorder's
         per-sample read)."""
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         d = self.dev
         G.k_body_rows[1, G.THREADS](d["x"], d["v"], d["f"], d["tau"], d["image"],
@@ -411,7 +411,7 @@ class CudaEngine:
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         """As the CPU engine's, counted on the device (only the counts come back)."""
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         e = np.asarray(direction, np.float64)
         speeds = np.ascontiguousarray(speeds_m_per_s, np.float64)
@@ -540,7 +540,7 @@ class CudaEngine:
         d["tau"] = cuda.to_device(np.asarray(saved["cuda_tau"]).astype(self.real))
         self.f, self.tau = np.array(saved["cuda_f"]), np.array(saved["cuda_tau"])
         # the overlaps since the last check start again (not those of the run before)
-        from graindrag.gpu import kernels as G
+        from graindrag.kernels import cuda as G
 
         G.k_fill[G.blocks(self.n), G.THREADS](d["worst"], 0.0)
         G.k_fill[G.blocks(self.n), G.THREADS](d["partner"], -1)

@@ -308,7 +308,7 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
 
 
 @njit(parallel=True, cache=True)
-def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
+def count_neighbours(x, radius, large, large_ids, cell_start, cell_atoms,
                     y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small):
     """Row lengths of the half list; returns row_ptr (n + 1,)."""
     n = x.shape[0]
@@ -324,7 +324,7 @@ def count_neighbors(x, radius, large, large_ids, cell_start, cell_atoms,
 
 
 @njit(parallel=True, cache=True)
-def fill_neighbors(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, cell_start,
+def fill_neighbours(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, cell_start,
                    cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
                    old_of_new, old_ptr, old_nbr, old_hist):
     """Write the half list into ``nbr``, carry the old histories into ``hist`` and count
@@ -342,7 +342,7 @@ def fill_neighbors(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, c
 
 
 @njit(parallel=True, cache=True)
-def scan_neighbors_chunked(chunk_rows, base, row_len, scratch, x, radius, large, large_ids,
+def scan_neighbours_chunked(chunk_rows, base, row_len, scratch, x, radius, large, large_ids,
                            cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
                            rmax_small):
     """One-pass build, part 1: chunk c writes its rows' partners into ``scratch`` from

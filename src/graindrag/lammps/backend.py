@@ -30,7 +30,7 @@ and spin are recorded; the contact force is LAMMPS's total force on it less its 
 and the applied force.  The deck runs ``max_time_s`` (a spring: the puller's travel)
 whole: no stop at rest (``motion.stop_at_rest = false``; as_lammps_runs_it sets it).
 
-Physics: ``lammps_bridge.physics_commands`` (gran/hooke/history, the granular
+Physics: ``bridge.physics_commands`` (gran/hooke/history, the granular
 floor, nve/sphere).  LAMMPS has one gamma_n = eta_n / m_eff for all pairs, so the
 grain-intruder damping differs from our default per-pair eta_n; this backend runs
 the scenario as ``numerics.damping = "lammps_gran"``, and a scenario that asks for
@@ -52,7 +52,7 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
-from graindrag import lammps_bridge as LB
+from graindrag.lammps import bridge as LB
 from graindrag.experiment import FREE_PARTS, add_crater, add_free_series, \
     add_intruder_series, free_load, free_report, immersed_state, intruder_ids, \
     sample_steps, spring_point, surface_grid

@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 from graindrag import __version__, experiment
-from graindrag import bed as B
-from graindrag.lammps import backend as LBk
-from graindrag.studies import analysis as A
-from graindrag.studies import plan as P
+from graindrag import bed
+from graindrag.lammps import backend as lammps_backend
+from graindrag.studies import analysis
+from graindrag.studies import plan
 
 
 def main(argv=None):
@@ -30,19 +30,21 @@ def main(argv=None):
     ap.add_argument("--scale", default="small")
     ap.add_argument("--out", type=Path, default=Path("bench/results/backends.json"))
     args = ap.parse_args(argv)
-    run, = P.for_backend(P.steady_runs(P.scale(args.scale), froude=(args.froude,)), "lammps")
+    (run,) = plan.for_backend(
+        plan.steady_runs(plan.scale(args.scale), froude=(args.froude,)), "lammps"
+    )
     sc = run.scenario
-    B.bed(sc)  # pour (or load) outside the timings
-    n_settle, n_motion = LBk.steps(sc)
+    bed.bed(sc)  # pour (or load) outside the timings
+    n_settle, n_motion = lammps_backend.steps(sc)
     rows = []
     for backend, ranks in (("graindrag", None), ("lammps", 1), ("lammps", 2)):
         t0 = time.perf_counter()
         if backend == "graindrag":
             res = experiment.run(sc)
         else:
-            res = LBk.run(sc, ranks=ranks)
+            res = lammps_backend.run(sc, ranks=ranks)
         wall = time.perf_counter() - t0
-        sv = A.steady_value(res.dataset)
+        sv = analysis.steady_value(res.dataset)
         rows.append(dict(backend=backend, ranks=ranks, wall_s=wall, steady_drag_star=sv["mean"],
                          steady_drag_star_se=sv["se"]))
         print(f"{backend:10s} ranks={ranks!s:4s} {wall:8.1f} s   F* = {sv['mean']:.1f} +- "
@@ -51,7 +53,7 @@ def main(argv=None):
     for r in rows:
         r["graindrag_speedup"] = r["wall_s"] / ref
     out = dict(scenario=sc.to_toml(), scale=args.scale, froude=args.froude,
-               steps=n_settle + n_motion, grains=B.bed(sc)[1]["n_grains"], rows=rows,
+               steps=n_settle + n_motion, grains=bed.bed(sc)[1]["n_grains"], rows=rows,
                machine=dict(platform=platform.platform(), processor=platform.processor()),
                graindrag=__version__, date=time.strftime("%Y-%m-%d %H:%M"))
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 import graindrag as gd
-from graindrag import stability as S
+from graindrag import stability
 from graindrag.integrators import growth_per_step, stability_limit
 
 D = 1.2e-3
@@ -106,7 +106,7 @@ def kinetic_ratio(sim, integrator, dt, omega_max, t_s=0.02, samples=20):
         for q in range(samples):
             new.run(n)
             if q >= samples // 2:
-                top = max(top, S.rms_frequency(new) / omega_max)
+                top = max(top, stability.rms_frequency(new) / omega_max)
     except gd.SimulationBlowUp:
         return math.inf, math.inf
     return float(ke() / k0), top
@@ -182,7 +182,7 @@ def main(argv=None):
     t0 = time.time()
     sim = pour(a.width_d, a.layers)
     diag = sim.diagnostics()
-    net = S.network_of(sim)
+    net = stability.network_of(sim)
     nfloor = int(np.sum(net.j == sim.n))
     z = np.bincount(net.i, minlength=sim.n) + np.bincount(net.j[net.j < sim.n], minlength=sim.n)
     out["bed"] = dict(grains=sim.n, width_d=a.width_d, lattice_layers=a.layers,
@@ -195,7 +195,7 @@ def main(argv=None):
     conv = []
     for it in (10, 20, 40, 60, 100):
         t1 = time.time()
-        r = S.largest_frequency(net, iterations=it, tol=1e-12)
+        r = stability.largest_frequency(net, iterations=it, tol=1e-12)
         conv.append(dict(iterations=r["iterations"], omega_max=r["omega_max_rad_per_s"],
                          residual=r["residual"], seconds=time.time() - t1))
     out["lanczos"] = conv
@@ -210,7 +210,7 @@ def main(argv=None):
     runs = {}
     w_max = conv[-1]["omega_max"]
     for ig in ("verlet", "ab4"):
-        rep = S.check_bed(sim, ig, 1e-5, raise_error=False)
+        rep = stability.check_bed(sim, ig, 1e-5, raise_error=False)
         pred = rep["dt_limit_s"]
         ladder = []
         for f in FACTORS:

@@ -251,11 +251,11 @@ def section(path: str, field, owner, level: int) -> list[str]:
 
 
 def render() -> str:
-    from graindrag import scenario as S
+    from graindrag import scenario
 
-    lines = [HEADER, "## Top level", "", *table(S.Scenario), ""]
-    for name, f in S.Scenario.model_fields.items():
-        lines += section(name, f, S.Scenario, level=2)
+    lines = [HEADER, "## Top level", "", *table(scenario.Scenario), ""]
+    for name, f in scenario.Scenario.model_fields.items():
+        lines += section(name, f, scenario.Scenario, level=2)
     lines += ["## Presets", "",
               "`graindrag run NAME` and `Scenario.load(NAME)` take a preset's name for a "
               "file (`graindrag.scenario.preset`); each is the default scenario in its bed "
@@ -263,8 +263,8 @@ def render() -> str:
               "moving 1 D at 0.1 m/s).", "",
               "| preset | bed (x × z × height, d_p) | intruder centre depth (d_p) | grains "
               "(estimate) |", "|---|---|---|---|"]
-    for pname in S.PRESETS:
-        sc = S.preset(pname)
+    for pname in scenario.PRESETS:
+        sc = scenario.preset(pname)
         d = sc.grains.diameter_m
         b = sc.bed
         lines.append(f"| `{pname}` | {b.length_x_m / d:g} × {b.length_z_m / d:g} × "
@@ -272,7 +272,7 @@ def render() -> str:
                      f"{sc.n_grains_estimate():,} |")
     lines += ["", "## A whole scenario", "",
               "`graindrag.scenario.preset(\"tiny\").to_toml()`, every field written out:", "",
-              "```toml", S.preset("tiny").to_toml().rstrip(), "```", ""]
+              "```toml", scenario.preset("tiny").to_toml().rstrip(), "```", ""]
     return "\n".join(lines)
 
 

@@ -10,11 +10,11 @@ from conftest import cache_at
 from test_experiments import small
 
 import graindrag as gd
-from graindrag import bed as B
+from graindrag import bed
 from graindrag import experiment
 from graindrag.errors import ConfigError, ScenarioError
 from graindrag.scenario import MotionSpec
-from graindrag.studies import added_mass as N
+from graindrag.studies import added_mass
 
 D = 1.2e-3
 R = 0.5 * D
@@ -92,12 +92,12 @@ def test_a_rattler_rolling_on_the_floor_keeps_its_speed_until_the_quench_stops_i
     sim.run(5000)
     assert sim.velocity_m_per_s[0, 0] == pytest.approx(v0, rel=1e-3)
     sc = small(bed={"settle_speed_m_per_s": 1e-4, "settle_kinetic_fraction": 1e-3})
-    ok, ke, vmax = B.settled(sim, sc)
+    ok, ke, vmax = bed.settled(sim, sc)
     assert not ok and vmax == pytest.approx(v0, rel=1e-3)
-    ok, ke, vmax, quenched = B.settle_check(sim, sc)
+    ok, ke, vmax, quenched = bed.settle_check(sim, sc)
     assert quenched and not ok
     sim.run(1000)
-    ok, ke, vmax, quenched = B.settle_check(sim, sc)
+    ok, ke, vmax, quenched = bed.settle_check(sim, sc)
     assert ok and not quenched and vmax < 1e-6
 
 
@@ -151,7 +151,7 @@ def test_insertion_methods_give_an_intruder_in_a_settled_bed_at_its_depth(cache,
     assert ins["method"] == how
     if how == "grow":
         # only those inside 30 % of the radius: a fraction of what deleting removes
-        grains, rep = B.bed(sc)
+        grains, rep = bed.bed(sc)
         st, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
         deleted = grains.n - (st.n - 1)
         assert ins["grains_deleted"] < deleted / 4
@@ -194,7 +194,7 @@ def test_buildup_fit_recovers_the_length_of_an_exponential_rise():
     rng = np.random.default_rng(2)
     s = np.linspace(0, 2 * 6e-3, 500)
     f = 1e-2 * (1 - np.exp(-s / (0.15 * 6e-3))) * (1 + 0.05 * rng.standard_normal(500))
-    fit = N.buildup_fit(s, f, 6e-3)
+    fit = added_mass.buildup_fit(s, f, 6e-3)
     assert fit["ok"]
     assert fit["lambda_D"] == pytest.approx(0.15, abs=3 * fit["lambda_se_D"] + 0.005)
     assert fit["f_ss"] == pytest.approx(1e-2, rel=0.02)
@@ -203,8 +203,8 @@ def test_buildup_fit_recovers_the_length_of_an_exponential_rise():
 def test_kumar_fit_recovers_plateau_crossovers_and_quadratic_term():
     fr = np.array([0.01, 0.03, 0.1, 0.3, 0.6, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0])
     truth = dict(f0=20.0, fr1=0.8, s=4.0, fr2=3.0, c=1.5)
-    f = N._kumar(fr, *truth.values())
-    fit = N.kumar_fit(fr, f * (1 + 0.002 * np.sin(7 * fr)), 0.01 * f)
+    f = added_mass._kumar(fr, *truth.values())
+    fit = added_mass.kumar_fit(fr, f * (1 + 0.002 * np.sin(7 * fr)), 0.01 * f)
     assert fit["ok"]
     assert fit["plateau"] == pytest.approx(20.0, rel=0.01)
     assert fit["froude_1"] == pytest.approx(0.8, abs=0.1)
@@ -238,14 +238,14 @@ def test_added_mass_fit_recovers_the_sign_and_size_of_a_known_added_mass(m_a):
 
         return steady_fit(fr, mean, se)["model"]
 
-    out = N.added_mass(runs, steady, fit, m_p_g, m_disp, n_boot=200)
+    out = added_mass.added_mass(runs, steady, fit, m_p_g, m_disp, n_boot=200)
     lo, hi = out["ci95"]
     assert lo < out["value"] < hi and hi - lo < 0.2
     # within its interval's width of the truth (a bootstrap over 3 replicas is narrow)
     assert out["value"] == pytest.approx(m_a, abs=max(hi - lo, 0.01))
     assert ("positive" in out["sign"]) == (m_a > 0)
     # one run per acceleration: no scatter to resample, so no interval (not a zero-width one)
-    one = N.added_mass(runs[::3], steady, fit, m_p_g, m_disp, n_boot=50)
+    one = added_mass.added_mass(runs[::3], steady, fit, m_p_g, m_disp, n_boot=50)
     assert np.isfinite(one["value"]) and np.all(np.isnan(one["ci95"]))
     assert "no interval" in one["sign"]
 
@@ -260,11 +260,11 @@ def test_finite_size_rule_picks_the_first_level_whose_next_step_is_within_tolera
              dict(dimension="width", factor=2.25, froude=0.3, fstar=e(111)),
              dict(dimension="cover", factor=1.5, froude=0.3, fstar=e(101)),
              dict(dimension="cover", factor=2.25, froude=0.3, fstar=e(101.5))]
-    t = N.finite_size_table(rows)
+    t = added_mass.finite_size_table(rows)
     assert not t[0.3]["width"]["steps"][0]["passes"] and t[0.3]["width"]["steps"][1]["passes"]
     assert t[0.3]["cover"]["steps"][0]["passes"]
-    choice = N.standard_shape(t, dict(length_d=30, width_d=25, below_d=5, cover_d=5),
-                              (1.0, 1.5, 2.25))
+    choice = added_mass.standard_shape(t, dict(length_d=30, width_d=25, below_d=5, cover_d=5),
+                                       (1.0, 1.5, 2.25))
     assert choice["width"]["factor"] == 1.5 and choice["width"]["d"] == 37.5
     assert choice["cover"]["factor"] == 1.0
     assert not choice["length"]["converged"]  # never tested: no step, largest level
@@ -289,22 +289,23 @@ def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension(
     z = {f: 5 * f + 2.5 for f in (1.0, 1.5, 2.25, 3.375)}
     hydro = [row("base", 1.0, 100.0)] + [row("cover", f, 100.0 * z[f] / z[1.0])
                                          for f in (1.5, 2.25)]
-    t = N.finite_size_table([_per_depth(r, base) for r in hydro])
+    t = added_mass.finite_size_table([_per_depth(r, base) for r in hydro])
     assert all(s["passes"] for s in t[0.3]["cover"]["steps"])
-    assert not N.finite_size_table(hydro)[0.3]["cover"]["steps"][0]["passes"]  # raw F* grows
+    raw = added_mass.finite_size_table(hydro)[0.3]["cover"]["steps"][0]
+    assert not raw["passes"]  # raw F* grows
     deeper = [hydro[0], row("cover", 1.5, 100.0 * z[1.5] / z[1.0]),
               row("cover", 2.25, 110.0 * z[2.25] / z[1.0]),
               row("cover", 3.375, 110.5 * z[3.375] / z[1.0])]
-    t = N.finite_size_table([_per_depth(r, base) for r in deeper])
+    t = added_mass.finite_size_table([_per_depth(r, base) for r in deeper])
     sc = finite_size.SCALES["standard"]
     assert sc.factors_of("cover") == (1.0, 1.5, 2.25, 3.375)
-    choice = N.standard_shape(t, base.describe(), sc.factors_of)
+    choice = added_mass.standard_shape(t, base.describe(), sc.factors_of)
     # its first step passes but the next fails: converged only from 2.25 on
     assert not t[0.3]["cover"]["steps"][1]["passes"] and t[0.3]["cover"]["steps"][2]["passes"]
     assert choice["cover"]["factor"] == 2.25 and choice["cover"]["converged"]
     deeper[1] = row("cover", 1.5, 110.0 * z[1.5] / z[1.0])  # now the first step fails too
-    t = N.finite_size_table([_per_depth(r, base) for r in deeper])
-    choice = N.standard_shape(t, base.describe(), sc.factors_of)
+    t = added_mass.finite_size_table([_per_depth(r, base) for r in deeper])
+    choice = added_mass.standard_shape(t, base.describe(), sc.factors_of)
     assert choice["cover"]["factor"] == 1.5 and choice["cover"]["converged"]
     assert choice["cover"]["d"] == 7.5
 
@@ -312,31 +313,31 @@ def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension(
 def test_hydrostatic_coefficient_of_a_lithostatic_load_is_one():
     phi, rho, h, Rr = 0.6, 2500.0, 0.012, 3e-3
     f = phi * rho * 9.81 * h * math.pi * Rr**2
-    assert N.hydrostatic_k(f, phi, rho, h, Rr) == pytest.approx(1.0)
+    assert added_mass.hydrostatic_k(f, phi, rho, h, Rr) == pytest.approx(1.0)
 
 
 def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
     import json
 
     from graindrag.studies import finite_size
-    from graindrag.studies import sweep as S
+    from graindrag.studies import sweep
 
     runs = finite_size.runs("tiny")[:3]
     other = tmp_path / "other"
-    S.write_manifest(other, "finite-size", "tiny", runs)
-    S.result_path(other, runs[0].key).parent.mkdir(parents=True, exist_ok=True)
-    S.result_path(other, runs[0].key).write_bytes(b"finished run")
+    sweep.write_manifest(other, "finite-size", "tiny", runs)
+    sweep.result_path(other, runs[0].key).parent.mkdir(parents=True, exist_ok=True)
+    sweep.result_path(other, runs[0].key).write_bytes(b"finished run")
     man = json.loads((other / "study.json").read_text())
     man["timings"][runs[0].key] = dict(wall_s=12.5)
     (other / "study.json").write_text(json.dumps(man))
     here = tmp_path / "here"
-    man = S.write_manifest(here, "answer", "tiny", runs)
-    assert S.adopt(here, man, runs, [other]) == 1
-    assert S.result_path(here, runs[0].key).read_bytes() == b"finished run"
+    man = sweep.write_manifest(here, "answer", "tiny", runs)
+    assert sweep.adopt(here, man, runs, [other]) == 1
+    assert sweep.result_path(here, runs[0].key).read_bytes() == b"finished run"
     t = json.loads((here / "study.json").read_text())["timings"][runs[0].key]
     assert t["wall_s"] == 12.5 and t["adopted_from"] == str(other)
-    assert not S.result_path(here, runs[1].key).exists()
-    assert S.adopt(here, man, runs, [other]) == 0  # nothing left to take over
+    assert not sweep.result_path(here, runs[1].key).exists()
+    assert sweep.adopt(here, man, runs, [other]) == 0  # nothing left to take over
 
 
 def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache, tmp_path,
@@ -367,7 +368,7 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
     assert saved["sim_radius"][k] < sc.intruder_radius_m  # part-grown
     # resumed where the cache now holds another packing of the bed (a fresh machine that
     # poured it again): the run goes on from its checkpoint and records where it started
-    monkeypatch.setattr(B, "state_fingerprint", lambda st: "another packing")
+    monkeypatch.setattr(bed, "state_fingerprint", lambda st: "another packing")
     capfd.readouterr()
     res = experiment.run(sc, checkpoint_path=ck, resume=True).dataset
     assert np.array_equal(res["drag_N"].values, ref["drag_N"].values)
@@ -460,7 +461,7 @@ def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch)
 
 def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypatch):
     from graindrag.studies import answer
-    from graindrag.studies import sweep as S
+    from graindrag.studies import sweep
 
     runs = [r for r in answer.runs("tiny") if r.study == "answer"][:4]
     seen = []
@@ -470,16 +471,16 @@ def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypat
         seen.append(key_of[toml])
         raise RuntimeError("not run")
 
-    monkeypatch.setattr(S, "run_task", not_run)
-    monkeypatch.setattr(S, "bed_task", lambda toml, threads: None)
-    cost = {r.key: S.run_cost(r) for r in runs}
+    monkeypatch.setattr(sweep, "run_task", not_run)
+    monkeypatch.setattr(sweep, "bed_task", lambda toml, threads: None)
+    cost = {r.key: sweep.run_cost(r) for r in runs}
     for order, sign in (("shortest", 1), ("longest", -1)):
         seen.clear()
-        S.execute(runs, tmp_path / order, scheduler="serial", order=order)
+        sweep.execute(runs, tmp_path / order, scheduler="serial", order=order)
         assert [sign * cost[k] for k in seen] == sorted(sign * cost[k] for k in seen)
         assert len(seen) == len(runs) and len(set(cost.values())) > 1
     with pytest.raises(ConfigError, match="order"):
-        S.execute(runs, tmp_path / "x", scheduler="serial", order="fastest")
+        sweep.execute(runs, tmp_path / "x", scheduler="serial", order="fastest")
 
 
 def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch):
@@ -492,9 +493,9 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
     from distributed import LocalCluster
 
     from graindrag.studies import answer
-    from graindrag.studies import sweep as S
+    from graindrag.studies import sweep
 
-    runs = S.unique_runs(answer.runs("tiny"))   # several beds
+    runs = sweep.unique_runs(answer.runs("tiny"))   # several beds
     key_of = {r.scenario.to_toml(): r.key for r in runs}
     log = tmp_path / "order.txt"   # the task is pickled by value: a list would be a copy
 
@@ -506,13 +507,13 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
 
     def bed(toml, threads):   # long enough for every submit to arrive meanwhile: the
         time.sleep(0.3)       # order below is then Dask's choice, not the race
-    monkeypatch.setattr(S, "run_task", not_run)
-    monkeypatch.setattr(S, "bed_task", bed)
-    cost = {r.key: S.run_cost(r) for r in runs}
+    monkeypatch.setattr(sweep, "run_task", not_run)
+    monkeypatch.setattr(sweep, "bed_task", bed)
+    cost = {r.key: sweep.run_cost(r) for r in runs}
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                       dashboard_address=None) as cluster:
-        S.execute(runs, tmp_path / "s", scheduler=cluster.scheduler_address,
-                  threads_per_run=1, order="shortest")
+        sweep.execute(runs, tmp_path / "s", scheduler=cluster.scheduler_address,
+                      threads_per_run=1, order="shortest")
     seen = log.read_text().split()
     assert len(seen) == len(runs) and len(set(cost.values())) > 1
     # a worker runs what is ready: the runs of a bed already poured, shortest first (a
@@ -531,7 +532,7 @@ def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_pr
     in no manifest and is named from the preset."""
     import dataclasses
 
-    from graindrag.studies import answer as R
+    from graindrag.studies import answer
 
     def run(variant, label, n, **params):
         return [dict(study="answer", variant=variant, label=label,
@@ -545,15 +546,15 @@ def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_pr
             + run("friction 0.5", "steady Fr = 3", 2, kind="steady")
             + [dict(study="finite-size", variant="baseline", label="base", params={})] * 5)
     manifest = dict(scale="standard", runs=runs)
-    monkeypatch.setitem(R.SCALES, "standard", dataclasses.replace(
-        R.SCALES["standard"], initial_froude=0.05,
+    monkeypatch.setitem(answer.SCALES, "standard", dataclasses.replace(
+        answer.SCALES["standard"], initial_froude=0.05,
         replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 4))))
-    p = R.planned(manifest)
+    p = answer.planned(manifest)
     assert p["ramps_froude"] == [0.2, 1.2] and p["replicas"] == 3
     assert p["replica_limits"] == [dict(runs="baseline: steady Fr = 0.01", replicas=0),
                                    dict(runs="baseline: steady Fr = 0.03", replicas=1),
                                    dict(runs="friction 0.5:", replicas=2)]
-    assert R.planned(dict(scale="standard", runs=runs[-5:])) is None
+    assert answer.planned(dict(scale="standard", runs=runs[-5:])) is None
 
 
 def test_a_log_axis_of_less_than_two_decades_is_labelled_with_plain_round_values():
@@ -623,17 +624,17 @@ def test_added_mass_interval_is_over_beds_and_a_bed_s_own_steady_drag_cancels():
     steady, runs = synthetic_beds(m_bed, rng)
 
     def fit(fr, mean, se):
-        return N.interpolated_steady(fr, mean)
+        return added_mass.interpolated_steady(fr, mean)
 
-    out = N.added_mass(runs, steady, fit, m_p_g, m_disp, n_boot=100)
+    out = added_mass.added_mass(runs, steady, fit, m_p_g, m_disp, n_boot=100)
     per = out["by_bed"]["per_bed"]
     for b in range(3):
         assert per[b] == pytest.approx(m_bed[b], abs=0.15)  # noise: 0.04 (1 SD)
     # the same bed's ramps against the beds' mean steady drag: shifted by the offset
-    mean_model = N.interpolated_steady([g[0]["froude"] for g in steady],
-                                       [np.mean([x["mean"] for x in g]) for g in steady])
-    shifted = N.added_mass_of([r for r in runs if r["replica"] == 2], mean_model,
-                              m_p_g) / m_disp
+    mean_model = added_mass.interpolated_steady([g[0]["froude"] for g in steady],
+                                                [np.mean([x["mean"] for x in g]) for g in steady])
+    shifted = added_mass.added_mass_of([r for r in runs if r["replica"] == 2], mean_model,
+                                       m_p_g) / m_disp
     assert shifted - m_bed[2] > 0.3
     vals = np.array(list(per.values()))
     half = stats.t.ppf(0.975, 2) * vals.std(ddof=1) / math.sqrt(3)
@@ -656,18 +657,18 @@ def test_a_common_offset_is_fitted_apart_from_the_added_mass_and_windows_see_a_c
         m = np.where(fr < 0.5, 5.0, 2.0)
         runs.append(dict(froude=fr, a=np.full(400, a), acceleration=a,
                          drag_N=m_p_g * 2000 * 1.03 + m * m_disp * a))
-    model = N.interpolated_steady([0.1, 1.0, 3.0], [2000.0, 2000.0, 2000.0])
-    wo = N.added_mass_with_offset(runs, model, m_p_g, m_disp)
+    model = added_mass.interpolated_steady([0.1, 1.0, 3.0], [2000.0, 2000.0, 2000.0])
+    wo = added_mass.added_mass_with_offset(runs, model, m_p_g, m_disp)
     assert wo["offset_fraction"] == pytest.approx(0.03, rel=1e-6)
-    plain = N.added_mass_of(runs, model, m_p_g) / m_disp
+    plain = added_mass.added_mass_of(runs, model, m_p_g) / m_disp
     # the offset's share: c sum(a) / sum(a^2) / m_disp = 0.26
     assert plain - wo["value"] == pytest.approx(0.03 * m_p_g * 2000 / 30 / m_disp, rel=1e-6)
     # the 3 % offset adds to each window's (accelerating-heavy) fit the same way as to
     # the whole: compare the windows through the offset-free ramps
     clean = [dict(r, drag_N=r["drag_N"] - m_p_g * 2000 * 0.03) for r in runs]
-    win = N.added_mass_in_windows(clean, model, m_p_g, m_disp, [0.2, 0.5, 1.0 + 1e-9])
+    win = added_mass.added_mass_in_windows(clean, model, m_p_g, m_disp, [0.2, 0.5, 1.0 + 1e-9])
     assert [w["both"] for w in win] == pytest.approx([5.0, 2.0], rel=1e-9)
-    off = N.ramp_offsets(clean, model, m_p_g, m_disp, 2.0)
+    off = added_mass.ramp_offsets(clean, model, m_p_g, m_disp, 2.0)
     assert off[10.0]["term_fraction"] == pytest.approx(2.0 * m_disp * 10 / (m_p_g * 2000))
 
 
@@ -788,8 +789,8 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
     The whole-cycle mean recovers the cycle average; its error is the cycles' scatter."""
     import xarray as xr
 
-    from graindrag.studies import analysis as A
-    from graindrag.studies import added_mass as N
+    from graindrag.studies import analysis
+    from graindrag.studies import added_mass
 
     f0, amp, cycle = 1500.0, 1400.0, 0.04          # N-ish, N, s: two periods at 50 Hz
     t = np.arange(1, 4.7 * 87 + 1) * (cycle / 87)   # 87 samples per cycle, 4.7 cycles
@@ -801,32 +802,32 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
                           coords=dict(time=t))
 
     ds = run(0.0)
-    whole = A.cycle_steady_value(ds, cycle)
+    whole = analysis.cycle_steady_value(ds, cycle)
     assert whole["cycles"] == 4 and whole["cycles_in_run"] == 4
     assert whole["mean"] == pytest.approx(f0, rel=1e-9)     # a pure cycle: exact
     assert whole["se"] == pytest.approx(0.0, abs=1e-9)
     # the samples' mean ends 0.7 of a cycle in: off by amp * (1 - cos(1.4 pi)) / (2 pi 4.7)
     assert abs(float(ds["drag_star"].mean()) - f0) > 0.03 * f0
     # with noise on top: the mean within its own error, the error the noise's over cycles
-    sv = N.cycle_steady_of(run(300.0), cycle)
+    sv = added_mass.cycle_steady_of(run(300.0), cycle)
     assert abs(sv["mean"] - f0) < 4 * sv["se"]
     assert sv["se"] == pytest.approx(300 / math.sqrt(87 * 4), rel=0.8)   # 4 cycle means
     assert sv["mser_inside"] and sv["steady"] == (sv["relative_error"] < 0.02)
     # a transient first cycle is dropped
     y = ds["drag_star"].values.copy()
     y[t < cycle] += 5000.0
-    sv = A.cycle_steady_value(ds.assign(drag_star=("time", y)), cycle)
+    sv = analysis.cycle_steady_value(ds.assign(drag_star=("time", y)), cycle)
     assert sv["start_cycle"] == 1 and sv["mean"] == pytest.approx(f0, rel=1e-9)
     # a drag still drifting over its 9 whole cycles: MSER's start at its limit, left out
     t10 = np.arange(1, 10 * 87 + 1) * (cycle / 87)
     drift = xr.Dataset(dict(drag_star=("time", f0 * (1 + t10 / t10[-1])
                                        + amp * np.sin(2 * np.pi * t10 / cycle)),
                             displacement_m=("time", 0.25 * t10)), coords=dict(time=t10))
-    sv = N.cycle_steady_of(drift, cycle)
+    sv = added_mass.cycle_steady_of(drift, cycle)
     assert sv["cycles_in_run"] == 9 and sv["start_cycle"] == 4   # 9 // 2: its limit
     assert not sv["mser_inside"] and not sv["steady"]
     # one whole cycle gives no error: never steady
-    short = N.cycle_steady_of(ds.isel(time=slice(0, 100)), cycle)
+    short = added_mass.cycle_steady_of(ds.isel(time=slice(0, 100)), cycle)
     assert not short["mser_inside"] and not short["steady"]
 
 
@@ -841,7 +842,7 @@ def test_a_ramp_shorter_than_two_cycles_of_a_vibrated_floor_is_no_added_mass_mea
 
     import xarray as xr
 
-    from graindrag.studies import fluidised as F
+    from graindrag.studies import fluidised
 
     def ramp(duration_s, hz):
         t = np.linspace(0, duration_s + 0.02, 400)
@@ -851,11 +852,11 @@ def test_a_ramp_shorter_than_two_cycles_of_a_vibrated_floor_is_no_added_mass_mea
         ds.attrs["run_report"] = json.dumps(dict(floor=floor))
         return SimpleNamespace(ds=ds)
 
-    short = F._vibrated_ramps([ramp(0.0103, 50.0)], dict(added_mass={}))
+    short = fluidised._vibrated_ramps([ramp(0.0103, 50.0)], dict(added_mass={}))
     assert short["phase_dominated"] and short["ramp_floor_periods"] == pytest.approx(0.5, abs=0.03)
-    long = F._vibrated_ramps([ramp(0.5, 50.0)], dict(added_mass={}))
+    long = fluidised._vibrated_ramps([ramp(0.5, 50.0)], dict(added_mass={}))
     assert not long["phase_dominated"] and long["ramp_floor_periods"] == pytest.approx(25, rel=0.01)
-    fixed = F._vibrated_ramps([ramp(0.0103, None)], dict(added_mass={}))
+    fixed = fluidised._vibrated_ramps([ramp(0.0103, None)], dict(added_mass={}))
     assert "phase_dominated" not in fixed
 
 
@@ -866,47 +867,47 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     and fluidised plans settle 12 and 14 times for their 44 and 84 runs (README); the
     groups with runs finished go first; within a group the shortest run first."""
     from graindrag.studies import answer, registry
-    from graindrag.studies import sweep as S
+    from graindrag.studies import sweep
 
     for study, n_runs, n_groups in (("depth", 44, 12), ("fluidised", 84, 14)):
-        runs = S.unique_runs(registry.runs(study, "standard"))
+        runs = sweep.unique_runs(registry.runs(study, "standard"))
         assert len(runs) == n_runs
-        assert len({S.immersion_group(r) for r in runs}) == n_groups
-    runs = S.unique_runs(registry.runs("depth", "standard"))
+        assert len({sweep.immersion_group(r) for r in runs}) == n_groups
+    runs = sweep.unique_runs(registry.runs("depth", "standard"))
     done = [runs[5]]                  # one finished run: its group's settle may be cached
     todo = [r for r in runs if r.key != done[0].key]
-    order = S.order_runs(todo, "grouped", done)
+    order = sweep.order_runs(todo, "grouped", done)
     assert sorted(r.key for r in order) == sorted(r.key for r in todo)
-    groups = [S.immersion_group(r) for r in order]
+    groups = [sweep.immersion_group(r) for r in order]
     # each group's runs contiguous, the started group first, shortest first within
     assert len([g for i, g in enumerate(groups) if i == 0 or g != groups[i - 1]]) == 12
-    assert groups[0] == S.immersion_group(done[0])
+    assert groups[0] == sweep.immersion_group(done[0])
     for g in set(groups):
-        costs = [S.run_cost(r) for r in order if S.immersion_group(r) == g]
+        costs = [sweep.run_cost(r) for r in order if sweep.immersion_group(r) == g]
         assert costs == sorted(costs)
     # a run stopped part way (a checkpoint) goes first, its group with it
-    order = S.order_runs(todo, "grouped", done, {todo[30].key})
+    order = sweep.order_runs(todo, "grouped", done, {todo[30].key})
     assert order[0].key == todo[30].key
-    n = sum(S.immersion_group(r) == S.immersion_group(todo[30]) for r in todo)
-    assert {S.immersion_group(r) for r in order[:n]} == {S.immersion_group(todo[30])}
+    n = sum(sweep.immersion_group(r) == sweep.immersion_group(todo[30]) for r in todo)
+    assert {sweep.immersion_group(r) for r in order[:n]} == {sweep.immersion_group(todo[30])}
     # a run that settles for itself (no reference speed) is a group of its own
     lone = [r for r in answer.runs("tiny") if r.study == "answer"][:3]
-    assert all(S.immersion_group(r) is None for r in lone)
-    assert len(S.order_runs(lone, "grouped")) == 3
+    assert all(sweep.immersion_group(r) is None for r in lone)
+    assert len(sweep.order_runs(lone, "grouped")) == 3
     # two workers: two groups at a time, their runs interleaved, so the two workers
     # start on two groups and neither settles the other's again
-    one = S.order_runs(todo, "grouped", done)
-    two = S.order_runs(todo, "grouped", done, workers=2)
+    one = sweep.order_runs(todo, "grouped", done)
+    two = sweep.order_runs(todo, "grouped", done, workers=2)
     assert sorted(r.key for r in two) == sorted(r.key for r in todo)
-    g2 = [S.immersion_group(r) for r in two]
+    g2 = [sweep.immersion_group(r) for r in two]
     first = list(dict.fromkeys(groups))   # the one-worker order of the groups
     assert g2[0] == first[0] and g2[1] == first[1]
     n01 = sum(g in first[:2] for g in groups)
     assert set(g2[:n01]) == set(first[:2])                # the first two groups first
     assert all(g2[i] != g2[i + 1] for i in range(min(4, n01 - 1)))  # alternating
     for g in set(g2):                     # each group's runs still shortest first
-        assert [r.key for r in two if S.immersion_group(r) == g] == \
-            [r.key for r in one if S.immersion_group(r) == g]
+        assert [r.key for r in two if sweep.immersion_group(r) == g] == \
+            [r.key for r in one if sweep.immersion_group(r) == g]
 
 
 def test_two_beds_that_agree_by_chance_keep_the_runs_own_error_beside_their_scatter():

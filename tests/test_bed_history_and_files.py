@@ -9,7 +9,7 @@ import pytest
 
 import graindrag as gd
 from conftest import D, cache_at, poured_bed
-from graindrag import bed as B
+from graindrag import bed
 from graindrag import experiment
 from graindrag.errors import CorruptFile
 from test_experiments import small
@@ -51,7 +51,7 @@ def test_run_from_the_cached_bed_equals_the_run_from_the_bed_in_memory(cache):
     assert res_poured.bed_report["cached"] is False
     res_cached = experiment.run(sc)          # the same bed read back from the cache
     assert res_cached.bed_report["cached"] is True
-    st, _ = B.bed(sc)
+    st, _ = bed.bed(sc)
     assert len(st.history.pair_ids) > st.n and len(st.history.floor_ids) > 0
     for name in ("drag_N", "x_m", "contacts"):
         np.testing.assert_array_equal(res_cached.dataset[name].values,
@@ -60,14 +60,14 @@ def test_run_from_the_cached_bed_equals_the_run_from_the_bed_in_memory(cache):
 
 def _cached_files(sc):
     key = sc.bed_digest()
-    root = B.cache_dir() / "beds"
+    root = bed.cache_dir() / "beds"
     return root / f"{key}.npz", root / f"{key}.json"
 
 
 @pytest.mark.parametrize("damage", ["truncated", "one byte changed", "json cut"])
 def test_a_damaged_cached_bed_is_reported_in_one_line_and_poured_again(cache, capfd, damage):
     sc = small()
-    B.bed(sc)
+    bed.bed(sc)
     npz, meta = _cached_files(sc)
     good = npz.read_bytes()
     if damage == "truncated":
@@ -79,20 +79,20 @@ def test_a_damaged_cached_bed_is_reported_in_one_line_and_poured_again(cache, ca
     else:
         meta.write_text(meta.read_text()[:40])
     capfd.readouterr()
-    st, rep = B.bed(sc)
+    st, rep = bed.bed(sc)
     err = capfd.readouterr().err.strip().splitlines()
     assert rep["cached"] is False
     assert len(err) == 1 and "pouring the bed again" in err[0], err
     assert str(npz if damage != "json cut" else meta) in err[0]
     assert "Traceback" not in "\n".join(err)
-    st2, rep2 = B.bed(sc)            # the re-poured bed is cached again, and good
+    st2, rep2 = bed.bed(sc)            # the re-poured bed is cached again, and good
     assert rep2["cached"] is True
     np.testing.assert_array_equal(st2.position_m, st.position_m)
 
 
 def test_the_cli_re_pours_a_damaged_bed_without_a_traceback(cache, tmp_path):
     sc = small()
-    B.bed(sc)
+    bed.bed(sc)
     npz, _ = _cached_files(sc)
     npz.write_bytes(npz.read_bytes()[:1000])    # a partial copy, as a new user might make
     scen = tmp_path / "s.toml"
@@ -123,11 +123,11 @@ def test_a_damaged_checkpoint_is_refused_with_what_to_do(cache, tmp_path):
 
 
 def test_the_bed_digest_changes_with_the_physics_version(monkeypatch):
-    import graindrag.kernels as K
+    import graindrag.kernels as kernels
 
     sc = small()
     before = sc.bed_digest()
-    monkeypatch.setattr(K, "PHYSICS_VERSION", K.PHYSICS_VERSION + "-other")
+    monkeypatch.setattr(kernels, "PHYSICS_VERSION", kernels.PHYSICS_VERSION + "-other")
     assert sc.bed_digest() != before
 
 
@@ -163,7 +163,7 @@ def test_an_experiment_refuses_a_time_step_its_bed_cannot_take(cache):
     assert msg.startswith("numerics.dt_s") and "gear" in msg and "largest stable dt" in msg
     dt_max = float(msg.split("largest stable dt ")[1].split(" s")[0])
     assert 4.5e-6 < dt_max < 6.5e-6
-    _, rep = B.bed(sc)
+    _, rep = bed.bed(sc)
     assert rep["stability"]["integrator"] == "ab4" and rep["stability"]["dt_s"] == 4e-6
     assert rep["stability"]["omega_dt"] < rep["stability"]["limit"]
 
@@ -182,7 +182,7 @@ def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, c
                bed={"length_x_m": 10 * D, "length_z_m": 10 * D, "height_m": 5 * D},
                intruder={"diameter_m": 2 * D, "depth_m": 2 * D})
     with cache_at(tmp_path / "whole"):   # the reference saves none (output is not in the
-        whole, rep_whole = B.bed(sc.with_changes(output={"checkpoint_every_s": 1e9}))
+        whole, rep_whole = bed.bed(sc.with_changes(output={"checkpoint_every_s": 1e9}))
         assert not list((tmp_path / "whole" / "beds").glob("*.ckpt.npz"))  # bed digest)
     calls = []
 
@@ -193,10 +193,10 @@ def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, c
 
     with cache_at(tmp_path / "stopped"):
         with pytest.raises(_Stop):
-            B.bed(sc, progress=stop_third)
+            bed.bed(sc, progress=stop_third)
         ckpt = tmp_path / "stopped" / "beds" / f"{sc.bed_digest()}.pour.ckpt.npz"
         assert ckpt.exists()
-        resumed, rep = B.bed(sc)
+        resumed, rep = bed.bed(sc)
         assert "resuming the bed at t = " in capfd.readouterr().err
         assert not ckpt.exists()
     for a, b in ((whole.position_m, resumed.position_m),
@@ -208,10 +208,10 @@ def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, c
     assert rep["settle_time_s"] == rep_whole["settle_time_s"] > calls[-1]
     with cache_at(tmp_path / "damaged"):
         with pytest.raises(_Stop):
-            B.bed(sc, progress=lambda *a: (_ for _ in ()).throw(_Stop()))
+            bed.bed(sc, progress=lambda *a: (_ for _ in ()).throw(_Stop()))
         ckpt = tmp_path / "damaged" / "beds" / f"{sc.bed_digest()}.pour.ckpt.npz"
         ckpt.write_bytes(ckpt.read_bytes()[:1000])
-        again, _ = B.bed(sc)
+        again, _ = bed.bed(sc)
         err = capfd.readouterr().err
         assert "settling the bed afresh" in err and "Traceback" not in err
     np.testing.assert_array_equal(again.position_m, whole.position_m)

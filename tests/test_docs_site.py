@@ -68,13 +68,13 @@ def test_scenario_reference_is_current():
 
 
 def test_scenario_reference_has_every_section_and_field():
-    from graindrag import scenario as S
+    from graindrag import scenario
 
     text = (ROOT / "docs" / "reference" / "scenario.md").read_text()
     for section in ("grains", "intruder", "bed", "motion", "numerics", "output", "floor",
                     "gas"):
         assert f"## `[{section}]`" in text
-        cls = type(getattr(S.preset("tiny"), section))
+        cls = type(getattr(scenario.preset("tiny"), section))
         for name, field in cls.model_fields.items():
             if "Spec" in str(field.annotation):  # a section in a section: its own heading
                 assert f"### `[{section}.{name}]`" in text

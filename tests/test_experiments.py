@@ -8,7 +8,7 @@ import pydantic
 import pytest
 from conftest import cache_at
 
-from graindrag import bed as B
+from graindrag import bed
 from graindrag import experiment
 from graindrag.results import Results
 from graindrag.scenario import Scenario, preset
@@ -87,30 +87,30 @@ def test_bad_scenario_is_refused_naming_field_and_value(change, field, value):
 
 def test_pour_settles_by_the_criterion_and_is_cached(cache):
     sc = small()
-    st, rep = B.bed(sc)
+    st, rep = bed.bed(sc)
     assert rep["cached"] is False
     assert rep["kinetic_ratio"] < sc.bed.settle_kinetic_fraction
     assert rep["max_speed_m_per_s"] < sc.bed.settle_speed_m_per_s
     assert rep["floor_load_over_weight"] == pytest.approx(1.0, abs=5e-3)  # loose criterion
     assert 0.55 < rep["packing_fraction_bulk"] < 0.65
     assert 4 * D < rep["free_surface_m"] < 8 * D
-    st2, rep2 = B.bed(sc)
+    st2, rep2 = bed.bed(sc)
     assert rep2["cached"] is True and np.array_equal(st2.position_m, st.position_m)
     # the packing's checksum survives the cache, and tells a bed rounded differently apart
-    assert rep2["state_sha256"] == rep["state_sha256"] == B.state_fingerprint(st)
+    assert rep2["state_sha256"] == rep["state_sha256"] == bed.state_fingerprint(st)
     x = st.position_m.copy()
     x[7, 1] = np.nextafter(x[7, 1], 1.0)  # one ulp of one coordinate
-    moved = B.State(x, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, st.mass_kg,
-                    st.species, history=st.history)
-    assert B.state_fingerprint(moved) != rep["state_sha256"]
+    moved = bed.State(x, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, st.mass_kg,
+                      st.species, history=st.history)
+    assert bed.state_fingerprint(moved) != rep["state_sha256"]
     h = st.history.arrays()
     assert len(h["pair_xi_m"]) > 0  # a settled bed holds its springs
     h["pair_xi_m"] = h["pair_xi_m"].copy()
     h["pair_xi_m"][0, 0] = np.nextafter(h["pair_xi_m"][0, 0], 1.0)
-    sprung = B.State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m,
-                     st.mass_kg, st.species, history=B.ContactHistory(**h))
-    assert B.state_fingerprint(sprung) != rep["state_sha256"]
-    assert B.state_fingerprint(st) == rep["state_sha256"]  # nothing above changed the bed
+    sprung = bed.State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m,
+                       st.mass_kg, st.species, history=bed.ContactHistory(**h))
+    assert bed.state_fingerprint(sprung) != rep["state_sha256"]
+    assert bed.state_fingerprint(st) == rep["state_sha256"]  # nothing above changed the bed
 
 
 @pytest.mark.parametrize("motion", [
@@ -165,10 +165,10 @@ def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
 def test_resting_intruder_carries_what_the_floor_does_not(cache):
     """Held still in a settled bed: floor load + grains' push on the intruder = their weight."""
     sc = small()
-    grains, rep = B.bed(sc)
+    grains, rep = bed.bed(sc)
     state, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
-    sim = B.make_simulation(sc, state)
-    B.settle(sim, sc, 1.0, what="bed around the intruder")
+    sim = bed.make_simulation(sc, state)
+    bed.settle(sim, sc, 1.0, what="bed around the intruder")
     sim.run(20000)  # the criterion is loose here (5 mm/s): let the slow creep end
     k = state.n - 1
     weight = state.mass_kg[:-1].sum() * 9.81
@@ -196,9 +196,9 @@ def test_results_are_written_atomically_with_provenance(cache, tmp_path):
     import numba
     build = json.loads(back.dataset.attrs["build"])
     assert build["numba"] == numba.__version__ and build["cpu"] and build["numba_threads"] >= 1
-    grains, _ = B.bed(sc)
+    grains, _ = bed.bed(sc)
     bed_rep = json.loads(back.dataset.attrs["run_report"])["bed"]
-    assert bed_rep["state_sha256"] == B.state_fingerprint(grains)
+    assert bed_rep["state_sha256"] == bed.state_fingerprint(grains)
 
 
 def test_snapshots_open_as_vtk_and_lammps_dump(cache, tmp_path):

@@ -433,7 +433,7 @@ def test_free_motions_refuse_a_gas_companions_a_profile_and_lammps_features(tmp_
     intruder), a profile (it prescribes the motion), and on the LAMMPS backend a stop at
     rest (the deck runs max_time_s) and a vibrated floor (the intruder's floor fix would
     start its wiggle at the release): each refused in one line naming the field."""
-    from graindrag.lammps import backend as LBk
+    from graindrag.lammps import backend as lammps_backend
 
     free = dict(kind="free", drop_height_m=0.01)
     with pytest.raises(ConfigError, match=r"^gas.superficial_velocity_m_per_s"):
@@ -444,13 +444,13 @@ def test_free_motions_refuse_a_gas_companions_a_profile_and_lammps_features(tmp_
     with pytest.raises(ConfigError, match="profile prescribes"):
         experiment.run(micro(**free), profile=lambda t: (0.1 * t, 0.1))
     with pytest.raises(ConfigError, match="motion.stop_at_rest"):
-        LBk.prepare(micro(**free).with_changes(
+        lammps_backend.prepare(micro(**free).with_changes(
             intruder={"insertion": "delete"}, motion={"settle_speed_fraction": 0.0}),
             tmp_path / "rest")
-    sc = LBk.as_lammps_runs_it(micro(**free)).with_changes(
+    sc = lammps_backend.as_lammps_runs_it(micro(**free)).with_changes(
         floor={"vibration_amplitude_m": 1e-5, "vibration_frequency_hz": 100.0})
     with pytest.raises(ConfigError, match="floor.vibration_amplitude_m"):
-        LBk.prepare(sc, tmp_path / "wiggle")
+        lammps_backend.prepare(sc, tmp_path / "wiggle")
 
 
 def test_a_free_intruder_that_starts_in_grains_is_refused_at_the_release(monkeypatch,
@@ -497,12 +497,12 @@ def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cach
     grow from round-off as a dense granular flow amplifies it (measured 5e-14 m,
     2.5e-10 m/s): positions within 1e-8 d, speeds and contact forces within 1e-6 of their
     scale; contacts and co-moving counts equal."""
-    from graindrag.lammps import backend as LBk
+    from graindrag.lammps import backend as lammps_backend
 
-    sc = LBk.as_lammps_runs_it(quick(**LAMMPS_CASES[kind])).with_changes(
+    sc = lammps_backend.as_lammps_runs_it(quick(**LAMMPS_CASES[kind])).with_changes(
         bed={"keep_contact_history": False})
     ours = experiment.run(sc).dataset
-    theirs = LBk.run(sc, workdir=tmp_path / "lammps").dataset
+    theirs = lammps_backend.run(sc, workdir=tmp_path / "lammps").dataset
     n = 100
     assert ours.sizes["time"] >= n and theirs.sizes["time"] >= n
     np.testing.assert_allclose(theirs["time"].values[:n], ours["time"].values[:n], rtol=1e-12)

@@ -266,7 +266,7 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
 
 
 def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
-    from graindrag import bed as B
+    from graindrag import bed
     from graindrag.cuda.engine import cuda_available
     from graindrag.scenario import preset
 
@@ -279,7 +279,7 @@ def test_asking_for_cuda_without_a_gpu_is_a_clear_error():
     sc = preset("tiny").with_changes(numerics={"device": "cuda"})
     st = gd.State.spheres(np.array([[0.01, 0.01, 0.01]]), 6e-4, [sc.grains.material()])
     with pytest.raises(ConfigError, match="numerics.device"):
-        B.make_simulation(sc, st, [sc.grains.material()])
+        bed.make_simulation(sc, st, [sc.grains.material()])
     with pytest.raises(Exception, match="Verlet"):
         sc.with_changes(numerics={"integrator": "ab4", "dt_s": 2e-6})
 

@@ -232,7 +232,7 @@ def test_hertz_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, hertz_sett
 
 
 def test_scenario_with_hertz_mindlin_builds_that_engine_and_names_missing_fields():
-    from graindrag import bed as B
+    from graindrag import bed
     from graindrag.scenario import preset
 
     sc = preset("tiny")
@@ -245,6 +245,6 @@ def test_scenario_with_hertz_mindlin_builds_that_engine_and_names_missing_fields
     with pytest.raises(gd.ConfigError, match="numerics.damping"):
         hz.with_changes(numerics={"damping": "lammps_gran"})
     st = gd.State.spheres(np.array([[5 * D, R, 5 * D]]), R, [hz.grains.material()])
-    sim = B.make_simulation(hz, st, [hz.grains.material(), hz.intruder.material()])
+    sim = bed.make_simulation(hz, st, [hz.grains.material(), hz.intruder.material()])
     assert sim.model.name == "hertz_mindlin" and sim.params.shape == (3, 3, KH.HERTZ_MINDLIN_PARAMS)
     assert sim.params[0, 0, KH.P_DAMP] == pytest.approx(KH.restitution_alpha(0.7))

@@ -10,14 +10,14 @@ from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
 from graindrag import experiment
-from graindrag.lammps import backend as LBk
-from graindrag.lammps import bridge as LB
+from graindrag.lammps import backend as lammps_backend
+from graindrag.lammps import bridge as lammps_bridge
 from graindrag.cli import app
 from graindrag.errors import ConfigError
-from graindrag.studies import analysis as A
-from graindrag.studies import plan as P
+from graindrag.studies import analysis
+from graindrag.studies import plan
 from graindrag.studies import registry
-from graindrag.studies import sweep as S
+from graindrag.studies import sweep
 from test_studies import micro
 
 pytestmark = pytest.mark.lammps
@@ -33,9 +33,9 @@ def cache(tmp_path_factory):
 
 def both(sc, tmp_path, ranks=1):
     # LAMMPS has one gamma_n and a data file carries no pair history: graindrag alike
-    sc = LBk.as_lammps_runs_it(sc).with_changes(bed={"keep_contact_history": False})
+    sc = lammps_backend.as_lammps_runs_it(sc).with_changes(bed={"keep_contact_history": False})
     ours = experiment.run(sc).dataset
-    theirs = LBk.run(sc, ranks=ranks, workdir=tmp_path / "lammps").dataset
+    theirs = lammps_backend.run(sc, ranks=ranks, workdir=tmp_path / "lammps").dataset
     return ours, theirs
 
 
@@ -117,12 +117,12 @@ def test_a_ramp_sampled_more_often_and_an_adaptive_run_go_through_lammps(tmp_pat
     assert set(np.diff(steps)) == {2, 10}   # both intervals in the series compared
     adaptive = micro().with_changes(motion={"travel_m": 1.0 * D, "steady_error_fraction": 0.5,
                                             "min_travel_m": 0.1 * D})
-    as_run = LBk.as_lammps_runs_it(adaptive)
+    as_run = lammps_backend.as_lammps_runs_it(adaptive)
     with pytest.raises(ConfigError, match="steady_error_fraction"):
-        LBk.prepare(as_run.with_changes(motion={"steady_error_fraction": 0.5}),
-                    tmp_path / "refused")      # adaptive as it is: refused, naming it
-    prep = LBk.prepare(as_run, tmp_path / "adaptive")     # as LAMMPS runs it: the whole
-    assert prep["n_motion"] == LBk.steps(as_run)[1] == \
+        lammps_backend.prepare(as_run.with_changes(motion={"steady_error_fraction": 0.5}),
+                               tmp_path / "refused")      # adaptive as it is: refused, naming it
+    prep = lammps_backend.prepare(as_run, tmp_path / "adaptive")     # as LAMMPS runs it: the whole
+    assert prep["n_motion"] == lammps_backend.steps(as_run)[1] == \
         int(np.ceil(1.0 * D / 0.2 / as_run.numerics.dt_s))  # travel at 0.2 m/s
 
 def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_group(
@@ -139,7 +139,7 @@ def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_gro
             "kind": "accelerating", "initial_velocity_m_per_s": 0.05,
             "acceleration_m_per_s2": 30.0, "travel_m": 2.5 * D}}])
     ours = _agree_over_the_first_thousand_steps(sc, tmp_path)
-    theirs = LBk.collect(tmp_path / "lammps").dataset
+    theirs = lammps_backend.collect(tmp_path / "lammps").dataset
     n = 1000 // K
     assert ours.sizes["intruder"] == theirs.sizes["intruder"] == 2
     a, b = ours["intruder_drag_N"].values[:n], theirs["intruder_drag_N"].values[:n]
@@ -155,14 +155,14 @@ def test_two_intruders_each_on_its_own_motion_agree_with_lammps_fix_move_per_gro
                                   ours["intruder_diameter_m"].values)
     other = sc.with_changes(companions=[{"across_m": 9 * D, "diameter_m": 2 * D}])
     with pytest.raises(ConfigError, match=r"companions\[0\].diameter_m"):
-        LBk.prepare(LBk.as_lammps_runs_it(other), tmp_path / "other")
+        lammps_backend.prepare(lammps_backend.as_lammps_runs_it(other), tmp_path / "other")
 
 
 def test_two_mpi_ranks_give_the_one_rank_result(tmp_path):
-    sc = LBk.as_lammps_runs_it(micro()).with_changes(
+    sc = lammps_backend.as_lammps_runs_it(micro()).with_changes(
         motion={"travel_m": 1.0 * D, "settle_time_s": 0.001})
-    one = LBk.run(sc, ranks=1, workdir=tmp_path / "one").dataset
-    two = LBk.run(sc, ranks=2, workdir=tmp_path / "two").dataset
+    one = lammps_backend.run(sc, ranks=1, workdir=tmp_path / "one").dataset
+    two = lammps_backend.run(sc, ranks=2, workdir=tmp_path / "two").dataset
     assert (tmp_path / "two" / "log.lammps").read_text().count("on 2 procs") >= 1
     scale = np.abs(one["fx_N"].values).max()
     np.testing.assert_allclose(two["drag_N"].values, one["drag_N"].values, atol=1e-6 * scale)
@@ -173,8 +173,10 @@ def test_motion_expression_equals_the_scenario_motion(kind):
     """The LAMMPS variables (piecewise quadratic; steady lead-in then acceleration) against
     MotionSpec, evaluated by LAMMPS."""
     sc = micro(**EXPRESSIONS[kind])
-    disp, speed = LBk.motion_expressions(sc, t="v_tt")
-    lmp = LB.import_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    disp, speed = lammps_backend.motion_expressions(sc, t="v_tt")
+    lmp = lammps_bridge.import_lammps().lammps(
+        cmdargs=["-log", "none", "-screen", "none", "-nocite"]
+    )
     try:
         for t in (0.0, 0.0007, 0.002, 0.00239, 0.0031, 0.0043, 0.005, 0.009):
             lmp.command(f"variable tt equal {t!r}")
@@ -198,19 +200,19 @@ def test_study_steady_on_lammps_agrees_with_graindrag_at_three_froude_numbers(
                                      "tiny", "--out", str(folder)])
         assert r.exit_code == 0, r.output
         assert (folder / "report.html").exists()
-        runs = P.for_backend(registry.runs("steady", "tiny"), "lammps")
-        assert all(S.result_path(folder, x.key).exists() for x in runs)
+        runs = plan.for_backend(registry.runs("steady", "tiny"), "lammps")
+        assert all(sweep.result_path(folder, x.key).exists() for x in runs)
         three = [x for x in runs if x.params["froude"] in (0.3, 1.0, 3.0)]
         assert len(three) == 3
-        g = S.execute(three, tmp_path / "g", scheduler="serial", backend="graindrag")
+        g = sweep.execute(three, tmp_path / "g", scheduler="serial", backend="graindrag")
     assert set(g.values()) == {"done"}
     import xarray as xr
 
     for x in three:
-        a = xr.open_dataset(S.result_path(tmp_path / "g", x.key), engine="h5netcdf").load()
-        b = xr.open_dataset(S.result_path(folder, x.key), engine="h5netcdf").load()
+        a = xr.open_dataset(sweep.result_path(tmp_path / "g", x.key), engine="h5netcdf").load()
+        b = xr.open_dataset(sweep.result_path(folder, x.key), engine="h5netcdf").load()
         assert b.attrs["backend"] == "lammps" and "backend" not in a.attrs
-        sa, sb = A.steady_value(a), A.steady_value(b)
+        sa, sb = analysis.steady_value(a), analysis.steady_value(b)
         err = np.hypot(sa["se"], sb["se"])
         assert abs(sa["mean"] - sb["mean"]) < 2 * err, (x.label, sa, sb)
 
@@ -231,36 +233,38 @@ def test_cli_run_backend_lammps_and_deck_for_a_cluster(tmp_path):
     assert (work / "in.drag").exists() and (work / "bed.data").exists()
     assert not (work / "record.txt").exists()
     # run the printed command as a cluster user would, then read the results back
-    prep = {"workdir": work, "command": LBk.prepare(
-        LBk.as_lammps_runs_it(micro(travel_m=0.3 * D)), work, 2)["command"]}
-    LBk.execute(prep, 2)
+    prep = {"workdir": work, "command": lammps_backend.prepare(
+        lammps_backend.as_lammps_runs_it(micro(travel_m=0.3 * D)), work, 2)["command"]}
+    lammps_backend.execute(prep, 2)
     r = CliRunner().invoke(app, ["collect", str(work)])
     assert r.exit_code == 0, r.output
     assert (tmp_path / "deck" / (work.name.removesuffix("-lammps") + ".nc")).exists()
 
 
 def test_asking_for_lammps_without_it_says_how_to_install(monkeypatch, tmp_path):
-    monkeypatch.setattr(LB, "lammps_available", lambda: False)
+    monkeypatch.setattr(lammps_bridge, "lammps_available", lambda: False)
     p = tmp_path / "micro.toml"
     p.write_text(micro().to_toml())
     r = CliRunner().invoke(app, ["run", str(p), "--backend", "lammps"])
     assert r.exit_code == 2 and "pip install 'graindrag[lammps]'" in r.output
     with pytest.raises(ImportError, match="graindrag\\[lammps\\]"):
-        LBk.run(LBk.as_lammps_runs_it(micro()))
+        lammps_backend.run(lammps_backend.as_lammps_runs_it(micro()))
 
 
 def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):
     """graindrag's bed -> LAMMPS (read_data, write_dump, write_data) -> graindrag: the same
     grains, and a scenario can start from either file instead of a pour."""
-    from graindrag import bed as B
+    from graindrag import bed
 
     sc = micro()
-    grains, rep = B.bed(sc)
-    sim = B.make_simulation(sc, grains, [sc.grains.material()])
-    LB.write_data_file(tmp_path / "in.data", sim)
-    lmp = LB.import_lammps().lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    grains, rep = bed.bed(sc)
+    sim = bed.make_simulation(sc, grains, [sc.grains.material()])
+    lammps_bridge.write_data_file(tmp_path / "in.data", sim)
+    lmp = lammps_bridge.import_lammps().lammps(
+        cmdargs=["-log", "none", "-screen", "none", "-nocite"]
+    )
     try:
-        for c in LB.physics_commands(sim, str(tmp_path / "in.data")):
+        for c in lammps_bridge.physics_commands(sim, str(tmp_path / "in.data")):
             lmp.command(c)
         lmp.command("run 0")
         lmp.command(f"write_dump all custom {tmp_path / 'bed.dump'} id type radius x y z vx vy "
@@ -270,7 +274,7 @@ def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):
         lmp.close()
     for name in ("bed.dump", "bed.data"):
         sc2 = sc.with_changes(bed={"import_file": str(tmp_path / name)})
-        st, rep2 = B.bed(sc2)
+        st, rep2 = bed.bed(sc2)
         assert rep2["imported_from"].endswith(name)
         d = st.position_m - grains.position_m
         d[:, 0] -= sc.bed.length_x_m * np.round(d[:, 0] / sc.bed.length_x_m)
@@ -288,16 +292,16 @@ def test_a_bed_through_lammps_dump_and_data_file_comes_back_the_same(tmp_path):
 
 
 def test_an_imported_bed_of_another_box_is_refused(tmp_path):
-    from graindrag import bed as B
+    from graindrag import bed
 
     sc = micro()
-    grains, _ = B.bed(sc)
-    sim = B.make_simulation(sc, grains, [sc.grains.material()])
-    LB.write_data_file(tmp_path / "in.data", sim)
+    grains, _ = bed.bed(sc)
+    sim = bed.make_simulation(sc, grains, [sc.grains.material()])
+    lammps_bridge.write_data_file(tmp_path / "in.data", sim)
     wider = sc.with_changes(bed={"import_file": str(tmp_path / "in.data"),
                                  "length_x_m": 20 * D})
     with pytest.raises(ConfigError, match="bed.length_x_m"):
-        B.bed(wider)
+        bed.bed(wider)
 
 
 def test_a_lammps_record_cut_short_is_reported_not_read_as_a_shorter_run(tmp_path):
@@ -305,11 +309,11 @@ def test_a_lammps_record_cut_short_is_reported_not_read_as_a_shorter_run(tmp_pat
     line naming the file and the first missing step, not collected as a shorter run."""
     from graindrag.errors import CorruptFile
 
-    sc = LBk.as_lammps_runs_it(micro()).with_changes(
+    sc = lammps_backend.as_lammps_runs_it(micro()).with_changes(
         motion={"travel_m": 0.5 * D, "settle_time_s": 0.001})
-    LBk.run(sc, workdir=tmp_path / "run")
-    rec = tmp_path / "run" / LBk.RECORD_FILE
+    lammps_backend.run(sc, workdir=tmp_path / "run")
+    rec = tmp_path / "run" / lammps_backend.RECORD_FILE
     lines = rec.read_text().splitlines()
     rec.write_text("\n".join(lines[:len(lines) // 2]) + "\n")
     with pytest.raises(CorruptFile, match=r"record.txt: \d+ of the motion's samples missing"):
-        LBk.collect(tmp_path / "run")
+        lammps_backend.collect(tmp_path / "run")

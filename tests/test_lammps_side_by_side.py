@@ -87,18 +87,18 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     LAMMPS: the intruder as type 2 under ``fix move linear``, the force on it from
     ``compute reduce``; graindrag with ``damping="lammps_gran"`` (one gamma_n).
     """
-    from graindrag import bed as B
+    from graindrag import bed
     from graindrag import experiment
     from test_experiments import small
 
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
     sc = small()
-    grains, rep = B.bed(sc)
+    grains, rep = bed.bed(sc)
     grains.history = None  # as the LAMMPS data file
     st, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
     st.velocity_m_per_s[-1] = [0.05, 0.0, 0.0]
     mats = [sc.grains.material(), sc.intruder.material()]
-    sim = gd.Simulation(st, B.box_of(sc), mats, 1e-5, skin_m=sc.numerics.skin_fraction * D,
+    sim = gd.Simulation(st, bed.box_of(sc), mats, 1e-5, skin_m=sc.numerics.skin_fraction * D,
                         damping="lammps_gran")
     ours, theirs, x_l = intruder_force_in_both(sim, tmp_path)
     scale = np.abs(theirs).max()

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from graindrag import bed as B
 from graindrag import experiment
 from conftest import D, R, cache_at, poured_bed
 from test_experiments import small

@@ -86,7 +86,7 @@ def test_bad_size_distribution_is_refused_naming_the_field(change, field):
 
 
 def test_polydisperse_bed_pours_settles_and_carries_its_weight(tmp_path, monkeypatch):
-    from graindrag import bed as B
+    from graindrag import bed
 
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path))
     sc = preset("tiny").with_changes(
@@ -96,12 +96,12 @@ def test_polydisperse_bed_pours_settles_and_carries_its_weight(tmp_path, monkeyp
              "max_settle_time_s": 1.0},
         intruder={"diameter_m": 2 * D, "depth_m": 2 * D}, numerics={"dt_s": 8e-6})
     assert sc.bed_digest() != sc.with_changes(grains={"diameter_max_m": 1.3e-3}).bed_digest()
-    st, rep = B.bed(sc)
+    st, rep = bed.bed(sc)
     d = 2 * st.radius_m
     assert d.min() >= 1.0e-3 and d.max() <= 1.4e-3
     assert np.mean(d) == pytest.approx(1.2e-3, rel=0.03) and np.std(d) > 0.08e-3
     assert rep["floor_load_over_weight"] == pytest.approx(1.0, abs=0.01)
-    again, _ = B.bed(sc)  # cached: the same bed, sizes and all
+    again, _ = bed.bed(sc)  # cached: the same bed, sizes and all
     assert np.array_equal(again.radius_m, st.radius_m)
 
 

@@ -23,7 +23,7 @@ import pytest
 
 import graindrag as gd
 from conftest import D, R
-from graindrag import repose as RP
+from graindrag import repose
 
 G = 9.80665
 
@@ -43,7 +43,7 @@ def block_on_floor(mu):
 def analytic_block(protocol, mu, dt=1e-5):
     """The same tilt program on a block obeying m dv/dt = m g (sin theta - mu cos theta)
     while it slides (at rest while tan theta <= mu): the series run_tilt would record."""
-    ctl = RP.TiltController(protocol, math.sqrt(G * D))
+    ctl = repose.TiltController(protocol, math.sqrt(G * D))
     v, t, rows = 0.0, 0.0, []
     while not ctl.done:
         for _ in range(protocol.sample_every_steps):
@@ -61,14 +61,14 @@ def analytic_block(protocol, mu, dt=1e-5):
 @pytest.mark.parametrize("mu", [0.2, 0.5])
 def test_block_on_the_floor_slides_at_tan_theta_equal_friction(mu):
     onset = math.degrees(math.atan(mu))
-    protocol = RP.TiltProtocol(rate_deg_per_s=20.0, start_deg=onset - 1.5,
-                               approach_rate_deg_per_s=100.0, onset_speed=1e-3,
-                               flow_speed=2e-2, stop_hold_s=0.005)
+    protocol = repose.TiltProtocol(rate_deg_per_s=20.0, start_deg=onset - 1.5,
+                                   approach_rate_deg_per_s=100.0, onset_speed=1e-3,
+                                   flow_speed=2e-2, stop_hold_s=0.005)
     sim = block_on_floor(mu)
     vs = math.sqrt(G * D)
-    series = RP.run_tilt(sim, np.array([True]), protocol, vs)
-    got = RP.read_angles(series, protocol, vs)
-    want = RP.read_angles(analytic_block(protocol, mu), protocol, vs)
+    series = repose.run_tilt(sim, np.array([True]), protocol, vs)
+    got = repose.read_angles(series, protocol, vs)
+    want = repose.read_angles(analytic_block(protocol, mu), protocol, vs)
     assert series["end"] == "stopped"
     # no slip before tan(theta) = mu; the lag to 1e-3 sqrt(g d) at 20 deg/s is 0.15 deg
     # (measured 2026-12-25: 0.1575 and 0.1503 deg past arctan(mu), within 1e-4 deg of the
@@ -93,11 +93,11 @@ def test_sphere_rolls_out_of_a_pocket_of_three_at_the_geometric_angle(mu):
     sim.run(2000)  # it sinks into the pocket (1e-4 of its radius) and comes to rest
     tip = math.degrees(math.atan(1 / (2 * math.sqrt(2))))
     # no hold: the sphere that has rolled out hits the floor within 0.1 s
-    protocol = RP.TiltProtocol(rate_deg_per_s=10.0, start_deg=tip - 2.0, onset_speed=1e-3,
-                               flow_speed=1e-2, flow_hold_s=0.0, down_rate_deg_per_s=2000.0)
+    protocol = repose.TiltProtocol(rate_deg_per_s=10.0, start_deg=tip - 2.0, onset_speed=1e-3,
+                                   flow_speed=1e-2, flow_hold_s=0.0, down_rate_deg_per_s=2000.0)
     vs = math.sqrt(G * D)
-    series = RP.run_tilt(sim, np.array([False, False, False, True]), protocol, vs)
-    got = RP.read_angles(series, protocol, vs)
+    series = repose.run_tilt(sim, np.array([False, False, False, True]), protocol, vs)
+    got = repose.read_angles(series, protocol, vs)
     # measured 2026-12-25: 0.110 deg past the tip at friction 0, 0.136 at 0.5 (0.075 and
     # 0.092 at 5 deg/s: the lag of the growing roll to 1e-3 sqrt(g d))
     assert tip < got["theta_max_deg"] < tip + 0.2, got
@@ -106,8 +106,8 @@ def test_sphere_rolls_out_of_a_pocket_of_three_at_the_geometric_angle(mu):
 def test_a_slip_the_bed_arrests_at_constant_tilt_is_not_the_avalanche():
     """The controller on a made-up speed history: a slip at 10 deg that dies within the
     hold, then an avalanche at 12 deg that stops at 11 deg on the way down."""
-    p = RP.TiltProtocol(rate_deg_per_s=10.0, start_deg=8.0, flow_hold_s=0.05)
-    ctl = RP.TiltController(p, 1.0)
+    p = repose.TiltProtocol(rate_deg_per_s=10.0, start_deg=8.0, flow_hold_s=0.05)
+    ctl = repose.TiltController(p, 1.0)
     rows, t, v = [], 0.0, 0.0
     slip_t = None
     while not ctl.done and t < 5:
@@ -126,7 +126,7 @@ def test_a_slip_the_bed_arrests_at_constant_tilt_is_not_the_avalanche():
     series = dict(time_s=np.array([r[0] for r in rows]), tilt_deg=np.array([r[1] for r in rows]),
                   speed_m_per_s=np.array([r[2] for r in rows]), phase=[r[3] for r in rows],
                   end=ctl.phase, theta_turn_deg=ctl.theta_turn, slips=ctl.slips)
-    got = RP.read_angles(series, p, 1.0)
+    got = repose.read_angles(series, p, 1.0)
     assert got["end"] == "stopped" and got["slips"] == 1
     assert got["theta_max_deg"] == pytest.approx(12.0, abs=0.02)
     assert got["theta_r_deg"] == pytest.approx(11.0, abs=0.02)
@@ -134,15 +134,15 @@ def test_a_slip_the_bed_arrests_at_constant_tilt_is_not_the_avalanche():
 
 def test_bad_input_names_the_field():
     with pytest.raises(gd.ConfigError, match="protocol.rate_deg_per_s"):
-        RP.TiltProtocol(rate_deg_per_s=-1.0)
+        repose.TiltProtocol(rate_deg_per_s=-1.0)
     with pytest.raises(gd.ConfigError, match="protocol.flow_speed"):
-        RP.TiltProtocol(onset_speed=0.1, flow_speed=0.05)
+        repose.TiltProtocol(onset_speed=0.1, flow_speed=0.05)
     with pytest.raises(gd.ConfigError, match="material"):
-        RP.bed_scenario("sand")
+        repose.bed_scenario("sand")
     with pytest.raises(gd.ConfigError, match="height_d"):
-        RP.bed_scenario(height_d=2.0)
+        repose.bed_scenario(height_d=2.0)
     with pytest.raises(gd.ConfigError, match="grains.friction"):
-        RP.bed_scenario({"grains": {"friction": -0.1}})
+        repose.bed_scenario({"grains": {"friction": -0.1}})
 
 
 def test_cli_refuses_an_unknown_material_in_one_line():
@@ -157,13 +157,13 @@ def test_cli_refuses_an_unknown_material_in_one_line():
 
 def test_tiny_bed_end_to_end_angle_grows_with_friction(tmp_path, monkeypatch):
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
-    protocol = RP.TiltProtocol(rate_deg_per_s=40.0, start_deg=4.0)
+    protocol = repose.TiltProtocol(rate_deg_per_s=40.0, start_deg=4.0)
     out = {}
     for mu in (0.1, 0.5):
-        r = RP.measure({"grains": {"friction": mu}, "dt_s": 1e-5, "name": f"mu{mu}"},
-                       length_x_d=6.0, length_z_d=5.0, height_d=5.0, seed=0,
-                       protocol=protocol)
-        RP.write_json(tmp_path / "study" / "runs" / f"{RP.run_name(r)}.json", r)
+        r = repose.measure({"grains": {"friction": mu}, "dt_s": 1e-5, "name": f"mu{mu}"},
+                           length_x_d=6.0, length_z_d=5.0, height_d=5.0, seed=0,
+                           protocol=protocol)
+        repose.write_json(tmp_path / "study" / "runs" / f"{repose.run_name(r)}.json", r)
         assert r["stopped"], r["end"]
         assert 0 < r["theta_r_deg"] < r["theta_max_deg"] < 45
         assert r["mu_r"] == pytest.approx(math.tan(math.radians(r["theta_r_deg"])))
@@ -172,12 +172,12 @@ def test_tiny_bed_end_to_end_angle_grows_with_friction(tmp_path, monkeypatch):
         out[mu] = r
     assert out[0.5]["theta_max_deg"] > out[0.1]["theta_max_deg"]
     assert out[0.5]["theta_r_deg"] > out[0.1]["theta_r_deg"]
-    summary = RP.summarize(tmp_path / "study")
-    RP.write_json(tmp_path / "study" / "summary.json", summary)
+    summary = repose.summarize(tmp_path / "study")
+    repose.write_json(tmp_path / "study" / "summary.json", summary)
     back = json.loads((tmp_path / "study" / "summary.json").read_text())
     assert back["angle_of_repose"]["mu0.5"]["theta_r_deg"]["values"] == [
         pytest.approx(out[0.5]["theta_r_deg"])]
     from graindrag.extras import missing
 
     if not missing("studies"):
-        assert RP.figure(tmp_path / "study").is_file()
+        assert repose.figure(tmp_path / "study").is_file()

@@ -14,7 +14,7 @@ import pytest
 
 import graindrag as gd
 from conftest import D, R, poured_bed, sheared_floor_grain
-from graindrag import stability as S
+from graindrag import stability
 from graindrag.integrators import growth_per_step, spectral_radius, stability_limit
 from graindrag.kernels.contact import P_MU
 
@@ -56,7 +56,7 @@ def test_thesis_pair_is_inside_both_pair_limits_at_1e_5_s():
 
 # --------------------------------------------------------------- network operator
 def _network(sim, unit_mass=False):
-    net = S.network_of(sim)
+    net = stability.network_of(sim)
     if unit_mass:
         net.sqrt_inv_mass = np.where(net.sqrt_inv_mass > 0, 1.0, 0.0)
         net.sqrt_inv_inertia = np.where(net.sqrt_inv_inertia > 0, 1.0, 0.0)
@@ -76,7 +76,7 @@ def test_one_grain_on_the_floor_has_the_analytic_frequencies():
     w2 = np.sort(np.linalg.eigvalsh(net.dense()))
     want = np.sort([800 / MASS, 3.5 * 700 / MASS, 3.5 * 700 / MASS, 0, 0, 0])
     np.testing.assert_allclose(w2, want, atol=1e-9 * want.max())
-    top = S.largest_frequency(net)
+    top = stability.largest_frequency(net)
     assert top["omega_max_rad_per_s"] == pytest.approx(math.sqrt(3.5 * 700 / MASS), rel=1e-9)
     assert top["normal_share"] < 1e-9 and top["rotation_share"] == pytest.approx(2.5 / 3.5)
     # modal damping of the tangential mode: xt eta_n / (2 sqrt(kt m_t)) = zeta here
@@ -98,7 +98,7 @@ def test_two_grains_and_a_chain_have_the_analytic_frequencies():
         else:  # the chain's normal modes kn/m x (1, 3) are among them
             for lam in (800 / MASS, 3 * 800 / MASS):
                 assert np.min(np.abs(w2 - lam)) < 1e-9 * lam
-        top = S.largest_frequency(_network(sim))["omega_max_rad_per_s"]
+        top = stability.largest_frequency(_network(sim))["omega_max_rad_per_s"]
         assert top == pytest.approx(math.sqrt(w2.max()), rel=1e-9)
 
 
@@ -177,12 +177,12 @@ def _dense_bed_limit(net, integrator):
 
 
 def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
-    net = S.network_of(bed)
+    net = stability.network_of(bed)
     w2 = np.linalg.eigvalsh(net.dense())
     # converged within the default 60 iterations (56-58 in the pours seen: the top of
     # this spectrum is a cluster, its upper two 0.2 % apart; 40 iterations stopped at a
     # 2.4 % residual, 0.14 % low)
-    top = S.largest_frequency(net)
+    top = stability.largest_frequency(net)
     assert top["iterations"] <= 60 and top["residual"] < 1e-4
     assert top["omega_ritz_rad_per_s"] == pytest.approx(math.sqrt(w2.max()), rel=1e-6)
     # the Ritz value is below the top eigenvalue; the reported bound, Ritz value plus its
@@ -195,7 +195,7 @@ def test_lanczos_matches_the_dense_spectrum_of_a_poured_bed(bed):
     assert top["normal_share"] < 0.05 and top["rotation_share"] > 0.8
     assert 2.8 < top["omega_max_rad_per_s"] / math.sqrt(1600 / MASS) < 3.6
     # the plain recurrence (as for large beds) gives the same top value
-    theta, _, _, _ = S.lanczos_top(net.apply, 6 * net.n_bodies, 60, 1e-6, max_basis_bytes=0)
+    theta, _, _, _ = stability.lanczos_top(net.apply, 6 * net.n_bodies, 60, 1e-6, max_basis_bytes=0)
     assert math.sqrt(theta[0]) == pytest.approx(math.sqrt(w2.max()), rel=1e-3)
 
 
@@ -207,11 +207,11 @@ def test_a_bed_check_whose_top_mode_has_not_converged_says_so(bed):
     import warnings
 
     with pytest.warns(UserWarning, match="did not converge in 10 Lanczos iterations"):
-        few = S.check_bed(bed, "verlet", 1e-7, iterations=10)
+        few = stability.check_bed(bed, "verlet", 1e-7, iterations=10)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        full = S.check_bed(bed, "verlet", 1e-7)
-    assert few["residual"] > S.UNCONVERGED_RESIDUAL > full["residual"]
+        full = stability.check_bed(bed, "verlet", 1e-7)
+    assert few["residual"] > stability.UNCONVERGED_RESIDUAL > full["residual"]
     # its Ritz value alone would be low; the bound it reports (Ritz value + residual
     # norm) is on the safe side of the converged one (found 84465 against 84051 rad/s)
     assert few["omega_max_rad_per_s"] > full["omega_max_rad_per_s"]
@@ -223,11 +223,11 @@ def test_bed_limit_equals_the_dense_all_mode_limit(bed, integrator, kt_factor):
     """The binding mode from a few Ritz pairs (and the normal springs alone) gives the
     dt limit that judging every mode of the dense matrix gives, within 1 %; with a soft
     tangential spring a normal mode binds."""
-    net = S.network_of(bed)
+    net = stability.network_of(bed)
     net.kt = net.kt * kt_factor
     net.ct = net.ct * kt_factor
     want, _ = _dense_bed_limit(net, integrator)
-    got = S.bed_limit(net, integrator)
+    got = stability.bed_limit(net, integrator)
     assert got["dt_limit_s"] == pytest.approx(want, rel=1e-2)
     assert got["dt_limit_s"] <= want * 1.001  # not beyond the dense answer
     if kt_factor < 1:
@@ -238,16 +238,16 @@ def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
     with pytest.raises(gd.ConfigError, match=r"numerics.dt_s = 1e-05: beyond the ab4 stability "
                        r"limit: the tangential-spring, rotation-dominated \('gear'\) mode of "
                        r"the bed .* largest stable dt 5\.\d+e-06 s"):
-        S.check_bed(bed, "ab4", 1e-5)
+        stability.check_bed(bed, "ab4", 1e-5)
     eng = bed.engine
     state = eng.x.copy(), eng.v.copy(), eng.neighbours.hist.copy(), bed.step_count
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        rep = S.check_bed(bed, "verlet", 1e-5)
+        rep = stability.check_bed(bed, "verlet", 1e-5)
     assert rep["omega_dt"] == pytest.approx(rep["omega_max_rad_per_s"] * 1e-5)
     assert 0.75 < rep["omega_dt"] < 0.95 and rep["limit"] > 1.5
     with pytest.warns(UserWarning, match="within 10 % of the verlet stability limit"):
-        S.check_bed(bed, "verlet", 0.95 * rep["dt_limit_s"])
+        stability.check_bed(bed, "verlet", 0.95 * rep["dt_limit_s"])
     after = eng.x, eng.v, eng.neighbours.hist, bed.step_count
     assert all(np.array_equal(a, b) for a, b in zip(state, after))
 
@@ -361,12 +361,12 @@ def test_floor_contacts_are_taken_at_the_floor_s_height():
     raised = gd.Simulation(st, box, [m], 1e-6)
     raised.vibrate_floor(FloorVibration(amp, freq, start_time_s=-0.5 / freq))  # at its top
     assert raised.floor_state[0] == pytest.approx(2 * amp, rel=1e-12)
-    net, ref = S.network_of(raised), S.network_of(fixed)
+    net, ref = stability.network_of(raised), stability.network_of(fixed)
     assert net.n_contacts == ref.n_contacts == 1
     np.testing.assert_allclose(np.linalg.eigvalsh(net.dense()), np.linalg.eigvalsh(ref.dense()),
                                atol=1e-9 * 3.5 * 700 / MASS)
-    assert S.check_bed(raised, "verlet", 1e-6)["dt_limit_s"] == pytest.approx(
-        S.check_bed(fixed, "verlet", 1e-6)["dt_limit_s"], rel=1e-9)
+    assert stability.check_bed(raised, "verlet", 1e-6)["dt_limit_s"] == pytest.approx(
+        stability.check_bed(fixed, "verlet", 1e-6)["dt_limit_s"], rel=1e-9)
 
 
 # ------------------------------------------- Hertz-Mindlin beds (review, issue 37)
@@ -431,9 +431,9 @@ def test_hertz_bed_limit_equals_the_dense_all_mode_limit(hertz_bed, integrator):
     """Under Hertz-Mindlin (tangent stiffnesses at each overlap, the overlap coupling in
     its symmetric part) the Lanczos limit equals the dense all-mode one within 1e-5
     (found 5.7358e-05 s Verlet, 1.7218e-05 s AB4: a gear mode at 29,010 rad/s)."""
-    net = S.network_of(hertz_bed)
+    net = stability.network_of(hertz_bed)
     want, _ = _dense_bed_limit(net, integrator)
-    got = S.bed_limit(net, integrator)
+    got = stability.bed_limit(net, integrator)
     assert got["dt_limit_s"] == pytest.approx(want, rel=1e-4)
     assert got["dt_limit_s"] <= want * (1 + 1e-9)
 
@@ -446,7 +446,7 @@ def test_hertz_bed_stays_at_rest_at_0_95_and_grows_at_1_05_of_its_limit(hertz_be
     2,700-fold (AB4), filling the top modes (rms frequency 0.28 and 0.70)."""
     from test_input_errors_and_blowups import kinetic_growth
 
-    limit = S.check_bed(hertz_bed, integrator, 1e-7)["dt_limit_s"]
+    limit = stability.check_bed(hertz_bed, integrator, 1e-7)["dt_limit_s"]
     ke, w = kinetic_growth(hertz_bed, integrator, 0.95 * limit)
     assert ke < 1 and w < 0.05
     ke, w = kinetic_growth(hertz_bed, integrator, 1.05 * limit)

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from graindrag.cli import app
 from graindrag.errors import ConfigError
-from graindrag.studies import added_mass as N
+from graindrag.studies import added_mass
 from graindrag.studies import depth, plan, registry
 from graindrag.studies.depth import (depth_change, line_fit, local_slopes, point_error,
                                      slope_change)
@@ -82,14 +82,14 @@ def test_neighbouring_local_slopes_share_a_point_and_their_change_counts_it_once
 def test_a_depth_point_carries_the_larger_of_its_beds_scatter_and_its_runs_errors():
     # two beds that agree by chance to 1 while each run is known to 9: the point's error
     # is 9 / sqrt 2 (the runs' own, as answer.ensemble gives it), not 1
-    ens = N.ensemble([700.0, 701.0], [9.0, 9.0])
+    ens = added_mass.ensemble([700.0, 701.0], [9.0, 9.0])
     assert ens["se"] == pytest.approx(0.5)
     assert point_error(ens) == pytest.approx(9.0 / math.sqrt(2.0))
     # beds that disagree by more than their runs allow: the scatter
-    wide = N.ensemble([600.0, 700.0], [9.0, 9.0])
+    wide = added_mass.ensemble([600.0, 700.0], [9.0, 9.0])
     assert point_error(wide) == pytest.approx(50.0)
     # one run: its own error
-    assert point_error(N.ensemble([650.0], [7.0])) == pytest.approx(7.0)
+    assert point_error(added_mass.ensemble([650.0], [7.0])) == pytest.approx(7.0)
 
 
 def test_the_depth_plan_puts_every_depth_in_one_bed(monkeypatch):
@@ -187,8 +187,14 @@ def _synthetic_beds_added_mass(m_bed, rng):
     """``answer.added_mass`` of the three synthetic beds of ``test_answer_methods`` whose
     added masses are ``m_bed``."""
     steady, runs = synthetic_beds(m_bed, rng)
-    return N.added_mass(runs, steady, lambda fr, mean, se: N.interpolated_steady(fr, mean),
-                        SYNTHETIC_M_P_G, SYNTHETIC_M_DISP, n_boot=50)
+    return added_mass.added_mass(
+        runs,
+        steady,
+        lambda fr, mean, se: added_mass.interpolated_steady(fr, mean),
+        SYNTHETIC_M_P_G,
+        SYNTHETIC_M_DISP,
+        n_boot=50,
+    )
 
 
 @pytest.mark.parametrize("shift", [1.0, 0.0])

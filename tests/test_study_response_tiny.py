@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from graindrag.cli import app
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.studies import response
-from graindrag.studies import response_report as RR
+from graindrag.studies import response_report
 
 # ------------------------------------------------------------------ synthetic
 
@@ -34,7 +34,7 @@ def _v(fr):
 
 
 def _g():
-    return RR.steady_shape(*FR, path=Path("/nonexistent"))[0]   # linear in log Fr
+    return response_report.steady_shape(*FR, path=Path("/nonexistent"))[0]   # linear in log Fr
 
 
 def _f_steady(fr):
@@ -45,10 +45,33 @@ def _run(key, replica, kind, t, s, v, F, a=0.0, **ramp):
     fr = 2 * v / math.sqrt(G * D / 2)
     P = np.cumsum(np.r_[0.0, 0.5 * (F[1:] + F[:-1]) * np.diff(t)]) * 0.3  # some momentum
     F_mom = np.gradient(P, t)
-    r = RR.Run(key, key, "ramps", replica, kind, a, ramp.pop("fr0", 0.0), ramp.pop("fr1", 0.0),
-               11.25, D, M_P_G, M_DISP, PHI, t, s, v, fr, F, F_mom, F - F_mom,
-               np.full_like(t, 10.0), {k: np.full_like(t, 5.0) for k in (10, 25, 50)}, 1e-15,
-               P=P, **ramp)
+    r = response_report.Run(
+        key,
+        key,
+        "ramps",
+        replica,
+        kind,
+        a,
+        ramp.pop("fr0", 0.0),
+        ramp.pop("fr1", 0.0),
+        11.25,
+        D,
+        M_P_G,
+        M_DISP,
+        PHI,
+        t,
+        s,
+        v,
+        fr,
+        F,
+        F_mom,
+        F - F_mom,
+        np.full_like(t, 10.0),
+        {k: np.full_like(t, 5.0) for k in (10, 25, 50)},
+        1e-15,
+        P=P,
+        **ramp,
+    )
     return r
 
 
@@ -91,8 +114,8 @@ def synthetic_beds(truth, n_beds=4, mags=(5.0, 20.0), noise=2e-3, seed=0):
     for b in range(n_beds):
         refs = {fr: _reference(b, fr, rng, noise) for fr in FR}
         ramps = [_ramp(b, sgn * m, truth, rng, noise) for m in mags for sgn in (1, -1)]
-        beds.append(RR.Bed(b, refs, ramps, *FR))
-    refs = {b.replica: RR.Reference(b, _g()) for b in beds}
+        beds.append(response_report.Bed(b, refs, ramps, *FR))
+    refs = {b.replica: response_report.Reference(b, _g()) for b in beds}
     return beds, refs
 
 
@@ -101,20 +124,23 @@ def _model(name, **p):
     theta = p.pop("l_D", p.pop("tau_s", None))
 
     def truth(r):
-        return RR.basis(r, name, theta) @ np.array([p[k] for k in RR.MODELS[name]["params"]])
+        return response_report.basis(r, name, theta) @ np.array(
+            [p[k] for k in response_report.MODELS[name]["params"]]
+        )
+
     return truth
 
 
 def test_the_folds_hold_out_every_set_of_beds_and_every_magnitude():
-    folds = RR.bed_folds(range(6))
+    folds = response_report.bed_folds(range(6))
     assert len(folds) == 15   # every pair of 6 beds
     for train, test in folds:
         assert len(test) == 2 and len(train) == 4 and not set(train) & set(test)
     assert all(sum(b in test for _, test in folds) == 5 for b in range(6))
-    assert RR.bed_folds([0, 1]) == [([1], [0]), ([0], [1])]   # tiny: 1-vs-1
-    assert len(RR.bed_folds([0, 1, 2])) == 3 and RR.bed_folds([3]) == []
-    assert RR.magnitude_folds([20.0, 10.0]) == [([20.0], 10.0), ([10.0], 20.0)]
-    assert RR.magnitude_folds([10.0]) == []
+    assert response_report.bed_folds([0, 1]) == [([1], [0]), ([0], [1])]   # tiny: 1-vs-1
+    assert len(response_report.bed_folds([0, 1, 2])) == 3 and response_report.bed_folds([3]) == []
+    assert response_report.magnitude_folds([20.0, 10.0]) == [([20.0], 10.0), ([10.0], 20.0)]
+    assert response_report.magnitude_folds([10.0]) == []
 
 
 @pytest.mark.parametrize("m_a", [2.0, -1.0])
@@ -123,7 +149,7 @@ def test_the_model_free_added_mass_has_the_sign_of_the_drag_raised_while_acceler
     is m_a phi rho_p V at every |a| (positive: the drag higher while accelerating), and
     (F'_acc - F'_dec) / 2 is m_a phi rho_p V |a| / F_steady."""
     beds, refs = synthetic_beds(_model("constant", m_a=m_a), n_beds=3, noise=0.0)
-    mf = RR.model_free(beds, refs)
+    mf = response_report.model_free(beds, refs)
     assert sorted(mf) == [5.0, 20.0]
     for mag, v in mf.items():
         assert v["mass"]["mean"] == pytest.approx(m_a, rel=2e-3)
@@ -140,8 +166,8 @@ def test_a_memory_kernel_is_recovered_and_chosen_over_a_constant_added_mass():
     added mass, which cannot relax in the hold, predicts worse."""
     truth = _model("memory_travel", m_0=0.5, m_1=3.0, l_D=0.1)
     beds, refs = synthetic_beds(truth)
-    fitter = RR.Fitter(beds, refs, RR.noise_of(beds)["at"])
-    out = RR.compare_models(fitter)
+    fitter = response_report.Fitter(beds, refs, response_report.noise_of(beds)["at"])
+    out = response_report.compare_models(fitter)
     models = out["models"]
     sel = out["selection"]
     assert sel["chosen"] in ("memory_travel", "asymmetric_memory")
@@ -164,8 +190,10 @@ def test_a_memory_kernel_is_recovered_and_chosen_over_a_constant_added_mass():
 
 def test_a_constant_added_mass_is_kept_when_it_is_the_truth():
     beds, refs = synthetic_beds(_model("constant", m_a=2.0), seed=3)
-    out = RR.compare_models(RR.Fitter(beds, refs, RR.noise_of(beds)["at"]),
-                            models=["constant", "memory_travel", "mobilised"])
+    out = response_report.compare_models(
+        response_report.Fitter(beds, refs, response_report.noise_of(beds)["at"]),
+        models=["constant", "memory_travel", "mobilised"],
+    )
     assert out["selection"]["chosen"] == "constant"
     assert out["models"]["constant"]["parameters"]["m_a"]["value"] == pytest.approx(2.0, rel=0.1)
 
@@ -174,7 +202,7 @@ def test_the_momentum_split_adds_up_and_its_impulse_is_the_added_mass():
     """Delta F = m_a a with m_a = 2: the impulse of the extra drag over the ramp per
     (v1 - v0) is m_a phi rho_p V, ~0 over the hold; momentum + floor = extra in every bin."""
     beds, refs = synthetic_beds(_model("constant", m_a=2.0), n_beds=3, noise=0.0)
-    sp = RR.momentum_split(beds, refs)
+    sp = response_report.momentum_split(beds, refs)
     for a, v in sp.items():
         imp = v["impulse_mass"]
         assert imp["ramp"]["extra"]["mean"] == pytest.approx(2.0, rel=0.05)
@@ -185,11 +213,11 @@ def test_the_momentum_split_adds_up_and_its_impulse_is_the_added_mass():
 
 
 def test_the_steady_shape_runs_through_its_two_references():
-    g, info = RR.steady_shape(0.2, 1.0)
+    g, info = response_report.steady_shape(0.2, 1.0)
     assert g(0.2) == pytest.approx(0.0, abs=1e-12) and g(1.0) == pytest.approx(1.0)
     if "fallback" not in info["source"]:   # the answer study's law is in the checkout
         assert info["source"].endswith("answer-standard/summary.json")
-    g2, info2 = RR.steady_shape(0.2, 1.0, path=Path("/nonexistent"))
+    g2, info2 = response_report.steady_shape(0.2, 1.0, path=Path("/nonexistent"))
     assert "fallback" in info2["source"] and g2(math.sqrt(0.2)) == pytest.approx(0.5)
 
 
@@ -228,7 +256,7 @@ def test_tiny_response_study_writes_every_key_of_the_issue(tiny):
     rm = s["response_models"]
     assert rm["folds"]["beds"] == [dict(train=[1], test=[0]), dict(train=[0], test=[1])]
     assert [f["test"] for f in rm["folds"]["magnitudes"]] == [10.0, 20.0]
-    assert set(rm["models"]) == set(RR.MODELS)
+    assert set(rm["models"]) == set(response_report.MODELS)
     assert sum(m["chosen"] for m in rm["models"].values()) == 1
     assert rm["models"][rm["selection"]["chosen"]]["chosen"]
     for m in rm["models"].values():

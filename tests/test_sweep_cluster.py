@@ -25,8 +25,8 @@ import xarray as xr
 from conftest import cache_at
 from test_studies import micro
 
-from graindrag.studies import plan as P
-from graindrag.studies import sweep as S
+from graindrag.studies import plan
+from graindrag.studies import sweep
 
 D = 1.2e-3
 
@@ -44,9 +44,9 @@ def cluster_runs():
     b = micro(velocity_m_per_s=0.08, travel_m=3 * D)
     c = micro(kind="accelerating", initial_velocity_m_per_s=0.02, acceleration_m_per_s2=2.0,
               velocity_m_per_s=0.1, travel_m=2 * D)
-    return [P.Run("steady", "baseline", "v = 0.05", a, {}),
-            P.Run("steady", "baseline", "v = 0.08", b, {}),
-            P.Run("unsteady", "baseline", "a = 2", c, {})]
+    return [plan.Run("steady", "baseline", "v = 0.05", a, {}),
+            plan.Run("steady", "baseline", "v = 0.08", b, {}),
+            plan.Run("unsteady", "baseline", "a = 2", c, {})]
 
 
 def _stop(procs):
@@ -76,9 +76,9 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
     assert len({r.key for r in runs}) == len(runs)
     with cache_at(tmp_path / "cache"):
         # the bed poured once, on one thread; the serial sweep and the workers find it
-        S.bed_task(runs[0].scenario.to_toml(), 1)
+        sweep.bed_task(runs[0].scenario.to_toml(), 1)
         t0 = time.perf_counter()
-        serial = S.execute(runs, tmp_path / "serial", scheduler="serial", threads_per_run=1)
+        serial = sweep.execute(runs, tmp_path / "serial", scheduler="serial", threads_per_run=1)
         serial_s = time.perf_counter() - t0
         assert set(serial.values()) == {"done"}
 
@@ -129,15 +129,15 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
             # the sweep as `graindrag study --scheduler tcp://...` runs it
             outcome = {}
 
-            def sweep():
+            def run_sweep():
                 try:
-                    outcome["status"] = S.execute(runs, tmp_path / "cluster", scheduler=address,
-                                                  threads_per_run=1)
+                    outcome["status"] = sweep.execute(runs, tmp_path / "cluster", scheduler=address,
+                                                      threads_per_run=1)
                 except BaseException as exc:  # reported by the test thread
                     outcome["error"] = exc
 
             t0 = time.perf_counter()
-            thread = threading.Thread(target=sweep, daemon=True)
+            thread = threading.Thread(target=run_sweep, daemon=True)
             thread.start()
 
             # kill a worker once it has been seen executing a run for a second (into the
@@ -174,7 +174,7 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
             killed_at = time.perf_counter() - t0
             victim.wait(timeout=STOP_S)
             # genuinely mid-run: its result not written, the sweep still going
-            assert not S.result_path(tmp_path / "cluster", key).exists()
+            assert not sweep.result_path(tmp_path / "cluster", key).exists()
             assert thread.is_alive()
             assert victim.returncode == -signal.SIGKILL
 
@@ -206,9 +206,10 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
     man = json.loads((tmp_path / "cluster" / "study.json").read_text())
     for r in runs:
         assert man["timings"][r.key]["numba_threads"] == 1
-        with xr.open_dataset(S.result_path(tmp_path / "serial", r.key), engine="h5netcdf") as a, \
-                xr.open_dataset(S.result_path(tmp_path / "cluster", r.key),
-                                engine="h5netcdf") as b:
+        with (
+            xr.open_dataset(sweep.result_path(tmp_path / "serial", r.key), engine="h5netcdf") as a,
+            xr.open_dataset(sweep.result_path(tmp_path / "cluster", r.key), engine="h5netcdf") as b,
+        ):
             assert a.sizes["time"] > 100
             assert a.attrs["scenario_digest"] == b.attrs["scenario_digest"] == r.key
             for name in ("drag_N", "fx_N", "fy_N", "contacts", "grains_comoving_50"):
@@ -224,7 +225,7 @@ def test_a_local_sweep_has_no_heartbeat_deadline_to_restart_a_stopped_worker():
     study): the local cluster's scheduler has no deadline, Dask's default has one."""
     from distributed import LocalCluster
 
-    with S.local_cluster(1) as cluster:
+    with sweep.local_cluster(1) as cluster:
         assert cluster.scheduler.worker_ttl is None
     with LocalCluster(n_workers=0, dashboard_address=":0") as plain:
         assert plain.scheduler.worker_ttl is not None  # the deadline the sweep removes

@@ -71,13 +71,13 @@ LISTS = ("nbr", "hist", "spare_nbr", "spare_hist")
 
 
 def memory(sim):
-    from graindrag.kernels import cuda as G
+    from graindrag.kernels import cuda as kernels
 
     eng = sim.engine
     per_grain = sum(eng.dev[k].nbytes for k in PER_GRAIN)
     lists = sum(eng.dev[k].nbytes for k in LISTS)
     return dict(per_grain=per_grain / sim.n, lists=lists, list_entries=eng.pairs_listed,
-                other=eng.device_bytes() - per_grain - lists, scan_chunk=G.SCAN_CHUNK,
+                other=eng.device_bytes() - per_grain - lists, scan_chunk=kernels.SCAN_CHUNK,
                 itemsize=np.dtype(eng.real).itemsize, n=sim.n)
 
 
@@ -498,22 +498,23 @@ def units():
     chunks, over one block of threads and more, and none), the y-range reduction."""
     from numba import cuda
 
-    from graindrag.kernels import cuda as G
+    from graindrag.kernels import cuda as kernels
 
     rng = np.random.default_rng(1)
     out = {"scan_ok": [], "sizes": []}
-    c = G.SCAN_CHUNK
-    for n in (0, 1, c, c + 1, c * G.THREADS + 3, c**2 + 5, 2 * c**2 + 7, 3 * c * G.THREADS):
+    c = kernels.SCAN_CHUNK
+    threads = kernels.THREADS
+    for n in (0, 1, c, c + 1, c * threads + 3, c**2 + 5, 2 * c**2 + 7, 3 * c * threads):
         vals = rng.integers(0, 40, n).astype(np.int64)
         res = cuda.to_device(np.full(n + 1, -99, np.int64))
-        G.exclusive_scan(cuda.to_device(vals if n else np.zeros(1, np.int64)), n, res)
+        kernels.exclusive_scan(cuda.to_device(vals if n else np.zeros(1, np.int64)), n, res)
         want = np.concatenate([[0], np.cumsum(vals)])
         out["sizes"].append(n)
         out["scan_ok"].append(bool(np.array_equal(res.copy_to_host(), want)))
-    x = rng.normal(0.0, 1.0, (c * G.THREADS + 5, 3))
-    m = G.chunks(len(x))
+    x = rng.normal(0.0, 1.0, (c * kernels.THREADS + 5, 3))
+    m = kernels.chunks(len(x))
     lo, hi = cuda.device_array(m), cuda.device_array(m)
-    G.k_yrange_chunks[G.blocks(m), G.THREADS](cuda.to_device(x), c, lo, hi)
+    kernels.k_yrange_chunks[kernels.blocks(m), kernels.THREADS](cuda.to_device(x), c, lo, hi)
     out["yrange_ok"] = bool(lo.copy_to_host().min() == x[:, 1].min()
                             and hi.copy_to_host().max() == x[:, 1].max())
     return out

@@ -22,7 +22,7 @@ class _FakeDevice:  # device functions ask the current device for its compute ca
 
 
 _disp.get_current_device = lambda: _FakeDevice()
-import graindrag.kernels.cuda as G
+import graindrag.kernels.cuda as kernels
 
 def a(*shape, dt=np.float64):
     return np.zeros(shape, dt)
@@ -66,13 +66,13 @@ for real in (np.float64, np.float32):
         "k_gas_forces": (P, X, f1, f1, X, f1, 0.0, 1.0, 1.0, 1.0, 3, 3, 3, 0, 1.0, 1.2, 1.8e-5,
                          0.0, -9.81, 0.0, X),
     }
-    names = [k for k in dir(G) if k.startswith("k_")]
+    names = [k for k in dir(kernels) if k.startswith("k_")]
     missing = set(names) - set(cases)
     if missing:
         ok = False
     out = {"precision": np.dtype(real).name, "kernels": {}, "missing": sorted(missing)}
     for name, args in cases.items():
-        k = getattr(G, name)
+        k = getattr(kernels, name)
         try:
             ptx, _ = cuda.compile_ptx(k.py_func, sig_of(*args), cc=(9, 0))
             out["kernels"][name] = len(ptx)

@@ -205,14 +205,14 @@ def bed_stability(sim) -> dict:
 def imported(sc: Scenario) -> tuple[State, dict]:
     """A bed from a LAMMPS data file or dump (``bed.import_file``), checked against the
     scenario (box lengths, one grain size) and reported like a poured one."""
-    from graindrag.lammps import bridge as LB
+    from graindrag.lammps import bridge as lammps_bridge
 
     path = sc.bed.import_file
     rho = [sc.grains.density_kg_per_m3, sc.intruder.density_kg_per_m3]
     if str(path).endswith(".data"):
-        st, (lx, lz), _ = LB.read_data_file(path)
+        st, (lx, lz), _ = lammps_bridge.read_data_file(path)
     else:
-        st, (lx, lz), _ = LB.read_dump(path, densities_kg_per_m3=rho)
+        st, (lx, lz), _ = lammps_bridge.read_dump(path, densities_kg_per_m3=rho)
     for field, want, got in (("bed.length_x_m", sc.bed.length_x_m, lx),
                              ("bed.length_z_m", sc.bed.length_z_m, lz)):
         if abs(got - want) > 1e-9 * want:

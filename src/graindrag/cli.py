@@ -277,7 +277,7 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
          travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters")):
     """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
     require("studies", "graindrag demo (its figure)")
-    from graindrag import demo as D
+    from graindrag.demo import run as run_demo
 
     base = _load(scenario or preset_name)
     travel = travel_d * base.grains.diameter_m if travel_d else None
@@ -286,8 +286,8 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
     _warm_kernels(base)
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-        results, png = D.run(out, base, travel, progress=lambda lbl: _progress_bar(bar, lbl),
-                             bed_progress=_bed_progress(bar, bed_task))
+        results, png = run_demo(out, base, travel, progress=lambda lbl: _progress_bar(bar, lbl),
+                                bed_progress=_bed_progress(bar, bed_task))
     for label, res in results:
         mean, err = res.steady_mean()
         typer.echo(f"  {label:18s} F* = {mean:8.1f} +- {err:.1f} (second half of the run)")
@@ -332,7 +332,7 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
 
 
 def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
-    from graindrag.lammps import backend as LBk
+    from graindrag.lammps import backend as lammps_backend
     from graindrag.lammps import bridge as lammps_bridge
 
     if not lammps_bridge.lammps_available():
@@ -340,11 +340,11 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
         raise typer.Exit(2)
     stem = out / f"{sc.name}-{sc.digest()}"
     work = Path(f"{stem}-lammps")
-    typer.echo(LBk.LAMMPS_NOTE)
+    typer.echo(lammps_backend.LAMMPS_NOTE)
     _warm_kernels(sc, run=False)  # graindrag pours the bed
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-        prep = LBk.prepare(sc, work, ranks, bed_progress=_bed_progress(bar, bed_task))
+        prep = lammps_backend.prepare(sc, work, ranks, bed_progress=_bed_progress(bar, bed_task))
     import shlex
 
     typer.echo(f"deck: {prep['deck']}\nrun it with:  cd {work} && {shlex.join(prep['command'])}")
@@ -352,8 +352,8 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
         typer.echo(f"then read the results back with:  graindrag collect {work}")
         return
     t0 = time.perf_counter()
-    LBk.execute(prep, ranks)
-    res = LBk.collect(work, sc)
+    lammps_backend.execute(prep, ranks)
+    res = lammps_backend.collect(work, sc)
     res.dataset.attrs["lammps_ranks"] = ranks
     path = res.write(stem.with_suffix(".nc"))
     mean, err = res.steady_mean()
@@ -366,12 +366,12 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
 def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run that "
                                           "'graindrag run --backend lammps' prepared")):
     """Read a finished LAMMPS run (e.g. from a cluster) back into graindrag results."""
-    from graindrag.lammps import backend as LBk
+    from graindrag.lammps import backend as lammps_backend
 
     if not (workdir / "graindrag.toml").exists():
         typer.echo(f"error: {workdir} holds no run prepared by graindrag", err=True)
         raise typer.Exit(2)
-    res = LBk.collect(workdir)
+    res = lammps_backend.collect(workdir)
     path = res.write(workdir.with_name(workdir.name.removesuffix("-lammps") + ".nc"))
     mean, err = res.steady_mean()
     typer.echo(f"F* = {mean:.2f} +- {err:.2f} over the second half; results: {path}")
@@ -554,13 +554,13 @@ def report_cmd(study_dir: Path = typer.Argument(..., help="a study folder")):
 @app.command()
 def bed(scenario: str = typer.Argument(..., help="scenario TOML file or preset name")):
     """Pour and settle a scenario's bed (or take it from the cache) and report it."""
-    from graindrag import bed as B
+    from graindrag.bed import bed as settled_bed
 
     sc = _load(scenario)
     _warm_kernels(sc, run=False)  # (loaded from the cache in a second)
     with _bars() as bar:
         task = bar.add_task("bed (pour + settle)", total=None, info="")
-        _, rep = B.bed(sc, progress=_bed_progress(bar, task))
+        _, rep = settled_bed(sc, progress=_bed_progress(bar, task))
     d = sc.grains.diameter_m
     typer.echo(f"{rep['n_grains']} grains{' (cached)' if rep.get('cached') else ''}; free surface "
                f"{rep['free_surface_m'] / d:.2f} d_p; bulk packing fraction "
@@ -699,16 +699,16 @@ def repose_run(material: str = typer.Option("thesis-0.2", help="graindrag.repose
                height: float = typer.Option(12.0, help="bed depth, d_p"),
                out: Path = typer.Option(Path("docs/studies/repose"), help="study folder")):
     """Tilt beds until they avalanche and back until they stop; one runs/*.json each."""
-    from graindrag import repose as RP
+    from graindrag import repose
 
     if start is None:
-        start = RP.MATERIALS.get(material, {}).get("start_deg", 0.0)
-    protocol = RP.TiltProtocol(rate_deg_per_s=rate, start_deg=start,
-                               down_rate_deg_per_s=down_rate or rate / 4)
+        start = repose.MATERIALS.get(material, {}).get("start_deg", 0.0)
+    protocol = repose.TiltProtocol(rate_deg_per_s=rate, start_deg=start,
+                                   down_rate_deg_per_s=down_rate or rate / 4)
     for seed in seeds:
-        r = RP.measure(material, length_x_d=length_x, length_z_d=length_z, height_d=height,
-                       seed=seed, protocol=protocol)
-        path = RP.write_json(out / "runs" / f"{RP.run_name(r)}.json", r)
+        r = repose.measure(material, length_x_d=length_x, length_z_d=length_z, height_d=height,
+                           seed=seed, protocol=protocol)
+        path = repose.write_json(out / "runs" / f"{repose.run_name(r)}.json", r)
         typer.echo(f"{path}: theta_max {r['theta_max_deg']:.2f} deg, theta_r "
                    f"{r['theta_r_deg']:.2f} deg ({r['end']}), {r['cost']['tilt_cpu_s']:.0f} "
                    "CPU s")
@@ -719,12 +719,12 @@ def repose_report(folder: Path = typer.Argument(Path("docs/studies/repose"),
                                                 help="study folder (with runs/)")):
     """summary.json (key angle_of_repose) and repose.png from a folder's runs."""
     require("studies", "graindrag repose report (its figure)")
-    from graindrag import repose as RP
+    from graindrag import repose
 
-    summary = RP.summarize(folder)
-    RP.write_json(folder / "summary.json", summary)
-    typer.echo(f"{folder / 'summary.json'}, {RP.figure(folder)}")
-    typer.echo(RP.results_table(summary))
+    summary = repose.summarize(folder)
+    repose.write_json(folder / "summary.json", summary)
+    typer.echo(f"{folder / 'summary.json'}, {repose.figure(folder)}")
+    typer.echo(repose.results_table(summary))
 
 
 if __name__ == "__main__":

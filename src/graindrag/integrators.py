@@ -49,7 +49,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from graindrag.kernels import integrate as K
+from graindrag.kernels import integrate
 from graindrag.kernels import sleep as KS
 
 AB_COEFFS = {
@@ -85,7 +85,7 @@ class VelocityVerlet:
             KS.verlet_kick_drift_awake(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass,
                                        s.inv_inertia, dt, s.asleep)
             return dt
-        K.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
+        integrate.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
         return dt
 
     def after_forces(self, dt):
@@ -94,7 +94,7 @@ class VelocityVerlet:
             KS.verlet_kick_awake(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt,
                                  s.asleep)
             return
-        K.verlet_kick(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
+        integrate.verlet_kick(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
 
     @staticmethod
     def amplification(omega_dt, zeta, normal_share=1.0):
@@ -159,9 +159,9 @@ class AdamsBashforth4:
     def after_forces(self, dt):
         s = self.sim
         order = min(self.steps_done + 1, 4)
-        K.adams_bashforth(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt,
-                          AB_COEFFS[order], order, self.head,
-                          self.hist_v, self.hist_a, self.hist_alpha)
+        integrate.adams_bashforth(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt,
+                                  AB_COEFFS[order], order, self.head,
+                                  self.hist_v, self.hist_a, self.hist_alpha)
         self.head = (self.head + 2) % 3
         self.steps_done += 1
 

@@ -341,7 +341,7 @@ def measure(material="thesis-0.2", *, length_x_d: float = 20.0, length_z_d: floa
     ``base_d`` d_p fixed, and tilted by ``protocol``.  Returns a JSON-ready dict: the
     angles and mu = tan of each, the bed (its digest and state fingerprint), the protocol,
     the series (every ``keep_every``-th sample), the cost and the provenance."""
-    from graindrag import bed as B
+    from graindrag import bed
     from graindrag.results import build_info, code_version
 
     protocol = protocol or TiltProtocol()
@@ -349,7 +349,7 @@ def measure(material="thesis-0.2", *, length_x_d: float = 20.0, length_z_d: floa
     grains, dt, name = material_grains(material)
     sc = bed_scenario(material, length_x_d, length_z_d, height_d, seed)
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    state, rep = B.bed(sc, use_cache=use_cache)
+    state, rep = bed.bed(sc, use_cache=use_cache)
     pour_wall, pour_cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     sim, free = tilt_simulation(sc, state, base_d)
     d = sc.grains.diameter_m

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graindrag import bed as B
+from graindrag import bed
 from graindrag.scenario import Scenario, preset
 from graindrag.simulation import Simulation
 from graindrag.state import State
@@ -47,7 +47,7 @@ def compile_kernels(sc: Scenario | None = None, run: bool = True) -> None:
         if sim.n_builds >= 3:
             break
     sim.check()
-    B.settled(sim, sc)
+    bed.settled(sim, sc)
     sim.diagnostics()
     if run:
         sim.count_moving_along([1.0, 0.0, 0.0], [0.01, 0.1], exclude_id=2)

@@ -57,22 +57,24 @@ class _DeviceVerlet:
         pass
 
     def before_forces(self, dt):
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         s = self.sim
         d = s.dev
-        G.k_kick_drift[G.blocks(s.n), G.THREADS](d["x"], d["v"], d["omega"], d["f"], d["tau"],
-                                                  d["inv_mass"], d["inv_inertia"], dt)
+        kernels.k_kick_drift[kernels.blocks(s.n), kernels.THREADS](
+            d["x"], d["v"], d["omega"], d["f"], d["tau"], d["inv_mass"], d["inv_inertia"], dt
+        )
         s._host_stale = True
         return dt
 
     def after_forces(self, dt):
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         s = self.sim
         d = s.dev
-        G.k_kick[G.blocks(s.n), G.THREADS](d["v"], d["omega"], d["f"], d["tau"], d["inv_mass"],
-                                            d["inv_inertia"], dt)
+        kernels.k_kick[kernels.blocks(s.n), kernels.THREADS](
+            d["v"], d["omega"], d["f"], d["tau"], d["inv_mass"], d["inv_inertia"], dt
+        )
 
 
 PRECISIONS = {"double": np.float64, "single": np.float32}
@@ -133,7 +135,7 @@ class CudaEngine:
         cuda = self._cuda
         n = self.n
         real = self.real
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         n_small = int(n - np.count_nonzero(self.large))
 
@@ -159,7 +161,7 @@ class CudaEngine:
             cell_atoms=put(np.zeros(max(n_small, 1), np.int64)),
             count=put(np.zeros(1, np.int64)), cursor=put(np.zeros(1, np.int64)),
             cell_start=put(np.zeros(2, np.int64)),
-            ylo=put(np.zeros(G.chunks(n))), yhi=put(np.zeros(G.chunks(n))),
+            ylo=put(np.zeros(kernels.chunks(n))), yhi=put(np.zeros(kernels.chunks(n))),
             x_ref=put(self.x, np.float64), flag=put(np.zeros(1, np.int32)),
             bad=put(np.zeros(1, np.int64)), no_nbr=put(np.zeros(1, np.int32)),
             body=put(np.zeros(15)))
@@ -216,12 +218,12 @@ class CudaEngine:
 
     def add_forces(self, ids, forces):
         """Applied forces (k, 3) added on the device, body by body (scalar arguments)."""
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         forces = np.asarray(forces, np.float64).reshape(-1, 3)
         for i, f in zip(np.asarray(ids, np.int64).tolist(), forces):
-            G.k_add_body_force[1, 1](self.dev["f"], int(i), float(f[0]), float(f[1]),
-                                     float(f[2]))
+            kernels.k_add_body_force[1, 1](self.dev["f"], int(i), float(f[0]), float(f[1]),
+                                           float(f[2]))
         self._host_stale = True
 
     def set_forces(self, f_by_id, tau_by_id):
@@ -234,7 +236,7 @@ class CudaEngine:
 
     # ------------------------------------------------------ step primitives
     def set_bodies(self, ids, pos, vel):
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         d = self.dev
         # positions in the frame of the last build (x = p - image L, the image that build
@@ -244,9 +246,9 @@ class CudaEngine:
         vel = np.asarray(vel, np.float64).reshape(-1, 3)
         if len(ids) <= self.SCALAR_BODIES:  # index = id: the device never re-sorts
             for b, i in enumerate(ids):
-                G.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
-                                   pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2],
-                                   lx, lz)
+                kernels.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
+                                         pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2],
+                                         lx, lz)
         else:
             key = (id(ids), len(ids))
             if key not in self._motion_idx:
@@ -254,16 +256,18 @@ class CudaEngine:
                     np.ascontiguousarray(ids, dtype=np.int64)))
             idx = self._motion_idx[key][1]
             posvel = self._cuda.to_device(np.ascontiguousarray(np.hstack([pos, vel])))
-            G.k_set_rows[G.blocks(len(ids)), G.THREADS](d["x"], d["v"], d["image"], idx,
-                                                         posvel, lx, lz)
+            kernels.k_set_rows[kernels.blocks(len(ids)), kernels.THREADS](
+                d["x"], d["v"], d["image"], idx, posvel, lx, lz
+            )
         self._host_stale = True
 
     def neighbours_due(self) -> bool:
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         d = self.dev
-        G.k_moved_too_far[G.blocks(self.n), G.THREADS](d["x"], d["x_ref"],
-                                                        (0.5 * self.skin) ** 2, d["flag"])
+        kernels.k_moved_too_far[kernels.blocks(self.n), kernels.THREADS](
+            d["x"], d["x_ref"], (0.5 * self.skin) ** 2, d["flag"]
+        )
         d["flag"].copy_to_host(self._flag_host)  # the step's one wait on the device
         return bool(self._flag_host[0])
 
@@ -276,15 +280,17 @@ class CudaEngine:
         return a
 
     def rebuild(self):
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         d = self.dev
         n = self.n
-        nb = G.blocks(n)
-        T = G.THREADS
+        nb = kernels.blocks(n)
+        T = kernels.THREADS
         lx, lz = self.sim.box.length_x_m, self.sim.box.length_z_m
-        G.k_wrap[nb, T](d["x"], d["image"], lx, lz)
-        G.k_yrange_chunks[G.blocks(G.chunks(n)), T](d["x"], G.SCAN_CHUNK, d["ylo"], d["yhi"])
+        kernels.k_wrap[nb, T](d["x"], d["image"], lx, lz)
+        kernels.k_yrange_chunks[kernels.blocks(kernels.chunks(n)), T](
+            d["x"], kernels.SCAN_CHUNK, d["ylo"], d["yhi"]
+        )
         ymin = float(d["ylo"].copy_to_host().min())
         ymax = float(d["yhi"].copy_to_host().max())
         y0, cx, cy, cz, ncx, ncy, ncz = cell_grid(n, ymin, ymax, 2 * self.rmax_small + self.skin,
@@ -293,36 +299,36 @@ class CudaEngine:
         count = self._room("count", ncell)[:ncell]
         cursor = self._room("cursor", ncell)[:ncell]
         cell_start = self._room("cell_start", ncell + 1)[:ncell + 1]
-        G.k_fill[G.blocks(ncell), T](count, 0)
-        G.k_fill[G.blocks(ncell), T](cursor, 0)
-        G.k_cell_count[nb, T](d["x"], d["large"], y0, cx, cy, cz, ncx, ncy, ncz, d["cell"],
-                              count)
-        G.exclusive_scan(count, ncell, cell_start)
-        G.k_cell_fill[nb, T](d["cell"], cell_start, cursor, d["cell_atoms"])
+        kernels.k_fill[kernels.blocks(ncell), T](count, 0)
+        kernels.k_fill[kernels.blocks(ncell), T](cursor, 0)
+        kernels.k_cell_count[nb, T](d["x"], d["large"], y0, cx, cy, cz, ncx, ncy, ncz, d["cell"],
+                                    count)
+        kernels.exclusive_scan(count, ncell, cell_start)
+        kernels.k_cell_fill[nb, T](d["cell"], cell_start, cursor, d["cell_atoms"])
         grid = (d["x"], d["radius"], d["large"], d["large_ids"], cell_start, d["cell_atoms"],
                 y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
-        G.k_count_rows[nb, T](*grid, d["row_len"], d["no_nbr"])
+        kernels.k_count_rows[nb, T](*grid, d["row_len"], d["no_nbr"])
         row_ptr = d["spare_row_ptr"]
-        G.exclusive_scan(d["row_len"], n, row_ptr)
+        kernels.exclusive_scan(d["row_len"], n, row_ptr)
         nnz = int(row_ptr[n:n + 1].copy_to_host()[0])
         nbr = self._room("spare_nbr", nnz, (), np.int32)
         hist = self._room("spare_hist", nnz, (self.width,), self.real)
-        G.k_fill_rows[nb, T](*grid, row_ptr, nbr, hist, d["row_ptr"], d["nbr"], d["hist"])
+        kernels.k_fill_rows[nb, T](*grid, row_ptr, nbr, hist, d["row_ptr"], d["nbr"], d["hist"])
         d["spare_row_ptr"], d["spare_nbr"], d["spare_hist"] = d["row_ptr"], d["nbr"], d["hist"]
         d["row_ptr"], d["nbr"], d["hist"] = row_ptr, nbr, hist
         d["x_ref"].copy_to_device(d["x"])  # device to device
-        G.k_fill[1, T](d["flag"], 0)
+        kernels.k_fill[1, T](d["flag"], 0)
         self.pairs_listed = nnz
         self.n_builds += 1
         self._host_stale = True
 
     def compute_forces(self, update: bool, step: int = 0):
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         s = self.sim
         d = self.dev
         g = s.gravity
-        G.k_forces[G.blocks(self.n), G.THREADS](
+        kernels.k_forces[kernels.blocks(self.n), kernels.THREADS](
             d["x"], d["v"], d["omega"], d["radius"], d["mass"], d["species"], d["inv_mass"],
             d["row_ptr"], d["nbr"], d["hist"], s.model.kernel_id, d["params"],
             s.box.length_x_m, s.box.length_z_m, s.floor_species, bool(s.box.floor),
@@ -338,43 +344,47 @@ class CudaEngine:
         atomics, so in no fixed order), then each grain's force; kept per grain in the
         device array ``gas_force``."""
         from graindrag.gas import EPS_MIN, LAWS
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         d = self.dev
-        m = G.chunks(self.n)
+        m = kernels.chunks(self.n)
         if "gas_ylo" not in d or d["gas_ylo"].shape[0] != m:
             d["gas_ylo"] = self._cuda.device_array(m)
             d["gas_yhi"] = self._cuda.device_array(m)
             d["gas_force"] = self._cuda.device_array((self.n, 3), d["f"].dtype)
-        G.k_yrange_chunks[G.blocks(m), G.THREADS](d["x"], G.SCAN_CHUNK, d["gas_ylo"],
-                                                  d["gas_yhi"])
+        kernels.k_yrange_chunks[kernels.blocks(m), kernels.THREADS](
+            d["x"], kernels.SCAN_CHUNK, d["gas_ylo"], d["gas_yhi"]
+        )
         ncell = grid.fit_rows(float(d["gas_yhi"].copy_to_host().max()) if self.n else 0.0)
         if "gas_eps" not in d or d["gas_eps"].shape[0] != ncell:
             d["gas_eps"] = self._cuda.device_array(ncell)
-        G.k_fill[G.blocks(ncell), G.THREADS](d["gas_eps"], 0.0)
+        kernels.k_fill[kernels.blocks(ncell), kernels.THREADS](d["gas_eps"], 0.0)
         geom = (grid.y0, grid.cx, grid.cy, grid.cz, grid.ncx, grid.ncy, grid.ncz)
-        G.k_voidage_add[G.blocks(self.n), G.THREADS](d["x"], d["radius"], d["inv_mass"],
-                                                     *geom, d["gas_eps"])
-        G.k_voidage_finish[G.blocks(ncell), G.THREADS](d["gas_eps"],
-                                                       grid.cx * grid.cy * grid.cz, EPS_MIN)
+        kernels.k_voidage_add[kernels.blocks(self.n), kernels.THREADS](
+            d["x"], d["radius"], d["inv_mass"], *geom, d["gas_eps"]
+        )
+        kernels.k_voidage_finish[kernels.blocks(ncell), kernels.THREADS](
+            d["gas_eps"], grid.cx * grid.cy * grid.cz, EPS_MIN
+        )
         g = self.sim.gravity
-        G.k_gas_forces[G.blocks(self.n), G.THREADS](
+        kernels.k_gas_forces[kernels.blocks(self.n), kernels.THREADS](
             d["x"], d["v"], d["radius"], d["inv_mass"], d["f"], d["gas_eps"], *geom,
             LAWS[gas.drag_law], float(u_m_per_s), gas.density_kg_per_m3, gas.viscosity_pa_s,
             g[0], g[1], g[2], d["gas_force"])
         self._host_stale = True
 
     def check(self, step: int, max_overlap_fraction: float):
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         d = self.dev
-        G.k_fill[1, G.THREADS](d["bad"], self.n)
-        G.k_nonfinite[G.blocks(self.n), G.THREADS](d["x"], d["v"], d["bad"])
+        kernels.k_fill[1, kernels.THREADS](d["bad"], self.n)
+        kernels.k_nonfinite[kernels.blocks(self.n), kernels.THREADS](d["x"], d["v"], d["bad"])
         bad = int(d["bad"].copy_to_host()[0])
         if bad < self.n:
             raise SimulationBlowUp(step, bad, "non-finite position or velocity")
         worst = d["worst"].copy_to_host()
-        G.k_fill[G.blocks(self.n), G.THREADS](d["worst"], 0.0)  # the next interval's
+        # the next interval's
+        kernels.k_fill[kernels.blocks(self.n), kernels.THREADS](d["worst"], 0.0)
         i = int(np.argmax(worst)) if self.n else 0
         if self.n and worst[i] > max_overlap_fraction:
             j = int(d["partner"][i:i + 1].copy_to_host()[0])
@@ -396,11 +406,12 @@ class CudaEngine:
     def particle(self, particle_id: int) -> dict:
         """One body's rows, gathered on the device and copied at once (the recorder's
         per-sample read)."""
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         d = self.dev
-        G.k_body_rows[1, G.THREADS](d["x"], d["v"], d["f"], d["tau"], d["image"],
-                                    int(particle_id), d["body"])  # index = id: no re-sort
+        kernels.k_body_rows[1, kernels.THREADS](
+            d["x"], d["v"], d["f"], d["tau"], d["image"], int(particle_id), d["body"]
+        )  # index = id: no re-sort
         r = d["body"].copy_to_host()
         i = int(particle_id)
         w = d["omega"][i:i + 1].copy_to_host()[0].astype(np.float64)
@@ -411,7 +422,7 @@ class CudaEngine:
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         """As the CPU engine's, counted on the device (only the counts come back)."""
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
         e = np.asarray(direction, np.float64)
         speeds = np.ascontiguousarray(speeds_m_per_s, np.float64)
@@ -421,10 +432,11 @@ class CudaEngine:
                       self._cuda.device_array(len(speeds), np.int64))
             self._speeds = cached
         _, d_speeds, counts = cached
-        G.k_fill[G.blocks(len(speeds)), G.THREADS](counts, 0)
+        kernels.k_fill[kernels.blocks(len(speeds)), kernels.THREADS](counts, 0)
         skip = -1 if exclude_id is None else int(exclude_id)
-        G.k_count_faster[G.blocks(self.n), G.THREADS](self.dev["v"], e[0], e[1], e[2],
-                                                       d_speeds, skip, counts)
+        kernels.k_count_faster[kernels.blocks(self.n), kernels.THREADS](
+            self.dev["v"], e[0], e[1], e[2], d_speeds, skip, counts
+        )
         return counts.copy_to_host()
 
     def contacts_of(self, particle_id: int, touching=None) -> int:
@@ -540,8 +552,8 @@ class CudaEngine:
         d["tau"] = cuda.to_device(np.asarray(saved["cuda_tau"]).astype(self.real))
         self.f, self.tau = np.array(saved["cuda_f"]), np.array(saved["cuda_tau"])
         # the overlaps since the last check start again (not those of the run before)
-        from graindrag.kernels import cuda as G
+        from graindrag.kernels import cuda as kernels
 
-        G.k_fill[G.blocks(self.n), G.THREADS](d["worst"], 0.0)
-        G.k_fill[G.blocks(self.n), G.THREADS](d["partner"], -1)
+        kernels.k_fill[kernels.blocks(self.n), kernels.THREADS](d["worst"], 0.0)
+        kernels.k_fill[kernels.blocks(self.n), kernels.THREADS](d["partner"], -1)
         self._host_stale = False

@@ -52,7 +52,7 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag import bed as bedmod
-from graindrag.lammps import bridge as LB
+from graindrag.lammps import bridge
 from graindrag.experiment import FREE_PARTS, add_crater, add_free_series, \
     add_intruder_series, free_load, free_report, immersed_state, intruder_ids, \
     sample_steps, spring_point, surface_grid
@@ -209,7 +209,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     vibration = sc.floor.vibration()
     if vibration is not None:
         sim.vibrate_floor(vibration)
-    LB.write_data_file(workdir / "bed.data", sim, y_top_m=float(
+    bridge.write_data_file(workdir / "bed.data", sim, y_top_m=float(
         max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)))
     n_settle, n_motion = steps(sc)
     every = sc.output.record_every_steps
@@ -224,7 +224,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     e = tuple(float(c) for c in sc.motion.direction())
     if not free:
         disp, speed = motion_expressions(sc)
-    cmds = LB.physics_commands(sim, "bed.data")
+    cmds = bridge.physics_commands(sim, "bed.data")
     # One run for the settle and the motion (a second run would recompute the forces
     # with full-step velocities at its set-up and depart from an uninterrupted
     # Verlet integration); the timestep starts at t0 so that the motion starts at a
@@ -309,7 +309,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     (workdir / "graindrag.toml").write_text(sc.to_toml())
     (workdir / "graindrag-meta.json").write_text(json.dumps(meta))
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
-    command = [str(mpirun), "-np", str(ranks), str(LB.lmp_executable()), "-in", "in.drag",
+    command = [str(mpirun), "-np", str(ranks), str(bridge.lmp_executable()), "-in", "in.drag",
                "-log", "log.lammps", "-screen", "none", "-nocite"]
     return dict(deck=deck, data=workdir / "bed.data", workdir=workdir, command=command,
                 bed_report=rep, **meta)
@@ -369,7 +369,7 @@ def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> Non
 
     workdir = Path(prep["workdir"])
     if ranks == 1:
-        lammps = LB.import_lammps()
+        lammps = bridge.import_lammps()
         cwd = os.getcwd()
         os.chdir(workdir)
         lmp = lammps.lammps(cmdargs=["-log", "log.lammps", "-screen", "none", "-nocite"])
@@ -382,7 +382,7 @@ def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> Non
     import subprocess
 
     env = dict(os.environ)
-    d = LB.mpi_library_dir()
+    d = bridge.mpi_library_dir()
     if d is not None:
         env["LD_LIBRARY_PATH"] = f"{d}:{env.get('LD_LIBRARY_PATH', '')}"
     env.setdefault("OMP_NUM_THREADS", "1")
@@ -519,8 +519,8 @@ def _slice_frame(dump, sc, meta, xi) -> dict:
 
 def run(sc: Scenario, ranks: int = 1, workdir=None, bed_progress=None) -> Results:
     """The whole experiment of ``sc`` in LAMMPS with ``ranks`` MPI ranks."""
-    if not LB.lammps_available():
-        raise ImportError(LB.INSTALL_HINT)
+    if not bridge.lammps_available():
+        raise ImportError(bridge.INSTALL_HINT)
     if sc.numerics.damping != "lammps_gran":
         warnings.warn("the LAMMPS backend uses one gamma_n for all pairs (numerics.damping = "
                       "'lammps_gran'); graindrag's default 'per_pair' damps grain-intruder "

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.optimize import curve_fit
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
-from graindrag.studies import analysis as A
+from graindrag.studies import analysis
 from graindrag.studies.collect import run_report
 
 G = STANDARD_GRAVITY_M_PER_S2
@@ -67,7 +67,7 @@ def steady_of(ds, target: float = 0.02) -> dict:
     """Steady F* of one run (``analysis.steady_value``) with its flags: ``mser_inside``
     (the MSER-5 start lies inside its search range), ``relative_error``, and ``steady``
     (both: inside, and error below ``target``)."""
-    sv = A.steady_value(ds)
+    sv = analysis.steady_value(ds)
     n = len(ds["drag_star"].values)
     limit = (n // 5) // 2 * 5
     inside = sv["start_index"] < limit or sv["start_index"] == 0
@@ -81,7 +81,7 @@ def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
     mean (``analysis.cycle_steady_value``) with the same flags; ``mser_inside``: the
     MSER start lies inside its search range (the first half of the cycles, its last
     cycle excluded, as ``steady_of``), with at least 2 cycles left."""
-    sv = A.cycle_steady_value(ds, cycle_s)
+    sv = analysis.cycle_steady_value(ds, cycle_s)
     limit = sv["cycles_in_run"] // 2
     inside = sv["cycles"] >= 2 and (sv["start_cycle"] < limit or sv["start_cycle"] == 0)
     rel = abs(sv["se"] / sv["mean"]) if sv["mean"] and np.isfinite(sv["se"]) else math.inf

@@ -21,8 +21,8 @@ import numpy as np
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.scenario import preset
-from graindrag.studies import added_mass as N
-from graindrag.studies import analysis as A
+from graindrag.studies import added_mass
+from graindrag.studies import analysis
 from graindrag.studies import beds, finite_size, insertion, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, groups, run_report, uniq
@@ -170,25 +170,25 @@ def answer(study: StudyFolder) -> dict | None:
     for var, ve in groups(es, lambda e: e.variant).items():
         steady_e = [e for e in ve if e.params.get("kind") == "steady"]
         ramp_e = [e for e in ve if e.params.get("kind") in ("accelerating", "decelerating")]
-        by_fr, flagged = N.steady_groups(steady_e)
+        by_fr, flagged = added_mass.steady_groups(steady_e)
         steady_rows = []
         for fr, g in by_fr.items():
-            ens = N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+            ens = added_mass.ensemble([x["mean"] for x in g], [x["se"] for x in g])
             e0 = next(e for e in steady_e if e.key == g[0]["key"])
             sc = e0.scenario
             phi = run_report(e0).get("bed", {}).get("packing_fraction_bulk", 0.6)
             depth = float(np.mean(e0.ds["depth_m"].values))
-            k = N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
-                                sc.grains.density_kg_per_m3, depth, sc.intruder_radius_m)
+            k = added_mass.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
+                                         sc.grains.density_kg_per_m3, depth, sc.intruder_radius_m)
             steady_rows.append(dict(froude=fr, fstar=ens, K=float(k), packing_fraction=phi,
                                     depth_m=depth, replicas=len(g)))
         fr = [r["froude"] for r in steady_rows]
         mean = [r["fstar"]["mean"] for r in steady_rows]
         se = [r["fstar"]["se"] for r in steady_rows]
-        kumar = N.kumar_fit(fr, mean, se) if len(fr) >= 6 else dict(ok=False, reason=(
+        kumar = added_mass.kumar_fit(fr, mean, se) if len(fr) >= 6 else dict(ok=False, reason=(
             f"{len(fr)} Froude numbers"))
-        hinge = A.steady_fit(fr, mean, se) if fr else None
-        model = N.interpolated_steady(fr, mean) if fr else None
+        hinge = analysis.steady_fit(fr, mean, se) if fr else None
+        model = added_mass.interpolated_steady(fr, mean) if fr else None
         vres = dict(steady=steady_rows, not_steady=flagged, kumar=kumar, hinge=hinge,
                     steady_model=STEADY_MODEL)
         if model is not None and ramp_e:
@@ -202,7 +202,7 @@ def answer(study: StudyFolder) -> dict | None:
             lo, hi = min(fr) * (1 - 1e-9), max(fr) * (1 + 1e-9)
             outside = total = 0
             for e in ramp_e:
-                r = N.ramp_samples(e.ds)
+                r = added_mass.ramp_samples(e.ds)
                 inside = (r["froude"] >= lo) & (r["froude"] <= hi)
                 outside += int(np.sum(~inside))
                 total += len(inside)
@@ -219,27 +219,30 @@ def answer(study: StudyFolder) -> dict | None:
                     displacement_D=e.ds["displacement_m"].values[acc] / sc0.intruder.diameter_m,
                     replica=e.params.get("replica", 0), lead_in_D=e.params.get("lead_in_D")))
             steady_groups = [[x for x in g] for g in by_fr.values()]
-            vres["added_mass"] = N.added_mass(ramps, steady_groups, N.interpolated_steady, m_p_g,
-                                              m_disp)
+            vres["added_mass"] = added_mass.added_mass(
+                ramps, steady_groups, added_mass.interpolated_steady, m_p_g, m_disp
+            )
             for part, keep in (("accelerating", lambda r: r["acceleration"] > 0),
                                ("decelerating", lambda r: r["acceleration"] < 0)):
                 sub = [r for r in ramps if keep(r)]
                 if sub:
-                    one = N.added_mass(sub, steady_groups, N.interpolated_steady, m_p_g, m_disp)
+                    one = added_mass.added_mass(
+                        sub, steady_groups, added_mass.interpolated_steady, m_p_g, m_disp
+                    )
                     vres["added_mass"][f"{part}_only"] = dict(value=one["value"],
                                                               ci95=one["ci95"],
                                                               n_runs=one["n_runs"])
             am = vres["added_mass"]
             am["displaced_mass_kg"] = m_disp
             am["intruder_diameter_m"] = sc0.intruder.diameter_m
-            am["with_offset"] = N.added_mass_with_offset(ramps, model, m_p_g, m_disp)
+            am["with_offset"] = added_mass.added_mass_with_offset(ramps, model, m_p_g, m_disp)
             fit_lo = min((float(r["froude"].min()) for r in ramps), default=math.nan)
             fit_hi = max((float(r["froude"].max()) for r in ramps), default=math.nan)
             if np.isfinite(fit_lo) and fit_hi > fit_lo:
                 mid = math.sqrt(fit_lo * fit_hi)
-                am["froude_windows"] = N.added_mass_in_windows(
+                am["froude_windows"] = added_mass.added_mass_in_windows(
                     ramps, model, m_p_g, m_disp, [fit_lo, mid, fit_hi * (1 + 1e-9)])
-            am["residuals"] = N.ramp_offsets(ramps, model, m_p_g, m_disp, am["value"])
+            am["residuals"] = added_mass.ramp_offsets(ramps, model, m_p_g, m_disp, am["value"])
             am["froude_range"] = [fit_lo, fit_hi]   # the ramps' samples in the fit
             am["steady_froude_range"] = [float(min(fr)), float(max(fr))]
             am["ramp_samples_outside_range"] = [outside, total]
@@ -256,11 +259,11 @@ def answer(study: StudyFolder) -> dict | None:
         fits, prof = [], []
         for e in g:
             sc = e.scenario
-            z, f = A.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
-            fits.append(A.power_law_fit(z, f))
+            z, f = analysis.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
+            fits.append(analysis.power_law_fit(z, f))
             prof.append((z, f))
-        vert[w] = dict(exponent=N.ensemble([x["exponent"] for x in fits],
-                                           [x["exponent_se"] for x in fits]),
+        vert[w] = dict(exponent=added_mass.ensemble([x["exponent"] for x in fits],
+                                                    [x["exponent_se"] for x in fits]),
                        fit_range_d=[float(min(p[0].min() for p in prof if len(p[0]))),
                                     float(max(p[0].max() for p in prof if len(p[0])))]
                        if any(len(p[0]) for p in prof) else None,
@@ -278,8 +281,8 @@ def _f_prime_table(fprime) -> dict:
             continue
         lo = min(float(np.min(r["froude"])) for r in reps if len(r["froude"]))
         hi = max(float(np.max(r["froude"])) for r in reps if len(r["froude"]))
-        edges = A.froude_edges(max(lo, 1e-3) * 0.9999, hi * 1.0001, per_decade=5)
-        per = [A.bin_in_froude(r["froude"], r["f_prime"], edges) for r in reps]
+        edges = analysis.froude_edges(max(lo, 1e-3) * 0.9999, hi * 1.0001, per_decade=5)
+        per = [analysis.bin_in_froude(r["froude"], r["f_prime"], edges) for r in reps]
         centres = sorted({float(c) for p in per for c in p["froude"]})
         rows = []
         for c in centres:
@@ -287,15 +290,16 @@ def _f_prime_table(fprime) -> dict:
                     if c in list(p["froude"])]
             ses = [float(p["se"][list(p["froude"]).index(c)]) for p in per
                    if c in list(p["froude"])]
-            rows.append(dict(froude=c, **N.ensemble(vals, ses)))
+            rows.append(dict(froude=c, **added_mass.ensemble(vals, ses)))
         first = [r for r in rows if r["froude"] <= 2 * lo]
         fb = first[0] if first else None
-        p = A.THESIS_TABLE_4_1.get(a) if a > 0 else None
+        p = analysis.THESIS_TABLE_4_1.get(a) if a > 0 else None
         for r in rows:  # the thesis's Table 4-1 fit at the same Froude number
-            r["thesis"] = float(A.power_model(dict(a=p[0], b=p[1], c=p[2]), r["froude"])) \
+            r["thesis"] = float(analysis.power_model(dict(a=p[0], b=p[1], c=p[2]), r["froude"])) \
                 if p else None
         out[a] = dict(bins=rows, lead_in_D=reps[0]["lead_in_D"], replicas=len(reps),
-                      first_bin=fb, thesis_f_prime_at_001=A.THESIS_F_PRIME.get(a) if p else None)
+                      first_bin=fb,
+                      thesis_f_prime_at_001=analysis.THESIS_F_PRIME.get(a) if p else None)
     return out
 
 
@@ -364,7 +368,7 @@ def summary_json(s) -> dict:
                                                        replicas=v["replicas"]))
                                    for w, v in ((s.get("answer") or {}).get("vertical")
                                                 or {}).items()},
-                thesis_vertical_exponent=A.THESIS_EXPONENT,
+                thesis_vertical_exponent=analysis.THESIS_EXPONENT,
                 plan=s.get("plan"))
 
 
@@ -414,11 +418,11 @@ def fig_f_prime(v, out):
         kind = "accelerating" if a > 0 else "decelerating"
         ax.errorbar(x, y, yerr=e, fmt="o-" if a > 0 else "s--", ms=3, capsize=2, color=c,
                     lw=0.8, label=f"{kind} {abs(a):g} m/s2")
-        if a > 0 and abs(a) in A.THESIS_TABLE_4_1:
-            p = A.THESIS_TABLE_4_1[abs(a)]
+        if a > 0 and abs(a) in analysis.THESIS_TABLE_4_1:
+            p = analysis.THESIS_TABLE_4_1[abs(a)]
             xx = np.logspace(np.log10(max(x.min(), 0.01)), np.log10(x.max()), 100)
-            ax.plot(xx, A.power_model(dict(a=p[0], b=p[1], c=p[2]), xx), ":", color=c, lw=1.2,
-                    label=f"thesis Table 4-1, {a:g} m/s2")
+            ax.plot(xx, analysis.power_model(dict(a=p[0], b=p[1], c=p[2]), xx), ":", color=c,
+                    lw=1.2, label=f"thesis Table 4-1, {a:g} m/s2")
     ax.axhline(1, color="k", lw=0.6)
     ax.set_xscale("log")
     report.plain_log_ticks(ax)
@@ -472,7 +476,7 @@ def fig_vertical(vert, out):
     if allz.size > 1:
         zz = np.linspace(allz.min(), allz.max(), 10)
         f0 = np.median([p[1][0] for w in ws for p in vert[w]["_profiles"] if len(p[1])])
-        ax.plot(zz, f0 * (zz / zz[0]) ** A.THESIS_EXPONENT, "k:", label="thesis slope 1.3")
+        ax.plot(zz, f0 * (zz / zz[0]) ** analysis.THESIS_EXPONENT, "k:", label="thesis slope 1.3")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("z / d_p (depth of the lowest point)")
@@ -620,21 +624,21 @@ def part_page(s) -> Page:
             ex = ans["vertical"][widest]["exponent"]
             if ex["n"] and np.isfinite(ex["mean"]):
                 tol = 2 * ex["se"] if ex.get("se") and np.isfinite(ex["se"]) else 0.1 * 1.3
-                reached = abs(ex["mean"] - A.THESIS_EXPONENT) <= tol
-                diff = ex["mean"] - A.THESIS_EXPONENT
+                reached = abs(ex["mean"] - analysis.THESIS_EXPONENT) <= tol
+                diff = ex["mean"] - analysis.THESIS_EXPONENT
                 verdict = (f"In the widest bed ({float(widest):g} d_p) n = {pm(ex)}: the "
-                           f"thesis's {A.THESIS_EXPONENT} is " +
+                           f"thesis's {analysis.THESIS_EXPONENT} is " +
                            ("reached (within 2 SE)." if reached else
                             f"NOT reached (a difference of {diff:+.2f})."))
                 if not reached:
                     out.disagreements.append(
                         f"Vertical exponent: {pm(ex)} in a {float(widest):g} d_p "
-                        f"wide bed against the thesis's {A.THESIS_EXPONENT}.")
+                        f"wide bed against the thesis's {analysis.THESIS_EXPONENT}.")
             else:
                 verdict = "No vertical run has finished."
             out.sections.append(dict(title="Vertical penetration", html=(
                 "<p>F = c z^n fitted over the fully submerged range before the floor is felt "
-                f"(thesis: n = {A.THESIS_EXPONENT} in an 80 d_p wide bed). {verdict}</p>" +
+                f"(thesis: n = {analysis.THESIS_EXPONENT} in an 80 d_p wide bed). {verdict}</p>" +
                 table(["width (d_p)", "n", "replicas", "fit range z (d_p)"], rows))))
     plan = s.get("plan")
     if plan and plan["replica_limits"]:

@@ -19,7 +19,7 @@ from scipy import stats
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.errors import ConfigError
 from graindrag.scenario import preset
-from graindrag.studies import added_mass as N
+from graindrag.studies import added_mass
 from graindrag.studies import beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, run_report, uniq
@@ -222,18 +222,19 @@ def depth(study: StudyFolder) -> dict | None:
     rows, per_cover, flagged = [], {}, []
     for c in covers:
         steady_e = [e for e in es if e.params["cover_d"] == c and e.params["kind"] == "steady"]
-        groups, bad = N.steady_groups(steady_e)
+        groups, bad = added_mass.steady_groups(steady_e)
         flagged += [dict(x, cover_d=c) for x in bad]
         per_cover[c] = dict(groups=groups)
         for fr, g in groups.items():
-            ens = N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+            ens = added_mass.ensemble([x["mean"] for x in g], [x["se"] for x in g])
             runs = [e for e in steady_e if e.key in {x["key"] for x in g}]
             sc = runs[0].scenario
             h = float(np.mean([np.mean(e.ds["depth_m"].values) for e in runs]))
             phi = float(np.mean([run_report(e).get("bed", {}).get("packing_fraction_bulk",
                                                                     0.6) for e in runs]))
-            k = float(N.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
-                                      sc.grains.density_kg_per_m3, h, sc.intruder_radius_m))
+            k = float(added_mass.hydrostatic_k(ens["mean"] * sc.grain_mass_kg * G, phi,
+                                               sc.grains.density_kg_per_m3, h,
+                                               sc.intruder_radius_m))
             rows.append(dict(cover_d=c, depth_d=h / sc.grains.diameter_m, depth_m=h,
                              froude=fr, fstar=ens, K=k, packing_fraction=phi,
                              replicas=len(g)))
@@ -270,7 +271,7 @@ def depth(study: StudyFolder) -> dict | None:
     for c in covers:
         ramp_e = [e for e in es if e.params["cover_d"] == c
                   and e.params["kind"] in ("accelerating", "decelerating")]
-        r = N.ramp_effect(ramp_e, per_cover[c]["groups"], phi)
+        r = added_mass.ramp_effect(ramp_e, per_cover[c]["groups"], phi)
         if r is not None:
             s0 = ramp_e[0].scenario
             r["depth_d"] = c + 0.5 * s0.intruder.diameter_m / d

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from graindrag.scenario import preset
-from graindrag.studies import added_mass as N
-from graindrag.studies import analysis as A
+from graindrag.studies import added_mass
+from graindrag.studies import analysis
 from graindrag.studies import beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, groups, uniq
@@ -100,12 +100,12 @@ def finite_size(study: StudyFolder) -> dict | None:
     rows, runs = [], []
     for (dim, f, fr), g in groups(es, lambda e: (e.params["dimension"], e.params["factor"],
                                                   e.params["froude"])).items():
-        st = [N.steady_of(e.ds) for e in g]
+        st = [added_mass.steady_of(e.ds) for e in g]
         zones = []
         for e in g:
             sc = e.scenario
-            z = A.zone_of_influence(e.ds, sc.motion.velocity_m_per_s, sc.intruder.diameter_m,
-                                    sc.grains.diameter_m)
+            z = analysis.zone_of_influence(e.ds, sc.motion.velocity_m_per_s, sc.intruder.diameter_m,
+                                           sc.grains.diameter_m)
             zones.append(z)
             runs.append(dict(key=e.key, dimension=dim, factor=f, froude=fr,
                              replica=e.params["replica"], steady=_pick(st[g.index(e)]),
@@ -113,20 +113,20 @@ def finite_size(study: StudyFolder) -> dict | None:
                              surface_speed=z["surface_speed_over_intruder"]))
         ok = [s for s in st if s["steady"] or s["mser_inside"]]
         rows.append(dict(dimension=dim, factor=f, froude=fr, shape=g[0].params["shape"],
-                         fstar=N.ensemble([s["mean"] for s in ok], [s["se"] for s in ok]),
+                         fstar=added_mass.ensemble([s["mean"] for s in ok], [s["se"] for s in ok]),
                          not_steady=sum(not s["steady"] for s in st),
-                         reach_D=N.ensemble([z["reach_D"] for z in zones]),
-                         surface_speed=N.ensemble([z["surface_speed_over_intruder"]
-                                                   for z in zones])))
+                         reach_D=added_mass.ensemble([z["reach_D"] for z in zones]),
+                         surface_speed=added_mass.ensemble([z["surface_speed_over_intruder"]
+                                                            for z in zones])))
     base_rows = [r for r in rows if r["dimension"] == "base"]
     scale = SCALES[study.manifest["scale"]]
     # the cover sets the intruder's depth, and granular drag grows with depth (F ~ z, the
     # hydrostatic-like law: the depth study's subject), so growing it is not a test of
     # the bed's size: the cover's steps compare F* / z (z the depth of the intruder's
     # centre below the surface), the other dimensions' F*
-    table = N.finite_size_table([_per_depth(r, scale.base) for r in rows])
+    table = added_mass.finite_size_table([_per_depth(r, scale.base) for r in rows])
     base = scale.base.describe()
-    choice = N.standard_shape(table, base, scale.factors_of)
+    choice = added_mass.standard_shape(table, base, scale.factors_of)
     zone = []
     for b in base_rows:
         shape = b["shape"]
@@ -141,7 +141,7 @@ def finite_size(study: StudyFolder) -> dict | None:
                 factors=sorted({f for d in DIMENSIONS for f in scale.factors_of(d)}),
                 standard=choice, zone=zone,
                 thesis_beds=thesis, runs=runs,
-                raw_table=N.finite_size_table(rows),
+                raw_table=added_mass.finite_size_table(rows),
                 rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
                      "at every Froude number of the study; for the cover, of F* / z (z the "
                      "intruder's depth: drag grows with depth, F ~ z, which is physics, not "

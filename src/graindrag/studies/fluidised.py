@@ -21,7 +21,7 @@ import numpy as np
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.gas import minimum_fluidisation
 from graindrag.scenario import preset
-from graindrag.studies import added_mass as N
+from graindrag.studies import added_mass
 from graindrag.studies import beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, run_report, uniq
@@ -190,13 +190,13 @@ def fluidised(study: StudyFolder) -> dict | None:
     for k in keys:
         mine = [e for e in es if _key(e.params) == k]
         steady_e = [e for e in mine if e.params["kind"] == "steady"]
-        groups, bad = N.steady_groups(steady_e, cycle_s=_cycle_s)
+        groups, bad = added_mass.steady_groups(steady_e, cycle_s=_cycle_s)
         flagged += [dict(x, condition=_label(k)) for x in bad]
         reps = [run_report(e) for e in mine]
         phi = float(np.nanmean([r.get("bed", {}).get("packing_fraction_bulk", math.nan)
                                 for r in reps] or [math.nan]))
         gas = [r["gas"] for r in reps if r.get("gas")]
-        steady = {fr: N.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+        steady = {fr: added_mass.ensemble([x["mean"] for x in g], [x["se"] for x in g])
                   for fr, g in groups.items()}
         ramp_e = [e for e in mine if e.params["kind"] in ("accelerating", "decelerating")]
         profs = [r["bed_profile"] for r in reps if r.get("bed_profile")]
@@ -225,7 +225,7 @@ def fluidised(study: StudyFolder) -> dict | None:
                     g["weight_carried_fraction"] for g in gas
                     if np.isfinite(g.get("weight_carried_fraction", math.nan))]) else None),
             packing_fraction=phi, steady=steady, profile=profile,
-            ramps=_vibrated_ramps(ramp_e, N.ramp_effect(ramp_e, groups,
+            ramps=_vibrated_ramps(ramp_e, added_mass.ramp_effect(ramp_e, groups,
                                                       phi if np.isfinite(phi) else 0.6)),
             runs=len(mine))
     ref = conditions.get(("none", 0.0, 0.0))
@@ -237,12 +237,14 @@ def fluidised(study: StudyFolder) -> dict | None:
             r0 = ref["steady"].get(fr)
             if r0 is None or not (r0["mean"] > 0):
                 continue
-            c["ratio"][fr] = dict(mean=ens["mean"] / r0["mean"],
-                                  se=N.ratio_se(ens["mean"], r0["mean"], ens["se"], r0["se"]))
+            c["ratio"][fr] = dict(
+                mean=ens["mean"] / r0["mean"],
+                se=added_mass.ratio_se(ens["mean"], r0["mean"], ens["se"], r0["se"]),
+            )
             # the same from the runs' own errors (``ensemble``'s within_se; one run: its se)
             w = [e.get("within_se", e["se"] if e["n"] == 1 else math.nan) for e in (ens, r0)]
             if ens["mean"] and all(np.isfinite(w)):
-                c["ratio"][fr]["within_se"] = N.ratio_se(ens["mean"], r0["mean"], *w)
+                c["ratio"][fr]["within_se"] = added_mass.ratio_se(ens["mean"], r0["mean"], *w)
     return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
                 not_steady=flagged,
                 note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graindrag.studies import added_mass as N
+from graindrag.studies import added_mass
 from graindrag.studies import beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, groups, run_report, uniq
@@ -76,27 +76,29 @@ def insertion(study: StudyFolder) -> dict | None:
         fits, curves = [], []
         for e in sorted(g, key=lambda e: e.params["replica"]):
             s, f = e.ds["displacement_m"].values, e.ds["drag_N"].values
-            fit = N.buildup_fit(s, f, D)
+            fit = added_mass.buildup_fit(s, f, D)
             fits.append(fit)
             curves.append((s, f))
         grid = np.linspace(0, min(c[0].max() for c in curves), 200)
         mean_curve = np.mean([np.interp(grid, s, f) for s, f in curves], axis=0)
-        ens_fit = N.buildup_fit(grid, mean_curve, D)
+        ens_fit = added_mass.buildup_fit(grid, mean_curve, D)
         f_ss = ens_fit["f_ss"]
         transient = float(np.trapezoid(np.abs(mean_curve - f_ss), grid) / (f_ss * D)) \
             if np.isfinite(f_ss) and f_ss else math.nan
         rr = [run_report(e) for e in g]
         out[how] = dict(
-            lambda_D=N.ensemble([x["lambda_D"] for x in fits], [x["lambda_se_D"] for x in fits]),
+            lambda_D=added_mass.ensemble([x["lambda_D"] for x in fits],
+                                         [x["lambda_se_D"] for x in fits]),
             lambda_D_of_mean_curve=ens_fit["lambda_D"],
             lambda_se_D_of_mean_curve=ens_fit["lambda_se_D"],
-            f0_over_fss=N.ensemble([x["f0_over_fss"] for x in fits]),
+            f0_over_fss=added_mass.ensemble([x["f0_over_fss"] for x in fits]),
             transient_D=transient, replicas=len(g),
-            grains_deleted=N.ensemble([r.get("insertion", {}).get("grains_deleted", math.nan)
-                                       for r in rr]),
-            depth_reached_m=N.ensemble([r.get("insertion", {}).get("depth_m", math.nan)
-                                        for r in rr]),
-            settle_time_s=N.ensemble([r.get("settle", {}).get("time_s", math.nan) for r in rr]),
+            grains_deleted=added_mass.ensemble(
+                [r.get("insertion", {}).get("grains_deleted", math.nan) for r in rr]),
+            depth_reached_m=added_mass.ensemble(
+                [r.get("insertion", {}).get("depth_m", math.nan) for r in rr]),
+            settle_time_s=added_mass.ensemble(
+                [r.get("settle", {}).get("time_s", math.nan) for r in rr]),
             froude=g[0].params["froude"], per_replica=[report.jsonable(f) for f in fits],
             _curve=(grid / D, mean_curve / f_ss if f_ss else mean_curve),
             _fit=ens_fit)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graindrag.scenario import preset
-from graindrag.studies import added_mass as N
+from graindrag.studies import added_mass
 from graindrag.studies import beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, run_report, uniq
@@ -144,8 +144,8 @@ def _column(e, i):
 def _ratio(a, b):
     if not (b["mean"] and np.isfinite(b["mean"]) and np.isfinite(a["mean"])):
         return None
-    return dict(mean=a["mean"] / b["mean"], se=N.ratio_se(a["mean"], b["mean"], a["se"],
-                                                          b["se"]))
+    return dict(mean=a["mean"] / b["mean"], se=added_mass.ratio_se(a["mean"], b["mean"], a["se"],
+                                                                   b["se"]))
 
 
 def intruders(study: StudyFolder) -> dict | None:
@@ -168,7 +168,7 @@ def intruders(study: StudyFolder) -> dict | None:
         for e in steady_e:
             fr = e.params["froude"]
             for i in range(n_int):
-                sv = N.steady_of(_column(e, i))
+                sv = added_mass.steady_of(_column(e, i))
                 rr = run_report(e).get("steady_stop") or {}
                 each = rr.get("per_intruder")  # the run's own stop, per intruder
                 ok = sv["steady"] or bool(each[i]["reached"] if each else
@@ -183,7 +183,7 @@ def intruders(study: StudyFolder) -> dict | None:
                                         relative_error=sv["relative_error"],
                                         mser_inside=sv["mser_inside"]))
         for fr in sorted(per_fr):
-            each = {WHO[i]: N.ensemble([x["mean"] for x in v], [x["se"] for x in v])
+            each = {WHO[i]: added_mass.ensemble([x["mean"] for x in v], [x["se"] for x in v])
                     for i, v in sorted(per_fr[fr].items())}
             if k[0] == "single":
                 single[fr] = each["first"]
@@ -194,7 +194,7 @@ def intruders(study: StudyFolder) -> dict | None:
         if ramp_e:
             phi = float(np.nanmean([run_report(e).get("bed", {}).get(
                 "packing_fraction_bulk", math.nan) for e in ramp_e] or [0.6]))
-            r = N.ramp_effect(ramp_e, dict(sorted(groups.items())),
+            r = added_mass.ramp_effect(ramp_e, dict(sorted(groups.items())),
                             phi if np.isfinite(phi) else 0.6)
             if r is not None:
                 ramps[_label(k)] = r

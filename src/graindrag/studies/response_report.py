@@ -42,8 +42,8 @@ from scipy import stats
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.experiment import steady_error
-from graindrag.studies import added_mass as N
-from graindrag.studies import analysis as A
+from graindrag.studies import added_mass
+from graindrag.studies import analysis
 from graindrag.studies.base import Page
 from graindrag.studies.collect import StudyFolder
 from graindrag.studies.collect import run_report as _run_report
@@ -143,7 +143,7 @@ def _run(e) -> Run:
         r.v0, r.v1 = m.initial_velocity_m_per_s, m.final_velocity_m_per_s
     else:
         r.v0 = r.v1 = m.velocity_m_per_s
-        sv = N.steady_of(ds)
+        sv = added_mass.steady_of(ds)
         err, inside = steady_error(ds["drag_star"].values)
         r.steady = dict(sv, flag_inside=bool(inside), relative_error=float(err),
                         mean_N=sv["mean"] * r.m_p_g, se_N=sv["se"] * r.m_p_g)
@@ -193,7 +193,7 @@ def steady_shape(fr_lo: float, fr_hi: float, path: Path = ANSWER_SUMMARY):
         table = json.loads(Path(path).read_text())["steady_table"]
         fr = [r["froude"] for r in table]
         f = [r["fstar"]["mean"] for r in table]
-        law = N.interpolated_steady(fr, f)
+        law = added_mass.interpolated_steady(fr, f)
         lo, hi = float(law(fr_lo)), float(law(fr_hi))
         if not hi != lo:
             raise ValueError("flat")
@@ -961,7 +961,7 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
     for a in sorted({r.acceleration for r in th}):
         rs = [r for r in th if r.acceleration == a]
         fr_min = min(r.fr0 for r in rs)
-        edges = A.froude_edges(fr_min * 0.9999, fr_hi * 1.0001, per_decade=5)
+        edges = analysis.froude_edges(fr_min * 0.9999, fr_hi * 1.0001, per_decade=5)
         per_bin, crossing, curves, flags = {}, [], [], []
         for r in rs:
             ref = ramp_refs.get(r.replica)
@@ -985,13 +985,13 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
             curves.append(dict(replica=r.replica, travel_D=((np.arange(len(fb)) + 0.5)[ok]
                                                             * TRAVEL_BIN_D).tolist(),
                                f_prime=fb[ok].tolist(), ramp_end_D=float(r.s1 / r.D)))
-        p = A.THESIS_TABLE_4_1.get(a)
+        p = analysis.THESIS_TABLE_4_1.get(a)
         bins = []
         for k in sorted(per_bin):
             c = float(math.sqrt(edges[k] * edges[k + 1]))
             bins.append(dict(froude=c, froude_range=[float(edges[k]), float(edges[k + 1])],
                              f_prime=t_interval(per_bin[k]),
-                             thesis=float(A.power_model(dict(a=p[0], b=p[1], c=p[2]), c))
+                             thesis=float(analysis.power_model(dict(a=p[0], b=p[1], c=p[2]), c))
                              if p else None))
         never = [r.replica for r, c in zip(rs, crossing) if not np.isfinite(c)]
         out[float(a)] = dict(
@@ -999,7 +999,7 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
             never_reached_1=never, curves=curves,
             other_beds_reference=flags,
             thesis_table_4_1=dict(a=p[0], b=p[1], c=p[2]) if p else None,
-            thesis_f_prime_at_001=A.THESIS_F_PRIME.get(a),
+            thesis_f_prime_at_001=analysis.THESIS_F_PRIME.get(a),
             first_bin=bins[0] if bins else None)
     return dict(by_acceleration=out,
                 steady_reference="F_steady(Fr) of the same-seed bed of the ramps part (its "
@@ -1013,12 +1013,12 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
 def _thesis_quoted(accs) -> str:
     """The thesis's numbers compared with (its Table 4-1 fits, F'(0.01) from them, and
     chapter 5's 17.6 %)."""
-    rows = [f"(a, b, c) = {A.THESIS_TABLE_4_1[a]} at {a:g} m/s2, F'(0.01) = "
-            f"{A.THESIS_F_PRIME[a]:.3f}" for a in accs if a in A.THESIS_TABLE_4_1]
+    rows = [f"(a, b, c) = {analysis.THESIS_TABLE_4_1[a]} at {a:g} m/s2, F'(0.01) = "
+            f"{analysis.THESIS_F_PRIME[a]:.3f}" for a in accs if a in analysis.THESIS_TABLE_4_1]
     return ("Table 4-1, F' = a Fr^b + c (Eqn 4.2 as F'): " + ("; ".join(rows) if rows else
             "no acceleration of this scale is in the table") +
-            f"; chapter 5: {A.THESIS_MAX_REDUCTION[2]} % below steady at "
-            f"{A.THESIS_MAX_REDUCTION[1]:g} m/s2 ({A.THESIS_MAX_REDUCTION[0]})")
+            f"; chapter 5: {analysis.THESIS_MAX_REDUCTION[2]} % below steady at "
+            f"{analysis.THESIS_MAX_REDUCTION[1]:g} m/s2 ({analysis.THESIS_MAX_REDUCTION[0]})")
 
 
 def _mean_reference(refs: list):
@@ -1504,7 +1504,7 @@ def fig_thesis(s, out: Path):
             if v["thesis_table_4_1"]:
                 t = v["thesis_table_4_1"]
                 xx = np.geomspace(max(x.min(), 0.01), x.max(), 100)
-                a1.plot(xx, A.power_model(t, xx), ":", color=c, lw=1.2)
+                a1.plot(xx, analysis.power_model(t, xx), ":", color=c, lw=1.2)
         for cv in v["curves"]:
             a2.plot(cv["travel_D"], cv["f_prime"], "-", color=c, lw=0.8, alpha=0.8)
         if v["curves"]:

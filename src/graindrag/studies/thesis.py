@@ -39,7 +39,7 @@ import numpy as np
 
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario, preset
-from graindrag.studies import analysis as A
+from graindrag.studies import analysis
 from graindrag.studies import report
 from graindrag.studies import thesis_figures
 from graindrag.studies.base import Page, Study
@@ -246,12 +246,12 @@ def steady_table(entries) -> dict:
     """Steady F* per Froude number (sorted) and the hinge fit."""
     rows = []
     for e in sorted(entries, key=lambda e: e.params["froude"]):
-        sv = A.steady_value(e.ds)
+        sv = analysis.steady_value(e.ds)
         rows.append(dict(froude=e.params["froude"], key=e.key, **sv))
     if not rows:
         return dict(rows=[], fit=None)
-    fit = A.steady_fit([r["froude"] for r in rows], [r["mean"] for r in rows],
-                       [r["se"] for r in rows])
+    fit = analysis.steady_fit([r["froude"] for r in rows], [r["mean"] for r in rows],
+                              [r["se"] for r in rows])
     return dict(rows=rows, fit=fit)
 
 
@@ -262,17 +262,17 @@ def unsteady_table(acc_entries, steady) -> dict:
         return out
     model = steady["fit"]["model"]
     fr_max = max(float(e.ds["froude"].values.max()) for e in acc_entries) if acc_entries else 1
-    edges = A.froude_edges(0.01, max(fr_max, 0.02) * 1.0001, per_decade=6)
+    edges = analysis.froude_edges(0.01, max(fr_max, 0.02) * 1.0001, per_decade=6)
     for e in sorted(acc_entries, key=lambda e: e.params["acceleration"]):
         a = e.params["acceleration"]
-        fr, fp = A.unsteady_f_prime(e.ds, model)
+        fr, fp = analysis.unsteady_f_prime(e.ds, model)
         accelerating = e.ds["acceleration_m_per_s2"].values > 0  # not the steady lead-in
         fr, fp = fr[accelerating], fp[accelerating]
-        binned = A.bin_in_froude(fr, fp, edges)
-        p0 = A.THESIS_TABLE_4_1.get(a, (-0.1, -0.2, 1.0))
-        fit = A.power_fit(binned["froude"], binned["mean"], binned["se"], p0=p0)
-        low = A.low_froude_f_prime(fr, fp)
-        fit001 = float(A.power_model(fit, 0.01)) if fit["ok"] else float("nan")
+        binned = analysis.bin_in_froude(fr, fp, edges)
+        p0 = analysis.THESIS_TABLE_4_1.get(a, (-0.1, -0.2, 1.0))
+        fit = analysis.power_fit(binned["froude"], binned["mean"], binned["se"], p0=p0)
+        low = analysis.low_froude_f_prime(fr, fp)
+        fit001 = float(analysis.power_model(fit, 0.01)) if fit["ok"] else float("nan")
         reach = float(fr.min()) if len(fr) else float("nan")
         if not reach <= 0.02:  # the fit would be extrapolated: no number is better
             f001, how = float("nan"), f"no sample below Fr = 0.02 (first at Fr = {reach:.3g})"
@@ -300,9 +300,9 @@ def summarize(study: StudyFolder) -> dict:
     vert = []
     for e in study.select(study="vertical"):
         sc = e.scenario
-        z, f = A.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
+        z, f = analysis.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
         vert.append(dict(key=e.key, velocity=e.params["velocity"], z=z, f=f,
-                         fit=A.power_law_fit(z, f),
+                         fit=analysis.power_law_fit(z, f),
                          z_all=(e.ds["depth_m"].values + sc.intruder_radius_m)
                          / sc.grains.diameter_m, f_all=e.ds["drag_star"].values))
     s["vertical"] = vert
@@ -334,7 +334,7 @@ def reductions(variants) -> list[dict]:
             return np.nan, "not run"
         return u["f_prime_001"], u["f_prime_001_how"]
 
-    for (v1, v2), (r_lo, r_hi) in A.THESIS_REDUCTIONS.items():
+    for (v1, v2), (r_lo, r_hi) in analysis.THESIS_REDUCTIONS.items():
         for a, theirs in ((0.1, r_lo), (10.0, r_hi)):
             f1, how1 = fprime(v1, a)
             f2, how2 = fprime(v2, a)
@@ -343,7 +343,7 @@ def reductions(variants) -> list[dict]:
                 else np.nan
             rows.append(dict(change=f"{v1} -> {v2}", acceleration=a, thesis_percent=theirs,
                              ours_percent=ours, how=how1 if how1 == how2 else f"{how1} / {how2}"))
-    var, a, theirs = A.THESIS_MAX_REDUCTION
+    var, a, theirs = analysis.THESIS_MAX_REDUCTION
     f, how = fprime(var, a)
     rows.append(dict(change=f"{var}: below steady", acceleration=a, thesis_percent=theirs,
                      ours_percent=100 * (1 - f) if np.isfinite(f) else np.nan, how=how))
@@ -359,8 +359,9 @@ def fields(study: StudyFolder, s) -> dict:
         e = min(steady.values(), key=lambda e: abs(e.scenario.motion.velocity_m_per_s - 0.1))
         sc = e.scenario
         out["slice"] = dict(key=e.key, label=e.label, speed=sc.motion.velocity_m_per_s,
-                            **A.zone_of_influence(e.ds, sc.motion.velocity_m_per_s,
-                                                  sc.intruder.diameter_m, sc.grains.diameter_m))
+                            **analysis.zone_of_influence(e.ds, sc.motion.velocity_m_per_s,
+                                                         sc.intruder.diameter_m,
+                                                         sc.grains.diameter_m))
         slowest = min(steady.values(), key=lambda e: e.params["froude"])
         out["comoving_steady"] = slowest.key
     fab = []
@@ -369,7 +370,7 @@ def fields(study: StudyFolder, s) -> dict:
     for e in cand:
         if "contact_normal" not in e.ds:  # LAMMPS runs carry no contact network
             continue
-        f = A.fabric(e.ds["contact_normal"].values, e.ds["contact_normal_force_N"].values)
+        f = analysis.fabric(e.ds["contact_normal"].values, e.ds["contact_normal_force_N"].values)
         fab.append(dict(key=e.key, label=e.label, kind=e.scenario.motion.kind,
                         froude_end=float(e.ds["froude"].values[-1]), **f))
     out["fabric"] = fab
@@ -409,7 +410,7 @@ def _verdict(ours, theirs, se=None, rel=0.1):
 def comparison_rows(s) -> list[dict]:
     rows = []
     n, se = s["vertical_exponent"]
-    v, c = _verdict(n, A.THESIS_EXPONENT, se)
+    v, c = _verdict(n, analysis.THESIS_EXPONENT, se)
     rows.append(dict(what="vertical penetration exponent n (F ~ z^n)", thesis="1.3",
                      ours=f"{_fmt(n)} +- {_fmt(se)}", verdict=v, cls=c))
     st = s["steady"]
@@ -424,7 +425,7 @@ def comparison_rows(s) -> list[dict]:
                          verdict="increases" if f["slope"] > 0 else "DOES NOT INCREASE",
                          cls="ok" if f["slope"] > 0 else "bad"))
     base = s["variants"].get("baseline", {}).get("unsteady", {})
-    for a, (ta, tb, tc) in A.THESIS_TABLE_4_1.items():
+    for a, (ta, tb, tc) in analysis.THESIS_TABLE_4_1.items():
         theirs = ta * 0.01**tb + tc
         u = base.get(a)
         ours = u["f_prime_001"] if u else None
@@ -459,7 +460,7 @@ def _fit_rows(s):
         rows = []
         for a, u in sorted(d["unsteady"].items()):
             f = u["fit"]
-            t = A.THESIS_TABLE_4_1.get(a)
+            t = analysis.THESIS_TABLE_4_1.get(a)
             pm = (lambda k: f"{f[k]:.4g} +- {f[k + '_se']:.2g}") if np.isfinite(f["a"]) else \
                 (lambda k: "fit failed")
             rows.append(dict(acc=f"{a:g}", a=pm("a"), b=pm("b"), c=pm("c"),
@@ -577,7 +578,7 @@ def summary_json(s) -> dict:
         vertical=[dict(key=v["key"], velocity=v["velocity"], fit=v["fit"])
                   for v in s["vertical"]],
         vertical_exponent=dict(zip(("mean", "se"), s["vertical_exponent"])),
-        thesis_vertical_exponent=A.THESIS_EXPONENT,
+        thesis_vertical_exponent=analysis.THESIS_EXPONENT,
         variants={var: dict(steady=d["steady"],
                             unsteady={a: {k: u[k] for k in unsteady_keys}
                                       for a, u in d["unsteady"].items()})

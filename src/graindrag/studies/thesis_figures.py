@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graindrag.studies import analysis as A
+from graindrag.studies import analysis
 from graindrag.studies.report import plt as _plt
 from graindrag.studies.report import save
 
@@ -111,7 +111,7 @@ def fig3_13_vertical(s, out):
     if z.size:
         zz = np.linspace(z.min(), z.max(), 10)
         f0 = np.median([v["f"][0] for v in s["vertical"] if v["f"].size])
-        ax.plot(zz, f0 * (zz / zz[0]) ** A.THESIS_EXPONENT, "k:", label="thesis slope 1.3")
+        ax.plot(zz, f0 * (zz / zz[0]) ** analysis.THESIS_EXPONENT, "k:", label="thesis slope 1.3")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("z / d_p (depth of the intruder's lowest point)")
@@ -140,7 +140,7 @@ def _unsteady_axes(ax, var, s, colors, fits=False):
         if fits and d["fit"]["ok"]:
             x = np.logspace(np.log10(max(b["froude"].min(), 1e-3)), np.log10(b["froude"].max()),
                             100)
-            ax.plot(x, A.power_model(d["fit"], x), ":", color=colors[a])
+            ax.plot(x, analysis.power_model(d["fit"], x), ":", color=colors[a])
     ax.axhline(1.0, color="grey", lw=0.8)
     ax.set_xscale("log")
     ax.set_xlabel("Fr")
@@ -286,7 +286,7 @@ def fig_force_chains(study, s, out):
         ax.set_aspect("equal")
         ax.set_xlabel("x (d_p, from the intruder)")
         ax.set_ylabel("y (d_p)")
-        fab = A.fabric(ds["contact_normal"].values, ds["contact_normal_force_N"].values)
+        fab = analysis.fabric(ds["contact_normal"].values, ds["contact_normal_force_N"].values)
         ax.set_title(f"{e.label} (end: Fr = {float(ds['froude'].values[-1]):.2g})\n"
                      f"fabric anisotropy {fab['anisotropy']:.3f}, major axis "
                      f"{fab['major_angle_deg']:.0f} deg", fontsize=8)
@@ -386,14 +386,14 @@ def plt_color(v):
 
 def fig_setup(study, out, kind, name, figno):
     """Simulation set-up (Figs 3-6 and 3-12): the bed and the intruder, from the cache."""
-    from graindrag import bed as B
+    from graindrag import bed
     from graindrag.experiment import immersed_state
 
     es = study.select(variant="baseline", kind=kind)
     if not es:
         return None
     sc = es[0].scenario
-    got = B.cached(sc)
+    got = bed.cached(sc)
     if got is None:
         return None
     grains, rep = got

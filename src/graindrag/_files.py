@@ -7,6 +7,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from graindrag.errors import CorruptFile
+
 
 def atomic_write(path: Path, write) -> None:
     """``write(tmp)`` to a temporary file of its own in ``path``'s folder, then renamed
@@ -66,8 +68,6 @@ def load_arrays(path: Path, what: str = "checkpoint", advice: str | None = None)
     or damaged file raises ``CorruptFile`` naming it and, with ``advice``, what to do
     (never a traceback of the zip reader)."""
     import numpy as np
-
-    from graindrag.errors import CorruptFile
 
     then = "" if advice is None else f"; {advice}"
     try:

@@ -28,11 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag import __version__, kernels
 from graindrag._files import atomic_write, file_sha256, load_arrays, save_arrays
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError, CorruptFile, NotSettled
+from graindrag.lammps import bridge as lammps_bridge
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
+from graindrag.stability import check_bed
 from graindrag.state import Box, ContactHistory, State, cubic_lattice
 
 G = STANDARD_GRAVITY_M_PER_S2
@@ -134,8 +137,6 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
 
 def not_settled(sim, sc, what, max_time_s, ke, vmax, limit):
     # a dt beyond the bed's stability limit never settles: say so first
-    from graindrag.stability import check_bed
-
     check_bed(sim)
     raise NotSettled(f"the {what} did not settle within {max_time_s} s: kinetic energy "
                      f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
@@ -196,8 +197,6 @@ def bed_stability(sim) -> dict:
     """The time step against the fastest mode of the bed's contact network
     (:func:`graindrag.stability.check_bed`: refuses beyond the integrator's limit naming
     the mode and the largest stable dt, warns within 10 %); its report, JSON-ready."""
-    from graindrag.stability import check_bed
-
     rep = check_bed(sim)
     return {k: (v if isinstance(v, (str, int)) else float(v)) for k, v in rep.items()}
 
@@ -205,8 +204,6 @@ def bed_stability(sim) -> dict:
 def imported(sc: Scenario) -> tuple[State, dict]:
     """A bed from a LAMMPS data file or dump (``bed.import_file``), checked against the
     scenario (box lengths, one grain size) and reported like a poured one."""
-    from graindrag.lammps import bridge as lammps_bridge
-
     path = sc.bed.import_file
     rho = [sc.grains.density_kg_per_m3, sc.intruder.density_kg_per_m3]
     if str(path).endswith(".data"):
@@ -379,9 +376,6 @@ def state_fingerprint(st: State) -> str:
 
 
 def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
-    from graindrag import __version__
-    from graindrag.kernels import PHYSICS_VERSION
-
     npz, meta = root / f"{key}.npz", root / f"{key}.json"
     if use_cache and npz.exists() and meta.exists():
         try:
@@ -410,7 +404,7 @@ def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
                      hist_floor_xi=h.floor_xi_m)
 
     atomic_write(npz, save)
-    prov = dict(report=rep, digest=key, graindrag=__version__, physics=PHYSICS_VERSION,
+    prov = dict(report=rep, digest=key, graindrag=__version__, physics=kernels.PHYSICS_VERSION,
                 seed=sc.bed.seed, npz_sha256=file_sha256(npz),
                 scenario=sc.model_dump(mode="json"))
     atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))

@@ -33,7 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
+import graindrag as gd
+from graindrag import bed
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.experiment import insert_intruder
+from graindrag.lammps import bridge as lammps_bridge
+from graindrag.lammps.backend import as_lammps_runs_it
+from graindrag.scenario import Scenario, preset
+from graindrag.state import ContactHistory
 
 D = 1.2e-3
 R = 0.5 * D
@@ -43,8 +50,6 @@ DT = 1e-5
 
 def tile_states(cache: Path):
     """(settled tile, mid-pour tile) as npz files, made once and cached."""
-    import graindrag as gd
-
     rest, flow = cache / "tile_rest.npz", cache / "tile_flow.npz"
     if rest.exists() and flow.exists():
         return rest, flow
@@ -148,11 +153,6 @@ def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path
     an npz of the state by id (the intruder last, driven) and the scenario, made once and
     cached.  The bed is the bed cache's (``$GRAINDRAG_CACHE``: the studies' beds),
     poured there if not cached."""
-    from graindrag import bed as bedmod
-    from graindrag.experiment import insert_intruder
-    from graindrag.lammps.backend import as_lammps_runs_it
-    from graindrag.scenario import Scenario, preset
-
     base = preset("standard") if scenario is None else Scenario.load(scenario)
     sc = as_lammps_runs_it(base.with_changes(bed={"seed": seed}))
     path = cache / f"drag_{sc.digest()}-v2.npz"
@@ -160,7 +160,7 @@ def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path
         return path
     cache.mkdir(parents=True, exist_ok=True)
     state, centre, surface, _ = insert_intruder(sc)
-    sim = bedmod.make_simulation(sc, state)
+    sim = bed.make_simulation(sc, state)
     settle = int(round(sc.motion.settle_time_s / sc.numerics.dt_s))
     print(f"settling the standard bed ({sim.n} particles) around the intruder ...", flush=True)
     sim.run(settle)
@@ -188,10 +188,6 @@ def drag_simulation(state_npz, froude: float, sleep: bool):
     Fr (its velocity set: LAMMPS's ``fix move linear`` reads it), ``lammps_gran``
     damping (as the deck), sleeping grains at the scenario's default thresholds when
     ``sleep``."""
-    import graindrag as gd
-    from graindrag.scenario import Scenario
-    from graindrag.state import ContactHistory
-
     d = np.load(state_npz)
     sc = Scenario.from_toml(str(d["scenario"]))
     v = np.array(d["v"])
@@ -251,17 +247,15 @@ def run_graindrag_drag(state_npz, froude, steps, warmup, sleep):
 def run_lammps_drag(state_npz, froude, steps, warmup, ranks, workdir):
     """The same drag run in LAMMPS (``lammps.bridge.input_deck``: the intruder moving on at
     its velocity, ``fix move linear``), timed as ``run_lammps`` times the others."""
-    from graindrag.lammps import bridge as lb
-
     sim = drag_simulation(state_npz, froude, sleep=False)
     data = Path(workdir) / f"drag{froude}.data"
     if not data.exists():
-        lb.write_data_file(data, sim)
-    deck = lb.input_deck(sim, str(data), warmup)
+        lammps_bridge.write_data_file(data, sim)
+    deck = lammps_bridge.input_deck(sim, str(data), warmup)
     deck.append(f"run {steps}")
     deck_path = Path(workdir) / f"in.drag{froude}"
     deck_path.write_text("\n".join(deck) + "\n")
-    loops = lb.run_mpi(deck_path, ranks, Path(workdir) / f"log.drag{froude}.{ranks}")
+    loops = lammps_bridge.run_mpi(deck_path, ranks, Path(workdir) / f"log.drag{froude}.{ranks}")
     return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks)
 
 
@@ -312,9 +306,6 @@ def run_graindrag(state_npz, steps, warmup, device="cpu", precision="double"):
 
 
 def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
-    import graindrag as gd
-    from graindrag.lammps import bridge as lb
-
     d = np.load(state_npz)
     m = gd.thesis_grain()
     box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
@@ -322,13 +313,13 @@ def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
     sim = gd.Simulation(st, box, [m], DT)
     data = Path(workdir) / "bed.data"
     if not data.exists():
-        lb.write_data_file(data, sim)
-    deck = lb.input_deck(sim, str(data), warmup)
+        lammps_bridge.write_data_file(data, sim)
+    deck = lammps_bridge.input_deck(sim, str(data), warmup)
     deck.append(f"run {steps}")
     deck_path = Path(workdir) / "in.bench"
     deck_path.write_text("\n".join(deck) + "\n")
-    loops = lb.run_mpi(deck_path, ranks, Path(workdir) / f"log.{ranks}.{threads}",
-                       threads=threads)
+    loops = lammps_bridge.run_mpi(deck_path, ranks, Path(workdir) / f"log.{ranks}.{threads}",
+                                  threads=threads)
     return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks,
                 threads=threads)
 
@@ -366,8 +357,6 @@ def main(argv=None):
         args.ranks = [] if args.device == "cuda" else [1, 2]
     if args.omp is None:
         args.omp = 0 if args.device == "cuda" else (os.cpu_count() or 1)
-    import graindrag as gd
-
     rows = []
     tiles = [c for c in args.cases if c in ("rest", "flow")]
     rest_tile, flow_tile = tile_states(args.out.parent) if tiles else (None, None)

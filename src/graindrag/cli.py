@@ -17,9 +17,21 @@ from typing import List, Optional
 import typer
 from typer.core import TyperCommand, TyperGroup
 
+import graindrag as gd
+from graindrag import benchmark, cost, experiment, repose, warmup
+from graindrag.bed import bed as settled_bed
 from graindrag.cost import RATE_LATTICE_MAX  # noqa: F401 (the study cost's lattice)
 from graindrag.cost import measured_rate as _measured_rate
+from graindrag.cuda import engine as cuda_engine
+from graindrag.demo import run as run_demo
+from graindrag.errors import ConfigError, CorruptFile, MissingExtra, NotSettled, SimulationBlowUp
 from graindrag.extras import require
+from graindrag.lammps import backend as lammps_backend
+from graindrag.lammps import bridge as lammps_bridge
+from graindrag.lammps.backend import as_lammps_runs_it
+from graindrag.operations import After, Operation
+from graindrag.scenario import PRESETS, Scenario, preset
+from graindrag.studies import plan, sweep
 
 
 def _echo_config_error(exc, header: str = "error") -> None:
@@ -39,9 +51,6 @@ class _Commands(TyperGroup):
     run that blew up (SimulationBlowUp: the step and the particle)."""
 
     def invoke(self, ctx):
-        from graindrag.errors import (ConfigError, CorruptFile, MissingExtra, NotSettled,
-                                      SimulationBlowUp)
-
         try:
             return super().invoke(ctx)
         except ConfigError as exc:
@@ -101,9 +110,6 @@ def _load(scenario: str):
     """The scenario of a preset name or a TOML file; bad input ends with one line per
     problem on stderr and exit code 2."""
     import tomllib
-
-    from graindrag.errors import ConfigError
-    from graindrag.scenario import PRESETS, Scenario, preset
 
     try:
         if scenario in PRESETS:
@@ -234,8 +240,6 @@ def _warm_kernels(sc=None, run: bool = True):
     command and process: ``graindrag._numba_cache``, or ``$NUMBA_CACHE_DIR``) before the
     real work (``graindrag.warmup``), announced by :class:`_CompileNotice`.  ``run``: also
     what a drag run uses beyond a pour.  Nothing for ``device = cuda``."""
-    from graindrag import warmup
-
     if sc is not None and sc.numerics.device != "cpu":
         return
     with _CompileNotice():
@@ -252,8 +256,6 @@ def _bed_progress(bar, task):
 def _progress_bar(bar, label):
     """A run's progress bar, as an operation on its motion (at every stop: the latest
     sample's time, Fr and F*, and the steps per second)."""
-    from graindrag.operations import After, Operation
-
     state = {}
 
     def show(exp):
@@ -277,8 +279,6 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
          travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters")):
     """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
     require("studies", "graindrag demo (its figure)")
-    from graindrag.demo import run as run_demo
-
     base = _load(scenario or preset_name)
     travel = travel_d * base.grains.diameter_m if travel_d else None
     typer.echo(f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
@@ -305,15 +305,11 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         device: Optional[str] = typer.Option(None, help="cpu | cuda (overrides "
                                              "numerics.device)")):
     """Run one drag experiment and write its results (netCDF); checkpoints as it goes."""
-    from graindrag import experiment
-
     sc = _with_device(_load(scenario), device)
     if backend not in ("graindrag", "lammps"):
         typer.echo(f"error: backend = {backend!r}: must be 'graindrag' or 'lammps'", err=True)
         raise typer.Exit(2)
     if backend == "lammps":
-        from graindrag.lammps.backend import as_lammps_runs_it
-
         _run_lammps(as_lammps_runs_it(sc), out, ranks, deck_only)
         return
     stem = out / f"{sc.name}-{sc.digest()}"
@@ -332,9 +328,6 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
 
 
 def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
-    from graindrag.lammps import backend as lammps_backend
-    from graindrag.lammps import bridge as lammps_bridge
-
     if not lammps_bridge.lammps_available():
         typer.echo(f"error: {lammps_bridge.INSTALL_HINT}", err=True)
         raise typer.Exit(2)
@@ -366,8 +359,6 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
 def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run that "
                                           "'graindrag run --backend lammps' prepared")):
     """Read a finished LAMMPS run (e.g. from a cluster) back into graindrag results."""
-    from graindrag.lammps import backend as lammps_backend
-
     if not (workdir / "graindrag.toml").exists():
         typer.echo(f"error: {workdir} holds no run prepared by graindrag", err=True)
         raise typer.Exit(2)
@@ -418,8 +409,8 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     A re-run skips the runs already finished; a killed sweep resumes.
     """
     require("studies", "graindrag study")
-    from graindrag.errors import ConfigError
-    from graindrag.studies import plan, registry, sweep
+    # lazily: the registry's reports need jinja2 (the [studies] extra), refused above
+    from graindrag.studies import registry
 
     try:
         if order not in sweep.ORDERS:
@@ -458,7 +449,7 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     for k, v in failed.items():
         typer.echo(f"  FAILED {k}: {v}", err=True)
     if report:
-        from graindrag.studies.registry import write_report
+        from graindrag.studies.registry import write_report  # lazily: jinja2 ([studies])
 
         typer.echo(f"report: {write_report(folder)}")
     if failed:
@@ -472,8 +463,6 @@ def _study_cost(runs, folder: Path):
     planned particle-steps over their wall times, in this study's own beds: the
     representative size, and adaptive runs' early stops included)."""
     import json
-
-    from graindrag.studies import sweep
 
     _warm_kernels(run=False)
     by_size = sorted(runs, key=lambda r: r.scenario.n_grains_estimate())
@@ -543,7 +532,7 @@ def numba_threads() -> int:
 def report_cmd(study_dir: Path = typer.Argument(..., help="a study folder")):
     """Write STUDY_DIR/report.html: figures, fits and the thesis's numbers beside ours."""
     require("studies", "graindrag report")
-    from graindrag.studies.registry import write_report
+    from graindrag.studies.registry import write_report  # lazily: jinja2 ([studies])
 
     if not (study_dir / "study.json").exists():
         typer.echo(f"error: {study_dir} is not a study folder (no study.json)", err=True)
@@ -554,8 +543,6 @@ def report_cmd(study_dir: Path = typer.Argument(..., help="a study folder")):
 @app.command()
 def bed(scenario: str = typer.Argument(..., help="scenario TOML file or preset name")):
     """Pour and settle a scenario's bed (or take it from the cache) and report it."""
-    from graindrag.bed import bed as settled_bed
-
     sc = _load(scenario)
     _warm_kernels(sc, run=False)  # (loaded from the cache in a second)
     with _bars() as bar:
@@ -575,9 +562,6 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     contact time, steps, time here on that device) or what is installed."""
     import numba
 
-    import graindrag as gd
-    from graindrag.lammps import bridge as lammps_bridge
-
     typer.echo(f"graindrag {gd.__version__}, numba {numba.__version__}, "
                f"{numba.get_num_threads()} threads")
     typer.echo("LAMMPS: " + ("available" if lammps_bridge.lammps_available()
@@ -590,8 +574,6 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     typer.echo(device)
     if rateable and sc.numerics.device == "cpu":
         _warm_kernels(run=False)  # the measured rate below is the step's, not the compiler's
-    from graindrag import cost
-
     est = cost.estimate(sc)
     model = sc.contact_model()
     rate, n_rate = (_measured_rate(sc, device=sc.numerics.device) if rateable
@@ -632,16 +614,14 @@ def _device_report(sc) -> tuple[str, bool]:
 
     if sc.numerics.device == "cpu":
         return f"device cpu (numerics.device): {numba.get_num_threads()} Numba threads", True
-    from graindrag.cuda.engine import cuda_available
-
-    if not cuda_available():
+    if not cuda_engine.cuda_available():
         return ("device cuda (numerics.device): not available on this machine (no CUDA "
                 "device or driver found): `graindrag run` refuses this scenario here, and "
                 "its rate cannot be measured here"), False
     if numba.config.ENABLE_CUDASIM:
         return ("device cuda (numerics.device): simulated (NUMBA_ENABLE_CUDASIM=1), no GPU: "
                 "the simulator's rate is no device's, so it is not rated"), False
-    from numba import cuda
+    from numba import cuda  # lazily: the [cuda] extra
 
     name = cuda.get_current_device().name
     name = name.decode() if isinstance(name, bytes) else str(name)
@@ -668,10 +648,8 @@ def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N
                                              help="the drag case's Froude numbers")):
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
     require("lammps", "graindrag bench")
-    from graindrag.benchmark import main
-
     _warm_kernels(run=False)  # the CPU engine's runs (child processes) load them
-    main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
+    benchmark.main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
           str(particle_steps), "--repeats", str(repeats), "--device", device,
           "--cases", *cases, "--froude", *map(str, froude),
           *(["--omp", str(omp)] if omp >= 0 else [])])
@@ -699,8 +677,6 @@ def repose_run(material: str = typer.Option("thesis-0.2", help="graindrag.repose
                height: float = typer.Option(12.0, help="bed depth, d_p"),
                out: Path = typer.Option(Path("docs/studies/repose"), help="study folder")):
     """Tilt beds until they avalanche and back until they stop; one runs/*.json each."""
-    from graindrag import repose
-
     if start is None:
         start = repose.MATERIALS.get(material, {}).get("start_deg", 0.0)
     protocol = repose.TiltProtocol(rate_deg_per_s=rate, start_deg=start,
@@ -719,8 +695,6 @@ def repose_report(folder: Path = typer.Argument(Path("docs/studies/repose"),
                                                 help="study folder (with runs/)")):
     """summary.json (key angle_of_repose) and repose.png from a folder's runs."""
     require("studies", "graindrag repose report (its figure)")
-    from graindrag import repose
-
     summary = repose.summarize(folder)
     repose.write_json(folder / "summary.json", summary)
     typer.echo(f"{folder / 'summary.json'}, {repose.figure(folder)}")

@@ -35,10 +35,10 @@ def scenarios(base: Scenario | None = None, travel_m: float | None = None):
 
 
 def plot(results, path: Path):
-    import matplotlib
+    import matplotlib  # lazily: the [studies] extra
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazily: the [studies] extra
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     colors = plt.cm.viridis(np.linspace(0, 0.85, len(results)))

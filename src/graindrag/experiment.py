@@ -50,14 +50,17 @@ from pathlib import Path
 
 import numpy as np
 
-from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag import __version__, kernels
 from graindrag import bed as bedmod
 from graindrag._files import load_arrays, save_arrays
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError, CorruptFile
+from graindrag.gas import ergun_minimum_fluidisation, minimum_fluidisation
 from graindrag.operations import Loop, On, Operation, Periodic, WallClock, as_operation
-from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
+from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results, build_info
 from graindrag.scenario import SLEEP_FIELDS, Scenario
-from graindrag.simulation import Simulation
+from graindrag.simulation import CHECKPOINT_FORMAT, Simulation
+from graindrag.snapshots import write_snapshot
 from graindrag.state import State, minimum_image
 from graindrag.steady_state import steady_error
 
@@ -477,8 +480,6 @@ def start_free_motion(sim: Simulation, sc: Scenario, k: int, x0, t0: float,
     the puller (starting at x0 at time t0); its weight cancelled where
     ``motion.intruder_gravity`` is false.  A free run keeps the crater's profile at the
     release."""
-    from graindrag.errors import ConfigError
-
     m = sc.motion
     if sim.driven_by_id[k]:
         v0 = m.impact_velocity_m_per_s() * m.direction() if m.kind == "free" else None
@@ -654,8 +655,6 @@ PROFILE_SNAPSHOTS = 10
 def _gas_report(sc, gas, bed_rep, flown_s):
     """The gas flow and the minimum-fluidisation velocities its law and Ergun's equation
     predict at the bed's bulk packing fraction."""
-    from graindrag.gas import ergun_minimum_fluidisation, minimum_fluidisation
-
     eps = 1.0 - bed_rep["packing_fraction_bulk"]
     args = (eps, sc.grains.diameter_m, sc.grains.density_kg_per_m3, gas.density_kg_per_m3,
             gas.viscosity_pa_s)
@@ -694,11 +693,6 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
     LLVM, NumPy, the CPU, the thread count: another rounds differently) and the versions
     of the physics, of the checkpoint format and of the insertion and settle code. Runs of
     one key start moving from one state, bit for bit."""
-    from graindrag import __version__
-    from graindrag.kernels import PHYSICS_VERSION
-    from graindrag.results import build_info
-    from graindrag.simulation import CHECKPOINT_FORMAT
-
     d = sc.model_dump(mode="json", exclude_defaults=True)
     for k in ("name", "output", "motion"):
         d.pop(k, None)
@@ -711,7 +705,7 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
                vertical=sc.insertion_method == "surface",  # resting on the surface
                settle_time_s=sc.motion.settle_time_s, speed_limit_m_per_s=speed_limit_m_per_s,
                bed=bed_sha256, build=build_info(), version=__version__,
-               physics=PHYSICS_VERSION, checkpoint=CHECKPOINT_FORMAT,
+               physics=kernels.PHYSICS_VERSION, checkpoint=CHECKPOINT_FORMAT,
                immersion=IMMERSION_VERSION)
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -733,8 +727,6 @@ def _fits(cached: dict, sim: Simulation, max_settle_time_s: float, dt: float) ->
     """Whether a cached immersion is one this run can start from: this engine's format
     and particle count (else it settles afresh), settled within the run's own limit (a
     run with a tighter max_settle_time_s settles itself, and fails as it would)."""
-    from graindrag.simulation import CHECKPOINT_FORMAT
-
     return (str(cached.get("format")) == CHECKPOINT_FORMAT
             and cached["portable_position_m"].shape[0] == sim.n
             and int(cached["done"]) * dt <= max_settle_time_s)
@@ -1119,8 +1111,6 @@ class Experiment:
                                                 c.motion))
 
     def _snapshot(self, exp) -> None:
-        from graindrag.snapshots import write_snapshot  # meshio: only where snapshots are
-
         write_snapshot(self.snapshot_dir, self.sim, self.sim.step_count)
 
     def _steady_stop(self, exp) -> None:

@@ -49,6 +49,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from graindrag.errors import ConfigError
 from graindrag.kernels import integrate
 from graindrag.kernels import sleep as KS
 
@@ -316,8 +317,6 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s") ->
     ``dt_limit_mode`` the binding pair mode.
     """
     import warnings
-
-    from graindrag.errors import ConfigError
 
     worst = None
     dt_limit, binding, binding_omega, binding_limit = math.inf, "", 0.0, 0.0

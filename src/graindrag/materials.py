@@ -28,6 +28,8 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from graindrag.errors import ConfigError
+
 THESIS_FRICTION_TABLES = 0.2
 THESIS_FRICTION_TEXT = 0.1
 
@@ -72,8 +74,6 @@ def damping_ratio(restitution: float, clamped: bool = False) -> float:
         return 0.0
     if clamped:
         if restitution <= math.exp(-2.0):
-            from graindrag.errors import ConfigError
-
             raise ConfigError("restitution", restitution, "below exp(-2) = 0.135, the "
                               "slowest rebound of an underdamped contact with its force "
                               "clamped at zero: use clamp_damping='lammps'")
@@ -118,8 +118,6 @@ class ContactTable:
         for k, m in enumerate(mats):
             for name in ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m"):
                 if getattr(m, name) is None:
-                    from graindrag.errors import ConfigError
-
                     raise ConfigError(name, None, f"material {k} has none (the linear "
                                       "model's tables need both stiffnesses)")
         self.materials = tuple(materials)

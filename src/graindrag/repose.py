@@ -41,8 +41,15 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag import bed
+from graindrag._files import atomic_write
+from graindrag.bed import make_simulation
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
+from graindrag.extras import require
+from graindrag.results import build_info, code_version
+from graindrag.scenario import GrainSpec, MaterialSpec, preset
+from graindrag.state import State
 
 G = STANDARD_GRAVITY_M_PER_S2
 
@@ -285,8 +292,6 @@ def bed_scenario(material="thesis-0.2", length_x_d: float = 20.0, length_z_d: fl
     cached by its digest): the grains of ``material`` in a box length_x_d x length_z_d
     grain diameters, height_d deep.  Its intruder is a placeholder that fits the box (the
     tilt has none): the bed's digest does not depend on it."""
-    from graindrag.scenario import GrainSpec, MaterialSpec, preset
-
     grains, dt, _ = material_grains(material)
     GrainSpec(**grains)  # a bad field is named once, as grains.<field>
     for name, v in (("length_x_d", length_x_d), ("length_z_d", length_z_d),
@@ -311,9 +316,6 @@ def tilt_simulation(sc, state, base_d: float = 1.0):
     """The simulation of the tilt: the settled bed's grains whose centre is below
     ``base_d`` grain diameters become the fixed base (driven, at rest: the integrator
     leaves them where they are); the others are free.  Returns (sim, free mask by id)."""
-    from graindrag.bed import make_simulation
-    from graindrag.state import State
-
     _positive("base_d", base_d)
     if sc.numerics.device != "cpu":
         raise ConfigError("numerics.device", sc.numerics.device, "the tilt is checked on the "
@@ -341,9 +343,6 @@ def measure(material="thesis-0.2", *, length_x_d: float = 20.0, length_z_d: floa
     ``base_d`` d_p fixed, and tilted by ``protocol``.  Returns a JSON-ready dict: the
     angles and mu = tan of each, the bed (its digest and state fingerprint), the protocol,
     the series (every ``keep_every``-th sample), the cost and the provenance."""
-    from graindrag import bed
-    from graindrag.results import build_info, code_version
-
     protocol = protocol or TiltProtocol()
     _positive("keep_every", keep_every, integer=True)
     grains, dt, name = material_grains(material)
@@ -408,8 +407,6 @@ def run_name(result: dict) -> str:
 
 def write_json(path, obj) -> Path:
     """``obj`` as JSON, written atomically (a reader sees the old file or the new one)."""
-    from graindrag._files import atomic_write
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: tmp.write_text(json.dumps(obj, indent=1, allow_nan=True)))
@@ -531,8 +528,6 @@ def peak_angle(series: dict, window: int = 11) -> tuple[float, float]:
 
 
 def _code_version():
-    from graindrag.results import code_version
-
     return code_version()
 
 
@@ -555,13 +550,11 @@ def figure(folder, out=None) -> Path:
     """Mean downslope speed against tilt for every run of the folder, one panel per
     material (the rise in solid lines, the fall dashed; the markers: theta_max and
     theta_r)."""
-    from graindrag.extras import require
-
     require("studies", "the repose figure")
-    import matplotlib
+    import matplotlib  # lazily: the [studies] extra
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazily: the [studies] extra
 
     folder = Path(folder)
     runs = [json.loads(p.read_text()) for p in sorted((folder / "runs").glob("*.json"))]
@@ -598,7 +591,7 @@ def figure(folder, out=None) -> Path:
         ax.set_xlabel(r"tilt $\theta$ (deg)")
         ax.set_title(next(r["label"] for r in runs if r["material"] == mat), fontsize=8)
     axes[0][0].set_ylabel(r"$\langle v_x \rangle / \sqrt{g\,d_p}$")
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # lazily: the [studies] extra
 
     k = "0.3"
     down = {r["protocol"]["rate_deg_per_s"]: r["protocol"]["down_rate_deg_per_s"] or
@@ -615,8 +608,6 @@ def figure(folder, out=None) -> Path:
                 Line2D([], [], color=k, ls="", marker="v", label=r"$\theta_r$")]
     axes[0][0].legend(handles=handles, fontsize=6, loc="upper left", frameon=False)
     out = Path(out) if out is not None else folder / "repose.png"
-    from graindrag._files import atomic_write
-
     atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=200, format=out.suffix[1:]))
     plt.close(fig)
     return out

@@ -13,6 +13,9 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from graindrag import __version__
+from graindrag._files import atomic_write
+
 COLUMNS = [
     ("time_s", "s", "time since the intruder started moving"),
     ("x_m", "m", "intruder centre x (unwrapped)"), ("y_m", "m", "intruder centre y"),
@@ -59,8 +62,6 @@ def code_version() -> str:
     package version."""
     import subprocess
 
-    from graindrag import __version__
-
     here = Path(__file__).resolve().parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD", "HEAD^{tree}"], cwd=here,
@@ -89,8 +90,6 @@ class Results:
 
     @classmethod
     def from_rows(cls, rows: np.ndarray, sc) -> "Results":
-        from graindrag import __version__
-
         rows = rows.reshape(-1, len(COLUMNS))
         t = rows[:, 0]
         data = {name: ("time", rows[:, c], {"units": u, "long_name": doc or name})
@@ -105,8 +104,6 @@ class Results:
     def write(self, path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        from graindrag._files import atomic_write
-
         ds = self.dataset
         # gzip-compressed (a study's run files are committed with it): numbers only
         enc = {k: {"zlib": True, "complevel": 6} for k, v in ds.variables.items()

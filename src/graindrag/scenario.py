@@ -41,18 +41,23 @@ import contextvars
 import hashlib
 import json
 import math
-import numpy as np
 import tomllib
 from pathlib import Path
 from typing import ClassVar, Literal
 
+import numpy as np
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from graindrag import __version__, kernels
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.contact_models import HertzMindlin, LinearHistory
 from graindrag.errors import NO_VALUE, ConfigError, ScenarioError
+from graindrag.floor import FloorVibration
+from graindrag.gas import GasFlow
 from graindrag.integrators import check_time_step
 from graindrag.materials import Material
+from graindrag.sleep import SleepThresholds
 from graindrag.state import minimum_image
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
@@ -231,8 +236,6 @@ class GrainSpec(MaterialSpec):
     def contact(self, impact_speed_m_per_s: float = 1.0):
         """The contact model object (``graindrag.contact_models``); Hertz-Mindlin's time
         step is checked at this impact speed (``Scenario.impact_speed_m_per_s``)."""
-        from graindrag.contact_models import HertzMindlin, LinearHistory
-
         if self.contact_model == "hertz_mindlin":
             return HertzMindlin(damping=self.hertz_damping,
                                 reference_speed_m_per_s=impact_speed_m_per_s,
@@ -714,8 +717,6 @@ class FloorSpec(_Frozen):
         """The FloorVibration, or None for a fixed floor."""
         if not self.vibrated:
             return None
-        from graindrag.floor import FloorVibration
-
         return FloorVibration(self.vibration_amplitude_m, self.vibration_frequency_hz,
                               self.vibration_axis, 0.0)
 
@@ -752,8 +753,6 @@ class GasSpec(_Frozen):
         """The GasFlow, or None without a gas."""
         if not self.on:
             return None
-        from graindrag.gas import GasFlow
-
         return GasFlow(self.superficial_velocity_m_per_s, self.voidage_cell_d * grain_diameter_m,
                        self.density_kg_per_m3, self.viscosity_pa_s, self.drag_law)
 
@@ -1045,8 +1044,6 @@ class Scenario(_Frozen):
         or None where ``numerics.sleep`` is off."""
         if not self.numerics.sleep:
             return None
-        from graindrag.sleep import SleepThresholds
-
         n = self.numerics
         return SleepThresholds.scaled(self.grains.diameter_m, STANDARD_GRAVITY_M_PER_S2,
                                       n.sleep_speed_fraction, n.sleep_spin_fraction,
@@ -1068,9 +1065,6 @@ class Scenario(_Frozen):
     def bed_digest(self) -> str:
         """Digest of everything that determines the poured bed (not the intruder), the
         engine's physics version included."""
-        from graindrag import __version__
-        from graindrag.kernels import PHYSICS_VERSION
-
         ps = self.pour_scenario()  # a bed poured with another material shares its digest
         # defaults left out (here and in ``digest``): a field added later with a default
         # leaves the digests of existing scenarios, their cached beds and results, alone
@@ -1079,15 +1073,13 @@ class Scenario(_Frozen):
                                          exclude_defaults=True),
                    numerics=ps.numerics.model_dump(exclude={"damping", *SLEEP_FIELDS},
                                                    exclude_defaults=True),
-                   version=__version__, physics=PHYSICS_VERSION)
+                   version=__version__, physics=kernels.PHYSICS_VERSION)
         if self.bed.import_file is not None:  # the file's content, not its name
             key["import_sha256"] = hashlib.sha256(Path(self.bed.import_file).read_bytes()
                                                   ).hexdigest()
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     def digest(self) -> str:
-        from graindrag import __version__
-
         key = dict(scenario=self.model_dump(mode="json", exclude_defaults=True),
                    version=__version__)
         # how the intruder was inserted, always (its default changed from 'delete' to

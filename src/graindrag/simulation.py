@@ -44,13 +44,17 @@ import math
 
 import numpy as np
 
-from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag._malloc import keep_freed_memory
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
+from graindrag.contact_models import model_named
+from graindrag.cpu.engine import CpuEngine
+from graindrag.cuda import engine as cuda_engine
 from graindrag.errors import ConfigError, CorruptFile
+from graindrag.gas import VoidageGrid
 from graindrag.integrators import INTEGRATORS, check_time_step
 from graindrag.kernels import forces as KF
-from graindrag.contact_models import model_named
 from graindrag.materials import Material
+from graindrag.sleep import SleepThresholds
 from graindrag.state import Box, ContactHistory, State
 
 # a checkpoint's layout: ``format``, ``device``, ``clock`` (step, time), ``portable_*``
@@ -262,9 +266,7 @@ class Simulation:
         damping, contact model, device and precision.  The one place a scenario becomes
         a simulation (the pour, the run, the kernels' warm-up, the rate estimate)."""
         if sc.numerics.device == "cuda":
-            from graindrag.cuda.engine import cuda_available  # the CUDA engine: lazily
-
-            if not cuda_available():
+            if not cuda_engine.cuda_available():
                 raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
                                   "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate "
                                   "one")
@@ -280,12 +282,8 @@ class Simulation:
         forces computed (or set to ``forces``: (f, tau) by id, a continued run's)."""
         kw = dict(large=self._large, rmax_small=self._rmax_small)
         if self.device == "cuda":
-            from graindrag.cuda.engine import CudaEngine
-
-            engine = CudaEngine(self, state, precision=self.precision, **kw)
+            engine = cuda_engine.CudaEngine(self, state, precision=self.precision, **kw)
         else:
-            from graindrag.cpu.engine import CpuEngine
-
             engine = CpuEngine(self, state, self._integrator_name, sort_every=self.sort_every,
                                **kw)
         self.engine = engine
@@ -354,8 +352,6 @@ class Simulation:
         order), with these :class:`graindrag.sleep.SleepThresholds`; None: every grain
         awake again, sleeping no more.  A run that sleeps already keeps its state (a
         resumed run's).  The CPU engine with velocity Verlet only."""
-        from graindrag.sleep import SleepThresholds
-
         if thresholds is not None:
             if not isinstance(thresholds, SleepThresholds):
                 raise ConfigError("sleep", thresholds, "must be a graindrag.sleep."
@@ -416,8 +412,6 @@ class Simulation:
         """Blow a prescribed upward gas flow through the bed (``graindrag.gas.GasFlow``,
         one-way coupled); ``None`` stops it.  On either engine (CUDA: the same functions
         compiled for the device, the cells' volumes summed with atomics)."""
-        from graindrag.gas import VoidageGrid
-
         self.gas = gas
         self._gas_grid = None if gas is None else VoidageGrid(self.box, gas.cell_size_m)
 
@@ -775,8 +769,6 @@ class Simulation:
             self._applied = {int(i): np.array(f, np.float64) for i, f in
                              zip(saved["portable_applied_ids"],
                                  saved["portable_applied_force_N"])}
-        from graindrag.sleep import SleepThresholds
-
         # (the CUDA engine has no sleeping grains: a CPU run's continues there awake)
         self._sleep = (SleepThresholds.from_array(saved["sleep_thresholds"])
                        if "sleep_thresholds" in saved and self.device == "cpu" else None)

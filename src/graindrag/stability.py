@@ -84,6 +84,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graindrag.errors import ConfigError
+from graindrag.integrators import stability_limit
 from graindrag.kernels.contact import P_MEFF, P_MU
 from graindrag.state import minimum_image
 
@@ -433,8 +434,6 @@ def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
     of the two top Ritz values, the network's and its normal springs'); ``None`` without
     contacts.
     """
-    from graindrag.integrators import stability_limit
-
     top = largest_frequency(net, iterations=iterations)
     cands = list(top["modes"])
     residual = top["residual"]

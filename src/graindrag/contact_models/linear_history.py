@@ -16,8 +16,10 @@ import numpy as np
 
 from graindrag.contact_models.base import ContactModelBase
 from graindrag.errors import ConfigError
+from graindrag.integrators import contact_modes
 from graindrag.kernels import contact as KC
 from graindrag.kernels import hertz_mindlin as KH
+from graindrag.materials import ContactTable
 
 
 class LinearHistory(ContactModelBase):
@@ -54,8 +56,6 @@ class LinearHistory(ContactModelBase):
         return hash((self.name, self.style))
 
     def table(self, materials, floor, clamped=False):
-        from graindrag.materials import ContactTable
-
         self.check_materials(list(materials) + ([floor] if floor is not None else []))
         return ContactTable(list(materials), floor, clamped=clamped)
 
@@ -96,8 +96,6 @@ class LinearHistory(ContactModelBase):
     def modes(self, label, p, inv_m_i, inv_m_j, r_i=None, r_j=None):
         """The normal and tangential oscillators of a contact with parameters
         ``p = params[a, b]`` (``integrators.contact_modes``)."""
-        from graindrag.integrators import contact_modes
-
         return contact_modes(label, p[KC.P_KN], p[KC.P_KT], p[KC.P_ZETA], p[KC.P_XT],
                              inv_m_i, inv_m_j, p[KC.P_MU])
 

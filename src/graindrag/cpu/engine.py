@@ -26,6 +26,7 @@ from graindrag.integrators import INTEGRATORS
 from graindrag.kernels import forces as KF
 from graindrag.kernels import gas as KG
 from graindrag.kernels import sleep as KS
+from graindrag.sleep import SleepThresholds
 from graindrag.state import ContactHistory
 
 
@@ -487,8 +488,6 @@ class CpuEngine:
         self._uniform = uniform_species(self.species, self.large)
         self.set_sleep(None)
         if "sim_sleep_thresholds" in saved:  # the sleep state as it was, bit for bit
-            from graindrag.sleep import SleepThresholds
-
             self._allocate_sleep(SleepThresholds.from_array(saved["sim_sleep_thresholds"]))
             for k in self._SLEEP_ARRAYS + ("row_skip",):
                 setattr(self, k, np.array(saved[f"sim_sleep_{k}"]))

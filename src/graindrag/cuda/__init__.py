@@ -1,14 +1,11 @@
 """The CUDA backend: the engine's step on a GPU (``Simulation(..., device="cuda")``,
 ``numerics.device = "cuda"``).
 
-``engine.CudaEngine`` runs the step as the CUDA kernels of ``graindrag.kernels.cuda``;
-it is imported lazily so that ``import graindrag`` never needs CUDA.
+``engine.CudaEngine`` runs the step as the CUDA kernels of ``graindrag.kernels.cuda``,
+which it imports when it starts (Numba's CUDA target is the optional [cuda] extra), so
+that importing this package never needs CUDA.
 """
 
+from graindrag.cuda.engine import CudaEngine, cuda_available
 
-def __getattr__(name):
-    if name in ("CudaEngine", "cuda_available"):
-        from graindrag.cuda import engine
-
-        return getattr(engine, name)
-    raise AttributeError(name)
+__all__ = ["CudaEngine", "cuda_available"]

@@ -21,13 +21,14 @@ import numpy as np
 from graindrag.cpu.engine import particle_arrays
 from graindrag.cpu.neighbour_list import cell_grid
 from graindrag.errors import ConfigError, SimulationBlowUp
+from graindrag.gas import EPS_MIN, LAWS
 from graindrag.integrators import VelocityVerlet
 from graindrag.state import ContactHistory
 
 
 def cuda_available() -> bool:
     try:
-        from numba import cuda
+        from numba import cuda  # lazily: the [cuda] extra
 
         return bool(cuda.is_available())
     except Exception:  # noqa: BLE001 - any failure to find a driver means no device
@@ -57,7 +58,7 @@ class _DeviceVerlet:
         pass
 
     def before_forces(self, dt):
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         s = self.sim
         d = s.dev
@@ -68,7 +69,7 @@ class _DeviceVerlet:
         return dt
 
     def after_forces(self, dt):
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         s = self.sim
         d = s.dev
@@ -102,7 +103,7 @@ class CudaEngine:
     def __init__(self, sim, state, *, precision: str = "double", large, rmax_small):
         if precision not in PRECISIONS:
             raise ConfigError("precision", precision, f"must be one of {sorted(PRECISIONS)}")
-        from numba import cuda
+        from numba import cuda  # lazily: the [cuda] extra
 
         self._cuda = cuda
         self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
@@ -135,7 +136,7 @@ class CudaEngine:
         cuda = self._cuda
         n = self.n
         real = self.real
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         n_small = int(n - np.count_nonzero(self.large))
 
@@ -218,7 +219,7 @@ class CudaEngine:
 
     def add_forces(self, ids, forces):
         """Applied forces (k, 3) added on the device, body by body (scalar arguments)."""
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         forces = np.asarray(forces, np.float64).reshape(-1, 3)
         for i, f in zip(np.asarray(ids, np.int64).tolist(), forces):
@@ -236,7 +237,7 @@ class CudaEngine:
 
     # ------------------------------------------------------ step primitives
     def set_bodies(self, ids, pos, vel):
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         d = self.dev
         # positions in the frame of the last build (x = p - image L, the image that build
@@ -262,7 +263,7 @@ class CudaEngine:
         self._host_stale = True
 
     def neighbours_due(self) -> bool:
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         d = self.dev
         kernels.k_moved_too_far[kernels.blocks(self.n), kernels.THREADS](
@@ -280,7 +281,7 @@ class CudaEngine:
         return a
 
     def rebuild(self):
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         d = self.dev
         n = self.n
@@ -323,7 +324,7 @@ class CudaEngine:
         self._host_stale = True
 
     def compute_forces(self, update: bool, step: int = 0):
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         s = self.sim
         d = self.dev
@@ -343,8 +344,7 @@ class CudaEngine:
         grid's rows up to the highest particle, as ``gas.VoidageGrid.update``; summed with
         atomics, so in no fixed order), then each grain's force; kept per grain in the
         device array ``gas_force``."""
-        from graindrag.gas import EPS_MIN, LAWS
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         d = self.dev
         m = kernels.chunks(self.n)
@@ -374,7 +374,7 @@ class CudaEngine:
         self._host_stale = True
 
     def check(self, step: int, max_overlap_fraction: float):
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         d = self.dev
         kernels.k_fill[1, kernels.THREADS](d["bad"], self.n)
@@ -406,7 +406,7 @@ class CudaEngine:
     def particle(self, particle_id: int) -> dict:
         """One body's rows, gathered on the device and copied at once (the recorder's
         per-sample read)."""
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         d = self.dev
         kernels.k_body_rows[1, kernels.THREADS](
@@ -422,7 +422,7 @@ class CudaEngine:
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         """As the CPU engine's, counted on the device (only the counts come back)."""
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         e = np.asarray(direction, np.float64)
         speeds = np.ascontiguousarray(speeds_m_per_s, np.float64)
@@ -552,7 +552,7 @@ class CudaEngine:
         d["tau"] = cuda.to_device(np.asarray(saved["cuda_tau"]).astype(self.real))
         self.f, self.tau = np.array(saved["cuda_f"]), np.array(saved["cuda_tau"])
         # the overlaps since the last check start again (not those of the run before)
-        from graindrag.kernels import cuda as kernels
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
         kernels.k_fill[kernels.blocks(self.n), kernels.THREADS](d["worst"], 0.0)
         kernels.k_fill[kernels.blocks(self.n), kernels.THREADS](d["partner"], -1)

@@ -50,16 +50,27 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from graindrag import bed
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
-from graindrag import bed as bedmod
+from graindrag.errors import ConfigError, CorruptFile
+from graindrag.experiment import (
+    FREE_PARTS,
+    add_crater,
+    add_free_series,
+    add_intruder_series,
+    free_load,
+    free_report,
+    immersed_state,
+    intruder_ids,
+    sample_steps,
+    spring_point,
+    surface_grid,
+)
 from graindrag.lammps import bridge
-from graindrag.experiment import FREE_PARTS, add_crater, add_free_series, \
-    add_intruder_series, free_load, free_report, immersed_state, intruder_ids, \
-    sample_steps, spring_point, surface_grid
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
-from graindrag.state import minimum_image
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
+from graindrag.state import minimum_image
 
 G = STANDARD_GRAVITY_M_PER_S2
 RECORD_FILE = "record.txt"
@@ -134,13 +145,11 @@ def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, 
 
 
 def _simulation(sc: Scenario, state) -> Simulation:
-    from graindrag.errors import ConfigError
-
     if sc.numerics.integrator != "verlet":
         raise ConfigError("numerics.integrator", sc.numerics.integrator,
                           "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
     model = sc.contact_model()
-    return Simulation(state, bedmod.box_of(sc), [sc.grains.material(), sc.intruder.material()],
+    return Simulation(state, bed.box_of(sc), [sc.grains.material(), sc.intruder.material()],
                       sc.numerics.dt_s, integrator="verlet",
                       skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
                       damping="lammps_gran" if model.name == "linear_history" else "per_pair",
@@ -160,8 +169,6 @@ def steps(sc: Scenario) -> tuple[int, int]:
 def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     """Write ``bed.data`` and ``in.drag`` for LAMMPS into ``workdir``; return the paths,
     the command that runs them, and what ``collect`` needs."""
-    from graindrag.errors import ConfigError
-
     if sc.grains.contact_model == "linear_history":
         for j, c in enumerate(sc.companions):
             if sc.companion_diameter_m(c) != sc.intruder.diameter_m:
@@ -197,7 +204,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         raise ConfigError("floor.vibration_amplitude_m", sc.floor.vibration_amplitude_m,
                           f"a {sc.motion.kind} intruder gets its floor fix at the release, "
                           "where LAMMPS's wiggle would start again: run it on graindrag")
-    grains, rep = bedmod.bed(sc, progress=bed_progress)
+    grains, rep = bed.bed(sc, progress=bed_progress)
     if sc.bed.keep_contact_history and grains.history is not None and \
             len(grains.history.pair_ids):
         warnings.warn("a LAMMPS data file holds no pair history: this LAMMPS run starts from "
@@ -401,8 +408,6 @@ def _sampled(rec: np.ndarray, start: int, sc: Scenario, n_motion: int) -> np.nda
     """Rows of a record (first column: the step) at the motion's sample steps; every
     sample step but the last (a partial chunk, not a multiple of the interval LAMMPS
     records at) must be there, or the record is incomplete (a run cut short)."""
-    from graindrag.errors import CorruptFile
-
     want = np.array(sample_steps(sc, n_motion)) + start
     steps = rec[:, 0].astype(np.int64)
     lost = np.setdiff1d(want[:-1], steps)

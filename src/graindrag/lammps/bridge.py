@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from graindrag.errors import ConfigError
+from graindrag.state import State
 
 INSTALL_HINT = "LAMMPS is not installed: pip install 'graindrag[lammps]' (brings lammps and mpich)"
 
@@ -234,8 +235,6 @@ def read_data_file(path):
     Atom ids become particle order (sorted by id); types become species (type - 1);
     mass = density * 4/3 pi r^3.
     """
-    from graindrag.state import State
-
     lines = Path(path).read_text().splitlines()
     n = None
     bounds = {}
@@ -290,8 +289,6 @@ def read_dump(path, densities_kg_per_m3=None):
     density x 4/3 pi r^3 with ``densities_kg_per_m3[type - 1]``.  Atom ids become the
     particle order; types become species (type - 1).
     """
-    from graindrag.state import State
-
     lines = Path(path).read_text().splitlines()
     starts = [i for i, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP")]
     if not starts:

@@ -365,7 +365,7 @@ def added_mass_by_bed(ramp_runs: list[dict], steady_groups: list[list[dict]], fi
     is the bed.  Per bed, m_a from its own ramps against its own steady runs; the interval
     is ``value`` (the pooled estimate; the beds' mean if None) +- t(0.975, n_beds - 1)
     times the standard error of the per-bed values."""
-    from scipy import stats
+    from scipy import stats  # lazily: the [studies] extra
 
     beds = sorted({r.get("replica", 0) for r in ramp_runs})
     per_bed = {}

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from graindrag.errors import ConfigError
+from graindrag.lammps.backend import as_lammps_runs_it
 from graindrag.scenario import Scenario, preset
 
 #: one property of the grains changed at a time from the baseline (thesis 4.1)
@@ -76,8 +77,6 @@ def for_backend(runs: list[Run], backend: str) -> list[Run]:
         return runs
     if backend != "lammps":
         raise ConfigError("backend", backend, "must be 'graindrag' or 'lammps'")
-    from graindrag.lammps.backend import as_lammps_runs_it  # only for LAMMPS sweeps
-
     return [Run(r.study, r.variant, r.label, as_lammps_runs_it(r.scenario), r.params)
             for r in runs]
 

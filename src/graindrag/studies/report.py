@@ -97,10 +97,10 @@ def machine(manifest: dict) -> str:
 def plt():
     """matplotlib's pyplot on the Agg backend with the reports' style (imported here:
     matplotlib is needed only to draw)."""
-    import matplotlib
+    import matplotlib  # lazily: the [studies] extra
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as pyplot
+    import matplotlib.pyplot as pyplot  # lazily: the [studies] extra
 
     pyplot.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
                             "savefig.dpi": 300})

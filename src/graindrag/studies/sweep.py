@@ -28,6 +28,13 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from graindrag import __version__, bed, experiment
+from graindrag._files import atomic_write
+from graindrag.errors import ConfigError
+from graindrag.experiment import immersion_digest, settle_speed_limit
+from graindrag.lammps import backend as lammps_backend
+from graindrag.results import Results
+from graindrag.scenario import Scenario
 from graindrag.studies.plan import Run
 
 
@@ -67,9 +74,6 @@ def _threads(threads):
 
 def bed_task(scenario_toml: str, threads: int | None = None) -> str:
     """Pour (or find in the cache) the bed of a scenario; returns its digest."""
-    from graindrag import bed
-    from graindrag.scenario import Scenario
-
     sc = Scenario.from_toml(scenario_toml)
     with _threads(threads):
         bed.bed(sc)
@@ -86,8 +90,6 @@ def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None
     The dataset travels back by pickle and the client writes the netCDF file
     (xarray's netCDF writer inside a Dask worker would take a cluster-wide lock).
     """
-    from graindrag.scenario import Scenario
-
     sc = Scenario.from_toml(scenario_toml)
     t0 = time.perf_counter()
     with _threads(threads):
@@ -96,12 +98,8 @@ def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None
         where = dict(host=platform.node(), numba_threads=numba.get_num_threads(),
                      backend=backend)
         if backend == "lammps":
-            from graindrag.lammps import backend as lammps_backend
-
             res = lammps_backend.run(sc, ranks=int(threads or 1), workdir=scratch)
         else:
-            from graindrag import experiment
-
             res = experiment.run(sc, checkpoint_path=scratch, resume=True)
             if scratch:
                 Path(scratch).unlink(missing_ok=True)
@@ -122,8 +120,6 @@ def unique_runs(runs: list[Run]) -> list[Run]:
 
 
 def write_manifest(study_dir, name: str, scale_name: str, runs: list[Run], extra=None):
-    from graindrag import __version__
-
     path = Path(study_dir) / "study.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     man = dict(study=name, scale=scale_name, graindrag_version=__version__,
@@ -145,8 +141,6 @@ def immersion_group(r: Run) -> str | None:
     the packing's fingerprint: the runs of one bed and intruder placement that settle to
     one ``motion.settle_reference_speed_m_per_s``); None where the run settles for
     itself."""
-    from graindrag.experiment import immersion_digest, settle_speed_limit
-
     m = r.scenario.motion
     if not m.settle_reference_speed_m_per_s > 0:
         return None
@@ -215,8 +209,6 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     one cached immersion together; with one worker no two of them settle at once).
     """
     if order not in ORDERS:
-        from graindrag.errors import ConfigError
-
         raise ConfigError("order", order, f"must be one of {list(ORDERS)}")
     study_dir = Path(study_dir)
     (study_dir / "runs").mkdir(parents=True, exist_ok=True)
@@ -266,8 +258,6 @@ def adopt(study_dir, man, runs: list[Run], others) -> int:
     folders) hold and this one does not; returns how many."""
     import shutil
 
-    from graindrag._files import atomic_write
-
     n = 0
     for other in others:
         other = Path(other)
@@ -314,8 +304,6 @@ def _finish(study_dir, man, r: Run, call, progress):
         if progress:
             progress(r, msg, 0.0)
         return msg
-    from graindrag.results import Results
-
     Results(data).write(result_path(study_dir, r.key))
     man["timings"][r.key] = dict(wall_s=wall, **where)
     _sweep_progress(man, done=1)
@@ -334,8 +322,8 @@ def local_cluster(workers: int):
     (SIGSTOP) for longer, goes on where it was; with the deadline, a 5-minute stop of the
     standard answer study restarted both workers and sent their runs back to their last
     checkpoints."""
-    import dask
-    from distributed import LocalCluster
+    import dask  # lazily: the [studies] extra
+    from distributed import LocalCluster  # lazily: the [studies] extra
 
     with dask.config.set({"distributed.scheduler.worker-ttl": None}):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -346,7 +334,7 @@ def _execute_dask(ordered, study_dir, man, scheduler, workers, threads_per_run, 
                   progress, cores):
     """The runs on a Dask cluster, in ``ordered(width)``'s order for the cluster's width:
     ``workers``, or for a running scheduler given none the workers it has now."""
-    from distributed import Client, as_completed
+    from distributed import Client, as_completed  # lazily: the [studies] extra
 
     cluster = None
     if scheduler in (None, "local"):

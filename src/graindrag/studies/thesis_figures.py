@@ -10,6 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from graindrag import bed
+from graindrag.experiment import immersed_state
+from graindrag.kernels.contact import damping_coefficient, hooke_history_law
+from graindrag.materials import damping_ratio, thesis_grain
 from graindrag.studies import analysis
 from graindrag.studies.report import plt as _plt
 from graindrag.studies.report import save
@@ -273,7 +277,7 @@ def fig_force_chains(study, s, out):
         m = np.abs(p[:, 2]) < 1.0
         fm = f[m]
         strong = fm > fm.mean() if fm.size else fm
-        from matplotlib.collections import LineCollection
+        from matplotlib.collections import LineCollection  # lazily: the [studies] extra
 
         top = fm.max() if fm.size and fm.max() > 0 else 1.0
         for sel, alpha, col in ((~strong, 0.15, "grey"), (strong, 0.9, "tab:red")):
@@ -302,9 +306,6 @@ def fig3_2_contact_law(out):
     """The contact law itself (kernels.contact.hooke_history_law, the function the engine
     compiles): normal force against overlap through a collision, and the tangential
     force against tangential displacement with the Coulomb cap."""
-    from graindrag.kernels.contact import damping_coefficient, hooke_history_law
-    from graindrag.materials import damping_ratio, thesis_grain
-
     plt = _plt()
     m = thesis_grain()
     d = 1.2e-3
@@ -362,14 +363,14 @@ def fig3_2_contact_law(out):
 
 
 def _setup_axes(ax, x, r, lx, ly_top, centre, R, d, plane, title):
-    from matplotlib.collections import EllipseCollection
+    from matplotlib.collections import EllipseCollection  # lazily: the [studies] extra
 
     a, b = plane
     ec = EllipseCollection(2 * r / d, 2 * r / d, 0, units="xy", offsets=x[:, [a, b]] / d,
                            transOffset=ax.transData, facecolors=plt_color(x[:, 1] / ly_top),
                            edgecolors="none", alpha=0.8)
     ax.add_collection(ec)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazily: the [studies] extra
 
     ax.add_patch(plt.Circle((centre[a] / d, centre[b] / d), R / d, color="tab:red", alpha=0.9))
     ax.set_xlim(0, lx / d)
@@ -379,16 +380,13 @@ def _setup_axes(ax, x, r, lx, ly_top, centre, R, d, plane, title):
 
 
 def plt_color(v):
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazily: the [studies] extra
 
     return plt.cm.YlOrBr(0.25 + 0.6 * np.clip(v, 0, 1))
 
 
 def fig_setup(study, out, kind, name, figno):
     """Simulation set-up (Figs 3-6 and 3-12): the bed and the intruder, from the cache."""
-    from graindrag import bed
-    from graindrag.experiment import immersed_state
-
     es = study.select(variant="baseline", kind=kind)
     if not es:
         return None

@@ -219,20 +219,12 @@ def grain():
     return gd.thesis_grain()
 
 
-def min_image(d, box):
-    """Displacements d (N, 3) brought to their minimum image in the periodic x and z."""
-    d = np.array(d, dtype=float)
-    d[:, 0] -= box.length_x_m * np.round(d[:, 0] / box.length_x_m)
-    d[:, 2] -= box.length_z_m * np.round(d[:, 2] / box.length_z_m)
-    return d
-
-
 def intruder_force_in_both(sim, tmp_path, steps=1000):
     """The force on the last particle (a driven intruder moving on at its velocity) at
     every step of ``steps`` in graindrag and in LAMMPS (``fix move linear``, ``compute
     reduce``) from the same state: (ours (steps, 3), LAMMPS's (steps, 3), LAMMPS's
     final positions by id)."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     out = tmp_path / "force.txt"
     x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, steps, force_file=str(out))

@@ -253,7 +253,7 @@ def test_the_scenario_reference_documents_the_contact_table():
 
 # ------------------------------------------------------------------ the LAMMPS deck
 def test_the_lammps_deck_takes_its_damping_from_the_model():
-    from graindrag.lammps_backend import as_lammps_runs_it
+    from graindrag.lammps.backend import as_lammps_runs_it
 
     assert as_lammps_runs_it(_scenario("")).numerics.damping == "lammps_gran"
     assert as_lammps_runs_it(_scenario(OLD_HERTZ)).numerics.damping == "per_pair"
@@ -264,7 +264,7 @@ def test_the_linear_law_in_pair_granular_style_maps_to_a_pair_granular_deck():
     """The LAMMPS backend builds its Simulation with the model's damping: the linear law
     in pair granular style per pair (one gamma_n is refused by the model), and writes
     ``pair_style granular`` with the linear ``hooke`` law for it."""
-    from graindrag.lammps_backend import _simulation, as_lammps_runs_it
+    from graindrag.lammps.backend import _simulation, as_lammps_runs_it
 
     sc = as_lammps_runs_it(_scenario(NEW_LINEAR))
     d = sc.grains.diameter_m
@@ -366,7 +366,7 @@ def _members(proto):
 
 def test_both_engines_implement_the_engine_protocol():
     from graindrag.cpu.engine import CpuEngine
-    from graindrag.gpu.engine import CudaEngine
+    from graindrag.cuda.engine import CudaEngine
 
     need = _members(Engine)
     assert {"compute_forces", "rebuild", "pairs", "exact_state", "device"} <= need

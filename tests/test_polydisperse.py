@@ -10,7 +10,7 @@ from graindrag.contact_models import LinearHistory
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels.contact import P_MEFF
 from graindrag.scenario import GrainSpec, preset
-from conftest import D, R, min_image
+from conftest import D, R
 from test_hertz_mindlin import hertz_grain
 
 
@@ -86,7 +86,7 @@ def test_bad_size_distribution_is_refused_naming_the_field(change, field):
 
 
 def test_polydisperse_bed_pours_settles_and_carries_its_weight(tmp_path, monkeypatch):
-    from graindrag import bed as B
+    from graindrag import bed
 
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path))
     sc = preset("tiny").with_changes(
@@ -96,12 +96,12 @@ def test_polydisperse_bed_pours_settles_and_carries_its_weight(tmp_path, monkeyp
              "max_settle_time_s": 1.0},
         intruder={"diameter_m": 2 * D, "depth_m": 2 * D}, numerics={"dt_s": 8e-6})
     assert sc.bed_digest() != sc.with_changes(grains={"diameter_max_m": 1.3e-3}).bed_digest()
-    st, rep = B.bed(sc)
+    st, rep = bed.bed(sc)
     d = 2 * st.radius_m
     assert d.min() >= 1.0e-3 and d.max() <= 1.4e-3
     assert np.mean(d) == pytest.approx(1.2e-3, rel=0.03) and np.std(d) > 0.08e-3
     assert rep["floor_load_over_weight"] == pytest.approx(1.0, abs=0.01)
-    again, _ = B.bed(sc)  # cached: the same bed, sizes and all
+    again, _ = bed.bed(sc)  # cached: the same bed, sizes and all
     assert np.array_equal(again.radius_m, st.radius_m)
 
 
@@ -113,7 +113,7 @@ def test_polydisperse_bed_agrees_with_lammps_pair_granular(tmp_path, law):
     Hertz-Mindlin (``hertz/material ... tangential mindlin``), and the linear law with its
     ``pair_granular`` conventions (``hooke ... damping coeff_restitution tangential
     linear_history``)."""
-    from graindrag import lammps_bridge
+    from graindrag.lammps import bridge as lammps_bridge
 
     if law == "hertz_mindlin":
         m, model = hertz_grain(), "hertz_mindlin"
@@ -134,8 +134,8 @@ def test_polydisperse_bed_agrees_with_lammps_pair_granular(tmp_path, law):
     assert sim.diagnostics()["contacts"] > st.n
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
     sim.run(1000)
-    assert np.abs(min_image(sim.position_m - st.position_m, box)).max() > 0.01 * D
-    assert np.abs(min_image(sim.position_m - x_l, box)).max() < 1e-8 * D
+    assert np.abs(box.minimum_image(sim.position_m - st.position_m)).max() > 0.01 * D
+    assert np.abs(box.minimum_image(sim.position_m - x_l)).max() < 1e-8 * D
     assert np.abs(sim.velocity_m_per_s - v_l).max() < 1e-6 * np.abs(v_l).max()
     assert np.abs(sim.omega_rad_per_s - w_l).max() < 1e-6 * np.abs(w_l).max()
 
@@ -167,7 +167,7 @@ def test_lever_arm_at_the_middle_of_the_overlap_is_r_minus_half_delta():
                             1e-6, gravity_m_per_s2=(0, 0, 0),
                             contact_model=LinearHistory(style=point))
         sim.run(5)
-        d = min_image((sim.position_m[0] - sim.position_m[1])[None], box)[0]
+        d = box.minimum_image((sim.position_m[0] - sim.position_m[1])[None])[0]
         n = d / np.linalg.norm(d)
         f = sim.force_N[0]
         ft = f - np.dot(f, n) * n

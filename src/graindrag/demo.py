@@ -105,7 +105,7 @@ def figure(results, title: str | None = None):
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazily: the [studies] extra
 
     s0, s_slow = startup_m(results), startup_m(results, slowest=True)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12.5, 4.6), constrained_layout=True)

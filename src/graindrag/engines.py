@@ -1,7 +1,7 @@
 """The engine protocol: what a device's engine provides to the Simulation that holds it.
 
 A :class:`graindrag.simulation.Simulation` holds one engine (HOOMD-blue's device object,
-ASE's calculator): ``cpu.engine.CpuEngine`` or ``gpu.engine.CudaEngine``, picked by
+ASE's calculator): ``cpu.engine.CpuEngine`` or ``cuda.engine.CudaEngine``, picked by
 ``device``.  The Simulation owns the step order and asks the engine for each part of the
 step; the engine owns the particles (in its own index order; ``ids[k]`` the particle id
 at index k) and their neighbour list.  Both engines implement :class:`Engine`

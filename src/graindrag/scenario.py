@@ -41,18 +41,23 @@ import contextvars
 import hashlib
 import json
 import math
-import numpy as np
 import tomllib
 from pathlib import Path
 from typing import ClassVar, Literal
 
+import numpy as np
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from graindrag import __version__, kernels
 from graindrag import contact_models as CM
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import NO_VALUE, ConfigError, ScenarioError
+from graindrag.floor import FloorVibration
+from graindrag.gas import GasFlow
 from graindrag.materials import Material
+from graindrag.sleep import SleepThresholds
+from graindrag.state import minimum_image
 
 RANDOM_PACKING = 0.6  # packing fraction assumed when sizing the pour
 
@@ -646,7 +651,7 @@ class NumericsSpec(_Frozen):
     skin_fraction: float = Field(0.1, gt=0, le=1, description="skin / grain diameter")
     device: Literal["cpu", "cuda"] = Field(
         "cpu", description="cpu: the Numba CPU engine; cuda: the same step on a CUDA GPU "
-        "(graindrag.gpu, velocity Verlet)")
+        "(graindrag.cuda, velocity Verlet)")
     precision: Literal["double", "single"] = Field(
         "double", description="double (default, both engines); single: the CUDA engine "
         "stores velocities, forces and tangential histories in float32 and positions in "
@@ -717,8 +722,6 @@ class FloorSpec(_Frozen):
         """The FloorVibration, or None for a fixed floor."""
         if not self.vibrated:
             return None
-        from graindrag.floor import FloorVibration
-
         return FloorVibration(self.vibration_amplitude_m, self.vibration_frequency_hz,
                               self.vibration_axis, 0.0)
 
@@ -755,8 +758,6 @@ class GasSpec(_Frozen):
         """The GasFlow, or None without a gas."""
         if not self.on:
             return None
-        from graindrag.gas import GasFlow
-
         return GasFlow(self.superficial_velocity_m_per_s, self.voidage_cell_d * grain_diameter_m,
                        self.density_kg_per_m3, self.viscosity_pa_s, self.drag_law)
 
@@ -911,9 +912,8 @@ class Scenario(_Frozen):
                 refuse(f"companions[{i}].motion.kind", "vertical",
                        "companions move horizontally (along +x)")
             for j in range(i + 1):
-                gap = centres[i + 1] - centres[j]
-                gap[0] -= b.length_x_m * round(gap[0] / b.length_x_m)
-                gap[2] -= b.length_z_m * round(gap[2] / b.length_z_m)
+                gap = minimum_image((centres[i + 1] - centres[j])[None], b.length_x_m,
+                                    b.length_z_m)[0]
                 if float(np.linalg.norm(gap)) < radii[i + 1] + radii[j]:
                     refuse(f"companions[{i}]", dict(along_m=c.along_m, across_m=c.across_m,
                                                     below_m=c.below_m),
@@ -955,11 +955,9 @@ class Scenario(_Frozen):
         s = np.array([[m.displacement(t) for t in ts] for m in motions])
         for i in range(1, len(motions)):
             for j in range(i):
-                gap = centres[i] - centres[j]
-                dx = gap[0] + s[i] - s[j]
-                dx -= b.length_x_m * np.round(dx / b.length_x_m)
-                dz = gap[2] - b.length_z_m * round(gap[2] / b.length_z_m)
-                dist = np.sqrt(dx**2 + gap[1] ** 2 + dz**2)
+                gap = np.tile(centres[i] - centres[j], (len(ts), 1))
+                gap[:, 0] += s[i] - s[j]
+                dist = np.linalg.norm(minimum_image(gap, b.length_x_m, b.length_z_m), axis=1)
                 hit = np.nonzero(dist < radii[i] + radii[j])[0]
                 if len(hit):
                     refuse(f"companions[{i - 1}].motion", motions[i].kind,
@@ -1050,8 +1048,6 @@ class Scenario(_Frozen):
         or None where ``numerics.sleep`` is off."""
         if not self.numerics.sleep:
             return None
-        from graindrag.sleep import SleepThresholds
-
         n = self.numerics
         return SleepThresholds.scaled(self.grains.diameter_m, STANDARD_GRAVITY_M_PER_S2,
                                       n.sleep_speed_fraction, n.sleep_spin_fraction,
@@ -1073,9 +1069,6 @@ class Scenario(_Frozen):
     def bed_digest(self) -> str:
         """Digest of everything that determines the poured bed (not the intruder), the
         engine's physics version included."""
-        from graindrag import __version__
-        from graindrag.kernels import PHYSICS_VERSION
-
         ps = self.pour_scenario()  # a bed poured with another material shares its digest
         # defaults left out (here and in ``digest``): a field added later with a default
         # leaves the digests of existing scenarios, their cached beds and results, alone
@@ -1084,15 +1077,13 @@ class Scenario(_Frozen):
                                          exclude_defaults=True),
                    numerics=ps.numerics.model_dump(exclude={"damping", *SLEEP_FIELDS},
                                                    exclude_defaults=True),
-                   version=__version__, physics=PHYSICS_VERSION)
+                   version=__version__, physics=kernels.PHYSICS_VERSION)
         if self.bed.import_file is not None:  # the file's content, not its name
             key["import_sha256"] = hashlib.sha256(Path(self.bed.import_file).read_bytes()
                                                   ).hexdigest()
         return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
     def digest(self) -> str:
-        from graindrag import __version__
-
         key = dict(scenario=self.model_dump(mode="json", exclude_defaults=True),
                    version=__version__)
         # how the intruder was inserted, always (its default changed from 'delete' to

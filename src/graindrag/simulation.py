@@ -23,7 +23,7 @@ The Simulation holds its parts: the contact model (``graindrag.contact_models``:
 the law, its packed parameters, its dt modes) and an engine, the backend that owns
 the particles' arrays and runs each item above on them: ``device="cpu"``
 (:class:`graindrag.cpu.engine.CpuEngine`: a neighbour list, Numba force kernels and an
-integrator) or ``device="cuda"`` (:class:`graindrag.gpu.engine.CudaEngine`).  Both
+integrator) or ``device="cuda"`` (:class:`graindrag.cuda.engine.CudaEngine`).  Both
 have one protocol (see ``cpu.engine``); the Simulation's readers, checkpoints and
 diagnostics are written once against it, so they are the same on both devices.
 
@@ -44,14 +44,18 @@ import math
 
 import numpy as np
 
-from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag._malloc import keep_freed_memory
-from graindrag.errors import ConfigError, CorruptFile
-from graindrag.integrators import INTEGRATORS
-from graindrag.kernels import forces as KF
+from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.contact_models import DEFAULT_MODEL, PER_PAIR, model_named
+from graindrag.cpu.engine import CpuEngine
+from graindrag.cuda import engine as cuda_engine
+from graindrag.errors import ConfigError, CorruptFile
+from graindrag.gas import VoidageGrid
+from graindrag.integrators import INTEGRATORS
 from graindrag.engines import Engine
+from graindrag.kernels import forces as KF
 from graindrag.materials import Material
+from graindrag.sleep import SleepThresholds
 from graindrag.state import Box, ContactHistory, State
 
 # a checkpoint's layout: ``format``, ``device``, ``clock`` (step, time), ``portable_*``
@@ -126,7 +130,7 @@ class Simulation:
         CUDA engine integrates with velocity Verlet only and never re-sorts.
     precision : "double" or "single"
         The CUDA engine's storage of velocities, spins, forces and histories
-        (``gpu.engine``); the CPU engine is double only.
+        (``cuda.engine``); the CPU engine is double only.
     sleep : graindrag.sleep.SleepThresholds, optional
         Sleeping grains from the start (:meth:`set_sleep`); default none.
     """
@@ -262,9 +266,7 @@ class Simulation:
         damping, contact model, device and precision.  The one place a scenario becomes
         a simulation (the pour, the run, the kernels' warm-up, the rate estimate)."""
         if sc.numerics.device == "cuda":
-            from graindrag.gpu.engine import cuda_available  # the CUDA engine: lazily
-
-            if not cuda_available():
+            if not cuda_engine.cuda_available():
                 raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
                                   "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate "
                                   "one")
@@ -280,12 +282,8 @@ class Simulation:
         forces computed (or set to ``forces``: (f, tau) by id, a continued run's)."""
         kw = dict(large=self._large, rmax_small=self._rmax_small)
         if self.device == "cuda":
-            from graindrag.gpu.engine import CudaEngine
-
-            engine = CudaEngine(self, state, precision=self.precision, **kw)
+            engine = cuda_engine.CudaEngine(self, state, precision=self.precision, **kw)
         else:
-            from graindrag.cpu.engine import CpuEngine
-
             engine = CpuEngine(self, state, self._integrator_name, sort_every=self.sort_every,
                                **kw)
         self.engine = engine
@@ -353,8 +351,6 @@ class Simulation:
         order), with these :class:`graindrag.sleep.SleepThresholds`; None: every grain
         awake again, sleeping no more.  A run that sleeps already keeps its state (a
         resumed run's).  The CPU engine with velocity Verlet only."""
-        from graindrag.sleep import SleepThresholds
-
         if thresholds is not None:
             if not isinstance(thresholds, SleepThresholds):
                 raise ConfigError("sleep", thresholds, "must be a graindrag.sleep."
@@ -415,8 +411,6 @@ class Simulation:
         """Blow a prescribed upward gas flow through the bed (``graindrag.gas.GasFlow``,
         one-way coupled); ``None`` stops it.  On either engine (CUDA: the same functions
         compiled for the device, the cells' volumes summed with atomics)."""
-        from graindrag.gas import VoidageGrid
-
         self.gas = gas
         self._gas_grid = None if gas is None else VoidageGrid(self.box, gas.cell_size_m)
 
@@ -774,8 +768,6 @@ class Simulation:
             self._applied = {int(i): np.array(f, np.float64) for i, f in
                              zip(saved["portable_applied_ids"],
                                  saved["portable_applied_force_N"])}
-        from graindrag.sleep import SleepThresholds
-
         # (the CUDA engine has no sleeping grains: a CPU run's continues there awake)
         self._sleep = (SleepThresholds.from_array(saved["sleep_thresholds"])
                        if "sleep_thresholds" in saved and self.device == "cpu" else None)

@@ -189,15 +189,6 @@ LINEAR_HISTORY = 0
 HERTZ_MINDLIN = 1
 
 
-def pair_mass(p, si, sj, mi, mj):
-    """m_eff of a contact (kg): ``p[si, sj, P_MEFF]`` where the species pair has one,
-    else m_i m_j / (m_i + m_j) (m_i against the floor, ``mj`` = inf)."""
-    meff = p[si, sj, P_MEFF]
-    if meff > 0.0:
-        return meff
-    return mi if mj == math.inf else mi * mj / (mi + mj)
-
-
 def make_linear_history_contact(hooke):
     """The linear model's law in the form every model's law has (``make_contact_law``),
     given :func:`hooke_history_law` compiled for the target: m_eff and
@@ -292,7 +283,7 @@ def make_pair_contact(law, image, wide_history=True):
     ``n x F_t`` as the law returns them, r_j and the overlap r_i + r_j - r (m).  A
     pair apart has its history cleared (written only when not already zero).  The CPU
     pair loop (``kernels.forces``) compiles it with ``njit``, the CUDA force kernel
-    (``gpu.kernels``) with ``cuda.jit(device=True)``."""
+    (``kernels.cuda``) with ``cuda.jit(device=True)``."""
 
     def pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
                      hist, lx, lz, model, params, no_attraction, dt, update):

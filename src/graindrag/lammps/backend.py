@@ -30,7 +30,7 @@ and spin are recorded; the contact force is LAMMPS's total force on it less its 
 and the applied force.  The deck runs ``max_time_s`` (a spring: the puller's travel)
 whole: no stop at rest (``motion.stop_at_rest = false``; as_lammps_runs_it sets it).
 
-Physics: ``lammps_bridge.physics_commands`` (gran/hooke/history, the granular
+Physics: ``bridge.physics_commands`` (gran/hooke/history, the granular
 floor, nve/sphere).  LAMMPS has one gamma_n = eta_n / m_eff for all pairs, so the
 grain-intruder damping differs from our default per-pair eta_n; this backend runs
 the scenario as ``numerics.damping = "lammps_gran"``, and a scenario that asks for
@@ -50,17 +50,28 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from graindrag import bed
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
-from graindrag import bed as bedmod
 from graindrag.contact_models import ONE_GAMMA_N
-from graindrag import lammps_bridge as LB
-from graindrag.experiment import FREE_PARTS, add_crater, add_free_series, \
-    add_intruder_series, free_load, free_report, immersed_state, intruder_ids, \
-    sample_steps, spring_point, surface_grid
+from graindrag.errors import ConfigError, CorruptFile
+from graindrag.experiment import (
+    FREE_PARTS,
+    add_crater,
+    add_free_series,
+    add_intruder_series,
+    free_load,
+    free_report,
+    immersed_state,
+    intruder_ids,
+    sample_steps,
+    spring_point,
+    surface_grid,
+)
+from graindrag.lammps import bridge
 from graindrag.results import COLUMNS, COMOVING_FRACTIONS, Results
-from graindrag.state import minimum_image
 from graindrag.scenario import Scenario
 from graindrag.simulation import Simulation
+from graindrag.state import minimum_image
 
 G = STANDARD_GRAVITY_M_PER_S2
 RECORD_FILE = "record.txt"
@@ -135,13 +146,11 @@ def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, 
 
 
 def _simulation(sc: Scenario, state) -> Simulation:
-    from graindrag.errors import ConfigError
-
     if sc.numerics.integrator != "verlet":
         raise ConfigError("numerics.integrator", sc.numerics.integrator,
                           "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
     model = sc.contact_model()
-    return Simulation(state, bedmod.box_of(sc), [sc.grains.material(), sc.intruder.material()],
+    return Simulation(state, bed.box_of(sc), [sc.grains.material(), sc.intruder.material()],
                       sc.numerics.dt_s, integrator="verlet",
                       skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
                       damping=model.lammps_damping,
@@ -161,8 +170,6 @@ def steps(sc: Scenario) -> tuple[int, int]:
 def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     """Write ``bed.data`` and ``in.drag`` for LAMMPS into ``workdir``; return the paths,
     the command that runs them, and what ``collect`` needs."""
-    from graindrag.errors import ConfigError
-
     if sc.contact_model().lammps_damping == ONE_GAMMA_N:
         for j, c in enumerate(sc.companions):
             if sc.companion_diameter_m(c) != sc.intruder.diameter_m:
@@ -198,7 +205,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         raise ConfigError("floor.vibration_amplitude_m", sc.floor.vibration_amplitude_m,
                           f"a {sc.motion.kind} intruder gets its floor fix at the release, "
                           "where LAMMPS's wiggle would start again: run it on graindrag")
-    grains, rep = bedmod.bed(sc, progress=bed_progress)
+    grains, rep = bed.bed(sc, progress=bed_progress)
     if sc.bed.keep_contact_history and grains.history is not None and \
             len(grains.history.pair_ids):
         warnings.warn("a LAMMPS data file holds no pair history: this LAMMPS run starts from "
@@ -210,7 +217,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     vibration = sc.floor.vibration()
     if vibration is not None:
         sim.vibrate_floor(vibration)
-    LB.write_data_file(workdir / "bed.data", sim, y_top_m=float(
+    bridge.write_data_file(workdir / "bed.data", sim, y_top_m=float(
         max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)))
     n_settle, n_motion = steps(sc)
     every = sc.output.record_every_steps
@@ -225,7 +232,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     e = tuple(float(c) for c in sc.motion.direction())
     if not free:
         disp, speed = motion_expressions(sc)
-    cmds = LB.physics_commands(sim, "bed.data")
+    cmds = bridge.physics_commands(sim, "bed.data")
     # One run for the settle and the motion (a second run would recompute the forces
     # with full-step velocities at its set-up and depart from an uninterrupted
     # Verlet integration); the timestep starts at t0 so that the motion starts at a
@@ -310,7 +317,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     (workdir / "graindrag.toml").write_text(sc.to_toml())
     (workdir / "graindrag-meta.json").write_text(json.dumps(meta))
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
-    command = [str(mpirun), "-np", str(ranks), str(LB.lmp_executable()), "-in", "in.drag",
+    command = [str(mpirun), "-np", str(ranks), str(bridge.lmp_executable()), "-in", "in.drag",
                "-log", "log.lammps", "-screen", "none", "-nocite"]
     return dict(deck=deck, data=workdir / "bed.data", workdir=workdir, command=command,
                 bed_report=rep, **meta)
@@ -370,7 +377,7 @@ def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> Non
 
     workdir = Path(prep["workdir"])
     if ranks == 1:
-        lammps = LB.import_lammps()
+        lammps = bridge.import_lammps()
         cwd = os.getcwd()
         os.chdir(workdir)
         lmp = lammps.lammps(cmdargs=["-log", "log.lammps", "-screen", "none", "-nocite"])
@@ -383,7 +390,7 @@ def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> Non
     import subprocess
 
     env = dict(os.environ)
-    d = LB.mpi_library_dir()
+    d = bridge.mpi_library_dir()
     if d is not None:
         env["LD_LIBRARY_PATH"] = f"{d}:{env.get('LD_LIBRARY_PATH', '')}"
     env.setdefault("OMP_NUM_THREADS", "1")
@@ -402,8 +409,6 @@ def _sampled(rec: np.ndarray, start: int, sc: Scenario, n_motion: int) -> np.nda
     """Rows of a record (first column: the step) at the motion's sample steps; every
     sample step but the last (a partial chunk, not a multiple of the interval LAMMPS
     records at) must be there, or the record is incomplete (a run cut short)."""
-    from graindrag.errors import CorruptFile
-
     want = np.array(sample_steps(sc, n_motion)) + start
     steps = rec[:, 0].astype(np.int64)
     lost = np.setdiff1d(want[:-1], steps)
@@ -520,8 +525,8 @@ def _slice_frame(dump, sc, meta, xi) -> dict:
 
 def run(sc: Scenario, ranks: int = 1, workdir=None, bed_progress=None) -> Results:
     """The whole experiment of ``sc`` in LAMMPS with ``ranks`` MPI ranks."""
-    if not LB.lammps_available():
-        raise ImportError(LB.INSTALL_HINT)
+    if not bridge.lammps_available():
+        raise ImportError(bridge.INSTALL_HINT)
     if sc.numerics.damping != "lammps_gran":
         warnings.warn("the LAMMPS backend uses one gamma_n for all pairs (numerics.damping = "
                       "'lammps_gran'); graindrag's default 'per_pair' damps grain-intruder "

@@ -17,11 +17,9 @@ import platform
 import time
 from pathlib import Path
 
-from graindrag import __version__, experiment
-from graindrag import bed
+from graindrag import __version__, bed, experiment
 from graindrag.lammps import backend as lammps_backend
-from graindrag.studies import analysis
-from graindrag.studies import plan
+from graindrag.studies import analysis, plan
 
 
 def main(argv=None):
@@ -45,17 +43,34 @@ def main(argv=None):
             res = lammps_backend.run(sc, ranks=ranks)
         wall = time.perf_counter() - t0
         sv = analysis.steady_value(res.dataset)
-        rows.append(dict(backend=backend, ranks=ranks, wall_s=wall, steady_drag_star=sv["mean"],
-                         steady_drag_star_se=sv["se"]))
-        print(f"{backend:10s} ranks={ranks!s:4s} {wall:8.1f} s   F* = {sv['mean']:.1f} +- "
-              f"{sv['se']:.1f}", flush=True)
+        rows.append(
+            dict(
+                backend=backend,
+                ranks=ranks,
+                wall_s=wall,
+                steady_drag_star=sv["mean"],
+                steady_drag_star_se=sv["se"],
+            )
+        )
+        print(
+            f"{backend:10s} ranks={ranks!s:4s} {wall:8.1f} s   F* = {sv['mean']:.1f} +- "
+            f"{sv['se']:.1f}",
+            flush=True,
+        )
     ref = rows[0]["wall_s"]
     for r in rows:
         r["graindrag_speedup"] = r["wall_s"] / ref
-    out = dict(scenario=sc.to_toml(), scale=args.scale, froude=args.froude,
-               steps=n_settle + n_motion, grains=bed.bed(sc)[1]["n_grains"], rows=rows,
-               machine=dict(platform=platform.platform(), processor=platform.processor()),
-               graindrag=__version__, date=time.strftime("%Y-%m-%d %H:%M"))
+    out = dict(
+        scenario=sc.to_toml(),
+        scale=args.scale,
+        froude=args.froude,
+        steps=n_settle + n_motion,
+        grains=bed.bed(sc)[1]["n_grains"],
+        rows=rows,
+        machine=dict(platform=platform.platform(), processor=platform.processor()),
+        graindrag=__version__,
+        date=time.strftime("%Y-%m-%d %H:%M"),
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
     print(f"wrote {args.out}")

@@ -72,13 +72,24 @@ def resumed(sim, integrator, dt, seed=1, perturb=1e-6):
     every grain nudged by ~``perturb`` m/s and ~``perturb``/r rad/s."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        new = gd.Simulation(sim.state, sim.box, [gd.thesis_grain()], dt, integrator=integrator,
-                            allow_unstable_dt=True, max_overlap_fraction=1.0)
+        new = gd.Simulation(
+            sim.state,
+            sim.box,
+            [gd.thesis_grain()],
+            dt,
+            integrator=integrator,
+            allow_unstable_dt=True,
+            max_overlap_fraction=1.0,
+        )
     saved = dict(sim.checkpoint())
     if integrator == "ab4":
         zeros = np.zeros((3, sim.n, 3))
-        saved.update(integrator_hist_v=zeros, integrator_hist_a=zeros,
-                     integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
+        saved.update(
+            integrator_hist_v=zeros,
+            integrator_hist_a=zeros,
+            integrator_hist_alpha=zeros,
+            integrator_counters=np.array([0, 0]),
+        )
     new.restore(saved)
     rng = np.random.default_rng(seed)
     new.engine.v[:] = rng.normal(0, perturb, new.engine.v.shape)
@@ -115,24 +126,34 @@ def kinetic_ratio(sim, integrator, dt, omega_max, t_s=0.02, samples=20):
 def sheared_grain_growth(integrator, h, steps=400):
     m = gd.thesis_grain(friction=1e3)
     mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
-    st = gd.State.spheres(np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]), R, [m],
-                          velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]))
+    st = gd.State.spheres(
+        np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]),
+        R,
+        [m],
+        velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]),
+    )
     dt = h / math.sqrt(3.5 * 700 / mass)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
-                            integrator=integrator, allow_unstable_dt=True,
-                            max_overlap_fraction=1.0)
+        sim = gd.Simulation(
+            st,
+            gd.Box(length_x_m=20 * D, length_z_m=20 * D),
+            [m],
+            dt,
+            integrator=integrator,
+            allow_unstable_dt=True,
+            max_overlap_fraction=1.0,
+        )
     amp = []
     for _ in range(steps):
         sim.step()
         amp.append(float(np.linalg.norm(sim.engine.neighbours.floor_hist[0])))
     amp = np.array(amp)
     p = int(math.ceil(2 * math.pi / h)) + 1
-    env = np.array([amp[k:k + p].max() for k in range(0, len(amp) - p, p)])
+    env = np.array([amp[k : k + p].max() for k in range(0, len(amp) - p, p)])
     ok = np.flatnonzero((env < 1e4 * env[1]) & (env > 1e-8 * env[1]))
     ok = ok[ok >= 1]
-    ok = ok[:np.argmax(np.diff(np.r_[ok, 10**9]) > 1) + 1]
+    ok = ok[: np.argmax(np.diff(np.r_[ok, 10**9]) > 1) + 1]
     return math.exp(np.polyfit(ok * p, np.log(env[ok]), 1)[0])
 
 
@@ -150,31 +171,48 @@ def main(argv=None):
     t_start = time.time()
     zeta = gd.damping_ratio(0.7)
     mass = 2500 * math.pi / 6 * D**3
-    out = dict(meta=dict(python=sys.version.split()[0], numpy=np.__version__,
-                         machine=platform.machine(), graindrag=gd.__version__,
-                         date=time.strftime("%Y-%m-%d")))
+    out = dict(
+        meta=dict(
+            python=sys.version.split()[0],
+            numpy=np.__version__,
+            machine=platform.machine(),
+            graindrag=gd.__version__,
+            date=time.strftime("%Y-%m-%d"),
+        )
+    )
 
     # 1. pair limits and the model against the real law
     pair = {}
     for ig in ("verlet", "ab4"):
-        pair[ig] = dict(normal=stability_limit(ig, zeta, "normal"),
-                        tangential=stability_limit(ig, zeta, "tangential"),
-                        normal_undamped=stability_limit(ig, 0.0, "normal"),
-                        tangential_undamped=stability_limit(ig, 0.0, "tangential"))
+        pair[ig] = dict(
+            normal=stability_limit(ig, zeta, "normal"),
+            tangential=stability_limit(ig, zeta, "tangential"),
+            normal_undamped=stability_limit(ig, 0.0, "normal"),
+            tangential_undamped=stability_limit(ig, 0.0, "tangential"),
+        )
     w_n = math.sqrt(1600 / mass)  # grain-grain normal
     w_t = math.sqrt(7 * 700 / mass)  # grain-grain tangential, 1.75 w_n
-    out["pair"] = dict(zeta=zeta, limits=pair, omega_n_grain_grain=w_n,
-                       omega_t_grain_grain=w_t, omega_n_dt_at_1e_5=w_n * 1e-5,
-                       omega_t_dt_at_1e_5=w_t * 1e-5,
-                       old_ab4_model_tangential=stability_limit("ab4", zeta, "normal"))
+    out["pair"] = dict(
+        zeta=zeta,
+        limits=pair,
+        omega_n_grain_grain=w_n,
+        omega_t_grain_grain=w_t,
+        omega_n_dt_at_1e_5=w_n * 1e-5,
+        omega_t_dt_at_1e_5=w_t * 1e-5,
+        old_ab4_model_tangential=stability_limit("ab4", zeta, "normal"),
+    )
     sheared = []
-    for ig, hs in (("ab4", (0.50, 0.55, 0.57, 0.59, 0.60, 0.62)),
-                   ("verlet", (1.70, 1.75, 1.78))):
+    for ig, hs in (("ab4", (0.50, 0.55, 0.57, 0.59, 0.60, 0.62)), ("verlet", (1.70, 1.75, 1.78))):
         for h in hs:
-            sheared.append(dict(integrator=ig, omega_t_dt=h, measured=sheared_grain_growth(ig, h),
-                                model=growth_per_step(ig, h, zeta, "tangential"),
-                                old_model=(growth_per_step(ig, h, zeta, "normal")
-                                           if ig == "ab4" else None)))
+            sheared.append(
+                dict(
+                    integrator=ig,
+                    omega_t_dt=h,
+                    measured=sheared_grain_growth(ig, h),
+                    model=growth_per_step(ig, h, zeta, "tangential"),
+                    old_model=(growth_per_step(ig, h, zeta, "normal") if ig == "ab4" else None),
+                )
+            )
     out["sheared_grain"] = sheared
     print("pair done", time.time() - t_start, flush=True)
 
@@ -185,19 +223,34 @@ def main(argv=None):
     net = stability.network_of(sim)
     nfloor = int(np.sum(net.j == sim.n))
     z = np.bincount(net.i, minlength=sim.n) + np.bincount(net.j[net.j < sim.n], minlength=sim.n)
-    out["bed"] = dict(grains=sim.n, width_d=a.width_d, lattice_layers=a.layers,
-                      pour_s=time.time() - t0, settle_time_s=sim.time_s,
-                      contacts=net.n_contacts, floor_contacts=nfloor,
-                      mean_contacts_per_grain=float(z.mean()), max_contacts=int(z.max()),
-                      kinetic_J_per_grain_over_mgd=((diag["kinetic_translational_J"]
-                                                     + diag["kinetic_rotational_J"]) / sim.n
-                                                    / (mass * 9.81 * D)))
+    out["bed"] = dict(
+        grains=sim.n,
+        width_d=a.width_d,
+        lattice_layers=a.layers,
+        pour_s=time.time() - t0,
+        settle_time_s=sim.time_s,
+        contacts=net.n_contacts,
+        floor_contacts=nfloor,
+        mean_contacts_per_grain=float(z.mean()),
+        max_contacts=int(z.max()),
+        kinetic_J_per_grain_over_mgd=(
+            (diag["kinetic_translational_J"] + diag["kinetic_rotational_J"])
+            / sim.n
+            / (mass * 9.81 * D)
+        ),
+    )
     conv = []
     for it in (10, 20, 40, 60, 100):
         t1 = time.time()
         r = stability.largest_frequency(net, iterations=it, tol=1e-12)
-        conv.append(dict(iterations=r["iterations"], omega_max=r["omega_max_rad_per_s"],
-                         residual=r["residual"], seconds=time.time() - t1))
+        conv.append(
+            dict(
+                iterations=r["iterations"],
+                omega_max=r["omega_max_rad_per_s"],
+                residual=r["residual"],
+                seconds=time.time() - t1,
+            )
+        )
     out["lanczos"] = conv
     if sim.n <= 1500:
         t1 = time.time()
@@ -218,16 +271,27 @@ def main(argv=None):
             ladder.append(dict(factor=f, dt_s=f * pred, kinetic_ratio=r, rms_frequency=late))
             print(ig, f, r, late, flush=True)
         thesis, thesis_late = kinetic_ratio(sim, ig, 1e-5, w_max, a.t_s)
-        runs[ig] = dict(predicted_dt_limit_s=pred, mode=rep["mode"], limit=rep["limit"],
-                        binding_omega=rep["binding_omega_rad_per_s"], zeta=rep["zeta"],
-                        normal_share=rep["normal_share"], rotation_share=rep["rotation_share"],
-                        ladder=ladder,
-                        thesis_dt=dict(omega_dt=rep["omega_dt"], limit=rep["limit"],
-                                       predicted_stable=bool(rep["omega_dt"] <= rep["limit"]),
-                                       kinetic_ratio=thesis, rms_frequency=thesis_late))
+        runs[ig] = dict(
+            predicted_dt_limit_s=pred,
+            mode=rep["mode"],
+            limit=rep["limit"],
+            binding_omega=rep["binding_omega_rad_per_s"],
+            zeta=rep["zeta"],
+            normal_share=rep["normal_share"],
+            rotation_share=rep["rotation_share"],
+            ladder=ladder,
+            thesis_dt=dict(
+                omega_dt=rep["omega_dt"],
+                limit=rep["limit"],
+                predicted_stable=bool(rep["omega_dt"] <= rep["limit"]),
+                kinetic_ratio=thesis,
+                rms_frequency=thesis_late,
+            ),
+        )
     out["bed_runs"] = runs
     out["omega_max_over_pair"] = dict(
-        normal=conv[-1]["omega_max"] / w_n, tangential=conv[-1]["omega_max"] / w_t)
+        normal=conv[-1]["omega_max"] / w_n, tangential=conv[-1]["omega_max"] / w_t
+    )
     out["seconds"] = time.time() - t_start
     write(out, a.out)
 
@@ -256,64 +320,100 @@ def write(out, prefix):
 
 def markdown(o):
     p, b = o["pair"], o["bed"]
-    lines = ["# Stability: pair model, real law, poured bed", "",
-             f"{o['meta']['date']}, graindrag {o['meta']['graindrag']}, numpy "
-             f"{o['meta']['numpy']}; {o['seconds']:.0f} s in all.", "",
-             f"## Pair limits (omega dt) at the thesis's damping zeta = {p['zeta']:.4f}", "",
-             "| integrator | normal | tangential | normal, undamped | tangential, undamped |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "# Stability: pair model, real law, poured bed",
+        "",
+        f"{o['meta']['date']}, graindrag {o['meta']['graindrag']}, numpy "
+        f"{o['meta']['numpy']}; {o['seconds']:.0f} s in all.",
+        "",
+        f"## Pair limits (omega dt) at the thesis's damping zeta = {p['zeta']:.4f}",
+        "",
+        "| integrator | normal | tangential | normal, undamped | tangential, undamped |",
+        "|---|---|---|---|---|",
+    ]
     for ig, lim in p["limits"].items():
-        lines.append(f"| {ig} | {lim['normal']:.3f} | {lim['tangential']:.3f} | "
-                     f"{lim['normal_undamped']:.3f} | {lim['tangential_undamped']:.3f} |")
-    lines += ["", f"Thesis pair at dt = 1e-5 s: omega_n dt = {p['omega_n_dt_at_1e_5']:.3f}, "
-              f"omega_t dt = {p['omega_t_dt_at_1e_5']:.3f}.", "",
-              "Sheared grain on the floor (real law): amplitude factor per step", "",
-              "| integrator | omega_t dt | measured | coded-scheme model | AB4-integrated xi |",
-              "|---|---|---|---|---|"]
+        lines.append(
+            f"| {ig} | {lim['normal']:.3f} | {lim['tangential']:.3f} | "
+            f"{lim['normal_undamped']:.3f} | {lim['tangential_undamped']:.3f} |"
+        )
+    lines += [
+        "",
+        f"Thesis pair at dt = 1e-5 s: omega_n dt = {p['omega_n_dt_at_1e_5']:.3f}, "
+        f"omega_t dt = {p['omega_t_dt_at_1e_5']:.3f}.",
+        "",
+        "Sheared grain on the floor (real law): amplitude factor per step",
+        "",
+        "| integrator | omega_t dt | measured | coded-scheme model | AB4-integrated xi |",
+        "|---|---|---|---|---|",
+    ]
     for s in o["sheared_grain"]:
         old = f"{s['old_model']:.4f}" if s["old_model"] is not None else "-"
-        lines.append(f"| {s['integrator']} | {s['omega_t_dt']:.2f} | {s['measured']:.4f} | "
-                     f"{s['model']:.4f} | {old} |")
-    lines += ["", f"## Poured bed: {b['grains']} thesis grains, {b['contacts']} contacts "
-              f"({b['floor_contacts']} with the floor), {b['mean_contacts_per_grain']:.2f} per "
-              f"grain on average, at most {b['max_contacts']}", "",
-              f"Settled {b['settle_time_s']:.2f} s (Verlet, 1e-5 s) to a kinetic energy of "
-              f"{b['kinetic_J_per_grain_over_mgd']:.1e} m g d per grain (mostly grains rolling "
-              "freely on the floor; stopped before the at-rest runs).", "",
-              "| Lanczos iterations | omega_max (rad/s) | residual bound (relative) | s |",
-              "|---|---|---|---|"]
+        lines.append(
+            f"| {s['integrator']} | {s['omega_t_dt']:.2f} | {s['measured']:.4f} | "
+            f"{s['model']:.4f} | {old} |"
+        )
+    lines += [
+        "",
+        f"## Poured bed: {b['grains']} thesis grains, {b['contacts']} contacts "
+        f"({b['floor_contacts']} with the floor), {b['mean_contacts_per_grain']:.2f} per "
+        f"grain on average, at most {b['max_contacts']}",
+        "",
+        f"Settled {b['settle_time_s']:.2f} s (Verlet, 1e-5 s) to a kinetic energy of "
+        f"{b['kinetic_J_per_grain_over_mgd']:.1e} m g d per grain (mostly grains rolling "
+        "freely on the floor; stopped before the at-rest runs).",
+        "",
+        "| Lanczos iterations | omega_max (rad/s) | residual bound (relative) | s |",
+        "|---|---|---|---|",
+    ]
     for c in o["lanczos"]:
-        lines.append(f"| {c['iterations']} | {c['omega_max']:.6g} | {c['residual']:.1e} | "
-                     f"{c['seconds']:.2f} |")
+        lines.append(
+            f"| {c['iterations']} | {c['omega_max']:.6g} | {c['residual']:.1e} | "
+            f"{c['seconds']:.2f} |"
+        )
     if "dense_omega_max" in o:
-        lines.append(f"| dense eigvalsh | {o['dense_omega_max']:.6g} | | "
-                     f"{o['dense_seconds']:.1f} |")
+        lines.append(
+            f"| dense eigvalsh | {o['dense_omega_max']:.6g} | | {o['dense_seconds']:.1f} |"
+        )
     r = o["omega_max_over_pair"]
-    lines += ["", f"omega_max = {r['normal']:.2f} x the pair's normal frequency, "
-              f"{r['tangential']:.2f} x its tangential one.", ""]
+    lines += [
+        "",
+        f"omega_max = {r['normal']:.2f} x the pair's normal frequency, "
+        f"{r['tangential']:.2f} x its tangential one.",
+        "",
+    ]
     for ig, run in o["bed_runs"].items():
         th = run["thesis_dt"]
-        lines += [f"### {ig}", "",
-                  f"Binding mode: {run['mode']} (omega = {run['binding_omega']:.5g} rad/s, "
-                  f"zeta = {run['zeta']:.3f}, normal share {run['normal_share']:.3f}, "
-                  f"rotation share {run['rotation_share']:.2f}); limit omega dt = "
-                  f"{run['limit']:.3f}; predicted largest stable dt "
-                  f"**{run['predicted_dt_limit_s']:.4g} s**.", "",
-                  "| dt / predicted | dt (s) | KE(t) / KE(0) | rms frequency / omega_max | |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            f"### {ig}",
+            "",
+            f"Binding mode: {run['mode']} (omega = {run['binding_omega']:.5g} rad/s, "
+            f"zeta = {run['zeta']:.3f}, normal share {run['normal_share']:.3f}, "
+            f"rotation share {run['rotation_share']:.2f}); limit omega dt = "
+            f"{run['limit']:.3f}; predicted largest stable dt "
+            f"**{run['predicted_dt_limit_s']:.4g} s**.",
+            "",
+            "| dt / predicted | dt (s) | KE(t) / KE(0) | rms frequency / omega_max | |",
+            "|---|---|---|---|---|",
+        ]
         for x in run["ladder"]:
-            lines.append(f"| {x['factor']:.2f} | {x['dt_s']:.4g} | {x['kinetic_ratio']:.3g} | "
-                         f"{x['rms_frequency']:.3g} | {'at rest' if x['stable'] else 'grows'} |")
+            lines.append(
+                f"| {x['factor']:.2f} | {x['dt_s']:.4g} | {x['kinetic_ratio']:.3g} | "
+                f"{x['rms_frequency']:.3g} | {'at rest' if x['stable'] else 'grows'} |"
+            )
         lo, hi = run["largest_stable_dt_s"], run["smallest_unstable_dt_s"]
-        lines += ["", f"Bracket: largest dt seen stable {lo if lo is None else f'{lo:.4g}'} s, "
-                  f"smallest seen unstable {hi if hi is None else f'{hi:.4g}'} s; predicted "
-                  f"{run['predicted_dt_limit_s']:.4g} s.", "",
-                  f"At the thesis's dt = 1e-5 s: omega dt = {th['omega_dt']:.3f} against the "
-                  f"limit {th['limit']:.3f}: predicted "
-                  f"{'stable' if th['predicted_stable'] else 'unstable'}; measured KE(t)/KE(0) "
-                  f"{th['kinetic_ratio']:.3g}, rms frequency {th['rms_frequency']:.3g} omega_max "
-                  f"({'at rest' if th['measured_stable'] else 'grows'}).",
-                  ""]
+        lines += [
+            "",
+            f"Bracket: largest dt seen stable {lo if lo is None else f'{lo:.4g}'} s, "
+            f"smallest seen unstable {hi if hi is None else f'{hi:.4g}'} s; predicted "
+            f"{run['predicted_dt_limit_s']:.4g} s.",
+            "",
+            f"At the thesis's dt = 1e-5 s: omega dt = {th['omega_dt']:.3f} against the "
+            f"limit {th['limit']:.3f}: predicted "
+            f"{'stable' if th['predicted_stable'] else 'unstable'}; measured KE(t)/KE(0) "
+            f"{th['kinetic_ratio']:.3g}, rms frequency {th['rms_frequency']:.3g} omega_max "
+            f"({'at rest' if th['measured_stable'] else 'grows'}).",
+            "",
+        ]
     return "\n".join(lines)
 
 

@@ -40,8 +40,12 @@ def diff(a, b, path="", out=None) -> list[str]:
             out.append(f"{path}: {len(a)} items against {len(b)}")
         for i, (x, y) in enumerate(zip(a, b)):
             diff(x, y, f"{path}[{i}]", out)
-    elif (isinstance(a, (int, float)) and isinstance(b, (int, float))
-          and not isinstance(a, bool) and not isinstance(b, bool)):
+    elif (
+        isinstance(a, (int, float))
+        and isinstance(b, (int, float))
+        and not isinstance(a, bool)
+        and not isinstance(b, bool)
+    ):
         if not (a == b or math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-300)):
             out.append(f"{path}: {a!r} against {b!r}")
     elif a != b:
@@ -56,7 +60,7 @@ def text(html: str) -> str:
 def main(argv=None) -> int:
     try:
         from graindrag.studies.registry import write_report
-    except ImportError:   # before the study framework (to compare the old code)
+    except ImportError:  # before the study framework (to compare the old code)
         from graindrag.studies.report import write_report
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -75,12 +79,18 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         write_report(dst)
         wall = time.perf_counter() - t0
-        d = diff(json.loads((src / "summary.json").read_text()),
-                 json.loads((dst / "summary.json").read_text()))
+        d = diff(
+            json.loads((src / "summary.json").read_text()),
+            json.loads((dst / "summary.json").read_text()),
+        )
         same_html = text((src / "report.html").read_text()) == text(
-            (dst / "report.html").read_text())
-        print(f"{name}: {wall:.0f} s; summary.json: {len(d)} difference(s); report.html "
-              f"text {'identical' if same_html else 'differs'}", flush=True)
+            (dst / "report.html").read_text()
+        )
+        print(
+            f"{name}: {wall:.0f} s; summary.json: {len(d)} difference(s); report.html "
+            f"text {'identical' if same_html else 'differs'}",
+            flush=True,
+        )
         for line in d[:40]:
             print("   ", line)
         bad += bool(d)

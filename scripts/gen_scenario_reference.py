@@ -32,11 +32,24 @@ OUT = ROOT / "docs" / "reference" / "scenario.md"
 
 # unit from the field name's suffix, longest suffix first
 UNITS = [
-    ("_m_per_s2", "m/s²"), ("_m_per_s", "m/s"), ("_kg_per_m3", "kg/m³"), ("_N_per_m", "N/m"),
-    ("_pa_s", "Pa s"), ("_Pa", "Pa"), ("_N_m", "N m"), ("_N", "N"), ("_hz", "Hz"),
+    ("_m_per_s2", "m/s²"),
+    ("_m_per_s", "m/s"),
+    ("_kg_per_m3", "kg/m³"),
+    ("_N_per_m", "N/m"),
+    ("_pa_s", "Pa s"),
+    ("_Pa", "Pa"),
+    ("_N_m", "N m"),
+    ("_N", "N"),
+    ("_hz", "Hz"),
     ("_every_steps", "steps"),
-    ("_every_s", "s (wall clock)"), ("_s", "s"), ("_m", "m"), ("_cell_d", "grain diameters"),
-    ("_fraction", "1"), ("_factor", "1"), ("_ratio", "1"), ("_sigma", "1 (of ln d)"),
+    ("_every_s", "s (wall clock)"),
+    ("_s", "s"),
+    ("_m", "m"),
+    ("_cell_d", "grain diameters"),
+    ("_fraction", "1"),
+    ("_factor", "1"),
+    ("_ratio", "1"),
+    ("_sigma", "1 (of ln d)"),
 ]
 DIMENSIONLESS = {"restitution", "friction", "poisson_ratio"}
 
@@ -68,8 +81,7 @@ FALLBACK = {
     "BedSpec.seed": "random seed of the pour (the lattice's velocities, and the grain "
     "sizes of a size distribution)",
     "BedSpec.lattice_spacing_factor": "the pour's cubic lattice spacing, in grain diameters",
-    "BedSpec.initial_speed_m_per_s": "the pour's random initial grain speeds (standard "
-    "deviation)",
+    "BedSpec.initial_speed_m_per_s": "the pour's random initial grain speeds (standard deviation)",
     "BedSpec.max_settle_time_s": "no settled bed by then: error",
     "MotionSpec.kind": "steady: constant velocity along x; accelerating: v = v_i + a t along "
     "x; vertical: constant velocity downwards; table: piecewise-linear v(t) along x",
@@ -86,8 +98,7 @@ FALLBACK = {
     "FloorSpec.vibration_amplitude_m": "A of s(t) = A (1 - cos 2 pi f t); 0: a fixed floor",
     "FloorSpec.vibration_frequency_hz": "f of s(t) = A (1 - cos 2 pi f t)",
     "CompanionSpec.diameter_m": "its diameter (unset: the first intruder's)",
-    "CompanionSpec.motion": "its own motion, any field of [motion] (unset: the first "
-    "intruder's)",
+    "CompanionSpec.motion": "its own motion, any field of [motion] (unset: the first intruder's)",
     "Scenario.name": "the run's name: results go to NAME-DIGEST.nc",
 }
 
@@ -149,7 +160,8 @@ def type_name(tp) -> str:
     if inspect.isclass(tp) and issubclass(tp, BaseModel):
         return "table"
     return {float: "float", int: "integer", bool: "boolean", str: "string"}.get(
-        tp, getattr(tp, "__name__", str(tp)))
+        tp, getattr(tp, "__name__", str(tp))
+    )
 
 
 def toml_value(v) -> str:
@@ -177,8 +189,12 @@ def allowed(field) -> str:
         return ", ".join(f'`"{v}"`' for v in typing.get_args(lits[0]))
     bounds = []
     for m in field.metadata:
-        for cls, sym, attr in ((at.Gt, ">", "gt"), (at.Ge, "≥", "ge"), (at.Lt, "<", "lt"),
-                               (at.Le, "≤", "le")):
+        for cls, sym, attr in (
+            (at.Gt, ">", "gt"),
+            (at.Ge, "≥", "ge"),
+            (at.Lt, "<", "lt"),
+            (at.Le, "≤", "le"),
+        ):
             if isinstance(m, cls):
                 bounds.append(f"{sym} {getattr(m, attr):g}")
         if type(m).__name__ == "AllowInfNan" and not m.allow_inf_nan:
@@ -203,15 +219,29 @@ def cell(text: str) -> str:
 def table(cls, nested=()) -> list[str]:
     """The fields of a section; nested sections get their own heading, but those named in
     ``nested``, which get a row."""
-    rows = ["| field | type | unit | default | allowed | description |",
-            "|---|---|---|---|---|---|"]
+    rows = [
+        "| field | type | unit | default | allowed | description |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, f in cls.model_fields.items():
         if _models(f.annotation) and name not in nested:
             continue  # a nested section: its own heading
         default = f.default if f.default_factory is None else f.default_factory()
-        rows.append("| " + " | ".join(cell(c) for c in (
-            f"`{name}`", type_name(f.annotation), unit(name), toml_value(default),
-            allowed(f), description(cls, name, f))) + " |")
+        rows.append(
+            "| "
+            + " | ".join(
+                cell(c)
+                for c in (
+                    f"`{name}`",
+                    type_name(f.annotation),
+                    unit(name),
+                    toml_value(default),
+                    allowed(f),
+                    description(cls, name, f),
+                )
+            )
+            + " |"
+        )
     return rows
 
 
@@ -231,8 +261,11 @@ def section(path: str, field, owner, level: int) -> list[str]:
     name = path.rsplit(".", 1)[-1]
     if name == "motion" and owner.__name__ == "CompanionSpec":
         parent = path.rsplit(".", 1)[0]
-        return [f"`{path}` (`[{path}]` under each `[[{parent}]]`) takes every field of "
-                "[`[motion]`](#motion).", ""]
+        return [
+            f"`{path}` (`[{path}]` under each `[[{parent}]]`) takes every field of "
+            "[`[motion]`](#motion).",
+            "",
+        ]
     is_list = typing.get_origin(field.annotation) is list
     out = []
     for cls in models:
@@ -242,8 +275,11 @@ def section(path: str, field, owner, level: int) -> list[str]:
         text = description(owner, name, field)
         if text:
             out += [cell(text[0].upper() + text[1:]).rstrip(".") + ".", ""]
-        nested = tuple(n for n, sf in cls.model_fields.items()
-                       if n == "motion" and cls.__name__ == "CompanionSpec")
+        nested = tuple(
+            n
+            for n, sf in cls.model_fields.items()
+            if n == "motion" and cls.__name__ == "CompanionSpec"
+        )
         out += docstring(cls) + table(cls, nested=nested) + [""]
         for sub, sf in cls.model_fields.items():
             out += section(f"{path}.{sub}", sf, cls, min(level + 1, 6))
@@ -256,23 +292,37 @@ def render() -> str:
     lines = [HEADER, "## Top level", "", *table(scenario.Scenario), ""]
     for name, f in scenario.Scenario.model_fields.items():
         lines += section(name, f, scenario.Scenario, level=2)
-    lines += ["## Presets", "",
-              "`graindrag run NAME` and `Scenario.load(NAME)` take a preset's name for a "
-              "file (`graindrag.scenario.preset`); each is the default scenario in its bed "
-              "(velocity Verlet, dt = 1e-5 s, thesis grains of 1.2 mm, an intruder of 5 d_p "
-              "moving 1 D at 0.1 m/s).", "",
-              "| preset | bed (x × z × height, d_p) | intruder centre depth (d_p) | grains "
-              "(estimate) |", "|---|---|---|---|"]
+    lines += [
+        "## Presets",
+        "",
+        "`graindrag run NAME` and `Scenario.load(NAME)` take a preset's name for a "
+        "file (`graindrag.scenario.preset`); each is the default scenario in its bed "
+        "(velocity Verlet, dt = 1e-5 s, thesis grains of 1.2 mm, an intruder of 5 d_p "
+        "moving 1 D at 0.1 m/s).",
+        "",
+        "| preset | bed (x × z × height, d_p) | intruder centre depth (d_p) | grains (estimate) |",
+        "|---|---|---|---|",
+    ]
     for pname in scenario.PRESETS:
         sc = scenario.preset(pname)
         d = sc.grains.diameter_m
         b = sc.bed
-        lines.append(f"| `{pname}` | {b.length_x_m / d:g} × {b.length_z_m / d:g} × "
-                     f"{b.height_m / d:g} | {sc.intruder.depth_m / d:g} | "
-                     f"{sc.n_grains_estimate():,} |")
-    lines += ["", "## A whole scenario", "",
-              "`graindrag.scenario.preset(\"tiny\").to_toml()`, every field written out:", "",
-              "```toml", scenario.preset("tiny").to_toml().rstrip(), "```", ""]
+        lines.append(
+            f"| `{pname}` | {b.length_x_m / d:g} × {b.length_z_m / d:g} × "
+            f"{b.height_m / d:g} | {sc.intruder.depth_m / d:g} | "
+            f"{sc.n_grains_estimate():,} |"
+        )
+    lines += [
+        "",
+        "## A whole scenario",
+        "",
+        '`graindrag.scenario.preset("tiny").to_toml()`, every field written out:',
+        "",
+        "```toml",
+        scenario.preset("tiny").to_toml().rstrip(),
+        "```",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -283,8 +333,11 @@ def main(argv=None) -> int:
     text = render()
     if args.check:
         if not OUT.exists() or OUT.read_text() != text:
-            print(f"{OUT.relative_to(ROOT)} is out of date: run "
-                  f"python {Path(__file__).relative_to(ROOT)}", file=sys.stderr)
+            print(
+                f"{OUT.relative_to(ROOT)} is out of date: run "
+                f"python {Path(__file__).relative_to(ROOT)}",
+                file=sys.stderr,
+            )
             return 1
         return 0
     OUT.parent.mkdir(parents=True, exist_ok=True)

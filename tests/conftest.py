@@ -69,8 +69,11 @@ def _one_thread_per_core(workers: int) -> None:
 
 
 def pytest_configure(config):
-    if (hasattr(config, "workerinput") or config.option.collectonly
-            or getattr(config.option, "numprocesses", None) in (None, 0)):
+    if (
+        hasattr(config, "workerinput")
+        or config.option.collectonly
+        or getattr(config.option, "numprocesses", None) in (None, 0)
+    ):
         return
     import tempfile
 
@@ -81,9 +84,9 @@ def pytest_configure(config):
     _warm_kernels()
     if SHARED_BEDS_ENV not in os.environ:
         _shared_beds["dir"] = tempfile.mkdtemp(prefix="graindrag-test-beds-")
-        os.environ[SHARED_BEDS_ENV] = _shared_beds["dir"]   # the workers inherit it
+        os.environ[SHARED_BEDS_ENV] = _shared_beds["dir"]  # the workers inherit it
     shared = tempfile.mkdtemp(prefix="graindrag-gpu-checks-")
-    os.environ[GPU_DIR_ENV] = shared   # the workers inherit it
+    os.environ[GPU_DIR_ENV] = shared  # the workers inherit it
     if _gpu_tests_asked_for(config):
         start_gpu_checks(shared)
     else:
@@ -96,21 +99,32 @@ def pytest_configure(config):
 # each worker two files to start with (1 and 3 to the first, 2 and 4 to the second):
 # the finite-size study pours the beds the intruders study (after it on its worker) and
 # the fluidised study (later) find in the shared bed cache (shared_bed_cache).
-LONGEST_FIRST = ("test_study_thesis_tiny.py", "test_study_finite_size_tiny.py",
-                 "test_sweep_cluster.py", "test_study_intruders_tiny.py",
-                 "test_study_depth_tiny.py", "test_study_fluidised_tiny.py", "test_cli.py",
-                 "test_several_intruders.py", "test_lammps_backend.py")
+LONGEST_FIRST = (
+    "test_study_thesis_tiny.py",
+    "test_study_finite_size_tiny.py",
+    "test_sweep_cluster.py",
+    "test_study_intruders_tiny.py",
+    "test_study_depth_tiny.py",
+    "test_study_fluidised_tiny.py",
+    "test_cli.py",
+    "test_several_intruders.py",
+    "test_lammps_backend.py",
+)
 
 
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda it: rank.get(it.fspath.basename, len(rank)))   # stable
+    items.sort(key=lambda it: rank.get(it.fspath.basename, len(rank)))  # stable
     gpu = [it for it in items if it.fspath.basename == GPU_TESTS]
     if not gpu:
         return
     items[:] = [it for it in items if it not in gpu] + gpu
-    if (any("checks" in getattr(it, "fixturenames", ()) for it in gpu) and not _gpu_checks
-            and not config.option.collectonly and GPU_DIR_ENV not in os.environ):
+    if (
+        any("checks" in getattr(it, "fixturenames", ()) for it in gpu)
+        and not _gpu_checks
+        and not config.option.collectonly
+        and GPU_DIR_ENV not in os.environ
+    ):
         # the CPU kernels first, here: the child compares against the CPU engine and would
         # otherwise compile the same kernels at the same time (a fresh machine: ~2 min of
         # one core twice); it then loads them from the shared cache
@@ -121,7 +135,7 @@ def pytest_collection_modifyitems(session, config, items):
 
 
 def pytest_sessionfinish(session, exitstatus):
-    if "dir" in _shared_beds:   # the controller's (a worker's session ends first)
+    if "dir" in _shared_beds:  # the controller's (a worker's session ends first)
         import shutil
 
         shutil.rmtree(_shared_beds.pop("dir"), ignore_errors=True)
@@ -129,7 +143,7 @@ def pytest_sessionfinish(session, exitstatus):
     if proc is not None and proc.poll() is None:  # a session stopped early: no orphan
         proc.kill()
     shared = _gpu_checks.get("shared")
-    if shared:   # the controller's folder for the workers, gone with the session
+    if shared:  # the controller's folder for the workers, gone with the session
         import shutil
 
         for f in ("out", "err"):
@@ -152,11 +166,19 @@ def start_gpu_checks(shared=None):
         out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
     script = Path(__file__).resolve().parents[1] / "bench" / "cuda" / "gpu_check.py"
-    _gpu_checks.update(proc=subprocess.Popen([sys.executable, str(script),
-                                              *map(str, GPU_CHECK_ARGS)],
-                                             stdout=out, stderr=err, text=True, env=env),
-                       out=out, err=err, shared=shared)
-    if shared:   # the exit status, for a worker that did not start it
+    _gpu_checks.update(
+        proc=subprocess.Popen(
+            [sys.executable, str(script), *map(str, GPU_CHECK_ARGS)],
+            stdout=out,
+            stderr=err,
+            text=True,
+            env=env,
+        ),
+        out=out,
+        err=err,
+        shared=shared,
+    )
+    if shared:  # the exit status, for a worker that did not start it
         import threading
 
         def wait_and_record(proc=_gpu_checks["proc"]):
@@ -179,8 +201,9 @@ def _shared_result(shared, timeout_s):
     t0 = time.monotonic()
     while not os.path.exists(rc_file):
         if time.monotonic() - t0 > timeout_s:
-            raise TimeoutError(f"the simulated CUDA checks wrote no result in {timeout_s} s "
-                               f"({shared})")
+            raise TimeoutError(
+                f"the simulated CUDA checks wrote no result in {timeout_s} s ({shared})"
+            )
         time.sleep(1.0)
     with open(rc_file) as f:
         rc = int(f.read())
@@ -270,7 +293,7 @@ def shared_bed_cache(tmp_path_factory):
     path = os.environ.get(SHARED_BEDS_ENV)
     if path:
         return Path(path)
-    path = tmp_path_factory.getbasetemp() / "shared-beds"   # one process: its own
+    path = tmp_path_factory.getbasetemp() / "shared-beds"  # one process: its own
     path.mkdir(exist_ok=True)
     return path
 
@@ -295,13 +318,23 @@ def sheared_floor_grain(integrator, dt, steps=300, allow=True):
     the real law.  Returns (simulation, |xi| at each step)."""
     m = gd.thesis_grain(friction=1e3)
     mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
-    st = gd.State.spheres(np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]), R, [m],
-                          velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]))
+    st = gd.State.spheres(
+        np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]),
+        R,
+        [m],
+        velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]),
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # fewer than 10 steps per contact
-        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [m], dt,
-                            integrator=integrator, allow_unstable_dt=allow,
-                            max_overlap_fraction=1.0)
+        sim = gd.Simulation(
+            st,
+            gd.Box(length_x_m=20 * D, length_z_m=20 * D),
+            [m],
+            dt,
+            integrator=integrator,
+            allow_unstable_dt=allow,
+            max_overlap_fraction=1.0,
+        )
     amp = []
     for _ in range(steps):
         sim.step()

@@ -6,15 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import cache_at
-from test_experiments import small
 
 import graindrag as gd
-from graindrag import bed
-from graindrag import experiment
+from conftest import cache_at
+from graindrag import bed, experiment
 from graindrag.errors import ConfigError, ScenarioError
 from graindrag.scenario import MotionSpec
 from graindrag.studies import added_mass
+from test_experiments import small
 
 D = 1.2e-3
 R = 0.5 * D
@@ -28,10 +27,16 @@ def cache(tmp_path_factory):
 
 # ------------------------------------------------------------------ motion
 
+
 def test_decelerating_ramp_integrates_to_its_displacement_and_holds_the_final_speed():
-    m = MotionSpec(kind="accelerating", initial_velocity_m_per_s=0.2,
-                   acceleration_m_per_s2=-10.0, final_velocity_m_per_s=0.01, lead_in_m=2e-3,
-                   travel_m=8e-3)
+    m = MotionSpec(
+        kind="accelerating",
+        initial_velocity_m_per_s=0.2,
+        acceleration_m_per_s2=-10.0,
+        final_velocity_m_per_s=0.01,
+        lead_in_m=2e-3,
+        travel_m=8e-3,
+    )
     lead = m.lead_in_s()
     assert lead == pytest.approx(0.01)
     ramp = m.ramp_s()
@@ -49,16 +54,32 @@ def test_decelerating_ramp_integrates_to_its_displacement_and_holds_the_final_sp
     assert m.starting_speed_m_per_s() == pytest.approx(0.2)
 
 
-@pytest.mark.parametrize("motion, field", [
-    (dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=-1.0),
-     "motion.acceleration_m_per_s2"),
-    (dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=-1.0,
-          final_velocity_m_per_s=0.2), "motion.final_velocity_m_per_s"),
-    (dict(kind="steady", velocity_m_per_s=0.1, final_velocity_m_per_s=0.2),
-     "motion.final_velocity_m_per_s"),
-    (dict(kind="vertical", velocity_m_per_s=0.1, steady_error_fraction=0.02),
-     "motion.steady_error_fraction"),
-])
+@pytest.mark.parametrize(
+    "motion, field",
+    [
+        (
+            dict(kind="accelerating", initial_velocity_m_per_s=0.1, acceleration_m_per_s2=-1.0),
+            "motion.acceleration_m_per_s2",
+        ),
+        (
+            dict(
+                kind="accelerating",
+                initial_velocity_m_per_s=0.1,
+                acceleration_m_per_s2=-1.0,
+                final_velocity_m_per_s=0.2,
+            ),
+            "motion.final_velocity_m_per_s",
+        ),
+        (
+            dict(kind="steady", velocity_m_per_s=0.1, final_velocity_m_per_s=0.2),
+            "motion.final_velocity_m_per_s",
+        ),
+        (
+            dict(kind="vertical", velocity_m_per_s=0.1, steady_error_fraction=0.02),
+            "motion.steady_error_fraction",
+        ),
+    ],
+)
 def test_impossible_ramps_are_refused_naming_the_field(motion, field):
     with pytest.raises(ConfigError) as e:
         MotionSpec(**motion)
@@ -78,6 +99,7 @@ def test_insertion_methods_are_refused_where_they_cannot_work(tmp_path):
 
 # ----------------------------------------------------------------- settling
 
+
 def test_a_rattler_rolling_on_the_floor_keeps_its_speed_until_the_quench_stops_it():
     """No rolling resistance in the contact law: a sphere rolling without slipping on a
     flat floor is a free motion (v = omega R, no force at the contact), so it never
@@ -85,9 +107,13 @@ def test_a_rattler_rolling_on_the_floor_keeps_its_speed_until_the_quench_stops_i
     m = gd.thesis_grain()
     mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
     v0 = 2e-3
-    st = gd.State.spheres(np.array([[5 * D, R - mass * 9.81 / 800, 5 * D]]), R, [m],
-                          velocity_m_per_s=np.array([[v0, 0.0, 0.0]]),
-                          omega_rad_per_s=np.array([[0.0, 0.0, -v0 / R]]))
+    st = gd.State.spheres(
+        np.array([[5 * D, R - mass * 9.81 / 800, 5 * D]]),
+        R,
+        [m],
+        velocity_m_per_s=np.array([[v0, 0.0, 0.0]]),
+        omega_rad_per_s=np.array([[0.0, 0.0, -v0 / R]]),
+    )
     sim = gd.Simulation(st, gd.Box(length_x_m=10 * D, length_z_m=10 * D), [m], 1e-5)
     sim.run(5000)
     assert sim.velocity_m_per_s[0, 0] == pytest.approx(v0, rel=1e-3)
@@ -111,23 +137,37 @@ def test_an_immersed_bed_settles_below_a_tenth_of_the_intruder_speed(cache):
     assert rep["time_s"] >= sc.motion.settle_time_s
     # the motion starts when the bed is settled: the first sample is one interval later
     assert res.dataset["time"].values[0] == pytest.approx(
-        sc.output.record_every_steps * sc.numerics.dt_s)
+        sc.output.record_every_steps * sc.numerics.dt_s
+    )
 
 
 # --------------------------------------------------------------- insertion
+
 
 def test_a_growing_body_pushes_grains_out_instead_of_deleting_them():
     m = gd.thesis_grain()
     box = gd.Box(length_x_m=12 * D, length_z_m=12 * D)
     centre = np.array([6 * D, 3 * D, 6 * D])
-    shell = centre + 1.6 * D * np.array([[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1],
-                                         [0, 1, 0], [0.7, 0.7, 0]]) / np.linalg.norm(
-        [[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1], [0, 1, 0], [0.7, 0.7, 0]], axis=1)[:, None]
+    shell = (
+        centre
+        + 1.6
+        * D
+        * np.array([[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1], [0, 1, 0], [0.7, 0.7, 0]])
+        / np.linalg.norm(
+            [[1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1], [0, 1, 0], [0.7, 0.7, 0]], axis=1
+        )[:, None]
+    )
     n = len(shell)
     big = 1.5 * D
-    st = gd.State(np.vstack([shell, centre]), np.zeros((n + 1, 3)), np.zeros((n + 1, 3)),
-                  np.append(np.full(n, R), big), np.append(np.full(n, 2.26e-6), 1.0),
-                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    st = gd.State(
+        np.vstack([shell, centre]),
+        np.zeros((n + 1, 3)),
+        np.zeros((n + 1, 3)),
+        np.append(np.full(n, R), big),
+        np.append(np.full(n, 2.26e-6), 1.0),
+        np.append(np.zeros(n, np.int64), 1),
+        np.append(np.zeros(n, bool), True),
+    )
     sim = gd.Simulation(st, box, [m, m], 1e-5, gravity_m_per_s2=(0, 0, 0))
     with pytest.raises(ConfigError, match="radius_m"):
         sim.set_radius(n, 1.1 * big)
@@ -146,8 +186,7 @@ def test_a_growing_body_pushes_grains_out_instead_of_deleting_them():
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["grow", "pour_around"])
 def test_insertion_methods_give_an_intruder_in_a_settled_bed_at_its_depth(cache, how):
-    sc = small(intruder={"insertion": how, "grow_time_s": 0.01},
-               bed={"max_settle_time_s": 1.5})
+    sc = small(intruder={"insertion": how, "grow_time_s": 0.01}, bed={"max_settle_time_s": 1.5})
     res = experiment.run(sc)
     ins = res.bed_report["insertion"]
     assert ins["method"] == how
@@ -168,6 +207,7 @@ def test_insertion_methods_give_an_intruder_in_a_settled_bed_at_its_depth(cache,
 
 # ------------------------------------------------------------ steady stop
 
+
 def test_steady_error_falls_as_one_over_root_n_for_white_noise():
     rng = np.random.default_rng(1)
     y = 100 + 10 * rng.standard_normal(4000)
@@ -183,8 +223,7 @@ def test_steady_error_falls_as_one_over_root_n_for_white_noise():
 
 @pytest.mark.slow
 def test_an_adaptive_steady_run_stops_once_precise_enough(cache):
-    sc = small(motion={"travel_m": 3 * D, "steady_error_fraction": 0.5,
-                       "min_travel_m": 0.3 * D})
+    sc = small(motion={"travel_m": 3 * D, "steady_error_fraction": 0.5, "min_travel_m": 0.3 * D})
     res = experiment.run(sc)
     stop = res.bed_report["run"]["steady_stop"]
     assert stop["reached"] and stop["relative_error"] < 0.5
@@ -192,6 +231,7 @@ def test_an_adaptive_steady_run_stops_once_precise_enough(cache):
 
 
 # --------------------------------------------------------------- analyses
+
 
 def test_buildup_fit_recovers_the_length_of_an_exponential_rise():
     rng = np.random.default_rng(2)
@@ -217,24 +257,36 @@ def test_kumar_fit_recovers_plateau_crossovers_and_quadratic_term():
 
 @pytest.mark.parametrize("m_a", [0.8, -0.3])
 def test_added_mass_fit_recovers_the_sign_and_size_of_a_known_added_mass(m_a):
-    """Synthetic ramps built as F = F_steady(v) + m_a a + noise (30 % of the drag, as granular drag fluctuates), accelerating and
-    decelerating, with F_steady refitted from noisy steady replicas."""
+    """Synthetic ramps built as F = F_steady(v) + m_a a + noise (30 % of the drag, as granular drag
+    fluctuates), accelerating and decelerating, with F_steady refitted from noisy steady
+    replicas."""
     rng = np.random.default_rng(3)
     m_p_g, m_disp, R_ = 2.2e-5, 1.7e-4, 3e-3
 
     def fsteady(fr):
         return 30 + 5 * np.maximum(np.asarray(fr) - 1, 0)
 
-    steady = [[dict(froude=fr, mean=fsteady(fr) * (1 + 0.01 * rng.standard_normal()), se=0.3)
-               for _ in range(3)] for fr in (0.01, 0.1, 0.3, 1, 2, 3, 5)]
+    steady = [
+        [
+            dict(froude=fr, mean=fsteady(fr) * (1 + 0.01 * rng.standard_normal()), se=0.3)
+            for _ in range(3)
+        ]
+        for fr in (0.01, 0.1, 0.3, 1, 2, 3, 5)
+    ]
     runs = []
     for a in (1.0, 10.0, -10.0):
         for _ in range(3):
             v = np.linspace(0.01, 0.13, 300)
             fr = 2 * v / math.sqrt(9.81 * R_)
             f = m_p_g * fsteady(fr) + m_a * m_disp * a
-            runs.append(dict(froude=fr, a=np.full(300, a), acceleration=a,
-                             drag_N=f + 0.3 * m_p_g * 30 * rng.standard_normal(300)))
+            runs.append(
+                dict(
+                    froude=fr,
+                    a=np.full(300, a),
+                    acceleration=a,
+                    drag_N=f + 0.3 * m_p_g * 30 * rng.standard_normal(300),
+                )
+            )
 
     def fit(fr, mean, se):
         from graindrag.studies.analysis import steady_fit
@@ -259,15 +311,18 @@ def test_finite_size_rule_picks_the_first_level_whose_next_step_is_within_tolera
 
     rows = [dict(dimension="base", factor=1.0, froude=0.3, fstar=e(100))]
     # width: 100 -> 110 (fails) -> 111 (passes); cover: 100 -> 101 (passes)
-    rows += [dict(dimension="width", factor=1.5, froude=0.3, fstar=e(110)),
-             dict(dimension="width", factor=2.25, froude=0.3, fstar=e(111)),
-             dict(dimension="cover", factor=1.5, froude=0.3, fstar=e(101)),
-             dict(dimension="cover", factor=2.25, froude=0.3, fstar=e(101.5))]
+    rows += [
+        dict(dimension="width", factor=1.5, froude=0.3, fstar=e(110)),
+        dict(dimension="width", factor=2.25, froude=0.3, fstar=e(111)),
+        dict(dimension="cover", factor=1.5, froude=0.3, fstar=e(101)),
+        dict(dimension="cover", factor=2.25, froude=0.3, fstar=e(101.5)),
+    ]
     t = added_mass.finite_size_table(rows)
     assert not t[0.3]["width"]["steps"][0]["passes"] and t[0.3]["width"]["steps"][1]["passes"]
     assert t[0.3]["cover"]["steps"][0]["passes"]
-    choice = added_mass.standard_shape(t, dict(length_d=30, width_d=25, below_d=5, cover_d=5),
-                                       (1.0, 1.5, 2.25))
+    choice = added_mass.standard_shape(
+        t, dict(length_d=30, width_d=25, below_d=5, cover_d=5), (1.0, 1.5, 2.25)
+    )
     assert choice["width"]["factor"] == 1.5 and choice["width"]["d"] == 37.5
     assert choice["cover"]["factor"] == 1.0
     assert not choice["length"]["converged"]  # never tested: no step, largest level
@@ -286,19 +341,28 @@ def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension(
 
     def row(dim, f, fstar):
         shape = base.grown(dim, f).describe() if dim != "base" else base.describe()
-        return dict(dimension=dim, factor=f, froude=0.3, shape=shape,
-                    fstar=dict(mean=fstar, se=0.5, n=3, scatter=True))
+        return dict(
+            dimension=dim,
+            factor=f,
+            froude=0.3,
+            shape=shape,
+            fstar=dict(mean=fstar, se=0.5, n=3, scatter=True),
+        )
 
     z = {f: 5 * f + 2.5 for f in (1.0, 1.5, 2.25, 3.375)}
-    hydro = [row("base", 1.0, 100.0)] + [row("cover", f, 100.0 * z[f] / z[1.0])
-                                         for f in (1.5, 2.25)]
+    hydro = [row("base", 1.0, 100.0)] + [
+        row("cover", f, 100.0 * z[f] / z[1.0]) for f in (1.5, 2.25)
+    ]
     t = added_mass.finite_size_table([_per_depth(r, base) for r in hydro])
     assert all(s["passes"] for s in t[0.3]["cover"]["steps"])
     raw = added_mass.finite_size_table(hydro)[0.3]["cover"]["steps"][0]
     assert not raw["passes"]  # raw F* grows
-    deeper = [hydro[0], row("cover", 1.5, 100.0 * z[1.5] / z[1.0]),
-              row("cover", 2.25, 110.0 * z[2.25] / z[1.0]),
-              row("cover", 3.375, 110.5 * z[3.375] / z[1.0])]
+    deeper = [
+        hydro[0],
+        row("cover", 1.5, 100.0 * z[1.5] / z[1.0]),
+        row("cover", 2.25, 110.0 * z[2.25] / z[1.0]),
+        row("cover", 3.375, 110.5 * z[3.375] / z[1.0]),
+    ]
     t = added_mass.finite_size_table([_per_depth(r, base) for r in deeper])
     sc = finite_size.SCALES["standard"]
     assert sc.factors_of("cover") == (1.0, 1.5, 2.25, 3.375)
@@ -322,8 +386,7 @@ def test_hydrostatic_coefficient_of_a_lithostatic_load_is_one():
 def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
     import json
 
-    from graindrag.studies import finite_size
-    from graindrag.studies import sweep
+    from graindrag.studies import finite_size, sweep
 
     runs = finite_size.runs("tiny")[:3]
     other = tmp_path / "other"
@@ -344,10 +407,12 @@ def test_a_study_takes_over_finished_runs_of_the_same_scenarios(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache, tmp_path,
-                                                                           monkeypatch, capfd):
-    sc = small(intruder={"insertion": "grow", "grow_time_s": 0.01},
-               output={"checkpoint_every_s": 1e-6})
+def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(
+    cache, tmp_path, monkeypatch, capfd
+):
+    sc = small(
+        intruder={"insertion": "grow", "grow_time_s": 0.01}, output={"checkpoint_every_s": 1e-6}
+    )
     ref = experiment.run(sc).dataset
     real = experiment.save_checkpoint
     calls = []
@@ -378,6 +443,7 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
     assert np.array_equal(res["drag_N"].values, ref["drag_N"].values)
     assert np.array_equal(res["time"].values, ref["time"].values)
     import json
+
     started = json.loads(res.attrs["run_report"])["bed"]
     assert started == json.loads(ref.attrs["run_report"])["bed"]
     assert started["state_sha256"] not in (None, "another packing")
@@ -387,7 +453,8 @@ def test_a_run_killed_while_the_intruder_grows_resumes_to_the_same_series(cache,
 @pytest.mark.slow
 @pytest.mark.parametrize("kept", ["today", "before"])
 def test_a_checkpoint_resumes_where_the_cache_holds_another_number_of_grains(
-        cache, tmp_path, monkeypatch, capfd, kept):
+    cache, tmp_path, monkeypatch, capfd, kept
+):
     """A fresh machine's build pours the bed again with one grain fewer (CI's failure of
     2026-12-25: 898 grains in the checkpoint, 899 in the cache): the run goes on from its
     checkpoint's particles, to the uninterrupted run's series bit for bit, from a
@@ -424,9 +491,15 @@ def test_a_checkpoint_resumes_where_the_cache_holds_another_number_of_grains(
     def one_grain_fewer(sc, progress=None):
         st, centre, surface, rep = insert(sc, progress)
         keep = np.arange(st.n) != 0
-        fewer = gd.State(st.position_m[keep], st.velocity_m_per_s[keep],
-                         st.omega_rad_per_s[keep], st.radius_m[keep], st.mass_kg[keep],
-                         st.species[keep], st.driven[keep])
+        fewer = gd.State(
+            st.position_m[keep],
+            st.velocity_m_per_s[keep],
+            st.omega_rad_per_s[keep],
+            st.radius_m[keep],
+            st.mass_kg[keep],
+            st.species[keep],
+            st.driven[keep],
+        )
         return fewer, centre, surface, dict(rep, state_sha256="another packing")
 
     monkeypatch.setattr(experiment, "insert_intruder", one_grain_fewer)
@@ -460,13 +533,13 @@ def test_replica_limits_only_drop_runs_and_leave_the_others_digests(monkeypatch)
     assert reps["baseline: vertical, width 60 d_p"] == {0}
     assert reps["baseline: steady Fr = 0.1"] == {0, 1, 2}
     # the finite-size and insertion runs are not the answer study's to cut
-    assert len([r for r in cut if r.study != "answer"]) == \
-        len([r for r in full if r.study != "answer"])
+    assert len([r for r in cut if r.study != "answer"]) == len(
+        [r for r in full if r.study != "answer"]
+    )
 
 
 def test_a_sweep_runs_the_shortest_or_the_longest_runs_first(tmp_path, monkeypatch):
-    from graindrag.studies import answer
-    from graindrag.studies import sweep
+    from graindrag.studies import answer, sweep
 
     runs = [r for r in answer.runs("tiny") if r.study == "answer"][:4]
     seen = []
@@ -497,12 +570,11 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
 
     from distributed import LocalCluster
 
-    from graindrag.studies import answer
-    from graindrag.studies import sweep
+    from graindrag.studies import answer, sweep
 
-    runs = sweep.unique_runs(answer.runs("tiny"))   # several beds
+    runs = sweep.unique_runs(answer.runs("tiny"))  # several beds
     key_of = {r.scenario.to_toml(): r.key for r in runs}
-    log = tmp_path / "order.txt"   # the task is pickled by value: a list would be a copy
+    log = tmp_path / "order.txt"  # the task is pickled by value: a list would be a copy
 
     def not_run(toml, ckpt, threads, backend, *beds):
         with open(log, "a") as f:
@@ -510,15 +582,22 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
         time.sleep(0.02)
         raise RuntimeError("not run")
 
-    def bed(toml, threads):   # long enough for every submit to arrive meanwhile: the
-        time.sleep(0.3)       # order below is then Dask's choice, not the race
+    def bed(toml, threads):  # long enough for every submit to arrive meanwhile: the
+        time.sleep(0.3)  # order below is then Dask's choice, not the race
+
     monkeypatch.setattr(sweep, "run_task", not_run)
     monkeypatch.setattr(sweep, "bed_task", bed)
     cost = {r.key: sweep.run_cost(r) for r in runs}
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
-        sweep.execute(runs, tmp_path / "s", scheduler=cluster.scheduler_address,
-                      threads_per_run=1, order="shortest")
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        sweep.execute(
+            runs,
+            tmp_path / "s",
+            scheduler=cluster.scheduler_address,
+            threads_per_run=1,
+            order="shortest",
+        )
     seen = log.read_text().split()
     assert len(seen) == len(runs) and len(set(cost.values())) > 1
     # a worker runs what is ready: the runs of a bed already poured, shortest first (a
@@ -529,8 +608,7 @@ def test_a_dask_sweep_runs_its_runs_in_the_order_it_chose(tmp_path, monkeypatch)
         assert mine == sorted(mine), dg
 
 
-def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_preset(
-        monkeypatch):
+def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_preset(monkeypatch):
     """Replica counts and the ramps' Froude range are read from the manifest's runs, so a
     preset changed after the runs cannot misdescribe them; groups of a variant that all
     share one reduced count collapse to "variant:"; a group the cut left out entirely is
@@ -540,25 +618,43 @@ def test_the_reports_plan_line_is_what_the_studys_manifest_planned_not_todays_pr
     from graindrag.studies import answer
 
     def run(variant, label, n, **params):
-        return [dict(study="answer", variant=variant, label=label,
-                     params=dict(params, replica=i)) for i in range(n)]
+        return [
+            dict(study="answer", variant=variant, label=label, params=dict(params, replica=i))
+            for i in range(n)
+        ]
 
-    runs = (run("baseline", "steady Fr = 0.3", 3, kind="steady")
-            + run("baseline", "steady Fr = 0.03", 1, kind="steady")
-            + run("baseline", "accelerating 1 m/s2", 3, kind="accelerating",
-                  initial_froude=0.2, final_froude=1.2)
-            + run("friction 0.5", "steady Fr = 1", 2, kind="steady")
-            + run("friction 0.5", "steady Fr = 3", 2, kind="steady")
-            + [dict(study="finite-size", variant="baseline", label="base", params={})] * 5)
+    runs = (
+        run("baseline", "steady Fr = 0.3", 3, kind="steady")
+        + run("baseline", "steady Fr = 0.03", 1, kind="steady")
+        + run(
+            "baseline",
+            "accelerating 1 m/s2",
+            3,
+            kind="accelerating",
+            initial_froude=0.2,
+            final_froude=1.2,
+        )
+        + run("friction 0.5", "steady Fr = 1", 2, kind="steady")
+        + run("friction 0.5", "steady Fr = 3", 2, kind="steady")
+        + [dict(study="finite-size", variant="baseline", label="base", params={})] * 5
+    )
     manifest = dict(scale="standard", runs=runs)
-    monkeypatch.setitem(answer.SCALES, "standard", dataclasses.replace(
-        answer.SCALES["standard"], initial_froude=0.05,
-        replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 4))))
+    monkeypatch.setitem(
+        answer.SCALES,
+        "standard",
+        dataclasses.replace(
+            answer.SCALES["standard"],
+            initial_froude=0.05,
+            replica_limits=(("baseline: steady Fr = 0.01", 0), ("baseline: steady Fr = 0.03", 4)),
+        ),
+    )
     p = answer.planned(manifest)
     assert p["ramps_froude"] == [0.2, 1.2] and p["replicas"] == 3
-    assert p["replica_limits"] == [dict(runs="baseline: steady Fr = 0.01", replicas=0),
-                                   dict(runs="baseline: steady Fr = 0.03", replicas=1),
-                                   dict(runs="friction 0.5:", replicas=2)]
+    assert p["replica_limits"] == [
+        dict(runs="baseline: steady Fr = 0.01", replicas=0),
+        dict(runs="baseline: steady Fr = 0.03", replicas=1),
+        dict(runs="friction 0.5:", replicas=2),
+    ]
     assert answer.planned(dict(scale="standard", runs=runs[-5:])) is None
 
 
@@ -599,16 +695,30 @@ def synthetic_beds(m_bed, rng):
     ramps carrying the same offset) and whose added masses are ``m_bed``, each with two
     accelerating ramps and one decelerating: (steady_groups, ramp_runs)."""
     m_p_g, m_disp = SYNTHETIC_M_P_G, SYNTHETIC_M_DISP
-    steady = [[dict(froude=fr, mean=synthetic_fsteady(fr) * (1 + SYNTHETIC_OFFSETS[b]), se=20,
-                    replica=b) for b in range(3)] for fr in (0.1, 0.3, 1, 2, 3)]
+    steady = [
+        [
+            dict(
+                froude=fr, mean=synthetic_fsteady(fr) * (1 + SYNTHETIC_OFFSETS[b]), se=20, replica=b
+            )
+            for b in range(3)
+        ]
+        for fr in (0.1, 0.3, 1, 2, 3)
+    ]
     runs = []
     for b in range(3):
         for a in (10.0, 10.0, -10.0):
             v = np.linspace(0.02, 0.13, 300)
             fr = 2 * v / math.sqrt(9.81 * SYNTHETIC_R)
             f = m_p_g * synthetic_fsteady(fr) * (1 + SYNTHETIC_OFFSETS[b]) + m_bed[b] * m_disp * a
-            runs.append(dict(froude=fr, a=np.full(300, a), acceleration=a, replica=b,
-                             drag_N=f + 0.05 * m_p_g * 2000 * rng.standard_normal(300)))
+            runs.append(
+                dict(
+                    froude=fr,
+                    a=np.full(300, a),
+                    acceleration=a,
+                    replica=b,
+                    drag_N=f + 0.05 * m_p_g * 2000 * rng.standard_normal(300),
+                )
+            )
     return steady, runs
 
 
@@ -636,10 +746,12 @@ def test_added_mass_interval_is_over_beds_and_a_bed_s_own_steady_drag_cancels():
     for b in range(3):
         assert per[b] == pytest.approx(m_bed[b], abs=0.15)  # noise: 0.04 (1 SD)
     # the same bed's ramps against the beds' mean steady drag: shifted by the offset
-    mean_model = added_mass.interpolated_steady([g[0]["froude"] for g in steady],
-                                                [np.mean([x["mean"] for x in g]) for g in steady])
-    shifted = added_mass.added_mass_of([r for r in runs if r["replica"] == 2], mean_model,
-                                       m_p_g) / m_disp
+    mean_model = added_mass.interpolated_steady(
+        [g[0]["froude"] for g in steady], [np.mean([x["mean"] for x in g]) for g in steady]
+    )
+    shifted = (
+        added_mass.added_mass_of([r for r in runs if r["replica"] == 2], mean_model, m_p_g) / m_disp
+    )
     assert shifted - m_bed[2] > 0.3
     vals = np.array(list(per.values()))
     half = stats.t.ppf(0.975, 2) * vals.std(ddof=1) / math.sqrt(3)
@@ -660,8 +772,14 @@ def test_a_common_offset_is_fitted_apart_from_the_added_mass_and_windows_see_a_c
     for a in (10.0, 10.0, -10.0):
         fr = np.linspace(0.2, 1.0, 400)
         m = np.where(fr < 0.5, 5.0, 2.0)
-        runs.append(dict(froude=fr, a=np.full(400, a), acceleration=a,
-                         drag_N=m_p_g * 2000 * 1.03 + m * m_disp * a))
+        runs.append(
+            dict(
+                froude=fr,
+                a=np.full(400, a),
+                acceleration=a,
+                drag_N=m_p_g * 2000 * 1.03 + m * m_disp * a,
+            )
+        )
     model = added_mass.interpolated_steady([0.1, 1.0, 3.0], [2000.0, 2000.0, 2000.0])
     wo = added_mass.added_mass_with_offset(runs, model, m_p_g, m_disp)
     assert wo["offset_fraction"] == pytest.approx(0.03, rel=1e-6)
@@ -691,25 +809,46 @@ def test_runs_of_one_bed_poured_twice_into_different_packings_are_flagged():
     PHI = 0.5990282266842941
 
     def entry(key, label, replica, digest, bed, how="grow", depth=0.01):
-        ds = SimpleNamespace(attrs=dict(bed_digest=digest, run_report=json.dumps(
-            dict(bed=bed, insertion=dict(method=how)))))
+        ds = SimpleNamespace(
+            attrs=dict(
+                bed_digest=digest, run_report=json.dumps(dict(bed=bed, insertion=dict(method=how)))
+            )
+        )
         sc = SimpleNamespace(intruder=SimpleNamespace(diameter_m=6e-3, depth_m=depth))
-        return SimpleNamespace(key=key, label=label, params=dict(replica=replica), ds=ds,
-                               scenario=sc)
+        return SimpleNamespace(
+            key=key, label=label, params=dict(replica=replica), ds=ds, scenario=sc
+        )
 
-    es = [entry("a", "steady Fr = 0.3", 0, "bed0", dict(state_sha256="1111", packing_fraction_bulk=PHI)),
-          entry("b", "ramp", 0, "bed0", dict(state_sha256="1111", packing_fraction_bulk=PHI)),
-          entry("c", "steady Fr = 0.03", 0, "bed0", dict(state_sha256="2222", packing_fraction_bulk=0.5986)),
-          # an older file and a newer one of one packing: compared by phi, not flagged
-          entry("d", "steady Fr = 0.3", 1, "bed1", dict(packing_fraction_bulk=PHI)),
-          entry("e", "ramp", 1, "bed1", dict(state_sha256="3333", packing_fraction_bulk=PHI)),
-          # deleting and growing start from the one cached bed: compared with each other
-          entry("g", "delete", 1, "bed1", dict(packing_fraction_bulk=PHI), "delete"),
-          # pouring around the intruder makes its own packing by design: a bed of its own
-          # per intruder position, so two depths are not a mix-up
-          entry("f", "pour_around", 1, "bed1", dict(packing_fraction_bulk=0.5979), "pour_around"),
-          entry("h", "pour_around deep", 1, "bed1", dict(packing_fraction_bulk=0.5971),
-                "pour_around", depth=0.02)]
+    es = [
+        entry(
+            "a", "steady Fr = 0.3", 0, "bed0", dict(state_sha256="1111", packing_fraction_bulk=PHI)
+        ),
+        entry("b", "ramp", 0, "bed0", dict(state_sha256="1111", packing_fraction_bulk=PHI)),
+        entry(
+            "c",
+            "steady Fr = 0.03",
+            0,
+            "bed0",
+            dict(state_sha256="2222", packing_fraction_bulk=0.5986),
+        ),
+        # an older file and a newer one of one packing: compared by phi, not flagged
+        entry("d", "steady Fr = 0.3", 1, "bed1", dict(packing_fraction_bulk=PHI)),
+        entry("e", "ramp", 1, "bed1", dict(state_sha256="3333", packing_fraction_bulk=PHI)),
+        # deleting and growing start from the one cached bed: compared with each other
+        entry("g", "delete", 1, "bed1", dict(packing_fraction_bulk=PHI), "delete"),
+        # pouring around the intruder makes its own packing by design: a bed of its own
+        # per intruder position, so two depths are not a mix-up
+        entry("f", "pour_around", 1, "bed1", dict(packing_fraction_bulk=0.5979), "pour_around"),
+        entry(
+            "h",
+            "pour_around deep",
+            1,
+            "bed1",
+            dict(packing_fraction_bulk=0.5971),
+            "pour_around",
+            depth=0.02,
+        ),
+    ]
     study = SimpleNamespace(select=lambda **kw: es)
     pk = packings(study)
     assert pk["beds"] == 4
@@ -719,14 +858,19 @@ def test_runs_of_one_bed_poured_twice_into_different_packings_are_flagged():
     assert m["packings"]["2222"] == ["steady Fr = 0.03"] and m["compared_by"] == "state checksum"
     assert "1 of 4 beds" in _packings_html(pk)
     # one bit of the packing fraction is another packing (bed1 has a file without checksum)
-    es[5].ds.attrs["run_report"] = json.dumps(dict(bed=dict(
-        packing_fraction_bulk=np.nextafter(PHI, 1.0)), insertion=dict(method="delete")))
+    es[5].ds.attrs["run_report"] = json.dumps(
+        dict(
+            bed=dict(packing_fraction_bulk=np.nextafter(PHI, 1.0)), insertion=dict(method="delete")
+        )
+    )
     mixed = {m["bed_digest"]: m for m in packings(study)["mixed"]}
     assert sorted(mixed) == ["bed0", "bed1"] and mixed["bed1"]["compared_by"] == "packing fraction"
     assert sorted(mixed["bed1"]["runs_per_packing"]) == [1, 2]
     es[2].ds.attrs["run_report"] = es[0].ds.attrs["run_report"]
     es[5].ds.attrs["run_report"] = es[3].ds.attrs["run_report"]
-    assert packings(study)["mixed"] == [] and "One packing per bed" in _packings_html(packings(study))
+    assert packings(study)["mixed"] == [] and "One packing per bed" in _packings_html(
+        packings(study)
+    )
 
 
 def test_settling_summary_counts_vibrated_and_gas_runs_apart_from_the_speed_criterion():
@@ -741,16 +885,28 @@ def test_settling_summary_counts_vibrated_and_gas_runs_apart_from_the_speed_crit
     from graindrag.studies.beds import settling
 
     def entry(key, limit, vmax, start, ref=None, floor=None, gas=None):
-        settle = dict(speed_limit_m_per_s=limit, max_speed_m_per_s=vmax, time_s=0.1,
-                      quenches=1, starting_speed_m_per_s=start, reference_speed_m_per_s=ref)
-        rr = dict(settle=settle, bed=dict(speed_limit_m_per_s=1e-3, max_speed_m_per_s=5e-4),
-                  floor=floor, gas=gas)
+        settle = dict(
+            speed_limit_m_per_s=limit,
+            max_speed_m_per_s=vmax,
+            time_s=0.1,
+            quenches=1,
+            starting_speed_m_per_s=start,
+            reference_speed_m_per_s=ref,
+        )
+        rr = dict(
+            settle=settle,
+            bed=dict(speed_limit_m_per_s=1e-3, max_speed_m_per_s=5e-4),
+            floor=floor,
+            gas=gas,
+        )
         return SimpleNamespace(key=key, ds=SimpleNamespace(attrs=dict(run_report=json.dumps(rr))))
 
-    es = [entry("slow", 0.01, 0.009, 0.1, ref=0.1),      # the reference itself: 0.1 of v
-          entry("fast", 0.01, 0.002, 1.0, ref=0.1),      # settled to the slow run's limit
-          entry("vib", None, 0.5, 1.0, ref=0.1, floor=dict(gamma=2.0)),
-          entry("gas", None, 0.03, 1.0, ref=0.1, gas=dict(u_over_u_mf=0.8))]
+    es = [
+        entry("slow", 0.01, 0.009, 0.1, ref=0.1),  # the reference itself: 0.1 of v
+        entry("fast", 0.01, 0.002, 1.0, ref=0.1),  # settled to the slow run's limit
+        entry("vib", None, 0.5, 1.0, ref=0.1, floor=dict(gamma=2.0)),
+        entry("gas", None, 0.03, 1.0, ref=0.1, gas=dict(u_over_u_mf=0.8)),
+    ]
     st = settling(SimpleNamespace(select=lambda **kw: es))
     assert (st["runs"], st["criterion_runs"], st["driven_runs"]) == (4, 2, 2)
     assert st["all_below"] and st["worst_vmax_over_limit"] == pytest.approx(0.9)
@@ -776,13 +932,18 @@ def test_values_short_of_their_precision_target_are_listed_as_kept_or_left_out()
     from graindrag.studies.beds import short_of_target_html
 
     html = short_of_target_html(
-        [dict(name="a", relative_error=0.025, mser_inside=True),
-         dict(name="b", relative_error=0.31, mser_inside=False)], lambda x: x["name"])
+        [
+            dict(name="a", relative_error=0.025, mser_inside=True),
+            dict(name="b", relative_error=0.31, mser_inside=False),
+        ],
+        lambda x: x["name"],
+    )
     assert "<li>a: relative error 2.5 %, kept (MSER cut inside the run)</li>" in html
     assert "<li>b: relative error 31.0 %, left out (MSER at its limit)</li>" in html
     assert short_of_target_html([], lambda x: x) == ""
-    html = short_of_target_html([dict(name="c", relative_error=math.inf, mser_inside=False)],
-                                lambda x: x["name"])
+    html = short_of_target_html(
+        [dict(name="c", relative_error=math.inf, mser_inside=False)], lambda x: x["name"]
+    )
     assert "<li>c: no error (fewer than 2 whole cycles), left out" in html
 
 
@@ -794,29 +955,29 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
     The whole-cycle mean recovers the cycle average; its error is the cycles' scatter."""
     import xarray as xr
 
-    from graindrag.studies import analysis
-    from graindrag.studies import added_mass
+    from graindrag.studies import added_mass, analysis
 
-    f0, amp, cycle = 1500.0, 1400.0, 0.04          # N-ish, N, s: two periods at 50 Hz
-    t = np.arange(1, 4.7 * 87 + 1) * (cycle / 87)   # 87 samples per cycle, 4.7 cycles
+    f0, amp, cycle = 1500.0, 1400.0, 0.04  # N-ish, N, s: two periods at 50 Hz
+    t = np.arange(1, 4.7 * 87 + 1) * (cycle / 87)  # 87 samples per cycle, 4.7 cycles
     rng = np.random.default_rng(3)
 
     def run(noise):
         y = f0 + amp * np.sin(2 * np.pi * t / cycle) + noise * rng.standard_normal(t.size)
-        return xr.Dataset(dict(drag_star=("time", y), displacement_m=("time", 0.25 * t)),
-                          coords=dict(time=t))
+        return xr.Dataset(
+            dict(drag_star=("time", y), displacement_m=("time", 0.25 * t)), coords=dict(time=t)
+        )
 
     ds = run(0.0)
     whole = analysis.cycle_steady_value(ds, cycle)
     assert whole["cycles"] == 4 and whole["cycles_in_run"] == 4
-    assert whole["mean"] == pytest.approx(f0, rel=1e-9)     # a pure cycle: exact
+    assert whole["mean"] == pytest.approx(f0, rel=1e-9)  # a pure cycle: exact
     assert whole["se"] == pytest.approx(0.0, abs=1e-9)
     # the samples' mean ends 0.7 of a cycle in: off by amp * (1 - cos(1.4 pi)) / (2 pi 4.7)
     assert abs(float(ds["drag_star"].mean()) - f0) > 0.03 * f0
     # with noise on top: the mean within its own error, the error the noise's over cycles
     sv = added_mass.cycle_steady_of(run(300.0), cycle)
     assert abs(sv["mean"] - f0) < 4 * sv["se"]
-    assert sv["se"] == pytest.approx(300 / math.sqrt(87 * 4), rel=0.8)   # 4 cycle means
+    assert sv["se"] == pytest.approx(300 / math.sqrt(87 * 4), rel=0.8)  # 4 cycle means
     assert sv["mser_inside"] and sv["steady"] == (sv["relative_error"] < 0.02)
     # a transient first cycle is dropped
     y = ds["drag_star"].values.copy()
@@ -825,11 +986,15 @@ def test_a_drag_modulated_at_the_floor_period_is_averaged_over_whole_cycles():
     assert sv["start_cycle"] == 1 and sv["mean"] == pytest.approx(f0, rel=1e-9)
     # a drag still drifting over its 9 whole cycles: MSER's start at its limit, left out
     t10 = np.arange(1, 10 * 87 + 1) * (cycle / 87)
-    drift = xr.Dataset(dict(drag_star=("time", f0 * (1 + t10 / t10[-1])
-                                       + amp * np.sin(2 * np.pi * t10 / cycle)),
-                            displacement_m=("time", 0.25 * t10)), coords=dict(time=t10))
+    drift = xr.Dataset(
+        dict(
+            drag_star=("time", f0 * (1 + t10 / t10[-1]) + amp * np.sin(2 * np.pi * t10 / cycle)),
+            displacement_m=("time", 0.25 * t10),
+        ),
+        coords=dict(time=t10),
+    )
     sv = added_mass.cycle_steady_of(drift, cycle)
-    assert sv["cycles_in_run"] == 9 and sv["start_cycle"] == 4   # 9 // 2: its limit
+    assert sv["cycles_in_run"] == 9 and sv["start_cycle"] == 4  # 9 // 2: its limit
     assert not sv["mser_inside"] and not sv["steady"]
     # one whole cycle gives no error: never steady
     short = added_mass.cycle_steady_of(ds.isel(time=slice(0, 100)), cycle)
@@ -871,15 +1036,14 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     a session's end leaves at most one group settled but unfinished. The standard depth
     and fluidised plans settle 12 and 14 times for their 44 and 84 runs (README); the
     groups with runs finished go first; within a group the shortest run first."""
-    from graindrag.studies import answer, registry
-    from graindrag.studies import sweep
+    from graindrag.studies import answer, registry, sweep
 
     for study, n_runs, n_groups in (("depth", 44, 12), ("fluidised", 84, 14)):
         runs = sweep.unique_runs(registry.runs(study, "standard"))
         assert len(runs) == n_runs
         assert len({sweep.immersion_group(r) for r in runs}) == n_groups
     runs = sweep.unique_runs(registry.runs("depth", "standard"))
-    done = [runs[5]]                  # one finished run: its group's settle may be cached
+    done = [runs[5]]  # one finished run: its group's settle may be cached
     todo = [r for r in runs if r.key != done[0].key]
     order = sweep.order_runs(todo, "grouped", done)
     assert sorted(r.key for r in order) == sorted(r.key for r in todo)
@@ -905,14 +1069,15 @@ def test_a_grouped_sweep_runs_each_cached_immersion_s_runs_together():
     two = sweep.order_runs(todo, "grouped", done, workers=2)
     assert sorted(r.key for r in two) == sorted(r.key for r in todo)
     g2 = [sweep.immersion_group(r) for r in two]
-    first = list(dict.fromkeys(groups))   # the one-worker order of the groups
+    first = list(dict.fromkeys(groups))  # the one-worker order of the groups
     assert g2[0] == first[0] and g2[1] == first[1]
     n01 = sum(g in first[:2] for g in groups)
-    assert set(g2[:n01]) == set(first[:2])                # the first two groups first
+    assert set(g2[:n01]) == set(first[:2])  # the first two groups first
     assert all(g2[i] != g2[i + 1] for i in range(min(4, n01 - 1)))  # alternating
-    for g in set(g2):                     # each group's runs still shortest first
-        assert [r.key for r in two if sweep.immersion_group(r) == g] == \
-            [r.key for r in one if sweep.immersion_group(r) == g]
+    for g in set(g2):  # each group's runs still shortest first
+        assert [r.key for r in two if sweep.immersion_group(r) == g] == [
+            r.key for r in one if sweep.immersion_group(r) == g
+        ]
 
 
 def test_two_beds_that_agree_by_chance_keep_the_runs_own_error_beside_their_scatter():

@@ -9,8 +9,7 @@ import pytest
 
 import graindrag as gd
 from conftest import D, cache_at, poured_bed
-from graindrag import bed
-from graindrag import experiment
+from graindrag import bed, experiment
 from graindrag.errors import CorruptFile
 from test_experiments import small
 
@@ -48,15 +47,16 @@ def cache(tmp_path_factory):
 @pytest.mark.slow
 def test_run_from_the_cached_bed_equals_the_run_from_the_bed_in_memory(cache):
     sc = small()
-    res_poured = experiment.run(sc)          # pours: the bed in memory
+    res_poured = experiment.run(sc)  # pours: the bed in memory
     assert res_poured.bed_report["cached"] is False
-    res_cached = experiment.run(sc)          # the same bed read back from the cache
+    res_cached = experiment.run(sc)  # the same bed read back from the cache
     assert res_cached.bed_report["cached"] is True
     st, _ = bed.bed(sc)
     assert len(st.history.pair_ids) > st.n and len(st.history.floor_ids) > 0
     for name in ("drag_N", "x_m", "contacts"):
-        np.testing.assert_array_equal(res_cached.dataset[name].values,
-                                      res_poured.dataset[name].values)
+        np.testing.assert_array_equal(
+            res_cached.dataset[name].values, res_poured.dataset[name].values
+        )
 
 
 def _cached_files(sc):
@@ -87,7 +87,7 @@ def test_a_damaged_cached_bed_is_reported_in_one_line_and_poured_again(cache, ca
     assert len(err) == 1 and "pouring the bed again" in err[0], err
     assert str(npz if damage != "json cut" else meta) in err[0]
     assert "Traceback" not in "\n".join(err)
-    st2, rep2 = bed.bed(sc)            # the re-poured bed is cached again, and good
+    st2, rep2 = bed.bed(sc)  # the re-poured bed is cached again, and good
     assert rep2["cached"] is True
     np.testing.assert_array_equal(st2.position_m, st.position_m)
 
@@ -97,12 +97,17 @@ def test_the_cli_re_pours_a_damaged_bed_without_a_traceback(cache, tmp_path):
     sc = small()
     bed.bed(sc)
     npz, _ = _cached_files(sc)
-    npz.write_bytes(npz.read_bytes()[:1000])    # a partial copy, as a new user might make
+    npz.write_bytes(npz.read_bytes()[:1000])  # a partial copy, as a new user might make
     scen = tmp_path / "s.toml"
     scen.write_text(sc.to_toml())
     env = dict(os.environ, GRAINDRAG_CACHE=str(cache))
-    out = subprocess.run([sys.executable, "-m", "graindrag.cli", "bed", str(scen)], env=env,
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-m", "graindrag.cli", "bed", str(scen)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr
     assert "Traceback" not in out.stderr + out.stdout
     assert "pouring the bed again" in out.stderr
@@ -115,7 +120,7 @@ def test_a_damaged_checkpoint_is_refused_with_what_to_do(cache, tmp_path):
     ckpt = tmp_path / "run.ckpt.npz"
     experiment.run(sc, checkpoint_path=ckpt)
     assert ckpt.exists()
-    saved = experiment.load_checkpoint(ckpt)      # a good one loads
+    saved = experiment.load_checkpoint(ckpt)  # a good one loads
     assert int(saved["done"]) > 0
     good = ckpt.read_bytes()
     for bad in (good[: len(good) // 3], good[:-200] + bytes(200)):
@@ -184,10 +189,12 @@ def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, c
     last checkpoint to the bed the pour never stopped makes, bit for bit, springs
     included; the checkpoint is gone once the bed is cached. A damaged pour checkpoint is
     reported in one line and the pour starts afresh."""
-    sc = small(output={"checkpoint_every_s": 1e-6},   # a checkpoint at every check
-               bed={"length_x_m": 10 * D, "length_z_m": 10 * D, "height_m": 5 * D},
-               intruder={"diameter_m": 2 * D, "depth_m": 2 * D})
-    with cache_at(tmp_path / "whole"):   # the reference saves none (output is not in the
+    sc = small(
+        output={"checkpoint_every_s": 1e-6},  # a checkpoint at every check
+        bed={"length_x_m": 10 * D, "length_z_m": 10 * D, "height_m": 5 * D},
+        intruder={"diameter_m": 2 * D, "depth_m": 2 * D},
+    )
+    with cache_at(tmp_path / "whole"):  # the reference saves none (output is not in the
         whole, rep_whole = bed.bed(sc.with_changes(output={"checkpoint_every_s": 1e9}))
         assert not list((tmp_path / "whole" / "beds").glob("*.ckpt.npz"))  # bed digest)
     calls = []
@@ -205,11 +212,13 @@ def test_a_pour_stopped_part_way_resumes_to_the_same_bed_bit_for_bit(tmp_path, c
         resumed, rep = bed.bed(sc)
         assert "resuming the bed at t = " in capfd.readouterr().err
         assert not ckpt.exists()
-    for a, b in ((whole.position_m, resumed.position_m),
-                 (whole.velocity_m_per_s, resumed.velocity_m_per_s),
-                 (whole.omega_rad_per_s, resumed.omega_rad_per_s),
-                 (whole.history.pair_xi_m, resumed.history.pair_xi_m),
-                 (whole.history.pair_ids, resumed.history.pair_ids)):
+    for a, b in (
+        (whole.position_m, resumed.position_m),
+        (whole.velocity_m_per_s, resumed.velocity_m_per_s),
+        (whole.omega_rad_per_s, resumed.omega_rad_per_s),
+        (whole.history.pair_xi_m, resumed.history.pair_xi_m),
+        (whole.history.pair_ids, resumed.history.pair_ids),
+    ):
         np.testing.assert_array_equal(a, b)
     assert rep["settle_time_s"] == rep_whole["settle_time_s"] > calls[-1]
     with cache_at(tmp_path / "damaged"):

@@ -9,8 +9,18 @@ import graindrag as gd
 from conftest import D, R, two_body_dt
 
 
-def collide(material, integrator, dt, with_floor, v0=0.1, engine=gd.Simulation, at_m=None,
-            box_d=(40, 40), gap_d=0.05, **sim_kw):
+def collide(
+    material,
+    integrator,
+    dt,
+    with_floor,
+    v0=0.1,
+    engine=gd.Simulation,
+    at_m=None,
+    box_d=(40, 40),
+    gap_d=0.05,
+    **sim_kw,
+):
     """Run one head-on collision; returns (restitution, contact time) measured.
 
     The contact start and end are found by linear interpolation of the overlap
@@ -28,8 +38,9 @@ def collide(material, integrator, dt, with_floor, v0=0.1, engine=gd.Simulation, 
         pos = [[cx - R - gap_d / 2 * D, cy, cz], [cx + R + gap_d / 2 * D, cy, cz]]
         vel = [[v0 / 2, 0.0, 0.0], [-v0 / 2, 0.0, 0.0]]
     st = gd.State.spheres(np.array(pos), R, [material], velocity_m_per_s=np.array(vel))
-    sim = engine(st, box, [material], dt, gravity_m_per_s2=(0, 0, 0), integrator=integrator,
-                 **sim_kw)
+    sim = engine(
+        st, box, [material], dt, gravity_m_per_s2=(0, 0, 0), integrator=integrator, **sim_kw
+    )
 
     def gap():
         p = sim.position_m
@@ -77,16 +88,16 @@ def test_thesis_time_step_drift_is_recorded_and_small(grain, integrator):
     zeta = gd.damping_ratio(grain.restitution)
     tc = gd.contact_time(grain.stiffness_normal_N_per_m, m / 2, zeta)
     # head-on: friction 0 so that the check looks at the normal mode only
-    e, t = collide(grain.model_copy(update={"friction": 0.0}), integrator, 1e-5,
-                   with_floor=False)
+    e, t = collide(grain.model_copy(update={"friction": 0.0}), integrator, 1e-5, with_floor=False)
     de, dtc = e / grain.restitution - 1, t / tc - 1
     print(f"{integrator} at dt = 1e-5 s: restitution {de:+.2%}, contact time {dtc:+.2%}")
     assert abs(de) < 0.03 and abs(dtc) < 0.03
 
 
 @pytest.mark.parametrize("restitution, clamped_e", [(0.7, 0.718), (0.2, 0.325)])
-def test_force_clamp_raises_restitution_as_the_clamped_oscillator_says(grain, restitution,
-                                                                      clamped_e):
+def test_force_clamp_raises_restitution_as_the_clamped_oscillator_says(
+    grain, restitution, clamped_e
+):
     """With F_n >= 0 the bodies leave when the force vanishes, before the overlap closes:
     e = exp(-zeta/sqrt(1-zeta^2) atan2(2 zeta sqrt(1-zeta^2), 2 zeta^2 - 1)) (0.718 for
     0.7, 0.325 for 0.2); ``clamp_damping='restitution'`` re-solves zeta for the target e."""
@@ -99,8 +110,9 @@ def test_force_clamp_raises_restitution_as_the_clamped_oscillator_says(grain, re
     assert e_clamp == pytest.approx(gd.clamped_restitution(zeta), rel=0.005)
     e_free, _ = collide(mat, "verlet", dt, with_floor=False)
     assert e_free == pytest.approx(restitution, rel=0.005)
-    e_fixed, _ = collide(mat, "verlet", dt, with_floor=False, no_attraction=True,
-                         clamp_damping="restitution")
+    e_fixed, _ = collide(
+        mat, "verlet", dt, with_floor=False, no_attraction=True, clamp_damping="restitution"
+    )
     assert e_fixed == pytest.approx(restitution, rel=0.005)
     with pytest.raises(gd.ConfigError, match="below exp"):  # no zeta reaches e < e^-2
         gd.damping_ratio(0.1, clamped=True)

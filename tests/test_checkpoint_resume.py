@@ -10,9 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
+from conftest import cache_at
 from graindrag import experiment
 from graindrag.results import Results
-from conftest import cache_at
 from test_experiments import small
 
 D = 1.2e-3
@@ -21,8 +21,9 @@ D = 1.2e-3
 @pytest.mark.slow
 def test_killed_run_resumes_to_the_same_drag_series(tmp_path):
     env = dict(os.environ, GRAINDRAG_CACHE=str(tmp_path / "cache"))
-    sc = small(motion={"travel_m": 3 * D}, output={"checkpoint_every_s": 0.2,
-                                                    "record_every_steps": 20})
+    sc = small(
+        motion={"travel_m": 3 * D}, output={"checkpoint_every_s": 0.2, "record_every_steps": 20}
+    )
     scen = tmp_path / "s.toml"
     scen.write_text(sc.to_toml())
     out = tmp_path / "runs"
@@ -89,7 +90,9 @@ def test_the_portable_checkpoint_continues_as_the_uninterrupted_run(integrator):
         assert np.array_equal(a.unwrapped_position_m, b.unwrapped_position_m)
         if integrator == "ab4":
             c = gd.Simulation(st, box, [m], 2e-6, integrator=integrator)
-            c.restore({k: v for k, v in saved.items()
-                       if not k.startswith("portable_integrator")}, exact=False)
+            c.restore(
+                {k: v for k, v in saved.items() if not k.startswith("portable_integrator")},
+                exact=False,
+            )
             c.run(200)
             assert np.abs(a.unwrapped_position_m - c.unwrapped_position_m).max() > 1e-7 * D

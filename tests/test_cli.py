@@ -1,7 +1,6 @@
 """The command line: demo (the README's main job, here on a small scenario file), run,
 bed and info."""
 
-
 import pytest
 from typer.testing import CliRunner
 
@@ -31,8 +30,18 @@ def test_bed_then_run_then_demo_from_a_scenario_file(scenario_file, tmp_path):
     out = r.invoke(app, ["run", str(scenario_file), "--out", str(tmp_path / "runs")])
     assert out.exit_code == 0, out.output
     assert len(list((tmp_path / "runs").glob("test-*.nc"))) == 1
-    out = r.invoke(app, ["demo", "--scenario", str(scenario_file), "--travel-d", "0.2",
-                         "--out", str(tmp_path / "demo")])
+    out = r.invoke(
+        app,
+        [
+            "demo",
+            "--scenario",
+            str(scenario_file),
+            "--travel-d",
+            "0.2",
+            "--out",
+            str(tmp_path / "demo"),
+        ],
+    )
     assert out.exit_code == 0, out.output
     png = tmp_path / "demo" / "drag_demo.png"
     assert png.exists() and png.stat().st_size > 10000
@@ -43,8 +52,9 @@ def test_bed_then_run_then_demo_from_a_scenario_file(scenario_file, tmp_path):
     assert "after the start-up from rest" in out.output
     # the figure again from the run files, no simulation
     png.unlink()
-    out = r.invoke(app, ["demo", "--replot", "--scenario", str(scenario_file),
-                         "--out", str(tmp_path / "demo")])
+    out = r.invoke(
+        app, ["demo", "--replot", "--scenario", str(scenario_file), "--out", str(tmp_path / "demo")]
+    )
     assert out.exit_code == 0, out.output
     assert png.exists() and png.stat().st_size > 10000
     out = r.invoke(app, ["demo", "--replot", "--out", str(tmp_path / "nothing")])
@@ -84,11 +94,15 @@ def test_a_study_s_dry_run_estimates_what_is_left_from_its_finished_runs(tmp_pat
         timings = {}
         for r in runs[:4]:
             sweep.result_path(folder, r.key).write_bytes(b"")
-            timings[r.key] = {"wall_s": 1e4 * scale, "numba_threads": 1,
-                              "backend": "graindrag"}
+            timings[r.key] = {"wall_s": 1e4 * scale, "numba_threads": 1, "backend": "graindrag"}
         (folder / "study.json").write_text(json.dumps({"timings": timings}))
-        out = CliRunner().invoke(app, ["study", "finite-size", "--scale", "tiny", "--out",
-                                       str(folder), "--dry-run"]).output
+        out = (
+            CliRunner()
+            .invoke(
+                app, ["study", "finite-size", "--scale", "tiny", "--out", str(folder), "--dry-run"]
+            )
+            .output
+        )
         m = re.search(r"the runs left ~([0-9.]+) h", out)
         return float(m.group(1)) if m else None, out
 
@@ -98,8 +112,11 @@ def test_a_study_s_dry_run_estimates_what_is_left_from_its_finished_runs(tmp_pat
     two, _ = hours_left(2.0)
     assert two == pytest.approx(2 * one, rel=0.02)
     (folder / "study.json").write_text(json.dumps({"timings": {}}))
-    out = CliRunner().invoke(app, ["study", "finite-size", "--scale", "tiny", "--out",
-                                   str(folder), "--dry-run"]).output
+    out = (
+        CliRunner()
+        .invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(folder), "--dry-run"])
+        .output
+    )
     assert "finished runs realised" not in out
 
 
@@ -125,14 +142,13 @@ def _cuda_scenario(tmp_path):
     return p
 
 
-def test_info_on_a_cuda_scenario_without_a_gpu_says_so_and_gives_no_cpu_rate(tmp_path,
-                                                                              monkeypatch):
+def test_info_on_a_cuda_scenario_without_a_gpu_says_so_and_gives_no_cpu_rate(tmp_path, monkeypatch):
     """Issue 37, item 7: `info` names the device the scenario asks for and whether this
     machine has it; without one (this machine, or a CUDA driver that finds none) it says
     it cannot rate it, instead of the CPU's rate as the scenario's, and exits 0."""
     from graindrag.cuda import engine
 
-    if engine.cuda_available():   # a machine with a GPU: make it one without
+    if engine.cuda_available():  # a machine with a GPU: make it one without
         monkeypatch.setattr(engine, "cuda_available", lambda: False)
     out = CliRunner().invoke(app, ["info", str(_cuda_scenario(tmp_path))])
     assert out.exit_code == 0, out.output
@@ -144,8 +160,7 @@ def test_info_on_a_cuda_scenario_without_a_gpu_says_so_and_gives_no_cpu_rate(tmp
     assert "contact time" in out.output and "grains" in out.output
 
 
-def test_info_rates_a_cuda_scenario_on_the_cuda_device_where_there_is_one(tmp_path,
-                                                                          monkeypatch):
+def test_info_rates_a_cuda_scenario_on_the_cuda_device_where_there_is_one(tmp_path, monkeypatch):
     """With a device found, the rate is measured on it (``_measured_rate(...,
     device="cuda")``, here a stand-in: no GPU on the test machine) and said to be its;
     Numba's simulator is named and not rated."""
@@ -171,8 +186,7 @@ def test_info_rates_a_cuda_scenario_on_the_cuda_device_where_there_is_one(tmp_pa
     out = CliRunner().invoke(app, ["info", str(_cuda_scenario(tmp_path))])
     assert out.exit_code == 0, out.output
     assert asked == [("cuda", "cuda")]
-    assert "device cuda (numerics.device): available (Stand-in GPU), double precision" \
-        in out.output
+    assert "device cuda (numerics.device): available (Stand-in GPU), double precision" in out.output
     assert "at 3e+08 particle-steps/s (measured now on this machine's CUDA device" in out.output
     monkeypatch.setattr(numba.config, "ENABLE_CUDASIM", 1)
     out = CliRunner().invoke(app, ["info", str(_cuda_scenario(tmp_path))])

@@ -15,10 +15,10 @@ def test_contact_point_is_the_middle_of_the_overlap_across_the_periodic_boundary
     m = gd.thesis_grain()
     box = gd.Box(length_x_m=20 * D, length_z_m=20 * D)
     r_i, r_j, delta = R, 1.5 * R, 0.1 * R
-    xj = np.array([0.3 * R, 5 * D, 10 * D])                 # near x = 0
-    n = np.array([-0.8, 0.6, 0.0])                          # from j to i, through x = 0
+    xj = np.array([0.3 * R, 5 * D, 10 * D])  # near x = 0
+    n = np.array([-0.8, 0.6, 0.0])  # from j to i, through x = 0
     xi = xj + (r_i + r_j - delta) * n
-    xi[0] += box.length_x_m                                 # i sits near x = L
+    xi[0] += box.length_x_m  # i sits near x = L
     st = gd.State.spheres(np.array([xi, xj]), np.array([r_i, r_j]), [m])
     sim = gd.Simulation(st, box, [m], 1e-6, gravity_m_per_s2=(0, 0, 0))
     c = sim.contact_forces()
@@ -33,8 +33,9 @@ def test_contact_point_is_the_middle_of_the_overlap_across_the_periodic_boundary
     np.testing.assert_allclose(point, expect, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c["normal"][0], sign * n, atol=1e-12)
     # the force of j on i is the spring of the overlap along the normal
-    np.testing.assert_allclose(c["force_N"][0], sign * n * m.stiffness_normal_N_per_m * delta,
-                               rtol=1e-9)
+    np.testing.assert_allclose(
+        c["force_N"][0], sign * n * m.stiffness_normal_N_per_m * delta, rtol=1e-9
+    )
 
 
 @pytest.mark.parametrize("with_floor", [False, True], ids=["grain-grain", "grain-floor"])
@@ -55,10 +56,11 @@ def test_overlap_beyond_the_limit_between_two_checks_stops_the_run(with_floor):
     meff = st.mass_kg[0] if with_floor else 0.5 * st.mass_kg[0]
     tc = gd.contact_time(m.stiffness_normal_N_per_m, meff, gd.damping_ratio(m.restitution))
     dt = tc / 40
-    sim = gd.Simulation(st, box, [m], dt, gravity_m_per_s2=(0, 0, 0), check_every=2000,
-                        max_overlap_fraction=0.05)
+    sim = gd.Simulation(
+        st, box, [m], dt, gravity_m_per_s2=(0, 0, 0), check_every=2000, max_overlap_fraction=0.05
+    )
     steps_to_contact = 0.05 * D / v0 / dt
-    assert steps_to_contact + 60 < 2000     # the contact is over well before the check
+    assert steps_to_contact + 60 < 2000  # the contact is over well before the check
     with pytest.raises(gd.SimulationBlowUp) as e:
         sim.run(2000)
     assert e.value.particle in (0, 1)

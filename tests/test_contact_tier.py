@@ -42,10 +42,16 @@ def _code_strings(source: str):
     """(line, value) of every string constant of the code: docstrings and other bare
     string statements left out, f-strings' literal parts kept."""
     tree = ast.parse(source)
-    bare = {id(n.value) for n in ast.walk(tree)
-            if isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant)}
-    return [(n.lineno, n.value) for n in ast.walk(tree)
-            if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in bare]
+    bare = {
+        id(n.value)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant)
+    }
+    return [
+        (n.lineno, n.value)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in bare
+    ]
 
 
 def test_no_contact_model_name_is_a_string_outside_contact_models():
@@ -56,26 +62,39 @@ def test_no_contact_model_name_is_a_string_outside_contact_models():
     for path in sorted(PKG.rglob("*.py")):
         if "contact_models" in path.relative_to(PKG).parts:
             continue
-        hits += [f"{path.relative_to(PKG)}:{line}: {value!r}"
-                 for line, value in _code_strings(path.read_text()) if value in NAMES]
+        hits += [
+            f"{path.relative_to(PKG)}:{line}: {value!r}"
+            for line, value in _code_strings(path.read_text())
+            if value in NAMES
+        ]
     assert hits == []
 
 
 def test_the_name_check_sees_a_name_in_code_but_not_in_a_docstring():
-    assert {"linear_history", "hertz_mindlin", "gran_hooke_history",
-            "pair_granular"} <= NAMES
-    src = ('"""hertz_mindlin in a docstring"""\n'
-           'def f(m):\n    """linear_history here too"""\n'
-           '    # "pair_granular" in a comment\n'
-           '    return m == "hertz_mindlin" or m.style == f"{m}" "pair_granular"\n')
-    assert sorted(v for _, v in _code_strings(src) if v in NAMES) == ["hertz_mindlin",
-                                                                      "pair_granular"]
+    assert {"linear_history", "hertz_mindlin", "gran_hooke_history", "pair_granular"} <= NAMES
+    src = (
+        '"""hertz_mindlin in a docstring"""\n'
+        'def f(m):\n    """linear_history here too"""\n'
+        '    # "pair_granular" in a comment\n'
+        '    return m == "hertz_mindlin" or m.style == f"{m}" "pair_granular"\n'
+    )
+    assert sorted(v for _, v in _code_strings(src) if v in NAMES) == [
+        "hertz_mindlin",
+        "pair_granular",
+    ]
 
 
 # --------------------------------------------------------------- the interface
-@pytest.mark.parametrize("model", [LinearHistory(), LinearHistory(style="pair_granular"),
-                                   HertzMindlin(), HertzMindlin(tangential="mindlin/force")],
-                         ids=["linear", "linear-pair-granular", "hertz", "hertz-force"])
+@pytest.mark.parametrize(
+    "model",
+    [
+        LinearHistory(),
+        LinearHistory(style="pair_granular"),
+        HertzMindlin(),
+        HertzMindlin(tangential="mindlin/force"),
+    ],
+    ids=["linear", "linear-pair-granular", "hertz", "hertz-force"],
+)
 def test_every_model_provides_the_interface(model):
     assert isinstance(model, ContactModelBase) and isinstance(model, ContactModel)
     assert CM.MODELS[model.name] in type(model).__mro__
@@ -92,8 +111,7 @@ def test_a_model_without_pack_or_modes_cannot_be_made():
     class NoModes(ContactModelBase):
         name = "no_modes"
 
-        def pack(self, materials, floor, mass_of_species, *, damping="per_pair",
-                 clamped=False):
+        def pack(self, materials, floor, mass_of_species, *, damping="per_pair", clamped=False):
             return np.zeros((1, 1, 1))
 
     with pytest.raises(TypeError, match="modes"):
@@ -112,8 +130,13 @@ def test_only_the_linear_model_has_one_gamma_n_and_a_table():
     assert LinearHistory().table([m], None) is not None
     assert LinearHistoryPairGranular().lammps_damping == CM.PER_PAIR
     assert HertzMindlin().lammps_damping == CM.PER_PAIR
-    hertz = gd.Material(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-                        restitution=0.7, friction=0.2)
+    hertz = gd.Material(
+        density_kg_per_m3=2500.0,
+        youngs_modulus_Pa=5e6,
+        poisson_ratio=0.3,
+        restitution=0.7,
+        friction=0.2,
+    )
     assert HertzMindlin().table([hertz], None) is None
 
 
@@ -197,8 +220,11 @@ def _scenario(text: str) -> Scenario:
     return Scenario.model_validate(data)
 
 
-@pytest.mark.parametrize("old,new", [(OLD_HERTZ, NEW_HERTZ), (OLD_LINEAR, NEW_LINEAR)],
-                         ids=["hertz_mindlin", "linear_pair_granular"])
+@pytest.mark.parametrize(
+    "old,new",
+    [(OLD_HERTZ, NEW_HERTZ), (OLD_LINEAR, NEW_LINEAR)],
+    ids=["hertz_mindlin", "linear_pair_granular"],
+)
 def test_the_contact_table_and_the_flat_fields_give_one_scenario_and_one_digest(old, new):
     a, b = _scenario(old), _scenario(new)
     assert a == b
@@ -219,21 +245,43 @@ def test_the_contact_table_gives_the_model_it_names():
     assert type(_scenario("").contact_model()) is LinearHistory
 
 
-@pytest.mark.parametrize("text,field", [
-    ('[grains.contact]\nmodel = "hertz_mindlin"\nspring = 3\n', "grains.contact.spring"),
-    ('[grains.contact]\nmodel = "linear_history"\ndamping = "tsuji"\n',
-     "grains.contact.damping"),
-    ('[grains.contact]\nmodel = "hooke"\n', "grains.contact.model"),
-    ('[grains]\ncontact_model = "linear_history"\n[grains.contact]\nmodel = "hertz_mindlin"\n',
-     "grains.contact_model"),
-    ('[grains.contact]\nmodel = "linear_history"\nstyle = "hooke"\n',
-     "grains.linear_history_style"),
-    ('[grains]\ncontact = 3\n', "grains.contact"),
-    ('[grains]\nhertz_damping = "tsuji"\n', "grains.hertz_damping"),
-    ('[grains]\ncontact_model = "hertz_mindlin"\nlinear_history_style = "pair_granular"\n'
-     'youngs_modulus_Pa = 5e6\npoisson_ratio = 0.3\n', "grains.linear_history_style"),
-], ids=["unknown-key", "other-models-key", "unknown-model", "model-twice", "bad-style",
-        "not-a-table", "hertz-option-on-linear", "linear-option-on-hertz"])
+@pytest.mark.parametrize(
+    "text,field",
+    [
+        ('[grains.contact]\nmodel = "hertz_mindlin"\nspring = 3\n', "grains.contact.spring"),
+        (
+            '[grains.contact]\nmodel = "linear_history"\ndamping = "tsuji"\n',
+            "grains.contact.damping",
+        ),
+        ('[grains.contact]\nmodel = "hooke"\n', "grains.contact.model"),
+        (
+            '[grains]\ncontact_model = "linear_history"\n'
+            '[grains.contact]\nmodel = "hertz_mindlin"\n',
+            "grains.contact_model",
+        ),
+        (
+            '[grains.contact]\nmodel = "linear_history"\nstyle = "hooke"\n',
+            "grains.linear_history_style",
+        ),
+        ("[grains]\ncontact = 3\n", "grains.contact"),
+        ('[grains]\nhertz_damping = "tsuji"\n', "grains.hertz_damping"),
+        (
+            '[grains]\ncontact_model = "hertz_mindlin"\nlinear_history_style = "pair_granular"\n'
+            "youngs_modulus_Pa = 5e6\npoisson_ratio = 0.3\n",
+            "grains.linear_history_style",
+        ),
+    ],
+    ids=[
+        "unknown-key",
+        "other-models-key",
+        "unknown-model",
+        "model-twice",
+        "bad-style",
+        "not-a-table",
+        "hertz-option-on-linear",
+        "linear-option-on-hertz",
+    ],
+)
 def test_bad_contact_input_is_one_line_naming_the_field(text, field):
     with pytest.raises(ConfigError) as exc:
         _scenario(text)
@@ -316,8 +364,11 @@ def test_only_the_contact_tier_calls_the_integrators_time_step_check():
     for path in sorted(PKG.rglob("*.py")):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.module == "graindrag.integrators" \
-                    and any(a.name == "check_time_step" for a in node.names):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.module == "graindrag.integrators"
+                and any(a.name == "check_time_step" for a in node.names)
+            ):
                 users.append(str(path.relative_to(PKG)))
     assert users == ["contact_models/base.py"]
 
@@ -326,22 +377,34 @@ def test_hertz_warns_of_the_rayleigh_time_at_the_callers_line():
     """Hertz-Mindlin's own time scale (``check_time_scales``): a time step above 0.2 of
     the Rayleigh time is warned of, the warning pointing at the line that built the
     Simulation."""
-    m = gd.Material(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-                    restitution=0.7, friction=0.2)
+    m = gd.Material(
+        density_kg_per_m3=2500.0,
+        youngs_modulus_Pa=5e6,
+        poisson_ratio=0.3,
+        restitution=0.7,
+        friction=0.2,
+    )
     r = 0.6e-3
     t_r = math.pi * r * math.sqrt(2500.0 * 2 * 1.3 / 5e6) / (0.1631 * 0.3 + 0.8766)
     box = gd.Box(length_x_m=40 * r, length_z_m=40 * r)
     pos = np.array([[10 * r, 3 * r, 10 * r], [13 * r, 3 * r, 10 * r]])
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        gd.Simulation(gd.State.spheres(pos, r, [m]), box, [m], 0.3 * t_r,
-                      contact_model=HertzMindlin(), allow_unstable_dt=True)
+        gd.Simulation(
+            gd.State.spheres(pos, r, [m]),
+            box,
+            [m],
+            0.3 * t_r,
+            contact_model=HertzMindlin(),
+            allow_unstable_dt=True,
+        )
     rayleigh = [w for w in rec if "Rayleigh" in str(w.message)]
     assert len(rayleigh) == 1 and rayleigh[0].filename == __file__
     with warnings.catch_warnings(record=True) as rec:
         warnings.simplefilter("always")
-        gd.Simulation(gd.State.spheres(pos, r, [m]), box, [m], 0.1 * t_r,
-                      contact_model=HertzMindlin())
+        gd.Simulation(
+            gd.State.spheres(pos, r, [m]), box, [m], 0.1 * t_r, contact_model=HertzMindlin()
+        )
     assert not [w for w in rec if "Rayleigh" in str(w.message)]
 
 
@@ -380,6 +443,7 @@ def test_a_cpu_simulation_holds_an_engine():
     m = gd.thesis_grain()
     d = 1.2e-3
     box = gd.Box(length_x_m=20 * d, length_z_m=20 * d)
-    sim = gd.Simulation(gd.State.spheres(np.array([[5 * d, 3 * d, 5 * d]]), 0.5 * d, [m]),
-                        box, [m], 1e-5)
+    sim = gd.Simulation(
+        gd.State.spheres(np.array([[5 * d, 3 * d, 5 * d]]), 0.5 * d, [m]), box, [m], 1e-5
+    )
     assert isinstance(sim.engine, Engine)

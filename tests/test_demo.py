@@ -31,8 +31,10 @@ def test_the_demo_s_slow_runs_keep_the_preset_s_interval_and_the_fast_ones_short
 
 
 def _series(motion, s_m, fr, fs):
-    ds = xr.Dataset({"displacement_m": ("time", s_m), "froude": ("time", fr),
-                     "drag_star": ("time", fs)}, coords={"time": np.arange(len(s_m))})
+    ds = xr.Dataset(
+        {"displacement_m": ("time", s_m), "froude": ("time", fr), "drag_star": ("time", fs)},
+        coords={"time": np.arange(len(s_m))},
+    )
     ds.attrs["motion"] = motion
     return Results(ds)
 
@@ -47,10 +49,15 @@ def _synthetic_results(s_startup=2e-3, travel=6e-3, n=300):
     for fr in demo.STEADY_FROUDE:
         fs = 500 * (1 + 0.1 * fr) * rise + rng.normal(0, 10, n)
         out.append((f"steady Fr={fr:g}", _series("steady", s, np.full(n, fr), fs)))
-    fr_acc = np.sqrt(0.01**2 + 2 * s)     # v^2 = v_i^2 + 2 a s, in Froude's units
-    out.append(("a = 1 m/s^2", _series("accelerating", s, fr_acc,
-                                       500 * rise * (1 + 0.2 * fr_acc)
-                                       + rng.normal(0, 10, n))))
+    fr_acc = np.sqrt(0.01**2 + 2 * s)  # v^2 = v_i^2 + 2 a s, in Froude's units
+    out.append(
+        (
+            "a = 1 m/s^2",
+            _series(
+                "accelerating", s, fr_acc, 500 * rise * (1 + 0.2 * fr_acc) + rng.normal(0, 10, n)
+            ),
+        )
+    )
     return out
 
 

@@ -54,7 +54,8 @@ def code_blocks(path: Path, lang: str) -> list[str]:
 
 def _generator():
     spec = importlib.util.spec_from_file_location(
-        "gen_scenario_reference", ROOT / "scripts" / "gen_scenario_reference.py")
+        "gen_scenario_reference", ROOT / "scripts" / "gen_scenario_reference.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -64,15 +65,15 @@ def test_scenario_reference_is_current():
     gen = _generator()
     assert gen.OUT.read_text() == gen.render(), (
         "docs/reference/scenario.md is out of date with src/graindrag/scenario.py: run "
-        ".venv/bin/python scripts/gen_scenario_reference.py and commit the page")
+        ".venv/bin/python scripts/gen_scenario_reference.py and commit the page"
+    )
 
 
 def test_scenario_reference_has_every_section_and_field():
     from graindrag import scenario
 
     text = (ROOT / "docs" / "reference" / "scenario.md").read_text()
-    for section in ("grains", "intruder", "bed", "motion", "numerics", "output", "floor",
-                    "gas"):
+    for section in ("grains", "intruder", "bed", "motion", "numerics", "output", "floor", "gas"):
         assert f"## `[{section}]`" in text
         cls = type(getattr(scenario.preset("tiny"), section))
         for name, field in cls.model_fields.items():
@@ -87,22 +88,49 @@ def test_scenario_reference_has_every_section_and_field():
 
 @pytest.mark.slow
 def test_mkdocs_build_strict(tmp_path):
-    for module, package in (("mkdocs", "mkdocs"), ("material", "mkdocs-material"),
-                            ("mkdocstrings", "mkdocstrings[python]"),
-                            ("mkdocstrings_handlers.python", "mkdocstrings[python]")):
+    for module, package in (
+        ("mkdocs", "mkdocs"),
+        ("material", "mkdocs-material"),
+        ("mkdocstrings", "mkdocstrings[python]"),
+        ("mkdocstrings_handlers.python", "mkdocstrings[python]"),
+    ):
         if importlib.util.find_spec(module.split(".")[0]) is None or (
-                "." in module and importlib.util.find_spec(module) is None):
-            pytest.skip(f"{package} is not installed (pip install -e '.[docs]'): the "
-                        "documentation site is not built")
+            "." in module and importlib.util.find_spec(module) is None
+        ):
+            pytest.skip(
+                f"{package} is not installed (pip install -e '.[docs]'): the "
+                "documentation site is not built"
+            )
     site = tmp_path / "site"
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f",
-                           str(ROOT / "mkdocs.yml"), "-d", str(site)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300,
-                          env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"})
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "-f",
+            str(ROOT / "mkdocs.yml"),
+            "-d",
+            str(site),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    for page in ("index.html", "tutorial/index.html", "reference/scenario/index.html",
-                 "reference/api/index.html", "studies/answer/index.html",
-                 "verification/index.html", "benchmarks/index.html", "changelog/index.html"):
+    for page in (
+        "index.html",
+        "tutorial/index.html",
+        "reference/scenario/index.html",
+        "reference/api/index.html",
+        "studies/answer/index.html",
+        "verification/index.html",
+        "benchmarks/index.html",
+        "changelog/index.html",
+    ):
         assert (site / page).is_file(), page
     api = (site / "reference" / "api" / "index.html").read_text()
     assert "graindrag.experiment.run" in api and "graindrag.scenario.Scenario" in api
@@ -113,8 +141,9 @@ def test_mkdocs_build_strict(tmp_path):
     assert not list(site.rglob("*.nc")), "the studies' run files are not part of the site"
 
 
-@pytest.mark.parametrize("path", [ROOT / "README.md", *PAGES],
-                         ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize(
+    "path", [ROOT / "README.md", *PAGES], ids=lambda p: str(p.relative_to(ROOT))
+)
 def test_documented_scenarios_validate(path):
     for block in code_blocks(path, "toml"):
         Scenario.from_toml(block)
@@ -125,7 +154,8 @@ def test_every_committed_study_report_is_linked_from_its_page():
     for report in sorted((ROOT / "docs" / "studies").glob("*/report.html")):
         assert f"]({report.parent.name}/report.html)" in pages, (
             f"docs/studies/{report.parent.name}/report.html is linked from no page: give the "
-            "study a page (or a section) in docs/studies/*.md that links to it")
+            "study a page (or a section) in docs/studies/*.md that links to it"
+        )
 
 
 @pytest.fixture
@@ -154,9 +184,8 @@ def test_the_site_has_python_snippets():
 @pytest.mark.slow
 @pytest.mark.parametrize("path", PYTHON_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_python_snippets_run(path, tmp_path, monkeypatch, capsys, small_runs_cache):
-    from test_examples import shrink
-
     from graindrag import experiment
+    from test_examples import shrink
 
     monkeypatch.chdir(tmp_path)
     # a page's snippets read the results of the page's own scenarios: run each first, at

@@ -66,11 +66,11 @@ def _invocation(words):
     if i >= len(words):
         return None
     if PROGRAM.fullmatch(words[i]):
-        return [_expand(w) for w in words[i + 1:]]
-    rest = words[i + 1:]
+        return [_expand(w) for w in words[i + 1 :]]
+    rest = words[i + 1 :]
     for j in range(len(rest) - 1):
         if rest[j] == "-m" and rest[j + 1] in ("graindrag", "graindrag.cli"):
-            return [_expand(w) for w in rest[j + 2:]]
+            return [_expand(w) for w in rest[j + 2 :]]
     return None
 
 
@@ -122,8 +122,7 @@ def documented_commands():
                 for words in _simple_commands(line):
                     args = _invocation(words)
                     if args is not None:
-                        found.append((f"{path.relative_to(ROOT)}:{n}", line.strip(), args,
-                                      inline))
+                        found.append((f"{path.relative_to(ROOT)}:{n}", line.strip(), args, inline))
     return found
 
 
@@ -147,18 +146,27 @@ def parse(args, name_only=False):
 
 def test_the_documentation_is_read():
     where = {w.split(":")[0] for w, *_ in COMMANDS}
-    assert {"README.md", "bench/README.md", "bench/gpu_check.sh", "docs/getting-started.md",
-            "docs/tutorial.md", "docs/guide/studies.md", "examples/steady.toml"} <= where
+    assert {
+        "README.md",
+        "bench/README.md",
+        "bench/gpu_check.sh",
+        "docs/getting-started.md",
+        "docs/tutorial.md",
+        "docs/guide/studies.md",
+        "examples/steady.toml",
+    } <= where
     lines = [" ".join(a) for _, _, a, _ in COMMANDS]
     assert "demo" in lines  # the README's first command, after its && chain
     assert "run my_intruder.toml" in lines and "run examples/steady.toml" in lines
     assert "bench --device cuda --sizes 150000 500000" in lines
-    assert any(a.startswith("bench --device cuda --sizes 150000 500000 --repeats 1 --out ")
-               for a in lines)  # bench/gpu_check.sh: "$PY" -m graindrag.cli, continued
+    assert any(
+        a.startswith("bench --device cuda --sizes 150000 500000 --repeats 1 --out ") for a in lines
+    )  # bench/gpu_check.sh: "$PY" -m graindrag.cli, continued
 
 
-@pytest.mark.parametrize("where,line,args,inline", COMMANDS,
-                         ids=[f"{w} {' '.join(a)}" for w, _, a, _ in COMMANDS])
+@pytest.mark.parametrize(
+    "where,line,args,inline", COMMANDS, ids=[f"{w} {' '.join(a)}" for w, _, a, _ in COMMANDS]
+)
 def test_documented_command_parses(where, line, args, inline):
     # inline prose may name a command without its arguments (`graindrag study`)
     try:
@@ -166,18 +174,22 @@ def test_documented_command_parses(where, line, args, inline):
     except typer.Exit as e:  # --help
         assert e.exit_code == 0
     except Exception as e:
-        pytest.fail(f"{where}: `{line}` does not parse: {type(e).__name__}: "
-                    f"{getattr(e, 'message', e)}")
+        pytest.fail(
+            f"{where}: `{line}` does not parse: {type(e).__name__}: {getattr(e, 'message', e)}"
+        )
 
 
-@pytest.mark.parametrize("args,sizes", [
-    (["--sizes", "150000", "500000"], [150000, 500000]),
-    (["--device", "cuda", "--sizes", "150000", "500000", "--repeats", "1"], [150000, 500000]),
-    (["--sizes", "150000", "--sizes", "500000"], [150000, 500000]),
-    (["--sizes", "150000,500000"], [150000, 500000]),
-    (["--sizes=20000", "150000"], [20000, 150000]),
-    ([], [20000, 150000, 500000]),
-])
+@pytest.mark.parametrize(
+    "args,sizes",
+    [
+        (["--sizes", "150000", "500000"], [150000, 500000]),
+        (["--device", "cuda", "--sizes", "150000", "500000", "--repeats", "1"], [150000, 500000]),
+        (["--sizes", "150000", "--sizes", "500000"], [150000, 500000]),
+        (["--sizes", "150000,500000"], [150000, 500000]),
+        (["--sizes=20000", "150000"], [20000, 150000]),
+        ([], [20000, 150000, 500000]),
+    ],
+)
 def test_bench_sizes_space_separated_repeated_or_commas(args, sizes):
     assert parse(["bench", *args]).params["sizes"] == sizes
 
@@ -186,5 +198,10 @@ def test_bench_sizes_space_separated_repeated_or_commas(args, sizes):
 def test_bench_bad_sizes_are_usage_errors(args):
     with pytest.raises(Exception) as e:
         parse(["bench", *args])
-    assert type(e.value).__name__ in ("BadParameter", "BadOptionUsage", "MissingParameter",
-                                      "UsageError", "NoSuchOption")
+    assert type(e.value).__name__ in (
+        "BadParameter",
+        "BadOptionUsage",
+        "MissingParameter",
+        "UsageError",
+        "NoSuchOption",
+    )

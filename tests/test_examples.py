@@ -17,8 +17,17 @@ from graindrag.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
-KINDS = {"steady", "accelerating", "decelerating", "vertical", "table", "companions",
-         "vibrated_floor", "gas_flow", "hertz_mindlin_polydisperse"}
+KINDS = {
+    "steady",
+    "accelerating",
+    "decelerating",
+    "vertical",
+    "table",
+    "companions",
+    "vibrated_floor",
+    "gas_flow",
+    "hertz_mindlin_polydisperse",
+}
 
 
 def shrink(sc: Scenario) -> Scenario:
@@ -35,13 +44,17 @@ def shrink(sc: Scenario) -> Scenario:
     else:
         motion.update(travel_m=0.25 * big)
     changes = dict(
-        bed={"length_x_m": 12 * d, "length_z_m": 12 * d, "height_m": 5 * d,
-             "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3,
-             "max_settle_time_s": 1.0},
+        bed={
+            "length_x_m": 12 * d,
+            "length_z_m": 12 * d,
+            "height_m": 5 * d,
+            "settle_kinetic_fraction": 1e-5,
+            "settle_speed_m_per_s": 5e-3,
+            "max_settle_time_s": 1.0,
+        },
         intruder={"diameter_m": big, "depth_m": 2 * d, "grow_time_s": 0.005},
         motion=motion,
-        output={"record_every_steps": 20, "ramp_record_every_steps": None,
-                "end_frame": "slice"},
+        output={"record_every_steps": 20, "ramp_record_every_steps": None, "end_frame": "slice"},
     )
     if sc.floor.vibrated:
         changes["floor"] = {"vibration_time_s": 0.01}
@@ -49,8 +62,14 @@ def shrink(sc: Scenario) -> Scenario:
         changes["gas"] = {"flow_time_s": 0.01}
     if sc.companions:
         changes["companions"] = [
-            {**c.model_dump(), "along_m": c.along_m * ratio, "across_m": c.across_m * ratio,
-             "below_m": c.below_m * ratio} for c in sc.companions]
+            {
+                **c.model_dump(),
+                "along_m": c.along_m * ratio,
+                "across_m": c.across_m * ratio,
+                "below_m": c.below_m * ratio,
+            }
+            for c in sc.companions
+        ]
     return sc.with_changes(**changes)
 
 

@@ -14,31 +14,40 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import cache_at
 
 import graindrag as gd
+from conftest import cache_at
 from graindrag import experiment
-from graindrag.scenario import Scenario
 from graindrag.operations import After, Loop, On, Operation, Periodic, WallClock
 from graindrag.results import Results, build_info
+from graindrag.scenario import Scenario
 
 DATA = Path(__file__).parent / "data"
 _spec = importlib.util.spec_from_file_location(
-    "record_experiment_loop_reference", DATA / "record_experiment_loop_reference.py")
+    "record_experiment_loop_reference", DATA / "record_experiment_loop_reference.py"
+)
 REF = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(REF)
 REFERENCE = json.loads(REF.REFERENCE.read_text())
 # the build that wrote the checkpoints, and the series of each build recorded (the old code
 # run again on another, e.g. CI's one Numba thread per worker: ``other_builds``)
 SAME_BUILD = build_info() == REFERENCE["build"]
-SERIES = next((b["cases"] for b in [REFERENCE, *REFERENCE.get("other_builds", [])]
-               if b["build"] == build_info()), None)
+SERIES = next(
+    (
+        b["cases"]
+        for b in [REFERENCE, *REFERENCE.get("other_builds", [])]
+        if b["build"] == build_info()
+    ),
+    None,
+)
 # series a run gained after the reference was recorded (at 1d7ce8d), each a new variable
 # that leaves the others as they were: the sleeping grains' per-sample record
 ADDED_SINCE = {"grains_asleep", "kinetic_energy_J"}
 _BUILDS = [b["build"] for b in [REFERENCE, *REFERENCE.get("other_builds", [])]]
-OTHER_BUILD = (f"recorded on {_BUILDS}, this is {build_info()}: another build "
-               "rounds differently (docs/guide/experiments.md)")
+OTHER_BUILD = (
+    f"recorded on {_BUILDS}, this is {build_info()}: another build "
+    "rounds differently (docs/guide/experiments.md)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -50,9 +59,12 @@ def cache(tmp_path_factory):
 def test_no_function_of_experiment_py_is_longer_than_80_lines():
     path = Path(experiment.__file__)
     tree = ast.parse(path.read_text())
-    long = [(n.name, n.end_lineno - n.lineno + 1) for n in ast.walk(tree)
-            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
-            and n.end_lineno - n.lineno + 1 > 80]
+    long = [
+        (n.name, n.end_lineno - n.lineno + 1)
+        for n in ast.walk(tree)
+        if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))
+        and n.end_lineno - n.lineno + 1 > 80
+    ]
     assert not long, f"functions of {path.name} over 80 lines: {long}"
 
 
@@ -73,8 +85,12 @@ def _two_grains():
     d = 1.2e-3
     m = gd.thesis_grain()
     box = gd.Box(length_x_m=10 * d, length_z_m=10 * d)
-    st = gd.State.spheres(np.array([[2 * d, 0.6 * d, 2 * d], [3.05 * d, 0.6 * d, 2 * d]]),
-                          d / 2, [m], velocity_m_per_s=np.array([[0.05, 0, 0], [-0.05, 0, 0]]))
+    st = gd.State.spheres(
+        np.array([[2 * d, 0.6 * d, 2 * d], [3.05 * d, 0.6 * d, 2 * d]]),
+        d / 2,
+        [m],
+        velocity_m_per_s=np.array([[0.05, 0, 0], [-0.05, 0, 0]]),
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return gd.Simulation(st, box, [m], 1e-5)
@@ -91,8 +107,7 @@ def test_a_loop_acts_its_operations_in_order_at_their_steps_and_steps_as_one_run
     loop = Loop(sim, origin=0, max_stretch=15)
     loop.attach(lambda lp: seen.append(("every 7", lp.step)), Periodic(7))
     loop.attach(lambda lp: seen.append(("before", lp.step)), On([0, 10, 21]), before=True)
-    loop.attach(lambda lp: lp.stop("enough") if lp.step >= 40 else None, After(0),
-                name="stop")
+    loop.attach(lambda lp: lp.stop("enough") if lp.step >= 40 else None, After(0), name="stop")
     assert loop.run() == "enough"
     assert sim.step_count == 42  # the first stop at or after 40: 42 (every 7)
     assert [s for k, s in seen if k == "every 7"] == [7, 14, 21, 28, 35, 42]
@@ -186,8 +201,7 @@ def test_an_attached_operation_reads_the_run_and_leaves_its_series_bit_for_bit(c
 def test_checkpoints_are_written_at_the_wall_clock_stops(cache, tmp_path, monkeypatch):
     """The checkpoint is one operation of both loops on a wall clock: with a short
     interval it is written in the settle and in the motion, each one readable."""
-    sc = REF.scenario("profile").with_changes(name="clocked",
-                                              output={"checkpoint_every_s": 0.02})
+    sc = REF.scenario("profile").with_changes(name="clocked", output={"checkpoint_every_s": 0.02})
     real, written = experiment.save_checkpoint, []
 
     def save(path, sim, rec, done, sc_, **kw):

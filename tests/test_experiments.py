@@ -6,10 +6,9 @@ import math
 import numpy as np
 import pydantic
 import pytest
-from conftest import cache_at
 
-from graindrag import bed
-from graindrag import experiment
+from conftest import cache_at
+from graindrag import bed, experiment
 from graindrag.results import Results
 from graindrag.scenario import Scenario, preset
 
@@ -23,12 +22,24 @@ def cache(tmp_path_factory):
 
 
 def small(**changes) -> Scenario:
-    base = dict(name="test", intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
-                bed={"length_x_m": 16 * D, "length_z_m": 16 * D, "height_m": 6 * D,
-                     "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3},
-                motion={"kind": "steady", "velocity_m_per_s": 0.05, "travel_m": 0.5 * D,
-                        "settle_time_s": 0.005},
-                output={"record_every_steps": 20})
+    base = dict(
+        name="test",
+        intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
+        bed={
+            "length_x_m": 16 * D,
+            "length_z_m": 16 * D,
+            "height_m": 6 * D,
+            "settle_kinetic_fraction": 1e-5,
+            "settle_speed_m_per_s": 5e-3,
+        },
+        motion={
+            "kind": "steady",
+            "velocity_m_per_s": 0.05,
+            "travel_m": 0.5 * D,
+            "settle_time_s": 0.005,
+        },
+        output={"record_every_steps": 20},
+    )
     for k, v in changes.items():
         base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
     return Scenario.model_validate(base)
@@ -57,11 +68,13 @@ def test_standard_preset_is_the_bed_the_finite_size_table_chose():
     assert sc.bed.length_x_m == pytest.approx(chosen["length"]["d"] * D)
     assert sc.bed.length_z_m == pytest.approx(chosen["width"]["d"] * D)
     assert sc.intruder.depth_m == pytest.approx(cover + 0.5 * sc.intruder.diameter_m)
-    assert sc.bed.height_m == pytest.approx(chosen["below"]["d"] * D + cover
-                                            + sc.intruder.diameter_m)
+    assert sc.bed.height_m == pytest.approx(
+        chosen["below"]["d"] * D + cover + sc.intruder.diameter_m
+    )
     bed = plan.BED_RULES["standard"].bed
     assert (bed.length_d, bed.width_d, bed.below_d, bed.cover_d) == tuple(
-        chosen[k]["d"] for k in ("length", "width", "below", "cover"))
+        chosen[k]["d"] for k in ("length", "width", "below", "cover")
+    )
 
 
 def test_thesis_preset_is_full_scale():
@@ -70,14 +83,17 @@ def test_thesis_preset_is_full_scale():
     assert sc.bed.length_x_m == pytest.approx(160 * D) and sc.intruder.diameter_m == 5 * D
 
 
-@pytest.mark.parametrize("change,field,value", [
-    ({"grains": {"diameter_m": -1e-3}}, "diameter_m", "-0.001"),
-    ({"grains": {"restitution": 0.0}}, "restitution", "0.0"),
-    ({"bed": {"lenght_x_m": 1.0}}, "lenght_x_m", "1.0"),
-    ({"intruder": {"depth_m": 6e-3}}, "intruder.depth_m", "0.006"),
-    ({"bed": {"length_z_m": 0.012}}, "bed.length_z_m", "0.012"),
-    ({"numerics": {"dt_s": 1e-4}}, "numerics.dt_s", "0.0001"),
-])
+@pytest.mark.parametrize(
+    "change,field,value",
+    [
+        ({"grains": {"diameter_m": -1e-3}}, "diameter_m", "-0.001"),
+        ({"grains": {"restitution": 0.0}}, "restitution", "0.0"),
+        ({"bed": {"lenght_x_m": 1.0}}, "lenght_x_m", "1.0"),
+        ({"intruder": {"depth_m": 6e-3}}, "intruder.depth_m", "0.006"),
+        ({"bed": {"length_z_m": 0.012}}, "bed.length_z_m", "0.012"),
+        ({"numerics": {"dt_s": 1e-4}}, "numerics.dt_s", "0.0001"),
+    ],
+)
 def test_bad_scenario_is_refused_naming_field_and_value(change, field, value):
     with pytest.raises(pydantic.ValidationError) as e:
         small(**change)
@@ -101,27 +117,44 @@ def test_pour_settles_by_the_criterion_and_is_cached(cache):
     assert rep2["state_sha256"] == rep["state_sha256"] == bed.state_fingerprint(st)
     x = st.position_m.copy()
     x[7, 1] = np.nextafter(x[7, 1], 1.0)  # one ulp of one coordinate
-    moved = bed.State(x, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, st.mass_kg,
-                      st.species, history=st.history)
+    moved = bed.State(
+        x,
+        st.velocity_m_per_s,
+        st.omega_rad_per_s,
+        st.radius_m,
+        st.mass_kg,
+        st.species,
+        history=st.history,
+    )
     assert bed.state_fingerprint(moved) != rep["state_sha256"]
     h = st.history.arrays()
     assert len(h["pair_xi_m"]) > 0  # a settled bed holds its springs
     h["pair_xi_m"] = h["pair_xi_m"].copy()
     h["pair_xi_m"][0, 0] = np.nextafter(h["pair_xi_m"][0, 0], 1.0)
-    sprung = bed.State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m,
-                       st.mass_kg, st.species, history=bed.ContactHistory(**h))
+    sprung = bed.State(
+        st.position_m,
+        st.velocity_m_per_s,
+        st.omega_rad_per_s,
+        st.radius_m,
+        st.mass_kg,
+        st.species,
+        history=bed.ContactHistory(**h),
+    )
     assert bed.state_fingerprint(sprung) != rep["state_sha256"]
     assert bed.state_fingerprint(st) == rep["state_sha256"]  # nothing above changed the bed
 
 
-@pytest.mark.parametrize("motion", [
-    {"kind": "steady", "velocity_m_per_s": 0.05},
-    {"kind": "accelerating", "initial_velocity_m_per_s": 0.01, "acceleration_m_per_s2": 5.0},
-    # down from resting on the surface: 1 d_p (0.5 d_p ended above the grains in a bed
-    # poured on one Numba thread, leaving the force check below nothing to compare)
-    {"kind": "vertical", "velocity_m_per_s": 0.05, "travel_m": D},
-    {"kind": "table", "times_s": (0.0, 0.005, 0.02), "velocities_m_per_s": (0.0, 0.08, 0.02)},
-])
+@pytest.mark.parametrize(
+    "motion",
+    [
+        {"kind": "steady", "velocity_m_per_s": 0.05},
+        {"kind": "accelerating", "initial_velocity_m_per_s": 0.01, "acceleration_m_per_s2": 5.0},
+        # down from resting on the surface: 1 d_p (0.5 d_p ended above the grains in a bed
+        # poured on one Numba thread, leaving the force check below nothing to compare)
+        {"kind": "vertical", "velocity_m_per_s": 0.05, "travel_m": D},
+        {"kind": "table", "times_s": (0.0, 0.005, 0.02), "velocities_m_per_s": (0.0, 0.08, 0.02)},
+    ],
+)
 @pytest.mark.slow
 def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
     sc = small(motion=motion)
@@ -137,8 +170,9 @@ def test_intruder_follows_its_prescribed_motion_exactly(cache, motion):
     # time alignment: the displacement recorded at time t is the motion's s(t) itself
     # (not s(t +- dt): a one-step shift is 5e-7 m here), from the start point
     np.testing.assert_allclose(ds["displacement_m"].values, s, rtol=0, atol=1e-12)
-    assert np.all(np.diff(t) > 0) and t[0] == pytest.approx(sc.output.record_every_steps
-                                                            * sc.numerics.dt_s, rel=1e-9)
+    assert np.all(np.diff(t) > 0) and t[0] == pytest.approx(
+        sc.output.record_every_steps * sc.numerics.dt_s, rel=1e-9
+    )
     # the recorded force is the sum of the grains' contact forces on the intruder,
     # re-evaluated independently from the final state (Simulation.contact_forces, in
     # the field frame): they differ only by the dashpot's O(dt) velocity lag
@@ -198,6 +232,7 @@ def test_results_are_written_atomically_with_provenance(cache, tmp_path):
     import json
 
     import numba
+
     build = json.loads(back.dataset.attrs["build"])
     assert build["numba"] == numba.__version__ and build["cpu"] and build["numba_threads"] >= 1
     grains, _ = bed.bed(sc)
@@ -243,15 +278,15 @@ def test_intruder_follows_a_python_callable_profile_exactly(cache):
 
 @pytest.mark.slow
 def test_travel_close_to_the_periodic_length_warns(cache):
-    sc = small(motion={"velocity_m_per_s": 1.0, "travel_m": 13 * D},
-               output={"record_every_steps": 200})
+    sc = small(
+        motion={"velocity_m_per_s": 1.0, "travel_m": 13 * D}, output={"record_every_steps": 200}
+    )
     with pytest.warns(UserWarning, match="meets its own wake"):
         experiment.run(sc)
 
 
 @pytest.mark.slow
-def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_gives(tmp_path,
-                                                                                   capsys):
+def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_gives(tmp_path, capsys):
     """Two speeds with one settle reference share the bed settled around the intruder: the
     second run starts from the cached state, and its drag series, settle and layer profile
     equal, bit for bit, the run that settles itself (use_cache=False). Another reference
@@ -261,10 +296,16 @@ def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_give
     from graindrag.experiment import IMMERSION_CACHE
 
     slow = small(motion={"velocity_m_per_s": 0.05, "settle_reference_speed_m_per_s": 0.05})
-    fast = small(motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D,
-                         "settle_reference_speed_m_per_s": 0.05})
-    own = small(motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D,
-                        "settle_reference_speed_m_per_s": 0.2})
+    fast = small(
+        motion={
+            "velocity_m_per_s": 0.2,
+            "travel_m": 1.0 * D,
+            "settle_reference_speed_m_per_s": 0.05,
+        }
+    )
+    own = small(
+        motion={"velocity_m_per_s": 0.2, "travel_m": 1.0 * D, "settle_reference_speed_m_per_s": 0.2}
+    )
 
     def report(res):
         return json.loads(res.dataset.attrs["run_report"])
@@ -283,8 +324,7 @@ def test_runs_of_one_immersion_settle_once_and_move_from_the_state_settling_give
         again = experiment.run(fast)
     s, a = report(shared), report(alone)
     assert not first["immersion"]["from_cache"] and s["settle"]["immersion"]["from_cache"]
-    assert s["settle"]["immersion"]["key"] == first["immersion"]["key"] != \
-        other["immersion"]["key"]
+    assert s["settle"]["immersion"]["key"] == first["immersion"]["key"] != other["immersion"]["key"]
     assert a["settle"]["immersion"] is None
     assert other["speed_limit_m_per_s"] == pytest.approx(4 * s["settle"]["speed_limit_m_per_s"])
     assert s["settle"] == dict(a["settle"], immersion=s["settle"]["immersion"])

@@ -13,8 +13,10 @@ from graindrag import extras
 from test_experiments import small
 
 # every package an extra brings (pyproject.toml), made unimportable in the child
-BLOCKED = sorted({m.split(".")[0] for ms in extras.MODULES.values() for m in ms
-                  if m != "numba.cuda"} | {"mpi4py", "numba_cuda"})
+BLOCKED = sorted(
+    {m.split(".")[0] for ms in extras.MODULES.values() for m in ms if m != "numba.cuda"}
+    | {"mpi4py", "numba_cuda"}
+)
 
 CHILD = textwrap.dedent("""
     import sys
@@ -29,8 +31,14 @@ CHILD = textwrap.dedent("""
 
 
 def _graindrag(*args, cwd, env=None):
-    return subprocess.run([sys.executable, "-c", CHILD, ",".join(BLOCKED), *map(str, args)],
-                          capture_output=True, text=True, cwd=cwd, env=env, timeout=900)
+    return subprocess.run(
+        [sys.executable, "-c", CHILD, ",".join(BLOCKED), *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=900,
+    )
 
 
 @pytest.fixture
@@ -56,12 +64,15 @@ def test_a_scenario_runs_and_records_without_any_extra(tmp_path, core_env):
     assert list((tmp_path / "runs").rglob("*.vtu")), "no VTK snapshot written"
 
 
-@pytest.mark.parametrize("command,extra", [
-    (["study", "steady", "--dry-run"], "studies"),
-    (["demo"], "studies"),
-    (["report", "."], "studies"),
-    (["repose", "report", "."], "studies"),
-])
+@pytest.mark.parametrize(
+    "command,extra",
+    [
+        (["study", "steady", "--dry-run"], "studies"),
+        (["demo"], "studies"),
+        (["report", "."], "studies"),
+        (["repose", "report", "."], "studies"),
+    ],
+)
 @pytest.mark.slow
 def test_a_command_that_needs_an_extra_refuses_in_one_line(tmp_path, core_env, command, extra):
     r = _graindrag(*command, cwd=tmp_path, env=core_env)
@@ -78,9 +89,16 @@ def test_the_extras_modules_are_those_pyproject_declares():
 
     spec = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
     opt = spec["project"]["optional-dependencies"]
-    import_name = {"dask[distributed]": "dask", "lammps": "lammps", "mpich": None,
-                   "psutil": "psutil", "scipy": "scipy", "matplotlib": "matplotlib",
-                   "jinja2": "jinja2", "numba-cuda[cu12]": "numba.cuda"}
+    import_name = {
+        "dask[distributed]": "dask",
+        "lammps": "lammps",
+        "mpich": None,
+        "psutil": "psutil",
+        "scipy": "scipy",
+        "matplotlib": "matplotlib",
+        "jinja2": "jinja2",
+        "numba-cuda[cu12]": "numba.cuda",
+    }
     for extra, mods in extras.MODULES.items():
         declared = {import_name[d.split(">")[0].split("=")[0]] for d in opt[extra]} - {None}
         assert declared <= set(mods), (extra, declared, mods)

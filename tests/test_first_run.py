@@ -15,8 +15,9 @@ from graindrag import cli
 def echoed(monkeypatch):
     """What the command line writes (typer.echo), as one string."""
     out = io.StringIO()
-    monkeypatch.setattr(typer, "echo", lambda msg="", nl=True, **kw: out.write(
-        str(msg) + ("\n" if nl else "")))
+    monkeypatch.setattr(
+        typer, "echo", lambda msg="", nl=True, **kw: out.write(str(msg) + ("\n" if nl else ""))
+    )
     return out
 
 
@@ -67,9 +68,14 @@ def test_progress_in_a_log_is_lines_at_most_every_interval(echoed):
 def test_spread_values():
     f = cli._spread_values
     assert f(["--sizes", "1", "2", "--out", "x"], ["--sizes"]) == [
-        "--sizes", "1", "--sizes", "2", "--out", "x"]
-    assert f(["--sizes=1,2", "3"], ["--sizes"]) == ["--sizes", "1", "--sizes", "2",
-                                                    "--sizes", "3"]
+        "--sizes",
+        "1",
+        "--sizes",
+        "2",
+        "--out",
+        "x",
+    ]
+    assert f(["--sizes=1,2", "3"], ["--sizes"]) == ["--sizes", "1", "--sizes", "2", "--sizes", "3"]
     assert f(["--sizes"], ["--sizes"]) == ["--sizes"]
     assert f(["--out", "1", "2"], ["--sizes"]) == ["--out", "1", "2"]
 
@@ -85,10 +91,11 @@ def test_the_kernel_cache_is_renewed_by_an_edit_of_any_kernel_source(tmp_path):
     from graindrag._numba_cache import cache_dir
 
     pkg = tmp_path / "graindrag"
-    shutil.copytree(Path(graindrag.__file__).parent, pkg,
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        Path(graindrag.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__")
+    )
     before = cache_dir(pkg)
-    assert before == cache_dir(pkg)          # stable
+    assert before == cache_dir(pkg)  # stable
     law = pkg / "kernels" / "contact.py"
     law.write_text(law.read_text() + "\n# an edit of the law alone\n")
     assert cache_dir(pkg) != before

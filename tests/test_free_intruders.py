@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from conftest import D, cache_at
 from graindrag import experiment
 from graindrag.errors import ConfigError
-from conftest import D, cache_at
 from test_studies import micro
 
 HERE = Path(__file__).parent
@@ -32,8 +32,7 @@ MAT = gd.thesis_grain()
 def body(y=10 * D, dt=1e-5, gravity=(0.0, -G, 0.0), floor=True, driven=True):
     """One sphere of 3 d (the thesis grains' material) in an empty box, driven."""
     box = gd.Box(length_x_m=20 * D, length_z_m=20 * D, floor=floor)
-    st = gd.State.spheres(np.array([[10 * D, y, 10 * D]]), BIG, [MAT],
-                          driven=np.array([driven]))
+    st = gd.State.spheres(np.array([[10 * D, y, 10 * D]]), BIG, [MAT], driven=np.array([driven]))
     return gd.Simulation(st, box, [MAT], dt, gravity_m_per_s2=gravity)
 
 
@@ -56,7 +55,7 @@ def test_a_released_sphere_falls_as_g_t2_over_2_to_round_off():
             exact = y0 + v0 * t - 0.5 * G * t * t
             worst = max(worst, abs(p["position_m"][1] - exact))
             assert p["velocity_m_per_s"][1] == pytest.approx(v0 - G * t, rel=1e-12, abs=1e-15)
-        assert worst < 1e-15   # m, in a fall of 4.9e-4 m (y ~ 0.012 m: ulp 1.7e-18)
+        assert worst < 1e-15  # m, in a fall of 4.9e-4 m (y ~ 0.012 m: ulp 1.7e-18)
         assert np.all(sim.particle(0)["position_m"][[0, 2]] == 10 * D)
         np.testing.assert_allclose(sim.contact_force_of(0), 0.0, atol=1e-15)
 
@@ -67,7 +66,7 @@ def test_a_bounce_on_the_floor_has_the_contact_laws_restitution():
     steps; measured 2.3e-5; the clamped law's 0.718 and an undamped 1 are far off)."""
     sim = body(y=BIG + 0.1 * D, dt=5e-7, gravity=(0.0, 0.0, 0.0))
     sim.release([0], velocity_m_per_s=[0.0, -0.5, 0.0])
-    sim.run(4000)   # 0.2 ms to the floor, 0.87 ms in contact, then away
+    sim.run(4000)  # 0.2 ms to the floor, 0.87 ms in contact, then away
     p = sim.particle(0)
     assert p["position_m"][1] > BIG + 0.1 * D  # gone off the floor again
     assert p["velocity_m_per_s"][1] / 0.5 == pytest.approx(0.7, abs=1e-3)
@@ -89,8 +88,7 @@ def test_released_on_the_floor_it_comes_to_rest_at_the_static_overlap():
     assert BIG - sim.particle(0)["position_m"][1] == pytest.approx(static, rel=1e-6)
     assert abs(sim.particle(0)["velocity_m_per_s"][1]) < 1e-9
     # at rest its contact force carries its weight
-    np.testing.assert_allclose(sim.contact_force_of(0), [0.0, MASS * G, 0.0], rtol=1e-6,
-                               atol=1e-15)
+    np.testing.assert_allclose(sim.contact_force_of(0), [0.0, MASS * G, 0.0], rtol=1e-6, atol=1e-15)
 
 
 def test_a_constant_force_without_gravity_gives_m_a_equal_to_f_exactly():
@@ -99,8 +97,10 @@ def test_a_constant_force_without_gravity_gives_m_a_equal_to_f_exactly():
     on and the weight cancelled by the applied force (``intruder_gravity = false``), the
     same to round-off of m g."""
     f = np.array([2e-4, 1e-4, -3e-4])
-    for gravity, load in (((0.0, 0.0, 0.0), f), ((0.0, -G, 0.0), f - MASS * np.array(
-            [0.0, -G, 0.0]))):
+    for gravity, load in (
+        ((0.0, 0.0, 0.0), f),
+        ((0.0, -G, 0.0), f - MASS * np.array([0.0, -G, 0.0])),
+    ):
         sim = body(gravity=gravity, floor=False)
         x0 = sim.particle(0)["position_m"]
         sim.release([0])
@@ -109,10 +109,10 @@ def test_a_constant_force_without_gravity_gives_m_a_equal_to_f_exactly():
             sim.step()
             t = n * sim.dt
             p = sim.particle(0)
-            np.testing.assert_allclose(p["velocity_m_per_s"], f / MASS * t, rtol=1e-11,
-                                       atol=1e-15)
-            np.testing.assert_allclose(p["position_m"] - x0, 0.5 * f / MASS * t * t,
-                                       rtol=1e-10, atol=1e-17)
+            np.testing.assert_allclose(p["velocity_m_per_s"], f / MASS * t, rtol=1e-11, atol=1e-15)
+            np.testing.assert_allclose(
+                p["position_m"] - x0, 0.5 * f / MASS * t * t, rtol=1e-10, atol=1e-17
+            )
         np.testing.assert_allclose(sim.applied_force_N[0], load)
         np.testing.assert_allclose(sim.contact_force_of(0), 0.0, atol=1e-15)
 
@@ -145,8 +145,9 @@ def test_a_sphere_on_a_spring_pulled_at_constant_speed_moves_as_the_harmonic_sol
     assert len(tc) == 6
     np.testing.assert_allclose(tc, 0.5 * period * np.arange(1, 7), rtol=1e-3)
     # and the period is Verlet's: shorter by (w dt)^2 / 24 (measured -6.82e-7)
-    np.testing.assert_allclose(tc / (0.5 * period * np.arange(1, 7)) - 1,
-                               -(w * sim.dt) ** 2 / 24, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(
+        tc / (0.5 * period * np.arange(1, 7)) - 1, -((w * sim.dt) ** 2) / 24, rtol=0, atol=1e-8
+    )
     assert sim.applied_force_N[0, 0] == pytest.approx(k * ext[-1], rel=1e-9)
 
 
@@ -166,7 +167,7 @@ def test_hold_rotation_keeps_the_spin_zero_and_the_sphere_slides_instead_of_roll
     assert free["velocity_m_per_s"][0] == pytest.approx(5 / 7 * v0, rel=2e-3)
     assert -free["omega_rad_per_s"][2] * BIG == pytest.approx(5 / 7 * v0, rel=2e-3)
     assert np.all(held["omega_rad_per_s"] == 0.0)
-    assert np.abs(held["torque_N_m"]).max() > 0   # the torque is there, and held off
+    assert np.abs(held["torque_N_m"]).max() > 0  # the torque is there, and held off
     assert held["velocity_m_per_s"][0] == pytest.approx(v0 - 0.2 * G * 0.02, rel=1e-2)
 
 
@@ -176,6 +177,7 @@ def test_a_released_body_continues_from_a_checkpoint_bit_for_bit():
     (driven, bodies, held rotation and the applied force come with the checkpoint), the
     spring applied again leaves the saved forces as they are, and 300 more steps equal
     the uninterrupted run bit for bit (exact) and to round-off (portable)."""
+
     def make():
         return body(y=BIG + 0.3 * D)
 
@@ -212,8 +214,9 @@ def test_release_and_apply_force_refuse_bad_input_naming_it():
     of the smaller radius (or the floor), a force on a driven body, and a non-finite force
     or velocity are refused (ConfigError naming the field) before any step."""
     box = gd.Box(length_x_m=20 * D, length_z_m=20 * D)
-    pos = np.array([[10 * D, 5 * D, 10 * D], [10 * D, 5 * D + BIG + 0.5 * D - 0.2 * 0.5 * D,
-                                               10 * D]])
+    pos = np.array(
+        [[10 * D, 5 * D, 10 * D], [10 * D, 5 * D + BIG + 0.5 * D - 0.2 * 0.5 * D, 10 * D]]
+    )
     st = gd.State.spheres(pos, [0.5 * D, BIG], [MAT], driven=np.array([False, True]))
     sim = gd.Simulation(st, box, [MAT], 1e-5)
     with pytest.raises(ConfigError, match=r"overlaps particle 0 by 0\.2 of the smaller") as e:
@@ -248,8 +251,13 @@ def test_the_cuda_engine_releases_and_pushes_a_body_as_the_cpu_engine_does():
     contact force, and the CUDA run's checkpoint continued on the CPU engine with the
     body free."""
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
-    p = subprocess.run([sys.executable, str(HERE.parent / "bench" / "cuda" / "free_gpu_check.py"), "150"],
-                       capture_output=True, text=True, timeout=900, env=env)
+    p = subprocess.run(
+        [sys.executable, str(HERE.parent / "bench" / "cuda" / "free_gpu_check.py"), "150"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=env,
+    )
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])
     assert r["contacts"] >= 1 and r["contact_force"] > 1e-3 and r["spin"] > 1.0
@@ -272,7 +280,8 @@ def quick(**motion):
     """micro's bed, the intruder inserted by deletion and settled 200 steps."""
     return micro(**motion).with_changes(
         intruder={"insertion": "delete"},
-        motion={"settle_time_s": 0.002, "settle_speed_fraction": 0.0})
+        motion={"settle_time_s": 0.002, "settle_speed_fraction": 0.0},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -297,20 +306,19 @@ def test_an_impact_records_its_penetration_stopping_time_and_crater(impact):
     assert rep["impact_speed_m_per_s"] == pytest.approx(0.3, rel=1e-12)
     v = ds["vy_m_per_s"].values
     assert -0.3 - 10 * G * sc.numerics.dt_s * (1 + 1e-9) < v[0] < -0.2
-    speed = np.sqrt(ds["vx_m_per_s"]**2 + ds["vy_m_per_s"]**2 + ds["vz_m_per_s"]**2).values
+    speed = np.sqrt(ds["vx_m_per_s"] ** 2 + ds["vy_m_per_s"] ** 2 + ds["vz_m_per_s"] ** 2).values
     t = ds["time"].values
     ts = rep["stopping_time_s"]
     assert 0 < ts < t[-1] - sc.motion.rest_time * (1 - 1e-9)
     assert np.all(speed[t >= ts] < 1e-3) and speed[t < ts][-1] >= 1e-3
     pen = ds["penetration_m"].values
     assert rep["penetration_m"] == pytest.approx(pen[-1]) and rep["max_penetration_m"] >= pen[-1]
-    assert pen[-1] == pytest.approx(pen[0] + (ds["y_m"].values[0] - ds["y_m"].values[-1]),
-                                    rel=1e-9)
+    assert pen[-1] == pytest.approx(pen[0] + (ds["y_m"].values[0] - ds["y_m"].values[-1]), rel=1e-9)
     assert 0.1 * D < pen[-1] < 3 * D
     h0, h1 = ds["crater_initial_height_m"].values, ds["crater_height_m"].values
     mid = tuple(s // 2 for s in h1.shape)
     assert ds["crater_x_m"].size == h1.shape[0] and np.isfinite(h1).mean() > 0.9
-    assert h1[mid] < h0[mid] - 0.1 * D   # the grains under the impact pushed down
+    assert h1[mid] < h0[mid] - 0.1 * D  # the grains under the impact pushed down
 
 
 def test_the_contact_force_of_a_free_intruder_leaves_out_its_weight(impact):
@@ -335,33 +343,49 @@ def test_force_and_spring_runs_record_their_applied_force_and_extension(cache):
     spring of 10 N/m pulled at 0.2 m/s; each records its applied force (the constant, or
     k times the extension) apart from the contact force; the spring run lasts the
     puller's travel."""
-    sc = quick(kind="force", applied_force_N=(5e-3, 0.0, 0.0), intruder_gravity=False,
-               max_time_s=0.004, travel_m=4 * D)
+    sc = quick(
+        kind="force",
+        applied_force_N=(5e-3, 0.0, 0.0),
+        intruder_gravity=False,
+        max_time_s=0.004,
+        travel_m=4 * D,
+    )
     ds = experiment.run(sc).dataset
     np.testing.assert_array_equal(ds["applied_force_N"].values[-1], [5e-3, 0.0, 0.0])
     assert ds["vx_m_per_s"].values[-1] > 0.05
     rep = json.loads(ds.attrs["run_report"])["free"]
     assert rep["ended"] == "time" and rep["gravity"] is False
     assert ds.sizes["time"] == 40
-    sc = quick(kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2,
-               travel_m=0.5 * D)
+    sc = quick(
+        kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2, travel_m=0.5 * D
+    )
     ds = experiment.run(sc).dataset
     ext = ds["spring_extension_m"].values
     t = ds["time"].values
-    np.testing.assert_allclose(ext, 0.2 * t - ds["displacement_m"].values, rtol=0,
-                               atol=1e-15)
+    np.testing.assert_allclose(ext, 0.2 * t - ds["displacement_m"].values, rtol=0, atol=1e-15)
     np.testing.assert_allclose(ds["spring_force_N"].values, 10.0 * ext, rtol=1e-12)
-    np.testing.assert_allclose(ds["applied_force_N"].values[:, 0], 10.0 * ext, rtol=1e-9,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        ds["applied_force_N"].values[:, 0], 10.0 * ext, rtol=1e-9, atol=1e-12
+    )
     assert t[-1] == pytest.approx(0.5 * D / 0.2, abs=sc.numerics.dt_s)
 
 
-@pytest.mark.parametrize("motion", [
-    dict(kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2,
-         travel_m=0.3 * D),
-    dict(kind="free", drop_height_m=0.01, max_time_s=0.002)], ids=["spring", "free"])
-def test_a_free_run_resumed_from_its_checkpoint_equals_the_uninterrupted_one(motion, cache,
-                                                                          tmp_path):
+@pytest.mark.parametrize(
+    "motion",
+    [
+        dict(
+            kind="spring",
+            spring_stiffness_N_per_m=10.0,
+            puller_velocity_m_per_s=0.2,
+            travel_m=0.3 * D,
+        ),
+        dict(kind="free", drop_height_m=0.01, max_time_s=0.002),
+    ],
+    ids=["spring", "free"],
+)
+def test_a_free_run_resumed_from_its_checkpoint_equals_the_uninterrupted_one(
+    motion, cache, tmp_path
+):
     """A spring run and an impact stopped after their 5th sample (the checkpoint written
     after every chunk) and resumed: the series (the spring's extension, the spin, the
     penetration) and the crater (its profile at the release kept in the checkpoint) as
@@ -381,53 +405,108 @@ def test_a_free_run_resumed_from_its_checkpoint_equals_the_uninterrupted_one(mot
         experiment.run(sc, checkpoint_path=path, progress=stop)
     assert path.exists()
     res = experiment.run(sc, checkpoint_path=path, resume=True).dataset
-    names = [n for n in ("x_m", "y_m", "vx_m_per_s", "fx_N", "fy_N", "spring_extension_m",
-                         "spin_rad_per_s", "penetration_m", "crater_initial_height_m",
-                         "crater_height_m", "driven_force_N") if n in ref]
+    names = [
+        n
+        for n in (
+            "x_m",
+            "y_m",
+            "vx_m_per_s",
+            "fx_N",
+            "fy_N",
+            "spring_extension_m",
+            "spin_rad_per_s",
+            "penetration_m",
+            "crater_initial_height_m",
+            "crater_height_m",
+            "driven_force_N",
+        )
+        if n in ref
+    ]
     assert len(names) == (8 if motion["kind"] == "spring" else 10)
     for name in names:
         np.testing.assert_array_equal(res[name].values, ref[name].values, err_msg=name)
-    assert json.loads(res.attrs["run_report"])["free"] == \
-        json.loads(ref.attrs["run_report"])["free"]
+    assert (
+        json.loads(res.attrs["run_report"])["free"] == json.loads(ref.attrs["run_report"])["free"]
+    )
 
 
 # ------------------------------------------------------------------ the scenario
-@pytest.mark.parametrize("motion, field, says", [
-    (dict(kind="spring", spring_stiffness_N_per_m=0.0, puller_velocity_m_per_s=0.1),
-     "motion.spring_stiffness_N_per_m", "greater than 0"),
-    (dict(kind="spring", spring_stiffness_N_per_m=-5.0, puller_velocity_m_per_s=0.1),
-     "motion.spring_stiffness_N_per_m", "greater than 0"),
-    (dict(kind="spring", puller_velocity_m_per_s=0.1), "motion.spring_stiffness_N_per_m",
-     "needs"),
-    (dict(kind="spring", spring_stiffness_N_per_m=5.0), "motion.puller_velocity_m_per_s",
-     "needs"),
-    (dict(kind="spring", spring_stiffness_N_per_m=5.0, puller_velocity_m_per_s=0.0),
-     "motion.puller_velocity_m_per_s", "zero"),
-    (dict(kind="force", applied_force_N=(math.nan, 0.0, 0.0)), "motion.applied_force_N",
-     "finite"),
-    (dict(kind="force", applied_force_N=(0.0, math.inf, 0.0)), "motion.applied_force_N",
-     "finite"),
-    (dict(kind="force", applied_force_N=(0.0, 0.0, 0.0)), "motion.applied_force_N", "zero"),
-    (dict(kind="force"), "motion.applied_force_N", "needs"),
-    (dict(kind="free", drop_height_m=-0.01), "motion.drop_height_m", "greater than or equal"),
-    (dict(kind="steady", drop_height_m=0.01), "motion.drop_height_m", "only for kind 'free'"),
-    (dict(kind="vertical", hold_rotation=True), "motion.hold_rotation", "only for kind"),
-    (dict(kind="free", applied_force_N=(1e-3, 0, 0)), "motion.applied_force_N",
-     "only for kind 'force'"),
-    (dict(kind="force", applied_force_N=(1e-3, 0, 0), spring_stiffness_N_per_m=2.0),
-     "motion.spring_stiffness_N_per_m", "only for kind 'spring'"),
-    (dict(kind="free", intruder_gravity=False), "motion.intruder_gravity", "only for kind"),
-    (dict(kind="spring", spring_stiffness_N_per_m=5.0, puller_velocity_m_per_s=0.1,
-          stop_at_rest=True), "motion.stop_at_rest", "only for kind"),
-    (dict(kind="table", times_s=(0, 1), velocities_m_per_s=(0, 1), max_time_s=1.0),
-     "motion.max_time_s", "only for kind"),
-])
+@pytest.mark.parametrize(
+    "motion, field, says",
+    [
+        (
+            dict(kind="spring", spring_stiffness_N_per_m=0.0, puller_velocity_m_per_s=0.1),
+            "motion.spring_stiffness_N_per_m",
+            "greater than 0",
+        ),
+        (
+            dict(kind="spring", spring_stiffness_N_per_m=-5.0, puller_velocity_m_per_s=0.1),
+            "motion.spring_stiffness_N_per_m",
+            "greater than 0",
+        ),
+        (
+            dict(kind="spring", puller_velocity_m_per_s=0.1),
+            "motion.spring_stiffness_N_per_m",
+            "needs",
+        ),
+        (
+            dict(kind="spring", spring_stiffness_N_per_m=5.0),
+            "motion.puller_velocity_m_per_s",
+            "needs",
+        ),
+        (
+            dict(kind="spring", spring_stiffness_N_per_m=5.0, puller_velocity_m_per_s=0.0),
+            "motion.puller_velocity_m_per_s",
+            "zero",
+        ),
+        (
+            dict(kind="force", applied_force_N=(math.nan, 0.0, 0.0)),
+            "motion.applied_force_N",
+            "finite",
+        ),
+        (
+            dict(kind="force", applied_force_N=(0.0, math.inf, 0.0)),
+            "motion.applied_force_N",
+            "finite",
+        ),
+        (dict(kind="force", applied_force_N=(0.0, 0.0, 0.0)), "motion.applied_force_N", "zero"),
+        (dict(kind="force"), "motion.applied_force_N", "needs"),
+        (dict(kind="free", drop_height_m=-0.01), "motion.drop_height_m", "greater than or equal"),
+        (dict(kind="steady", drop_height_m=0.01), "motion.drop_height_m", "only for kind 'free'"),
+        (dict(kind="vertical", hold_rotation=True), "motion.hold_rotation", "only for kind"),
+        (
+            dict(kind="free", applied_force_N=(1e-3, 0, 0)),
+            "motion.applied_force_N",
+            "only for kind 'force'",
+        ),
+        (
+            dict(kind="force", applied_force_N=(1e-3, 0, 0), spring_stiffness_N_per_m=2.0),
+            "motion.spring_stiffness_N_per_m",
+            "only for kind 'spring'",
+        ),
+        (dict(kind="free", intruder_gravity=False), "motion.intruder_gravity", "only for kind"),
+        (
+            dict(
+                kind="spring",
+                spring_stiffness_N_per_m=5.0,
+                puller_velocity_m_per_s=0.1,
+                stop_at_rest=True,
+            ),
+            "motion.stop_at_rest",
+            "only for kind",
+        ),
+        (
+            dict(kind="table", times_s=(0, 1), velocities_m_per_s=(0, 1), max_time_s=1.0),
+            "motion.max_time_s",
+            "only for kind",
+        ),
+    ],
+)
 def test_bad_free_motions_are_refused_in_one_line_naming_the_field(motion, field, says):
     with pytest.raises(ConfigError) as e:
         micro(**motion)
     assert len(e.value.lines) == 1, e.value.lines
-    assert e.value.lines[0].startswith(field + ":") and says in e.value.lines[0], \
-        e.value.lines
+    assert e.value.lines[0].startswith(field + ":") and says in e.value.lines[0], e.value.lines
 
 
 def test_free_motions_refuse_a_gas_companions_a_profile_and_lammps_features(tmp_path):
@@ -446,23 +525,27 @@ def test_free_motions_refuse_a_gas_companions_a_profile_and_lammps_features(tmp_
     with pytest.raises(ConfigError, match="profile prescribes"):
         experiment.run(micro(**free), profile=lambda t: (0.1 * t, 0.1))
     with pytest.raises(ConfigError, match="motion.stop_at_rest"):
-        lammps_backend.prepare(micro(**free).with_changes(
-            intruder={"insertion": "delete"}, motion={"settle_speed_fraction": 0.0}),
-            tmp_path / "rest")
+        lammps_backend.prepare(
+            micro(**free).with_changes(
+                intruder={"insertion": "delete"}, motion={"settle_speed_fraction": 0.0}
+            ),
+            tmp_path / "rest",
+        )
     sc = lammps_backend.as_lammps_runs_it(micro(**free)).with_changes(
-        floor={"vibration_amplitude_m": 1e-5, "vibration_frequency_hz": 100.0})
+        floor={"vibration_amplitude_m": 1e-5, "vibration_frequency_hz": 100.0}
+    )
     with pytest.raises(ConfigError, match="floor.vibration_amplitude_m"):
         lammps_backend.prepare(sc, tmp_path / "wiggle")
 
 
-def test_a_free_intruder_that_starts_in_grains_is_refused_at_the_release(monkeypatch,
-                                                                       cache):
+def test_a_free_intruder_that_starts_in_grains_is_refused_at_the_release(monkeypatch, cache):
     """An immersion that leaves grains in the intruder (here: only those within 0.95 of
     its radius deleted, up to 0.15 of a grain radius of overlap) released at once (no
     settle to push them out) is refused at the release, naming motion.kind and the
     overlap."""
-    sc = quick(kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2
-               ).with_changes(motion={"settle_time_s": 0.0})
+    sc = quick(
+        kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2
+    ).with_changes(motion={"settle_time_s": 0.0})
     real = experiment.immersed_state
 
     def keep_every_grain(sc_, grains, surface, frac=None):
@@ -476,20 +559,25 @@ def test_a_free_intruder_that_starts_in_grains_is_refused_at_the_release(monkeyp
 
 # ---------------------------------------------------------- LAMMPS side by side
 LAMMPS_CASES = {
-    "free": dict(kind="free", drop_height_m=0.5**2 / (2 * G), max_time_s=0.012,
-                 travel_m=2 * D),
-    "force": dict(kind="force", applied_force_N=(5e-3, 0.0, 0.0), intruder_gravity=False,
-                  max_time_s=0.012, travel_m=2 * D, hold_rotation=True),
-    "spring": dict(kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2,
-                   travel_m=2.5 * D),
+    "free": dict(kind="free", drop_height_m=0.5**2 / (2 * G), max_time_s=0.012, travel_m=2 * D),
+    "force": dict(
+        kind="force",
+        applied_force_N=(5e-3, 0.0, 0.0),
+        intruder_gravity=False,
+        max_time_s=0.012,
+        travel_m=2 * D,
+        hold_rotation=True,
+    ),
+    "spring": dict(
+        kind="spring", spring_stiffness_N_per_m=10.0, puller_velocity_m_per_s=0.2, travel_m=2.5 * D
+    ),
 }
 
 
 @pytest.mark.slow
 @pytest.mark.lammps
 @pytest.mark.parametrize("kind", LAMMPS_CASES)
-def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cache,
-                                                                      tmp_path):
+def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cache, tmp_path):
     """The same scenario on both backends (one gamma_n, zeroed springs): 200 steps of
     settle with the intruder held, the release (LAMMPS: a second run whose set-up
     evaluates the forces again, as Simulation.release does), then 1000 steps of a drop at
@@ -503,7 +591,8 @@ def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cach
     from graindrag.lammps import backend as lammps_backend
 
     sc = lammps_backend.as_lammps_runs_it(quick(**LAMMPS_CASES[kind])).with_changes(
-        bed={"keep_contact_history": False})
+        bed={"keep_contact_history": False}
+    )
     ours = experiment.run(sc).dataset
     theirs = lammps_backend.run(sc, workdir=tmp_path / "lammps").dataset
     n = 100
@@ -515,24 +604,41 @@ def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cach
         assert np.abs(a - b).max() < 1e-8 * D, name
     moved = np.abs(ours["displacement_m"].values[:n]).max()
     assert moved > 0.5 * D  # it moved through the grains
-    for group in (("vx_m_per_s", "vy_m_per_s", "vz_m_per_s"), ("fx_N", "fy_N", "fz_N"),
-                  ("spin_rad_per_s",), ("applied_force_N",)):
+    for group in (
+        ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s"),
+        ("fx_N", "fy_N", "fz_N"),
+        ("spin_rad_per_s",),
+        ("applied_force_N",),
+    ):
         scale = max(np.abs(ours[c].values[:n]).max() for c in group)
         for c in group:
-            np.testing.assert_allclose(theirs[c].values[:n], ours[c].values[:n], rtol=0,
-                                       atol=1e-6 * scale + 1e-300, err_msg=c)
+            np.testing.assert_allclose(
+                theirs[c].values[:n],
+                ours[c].values[:n],
+                rtol=0,
+                atol=1e-6 * scale + 1e-300,
+                err_msg=c,
+            )
     assert np.abs(ours["fx_N"].values[:n]).max() + np.abs(ours["fy_N"].values[:n]).max() > 1e-3
     for name in ("contacts", "grains_comoving_10", "grains_comoving_50"):
         np.testing.assert_array_equal(theirs[name].values[:n], ours[name].values[:n], name)
     if kind == "force":
-        assert np.all(ours["spin_rad_per_s"].values == 0) and \
-            np.all(theirs["spin_rad_per_s"].values == 0)
+        assert np.all(ours["spin_rad_per_s"].values == 0) and np.all(
+            theirs["spin_rad_per_s"].values == 0
+        )
     if kind == "spring":
-        np.testing.assert_allclose(theirs["spring_extension_m"].values[:n],
-                                   ours["spring_extension_m"].values[:n], rtol=0,
-                                   atol=1e-8 * D)
+        np.testing.assert_allclose(
+            theirs["spring_extension_m"].values[:n],
+            ours["spring_extension_m"].values[:n],
+            rtol=0,
+            atol=1e-8 * D,
+        )
     if kind == "free":
-        np.testing.assert_allclose(theirs["penetration_m"].values[:n],
-                                   ours["penetration_m"].values[:n], rtol=0, atol=1e-8 * D)
+        np.testing.assert_allclose(
+            theirs["penetration_m"].values[:n],
+            ours["penetration_m"].values[:n],
+            rtol=0,
+            atol=1e-8 * D,
+        )
         h0a, h0b = ours["crater_initial_height_m"].values, theirs["crater_initial_height_m"].values
         np.testing.assert_allclose(h0b, h0a, rtol=0, atol=1e-15)

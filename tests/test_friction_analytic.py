@@ -9,17 +9,29 @@ import graindrag as gd
 from conftest import D, R, two_body_dt
 
 
-def impact(material, v_n, v_t, no_attraction, integrator, dt_s=None,
-           contact_model="linear_history"):
+def impact(
+    material, v_n, v_t, no_attraction, integrator, dt_s=None, contact_model="linear_history"
+):
     """A grain hitting the floor at (v_t, -v_n) without gravity: its velocity and spin
     once it has left the floor (``dt_s``: two_body_dt of the linear law by default)."""
     box = gd.Box(length_x_m=40 * D, length_z_m=40 * D)
-    st = gd.State.spheres(np.array([[20 * D, R + 0.01 * D, 20 * D]]), R, [material],
-                          velocity_m_per_s=np.array([[v_t, -v_n, 0.0]]))
+    st = gd.State.spheres(
+        np.array([[20 * D, R + 0.01 * D, 20 * D]]),
+        R,
+        [material],
+        velocity_m_per_s=np.array([[v_t, -v_n, 0.0]]),
+    )
     m = st.mass_kg[0]
-    sim = gd.Simulation(st, box, [material], dt_s or two_body_dt(material, m),
-                        gravity_m_per_s2=(0, 0, 0), no_attraction=no_attraction,
-                        integrator=integrator, contact_model=contact_model)
+    sim = gd.Simulation(
+        st,
+        box,
+        [material],
+        dt_s or two_body_dt(material, m),
+        gravity_m_per_s2=(0, 0, 0),
+        no_attraction=no_attraction,
+        integrator=integrator,
+        contact_model=contact_model,
+    )
     touched = False
     for _ in range(100000):
         sim.step()
@@ -32,8 +44,13 @@ def impact(material, v_n, v_t, no_attraction, integrator, dt_s=None,
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])
 def test_oblique_elastic_impact_in_gross_sliding(integrator):
     """e = 1: normal impulse 2 m v_n; sliding throughout since v_t > 7 mu v_n."""
-    mat = gd.Material(density_kg_per_m3=2500, stiffness_normal_N_per_m=800,
-                      stiffness_tangential_N_per_m=700, restitution=1.0, friction=0.2)
+    mat = gd.Material(
+        density_kg_per_m3=2500,
+        stiffness_normal_N_per_m=800,
+        stiffness_tangential_N_per_m=700,
+        restitution=1.0,
+        friction=0.2,
+    )
     v_n, v_t, mu = 0.1, 0.5, 0.2
     v, w = impact(mat, v_n, v_t, False, integrator)
     assert v[0] == pytest.approx(v_t - 2 * mu * v_n, rel=0.02)
@@ -58,8 +75,14 @@ def slope_acceleration(theta_deg, friction, integrator, t_end=0.06):
     m = mat.density_kg_per_m3 * 4 / 3 * math.pi * R**3
     y_eq = R - m * g * math.cos(th) / mat.stiffness_normal_N_per_m
     st = gd.State.spheres(np.array([[20 * D, y_eq, 20 * D]]), R, [mat])
-    sim = gd.Simulation(st, box, [mat], 1e-5, integrator=integrator,
-                        gravity_m_per_s2=(g * math.sin(th), -g * math.cos(th), 0.0))
+    sim = gd.Simulation(
+        st,
+        box,
+        [mat],
+        1e-5,
+        integrator=integrator,
+        gravity_m_per_s2=(g * math.sin(th), -g * math.cos(th), 0.0),
+    )
     ts, vs = [], []
     for _ in range(int(t_end / 1e-5)):
         sim.step()

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from conftest import D, R, poured_bed
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.gas import GasFlow
-from conftest import D, R, poured_bed
 
 RHO_P = 2500.0
-RHO_F, MU = 1.204, 1.825e-5   # air at 20 C
+RHO_F, MU = 1.204, 1.825e-5  # air at 20 C
 G = STANDARD_GRAVITY_M_PER_S2  # graindrag's g (the thesis's 9.81)
 
 
@@ -28,8 +28,8 @@ def di_felice(eps, w):
     drag and the pressure gradient's share, F_d / eps."""
     re = RHO_F * D * w / MU
     cd = (0.63 + 4.8 / math.sqrt(re)) ** 2
-    chi = 3.7 - 0.65 * math.exp(-(1.5 - math.log10(re)) ** 2 / 2)
-    return 0.5 * cd * RHO_F * math.pi * D ** 2 / 4 * w ** 2 * eps ** -chi / eps
+    chi = 3.7 - 0.65 * math.exp(-((1.5 - math.log10(re)) ** 2) / 2)
+    return 0.5 * cd * RHO_F * math.pi * D**2 / 4 * w**2 * eps**-chi / eps
 
 
 def test_di_felice_s_drag_carries_eps_times_the_weight_at_richardson_zaki_s_expansion():
@@ -42,39 +42,41 @@ def test_di_felice_s_drag_carries_eps_times_the_weight_at_richardson_zaki_s_expa
     from graindrag.gas import force_on_grain
 
     eps = 0.4
-    ergun = 150 * (1 - eps) / (18 * eps ** 3)
-    w = 1e-6   # Re = 8e-5
+    ergun = 150 * (1 - eps) / (18 * eps**3)
+    w = 1e-6  # Re = 8e-5
     stokes = 3 * math.pi * MU * D * w
     total = force_on_grain("di_felice", eps, w, D) / stokes
-    assert total == pytest.approx(0.96 * eps ** -4.7, rel=0.01)
+    assert total == pytest.approx(0.96 * eps**-4.7, rel=0.01)
     assert total == pytest.approx(ergun, rel=0.12)
     # a lone grain (eps -> 1): the isolated sphere's drag C_d = (0.63 + 4.8/sqrt Re)^2
     w = 2.0
     re = RHO_F * D * w / MU
-    iso = 0.5 * (0.63 + 4.8 / math.sqrt(re)) ** 2 * RHO_F * math.pi * D ** 2 / 4 * w ** 2
+    iso = 0.5 * (0.63 + 4.8 / math.sqrt(re)) ** 2 * RHO_F * math.pi * D**2 / 4 * w**2
     assert force_on_grain("di_felice", 1.0, w, D) == pytest.approx(iso, rel=1e-12)
     assert force_on_grain("ergun_wen_yu", 1.0, w, D) == pytest.approx(
-        0.5 * 24 / re * (1 + 0.15 * re ** 0.687) * RHO_F * math.pi * D ** 2 / 4 * w ** 2,
-        rel=1e-12)
+        0.5 * 24 / re * (1 + 0.15 * re**0.687) * RHO_F * math.pi * D**2 / 4 * w**2, rel=1e-12
+    )
     # above Re = 1000 Wen-Yu's C_d is 0.44
     w = 20.0
     assert force_on_grain("ergun_wen_yu", 1.0, w, D) == pytest.approx(
-        0.5 * 0.44 * RHO_F * math.pi * D ** 2 / 4 * w ** 2, rel=1e-12)
+        0.5 * 0.44 * RHO_F * math.pi * D**2 / 4 * w**2, rel=1e-12
+    )
 
 
 def gidaspow(eps, w):
     """Ergun's pressure drop per grain (eps < 0.8), Wen & Yu's drag over eps (above)."""
-    vp = math.pi / 6 * D ** 3
+    vp = math.pi / 6 * D**3
     if eps < 0.8:
-        dpdl = 150 * (1 - eps) ** 2 * MU * w / (eps ** 3 * D ** 2) \
-            + 1.75 * RHO_F * (1 - eps) * w ** 2 / (eps ** 3 * D)
+        dpdl = 150 * (1 - eps) ** 2 * MU * w / (eps**3 * D**2) + 1.75 * RHO_F * (1 - eps) * w**2 / (
+            eps**3 * D
+        )
         return dpdl * vp / (1 - eps)
     re = RHO_F * D * w / MU
-    cd = 24 / re * (1 + 0.15 * re ** 0.687)
+    cd = 24 / re * (1 + 0.15 * re**0.687)
     # Wen-Yu's beta = 3/4 C_d eps (1 - eps) rho_f |u - v| / d eps^-2.65, force beta V_p
     # (u - v) / (1 - eps), over eps for the pressure gradient's share
     slip = w / eps
-    beta = 0.75 * cd * eps * (1 - eps) * RHO_F * slip / D * eps ** -2.65
+    beta = 0.75 * cd * eps * (1 - eps) * RHO_F * slip / D * eps**-2.65
     return beta * vp * slip / (1 - eps) / eps
 
 
@@ -83,13 +85,16 @@ def lone_grain(width_d=12, y_d=6, v=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, 0.0), dt
     than the floor contact's is allowed: it never touches the floor)."""
     m = gd.thesis_grain()
     box = gd.Box(length_x_m=width_d * D, length_z_m=width_d * D)
-    st = gd.State.spheres(np.array([[width_d * D / 2, y_d * D, width_d * D / 2]]), R, [m],
-                          velocity_m_per_s=np.array([v]))
+    st = gd.State.spheres(
+        np.array([[width_d * D / 2, y_d * D, width_d * D / 2]]),
+        R,
+        [m],
+        velocity_m_per_s=np.array([v]),
+    )
     return gd.Simulation(st, box, [m], dt, gravity_m_per_s2=gravity, allow_unstable_dt=True)
 
 
-@pytest.mark.parametrize("law, formula", [("di_felice", di_felice),
-                                          ("ergun_wen_yu", gidaspow)])
+@pytest.mark.parametrize("law, formula", [("di_felice", di_felice), ("ergun_wen_yu", gidaspow)])
 @pytest.mark.parametrize("cell_d", [1.25, 2.9])
 def test_the_gas_force_on_a_lone_grain_is_its_drag_law(law, formula, cell_d):
     """No gravity, the grain at rest: the force after one step is the law at the
@@ -101,7 +106,7 @@ def test_the_gas_force_on_a_lone_grain_is_its_drag_law(law, formula, cell_d):
     sim.flow_gas(GasFlow(u, cell_d * D, drag_law=law))
     sim.run(1)
     n = {1.25: 9, 2.9: 4}[cell_d]
-    eps = 1 - (math.pi / 6 * D ** 3) / ((12 * D / n) ** 2 * cell_d * D)
+    eps = 1 - (math.pi / 6 * D**3) / ((12 * D / n) ** 2 * cell_d * D)
     f = sim.gas_force_N[0]
     assert f[1] == pytest.approx(formula(eps, u), rel=1e-9)
     assert f[0] == 0 and f[2] == 0
@@ -111,27 +116,27 @@ def test_the_gas_force_on_a_lone_grain_is_its_drag_law(law, formula, cell_d):
     sim.run(1)
     w = np.array([-eps * 0.3, u, 0.0])
     f = sim.gas_force_N[0]
-    assert f == pytest.approx(formula(eps, np.linalg.norm(w)) * w / np.linalg.norm(w),
-                              rel=1e-9)
+    assert f == pytest.approx(formula(eps, np.linalg.norm(w)) * w / np.linalg.norm(w), rel=1e-9)
 
 
 def test_a_lone_grain_rises_at_the_speed_that_leaves_it_its_terminal_slip():
     """With gravity, U = U_t + 0.5 m/s (U_t: the superficial slip at which Di Felice's
     force, written out here, carries the grain's buoyant weight): the grain rises and
     settles at v = (U - U_t) / eps; and with U = 0 the buoyancy is rho_f V_p g."""
-    eps = 1 - (math.pi / 6 * D ** 3) / ((4 * D) ** 2 * 3.9 * D)  # 3 cells of 4 d_p, 3.9 high
-    weight = (RHO_P - RHO_F) * G * math.pi / 6 * D ** 3
+    eps = 1 - (math.pi / 6 * D**3) / ((4 * D) ** 2 * 3.9 * D)  # 3 cells of 4 d_p, 3.9 high
+    weight = (RHO_P - RHO_F) * G * math.pi / 6 * D**3
     lo, hi = 0.1, 50.0
     for _ in range(100):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if di_felice(eps, mid) < weight else (lo, mid)
     u_t = 0.5 * (lo + hi)
-    assert 5 < u_t < 10   # a 1.2 mm glass grain in air
+    assert 5 < u_t < 10  # a 1.2 mm glass grain in air
     still = lone_grain(gravity=(0.0, -G, 0.0), dt=1e-8)  # it has no time to move
     still.flow_gas(GasFlow(0.0, 3.9 * D))
     still.run(1)
-    assert still.gas_force_N[0] == pytest.approx([0, RHO_F * math.pi / 6 * D ** 3 * G, 0],
-                                                 rel=1e-4, abs=1e-15)
+    assert still.gas_force_N[0] == pytest.approx(
+        [0, RHO_F * math.pi / 6 * D**3 * G, 0], rel=1e-4, abs=1e-15
+    )
     sim = lone_grain(y_d=3, gravity=(0.0, -G, 0.0), dt=4e-4)  # 1e-3 of the relaxation time
     sim.flow_gas(GasFlow(u_t + 0.5, 3.9 * D))
     sim.run(10000)  # 4 s, ~9 relaxation times (m / dF/dw ~ U_t / 1.6 g)
@@ -145,7 +150,7 @@ def packed_bed():
     return poured_bed(n_layers=14, width_d=12, seed=3, steps=30000)
 
 
-VP = math.pi / 6 * D ** 3
+VP = math.pi / 6 * D**3
 
 
 def _copy(bed, dt=1e-5, at_rest=False):
@@ -153,9 +158,16 @@ def _copy(bed, dt=1e-5, at_rest=False):
     grain's velocity and spin zeroed."""
     st = bed.state
     if at_rest:
-        st = gd.State(st.position_m, np.zeros_like(st.velocity_m_per_s),
-                      np.zeros_like(st.omega_rad_per_s), st.radius_m, st.mass_kg,
-                      st.species, st.driven, st.history)
+        st = gd.State(
+            st.position_m,
+            np.zeros_like(st.velocity_m_per_s),
+            np.zeros_like(st.omega_rad_per_s),
+            st.radius_m,
+            st.mass_kg,
+            st.species,
+            st.driven,
+            st.history,
+        )
     return gd.Simulation(st, bed.box, [gd.thesis_grain()], dt)
 
 
@@ -171,8 +183,9 @@ def _bed_size(bed):
 def ergun_dp_per_length(eps, u):
     """Ergun (1952): the frictional pressure drop per length of a packed bed of voidage eps
     at the superficial velocity u."""
-    return (150 * MU * u * (1 - eps) ** 2 / (eps ** 3 * D ** 2)
-            + 1.75 * RHO_F * u ** 2 * (1 - eps) / (eps ** 3 * D))
+    return 150 * MU * u * (1 - eps) ** 2 / (eps**3 * D**2) + 1.75 * RHO_F * u**2 * (1 - eps) / (
+        eps**3 * D
+    )
 
 
 def _cells(x):
@@ -183,7 +196,7 @@ def _cells(x):
     key = np.floor(x / c).astype(int)
     key[:, [0, 2]] %= 4
     _, counts = np.unique(key, axis=0, return_counts=True)
-    return 1 - counts * VP / c ** 3, counts
+    return 1 - counts * VP / c**3, counts
 
 
 LAW_FORMULA = {"ergun_wen_yu": gidaspow, "di_felice": di_felice}
@@ -196,11 +209,13 @@ def _in_cells(law, x, u):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("law, at_mean_band, ergun_band",
-                         [("ergun_wen_yu", (1.0, 1.05), (0.99, 1.05)),
-                          ("di_felice", (1.0, 1.12), (0.92, 1.04))])
+@pytest.mark.parametrize(
+    "law, at_mean_band, ergun_band",
+    [("ergun_wen_yu", (1.0, 1.05), (0.99, 1.05)), ("di_felice", (1.0, 1.12), (0.92, 1.04))],
+)
 def test_a_fixed_bed_s_pressure_drop_is_its_drag_law_s_and_near_ergun_s(
-        packed_bed, law, at_mean_band, ergun_band):
+    packed_bed, law, at_mean_band, ergun_band
+):
     """One-way coupling: the gas's momentum balance across the bed gives its frictional
     pressure drop dP = (sum of the gas's forces on the grains - their buoyancy
     N rho_f V_p g) / A (the forces are each law's total force, its drag over eps, with the
@@ -222,7 +237,7 @@ def test_a_fixed_bed_s_pressure_drop_is_its_drag_law_s_and_near_ergun_s(
     that coefficient's term carries the pressure drop (the kernel perturbed by hand)."""
     n, area, height, eps = _bed_size(packed_bed)
     assert 0.40 < eps < 0.44
-    assert _cells(packed_bed.position_m)[0].max() < 0.8   # all on Gidaspow's Ergun branch
+    assert _cells(packed_bed.position_m)[0].max() < 0.8  # all on Gidaspow's Ergun branch
     rows = []
     for u in (0.05, 0.2, 0.8, 3.0):
         sim = _copy(packed_bed, dt=1e-9, at_rest=True)
@@ -231,12 +246,12 @@ def test_a_fixed_bed_s_pressure_drop_is_its_drag_law_s_and_near_ergun_s(
         dp = (sim.gas_force_N[:, 1].sum() - n * RHO_F * VP * G) / area
         at_mean = n * LAW_FORMULA[law](eps, u) / area
         ergun = height * ergun_dp_per_length(eps, u)
-        rows.append((u, dp / (_in_cells(law, sim.position_m, u) / area), dp / at_mean,
-                     dp / ergun))
+        rows.append((u, dp / (_in_cells(law, sim.position_m, u) / area), dp / at_mean, dp / ergun))
         if law == "ergun_wen_yu":
             assert at_mean == pytest.approx(ergun, rel=1e-12)
-    table = "\n".join("U = %g: dP / in cells %.6f, / law at mean eps %.4f, / Ergun %.4f"
-                      % r for r in rows)
+    table = "\n".join(
+        "U = %g: dP / in cells %.6f, / law at mean eps %.4f, / Ergun %.4f" % r for r in rows
+    )
     for u, in_cells, at_mean, ergun in rows:
         assert in_cells == pytest.approx(1.0, abs=1e-9), table
         assert at_mean_band[0] < at_mean < at_mean_band[1], table
@@ -275,7 +290,7 @@ def test_the_floor_unloads_at_the_law_s_minimum_fluidisation_velocity(packed_bed
     buoyant = (RHO_P - RHO_F) * G * VP
     u_mf = _root(lambda u: formula(eps, u) - buoyant)
     u_cells = _root(lambda u: _in_cells(law, packed_bed.position_m, u) - n * buoyant)
-    assert 0.6 < u_mf < 0.9   # 1.2 mm glass beads in air
+    assert 0.6 < u_mf < 0.9  # 1.2 mm glass beads in air
     sim = _copy(packed_bed)
     weight = sim.mass_kg.sum() * G
     y0 = sim.position_m[:, 1].mean()
@@ -294,11 +309,14 @@ def test_the_floor_unloads_at_the_law_s_minimum_fluidisation_velocity(packed_bed
     loaded = loads > 0.06
     assert loaded[:2].all() and np.all(np.diff(loads[loaded]) < 0), loads
     # the fixed-bed branch, 1 - load = a f + b f^2 (Ergun's form), to where it reaches 0
-    a, b = np.linalg.lstsq(np.c_[fracs[loaded], fracs[loaded] ** 2], 1 - loads[loaded],
-                           rcond=None)[0]
+    a, b = np.linalg.lstsq(np.c_[fracs[loaded], fracs[loaded] ** 2], 1 - loads[loaded], rcond=None)[
+        0
+    ]
     measured = (-a + math.sqrt(a * a + 4 * b)) / (2 * b)
-    note = f"loads {np.round(loads, 4)}: U_mf {measured:.4f} x {u_mf:.4f} m/s " \
+    note = (
+        f"loads {np.round(loads, 4)}: U_mf {measured:.4f} x {u_mf:.4f} m/s "
         f"(in cells: {u_cells / u_mf:.4f} x)"
+    )
     assert measured == pytest.approx(1.0, abs=0.07), note
     assert measured * u_mf == pytest.approx(u_cells, rel=0.03), note
     # fluidised: the floor unloaded from the first stage past it, and the bed expanded
@@ -323,11 +341,13 @@ def test_a_vertical_run_in_a_gas_flow_is_refused_naming_the_field():
     gas.superficial_velocity_m_per_s; without the gas it is accepted."""
     from graindrag.scenario import preset
 
-    vertical = preset("tiny").with_changes(motion={"kind": "vertical",
-                                                   "velocity_m_per_s": 0.1})
+    vertical = preset("tiny").with_changes(motion={"kind": "vertical", "velocity_m_per_s": 0.1})
     assert not vertical.gas.on
-    with pytest.raises(ConfigError, match=r"^gas\.superficial_velocity_m_per_s: the "
-                       r"intruder feels no gas force.*horizontal motion \(got 0\.3\)$"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^gas\.superficial_velocity_m_per_s: the "
+        r"intruder feels no gas force.*horizontal motion \(got 0\.3\)$",
+    ):
         vertical.with_changes(gas={"superficial_velocity_m_per_s": 0.3})
     assert preset("tiny").with_changes(gas={"superficial_velocity_m_per_s": 0.3}).gas.on
 
@@ -348,21 +368,24 @@ def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
         bed={"length_x_m": 12 * D, "length_z_m": 12 * D, "height_m": 10 * D},
         intruder={"diameter_m": 2.0 * D, "depth_m": 4 * D, "insertion": "delete"},
         motion={"velocity_m_per_s": 0.1, "travel_m": 0.5 * D, "settle_time_s": 0.001},
-        gas={"superficial_velocity_m_per_s": 0.3, "flow_time_s": 0.002})
+        gas={"superficial_velocity_m_per_s": 0.3, "flow_time_s": 0.002},
+    )
     with cache_at(tmp_path):
         res = experiment.run(sc)
     rep = json.loads(res.dataset.attrs["run_report"])["gas"]
     assert rep["superficial_velocity_m_per_s"] == 0.3 and rep["drag_law"] == "di_felice"
     assert 0.35 < rep["bulk_voidage"] < 0.45
     # the law's U_mf is where the test's own Di Felice force carries a grain's weight
-    weight = (RHO_P - RHO_F) * G * math.pi / 6 * D ** 3
+    weight = (RHO_P - RHO_F) * G * math.pi / 6 * D**3
     assert di_felice(rep["bulk_voidage"], rep["u_mf_law_m_per_s"]) == pytest.approx(
-        weight, rel=1e-6)
+        weight, rel=1e-6
+    )
     assert 0.3 < rep["u_mf_ergun_m_per_s"] < 1.5
     # the gas acted: at U = 0.3 m/s it carried part of the bed's weight at the start
     assert 0.1 < rep["weight_carried_fraction"] < 0.9
     with pytest.raises(ConfigError, match="gas.superficial_velocity_m_per_s"):
         lammps_backend.prepare(sc, tmp_path / "lmp")
-    on_cuda = Scenario.model_validate({**sc.model_dump(), "numerics": {
-        **sc.model_dump()["numerics"], "device": "cuda"}})
+    on_cuda = Scenario.model_validate(
+        {**sc.model_dump(), "numerics": {**sc.model_dump()["numerics"], "device": "cuda"}}
+    )
     assert on_cuda.gas.on and on_cuda.numerics.device == "cuda"

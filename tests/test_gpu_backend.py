@@ -27,10 +27,10 @@ EPS64 = 2.0**-53  # float64: the same for double
 # brackets, 300 steps; the check runs 100 since 2026-12-25, 11 rebuilds: 6.1e-15 d,
 # 9.7e-13), with a margin of about 100: a physics error (a lost history, a wrong cast,
 # a missed pair) is 1e-6 or more.
-REGRESSION_DX_OVER_D = 1e-11       # positions / d_p              [1.1e-13]
-REGRESSION_DF_OVER_FMAX = 1e-10    # forces / the largest force   [1.4e-12; pairs 1.4e-12;
+REGRESSION_DX_OVER_D = 1e-11  # positions / d_p              [1.1e-13]
+REGRESSION_DF_OVER_FMAX = 1e-10  # forces / the largest force   [1.4e-12; pairs 1.4e-12;
 #                                    the intruder's 3.6e-14; the per-sample rows 1.3e-13]
-REGRESSION_FLOOR_N = 1e-12         # floor force, N               [5.7e-15]
+REGRESSION_FLOOR_N = 1e-12  # floor force, N               [5.7e-15]
 
 
 @pytest.fixture(scope="module")
@@ -84,8 +84,9 @@ def test_cuda_engine_prescribed_motion_of_many_bodies_path(checks):
     assert c["max_dx_over_d"] < REGRESSION_DX_OVER_D
     assert c["max_df_over_fmax"] < REGRESSION_DF_OVER_FMAX
     fa, fb = c["intruder_force_cpu"], c["intruder_force_cuda"]
-    assert max(abs(a - b) for a, b in zip(fa, fb)) <= (REGRESSION_DF_OVER_FMAX
-                                                        * max(abs(v) for v in fa))
+    assert max(abs(a - b) for a, b in zip(fa, fb)) <= (
+        REGRESSION_DF_OVER_FMAX * max(abs(v) for v in fa)
+    )
     assert c["builds_cuda"] == c["builds_cpu"] >= fewest_builds(c, 30) == 2
 
 
@@ -168,23 +169,23 @@ def test_single_precision_error_on_the_verification_cases(checks):
     code before issue 12) failed the collision's by 300."""
     s = checks["single"]
     steps, dt = s["steps"], s["dt"]
-    assert steps == 100   # measured 11 builds
+    assert steps == 100  # measured 11 builds
     assert s["builds_cuda"] == s["builds_cpu"] >= fewest_builds(s, steps) == 5
     assert s["contacts_cpu"] == s["contacts_cuda"] > 0
     # no grain is faster than its start or than a rebound off the 0.3 m/s intruder
     vmax = max(s["v0_max"], 2 * s["intruder_speed"])
-    dv = 2 * (2 * steps + 2) * EPS32 * vmax               # 1.4e-5 m/s  [measured 1.1e-6]
-    dx = steps * dt * dv                                    # 1.4e-8 m    [3.8e-7 d_p]
+    dv = 2 * (2 * steps + 2) * EPS32 * vmax  # 1.4e-5 m/s  [measured 1.1e-6]
+    dx = steps * dt * dv  # 1.4e-8 m    [3.8e-7 d_p]
     # a pair's force: springs on twice the position error (normal overlap, tangential
     # displacement), dashpot on twice the velocity error, and the float32 store
     df = (s["kn"] + s["kt"]) * 2 * dx + s["eta_max"] * 2 * dv + EPS32 * s["fscale"]
     assert 0 < s["max_dv"] < dv
     assert 0 < s["max_dx_over_d"] < dx / 1.2e-3
-    assert 0 < s["max_df_over_fmax"] < df / s["fscale"]      # 9.5e-3     [3.2e-5]
-    assert s["max_pair_force_diff"] < df / s["fscale"]       #            [1.2e-5]
+    assert 0 < s["max_df_over_fmax"] < df / s["fscale"]  # 9.5e-3     [3.2e-5]
+    assert s["max_pair_force_diff"] < df / s["fscale"]  #            [1.2e-5]
     fa, fb = s["intruder_force_cpu"], s["intruder_force_cuda"]
-    assert max(abs(v) for v in fa) > 0   # grains push on it at the end (from step ~80)
-    assert max(abs(a - b) for a, b in zip(fa, fb)) < df      # 4.4e-5 N   [3.7e-8 N]
+    assert max(abs(v) for v in fa) > 0  # grains push on it at the end (from step ~80)
+    assert max(abs(a - b) for a, b in zip(fa, fb)) < df  # 4.4e-5 N   [3.7e-8 N]
     # head-on collisions at a thesis bed's coordinates (x = 0.18 m, v = 0.1 m/s, dt = 4e-6
     # s); the approach from a gap of 0.01 d_p and the departure take less than the contact
     # time t_c itself, so the run has at most 2 t_c / dt steps; e = v_out / v_in reads two
@@ -196,7 +197,7 @@ def test_single_precision_error_on_the_verification_cases(checks):
         t64, t32 = s[f"{name}_contact_time"]
         assert 0.6 < e64 < 0.8
         n = 2 * t64 / 4e-6
-        bound = 2 * (2 * n + 2) * EPS32 * (1 + e64) / e64   # 3.5e-5 (pair), 4.9e-5 (floor)
+        bound = 2 * (2 * n + 2) * EPS32 * (1 + e64) / e64  # 3.5e-5 (pair), 4.9e-5 (floor)
         assert abs(e32 / e64 - 1) < bound and abs(t32 / t64 - 1) < bound
     assert s["restore_dx"] == 0.0
 
@@ -211,7 +212,7 @@ def test_single_precision_keeps_a_slow_grain_moving_far_from_the_origin(checks):
     assert c["speed"] * c["dt"] < 0.5 * float(np.spacing(np.float32(c["x"])))  # the case
     steps, x, vt = c["steps"], c["x"], c["vt"]
     rounding = steps * EPS64 * x  # each step's x + dt v rounded to double: 4.2e-15 m
-    assert abs(c["moved_double"] - vt) <= rounding                        # [1.1e-16 m]
+    assert abs(c["moved_double"] - vt) <= rounding  # [1.1e-16 m]
     # single's v is float32(1e-4): off by EPS32 of v t at most
     assert abs(c["moved_single"] - c["moved_double"]) <= vt * EPS32 + 2 * rounding  # [5.6e-15]
     assert abs(c["moved_single"] - vt) <= vt * EPS32 + rounding
@@ -231,7 +232,7 @@ def test_driven_body_across_the_periodic_boundary_rebuilds_as_its_skin_implies(c
     assert c["prescribed_x_cuda"] > c["length_x_m"] > c["prescribed_x_cuda"] - travelled
     for engine in ("cuda", "cpu"):
         half_skin = 0.5 * c[f"skin_{engine}"]
-        most = 1 + travelled / half_skin + 2                       # 13
+        most = 1 + travelled / half_skin + 2  # 13
         fewest = 1 + int(travelled / (half_skin + c["speed"] * c["dt"]))  # 9
         assert fewest <= c[f"builds_{engine}"] <= most, (engine, c)  # [cuda 10, cpu 11]
         assert c[f"grains_moved_{engine}"] == 0.0  # only the intruder calls for builds
@@ -245,9 +246,13 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
     """numba-cuda's own compiler (NVVM, no GPU and no simulator) builds PTX for sm_90 of
     every kernel, double and single; in single precision the force kernel loads float32
     and computes in double, and positions stay float64, as documented."""
-    p = subprocess.run([sys.executable, str(HERE.parent / "bench" / "cuda" / "gpu_ptx_check.py")], capture_output=True,
-                       text=True, timeout=600, env={k: v for k, v in os.environ.items()
-                                                    if k != "NUMBA_ENABLE_CUDASIM"})
+    p = subprocess.run(
+        [sys.executable, str(HERE.parent / "bench" / "cuda" / "gpu_ptx_check.py")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"},
+    )
     lines = [json.loads(line) for line in p.stdout.strip().splitlines()]
     assert [r["precision"] for r in lines] == ["float64", "float32"], p.stdout + p.stderr
     for r in lines:
@@ -293,16 +298,20 @@ def test_single_precision_is_a_cuda_option_and_named_when_wrong():
 
     with pytest.raises(Exception, match=r"numerics\.precision.*'single'"):  # pydantic wraps it
         preset("tiny").with_changes(numerics={"precision": "single"})
-    assert preset("tiny").with_changes(
-        numerics={"device": "cuda", "precision": "single"}).numerics.precision == "single"
+    assert (
+        preset("tiny")
+        .with_changes(numerics={"device": "cuda", "precision": "single"})
+        .numerics.precision
+        == "single"
+    )
     g = gd.thesis_grain()
     st = gd.State.spheres(np.array([[0.01, 0.01, 0.01]]), 6e-4, [g])
     with pytest.raises(ConfigError, match="precision.*'half'"):
-        gd.Simulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
-                      device="cuda", precision="half")
+        gd.Simulation(
+            st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5, device="cuda", precision="half"
+        )
     with pytest.raises(ConfigError, match="precision.*'single'.*CPU engine"):
-        gd.Simulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5,
-                      precision="single")
+        gd.Simulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5, precision="single")
 
 
 def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
@@ -315,9 +324,9 @@ def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
     c = checks["history"]
     assert c["pairs"] > 100 and c["pairs_back"] == c["pairs_common"] == c["pairs"]
     assert c["floors"] > 10 and c["floor_ids_err"] == 0.0
-    assert c["pair_err_over_max"] < 1e3 * EPS64 * 100      # [4.8e-13]
-    assert c["dx_with"] < REGRESSION_DX_OVER_D             # [8e-15]
-    assert c["dx_without"] > 1e4 * REGRESSION_DX_OVER_D    # [5e-5]
+    assert c["pair_err_over_max"] < 1e3 * EPS64 * 100  # [4.8e-13]
+    assert c["dx_with"] < REGRESSION_DX_OVER_D  # [8e-15]
+    assert c["dx_without"] > 1e4 * REGRESSION_DX_OVER_D  # [5e-5]
 
 
 def test_cuda_engine_grows_an_intruder_in_place_as_the_cpu_engine_does(checks):

@@ -10,14 +10,19 @@ import pytest
 from scipy.special import beta
 
 import graindrag as gd
-from graindrag.contact_models import HertzMindlin
 from conftest import D, R
+from graindrag.contact_models import HertzMindlin
 from test_binary_collision import collide
 
 # a soft glass-like grain (tests/test_hertz_mindlin.py's): E = 5 MPa keeps a 1.2 mm
 # grain's Hertz contact at ~1e-5 s
-HERTZ = dict(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-             restitution=0.7, friction=0.0)
+HERTZ = dict(
+    density_kg_per_m3=2500.0,
+    youngs_modulus_Pa=5e6,
+    poisson_ratio=0.3,
+    restitution=0.7,
+    friction=0.0,
+)
 # 1/(m s): e from 0.85 (0.02 m/s) to 0.74 (0.5 m/s) grain on grain, 0.76 to 0.59 on the floor
 ETA0 = 5e7
 
@@ -34,13 +39,13 @@ def _rebound(b):
 
     def rhs(t, y):
         d = max(y[0], 0.0)
-        return [y[1], -d**1.5 - b * math.sqrt(d) * y[1]]
+        return [y[1], -(d**1.5) - b * math.sqrt(d) * y[1]]
 
     def out(t, y):
         return y[0]
+
     out.terminal, out.direction = True, -1
-    s = solve_ivp(rhs, [0, 1000], [0.0, 1.0], events=out, rtol=1e-11, atol=1e-13,
-                  max_step=0.01)
+    s = solve_ivp(rhs, [0, 1000], [0.0, 1.0], events=out, rtol=1e-11, atol=1e-13, max_step=0.01)
     return -s.y_events[0][0][1]
 
 
@@ -87,7 +92,7 @@ def test_viscoelastic_restitution_depends_on_speed_as_the_hertz_equation_says(wi
         got.append(e)
         want.append(viscoelastic_restitution(ETA0, e_eff, meff, reff, v0))
     assert 0.55 < want[1] < want[0] < 0.9
-    assert want[1] / want[0] < 0.9   # a speed dependence well beyond the 1 % tolerance
+    assert want[1] / want[0] < 0.9  # a speed dependence well beyond the 1 % tolerance
     assert got == pytest.approx(want, rel=0.005), (got, want)
     assert got[1] / got[0] == pytest.approx(want[1] / want[0], rel=0.005)
 
@@ -106,17 +111,24 @@ def test_a_viscoelastic_hertz_bed_agrees_with_lammps(tmp_path, no_attraction):
     rng = np.random.default_rng(6)
     pos = gd.cubic_lattice(box, R, 1.01 * D, 4)
     pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
-                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
-    pre = gd.Simulation(st, box, [m], 1e-5, contact_model=viscoelastic(),
-                        no_attraction=no_attraction)
+    st = gd.State.spheres(
+        pos,
+        R,
+        [m],
+        velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+        omega_rad_per_s=rng.normal(0, 50, pos.shape),
+    )
+    pre = gd.Simulation(
+        st, box, [m], 1e-5, contact_model=viscoelastic(), no_attraction=no_attraction
+    )
     pre.run(4000)
     st = pre.state
     st.history = None  # a LAMMPS data file carries no pair history: both start without
-    sim = gd.Simulation(st, box, [m], 1e-5, contact_model=viscoelastic(),
-                        no_attraction=no_attraction)
+    sim = gd.Simulation(
+        st, box, [m], 1e-5, contact_model=viscoelastic(), no_attraction=no_attraction
+    )
     d0 = sim.diagnostics()
-    assert d0["contacts"] > 100 and d0["floor_contacts"] > 20   # touching, on the floor
+    assert d0["contacts"] > 100 and d0["floor_contacts"] > 20  # touching, on the floor
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 500)
     sim.run(500)
     assert np.abs(box.minimum_image(sim.position_m - st.position_m)).max() > 0.01 * D

@@ -8,14 +8,19 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from conftest import D, R, intruder_force_in_both
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
-from conftest import D, R, intruder_force_in_both
 from test_binary_collision import collide
 
 # a soft glass-like grain: E = 5 MPa keeps a 1.2 mm grain's Hertz contact at ~1e-5 s
-HERTZ = dict(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-             restitution=0.7, friction=0.2)
+HERTZ = dict(
+    density_kg_per_m3=2500.0,
+    youngs_modulus_Pa=5e6,
+    poisson_ratio=0.3,
+    restitution=0.7,
+    friction=0.2,
+)
 
 
 def hertz_grain(**kw):
@@ -42,7 +47,7 @@ def test_head_on_contact_time_matches_hertz_theory(with_floor):
     tc = HertzMindlin().collision_time(p, meff, reff, v0)
     # E_eff of one material: E / (2 (1 - nu^2)), by hand
     assert p[KH.P_E] == pytest.approx(5e6 / (2 * (1 - 0.09)), rel=1e-14)
-    assert tc == pytest.approx(2.868 * (meff**2 / (reff * p[KH.P_E]**2 * v0)) ** 0.2, rel=1e-4)
+    assert tc == pytest.approx(2.868 * (meff**2 / (reff * p[KH.P_E] ** 2 * v0)) ** 0.2, rel=1e-4)
     e, t = collide(mat, "verlet", tc / 50, with_floor, v0=v0, contact_model="hertz_mindlin")
     assert t == pytest.approx(tc, rel=0.01)
     assert e == pytest.approx(1.0, abs=0.01)
@@ -68,13 +73,13 @@ def _rebound_of_hertz_dashpot(alpha):
 
     def rhs(t, y):
         d = max(y[0], 0.0)
-        return [y[1], -d**1.5 - alpha * d**0.25 * y[1]]
+        return [y[1], -(d**1.5) - alpha * d**0.25 * y[1]]
 
     def out(t, y):
         return y[0]
+
     out.terminal, out.direction = True, -1
-    s = solve_ivp(rhs, [0, 1000], [0.0, 1.0], events=out, rtol=1e-11, atol=1e-13,
-                  max_step=0.01)
+    s = solve_ivp(rhs, [0, 1000], [0.0, 1.0], events=out, rtol=1e-11, atol=1e-13, max_step=0.01)
     return -s.y_events[0][0][1]
 
 
@@ -85,7 +90,8 @@ def test_tsuji_damping_rebounds_at_the_restitution(restitution):
     rebounds at e (0.4999, 0.6999, 0.9002), and so does the engine, grain on grain and
     grain on floor, within 1 % (without the sqrt(2): 0.616, 0.778, 0.928)."""
     assert _rebound_of_hertz_dashpot(KH.tsuji_alpha(restitution)) == pytest.approx(
-        restitution, abs=5e-4)
+        restitution, abs=5e-4
+    )
     mat = hertz_grain(restitution=restitution, friction=0.0)
     m = grain_mass()
     model = HertzMindlin(damping="tsuji")
@@ -142,8 +148,7 @@ def test_mixed_pairs_follow_lammps_mixing():
     b = hertz_grain(youngs_modulus_Pa=7e7, poisson_ratio=0.22, friction=0.5, restitution=0.9)
     p = HertzMindlin().pack([a, b], None, {})
     assert p[0, 1, KH.P_E] == pytest.approx(1 / ((1 - 0.09) / 5e6 + (1 - 0.0484) / 7e7))
-    assert p[0, 1, KH.P_G] == pytest.approx(
-        1 / (2 * 1.7 * 1.3 / 5e6 + 2 * 1.78 * 1.22 / 7e7))
+    assert p[0, 1, KH.P_G] == pytest.approx(1 / (2 * 1.7 * 1.3 / 5e6 + 2 * 1.78 * 1.22 / 7e7))
     assert p[0, 1, 0] == pytest.approx(math.sqrt(0.2 * 0.5))  # P_MU
     assert p[0, 1, KH.P_DAMP] == pytest.approx(KH.restitution_alpha(math.sqrt(0.63)))
     assert p[0, 2, KH.P_E] == pytest.approx(p[0, 0, KH.P_E])  # the floor: the grains'
@@ -151,13 +156,21 @@ def test_mixed_pairs_follow_lammps_mixing():
 
 def test_material_without_a_modulus_is_refused_naming_the_field():
     with pytest.raises(gd.ConfigError, match="youngs_modulus_Pa"):
-        gd.Simulation(gd.State.spheres(np.array([[5 * D, R, 5 * D]]), R, [gd.thesis_grain()]),
-                      gd.Box(length_x_m=10 * D, length_z_m=10 * D), [gd.thesis_grain()], 1e-6,
-                      contact_model="hertz_mindlin")
+        gd.Simulation(
+            gd.State.spheres(np.array([[5 * D, R, 5 * D]]), R, [gd.thesis_grain()]),
+            gd.Box(length_x_m=10 * D, length_z_m=10 * D),
+            [gd.thesis_grain()],
+            1e-6,
+            contact_model="hertz_mindlin",
+        )
     with pytest.raises(gd.ConfigError, match="stiffness_normal_N_per_m"):
         m = hertz_grain()
-        gd.Simulation(gd.State.spheres(np.array([[5 * D, R, 5 * D]]), R, [m]),
-                      gd.Box(length_x_m=10 * D, length_z_m=10 * D), [m], 1e-6)
+        gd.Simulation(
+            gd.State.spheres(np.array([[5 * D, R, 5 * D]]), R, [m]),
+            gd.Box(length_x_m=10 * D, length_z_m=10 * D),
+            [m],
+            1e-6,
+        )
 
 
 @pytest.fixture(scope="module")
@@ -168,8 +181,13 @@ def hertz_settling_state():
     rng = np.random.default_rng(5)
     pos = gd.cubic_lattice(box, R, 1.01 * D, 10)
     pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
-                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
+    st = gd.State.spheres(
+        pos,
+        R,
+        [m],
+        velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+        omega_rad_per_s=rng.normal(0, 50, pos.shape),
+    )
     pre = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin")
     pre.run(5000)
     st = pre.state
@@ -178,18 +196,26 @@ def hertz_settling_state():
 
 
 @pytest.mark.lammps
-@pytest.mark.parametrize("no_attraction,damping", [(False, "coeff_restitution"),
-                                                   (True, "coeff_restitution"),
-                                                   (True, "tsuji"), (True, "tsuji_lammps_2025")])
-def test_hertz_positions_after_1000_steps_agree_with_lammps(tmp_path, hertz_settling_state,
-                                                            no_attraction, damping):
+@pytest.mark.parametrize(
+    "no_attraction,damping",
+    [
+        (False, "coeff_restitution"),
+        (True, "coeff_restitution"),
+        (True, "tsuji"),
+        (True, "tsuji_lammps_2025"),
+    ],
+)
+def test_hertz_positions_after_1000_steps_agree_with_lammps(
+    tmp_path, hertz_settling_state, no_attraction, damping
+):
     """Also Tsuji's damping, corrected (written to LAMMPS as ``coeff_restitution`` of the
     same factor) and as LAMMPS 2025's ``damping tsuji`` (the compatibility option)."""
     from graindrag.lammps import bridge as lammps_bridge
 
     st, box, m = hertz_settling_state
-    sim = gd.Simulation(st, box, [m], 1e-5, contact_model=HertzMindlin(damping=damping),
-                        no_attraction=no_attraction)
+    sim = gd.Simulation(
+        st, box, [m], 1e-5, contact_model=HertzMindlin(damping=damping), no_attraction=no_attraction
+    )
     d0 = sim.diagnostics()
     assert d0["contacts"] > st.n and d0["floor_contacts"] > 50  # a dense, touching state
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
@@ -209,20 +235,28 @@ def test_hertz_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, hertz_sett
     from graindrag.state import State
 
     st, box, m = hertz_settling_state
-    steel = hertz_grain(youngs_modulus_Pa=7e7, poisson_ratio=0.22, friction=0.5,
-                        restitution=0.9, density_kg_per_m3=7800.0)
+    steel = hertz_grain(
+        youngs_modulus_Pa=7e7,
+        poisson_ratio=0.22,
+        friction=0.5,
+        restitution=0.9,
+        density_kg_per_m3=7800.0,
+    )
     big = 2 * D
     top = float((st.position_m[:, 1] + R).max())
     centre = np.array([0.3 * box.length_x_m, top - 1.5 * big, 0.5 * box.length_z_m])
     d = box.minimum_image(st.position_m - centre)
     keep = np.linalg.norm(d, axis=1) >= big + R
     n = int(keep.sum())
-    both = State(np.vstack([st.position_m[keep], centre]),
-                 np.vstack([st.velocity_m_per_s[keep], [0.05, 0.0, 0.0]]),
-                 np.vstack([st.omega_rad_per_s[keep], np.zeros(3)]),
-                 np.append(st.radius_m[keep], big),
-                 np.append(st.mass_kg[keep], 7800.0 * 4 / 3 * math.pi * big**3),
-                 np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    both = State(
+        np.vstack([st.position_m[keep], centre]),
+        np.vstack([st.velocity_m_per_s[keep], [0.05, 0.0, 0.0]]),
+        np.vstack([st.omega_rad_per_s[keep], np.zeros(3)]),
+        np.append(st.radius_m[keep], big),
+        np.append(st.mass_kg[keep], 7800.0 * 4 / 3 * math.pi * big**3),
+        np.append(np.zeros(n, np.int64), 1),
+        np.append(np.zeros(n, bool), True),
+    )
     sim = gd.Simulation(both, box, [m, steel], 1e-5, contact_model="hertz_mindlin")
     ours, theirs, x_l = intruder_force_in_both(sim, tmp_path)
     scale = np.abs(theirs).max()
@@ -239,8 +273,7 @@ def test_scenario_with_hertz_mindlin_builds_that_engine_and_names_missing_fields
     with pytest.raises(gd.ConfigError, match="grains.youngs_modulus_Pa"):
         sc.with_changes(grains={"contact_model": "hertz_mindlin"})
     elastic = {"youngs_modulus_Pa": 5e6, "poisson_ratio": 0.3}
-    hz = sc.with_changes(grains={"contact_model": "hertz_mindlin", **elastic},
-                         intruder=elastic)
+    hz = sc.with_changes(grains={"contact_model": "hertz_mindlin", **elastic}, intruder=elastic)
     assert hz.digest() != sc.digest() and hz.bed_digest() != sc.bed_digest()
     with pytest.raises(gd.ConfigError, match="numerics.damping"):
         hz.with_changes(numerics={"damping": "lammps_gran"})

@@ -40,14 +40,15 @@ def _edges(mods: dict[str, Path]) -> dict[str, set[str]]:
             elif isinstance(node, ast.ImportFrom):
                 base = node.module or ""
                 if node.level:
-                    up = here.split(".")[:len(here.split(".")) - node.level + 1]
+                    up = here.split(".")[: len(here.split(".")) - node.level + 1]
                     base = ".".join(up + ([base] if base else []))
-                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base
-                           for a in node.names]
+                targets = [
+                    f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names
+                ]
             else:
                 continue
             for t in targets:
-                while t and t not in mods:   # import a.b.c where only a.b is ours
+                while t and t not in mods:  # import a.b.c where only a.b is ours
                     t = t.rpartition(".")[0]
                 if t.startswith("graindrag") and t != name:
                     deps.add(t)
@@ -116,8 +117,12 @@ def test_no_module_imports_from_a_higher_tier():
     mods = _modules()
     graph = _edges(mods)
     studies = {f"graindrag.studies.{m}" for m in _study_modules(mods)}
-    upward = sorted((a, b) for a, deps in graph.items() for b in deps
-                    if _tier(b, studies) > _tier(a, studies) and (a, b) not in PENDING)
+    upward = sorted(
+        (a, b)
+        for a, deps in graph.items()
+        for b in deps
+        if _tier(b, studies) > _tier(a, studies) and (a, b) not in PENDING
+    )
     assert upward == []
 
 

@@ -17,12 +17,24 @@ def two_grains(gap=0.1 * D):
     return box, pos
 
 
-@pytest.mark.parametrize("field,value", [("stiffness_normal_N_per_m", -1.0),
-                                         ("restitution", 0.0), ("restitution", 1.5),
-                                         ("friction", -0.1), ("density_kg_per_m3", float("nan"))])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("stiffness_normal_N_per_m", -1.0),
+        ("restitution", 0.0),
+        ("restitution", 1.5),
+        ("friction", -0.1),
+        ("density_kg_per_m3", float("nan")),
+    ],
+)
 def test_bad_material_value_names_field_and_value(field, value):
-    args = dict(density_kg_per_m3=2500, stiffness_normal_N_per_m=800,
-                stiffness_tangential_N_per_m=700, restitution=0.7, friction=0.2)
+    args = dict(
+        density_kg_per_m3=2500,
+        stiffness_normal_N_per_m=800,
+        stiffness_tangential_N_per_m=700,
+        restitution=0.7,
+        friction=0.2,
+    )
     args[field] = value
     with pytest.raises(pydantic.ValidationError) as e:
         gd.Material(**args)
@@ -42,8 +54,14 @@ def test_material_is_frozen():
 
 def test_state_shape_mismatch_names_field():
     with pytest.raises(gd.ConfigError, match="velocity_m_per_s"):
-        gd.State(np.zeros((3, 3)), np.zeros((2, 3)), np.zeros((3, 3)), np.full(3, R),
-                 np.ones(3), np.zeros(3, int))
+        gd.State(
+            np.zeros((3, 3)),
+            np.zeros((2, 3)),
+            np.zeros((3, 3)),
+            np.full(3, R),
+            np.ones(3),
+            np.zeros(3, int),
+        )
 
 
 def test_time_step_beyond_stability_limit_is_refused():
@@ -115,8 +133,11 @@ def test_time_step_refusal_is_where_a_real_run_grows(integrator):
     dt_limit = rep["dt_limit_s"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with pytest.raises(gd.ConfigError, match=rf"{integrator} stability limit .*floor "
-                           r"\(tangential\)"):
+        with pytest.raises(
+            gd.ConfigError,
+            match=rf"{integrator} stability limit .*floor "
+            r"\(tangential\)",
+        ):
             sheared_floor_grain(integrator, 1.03 * dt_limit, allow=False)
     _, inside = sheared_floor_grain(integrator, 0.97 * dt_limit, allow=False)
     _, beyond = sheared_floor_grain(integrator, 1.03 * dt_limit)
@@ -150,14 +171,25 @@ def resumed(sim, integrator, dt, seed=1, perturb_m_per_s=1e-6):
     its materials and contact model are the bed's."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        new = gd.Simulation(sim.state, sim.box, list(sim.materials), dt, integrator=integrator,
-                            contact_model=sim.model, allow_unstable_dt=True,
-                            max_overlap_fraction=1.0)
+        new = gd.Simulation(
+            sim.state,
+            sim.box,
+            list(sim.materials),
+            dt,
+            integrator=integrator,
+            contact_model=sim.model,
+            allow_unstable_dt=True,
+            max_overlap_fraction=1.0,
+        )
     saved = dict(sim.checkpoint())
     if integrator == "ab4":  # AB4 starts again from order 1
         zeros = np.zeros((3, sim.n, 3))
-        saved.update(integrator_hist_v=zeros, integrator_hist_a=zeros,
-                     integrator_hist_alpha=zeros, integrator_counters=np.array([0, 0]))
+        saved.update(
+            integrator_hist_v=zeros,
+            integrator_hist_a=zeros,
+            integrator_hist_alpha=zeros,
+            integrator_counters=np.array([0, 0]),
+        )
     new.restore(saved)
     rng = np.random.default_rng(seed)
     new.engine.v += rng.normal(0, perturb_m_per_s, new.engine.v.shape)
@@ -197,8 +229,9 @@ def test_poured_bed_stays_at_rest_exactly_inside_the_bed_limit(settled_bed, inte
     0.01 s (rms frequency > 0.25); a third pour (after the grains' rows went onto one set
     of constants, 2026-12-18: the same bed to round-off) grew 2.2-fold at 1.1 x and then
     stayed level to 0.02 s (rms frequency 0.22: the unstable mode local, its growth
-    stopped as its contacts open), and 16.3-fold at 1.2 x (rms frequency 0.29).  AB4 at the thesis's dt (1.8 x its limit) does not keep the
-    bed at rest; Verlet there (0.5 x its limit) does."""
+    stopped as its contacts open), and 16.3-fold at 1.2 x (rms frequency 0.29).  AB4 at the
+    thesis's dt (1.8 x its limit) does not keep the bed at
+    rest; Verlet there (0.5 x its limit) does."""
     from graindrag.stability import check_bed
 
     limit = check_bed(settled_bed, integrator, 1e-6)["dt_limit_s"]

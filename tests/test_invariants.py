@@ -29,8 +29,8 @@ def elastic_energy(sim, kn):
     x, r = sim.position_m, sim.state.radius_m
     e = 0.0
     for i in range(sim.n):
-        d = sim.box.minimum_image(x[i] - x[i + 1:])
-        ov = r[i] + r[i + 1:] - np.linalg.norm(d, axis=1)
+        d = sim.box.minimum_image(x[i] - x[i + 1 :])
+        ov = r[i] + r[i + 1 :] - np.linalg.norm(d, axis=1)
         e += 0.5 * kn * np.sum(ov[ov > 0] ** 2)
     fl = r - x[:, 1]
     return e + 0.5 * kn * np.sum(fl[fl > 0] ** 2)
@@ -39,8 +39,12 @@ def elastic_energy(sim, kn):
 def total_energy(sim, kn):
     d = sim.diagnostics()
     m = sim.state.mass_kg
-    return (d["kinetic_translational_J"] + d["kinetic_rotational_J"]
-            + np.sum(m * 9.81 * sim.position_m[:, 1]) + elastic_energy(sim, kn))
+    return (
+        d["kinetic_translational_J"]
+        + d["kinetic_rotational_J"]
+        + np.sum(m * 9.81 * sim.position_m[:, 1])
+        + elastic_energy(sim, kn)
+    )
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])
@@ -51,8 +55,13 @@ def test_undamped_frictionless_collisions_keep_energy(integrator):
     about a hundred grain-grain and grain-floor impacts, dt = t_c / 50.
     """
     bound = 5e-4
-    mat = gd.Material(density_kg_per_m3=2500, stiffness_normal_N_per_m=800,
-                      stiffness_tangential_N_per_m=700, restitution=1.0, friction=0.0)
+    mat = gd.Material(
+        density_kg_per_m3=2500,
+        stiffness_normal_N_per_m=800,
+        stiffness_tangential_N_per_m=700,
+        restitution=1.0,
+        friction=0.0,
+    )
     box = gd.Box(length_x_m=6 * D, length_z_m=6 * D)
     rng = np.random.default_rng(4)
     pos = gd.cubic_lattice(box, R, 1.5 * D, 4)
@@ -89,9 +98,21 @@ def test_large_freed_arrays_are_reused_not_unmapped_after_a_simulation_is_made()
         pytest.skip("glibc without mallinfo2")
 
     class Info(ctypes.Structure):
-        _fields_ = [(f, ctypes.c_size_t) for f in ("arena", "ordblks", "smblks", "hblks",
-                                                   "hblkhd", "usmblks", "fsmblks", "uordblks",
-                                                   "fordblks", "keepcost")]
+        _fields_ = [
+            (f, ctypes.c_size_t)
+            for f in (
+                "arena",
+                "ordblks",
+                "smblks",
+                "hblks",
+                "hblkhd",
+                "usmblks",
+                "fsmblks",
+                "uordblks",
+                "fordblks",
+                "keepcost",
+            )
+        ]
 
     libc.mallinfo2.restype = Info
     box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
@@ -112,8 +133,13 @@ def test_contact_forces_sum_to_each_grains_contact_force_and_leave_the_state_alo
     box = gd.Box(length_x_m=8 * D, length_z_m=8 * D)
     rng = np.random.default_rng(3)
     pos = gd.cubic_lattice(box, R, 0.98 * D, 4) + rng.uniform(-0.01 * D, 0.01 * D, (256, 3))
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
-                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
+    st = gd.State.spheres(
+        pos,
+        R,
+        [m],
+        velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+        omega_rad_per_s=rng.normal(0, 50, pos.shape),
+    )
     sim = gd.Simulation(st, box, [m], 1e-5)
     before = sim.state
     c = sim.contact_forces()
@@ -139,26 +165,30 @@ def test_linear_drag_series_unchanged_by_the_contact_tier_and_the_engine_redesig
     against the pre-tier engine (the dispatch changed a frictional force's last bit,
     which the contacts amplify over the run); a physics change (a lost history, another
     lever arm) is 1e-2 or more."""
-    recorded = np.load(Path(__file__).parent / "data" /
-                       "drag_series_before_the_contact_tier.npy")
+    recorded = np.load(Path(__file__).parent / "data" / "drag_series_before_the_contact_tier.npy")
     sim = poured_bed(n_layers=4, width_d=8, seed=11, steps=2000)
     s = sim.state
     mat = gd.thesis_grain()
-    centre = np.array([0.25 * sim.box.length_x_m, 0.6 * float(s.position_m[:, 1].max()),
-                       0.5 * sim.box.length_z_m])
+    centre = np.array(
+        [0.25 * sim.box.length_x_m, 0.6 * float(s.position_m[:, 1].max()), 0.5 * sim.box.length_z_m]
+    )
     d = s.position_m - centre
     d[:, 0] -= sim.box.length_x_m * np.round(d[:, 0] / sim.box.length_x_m)
     d[:, 2] -= sim.box.length_z_m * np.round(d[:, 2] / sim.box.length_z_m)
     keep = np.linalg.norm(d, axis=1) >= 1.5 * D + R
     n = int(keep.sum())
-    st = gd.State.spheres(np.vstack([s.position_m[keep], centre]),
-                          np.append(s.radius_m[keep], 1.5 * D), [mat],
-                          velocity_m_per_s=np.vstack([s.velocity_m_per_s[keep], [0.05, 0, 0]]),
-                          omega_rad_per_s=np.vstack([s.omega_rad_per_s[keep], [0, 0, 0]]),
-                          driven=np.append(np.zeros(n, bool), True))
+    st = gd.State.spheres(
+        np.vstack([s.position_m[keep], centre]),
+        np.append(s.radius_m[keep], 1.5 * D),
+        [mat],
+        velocity_m_per_s=np.vstack([s.velocity_m_per_s[keep], [0.05, 0, 0]]),
+        omega_rad_per_s=np.vstack([s.omega_rad_per_s[keep], [0, 0, 0]]),
+        driven=np.append(np.zeros(n, bool), True),
+    )
     run = gd.Simulation(st, sim.box, [mat], 1e-5)
-    run.prescribe([n], lambda t: ((centre + np.array([0.05 * t, 0, 0]))[None],
-                                  np.array([[0.05, 0, 0]])))
+    run.prescribe(
+        [n], lambda t: ((centre + np.array([0.05 * t, 0, 0]))[None], np.array([[0.05, 0, 0]]))
+    )
     series = []
     for _ in range(len(recorded)):
         run.step()

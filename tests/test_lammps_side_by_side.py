@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from graindrag.lammps import bridge as lammps_bridge
 from conftest import D, R, intruder_force_in_both
+from graindrag.lammps import bridge as lammps_bridge
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,13 @@ def settling_state():
     rng = np.random.default_rng(3)
     pos = gd.cubic_lattice(box, R, 1.01 * D, 14)
     pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
-                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
+    st = gd.State.spheres(
+        pos,
+        R,
+        [m],
+        velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+        omega_rad_per_s=rng.normal(0, 50, pos.shape),
+    )
     pre = gd.Simulation(st, box, [m], 1e-5)
     pre.run(6000)  # a bed still settling: lasting contacts, sliding, rolling
     st = pre.state
@@ -63,8 +68,14 @@ def test_bed_exported_to_lammps_and_read_back_is_the_same_bed(tmp_path, settling
     lammps = lammps_bridge.import_lammps()
     lmp = lammps.lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     try:
-        for c in ["units si", "atom_style sphere", "atom_modify map array", "boundary p fm p",
-                  f"read_data {ours}", f"write_data {tmp_path / 'back.data'}"]:
+        for c in [
+            "units si",
+            "atom_style sphere",
+            "atom_modify map array",
+            "boundary p fm p",
+            f"read_data {ours}",
+            f"write_data {tmp_path / 'back.data'}",
+        ]:
             lmp.command(c)
     finally:
         lmp.close()
@@ -88,8 +99,7 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     LAMMPS: the intruder as type 2 under ``fix move linear``, the force on it from
     ``compute reduce``; graindrag with ``damping="lammps_gran"`` (one gamma_n).
     """
-    from graindrag import bed
-    from graindrag import experiment
+    from graindrag import bed, experiment
     from test_experiments import small
 
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
@@ -99,8 +109,9 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     st, _ = experiment.immersed_state(sc, grains, rep["free_surface_m"])
     st.velocity_m_per_s[-1] = [0.05, 0.0, 0.0]
     mats = [sc.grains.material(), sc.intruder.material()]
-    sim = gd.Simulation(st, bed.box_of(sc), mats, 1e-5, skin_m=sc.numerics.skin_fraction * D,
-                        damping="lammps_gran")
+    sim = gd.Simulation(
+        st, bed.box_of(sc), mats, 1e-5, skin_m=sc.numerics.skin_fraction * D, damping="lammps_gran"
+    )
     ours, theirs, x_l = intruder_force_in_both(sim, tmp_path)
     scale = np.abs(theirs).max()
     assert scale > 1e-4  # the grains push on it

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from conftest import D, R, intruder_force_in_both
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
 from graindrag.state import ContactHistory
-from conftest import D, R, intruder_force_in_both
 from test_hertz_mindlin import hertz_grain, hertz_settling_state  # noqa: F401 (fixture)
 
 KINDS = ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force")
@@ -21,6 +21,7 @@ VARIANTS = KINDS[1:]
 
 
 # ------------------------------------------------------------- one contact, by hand
+
 
 def sheared_unloaded_reloaded(tangential, dt=1e-6, n_shear=200, n_move=100, n_hold=5):
     """Two driven grains (no gravity, no floor), the upper one pressed to the overlap
@@ -33,14 +34,14 @@ def sheared_unloaded_reloaded(tangential, dt=1e-6, n_shear=200, n_move=100, n_ho
     u = 1e-4  # m/s; xi0 = u n_shear dt = 2e-8 m, 0.03 delta0
     c0 = np.array([5 * D, 5 * D, 5 * D])
     t_shear = n_shear * dt
-    t1 = t_shear + n_hold * dt              # shear, hold
-    t2 = t1 + n_move * dt                   # lift
-    t3 = t2 + n_hold * dt                   # hold
-    t4 = t3 + n_move * dt                   # press back
+    t1 = t_shear + n_hold * dt  # shear, hold
+    t2 = t1 + n_move * dt  # lift
+    t3 = t2 + n_hold * dt  # hold
+    t4 = t3 + n_move * dt  # press back
     top0 = c0 + np.array([0.0, 2 * R - delta0, 0.0])
     top1 = top0 + np.array([u * t_shear, 0.0, 0.0])
     e = (top1 - c0) / np.linalg.norm(top1 - c0)  # the normal after the shear
-    w = 0.75 * delta0 / (n_move * dt)            # lift speed: delta0 -> delta0 / 4
+    w = 0.75 * delta0 / (n_move * dt)  # lift speed: delta0 -> delta0 / 4
 
     def motion(t):
         t = float(t)
@@ -59,11 +60,16 @@ def sheared_unloaded_reloaded(tangential, dt=1e-6, n_shear=200, n_move=100, n_ho
         return np.array([c0, p]), np.array([np.zeros(3), v])
 
     far = c0 - 3 * D  # a free grain at rest far away (an engine needs one)
-    st = gd.State.spheres(np.array([c0, top0, far]), R, [m],
-                          driven=np.array([True, True, False]))
+    st = gd.State.spheres(np.array([c0, top0, far]), R, [m], driven=np.array([True, True, False]))
     box = gd.Box(length_x_m=10 * D, length_z_m=10 * D, floor=False)
-    sim = gd.Simulation(st, box, [m], dt, gravity_m_per_s2=(0.0, 0.0, 0.0),
-                        contact_model=HertzMindlin(tangential=tangential))
+    sim = gd.Simulation(
+        st,
+        box,
+        [m],
+        dt,
+        gravity_m_per_s2=(0.0, 0.0, 0.0),
+        contact_model=HertzMindlin(tangential=tangential),
+    )
     sim.prescribe([0, 1], motion)
     out, overlap = [], []
     for t_end in (t1, t3, t4 + n_hold * dt):
@@ -93,25 +99,29 @@ def test_unloading_and_reloading_at_rest_follow_each_kinds_formula(tangential):
     (within a step of the shear, 0.5 %)."""
     f, delta, xi0, m = sheared_unloaded_reloaded(tangential)
     assert delta[1] / delta[0] == pytest.approx(0.25, rel=1e-6)
-    g_eff = 1.0 / (4.0 * (2.0 - m.poisson_ratio) * (1.0 + m.poisson_ratio)
-                   / m.youngs_modulus_Pa)
+    g_eff = 1.0 / (4.0 * (2.0 - m.poisson_ratio) * (1.0 + m.poisson_ratio) / m.youngs_modulus_Pa)
     reff = R / 2
     a0 = math.sqrt(delta[0] * reff)
     assert f[0] == pytest.approx(8.0 * g_eff * a0 * xi0, rel=6e-3)
     q = math.sqrt(delta[1] / delta[0])  # a1 / a0, 1/2
     back = math.sqrt(delta[2] / delta[0])  # 1: pressed back to delta0
-    expected = {"mindlin": (q, back), "mindlin/force": (1.0, 1.0),
-                "mindlin_rescale": (q * q, q * back),
-                "mindlin_rescale/force": (q, q)}[tangential]
+    expected = {
+        "mindlin": (q, back),
+        "mindlin/force": (1.0, 1.0),
+        "mindlin_rescale": (q * q, q * back),
+        "mindlin_rescale/force": (q, q),
+    }[tangential]
     np.testing.assert_allclose(f[1:] / f[0], expected, rtol=1e-6)
 
 
 # ------------------------------------------------------------- LAMMPS side by side
 
+
 @pytest.mark.lammps
 @pytest.mark.parametrize("tangential", VARIANTS)
 def test_each_variant_settling_bed_after_1000_steps_agrees_with_lammps(
-        tmp_path, hertz_settling_state, tangential):
+    tmp_path, hertz_settling_state, tangential
+):
     """The Hertz bed of tests/test_hertz_mindlin.py settling 1000 steps with each kind (the
     LAMMPS deck writes ``tangential <kind>``), against LAMMPS to round-off; the kind's
     own run differs from plain ``mindlin``'s by far more than that bound (the test would
@@ -119,8 +129,12 @@ def test_each_variant_settling_bed_after_1000_steps_agrees_with_lammps(
     from graindrag.lammps import bridge as lammps_bridge
 
     st, box, m = hertz_settling_state
-    sims = {k: gd.Simulation(st, box, [m], 1e-5, contact_model=HertzMindlin(tangential=k),
-                             no_attraction=True) for k in ("mindlin", tangential)}
+    sims = {
+        k: gd.Simulation(
+            st, box, [m], 1e-5, contact_model=HertzMindlin(tangential=k), no_attraction=True
+        )
+        for k in ("mindlin", tangential)
+    }
     sim = sims[tangential]
     assert f"tangential {tangential} " in "\n".join(sim.model.lammps_contact(sim)[0])
     x_l, v_l, w_l = lammps_bridge.run_inprocess(sim, tmp_path, 1000)
@@ -138,29 +152,39 @@ def test_each_variant_settling_bed_after_1000_steps_agrees_with_lammps(
 @pytest.mark.lammps
 @pytest.mark.parametrize("tangential", VARIANTS)
 def test_each_variant_drag_on_a_moving_intruder_agrees_with_lammps(
-        tmp_path, hertz_settling_state, tangential):
+    tmp_path, hertz_settling_state, tangential
+):
     """The 4 d intruder of another material ploughing at 0.05 m/s through the Hertz bed
     (tests/test_hertz_mindlin.py), 1000 steps with each kind in both codes: the force
     series to round-off; plain ``mindlin``'s series differs by far more."""
     from graindrag.state import State
 
     st, box, m = hertz_settling_state
-    steel = hertz_grain(youngs_modulus_Pa=7e7, poisson_ratio=0.22, friction=0.5,
-                        restitution=0.9, density_kg_per_m3=7800.0)
+    steel = hertz_grain(
+        youngs_modulus_Pa=7e7,
+        poisson_ratio=0.22,
+        friction=0.5,
+        restitution=0.9,
+        density_kg_per_m3=7800.0,
+    )
     big = 2 * D
     top = float((st.position_m[:, 1] + R).max())
     centre = np.array([0.3 * box.length_x_m, top - 1.5 * big, 0.5 * box.length_z_m])
     d = box.minimum_image(st.position_m - centre)
     keep = np.linalg.norm(d, axis=1) >= big + R
     n = int(keep.sum())
-    both = State(np.vstack([st.position_m[keep], centre]),
-                 np.vstack([st.velocity_m_per_s[keep], [0.05, 0.0, 0.0]]),
-                 np.vstack([st.omega_rad_per_s[keep], np.zeros(3)]),
-                 np.append(st.radius_m[keep], big),
-                 np.append(st.mass_kg[keep], 7800.0 * 4 / 3 * math.pi * big**3),
-                 np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
-    sim = gd.Simulation(both, box, [m, steel], 1e-5,
-                        contact_model=HertzMindlin(tangential=tangential))
+    both = State(
+        np.vstack([st.position_m[keep], centre]),
+        np.vstack([st.velocity_m_per_s[keep], [0.05, 0.0, 0.0]]),
+        np.vstack([st.omega_rad_per_s[keep], np.zeros(3)]),
+        np.append(st.radius_m[keep], big),
+        np.append(st.mass_kg[keep], 7800.0 * 4 / 3 * math.pi * big**3),
+        np.append(np.zeros(n, np.int64), 1),
+        np.append(np.zeros(n, bool), True),
+    )
+    sim = gd.Simulation(
+        both, box, [m, steel], 1e-5, contact_model=HertzMindlin(tangential=tangential)
+    )
     ours, theirs, x_l = intruder_force_in_both(sim, tmp_path)
     scale = np.abs(theirs).max()
     assert scale > 1e-4 and sim.contacts_of(n) > 5
@@ -178,6 +202,7 @@ def test_each_variant_drag_on_a_moving_intruder_agrees_with_lammps(
 
 
 # ------------------------------------------------------------- plumbing
+
 
 def test_rescale_history_keeps_the_contact_radius_through_a_state_and_a_checkpoint():
     """The rescale kinds keep a 4th float per contact, a_old (m, not negated for the
@@ -226,8 +251,7 @@ def test_scenario_field_builds_the_kind_and_refuses_a_wrong_one_naming_it():
 
     sc = preset("tiny")
     elastic = {"youngs_modulus_Pa": 5e6, "poisson_ratio": 0.3}
-    hz = sc.with_changes(grains={"contact_model": "hertz_mindlin", **elastic},
-                         intruder=elastic)
+    hz = sc.with_changes(grains={"contact_model": "hertz_mindlin", **elastic}, intruder=elastic)
     assert hz.contact_model().tangential == "mindlin"  # the default
     for k in VARIANTS:
         sk = hz.with_changes(grains={"hertz_tangential": k})

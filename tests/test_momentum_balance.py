@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from graindrag import experiment
 from conftest import D, R, cache_at, poured_bed
+from graindrag import experiment
 from test_experiments import small
 
 
@@ -29,15 +29,19 @@ def ploughed():
     keep = np.linalg.norm(box.minimum_image(st.position_m - centre), axis=1) >= big + R
     n = int(keep.sum())
     m = gd.thesis_grain()
-    both = gd.State(np.vstack([st.position_m[keep], centre]),
-                    np.vstack([st.velocity_m_per_s[keep], [0.05, 0.0, 0.0]]),
-                    np.vstack([st.omega_rad_per_s[keep], np.zeros(3)]),
-                    np.append(st.radius_m[keep], big),
-                    np.append(st.mass_kg[keep], 2500.0 * 4 / 3 * math.pi * big**3),
-                    np.append(np.zeros(n, np.int64), 0), np.append(np.zeros(n, bool), True))
+    both = gd.State(
+        np.vstack([st.position_m[keep], centre]),
+        np.vstack([st.velocity_m_per_s[keep], [0.05, 0.0, 0.0]]),
+        np.vstack([st.omega_rad_per_s[keep], np.zeros(3)]),
+        np.append(st.radius_m[keep], big),
+        np.append(st.mass_kg[keep], 2500.0 * 4 / 3 * math.pi * big**3),
+        np.append(np.zeros(n, np.int64), 0),
+        np.append(np.zeros(n, bool), True),
+    )
     sim = gd.Simulation(both, box, [m], 1e-5)
-    sim.prescribe([n], lambda t: (centre[None] + np.array([[0.05 * t, 0, 0]]),
-                                  np.array([[0.05, 0.0, 0.0]])))
+    sim.prescribe(
+        [n], lambda t: (centre[None] + np.array([[0.05 * t, 0, 0]]), np.array([[0.05, 0.0, 0.0]]))
+    )
     sim.run(2000)  # the grains meet the intruder's front
     return sim, n
 
@@ -63,8 +67,11 @@ def test_each_step_the_intruders_force_is_the_floor_s_and_weight_less_dp_dt(plou
         b = sim.momentum_balance()
         worst = max(worst, float(np.abs(b["residual"]).max()) / _scale(b))
         dp = b["momentum"] - prev["momentum"]
-        np.testing.assert_allclose(dp, 0.5 * sim.dt * (b["force"] + prev["force"]),
-                                   atol=1e-12 * np.abs(prev["weight"]).max() * sim.dt)
+        np.testing.assert_allclose(
+            dp,
+            0.5 * sim.dt * (b["force"] + prev["force"]),
+            atol=1e-12 * np.abs(prev["weight"]).max() * sim.dt,
+        )
         prev = b
     assert worst < 1e-12
     assert abs(prev["driven"][0]) > 1e-3 * abs(prev["weight"][1])  # a real drag
@@ -109,8 +116,7 @@ def test_a_recorded_run_carries_its_balance_and_splits_its_drag(recorded):
     f = ds["grains_force_N"].values
     dt = sc.numerics.dt_s
     w = float(np.abs(ds["grains_weight_N"].values).max())
-    np.testing.assert_allclose(np.diff(p, axis=0), 0.5 * dt * (f[1:] + f[:-1]),
-                               atol=1e-9 * w * dt)
+    np.testing.assert_allclose(np.diff(p, axis=0), 0.5 * dt * (f[1:] + f[:-1]), atol=1e-9 * w * dt)
     split = ds["drag_momentum_N"].values + ds["drag_floor_N"].values
     np.testing.assert_allclose(split, ds["drag_N"].values, atol=1e-11 * w)
     # a momentum recorded 1e-3 short (the mass of one grain in a thousand) fails it

@@ -5,10 +5,10 @@ import pytest
 from numba import njit
 
 import graindrag as gd
+from conftest import D, R, poured_bed
 from graindrag.cpu.neighbour_list import NeighbourList
 from graindrag.kernels import neighbours as KN
 from graindrag.kernels.contact import contact_law, eta_normal
-from conftest import D, R, poured_bed
 
 
 def listed_pairs(sim):
@@ -17,8 +17,13 @@ def listed_pairs(sim):
 
 
 def random_state(rng, n, box, with_intruder, intruder_radius=2.5 * D):
-    pos = np.column_stack([rng.uniform(0, box.length_x_m, n), rng.uniform(0, 6 * D, n),
-                           rng.uniform(0, box.length_z_m, n)])
+    pos = np.column_stack(
+        [
+            rng.uniform(0, box.length_x_m, n),
+            rng.uniform(0, 6 * D, n),
+            rng.uniform(0, box.length_z_m, n),
+        ]
+    )
     radius = np.full(n, R)
     driven = np.zeros(n, bool)
     if with_intruder:
@@ -37,13 +42,19 @@ def test_neighbour_list_equals_brute_force_pairs(with_intruder, width_d):
     rng = np.random.default_rng(width_d)
     if with_intruder:
         box = gd.Box(length_x_m=width_d * D, length_z_m=7 * D)
-        st = random_state(rng, 300 * width_d // 7, box, True,
-                          2.5 * D if width_d >= 7 else 0.8 * D)
+        st = random_state(rng, 300 * width_d // 7, box, True, 2.5 * D if width_d >= 7 else 0.8 * D)
     else:
         box = gd.Box(length_x_m=7 * D, length_z_m=width_d * D)
         st = random_state(rng, 300, box, False)
-    sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
-                        max_overlap_fraction=1.0, large_radius_factor=1.5)
+    sim = gd.Simulation(
+        st,
+        box,
+        [gd.thesis_grain()],
+        1e-5,
+        gravity_m_per_s2=(0, 0, 0),
+        max_overlap_fraction=1.0,
+        large_radius_factor=1.5,
+    )
     _, cx, _, cz, ncx, _, ncz = sim.engine.neighbours.grid(sim.engine.x)
     assert (ncx if with_intruder else ncz) == (2 if width_d == 3 else 6)
     assert sim.engine.large[sim.engine.index_of()[0]] == with_intruder
@@ -67,8 +78,7 @@ def _pairs_within(x, radius, lx, lz, reach):
 
 
 @pytest.mark.parametrize("r_max", [1.0, 2.0], ids=["0.5-1 R", "0.5-2 R"])
-def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_as_it_moves(
-        r_max):
+def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_as_it_moves(r_max):
     """Grain radii spread over the factor 2 the engine bins as grains (0.5 R to R, both
     ends present: R = 2 r_min is still a grain, ``large_radius_factor``), or over a factor
     4 (0.5 R to 2 R: the grains above 2 r_min go the large bodies' way, each its own row
@@ -85,8 +95,8 @@ def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_
     pos = [np.array([lx - 0.5 * D, 3.0 * D, lz - 0.2 * D])]
     radius = [big]
     sizes = np.concatenate([[0.5 * R, r_max * R], rng.uniform(0.5 * R, r_max * R, 3000)])
-    n_bodies = 501 if r_max == 1.0 else 281   # what the box holds loosely
-    for r in sizes:   # random sequential placement, overlaps of up to 2 % allowed
+    n_bodies = 501 if r_max == 1.0 else 281  # what the box holds loosely
+    for r in sizes:  # random sequential placement, overlaps of up to 2 % allowed
         for _ in range(20):
             p = np.array([rng.uniform(0, lx), rng.uniform(r, 6 * D), rng.uniform(0, lz)])
             d = np.array(pos) - p
@@ -107,19 +117,20 @@ def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_
     mat = gd.thesis_grain()
     st = gd.State.spheres(pos, radius, [mat], velocity_m_per_s=vel, driven=driven)
     # dt resolves the smallest grains' contact (17 steps); the skin is 0.1 d
-    sim = gd.Simulation(st, box, [mat], 2.5e-6, gravity_m_per_s2=(0, 0, 0), skin_m=0.1 * D,
-                        max_overlap_fraction=1.0)
-    large = sim.engine.large[sim.engine.index_of()]   # by id
+    sim = gd.Simulation(
+        st, box, [mat], 2.5e-6, gravity_m_per_s2=(0, 0, 0), skin_m=0.1 * D, max_overlap_fraction=1.0
+    )
+    large = sim.engine.large[sim.engine.index_of()]  # by id
     assert large[0]
     # the grains up to R = 2 r_min binned, the larger ones (0.5-2 R) large bodies
     np.testing.assert_array_equal(large[1:], radius[1:] > 2 * 0.5 * R)
-    assert r_max == 1.0 or large.sum() > 30   # 48 here
+    assert r_max == 1.0 or large.sum() > 30  # 48 here
     skin = sim.skin
     builds, x_built, checked = -1, None, 0
     for _ in range(400):
         x = sim.position_m
         listed = listed_pairs(sim)
-        if sim.n_builds != builds:   # a fresh list: exactly brute force's
+        if sim.n_builds != builds:  # a fresh list: exactly brute force's
             builds, x_built = sim.n_builds, x.copy()
             ref = _pairs_within(x, radius, lx, lz, skin)
             assert listed == ref, (sorted(ref - listed)[:5], sorted(listed - ref)[:5])
@@ -137,7 +148,7 @@ def test_neighbour_list_of_a_size_distribution_and_an_intruder_holds_every_pair_
         touching = _pairs_within(x, radius, lx, lz, 0.0)
         assert touching <= listed, sorted(touching - listed)[:5]
         sim.step()
-    assert checked > 10   # many builds, the intruder across both edges
+    assert checked > 10  # many builds, the intruder across both edges
     assert np.abs(sim.unwrapped_position_m[0] - pos[0])[[0, 2]].min() > 0.2 * D
 
 
@@ -150,16 +161,38 @@ def test_neighbour_list_built_from_a_wrong_row_estimate_is_still_complete(monkey
     rng = np.random.default_rng(5)
     box = gd.Box(length_x_m=7 * D, length_z_m=7 * D)
     st = random_state(rng, 400, box, True)
-    sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
-                        max_overlap_fraction=1.0)
-    ref = set(KN.brute_force_pairs(sim.position_m, st.radius_m, box.length_x_m,
-                                   box.length_z_m, sim.skin))
+    sim = gd.Simulation(
+        st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0), max_overlap_fraction=1.0
+    )
+    ref = set(
+        KN.brute_force_pairs(sim.position_m, st.radius_m, box.length_x_m, box.length_z_m, sim.skin)
+    )
     assert listed_pairs(sim) == ref and sum(np.diff(sim.engine.neighbours.row_ptr)) == len(ref)
 
 
 @njit(cache=True)
-def _brute_force_forces(x, v, w, radius, inv_mass, mass, lx, lz, kn, kt, zeta, xt, mu, hist,
-                        floor_hist, dt, update, gy, f, t):
+def _brute_force_forces(
+    x,
+    v,
+    w,
+    radius,
+    inv_mass,
+    mass,
+    lx,
+    lz,
+    kn,
+    kt,
+    zeta,
+    xt,
+    mu,
+    hist,
+    floor_hist,
+    dt,
+    update,
+    gy,
+    f,
+    t,
+):
     """O(N^2) reference: every pair tested every step, history in an N x N table."""
     n = x.shape[0]
     f[:] = 0.0
@@ -176,14 +209,31 @@ def _brute_force_forces(x, v, w, radius, inv_mass, mass, lx, lz, kn, kt, zeta, x
             if rsq >= rs * rs:
                 hist[i, j, :] = 0.0
                 continue
-            out = contact_law(dx, dy, dz, rsq, rs, v[i, 0] - v[j, 0], v[i, 1] - v[j, 1],
-                              v[i, 2] - v[j, 2], radius[i] * w[i, 0] + radius[j] * w[j, 0],
-                              radius[i] * w[i, 1] + radius[j] * w[j, 1],
-                              radius[i] * w[i, 2] + radius[j] * w[j, 2],
-                              mass[i] * mass[j] / (mass[i] + mass[j]), kn, kt,
-                              eta_normal(zeta, kn, mass[i] * mass[j] / (mass[i] + mass[j])), xt,
-                              mu, False,
-                              hist[i, j, 0], hist[i, j, 1], hist[i, j, 2], dt, update)
+            out = contact_law(
+                dx,
+                dy,
+                dz,
+                rsq,
+                rs,
+                v[i, 0] - v[j, 0],
+                v[i, 1] - v[j, 1],
+                v[i, 2] - v[j, 2],
+                radius[i] * w[i, 0] + radius[j] * w[j, 0],
+                radius[i] * w[i, 1] + radius[j] * w[j, 1],
+                radius[i] * w[i, 2] + radius[j] * w[j, 2],
+                mass[i] * mass[j] / (mass[i] + mass[j]),
+                kn,
+                kt,
+                eta_normal(zeta, kn, mass[i] * mass[j] / (mass[i] + mass[j])),
+                xt,
+                mu,
+                False,
+                hist[i, j, 0],
+                hist[i, j, 1],
+                hist[i, j, 2],
+                dt,
+                update,
+            )
             for d in range(3):
                 f[i, d] += out[d]
                 f[j, d] -= out[d]
@@ -195,11 +245,31 @@ def _brute_force_forces(x, v, w, radius, inv_mass, mass, lx, lz, kn, kt, zeta, x
             continue
         y = x[i, 1]
         if y < radius[i]:
-            out = contact_law(0.0, y, 0.0, y * y, radius[i], v[i, 0], v[i, 1], v[i, 2],
-                              radius[i] * w[i, 0], radius[i] * w[i, 1], radius[i] * w[i, 2],
-                              mass[i], kn, kt, eta_normal(zeta, kn, mass[i]),
-                              xt, mu, False,
-                              floor_hist[i, 0], floor_hist[i, 1], floor_hist[i, 2], dt, update)
+            out = contact_law(
+                0.0,
+                y,
+                0.0,
+                y * y,
+                radius[i],
+                v[i, 0],
+                v[i, 1],
+                v[i, 2],
+                radius[i] * w[i, 0],
+                radius[i] * w[i, 1],
+                radius[i] * w[i, 2],
+                mass[i],
+                kn,
+                kt,
+                eta_normal(zeta, kn, mass[i]),
+                xt,
+                mu,
+                False,
+                floor_hist[i, 0],
+                floor_hist[i, 1],
+                floor_hist[i, 2],
+                dt,
+                update,
+            )
             for d in range(3):
                 f[i, d] += out[d]
                 t[i, d] -= radius[i] * out[3 + d]
@@ -219,14 +289,16 @@ def brute_force_trajectory(st, box, mat, dt, n_steps):
     tab = gd.ContactTable([mat])
     p = [float(a[0, 0]) for a in tab.arrays()]
     args = (box.length_x_m, box.length_z_m, *p)
-    _brute_force_forces(x, v, w, st.radius_m, inv_m, st.mass_kg, *args, hist, fh, dt, False,
-                        -9.81, f, t)
+    _brute_force_forces(
+        x, v, w, st.radius_m, inv_m, st.mass_kg, *args, hist, fh, dt, False, -9.81, f, t
+    )
     for _ in range(n_steps):
         v += 0.5 * dt * f * inv_m[:, None]
         w += 0.5 * dt * t * inv_i[:, None]
         x += dt * v
-        _brute_force_forces(x, v, w, st.radius_m, inv_m, st.mass_kg, *args, hist, fh, dt, True,
-                            -9.81, f, t)
+        _brute_force_forces(
+            x, v, w, st.radius_m, inv_m, st.mass_kg, *args, hist, fh, dt, True, -9.81, f, t
+        )
         v += 0.5 * dt * f * inv_m[:, None]
         w += 0.5 * dt * t * inv_i[:, None]
     return x, v, w
@@ -277,8 +349,12 @@ def test_periodic_box_equals_explicit_images():
     big_box = gd.Box(length_x_m=18 * D, length_z_m=18 * D)
     shifts = [(a * 6 * D, 0.0, c * 6 * D) for a in range(3) for c in range(3)]
     big_pos = np.vstack([pos + s for s in shifts])
-    big = gd.Simulation(gd.State.spheres(big_pos, R, [mat], velocity_m_per_s=np.tile(vel, (9, 1))),
-                        big_box, [mat], 1e-5)
+    big = gd.Simulation(
+        gd.State.spheres(big_pos, R, [mat], velocity_m_per_s=np.tile(vel, (9, 1))),
+        big_box,
+        [mat],
+        1e-5,
+    )
     small.run(1000)
     big.run(1000)
     assert small.n_builds > 5
@@ -286,7 +362,7 @@ def test_periodic_box_equals_explicit_images():
     n = len(pos)
     got = big.unwrapped_position_m
     for k, s in enumerate(shifts):
-        assert np.abs(got[k * n:(k + 1) * n] - s - ref).max() < 1e-10 * D
+        assert np.abs(got[k * n : (k + 1) * n] - s - ref).max() < 1e-10 * D
 
 
 @pytest.mark.slow
@@ -301,8 +377,25 @@ def test_one_pass_build_equals_count_and_fill_and_falls_back_when_short_of_room(
     eng, nl = sim.engine, sim.engine.neighbours
     y0, cx, cy, cz, ncx, ncy, ncz = nl.grid(eng.x)
     cs, ca, _ = KN.bin_particles(eng.x, eng.large, y0, cx, cy, cz, ncx, ncy, ncz)
-    args = (eng.x, eng.radius, eng.large, np.flatnonzero(eng.large), cs, ca, y0, cx, cy, cz,
-            ncx, ncy, ncz, box.length_x_m, box.length_z_m, nl.skin, nl.rmax_small)
+    args = (
+        eng.x,
+        eng.radius,
+        eng.large,
+        np.flatnonzero(eng.large),
+        cs,
+        ca,
+        y0,
+        cx,
+        cy,
+        cz,
+        ncx,
+        ncy,
+        ncz,
+        box.length_x_m,
+        box.length_z_m,
+        nl.skin,
+        nl.rmax_small,
+    )
     old = (np.arange(sim.n), nl.row_ptr, nl.nbr, nl.hist)
     row_ptr = KN.count_neighbours(*args)
     nbr = np.empty(row_ptr[-1], np.int32)
@@ -334,10 +427,14 @@ def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit
     box = sim.box
     s = sim.state
     big = np.vstack([s.position_m, [0.2 * D, 2.0 * D, 7.9 * D]])  # across both edges
-    st2 = gd.State.spheres(big, np.append(s.radius_m, 1.5 * D), [mat],
-                           velocity_m_per_s=np.vstack([s.velocity_m_per_s, [0.1, 0, 0]]),
-                           omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
-                           driven=np.append(np.zeros(s.n, bool), True))
+    st2 = gd.State.spheres(
+        big,
+        np.append(s.radius_m, 1.5 * D),
+        [mat],
+        velocity_m_per_s=np.vstack([s.velocity_m_per_s, [0.1, 0, 0]]),
+        omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
+        driven=np.append(np.zeros(s.n, bool), True),
+    )
     sim = gd.Simulation(st2, box, [mat], 1e-5, max_overlap_fraction=1.0)
     eng, nl = sim.engine, sim.engine.neighbours
     n_small = sim.n - 1
@@ -358,7 +455,7 @@ def test_forces_summed_in_any_chunk_split_equal_one_chunk_and_repeat_bit_for_bit
     f16, t16, s16 = forces(split)
     for c in range(16):  # every partner of a chunk's rows inside its windows
         lo, hi = split[c], split[c + 1]
-        j = nl.nbr[nl.row_ptr[lo]:nl.row_ptr[hi]]
+        j = nl.nbr[nl.row_ptr[lo] : nl.row_ptr[hi]]
         below, above = nl.spill_len[c]
         assert j.min() >= lo - below and j.max() < hi + above
     assert np.abs(nl.spill_len[:, 0]).max() > 0  # some partners below a chunk
@@ -390,15 +487,22 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
     x0 = np.array([0.5 * D, 6.5 * D, 4.0 * D])
 
     def simulation(radius, model="linear_history", mat=mat):
-        st = gd.State.spheres(np.vstack([s.position_m, x0]), np.append(radius, 1.5 * D),
-                              [mat, mat], species=np.append(np.zeros(n, int), 1),
-                              velocity_m_per_s=np.vstack([s.velocity_m_per_s, [0.3, -0.05, 0]]),
-                              omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
-                              driven=np.append(np.zeros(n, bool), True))
-        sim = gd.Simulation(st, gd.Box(length_x_m=8 * D, length_z_m=8 * D), [mat, mat],
-                            1e-5, contact_model=model)
-        sim.prescribe([n], lambda t: ((x0 + np.array([0.3 * t, -0.05 * t, 0]))[None],
-                                      np.array([[0.3, -0.05, 0]])))
+        st = gd.State.spheres(
+            np.vstack([s.position_m, x0]),
+            np.append(radius, 1.5 * D),
+            [mat, mat],
+            species=np.append(np.zeros(n, int), 1),
+            velocity_m_per_s=np.vstack([s.velocity_m_per_s, [0.3, -0.05, 0]]),
+            omega_rad_per_s=np.vstack([s.omega_rad_per_s, [0, 0, 0]]),
+            driven=np.append(np.zeros(n, bool), True),
+        )
+        sim = gd.Simulation(
+            st, gd.Box(length_x_m=8 * D, length_z_m=8 * D), [mat, mat], 1e-5, contact_model=model
+        )
+        sim.prescribe(
+            [n],
+            lambda t: ((x0 + np.array([0.3 * t, -0.05 * t, 0]))[None], np.array([[0.3, -0.05, 0]])),
+        )
         return sim
 
     def both(sim, species=None):
@@ -435,7 +539,7 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
     apart = ~eng.large.copy()
     apart[nl.floor_idx] = False
     for k in np.flatnonzero(eng.large):
-        apart[nl.nbr[nl.row_ptr[k]:nl.row_ptr[k + 1]]] = False
+        apart[nl.nbr[nl.row_ptr[k] : nl.row_ptr[k + 1]]] = False
     (fu, _, _, _), (fg, _, _, _) = both(sim)
     (fr, _, _, _), (fgr, _, _, _) = both(sim, relabelled)
     assert sim.params[1, 1, P_MEFF] != sim.params[0, 0, P_MEFF] and apart.sum() > n // 2
@@ -454,8 +558,10 @@ def test_grain_rows_with_one_set_of_linear_constants_give_the_general_loops_forc
         sliding = max(sliding, _sliding_contacts(sim, mat.friction, n))
     assert sliding > 5  # the Coulomb cap (history rescaled) is exercised in grain rows
     hertz = gd.thesis_grain(youngs_modulus_Pa=5e6, poisson_ratio=0.3)
-    for radius, model, m in ((np.where(np.arange(n) % 2, 1.1, 1.0) * R, "linear_history", mat),
-                             (s.radius_m, "hertz_mindlin", hertz)):
+    for radius, model, m in (
+        (np.where(np.arange(n) % 2, 1.1, 1.0) * R, "linear_history", mat),
+        (s.radius_m, "hertz_mindlin", hertz),
+    ):
         sim = simulation(radius, model, m)
         sim.run(300)
         (fu, tu, hu, su), (fg, tg, hg, sg) = both(sim)
@@ -469,8 +575,9 @@ def _sliding_contacts(sim, friction, n_grains) -> int:
     fn = np.einsum("ij,ij->i", c["force_N"], c["normal"])
     ft = c["force_N"] - fn[:, None] * c["normal"]
     grains = (c["id_i"] < n_grains) & (c["id_j"] < n_grains)
-    return int(np.count_nonzero(grains & (np.linalg.norm(ft, axis=1)
-                                          >= 0.999 * friction * np.abs(fn))))
+    return int(
+        np.count_nonzero(grains & (np.linalg.norm(ft, axis=1) >= 0.999 * friction * np.abs(fn)))
+    )
 
 
 def test_contact_count_and_comoving_count_of_intruders_equal_brute_force():
@@ -485,8 +592,9 @@ def test_contact_count_and_comoving_count_of_intruders_equal_brute_force():
     radius[1], driven[1] = 2.5 * D, True
     vel = rng.normal(0, 0.1, pos.shape)
     st = gd.State.spheres(pos, radius, [gd.thesis_grain()], driven=driven, velocity_m_per_s=vel)
-    sim = gd.Simulation(st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0),
-                        max_overlap_fraction=1.0)
+    sim = gd.Simulation(
+        st, box, [gd.thesis_grain()], 1e-5, gravity_m_per_s2=(0, 0, 0), max_overlap_fraction=1.0
+    )
     x = sim.position_m
     for p in (0, 1, 5):
         d = x - x[p]

@@ -15,9 +15,13 @@ def _intruder_in_grains(material, box_d=12, seed=1):
     pos = np.vstack([pos, [3 * D, 3.5 * D, 6 * D]])
     radius = np.append(np.full(len(pos) - 1, R), 2.5 * D)
     driven = np.append(np.zeros(len(pos) - 1, bool), True)
-    st = gd.State.spheres(pos, radius, [material], driven=driven,
-                          velocity_m_per_s=np.vstack([rng.normal(0, 0.01, (len(pos) - 1, 3)),
-                                                      [[0.0, 0.0, 0.0]]]))
+    st = gd.State.spheres(
+        pos,
+        radius,
+        [material],
+        driven=driven,
+        velocity_m_per_s=np.vstack([rng.normal(0, 0.01, (len(pos) - 1, 3)), [[0.0, 0.0, 0.0]]]),
+    )
     return st, box
 
 
@@ -61,8 +65,9 @@ def test_driven_intruder_force_is_the_grains_springs_at_the_prescribed_time(inte
         after = sim.position_m
         at, t_f = (after, sim.time_s) if integrator == "verlet" else (before, t_before)
         f_hand, touching = spring_force_on(k, at, st.radius_m, box, kn)
-        f_other, _ = spring_force_on(k, before if integrator == "verlet" else after,
-                                     st.radius_m, box, kn)
+        f_other, _ = spring_force_on(
+            k, before if integrator == "verlet" else after, st.radius_m, box, kn
+        )
         if n < 2 or touching == 0:  # AB4's first force is the set-up evaluation at t = 0
             continue
         scale = np.abs(f_hand).max()
@@ -70,8 +75,12 @@ def test_driven_intruder_force_is_the_grains_springs_at_the_prescribed_time(inte
         # the force is not that of the other end of the step (the test can tell them apart)
         assert np.abs(f_other - f_hand).max() > 1e-5 * scale
         # the body sat at its prescribed position and velocity at that time
-        np.testing.assert_allclose(sim.unwrapped_position_m[k] if integrator == "verlet"
-                                   else at[k], motion(t_f)[0][0], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(
+            sim.unwrapped_position_m[k] if integrator == "verlet" else at[k],
+            motion(t_f)[0][0],
+            rtol=0,
+            atol=1e-15,
+        )
         checked += 1
     assert checked > 150
 
@@ -98,8 +107,9 @@ def test_driven_body_crossing_the_periodic_boundary_rebuilds_as_its_skin_implies
     steps = 2000
     for _ in range(steps):
         sim.step()
-        np.testing.assert_allclose(sim.unwrapped_position_m[k], motion(sim.time_s)[0][0],
-                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            sim.unwrapped_position_m[k], motion(sim.time_s)[0][0], rtol=0, atol=1e-12
+        )
     travel = v * steps * sim.dt
     assert travel > 2 * box.length_x_m
     implied = travel / (0.5 * sim.skin)
@@ -114,14 +124,20 @@ def test_accelerating_motion_with_a_steady_lead_in():
     prescribed acceleration is zero during the lead-in."""
     from graindrag.scenario import MotionSpec
 
-    m = MotionSpec(kind="accelerating", initial_velocity_m_per_s=0.05, acceleration_m_per_s2=2.0,
-                   lead_in_m=1e-3, travel_m=5e-3)
+    m = MotionSpec(
+        kind="accelerating",
+        initial_velocity_m_per_s=0.05,
+        acceleration_m_per_s2=2.0,
+        lead_in_m=1e-3,
+        travel_m=5e-3,
+    )
     tl = m.lead_in_s()
     assert tl == pytest.approx(0.02)
     for t in (0.0, 0.5 * tl, tl, 1.5 * tl, 3 * tl):
         h = 1e-7
-        assert (m.displacement(t + h) - m.displacement(t - h)) / (2 * h) == \
-            pytest.approx(m.velocity(t), rel=1e-6, abs=1e-9)
+        assert (m.displacement(t + h) - m.displacement(t - h)) / (2 * h) == pytest.approx(
+            m.velocity(t), rel=1e-6, abs=1e-9
+        )
     assert m.velocity(0.5 * tl) == 0.05 and m.acceleration(0.5 * tl) == 0.0
     assert m.acceleration(2 * tl) == 2.0
     assert m.displacement(tl) == pytest.approx(1e-3)

@@ -28,8 +28,9 @@ def test_readme_is_one_screen_with_what_it_promises():
     assert len(text.splitlines()) < 150
     assert "docs/drag_demo.png" in text
     cmds = blocks("bash")
-    assert cmds[0].strip() == ("python3 -m venv .venv && .venv/bin/pip install -e '.[studies]' "
-                               "&& .venv/bin/graindrag demo")
+    assert cmds[0].strip() == (
+        "python3 -m venv .venv && .venv/bin/pip install -e '.[studies]' && .venv/bin/graindrag demo"
+    )
     assert cmds[1].strip() == "bash scripts/test.sh"
     assert len(re.findall(r"\*\*\d+ min \d+ s\*\*", text)) == 2  # each one's measured time
     assert len(blocks("toml")[0].strip().splitlines()) == 12

@@ -53,17 +53,27 @@ def analytic_block(protocol, mu, dt=1e-5):
             t += dt
         rows.append((t, ctl.angle(t), v, ctl.phase))
         ctl.observe(t, v)
-    return dict(time_s=np.array([r[0] for r in rows]), tilt_deg=np.array([r[1] for r in rows]),
-                speed_m_per_s=np.array([r[2] for r in rows]), phase=[r[3] for r in rows],
-                end=ctl.phase, theta_turn_deg=ctl.theta_turn)
+    return dict(
+        time_s=np.array([r[0] for r in rows]),
+        tilt_deg=np.array([r[1] for r in rows]),
+        speed_m_per_s=np.array([r[2] for r in rows]),
+        phase=[r[3] for r in rows],
+        end=ctl.phase,
+        theta_turn_deg=ctl.theta_turn,
+    )
 
 
 @pytest.mark.parametrize("mu", [0.2, 0.5])
 def test_block_on_the_floor_slides_at_tan_theta_equal_friction(mu):
     onset = math.degrees(math.atan(mu))
-    protocol = repose.TiltProtocol(rate_deg_per_s=20.0, start_deg=onset - 1.5,
-                                   approach_rate_deg_per_s=100.0, onset_speed=1e-3,
-                                   flow_speed=2e-2, stop_hold_s=0.005)
+    protocol = repose.TiltProtocol(
+        rate_deg_per_s=20.0,
+        start_deg=onset - 1.5,
+        approach_rate_deg_per_s=100.0,
+        onset_speed=1e-3,
+        flow_speed=2e-2,
+        stop_hold_s=0.005,
+    )
     sim = block_on_floor(mu)
     vs = math.sqrt(G * D)
     series = repose.run_tilt(sim, np.array([True]), protocol, vs)
@@ -87,14 +97,21 @@ def test_sphere_rolls_out_of_a_pocket_of_three_at_the_geometric_angle(mu):
     s3 = math.sqrt(3.0)
     base = [(cx + R / s3, yb, cz - R), (cx + R / s3, yb, cz + R), (cx - 2 * R / s3, yb, cz)]
     top = (cx, yb + 2 * R * math.sqrt(2 / 3), cz)
-    st = gd.State.spheres(np.array(base + [top]), R, [mat],
-                          driven=np.array([True, True, True, False]))
+    st = gd.State.spheres(
+        np.array(base + [top]), R, [mat], driven=np.array([True, True, True, False])
+    )
     sim = gd.Simulation(st, gd.Box(length_x_m=10 * D, length_z_m=10 * D), [mat], 1e-5)
     sim.run(2000)  # it sinks into the pocket (1e-4 of its radius) and comes to rest
     tip = math.degrees(math.atan(1 / (2 * math.sqrt(2))))
     # no hold: the sphere that has rolled out hits the floor within 0.1 s
-    protocol = repose.TiltProtocol(rate_deg_per_s=10.0, start_deg=tip - 2.0, onset_speed=1e-3,
-                                   flow_speed=1e-2, flow_hold_s=0.0, down_rate_deg_per_s=2000.0)
+    protocol = repose.TiltProtocol(
+        rate_deg_per_s=10.0,
+        start_deg=tip - 2.0,
+        onset_speed=1e-3,
+        flow_speed=1e-2,
+        flow_hold_s=0.0,
+        down_rate_deg_per_s=2000.0,
+    )
     vs = math.sqrt(G * D)
     series = repose.run_tilt(sim, np.array([False, False, False, True]), protocol, vs)
     got = repose.read_angles(series, protocol, vs)
@@ -116,16 +133,22 @@ def test_a_slip_the_bed_arrests_at_constant_tilt_is_not_the_avalanche():
         if ctl.phase == "up" and ctl.slips == 0 and th >= 10.0 and slip_t is None:
             slip_t = t
         if slip_t is not None and ctl.slips == 0:  # 0.2 rising, then decaying
-            v = 0.2 * math.exp(-((t - slip_t) / 0.02) ** 2) + 0.02 * ((t - slip_t) < 0.01)
+            v = 0.2 * math.exp(-(((t - slip_t) / 0.02) ** 2)) + 0.02 * ((t - slip_t) < 0.01)
         elif th >= 12.0 or ctl.phase in ("hold", "down"):
             v = 0.5 if th > 11.0 else 0.0
         else:
             v = 0.0
         rows.append((t, th, v, ctl.phase))
         ctl.observe(t, v)
-    series = dict(time_s=np.array([r[0] for r in rows]), tilt_deg=np.array([r[1] for r in rows]),
-                  speed_m_per_s=np.array([r[2] for r in rows]), phase=[r[3] for r in rows],
-                  end=ctl.phase, theta_turn_deg=ctl.theta_turn, slips=ctl.slips)
+    series = dict(
+        time_s=np.array([r[0] for r in rows]),
+        tilt_deg=np.array([r[1] for r in rows]),
+        speed_m_per_s=np.array([r[2] for r in rows]),
+        phase=[r[3] for r in rows],
+        end=ctl.phase,
+        theta_turn_deg=ctl.theta_turn,
+        slips=ctl.slips,
+    )
     got = repose.read_angles(series, p, 1.0)
     assert got["end"] == "stopped" and got["slips"] == 1
     assert got["theta_max_deg"] == pytest.approx(12.0, abs=0.02)
@@ -161,9 +184,14 @@ def test_tiny_bed_end_to_end_angle_grows_with_friction(tmp_path, monkeypatch):
     protocol = repose.TiltProtocol(rate_deg_per_s=40.0, start_deg=4.0)
     out = {}
     for mu in (0.1, 0.5):
-        r = repose.measure({"grains": {"friction": mu}, "dt_s": 1e-5, "name": f"mu{mu}"},
-                           length_x_d=6.0, length_z_d=5.0, height_d=5.0, seed=0,
-                           protocol=protocol)
+        r = repose.measure(
+            {"grains": {"friction": mu}, "dt_s": 1e-5, "name": f"mu{mu}"},
+            length_x_d=6.0,
+            length_z_d=5.0,
+            height_d=5.0,
+            seed=0,
+            protocol=protocol,
+        )
         repose.write_json(tmp_path / "study" / "runs" / f"{repose.run_name(r)}.json", r)
         assert r["stopped"], r["end"]
         assert 0 < r["theta_r_deg"] < r["theta_max_deg"] < 45
@@ -177,7 +205,8 @@ def test_tiny_bed_end_to_end_angle_grows_with_friction(tmp_path, monkeypatch):
     repose.write_json(tmp_path / "study" / "summary.json", summary)
     back = json.loads((tmp_path / "study" / "summary.json").read_text())
     assert back["angle_of_repose"]["mu0.5"]["theta_r_deg"]["values"] == [
-        pytest.approx(out[0.5]["theta_r_deg"])]
+        pytest.approx(out[0.5]["theta_r_deg"])
+    ]
     from graindrag.extras import missing
 
     if not missing("studies"):

@@ -7,12 +7,13 @@ import json
 
 import numpy as np
 import pytest
-from conftest import D, cache_at
-from test_experiments import small
 
+from conftest import D, cache_at
 from graindrag import experiment
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario
+from test_experiments import small
+
 
 @pytest.fixture(scope="module")
 def pair_bed_cache(tmp_path_factory):
@@ -20,22 +21,26 @@ def pair_bed_cache(tmp_path_factory):
     return tmp_path_factory.mktemp("pair-bed-cache")
 
 
-TRAVEL = 4.5 * D   # 1.5 intruder diameters at 0.05 m/s (Fr 0.75)
+TRAVEL = 4.5 * D  # 1.5 intruder diameters at 0.05 m/s (Fr 0.75)
 
 
 def _tail_mean(series):
     """Mean of the second half and its standard error from 8 block means."""
-    tail = np.asarray(series)[len(series) // 2:]
+    tail = np.asarray(series)[len(series) // 2 :]
     blocks = np.array([b.mean() for b in np.array_split(tail, 8)])
     return float(tail.mean()), float(blocks.std(ddof=1) / np.sqrt(len(blocks)))
 
 
 @pytest.mark.slow
 def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(pair_bed_cache):
-    fast = {"grow_time_s": 0.01}   # both grown in place, quickly (CI time)
+    fast = {"grow_time_s": 0.01}  # both grown in place, quickly (CI time)
     one = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast)
-    two = small(motion={"travel_m": TRAVEL}, bed={"length_z_m": 32 * D}, intruder=fast,
-                companions=[{"across_m": 16 * D}])
+    two = small(
+        motion={"travel_m": TRAVEL},
+        bed={"length_z_m": 32 * D},
+        intruder=fast,
+        companions=[{"across_m": 16 * D}],
+    )
     with cache_at(pair_bed_cache):
         r1 = experiment.run(one)
         r2 = experiment.run(two)
@@ -53,8 +58,11 @@ def test_far_apart_intruders_each_feel_the_single_intruder_s_drag(pair_bed_cache
     single = _tail_mean(r1.dataset["drag_N"].values)
     for i in range(2):
         each = _tail_mean(ds["intruder_drag_N"].values[:, i])
-        assert abs(each[0] - single[0]) < 3 * np.hypot(each[1], single[1]) + 0.05 * single[0], \
-            (i, each, single)
+        assert abs(each[0] - single[0]) < 3 * np.hypot(each[1], single[1]) + 0.05 * single[0], (
+            i,
+            each,
+            single,
+        )
     assert single[0] > 0
 
 
@@ -64,26 +72,32 @@ def test_several_intruders_are_refused_where_they_cannot_be(tmp_path):
     with pytest.raises(ConfigError, match=r"companions\[0\].*overlaps the first"):
         small(companions=[{"along_m": 2 * D}])
     with pytest.raises(ConfigError, match=r"companions\[1\].*overlaps companions\[0\]"):
-        small(bed={"length_z_m": 40 * D}, companions=[{"across_m": 10 * D},
-                                                       {"across_m": 12 * D}])
+        small(bed={"length_z_m": 40 * D}, companions=[{"across_m": 10 * D}, {"across_m": 12 * D}])
     with pytest.raises(ConfigError, match=r"companions\[0\].below_m"):
         small(companions=[{"across_m": 8 * D, "below_m": -2.5 * D}])
     with pytest.raises(ConfigError, match="companions"):
-        small(motion={"kind": "vertical", "velocity_m_per_s": 0.1},
-              companions=[{"across_m": 8 * D}])
+        small(
+            motion={"kind": "vertical", "velocity_m_per_s": 0.1}, companions=[{"across_m": 8 * D}]
+        )
     sc = small(companions=[{"across_m": 8 * D, "diameter_m": 2 * D}])
-    assert Scenario.from_toml(sc.to_toml()) == sc     # [[companions]] round-trips
+    assert Scenario.from_toml(sc.to_toml()) == sc  # [[companions]] round-trips
 
 
 @pytest.mark.slow
-def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_path,
-                                                                          pair_bed_cache):
+def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(
+    tmp_path, pair_bed_cache
+):
     """Each intruder's series is in the checkpoint: a run stopped after 20 samples and
     resumed from its last checkpoint ends with the same series, bit for bit, as the run
     that was never stopped."""
     fast = {"grow_time_s": 0.01}
-    two = small(motion={"travel_m": 1.5 * D}, bed={"length_z_m": 32 * D}, intruder=fast,
-                companions=[{"across_m": 16 * D}], output={"checkpoint_every_s": 1e-3})
+    two = small(
+        motion={"travel_m": 1.5 * D},
+        bed={"length_z_m": 32 * D},
+        intruder=fast,
+        companions=[{"across_m": 16 * D}],
+        output={"checkpoint_every_s": 1e-3},
+    )
 
     class Crash(Exception):
         pass
@@ -99,8 +113,7 @@ def test_a_run_of_two_intruders_killed_part_way_resumes_to_the_same_series(tmp_p
             experiment.run(two, progress=crash, checkpoint_path=ck)
         assert ck.exists()
         again = experiment.run(two, checkpoint_path=ck, resume=True)
-    for name in ("drag_N", "intruder_drag_N", "intruder_displacement_m",
-                 "intruder_speed_m_per_s"):
+    for name in ("drag_N", "intruder_drag_N", "intruder_displacement_m", "intruder_speed_m_per_s"):
         assert np.array_equal(whole.dataset[name].values, again.dataset[name].values), name
     assert whole.dataset.sizes["time"] > 20
 
@@ -112,10 +125,17 @@ def test_an_adaptive_run_stops_only_once_every_intruder_is_steady(pair_bed_cache
     a real adaptive run of two reports each intruder's stop, and stops only when every
     one is precise enough."""
     rng = np.random.default_rng(1)
-    rec = experiment.DragRecorder(small(), 0, (1.0, 0.0, 0.0), 0.0, 0.0, np.zeros(3),
-                                  others=[(0, np.zeros(3)), (1, np.zeros(3))])
+    rec = experiment.DragRecorder(
+        small(),
+        0,
+        (1.0, 0.0, 0.0),
+        0.0,
+        0.0,
+        np.zeros(3),
+        others=[(0, np.zeros(3)), (1, np.zeros(3))],
+    )
     n = 200
-    first = 100 + rng.normal(0, 5, n)                    # steady: 0.5 % error
+    first = 100 + rng.normal(0, 5, n)  # steady: 0.5 % error
     rising = np.linspace(10, 200, n) + rng.normal(0, 5, n)
     rec.rows = [[0.0] * experiment.COLUMN_INDEX["drag_star"] + [f] for f in first]
     rec.intruder_rows = [[f, 0.0, 0.0, g, 0.0, 0.0] for f, g in zip(first, rising)]
@@ -123,19 +143,27 @@ def test_an_adaptive_run_stops_only_once_every_intruder_is_steady(pair_bed_cache
     assert in0 and e0 < 0.02 and not in1
     fast = {"grow_time_s": 0.01}
     adaptive = {"travel_m": 1.2 * D, "steady_error_fraction": 0.2, "min_travel_m": 0.3 * D}
-    ramp = {"kind": "accelerating", "initial_velocity_m_per_s": 0.01,
-            "acceleration_m_per_s2": 10.0, "travel_m": 1.2 * D}
-    two = small(motion=adaptive, bed={"length_z_m": 32 * D}, intruder=fast,
-                companions=[{"across_m": 16 * D, "motion": ramp}])
+    ramp = {
+        "kind": "accelerating",
+        "initial_velocity_m_per_s": 0.01,
+        "acceleration_m_per_s2": 10.0,
+        "travel_m": 1.2 * D,
+    }
+    two = small(
+        motion=adaptive,
+        bed={"length_z_m": 32 * D},
+        intruder=fast,
+        companions=[{"across_m": 16 * D, "motion": ramp}],
+    )
     with cache_at(pair_bed_cache):
         ds = experiment.run(two).dataset
     stop = json.loads(ds.attrs["run_report"])["steady_stop"]
     each = stop["per_intruder"]
     assert len(each) == 2 and each[0]["relative_error"] == stop["relative_error"]
-    for j, p in enumerate(each):   # each one's error is that of its own series
+    for j, p in enumerate(each):  # each one's error is that of its own series
         err, inside = experiment.steady_error(ds["intruder_drag_N"].values[:, j])
         assert p["relative_error"] == pytest.approx(err, rel=1e-9)
-    if stop["travel_m"] < 1.2 * D * 0.99:   # stopped early: every intruder was steady
+    if stop["travel_m"] < 1.2 * D * 0.99:  # stopped early: every intruder was steady
         assert all(p["reached"] for p in each)
 
 
@@ -145,15 +173,26 @@ def test_a_companion_on_its_own_faster_motion_that_catches_the_first_is_refused(
     motion and the instant. Slower, or beside the first, it is accepted."""
     Di = 3 * D
     behind = {"along_m": -2 * Di}
-    with pytest.raises(ConfigError, match=r"companions\[0\]\.motion.*runs into the first "
-                                          r"intruder at t = 0\.0[0-9]+ s"):
-        small(motion={"travel_m": 4 * Di}, bed={"length_x_m": 40 * D},
-              companions=[dict(behind, motion={"velocity_m_per_s": 0.1, "travel_m": 4 * Di})])
-    small(motion={"travel_m": 4 * Di}, bed={"length_x_m": 40 * D},
-          companions=[dict(behind, motion={"velocity_m_per_s": 0.04, "travel_m": 4 * Di})])
-    small(motion={"travel_m": 4 * Di}, bed={"length_z_m": 32 * D},
-          companions=[{"across_m": 16 * D, "motion": {"velocity_m_per_s": 0.5,
-                                                      "travel_m": 4 * Di}}])
+    with pytest.raises(
+        ConfigError,
+        match=r"companions\[0\]\.motion.*runs into the first "
+        r"intruder at t = 0\.0[0-9]+ s",
+    ):
+        small(
+            motion={"travel_m": 4 * Di},
+            bed={"length_x_m": 40 * D},
+            companions=[dict(behind, motion={"velocity_m_per_s": 0.1, "travel_m": 4 * Di})],
+        )
+    small(
+        motion={"travel_m": 4 * Di},
+        bed={"length_x_m": 40 * D},
+        companions=[dict(behind, motion={"velocity_m_per_s": 0.04, "travel_m": 4 * Di})],
+    )
+    small(
+        motion={"travel_m": 4 * Di},
+        bed={"length_z_m": 32 * D},
+        companions=[{"across_m": 16 * D, "motion": {"velocity_m_per_s": 0.5, "travel_m": 4 * Di}}],
+    )
 
 
 @pytest.mark.slow
@@ -172,11 +211,17 @@ def test_companions_are_neither_comoving_grains_nor_in_the_slice(pair_bed_cache)
     state.velocity_m_per_s[ids] = (0.05, 0.0, 0.0)
     sim = bedmod.make_simulation(sc, state)
     e = np.array([1.0, 0.0, 0.0])
-    rec = experiment.DragRecorder(sc, ids[0], e, surface, 0.0, centre,
-                                  others=list(zip(ids, experiment.intruder_centres(sc,
-                                                                                  centre))))
+    rec = experiment.DragRecorder(
+        sc,
+        ids[0],
+        e,
+        surface,
+        0.0,
+        centre,
+        others=list(zip(ids, experiment.intruder_centres(sc, centre))),
+    )
     rec.sample(sim)
-    comoving = rec.rows[-1][-len(experiment.COMOVING_FRACTIONS):]
+    comoving = rec.rows[-1][-len(experiment.COMOVING_FRACTIONS) :]
     assert comoving == [0] * len(experiment.COMOVING_FRACTIONS)
     # the same count with only the first left out sees the companion: the test can fail
     assert list(sim.count_moving_along(e, [0.5 * 0.05], exclude_id=ids[0])) == [1]
@@ -186,5 +231,5 @@ def test_companions_are_neither_comoving_grains_nor_in_the_slice(pair_bed_cache)
     dz = x[:, 2] - x[ids[0], 2]
     dz -= sc.bed.length_z_m * np.round(dz / sc.bed.length_z_m)
     in_plane = np.abs(dz) < 0.5 * D
-    assert in_plane[ids[1]]                       # the companion is in the plane
-    assert n_slice == int(in_plane.sum()) - 2     # and left out of the slice, as the first
+    assert in_plane[ids[1]]  # the companion is in the plane
+    assert n_slice == int(in_plane.sum()) - 2  # and left out of the slice, as the first

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import graindrag as gd
+from conftest import D, R, poured_bed
 from graindrag.errors import ConfigError
 from graindrag.sleep import SleepThresholds
-from conftest import D, R, poured_bed
 
 G = 9.81
 # thresholds of the tests: the calm of a quenched small bed (speed in sqrt(g d) = 0.11
@@ -35,11 +35,16 @@ def with_dropped_grain(state, height_d=3.0, v_down=0.3):
     top = x[:, 1].max()
     centre = np.array([x[:, 0].mean(), top + height_d * D, x[:, 2].mean()])
     n = state.n
-    return gd.State(np.vstack([x, centre]),
-                    np.vstack([state.velocity_m_per_s, [0.0, -v_down, 0.0]]),
-                    np.vstack([state.omega_rad_per_s, np.zeros(3)]),
-                    np.append(state.radius_m, R), np.append(state.mass_kg, state.mass_kg[0]),
-                    np.append(state.species, 0), np.zeros(n + 1, bool), state.history)
+    return gd.State(
+        np.vstack([x, centre]),
+        np.vstack([state.velocity_m_per_s, [0.0, -v_down, 0.0]]),
+        np.vstack([state.omega_rad_per_s, np.zeros(3)]),
+        np.append(state.radius_m, R),
+        np.append(state.mass_kg, state.mass_kg[0]),
+        np.append(state.species, 0),
+        np.zeros(n + 1, bool),
+        state.history,
+    )
 
 
 def frozen_by_id(sim):
@@ -76,15 +81,29 @@ def internal_force_sum(sim) -> float:
 @pytest.mark.parametrize("model", ["linear_history", "hertz_mindlin"])
 def test_zero_thresholds_let_nothing_sleep_and_the_run_equals_one_without_sleep(bed, model):
     state, box = bed
-    m = gd.thesis_grain() if model == "linear_history" else gd.Material(
-        density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3, restitution=0.7,
-        friction=0.5)
+    m = (
+        gd.thesis_grain()
+        if model == "linear_history"
+        else gd.Material(
+            density_kg_per_m3=2500.0,
+            youngs_modulus_Pa=5e6,
+            poisson_ratio=0.3,
+            restitution=0.7,
+            friction=0.5,
+        )
+    )
     st = with_dropped_grain(state, height_d=0.5, v_down=0.5)
     rng = np.random.default_rng(1)
     st.velocity_m_per_s = st.velocity_m_per_s + rng.normal(0, 0.01, (st.n, 3))
     ref = gd.Simulation(st, box, [m], 1e-5, contact_model=model)
-    zero = gd.Simulation(st, box, [m], 1e-5, contact_model=model,
-                         sleep=SleepThresholds(0.0, 0.0, 0.0, steps=1, every_steps=1))
+    zero = gd.Simulation(
+        st,
+        box,
+        [m],
+        1e-5,
+        contact_model=model,
+        sleep=SleepThresholds(0.0, 0.0, 0.0, steps=1, every_steps=1),
+    )
     for _ in range(8):
         ref.run(100)
         zero.run(100)
@@ -92,8 +111,10 @@ def test_zero_thresholds_let_nothing_sleep_and_the_run_equals_one_without_sleep(
     moved = np.abs(ref.position_m - st.position_m).max()
     assert moved > 0.01 * D  # something happened
     assert np.abs(zero.position_m - ref.position_m).max() < 1e-10 * D
-    assert np.abs(zero.velocity_m_per_s - ref.velocity_m_per_s).max() < \
-        1e-8 * np.abs(ref.velocity_m_per_s).max()
+    assert (
+        np.abs(zero.velocity_m_per_s - ref.velocity_m_per_s).max()
+        < 1e-8 * np.abs(ref.velocity_m_per_s).max()
+    )
 
 
 @pytest.mark.slow
@@ -172,9 +193,10 @@ def test_a_checkpoint_with_sleeping_grains_resumes_bit_for_bit(bed):
     assert sim.asleep_count > 0
     saved = sim.checkpoint()
     sim.run(1500)
-    assert not np.array_equal(sim.asleep_by_id[saved["portable_asleep_ids"]],
-                              np.ones(len(saved["portable_asleep_ids"]), bool)) or \
-        sim.asleep_count != len(saved["portable_asleep_ids"])  # the drop woke some
+    assert not np.array_equal(
+        sim.asleep_by_id[saved["portable_asleep_ids"]],
+        np.ones(len(saved["portable_asleep_ids"]), bool),
+    ) or sim.asleep_count != len(saved["portable_asleep_ids"])  # the drop woke some
     again = gd.Simulation(st, box, [m], 1e-5)
     again.restore(saved)
     assert again.sleep == CALM
@@ -197,12 +219,20 @@ def test_a_checkpoint_with_sleeping_grains_resumes_bit_for_bit(bed):
     assert np.abs(port.position_m - exact.position_m).max() < 1e-9 * D
 
 
-@pytest.mark.parametrize("field,value", [("speed_m_per_s", -1.0), ("spin_rad_per_s", np.inf),
-                                         ("force_weight_fraction", "0.1"), ("steps", 0),
-                                         ("every_steps", 2.5)])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("speed_m_per_s", -1.0),
+        ("spin_rad_per_s", np.inf),
+        ("force_weight_fraction", "0.1"),
+        ("steps", 0),
+        ("every_steps", 2.5),
+    ],
+)
 def test_bad_sleep_thresholds_are_refused_in_one_line(field, value):
-    kw = dict(speed_m_per_s=1e-4, spin_rad_per_s=0.1, force_weight_fraction=0.05, steps=10,
-              every_steps=5)
+    kw = dict(
+        speed_m_per_s=1e-4, spin_rad_per_s=0.1, force_weight_fraction=0.05, steps=10, every_steps=5
+    )
     kw[field] = value
     with pytest.raises(ConfigError) as e:
         SleepThresholds(**kw)
@@ -216,8 +246,9 @@ def test_a_wake_threshold_below_the_sleep_threshold_is_refused():
     from graindrag.scenario import preset
 
     with pytest.raises(ConfigError) as e:
-        preset("tiny").with_changes(numerics=dict(sleep=True, sleep_force_fraction=0.5,
-                                                  sleep_wake_force_fraction=0.2))
+        preset("tiny").with_changes(
+            numerics=dict(sleep=True, sleep_force_fraction=0.5, sleep_wake_force_fraction=0.2)
+        )
     assert "numerics.sleep_wake_force_fraction" in {p[0] for p in e.value.problems}
 
 
@@ -227,16 +258,18 @@ def test_sleep_is_refused_where_it_cannot_run(bed):
 
     sc = preset("tiny")
     on = dict(sleep=True)
-    for numerics, field in ((dict(on, integrator="ab4", dt_s=4e-6), "numerics.sleep"),
-                            (dict(on, device="cuda"), "numerics.sleep"),
-                            (dict(on, sleep_force_fraction=-0.1),
-                             "numerics.sleep_force_fraction")):
+    for numerics, field in (
+        (dict(on, integrator="ab4", dt_s=4e-6), "numerics.sleep"),
+        (dict(on, device="cuda"), "numerics.sleep"),
+        (dict(on, sleep_force_fraction=-0.1), "numerics.sleep_force_fraction"),
+    ):
         with pytest.raises(ConfigError) as e:
             sc.with_changes(numerics=numerics)
         assert field in {p[0] for p in e.value.problems}
     with pytest.raises(ConfigError) as e:
-        sc.with_changes(numerics=on, floor={"vibration_amplitude_m": 1e-4,
-                                            "vibration_frequency_hz": 50.0})
+        sc.with_changes(
+            numerics=on, floor={"vibration_amplitude_m": 1e-4, "vibration_frequency_hz": 50.0}
+        )
     assert "numerics.sleep" in {p[0] for p in e.value.problems}
     with pytest.raises(ConfigError) as e:
         lammps_backend.prepare(sc.with_changes(numerics=on), "/nonexistent-never-made")
@@ -255,5 +288,6 @@ def test_sleep_is_refused_where_it_cannot_run(bed):
     assert sc.with_changes(numerics=on).bed_digest() == sc.bed_digest()
     from graindrag.experiment import immersion_digest
 
-    assert immersion_digest(sc.with_changes(numerics=on), None, "x") == \
-        immersion_digest(sc, None, "x")
+    assert immersion_digest(sc.with_changes(numerics=on), None, "x") == immersion_digest(
+        sc, None, "x"
+    )

@@ -89,8 +89,13 @@ def test_two_grains_and_a_chain_have_the_analytic_frequencies():
     for n in (2, 3):
         pos = np.array([[5 * D + k * pitch, 5 * D, 5 * D] for k in range(n)])
         st = gd.State.spheres(pos, R, [m])
-        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D, floor=False),
-                            [m], 1e-6, gravity_m_per_s2=(0, 0, 0))
+        sim = gd.Simulation(
+            st,
+            gd.Box(length_x_m=20 * D, length_z_m=20 * D, floor=False),
+            [m],
+            1e-6,
+            gravity_m_per_s2=(0, 0, 0),
+        )
         w2 = np.linalg.eigvalsh(_network(sim).dense())
         if n == 2:  # normal 2 kn / m; slip + both spins 7 kt / m, twice
             want = [2 * 800 / MASS, 7 * 700 / MASS, 7 * 700 / MASS]
@@ -235,9 +240,12 @@ def test_bed_limit_equals_the_dense_all_mode_limit(bed, integrator, kt_factor):
 
 
 def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
-    with pytest.raises(gd.ConfigError, match=r"numerics.dt_s = 1e-05: beyond the ab4 stability "
-                       r"limit: the tangential-spring, rotation-dominated \('gear'\) mode of "
-                       r"the bed .* largest stable dt 5\.\d+e-06 s"):
+    with pytest.raises(
+        gd.ConfigError,
+        match=r"numerics.dt_s = 1e-05: beyond the ab4 stability "
+        r"limit: the tangential-spring, rotation-dominated \('gear'\) mode of "
+        r"the bed .* largest stable dt 5\.\d+e-06 s",
+    ):
         stability.check_bed(bed, "ab4", 1e-5)
     eng = bed.engine
     state = eng.x.copy(), eng.v.copy(), eng.neighbours.hist.copy(), bed.step_count
@@ -256,23 +264,24 @@ def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
 def sheared_grain(integrator, omega_t_dt, steps=400):
     """conftest's sheared floor grain at omega_t dt (omega_t = sqrt(3.5 kt / m)):
     its tangential history |xi| per step."""
-    return sheared_floor_grain(integrator, omega_t_dt / math.sqrt(3.5 * 700 / MASS),
-                               steps)[1]
+    return sheared_floor_grain(integrator, omega_t_dt / math.sqrt(3.5 * 700 / MASS), steps)[1]
 
 
 def measured_growth(amp, omega_dt):
     """Amplitude factor per step: a fit of log(envelope) (the maximum over each period)
     while it stays between 1e-8 and 1e4 of its start."""
     p = int(math.ceil(2 * math.pi / omega_dt)) + 1
-    env = np.array([amp[k:k + p].max() for k in range(0, len(amp) - p, p)])
+    env = np.array([amp[k : k + p].max() for k in range(0, len(amp) - p, p)])
     ok = np.flatnonzero((env < 1e4 * env[1]) & (env > 1e-8 * env[1]))
     ok = ok[ok >= 1]
-    ok = ok[:np.argmax(np.diff(np.r_[ok, 10**9]) > 1) + 1]
+    ok = ok[: np.argmax(np.diff(np.r_[ok, 10**9]) > 1) + 1]
     return math.exp(np.polyfit(ok * p, np.log(env[ok]), 1)[0])
 
 
-@pytest.mark.parametrize("integrator,h", [("ab4", 0.50), ("ab4", 0.59), ("ab4", 0.62),
-                                          ("verlet", 1.75), ("verlet", 1.78)])
+@pytest.mark.parametrize(
+    "integrator,h",
+    [("ab4", 0.50), ("ab4", 0.59), ("ab4", 0.62), ("verlet", 1.75), ("verlet", 1.78)],
+)
 def test_tangential_growth_rate_of_a_real_run_is_the_models(integrator, h):
     """The measured amplitude factor per step of the real law's tangential mode equals
     the coded scheme's model within 1 %; the old model (xi integrated by AB4) said
@@ -297,16 +306,29 @@ def oblique_impact(integrator, n_per_contact, material, v=(0.05, -0.1), offset=0
     w_t = math.sqrt(kt / m_t)
     z_t = material.tangential_damping_ratio * eta_n / (2 * math.sqrt(kt * m_t))
     wd = w_t * math.sqrt(1 - z_t**2)
-    exact = v[0] * math.exp(-z_t * w_t * tc) * (math.cos(wd * tc)
-                                                 - z_t / math.sqrt(1 - z_t**2) * math.sin(wd * tc))
+    exact = (
+        v[0]
+        * math.exp(-z_t * w_t * tc)
+        * (math.cos(wd * tc) - z_t / math.sqrt(1 - z_t**2) * math.sin(wd * tc))
+    )
     dt = tc / (n_per_contact + offset)
-    st = gd.State.spheres(np.array([[10 * D, R, 10 * D]]), R, [material],
-                          velocity_m_per_s=np.array([[v[0], v[1], 0.0]]))
+    st = gd.State.spheres(
+        np.array([[10 * D, R, 10 * D]]),
+        R,
+        [material],
+        velocity_m_per_s=np.array([[v[0], v[1], 0.0]]),
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sim = gd.Simulation(st, gd.Box(length_x_m=20 * D, length_z_m=20 * D), [material], dt,
-                            gravity_m_per_s2=(0, 0, 0), integrator=integrator,
-                            allow_unstable_dt=True)
+        sim = gd.Simulation(
+            st,
+            gd.Box(length_x_m=20 * D, length_z_m=20 * D),
+            [material],
+            dt,
+            gravity_m_per_s2=(0, 0, 0),
+            integrator=integrator,
+            allow_unstable_dt=True,
+        )
     sim.run(int(1.3 * tc / dt) + 5)
     assert sim.position_m[0, 1] > R  # left the floor
     vel, w = sim.velocity_m_per_s[0], sim.omega_rad_per_s[0]
@@ -324,8 +346,10 @@ NS = (40, 80, 160, 320)
 def test_ab4_tangential_rebound_converges_at_first_order():
     """The history is accumulated by an Euler step (local error O(dt^2)): order 1,
     at the thesis's damping and without damping alike."""
-    for mat in (gd.thesis_grain(friction=1e3),
-                gd.thesis_grain(friction=1e3, restitution=1.0, tangential_damping_ratio=0.0)):
+    for mat in (
+        gd.thesis_grain(friction=1e3),
+        gd.thesis_grain(friction=1e3, restitution=1.0, tangential_damping_ratio=0.0),
+    ):
         p = orders([oblique_impact("ab4", n, mat) for n in NS])
         assert np.all((p > 0.85) & (p < 1.15)), p
 
@@ -363,15 +387,24 @@ def test_floor_contacts_are_taken_at_the_floor_s_height():
     assert raised.floor_state[0] == pytest.approx(2 * amp, rel=1e-12)
     net, ref = stability.network_of(raised), stability.network_of(fixed)
     assert net.n_contacts == ref.n_contacts == 1
-    np.testing.assert_allclose(np.linalg.eigvalsh(net.dense()), np.linalg.eigvalsh(ref.dense()),
-                               atol=1e-9 * 3.5 * 700 / MASS)
+    np.testing.assert_allclose(
+        np.linalg.eigvalsh(net.dense()),
+        np.linalg.eigvalsh(ref.dense()),
+        atol=1e-9 * 3.5 * 700 / MASS,
+    )
     assert stability.check_bed(raised, "verlet", 1e-6)["dt_limit_s"] == pytest.approx(
-        stability.check_bed(fixed, "verlet", 1e-6)["dt_limit_s"], rel=1e-9)
+        stability.check_bed(fixed, "verlet", 1e-6)["dt_limit_s"], rel=1e-9
+    )
 
 
 # ------------------------------------------- Hertz-Mindlin beds (review, issue 37)
-HERTZ_BED = dict(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-                 restitution=0.7, friction=0.2)
+HERTZ_BED = dict(
+    density_kg_per_m3=2500.0,
+    youngs_modulus_Pa=5e6,
+    poisson_ratio=0.3,
+    restitution=0.7,
+    friction=0.2,
+)
 
 
 @pytest.fixture(scope="module")

@@ -6,19 +6,16 @@ import math
 import numpy as np
 import pytest
 import xarray as xr
-from conftest import cache_at
 
+from conftest import cache_at
 from graindrag.scenario import MaterialSpec, Scenario
-from graindrag.studies import analysis
-from graindrag.studies import plan
-from graindrag.studies import registry
-from graindrag.studies import sweep
-from graindrag.studies import thesis
+from graindrag.studies import analysis, plan, registry, sweep, thesis
 
 D = 1.2e-3
 
 
 # ------------------------------------------------------------- statistics
+
 
 def ar1(n, phi, sigma, rng):
     x = np.zeros(n)
@@ -110,16 +107,16 @@ def test_report_calls_a_disagreement_a_disagreement():
 
 # -------------------------------------------------------------------- plans
 
+
 def test_parametric_variants_change_one_grain_property_each():
     base = thesis.variant_scenario(thesis.scale("tiny"), "baseline")
     for name, change in plan.VARIANTS.items():
         if not change:
             continue
         v = thesis.variant_scenario(thesis.scale("tiny"), name)
-        (field, value), = change.items()
+        ((field, value),) = change.items()
         assert getattr(v.grains, field) == value
-        diff = {k for k, x in v.grains.model_dump().items()
-                if x != base.grains.model_dump()[k]}
+        diff = {k for k, x in v.grains.model_dump().items() if x != base.grains.model_dump()[k]}
         assert diff == {field}
         assert v.intruder == base.intruder
         assert v.bed.pour_material is None  # poured with its own grains
@@ -137,8 +134,11 @@ def test_accelerating_runs_reach_the_target_froude_or_the_box():
         s = r.scenario
         assert s.froude(s.motion.initial_velocity_m_per_s) == pytest.approx(0.01)
         v_end = s.motion.velocity(s.motion.duration_s())
-        assert s.froude(v_end) >= sc.unsteady_froude_max * 0.999 or \
-            s.motion.travel_m == pytest.approx(s.bed.length_x_m - 2 * s.intruder.diameter_m)
+        assert s.froude(
+            v_end
+        ) >= sc.unsteady_froude_max * 0.999 or s.motion.travel_m == pytest.approx(
+            s.bed.length_x_m - 2 * s.intruder.diameter_m
+        )
 
 
 @pytest.mark.slow
@@ -146,9 +146,10 @@ def test_pour_material_gives_the_grains_their_own_density(sweeps):
     from graindrag import bed
 
     base = micro()  # its bed is in the cache of the sweeps already
-    heavy = base.with_changes(grains={"density_kg_per_m3": 5000.0},
-                              bed={"pour_material": base.grains.model_dump(
-                                  include=set(MaterialSpec.model_fields))})
+    heavy = base.with_changes(
+        grains={"density_kg_per_m3": 5000.0},
+        bed={"pour_material": base.grains.model_dump(include=set(MaterialSpec.model_fields))},
+    )
     st0, _ = bed.bed(base)
     st1, rep = bed.bed(heavy)
     assert rep["cached"]  # the same pour
@@ -158,22 +159,43 @@ def test_pour_material_gives_the_grains_their_own_density(sweeps):
 
 # ---------------------------------------------------------------- sweeps
 
+
 def micro(**motion) -> Scenario:
-    return Scenario.model_validate(dict(
-        name="micro", intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
-        bed={"length_x_m": 16 * D, "length_z_m": 16 * D, "height_m": 6 * D,
-             "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3},
-        motion={"kind": "steady", "velocity_m_per_s": 0.2, "travel_m": 0.3 * D,
-                "settle_time_s": 0.002, **motion},
-        output={"record_every_steps": 10}))
+    return Scenario.model_validate(
+        dict(
+            name="micro",
+            intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
+            bed={
+                "length_x_m": 16 * D,
+                "length_z_m": 16 * D,
+                "height_m": 6 * D,
+                "settle_kinetic_fraction": 1e-5,
+                "settle_speed_m_per_s": 5e-3,
+            },
+            motion={
+                "kind": "steady",
+                "velocity_m_per_s": 0.2,
+                "travel_m": 0.3 * D,
+                "settle_time_s": 0.002,
+                **motion,
+            },
+            output={"record_every_steps": 10},
+        )
+    )
 
 
 def micro_runs():
     a = micro()
-    b = micro(kind="accelerating", initial_velocity_m_per_s=0.01, acceleration_m_per_s2=20.0,
-              velocity_m_per_s=0.1)
-    return [plan.Run("steady", "baseline", "v = 0.2", a, {"froude": a.froude(0.2)}),
-            plan.Run("unsteady", "baseline", "a = 20", b, {"acceleration": 20.0})]
+    b = micro(
+        kind="accelerating",
+        initial_velocity_m_per_s=0.01,
+        acceleration_m_per_s2=20.0,
+        velocity_m_per_s=0.1,
+    )
+    return [
+        plan.Run("steady", "baseline", "v = 0.2", a, {"froude": a.froude(0.2)}),
+        plan.Run("unsteady", "baseline", "a = 20", b, {"acceleration": 20.0}),
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -190,8 +212,10 @@ def test_a_sweep_through_dask_equals_the_same_runs_done_serially(sweeps):
     root, runs, serial, dask = sweeps
     assert set(serial.values()) == {"done"} and set(dask.values()) == {"done"}
     for r in runs:
-        with xr.open_dataset(sweep.result_path(root / "serial", r.key), engine="h5netcdf") as a, \
-                xr.open_dataset(sweep.result_path(root / "dask", r.key), engine="h5netcdf") as b:
+        with (
+            xr.open_dataset(sweep.result_path(root / "serial", r.key), engine="h5netcdf") as a,
+            xr.open_dataset(sweep.result_path(root / "dask", r.key), engine="h5netcdf") as b,
+        ):
             assert a.sizes["time"] > 5
             for name in ("drag_N", "fx_N", "fy_N", "contacts", "grains_comoving_50"):
                 np.testing.assert_array_equal(a[name].values, b[name].values)
@@ -214,16 +238,16 @@ def test_a_rerun_skips_finished_runs_and_redoes_only_the_missing_one(sweeps):
 
 
 def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
-        tmp_path, sweeps, monkeypatch):
+    tmp_path, sweeps, monkeypatch
+):
     """A sweep's entry in study.json is written when it starts and brought up to date as
     each run finishes: stopped (here: interrupted) in its second run, it still records the
     first run and the wall time up to it, and the report says it stopped part way; the
     rerun that finishes adds its own entry."""
     import json
+    import time
 
     from graindrag.studies.collect import sweep_wall
-
-    import time
 
     root, runs, _, _ = sweeps
     key_of = {r.scenario.to_toml(): r.key for r in runs}
@@ -234,8 +258,9 @@ def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
         if len(calls) == 2:
             raise KeyboardInterrupt  # the session ends
         time.sleep(1.0)
-        with xr.open_dataset(sweep.result_path(root / "serial", key_of[toml]),
-                             engine="h5netcdf") as ds:
+        with xr.open_dataset(
+            sweep.result_path(root / "serial", key_of[toml]), engine="h5netcdf"
+        ) as ds:
             return ds.load(), 1.0, {"host": "test"}
 
     monkeypatch.setattr(sweep, "run_task", run_task)
@@ -257,17 +282,20 @@ def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
 @pytest.mark.slow
 def test_a_failing_run_is_reported_and_the_others_finish(tmp_path, sweeps):
     runs = micro_runs()
-    bad = micro(travel_m=0.3 * D).with_changes(bed={"max_settle_time_s": 1e-4,
-                                                    "seed": 99})
-    status = sweep.execute(runs + [plan.Run("steady", "baseline", "bad", bad, {})], tmp_path,
-                           scheduler="serial", threads_per_run=1)
+    bad = micro(travel_m=0.3 * D).with_changes(bed={"max_settle_time_s": 1e-4, "seed": 99})
+    status = sweep.execute(
+        runs + [plan.Run("steady", "baseline", "bad", bad, {})],
+        tmp_path,
+        scheduler="serial",
+        threads_per_run=1,
+    )
     assert status[runs[0].key] == "done" and "did not settle" in status[bad.digest()]
 
 
 def test_a_steady_lead_in_is_added_to_the_travel_and_left_out_of_f_prime():
     sc = thesis.scale("small")
-    plain, = thesis.accelerating_runs(sc, accelerations=(1.0,))
-    led, = thesis.accelerating_runs(sc, accelerations=(1.0,), lead_in_D=0.5)
+    (plain,) = thesis.accelerating_runs(sc, accelerations=(1.0,))
+    (led,) = thesis.accelerating_runs(sc, accelerations=(1.0,), lead_in_D=0.5)
     D = led.scenario.intruder.diameter_m
     assert led.scenario.motion.lead_in_m == pytest.approx(0.5 * D)
     assert led.scenario.motion.travel_m == pytest.approx(plain.scenario.motion.travel_m + 0.5 * D)
@@ -283,9 +311,15 @@ def test_a_steady_lead_in_is_added_to_the_travel_and_left_out_of_f_prime():
     t = np.linspace(0, 0.1, 200)
     acc = np.where(t < 0.05, 0.0, 1.0)
     fr = np.where(t < 0.05, 0.01, 0.01 + t)
-    ds = xr.Dataset({"froude": ("time", fr), "drag_star": ("time", np.where(t < 0.05, 7.0, 1.0)),
-                     "acceleration_m_per_s2": ("time", acc), "displacement_m": ("time", t)},
-                    coords={"time": t})
+    ds = xr.Dataset(
+        {
+            "froude": ("time", fr),
+            "drag_star": ("time", np.where(t < 0.05, 7.0, 1.0)),
+            "acceleration_m_per_s2": ("time", acc),
+            "displacement_m": ("time", t),
+        },
+        coords={"time": t},
+    )
     e = Entry("k", "unsteady", "baseline", "a = 1", {"acceleration": 1.0}, led.scenario, ds)
     steady = dict(fit=dict(model=lambda x: np.ones_like(np.asarray(x, float))))
     u = unsteady_table([e], steady)[1.0]
@@ -297,11 +331,16 @@ def test_vertical_profile_keeps_the_submerged_range_before_the_floor():
     its lowest point more than 1 D above the floor enter the fit, averaged per grain diameter."""
     d, R = D, 2.5 * D
     surface = 30 * d
-    depth = np.linspace(-R, surface - R, 400)          # centre depth below the surface
+    depth = np.linspace(-R, surface - R, 400)  # centre depth below the surface
     y = surface - depth
-    ds = xr.Dataset({"depth_m": ("time", depth), "y_m": ("time", y),
-                     "drag_star": ("time", 3.0 * ((depth + R) / d) ** 1.3)},
-                    coords={"time": np.arange(400.0)})
+    ds = xr.Dataset(
+        {
+            "depth_m": ("time", depth),
+            "y_m": ("time", y),
+            "drag_star": ("time", 3.0 * ((depth + R) / d) ** 1.3),
+        },
+        coords={"time": np.arange(400.0)},
+    )
     z, f = analysis.vertical_profile(ds, R, d)
     assert z.min() >= 2 * R / d and z.max() <= (surface - 2 * R) / d  # bottom >= D above floor
     assert len(z) >= 10
@@ -312,12 +351,15 @@ def test_zone_of_influence_and_the_free_surface_check():
     """Grains faster than 10 % of the intruder within 2 D, a still surface: reach 2 D and
     the surface undisturbed; a fast grain at the surface makes it disturbed."""
     Dm, v = 6e-3, 0.1
-    rel = np.array([[2 * Dm, 0.0, 0.0], [0.0, -Dm, 0.0], [5 * Dm, 0.0, 0.0],
-                    [0.0, 9e-3, 0.0]])
+    rel = np.array([[2 * Dm, 0.0, 0.0], [0.0, -Dm, 0.0], [5 * Dm, 0.0, 0.0], [0.0, 9e-3, 0.0]])
     vel = np.array([[0.05, 0, 0], [0.02, 0, 0], [0.001, 0, 0], [0.0001, 0, 0]])
-    ds = xr.Dataset({"slice_position_m": (("g", "xyz"), rel),
-                     "slice_velocity_m_per_s": (("g", "xyz"), vel),
-                     "frame_surface_height_m": ((), 9.5e-3)})
+    ds = xr.Dataset(
+        {
+            "slice_position_m": (("g", "xyz"), rel),
+            "slice_velocity_m_per_s": (("g", "xyz"), vel),
+            "frame_surface_height_m": ((), 9.5e-3),
+        }
+    )
     z = analysis.zone_of_influence(ds, v, Dm, D)
     assert z["reach_D"] == pytest.approx(2.0)
     assert z["surface_undisturbed"] and z["surface_speed_over_intruder"] == pytest.approx(1e-3)
@@ -359,8 +401,9 @@ print(json.dumps(dict(before=before, seen=seen, after=numba.get_num_threads(),
                       status=list(status.values()))))
 """
     env = dict(os.environ, NUMBA_NUM_THREADS="2", GRAINDRAG_CACHE=str(root / "cache"))
-    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                       timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     out = json.loads(p.stdout.strip().splitlines()[-1])
     assert out["status"] == ["RuntimeError: not run"]

@@ -10,16 +10,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import cache_at
-from test_answer_methods import SYNTHETIC_M_DISP, SYNTHETIC_M_P_G, synthetic_beds
 from typer.testing import CliRunner
 
+from conftest import cache_at
 from graindrag.cli import app
 from graindrag.errors import ConfigError
-from graindrag.studies import added_mass
-from graindrag.studies import depth, plan, registry
-from graindrag.studies.depth import (depth_change, line_fit, local_slopes, point_error,
-                                     slope_change)
+from graindrag.studies import added_mass, depth, plan, registry
+from graindrag.studies.depth import depth_change, line_fit, local_slopes, point_error, slope_change
+from test_answer_methods import SYNTHETIC_M_DISP, SYNTHETIC_M_P_G, synthetic_beds
 
 
 def test_the_depth_line_recovers_an_exact_line_and_weights_its_points():
@@ -104,8 +102,9 @@ def test_the_depth_plan_puts_every_depth_in_one_bed(monkeypatch):
     ramps = [r for r in runs if r.params["kind"] == "accelerating"]
     assert sorted(r.params["cover_d"] for r in ramps) == [1, 5]
     # a depth that leaves no grains under the intruder is refused, naming the field
-    monkeypatch.setitem(depth.SCALES, "bad", dataclasses.replace(depth.SCALES["tiny"],
-                                                                 covers_d=(9,)))
+    monkeypatch.setitem(
+        depth.SCALES, "bad", dataclasses.replace(depth.SCALES["tiny"], covers_d=(9,))
+    )
     monkeypatch.setitem(plan.BED_RULES, "bad", plan.BED_RULES["tiny"])
     with pytest.raises(ConfigError, match="covers_d"):
         depth.runs("bad")
@@ -116,8 +115,9 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
     out = tmp_path / "depth"
     runner = CliRunner()
     with cache_at(tmp_path / "cache"):
-        r = runner.invoke(app, ["study", "depth", "--scale", "tiny", "--out", str(out),
-                                "--workers", "2"])
+        r = runner.invoke(
+            app, ["study", "depth", "--scale", "tiny", "--out", str(out), "--workers", "2"]
+        )
         assert r.exit_code == 0, r.output
         keys = {x.key for x in registry.runs("depth", "tiny")}
         assert f"{len(keys)} runs done" in r.output
@@ -141,14 +141,24 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
                 assert local[0]["K"] == pytest.approx(fit["K_slope"], rel=1e-9)
             assert fit["slope"] > 0  # the drag grows with depth
             # the line through the table's own points (recomputed here)
-            again = line_fit([x["depth_m"] for x in rs], [x["fstar"]["mean"] for x in rs],
-                             [point_error(x["fstar"]) for x in rs])
+            again = line_fit(
+                [x["depth_m"] for x in rs],
+                [x["fstar"]["mean"] for x in rs],
+                [point_error(x["fstar"]) for x in rs],
+            )
             assert fit["slope"] == pytest.approx(again["slope"])
             # K_slope is the slope in hydrostatic units: dF/dh / (phi rho_p g pi R^2)
             sc = registry.runs("depth", "tiny")[0].scenario
-            want = (fit["slope"] * sc.grain_mass_kg
-                    / (dep["packing_fraction"] * sc.grains.density_kg_per_m3 * math.pi
-                       * sc.intruder_radius_m ** 2))
+            want = (
+                fit["slope"]
+                * sc.grain_mass_kg
+                / (
+                    dep["packing_fraction"]
+                    * sc.grains.density_kg_per_m3
+                    * math.pi
+                    * sc.intruder_radius_m**2
+                )
+            )
             assert fit["K_slope"] == pytest.approx(want)
             # measured depths sit near the nominal ones (the free surface is measured)
             for x in rs:
@@ -171,16 +181,19 @@ def test_depth_study_at_tiny_scale_writes_its_law(tmp_path):
         else:
             assert dep["verdict"] is None
         # every run is in the table or flagged as not steady (MSER at its limit: left out)
-        steady_keys = {x.key for x in registry.runs("depth", "tiny")
-                       if x.params["kind"] == "steady"}
-        assert len(dep["rows"]) + sum(not x["mser_inside"] for x in dep["not_steady"]) \
-            >= len(steady_keys)
+        steady_keys = {
+            x.key for x in registry.runs("depth", "tiny") if x.params["kind"] == "steady"
+        }
+        assert len(dep["rows"]) + sum(not x["mser_inside"] for x in dep["not_steady"]) >= len(
+            steady_keys
+        )
         html = (out / "report.html").read_text()
         assert "Drag against immersion depth" in html and "K_slope" in html
         assert (out / "figures" / "depth.png").exists()
         assert (out / "figures" / "depth.pdf").exists()
-        again = runner.invoke(app, ["study", "depth", "--scale", "tiny", "--out", str(out),
-                                    "--no-report"])
+        again = runner.invoke(
+            app, ["study", "depth", "--scale", "tiny", "--out", str(out), "--no-report"]
+        )
         assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output
 
 

@@ -3,12 +3,12 @@ and each dimension grown 1.5x, poured and run through a local Dask cluster; the 
 summary.json carry the finite-size table, the standard-bed choice and the zone of
 influence; a second invocation skips every finished run."""
 
-import pytest
 import json
 
-from conftest import cache_at, shared_bed_cache
+import pytest
 from typer.testing import CliRunner
 
+from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import plan, registry
 
@@ -18,8 +18,9 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_fac
     out = tmp_path / "fs"
     runner = CliRunner()
     with cache_at(shared_bed_cache(tmp_path_factory)):  # its beds: the intruders study's
-        r = runner.invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(out),
-                                "--workers", "2"])
+        r = runner.invoke(
+            app, ["study", "finite-size", "--scale", "tiny", "--out", str(out), "--workers", "2"]
+        )
         assert r.exit_code == 0, r.output
         runs = registry.runs("finite-size", "tiny")
         keys = {x.key for x in runs}
@@ -41,8 +42,11 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_fac
         # 0.3 D of travel: some runs are not steady (flagged, left out); some steps get a
         # change (at Fr = 3 before the contact-model tier's round-off change, at Fr = 0.3
         # or 3 since: which runs reach steady state in 0.3 D depends on the realisation)
-        assert any(fs["table"][fr][d]["steps"][0]["change"] is not None
-                   for fr in fs["table"] for d in plan.DIMENSIONS)
+        assert any(
+            fs["table"][fr][d]["steps"][0]["change"] is not None
+            for fr in fs["table"]
+            for d in plan.DIMENSIONS
+        )
         assert set(fs["standard"]) == set(plan.DIMENSIONS)
         assert {z["froude"] for z in fs["zone"]} == {0.3, 3.0}
         assert all(z["reach_D"]["mean"] > 0.5 for z in fs["zone"])  # grains move beyond D/2
@@ -50,6 +54,7 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_fac
         assert "Finite size: the standard bed" in html and "Zone of influence" in html
         assert (out / "figures" / "finite_size.png").exists()
         assert (out / "figures" / "finite_size.pdf").exists()
-        again = runner.invoke(app, ["study", "finite-size", "--scale", "tiny", "--out", str(out),
-                                    "--no-report"])
+        again = runner.invoke(
+            app, ["study", "finite-size", "--scale", "tiny", "--out", str(out), "--no-report"]
+        )
         assert again.exit_code == 0 and "0 runs done, 10 already there" in again.output

@@ -8,12 +8,12 @@ import json
 import math
 
 import pytest
-from conftest import cache_at, shared_bed_cache
-from test_gas_flow import G, RHO_F, RHO_P, di_felice
 from typer.testing import CliRunner
 
+from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import registry
+from test_gas_flow import RHO_F, RHO_P, G, di_felice
 
 
 def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
@@ -31,7 +31,7 @@ def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
         elif r.params["condition"] == "gas":
             u = sc.gas.superficial_velocity_m_per_s
             # U / 0.8 carries a grain's buoyant weight by Di Felice's law at eps = 0.4
-            weight = (RHO_P - RHO_F) * G * math.pi / 6 * sc.grains.diameter_m ** 3
+            weight = (RHO_P - RHO_F) * G * math.pi / 6 * sc.grains.diameter_m**3
             assert di_felice(0.4, u / 0.8) == pytest.approx(weight, rel=1e-6)
             assert not sc.floor.vibrated
         else:
@@ -39,8 +39,10 @@ def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():
     # a steady run per speed and a ramp under every condition
     for k in kinds:
         mine = [r for r in runs if r.params["condition"] == k]
-        assert sorted(r.params["froude"] for r in mine if r.params["kind"] == "steady") \
-            == [1.0, 3.0]
+        assert sorted(r.params["froude"] for r in mine if r.params["kind"] == "steady") == [
+            1.0,
+            3.0,
+        ]
         assert [r.params["acceleration"] for r in mine if r.params["kind"] != "steady"] == [10.0]
 
 
@@ -49,8 +51,9 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_fac
     out = tmp_path / "fluidised"
     runner = CliRunner()
     with cache_at(shared_bed_cache(tmp_path_factory)):  # the finite-size study's base bed
-        r = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
-                                "--workers", "2"])
+        r = runner.invoke(
+            app, ["study", "fluidised", "--scale", "tiny", "--out", str(out), "--workers", "2"]
+        )
         assert r.exit_code == 0, r.output
         keys = {x.key for x in registry.runs("fluidised", "tiny")}
         assert f"{len(keys)} runs done" in r.output
@@ -85,16 +88,21 @@ def test_fluidised_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_fac
                 assert q["mean"] == pytest.approx(want)
                 assert q["within_se"] > 0  # from the runs' own errors (one replica each)
         # every steady run is in a table or flagged as not steady
-        n_steady = sum(1 for x in registry.runs("fluidised", "tiny")
-                       if x.params["kind"] == "steady")
-        assert sum(len(c["steady"]) for c in fl["conditions"]) + sum(
-            not x["mser_inside"] for x in fl["not_steady"]) >= n_steady
+        n_steady = sum(
+            1 for x in registry.runs("fluidised", "tiny") if x.params["kind"] == "steady"
+        )
+        assert (
+            sum(len(c["steady"]) for c in fl["conditions"])
+            + sum(not x["mser_inside"] for x in fl["not_steady"])
+            >= n_steady
+        )
         html = (out / "report.html").read_text()
         assert "Drag in a fluidised bed" in html and "one-way coupled" in html
         assert f"the gas carries {lo:.3f}" in html
         assert (out / "figures" / "fluidised.png").exists()
         assert (out / "figures" / "fluidised.pdf").exists()
         assert (out / "figures" / "fluidised_profiles.png").exists()
-        again = runner.invoke(app, ["study", "fluidised", "--scale", "tiny", "--out", str(out),
-                                    "--no-report"])
+        again = runner.invoke(
+            app, ["study", "fluidised", "--scale", "tiny", "--out", str(out), "--no-report"]
+        )
         assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output

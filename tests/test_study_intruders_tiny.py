@@ -7,9 +7,9 @@ the report and summary.json carry each intruder's drag against the single intrud
 import json
 
 import pytest
-from conftest import cache_at, shared_bed_cache
 from typer.testing import CliRunner
 
+from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import registry
 
@@ -37,28 +37,33 @@ def test_intruders_study_at_tiny_scale_writes_its_section(tmp_path, tmp_path_fac
     out = tmp_path / "intruders"
     runner = CliRunner()
     with cache_at(shared_bed_cache(tmp_path_factory)):  # the finite-size study's beds
-        r = runner.invoke(app, ["study", "intruders", "--scale", "tiny", "--out", str(out),
-                                "--workers", "2"])
+        r = runner.invoke(
+            app, ["study", "intruders", "--scale", "tiny", "--out", str(out), "--workers", "2"]
+        )
         assert r.exit_code == 0, r.output
         keys = {x.key for x in registry.runs("intruders", "tiny")}
         assert f"{len(keys)} runs done" in r.output
         ir = json.loads((out / "summary.json").read_text())["intruders"]
         arrs = {row["arrangement"] for row in ir["rows"]}
         assert "single" in arrs and len(arrs) >= 2
-        singles = {row["froude"]: row["fstar"]["first"] for row in ir["rows"]
-                   if row["arrangement"] == "single"}
+        singles = {
+            row["froude"]: row["fstar"]["first"]
+            for row in ir["rows"]
+            if row["arrangement"] == "single"
+        }
         for row in ir["rows"]:
             if row["arrangement"] == "single":
                 assert row["ratio"] == {"first": {"mean": 1.0, "se": 0.0}}
                 continue
             assert set(row["fstar"]) <= {"first", "companion"}
             for who, q in row["ratio"].items():
-                if q is not None:   # each intruder's F* over the single intruder's
+                if q is not None:  # each intruder's F* over the single intruder's
                     want = row["fstar"][who]["mean"] / singles[row["froude"]]["mean"]
                     assert q["mean"] == pytest.approx(want)
         html = (out / "report.html").read_text()
         assert "Two intruders" in html
         assert (out / "figures" / "intruders.png").exists()
-        again = runner.invoke(app, ["study", "intruders", "--scale", "tiny", "--out", str(out),
-                                    "--no-report"])
+        again = runner.invoke(
+            app, ["study", "intruders", "--scale", "tiny", "--out", str(out), "--no-report"]
+        )
         assert again.exit_code == 0 and f"0 runs done, {len(keys)} already there" in again.output

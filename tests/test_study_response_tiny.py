@@ -10,23 +10,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import cache_at
 from typer.testing import CliRunner
 
+from conftest import cache_at
 from graindrag.cli import app
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
-from graindrag.studies import response
-from graindrag.studies import response_report
+from graindrag.studies import response, response_report
 
 # ------------------------------------------------------------------ synthetic
 
 D = 6e-3
-M_P_G = 2500 * math.pi / 6 * 1.2e-3 ** 3 * G
+M_P_G = 2500 * math.pi / 6 * 1.2e-3**3 * G
 PHI = 0.6
-M_DISP = PHI * 2500 * math.pi / 6 * D ** 3
+M_DISP = PHI * 2500 * math.pi / 6 * D**3
 FR = (0.2, 1.0)
-F_LO, F_HI = 0.043, 0.046          # N: the steady references' drag at the two ends
-DT = 5e-5                           # s between samples
+F_LO, F_HI = 0.043, 0.046  # N: the steady references' drag at the two ends
+DT = 5e-5  # s between samples
 
 
 def _v(fr):
@@ -34,7 +33,7 @@ def _v(fr):
 
 
 def _g():
-    return response_report.steady_shape(*FR, path=Path("/nonexistent"))[0]   # linear in log Fr
+    return response_report.steady_shape(*FR, path=Path("/nonexistent"))[0]  # linear in log Fr
 
 
 def _f_steady(fr):
@@ -79,10 +78,28 @@ def _reference(replica, fr, rng, noise, travel_D=1.2):
     v = _v(fr)
     t = np.arange(1, int(travel_D * D / v / DT)) * DT
     F = np.full_like(t, F_LO if fr == FR[0] else F_HI) + rng.normal(0, noise, len(t))
-    r = _run(f"ref{replica}-{fr}", replica, "steady", t, v * t, np.full_like(t, v), F,
-             fr0=fr, fr1=fr, v0=v, v1=v)
-    r.steady = dict(mean=F.mean() / M_P_G, se=0.0, mean_N=float(F.mean()), start_index=0,
-                    flag_inside=True, relative_error=0.001, start_displacement_m=0.0)
+    r = _run(
+        f"ref{replica}-{fr}",
+        replica,
+        "steady",
+        t,
+        v * t,
+        np.full_like(t, v),
+        F,
+        fr0=fr,
+        fr1=fr,
+        v0=v,
+        v1=v,
+    )
+    r.steady = dict(
+        mean=F.mean() / M_P_G,
+        se=0.0,
+        mean_N=float(F.mean()),
+        start_index=0,
+        flag_inside=True,
+        relative_error=0.001,
+        start_displacement_m=0.0,
+    )
     return r
 
 
@@ -94,15 +111,36 @@ def _ramp(replica, a, truth, rng, noise, lead_D=0.2, hold_D=0.35):
     t0 = lead_D * D / v0
     tr = (v1 - v0) / a
     s0 = lead_D * D
-    s1 = s0 + (v1 ** 2 - v0 ** 2) / (2 * a)
+    s1 = s0 + (v1**2 - v0**2) / (2 * a)
     t_end = t0 + tr + hold_D * D / v1
     t = np.arange(1, int(t_end / DT)) * DT
     v = np.clip(v0 + a * np.clip(t - t0, 0, tr), min(v0, v1), max(v0, v1))
-    s = np.where(t < t0, v0 * t, s0 + v0 * (t - t0) + 0.5 * a * np.clip(t - t0, 0, tr) ** 2
-                 + (v1 - v0) * np.clip(t - t0 - tr, 0, None))
-    r = _run(f"r{replica}a{a:g}", replica, "accelerating" if a > 0 else "decelerating", t, s,
-             v, np.zeros_like(t), a=a, fr0=fr0, fr1=fr1, t0=t0, t1=t0 + tr, s0=s0, s1=s1,
-             v0=v0, v1=v1)
+    s = np.where(
+        t < t0,
+        v0 * t,
+        s0
+        + v0 * (t - t0)
+        + 0.5 * a * np.clip(t - t0, 0, tr) ** 2
+        + (v1 - v0) * np.clip(t - t0 - tr, 0, None),
+    )
+    r = _run(
+        f"r{replica}a{a:g}",
+        replica,
+        "accelerating" if a > 0 else "decelerating",
+        t,
+        s,
+        v,
+        np.zeros_like(t),
+        a=a,
+        fr0=fr0,
+        fr1=fr1,
+        t0=t0,
+        t1=t0 + tr,
+        s0=s0,
+        s1=s1,
+        v0=v0,
+        v1=v1,
+    )
     r.F = _f_steady(r.fr) + truth(r) + rng.normal(0, noise, len(t))
     r.F_floor = r.F - r.F_mom
     return r
@@ -133,11 +171,11 @@ def _model(name, **p):
 
 def test_the_folds_hold_out_every_set_of_beds_and_every_magnitude():
     folds = response_report.bed_folds(range(6))
-    assert len(folds) == 15   # every pair of 6 beds
+    assert len(folds) == 15  # every pair of 6 beds
     for train, test in folds:
         assert len(test) == 2 and len(train) == 4 and not set(train) & set(test)
     assert all(sum(b in test for _, test in folds) == 5 for b in range(6))
-    assert response_report.bed_folds([0, 1]) == [([1], [0]), ([0], [1])]   # tiny: 1-vs-1
+    assert response_report.bed_folds([0, 1]) == [([1], [0]), ([0], [1])]  # tiny: 1-vs-1
     assert len(response_report.bed_folds([0, 1, 2])) == 3 and response_report.bed_folds([3]) == []
     assert response_report.magnitude_folds([20.0, 10.0]) == [([20.0], 10.0), ([10.0], 20.0)]
     assert response_report.magnitude_folds([10.0]) == []
@@ -182,7 +220,7 @@ def test_a_memory_kernel_is_recovered_and_chosen_over_a_constant_added_mass():
     assert mem["bed_folds"]["error"] < 1.3 and mem["magnitude_folds"]["error"] < 1.5
     assert const["bed_folds"]["error"] > mem["bed_folds"]["error"] + 3 * mem["bed_folds"]["se"]
     assert out["no_response"]["bed_folds"]["error"] > const["bed_folds"]["error"]
-    assert out["n_beds"] == 4 and len(out["folds"]["beds"]) == 4   # round(4/3) = 1 held out
+    assert out["n_beds"] == 4 and len(out["folds"]["beds"]) == 4  # round(4/3) = 1 held out
     v = out["validity"]
     assert v["froude"][0] == pytest.approx(0.2, rel=0.05) and v["froude"][1] <= 1.0
     assert v["a_over_g"] == sorted(x / G for x in (-20.0, -5.0, 5.0, 20.0))
@@ -209,13 +247,14 @@ def test_the_momentum_split_adds_up_and_its_impulse_is_the_added_mass():
         assert abs(imp["hold"]["extra"]["mean"]) < 0.1
         for b in v["bins"]:
             assert b["momentum"]["mean"] + b["floor"]["mean"] == pytest.approx(
-                b["extra"]["mean"], rel=1e-9, abs=1e-12)
+                b["extra"]["mean"], rel=1e-9, abs=1e-12
+            )
 
 
 def test_the_steady_shape_runs_through_its_two_references():
     g, info = response_report.steady_shape(0.2, 1.0)
     assert g(0.2) == pytest.approx(0.0, abs=1e-12) and g(1.0) == pytest.approx(1.0)
-    if "fallback" not in info["source"]:   # the answer study's law is in the checkout
+    if "fallback" not in info["source"]:  # the answer study's law is in the checkout
         assert info["source"].endswith("answer-standard/summary.json")
     g2, info2 = response_report.steady_shape(0.2, 1.0, path=Path("/nonexistent"))
     assert "fallback" in info2["source"] and g2(math.sqrt(0.2)) == pytest.approx(0.5)
@@ -223,12 +262,15 @@ def test_the_steady_shape_runs_through_its_two_references():
 
 # ------------------------------------------------------------------ end to end
 
+
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("response") / "study"
     with cache_at(tmp_path_factory.mktemp("cache")):
-        r = CliRunner().invoke(app, ["study", "response", "--scale", "tiny", "--out", str(out),
-                                     "--scheduler", "serial"])
+        r = CliRunner().invoke(
+            app,
+            ["study", "response", "--scale", "tiny", "--out", str(out), "--scheduler", "serial"],
+        )
     assert r.exit_code == 0, r.output
     return out, json.loads((out / "summary.json").read_text())
 
@@ -239,9 +281,17 @@ def test_tiny_response_study_writes_every_key_of_the_issue(tiny):
     keys = {r.key for r in response.runs("tiny")}
     assert s["study"] == "response" and s["runs"] == len(keys) == 13
     assert s["runs_done"] == 13 and s["missing_runs"] == []
-    for k in ("momentum_balance", "response_models", "model_free_added_mass",
-              "added_mass_vs_cover", "acceleration_convergence", "thesis_protocol",
-              "steady_reference", "noise", "position_matching"):
+    for k in (
+        "momentum_balance",
+        "response_models",
+        "model_free_added_mass",
+        "added_mass_vs_cover",
+        "acceleration_convergence",
+        "thesis_protocol",
+        "steady_reference",
+        "noise",
+        "position_matching",
+    ):
         assert k in s
     mb = s["momentum_balance"]
     assert set(mb["per_run"]) == keys and mb["worst"] < 1e-10
@@ -266,10 +316,16 @@ def test_tiny_response_study_writes_every_key_of_the_issue(tiny):
     assert s["added_mass_vs_cover"] is None and s["acceleration_convergence"] is None
     th = s["thesis_protocol"]["by_acceleration"]["20.0"]
     assert th["replicas"] == 1 and th["bins"]
-    assert th["thesis_table_4_1"] is None   # 20 m/s2 is not in the thesis's table
-    assert "KEPT" in s["steady_reference"]["policy"]   # tiny: fixed-travel references
+    assert th["thesis_table_4_1"] is None  # 20 m/s2 is not in the thesis's table
+    assert "KEPT" in s["steady_reference"]["policy"]  # tiny: fixed-travel references
     html = (out / "report.html").read_text()
     assert "How granular drag responds to acceleration" in html
-    for f in ("f_prime_froude", "f_prime_travel", "momentum_split", "model_free_added_mass",
-              "model_errors", "thesis_protocol"):
+    for f in (
+        "f_prime_froude",
+        "f_prime_travel",
+        "momentum_split",
+        "model_free_added_mass",
+        "model_errors",
+        "thesis_protocol",
+    ):
         assert (out / "figures" / f"{f}.png").exists(), f

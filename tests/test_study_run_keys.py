@@ -30,8 +30,12 @@ def _table(studies) -> tuple[dict, dict]:
             except ConfigError:
                 continue
             keys.setdefault(s, {})[sc] = sorted({r.key for r in runs})
-            rows = sorted(json.dumps([r.key, r.study, r.variant, r.label, r.params],
-                                     sort_keys=True, default=str) for r in runs)
+            rows = sorted(
+                json.dumps(
+                    [r.key, r.study, r.variant, r.label, r.params], sort_keys=True, default=str
+                )
+                for r in runs
+            )
             meaning.setdefault(s, {})[sc] = hashlib.sha256("\n".join(rows).encode()).hexdigest()
     return keys, meaning
 
@@ -45,6 +49,6 @@ def test_run_digests_of_every_scale_are_unchanged(study):
         assert meaning[study][sc] == RECORDED["meaning_sha256"][study][sc], (study, sc)
 
 
-if __name__ == "__main__":   # every registered study at every one of its scales
+if __name__ == "__main__":  # every registered study at every one of its scales
     k, m = _table({n: tuple(st.scales) for n, st in registry.studies().items()})
     DATA.write_text(json.dumps(dict(note=sys.argv[1], keys=k, meaning_sha256=m), indent=1))

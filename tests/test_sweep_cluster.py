@@ -12,7 +12,6 @@ restarts it: the survivor has to finish the killed worker's run.  Every process 
 stopped by the test (terminate, then kill), and every wait is bounded.
 """
 
-import pytest
 import json
 import os
 import signal
@@ -22,20 +21,20 @@ import threading
 import time
 
 import numpy as np
+import pytest
 import xarray as xr
-from conftest import cache_at
-from test_studies import micro
 
-from graindrag.studies import plan
-from graindrag.studies import sweep
+from conftest import cache_at
+from graindrag.studies import plan, sweep
+from test_studies import micro
 
 D = 1.2e-3
 
-START_S = 90      # scheduler file written, both workers connected
-KILL_BY_S = 120   # a run seen executing long enough to be killed mid-run
-SWEEP_S = 600     # the whole sweep through the scheduler: a hang guard (240 s was not enough
+START_S = 90  # scheduler file written, both workers connected
+KILL_BY_S = 120  # a run seen executing long enough to be killed mid-run
+SWEEP_S = 600  # the whole sweep through the scheduler: a hang guard (240 s was not enough
 #                   with the suite on two workers and two study sweeps beside it)
-STOP_S = 10       # after terminate, before kill
+STOP_S = 10  # after terminate, before kill
 
 
 def cluster_runs():
@@ -43,11 +42,18 @@ def cluster_runs():
     one thread), long enough to kill a worker in the middle of one; they share one bed."""
     a = micro(velocity_m_per_s=0.05, travel_m=2 * D)
     b = micro(velocity_m_per_s=0.08, travel_m=3 * D)
-    c = micro(kind="accelerating", initial_velocity_m_per_s=0.02, acceleration_m_per_s2=2.0,
-              velocity_m_per_s=0.1, travel_m=2 * D)
-    return [plan.Run("steady", "baseline", "v = 0.05", a, {}),
-            plan.Run("steady", "baseline", "v = 0.08", b, {}),
-            plan.Run("unsteady", "baseline", "a = 2", c, {})]
+    c = micro(
+        kind="accelerating",
+        initial_velocity_m_per_s=0.02,
+        acceleration_m_per_s2=2.0,
+        velocity_m_per_s=0.1,
+        travel_m=2 * D,
+    )
+    return [
+        plan.Run("steady", "baseline", "v = 0.05", a, {}),
+        plan.Run("steady", "baseline", "v = 0.08", b, {}),
+        plan.Run("unsteady", "baseline", "a = 2", c, {}),
+    ]
 
 
 def _stop(procs):
@@ -93,9 +99,14 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
         def spawn(name, args):
             logs[name] = tmp_path / f"{name}.log"
             with open(logs[name], "wb") as log:
-                p = subprocess.Popen([sys.executable, "-m", *args], env=env, cwd=tmp_path,
-                                     stdout=log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL)
+                p = subprocess.Popen(
+                    [sys.executable, "-m", *args],
+                    env=env,
+                    cwd=tmp_path,
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                )
             procs.append(p)
             return p
 
@@ -103,9 +114,21 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
             return "\n".join(f"--- {k}\n{_tail(v)}" for k, v in logs.items())
 
         try:
-            spawn("scheduler", ["distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                                "--port", "0", "--scheduler-file", str(sched_file),
-                                "--no-dashboard", "--idle-timeout", "600s"])
+            spawn(
+                "scheduler",
+                [
+                    "distributed.cli.dask_scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--scheduler-file",
+                    str(sched_file),
+                    "--no-dashboard",
+                    "--idle-timeout",
+                    "600s",
+                ],
+            )
             deadline = time.monotonic() + START_S
             address = None
             while address is None:
@@ -116,12 +139,28 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
                 except (OSError, ValueError, KeyError):
                     time.sleep(0.2)
             assert address.startswith("tcp://127.0.0.1:")
-            workers = [spawn(f"worker{i}", ["distributed.cli.dask_worker", address,
-                                            "--host", "127.0.0.1", "--nthreads", "1",
-                                            "--nworkers", "1", "--no-nanny", "--no-dashboard",
-                                            "--death-timeout", "60",
-                                            "--local-directory", str(tmp_path / f"w{i}")])
-                       for i in range(2)]
+            workers = [
+                spawn(
+                    f"worker{i}",
+                    [
+                        "distributed.cli.dask_worker",
+                        address,
+                        "--host",
+                        "127.0.0.1",
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-nanny",
+                        "--no-dashboard",
+                        "--death-timeout",
+                        "60",
+                        "--local-directory",
+                        str(tmp_path / f"w{i}"),
+                    ],
+                )
+                for i in range(2)
+            ]
             monitor = Client(address, timeout=START_S, set_as_default=False)
             monitor.wait_for_workers(2, timeout=max(1.0, deadline - time.monotonic()))
             by_pid = {p.pid: p for p in workers}
@@ -133,8 +172,9 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
 
             def run_sweep():
                 try:
-                    outcome["status"] = sweep.execute(runs, tmp_path / "cluster", scheduler=address,
-                                                      threads_per_run=1)
+                    outcome["status"] = sweep.execute(
+                        runs, tmp_path / "cluster", scheduler=address, threads_per_run=1
+                    )
                 except BaseException as exc:  # reported by the test thread
                     outcome["error"] = exc
 
@@ -189,10 +229,13 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
 
             # the scheduler saw the worker go, and the killed run processed twice: once on
             # the killed worker, then again on the survivor
-            assert list(monitor.scheduler_info()["workers"]) != [] and \
-                addr not in monitor.scheduler_info()["workers"]
-            story = monitor.run_on_scheduler(lambda dask_scheduler: [
-                tuple(t[:3]) for t in dask_scheduler.story(task)])
+            assert (
+                list(monitor.scheduler_info()["workers"]) != []
+                and addr not in monitor.scheduler_info()["workers"]
+            )
+            story = monitor.run_on_scheduler(
+                lambda dask_scheduler: [tuple(t[:3]) for t in dask_scheduler.story(task)]
+            )
             assert sum(finish == "processing" for _, _, finish, *_ in story) >= 2, story
             assert workers[0].poll() is None or workers[1].poll() is None  # a survivor
         finally:
@@ -201,8 +244,10 @@ def test_a_sweep_through_a_scheduler_survives_a_killed_worker(tmp_path):
             _stop(procs)
         assert all(p.poll() is not None for p in procs)
 
-    print(f"\nserial sweep {serial_s:.1f} s; through the scheduler {sweep_s:.1f} s, "
-          f"{key} killed on {addr} at {killed_at:.1f} s")
+    print(
+        f"\nserial sweep {serial_s:.1f} s; through the scheduler {sweep_s:.1f} s, "
+        f"{key} killed on {addr} at {killed_at:.1f} s"
+    )
     # the same numbers, bit for bit: each run on one Numba thread does the same
     # floating-point operations in the same order in this process and in a worker
     man = json.loads((tmp_path / "cluster" / "study.json").read_text())

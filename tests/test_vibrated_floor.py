@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from graindrag.lammps import bridge as lammps_bridge
+from conftest import D, R
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.floor import FloorVibration
-from conftest import D, R
+from graindrag.lammps import bridge as lammps_bridge
 
 G = STANDARD_GRAVITY_M_PER_S2  # the thesis's 9.81
 
@@ -26,8 +26,12 @@ KN = 2000.0
 def resting_grain(kn=KN, dt=2e-6):
     """One grain at rest on the floor (its static compression mg/kn, 1e-5 d; contact
     time 0.1 ms)."""
-    m = gd.thesis_grain(stiffness_normal_N_per_m=kn, stiffness_tangential_N_per_m=0.875 * kn,
-                        restitution=0.5, friction=0.2)
+    m = gd.thesis_grain(
+        stiffness_normal_N_per_m=kn,
+        stiffness_tangential_N_per_m=0.875 * kn,
+        restitution=0.5,
+        friction=0.2,
+    )
     mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
     st = gd.State.spheres(np.array([[5 * D, R - mass * G / kn, 5 * D]]), R, [m])
     return gd.Simulation(st, gd.Box(length_x_m=10 * D, length_z_m=10 * D), [m], dt)
@@ -56,7 +60,8 @@ def test_the_floor_moves_as_lammps_wiggle_moves_a_wall():
     # the velocity is the derivative of the displacement
     h = 1e-7
     assert (vib.state(0.004 + h)[0] - vib.state(0.004 - h)[0]) / (2 * h) == pytest.approx(
-        vib.state(0.004)[2], rel=1e-6)
+        vib.state(0.004)[2], rel=1e-6
+    )
     assert vib.gamma() == pytest.approx(1e-3 * w**2 / G)
     assert vib.top_m == 2e-3 and FloorVibration(1e-3, 50.0, axis="x").top_m == 0.0
     assert "wiggle y 0.001 0.02" in vib.lammps_keyword()
@@ -99,8 +104,13 @@ def test_above_gamma_one_the_grain_takes_off_where_the_floor_decelerates_at_g(ga
 
 # a soft glass-like Hertz grain (tests/test_hertz_mindlin.py's): E = 5 MPa keeps its
 # Hertz contact near 1e-5 s
-HERTZ = dict(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-             restitution=0.7, friction=0.2)
+HERTZ = dict(
+    density_kg_per_m3=2500.0,
+    youngs_modulus_Pa=5e6,
+    poisson_ratio=0.3,
+    restitution=0.7,
+    friction=0.2,
+)
 
 
 def lattice_bed(settle_steps, contact_model="linear_history"):
@@ -112,8 +122,7 @@ def lattice_bed(settle_steps, contact_model="linear_history"):
     rng = np.random.default_rng(4)
     pos = gd.cubic_lattice(box, R, 1.01 * D, 4)
     pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
-    pre = gd.Simulation(gd.State.spheres(pos, R, [m]), box, [m], 1e-5,
-                        contact_model=contact_model)
+    pre = gd.Simulation(gd.State.spheres(pos, R, [m]), box, [m], 1e-5, contact_model=contact_model)
     pre.run(settle_steps)
     return pre.state, box, m
 
@@ -135,23 +144,29 @@ def floor_series(bed, gamma, f=60.0, periods=2.0, every=2):
     out = []
     for _ in range(int(round(periods / f / sim.dt)) // every):
         sim.run(every)
-        out.append((vib.omega_rad_per_s * sim.time_s, sim.floor_force_N[:, 1].sum() / weight,
-                    sim.diagnostics()["floor_contacts"]))
+        out.append(
+            (
+                vib.omega_rad_per_s * sim.time_s,
+                sim.floor_force_N[:, 1].sum() / weight,
+                sim.diagnostics()["floor_contacts"],
+            )
+        )
     return np.array(out)
 
 
 @pytest.mark.parametrize("gamma", [0.5, 0.9])
 def test_below_gamma_one_a_resting_bed_stays_on_the_floor_and_it_carries_its_weight(
-        resting_bed, gamma):
+    resting_bed, gamma
+):
     """A rigid bed is pressed on the floor with W (1 + Gamma cos w t) > 0 for Gamma < 1:
     grains stay in contact with the floor throughout, and over whole periods the floor's
     mean force is the weight (the bed's momentum returns). The bed is not rigid: the floor's
     start rings its layers (the force reaches 1.9 W at Gamma 0.5, against 1.5 rigid)."""
     series = floor_series(resting_bed, gamma)
     assert series[:, 2].min() > 0, "the bed left the floor"
-    assert series[:, 1].mean() == pytest.approx(1.0, abs=0.02)   # 1.0100, 1.0095
+    assert series[:, 1].mean() == pytest.approx(1.0, abs=0.02)  # 1.0100, 1.0095
     if gamma == 0.5:
-        assert series[:, 1].min() > 0.2                        # 0.35; rigid 0.5
+        assert series[:, 1].min() > 0.2  # 0.35; rigid 0.5
 
 
 @pytest.mark.parametrize("gamma", [2.0, 3.0])
@@ -179,8 +194,7 @@ def test_a_shaken_floor_rolls_a_resting_grain_at_two_sevenths_of_its_speed():
     sim.vibrate_floor(vib)
     sim.run(int(round(0.25 / 20.0 / sim.dt)))  # a quarter period: the floor at full speed
     assert sim.floor_state[0] == 0.0
-    assert sim.velocity_m_per_s[0, 0] / vib.state(sim.time_s)[1] == pytest.approx(2 / 7,
-                                                                                 rel=0.03)
+    assert sim.velocity_m_per_s[0, 0] / vib.state(sim.time_s)[1] == pytest.approx(2 / 7, rel=0.03)
     assert abs(sim.position_m[0, 1] - R) < 1e-4 * D
 
 
@@ -205,7 +219,7 @@ def test_a_bed_on_a_vibrated_floor_agrees_with_lammps_wiggle(tmp_path, contact_m
     moved = np.abs(box.minimum_image(sim.position_m - st.position_m))
     if axis == "y":
         assert moved.max() > 0.05 * D  # the bed was thrown up
-    else:   # the plane stays at y = 0 and drags the bed: at the end the floor moves at
+    else:  # the plane stays at y = 0 and drags the bed: at the end the floor moves at
         # -0.031 m/s and the bed's mean vx is -0.0052 m/s (+0.0008 vibrated along y)
         assert sim.floor_state[0] == 0.0 and sim.floor_state[1] < -0.02
         assert sim.velocity_m_per_s[:, 0].mean() < -0.003
@@ -227,10 +241,12 @@ def test_a_scenario_vibration_needs_both_amplitude_and_frequency_and_enough_step
     with pytest.raises(ScenarioError, match="floor.vibration_frequency_hz"):
         preset("tiny").with_changes(floor={"vibration_amplitude_m": 1e-4})
     with pytest.raises(ScenarioError, match="fewer than 100 steps a period"):
-        preset("tiny").with_changes(floor={"vibration_amplitude_m": 1e-4,
-                                           "vibration_frequency_hz": 2000.0})
-    sc = preset("tiny").with_changes(floor={"vibration_amplitude_m": 1e-4,
-                                            "vibration_frequency_hz": 50.0})
+        preset("tiny").with_changes(
+            floor={"vibration_amplitude_m": 1e-4, "vibration_frequency_hz": 2000.0}
+        )
+    sc = preset("tiny").with_changes(
+        floor={"vibration_amplitude_m": 1e-4, "vibration_frequency_hz": 50.0}
+    )
     vib = sc.floor.vibration()
     assert vib.amplitude_m == 1e-4 and vib.frequency_hz == 50.0 and vib.start_time_s == 0.0
     # a fixed floor leaves the scenario's digest (and its cached results) as they were
@@ -248,11 +264,17 @@ def test_importing_graindrag_makes_idle_openmp_threads_sleep_unless_the_user_cho
 
     code = "import os, graindrag; print(os.environ['OMP_WAIT_POLICY'])"
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=True).stdout.strip()
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.strip()
     assert out == "PASSIVE"
-    out = subprocess.run([sys.executable, "-c", code], env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
-                         capture_output=True, text=True, check=True).stdout.strip()
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     assert out == "ACTIVE"
 
 
@@ -264,17 +286,28 @@ def test_lammps_runs_under_its_own_openmp_wait_policy_unless_the_user_chose_one(
     import subprocess
     import sys
 
-    code = ("import os, graindrag; from graindrag.lammps.bridge import lammps_environment as e; "
-            "a = e(os.environ, 2, '/mpi/lib'); b = e(os.environ, 0); "
-            "print(a.get('OMP_WAIT_POLICY'), a['OMP_NUM_THREADS'], b['OMP_NUM_THREADS'], "
-            "a['LD_LIBRARY_PATH'].split(':')[0], os.environ['OMP_WAIT_POLICY'])")
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "GRAINDRAG_SET_OMP_WAIT_POLICY")}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=True).stdout.split()
+    code = (
+        "import os, graindrag; from graindrag.lammps.bridge import lammps_environment as e; "
+        "a = e(os.environ, 2, '/mpi/lib'); b = e(os.environ, 0); "
+        "print(a.get('OMP_WAIT_POLICY'), a['OMP_NUM_THREADS'], b['OMP_NUM_THREADS'], "
+        "a['LD_LIBRARY_PATH'].split(':')[0], os.environ['OMP_WAIT_POLICY'])"
+    )
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", "GRAINDRAG_SET_OMP_WAIT_POLICY")
+    }
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    ).stdout.split()
     assert out == ["None", "2", "1", "/mpi/lib", "PASSIVE"]  # graindrag's own, not LAMMPS's
-    out = subprocess.run([sys.executable, "-c", code], env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
-                         capture_output=True, text=True, check=True).stdout.split()
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(env, OMP_WAIT_POLICY="ACTIVE"),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert out == ["ACTIVE", "2", "1", "/mpi/lib", "ACTIVE"]
 
 
@@ -289,10 +322,10 @@ def test_the_layer_profile_reads_packing_and_granular_temperature_without_changi
     m = gd.thesis_grain()
     d = 1.2e-3
     box = gd.Box(length_x_m=10 * d, length_z_m=10 * d)
-    pos = np.array([[1, 0.6, 1], [4, 0.6, 4], [7, 0.6, 7], [2, 1.5, 2], [6, 1.5, 6],
-                    [5, 1.5, 2]]) * d
-    vel = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [0.1, 0, 0], [-0.1, 0.2, 0],
-                    [9.0, 9.0, 9.0]])
+    pos = (
+        np.array([[1, 0.6, 1], [4, 0.6, 4], [7, 0.6, 7], [2, 1.5, 2], [6, 1.5, 6], [5, 1.5, 2]]) * d
+    )
+    vel = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [0.1, 0, 0], [-0.1, 0.2, 0], [9.0, 9.0, 9.0]])
     st = gd.State.spheres(pos, d / 2, [m], velocity_m_per_s=vel)
     st.driven[5] = True
     sim = gd.Simulation(st, box, [m], 1e-6, gravity_m_per_s2=(0, 0, 0))
@@ -301,8 +334,9 @@ def test_the_layer_profile_reads_packing_and_granular_temperature_without_changi
     prof.add(sim, skip_id=5)
     rep = prof.report()
     vp = np.pi / 6 * d**3
-    assert rep["packing_fraction"] == pytest.approx([3 * vp / (100 * d**3),
-                                                     2 * vp / (100 * d**3), 0.0])
+    assert rep["packing_fraction"] == pytest.approx(
+        [3 * vp / (100 * d**3), 2 * vp / (100 * d**3), 0.0]
+    )
     # layer 1: v = (0.1, 0, 0) and (-0.1, 0.2, 0), mean (0, 0.1, 0): deviations 0.02 each
     t = rep["granular_temperature_m2_per_s2"]
     assert t[0] == pytest.approx(0.0) and t[1] == pytest.approx(0.02 / 3) and t[2] is None

@@ -30,11 +30,15 @@ def system(device):
     n = len(pos)
     big = 1.5 * D
     centre = np.array([4 * D, 0.5 * D + big + 0.6 * D, 4 * D])
-    st = gd.State(np.vstack([pos, centre]), np.zeros((n + 1, 3)), np.zeros((n + 1, 3)),
-                  np.append(np.full(n, D / 2), big),
-                  np.append(np.full(n, 2500 * np.pi / 6 * D**3),
-                            2500 * 4 / 3 * np.pi * big**3),
-                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    st = gd.State(
+        np.vstack([pos, centre]),
+        np.zeros((n + 1, 3)),
+        np.zeros((n + 1, 3)),
+        np.append(np.full(n, D / 2), big),
+        np.append(np.full(n, 2500 * np.pi / 6 * D**3), 2500 * 4 / 3 * np.pi * big**3),
+        np.append(np.zeros(n, np.int64), 1),
+        np.append(np.zeros(n, bool), True),
+    )
     sim = gd.Simulation(st, box, [m, m], 1e-5, device=device, damping="lammps_gran")
     return sim, n, centre
 
@@ -60,11 +64,9 @@ def main():
     k = a.n - 1
     out["moved_over_d"] = float(np.abs(a.position_m[k] - system("cpu")[2]).max() / D)
     out["contacts"] = int(a.contacts_of(k))
-    out["max_dx_over_d"] = float(np.abs(a.unwrapped_position_m - b.unwrapped_position_m).max()
-                                 / D)
+    out["max_dx_over_d"] = float(np.abs(a.unwrapped_position_m - b.unwrapped_position_m).max() / D)
     vmax = float(np.abs(a.velocity_m_per_s).max())
-    out["max_dv_over_vmax"] = float(np.abs(a.velocity_m_per_s - b.velocity_m_per_s).max()
-                                    / vmax)
+    out["max_dv_over_vmax"] = float(np.abs(a.velocity_m_per_s - b.velocity_m_per_s).max() / vmax)
     wmax = float(np.abs(a.omega_rad_per_s).max())
     out["spin"] = float(np.abs(a.omega_rad_per_s[k]).max())
     out["max_dw_over_wmax"] = float(np.abs(a.omega_rad_per_s - b.omega_rad_per_s).max() / wmax)
@@ -73,10 +75,10 @@ def main():
     out["max_df_over_f"] = float(np.abs(fa - fb).max() / np.abs(fa).max())
     out["applied_diff"] = float(np.abs(a.applied_force_N - b.applied_force_N).max())
     bal = b.momentum_balance()
-    out["balance_residual_over_driven"] = float(np.abs(bal["residual"]).max()
-                                                / np.abs(bal["driven"]).max())
-    out["balance_driven_vs_contact"] = float(np.abs(bal["driven"] - fb).max()
-                                             / np.abs(fb).max())
+    out["balance_residual_over_driven"] = float(
+        np.abs(bal["residual"]).max() / np.abs(bal["driven"]).max()
+    )
+    out["balance_driven_vs_contact"] = float(np.abs(bal["driven"] - fb).max() / np.abs(fb).max())
     # the CUDA run's checkpoint continued on the CPU engine (portable: the body stays free)
     saved = b.checkpoint()
     c, k_, centre = system("cpu")
@@ -87,8 +89,9 @@ def main():
     b.run(20)
     c.run(20)
     out["continued_driven"] = bool(c.driven_by_id[k])
-    out["continued_dx_over_d"] = float(np.abs(b.unwrapped_position_m
-                                              - c.unwrapped_position_m).max() / D)
+    out["continued_dx_over_d"] = float(
+        np.abs(b.unwrapped_position_m - c.unwrapped_position_m).max() / D
+    )
     out["seconds"] = time.time() - t0
     print(json.dumps(out))
 

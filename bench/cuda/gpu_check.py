@@ -47,26 +47,55 @@ def system(n_target, seed=0):
     n = len(pos)
     # an intruder of 3 d_p (a "large" body, driven through the grains)
     big = 1.5 * d
-    centre = np.array([0.2 * box.length_x_m, 0.5 * layers * 1.02 * d + 0.5 * d,
-                       0.5 * box.length_z_m])
+    centre = np.array(
+        [0.2 * box.length_x_m, 0.5 * layers * 1.02 * d + 0.5 * d, 0.5 * box.length_z_m]
+    )
     keep = np.linalg.norm(pos - centre, axis=1) > big + d / 2
     pos = pos[keep]
     n = len(pos)
     vel = rng.normal(0, 0.1, (n, 3))
     m = grain.density_kg_per_m3 * 4 / 3 * np.pi * big**3
-    st = gd.State(np.vstack([pos, centre]), np.vstack([vel, [0.3, 0, 0]]), np.zeros((n + 1, 3)),
-                  np.append(np.full(n, d / 2), big),
-                  np.append(np.full(n, grain.density_kg_per_m3 * np.pi / 6 * d**3), m),
-                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+    st = gd.State(
+        np.vstack([pos, centre]),
+        np.vstack([vel, [0.3, 0, 0]]),
+        np.zeros((n + 1, 3)),
+        np.append(np.full(n, d / 2), big),
+        np.append(np.full(n, grain.density_kg_per_m3 * np.pi / 6 * d**3), m),
+        np.append(np.zeros(n, np.int64), 1),
+        np.append(np.zeros(n, bool), True),
+    )
     return st, box, [grain, grain]
 
 
 # the engine's arrays by what they scale with (tests/test_gpu_backend.py checks the bytes
 # per grain against the layout); everything else is the cells' counts and a few scalars
-PER_GRAIN = ("x", "x_ref", "v", "omega", "f", "tau", "floor_hist", "floor_force", "image",
-             "radius", "mass", "inv_mass", "inv_inertia", "worst", "partner", "species",
-             "ncontact", "large", "row_ptr", "spare_row_ptr", "row_len", "cell", "cell_atoms",
-             "ylo", "yhi")
+PER_GRAIN = (
+    "x",
+    "x_ref",
+    "v",
+    "omega",
+    "f",
+    "tau",
+    "floor_hist",
+    "floor_force",
+    "image",
+    "radius",
+    "mass",
+    "inv_mass",
+    "inv_inertia",
+    "worst",
+    "partner",
+    "species",
+    "ncontact",
+    "large",
+    "row_ptr",
+    "spare_row_ptr",
+    "row_len",
+    "cell",
+    "cell_atoms",
+    "ylo",
+    "yhi",
+)
 LISTS = ("nbr", "hist", "spare_nbr", "spare_hist")
 
 
@@ -76,9 +105,15 @@ def memory(sim):
     eng = sim.engine
     per_grain = sum(eng.dev[k].nbytes for k in PER_GRAIN)
     lists = sum(eng.dev[k].nbytes for k in LISTS)
-    return dict(per_grain=per_grain / sim.n, lists=lists, list_entries=eng.pairs_listed,
-                other=eng.device_bytes() - per_grain - lists, scan_chunk=kernels.SCAN_CHUNK,
-                itemsize=np.dtype(eng.real).itemsize, n=sim.n)
+    return dict(
+        per_grain=per_grain / sim.n,
+        lists=lists,
+        list_entries=eng.pairs_listed,
+        other=eng.device_bytes() - per_grain - lists,
+        scan_chunk=kernels.SCAN_CHUNK,
+        itemsize=np.dtype(eng.real).itemsize,
+        n=sim.n,
+    )
 
 
 def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=True):
@@ -91,15 +126,19 @@ def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=Tr
     st, box, mats = system(n_target)
     out = {}
     sims = {}
-    for name, cls in (("cpu", gd.Simulation),
-                      ("cuda", lambda *a, **k: cuda_simulation(*a, precision=precision, **k))):
+    for name, cls in (
+        ("cpu", gd.Simulation),
+        ("cuda", lambda *a, **k: cuda_simulation(*a, precision=precision, **k)),
+    ):
         sim = cls(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3)
         if name == "cuda" and scalar_bodies is not None:
             sim.engine.SCALAR_BODIES = scalar_bodies
         k = st.n - 1
         x0 = st.position_m[k].copy()
-        sim.prescribe([k], lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None],
-                                              np.array([[0.3, 0.0, 0.0]])))
+        sim.prescribe(
+            [k],
+            lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None], np.array([[0.3, 0.0, 0.0]])),
+        )
         t0 = time.perf_counter()
         sim.run(steps)
         out[f"{name}_s"] = time.perf_counter() - t0
@@ -108,29 +147,39 @@ def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=Tr
     d = a.unwrapped_position_m - b.unwrapped_position_m
     fscale = np.abs(a.force_N).max()
     out.update(
-        n=st.n, steps=steps, builds_cpu=a.n_builds, builds_cuda=b.n_builds,
+        n=st.n,
+        steps=steps,
+        builds_cpu=a.n_builds,
+        builds_cuda=b.n_builds,
         max_dx_over_d=float(np.abs(d).max() / 1.2e-3),
         max_dv=float(np.abs(a.velocity_m_per_s - b.velocity_m_per_s).max()),
         max_df_over_fmax=float(np.abs(a.force_N - b.force_N).max() / fscale),
         intruder_force_cpu=a.particle(st.n - 1)["force_N"].tolist(),
         intruder_force_cuda=b.particle(st.n - 1)["force_N"].tolist(),
-        contacts_cpu=a.diagnostics()["contacts"], contacts_cuda=b.diagnostics()["contacts"],
+        contacts_cpu=a.diagnostics()["contacts"],
+        contacts_cuda=b.diagnostics()["contacts"],
         intruder_contacts=[a.contacts_of(st.n - 1), b.contacts_of(st.n - 1)],
         floor_load_diff=float(np.abs(a.floor_force_N - b.floor_force_N).max()),
         moved_over_d=float(np.abs(a.unwrapped_position_m - st.position_m)[:-1].max() / 1.2e-3),
-        device_bytes_per_particle=b.engine.device_bytes() / st.n, memory=memory(b),
+        device_bytes_per_particle=b.engine.device_bytes() / st.n,
+        memory=memory(b),
         # scales for the round-off estimates of tests/test_gpu_backend.py
-        dt=a.dt, skin=a.skin, fscale=float(fscale), intruder_speed=0.3,
+        dt=a.dt,
+        skin=a.skin,
+        fscale=float(fscale),
+        intruder_speed=0.3,
         v0_max=float(np.abs(st.velocity_m_per_s[:-1]).max()),
-        kn=float(a.table.kn.max()), kt=float(a.table.kt.max()),
+        kn=float(a.table.kn.max()),
+        kt=float(a.table.kt.max()),
         # eta_n = 2 zeta sqrt(k_n m_eff), m_eff at most a grain's mass (one large body)
-        eta_max=float(2 * a.table.zeta.max() * np.sqrt(a.table.kn.max() * st.mass_kg[:-1].max())))
+        eta_max=float(2 * a.table.zeta.max() * np.sqrt(a.table.kn.max() * st.mass_kg[:-1].max())),
+    )
     # the recorder's per-sample readers: one body's rows and the co-moving counts
     k = st.n - 1
     pa, pb = a.particle(k), b.particle(k)
-    out["particle_rows_diff"] = max(float(np.abs(pa[q] - pb[q]).max() / max(np.abs(pa[q]).max(),
-                                                                          1e-300))
-                                    for q in pa)
+    out["particle_rows_diff"] = max(
+        float(np.abs(pa[q] - pb[q]).max() / max(np.abs(pa[q]).max(), 1e-300)) for q in pa
+    )
     speeds = np.array([0.0, 0.01, 0.05, 0.1])
     out["comoving_cpu"] = a.count_moving_along([1.0, 0, 0], speeds, exclude_id=k).tolist()
     out["comoving_cuda"] = b.count_moving_along([1.0, 0, 0], speeds, exclude_id=k).tolist()
@@ -144,9 +193,13 @@ def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=Tr
 
     ka, fa = table(ca)
     kb, fb = table(cb)
-    out.update(pairs_equal=bool(np.array_equal(ka, kb)), n_pairs=int(len(ka)),
-               max_pair_force_diff=float(np.abs(fa - fb).max() / fscale) if len(ka) == len(kb)
-               and len(ka) else -1.0)
+    out.update(
+        pairs_equal=bool(np.array_equal(ka, kb)),
+        n_pairs=int(len(ka)),
+        max_pair_force_diff=float(np.abs(fa - fb).max() / fscale)
+        if len(ka) == len(kb) and len(ka)
+        else -1.0,
+    )
     if not checkpoints:
         return out
     # a checkpoint taken, the run continued, restored and continued again: the same state
@@ -158,15 +211,18 @@ def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=Tr
     out["restore_dx"] = float(np.abs(b.unwrapped_position_m - x1).max())
     out["diagnostics_keys_equal"] = sorted(a.diagnostics()) == sorted(b.diagnostics())
     out["checkpoint_keys"] = sorted(k for k in saved if not k.startswith("cuda_"))
-    out["checkpoint_keys_cpu"] = sorted(k for k in a.checkpoint() if not k.startswith(
-        ("sim_", "integrator_")))
+    out["checkpoint_keys_cpu"] = sorted(
+        k for k in a.checkpoint() if not k.startswith(("sim_", "integrator_"))
+    )
     if checkpoints == "restore":
         return out
 
     def motion_of(sim):
         x0 = st.position_m[st.n - 1].copy()
-        sim.prescribe([st.n - 1], lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None],
-                                                     np.array([[0.3, 0.0, 0.0]])))
+        sim.prescribe(
+            [st.n - 1],
+            lambda t, x0=x0: ((x0 + np.array([0.3 * t, 0, 0]))[None], np.array([[0.3, 0.0, 0.0]])),
+        )
         return sim
 
     # one format across devices: the CUDA checkpoint continued by the CPU engine, and the
@@ -176,13 +232,13 @@ def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=Tr
     cpu.run(20)
     out["cuda_to_cpu_dx_over_d"] = float(np.abs(cpu.unwrapped_position_m - x1).max() / 1.2e-3)
     saved_a = a.checkpoint()
-    gpu = motion_of(cuda_simulation(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3,
-                                    precision=precision))
+    gpu = motion_of(cuda_simulation(st, box, mats, 1e-5, skin_m=0.1 * 1.2e-3, precision=precision))
     gpu.restore(saved_a)
     gpu.run(10)
     a.run(10)
-    out["cpu_to_cuda_dx_over_d"] = float(np.abs(gpu.unwrapped_position_m
-                                                - a.unwrapped_position_m).max() / 1.2e-3)
+    out["cpu_to_cuda_dx_over_d"] = float(
+        np.abs(gpu.unwrapped_position_m - a.unwrapped_position_m).max() / 1.2e-3
+    )
     out["cpu_to_cuda_clock"] = [gpu.step_count, a.step_count]
     return out
 
@@ -215,18 +271,29 @@ def blowup_between_checks(check_every=200):
     box = gd.Box(length_x_m=40 * d, length_z_m=40 * d)
     c = [20 * d, 10 * d, 20 * d]
     pos = np.array([[c[0] - 0.55 * d, c[1], c[2]], [c[0] + 0.55 * d, c[1], c[2]]])
-    st = gd.State.spheres(pos, d / 2, [g], velocity_m_per_s=np.array([[1.0, 0, 0],
-                                                                       [-1.0, 0, 0]]))
-    tc = gd.contact_time(g.stiffness_normal_N_per_m, 0.5 * st.mass_kg[0],
-                         gd.damping_ratio(g.restitution))
-    sim = cuda_simulation(st, box, [g], tc / 40, gravity_m_per_s2=(0, 0, 0),
-                         check_every=check_every, max_overlap_fraction=0.05)
+    st = gd.State.spheres(pos, d / 2, [g], velocity_m_per_s=np.array([[1.0, 0, 0], [-1.0, 0, 0]]))
+    tc = gd.contact_time(
+        g.stiffness_normal_N_per_m, 0.5 * st.mass_kg[0], gd.damping_ratio(g.restitution)
+    )
+    sim = cuda_simulation(
+        st,
+        box,
+        [g],
+        tc / 40,
+        gravity_m_per_s2=(0, 0, 0),
+        check_every=check_every,
+        max_overlap_fraction=0.05,
+    )
     contact_over_at = int((0.1 * d / 2.0) / (tc / 40)) + 45
     try:
         sim.run(check_every)
     except SimulationBlowUp as exc:
-        return {"message": str(exc), "step": exc.step, "contact_over_at": contact_over_at,
-                "check_every": check_every}
+        return {
+            "message": str(exc),
+            "step": exc.step,
+            "contact_over_at": contact_over_at,
+            "check_every": check_every,
+        }
     return {"message": None, "contact_over_at": contact_over_at, "check_every": check_every}
 
 
@@ -237,8 +304,16 @@ def collision(engine, with_floor):
     (restitution, contact time)."""
     from test_binary_collision import collide
 
-    return collide(gd.thesis_grain(friction=0.0), "verlet", 4e-6, with_floor, engine=engine,
-                   at_m=(0.18, 0.07, 0.004), box_d=(160, 5), gap_d=0.01)
+    return collide(
+        gd.thesis_grain(friction=0.0),
+        "verlet",
+        4e-6,
+        with_floor,
+        engine=engine,
+        at_m=(0.18, 0.07, 0.004),
+        box_d=(160, 5),
+        gap_d=0.01,
+    )
 
 
 def single(n_target, steps, portable=True):
@@ -246,8 +321,7 @@ def single(n_target, steps, portable=True):
     head-on collisions (grain-grain, grain-floor) at the coordinates of a thesis bed;
     without ``portable`` no continuation of the checkpoints on the other device (the
     double comparison's check)."""
-    out = main(n_target, steps, precision="single",
-               checkpoints=True if portable else "restore")
+    out = main(n_target, steps, precision="single", checkpoints=True if portable else "restore")
     for wall in (False, True):
         name = "floor" if wall else "pair"
         e64, t64 = collision(gd.Simulation, wall)
@@ -265,12 +339,17 @@ def slow_grain(steps, dt=1e-5, speed=1e-4, at_x=0.19):
     d = 1.2e-3
     g = gd.thesis_grain()
     box = gd.Box(length_x_m=0.2, length_z_m=5 * d)
-    st = gd.State.spheres(np.array([[at_x, 0.07, 2.5 * d]]), d / 2, [g],
-                          velocity_m_per_s=np.array([[speed, 0.0, 0.0]]))
+    st = gd.State.spheres(
+        np.array([[at_x, 0.07, 2.5 * d]]),
+        d / 2,
+        [g],
+        velocity_m_per_s=np.array([[speed, 0.0, 0.0]]),
+    )
     out = {"steps": steps, "dt": dt, "speed": speed, "x": at_x, "vt": speed * steps * dt}
     for precision in ("double", "single"):
-        sim = cuda_simulation(st, box, [g], dt, gravity_m_per_s2=(0.0, 0.0, 0.0),
-                             precision=precision)
+        sim = cuda_simulation(
+            st, box, [g], dt, gravity_m_per_s2=(0.0, 0.0, 0.0), precision=precision
+        )
         sim.run(steps)
         out[f"moved_{precision}"] = float(sim.unwrapped_position_m[0, 0] - at_x)
     return out
@@ -290,13 +369,20 @@ def crossing(steps, precision="double", speed=1.0, dt=1e-5):
     grains = np.array([[1 * d, d, 6 * d], [3 * d, d, 6 * d], [5 * d, d, 6 * d], [7 * d, d, 6 * d]])
     m = g.density_kg_per_m3 * 4 / 3 * np.pi * big**3
     n = len(grains)
-    st = gd.State(np.vstack([grains, x0]), np.vstack([np.zeros((n, 3)), [speed, 0, 0]]),
-                  np.zeros((n + 1, 3)), np.append(np.full(n, d / 2), big),
-                  np.append(np.full(n, g.density_kg_per_m3 * np.pi / 6 * d**3), m),
-                  np.zeros(n + 1, np.int64), np.append(np.zeros(n, bool), True))
+    st = gd.State(
+        np.vstack([grains, x0]),
+        np.vstack([np.zeros((n, 3)), [speed, 0, 0]]),
+        np.zeros((n + 1, 3)),
+        np.append(np.full(n, d / 2), big),
+        np.append(np.full(n, g.density_kg_per_m3 * np.pi / 6 * d**3), m),
+        np.zeros(n + 1, np.int64),
+        np.append(np.zeros(n, bool), True),
+    )
     out = {"steps": steps, "dt": dt, "speed": speed, "length_x_m": box.length_x_m}
-    for name, cls in (("cpu", gd.Simulation),
-                      ("cuda", lambda *a, **k: cuda_simulation(*a, precision=precision, **k))):
+    for name, cls in (
+        ("cpu", gd.Simulation),
+        ("cuda", lambda *a, **k: cuda_simulation(*a, precision=precision, **k)),
+    ):
         sim = cls(st, box, [g], dt, skin_m=0.1 * d, gravity_m_per_s2=(0.0, 0.0, 0.0))
         last = {}
 
@@ -308,10 +394,10 @@ def crossing(steps, precision="double", speed=1.0, dt=1e-5):
         sim.run(steps)
         out[f"builds_{name}"] = sim.n_builds
         out[f"skin_{name}"] = sim.skin
-        out[f"unwrapped_diff_{name}"] = float(np.abs(sim.unwrapped_position_m[n]
-                                                     - last["x"]).max())
-        out[f"particle_diff_{name}"] = float(np.abs(sim.particle(n)["position_m"]
-                                                    - last["x"]).max())
+        out[f"unwrapped_diff_{name}"] = float(np.abs(sim.unwrapped_position_m[n] - last["x"]).max())
+        out[f"particle_diff_{name}"] = float(
+            np.abs(sim.particle(n)["position_m"] - last["x"]).max()
+        )
         out[f"wrapped_x_{name}"] = float(sim.position_m[n, 0])
         out[f"prescribed_x_{name}"] = float(last["x"][0])
         out[f"grains_moved_{name}"] = float(np.abs(sim.unwrapped_position_m[:n] - grains).max())
@@ -347,19 +433,27 @@ def history(steps=100, precision="double"):
     want = {(min(a, b), max(a, b)): (x if a < b else -x) for (a, b), x in want.items()}
     common = set(want) & set(got)
     pair_err = max(float(np.abs(want[k] - got[k]).max()) for k in common) if common else 0.0
-    floor_err = float(np.abs(np.sort(back.floor_ids) - np.sort(h.floor_ids)).max()) \
-        if back.floor_ids.size == h.floor_ids.size else float("inf")
+    floor_err = (
+        float(np.abs(np.sort(back.floor_ids) - np.sort(h.floor_ids)).max())
+        if back.floor_ids.size == h.floor_ids.size
+        else float("inf")
+    )
     bare = st.copy()
     bare.history = None
     gpu_bare = cuda_simulation(bare, box, [grain], 1e-5, precision=precision)
     for s in (gpu, ref, gpu_bare):
         s.run(steps)
     scale = float(np.abs(h.pair_xi_m).max())
-    return dict(pairs=len(want), pairs_back=len(got), pairs_common=len(common),
-                pair_err_over_max=pair_err / scale, floor_ids_err=floor_err,
-                floors=int(h.floor_ids.size),
-                dx_with=float(np.abs(gpu.position_m - ref.position_m).max() / d),
-                dx_without=float(np.abs(gpu_bare.position_m - ref.position_m).max() / d))
+    return dict(
+        pairs=len(want),
+        pairs_back=len(got),
+        pairs_common=len(common),
+        pair_err_over_max=pair_err / scale,
+        floor_ids_err=floor_err,
+        floors=int(h.floor_ids.size),
+        dx_with=float(np.abs(gpu.position_m - ref.position_m).max() / d),
+        dx_without=float(np.abs(gpu_bare.position_m - ref.position_m).max() / d),
+    )
 
 
 def growing(steps=60, stages=6):
@@ -376,46 +470,75 @@ def growing(steps=60, stages=6):
     far = np.linalg.norm(pos - centre, axis=1) > 0.45 * R + 0.5 * d
     pos = pos[far]
     n = len(pos)
-    st = gd.State(np.vstack([pos, centre]), np.zeros((n + 1, 3)), np.zeros((n + 1, 3)),
-                  np.append(np.full(n, d / 2), R), np.append(np.full(n, 2.26e-6), 1.0),
-                  np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
-    sims = [gd.Simulation(st, box, [grain, grain], 1e-5),
-            cuda_simulation(st, box, [grain, grain], 1e-5)]
+    st = gd.State(
+        np.vstack([pos, centre]),
+        np.zeros((n + 1, 3)),
+        np.zeros((n + 1, 3)),
+        np.append(np.full(n, d / 2), R),
+        np.append(np.full(n, 2.26e-6), 1.0),
+        np.append(np.zeros(n, np.int64), 1),
+        np.append(np.zeros(n, bool), True),
+    )
+    sims = [
+        gd.Simulation(st, box, [grain, grain], 1e-5),
+        cuda_simulation(st, box, [grain, grain], 1e-5),
+    ]
     for s in sims:
         for r in np.linspace(0.4 * R, R, stages):
             s.set_radius(n, r)
             s.run(steps // stages)
     cpu, gpu = sims
     f = np.abs(cpu.force_N).max()
-    return dict(n=n, dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
-                df_over_fmax=float(np.abs(gpu.force_N - cpu.force_N).max() / f),
-                contacts_cpu=int(cpu.contacts_of(n)), contacts_cuda=int(gpu.contacts_of(n)),
-                radius_cuda=float(gpu.radius_m[n]), radius=R)
+    return dict(
+        n=n,
+        dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
+        df_over_fmax=float(np.abs(gpu.force_N - cpu.force_N).max() / f),
+        contacts_cpu=int(cpu.contacts_of(n)),
+        contacts_cuda=int(gpu.contacts_of(n)),
+        radius_cuda=float(gpu.radius_m[n]),
+        radius=R,
+    )
 
 
 def hertz(steps=60):
     """Polydisperse Hertz-Mindlin grains (radii in [0.9, 1.1] r) pressed against each
     other and the floor: both engines compile the same law (``contact_model="hertz_mindlin"``)."""
     d = 1.2e-3
-    grain = gd.Material(density_kg_per_m3=2500.0, youngs_modulus_Pa=5e6, poisson_ratio=0.3,
-                        restitution=0.7, friction=0.3)
+    grain = gd.Material(
+        density_kg_per_m3=2500.0,
+        youngs_modulus_Pa=5e6,
+        poisson_ratio=0.3,
+        restitution=0.7,
+        friction=0.3,
+    )
     box = gd.Box(length_x_m=6 * d, length_z_m=6 * d)
     rng = np.random.default_rng(7)
     pos = gd.cubic_lattice(box, 0.5 * d, 1.0 * d, 3, y0_m=0.5 * d)  # touching, pressed
     pos += rng.uniform(-0.02 * d, 0.02 * d, pos.shape)
-    st = gd.State.spheres(pos, rng.uniform(0.45 * d, 0.55 * d, len(pos)), [grain],
-                          velocity_m_per_s=rng.normal(0, 0.1, pos.shape),
-                          omega_rad_per_s=rng.normal(0, 50, pos.shape))
-    sims = [gd.Simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin"),
-            cuda_simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin")]
+    st = gd.State.spheres(
+        pos,
+        rng.uniform(0.45 * d, 0.55 * d, len(pos)),
+        [grain],
+        velocity_m_per_s=rng.normal(0, 0.1, pos.shape),
+        omega_rad_per_s=rng.normal(0, 50, pos.shape),
+    )
+    sims = [
+        gd.Simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin"),
+        cuda_simulation(st, box, [grain], 1e-5, contact_model="hertz_mindlin"),
+    ]
     for s in sims:
         s.run(steps)
     cpu, gpu = sims
-    return dict(n=st.n, contacts=int(cpu.diagnostics()["contacts"]),
-                floor_contacts=int(cpu.diagnostics()["floor_contacts"]),
-                dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
-                dw_over_wmax=float(np.abs(gpu.omega_rad_per_s - cpu.omega_rad_per_s).max()
-                                   / np.abs(cpu.omega_rad_per_s).max()))
+    return dict(
+        n=st.n,
+        contacts=int(cpu.diagnostics()["contacts"]),
+        floor_contacts=int(cpu.diagnostics()["floor_contacts"]),
+        dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
+        dw_over_wmax=float(
+            np.abs(gpu.omega_rad_per_s - cpu.omega_rad_per_s).max()
+            / np.abs(cpu.omega_rad_per_s).max()
+        ),
+    )
 
 
 def gas(steps=30, laws=("di_felice", "ergun_wen_yu"), n_target=400):
@@ -431,18 +554,27 @@ def gas(steps=30, laws=("di_felice", "ergun_wen_yu"), n_target=400):
         k = st.n - 1
         for s in sims:
             s.flow_gas(GasFlow(1.5, 3.6e-3, drag_law=law))
-            s.prescribe([k], lambda t, x0=st.position_m[k].copy(): ((x0 + [0.3 * t, 0, 0])[None],
-                                                                    np.array([[0.3, 0, 0]])))
+            s.prescribe(
+                [k],
+                lambda t, x0=st.position_m[k].copy(): (
+                    (x0 + [0.3 * t, 0, 0])[None],
+                    np.array([[0.3, 0, 0]]),
+                ),
+            )
             s.run(steps)
         cpu, gpu = sims
         g_cpu, g_gpu = cpu.gas_force_N, gpu.gas_force_N
         out[law] = dict(
-            n=st.n, gas_force_max=float(np.abs(g_cpu).max()),
+            n=st.n,
+            gas_force_max=float(np.abs(g_cpu).max()),
             intruder_gas_force=float(np.abs(g_gpu[k]).max()),
             dgas_over_max=float(np.abs(g_gpu - g_cpu).max() / np.abs(g_cpu).max()),
             dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / 1.2e-3),
-            dv_over_vmax=float(np.abs(gpu.velocity_m_per_s - cpu.velocity_m_per_s).max()
-                               / np.abs(cpu.velocity_m_per_s).max()))
+            dv_over_vmax=float(
+                np.abs(gpu.velocity_m_per_s - cpu.velocity_m_per_s).max()
+                / np.abs(cpu.velocity_m_per_s).max()
+            ),
+        )
     return out
 
 
@@ -467,13 +599,20 @@ def vibrated(steps=30, gamma=3.0, f_hz=50.0):
         pos = gd.cubic_lattice(box, d / 2, 1.05 * d, 2, y0_m=floor.state(0.0)[0] + 0.48 * d)
         pos += rng.uniform(-0.005 * d, 0.005 * d, pos.shape)
         n = len(pos)
-        st = gd.State(pos, np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, d / 2),
-                      np.full(n, 2.26e-6), np.zeros(n, np.int64), np.zeros(n, bool))
+        st = gd.State(
+            pos,
+            np.zeros((n, 3)),
+            np.zeros((n, 3)),
+            np.full(n, d / 2),
+            np.full(n, 2.26e-6),
+            np.zeros(n, np.int64),
+            np.zeros(n, bool),
+        )
         sims = [gd.Simulation(st, box, [grain], 1e-5), cuda_simulation(st, box, [grain], 1e-5)]
         on_floor = []
         for s in sims:
             s.vibrate_floor(floor)
-            s.run(6)    # within the contact's duration: the floor forces then
+            s.run(6)  # within the contact's duration: the floor forces then
             on_floor.append((s.floor_force_N, s.diagnostics()["floor_contacts"]))
             s.run(steps - 6)
         cpu, gpu = sims
@@ -482,14 +621,19 @@ def vibrated(steps=30, gamma=3.0, f_hz=50.0):
         bottom = st.position_m[:, 1] < floor.state(0.0)[0] + d
         k = "xy".index(axis)
         out[axis] = dict(
-            n=n, floor_speed=float(a_m * 2 * np.pi * f_hz),
+            n=n,
+            floor_speed=float(a_m * 2 * np.pi * f_hz),
             bottom_speed_along_axis=float(cpu.velocity_m_per_s[bottom, k].mean()),
             floor_force_max=float(ff),
-            floor_contacts_cpu=int(c_cpu), floor_contacts_cuda=int(c_gpu),
+            floor_contacts_cpu=int(c_cpu),
+            floor_contacts_cuda=int(c_gpu),
             dfloor_over_max=float(np.abs(f_gpu - f_cpu).max() / ff),
             dx_over_d=float(np.abs(gpu.position_m - cpu.position_m).max() / d),
-            dv_over_vmax=float(np.abs(gpu.velocity_m_per_s - cpu.velocity_m_per_s).max()
-                               / np.abs(cpu.velocity_m_per_s).max()))
+            dv_over_vmax=float(
+                np.abs(gpu.velocity_m_per_s - cpu.velocity_m_per_s).max()
+                / np.abs(cpu.velocity_m_per_s).max()
+            ),
+        )
     return out
 
 
@@ -515,8 +659,9 @@ def units():
     m = kernels.chunks(len(x))
     lo, hi = cuda.device_array(m), cuda.device_array(m)
     kernels.k_yrange_chunks[kernels.blocks(m), kernels.THREADS](cuda.to_device(x), c, lo, hi)
-    out["yrange_ok"] = bool(lo.copy_to_host().min() == x[:, 1].min()
-                            and hi.copy_to_host().max() == x[:, 1].max())
+    out["yrange_ok"] = bool(
+        lo.copy_to_host().min() == x[:, 1].min() and hi.copy_to_host().max() == x[:, 1].max()
+    )
     return out
 
 
@@ -548,16 +693,23 @@ if __name__ == "__main__":
         # shortest runs that still cross what each test checks (rebuilds, the boundary x = L,
         # the springs' effect, contacts of the grown body), and the many-bodies path
         # without the checkpoint round trips the double comparison already makes
-        res = dict(units=units(), double=main(n, steps),
-                   single=single(n, steps_single, portable=False),
-                   blowup=blowup(), blowup_between=blowup_between_checks(150),
-                   copied_motion=main(n, 30, scalar_bodies=0, checkpoints=False),
-                   slow_grain=slow_grain(50), crossing=crossing(60),
-                   crossing_single=crossing(60, "single"), history=history(30),
-                   growing=growing(30), hertz=hertz(30),
-                   # the two laws share all but the factor
-                   gas=gas(laws=("ergun_wen_yu",), n_target=n),
-                   vibrated=vibrated())
+        res = dict(
+            units=units(),
+            double=main(n, steps),
+            single=single(n, steps_single, portable=False),
+            blowup=blowup(),
+            blowup_between=blowup_between_checks(150),
+            copied_motion=main(n, 30, scalar_bodies=0, checkpoints=False),
+            slow_grain=slow_grain(50),
+            crossing=crossing(60),
+            crossing_single=crossing(60, "single"),
+            history=history(30),
+            growing=growing(30),
+            hertz=hertz(30),
+            # the two laws share all but the factor
+            gas=gas(laws=("ergun_wen_yu",), n_target=n),
+            vibrated=vibrated(),
+        )
     else:
         res = main(int(mode), int(sys.argv[2]))
     print(json.dumps(res))

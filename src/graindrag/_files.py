@@ -76,8 +76,7 @@ def load_arrays(path: Path, what: str = "checkpoint", advice: str | None = None)
     except Exception as e:
         raise CorruptFile(path, f"unreadable {what} ({type(e).__name__}){then}") from None
     if "checksum" not in saved:
-        raise CorruptFile(path, f"{what} without a checksum (written by an older graindrag)"
-                          f"{then}")
+        raise CorruptFile(path, f"{what} without a checksum (written by an older graindrag){then}")
     want = str(saved.pop("checksum"))
     if arrays_sha256(saved) != want:
         raise CorruptFile(path, f"{what} fails its checksum{then}")

@@ -32,7 +32,9 @@ def keep_freed_memory() -> bool:
     if _done is not None:
         return _done
     _done = False
-    if os.environ.get("GRAINDRAG_MALLOC_TUNING", "1") == "0" or not sys.platform.startswith("linux"):
+    if os.environ.get("GRAINDRAG_MALLOC_TUNING", "1") == "0" or not sys.platform.startswith(
+        "linux"
+    ):
         return _done
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")

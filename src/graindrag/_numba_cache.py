@@ -7,8 +7,8 @@ modules): ``kernels/forces.py``'s pair loop inlines ``kernels/contact.py``'s law
 after an edit of the law alone the old machine code would be loaded from the cache.
 Here the cache directory is named after a SHA-256 of every kernel source
 (``kernels/*.py``, the CUDA kernels' ``kernels/cuda.py`` among them), so any change
-compiles afresh, and every command, test and Dask worker of one version shares one cache.  ``NUMBA_CACHE_DIR`` set by
-the user wins.
+compiles afresh, and every command, test and Dask worker of one version shares one cache.
+``NUMBA_CACHE_DIR`` set by the user wins.
 """
 
 from __future__ import annotations

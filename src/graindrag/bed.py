@@ -55,8 +55,9 @@ def make_simulation(sc: Scenario, state: State, materials=None) -> Simulation:
     return Simulation.from_scenario(sc, state, materials)
 
 
-def settled(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None
-            ) -> tuple[bool, float, float]:
+def settled(
+    sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | None = None
+) -> tuple[bool, float, float]:
     """(criterion met, kinetic energy per grain / (m_p g d_p), largest grain speed m/s);
     the speed limit is ``bed.settle_speed_m_per_s`` unless given."""
     free = ~sim.driven_by_id
@@ -83,8 +84,15 @@ def settle_check(sim: Simulation, sc: Scenario, speed_limit_m_per_s: float | Non
     return ok, ke, vmax, False
 
 
-def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what="bed",
-           speed_limit_m_per_s: float | None = None, checkpoint=None) -> dict:
+def settle(
+    sim: Simulation,
+    sc: Scenario,
+    max_time_s: float,
+    progress=None,
+    what="bed",
+    speed_limit_m_per_s: float | None = None,
+    checkpoint=None,
+) -> dict:
     """Run until settled (checked every 1000 steps, with the quench of
     :func:`settle_check`); returns dict(settle_time_s, kinetic_ratio, max_speed_m_per_s,
     quenches, speed_limit_m_per_s).
@@ -108,8 +116,11 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
             t0, quenches = float(saved.pop("settle_t0")), int(saved.pop("settle_quenches"))
             saved.pop("key")
             sim.restore(saved)
-            print(f"{checkpoint[0]}: resuming the {what} at t = {sim.time_s:.4g} s",
-                  file=sys.stderr, flush=True)
+            print(
+                f"{checkpoint[0]}: resuming the {what} at t = {sim.time_s:.4g} s",
+                file=sys.stderr,
+                flush=True,
+            )
         except (CorruptFile, KeyError, ValueError) as e:
             # damaged, or written by a version whose engine saves other arrays
             Path(checkpoint[0]).unlink(missing_ok=True)
@@ -120,17 +131,27 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
         sim.run(1000)
         ok, ke, vmax, quenched = settle_check(sim, sc, limit)
         quenches += quenched
-        if checkpoint is not None and not ok and \
-                time.perf_counter() - last_save >= checkpoint[1]:
-            save_arrays(checkpoint[0], dict(**sim.checkpoint(), key=np.array(checkpoint[2]),
-                                            settle_t0=np.array(t0),
-                                            settle_quenches=np.array(quenches)))
+        if checkpoint is not None and not ok and time.perf_counter() - last_save >= checkpoint[1]:
+            save_arrays(
+                checkpoint[0],
+                dict(
+                    **sim.checkpoint(),
+                    key=np.array(checkpoint[2]),
+                    settle_t0=np.array(t0),
+                    settle_quenches=np.array(quenches),
+                ),
+            )
             last_save = time.perf_counter()
         if progress is not None:
             progress(sim, ke, vmax)
         if ok:
-            return dict(settle_time_s=sim.time_s - t0, kinetic_ratio=ke, max_speed_m_per_s=vmax,
-                        quenches=quenches, speed_limit_m_per_s=limit)
+            return dict(
+                settle_time_s=sim.time_s - t0,
+                kinetic_ratio=ke,
+                max_speed_m_per_s=vmax,
+                quenches=quenches,
+                speed_limit_m_per_s=limit,
+            )
         if sim.time_s - t0 > max_time_s:
             not_settled(sim, sc, what, max_time_s, ke, vmax, limit)
 
@@ -138,10 +159,12 @@ def settle(sim: Simulation, sc: Scenario, max_time_s: float, progress=None, what
 def not_settled(sim, sc, what, max_time_s, ke, vmax, limit):
     # a dt beyond the bed's stability limit never settles: say so first
     check_bed(sim)
-    raise NotSettled(f"the {what} did not settle within {max_time_s} s: kinetic energy "
-                     f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
-                     f" fastest grain {vmax:.2e} m/s (limit {limit:g}); raise "
-                     "the max settle time or loosen the criterion")
+    raise NotSettled(
+        f"the {what} did not settle within {max_time_s} s: kinetic energy "
+        f"per grain {ke:.2e} m g d (limit {sc.bed.settle_kinetic_fraction:g}),"
+        f" fastest grain {vmax:.2e} m/s (limit {limit:g}); raise "
+        "the max settle time or loosen the criterion"
+    )
 
 
 def pour(sc: Scenario, progress=None, checkpoint=None) -> tuple[State, dict]:
@@ -181,11 +204,15 @@ def _pour(sc: Scenario, progress=None, intruder=None, checkpoint=None) -> tuple[
         mats = [sc.grains.material(), spec.material()]
         mass = spec.density_kg_per_m3 * 4 / 3 * math.pi * R**3
         n = state.n
-        state = State(np.vstack([state.position_m, centre]),
-                      np.vstack([state.velocity_m_per_s, np.zeros(3)]),
-                      np.vstack([state.omega_rad_per_s, np.zeros(3)]),
-                      np.append(state.radius_m, R), np.append(state.mass_kg, mass),
-                      np.append(np.zeros(n, np.int64), 1), np.append(np.zeros(n, bool), True))
+        state = State(
+            np.vstack([state.position_m, centre]),
+            np.vstack([state.velocity_m_per_s, np.zeros(3)]),
+            np.vstack([state.omega_rad_per_s, np.zeros(3)]),
+            np.append(state.radius_m, R),
+            np.append(state.mass_kg, mass),
+            np.append(np.zeros(n, np.int64), 1),
+            np.append(np.zeros(n, bool), True),
+        )
     sim = Simulation.from_scenario(sc, state, mats)
     how = settle(sim, sc, sc.bed.max_settle_time_s, progress, checkpoint=checkpoint)
     rep = report(sim, sc)
@@ -210,17 +237,25 @@ def imported(sc: Scenario) -> tuple[State, dict]:
         st, (lx, lz), _ = lammps_bridge.read_data_file(path)
     else:
         st, (lx, lz), _ = lammps_bridge.read_dump(path, densities_kg_per_m3=rho)
-    for field, want, got in (("bed.length_x_m", sc.bed.length_x_m, lx),
-                             ("bed.length_z_m", sc.bed.length_z_m, lz)):
+    for field, want, got in (
+        ("bed.length_x_m", sc.bed.length_x_m, lx),
+        ("bed.length_z_m", sc.bed.length_z_m, lz),
+    ):
         if abs(got - want) > 1e-9 * want:
             raise ConfigError(field, want, f"{path} has a box {got!r} m long in this direction")
-    if np.any(st.species != 0) or not np.allclose(st.radius_m, 0.5 * sc.grains.diameter_m,
-                                                  rtol=1e-9):
-        raise ConfigError("bed.import_file", path, "must hold grains of type 1 only, of "
-                          f"diameter grains.diameter_m = {sc.grains.diameter_m}")
+    if np.any(st.species != 0) or not np.allclose(
+        st.radius_m, 0.5 * sc.grains.diameter_m, rtol=1e-9
+    ):
+        raise ConfigError(
+            "bed.import_file",
+            path,
+            "must hold grains of type 1 only, of "
+            f"diameter grains.diameter_m = {sc.grains.diameter_m}",
+        )
     mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m**3
-    st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
-               st.species)
+    st = State(
+        st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass, st.species
+    )
     sim = Simulation.from_scenario(sc, st, [sc.grains.material()])
     rep = report(sim, sc)
     _, ke, vmax = settled(sim, sc)
@@ -269,12 +304,15 @@ def report(sim: Simulation, sc: Scenario) -> dict:
     y, phi = packing_profile(x[free], r[free], sim.box, 0.5 * d, surface + d)
     bulk = phi[(y > 0.2 * surface) & (y < 0.8 * surface)]
     diag = sim.diagnostics()
-    return dict(n_grains=int(free.sum()), free_surface_m=surface,
-                packing_fraction_bulk=float(bulk.mean()) if bulk.size else float("nan"),
-                packing_profile_y_m=y.tolist(), packing_profile=phi.tolist(),
-                coordination_number=2.0 * diag["contacts"] / max(int(free.sum()), 1),
-                floor_load_over_weight=float(sim.floor_force_N[:, 1].sum()
-                                             / (sim.mass_kg[free].sum() * G)))
+    return dict(
+        n_grains=int(free.sum()),
+        free_surface_m=surface,
+        packing_fraction_bulk=float(bulk.mean()) if bulk.size else float("nan"),
+        packing_profile_y_m=y.tolist(),
+        packing_profile=phi.tolist(),
+        coordination_number=2.0 * diag["contacts"] / max(int(free.sum()), 1),
+        floor_load_over_weight=float(sim.floor_force_N[:, 1].sum() / (sim.mass_kg[free].sum() * G)),
+    )
 
 
 def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dict]:
@@ -288,8 +326,15 @@ def bed(sc: Scenario, progress=None, use_cache: bool = True) -> tuple[State, dic
     st, rep = _poured(sc.pour_scenario(), progress, use_cache, root, key)
     if sc.bed.pour_material is not None:  # the grains take their own density
         mass = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m**3
-        st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
-                   st.species, history=st.history)
+        st = State(
+            st.position_m,
+            st.velocity_m_per_s,
+            st.omega_rad_per_s,
+            st.radius_m,
+            mass,
+            st.species,
+            history=st.history,
+        )
     return st, rep
 
 
@@ -316,18 +361,28 @@ def _load_cached(npz: Path, meta: Path) -> tuple[State, dict]:
         raise CorruptFile(npz, f"checksum {got[:12]}... differs from the recorded {want[:12]}...")
     try:
         with np.load(npz) as data:
-            hist = ContactHistory(data["hist_pairs"], data["hist_pair_xi"], data["hist_floor"],
-                                  data["hist_floor_xi"])
+            hist = ContactHistory(
+                data["hist_pairs"], data["hist_pair_xi"], data["hist_floor"], data["hist_floor_xi"]
+            )
             driven = data["driven"] if "driven" in data.files else None
-            st = State(data["x"], data["v"], data["w"], data["r"], data["m"], data["s"],
-                       driven, history=hist)
+            st = State(
+                data["x"],
+                data["v"],
+                data["w"],
+                data["r"],
+                data["m"],
+                data["s"],
+                driven,
+                history=hist,
+            )
     except Exception as e:  # a file that passes its checksum but not its layout
         raise CorruptFile(npz, f"unreadable ({type(e).__name__}: {e})") from None
     return st, rep
 
 
-def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
-                    ) -> tuple[State, np.ndarray, dict]:
+def around_intruder(
+    sc: Scenario, progress=None, use_cache: bool = True
+) -> tuple[State, np.ndarray, dict]:
     """The bed poured around the held intruder (``intruder.insertion = "pour_around"``):
     grains (the last particle is the intruder, driven, at rest) with their contact
     history, the intruder's centre, and the report (``intruder_depth_m``: the depth
@@ -336,12 +391,21 @@ def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
     import hashlib
 
     R = sc.intruder_radius_m
-    centre = np.array([0.25 * sc.bed.length_x_m, sc.bed.height_m - sc.intruder.depth_m,
-                       0.5 * sc.bed.length_z_m])
-    ident = json.dumps(dict(bed=sc.bed_digest(), intruder=sc.intruder.model_dump(
-        mode="json", exclude={"insertion", "grow_time_s", "grow_from_fraction"},
-        exclude_none=True),  # fields added later as None leave the keys alone
-        centre=centre.tolist()), sort_keys=True)
+    centre = np.array(
+        [0.25 * sc.bed.length_x_m, sc.bed.height_m - sc.intruder.depth_m, 0.5 * sc.bed.length_z_m]
+    )
+    ident = json.dumps(
+        dict(
+            bed=sc.bed_digest(),
+            intruder=sc.intruder.model_dump(
+                mode="json",
+                exclude={"insertion", "grow_time_s", "grow_from_fraction"},
+                exclude_none=True,
+            ),  # fields added later as None leave the keys alone
+            centre=centre.tolist(),
+        ),
+        sort_keys=True,
+    )
     key = "around-" + hashlib.sha256(ident.encode()).hexdigest()[:16]
     ps = sc.pour_scenario()
 
@@ -354,8 +418,16 @@ def around_intruder(sc: Scenario, progress=None, use_cache: bool = True
         mass = st.mass_kg.copy()
         g = st.species == 0
         mass[g] = sc.grains.density_kg_per_m3 * (4.0 / 3.0) * math.pi * st.radius_m[g] ** 3
-        st = State(st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m, mass,
-                   st.species, st.driven, history=st.history)
+        st = State(
+            st.position_m,
+            st.velocity_m_per_s,
+            st.omega_rad_per_s,
+            st.radius_m,
+            mass,
+            st.species,
+            st.driven,
+            history=st.history,
+        )
     return st, centre, rep
 
 
@@ -367,8 +439,16 @@ def state_fingerprint(st: State) -> str:
     the digest, which hashes only the inputs, cannot."""
     h = hashlib.sha256()
     hist = st.history if st.history is not None else ContactHistory.empty()
-    for a in (st.position_m, st.velocity_m_per_s, st.omega_rad_per_s, st.radius_m,
-              hist.pair_ids, hist.pair_xi_m, hist.floor_ids, hist.floor_xi_m):
+    for a in (
+        st.position_m,
+        st.velocity_m_per_s,
+        st.omega_rad_per_s,
+        st.radius_m,
+        hist.pair_ids,
+        hist.pair_xi_m,
+        hist.floor_ids,
+        hist.floor_xi_m,
+    ):
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}".encode())
         h.update(a.tobytes())
@@ -397,16 +477,31 @@ def _poured(sc: Scenario, progress, use_cache, root, key, make=None):
 
     def save(tmp):
         with open(tmp, "wb") as fh:
-            np.savez(fh, x=st.position_m, v=st.velocity_m_per_s, w=st.omega_rad_per_s,
-                     r=st.radius_m, m=st.mass_kg, s=st.species, driven=st.driven,
-                     hist_pairs=h.pair_ids,
-                     hist_pair_xi=h.pair_xi_m, hist_floor=h.floor_ids,
-                     hist_floor_xi=h.floor_xi_m)
+            np.savez(
+                fh,
+                x=st.position_m,
+                v=st.velocity_m_per_s,
+                w=st.omega_rad_per_s,
+                r=st.radius_m,
+                m=st.mass_kg,
+                s=st.species,
+                driven=st.driven,
+                hist_pairs=h.pair_ids,
+                hist_pair_xi=h.pair_xi_m,
+                hist_floor=h.floor_ids,
+                hist_floor_xi=h.floor_xi_m,
+            )
 
     atomic_write(npz, save)
-    prov = dict(report=rep, digest=key, graindrag=__version__, physics=kernels.PHYSICS_VERSION,
-                seed=sc.bed.seed, npz_sha256=file_sha256(npz),
-                scenario=sc.model_dump(mode="json"))
+    prov = dict(
+        report=rep,
+        digest=key,
+        graindrag=__version__,
+        physics=kernels.PHYSICS_VERSION,
+        seed=sc.bed.seed,
+        npz_sha256=file_sha256(npz),
+        scenario=sc.model_dump(mode="json"),
+    )
     atomic_write(meta, lambda tmp: tmp.write_text(json.dumps(prov, indent=1)))
     ckpt.unlink(missing_ok=True)
     rep["cached"] = False

@@ -66,8 +66,10 @@ def tile_states(cache: Path):
     for _ in range(100):
         sim.run(1000)
         d = sim.diagnostics()
-        if d["kinetic_translational_J"] / sim.n < 1e-9 * st.mass_kg[0] * STANDARD_GRAVITY_M_PER_S2 \
-                * D:
+        if (
+            d["kinetic_translational_J"] / sim.n
+            < 1e-9 * st.mass_kg[0] * STANDARD_GRAVITY_M_PER_S2 * D
+        ):
             break
     print(f"tile settled after {sim.step_count} steps", flush=True)
     save(rest, sim)
@@ -76,8 +78,14 @@ def tile_states(cache: Path):
 
 def save(path, sim):
     s = sim.state
-    np.savez(path, x=s.position_m, v=s.velocity_m_per_s, w=s.omega_rad_per_s,
-             lx=sim.box.length_x_m, lz=sim.box.length_z_m)
+    np.savez(
+        path,
+        x=s.position_m,
+        v=s.velocity_m_per_s,
+        w=s.omega_rad_per_s,
+        lx=sim.box.length_x_m,
+        lz=sim.box.length_z_m,
+    )
 
 
 def tiled(path, n_target):
@@ -95,7 +103,7 @@ def tiled(path, n_target):
     return x, np.tile(t["v"], (k, 1)), np.tile(t["w"], (k, 1)), a * lx, c * lz
 
 
-CHILD = r'''
+CHILD = r"""
 import json, sys, time, numba, numpy as np, psutil
 import graindrag as gd
 args = json.loads(sys.argv[1])
@@ -141,7 +149,7 @@ else:
     used = peak - base
 print(json.dumps(dict(seconds=el, n=sim.n, builds=sim.n_builds - b0,
                       bytes_per_particle=used / sim.n, threads=numba.get_num_threads())))
-'''
+"""
 
 
 # ------------------------------------------------------------- the drag run (issue 38)
@@ -168,13 +176,25 @@ def drag_state(cache: Path, seed: int = 0, scenario: Path | None = None) -> Path
     sim.run(settle)
     s = sim.state
     h = s.history
-    np.savez(path, x=s.position_m, v=s.velocity_m_per_s, w=s.omega_rad_per_s,
-             hist_pairs=h.pair_ids, hist_pair_xi=h.pair_xi_m, hist_floor=h.floor_ids,
-             hist_floor_xi=h.floor_xi_m,
-             r=s.radius_m, m=s.mass_kg, species=s.species, driven=s.driven,
-             lx=sim.box.length_x_m,
-             lz=sim.box.length_z_m, D=sc.intruder.diameter_m, seed=seed,
-             scenario=sc.to_toml())
+    np.savez(
+        path,
+        x=s.position_m,
+        v=s.velocity_m_per_s,
+        w=s.omega_rad_per_s,
+        hist_pairs=h.pair_ids,
+        hist_pair_xi=h.pair_xi_m,
+        hist_floor=h.floor_ids,
+        hist_floor_xi=h.floor_xi_m,
+        r=s.radius_m,
+        m=s.mass_kg,
+        species=s.species,
+        driven=s.driven,
+        lx=sim.box.length_x_m,
+        lz=sim.box.length_z_m,
+        D=sc.intruder.diameter_m,
+        seed=seed,
+        scenario=sc.to_toml(),
+    )
     return path
 
 
@@ -195,22 +215,40 @@ def drag_simulation(state_npz, froude: float, sleep: bool):
     u = drag_velocity(froude, float(d["D"]))
     v[k] = [u, 0.0, 0.0]
     mats = [sc.grains.material(), sc.intruder.material()]
-    st = gd.State(d["x"], v, d["w"], d["r"], d["m"], d["species"], d["driven"],
-                  ContactHistory(d["hist_pairs"], d["hist_pair_xi"], d["hist_floor"],
-                                    d["hist_floor_xi"]))  # (a LAMMPS data file has none)
+    st = gd.State(
+        d["x"],
+        v,
+        d["w"],
+        d["r"],
+        d["m"],
+        d["species"],
+        d["driven"],
+        ContactHistory(d["hist_pairs"], d["hist_pair_xi"], d["hist_floor"], d["hist_floor_xi"]),
+    )  # (a LAMMPS data file has none)
     box = gd.Box(length_x_m=float(d["lx"]), length_z_m=float(d["lz"]))
-    sim = gd.Simulation(st, box, mats, sc.numerics.dt_s, damping="lammps_gran",
-                        skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m)
+    sim = gd.Simulation(
+        st,
+        box,
+        mats,
+        sc.numerics.dt_s,
+        damping="lammps_gran",
+        skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+    )
     x0 = st.position_m[k].copy()
-    sim.prescribe(k, lambda t: (x0 + np.outer(np.ones(len(k)), [u * t, 0.0, 0.0]),
-                                np.tile([u, 0.0, 0.0], (len(k), 1))))
+    sim.prescribe(
+        k,
+        lambda t: (
+            x0 + np.outer(np.ones(len(k)), [u * t, 0.0, 0.0]),
+            np.tile([u, 0.0, 0.0], (len(k), 1)),
+        ),
+    )
     if sleep:
         th = sc.with_changes(numerics={"sleep": True}).sleep_thresholds()
         sim.set_sleep(th)
     return sim
 
 
-CHILD_DRAG = r'''
+CHILD_DRAG = r"""
 import json, sys, time, numba, numpy as np
 from graindrag.benchmark import drag_simulation
 args = json.loads(sys.argv[1])
@@ -233,14 +271,23 @@ while done < args["steps"]:
 print(json.dumps(dict(seconds=busy, n=sim.n, builds=sim.n_builds - b0,
                       asleep_share=float(np.mean(asleep)), asleep_last=asleep[-1],
                       threads=numba.get_num_threads())))
-'''
+"""
 
 
 def run_graindrag_drag(state_npz, froude, steps, warmup, sleep):
-    out = subprocess.run([sys.executable, "-c", CHILD_DRAG,
-                          json.dumps(dict(state=str(state_npz), froude=froude, steps=steps,
-                                          warmup=warmup, sleep=sleep))],
-                         check=True, capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            CHILD_DRAG,
+            json.dumps(
+                dict(state=str(state_npz), froude=froude, steps=steps, warmup=warmup, sleep=sleep)
+            ),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -266,8 +313,11 @@ def drag_rows(args):
     rows = []
     for fr in args.froude:
         with tempfile.TemporaryDirectory() as tmp:
-            times = {"graindrag": [], "graindrag_sleep": [],
-                     **{f"lammps_{r}": [] for r in args.ranks}}
+            times = {
+                "graindrag": [],
+                "graindrag_sleep": [],
+                **{f"lammps_{r}": [] for r in args.ranks},
+            }
             share = []
             for _ in range(args.repeats):
                 g = run_graindrag_drag(state, fr, args.drag_steps, args.drag_warmup, False)
@@ -276,32 +326,60 @@ def drag_rows(args):
                 times["graindrag_sleep"].append(gs["seconds"])
                 share.append(gs["asleep_share"])
                 for r in args.ranks:
-                    times[f"lammps_{r}"].append(run_lammps_drag(
-                        state, fr, args.drag_steps, args.drag_warmup, r, tmp)["seconds"])
+                    times[f"lammps_{r}"].append(
+                        run_lammps_drag(state, fr, args.drag_steps, args.drag_warmup, r, tmp)[
+                            "seconds"
+                        ]
+                    )
             n = g["n"]
-            row = dict(size=n, case=f"drag Fr {fr:g}", froude=fr, steps=args.drag_steps,
-                       warmup_steps=args.drag_warmup, repeats=args.repeats,
-                       asleep_share=share, graindrag_threads=g["threads"],
-                       graindrag_builds=g["builds"], graindrag_sleep_builds=gs["builds"])
+            row = dict(
+                size=n,
+                case=f"drag Fr {fr:g}",
+                froude=fr,
+                steps=args.drag_steps,
+                warmup_steps=args.drag_warmup,
+                repeats=args.repeats,
+                asleep_share=share,
+                graindrag_threads=g["threads"],
+                graindrag_builds=g["builds"],
+                graindrag_sleep_builds=gs["builds"],
+            )
             for name, ts in times.items():
                 row[f"{name}_pstep_per_s"] = n * args.drag_steps / float(np.min(ts))
                 row[f"{name}_seconds"] = ts
             row["sleep_gain"] = row["graindrag_sleep_pstep_per_s"] / row["graindrag_pstep_per_s"]
             if 2 in args.ranks:
-                row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
-                                            / row["lammps_2_pstep_per_s"])
-                row["sleep_ratio_vs_lammps_2"] = (row["graindrag_sleep_pstep_per_s"]
-                                                  / row["lammps_2_pstep_per_s"])
+                row["ratio_vs_lammps_2"] = (
+                    row["graindrag_pstep_per_s"] / row["lammps_2_pstep_per_s"]
+                )
+                row["sleep_ratio_vs_lammps_2"] = (
+                    row["graindrag_sleep_pstep_per_s"] / row["lammps_2_pstep_per_s"]
+                )
             rows.append(row)
             print(json.dumps(row), flush=True)
     return rows
 
 
 def run_graindrag(state_npz, steps, warmup, device="cpu", precision="double"):
-    out = subprocess.run([sys.executable, "-c", CHILD,
-                          json.dumps(dict(state=str(state_npz), steps=steps, warmup=warmup,
-                                          device=device, precision=precision))],
-                         check=True, capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            CHILD,
+            json.dumps(
+                dict(
+                    state=str(state_npz),
+                    steps=steps,
+                    warmup=warmup,
+                    device=device,
+                    precision=precision,
+                )
+            ),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -318,39 +396,77 @@ def run_lammps(state_npz, steps, warmup, ranks, workdir, threads=0):
     deck.append(f"run {steps}")
     deck_path = Path(workdir) / "in.bench"
     deck_path.write_text("\n".join(deck) + "\n")
-    loops = lammps_bridge.run_mpi(deck_path, ranks, Path(workdir) / f"log.{ranks}.{threads}",
-                                  threads=threads)
-    return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks,
-                threads=threads)
+    loops = lammps_bridge.run_mpi(
+        deck_path, ranks, Path(workdir) / f"log.{ranks}.{threads}", threads=threads
+    )
+    return dict(seconds=loops[-1]["seconds"], n=loops[-1]["atoms"], ranks=ranks, threads=threads)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20000, 150000, 500000])
-    ap.add_argument("--cases", nargs="+", choices=["rest", "flow", "drag"],
-                    default=["rest", "flow", "drag"],
-                    help="drag: the standard bed (about 42k grains) with the intruder moving "
-                    "at each --froude, without and with sleeping grains (issue 38)")
-    ap.add_argument("--froude", type=float, nargs="+", default=[0.3, 3.0],
-                    help="the drag case's intruder speeds, Fr = 2 v / sqrt(g R)")
+    ap.add_argument(
+        "--cases",
+        nargs="+",
+        choices=["rest", "flow", "drag"],
+        default=["rest", "flow", "drag"],
+        help="drag: the standard bed (about 42k grains) with the intruder moving "
+        "at each --froude, without and with sleeping grains (issue 38)",
+    )
+    ap.add_argument(
+        "--froude",
+        type=float,
+        nargs="+",
+        default=[0.3, 3.0],
+        help="the drag case's intruder speeds, Fr = 2 v / sqrt(g R)",
+    )
     ap.add_argument("--drag-steps", type=int, default=2000, help="the drag case's timed steps")
-    ap.add_argument("--drag-warmup", type=int, default=2000,
-                    help="the drag case's steps before the timing (the intruder moving, the "
-                    "grains falling asleep)")
+    ap.add_argument(
+        "--drag-warmup",
+        type=int,
+        default=2000,
+        help="the drag case's steps before the timing (the intruder moving, the "
+        "grains falling asleep)",
+    )
     ap.add_argument("--drag-seed", type=int, default=0, help="the standard bed's seed")
-    ap.add_argument("--drag-scenario", type=Path, default=None,
-                    help="the drag case's scenario (TOML; default the preset 'standard')")
-    ap.add_argument("--particle-steps", type=float, default=5e7,
-                    help="timed particle-steps per run (steps = this / N, 50..2000)")
-    ap.add_argument("--ranks", type=int, nargs="*", default=None,
-                    help="LAMMPS ranks (default 1 2; none with --device cuda)")
-    ap.add_argument("--omp", type=int, default=None,
-                    help="also LAMMPS's OPENMP package on 1 rank with this many threads "
-                    "(default: all cores; 0: not run)")
-    ap.add_argument("--device", choices=["cpu", "cuda"], default="cpu",
-                    help="cuda: time the CUDA engine beside the CPU engine on this machine")
-    ap.add_argument("--repeats", type=int, default=2,
-                    help="interleaved repetitions; each engine's fastest is reported")
+    ap.add_argument(
+        "--drag-scenario",
+        type=Path,
+        default=None,
+        help="the drag case's scenario (TOML; default the preset 'standard')",
+    )
+    ap.add_argument(
+        "--particle-steps",
+        type=float,
+        default=5e7,
+        help="timed particle-steps per run (steps = this / N, 50..2000)",
+    )
+    ap.add_argument(
+        "--ranks",
+        type=int,
+        nargs="*",
+        default=None,
+        help="LAMMPS ranks (default 1 2; none with --device cuda)",
+    )
+    ap.add_argument(
+        "--omp",
+        type=int,
+        default=None,
+        help="also LAMMPS's OPENMP package on 1 rank with this many threads "
+        "(default: all cores; 0: not run)",
+    )
+    ap.add_argument(
+        "--device",
+        choices=["cpu", "cuda"],
+        default="cpu",
+        help="cuda: time the CUDA engine beside the CPU engine on this machine",
+    )
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=2,
+        help="interleaved repetitions; each engine's fastest is reported",
+    )
     ap.add_argument("--out", type=Path, default=Path("bench/results/engine.json"))
     args = ap.parse_args(argv)
     if args.ranks is None:
@@ -385,15 +501,17 @@ def main(argv=None):
                         gc = run_graindrag(state, 10 * steps, warmup=20, device="cuda")
                         times["graindrag_cuda"].append(gc["seconds"] / 10)
                         row["cuda_bytes_per_particle"] = gc["bytes_per_particle"]
-                        gs = run_graindrag(state, 10 * steps, warmup=20, device="cuda",
-                                           precision="single")
+                        gs = run_graindrag(
+                            state, 10 * steps, warmup=20, device="cuda", precision="single"
+                        )
                         times["graindrag_cuda_single"].append(gs["seconds"] / 10)
                         row["cuda_single_bytes_per_particle"] = gs["bytes_per_particle"]
                     for r in args.ranks:
                         times[f"lammps_{r}"].append(run_lammps(state, steps, 20, r, tmp)["seconds"])
                     if omp_key:  # 1 rank, OpenMP threads (pair gran/hooke/history/omp ...)
                         times[omp_key].append(
-                            run_lammps(state, steps, 20, 1, tmp, threads=args.omp)["seconds"])
+                            run_lammps(state, steps, 20, 1, tmp, threads=args.omp)["seconds"]
+                        )
                 for name, ts in times.items():  # fastest repetition: least disturbed
                     row[f"{name}_pstep_per_s"] = n * steps / float(np.min(ts))
                     row[f"{name}_seconds"] = ts
@@ -401,20 +519,28 @@ def main(argv=None):
                 row["graindrag_builds"] = g["builds"]
                 row["graindrag_bytes_per_particle"] = g["bytes_per_particle"]
                 if 2 in args.ranks:
-                    row["ratio_vs_lammps_2"] = (row["graindrag_pstep_per_s"]
-                                                / row["lammps_2_pstep_per_s"])
+                    row["ratio_vs_lammps_2"] = (
+                        row["graindrag_pstep_per_s"] / row["lammps_2_pstep_per_s"]
+                    )
                 if omp_key:
                     row["lammps_omp_threads"] = args.omp
-                    row["ratio_vs_lammps_omp"] = (row["graindrag_pstep_per_s"]
-                                                  / row[f"{omp_key}_pstep_per_s"])
+                    row["ratio_vs_lammps_omp"] = (
+                        row["graindrag_pstep_per_s"] / row[f"{omp_key}_pstep_per_s"]
+                    )
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     if "drag" in args.cases and args.device == "cpu":
         rows += drag_rows(args)
-    meta = dict(machine=platform.node(), processor=platform.processor() or platform.machine(),
-                cpu_model=cpu_model(),
-                cpus=os.cpu_count(), python=platform.python_version(),
-                graindrag=gd.__version__, date=time.strftime("%Y-%m-%d %H:%M"), dt_s=DT)
+    meta = dict(
+        machine=platform.node(),
+        processor=platform.processor() or platform.machine(),
+        cpu_model=cpu_model(),
+        cpus=os.cpu_count(),
+        python=platform.python_version(),
+        graindrag=gd.__version__,
+        date=time.strftime("%Y-%m-%d %H:%M"),
+        dt_s=DT,
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(json.dumps(dict(meta=meta, rows=rows), indent=2))
@@ -430,47 +556,61 @@ def cpu_model() -> str:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             k, _, v = line.partition(":")
             info.setdefault(k.strip(), v.strip())
-        return f"{info.get('model name', '?')} (family {info.get('cpu family', '?')}, " \
-               f"model {info.get('model', '?')})"
+        return (
+            f"{info.get('model name', '?')} (family {info.get('cpu family', '?')}, "
+            f"model {info.get('model', '?')})"
+        )
     except OSError:
         return ""
 
 
 def print_table(rows):
     if rows and "graindrag_cuda_pstep_per_s" in rows[0]:
-        print(f"{'N':>8} {'case':>5} {'CPU engine':>11} {'CUDA double':>12} "
-              f"{'CUDA single':>12} {'GPU B/part':>10}")
+        print(
+            f"{'N':>8} {'case':>5} {'CPU engine':>11} {'CUDA double':>12} "
+            f"{'CUDA single':>12} {'GPU B/part':>10}"
+        )
         for r in rows:
-            print(f"{r['size']:>8} {r['case']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
-                  f"{r['graindrag_cuda_pstep_per_s']:>12.3e} "
-                  f"{r['graindrag_cuda_single_pstep_per_s']:>12.3e} "
-                  f"{r.get('cuda_bytes_per_particle', float('nan')):>10.0f}")
+            print(
+                f"{r['size']:>8} {r['case']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
+                f"{r['graindrag_cuda_pstep_per_s']:>12.3e} "
+                f"{r['graindrag_cuda_single_pstep_per_s']:>12.3e} "
+                f"{r.get('cuda_bytes_per_particle', float('nan')):>10.0f}"
+            )
         return
     drag = [r for r in rows if r["case"].startswith("drag")]
     rows = [r for r in rows if not r["case"].startswith("drag")]
     if drag:
-        print(f"{'N':>8} {'case':>11} {'steps':>5} {'graindrag':>11} {'+ sleep':>11} "
-              f"{'asleep':>6} {'gain':>5} {'LAMMPS-2':>11} {'ratio':>6} {'r-sleep':>7}")
+        print(
+            f"{'N':>8} {'case':>11} {'steps':>5} {'graindrag':>11} {'+ sleep':>11} "
+            f"{'asleep':>6} {'gain':>5} {'LAMMPS-2':>11} {'ratio':>6} {'r-sleep':>7}"
+        )
         for r in drag:
-            print(f"{r['size']:>8} {r['case']:>11} {r['steps']:>5} "
-                  f"{r['graindrag_pstep_per_s']:>11.3e} "
-                  f"{r['graindrag_sleep_pstep_per_s']:>11.3e} "
-                  f"{np.mean(r['asleep_share']):>6.2f} {r['sleep_gain']:>5.2f} "
-                  f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} "
-                  f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
-                  f"{r.get('sleep_ratio_vs_lammps_2', float('nan')):>7.2f}")
+            print(
+                f"{r['size']:>8} {r['case']:>11} {r['steps']:>5} "
+                f"{r['graindrag_pstep_per_s']:>11.3e} "
+                f"{r['graindrag_sleep_pstep_per_s']:>11.3e} "
+                f"{np.mean(r['asleep_share']):>6.2f} {r['sleep_gain']:>5.2f} "
+                f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} "
+                f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
+                f"{r.get('sleep_ratio_vs_lammps_2', float('nan')):>7.2f}"
+            )
     if not rows:
         return
-    print(f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "
-          f"{'LAMMPS-2':>11} {'LAMMPS-omp':>11} {'ratio':>6} {'r-omp':>6} {'B/part':>7}")
+    print(
+        f"{'N':>8} {'case':>5} {'steps':>5} {'graindrag':>11} {'LAMMPS-1':>11} "
+        f"{'LAMMPS-2':>11} {'LAMMPS-omp':>11} {'ratio':>6} {'r-omp':>6} {'B/part':>7}"
+    )
     for r in rows:
         omp = r.get(f"lammps_omp{r.get('lammps_omp_threads')}_pstep_per_s", float("nan"))
-        print(f"{r['size']:>8} {r['case']:>5} {r['steps']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
-              f"{r.get('lammps_1_pstep_per_s', float('nan')):>11.3e} "
-              f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} {omp:>11.3e} "
-              f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
-              f"{r.get('ratio_vs_lammps_omp', float('nan')):>6.2f} "
-              f"{r['graindrag_bytes_per_particle']:>7.0f}")
+        print(
+            f"{r['size']:>8} {r['case']:>5} {r['steps']:>5} {r['graindrag_pstep_per_s']:>11.3e} "
+            f"{r.get('lammps_1_pstep_per_s', float('nan')):>11.3e} "
+            f"{r.get('lammps_2_pstep_per_s', float('nan')):>11.3e} {omp:>11.3e} "
+            f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
+            f"{r.get('ratio_vs_lammps_omp', float('nan')):>6.2f} "
+            f"{r['graindrag_bytes_per_particle']:>7.0f}"
+        )
 
 
 if __name__ == "__main__":

@@ -104,8 +104,9 @@ def _spread_values(args: list, names) -> list:
     return out
 
 
-app = typer.Typer(add_completion=False, cls=_Commands,
-                  help="graindrag: DEM simulations of granular drag.")
+app = typer.Typer(
+    add_completion=False, cls=_Commands, help="graindrag: DEM simulations of granular drag."
+)
 
 
 def _load(scenario: str):
@@ -122,8 +123,10 @@ def _load(scenario: str):
     except tomllib.TOMLDecodeError as exc:
         typer.echo(f"error in scenario {scenario}: not valid TOML: {exc}", err=True)
     except FileNotFoundError:
-        typer.echo(f"error: scenario {scenario}: no such file, and not a preset "
-                   f"({', '.join(PRESETS)})", err=True)
+        typer.echo(
+            f"error: scenario {scenario}: no such file, and not a preset ({', '.join(PRESETS)})",
+            err=True,
+        )
     except (OSError, ValueError) as exc:
         typer.echo(f"error in scenario {scenario}: {exc}", err=True)
     raise typer.Exit(2)
@@ -145,8 +148,12 @@ def _bars():
 
     if not Console().is_terminal:
         return _ProgressLines()
-    return Progress(TextColumn("{task.description}"), BarColumn(),
-                    TextColumn("{task.fields[info]}"), TimeRemainingColumn())
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[info]}"),
+        TimeRemainingColumn(),
+    )
 
 
 class _ProgressLines:
@@ -169,8 +176,9 @@ class _ProgressLines:
 
     def add_task(self, description, total=None, info="", **_):
         key = len(self.tasks)
-        self.tasks[key] = dict(description=description, total=total, completed=0, info=info,
-                               last=None, dirty=False)
+        self.tasks[key] = dict(
+            description=description, total=total, completed=0, info=info, last=None, dirty=False
+        )
         return key
 
     def update(self, key, advance=None, completed=None, info=None, **_):
@@ -250,8 +258,12 @@ def _warm_kernels(sc=None, run: bool = True):
 
 def _bed_progress(bar, task):
     def cb(sim, ke, vmax):
-        bar.update(task, advance=1, info=f"t = {sim.time_s:.2f} s  KE/(m g d) = {ke:.1e}  "
-                                         f"v_max = {vmax:.1e} m/s")
+        bar.update(
+            task,
+            advance=1,
+            info=f"t = {sim.time_s:.2f} s  KE/(m g d) = {ke:.1e}  v_max = {vmax:.1e} m/s",
+        )
+
     return cb
 
 
@@ -268,19 +280,27 @@ def _progress_bar(bar, label):
         if last is None:
             return
         rate = (exp.step - state["s0"]) / max(time.perf_counter() - state["t0"], 1e-9)
-        bar.update(state["task"], completed=exp.step,
-                   info=f"t = {last['time_s']:.3f} s  Fr = {last['froude']:.3g}  "
-                        f"F* = {last['drag_star']:.1f}  {rate:.0f} steps/s")
+        bar.update(
+            state["task"],
+            completed=exp.step,
+            info=f"t = {last['time_s']:.3f} s  Fr = {last['froude']:.3g}  "
+            f"F* = {last['drag_star']:.1f}  {rate:.0f} steps/s",
+        )
+
     return Operation(show, After(0), "progress bar")
 
 
 @app.command()
-def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
-         preset_name: str = typer.Option("tiny", "--preset", help="scenario preset"),
-         scenario: Optional[str] = typer.Option(None, help="base scenario TOML (overrides --preset)"),
-         travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters"),
-         replot: bool = typer.Option(False, help="only draw the figure again, from the run "
-                                     "files already in --out (no simulation)")):
+def demo(
+    out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
+    preset_name: str = typer.Option("tiny", "--preset", help="scenario preset"),
+    scenario: Optional[str] = typer.Option(None, help="base scenario TOML (overrides --preset)"),
+    travel_d: Optional[float] = typer.Option(None, help="travel, grain diameters"),
+    replot: bool = typer.Option(
+        False,
+        help="only draw the figure again, from the run files already in --out (no simulation)",
+    ),
+):
     """A small drag study: steady runs at a few Froude numbers and one accelerating run."""
     require("studies", "graindrag demo (its figure)")
     base = _load(scenario or preset_name)
@@ -292,29 +312,37 @@ def demo(out: Path = typer.Option(Path("graindrag-demo"), help="output folder"),
             raise typer.Exit(2)
     else:
         travel = travel_d * base.grains.diameter_m if travel_d else None
-        typer.echo(f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
-                   f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/")
+        typer.echo(
+            f"scenario '{base.name}': ~{base.n_grains_estimate()} grains, intruder "
+            f"{base.intruder.diameter_m * 1e3:g} mm; results -> {out}/"
+        )
         _warm_kernels(base)
         with _bars() as bar:
             bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-            results, png = run_demo(out, base, travel,
-                                 progress=lambda lbl: _progress_bar(bar, lbl),
-                                 bed_progress=_bed_progress(bar, bed_task))
+            results, png = run_demo(
+                out,
+                base,
+                travel,
+                progress=lambda lbl: _progress_bar(bar, lbl),
+                bed_progress=_bed_progress(bar, bed_task),
+            )
     for line in demo_summary_lines(results):
         typer.echo(line)
     typer.echo(f"figure: {png}")
 
 
 @app.command()
-def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset name"),
-        out: Path = typer.Option(Path("graindrag-runs"), help="output folder"),
-        resume: bool = typer.Option(False, help="continue from the run's checkpoint"),
-        backend: str = typer.Option("graindrag", help="graindrag | lammps"),
-        ranks: int = typer.Option(1, min=1, help="LAMMPS: MPI ranks (1: in this process)"),
-        deck_only: bool = typer.Option(False, help="LAMMPS: write the data file and input "
-                                       "deck, print the command, and stop"),
-        device: Optional[str] = typer.Option(None, help="cpu | cuda (overrides "
-                                             "numerics.device)")):
+def run(
+    scenario: str = typer.Argument(..., help="scenario TOML file or preset name"),
+    out: Path = typer.Option(Path("graindrag-runs"), help="output folder"),
+    resume: bool = typer.Option(False, help="continue from the run's checkpoint"),
+    backend: str = typer.Option("graindrag", help="graindrag | lammps"),
+    ranks: int = typer.Option(1, min=1, help="LAMMPS: MPI ranks (1: in this process)"),
+    deck_only: bool = typer.Option(
+        False, help="LAMMPS: write the data file and input deck, print the command, and stop"
+    ),
+    device: Optional[str] = typer.Option(None, help="cpu | cuda (overrides numerics.device)"),
+):
     """Run one drag experiment and write its results (netCDF); checkpoints as it goes."""
     sc = _with_device(_load(scenario), device)
     if backend not in ("graindrag", "lammps"):
@@ -328,10 +356,14 @@ def run(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
     _warm_kernels(sc)
     with _bars() as bar:
         bed_task = bar.add_task("bed (pour + settle)", total=None, info="")
-        res = experiment.run(sc, bed_progress=_bed_progress(bar, bed_task),
-                             checkpoint_path=ckpt, resume=resume,
-                             snapshot_dir=Path(f"{stem}-snapshots"),
-                             operations=[_progress_bar(bar, sc.name)])
+        res = experiment.run(
+            sc,
+            bed_progress=_bed_progress(bar, bed_task),
+            checkpoint_path=ckpt,
+            resume=resume,
+            snapshot_dir=Path(f"{stem}-snapshots"),
+            operations=[_progress_bar(bar, sc.name)],
+        )
     path = res.write(stem.with_suffix(".nc"))
     ckpt.unlink(missing_ok=True)
     mean, err = res.steady_mean()
@@ -361,14 +393,19 @@ def _run_lammps(sc, out: Path, ranks: int, deck_only: bool):
     res.dataset.attrs["lammps_ranks"] = ranks
     path = res.write(stem.with_suffix(".nc"))
     mean, err = res.steady_mean()
-    typer.echo(f"LAMMPS ({ranks} rank{'s' if ranks > 1 else ''}) ran in "
-               f"{time.perf_counter() - t0:.1f} s; F* = {mean:.2f} +- {err:.2f} over the second "
-               f"half; results: {path}")
+    typer.echo(
+        f"LAMMPS ({ranks} rank{'s' if ranks > 1 else ''}) ran in "
+        f"{time.perf_counter() - t0:.1f} s; F* = {mean:.2f} +- {err:.2f} over the second "
+        f"half; results: {path}"
+    )
 
 
 @app.command()
-def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run that "
-                                          "'graindrag run --backend lammps' prepared")):
+def collect(
+    workdir: Path = typer.Argument(
+        ..., help="folder of a LAMMPS run that 'graindrag run --backend lammps' prepared"
+    ),
+):
     """Read a finished LAMMPS run (e.g. from a cluster) back into graindrag results."""
     if not (workdir / "graindrag.toml").exists():
         typer.echo(f"error: {workdir} holds no run prepared by graindrag", err=True)
@@ -380,41 +417,66 @@ def collect(workdir: Path = typer.Argument(..., help="folder of a LAMMPS run tha
 
 
 @app.command()
-def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | parametric | "
-                                   "thesis; behind the answer: finite-size | insertion | "
-                                   "answer; the thesis's future work: depth | fluidised | "
-                                   "intruders; response (studies/registry.py lists them)"),
-          scale: str = typer.Option("tiny", help="tiny | small | thesis (thesis studies); "
-                                    "tiny | standard (finite-size, insertion, answer, depth, "
-                                    "fluidised, intruders, response)"),
-          out: Optional[Path] = typer.Option(None, help="study folder (default "
-                                             "graindrag-studies/NAME-SCALE)"),
-          scheduler: str = typer.Option("local", help="'local' (a Dask cluster on this "
-                                        "machine), 'serial', or a Dask scheduler address"),
-          workers: Optional[int] = typer.Option(None, help="local Dask workers (default: "
-                                                "one per core)"),
-          threads: Optional[int] = typer.Option(None, help="Numba threads per run (LAMMPS: "
-                                                "MPI ranks)"),
-          backend: str = typer.Option("graindrag", help="graindrag | lammps"),
-          device: Optional[str] = typer.Option(None, help="graindrag backend: cpu | cuda"),
-          lead_in: float = typer.Option(0.0, min=0.0, help="accelerating runs first move this "
-                                        "many intruder diameters at the initial speed"),
-          replicas: Optional[int] = typer.Option(None, help="finite-size, insertion, answer: "
-                                                 "independent beds (seeds) per run (default: "
-                                                 "the scale's, 3 at standard)"),
-          reuse_from: List[Path] = typer.Option([], help="another study folder whose finished "
-                                                "runs of the same scenarios are taken over "
-                                                "(repeatable)"),
-          dry_run: bool = typer.Option(False, "--dry-run", help="print the runs and what they "
-                                       "cost at the rate measured now on this machine; run "
-                                       "nothing"),
-          order: str = typer.Option("longest", help="longest | shortest | grouped: which "
-                                    "runs go first (shortest: a study spread over several "
-                                    "sessions finishes the most runs in each; grouped: the "
-                                    "runs of one cached immersion one after another, so a "
-                                    "session's end loses at most one group's settle; with several "
-                                    "workers they start on different groups)"),
-          report: bool = typer.Option(True, help="write report.html at the end")):
+def study(
+    name: str = typer.Argument(
+        ...,
+        help="steady | vertical | unsteady | parametric | "
+        "thesis; behind the answer: finite-size | insertion | "
+        "answer; the thesis's future work: depth | fluidised | "
+        "intruders; response (studies/registry.py lists them)",
+    ),
+    scale: str = typer.Option(
+        "tiny",
+        help="tiny | small | thesis (thesis studies); "
+        "tiny | standard (finite-size, insertion, answer, depth, "
+        "fluidised, intruders, response)",
+    ),
+    out: Optional[Path] = typer.Option(
+        None, help="study folder (default graindrag-studies/NAME-SCALE)"
+    ),
+    scheduler: str = typer.Option(
+        "local",
+        help="'local' (a Dask cluster on this machine), 'serial', or a Dask scheduler address",
+    ),
+    workers: Optional[int] = typer.Option(None, help="local Dask workers (default: one per core)"),
+    threads: Optional[int] = typer.Option(None, help="Numba threads per run (LAMMPS: MPI ranks)"),
+    backend: str = typer.Option("graindrag", help="graindrag | lammps"),
+    device: Optional[str] = typer.Option(None, help="graindrag backend: cpu | cuda"),
+    lead_in: float = typer.Option(
+        0.0,
+        min=0.0,
+        help="accelerating runs first move this many intruder diameters at the initial speed",
+    ),
+    replicas: Optional[int] = typer.Option(
+        None,
+        help="finite-size, insertion, answer: "
+        "independent beds (seeds) per run (default: "
+        "the scale's, 3 at standard)",
+    ),
+    reuse_from: List[Path] = typer.Option(
+        [],
+        help="another study folder whose finished "
+        "runs of the same scenarios are taken over "
+        "(repeatable)",
+    ),
+    dry_run: bool = typer.Option(
+        False,
+        "--dry-run",
+        help="print the runs and what they "
+        "cost at the rate measured now on this machine; run "
+        "nothing",
+    ),
+    order: str = typer.Option(
+        "longest",
+        help="longest | shortest | grouped: which "
+        "runs go first (shortest: a study spread over several "
+        "sessions finishes the most runs in each; grouped: the "
+        "runs of one cached immersion one after another, so a "
+        "session's end loses at most one group's settle; with several "
+        "workers they start on different groups)",
+    ),
+    report: bool = typer.Option(True, help="write report.html at the end"),
+):
     """Run a study of the thesis (a sweep of drag runs on Dask) and write its report.
 
     A re-run skips the runs already finished; a killed sweep resumes.
@@ -426,8 +488,9 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
     try:
         if order not in sweep.ORDERS:
             raise ConfigError("order", order, f"must be one of {list(sweep.ORDERS)}")
-        runs = plan.for_backend(registry.runs(name, scale, lead_in_D=lead_in,
-                                              replicas=replicas), backend)
+        runs = plan.for_backend(
+            registry.runs(name, scale, lead_in_D=lead_in, replicas=replicas), backend
+        )
         if device is not None:
             runs = plan.on_device(runs, device)
     except ConfigError as exc:
@@ -446,17 +509,31 @@ def study(name: str = typer.Argument(..., help="steady | vertical | unsteady | p
         task = bar.add_task("runs", total=len(uniq), info="")
 
         def progress(run, status, wall):
-            bar.update(task, advance=1, info=f"{run.study}/{run.variant}/{run.label}: "
-                                             f"{status} ({wall:.0f} s)")
+            bar.update(
+                task,
+                advance=1,
+                info=f"{run.study}/{run.variant}/{run.label}: {status} ({wall:.0f} s)",
+            )
 
-        status = sweep.execute(runs, folder, scheduler=scheduler, workers=workers,
-                               threads_per_run=threads, backend=backend, progress=progress,
-                               name=name, scale_name=scale, reuse_from=reuse_from,
-                               order=order)
+        status = sweep.execute(
+            runs,
+            folder,
+            scheduler=scheduler,
+            workers=workers,
+            threads_per_run=threads,
+            backend=backend,
+            progress=progress,
+            name=name,
+            scale_name=scale,
+            reuse_from=reuse_from,
+            order=order,
+        )
     failed = {k: v for k, v in status.items() if v not in ("done", "skipped")}
-    typer.echo(f"{sum(v == 'done' for v in status.values())} runs done, "
-               f"{sum(v == 'skipped' for v in status.values())} already there, {len(failed)} "
-               f"failed, in {(time.perf_counter() - t0) / 60:.1f} min")
+    typer.echo(
+        f"{sum(v == 'done' for v in status.values())} runs done, "
+        f"{sum(v == 'skipped' for v in status.values())} already there, {len(failed)} "
+        f"failed, in {(time.perf_counter() - t0) / 60:.1f} min"
+    )
     for k, v in failed.items():
         typer.echo(f"  FAILED {k}: {v}", err=True)
     if report:
@@ -478,7 +555,7 @@ def _study_cost(runs, folder: Path):
     _warm_kernels(run=False)
     by_size = sorted(runs, key=lambda r: r.scenario.n_grains_estimate())
     mid = by_size[len(by_size) // 2].scenario if by_size else None
-    rate, n_rate = _measured_rate(mid)   # the median run's grains, law and size
+    rate, n_rate = _measured_rate(mid)  # the median run's grains, law and size
     parts, beds = {}, {}
     timings = {}
     manifest = folder / "study.json"
@@ -507,30 +584,38 @@ def _study_cost(runs, folder: Path):
             threads.add(t.get("numba_threads"))
         if not done:
             p[2] += cost
-    typer.echo(f"{len(runs)} runs, {len(beds)} beds; rate measured now "
-               f"{rate:.3g} particle-steps/s ({n_rate:,}-grain lattice at rest of the median run's "
-               f"grains and law, its size up to {RATE_LATTICE_MAX:,}; {numba_threads()} threads;"
-               " a lattice lists fewer pairs than a random bed and never rebuilds: optimistic)")
+    typer.echo(
+        f"{len(runs)} runs, {len(beds)} beds; rate measured now "
+        f"{rate:.3g} particle-steps/s ({n_rate:,}-grain lattice at rest of the median run's "
+        f"grains and law, its size up to {RATE_LATTICE_MAX:,}; {numba_threads()} threads;"
+        " a lattice lists fewer pairs than a random bed and never rebuilds: optimistic)"
+    )
     total = sum(beds.values()) / rate
     left = 0.0
     typer.echo(f"  beds: {sum(beds.values()):.3g} particle-steps, {total / 3600:.2f} h")
     for (study, kind), (n, done, cost) in sorted(parts.items()):
-        typer.echo(f"  {study:12s} {kind:13s} {n:3d} runs ({done} finished): "
-                   f"{cost:.3g} particle-steps, {cost / rate / 3600:.2f} h")
+        typer.echo(
+            f"  {study:12s} {kind:13s} {n:3d} runs ({done} finished): "
+            f"{cost:.3g} particle-steps, {cost / rate / 3600:.2f} h"
+        )
         total += cost / rate
         left += cost
-    typer.echo(f"total ~{total / 3600:.1f} h on this machine (at most: adaptive steady runs "
-               "stop when precise enough)")
+    typer.echo(
+        f"total ~{total / 3600:.1f} h on this machine (at most: adaptive steady runs "
+        "stop when precise enough)"
+    )
     if cal_wall > 0:
         import os
 
         per_run = cal_cost / cal_wall
         workers = max(1, os.cpu_count() or 1)
         th = ", ".join(str(x) for x in sorted(x for x in threads if x is not None)) or "?"
-        typer.echo(f"at the rate the finished runs realised ({per_run:.3g} planned "
-                   f"particle-steps per second of a run on {th} thread(s), "
-                   f"{workers} runs at a time): the runs left ~{left / per_run / workers / 3600:.1f} h"
-                   " (beds poured first, not included)")
+        typer.echo(
+            f"at the rate the finished runs realised ({per_run:.3g} planned "
+            f"particle-steps per second of a run on {th} thread(s), "
+            f"{workers} runs at a time): the runs left ~{left / per_run / workers / 3600:.1f} h"
+            " (beds poured first, not included)"
+        )
 
 
 def numba_threads() -> int:
@@ -560,11 +645,13 @@ def bed(scenario: str = typer.Argument(..., help="scenario TOML file or preset n
         task = bar.add_task("bed (pour + settle)", total=None, info="")
         _, rep = settled_bed(sc, progress=_bed_progress(bar, task))
     d = sc.grains.diameter_m
-    typer.echo(f"{rep['n_grains']} grains{' (cached)' if rep.get('cached') else ''}; free surface "
-               f"{rep['free_surface_m'] / d:.2f} d_p; bulk packing fraction "
-               f"{rep['packing_fraction_bulk']:.3f}; coordination number "
-               f"{rep['coordination_number']:.2f}; floor load / weight "
-               f"{rep['floor_load_over_weight']:.5f}")
+    typer.echo(
+        f"{rep['n_grains']} grains{' (cached)' if rep.get('cached') else ''}; free surface "
+        f"{rep['free_surface_m'] / d:.2f} d_p; bulk packing fraction "
+        f"{rep['packing_fraction_bulk']:.3f}; coordination number "
+        f"{rep['coordination_number']:.2f}; floor load / weight "
+        f"{rep['floor_load_over_weight']:.5f}"
+    )
 
 
 @app.command()
@@ -573,10 +660,13 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
     contact time, steps, time here on that device) or what is installed."""
     import numba
 
-    typer.echo(f"graindrag {gd.__version__}, numba {numba.__version__}, "
-               f"{numba.get_num_threads()} threads")
-    typer.echo("LAMMPS: " + ("available" if lammps_bridge.lammps_available()
-                             else lammps_bridge.INSTALL_HINT))
+    typer.echo(
+        f"graindrag {gd.__version__}, numba {numba.__version__}, {numba.get_num_threads()} threads"
+    )
+    typer.echo(
+        "LAMMPS: "
+        + ("available" if lammps_bridge.lammps_available() else lammps_bridge.INSTALL_HINT)
+    )
     if scenario is None:
         return
     sc = _load(scenario)
@@ -587,30 +677,46 @@ def info(scenario: Optional[str] = typer.Argument(None, help="scenario TOML file
         _warm_kernels(run=False)  # the measured rate below is the step's, not the compiler's
     est = cost.estimate(sc)
     model = sc.contact_model()
-    rate, n_rate = (_measured_rate(sc, device=sc.numerics.device) if rateable
-                    else (None, 0))
-    typer.echo(f"scenario '{sc.name}': ~{est['grains']:,} grains, "
-               f"{est['memory_bytes'] / 1e9:.2f} GB")
+    rate, n_rate = _measured_rate(sc, device=sc.numerics.device) if rateable else (None, 0)
+    typer.echo(
+        f"scenario '{sc.name}': ~{est['grains']:,} grains, {est['memory_bytes'] / 1e9:.2f} GB"
+    )
     g = sc.grains
-    typer.echo(f"contact model {model.describe()}"
-               + f", grains {g.size_distribution}"
-               + ("" if g.size_distribution == "mono" else
-                  f" in [{g.diameter_min_m:.3g}, {g.diameter_max_m:.3g}] m"))
-    typer.echo(f"contact time {rep['contact_time_s']:.3g} s ({rep['pair']}), "
-               f"{rep['steps_per_contact']:.1f} steps per contact; dt limit {rep['dt_limit_s']:.3g} s "
-               f"({rep['dt_limit_mode']})")
-    typer.echo(f"pour ~{est['pour_steps']:,} steps (estimate), run {est['run_steps']:,} steps "
-               f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)")
+    typer.echo(
+        f"contact model {model.describe()}"
+        + f", grains {g.size_distribution}"
+        + (
+            ""
+            if g.size_distribution == "mono"
+            else f" in [{g.diameter_min_m:.3g}, {g.diameter_max_m:.3g}] m"
+        )
+    )
+    typer.echo(
+        f"contact time {rep['contact_time_s']:.3g} s ({rep['pair']}), "
+        f"{rep['steps_per_contact']:.1f} steps per contact; dt limit {rep['dt_limit_s']:.3g} s "
+        f"({rep['dt_limit_mode']})"
+    )
+    typer.echo(
+        f"pour ~{est['pour_steps']:,} steps (estimate), run {est['run_steps']:,} steps "
+        f"({sc.motion.duration_s():.3g} s of {sc.motion.kind} motion)"
+    )
     if rate is None:
-        typer.echo(f"no time estimate: the scenario's device ({sc.numerics.device}) cannot "
-                   "be rated on this machine (see above); the CPU's rate is not its rate")
+        typer.echo(
+            f"no time estimate: the scenario's device ({sc.numerics.device}) cannot "
+            "be rated on this machine (see above); the CPU's rate is not its rate"
+        )
         return
-    where = ("this machine's CPU" if sc.numerics.device == "cpu"
-             else f"this machine's CUDA device, {sc.numerics.precision} precision")
-    typer.echo(f"at {rate:.3g} particle-steps/s (measured now on {where} with this "
-               f"contact law, a {n_rate:,}-grain lattice at rest; larger beds run at about "
-               f"the same rate per grain, bench/README.md): "
-               f"~{cost.hours(est, rate):.1f} h for the pour and the run")
+    where = (
+        "this machine's CPU"
+        if sc.numerics.device == "cpu"
+        else f"this machine's CUDA device, {sc.numerics.precision} precision"
+    )
+    typer.echo(
+        f"at {rate:.3g} particle-steps/s (measured now on {where} with this "
+        f"contact law, a {n_rate:,}-grain lattice at rest; larger beds run at about "
+        f"the same rate per grain, bench/README.md): "
+        f"~{cost.hours(est, rate):.1f} h for the pour and the run"
+    )
 
 
 def _device_report(sc) -> tuple[str, bool]:
@@ -624,48 +730,79 @@ def _device_report(sc) -> tuple[str, bool]:
     if sc.numerics.device == "cpu":
         return f"device cpu (numerics.device): {numba.get_num_threads()} Numba threads", True
     if not cuda_engine.cuda_available():
-        return ("device cuda (numerics.device): not available on this machine (no CUDA "
-                "device or driver found): `graindrag run` refuses this scenario here, and "
-                "its rate cannot be measured here"), False
+        return (
+            "device cuda (numerics.device): not available on this machine (no CUDA "
+            "device or driver found): `graindrag run` refuses this scenario here, and "
+            "its rate cannot be measured here"
+        ), False
     if numba.config.ENABLE_CUDASIM:
-        return ("device cuda (numerics.device): simulated (NUMBA_ENABLE_CUDASIM=1), no GPU: "
-                "the simulator's rate is no device's, so it is not rated"), False
+        return (
+            "device cuda (numerics.device): simulated (NUMBA_ENABLE_CUDASIM=1), no GPU: "
+            "the simulator's rate is no device's, so it is not rated"
+        ), False
     from numba import cuda  # lazily: the [cuda] extra
 
     name = cuda.get_current_device().name
     name = name.decode() if isinstance(name, bytes) else str(name)
-    return (f"device cuda (numerics.device): available ({name}), "
-            f"{sc.numerics.precision} precision"), True
+    return (
+        f"device cuda (numerics.device): available ({name}), {sc.numerics.precision} precision"
+    ), True
 
 
 @app.command(cls=_SpreadCommand)
-def bench(sizes: List[int] = typer.Option([20000, 150000, 500000], metavar="N [N ...]",
-                                          help="bed sizes (grains): --sizes 150000 500000, "
-                                          "150000,500000 or --sizes repeated"),
-          out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
-          particle_steps: float = typer.Option(5e7, help="timed particle-steps per run"),
-          repeats: int = typer.Option(2, help="interleaved repetitions"),
-          omp: int = typer.Option(-1, help="threads of the LAMMPS OPENMP run on 1 rank "
-                                  "(-sf omp); -1: all cores, 0: none"),
-          device: str = typer.Option("cpu", help="cuda: the CUDA engine beside the CPU "
-                                     "engine (no LAMMPS)"),
-          cases: List[str] = typer.Option(["rest", "flow", "drag"], metavar="CASE [CASE ...]",
-                                          help="rest, flow (the tiled beds) and drag (the "
-                                          "standard bed, the intruder moving, without and "
-                                          "with sleeping grains)"),
-          froude: List[float] = typer.Option([0.3, 3.0], metavar="FR [FR ...]",
-                                             help="the drag case's Froude numbers")):
+def bench(
+    sizes: List[int] = typer.Option(
+        [20000, 150000, 500000],
+        metavar="N [N ...]",
+        help="bed sizes (grains): --sizes 150000 500000, 150000,500000 or --sizes repeated",
+    ),
+    out: Path = typer.Option(Path("bench/results/engine.json"), help="JSON results"),
+    particle_steps: float = typer.Option(5e7, help="timed particle-steps per run"),
+    repeats: int = typer.Option(2, help="interleaved repetitions"),
+    omp: int = typer.Option(
+        -1, help="threads of the LAMMPS OPENMP run on 1 rank (-sf omp); -1: all cores, 0: none"
+    ),
+    device: str = typer.Option(
+        "cpu", help="cuda: the CUDA engine beside the CPU engine (no LAMMPS)"
+    ),
+    cases: List[str] = typer.Option(
+        ["rest", "flow", "drag"],
+        metavar="CASE [CASE ...]",
+        help="rest, flow (the tiled beds) and drag (the "
+        "standard bed, the intruder moving, without and "
+        "with sleeping grains)",
+    ),
+    froude: List[float] = typer.Option(
+        [0.3, 3.0], metavar="FR [FR ...]", help="the drag case's Froude numbers"
+    ),
+):
     """Time graindrag against LAMMPS (1 and 2 MPI ranks) on identical beds."""
     require("lammps", "graindrag bench")
     _warm_kernels(run=False)  # the CPU engine's runs (child processes) load them
-    benchmark.main(["--sizes", *map(str, sizes), "--out", str(out), "--particle-steps",
-          str(particle_steps), "--repeats", str(repeats), "--device", device,
-          "--cases", *cases, "--froude", *map(str, froude),
-          *(["--omp", str(omp)] if omp >= 0 else [])])
+    benchmark.main(
+        [
+            "--sizes",
+            *map(str, sizes),
+            "--out",
+            str(out),
+            "--particle-steps",
+            str(particle_steps),
+            "--repeats",
+            str(repeats),
+            "--device",
+            device,
+            "--cases",
+            *cases,
+            "--froude",
+            *map(str, froude),
+            *(["--omp", str(omp)] if omp >= 0 else []),
+        ]
+    )
 
 
-repose_app = typer.Typer(help="The bed's angle of repose: a periodic bed tilted until it "
-                         "avalanches (graindrag.repose).")
+repose_app = typer.Typer(
+    help="The bed's angle of repose: a periodic bed tilted until it avalanches (graindrag.repose)."
+)
 app.add_typer(repose_app, name="repose")
 
 
@@ -674,34 +811,48 @@ class _SeedsCommand(_SpreadCommand):
 
 
 @repose_app.command("run", cls=_SeedsCommand)
-def repose_run(material: str = typer.Option("thesis-0.2", help="graindrag.repose.MATERIALS"),
-               seeds: List[int] = typer.Option([0, 1, 2], help="beds: --seeds 0 1 2"),
-               rate: float = typer.Option(10.0, help="tilt rate up, deg/s"),
-               down_rate: Optional[float] = typer.Option(None, help="down, deg/s (default: "
-                                                         "a quarter of the rate)"),
-               start: Optional[float] = typer.Option(None, help="tilt reached first at 50 "
-                                                     "deg/s (default: the material's)"),
-               length_x: float = typer.Option(20.0, help="bed length, d_p"),
-               length_z: float = typer.Option(10.0, help="bed width, d_p"),
-               height: float = typer.Option(12.0, help="bed depth, d_p"),
-               out: Path = typer.Option(Path("docs/studies/repose"), help="study folder")):
+def repose_run(
+    material: str = typer.Option("thesis-0.2", help="graindrag.repose.MATERIALS"),
+    seeds: List[int] = typer.Option([0, 1, 2], help="beds: --seeds 0 1 2"),
+    rate: float = typer.Option(10.0, help="tilt rate up, deg/s"),
+    down_rate: Optional[float] = typer.Option(
+        None, help="down, deg/s (default: a quarter of the rate)"
+    ),
+    start: Optional[float] = typer.Option(
+        None, help="tilt reached first at 50 deg/s (default: the material's)"
+    ),
+    length_x: float = typer.Option(20.0, help="bed length, d_p"),
+    length_z: float = typer.Option(10.0, help="bed width, d_p"),
+    height: float = typer.Option(12.0, help="bed depth, d_p"),
+    out: Path = typer.Option(Path("docs/studies/repose"), help="study folder"),
+):
     """Tilt beds until they avalanche and back until they stop; one runs/*.json each."""
     if start is None:
         start = repose.MATERIALS.get(material, {}).get("start_deg", 0.0)
-    protocol = repose.TiltProtocol(rate_deg_per_s=rate, start_deg=start,
-                                   down_rate_deg_per_s=down_rate or rate / 4)
+    protocol = repose.TiltProtocol(
+        rate_deg_per_s=rate, start_deg=start, down_rate_deg_per_s=down_rate or rate / 4
+    )
     for seed in seeds:
-        r = repose.measure(material, length_x_d=length_x, length_z_d=length_z, height_d=height,
-                           seed=seed, protocol=protocol)
+        r = repose.measure(
+            material,
+            length_x_d=length_x,
+            length_z_d=length_z,
+            height_d=height,
+            seed=seed,
+            protocol=protocol,
+        )
         path = repose.write_json(out / "runs" / f"{repose.run_name(r)}.json", r)
-        typer.echo(f"{path}: theta_max {r['theta_max_deg']:.2f} deg, theta_r "
-                   f"{r['theta_r_deg']:.2f} deg ({r['end']}), {r['cost']['tilt_cpu_s']:.0f} "
-                   "CPU s")
+        typer.echo(
+            f"{path}: theta_max {r['theta_max_deg']:.2f} deg, theta_r "
+            f"{r['theta_r_deg']:.2f} deg ({r['end']}), {r['cost']['tilt_cpu_s']:.0f} "
+            "CPU s"
+        )
 
 
 @repose_app.command("report")
-def repose_report(folder: Path = typer.Argument(Path("docs/studies/repose"),
-                                                help="study folder (with runs/)")):
+def repose_report(
+    folder: Path = typer.Argument(Path("docs/studies/repose"), help="study folder (with runs/)"),
+):
     """summary.json (key angle_of_repose) and repose.png from a folder's runs."""
     require("studies", "graindrag repose report (its figure)")
     summary = repose.summarize(folder)

@@ -22,8 +22,9 @@ RATE_LATTICE_MAX = 20_000
 BYTES_PER_GRAIN = 520 + 150
 
 
-def measured_rate(sc: Scenario | None = None, n_grains: int | None = None,
-                  device: str = "cpu") -> tuple[float, int]:
+def measured_rate(
+    sc: Scenario | None = None, n_grains: int | None = None, device: str = "cpu"
+) -> tuple[float, int]:
     """(particle-steps per second, grains) of a lattice at rest of the scenario's grains
     and contact law (the thesis's without one), 8 layers deep, of about ``n_grains``
     (the scenario's own estimate; at least 4,608 and at most ``RATE_LATTICE_MAX``): the
@@ -62,9 +63,12 @@ def estimate(sc: Scenario) -> dict:
     and settle longer) and ``run_steps`` (the motion's duration)."""
     n = sc.n_grains_estimate()
     pour_s = 0.6 * math.sqrt(sc.bed.height_m / (10 * sc.grains.diameter_m))
-    return dict(grains=n, memory_bytes=BYTES_PER_GRAIN * n,
-                pour_steps=int(pour_s / sc.numerics.dt_s),
-                run_steps=int(sc.motion.duration_s() / sc.numerics.dt_s))
+    return dict(
+        grains=n,
+        memory_bytes=BYTES_PER_GRAIN * n,
+        pour_steps=int(pour_s / sc.numerics.dt_s),
+        run_steps=int(sc.motion.duration_s() / sc.numerics.dt_s),
+    )
 
 
 def hours(est: dict, rate: float) -> float:

@@ -31,7 +31,7 @@ from graindrag.steady_state import mser_start
 STEADY_FROUDE = (0.1, 0.3, 1.0, 3.0)
 ACCELERATION_M_PER_S2 = 1.0
 INITIAL_FROUDE = 0.01
-SAMPLES_PER_RUN = 200   # the fewest samples over each run's path
+SAMPLES_PER_RUN = 200  # the fewest samples over each run's path
 FIGURE_NAME = "drag_demo.png"
 STARTUP_LABEL = "start-up from rest (transient)"
 
@@ -47,8 +47,9 @@ def _sampled(sc: Scenario, samples: int) -> Scenario:
     return sc.with_changes(output={"record_every_steps": record_every_steps(sc, samples)})
 
 
-def scenarios(base: Scenario | None = None, travel_m: float | None = None,
-              samples: int = SAMPLES_PER_RUN):
+def scenarios(
+    base: Scenario | None = None, travel_m: float | None = None, samples: int = SAMPLES_PER_RUN
+):
     """The demo's runs as (label, scenario): the steady runs at ``STEADY_FROUDE``, then
     the accelerating run; each over ``travel_m`` (default one intruder diameter) with at
     least ``samples`` samples."""
@@ -56,16 +57,39 @@ def scenarios(base: Scenario | None = None, travel_m: float | None = None,
     travel = travel_m or base.intruder.diameter_m
     runs = []
     for fr in STEADY_FROUDE:
-        runs.append((f"steady Fr={fr:g}", _sampled(base.with_changes(
-            name=f"steady-Fr{fr:g}",
-            motion={"kind": "steady", "velocity_m_per_s": base.velocity_for_froude(fr),
-                    "travel_m": travel}), samples)))
-    runs.append((f"a = {ACCELERATION_M_PER_S2:g} m/s^2", _sampled(base.with_changes(
-        name="accelerating",
-        motion={"kind": "accelerating",
-                "initial_velocity_m_per_s": base.velocity_for_froude(INITIAL_FROUDE),
-                "acceleration_m_per_s2": ACCELERATION_M_PER_S2, "travel_m": travel}),
-        samples)))
+        runs.append(
+            (
+                f"steady Fr={fr:g}",
+                _sampled(
+                    base.with_changes(
+                        name=f"steady-Fr{fr:g}",
+                        motion={
+                            "kind": "steady",
+                            "velocity_m_per_s": base.velocity_for_froude(fr),
+                            "travel_m": travel,
+                        },
+                    ),
+                    samples,
+                ),
+            )
+        )
+    runs.append(
+        (
+            f"a = {ACCELERATION_M_PER_S2:g} m/s^2",
+            _sampled(
+                base.with_changes(
+                    name="accelerating",
+                    motion={
+                        "kind": "accelerating",
+                        "initial_velocity_m_per_s": base.velocity_for_froude(INITIAL_FROUDE),
+                        "acceleration_m_per_s2": ACCELERATION_M_PER_S2,
+                        "travel_m": travel,
+                    },
+                ),
+                samples,
+            ),
+        )
+    )
     return runs
 
 
@@ -117,25 +141,47 @@ def figure(results, title: str | None = None):
         fs = ds["drag_star"].values
         if _is_steady(res):
             mean, err = res.steady_mean()
-            a1.errorbar(float(np.median(ds["froude"].values)), mean, yerr=err, fmt="o",
-                        color=c, ms=6, capsize=3, zorder=3)
+            a1.errorbar(
+                float(np.median(ds["froude"].values)),
+                mean,
+                yerr=err,
+                fmt="o",
+                color=c,
+                ms=6,
+                capsize=3,
+                zorder=3,
+            )
         else:
             fr = ds["froude"].values
-            k = int(np.sum(s < s_slow))   # the samples of the start-up (s increases)
+            k = int(np.sum(s < s_slow))  # the samples of the start-up (s increases)
             if k:
                 a1.axvspan(fr[:k].min(), fr[:k].max(), **shade, label=STARTUP_LABEL)
-                a1.plot(fr[: k + 1], fs[: k + 1], color=c, lw=1, ls=(0, (2, 1.5)),
-                        alpha=0.8)
-                a1.text(np.sqrt(fr[:k].min() * fr[:k].max()), 0.97,
-                        STARTUP_LABEL.replace(" (", "\n("), transform=a1.get_xaxis_transform(),
-                        ha="center", va="top", fontsize=8, color="0.3")
+                a1.plot(fr[: k + 1], fs[: k + 1], color=c, lw=1, ls=(0, (2, 1.5)), alpha=0.8)
+                a1.text(
+                    np.sqrt(fr[:k].min() * fr[:k].max()),
+                    0.97,
+                    STARTUP_LABEL.replace(" (", "\n("),
+                    transform=a1.get_xaxis_transform(),
+                    ha="center",
+                    va="top",
+                    fontsize=8,
+                    color="0.3",
+                )
             a1.plot(fr[k:], fs[k:], "-", color=c, lw=1.2, label=_mathtext_label(label))
         a2.plot(s * 1e3, fs, color=c, lw=1, label=_mathtext_label(label))
     if s0 > 0:
         a2.axvspan(0, s0 * 1e3, **shade, label=STARTUP_LABEL)
     # one legend entry for the steady runs' points (their colours are named in (b))
-    a1.errorbar([np.nan], [np.nan], yerr=[1.0], fmt="o", color="0.45", ms=6, capsize=3,
-                label=r"steady runs: mean of the second half $\pm$ 1 s.e.")
+    a1.errorbar(
+        [np.nan],
+        [np.nan],
+        yerr=[1.0],
+        fmt="o",
+        color="0.45",
+        ms=6,
+        capsize=3,
+        label=r"steady runs: mean of the second half $\pm$ 1 s.e.",
+    )
     a1.set_xscale("log")
     a1.set_xlabel(r"Froude number $\mathrm{Fr} = 2v/\sqrt{gR}$")
     a1.set_ylabel(r"drag $F^* = F/(m_p g)$")
@@ -147,19 +193,31 @@ def figure(results, title: str | None = None):
         a.grid(alpha=0.3)
         a.set_ylim(bottom=0)
     # (b) to the scale of the runs after their start-up; a higher start-up peak named
-    after = [res.dataset["drag_star"].values[res.dataset["displacement_m"].values >= s0]
-             for _, res in results]
+    after = [
+        res.dataset["drag_star"].values[res.dataset["displacement_m"].values >= s0]
+        for _, res in results
+    ]
     top = 1.15 * max((float(a.max()) for a in after if len(a)), default=0.0)
-    peak, s_peak = max((float(r.dataset["drag_star"].values.max()),
-                        float(r.dataset["displacement_m"].values[
-                            np.argmax(r.dataset["drag_star"].values)])) for _, r in results)
+    peak, s_peak = max(
+        (
+            float(r.dataset["drag_star"].values.max()),
+            float(r.dataset["displacement_m"].values[np.argmax(r.dataset["drag_star"].values)]),
+        )
+        for _, r in results
+    )
     if top > 0 and peak > top:
         a2.set_ylim(0, top)
-        a2.annotate(f"start-up peak off scale: $F^* = {peak:.0f}$", xy=(s_peak * 1e3, 1.0),
-                    xycoords=a2.get_xaxis_transform(), xytext=(0.08, 0.93),
-                    textcoords="axes fraction",
-                    fontsize=8, color="0.3", va="top",
-                    arrowprops=dict(arrowstyle="->", color="0.3", lw=0.8))
+        a2.annotate(
+            f"start-up peak off scale: $F^* = {peak:.0f}$",
+            xy=(s_peak * 1e3, 1.0),
+            xycoords=a2.get_xaxis_transform(),
+            xytext=(0.08, 0.93),
+            textcoords="axes fraction",
+            fontsize=8,
+            color="0.3",
+            va="top",
+            arrowprops=dict(arrowstyle="->", color="0.3", lw=0.8),
+        )
     a1.legend(fontsize=8, loc="lower right")
     a2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     if title:
@@ -188,24 +246,34 @@ def summary_lines(results) -> list:
         n = ds.sizes["time"]
         if _is_steady(res):
             mean, err = res.steady_mean()
-            out.append(f"  {label:18s} F* = {mean:8.1f} +- {err:.1f} (second half of the "
-                       f"run; {n} samples)")
+            out.append(
+                f"  {label:18s} F* = {mean:8.1f} +- {err:.1f} (second half of the run; {n} samples)"
+            )
         else:
             s, fs, fr = (ds[k].values for k in ("displacement_m", "drag_star", "froude"))
             i = min(int(np.searchsorted(s, s0)), n - 1)
-            out.append(f"  {label:18s} F* = {fs[i]:.0f} -> {fs[-1]:.0f} over Fr = "
-                       f"{fr[i]:.2g} -> {fr[-1]:.2g} (after the start-up from rest, "
-                       f"{s0 * 1e3:.1f} mm; {n} samples)")
+            out.append(
+                f"  {label:18s} F* = {fs[i]:.0f} -> {fs[-1]:.0f} over Fr = "
+                f"{fr[i]:.2g} -> {fr[-1]:.2g} (after the start-up from rest, "
+                f"{s0 * 1e3:.1f} mm; {n} samples)"
+            )
     return out
 
 
 def _title(base: Scenario) -> str:
-    return (f"graindrag demo: the '{base.name}' bed (~{base.n_grains_estimate():,} grains), "
-            f"intruder $D$ = {base.intruder.diameter_m * 1e3:g} mm")
+    return (
+        f"graindrag demo: the '{base.name}' bed (~{base.n_grains_estimate():,} grains), "
+        f"intruder $D$ = {base.intruder.diameter_m * 1e3:g} mm"
+    )
 
 
-def run(out_dir: Path, base: Scenario | None = None, travel_m: float | None = None,
-        progress=None, bed_progress=None):
+def run(
+    out_dir: Path,
+    base: Scenario | None = None,
+    travel_m: float | None = None,
+    progress=None,
+    bed_progress=None,
+):
     """Each run of ``scenarios`` written to ``out_dir`` and the figure; ``progress(label)``
     gives an operation on each run's motion (a progress bar: ``graindrag.operations``)."""
     base = base or preset("tiny")
@@ -213,8 +281,9 @@ def run(out_dir: Path, base: Scenario | None = None, travel_m: float | None = No
     out_dir.mkdir(parents=True, exist_ok=True)
     results = []
     for label, sc in scenarios(base, travel_m):
-        res = experiment.run(sc, bed_progress=bed_progress,
-                             operations=[progress(label)] if progress else ())
+        res = experiment.run(
+            sc, bed_progress=bed_progress, operations=[progress(label)] if progress else ()
+        )
         res.write(out_dir / f"{sc.name}.nc")
         results.append((label, res))
     png = out_dir / FIGURE_NAME

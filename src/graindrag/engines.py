@@ -21,8 +21,8 @@ import numpy as np
 class Engine(Protocol):
     """The particles of a Simulation on one device, and the parts of its step."""
 
-    device: str       # "cpu" or "cuda"
-    precision: str    # "double" or "single"
+    device: str  # "cpu" or "cuda"
+    precision: str  # "double" or "single"
     integrator: object  # the integrator's state (``name``: "verlet" or "ab4")
 
     @property

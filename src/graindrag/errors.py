@@ -35,7 +35,7 @@ def show_value(value, limit: int = 60) -> str:
         text = str(value)  # nan, inf, -inf
     else:
         text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def problem_line(field: str, value, reason: str) -> str:
@@ -99,8 +99,11 @@ def _model_at(model, loc):
         if not fields or part not in fields:
             return None
         ann = fields[part].annotation
-        options = [a for a in (typing.get_args(ann) or (ann,))
-                   if isinstance(a, type) and issubclass(a, BaseModel)]
+        options = [
+            a
+            for a in (typing.get_args(ann) or (ann,))
+            if isinstance(a, type) and issubclass(a, BaseModel)
+        ]
         if not options:
             return None
         model = options[0]
@@ -149,8 +152,9 @@ class ScenarioError(ConfigError, _PydanticValidationError):
         pass
 
     @classmethod
-    def from_validation_error(cls, exc: _PydanticValidationError, model=None,
-                              prefix: str = "") -> "ScenarioError":
+    def from_validation_error(
+        cls, exc: _PydanticValidationError, model=None, prefix: str = ""
+    ) -> "ScenarioError":
         """``model``: the pydantic model that was validated (for 'did you mean');
         ``prefix``: the section its fields are in (``grains`` for GrainSpec)."""
         keep = ("type", "loc", "input", "ctx")

@@ -68,8 +68,9 @@ G = STANDARD_GRAVITY_M_PER_S2
 COLUMN_INDEX = {name: i for i, (name, _, _) in enumerate(COLUMNS)}
 
 
-def immersed_state(sc: Scenario, grains: State, surface_m: float,
-                   delete_radius_fraction: float | None = None) -> tuple[State, np.ndarray]:
+def immersed_state(
+    sc: Scenario, grains: State, surface_m: float, delete_radius_fraction: float | None = None
+) -> tuple[State, np.ndarray]:
     """Grains plus the intruders: the companions (``sc.companions``, in order), then the
     first intruder (the last particle); grains overlapping an intruder (or, with
     ``delete_radius_fraction``, a sphere of that fraction of its radius at its centre)
@@ -94,12 +95,16 @@ def immersed_state(sc: Scenario, grains: State, surface_m: float,
     history = None
     if grains.history is not None:  # the kept grains keep their springs, renumbered
         history = grains.history.renumbered(np.where(keep, np.cumsum(keep) - 1, -1))
-    st = State(np.vstack([grains.position_m[keep], pos]),
-               np.vstack([grains.velocity_m_per_s[keep], np.zeros((m, 3))]),
-               np.vstack([grains.omega_rad_per_s[keep], np.zeros((m, 3))]),
-               np.append(grains.radius_m[keep], rad), np.append(grains.mass_kg[keep], mass),
-               np.append(np.zeros(n, np.int64), np.ones(m, np.int64)),
-               np.append(np.zeros(n, bool), np.ones(m, bool)), history)
+    st = State(
+        np.vstack([grains.position_m[keep], pos]),
+        np.vstack([grains.velocity_m_per_s[keep], np.zeros((m, 3))]),
+        np.vstack([grains.omega_rad_per_s[keep], np.zeros((m, 3))]),
+        np.append(grains.radius_m[keep], rad),
+        np.append(grains.mass_kg[keep], mass),
+        np.append(np.zeros(n, np.int64), np.ones(m, np.int64)),
+        np.append(np.zeros(n, bool), np.ones(m, bool)),
+        history,
+    )
     return st, centre
 
 
@@ -162,8 +167,7 @@ def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray,
         surface = rep["free_surface_m"]
         frac = sc.intruder.grow_from_fraction if how == "grow" else None
         state, centre = immersed_state(sc, grains, surface, frac)
-        info = dict(method=how, grains_deleted=int(grains.n - (state.n - 1
-                                                               - len(sc.companions))))
+        info = dict(method=how, grains_deleted=int(grains.n - (state.n - 1 - len(sc.companions))))
     info["depth_m"] = float(surface - centre[1])
     return state, centre, surface, dict(rep, insertion=info)
 
@@ -171,25 +175,47 @@ def insert_intruder(sc: Scenario, bed_progress=None) -> tuple[State, np.ndarray,
 def add_intruder_series(ds, sc: Scenario, a: np.ndarray) -> None:
     """Several intruders: each one's series into ``ds`` along an ``intruder`` dimension
     (0: the first); ``a[time, intruder]`` = (drag, displacement, speed) along e."""
-    ds["intruder_drag_N"] = (("time", "intruder"), a[:, :, 0], {
-        "units": "N", "long_name": "-F . e on each intruder (0: the first)"})
-    ds["intruder_drag_star"] = (("time", "intruder"), a[:, :, 0] / (sc.grain_mass_kg * G),
-                                {"units": "1", "long_name": "drag / (m_p g)"})
-    ds["intruder_displacement_m"] = (("time", "intruder"), a[:, :, 1], {
-        "units": "m", "long_name": "distance travelled along e"})
-    ds["intruder_speed_m_per_s"] = (("time", "intruder"), a[:, :, 2],
-                                    {"units": "m/s", "long_name": "v . e"})
-    ds["intruder_diameter_m"] = (("intruder",), 2 * np.array(intruder_radii(sc)),
-                                 {"units": "m"})
-    ds["intruder_offset_m"] = (("intruder", "xyz"), np.array(sc.intruder_offsets_m()), {
-        "units": "m", "long_name": "centre offset from the first intruder's at the start"})
+    ds["intruder_drag_N"] = (
+        ("time", "intruder"),
+        a[:, :, 0],
+        {"units": "N", "long_name": "-F . e on each intruder (0: the first)"},
+    )
+    ds["intruder_drag_star"] = (
+        ("time", "intruder"),
+        a[:, :, 0] / (sc.grain_mass_kg * G),
+        {"units": "1", "long_name": "drag / (m_p g)"},
+    )
+    ds["intruder_displacement_m"] = (
+        ("time", "intruder"),
+        a[:, :, 1],
+        {"units": "m", "long_name": "distance travelled along e"},
+    )
+    ds["intruder_speed_m_per_s"] = (
+        ("time", "intruder"),
+        a[:, :, 2],
+        {"units": "m/s", "long_name": "v . e"},
+    )
+    ds["intruder_diameter_m"] = (("intruder",), 2 * np.array(intruder_radii(sc)), {"units": "m"})
+    ds["intruder_offset_m"] = (
+        ("intruder", "xyz"),
+        np.array(sc.intruder_offsets_m()),
+        {"units": "m", "long_name": "centre offset from the first intruder's at the start"},
+    )
 
 
 class DragRecorder:
     """Samples the intruder (prepare / sample / finalize); never changes the state."""
 
-    def __init__(self, sc: Scenario, intruder_id: int, direction, surface_m: float, t0: float,
-                 x0: np.ndarray, others=()):
+    def __init__(
+        self,
+        sc: Scenario,
+        intruder_id: int,
+        direction,
+        surface_m: float,
+        t0: float,
+        x0: np.ndarray,
+        others=(),
+    ):
         self.sc, self.k, self.e = sc, intruder_id, np.asarray(direction, float)
         self.surface, self.t0, self.x0 = surface_m, t0, x0
         self.rows = []
@@ -222,28 +248,50 @@ class DragRecorder:
         drag = -float(f @ self.e)
         acc = self.sc.motion.acceleration(t)
         if speed > 0:
-            comoving = [int(c) for c in sim.count_moving_along(
-                self.e, [frac * speed for frac in COMOVING_FRACTIONS], exclude_id=k)]
-            for i, _ in self.others[1:]:   # the companions are not grains
+            comoving = [
+                int(c)
+                for c in sim.count_moving_along(
+                    self.e, [frac * speed for frac in COMOVING_FRACTIONS], exclude_id=k
+                )
+            ]
+            for i, _ in self.others[1:]:  # the companions are not grains
                 vi = float(sim.particle(i)["velocity_m_per_s"] @ self.e)
-                comoving = [n - (vi > frac * speed)
-                            for n, frac in zip(comoving, COMOVING_FRACTIONS)]
+                comoving = [
+                    n - (vi > frac * speed) for n, frac in zip(comoving, COMOVING_FRACTIONS)
+                ]
         else:
             comoving = [0] * len(COMOVING_FRACTIONS)
-        self.rows.append([t, *x, *v, acc, *f, *tq, drag, drag / (self.sc.grain_mass_kg * G),
-                          self.sc.froude(speed), self.surface - x[1],
-                          float((x - self.x0) @ self.e), sim.contacts_of(k), *comoving])
+        self.rows.append(
+            [
+                t,
+                *x,
+                *v,
+                acc,
+                *f,
+                *tq,
+                drag,
+                drag / (self.sc.grain_mass_kg * G),
+                self.sc.froude(speed),
+                self.surface - x[1],
+                float((x - self.x0) @ self.e),
+                sim.contacts_of(k),
+                *comoving,
+            ]
+        )
         if self.others:
             row = []
             for i, x0 in self.others:
                 q = sim.particle(i)
-                row += [-float(q["force_N"] @ self.e),
-                        float((q["position_m"] - x0) @ self.e),
-                        float(q["velocity_m_per_s"] @ self.e)]
+                row += [
+                    -float(q["force_N"] @ self.e),
+                    float((q["position_m"] - x0) @ self.e),
+                    float(q["velocity_m_per_s"] @ self.e),
+                ]
             self.intruder_rows.append(row)
         d = sim.diagnostics()
-        self.sleep_rows.append([d["grains_asleep"], d["kinetic_translational_J"],
-                                d["kinetic_rotational_J"]])
+        self.sleep_rows.append(
+            [d["grains_asleep"], d["kinetic_translational_J"], d["kinetic_rotational_J"]]
+        )
         b = sim.momentum_balance()
         self.weight = b["weight"]
         self.balance_rows.append([v for k in BALANCE_PARTS for v in b[k]])
@@ -252,8 +300,9 @@ class DragRecorder:
             applied, ext = free_load(self.sc, x, self.x0, t), math.nan
             if m.kind == "spring":
                 ext = float((spring_point(self.sc, self.x0, t) - x) @ self.e)
-            pen = self.surface - (x[1] - self.sc.intruder_radius_m) if m.kind == "free" \
-                else math.nan
+            pen = (
+                self.surface - (x[1] - self.sc.intruder_radius_m) if m.kind == "free" else math.nan
+            )
             self.free_rows.append([*p["omega_rad_per_s"], *applied, ext, pen])
 
     def latest(self) -> dict | None:
@@ -264,21 +313,27 @@ class DragRecorder:
 
     def arrays(self) -> dict:
         """Its samples so far as a checkpoint keeps them (``restore`` reads them back)."""
-        out = dict(rows=np.array(self.rows, dtype=np.float64).reshape(len(self.rows),
-                                                                      len(COLUMNS)))
+        out = dict(rows=np.array(self.rows, dtype=np.float64).reshape(len(self.rows), len(COLUMNS)))
         if self.others:
             out["intruder_rows"] = np.array(self.intruder_rows, np.float64).reshape(
-                len(self.intruder_rows), 3 * len(self.others))
+                len(self.intruder_rows), 3 * len(self.others)
+            )
         out["balance_rows"] = np.array(self.balance_rows, np.float64).reshape(
-            len(self.balance_rows), 3 * len(BALANCE_PARTS))
+            len(self.balance_rows), 3 * len(BALANCE_PARTS)
+        )
         out["sleep_rows"] = np.array(self.sleep_rows, np.float64).reshape(-1, 3)
         if self.sc.motion.is_free:
             out["free_rows"] = np.array(self.free_rows, np.float64).reshape(
-                len(self.free_rows), len(FREE_PARTS))
+                len(self.free_rows), len(FREE_PARTS)
+            )
             if self.crater0 is not None:
                 out["crater_initial"] = np.array(True)
-                out.update({f"crater_initial_{c}": np.asarray(a, np.float64)
-                            for c, a in zip("xzh", self.crater0)})
+                out.update(
+                    {
+                        f"crater_initial_{c}": np.asarray(a, np.float64)
+                        for c, a in zip("xzh", self.crater0)
+                    }
+                )
         return out
 
     def restore(self, saved: dict) -> None:
@@ -297,15 +352,21 @@ class DragRecorder:
             a = np.array(self.intruder_rows, float).reshape(len(self.rows), len(self.others), 3)
             add_intruder_series(res.dataset, self.sc, a)
         if self.sc.motion.is_free:
-            add_free_series(res.dataset, self.sc,
-                            np.array(self.free_rows, float).reshape(-1, len(FREE_PARTS)))
+            add_free_series(
+                res.dataset, self.sc, np.array(self.free_rows, float).reshape(-1, len(FREE_PARTS))
+            )
         if self.weight is None:
             self.weight = sim.momentum_balance()["weight"]
-        add_momentum_balance(res.dataset, self.e, self.weight,
-                             np.array(self.balance_rows, float).reshape(-1, len(BALANCE_PARTS), 3),
-                             len(self.rows))
-        add_sleep_series(res.dataset, np.array(self.sleep_rows, float).reshape(-1, 3),
-                         len(self.rows))
+        add_momentum_balance(
+            res.dataset,
+            self.e,
+            self.weight,
+            np.array(self.balance_rows, float).reshape(-1, len(BALANCE_PARTS), 3),
+            len(self.rows),
+        )
+        add_sleep_series(
+            res.dataset, np.array(self.sleep_rows, float).reshape(-1, 3), len(self.rows)
+        )
         return res
 
 
@@ -314,12 +375,20 @@ def add_sleep_series(ds, a: np.ndarray, n_samples: int) -> None:
     (samples a resumed run recorded before it kept them are NaN)."""
     full = np.full((n_samples, 3), np.nan)
     if a.shape[0]:
-        full[n_samples - a.shape[0]:] = a
-    ds["grains_asleep"] = (("time",), full[:, 0], {
-        "units": "1", "long_name": "grains asleep (numerics.sleep; 0 without)"})
-    ds["kinetic_energy_J"] = (("time", "rotation"), full[:, 1:], {
-        "units": "J", "long_name": "kinetic energy of the free particles: translational, "
-        "rotational"})
+        full[n_samples - a.shape[0] :] = a
+    ds["grains_asleep"] = (
+        ("time",),
+        full[:, 0],
+        {"units": "1", "long_name": "grains asleep (numerics.sleep; 0 without)"},
+    )
+    ds["kinetic_energy_J"] = (
+        ("time", "rotation"),
+        full[:, 1:],
+        {
+            "units": "J",
+            "long_name": "kinetic energy of the free particles: translational, rotational",
+        },
+    )
 
 
 BALANCE_PARTS = ("momentum", "force", "floor", "gas", "driven", "residual")
@@ -351,23 +420,45 @@ def add_free_series(ds, sc: Scenario, a: np.ndarray) -> None:
     n = ds.sizes["time"]
     full = np.full((n, len(FREE_PARTS)), np.nan)
     if a.shape[0]:
-        full[n - a.shape[0]:] = a
-    ds["spin_rad_per_s"] = (("time", "xyz"), full[:, 0:3], {
-        "units": "rad/s", "long_name": "the intruder's angular velocity"})
-    ds["applied_force_N"] = (("time", "xyz"), full[:, 3:6], {
-        "units": "N", "long_name": "the applied force on the intruder (motion.kind force: "
-        "applied_force_N; spring: k (puller - centre)); not in fx_N, the contact force"})
+        full[n - a.shape[0] :] = a
+    ds["spin_rad_per_s"] = (
+        ("time", "xyz"),
+        full[:, 0:3],
+        {"units": "rad/s", "long_name": "the intruder's angular velocity"},
+    )
+    ds["applied_force_N"] = (
+        ("time", "xyz"),
+        full[:, 3:6],
+        {
+            "units": "N",
+            "long_name": "the applied force on the intruder (motion.kind force: "
+            "applied_force_N; spring: k (puller - centre)); not in fx_N, the contact force",
+        },
+    )
     if sc.motion.kind == "spring":
         k = sc.motion.spring_stiffness_N_per_m
-        ds["spring_extension_m"] = (("time",), full[:, 6], {
-            "units": "m", "long_name": "(puller - centre) . e: the spring's extension along "
-            "the pull"})
-        ds["spring_force_N"] = (("time",), k * full[:, 6], {
-            "units": "N", "long_name": "the spring's force along the pull, k extension"})
+        ds["spring_extension_m"] = (
+            ("time",),
+            full[:, 6],
+            {
+                "units": "m",
+                "long_name": "(puller - centre) . e: the spring's extension along the pull",
+            },
+        )
+        ds["spring_force_N"] = (
+            ("time",),
+            k * full[:, 6],
+            {"units": "N", "long_name": "the spring's force along the pull, k extension"},
+        )
     if sc.motion.kind == "free":
-        ds["penetration_m"] = (("time",), full[:, 7], {
-            "units": "m", "long_name": "depth of the intruder's lowest point below the "
-            "initial free surface"})
+        ds["penetration_m"] = (
+            ("time",),
+            full[:, 7],
+            {
+                "units": "m",
+                "long_name": "depth of the intruder's lowest point below the initial free surface",
+            },
+        )
 
 
 def crater_profile(sim: Simulation, sc: Scenario, centre) -> tuple:
@@ -403,15 +494,29 @@ def add_crater(ds, profile0, profile1, surface_m: float) -> None:
     """The crater's profiles (``crater_profile``) at the release and at the end."""
     ox, oz, h0 = profile0
     h1 = profile1[2]
-    ds["crater_x_m"] = (("crater_x",), ox, {"units": "m", "long_name": "column centre x "
-                                            "relative to the impact point"})
-    ds["crater_z_m"] = (("crater_z",), oz, {"units": "m", "long_name": "column centre z "
-                                            "relative to the impact point"})
-    for name, h, when in (("crater_initial_height_m", h0, "at the release"),
-                          ("crater_height_m", h1, "at the end of the run")):
-        ds[name] = (("crater_x", "crater_z"), h - surface_m, {
-            "units": "m", "long_name": f"highest grain top of each column {when}, above "
-            "the initial free surface (NaN: an empty column)"})
+    ds["crater_x_m"] = (
+        ("crater_x",),
+        ox,
+        {"units": "m", "long_name": "column centre x relative to the impact point"},
+    )
+    ds["crater_z_m"] = (
+        ("crater_z",),
+        oz,
+        {"units": "m", "long_name": "column centre z relative to the impact point"},
+    )
+    for name, h, when in (
+        ("crater_initial_height_m", h0, "at the release"),
+        ("crater_height_m", h1, "at the end of the run"),
+    ):
+        ds[name] = (
+            ("crater_x", "crater_z"),
+            h - surface_m,
+            {
+                "units": "m",
+                "long_name": f"highest grain top of each column {when}, above "
+                "the initial free surface (NaN: an empty column)",
+            },
+        )
 
 
 def stopping_time(t, speed, threshold: float, starting_speed: float = math.inf):
@@ -436,27 +541,37 @@ def free_report(sc: Scenario, rec: "DragRecorder", ended: str) -> dict:
     t = rows[:, COLUMN_INDEX["time_s"]]
     v = rows[:, [COLUMN_INDEX[c] for c in ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s")]]
     speed = np.sqrt((v**2).sum(axis=1))
-    out = dict(kind=m.kind, ended=ended, hold_rotation=m.holds_rotation,
-               final_speed_m_per_s=float(speed[-1]) if len(speed) else None,
-               travel_m=float(rows[-1, COLUMN_INDEX["displacement_m"]]) if len(rows) else None)
+    out = dict(
+        kind=m.kind,
+        ended=ended,
+        hold_rotation=m.holds_rotation,
+        final_speed_m_per_s=float(speed[-1]) if len(speed) else None,
+        travel_m=float(rows[-1, COLUMN_INDEX["displacement_m"]]) if len(rows) else None,
+    )
     if m.kind in ("free", "force"):
-        out.update(rest_speed_m_per_s=m.rest_speed, rest_time_s=m.rest_time,
-                   stopping_time_s=stopping_time(t, speed, m.rest_speed,
-                                                 m.starting_speed_m_per_s()))
+        out.update(
+            rest_speed_m_per_s=m.rest_speed,
+            rest_time_s=m.rest_time,
+            stopping_time_s=stopping_time(t, speed, m.rest_speed, m.starting_speed_m_per_s()),
+        )
     if m.kind == "free":
         pen = np.array(rec.free_rows, float).reshape(-1, len(FREE_PARTS))[:, 7]
-        out.update(drop_height_m=m.drop_height_m or 0.0,
-                   impact_speed_m_per_s=m.impact_velocity_m_per_s(),
-                   penetration_m=float(pen[-1]) if len(pen) else None,
-                   max_penetration_m=float(np.nanmax(pen)) if len(pen) else None)
+        out.update(
+            drop_height_m=m.drop_height_m or 0.0,
+            impact_speed_m_per_s=m.impact_velocity_m_per_s(),
+            penetration_m=float(pen[-1]) if len(pen) else None,
+            max_penetration_m=float(np.nanmax(pen)) if len(pen) else None,
+        )
     if m.kind == "force":
         out.update(applied_force_N=list(m.applied_force_N), gravity=m.gravity_on_intruder)
     if m.kind == "spring":
         ext = np.array(rec.free_rows, float).reshape(-1, len(FREE_PARTS))[:, 6]
-        out.update(stiffness_N_per_m=m.spring_stiffness_N_per_m,
-                   puller_velocity_m_per_s=m.puller_velocity().tolist(),
-                   gravity=m.gravity_on_intruder,
-                   mean_extension_m=float(np.nanmean(ext)) if len(ext) else None)
+        out.update(
+            stiffness_N_per_m=m.spring_stiffness_N_per_m,
+            puller_velocity_m_per_s=m.puller_velocity().tolist(),
+            gravity=m.gravity_on_intruder,
+            mean_extension_m=float(np.nanmean(ext)) if len(ext) else None,
+        )
     return out
 
 
@@ -473,8 +588,9 @@ def at_rest(sc: Scenario, rec: "DragRecorder") -> bool:
     return t_stop is not None and t[-1] - t_stop >= m.rest_time * (1 - 1e-9)
 
 
-def start_free_motion(sim: Simulation, sc: Scenario, k: int, x0, t0: float,
-                      rec: "DragRecorder") -> None:
+def start_free_motion(
+    sim: Simulation, sc: Scenario, k: int, x0, t0: float, rec: "DragRecorder"
+) -> None:
     """Release the intruder ``k`` (a run resumed after the release finds it free) at the
     start of a free motion, with its applied force: the constant force, or the spring to
     the puller (starting at x0 at time t0); its weight cancelled where
@@ -486,12 +602,16 @@ def start_free_motion(sim: Simulation, sc: Scenario, k: int, x0, t0: float,
         try:
             sim.release([k], hold_rotation=m.holds_rotation, velocity_m_per_s=v0)
         except ConfigError as exc:
-            raise ConfigError("motion.kind", m.kind, "the intruder cannot be released: "
-                              f"{exc.field} {exc.reason}") from None
+            raise ConfigError(
+                "motion.kind", m.kind, f"the intruder cannot be released: {exc.field} {exc.reason}"
+            ) from None
         if m.kind == "free":
             rec.crater0 = crater_profile(sim, sc, x0)
-    cancel = np.zeros(3) if m.gravity_on_intruder else \
-        -float(sim.mass_kg[k]) * np.asarray(sim.gravity, float)
+    cancel = (
+        np.zeros(3)
+        if m.gravity_on_intruder
+        else -float(sim.mass_kg[k]) * np.asarray(sim.gravity, float)
+    )
     if m.kind == "force":
         sim.apply_force([k], (free_load(sc, x0, x0, 0.0) + cancel)[None])
     elif m.kind == "spring":
@@ -511,35 +631,61 @@ def add_momentum_balance(ds, e, weight, b: np.ndarray, n_samples: int) -> None:
     drag = -driven . e = force . e - (floor + weight + gas) . e."""
     full = np.full((n_samples, len(BALANCE_PARTS), 3), np.nan)
     if b.shape[0]:
-        full[n_samples - b.shape[0]:] = b
+        full[n_samples - b.shape[0] :] = b
     b = full
     e = np.asarray(e, float)
     weight = np.asarray(weight, float)
-    meta = {"momentum": ("grains_momentum_kg_m_per_s", "kg m/s",
-                         "total momentum of the free grains"),
-            "force": ("grains_force_N", "N", "total force on the free grains (contacts, floor, "
-                      "gravity, gas): dP/dt"),
-            "floor": ("floor_force_N", "N", "the floor's total force on the free grains"),
-            "gas": ("gas_force_N", "N", "the gas's total force on the free grains"),
-            "driven": ("driven_force_N", "N", "the grains' contact force on all driven bodies"),
-            "residual": ("momentum_residual_N", "N", "driven - (floor + weight + gas - dP/dt): "
-                         "zero to round-off (pair forces equal and opposite)")}
+    meta = {
+        "momentum": ("grains_momentum_kg_m_per_s", "kg m/s", "total momentum of the free grains"),
+        "force": (
+            "grains_force_N",
+            "N",
+            "total force on the free grains (contacts, floor, gravity, gas): dP/dt",
+        ),
+        "floor": ("floor_force_N", "N", "the floor's total force on the free grains"),
+        "gas": ("gas_force_N", "N", "the gas's total force on the free grains"),
+        "driven": ("driven_force_N", "N", "the grains' contact force on all driven bodies"),
+        "residual": (
+            "momentum_residual_N",
+            "N",
+            "driven - (floor + weight + gas - dP/dt): "
+            "zero to round-off (pair forces equal and opposite)",
+        ),
+    }
     for k, part in enumerate(BALANCE_PARTS):
         name, units, doc = meta[part]
         ds[name] = (("time", "xyz"), b[:, k], {"units": units, "long_name": doc})
-    ds["grains_weight_N"] = (("xyz",), weight, {"units": "N",
-                                                "long_name": "sum of m g over the free grains"})
+    ds["grains_weight_N"] = (
+        ("xyz",),
+        weight,
+        {"units": "N", "long_name": "sum of m g over the free grains"},
+    )
     scale = np.nanmax(np.abs(b[:, 1:5]), initial=0.0)
     scale = max(scale, float(np.abs(weight).max()))
     res = np.sqrt(np.sum(b[:, 5] ** 2, axis=1))
-    ds["momentum_residual_fraction"] = (("time",), res / scale, {
-        "units": "1", "long_name": "|momentum_residual_N| / the largest force of the balance"})
-    ds["drag_momentum_N"] = (("time",), b[:, 1] @ e, {
-        "units": "N", "long_name": "the grains' momentum change along e, dP/dt . e: its part "
-        "of the drag on the driven bodies"})
-    ds["drag_floor_N"] = (("time",), -(b[:, 2] + weight + b[:, 3]) @ e, {
-        "units": "N", "long_name": "the floor's load (with the grains' weight and the gas) "
-        "along -e: the rest of the drag on the driven bodies"})
+    ds["momentum_residual_fraction"] = (
+        ("time",),
+        res / scale,
+        {"units": "1", "long_name": "|momentum_residual_N| / the largest force of the balance"},
+    )
+    ds["drag_momentum_N"] = (
+        ("time",),
+        b[:, 1] @ e,
+        {
+            "units": "N",
+            "long_name": "the grains' momentum change along e, dP/dt . e: its part "
+            "of the drag on the driven bodies",
+        },
+    )
+    ds["drag_floor_N"] = (
+        ("time",),
+        -(b[:, 2] + weight + b[:, 3]) @ e,
+        {
+            "units": "N",
+            "long_name": "the floor's load (with the grains' weight and the gas) "
+            "along -e: the rest of the drag on the driven bodies",
+        },
+    )
     ds.attrs["momentum_residual_worst"] = float(np.nanmax(res / scale, initial=0.0))
 
 
@@ -548,6 +694,7 @@ def _motion_function(sc: Scenario, x0, e, t0, profile=None, motion_spec=None):
     ``profile(t) -> (s, v)``."""
     m = sc.motion if motion_spec is None else motion_spec
     if profile is None:
+
         def profile(t):
             return m.displacement(t), m.velocity(t)
 
@@ -570,8 +717,7 @@ def next_chunk(sc: Scenario, moved: int, n_motion: int, ramp_sampling: bool = Tr
     ramp = sc.output.ramp_record_every_steps
     dt = sc.numerics.dt_s
     a = sc.motion.acceleration
-    if ramp is not None and ramp_sampling and (a(moved * dt) != 0
-                                               or a((moved + every) * dt) != 0):
+    if ramp is not None and ramp_sampling and (a(moved * dt) != 0 or a((moved + every) * dt) != 0):
         every = ramp
     return min(every, n_motion - moved)
 
@@ -612,14 +758,16 @@ class LayerProfile:
         free[skip_id] = False
         y = sim.position_m[free, 1]
         k = np.maximum((y / self.dy).astype(int), 0)
-        inside = k < self.n          # grains thrown above the top layer are left out
+        inside = k < self.n  # grains thrown above the top layer are left out
         k = k[inside]
         v = sim.velocity_m_per_s[free][inside]
         r = sim.radius_m[free][inside]
         self.volume += np.bincount(k, 4 / 3 * np.pi * r**3, self.n)
         n = np.bincount(k, minlength=self.n).astype(float)
-        mean = np.stack([np.bincount(k, v[:, a], self.n) for a in range(3)], 1) \
+        mean = (
+            np.stack([np.bincount(k, v[:, a], self.n) for a in range(3)], 1)
             / np.maximum(n, 1)[:, None]
+        )
         dev = np.sum((v - mean[k]) ** 2, axis=1) / 3
         self.temperature += np.bincount(k, dev, self.n)
         self.counts += n
@@ -633,8 +781,9 @@ class LayerProfile:
         a = np.asarray(a, float)
         if a.size != 3 * self.n + 1:
             return
-        self.volume, self.temperature, self.counts = (a[i * self.n:(i + 1) * self.n].copy()
-                                                      for i in range(3))
+        self.volume, self.temperature, self.counts = (
+            a[i * self.n : (i + 1) * self.n].copy() for i in range(3)
+        )
         self.snapshots = int(a[-1])
 
     def report(self) -> dict | None:
@@ -642,11 +791,13 @@ class LayerProfile:
             return None
         s = self.snapshots
         t = np.where(self.counts > 0, self.temperature / np.maximum(self.counts, 1), np.nan)
-        return dict(layer_m=self.dy, snapshots=self.snapshots,
-                    y_m=((np.arange(self.n) + 0.5) * self.dy).tolist(),
-                    packing_fraction=(self.volume / (s * self.area * self.dy)).tolist(),
-                    granular_temperature_m2_per_s2=[None if not np.isfinite(x) else float(x)
-                                                    for x in t])
+        return dict(
+            layer_m=self.dy,
+            snapshots=self.snapshots,
+            y_m=((np.arange(self.n) + 0.5) * self.dy).tolist(),
+            packing_fraction=(self.volume / (s * self.area * self.dy)).tolist(),
+            granular_temperature_m2_per_s2=[None if not np.isfinite(x) else float(x) for x in t],
+        )
 
 
 PROFILE_SNAPSHOTS = 10
@@ -656,15 +807,27 @@ def _gas_report(sc, gas, bed_rep, flown_s):
     """The gas flow and the minimum-fluidisation velocities its law and Ergun's equation
     predict at the bed's bulk packing fraction."""
     eps = 1.0 - bed_rep["packing_fraction_bulk"]
-    args = (eps, sc.grains.diameter_m, sc.grains.density_kg_per_m3, gas.density_kg_per_m3,
-            gas.viscosity_pa_s)
+    args = (
+        eps,
+        sc.grains.diameter_m,
+        sc.grains.density_kg_per_m3,
+        gas.density_kg_per_m3,
+        gas.viscosity_pa_s,
+    )
     u_law, u_ergun = minimum_fluidisation(gas.drag_law, *args), ergun_minimum_fluidisation(*args)
     u = gas.superficial_velocity_m_per_s
-    return dict(superficial_velocity_m_per_s=u, drag_law=gas.drag_law,
-                density_kg_per_m3=gas.density_kg_per_m3, viscosity_pa_s=gas.viscosity_pa_s,
-                voidage_cell_m=gas.cell_size_m, bulk_voidage=eps,
-                u_mf_law_m_per_s=u_law, u_mf_ergun_m_per_s=u_ergun, u_over_u_mf=u / u_law,
-                flown_before_motion_s=flown_s)
+    return dict(
+        superficial_velocity_m_per_s=u,
+        drag_law=gas.drag_law,
+        density_kg_per_m3=gas.density_kg_per_m3,
+        viscosity_pa_s=gas.viscosity_pa_s,
+        voidage_cell_m=gas.cell_size_m,
+        bulk_voidage=eps,
+        u_mf_law_m_per_s=u_law,
+        u_mf_ergun_m_per_s=u_ergun,
+        u_over_u_mf=u / u_law,
+        flown_before_motion_s=flown_s,
+    )
 
 
 IMMERSION_CACHE = "immersed"  # under bed.cache_dir(): settled beds around the intruders
@@ -684,8 +847,9 @@ def settle_speed_limit(sc: Scenario, v_start_m_per_s: float) -> float | None:
     return m.settle_speed_fraction * v_ref if v_ref > 0 else sc.bed.settle_speed_m_per_s
 
 
-def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256: str | None
-                     ) -> str:
+def immersion_digest(
+    sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256: str | None
+) -> str:
     """The key of the bed settled around the intruders, before any motion: what sets it
     (the scenario less its name, output and motions; whether the intruder rests on the
     surface; the settle's speed limit), the packing it started from (its fingerprint:
@@ -701,12 +865,19 @@ def immersion_digest(sc: Scenario, speed_limit_m_per_s: float | None, bed_sha256
         d["numerics"] = num
     for c in d.get("companions", ()):
         c.pop("motion", None)
-    key = dict(scenario=d, insertion=sc.insertion_method,
-               vertical=sc.insertion_method == "surface",  # resting on the surface
-               settle_time_s=sc.motion.settle_time_s, speed_limit_m_per_s=speed_limit_m_per_s,
-               bed=bed_sha256, build=build_info(), version=__version__,
-               physics=kernels.PHYSICS_VERSION, checkpoint=CHECKPOINT_FORMAT,
-               immersion=IMMERSION_VERSION)
+    key = dict(
+        scenario=d,
+        insertion=sc.insertion_method,
+        vertical=sc.insertion_method == "surface",  # resting on the surface
+        settle_time_s=sc.motion.settle_time_s,
+        speed_limit_m_per_s=speed_limit_m_per_s,
+        bed=bed_sha256,
+        build=build_info(),
+        version=__version__,
+        physics=kernels.PHYSICS_VERSION,
+        checkpoint=CHECKPOINT_FORMAT,
+        immersion=IMMERSION_VERSION,
+    )
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -727,9 +898,11 @@ def _fits(cached: dict, sim: Simulation, max_settle_time_s: float, dt: float) ->
     """Whether a cached immersion is one this run can start from: this engine's format
     and particle count (else it settles afresh), settled within the run's own limit (a
     run with a tighter max_settle_time_s settles itself, and fails as it would)."""
-    return (str(cached.get("format")) == CHECKPOINT_FORMAT
-            and cached["portable_position_m"].shape[0] == sim.n
-            and int(cached["done"]) * dt <= max_settle_time_s)
+    return (
+        str(cached.get("format")) == CHECKPOINT_FORMAT
+        and cached["portable_position_m"].shape[0] == sim.n
+        and int(cached["done"]) * dt <= max_settle_time_s
+    )
 
 
 def settle_steps(sc: Scenario, vibration=None, gas=None) -> dict:
@@ -749,11 +922,18 @@ def settle_steps(sc: Scenario, vibration=None, gas=None) -> dict:
         n_min = max(n_min, int(round(sc.gas.flow_time_s / dt)))
     window = 0
     if vibration is not None or gas is not None:
-        window = int(round(1.0 / (vibration.frequency_hz * dt))) if vibration is not None \
+        window = (
+            int(round(1.0 / (vibration.frequency_hz * dt)))
+            if vibration is not None
             else SETTLE_CHECK_STEPS
+        )
         window = min(window, n_min)
-    return dict(grow=n_grow, grow_stages=max(1, min(100, n_grow // 20)) if grow else 0,
-                min=n_min, window=window)
+    return dict(
+        grow=n_grow,
+        grow_stages=max(1, min(100, n_grow // 20)) if grow else 0,
+        min=n_min,
+        window=window,
+    )
 
 
 def motion_steps(sc: Scenario, profile=None) -> int:
@@ -811,12 +991,24 @@ class Experiment:
     ``run(a + b)``), so an attached measurement leaves the drag series as it was, bit
     for bit; a resumed run calls it again from where its checkpoint was written."""
 
-    def __init__(self, sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
-                 resume: bool = False, snapshot_dir=None, profile=None, use_cache: bool = True,
-                 operations=()):
+    def __init__(
+        self,
+        sc: Scenario,
+        progress=None,
+        bed_progress=None,
+        checkpoint_path=None,
+        resume: bool = False,
+        snapshot_dir=None,
+        profile=None,
+        use_cache: bool = True,
+        operations=(),
+    ):
         if profile is not None and sc.motion.is_free:
-            raise ConfigError("motion.kind", sc.motion.kind, "a profile prescribes the motion: "
-                              "the intruder's dynamics decide a free one")
+            raise ConfigError(
+                "motion.kind",
+                sc.motion.kind,
+                "a profile prescribes the motion: the intruder's dynamics decide a free one",
+            )
         self.sc, self.profile, self.use_cache = sc, profile, use_cache
         self.progress, self.bed_progress = progress, bed_progress
         self.checkpoint_path = None if checkpoint_path is None else Path(checkpoint_path)
@@ -849,8 +1041,13 @@ class Experiment:
     def run(self) -> Results:
         self._build()
         self._restore()
-        self.checkpointer = None if self.checkpoint_path is None else Operation(
-            self._save_checkpoint, WallClock(self.sc.output.checkpoint_every_s), "checkpoint")
+        self.checkpointer = (
+            None
+            if self.checkpoint_path is None
+            else Operation(
+                self._save_checkpoint, WallClock(self.sc.output.checkpoint_every_s), "checkpoint"
+            )
+        )
         if self.settle_end < 0:
             self._settle()
         self._move()
@@ -869,7 +1066,7 @@ class Experiment:
         sc, m = self.sc, self.sc.motion
         self.sim = sim = Simulation.from_scenario(sc, state)
         self.k = state.n - 1
-        self.ids = intruder_ids(sc, state.n)   # the first (k), then the companions
+        self.ids = intruder_ids(sc, state.n)  # the first (k), then the companions
         self.radii = intruder_radii(sc)
         self.vibration = sc.floor.vibration()
         self.gas = sc.gas.flow(sc.grains.diameter_m)
@@ -884,21 +1081,35 @@ class Experiment:
         if self.gas is not None:  # so is the gas flow
             sim.flow_gas(self.gas)
         self.e = m.direction()  # -y (vertical, free), along the force or the puller, else +x
-        if sc.insertion_method != "surface" and \
-                m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m:
-            warnings.warn(f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
-                          f"{sc.bed.length_x_m:g} m: the intruder meets its own wake",
-                          stacklevel=4)
-        self.v_start = m.starting_speed_m_per_s() if self.profile is None \
-            else abs(self.profile(0.0)[1])
+        if (
+            sc.insertion_method != "surface"
+            and m.travel_m > sc.bed.length_x_m - 2 * sc.intruder.diameter_m
+        ):
+            warnings.warn(
+                f"motion.travel_m = {m.travel_m:g} approaches the periodic length "
+                f"{sc.bed.length_x_m:g} m: the intruder meets its own wake",
+                stacklevel=4,
+            )
+        self.v_start = (
+            m.starting_speed_m_per_s() if self.profile is None else abs(self.profile(0.0)[1])
+        )
         self.speed_limit = settle_speed_limit(sc, self.v_start)
         self.starts = intruder_centres(sc, self.centre)
-        self.recorder = DragRecorder(sc, self.k, self.e, self.surface, 0.0, self.centre,
-                                     others=list(zip(self.ids, self.starts))
-                                     if sc.companions else ())
+        self.recorder = DragRecorder(
+            sc,
+            self.k,
+            self.e,
+            self.surface,
+            0.0,
+            self.centre,
+            others=list(zip(self.ids, self.starts)) if sc.companions else (),
+        )
         top = sc.bed.height_m + 2 * sc.intruder.diameter_m
-        self.layers = LayerProfile(sc.bed.length_x_m * sc.bed.length_z_m, sc.grains.diameter_m,
-                                   max(1, int(math.ceil(top / sc.grains.diameter_m))))
+        self.layers = LayerProfile(
+            sc.bed.length_x_m * sc.bed.length_z_m,
+            sc.grains.diameter_m,
+            max(1, int(math.ceil(top / sc.grains.diameter_m))),
+        )
 
     def _restore(self) -> None:
         """From the run's checkpoint (``resume``), else from the bed settled around the
@@ -912,17 +1123,19 @@ class Experiment:
             self.recorder.restore(saved)
         # the bed the run started from, as its report and its checkpoint keep it
         rep = self.rep
-        self.started_from = dict({k: rep.get(k) for k in BED_REPORT_KEYS},
-                                 speed_limit_m_per_s=rep.get("speed_limit_m_per_s",
-                                                             sc.bed.settle_speed_m_per_s))
+        self.started_from = dict(
+            {k: rep.get(k) for k in BED_REPORT_KEYS},
+            speed_limit_m_per_s=rep.get("speed_limit_m_per_s", sc.bed.settle_speed_m_per_s),
+        )
         self.immersion = None
         if not (self.use_cache and sc.motion.settle_reference_speed_m_per_s > 0):
             return
         key = immersion_digest(sc, self.speed_limit, rep.get("state_sha256"))
         self.immersion = dict(key=key, path=bedmod.cache_dir() / IMMERSION_CACHE / f"{key}.npz")
         cached = _cached_immersion(self.immersion["path"]) if self.sim.step_count == 0 else None
-        if cached is not None and _fits(cached, self.sim, sc.motion.max_settle_time_s,
-                                        sc.numerics.dt_s):
+        if cached is not None and _fits(
+            cached, self.sim, sc.motion.max_settle_time_s, sc.numerics.dt_s
+        ):
             self._continue_from(cached)
             self.from_cache = True
 
@@ -946,8 +1159,15 @@ class Experiment:
             species[ids_new] = old.species_by_id[ids_old]
         driven = np.zeros(n, bool)
         driven[ids_new] = old.driven_by_id[ids_old]
-        state = State(saved["portable_position_m"], saved["portable_velocity_m_per_s"],
-                      saved["portable_omega_rad_per_s"], radius, mass, species, driven)
+        state = State(
+            saved["portable_position_m"],
+            saved["portable_velocity_m_per_s"],
+            saved["portable_omega_rad_per_s"],
+            radius,
+            mass,
+            species,
+            driven,
+        )
         if "start_m" in saved:  # the first intruder's centre and the surface at the start
             start = np.asarray(saved["start_m"], np.float64)
             self.centre, self.surface = start[:3].copy(), float(start[3])
@@ -963,16 +1183,22 @@ class Experiment:
         path, sc = self.checkpoint_path, self.sc
         saved = load_checkpoint(path)
         if str(saved["digest"]) != sc.digest():
-            raise CorruptFile(path, "belongs to another scenario (digest "
-                              f"{saved['digest']}, this one {sc.digest()}); resume with that "
-                              "scenario or delete the file")
+            raise CorruptFile(
+                path,
+                "belongs to another scenario (digest "
+                f"{saved['digest']}, this one {sc.digest()}); resume with that "
+                "scenario or delete the file",
+            )
         if "bed_report" in saved:  # the packing the run started from, not today's cache's
             started = json.loads(str(saved["bed_report"]))
             if started.get("state_sha256") != self.rep.get("state_sha256"):
-                print(f"the cached bed {sc.bed_digest()} is another packing than the one "
-                      f"{path.name} started from (poured again by another build); the run "
-                      "goes on from its checkpoint and records the packing it started from",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"the cached bed {sc.bed_digest()} is another packing than the one "
+                    f"{path.name} started from (poured again by another build); the run "
+                    "goes on from its checkpoint and records the packing it started from",
+                    file=sys.stderr,
+                    flush=True,
+                )
             self.rep = dict(self.rep, **started)
         return saved
 
@@ -1003,10 +1229,14 @@ class Experiment:
             per = max(1, n["grow"] // n["grow_stages"])
             loop.attach(self._grow, On(range(0, n["grow"], per)), name="grow", before=True)
         if n["window"]:
-            loop.attach(lambda exp: self.layers.add(self.sim, self.k),
-                        On(profile_steps(n["grow"], n["min"], n["window"])), name="layers")
-        check = loop.attach(self._settle_check, Periodic(SETTLE_CHECK_STEPS, phase=n["min"]),
-                            name="settle check")
+            loop.attach(
+                lambda exp: self.layers.add(self.sim, self.k),
+                On(profile_steps(n["grow"], n["min"], n["window"])),
+                name="layers",
+            )
+        check = loop.attach(
+            self._settle_check, Periodic(SETTLE_CHECK_STEPS, phase=n["min"]), name="settle check"
+        )
         if self.checkpointer is not None:
             loop.operations.append(self.checkpointer)
         if self.speed_limit is None and self.sim.step_count >= n["min"]:
@@ -1039,8 +1269,15 @@ class Experiment:
             if self.loop is not None:
                 self.loop.stop("settled")
         elif sim.step_count * sc.numerics.dt_s > sc.motion.max_settle_time_s:
-            bedmod.not_settled(sim, sc, "bed around the intruder", sc.motion.max_settle_time_s,
-                               ke, vmax, self.speed_limit)
+            bedmod.not_settled(
+                sim,
+                sc,
+                "bed around the intruder",
+                sc.motion.max_settle_time_s,
+                ke,
+                vmax,
+                self.speed_limit,
+            )
 
     def _settled(self) -> None:
         """The bed is settled now: the layer profile of a settled bed, the gas's share of
@@ -1052,13 +1289,17 @@ class Experiment:
             self.layers.add(sim, self.k)
         if self.gas is not None:
             free = ~sim.driven_by_id
-            self.gas_carried = float(sim.gas_force_N[free, 1].sum()
-                                     / (sim.mass_kg[free].sum() * G))
+            self.gas_carried = float(sim.gas_force_N[free, 1].sum() / (sim.mass_kg[free].sum() * G))
         if self.immersion is not None:
-            save_arrays(self.immersion["path"], dict(
-                **sim.checkpoint(), done=np.array(done),
-                phase=np.array([done, self.quenches, *self.settle_state], float),
-                layer_profile=np.append(self.layers.saved(), self.gas_carried)))
+            save_arrays(
+                self.immersion["path"],
+                dict(
+                    **sim.checkpoint(),
+                    done=np.array(done),
+                    phase=np.array([done, self.quenches, *self.settle_state], float),
+                    layer_profile=np.append(self.layers.saved(), self.gas_carried),
+                ),
+            )
 
     # ------------------------------------------------------------ the motion
     def _move(self) -> None:
@@ -1080,11 +1321,15 @@ class Experiment:
             ops.append(Operation(self._snapshot, On(snapshot_steps(samples, snap)), "snapshots"))
         ops.append(Operation(lambda exp: self.recorder.sample(self.sim), at_samples, "recorder"))
         if self.progress is not None:
-            ops.append(Operation(lambda exp: self.progress(self.sim, self.recorder, exp.step,
-                                                           self.n_motion),
-                                 at_samples, "progress"))
+            ops.append(
+                Operation(
+                    lambda exp: self.progress(self.sim, self.recorder, exp.step, self.n_motion),
+                    at_samples,
+                    "progress",
+                )
+            )
         if m.steady_error_fraction is not None:
-            every = samples[STEADY_CHECK_SAMPLES - 1::STEADY_CHECK_SAMPLES]
+            every = samples[STEADY_CHECK_SAMPLES - 1 :: STEADY_CHECK_SAMPLES]
             ops.append(Operation(self._steady_stop, On(every), "steady stop"))
         if m.stops_at_rest or m.kind in ("free", "force"):
             ops.append(Operation(self._free_stop, at_samples, "rest or travel stop"))
@@ -1106,9 +1351,12 @@ class Experiment:
             return
         sim.prescribe([self.k], _motion_function(sc, self.centre, self.e, rec.t0, self.profile))
         for i, c, x0 in zip(self.ids[1:], sc.companions, self.starts[1:]):
-            sim.prescribe([i], _motion_function(sc, x0, self.e, rec.t0,
-                                                self.profile if c.motion is None else None,
-                                                c.motion))
+            sim.prescribe(
+                [i],
+                _motion_function(
+                    sc, x0, self.e, rec.t0, self.profile if c.motion is None else None, c.motion
+                ),
+            )
 
     def _snapshot(self, exp) -> None:
         write_snapshot(self.snapshot_dir, self.sim, self.sim.step_count)
@@ -1117,9 +1365,9 @@ class Experiment:
         """An adaptive steady run stops once every intruder's steady mean is precise
         enough (``motion.steady_error_fraction``), after ``motion.min_travel_m``."""
         m, rec = self.sc.motion, self.recorder
-        if rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m and \
-                all(inside and err < m.steady_error_fraction
-                    for err, inside in _steady_errors(rec)):
+        if rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.min_travel_m and all(
+            inside and err < m.steady_error_fraction for err, inside in _steady_errors(rec)
+        ):
             exp.stop("steady")
 
     def _free_stop(self, exp) -> None:
@@ -1127,8 +1375,10 @@ class Experiment:
         m, rec = self.sc.motion, self.recorder
         if m.stops_at_rest and at_rest(self.sc, rec):
             self.ended = "rest"
-        elif m.kind in ("free", "force") and \
-                rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.travel_m:
+        elif (
+            m.kind in ("free", "force")
+            and rec.rows[-1][COLUMN_INDEX["displacement_m"]] >= m.travel_m
+        ):
             self.ended = "travel"
         else:
             return
@@ -1136,20 +1386,24 @@ class Experiment:
 
     def _save_checkpoint(self, exp=None) -> None:
         imm = bool(self.immersion and self.from_cache)
-        save_checkpoint(self.checkpoint_path, self.sim, self.recorder, self.sim.step_count,
-                        self.sc, phase=np.array([self.settle_end, self.quenches,
-                                                 *self.settle_state, imm], float),
-                        layer_profile=np.append(self.layers.saved(), self.gas_carried),
-                        bed_report=self.started_from,
-                        start_m=np.append(self.centre, self.surface))
+        save_checkpoint(
+            self.checkpoint_path,
+            self.sim,
+            self.recorder,
+            self.sim.step_count,
+            self.sc,
+            phase=np.array([self.settle_end, self.quenches, *self.settle_state, imm], float),
+            layer_profile=np.append(self.layers.saved(), self.gas_carried),
+            bed_report=self.started_from,
+            start_m=np.append(self.centre, self.surface),
+        )
 
     # ------------------------------------------------------------ the results
     def _results(self) -> Results:
         sc, sim, rec = self.sc, self.sim, self.recorder
         res = rec.finalize(sim)
         if sc.motion.kind == "free" and rec.crater0 is not None:
-            add_crater(res.dataset, rec.crater0, crater_profile(sim, sc, self.centre),
-                       self.surface)
+            add_crater(res.dataset, rec.crater0, crater_profile(sim, sc, self.centre), self.surface)
         frame = field_frame(sim, sc, self.k, self.e, self.surface)
         if sc.output.end_frame == "slice":
             frame = {n: v for n, v in frame.items() if not n.startswith("contact_")}
@@ -1165,13 +1419,20 @@ class Experiment:
             return None
         each = _steady_errors(self.recorder)
         err, inside = each[0]
-        out = dict(target=m.steady_error_fraction, relative_error=err, mser_inside=inside,
-                   reached=all(i and e < m.steady_error_fraction for e, i in each),
-                   travel_m=float(res.dataset["displacement_m"].values[-1]))
+        out = dict(
+            target=m.steady_error_fraction,
+            relative_error=err,
+            mser_inside=inside,
+            reached=all(i and e < m.steady_error_fraction for e, i in each),
+            travel_m=float(res.dataset["displacement_m"].values[-1]),
+        )
         if self.sc.companions:  # the run stops once every intruder's mean is precise enough
             out["per_intruder"] = [
-                dict(relative_error=e, mser_inside=i,
-                     reached=bool(i and e < m.steady_error_fraction)) for e, i in each]
+                dict(
+                    relative_error=e, mser_inside=i, reached=bool(i and e < m.steady_error_fraction)
+                )
+                for e, i in each
+            ]
         return out
 
     def _run_report(self, res) -> dict:
@@ -1180,32 +1441,54 @@ class Experiment:
         imm = self.immersion
         return dict(
             insertion=self.rep["insertion"],
-            intruders=None if not sc.companions else dict(
+            intruders=None
+            if not sc.companions
+            else dict(
                 diameter_m=[2 * r for r in self.radii],
-                offset_m=[o.tolist() for o in sc.intruder_offsets_m()]),
-            floor=None if vib is None else dict(
-                amplitude_m=vib.amplitude_m, frequency_hz=vib.frequency_hz, axis=vib.axis,
-                gamma=vib.gamma(), vibrated_before_motion_s=t_settled),
-            gas=None if gas is None else dict(
-                _gas_report(sc, gas, self.rep, t_settled),
-                weight_carried_fraction=self.gas_carried),
+                offset_m=[o.tolist() for o in sc.intruder_offsets_m()],
+            ),
+            floor=None
+            if vib is None
+            else dict(
+                amplitude_m=vib.amplitude_m,
+                frequency_hz=vib.frequency_hz,
+                axis=vib.axis,
+                gamma=vib.gamma(),
+                vibrated_before_motion_s=t_settled,
+            ),
+            gas=None
+            if gas is None
+            else dict(
+                _gas_report(sc, gas, self.rep, t_settled), weight_carried_fraction=self.gas_carried
+            ),
             bed_profile=self.layers.report(),
-            settle=dict(time_s=t_settled, kinetic_ratio=self.settle_state[0],
-                        max_speed_m_per_s=self.settle_state[1], quenches=self.quenches,
-                        speed_limit_m_per_s=self.speed_limit,
-                        starting_speed_m_per_s=self.v_start,
-                        reference_speed_m_per_s=sc.motion.settle_reference_speed_m_per_s
-                        or self.v_start,
-                        immersion=None if imm is None else dict(
-                            key=imm["key"], from_cache=self.from_cache)),
+            settle=dict(
+                time_s=t_settled,
+                kinetic_ratio=self.settle_state[0],
+                max_speed_m_per_s=self.settle_state[1],
+                quenches=self.quenches,
+                speed_limit_m_per_s=self.speed_limit,
+                starting_speed_m_per_s=self.v_start,
+                reference_speed_m_per_s=sc.motion.settle_reference_speed_m_per_s or self.v_start,
+                immersion=None if imm is None else dict(key=imm["key"], from_cache=self.from_cache),
+            ),
             steady_stop=self._steady_report(res),
             free=free_report(sc, self.recorder, self.ended) if sc.motion.is_free else None,
-            bed=self.started_from)
+            bed=self.started_from,
+        )
 
 
-def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
-        resume: bool = False, snapshot_dir=None, profile=None,
-        use_cache: bool = True, operations=()) -> Results:
+def run(
+    sc: Scenario,
+    progress=None,
+    bed_progress=None,
+    checkpoint_path=None,
+    resume: bool = False,
+    snapshot_dir=None,
+    profile=None,
+    use_cache: bool = True,
+    operations=(),
+) -> Results:
     """Run the whole experiment of a scenario; returns its Results.
 
     Phases: the intruder is inserted (``intruder.insertion``), the bed settles around
@@ -1230,12 +1513,28 @@ def run(sc: Scenario, progress=None, bed_progress=None, checkpoint_path=None,
     sample; ``operations``: more operations on the motion
     (``graindrag.operations.Operation(fn, trigger)``, see :class:`Experiment`).
     """
-    return Experiment(sc, progress, bed_progress, checkpoint_path, resume, snapshot_dir,
-                      profile, use_cache, operations).run()
+    return Experiment(
+        sc,
+        progress,
+        bed_progress,
+        checkpoint_path,
+        resume,
+        snapshot_dir,
+        profile,
+        use_cache,
+        operations,
+    ).run()
 
 
-def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surface_m: float,
-                slice_half_width_d: float = 0.5, network_radius_D: float = 2.0) -> dict:
+def field_frame(
+    sim: Simulation,
+    sc: Scenario,
+    intruder_id: int,
+    direction,
+    surface_m: float,
+    slice_half_width_d: float = 0.5,
+    network_radius_D: float = 2.0,
+) -> dict:
     """Fields around the intruder now, as dataset variables ``{name: (dims, values, attrs)}``.
 
     ``slice_*``: grains whose centres lie within ``slice_half_width_d`` grain
@@ -1251,7 +1550,7 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     x = sim.position_m
     dz = minimum_image(x - xi, lx, lz)[:, 2]
     sel = np.flatnonzero(np.abs(dz) < slice_half_width_d * d)
-    sel = sel[~sim.bodies_by_id[sel]]   # grains only (every intruder left out)
+    sel = sel[~sim.bodies_by_id[sel]]  # grains only (every intruder left out)
     rel = minimum_image(x[sel] - xi, lx, lz)  # z too: a slice can straddle z = 0
     c = sim.contact_forces()
     cp = minimum_image(c["position_m"] - xi, lx, lz)
@@ -1259,33 +1558,61 @@ def field_frame(sim: Simulation, sc: Scenario, intruder_id: int, direction, surf
     fn = np.einsum("ij,ij->i", c["force_N"][near], c["normal"][near])
     xyz = ("x", "y", "z")
     return {
-        "slice_position_m": (("slice_grain", "xyz"), rel, {
-            "units": "m", "long_name": "grain centre relative to the intruder (minimum image)"}),
-        "slice_velocity_m_per_s": (("slice_grain", "xyz"), sim.velocity_m_per_s[sel], {
-            "units": "m/s"}),
-        "contact_position_m": (("contact", "xyz"), cp[near], {
-            "units": "m", "long_name": "contact point relative to the intruder centre"}),
+        "slice_position_m": (
+            ("slice_grain", "xyz"),
+            rel,
+            {"units": "m", "long_name": "grain centre relative to the intruder (minimum image)"},
+        ),
+        "slice_velocity_m_per_s": (
+            ("slice_grain", "xyz"),
+            sim.velocity_m_per_s[sel],
+            {"units": "m/s"},
+        ),
+        "contact_position_m": (
+            ("contact", "xyz"),
+            cp[near],
+            {"units": "m", "long_name": "contact point relative to the intruder centre"},
+        ),
         "contact_normal": (("contact", "xyz"), c["normal"][near], {"units": "1"}),
-        "contact_force_N": (("contact", "xyz"), c["force_N"][near], {
-            "units": "N", "long_name": "force of j on i"}),
-        "contact_normal_force_N": (("contact",), fn, {
-            "units": "N", "long_name": "normal force (positive: compressive)"}),
-        "contact_with_intruder": (("contact",), ((c["id_i"][near] == intruder_id) |
-                                  (c["id_j"][near] == intruder_id)).astype(np.int8),
-                                  {"units": "1"}),
-        "frame_surface_height_m": ((), surface_m - xi[1], {
-            "units": "m", "long_name": "free surface above the intruder centre"}),
+        "contact_force_N": (
+            ("contact", "xyz"),
+            c["force_N"][near],
+            {"units": "N", "long_name": "force of j on i"},
+        ),
+        "contact_normal_force_N": (
+            ("contact",),
+            fn,
+            {"units": "N", "long_name": "normal force (positive: compressive)"},
+        ),
+        "contact_with_intruder": (
+            ("contact",),
+            ((c["id_i"][near] == intruder_id) | (c["id_j"][near] == intruder_id)).astype(np.int8),
+            {"units": "1"},
+        ),
+        "frame_surface_height_m": (
+            (),
+            surface_m - xi[1],
+            {"units": "m", "long_name": "free surface above the intruder centre"},
+        ),
         "xyz": (("xyz",), np.array(xyz), {}),
     }
 
 
 # the bed's report a run records (``run_report.bed``), kept in its checkpoint
-BED_REPORT_KEYS = ("n_grains", "packing_fraction_bulk", "settle_time_s", "quenches",
-                   "max_speed_m_per_s", "speed_limit_m_per_s", "state_sha256")
+BED_REPORT_KEYS = (
+    "n_grains",
+    "packing_fraction_bulk",
+    "settle_time_s",
+    "quenches",
+    "max_speed_m_per_s",
+    "speed_limit_m_per_s",
+    "state_sha256",
+)
 
 
-def save_checkpoint(path, sim, rec, done, sc, phase=None, layer_profile=None, bed_report=None,
-                    start_m=None):
+def save_checkpoint(
+    path, sim, rec, done, sc, phase=None, layer_profile=None, bed_report=None, start_m=None
+):
     """The run so far, written atomically, with the SHA-256 of its arrays inside
     (``phase``: settle end step, quenches, the last settle check's ke and vmax, whether
     the settled bed came from the cache)."""

@@ -37,5 +37,7 @@ def require(extra: str, what: str) -> None:
     when the ``extra`` it needs is not installed."""
     gone = missing(extra)
     if gone:
-        raise MissingExtra(f"{what} needs graindrag's [{extra}] extra "
-                          f"(pip install 'graindrag[{extra}]'): {', '.join(gone)} not installed")
+        raise MissingExtra(
+            f"{what} needs graindrag's [{extra}] extra "
+            f"(pip install 'graindrag[{extra}]'): {', '.join(gone)} not installed"
+        )

@@ -57,7 +57,7 @@ class FloorVibration:
 
     def gamma(self, g_m_per_s2: float = STANDARD_GRAVITY_M_PER_S2) -> float:
         """Peak acceleration over gravity, A w^2 / g."""
-        return self.amplitude_m * self.omega_rad_per_s ** 2 / g_m_per_s2
+        return self.amplitude_m * self.omega_rad_per_s**2 / g_m_per_s2
 
     @property
     def top_m(self) -> float:

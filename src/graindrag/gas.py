@@ -48,7 +48,7 @@ from graindrag.kernels import gas as KG
 AIR_DENSITY_KG_PER_M3 = 1.204
 AIR_VISCOSITY_PA_S = 1.825e-5
 LAWS = {"di_felice": KG.DI_FELICE, "ergun_wen_yu": KG.ERGUN_WEN_YU}
-EPS_MIN = 0.2   # the voidage a cell is clamped at (a random packing has about 0.36)
+EPS_MIN = 0.2  # the voidage a cell is clamped at (a random packing has about 0.36)
 
 
 @dataclass(frozen=True)
@@ -104,29 +104,52 @@ class VoidageGrid:
         ncell = self.fit_rows(float(x[:, 1].max()) if x.shape[0] else 0.0)
         if self.eps.shape[0] != ncell:
             self.eps = np.ones(ncell)
-        KG.cell_voidage(x, radius, skip, self.y0, self.cx, self.cy, self.cz, self.ncx,
-                        self.ncy, self.ncz, EPS_MIN, self.eps)
+        KG.cell_voidage(
+            x,
+            radius,
+            skip,
+            self.y0,
+            self.cx,
+            self.cy,
+            self.cz,
+            self.ncx,
+            self.ncy,
+            self.ncz,
+            EPS_MIN,
+            self.eps,
+        )
         return self.eps
 
     def args(self):
         return (self.eps, self.y0, self.cx, self.cy, self.cz, self.ncx, self.ncy, self.ncz)
 
 
-def force_on_grain(law: str, eps: float, slip_superficial_m_per_s: float, d_m: float,
-                   rho_f: float = AIR_DENSITY_KG_PER_M3, mu: float = AIR_VISCOSITY_PA_S
-                   ) -> float:
+def force_on_grain(
+    law: str,
+    eps: float,
+    slip_superficial_m_per_s: float,
+    d_m: float,
+    rho_f: float = AIR_DENSITY_KG_PER_M3,
+    mu: float = AIR_VISCOSITY_PA_S,
+) -> float:
     """Magnitude of the interaction force of ``law`` on one grain of diameter d_m with
     superficial slip |w| in voidage eps (the kernel's own function)."""
     w = abs(slip_superficial_m_per_s)
     return KG.force_factor(LAWS[law], eps, w, d_m, rho_f, mu) * w
 
 
-def minimum_fluidisation(law: str, eps: float, d_m: float, rho_p: float,
-                         rho_f: float = AIR_DENSITY_KG_PER_M3, mu: float = AIR_VISCOSITY_PA_S,
-                         g: float = STANDARD_GRAVITY_M_PER_S2) -> float:
+def minimum_fluidisation(
+    law: str,
+    eps: float,
+    d_m: float,
+    rho_p: float,
+    rho_f: float = AIR_DENSITY_KG_PER_M3,
+    mu: float = AIR_VISCOSITY_PA_S,
+    g: float = STANDARD_GRAVITY_M_PER_S2,
+) -> float:
     """U at which ``law`` carries the buoyant weight of every grain of a uniform bed of
     voidage eps: F(U) = (rho_p - rho_f) g V_p (bisection)."""
-    target = (rho_p - rho_f) * g * math.pi / 6 * d_m ** 3
+    target = (rho_p - rho_f) * g * math.pi / 6 * d_m**3
     lo, hi = 0.0, 1.0
     while force_on_grain(law, eps, hi, d_m, rho_f, mu) < target:
         hi *= 2
@@ -139,13 +162,17 @@ def minimum_fluidisation(law: str, eps: float, d_m: float, rho_p: float,
     return 0.5 * (lo + hi)
 
 
-def ergun_minimum_fluidisation(eps: float, d_m: float, rho_p: float,
-                               rho_f: float = AIR_DENSITY_KG_PER_M3,
-                               mu: float = AIR_VISCOSITY_PA_S,
-                               g: float = STANDARD_GRAVITY_M_PER_S2) -> float:
+def ergun_minimum_fluidisation(
+    eps: float,
+    d_m: float,
+    rho_p: float,
+    rho_f: float = AIR_DENSITY_KG_PER_M3,
+    mu: float = AIR_VISCOSITY_PA_S,
+    g: float = STANDARD_GRAVITY_M_PER_S2,
+) -> float:
     """U_mf of Ergun's equation: the pressure drop per length equals the bed's buoyant
     weight per volume, (1 - eps)(rho_p - rho_f) g (the positive root of a quadratic)."""
-    a = 1.75 * rho_f * (1 - eps) / (eps ** 3 * d_m)
-    b = 150 * (1 - eps) ** 2 * mu / (eps ** 3 * d_m ** 2)
+    a = 1.75 * rho_f * (1 - eps) / (eps**3 * d_m)
+    b = 150 * (1 - eps) ** 2 * mu / (eps**3 * d_m**2)
     c = -(1 - eps) * (rho_p - rho_f) * g
     return (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)

@@ -83,8 +83,9 @@ class VelocityVerlet:
     def before_forces(self, dt):
         s = self.sim
         if getattr(s, "sleep", None) is not None:  # sleeping grains are not integrated
-            KS.verlet_kick_drift_awake(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass,
-                                       s.inv_inertia, dt, s.asleep)
+            KS.verlet_kick_drift_awake(
+                s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt, s.asleep
+            )
             return dt
         integrate.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
         return dt
@@ -92,8 +93,7 @@ class VelocityVerlet:
     def after_forces(self, dt):
         s = self.sim
         if getattr(s, "sleep", None) is not None:
-            KS.verlet_kick_awake(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt,
-                                 s.asleep)
+            KS.verlet_kick_awake(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt, s.asleep)
             return
         integrate.verlet_kick(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
 
@@ -134,8 +134,12 @@ class AdamsBashforth4:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:, perm]))
 
     def saved(self):
-        return dict(hist_v=self.hist_v, hist_a=self.hist_a, hist_alpha=self.hist_alpha,
-                    counters=np.array([self.head, self.steps_done]))
+        return dict(
+            hist_v=self.hist_v,
+            hist_a=self.hist_a,
+            hist_alpha=self.hist_alpha,
+            counters=np.array([self.head, self.steps_done]),
+        )
 
     def restore(self, saved):
         self.hist_v = np.array(saved["hist_v"])
@@ -160,9 +164,22 @@ class AdamsBashforth4:
     def after_forces(self, dt):
         s = self.sim
         order = min(self.steps_done + 1, 4)
-        integrate.adams_bashforth(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt,
-                                  AB_COEFFS[order], order, self.head,
-                                  self.hist_v, self.hist_a, self.hist_alpha)
+        integrate.adams_bashforth(
+            s.x,
+            s.v,
+            s.omega,
+            s.f,
+            s.tau,
+            s.inv_mass,
+            s.inv_inertia,
+            dt,
+            AB_COEFFS[order],
+            order,
+            self.head,
+            self.hist_v,
+            self.hist_a,
+            self.hist_alpha,
+        )
         self.head = (self.head + 2) % 3
         self.steps_done += 1
 
@@ -252,8 +269,9 @@ def amplification_batch(integrator: str, omega_dt, zeta: float, normal_share=1.0
     if integrator == "verlet":  # state x, v, a
         m = np.zeros((h.size, 3, 3))
         m[:, 0] = np.stack([np.ones_like(h), h, 0.5 * h * h], -1)
-        m[:, 1] = np.stack([-0.5 * h, 1 - 0.5 * h * h - z * h,
-                            0.5 * h - 0.25 * h**3 - 0.5 * z * h * h], -1)
+        m[:, 1] = np.stack(
+            [-0.5 * h, 1 - 0.5 * h * h - z * h, 0.5 * h - 0.25 * h**3 - 0.5 * z * h * h], -1
+        )
         m[:, 2] = np.stack([-np.ones_like(h), -h - 2 * z, -0.5 * h * h - z * h], -1)
         return m
     b = AB_COEFFS[4]  # state x, xi_{n-1}, v, v_{n-1..n-3}, a_{n-1..n-3}
@@ -284,8 +302,9 @@ def _stability_limit(integrator: str, zeta: float, share: float) -> float:
     tol = 1e-9
 
     def radius(h):
-        return np.max(np.abs(np.linalg.eigvals(amplification_batch(integrator, h, zeta, share))),
-                      axis=-1)
+        return np.max(
+            np.abs(np.linalg.eigvals(amplification_batch(integrator, h, zeta, share))), axis=-1
+        )
 
     grid = np.arange(1, 401) * 0.01
     bad = np.flatnonzero(radius(grid) > 1.0 + tol)
@@ -303,8 +322,9 @@ def _stability_limit(integrator: str, zeta: float, share: float) -> float:
     return lo
 
 
-def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s",
-                    stacklevel: int = 4) -> dict:
+def check_time_step(
+    dt_s: float, integrator: str, kinds, field: str = "dt_s", stacklevel: int = 4
+) -> dict:
     """Refuse dt beyond the stability limit of any contact mode; warn when fewer than 10
     steps resolve the shortest normal contact.
 
@@ -323,8 +343,9 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s",
     dt_limit, binding, binding_omega, binding_limit = math.inf, "", 0.0, 0.0
     for kind in kinds:
         label, kn, zeta, meff = kind[:4]
-        spring = kind[4] if len(kind) > 4 else ("tangential" if "(tangential)" in label
-                                                else "normal")
+        spring = (
+            kind[4] if len(kind) > 4 else ("tangential" if "(tangential)" in label else "normal")
+        )
         zeta = float(zeta)
         omega0 = math.sqrt(kn / meff)
         limit = stability_limit(integrator, zeta, spring)
@@ -334,17 +355,29 @@ def check_time_step(dt_s: float, integrator: str, kinds, field: str = "dt_s",
         if spring == "tangential":  # t_c is the duration of the normal contact
             continue
         if worst is None or tc < worst["contact_time_s"]:
-            worst = dict(pair=label, contact_time_s=tc, omega0_rad_per_s=omega0, zeta=zeta,
-                         dt_limit_s=limit / omega0, steps_per_contact=tc / dt_s)
+            worst = dict(
+                pair=label,
+                contact_time_s=tc,
+                omega0_rad_per_s=omega0,
+                zeta=zeta,
+                dt_limit_s=limit / omega0,
+                steps_per_contact=tc / dt_s,
+            )
     if dt_s > dt_limit:  # named by the binding mode: the largest dt every mode allows
-        raise ConfigError(field, dt_s,
-                          f"beyond the {integrator} stability limit {dt_limit:.3g} s "
-                          f"for the {binding} contact (omega dt = {binding_omega * dt_s:.3g} > "
-                          f"{binding_limit:.3g})")
+        raise ConfigError(
+            field,
+            dt_s,
+            f"beyond the {integrator} stability limit {dt_limit:.3g} s "
+            f"for the {binding} contact (omega dt = {binding_omega * dt_s:.3g} > "
+            f"{binding_limit:.3g})",
+        )
     if worst is not None and worst["steps_per_contact"] < 10:
-        warnings.warn(f"{field} = {dt_s:g} resolves the {worst['pair']} contact "
-                      f"(t_c = {worst['contact_time_s']:.3g} s) with only "
-                      f"{worst['steps_per_contact']:.1f} steps (< 10)", stacklevel=stacklevel)
+        warnings.warn(
+            f"{field} = {dt_s:g} resolves the {worst['pair']} contact "
+            f"(t_c = {worst['contact_time_s']:.3g} s) with only "
+            f"{worst['steps_per_contact']:.1f} steps (< 10)",
+            stacklevel=stacklevel,
+        )
     if worst is not None:
         worst.update(dt_limit_s=dt_limit, dt_limit_mode=binding)
     return worst or {}

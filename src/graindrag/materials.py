@@ -46,7 +46,8 @@ class Material(BaseModel):
     restitution: float = Field(gt=0, le=1, description="normal coefficient of restitution")
     friction: float = Field(ge=0, allow_inf_nan=False, description="Coulomb coefficient")
     tangential_damping_ratio: float = Field(
-        default=0.5, ge=0, allow_inf_nan=False, description="eta_t / eta_n")
+        default=0.5, ge=0, allow_inf_nan=False, description="eta_t / eta_n"
+    )
     # the hertz_mindlin model's elasticity
     youngs_modulus_Pa: float | None = Field(None, gt=0, allow_inf_nan=False)
     poisson_ratio: float | None = Field(None, gt=-1, lt=0.5, allow_inf_nan=False)
@@ -54,9 +55,13 @@ class Material(BaseModel):
 
 def thesis_grain(**overrides) -> Material:
     """The thesis's grain material (Table 3-2); keyword overrides change one property."""
-    values = dict(density_kg_per_m3=2500.0, stiffness_normal_N_per_m=800.0,
-                  stiffness_tangential_N_per_m=700.0, restitution=0.7,
-                  friction=THESIS_FRICTION_TABLES)
+    values = dict(
+        density_kg_per_m3=2500.0,
+        stiffness_normal_N_per_m=800.0,
+        stiffness_tangential_N_per_m=700.0,
+        restitution=0.7,
+        friction=THESIS_FRICTION_TABLES,
+    )
     values.update(overrides)
     return Material(**values)
 
@@ -74,9 +79,13 @@ def damping_ratio(restitution: float, clamped: bool = False) -> float:
         return 0.0
     if clamped:
         if restitution <= math.exp(-2.0):
-            raise ConfigError("restitution", restitution, "below exp(-2) = 0.135, the "
-                              "slowest rebound of an underdamped contact with its force "
-                              "clamped at zero: use clamp_damping='lammps'")
+            raise ConfigError(
+                "restitution",
+                restitution,
+                "below exp(-2) = 0.135, the "
+                "slowest rebound of an underdamped contact with its force "
+                "clamped at zero: use clamp_damping='lammps'",
+            )
         lo, hi = 0.0, 0.999999
         for _ in range(100):
             mid = 0.5 * (lo + hi)
@@ -110,16 +119,20 @@ def contact_time(stiffness_N_per_m: float, meff_kg: float, zeta: float) -> float
 class ContactTable:
     """Per-species-pair parameter tables, shape (S + 1, S + 1); index S is the floor."""
 
-    def __init__(self, materials: list[Material], floor: Material | None = None,
-                 clamped: bool = False):
+    def __init__(
+        self, materials: list[Material], floor: Material | None = None, clamped: bool = False
+    ):
         if not materials:
             raise ValueError("materials: at least one material is needed")
         mats = list(materials) + [floor if floor is not None else materials[0]]
         for k, m in enumerate(mats):
             for name in ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m"):
                 if getattr(m, name) is None:
-                    raise ConfigError(name, None, f"material {k} has none (the linear "
-                                      "model's tables need both stiffnesses)")
+                    raise ConfigError(
+                        name,
+                        None,
+                        f"material {k} has none (the linear model's tables need both stiffnesses)",
+                    )
         self.materials = tuple(materials)
         self.floor_material = mats[-1]
         self.floor_species = len(materials)

@@ -117,8 +117,13 @@ class Operation:
     before: bool = False
 
 
-def as_operation(act, trigger: Trigger | None = None, interval: int | None = None,
-                 name: str | None = None, before: bool = False) -> Operation:
+def as_operation(
+    act,
+    trigger: Trigger | None = None,
+    interval: int | None = None,
+    name: str | None = None,
+    before: bool = False,
+) -> Operation:
     """An Operation of a callable and a trigger, or ``interval`` steps (``Periodic``)."""
     if isinstance(act, Operation):
         return act
@@ -148,8 +153,14 @@ class Loop:
         """Steps since the origin."""
         return self.sim.step_count - self.origin
 
-    def attach(self, act, trigger: Trigger | None = None, interval: int | None = None,
-               name: str | None = None, before: bool = False) -> Operation:
+    def attach(
+        self,
+        act,
+        trigger: Trigger | None = None,
+        interval: int | None = None,
+        name: str | None = None,
+        before: bool = False,
+    ) -> Operation:
         """Add an operation (ASE's ``attach``): ``act(context)`` where ``trigger`` fires,
         or every ``interval`` steps."""
         op = as_operation(act, trigger, interval, name, before)
@@ -166,15 +177,18 @@ class Loop:
                 op.act(context)
 
     def _next_stop(self, step: int, until: int | None) -> int:
-        candidates = [t for t in (op.trigger.next_step(step) for op in self.operations)
-                      if t is not None]
+        candidates = [
+            t for t in (op.trigger.next_step(step) for op in self.operations) if t is not None
+        ]
         if until is not None:
             candidates.append(until)
         if self.max_stretch is not None:
             candidates.append(step + self.max_stretch)
         if not candidates:
-            raise RuntimeError("the loop has no stop ahead: give it `until`, `max_stretch` "
-                               "or an operation whose trigger makes stops")
+            raise RuntimeError(
+                "the loop has no stop ahead: give it `until`, `max_stretch` "
+                "or an operation whose trigger makes stops"
+            )
         return max(min(candidates), step + 1)
 
     def run(self, until: int | None = None) -> str | None:

@@ -18,12 +18,18 @@ from graindrag._files import atomic_write
 
 COLUMNS = [
     ("time_s", "s", "time since the intruder started moving"),
-    ("x_m", "m", "intruder centre x (unwrapped)"), ("y_m", "m", "intruder centre y"),
+    ("x_m", "m", "intruder centre x (unwrapped)"),
+    ("y_m", "m", "intruder centre y"),
     ("z_m", "m", "intruder centre z (unwrapped)"),
-    ("vx_m_per_s", "m/s", ""), ("vy_m_per_s", "m/s", ""), ("vz_m_per_s", "m/s", ""),
+    ("vx_m_per_s", "m/s", ""),
+    ("vy_m_per_s", "m/s", ""),
+    ("vz_m_per_s", "m/s", ""),
     ("acceleration_m_per_s2", "m/s^2", "prescribed acceleration"),
-    ("fx_N", "N", "contact force on the intruder"), ("fy_N", "N", ""), ("fz_N", "N", ""),
-    ("tx_N_m", "N m", "contact torque on the intruder"), ("ty_N_m", "N m", ""),
+    ("fx_N", "N", "contact force on the intruder"),
+    ("fy_N", "N", ""),
+    ("fz_N", "N", ""),
+    ("tx_N_m", "N m", "contact torque on the intruder"),
+    ("ty_N_m", "N m", ""),
     ("tz_N_m", "N m", ""),
     ("drag_N", "N", "-F . e, positive when opposing the motion along e"),
     ("drag_star", "1", "F* = drag / (m_p g)"),
@@ -48,11 +54,17 @@ def build_info() -> dict:
 
     try:
         import llvmlite.binding as ll
+
         cpu = ll.get_host_cpu_name()
     except Exception:  # pragma: no cover - llvmlite without a native target
         cpu = "unknown"
-    return dict(numba=numba.__version__, llvmlite=llvmlite.__version__,
-                numpy=np.__version__, cpu=cpu, numba_threads=int(numba.get_num_threads()))
+    return dict(
+        numba=numba.__version__,
+        llvmlite=llvmlite.__version__,
+        numpy=np.__version__,
+        cpu=cpu,
+        numba_threads=int(numba.get_num_threads()),
+    )
 
 
 def code_version() -> str:
@@ -64,13 +76,23 @@ def code_version() -> str:
 
     here = Path(__file__).resolve().parent
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD", "HEAD^{tree}"], cwd=here,
-                              capture_output=True, text=True, timeout=10)
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD", "HEAD^{tree}"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         if head.returncode != 0:
             return __version__
         commit, tree = head.stdout.split()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."],
-                               cwd=here, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "."],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         return f"commit {commit} tree {tree}" + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return __version__
@@ -92,13 +114,23 @@ class Results:
     def from_rows(cls, rows: np.ndarray, sc) -> "Results":
         rows = rows.reshape(-1, len(COLUMNS))
         t = rows[:, 0]
-        data = {name: ("time", rows[:, c], {"units": u, "long_name": doc or name})
-                for c, (name, u, doc) in enumerate(COLUMNS) if c > 0}
+        data = {
+            name: ("time", rows[:, c], {"units": u, "long_name": doc or name})
+            for c, (name, u, doc) in enumerate(COLUMNS)
+            if c > 0
+        }
         ds = xr.Dataset(data, coords={"time": ("time", t, {"units": "s"})})
-        ds.attrs.update(scenario_toml=sc.to_toml(), scenario_digest=sc.digest(),
-                        bed_digest=sc.bed_digest(), seed=sc.bed.seed, graindrag_version=__version__,
-                        motion=sc.motion.kind, title=f"graindrag drag run {sc.name}",
-                        build=json.dumps(build_info()), code_version=code_version())
+        ds.attrs.update(
+            scenario_toml=sc.to_toml(),
+            scenario_digest=sc.digest(),
+            bed_digest=sc.bed_digest(),
+            seed=sc.bed.seed,
+            graindrag_version=__version__,
+            motion=sc.motion.kind,
+            title=f"graindrag drag run {sc.name}",
+            build=json.dumps(build_info()),
+            code_version=code_version(),
+        )
         return cls(ds)
 
     def write(self, path) -> Path:
@@ -106,8 +138,11 @@ class Results:
         path.parent.mkdir(parents=True, exist_ok=True)
         ds = self.dataset
         # gzip-compressed (a study's run files are committed with it): numbers only
-        enc = {k: {"zlib": True, "complevel": 6} for k, v in ds.variables.items()
-               if v.dtype.kind in "fiu" and v.ndim > 0}
+        enc = {
+            k: {"zlib": True, "complevel": 6}
+            for k, v in ds.variables.items()
+            if v.dtype.kind in "fiu" and v.ndim > 0
+        }
         atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf", encoding=enc))
         return path
 
@@ -119,7 +154,7 @@ class Results:
     def steady_mean(self, skip_fraction: float = 0.5):
         """Mean F* and its standard error from block averages over the last part of the run."""
         fs = self.dataset["drag_star"].values
-        tail = fs[int(len(fs) * skip_fraction):]
+        tail = fs[int(len(fs) * skip_fraction) :]
         nb = max(2, min(10, len(tail) // 4))
         blocks = np.array_split(tail, nb)
         means = np.array([b.mean() for b in blocks if len(b)])

@@ -49,10 +49,10 @@ from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.contact_models import DEFAULT_MODEL, PER_PAIR, model_named
 from graindrag.cpu.engine import CpuEngine
 from graindrag.cuda import engine as cuda_engine
+from graindrag.engines import Engine
 from graindrag.errors import ConfigError, CorruptFile
 from graindrag.gas import VoidageGrid
 from graindrag.integrators import INTEGRATORS
-from graindrag.engines import Engine
 from graindrag.kernels import forces as KF
 from graindrag.materials import Material
 from graindrag.sleep import SleepThresholds
@@ -135,17 +135,30 @@ class Simulation:
         Sleeping grains from the start (:meth:`set_sleep`); default none.
     """
 
-
-    def __init__(self, state: State, box: Box, materials: list[Material], dt_s: float, *,
-                 floor_material: Material | None = None,
-                 gravity_m_per_s2=(0.0, -STANDARD_GRAVITY_M_PER_S2, 0.0), integrator: str = "verlet",
-                 skin_m: float | None = None, no_attraction: bool = False,
-                 clamp_damping: str = "lammps",
-                 sort_every: int = 1000, max_overlap_fraction: float = 0.5,
-                 check_every: int = 100, large_radius_factor: float = 2.0,
-                 allow_unstable_dt: bool = False, damping: str = "per_pair",
-                 contact_model=DEFAULT_MODEL, device: str = "cpu",
-                 precision: str = "double", sleep=None):
+    def __init__(
+        self,
+        state: State,
+        box: Box,
+        materials: list[Material],
+        dt_s: float,
+        *,
+        floor_material: Material | None = None,
+        gravity_m_per_s2=(0.0, -STANDARD_GRAVITY_M_PER_S2, 0.0),
+        integrator: str = "verlet",
+        skin_m: float | None = None,
+        no_attraction: bool = False,
+        clamp_damping: str = "lammps",
+        sort_every: int = 1000,
+        max_overlap_fraction: float = 0.5,
+        check_every: int = 100,
+        large_radius_factor: float = 2.0,
+        allow_unstable_dt: bool = False,
+        damping: str = "per_pair",
+        contact_model=DEFAULT_MODEL,
+        device: str = "cpu",
+        precision: str = "double",
+        sleep=None,
+    ):
         if not isinstance(state, State):
             raise ConfigError("state", type(state).__name__, "must be a graindrag State")
         if not (isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and dt_s > 0):
@@ -155,20 +168,26 @@ class Simulation:
         if device not in DEVICES:
             raise ConfigError("device", device, f"must be one of {list(DEVICES)}")
         if device == "cuda" and integrator != "verlet":
-            raise ConfigError("integrator", integrator,
-                              "the CUDA engine integrates with velocity Verlet only")
+            raise ConfigError(
+                "integrator", integrator, "the CUDA engine integrates with velocity Verlet only"
+            )
         if precision not in ("double", "single"):
             raise ConfigError("precision", precision, "must be one of ['double', 'single']")
         if precision != "double" and device != "cuda":
-            raise ConfigError("precision", precision, "the CPU engine computes in double "
-                              "precision only; single precision is an option of "
-                              "device = 'cuda'")
+            raise ConfigError(
+                "precision",
+                precision,
+                "the CPU engine computes in double "
+                "precision only; single precision is an option of "
+                "device = 'cuda'",
+            )
         g = np.asarray(gravity_m_per_s2, dtype=np.float64)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ConfigError("gravity_m_per_s2", gravity_m_per_s2, "must be 3 finite numbers")
         if state.n and state.species.max() >= len(materials):
-            raise ConfigError("species", int(state.species.max()),
-                              f"only {len(materials)} material(s) given")
+            raise ConfigError(
+                "species", int(state.species.max()), f"only {len(materials)} material(s) given"
+            )
         if not (0 < max_overlap_fraction <= 1):
             raise ConfigError("max_overlap_fraction", max_overlap_fraction, "must be in (0, 1]")
         for name, val in (("sort_every", sort_every), ("check_every", check_every)):
@@ -238,14 +257,22 @@ class Simulation:
         largest = float(radius.max()) if n else rmin
         for axis, length in (("length_x_m", box.length_x_m), ("length_z_m", box.length_z_m)):
             if length < 2 * (largest + self._rmax_small + self.skin) or length < 2 * cutoff:
-                raise ConfigError(f"box.{axis}", length,
-                                  "shorter than twice the largest contact reach "
-                                  f"({2 * (largest + self._rmax_small + self.skin):.4g} m)")
+                raise ConfigError(
+                    f"box.{axis}",
+                    length,
+                    "shorter than twice the largest contact reach "
+                    f"({2 * (largest + self._rmax_small + self.skin):.4g} m)",
+                )
         if damping not in ("per_pair", "lammps_gran"):
             raise ConfigError("damping", damping, "must be 'per_pair' or 'lammps_gran'")
         self.damping = damping
-        self.params = self.model.pack(materials, self.floor_material, self._mass_of_species(),
-                                      damping=damping, clamped=self._clamped)
+        self.params = self.model.pack(
+            materials,
+            self.floor_material,
+            self._mass_of_species(),
+            damping=damping,
+            clamped=self._clamped,
+        )
         try:
             self.contact_report = self._check_time_step(integrator, radius)
         except ConfigError:
@@ -258,8 +285,9 @@ class Simulation:
             self.set_sleep(sleep)
 
     @classmethod
-    def from_scenario(cls, sc, state: State, materials: list[Material] | None = None,
-                      box: Box | None = None) -> "Simulation":
+    def from_scenario(
+        cls, sc, state: State, materials: list[Material] | None = None, box: Box | None = None
+    ) -> "Simulation":
         """The Simulation a scenario (``graindrag.scenario.Scenario``) describes for this
         state: its box (the bed's periodic lengths, unless ``box``), materials (the
         grains', then the intruder's, unless ``materials``), time step, integrator, skin,
@@ -267,15 +295,27 @@ class Simulation:
         a simulation (the pour, the run, the kernels' warm-up, the rate estimate)."""
         if sc.numerics.device == "cuda":
             if not cuda_engine.cuda_available():
-                raise ConfigError("numerics.device", "cuda", "no CUDA device (or CUDA driver) "
-                                  "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate "
-                                  "one")
+                raise ConfigError(
+                    "numerics.device",
+                    "cuda",
+                    "no CUDA device (or CUDA driver) "
+                    "found; use 'cpu', or set NUMBA_ENABLE_CUDASIM=1 to simulate "
+                    "one",
+                )
         mats = materials or [sc.grains.material(), sc.intruder.material()]
         box = box or Box(length_x_m=sc.bed.length_x_m, length_z_m=sc.bed.length_z_m)
-        return cls(state, box, mats, sc.numerics.dt_s, integrator=sc.numerics.integrator,
-                   skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-                   damping=sc.numerics.damping, contact_model=sc.contact_model(),
-                   device=sc.numerics.device, precision=sc.numerics.precision)
+        return cls(
+            state,
+            box,
+            mats,
+            sc.numerics.dt_s,
+            integrator=sc.numerics.integrator,
+            skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+            damping=sc.numerics.damping,
+            contact_model=sc.contact_model(),
+            device=sc.numerics.device,
+            precision=sc.numerics.precision,
+        )
 
     def _make_engine(self, state: State, forces=None) -> Engine:
         """The device's engine for ``state``, its list built, its springs seeded and its
@@ -284,8 +324,7 @@ class Simulation:
         if self.device == "cuda":
             engine = cuda_engine.CudaEngine(self, state, precision=self.precision, **kw)
         else:
-            engine = CpuEngine(self, state, self._integrator_name, sort_every=self.sort_every,
-                               **kw)
+            engine = CpuEngine(self, state, self._integrator_name, sort_every=self.sort_every, **kw)
         self.engine = engine
         engine.rebuild()
         if state.history is not None:
@@ -318,23 +357,35 @@ class Simulation:
         r_driven = {int(d): float(radius[driven & (species == d)].min()) for d in kinds_driven}
         # the dt modes of per-pair damping whatever ``damping`` says, and without the
         # shared m_eff (each mode takes its own masses)
-        params = self.model.pack(self.materials, self.floor_material, {},
-                                 damping=PER_PAIR, clamped=self._clamped)
+        params = self.model.pack(
+            self.materials, self.floor_material, {}, damping=PER_PAIR, clamped=self._clamped
+        )
         pairs = []
         for a in species_free:
             count = {int(b): int(np.count_nonzero(free & (species == b))) for b in species_free}
-            partners = [(f"species {a}-{b}", b, 1.0 / m_min[b], r_min[b]) for b in species_free
-                        if b > a or (b == a and count[int(a)] > 1)]
+            partners = [
+                (f"species {a}-{b}", b, 1.0 / m_min[b], r_min[b])
+                for b in species_free
+                if b > a or (b == a and count[int(a)] > 1)
+            ]
             if self.box.floor:
                 partners.append((f"species {a}-floor", self.floor_species, 0.0, None))
-            partners += [(f"species {a}-driven species {d}", int(d), 0.0, r_driven[int(d)])
-                         for d in kinds_driven]
-            pairs += [(label, a, b, 1.0 / m_min[a], inv_mb, r_min[a], rb)
-                      for label, b, inv_mb, rb in partners]
+            partners += [
+                (f"species {a}-driven species {d}", int(d), 0.0, r_driven[int(d)])
+                for d in kinds_driven
+            ]
+            pairs += [
+                (label, a, b, 1.0 / m_min[a], inv_mb, r_min[a], rb)
+                for label, b, inv_mb, rb in partners
+            ]
         return self.model.time_step_report(
-            self.dt, integrator, params, pairs,
+            self.dt,
+            integrator,
+            params,
+            pairs,
             materials=[self.materials[a] for a in species_free],
-            smallest_radius_m=float(radius[free].min()) if free.any() else None)
+            smallest_radius_m=float(radius[free].min()) if free.any() else None,
+        )
 
     def _mass_of_species(self) -> dict:
         """{species: the mass all its particles share} for the species that have one."""
@@ -353,15 +404,24 @@ class Simulation:
         resumed run's).  The CPU engine with velocity Verlet only."""
         if thresholds is not None:
             if not isinstance(thresholds, SleepThresholds):
-                raise ConfigError("sleep", thresholds, "must be a graindrag.sleep."
-                                  "SleepThresholds or None")
+                raise ConfigError(
+                    "sleep", thresholds, "must be a graindrag.sleep.SleepThresholds or None"
+                )
             if self.device != "cpu":
-                raise ConfigError("numerics.sleep", True, "sleeping grains are a feature of "
-                                  "the CPU engine (device = 'cpu'); the CUDA engine has none")
+                raise ConfigError(
+                    "numerics.sleep",
+                    True,
+                    "sleeping grains are a feature of "
+                    "the CPU engine (device = 'cpu'); the CUDA engine has none",
+                )
             if self._integrator_name != "verlet":
-                raise ConfigError("numerics.sleep", True, "sleeping grains need "
-                                  f"integrator = 'verlet' (not {self._integrator_name!r}: "
-                                  "AB4's history of a woken grain would be stale)")
+                raise ConfigError(
+                    "numerics.sleep",
+                    True,
+                    "sleeping grains need "
+                    f"integrator = 'verlet' (not {self._integrator_name!r}: "
+                    "AB4's history of a woken grain would be stale)",
+                )
         self._sleep = thresholds
         if self.device == "cpu":
             self.engine.set_sleep(thresholds)
@@ -394,7 +454,9 @@ class Simulation:
         """
         ids = np.atleast_1d(np.asarray(particle_ids, dtype=np.int64))
         if not np.all(self._driven[ids]):
-            raise ConfigError("particle_ids", ids.tolist(), "only driven particles can be prescribed")
+            raise ConfigError(
+                "particle_ids", ids.tolist(), "only driven particles can be prescribed"
+            )
         self.motions.append((ids, motion))
 
     def vibrate_floor(self, vibration):
@@ -435,8 +497,13 @@ class Simulation:
             self.engine.set_bodies(ids, pos, vel)
 
     # ------------------------------------------------- bodies' own dynamics
-    def release(self, particle_ids, hold_rotation: bool = False, velocity_m_per_s=None,
-                max_overlap_fraction: float = RELEASE_OVERLAP_FRACTION):
+    def release(
+        self,
+        particle_ids,
+        hold_rotation: bool = False,
+        velocity_m_per_s=None,
+        max_overlap_fraction: float = RELEASE_OVERLAP_FRACTION,
+    ):
         """Let driven bodies move under their own dynamics from now on.
 
         Each is integrated like a grain from the next step: ``inv_mass`` = 1 / m and
@@ -458,8 +525,11 @@ class Simulation:
         """
         ids = self._ids(particle_ids)
         if not np.all(self._driven[ids]):
-            raise ConfigError("particle_ids", ids.tolist(), "only driven bodies can be "
-                              "released (the others move freely already)")
+            raise ConfigError(
+                "particle_ids",
+                ids.tolist(),
+                "only driven bodies can be released (the others move freely already)",
+            )
         k = ids.size
         vel = None
         if velocity_m_per_s is not None:
@@ -470,8 +540,7 @@ class Simulation:
         self._drop_motions(ids)
         radius = self.radius_m[ids]
         inv_mass = 1.0 / self._mass[ids]
-        inv_inertia = (np.zeros(k) if hold_rotation
-                       else 1.0 / (0.4 * self._mass[ids] * radius**2))
+        inv_inertia = np.zeros(k) if hold_rotation else 1.0 / (0.4 * self._mass[ids] * radius**2)
         driven_before = self._driven.copy()
         self._driven[ids] = False
         try:  # the free body's contacts are a little faster than the driven body's
@@ -479,8 +548,7 @@ class Simulation:
 
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                self.contact_report = self._check_time_step(self._integrator_name,
-                                                            self.radius_m)
+                self.contact_report = self._check_time_step(self._integrator_name, self.radius_m)
         except ConfigError:
             if not self._allow_unstable_dt:
                 self._driven = driven_before
@@ -506,8 +574,11 @@ class Simulation:
         engine's forces then stay as saved)."""
         ids = self._ids(particle_ids)
         if np.any(self._driven[ids]) or not np.all(self._bodies[ids]):
-            raise ConfigError("particle_ids", ids.tolist(), "forces are applied to released "
-                              "bodies only (release them first)")
+            raise ConfigError(
+                "particle_ids",
+                ids.tolist(),
+                "forces are applied to released bodies only (release them first)",
+            )
         if callable(force):
             load = force
         else:
@@ -525,10 +596,10 @@ class Simulation:
 
     def _ids(self, particle_ids):
         ids = np.atleast_1d(np.asarray(particle_ids, dtype=np.int64))
-        if ids.size == 0 or ids.min() < 0 or ids.max() >= self.n or \
-                np.unique(ids).size != ids.size:
-            raise ConfigError("particle_ids", ids.tolist(), f"must be distinct particle ids "
-                              f"in [0, {self.n})")
+        if ids.size == 0 or ids.min() < 0 or ids.max() >= self.n or np.unique(ids).size != ids.size:
+            raise ConfigError(
+                "particle_ids", ids.tolist(), f"must be distinct particle ids in [0, {self.n})"
+            )
         return ids
 
     def _check_release_overlap(self, ids, limit):
@@ -540,14 +611,21 @@ class Simulation:
             frac = gap / np.minimum(r, r[i])
             j = int(np.argmax(frac))
             if frac[j] > limit:
-                raise ConfigError("particle_ids", int(i), f"overlaps particle {j} by "
-                                  f"{frac[j]:.3g} of the smaller radius (more than "
-                                  f"{limit:g}): released there it would be thrown out")
+                raise ConfigError(
+                    "particle_ids",
+                    int(i),
+                    f"overlaps particle {j} by "
+                    f"{frac[j]:.3g} of the smaller radius (more than "
+                    f"{limit:g}): released there it would be thrown out",
+                )
             if self.box.floor:
                 into = (r[i] - (x[i, 1] - self.floor_state[0])) / r[i]
                 if into > limit:
-                    raise ConfigError("particle_ids", int(i), f"overlaps the floor by "
-                                      f"{into:.3g} of its radius (more than {limit:g})")
+                    raise ConfigError(
+                        "particle_ids",
+                        int(i),
+                        f"overlaps the floor by {into:.3g} of its radius (more than {limit:g})",
+                    )
 
     def _drop_motions(self, ids):
         """The prescribed motions without the bodies ``ids`` (a motion of several bodies
@@ -558,9 +636,11 @@ class Simulation:
             if stay.all():
                 kept.append((mids, motion))
             elif stay.any():
+
                 def part(t, motion=motion, stay=stay):
                     pos, vel = motion(t)
                     return np.asarray(pos)[stay], np.asarray(vel)[stay]
+
                 kept.append((mids[stay], part))
         self.motions = kept
 
@@ -604,8 +684,9 @@ class Simulation:
         ids = np.flatnonzero(self._bodies & ~self._driven)
         if ids.size:
             m, r = self._mass[ids], self.radius_m[ids]
-            self.engine.set_free(ids, 1.0 / m, np.where(self._held[ids], 0.0,
-                                                        1.0 / (0.4 * m * r**2)))
+            self.engine.set_free(
+                ids, 1.0 / m, np.where(self._held[ids], 0.0, 1.0 / (0.4 * m * r**2))
+            )
 
     @property
     def bodies_by_id(self):
@@ -686,8 +767,11 @@ class Simulation:
             raise ConfigError("particle_id", particle_id, "only a driven body can change size")
         top = float(self._built_radius[particle_id])
         if not (0 < radius_m <= top * (1 + 1e-12)):
-            raise ConfigError("radius_m", radius_m, f"must be in (0, {top:g}] (the radius the "
-                              "engine was built with)")
+            raise ConfigError(
+                "radius_m",
+                radius_m,
+                f"must be in (0, {top:g}] (the radius the engine was built with)",
+            )
         self.engine.set_radius(int(particle_id), float(radius_m))
 
     def check(self):
@@ -708,23 +792,32 @@ class Simulation:
         """
         h = self.contact_history()
         applied = sorted(self._applied)
-        out = dict(format=np.array(CHECKPOINT_FORMAT), device=np.array(self.device),
-                   clock=np.array([self.step_count, self.time_s], np.float64),
-                   portable_position_m=self.unwrapped_position_m,
-                   portable_velocity_m_per_s=self.velocity_m_per_s,
-                   portable_omega_rad_per_s=self.omega_rad_per_s,
-                   portable_radius_m=self.radius_m, portable_mass_kg=self._mass.copy(),
-                   portable_species=self._species.copy(), portable_force_N=self.force_N,
-                   portable_torque_N_m=self.torque_N_m, portable_pair_ids=h.pair_ids,
-                   portable_pair_xi_m=h.pair_xi_m, portable_floor_ids=h.floor_ids,
-                   portable_floor_xi_m=h.floor_xi_m,
-                   # which bodies are driven, released (with their rotation held), and the
-                   # applied forces the saved forces hold
-                   portable_driven=self._driven.copy(), portable_bodies=self._bodies.copy(),
-                   portable_held_rotation=self._held.copy(),
-                   portable_applied_ids=np.array(applied, np.int64),
-                   portable_applied_force_N=np.array([self._applied[i] for i in applied],
-                                                     np.float64).reshape(-1, 3))
+        out = dict(
+            format=np.array(CHECKPOINT_FORMAT),
+            device=np.array(self.device),
+            clock=np.array([self.step_count, self.time_s], np.float64),
+            portable_position_m=self.unwrapped_position_m,
+            portable_velocity_m_per_s=self.velocity_m_per_s,
+            portable_omega_rad_per_s=self.omega_rad_per_s,
+            portable_radius_m=self.radius_m,
+            portable_mass_kg=self._mass.copy(),
+            portable_species=self._species.copy(),
+            portable_force_N=self.force_N,
+            portable_torque_N_m=self.torque_N_m,
+            portable_pair_ids=h.pair_ids,
+            portable_pair_xi_m=h.pair_xi_m,
+            portable_floor_ids=h.floor_ids,
+            portable_floor_xi_m=h.floor_xi_m,
+            # which bodies are driven, released (with their rotation held), and the
+            # applied forces the saved forces hold
+            portable_driven=self._driven.copy(),
+            portable_bodies=self._bodies.copy(),
+            portable_held_rotation=self._held.copy(),
+            portable_applied_ids=np.array(applied, np.int64),
+            portable_applied_force_N=np.array(
+                [self._applied[i] for i in applied], np.float64
+            ).reshape(-1, 3),
+        )
         integ = self.engine.integrator
         if integ.name == "ab4":  # its history by id (a portable restore continues it)
             ids = self.engine.host().ids
@@ -756,8 +849,11 @@ class Simulation:
             step, t = saved["clock"]
         else:
             step, t = saved["sim_scalars"][:2]
-        n_saved = (saved["portable_position_m"].shape[0] if "portable_position_m" in saved
-                   else saved["sim_x"].shape[0])
+        n_saved = (
+            saved["portable_position_m"].shape[0]
+            if "portable_position_m" in saved
+            else saved["sim_x"].shape[0]
+        )
         if n_saved != self.n:
             raise CorruptFile("checkpoint", f"holds {n_saved} particles, this simulation {self.n}")
         self.step_count, self.time_s = int(step), float(t)
@@ -765,38 +861,61 @@ class Simulation:
             self._driven = np.array(saved["portable_driven"], bool)
             self._bodies = np.array(saved["portable_bodies"], bool)
             self._held = np.array(saved["portable_held_rotation"], bool)
-            self._applied = {int(i): np.array(f, np.float64) for i, f in
-                             zip(saved["portable_applied_ids"],
-                                 saved["portable_applied_force_N"])}
+            self._applied = {
+                int(i): np.array(f, np.float64)
+                for i, f in zip(saved["portable_applied_ids"], saved["portable_applied_force_N"])
+            }
         # (the CUDA engine has no sleeping grains: a CPU run's continues there awake)
-        self._sleep = (SleepThresholds.from_array(saved["sleep_thresholds"])
-                       if "sleep_thresholds" in saved and self.device == "cpu" else None)
+        self._sleep = (
+            SleepThresholds.from_array(saved["sleep_thresholds"])
+            if "sleep_thresholds" in saved and self.device == "cpu"
+            else None
+        )
         if exact and device == self.device and self.engine.has_exact(saved):
             self.engine.restore_exact(saved)
             self._refree()
             return
         if fmt is None:
-            raise CorruptFile("checkpoint", "has no portable state (written by an older "
-                              "graindrag for the CPU engine); restore it on device 'cpu'")
-        st = State(saved["portable_position_m"], saved["portable_velocity_m_per_s"],
-                   saved["portable_omega_rad_per_s"], saved["portable_radius_m"], self._mass,
-                   self._species, self._driven,
-                   ContactHistory(saved["portable_pair_ids"], saved["portable_pair_xi_m"],
-                                  saved["portable_floor_ids"], saved["portable_floor_xi_m"]))
-        engine = self._make_engine(st, forces=(saved["portable_force_N"],
-                                               saved["portable_torque_N_m"]))
+            raise CorruptFile(
+                "checkpoint",
+                "has no portable state (written by an older "
+                "graindrag for the CPU engine); restore it on device 'cpu'",
+            )
+        st = State(
+            saved["portable_position_m"],
+            saved["portable_velocity_m_per_s"],
+            saved["portable_omega_rad_per_s"],
+            saved["portable_radius_m"],
+            self._mass,
+            self._species,
+            self._driven,
+            ContactHistory(
+                saved["portable_pair_ids"],
+                saved["portable_pair_xi_m"],
+                saved["portable_floor_ids"],
+                saved["portable_floor_xi_m"],
+            ),
+        )
+        engine = self._make_engine(
+            st, forces=(saved["portable_force_N"], saved["portable_torque_N_m"])
+        )
         integ = engine.integrator
         if integ.name == "ab4" and "portable_integrator_counters" in saved:
             ids = engine.host().ids  # index k holds particle ids[k]
             for k in ("hist_v", "hist_a", "hist_alpha"):
-                setattr(integ, k, np.ascontiguousarray(
-                    np.asarray(saved[f"portable_integrator_{k}"])[:, ids]))
-            integ.head, integ.steps_done = (int(c) for c in
-                                            saved["portable_integrator_counters"])
+                setattr(
+                    integ,
+                    k,
+                    np.ascontiguousarray(np.asarray(saved[f"portable_integrator_{k}"])[:, ids]),
+                )
+            integ.head, integ.steps_done = (int(c) for c in saved["portable_integrator_counters"])
         self._refree()
         if self._sleep is not None and self.device == "cpu":  # frozen sums made anew
-            engine.set_sleep(self._sleep, asleep_ids=saved["portable_asleep_ids"],
-                             calm_by_id=saved.get("portable_calm_steps"))
+            engine.set_sleep(
+                self._sleep,
+                asleep_ids=saved["portable_asleep_ids"],
+                calm_by_id=saved.get("portable_calm_steps"),
+            )
 
     # ---------------------------------------------------------------- readers
     def _by_id(self, name):
@@ -899,12 +1018,18 @@ class Simulation:
             sums = KF.momentum_sums(free, *arrays)
         else:  # (NumPy sums another precision in that precision)
             sums = [(m[:, None] * h.v[free]).sum(axis=0)] + [
-                a[sel].sum(axis=0) for sel in (free, body) for a in (h.f, floor_all, gas)]
+                a[sel].sum(axis=0) for sel in (free, body) for a in (h.f, floor_all, gas)
+            ]
         driven = sums[4] - sums[5] - sums[6] - float(h.mass[integrated].sum()) * g - loads
-        out = dict(momentum=sums[0], force=sums[1], floor=sums[2],
-                   weight=float(m.sum()) * g, gas=sums[3], driven=driven)
-        out["residual"] = out["driven"] - (out["floor"] + out["weight"] + out["gas"]
-                                           - out["force"])
+        out = dict(
+            momentum=sums[0],
+            force=sums[1],
+            floor=sums[2],
+            weight=float(m.sum()) * g,
+            gas=sums[3],
+            driven=driven,
+        )
+        out["residual"] = out["driven"] - (out["floor"] + out["weight"] + out["gas"] - out["force"])
         return out
 
     @property
@@ -920,9 +1045,16 @@ class Simulation:
     def state(self) -> State:
         """A copy of the current state, in particle-id order, with its contact history
         (a Simulation built from it continues with the same tangential springs)."""
-        return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
-                     self.radius_m, self.mass_kg, self.species_by_id, self.driven_by_id,
-                     self.contact_history())
+        return State(
+            self.position_m,
+            self.velocity_m_per_s,
+            self.omega_rad_per_s,
+            self.radius_m,
+            self.mass_kg,
+            self.species_by_id,
+            self.driven_by_id,
+            self.contact_history(),
+        )
 
     def contact_history(self) -> ContactHistory:
         """The non-zero tangential springs of the grain pairs and floor contacts, by id
@@ -947,8 +1079,9 @@ class Simulation:
         h = self.engine.host()
         rows, j, _ = self.engine.pairs()
         touch = self._touching(h, rows, j)
-        counts = np.bincount(rows[touch], minlength=self.n) + np.bincount(j[touch],
-                                                                          minlength=self.n)
+        counts = np.bincount(rows[touch], minlength=self.n) + np.bincount(
+            j[touch], minlength=self.n
+        )
         out = np.empty_like(counts)
         out[h.ids] = counts
         return out
@@ -986,25 +1119,50 @@ class Simulation:
         k = np.flatnonzero(touch)
         rows, j = rows[touch], j[touch]
         force, normal = KF.listed_contact_forces(
-            rows, j, h.x, h.v, h.omega, h.radius, h.mass, h.species,
-            np.ascontiguousarray(hist[k], np.float64), self.box.length_x_m,
-            self.box.length_z_m, self.model.kernel_id, self.params, self.no_attraction,
-            self.dt)
+            rows,
+            j,
+            h.x,
+            h.v,
+            h.omega,
+            h.radius,
+            h.mass,
+            h.species,
+            np.ascontiguousarray(hist[k], np.float64),
+            self.box.length_x_m,
+            self.box.length_z_m,
+            self.model.kernel_id,
+            self.params,
+            self.no_attraction,
+            self.dt,
+        )
         d = self.box.minimum_image(h.x[rows] - h.x[j])
         dist = np.linalg.norm(d, axis=1)
         # the middle of the overlap: r_j - delta/2 from j's centre towards i
-        point = h.x[j] + d * ((h.radius[j] - 0.5 * (h.radius[rows] + h.radius[j]
-                                                    - dist)) / dist)[:, None]
-        return dict(id_i=h.ids[rows], id_j=h.ids[j], force_N=force, normal=normal,
-                    branch_m=d, position_m=point)
+        point = (
+            h.x[j]
+            + d * ((h.radius[j] - 0.5 * (h.radius[rows] + h.radius[j] - dist)) / dist)[:, None]
+        )
+        return dict(
+            id_i=h.ids[rows],
+            id_j=h.ids[j],
+            force_N=force,
+            normal=normal,
+            branch_m=d,
+            position_m=point,
+        )
 
     def diagnostics(self) -> dict:
         """Kinetic energies (J), contact counts, the largest overlaps (fractions), list
         builds and the engine's memory: the same keys on both devices."""
         h = self.engine.host()
         et, er = KF.kinetic_energy(h.v, h.omega, h.inv_mass, h.inv_inertia)
-        return dict(step=self.step_count, time_s=self.time_s,
-                    kinetic_translational_J=float(et), kinetic_rotational_J=float(er),
-                    **self.engine.contact_stats(), grains_asleep=self.asleep_count,
-                    device=self.device, precision=self.precision)
-
+        return dict(
+            step=self.step_count,
+            time_s=self.time_s,
+            kinetic_translational_J=float(et),
+            kinetic_rotational_J=float(er),
+            **self.engine.contact_stats(),
+            grains_asleep=self.asleep_count,
+            device=self.device,
+            precision=self.precision,
+        )

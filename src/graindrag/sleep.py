@@ -65,42 +65,80 @@ class SleepThresholds:
     def __post_init__(self):
         if self.wake_force_weight_fraction is None:
             object.__setattr__(self, "wake_force_weight_fraction", self.force_weight_fraction)
-        for name in ("speed_m_per_s", "spin_rad_per_s", "force_weight_fraction",
-                     "wake_force_weight_fraction"):
+        for name in (
+            "speed_m_per_s",
+            "spin_rad_per_s",
+            "force_weight_fraction",
+            "wake_force_weight_fraction",
+        ):
             val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or \
-                    not math.isfinite(val) or val < 0:
+            if (
+                isinstance(val, bool)
+                or not isinstance(val, (int, float))
+                or not math.isfinite(val)
+                or val < 0
+            ):
                 raise ConfigError(f"sleep.{name}", val, "must be a finite number >= 0")
         for name in ("steps", "every_steps"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int) or val < 1:
                 raise ConfigError(f"sleep.{name}", val, "must be an integer >= 1")
         if self.wake_force_weight_fraction < self.force_weight_fraction:
-            raise ConfigError("sleep.wake_force_weight_fraction",
-                              self.wake_force_weight_fraction, "must be at least "
-                              f"force_weight_fraction ({self.force_weight_fraction:g}): a "
-                              "grain put to sleep would wake at once")
+            raise ConfigError(
+                "sleep.wake_force_weight_fraction",
+                self.wake_force_weight_fraction,
+                "must be at least "
+                f"force_weight_fraction ({self.force_weight_fraction:g}): a "
+                "grain put to sleep would wake at once",
+            )
 
     def as_array(self):
         """The thresholds as a checkpoint keeps them."""
         import numpy as np
 
-        return np.array([self.speed_m_per_s, self.spin_rad_per_s, self.force_weight_fraction,
-                         self.steps, self.every_steps, self.wake_force_weight_fraction],
-                        np.float64)
+        return np.array(
+            [
+                self.speed_m_per_s,
+                self.spin_rad_per_s,
+                self.force_weight_fraction,
+                self.steps,
+                self.every_steps,
+                self.wake_force_weight_fraction,
+            ],
+            np.float64,
+        )
 
     @classmethod
     def from_array(cls, a) -> "SleepThresholds":
-        return cls(float(a[0]), float(a[1]), float(a[2]), int(a[3]), int(a[4]),
-                   float(a[5]) if len(a) > 5 else None)
+        return cls(
+            float(a[0]),
+            float(a[1]),
+            float(a[2]),
+            int(a[3]),
+            int(a[4]),
+            float(a[5]) if len(a) > 5 else None,
+        )
 
     @classmethod
-    def scaled(cls, grain_diameter_m: float, gravity_m_per_s2: float, speed_fraction: float,
-               spin_fraction: float, force_fraction: float, steps: int, every_steps: int,
-               wake_force_fraction: float | None = None):
+    def scaled(
+        cls,
+        grain_diameter_m: float,
+        gravity_m_per_s2: float,
+        speed_fraction: float,
+        spin_fraction: float,
+        force_fraction: float,
+        steps: int,
+        every_steps: int,
+        wake_force_fraction: float | None = None,
+    ):
         """Thresholds in the grain's units: speed in sqrt(g d), spin in sqrt(g / d), force
         in the grain's weight (the scenario's ``numerics.sleep_*``)."""
         g, d = float(gravity_m_per_s2), float(grain_diameter_m)
-        return cls(speed_fraction * math.sqrt(g * d), spin_fraction * math.sqrt(g / d),
-                   float(force_fraction), int(steps), int(every_steps),
-                   None if wake_force_fraction is None else float(wake_force_fraction))
+        return cls(
+            speed_fraction * math.sqrt(g * d),
+            spin_fraction * math.sqrt(g / d),
+            float(force_fraction),
+            int(steps),
+            int(every_steps),
+            None if wake_force_fraction is None else float(wake_force_fraction),
+        )

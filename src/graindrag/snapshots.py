@@ -14,16 +14,24 @@ import numpy as np
 
 
 def particle_fields(sim) -> dict:
-    return dict(id=np.arange(sim.n), species=sim.species_by_id.astype(np.int64),
-                radius=sim.radius_m, velocity=sim.velocity_m_per_s,
-                force=sim.force_N, contacts=sim.contact_counts())
+    return dict(
+        id=np.arange(sim.n),
+        species=sim.species_by_id.astype(np.int64),
+        radius=sim.radius_m,
+        velocity=sim.velocity_m_per_s,
+        force=sim.force_N,
+        contacts=sim.contact_counts(),
+    )
 
 
 def write_vtu(path, sim):
     """Points with point data; open in ParaView (Glyph filter, scale by radius)."""
     f = particle_fields(sim)
-    mesh = meshio.Mesh(sim.position_m, [("vertex", np.arange(sim.n).reshape(-1, 1))],
-                       point_data={k: v for k, v in f.items()})
+    mesh = meshio.Mesh(
+        sim.position_m,
+        [("vertex", np.arange(sim.n).reshape(-1, 1))],
+        point_data={k: v for k, v in f.items()},
+    )
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp.vtu")
     mesh.write(tmp)
@@ -36,11 +44,14 @@ def write_lammps_dump(path, sim, timestep: int):
     x = sim.position_m
     lx, lz = sim.box.length_x_m, sim.box.length_z_m
     ytop = float((x[:, 1] + f["radius"]).max()) if sim.n else 1.0
-    cols = np.column_stack([f["id"] + 1, f["species"] + 1, f["radius"], x, f["velocity"],
-                            f["force"], f["contacts"]])
-    head = (f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{sim.n}\n"
-            f"ITEM: BOX BOUNDS pp ff pp\n0 {lx!r}\n0 {ytop!r}\n0 {lz!r}\n"
-            "ITEM: ATOMS id type radius x y z vx vy vz fx fy fz contacts\n")
+    cols = np.column_stack(
+        [f["id"] + 1, f["species"] + 1, f["radius"], x, f["velocity"], f["force"], f["contacts"]]
+    )
+    head = (
+        f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{sim.n}\n"
+        f"ITEM: BOX BOUNDS pp ff pp\n0 {lx!r}\n0 {ytop!r}\n0 {lz!r}\n"
+        "ITEM: ATOMS id type radius x y z vx vy vz fx fy fz contacts\n"
+    )
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w") as fh:

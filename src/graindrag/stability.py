@@ -167,17 +167,21 @@ class ContactNetwork:
         if np.any(coupling):
             dtt = np.einsum("ij,ij->i", dt, self.tdir)
             if symmetric:
-                f -= 0.5 * (coupling * dn)[:, None] * self.tdir + \
-                    (0.5 * coupling * dtt)[:, None] * self.n
+                f -= (
+                    0.5 * (coupling * dn)[:, None] * self.tdir
+                    + (0.5 * coupling * dtt)[:, None] * self.n
+                )
             else:
                 f -= (coupling * dn)[:, None] * self.tdir
         tq = np.cross(self.n, f)  # n x f: only the tangential part
         nb1 = self.n_bodies + 1
         y = np.zeros((nb1, 6))
         for c in range(3):
-            y[:, c] = (np.bincount(self.i, f[:, c], nb1) - np.bincount(self.j, f[:, c], nb1))
-            y[:, 3 + c] = -(np.bincount(self.i, self.ri * tq[:, c], nb1)
-                            + np.bincount(self.j, self.rj * tq[:, c], nb1))
+            y[:, c] = np.bincount(self.i, f[:, c], nb1) - np.bincount(self.j, f[:, c], nb1)
+            y[:, 3 + c] = -(
+                np.bincount(self.i, self.ri * tq[:, c], nb1)
+                + np.bincount(self.j, self.rj * tq[:, c], nb1)
+            )
         y = y[:-1]
         y[:, :3] *= self.sqrt_inv_mass[:, None]
         y[:, 3:] *= self.sqrt_inv_inertia[:, None]
@@ -191,8 +195,11 @@ class ContactNetwork:
         dn, dt = self._relative(x)
         dt2 = np.einsum("ij,ij->i", dt, dt)
         cross = -self.kc * dn * np.einsum("ij,ij->i", dt, self.tdir)
-        return (float(np.sum(self.kn * dn**2)), float(np.sum(self.kt * dt2 + cross)),
-                float(np.sum(self.cn * dn**2 + self.ct * dt2)))
+        return (
+            float(np.sum(self.kn * dn**2)),
+            float(np.sum(self.kt * dt2 + cross)),
+            float(np.sum(self.cn * dn**2 + self.ct * dt2)),
+        )
 
     def dense(self, normal=None, tangential=None, coupling=None):
         """The operator as a dense (6N, 6N) matrix, built column by column with
@@ -207,8 +214,7 @@ class ContactNetwork:
         return 0.5 * (out + out.T)
 
 
-def lanczos_top(apply, size, iterations=60, tol=1e-5, seed=0, n_vectors=8,
-                max_basis_bytes=2.5e8):
+def lanczos_top(apply, size, iterations=60, tol=1e-5, seed=0, n_vectors=8, max_basis_bytes=2.5e8):
     """Largest eigenpairs of the symmetric positive semi-definite operator ``apply``
     (a function of a vector of length ``size``) by Lanczos iteration.
 
@@ -231,7 +237,7 @@ def lanczos_top(apply, size, iterations=60, tol=1e-5, seed=0, n_vectors=8,
     beta = np.zeros(k_max)
 
     def tridiagonal(k):
-        t = np.diag(alpha[:k]) + np.diag(beta[:k - 1], 1) + np.diag(beta[:k - 1], -1)
+        t = np.diag(alpha[:k]) + np.diag(beta[: k - 1], 1) + np.diag(beta[: k - 1], -1)
         theta, s = np.linalg.eigh(t)
         return theta, s, np.abs(beta[k - 1] * s[-1])
 
@@ -244,8 +250,8 @@ def lanczos_top(apply, size, iterations=60, tol=1e-5, seed=0, n_vectors=8,
         alpha[k] = q @ w
         w = w - alpha[k] * q - (beta[k - 1] * q_prev if k else 0.0)
         if full:  # full re-orthogonalisation, twice
-            w -= Q[:k + 1].T @ (Q[:k + 1] @ w)
-            w -= Q[:k + 1].T @ (Q[:k + 1] @ w)
+            w -= Q[: k + 1].T @ (Q[: k + 1] @ w)
+            w -= Q[: k + 1].T @ (Q[: k + 1] @ w)
         beta[k] = np.linalg.norm(w)
         small = beta[k] <= 1e-12 * max(abs(alpha[k]), 1e-300)
         if small or (k >= 4 and k % (1 if full else 5) == 0):
@@ -295,12 +301,19 @@ def _describe(net, vec, lam):
     name = f"{kind}-spring, {body}-dominated"
     if kind == "tangential" and body == "rotation":
         name += " ('gear')"
-    return dict(omega_rad_per_s=omega, normal_share=share_n, rotation_share=rot, zeta=zeta,
-                mode=name, vector=x)
+    return dict(
+        omega_rad_per_s=omega,
+        normal_share=share_n,
+        rotation_share=rot,
+        zeta=zeta,
+        mode=name,
+        vector=x,
+    )
 
 
-def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, modes=8,
-                      normal=None, tangential=None):
+def largest_frequency(
+    net: ContactNetwork, iterations=60, tol=1e-5, seed=0, modes=8, normal=None, tangential=None
+):
     """The largest angular frequency (rad/s) of the linearised contact network.
 
     Lanczos on A = M^(-1/2) K M^(-1/2) (see the module docstring), K from the springs
@@ -321,16 +334,36 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
     """
     size = 6 * net.n_bodies
     if net.n_contacts == 0 or size == 0:
-        return dict(omega_max_rad_per_s=0.0, omega_ritz_rad_per_s=0.0, normal_share=1.0,
-                    rotation_share=0.0, zeta=0.0, mode="none (no contacts)", modes=[],
-                    iterations=0, residual=0.0)
+        return dict(
+            omega_max_rad_per_s=0.0,
+            omega_ritz_rad_per_s=0.0,
+            normal_share=1.0,
+            rotation_share=0.0,
+            zeta=0.0,
+            mode="none (no contacts)",
+            modes=[],
+            iterations=0,
+            residual=0.0,
+        )
     kn = net.kn if normal is None else normal
     kt = net.kt if tangential is None else tangential
-    sub = net if normal is None and tangential is None else ContactNetwork(
-        **{**net.__dict__, "kn": kn, "kt": kt, "cn": np.where(kn > 0, net.cn, 0.0),
-           "ct": np.where(kt > 0, net.ct, 0.0), "kc": np.where(kt > 0, net.kc, 0.0)})
-    theta, vecs, resid, k = lanczos_top(lambda v: sub.apply(v), size, iterations, tol, seed,
-                                        n_vectors=modes)
+    sub = (
+        net
+        if normal is None and tangential is None
+        else ContactNetwork(
+            **{
+                **net.__dict__,
+                "kn": kn,
+                "kt": kt,
+                "cn": np.where(kn > 0, net.cn, 0.0),
+                "ct": np.where(kt > 0, net.ct, 0.0),
+                "kc": np.where(kt > 0, net.kc, 0.0),
+            }
+        )
+    )
+    theta, vecs, resid, k = lanczos_top(
+        lambda v: sub.apply(v), size, iterations, tol, seed, n_vectors=modes
+    )
     out = []
     for lam, vec, res in zip(theta, vecs, resid):
         if out and res > 1e-2 * theta[0]:
@@ -340,13 +373,21 @@ def largest_frequency(net: ContactNetwork, iterations=60, tol=1e-5, seed=0, mode
         d["omega_ritz_rad_per_s"] = math.sqrt(max(lam, 0.0))
         out.append(d)
     top = out[0]
-    return dict(omega_max_rad_per_s=top["omega_rad_per_s"],
-                omega_ritz_rad_per_s=top["omega_ritz_rad_per_s"], normal_share=top["normal_share"],
-                rotation_share=top["rotation_share"], zeta=top["zeta"], mode=top["mode"],
-                modes=out, iterations=k, residual=float(resid[0] / max(theta[0], 1e-300)))
+    return dict(
+        omega_max_rad_per_s=top["omega_rad_per_s"],
+        omega_ritz_rad_per_s=top["omega_ritz_rad_per_s"],
+        normal_share=top["normal_share"],
+        rotation_share=top["rotation_share"],
+        zeta=top["zeta"],
+        mode=top["mode"],
+        modes=out,
+        iterations=k,
+        residual=float(resid[0] / max(theta[0], 1e-300)),
+    )
 
 
 # ------------------------------------------------------------- from a Simulation
+
 
 def network_of(sim) -> ContactNetwork:
     """The touching contacts of a :class:`graindrag.Simulation` (read only): the
@@ -378,8 +419,21 @@ def network_of(sim) -> ContactNetwork:
     normal = d / dist[:, None]
     kc, tdir = model.tangential_overlap_coupling(p, delta, reff, xi, normal)
     fric = p[:, P_MU] > 0
-    parts = [(i, j, normal, radius[i], radius[j], kn, np.where(fric, kt, 0.0), cn,
-              np.where(fric, ct, 0.0), np.where(fric, kc, 0.0), tdir)]
+    parts = [
+        (
+            i,
+            j,
+            normal,
+            radius[i],
+            radius[j],
+            kn,
+            np.where(fric, kt, 0.0),
+            cn,
+            np.where(fric, ct, 0.0),
+            np.where(fric, kc, 0.0),
+            tdir,
+        )
+    ]
     if sim.box.floor:
         y0 = float(sim.floor_state[0])
         f = np.flatnonzero((x[:, 1] - y0 < radius) & (h.inv_mass > 0))
@@ -394,14 +448,32 @@ def network_of(sim) -> ContactNetwork:
         normal = np.tile([0.0, 1.0, 0.0], (f.shape[0], 1))
         kc, tdir = model.tangential_overlap_coupling(p, delta, radius[f], xi, normal)
         fric = p[:, P_MU] > 0
-        parts.append((f, np.full(f.shape, n), normal, radius[f], np.zeros(f.shape), kn,
-                      np.where(fric, kt, 0.0), cn, np.where(fric, ct, 0.0),
-                      np.where(fric, kc, 0.0), tdir))
+        parts.append(
+            (
+                f,
+                np.full(f.shape, n),
+                normal,
+                radius[f],
+                np.zeros(f.shape),
+                kn,
+                np.where(fric, kt, 0.0),
+                cn,
+                np.where(fric, ct, 0.0),
+                np.where(fric, kc, 0.0),
+                tdir,
+            )
+        )
     cols = [np.concatenate([p[k] for p in parts]) for k in range(11)]
-    return ContactNetwork(np.sqrt(h.inv_mass), np.sqrt(h.inv_inertia),
-                          cols[0].astype(np.int64), cols[1].astype(np.int64),
-                          np.ascontiguousarray(cols[2], np.float64), *cols[3:9],
-                          kc=cols[9], tdir=np.ascontiguousarray(cols[10], np.float64))
+    return ContactNetwork(
+        np.sqrt(h.inv_mass),
+        np.sqrt(h.inv_inertia),
+        cols[0].astype(np.int64),
+        cols[1].astype(np.int64),
+        np.ascontiguousarray(cols[2], np.float64),
+        *cols[3:9],
+        kc=cols[9],
+        tdir=np.ascontiguousarray(cols[10], np.float64),
+    )
 
 
 def rms_frequency(sim) -> float:
@@ -411,10 +483,14 @@ def rms_frequency(sim) -> float:
     after a nudge keeps only its slow modes (~0.02 omega_max for thesis grains), a
     bed going unstable fills with its top mode (0.25 to 1 omega_max)."""
     net = network_of(sim)
-    m = np.where(net.sqrt_inv_mass > 0, 1.0 / np.where(net.sqrt_inv_mass > 0,
-                                                        net.sqrt_inv_mass, 1.0), 0.0)
-    i = np.where(net.sqrt_inv_inertia > 0, 1.0 / np.where(net.sqrt_inv_inertia > 0,
-                                                           net.sqrt_inv_inertia, 1.0), 0.0)
+    m = np.where(
+        net.sqrt_inv_mass > 0, 1.0 / np.where(net.sqrt_inv_mass > 0, net.sqrt_inv_mass, 1.0), 0.0
+    )
+    i = np.where(
+        net.sqrt_inv_inertia > 0,
+        1.0 / np.where(net.sqrt_inv_inertia > 0, net.sqrt_inv_inertia, 1.0),
+        0.0,
+    )
     h = sim.engine.host()  # the network's index order
     x = np.hstack([h.v * m[:, None], h.omega * i[:, None]])
     xx = float(np.sum(x * x))
@@ -438,25 +514,38 @@ def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
     cands = list(top["modes"])
     residual = top["residual"]
     if net.n_contacts and np.any(net.kt > 0):
-        alone = largest_frequency(net, iterations=iterations, tangential=np.zeros_like(net.kt),
-                                  modes=1, tol=1e-3, seed=1)
-        cands += [dict(m, normal_share=1.0, mode="normal-spring (normal springs alone), "
-                       + m["mode"].split(", ")[1]) for m in alone["modes"][:1]]
+        alone = largest_frequency(
+            net, iterations=iterations, tangential=np.zeros_like(net.kt), modes=1, tol=1e-3, seed=1
+        )
+        cands += [
+            dict(
+                m,
+                normal_share=1.0,
+                mode="normal-spring (normal springs alone), " + m["mode"].split(", ")[1],
+            )
+            for m in alone["modes"][:1]
+        ]
         residual = max(residual, alone["residual"])
     best = None
     for c in cands:
         if c["omega_rad_per_s"] <= 0:
             continue
-        c["limit"] = float(stability_limit(integrator, round(min(c["zeta"], 0.999), 3),
-                                           round(c["normal_share"], 2)))
+        c["limit"] = float(
+            stability_limit(
+                integrator, round(min(c["zeta"], 0.999), 3), round(c["normal_share"], 2)
+            )
+        )
         c["dt_limit_s"] = c["limit"] / c["omega_rad_per_s"]
         if best is None or c["dt_limit_s"] < best["dt_limit_s"]:
             best = c
     if best is None:
         return None
     best = {k: v for k, v in best.items() if k != "vector"}
-    best.update(omega_max_rad_per_s=top["omega_max_rad_per_s"], iterations=top["iterations"],
-                residual=residual)
+    best.update(
+        omega_max_rad_per_s=top["omega_max_rad_per_s"],
+        iterations=top["iterations"],
+        residual=residual,
+    )
     return best
 
 
@@ -464,9 +553,15 @@ def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
 UNCONVERGED_RESIDUAL = 1e-3
 
 
-def check_bed(sim, integrator: str | None = None, dt: float | None = None,
-              field: str = "numerics.dt_s", warn_within: float = 0.1, iterations=60,
-              raise_error: bool = True) -> dict:
+def check_bed(
+    sim,
+    integrator: str | None = None,
+    dt: float | None = None,
+    field: str = "numerics.dt_s",
+    warn_within: float = 0.1,
+    iterations=60,
+    raise_error: bool = True,
+) -> dict:
     """Check dt against the fastest modes of the bed in ``sim`` (its current contacts).
 
     ``integrator`` and ``dt`` default to the simulation's.  The binding mode is found
@@ -488,33 +583,65 @@ def check_bed(sim, integrator: str | None = None, dt: float | None = None,
     net = network_of(sim)
     best = bed_limit(net, integrator, iterations)
     if best is None:
-        return dict(omega_max_rad_per_s=0.0, omega_dt=0.0, limit=math.inf, dt_limit_s=math.inf,
-                    mode="none (no contacts)", normal_share=1.0, rotation_share=0.0, zeta=0.0,
-                    binding_omega_rad_per_s=0.0, contacts=0, iterations=0,
-                    integrator=integrator, dt_s=dt)
-    rep = dict(omega_max_rad_per_s=best["omega_max_rad_per_s"],
-               omega_dt=best["omega_rad_per_s"] * dt, limit=best["limit"],
-               dt_limit_s=best["dt_limit_s"], mode=best["mode"],
-               normal_share=best["normal_share"], rotation_share=best["rotation_share"],
-               zeta=best["zeta"], binding_omega_rad_per_s=best["omega_rad_per_s"],
-               contacts=net.n_contacts, iterations=best["iterations"], integrator=integrator,
-               dt_s=dt, residual=best["residual"])
+        return dict(
+            omega_max_rad_per_s=0.0,
+            omega_dt=0.0,
+            limit=math.inf,
+            dt_limit_s=math.inf,
+            mode="none (no contacts)",
+            normal_share=1.0,
+            rotation_share=0.0,
+            zeta=0.0,
+            binding_omega_rad_per_s=0.0,
+            contacts=0,
+            iterations=0,
+            integrator=integrator,
+            dt_s=dt,
+        )
+    rep = dict(
+        omega_max_rad_per_s=best["omega_max_rad_per_s"],
+        omega_dt=best["omega_rad_per_s"] * dt,
+        limit=best["limit"],
+        dt_limit_s=best["dt_limit_s"],
+        mode=best["mode"],
+        normal_share=best["normal_share"],
+        rotation_share=best["rotation_share"],
+        zeta=best["zeta"],
+        binding_omega_rad_per_s=best["omega_rad_per_s"],
+        contacts=net.n_contacts,
+        iterations=best["iterations"],
+        integrator=integrator,
+        dt_s=dt,
+        residual=best["residual"],
+    )
     if rep["residual"] > UNCONVERGED_RESIDUAL:  # Ritz values are lower bounds: omega_max
         # may be higher, the dt limit lower, than found
-        warnings.warn(f"the bed's fastest modes did not converge in {rep['iterations']} "
-                      f"Lanczos iterations (relative residual {rep['residual']:.2g}): "
-                      f"omega_max {rep['omega_max_rad_per_s']:.4g} rad/s may be too low and "
-                      f"the dt limit {rep['dt_limit_s']:.3g} s too high; check with more "
-                      "iterations", stacklevel=2)
-    text = (f"the {rep['mode']} mode of the bed (omega = {rep['binding_omega_rad_per_s']:.4g} "
-            f"rad/s, damping ratio {rep['zeta']:.3f}) has omega dt = {rep['omega_dt']:.3g}")
+        warnings.warn(
+            f"the bed's fastest modes did not converge in {rep['iterations']} "
+            f"Lanczos iterations (relative residual {rep['residual']:.2g}): "
+            f"omega_max {rep['omega_max_rad_per_s']:.4g} rad/s may be too low and "
+            f"the dt limit {rep['dt_limit_s']:.3g} s too high; check with more "
+            "iterations",
+            stacklevel=2,
+        )
+    text = (
+        f"the {rep['mode']} mode of the bed (omega = {rep['binding_omega_rad_per_s']:.4g} "
+        f"rad/s, damping ratio {rep['zeta']:.3f}) has omega dt = {rep['omega_dt']:.3g}"
+    )
     if rep["omega_dt"] > rep["limit"]:
         if raise_error:
-            raise ConfigError(field, dt, f"beyond the {integrator} stability limit: {text} > "
-                              f"limit {rep['limit']:.3g}; largest stable dt "
-                              f"{rep['dt_limit_s']:.3g} s")
+            raise ConfigError(
+                field,
+                dt,
+                f"beyond the {integrator} stability limit: {text} > "
+                f"limit {rep['limit']:.3g}; largest stable dt "
+                f"{rep['dt_limit_s']:.3g} s",
+            )
     elif rep["omega_dt"] > (1.0 - warn_within) * rep["limit"]:
-        warnings.warn(f"{field} = {dt:g} is within {100 * warn_within:.0f} % of the {integrator} "
-                      f"stability limit of the bed: {text}, limit {rep['limit']:.3g}; largest "
-                      f"stable dt {rep['dt_limit_s']:.3g} s", stacklevel=2)
+        warnings.warn(
+            f"{field} = {dt:g} is within {100 * warn_within:.0f} % of the {integrator} "
+            f"stability limit of the bed: {text}, limit {rep['limit']:.3g}; largest "
+            f"stable dt {rep['dt_limit_s']:.3g} s",
+            stacklevel=2,
+        )
     return rep

@@ -66,13 +66,15 @@ class ContactHistory:
     def __post_init__(self):
         p = len(np.asarray(self.pair_ids).reshape(-1, 2))
         q = len(np.asarray(self.floor_ids).reshape(-1))
-        self.pair_ids = _as(np.asarray(self.pair_ids).reshape(-1, 2), (p, 2), np.int64,
-                            "history.pair_ids")
+        self.pair_ids = _as(
+            np.asarray(self.pair_ids).reshape(-1, 2), (p, 2), np.int64, "history.pair_ids"
+        )
         w = np.shape(self.pair_xi_m)[1] if np.ndim(self.pair_xi_m) == 2 else 3
         w = w if w in (3, 4) else 3
         self.pair_xi_m = _as(self.pair_xi_m, (p, w), np.float64, "history.pair_xi_m")
-        self.floor_ids = _as(np.asarray(self.floor_ids).reshape(-1), (q,), np.int64,
-                             "history.floor_ids")
+        self.floor_ids = _as(
+            np.asarray(self.floor_ids).reshape(-1), (q,), np.int64, "history.floor_ids"
+        )
         self.floor_xi_m = _as(self.floor_xi_m, (q, w), np.float64, "history.floor_xi_m")
 
     @property
@@ -92,13 +94,15 @@ class ContactHistory:
             out[:, :k] = a[:, :k]
             return out
 
-        return ContactHistory(self.pair_ids, fit(self.pair_xi_m), self.floor_ids,
-                              fit(self.floor_xi_m))
+        return ContactHistory(
+            self.pair_ids, fit(self.pair_xi_m), self.floor_ids, fit(self.floor_xi_m)
+        )
 
     @classmethod
     def empty(cls) -> "ContactHistory":
-        return cls(np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros(0, np.int64),
-                   np.zeros((0, 3)))
+        return cls(
+            np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros((0, 3))
+        )
 
     def renumbered(self, new_id_of_old: np.ndarray) -> "ContactHistory":
         """The springs after a renumbering (``new_id_of_old[i] < 0``: particle removed,
@@ -107,8 +111,12 @@ class ContactHistory:
         a, b = new[self.pair_ids[:, 0]], new[self.pair_ids[:, 1]]
         keep = (a >= 0) & (b >= 0)
         f = new[self.floor_ids]
-        return ContactHistory(np.stack([a[keep], b[keep]], axis=1), self.pair_xi_m[keep],
-                              f[f >= 0], self.floor_xi_m[f >= 0])
+        return ContactHistory(
+            np.stack([a[keep], b[keep]], axis=1),
+            self.pair_xi_m[keep],
+            f[f >= 0],
+            self.floor_xi_m[f >= 0],
+        )
 
     def pair_springs(self, a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
         """xi of a relative to b for each pair (a[p], b[p]) of ids below ``n`` (zero for a
@@ -128,8 +136,12 @@ class ContactHistory:
         return out
 
     def arrays(self) -> dict:
-        return dict(pair_ids=self.pair_ids, pair_xi_m=self.pair_xi_m,
-                    floor_ids=self.floor_ids, floor_xi_m=self.floor_xi_m)
+        return dict(
+            pair_ids=self.pair_ids,
+            pair_xi_m=self.pair_xi_m,
+            floor_ids=self.floor_ids,
+            floor_xi_m=self.floor_xi_m,
+        )
 
 
 @dataclass
@@ -154,8 +166,7 @@ class State:
     def __post_init__(self):
         n = len(np.asarray(self.radius_m))
         self.position_m = _as(self.position_m, (n, 3), np.float64, "position_m")
-        self.velocity_m_per_s = _as(self.velocity_m_per_s, (n, 3), np.float64,
-                                    "velocity_m_per_s")
+        self.velocity_m_per_s = _as(self.velocity_m_per_s, (n, 3), np.float64, "velocity_m_per_s")
         self.omega_rad_per_s = _as(self.omega_rad_per_s, (n, 3), np.float64, "omega_rad_per_s")
         self.radius_m = _as(self.radius_m, (n,), np.float64, "radius_m")
         self.mass_kg = _as(self.mass_kg, (n,), np.float64, "mass_kg")
@@ -178,11 +189,13 @@ class State:
             raise ConfigError(f"species[{i}]", int(self.species[i]), "must be >= 0")
         if self.history is not None:
             h = self.history
-            for name, ids in (("history.pair_ids", h.pair_ids), ("history.floor_ids",
-                                                                h.floor_ids)):
+            for name, ids in (("history.pair_ids", h.pair_ids), ("history.floor_ids", h.floor_ids)):
                 if ids.size and (ids.min() < 0 or ids.max() >= n):
-                    raise ConfigError(name, int(ids.max() if ids.max() >= n else ids.min()),
-                                      f"must be particle ids in [0, {n})")
+                    raise ConfigError(
+                        name,
+                        int(ids.max() if ids.max() >= n else ids.min()),
+                        f"must be particle ids in [0, {n})",
+                    )
 
     @property
     def n(self) -> int:
@@ -193,32 +206,54 @@ class State:
         return 0.4 * self.mass_kg * self.radius_m**2
 
     def copy(self) -> "State":
-        return State(self.position_m, self.velocity_m_per_s, self.omega_rad_per_s,
-                     self.radius_m, self.mass_kg, self.species, self.driven,
-                     None if self.history is None else ContactHistory(**self.history.arrays()))
+        return State(
+            self.position_m,
+            self.velocity_m_per_s,
+            self.omega_rad_per_s,
+            self.radius_m,
+            self.mass_kg,
+            self.species,
+            self.driven,
+            None if self.history is None else ContactHistory(**self.history.arrays()),
+        )
 
     @classmethod
-    def spheres(cls, position_m, radius_m, materials: list[Material], species=0,
-                velocity_m_per_s=None, omega_rad_per_s=None, driven=None) -> "State":
+    def spheres(
+        cls,
+        position_m,
+        radius_m,
+        materials: list[Material],
+        species=0,
+        velocity_m_per_s=None,
+        omega_rad_per_s=None,
+        driven=None,
+    ) -> "State":
         """Spheres whose masses follow from their radii and their materials' densities."""
         position_m = np.asarray(position_m, dtype=np.float64)
         n = position_m.shape[0]
         radius_m = np.broadcast_to(np.asarray(radius_m, dtype=np.float64), (n,))
         species = np.broadcast_to(np.asarray(species, dtype=np.int64), (n,))
         if n and species.max() >= len(materials):
-            raise ConfigError("species", int(species.max()),
-                              f"only {len(materials)} material(s) given")
+            raise ConfigError(
+                "species", int(species.max()), f"only {len(materials)} material(s) given"
+            )
         density = np.array([m.density_kg_per_m3 for m in materials])[species]
         mass = density * (4.0 / 3.0) * math.pi * radius_m**3
         zeros = np.zeros((n, 3))
-        return cls(position_m,
-                   zeros if velocity_m_per_s is None else velocity_m_per_s,
-                   zeros if omega_rad_per_s is None else omega_rad_per_s,
-                   radius_m, mass, species, driven)
+        return cls(
+            position_m,
+            zeros if velocity_m_per_s is None else velocity_m_per_s,
+            zeros if omega_rad_per_s is None else omega_rad_per_s,
+            radius_m,
+            mass,
+            species,
+            driven,
+        )
 
 
-def cubic_lattice(box: Box, radius_m: float, spacing_m: float, n_layers: int,
-                  y0_m: float | None = None) -> np.ndarray:
+def cubic_lattice(
+    box: Box, radius_m: float, spacing_m: float, n_layers: int, y0_m: float | None = None
+) -> np.ndarray:
     """Centres of a simple cubic lattice filling the box footprint, n_layers high.
 
     The lattice has ``floor(L / spacing)`` sites along x and z and starts at
@@ -233,6 +268,7 @@ def cubic_lattice(box: Box, radius_m: float, spacing_m: float, n_layers: int,
     ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(n_layers), np.arange(nz), indexing="ij")
     dx = box.length_x_m / nx
     dz = box.length_z_m / nz
-    pos = np.stack([(ix.ravel() + 0.5) * dx, y0_m + iy.ravel() * spacing_m,
-                    (iz.ravel() + 0.5) * dz], axis=1)
+    pos = np.stack(
+        [(ix.ravel() + 0.5) * dx, y0_m + iy.ravel() * spacing_m, (iz.ravel() + 0.5) * dz], axis=1
+    )
     return pos

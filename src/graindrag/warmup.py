@@ -35,13 +35,20 @@ def compile_kernels(sc: Scenario | None = None, run: bool = True) -> None:
         species.append(1)
         driven.append(True)
         mats.append(sc.intruder.material())
-    st = State.spheres(np.array(pos), np.array(radius), mats, species=np.array(species),
-                       velocity_m_per_s=np.array(vel), driven=np.array(driven))
+    st = State.spheres(
+        np.array(pos),
+        np.array(radius),
+        mats,
+        species=np.array(species),
+        velocity_m_per_s=np.array(vel),
+        driven=np.array(driven),
+    )
     sim = Simulation.from_scenario(sc, st, mats)
     if run:
         x0 = np.array(pos[-1])
-        sim.prescribe([2], lambda t: ((x0 + [0.1 * t, 0.0, 0.0])[None],
-                                      np.array([[0.1, 0.0, 0.0]])))
+        sim.prescribe(
+            [2], lambda t: ((x0 + [0.1 * t, 0.0, 0.0])[None], np.array([[0.1, 0.0, 0.0]]))
+        )
     for _ in range(100):  # a few rebuilds: the first build and the later ones
         sim.run(20)
         if sim.n_builds >= 3:

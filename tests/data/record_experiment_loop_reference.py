@@ -11,8 +11,8 @@ in ``experiment_loop_reference.json`` was recorded by the code before that chang
 
 and the refactored code gives the same bits (``... check``, or the test). Another build's
 series (``other_builds``: the tests' one Numba thread per pytest-xdist worker on 2 cores) is
-added by the same code with ``... add`` (``NUMBA_NUM_THREADS=1``), the checkpoints kept. The run of a
-case depends on the build (a pour is reproduced bit for bit only by the same build:
+added by the same code with ``... add`` (``NUMBA_NUM_THREADS=1``), the checkpoints kept.
+The run of a case depends on the build (a pour is reproduced bit for bit only by the same build:
 docs/guide/experiments.md), so the JSON keeps the build it was recorded with; the test
 compares bits only on that build. The checkpoints (``experiment_loop_*.ckpt.npz``) are
 the old code's, re-saved compressed (the same arrays and checksum): any build must
@@ -34,8 +34,14 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 REFERENCE = HERE / "experiment_loop_reference.json"
 D = 1.2e-3
-BED = {"length_x_m": 12 * D, "length_z_m": 12 * D, "height_m": 5 * D,
-       "settle_kinetic_fraction": 1e-5, "settle_speed_m_per_s": 5e-3, "max_settle_time_s": 1.0}
+BED = {
+    "length_x_m": 12 * D,
+    "length_z_m": 12 * D,
+    "height_m": 5 * D,
+    "settle_kinetic_fraction": 1e-5,
+    "settle_speed_m_per_s": 5e-3,
+    "max_settle_time_s": 1.0,
+}
 INTRUDER = {"diameter_m": 2 * D, "depth_m": 2 * D, "grow_time_s": 0.005}
 OMEGA = 200.0
 
@@ -47,50 +53,124 @@ def profile(t):
 
 def scenarios() -> dict:
     """The cases: name -> (scenario as a dict of changes to BED/INTRUDER, how it runs)."""
-    steady = {"kind": "steady", "velocity_m_per_s": 0.05, "travel_m": 0.5 * D,
-              "settle_time_s": 0.005}
+    steady = {
+        "kind": "steady",
+        "velocity_m_per_s": 0.05,
+        "travel_m": 0.5 * D,
+        "settle_time_s": 0.005,
+    }
     return {
         # a steady run through `graindrag run`, settled to a speed limit (checks, quench),
         # checkpointed at every stop, snapshots at 50 steps (not a multiple of the samples)
-        "steady-cli": (dict(motion=steady, output={"record_every_steps": 20,
-                                                   "checkpoint_every_s": 1e-9,
-                                                   "snapshot_every_steps": 50}), "cli"),
+        "steady-cli": (
+            dict(
+                motion=steady,
+                output={
+                    "record_every_steps": 20,
+                    "checkpoint_every_s": 1e-9,
+                    "snapshot_every_steps": 50,
+                },
+            ),
+            "cli",
+        ),
         # the ramp sampled every 5 steps after a lead-in at the initial speed
-        "decelerating-lead-in": (dict(motion={
-            "kind": "accelerating", "initial_velocity_m_per_s": 0.15,
-            "acceleration_m_per_s2": -20.0, "final_velocity_m_per_s": 0.05,
-            "lead_in_m": 0.1 * D, "travel_m": 0.6 * D, "settle_time_s": 0.005,
-            "settle_speed_fraction": 0.0},
-            output={"record_every_steps": 20, "ramp_record_every_steps": 5}), "python"),
+        "decelerating-lead-in": (
+            dict(
+                motion={
+                    "kind": "accelerating",
+                    "initial_velocity_m_per_s": 0.15,
+                    "acceleration_m_per_s2": -20.0,
+                    "final_velocity_m_per_s": 0.05,
+                    "lead_in_m": 0.1 * D,
+                    "travel_m": 0.6 * D,
+                    "settle_time_s": 0.005,
+                    "settle_speed_fraction": 0.0,
+                },
+                output={"record_every_steps": 20, "ramp_record_every_steps": 5},
+            ),
+            "python",
+        ),
         # grown in place, an adaptive steady stop; twice with one settle reference: the
         # second run moves from the cached immersion
-        "grow-adaptive": (dict(motion=dict(steady, travel_m=1.5 * D,
-                                           steady_error_fraction=0.5, min_travel_m=0.2 * D,
-                                           settle_reference_speed_m_per_s=0.05),
-                               intruder={"insertion": "grow"},
-                               output={"record_every_steps": 10}), "python"),
-        "grow-adaptive-from-cache": (dict(motion=dict(steady, travel_m=1.5 * D,
-                                                      velocity_m_per_s=0.1,
-                                                      steady_error_fraction=0.5,
-                                                      min_travel_m=0.2 * D,
-                                                      settle_reference_speed_m_per_s=0.05),
-                                          intruder={"insertion": "grow"},
-                                          output={"record_every_steps": 10}), "python"),
+        "grow-adaptive": (
+            dict(
+                motion=dict(
+                    steady,
+                    travel_m=1.5 * D,
+                    steady_error_fraction=0.5,
+                    min_travel_m=0.2 * D,
+                    settle_reference_speed_m_per_s=0.05,
+                ),
+                intruder={"insertion": "grow"},
+                output={"record_every_steps": 10},
+            ),
+            "python",
+        ),
+        "grow-adaptive-from-cache": (
+            dict(
+                motion=dict(
+                    steady,
+                    travel_m=1.5 * D,
+                    velocity_m_per_s=0.1,
+                    steady_error_fraction=0.5,
+                    min_travel_m=0.2 * D,
+                    settle_reference_speed_m_per_s=0.05,
+                ),
+                intruder={"insertion": "grow"},
+                output={"record_every_steps": 10},
+            ),
+            "python",
+        ),
         # a vibrated floor: the layer profile over the last period before the motion
-        "vibrated": (dict(floor={"vibration_amplitude_m": 0.000199,
-                                 "vibration_frequency_hz": 50.0, "vibration_time_s": 0.03},
-                          motion=dict(steady, travel_m=0.25 * D)), "python"),
+        "vibrated": (
+            dict(
+                floor={
+                    "vibration_amplitude_m": 0.000199,
+                    "vibration_frequency_hz": 50.0,
+                    "vibration_time_s": 0.03,
+                },
+                motion=dict(steady, travel_m=0.25 * D),
+            ),
+            "python",
+        ),
         # two intruders side by side
-        "companions": (dict(bed={"length_z_m": 20 * D}, companions=[{"across_m": 8 * D}],
-                            motion=dict(steady, travel_m=0.3 * D)), "python"),
+        "companions": (
+            dict(
+                bed={"length_z_m": 20 * D},
+                companions=[{"across_m": 8 * D}],
+                motion=dict(steady, travel_m=0.3 * D),
+            ),
+            "python",
+        ),
         # a spring pulling a released intruder; a sphere dropped in, to rest or the time
-        "spring": (dict(intruder={"insertion": "delete"}, motion={
-            "kind": "spring", "spring_stiffness_N_per_m": 10.0,
-            "puller_velocity_m_per_s": 0.2, "travel_m": 0.3 * D, "settle_time_s": 0.002,
-            "settle_speed_fraction": 0.0}), "python"),
-        "free-drop": (dict(intruder={"insertion": "delete"}, motion={
-            "kind": "free", "drop_height_m": 0.01, "max_time_s": 0.003, "travel_m": 4 * D,
-            "settle_time_s": 0.002, "settle_speed_fraction": 0.0}), "python"),
+        "spring": (
+            dict(
+                intruder={"insertion": "delete"},
+                motion={
+                    "kind": "spring",
+                    "spring_stiffness_N_per_m": 10.0,
+                    "puller_velocity_m_per_s": 0.2,
+                    "travel_m": 0.3 * D,
+                    "settle_time_s": 0.002,
+                    "settle_speed_fraction": 0.0,
+                },
+            ),
+            "python",
+        ),
+        "free-drop": (
+            dict(
+                intruder={"insertion": "delete"},
+                motion={
+                    "kind": "free",
+                    "drop_height_m": 0.01,
+                    "max_time_s": 0.003,
+                    "travel_m": 4 * D,
+                    "settle_time_s": 0.002,
+                    "settle_speed_fraction": 0.0,
+                },
+            ),
+            "python",
+        ),
         # a Python callable for the motion
         "profile": (dict(motion=dict(steady, travel_m=0.4 * D)), "profile"),
     }
@@ -135,13 +215,16 @@ def run_case(name: str, work: Path):
         toml = work / f"{name}.toml"
         toml.write_text(sc.to_toml())
         out = work / "runs"
-        p = subprocess.run([sys.executable, "-m", "graindrag.cli", "run", str(toml), "--out",
-                            str(out)], capture_output=True, text=True, env=dict(os.environ))
+        p = subprocess.run(
+            [sys.executable, "-m", "graindrag.cli", "run", str(toml), "--out", str(out)],
+            capture_output=True,
+            text=True,
+            env=dict(os.environ),
+        )
         assert p.returncode == 0, p.stdout + p.stderr
         ds = Results.read(out / f"{sc.name}-{sc.digest()}.nc").dataset
         snaps = sorted((out / f"{sc.name}-{sc.digest()}-snapshots").glob("*.dump"))
-        extra["snapshots"] = {f.name: hashlib.sha256(f.read_bytes()).hexdigest()
-                              for f in snaps}
+        extra["snapshots"] = {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in snaps}
     elif how == "profile":
         ds = experiment.run(sc, profile=profile).dataset
     else:
@@ -208,8 +291,9 @@ def main(mode: str) -> int:
                 saved = dict(np.load(path))
                 np.savez_compressed(HERE / f"experiment_loop_{name}.ckpt.npz", **saved)
                 print(f"checkpoint of {name}: done = {int(saved['done'])}", flush=True)
-    got = dict(build=build_info(), cases=cases,
-               scenarios={n: scenario(n).to_toml() for n in scenarios()})
+    got = dict(
+        build=build_info(), cases=cases, scenarios={n: scenario(n).to_toml() for n in scenarios()}
+    )
     if mode == "add":  # this build's series beside the recorded one's (its checkpoints kept)
         ref = json.loads(REFERENCE.read_text())
         others = [b for b in ref.get("other_builds", []) if b["build"] != got["build"]]
@@ -217,12 +301,21 @@ def main(mode: str) -> int:
         REFERENCE.write_text(json.dumps(ref, indent=1, sort_keys=True))
         return 0
     if mode == "record":
-        REFERENCE.write_text(json.dumps(dict(got, recorded_by="commit 1d7ce8d (before issue "
-                                             "36 item 2)"), indent=1, sort_keys=True))
+        REFERENCE.write_text(
+            json.dumps(
+                dict(got, recorded_by="commit 1d7ce8d (before issue 36 item 2)"),
+                indent=1,
+                sort_keys=True,
+            )
+        )
         return 0
     want = json.loads(REFERENCE.read_text())
-    bad = [(n, k) for n, case in want["cases"].items() for k, v in case.items()
-           if cases.get(n, {}).get(k) != v]
+    bad = [
+        (n, k)
+        for n, case in want["cases"].items()
+        for k, v in case.items()
+        if cases.get(n, {}).get(k) != v
+    ]
     for n, k in bad:
         print(f"DIFFERS: {n}: {k}")
     print(f"{len(bad)} differences (build now {got['build']}, recorded {want['build']})")

@@ -41,8 +41,11 @@ MODELS = {m.name: m for m in (LinearHistory, HertzMindlin)}
 MODEL_NAMES = tuple(MODELS)  # the values of ``grains.contact_model``
 DEFAULT_MODEL = LinearHistory.name
 # the flat [grains] fields of every model's options: {field: (its model, its default)}
-OPTION_FIELDS = {field: (cls.name, cls.scenario_defaults[field])
-                 for cls in MODELS.values() for field in cls.scenario_fields.values()}
+OPTION_FIELDS = {
+    field: (cls.name, cls.scenario_defaults[field])
+    for cls in MODELS.values()
+    for field in cls.scenario_fields.values()
+}
 
 
 def model_named(model=DEFAULT_MODEL) -> ContactModelBase:
@@ -58,16 +61,17 @@ def model_of(name: str, options: dict, impact_speed_m_per_s: float = 1.0) -> Con
     """The model ``name`` with its options {flat [grains] field: value}: the scenario's
     (``GrainSpec.contact``)."""
     cls = MODELS[name]
-    return cls.from_options({key: options[field] for key, field in cls.scenario_fields.items()
-                             if field in options}, impact_speed_m_per_s)
+    return cls.from_options(
+        {key: options[field] for key, field in cls.scenario_fields.items() if field in options},
+        impact_speed_m_per_s,
+    )
 
 
 def check_options(name: str, options: dict, field_of=lambda f: f"grains.{f}"):
     """Refuse another model's option set away from its default, naming the field."""
     for field, (owner, default) in OPTION_FIELDS.items():
         if owner != name and options.get(field, default) != default:
-            raise ConfigError(field_of(field), options[field],
-                              f"only with contact_model {owner!r}")
+            raise ConfigError(field_of(field), options[field], f"only with contact_model {owner!r}")
 
 
 def contact_section(data: dict, where: str = "grains") -> dict:
@@ -80,8 +84,11 @@ def contact_section(data: dict, where: str = "grains") -> dict:
     out = dict(data)
     section = out.pop("contact")
     if not isinstance(section, dict):
-        raise ConfigError(f"{where}.contact", section, "must be a table (model = NAME, "
-                          "and the model's own fields)")
+        raise ConfigError(
+            f"{where}.contact",
+            section,
+            "must be a table (model = NAME, and the model's own fields)",
+        )
     section = dict(section)
     name = section.pop("model", out.get("contact_model", DEFAULT_MODEL))
     if name not in MODELS:
@@ -90,14 +97,20 @@ def contact_section(data: dict, where: str = "grains") -> dict:
     cls = MODELS[name]
     for key, value in section.items():
         if key not in cls.scenario_fields:
-            raise ConfigError(f"{where}.contact.{key}", value,
-                              f"not a field of the {name} contact model (its fields: "
-                              f"{['model', *cls.scenario_fields]})")
+            raise ConfigError(
+                f"{where}.contact.{key}",
+                value,
+                f"not a field of the {name} contact model (its fields: "
+                f"{['model', *cls.scenario_fields]})",
+            )
         flat[cls.scenario_fields[key]] = value
     for field, value in flat.items():
         if field in out and out[field] != value:
-            raise ConfigError(f"{where}.{field}", out[field],
-                              f"given again as [{where}.contact] {value!r}: write it once")
+            raise ConfigError(
+                f"{where}.{field}",
+                out[field],
+                f"given again as [{where}.contact] {value!r}: write it once",
+            )
         out[field] = value
     return out
 
@@ -107,11 +120,25 @@ def section_doc() -> str:
     rows = []
     for name, cls in MODELS.items():
         keys = ", ".join(f"`{k}` (`{f}`)" for k, f in cls.scenario_fields.items())
-        rows.append(f"`model = \"{name}\"`" + (f": {keys}" if keys else ""))
+        rows.append(f'`model = "{name}"`' + (f": {keys}" if keys else ""))
     return "; ".join(rows)
 
 
-__all__ = ["DEFAULT_MODEL", "MODELS", "MODEL_NAMES", "ONE_GAMMA_N", "OPTION_FIELDS",
-           "PER_PAIR", "ContactModel", "ContactModelBase", "HertzMindlin", "LinearHistory",
-           "LinearHistoryPairGranular", "check_options", "contact_section", "model_named",
-           "model_of", "section_doc"]
+__all__ = [
+    "DEFAULT_MODEL",
+    "MODELS",
+    "MODEL_NAMES",
+    "ONE_GAMMA_N",
+    "OPTION_FIELDS",
+    "PER_PAIR",
+    "ContactModel",
+    "ContactModelBase",
+    "HertzMindlin",
+    "LinearHistory",
+    "LinearHistoryPairGranular",
+    "check_options",
+    "contact_section",
+    "model_named",
+    "model_of",
+    "section_doc",
+]

@@ -20,7 +20,7 @@ import numpy as np
 from graindrag.errors import ConfigError
 
 # the two ways the normal dashpot may be set (``Simulation(damping=...)``)
-PER_PAIR = "per_pair"        # eta_n = 2 zeta sqrt(k_n m_eff) for every particle pair
+PER_PAIR = "per_pair"  # eta_n = 2 zeta sqrt(k_n m_eff) for every particle pair
 ONE_GAMMA_N = "lammps_gran"  # LAMMPS gran/*'s one global gamma_n, eta_n = m_eff gamma_n
 
 
@@ -29,17 +29,24 @@ class ContactModel(Protocol):
     """The interface of a contact model: what the Simulation, the engines, the scenario,
     the stability analysis and the LAMMPS backend use."""
 
-    name: str                        # the scenario's ``grains.contact_model``
-    kernel_id: int                   # the law the kernels apply (kernels.contact)
-    n_params: int                    # floats per pair of species in ``params``
-    history_width: int               # floats of tangential history per contact
-    required: tuple[str, ...]        # the Material fields the model reads
-    lammps_damping: str              # the Simulation damping its LAMMPS deck implies
+    name: str  # the scenario's ``grains.contact_model``
+    kernel_id: int  # the law the kernels apply (kernels.contact)
+    n_params: int  # floats per pair of species in ``params``
+    history_width: int  # floats of tangential history per contact
+    required: tuple[str, ...]  # the Material fields the model reads
+    lammps_damping: str  # the Simulation damping its LAMMPS deck implies
 
     def check_materials(self, materials) -> None: ...
 
-    def pack(self, materials, floor, mass_of_species: dict, *, damping: str = PER_PAIR,
-             clamped: bool = False) -> np.ndarray: ...
+    def pack(
+        self,
+        materials,
+        floor,
+        mass_of_species: dict,
+        *,
+        damping: str = PER_PAIR,
+        clamped: bool = False,
+    ) -> np.ndarray: ...
 
     def table(self, materials, floor, clamped: bool = False): ...
 
@@ -47,8 +54,17 @@ class ContactModel(Protocol):
 
     def check_time_scales(self, materials, radius_m: float, dt_s: float) -> None: ...
 
-    def time_step_report(self, dt_s, integrator, params, pairs, *, field="dt_s",
-                         materials=None, smallest_radius_m=None) -> dict: ...
+    def time_step_report(
+        self,
+        dt_s,
+        integrator,
+        params,
+        pairs,
+        *,
+        field="dt_s",
+        materials=None,
+        smallest_radius_m=None,
+    ) -> dict: ...
 
     def linearised(self, p, delta, reff, meff): ...
 
@@ -100,20 +116,23 @@ class ContactModelBase(ABC):
     def describe(self) -> str:
         """The model and its options, for a report line."""
         opts = self.scenario_options()
-        return self.name + (" (" + ", ".join(f"{k} {v}" for k, v in opts.items()) + ")"
-                            if opts else "")
+        return self.name + (
+            " (" + ", ".join(f"{k} {v}" for k, v in opts.items()) + ")" if opts else ""
+        )
 
     # ------------------------------------------------------------ materials
     def check_materials(self, materials):
         for k, m in enumerate(materials):
             for name in self.required:
                 if getattr(m, name) is None:
-                    raise ConfigError(name, None, f"material {k} needs it for the {self.name} "
-                                      "contact model")
+                    raise ConfigError(
+                        name, None, f"material {k} needs it for the {self.name} contact model"
+                    )
 
     @abstractmethod
-    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR,
-             clamped=False) -> np.ndarray:
+    def pack(
+        self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR, clamped=False
+    ) -> np.ndarray:
         """params[S + 1, S + 1, n_params] for species of these materials (the floor
         last); ``mass_of_species``: {species: the one mass of its particles}."""
 
@@ -135,9 +154,17 @@ class ContactModelBase(ABC):
         these materials whose smallest radius is ``radius_m`` (warnings); none here."""
         return None
 
-    def time_step_report(self, dt_s: float, integrator: str, params, pairs, *,
-                         field: str = "dt_s", materials=None,
-                         smallest_radius_m: float | None = None) -> dict:
+    def time_step_report(
+        self,
+        dt_s: float,
+        integrator: str,
+        params,
+        pairs,
+        *,
+        field: str = "dt_s",
+        materials=None,
+        smallest_radius_m: float | None = None,
+    ) -> dict:
         """The time-step check, for the Scenario and the Simulation alike: the modes of
         every pair in ``pairs``, (label, a, b, inv_m_a, inv_m_b, r_a, r_b) with
         ``params[a, b]`` its parameters, checked against ``integrator``'s stability

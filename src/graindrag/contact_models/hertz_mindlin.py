@@ -103,16 +103,27 @@ class HertzMindlin(ContactModelBase):
     scenario_fields = {"damping": "hertz_damping", "tangential": "hertz_tangential"}
     scenario_defaults = {"hertz_damping": DAMPINGS[0], "hertz_tangential": KH.TANGENTIAL_MODELS[0]}
 
-    def __init__(self, damping: str = "coeff_restitution", reference_speed_m_per_s: float = 1.0,
-                 viscoelastic_eta0_per_m_s: float | None = None, tangential: str = "mindlin"):
+    def __init__(
+        self,
+        damping: str = "coeff_restitution",
+        reference_speed_m_per_s: float = 1.0,
+        viscoelastic_eta0_per_m_s: float | None = None,
+        tangential: str = "mindlin",
+    ):
         if damping not in DAMPINGS:
             raise ConfigError("grains.hertz_damping", damping, f"must be one of {list(DAMPINGS)}")
         if tangential not in KH.TANGENTIAL_MODELS:
-            raise ConfigError("grains.hertz_tangential", tangential,
-                              f"must be one of {list(KH.TANGENTIAL_MODELS)}")
+            raise ConfigError(
+                "grains.hertz_tangential",
+                tangential,
+                f"must be one of {list(KH.TANGENTIAL_MODELS)}",
+            )
         if damping == "viscoelastic" and not (viscoelastic_eta0_per_m_s or 0) > 0:
-            raise ConfigError("viscoelastic_eta0_per_m_s", viscoelastic_eta0_per_m_s,
-                              "must be > 0 with damping='viscoelastic'")
+            raise ConfigError(
+                "viscoelastic_eta0_per_m_s",
+                viscoelastic_eta0_per_m_s,
+                "must be > 0 with damping='viscoelastic'",
+            )
         if not (math.isfinite(reference_speed_m_per_s) and reference_speed_m_per_s > 0):
             raise ConfigError("reference_speed_m_per_s", reference_speed_m_per_s, "must be > 0")
         self.damping = damping
@@ -126,8 +137,9 @@ class HertzMindlin(ContactModelBase):
         return type(other) is type(self) and vars(self) == vars(other)
 
     def __hash__(self):
-        return hash((self.name, self.damping, self.reference_speed_m_per_s, self.eta0,
-                     self.tangential))
+        return hash(
+            (self.name, self.damping, self.reference_speed_m_per_s, self.eta0, self.tangential)
+        )
 
     @classmethod
     def from_options(cls, options: dict, impact_speed_m_per_s: float = 1.0):
@@ -141,15 +153,15 @@ class HertzMindlin(ContactModelBase):
     def describe(self) -> str:
         return f"{self.name} (damping {self.damping})"
 
-    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR,
-             clamped=False):
+    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR, clamped=False):
         """params[S + 1, S + 1, P] (the floor last); ``damping`` must be ``per_pair``
         (LAMMPS's one-gamma_n ``gran/*`` styles are linear)."""
         if damping != PER_PAIR:
             raise ConfigError("damping", damping, "the hertz_mindlin model damps per pair")
         if clamped:
-            raise ConfigError("clamp_damping", "restitution",
-                              "not defined for the hertz_mindlin model")
+            raise ConfigError(
+                "clamp_damping", "restitution", "not defined for the hertz_mindlin model"
+            )
         mats = list(materials) + [floor if floor is not None else materials[0]]
         self.check_materials(mats)
         s = len(mats)
@@ -157,13 +169,16 @@ class HertzMindlin(ContactModelBase):
         for a, ma in enumerate(mats):
             for b, mb in enumerate(mats):
                 e_ab = math.sqrt(ma.restitution * mb.restitution)
-                p[a, b, KH.P_E] = mix_modulus(ma.youngs_modulus_Pa, ma.poisson_ratio,
-                                              mb.youngs_modulus_Pa, mb.poisson_ratio)
-                p[a, b, KH.P_G] = mix_shear(ma.youngs_modulus_Pa, ma.poisson_ratio,
-                                            mb.youngs_modulus_Pa, mb.poisson_ratio)
+                p[a, b, KH.P_E] = mix_modulus(
+                    ma.youngs_modulus_Pa, ma.poisson_ratio, mb.youngs_modulus_Pa, mb.poisson_ratio
+                )
+                p[a, b, KH.P_G] = mix_shear(
+                    ma.youngs_modulus_Pa, ma.poisson_ratio, mb.youngs_modulus_Pa, mb.poisson_ratio
+                )
                 p[a, b, KC.P_MU] = math.sqrt(ma.friction * mb.friction)
-                p[a, b, KC.P_XT] = math.sqrt(ma.tangential_damping_ratio
-                                             * mb.tangential_damping_ratio)
+                p[a, b, KC.P_XT] = math.sqrt(
+                    ma.tangential_damping_ratio * mb.tangential_damping_ratio
+                )
                 p[a, b, KH.P_TANGENTIAL] = KH.TANGENTIAL_MODELS.index(self.tangential)
                 if self.damping == "coeff_restitution":
                     p[a, b, KH.P_DAMP] = KH.restitution_alpha(e_ab)
@@ -188,8 +203,11 @@ class HertzMindlin(ContactModelBase):
 
     def _zeta(self, p, meff, a):
         knfac = 4.0 / 3.0 * p[KH.P_E] * a
-        eta = (p[KH.P_DAMP] * meff * a if self.damping == "viscoelastic"
-               else p[KH.P_DAMP] * math.sqrt(meff * knfac))
+        eta = (
+            p[KH.P_DAMP] * meff * a
+            if self.damping == "viscoelastic"
+            else p[KH.P_DAMP] * math.sqrt(meff * knfac)
+        )
         return eta, min(eta / (2.0 * math.sqrt(2.0 * p[KH.P_E] * a * meff)), 0.999)
 
     def modes(self, label, p, inv_m_i, inv_m_j, r_i=None, r_j=None):
@@ -214,13 +232,19 @@ class HertzMindlin(ContactModelBase):
     def check_rayleigh(self, materials, radius_m, dt_s, stacklevel=4):
         """The Rayleigh time of the smallest grain of each material (s); warns when
         dt_s > 0.2 of the shortest."""
-        t_r = min(math.pi * radius_m * math.sqrt(m.density_kg_per_m3 * 2 * (1 + m.poisson_ratio)
-                                                 / m.youngs_modulus_Pa)
-                  / (0.1631 * m.poisson_ratio + 0.8766) for m in materials)
+        t_r = min(
+            math.pi
+            * radius_m
+            * math.sqrt(m.density_kg_per_m3 * 2 * (1 + m.poisson_ratio) / m.youngs_modulus_Pa)
+            / (0.1631 * m.poisson_ratio + 0.8766)
+            for m in materials
+        )
         if dt_s > 0.2 * t_r:
-            warnings.warn(f"dt_s = {dt_s:g} is {dt_s / t_r:.2f} of the Rayleigh time "
-                          f"{t_r:.3g} s (Hertz-Mindlin beds are usually run below 0.2)",
-                          stacklevel=stacklevel)
+            warnings.warn(
+                f"dt_s = {dt_s:g} is {dt_s / t_r:.2f} of the Rayleigh time "
+                f"{t_r:.3g} s (Hertz-Mindlin beds are usually run below 0.2)",
+                stacklevel=stacklevel,
+            )
         return t_r
 
     def linearised(self, p, delta, reff, meff):
@@ -228,8 +252,11 @@ class HertzMindlin(ContactModelBase):
         dF_n/d delta = 2 E_eff a and 8 G_eff a, and the law's damping."""
         a = np.sqrt(np.maximum(delta, 0.0) * reff)
         knfac = 4.0 / 3.0 * p[:, KH.P_E] * a
-        eta = np.where(p[:, KH.P_DAMPKIND] == 0.0, p[:, KH.P_DAMP] * np.sqrt(meff * knfac),
-                       p[:, KH.P_DAMP] * meff * a)
+        eta = np.where(
+            p[:, KH.P_DAMPKIND] == 0.0,
+            p[:, KH.P_DAMP] * np.sqrt(meff * knfac),
+            p[:, KH.P_DAMP] * meff * a,
+        )
         return 2.0 * p[:, KH.P_E] * a, 8.0 * p[:, KH.P_G] * a, eta, p[:, KC.P_XT] * eta
 
     def tangential_overlap_coupling(self, p, delta, reff, xi, normal):
@@ -255,8 +282,14 @@ class HertzMindlin(ContactModelBase):
         elif kind == "mindlin_rescale/force":
             factor = mag / (2.0 * d)
         else:
-            factor = (2.0 if kind == "mindlin_rescale" else 1.0) * \
-                8.0 * p[:, KH.P_G] * a * mag / (2.0 * d)
+            factor = (
+                (2.0 if kind == "mindlin_rescale" else 1.0)
+                * 8.0
+                * p[:, KH.P_G]
+                * a
+                * mag
+                / (2.0 * d)
+            )
         kc = np.where(p[:, KH.P_NORMAL] == 0.0, factor, 0.0)
         unit = np.where(mag[:, None] > 0, xt / np.where(mag > 0, mag, 1.0)[:, None], 0.0)
         tdir = -unit if kind.endswith("/force") else unit  # the force kinds store -k_t a xi
@@ -268,8 +301,12 @@ class HertzMindlin(ContactModelBase):
         = (4/5) B(2/5, 1/2) (15/16)^(2/5) (m_eff^2 / (R_eff E_eff^2 v))^(1/5)
         = 2.868 (m_eff^2 / (R_eff E_eff^2 v))^(1/5) (Johnson, Contact Mechanics, 11.4)."""
         beta = math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)
-        return (0.8 * beta * (15.0 / 16.0) ** 0.4
-                * (meff**2 / (reff * p[KH.P_E] ** 2 * speed_m_per_s)) ** 0.2)
+        return (
+            0.8
+            * beta
+            * (15.0 / 16.0) ** 0.4
+            * (meff**2 / (reff * p[KH.P_E] ** 2 * speed_m_per_s)) ** 0.2
+        )
 
     # ----------------------------------------------------------------- LAMMPS
     def _lammps_args(self, p, e_ab, limit):
@@ -286,10 +323,12 @@ class HertzMindlin(ContactModelBase):
             damp, e_arg = "damping coeff_restitution", KH.restitution_of_alpha(p[KH.P_DAMP])
         elif self.damping == "tsuji_lammps_2025":
             damp = "damping tsuji"
-        return (f"hertz/material {float(2.0 * p[KH.P_E])!r} {float(e_arg)!r} 0.0 {damp} "
-                f"tangential {self.tangential} {float(8.0 * p[KH.P_G])!r} "
-                f"{float(p[KC.P_XT])!r} "
-                f"{float(p[KC.P_MU])!r}{limit}")
+        return (
+            f"hertz/material {float(2.0 * p[KH.P_E])!r} {float(e_arg)!r} 0.0 {damp} "
+            f"tangential {self.tangential} {float(8.0 * p[KH.P_G])!r} "
+            f"{float(p[KC.P_XT])!r} "
+            f"{float(p[KC.P_MU])!r}{limit}"
+        )
 
     def lammps_contact(self, sim):
         """(pair commands, the ``fix wall/gran granular`` model arguments): ``pair_style
@@ -301,8 +340,10 @@ class HertzMindlin(ContactModelBase):
         for a in range(n):
             for b in range(a, n):
                 e_ab = math.sqrt(mats[a].restitution * mats[b].restitution)
-                pair.append(f"pair_coeff {a + 1} {b + 1} "
-                            + self._lammps_args(sim.params[a, b], e_ab, limit))
+                pair.append(
+                    f"pair_coeff {a + 1} {b + 1} "
+                    + self._lammps_args(sim.params[a, b], e_ab, limit)
+                )
         e_w = math.sqrt(mats[0].restitution * mats[-1].restitution)
         if np.any(sim.species_by_id[~sim.driven_by_id] != 0):
             raise ValueError("the floor of the LAMMPS deck is written for species 0's grains")

@@ -22,7 +22,7 @@ from graindrag.kernels import hertz_mindlin as KH
 from graindrag.materials import ContactTable
 
 GRAN_HOOKE_HISTORY = "gran_hooke_history"  # the style of LAMMPS pair gran/hooke/history
-PAIR_GRANULAR = "pair_granular"            # ... of LAMMPS pair granular hooke
+PAIR_GRANULAR = "pair_granular"  # ... of LAMMPS pair granular hooke
 
 
 class LinearHistory(ContactModelBase):
@@ -74,8 +74,7 @@ class LinearHistory(ContactModelBase):
         self.check_materials(list(materials) + ([floor] if floor is not None else []))
         return ContactTable(list(materials), floor, clamped=clamped)
 
-    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR,
-             clamped=False):
+    def pack(self, materials, floor, mass_of_species: dict, *, damping=PER_PAIR, clamped=False):
         """params[S + 1, S + 1, P] for species of these materials (the floor last).
 
         ``mass_of_species``: {species: the one mass of its particles} for the species that
@@ -91,16 +90,20 @@ class LinearHistory(ContactModelBase):
         self._mark(p)
         if damping == ONE_GAMMA_N:
             if len(mass_of_species) != s - 1 or 0 not in mass_of_species:
-                raise ConfigError("damping", damping,
-                                  "needs one mass per species (LAMMPS has one global gamma_n)")
+                raise ConfigError(
+                    "damping", damping, "needs one mass per species (LAMMPS has one global gamma_n)"
+                )
             m0 = mass_of_species[0] * mass_of_species[0] / (2 * mass_of_species[0])
             gamma_n = KC.damping_coefficient(t.zeta[0, 0], t.kn[0, 0], m0) / m0
         for a, ma in mass_of_species.items():
             for b, mb in mass_of_species.items():
                 meff = ma * mb / (ma + mb)
                 p[a, b, KC.P_MEFF] = meff
-                p[a, b, KC.P_ETAN] = (meff * gamma_n if damping == ONE_GAMMA_N else
-                                      KC.damping_coefficient(t.zeta[a, b], t.kn[a, b], meff))
+                p[a, b, KC.P_ETAN] = (
+                    meff * gamma_n
+                    if damping == ONE_GAMMA_N
+                    else KC.damping_coefficient(t.zeta[a, b], t.kn[a, b], meff)
+                )
             p[a, f, KC.P_MEFF] = ma
             p[a, f, KC.P_ETAN] = KC.damping_coefficient(t.zeta[a, f], t.kn[a, f], ma)
         return p
@@ -114,15 +117,17 @@ class LinearHistory(ContactModelBase):
     def modes(self, label, p, inv_m_i, inv_m_j, r_i=None, r_j=None):
         """The normal and tangential oscillators of a contact with parameters
         ``p = params[a, b]`` (``integrators.contact_modes``)."""
-        return contact_modes(label, p[KC.P_KN], p[KC.P_KT], p[KC.P_ZETA], p[KC.P_XT],
-                             inv_m_i, inv_m_j, p[KC.P_MU])
+        return contact_modes(
+            label, p[KC.P_KN], p[KC.P_KT], p[KC.P_ZETA], p[KC.P_XT], inv_m_i, inv_m_j, p[KC.P_MU]
+        )
 
     def linearised(self, p, delta, reff, meff):
         """(k_n, k_t, eta_n, eta_t) per contact, arrays: the law's stiffnesses and
         damping (constant here) for the linear stability analysis; ``p`` rows of params."""
         kn = p[:, KC.P_KN]
-        eta = np.where(p[:, KC.P_MEFF] > 0, p[:, KC.P_ETAN],
-                       2.0 * p[:, KC.P_ZETA] * np.sqrt(kn * meff))
+        eta = np.where(
+            p[:, KC.P_MEFF] > 0, p[:, KC.P_ETAN], 2.0 * p[:, KC.P_ZETA] * np.sqrt(kn * meff)
+        )
         return kn, p[:, KC.P_KT], eta, p[:, KC.P_XT] * eta
 
     def collision_time(self, p, meff, reff=None, speed_m_per_s=None):
@@ -142,14 +147,21 @@ class LinearHistory(ContactModelBase):
             return self._lammps_granular(sim)
         kn, kt, zeta, xt, mu = (float(a[0, 0]) for a in t.arrays())
         mats = t.materials
-        contact = ("stiffness_normal_N_per_m", "stiffness_tangential_N_per_m", "restitution",
-                   "friction", "tangential_damping_ratio")
+        contact = (
+            "stiffness_normal_N_per_m",
+            "stiffness_tangential_N_per_m",
+            "restitution",
+            "friction",
+            "tangential_damping_ratio",
+        )
         for m_ in mats[1:]:
             for name in contact:
                 if getattr(m_, name) != getattr(mats[0], name):
-                    raise ValueError(f"gran/hooke/history has one set of contact coefficients: "
-                                     f"{name} = {getattr(m_, name)} differs from the grains' "
-                                     f"{getattr(mats[0], name)}")
+                    raise ValueError(
+                        f"gran/hooke/history has one set of contact coefficients: "
+                        f"{name} = {getattr(m_, name)} differs from the grains' "
+                        f"{getattr(mats[0], name)}"
+                    )
         if sim.driven_by_id.any() and sim.damping != ONE_GAMMA_N:
             raise ValueError("with a driven body, build the Simulation with damping='lammps_gran'")
         meff = 0.5 * m
@@ -158,10 +170,15 @@ class LinearHistory(ContactModelBase):
         kn_w, kt_w, zeta_w, xt_w, mu_w = (float(a[0, f]) for a in t.arrays())
         gamma_w = 2 * zeta_w * math.sqrt(kn_w / m)
         lim = " limit_damping" if sim.no_attraction else ""
-        pair = [f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} "
-                f"{mu!r} 1{lim}", "pair_coeff * *"]
-        wall = (f"hooke {kn_w!r} {gamma_w!r} damping mass_velocity tangential linear_history "
-                f"{kt_w!r} {xt_w!r} {mu_w!r}{lim}")
+        pair = [
+            f"pair_style gran/hooke/history {kn!r} {kt!r} {gamma_n!r} {xt * gamma_n!r} "
+            f"{mu!r} 1{lim}",
+            "pair_coeff * *",
+        ]
+        wall = (
+            f"hooke {kn_w!r} {gamma_w!r} damping mass_velocity tangential linear_history "
+            f"{kt_w!r} {xt_w!r} {mu_w!r}{lim}"
+        )
         return pair, wall
 
     def _lammps_granular(self, sim):
@@ -177,14 +194,18 @@ class LinearHistory(ContactModelBase):
         law within pair granular, does not give gran/hooke/history's forces: a sticking
         oblique contact spins 23 % faster; measured, so not used.)"""
         if self.style != PAIR_GRANULAR:
-            raise ValueError("grains of unequal sizes map to LAMMPS pair granular, whose "
-                             "linear law has other conventions than gran/hooke/history: "
-                             "build the Simulation with "
-                             "LinearHistory(style='pair_granular') "
-                             "([grains] linear_history_style = \"pair_granular\")")
+            raise ValueError(
+                "grains of unequal sizes map to LAMMPS pair granular, whose "
+                "linear law has other conventions than gran/hooke/history: "
+                "build the Simulation with "
+                "LinearHistory(style='pair_granular') "
+                '([grains] linear_history_style = "pair_granular")'
+            )
         if sim.damping != PER_PAIR:
-            raise ValueError("pair granular's damping is per particle pair: build the "
-                             "Simulation with damping='per_pair'")
+            raise ValueError(
+                "pair granular's damping is per particle pair: build the "
+                "Simulation with damping='per_pair'"
+            )
         if np.any(sim.species_by_id[~sim.driven_by_id] != 0):
             raise ValueError("the floor of the LAMMPS deck is written for species 0's grains")
         lim = " limit_damping" if sim.no_attraction else ""
@@ -194,12 +215,13 @@ class LinearHistory(ContactModelBase):
         def args(a, b):
             kn, kt, xt, mu = (float(p[a, b, k]) for k in (KC.P_KN, KC.P_KT, KC.P_XT, KC.P_MU))
             e = restitution_of_damping(float(p[a, b, KC.P_ZETA]))
-            return (f"hooke {kn!r} {e!r} damping coeff_restitution tangential "
-                    f"linear_history {kt!r} {xt!r} {mu!r}{lim}")
+            return (
+                f"hooke {kn!r} {e!r} damping coeff_restitution tangential "
+                f"linear_history {kt!r} {xt!r} {mu!r}{lim}"
+            )
 
         pair = ["pair_style granular"]
-        pair += [f"pair_coeff {a + 1} {b + 1} " + args(a, b)
-                 for a in range(n) for b in range(a, n)]
+        pair += [f"pair_coeff {a + 1} {b + 1} " + args(a, b) for a in range(n) for b in range(a, n)]
         return pair, args(0, n)
 
 
@@ -224,8 +246,12 @@ class LinearHistoryPairGranular(LinearHistory):
 
     def _check_damping(self, damping):
         if damping == ONE_GAMMA_N:
-            raise ConfigError("damping", damping, "LinearHistory(style='pair_granular') "
-                              "damps per particle pair (LAMMPS pair granular); use 'per_pair'")
+            raise ConfigError(
+                "damping",
+                damping,
+                "LinearHistory(style='pair_granular') "
+                "damps per particle pair (LAMMPS pair granular); use 'per_pair'",
+            )
 
     def _mark(self, p):
         p[..., KH.P_NORMAL] = 1.0  # the same k_n, k_t, zeta slots (P_E, P_G, P_DAMP)

@@ -36,13 +36,21 @@ def particle_arrays(state) -> dict:
     ids, image, f, tau.  Both engines start from them."""
     n = state.n
     driven = state.driven.copy()
-    return dict(x=state.position_m.copy(), v=state.velocity_m_per_s.copy(),
-                omega=state.omega_rad_per_s.copy(), radius=state.radius_m.copy(),
-                mass=state.mass_kg.copy(), species=state.species.astype(np.int32),
-                driven=driven, inv_mass=np.where(driven, 0.0, 1.0 / state.mass_kg),
-                inv_inertia=np.where(driven, 0.0, 1.0 / state.inertia_kg_m2),
-                ids=np.arange(n, dtype=np.int64), image=np.zeros((n, 3), dtype=np.int32),
-                f=np.zeros((n, 3)), tau=np.zeros((n, 3)))
+    return dict(
+        x=state.position_m.copy(),
+        v=state.velocity_m_per_s.copy(),
+        omega=state.omega_rad_per_s.copy(),
+        radius=state.radius_m.copy(),
+        mass=state.mass_kg.copy(),
+        species=state.species.astype(np.int32),
+        driven=driven,
+        inv_mass=np.where(driven, 0.0, 1.0 / state.mass_kg),
+        inv_inertia=np.where(driven, 0.0, 1.0 / state.inertia_kg_m2),
+        ids=np.arange(n, dtype=np.int64),
+        image=np.zeros((n, 3), dtype=np.int32),
+        f=np.zeros((n, 3)),
+        tau=np.zeros((n, 3)),
+    )
 
 
 def uniform_species(species, large) -> int:
@@ -61,10 +69,39 @@ class CpuEngine:
     device = "cpu"
     precision = "double"
     # the engine's own arrays a checkpoint saves, then its neighbour list's
-    _SAVED_ARRAYS = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
-                     "inv_inertia", "ids", "image", "f", "tau", "large", "stats")
-    _PERMUTED = ("x", "v", "omega", "radius", "mass", "species", "driven", "inv_mass",
-                 "inv_inertia", "ids", "image", "f", "tau", "large")
+    _SAVED_ARRAYS = (
+        "x",
+        "v",
+        "omega",
+        "radius",
+        "mass",
+        "species",
+        "driven",
+        "inv_mass",
+        "inv_inertia",
+        "ids",
+        "image",
+        "f",
+        "tau",
+        "large",
+        "stats",
+    )
+    _PERMUTED = (
+        "x",
+        "v",
+        "omega",
+        "radius",
+        "mass",
+        "species",
+        "driven",
+        "inv_mass",
+        "inv_inertia",
+        "ids",
+        "image",
+        "f",
+        "tau",
+        "large",
+    )
     # sleeping grains (``graindrag.sleep``): the thresholds, or None (sleep off); with
     # them, per grain, the arrays below (``kernels.sleep``), permuted and saved with the
     # others
@@ -72,7 +109,7 @@ class CpuEngine:
     _SLEEP_ARRAYS = ("asleep", "calm", "f_frozen", "tau_frozen")
 
     def __init__(self, sim, state, integrator: str, *, large, rmax_small, sort_every):
-        self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
+        self.sim = sim  # the configuration it runs: box, dt, model, params, gravity
         n = state.n
         self.n = n
         self.__dict__.update(particle_arrays(state))
@@ -83,8 +120,9 @@ class CpuEngine:
         # largest overlaps since the last check: (fraction, id, partner id, step)
         self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         self._inv = None
-        self.neighbours = NeighbourList(n, sim.box, sim.skin, rmax_small, self.nthreads,
-                                        sort_every, sim.model.history_width)
+        self.neighbours = NeighbourList(
+            n, sim.box, sim.skin, rmax_small, self.nthreads, sort_every, sim.model.history_width
+        )
         self.integrator = INTEGRATORS[integrator]()
         self.integrator.attach(self)
 
@@ -124,25 +162,93 @@ class CpuEngine:
         model = s.model.kernel_id
         if self.sleep is not None:
             KF.pair_forces_sleeping(
-                self.x, self.v, self.omega, self.radius, self.mass, self.species,
-                self.inv_mass, nl.row_ptr, nl.nbr, nl.hist, nl.chunk_rows, s.box.length_x_m,
-                s.box.length_z_m, model, s.params, s.no_attraction, s.dt, update, g[0], g[1],
-                g[2], self.f, self.tau, nl.spill_f, nl.spill_t, nl.spill_len, self.stats,
-                self._uniform, self.asleep, self.row_skip, self.wake, self.f_frozen,
-                self.tau_frozen)
+                self.x,
+                self.v,
+                self.omega,
+                self.radius,
+                self.mass,
+                self.species,
+                self.inv_mass,
+                nl.row_ptr,
+                nl.nbr,
+                nl.hist,
+                nl.chunk_rows,
+                s.box.length_x_m,
+                s.box.length_z_m,
+                model,
+                s.params,
+                s.no_attraction,
+                s.dt,
+                update,
+                g[0],
+                g[1],
+                g[2],
+                self.f,
+                self.tau,
+                nl.spill_f,
+                nl.spill_t,
+                nl.spill_len,
+                self.stats,
+                self._uniform,
+                self.asleep,
+                self.row_skip,
+                self.wake,
+                self.f_frozen,
+                self.tau_frozen,
+            )
         else:
-            KF.pair_forces(self.x, self.v, self.omega, self.radius, self.mass, self.species,
-                           self.inv_mass, nl.row_ptr, nl.nbr, nl.hist, nl.chunk_rows,
-                           s.box.length_x_m, s.box.length_z_m, model, s.params,
-                           s.no_attraction, s.dt, update,
-                           g[0], g[1], g[2], self.f, self.tau, nl.spill_f, nl.spill_t,
-                           nl.spill_len, self.stats, self._uniform)
+            KF.pair_forces(
+                self.x,
+                self.v,
+                self.omega,
+                self.radius,
+                self.mass,
+                self.species,
+                self.inv_mass,
+                nl.row_ptr,
+                nl.nbr,
+                nl.hist,
+                nl.chunk_rows,
+                s.box.length_x_m,
+                s.box.length_z_m,
+                model,
+                s.params,
+                s.no_attraction,
+                s.dt,
+                update,
+                g[0],
+                g[1],
+                g[2],
+                self.f,
+                self.tau,
+                nl.spill_f,
+                nl.spill_t,
+                nl.spill_len,
+                self.stats,
+                self._uniform,
+            )
         if nl.floor_idx.shape[0]:
-            KF.floor_forces(nl.floor_idx, self.f, self.tau, self.x, self.v, self.omega,
-                            self.radius, self.mass, self.species, s.floor_species,
-                            model, s.params, s.no_attraction,
-                            nl.floor_hist, s.dt, update, nl.floor_force, nl.floor_overlap,
-                            *s.floor_state)
+            KF.floor_forces(
+                nl.floor_idx,
+                self.f,
+                self.tau,
+                self.x,
+                self.v,
+                self.omega,
+                self.radius,
+                self.mass,
+                self.species,
+                s.floor_species,
+                model,
+                s.params,
+                s.no_attraction,
+                nl.floor_hist,
+                s.dt,
+                update,
+                nl.floor_force,
+                nl.floor_overlap,
+                *s.floor_state,
+            )
         if update:
             self._track_overlaps(step)
 
@@ -154,10 +260,23 @@ class CpuEngine:
         skip = self.inv_mass == 0.0
         grid.update(self.x, self.radius, skip)
         g = self.sim.gravity
-        KG.gas_forces(self.x, self.v, self.radius, self.mass, self.inv_mass, self.f,
-                      *grid.args(), LAWS[gas.drag_law], float(u_m_per_s),
-                      gas.density_kg_per_m3, gas.viscosity_pa_s, g[0], g[1], g[2],
-                      self.gas_force)
+        KG.gas_forces(
+            self.x,
+            self.v,
+            self.radius,
+            self.mass,
+            self.inv_mass,
+            self.f,
+            *grid.args(),
+            LAWS[gas.drag_law],
+            float(u_m_per_s),
+            gas.density_kg_per_m3,
+            gas.viscosity_pa_s,
+            g[0],
+            g[1],
+            g[2],
+            self.gas_force,
+        )
 
     def _track_overlaps(self, step):
         """Keep the largest grain and floor overlaps since the last blow-up check, with
@@ -166,14 +285,22 @@ class CpuEngine:
         s = self.stats
         c = int(np.argmax(s[:, 1]))
         if s[c, 1] > self._worst_pair[0]:
-            self._worst_pair = (float(s[c, 1]), int(self.ids[int(s[c, 2])]),
-                                int(self.ids[int(s[c, 3])]), step)
+            self._worst_pair = (
+                float(s[c, 1]),
+                int(self.ids[int(s[c, 2])]),
+                int(self.ids[int(s[c, 3])]),
+                step,
+            )
         fo = self.neighbours.floor_overlap
         if fo.size:
             k = int(np.argmax(fo))
             if fo[k] > self._worst_floor[0]:
-                self._worst_floor = (float(fo[k]), int(self.ids[self.neighbours.floor_idx[k]]),
-                                     -1, step)
+                self._worst_floor = (
+                    float(fo[k]),
+                    int(self.ids[self.neighbours.floor_idx[k]]),
+                    -1,
+                    step,
+                )
 
     def check(self, step: int, max_overlap_fraction: float):
         """Raise :class:`SimulationBlowUp` on non-finite values or a runaway overlap."""
@@ -183,12 +310,20 @@ class CpuEngine:
         (worst, i, j, at), (fworst, fi, _, fat) = self._worst_pair, self._worst_floor
         self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         if worst > max_overlap_fraction:
-            raise SimulationBlowUp(at, i, f"overlap {worst:.3g} of the smaller radius with "
-                                   f"particle {j} exceeds max_overlap_fraction "
-                                   f"{max_overlap_fraction}")
+            raise SimulationBlowUp(
+                at,
+                i,
+                f"overlap {worst:.3g} of the smaller radius with "
+                f"particle {j} exceeds max_overlap_fraction "
+                f"{max_overlap_fraction}",
+            )
         if fworst > max_overlap_fraction:
-            raise SimulationBlowUp(fat, fi, f"floor overlap {fworst:.3g} of the radius "
-                                   f"exceeds max_overlap_fraction {max_overlap_fraction}")
+            raise SimulationBlowUp(
+                fat,
+                fi,
+                f"floor overlap {fworst:.3g} of the radius "
+                f"exceeds max_overlap_fraction {max_overlap_fraction}",
+            )
 
     # -------------------------------------------------------- state changes
     def stop_grains(self, skip_ids=()):
@@ -247,8 +382,13 @@ class CpuEngine:
         ``calm_by_id`` each grain's count of calm steps (by particle id)."""
         if thresholds is None:
             self.sleep = None
-            for name in self._SLEEP_ARRAYS + ("wake", "changed", "changed_idx", "row_skip",
-                                              "_cols"):
+            for name in self._SLEEP_ARRAYS + (
+                "wake",
+                "changed",
+                "changed_idx",
+                "row_skip",
+                "_cols",
+            ):
                 self.__dict__.pop(name, None)
             return
         if self.sleep is not None and asleep_ids is None:  # sleeping already: kept as is
@@ -265,7 +405,7 @@ class CpuEngine:
             self.asleep[k] = 1
             self.v[k] = 0.0
             self.omega[k] = 0.0
-            self.changed_idx[:k.size] = k
+            self.changed_idx[: k.size] = k
             self._refreeze(k.size)
         self._mark_rows(split=True)
 
@@ -294,17 +434,41 @@ class CpuEngine:
         g2 = float(np.dot(self.sim.gravity, self.sim.gravity))
         th = self.sleep
         frac = th.wake_force_weight_fraction if wake else th.force_weight_fraction
-        return frac ** 2 * g2
+        return frac**2 * g2
 
     def _refreeze(self, n_changed: int):
         s, nl = self.sim, self.neighbours
         col_ptr, col_pair, col_row = self._cols
-        self.frozen_contacts += int(KS.refreeze(
-            nl.row_ptr, nl.nbr, col_ptr, col_pair, col_row, nl.hist, self.changed,
-            self.changed_idx, n_changed, self.asleep, self.x, self.v, self.omega,
-            self.radius, self.mass, self.species, s.box.length_x_m, s.box.length_z_m,
-            s.model.kernel_id, s.params, s.no_attraction, s.dt, self.f_frozen,
-            self.tau_frozen, self._hist_scratch, self.row_skip))
+        self.frozen_contacts += int(
+            KS.refreeze(
+                nl.row_ptr,
+                nl.nbr,
+                col_ptr,
+                col_pair,
+                col_row,
+                nl.hist,
+                self.changed,
+                self.changed_idx,
+                n_changed,
+                self.asleep,
+                self.x,
+                self.v,
+                self.omega,
+                self.radius,
+                self.mass,
+                self.species,
+                s.box.length_x_m,
+                s.box.length_z_m,
+                s.model.kernel_id,
+                s.params,
+                s.no_attraction,
+                s.dt,
+                self.f_frozen,
+                self.tau_frozen,
+                self._hist_scratch,
+                self.row_skip,
+            )
+        )
 
     def _mark_rows(self, split: bool):
         """The rows the pair loop skips; with ``split``, the threads' rows split again
@@ -320,9 +484,19 @@ class CpuEngine:
     def wake_grains(self, wake_all: bool = False) -> int:
         """After the step's forces: wake the sleeping grains flagged by the pair loop or
         whose net force exceeds the threshold (all with ``wake_all``); returns how many."""
-        n = int(KS.wake_grains(self.f, self.mass, self.asleep, self.wake, self.calm,
-                               self.changed, self.changed_idx,
-                               self._force_threshold_sq(wake=True), bool(wake_all)))
+        n = int(
+            KS.wake_grains(
+                self.f,
+                self.mass,
+                self.asleep,
+                self.wake,
+                self.calm,
+                self.changed,
+                self.changed_idx,
+                self._force_threshold_sq(wake=True),
+                bool(wake_all),
+            )
+        )
         if n:  # (refreeze marks the rows to visit again)
             self._refreeze(n)
         return n
@@ -332,13 +506,26 @@ class CpuEngine:
         ``every_steps``, put those calm for ``steps`` to sleep; returns how many fell
         asleep."""
         th = self.sleep
-        KS.count_calm(self.v, self.omega, self.f, self.mass, self.inv_mass, self.large,
-                      self.asleep, self.calm, th.speed_m_per_s ** 2, th.spin_rad_per_s ** 2,
-                      self._force_threshold_sq())
+        KS.count_calm(
+            self.v,
+            self.omega,
+            self.f,
+            self.mass,
+            self.inv_mass,
+            self.large,
+            self.asleep,
+            self.calm,
+            th.speed_m_per_s**2,
+            th.spin_rad_per_s**2,
+            self._force_threshold_sq(),
+        )
         if step % th.every_steps:
             return 0
-        n = int(KS.fall_asleep(self.v, self.omega, self.calm, th.steps, self.asleep,
-                               self.changed, self.changed_idx))
+        n = int(
+            KS.fall_asleep(
+                self.v, self.omega, self.calm, th.steps, self.asleep, self.changed, self.changed_idx
+            )
+        )
         if n:
             self._refreeze(n)
         self._mark_rows(split=True)
@@ -374,16 +561,20 @@ class CpuEngine:
     def particle(self, particle_id: int) -> dict:
         i = int(self.index_of()[particle_id])
         b = self.sim.box
-        return dict(position_m=self.x[i] + self.image[i] * np.array([b.length_x_m, 0.0,
-                                                                     b.length_z_m]),
-                    velocity_m_per_s=self.v[i].copy(), omega_rad_per_s=self.omega[i].copy(),
-                    force_N=self.f[i].copy(), torque_N_m=self.tau[i].copy())
+        return dict(
+            position_m=self.x[i] + self.image[i] * np.array([b.length_x_m, 0.0, b.length_z_m]),
+            velocity_m_per_s=self.v[i].copy(),
+            omega_rad_per_s=self.omega[i].copy(),
+            force_N=self.f[i].copy(),
+            torque_N_m=self.tau[i].copy(),
+        )
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         e = np.asarray(direction, np.float64)
         skip = -1 if exclude_id is None else int(self.index_of()[exclude_id])
-        return KF.count_faster_along(self.v, e[0], e[1], e[2],
-                                     np.asarray(speeds_m_per_s, np.float64), skip)
+        return KF.count_faster_along(
+            self.v, e[0], e[1], e[2], np.asarray(speeds_m_per_s, np.float64), skip
+        )
 
     def contacts_of(self, particle_id: int, touching) -> int:
         """Number of particles touching this one (the floor not counted).
@@ -393,10 +584,13 @@ class CpuEngine:
         """
         nl = self.neighbours
         i = int(self.index_of()[particle_id])
-        own = nl.nbr[nl.row_ptr[i]:nl.row_ptr[i + 1]].astype(np.int64)
+        own = nl.nbr[nl.row_ptr[i] : nl.row_ptr[i + 1]].astype(np.int64)
         if self.large[i]:
-            others = [q for q in np.flatnonzero(self.large)
-                      if q != i and np.any(nl.nbr[nl.row_ptr[q]:nl.row_ptr[q + 1]] == i)]
+            others = [
+                q
+                for q in np.flatnonzero(self.large)
+                if q != i and np.any(nl.nbr[nl.row_ptr[q] : nl.row_ptr[q + 1]] == i)
+            ]
             j = np.concatenate([own, np.asarray(others, np.int64)])
         else:
             ks = np.flatnonzero(nl.nbr == i)
@@ -408,22 +602,29 @@ class CpuEngine:
         rows, cols = nl.pairs()
         nz = np.any(nl.hist != 0.0, axis=1)
         fz = np.any(nl.floor_hist != 0.0, axis=1)
-        return ContactHistory(np.stack([self.ids[rows[nz]], self.ids[cols[nz]]], axis=1),
-                              nl.hist[nz].copy(), self.ids[nl.floor_idx[fz]],
-                              nl.floor_hist[fz].copy())
+        return ContactHistory(
+            np.stack([self.ids[rows[nz]], self.ids[cols[nz]]], axis=1),
+            nl.hist[nz].copy(),
+            self.ids[nl.floor_idx[fz]],
+            nl.floor_hist[fz].copy(),
+        )
 
     def contact_stats(self) -> dict:
         """Touching pairs and floor contacts, and the largest overlaps (fractions of the
         smaller radius) of the last force evaluation."""
         nl = self.neighbours
         frozen = self.frozen_contacts if self.sleep is not None else 0
-        return dict(contacts=int(self.stats[:, 0].sum()) + frozen,
-                    floor_contacts=int(np.count_nonzero(nl.floor_overlap)),
-                    max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
-                    max_floor_overlap_fraction=(float(nl.floor_overlap.max())
-                                                if nl.floor_overlap.size else 0.0),
-                    neighbour_builds=nl.n_builds, pairs_listed=int(nl.row_ptr[-1]),
-                    memory_bytes=self.memory_bytes())
+        return dict(
+            contacts=int(self.stats[:, 0].sum()) + frozen,
+            floor_contacts=int(np.count_nonzero(nl.floor_overlap)),
+            max_overlap_fraction=float(self.stats[:, 1].max()) if self.n else 0.0,
+            max_floor_overlap_fraction=(
+                float(nl.floor_overlap.max()) if nl.floor_overlap.size else 0.0
+            ),
+            neighbour_builds=nl.n_builds,
+            pairs_listed=int(nl.row_ptr[-1]),
+            memory_bytes=self.memory_bytes(),
+        )
 
     def memory_bytes(self) -> int:
         """Bytes the engine's arrays hold (particles, list, histories, spills)."""
@@ -446,15 +647,25 @@ class CpuEngine:
         out = {f"sim_{k}": np.array(getattr(self, k)) for k in self._SAVED_ARRAYS}
         out.update({f"sim_{k}": np.array(getattr(nl, k)) for k in NeighbourList.SAVED_ARRAYS})
         s = self.sim
-        out["sim_scalars"] = np.array([s.step_count, s.time_s,
-                                       np.nan if nl.last_sort_step is None
-                                       else nl.last_sort_step, nl.n_builds, nl.coord_scale],
-                                      dtype=np.float64)
+        out["sim_scalars"] = np.array(
+            [
+                s.step_count,
+                s.time_s,
+                np.nan if nl.last_sort_step is None else nl.last_sort_step,
+                nl.n_builds,
+                nl.coord_scale,
+            ],
+            dtype=np.float64,
+        )
         out.update({f"integrator_{k}": np.array(v) for k, v in self.integrator.saved().items()})
         out["sim_worst"] = np.array([self._worst_pair, self._worst_floor], dtype=np.float64)
         if self.sleep is not None:
-            out.update({f"sim_sleep_{k}": np.array(getattr(self, k))
-                        for k in self._SLEEP_ARRAYS + ("row_skip",)})
+            out.update(
+                {
+                    f"sim_sleep_{k}": np.array(getattr(self, k))
+                    for k in self._SLEEP_ARRAYS + ("row_skip",)
+                }
+            )
             out["sim_sleep_row_touch"] = np.array(nl.row_touch)
             out["sim_sleep_thresholds"] = self.sleep.as_array()
             out["sim_sleep_frozen_contacts"] = np.array(self.frozen_contacts, np.int64)
@@ -472,8 +683,9 @@ class CpuEngine:
         sc = saved["sim_scalars"]
         nl.last_sort_step = None if np.isnan(sc[2]) else int(sc[2])
         nl.n_builds, nl.coord_scale = int(sc[3]), float(sc[4])
-        self.integrator.restore({k[len("integrator_"):]: v for k, v in saved.items()
-                                 if k.startswith("integrator_")})
+        self.integrator.restore(
+            {k[len("integrator_") :]: v for k, v in saved.items() if k.startswith("integrator_")}
+        )
         if "sim_worst" in saved:  # the overlaps seen since the last check
             (a, b) = np.asarray(saved["sim_worst"])
             self._worst_pair = (float(a[0]), int(a[1]), int(a[2]), int(a[3]))

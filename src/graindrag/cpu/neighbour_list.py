@@ -40,8 +40,17 @@ class NeighbourList:
     """The CPU half list, its histories, the floor list and the thread split."""
 
     # arrays and counters a checkpoint saves (the engine's ``sim_`` keys)
-    SAVED_ARRAYS = ("floor_idx", "floor_force", "floor_overlap", "floor_hist", "row_ptr",
-                    "nbr", "hist", "x_ref", "chunk_rows")
+    SAVED_ARRAYS = (
+        "floor_idx",
+        "floor_force",
+        "floor_overlap",
+        "floor_hist",
+        "row_ptr",
+        "nbr",
+        "hist",
+        "x_ref",
+        "chunk_rows",
+    )
     # a touching pair costs the pair loop about 4 times a listed pair apart (the
     # law against the distance test; measured on settled and pouring beds)
     TOUCH_WEIGHT = 3
@@ -50,8 +59,16 @@ class NeighbourList:
     # 256 spare slots of a chunk or trigger a rescan)
     FIRST_ROW_GUESS = 8
 
-    def __init__(self, n: int, box, skin_m: float, rmax_small: float, nthreads: int,
-                 sort_every: int, history_width: int = 3):
+    def __init__(
+        self,
+        n: int,
+        box,
+        skin_m: float,
+        rmax_small: float,
+        nthreads: int,
+        sort_every: int,
+        history_width: int = 3,
+    ):
         self.n = n
         self.width = int(history_width)  # floats of history per contact (the model's)
         self.box = box
@@ -62,7 +79,7 @@ class NeighbourList:
         self.row_ptr = np.zeros(n + 1, np.int64)
         self.nbr = np.zeros(0, np.uint32)
         self.hist = np.zeros((0, self.width))
-        self.floor_idx = np.zeros(0, np.int64)   # particles near the floor (compact)
+        self.floor_idx = np.zeros(0, np.int64)  # particles near the floor (compact)
         self.floor_force = np.zeros((0, 3))
         self.floor_overlap = np.zeros(0)
         self.floor_hist = np.zeros((0, self.width))
@@ -80,8 +97,7 @@ class NeighbourList:
 
     def grid(self, x):
         ymin, ymax = (float(x[:, 1].min()), float(x[:, 1].max())) if self.n else (0.0, 1.0)
-        return cell_grid(self.n, ymin, ymax, self.cutoff, self.box.length_x_m,
-                         self.box.length_z_m)
+        return cell_grid(self.n, ymin, ymax, self.cutoff, self.box.length_x_m, self.box.length_z_m)
 
     def pairs(self):
         """(rows, cols): each listed pair once, in the engine's internal order."""
@@ -100,8 +116,9 @@ class NeighbourList:
         lx, lz = self.box.length_x_m, self.box.length_z_m
         KN.wrap_periodic(eng.x, eng.image, lx, lz)
         y0, cx, cy, cz, ncx, ncy, ncz = self.grid(eng.x)
-        cell_start, cell_atoms, _ = KN.bin_particles(eng.x, eng.large, y0, cx, cy, cz,
-                                                     ncx, ncy, ncz)
+        cell_start, cell_atoms, _ = KN.bin_particles(
+            eng.x, eng.large, y0, cx, cy, cz, ncx, ncy, ncz
+        )
         old_of_new = np.arange(self.n, dtype=np.int64)
         new_floor_of_old = self.floor_idx
         sorted_now = False
@@ -115,14 +132,32 @@ class NeighbourList:
             new_of_old = np.empty(self.n, np.int64)
             new_of_old[old_of_new] = np.arange(self.n)
             new_floor_of_old = new_of_old[self.floor_idx]
-            cell_start, cell_atoms, _ = KN.bin_particles(eng.x, eng.large, y0, cx, cy, cz,
-                                                         ncx, ncy, ncz)
+            cell_start, cell_atoms, _ = KN.bin_particles(
+                eng.x, eng.large, y0, cx, cy, cz, ncx, ncy, ncz
+            )
             self.last_sort_step = step
             sorted_now = True
         self._rebuild_floor_list(eng, new_floor_of_old)
         large_ids = np.flatnonzero(eng.large).astype(np.int64)
-        args = (eng.x, eng.radius, eng.large, large_ids, cell_start, cell_atoms,
-                y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
+        args = (
+            eng.x,
+            eng.radius,
+            eng.large,
+            large_ids,
+            cell_start,
+            cell_atoms,
+            y0,
+            cx,
+            cy,
+            cz,
+            ncx,
+            ncy,
+            ncz,
+            lx,
+            lz,
+            self.skin,
+            self.rmax_small,
+        )
         old = (old_of_new, self.row_ptr, self.nbr, self.hist)
         row_touch = np.empty(self.n, np.int32)
         # rows sized from the last list (the first build: FIRST_ROW_GUESS partners a
@@ -134,8 +169,7 @@ class NeighbourList:
         while built is None:
             slack *= 2.0
             if slack > 1e4:
-                raise CapacityError("neighbour list: a thread's rows outgrew 1e4 x their "
-                                    "estimate")
+                raise CapacityError("neighbour list: a thread's rows outgrew 1e4 x their estimate")
             built = self.build_one_pass(eng, args, old, row_touch, sorted_now, slack, guess)
         self.row_ptr, self.nbr, self.hist = built
         if self.x_ref.shape == eng.x.shape:  # enough to measure displacements of skin/2
@@ -156,8 +190,9 @@ class NeighbourList:
         n_small = self.n - int(np.count_nonzero(eng.large))
         if eng.large[:n_small].any():
             raise RuntimeError("internal order: large particles must follow the small ones")
-        row_cost = np.diff(self.row_ptr[:n_small + 1]) + self.TOUCH_WEIGHT \
-            * row_touch[:n_small].astype(np.int64)
+        row_cost = np.diff(self.row_ptr[: n_small + 1]) + self.TOUCH_WEIGHT * row_touch[
+            :n_small
+        ].astype(np.int64)
         if row_skip is not None:
             row_cost[row_skip[:n_small] != 0] = 0
         cost = np.zeros(n_small + 1, np.int64)
@@ -181,8 +216,7 @@ class NeighbourList:
             self.spill_f = np.zeros((nchunk, w, 3))
             self.spill_t = np.zeros((nchunk, w, 3))
 
-    def build_one_pass(self, eng, args, old, row_touch, sorted_now=True, slack=1.1,
-                       per_row=None):
+    def build_one_pass(self, eng, args, old, row_touch, sorted_now=True, slack=1.1, per_row=None):
         """Neighbour list in one scan, each thread's rows written into room sized from
         the last list, then moved to their place with their histories; None if some
         room was too small.
@@ -216,8 +250,20 @@ class NeighbourList:
         nnz = int(row_ptr[-1])
         nbr = np.empty(nnz, np.uint32)
         hist = np.empty((nnz, self.width))
-        KN.place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, eng.x,
-                      eng.radius, self.box.length_x_m, self.box.length_z_m, *old)
+        KN.place_rows(
+            chunk_rows,
+            base,
+            row_ptr,
+            scratch,
+            nbr,
+            hist,
+            row_touch,
+            eng.x,
+            eng.radius,
+            self.box.length_x_m,
+            self.box.length_z_m,
+            *old,
+        )
         return row_ptr, nbr, hist
 
     def _rebuild_floor_list(self, eng, old_slots_new_index):

@@ -106,7 +106,7 @@ class CudaEngine:
         from numba import cuda  # lazily: the [cuda] extra
 
         self._cuda = cuda
-        self.sim = sim   # the configuration it runs: box, dt, model, params, gravity
+        self.sim = sim  # the configuration it runs: box, dt, model, params, gravity
         self.precision = precision
         self.real = PRECISIONS[precision]
         self.width = sim.model.history_width  # floats of history per contact
@@ -114,8 +114,11 @@ class CudaEngine:
             # the 4th float is a_old, compared with this step's a: stored in float32 it
             # reads as above a half the time and shrinks a resting contact's spring by
             # ~3e-8 a step
-            raise ConfigError("precision", precision, "the mindlin_rescale tangential "
-                              "histories need precision 'double'")
+            raise ConfigError(
+                "precision",
+                precision,
+                "the mindlin_rescale tangential histories need precision 'double'",
+            )
         self.n = state.n
         # host copies (index = id), brought up to date from the device when read
         self.__dict__.update(particle_arrays(state))
@@ -144,28 +147,45 @@ class CudaEngine:
             return cuda.to_device(np.ascontiguousarray(a if dtype is None else a.astype(dtype)))
 
         self.dev = dict(
-            x=put(self.x, np.float64), v=put(self.v, real), omega=put(self.omega, real),
-            image=put(self.image), f=put(self.f, real), tau=put(self.tau, real),
-            radius=put(self.radius), mass=put(self.mass), species=put(self.species),
-            inv_mass=put(self.inv_mass), inv_inertia=put(self.inv_inertia),
+            x=put(self.x, np.float64),
+            v=put(self.v, real),
+            omega=put(self.omega, real),
+            image=put(self.image),
+            f=put(self.f, real),
+            tau=put(self.tau, real),
+            radius=put(self.radius),
+            mass=put(self.mass),
+            species=put(self.species),
+            inv_mass=put(self.inv_mass),
+            inv_inertia=put(self.inv_inertia),
             large=put(self.large, np.int8),
             large_ids=put(np.flatnonzero(self.large).astype(np.int64)),
             params=put(self.sim.params),
             floor_hist=put(np.zeros((n, self.width), real)),
-            floor_force=put(np.zeros((n, 3), real)), ncontact=put(np.zeros(n, np.int32)),
-            worst=put(np.zeros(n)), partner=put(np.full(n, -1, np.int64)),
-            row_ptr=put(np.zeros(n + 1, np.int64)), nbr=put(np.zeros(1, np.int32)),
+            floor_force=put(np.zeros((n, 3), real)),
+            ncontact=put(np.zeros(n, np.int32)),
+            worst=put(np.zeros(n)),
+            partner=put(np.full(n, -1, np.int64)),
+            row_ptr=put(np.zeros(n + 1, np.int64)),
+            nbr=put(np.zeros(1, np.int32)),
             hist=put(np.zeros((1, self.width), real)),
-            spare_row_ptr=put(np.zeros(n + 1, np.int64)), spare_nbr=put(np.zeros(1, np.int32)),
+            spare_row_ptr=put(np.zeros(n + 1, np.int64)),
+            spare_nbr=put(np.zeros(1, np.int32)),
             spare_hist=put(np.zeros((1, self.width), real)),
-            row_len=put(np.zeros(n, np.int64)), cell=put(np.zeros(n, np.int64)),
+            row_len=put(np.zeros(n, np.int64)),
+            cell=put(np.zeros(n, np.int64)),
             cell_atoms=put(np.zeros(max(n_small, 1), np.int64)),
-            count=put(np.zeros(1, np.int64)), cursor=put(np.zeros(1, np.int64)),
+            count=put(np.zeros(1, np.int64)),
+            cursor=put(np.zeros(1, np.int64)),
             cell_start=put(np.zeros(2, np.int64)),
-            ylo=put(np.zeros(kernels.chunks(n))), yhi=put(np.zeros(kernels.chunks(n))),
-            x_ref=put(self.x, np.float64), flag=put(np.zeros(1, np.int32)),
-            bad=put(np.zeros(1, np.int64)), no_nbr=put(np.zeros(1, np.int32)),
-            body=put(np.zeros(15)))
+            ylo=put(np.zeros(kernels.chunks(n))),
+            yhi=put(np.zeros(kernels.chunks(n))),
+            x_ref=put(self.x, np.float64),
+            flag=put(np.zeros(1, np.int32)),
+            bad=put(np.zeros(1, np.int64)),
+            no_nbr=put(np.zeros(1, np.int32)),
+            body=put(np.zeros(15)),
+        )
         self._flag_host = np.zeros(1, np.int32)
         self._host_stale = False
 
@@ -223,8 +243,9 @@ class CudaEngine:
 
         forces = np.asarray(forces, np.float64).reshape(-1, 3)
         for i, f in zip(np.asarray(ids, np.int64).tolist(), forces):
-            kernels.k_add_body_force[1, 1](self.dev["f"], int(i), float(f[0]), float(f[1]),
-                                           float(f[2]))
+            kernels.k_add_body_force[1, 1](
+                self.dev["f"], int(i), float(f[0]), float(f[1]), float(f[2])
+            )
         self._host_stale = True
 
     def set_forces(self, f_by_id, tau_by_id):
@@ -247,14 +268,27 @@ class CudaEngine:
         vel = np.asarray(vel, np.float64).reshape(-1, 3)
         if len(ids) <= self.SCALAR_BODIES:  # index = id: the device never re-sorts
             for b, i in enumerate(ids):
-                kernels.k_set_body[1, 1](d["x"], d["v"], d["image"], int(i), pos[b, 0],
-                                         pos[b, 1], pos[b, 2], vel[b, 0], vel[b, 1], vel[b, 2],
-                                         lx, lz)
+                kernels.k_set_body[1, 1](
+                    d["x"],
+                    d["v"],
+                    d["image"],
+                    int(i),
+                    pos[b, 0],
+                    pos[b, 1],
+                    pos[b, 2],
+                    vel[b, 0],
+                    vel[b, 1],
+                    vel[b, 2],
+                    lx,
+                    lz,
+                )
         else:
             key = (id(ids), len(ids))
             if key not in self._motion_idx:
-                self._motion_idx[key] = (ids, self._cuda.to_device(
-                    np.ascontiguousarray(ids, dtype=np.int64)))
+                self._motion_idx[key] = (
+                    ids,
+                    self._cuda.to_device(np.ascontiguousarray(ids, dtype=np.int64)),
+                )
             idx = self._motion_idx[key][1]
             posvel = self._cuda.to_device(np.ascontiguousarray(np.hstack([pos, vel])))
             kernels.k_set_rows[kernels.blocks(len(ids)), kernels.THREADS](
@@ -294,24 +328,43 @@ class CudaEngine:
         )
         ymin = float(d["ylo"].copy_to_host().min())
         ymax = float(d["yhi"].copy_to_host().max())
-        y0, cx, cy, cz, ncx, ncy, ncz = cell_grid(n, ymin, ymax, 2 * self.rmax_small + self.skin,
-                                                  lx, lz)
+        y0, cx, cy, cz, ncx, ncy, ncz = cell_grid(
+            n, ymin, ymax, 2 * self.rmax_small + self.skin, lx, lz
+        )
         ncell = ncx * ncy * ncz
         count = self._room("count", ncell)[:ncell]
         cursor = self._room("cursor", ncell)[:ncell]
-        cell_start = self._room("cell_start", ncell + 1)[:ncell + 1]
+        cell_start = self._room("cell_start", ncell + 1)[: ncell + 1]
         kernels.k_fill[kernels.blocks(ncell), T](count, 0)
         kernels.k_fill[kernels.blocks(ncell), T](cursor, 0)
-        kernels.k_cell_count[nb, T](d["x"], d["large"], y0, cx, cy, cz, ncx, ncy, ncz, d["cell"],
-                                    count)
+        kernels.k_cell_count[nb, T](
+            d["x"], d["large"], y0, cx, cy, cz, ncx, ncy, ncz, d["cell"], count
+        )
         kernels.exclusive_scan(count, ncell, cell_start)
         kernels.k_cell_fill[nb, T](d["cell"], cell_start, cursor, d["cell_atoms"])
-        grid = (d["x"], d["radius"], d["large"], d["large_ids"], cell_start, d["cell_atoms"],
-                y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, self.skin, self.rmax_small)
+        grid = (
+            d["x"],
+            d["radius"],
+            d["large"],
+            d["large_ids"],
+            cell_start,
+            d["cell_atoms"],
+            y0,
+            cx,
+            cy,
+            cz,
+            ncx,
+            ncy,
+            ncz,
+            lx,
+            lz,
+            self.skin,
+            self.rmax_small,
+        )
         kernels.k_count_rows[nb, T](*grid, d["row_len"], d["no_nbr"])
         row_ptr = d["spare_row_ptr"]
         kernels.exclusive_scan(d["row_len"], n, row_ptr)
-        nnz = int(row_ptr[n:n + 1].copy_to_host()[0])
+        nnz = int(row_ptr[n : n + 1].copy_to_host()[0])
         nbr = self._room("spare_nbr", nnz, (), np.int32)
         hist = self._room("spare_hist", nnz, (self.width,), self.real)
         kernels.k_fill_rows[nb, T](*grid, row_ptr, nbr, hist, d["row_ptr"], d["nbr"], d["hist"])
@@ -330,12 +383,37 @@ class CudaEngine:
         d = self.dev
         g = s.gravity
         kernels.k_forces[kernels.blocks(self.n), kernels.THREADS](
-            d["x"], d["v"], d["omega"], d["radius"], d["mass"], d["species"], d["inv_mass"],
-            d["row_ptr"], d["nbr"], d["hist"], s.model.kernel_id, d["params"],
-            s.box.length_x_m, s.box.length_z_m, s.floor_species, bool(s.box.floor),
-            s.no_attraction, s.dt, update, g[0], g[1], g[2], d["f"], d["tau"],
-            d["floor_hist"], d["floor_force"], d["ncontact"], d["worst"], d["partner"],
-            *s.floor_state)
+            d["x"],
+            d["v"],
+            d["omega"],
+            d["radius"],
+            d["mass"],
+            d["species"],
+            d["inv_mass"],
+            d["row_ptr"],
+            d["nbr"],
+            d["hist"],
+            s.model.kernel_id,
+            d["params"],
+            s.box.length_x_m,
+            s.box.length_z_m,
+            s.floor_species,
+            bool(s.box.floor),
+            s.no_attraction,
+            s.dt,
+            update,
+            g[0],
+            g[1],
+            g[2],
+            d["f"],
+            d["tau"],
+            d["floor_hist"],
+            d["floor_force"],
+            d["ncontact"],
+            d["worst"],
+            d["partner"],
+            *s.floor_state,
+        )
         self._host_stale = True
 
     def add_gas_forces(self, gas, grid, u_m_per_s):
@@ -368,9 +446,22 @@ class CudaEngine:
         )
         g = self.sim.gravity
         kernels.k_gas_forces[kernels.blocks(self.n), kernels.THREADS](
-            d["x"], d["v"], d["radius"], d["inv_mass"], d["f"], d["gas_eps"], *geom,
-            LAWS[gas.drag_law], float(u_m_per_s), gas.density_kg_per_m3, gas.viscosity_pa_s,
-            g[0], g[1], g[2], d["gas_force"])
+            d["x"],
+            d["v"],
+            d["radius"],
+            d["inv_mass"],
+            d["f"],
+            d["gas_eps"],
+            *geom,
+            LAWS[gas.drag_law],
+            float(u_m_per_s),
+            gas.density_kg_per_m3,
+            gas.viscosity_pa_s,
+            g[0],
+            g[1],
+            g[2],
+            d["gas_force"],
+        )
         self._host_stale = True
 
     def check(self, step: int, max_overlap_fraction: float):
@@ -387,12 +478,15 @@ class CudaEngine:
         kernels.k_fill[kernels.blocks(self.n), kernels.THREADS](d["worst"], 0.0)
         i = int(np.argmax(worst)) if self.n else 0
         if self.n and worst[i] > max_overlap_fraction:
-            j = int(d["partner"][i:i + 1].copy_to_host()[0])
+            j = int(d["partner"][i : i + 1].copy_to_host()[0])
             what = "the floor" if j == -2 else f"particle {j}"
-            raise SimulationBlowUp(step, i,
-                                   f"overlap {worst[i]:.3g} of the smaller radius with {what} "
-                                   f"since the last check exceeds max_overlap_fraction "
-                                   f"{max_overlap_fraction}")
+            raise SimulationBlowUp(
+                step,
+                i,
+                f"overlap {worst[i]:.3g} of the smaller radius with {what} "
+                f"since the last check exceeds max_overlap_fraction "
+                f"{max_overlap_fraction}",
+            )
 
     # --------------------------------------------------------------- readers
     def index_of(self):
@@ -414,11 +508,15 @@ class CudaEngine:
         )  # index = id: no re-sort
         r = d["body"].copy_to_host()
         i = int(particle_id)
-        w = d["omega"][i:i + 1].copy_to_host()[0].astype(np.float64)
+        w = d["omega"][i : i + 1].copy_to_host()[0].astype(np.float64)
         lx, lz = self.sim.box.length_x_m, self.sim.box.length_z_m
-        return dict(position_m=r[0:3] + r[12:15] * np.array([lx, 0.0, lz]),
-                    velocity_m_per_s=r[3:6], omega_rad_per_s=w, force_N=r[6:9],
-                    torque_N_m=r[9:12])
+        return dict(
+            position_m=r[0:3] + r[12:15] * np.array([lx, 0.0, lz]),
+            velocity_m_per_s=r[3:6],
+            omega_rad_per_s=w,
+            force_N=r[6:9],
+            torque_N_m=r[9:12],
+        )
 
     def count_moving_along(self, direction, speeds_m_per_s, exclude_id=None):
         """As the CPU engine's, counted on the device (only the counts come back)."""
@@ -428,8 +526,11 @@ class CudaEngine:
         speeds = np.ascontiguousarray(speeds_m_per_s, np.float64)
         cached = getattr(self, "_speeds", None)
         if cached is None or not np.array_equal(cached[0], speeds):  # uploaded once per run
-            cached = (speeds.copy(), self._cuda.to_device(speeds),
-                      self._cuda.device_array(len(speeds), np.int64))
+            cached = (
+                speeds.copy(),
+                self._cuda.to_device(speeds),
+                self._cuda.device_array(len(speeds), np.int64),
+            )
             self._speeds = cached
         _, d_speeds, counts = cached
         kernels.k_fill[kernels.blocks(len(speeds)), kernels.THREADS](counts, 0)
@@ -441,14 +542,17 @@ class CudaEngine:
 
     def contacts_of(self, particle_id: int, touching=None) -> int:
         """Counted by the force kernel on the device (one number comes back)."""
-        return int(self.dev["ncontact"][int(particle_id):int(particle_id) + 1].copy_to_host()[0])
+        return int(self.dev["ncontact"][int(particle_id) : int(particle_id) + 1].copy_to_host()[0])
 
     def _host_list(self):
         """(row_ptr, nbr, hist) of the current full list, copied from the device."""
         d = self.dev
         nnz = self.pairs_listed
-        return (d["row_ptr"].copy_to_host(), d["nbr"][:max(nnz, 1)].copy_to_host()[:nnz],
-                d["hist"][:max(nnz, 1)].copy_to_host()[:nnz])
+        return (
+            d["row_ptr"].copy_to_host(),
+            d["nbr"][: max(nnz, 1)].copy_to_host()[:nnz],
+            d["hist"][: max(nnz, 1)].copy_to_host()[:nnz],
+        )
 
     def pairs(self):
         """(rows, cols, hist): each pair once (i < j) from the device's full list (where
@@ -484,8 +588,7 @@ class CudaEngine:
         keep = np.any(hist != 0.0, axis=1)
         fh = self.dev["floor_hist"].copy_to_host().astype(np.float64)
         fz = np.flatnonzero(np.any(fh != 0.0, axis=1))
-        return ContactHistory(np.stack([rows[keep], cols[keep]], axis=1), hist[keep], fz,
-                              fh[fz])
+        return ContactHistory(np.stack([rows[keep], cols[keep]], axis=1), hist[keep], fz, fh[fz])
 
     def contact_stats(self) -> dict:
         """As the CPU engine's (touching pairs and floor contacts, the largest overlaps of
@@ -500,12 +603,15 @@ class CudaEngine:
         gap = self.x[:, 1] - self.sim.floor_state[0]
         on_floor = (gap < self.radius) & (self.inv_mass > 0) & bool(box.floor)
         ffrac = (self.radius - gap)[on_floor] / self.radius[on_floor]
-        return dict(contacts=int(np.count_nonzero(touch)),
-                    floor_contacts=int(np.count_nonzero(on_floor)),
-                    max_overlap_fraction=float(frac.max()) if frac.size else 0.0,
-                    max_floor_overlap_fraction=float(ffrac.max()) if ffrac.size else 0.0,
-                    neighbour_builds=self.n_builds, pairs_listed=self.pairs_listed // 2,
-                    memory_bytes=self.device_bytes())
+        return dict(
+            contacts=int(np.count_nonzero(touch)),
+            floor_contacts=int(np.count_nonzero(on_floor)),
+            max_overlap_fraction=float(frac.max()) if frac.size else 0.0,
+            max_floor_overlap_fraction=float(ffrac.max()) if ffrac.size else 0.0,
+            neighbour_builds=self.n_builds,
+            pairs_listed=self.pairs_listed // 2,
+            memory_bytes=self.device_bytes(),
+        )
 
     # ------------------------------------------------------------ checkpoint
     def has_exact(self, saved) -> bool:
@@ -515,13 +621,22 @@ class CudaEngine:
         self._pull()
         d = self.dev
         row_ptr, nbr, hist = self._host_list()
-        return dict(cuda_x=self.x.copy(), cuda_v=self.v.copy(), cuda_omega=self.omega.copy(),
-                    cuda_image=self.image.copy(), cuda_f=self.f.copy(), cuda_tau=self.tau.copy(),
-                    cuda_radius=self.radius.copy(),
-                    cuda_floor_hist=d["floor_hist"].copy_to_host(), cuda_row_ptr=row_ptr,
-                    cuda_nbr=nbr, cuda_hist=hist, cuda_x_ref=d["x_ref"].copy_to_host(),
-                    cuda_precision=np.array(self.precision),
-                    cuda_counters=np.array([self.n_builds, self.pairs_listed], np.int64))
+        return dict(
+            cuda_x=self.x.copy(),
+            cuda_v=self.v.copy(),
+            cuda_omega=self.omega.copy(),
+            cuda_image=self.image.copy(),
+            cuda_f=self.f.copy(),
+            cuda_tau=self.tau.copy(),
+            cuda_radius=self.radius.copy(),
+            cuda_floor_hist=d["floor_hist"].copy_to_host(),
+            cuda_row_ptr=row_ptr,
+            cuda_nbr=nbr,
+            cuda_hist=hist,
+            cuda_x_ref=d["x_ref"].copy_to_host(),
+            cuda_precision=np.array(self.precision),
+            cuda_counters=np.array([self.n_builds, self.pairs_listed], np.int64),
+        )
 
     def restore_exact(self, saved: dict):
         cuda = self._cuda
@@ -529,16 +644,17 @@ class CudaEngine:
         for name in ("x", "v", "omega", "image", "f", "tau", "radius"):
             setattr(self, name, np.array(saved[f"cuda_{name}"]))
             a = getattr(self, name)
-            d[name] = cuda.to_device(a if name == "image" else
-                                     a.astype(np.float64 if name in ("x", "radius")
-                                              else self.real))
+            d[name] = cuda.to_device(
+                a
+                if name == "image"
+                else a.astype(np.float64 if name in ("x", "radius") else self.real)
+            )
         d["floor_hist"] = cuda.to_device(np.array(saved["cuda_floor_hist"], self.real))
         d["row_ptr"] = cuda.to_device(np.array(saved["cuda_row_ptr"], np.int64))
         nbr = np.array(saved["cuda_nbr"], np.int32)
         hist = np.array(saved["cuda_hist"], self.real).reshape(-1, self.width)
         d["nbr"] = cuda.to_device(np.concatenate([nbr, np.zeros(1, np.int32)]))
-        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, self.width),
-                                                                  self.real)]))
+        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, self.width), self.real)]))
         d["x_ref"] = cuda.to_device(np.array(saved["cuda_x_ref"], np.float64))
         self.n_builds, self.pairs_listed = (int(c) for c in saved["cuda_counters"])
         # the readers of the restored state (contact counts, floor forces): one force
@@ -546,8 +662,7 @@ class CudaEngine:
         self.compute_forces(update=False)
         # that evaluation caps a sliding contact's spring: the saved springs back
         d["floor_hist"] = cuda.to_device(np.array(saved["cuda_floor_hist"], self.real))
-        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, self.width),
-                                                                  self.real)]))
+        d["hist"] = cuda.to_device(np.concatenate([hist, np.zeros((1, self.width), self.real)]))
         d["f"] = cuda.to_device(np.asarray(saved["cuda_f"]).astype(self.real))
         d["tau"] = cuda.to_device(np.asarray(saved["cuda_tau"]).astype(self.real))
         self.f, self.tau = np.array(saved["cuda_f"]), np.array(saved["cuda_tau"])

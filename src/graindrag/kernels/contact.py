@@ -58,10 +58,29 @@ from numba import njit
 
 
 def hooke_history_law(
-    delx, dely, delz, rsq, radsum,
-    vrx, vry, vrz, wrx, wry, wrz,
-    meff, kn, kt, eta_n, xt, mu, no_attraction,
-    h0, h1, h2, dt, update,
+    delx,
+    dely,
+    delz,
+    rsq,
+    radsum,
+    vrx,
+    vry,
+    vrz,
+    wrx,
+    wry,
+    wrz,
+    meff,
+    kn,
+    kt,
+    eta_n,
+    xt,
+    mu,
+    no_attraction,
+    h0,
+    h1,
+    h2,
+    dt,
+    update,
 ):
     """Force on body i and the new tangential history for one touching contact.
 
@@ -174,14 +193,14 @@ def wrap_coordinate(c, length):
 # The packed parameter array of a contact model: ``params[si, sj, :]`` for species si, sj
 # (the last species the floor).  Slots every model shares (the kernels and the
 # measurements read them without knowing the model); a model's own slots follow.
-P_MU = 0      # Coulomb friction coefficient
-P_XT = 1      # tangential / normal damping ratio, eta_t = xt eta_n
-P_MEFF = 2    # m_eff of the species pair where all its particle pairs share one, else 0
-P_ETAN = 3    # eta_n (N s/m) where P_MEFF is set and the model's eta_n is constant, else 0
+P_MU = 0  # Coulomb friction coefficient
+P_XT = 1  # tangential / normal damping ratio, eta_t = xt eta_n
+P_MEFF = 2  # m_eff of the species pair where all its particle pairs share one, else 0
+P_ETAN = 3  # eta_n (N s/m) where P_MEFF is set and the model's eta_n is constant, else 0
 # linear_history's own slots
-P_KN = 4      # normal stiffness, N/m
-P_KT = 5      # tangential stiffness, N/m
-P_ZETA = 6    # normal damping ratio from the restitution
+P_KN = 4  # normal stiffness, N/m
+P_KT = 5  # tangential stiffness, N/m
+P_ZETA = 6  # normal damping ratio from the restitution
 LINEAR_HISTORY_PARAMS = 7
 
 # the models the kernels dispatch on (``graindrag.contact_models`` binds them)
@@ -196,9 +215,32 @@ def make_linear_history_contact(hooke):
     from the packed parameters, then the law.  ``reff`` is not used (a constant stiffness
     needs no contact radius); the torque's lever arm is the radius (``cut`` = 0)."""
 
-    def linear_history_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry,
-                               wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt,
-                               update):
+    def linear_history_contact(
+        delx,
+        dely,
+        delz,
+        rsq,
+        radsum,
+        reff,
+        vrx,
+        vry,
+        vrz,
+        wrx,
+        wry,
+        wrz,
+        mi,
+        mj,
+        p,
+        si,
+        sj,
+        no_attraction,
+        h0,
+        h1,
+        h2,
+        h3,
+        dt,
+        update,
+    ):
         kn = p[si, sj, P_KN]
         meff = p[si, sj, P_MEFF]
         if meff > 0.0:
@@ -207,9 +249,30 @@ def make_linear_history_contact(hooke):
             meff = mi if mj == math.inf else mi * mj / (mi + mj)
             eta_n = 2.0 * p[si, sj, P_ZETA] * math.sqrt(kn * meff)
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = hooke(
-            delx, dely, delz, rsq, radsum, vrx, vry, vrz, wrx, wry, wrz, meff, kn,
-            p[si, sj, P_KT], eta_n, p[si, sj, P_XT], p[si, sj, P_MU], no_attraction,
-            h0, h1, h2, dt, update)
+            delx,
+            dely,
+            delz,
+            rsq,
+            radsum,
+            vrx,
+            vry,
+            vrz,
+            wrx,
+            wry,
+            wrz,
+            meff,
+            kn,
+            p[si, sj, P_KT],
+            eta_n,
+            p[si, sj, P_XT],
+            p[si, sj, P_MU],
+            no_attraction,
+            h0,
+            h1,
+            h2,
+            dt,
+            update,
+        )
         return fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, 0.0
 
     return linear_history_contact
@@ -227,12 +290,58 @@ def make_uniform_linear_law(hooke):
     pair loop's lookups of them fall away when compiled).  The same arithmetic as
     :func:`make_linear_history_contact` on a tabled species pair."""
 
-    def uniform_linear_law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx,
-                           wry, wrz, mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt,
-                           update):
+    def uniform_linear_law(
+        model,
+        delx,
+        dely,
+        delz,
+        rsq,
+        radsum,
+        reff,
+        vrx,
+        vry,
+        vrz,
+        wrx,
+        wry,
+        wrz,
+        mi,
+        mj,
+        p,
+        si,
+        sj,
+        no_attraction,
+        h0,
+        h1,
+        h2,
+        h3,
+        dt,
+        update,
+    ):
         fx, fy, fz, tx, ty, tz, h0, h1, h2, r = hooke(
-            delx, dely, delz, rsq, radsum, vrx, vry, vrz, wrx, wry, wrz, p[U_MEFF], p[U_KN],
-            p[U_KT], p[U_ETAN], p[U_XT], p[U_MU], no_attraction, h0, h1, h2, dt, update)
+            delx,
+            dely,
+            delz,
+            rsq,
+            radsum,
+            vrx,
+            vry,
+            vrz,
+            wrx,
+            wry,
+            wrz,
+            p[U_MEFF],
+            p[U_KN],
+            p[U_KT],
+            p[U_ETAN],
+            p[U_XT],
+            p[U_MU],
+            no_attraction,
+            h0,
+            h1,
+            h2,
+            dt,
+            update,
+        )
         return fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, 0.0
 
     return uniform_linear_law
@@ -257,13 +366,86 @@ def make_contact_law(linear, hertz):
     at the middle of the overlap, as LAMMPS ``pair granular``).  One branch a contact, taken
     the same way by every contact of a run."""
 
-    def law(model, delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz, mi, mj,
-            p, si, sj, no_attraction, h0, h1, h2, h3, dt, update):
+    def law(
+        model,
+        delx,
+        dely,
+        delz,
+        rsq,
+        radsum,
+        reff,
+        vrx,
+        vry,
+        vrz,
+        wrx,
+        wry,
+        wrz,
+        mi,
+        mj,
+        p,
+        si,
+        sj,
+        no_attraction,
+        h0,
+        h1,
+        h2,
+        h3,
+        dt,
+        update,
+    ):
         if model == HERTZ_MINDLIN:
-            return hertz(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
-                         mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt, update)
-        return linear(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
-                      mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt, update)
+            return hertz(
+                delx,
+                dely,
+                delz,
+                rsq,
+                radsum,
+                reff,
+                vrx,
+                vry,
+                vrz,
+                wrx,
+                wry,
+                wrz,
+                mi,
+                mj,
+                p,
+                si,
+                sj,
+                no_attraction,
+                h0,
+                h1,
+                h2,
+                h3,
+                dt,
+                update,
+            )
+        return linear(
+            delx,
+            dely,
+            delz,
+            rsq,
+            radsum,
+            reff,
+            vrx,
+            vry,
+            vrz,
+            wrx,
+            wry,
+            wrz,
+            mi,
+            mj,
+            p,
+            si,
+            sj,
+            no_attraction,
+            h0,
+            h1,
+            h2,
+            h3,
+            dt,
+            update,
+        )
 
     return law
 
@@ -285,8 +467,31 @@ def make_pair_contact(law, image, wide_history=True):
     pair loop (``kernels.forces``) compiles it with ``njit``, the CUDA force kernel
     (``kernels.cuda``) with ``cuda.jit(device=True)``."""
 
-    def pair_contact(i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species,
-                     hist, lx, lz, model, params, no_attraction, dt, update):
+    def pair_contact(
+        i,
+        j,
+        k,
+        xi,
+        yi,
+        zi,
+        ri,
+        si,
+        mi,
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        hist,
+        lx,
+        lz,
+        model,
+        params,
+        no_attraction,
+        dt,
+        update,
+    ):
         delx = image(xi - x[j, 0], lx)
         dely = yi - x[j, 1]
         delz = image(zi - x[j, 2], lz)
@@ -303,13 +508,32 @@ def make_pair_contact(law, image, wide_history=True):
                 hist[k, 3] = 0.0
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rj, 0.0, 0.0
         fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, cut = law(
-            model, delx, dely, delz, rsq, radsum, ri * rj / radsum,
-            v[i, 0] - v[j, 0], v[i, 1] - v[j, 1], v[i, 2] - v[j, 2],
+            model,
+            delx,
+            dely,
+            delz,
+            rsq,
+            radsum,
+            ri * rj / radsum,
+            v[i, 0] - v[j, 0],
+            v[i, 1] - v[j, 1],
+            v[i, 2] - v[j, 2],
             ri * omega[i, 0] + rj * omega[j, 0],
             ri * omega[i, 1] + rj * omega[j, 1],
             ri * omega[i, 2] + rj * omega[j, 2],
-            mi, mass[j], params, si, species[j], no_attraction,
-            hist[k, 0], hist[k, 1], hist[k, 2], hist[k, 3] if wide else 0.0, dt, update)
+            mi,
+            mass[j],
+            params,
+            si,
+            species[j],
+            no_attraction,
+            hist[k, 0],
+            hist[k, 1],
+            hist[k, 2],
+            hist[k, 3] if wide else 0.0,
+            dt,
+            update,
+        )
         hist[k, 0] = h0
         hist[k, 1] = h1
         hist[k, 2] = h2
@@ -335,8 +559,27 @@ def make_floor_contact(law):
     v_i - v_floor, as LAMMPS ``fix wall/gran ... wiggle``.  The lever arm of the floor's
     torque is r_i whatever the law (``cut`` = 0, as LAMMPS ``fix wall/gran``)."""
 
-    def floor_contact(i, x, v, omega, radius, mass, species, fs, model, params,
-                      no_attraction, hist, s, dt, update, yf, vfx, vfy, vfz):
+    def floor_contact(
+        i,
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        fs,
+        model,
+        params,
+        no_attraction,
+        hist,
+        s,
+        dt,
+        update,
+        yf,
+        vfx,
+        vfy,
+        vfz,
+    ):
         ri = radius[i]
         y = x[i, 1] - yf
         wide = hist.shape[1] > 3
@@ -349,10 +592,32 @@ def make_floor_contact(law):
                 hist[s, 3] = 0.0
             return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         fx, fy, fz, tx, ty, tz, h0, h1, h2, h3, r, _ = law(
-            model, 0.0, y, 0.0, y * y, ri, ri, v[i, 0] - vfx, v[i, 1] - vfy, v[i, 2] - vfz,
-            ri * omega[i, 0], ri * omega[i, 1], ri * omega[i, 2],
-            mass[i], math.inf, params, species[i], fs, no_attraction,
-            hist[s, 0], hist[s, 1], hist[s, 2], hist[s, 3] if wide else 0.0, dt, update)
+            model,
+            0.0,
+            y,
+            0.0,
+            y * y,
+            ri,
+            ri,
+            v[i, 0] - vfx,
+            v[i, 1] - vfy,
+            v[i, 2] - vfz,
+            ri * omega[i, 0],
+            ri * omega[i, 1],
+            ri * omega[i, 2],
+            mass[i],
+            math.inf,
+            params,
+            species[i],
+            fs,
+            no_attraction,
+            hist[s, 0],
+            hist[s, 1],
+            hist[s, 2],
+            hist[s, 3] if wide else 0.0,
+            dt,
+            update,
+        )
         hist[s, 0] = h0
         hist[s, 1] = h1
         hist[s, 2] = h2

@@ -35,19 +35,28 @@ import math
 import numpy as np
 from numba import cuda
 
-from graindrag.kernels.contact import (hooke_history_law, make_contact_law,
-                                       make_linear_history_contact,
-                                       make_floor_contact, make_pair_contact, minimum_image,
-                                       wrap_coordinate)
 from graindrag.kernels import gas as KG
+from graindrag.kernels.contact import (
+    hooke_history_law,
+    make_contact_law,
+    make_floor_contact,
+    make_linear_history_contact,
+    make_pair_contact,
+    minimum_image,
+    wrap_coordinate,
+)
 from graindrag.kernels.hertz_mindlin import hertz_mindlin_contact
 from graindrag.kernels.integrate import drift_one, kick_one
 
 # plain device functions: every numba-cuda version takes them (the meaning of ``inline``
 # changed between versions), and LLVM inlines them into the kernels
 device = cuda.jit(device=True)
-law = device(make_contact_law(device(make_linear_history_contact(device(hooke_history_law))),
-                              device(hertz_mindlin_contact)))
+law = device(
+    make_contact_law(
+        device(make_linear_history_contact(device(hooke_history_law))),
+        device(hertz_mindlin_contact),
+    )
+)
 min_image = device(minimum_image)
 wrap_coord = device(wrap_coordinate)
 pair_contact = device(make_pair_contact(law, min_image))
@@ -69,6 +78,7 @@ def blocks(n: int) -> int:
 
 
 # ------------------------------------------------------------------ device scans
+
 
 @cuda.jit
 def k_scan_chunks(vals, n, chunk, out, sums):
@@ -136,6 +146,7 @@ def chunks(n: int) -> int:
 
 
 # --------------------------------------------------------------- neighbours
+
 
 @cuda.jit
 def k_wrap(x, image, lx, lz):
@@ -208,8 +219,29 @@ def _axis(lo, hi, n, periodic):
 
 
 @cuda.jit(device=True)
-def _scan(i, x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy,
-          ncz, lx, lz, skin, rmax_small, nbr, at, write):
+def _scan(
+    i,
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+    nbr,
+    at,
+    write,
+):
     """Neighbours of i: count them, or (``write``) store them from nbr[at]."""
     count = 0
     reach = radius[i] + rmax_small + skin
@@ -245,24 +277,108 @@ def _scan(i, x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy, cz
 
 
 @cuda.jit
-def k_count_rows(x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx,
-                 ncy, ncz, lx, lz, skin, rmax_small, row_len, dummy):
+def k_count_rows(
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+    row_len,
+    dummy,
+):
     i = cuda.grid(1)
     if i < x.shape[0]:
-        row_len[i] = _scan(i, x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy,
-                           cz, ncx, ncy, ncz, lx, lz, skin, rmax_small, dummy, 0, False)
+        row_len[i] = _scan(
+            i,
+            x,
+            radius,
+            large,
+            large_ids,
+            cell_start,
+            cell_atoms,
+            y0,
+            cx,
+            cy,
+            cz,
+            ncx,
+            ncy,
+            ncz,
+            lx,
+            lz,
+            skin,
+            rmax_small,
+            dummy,
+            0,
+            False,
+        )
 
 
 @cuda.jit
-def k_fill_rows(x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy,
-                ncz, lx, lz, skin, rmax_small, row_ptr, nbr, hist, old_ptr, old_nbr, old_hist):
+def k_fill_rows(
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+    row_ptr,
+    nbr,
+    hist,
+    old_ptr,
+    old_nbr,
+    old_hist,
+):
     """Fill row i, sort it by neighbour index, carry each pair's old history."""
     i = cuda.grid(1)
     if i >= x.shape[0]:
         return
     at = row_ptr[i]
-    n = _scan(i, x, radius, large, large_ids, cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy,
-              ncz, lx, lz, skin, rmax_small, nbr, at, True)
+    n = _scan(
+        i,
+        x,
+        radius,
+        large,
+        large_ids,
+        cell_start,
+        cell_atoms,
+        y0,
+        cx,
+        cy,
+        cz,
+        ncx,
+        ncy,
+        ncz,
+        lx,
+        lz,
+        skin,
+        rmax_small,
+        nbr,
+        at,
+        True,
+    )
     for a in range(at + 1, at + n):  # insertion sort: a fixed order of summation
         v = nbr[a]
         b = a - 1
@@ -300,11 +416,43 @@ def k_moved_too_far(x, x_ref, limit_sq, flag):
 
 # ------------------------------------------------------------------- forces
 
+
 @cuda.jit
-def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, model, params,
-             lx, lz,
-             floor_species, has_floor, no_attraction, dt, update, gx, gy, gz, f, tau,
-             floor_hist, floor_force, ncontact, worst, partner, yf, vfx, vfy, vfz):
+def k_forces(
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    inv_mass,
+    row_ptr,
+    nbr,
+    hist,
+    model,
+    params,
+    lx,
+    lz,
+    floor_species,
+    has_floor,
+    no_attraction,
+    dt,
+    update,
+    gx,
+    gy,
+    gz,
+    f,
+    tau,
+    floor_hist,
+    floor_force,
+    ncontact,
+    worst,
+    partner,
+    yf,
+    vfx,
+    vfy,
+    vfz,
+):
     """Total force and torque on particle i: contacts (full row), floor (the plane y = yf
     moving at vf), gravity; per
     particle the number of touching pairs and its largest overlap (fraction of the
@@ -330,8 +478,30 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, m
     for k in range(row_ptr[i], row_ptr[i + 1]):
         j = nbr[k]
         touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = pair_contact(
-            i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-            lx, lz, model, params, no_attraction, dt, update)
+            i,
+            j,
+            k,
+            xi,
+            yi,
+            zi,
+            ri,
+            si,
+            mi,
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            species,
+            hist,
+            lx,
+            lz,
+            model,
+            params,
+            no_attraction,
+            dt,
+            update,
+        )
         if not touch:
             continue
         nc += 1
@@ -352,8 +522,26 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, m
     ffz = 0.0
     if has_floor and inv_mass[i] != 0.0:
         touch, ffx, ffy, ffz, tx, ty, tz, ov, cut = floor_contact(
-            i, x, v, omega, radius, mass, species, floor_species, model, params,
-            no_attraction, floor_hist, i, dt, update, yf, vfx, vfy, vfz)
+            i,
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            species,
+            floor_species,
+            model,
+            params,
+            no_attraction,
+            floor_hist,
+            i,
+            dt,
+            update,
+            yf,
+            vfx,
+            vfy,
+            vfz,
+        )
         if touch:
             ai = ri - cut
             tx_ -= ai * tx
@@ -388,6 +576,7 @@ def k_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, m
 
 
 # -------------------------------------------------------------- integration
+
 
 @cuda.jit
 def k_kick_drift(x, v, omega, f, tau, inv_mass, inv_inertia, dt):
@@ -443,8 +632,20 @@ def k_set_rows(x, v, image, idx, posvel, lx, lz):
     q = cuda.grid(1)
     if q >= idx.shape[0]:
         return
-    _set_prescribed(x, v, image, idx[q], posvel[q, 0], posvel[q, 1], posvel[q, 2],
-                    posvel[q, 3], posvel[q, 4], posvel[q, 5], lx, lz)
+    _set_prescribed(
+        x,
+        v,
+        image,
+        idx[q],
+        posvel[q, 0],
+        posvel[q, 1],
+        posvel[q, 2],
+        posvel[q, 3],
+        posvel[q, 4],
+        posvel[q, 5],
+        lx,
+        lz,
+    )
 
 
 @cuda.jit
@@ -510,8 +711,29 @@ def k_voidage_finish(solid, cell_volume, eps_min):
 
 
 @cuda.jit
-def k_gas_forces(x, v, radius, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, ncy, ncz, law,
-                 u_sup, rho_f, mu, gx, gy, gz, out):
+def k_gas_forces(
+    x,
+    v,
+    radius,
+    inv_mass,
+    f,
+    eps_cell,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    law,
+    u_sup,
+    rho_f,
+    mu,
+    gx,
+    gy,
+    gz,
+    out,
+):
     """f += the gas's force on every free grain (kernels.gas.gas_forces); ``out`` the same
     per grain (0 for driven bodies)."""
     i = cuda.grid(1)
@@ -524,8 +746,9 @@ def k_gas_forces(x, v, radius, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, ncy, 
         return
     c = gas_cell(x[i, 0], x[i, 1], x[i, 2], y0, cx, cy, cz, ncx, ncy, ncz)
     eps = 1.0 if c < 0 else eps_cell[c]
-    fx, fy, fz = gas_grain_force(law, eps, v[i, 0], v[i, 1], v[i, 2], 2.0 * radius[i], u_sup,
-                                 rho_f, mu, gx, gy, gz)
+    fx, fy, fz = gas_grain_force(
+        law, eps, v[i, 0], v[i, 1], v[i, 2], 2.0 * radius[i], u_sup, rho_f, mu, gx, gy, gz
+    )
     f[i, 0] += fx
     f[i, 1] += fy
     f[i, 2] += fz

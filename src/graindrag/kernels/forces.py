@@ -47,14 +47,29 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from graindrag.kernels.contact import (LINEAR_HISTORY, P_ETAN, P_KN, P_KT, P_MEFF, P_MU,
-                                       P_XT, U_ETAN, U_KN, U_KT, U_MEFF, U_MU, U_XT,
-                                       hooke_history_law, make_contact_law,
-                                       make_uniform_linear_law,
-                                       make_linear_history_contact,
-                                       make_floor_contact, make_pair_contact, min_image)
+from graindrag.kernels.contact import (
+    LINEAR_HISTORY,
+    P_ETAN,
+    P_KN,
+    P_KT,
+    P_MEFF,
+    P_MU,
+    P_XT,
+    U_ETAN,
+    U_KN,
+    U_KT,
+    U_MEFF,
+    U_MU,
+    U_XT,
+    hooke_history_law,
+    make_contact_law,
+    make_floor_contact,
+    make_linear_history_contact,
+    make_pair_contact,
+    make_uniform_linear_law,
+    min_image,
+)
 from graindrag.kernels.hertz_mindlin import hertz_mindlin_contact
-
 
 # no nnan/ninf: the blow-up checks must still see NaN and inf
 FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -69,8 +84,11 @@ def _cpu(fn):
 # CUDA force kernel compiles the same functions)
 # (under fastmath the linear law's round-off differs from before the tier by about an
 # ulp in frictional contacts: the same physics, not the same bits; see docs/verification.md)
-_law = _cpu(make_contact_law(_cpu(make_linear_history_contact(_cpu(hooke_history_law))),
-                             _cpu(hertz_mindlin_contact)))
+_law = _cpu(
+    make_contact_law(
+        _cpu(make_linear_history_contact(_cpu(hooke_history_law))), _cpu(hertz_mindlin_contact)
+    )
+)
 _listed_pair = _cpu(make_pair_contact(_law, min_image))
 _floor_contact = _cpu(make_floor_contact(_law))
 
@@ -92,9 +110,33 @@ def _make_rows_forces(pair):
     """The rows loop of :func:`pair_forces` over one listed pair's function ``pair``
     (:func:`kernels.contact.make_pair_contact` with the law it is given)."""
 
-    def rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
-                     row_ptr, nbr, hist, lx, lz, model, params,
-                     no_attraction, dt, update, f, tau):
+    def rows_forces(
+        lo,
+        hi,
+        own_lo,
+        own_hi,
+        below,
+        sf,
+        st,
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        row_ptr,
+        nbr,
+        hist,
+        lx,
+        lz,
+        model,
+        params,
+        no_attraction,
+        dt,
+        update,
+        f,
+        tau,
+    ):
         """The contacts of rows lo .. hi - 1: each row's force into f[i], the reaction on a
         partner in own_lo .. own_hi - 1 into f[j], on any other into the spill windows
         (slot j - own_lo + below below them, below + j - own_hi above).  Returns (touching
@@ -119,8 +161,30 @@ def _make_rows_forces(pair):
             for k in range(row_ptr[i], row_ptr[i + 1]):
                 j = nbr[k]
                 touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = pair(
-                    i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                    lx, lz, model, params, no_attraction, dt, update)
+                    i,
+                    j,
+                    k,
+                    xi,
+                    yi,
+                    zi,
+                    ri,
+                    si,
+                    mi,
+                    x,
+                    v,
+                    omega,
+                    radius,
+                    mass,
+                    species,
+                    hist,
+                    lx,
+                    lz,
+                    model,
+                    params,
+                    no_attraction,
+                    dt,
+                    update,
+                )
                 if not touch:
                     continue
                 ncontact += 1
@@ -167,14 +231,44 @@ def _make_rows_forces(pair):
 # constants (the per-pair species, mass and m_eff lookups and the dispatch left out):
 # the same arithmetic, 13-20 % less time a step at rest (1-2 threads, bench/README.md)
 _rows_forces = _make_rows_forces(_listed_pair)
-_uniform_rows_forces = _make_rows_forces(_cpu(make_pair_contact(
-    _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image, False)))
+_uniform_rows_forces = _make_rows_forces(
+    _cpu(
+        make_pair_contact(_cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image, False)
+    )
+)
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist, chunk_rows,
-                lx, lz, model, params, no_attraction, dt,
-                update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats, uniform=-1):
+def pair_forces(
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    inv_mass,
+    row_ptr,
+    nbr,
+    hist,
+    chunk_rows,
+    lx,
+    lz,
+    model,
+    params,
+    no_attraction,
+    dt,
+    update,
+    gx,
+    gy,
+    gz,
+    f,
+    tau,
+    spill_f,
+    spill_t,
+    spill_len,
+    stats,
+    uniform=-1,
+):
     """f, tau = gravity + every listed contact (see the module docstring).  ``uniform``:
     the one species of every small particle where the linear law's constants of its pairs
     are tabled (the small rows then run :func:`_uniform_rows_forces`), else -1."""
@@ -205,13 +299,60 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
         _start_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz)
         if u >= 0:
             stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _uniform_rows_forces(
-                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
-                nbr, hist, lx, lz, model, consts, no_attraction, dt, update, f, tau)
+                lo,
+                hi,
+                lo,
+                hi,
+                below,
+                sf,
+                st,
+                x,
+                v,
+                omega,
+                radius,
+                mass,
+                species,
+                row_ptr,
+                nbr,
+                hist,
+                lx,
+                lz,
+                model,
+                consts,
+                no_attraction,
+                dt,
+                update,
+                f,
+                tau,
+            )
         else:
             stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _rows_forces(
-                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
-                nbr, hist, lx, lz, model, params, no_attraction, dt,
-                update, f, tau)
+                lo,
+                hi,
+                lo,
+                hi,
+                below,
+                sf,
+                st,
+                x,
+                v,
+                omega,
+                radius,
+                mass,
+                species,
+                row_ptr,
+                nbr,
+                hist,
+                lx,
+                lz,
+                model,
+                params,
+                no_attraction,
+                dt,
+                update,
+                f,
+                tau,
+            )
     # serial: the spills in chunk order, then the large particles' rows (every partner
     # written in place)
     for c in range(nchunk):
@@ -228,9 +369,32 @@ def pair_forces(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist
                 tau[hi + q, d] += spill_t[c, below + q, d]
     _start_forces(n_small, n, f, tau, mass, inv_mass, gx, gy, gz)
     stats[nchunk, 0], stats[nchunk, 1], stats[nchunk, 2], stats[nchunk, 3] = _rows_forces(
-        n_small, n, 0, n, 0, spill_f[0], spill_t[0], x, v, omega, radius, mass, species,
-        row_ptr, nbr, hist, lx, lz, model, params,
-        no_attraction, dt, update, f, tau)
+        n_small,
+        n,
+        0,
+        n,
+        0,
+        spill_f[0],
+        spill_t[0],
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        row_ptr,
+        nbr,
+        hist,
+        lx,
+        lz,
+        model,
+        params,
+        no_attraction,
+        dt,
+        update,
+        f,
+        tau,
+    )
 
 
 # ------------------------------------------------------------------ sleeping grains
@@ -243,9 +407,37 @@ def _make_sleeping_rows_forces(pair):
     with no tangential history yet) and, with ``wake_on_touch`` (the large bodies'
     rows), every sleeping grain a body touches (``graindrag.sleep``)."""
 
-    def rows_forces(lo, hi, own_lo, own_hi, below, sf, st, x, v, omega, radius, mass, species,
-                    row_ptr, nbr, hist, lx, lz, model, params,
-                    no_attraction, dt, update, f, tau, asleep, row_skip, wake, wake_on_touch):
+    def rows_forces(
+        lo,
+        hi,
+        own_lo,
+        own_hi,
+        below,
+        sf,
+        st,
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        row_ptr,
+        nbr,
+        hist,
+        lx,
+        lz,
+        model,
+        params,
+        no_attraction,
+        dt,
+        update,
+        f,
+        tau,
+        asleep,
+        row_skip,
+        wake,
+        wake_on_touch,
+    ):
         ncontact = 0
         worst = 0.0
         wi = -1
@@ -275,8 +467,30 @@ def _make_sleeping_rows_forces(pair):
                 if si_asleep or sj_asleep:
                     fresh = hist[k, 0] == 0.0 and hist[k, 1] == 0.0 and hist[k, 2] == 0.0
                 touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = pair(
-                    i, j, k, xi, yi, zi, ri, si, mi, x, v, omega, radius, mass, species, hist,
-                    lx, lz, model, params, no_attraction, dt, update)
+                    i,
+                    j,
+                    k,
+                    xi,
+                    yi,
+                    zi,
+                    ri,
+                    si,
+                    mi,
+                    x,
+                    v,
+                    omega,
+                    radius,
+                    mass,
+                    species,
+                    hist,
+                    lx,
+                    lz,
+                    model,
+                    params,
+                    no_attraction,
+                    dt,
+                    update,
+                )
                 if not touch:
                     continue
                 if update and (fresh or (wake_on_touch and sj_asleep)):
@@ -324,8 +538,11 @@ def _make_sleeping_rows_forces(pair):
 
 
 _sleeping_rows_forces = _make_sleeping_rows_forces(_listed_pair)
-_sleeping_uniform_rows_forces = _make_sleeping_rows_forces(_cpu(make_pair_contact(
-    _cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image, False)))
+_sleeping_uniform_rows_forces = _make_sleeping_rows_forces(
+    _cpu(
+        make_pair_contact(_cpu(make_uniform_linear_law(_cpu(hooke_history_law))), min_image, False)
+    )
+)
 
 
 @njit(inline="always")
@@ -343,10 +560,41 @@ def _start_sleeping_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz, f_frozen,
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def pair_forces_sleeping(x, v, omega, radius, mass, species, inv_mass, row_ptr, nbr, hist,
-                         chunk_rows, lx, lz, model, params, no_attraction, dt,
-                         update, gx, gy, gz, f, tau, spill_f, spill_t, spill_len, stats,
-                         uniform, asleep, row_skip, wake, f_frozen, tau_frozen):
+def pair_forces_sleeping(
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    inv_mass,
+    row_ptr,
+    nbr,
+    hist,
+    chunk_rows,
+    lx,
+    lz,
+    model,
+    params,
+    no_attraction,
+    dt,
+    update,
+    gx,
+    gy,
+    gz,
+    f,
+    tau,
+    spill_f,
+    spill_t,
+    spill_len,
+    stats,
+    uniform,
+    asleep,
+    row_skip,
+    wake,
+    f_frozen,
+    tau_frozen,
+):
     """:func:`pair_forces` with sleeping grains (``graindrag.sleep``): f, tau = gravity +
     the frozen forces of the pairs of two sleeping grains (``f_frozen``, ``tau_frozen``
     per grain) + every other listed contact, computed as :func:`pair_forces` computes
@@ -377,18 +625,71 @@ def pair_forces_sleeping(x, v, omega, radius, mass, species, inv_mass, row_ptr, 
             for d in range(3):
                 sf[q, d] = 0.0
                 st[q, d] = 0.0
-        _start_sleeping_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz, f_frozen,
-                               tau_frozen)
+        _start_sleeping_forces(lo, hi, f, tau, mass, inv_mass, gx, gy, gz, f_frozen, tau_frozen)
         if u >= 0:
             stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _sleeping_uniform_rows_forces(
-                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
-                nbr, hist, lx, lz, model, consts, no_attraction, dt, update, f, tau, asleep,
-                row_skip, wake, False)
+                lo,
+                hi,
+                lo,
+                hi,
+                below,
+                sf,
+                st,
+                x,
+                v,
+                omega,
+                radius,
+                mass,
+                species,
+                row_ptr,
+                nbr,
+                hist,
+                lx,
+                lz,
+                model,
+                consts,
+                no_attraction,
+                dt,
+                update,
+                f,
+                tau,
+                asleep,
+                row_skip,
+                wake,
+                False,
+            )
         else:
             stats[c, 0], stats[c, 1], stats[c, 2], stats[c, 3] = _sleeping_rows_forces(
-                lo, hi, lo, hi, below, sf, st, x, v, omega, radius, mass, species, row_ptr,
-                nbr, hist, lx, lz, model, params, no_attraction, dt, update, f, tau, asleep,
-                row_skip, wake, False)
+                lo,
+                hi,
+                lo,
+                hi,
+                below,
+                sf,
+                st,
+                x,
+                v,
+                omega,
+                radius,
+                mass,
+                species,
+                row_ptr,
+                nbr,
+                hist,
+                lx,
+                lz,
+                model,
+                params,
+                no_attraction,
+                dt,
+                update,
+                f,
+                tau,
+                asleep,
+                row_skip,
+                wake,
+                False,
+            )
     for c in range(nchunk):
         below = spill_len[c, 0]
         first = chunk_rows[c] - below
@@ -401,13 +702,38 @@ def pair_forces_sleeping(x, v, omega, radius, mass, species, inv_mass, row_ptr, 
             for d in range(3):
                 f[hi + q, d] += spill_f[c, below + q, d]
                 tau[hi + q, d] += spill_t[c, below + q, d]
-    _start_sleeping_forces(n_small, n, f, tau, mass, inv_mass, gx, gy, gz, f_frozen,
-                           tau_frozen)
-    stats[nchunk, 0], stats[nchunk, 1], stats[nchunk, 2], stats[nchunk, 3] = \
-        _sleeping_rows_forces(n_small, n, 0, n, 0, spill_f[0], spill_t[0], x, v, omega,
-                              radius, mass, species, row_ptr, nbr, hist, lx, lz, model,
-                              params, no_attraction, dt, update, f, tau, asleep, row_skip,
-                              wake, True)
+    _start_sleeping_forces(n_small, n, f, tau, mass, inv_mass, gx, gy, gz, f_frozen, tau_frozen)
+    stats[nchunk, 0], stats[nchunk, 1], stats[nchunk, 2], stats[nchunk, 3] = _sleeping_rows_forces(
+        n_small,
+        n,
+        0,
+        n,
+        0,
+        spill_f[0],
+        spill_t[0],
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        row_ptr,
+        nbr,
+        hist,
+        lx,
+        lz,
+        model,
+        params,
+        no_attraction,
+        dt,
+        update,
+        f,
+        tau,
+        asleep,
+        row_skip,
+        wake,
+        True,
+    )
 
 
 @njit(parallel=True, cache=True)
@@ -430,9 +756,30 @@ def spill_lengths(chunk_rows, row_ptr, nbr):
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=FAST)
-def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_species,
-                 model, params, no_attraction, floor_hist,
-                 dt, update, floor_force, floor_overlap, yf, vfx, vfy, vfz):
+def floor_forces(
+    floor_idx,
+    f,
+    tau,
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    floor_species,
+    model,
+    params,
+    no_attraction,
+    floor_hist,
+    dt,
+    update,
+    floor_force,
+    floor_overlap,
+    yf,
+    vfx,
+    vfy,
+    vfz,
+):
     """Contacts with the floor y = yf (velocity vf; 0 for a fixed floor) of the particles
     listed near it (meff = m_i).
 
@@ -444,8 +791,26 @@ def floor_forces(floor_idx, f, tau, x, v, omega, radius, mass, species, floor_sp
     for s in prange(floor_idx.shape[0]):
         i = floor_idx[s]
         touch, fx, fy, fz, tx, ty, tz, ov, cut = _floor_contact(
-            i, x, v, omega, radius, mass, species, floor_species, model, params, no_attraction,
-            floor_hist, s, dt, update, yf, vfx, vfy, vfz)
+            i,
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            species,
+            floor_species,
+            model,
+            params,
+            no_attraction,
+            floor_hist,
+            s,
+            dt,
+            update,
+            yf,
+            vfx,
+            vfy,
+            vfz,
+        )
         floor_force[s, 0] = fx
         floor_force[s, 1] = fy
         floor_force[s, 2] = fz
@@ -529,8 +894,23 @@ def count_faster_along(v, ex, ey, ez, speeds, skip):
 
 
 @njit(cache=True, error_model="numpy")
-def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_of_pair, lx, lz,
-                          model, params, no_attraction, dt):
+def listed_contact_forces(
+    rows,
+    cols,
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    hist_of_pair,
+    lx,
+    lz,
+    model,
+    params,
+    no_attraction,
+    dt,
+):
     """Force on i of each touching listed pair (i, j): the contact law re-evaluated.
 
     A measurement: the tangential history is read, never advanced (``update`` false),
@@ -545,8 +925,30 @@ def listed_contact_forces(rows, cols, x, v, omega, radius, mass, species, hist_o
         i = rows[q]
         j = cols[q]
         touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = _listed_pair(
-            i, j, q, x[i, 0], x[i, 1], x[i, 2], radius[i], species[i], mass[i], x, v, omega,
-            radius, mass, species, hist_of_pair, lx, lz, model, params, no_attraction, dt, False)
+            i,
+            j,
+            q,
+            x[i, 0],
+            x[i, 1],
+            x[i, 2],
+            radius[i],
+            species[i],
+            mass[i],
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            species,
+            hist_of_pair,
+            lx,
+            lz,
+            model,
+            params,
+            no_attraction,
+            dt,
+            False,
+        )
         force[q, 0] = fx
         force[q, 1] = fy
         force[q, 2] = fz

@@ -87,10 +87,11 @@ def factor_of(law, eps, wmag, d, rho_f, mu):
         return math.pi * d / 8.0 * mu * a * a * eps ** (-chi - 1.0)
     vp = math.pi / 6.0 * d * d * d
     if eps < 0.8:
-        return vp * (150.0 * (1.0 - eps) * mu / (eps ** 3 * d * d)
-                     + 1.75 * rho_f * wmag / (eps ** 3 * d))
+        return vp * (
+            150.0 * (1.0 - eps) * mu / (eps**3 * d * d) + 1.75 * rho_f * wmag / (eps**3 * d)
+        )
     # C_d rho |w| (pi d^2 / 8) with C_d Re = 24 (1 + 0.15 Re^0.687), or 0.44 Re above 1000
-    cdre = 24.0 * (1.0 + 0.15 * re ** 0.687) if re < 1000.0 else 0.44 * re
+    cdre = 24.0 * (1.0 + 0.15 * re**0.687) if re < 1000.0 else 0.44 * re
     return math.pi * d * d / 8.0 * cdre * mu / d * eps ** (-4.65)
 
 
@@ -119,8 +120,30 @@ _grain_force = njit(inline="always")(make_grain_force(force_factor))
 
 
 @njit(parallel=True, cache=True)
-def gas_forces(x, v, radius, mass, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, ncy, ncz,
-               law, u_sup, rho_f, mu, gx, gy, gz, force_out):
+def gas_forces(
+    x,
+    v,
+    radius,
+    mass,
+    inv_mass,
+    f,
+    eps_cell,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    law,
+    u_sup,
+    rho_f,
+    mu,
+    gx,
+    gy,
+    gz,
+    force_out,
+):
     """Adds to f the gas's force on every free grain (inv_mass > 0): the interaction
     force of ``law`` in the voidage of its cell (1 above the grid) and the buoyancy
     -rho_f V_p g; ``force_out`` gets the same per grain (0 for driven bodies)."""
@@ -132,8 +155,9 @@ def gas_forces(x, v, radius, mass, inv_mass, f, eps_cell, y0, cx, cy, cz, ncx, n
             continue
         c = _cell(x[i, 0], x[i, 1], x[i, 2], y0, cx, cy, cz, ncx, ncy, ncz)
         eps = 1.0 if c < 0 else eps_cell[c]
-        fx, fy, fz = _grain_force(law, eps, v[i, 0], v[i, 1], v[i, 2], 2.0 * radius[i],
-                                  u_sup, rho_f, mu, gx, gy, gz)
+        fx, fy, fz = _grain_force(
+            law, eps, v[i, 0], v[i, 1], v[i, 2], 2.0 * radius[i], u_sup, rho_f, mu, gx, gy, gz
+        )
         f[i, 0] += fx
         f[i, 1] += fy
         f[i, 2] += fz

@@ -72,11 +72,11 @@ import math
 from graindrag.kernels.contact import P_MEFF, P_MU, P_XT
 
 # Hertz-Mindlin's own slots of the packed parameters
-P_E = 4         # E_eff, Pa
-P_G = 5         # G_eff, Pa
-P_DAMP = 6      # alpha (dimensionless), or eta_0 (1/(m s)) for viscoelastic
+P_E = 4  # E_eff, Pa
+P_G = 5  # G_eff, Pa
+P_DAMP = 6  # alpha (dimensionless), or eta_0 (1/(m s)) for viscoelastic
 P_DAMPKIND = 7  # 0: alpha sqrt(m_eff k_n a) (coeff_restitution, tsuji), 1: viscoelastic
-P_NORMAL = 8    # 0: hertz/material (above); 1: hooke, LAMMPS pair granular's linear law:
+P_NORMAL = 8  # 0: hertz/material (above); 1: hooke, LAMMPS pair granular's linear law:
 #                 k_n = P_E and k_t = P_G constant (N/m), eta_n = 2 zeta sqrt(m_eff k_n)
 #                 with zeta = P_DAMP (coeff_restitution), the linear model's slots
 #                 (``contact_models.LinearHistoryPairGranular``)
@@ -109,8 +109,15 @@ def tsuji_polynomial(restitution):
     - 22.348 e^3 + 27.467 e^4 - 18.022 e^5 + 4.8218 e^6, defined with the particle's
     mass m, eta_n = alpha sqrt(m k_n a), which is 2 m_eff for two equal spheres."""
     e = restitution
-    return (1.2728 - 4.2783 * e + 11.087 * e**2 - 22.348 * e**3 + 27.467 * e**4
-            - 18.022 * e**5 + 4.8218 * e**6)
+    return (
+        1.2728
+        - 4.2783 * e
+        + 11.087 * e**2
+        - 22.348 * e**3
+        + 27.467 * e**4
+        - 18.022 * e**5
+        + 4.8218 * e**6
+    )
 
 
 def tsuji_alpha(restitution):
@@ -139,8 +146,32 @@ def restitution_of_alpha(alpha):
     return math.exp(-math.pi * alpha / math.sqrt(5.0 - alpha * alpha))
 
 
-def hertz_mindlin_contact(delx, dely, delz, rsq, radsum, reff, vrx, vry, vrz, wrx, wry, wrz,
-                          mi, mj, p, si, sj, no_attraction, h0, h1, h2, h3, dt, update):
+def hertz_mindlin_contact(
+    delx,
+    dely,
+    delz,
+    rsq,
+    radsum,
+    reff,
+    vrx,
+    vry,
+    vrz,
+    wrx,
+    wry,
+    wrz,
+    mi,
+    mj,
+    p,
+    si,
+    sj,
+    no_attraction,
+    h0,
+    h1,
+    h2,
+    h3,
+    dt,
+    update,
+):
     """Force on body i, ``n x F_t``, the new history, r and ``cut`` = delta / 2 (see the
     module docstring); the arguments as for every model's law
     (``kernels.contact.make_contact_law``)."""

@@ -57,8 +57,9 @@ def verlet_kick(v, omega, f, tau, inv_mass, inv_inertia, dt):
 
 
 @njit(parallel=True, cache=True)
-def adams_bashforth(x, v, omega, f, tau, inv_mass, inv_inertia, dt, beta, order, head,
-                    hist_v, hist_a, hist_alpha):
+def adams_bashforth(
+    x, v, omega, f, tau, inv_mass, inv_inertia, dt, beta, order, head, hist_v, hist_a, hist_alpha
+):
     """One Adams-Bashforth step of the given order; stores the new derivatives.
 
     ``beta`` holds the order's coefficients; after the update the current

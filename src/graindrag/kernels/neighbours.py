@@ -8,12 +8,12 @@ blow up the cell size: each large particle scans every cell its own reach
 
 The list is a half list in compressed-row form: row ``i`` holds neighbours ``j``
 at ``nbr[row_ptr[i]:row_ptr[i + 1]]`` (uint32: an unsigned index spares the pair
-loop Numba's negative-index wraparound on every partner access, ~6 % measured).  A small-small pair is listed once: in
-the row of the particle from whose cell the other's lies in the forward half shell
-(the smaller index inside one cell; in particle cell order mostly ``j > i``, but a
-pair across the periodic x or z boundary can have ``j < i``); every pair with a
-large particle lives in the large particle's row.  A pair is listed when ``|x_i - x_j| < r_i + r_j + skin``
-(minimum image).
+loop Numba's negative-index wraparound on every partner access, ~6 % measured).  A
+small-small pair is listed once: in the row of the particle from whose cell the other's
+lies in the forward half shell (the smaller index inside one cell; in particle cell order
+mostly ``j > i``, but a pair across the periodic x or z boundary can have ``j < i``);
+every pair with a large particle lives in the large particle's row.  A pair is listed when
+``|x_i - x_j| < r_i + r_j + skin`` (minimum image).
 
 Tangential history (3 floats per listed pair, the displacement of i relative
 to j) is carried across rebuilds: each new pair looks itself up in the old list,
@@ -69,9 +69,11 @@ def max_displacement_sq(x, x_ref, nchunk):
 @njit(inline="always")
 def cell_coords(x, i, y0, cx, cy, cz, ncx, ncy, ncz):
     """(ix, iy, iz) of the cell holding particle i (clamped into the grid)."""
-    return (min(max(int(x[i, 0] / cx), 0), ncx - 1),
-            min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1),
-            min(max(int(x[i, 2] / cz), 0), ncz - 1))
+    return (
+        min(max(int(x[i, 0] / cx), 0), ncx - 1),
+        min(max(int((x[i, 1] - y0) / cy), 0), ncy - 1),
+        min(max(int(x[i, 2] / cz), 0), ncz - 1),
+    )
 
 
 @njit(cache=True)
@@ -126,12 +128,15 @@ def _old_history(i, j, old_of_new, old_ptr, old_nbr, old_hist):
     wide = old_hist.shape[1] > 3
     for q in range(old_ptr[oi], old_ptr[oi + 1]):
         if old_nbr[q] == oj:
-            return (old_hist[q, 0], old_hist[q, 1], old_hist[q, 2],
-                    old_hist[q, 3] if wide else 0.0)
+            return (old_hist[q, 0], old_hist[q, 1], old_hist[q, 2], old_hist[q, 3] if wide else 0.0)
     for q in range(old_ptr[oj], old_ptr[oj + 1]):
         if old_nbr[q] == oi:
-            return (-old_hist[q, 0], -old_hist[q, 1], -old_hist[q, 2],
-                    old_hist[q, 3] if wide else 0.0)
+            return (
+                -old_hist[q, 0],
+                -old_hist[q, 1],
+                -old_hist[q, 2],
+                old_hist[q, 3] if wide else 0.0,
+            )
     return 0.0, 0.0, 0.0, 0.0
 
 
@@ -180,8 +185,9 @@ def _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, k, limit, nbr
 
 
 @njit(inline="always")
-def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, old_ptr,
-                       old_nbr, old_hist):
+def _carry_row_history(
+    i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, old_ptr, old_nbr, old_hist
+):
     """Histories of row i's new entries ``start .. end - 1``, touching pairs moved first.
 
     Touching pairs take their history from the old list, the others zero; returns how
@@ -218,8 +224,30 @@ def _carry_row_history(i, start, end, x, radius, lx, lz, nbr, hist, old_of_new, 
 
 
 @njit(inline="always")
-def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, cell_atoms,
-              y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small, nbr):
+def _scan_row(
+    i,
+    fill,
+    start,
+    limit,
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+    nbr,
+):
     """Count (fill=0) or write (fill=1 or 2, see ``_try_pair``) the neighbours of row i.
 
     A small particle scans its own cell (partners of higher index) and, when the
@@ -245,11 +273,41 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
             for p in range(cell_start[cell], cell_start[cell + 1]):
                 j = cell_atoms[p]
                 if j > i:
-                    count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                                       start + count, limit, nbr)
+                    count += _try_pair(
+                        i,
+                        j,
+                        xi,
+                        yi,
+                        zi,
+                        ri,
+                        x,
+                        radius,
+                        lx,
+                        lz,
+                        skin,
+                        fill,
+                        start + count,
+                        limit,
+                        nbr,
+                    )
             for p in range(cell_start[cell + 1], cell_start[cell + 2]):
-                count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz, skin,
-                                   fill, start + count, limit, nbr)
+                count += _try_pair(
+                    i,
+                    cell_atoms[p],
+                    xi,
+                    yi,
+                    zi,
+                    ri,
+                    x,
+                    radius,
+                    lx,
+                    lz,
+                    skin,
+                    fill,
+                    start + count,
+                    limit,
+                    nbr,
+                )
             for q in range(4):
                 cyi = iy + (0 if q == 0 else 1)
                 if cyi >= ncy:
@@ -257,15 +315,34 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
                 czi = _wrap(iz + (1 if q == 0 else q - 2), ncz)
                 first = (cyi * ncz + czi) * ncx + ix - 1
                 for p in range(cell_start[first], cell_start[first + 3]):
-                    count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz,
-                                       skin, fill, start + count, limit, nbr)
+                    count += _try_pair(
+                        i,
+                        cell_atoms[p],
+                        xi,
+                        yi,
+                        zi,
+                        ri,
+                        x,
+                        radius,
+                        lx,
+                        lz,
+                        skin,
+                        fill,
+                        start + count,
+                        limit,
+                        nbr,
+                    )
             return count
         for oy in range(0 if half else -1, 2):
             cyi = iy + oy
             if cyi < 0 or cyi >= ncy:
                 continue
             for oz in range(-1, 2):
-                if (half and oy == 0 and oz < 0) or (ncz < 3 and oz == -1) or (ncz == 1 and oz == 1):
+                if (
+                    (half and oy == 0 and oz < 0)
+                    or (ncz < 3 and oz == -1)
+                    or (ncz == 1 and oz == 1)
+                ):
                     continue
                 czi = _wrap(iz + oz, ncz)
                 for ox in range(-1, 2):
@@ -279,16 +356,34 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
                         j = cell_atoms[p]
                         if (own or not half) and j <= i:
                             continue
-                        count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                                           start + count, limit, nbr)
+                        count += _try_pair(
+                            i,
+                            j,
+                            xi,
+                            yi,
+                            zi,
+                            ri,
+                            x,
+                            radius,
+                            lx,
+                            lz,
+                            skin,
+                            fill,
+                            start + count,
+                            limit,
+                            nbr,
+                        )
         return count
     reach = ri + rmax_small + skin
-    fx0, nxr, wx = _axis_range(int(math.floor((xi - reach) / cx)),
-                               int(math.floor((xi + reach) / cx)), ncx, True)
-    fy0, nyr, wy = _axis_range(int(math.floor((yi - reach - y0) / cy)),
-                               int(math.floor((yi + reach - y0) / cy)), ncy, False)
-    fz0, nzr, wz = _axis_range(int(math.floor((zi - reach) / cz)),
-                               int(math.floor((zi + reach) / cz)), ncz, True)
+    fx0, nxr, wx = _axis_range(
+        int(math.floor((xi - reach) / cx)), int(math.floor((xi + reach) / cx)), ncx, True
+    )
+    fy0, nyr, wy = _axis_range(
+        int(math.floor((yi - reach - y0) / cy)), int(math.floor((yi + reach - y0) / cy)), ncy, False
+    )
+    fz0, nzr, wz = _axis_range(
+        int(math.floor((zi - reach) / cz)), int(math.floor((zi + reach) / cz)), ncz, True
+    )
     for b in range(nyr):
         cyi = fy0 + b
         for c in range(nzr):
@@ -297,36 +392,114 @@ def _scan_row(i, fill, start, limit, x, radius, large, large_ids, cell_start, ce
                 cxi = _wrap(fx0 + a, ncx) if wx else fx0 + a
                 cell = (cyi * ncz + czi) * ncx + cxi
                 for p in range(cell_start[cell], cell_start[cell + 1]):
-                    count += _try_pair(i, cell_atoms[p], xi, yi, zi, ri, x, radius, lx, lz,
-                                       skin, fill, start + count, limit, nbr)
+                    count += _try_pair(
+                        i,
+                        cell_atoms[p],
+                        xi,
+                        yi,
+                        zi,
+                        ri,
+                        x,
+                        radius,
+                        lx,
+                        lz,
+                        skin,
+                        fill,
+                        start + count,
+                        limit,
+                        nbr,
+                    )
     for q in range(large_ids.shape[0]):  # large-large, in the row of the smaller index
         j = large_ids[q]
         if j > i:
-            count += _try_pair(i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill,
-                               start + count, limit, nbr)
+            count += _try_pair(
+                i, j, xi, yi, zi, ri, x, radius, lx, lz, skin, fill, start + count, limit, nbr
+            )
     return count
 
 
 @njit(parallel=True, cache=True)
-def count_neighbours(x, radius, large, large_ids, cell_start, cell_atoms,
-                    y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small):
+def count_neighbours(
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+):
     """Row lengths of the half list; returns row_ptr (n + 1,)."""
     n = x.shape[0]
     counts = np.zeros(n + 1, np.int64)
     dummy_i = np.empty(0, np.uint32)
     for i in prange(n):
-        counts[i + 1] = _scan_row(i, 0, 0, 0, x, radius, large, large_ids, cell_start,
-                                  cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                                  rmax_small, dummy_i)
+        counts[i + 1] = _scan_row(
+            i,
+            0,
+            0,
+            0,
+            x,
+            radius,
+            large,
+            large_ids,
+            cell_start,
+            cell_atoms,
+            y0,
+            cx,
+            cy,
+            cz,
+            ncx,
+            ncy,
+            ncz,
+            lx,
+            lz,
+            skin,
+            rmax_small,
+            dummy_i,
+        )
     for i in range(n):
         counts[i + 1] += counts[i]
     return counts
 
 
 @njit(parallel=True, cache=True)
-def fill_neighbours(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, cell_start,
-                   cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small,
-                   old_of_new, old_ptr, old_nbr, old_hist):
+def fill_neighbours(
+    row_ptr,
+    nbr,
+    hist,
+    row_touch,
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+    old_of_new,
+    old_ptr,
+    old_nbr,
+    old_hist,
+):
     """Write the half list into ``nbr``, carry the old histories into ``hist`` and count
     each row's touching pairs into ``row_touch``.
 
@@ -335,16 +508,71 @@ def fill_neighbours(row_ptr, nbr, hist, row_touch, x, radius, large, large_ids, 
     """
     n = x.shape[0]
     for i in prange(n):
-        _scan_row(i, 1, row_ptr[i], row_ptr[i + 1], x, radius, large, large_ids, cell_start,
-                  cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin, rmax_small, nbr)
-        row_touch[i] = _carry_row_history(i, row_ptr[i], row_ptr[i + 1], x, radius, lx, lz,
-                                          nbr, hist, old_of_new, old_ptr, old_nbr, old_hist)
+        _scan_row(
+            i,
+            1,
+            row_ptr[i],
+            row_ptr[i + 1],
+            x,
+            radius,
+            large,
+            large_ids,
+            cell_start,
+            cell_atoms,
+            y0,
+            cx,
+            cy,
+            cz,
+            ncx,
+            ncy,
+            ncz,
+            lx,
+            lz,
+            skin,
+            rmax_small,
+            nbr,
+        )
+        row_touch[i] = _carry_row_history(
+            i,
+            row_ptr[i],
+            row_ptr[i + 1],
+            x,
+            radius,
+            lx,
+            lz,
+            nbr,
+            hist,
+            old_of_new,
+            old_ptr,
+            old_nbr,
+            old_hist,
+        )
 
 
 @njit(parallel=True, cache=True)
-def scan_neighbours_chunked(chunk_rows, base, row_len, scratch, x, radius, large, large_ids,
-                           cell_start, cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                           rmax_small):
+def scan_neighbours_chunked(
+    chunk_rows,
+    base,
+    row_len,
+    scratch,
+    x,
+    radius,
+    large,
+    large_ids,
+    cell_start,
+    cell_atoms,
+    y0,
+    cx,
+    cy,
+    cz,
+    ncx,
+    ncy,
+    ncz,
+    lx,
+    lz,
+    skin,
+    rmax_small,
+):
     """One-pass build, part 1: chunk c writes its rows' partners into ``scratch`` from
     ``base[c]`` on, never past ``base[c + 1] - 1`` (its scratch slot), and each row's
     length into ``row_len``.  Returns the number of entries each chunk needed; where
@@ -357,9 +585,30 @@ def scan_neighbours_chunked(chunk_rows, base, row_len, scratch, x, radius, large
         k = base[c]
         limit = base[c + 1] - 1  # the chunk's last slot is scratch
         for i in range(chunk_rows[c], chunk_rows[c + 1]):
-            cnt = _scan_row(i, 2, k, limit, x, radius, large, large_ids, cell_start,
-                            cell_atoms, y0, cx, cy, cz, ncx, ncy, ncz, lx, lz, skin,
-                            rmax_small, scratch)
+            cnt = _scan_row(
+                i,
+                2,
+                k,
+                limit,
+                x,
+                radius,
+                large,
+                large_ids,
+                cell_start,
+                cell_atoms,
+                y0,
+                cx,
+                cy,
+                cz,
+                ncx,
+                ncy,
+                ncz,
+                lx,
+                lz,
+                skin,
+                rmax_small,
+                scratch,
+            )
             row_len[i] = cnt
             k += cnt
         used[c] = k - base[c]
@@ -367,8 +616,23 @@ def scan_neighbours_chunked(chunk_rows, base, row_len, scratch, x, radius, large
 
 
 @njit(parallel=True, cache=True)
-def place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, x, radius, lx, lz,
-               old_of_new, old_ptr, old_nbr, old_hist):
+def place_rows(
+    chunk_rows,
+    base,
+    row_ptr,
+    scratch,
+    nbr,
+    hist,
+    row_touch,
+    x,
+    radius,
+    lx,
+    lz,
+    old_of_new,
+    old_ptr,
+    old_nbr,
+    old_hist,
+):
     """One-pass build, part 2: each chunk moves its rows from ``scratch`` to their
     final place in ``nbr`` (rows given by ``row_ptr``) and carries their histories
     there (touching pairs first, see ``_carry_row_history``); no copy of the
@@ -380,9 +644,21 @@ def place_rows(chunk_rows, base, row_ptr, scratch, nbr, hist, row_touch, x, radi
             for k in range(row_ptr[i], row_ptr[i + 1]):
                 nbr[k] = scratch[src]
                 src += 1
-            row_touch[i] = _carry_row_history(i, row_ptr[i], row_ptr[i + 1], x, radius, lx, lz,
-                                              nbr, hist, old_of_new, old_ptr, old_nbr,
-                                              old_hist)
+            row_touch[i] = _carry_row_history(
+                i,
+                row_ptr[i],
+                row_ptr[i + 1],
+                x,
+                radius,
+                lx,
+                lz,
+                nbr,
+                hist,
+                old_of_new,
+                old_ptr,
+                old_nbr,
+                old_hist,
+            )
 
 
 @njit(cache=True)

@@ -101,15 +101,57 @@ def transpose(row_ptr, nbr, n):
 
 
 @njit(inline="always", error_model="numpy", fastmath=FAST)
-def _refreeze_pair(i, j, k, now, hist, x, v, omega, radius, mass, species, lx, lz, model,
-                   params, no_attraction, dt, f_frozen, tau_frozen, scratch):
+def _refreeze_pair(
+    i,
+    j,
+    k,
+    now,
+    hist,
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    lx,
+    lz,
+    model,
+    params,
+    no_attraction,
+    dt,
+    f_frozen,
+    tau_frozen,
+    scratch,
+):
     """Add (``now``) or remove the frozen force of the pair (i, j) at hist[k]; returns
     +1 / -1 for a touching pair, else 0."""
     for q in range(hist.shape[1]):
         scratch[0, q] = hist[k, q]
     touch, fx, fy, fz, tx, ty, tz, rj, ov, cut = _listed_pair(
-        i, j, 0, x[i, 0], x[i, 1], x[i, 2], radius[i], species[i], mass[i], x, v, omega,
-        radius, mass, species, scratch, lx, lz, model, params, no_attraction, dt, False)
+        i,
+        j,
+        0,
+        x[i, 0],
+        x[i, 1],
+        x[i, 2],
+        radius[i],
+        species[i],
+        mass[i],
+        x,
+        v,
+        omega,
+        radius,
+        mass,
+        species,
+        scratch,
+        lx,
+        lz,
+        model,
+        params,
+        no_attraction,
+        dt,
+        False,
+    )
     if not touch:
         return 0
     s = 1.0 if now else -1.0
@@ -131,9 +173,34 @@ def _refreeze_pair(i, j, k, now, hist, x, v, omega, radius, mass, species, lx, l
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def refreeze(row_ptr, nbr, col_ptr, col_pair, col_row, hist, changed, changed_idx, n_changed, asleep,
-             x, v, omega, radius, mass, species, lx, lz, model, params, no_attraction, dt,
-             f_frozen, tau_frozen, scratch, row_skip):
+def refreeze(
+    row_ptr,
+    nbr,
+    col_ptr,
+    col_pair,
+    col_row,
+    hist,
+    changed,
+    changed_idx,
+    n_changed,
+    asleep,
+    x,
+    v,
+    omega,
+    radius,
+    mass,
+    species,
+    lx,
+    lz,
+    model,
+    params,
+    no_attraction,
+    dt,
+    f_frozen,
+    tau_frozen,
+    scratch,
+    row_skip,
+):
     """Bring the frozen sums up to date after the grains ``changed_idx[:n_changed]``
     flipped their sleep (``asleep`` is the new state, the old one asleep xor
     ``changed``): each of their listed pairs that became frozen (both asleep now, not
@@ -157,9 +224,28 @@ def refreeze(row_ptr, nbr, col_ptr, col_pair, col_row, hist, changed, changed_id
             oj = nj != (changed[j] != 0)
             now = nc and nj
             if now != (oc and oj):
-                delta += _refreeze_pair(c, j, k, now, hist, x, v, omega, radius, mass,
-                                        species, lx, lz, model, params, no_attraction, dt,
-                                        f_frozen, tau_frozen, scratch)
+                delta += _refreeze_pair(
+                    c,
+                    j,
+                    k,
+                    now,
+                    hist,
+                    x,
+                    v,
+                    omega,
+                    radius,
+                    mass,
+                    species,
+                    lx,
+                    lz,
+                    model,
+                    params,
+                    no_attraction,
+                    dt,
+                    f_frozen,
+                    tau_frozen,
+                    scratch,
+                )
         for p in range(col_ptr[c], col_ptr[c + 1]):  # the rows c is in: (i, c)
             k = col_pair[p]
             i = col_row[p]
@@ -170,9 +256,28 @@ def refreeze(row_ptr, nbr, col_ptr, col_pair, col_row, hist, changed, changed_id
             ni = asleep[i] != 0
             now = ni and nc
             if now != (ni and oc):
-                delta += _refreeze_pair(i, c, k, now, hist, x, v, omega, radius, mass,
-                                        species, lx, lz, model, params, no_attraction, dt,
-                                        f_frozen, tau_frozen, scratch)
+                delta += _refreeze_pair(
+                    i,
+                    c,
+                    k,
+                    now,
+                    hist,
+                    x,
+                    v,
+                    omega,
+                    radius,
+                    mass,
+                    species,
+                    lx,
+                    lz,
+                    model,
+                    params,
+                    no_attraction,
+                    dt,
+                    f_frozen,
+                    tau_frozen,
+                    scratch,
+                )
     for q in range(n_changed):
         c = changed_idx[q]
         if asleep[c] == 0:

@@ -97,15 +97,18 @@ def as_lammps_runs_it(sc: Scenario) -> Scenario:
         motion.update(steady_error_fraction=None, min_travel_m=0.0)
     if sc.motion.kind in ("free", "force"):  # the deck runs max_time_s whole
         motion.update(stop_at_rest=False)
-    return sc.with_changes(numerics={"damping": damping}, intruder={"insertion": "delete"},
-                           motion=motion)
+    return sc.with_changes(
+        numerics={"damping": damping}, intruder={"insertion": "delete"}, motion=motion
+    )
 
 
-LAMMPS_NOTE = ("LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs; "
-               "hertz_mindlin: per pair, as pair granular), "
-               "intruder.insertion = 'delete', motion.settle_speed_fraction = 0 (the deck "
-               "settles for motion.settle_time_s), motion.steady_error_fraction = None (the "
-               "whole travel)")
+LAMMPS_NOTE = (
+    "LAMMPS backend: numerics.damping = 'lammps_gran' (one gamma_n for all pairs; "
+    "hertz_mindlin: per pair, as pair granular), "
+    "intruder.insertion = 'delete', motion.settle_speed_fraction = 0 (the deck "
+    "settles for motion.settle_time_s), motion.steady_error_fraction = None (the "
+    "whole travel)"
+)
 
 
 def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, str]:
@@ -147,14 +150,22 @@ def motion_expressions(sc: Scenario, t: str = "v_t", motion=None) -> tuple[str, 
 
 def _simulation(sc: Scenario, state) -> Simulation:
     if sc.numerics.integrator != "verlet":
-        raise ConfigError("numerics.integrator", sc.numerics.integrator,
-                          "the LAMMPS backend runs velocity Verlet (nve/sphere) only")
+        raise ConfigError(
+            "numerics.integrator",
+            sc.numerics.integrator,
+            "the LAMMPS backend runs velocity Verlet (nve/sphere) only",
+        )
     model = sc.contact_model()
-    return Simulation(state, bed.box_of(sc), [sc.grains.material(), sc.intruder.material()],
-                      sc.numerics.dt_s, integrator="verlet",
-                      skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
-                      damping=model.lammps_damping,
-                      contact_model=model)
+    return Simulation(
+        state,
+        bed.box_of(sc),
+        [sc.grains.material(), sc.intruder.material()],
+        sc.numerics.dt_s,
+        integrator="verlet",
+        skin_m=sc.numerics.skin_fraction * sc.grains.diameter_m,
+        damping=model.lammps_damping,
+        contact_model=model,
+    )
 
 
 def steps(sc: Scenario) -> tuple[int, int]:
@@ -173,52 +184,82 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     if sc.contact_model().lammps_damping == ONE_GAMMA_N:
         for j, c in enumerate(sc.companions):
             if sc.companion_diameter_m(c) != sc.intruder.diameter_m:
-                raise ConfigError(f"companions[{j}].diameter_m", c.diameter_m,
-                                  "gran/hooke/history's one gamma_n is mirrored per species "
-                                  "mass: on the LAMMPS backend a companion has the first "
-                                  "intruder's diameter (or use hertz_mindlin)")
+                raise ConfigError(
+                    f"companions[{j}].diameter_m",
+                    c.diameter_m,
+                    "gran/hooke/history's one gamma_n is mirrored per species "
+                    "mass: on the LAMMPS backend a companion has the first "
+                    "intruder's diameter (or use hertz_mindlin)",
+                )
     if sc.numerics.sleep:
-        raise ConfigError("numerics.sleep", True, "LAMMPS has no sleeping grains: run the "
-                          "LAMMPS backend with numerics.sleep = false")
+        raise ConfigError(
+            "numerics.sleep",
+            True,
+            "LAMMPS has no sleeping grains: run the LAMMPS backend with numerics.sleep = false",
+        )
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
 
     if sc.insertion_method not in ("delete", "surface"):
-        raise ConfigError("intruder.insertion", sc.intruder.insertion, "the LAMMPS backend "
-                          "inserts by deleting the grains the intruder overlaps (set 'delete'; "
-                          "as_lammps_runs_it does)")
+        raise ConfigError(
+            "intruder.insertion",
+            sc.intruder.insertion,
+            "the LAMMPS backend "
+            "inserts by deleting the grains the intruder overlaps (set 'delete'; "
+            "as_lammps_runs_it does)",
+        )
     if sc.gas.on:
-        raise ConfigError("gas.superficial_velocity_m_per_s", sc.gas.superficial_velocity_m_per_s,
-                          "LAMMPS has no drag law of a gas through the bed's local voidage "
-                          "(a CFD-DEM coupling such as CFDEMcoupling does): run it on graindrag")
+        raise ConfigError(
+            "gas.superficial_velocity_m_per_s",
+            sc.gas.superficial_velocity_m_per_s,
+            "LAMMPS has no drag law of a gas through the bed's local voidage "
+            "(a CFD-DEM coupling such as CFDEMcoupling does): run it on graindrag",
+        )
     if sc.motion.steady_error_fraction is not None:
-        raise ConfigError("motion.steady_error_fraction", sc.motion.steady_error_fraction,
-                          "the LAMMPS backend runs the whole travel_m (leave it out)")
+        raise ConfigError(
+            "motion.steady_error_fraction",
+            sc.motion.steady_error_fraction,
+            "the LAMMPS backend runs the whole travel_m (leave it out)",
+        )
     if sc.motion.settle_speed_fraction != 0:
-        raise ConfigError("motion.settle_speed_fraction", sc.motion.settle_speed_fraction,
-                          "the LAMMPS deck settles for motion.settle_time_s only (set it to "
-                          "0; as_lammps_runs_it does)")
+        raise ConfigError(
+            "motion.settle_speed_fraction",
+            sc.motion.settle_speed_fraction,
+            "the LAMMPS deck settles for motion.settle_time_s only (set it to "
+            "0; as_lammps_runs_it does)",
+        )
     if sc.motion.stops_at_rest:
-        raise ConfigError("motion.stop_at_rest", sc.motion.stop_at_rest, "the LAMMPS deck "
-                          "runs max_time_s whole (set it false; as_lammps_runs_it does)")
+        raise ConfigError(
+            "motion.stop_at_rest",
+            sc.motion.stop_at_rest,
+            "the LAMMPS deck runs max_time_s whole (set it false; as_lammps_runs_it does)",
+        )
     if sc.motion.is_free and sc.floor.vibrated:
-        raise ConfigError("floor.vibration_amplitude_m", sc.floor.vibration_amplitude_m,
-                          f"a {sc.motion.kind} intruder gets its floor fix at the release, "
-                          "where LAMMPS's wiggle would start again: run it on graindrag")
+        raise ConfigError(
+            "floor.vibration_amplitude_m",
+            sc.floor.vibration_amplitude_m,
+            f"a {sc.motion.kind} intruder gets its floor fix at the release, "
+            "where LAMMPS's wiggle would start again: run it on graindrag",
+        )
     grains, rep = bed.bed(sc, progress=bed_progress)
-    if sc.bed.keep_contact_history and grains.history is not None and \
-            len(grains.history.pair_ids):
-        warnings.warn("a LAMMPS data file holds no pair history: this LAMMPS run starts from "
-                      "zeroed tangential springs (bed.keep_contact_history = false gives "
-                      "graindrag's engine the same start)", stacklevel=2)
+    if sc.bed.keep_contact_history and grains.history is not None and len(grains.history.pair_ids):
+        warnings.warn(
+            "a LAMMPS data file holds no pair history: this LAMMPS run starts from "
+            "zeroed tangential springs (bed.keep_contact_history = false gives "
+            "graindrag's engine the same start)",
+            stacklevel=2,
+        )
     surface = rep["free_surface_m"]
     state, centre = immersed_state(sc, grains, surface)
     sim = _simulation(sc, state)
     vibration = sc.floor.vibration()
     if vibration is not None:
         sim.vibrate_floor(vibration)
-    bridge.write_data_file(workdir / "bed.data", sim, y_top_m=float(
-        max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)))
+    bridge.write_data_file(
+        workdir / "bed.data",
+        sim,
+        y_top_m=float(max(state.position_m[:, 1].max() + 2 * sc.intruder.diameter_m, surface * 2)),
+    )
     n_settle, n_motion = steps(sc)
     every = sc.output.record_every_steps
     # ramps sampled more often: LAMMPS records at the common divisor of both intervals
@@ -243,16 +284,25 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     # the timestep is set, so that it starts with the run, as graindrag's does
     floor_fix = [c for c in cmds if c.startswith("fix floor ")] if vibration else []
     cmds = [c for c in cmds if c not in floor_fix]
-    cmds += [f"reset_timestep {t0}", *floor_fix,
-             f"variable t equal (step-{start})*{_num(sc.numerics.dt_s)}",
-             f"variable on equal step>{start}"]
+    cmds += [
+        f"reset_timestep {t0}",
+        *floor_fix,
+        f"variable t equal (step-{start})*{_num(sc.numerics.dt_s)}",
+        f"variable on equal step>{start}",
+    ]
     if free:  # its speed along e (0 while it is held)
-        cmds.append("variable speed equal " + "+".join(
-            f"vcm(driven,{ax})*({_num(c)})" for ax, c in zip("xyz", e) if c != 0))
+        cmds.append(
+            "variable speed equal "
+            + "+".join(f"vcm(driven,{ax})*({_num(c)})" for ax, c in zip("xyz", e) if c != 0)
+        )
     else:
-        cmds += [f"variable s equal v_on*({disp})", f"variable speed equal v_on*({speed})",
-                 "variable sneg equal -v_s", "variable vneg equal -v_speed",
-                 "variable zero equal 0.0"]
+        cmds += [
+            f"variable s equal v_on*({disp})",
+            f"variable speed equal v_on*({speed})",
+            "variable sneg equal -v_s",
+            "variable vneg equal -v_speed",
+            "variable zero equal 0.0",
+        ]
     # every component given: a NULL one would be integrated from the forces (as fix nve)
     first = "driven"
     ids = intruder_ids(sc, state.n)  # the first, then the companions
@@ -262,16 +312,17 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
     if free:
         pass  # held by no integrating fix until the release
     elif vertical:
-        cmds.append(f"fix drive {first} move variable v_zero v_sneg v_zero v_zero v_vneg "
-                    "v_zero")
+        cmds.append(f"fix drive {first} move variable v_zero v_sneg v_zero v_zero v_vneg v_zero")
     else:
         cmds.append(f"fix drive {first} move variable v_s v_zero v_zero v_speed v_zero v_zero")
     for j, c in enumerate(sc.companions, start=1):
         # without a motion of its own a companion moves with the first
         dj, vj = motion_expressions(sc, motion=c.motion) if c.motion else (disp, speed)
-        cmds += [f"variable s{j} equal v_on*({dj})", f"variable speed{j} equal v_on*({vj})",
-                 f"fix drive{j} intr{j} move variable v_s{j} v_zero v_zero v_speed{j} v_zero "
-                 "v_zero"]
+        cmds += [
+            f"variable s{j} equal v_on*({dj})",
+            f"variable speed{j} equal v_on*({vj})",
+            f"fix drive{j} intr{j} move variable v_s{j} v_zero v_zero v_speed{j} v_zero v_zero",
+        ]
     along = f"vx*{_num(e[0])}+vy*{_num(e[1])}+vz*{_num(e[2])}"
     cmds += [f"variable along atom {along}"]
     names = []
@@ -279,48 +330,83 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
         tag = f"c{int(round(100 * frac))}"
         cmds.append(f"variable {tag} atom (v_along>{_num(frac)}*v_speed)*(v_speed>0)")
         names.append(f"v_{tag}")
-    cmds += [f"compute fdrv {first} reduce sum fx fy fz",
-             f"compute tq {first} property/atom tqx tqy tqz",
-             f"compute tdrv {first} reduce sum c_tq[1] c_tq[2] c_tq[3]",
-             "compute cnt all contact/atom",
-             f"compute cdrv {first} reduce sum c_cnt",
-             f"compute comov grains reduce sum {' '.join(names)}"]
+    cmds += [
+        f"compute fdrv {first} reduce sum fx fy fz",
+        f"compute tq {first} property/atom tqx tqy tqz",
+        f"compute tdrv {first} reduce sum c_tq[1] c_tq[2] c_tq[3]",
+        "compute cnt all contact/atom",
+        f"compute cdrv {first} reduce sum c_cnt",
+        f"compute comov grains reduce sum {' '.join(names)}",
+    ]
     body = ""
     if free:  # its unwrapped position, velocity and spin (one atom: the group's sums)
         props = "xu yu zu vx vy vz omegax omegay omegaz"
-        cmds += [f"compute pxi {first} property/atom {props}",
-                 f"compute pxr {first} reduce sum "
-                 + " ".join(f"c_pxi[{j}]" for j in range(1, 10))]
+        cmds += [
+            f"compute pxi {first} property/atom {props}",
+            f"compute pxr {first} reduce sum " + " ".join(f"c_pxi[{j}]" for j in range(1, 10)),
+        ]
         body = " " + " ".join(f"c_pxr[{j}]" for j in range(1, 10))
-    cmds += [f"fix rec all ave/time {rec_every} 1 {rec_every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
-             f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3]{body} "
-             f"start {start} file {RECORD_FILE} format \" %.17g\""]
+    cmds += [
+        f"fix rec all ave/time {rec_every} 1 {rec_every} c_fdrv[1] c_fdrv[2] c_fdrv[3] "
+        f"c_tdrv[1] c_tdrv[2] c_tdrv[3] c_cdrv c_comov[1] c_comov[2] c_comov[3]{body} "
+        f'start {start} file {RECORD_FILE} format " %.17g"'
+    ]
     if sc.companions:  # each intruder's force, the first's first
         cmds += [f"compute f{j} intr{j} reduce sum fx fy fz" for j in range(len(ids))]
         cols = " ".join(f"c_f{j}[{k}]" for j in range(len(ids)) for k in (1, 2, 3))
-        cmds.append(f"fix reci all ave/time {rec_every} 1 {rec_every} {cols} start {start} "
-                    f"file {INTRUDERS_FILE} format \" %.17g\"")
+        cmds.append(
+            f"fix reci all ave/time {rec_every} 1 {rec_every} {cols} start {start} "
+            f'file {INTRUDERS_FILE} format " %.17g"'
+        )
     dump = "id type x y z vx vy vz radius modify format float %.17g"
     if free:  # the settle, the release (the crater's first profile), the motion
-        cmds += ["thermo 1000", f"run {n_settle}",
-                 f"write_dump all custom {RELEASE_DUMP} {dump}",
-                 *release_commands(sc, sim, centre), f"run {n_motion}"]
+        cmds += [
+            "thermo 1000",
+            f"run {n_settle}",
+            f"write_dump all custom {RELEASE_DUMP} {dump}",
+            *release_commands(sc, sim, centre),
+            f"run {n_motion}",
+        ]
     else:
         cmds += ["thermo 1000", f"run {n_settle + n_motion}"]
     cmds.append(f"write_dump all custom {FINAL_DUMP} {dump}")
     deck = workdir / "in.drag"
     deck.write_text("\n".join(cmds) + "\n")
-    meta = dict(surface_m=surface, centre_m=centre.tolist(), intruder_id=state.n,
-                n_settle=n_settle, n_motion=n_motion, direction=e, motion_start_step=start,
-                intruder_mass_kg=float(state.mass_kg[-1]),
-                gravity_m_per_s2=[float(g) for g in sim.gravity])
+    meta = dict(
+        surface_m=surface,
+        centre_m=centre.tolist(),
+        intruder_id=state.n,
+        n_settle=n_settle,
+        n_motion=n_motion,
+        direction=e,
+        motion_start_step=start,
+        intruder_mass_kg=float(state.mass_kg[-1]),
+        gravity_m_per_s2=[float(g) for g in sim.gravity],
+    )
     (workdir / "graindrag.toml").write_text(sc.to_toml())
     (workdir / "graindrag-meta.json").write_text(json.dumps(meta))
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
-    command = [str(mpirun), "-np", str(ranks), str(bridge.lmp_executable()), "-in", "in.drag",
-               "-log", "log.lammps", "-screen", "none", "-nocite"]
-    return dict(deck=deck, data=workdir / "bed.data", workdir=workdir, command=command,
-                bed_report=rep, **meta)
+    command = [
+        str(mpirun),
+        "-np",
+        str(ranks),
+        str(bridge.lmp_executable()),
+        "-in",
+        "in.drag",
+        "-log",
+        "log.lammps",
+        "-screen",
+        "none",
+        "-nocite",
+    ]
+    return dict(
+        deck=deck,
+        data=workdir / "bed.data",
+        workdir=workdir,
+        command=command,
+        bed_report=rep,
+        **meta,
+    )
 
 
 def release_commands(sc: Scenario, sim: Simulation, centre) -> list[str]:
@@ -337,19 +423,21 @@ def release_commands(sc: Scenario, sim: Simulation, centre) -> list[str]:
     gmag = float(np.linalg.norm(g))
     if m.gravity_on_intruder and gmag > 0:
         d = g / gmag
-        cmds.append(f"fix gravi driven gravity {gmag!r} vector {_num(d[0])} {_num(d[1])} "
-                    f"{_num(d[2])}")
+        cmds.append(
+            f"fix gravi driven gravity {gmag!r} vector {_num(d[0])} {_num(d[1])} {_num(d[2])}"
+        )
     if sim.box.floor:
-        cmds.append(f"fix floori driven wall/gran granular {_intruder_wall(sim)} yplane 0.0 "
-                    "NULL")
+        cmds.append(f"fix floori driven wall/gran granular {_intruder_wall(sim)} yplane 0.0 NULL")
     if m.kind == "force":
         f = m.applied_force_N
         cmds.append(f"fix push driven addforce {_num(f[0])} {_num(f[1])} {_num(f[2])}")
     elif m.kind == "spring":
         k, vp = m.spring_stiffness_N_per_m, m.puller_velocity()
         for ax, c, v in zip("xyz", centre, vp):
-            cmds += [f"variable p{ax} equal {_num(c)}+({_num(v)})*v_t",
-                     f"variable fs{ax} equal {_num(k)}*(v_p{ax}-xcm(driven,{ax}))"]
+            cmds += [
+                f"variable p{ax} equal {_num(c)}+({_num(v)})*v_t",
+                f"variable fs{ax} equal {_num(k)}*(v_p{ax}-xcm(driven,{ax}))",
+            ]
         cmds.append("fix push driven addforce v_fsx v_fsy v_fsz")
     return cmds
 
@@ -368,7 +456,7 @@ def _intruder_wall(sim: Simulation) -> str:
     t, f = sim.table, sim.table.floor_species
     kn, zeta = float(t.kn[1, f]), float(t.zeta[1, f])
     gamma = 2 * zeta * math.sqrt(kn / float(sim.mass_kg[-1]))
-    return f"hooke {head.group(1)} {gamma!r} damping mass_velocity" + wall[head.end():]
+    return f"hooke {head.group(1)} {gamma!r} damping mass_velocity" + wall[head.end() :]
 
 
 def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> None:
@@ -400,8 +488,11 @@ def execute(prep: dict, ranks: int = 1, timeout_s: float = 7 * 24 * 3600) -> Non
 
 
 def _read_record(path) -> np.ndarray:
-    rows = [line.split() for line in Path(path).read_text().splitlines()
-            if line.strip() and not line.startswith("#")]
+    rows = [
+        line.split()
+        for line in Path(path).read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    ]
     return np.array(rows, dtype=float)
 
 
@@ -413,8 +504,11 @@ def _sampled(rec: np.ndarray, start: int, sc: Scenario, n_motion: int) -> np.nda
     steps = rec[:, 0].astype(np.int64)
     lost = np.setdiff1d(want[:-1], steps)
     if lost.size:
-        raise CorruptFile(RECORD_FILE, f"{lost.size} of the motion's samples missing (the "
-                          f"first at step {int(lost[0])}): the LAMMPS run did not finish")
+        raise CorruptFile(
+            RECORD_FILE,
+            f"{lost.size} of the motion's samples missing (the "
+            f"first at step {int(lost[0])}): the LAMMPS run did not finish",
+        )
     return np.isin(steps, want)
 
 
@@ -442,8 +536,11 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     x0 = np.array(meta["centre_m"])
     m = sc.motion
     rows, free_rows = [], []
-    weight = (meta.get("intruder_mass_kg", 0.0) * np.array(meta.get("gravity_m_per_s2", 0.0))
-              if m.is_free and m.gravity_on_intruder else np.zeros(3))
+    weight = (
+        meta.get("intruder_mass_kg", 0.0) * np.array(meta.get("gravity_m_per_s2", 0.0))
+        if m.is_free and m.gravity_on_intruder
+        else np.zeros(3)
+    )
     for r in rec:
         t = r[0] * dt
         acc = 0.0 if m.is_free else m.acceleration(t)
@@ -454,16 +551,32 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
             f = f - weight - applied  # the contact force
             v, s = float(vel @ e), float((x - x0) @ e)
             ext = float((spring_point(sc, x0, t) - x) @ e) if m.kind == "spring" else math.nan
-            pen = meta["surface_m"] - (x[1] - sc.intruder_radius_m) if m.kind == "free" \
-                else math.nan
+            pen = (
+                meta["surface_m"] - (x[1] - sc.intruder_radius_m) if m.kind == "free" else math.nan
+            )
             free_rows.append([*w, *applied, ext, pen])
         else:
             s, v = m.displacement(t), m.velocity(t)
             x = x0 + s * e
             vel = v * e
         drag = -float(f @ e)
-        rows.append([t, *x, *vel, acc, *f, *tq, drag, drag / (sc.grain_mass_kg * G),
-                     sc.froude(v), meta["surface_m"] - x[1], s, r[7], *r[8:11]])
+        rows.append(
+            [
+                t,
+                *x,
+                *vel,
+                acc,
+                *f,
+                *tq,
+                drag,
+                drag / (sc.grain_mass_kg * G),
+                sc.froude(v),
+                meta["surface_m"] - x[1],
+                s,
+                r[7],
+                *r[8:11],
+            ]
+        )
     res = Results.from_rows(np.array(rows, dtype=float).reshape(-1, len(COLUMNS)), sc)
     if m.is_free:
         free_rows = np.array(free_rows, float).reshape(-1, len(FREE_PARTS))
@@ -477,15 +590,17 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
         motions = [sc.motion] + [c.motion or sc.motion for c in sc.companions]
         a = np.empty((len(t), len(motions), 3))
         for j, m in enumerate(motions):
-            a[:, j, 0] = -(rec_i[:, 1 + 3 * j:4 + 3 * j] @ e)
+            a[:, j, 0] = -(rec_i[:, 1 + 3 * j : 4 + 3 * j] @ e)
             a[:, j, 1] = [m.displacement(tk) for tk in t]
             a[:, j, 2] = [m.velocity(tk) for tk in t]
         add_intruder_series(res.dataset, sc, a)
     # the arithmetic was LAMMPS's: not the Numba build Results records for graindrag's runs
-    res.dataset.attrs.update(backend="lammps", numerics_damping="lammps_gran",
-                             lammps_workdir=str(workdir),
-                             build=json.dumps(dict(backend="lammps",
-                                                   lammps_package=_version("lammps"))))
+    res.dataset.attrs.update(
+        backend="lammps",
+        numerics_damping="lammps_gran",
+        lammps_workdir=str(workdir),
+        build=json.dumps(dict(backend="lammps", lammps_package=_version("lammps"))),
+    )
     dump = workdir / FINAL_DUMP
     if dump.exists():
         if m.is_free:  # where the intruder ended, and the crater (free)
@@ -493,9 +608,14 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
             xi = end[end[:, 1] == 2][0, 2:5]
             if m.kind == "free" and (workdir / RELEASE_DUMP).exists():
                 at = _read_dump_rows(workdir / RELEASE_DUMP)
-                add_crater(res.dataset, *(surface_grid(a[a[:, 1] == 1, 2:5],
-                                                       a[a[:, 1] == 1, 8], sc, x0)
-                                          for a in (at, end)), meta["surface_m"])
+                add_crater(
+                    res.dataset,
+                    *(
+                        surface_grid(a[a[:, 1] == 1, 2:5], a[a[:, 1] == 1, 8], sc, x0)
+                        for a in (at, end)
+                    ),
+                    meta["surface_m"],
+                )
         else:
             xi = x0 + sc.motion.displacement(meta["n_motion"] * dt) * e
         res.add_frame(_slice_frame(dump, sc, meta, xi))
@@ -528,9 +648,12 @@ def run(sc: Scenario, ranks: int = 1, workdir=None, bed_progress=None) -> Result
     if not bridge.lammps_available():
         raise ImportError(bridge.INSTALL_HINT)
     if sc.numerics.damping != "lammps_gran":
-        warnings.warn("the LAMMPS backend uses one gamma_n for all pairs (numerics.damping = "
-                      "'lammps_gran'); graindrag's default 'per_pair' damps grain-intruder "
-                      "contacts differently", stacklevel=2)
+        warnings.warn(
+            "the LAMMPS backend uses one gamma_n for all pairs (numerics.damping = "
+            "'lammps_gran'); graindrag's default 'per_pair' damps grain-intruder "
+            "contacts differently",
+            stacklevel=2,
+        )
     if workdir is None:
         workdir = tempfile.mkdtemp(prefix="graindrag-lammps-")
     prep = prepare(sc, workdir, ranks, bed_progress=bed_progress)

@@ -78,12 +78,24 @@ def write_data_file(path, sim, y_top_m: float | None = None):
     ytop = y_top_m if y_top_m is not None else float((x[:, 1] + st.radius_m).max()) * 1.5
     vol = 4.0 / 3.0 * math.pi * st.radius_m**3
     dens = st.mass_kg / vol
-    lines = ["graindrag state", "", f"{st.n} atoms", f"{ntypes} atom types", "",
-             f"0 {lx:.17g} xlo xhi", f"{min(0.0, float(x[:, 1].min()) - 1e-3):.17g} {ytop:.17g} ylo yhi", f"0 {lz:.17g} zlo zhi", "", "Atoms # sphere", ""]
+    lines = [
+        "graindrag state",
+        "",
+        f"{st.n} atoms",
+        f"{ntypes} atom types",
+        "",
+        f"0 {lx:.17g} xlo xhi",
+        f"{min(0.0, float(x[:, 1].min()) - 1e-3):.17g} {ytop:.17g} ylo yhi",
+        f"0 {lz:.17g} zlo zhi",
+        "",
+        "Atoms # sphere",
+        "",
+    ]
     r17 = lambda a: " ".join(f"{float(t):.17g}" for t in a)  # noqa: E731
     for i in range(st.n):
-        lines.append(f"{i + 1} {st.species[i] + 1} {r17((2 * st.radius_m[i], dens[i]))} "
-                     f"{r17(x[i])}")
+        lines.append(
+            f"{i + 1} {st.species[i] + 1} {r17((2 * st.radius_m[i], dens[i]))} {r17(x[i])}"
+        )
     lines += ["", "Velocities", ""]
     v, w = st.velocity_m_per_s, st.omega_rad_per_s
     for i in range(st.n):
@@ -110,14 +122,18 @@ def physics_commands(sim, data_file: str) -> list[str]:
     gmag = float(np.linalg.norm(g))
     grains = "grains" if sim.driven_by_id.any() else "all"
     cmds = [
-        "units si", "atom_style sphere", "atom_modify map array",
+        "units si",
+        "atom_style sphere",
+        "atom_modify map array",
         f"boundary p {'fm' if sim.box.floor else 'm'} p",
         # ranks split the periodic x-z footprint, never the height: the grains lie in the
         # bottom of a box whose top is left open, so a cut in y would idle a rank
         "processors * 1 *",
-        "comm_modify vel yes", f"read_data {data_file}",
+        "comm_modify vel yes",
+        f"read_data {data_file}",
         *pair,
-        f"neighbor {sim.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
+        f"neighbor {sim.skin!r} bin",
+        "neigh_modify delay 0 every 1 check yes",
         f"timestep {sim.dt!r}",
     ]
     if sim.driven_by_id.any():
@@ -132,16 +148,20 @@ def physics_commands(sim, data_file: str) -> list[str]:
         if vib is not None:
             # wiggle counts its time from the step the fix is defined: here, now
             if abs(vib.start_time_s - sim.time_s) > 0.5 * sim.dt:
-                raise ConfigError("floor.start_time_s", vib.start_time_s,
-                                  f"LAMMPS's wiggle starts when its fix is defined (t = "
-                                  f"{sim.time_s:g} s here): start the vibration then")
+                raise ConfigError(
+                    "floor.start_time_s",
+                    vib.start_time_s,
+                    f"LAMMPS's wiggle starts when its fix is defined (t = "
+                    f"{sim.time_s:g} s here): start the vibration then",
+                )
             wiggle = " " + vib.lammps_keyword()
         cmds.append(f"fix floor {grains} wall/gran granular {wall} yplane 0.0 NULL{wiggle}")
     return cmds
 
 
-def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
-               force_file: str | None = None) -> list[str]:
+def input_deck(
+    sim, data_file: str, n_steps: int, thermo_every: int = 0, force_file: str | None = None
+) -> list[str]:
     """LAMMPS commands for the same physics as ``sim`` (``physics_commands``), driven
     bodies moving on with their current velocity (``fix move linear``), and a run.
 
@@ -153,9 +173,11 @@ def input_deck(sim, data_file: str, n_steps: int, thermo_every: int = 0,
         v = [float(t) for t in sim.velocity_m_per_s[sim.driven_by_id][0]]
         cmds.append(f"fix drive driven move linear {v[0]!r} {v[1]!r} {v[2]!r}")
     if force_file and sim.driven_by_id.any():
-        cmds += ["compute fdrv driven reduce sum fx fy fz",
-                 f"fix fout all ave/time 1 1 1 c_fdrv[1] c_fdrv[2] c_fdrv[3] file {force_file} "
-                 "format \" %.17g\""]
+        cmds += [
+            "compute fdrv driven reduce sum fx fy fz",
+            f"fix fout all ave/time 1 1 1 c_fdrv[1] c_fdrv[2] c_fdrv[3] file {force_file} "
+            'format " %.17g"',
+        ]
     if thermo_every:
         cmds.append(f"thermo {thermo_every}")
     cmds.append(f"run {n_steps}")
@@ -207,25 +229,46 @@ def lammps_environment(environ, threads: int, mpi_lib_dir=None) -> dict:
     return env
 
 
-def run_mpi(deck_path, ranks: int, log_path, timeout_s: float = 3600, threads: int = 0
-            ) -> list[dict]:
+def run_mpi(
+    deck_path, ranks: int, log_path, timeout_s: float = 3600, threads: int = 0
+) -> list[dict]:
     """Run an input deck with ``mpirun -np ranks``; returns each run's loop time parsed from
     the log.  ``threads`` > 0: LAMMPS's OPENMP package, ``-sf omp -pk omp threads`` with
     that many OpenMP threads per rank (every style of the deck that has an ``/omp``
     variant uses it); 0: the plain styles with one thread per rank."""
     mpirun = Path(sys.prefix) / "bin" / "mpirun"
-    cmd = [str(mpirun), "-np", str(ranks), str(lmp_executable()), "-in", str(deck_path),
-           "-log", str(log_path), "-screen", "none", "-nocite"]
+    cmd = [
+        str(mpirun),
+        "-np",
+        str(ranks),
+        str(lmp_executable()),
+        "-in",
+        str(deck_path),
+        "-log",
+        str(log_path),
+        "-screen",
+        "none",
+        "-nocite",
+    ]
     if threads > 0:
         cmd += ["-sf", "omp", "-pk", "omp", str(threads)]
-    subprocess.run(cmd, check=True, env=lammps_environment(os.environ, threads, mpi_library_dir()),
-                   timeout=timeout_s)
+    subprocess.run(
+        cmd,
+        check=True,
+        env=lammps_environment(os.environ, threads, mpi_library_dir()),
+        timeout=timeout_s,
+    )
     text = Path(log_path).read_text()
     # "Loop time of T on P procs for S steps with N atoms", with OpenMP threads
     # "... on P procs (R MPI x T OpenMP) for ..."
-    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs(?: \([^)]*\))? for (\d+) "
-                       r"steps with (\d+) atoms", text)
-    return [dict(seconds=float(a), procs=int(b), steps=int(c), atoms=int(d)) for a, b, c, d in loops]
+    loops = re.findall(
+        r"Loop time of ([0-9.eE+-]+) on (\d+) procs(?: \([^)]*\))? for (\d+) "
+        r"steps with (\d+) atoms",
+        text,
+    )
+    return [
+        dict(seconds=float(a), procs=int(b), steps=int(c), atoms=int(d)) for a, b, c, d in loops
+    ]
 
 
 def read_data_file(path):
@@ -298,7 +341,7 @@ def read_dump(path, densities_kg_per_m3=None):
     n = int(lines[i0 + 3])
     bounds = [[float(v) for v in lines[i0 + 5 + k].split()[:2]] for k in range(3)]
     cols = lines[i0 + 8].split()[2:]
-    data = np.array([ln.split() for ln in lines[i0 + 9:i0 + 9 + n]], dtype=float)
+    data = np.array([ln.split() for ln in lines[i0 + 9 : i0 + 9 + n]], dtype=float)
     if data.shape[0] != n:
         raise ValueError(f"{path}: {n} atoms announced, {data.shape[0]} read")
     col = {c: k for k, c in enumerate(cols)}
@@ -335,6 +378,7 @@ def read_dump(path, densities_kg_per_m3=None):
         if densities_kg_per_m3 is None:
             raise ValueError(f"{path}: dump has no 'mass' column; give densities_kg_per_m3")
         m = np.asarray(densities_kg_per_m3, float)[species] * 4.0 / 3.0 * math.pi * r**3
-    st = State(x, get(("vx", "vy", "vz"), 0.0), get(("omegax", "omegay", "omegaz"), 0.0), r, m,
-               species)
+    st = State(
+        x, get(("vx", "vy", "vz"), 0.0), get(("omegax", "omegay", "omegaz"), 0.0), r, m, species
+    )
     return st, (bounds[0][1] - bounds[0][0], bounds[2][1] - bounds[2][0]), timestep

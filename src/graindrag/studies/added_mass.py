@@ -39,6 +39,7 @@ RELATIVE_FLOOR = 0.03  # the finite-size table's 3 %
 
 # ------------------------------------------------------------------ ensembles
 
+
 def ensemble(values, within_se=None) -> dict:
     """Mean of independent replicas, the standard error from their scatter
     (std / sqrt n), and n; with one replica, its own (within-run) error and
@@ -54,12 +55,11 @@ def ensemble(values, within_se=None) -> dict:
     if n == 1:
         se = float(within_se[0]) if within_se is not None and len(within_se) else math.nan
         return dict(mean=float(v[0]), se=se, n=1, scatter=False)
-    out = dict(mean=float(v.mean()), se=float(v.std(ddof=1) / math.sqrt(n)), n=n,
-               scatter=True)
+    out = dict(mean=float(v.mean()), se=float(v.std(ddof=1) / math.sqrt(n)), n=n, scatter=True)
     if within_se is not None and len(within_se) == len(values):
         w = np.asarray([within_se[i] for i in ok], float)
         if np.all(np.isfinite(w)):
-            out["within_se"] = float(math.sqrt(float(np.sum(w ** 2))) / n)
+            out["within_se"] = float(math.sqrt(float(np.sum(w**2))) / n)
     return out
 
 
@@ -72,8 +72,12 @@ def steady_of(ds, target: float = 0.02) -> dict:
     limit = (n // 5) // 2 * 5
     inside = sv["start_index"] < limit or sv["start_index"] == 0
     rel = abs(sv["se"] / sv["mean"]) if sv["mean"] else math.inf
-    return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
-                steady=bool(inside and rel < target))
+    return dict(
+        sv,
+        mser_inside=bool(inside),
+        relative_error=float(rel),
+        steady=bool(inside and rel < target),
+    )
 
 
 def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
@@ -85,11 +89,16 @@ def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
     limit = sv["cycles_in_run"] // 2
     inside = sv["cycles"] >= 2 and (sv["start_cycle"] < limit or sv["start_cycle"] == 0)
     rel = abs(sv["se"] / sv["mean"]) if sv["mean"] and np.isfinite(sv["se"]) else math.inf
-    return dict(sv, mser_inside=bool(inside), relative_error=float(rel),
-                steady=bool(inside and rel < target))
+    return dict(
+        sv,
+        mser_inside=bool(inside),
+        relative_error=float(rel),
+        steady=bool(inside and rel < target),
+    )
 
 
 # --------------------------------------------------------------- finite size
+
 
 def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
     """``rows``: dict(dimension, factor, froude, fstar (ensemble dict)) with the base
@@ -100,9 +109,14 @@ def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
     for fr in sorted({r["froude"] for r in rows}):
         per = {}
         for dim in dict.fromkeys(r["dimension"] for r in rows if r["dimension"] != "base"):
-            levels = sorted((r for r in rows if r["froude"] == fr and
-                             (r["dimension"] == dim or r["dimension"] == "base")),
-                            key=lambda r: r["factor"])
+            levels = sorted(
+                (
+                    r
+                    for r in rows
+                    if r["froude"] == fr and (r["dimension"] == dim or r["dimension"] == "base")
+                ),
+                key=lambda r: r["factor"],
+            )
             steps = []
             for a, b in zip(levels, levels[1:]):
                 fa, fb = a["fstar"], b["fstar"]
@@ -112,11 +126,22 @@ def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
                 else:  # a level without a steady run: not measured, never passes
                     ch = se = math.nan
                 tol = max(se if np.isfinite(se) else 0.0, floor)
-                steps.append(dict(from_factor=a["factor"], to_factor=b["factor"],
-                                  change=float(ch), change_se=float(se), tolerance=float(tol),
-                                  passes=bool(abs(ch) < tol)))
-            per[dim] = dict(levels=[dict(factor=r["factor"], shape=r.get("shape"),
-                                         **r["fstar"]) for r in levels], steps=steps)
+                steps.append(
+                    dict(
+                        from_factor=a["factor"],
+                        to_factor=b["factor"],
+                        change=float(ch),
+                        change_se=float(se),
+                        tolerance=float(tol),
+                        passes=bool(abs(ch) < tol),
+                    )
+                )
+            per[dim] = dict(
+                levels=[
+                    dict(factor=r["factor"], shape=r.get("shape"), **r["fstar"]) for r in levels
+                ],
+                steps=steps,
+            )
         out[fr] = per
     return out
 
@@ -132,15 +157,22 @@ def standard_shape(table: dict, base: dict, factors) -> dict:
         planned = factors(dim) if callable(factors) else factors
         # the levels measured at every Froude number (a planned level not yet run is no
         # evidence either way)
-        dim_factors = [f for f in planned if table and all(
-            any(lv["factor"] == f for lv in per.get(dim, {}).get("levels", []))
-            for per in table.values())] or list(planned)
+        dim_factors = [
+            f
+            for f in planned
+            if table
+            and all(
+                any(lv["factor"] == f for lv in per.get(dim, {}).get("levels", []))
+                for per in table.values()
+            )
+        ] or list(planned)
 
         def passes_from(f):
             out = []
             for fr, per in table.items():
-                step = next((s for s in per.get(dim, {}).get("steps", [])
-                             if s["from_factor"] == f), None)
+                step = next(
+                    (s for s in per.get(dim, {}).get("steps", []) if s["from_factor"] == f), None
+                )
                 out.append(step is not None and step["passes"])
             return bool(out) and all(out)
 
@@ -150,12 +182,17 @@ def standard_shape(table: dict, base: dict, factors) -> dict:
                 break
             ok = dim_factors[k]
         f = ok if ok is not None else dim_factors[-1]
-        choice[dim] = dict(factor=f, d=base[f"{dim}_d"] * f, converged=ok is not None,
-                           not_yet_measured=[g for g in planned if g not in dim_factors])
+        choice[dim] = dict(
+            factor=f,
+            d=base[f"{dim}_d"] * f,
+            converged=ok is not None,
+            not_yet_measured=[g for g in planned if g not in dim_factors],
+        )
     return choice
 
 
 # -------------------------------------------------------------------- build-up
+
 
 def _rise(s, f_ss, lam):
     return f_ss * (1 - np.exp(-s / lam))
@@ -169,24 +206,44 @@ def buildup_fit(displacement_m, drag, diameter_m: float) -> dict:
     ok = np.isfinite(s) & np.isfinite(f)
     s, f = s[ok], f[ok]
     if len(s) < 8:
-        return dict(ok=False, lambda_m=math.nan, lambda_se_m=math.nan, lambda_D=math.nan,
-                    lambda_se_D=math.nan, f_ss=math.nan, f_ss_se=math.nan, f0_over_fss=math.nan)
-    f_ss0 = float(f[len(f) // 2:].mean())
+        return dict(
+            ok=False,
+            lambda_m=math.nan,
+            lambda_se_m=math.nan,
+            lambda_D=math.nan,
+            lambda_se_D=math.nan,
+            f_ss=math.nan,
+            f_ss_se=math.nan,
+            f0_over_fss=math.nan,
+        )
+    f_ss0 = float(f[len(f) // 2 :].mean())
     try:
-        (f_ss, lam), cov = curve_fit(_rise, s, f, p0=(f_ss0, 0.1 * diameter_m),
-                                     bounds=([0, 1e-9], [10 * abs(f_ss0) + 1e-30, 10.0]))
+        (f_ss, lam), cov = curve_fit(
+            _rise,
+            s,
+            f,
+            p0=(f_ss0, 0.1 * diameter_m),
+            bounds=([0, 1e-9], [10 * abs(f_ss0) + 1e-30, 10.0]),
+        )
         ef, el = np.sqrt(np.diag(cov))
         good = True
     except (RuntimeError, ValueError):
         f_ss, lam, ef, el, good = f_ss0, math.nan, math.nan, math.nan, False
     first = f[s <= max(0.02 * diameter_m, s.min())]
-    return dict(ok=bool(good), lambda_m=float(lam), lambda_se_m=float(el),
-                lambda_D=float(lam / diameter_m), lambda_se_D=float(el / diameter_m),
-                f_ss=float(f_ss), f_ss_se=float(ef),
-                f0_over_fss=float(first.mean() / f_ss) if len(first) and f_ss else math.nan)
+    return dict(
+        ok=bool(good),
+        lambda_m=float(lam),
+        lambda_se_m=float(el),
+        lambda_D=float(lam / diameter_m),
+        lambda_se_D=float(el / diameter_m),
+        f_ss=float(f_ss),
+        f_ss_se=float(ef),
+        f0_over_fss=float(first.mean() / f_ss) if len(first) and f_ss else math.nan,
+    )
 
 
 # ------------------------------------------------------------------ steady law
+
 
 def _kumar(fr, f0, fr1, s, fr2, c):
     fr = np.asarray(fr, float)
@@ -211,9 +268,18 @@ def kumar_fit(froude, fstar, se) -> dict:
             if fr2 <= fr1:
                 continue
             try:
-                p, cov = curve_fit(_kumar, fr, f, p0=(f0, fr1, 1.0, fr2, 0.1), sigma=e,
-                                   bounds=([-np.inf, 1e-3, -np.inf, 1e-3, -np.inf],
-                                           [np.inf, 50, np.inf, 50, np.inf]), maxfev=20000)
+                p, cov = curve_fit(
+                    _kumar,
+                    fr,
+                    f,
+                    p0=(f0, fr1, 1.0, fr2, 0.1),
+                    sigma=e,
+                    bounds=(
+                        [-np.inf, 1e-3, -np.inf, 1e-3, -np.inf],
+                        [np.inf, 50, np.inf, 50, np.inf],
+                    ),
+                    maxfev=20000,
+                )
             except (RuntimeError, ValueError):
                 continue
             chi2 = float(np.sum(((f - _kumar(fr, *p)) / e) ** 2))
@@ -224,15 +290,19 @@ def kumar_fit(froude, fstar, se) -> dict:
     chi2, p, cov = best
     err = np.sqrt(np.clip(np.diag(cov), 0, None))
     out = dict(zip(names, map(float, p))) | {f"{k}_se": float(v) for k, v in zip(names, err)}
-    determined = bool(np.all(np.isfinite(err)) and err[0] < abs(p[0]) and err[1] < p[1]
-                      and err[3] < p[3])
-    out.update(ok=bool(determined and p[1] < p[3]), reason="",
-               chi2_per_dof=chi2 / max(len(fr) - 5, 1))
+    determined = bool(
+        np.all(np.isfinite(err)) and err[0] < abs(p[0]) and err[1] < p[1] and err[3] < p[3]
+    )
+    out.update(
+        ok=bool(determined and p[1] < p[3]), reason="", chi2_per_dof=chi2 / max(len(fr) - 5, 1)
+    )
     if p[1] >= p[3]:
         out["reason"] = "the crossovers came out in the wrong order"
     elif not determined:  # e.g. a crossover at the end of the measured range
-        out["reason"] = (f"ill-determined (Fr_1 = {p[1]:.3g} +- {err[1]:.2g}, Fr_2 = "
-                         f"{p[3]:.3g} +- {err[3]:.2g}): the Froude range does not fix them")
+        out["reason"] = (
+            f"ill-determined (Fr_1 = {p[1]:.3g} +- {err[1]:.2g}, Fr_2 = "
+            f"{p[3]:.3g} +- {err[3]:.2g}): the Froude range does not fix them"
+        )
     out["model"] = lambda x, p=tuple(p): _kumar(x, *p)
     return out
 
@@ -254,19 +324,26 @@ def interpolated_steady(froude, fstar, se=None):
 
 def hydrostatic_k(drag_N, packing_fraction, density_kg_per_m3, depth_m, radius_m):
     """K = F / (phi rho_p g h pi R^2), h the depth of the intruder's centre."""
-    return np.asarray(drag_N, float) / (packing_fraction * density_kg_per_m3 * G
-                                        * depth_m * math.pi * radius_m**2)
+    return np.asarray(drag_N, float) / (
+        packing_fraction * density_kg_per_m3 * G * depth_m * math.pi * radius_m**2
+    )
 
 
 # ------------------------------------------------------------------ added mass
+
 
 def ramp_samples(ds) -> dict:
     """The samples of an accelerating or decelerating run during its ramp (the lead-in
     and the steady tail left out): Fr, v, a and the drag."""
     a = ds["acceleration_m_per_s2"].values
     m = a != 0
-    return dict(froude=ds["froude"].values[m], speed=ds["vx_m_per_s"].values[m], a=a[m],
-                drag_N=ds["drag_N"].values[m], displacement_m=ds["displacement_m"].values[m])
+    return dict(
+        froude=ds["froude"].values[m],
+        speed=ds["vx_m_per_s"].values[m],
+        a=a[m],
+        drag_N=ds["drag_N"].values[m],
+        displacement_m=ds["displacement_m"].values[m],
+    )
 
 
 def added_mass_of(runs: list[dict], steady_model, m_p_g: float) -> float:
@@ -280,8 +357,15 @@ def added_mass_of(runs: list[dict], steady_model, m_p_g: float) -> float:
     return num / den if den > 0 else math.nan
 
 
-def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady, m_p_g: float,
-               displaced_mass_kg: float, n_boot: int = 400, seed: int = 0) -> dict:
+def added_mass(
+    ramp_runs: list[dict],
+    steady_groups: list[list[dict]],
+    fit_steady,
+    m_p_g: float,
+    displaced_mass_kg: float,
+    n_boot: int = 400,
+    seed: int = 0,
+) -> dict:
     """m_a in units of the displaced mass phi rho_p V with a 95 % interval.  Where the
     ramps come from two or more beds (``replica``), the interval is the bed-level one
     (:func:`added_mass_by_bed`): the pooled value +- t x the per-bed values' standard
@@ -293,11 +377,16 @@ def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_stead
     ``steady_groups``: per Froude number the replicas' dict(froude, mean, se);
     ``fit_steady(froude, mean, se) -> model``.
     """
+
     def model_of(groups):
         fr = [g[0]["froude"] for g in groups]
         mean = [np.mean([x["mean"] for x in g]) for g in groups]
-        se = [(np.std([x["mean"] for x in g], ddof=1) / math.sqrt(len(g))) if len(g) > 1
-              else g[0]["se"] for g in groups]
+        se = [
+            (np.std([x["mean"] for x in g], ddof=1) / math.sqrt(len(g)))
+            if len(g) > 1
+            else g[0]["se"]
+            for g in groups
+        ]
         return fit_steady(fr, mean, se)
 
     if not ramp_runs or not steady_groups:
@@ -320,29 +409,54 @@ def added_mass(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_stead
     # an acceleration with one run has no run-to-run scatter to resample: the bootstrap
     # would give an interval of zero width for it, so no interval is given
     single = any(len(g) < 2 for g in per_acc.values())
-    ci = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))] \
-        if len(boot) > 20 and not single else [math.nan, math.nan]
+    ci = (
+        [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))]
+        if len(boot) > 20 and not single
+        else [math.nan, math.nan]
+    )
     by_acc = {a: added_mass_of(g, model, m_p_g) / displaced_mass_kg for a, g in per_acc.items()}
     # the interval: over beds where the runs come from two or more (runs on one bed share
     # its packing, so their scatter understates the bed-to-bed one)
-    beds = added_mass_by_bed(ramp_runs, steady_groups, fit_steady, m_p_g, displaced_mass_kg,
-                             value=value) if len({r.get("replica", 0) for r in ramp_runs}) > 1 \
+    beds = (
+        added_mass_by_bed(
+            ramp_runs, steady_groups, fit_steady, m_p_g, displaced_mass_kg, value=value
+        )
+        if len({r.get("replica", 0) for r in ramp_runs}) > 1
         else None
+    )
     ci_runs = ci
     if beds is not None:
         ci = beds["ci95"]
-        interval = (f"over {beds['n_beds']} beds: the pooled value +- t(0.975, "
-                    f"{beds['n_beds'] - 1}) x the standard error of the per-bed values")
+        interval = (
+            f"over {beds['n_beds']} beds: the pooled value +- t(0.975, "
+            f"{beds['n_beds'] - 1}) x the standard error of the per-bed values"
+        )
     else:
-        interval = ("a bootstrap over the runs of one bed (within-bed scatter only)"
-                    if not single else "none (one run per acceleration)")
-    return dict(value=float(value), ci95=ci, unit="phi rho_p V (mass of grains displaced)",
-                interval=interval, ci95_run_bootstrap=ci_runs, by_bed=beds,
-                n_runs=len(ramp_runs), n_boot=int(len(boot)), by_acceleration=by_acc,
-                sign="positive (drag raised while accelerating)" if ci[0] > 0 else
-                "negative (drag lowered while accelerating)" if ci[1] < 0 else
-                ("not resolved (one run per acceleration: no interval)"
-                 if single and beds is None else "not resolved (the interval includes 0)"))
+        interval = (
+            "a bootstrap over the runs of one bed (within-bed scatter only)"
+            if not single
+            else "none (one run per acceleration)"
+        )
+    return dict(
+        value=float(value),
+        ci95=ci,
+        unit="phi rho_p V (mass of grains displaced)",
+        interval=interval,
+        ci95_run_bootstrap=ci_runs,
+        by_bed=beds,
+        n_runs=len(ramp_runs),
+        n_boot=int(len(boot)),
+        by_acceleration=by_acc,
+        sign="positive (drag raised while accelerating)"
+        if ci[0] > 0
+        else "negative (drag lowered while accelerating)"
+        if ci[1] < 0
+        else (
+            "not resolved (one run per acceleration: no interval)"
+            if single and beds is None
+            else "not resolved (the interval includes 0)"
+        ),
+    )
 
 
 def _steady_model_of_bed(steady_groups, replica, fit_steady):
@@ -357,9 +471,14 @@ def _steady_model_of_bed(steady_groups, replica, fit_steady):
     return fit_steady(fr, mean, None)
 
 
-def added_mass_by_bed(ramp_runs: list[dict], steady_groups: list[list[dict]], fit_steady,
-                      m_p_g: float, displaced_mass_kg: float, value: float | None = None
-                      ) -> dict:
+def added_mass_by_bed(
+    ramp_runs: list[dict],
+    steady_groups: list[list[dict]],
+    fit_steady,
+    m_p_g: float,
+    displaced_mass_kg: float,
+    value: float | None = None,
+) -> dict:
     """The bed-level interval of m_a.  A study's ramps and steady runs on one replica start
     from one poured bed, so they are not independent of each other: the independent unit
     is the bed.  Per bed, m_a from its own ramps against its own steady runs; the interval
@@ -371,22 +490,31 @@ def added_mass_by_bed(ramp_runs: list[dict], steady_groups: list[list[dict]], fi
     per_bed = {}
     for b in beds:
         model = _steady_model_of_bed(steady_groups, b, fit_steady)
-        per_bed[b] = added_mass_of([r for r in ramp_runs if r.get("replica", 0) == b], model,
-                                   m_p_g) / displaced_mass_kg
+        per_bed[b] = (
+            added_mass_of([r for r in ramp_runs if r.get("replica", 0) == b], model, m_p_g)
+            / displaced_mass_kg
+        )
     vals = np.array([v for v in per_bed.values() if np.isfinite(v)])
     centre = float(np.mean(vals)) if value is None else float(value)
     if len(vals) < 2:
-        return dict(per_bed=per_bed, n_beds=len(vals), se=math.nan,
-                    ci95=[math.nan, math.nan], t=math.nan)
+        return dict(
+            per_bed=per_bed, n_beds=len(vals), se=math.nan, ci95=[math.nan, math.nan], t=math.nan
+        )
     se = float(np.std(vals, ddof=1) / math.sqrt(len(vals)))
     t = float(stats.t.ppf(0.975, len(vals) - 1))
-    return dict(per_bed={int(k): float(v) for k, v in per_bed.items()}, n_beds=len(vals),
-                se=se, t=t, ci95=[centre - t * se, centre + t * se],
-                beds_positive=int(np.sum(vals > 0)))
+    return dict(
+        per_bed={int(k): float(v) for k, v in per_bed.items()},
+        n_beds=len(vals),
+        se=se,
+        t=t,
+        ci95=[centre - t * se, centre + t * se],
+        beds_positive=int(np.sum(vals > 0)),
+    )
 
 
-def added_mass_with_offset(ramp_runs: list[dict], steady_model, m_p_g: float,
-                           displaced_mass_kg: float) -> dict:
+def added_mass_with_offset(
+    ramp_runs: list[dict], steady_model, m_p_g: float, displaced_mass_kg: float
+) -> dict:
     """m_a with a common offset c of the drag from the steady reference, fitted together:
     F - F_steady = m_a a + c.  An offset (the ramps' drag above or below the steady runs'
     whatever the acceleration: a longer travel, a different history) adds to the
@@ -402,21 +530,30 @@ def added_mass_with_offset(ramp_runs: list[dict], steady_model, m_p_g: float,
         return dict(value=math.nan, offset_m_p_g=math.nan, offset_fraction=math.nan)
     a, res, fs = np.concatenate(a_all), np.concatenate(r_all), np.concatenate(fs_all)
     if len(np.unique(np.sign(a))) < 2:
-        return dict(value=math.nan, offset_m_p_g=math.nan, offset_fraction=math.nan,
-                    reason="needs accelerating and decelerating ramps")
+        return dict(
+            value=math.nan,
+            offset_m_p_g=math.nan,
+            offset_fraction=math.nan,
+            reason="needs accelerating and decelerating ramps",
+        )
     X = np.column_stack([a, np.ones_like(a)])
     (m, c), *_ = np.linalg.lstsq(X, res, rcond=None)
-    return dict(value=float(m / displaced_mass_kg), offset_m_p_g=float(c / m_p_g),
-                offset_fraction=float(c / np.mean(fs)))
+    return dict(
+        value=float(m / displaced_mass_kg),
+        offset_m_p_g=float(c / m_p_g),
+        offset_fraction=float(c / np.mean(fs)),
+    )
 
 
-def added_mass_in_windows(ramp_runs: list[dict], steady_model, m_p_g: float,
-                          displaced_mass_kg: float, edges) -> list[dict]:
+def added_mass_in_windows(
+    ramp_runs: list[dict], steady_model, m_p_g: float, displaced_mass_kg: float, edges
+) -> list[dict]:
     """m_a over Froude windows [edges[i], edges[i+1]) of the ramps (is one constant m_a a
     description, or does it change along the ramp?), accelerating and decelerating
     together and apart."""
     rows = []
     for lo, hi in zip(edges[:-1], edges[1:]):
+
         def cut(r, lo=lo, hi=hi):
             m = (r["froude"] >= lo) & (r["froude"] < hi)
             return {k: (v[m] if isinstance(v, np.ndarray) else v) for k, v in r.items()}
@@ -424,18 +561,22 @@ def added_mass_in_windows(ramp_runs: list[dict], steady_model, m_p_g: float,
         part = [cut(r) for r in ramp_runs]
         part = [r for r in part if len(r["a"])]
         row = dict(froude=[float(lo), float(hi)], n_samples=int(sum(len(r["a"]) for r in part)))
-        for name, keep in (("both", lambda r: True),
-                           ("accelerating", lambda r: r["acceleration"] > 0),
-                           ("decelerating", lambda r: r["acceleration"] < 0)):
+        for name, keep in (
+            ("both", lambda r: True),
+            ("accelerating", lambda r: r["acceleration"] > 0),
+            ("decelerating", lambda r: r["acceleration"] < 0),
+        ):
             sub = [r for r in part if keep(r)]
-            row[name] = added_mass_of(sub, steady_model, m_p_g) / displaced_mass_kg \
-                if sub else math.nan
+            row[name] = (
+                added_mass_of(sub, steady_model, m_p_g) / displaced_mass_kg if sub else math.nan
+            )
         rows.append(row)
     return rows
 
 
-def ramp_offsets(ramp_runs: list[dict], steady_model, m_p_g: float,
-                 displaced_mass_kg: float, m_a: float) -> dict:
+def ramp_offsets(
+    ramp_runs: list[dict], steady_model, m_p_g: float, displaced_mass_kg: float, m_a: float
+) -> dict:
     """Per nominal acceleration: the mean of F - F_steady - m_a a over its ramps as a
     fraction of F_steady (what the fitted m_a leaves), the acceleration term m_a a as the
     same fraction (the effect a ramp has to resolve), and the ramps' travel in D."""
@@ -449,8 +590,9 @@ def ramp_offsets(ramp_runs: list[dict], steady_model, m_p_g: float,
             term.append(float(np.mean(m_a * displaced_mass_kg * r["a"] / fs)))
             if "displacement_m" in r and len(r["displacement_m"]):
                 travel.append(float(np.ptp(r["displacement_m"])))
-        out[float(acc)] = dict(residual_fraction=left, term_fraction=float(np.mean(term)),
-                               travel_m=travel)
+        out[float(acc)] = dict(
+            residual_fraction=left, term_fraction=float(np.mean(term)), travel_m=travel
+        )
     return out
 
 
@@ -464,6 +606,7 @@ def ratio_se(a: float, b: float, se_a: float, se_b: float) -> float:
 
 # ------------------------------------------------------------ a study's runs
 
+
 def steady_groups(entries, cycle_s=None):
     """Per Froude number the replicas' steady values, the runs not steady flagged.
     ``cycle_s(e)``: the period a run is driven at (None: not driven), whose steady value
@@ -475,12 +618,18 @@ def steady_groups(entries, cycle_s=None):
         sv = cycle_steady_of(e.ds, cyc) if cyc else steady_of(e.ds)
         rr = run_report(e).get("steady_stop") or {}
         steady = sv["steady"] if (not rr or cyc) else bool(rr.get("reached") or sv["steady"])
-        row = dict(froude=e.params["froude"], mean=sv["mean"], se=sv["se"], key=e.key,
-                   replica=e.params.get("replica", 0), steady=steady,
-                   relative_error=sv["relative_error"], mser_inside=sv["mser_inside"],
-                   cycles=sv.get("cycles"),
-                   travel_D=float(e.ds["displacement_m"].values[-1]
-                                  / e.scenario.intruder.diameter_m))
+        row = dict(
+            froude=e.params["froude"],
+            mean=sv["mean"],
+            se=sv["se"],
+            key=e.key,
+            replica=e.params.get("replica", 0),
+            steady=steady,
+            relative_error=sv["relative_error"],
+            mser_inside=sv["mser_inside"],
+            cycles=sv.get("cycles"),
+            travel_D=float(e.ds["displacement_m"].values[-1] / e.scenario.intruder.diameter_m),
+        )
         if steady or sv["mser_inside"]:
             groups.setdefault(row["froude"], []).append(row)
         if not steady:
@@ -508,12 +657,15 @@ def ramp_effect(ramp_e, groups, phi) -> dict | None:
         samples.append(r)
         if len(r["froude"]):
             fprime.append(float(np.mean(r["drag_N"] / (m_p_g * model(r["froude"])))))
-    am = added_mass(samples, [list(g) for g in groups.values()], interpolated_steady, m_p_g,
-                    m_disp)
+    am = added_mass(samples, [list(g) for g in groups.values()], interpolated_steady, m_p_g, m_disp)
     ramp_fr = np.concatenate([r["froude"] for r in samples]) if samples else np.array([])
-    return dict(added_mass=am, f_prime_mean=ensemble(fprime),
-                froude_range=([float(ramp_fr.min()), float(ramp_fr.max())] if ramp_fr.size
-                              else [math.nan, math.nan]),       # the ramps' samples
-                steady_froude_range=[float(min(fr)), float(max(fr))],  # F_steady's runs
-                accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
-                runs=len(ramp_e))
+    return dict(
+        added_mass=am,
+        f_prime_mean=ensemble(fprime),
+        froude_range=(
+            [float(ramp_fr.min()), float(ramp_fr.max())] if ramp_fr.size else [math.nan, math.nan]
+        ),  # the ramps' samples
+        steady_froude_range=[float(min(fr)), float(max(fr))],  # F_steady's runs
+        accelerations=sorted({e.params["acceleration"] for e in ramp_e}),
+        runs=len(ramp_e),
+    )

@@ -59,4 +59,4 @@ class Study:
     page: Callable
     summary_json: Callable | None = None
     options: tuple[str, ...] = ("replicas",)
-    about: str = ""   # one line for the CLI's help
+    about: str = ""  # one line for the CLI's help

@@ -36,8 +36,17 @@ class StudyFolder:
             if key not in cache:
                 p = result_path(self.dir, key)
                 cache[key] = Results.read(p).dataset if p.exists() else None
-            self.entries.append(Entry(key, r["study"], r["variant"], r["label"], r["params"],
-                                      Scenario.from_toml(r["scenario_toml"]), cache[key]))
+            self.entries.append(
+                Entry(
+                    key,
+                    r["study"],
+                    r["variant"],
+                    r["label"],
+                    r["params"],
+                    Scenario.from_toml(r["scenario_toml"]),
+                    cache[key],
+                )
+            )
 
     def select(self, study=None, variant=None, kind=None, done=True):
         out = []
@@ -89,5 +98,8 @@ def sweep_wall(sweeps: list, unit: str = "h") -> str:
     total = sum(w.get("wall_s", 0.0) for w in sweeps) / (3600 if unit == "h" else 60)
     stopped = sum(1 for w in sweeps if w.get("started") and not w.get("finished"))
     out = f"{total:.{2 if unit == 'h' else 1}f} {unit} over {len(sweeps)} sweep(s)"
-    return out + (f", {stopped} stopped part way or running (counted to their last "
-                  "finished run)" if stopped else "")
+    return out + (
+        f", {stopped} stopped part way or running (counted to their last finished run)"
+        if stopped
+        else ""
+    )

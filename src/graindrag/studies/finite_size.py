@@ -12,13 +12,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from graindrag.scenario import preset
-from graindrag.studies import added_mass
-from graindrag.studies import analysis
-from graindrag.studies import beds, report
+from graindrag.studies import added_mass, analysis, beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, groups, uniq
-from graindrag.studies.plan import DIMENSIONS, BedShape, Run, bed_base, bed_rules, \
-    scale_of, steady_scenario
+from graindrag.studies.plan import (
+    DIMENSIONS,
+    BedShape,
+    Run,
+    bed_base,
+    bed_rules,
+    scale_of,
+    steady_scenario,
+)
 from graindrag.studies.report import pct, pm, table
 
 NAME = "finite-size"
@@ -49,16 +54,19 @@ SCALES = {
     # the first table (2026-12-17): the width's steps at Fr 0.3 (-4.8 +- 4.0 %, +5.9 +-
     # 4.4 %) and the cover's second (F*/z +12.5 +- 3.6 % at Fr 0.3) did not pass; with
     # these levels every step from width 37.5 and cover 11.25 d_p on passes
-    "standard": FiniteSizeScale(BedShape(30, 25, 5, 5), factors=(1.0, 1.5, 2.25),
-                                froude=(0.3, 3.0),
-                                extra=(("width", (3.375,)), ("cover", (3.375,)))),
-    "quick": FiniteSizeScale(BedShape(30, 25, 5, 5), factors=(1.0, 1.5, 2.25),
-                             froude=(0.3, 3.0)),
+    "standard": FiniteSizeScale(
+        BedShape(30, 25, 5, 5),
+        factors=(1.0, 1.5, 2.25),
+        froude=(0.3, 3.0),
+        extra=(("width", (3.375,)), ("cover", (3.375,))),
+    ),
+    "quick": FiniteSizeScale(BedShape(30, 25, 5, 5), factors=(1.0, 1.5, 2.25), froude=(0.3, 3.0)),
 }
 THESIS_BEDS_D = {  # length, width, below, cover in d_p (intruder 5 d_p)
     "thesis (Tables 3-1, 3-3)": dict(length_d=160, width_d=65, below_d=17.5, cover_d=17.5),
-    "thesis-small (graindrag's earlier study)": dict(length_d=48, width_d=26, below_d=9.5,
-                                                     cover_d=9.5),
+    "thesis-small (graindrag's earlier study)": dict(
+        length_d=48, width_d=26, below_d=9.5, cover_d=9.5
+    ),
 }
 
 
@@ -77,19 +85,34 @@ def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
                 for fr in fs.froude:
                     tag = f"{dim}x{f:g}" if f != 1.0 else "base"  # one base bed for all
                     name = f"fs-{tag}-Fr{fr:g}-r{rep}"
-                    base = bed_base(rules, shape, name, rep,
-                                    slowest_m_per_s=preset("tiny").velocity_for_froude(slow))
-                    out.append(Run(NAME, "baseline",
-                                   f"{dim} x{f:g}, Fr = {fr:g}" if f != 1.0 else
-                                   f"base, Fr = {fr:g}",
-                                   steady_scenario(rules, base, fr, name),
-                                   {"froude": fr, "acceleration": 0.0, "replica": rep,
-                                    "dimension": dim if f != 1.0 else "base", "factor": f,
-                                    "shape": shape.describe()}))
+                    base = bed_base(
+                        rules,
+                        shape,
+                        name,
+                        rep,
+                        slowest_m_per_s=preset("tiny").velocity_for_froude(slow),
+                    )
+                    out.append(
+                        Run(
+                            NAME,
+                            "baseline",
+                            f"{dim} x{f:g}, Fr = {fr:g}" if f != 1.0 else f"base, Fr = {fr:g}",
+                            steady_scenario(rules, base, fr, name),
+                            {
+                                "froude": fr,
+                                "acceleration": 0.0,
+                                "replica": rep,
+                                "dimension": dim if f != 1.0 else "base",
+                                "factor": f,
+                                "shape": shape.describe(),
+                            },
+                        )
+                    )
     return out
 
 
 # ============================================================== summary
+
 
 def finite_size(study: StudyFolder) -> dict | None:
     """The table, the standard bed, the zone of influence and the thesis's beds (None: no
@@ -98,26 +121,44 @@ def finite_size(study: StudyFolder) -> dict | None:
     if not es:
         return None
     rows, runs = [], []
-    for (dim, f, fr), g in groups(es, lambda e: (e.params["dimension"], e.params["factor"],
-                                                  e.params["froude"])).items():
+    for (dim, f, fr), g in groups(
+        es, lambda e: (e.params["dimension"], e.params["factor"], e.params["froude"])
+    ).items():
         st = [added_mass.steady_of(e.ds) for e in g]
         zones = []
         for e in g:
             sc = e.scenario
-            z = analysis.zone_of_influence(e.ds, sc.motion.velocity_m_per_s, sc.intruder.diameter_m,
-                                           sc.grains.diameter_m)
+            z = analysis.zone_of_influence(
+                e.ds, sc.motion.velocity_m_per_s, sc.intruder.diameter_m, sc.grains.diameter_m
+            )
             zones.append(z)
-            runs.append(dict(key=e.key, dimension=dim, factor=f, froude=fr,
-                             replica=e.params["replica"], steady=_pick(st[g.index(e)]),
-                             reach_D=z["reach_D"],
-                             surface_speed=z["surface_speed_over_intruder"]))
+            runs.append(
+                dict(
+                    key=e.key,
+                    dimension=dim,
+                    factor=f,
+                    froude=fr,
+                    replica=e.params["replica"],
+                    steady=_pick(st[g.index(e)]),
+                    reach_D=z["reach_D"],
+                    surface_speed=z["surface_speed_over_intruder"],
+                )
+            )
         ok = [s for s in st if s["steady"] or s["mser_inside"]]
-        rows.append(dict(dimension=dim, factor=f, froude=fr, shape=g[0].params["shape"],
-                         fstar=added_mass.ensemble([s["mean"] for s in ok], [s["se"] for s in ok]),
-                         not_steady=sum(not s["steady"] for s in st),
-                         reach_D=added_mass.ensemble([z["reach_D"] for z in zones]),
-                         surface_speed=added_mass.ensemble([z["surface_speed_over_intruder"]
-                                                            for z in zones])))
+        rows.append(
+            dict(
+                dimension=dim,
+                factor=f,
+                froude=fr,
+                shape=g[0].params["shape"],
+                fstar=added_mass.ensemble([s["mean"] for s in ok], [s["se"] for s in ok]),
+                not_steady=sum(not s["steady"] for s in st),
+                reach_D=added_mass.ensemble([z["reach_D"] for z in zones]),
+                surface_speed=added_mass.ensemble(
+                    [z["surface_speed_over_intruder"] for z in zones]
+                ),
+            )
+        )
     base_rows = [r for r in rows if r["dimension"] == "base"]
     scale = SCALES[study.manifest["scale"]]
     # the cover sets the intruder's depth, and granular drag grows with depth (F ~ z, the
@@ -130,22 +171,42 @@ def finite_size(study: StudyFolder) -> dict | None:
     zone = []
     for b in base_rows:
         shape = b["shape"]
-        zone.append(dict(froude=b["froude"], reach_D=b["reach_D"],
-                         half_width_D=shape["width_d"] / 2 / 5, cover_D=shape["cover_d"] / 5,
-                         surface_speed=b["surface_speed"]))
+        zone.append(
+            dict(
+                froude=b["froude"],
+                reach_D=b["reach_D"],
+                half_width_D=shape["width_d"] / 2 / 5,
+                cover_D=shape["cover_d"] / 5,
+                surface_speed=b["surface_speed"],
+            )
+        )
     tested = {dim: max(scale.factors_of(dim)) * base[f"{dim}_d"] for dim in DIMENSIONS}
-    thesis = {name: {dim: dict(d=dims[f"{dim}_d"], beyond_tested=dims[f"{dim}_d"] >= tested[dim],
-                               over_standard=dims[f"{dim}_d"] / choice[dim]["d"])
-                     for dim in DIMENSIONS} for name, dims in THESIS_BEDS_D.items()}
-    return dict(rows=rows, table=table, base=base,
-                factors=sorted({f for d in DIMENSIONS for f in scale.factors_of(d)}),
-                standard=choice, zone=zone,
-                thesis_beds=thesis, runs=runs,
-                raw_table=added_mass.finite_size_table(rows),
-                rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
-                     "at every Froude number of the study; for the cover, of F* / z (z the "
-                     "intruder's depth: drag grows with depth, F ~ z, which is physics, not "
-                     "a finite-size effect)")
+    thesis = {
+        name: {
+            dim: dict(
+                d=dims[f"{dim}_d"],
+                beyond_tested=dims[f"{dim}_d"] >= tested[dim],
+                over_standard=dims[f"{dim}_d"] / choice[dim]["d"],
+            )
+            for dim in DIMENSIONS
+        }
+        for name, dims in THESIS_BEDS_D.items()
+    }
+    return dict(
+        rows=rows,
+        table=table,
+        base=base,
+        factors=sorted({f for d in DIMENSIONS for f in scale.factors_of(d)}),
+        standard=choice,
+        zone=zone,
+        thesis_beds=thesis,
+        runs=runs,
+        raw_table=added_mass.finite_size_table(rows),
+        rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
+        "at every Froude number of the study; for the cover, of F* / z (z the "
+        "intruder's depth: drag grows with depth, F ~ z, which is physics, not "
+        "a finite-size effect)",
+    )
 
 
 def _per_depth(row, base_shape):
@@ -162,17 +223,29 @@ def _per_depth(row, base_shape):
 
 
 def _pick(sv):
-    return {k: sv[k] for k in ("mean", "se", "steady", "mser_inside", "relative_error",
-                               "start_displacement_m", "samples")}
+    return {
+        k: sv[k]
+        for k in (
+            "mean",
+            "se",
+            "steady",
+            "mser_inside",
+            "relative_error",
+            "start_displacement_m",
+            "samples",
+        )
+    }
 
 
 # =============================================================== report
 
+
 def fig_finite_size(fs, out):
     plt = report.plt()
     frs = sorted(fs["table"], key=float)
-    fig, axes = plt.subplots(1, len(frs), figsize=(3.4 * len(frs), 3.2), constrained_layout=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(frs), figsize=(3.4 * len(frs), 3.2), constrained_layout=True, squeeze=False
+    )
     for ax, fr in zip(axes[0], frs):
         for i, dim in enumerate(DIMENSIONS):
             lv = fs["table"][fr].get(dim, {}).get("levels", [])
@@ -181,8 +254,15 @@ def fig_finite_size(fs, out):
             f = [x["factor"] for x in lv]
             m = np.array([x["mean"] if x["mean"] is not None else np.nan for x in lv])
             e = np.array([x["se"] if x["se"] is not None else np.nan for x in lv])
-            ax.errorbar(np.array(f) * (1 + 0.02 * (i - 1.5)), m / m[0], yerr=e / m[0], fmt="o-",
-                        capsize=2, ms=3, label=dim)
+            ax.errorbar(
+                np.array(f) * (1 + 0.02 * (i - 1.5)),
+                m / m[0],
+                yerr=e / m[0],
+                fmt="o-",
+                capsize=2,
+                ms=3,
+                label=dim,
+            )
         ax.axhspan(0.97, 1.03, color="0.85", zorder=0, label="+-3 %")
         ax.set_xscale("log")
         ax.set_xticks(fs["factors"], [f"{f:g}" for f in fs["factors"]])
@@ -198,11 +278,16 @@ def figures(s, out) -> list:
     fs = s.get("finite_size")
     if not fs:
         return []
-    return [("finite_size", fig_finite_size(fs, out),
-             "Steady F* relative to the base bed as one dimension grows (for the cover, "
-             "F* per depth of the intruder's centre, F*/z: drag grows with depth); "
-             "ensemble means, error bars: standard errors of the replicas' scatter; "
-             "grey: +-3 %.")]
+    return [
+        (
+            "finite_size",
+            fig_finite_size(fs, out),
+            "Steady F* relative to the base bed as one dimension grows (for the cover, "
+            "F* per depth of the intruder's centre, F*/z: drag grows with depth); "
+            "ensemble means, error bars: standard errors of the replicas' scatter; "
+            "grey: +-3 %.",
+        )
+    ]
 
 
 def part_page(fs) -> Page:
@@ -215,44 +300,90 @@ def part_page(fs) -> Page:
         for dim, t in per.items():
             for st in t["steps"]:
                 measured = np.isfinite(st["change"])
-                rows.append([f"{float(fr):g}", dim, f"{st['from_factor']:g} -> "
-                             f"{st['to_factor']:g}", pct(st["change"], "+.1f"),
-                             pct(st["change_se"]), pct(st["tolerance"]),
-                             '<span class="ok">passes</span>' if st["passes"] else
-                             '<span class="bad">fails</span>' if measured else
-                             '<span class="bad">not measured (runs not steady)</span>'])
+                rows.append(
+                    [
+                        f"{float(fr):g}",
+                        dim,
+                        f"{st['from_factor']:g} -> {st['to_factor']:g}",
+                        pct(st["change"], "+.1f"),
+                        pct(st["change_se"]),
+                        pct(st["tolerance"]),
+                        '<span class="ok">passes</span>'
+                        if st["passes"]
+                        else '<span class="bad">fails</span>'
+                        if measured
+                        else '<span class="bad">not measured (runs not steady)</span>',
+                    ]
+                )
     std = fs["standard"]
-    srows = [[d, f"{c['factor']:g}", f"{c['d']:.3g}", "yes" if c["converged"] else
-              '<span class="bad">no: largest tested</span>',
-              ", ".join(f"{g:g}" for g in c.get("not_yet_measured", [])) or "-"]
-             for d, c in std.items()]
-    zrows = [[f"{z['froude']:g}", pm(z["reach_D"]), f"{z['half_width_D']:.2f}",
-              f"{z['cover_D']:.2f}", pm(z["surface_speed"])] for z in fs["zone"]]
-    trows = [[name] + [f"{v['d']:g} ({v['over_standard']:.2f} x standard"
-                       f"{', beyond tested' if v['beyond_tested'] else ''})"
-                       for v in dims.values()] for name, dims in fs["thesis_beds"].items()]
+    srows = [
+        [
+            d,
+            f"{c['factor']:g}",
+            f"{c['d']:.3g}",
+            "yes" if c["converged"] else '<span class="bad">no: largest tested</span>',
+            ", ".join(f"{g:g}" for g in c.get("not_yet_measured", [])) or "-",
+        ]
+        for d, c in std.items()
+    ]
+    zrows = [
+        [
+            f"{z['froude']:g}",
+            pm(z["reach_D"]),
+            f"{z['half_width_D']:.2f}",
+            f"{z['cover_D']:.2f}",
+            pm(z["surface_speed"]),
+        ]
+        for z in fs["zone"]
+    ]
+    trows = [
+        [name]
+        + [
+            f"{v['d']:g} ({v['over_standard']:.2f} x standard"
+            f"{', beyond tested' if v['beyond_tested'] else ''})"
+            for v in dims.values()
+        ]
+        for name, dims in fs["thesis_beds"].items()
+    ]
     lvl = []
     for r in fs["rows"]:
-        lvl.append([r["dimension"], f"{r['factor']:g}", f"{r['froude']:g}",
-                    pm(r["fstar"]), r["not_steady"]])
-    out.sections.append(dict(title="Finite size: the standard bed", html=(
-        f"<p>Steady F* at Fr = {', '.join(f'{float(f):g}' for f in fs['table'])} while one "
-        f"dimension of the base bed ({fs['base']}) grows by {fs['factors']}. Rule: "
-        f"{fs['rule']}.</p>" + table(["Fr", "dimension", "step", "change (%)",
-                                       "SE (%)", "tolerance (%)", ""], rows) +
-        "<p>The standard bed (per dimension the smallest level from which every further "
-        "step passes; not converged: the largest tested):</p>" +
-        table(["dimension", "factor", "d_p", "converged",
-                "planned levels not yet run"], srows) +
-        "<p>Zone of influence in the base bed (grains faster than 10 % of the intruder, "
-        "from its centre, at the end of the run) against the half-width and the cover:</p>" +
-        table(["Fr", "reach (D)", "half-width (D)", "cover (D)",
-                "top-layer speed / v"], zrows) +
-        "<p>Where the thesis's beds stand (d_p):</p>" +
-        table(["bed", *DIMENSIONS], trows) +
-        "<details><summary>every level</summary>" +
-        table(["dimension", "factor", "Fr", "F*", "runs not steady"], lvl) +
-        "</details>")))
+        lvl.append(
+            [
+                r["dimension"],
+                f"{r['factor']:g}",
+                f"{r['froude']:g}",
+                pm(r["fstar"]),
+                r["not_steady"],
+            ]
+        )
+    out.sections.append(
+        dict(
+            title="Finite size: the standard bed",
+            html=(
+                f"<p>Steady F* at Fr = {', '.join(f'{float(f):g}' for f in fs['table'])} while one "
+                f"dimension of the base bed ({fs['base']}) grows by {fs['factors']}. Rule: "
+                f"{fs['rule']}.</p>"
+                + table(
+                    ["Fr", "dimension", "step", "change (%)", "SE (%)", "tolerance (%)", ""], rows
+                )
+                + "<p>The standard bed (per dimension the smallest level from which every further "
+                "step passes; not converged: the largest tested):</p>"
+                + table(
+                    ["dimension", "factor", "d_p", "converged", "planned levels not yet run"], srows
+                )
+                + "<p>Zone of influence in the base bed (grains faster than 10 % of the intruder, "
+                "from its centre, at the end of the run) against the half-width and the cover:</p>"
+                + table(
+                    ["Fr", "reach (D)", "half-width (D)", "cover (D)", "top-layer speed / v"], zrows
+                )
+                + "<p>Where the thesis's beds stand (d_p):</p>"
+                + table(["bed", *DIMENSIONS], trows)
+                + "<details><summary>every level</summary>"
+                + table(["dimension", "factor", "Fr", "F*", "runs not steady"], lvl)
+                + "</details>"
+            ),
+        )
+    )
     return out
 
 
@@ -265,10 +396,23 @@ def summary_json(s) -> dict:
 
 
 def page(s, folder: StudyFolder) -> Page:
-    return beds.page(s, folder, f"Does acceleration change granular drag? ({s['study']}, "
-                     f"{s['scale']})", [part_page(s["finite_size"])])
+    return beds.page(
+        s,
+        folder,
+        f"Does acceleration change granular drag? ({s['study']}, {s['scale']})",
+        [part_page(s["finite_size"])],
+    )
 
 
-STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
-                 page=page, summary_json=summary_json,
-                 about="steady drag as each dimension of the bed grows: the standard bed"),)
+STUDIES = (
+    Study(
+        name=NAME,
+        scales=SCALES,
+        runs=runs,
+        summarize=summarize,
+        figures=figures,
+        page=page,
+        summary_json=summary_json,
+        about="steady drag as each dimension of the bed grows: the standard bed",
+    ),
+)

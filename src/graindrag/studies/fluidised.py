@@ -21,12 +21,17 @@ import numpy as np
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.gas import minimum_fluidisation
 from graindrag.scenario import preset
-from graindrag.studies import added_mass
-from graindrag.studies import beds, report
+from graindrag.studies import added_mass, beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, run_report, uniq
-from graindrag.studies.plan import Run, bed_base, bed_rules, scale_of, shared_settle, \
-    steady_and_ramps
+from graindrag.studies.plan import (
+    Run,
+    bed_base,
+    bed_rules,
+    scale_of,
+    shared_settle,
+    steady_and_ramps,
+)
 
 NAME = "fluidised"
 NOMINAL_PACKING = 0.6
@@ -56,13 +61,23 @@ class FluidisedScale:
 SCALES = {
     # steady runs 0.6 D (0.3 D is not steady by MSER) at Fr 1 and 3, the ramp between
     # them: the cheapest speeds that give both
-    "tiny": FluidisedScale(gammas=(2.0,), u_over_umf=(0.8,), froude=(1.0, 3.0),
-                           accelerations_m_per_s2=(10.0,), ramp_froude_range=(1.0, 3.0),
-                           time_s=0.02, travel_D=0.6),
+    "tiny": FluidisedScale(
+        gammas=(2.0,),
+        u_over_umf=(0.8,),
+        froude=(1.0, 3.0),
+        accelerations_m_per_s2=(10.0,),
+        ramp_froude_range=(1.0, 3.0),
+        time_s=0.02,
+        travel_D=0.6,
+    ),
     # cut to ~5 h on 2 cores (2026-12-17, before any had run): two beds, fewer conditions
-    "standard": FluidisedScale(gammas=(0.5, 2.0, 3.0), u_over_umf=(0.4, 0.8, 1.2),
-                               froude=(0.3, 0.5, 1.0, 1.5, 3.0),
-                               accelerations_m_per_s2=(10.0,), replicas=2),
+    "standard": FluidisedScale(
+        gammas=(0.5, 2.0, 3.0),
+        u_over_umf=(0.4, 0.8, 1.2),
+        froude=(0.3, 0.5, 1.0, 1.5, 3.0),
+        accelerations_m_per_s2=(10.0,),
+        replicas=2,
+    ),
 }
 
 
@@ -73,19 +88,42 @@ def conditions(sc: FluidisedScale, grains) -> list[dict]:
     w = 2 * math.pi * sc.frequency_hz
     for gam in sc.gammas:
         amp = gam * STANDARD_GRAVITY_M_PER_S2 / w**2
-        out.append(dict(condition="vibrated", label=f"vibrated, Gamma = {gam:g}",
-                        gamma=gam, u_over_umf=0.0, amplitude_m=amp,
-                        changes={"floor": {"vibration_amplitude_m": amp,
-                                           "vibration_frequency_hz": sc.frequency_hz,
-                                           "vibration_time_s": sc.time_s}}))
-    u_mf = minimum_fluidisation(sc.drag_law, 1 - NOMINAL_PACKING, grains.diameter_m,
-                                grains.density_kg_per_m3)
+        out.append(
+            dict(
+                condition="vibrated",
+                label=f"vibrated, Gamma = {gam:g}",
+                gamma=gam,
+                u_over_umf=0.0,
+                amplitude_m=amp,
+                changes={
+                    "floor": {
+                        "vibration_amplitude_m": amp,
+                        "vibration_frequency_hz": sc.frequency_hz,
+                        "vibration_time_s": sc.time_s,
+                    }
+                },
+            )
+        )
+    u_mf = minimum_fluidisation(
+        sc.drag_law, 1 - NOMINAL_PACKING, grains.diameter_m, grains.density_kg_per_m3
+    )
     for q in sc.u_over_umf:
-        out.append(dict(condition="gas", label=f"gas, U = {q:g} U_mf", gamma=0.0,
-                        u_over_umf=q, u_mf_nominal_m_per_s=u_mf,
-                        changes={"gas": {"superficial_velocity_m_per_s": q * u_mf,
-                                         "drag_law": sc.drag_law,
-                                         "flow_time_s": sc.time_s}}))
+        out.append(
+            dict(
+                condition="gas",
+                label=f"gas, U = {q:g} U_mf",
+                gamma=0.0,
+                u_over_umf=q,
+                u_mf_nominal_m_per_s=u_mf,
+                changes={
+                    "gas": {
+                        "superficial_velocity_m_per_s": q * u_mf,
+                        "drag_law": sc.drag_law,
+                        "flow_time_s": sc.time_s,
+                    }
+                },
+            )
+        )
     return out
 
 
@@ -98,19 +136,39 @@ def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     slow = preset("tiny").velocity_for_froude(min(*sc.froude, sc.ramp_froude_range[0]))
     out = []
     for rep in range(replicas or sc.replicas or rules.replicas):
-        base0 = shared_settle(bed_base(rules, rules.bed, f"fluid-r{rep}", rep,
-                                       slowest_m_per_s=slow), slow)
+        base0 = shared_settle(
+            bed_base(rules, rules.bed, f"fluid-r{rep}", rep, slowest_m_per_s=slow), slow
+        )
         for cond in conditions(sc, base0.grains):
             base = base0.with_changes(**cond["changes"]) if cond["changes"] else base0
-            tag = cond["condition"] + (f"-G{cond['gamma']:g}" if cond["gamma"] else "") + \
-                (f"-U{cond['u_over_umf']:g}" if cond["u_over_umf"] else "")
+            tag = (
+                cond["condition"]
+                + (f"-G{cond['gamma']:g}" if cond["gamma"] else "")
+                + (f"-U{cond['u_over_umf']:g}" if cond["u_over_umf"] else "")
+            )
             info = {k: v for k, v in cond.items() if k not in ("changes", "label")}
             info["replica"] = rep
-            frs = sorted(set(sc.froude) | ({sc.ramp_froude_range[0], sc.ramp_froude_range[1]}
-                                           if sc.accelerations_m_per_s2 else set()))
-            out += steady_and_ramps(rules, base, NAME, rep, frs, sc.accelerations_m_per_s2,
-                                    sc.ramp_froude_range, info, cond["label"],
-                                    travel_D=sc.travel_D, steady_name=f"fluid-{tag}-r{rep}")
+            frs = sorted(
+                set(sc.froude)
+                | (
+                    {sc.ramp_froude_range[0], sc.ramp_froude_range[1]}
+                    if sc.accelerations_m_per_s2
+                    else set()
+                )
+            )
+            out += steady_and_ramps(
+                rules,
+                base,
+                NAME,
+                rep,
+                frs,
+                sc.accelerations_m_per_s2,
+                sc.ramp_froude_range,
+                info,
+                cond["label"],
+                travel_D=sc.travel_D,
+                steady_name=f"fluid-{tag}-r{rep}",
+            )
     return out
 
 
@@ -173,8 +231,9 @@ def _vibrated_ramps(ramp_e, r):
         if c and t.size:
             spans.append((float(t[-1] - t[0]), c))
     periods = min(s / (c / CYCLE_PERIODS) for s, c in spans) if spans else math.nan
-    return dict(r, ramp_floor_periods=float(periods),
-                phase_dominated=bool(not periods >= 2 * CYCLE_PERIODS))
+    return dict(
+        r, ramp_floor_periods=float(periods), phase_dominated=bool(not periods >= 2 * CYCLE_PERIODS)
+    )
 
 
 def fluidised(study: StudyFolder) -> dict | None:
@@ -184,8 +243,7 @@ def fluidised(study: StudyFolder) -> dict | None:
     es = uniq(study.select(study=NAME))
     if not es:
         return None
-    keys = sorted({_key(e.params) for e in es}, key=lambda k: (list(KINDS).index(k[0]),
-                                                                k[1], k[2]))
+    keys = sorted({_key(e.params) for e in es}, key=lambda k: (list(KINDS).index(k[0]), k[1], k[2]))
     conditions, flagged = {}, []
     for k in keys:
         mine = [e for e in es if _key(e.params) == k]
@@ -193,41 +251,72 @@ def fluidised(study: StudyFolder) -> dict | None:
         groups, bad = added_mass.steady_groups(steady_e, cycle_s=_cycle_s)
         flagged += [dict(x, condition=_label(k)) for x in bad]
         reps = [run_report(e) for e in mine]
-        phi = float(np.nanmean([r.get("bed", {}).get("packing_fraction_bulk", math.nan)
-                                for r in reps] or [math.nan]))
+        phi = float(
+            np.nanmean(
+                [r.get("bed", {}).get("packing_fraction_bulk", math.nan) for r in reps]
+                or [math.nan]
+            )
+        )
         gas = [r["gas"] for r in reps if r.get("gas")]
-        steady = {fr: added_mass.ensemble([x["mean"] for x in g], [x["se"] for x in g])
-                  for fr, g in groups.items()}
+        steady = {
+            fr: added_mass.ensemble([x["mean"] for x in g], [x["se"] for x in g])
+            for fr, g in groups.items()
+        }
         ramp_e = [e for e in mine if e.params["kind"] in ("accelerating", "decelerating")]
         profs = [r["bed_profile"] for r in reps if r.get("bed_profile")]
         profile = None
         if profs:
             n = min(len(p["y_m"]) for p in profs)
-            tem = np.array([[np.nan if t is None else t for t in p[
-                "granular_temperature_m2_per_s2"][:n]] for p in profs], float)
-            profile = dict(y_m=profs[0]["y_m"][:n], runs=len(profs),
-                           snapshots=int(sum(p["snapshots"] for p in profs)),
-                           packing_fraction=np.mean([p["packing_fraction"][:n] for p in profs],
-                                                    axis=0).tolist(),
-                           granular_temperature_m2_per_s2=_finite_mean(tem))
+            tem = np.array(
+                [
+                    [np.nan if t is None else t for t in p["granular_temperature_m2_per_s2"][:n]]
+                    for p in profs
+                ],
+                float,
+            )
+            profile = dict(
+                y_m=profs[0]["y_m"][:n],
+                runs=len(profs),
+                snapshots=int(sum(p["snapshots"] for p in profs)),
+                packing_fraction=np.mean(
+                    [p["packing_fraction"][:n] for p in profs], axis=0
+                ).tolist(),
+                granular_temperature_m2_per_s2=_finite_mean(tem),
+            )
         conditions[k] = dict(
-            kind=k[0], label=_label(k), gamma=k[1], u_over_umf_nominal=k[2],
+            kind=k[0],
+            label=_label(k),
+            gamma=k[1],
+            u_over_umf_nominal=k[2],
             u_over_umf=(float(np.mean([g["u_over_u_mf"] for g in gas])) if gas else None),
-            u_mf_law_m_per_s=(float(np.mean([g["u_mf_law_m_per_s"] for g in gas]))
-                              if gas else None),
-            u_mf_ergun_m_per_s=(float(np.mean([g["u_mf_ergun_m_per_s"] for g in gas]))
-                                if gas else None),
+            u_mf_law_m_per_s=(
+                float(np.mean([g["u_mf_law_m_per_s"] for g in gas])) if gas else None
+            ),
+            u_mf_ergun_m_per_s=(
+                float(np.mean([g["u_mf_ergun_m_per_s"] for g in gas])) if gas else None
+            ),
             drag_law=gas[0]["drag_law"] if gas else None,
             # the share of the free grains' weight the gas carries at the motion's start
             # (each run's report), over the condition's runs: [min, max]
             weight_carried_fraction=(
-                [float(min(w)), float(max(w))] if (w := [
-                    g["weight_carried_fraction"] for g in gas
-                    if np.isfinite(g.get("weight_carried_fraction", math.nan))]) else None),
-            packing_fraction=phi, steady=steady, profile=profile,
-            ramps=_vibrated_ramps(ramp_e, added_mass.ramp_effect(ramp_e, groups,
-                                                      phi if np.isfinite(phi) else 0.6)),
-            runs=len(mine))
+                [float(min(w)), float(max(w))]
+                if (
+                    w := [
+                        g["weight_carried_fraction"]
+                        for g in gas
+                        if np.isfinite(g.get("weight_carried_fraction", math.nan))
+                    ]
+                )
+                else None
+            ),
+            packing_fraction=phi,
+            steady=steady,
+            profile=profile,
+            ramps=_vibrated_ramps(
+                ramp_e, added_mass.ramp_effect(ramp_e, groups, phi if np.isfinite(phi) else 0.6)
+            ),
+            runs=len(mine),
+        )
     ref = conditions.get(("none", 0.0, 0.0))
     for c in conditions.values():
         c["ratio"] = {}
@@ -245,18 +334,23 @@ def fluidised(study: StudyFolder) -> dict | None:
             w = [e.get("within_se", e["se"] if e["n"] == 1 else math.nan) for e in (ens, r0)]
             if ens["mean"] and all(np.isfinite(w)):
                 c["ratio"][fr]["within_se"] = added_mass.ratio_se(ens["mean"], r0["mean"], *w)
-    return dict(conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
-                not_steady=flagged,
-                note=("vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
-                      "Gamma = A (2 pi f)^2 / g, its steady drag the mean over whole cycles "
-                      f"of {CYCLE_PERIODS} floor periods (the drag repeats over two at Gamma = 2 "
-                      "and 3: a period-doubled response), its error from the cycles' scatter; "
-                      "gas: a prescribed uniform upward flow, "
-                      "one-way coupled (the drag law at each grain's cell voidage, the gas "
-                      "not solved), U_mf that of the law at the bed's bulk packing"))
+    return dict(
+        conditions=[dict(c, key=list(k)) for k, c in conditions.items()],
+        not_steady=flagged,
+        note=(
+            "vibrated: the floor moves as y = A (1 - cos 2 pi f t) (LAMMPS wiggle), "
+            "Gamma = A (2 pi f)^2 / g, its steady drag the mean over whole cycles "
+            f"of {CYCLE_PERIODS} floor periods (the drag repeats over two at Gamma = 2 "
+            "and 3: a period-doubled response), its error from the cycles' scatter; "
+            "gas: a prescribed uniform upward flow, "
+            "one-way coupled (the drag law at each grain's cell voidage, the gas "
+            "not solved), U_mf that of the law at the bed's bulk packing"
+        ),
+    )
 
 
 # =============================================================== report
+
 
 def figure(fres, out):
     """Steady F* over the bed as poured against Gamma and against U / U_mf, one colour
@@ -269,17 +363,29 @@ def figure(fres, out):
     frs = sorted({fr for c in conds for fr in c["ratio"]})
     for i, fr in enumerate(frs):
         color = plt.cm.plasma(0.1 + 0.75 * i / max(len(frs) - 1, 1))
-        for axis, kind, xof in ((ax, "vibrated", lambda c: c["gamma"]),
-                                (bx, "gas", lambda c: c["u_over_umf"]
-                                 if c["u_over_umf"] is not None else c["u_over_umf_nominal"])):
+        for axis, kind, xof in (
+            (ax, "vibrated", lambda c: c["gamma"]),
+            (
+                bx,
+                "gas",
+                lambda c: (
+                    c["u_over_umf"] if c["u_over_umf"] is not None else c["u_over_umf_nominal"]
+                ),
+            ),
+        ):
             pts = [(0.0, 1.0, 0.0)] + sorted(
-                (xof(c), c["ratio"][fr]["mean"], c["ratio"][fr]["se"]) for c in conds
-                if c["kind"] == kind and fr in c["ratio"])
+                (xof(c), c["ratio"][fr]["mean"], c["ratio"][fr]["se"])
+                for c in conds
+                if c["kind"] == kind and fr in c["ratio"]
+            )
             x, y, e = (np.array(v) for v in zip(*pts))
-            axis.errorbar(x, y, yerr=e, fmt="o-", capsize=3, lw=1, color=color,
-                          label=f"Fr = {fr:g}")
-    for axis, xl in ((ax, "Gamma = A (2 pi f)^2 / g (vibrated floor)"),
-                     (bx, "U / U_mf (gas flow, one-way coupled)")):
+            axis.errorbar(
+                x, y, yerr=e, fmt="o-", capsize=3, lw=1, color=color, label=f"Fr = {fr:g}"
+            )
+    for axis, xl in (
+        (ax, "Gamma = A (2 pi f)^2 / g (vibrated floor)"),
+        (bx, "U / U_mf (gas flow, one-way coupled)"),
+    ):
         axis.axhline(1, color="grey", lw=0.8)
         axis.set_xlabel(xl)
         axis.set_ylabel("steady F* / F* as poured")
@@ -293,9 +399,14 @@ def figure(fres, out):
         am = r["added_mass"]
         lo, hi = am["ci95"]
         v = am["value"]
-        cx.errorbar([j], [v], yerr=[[v - lo if np.isfinite(lo) else 0],
-                                    [hi - v if np.isfinite(hi) else 0]],
-                    fmt="s", capsize=4, color="k")
+        cx.errorbar(
+            [j],
+            [v],
+            yerr=[[v - lo if np.isfinite(lo) else 0], [hi - v if np.isfinite(hi) else 0]],
+            fmt="s",
+            capsize=4,
+            color="k",
+        )
         xs.append(j)
         labels.append(c["label"].replace(" (nominal)", ""))
     cx.axhline(0, color="grey", lw=0.8)
@@ -311,8 +422,7 @@ def profile_figure(fres, out):
     if not conds:
         return None
     plt = report.plt()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.0, 3.4), constrained_layout=True,
-                                 sharey=True)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(7.0, 3.4), constrained_layout=True, sharey=True)
     for i, c in enumerate(conds):
         p = c["profile"]
         color = plt.cm.viridis(0.1 + 0.8 * i / max(len(conds) - 1, 1))
@@ -337,8 +447,10 @@ def _condition_cell(c: dict) -> str:
         return f"Gamma = {c['gamma']:g}"
     if c["kind"] != "gas" or c["u_over_umf"] is None:
         return "-"
-    cell = (f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf "
-            f"{c['u_mf_law_m_per_s']:.3g} m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s")
+    cell = (
+        f"U/U_mf = {c['u_over_umf']:.2f} ({c['drag_law']}; U_mf "
+        f"{c['u_mf_law_m_per_s']:.3g} m/s, Ergun's {c['u_mf_ergun_m_per_s']:.3g} m/s"
+    )
     if c.get("weight_carried_fraction"):
         lo, hi = c["weight_carried_fraction"]
         cell += f"; the gas carries {lo:.3f} - {hi:.3f} of the weight at the start"
@@ -352,11 +464,25 @@ def section(fres, pm=report.pm, table=report.table) -> tuple[str, list[str]]:
         extra = _condition_cell(c)
         for fr, ens in c["steady"].items():
             q = c["ratio"].get(fr)
-            rows.append([c["label"], extra, f"{fr:g}", pm(ens),
-                         (f"{q['mean']:.3f} +- {q['se']:.2g}"
-                          + (f" (from the runs' own errors: +- {q['within_se']:.2g})"
-                             if ens["n"] > 1 and q.get("within_se", 0) > q["se"] else ""))
-                         if q else "-", ens["n"]])
+            rows.append(
+                [
+                    c["label"],
+                    extra,
+                    f"{fr:g}",
+                    pm(ens),
+                    (
+                        f"{q['mean']:.3f} +- {q['se']:.2g}"
+                        + (
+                            f" (from the runs' own errors: +- {q['within_se']:.2g})"
+                            if ens["n"] > 1 and q.get("within_se", 0) > q["se"]
+                            else ""
+                        )
+                    )
+                    if q
+                    else "-",
+                    ens["n"],
+                ]
+            )
     rrows = []
     for c in fres["conditions"]:
         r = c.get("ramps")
@@ -364,28 +490,48 @@ def section(fres, pm=report.pm, table=report.table) -> tuple[str, list[str]]:
             continue
         am = r["added_mass"]
         n_per = r.get("ramp_floor_periods")
-        phase = ("" if not r.get("phase_dominated") else
-                 f" (NOT a measurement: the shortest ramp lasts {n_per:.2g} floor periods, "
-                 "the vibration's phase dominates)" if n_per is not None and np.isfinite(n_per)
-                 else " (NOT a measurement: no ramp samples to time against the floor)")
-        rrows.append([c["label"], ", ".join(f"{a:g}" for a in r["accelerations"]),
-                      f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]" + phase,
-                      pm(r["f_prime_mean"]), r["runs"]])
+        phase = (
+            ""
+            if not r.get("phase_dominated")
+            else f" (NOT a measurement: the shortest ramp lasts {n_per:.2g} floor periods, "
+            "the vibration's phase dominates)"
+            if n_per is not None and np.isfinite(n_per)
+            else " (NOT a measurement: no ramp samples to time against the floor)"
+        )
+        rrows.append(
+            [
+                c["label"],
+                ", ".join(f"{a:g}" for a in r["accelerations"]),
+                f"{am['value']:.3g} [{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]" + phase,
+                pm(r["f_prime_mean"]),
+                r["runs"],
+            ]
+        )
         if not phase:
-            lead.append(f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
-                        f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]")
+            lead.append(
+                f"{c['label']}: m_a = {am['value']:.3g} phi rho_p V "
+                f"[{am['ci95'][0]:.3g}, {am['ci95'][1]:.3g}]"
+            )
     flag = beds.short_of_target_html(
-        fres["not_steady"], lambda x: f"{x['condition']}, Fr = {x['froude']:g}, replica "
-                                      f"{x['replica']}")
-    html = (f"<p>The same bed as poured, vibrated and blown through by a gas ({fres['note']}). "
-            "The vibration or the gas starts when the intruder is inserted and runs for a "
-            "fixed time before it moves (a fluidised bed never settles).</p>" +
-            table(["condition", "", "Fr", "steady F*", "F* / F* as poured", "replicas"], rows) +
-            ("<p>Ramps after a steady lead-in: the added mass with F_steady interpolated from "
-             "the steady runs under the same condition, and the mean F' over the ramp:</p>" +
-             table(["condition", "a (m/s2)", "m_a / (phi rho_p V), 95 %", "mean F'", "runs"],
-                   rrows) if rrows else "") +
-            flag)
+        fres["not_steady"],
+        lambda x: f"{x['condition']}, Fr = {x['froude']:g}, replica {x['replica']}",
+    )
+    html = (
+        f"<p>The same bed as poured, vibrated and blown through by a gas ({fres['note']}). "
+        "The vibration or the gas starts when the intruder is inserted and runs for a "
+        "fixed time before it moves (a fluidised bed never settles).</p>"
+        + table(["condition", "", "Fr", "steady F*", "F* / F* as poured", "replicas"], rows)
+        + (
+            "<p>Ramps after a steady lead-in: the added mass with F_steady interpolated from "
+            "the steady runs under the same condition, and the mean F' over the ramp:</p>"
+            + table(
+                ["condition", "a (m/s2)", "m_a / (phi rho_p V), 95 %", "mean F'", "runs"], rrows
+            )
+            if rrows
+            else ""
+        )
+        + flag
+    )
     return html, lead
 
 
@@ -394,19 +540,26 @@ def figures(s, out) -> list:
     if not (fres and fres["conditions"]):
         return []
     return [
-        ("fluidised", figure(fres, out),
-         "Left: steady drag in a bed on a vertically vibrated floor over the drag in the "
-         "bed as poured, against Gamma, one colour per Froude number (ensemble means, "
-         "error bars: standard errors). Middle: the same against U / U_mf of a "
-         "prescribed upward gas flow (one-way coupled). Right: the added mass of the "
-         "ramps under each condition with its 95 % interval (over beds where there are two "
-         "or more)."),
-        ("fluidised_profiles", profile_figure(fres, out),
-         "The bed's packing fraction (left) and granular temperature T = <|v - <v>|^2> "
-         "/ 3 (right, log axis) in layers of one grain diameter, just before the "
-         "intruder moves: as poured one snapshot of the settled bed, vibrated over the "
-         "last period and with the gas over the last 1000 steps (10 snapshots); the "
-         "mean over each condition's runs.")]
+        (
+            "fluidised",
+            figure(fres, out),
+            "Left: steady drag in a bed on a vertically vibrated floor over the drag in the "
+            "bed as poured, against Gamma, one colour per Froude number (ensemble means, "
+            "error bars: standard errors). Middle: the same against U / U_mf of a "
+            "prescribed upward gas flow (one-way coupled). Right: the added mass of the "
+            "ramps under each condition with its 95 % interval (over beds where there are two "
+            "or more).",
+        ),
+        (
+            "fluidised_profiles",
+            profile_figure(fres, out),
+            "The bed's packing fraction (left) and granular temperature T = <|v - <v>|^2> "
+            "/ 3 (right, log axis) in layers of one grain diameter, just before the "
+            "intruder moves: as poured one snapshot of the settled bed, vibrated over the "
+            "last period and with the gas over the last 1000 steps (10 snapshots); the "
+            "mean over each condition's runs.",
+        ),
+    ]
 
 
 def summarize(folder: StudyFolder) -> dict:
@@ -428,6 +581,15 @@ def page(s, folder: StudyFolder) -> Page:
     return beds.page(s, folder, f"Granular drag in a fluidised bed ({s['scale']})", [part])
 
 
-STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
-                 page=page, summary_json=summary_json,
-                 about="drag in a vibrated or gas-fluidised bed (the thesis's future work)"),)
+STUDIES = (
+    Study(
+        name=NAME,
+        scales=SCALES,
+        runs=runs,
+        summarize=summarize,
+        figures=figures,
+        page=page,
+        summary_json=summary_json,
+        about="drag in a vibrated or gas-fluidised bed (the thesis's future work)",
+    ),
+)

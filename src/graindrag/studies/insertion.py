@@ -12,12 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from graindrag.studies import added_mass
-from graindrag.studies import beds, report
+from graindrag.studies import added_mass, beds, report
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, groups, run_report, uniq
-from graindrag.studies.plan import BedShape, Run, bed_base, bed_rules, scale_of, \
-    steady_scenario
+from graindrag.studies.plan import BedShape, Run, bed_base, bed_rules, scale_of, steady_scenario
 from graindrag.studies.report import pm, table
 
 NAME = "insertion"
@@ -52,17 +50,30 @@ def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
             s = steady_scenario(rules, base, ins.froude, name)
             # the build-up needs the run from rest at full resolution, and no early stop
             D = base.intruder.diameter_m
-            s = s.with_changes(intruder={"insertion": how},
-                               motion={"steady_error_fraction": None, "min_travel_m": 0.0,
-                                       "travel_m": s.motion.travel_m if rules.travel_D_fixed
-                                       else min(2.0 * D, s.motion.travel_m)})
-            out.append(Run(NAME, "baseline", f"{how}, Fr = {ins.froude:g}", s,
-                           {"froude": ins.froude, "acceleration": 0.0, "replica": rep,
-                            "insertion": how}))
+            s = s.with_changes(
+                intruder={"insertion": how},
+                motion={
+                    "steady_error_fraction": None,
+                    "min_travel_m": 0.0,
+                    "travel_m": s.motion.travel_m
+                    if rules.travel_D_fixed
+                    else min(2.0 * D, s.motion.travel_m),
+                },
+            )
+            out.append(
+                Run(
+                    NAME,
+                    "baseline",
+                    f"{how}, Fr = {ins.froude:g}",
+                    s,
+                    {"froude": ins.froude, "acceleration": 0.0, "replica": rep, "insertion": how},
+                )
+            )
     return out
 
 
 # ============================================================== summary
+
 
 def insertion(study: StudyFolder) -> dict | None:
     """Per insertion method the build-up length, F(0) / F_ss and the transient, and the
@@ -83,42 +94,57 @@ def insertion(study: StudyFolder) -> dict | None:
         mean_curve = np.mean([np.interp(grid, s, f) for s, f in curves], axis=0)
         ens_fit = added_mass.buildup_fit(grid, mean_curve, D)
         f_ss = ens_fit["f_ss"]
-        transient = float(np.trapezoid(np.abs(mean_curve - f_ss), grid) / (f_ss * D)) \
-            if np.isfinite(f_ss) and f_ss else math.nan
+        transient = (
+            float(np.trapezoid(np.abs(mean_curve - f_ss), grid) / (f_ss * D))
+            if np.isfinite(f_ss) and f_ss
+            else math.nan
+        )
         rr = [run_report(e) for e in g]
         out[how] = dict(
-            lambda_D=added_mass.ensemble([x["lambda_D"] for x in fits],
-                                         [x["lambda_se_D"] for x in fits]),
+            lambda_D=added_mass.ensemble(
+                [x["lambda_D"] for x in fits], [x["lambda_se_D"] for x in fits]
+            ),
             lambda_D_of_mean_curve=ens_fit["lambda_D"],
             lambda_se_D_of_mean_curve=ens_fit["lambda_se_D"],
             f0_over_fss=added_mass.ensemble([x["f0_over_fss"] for x in fits]),
-            transient_D=transient, replicas=len(g),
+            transient_D=transient,
+            replicas=len(g),
             grains_deleted=added_mass.ensemble(
-                [r.get("insertion", {}).get("grains_deleted", math.nan) for r in rr]),
+                [r.get("insertion", {}).get("grains_deleted", math.nan) for r in rr]
+            ),
             depth_reached_m=added_mass.ensemble(
-                [r.get("insertion", {}).get("depth_m", math.nan) for r in rr]),
+                [r.get("insertion", {}).get("depth_m", math.nan) for r in rr]
+            ),
             settle_time_s=added_mass.ensemble(
-                [r.get("settle", {}).get("time_s", math.nan) for r in rr]),
-            froude=g[0].params["froude"], per_replica=[report.jsonable(f) for f in fits],
+                [r.get("settle", {}).get("time_s", math.nan) for r in rr]
+            ),
+            froude=g[0].params["froude"],
+            per_replica=[report.jsonable(f) for f in fits],
             _curve=(grid / D, mean_curve / f_ss if f_ss else mean_curve),
-            _fit=ens_fit)
-    best = min(out, key=lambda k: out[k]["transient_D"] if np.isfinite(out[k]["transient_D"])
-               else math.inf)
-    return dict(methods=out, least_artefact=best,
-                rule="least artefact: the smallest integrated departure of the ensemble-mean "
-                     "drag from its steady value, int |F - F_ss| ds / (F_ss D), over the run "
-                     "from rest (a build-up from a void and an overshoot from compressed "
-                     "grains count alike)")
+            _fit=ens_fit,
+        )
+    best = min(
+        out, key=lambda k: out[k]["transient_D"] if np.isfinite(out[k]["transient_D"]) else math.inf
+    )
+    return dict(
+        methods=out,
+        least_artefact=best,
+        rule="least artefact: the smallest integrated departure of the ensemble-mean "
+        "drag from its steady value, int |F - F_ss| ds / (F_ss D), over the run "
+        "from rest (a build-up from a void and an overshoot from compressed "
+        "grains count alike)",
+    )
 
 
 # =============================================================== report
+
 
 def fig_insertion(ins, out):
     plt = report.plt()
     fig, ax = plt.subplots(figsize=(5.2, 3.4), constrained_layout=True)
     for how, m in ins["methods"].items():
         s, f = m["_curve"]
-        line, = ax.plot(s, f, lw=1, label=f"{how}: lambda = {pm(m['lambda_D'])} D")
+        (line,) = ax.plot(s, f, lw=1, label=f"{how}: lambda = {pm(m['lambda_D'])} D")
         fit = m["_fit"]
         if fit["ok"]:
             ax.plot(s, 1 - np.exp(-s / fit["lambda_D"]), "--", color=line.get_color(), lw=0.8)
@@ -133,9 +159,14 @@ def figures(s, out) -> list:
     ins = s.get("insertion")
     if not ins:
         return []
-    return [("insertion", fig_insertion(ins, out),
-             "Ensemble-mean drag from rest over its steady value for each insertion "
-             "method; dashed: the fitted rise 1 - exp(-s / lambda).")]
+    return [
+        (
+            "insertion",
+            fig_insertion(ins, out),
+            "Ensemble-mean drag from rest over its steady value for each insertion "
+            "method; dashed: the fitted rise 1 - exp(-s / lambda).",
+        )
+    ]
 
 
 def part_page(ins) -> Page:
@@ -143,16 +174,40 @@ def part_page(ins) -> Page:
     out = Page(title="")
     if not ins:
         return out
-    rows = [[how, pm(m["lambda_D"]), f"{m['lambda_D_of_mean_curve']:.3g} +- "
-             f"{m['lambda_se_D_of_mean_curve']:.2g}", pm(m["f0_over_fss"]),
-             f"{m['transient_D']:.3g}", pm(m["grains_deleted"], ".0f"),
-             pm(m["settle_time_s"])] for how, m in ins["methods"].items()]
-    out.sections.append(dict(title="Insertion", html=(
-        f"<p>Steady runs from rest at Fr = {next(iter(ins['methods'].values()))['froude']:g}"
-        f"; F(s) = F_ss (1 - exp(-s / lambda)) fitted per replica and to the ensemble-mean "
-        f"curve. {ins['rule']}. Least artefact: <b>{ins['least_artefact']}</b>.</p>" +
-        table(["method", "lambda (D), replicas", "lambda (D), mean curve",
-               "F(0) / F_ss", "transient (D)", "grains deleted", "settle (s)"], rows))))
+    rows = [
+        [
+            how,
+            pm(m["lambda_D"]),
+            f"{m['lambda_D_of_mean_curve']:.3g} +- {m['lambda_se_D_of_mean_curve']:.2g}",
+            pm(m["f0_over_fss"]),
+            f"{m['transient_D']:.3g}",
+            pm(m["grains_deleted"], ".0f"),
+            pm(m["settle_time_s"]),
+        ]
+        for how, m in ins["methods"].items()
+    ]
+    out.sections.append(
+        dict(
+            title="Insertion",
+            html=(
+                f"<p>Steady runs from rest at Fr = {next(iter(ins['methods'].values()))['froude']:g}"
+                f"; F(s) = F_ss (1 - exp(-s / lambda)) fitted per replica and to the ensemble-mean "
+                f"curve. {ins['rule']}. Least artefact: <b>{ins['least_artefact']}</b>.</p>"
+                + table(
+                    [
+                        "method",
+                        "lambda (D), replicas",
+                        "lambda (D), mean curve",
+                        "F(0) / F_ss",
+                        "transient (D)",
+                        "grains deleted",
+                        "settle (s)",
+                    ],
+                    rows,
+                )
+            ),
+        )
+    )
     return out
 
 
@@ -165,10 +220,23 @@ def summary_json(s) -> dict:
 
 
 def page(s, folder: StudyFolder) -> Page:
-    return beds.page(s, folder, f"Does acceleration change granular drag? ({s['study']}, "
-                     f"{s['scale']})", [part_page(s["insertion"])])
+    return beds.page(
+        s,
+        folder,
+        f"Does acceleration change granular drag? ({s['study']}, {s['scale']})",
+        [part_page(s["insertion"])],
+    )
 
 
-STUDIES = (Study(name=NAME, scales=SCALES, runs=runs, summarize=summarize, figures=figures,
-                 page=page, summary_json=summary_json,
-                 about="the drag's build-up from rest for each way of inserting the intruder"),)
+STUDIES = (
+    Study(
+        name=NAME,
+        scales=SCALES,
+        runs=runs,
+        summarize=summarize,
+        figures=figures,
+        page=page,
+        summary_json=summary_json,
+        about="the drag's build-up from rest for each way of inserting the intruder",
+    ),
+)

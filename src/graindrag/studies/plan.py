@@ -52,15 +52,20 @@ class Run:
         return self.scenario.digest()
 
     def describe(self) -> dict:
-        return dict(key=self.key, study=self.study, variant=self.variant, label=self.label,
-                    params=self.params, scenario_toml=self.scenario.to_toml())
+        return dict(
+            key=self.key,
+            study=self.study,
+            variant=self.variant,
+            label=self.label,
+            params=self.params,
+            scenario_toml=self.scenario.to_toml(),
+        )
 
 
 def scale_of(scales: dict, name: str, study: str):
     """``scales[name]``, or a ConfigError naming the study's scales."""
     if name not in scales:
-        raise ConfigError("scale", name, f"must be one of {sorted(scales)} for the {study} "
-                          "study")
+        raise ConfigError("scale", name, f"must be one of {sorted(scales)} for the {study} study")
     return scales[name]
 
 
@@ -77,19 +82,27 @@ def for_backend(runs: list[Run], backend: str) -> list[Run]:
         return runs
     if backend != "lammps":
         raise ConfigError("backend", backend, "must be 'graindrag' or 'lammps'")
-    return [Run(r.study, r.variant, r.label, as_lammps_runs_it(r.scenario), r.params)
-            for r in runs]
+    return [Run(r.study, r.variant, r.label, as_lammps_runs_it(r.scenario), r.params) for r in runs]
 
 
 def on_device(runs: list[Run], device: str) -> list[Run]:
     """The runs on another ``numerics.device`` ("cpu" or "cuda")."""
     if device not in ("cpu", "cuda"):
         raise ConfigError("device", device, "must be 'cpu' or 'cuda'")
-    return [Run(r.study, r.variant, r.label, r.scenario.with_changes(numerics={"device": device}),
-                r.params) for r in runs]
+    return [
+        Run(
+            r.study,
+            r.variant,
+            r.label,
+            r.scenario.with_changes(numerics={"device": device}),
+            r.params,
+        )
+        for r in runs
+    ]
 
 
 # ============================================================ beds by dimensions
+
 
 @dataclass(frozen=True)
 class BedShape:
@@ -103,8 +116,9 @@ class BedShape:
     cover_d: float
 
     def grown(self, dimension: str, factor: float) -> "BedShape":
-        vals = dict(length_d=self.length_d, width_d=self.width_d, below_d=self.below_d,
-                    cover_d=self.cover_d)
+        vals = dict(
+            length_d=self.length_d, width_d=self.width_d, below_d=self.below_d, cover_d=self.cover_d
+        )
         vals[f"{dimension}_d"] *= factor
         return BedShape(**vals)
 
@@ -112,13 +126,19 @@ class BedShape:
         d, D = base.grains.diameter_m, base.intruder.diameter_m
         height = (self.below_d + self.cover_d) * d + D
         return base.with_changes(
-            name=name, bed={"length_x_m": self.length_d * d, "length_z_m": self.width_d * d,
-                            "height_m": height},
-            intruder={"depth_m": self.cover_d * d + 0.5 * D})
+            name=name,
+            bed={
+                "length_x_m": self.length_d * d,
+                "length_z_m": self.width_d * d,
+                "height_m": height,
+            },
+            intruder={"depth_m": self.cover_d * d + 0.5 * D},
+        )
 
     def describe(self) -> dict:
-        return dict(length_d=self.length_d, width_d=self.width_d, below_d=self.below_d,
-                    cover_d=self.cover_d)
+        return dict(
+            length_d=self.length_d, width_d=self.width_d, below_d=self.below_d, cover_d=self.cover_d
+        )
 
 
 @dataclass(frozen=True)
@@ -153,13 +173,21 @@ class BedRules:
 
 BED_RULES = {
     # the smoke tests' beds settle to 1e-5 m_p g d_p and 3 mm/s (as the thesis tiny's)
-    "tiny": BedRules("tiny", bed=BedShape(26, 25, 2, 2), replicas=1, lead_in_D=0.2,
-                     settle_time_s=0.005, record_every_steps=50, travel_D_fixed=0.3,
-                     grow_time_s=0.01, settle_speed_fraction=0.0,
-                     bed_settle_kinetic_fraction=1e-5, bed_settle_speed_m_per_s=3e-3),
+    "tiny": BedRules(
+        "tiny",
+        bed=BedShape(26, 25, 2, 2),
+        replicas=1,
+        lead_in_D=0.2,
+        settle_time_s=0.005,
+        record_every_steps=50,
+        travel_D_fixed=0.3,
+        grow_time_s=0.01,
+        settle_speed_fraction=0.0,
+        bed_settle_kinetic_fraction=1e-5,
+        bed_settle_speed_m_per_s=3e-3,
+    ),
     # the bed: the finite-size table's choice (the scenario preset "standard")
-    "standard": BedRules("standard", bed=BedShape(45, 37.5, 5, 11.25), replicas=3,
-                         lead_in_D=0.5),
+    "standard": BedRules("standard", bed=BedShape(45, 37.5, 5, 11.25), replicas=3, lead_in_D=0.5),
     # a first measurement of the added mass in the finite-size study's base bed (not yet
     # proven free of finite-size effects)
     "quick": BedRules("quick", bed=BedShape(30, 25, 5, 5), replicas=3, lead_in_D=0.5),
@@ -170,16 +198,28 @@ def bed_rules(name: str, study: str = "answer") -> BedRules:
     return scale_of(BED_RULES, name, study)
 
 
-def bed_base(rules: BedRules, shape: BedShape, name: str, replica: int,
-             variant: str = "baseline", slowest_m_per_s: float | None = None) -> Scenario:
+def bed_base(
+    rules: BedRules,
+    shape: BedShape,
+    name: str,
+    replica: int,
+    variant: str = "baseline",
+    slowest_m_per_s: float | None = None,
+) -> Scenario:
     """The scenario of one bed: the thesis's materials (friction 0.2, Table 3-2) with
     the variant's change, seed = replica; the bed settles until every grain is slower
     than 10 % of the slowest starting speed it serves (or 1 mm/s, if that is slower)."""
     base = preset("tiny").with_changes(
-        motion={"settle_time_s": rules.settle_time_s,
-                "settle_speed_fraction": rules.settle_speed_fraction},
-        output={"record_every_steps": rules.record_every_steps, "checkpoint_every_s": 120.0,
-                "end_frame": "slice"})
+        motion={
+            "settle_time_s": rules.settle_time_s,
+            "settle_speed_fraction": rules.settle_speed_fraction,
+        },
+        output={
+            "record_every_steps": rules.record_every_steps,
+            "checkpoint_every_s": 120.0,
+            "end_frame": "slice",
+        },
+    )
     change = VARIANTS[variant]
     if change:
         base = base.with_changes(grains=change)
@@ -207,8 +247,9 @@ def shared_settle(base: Scenario, slowest_m_per_s: float) -> Scenario:
     return base.with_changes(motion={"settle_reference_speed_m_per_s": slowest_m_per_s})
 
 
-def steady_scenario(rules: BedRules, base: Scenario, fr: float, name: str,
-                    travel_D: float | None = None) -> Scenario:
+def steady_scenario(
+    rules: BedRules, base: Scenario, fr: float, name: str, travel_D: float | None = None
+) -> Scenario:
     """A steady run at ``fr`` (adaptive, or the scale's fixed travel; ``travel_D``
     intruder diameters if given)."""
     D = base.intruder.diameter_m
@@ -216,29 +257,49 @@ def steady_scenario(rules: BedRules, base: Scenario, fr: float, name: str,
     v = base.velocity_for_froude(fr)
     motion = {"kind": "steady", "velocity_m_per_s": v}
     # a sample at least every twentieth of a grain diameter travelled (Fr = 10: every 7)
-    every = int(min(rules.record_every_steps,
-                    max(1, round(0.05 * base.grains.diameter_m / (v * base.numerics.dt_s)))))
+    every = int(
+        min(
+            rules.record_every_steps,
+            max(1, round(0.05 * base.grains.diameter_m / (v * base.numerics.dt_s))),
+        )
+    )
     if every != base.output.record_every_steps:
         base = base.with_changes(output={"record_every_steps": every})
     if rules.travel_D_fixed is not None:
         motion.update(travel_m=rules.travel_D_fixed * D)
     else:
         top = min(rules.max_travel_D * D, room)
-        motion.update(travel_m=top, steady_error_fraction=rules.steady_error_fraction,
-                      min_travel_m=min(rules.min_travel_D * D, top))
+        motion.update(
+            travel_m=top,
+            steady_error_fraction=rules.steady_error_fraction,
+            min_travel_m=min(rules.min_travel_D * D, top),
+        )
     s = base.with_changes(name=name, motion=motion)
     if travel_D is not None:
         s = s.with_changes(motion={"travel_m": travel_D * D})
     return s
 
 
-def steady_run(rules: BedRules, base: Scenario, study: str, fr: float, name: str,
-               label: str, params: dict, travel_D: float | None = None,
-               variant: str = "baseline") -> Run:
+def steady_run(
+    rules: BedRules,
+    base: Scenario,
+    study: str,
+    fr: float,
+    name: str,
+    label: str,
+    params: dict,
+    travel_D: float | None = None,
+    variant: str = "baseline",
+) -> Run:
     """A steady run at ``fr`` (:func:`steady_scenario`) labelled ``label``, its params
     ``froude``, ``acceleration`` 0, ``kind`` "steady" and ``params``."""
-    return Run(study, variant, label, steady_scenario(rules, base, fr, name, travel_D),
-               {"froude": fr, "acceleration": 0.0, "kind": "steady", **params})
+    return Run(
+        study,
+        variant,
+        label,
+        steady_scenario(rules, base, fr, name, travel_D),
+        {"froude": fr, "acceleration": 0.0, "kind": "steady", **params},
+    )
 
 
 def sampling_every(base: Scenario, rules: BedRules, a: float) -> int:
@@ -247,9 +308,18 @@ def sampling_every(base: Scenario, rules: BedRules, a: float) -> int:
     return int(min(rules.record_every_steps, max(1, 0.002 / dfr_per_step)))
 
 
-def ramp_runs(rules: BedRules, base: Scenario, rep: int, variant: str, accelerations,
-              decelerations, froude_range: tuple[float, float], study: str,
-              params=None, label_prefix: str = "") -> list[Run]:
+def ramp_runs(
+    rules: BedRules,
+    base: Scenario,
+    rep: int,
+    variant: str,
+    accelerations,
+    decelerations,
+    froude_range: tuple[float, float],
+    study: str,
+    params=None,
+    label_prefix: str = "",
+) -> list[Run]:
     """Accelerating runs (over ``froude_range``, capped by the box) and decelerating runs
     (Fr from -> to), each after a steady lead-in of ``lead_in_D`` at its first speed and
     ending a tenth of a diameter after its ramp (or where the box ends); ``params`` added
@@ -259,8 +329,9 @@ def ramp_runs(rules: BedRules, base: Scenario, rep: int, variant: str, accelerat
     room = base.bed.length_x_m - 2 * D
     runs = []
     fr_a, fr_b = froude_range
-    plans = [(fr_a, fr_b, a) for a in accelerations] + \
-        [(f0, f1, -abs(a)) for f0, f1, a in decelerations]
+    plans = [(fr_a, fr_b, a) for a in accelerations] + [
+        (f0, f1, -abs(a)) for f0, f1, a in decelerations
+    ]
     for fr0, fr1, a in plans:
         v0, v1 = base.velocity_for_froude(fr0), base.velocity_for_froude(fr1)
         ramp = (v1**2 - v0**2) / (2 * a)
@@ -269,28 +340,78 @@ def ramp_runs(rules: BedRules, base: Scenario, rep: int, variant: str, accelerat
             raise ConfigError("lead_in_D", rules.lead_in_D, "leaves no room for the ramp")
         kind = "accelerating" if a > 0 else "decelerating"
         name = f"{base.name}-{kind}-a{abs(a):g}-Fr{fr0:g}-{fr1:g}"
-        s = base.with_changes(name=name, motion={
-            "kind": "accelerating", "initial_velocity_m_per_s": v0, "acceleration_m_per_s2": a,
-            "final_velocity_m_per_s": v1, "lead_in_m": lead, "travel_m": travel},
-            output={"ramp_record_every_steps": sampling_every(base, rules, a)})
-        runs.append(Run(study, variant, f"{label_prefix}{kind} {abs(a):g} m/s2, Fr {fr0:g} -> "
-                        f"{fr1:g}", s,
-                        {"acceleration": a, "initial_froude": fr0, "final_froude": fr1,
-                         "lead_in_D": rules.lead_in_D, "replica": rep, "kind": kind,
-                         **(params or {})}))
+        s = base.with_changes(
+            name=name,
+            motion={
+                "kind": "accelerating",
+                "initial_velocity_m_per_s": v0,
+                "acceleration_m_per_s2": a,
+                "final_velocity_m_per_s": v1,
+                "lead_in_m": lead,
+                "travel_m": travel,
+            },
+            output={"ramp_record_every_steps": sampling_every(base, rules, a)},
+        )
+        runs.append(
+            Run(
+                study,
+                variant,
+                f"{label_prefix}{kind} {abs(a):g} m/s2, Fr {fr0:g} -> {fr1:g}",
+                s,
+                {
+                    "acceleration": a,
+                    "initial_froude": fr0,
+                    "final_froude": fr1,
+                    "lead_in_D": rules.lead_in_D,
+                    "replica": rep,
+                    "kind": kind,
+                    **(params or {}),
+                },
+            )
+        )
     return runs
 
 
-def steady_and_ramps(rules: BedRules, base: Scenario, study: str, rep: int, froudes,
-                     accelerations, froude_range: tuple[float, float], info: dict,
-                     label: str, travel_D: float | None = None,
-                     steady_name: str | None = None) -> list[Run]:
+def steady_and_ramps(
+    rules: BedRules,
+    base: Scenario,
+    study: str,
+    rep: int,
+    froudes,
+    accelerations,
+    froude_range: tuple[float, float],
+    info: dict,
+    label: str,
+    travel_D: float | None = None,
+    steady_name: str | None = None,
+) -> list[Run]:
     """The runs of one bed (``base``) of a study that compares conditions: steady runs at
     each of ``froudes`` (named ``steady_name``, the bed's by default, plus
     ``-steady-Fr<fr>``; ``travel_D`` diameters if given) labelled "``label``, Fr = ...",
     then ramps at ``accelerations`` over ``froude_range`` (:func:`ramp_runs`); ``info``
     in every run's params."""
-    out = [steady_run(rules, base, study, fr, f"{steady_name or base.name}-steady-Fr{fr:g}",
-                      f"{label}, Fr = {fr:g}", info, travel_D) for fr in froudes]
-    return out + ramp_runs(rules, base, rep, "baseline", accelerations, (), froude_range,
-                           study, params=info, label_prefix=f"{label}, ")
+    out = [
+        steady_run(
+            rules,
+            base,
+            study,
+            fr,
+            f"{steady_name or base.name}-steady-Fr{fr:g}",
+            f"{label}, Fr = {fr:g}",
+            info,
+            travel_D,
+        )
+        for fr in froudes
+    ]
+    return out + ramp_runs(
+        rules,
+        base,
+        rep,
+        "baseline",
+        accelerations,
+        (),
+        froude_range,
+        study,
+        params=info,
+        label_prefix=f"{label}, ",
+    )

@@ -20,7 +20,7 @@ from graindrag.studies.base import Study
 from graindrag.studies.plan import Run
 
 MODULES = (
-    "thesis",        # steady, vertical, unsteady, parametric, thesis
+    "thesis",  # steady, vertical, unsteady, parametric, thesis
     "finite_size",
     "insertion",
     "answer",
@@ -53,8 +53,9 @@ def get(name: str) -> Study:
     return studies()[name]
 
 
-def runs(name: str, scale_name: str, lead_in_D: float = 0.0,
-         replicas: int | None = None) -> list[Run]:
+def runs(
+    name: str, scale_name: str, lead_in_D: float = 0.0, replicas: int | None = None
+) -> list[Run]:
     """Every run of a study at a scale (duplicates share a key and run once):
     ``lead_in_D`` for the thesis's studies (their accelerating runs' steady lead-in, in
     intruder diameters), ``replicas`` (independent beds per run) for the others."""
@@ -62,8 +63,11 @@ def runs(name: str, scale_name: str, lead_in_D: float = 0.0,
     if "lead_in_D" in st.options:
         if replicas not in (None, 1):
             takes = [n for n, s in studies().items() if "replicas" in s.options]
-            raise ConfigError("replicas", replicas, f"the {name} study has one bed per run "
-                              f"(replicas are for {takes})")
+            raise ConfigError(
+                "replicas",
+                replicas,
+                f"the {name} study has one bed per run (replicas are for {takes})",
+            )
         return st.runs(scale_name, lead_in_D=lead_in_D)
     if lead_in_D:
         raise ConfigError("lead_in", lead_in_D, f"the {name} study sets its own lead-ins")

@@ -61,13 +61,23 @@ def write(study: Study, folder) -> Path:
     s = study.summarize(f)
     if study.summary_json is not None:
         summ = study.summary_json(s)
-        atomic_write(folder / "summary.json",
-                     lambda tmp: tmp.write_text(json.dumps(summ, indent=1)))
+        atomic_write(
+            folder / "summary.json", lambda tmp: tmp.write_text(json.dumps(summ, indent=1))
+        )
     figs = study.figures(s, folder / "figures")
     page = study.page(s, f)
-    html = jinja2.Environment(autoescape=True).from_string(TEMPLATE).render(
-        page=page, figures=[dict(name=n, caption=c, data=base64.b64encode(
-            Path(p).read_bytes()).decode()) for n, p, c in figs if p])
+    html = (
+        jinja2.Environment(autoescape=True)
+        .from_string(TEMPLATE)
+        .render(
+            page=page,
+            figures=[
+                dict(name=n, caption=c, data=base64.b64encode(Path(p).read_bytes()).decode())
+                for n, p, c in figs
+                if p
+            ],
+        )
+    )
     path = folder / "report.html"
     atomic_write(path, lambda tmp: tmp.write_text(html))
     return path
@@ -78,13 +88,19 @@ def header(s: dict, folder: StudyFolder, wall_unit: str = "h") -> str:
     ``study``, ``scale``, ``runs``, ``replicas``, ``missing``), machine, sweep time."""
     man = folder.manifest
     n = s["replicas"]
-    done = (f"<span class=\"bad\">{len(s['missing'])} runs not finished yet (left out of every"
-            "\nnumber below)</span>" if s["missing"] else "every run finished")
-    return (f"<p>graindrag {escape(str(man.get('graindrag_version')))}; study "
-            f"<code>{escape(s['study'])}</code> at scale <code>{escape(s['scale'])}</code>;\n"
-            f"{s['runs']} runs, {n} replica(s) (independent beds, seeds 0..{n - 1});\n"
-            f"{done}; machine {escape(machine(man))};\n"
-            f"sweep wall time {escape(sweep_wall(man.get('sweeps', []), wall_unit))}.</p>")
+    done = (
+        f'<span class="bad">{len(s["missing"])} runs not finished yet (left out of every'
+        "\nnumber below)</span>"
+        if s["missing"]
+        else "every run finished"
+    )
+    return (
+        f"<p>graindrag {escape(str(man.get('graindrag_version')))}; study "
+        f"<code>{escape(s['study'])}</code> at scale <code>{escape(s['scale'])}</code>;\n"
+        f"{s['runs']} runs, {n} replica(s) (independent beds, seeds 0..{n - 1});\n"
+        f"{done}; machine {escape(machine(man))};\n"
+        f"sweep wall time {escape(sweep_wall(man.get('sweeps', []), wall_unit))}.</p>"
+    )
 
 
 def machine(manifest: dict) -> str:
@@ -94,6 +110,7 @@ def machine(manifest: dict) -> str:
 
 # ------------------------------------------------------------------- figures
 
+
 def plt():
     """matplotlib's pyplot on the Agg backend with the reports' style (imported here:
     matplotlib is needed only to draw)."""
@@ -102,8 +119,9 @@ def plt():
     matplotlib.use("Agg")
     import matplotlib.pyplot as pyplot  # lazily: the [studies] extra
 
-    pyplot.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3,
-                            "savefig.dpi": 300})
+    pyplot.rcParams.update(
+        {"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 300}
+    )
     return pyplot
 
 
@@ -128,11 +146,18 @@ def plain_log_ticks(ax, axis="x", most=6):
     if not (lo > 0 and hi / lo < 10**1.5):
         return []
     k0, k1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
-    ticks = [m * 10.0**k for k in range(k0, k1 + 1) for m in (1, 1.5, 2, 3, 4, 5, 6, 8)
-             if lo <= m * 10.0**k <= hi]
-    while len(ticks) > most:   # every other one, keeping the powers of ten
-        ticks = [t for i, t in enumerate(ticks)
-                 if i % 2 == 0 or abs(np.log10(t) - round(np.log10(t))) < 1e-9]
+    ticks = [
+        m * 10.0**k
+        for k in range(k0, k1 + 1)
+        for m in (1, 1.5, 2, 3, 4, 5, 6, 8)
+        if lo <= m * 10.0**k <= hi
+    ]
+    while len(ticks) > most:  # every other one, keeping the powers of ten
+        ticks = [
+            t
+            for i, t in enumerate(ticks)
+            if i % 2 == 0 or abs(np.log10(t) - round(np.log10(t))) < 1e-9
+        ]
         if len(ticks) > most:
             ticks = ticks[::2]
     a = ax.xaxis if axis == "x" else ax.yaxis
@@ -143,6 +168,7 @@ def plain_log_ticks(ax, axis="x", most=6):
 
 
 # ---------------------------------------------------------------- summaries
+
 
 def jsonable(x):
     """``x`` with numpy scalars and arrays as Python numbers and lists, non-finite floats
@@ -166,12 +192,16 @@ def public(x):
     """A summary (or part of one) for ``summary.json``: :func:`jsonable`, its private
     items (keys starting with ``_``) left out at every level."""
     if isinstance(x, dict):
-        return {str(k): public(v) for k, v in x.items()
-                if not str(k).startswith("_") and not callable(v)}
+        return {
+            str(k): public(v)
+            for k, v in x.items()
+            if not str(k).startswith("_") and not callable(v)
+        }
     return jsonable(x) if not isinstance(x, (list, tuple)) else [public(v) for v in x]
 
 
 # --------------------------------------------------------------------- HTML
+
 
 def table(head, rows) -> str:
     h = "".join(f"<th>{c}</th>" for c in head)

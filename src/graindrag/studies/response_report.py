@@ -42,22 +42,27 @@ from scipy import stats
 
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.experiment import steady_error
-from graindrag.studies import added_mass
-from graindrag.studies import analysis
+from graindrag.studies import added_mass, analysis
 from graindrag.studies.base import Page
 from graindrag.studies.collect import StudyFolder
 from graindrag.studies.collect import run_report as _run_report
-from graindrag.studies.report import header, plain_log_ticks, public as _public, save as _save, \
-    table as _table
+from graindrag.studies.report import (
+    header,
+    plain_log_ticks,
+)
 from graindrag.studies.report import plt as _plt
+from graindrag.studies.report import public as _public
+from graindrag.studies.report import save as _save
+from graindrag.studies.report import table as _table
 
-TRAVEL_BIN_D = 0.02      # travel bins of the fits and of the noise (intruder diameters)
-SPLIT_BIN_D = 0.05       # travel bins of the momentum split and the figures
-POSITION_BIN_D = 0.1     # the position-matched references' bins
-FR_BINS = 8              # Froude bins of the model-free number over the ramps' range
-THETA_GRID_D = np.geomspace(0.003, 3.0, 49)   # the models' length scales (D)
-ANSWER_SUMMARY = (Path(__file__).resolve().parents[3] / "docs" / "studies" / "answer-standard"
-                  / "summary.json")
+TRAVEL_BIN_D = 0.02  # travel bins of the fits and of the noise (intruder diameters)
+SPLIT_BIN_D = 0.05  # travel bins of the momentum split and the figures
+POSITION_BIN_D = 0.1  # the position-matched references' bins
+FR_BINS = 8  # Froude bins of the model-free number over the ramps' range
+THETA_GRID_D = np.geomspace(0.003, 3.0, 49)  # the models' length scales (D)
+ANSWER_SUMMARY = (
+    Path(__file__).resolve().parents[3] / "docs" / "studies" / "answer-standard" / "summary.json"
+)
 
 NOISE_DEFINITION = (
     "the noise of a bin mean: per bed and reference, the steady part of the reference run "
@@ -67,10 +72,12 @@ NOISE_DEFINITION = (
     "Fr between them. An error in noise units is the root mean square over the predicted "
     "bins of (binned Delta F - binned prediction) / that noise at the bin's Fr: 1 is a "
     "prediction as good as the run-to-run noise of the binned drag allows (the noise of "
-    "F_steady's two means adds a little more)")
+    "F_steady's two means adds a little more)"
+)
 
 
 # ------------------------------------------------------------------------- data
+
 
 @dataclass
 class Run:
@@ -87,7 +94,7 @@ class Run:
     cover_d: float
     D: float
     m_p_g: float
-    m_disp: float          # phi rho_p V (kg)
+    m_disp: float  # phi rho_p V (kg)
     phi: float
     t: np.ndarray
     s: np.ndarray
@@ -99,10 +106,10 @@ class Run:
     contacts: np.ndarray
     comoving: dict
     residual_worst: float
-    P: np.ndarray = None   # the free grains' momentum along the motion (kg m/s)
-    t0: float = 0.0        # ramp start and end (time since the motion began, s)
+    P: np.ndarray = None  # the free grains' momentum along the motion (kg m/s)
+    t0: float = 0.0  # ramp start and end (time since the motion began, s)
     t1: float = 0.0
-    s0: float = 0.0        # and travel (m)
+    s0: float = 0.0  # and travel (m)
     s1: float = 0.0
     v0: float = 0.0
     v1: float = 0.0
@@ -120,20 +127,41 @@ def _run(e) -> Run:
     rr = _run_report(e)
     phi = (rr.get("bed") or {}).get("packing_fraction_bulk") or 0.6
     D = sc.intruder.diameter_m
-    V = math.pi / 6 * D ** 3
-    x = lambda name: np.asarray(ds[name].values, float) if name in ds else \
-        np.full(ds.sizes["time"], np.nan)
+    V = math.pi / 6 * D**3
+    x = lambda name: (
+        np.asarray(ds[name].values, float) if name in ds else np.full(ds.sizes["time"], np.nan)
+    )
     com = {k: x(f"grains_comoving_{k}") for k in (10, 25, 50)}
     kind = p.get("kind", sc.motion.kind)
-    r = Run(e.key, e.label, p.get("part", e.variant), int(p.get("replica", 0)), kind,
-            float(p.get("acceleration", 0.0)), float(p.get("initial_froude", p.get("froude", 0))),
-            float(p.get("final_froude", p.get("froude", 0))), float(p.get("cover_d", 0.0)), D,
-            sc.grain_mass_kg * G, phi * sc.grains.density_kg_per_m3 * V, float(phi),
-            x("time"), x("displacement_m"), x("vx_m_per_s"), x("froude"), x("drag_N"),
-            x("drag_momentum_N"), x("drag_floor_N"), x("contacts"), com,
-            float(ds.attrs.get("momentum_residual_worst", math.nan)), ds=ds,
-            P=np.asarray(ds["grains_momentum_kg_m_per_s"].values[:, 0], float)
-            if "grains_momentum_kg_m_per_s" in ds else None)
+    r = Run(
+        e.key,
+        e.label,
+        p.get("part", e.variant),
+        int(p.get("replica", 0)),
+        kind,
+        float(p.get("acceleration", 0.0)),
+        float(p.get("initial_froude", p.get("froude", 0))),
+        float(p.get("final_froude", p.get("froude", 0))),
+        float(p.get("cover_d", 0.0)),
+        D,
+        sc.grain_mass_kg * G,
+        phi * sc.grains.density_kg_per_m3 * V,
+        float(phi),
+        x("time"),
+        x("displacement_m"),
+        x("vx_m_per_s"),
+        x("froude"),
+        x("drag_N"),
+        x("drag_momentum_N"),
+        x("drag_floor_N"),
+        x("contacts"),
+        com,
+        float(ds.attrs.get("momentum_residual_worst", math.nan)),
+        ds=ds,
+        P=np.asarray(ds["grains_momentum_kg_m_per_s"].values[:, 0], float)
+        if "grains_momentum_kg_m_per_s" in ds
+        else None,
+    )
     m = sc.motion
     if kind in ("accelerating", "decelerating"):
         r.t0 = m.lead_in_s()
@@ -145,24 +173,31 @@ def _run(e) -> Run:
         r.v0 = r.v1 = m.velocity_m_per_s
         sv = added_mass.steady_of(ds)
         err, inside = steady_error(ds["drag_star"].values)
-        r.steady = dict(sv, flag_inside=bool(inside), relative_error=float(err),
-                        mean_N=sv["mean"] * r.m_p_g, se_N=sv["se"] * r.m_p_g)
+        r.steady = dict(
+            sv,
+            flag_inside=bool(inside),
+            relative_error=float(err),
+            mean_N=sv["mean"] * r.m_p_g,
+            se_N=sv["se"] * r.m_p_g,
+        )
     return r
 
 
 @dataclass
 class Bed:
     replica: int
-    refs: dict            # Fr -> Run
-    ramps: list           # Runs
+    refs: dict  # Fr -> Run
+    ramps: list  # Runs
     fr_lo: float
     fr_hi: float
 
     def usable(self, strict: bool = True) -> bool:
         """Both references there and (``strict``) steady by ``experiment.steady_error``'s
         flag."""
-        return all(fr in self.refs and (self.refs[fr].steady.get("flag_inside") or not strict)
-                   for fr in (self.fr_lo, self.fr_hi))
+        return all(
+            fr in self.refs and (self.refs[fr].steady.get("flag_inside") or not strict)
+            for fr in (self.fr_lo, self.fr_hi)
+        )
 
 
 def families(runs: list[Run], fr_range) -> dict:
@@ -184,6 +219,7 @@ def families(runs: list[Run], fr_range) -> dict:
 
 # ------------------------------------------------------------ steady reference
 
+
 def steady_shape(fr_lo: float, fr_hi: float, path: Path = ANSWER_SUMMARY):
     """g(Fr) with g(fr_lo) = 0, g(fr_hi) = 1: the shape of the standard answer study's
     ensemble steady law (``steady_table``, interpolated linearly in log Fr and held at its
@@ -197,25 +233,33 @@ def steady_shape(fr_lo: float, fr_hi: float, path: Path = ANSWER_SUMMARY):
         lo, hi = float(law(fr_lo)), float(law(fr_hi))
         if not hi != lo:
             raise ValueError("flat")
-        info.update(source=str(Path(path).relative_to(Path(path).parents[3]))
-                    if len(Path(path).parents) > 3 else str(path),
-                    table_froude=fr, table_fstar=f, law_at_ends=[lo, hi])
+        info.update(
+            source=str(Path(path).relative_to(Path(path).parents[3]))
+            if len(Path(path).parents) > 3
+            else str(path),
+            table_froude=fr,
+            table_fstar=f,
+            law_at_ends=[lo, hi],
+        )
 
         def g(x, law=law, lo=lo, hi=hi):
             return (law(x) - lo) / (hi - lo)
     except (OSError, KeyError, ValueError):
-        info.update(source="fallback: linear in log Fr (the answer study's summary.json not "
-                           "found)")
+        info.update(source="fallback: linear in log Fr (the answer study's summary.json not found)")
 
         def g(x):
-            return np.log(np.clip(np.asarray(x, float), 1e-12, None) / fr_lo) / \
-                math.log(fr_hi / fr_lo)
-    info["rule"] = ("F_steady(Fr) = F_lo + (F_hi - F_lo) g(Fr) per bed, F_lo and F_hi the "
-                    "bed's steady references (MSER-5 steady means) at Fr "
-                    f"{fr_lo:g} and {fr_hi:g}, g the shape of the standard answer study's "
-                    "ensemble steady law (its 45 x 37.5 d_p bed and materials are the standard "
-                    "scale's, its beds 0-2 the same seeds; at another scale only the shape is "
-                    "borrowed) interpolated linearly in log Fr, g(Fr_lo) = 0, g(Fr_hi) = 1")
+            return np.log(np.clip(np.asarray(x, float), 1e-12, None) / fr_lo) / math.log(
+                fr_hi / fr_lo
+            )
+
+    info["rule"] = (
+        "F_steady(Fr) = F_lo + (F_hi - F_lo) g(Fr) per bed, F_lo and F_hi the "
+        "bed's steady references (MSER-5 steady means) at Fr "
+        f"{fr_lo:g} and {fr_hi:g}, g the shape of the standard answer study's "
+        "ensemble steady law (its 45 x 37.5 d_p bed and materials are the standard "
+        "scale's, its beds 0-2 the same seeds; at another scale only the shape is "
+        "borrowed) interpolated linearly in log Fr, g(Fr_lo) = 0, g(Fr_hi) = 1"
+    )
     xs = np.linspace(fr_lo, fr_hi, 9)
     info["g_on_range"] = [[float(a), float(b)] for a, b in zip(xs, g(xs))]
     return g, info
@@ -242,11 +286,17 @@ class Reference:
         lo, hi = bed.refs[bed.fr_lo], bed.refs[bed.fr_hi]
         self.F_lo, self.F_hi = lo.steady["mean_N"], hi.steady["mean_N"]
         w = POSITION_BIN_D * lo.D
-        self.pos = {name: (_profile(lo, getattr(lo, name), w), _profile(hi, getattr(hi, name), w))
-                    for name in ("F", "F_mom", "F_floor")}
-        self.mean_parts = {name: (_steady_part_mean(lo, getattr(lo, name)),
-                                  _steady_part_mean(hi, getattr(hi, name)))
-                           for name in ("F", "F_mom", "F_floor")}
+        self.pos = {
+            name: (_profile(lo, getattr(lo, name), w), _profile(hi, getattr(hi, name), w))
+            for name in ("F", "F_mom", "F_floor")
+        }
+        self.mean_parts = {
+            name: (
+                _steady_part_mean(lo, getattr(lo, name)),
+                _steady_part_mean(hi, getattr(hi, name)),
+            )
+            for name in ("F", "F_mom", "F_floor")
+        }
 
     def __call__(self, fr):
         return self.F_lo + (self.F_hi - self.F_lo) * self.g(fr)
@@ -277,8 +327,10 @@ def position_variation(bed: Bed) -> dict:
         ok = n >= 2
         means = m[ok] / n[ok]
         prof[fr] = dict(zip(np.nonzero(ok)[0], means))
-        out[str(fr)] = dict(rms_fraction=float(np.std(means) / np.mean(means)) if len(means) > 1
-                            else math.nan, bins=int(ok.sum()))
+        out[str(fr)] = dict(
+            rms_fraction=float(np.std(means) / np.mean(means)) if len(means) > 1 else math.nan,
+            bins=int(ok.sum()),
+        )
     common = sorted(set(prof[bed.fr_lo]) & set(prof[bed.fr_hi]))
     corr = math.nan
     if len(common) >= 3:
@@ -312,13 +364,17 @@ def noise_of(beds: list[Bed], width_D: float = TRAVEL_BIN_D) -> dict:
         fill = np.nanmean(vals) if np.isfinite(vals).any() else 1.0
         vals = [v if np.isfinite(v) else fill for v in vals]
     mpg = beds[0].refs[frs[0]].m_p_g
-    return dict(width_D=width_D, at_ends_N={str(f): ends[f] for f in frs},
-                at_ends_m_p_g={str(f): ends[f] / mpg for f in frs},
-                at=lambda fr, frs=frs, vals=vals: np.interp(fr, frs, vals),
-                definition=NOISE_DEFINITION)
+    return dict(
+        width_D=width_D,
+        at_ends_N={str(f): ends[f] for f in frs},
+        at_ends_m_p_g={str(f): ends[f] / mpg for f in frs},
+        at=lambda fr, frs=frs, vals=vals: np.interp(fr, frs, vals),
+        definition=NOISE_DEFINITION,
+    )
 
 
 # ---------------------------------------------------------------- statistics
+
 
 def t_interval(values) -> dict:
     """Mean of independent values (beds) with its standard error and the 95 % t interval
@@ -331,8 +387,13 @@ def t_interval(values) -> dict:
         return dict(mean=float(v[0]), se=math.nan, n=1, ci95=[math.nan, math.nan])
     se = float(v.std(ddof=1) / math.sqrt(n))
     t = float(stats.t.ppf(0.975, n - 1))
-    return dict(mean=float(v.mean()), se=se, n=n, t=t,
-                ci95=[float(v.mean() - t * se), float(v.mean() + t * se)])
+    return dict(
+        mean=float(v.mean()),
+        se=se,
+        n=n,
+        t=t,
+        ci95=[float(v.mean() - t * se), float(v.mean() + t * se)],
+    )
 
 
 def _bin_means(idx, values, nbins):
@@ -343,6 +404,7 @@ def _bin_means(idx, values, nbins):
 
 
 # ---------------------------------------------------------- model-free number
+
 
 def model_free(beds: list[Bed], refs: dict, position: bool = False) -> dict:
     """Per |a|: (F_acc - F_dec) / (2 |a|) in phi rho_p V at matched Fr (FR_BINS bins over
@@ -370,10 +432,14 @@ def model_free(beds: list[Bed], refs: dict, position: bool = False) -> dict:
                     m = (r.t > r.t0) & (r.t <= r.t1) & (r.fr >= edges[k]) & (r.fr < edges[k + 1])
                     if m.sum() < 2:
                         break
-                    fs = (ref.at(r.fr[m], r.s[m]) if position else ref(r.fr[m])) \
-                        if ref is not None else None
-                    parts.append((r.F[m].mean(), (r.F[m] / fs).mean() if fs is not None
-                                  else math.nan))
+                    fs = (
+                        (ref.at(r.fr[m], r.s[m]) if position else ref(r.fr[m]))
+                        if ref is not None
+                        else None
+                    )
+                    parts.append(
+                        (r.F[m].mean(), (r.F[m] / fs).mean() if fs is not None else math.nan)
+                    )
                 if len(parts) < 2:
                     continue
                 m_k = (parts[0][0] - parts[1][0]) / (2 * mag) / acc.m_disp
@@ -390,12 +456,19 @@ def model_free(beds: list[Bed], refs: dict, position: bool = False) -> dict:
         by_fr = []
         for k in sorted(bins):
             ms, fps = zip(*bins[k])
-            by_fr.append(dict(froude=[float(edges[k]), float(edges[k + 1])],
-                              mass=t_interval(ms), f_prime_half_difference=t_interval(fps)))
-        out[float(mag)] = dict(mass=dict(**t_interval(per_bed.values()), per_bed=per_bed),
-                               f_prime_half_difference=dict(**t_interval(per_bed_fp.values()),
-                                                            per_bed=per_bed_fp),
-                               by_froude=by_fr, a_over_g=float(mag / G))
+            by_fr.append(
+                dict(
+                    froude=[float(edges[k]), float(edges[k + 1])],
+                    mass=t_interval(ms),
+                    f_prime_half_difference=t_interval(fps),
+                )
+            )
+        out[float(mag)] = dict(
+            mass=dict(**t_interval(per_bed.values()), per_bed=per_bed),
+            f_prime_half_difference=dict(**t_interval(per_bed_fp.values()), per_bed=per_bed_fp),
+            by_froude=by_fr,
+            a_over_g=float(mag / G),
+        )
     return out
 
 
@@ -403,32 +476,45 @@ def model_free(beds: list[Bed], refs: dict, position: bool = False) -> dict:
 
 MODELS = {
     "constant": dict(
-        label="constant added mass", formula="Delta F = m_a a(t)", params=["m_a"],
-        theta=None),
+        label="constant added mass", formula="Delta F = m_a a(t)", params=["m_a"], theta=None
+    ),
     "mobilised": dict(
         label="mobilised mass building with travel",
         formula="Delta F = m (1 - exp(-s / l)) a(t), s the travel since the ramp began",
-        params=["m"], theta="l_D"),
+        params=["m"],
+        theta="l_D",
+    ),
     "mobilised_momentum": dict(
         label="mobilised momentum",
         formula="Delta F = d/dt [M(s) (v - v0)], M(s) = m (1 - exp(-s / l))",
-        params=["m"], theta="l_D"),
+        params=["m"],
+        theta="l_D",
+    ),
     "memory_travel": dict(
         label="linear memory kernel in travel",
         formula="Delta F(s) = m_0 a(s) + (m_1 / l) int exp(-(s - s') / l) a(s') ds'",
-        params=["m_0", "m_1"], theta="l_D"),
+        params=["m_0", "m_1"],
+        theta="l_D",
+    ),
     "memory_time": dict(
         label="linear memory kernel in time",
         formula="Delta F(t) = m_0 a(t) + (m_1 / tau) int exp(-(t - t') / tau) a(t') dt'",
-        params=["m_0", "m_1"], theta="tau_s"),
+        params=["m_0", "m_1"],
+        theta="tau_s",
+    ),
     "asymmetric_memory": dict(
         label="memory kernel in travel, separate for acceleration and deceleration",
         formula="the travel kernel's m_0, m_1 separately for a > 0 (m_0+, m_1+) and a < 0 "
-                "(m_0-, m_1-), one l",
-        params=["m_0+", "m_1+", "m_0-", "m_1-"], theta="l_D"),
+        "(m_0-, m_1-), one l",
+        params=["m_0+", "m_1+", "m_0-", "m_1-"],
+        theta="l_D",
+    ),
     "quadratic": dict(
         label="added mass with an |a| a term",
-        formula="Delta F = (m_a + c |a| / g) a(t)", params=["m_a", "c"], theta=None),
+        formula="Delta F = (m_a + c |a| / g) a(t)",
+        params=["m_a", "c"],
+        theta=None,
+    ),
 }
 CONSTANT = "constant"
 
@@ -478,8 +564,14 @@ class Fitter:
     fitted and predicted is the bin mean of Delta F = F - F_steady (``position``: the
     position-matched reference), weighted by 1 / noise^2 of the bin."""
 
-    def __init__(self, beds: list[Bed], refs: dict, noise, position: bool = False,
-                 width_D: float = TRAVEL_BIN_D):
+    def __init__(
+        self,
+        beds: list[Bed],
+        refs: dict,
+        noise,
+        position: bool = False,
+        width_D: float = TRAVEL_BIN_D,
+    ):
         self.runs = [r for b in beds for r in b.ramps if b.replica in refs]
         self.noise, self.width = noise, width_D
         self.data, self._cache = {}, {}
@@ -496,9 +588,18 @@ class Fitter:
             frb, _ = _bin_means(idx, r.fr[keep], nb)
             fsb, _ = _bin_means(idx, fs, nb)
             ok = n > 0
-            self.data[r.key] = dict(keep=keep, idx=idx, nb=nb, ok=ok, y=y[ok], fr=frb[ok],
-                                    fs=fsb[ok], sigma=(np.arange(nb)[ok] + 0.5) * width_D,
-                                    noise=noise(frb[ok]), run=r)
+            self.data[r.key] = dict(
+                keep=keep,
+                idx=idx,
+                nb=nb,
+                ok=ok,
+                y=y[ok],
+                fr=frb[ok],
+                fs=fsb[ok],
+                sigma=(np.arange(nb)[ok] + 0.5) * width_D,
+                noise=noise(frb[ok]),
+                run=r,
+            )
 
     def thetas(self, model):
         t = MODELS[model]["theta"]
@@ -526,8 +627,9 @@ class Fitter:
         if not runs:
             return None
         for th in self.thetas(model):
-            X = np.vstack([self.binned_basis(r, model, th) / self.data[r.key]["noise"][:, None]
-                           for r in runs])
+            X = np.vstack(
+                [self.binned_basis(r, model, th) / self.data[r.key]["noise"][:, None] for r in runs]
+            )
             y = np.concatenate([self.data[r.key]["y"] / self.data[r.key]["noise"] for r in runs])
             if not len(y):
                 return None
@@ -562,7 +664,7 @@ class Fitter:
 
 def _rms(res_list) -> float:
     x = np.concatenate([np.asarray(v, float) for v in res_list]) if res_list else np.array([])
-    return float(np.sqrt(np.mean(x ** 2))) if len(x) else math.nan
+    return float(np.sqrt(np.mean(x**2))) if len(x) else math.nan
 
 
 def bed_folds(replicas) -> list[tuple[list, list]]:
@@ -572,8 +674,9 @@ def bed_folds(replicas) -> list[tuple[list, list]]:
     if len(reps) < 2:
         return []
     k = max(1, round(len(reps) / 3))
-    return [([b for b in reps if b not in test], list(test))
-            for test in itertools.combinations(reps, k)]
+    return [
+        ([b for b in reps if b not in test], list(test)) for test in itertools.combinations(reps, k)
+    ]
 
 
 def magnitude_folds(mags) -> list[tuple[list, float]]:
@@ -597,8 +700,10 @@ def compare_models(fitter: Fitter, models=None) -> dict:
     null = {}
     for name in ["none"] + models:
         model = None if name == "none" else name
-        row = dict(label="no response (Delta F = 0)" if model is None else MODELS[name]["label"],
-                   formula="Delta F = 0" if model is None else MODELS[name]["formula"])
+        row = dict(
+            label="no response (Delta F = 0)" if model is None else MODELS[name]["label"],
+            formula="Delta F = 0" if model is None else MODELS[name]["formula"],
+        )
         full = fitter.fit(model, runs) if model else None
         if model:
             row["params"] = fitter.params(model, full)
@@ -616,12 +721,22 @@ def compare_models(fitter: Fitter, models=None) -> dict:
             res = fitter.residuals(model, f, te)
             for r in te:
                 per_bed_res[r.replica].append(res[r.key])
-            fold_rows.append(dict(train=train, test=test, error=_rms(list(res.values())),
-                                  params=fitter.params(model, f) if model else None))
+            fold_rows.append(
+                dict(
+                    train=train,
+                    test=test,
+                    error=_rms(list(res.values())),
+                    params=fitter.params(model, f) if model else None,
+                )
+            )
         per_bed = {b: _rms(v) for b, v in per_bed_res.items() if v}
-        row["bed_folds"] = dict(error=_rms([x for v in per_bed_res.values() for x in v]),
-                                se=t_interval(per_bed.values())["se"], per_bed=per_bed,
-                                folds=fold_rows, n_folds=len(folds))
+        row["bed_folds"] = dict(
+            error=_rms([x for v in per_bed_res.values() for x in v]),
+            se=t_interval(per_bed.values())["se"],
+            per_bed=per_bed,
+            folds=fold_rows,
+            n_folds=len(folds),
+        )
         # leave one |a| out
         mrows, mres = [], []
         for train, test in mfolds:
@@ -632,20 +747,34 @@ def compare_models(fitter: Fitter, models=None) -> dict:
             f = fitter.fit(model, tr) if model else None
             res = fitter.residuals(model, f, te)
             mres += list(res.values())
-            mrows.append(dict(train=train, test=test, error=_rms(list(res.values())),
-                              params=fitter.params(model, f) if model else None))
+            mrows.append(
+                dict(
+                    train=train,
+                    test=test,
+                    error=_rms(list(res.values())),
+                    params=fitter.params(model, f) if model else None,
+                )
+            )
         row["magnitude_folds"] = dict(error=_rms(mres), folds=mrows, n_folds=len(mfolds))
         (null if model is None else out)[name] = row
     choice = choose(out)
     for name, row in out.items():
         row["chosen"] = name == choice["chosen"]
-    return dict(models=out, no_response=null["none"], selection=choice,
-                n_beds=len(reps), magnitudes=mags, validity=_validity(fitter),
-                fitted_on="Delta F = F - F_steady(Fr(t)) on the ramp and hold samples, bin "
-                          f"means over {fitter.width:g} D of travel since the ramp began, "
-                          "weighted by 1 / noise^2 of the bin",
-                folds=dict(beds=[dict(train=a, test=b) for a, b in folds],
-                           magnitudes=[dict(train=a, test=b) for a, b in mfolds]))
+    return dict(
+        models=out,
+        no_response=null["none"],
+        selection=choice,
+        n_beds=len(reps),
+        magnitudes=mags,
+        validity=_validity(fitter),
+        fitted_on="Delta F = F - F_steady(Fr(t)) on the ramp and hold samples, bin "
+        f"means over {fitter.width:g} D of travel since the ramp began, "
+        "weighted by 1 / noise^2 of the bin",
+        folds=dict(
+            beds=[dict(train=a, test=b) for a, b in folds],
+            magnitudes=[dict(train=a, test=b) for a, b in mfolds],
+        ),
+    )
 
 
 def _jackknife(fitter, model, runs, reps, full) -> dict:
@@ -670,10 +799,13 @@ def _jackknife(fitter, model, runs, reps, full) -> dict:
         t = float(stats.t.ppf(0.975, n - 1))
         c = math.log(v) if log else v
         lo, hi = c - t * se, c + t * se
-        out[k] = dict(value=v, se=se if not log else math.nan,
-                      se_log=se if log else None,
-                      ci95=[math.exp(lo), math.exp(hi)] if log else [lo, hi],
-                      jackknife=[float(x) for x in xs])
+        out[k] = dict(
+            value=v,
+            se=se if not log else math.nan,
+            se_log=se if log else None,
+            ci95=[math.exp(lo), math.exp(hi)] if log else [lo, hi],
+            jackknife=[float(x) for x in xs],
+        )
     return out
 
 
@@ -681,6 +813,7 @@ def choose(models: dict) -> dict:
     """The model with the smallest bed-fold error (leave one |a| out where there are no bed
     folds); the constant added mass instead if its error exceeds that one's by no more than
     the standard error of their per-bed difference (the one-standard-error rule)."""
+
     def err(row):
         e = row["bed_folds"]["error"]
         return e if np.isfinite(e) else row["magnitude_folds"]["error"]
@@ -688,8 +821,11 @@ def choose(models: dict) -> dict:
     scored = {k: err(v) for k, v in models.items() if np.isfinite(err(v))}
     if not scored:
         return dict(chosen=None, rule="no out-of-sample error (fewer than 2 beds and 2 |a|)")
-    by = "bed folds" if any(np.isfinite(v["bed_folds"]["error"]) for v in models.values()) \
+    by = (
+        "bed folds"
+        if any(np.isfinite(v["bed_folds"]["error"]) for v in models.values())
         else "leave one |a| out"
+    )
     best = min(scored, key=scored.get)
     diff = dict(mean=math.nan, se=math.nan)
     chosen = best
@@ -698,10 +834,12 @@ def choose(models: dict) -> dict:
         pb = models[best]["bed_folds"]["per_bed"]
         d = [pc[b] - pb[b] for b in pc if b in pb]
         ti = t_interval(d)
-        diff = dict(mean=scored[CONSTANT] - scored[best], se=ti["se"], per_bed_mean=ti["mean"],
-                    n=ti["n"])
+        diff = dict(
+            mean=scored[CONSTANT] - scored[best], se=ti["se"], per_bed_mean=ti["mean"], n=ti["n"]
+        )
         if np.isfinite(ti["se"]) and ti["mean"] <= ti["se"]:
             chosen = CONSTANT
+
     # information: the model with the fewest parameters within one SE (paired over beds)
     # of the smallest error (a superset that wins by chance is no evidence for its terms)
     def n_par(k):
@@ -715,16 +853,27 @@ def choose(models: dict) -> dict:
             within.append(k)
     simplest = min(within, key=lambda k: (n_par(k), scored[k])) if within else None
     lo = models[chosen]["magnitude_folds"]["error"]
-    best_mag = min((k for k in models if np.isfinite(models[k]["magnitude_folds"]["error"])),
-                   key=lambda k: models[k]["magnitude_folds"]["error"], default=None)
-    return dict(chosen=chosen, smallest_error=best, by=by, within_one_se_of_best=within,
-                simplest_within_one_se=simplest,
-                constant_minus_best=diff, chosen_magnitude_fold_error=lo,
-                best_by_magnitude_folds=best_mag,
-                rule=("the smallest out-of-sample error in noise units over the bed folds "
-                      "(each bed's error the rms over the folds that predict it); the constant "
-                      "added mass instead where its per-bed excess over that model is no "
-                      "larger than its standard error over beds (one-standard-error rule)"))
+    best_mag = min(
+        (k for k in models if np.isfinite(models[k]["magnitude_folds"]["error"])),
+        key=lambda k: models[k]["magnitude_folds"]["error"],
+        default=None,
+    )
+    return dict(
+        chosen=chosen,
+        smallest_error=best,
+        by=by,
+        within_one_se_of_best=within,
+        simplest_within_one_se=simplest,
+        constant_minus_best=diff,
+        chosen_magnitude_fold_error=lo,
+        best_by_magnitude_folds=best_mag,
+        rule=(
+            "the smallest out-of-sample error in noise units over the bed folds "
+            "(each bed's error the rms over the folds that predict it); the constant "
+            "added mass instead where its per-bed excess over that model is no "
+            "larger than its standard error over beds (one-standard-error rule)"
+        ),
+    )
 
 
 def _validity(fitter: Fitter) -> dict:
@@ -732,11 +881,12 @@ def _validity(fitter: Fitter) -> dict:
         return {}
     frs = np.concatenate([fitter.data[r.key]["fr"] for r in fitter.runs])
     sig = np.concatenate([fitter.data[r.key]["sigma"] for r in fitter.runs])
-    return dict(froude=[float(frs.min()), float(frs.max())],
-                a_over_g=sorted({float(r.acceleration / G) for r in fitter.runs}),
-                travel_since_ramp_start_D=[0.0, float(sig.max() + fitter.width / 2)],
-                ramp_travel_D=sorted({round(float((r.s1 - r.s0) / r.D), 4)
-                                      for r in fitter.runs}))
+    return dict(
+        froude=[float(frs.min()), float(frs.max())],
+        a_over_g=sorted({float(r.acceleration / G) for r in fitter.runs}),
+        travel_since_ramp_start_D=[0.0, float(sig.max() + fitter.width / 2)],
+        ramp_travel_D=sorted({round(float((r.s1 - r.s0) / r.D), 4) for r in fitter.runs}),
+    )
 
 
 def fitted_law(fitter: Fitter, model: str) -> dict:
@@ -747,19 +897,25 @@ def fitted_law(fitter: Fitter, model: str) -> dict:
         return None
     f = fitter.fit(model, runs)
     p = fitter.params(model, f)
-    return dict(model=model, parameters=_jackknife(fitter, model, runs,
-                                                    sorted({r.replica for r in runs}), p),
-                in_sample_error=_rms(list(fitter.residuals(model, f, runs).values())),
-                n_beds=len({r.replica for r in runs}))
+    return dict(
+        model=model,
+        parameters=_jackknife(fitter, model, runs, sorted({r.replica for r in runs}), p),
+        in_sample_error=_rms(list(fitter.residuals(model, f, runs).values())),
+        n_beds=len({r.replica for r in runs}),
+    )
 
 
 # ------------------------------------------------------------ momentum split
 
+
 def _at(x, xp, fp):
     """fp interpolated at x over the finite samples (NaN: a resumed run's early samples)."""
     ok = np.isfinite(fp)
-    return np.interp(x, xp[ok], fp[ok]) if ok.sum() >= 2 else np.full_like(np.asarray(x, float),
-                                                                          np.nan)
+    return (
+        np.interp(x, xp[ok], fp[ok])
+        if ok.sum() >= 2
+        else np.full_like(np.asarray(x, float), np.nan)
+    )
 
 
 def _ref_momentum_rate(ref: "Reference", sa, sb, fr):
@@ -812,8 +968,11 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
                     if np.isfinite(mom):
                         per_bin.setdefault(k, []).append([tot, mom, tot - mom])
                 dv = r.v1 - r.v0
-                for span, (ta, tb) in (("ramp", (r.t0, r.t1)), ("hold", (r.t1, r.t[-1])),
-                                       ("total", (r.t0, r.t[-1]))):
+                for span, (ta, tb) in (
+                    ("ramp", (r.t0, r.t1)),
+                    ("hold", (r.t1, r.t[-1])),
+                    ("total", (r.t0, r.t[-1])),
+                ):
                     m = (r.t >= ta) & (r.t <= tb)
                     if m.sum() < 2:
                         continue
@@ -821,8 +980,10 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
                     j = float(np.trapezoid(extra[m], r.t[m]))
                     dp = _at(tb, r.t, r.P) - _at(ta, r.t, r.P)
                     g = float(ref.g(np.mean(r.fr[m])))
-                    dref = [(_at(sb, x.s, x.P) - _at(sa, x.s, x.P)) for x in
-                            (b.refs[b.fr_lo], b.refs[b.fr_hi])]
+                    dref = [
+                        (_at(sb, x.s, x.P) - _at(sa, x.s, x.P))
+                        for x in (b.refs[b.fr_lo], b.refs[b.fr_hi])
+                    ]
                     jm = dp - (dref[0] + (dref[1] - dref[0]) * g)
                     u = dv * r.m_disp
                     if np.isfinite(jm):
@@ -832,21 +993,34 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
         bins = []
         for k in sorted(per_bin):
             v = np.array(per_bin[k])
-            bins.append(dict(travel_D=float((k + 0.5) * SPLIT_BIN_D),
-                             extra=t_interval(v[:, 0]), momentum=t_interval(v[:, 1]),
-                             floor=t_interval(v[:, 2])))
+            bins.append(
+                dict(
+                    travel_D=float((k + 0.5) * SPLIT_BIN_D),
+                    extra=t_interval(v[:, 0]),
+                    momentum=t_interval(v[:, 1]),
+                    floor=t_interval(v[:, 2]),
+                )
+            )
         impulses = {}
         for span, rows in imp.items():
             if rows:
                 v = np.array(rows)
-                impulses[span] = dict(extra=t_interval(v[:, 0]), momentum=t_interval(v[:, 1]),
-                                      floor=t_interval(v[:, 2]))
-        out[float(a)] = dict(bins=bins, impulse_mass=impulses, unit_bins="N",
-                             unit_impulse="phi rho_p V (impulse / (v1 - v0))")
+                impulses[span] = dict(
+                    extra=t_interval(v[:, 0]),
+                    momentum=t_interval(v[:, 1]),
+                    floor=t_interval(v[:, 2]),
+                )
+        out[float(a)] = dict(
+            bins=bins,
+            impulse_mass=impulses,
+            unit_bins="N",
+            unit_impulse="phi rho_p V (impulse / (v1 - v0))",
+        )
     return out
 
 
 # ------------------------------------------------------------ after the ramp
+
 
 def after_ramp(beds: list[Bed], refs: dict) -> dict:
     """Issue 34 item 8 from the ramps: the drag over the last half of the hold against the
@@ -869,22 +1043,34 @@ def after_ramp(beds: list[Bed], refs: dict) -> dict:
                 c_ref = [_steady_part_mean(x, x.contacts) for x in (lo, hi)]
                 g = ref.g(r.fr[on])
                 if on.sum():
-                    cont.append(float(np.mean(r.contacts[on] /
-                                              (c_ref[0] + (c_ref[1] - c_ref[0]) * g))))
+                    cont.append(
+                        float(np.mean(r.contacts[on] / (c_ref[0] + (c_ref[1] - c_ref[0]) * g)))
+                    )
                     mp = r.m_p_g / G
                     como.append(float(np.nanmean(r.comoving[25][on]) * mp / r.m_disp))
-        out[float(a)] = dict(hold_end_f_prime_minus_1=t_interval(hold),
-                             contacts_over_reference=t_interval(cont),
-                             comoving_25_mass=t_interval(como))
+        out[float(a)] = dict(
+            hold_end_f_prime_minus_1=t_interval(hold),
+            contacts_over_reference=t_interval(cont),
+            comoving_25_mass=t_interval(como),
+        )
     refs_com = {}
     for fr in (beds[0].fr_lo, beds[0].fr_hi) if beds else ():
-        v = [_steady_part_mean(b.refs[fr], b.refs[fr].comoving[25]) * b.refs[fr].m_p_g / G
-             / b.refs[fr].m_disp for b in beds if fr in b.refs]
+        v = [
+            _steady_part_mean(b.refs[fr], b.refs[fr].comoving[25])
+            * b.refs[fr].m_p_g
+            / G
+            / b.refs[fr].m_disp
+            for b in beds
+            if fr in b.refs
+        ]
         refs_com[str(fr)] = t_interval(v)
-    return dict(by_acceleration=out, comoving_25_mass_steady=refs_com,
-                units="F' - 1 over the last half of the hold; contacts / the references' "
-                      "(interpolated with g); co-moving grains (faster than 25 % of the "
-                      "intruder) x m_p in phi rho_p V")
+    return dict(
+        by_acceleration=out,
+        comoving_25_mass_steady=refs_com,
+        units="F' - 1 over the last half of the hold; contacts / the references' "
+        "(interpolated with g); co-moving grains (faster than 25 % of the "
+        "intruder) x m_p in phi rho_p V",
+    )
 
 
 def lead_in_check(beds: list[Bed]) -> dict:
@@ -897,8 +1083,9 @@ def lead_in_check(beds: list[Bed]) -> dict:
             if ref is None:
                 continue
             m = r.t < r.t0 - 1e-12
-            common, ia, ib = np.intersect1d(np.round(r.t[m], 12), np.round(ref.t, 12),
-                                            return_indices=True)
+            common, ia, ib = np.intersect1d(
+                np.round(r.t[m], 12), np.round(ref.t, 12), return_indices=True
+            )
             if len(common):
                 n += len(common)
                 dif = np.abs(r.F[m][ia] - ref.F[ib]) / np.abs(ref.steady["mean_N"])
@@ -907,6 +1094,7 @@ def lead_in_check(beds: list[Bed]) -> dict:
 
 
 # ------------------------------------------------------------------ the parts
+
 
 def _refs(beds: list[Bed], g, strict: bool = True) -> tuple[dict, list]:
     """Each usable bed's ``Reference`` and the references flagged (not steady, or short of
@@ -918,10 +1106,16 @@ def _refs(beds: list[Bed], g, strict: bool = True) -> tuple[dict, list]:
         for fr, r in sorted(b.refs.items()):
             s = r.steady
             if not s.get("flag_inside") or s.get("relative_error", 0) >= 0.02:
-                flagged.append(dict(key=r.key, replica=b.replica, froude=fr,
-                                    mser_inside=bool(s.get("flag_inside")),
-                                    relative_error=s.get("relative_error"),
-                                    used=bool(s.get("flag_inside")) or not strict))
+                flagged.append(
+                    dict(
+                        key=r.key,
+                        replica=b.replica,
+                        froude=fr,
+                        mser_inside=bool(s.get("flag_inside")),
+                        relative_error=s.get("relative_error"),
+                        used=bool(s.get("flag_inside")) or not strict,
+                    )
+                )
         if b.usable(strict):
             refs[b.replica] = Reference(b, g)
     return refs, flagged
@@ -932,18 +1126,30 @@ def _ref_table(beds: list[Bed]) -> list:
     for b in beds:
         for fr, r in sorted(b.refs.items()):
             s = r.steady
-            rows.append(dict(replica=b.replica, froude=fr, key=r.key, fstar=s["mean"],
-                             se=s["se"], relative_error=s["relative_error"],
-                             mser_inside=s["flag_inside"], start_D=s["start_displacement_m"] / r.D,
-                             travel_D=float(r.s[-1] / r.D)))
+            rows.append(
+                dict(
+                    replica=b.replica,
+                    froude=fr,
+                    key=r.key,
+                    fstar=s["mean"],
+                    se=s["se"],
+                    relative_error=s["relative_error"],
+                    mser_inside=s["flag_inside"],
+                    start_D=s["start_displacement_m"] / r.D,
+                    travel_D=float(r.s[-1] / r.D),
+                )
+            )
     return rows
 
 
 def _references_summary(beds: list[Bed], strict: bool = True) -> dict:
     out = {}
     for fr in (beds[0].fr_lo, beds[0].fr_hi):
-        v = [b.refs[fr].steady["mean"] for b in beds
-             if fr in b.refs and (b.refs[fr].steady.get("flag_inside") or not strict)]
+        v = [
+            b.refs[fr].steady["mean"]
+            for b in beds
+            if fr in b.refs and (b.refs[fr].steady.get("flag_inside") or not strict)
+        ]
         out[str(fr)] = t_interval(v)
     return out
 
@@ -982,43 +1188,66 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
             ok = n > 0
             above = np.nonzero(ok & (fb >= 1))[0]
             crossing.append(float(above[0] * TRAVEL_BIN_D) if len(above) else math.nan)
-            curves.append(dict(replica=r.replica, travel_D=((np.arange(len(fb)) + 0.5)[ok]
-                                                            * TRAVEL_BIN_D).tolist(),
-                               f_prime=fb[ok].tolist(), ramp_end_D=float(r.s1 / r.D)))
+            curves.append(
+                dict(
+                    replica=r.replica,
+                    travel_D=((np.arange(len(fb)) + 0.5)[ok] * TRAVEL_BIN_D).tolist(),
+                    f_prime=fb[ok].tolist(),
+                    ramp_end_D=float(r.s1 / r.D),
+                )
+            )
         p = analysis.THESIS_TABLE_4_1.get(a)
         bins = []
         for k in sorted(per_bin):
             c = float(math.sqrt(edges[k] * edges[k + 1]))
-            bins.append(dict(froude=c, froude_range=[float(edges[k]), float(edges[k + 1])],
-                             f_prime=t_interval(per_bin[k]),
-                             thesis=float(analysis.power_model(dict(a=p[0], b=p[1], c=p[2]), c))
-                             if p else None))
+            bins.append(
+                dict(
+                    froude=c,
+                    froude_range=[float(edges[k]), float(edges[k + 1])],
+                    f_prime=t_interval(per_bin[k]),
+                    thesis=float(analysis.power_model(dict(a=p[0], b=p[1], c=p[2]), c))
+                    if p
+                    else None,
+                )
+            )
         never = [r.replica for r, c in zip(rs, crossing) if not np.isfinite(c)]
         out[float(a)] = dict(
-            bins=bins, replicas=len(rs), travel_below_1_D=t_interval(crossing),
-            never_reached_1=never, curves=curves,
+            bins=bins,
+            replicas=len(rs),
+            travel_below_1_D=t_interval(crossing),
+            never_reached_1=never,
+            curves=curves,
             other_beds_reference=flags,
             thesis_table_4_1=dict(a=p[0], b=p[1], c=p[2]) if p else None,
             thesis_f_prime_at_001=analysis.THESIS_F_PRIME.get(a),
-            first_bin=bins[0] if bins else None)
-    return dict(by_acceleration=out,
-                steady_reference="F_steady(Fr) of the same-seed bed of the ramps part (its "
-                                 "references at the ends of the ramps' range, g below Fr_lo "
-                                 "from the answer study's law, held below its lowest Fr)",
-                travel_rule=f"travel from the start to the first {TRAVEL_BIN_D:g} D bin whose "
-                            "mean F' reaches 1 (nan: never within the run)",
-                thesis_quoted=_thesis_quoted(sorted(out)))
+            first_bin=bins[0] if bins else None,
+        )
+    return dict(
+        by_acceleration=out,
+        steady_reference="F_steady(Fr) of the same-seed bed of the ramps part (its "
+        "references at the ends of the ramps' range, g below Fr_lo "
+        "from the answer study's law, held below its lowest Fr)",
+        travel_rule=f"travel from the start to the first {TRAVEL_BIN_D:g} D bin whose "
+        "mean F' reaches 1 (nan: never within the run)",
+        thesis_quoted=_thesis_quoted(sorted(out)),
+    )
 
 
 def _thesis_quoted(accs) -> str:
     """The thesis's numbers compared with (its Table 4-1 fits, F'(0.01) from them, and
     chapter 5's 17.6 %)."""
-    rows = [f"(a, b, c) = {analysis.THESIS_TABLE_4_1[a]} at {a:g} m/s2, F'(0.01) = "
-            f"{analysis.THESIS_F_PRIME[a]:.3f}" for a in accs if a in analysis.THESIS_TABLE_4_1]
-    return ("Table 4-1, F' = a Fr^b + c (Eqn 4.2 as F'): " + ("; ".join(rows) if rows else
-            "no acceleration of this scale is in the table") +
-            f"; chapter 5: {analysis.THESIS_MAX_REDUCTION[2]} % below steady at "
-            f"{analysis.THESIS_MAX_REDUCTION[1]:g} m/s2 ({analysis.THESIS_MAX_REDUCTION[0]})")
+    rows = [
+        f"(a, b, c) = {analysis.THESIS_TABLE_4_1[a]} at {a:g} m/s2, F'(0.01) = "
+        f"{analysis.THESIS_F_PRIME[a]:.3f}"
+        for a in accs
+        if a in analysis.THESIS_TABLE_4_1
+    ]
+    return (
+        "Table 4-1, F' = a Fr^b + c (Eqn 4.2 as F'): "
+        + ("; ".join(rows) if rows else "no acceleration of this scale is in the table")
+        + f"; chapter 5: {analysis.THESIS_MAX_REDUCTION[2]} % below steady at "
+        f"{analysis.THESIS_MAX_REDUCTION[1]:g} m/s2 ({analysis.THESIS_MAX_REDUCTION[0]})"
+    )
 
 
 def _mean_reference(refs: list):
@@ -1041,37 +1270,62 @@ def depth_part(fams: dict, g, chosen: str | None, strict: bool = True) -> dict |
         if r0 is None:
             continue
         R = r0.D / 2
-        column = 0.75 * (c * _grain_d(r0)) / R     # phi rho_p pi R^2 c / (phi rho_p V)
+        column = 0.75 * (c * _grain_d(r0)) / R  # phi rho_p pi R^2 c / (phi rho_p V)
         law = None
         if chosen and refs:
             fitter = Fitter(beds, refs, noise_of([b for b in beds if b.replica in refs]))
             law = fitted_law(fitter, chosen)
         ma = {k: v["mass"] for k, v in mf.items()}
-        rows.append(dict(cover_d=c, overburden_column=column, displaced=1.0, model_free=ma,
-                         mass_over_column={k: _ratio(v, column) for k, v in ma.items()},
-                         chosen_law=law, references=_references_summary(beds, strict),
-                         not_steady=flagged, beds=len(beds)))
+        rows.append(
+            dict(
+                cover_d=c,
+                overburden_column=column,
+                displaced=1.0,
+                model_free=ma,
+                mass_over_column={k: _ratio(v, column) for k, v in ma.items()},
+                chosen_law=law,
+                references=_references_summary(beds, strict),
+                not_steady=flagged,
+                beds=len(beds),
+            )
+        )
     verdict = {}
     for mag in sorted({k for r in rows for k in r["model_free"]}):
-        pts = [(r["cover_d"], r["model_free"][mag], r["overburden_column"]) for r in rows
-               if mag in r["model_free"]]
-        verdict[mag] = dict(constant_mass=_constancy([p[1] for p in pts]),
-                            constant_over_column=_constancy([_ratio(p[1], p[2]) for p in pts]))
-    return dict(rows=rows, verdict=verdict,
-                column_rule="the overburden column: the grains above the intruder's top in a "
-                            "cylinder of its radius, phi rho_p pi R^2 c for a cover c, in units "
-                            "of the displaced mass phi rho_p V (= 0.75 c / R)",
-                test="chi^2 of a constant across covers with each cover's standard error over "
-                     "beds; p > 0.05: consistent with scaling that way")
+        pts = [
+            (r["cover_d"], r["model_free"][mag], r["overburden_column"])
+            for r in rows
+            if mag in r["model_free"]
+        ]
+        verdict[mag] = dict(
+            constant_mass=_constancy([p[1] for p in pts]),
+            constant_over_column=_constancy([_ratio(p[1], p[2]) for p in pts]),
+        )
+    return dict(
+        rows=rows,
+        verdict=verdict,
+        column_rule="the overburden column: the grains above the intruder's top in a "
+        "cylinder of its radius, phi rho_p pi R^2 c for a cover c, in units "
+        "of the displaced mass phi rho_p V (= 0.75 c / R)",
+        test="chi^2 of a constant across covers with each cover's standard error over "
+        "beds; p > 0.05: consistent with scaling that way",
+    )
 
 
 def _grain_d(r: Run) -> float:
-    return (6 * (r.m_p_g / G) / (math.pi * r.m_disp / (r.phi * math.pi / 6 * r.D ** 3))) ** (1 / 3)
+    return (6 * (r.m_p_g / G) / (math.pi * r.m_disp / (r.phi * math.pi / 6 * r.D**3))) ** (1 / 3)
 
 
 def _ratio(e: dict, c: float) -> dict:
-    return {k: (v / c if isinstance(v, float) and k in ("mean", "se") else
-                [x / c for x in v] if k == "ci95" else v) for k, v in e.items()}
+    return {
+        k: (
+            v / c
+            if isinstance(v, float) and k in ("mean", "se")
+            else [x / c for x in v]
+            if k == "ci95"
+            else v
+        )
+        for k, v in e.items()
+    }
 
 
 def _constancy(es: list) -> dict:
@@ -1084,12 +1338,18 @@ def _constancy(es: list) -> dict:
     mu = float(np.sum(w * m[ok]) / w.sum())
     chi2 = float(np.sum(w * (m[ok] - mu) ** 2))
     dof = int(ok.sum()) - 1
-    return dict(weighted_mean=mu, chi2=chi2, dof=dof, p=float(stats.chi2.sf(chi2, dof)),
-                consistent=bool(stats.chi2.sf(chi2, dof) > 0.05))
+    return dict(
+        weighted_mean=mu,
+        chi2=chi2,
+        dof=dof,
+        p=float(stats.chi2.sf(chi2, dof)),
+        consistent=bool(stats.chi2.sf(chi2, dof) > 0.05),
+    )
 
 
-def convergence_part(fams: dict, g, std_mf: dict, std_beds: list,
-                     strict: bool = True) -> dict | None:
+def convergence_part(
+    fams: dict, g, std_mf: dict, std_beds: list, strict: bool = True
+) -> dict | None:
     big = fams.get(("convergence", None))
     if not big:
         return None
@@ -1101,62 +1361,88 @@ def convergence_part(fams: dict, g, std_mf: dict, std_beds: list,
         s = std_mf.get(mag)
         if s:
             for what in ("mass", "f_prime_half_difference"):
-                rows.append(dict(quantity=f"model-free {what.replace('_', ' ')}, |a| = {mag:g}",
-                                 **_rule(s[what], v[what])))
+                rows.append(
+                    dict(
+                        quantity=f"model-free {what.replace('_', ' ')}, |a| = {mag:g}",
+                        **_rule(s[what], v[what]),
+                    )
+                )
     st, bg = _references_summary(std_beds, strict), _references_summary(beds, strict)
     for fr in st:
         if fr in bg:
             rows.append(dict(quantity=f"steady reference F* at Fr {fr}", **_rule(st[fr], bg[fr])))
-    return dict(rows=rows, not_steady=flagged, beds=len(beds),
-                rule="passes when |change| < 1.96 x the combined standard error (the beds' "
-                     "scatter of each bed, sqrt(se_1^2 + se_2^2)) and |change| < 3 % of the "
-                     "standard bed's value; the standard bed: every bed of the ramps part")
+    return dict(
+        rows=rows,
+        not_steady=flagged,
+        beds=len(beds),
+        rule="passes when |change| < 1.96 x the combined standard error (the beds' "
+        "scatter of each bed, sqrt(se_1^2 + se_2^2)) and |change| < 3 % of the "
+        "standard bed's value; the standard bed: every bed of the ramps part",
+    )
 
 
 def _rule(a: dict, b: dict) -> dict:
     ch = b["mean"] - a["mean"]
-    se = math.hypot(a["se"], b["se"]) if np.isfinite(a["se"]) and np.isfinite(b["se"]) \
-        else math.nan
+    se = math.hypot(a["se"], b["se"]) if np.isfinite(a["se"]) and np.isfinite(b["se"]) else math.nan
     rel = ch / a["mean"] if a["mean"] else math.nan
     within_se = bool(abs(ch) < 1.96 * se) if np.isfinite(se) else None
     within_3 = bool(abs(rel) < 0.03) if np.isfinite(rel) else None
-    return dict(standard=a["mean"], standard_se=a["se"], large=b["mean"], large_se=b["se"],
-                change=ch, change_relative=rel, combined_se=se, within_1_96_se=within_se,
-                within_3_percent=within_3,
-                passes=bool(within_se and within_3) if within_se is not None else None)
+    return dict(
+        standard=a["mean"],
+        standard_se=a["se"],
+        large=b["mean"],
+        large_se=b["se"],
+        change=ch,
+        change_relative=rel,
+        combined_se=se,
+        within_1_96_se=within_se,
+        within_3_percent=within_3,
+        passes=bool(within_se and within_3) if within_se is not None else None,
+    )
 
 
 def momentum_balance(runs: list[Run]) -> dict:
-    per = {r.key: dict(label=r.label, part=r.part, worst_residual_fraction=r.residual_worst)
-           for r in runs}
-    w = [(v["worst_residual_fraction"], k) for k, v in per.items()
-         if np.isfinite(v["worst_residual_fraction"])]
+    per = {
+        r.key: dict(label=r.label, part=r.part, worst_residual_fraction=r.residual_worst)
+        for r in runs
+    }
+    w = [
+        (v["worst_residual_fraction"], k)
+        for k, v in per.items()
+        if np.isfinite(v["worst_residual_fraction"])
+    ]
     worst = max(w) if w else (math.nan, None)
-    return dict(per_run=per, worst=worst[0], worst_run=worst[1],
-                identity="drag = dP/dt . e + floor load (floor + weight + gas along -e); "
-                         "momentum_residual_fraction = |residual| / the largest force of the "
-                         "balance, per sample; the worst over the run in its attrs")
+    return dict(
+        per_run=per,
+        worst=worst[0],
+        worst_run=worst[1],
+        identity="drag = dP/dt . e + floor load (floor + weight + gas along -e); "
+        "momentum_residual_fraction = |residual| / the largest force of the "
+        "balance, per sample; the worst over the run in its attrs",
+    )
 
 
 # ------------------------------------------------------------------- summary
+
 
 def summarize(study: StudyFolder, rs, plan: list) -> dict:
     """Every number of the report, from the study folder, the study's scale ``rs``
     (``response.ResponseScale``) and its planned runs ``plan`` (``response.runs``)."""
     man = study.manifest
     fr_range = tuple(rs.froude_range)
-    runs = [_run(e) for e in {e.key + e.params.get("part", ""): e
-                              for e in study.select()}.values()]
+    runs = [_run(e) for e in {e.key + e.params.get("part", ""): e for e in study.select()}.values()]
     uniq = {r.key: r for r in runs}
     g, sinfo = steady_shape(*fr_range)
     strict = rs.reference_travel_D is None
     sinfo["policy"] = (
         "a reference whose MSER-5 start sits at its search limit (experiment.steady_error's "
         "flag) is flagged and its bed left out of every number that needs F_steady; one "
-        "short of the 2 % precision target is flagged and kept" if strict else
-        "smoke-test scale (references of a fixed travel): references flagged not steady are "
+        "short of the 2 % precision target is flagged and kept"
+        if strict
+        else "smoke-test scale (references of a fixed travel): references flagged not steady are "
         "listed and KEPT, so that every analysis runs; its numbers test the code, not the "
-        "physics")
+        "physics"
+    )
     fams = families(runs, fr_range)
     ramp_beds = list(fams.get(("ramps", None), {}).values())
     # what the study's (fixed) definitions plan, against the results there: a sweep
@@ -1164,13 +1450,21 @@ def summarize(study: StudyFolder, rs, plan: list) -> dict:
     planned = {}
     for r in plan:
         planned.setdefault(r.params["part"], set()).add(r.key)
-    missing = [dict(key=r.key, part=r.params["part"], label=r.label,
-                    replica=r.params.get("replica")) for r in plan if r.key not in uniq]
-    s = dict(study=man["study"], scale=man["scale"], runs=len({r.key for r in plan}),
-             runs_done=len(uniq), missing=sorted({m["key"] for m in missing}),
-             missing_runs=missing,
-             parts={p: dict(planned=len(k), done=len(k & set(uniq))) for p, k in planned.items()},
-             replicas=len(ramp_beds))
+    missing = [
+        dict(key=r.key, part=r.params["part"], label=r.label, replica=r.params.get("replica"))
+        for r in plan
+        if r.key not in uniq
+    ]
+    s = dict(
+        study=man["study"],
+        scale=man["scale"],
+        runs=len({r.key for r in plan}),
+        runs_done=len(uniq),
+        missing=sorted({m["key"] for m in missing}),
+        missing_runs=missing,
+        parts={p: dict(planned=len(k), done=len(k & set(uniq))) for p, k in planned.items()},
+        replicas=len(ramp_beds),
+    )
     s["momentum_balance"] = momentum_balance(list(uniq.values()))
     refs, flagged = _refs(ramp_beds, g, strict) if ramp_beds else ({}, [])
     sinfo["per_bed"] = _ref_table(ramp_beds)
@@ -1185,14 +1479,15 @@ def summarize(study: StudyFolder, rs, plan: list) -> dict:
     s["model_free_added_mass"] = dict(
         by_magnitude=model_free(ramp_beds, refs),
         unit="mass: (F_acc - F_dec) / (2 |a|) in phi rho_p V (phi the bed's packing fraction, "
-             "V the intruder's volume); f_prime_half_difference: (F'_acc - F'_dec) / 2",
+        "V the intruder's volume); f_prime_half_difference: (F'_acc - F'_dec) / 2",
         method=f"ramp samples in {FR_BINS} equal Froude bins over the ramps' range; per bed and "
-               "bin the accelerating minus the decelerating ramp's mean; per bed the mean over "
-               "the bins; the mean over beds with the 95 % t interval (n_beds - 1 degrees of "
-               "freedom). The mass needs no steady reference (the steady drag cancels at "
-               "matched Fr); F' uses each bed's F_steady (beds with a reference flagged not "
-               "steady are left out of F')",
-        beds_for_f_prime=sorted(refs))
+        "bin the accelerating minus the decelerating ramp's mean; per bed the mean over "
+        "the bins; the mean over beds with the 95 % t interval (n_beds - 1 degrees of "
+        "freedom). The mass needs no steady reference (the steady drag cancels at "
+        "matched Fr); F' uses each bed's F_steady (beds with a reference flagged not "
+        "steady are left out of F')",
+        beds_for_f_prime=sorted(refs),
+    )
     if usable:
         fitter = Fitter(usable, refs, s["noise"]["at"])
         s["response_models"] = compare_models(fitter)
@@ -1203,8 +1498,9 @@ def summarize(study: StudyFolder, rs, plan: list) -> dict:
         s["after_ramp"] = after_ramp(usable, refs)
         s["position_matching"] = position_matching(usable, refs, s, chosen)
     else:
-        s["response_models"] = dict(models={}, selection=dict(
-            chosen=None, rule="no bed with both steady references"))
+        s["response_models"] = dict(
+            models={}, selection=dict(chosen=None, rule="no bed with both steady references")
+        )
         chosen = None
         s["momentum_balance"]["mobilised"] = None
         s["after_ramp"] = None
@@ -1212,7 +1508,8 @@ def summarize(study: StudyFolder, rs, plan: list) -> dict:
     s["lead_in_check"] = lead_in_check(ramp_beds)
     s["added_mass_vs_cover"] = depth_part(fams, g, chosen, strict)
     s["acceleration_convergence"] = convergence_part(
-        fams, g, s["model_free_added_mass"]["by_magnitude"], ramp_beds, strict)
+        fams, g, s["model_free_added_mass"]["by_magnitude"], ramp_beds, strict
+    )
     s["thesis_protocol"] = thesis_protocol(list(uniq.values()), refs, fr_range[1])
     return s
 
@@ -1224,10 +1521,15 @@ def position_matching(beds: list[Bed], refs: dict, s: dict, chosen: str | None) 
     var = {b.replica: position_variation(b) for b in beds}
     mf_pos = model_free(beds, refs, position=True)
     mf = s["model_free_added_mass"]["by_magnitude"]
-    fp = {mag: dict(mean_reference=mf[mag]["f_prime_half_difference"]["mean"],
-                    position_matched=v["f_prime_half_difference"]["mean"],
-                    position_matched_ci95=v["f_prime_half_difference"]["ci95"])
-          for mag, v in mf_pos.items() if mag in mf}
+    fp = {
+        mag: dict(
+            mean_reference=mf[mag]["f_prime_half_difference"]["mean"],
+            position_matched=v["f_prime_half_difference"]["mean"],
+            position_matched_ci95=v["f_prime_half_difference"]["ci95"],
+        )
+        for mag, v in mf_pos.items()
+        if mag in mf
+    }
     laws = {}
     fpos = Fitter(beds, refs, s["noise"]["at"], position=True)
     for model in dict.fromkeys([CONSTANT, chosen]):
@@ -1235,26 +1537,50 @@ def position_matching(beds: list[Bed], refs: dict, s: dict, chosen: str | None) 
             continue
         f0 = s["_fitter"].fit(model, s["_fitter"].runs)
         f1 = fpos.fit(model, fpos.runs)
-        laws[model] = dict(mean_reference=s["_fitter"].params(model, f0),
-                           position_matched=fpos.params(model, f1),
-                           error_mean_reference=_rms(list(s["_fitter"].residuals(
-                               model, f0, s["_fitter"].runs).values())),
-                           error_position_matched=_rms(list(fpos.residuals(
-                               model, f1, fpos.runs).values())))
-    rms = [v[str(fr)]["rms_fraction"] for v in var.values() for fr in (beds[0].fr_lo,
-                                                                      beds[0].fr_hi)]
-    return dict(per_bed=var, rms_fraction_mean=float(np.nanmean(rms)) if rms else math.nan,
-                correlation=t_interval([v["correlation"] for v in var.values()]),
-                f_prime_half_difference=fp, laws=laws, bin_D=POSITION_BIN_D,
-                rule=f"the position-matched reference: each reference's bin means over "
-                     f"{POSITION_BIN_D:g} D of its displacement, interpolated between bin "
-                     "centres to the ramp sample's displacement, combined in Fr with g")
+        laws[model] = dict(
+            mean_reference=s["_fitter"].params(model, f0),
+            position_matched=fpos.params(model, f1),
+            error_mean_reference=_rms(
+                list(s["_fitter"].residuals(model, f0, s["_fitter"].runs).values())
+            ),
+            error_position_matched=_rms(list(fpos.residuals(model, f1, fpos.runs).values())),
+        )
+    rms = [
+        v[str(fr)]["rms_fraction"] for v in var.values() for fr in (beds[0].fr_lo, beds[0].fr_hi)
+    ]
+    return dict(
+        per_bed=var,
+        rms_fraction_mean=float(np.nanmean(rms)) if rms else math.nan,
+        correlation=t_interval([v["correlation"] for v in var.values()]),
+        f_prime_half_difference=fp,
+        laws=laws,
+        bin_D=POSITION_BIN_D,
+        rule=f"the position-matched reference: each reference's bin means over "
+        f"{POSITION_BIN_D:g} D of its displacement, interpolated between bin "
+        "centres to the ramp sample's displacement, combined in Fr with g",
+    )
 
 
-SUMMARY_KEYS = ("study", "scale", "runs", "runs_done", "missing_runs", "parts", "replicas",
-                "momentum_balance", "steady_reference", "noise", "model_free_added_mass",
-                "response_models", "position_matching", "after_ramp", "lead_in_check",
-                "added_mass_vs_cover", "acceleration_convergence", "thesis_protocol")
+SUMMARY_KEYS = (
+    "study",
+    "scale",
+    "runs",
+    "runs_done",
+    "missing_runs",
+    "parts",
+    "replicas",
+    "momentum_balance",
+    "steady_reference",
+    "noise",
+    "model_free_added_mass",
+    "response_models",
+    "position_matching",
+    "after_ramp",
+    "lead_in_check",
+    "added_mass_vs_cover",
+    "acceleration_convergence",
+    "thesis_protocol",
+)
 
 
 def summary_json(s: dict) -> dict:
@@ -1266,6 +1592,7 @@ def summary_json(s: dict) -> dict:
 
 
 # ------------------------------------------------------------------- figures
+
 
 def _ens_curve(rows, key):
     x = np.array([r[key]["mean"] for r in rows], float)
@@ -1299,8 +1626,14 @@ def fig_travel(s, out: Path):
         return None
     plt = _plt()
     mags = sorted({abs(r.acceleration) for r in fitter.runs})
-    fig, axes = plt.subplots(1, len(mags), figsize=(3.1 * len(mags), 3.2), sharey=True,
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1,
+        len(mags),
+        figsize=(3.1 * len(mags), 3.2),
+        sharey=True,
+        constrained_layout=True,
+        squeeze=False,
+    )
     fits = {m: fitter.fit(m, fitter.runs) for m in dict.fromkeys([CONSTANT, chosen])}
     for ax, mag in zip(axes[0], mags):
         for sign, col, mk in ((1, "tab:red", "o"), (-1, "tab:blue", "s")):
@@ -1310,9 +1643,18 @@ def fig_travel(s, out: Path):
             x, ens = _binned_over_beds(fitter, runs, "fprime")
             m = np.array([e["mean"] for e in ens])
             se = np.array([e["se"] if np.isfinite(e["se"]) else 0 for e in ens])
-            ax.errorbar(x, m, yerr=se if len(runs) > 1 else None, fmt=mk, ms=2.5,
-                        color=col, lw=0.6, capsize=1.5, alpha=0.8,
-                        label="accelerating" if sign > 0 else "decelerating")
+            ax.errorbar(
+                x,
+                m,
+                yerr=se if len(runs) > 1 else None,
+                fmt=mk,
+                ms=2.5,
+                color=col,
+                lw=0.6,
+                capsize=1.5,
+                alpha=0.8,
+                label="accelerating" if sign > 0 else "decelerating",
+            )
             for model, ls in ((CONSTANT, "--"), (chosen, "-")):
                 if model == CONSTANT and chosen == CONSTANT and ls == "-":
                     continue
@@ -1342,8 +1684,14 @@ def fig_froude(s, out: Path):
     plt = _plt()
     mags = sorted({abs(r.acceleration) for r in fitter.runs})
     fits = {m: fitter.fit(m, fitter.runs) for m in dict.fromkeys([CONSTANT, chosen])}
-    fig, axes = plt.subplots(1, len(mags), figsize=(3.1 * len(mags), 3.2), sharey=True,
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1,
+        len(mags),
+        figsize=(3.1 * len(mags), 3.2),
+        sharey=True,
+        constrained_layout=True,
+        squeeze=False,
+    )
     refs = s["_refs"]
     for ax, mag in zip(axes[0], mags):
         for sign, col, mk in ((1, "tab:red", "o"), (-1, "tab:blue", "s")):
@@ -1369,9 +1717,17 @@ def fig_froude(s, out: Path):
             ens = [t_interval(per[k]["data"]) for k in ks]
             m = np.array([e["mean"] for e in ens])
             se = np.array([e["se"] if np.isfinite(e["se"]) else 0 for e in ens])
-            ax.errorbar(xc, m, yerr=se if len(runs) > 1 else None, fmt=mk, ms=3,
-                        color=col, capsize=2, lw=0.6,
-                        label="accelerating" if sign > 0 else "decelerating")
+            ax.errorbar(
+                xc,
+                m,
+                yerr=se if len(runs) > 1 else None,
+                fmt=mk,
+                ms=3,
+                color=col,
+                capsize=2,
+                lw=0.6,
+                label="accelerating" if sign > 0 else "decelerating",
+            )
             ax.plot(xc, [np.mean(per[k][CONSTANT]) for k in ks], "--", color=col, lw=1.1)
             if chosen != CONSTANT:
                 ax.plot(xc, [np.mean(per[k][chosen]) for k in ks], "-", color=col, lw=1.1)
@@ -1392,8 +1748,14 @@ def fig_split(s, out: Path):
         return None
     plt = _plt()
     mags = sorted({abs(a) for a in sp})
-    fig, axes = plt.subplots(1, len(mags), figsize=(3.1 * len(mags), 3.2), sharey=True,
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1,
+        len(mags),
+        figsize=(3.1 * len(mags), 3.2),
+        sharey=True,
+        constrained_layout=True,
+        squeeze=False,
+    )
     mpg = s["_fitter"].runs[0].m_p_g
     for ax, mag in zip(axes[0], mags):
         for sign, ls in ((1, "-"), (-1, "--")):
@@ -1406,8 +1768,7 @@ def fig_split(s, out: Path):
                 se = np.array([b[part]["se"] for b in v["bins"]], float)
                 ax.plot(x, m / mpg, ls, color=col, lw=1)
                 if np.isfinite(se).any():
-                    ax.fill_between(x, (m - se) / mpg, (m + se) / mpg, color=col, alpha=0.15,
-                                    lw=0)
+                    ax.fill_between(x, (m - se) / mpg, (m + se) / mpg, color=col, alpha=0.15, lw=0)
             ends = [(r.s1 - r.s0) / r.D for r in s["_fitter"].runs if r.acceleration == sign * mag]
             if ends:
                 ax.axvline(np.mean(ends), color="0.4", lw=0.6, ls=":")
@@ -1415,8 +1776,11 @@ def fig_split(s, out: Path):
         ax.set_title(rf"$|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$", fontsize=9)
         ax.set_xlabel(r"travel since the ramp began, $s/D$")
     axes[0][0].set_ylabel(r"extra drag $\Delta F / (m_p g)$")
-    for part, col in (("extra drag", "k"), ("grains' momentum change", "tab:orange"),
-                      ("floor load", "tab:green")):
+    for part, col in (
+        ("extra drag", "k"),
+        ("grains' momentum change", "tab:orange"),
+        ("floor load", "tab:green"),
+    ):
         axes[0][0].plot([], [], color=col, label=part)
     axes[0][0].plot([], [], "k-", label="accelerating")
     axes[0][0].plot([], [], "k--", label="decelerating")
@@ -1471,8 +1835,15 @@ def fig_models(s, out: Path):
     e1 = [r["bed_folds"]["error"] for r in rows]
     s1 = [r["bed_folds"]["se"] for r in rows]
     e2 = [r["magnitude_folds"]["error"] for r in rows]
-    ax.errorbar(x - 0.1, e1, yerr=[v if np.isfinite(v) else 0 for v in s1], fmt="o",
-                color="k", capsize=2, label="bed folds (error bars: SE over beds)")
+    ax.errorbar(
+        x - 0.1,
+        e1,
+        yerr=[v if np.isfinite(v) else 0 for v in s1],
+        fmt="o",
+        color="k",
+        capsize=2,
+        label="bed folds (error bars: SE over beds)",
+    )
     ax.plot(x + 0.1, e2, "s", color="tab:purple", ms=4, label="leave one |a| out")
     ax.axhline(1, color="k", lw=0.5, ls=":")
     ax.set_xticks(x, ["none"] + [n.replace("_", "\n") for n in names], fontsize=6)
@@ -1508,8 +1879,7 @@ def fig_thesis(s, out: Path):
         for cv in v["curves"]:
             a2.plot(cv["travel_D"], cv["f_prime"], "-", color=c, lw=0.8, alpha=0.8)
         if v["curves"]:
-            a2.axvline(np.mean([cv["ramp_end_D"] for cv in v["curves"]]), color=c, lw=0.6,
-                       ls=":")
+            a2.axvline(np.mean([cv["ramp_end_D"] for cv in v["curves"]]), color=c, lw=0.6, ls=":")
     if any(th["by_acceleration"][a]["thesis_table_4_1"] for a in accs):
         a1.plot([], [], "k:", label="thesis Table 4-1")
     for ax in (a1, a2):
@@ -1538,8 +1908,9 @@ def fig_depth(s, out: Path):
         err = np.abs(ci.T - m) if np.isfinite(ci).all() else None
         ax.errorbar(x, m, yerr=err, fmt="o", capsize=3, label=rf"model-free, $|a| = {mag:g}$")
     cs = np.array([r["cover_d"] for r in dp["rows"]])
-    ax.plot(cs, [r["overburden_column"] for r in dp["rows"]], "k--", lw=1,
-            label="overburden column")
+    ax.plot(
+        cs, [r["overburden_column"] for r in dp["rows"]], "k--", lw=1, label="overburden column"
+    )
     ax.axhline(1, color="k", lw=0.6, ls=":", label="displaced mass")
     ax.set_xlabel(r"cover above the intruder ($d_p$)")
     ax.set_ylabel(r"added mass / $(\phi\rho_p V)$")
@@ -1548,6 +1919,7 @@ def fig_depth(s, out: Path):
 
 
 # -------------------------------------------------------------------- report
+
 
 def _ci(e, spec=".3g"):
     if not e or e.get("mean") is None or not np.isfinite(e["mean"]):
@@ -1584,93 +1956,175 @@ def _sections(s) -> tuple[list, list]:
             f"{', '.join(f'{x:+.3g}' for x in v['a_over_g'])}, travel since the ramp began "
             f"0-{v['travel_since_ramp_start_D'][1]:.3g} D. Rule: {sel['rule']}; the model "
             f"with the fewest parameters within one standard error of the best: "
-            f"{sel.get('simplest_within_one_se')}.")
+            f"{sel.get('simplest_within_one_se')}."
+        )
     else:
         lead.append(f"<b>No response law chosen</b>: {sel.get('rule', 'no ramps')}.")
     mf = s["model_free_added_mass"]["by_magnitude"]
     if mf:
-        lead.append("<b>Model-free added mass</b> (F_acc - F_dec)/(2|a|) at matched Fr, "
-                    "phi rho_p V, mean over beds [95 % t interval]: " + "; ".join(
-                        f"|a| = {m:g} m/s2: {_ci(v['mass'])}, (F'_acc - F'_dec)/2 = "
-                        f"{_ci(v['f_prime_half_difference'])}" for m, v in mf.items()) + ".")
+        lead.append(
+            "<b>Model-free added mass</b> (F_acc - F_dec)/(2|a|) at matched Fr, "
+            "phi rho_p V, mean over beds [95 % t interval]: "
+            + "; ".join(
+                f"|a| = {m:g} m/s2: {_ci(v['mass'])}, (F'_acc - F'_dec)/2 = "
+                f"{_ci(v['f_prime_half_difference'])}"
+                for m, v in mf.items()
+            )
+            + "."
+        )
     sp = (s["momentum_balance"] or {}).get("mobilised") or {}
     if sp:
         txt = []
         for a, v in sp.items():
             i = v["impulse_mass"].get("total") or {}
             if i:
-                txt.append(f"{a:+g} m/s2: {_ci(i['extra'])} of which grains' momentum "
-                           f"{_ci(i['momentum'])}, floor {_ci(i['floor'])}")
-        lead.append("<b>Where the extra force goes</b> (impulse of the extra drag over ramp and "
-                    "hold per (v1 - v0), in phi rho_p V, mean over beds [95 %]): "
-                    + "; ".join(txt) + ".")
+                txt.append(
+                    f"{a:+g} m/s2: {_ci(i['extra'])} of which grains' momentum "
+                    f"{_ci(i['momentum'])}, floor {_ci(i['floor'])}"
+                )
+        lead.append(
+            "<b>Where the extra force goes</b> (impulse of the extra drag over ramp and "
+            "hold per (v1 - v0), in phi rho_p V, mean over beds [95 %]): " + "; ".join(txt) + "."
+        )
     th = s.get("thesis_protocol")
     if th:
         txt = []
         for a, v in th["by_acceleration"].items():
             fb = v["first_bin"]
-            txt.append(f"a = {a:g} m/s2: F' = {_ci(fb['f_prime']) if fb else 'n/a'} in the "
-                       f"first Fr bin ({fb['froude']:.3g})" if fb else f"a = {a:g}: no bin")
-            txt[-1] += (f" (thesis F'(0.01) = {v['thesis_f_prime_at_001']:.3f})"
-                        if v["thesis_f_prime_at_001"] is not None else "")
+            txt.append(
+                f"a = {a:g} m/s2: F' = {_ci(fb['f_prime']) if fb else 'n/a'} in the "
+                f"first Fr bin ({fb['froude']:.3g})"
+                if fb
+                else f"a = {a:g}: no bin"
+            )
+            txt[-1] += (
+                f" (thesis F'(0.01) = {v['thesis_f_prime_at_001']:.3f})"
+                if v["thesis_f_prime_at_001"] is not None
+                else ""
+            )
             txt[-1] += f", F' &lt; 1 over the first {_ci(v['travel_below_1_D'])} D from rest"
-        lead.append("<b>The thesis's protocol</b> (from rest, insertion by deletion): "
-                    + "; ".join(txt) + ".")
+        lead.append(
+            "<b>The thesis's protocol</b> (from rest, insertion by deletion): "
+            + "; ".join(txt)
+            + "."
+        )
     if s["missing_runs"]:
         parts = ", ".join(f"{p}: {v['done']} of {v['planned']}" for p, v in s["parts"].items())
-        lead.append(f"<span class='bad'>{len(s['missing'])} runs not finished</span> (done per "
-                    f"part: {parts}); every number is from the finished runs only.")
+        lead.append(
+            f"<span class='bad'>{len(s['missing'])} runs not finished</span> (done per "
+            f"part: {parts}); every number is from the finished runs only."
+        )
     # models table
     if rm.get("models"):
         mpg = s["_fitter"].runs[0].m_p_g
         rows = []
         for name, r in [("none", rm["no_response"])] + list(rm["models"].items()):
             par = ", ".join(f"{k} = {_param(p)}" for k, p in r.get("parameters", {}).items())
-            rows.append([("<b>%s</b>" % name) if r.get("chosen") else name,
-                         _escape(r["formula"]),
-                         par or "-", f"{r.get('in_sample_error', math.nan):.3g}",
-                         f"{r['bed_folds']['error']:.3g} +- {r['bed_folds']['se']:.2g}",
-                         f"{r['magnitude_folds']['error']:.3g}"])
-        sec.append(dict(title="Response models, chosen by out-of-sample prediction", html=(
-            f"<p>Fitted to {rm['fitted_on']}. Folds: {len(rm['folds']['beds'])} bed folds "
-            f"(fit on the rest, predict the held-out beds), {len(rm['folds']['magnitudes'])} "
-            f"leave-one-|a|-out folds. Noise unit: {NOISE_DEFINITION}; measured: " +
-            ", ".join(f"{float(v) / mpg:.3g} m_p g at Fr {k}" for k, v in
-                      s["noise"]["at_ends_N"].items()) + ". Parameter intervals: "
-            "jackknife over beds, t(0.975, n_beds - 1) (length and time scales in log). "
-            f"Selection: {sel.get('rule')}.</p>" +
-            _table(["model", "formula", "parameters (fit on all beds) [95 %]", "in sample",
-                    "bed folds (+- SE over beds)", "leave one |a| out"], rows))))
+            rows.append(
+                [
+                    ("<b>%s</b>" % name) if r.get("chosen") else name,
+                    _escape(r["formula"]),
+                    par or "-",
+                    f"{r.get('in_sample_error', math.nan):.3g}",
+                    f"{r['bed_folds']['error']:.3g} +- {r['bed_folds']['se']:.2g}",
+                    f"{r['magnitude_folds']['error']:.3g}",
+                ]
+            )
+        sec.append(
+            dict(
+                title="Response models, chosen by out-of-sample prediction",
+                html=(
+                    f"<p>Fitted to {rm['fitted_on']}. Folds: {len(rm['folds']['beds'])} bed folds "
+                    f"(fit on the rest, predict the held-out beds), {len(rm['folds']['magnitudes'])} "
+                    f"leave-one-|a|-out folds. Noise unit: {NOISE_DEFINITION}; measured: "
+                    + ", ".join(
+                        f"{float(v) / mpg:.3g} m_p g at Fr {k}"
+                        for k, v in s["noise"]["at_ends_N"].items()
+                    )
+                    + ". Parameter intervals: "
+                    "jackknife over beds, t(0.975, n_beds - 1) (length and time scales in log). "
+                    f"Selection: {sel.get('rule')}.</p>"
+                    + _table(
+                        [
+                            "model",
+                            "formula",
+                            "parameters (fit on all beds) [95 %]",
+                            "in sample",
+                            "bed folds (+- SE over beds)",
+                            "leave one |a| out",
+                        ],
+                        rows,
+                    )
+                ),
+            )
+        )
     sr = s["steady_reference"]
-    rows = [[r["replica"], f"{r['froude']:g}", f"{r['fstar']:.4g} +- {r['se']:.2g}",
-             f"{100 * r['relative_error']:.1f} %", "yes" if r["mser_inside"] else
-             "<span class='bad'>no: %s</span>" % ("left out" if s["_strict"] else
-                                                  "kept (smoke-test scale)"),
-             f"{r['start_D']:.2f}",
-             f"{r['travel_D']:.2f}"] for r in sr.get("per_bed", [])]
+    rows = [
+        [
+            r["replica"],
+            f"{r['froude']:g}",
+            f"{r['fstar']:.4g} +- {r['se']:.2g}",
+            f"{100 * r['relative_error']:.1f} %",
+            "yes"
+            if r["mser_inside"]
+            else "<span class='bad'>no: %s</span>"
+            % ("left out" if s["_strict"] else "kept (smoke-test scale)"),
+            f"{r['start_D']:.2f}",
+            f"{r['travel_D']:.2f}",
+        ]
+        for r in sr.get("per_bed", [])
+    ]
     pm = s.get("position_matching") or {}
     pm_txt = ""
     if pm:
-        pm_txt = (f"<p>Position matching: each reference's drag in bins of {pm['bin_D']:g} D "
-                  f"along the bed varies by {100 * pm['rms_fraction_mean']:.2g} % rms about its "
-                  f"mean; the two references' profiles correlate with r = {_ci(pm['correlation'])}"
-                  " (mean over beds; a shared packing gives r &gt; 0). With the position-matched "
-                  "reference: " + "; ".join(
-                      f"(F'_acc - F'_dec)/2 at |a| = {m:g}: {v['mean_reference']:.3g} -> "
-                      f"{v['position_matched']:.3g}" for m, v in
-                      pm["f_prime_half_difference"].items()) + "; " + "; ".join(
-                      f"{k}: " + ", ".join(f"{p} {v['mean_reference'][p]:.3g} -> "
-                                           f"{v['position_matched'][p]:.3g}"
-                                           for p in v["mean_reference"]) +
-                      f" (in-sample error {v['error_mean_reference']:.3g} -> "
-                      f"{v['error_position_matched']:.3g})" for k, v in pm["laws"].items())
-                  + ".</p>")
-    sec.append(dict(title="Steady reference", html=(
-        f"<p>{sr['rule']}; the law's source: {sr['source']}. {sr['policy']}. g over the "
-        "range: " +
-        ", ".join(f"g({a:.3g}) = {b:.3f}" for a, b in sr["g_on_range"]) + ".</p>" +
-        _table(["bed", "Fr", "F* (MSER mean +- batch SE)", "relative error", "MSER inside",
-                "steady from (D)", "travel (D)"], rows) + pm_txt)))
+        pm_txt = (
+            f"<p>Position matching: each reference's drag in bins of {pm['bin_D']:g} D "
+            f"along the bed varies by {100 * pm['rms_fraction_mean']:.2g} % rms about its "
+            f"mean; the two references' profiles correlate with r = {_ci(pm['correlation'])}"
+            " (mean over beds; a shared packing gives r &gt; 0). With the position-matched "
+            "reference: "
+            + "; ".join(
+                f"(F'_acc - F'_dec)/2 at |a| = {m:g}: {v['mean_reference']:.3g} -> "
+                f"{v['position_matched']:.3g}"
+                for m, v in pm["f_prime_half_difference"].items()
+            )
+            + "; "
+            + "; ".join(
+                f"{k}: "
+                + ", ".join(
+                    f"{p} {v['mean_reference'][p]:.3g} -> {v['position_matched'][p]:.3g}"
+                    for p in v["mean_reference"]
+                )
+                + f" (in-sample error {v['error_mean_reference']:.3g} -> "
+                f"{v['error_position_matched']:.3g})"
+                for k, v in pm["laws"].items()
+            )
+            + ".</p>"
+        )
+    sec.append(
+        dict(
+            title="Steady reference",
+            html=(
+                f"<p>{sr['rule']}; the law's source: {sr['source']}. {sr['policy']}. g over the "
+                "range: "
+                + ", ".join(f"g({a:.3g}) = {b:.3f}" for a, b in sr["g_on_range"])
+                + ".</p>"
+                + _table(
+                    [
+                        "bed",
+                        "Fr",
+                        "F* (MSER mean +- batch SE)",
+                        "relative error",
+                        "MSER inside",
+                        "steady from (D)",
+                        "travel (D)",
+                    ],
+                    rows,
+                )
+                + pm_txt
+            ),
+        )
+    )
     mb = s["momentum_balance"]
     sp = mb.get("mobilised") or {}
     rows = []
@@ -1678,107 +2132,232 @@ def _sections(s) -> tuple[list, list]:
         for span in ("ramp", "hold", "total"):
             if span in v["impulse_mass"]:
                 i = v["impulse_mass"][span]
-                rows.append([f"{a:+g}", span, _ci(i["extra"]), _ci(i["momentum"]),
-                             _ci(i["floor"])])
-    sec.append(dict(title="Momentum balance and the mobilised momentum", html=(
-        f"<p>{mb['identity']}. Worst residual fraction over the {len(mb['per_run'])} runs: "
-        f"{mb['worst']:.3g} (run {mb['worst_run']}).</p>" +
-        ("<p>Where the extra force goes: the impulse of the extra drag (against the "
-         "position-matched reference) over the ramp, over the hold and in all, split into the "
-         "grains' momentum change and the floor's load, divided by (v1 - v0) phi rho_p V "
-         "(an impulse mass; a constant added mass m_a gives m_a over the ramp and 0 over "
-         "the hold); mean over beds [95 % t interval]:</p>" +
-         _table(["a (m/s2)", "span", "extra drag", "grains' momentum", "floor load"], rows)
-         if rows else ""))))
+                rows.append([f"{a:+g}", span, _ci(i["extra"]), _ci(i["momentum"]), _ci(i["floor"])])
+    sec.append(
+        dict(
+            title="Momentum balance and the mobilised momentum",
+            html=(
+                f"<p>{mb['identity']}. Worst residual fraction over the {len(mb['per_run'])} runs: "
+                f"{mb['worst']:.3g} (run {mb['worst_run']}).</p>"
+                + (
+                    "<p>Where the extra force goes: the impulse of the extra drag (against the "
+                    "position-matched reference) over the ramp, over the hold and in all, split into the "
+                    "grains' momentum change and the floor's load, divided by (v1 - v0) phi rho_p V "
+                    "(an impulse mass; a constant added mass m_a gives m_a over the ramp and 0 over "
+                    "the hold); mean over beds [95 % t interval]:</p>"
+                    + _table(
+                        ["a (m/s2)", "span", "extra drag", "grains' momentum", "floor load"], rows
+                    )
+                    if rows
+                    else ""
+                )
+            ),
+        )
+    )
     ar = s.get("after_ramp") or {}
     if ar:
-        rows = [[f"{a:+g}", _ci(v["hold_end_f_prime_minus_1"]), _ci(v["contacts_over_reference"]),
-                 _ci(v["comoving_25_mass"])] for a, v in ar["by_acceleration"].items()]
-        sec.append(dict(title="After the ramp (issue 34 item 8)", html=(
-            f"<p>{ar['units']}. Co-moving mass in the steady references: " +
-            ", ".join(f"Fr {k}: {_ci(v)}" for k, v in ar["comoving_25_mass_steady"].items()) +
-            f". Lead-in check: {s['lead_in_check']}.</p>" +
-            _table(["a (m/s2)", "F' - 1, end of hold", "contacts / reference (ramp)",
-                    "co-moving mass (ramp)"], rows))))
+        rows = [
+            [
+                f"{a:+g}",
+                _ci(v["hold_end_f_prime_minus_1"]),
+                _ci(v["contacts_over_reference"]),
+                _ci(v["comoving_25_mass"]),
+            ]
+            for a, v in ar["by_acceleration"].items()
+        ]
+        sec.append(
+            dict(
+                title="After the ramp (issue 34 item 8)",
+                html=(
+                    f"<p>{ar['units']}. Co-moving mass in the steady references: "
+                    + ", ".join(
+                        f"Fr {k}: {_ci(v)}" for k, v in ar["comoving_25_mass_steady"].items()
+                    )
+                    + f". Lead-in check: {s['lead_in_check']}.</p>"
+                    + _table(
+                        [
+                            "a (m/s2)",
+                            "F' - 1, end of hold",
+                            "contacts / reference (ramp)",
+                            "co-moving mass (ramp)",
+                        ],
+                        rows,
+                    )
+                ),
+            )
+        )
     dp = s.get("added_mass_vs_cover")
     if dp:
-        rows = [[f"{r['cover_d']:g}", f"{r['overburden_column']:.3g}",
-                 "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["model_free"].items()),
-                 "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["mass_over_column"].items()),
-                 ", ".join(f"{k} = {_param(p)}" for k, p in
-                           (r["chosen_law"] or {}).get("parameters", {}).items()) or "-"]
-                for r in dp["rows"]]
-        sec.append(dict(title="Depth: added mass against cover", html=(
-            f"<p>{dp['column_rule']}. {dp['test']}: " + "; ".join(
-                f"|a| = {m:g}: constant mass p = {v['constant_mass'].get('p', math.nan):.2g}, "
-                f"constant per column p = {v['constant_over_column'].get('p', math.nan):.2g}"
-                for m, v in dp["verdict"].items()) + ".</p>" +
-            _table(["cover (d_p)", "column / (phi rho_p V)", "model-free mass",
-                    "mass / column", "chosen law"], rows))))
+        rows = [
+            [
+                f"{r['cover_d']:g}",
+                f"{r['overburden_column']:.3g}",
+                "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["model_free"].items()),
+                "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["mass_over_column"].items()),
+                ", ".join(
+                    f"{k} = {_param(p)}"
+                    for k, p in (r["chosen_law"] or {}).get("parameters", {}).items()
+                )
+                or "-",
+            ]
+            for r in dp["rows"]
+        ]
+        sec.append(
+            dict(
+                title="Depth: added mass against cover",
+                html=(
+                    f"<p>{dp['column_rule']}. {dp['test']}: "
+                    + "; ".join(
+                        f"|a| = {m:g}: constant mass p = {v['constant_mass'].get('p', math.nan):.2g}, "
+                        f"constant per column p = {v['constant_over_column'].get('p', math.nan):.2g}"
+                        for m, v in dp["verdict"].items()
+                    )
+                    + ".</p>"
+                    + _table(
+                        [
+                            "cover (d_p)",
+                            "column / (phi rho_p V)",
+                            "model-free mass",
+                            "mass / column",
+                            "chosen law",
+                        ],
+                        rows,
+                    )
+                ),
+            )
+        )
     cv = s.get("acceleration_convergence")
     if cv:
-        rows = [[r["quantity"], f"{r['standard']:.4g} +- {r['standard_se']:.2g}",
-                 f"{r['large']:.4g} +- {r['large_se']:.2g}",
-                 f"{100 * r['change_relative']:+.1f} %", f"{r['combined_se']:.2g}",
-                 {True: "<span class='ok'>passes</span>", False: "<span class='bad'>fails</span>",
-                  None: "n/a"}[r["passes"]]] for r in cv["rows"]]
-        sec.append(dict(title="Convergence of the acceleration effect", html=(
-            f"<p>{cv['rule']}.</p>" + _table(["quantity", "standard bed", "large bed",
-                                              "change", "combined SE", "95 % rule"], rows))))
+        rows = [
+            [
+                r["quantity"],
+                f"{r['standard']:.4g} +- {r['standard_se']:.2g}",
+                f"{r['large']:.4g} +- {r['large_se']:.2g}",
+                f"{100 * r['change_relative']:+.1f} %",
+                f"{r['combined_se']:.2g}",
+                {
+                    True: "<span class='ok'>passes</span>",
+                    False: "<span class='bad'>fails</span>",
+                    None: "n/a",
+                }[r["passes"]],
+            ]
+            for r in cv["rows"]
+        ]
+        sec.append(
+            dict(
+                title="Convergence of the acceleration effect",
+                html=(
+                    f"<p>{cv['rule']}.</p>"
+                    + _table(
+                        [
+                            "quantity",
+                            "standard bed",
+                            "large bed",
+                            "change",
+                            "combined SE",
+                            "95 % rule",
+                        ],
+                        rows,
+                    )
+                ),
+            )
+        )
     th = s.get("thesis_protocol")
     if th:
         rows = []
         for a, v in th["by_acceleration"].items():
             fb = v["first_bin"]
-            rows.append([f"{a:g}", v["replicas"],
-                         f"{fb['froude']:.3g}: {_ci(fb['f_prime'])}" if fb else "n/a",
-                         f"{fb['thesis']:.3f}" if fb and fb["thesis"] is not None else "-",
-                         f"{v['thesis_f_prime_at_001']:.3f}"
-                         if v["thesis_f_prime_at_001"] is not None else "-",
-                         _ci(v["travel_below_1_D"]),
-                         ", ".join(map(str, v["never_reached_1"])) or "-"])
-        sec.append(dict(title="The thesis's protocol in the standard bed", html=(
-            f"<p>Insertion by deletion, from rest, no lead-in. {th['steady_reference']}. "
-            f"Travel below F' = 1: {th['travel_rule']}. The thesis: {th['thesis_quoted']}.</p>"
-            + _table(["a (m/s2)", "beds", "first Fr bin: F' [95 %]", "thesis Table 4-1 there",
-                      "thesis F'(0.01)", "travel with F' < 1 from rest (D)",
-                      "beds never at 1"], rows))))
+            rows.append(
+                [
+                    f"{a:g}",
+                    v["replicas"],
+                    f"{fb['froude']:.3g}: {_ci(fb['f_prime'])}" if fb else "n/a",
+                    f"{fb['thesis']:.3f}" if fb and fb["thesis"] is not None else "-",
+                    f"{v['thesis_f_prime_at_001']:.3f}"
+                    if v["thesis_f_prime_at_001"] is not None
+                    else "-",
+                    _ci(v["travel_below_1_D"]),
+                    ", ".join(map(str, v["never_reached_1"])) or "-",
+                ]
+            )
+        sec.append(
+            dict(
+                title="The thesis's protocol in the standard bed",
+                html=(
+                    f"<p>Insertion by deletion, from rest, no lead-in. {th['steady_reference']}. "
+                    f"Travel below F' = 1: {th['travel_rule']}. The thesis: {th['thesis_quoted']}.</p>"
+                    + _table(
+                        [
+                            "a (m/s2)",
+                            "beds",
+                            "first Fr bin: F' [95 %]",
+                            "thesis Table 4-1 there",
+                            "thesis F'(0.01)",
+                            "travel with F' < 1 from rest (D)",
+                            "beds never at 1",
+                        ],
+                        rows,
+                    )
+                ),
+            )
+        )
     return lead, sec
 
 
 FIGURES = (  # (name, drawing function, caption; {chosen}: the chosen law)
-    ("f_prime_froude", "fig_froude",
-     "F' = F/F_steady(Fr) along the ramps (ramp samples in Fr bins; red: accelerating, "
-     "blue: decelerating), mean over beds, error bars: standard errors over beds; dashed: "
-     "the constant added mass's prediction, solid: the chosen law's ({chosen}), both fitted "
-     "on every bed."),
-    ("f_prime_travel", "fig_travel",
-     "F' against travel since the ramp began (bins of %g D) through the ramp and the hold "
-     "(dotted: the ramp's end), mean over beds, error bars: standard errors over beds; "
-     "dashed: constant added mass, solid: the chosen law." % TRAVEL_BIN_D),
-    ("momentum_split", "fig_split",
-     "The extra drag (against the position-matched steady reference) and its split into "
-     "the grains' momentum change (dP/dt) and the floor's load, in bins of %g D of travel "
-     "since the ramp began (negative: the end of the lead-in), in units of one grain's "
-     "weight; the momentum part from the momentum record (Delta P / Delta t over each "
-     "bin); lines: mean over beds, bands: +- one standard error over beds; solid: "
-     "accelerating, dashed: decelerating." % SPLIT_BIN_D),
-    ("model_free_added_mass", "fig_model_free",
-     "Left: the model-free added mass (F_acc - F_dec)/(2|a|) at matched Fr by |a|/g, mean "
-     "over beds with its 95 % t interval (grey: the beds); right: (F'_acc - F'_dec)/2 by "
-     "Froude bin, bands: +- one standard error over beds."),
-    ("model_errors", "fig_models",
-     "Each candidate's out-of-sample error in noise units (1: as good as the noise "
-     "allows): predicting held-out beds (error bars: standard error over the beds) and "
-     "a held-out |a|; red line: the chosen law."),
-    ("thesis_protocol", "fig_thesis",
-     "The thesis's protocol: left, F' by Froude number from rest, mean over beds, bands: "
-     "95 % t intervals over beds (none with one bed); dotted: the thesis's Table 4-1 fit "
-     "at the same a. Right: F' against travel from rest, one line per bed (dotted: the "
-     "ramp's end, the hold after it)."),
-    ("added_mass_vs_cover", "fig_depth",
-     "Model-free added mass against the cover (error bars: 95 % t intervals over beds), "
-     "with the displaced mass and the overburden column."),
+    (
+        "f_prime_froude",
+        "fig_froude",
+        "F' = F/F_steady(Fr) along the ramps (ramp samples in Fr bins; red: accelerating, "
+        "blue: decelerating), mean over beds, error bars: standard errors over beds; dashed: "
+        "the constant added mass's prediction, solid: the chosen law's ({chosen}), both fitted "
+        "on every bed.",
+    ),
+    (
+        "f_prime_travel",
+        "fig_travel",
+        "F' against travel since the ramp began (bins of %g D) through the ramp and the hold "
+        "(dotted: the ramp's end), mean over beds, error bars: standard errors over beds; "
+        "dashed: constant added mass, solid: the chosen law." % TRAVEL_BIN_D,
+    ),
+    (
+        "momentum_split",
+        "fig_split",
+        "The extra drag (against the position-matched steady reference) and its split into "
+        "the grains' momentum change (dP/dt) and the floor's load, in bins of %g D of travel "
+        "since the ramp began (negative: the end of the lead-in), in units of one grain's "
+        "weight; the momentum part from the momentum record (Delta P / Delta t over each "
+        "bin); lines: mean over beds, bands: +- one standard error over beds; solid: "
+        "accelerating, dashed: decelerating." % SPLIT_BIN_D,
+    ),
+    (
+        "model_free_added_mass",
+        "fig_model_free",
+        "Left: the model-free added mass (F_acc - F_dec)/(2|a|) at matched Fr by |a|/g, mean "
+        "over beds with its 95 % t interval (grey: the beds); right: (F'_acc - F'_dec)/2 by "
+        "Froude bin, bands: +- one standard error over beds.",
+    ),
+    (
+        "model_errors",
+        "fig_models",
+        "Each candidate's out-of-sample error in noise units (1: as good as the noise "
+        "allows): predicting held-out beds (error bars: standard error over the beds) and "
+        "a held-out |a|; red line: the chosen law.",
+    ),
+    (
+        "thesis_protocol",
+        "fig_thesis",
+        "The thesis's protocol: left, F' by Froude number from rest, mean over beds, bands: "
+        "95 % t intervals over beds (none with one bed); dotted: the thesis's Table 4-1 fit "
+        "at the same a. Right: F' against travel from rest, one line per bed (dotted: the "
+        "ramp's end, the hold after it).",
+    ),
+    (
+        "added_mass_vs_cover",
+        "fig_depth",
+        "Model-free added mass against the cover (error bars: 95 % t intervals over beds), "
+        "with the displaced mass and the overburden column.",
+    ),
 )
 
 
@@ -1795,7 +2374,20 @@ def figures(s, out) -> list:
 
 def page(s, folder: StudyFolder) -> Page:
     lead, sections = _sections(s)
-    head = header(dict(study=s["study"], scale=s["scale"], runs=s["runs"],
-                       replicas=max(s["replicas"], 1), missing=s["missing"]), folder, "h")
-    return Page(title=f"How granular drag responds to acceleration ({s['scale']})",
-                header=head, lead=lead, sections=sections)
+    head = header(
+        dict(
+            study=s["study"],
+            scale=s["scale"],
+            runs=s["runs"],
+            replicas=max(s["replicas"], 1),
+            missing=s["missing"],
+        ),
+        folder,
+        "h",
+    )
+    return Page(
+        title=f"How granular drag responds to acceleration ({s['scale']})",
+        header=head,
+        lead=lead,
+        sections=sections,
+    )

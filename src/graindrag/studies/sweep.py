@@ -84,8 +84,13 @@ def bed_task(scenario_toml: str, threads: int | None = None) -> str:
     return sc.bed_digest()
 
 
-def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None,
-             backend: str = "graindrag", *_after) -> tuple[object, float, dict]:
+def run_task(
+    scenario_toml: str,
+    scratch: str | None,
+    threads: int | None = None,
+    backend: str = "graindrag",
+    *_after,
+) -> tuple[object, float, dict]:
     """One drag experiment; returns (its xarray Dataset, wall seconds, where it ran).
 
     ``scratch``: the checkpoint file (graindrag) or the folder of the LAMMPS deck,
@@ -99,8 +104,7 @@ def run_task(scenario_toml: str, scratch: str | None, threads: int | None = None
     with _threads(threads):
         import numba
 
-        where = dict(host=platform.node(), numba_threads=numba.get_num_threads(),
-                     backend=backend)
+        where = dict(host=platform.node(), numba_threads=numba.get_num_threads(), backend=backend)
         if backend == "lammps":
             res = lammps_backend.run(sc, ranks=int(threads or 1), workdir=scratch)
         else:
@@ -126,12 +130,18 @@ def unique_runs(runs: list[Run]) -> list[Run]:
 def write_manifest(study_dir, name: str, scale_name: str, runs: list[Run], extra=None):
     path = Path(study_dir) / "study.json"
     old = json.loads(path.read_text()) if path.exists() else {}
-    man = dict(study=name, scale=scale_name, graindrag_version=__version__,
-               created=old.get("created", datetime.now(timezone.utc).isoformat()),
-               machine=dict(platform=platform.platform(), processor=platform.processor(),
-                            cpus=os.cpu_count()),
-               runs=[r.describe() for r in runs], timings=old.get("timings", {}),
-               sweeps=old.get("sweeps", []))
+    man = dict(
+        study=name,
+        scale=scale_name,
+        graindrag_version=__version__,
+        created=old.get("created", datetime.now(timezone.utc).isoformat()),
+        machine=dict(
+            platform=platform.platform(), processor=platform.processor(), cpus=os.cpu_count()
+        ),
+        runs=[r.describe() for r in runs],
+        timings=old.get("timings", {}),
+        sweeps=old.get("sweeps", []),
+    )
     man.update(extra or {})
     _atomic_write_json(path, man)
     return man
@@ -152,8 +162,9 @@ def immersion_group(r: Run) -> str | None:
     return immersion_digest(r.scenario, settle_speed_limit(r.scenario, 0.0), None)
 
 
-def order_runs(todo: list[Run], order: str, done: list[Run] = (),
-               partial: set = frozenset(), workers: int = 1) -> list[Run]:
+def order_runs(
+    todo: list[Run], order: str, done: list[Run] = (), partial: set = frozenset(), workers: int = 1
+) -> list[Run]:
     """``todo`` in the sweep's order: by planned cost (``shortest`` or ``longest``
     first), or ``grouped``: the runs of one cached immersion one after another, the
     shortest first, so that at most the group in progress has settled without its runs
@@ -172,14 +183,19 @@ def order_runs(todo: list[Run], order: str, done: list[Run] = (),
         groups.setdefault(immersion_group(r) or r.key, []).append(r)
     started = {immersion_group(r) for r in done} - {None}
     resumed = {g for g, rs in groups.items() if any(r.key in partial for r in rs)}
-    ranked = sorted(groups.items(), key=lambda kv: (kv[0] not in resumed,
-                                                    kv[0] not in started,
-                                                    sum(run_cost(r) for r in kv[1])))
+    ranked = sorted(
+        groups.items(),
+        key=lambda kv: (
+            kv[0] not in resumed,
+            kv[0] not in started,
+            sum(run_cost(r) for r in kv[1]),
+        ),
+    )
     lists = [sorted(g, key=lambda r: (r.key not in partial, run_cost(r))) for _, g in ranked]
     w = max(1, int(workers))
     out = []
     for c in range(0, len(lists), w):
-        chunk = lists[c:c + w]
+        chunk = lists[c : c + w]
         out += [g[i] for i in range(max(map(len, chunk))) for g in chunk if i < len(g)]
     return out
 
@@ -190,14 +206,26 @@ def run_cost(r: Run) -> float:
     --dry-run``'s estimate both use it)."""
     sc = r.scenario
     grow = sc.intruder.grow_time_s if sc.insertion_method == "grow" else 0.0
-    return sc.n_grains_estimate() * (sc.motion.duration_s() + sc.motion.settle_time_s
-                                      + grow) / sc.numerics.dt_s
+    return (
+        sc.n_grains_estimate()
+        * (sc.motion.duration_s() + sc.motion.settle_time_s + grow)
+        / sc.numerics.dt_s
+    )
 
 
-def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers: int | None = None,
-            threads_per_run: int | None = None, backend: str = "graindrag", progress=None,
-            name: str = "study", scale_name: str = "?", reuse_from=(),
-            order: str = "longest") -> dict:
+def execute(
+    runs: list[Run],
+    study_dir,
+    scheduler: str | None = "local",
+    workers: int | None = None,
+    threads_per_run: int | None = None,
+    backend: str = "graindrag",
+    progress=None,
+    name: str = "study",
+    scale_name: str = "?",
+    reuse_from=(),
+    order: str = "longest",
+) -> dict:
     """Run every run not finished yet; returns {key: "done" | "skipped" | error text}.
 
     ``scheduler``: ``"serial"`` (in this process), ``"local"`` (a local Dask cluster of
@@ -232,15 +260,25 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
     # this sweep's entry, written now and brought up to date as each run finishes, so a
     # sweep stopped part way (a session's end) still records its wall time to its last
     # finished run
-    man["sweeps"].append(dict(started=datetime.now(timezone.utc).isoformat(), finished=None,
-                              wall_s=0.0, scheduler=scheduler, workers=workers,
-                              backend=backend, runs_done=0, runs_skipped=len(status)))
+    man["sweeps"].append(
+        dict(
+            started=datetime.now(timezone.utc).isoformat(),
+            finished=None,
+            wall_s=0.0,
+            scheduler=scheduler,
+            workers=workers,
+            backend=backend,
+            runs_done=0,
+            runs_skipped=len(status),
+        )
+    )
     _atomic_write_json(study_dir / "study.json", man)
     cores = os.cpu_count() or 1
     if scheduler == "serial":
         threads = threads_per_run or cores
         beds_done = set()
         for r in ordered(1):
+
             def call(r=r, toml=r.scenario.to_toml()):
                 if r.scenario.bed_digest() not in beds_done:
                     beds_done.add(bed_task(toml, threads))
@@ -248,11 +286,24 @@ def execute(runs: list[Run], study_dir, scheduler: str | None = "local", workers
 
             status[r.key] = _finish(study_dir, man, r, call, progress)
     else:
-        status.update(_execute_dask(ordered, study_dir, man, scheduler, workers,
-                                    threads_per_run, backend, progress, cores))
+        status.update(
+            _execute_dask(
+                ordered,
+                study_dir,
+                man,
+                scheduler,
+                workers,
+                threads_per_run,
+                backend,
+                progress,
+                cores,
+            )
+        )
     _sweep_progress(man)
-    man["sweeps"][-1].update(finished=datetime.now(timezone.utc).isoformat(),
-                             runs_done=sum(v == "done" for v in status.values()))
+    man["sweeps"][-1].update(
+        finished=datetime.now(timezone.utc).isoformat(),
+        runs_done=sum(v == "done" for v in status.values()),
+    )
     _atomic_write_json(study_dir / "study.json", man)
     return status
 
@@ -333,12 +384,18 @@ def local_cluster(workers: int):
     # threads spin while they wait, and two workers' pairs on two cores ran it 4x slower
     blas = {k: os.environ.get(k, "1") for k in BLAS_THREADS_ENV}
     with dask.config.set({"distributed.scheduler.worker-ttl": None}):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=":0", env=blas)
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            env=blas,
+        )
 
 
-def _execute_dask(ordered, study_dir, man, scheduler, workers, threads_per_run, backend,
-                  progress, cores):
+def _execute_dask(
+    ordered, study_dir, man, scheduler, workers, threads_per_run, backend, progress, cores
+):
     """The runs on a Dask cluster, in ``ordered(width)``'s order for the cluster's width:
     ``workers``, or for a running scheduler given none the workers it has now."""
     from distributed import Client, as_completed  # lazily: the [studies] extra
@@ -365,12 +422,27 @@ def _execute_dask(ordered, study_dir, man, scheduler, workers, threads_per_run, 
             rank = 2 * (len(todo) - i)
             dg = r.scenario.bed_digest()
             if dg not in beds:
-                beds[dg] = client.submit(bed_task, r.scenario.to_toml(), threads,
-                                         key=f"bed-{dg}", pure=False, priority=rank + 1)
+                beds[dg] = client.submit(
+                    bed_task,
+                    r.scenario.to_toml(),
+                    threads,
+                    key=f"bed-{dg}",
+                    pure=False,
+                    priority=rank + 1,
+                )
             after = [beds[dg]]
-            fut = client.submit(run_task, r.scenario.to_toml(), _ckpt(study_dir, r, backend),
-                                threads, backend, *after, key=f"run-{r.key}", pure=False,
-                                retries=0, priority=rank)
+            fut = client.submit(
+                run_task,
+                r.scenario.to_toml(),
+                _ckpt(study_dir, r, backend),
+                threads,
+                backend,
+                *after,
+                key=f"run-{r.key}",
+                pure=False,
+                retries=0,
+                priority=rank,
+            )
             futures[fut] = r
         for fut in as_completed(list(futures)):
             r = futures[fut]

@@ -39,9 +39,7 @@ import numpy as np
 
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario, preset
-from graindrag.studies import analysis
-from graindrag.studies import report
-from graindrag.studies import thesis_figures
+from graindrag.studies import analysis, report, thesis_figures
 from graindrag.studies.base import Page, Study
 from graindrag.studies.collect import StudyFolder, sweep_wall
 from graindrag.studies.plan import STIFF_DT_S, VARIANTS, Run, scale_of, slug
@@ -52,16 +50,17 @@ PARTS = ("steady", "vertical", "unsteady", "parametric")
 
 # ================================================================== runs
 
+
 @dataclass(frozen=True)
 class ThesisScale:
     name: str
     bed_preset: str
     steady_froude: tuple[float, ...]
-    travel_D: float                          # travel of steady runs, intruder diameters
+    travel_D: float  # travel of steady runs, intruder diameters
     accelerations_m_per_s2: tuple[float, ...]
     parametric_accelerations_m_per_s2: tuple[float, ...]
     parametric_steady_froude: tuple[float, ...]
-    vertical_bed_d: tuple[float, float, float]    # length x, length z, height in d_p
+    vertical_bed_d: tuple[float, float, float]  # length x, length z, height in d_p
     vertical_speeds_m_per_s: tuple[float, ...]
     initial_froude: float = 0.01
     unsteady_froude_max: float = 1.5
@@ -80,45 +79,63 @@ class ThesisScale:
 
 
 SCALES = {
-    "tiny": ThesisScale("tiny", "tiny", steady_froude=(0.3, 1.0, 3.0), travel_D=0.3,
-                        # (CI time: the baseline's a = 1 ramp, the scale's slowest, and the
-                        # variants' Fr = 1 runs left out)
-                        accelerations_m_per_s2=(5.0, 10.0),
-                        # one acceleration per variant (its a = 1 run, ~17,500 steps, was the
-                        # slowest of the scale's runs)
-                        parametric_accelerations_m_per_s2=(10.0,),
-                        parametric_steady_froude=(3.0,),
-                        # (0.4 m/s: the push at 0.1 m/s was the scale's slowest run, 76 s, and
-                        # 0.2 m/s the next, 20 % of the scale's particle-steps: CI time)
-                        vertical_bed_d=(26, 26, 16), vertical_speeds_m_per_s=(0.4,),
-                        unsteady_froude_max=1.0, settle_time_s=0.005,
-                        record_every_steps=50, vertical_record_every_steps=25,
-                        # a smoke test of the pipeline: the immersed bed settles for
-                        # settle_time_s only (to 10 % of a Fr = 0.01 intruder, 0.086 mm/s, would
-                        # take ~0.4 s of settling per accelerating run)
-                        settle_speed_fraction=0.0,
-                        # the smoke test's beds settle to 1e-5 m_p g d_p and 3 mm/s: 20,000
-                        # steps instead of 28,000 for the same packing (0.5998 both); the
-                        # intruder keeps the default 0.05 s growth (grown in 0.01 - 0.03 s it
-                        # left a void or a pushed bed: F* = 0 or -220 over the first 0.02 Fr)
-                        bed_settle_kinetic_fraction=1e-5, bed_settle_speed_m_per_s=3e-3,
-                        # the growth (5,500 of a run's 5,750-10,300 steps, 18,300 of the stiff
-                        # variant's) once per bed: the baseline's five runs and each variant's
-                        # two start from one immersion (CI time)
-                        shared_immersion=True),
-    "small": ThesisScale("small", "small", steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
-                         travel_D=1.0, accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
-                         parametric_accelerations_m_per_s2=(1.0, 10.0),
-                         parametric_steady_froude=(0.3, 1.0, 3.0),
-                         vertical_bed_d=(26, 26, 40), vertical_speeds_m_per_s=(0.05, 0.2)),
-    "thesis": ThesisScale("thesis", "thesis",
-                          steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
-                          travel_D=1.0,
-                          accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
-                          parametric_accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
-                          parametric_steady_froude=(0.01, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0),
-                          vertical_bed_d=(80, 80, 140),
-                          vertical_speeds_m_per_s=(0.05, 0.1, 0.2, 0.5)),
+    "tiny": ThesisScale(
+        "tiny",
+        "tiny",
+        steady_froude=(0.3, 1.0, 3.0),
+        travel_D=0.3,
+        # (CI time: the baseline's a = 1 ramp, the scale's slowest, and the
+        # variants' Fr = 1 runs left out)
+        accelerations_m_per_s2=(5.0, 10.0),
+        # one acceleration per variant (its a = 1 run, ~17,500 steps, was the
+        # slowest of the scale's runs)
+        parametric_accelerations_m_per_s2=(10.0,),
+        parametric_steady_froude=(3.0,),
+        # (0.4 m/s: the push at 0.1 m/s was the scale's slowest run, 76 s, and
+        # 0.2 m/s the next, 20 % of the scale's particle-steps: CI time)
+        vertical_bed_d=(26, 26, 16),
+        vertical_speeds_m_per_s=(0.4,),
+        unsteady_froude_max=1.0,
+        settle_time_s=0.005,
+        record_every_steps=50,
+        vertical_record_every_steps=25,
+        # a smoke test of the pipeline: the immersed bed settles for
+        # settle_time_s only (to 10 % of a Fr = 0.01 intruder, 0.086 mm/s, would
+        # take ~0.4 s of settling per accelerating run)
+        settle_speed_fraction=0.0,
+        # the smoke test's beds settle to 1e-5 m_p g d_p and 3 mm/s: 20,000
+        # steps instead of 28,000 for the same packing (0.5998 both); the
+        # intruder keeps the default 0.05 s growth (grown in 0.01 - 0.03 s it
+        # left a void or a pushed bed: F* = 0 or -220 over the first 0.02 Fr)
+        bed_settle_kinetic_fraction=1e-5,
+        bed_settle_speed_m_per_s=3e-3,
+        # the growth (5,500 of a run's 5,750-10,300 steps, 18,300 of the stiff
+        # variant's) once per bed: the baseline's five runs and each variant's
+        # two start from one immersion (CI time)
+        shared_immersion=True,
+    ),
+    "small": ThesisScale(
+        "small",
+        "small",
+        steady_froude=(0.03, 0.1, 0.3, 1.0, 3.0, 10.0),
+        travel_D=1.0,
+        accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
+        parametric_accelerations_m_per_s2=(1.0, 10.0),
+        parametric_steady_froude=(0.3, 1.0, 3.0),
+        vertical_bed_d=(26, 26, 40),
+        vertical_speeds_m_per_s=(0.05, 0.2),
+    ),
+    "thesis": ThesisScale(
+        "thesis",
+        "thesis",
+        steady_froude=(0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0),
+        travel_D=1.0,
+        accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
+        parametric_accelerations_m_per_s2=(0.1, 0.5, 1.0, 5.0, 10.0),
+        parametric_steady_froude=(0.01, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0),
+        vertical_bed_d=(80, 80, 140),
+        vertical_speeds_m_per_s=(0.05, 0.1, 0.2, 0.5),
+    ),
 }
 
 
@@ -128,21 +145,33 @@ def scale(name: str) -> ThesisScale:
 
 def base_scenario(sc: ThesisScale) -> Scenario:
     base = preset(sc.bed_preset)
-    changes = dict(motion={"settle_time_s": sc.settle_time_s,
-                           "settle_speed_fraction": sc.settle_speed_fraction},
-                   output={"record_every_steps": sc.record_every_steps,
-                           "checkpoint_every_s": 120.0})
-    bed = {k: v for k, v in (("settle_kinetic_fraction", sc.bed_settle_kinetic_fraction),
-                             ("settle_speed_m_per_s", sc.bed_settle_speed_m_per_s))
-           if v is not None}
+    changes = dict(
+        motion={
+            "settle_time_s": sc.settle_time_s,
+            "settle_speed_fraction": sc.settle_speed_fraction,
+        },
+        output={"record_every_steps": sc.record_every_steps, "checkpoint_every_s": 120.0},
+    )
+    bed = {
+        k: v
+        for k, v in (
+            ("settle_kinetic_fraction", sc.bed_settle_kinetic_fraction),
+            ("settle_speed_m_per_s", sc.bed_settle_speed_m_per_s),
+        )
+        if v is not None
+    }
     if bed:
         changes["bed"] = bed
     if sc.shared_immersion:
         if sc.settle_speed_fraction != 0:
-            raise ConfigError("shared_immersion", True, "the settle would depend on each "
-                              "run's speed (settle_speed_fraction > 0)")
-        changes["motion"]["settle_reference_speed_m_per_s"] = \
-            base.velocity_for_froude(sc.initial_froude)
+            raise ConfigError(
+                "shared_immersion",
+                True,
+                "the settle would depend on each run's speed (settle_speed_fraction > 0)",
+            )
+        changes["motion"]["settle_reference_speed_m_per_s"] = base.velocity_for_froude(
+            sc.initial_froude
+        )
     return base.with_changes(**changes)
 
 
@@ -151,7 +180,7 @@ def variant_scenario(sc: ThesisScale, variant: str) -> Scenario:
     change = VARIANTS[variant]
     if not change:
         return base
-    sections = {"grains": change}   # the variant pours its own bed
+    sections = {"grains": change}  # the variant pours its own bed
     if "stiffness_normal_N_per_m" in change:
         sections["numerics"] = {"dt_s": STIFF_DT_S}
     return base.with_changes(name=f"{base.name}-{slug(variant)}", **sections)
@@ -163,15 +192,21 @@ def steady_runs(sc: ThesisScale, variant="baseline", froude=None, study="steady"
     runs = []
     for fr in froude or sc.steady_froude:
         v = base.velocity_for_froude(fr)
-        s = base.with_changes(name=f"{base.name}-steady-Fr{fr:g}",
-                              motion={"kind": "steady", "velocity_m_per_s": v,
-                                      "travel_m": sc.travel_D * D})
+        s = base.with_changes(
+            name=f"{base.name}-steady-Fr{fr:g}",
+            motion={"kind": "steady", "velocity_m_per_s": v, "travel_m": sc.travel_D * D},
+        )
         runs.append(Run(study, variant, f"Fr = {fr:g}", s, {"froude": fr, "acceleration": 0.0}))
     return runs
 
 
-def accelerating_runs(sc: ThesisScale, variant="baseline", accelerations=None,
-                      study="unsteady", lead_in_D: float = 0.0) -> list[Run]:
+def accelerating_runs(
+    sc: ThesisScale,
+    variant="baseline",
+    accelerations=None,
+    study="unsteady",
+    lead_in_D: float = 0.0,
+) -> list[Run]:
     """Accelerating runs from Fr = initial_froude; with ``lead_in_D`` > 0 the intruder
     first moves that many diameters at the initial speed (a steady lead-in, so that the
     acceleration starts from an established drag rather than from rest)."""
@@ -189,14 +224,26 @@ def accelerating_runs(sc: ThesisScale, variant="baseline", accelerations=None,
         # sample often enough that Fr grows by at most 0.002 between samples
         dfr_per_step = base.froude(a * base.numerics.dt_s)
         every = int(min(sc.record_every_steps, max(1, 0.002 / dfr_per_step)))
-        s = base.with_changes(name=f"{base.name}-accelerating-a{a:g}",
-                              motion={"kind": "accelerating", "initial_velocity_m_per_s": v0,
-                                      "acceleration_m_per_s2": a, "travel_m": travel,
-                                      "lead_in_m": lead},
-                              output={"record_every_steps": every})
-        runs.append(Run(study, variant, f"a = {a:g} m/s2", s,
-                        {"acceleration": a, "initial_froude": sc.initial_froude,
-                         "lead_in_D": lead_in_D}))
+        s = base.with_changes(
+            name=f"{base.name}-accelerating-a{a:g}",
+            motion={
+                "kind": "accelerating",
+                "initial_velocity_m_per_s": v0,
+                "acceleration_m_per_s2": a,
+                "travel_m": travel,
+                "lead_in_m": lead,
+            },
+            output={"record_every_steps": every},
+        )
+        runs.append(
+            Run(
+                study,
+                variant,
+                f"a = {a:g} m/s2",
+                s,
+                {"acceleration": a, "initial_froude": sc.initial_froude, "lead_in_D": lead_in_D},
+            )
+        )
     return runs
 
 
@@ -213,7 +260,8 @@ def vertical_runs(sc: ThesisScale) -> list[Run]:
             bed={"length_x_m": lx, "length_z_m": lz, "height_m": h},
             intruder={"depth_m": 0.5 * D},
             motion={"kind": "vertical", "velocity_m_per_s": v, "travel_m": travel},
-            output={"record_every_steps": sc.vertical_record_every_steps})
+            output={"record_every_steps": sc.vertical_record_every_steps},
+        )
         runs.append(Run("vertical", "baseline", f"v = {v:g} m/s", s, {"velocity": v}))
     return runs
 
@@ -233,14 +281,19 @@ def runs(name: str, scale_name: str, lead_in_D: float = 0.0) -> list[Run]:
             out += accelerating_runs(sc, lead_in_D=lead_in_D) + steady_runs(sc, study="unsteady")
         elif n == "parametric":
             for variant in VARIANTS:
-                out += accelerating_runs(sc, variant, sc.parametric_accelerations_m_per_s2,
-                                         study="parametric", lead_in_D=lead_in_D)
-                out += steady_runs(sc, variant, sc.parametric_steady_froude,
-                                   study="parametric")
+                out += accelerating_runs(
+                    sc,
+                    variant,
+                    sc.parametric_accelerations_m_per_s2,
+                    study="parametric",
+                    lead_in_D=lead_in_D,
+                )
+                out += steady_runs(sc, variant, sc.parametric_steady_froude, study="parametric")
     return out
 
 
 # ============================================================== summary
+
 
 def steady_table(entries) -> dict:
     """Steady F* per Froude number (sorted) and the hinge fit."""
@@ -250,8 +303,9 @@ def steady_table(entries) -> dict:
         rows.append(dict(froude=e.params["froude"], key=e.key, **sv))
     if not rows:
         return dict(rows=[], fit=None)
-    fit = analysis.steady_fit([r["froude"] for r in rows], [r["mean"] for r in rows],
-                              [r["se"] for r in rows])
+    fit = analysis.steady_fit(
+        [r["froude"] for r in rows], [r["mean"] for r in rows], [r["se"] for r in rows]
+    )
     return dict(rows=rows, fit=fit)
 
 
@@ -282,10 +336,19 @@ def unsteady_table(acc_entries, steady) -> dict:
             f001, how = low["mean"], "mean of F' over Fr < 0.02 (fit ill-determined)"
         else:
             f001, how = float("nan"), "fit ill-determined, < 2 samples below Fr = 0.02"
-        out[a] = dict(key=e.key, froude=fr, f_prime=fp, binned=binned, fit=fit, low=low,
-                      fit_at_001=fit001, f_prime_001=f001, f_prime_001_how=how,
-                      displacement_m=e.ds["displacement_m"].values[accelerating],
-                      froude_max=float(fr.max()))
+        out[a] = dict(
+            key=e.key,
+            froude=fr,
+            f_prime=fp,
+            binned=binned,
+            fit=fit,
+            low=low,
+            fit_at_001=fit001,
+            f_prime_001=f001,
+            f_prime_001_how=how,
+            displacement_m=e.ds["displacement_m"].values[accelerating],
+            froude_max=float(fr.max()),
+        )
     return out
 
 
@@ -301,19 +364,33 @@ def summarize(study: StudyFolder) -> dict:
     for e in study.select(study="vertical"):
         sc = e.scenario
         z, f = analysis.vertical_profile(e.ds, sc.intruder_radius_m, sc.grains.diameter_m)
-        vert.append(dict(key=e.key, velocity=e.params["velocity"], z=z, f=f,
-                         fit=analysis.power_law_fit(z, f),
-                         z_all=(e.ds["depth_m"].values + sc.intruder_radius_m)
-                         / sc.grains.diameter_m, f_all=e.ds["drag_star"].values))
+        vert.append(
+            dict(
+                key=e.key,
+                velocity=e.params["velocity"],
+                z=z,
+                f=f,
+                fit=analysis.power_law_fit(z, f),
+                z_all=(e.ds["depth_m"].values + sc.intruder_radius_m) / sc.grains.diameter_m,
+                f_all=e.ds["drag_star"].values,
+            )
+        )
     s["vertical"] = vert
     ex = [v["fit"]["exponent"] for v in vert if np.isfinite(v["fit"]["exponent"])]
-    s["vertical_exponent"] = (float(np.mean(ex)), float(np.std(ex, ddof=1) / np.sqrt(len(ex)))
-                              if len(ex) > 1 else float("nan")) if ex else (np.nan, np.nan)
+    s["vertical_exponent"] = (
+        (
+            float(np.mean(ex)),
+            float(np.std(ex, ddof=1) / np.sqrt(len(ex))) if len(ex) > 1 else float("nan"),
+        )
+        if ex
+        else (np.nan, np.nan)
+    )
     # unsteady and parametric, per variant -------------------------------------
     variants = {}
     for var in dict.fromkeys(e.variant for e in study.entries):
-        st = steady_table(list({e.key: e for e in study.select(variant=var, kind="steady")}
-                               .values()))
+        st = steady_table(
+            list({e.key: e for e in study.select(variant=var, kind="steady")}.values())
+        )
         acc = list({e.key: e for e in study.select(variant=var, kind="accelerating")}.values())
         variants[var] = dict(steady=st, unsteady=unsteady_table(acc, st))
     s["variants"] = variants
@@ -339,14 +416,29 @@ def reductions(variants) -> list[dict]:
             f1, how1 = fprime(v1, a)
             f2, how2 = fprime(v2, a)
             # (an F' fitted to 0 at Fr = 0.01, as a tiny run's can be, has no reduction)
-            ours = 100 * (f1 - f2) / f1 if np.isfinite(f1) and np.isfinite(f2) and f1 != 0 \
-                else np.nan
-            rows.append(dict(change=f"{v1} -> {v2}", acceleration=a, thesis_percent=theirs,
-                             ours_percent=ours, how=how1 if how1 == how2 else f"{how1} / {how2}"))
+            ours = (
+                100 * (f1 - f2) / f1 if np.isfinite(f1) and np.isfinite(f2) and f1 != 0 else np.nan
+            )
+            rows.append(
+                dict(
+                    change=f"{v1} -> {v2}",
+                    acceleration=a,
+                    thesis_percent=theirs,
+                    ours_percent=ours,
+                    how=how1 if how1 == how2 else f"{how1} / {how2}",
+                )
+            )
     var, a, theirs = analysis.THESIS_MAX_REDUCTION
     f, how = fprime(var, a)
-    rows.append(dict(change=f"{var}: below steady", acceleration=a, thesis_percent=theirs,
-                     ours_percent=100 * (1 - f) if np.isfinite(f) else np.nan, how=how))
+    rows.append(
+        dict(
+            change=f"{var}: below steady",
+            acceleration=a,
+            thesis_percent=theirs,
+            ours_percent=100 * (1 - f) if np.isfinite(f) else np.nan,
+            how=how,
+        )
+    )
     return rows
 
 
@@ -358,21 +450,33 @@ def fields(study: StudyFolder, s) -> dict:
         # the thesis's Fig 3-9 inset is at 0.1 m/s
         e = min(steady.values(), key=lambda e: abs(e.scenario.motion.velocity_m_per_s - 0.1))
         sc = e.scenario
-        out["slice"] = dict(key=e.key, label=e.label, speed=sc.motion.velocity_m_per_s,
-                            **analysis.zone_of_influence(e.ds, sc.motion.velocity_m_per_s,
-                                                         sc.intruder.diameter_m,
-                                                         sc.grains.diameter_m))
+        out["slice"] = dict(
+            key=e.key,
+            label=e.label,
+            speed=sc.motion.velocity_m_per_s,
+            **analysis.zone_of_influence(
+                e.ds, sc.motion.velocity_m_per_s, sc.intruder.diameter_m, sc.grains.diameter_m
+            ),
+        )
         slowest = min(steady.values(), key=lambda e: e.params["froude"])
         out["comoving_steady"] = slowest.key
     fab = []
-    cand = list(steady.values()) + list({e.key: e for e in study.select(
-        variant="baseline", kind="accelerating")}.values())
+    cand = list(steady.values()) + list(
+        {e.key: e for e in study.select(variant="baseline", kind="accelerating")}.values()
+    )
     for e in cand:
         if "contact_normal" not in e.ds:  # LAMMPS runs carry no contact network
             continue
         f = analysis.fabric(e.ds["contact_normal"].values, e.ds["contact_normal_force_N"].values)
-        fab.append(dict(key=e.key, label=e.label, kind=e.scenario.motion.kind,
-                        froude_end=float(e.ds["froude"].values[-1]), **f))
+        fab.append(
+            dict(
+                key=e.key,
+                label=e.label,
+                kind=e.scenario.motion.kind,
+                froude_end=float(e.ds["froude"].values[-1]),
+                **f,
+            )
+        )
     out["fabric"] = fab
     return out
 
@@ -380,20 +484,25 @@ def fields(study: StudyFolder, s) -> dict:
 # =============================================================== report
 
 SCALE_NOTES = {
-    "tiny": ("Scale tiny: a 26 x 26 x 10 d_p bed (the intruder only 5 d_p below the surface), "
-             "0.3 diameters of travel, accelerations up to Fr = 1 and few points per curve. "
-             "It checks that every study, fit and figure works; its numbers are not expected "
-             "to match the thesis."),
-    "small": ("Scale small: a 48 x 26 x 24 d_p bed (the thesis's: 160 x 65 x 40), vertical bed "
-              "26 x 26 x 40 d_p (thesis: 80 x 80 x 140), fewer Froude numbers and "
-              "accelerations, parametric variants on the baseline bed."),
+    "tiny": (
+        "Scale tiny: a 26 x 26 x 10 d_p bed (the intruder only 5 d_p below the surface), "
+        "0.3 diameters of travel, accelerations up to Fr = 1 and few points per curve. "
+        "It checks that every study, fit and figure works; its numbers are not expected "
+        "to match the thesis."
+    ),
+    "small": (
+        "Scale small: a 48 x 26 x 24 d_p bed (the thesis's: 160 x 65 x 40), vertical bed "
+        "26 x 26 x 40 d_p (thesis: 80 x 80 x 140), fewer Froude numbers and "
+        "accelerations, parametric variants on the baseline bed."
+    ),
     "thesis": "Scale thesis: the thesis's beds and sweeps.",
 }
 
 
 def _fmt(x, spec=".3g"):
-    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else \
-        format(x, spec)
+    return (
+        "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+    )
 
 
 def _verdict(ours, theirs, se=None, rel=0.1):
@@ -411,19 +520,36 @@ def comparison_rows(s) -> list[dict]:
     rows = []
     n, se = s["vertical_exponent"]
     v, c = _verdict(n, analysis.THESIS_EXPONENT, se)
-    rows.append(dict(what="vertical penetration exponent n (F ~ z^n)", thesis="1.3",
-                     ours=f"{_fmt(n)} +- {_fmt(se)}", verdict=v, cls=c))
+    rows.append(
+        dict(
+            what="vertical penetration exponent n (F ~ z^n)",
+            thesis="1.3",
+            ours=f"{_fmt(n)} +- {_fmt(se)}",
+            verdict=v,
+            cls=c,
+        )
+    )
     st = s["steady"]
     if st["fit"]:
         f = st["fit"]
-        rows.append(dict(what="steady plateau F0 (Fr < 1)", thesis="constant (no value given)",
-                         ours=f"{_fmt(f['plateau'])} +- {_fmt(f['plateau_se'])}",
-                         verdict="-", cls=""))
-        rows.append(dict(what="steady slope dF*/dFr above Fr = 1",
-                         thesis="linear increase (no value given)",
-                         ours=f"{_fmt(f['slope'])} +- {_fmt(f['slope_se'])}",
-                         verdict="increases" if f["slope"] > 0 else "DOES NOT INCREASE",
-                         cls="ok" if f["slope"] > 0 else "bad"))
+        rows.append(
+            dict(
+                what="steady plateau F0 (Fr < 1)",
+                thesis="constant (no value given)",
+                ours=f"{_fmt(f['plateau'])} +- {_fmt(f['plateau_se'])}",
+                verdict="-",
+                cls="",
+            )
+        )
+        rows.append(
+            dict(
+                what="steady slope dF*/dFr above Fr = 1",
+                thesis="linear increase (no value given)",
+                ours=f"{_fmt(f['slope'])} +- {_fmt(f['slope_se'])}",
+                verdict="increases" if f["slope"] > 0 else "DOES NOT INCREASE",
+                cls="ok" if f["slope"] > 0 else "bad",
+            )
+        )
     base = s["variants"].get("baseline", {}).get("unsteady", {})
     for a, (ta, tb, tc) in analysis.THESIS_TABLE_4_1.items():
         theirs = ta * 0.01**tb + tc
@@ -431,9 +557,15 @@ def comparison_rows(s) -> list[dict]:
         ours = u["f_prime_001"] if u else None
         v, c = _verdict(ours, theirs)
         how = u["f_prime_001_how"] if u else "not run at this scale"
-        rows.append(dict(what=f"F'(Fr = 0.01) at a = {a:g} m/s2 (thesis: its Table 4-1 fit; "
-                              f"ours: {how})",
-                         thesis=f"{theirs:.3f}", ours=_fmt(ours), verdict=v, cls=c))
+        rows.append(
+            dict(
+                what=f"F'(Fr = 0.01) at a = {a:g} m/s2 (thesis: its Table 4-1 fit; ours: {how})",
+                thesis=f"{theirs:.3f}",
+                ours=_fmt(ours),
+                verdict=v,
+                cls=c,
+            )
+        )
     return rows
 
 
@@ -448,9 +580,17 @@ def _reduction_rows(s):
             ok = abs(diff) <= max(1.0, 0.25 * abs(r["thesis_percent"]))
             v = "agrees (within 1 point or 25 %)" if ok else f"DISAGREES by {diff:+.1f} points"
             c = "ok" if ok else "bad"
-        out.append(dict(change=r["change"], acceleration=f"{r['acceleration']:g}",
-                        thesis=f"{r['thesis_percent']:.1f}", ours=_fmt(ours, ".1f"),
-                        how=r["how"], verdict=v, cls=c))
+        out.append(
+            dict(
+                change=r["change"],
+                acceleration=f"{r['acceleration']:g}",
+                thesis=f"{r['thesis_percent']:.1f}",
+                ours=_fmt(ours, ".1f"),
+                how=r["how"],
+                verdict=v,
+                cls=c,
+            )
+        )
     return out
 
 
@@ -461,15 +601,28 @@ def _fit_rows(s):
         for a, u in sorted(d["unsteady"].items()):
             f = u["fit"]
             t = analysis.THESIS_TABLE_4_1.get(a)
-            pm = (lambda k: f"{f[k]:.4g} +- {f[k + '_se']:.2g}") if np.isfinite(f["a"]) else \
-                (lambda k: "fit failed")
-            rows.append(dict(acc=f"{a:g}", a=pm("a"), b=pm("b"), c=pm("c"),
-                             f001=_fmt(u["fit_at_001"]),
-                             low=f"{_fmt(u['low']['mean'])} +- {_fmt(u['low']['se'], '.2g')}",
-                             frmax=_fmt(u["froude_max"]),
-                             thesis=(f"{t[0]}, {t[1]}, {t[2]} ({t[0] * 0.01**t[1] + t[2]:.3f})"
-                                     if t and var == "baseline" else "-")
-                             + ("" if f["ok"] else f"; ours: {f['reason']}")))
+            pm = (
+                (lambda k: f"{f[k]:.4g} +- {f[k + '_se']:.2g}")
+                if np.isfinite(f["a"])
+                else (lambda k: "fit failed")
+            )
+            rows.append(
+                dict(
+                    acc=f"{a:g}",
+                    a=pm("a"),
+                    b=pm("b"),
+                    c=pm("c"),
+                    f001=_fmt(u["fit_at_001"]),
+                    low=f"{_fmt(u['low']['mean'])} +- {_fmt(u['low']['se'], '.2g')}",
+                    frmax=_fmt(u["froude_max"]),
+                    thesis=(
+                        f"{t[0]}, {t[1]}, {t[2]} ({t[0] * 0.01 ** t[1] + t[2]:.3f})"
+                        if t and var == "baseline"
+                        else "-"
+                    )
+                    + ("" if f["ok"] else f"; ours: {f['reason']}"),
+                )
+            )
         if rows:
             fits[var] = rows
     return fits
@@ -533,33 +686,61 @@ def page(s, folder: StudyFolder) -> Page:
             continue
         seen.add(e.key)
         t = man.get("timings", {}).get(e.key, {})
-        timing = f"({t['wall_s']:.0f} s)" if "wall_s" in t else \
-            (f"(FAILED: {t['error']})" if "error" in t else "(not run)")
-        runs_.append(dict(key=e.key, study=e.study, variant=e.variant, label=e.label,
-                          timing=timing, toml=e.scenario.to_toml()))
+        timing = (
+            f"({t['wall_s']:.0f} s)"
+            if "wall_s" in t
+            else (f"(FAILED: {t['error']})" if "error" in t else "(not run)")
+        )
+        runs_.append(
+            dict(
+                key=e.key,
+                study=e.study,
+                variant=e.variant,
+                label=e.label,
+                timing=timing,
+                toml=e.scenario.to_toml(),
+            )
+        )
     missing = s["missing"]
-    head = (f"<p>graindrag {escape(str(man.get('graindrag_version')))}; {len(seen)} runs "
-            f"({len(seen) - len(missing)} with results"
-            + (f",\n<span class=\"bad\">{len(missing)} missing: {escape(', '.join(missing))}"
-               "</span>" if missing else "")
-            + f");\nmachine: {escape(report.machine(man))}; sweep wall time "
-            f"{escape(sweep_wall(man.get('sweeps', []), 'min'))}.</p>\n"
-            f"<p>{escape(SCALE_NOTES.get(s['scale'], ''))}</p>")
-    data = dict(comparison=comparison_rows(s), steady=s["steady"]["rows"], fits=_fit_rows(s),
-                reductions=_reduction_rows(s),
-                vertical=[dict(v=f"{v['velocity']:g}", n=_fmt(v["fit"]["exponent"]),
-                               se=_fmt(v["fit"]["exponent_se"]), points=v["fit"]["points"])
-                          for v in s["vertical"]],
-                fabric=s["fields"].get("fabric", []))
-    return Page(title=f"study {s['name']}, scale {s['scale']}", header=head,
-                sections=[dict(title=t, html=_render(x, **data)) for t, x in SECTIONS.items()],
-                appendix=[dict(title="Runs", html=_render(RUNS, runs=runs_))])
+    head = (
+        f"<p>graindrag {escape(str(man.get('graindrag_version')))}; {len(seen)} runs "
+        f"({len(seen) - len(missing)} with results"
+        + (
+            f',\n<span class="bad">{len(missing)} missing: {escape(", ".join(missing))}</span>'
+            if missing
+            else ""
+        )
+        + f");\nmachine: {escape(report.machine(man))}; sweep wall time "
+        f"{escape(sweep_wall(man.get('sweeps', []), 'min'))}.</p>\n"
+        f"<p>{escape(SCALE_NOTES.get(s['scale'], ''))}</p>"
+    )
+    data = dict(
+        comparison=comparison_rows(s),
+        steady=s["steady"]["rows"],
+        fits=_fit_rows(s),
+        reductions=_reduction_rows(s),
+        vertical=[
+            dict(
+                v=f"{v['velocity']:g}",
+                n=_fmt(v["fit"]["exponent"]),
+                se=_fmt(v["fit"]["exponent_se"]),
+                points=v["fit"]["points"],
+            )
+            for v in s["vertical"]
+        ],
+        fabric=s["fields"].get("fabric", []),
+    )
+    return Page(
+        title=f"study {s['name']}, scale {s['scale']}",
+        header=head,
+        sections=[dict(title=t, html=_render(x, **data)) for t, x in SECTIONS.items()],
+        appendix=[dict(title="Runs", html=_render(RUNS, runs=runs_))],
+    )
 
 
 def figures(s, out) -> list:
     """The thesis's figures (``thesis_figures.draw_all``)."""
-    return [(name, p, c) for name, (p, c) in
-            thesis_figures.draw_all(s["_folder"], s, out).items()]
+    return [(name, p, c) for name, (p, c) in thesis_figures.draw_all(s["_folder"], s, out).items()]
 
 
 def _summarize(folder: StudyFolder) -> dict:
@@ -570,28 +751,53 @@ def summary_json(s) -> dict:
     """The report's numbers (no sample series): the steady table and fit, the vertical
     exponents, per variant the steady table and each acceleration's Eqn 4.2 fit and
     F'(0.01), the reductions beside the thesis's, and the fabric."""
-    unsteady_keys = ("key", "fit", "low", "fit_at_001", "f_prime_001", "f_prime_001_how",
-                     "froude_max")
-    return report.public(dict(
-        study=s["name"], scale=s["scale"], runs_missing=len(s["missing"]),
-        steady=s["steady"],
-        vertical=[dict(key=v["key"], velocity=v["velocity"], fit=v["fit"])
-                  for v in s["vertical"]],
-        vertical_exponent=dict(zip(("mean", "se"), s["vertical_exponent"])),
-        thesis_vertical_exponent=analysis.THESIS_EXPONENT,
-        variants={var: dict(steady=d["steady"],
-                            unsteady={a: {k: u[k] for k in unsteady_keys}
-                                      for a, u in d["unsteady"].items()})
-                  for var, d in s["variants"].items()},
-        reductions=s["reductions"], fabric=s["fields"].get("fabric", [])))
+    unsteady_keys = (
+        "key",
+        "fit",
+        "low",
+        "fit_at_001",
+        "f_prime_001",
+        "f_prime_001_how",
+        "froude_max",
+    )
+    return report.public(
+        dict(
+            study=s["name"],
+            scale=s["scale"],
+            runs_missing=len(s["missing"]),
+            steady=s["steady"],
+            vertical=[
+                dict(key=v["key"], velocity=v["velocity"], fit=v["fit"]) for v in s["vertical"]
+            ],
+            vertical_exponent=dict(zip(("mean", "se"), s["vertical_exponent"])),
+            thesis_vertical_exponent=analysis.THESIS_EXPONENT,
+            variants={
+                var: dict(
+                    steady=d["steady"],
+                    unsteady={
+                        a: {k: u[k] for k in unsteady_keys} for a, u in d["unsteady"].items()
+                    },
+                )
+                for var, d in s["variants"].items()
+            },
+            reductions=s["reductions"],
+            fabric=s["fields"].get("fabric", []),
+        )
+    )
 
 
 def _study(name: str, about: str) -> Study:
-    return Study(name=name, scales=SCALES,
-                 runs=lambda scale_name, lead_in_D=0.0: runs(name, scale_name, lead_in_D),
-                 summarize=_summarize, figures=figures, page=page, summary_json=summary_json,
-                 options=("lead_in_D",),
-                 about=about)
+    return Study(
+        name=name,
+        scales=SCALES,
+        runs=lambda scale_name, lead_in_D=0.0: runs(name, scale_name, lead_in_D),
+        summarize=_summarize,
+        figures=figures,
+        page=page,
+        summary_json=summary_json,
+        options=("lead_in_D",),
+        about=about,
+    )
 
 
 STUDIES = (

@@ -48,8 +48,14 @@ def fig3_9_velocity_slice(study, s, out):
     rel = ds["slice_position_m"].values / d
     v = np.linalg.norm(ds["slice_velocity_m_per_s"].values, axis=1) / f["speed"]
     fig, ax = plt.subplots(figsize=(8, 3.8), constrained_layout=True)
-    sca = ax.scatter(rel[:, 0], rel[:, 1], c=np.clip(v, 1e-3, None), s=14, cmap="inferno",
-                     norm=__import__("matplotlib.colors").colors.LogNorm(1e-3, 1.5))
+    sca = ax.scatter(
+        rel[:, 0],
+        rel[:, 1],
+        c=np.clip(v, 1e-3, None),
+        s=14,
+        cmap="inferno",
+        norm=__import__("matplotlib.colors").colors.LogNorm(1e-3, 1.5),
+    )
     ax.add_patch(plt.Circle((0, 0), 0.5 * D / d, color="tab:cyan", alpha=0.6))
     ax.add_patch(plt.Circle((0, 0), f["reach_D"] * D / d, fill=False, ls="--", color="k"))
     top = float(ds["frame_surface_height_m"]) / d
@@ -61,15 +67,20 @@ def fig3_9_velocity_slice(study, s, out):
     ax.set_xlabel("x - x_intruder (d_p)")
     ax.set_ylabel("y - y_intruder (d_p)")
     fig.colorbar(sca, ax=ax, label="|v| / v_intruder")
-    ax.set_title(f"Fig 3-9: |v| on the mid-plane slice, {e.label} (v = {f['speed']:.3g} m/s)\n"
-                 f"dashed: reach of |v| > {f['fraction']:g} v_intruder", fontsize=9)
+    ax.set_title(
+        f"Fig 3-9: |v| on the mid-plane slice, {e.label} (v = {f['speed']:.3g} m/s)\n"
+        f"dashed: reach of |v| > {f['fraction']:g} v_intruder",
+        fontsize=9,
+    )
     _save(fig, out, "fig3_9_velocity_slice")
-    return (f"Velocity magnitude of the grains within 0.5 d_p of the mid-plane through the "
-            f"intruder at the end of the steady run {e.label}. The zone where grains move faster "
-            f"than {f['fraction']:g} of the intruder reaches {f['reach_D']:.2f} D from its centre; "
-            f"the fastest grain of the top layer moves at {f['surface_speed_over_intruder']:.3g} "
-            f"of the intruder's speed (surface "
-            f"{'undisturbed' if f['surface_undisturbed'] else 'DISTURBED'} by this criterion).")
+    return (
+        f"Velocity magnitude of the grains within 0.5 d_p of the mid-plane through the "
+        f"intruder at the end of the steady run {e.label}. The zone where grains move faster "
+        f"than {f['fraction']:g} of the intruder reaches {f['reach_D']:.2f} D from its centre; "
+        f"the fastest grain of the top layer moves at {f['surface_speed_over_intruder']:.3g} "
+        f"of the intruder's speed (surface "
+        f"{'undisturbed' if f['surface_undisturbed'] else 'DISTURBED'} by this criterion)."
+    )
 
 
 def fig3_11_steady(s, out):
@@ -84,16 +95,23 @@ def fig3_11_steady(s, out):
     ax.errorbar(fr, m, yerr=e, fmt="o", capsize=3, label="graindrag (block averages)")
     x = np.logspace(np.log10(fr.min() / 1.5), np.log10(fr.max() * 1.5), 200)
     fit = st["fit"]
-    ax.plot(x, fit["model"](x), "k--", lw=1,
-            label=f"plateau {fit['plateau']:.1f}, slope {fit['slope']:.1f} above Fr = 1")
+    ax.plot(
+        x,
+        fit["model"](x),
+        "k--",
+        lw=1,
+        label=f"plateau {fit['plateau']:.1f}, slope {fit['slope']:.1f} above Fr = 1",
+    )
     ax.set_xscale("log")
     ax.set_xlabel("Fr = 2v / sqrt(gR)")
     ax.set_ylabel("F* = F / (m_p g)")
     ax.set_title("Fig 3-11: steady drag against Froude number")
     ax.legend()
     _save(fig, out, "fig3_11_steady_drag")
-    return ("Steady drag F* against Fr; each point is the mean after the MSER-5 start of the "
-            "steady part, with its batch-means standard error; dashed: F* = F0 + s max(Fr - 1, 0).")
+    return (
+        "Steady drag F* against Fr; each point is the mean after the MSER-5 start of the "
+        "steady part, with its batch-means standard error; dashed: F* = F0 + s max(Fr - 1, 0)."
+    )
 
 
 def fig3_13_vertical(s, out):
@@ -104,13 +122,19 @@ def fig3_13_vertical(s, out):
     for i, v in enumerate(sorted(s["vertical"], key=lambda v: v["velocity"])):
         c = plt.cm.viridis(0.1 + 0.7 * i / max(len(s["vertical"]) - 1, 1))
         ok = v["z_all"] > 0
-        ax.plot(v["z_all"][ok], np.clip(v["f_all"][ok], 1e-3, None), "-", color=c, lw=0.6,
-                alpha=0.4)
+        ax.plot(
+            v["z_all"][ok], np.clip(v["f_all"][ok], 1e-3, None), "-", color=c, lw=0.6, alpha=0.4
+        )
         ax.plot(v["z"], v["f"], "o", ms=3, color=c, label=f"v = {v['velocity']:g} m/s")
         fit = v["fit"]
         if np.isfinite(fit["exponent"]):
-            ax.plot(v["z"], fit["prefactor"] * v["z"] ** fit["exponent"], "--", color=c,
-                    label=f"  fit n = {fit['exponent']:.2f} +- {fit['exponent_se']:.2f}")
+            ax.plot(
+                v["z"],
+                fit["prefactor"] * v["z"] ** fit["exponent"],
+                "--",
+                color=c,
+                label=f"  fit n = {fit['exponent']:.2f} +- {fit['exponent_se']:.2f}",
+            )
     z = np.array([z for v in s["vertical"] for z in v["z"]])
     if z.size:
         zz = np.linspace(z.min(), z.max(), 10)
@@ -123,10 +147,12 @@ def fig3_13_vertical(s, out):
     ax.set_title("Fig 3-13: vertical penetration")
     ax.legend(fontsize=7)
     _save(fig, out, "fig3_13_vertical")
-    return ("Force on the intruder pushed down at constant speed against the depth of its lowest "
-            "point. Points: means over 1 d_p bins of the fully submerged range before the floor "
-            "is felt (lowest point more than 1 D above it), where the power law is fitted; thin "
-            "lines: the whole run.")
+    return (
+        "Force on the intruder pushed down at constant speed against the depth of its lowest "
+        "point. Points: means over 1 d_p bins of the fully submerged range before the floor "
+        "is felt (lowest point more than 1 D above it), where the power law is fitted; thin "
+        "lines: the whole run."
+    )
 
 
 def _unsteady_axes(ax, var, s, colors, fits=False):
@@ -139,11 +165,20 @@ def _unsteady_axes(ax, var, s, colors, fits=False):
         ax.errorbar(fr, fp, yerr=ep, fmt="s", color="k", ms=4, capsize=2, label="a = 0 (steady)")
     for a, d in sorted(u.items()):
         b = d["binned"]
-        ax.errorbar(b["froude"], b["mean"], yerr=b["se"], fmt="o", ms=3, capsize=2,
-                    color=colors[a], label=f"a = {a:g} m/s2")
+        ax.errorbar(
+            b["froude"],
+            b["mean"],
+            yerr=b["se"],
+            fmt="o",
+            ms=3,
+            capsize=2,
+            color=colors[a],
+            label=f"a = {a:g} m/s2",
+        )
         if fits and d["fit"]["ok"]:
-            x = np.logspace(np.log10(max(b["froude"].min(), 1e-3)), np.log10(b["froude"].max()),
-                            100)
+            x = np.logspace(
+                np.log10(max(b["froude"].min(), 1e-3)), np.log10(b["froude"].max()), 100
+            )
             ax.plot(x, analysis.power_model(d["fit"], x), ":", color=colors[a])
     ax.axhline(1.0, color="grey", lw=0.8)
     ax.set_xscale("log")
@@ -159,13 +194,18 @@ def fig4_1_unsteady(s, out, fits=False, name="fig4_1_unsteady"):
     fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
     _unsteady_axes(ax, "baseline", s, _acc_colors(u), fits=fits)
     ax.legend(fontsize=7)
-    ax.set_title("Fig 4-7: F' with the fits of Eqn 4.2" if fits else
-                 "Fig 4-1: accelerating intruders, F' against Fr")
+    ax.set_title(
+        "Fig 4-7: F' with the fits of Eqn 4.2"
+        if fits
+        else "Fig 4-1: accelerating intruders, F' against Fr"
+    )
     _save(fig, out, name)
     if fits:
         return "F' binned in Fr (points) with F' = a Fr^b + c fitted per acceleration (dotted)."
-    return ("F' = F*/F*_steady(Fr) of intruders accelerated from Fr = 0.01, binned in Fr (6 bins "
-            "per decade, batch-means errors); F*_steady from the steady fit of the same material.")
+    return (
+        "F' = F*/F*_steady(Fr) of intruders accelerated from Fr = 0.01, binned in Fr (6 bins "
+        "per decade, batch-means errors); F*_steady from the steady fit of the same material."
+    )
 
 
 def fig4_parametric(s, out, name):
@@ -192,8 +232,10 @@ def fig4_6_comoving(study, s, out):
     key = s["fields"].get("comoving_steady")
     if key:
         runs.append(next(e for e in study.entries if e.key == key))
-    runs += sorted({e.key: e for e in study.select(variant="baseline", kind="accelerating")}
-                   .values(), key=lambda e: e.params["acceleration"])
+    runs += sorted(
+        {e.key: e for e in study.select(variant="baseline", kind="accelerating")}.values(),
+        key=lambda e: e.params["acceleration"],
+    )
     if not runs:
         return None
     plt = _plt()
@@ -201,11 +243,22 @@ def fig4_6_comoving(study, s, out):
     for i, e in enumerate(runs):
         c = plt.cm.plasma(0.1 + 0.75 * i / max(len(runs) - 1, 1))
         ds = e.ds
-        for ax, xname, xs in ((axes[0], "time (s)", ds["time"].values),
-                              (axes[1], "displacement (D)", ds["displacement_m"].values
-                               / e.scenario.intruder.diameter_m)):
-            ax.plot(xs, ds["grains_comoving_50"].values, "-", color=c, lw=1.2,
-                    label=f"{e.label}" if ax is axes[0] else None)
+        for ax, xname, xs in (
+            (axes[0], "time (s)", ds["time"].values),
+            (
+                axes[1],
+                "displacement (D)",
+                ds["displacement_m"].values / e.scenario.intruder.diameter_m,
+            ),
+        ):
+            ax.plot(
+                xs,
+                ds["grains_comoving_50"].values,
+                "-",
+                color=c,
+                lw=1.2,
+                label=f"{e.label}" if ax is axes[0] else None,
+            )
             ax.plot(xs, ds["grains_comoving_25"].values, "--", color=c, lw=0.7)
             ax.set_xlabel(xname)
     axes[0].set_xscale("symlog", linthresh=1e-3)
@@ -213,9 +266,11 @@ def fig4_6_comoving(study, s, out):
     axes[0].legend(fontsize=7)
     fig.suptitle("Fig 4-6: grains moving with the intruder")
     _save(fig, out, "fig4_6_comoving")
-    return ("Number of grains whose velocity along the motion exceeds 50 % (solid) and 25 % "
-            "(dashed) of the intruder's, against time and against displacement, for the "
-            "slowest steady run and each accelerating run.")
+    return (
+        "Number of grains whose velocity along the motion exceeds 50 % (solid) and 25 % "
+        "(dashed) of the intruder's, against time and against displacement, for the "
+        "slowest steady run and each accelerating run."
+    )
 
 
 def fig_displacement(study, s, out):
@@ -231,15 +286,26 @@ def fig_displacement(study, s, out):
     for a, d in sorted(u.items()):
         e = next(e for e in study.entries if e.key == d["key"])
         D = e.scenario.intruder.diameter_m
-        ax.plot(d["displacement_m"] / D, d["f_prime"], "-", color=colors[a], lw=1,
-                label=f"a = {a:g} m/s2")
+        ax.plot(
+            d["displacement_m"] / D,
+            d["f_prime"],
+            "-",
+            color=colors[a],
+            lw=1,
+            label=f"a = {a:g} m/s2",
+        )
     model = st["fit"]["model"]
     for r in st["rows"]:
         e = next(e for e in study.entries if e.key == r["key"])
         D = e.scenario.intruder.diameter_m
         ds = e.ds
-        ax.plot(ds["displacement_m"].values / D, ds["drag_star"].values / model(r["froude"]),
-                color="grey", lw=0.7, alpha=0.7)
+        ax.plot(
+            ds["displacement_m"].values / D,
+            ds["drag_star"].values / model(r["froude"]),
+            color="grey",
+            lw=0.7,
+            alpha=0.7,
+        )
     ax.plot([], [], color="grey", label="steady runs from rest (each Fr)")
     ax.axhline(1, color="k", lw=0.6)
     ax.set_xlabel("intruder displacement (D)")
@@ -247,25 +313,34 @@ def fig_displacement(study, s, out):
     ax.set_title("Acceleration effect or start-up transient?")
     ax.legend(fontsize=7)
     _save(fig, out, "extra_f_prime_vs_displacement")
-    return ("F' against displacement for the accelerating runs (colours) and for the steady runs, "
-            "which also start from rest (grey): where the accelerating curves stay on the grey "
-            "band, the reduced drag is the build-up of drag after the start, not an effect of the "
-            "acceleration itself.")
+    return (
+        "F' against displacement for the accelerating runs (colours) and for the steady runs, "
+        "which also start from rest (grey): where the accelerating curves stay on the grey "
+        "band, the reduced drag is the build-up of drag after the start, not an effect of the "
+        "acceleration itself."
+    )
 
 
 def fig_force_chains(study, s, out):
-    steady = {e.key: e for e in study.select(variant="baseline", kind="steady")
-              if "contact_normal" in e.ds}
-    acc = {e.key: e for e in study.select(variant="baseline", kind="accelerating")
-           if "contact_normal" in e.ds}
+    steady = {
+        e.key: e
+        for e in study.select(variant="baseline", kind="steady")
+        if "contact_normal" in e.ds
+    }
+    acc = {
+        e.key: e
+        for e in study.select(variant="baseline", kind="accelerating")
+        if "contact_normal" in e.ds
+    }
     if not steady:
         return None
     plt = _plt()
     picks = [min(steady.values(), key=lambda e: e.params["froude"])]
     if acc:
         picks.append(max(acc.values(), key=lambda e: e.params["acceleration"]))
-    fig, axes = plt.subplots(1, len(picks), figsize=(5.5 * len(picks), 4.6),
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(picks), figsize=(5.5 * len(picks), 4.6), constrained_layout=True, squeeze=False
+    )
     for ax, e in zip(axes[0], picks):
         ds = e.ds
         d = e.scenario.grains.diameter_m
@@ -283,23 +358,29 @@ def fig_force_chains(study, s, out):
         for sel, alpha, col in ((~strong, 0.15, "grey"), (strong, 0.9, "tab:red")):
             pp, nn = p[m][sel], n[m][sel]
             segs = np.stack([pp[:, :2] - 0.5 * nn[:, :2], pp[:, :2] + 0.5 * nn[:, :2]], axis=1)
-            ax.add_collection(LineCollection(segs, linewidths=0.4 + 2.5 * fm[sel] / top,
-                                             colors=col, alpha=alpha))
+            ax.add_collection(
+                LineCollection(segs, linewidths=0.4 + 2.5 * fm[sel] / top, colors=col, alpha=alpha)
+            )
         ax.autoscale()
         ax.add_patch(plt.Circle((0, 0), 0.5 * D / d, color="tab:cyan", alpha=0.5))
         ax.set_aspect("equal")
         ax.set_xlabel("x (d_p, from the intruder)")
         ax.set_ylabel("y (d_p)")
         fab = analysis.fabric(ds["contact_normal"].values, ds["contact_normal_force_N"].values)
-        ax.set_title(f"{e.label} (end: Fr = {float(ds['froude'].values[-1]):.2g})\n"
-                     f"fabric anisotropy {fab['anisotropy']:.3f}, major axis "
-                     f"{fab['major_angle_deg']:.0f} deg", fontsize=8)
+        ax.set_title(
+            f"{e.label} (end: Fr = {float(ds['froude'].values[-1]):.2g})\n"
+            f"fabric anisotropy {fab['anisotropy']:.3f}, major axis "
+            f"{fab['major_angle_deg']:.0f} deg",
+            fontsize=8,
+        )
     fig.suptitle("Force chains around the intruder (red: above mean normal force)")
     _save(fig, out, "extra_force_chains")
-    return ("Contact network within 1 d_p of the mid-plane and 2 D of the intruder at the end of "
-            "a steady and an accelerating run, line width proportional to the normal force; "
-            "strong chains (force above the mean) in red, the rest faded. The fabric tensor is "
-            "weighted by normal force.")
+    return (
+        "Contact network within 1 d_p of the mid-plane and 2 D of the intruder at the end of "
+        "a steady and an accelerating run, line width proportional to the normal force; "
+        "strong chains (force above the mean) in red, the rest faded. The fabric tensor is "
+        "weighted by normal force."
+    )
 
 
 def fig3_2_contact_law(out):
@@ -321,9 +402,31 @@ def fig3_2_contact_law(out):
         if r >= d and v > 0:
             break
         if r < d:
-            f = hooke_history_law(r, 0.0, 0.0, r * r, d, v, 0.0, 0.0, 0.0, 0.0, 0.0, meff, kn,
-                                  kt, eta, m.tangential_damping_ratio, m.friction, False,
-                                  0.0, 0.0, 0.0, dt, False)[0]
+            f = hooke_history_law(
+                r,
+                0.0,
+                0.0,
+                r * r,
+                d,
+                v,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                meff,
+                kn,
+                kt,
+                eta,
+                m.tangential_damping_ratio,
+                m.friction,
+                False,
+                0.0,
+                0.0,
+                0.0,
+                dt,
+                False,
+            )[0]
         else:
             f = 0.0
         rows.append((d - r, f))
@@ -342,9 +445,31 @@ def fig3_2_contact_law(out):
     h = np.zeros(3)
     xs, ft = [], []
     for k in range(1000):
-        out_ = hooke_history_law(d - delta, 0.0, 0.0, (d - delta) ** 2, d, 0.0, 0.0, 1e-3, 0.0,
-                                 0.0, 0.0, meff, kn, kt, eta, m.tangential_damping_ratio,
-                                 m.friction, False, h[0], h[1], h[2], 1e-6, True)
+        out_ = hooke_history_law(
+            d - delta,
+            0.0,
+            0.0,
+            (d - delta) ** 2,
+            d,
+            0.0,
+            0.0,
+            1e-3,
+            0.0,
+            0.0,
+            0.0,
+            meff,
+            kn,
+            kt,
+            eta,
+            m.tangential_damping_ratio,
+            m.friction,
+            False,
+            h[0],
+            h[1],
+            h[2],
+            1e-6,
+            True,
+        )
         h = np.array(out_[6:9])
         xs.append((k + 1) * 1e-9)
         ft.append(-out_[2])
@@ -356,19 +481,29 @@ def fig3_2_contact_law(out):
     a2.legend()
     fig.suptitle("Fig 3-2: the linear spring-dashpot law (thesis grain, one contact)")
     _save(fig, out, "fig3_2_contact_law")
-    return ("The contact law evaluated by the very function the engine compiles: the normal "
-            "force through a head-on collision (hysteresis from the dashpot), and the tangential "
-            "force of a contact sheared at constant speed, growing with the spring until the "
-            "Coulomb cap mu F_n holds it.")
+    return (
+        "The contact law evaluated by the very function the engine compiles: the normal "
+        "force through a head-on collision (hysteresis from the dashpot), and the tangential "
+        "force of a contact sheared at constant speed, growing with the spring until the "
+        "Coulomb cap mu F_n holds it."
+    )
 
 
 def _setup_axes(ax, x, r, lx, ly_top, centre, R, d, plane, title):
     from matplotlib.collections import EllipseCollection  # lazily: the [studies] extra
 
     a, b = plane
-    ec = EllipseCollection(2 * r / d, 2 * r / d, 0, units="xy", offsets=x[:, [a, b]] / d,
-                           transOffset=ax.transData, facecolors=plt_color(x[:, 1] / ly_top),
-                           edgecolors="none", alpha=0.8)
+    ec = EllipseCollection(
+        2 * r / d,
+        2 * r / d,
+        0,
+        units="xy",
+        offsets=x[:, [a, b]] / d,
+        transOffset=ax.transData,
+        facecolors=plt_color(x[:, 1] / ly_top),
+        edgecolors="none",
+        alpha=0.8,
+    )
     ax.add_collection(ec)
     import matplotlib.pyplot as plt  # lazily: the [studies] extra
 
@@ -401,34 +536,61 @@ def fig_setup(study, out, kind, name, figno):
     x, r = st.position_m[:-1], st.radius_m[:-1]
     top = rep["free_surface_m"]
     near = np.abs(x[:, 2] - centre[2]) < 0.5 * d
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True,
-                                 gridspec_kw={"width_ratios": [sc.bed.length_x_m,
-                                                               sc.bed.length_z_m]})
-    _setup_axes(a1, x[near], r[near], sc.bed.length_x_m, top, centre, R, d, (0, 1),
-                f"side (x-y) slice through the intruder, {rep['n_grains']:,} grains, "
-                f"free surface {top / d:.1f} d_p")
+    fig, (a1, a2) = plt.subplots(
+        1,
+        2,
+        figsize=(11, 4),
+        constrained_layout=True,
+        gridspec_kw={"width_ratios": [sc.bed.length_x_m, sc.bed.length_z_m]},
+    )
+    _setup_axes(
+        a1,
+        x[near],
+        r[near],
+        sc.bed.length_x_m,
+        top,
+        centre,
+        R,
+        d,
+        (0, 1),
+        f"side (x-y) slice through the intruder, {rep['n_grains']:,} grains, "
+        f"free surface {top / d:.1f} d_p",
+    )
     near_x = np.abs(x[:, 0] - centre[0]) < 0.5 * d
-    _setup_axes(a2, x[near_x], r[near_x], sc.bed.length_z_m, top, centre, R, d, (2, 1),
-                "end (z-y) slice")
+    _setup_axes(
+        a2, x[near_x], r[near_x], sc.bed.length_z_m, top, centre, R, d, (2, 1), "end (z-y) slice"
+    )
     for a, lab in ((a1, "x (d_p)"), (a2, "z (d_p)")):
         a.set_xlabel(lab)
         a.set_ylabel("y (d_p)")
     arrow = (0, -1) if kind == "vertical" else (1, 0)
-    a1.annotate("", xy=(centre[0] / d + 4 * arrow[0] + 3 * arrow[0],
-                        centre[1] / d + 7 * arrow[1]),
-                xytext=(centre[0] / d, centre[1] / d), arrowprops=dict(arrowstyle="->", lw=2))
-    fig.suptitle(f"Fig {figno}: simulation set-up ({'vertical' if kind == 'vertical' else 'horizontal'}"
-                 f" motion), periodic in x and z, floor at y = 0")
+    a1.annotate(
+        "",
+        xy=(centre[0] / d + 4 * arrow[0] + 3 * arrow[0], centre[1] / d + 7 * arrow[1]),
+        xytext=(centre[0] / d, centre[1] / d),
+        arrowprops=dict(arrowstyle="->", lw=2),
+    )
+    fig.suptitle(
+        f"Fig {figno}: simulation set-up ({'vertical' if kind == 'vertical' else 'horizontal'}"
+        f" motion), periodic in x and z, floor at y = 0"
+    )
     _save(fig, out, name)
-    return (f"The poured, settled bed ({sc.bed.length_x_m / d:.0f} x {sc.bed.length_z_m / d:.0f} "
-            f"d_p footprint, packing fraction {rep['packing_fraction_bulk']:.3f}, coordination "
-            f"{rep['coordination_number']:.2f}) with the intruder in place; grains within 0.5 d_p"
-            " of the section planes, shaded by height.")
+    return (
+        f"The poured, settled bed ({sc.bed.length_x_m / d:.0f} x {sc.bed.length_z_m / d:.0f} "
+        f"d_p footprint, packing fraction {rep['packing_fraction_bulk']:.3f}, coordination "
+        f"{rep['coordination_number']:.2f}) with the intruder in place; grains within 0.5 d_p"
+        " of the section planes, shaded by height."
+    )
 
 
 def fig3_10_velocity_profiles(study, out):
-    es = list({e.key: e for e in study.select(variant="baseline")
-               if e.scenario.motion.kind in ("accelerating", "steady")}.values())
+    es = list(
+        {
+            e.key: e
+            for e in study.select(variant="baseline")
+            if e.scenario.motion.kind in ("accelerating", "steady")
+        }.values()
+    )
     if not es:
         return None
     plt = _plt()
@@ -461,8 +623,10 @@ def draw_all(study, s, out) -> dict:
     add("fig3_9_velocity_slice", fig3_9_velocity_slice(study, s, out))
     add("fig3_10_velocity_profiles", fig3_10_velocity_profiles(study, out))
     add("fig3_11_steady_drag", fig3_11_steady(s, out))
-    add("fig3_12_vertical_setup", fig_setup(study, out, "vertical", "fig3_12_vertical_setup",
-                                            "3-12"))
+    add(
+        "fig3_12_vertical_setup",
+        fig_setup(study, out, "vertical", "fig3_12_vertical_setup", "3-12"),
+    )
     add("fig3_13_vertical", fig3_13_vertical(s, out))
     add("fig4_1_unsteady", fig4_1_unsteady(s, out))
     for name in PAIRS:

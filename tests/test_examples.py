@@ -27,7 +27,12 @@ KINDS = {
     "vibrated_floor",
     "gas_flow",
     "hertz_mindlin_polydisperse",
+    "impact",
+    "constant_force",
+    "spring_pull",
 }
+# the free intruders' examples: their motion kinds
+FREE = {"impact": "free", "constant_force": "force", "spring_pull": "spring"}
 
 
 def shrink(sc: Scenario) -> Scenario:
@@ -43,6 +48,8 @@ def shrink(sc: Scenario) -> Scenario:
         motion.update(travel_m=0.12 * big)
     else:
         motion.update(travel_m=0.25 * big)
+    if m.is_free:  # moved by its forces: a few milliseconds
+        motion.update(max_time_s=0.005)
     changes = dict(
         bed={
             "length_x_m": 12 * d,
@@ -101,8 +108,10 @@ def test_example_validates_and_round_trips(path):
     assert sc.name.replace("-", "_") == path.stem
     assert Scenario.from_toml(sc.to_toml()) == sc
     assert sum(line.lstrip().startswith("#") for line in text.splitlines()) >= 3  # commented
-    kind = {"decelerating": "accelerating", "companions": "steady"}.get(path.stem, path.stem)
-    if kind in ("steady", "accelerating", "vertical", "table"):
+    kind = {"decelerating": "accelerating", "companions": "steady", **FREE}.get(
+        path.stem, path.stem
+    )
+    if kind in ("steady", "accelerating", "vertical", "table", *FREE.values()):
         assert sc.motion.kind == kind
     if path.stem == "decelerating":
         assert sc.motion.acceleration_m_per_s2 < 0 and sc.motion.lead_in_m > 0
@@ -123,6 +132,9 @@ def test_example_runs_at_a_small_size(path, cache):
     ds = experiment.run(sc).dataset
     assert len(ds["time"]) >= 5
     assert np.all(np.isfinite(ds["drag_star"].values))
-    assert ds["displacement_m"].values[-1] >= sc.motion.travel_m - 1e-9
+    if sc.motion.is_free:  # it moved (down, or along the force or the spring)
+        assert ds["displacement_m"].values[-1] > 0
+    else:
+        assert ds["displacement_m"].values[-1] >= sc.motion.travel_m - 1e-9
     if sc.companions:
         assert ds["intruder_drag_N"].sizes["intruder"] == 1 + len(sc.companions)

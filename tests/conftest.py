@@ -32,6 +32,20 @@ SHARED_BEDS_ENV = "GRAINDRAG_TEST_SHARED_BEDS"
 _shared_beds = {}
 
 
+def _slow_deselected(config) -> bool:
+    """Whether ``-m`` leaves the slow tests out (the fast tier): then the tests that wait
+    for the simulated CUDA checks (marked slow) do not run, and their child is not started."""
+    expr = config.getoption("markexpr", "") or ""
+    if not expr:
+        return False
+    try:
+        from _pytest.mark.expression import Expression
+
+        return not Expression.compile(expr).evaluate(lambda name, **kw: name == "slow")
+    except Exception:  # another pytest's internals: the plain reading
+        return "not slow" in expr
+
+
 def _gpu_tests_asked_for(config) -> bool:
     """Whether the command's paths hold the CUDA tests (the controller collects nothing)."""
     from pathlib import Path
@@ -87,7 +101,7 @@ def pytest_configure(config):
         os.environ[SHARED_BEDS_ENV] = _shared_beds["dir"]  # the workers inherit it
     shared = tempfile.mkdtemp(prefix="graindrag-gpu-checks-")
     os.environ[GPU_DIR_ENV] = shared  # the workers inherit it
-    if _gpu_tests_asked_for(config):
+    if _gpu_tests_asked_for(config) and not _slow_deselected(config):
         start_gpu_checks(shared)
     else:
         os.rmdir(shared)

@@ -54,6 +54,7 @@ def fewest_builds(c, steps):
     return 1 + int(v * steps * dt / (0.5 * c["skin"] + v * dt))
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_equals_cpu_engine_to_round_off_through_rebuilds(comparison):
     c = comparison
     assert c["steps"] == 100
@@ -67,6 +68,7 @@ def test_cuda_engine_equals_cpu_engine_to_round_off_through_rebuilds(comparison)
     assert c["intruder_contacts"][0] == c["intruder_contacts"][1] > 0
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_force_on_the_intruder_and_per_contact_forces(comparison):
     c = comparison
     fa, fb = c["intruder_force_cpu"], c["intruder_force_cuda"]
@@ -78,6 +80,7 @@ def test_cuda_engine_force_on_the_intruder_and_per_contact_forces(comparison):
     assert c["floor_load_diff"] < REGRESSION_FLOOR_N
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_prescribed_motion_of_many_bodies_path(checks):
     """Above SCALAR_BODIES bodies a motion goes to the device as one array: same run."""
     c = checks["copied_motion"]  # measured 3.6e-16 d, 9.7e-14, 0 (30 steps)
@@ -90,10 +93,12 @@ def test_cuda_engine_prescribed_motion_of_many_bodies_path(checks):
     assert c["builds_cuda"] == c["builds_cpu"] >= fewest_builds(c, 30) == 2
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_checkpoint_restores_bit_for_bit(comparison):
     assert comparison["restore_dx"] == 0.0
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_one_checkpoint_format_and_one_diagnostics_dict_across_devices(comparison):
     """Issue 14: both engines write the same portable checkpoint (state by id, springs,
     last forces) beside their own arrays, and either continues from the other's: the
@@ -108,12 +113,14 @@ def test_one_checkpoint_format_and_one_diagnostics_dict_across_devices(compariso
     assert c["cpu_to_cuda_clock"][0] == c["cpu_to_cuda_clock"][1]
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_stops_a_blow_up_naming_the_particle(checks):
     out = checks["blowup"]
     assert out["blowup"] is not None and "overlap" in out["blowup"]
     assert "particle 0" in out["blowup"] or "particle 1" in out["blowup"]
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_stops_an_overlap_that_passed_between_two_checks(checks):
     """Issue 12: the device keeps the largest overlap since the last check (the last
     step's alone is zero at the check here: the collision is over 85 steps before, the
@@ -124,12 +131,14 @@ def test_cuda_engine_stops_an_overlap_that_passed_between_two_checks(checks):
     assert out["step"] == out["check_every"]
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_device_scans_and_reductions_equal_numpy(checks):
     u = checks["units"]
     assert u["scan_ok"] == [True] * len(u["sizes"]) and len(u["sizes"]) == 8
     assert u["yrange_ok"]
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_per_sample_readers_equal_the_cpu_engine(comparison):
     """The recorder's reads (one body's rows, co-moving counts) come from the device alone."""
     c = comparison
@@ -137,6 +146,7 @@ def test_cuda_engine_per_sample_readers_equal_the_cpu_engine(comparison):
     assert c["comoving_cpu"] == c["comoving_cuda"] and c["comoving_cpu"][0] > 0
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 @pytest.mark.parametrize("precision", ["double", "single"])
 def test_cuda_engine_device_memory_per_particle(checks, precision):
     """What a bed costs on the device: the figures behind the 'how large a bed fits' lines
@@ -159,6 +169,7 @@ def test_cuda_engine_device_memory_per_particle(checks, precision):
     assert m["lists"] >= m["list_entries"] * (4 + 3 * s)  # the current list at least
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_single_precision_error_on_the_verification_cases(checks):
     """precision="single" (float64 positions; float32 velocities, spins, forces and
     histories) against the CPU engine in double.  Bounds derived from float32's rounding:
@@ -202,6 +213,7 @@ def test_single_precision_error_on_the_verification_cases(checks):
     assert s["restore_dx"] == 0.0
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_single_precision_keeps_a_slow_grain_moving_far_from_the_origin(checks):
     """Issue 12: a grain at x = 0.19 m (a thesis bed's far end) moving at 1e-4 m/s, slower
     than the settle speed and the intruder at Fr = 0.01.  Its drift per step, dt v = 1e-9
@@ -218,6 +230,7 @@ def test_single_precision_keeps_a_slow_grain_moving_far_from_the_origin(checks):
     assert abs(c["moved_single"] - vt) <= vt * EPS32 + rounding
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 @pytest.mark.parametrize("run", ["crossing", "crossing_single"])
 def test_driven_body_across_the_periodic_boundary_rebuilds_as_its_skin_implies(checks, run):
     """Issue 12: a driven intruder moving at 1 m/s across x = L, nothing else moving.  The
@@ -314,6 +327,7 @@ def test_single_precision_is_a_cuda_option_and_named_when_wrong():
         gd.Simulation(st, gd.Box(length_x_m=0.02, length_z_m=0.02), [g], 1e-5, precision="single")
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
     """Issue 12: a bed's ``state`` carries its tangential springs; the CUDA engine seeds
     its full list (both directions) and floor history from them, reads back the CPU
@@ -329,6 +343,7 @@ def test_cuda_engine_takes_a_bed_with_its_contact_springs(checks):
     assert c["dx_without"] > 1e4 * REGRESSION_DX_OVER_D  # [5e-5]
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_grows_an_intruder_in_place_as_the_cpu_engine_does(checks):
     """The default insertion (``set_radius`` in stages) on both engines: same contacts and
     trajectories to round-off."""
@@ -339,6 +354,7 @@ def test_cuda_engine_grows_an_intruder_in_place_as_the_cpu_engine_does(checks):
     assert c["df_over_fmax"] < REGRESSION_DF_OVER_FMAX
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_runs_hertz_mindlin_as_the_cpu_engine_does(checks):
     """Polydisperse Hertz-Mindlin grains in contact with each other and the floor: the law
     compiled for CUDA gives the CPU engine's trajectories to round-off."""
@@ -348,6 +364,7 @@ def test_cuda_engine_runs_hertz_mindlin_as_the_cpu_engine_does(checks):
     assert c["dw_over_wmax"] < REGRESSION_DF_OVER_FMAX
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 def test_cuda_engine_blows_the_gas_flow_through_the_bed_as_the_cpu_engine_does(checks):
     """The prescribed gas flow on the CUDA engine: kernels.gas's cell and force functions
     compiled for the device, the cells' volumes summed with atomics (no fixed order, so
@@ -360,6 +377,7 @@ def test_cuda_engine_blows_the_gas_flow_through_the_bed_as_the_cpu_engine_does(c
     assert c["dv_over_vmax"] < REGRESSION_DF_OVER_FMAX
 
 
+@pytest.mark.slow  # waits for the simulated CUDA checks' child process
 @pytest.mark.parametrize("axis", ["y", "x"])
 def test_cuda_engine_takes_the_vibrated_floors_velocity_as_the_cpu_engine_does(checks, axis):
     """A floor vibrated at Gamma = 3 (up and down, then shaken in its plane) under two

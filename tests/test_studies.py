@@ -208,6 +208,7 @@ def sweeps(tmp_path_factory):
         yield root, runs, serial, dask
 
 
+@pytest.mark.slow  # the sweeps fixture: two sweeps of four runs
 def test_a_sweep_through_dask_equals_the_same_runs_done_serially(sweeps):
     root, runs, serial, dask = sweeps
     assert set(serial.values()) == {"done"} and set(dask.values()) == {"done"}
@@ -367,6 +368,7 @@ def test_zone_of_influence_and_the_free_surface_check():
     assert not analysis.zone_of_influence(ds, v, Dm, D)["surface_undisturbed"]
 
 
+@pytest.mark.slow  # the sweeps fixture: two sweeps of four runs
 def test_a_serial_sweep_leaves_the_callers_thread_count_alone(sweeps):
     """Its runs used one Numba thread each, in this process; the count is restored."""
     import numba

@@ -1146,6 +1146,13 @@ class Experiment:
         today's, the start from the surface of the packing the run started from."""
         sc, old = self.sc, self.sim
         n = _saved_count(saved)
+        if "portable_position_m" not in saved:  # written before checkpoints were portable
+            raise CorruptFile(
+                self.checkpoint_path,
+                f"holds {n} particles, the cached bed "
+                f"{old.n}, and no portable state to continue from; "
+                f"{_RESTART}",
+            )
         ids_new, ids_old = intruder_ids(sc, n), intruder_ids(sc, old.n)
         radius = np.array(saved["portable_radius_m"], np.float64)
         radius[ids_new] = self.radii  # built at their full size (a growing one shrinks)

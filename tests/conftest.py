@@ -71,7 +71,9 @@ def _one_thread_per_core(workers: int) -> None:
     # the same for the BLAS library's threads (NumPy's OpenBLAS, read when a process
     # loads it: the workers and their children): its waiting threads spin, and the
     # stability check's Lanczos ran 4x slower on 2 threads per worker (8.6 s a tiny run)
-    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    from graindrag.studies.sweep import BLAS_THREADS_ENV
+
+    for name in BLAS_THREADS_ENV:
         os.environ.setdefault(name, threads)
     if "NUMBA_NUM_THREADS" not in os.environ:
         os.environ["NUMBA_NUM_THREADS"] = threads

@@ -229,8 +229,8 @@ def test_the_contact_table_and_the_flat_fields_give_one_scenario_and_one_digest(
     a, b = _scenario(old), _scenario(new)
     assert a == b
     assert a.digest() == b.digest() and a.bed_digest() == b.bed_digest()
-    assert a.to_toml() == b.to_toml()  # written in the stored (flat) form
-    assert "[grains.contact]" not in b.to_toml()
+    assert a.to_toml() == b.to_toml()  # one written form: the table
+    assert "[grains.contact]" in b.to_toml() and "contact_model" not in b.to_toml()
     assert Scenario.from_toml(b.to_toml()) == a
     assert a.contact_model() == b.contact_model()
 

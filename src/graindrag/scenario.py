@@ -269,7 +269,8 @@ class GrainSpec(MaterialSpec):
 GrainSpec.__doc__ = (
     "The contact model's options may also be written as a table `[grains.contact]`, "
     "`model` (for `contact_model`) and the model's own keys, each stored as the "
-    "`[grains]` field in brackets (a scenario's digest and `to_toml` use those): "
+    "`[grains]` field in brackets (a scenario's digest uses those; `to_toml` writes the "
+    "table): "
     + CM.section_doc()
     + "."
 )
@@ -1407,7 +1408,11 @@ class Scenario(_Frozen):
 
     # --------------------------------------------------------------- TOML
     def to_toml(self) -> str:
-        return tomli_w.dumps(self.model_dump(mode="json", exclude_none=True))
+        """The scenario as TOML, the contact model's options as its ``[grains.contact]``
+        table (``contact_models.contact_table``; read back by ``from_toml``)."""
+        data = self.model_dump(mode="json", exclude_none=True)
+        data["grains"] = CM.contact_table(data["grains"])
+        return tomli_w.dumps(data)
 
     @classmethod
     def from_toml(cls, text: str) -> "Scenario":

@@ -22,8 +22,10 @@ LAMMPS.
 What a model provides is :class:`ContactModel` (``base``); nothing outside this package
 tests a model's name (tests/test_contact_tier.py).  In a scenario a model is
 ``[grains] contact_model = NAME`` and its options, or the same as a table
-``[grains.contact]``: ``model = NAME`` and the model's own keys (its ``scenario_fields``),
-stored (and digested) as the flat ``[grains]`` fields (``contact_section``).
+``[grains.contact]``: ``model = NAME`` and the model's own keys (its ``scenario_fields``).
+The scenario holds (and digests) them as the flat ``[grains]`` fields
+(``contact_section``) and writes them as the table (``contact_table``,
+``Scenario.to_toml``), so a TOML file written by graindrag names the model in one place.
 
 Adding a model: its law (a plain function of scalars and arrays in ``kernels/``, the
 signature of ``kernels.contact.make_contact_law``), one branch in that dispatch, a class
@@ -115,6 +117,24 @@ def contact_section(data: dict, where: str = "grains") -> dict:
     return out
 
 
+def contact_table(data: dict) -> dict:
+    """The inverse of :func:`contact_section`: ``data`` (a [grains] table of flat fields)
+    with ``contact_model`` and its model's options written as the table
+    ``contact = {model = NAME, key = value, ...}`` (the model's own keys only; another
+    model's options are at their defaults, ``check_options``, and are left out).  A table
+    without ``contact_model`` is returned as it is."""
+    if not isinstance(data, dict) or "contact_model" not in data:
+        return data
+    out = {k: v for k, v in data.items() if k != "contact_model" and k not in OPTION_FIELDS}
+    name = data["contact_model"]
+    table = {"model": name}
+    for key, field in MODELS[name].scenario_fields.items():
+        if field in data:
+            table[key] = data[field]
+    out["contact"] = table
+    return out
+
+
 def section_doc() -> str:
     """The ``[grains.contact]`` table's keys, per model (for the scenario reference)."""
     rows = []
@@ -138,6 +158,7 @@ __all__ = [
     "LinearHistoryPairGranular",
     "check_options",
     "contact_section",
+    "contact_table",
     "model_named",
     "model_of",
     "section_doc",

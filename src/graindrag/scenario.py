@@ -270,9 +270,7 @@ GrainSpec.__doc__ = (
     "The contact model's options may also be written as a table `[grains.contact]`, "
     "`model` (for `contact_model`) and the model's own keys, each stored as the "
     "`[grains]` field in brackets (a scenario's digest uses those; `to_toml` writes the "
-    "table): "
-    + CM.section_doc()
-    + "."
+    "table): " + CM.section_doc() + "."
 )
 
 

@@ -329,3 +329,57 @@ def test_tiny_response_study_writes_every_key_of_the_issue(tiny):
         "thesis_protocol",
     ):
         assert (out / "figures" / f"{f}.png").exists(), f
+
+
+@pytest.mark.slow
+def test_the_depth_and_convergence_analyses_run_on_the_tiny_study_s_own_runs(tiny):
+    """The tiny scale has no depth or convergence part (CI time): their analyses are run
+    here on its ramps part relabelled, where the answer is known: the same beds at two
+    covers give the same model-free mass (a constant across covers, chi^2 = 0) and per-bed
+    ratios to the column equal to the masses over the column; the same beds as a "large"
+    bed change nothing and pass the 95 % rule."""
+    import dataclasses
+
+    from graindrag.studies.collect import StudyFolder
+
+    out, s = tiny
+    rs = response.scale("tiny")
+    fr = tuple(rs.froude_range)
+    runs = [
+        response_report._run(e)
+        for e in StudyFolder(out).select()
+        if e.params.get("part") == "ramps"
+    ]
+    g = response_report.steady_shape(*fr)[0]
+    relabelled = [
+        dataclasses.replace(r, part=p, cover_d=c)
+        for r in runs
+        for p, c in (("depth", 4.0), ("depth", 8.0), ("convergence", r.cover_d))
+    ]
+    fams = response_report.families(relabelled, fr)
+    chosen = s["response_models"]["selection"]["chosen"]
+    d = response_report.depth_part(fams, g, chosen, strict=False)
+    assert [row["cover_d"] for row in d["rows"]] == [4.0, 8.0]
+    for row in d["rows"]:
+        col = row["overburden_column"]
+        d_p = response_report._grain_d(runs[0])
+        assert col == pytest.approx(0.75 * row["cover_d"] * d_p / (runs[0].D / 2), rel=1e-9)
+        for mag, mf in row["model_free"].items():
+            ratio = row["mass_over_column"][mag]
+            assert ratio["mean"] == pytest.approx(mf["mean"] / col)
+            for b, x in mf["per_bed"].items():
+                assert ratio["per_bed"][b] == pytest.approx(x / col)
+        assert row["chosen_law"]["model"] == chosen
+    for mag, v in d["verdict"].items():
+        assert v["constant_mass"]["chi2"] == pytest.approx(0.0, abs=1e-12)
+        assert v["constant_mass"]["consistent"]
+    ramp_beds = list(fams[("ramps", None)].values()) if ("ramps", None) in fams else None
+    std_beds = list(response_report.families(runs, fr)[("ramps", None)].values())
+    std_refs = response_report._refs(std_beds, g, False)[0]
+    std_mf = response_report.model_free(std_beds, std_refs)
+    conv = response_report.convergence_part(fams, g, std_mf, std_beds, strict=False)
+    assert ramp_beds is None and conv["beds"] == 2 and conv["rows"]
+    for row in conv["rows"]:
+        assert row["change"] == pytest.approx(0.0, abs=1e-9 * abs(row["standard"]))
+        if row["within_1_96_se"] is not None:
+            assert row["passes"]

@@ -1273,7 +1273,7 @@ def depth_part(fams: dict, g, chosen: str | None, strict: bool = True) -> dict |
         column = 0.75 * (c * _grain_d(r0)) / R  # phi rho_p pi R^2 c / (phi rho_p V)
         law = None
         if chosen and refs:
-            fitter = Fitter(beds, refs, noise_of([b for b in beds if b.replica in refs]))
+            fitter = Fitter(beds, refs, noise_of([b for b in beds if b.replica in refs])["at"])
             law = fitted_law(fitter, chosen)
         ma = {k: v["mass"] for k, v in mf.items()}
         rows.append(
@@ -1316,16 +1316,23 @@ def _grain_d(r: Run) -> float:
 
 
 def _ratio(e: dict, c: float) -> dict:
-    return {
-        k: (
-            v / c
-            if isinstance(v, float) and k in ("mean", "se")
-            else [x / c for x in v]
-            if k == "ci95"
-            else v
-        )
-        for k, v in e.items()
-    }
+    """An interval (``t_interval``'s) divided by ``c``: its mean, se, ci95 and per-bed
+    values."""
+
+    def div(x):
+        return None if x is None else x / c
+
+    out = {}
+    for k, v in e.items():
+        if k in ("mean", "se"):
+            out[k] = div(v)
+        elif k == "ci95":
+            out[k] = [div(x) for x in v]
+        elif k == "per_bed":
+            out[k] = {b: div(x) for b, x in v.items()}
+        else:
+            out[k] = v
+    return out
 
 
 def _constancy(es: list) -> dict:

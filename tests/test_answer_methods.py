@@ -328,6 +328,48 @@ def test_finite_size_rule_picks_the_first_level_whose_next_step_is_within_tolera
     assert not choice["length"]["converged"]  # never tested: no step, largest level
 
 
+def test_the_95_percent_rule_judges_each_step_and_the_drift_over_all_steps():
+    """The 95 % rule (issue 34): a step passes when |change| < 1.96 SE and < 3 %: a 2 %
+    change resolved at 95 % fails (the one-SE rule passes it, under its 3 % floor), a 4 %
+    change within its large SE fails; steps of +2 % that each pass add up to a cumulative
+    +6 % that fails; the bed each rule chooses follows its verdicts."""
+
+    def e(m, se):
+        return dict(mean=m, se=se, n=3, scatter=True)
+
+    rows = [dict(dimension="base", factor=1.0, froude=0.3, fstar=e(100.0, 0.3))]
+    rows += [  # length: +2 % resolved (SE of the difference 0.42 %): fails at 95 %
+        dict(dimension="length", factor=1.5, froude=0.3, fstar=e(102.0, 0.3)),
+        dict(dimension="length", factor=2.25, froude=0.3, fstar=e(102.1, 0.3)),
+    ]
+    rows += [  # width: +4 % within 1.96 SE (SE 4 %) but over 3 %: fails at 95 %
+        dict(dimension="width", factor=1.5, froude=0.3, fstar=e(104.0, 4.0)),
+        dict(dimension="width", factor=2.25, froude=0.3, fstar=e(104.5, 4.0)),
+    ]
+    rows += [  # cover: +2 % steps of large SE pass one by one; over all, +6.1 %
+        dict(dimension="cover", factor=f, froude=0.3, fstar=e(100.0 * 1.02**k, 1.5))
+        for k, f in ((1, 1.5), (2, 2.25), (3, 3.375))
+    ]
+    t = added_mass.finite_size_table(rows)[0.3]
+    length, width, cover = t["length"]["steps"][0], t["width"]["steps"][0], t["cover"]
+    assert length["passes"] and not length["passes_95"]
+    assert length["within_floor"] and not length["within_1_96_se"]
+    assert width["passes"] and width["within_1_96_se"] and not width["within_floor"]
+    assert not width["passes_95"]
+    assert all(s["passes_95"] for s in cover["steps"])
+    cu = cover["cumulative"]
+    assert (cu["from_factor"], cu["to_factor"]) == (1.0, 3.375)
+    assert cu["change"] == pytest.approx(1.02**3 - 1) and not cu["passes_95"]
+    assert t["length"]["cumulative"]["change"] == pytest.approx(0.021)
+    base = dict(length_d=30, width_d=25, below_d=5, cover_d=5)
+    one_se = added_mass.standard_shape({0.3: t}, base, lambda d: (1.0, 1.5, 2.25, 3.375))
+    at_95 = added_mass.standard_shape(
+        {0.3: t}, base, lambda d: (1.0, 1.5, 2.25, 3.375), verdict="passes_95"
+    )
+    assert one_se["length"]["factor"] == 1.0 and at_95["length"]["factor"] == 1.5
+    assert at_95["cover"]["factor"] == 1.0 and at_95["cover"]["converged"]
+
+
 def test_cover_is_judged_on_drag_per_depth_and_extra_factors_extend_a_dimension():
     """Drag grows with depth (F ~ z): a cover whose F* grows as the intruder's depth
     z = cover + D/2 passes on F*/z; F*/z growing 10 % more fails. A dimension with extra

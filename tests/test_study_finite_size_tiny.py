@@ -28,6 +28,8 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_fac
         assert all((out / "runs" / f"{k}.nc").exists() for k in keys)
         summary = json.loads((out / "summary.json").read_text())
         fs = summary["finite_size"]
+        assert set(fs["standard_95"]) == set(fs["standard_stands_95"]) == set(plan.DIMENSIONS)
+        assert set(fs["drift_from_standard"]) == {"0.3", "3.0"}
         for fr in ("0.3", "3.0"):
             for dim in plan.DIMENSIONS:
                 (step,) = fs["table"][fr][dim]["steps"]  # one step: 1 -> 1.5
@@ -39,6 +41,9 @@ def test_finite_size_study_at_tiny_scale_writes_its_table(tmp_path, tmp_path_fac
                 lv = fs["table"][fr][dim]["levels"]
                 assert step["change"] == (lv[1]["mean"] - lv[0]["mean"]) / lv[0]["mean"]
                 assert step["passes"] == (abs(step["change"]) < step["tolerance"])
+                assert step["passes_95"] == (
+                    abs(step["change"]) < 1.96 * step["change_se"] and abs(step["change"]) < 0.03
+                )
         # 0.3 D of travel: some runs are not steady (flagged, left out); some steps get a
         # change (at Fr = 3 before the contact-model tier's round-off change, at Fr = 0.3
         # or 3 since: which runs reach steady state in 0.3 D depends on the realisation)

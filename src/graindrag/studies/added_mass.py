@@ -100,11 +100,28 @@ def cycle_steady_of(ds, cycle_s: float, target: float = 0.02) -> dict:
 # --------------------------------------------------------------- finite size
 
 
+def _step_95(ch: float, se: float, floor: float) -> dict:
+    """The 95 % rule of a relative change ``ch`` with standard error ``se``: it passes
+    when |change| < 1.96 se (no change resolved at 95 %) and |change| < ``floor``."""
+    measured = bool(np.isfinite(ch) and np.isfinite(se))
+    within_se = bool(abs(ch) < 1.96 * se) if measured else None
+    within_floor = bool(abs(ch) < floor) if np.isfinite(ch) else None
+    return dict(
+        within_1_96_se=within_se,
+        within_floor=within_floor,
+        passes_95=bool(within_se and within_floor),
+    )
+
+
 def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
     """``rows``: dict(dimension, factor, froude, fstar (ensemble dict)) with the base
     (factor 1) under every dimension.  Per Froude number and dimension, the levels in
-    order and, for each step to the next level, the relative change, its error, and
-    ``passes``: |change| < max(2-sided SE of the difference, ``floor``)."""
+    order and, for each step to the next level, the relative change and its error with
+    two verdicts: ``passes``, the rule that chose the standard bed (|change| < max(SE of
+    the difference, ``floor``): one SE), and ``passes_95``, the 95 % rule (|change| <
+    1.96 SE of the difference and < ``floor``, ``_step_95``); and ``cumulative``: the
+    change from the first level to the last, all steps taken at once, under the 95 %
+    rule (a drift of steps that each pass can add up)."""
     out = {}
     for fr in sorted({r["froude"] for r in rows}):
         per = {}
@@ -117,41 +134,59 @@ def finite_size_table(rows: list[dict], floor: float = RELATIVE_FLOOR) -> dict:
                 ),
                 key=lambda r: r["factor"],
             )
-            steps = []
-            for a, b in zip(levels, levels[1:]):
+
+            def change(a, b):
                 fa, fb = a["fstar"], b["fstar"]
                 if fa["n"] and fb["n"]:
                     ch = (fb["mean"] - fa["mean"]) / fa["mean"]
                     se = math.hypot(fa["se"], fb["se"]) / abs(fa["mean"])
-                else:  # a level without a steady run: not measured, never passes
-                    ch = se = math.nan
+                    return float(ch), float(se)
+                return math.nan, math.nan  # a level without a steady run: not measured
+
+            steps = []
+            for a, b in zip(levels, levels[1:]):
+                ch, se = change(a, b)
                 tol = max(se if np.isfinite(se) else 0.0, floor)
                 steps.append(
                     dict(
                         from_factor=a["factor"],
                         to_factor=b["factor"],
-                        change=float(ch),
-                        change_se=float(se),
+                        change=ch,
+                        change_se=se,
                         tolerance=float(tol),
                         passes=bool(abs(ch) < tol),
+                        **_step_95(ch, se, floor),
                     )
+                )
+            cumulative = None
+            if len(levels) > 2:
+                ch, se = change(levels[0], levels[-1])
+                cumulative = dict(
+                    from_factor=levels[0]["factor"],
+                    to_factor=levels[-1]["factor"],
+                    change=ch,
+                    change_se=se,
+                    **_step_95(ch, se, floor),
                 )
             per[dim] = dict(
                 levels=[
                     dict(factor=r["factor"], shape=r.get("shape"), **r["fstar"]) for r in levels
                 ],
                 steps=steps,
+                cumulative=cumulative,
             )
         out[fr] = per
     return out
 
 
-def standard_shape(table: dict, base: dict, factors) -> dict:
+def standard_shape(table: dict, base: dict, factors, verdict: str = "passes") -> dict:
     """Per dimension the smallest factor from which every further 1.5x step passes at
     every Froude number (``converged``; a step passing before one that fails is not
     convergence); where the last step fails, the largest tested (``converged`` False).
     ``base``: the base shape in d_p (length_d, width_d, below_d, cover_d); ``factors``:
-    the factors tested, or a function of the dimension giving them."""
+    the factors tested, or a function of the dimension giving them; ``verdict``: the
+    steps' rule, ``"passes"`` (one SE, the rule that chose the standard bed) or
+    ``"passes_95"``."""
     choice = {}
     for dim in ("length", "width", "below", "cover"):
         planned = factors(dim) if callable(factors) else factors
@@ -173,7 +208,7 @@ def standard_shape(table: dict, base: dict, factors) -> dict:
                 step = next(
                     (s for s in per.get(dim, {}).get("steps", []) if s["from_factor"] == f), None
                 )
-                out.append(step is not None and step["passes"])
+                out.append(step is not None and bool(step[verdict]))
             return bool(out) and all(out)
 
         ok = None

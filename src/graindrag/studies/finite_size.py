@@ -168,6 +168,14 @@ def finite_size(study: StudyFolder) -> dict | None:
     table = added_mass.finite_size_table([_per_depth(r, scale.base) for r in rows])
     base = scale.base.describe()
     choice = added_mass.standard_shape(table, base, scale.factors_of)
+    # the same table under the 95 % rule (issue 34): the bed it would choose, and whether
+    # the standard bed (chosen under the one-SE rule) stands
+    choice_95 = added_mass.standard_shape(table, base, scale.factors_of, verdict="passes_95")
+    stands = {
+        dim: bool(choice_95[dim]["converged"] and choice_95[dim]["d"] <= choice[dim]["d"] + 1e-9)
+        for dim in DIMENSIONS
+    }
+    drift = _drift_from(table, choice)
     zone = []
     for b in base_rows:
         shape = b["shape"]
@@ -198,6 +206,9 @@ def finite_size(study: StudyFolder) -> dict | None:
         base=base,
         factors=sorted({f for d in DIMENSIONS for f in scale.factors_of(d)}),
         standard=choice,
+        standard_95=choice_95,
+        standard_stands_95=stands,
+        drift_from_standard=drift,
         zone=zone,
         thesis_beds=thesis,
         runs=runs,
@@ -205,8 +216,38 @@ def finite_size(study: StudyFolder) -> dict | None:
         rule="a 1.5x step passes when |change| < max(SE of the difference, 3 %), "
         "at every Froude number of the study; for the cover, of F* / z (z the "
         "intruder's depth: drag grows with depth, F ~ z, which is physics, not "
-        "a finite-size effect)",
+        "a finite-size effect); the rule that chose the standard bed",
+        rule_95="the 95 % rule: a step (and the cumulative change from the first level to "
+        "the last) passes when |change| < 1.96 SE of the difference (no change resolved "
+        "at 95 %) and |change| < 3 %; the SE of the difference is the two levels' "
+        "standard errors over beds in quadrature",
     )
+
+
+def _drift_from(table: dict, choice: dict) -> dict:
+    """Per Froude number and dimension, the change from the standard bed's level to the
+    largest level tested (every step beyond the standard taken at once), under the 95 %
+    rule; None where the standard is the largest level."""
+    out = {}
+    for fr, per in table.items():
+        out[fr] = {}
+        for dim, t in per.items():
+            lv = t["levels"]
+            a = next((x for x in lv if x["factor"] == choice[dim]["factor"]), None)
+            b = lv[-1]
+            if a is None or a is b or not (a["n"] and b["n"]):
+                out[fr][dim] = None
+                continue
+            ch = (b["mean"] - a["mean"]) / a["mean"]
+            se = float(np.hypot(a["se"], b["se"]) / abs(a["mean"]))
+            out[fr][dim] = dict(
+                from_factor=a["factor"],
+                to_factor=b["factor"],
+                change=float(ch),
+                change_se=se,
+                **added_mass._step_95(ch, se, added_mass.RELATIVE_FLOOR),
+            )
+    return out
 
 
 def _per_depth(row, base_shape):
@@ -295,7 +336,7 @@ def part_page(fs) -> Page:
     out = Page(title="")
     if not fs:
         return out
-    rows = []
+    rows, crows = [], []
     for fr, per in fs["table"].items():
         for dim, t in per.items():
             for st in t["steps"]:
@@ -308,14 +349,38 @@ def part_page(fs) -> Page:
                         pct(st["change"], "+.1f"),
                         pct(st["change_se"]),
                         pct(st["tolerance"]),
-                        '<span class="ok">passes</span>'
-                        if st["passes"]
-                        else '<span class="bad">fails</span>'
-                        if measured
-                        else '<span class="bad">not measured (runs not steady)</span>',
+                        _verdict(st["passes"], measured),
+                        _verdict(st.get("passes_95", False), measured),
                     ]
                 )
+            cu = t.get("cumulative")
+            if cu:
+                crows.append(
+                    [
+                        f"{float(fr):g}",
+                        dim,
+                        f"{cu['from_factor']:g} -> {cu['to_factor']:g}",
+                        pct(cu["change"], "+.1f"),
+                        pct(cu["change_se"]),
+                        _verdict(cu["passes_95"], np.isfinite(cu["change"])),
+                    ]
+                )
+    drows = [
+        [
+            f"{float(fr):g}",
+            dim,
+            f"{d['from_factor']:g} -> {d['to_factor']:g}",
+            pct(d["change"], "+.1f"),
+            pct(d["change_se"]),
+            _verdict(d["passes_95"], np.isfinite(d["change"])),
+        ]
+        for fr, per in fs.get("drift_from_standard", {}).items()
+        for dim, d in per.items()
+        if d
+    ]
     std = fs["standard"]
+    std95 = fs.get("standard_95", {})
+    stands = fs.get("standard_stands_95", {})
     srows = [
         [
             d,
@@ -324,6 +389,15 @@ def part_page(fs) -> Page:
             "yes" if c["converged"] else '<span class="bad">no: largest tested</span>',
             ", ".join(f"{g:g}" for g in c.get("not_yet_measured", [])) or "-",
         ]
+        + (
+            [
+                f"{std95[d]['d']:.3g}"
+                + ("" if std95[d]["converged"] else " (not converged: largest tested)"),
+                '<span class="ok">yes</span>' if stands[d] else '<span class="bad">no</span>',
+            ]
+            if d in std95
+            else ["-", "-"]
+        )
         for d, c in std.items()
     ]
     zrows = [
@@ -362,14 +436,40 @@ def part_page(fs) -> Page:
             html=(
                 f"<p>Steady F* at Fr = {', '.join(f'{float(f):g}' for f in fs['table'])} while one "
                 f"dimension of the base bed ({fs['base']}) grows by {fs['factors']}. Rule: "
-                f"{fs['rule']}.</p>"
+                f"{fs['rule']}. The verdicts again under {fs.get('rule_95', 'the 95 % rule')}.</p>"
                 + table(
-                    ["Fr", "dimension", "step", "change (%)", "SE (%)", "tolerance (%)", ""], rows
+                    [
+                        "Fr",
+                        "dimension",
+                        "step",
+                        "change (%)",
+                        "SE (%)",
+                        "tolerance (%)",
+                        "one-SE rule",
+                        "95 % rule",
+                    ],
+                    rows,
                 )
+                + "<p>The cumulative change over every step of a dimension (first level to "
+                "last), under the 95 % rule:</p>"
+                + table(["Fr", "dimension", "levels", "change (%)", "SE (%)", "95 % rule"], crows)
+                + "<p>The drift beyond the standard bed: the change from its level to the largest "
+                "tested, under the 95 % rule:</p>"
+                + table(["Fr", "dimension", "levels", "change (%)", "SE (%)", "95 % rule"], drows)
                 + "<p>The standard bed (per dimension the smallest level from which every further "
-                "step passes; not converged: the largest tested):</p>"
+                "step passes; not converged: the largest tested), chosen under the one-SE rule, "
+                "and the bed the 95 % rule chooses from the same table:</p>"
                 + table(
-                    ["dimension", "factor", "d_p", "converged", "planned levels not yet run"], srows
+                    [
+                        "dimension",
+                        "factor",
+                        "d_p",
+                        "converged",
+                        "planned levels not yet run",
+                        "95 % rule: d_p",
+                        "standard bed stands",
+                    ],
+                    srows,
                 )
                 + "<p>Zone of influence in the base bed (grains faster than 10 % of the intruder, "
                 "from its centre, at the end of the run) against the half-width and the cover:</p>"
@@ -385,6 +485,12 @@ def part_page(fs) -> Page:
         )
     )
     return out
+
+
+def _verdict(passes, measured) -> str:
+    if not measured:
+        return '<span class="bad">not measured (runs not steady)</span>'
+    return '<span class="ok">passes</span>' if passes else '<span class="bad">fails</span>'
 
 
 def summarize(folder: StudyFolder) -> dict:

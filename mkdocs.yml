@@ -1,6 +1,6 @@
 # The documentation site: `mkdocs serve` to read it while editing, `mkdocs build --strict`
-# to build it (tests/test_docs_site.py does, into a temporary folder). Needs the [docs]
-# extra: pip install -e '.[docs]'.
+# to build it (tests/project/test_docs_site.py does, into a temporary folder). Needs the
+# [docs] extra: pip install -e '.[docs]'.
 site_name: graindrag
 site_description: DEM simulations of granular drag on intruders (steady, accelerating, vertical)
 docs_dir: docs

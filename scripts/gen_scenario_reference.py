@@ -10,8 +10,8 @@ without a description of its own takes one from ``FALLBACK`` below, which says s
     .venv/bin/python scripts/gen_scenario_reference.py          # rewrite the page
     .venv/bin/python scripts/gen_scenario_reference.py --check  # exit 1 if it is stale
 
-tests/test_docs_site.py runs the check: change a field in scenario.py, run this script,
-commit the page with it.
+tests/project/test_docs_site.py runs the check: change a field in scenario.py, run this
+script, commit the page with it.
 """
 
 from __future__ import annotations

@@ -1,17 +1,20 @@
-import contextlib
+"""pytest's hooks and fixtures for the whole suite (tests/README.md: what each folder
+checks): the order the files run in, the simulated CUDA checks started in the background,
+the threads per worker and the shared bed cache.  The functions and constants the tests
+share are in helpers.py, never here: a test imports neither conftest nor another test
+file (tests/project/test_tests_layout.py checks)."""
+
 import os
-import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import graindrag as gd
-
-D = 1.2e-3  # thesis grain diameter, m
-R = 0.5 * D
+from helpers import SHARED_BEDS_ENV, D, R, hertz_grain
 
 # --------------------------------------------- the simulated CUDA checks, in the background
-# tests/test_gpu_backend.py's checks run the CUDA engine under Numba's simulator: about a
+# tests/engine/test_gpu_backend.py's checks run the CUDA engine under Numba's simulator: about a
 # quarter hour of one core in one process.  They start when the suite is collected, in a
 # child process beside the other tests, and their tests run last, so that the two cores
 # share the work instead of the suite waiting for the simulator at the end.
@@ -24,11 +27,8 @@ R = 0.5 * D
 # environment.
 GPU_CHECK_ARGS = ("ci", 150, 100, 100)
 GPU_DIR_ENV = "GRAINDRAG_TEST_GPU_CHECKS"
-GPU_TESTS = "test_gpu_backend.py"
+GPU_TESTS = Path("engine", "test_gpu_backend.py")  # under tests/
 _gpu_checks = {}
-# the bed cache the tiny studies' tests share (the controller's folder, named in the
-# workers' environment): see shared_bed_cache
-SHARED_BEDS_ENV = "GRAINDRAG_TEST_SHARED_BEDS"
 _shared_beds = {}
 
 
@@ -48,13 +48,12 @@ def _slow_deselected(config) -> bool:
 
 def _gpu_tests_asked_for(config) -> bool:
     """Whether the command's paths hold the CUDA tests (the controller collects nothing)."""
-    from pathlib import Path
-
     here = Path(__file__).parent.resolve()
+    gpu = here / GPU_TESTS
     start = Path(config.invocation_params.dir)
     for arg in config.args or [str(here)]:
         p = (start / str(arg).split("::")[0]).resolve()
-        if p == here / GPU_TESTS or (p.is_dir() and (here == p or p in here.parents)):
+        if p == gpu or (p.is_dir() and p in gpu.parents):
             return True
     return False
 
@@ -115,6 +114,7 @@ def pytest_configure(config):
 # each worker two files to start with (1 and 3 to the first, 2 and 4 to the second):
 # the finite-size study pours the beds the intruders study (after it on its worker) and
 # the fluidised study (later) find in the shared bed cache (shared_bed_cache).
+# By file name (unique in the suite, whatever its folder: see tests/README.md).
 LONGEST_FIRST = (
     "test_study_thesis_tiny.py",
     "test_study_finite_size_tiny.py",
@@ -131,7 +131,7 @@ LONGEST_FIRST = (
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda it: rank.get(it.fspath.basename, len(rank)))  # stable
-    gpu = [it for it in items if it.fspath.basename == GPU_TESTS]
+    gpu = [it for it in items if it.fspath.basename == GPU_TESTS.name]
     if not gpu:
         return
     items[:] = [it for it in items if it not in gpu] + gpu
@@ -173,7 +173,6 @@ def start_gpu_checks(shared=None):
     import subprocess
     import sys
     import tempfile
-    from pathlib import Path
 
     if shared:
         out = open(os.path.join(shared, "out.txt"), "w+")
@@ -253,106 +252,36 @@ def gpu_checks(timeout_s=2400):
     return c["result"]
 
 
+@pytest.fixture(scope="session")
+def simulated_cuda_checks():
+    """The simulated CUDA checks' results (tests/engine/test_gpu_backend.py's ``checks``):
+    the state they are kept in is this module's."""
+    return gpu_checks()
+
+
 @pytest.fixture
 def grain():
     return gd.thesis_grain()
 
 
-def intruder_force_in_both(sim, tmp_path, steps=1000):
-    """The force on the last particle (a driven intruder moving on at its velocity) at
-    every step of ``steps`` in graindrag and in LAMMPS (``fix move linear``, ``compute
-    reduce``) from the same state: (ours (steps, 3), LAMMPS's (steps, 3), LAMMPS's
-    final positions by id)."""
-    from graindrag.lammps import bridge as lammps_bridge
-
-    out = tmp_path / "force.txt"
-    x_l, _, _ = lammps_bridge.run_inprocess(sim, tmp_path, steps, force_file=str(out))
-    ours = []
-    for _ in range(steps):
-        sim.step()
-        ours.append(sim.force_N[-1])
-    theirs = np.loadtxt(out)[:, 1:4][-steps:]  # LAMMPS also writes the set-up step 0
-    return np.array(ours), theirs, x_l
-
-
-def two_body_dt(material, meff, fraction=50):
-    """dt = t_c / fraction for a contact of this effective mass."""
-    zeta = gd.damping_ratio(material.restitution)
-    return gd.contact_time(material.stiffness_normal_N_per_m, meff, zeta) / fraction
-
-
-def poured_bed(n_layers=6, width_d=8, seed=0, steps=20000, material=None, dt=1e-5):
-    """A small bed poured from a jittered cubic lattice and left to settle."""
-    m = material or gd.thesis_grain()
-    box = gd.Box(length_x_m=width_d * D, length_z_m=width_d * D)
-    rng = np.random.default_rng(seed)
-    pos = gd.cubic_lattice(box, R, 1.05 * D, n_layers)
-    pos += rng.uniform(-0.02 * D, 0.02 * D, pos.shape)
-    st = gd.State.spheres(pos, R, [m], velocity_m_per_s=rng.normal(0, 0.02, pos.shape))
-    sim = gd.Simulation(st, box, [m], dt)
-    sim.run(steps)
-    return sim
-
-
-def shared_bed_cache(tmp_path_factory):
-    """The bed cache of the tiny studies' tests, one for the session (every worker): the
-    finite-size, fluidised and intruders studies at tiny scale share their beds
-    (``plan.BED_RULES["tiny"]``), and the thesis study's baseline bed is the LAMMPS
-    steady study's (tests/test_lammps_backend.py), so whichever test comes first pours
-    them (the files are ordered so that the finite-size and thesis studies do:
-    ``LONGEST_FIRST``).  Two workers pouring one bed at once is safe: ``bed._poured``
-    writes the .npz and its .json atomically (each replaced whole), and the sharers pour
-    on one Numba thread count on any machine (the three run ``--workers 2``; the thesis
-    and the LAMMPS steady study a worker per core, one thread each): the same bits."""
-    from pathlib import Path
-
-    path = os.environ.get(SHARED_BEDS_ENV)
-    if path:
-        return Path(path)
-    path = tmp_path_factory.getbasetemp() / "shared-beds"  # one process: its own
-    path.mkdir(exist_ok=True)
-    return path
-
-
-@contextlib.contextmanager
-def cache_at(path):
-    """Beds cached under ``path`` (``$GRAINDRAG_CACHE``) for the duration; restored after."""
-    old = os.environ.get("GRAINDRAG_CACHE")
-    os.environ["GRAINDRAG_CACHE"] = str(path)
-    try:
-        yield path
-    finally:
-        if old is None:
-            del os.environ["GRAINDRAG_CACHE"]
-        else:
-            os.environ["GRAINDRAG_CACHE"] = old
-
-
-def sheared_floor_grain(integrator, dt, steps=300, allow=True):
-    """A grain resting on the floor (friction 1000: it sticks), started at 1e-4 m/s
-    along x: its tangential spring-and-spin mode, omega_t = sqrt(3.5 k_t / m), run with
-    the real law.  Returns (simulation, |xi| at each step)."""
-    m = gd.thesis_grain(friction=1e3)
-    mass = gd.State.spheres(np.zeros((1, 3)), R, [m]).mass_kg[0]
+@pytest.fixture(scope="module")
+def hertz_settling_state():
+    """About 1000 Hertz-Mindlin grains falling, colliding and resting on the floor (the
+    tests of Hertz-Mindlin, its tangential variants and polydisperse beds)."""
+    m = hertz_grain()
+    box = gd.Box(length_x_m=10 * D, length_z_m=10 * D)
+    rng = np.random.default_rng(5)
+    pos = gd.cubic_lattice(box, R, 1.01 * D, 10)
+    pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
     st = gd.State.spheres(
-        np.array([[10 * D, R - mass * 9.81 / 800, 10 * D]]),
+        pos,
         R,
         [m],
-        velocity_m_per_s=np.array([[1e-4, 0.0, 0.0]]),
+        velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
+        omega_rad_per_s=rng.normal(0, 50, pos.shape),
     )
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # fewer than 10 steps per contact
-        sim = gd.Simulation(
-            st,
-            gd.Box(length_x_m=20 * D, length_z_m=20 * D),
-            [m],
-            dt,
-            integrator=integrator,
-            allow_unstable_dt=allow,
-            max_overlap_fraction=1.0,
-        )
-    amp = []
-    for _ in range(steps):
-        sim.step()
-        amp.append(float(np.linalg.norm(sim.engine.neighbours.floor_hist[0])))
-    return sim, np.array(amp)
+    pre = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin")
+    pre.run(5000)
+    st = pre.state
+    st.history = None  # a LAMMPS data file carries no pair history: both start without
+    return st, box, m

@@ -1,5 +1,5 @@
 """A released body on the CPU engine against the CUDA engine (run under the CUDA simulator
-by tests/test_free_intruders.py, or on a real GPU):
+by tests/physics/test_free_intruders.py, or on a real GPU):
 
     python bench/cuda/free_gpu_check.py STEPS   -> one JSON line of differences
 

@@ -1,5 +1,5 @@
 """CPU engine against the CUDA engine on the same system (run under the CUDA simulator by
-tests/test_gpu_backend.py, or on a real GPU by bench/gpu_check.sh).
+tests/engine/test_gpu_backend.py, or on a real GPU by bench/gpu_check.sh).
 
     python bench/cuda/gpu_check.py N_GRAINS STEPS          -> one JSON line of differences
     python bench/cuda/gpu_check.py single N_GRAINS STEPS   -> the same for precision="single",
@@ -25,8 +25,9 @@ import numpy as np
 
 import graindrag as gd
 
-# the head-on collision harness is the tests' own (tests/test_binary_collision.py): the
-# CUDA engine's collisions are measured exactly as the CPU engine's are
+# the head-on collision harness is the tests' own (tests/helpers.py's ``collide``, which
+# tests/contact/test_binary_collision.py checks): the CUDA engine's collisions are measured
+# exactly as the CPU engine's are
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 
 
@@ -67,7 +68,7 @@ def system(n_target, seed=0):
     return st, box, [grain, grain]
 
 
-# the engine's arrays by what they scale with (tests/test_gpu_backend.py checks the bytes
+# the engine's arrays by what they scale with (tests/engine/test_gpu_backend.py checks the bytes
 # per grain against the layout); everything else is the cells' counts and a few scalars
 PER_GRAIN = (
     "x",
@@ -163,7 +164,7 @@ def main(n_target, steps, precision="double", scalar_bodies=None, checkpoints=Tr
         moved_over_d=float(np.abs(a.unwrapped_position_m - st.position_m)[:-1].max() / 1.2e-3),
         device_bytes_per_particle=b.engine.device_bytes() / st.n,
         memory=memory(b),
-        # scales for the round-off estimates of tests/test_gpu_backend.py
+        # scales for the round-off estimates of tests/engine/test_gpu_backend.py
         dt=a.dt,
         skin=a.skin,
         fscale=float(fscale),
@@ -302,7 +303,7 @@ def collision(engine, with_floor):
     the coordinates of a thesis-size bed's far end (x = 0.18 m, y = 0.07 m), in a box of a
     thesis bed's length in x and narrow in z (fewer cells for the simulator to scan):
     (restitution, contact time)."""
-    from test_binary_collision import collide
+    from helpers import collide
 
     return collide(
         gd.thesis_grain(friction=0.0),

@@ -6,7 +6,7 @@ in the drift the width of the position stores.  The arguments are typed as
 CudaEngine._upload makes them: positions (x, and x_ref) float64 in both precisions,
 velocities, spins, forces, torques and histories in the precision's type.
 
-    python bench/cuda/gpu_ptx_check.py        (run by tests/test_gpu_backend.py)
+    python bench/cuda/gpu_ptx_check.py        (run by tests/engine/test_gpu_backend.py)
 """
 
 import json

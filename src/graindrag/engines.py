@@ -5,7 +5,7 @@ ASE's calculator): ``cpu.engine.CpuEngine`` or ``cuda.engine.CudaEngine``, picke
 ``device``.  The Simulation owns the step order and asks the engine for each part of the
 step; the engine owns the particles (in its own index order; ``ids[k]`` the particle id
 at index k) and their neighbour list.  Both engines implement :class:`Engine`
-(tests/test_contact_tier.py checks that they do); a feature only one has (the CPU
+(tests/contact/test_contact_tier.py checks that they do); a feature only one has (the CPU
 engine's sleeping grains and re-sorting) stays off the protocol and is asked for where it
 is used.
 """

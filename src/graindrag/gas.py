@@ -15,7 +15,7 @@ and a vertical motion is refused (``gas.superficial_velocity_m_per_s``).
 
 The interaction forces on a layer's grains sum to its frictional pressure drop times
 the floor area (what the gas's momentum balance gives with its inertia left out,
-U / eps being taken as the flow); tests/test_gas_flow.py
+U / eps being taken as the flow); tests/physics/test_gas_flow.py
 checks it on a fixed bed against each law summed over the cells and Ergun's equation,
 and measures each law's U_mf from the floor's load as the gas is raised.
 

@@ -25,7 +25,7 @@ relative contact-point velocity v_tr the force call sees:
   xi by one Euler step with the newest velocity, xi_n = xi_{n-1} + dt v_n.  Its
   tangential mode is therefore not an AB4 oscillator; its matrix has xi as a state
   variable of its own (``AdamsBashforth4.amplification`` with ``normal_share``
-  0).  Measured with the real law (``tests/test_stability.py``,
+  0).  Measured with the real law (``tests/physics/test_stability.py``,
   ``bench/stability-bed.md``): a sheared grain resting on the floor decays at
   omega_t dt = 0.57 and grows at 0.59, its amplitude factor per step within 1.5 %
   of this model's (0.3 % where it grows; limit 0.581 at the thesis's damping); an
@@ -263,7 +263,7 @@ def stability_limit(integrator: str, zeta: float, mode="normal") -> float:
 def amplification_batch(integrator: str, omega_dt, zeta: float, normal_share=1.0):
     """The matrices of :meth:`VelocityVerlet.amplification` /
     :meth:`AdamsBashforth4.amplification` for an array of omega dt at once, written out
-    in closed form (equal to the scheme-applied ones, ``tests/test_stability.py``)."""
+    in closed form (equal to the scheme-applied ones, ``tests/physics/test_stability.py``)."""
     h = np.atleast_1d(np.asarray(omega_dt, np.float64))
     z, s = float(zeta), float(normal_share)
     if integrator == "verlet":  # state x, v, a

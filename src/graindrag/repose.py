@@ -59,7 +59,7 @@ G = STANDARD_GRAVITY_M_PER_S2
 #: the bed creeps: for friction 0.2, theta_max was 18.51 deg from 0 and 18.70 from 8 deg
 #: at 10 deg/s, seed 0).  The glass beads: soda-lime glass's density and Poisson ratio,
 #: a glass bead's restitution 0.9, friction 0.5 (Silbert et al., Phys. Rev. E 64, 051302, 2001), and
-#: Young's modulus softened from glass's ~63 GPa to 5 MPa (as tests/test_hertz_mindlin.py
+#: Young's modulus softened from glass's ~63 GPa to 5 MPa (as tests/contact/test_hertz_mindlin.py
 #: and examples/hertz_mindlin_polydisperse.toml: a 1.2 mm grain's contact then lasts
 #: ~1e-4 s at 1 m/s, 10 steps of 1e-5 s; at 63 GPa dt would be ~3e-7 s)
 MATERIALS = {
@@ -386,7 +386,7 @@ def tilt_simulation(sc, state, base_d: float = 1.0):
         raise ConfigError(
             "numerics.device",
             sc.numerics.device,
-            "the tilt is checked on the CPU engine only (tests/test_repose.py)",
+            "the tilt is checked on the CPU engine only (tests/physics/test_repose.py)",
         )
     d = sc.grains.diameter_m
     base = state.position_m[:, 1] < base_d * d

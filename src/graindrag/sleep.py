@@ -25,7 +25,7 @@ grains) -> calm counts, and every ``every_steps`` steps the calm grains fall asl
 Bodies never sleep; the CPU engine with velocity Verlet only (the CUDA engine, AB4 and
 the LAMMPS backend refuse it in one line).  Zero thresholds: nothing ever sleeps (every
 comparison is strict) and the run equals one without sleep to round-off
-(``tests/test_sleeping_grains.py``).  The error at the chosen thresholds is measured,
+(``tests/physics/test_sleeping_grains.py``).  The error at the chosen thresholds is measured,
 not assumed: ``scripts/sleep_comparison.py`` and ``docs/guide/sleep.md``.
 """
 

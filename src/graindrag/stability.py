@@ -62,7 +62,7 @@ spectrum, where Lanczos converges last; the top mode of the normal springs alone
 (k_t = 0) stands in for them, judged at s = 1 and its own damping (a mode of
 normal share s has s omega^2 = phi . A_n phi <= lambda_max(A_n)).  For thesis
 grains the top mode binds for both integrators: checked against every mode of the
-dense matrix of a poured bed (``tests/test_stability.py``).
+dense matrix of a poured bed (``tests/physics/test_stability.py``).
 
 Measured (``bench/stability-bed.md``): a poured bed of 1,210 thesis grains (k_n =
 800, k_t = 700 N/m, d = 1.2 mm, e = 0.7) has omega_max = 8.57e4 rad/s, 3.2 x the

@@ -2,67 +2,10 @@
 
 import math
 
-import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, two_body_dt
-
-
-def collide(
-    material,
-    integrator,
-    dt,
-    with_floor,
-    v0=0.1,
-    engine=gd.Simulation,
-    at_m=None,
-    box_d=(40, 40),
-    gap_d=0.05,
-    **sim_kw,
-):
-    """Run one head-on collision; returns (restitution, contact time) measured.
-
-    The contact start and end are found by linear interpolation of the overlap
-    between steps.  ``engine`` builds the simulation (the CUDA engine's check passes
-    its own); the collision is at ``at_m`` (default: mid-box, 10 D up; the floor
-    collision at the floor below it) in a box of ``box_d`` diameters, starting
-    ``gap_d`` diameters apart.
-    """
-    box = gd.Box(length_x_m=box_d[0] * D, length_z_m=box_d[1] * D, floor=with_floor)
-    cx, cy, cz = at_m if at_m is not None else (box_d[0] / 2 * D, 10 * D, box_d[1] / 2 * D)
-    if with_floor:
-        pos = [[cx, R + gap_d * D, cz]]
-        vel = [[0.0, -v0, 0.0]]
-    else:
-        pos = [[cx - R - gap_d / 2 * D, cy, cz], [cx + R + gap_d / 2 * D, cy, cz]]
-        vel = [[v0 / 2, 0.0, 0.0], [-v0 / 2, 0.0, 0.0]]
-    st = gd.State.spheres(np.array(pos), R, [material], velocity_m_per_s=np.array(vel))
-    sim = engine(
-        st, box, [material], dt, gravity_m_per_s2=(0, 0, 0), integrator=integrator, **sim_kw
-    )
-
-    def gap():
-        p = sim.position_m
-        return p[0, 1] - R if with_floor else (p[1, 0] - p[0, 0]) - 2 * R
-
-    def normal_speed():
-        v = sim.velocity_m_per_s
-        return v[0, 1] if with_floor else v[1, 0] - v[0, 0]
-
-    t_in = t_out = None
-    g_prev, t_prev = gap(), sim.time_s
-    for _ in range(100000):
-        sim.step()
-        g = gap()
-        if t_in is None and g < 0 <= g_prev:
-            t_in = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - g)
-        if t_in is not None and g >= 0 > g_prev:
-            t_out = t_prev + (sim.time_s - t_prev) * g_prev / (g_prev - g)
-            break
-        g_prev, t_prev = g, sim.time_s
-    sim.run(5)
-    return normal_speed() / v0, t_out - t_in
+from helpers import R, collide, two_body_dt
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])

@@ -32,8 +32,9 @@ from graindrag.errors import ConfigError
 from graindrag.kernels import contact as KC
 from graindrag.kernels import hertz_mindlin as KH
 from graindrag.scenario import Scenario
+from helpers import ROOT
 
-PKG = Path(__file__).parents[1] / "src" / "graindrag"
+PKG = ROOT / "src" / "graindrag"
 # every name a model or a style goes by in a scenario
 NAMES = set(CM.MODEL_NAMES) | set(LinearHistory.STYLES)
 
@@ -295,7 +296,7 @@ def test_the_scenario_reference_documents_the_contact_table():
     for cls in CM.MODELS.values():
         for key, field in cls.scenario_fields.items():
             assert f"`{key}` (`{field}`)" in GrainSpec.__doc__
-    page = (Path(__file__).parents[1] / "docs" / "reference" / "scenario.md").read_text()
+    page = (ROOT / "docs" / "reference" / "scenario.md").read_text()
     assert "[grains.contact]" in page
 
 

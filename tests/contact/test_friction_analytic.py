@@ -6,39 +6,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, two_body_dt
-
-
-def impact(
-    material, v_n, v_t, no_attraction, integrator, dt_s=None, contact_model="linear_history"
-):
-    """A grain hitting the floor at (v_t, -v_n) without gravity: its velocity and spin
-    once it has left the floor (``dt_s``: two_body_dt of the linear law by default)."""
-    box = gd.Box(length_x_m=40 * D, length_z_m=40 * D)
-    st = gd.State.spheres(
-        np.array([[20 * D, R + 0.01 * D, 20 * D]]),
-        R,
-        [material],
-        velocity_m_per_s=np.array([[v_t, -v_n, 0.0]]),
-    )
-    m = st.mass_kg[0]
-    sim = gd.Simulation(
-        st,
-        box,
-        [material],
-        dt_s or two_body_dt(material, m),
-        gravity_m_per_s2=(0, 0, 0),
-        no_attraction=no_attraction,
-        integrator=integrator,
-        contact_model=contact_model,
-    )
-    touched = False
-    for _ in range(100000):
-        sim.step()
-        touched |= sim.floor_force_N[0, 1] != 0
-        if touched and sim.position_m[0, 1] > R + 0.001 * D:
-            break
-    return sim.velocity_m_per_s[0], sim.omega_rad_per_s[0]
+from helpers import D, R, impact
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])

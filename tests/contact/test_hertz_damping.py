@@ -10,11 +10,10 @@ import pytest
 from scipy.special import beta
 
 import graindrag as gd
-from conftest import D, R
 from graindrag.contact_models import HertzMindlin
-from test_binary_collision import collide
+from helpers import D, R, collide
 
-# a soft glass-like grain (tests/test_hertz_mindlin.py's): E = 5 MPa keeps a 1.2 mm
+# a soft glass-like grain (tests/helpers.py's HERTZ, frictionless): E = 5 MPa keeps a 1.2 mm
 # grain's Hertz contact at ~1e-5 s
 HERTZ = dict(
     density_kg_per_m3=2500.0,

@@ -8,23 +8,9 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, intruder_force_in_both
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
-from test_binary_collision import collide
-
-# a soft glass-like grain: E = 5 MPa keeps a 1.2 mm grain's Hertz contact at ~1e-5 s
-HERTZ = dict(
-    density_kg_per_m3=2500.0,
-    youngs_modulus_Pa=5e6,
-    poisson_ratio=0.3,
-    restitution=0.7,
-    friction=0.2,
-)
-
-
-def hertz_grain(**kw):
-    return gd.Material(**{**HERTZ, **kw})
+from helpers import HERTZ, D, R, collide, hertz_grain, impact, intruder_force_in_both
 
 
 def hertz_params(m):
@@ -130,8 +116,6 @@ def test_oblique_impact_in_gross_sliding_rebounds_as_coulomb_says():
     floor's lever arm is R, as LAMMPS's wall).  The normal force is clamped at zero
     (``no_attraction``): unclamped, the dashpot pulls at the end of the contact and the
     Coulomb limit mu |F_n| then adds friction without normal impulse (2 % more here)."""
-    from test_friction_analytic import impact
-
     mat = hertz_grain()
     v_n, v_t, mu = 0.1, 0.5, mat.friction
     tc = HertzMindlin().collision_time(hertz_params(mat), grain_mass(), R, v_n)
@@ -171,28 +155,6 @@ def test_material_without_a_modulus_is_refused_naming_the_field():
             [m],
             1e-6,
         )
-
-
-@pytest.fixture(scope="module")
-def hertz_settling_state():
-    """About 1000 Hertz-Mindlin grains falling, colliding and resting on the floor."""
-    m = hertz_grain()
-    box = gd.Box(length_x_m=10 * D, length_z_m=10 * D)
-    rng = np.random.default_rng(5)
-    pos = gd.cubic_lattice(box, R, 1.01 * D, 10)
-    pos += rng.uniform(-0.01 * D, 0.01 * D, pos.shape)
-    st = gd.State.spheres(
-        pos,
-        R,
-        [m],
-        velocity_m_per_s=rng.normal(0, 0.05, pos.shape),
-        omega_rad_per_s=rng.normal(0, 50, pos.shape),
-    )
-    pre = gd.Simulation(st, box, [m], 1e-5, contact_model="hertz_mindlin")
-    pre.run(5000)
-    st = pre.state
-    st.history = None  # a LAMMPS data file carries no pair history: both start without
-    return st, box, m
 
 
 @pytest.mark.lammps

@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, intruder_force_in_both
 from graindrag.contact_models import HertzMindlin
 from graindrag.kernels import hertz_mindlin as KH
 from graindrag.state import ContactHistory
-from test_hertz_mindlin import hertz_grain, hertz_settling_state  # noqa: F401 (fixture)
+from helpers import D, R, hertz_grain, intruder_force_in_both
 
 KINDS = ("mindlin", "mindlin/force", "mindlin_rescale", "mindlin_rescale/force")
 VARIANTS = KINDS[1:]
@@ -122,7 +121,7 @@ def test_unloading_and_reloading_at_rest_follow_each_kinds_formula(tangential):
 def test_each_variant_settling_bed_after_1000_steps_agrees_with_lammps(
     tmp_path, hertz_settling_state, tangential
 ):
-    """The Hertz bed of tests/test_hertz_mindlin.py settling 1000 steps with each kind (the
+    """The Hertz bed of tests/contact/test_hertz_mindlin.py settling 1000 steps with each kind (the
     LAMMPS deck writes ``tangential <kind>``), against LAMMPS to round-off; the kind's
     own run differs from plain ``mindlin``'s by far more than that bound (the test would
     fail if the kind were silently ``mindlin``)."""
@@ -155,7 +154,7 @@ def test_each_variant_drag_on_a_moving_intruder_agrees_with_lammps(
     tmp_path, hertz_settling_state, tangential
 ):
     """The 4 d intruder of another material ploughing at 0.05 m/s through the Hertz bed
-    (tests/test_hertz_mindlin.py), 1000 steps with each kind in both codes: the force
+    (tests/contact/test_hertz_mindlin.py), 1000 steps with each kind in both codes: the force
     series to round-off; plain ``mindlin``'s series differs by far more."""
     from graindrag.state import State
 

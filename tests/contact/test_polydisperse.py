@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R
 from graindrag.contact_models import HertzMindlin, LinearHistory
 from graindrag.kernels.contact import P_MEFF
 from graindrag.scenario import GrainSpec, preset
-from test_hertz_mindlin import hertz_grain
+from helpers import D, R, hertz_grain
 
 
 def unequal_collision(material, ratio, model, v0=0.1):

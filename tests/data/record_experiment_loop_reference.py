@@ -1,4 +1,4 @@
-"""Record (or check) the reference of ``tests/test_experiment_loop.py``: small drag runs
+"""Record (or check) the reference of ``tests/experiments/test_experiment_loop.py``: small drag runs
 through ``graindrag run`` and ``experiment.run``, each dataset's every variable as a
 SHA-256 of its bytes, and two checkpoints a run wrote part-way.
 

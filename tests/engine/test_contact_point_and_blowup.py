@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R
+from helpers import D, R
 
 
 def test_contact_point_is_the_middle_of_the_overlap_across_the_periodic_boundary():

@@ -8,14 +8,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from graindrag.errors import ConfigError
-
-HERE = Path(__file__).parent
+from helpers import ROOT
 
 # Two kinds of bound below.  Derived ones are written as expressions of the run's scales:
 EPS32 = 2.0**-24  # float32: a stored value is off by at most this fraction of it
@@ -34,12 +32,10 @@ REGRESSION_FLOOR_N = 1e-12  # floor force, N               [5.7e-15]
 
 
 @pytest.fixture(scope="module")
-def checks():
+def checks(simulated_cuda_checks):
     """Every simulated check in one process (the simulator's start-up is paid once),
     started in the background when the suite was collected (conftest)."""
-    from conftest import gpu_checks
-
-    return gpu_checks()
+    return simulated_cuda_checks
 
 
 @pytest.fixture(scope="module")
@@ -260,7 +256,7 @@ def test_every_cuda_kernel_compiles_for_the_h100_in_both_precisions():
     every kernel, double and single; in single precision the force kernel loads float32
     and computes in double, and positions stay float64, as documented."""
     p = subprocess.run(
-        [sys.executable, str(HERE.parent / "bench" / "cuda" / "gpu_ptx_check.py")],
+        [sys.executable, str(ROOT / "bench" / "cuda" / "gpu_ptx_check.py")],
         capture_output=True,
         text=True,
         timeout=600,

@@ -8,7 +8,7 @@ import pydantic
 import pytest
 
 import graindrag as gd
-from conftest import D, R, sheared_floor_grain
+from helpers import D, R, kinetic_growth, poured_bed, sheared_floor_grain
 
 
 def two_grains(gap=0.1 * D):
@@ -160,58 +160,7 @@ def test_ab4_tangential_mode_is_stable_where_the_abandoned_model_said_unstable()
 
 @pytest.fixture(scope="module")
 def settled_bed():
-    from conftest import poured_bed
-
     return poured_bed(steps=40000)  # 0.4 s: at rest (kinetic energy ~1e-12 m g d per grain)
-
-
-def resumed(sim, integrator, dt, seed=1, perturb_m_per_s=1e-6):
-    """The bed of ``sim`` continued with another integrator and dt, its tangential
-    histories kept (a checkpoint), every grain nudged by ~1e-6 m/s and ~1e-6/r rad/s;
-    its materials and contact model are the bed's."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        new = gd.Simulation(
-            sim.state,
-            sim.box,
-            list(sim.materials),
-            dt,
-            integrator=integrator,
-            contact_model=sim.model,
-            allow_unstable_dt=True,
-            max_overlap_fraction=1.0,
-        )
-    saved = dict(sim.checkpoint())
-    if integrator == "ab4":  # AB4 starts again from order 1
-        zeros = np.zeros((3, sim.n, 3))
-        saved.update(
-            integrator_hist_v=zeros,
-            integrator_hist_a=zeros,
-            integrator_hist_alpha=zeros,
-            integrator_counters=np.array([0, 0]),
-        )
-    new.restore(saved)
-    rng = np.random.default_rng(seed)
-    new.engine.v += rng.normal(0, perturb_m_per_s, new.engine.v.shape)
-    new.engine.omega += rng.normal(0, perturb_m_per_s / R, new.engine.omega.shape)
-    return new
-
-
-def kinetic_growth(sim, integrator, dt, t_s=0.01):
-    """(kinetic energy after t_s / at the start, rms frequency of the velocity field at
-    the end / the bed's omega_max) of the nudged bed continued at dt."""
-    from graindrag.stability import largest_frequency, network_of, rms_frequency
-
-    new = resumed(sim, integrator, dt)
-
-    def ke():
-        d = new.diagnostics()
-        return d["kinetic_translational_J"] + d["kinetic_rotational_J"]
-
-    k0 = ke()
-    new.run(int(round(t_s / dt)))
-    w_max = largest_frequency(network_of(sim))["omega_max_rad_per_s"]
-    return ke() / k0, rms_frequency(new) / w_max
 
 
 @pytest.mark.parametrize("integrator", ["verlet", "ab4"])

@@ -5,10 +5,10 @@ import pytest
 from numba import njit
 
 import graindrag as gd
-from conftest import D, R, poured_bed
 from graindrag.cpu.neighbour_list import NeighbourList
 from graindrag.kernels import neighbours as KN
 from graindrag.kernels.contact import contact_law, eta_normal
+from helpers import D, R, poured_bed
 
 
 def listed_pairs(sim):

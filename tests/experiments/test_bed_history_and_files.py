@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, cache_at, poured_bed
 from graindrag import bed, experiment
 from graindrag.errors import CorruptFile
-from test_experiments import small
+from helpers import D, cache_at, poured_bed, small
 
 
 def test_a_bed_rebuilt_from_its_state_continues_with_its_tangential_springs():

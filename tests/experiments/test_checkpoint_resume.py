@@ -10,10 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
-from conftest import cache_at
 from graindrag import experiment
 from graindrag.results import Results
-from test_experiments import small
+from helpers import cache_at, small
 
 D = 1.2e-3
 

@@ -6,7 +6,7 @@ from typer.testing import CliRunner
 
 from graindrag import demo
 from graindrag.cli import app
-from test_experiments import small
+from helpers import small
 
 D = 1.2e-3
 

@@ -6,7 +6,6 @@ import os
 import pickle
 import subprocess
 import sys
-from pathlib import Path
 
 import pydantic
 import pytest
@@ -15,6 +14,7 @@ from typer.testing import CliRunner
 from graindrag.cli import app
 from graindrag.errors import ConfigError, ScenarioError
 from graindrag.scenario import GrainSpec, Scenario, preset
+from helpers import ROOT
 
 D = 1.2e-3
 BED = """name = "bad"
@@ -223,7 +223,7 @@ def test_the_installed_command_writes_the_lines_to_stderr(tmp_path):
     """As a person runs it: a real process, its stderr, its exit status."""
     p = tmp_path / "bad.toml"
     p.write_text(CASES["unknown key"][0])
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1] / "src"))
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     r = subprocess.run(
         [sys.executable, "-m", "graindrag.cli", "run", str(p)],
         capture_output=True,

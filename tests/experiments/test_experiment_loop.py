@@ -16,13 +16,12 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import cache_at
 from graindrag import experiment
 from graindrag.operations import After, Loop, On, Operation, Periodic, WallClock
 from graindrag.results import Results, build_info
 from graindrag.scenario import Scenario
+from helpers import DATA, cache_at
 
-DATA = Path(__file__).parent / "data"
 _spec = importlib.util.spec_from_file_location(
     "record_experiment_loop_reference", DATA / "record_experiment_loop_reference.py"
 )

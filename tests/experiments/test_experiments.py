@@ -7,10 +7,10 @@ import numpy as np
 import pydantic
 import pytest
 
-from conftest import cache_at
 from graindrag import bed, experiment
 from graindrag.results import Results
 from graindrag.scenario import Scenario, preset
+from helpers import ROOT, cache_at, small
 
 D = 1.2e-3
 
@@ -19,30 +19,6 @@ D = 1.2e-3
 def cache(tmp_path_factory):
     with cache_at(tmp_path_factory.mktemp("cache")):
         yield
-
-
-def small(**changes) -> Scenario:
-    base = dict(
-        name="test",
-        intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
-        bed={
-            "length_x_m": 16 * D,
-            "length_z_m": 16 * D,
-            "height_m": 6 * D,
-            "settle_kinetic_fraction": 1e-5,
-            "settle_speed_m_per_s": 5e-3,
-        },
-        motion={
-            "kind": "steady",
-            "velocity_m_per_s": 0.05,
-            "travel_m": 0.5 * D,
-            "settle_time_s": 0.005,
-        },
-        output={"record_every_steps": 20},
-    )
-    for k, v in changes.items():
-        base[k] = {**base.get(k, {}), **v} if isinstance(v, dict) else v
-    return Scenario.model_validate(base)
 
 
 @pytest.mark.parametrize("name", ["thesis", "small", "tiny", "standard"])
@@ -56,11 +32,10 @@ def test_standard_preset_is_the_bed_the_finite_size_table_chose():
     """The committed finite-size study's choice (per dimension the smallest level from which
     every further 1.5x step passes), as the preset and the answer study's bed."""
     import json
-    from pathlib import Path
 
     from graindrag.studies import plan
 
-    summary = Path(__file__).parents[1] / "docs/studies/finite-size-standard/summary.json"
+    summary = ROOT / "docs/studies/finite-size-standard/summary.json"
     chosen = json.loads(summary.read_text())["finite_size"]["standard"]
     assert all(c["converged"] and not c["not_yet_measured"] for c in chosen.values())
     sc = preset("standard")

@@ -8,11 +8,10 @@ import json
 import numpy as np
 import pytest
 
-from conftest import D, cache_at
 from graindrag import experiment
 from graindrag.errors import ConfigError
 from graindrag.scenario import Scenario
-from test_experiments import small
+from helpers import D, cache_at, small
 
 
 @pytest.fixture(scope="module")

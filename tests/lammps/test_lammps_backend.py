@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at, shared_bed_cache
 from graindrag import experiment
 from graindrag.cli import app
 from graindrag.errors import ConfigError
 from graindrag.lammps import backend as lammps_backend
 from graindrag.lammps import bridge as lammps_bridge
 from graindrag.studies import analysis, plan, registry, sweep
-from test_studies import micro
+from helpers import cache_at, micro, shared_bed_cache
 
 pytestmark = pytest.mark.lammps
 D = 1.2e-3

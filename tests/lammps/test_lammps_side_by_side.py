@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, intruder_force_in_both
 from graindrag.lammps import bridge as lammps_bridge
+from helpers import D, R, intruder_force_in_both, small
 
 
 @pytest.fixture(scope="module")
@@ -100,7 +100,6 @@ def test_drag_on_a_moving_intruder_agrees_with_lammps(tmp_path, monkeypatch):
     ``compute reduce``; graindrag with ``damping="lammps_gran"`` (one gamma_n).
     """
     from graindrag import bed, experiment
-    from test_experiments import small
 
     monkeypatch.setenv("GRAINDRAG_CACHE", str(tmp_path / "cache"))
     sc = small()

@@ -11,18 +11,15 @@ import math
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, cache_at
 from graindrag import experiment
 from graindrag.errors import ConfigError
-from test_studies import micro
+from helpers import ROOT, D, cache_at, micro
 
-HERE = Path(__file__).parent
 G = 9.81
 BIG = 1.5 * D  # the body's radius (a 3 d sphere)
 MASS = 2500.0 * 4 / 3 * math.pi * BIG**3
@@ -252,7 +249,7 @@ def test_the_cuda_engine_releases_and_pushes_a_body_as_the_cpu_engine_does():
     body free."""
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1")
     p = subprocess.run(
-        [sys.executable, str(HERE.parent / "bench" / "cuda" / "free_gpu_check.py"), "150"],
+        [sys.executable, str(ROOT / "bench" / "cuda" / "free_gpu_check.py"), "150"],
         capture_output=True,
         text=True,
         timeout=900,

@@ -1,9 +1,10 @@
 """A prescribed upward gas flow (graindrag.gas, the thesis's future work: a bed fluidised
-by gas): the force on a lone grain against the drag laws written out here from their
-papers, a lone grain's steady rise against the terminal slip those laws give, a fixed
-bed's pressure drop against each law summed over its cells and against Ergun's equation
-at several superficial velocities, each law's minimum-fluidisation velocity measured
-from the floor's load as the gas is raised in steps, and the refusals."""
+by gas): the force on a lone grain against the drag laws written out from their papers
+(here, and Di Felice's in tests/helpers.py for the fluidised study's test too), a lone
+grain's steady rise against the terminal slip those laws give, a fixed bed's pressure
+drop against each law summed over its cells and against Ergun's equation at several
+superficial velocities, each law's minimum-fluidisation velocity measured from the
+floor's load as the gas is raised in steps, and the refusals."""
 
 import math
 
@@ -11,25 +12,9 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, poured_bed
-from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.gas import GasFlow
-
-RHO_P = 2500.0
-RHO_F, MU = 1.204, 1.825e-5  # air at 20 C
-G = STANDARD_GRAVITY_M_PER_S2  # graindrag's g (the thesis's 9.81)
-
-
-def di_felice(eps, w):
-    """Di Felice (1994): the drag F_d = 1/2 C_d rho_f (pi d^2/4) w^2 eps^-chi (w the
-    superficial slip), which in a uniform suspension balances eps times the buoyant
-    weight (chi from Richardson-Zaki's n - 1); graindrag applies the total force,
-    drag and the pressure gradient's share, F_d / eps."""
-    re = RHO_F * D * w / MU
-    cd = (0.63 + 4.8 / math.sqrt(re)) ** 2
-    chi = 3.7 - 0.65 * math.exp(-((1.5 - math.log10(re)) ** 2) / 2)
-    return 0.5 * cd * RHO_F * math.pi * D**2 / 4 * w**2 * eps**-chi / eps
+from helpers import MU, RHO_F, RHO_P, D, G, R, cache_at, di_felice, poured_bed
 
 
 def test_di_felice_s_drag_carries_eps_times_the_weight_at_richardson_zaki_s_expansion():
@@ -356,10 +341,9 @@ def test_a_vertical_run_in_a_gas_flow_is_refused_naming_the_field():
 def test_a_scenario_with_a_gas_flow_runs_and_reports_its_u_over_u_mf(tmp_path):
     """[gas] in a scenario: the run's report carries U, the law's and Ergun's U_mf at the
     bed's bulk packing and U / U_mf; the LAMMPS backend refuses it in one line, naming the
-    field; the CUDA engine takes it (tests/test_gpu_backend.py runs it)."""
+    field; the CUDA engine takes it (tests/engine/test_gpu_backend.py runs it)."""
     import json
 
-    from conftest import cache_at
     from graindrag import experiment
     from graindrag.lammps import backend as lammps_backend
     from graindrag.scenario import Scenario, preset

@@ -1,13 +1,11 @@
 """Invariants: a bed at rest weighs on the floor; internal forces cancel; no damping keeps
 energy; the linear law's drag series as recorded before the contact-model tier."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, poured_bed, two_body_dt
+from helpers import DATA, D, R, poured_bed, two_body_dt
 
 
 def test_settled_bed_presses_on_floor_with_its_weight():
@@ -165,7 +163,7 @@ def test_linear_drag_series_unchanged_by_the_contact_tier_and_the_engine_redesig
     against the pre-tier engine (the dispatch changed a frictional force's last bit,
     which the contacts amplify over the run); a physics change (a lost history, another
     lever arm) is 1e-2 or more."""
-    recorded = np.load(Path(__file__).parent / "data" / "drag_series_before_the_contact_tier.npy")
+    recorded = np.load(DATA / "drag_series_before_the_contact_tier.npy")
     sim = poured_bed(n_layers=4, width_d=8, seed=11, steps=2000)
     s = sim.state
     mat = gd.thesis_grain()

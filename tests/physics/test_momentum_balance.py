@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, cache_at, poured_bed
 from graindrag import experiment
-from test_experiments import small
+from helpers import D, R, cache_at, poured_bed, small
 
 
 @pytest.fixture(scope="module")

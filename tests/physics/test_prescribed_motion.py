@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R
+from helpers import D, R
 
 
 def _intruder_in_grains(material, box_d=12, seed=1):

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R
 from graindrag import repose
+from helpers import D, R
 
 G = 9.80665
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, poured_bed
 from graindrag.errors import ConfigError
 from graindrag.sleep import SleepThresholds
+from helpers import D, R, poured_bed
 
 G = 9.81
 # thresholds of the tests: the calm of a quenched small bed (speed in sqrt(g d) = 0.11

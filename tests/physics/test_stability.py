@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R, poured_bed, sheared_floor_grain
 from graindrag import stability
 from graindrag.integrators import growth_per_step, spectral_radius, stability_limit
 from graindrag.kernels.contact import P_MU
+from helpers import D, R, kinetic_growth, poured_bed, sheared_floor_grain
 
 ZETA = gd.damping_ratio(0.7)  # the thesis's damping ratio, 0.1128
 MASS = 2500 * math.pi / 6 * D**3
@@ -478,8 +478,6 @@ def test_hertz_bed_stays_at_rest_at_0_95_and_grows_at_1_05_of_its_limit(hertz_be
     at 0.95 x its kinetic energy falls in 0.01 s (0.987 of the start, what is left in
     slow modes, rms frequency 0.003 omega_max); at 1.05 x it grows 77-fold (Verlet) and
     2,700-fold (AB4), filling the top modes (rms frequency 0.28 and 0.70)."""
-    from test_input_errors_and_blowups import kinetic_growth
-
     limit = stability.check_bed(hertz_bed, integrator, 1e-7)["dt_limit_s"]
     ke, w = kinetic_growth(hertz_bed, integrator, 0.95 * limit)
     assert ke < 1 and w < 0.05

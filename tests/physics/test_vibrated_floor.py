@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import D, R
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2
 from graindrag.errors import ConfigError
 from graindrag.floor import FloorVibration
 from graindrag.lammps import bridge as lammps_bridge
+from helpers import D, R
 
 G = STANDARD_GRAVITY_M_PER_S2  # the thesis's 9.81
 
@@ -102,7 +102,7 @@ def test_above_gamma_one_the_grain_takes_off_where_the_floor_decelerates_at_g(ga
     assert series[:, 1].max() > 10 * sim.mass_kg[0] * G / KN
 
 
-# a soft glass-like Hertz grain (tests/test_hertz_mindlin.py's): E = 5 MPa keeps its
+# a soft glass-like Hertz grain (tests/helpers.py's HERTZ): E = 5 MPa keeps its
 # Hertz contact near 1e-5 s
 HERTZ = dict(
     density_kg_per_m3=2500.0,

@@ -20,8 +20,7 @@ from pathlib import Path
 import pytest
 
 from graindrag.scenario import Scenario
-
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT, shrink
 
 
 def nav_pages() -> list[Path]:
@@ -160,7 +159,7 @@ def test_every_committed_study_report_is_linked_from_its_page():
 
 @pytest.fixture
 def small_runs_cache(tmp_path_factory, monkeypatch):
-    # the folder tests/test_examples.py pours its small beds into (same process: shared)
+    # the folder tests/project/test_examples.py pours its small beds into (same process: shared)
     path = tmp_path_factory.getbasetemp() / "small-examples-cache"
     path.mkdir(exist_ok=True)
     monkeypatch.setenv("GRAINDRAG_CACHE", str(path))
@@ -185,7 +184,6 @@ def test_the_site_has_python_snippets():
 @pytest.mark.parametrize("path", PYTHON_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_python_snippets_run(path, tmp_path, monkeypatch, capsys, small_runs_cache):
     from graindrag import experiment
-    from test_examples import shrink
 
     monkeypatch.chdir(tmp_path)
     # a page's snippets read the results of the page's own scenarios: run each first, at

@@ -16,8 +16,8 @@ import pytest
 import typer
 
 from graindrag.cli import app
+from helpers import ROOT
 
-ROOT = Path(__file__).parents[1]
 SOURCES = ["README.md", "docs/**/*.md", "bench/README.md", "bench/*.sh", "examples/*.toml"]
 WRAPPERS = {"time", "nohup", "exec", "env", "command"}  # words that run the next one
 SHELLS = {"bash", "sh", "shell", "console", "zsh"}  # code blocks of commands

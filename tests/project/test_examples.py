@@ -1,21 +1,19 @@
 """The scenarios of examples/ validate as written, and each runs at a small size.
 
-``shrink`` keeps an example's physics and kind of experiment (its grains and contact law,
-its motion's kind and speeds, its floor, gas and companions) and makes it small: a
-12 x 12 x 5 d_p bed (~800 grains), an intruder of 2 d_p, a short insertion, settle and
-travel. The two beds (mono and polydisperse) pour once per worker; each run then takes
-1-3 s here (the gas run up to ~6 s with the gas kernels loaded).
+``shrink`` (tests/helpers.py) keeps an example's physics and kind of experiment (its
+grains and contact law, its motion's kind and speeds, its floor, gas and companions) and
+makes it small: a 12 x 12 x 5 d_p bed (~800 grains), an intruder of 2 d_p, a short
+insertion, settle and travel. The two beds (mono and polydisperse) pour once per worker;
+each run then takes 1-3 s here (the gas run up to ~6 s with the gas kernels loaded).
 """
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from graindrag import experiment
 from graindrag.scenario import Scenario
+from helpers import ROOT, shrink
 
-ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
 KINDS = {
     "steady",
@@ -35,55 +33,10 @@ KINDS = {
 FREE = {"impact": "free", "constant_force": "force", "spring_pull": "spring"}
 
 
-def shrink(sc: Scenario) -> Scenario:
-    """The scenario at a size the tests run in seconds (see the module docstring)."""
-    d = sc.grains.diameter_m
-    big = 2 * d
-    ratio = big / sc.intruder.diameter_m
-    m = sc.motion
-    motion = {"settle_time_s": 0.005, "settle_speed_fraction": 0.0}
-    if m.kind == "accelerating":  # the lead-in, then part of the ramp
-        motion.update(lead_in_m=0.1 * big, travel_m=0.35 * big)
-    elif m.kind == "table":
-        motion.update(travel_m=0.12 * big)
-    else:
-        motion.update(travel_m=0.25 * big)
-    if m.is_free:  # moved by its forces: a few milliseconds
-        motion.update(max_time_s=0.005)
-    changes = dict(
-        bed={
-            "length_x_m": 12 * d,
-            "length_z_m": 12 * d,
-            "height_m": 5 * d,
-            "settle_kinetic_fraction": 1e-5,
-            "settle_speed_m_per_s": 5e-3,
-            "max_settle_time_s": 1.0,
-        },
-        intruder={"diameter_m": big, "depth_m": 2 * d, "grow_time_s": 0.005},
-        motion=motion,
-        output={"record_every_steps": 20, "ramp_record_every_steps": None, "end_frame": "slice"},
-    )
-    if sc.floor.vibrated:
-        changes["floor"] = {"vibration_time_s": 0.01}
-    if sc.gas.on:
-        changes["gas"] = {"flow_time_s": 0.01}
-    if sc.companions:
-        changes["companions"] = [
-            {
-                **c.model_dump(),
-                "along_m": c.along_m * ratio,
-                "across_m": c.across_m * ratio,
-                "below_m": c.below_m * ratio,
-            }
-            for c in sc.companions
-        ]
-    return sc.with_changes(**changes)
-
-
 @pytest.fixture(scope="module")
 def cache(tmp_path_factory, monkeypatch_module):
-    # one folder per worker, shared with tests/test_docs_site.py and
-    # tests/test_readme_example.py when they run in the same process (the same small beds)
+    # one folder per worker, shared with tests/project/test_docs_site.py and
+    # tests/project/test_readme_example.py when they run in the same process (the same small beds)
     path = tmp_path_factory.getbasetemp() / "small-examples-cache"
     path.mkdir(exist_ok=True)
     monkeypatch_module.setenv("GRAINDRAG_CACHE", str(path))

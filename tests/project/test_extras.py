@@ -5,12 +5,11 @@ commands that need an extra refuse in one line naming it."""
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 
 from graindrag import extras
-from test_experiments import small
+from helpers import ROOT, small
 
 # every package an extra brings (pyproject.toml), made unimportable in the child
 BLOCKED = sorted(
@@ -87,7 +86,7 @@ def test_the_extras_modules_are_those_pyproject_declares():
     added to an extra and not here would be refused by nothing)."""
     import tomllib
 
-    spec = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    spec = tomllib.loads((ROOT / "pyproject.toml").read_text())
     opt = spec["project"]["optional-dependencies"]
     import_name = {
         "dask[distributed]": "dask",

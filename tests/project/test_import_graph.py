@@ -9,7 +9,9 @@ The tiers, top down: ``cli``; ``studies.registry``; the study modules (the regis
 import ast
 from pathlib import Path
 
-SRC = Path(__file__).parents[1] / "src"
+from helpers import ROOT
+
+SRC = ROOT / "src"
 PKG = SRC / "graindrag"
 # upward imports allowed while a move is pending (none now: the steady-state detection
 # moved from studies/analysis.py down to graindrag/steady_state.py)

@@ -4,11 +4,11 @@ the tests, so CI runs these)."""
 
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from helpers import ROOT
+
 PATHS = ["src", "tests", "bench", "scripts"]
 
 

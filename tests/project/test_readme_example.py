@@ -1,21 +1,20 @@
 """The README is one screen, and what it shows works as written.
 
 Its scenario TOML validates, and its six lines of Python run as they stand, in a folder
-whose ``examples/steady.toml`` is the repository's example made small (tests/
-test_examples.py's ``shrink``: a 12 x 12 x 5 d_p bed, a short travel), so that the pour and
-the run take seconds.
+whose ``examples/steady.toml`` is the repository's example made small (tests/helpers.py's
+``shrink``, as tests/project/test_examples.py runs the examples: a 12 x 12 x 5 d_p bed, a
+short travel), so that the pour and the run take seconds.
 """
 
 import ast
 import math
 import re
-from pathlib import Path
 
 import pytest
 
 from graindrag.scenario import Scenario
+from helpers import ROOT, shrink
 
-ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
 
@@ -47,8 +46,6 @@ def test_readme_scenario_validates():
 
 
 def test_readme_python_runs(tmp_path, monkeypatch, capsys, tmp_path_factory):
-    from test_examples import shrink
-
     cache = tmp_path_factory.getbasetemp() / "small-examples-cache"  # shared small beds
     cache.mkdir(exist_ok=True)
     monkeypatch.setenv("GRAINDRAG_CACHE", str(cache))

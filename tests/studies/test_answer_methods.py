@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 
 import graindrag as gd
-from conftest import cache_at
 from graindrag import bed, experiment
 from graindrag.errors import ConfigError, ScenarioError
 from graindrag.scenario import MotionSpec
 from graindrag.studies import added_mass
-from test_experiments import small
+from helpers import SYNTHETIC_M_DISP, SYNTHETIC_M_P_G, cache_at, small, synthetic_beds
 
 D = 1.2e-3
 R = 0.5 * D
@@ -721,47 +720,6 @@ def test_a_log_axis_of_less_than_two_decades_is_labelled_with_plain_round_values
     ax.set_xlim(0.03, 10)
     assert plain_log_ticks(ax) == []
     plt.close(fig)
-
-
-SYNTHETIC_M_P_G, SYNTHETIC_M_DISP, SYNTHETIC_R = 2.2e-5, 1.7e-4, 3e-3
-SYNTHETIC_OFFSETS = (-0.06, 0.0, 0.06)
-
-
-def synthetic_fsteady(fr):
-    return 2000 + 100 * np.maximum(np.asarray(fr) - 1, 0)
-
-
-def synthetic_beds(m_bed, rng):
-    """Steady groups and ramps of three synthetic beds (F* ~ 2000 and m_a a ~ 20 % of the
-    drag at 10 m/s^2, as measured) whose steady drag differs by -6, 0 and +6 % (their
-    ramps carrying the same offset) and whose added masses are ``m_bed``, each with two
-    accelerating ramps and one decelerating: (steady_groups, ramp_runs)."""
-    m_p_g, m_disp = SYNTHETIC_M_P_G, SYNTHETIC_M_DISP
-    steady = [
-        [
-            dict(
-                froude=fr, mean=synthetic_fsteady(fr) * (1 + SYNTHETIC_OFFSETS[b]), se=20, replica=b
-            )
-            for b in range(3)
-        ]
-        for fr in (0.1, 0.3, 1, 2, 3)
-    ]
-    runs = []
-    for b in range(3):
-        for a in (10.0, 10.0, -10.0):
-            v = np.linspace(0.02, 0.13, 300)
-            fr = 2 * v / math.sqrt(9.81 * SYNTHETIC_R)
-            f = m_p_g * synthetic_fsteady(fr) * (1 + SYNTHETIC_OFFSETS[b]) + m_bed[b] * m_disp * a
-            runs.append(
-                dict(
-                    froude=fr,
-                    a=np.full(300, a),
-                    acceleration=a,
-                    replica=b,
-                    drag_N=f + 0.05 * m_p_g * 2000 * rng.standard_normal(300),
-                )
-            )
-    return steady, runs
 
 
 def test_added_mass_interval_is_over_beds_and_a_bed_s_own_steady_drag_cancels():

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from conftest import cache_at
-from graindrag.scenario import MaterialSpec, Scenario
+from graindrag.scenario import MaterialSpec
 from graindrag.studies import analysis, plan, registry, sweep, thesis
+from helpers import cache_at, micro
 
 D = 1.2e-3
 
@@ -158,30 +158,6 @@ def test_pour_material_gives_the_grains_their_own_density(sweeps):
 
 
 # ---------------------------------------------------------------- sweeps
-
-
-def micro(**motion) -> Scenario:
-    return Scenario.model_validate(
-        dict(
-            name="micro",
-            intruder={"diameter_m": 3 * D, "depth_m": 3 * D},
-            bed={
-                "length_x_m": 16 * D,
-                "length_z_m": 16 * D,
-                "height_m": 6 * D,
-                "settle_kinetic_fraction": 1e-5,
-                "settle_speed_m_per_s": 5e-3,
-            },
-            motion={
-                "kind": "steady",
-                "velocity_m_per_s": 0.2,
-                "travel_m": 0.3 * D,
-                "settle_time_s": 0.002,
-                **motion,
-            },
-            output={"record_every_steps": 10},
-        )
-    )
 
 
 def micro_runs():

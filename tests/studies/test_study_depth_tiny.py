@@ -12,12 +12,11 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at
 from graindrag.cli import app
 from graindrag.errors import ConfigError
 from graindrag.studies import added_mass, depth, plan, registry
 from graindrag.studies.depth import depth_change, line_fit, local_slopes, point_error, slope_change
-from test_answer_methods import SYNTHETIC_M_DISP, SYNTHETIC_M_P_G, synthetic_beds
+from helpers import SYNTHETIC_M_DISP, SYNTHETIC_M_P_G, cache_at, synthetic_beds
 
 
 def test_the_depth_line_recovers_an_exact_line_and_weights_its_points():

@@ -8,9 +8,9 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import plan, registry
+from helpers import cache_at, shared_bed_cache
 
 
 @pytest.mark.slow

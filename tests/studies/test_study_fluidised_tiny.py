@@ -10,10 +10,9 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import registry
-from test_gas_flow import RHO_F, RHO_P, G, di_felice
+from helpers import RHO_F, RHO_P, G, cache_at, di_felice, shared_bed_cache
 
 
 def test_the_fluidised_plan_shares_one_bed_and_sets_gamma_and_u_over_u_mf():

@@ -9,9 +9,9 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import registry
+from helpers import cache_at, shared_bed_cache
 
 
 def test_the_intruders_plan_widens_and_lengthens_each_pair_s_bed():

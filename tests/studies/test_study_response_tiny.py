@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at
 from graindrag.cli import app
 from graindrag.constants import STANDARD_GRAVITY_M_PER_S2 as G
 from graindrag.studies import response, response_report
+from helpers import cache_at
 
 # ------------------------------------------------------------------ synthetic
 

@@ -5,7 +5,8 @@ changed a digest would make a running or committed study run its finished runs a
 ``meaning_sha256`` also pins what each run stands for (its study, variant, label and
 params, which the reports group by).
 
-To record a deliberate change: ``PYTHONPATH=src python tests/test_study_run_keys.py NOTE``."""
+To record a deliberate change:
+``PYTHONPATH=src python tests/studies/test_study_run_keys.py NOTE``."""
 
 import hashlib
 import json
@@ -17,7 +18,8 @@ import pytest
 from graindrag.errors import ConfigError
 from graindrag.studies import registry
 
-DATA = Path(__file__).parent / "data" / "study_run_keys.json"
+# the path itself, not helpers.DATA: the file also runs as a script (the module docstring)
+DATA = Path(__file__).resolve().parents[1] / "data" / "study_run_keys.json"
 RECORDED = json.loads(DATA.read_text())
 
 

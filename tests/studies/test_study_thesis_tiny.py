@@ -8,9 +8,9 @@ import re
 import pytest
 from typer.testing import CliRunner
 
-from conftest import shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import plan, registry
+from helpers import shared_bed_cache
 
 FIGURES = (
     "fig3_2_contact_law",
@@ -119,7 +119,7 @@ def test_the_verdict_rules_are_checked_on_a_hand_made_report():
 @pytest.mark.slow
 def test_study_thesis_tiny_runs_and_its_report_renders(tmp_path, monkeypatch, tmp_path_factory):
     # the shared cache: its baseline bed is the LAMMPS steady study's
-    # (tests/test_lammps_backend.py, later in the session)
+    # (tests/lammps/test_lammps_backend.py, later in the session)
     monkeypatch.setenv("GRAINDRAG_CACHE", str(shared_bed_cache(tmp_path_factory)))
     out = tmp_path / "thesis-tiny"
     r = CliRunner().invoke(app, ["study", "thesis", "--scale", "tiny", "--out", str(out)])

@@ -24,9 +24,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from conftest import cache_at
 from graindrag.studies import plan, sweep
-from test_studies import micro
+from helpers import cache_at, micro
 
 D = 1.2e-3
 

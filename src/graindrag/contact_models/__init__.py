@@ -20,7 +20,7 @@ LAMMPS.
 =================  ================================================================
 
 What a model provides is :class:`ContactModel` (``base``); nothing outside this package
-tests a model's name (tests/test_contact_tier.py).  In a scenario a model is
+tests a model's name (tests/contact/test_contact_tier.py).  In a scenario a model is
 ``[grains] contact_model = NAME`` and its options, or the same as a table
 ``[grains.contact]``: ``model = NAME`` and the model's own keys (its ``scenario_fields``).
 The scenario holds (and digests) them as the flat ``[grains]`` fields

@@ -1,9 +1,9 @@
 """Hertz-Mindlin with tangential history, bound to materials (Young's modulus, Poisson
 ratio, restitution, friction): the law is ``kernels.hertz_mindlin.hertz_mindlin_contact``,
 the one LAMMPS ``pair granular hertz/material E e nu damping coeff_restitution
-tangential mindlin NULL xt mu`` evaluates (tests/test_hertz_mindlin.py), or with
+tangential mindlin NULL xt mu`` evaluates (tests/contact/test_hertz_mindlin.py), or with
 ``tangential mindlin/force``, ``mindlin_rescale`` or ``mindlin_rescale/force``
-(``HertzMindlin(tangential=...)``, tests/test_mindlin_variants.py).
+(``HertzMindlin(tangential=...)``, tests/contact/test_mindlin_variants.py).
 
 Mixing between two materials (LAMMPS ``pair granular``'s rules when ``pair_coeff i j``
 is not given): E_eff = 1 / ((1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j),
@@ -68,7 +68,7 @@ class HertzMindlin(ContactModelBase):
       (LAMMPS ``damping viscoelastic``; the restitution then depends on the speed).
 
     and the tangential history ``tangential``, LAMMPS's four Mindlin kinds (each side by
-    side with the 22 Jul 2025 wheel in tests/test_mindlin_variants.py):
+    side with the 22 Jul 2025 wheel in tests/contact/test_mindlin_variants.py):
 
     * ``"mindlin"`` (default): the stored displacement xi, F_t = -k_t a xi: the spring
       follows the contact radius both ways, so a contact unloaded at fixed xi loses

@@ -1,6 +1,6 @@
 """The linear spring-dashpot with tangential history (thesis Eqns 3.1-3.5), bound to
 materials: the law is ``kernels.contact.hooke_history_law``; LAMMPS
-``pair_style gran/hooke/history`` computes the same (tests/test_lammps_side_by_side.py).
+``pair_style gran/hooke/history`` computes the same (tests/lammps/test_lammps_side_by_side.py).
 
 Packed parameters (``kernels.contact``): ``P_MU``, ``P_XT``, ``P_MEFF``, ``P_ETAN`` (shared
 by every model), ``P_KN``, ``P_KT`` (N/m) and ``P_ZETA`` (the damping ratio of the pair's

@@ -91,7 +91,7 @@ class CudaEngine:
     in both: at x ~ 0.19 m float32 resolves 1.5e-8 m, and a drift dt v below that, any
     |v| < 7.5e-4 m/s at dt = 1e-5 s, would be lost.  Particle properties and tables stay
     double, and each pair's arithmetic is carried in double.  Its error on the
-    verification cases is measured in tests/test_gpu_backend.py and docs/verification.md.
+    verification cases is measured in tests/engine/test_gpu_backend.py and docs/verification.md.
     """
 
     device = "cuda"

@@ -124,7 +124,7 @@ def tsuji_alpha(restitution):
     """Tsuji's damping factor on the law's m_eff: sqrt(2) alpha(e), since Tsuji's alpha
     multiplies sqrt(m k_n a) with m = 2 m_eff (``tsuji_polynomial``).  The Hertz dashpot
     with it rebounds at 0.4999, 0.6999 and 0.9002 for e = 0.5, 0.7 and 0.9
-    (tests/test_hertz_mindlin.py); it equals ``restitution_alpha`` to 2e-3.  LAMMPS
+    (tests/contact/test_hertz_mindlin.py); it equals ``restitution_alpha`` to 2e-3.  LAMMPS
     ``damping tsuji`` gained the same factor in lammps/lammps PR #5113 (July 2026)."""
     return math.sqrt(2.0) * tsuji_polynomial(restitution)
 

@@ -35,7 +35,7 @@ floor, nve/sphere).  LAMMPS has one gamma_n = eta_n / m_eff for all pairs, so th
 grain-intruder damping differs from our default per-pair eta_n; this backend runs
 the scenario as ``numerics.damping = "lammps_gran"``, and a scenario that asks for
 ``per_pair`` gets a warning saying so.  Our engine with ``lammps_gran`` and this
-backend agree to round-off over the first thousand steps (tests/test_lammps_backend.py).
+backend agree to round-off over the first thousand steps (tests/lammps/test_lammps_backend.py).
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ contact network around the intruder with each contact's force (force chains).
 
 A free motion also records (``add_free_series``) the intruder's spin, the applied force
 (the constant force or the spring's), the spring's extension and the penetration (the
-lowest point's depth below the free surface); the contact force (``fx_N`` ...) is the
+lowest point's depth below the free surface), and (``add_overlap_series``) the largest
+overlap of any pair and of the intruder with a grain; the contact force (``fx_N`` ...) is the
 force on it less its weight and the applied force.  The run report's ``free`` holds the
 penetration, the stopping time and how the run ended; a ``free`` run's dataset holds the
 crater: the free surface's height on a grid around the impact point at the release and
@@ -235,6 +236,10 @@ class DragRecorder:
         # per sample: the grains asleep (graindrag.sleep; 0 without) and the kinetic
         # energy of the free particles (translational, rotational), J
         self.sleep_rows = []
+        # a free motion, per sample: the largest overlap of any pair (fraction of the
+        # smaller radius, the engine's last force evaluation) and the intruder's largest
+        # overlap with a grain (m): ``OVERLAP_PARTS``
+        self.overlap_rows = []
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
@@ -304,6 +309,9 @@ class DragRecorder:
                 self.surface - (x[1] - self.sc.intruder_radius_m) if m.kind == "free" else math.nan
             )
             self.free_rows.append([*p["omega_rad_per_s"], *applied, ext, pen])
+            self.overlap_rows.append(
+                [d["max_overlap_fraction"], intruder_overlap_m(sim, self.sc, k)]
+            )
 
     def latest(self) -> dict | None:
         """The last sample by column name (``results.COLUMNS``), or None before the first."""
@@ -326,6 +334,9 @@ class DragRecorder:
             out["free_rows"] = np.array(self.free_rows, np.float64).reshape(
                 len(self.free_rows), len(FREE_PARTS)
             )
+            out["overlap_rows"] = np.array(self.overlap_rows, np.float64).reshape(
+                len(self.overlap_rows), len(OVERLAP_PARTS)
+            )
             if self.crater0 is not None:
                 out["crater_initial"] = np.array(True)
                 out.update(
@@ -340,7 +351,7 @@ class DragRecorder:
         """The samples of a checkpoint (``arrays``); an older checkpoint's missing
         series stay empty (those samples are NaN in the results)."""
         self.rows = [list(r) for r in saved["rows"]]
-        for name in ("intruder_rows", "balance_rows", "free_rows", "sleep_rows"):
+        for name in ("intruder_rows", "balance_rows", "free_rows", "sleep_rows", "overlap_rows"):
             if name in saved:
                 setattr(self, name, [list(r) for r in saved[name]])
         if "crater_initial" in saved:
@@ -354,6 +365,10 @@ class DragRecorder:
         if self.sc.motion.is_free:
             add_free_series(
                 res.dataset, self.sc, np.array(self.free_rows, float).reshape(-1, len(FREE_PARTS))
+            )
+            add_overlap_series(
+                res.dataset,
+                np.array(self.overlap_rows, float).reshape(-1, len(OVERLAP_PARTS)),
             )
         if self.weight is None:
             self.weight = sim.momentum_balance()["weight"]
@@ -396,6 +411,44 @@ FREE_PARTS = ("wx", "wy", "wz", "ax", "ay", "az", "extension", "penetration")
 # the crater's grid: columns of one grain diameter, to this many intruder diameters
 # either side of the impact point (at most half the box)
 CRATER_HALF_WIDTH_D = 3.0
+
+
+OVERLAP_PARTS = ("max_pair_overlap_fraction", "intruder_overlap_m")
+
+
+def intruder_overlap_m(sim: Simulation, sc: Scenario, k: int) -> float:
+    """The largest overlap (m) of particle ``k`` (an intruder) with a grain now: r_k + r_j
+    less their distance (minimum image), 0 when it touches none."""
+    x, r = sim.position_m, sim.radius_m
+    grains = ~sim.bodies_by_id
+    rel = minimum_image(x[grains] - x[k], sc.bed.length_x_m, sc.bed.length_z_m)
+    if not len(rel):
+        return 0.0
+    gap = np.sqrt((rel * rel).sum(axis=1)) - r[grains] - r[k]
+    return float(max(0.0, -gap.min()))
+
+
+def add_overlap_series(ds, a: np.ndarray) -> None:
+    """A free motion's largest overlaps per sample (``a[sample, OVERLAP_PARTS]``; a
+    resumed run's samples from before it kept them are NaN)."""
+    n = ds.sizes["time"]
+    full = np.full((n, len(OVERLAP_PARTS)), np.nan)
+    if a.shape[0]:
+        full[n - a.shape[0] :] = a
+    ds["max_pair_overlap_fraction"] = (
+        ("time",),
+        full[:, 0],
+        {
+            "units": "1",
+            "long_name": "largest overlap of any pair (grain-grain or intruder-grain) over "
+            "the smaller radius, at the last force evaluation before the sample",
+        },
+    )
+    ds["intruder_overlap_m"] = (
+        ("time",),
+        full[:, 1],
+        {"units": "m", "long_name": "the intruder's largest overlap with a grain"},
+    )
 
 
 def spring_point(sc: Scenario, x0, t: float) -> np.ndarray:

@@ -28,6 +28,7 @@ MODULES = (
     "fluidised",
     "intruders",
     "response",
+    "impact",
 )
 
 

@@ -321,6 +321,22 @@ def test_an_impact_records_its_penetration_stopping_time_and_crater(impact):
     assert h1[mid] < h0[mid] - 0.1 * D  # the grains under the impact pushed down
 
 
+def test_an_impact_records_its_largest_overlaps_and_any_pair_bounds_the_intruders(impact):
+    """Per sample the intruder's largest overlap with a grain (from the positions) and
+    the largest of any pair (the engine's last force evaluation, at the same positions,
+    as a fraction of the smaller radius): any pair's is at least the intruder's at every
+    sample (the intruder's pairs are among them), the intruder touches grains once it
+    has hit the bed, and neither comes near the blow-up limit (half the radius)."""
+    sc, ds = impact
+    r = 0.5 * sc.grains.diameter_m
+    own = ds["intruder_overlap_m"].values / r
+    anyp = ds["max_pair_overlap_fraction"].values
+    assert np.all(np.isfinite(own)) and np.all(np.isfinite(anyp))
+    assert np.all(anyp >= own * (1 - 1e-9))
+    assert np.all(own[ds["contacts"].values > 0] > 0) and own.max() > 1e-3
+    assert anyp.max() < 0.5
+
+
 def test_the_contact_force_of_a_free_intruder_leaves_out_its_weight(impact):
     """At rest on the bed the recorded contact force carries the intruder's weight
     (its mean over the 5 ms at rest within 3 %: slower than 1 mm/s, it still rocks a
@@ -419,10 +435,12 @@ def test_a_free_run_resumed_from_its_checkpoint_equals_the_uninterrupted_one(
             "crater_initial_height_m",
             "crater_height_m",
             "driven_force_N",
+            "max_pair_overlap_fraction",
+            "intruder_overlap_m",
         )
         if n in ref
     ]
-    assert len(names) == (8 if motion["kind"] == "spring" else 10)
+    assert len(names) == (10 if motion["kind"] == "spring" else 12)
     for name in names:
         np.testing.assert_array_equal(res[name].values, ref[name].values, err_msg=name)
     assert (

@@ -1266,7 +1266,9 @@ def uehara_text(u) -> tuple[str, list, list]:
             f"Uehara et al.'s {UEHARA_A}.</p>"
         )
         t = f"the prefactor A = {_v(A)} is {A['ratio_to_uehara']:.2f} x Uehara et al.'s {UEHARA_A}"
-        (agree if A["uehara_inside"] else disagree).append(t)
+        (agree if A["uehara_inside"] else disagree).append(
+            t + (" (inside the interval)" if A["uehara_inside"] else ", outside the interval")
+        )
     html = (
         "<p>Least squares of ln d on ln(rho_i / rho_g), ln D and ln H over the "
         f"{u['n_runs']} runs at rest (rho_g: {u['rho_g']}; phi = {_ci(u['phi'])}); "
@@ -1344,7 +1346,10 @@ def kd_text(kd) -> tuple[str, list, list]:
         f"<p>{kd['law']}, fitted per run on its moving part (normalised: {kd['normalisation']}); "
         f"over all {len(kd['runs'])} runs d_1/D = {_ci(a['d1_over_D'])}, "
         f"k/(rho_g g D^2) = {_ci(a['k_star'])}. Per intruder (means over its heights and "
-        "beds, 95 % intervals), and the slope against v_0 the law says is zero:</p>"
+        "beds, 95 % intervals), and the slope against v_0 the law says is zero (one "
+        "trajectory cannot test the law: a constant friction fits one exactly, v^2 + 4 g z "
+        "being constant along it; the law's test is that d_1 and k stay constants of the "
+        "intruder and medium across impact speeds):</p>"
         + report.table(
             [
                 "D/d_p",

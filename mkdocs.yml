@@ -41,6 +41,7 @@ nav:
       - Fluidised: studies/fluidised.md
       - Intruders: studies/intruders.md
       - Angle of repose: studies/repose.md
+      - Impact: studies/impact.md
       - Thesis studies (small): studies/thesis-small.md
   - The engine: engine.md
   - Verification: verification.md

@@ -423,13 +423,13 @@ def study(
         help="steady | vertical | unsteady | parametric | "
         "thesis; behind the answer: finite-size | insertion | "
         "answer; the thesis's future work: depth | fluidised | "
-        "intruders; response (studies/registry.py lists them)",
+        "intruders; response; impact (studies/registry.py lists them)",
     ),
     scale: str = typer.Option(
         "tiny",
         help="tiny | small | thesis (thesis studies); "
         "tiny | standard (finite-size, insertion, answer, depth, "
-        "fluidised, intruders, response)",
+        "fluidised, intruders, response, impact)",
     ),
     out: Optional[Path] = typer.Option(
         None, help="study folder (default graindrag-studies/NAME-SCALE)"

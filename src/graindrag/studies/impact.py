@@ -36,22 +36,35 @@ penetration with D + 5 d_p to spare), one per replica (seed = replica), every ru
 
 Scales:
 
-* ``tiny`` (CI): one bed 20 x 20 x 16 d_p, D = 4 d_p, two densities, three heights
-  (0, 1, 3 cm): six runs of at most 0.08 s, about a minute on one core; no checks.
-* ``standard``: h = 0, 0.5, 1, 2, 4, 8 cm (v_0 up to 1.25 m/s), rho_i / rho_p = 1, 3, 8,
-  three beds each; **D / d_p = 4, 6, 8, not the issue's 4 to 12**: a D = 12 d_p bed
-  (60 x 60 d_p, ~54 deep for its penetration) is ~220,000 grains, each pour ~1e10
-  particle-steps and its 54 runs ~1.2e11 (~8 CPU-h at the measured ~4e6
-  particle-steps/s, and ~8 more for its finite-size step), several times the issue's
-  budget; 4 to 8 halves the span of the D exponent's lever arm.  The largest drop, 8 cm:
-  a 4 d_p steel-density intruder (rho_i / rho_p = 8) reached a largest overlap of 0.06
-  d_p at 5 cm (0.99 m/s, a short trial), which grows as v_0^2, so 8 cm (1.25 m/s) is
-  about the 0.1 d_p of ``overlap_cap_d``.  Estimated cost (particle-steps from the
-  planned beds and runs, at ~4e6 particle-steps/s of one core measured on a busy
-  2-core machine, 2026-12): the grid ~3.7 CPU-h, the finite-size step ~2.1, the
-  stiffness check ~0.4; about 6 CPU-h in all, ~3 h on two cores
-  (``graindrag study impact --scale standard --dry-run`` gives the framework's upper
-  bound, every run to its ``max_time_s``).
+* ``tiny`` (CI): one bed 20 x 20 x 14 d_p (6,500 grains), D = 4 d_p, rho_i / rho_p = 1.5
+  and 4 dropped from 1 and 3 cm: four runs of at most 0.07 s, about a minute of one core
+  in all (pour included); no checks.
+* ``standard``: rho_i / rho_p = 1, 3, 8, three beds each, h = 0, 0.5, 1, 2, 4, 8 cm (v_0
+  up to 1.25 m/s) at D / d_p = 4 and 6, h = 0, 1, 4, 8 cm at D / d_p = 8; the checks at
+  the largest impact (D = 8 d_p, rho_i / rho_p = 8, 8 cm).  Reduced from the issue's
+  grid, said here and on the page:
+
+  - **D / d_p = 4, 6, 8, not 4 to 12**: a 12 d_p intruder's bed (60 x 60 d_p, 5 D, and
+    ~54 deep for its penetration) is ~220,000 grains: each pour ~1e10 particle-steps,
+    its 54 runs ~1.2e11, its finite-size bed ~750,000 grains; ~18 CPU-h for that
+    diameter alone at 4e6 particle-steps/s.  4 to 8 halves the D exponent's lever arm (ln 2 against ln 3);
+  - **four heights at D = 8 d_p** (its runs were a third of the grid's cost);
+  - the largest drop, 8 cm: a 4 d_p intruder at rho_i / rho_p = 8 reached a largest
+    overlap of 0.06 d_p from 5 cm (0.99 m/s; a short trial), growing about as v_0^2, so
+    1.25 m/s is about the 0.1 d_p of ``overlap_cap_d`` (what the runs reach is
+    reported, and the stiffness check tests that it does not matter).
+
+  Cost, estimated from the planned beds and runs (2026-12-25): ~1.2e11 particle-steps
+  (the 12 pours 4.6e10, of which the finite-size step's three 250,000-grain beds 3.1e10;
+  the grid's 144 runs 5.7e10, each to rest: ~0.05 (D / 4 d_p)^(1/2) s, twice that
+  sinking from rest; the finite-size runs 0.9e10, the stiffness runs at dt / 2 0.5e10;
+  each run's bed stability check, ~0.6 ms of CPU per grain, included): ~5 CPU-h at the
+  6.6e6 particle-steps/s of graindrag's rate measurement on one core of the project's
+  2-core machine, ~8 CPU-h at the 4e6 a tiny run realised there while the machine was
+  busy; ~2.5-4 h on two cores.  The finite-size step is a third of it (doing it at the
+  largest 6 d_p impact instead would save ~1.6 CPU-h).  ``graindrag study impact
+  --scale standard --dry-run`` gives the framework's upper bound (every run to its
+  ``max_time_s`` of 0.3 s: ~12 h).
 """
 
 from __future__ import annotations
@@ -139,7 +152,8 @@ SCALES = {
         series=(
             Series(4.0, DENSITIES, HEIGHTS_M, bed_height_d=26.0),
             Series(6.0, DENSITIES, HEIGHTS_M, bed_height_d=33.0),
-            Series(8.0, DENSITIES, HEIGHTS_M, bed_height_d=40.0),
+            # four of the heights (a third of the grid's cost was this series' runs)
+            Series(8.0, DENSITIES, (0.0, 0.01, 0.04, 0.08), bed_height_d=40.0),
         ),
         replicas=3,
         max_time_s=0.3,

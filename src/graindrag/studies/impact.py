@@ -47,7 +47,8 @@ Scales:
   - **D / d_p = 4, 6, 8, not 4 to 12**: a 12 d_p intruder's bed (60 x 60 d_p, 5 D, and
     ~54 deep for its penetration) is ~220,000 grains: each pour ~1e10 particle-steps,
     its 54 runs ~1.2e11, its finite-size bed ~750,000 grains; ~18 CPU-h for that
-    diameter alone at 4e6 particle-steps/s.  4 to 8 halves the D exponent's lever arm (ln 2 against ln 3);
+    diameter alone at 4e6 particle-steps/s.  4 to 8 shortens the D exponent's lever
+    arm (ln 2 against ln 3);
   - **four heights at D = 8 d_p** (its runs were a third of the grid's cost);
   - the largest drop, 8 cm: a 4 d_p intruder at rho_i / rho_p = 8 reached a largest
     overlap of 0.06 d_p from 5 cm (0.99 m/s; a short trial), growing about as v_0^2, so

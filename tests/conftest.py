@@ -122,6 +122,7 @@ LONGEST_FIRST = (
     "test_study_intruders_tiny.py",
     "test_study_depth_tiny.py",
     "test_study_fluidised_tiny.py",
+    "test_study_impact_tiny.py",
     "test_cli.py",
     "test_several_intruders.py",
     "test_lammps_backend.py",

@@ -49,11 +49,16 @@ def test_the_uehara_fit_recovers_exact_exponents_and_fixes_an_unvaried_one():
         assert e["ci95"][1] - e["ci95"][0] < 1e-8  # exact data: no residual
         assert e["uehara_inside"] == (abs(want - impact.UEHARA[k]) < 1e-8)
     assert math.exp(fit["intercept"]) == pytest.approx(0.05, rel=1e-9)
-    # one diameter only: its exponent is Uehara's, fixed, the others still recovered
+    # one diameter only: its exponent is Uehara's, fixed, the others still recovered; so
+    # is one density whose rho_i / rho_g the beds' packings move by 1 %
     one = D == D[0]
     fit1 = impact.uehara_fit(d[one], rho[one], D[one], H[one])
     assert fit1["fixed"] == ["D"] and fit1["exponents"]["D"]["fixed"]
     assert fit1["exponents"]["H"]["value"] == pytest.approx(0.3, abs=1e-10)
+    light = rho == rho[0]
+    wobble = rho[light] * (1 + 0.01 * (bed[light] - 1))
+    fit2 = impact.uehara_fit(d[light], wobble, D[light], H[light])
+    assert fit2["free"] == ["D", "H"] and fit2["exponents"]["rho"]["fixed"]
 
 
 def test_the_uehara_fit_s_intervals_cover_the_truth_in_noisy_beds_and_reject_uehara():
@@ -181,6 +186,40 @@ def test_a_check_passes_inside_three_percent_fails_outside_and_says_when_it_cann
     assert impact.change_check(base, [0.9, 1.1, 1.0])["verdict"] == "inconclusive"
     assert impact.change_check(base, [1.0])["verdict"] == "inconclusive"
     assert impact.change_check([], [1.0])["verdict"] == "not run"
+
+
+def test_a_check_compares_the_grid_s_beds_at_its_condition_with_its_own():
+    """The finite-size step at (8, 8, 0.08): the grid's three beds there against the grown
+    beds' (the other conditions and parts ignored; a run not at rest left out), and the
+    largest overlaps per part."""
+    at = (8.0, 8.0, 0.08)
+
+    def row(part, pen, h=0.08, ended="rest", ov=0.05):
+        return dict(
+            part=part,
+            diameter_d=8.0,
+            density_ratio=8.0,
+            drop_height_m=h,
+            penetration_m=pen,
+            ended=ended,
+            stopping_time_s=0.06,
+            overlap_intruder_d=ov,
+            overlap_any_d=ov,
+            label=f"{part} {pen}",
+        )
+
+    rows = [row(impact.GRID, p) for p in (0.030, 0.0303, 0.0297)]
+    rows += [row(impact.GRID, 0.01, h=0.01), row(impact.STIFF, 0.05)]
+    rows += [row(impact.FINITE, p) for p in (0.0301, 0.0302, 0.0299)]
+    rows += [row(impact.FINITE, 0.09, ended="time", ov=0.2)]
+    c = impact.check(rows, impact.FINITE, at)
+    assert c["beds_base"] == 3 and c["base"]["n"] == 3 and c["test"]["n"] == 3
+    assert c["change"] == pytest.approx((0.0301 + 0.0302 + 0.0299) / 3 / 0.0300 - 1, rel=1e-9)
+    assert c["verdict"] == "passes"
+    assert impact.check(rows, impact.STIFF, at)["verdict"] == "inconclusive"  # one bed
+    assert impact.check(rows, impact.FINITE, None)["verdict"] == "not run"
+    mo = impact.max_overlap(rows, 0.1)
+    assert mo[impact.FINITE]["intruder_grain_d"] == 0.2 and mo["within_cap"]
 
 
 def test_the_checks_run_on_the_grid_s_packing_and_on_a_bed_grown_in_width_and_depth():

@@ -410,15 +410,17 @@ def usable(r) -> bool:
 
 def uehara_fit(d, rho_ratio, D, H, replica=None) -> dict:
     """Least squares of ln d = c + b_rho ln(rho_i / rho_g) + b_D ln D + b_H ln H over
-    the runs (d, D, H in m): each exponent fitted where its variable takes at least two
-    values (else fixed at Uehara et al.'s, ``fixed``); intervals from the residuals
+    the runs (d, D, H in m): each exponent fitted where its variable spans more than 5 %
+    (else fixed at Uehara et al.'s, ``fixed``); intervals from the residuals
     (Student's t, n - p degrees of freedom).  With ``replica`` (each run's bed), also
     each bed's own fit and the interval of the exponents over the beds (the beds'
     scatter), where every bed has enough runs."""
     cols = {"rho": np.log(rho_ratio), "D": np.log(D), "H": np.log(H)}
     y = np.log(np.asarray(d, float))
     n = len(y)
-    free = [k for k, c in cols.items() if len(np.unique(np.round(c, 12))) >= 2]
+    # varied: spanning more than 5 % (the beds' packing fractions alone move rho_i / rho_g
+    # by ~1 %: one density in several beds is not a lever arm)
+    free = [k for k, c in cols.items() if np.ptp(c) > 0.05]
     fixed = [k for k in cols if k not in free]
     offset = sum(UEHARA[k] * cols[k] for k in fixed) if fixed else np.zeros(n)
     X = np.column_stack([np.ones(n)] + [cols[k] for k in free])

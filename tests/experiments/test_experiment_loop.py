@@ -41,7 +41,13 @@ SERIES = next(
 )
 # series a run gained after the reference was recorded (at 1d7ce8d), each a new variable
 # that leaves the others as they were: the sleeping grains' per-sample record
-ADDED_SINCE = {"grains_asleep", "kinetic_energy_J"}
+# variables recorded since the reference (the sleeping grains; the free runs' overlaps, issue 35)
+ADDED_SINCE = {
+    "grains_asleep",
+    "kinetic_energy_J",
+    "intruder_overlap_m",
+    "max_pair_overlap_fraction",
+}
 _BUILDS = [b["build"] for b in [REFERENCE, *REFERENCE.get("other_builds", [])]]
 OTHER_BUILD = (
     f"recorded on {_BUILDS}, this is {build_info()}: another build "

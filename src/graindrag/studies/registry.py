@@ -29,6 +29,7 @@ MODULES = (
     "intruders",
     "response",
     "impact",
+    "pull",
 )
 
 

@@ -40,6 +40,7 @@ nav:
       - Depth: studies/depth.md
       - Fluidised: studies/fluidised.md
       - Intruders: studies/intruders.md
+      - Pull: studies/pull.md
       - Angle of repose: studies/repose.md
       - Impact: studies/impact.md
       - Thesis studies (small): studies/thesis-small.md

@@ -35,24 +35,25 @@ its own stiffness (k dy).
 
 Scales: ``tiny`` (CI: two forces and one spring, each ~0.01 s, in the smoke-test bed
 shared by the tiny studies) and ``standard`` (the issue's: the standard bed 45 x 37.5
-d_p, 5 d_p below the intruder, cover 11.25 d_p, thesis grains at friction 0.2, the
-answer study's bed seeds 0-2, settled to 1 mm/s as theirs; 5 forces x 3 beds, each
+d_p, 5 d_p below the intruder, cover 11.25 d_p, thesis grains at friction 0.2; the beds
+those of the response study's beds 0-2, the same digests; 5 forces x 3 beds, each
 until 3 D of travel or its time limit; 3 stiffnesses x 3 beds at Fr_puller = 0.05 over
 the spring's loading plus 0.8 D).
 
-Cost of the standard scale, estimated 2026-12-26 from the response study's standard
-runs on this project's 2-core VM (the same bed: 0.42 s of motion in 180-470 s of one
-core, ~6e6 particle-steps/s with sleeping grains, the immersion settle cached) and the
-runs' simulated times: the forces 0.53 + 0.30 + 0.17 + 0.11 + 0.07 s per bed (3 D at
-the law's v_T; 1.2 s x 3 beds), the springs (loading F/k at 4.3 mm/s plus 0.8 D) 1.6,
-1.25, 1.15 s per bed (12 s over 3 beds), the immersion settle ~0.2 s per bed: ~14 s of
-motion, about 3.5 CPU-h (1 s of motion ~ 900 s of a core here), plus the pours where
-the answer study's beds are not in the cache (~0.3 CPU-h each). Cut to fit: the spring
-runs' sliding travel (0.8 D, about 4 grain diameters: tens of slips, not hundreds) and
-one puller speed (Fr 0.05; the law's plateau Fr 0.03-0.3 stands for the speed
-independence); forces above Fr 3 left out (the law's inversion is only tested on its
-rising branch, Fr 0.4-3: below Fr 0.3 F_steady is flat within 1 %, so v_T is not
-determined by F there).
+Cost of the standard scale, estimated 2026-12-25 before any ran, from the response
+study's standard runs on this project's 2-core VM in the same bed (0.42 s of motion in
+180-470 s of one core, one 1170 s: 430-1100 s of a core per simulated second, the
+immersion settle cached) and these runs' simulated times: the forces 3 D at the law's
+v_T plus ~0.04 s of transient, 0.56 + 0.34 + 0.21 + 0.14 + 0.11 s per bed (4.1 s over
+3 beds), the springs (the loading F/k plus 0.8 D at 4.3 mm/s) 1.63 + 1.25 + 1.15 s per
+bed (12.1 s), the immersion settle ~0.2 s per bed: ~17 s of motion, about 3.5 CPU-h
+(2-5 at the rates above), plus ~0.3 CPU-h per pour where the response study's beds (the
+same digests) are not in the cache. Cut to fit: the spring runs' sliding travel (0.8 D,
+4 grain diameters) and one puller speed (Fr 0.05; the speed independence is read off
+the prescribed law's plateau, Fr 0.03-0.3); no force above Fr 3 or on the plateau (the
+law's inversion is tested on its rising branch, Fr 0.4-3: below Fr 0.3 F_steady is
+flat within 1 %, so a force does not fix a speed there). The tiny study took 7 s of a
+core per run here (the bed shared with the other tiny studies).
 
     graindrag study pull --scale standard --out docs/studies/pull-standard --workers 2
 """
@@ -83,7 +84,7 @@ ANSWER_SUMMARY = DOCS / "answer-standard" / "summary.json"
 RESPONSE_SUMMARY = DOCS / "response-standard" / "summary.json"
 DRIFT_FLAG_D = 1.0  # a run whose centre rose or sank by more than this (d_p) is flagged
 STEADY_TARGET = 0.05  # the terminal speed's batch-means error over its mean, at most
-SLIP_SIGMAS = 3.0  # a slip: a drop of the spring force beyond this many noise sigmas
+SLIP_SIGMAS = 5.0  # a slip: a fall beyond this many sigmas of a two-sample difference
 GRID_STEPS = 400  # the response integration's time steps over the compared window
 
 
@@ -140,6 +141,8 @@ def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     mpg = tiny.grain_mass_kg * G
     out = []
     for rep in range(replicas or sc.replicas or rules.replicas):
+        # the beds poured to 1 mm/s (the response study's beds 0-2, the same digests); the
+        # immersed state settles to 10 % of the puller's speed
         base = bed_base(rules, rules.bed, f"pull-r{rep}", rep, slowest_m_per_s=max(v_pull, 0.01))
         base = shared_settle(base, v_pull).with_changes(
             output={"record_every_steps": sc.record_every_steps}
@@ -289,6 +292,10 @@ def response_law(path=RESPONSE_SUMMARY) -> dict:
 
 #: the models whose memory runs over the travel since the motion began (not per segment)
 SINCE_START = ("mobilised", "mobilised_momentum")
+#: the models with a memory of earlier segments, and what it decays in (the others'
+#: Delta F is the present segment's alone: their basis is zero outside the ramp)
+MEMORY = {"memory_travel": "s", "memory_time": "t", "asymmetric_memory": "s"}
+FORGOTTEN = 50.0  # a segment this many memory scales behind is left out (exp(-50))
 
 
 def _piece(model, t0, t1, s0, s1, a, t, s, v, D, m_disp, carry_v=False):
@@ -357,7 +364,17 @@ def predict_transient(
         history = 0.0
         if model:
             here = (t1, s1, v1, D_m, m_disp_kg)
-            history = response([_piece(model, *g, *here) for g in segs])
+            if model in MEMORY:
+                by_s = MEMORY[model] == "s"
+                scale = theta * D_m if by_s else theta
+                now = s1 if by_s else t1
+                history = response(
+                    [
+                        _piece(model, *g, *here)
+                        for g in segs
+                        if now - (g[3] if by_s else g[1]) < FORGOTTEN * scale
+                    ]
+                )
             if model == "mobilised_momentum":
                 history += response([_piece(model, 0.0, 0.0, 0.0, 0.0, 0.0, *here, carry_v=True)])
             unit = response([_piece(model, t[n], t1, s[n], s1, 1.0, *here)])
@@ -454,6 +471,13 @@ def increment_noise(f) -> float:
     return float(1.4826 * np.median(np.abs(df - np.median(df))) / math.sqrt(2))
 
 
+def slip_threshold(noise: float) -> float:
+    """The smallest slip: ``SLIP_SIGMAS`` standard deviations of the difference of two
+    samples of the noise (sigma sqrt 2): a peak and a trough are two noisy samples, and
+    the extremes of a few thousand samples of noise alone reach about +-3.5 sigma."""
+    return SLIP_SIGMAS * math.sqrt(2) * noise
+
+
 def detect_slips(f, threshold: float) -> list[tuple[int, int]]:
     """The slips of a force series: every fall of more than ``threshold`` from a peak to
     the following trough, the peak the highest value since the last rise of more than
@@ -482,15 +506,16 @@ def detect_slips(f, threshold: float) -> list[tuple[int, int]]:
 
 def stick_slip_of(t, f, puller_m: np.ndarray, d_m: float) -> dict:
     """A spring run's stick-slip: the force's noise (``increment_noise``), the slips
-    beyond ``SLIP_SIGMAS`` of it (``detect_slips``), and from the first slip's peak on
+    beyond ``slip_threshold`` of it (``detect_slips``), and from the first slip's peak on
     (before it the spring only loads): the mean force, the drops (N), the slips per
     grain diameter of the puller's travel, the intervals between slips and the time
     spent sticking (the force rising)."""
     t, f = np.asarray(t, float), np.asarray(f, float)
     noise = increment_noise(f)
-    slips = detect_slips(f, SLIP_SIGMAS * noise)
+    thr = slip_threshold(noise)
+    slips = detect_slips(f, thr)
     if not slips:
-        return dict(noise_N=noise, threshold_N=SLIP_SIGMAS * noise, slips=0, drops_N=[])
+        return dict(noise_N=noise, threshold_N=thr, slips=0, drops_N=[])
     first = slips[0][0]
     drops = np.array([f[p] - f[q] for p, q in slips])
     peaks = np.array([t[p] for p, _ in slips])
@@ -499,7 +524,7 @@ def stick_slip_of(t, f, puller_m: np.ndarray, d_m: float) -> dict:
     gaps = np.diff(peaks)
     return dict(
         noise_N=noise,
-        threshold_N=SLIP_SIGMAS * noise,
+        threshold_N=thr,
         slips=len(slips),
         slip_indices=slips,
         sliding_from_s=float(t[first]),
@@ -844,8 +869,9 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
         rows=rows,
         law_plateau=plateau,
         rule=(
-            f"a slip: a fall of the spring force of more than {SLIP_SIGMAS:g} noise sigmas "
-            "from a peak to the next trough (a zigzag filter); the noise the robust spread "
+            "a slip: a fall of the spring force from a peak to the next trough (a zigzag "
+            f"filter) of more than {SLIP_SIGMAS:g} sigma sqrt 2 (sigma sqrt 2: the noise of "
+            "a difference of two samples); sigma the robust spread "
             "of the force's sample-to-sample increments (1.4826 MAD / sqrt 2); drops, mean "
             "force and slip rate from the first slip on (before it the spring only loads)"
         ),
@@ -918,6 +944,10 @@ def figure_terminal(s, out):
         p = r["law_froude"]
         if np.isfinite(p["froude"]):
             ax.plot(p["froude"], r["force_mpg"], "x", color="k", ms=5)
+    for r in rows:  # the runs not steady: their last speed, open
+        for x in r["_each"]:
+            if not x["terminal"]["steady"] and len(x["motion"]["fr"]):
+                ax.plot(x["motion"]["fr"][-1], r["force_mpg"], "o", mfc="none", color="C3", ms=4)
     ax.errorbar(
         [],
         [],
@@ -929,6 +959,7 @@ def figure_terminal(s, out):
         label="measured $v_T$ (95 % over beds)",
     )
     ax.plot([], [], "x", color="k", label="law's root $F^*_\\mathrm{steady}(Fr_T) = F^*$")
+    ax.plot([], [], "o", mfc="none", color="C3", ms=4, label="not steady: Fr at the run's end")
     ax.set_xscale("log")
     ax.set_xlabel(r"terminal Froude number $Fr_T = 2 v_T / \sqrt{g R}$")
     ax.set_ylabel(r"applied force $F^* = F / (m_p g)$")
@@ -1026,7 +1057,8 @@ def figures(s, out) -> list:
                 "steady law: the law F*_steady(Fr) of the standard answer study (line; grey "
                 "band: +- 1.96 of its standard error), the law's root for each force (x) and "
                 "the measured terminal Froude number (points; error bars: 95 % t intervals "
-                "over the steady beds).",
+                "over the steady beds; open circles: runs not steady, at their last speed, "
+                "left out).",
             )
         )
     p = figure_transients(s, out)
@@ -1049,7 +1081,7 @@ def figures(s, out) -> list:
                 p,
                 "Spring-driven pulls: the spring force of the first bed at each stiffness "
                 "with its slips (triangles: peak and trough of each drop beyond "
-                f"{SLIP_SIGMAS:g} noise sigmas), and the complementary distribution of the "
+                f"{SLIP_SIGMAS:g} sqrt 2 noise sigmas), and the complementary distribution of the "
                 "drops over the run's mean force, pooled over beds.",
             )
         )
@@ -1257,7 +1289,7 @@ def stick_slip_section(s) -> tuple[str, list]:
         "periodically at small depths and in irregular 'steps' at large depths; the mean "
         "drag force is independent of the speed at low speed (Albert et al. 1999, PRL 82, "
         "205). Here: the character of the slips from the spread of the intervals between "
-        "them (CV < 0.3 periodic, > 0.7 irregular), the drops' spread and their "
+        "them (a CV below 0.3 periodic, above 0.7 irregular), the drops' spread and their "
         "exponential test, and the mean force against the prescribed-motion law at the "
         "puller's speed"
         + (

@@ -88,6 +88,30 @@ def test_the_transient_with_an_added_mass_and_a_linear_drag_is_the_exponential()
     assert np.max(np.abs(q["v"] - F / c * (1 - np.exp(-q["t"] * c / m_i)))) < 1e-4 * F / c
 
 
+def test_the_memory_law_reduces_to_an_added_mass_in_its_limits():
+    """The memory kernel in travel, integrated over the velocity history: with m_1 = 0 it
+    is the constant added mass m_0 exactly; with a memory length far below a step's
+    travel the kernel relaxes at once and it is the added mass m_0 + m_1 (to 1e-3)."""
+    m_i, m_disp, c, F = 2.0, 1.5, 4.0, 3.0
+    law = lambda v: c * v  # noqa: E731
+    T, n = 2.0, 120
+    ref = pull.predict_transient(F, law, m_i, T, "constant", {"m_a": 0.3}, m_disp, 1.0, n)
+    m0 = pull.predict_transient(
+        F, law, m_i, T, "memory_travel", {"m_0": 0.3, "m_1": 0.0, "l_D": 0.1}, m_disp, 1.0, n
+    )
+    np.testing.assert_allclose(m0["v"], ref["v"], rtol=1e-12, atol=1e-15)
+    both = pull.predict_transient(F, law, m_i, T, "constant", {"m_a": 0.7}, m_disp, 1.0, n)
+    fast = pull.predict_transient(
+        F, law, m_i, T, "memory_travel", {"m_0": 0.3, "m_1": 0.4, "l_D": 1e-7}, m_disp, 1.0, n
+    )
+    assert np.max(np.abs(fast["v"] - both["v"])) < 1e-3 * F / c
+    slow = pull.predict_transient(
+        F, law, m_i, T, "memory_travel", {"m_0": 0.3, "m_1": 0.4, "l_D": 10.0}, m_disp, 1.0, n
+    )
+    # a long memory: the m_1 part has not built up, the intruder ahead of m_0 + m_1's
+    assert np.all(slow["v"][1:] > both["v"][1:]) and np.all(slow["v"] <= ref["v"] + 1e-12)
+
+
 def test_the_history_as_segments_reproduces_the_response_models_on_a_ramp():
     """A constant acceleration on (t0, t1] cut into 50 segments gives, segment by
     segment through ``response_report.basis``, the memory-in-travel, memory-in-time and
@@ -168,7 +192,9 @@ def test_the_response_law_is_reported_absent_without_its_summary(tmp_path):
 
 # ------------------------------------------------------------------ end to end
 @pytest.mark.slow
-def test_pull_study_at_tiny_scale_writes_its_summary_and_figures(tmp_path, tmp_path_factory):
+def test_pull_study_at_tiny_scale_writes_its_summary_and_figures(
+    tmp_path, tmp_path_factory, monkeypatch
+):
     out = tmp_path / "pull"
     runner = CliRunner()
     with cache_at(shared_bed_cache(tmp_path_factory)):
@@ -209,3 +235,23 @@ def test_pull_study_at_tiny_scale_writes_its_summary_and_figures(tmp_path, tmp_p
     assert "stick-slip" in html and "is not the laws' standard" in html
     for name in ("terminal_speed", "transients", "stick_slip"):
         assert (out / "figures" / f"{name}.png").exists()
+    # a response study's chosen law (a made-up one): predicted beside no response
+    fake = tmp_path / "response.json"
+    fake.write_text(
+        json.dumps(
+            {
+                "response_models": {
+                    "selection": {"chosen": "memory_travel"},
+                    "models": {"memory_travel": {"params": {"m_0": 0.5, "m_1": 1.0, "l_D": 0.1}}},
+                    "validity": {"froude": [0.2, 1.5], "a_over_g": [0.1, 1.0]},
+                }
+            }
+        )
+    )
+    monkeypatch.setattr(pull, "RESPONSE_SUMMARY", fake)
+    registry.write_report(out)
+    rp = json.loads((out / "summary.json").read_text())["response_prediction"]
+    assert rp["available"] and rp["law"]["model"] == "memory_travel"
+    for row in rp["rows"]:
+        assert row["models"]["chosen"]["v_error"] > 0
+        assert 0 <= row["outside_validity"]["fraction"] <= 1

@@ -196,12 +196,14 @@ def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
 # ============================================================ the laws read back
 
 
-def steady_law(path=ANSWER_SUMMARY) -> dict | None:
+def steady_law(path=None) -> dict | None:
     """The standard answer study's ensemble steady law: its ``steady_table`` (F* = F /
     (m_p g) against Fr, with each point's standard error), ``law(Fr)`` interpolated
     linearly in log Fr and held at its end values outside the table
     (``added_mass.interpolated_steady``, as ``response_report.steady_shape`` reads it),
-    ``se(Fr)`` likewise; None where the file is not there."""
+    ``se(Fr)`` likewise; None where the file is not there (``path``: ``ANSWER_SUMMARY``
+    unless given)."""
+    path = path or ANSWER_SUMMARY
     try:
         table = json.loads(Path(path).read_text())["steady_table"]
         fr = np.array([r["froude"] for r in table], float)
@@ -259,11 +261,13 @@ def law_terminal_froude(law: dict, fstar: float) -> dict:
     return dict(froude=fr, ci95=[lo, hi], law_se_mpg=h / 1.96)
 
 
-def response_law(path=RESPONSE_SUMMARY) -> dict:
+def response_law(path=None) -> dict:
     """The response law the response study chose (its ``summary.json``
     ``response_models``): the model's name, its parameters (amplitudes in units of phi
     rho_p V, its length or time scale), formula and validity; ``available`` False, with
-    the reason, where the file or a chosen law is not there."""
+    the reason, where the file or a chosen law is not there (``path``:
+    ``RESPONSE_SUMMARY`` unless given)."""
+    path = path or RESPONSE_SUMMARY
     try:
         rm = json.loads(Path(path).read_text())["response_models"]
     except OSError:
@@ -377,14 +381,17 @@ def predict_transient(
                 )
             if model == "mobilised_momentum":
                 history += response([_piece(model, 0.0, 0.0, 0.0, 0.0, 0.0, *here, carry_v=True)])
-            unit = response([_piece(model, t[n], t1, s[n], s1, 1.0, *here)])
         acc = guess
-        for _ in range(4):
-            own = 0.0
+        for _ in range(4):  # the step's own segment at the travel its acceleration gives
+            unit, own = 0.0, 0.0
             if model:
-                own = response([_piece(model, t[n], t1, s[n], s1, acc, *here)]) - unit * acc
+                s1 = s[n] + v[n] * dt + 0.5 * acc * dt * dt
+                here = (t1, s1, v[n] + acc * dt, D_m, m_disp_kg)
+                unit = response([_piece(model, t[n], t1, s[n], s1, 1.0, *here)])
+                if model == "quadratic":  # not linear in the acceleration
+                    own = response([_piece(model, t[n], t1, s[n], s1, acc, *here)]) - unit * acc
             net = force_N - float(steady_N(max(v[n] + 0.5 * acc * dt, 0.0))) - history - own
-            acc = net / (mass_kg + (unit if model else 0.0))
+            acc = net / (mass_kg + unit)
         if v[n] + acc * dt < 0:  # at rest it stays (the resistance does not push back)
             acc = -v[n] / dt
         a[n] = acc
@@ -636,6 +643,7 @@ def terminal_part(folder: StudyFolder, law: dict | None) -> dict | None:
                 beds=len(mine),
                 contact_over_force=response_report.t_interval(balance),
                 drift_max_d=[float(np.nanmax(np.abs(x["motion"]["drift_d"]))) for x in each],
+                final_froude=[float(x["motion"]["fr"][-1]) for x in each],
                 _each=each,
             )
         )
@@ -727,29 +735,41 @@ def response_part(folder: StudyFolder, law: dict | None, resp: dict, term: dict 
                 for x in each
             ]
         )
+        # the samples where the chosen law's own prediction lies outside its validity
+        masks = []
+        for x in each:
+            m = x["motion"]
+            w = m["t"] <= window * (1 + 1e-9)
+            if resp["available"]:
+                p = preds["chosen"]
+                vp = np.interp(m["t"][w], p["t"], p["v"])
+                masks.append(
+                    _outside(
+                        resp["validity"],
+                        np.array([sc.froude(q) for q in vp]),
+                        np.interp(m["t"][w], p["t"], p["a"]),
+                        np.interp(m["t"][w], p["t"], p["s"]) / D,
+                    )
+                )
+            else:
+                masks.append(np.zeros(int(w.sum()), bool))
         per = {}
         for name, p in preds.items():
-            zv, zx, inside_v, inside_x, bias = [], [], [], [], []
-            for x in each:
+            zv, zx, inside_v, inside_x = [], [], [], []
+            for x, off in zip(each, masks):
                 m = x["motion"]
                 w = m["t"] <= window * (1 + 1e-9)
-                vp = np.interp(m["t"][w], p["t"], p["v"])
-                xp = np.interp(m["t"][w], p["t"], p["s"])
-                ap = np.interp(m["t"][w], p["t"], p["a"])
-                dv = (m["v"][w] - vp) / sv
-                dx = (m["s"][w] - xp) / sx
+                dv = (m["v"][w] - np.interp(m["t"][w], p["t"], p["v"])) / sv
+                dx = (m["s"][w] - np.interp(m["t"][w], p["t"], p["s"])) / sx
                 zv.append(dv)
                 zx.append(dx)
-                bias.append(dv)
-                if resp["available"]:
-                    off = _outside(resp["validity"], m["fr"][w], ap, m["s"][w] / D)
-                    inside_v.append(dv[~off])
-                    inside_x.append(dx[~off])
+                inside_v.append(dv[~off])
+                inside_x.append(dx[~off])
             cat = lambda z: np.concatenate(z) if z else np.array([])  # noqa: E731
             per[name] = dict(
                 v_error=_rms(cat(zv)),
                 x_error=_rms(cat(zx)),
-                v_bias=float(np.mean(cat(bias))) if len(cat(bias)) else math.nan,
+                v_bias=float(np.mean(cat(zv))) if len(cat(zv)) else math.nan,
                 v_error_in_validity=_rms(cat(inside_v)) if resp["available"] else None,
                 x_error_in_validity=_rms(cat(inside_x)) if resp["available"] else None,
                 per_bed_v_error=[_rms(z) for z in zv],

@@ -70,6 +70,39 @@ def test_the_terminal_speed_inverts_the_steady_law_on_its_rising_branch():
     assert r["ci95"][1] == pytest.approx(pull.invert_law(fr, f, 2300 + 19.6))
 
 
+def test_the_terminal_speed_is_the_steady_part_and_a_run_still_accelerating_is_flagged():
+    """An exponential approach to Fr 1.5 (time constant a tenth of the run) with 1 %
+    noise: steady, its terminal Fr within 1 % and the noise its spread; a run still
+    accelerating (a straight ramp) is not steady (MSER at its limit)."""
+    rng = np.random.default_rng(3)
+    t = np.linspace(0, 0.5, 1000)
+    fr = 1.5 * (1 - np.exp(-t / 0.05)) + rng.normal(0, 0.015, t.size)
+    ts = pull.terminal_speed(t, 0.1 * fr, fr)
+    assert ts["steady"] and ts["froude"] == pytest.approx(1.5, rel=0.01)
+    assert ts["v_noise"] == pytest.approx(0.1 * 0.015, rel=0.15)
+    ramp = pull.terminal_speed(t, t, 3 * t + rng.normal(0, 0.01, t.size))
+    assert not ramp["steady"] and not ramp["mser_inside"]
+
+
+def test_the_comparison_with_albert_says_what_agrees():
+    def row(k, slips, cv, ratio, lo, hi):
+        return dict(
+            stiffness_N_per_m=k,
+            slips=[slips],
+            character="irregular (stepped)",
+            drops=dict(mean=0.02 * k, cv=cv),
+            mean_over_law=dict(mean=ratio, ci95=[lo, hi]),
+        )
+
+    ok = pull.albert_comparison(
+        [row(20, 30, 0.8, 1.01, 0.97, 1.05), row(80, 12, 0.6, 0.99, 0.9, 1.1)]
+    )
+    assert [x["agrees"] for x in ok] == [True, None, True, True]
+    assert "the mean drop rises with the stiffness" in ok[3]["ours"]
+    off = pull.albert_comparison([row(20, 30, 0.1, 1.2, 1.1, 1.3)])
+    assert [x["agrees"] for x in off] == [True, None, False, False]
+
+
 def test_the_transient_with_an_added_mass_and_a_linear_drag_is_the_exponential():
     """Delta F = m_a a (the constant model, m_a = 0.7 phi rho_p V) and F_steady = c v: from
     rest v(t) = (F / c) (1 - exp(-t / tau)), tau = (m_i + m_a) / c, to 1e-4 of F / c with

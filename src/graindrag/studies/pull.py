@@ -48,7 +48,9 @@ v_T plus ~0.04 s of transient, 0.56 + 0.34 + 0.21 + 0.14 + 0.11 s per bed (4.1 s
 3 beds), the springs (the loading F/k plus 0.8 D at 4.3 mm/s) 1.63 + 1.25 + 1.15 s per
 bed (12.1 s), the immersion settle ~0.2 s per bed: ~17 s of motion, about 3.5 CPU-h
 (2-5 at the rates above), plus ~0.3 CPU-h per pour where the response study's beds (the
-same digests) are not in the cache. Cut to fit: the spring runs' sliding travel (0.8 D,
+same digests) are not in the cache. ``--dry-run`` here (a lattice's rate, 9.0e6
+particle-steps/s, optimistic) says 3.0 h, counting each force run its 0.6 s limit (9 s
+of motion where 4.1 s are expected: travel ends the fast ones). Cut to fit: the spring runs' sliding travel (0.8 D,
 4 grain diameters) and one puller speed (Fr 0.05; the speed independence is read off
 the prescribed law's plateau, Fr 0.03-0.3); no force above Fr 3 or on the plateau (the
 law's inversion is tested on its rising branch, Fr 0.4-3: below Fr 0.3 F_steady is
@@ -888,6 +890,7 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
     return dict(
         rows=rows,
         law_plateau=plateau,
+        albert=albert_comparison(rows),
         rule=(
             "a slip: a fall of the spring force from a peak to the next trough (a zigzag "
             f"filter) of more than {SLIP_SIGMAS:g} sigma sqrt 2 (sigma sqrt 2: the noise of "
@@ -896,6 +899,63 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
             "force and slip rate from the first slip on (before it the spring only loads)"
         ),
     )
+
+
+def albert_comparison(rows) -> list[dict]:
+    """What Albert et al. 2001 report, set against the spring runs: each claim, what the
+    runs show and whether they agree (None: the runs cannot tell)."""
+    out = []
+    slipping = [r for r in rows if sum(r["slips"])]
+    out.append(
+        dict(
+            claim="stick-slip: the force rises while the grains ahead jam and drops when "
+            "the jammed state gives way",
+            ours=f"slips at {len(slipping)} of {len(rows)} stiffnesses ("
+            + ", ".join(f"{r['stiffness_N_per_m']:g} N/m: {sum(r['slips'])}" for r in rows)
+            + " over their beds)",
+            agrees=bool(slipping) if rows else None,
+        )
+    )
+    out.append(
+        dict(
+            claim="periodic at small depths, irregular ('stepped') at large depths",
+            ours=", ".join(f"{r['stiffness_N_per_m']:g} N/m: {r['character']}" for r in rows),
+            agrees=None,  # which regime a depth falls in is their apparatus's
+        )
+    )
+    ratios = [r["mean_over_law"] for r in slipping if np.isfinite(r["mean_over_law"]["mean"])]
+    within = [q for q in ratios if np.isfinite(q["ci95"][0]) and q["ci95"][0] <= 1 <= q["ci95"][1]]
+    out.append(
+        dict(
+            claim="the mean drag independent of the speed at low speed (Albert et al. 1999): "
+            "the spring's mean force equals the prescribed motion's steady drag",
+            ours="mean spring force over the steady law at the puller's Fr: "
+            + ", ".join(_ci(q) for q in ratios),
+            agrees=(len(within) == len(ratios))
+            if ratios and all(np.isfinite(q["ci95"][0]) for q in ratios)
+            else None,
+        )
+    )
+    spread = [r for r in slipping if np.isfinite(r["drops"].get("cv", math.nan))]
+    sizes = [(r["stiffness_N_per_m"], r["drops"].get("mean")) for r in slipping]
+    sizes = [(k, m) for k, m in sizes if m is not None and np.isfinite(m)]
+    trend = None
+    if len(sizes) >= 2:
+        ks, ms = zip(*sizes)
+        trend = "falls" if ms[int(np.argmax(ks))] < ms[int(np.argmin(ks))] else "rises"
+    out.append(
+        dict(
+            claim="drops spread over a range of sizes (a distribution, not one size)",
+            ours=", ".join(
+                f"{r['stiffness_N_per_m']:g} N/m: drop CV {_f(r['drops'].get('cv'), '.2f')}, "
+                f"exponential KS p {_f(r['drops'].get('exponential_ks_p'), '.2g')}"
+                for r in slipping
+            )
+            + (f"; the mean drop {trend} with the stiffness" if trend else ""),
+            agrees=any(r["drops"]["cv"] > 0.3 for r in spread) if spread else None,
+        )
+    )
+    return out
 
 
 def _character(cv) -> str:
@@ -1320,6 +1380,15 @@ def stick_slip_section(s) -> tuple[str, list]:
             else ""
         )
         + ".</p>"
+    )
+    verdict = {
+        True: "<span class='ok'>agrees</span>",
+        False: "<span class='bad'>does not</span>",
+        None: "cannot tell",
+    }
+    albert += report.table(
+        ["Albert et al.", "here", "agrees"],
+        [[escape(x["claim"]), escape(x["ours"]), verdict[x["agrees"]]] for x in ss["albert"]],
     )
     html = (
         albert

@@ -50,12 +50,13 @@ bed (12.1 s), the immersion settle ~0.2 s per bed: ~17 s of motion, about 3.5 CP
 (2-5 at the rates above), plus ~0.3 CPU-h per pour where the response study's beds (the
 same digests) are not in the cache. ``--dry-run`` here (a lattice's rate, 9.0e6
 particle-steps/s, optimistic) says 3.0 h, counting each force run its 0.6 s limit (9 s
-of motion where 4.1 s are expected: travel ends the fast ones). Cut to fit: the spring runs' sliding travel (0.8 D,
-4 grain diameters) and one puller speed (Fr 0.05; the speed independence is read off
-the prescribed law's plateau, Fr 0.03-0.3); no force above Fr 3 or on the plateau (the
-law's inversion is tested on its rising branch, Fr 0.4-3: below Fr 0.3 F_steady is
-flat within 1 %, so a force does not fix a speed there). The tiny study took 7 s of a
-core per run here (the bed shared with the other tiny studies).
+of motion where 4.1 s are expected: travel ends the fast ones). Cut to fit: the spring
+runs' sliding travel (0.8 D, 4 grain diameters) and one puller speed (Fr 0.05; the
+speed independence is read off the prescribed law's plateau, Fr 0.03-0.3); no force
+above Fr 3 or on the plateau (the law's inversion is tested on its rising branch, Fr
+0.4-3: below Fr 0.3 F_steady is flat within 1 %, so a force does not fix a speed
+there). The tiny study: ~1 min of one core once its bed is poured (the bed shared with
+the other tiny studies).
 
     graindrag study pull --scale standard --out docs/studies/pull-standard --workers 2
 """

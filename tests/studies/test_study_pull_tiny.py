@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from conftest import cache_at, shared_bed_cache
 from graindrag.cli import app
 from graindrag.studies import pull, registry, response_report
+from helpers import cache_at, shared_bed_cache
 
 
 # ------------------------------------------------------------------ analysis

@@ -77,6 +77,9 @@ Verlet, unstable with AB4.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import hashlib
 import math
 import warnings
 from dataclasses import dataclass
@@ -497,7 +500,37 @@ def rms_frequency(sim) -> float:
     return math.sqrt(max(float(np.sum(x * net.apply(x))) / xx, 0.0)) if xx > 0 else 0.0
 
 
+def network_digest(net: ContactNetwork) -> str:
+    """A digest of every array of the network (bytes, dtype and shape): two networks
+    with one digest are the same operator."""
+    h = hashlib.sha256()
+    for f in dataclasses.fields(net):
+        a = np.ascontiguousarray(getattr(net, f.name))
+        h.update(f"{f.name}:{a.dtype.str}:{a.shape};".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+# bed_limit's results by (network digest, integrator, iterations): the runs of one cached
+# immersion start from one state, so one check serves them all (the Lanczos iteration is
+# deterministic: its start vectors are seeded); a few entries, the newest kept
+_LIMITS: dict = {}
+_LIMITS_KEPT = 16
+
+
 def bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
+    """:func:`_bed_limit`, remembered for the networks seen last in this process (a
+    network equal to an earlier one, array by array, gets its result again)."""
+    key = (network_digest(net), integrator, iterations)
+    if key not in _LIMITS:
+        _LIMITS[key] = _bed_limit(net, integrator, iterations)
+        while len(_LIMITS) > _LIMITS_KEPT:
+            _LIMITS.pop(next(iter(_LIMITS)))
+    out = _LIMITS[key]
+    return None if out is None else copy.deepcopy(out)
+
+
+def _bed_limit(net: ContactNetwork, integrator: str, iterations=60) -> dict:
     """The binding mode of the network for this integrator and its dt limit.
 
     Each converged top Ritz pair of the network, and the top mode of its normal

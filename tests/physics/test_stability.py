@@ -239,6 +239,34 @@ def test_bed_limit_equals_the_dense_all_mode_limit(bed, integrator, kt_factor):
         assert got["mode"].startswith("normal")
 
 
+def test_bed_limit_is_remembered_for_an_equal_network_only(bed, monkeypatch):
+    """The runs of one cached immersion start from one state: the check is computed once
+    for a network equal array by array (the same result, a copy the caller may change),
+    again for a network with one spring changed, and again for another integrator."""
+    calls = []
+    real = stability._bed_limit
+
+    def counting(net, integrator, iterations=60):
+        calls.append(integrator)
+        return real(net, integrator, iterations)
+
+    monkeypatch.setattr(stability, "_bed_limit", counting)
+    monkeypatch.setattr(stability, "_LIMITS", {})
+    net = stability.network_of(bed)
+    first = stability.bed_limit(net, "verlet")
+    first["dt_limit_s"] = -1.0  # the caller's copy
+    again = stability.bed_limit(stability.network_of(bed), "verlet")
+    assert calls == ["verlet"] and again["dt_limit_s"] > 0
+    assert again == real(net, "verlet")
+    stiffer = stability.network_of(bed)
+    stiffer.kn = stiffer.kn.copy()
+    stiffer.kn[0] *= 4.0
+    assert stability.network_digest(stiffer) != stability.network_digest(net)
+    stability.bed_limit(stiffer, "verlet")
+    stability.bed_limit(net, "ab4")
+    assert calls == ["verlet", "verlet", "ab4"]
+
+
 def test_check_bed_refuses_ab4_at_the_thesis_dt_and_names_the_mode(bed):
     with pytest.raises(
         gd.ConfigError,

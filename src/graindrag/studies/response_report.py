@@ -63,6 +63,7 @@ THETA_GRID_D = np.geomspace(0.003, 3.0, 49)  # the models' length scales (D)
 ANSWER_SUMMARY = (
     Path(__file__).resolve().parents[3] / "docs" / "studies" / "answer-standard" / "summary.json"
 )
+FINITE_SIZE_SUMMARY = ANSWER_SUMMARY.parents[1] / "finite-size-standard" / "summary.json"
 
 NOISE_DEFINITION = (
     "the noise of a bin mean: per bed and reference, the steady part of the reference run "
@@ -115,6 +116,7 @@ class Run:
     v1: float = 0.0
     steady: dict = field(default_factory=dict)
     ds: object = None
+    friction: float = math.nan  # the grains' friction coefficient
 
     @property
     def sigma(self):
@@ -158,6 +160,7 @@ def _run(e) -> Run:
         com,
         float(ds.attrs.get("momentum_residual_worst", math.nan)),
         ds=ds,
+        friction=float(sc.grains.friction),
         P=np.asarray(ds["grains_momentum_kg_m_per_s"].values[:, 0], float)
         if "grains_momentum_kg_m_per_s" in ds
         else None,
@@ -285,6 +288,8 @@ class Reference:
         self.bed, self.g = bed, g
         lo, hi = bed.refs[bed.fr_lo], bed.refs[bed.fr_hi]
         self.F_lo, self.F_hi = lo.steady["mean_N"], hi.steady["mean_N"]
+        self.se_lo = float(lo.steady.get("se_N", 0.0) or 0.0)
+        self.se_hi = float(hi.steady.get("se_N", 0.0) or 0.0)
         w = POSITION_BIN_D * lo.D
         self.pos = {
             name: (_profile(lo, getattr(lo, name), w), _profile(hi, getattr(hi, name), w))
@@ -300,6 +305,13 @@ class Reference:
 
     def __call__(self, fr):
         return self.F_lo + (self.F_hi - self.F_lo) * self.g(fr)
+
+    def se(self, fr):
+        """The standard error of F_steady(Fr) from its two references' (independent runs):
+        sqrt(((1 - g) se_lo)^2 + (g se_hi)^2): one offset shared by every sample of a bed
+        at that Fr."""
+        g = np.asarray(self.g(fr), float)
+        return np.sqrt(((1 - g) * self.se_lo) ** 2 + (g * self.se_hi) ** 2)
 
     def at(self, fr, s, name="F"):
         plo, phi_ = self.pos[name]
@@ -394,6 +406,60 @@ def t_interval(values) -> dict:
         t=t,
         ci95=[float(v.mean() - t * se), float(v.mean() + t * se)],
     )
+
+
+def paired(diffs) -> dict:
+    """A paired test over beds of per-bed differences (``{bed: difference}`` or a list):
+    the mean, its standard error, t = mean / se and the two-sided p of Student's t with
+    n - 1 degrees of freedom, the 95 % t interval, and how many beds share the mean's
+    sign."""
+    per = dict(diffs) if isinstance(diffs, dict) else dict(enumerate(diffs))
+    per = {k: float(v) for k, v in per.items() if v is not None and np.isfinite(v)}
+    ti = t_interval(per.values())
+    out = dict(ti, per_bed=per, t_stat=math.nan, p=math.nan, same_sign=0)
+    n, se = ti["n"], ti["se"]
+    if n >= 2 and np.isfinite(se):
+        ts = ti["mean"] / se if se > 0 else math.copysign(math.inf, ti["mean"] or 1.0)
+        out["t_stat"] = float(ts)
+        out["p"] = float(2 * stats.t.sf(abs(ts), n - 1)) if np.isfinite(ts) else 0.0
+    if n:
+        out["same_sign"] = int(sum(np.sign(v) == np.sign(ti["mean"]) for v in per.values()))
+    return out
+
+
+def welch(a, b) -> dict:
+    """Welch's t test of two independent samples (beds): the difference of means b - a, its
+    standard error, Welch-Satterthwaite degrees of freedom and the two-sided p; None below
+    two values in either."""
+    a = np.asarray([x for x in a if x is not None and np.isfinite(x)], float)
+    b = np.asarray([x for x in b if x is not None and np.isfinite(x)], float)
+    if len(a) < 2 or len(b) < 2:
+        return None
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    se = math.sqrt(va + vb)
+    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)) if se > 0 else math.inf
+    ts = (b.mean() - a.mean()) / se if se > 0 else math.inf
+    return dict(
+        difference=float(b.mean() - a.mean()),
+        se=float(se),
+        t_stat=float(ts),
+        dof=float(dof),
+        p=float(2 * stats.t.sf(abs(ts), dof)),
+        n=[len(a), len(b)],
+    )
+
+
+def holm(ps: list) -> list:
+    """Holm-Bonferroni adjusted p values (same order)."""
+    order = np.argsort(ps)
+    m = len(ps)
+    adj, run = [math.nan] * m, 0.0
+    for rank, i in enumerate(order):
+        if not np.isfinite(ps[i]):
+            continue
+        run = max(run, min(1.0, (m - rank) * ps[i]))
+        adj[i] = float(run)
+    return adj
 
 
 def _bin_means(idx, values, nbins):
@@ -587,6 +653,7 @@ class Fitter:
             y, n = _bin_means(idx, r.F[keep] - fs, nb)
             frb, _ = _bin_means(idx, r.fr[keep], nb)
             fsb, _ = _bin_means(idx, fs, nb)
+            onb, _ = _bin_means(idx, (r.t[keep] <= r.t1).astype(float), nb)
             ok = n > 0
             self.data[r.key] = dict(
                 keep=keep,
@@ -598,6 +665,8 @@ class Fitter:
                 fs=fsb[ok],
                 sigma=(np.arange(nb)[ok] + 0.5) * width_D,
                 noise=noise(frb[ok]),
+                on_ramp=onb[ok] >= 0.5,
+                fs_se=ref.se(frb[ok]),
                 run=r,
             )
 
@@ -687,10 +756,39 @@ def magnitude_folds(mags) -> list[tuple[list, float]]:
     return [([m for m in mags if m != test], test) for test in mags]
 
 
-def compare_models(fitter: Fitter, models=None) -> dict:
+def _rms_parts(pairs, fitter: "Fitter") -> dict:
+    """The rms of (key, residuals) pairs over all bins, over the ramp bins (most of the bin's
+    samples on the ramp) and over the hold bins (after it), with the bin counts."""
+    out = {}
+    for part in ("all", "ramp", "hold"):
+        xs = []
+        for key, res in pairs:
+            res = np.asarray(res, float)
+            on = fitter.data[key]["on_ramp"]
+            xs.append(res if part == "all" else res[on] if part == "ramp" else res[~on])
+        out[part] = _rms(xs)
+        out[f"bins_{part}"] = int(sum(len(x) for x in xs))
+    return out
+
+
+def _errors_by_bed(per_bed_pairs, fitter) -> dict:
+    """Per bed: its error (rms over its predicted bins) overall, on the ramp bins and on the
+    hold bins."""
+    out = {"all": {}, "ramp": {}, "hold": {}}
+    for b, pairs in per_bed_pairs.items():
+        if pairs:
+            e = _rms_parts(pairs, fitter)
+            for part in out:
+                out[part][b] = e[part]
+    return out
+
+
+def compare_models(fitter: Fitter, models=None, linearity: dict | None = None) -> dict:
     """Every model's parameters (fit on all beds; jackknife 95 % intervals over beds), its
     in-sample error and its out-of-sample errors in noise units (bed folds; leave one |a|
-    out), and the chosen one."""
+    out), each over all bins, the ramp bins and the hold bins, the paired differences over
+    beds from the best model, and the chosen one (``choose``; ``linearity``: the model-free
+    number's test of an added mass linear in a, ``linearity``)."""
     models = list(models or MODELS)
     runs = fitter.runs
     reps = sorted({r.replica for r in runs})
@@ -708,7 +806,10 @@ def compare_models(fitter: Fitter, models=None) -> dict:
         if model:
             row["params"] = fitter.params(model, full)
             row["theta_at_grid_edge"] = bool(full["at_edge"])
-            row["in_sample_error"] = _rms(list(fitter.residuals(model, full, runs).values()))
+            ins = _rms_parts(list(fitter.residuals(model, full, runs).items()), fitter)
+            row["in_sample_error"] = ins["all"]
+            row["in_sample_error_ramp"] = ins["ramp"]
+            row["in_sample_error_hold"] = ins["hold"]
             row["parameters"] = _jackknife(fitter, model, runs, reps, row["params"])
         # bed folds
         per_bed_res, fold_rows = {b: [] for b in reps}, []
@@ -720,25 +821,36 @@ def compare_models(fitter: Fitter, models=None) -> dict:
             f = fitter.fit(model, tr) if model else None
             res = fitter.residuals(model, f, te)
             for r in te:
-                per_bed_res[r.replica].append(res[r.key])
+                per_bed_res[r.replica].append((r.key, res[r.key]))
+            e = _rms_parts(list(res.items()), fitter)
             fold_rows.append(
                 dict(
                     train=train,
                     test=test,
-                    error=_rms(list(res.values())),
+                    error=e["all"],
+                    error_ramp=e["ramp"],
+                    error_hold=e["hold"],
                     params=fitter.params(model, f) if model else None,
                 )
             )
-        per_bed = {b: _rms(v) for b, v in per_bed_res.items() if v}
+        eb = _errors_by_bed(per_bed_res, fitter)
+        tot = _rms_parts([p for v in per_bed_res.values() for p in v], fitter)
         row["bed_folds"] = dict(
-            error=_rms([x for v in per_bed_res.values() for x in v]),
-            se=t_interval(per_bed.values())["se"],
-            per_bed=per_bed,
+            error=tot["all"],
+            error_ramp=tot["ramp"],
+            error_hold=tot["hold"],
+            bins_ramp=tot["bins_ramp"],
+            bins_hold=tot["bins_hold"],
+            se=t_interval(eb["all"].values())["se"],
+            per_bed=eb["all"],
+            per_bed_ramp=eb["ramp"],
+            per_bed_hold=eb["hold"],
             folds=fold_rows,
             n_folds=len(folds),
         )
         # leave one |a| out
         mrows, mres = [], []
+        per_bed_m = {b: [] for b in reps}
         for train, test in mfolds:
             tr = [r for r in runs if abs(r.acceleration) in train]
             te = [r for r in runs if abs(r.acceleration) == test]
@@ -746,20 +858,37 @@ def compare_models(fitter: Fitter, models=None) -> dict:
                 continue
             f = fitter.fit(model, tr) if model else None
             res = fitter.residuals(model, f, te)
-            mres += list(res.values())
+            mres += list(res.items())
+            for r in te:
+                per_bed_m[r.replica].append((r.key, res[r.key]))
+            e = _rms_parts(list(res.items()), fitter)
             mrows.append(
                 dict(
                     train=train,
                     test=test,
-                    error=_rms(list(res.values())),
+                    error=e["all"],
+                    error_ramp=e["ramp"],
+                    error_hold=e["hold"],
                     params=fitter.params(model, f) if model else None,
                 )
             )
-        row["magnitude_folds"] = dict(error=_rms(mres), folds=mrows, n_folds=len(mfolds))
+        em = _errors_by_bed(per_bed_m, fitter)
+        tot = _rms_parts(mres, fitter)
+        row["magnitude_folds"] = dict(
+            error=tot["all"],
+            error_ramp=tot["ramp"],
+            error_hold=tot["hold"],
+            per_bed=em["all"],
+            per_bed_ramp=em["ramp"],
+            folds=mrows,
+            n_folds=len(mfolds),
+        )
         (null if model is None else out)[name] = row
-    choice = choose(out)
+    choice = choose(out, null.get("none"), linearity)
     for name, row in out.items():
         row["chosen"] = name == choice["chosen"]
+    on = np.concatenate([fitter.data[r.key]["on_ramp"] for r in runs]) if runs else np.array([])
+    floor = error_floor(fitter)
     return dict(
         models=out,
         no_response=null["none"],
@@ -767,6 +896,14 @@ def compare_models(fitter: Fitter, models=None) -> dict:
         n_beds=len(reps),
         magnitudes=mags,
         validity=_validity(fitter),
+        bins=dict(
+            ramp=int(on.sum()),
+            hold=int((~on).sum()) if len(on) else 0,
+            hold_fraction=float(np.mean(~on)) if len(on) else math.nan,
+            rule="a bin is a ramp bin when most of its samples are on the ramp "
+            "(t <= the ramp's end), a hold bin otherwise",
+        ),
+        error_floor=floor,
         fitted_on="Delta F = F - F_steady(Fr(t)) on the ramp and hold samples, bin "
         f"means over {fitter.width:g} D of travel since the ramp began, "
         "weighted by 1 / noise^2 of the bin",
@@ -777,15 +914,66 @@ def compare_models(fitter: Fitter, models=None) -> dict:
     )
 
 
+def error_floor(fitter: Fitter) -> dict:
+    """The error in noise units that even the true law would give: the bin's own noise (1)
+    and F_steady's error (its two references' standard errors, one offset per bed and Fr
+    that the law cannot absorb), sqrt(1 + mean((se_F_steady / noise)^2)) over the bins
+    (all, ramp, hold)."""
+    out = {}
+    for part in ("all", "ramp", "hold"):
+        z = []
+        for r in fitter.runs:
+            d = fitter.data[r.key]
+            m = (
+                np.ones_like(d["on_ramp"])
+                if part == "all"
+                else d["on_ramp"]
+                if part == "ramp"
+                else ~d["on_ramp"]
+            )
+            z.append((d["fs_se"] / d["noise"])[m])
+        z = np.concatenate(z) if z else np.array([])
+        out[part] = float(np.sqrt(1 + np.mean(z**2))) if len(z) else math.nan
+    mpg = fitter.runs[0].m_p_g if fitter.runs else 1.0
+    ses = (
+        np.concatenate([fitter.data[r.key]["fs_se"] for r in fitter.runs]) / mpg
+        if fitter.runs
+        else []
+    )
+    out["f_steady_se_m_p_g"] = [float(np.min(ses)), float(np.max(ses))] if len(ses) else None
+    out["rule"] = (
+        "sqrt(1 + mean over the bins of (SE of F_steady at the bin's Fr / the bin noise)^2): "
+        "the bin-to-bin noise (1) plus F_steady's error, a per-bed offset the law cannot "
+        "absorb (the fits' own parameter errors add more out of sample)"
+    )
+    return out
+
+
+_DERIVED = {  # derived parameters reported with their jackknife intervals
+    "memory_travel": {"m_0+m_1": ("m_0", "m_1")},
+    "memory_time": {"m_0+m_1": ("m_0", "m_1")},
+    "asymmetric_memory": {"m_0+ + m_1+": ("m_0+", "m_1+"), "m_0- + m_1-": ("m_0-", "m_1-")},
+}
+
+
 def _jackknife(fitter, model, runs, reps, full) -> dict:
     """Per parameter: the fit on all beds, and the jackknife over beds (leave one bed out):
     SE = sqrt((n-1)/n sum (x_i - mean)^2), interval value +- t(0.975, n-1) SE (length
-    scales in log)."""
-    per = []
+    scales in log); sums of amplitudes (``_DERIVED``: the long-ramp mass m_0 + m_1) the
+    same way. ``at_grid_edge``: how many leave-one-out fits put the length or time scale
+    at an end of its grid."""
+    per, edges = [], 0
     for b in reps:
         rest = [r for r in runs if r.replica != b]
         if rest and len(reps) > 1:
-            per.append(fitter.params(model, fitter.fit(model, rest)))
+            f = fitter.fit(model, rest)
+            per.append(fitter.params(model, f))
+            edges += bool(f["at_edge"])
+    full = dict(full)
+    for k, (p1, p2) in _DERIVED.get(model, {}).items():
+        full[k] = full[p1] + full[p2]
+        for p in per:
+            p[k] = p[p1] + p[p2]
     out = {}
     n = len(per)
     for k, v in full.items():
@@ -806,74 +994,413 @@ def _jackknife(fitter, model, runs, reps, full) -> dict:
             ci95=[math.exp(lo), math.exp(hi)] if log else [lo, hi],
             jackknife=[float(x) for x in xs],
         )
+        if log:
+            out[k]["jackknife_at_grid_edge"] = edges
     return out
 
 
-def choose(models: dict) -> dict:
-    """The model with the smallest bed-fold error (leave one |a| out where there are no bed
-    folds); the constant added mass instead if its error exceeds that one's by no more than
-    the standard error of their per-bed difference (the one-standard-error rule)."""
+P_TEST = 0.05  # the level of every test the selection applies
 
-    def err(row):
-        e = row["bed_folds"]["error"]
-        return e if np.isfinite(e) else row["magnitude_folds"]["error"]
 
-    scored = {k: err(v) for k, v in models.items() if np.isfinite(err(v))}
-    if not scored:
+def choose(models: dict, null: dict | None = None, linearity: dict | None = None) -> dict:
+    """The response law (``rule`` says it in words, as applied):
+
+    1. the bed folds test whether a response exists: no response minus the best model
+       (each bed's error the rms over the folds that predict it), paired over beds
+       (Student's t, n - 1 dof);
+    2. every model minus the best, paired the same way: a model whose excess is not
+       significant (p >= P_TEST) is not separated from the best by the bed folds;
+    3. a constant added mass is kept only if nothing rejects it: not the model-free test
+       of an added mass linear in a (``linearity``), nor a significant excess (paired over
+       beds) over the best in the bed folds or leaving one |a| out;
+    4. otherwise, among the other laws the bed folds do not separate from the best, the
+       one with the smallest leave-one-|a|-out error (the bed folds' where there is one
+       |a|) and every law whose excess over it is not significant (paired over beds): of
+       these the one with the fewest parameters (then the smallest error); listed beside
+       it, the models no paired test separates from it."""
+    if not models:
+        return dict(chosen=None, rule="no models")
+
+    def err(row, what):
+        return row[what]["error"]
+
+    scored = {k: err(v, "bed_folds") for k, v in models.items() if np.isfinite(err(v, "bed_folds"))}
+    mscored = {
+        k: err(v, "magnitude_folds")
+        for k, v in models.items()
+        if np.isfinite(err(v, "magnitude_folds"))
+    }
+    if not scored and not mscored:
         return dict(chosen=None, rule="no out-of-sample error (fewer than 2 beds and 2 |a|)")
-    by = (
-        "bed folds"
-        if any(np.isfinite(v["bed_folds"]["error"]) for v in models.values())
-        else "leave one |a| out"
-    )
-    best = min(scored, key=scored.get)
-    diff = dict(mean=math.nan, se=math.nan)
-    chosen = best
-    if best != CONSTANT and CONSTANT in scored:
-        pc = models[CONSTANT]["bed_folds"]["per_bed"]
-        pb = models[best]["bed_folds"]["per_bed"]
-        d = [pc[b] - pb[b] for b in pc if b in pb]
-        ti = t_interval(d)
-        diff = dict(
-            mean=scored[CONSTANT] - scored[best], se=ti["se"], per_bed_mean=ti["mean"], n=ti["n"]
-        )
-        if np.isfinite(ti["se"]) and ti["mean"] <= ti["se"]:
-            chosen = CONSTANT
+    by = "bed folds" if scored else "leave one |a| out"
+    rows = dict(models, **({"none": null} if null else {}))
 
-    # information: the model with the fewest parameters within one SE (paired over beds)
-    # of the smallest error (a superset that wins by chance is no evidence for its terms)
+    def vs(k, ref, what):
+        pk, pb = rows[k][what]["per_bed"], rows[ref][what]["per_bed"]
+        return paired({b: pk[b] - pb[b] for b in pk if b in pb})
+
+    def significant(d):
+        return bool(np.isfinite(d["p"]) and d["p"] < P_TEST and d["mean"] > 0)
+
+    best = min(scored, key=scored.get) if scored else min(mscored, key=mscored.get)
+    best_mag = min(mscored, key=mscored.get) if mscored else None
+    paired_bed = {k: vs(k, best, "bed_folds") for k in rows if scored} if scored else {}
+    paired_mag = {k: vs(k, best_mag, "magnitude_folds") for k in rows} if best_mag else {}
+    response = paired_bed.get("none")
+    not_separated = [
+        k
+        for k in models
+        if k == best or not significant(paired_bed.get(k, {"p": math.nan, "mean": 0}))
+    ]
+    reasons = []
+    if CONSTANT in models:
+        if linearity and linearity.get("rejects_constant"):
+            reasons.append("the model-free test rejects an added mass linear in a")
+        if CONSTANT != best and significant(paired_bed.get(CONSTANT, {"p": math.nan, "mean": 0})):
+            reasons.append("its bed-fold excess over the best is significant")
+        if best_mag and CONSTANT != best_mag and significant(paired_mag[CONSTANT]):
+            reasons.append("its leave-one-|a|-out excess over the best is significant")
+
     def n_par(k):
         return len(MODELS[k]["params"]) + (MODELS[k]["theta"] is not None)
 
-    within = []
-    for k in scored:
-        pk, pb = models[k]["bed_folds"]["per_bed"], models[best]["bed_folds"]["per_bed"]
-        d = t_interval([pk[b] - pb[b] for b in pk if b in pb])
-        if k == best or (np.isfinite(d["se"]) and d["mean"] <= d["se"]):
-            within.append(k)
-    simplest = min(within, key=lambda k: (n_par(k), scored[k])) if within else None
-    lo = models[chosen]["magnitude_folds"]["error"]
-    best_mag = min(
-        (k for k in models if np.isfinite(models[k]["magnitude_folds"]["error"])),
-        key=lambda k: models[k]["magnitude_folds"]["error"],
-        default=None,
-    )
+    what = "magnitude_folds" if mscored else "bed_folds"
+    errs = mscored or scored
+    cands = [k for k in not_separated if k != CONSTANT] or [k for k in models if k != CONSTANT]
+    best_pred = min(cands, key=errs.get) if cands else None
+    close = [k for k in cands if k == best_pred or not significant(vs(k, best_pred, what))]
+    if CONSTANT in models and not reasons:
+        chosen = CONSTANT
+    else:
+        chosen = min(close, key=lambda k: (n_par(k), errs[k]))
+    beside = []
+    for k in models:
+        if k == chosen:
+            continue
+        d1 = vs(k, chosen, "bed_folds") if scored else None
+        d2 = vs(k, chosen, "magnitude_folds") if mscored else None
+        sep = (d1 is not None and significant(d1)) or (d2 is not None and significant(d2))
+        if not sep and not (k == CONSTANT and reasons):
+            beside.append(k)
+
+    # the former one-standard-error bookkeeping, kept (its meaning as computed): models
+    # whose mean per-bed excess over the best is no larger than its standard error
+    within = [
+        k
+        for k in scored
+        if k == best
+        or (np.isfinite(paired_bed[k]["se"]) and paired_bed[k]["mean"] <= paired_bed[k]["se"])
+    ]
+    diff = dict(mean=math.nan, se=math.nan)
+    if CONSTANT in scored and best != CONSTANT:
+        d = paired_bed[CONSTANT]
+        diff = dict(
+            mean=scored[CONSTANT] - scored[best],
+            se=d["se"],
+            per_bed_mean=d["mean"],
+            n=d["n"],
+            t_stat=d["t_stat"],
+            p=d["p"],
+        )
     return dict(
         chosen=chosen,
         smallest_error=best,
         by=by,
-        within_one_se_of_best=within,
-        simplest_within_one_se=simplest,
-        constant_minus_best=diff,
-        chosen_magnitude_fold_error=lo,
+        response_exists=dict(
+            none_minus_best=response,
+            established=bool(response is not None and significant(response)),
+        ),
+        paired_vs_best=paired_bed,
+        paired_vs_best_magnitude=paired_mag,
         best_by_magnitude_folds=best_mag,
+        not_separated_by_bed_folds=not_separated,
+        bed_folds_separate_laws=len([k for k in not_separated if k in models]) <= 1,
+        constant_rejected_by=reasons,
+        best_predictor=best_pred,
+        not_separated_from_best_predictor=close,
+        parameters_counted={k: n_par(k) for k in models},
+        not_separated_from_chosen=beside,
+        within_one_se_of_best=within,
+        simplest_within_one_se=min(within, key=lambda k: (n_par(k), scored[k])) if within else None,
+        constant_minus_best=diff,
+        chosen_magnitude_fold_error=models[chosen]["magnitude_folds"]["error"],
+        level=P_TEST,
         rule=(
-            "the smallest out-of-sample error in noise units over the bed folds "
-            "(each bed's error the rms over the folds that predict it); the constant "
-            "added mass instead where its per-bed excess over that model is no "
-            "larger than its standard error over beds (one-standard-error rule)"
+            "(1) the bed folds test whether a response exists: no response minus the model "
+            "with the smallest bed-fold error, per-bed errors paired over beds (Student's t, "
+            "n_beds - 1 dof); (2) each model minus that best, paired the same way: an excess "
+            f"with p >= {P_TEST:g} does not separate a model from the best; (3) a constant "
+            "added mass is kept only if nothing rejects it: neither the model-free test of "
+            "an added mass linear in a (pairs of |a| paired over beds, Holm-adjusted) nor a significant paired excess over the best in the bed folds or "
+            "leaving one |a| out; (4) otherwise, among the other laws that the bed folds do "
+            "not separate from the best, the one with the smallest leave-one-|a|-out error "
+            "and every law whose paired excess over it is not significant: of these the one "
+            "with the fewest parameters (then the smallest error); the models that no "
+            "paired test separates from it are listed beside it"
         ),
     )
+
+
+def linearity(mf: dict, constant: dict | None = None) -> dict | None:
+    """Is the model-free mass the same at every |a| (an added mass, linear in a)? Paired
+    over beds: every pair of magnitudes (mass(a_i) - mass(a_j), Holm-adjusted p), and the
+    per-bed least-squares slope of the mass against |a| (mean over beds, Student's t:
+    the test the selection uses); (F'_acc - F'_dec) / 2 / |a| per |a| (constant for a
+    linear law at the same F_steady); and where the constant added mass's fit
+    (``constant``: its ``parameters['m_a']``) lies against each |a|'s interval."""
+    mags = sorted(mf)
+    if len(mags) < 2:
+        return None
+    mass = {m: mf[m]["mass"]["per_bed"] for m in mags}
+    pairs = []
+    for i, j in itertools.combinations(range(len(mags)), 2):
+        a, b = mags[i], mags[j]
+        d = paired({k: mass[a][k] - mass[b][k] for k in mass[a] if k in mass[b]})
+        pairs.append(dict(magnitudes=[a, b], **d))
+    for row, q in zip(pairs, holm([r["p"] for r in pairs])):
+        row["p_holm"] = q
+    slopes = {}
+    for k in set.intersection(*(set(v) for v in mass.values())):
+        slopes[k] = float(np.polyfit(mags, [mass[m][k] for m in mags], 1)[0])
+    slope = paired(slopes)
+    per_a = {}
+    for m in mags:
+        fp = mf[m]["f_prime_half_difference"]
+        per_a[m] = dict(t_interval([v / m for v in fp["per_bed"].values()]), a_over_g=m / G)
+    out = dict(
+        pairs=pairs,
+        slope_per_m_per_s2=slope,
+        f_prime_half_difference_per_a=per_a,
+        rejects_constant=bool(
+            any(np.isfinite(r["p_holm"]) and r["p_holm"] < P_TEST for r in pairs)
+        ),
+        test=f"every pair of |a|: the per-bed difference of the model-free mass, paired over "
+        f"beds (Student's t, n_beds - 1 dof), Holm-adjusted over the pairs; rejects an added "
+        f"mass linear in a (the same mass at every |a|) where an adjusted p < {P_TEST:g}; "
+        "beside it the per-bed least-squares slope of the mass against |a| (paired the same "
+        "way)",
+    )
+    if constant and "m_a" in constant.get("parameters", {}):
+        ma = constant["parameters"]["m_a"]
+        out["constant_fit"] = dict(
+            m_a=ma,
+            outside=[
+                m
+                for m in mags
+                if np.isfinite(mf[m]["mass"]["ci95"][0])
+                and not (mf[m]["mass"]["ci95"][0] <= ma["value"] <= mf[m]["mass"]["ci95"][1])
+            ],
+        )
+    return out
+
+
+def _predicted_beds(fitter: Fitter, model: str, beds: list, refs: dict):
+    """The beds with every ramp's drag replaced by a model's prediction (fit on every bed):
+    F_steady(Fr) + the model's Delta F at every sample."""
+    import dataclasses
+
+    f = fitter.fit(model, fitter.runs)
+    out = []
+    for b in beds:
+        if b.replica not in refs:
+            continue
+        ramps = [
+            dataclasses.replace(
+                r, F=refs[b.replica](r.fr) + basis(r, model, f["theta"]) @ f["coef"]
+            )
+            for r in b.ramps
+        ]
+        out.append(Bed(b.replica, b.refs, ramps, b.fr_lo, b.fr_hi))
+    return out
+
+
+def predicted_model_free(fitter: Fitter, beds: list, refs: dict, models) -> dict:
+    """Each model's model-free mass per |a|: ``model_free`` applied to its prediction over
+    the actual ramps (what the law says the measured number should be)."""
+    out = {}
+    for m in models:
+        mf = model_free(_predicted_beds(fitter, m, beds, refs), refs)
+        out[m] = {mag: v["mass"]["mean"] for mag, v in mf.items()}
+    return out
+
+
+def systematic_misfits(fitter: Fitter, model: str, refs: dict, top: int = 6) -> dict:
+    """Where the law (fit on every bed) misses the ramps systematically: per |a|, sign and
+    Froude bin (``FR_BINS`` over the ramps' range, ramp samples), per bed the mean of
+    (F - F_steady - prediction) / the bin noise at that Fr, then the mean over beds with
+    its standard error and t; F' of the data and of the law there. ``largest``: the
+    ``top`` largest |mean misfit| in noise units (of a 0.02 D bin mean: a scale, the noise
+    of these Fr-bin means is larger at the fast ramps)."""
+    f = fitter.fit(model, fitter.runs)
+    rows = []
+    for a in sorted({r.acceleration for r in fitter.runs}):
+        runs = [r for r in fitter.runs if r.acceleration == a]
+        lo, hi = sorted((runs[0].fr0, runs[0].fr1))
+        edges = np.linspace(lo, hi, FR_BINS + 1)
+        per = {k: ([], [], []) for k in range(FR_BINS)}
+        for r in runs:
+            on = (r.t > r.t0) & (r.t <= r.t1)
+            fs = refs[r.replica](r.fr[on])
+            pred = (basis(r, model, f["theta"]) @ f["coef"])[on]
+            for k in range(FR_BINS):
+                m = (r.fr[on] >= edges[k]) & (r.fr[on] < edges[k + 1])
+                if m.sum() < 2:
+                    continue
+                nz = float(fitter.noise(np.mean(r.fr[on][m])))
+                per[k][0].append(float(np.mean(r.F[on][m] - fs[m] - pred[m]) / nz))
+                per[k][1].append(float(np.mean(r.F[on][m] / fs[m])))
+                per[k][2].append(float(np.mean(1 + pred[m] / fs[m])))
+        for k, (mis, fd, fl) in per.items():
+            if not mis:
+                continue
+            d = paired(mis)
+            rows.append(
+                dict(
+                    acceleration=float(a),
+                    froude=[float(edges[k]), float(edges[k + 1])],
+                    misfit_noise_units=d["mean"],
+                    se=d["se"],
+                    t_stat=d["t_stat"],
+                    p=d["p"],
+                    n=d["n"],
+                    f_prime_data=float(np.mean(fd)),
+                    f_prime_law=float(np.mean(fl)),
+                )
+            )
+    big = sorted(rows, key=lambda r: -abs(r["misfit_noise_units"]))[:top]
+    return dict(
+        model=model,
+        rows=rows,
+        largest=big,
+        rule="per |a|, sign and Fr bin of the ramp samples: per bed the mean of (F - F_steady "
+        "- the law's Delta F) / the bin noise at that Fr, then over beds (mean, standard "
+        "error, t); the law fit on every bed",
+    )
+
+
+def chosen_law(rm: dict, fitter: Fitter, cover_d: float | None, converged) -> dict | None:
+    """What the report says of the chosen law: its parameters, a length scale below the
+    fits' bin width read as an upper bound, amplitudes whose interval includes zero, the
+    long-ramp mass m_0 + m_1, and its validity as ranges (``converged``: the convergence
+    part's verdict, None without its runs)."""
+    ch = rm["selection"].get("chosen")
+    if not ch:
+        return None
+    row = rm["models"][ch]
+    par = row["parameters"]
+    out = dict(model=ch, label=row["label"], parameters=par)
+    for k in ("l_D", "tau_s"):
+        if k in par:
+            v = par[k]
+            width = fitter.width if k == "l_D" else fitter.width * fitter.D / fitter.v_ref
+            r0 = fitter.runs[0]
+            out["length_scale"] = dict(
+                name=k,
+                value=v["value"],
+                ci95=v["ci95"],
+                bin_width=width,
+                in_grain_diameters=v["value"] * r0.D / _grain_d(r0) if k == "l_D" else None,
+                upper_bound=bool(v["value"] < width),
+                jackknife_at_grid_edge=v.get("jackknife_at_grid_edge", 0),
+            )
+    out["includes_zero"] = [
+        k
+        for k, v in par.items()
+        if k not in ("l_D", "tau_s")
+        and np.isfinite(v["ci95"][0])
+        and v["ci95"][0] <= 0 <= v["ci95"][1]
+    ]
+    long = [k for k in par if "+" in k and k not in MODELS[ch]["params"]]
+    out["long_ramp_mass"] = {k: par[k] for k in long} or {
+        k: par[k] for k in ("m", "m_a") if k in par
+    }
+    v = rm["validity"]
+    ag = [abs(x) for x in v["a_over_g"]]
+    out["validity"] = dict(
+        a_over_g=[min(ag), max(ag)],
+        signs=sorted({"+" if x > 0 else "-" for x in v["a_over_g"]}),
+        froude=v["froude"],
+        ramp_travel_D=[min(v["ramp_travel_D"]), max(v["ramp_travel_D"])],
+        travel_since_ramp_start_D=v["travel_since_ramp_start_D"],
+        cover_d=cover_d,
+        converged=converged,
+    )
+    return out
+
+
+def answer_comparison(rm: dict, fitter: Fitter, path: Path = ANSWER_SUMMARY) -> dict | None:
+    """The constant added mass here beside the standard answer study's (its
+    ``added_mass``), the difference, and the constant fitted on each |a| alone (the answer
+    study's fit is carried by its +-10 m/s2 ramps)."""
+    try:
+        am = json.loads(Path(path).read_text())["added_mass"]
+    except (OSError, KeyError, ValueError):
+        return None
+    c = rm["models"].get(CONSTANT)
+    if not c:
+        return None
+    here = c["parameters"]["m_a"]
+    t_here = float(stats.t.ppf(0.975, max(rm["n_beds"] - 1, 1)))
+    se_here = (here["ci95"][1] - here["ci95"][0]) / (2 * t_here)
+    n_ans = am.get("by_bed", {}).get("n_beds", 3)
+    se_ans = am.get("by_bed", {}).get("se") or (am["ci95"][1] - am["ci95"][0]) / (
+        2 * float(stats.t.ppf(0.975, n_ans - 1))
+    )
+    per_mag = {}
+    for mag in sorted({abs(r.acceleration) for r in fitter.runs}):
+        f = fitter.fit(CONSTANT, [r for r in fitter.runs if abs(r.acceleration) == mag])
+        if f:
+            per_mag[mag] = float(f["coef"][0])
+    return dict(
+        here=dict(value=here["value"], ci95=here["ci95"], se=se_here),
+        answer_study=dict(
+            value=am["value"],
+            ci95=am["ci95"],
+            se=se_ans,
+            by_acceleration=am.get("by_acceleration"),
+            froude_range=am.get("froude_range"),
+        ),
+        difference=here["value"] - am["value"],
+        difference_se=math.hypot(se_here, se_ans),
+        constant_fit_per_magnitude=per_mag,
+        why=(
+            "the answer study fits one constant to ramps of +-0.1, +-1 and +-10 m/s2 from Fr "
+            "~0.03 to 1.5 with no hold, against its ensemble steady law, weighted so that "
+            "the +-10 ramps carry it; here the ramps are of +-2.5 to 20 m/s2 between Fr 0.2 "
+            "and 1, each followed by a hold (whose bins the constant fits as Delta F = 0), "
+            "against per-bed references, and the mass falls with |a| (the model-free "
+            "linearity test), so that the +-20 ramps (largest weight, a^2) pull it down"
+        ),
+    )
+
+
+def design_confound(rm: dict, fitter: Fitter) -> dict:
+    """The ramps' design: every ramp spans the same Fr range, so its travel is
+    (v1^2 - v0^2) / (2 |a|): travel x |a| is one number and a law non-linear in a cannot
+    be told from a memory in travel. The quadratic law's c and the memory law beside it
+    (paired over beds, both folds)."""
+    prod = sorted({round(float((r.s1 - r.s0) / r.D * abs(r.acceleration)), 4) for r in fitter.runs})
+    out = dict(
+        ramp_travel_D_times_a=prod,
+        travel_and_a_confounded=bool(len(prod) == 1 or (max(prod) - min(prod)) < 1e-3 * max(prod)),
+        what_would_separate="ramps of equal |a| and different lengths (different Fr spans), "
+        "or of different |a| and equal lengths: a memory in travel then changes with the "
+        "length at fixed |a|, a non-linearity in a does not",
+    )
+    q, ch = rm["models"].get("quadratic"), rm["selection"].get("chosen")
+    if q and ch and ch != "quadratic":
+        sel = rm["selection"]
+        out["quadratic"] = dict(
+            c=q["parameters"]["c"],
+            m_a=q["parameters"]["m_a"],
+            not_separated_from_chosen="quadratic" in sel.get("not_separated_from_chosen", []),
+            bed_folds=[q["bed_folds"]["error"], rm["models"][ch]["bed_folds"]["error"]],
+            magnitude_folds=[
+                q["magnitude_folds"]["error"],
+                rm["models"][ch]["magnitude_folds"]["error"],
+            ],
+        )
+    return out
 
 
 def _validity(fitter: Fitter) -> dict:
@@ -931,6 +1458,23 @@ def _ref_momentum_rate(ref: "Reference", sa, sb, fr):
     return out[0] + (out[1] - out[0]) * g
 
 
+def split_edges(r: Run) -> list:
+    """The momentum split's bins of one ramp (m of displacement): two of ``SPLIT_BIN_D``
+    at the end of the lead-in, the ramp cut into max(3, ramp / SPLIT_BIN_D) equal bins
+    (a 20 m/s2 ramp is shorter than one bin), then bins of ``SPLIT_BIN_D`` through the
+    hold."""
+    w = SPLIT_BIN_D * r.D
+    k0 = int(round(min(r.s0, 2 * w) / w))
+    edges = [r.s0 - k * w for k in range(k0, 0, -1)]
+    n = max(3, int(math.ceil((r.s1 - r.s0) / w - 1e-9)))
+    edges += list(np.linspace(r.s0, r.s1, n + 1))
+    k = 1
+    while r.s1 + k * w <= r.s[-1] + 1e-12 * r.D:
+        edges.append(r.s1 + k * w)
+        k += 1
+    return list(zip(edges[:-1], edges[1:]))
+
+
 def momentum_split(beds: list[Bed], refs: dict) -> dict:
     """Per ramp (signed a): the extra drag against the position-matched reference and its
     split into the grains' momentum change and the floor's load, binned in travel since the
@@ -944,7 +1488,7 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
     part is the extra drag less it (drag = dP/dt + floor load, sample by sample)."""
     out = {}
     for a in sorted({r.acceleration for b in beds for r in b.ramps}):
-        per_bin, imp = {}, {"ramp": [], "hold": [], "total": []}
+        per_bin, imp, spans = {}, {"ramp": [], "hold": [], "total": []}, {}
         for b in beds:
             if b.replica not in refs or any(b.refs[f].P is None for f in b.refs):
                 continue
@@ -953,11 +1497,7 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
                 if r.P is None:
                     continue
                 extra = r.F - ref.at(r.fr, r.s)
-                w = SPLIT_BIN_D * r.D
-                k0 = -int(round(min(r.s0, 2 * w) / w))
-                k1 = int(np.floor(r.sigma[-1] / w))
-                for k in range(k0, k1):
-                    sa, sb = r.s0 + k * w, r.s0 + (k + 1) * w
+                for k, (sa, sb) in enumerate(split_edges(r)):
                     m = (r.s >= sa) & (r.s < sb)
                     if m.sum() < 2:
                         continue
@@ -967,6 +1507,7 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
                     tot = float(np.mean(extra[m]))
                     if np.isfinite(mom):
                         per_bin.setdefault(k, []).append([tot, mom, tot - mom])
+                        spans[k] = ((sa - r.s0) / r.D, (sb - r.s0) / r.D, sb <= r.s1 + 1e-12 * r.D)
                 dv = r.v1 - r.v0
                 for span, (ta, tb) in (
                     ("ramp", (r.t0, r.t1)),
@@ -993,9 +1534,12 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
         bins = []
         for k in sorted(per_bin):
             v = np.array(per_bin[k])
+            lo, hi, on = spans[k]
             bins.append(
                 dict(
-                    travel_D=float((k + 0.5) * SPLIT_BIN_D),
+                    travel_D=float(0.5 * (lo + hi)),
+                    travel_range_D=[float(lo), float(hi)],
+                    on_ramp=bool(on and hi > 0),
                     extra=t_interval(v[:, 0]),
                     momentum=t_interval(v[:, 1]),
                     floor=t_interval(v[:, 2]),
@@ -1010,8 +1554,10 @@ def momentum_split(beds: list[Bed], refs: dict) -> dict:
                     momentum=t_interval(v[:, 1]),
                     floor=t_interval(v[:, 2]),
                 )
+        first = next((b for b in bins if b["travel_range_D"][0] >= 0 and not b["on_ramp"]), None)
         out[float(a)] = dict(
             bins=bins,
+            first_hold_bin=first,
             impulse_mass=impulses,
             unit_bins="N",
             unit_impulse="phi rho_p V (impulse / (v1 - v0))",
@@ -1154,12 +1700,50 @@ def _references_summary(beds: list[Bed], strict: bool = True) -> dict:
     return out
 
 
+THESIS_WINDOWS_D = ((0.0, 0.1), (0.1, 0.2), (0.3, 0.7))  # F' averaged over travel from rest
+THESIS_TRAVEL_POINTS_D = (0.09, 0.19)  # F' against travel compared across a
+SUSTAIN_D = 0.1  # the sustained criterion's window
+
+
+def _sustained(travel, fp, width_D=SUSTAIN_D, end_D=None):
+    """The first travel s (a bin's start) from which the mean F' over [s, s + width_D]
+    reaches 1; None (censored) if none does while the window fits in the run."""
+    travel, fp = np.asarray(travel, float), np.asarray(fp, float)
+    end = travel.max() if end_D is None else end_D
+    step = travel[1] - travel[0] if len(travel) > 1 else TRAVEL_BIN_D
+    for s in travel - step / 2:
+        if s + width_D > end + 1e-9:
+            break
+        m = (travel >= s) & (travel < s + width_D)
+        if m.any() and np.mean(fp[m]) >= 1:
+            return float(max(s, 0.0))
+    return None
+
+
+def _window_mean(travel, fp, lo, hi):
+    m = (np.asarray(travel) >= lo) & (np.asarray(travel) < hi)
+    return float(np.mean(np.asarray(fp)[m])) if m.any() else math.nan
+
+
+def _small_n(values: dict) -> dict:
+    """Mean over beds with a t interval from three beds up; below that the per-bed values
+    only (a t(1 dof) interval is 12.7 x the SE wide)."""
+    ti = t_interval(values.values())
+    if ti["n"] < 3:
+        ti["ci95"] = [math.nan, math.nan]
+        ti["interval"] = "none: fewer than 3 beds (per-bed values given)"
+    return dict(ti, per_bed=dict(values))
+
+
 def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | None:
-    """The thesis's protocol (insertion by deletion, from rest, no lead-in): F' by Fr with
-    95 % intervals over beds, F' by travel from the start, and the travel over which
-    F' < 1 from the start; beside the thesis's Table 4-1 fits. F_steady from the
-    same-seed ramps bed's references (the mean of the other beds' where that bed has
-    none)."""
+    """The thesis's protocol (insertion by deletion, from rest, no lead-in): F' by Fr (95 %
+    intervals over beds from three beds up, per-bed values below), F' by travel from rest,
+    the travel over which F' < 1 per bed (sustained: ``_sustained``; censored where the run
+    ends first), F' over travel windows, F' at fixed travel across a, and F' at Fr 0.2
+    against what the other accelerations' F'(travel) gives at the travel where this one
+    reaches it (a travel-controlled start-up transient); beside the thesis's Table 4-1.
+    F_steady from the same-seed ramps bed's references (the mean of the other beds'
+    where that bed has none)."""
     th = [r for r in runs if r.part == "thesis"]
     if not th:
         return None
@@ -1168,7 +1752,7 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
         rs = [r for r in th if r.acceleration == a]
         fr_min = min(r.fr0 for r in rs)
         edges = analysis.froude_edges(fr_min * 0.9999, fr_hi * 1.0001, per_decade=5)
-        per_bin, crossing, curves, flags = {}, [], [], []
+        per_bin, curves, flags, bin_s = {}, [], [], {}
         for r in rs:
             ref = ramp_refs.get(r.replica)
             if ref is None and ramp_refs:
@@ -1181,19 +1765,23 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
             for k in range(len(edges) - 1):
                 m = ramp & (r.fr >= edges[k]) & (r.fr < edges[k + 1])
                 if m.sum() >= 2:
-                    per_bin.setdefault(k, []).append(float(fp[m].mean()))
+                    per_bin.setdefault(k, {})[r.replica] = float(fp[m].mean())
+                    bin_s.setdefault(k, {})[r.replica] = r.s[m] / r.D
             w = TRAVEL_BIN_D * r.D
             idx = np.floor(r.s / w).astype(int)
             fb, n = _bin_means(idx, fp, int(idx.max()) + 1)
             ok = n > 0
+            travel = (np.arange(len(fb)) + 0.5)[ok] * TRAVEL_BIN_D
             above = np.nonzero(ok & (fb >= 1))[0]
-            crossing.append(float(above[0] * TRAVEL_BIN_D) if len(above) else math.nan)
             curves.append(
                 dict(
                     replica=r.replica,
-                    travel_D=((np.arange(len(fb)) + 0.5)[ok] * TRAVEL_BIN_D).tolist(),
+                    travel_D=travel.tolist(),
                     f_prime=fb[ok].tolist(),
                     ramp_end_D=float(r.s1 / r.D),
+                    run_travel_D=float(r.s[-1] / r.D),
+                    first_passage_D=float(above[0] * TRAVEL_BIN_D) if len(above) else None,
+                    sustained_D=_sustained(travel, fb[ok]),
                 )
             )
         p = analysis.THESIS_TABLE_4_1.get(a)
@@ -1204,32 +1792,158 @@ def thesis_protocol(runs: list[Run], ramp_refs: dict, fr_hi: float) -> dict | No
                 dict(
                     froude=c,
                     froude_range=[float(edges[k]), float(edges[k + 1])],
-                    f_prime=t_interval(per_bin[k]),
+                    f_prime=_small_n(per_bin[k]),
+                    travel_D=float(np.mean(np.concatenate(list(bin_s[k].values())))),
                     thesis=float(analysis.power_model(dict(a=p[0], b=p[1], c=p[2]), c))
                     if p
                     else None,
                 )
             )
-        never = [r.replica for r, c in zip(rs, crossing) if not np.isfinite(c)]
+        never = [cv["replica"] for cv in curves if cv["sustained_D"] is None]
+        per_bed = {cv["replica"]: cv["sustained_D"] for cv in curves}
+        censored = {cv["replica"]: cv["run_travel_D"] for cv in curves if cv["sustained_D"] is None}
+        reached = [v for v in per_bed.values() if v is not None]
+        travel = dict(
+            per_bed=per_bed,
+            censored_beyond_D=censored,
+            first_passage_per_bed={cv["replica"]: cv["first_passage_D"] for cv in curves},
+            **(
+                t_interval(reached)
+                if len(reached) >= 3 and not censored
+                else dict(mean=math.nan, se=math.nan, n=len(reached), ci95=[math.nan, math.nan])
+            ),
+        )
+        if censored or len(reached) < 3:
+            travel["interval"] = "none: " + (
+                "a bed is censored" if censored else "fewer than 3 beds"
+            )
+        windows = []
+        for lo, hi in THESIS_WINDOWS_D:
+            vals = {
+                cv["replica"]: _window_mean(cv["travel_D"], cv["f_prime"], lo, hi) for cv in curves
+            }
+            vals = {k: v for k, v in vals.items() if np.isfinite(v)}
+            if vals:
+                windows.append(dict(travel_D=[lo, hi], f_prime=_small_n(vals)))
+        at_travel = {}
+        for s in THESIS_TRAVEL_POINTS_D:
+            lo, hi = s - TRAVEL_BIN_D / 2, s + TRAVEL_BIN_D / 2
+            vals = {
+                cv["replica"]: _window_mean(cv["travel_D"], cv["f_prime"], lo, hi) for cv in curves
+            }
+            at_travel[s] = _small_n({k: v for k, v in vals.items() if np.isfinite(v)})
+        end = np.mean([cv["ramp_end_D"] for cv in curves]) if curves else math.nan
+        after = {
+            cv["replica"]: _window_mean(cv["travel_D"], cv["f_prime"], end, end + SPLIT_BIN_D)
+            for cv in curves
+        }
         out[float(a)] = dict(
             bins=bins,
             replicas=len(rs),
-            travel_below_1_D=t_interval(crossing),
+            travel_below_1_D=travel,
             never_reached_1=never,
+            never_reached_1_count=len(never),
             curves=curves,
+            windows=windows,
+            f_prime_at_travel=at_travel,
+            ramp_end_D=float(end),
+            after_ramp_end=dict(
+                travel_D=[float(end), float(end + SPLIT_BIN_D)],
+                f_prime=_small_n({k: v for k, v in after.items() if np.isfinite(v)}),
+            ),
             other_beds_reference=flags,
             thesis_table_4_1=dict(a=p[0], b=p[1], c=p[2]) if p else None,
             thesis_f_prime_at_001=analysis.THESIS_F_PRIME.get(a),
+            thesis_eqn_4_1_literal_at_001=1 - analysis.THESIS_F_PRIME[a]
+            if a in analysis.THESIS_F_PRIME
+            else None,
             first_bin=bins[0] if bins else None,
         )
+    _travel_controlled(out)
+    rmax = analysis.THESIS_MAX_REDUCTION
+    fr_lo = min((ref.bed.fr_lo for ref in ramp_refs.values()), default=math.nan)
     return dict(
         by_acceleration=out,
+        collapse=_collapse(out),
         steady_reference="F_steady(Fr) of the same-seed bed of the ramps part (its "
         "references at the ends of the ramps' range, g below Fr_lo "
         "from the answer study's law, held below its lowest Fr)",
-        travel_rule=f"travel from the start to the first {TRAVEL_BIN_D:g} D bin whose "
-        "mean F' reaches 1 (nan: never within the run)",
+        steady_reference_caveat=f"below the ramps' lowest Fr ({fr_lo:g}) F_steady "
+        "is extrapolated: the shape of the answer study's law scaled to the ramps beds' "
+        "references, beds whose intruder was inserted differently (not by deletion) and "
+        "that were run with a lead-in; no reference of this protocol's insertion is run",
+        travel_rule=f"per bed: the first travel from which F' averaged over the next "
+        f"{SUSTAIN_D:g} D ({TRAVEL_BIN_D:g} D bins) reaches 1 (sustained); censored "
+        "(> the run's travel) where none does before the run ends; the first-passage bin "
+        "(first single bin at 1) beside it",
         thesis_quoted=_thesis_quoted(sorted(out)),
+        table_4_1_reading="Table 4-1 is taken as F' itself, F' = a Fr^b + c, as the "
+        "thesis's Figure 4-7 draws it over its F' points; its Eqn 4.1 reads F'_total = "
+        "F'_steady - F'_unsteady with F'_unsteady = a x^b + c (Eqn 4.2), i.e. F'_total = "
+        "1 - (a x^b + c) taken literally",
+        friction_case=f"the thesis's largest reduction, {rmax[2]:g} % below steady at "
+        f"{rmax[1]:g} m/s2, is its {rmax[0]} case (section 4.1.4, Figure 4-5; no fit is "
+        f"tabulated for it); every run here has grain friction "
+        f"{', '.join(sorted({f'{r.friction:g}' for r in th}))}, so that case cannot be "
+        "compared here; the thesis's baseline fit (Table 4-1) at that acceleration gives "
+        + (
+            f"{100 * (1 - analysis.THESIS_F_PRIME[rmax[1]]):.1f} % at Fr 0.01"
+            if rmax[1] in analysis.THESIS_F_PRIME
+            else "no value"
+        ),
+    )
+
+
+def _travel_controlled(out: dict) -> None:
+    """Per a and Fr bin: F' predicted from the other accelerations' F'(travel) (their bin
+    means over beds, interpolated) at the travel this a has at that bin's samples: what a
+    start-up transient controlled by travel alone gives (``travel_controlled`` in each
+    bin)."""
+    pooled = {}
+    for a, v in out.items():
+        per = {}
+        for cv in v["curves"]:
+            for s, f in zip(cv["travel_D"], cv["f_prime"]):
+                per.setdefault(round(s, 6), []).append(f)
+        xs = sorted(per)
+        pooled[a] = (np.array(xs), np.array([np.mean(per[x]) for x in xs]))
+    for a, v in out.items():
+        others = [pooled[b] for b in pooled if b != a]
+        if not others:
+            continue
+        for b in v["bins"]:
+            s = b["travel_D"]
+            b["travel_controlled"] = float(np.mean([np.interp(s, x, y) for x, y in others]))
+
+
+def _collapse(out: dict) -> dict:
+    """F' at fixed travel across a (the range over a of the mean over beds), and F' at the
+    Fr bin nearest 0.2 per a with its travel from rest and the travel-controlled
+    prediction."""
+    at = {}
+    for s in THESIS_TRAVEL_POINTS_D:
+        vals = {a: v["f_prime_at_travel"][s]["mean"] for a, v in out.items()}
+        vals = {a: x for a, x in vals.items() if np.isfinite(x)}
+        at[s] = dict(
+            by_acceleration=vals,
+            range=[min(vals.values()), max(vals.values())] if vals else None,
+        )
+    fr02 = {}
+    for a, v in out.items():
+        if v["bins"]:
+            b = min(v["bins"], key=lambda b: abs(math.log(b["froude"] / 0.2)))
+            fr02[a] = dict(
+                froude=b["froude"],
+                f_prime=b["f_prime"]["mean"],
+                travel_D=b["travel_D"],
+                travel_controlled=b.get("travel_controlled"),
+            )
+    return dict(
+        at_travel=at,
+        at_froude_0_2=fr02,
+        rule="the travel-controlled prediction: the other accelerations' F'(travel) curves "
+        "(mean over beds) interpolated to the travel from rest at which this acceleration "
+        "samples the Fr bin, averaged over them",
     )
 
 
@@ -1257,13 +1971,141 @@ def _mean_reference(refs: list):
     return lambda fr: F_lo + (F_hi - F_lo) * g(fr)
 
 
+def _identified(law: dict | None) -> dict:
+    """Whether a law fitted at one cover is determined by its beds: not with fewer than 3
+    beds, nor where a leave-one-out fit puts its length scale at the grid's edge, its
+    interval spans more than two decades, or an amplitude's 95 % half-width exceeds 3 x
+    the largest amplitude."""
+    if not law:
+        return dict(identified=False, why="no fit")
+    par = law["parameters"]
+    why = []
+    if law["n_beds"] < 3:
+        why.append(f"{law['n_beds']} bed(s)")
+    amps = {k: v for k, v in par.items() if k not in ("l_D", "tau_s")}
+    big = max((abs(v["value"]) for v in amps.values()), default=0.0)
+    for k in ("l_D", "tau_s"):
+        if k in par:
+            v = par[k]
+            if v.get("jackknife_at_grid_edge"):
+                why.append(
+                    f"{v['jackknife_at_grid_edge']} leave-one-out fit(s) with {k} at the grid's edge"
+                )
+            lo, hi = v["ci95"]
+            if np.isfinite(lo) and lo > 0 and hi / lo > 100:
+                why.append(f"{k}'s interval spans {math.log10(hi / lo):.1f} decades")
+    for k, v in amps.items():
+        lo, hi = v["ci95"]
+        if np.isfinite(lo) and (hi - lo) / 2 > 3 * big:
+            why.append(f"{k}'s interval [{lo:.3g}, {hi:.3g}]")
+    return dict(identified=not why, why="; ".join(why))
+
+
+def _slope_test(xs, ys) -> dict:
+    """Least squares y = alpha + beta x over independent values (beds at several covers),
+    beta's standard error and the two-sided p of beta = 0 (Student's t, n - 2 dof)."""
+    x, y = np.asarray(xs, float), np.asarray(ys, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    n = len(x)
+    if n < 3 or np.ptp(x) == 0:
+        return dict(n=n, slope=math.nan, se=math.nan, p=math.nan)
+    beta, alpha = np.polyfit(x, y, 1)
+    res = y - (alpha + beta * x)
+    s2 = float(np.sum(res**2) / (n - 2))
+    se = math.sqrt(s2 / float(np.sum((x - x.mean()) ** 2)))
+    tq = float(stats.t.ppf(0.975, n - 2))
+    ts = beta / se if se > 0 else (0.0 if beta == 0 else math.inf)
+    return dict(
+        n=n,
+        intercept=float(alpha),
+        slope=float(beta),
+        se=float(se),
+        ci95=[float(beta - tq * se), float(beta + tq * se)],
+        t_stat=float(ts),
+        p=float(2 * stats.t.sf(abs(ts), n - 2)) if np.isfinite(ts) else 0.0,
+        dof=n - 2,
+    )
+
+
+def _depth_verdict(rows: list, mag) -> dict:
+    """The per-bed model-free masses at every cover (a cover of one bed counts, marked):
+    Welch's t between each pair of covers of the mass and of the mass per column; the
+    slope against cover of each (t, n - 2 dof: a constant is slope 0); the three
+    hypotheses' fitted lines: a cover-independent mass (the mean), column scaling
+    (k x column, least squares through 0) and weak growth (alpha + beta cover)."""
+    pts = [r for r in rows if mag in r["model_free"]]
+    per = {r["cover_d"]: list(r["model_free"][mag]["per_bed"].values()) for r in pts}
+    col = {r["cover_d"]: r["overburden_column"] for r in pts}
+    xs = [c for c in per for _ in per[c]]
+    ys = [v for c in per for v in per[c]]
+    cols = np.array([col[c] for c in xs])
+    welch_pairs = []
+    for c1, c2 in itertools.combinations(sorted(per), 2):
+        w = welch(per[c1], per[c2])
+        w2 = welch([v / col[c1] for v in per[c1]], [v / col[c2] for v in per[c2]])
+        welch_pairs.append(dict(covers=[c1, c2], mass=w, mass_over_column=w2))
+    mass_slope = _slope_test(xs, ys)
+    col_slope = _slope_test(xs, np.asarray(ys) / cols)
+    k = float(np.sum(cols * ys) / np.sum(cols**2)) if len(ys) else math.nan
+    rms = lambda r: float(np.sqrt(np.mean(np.square(r)))) if len(r) else math.nan  # noqa: E731
+    ys_a = np.asarray(ys, float)
+    lines = dict(
+        constant=dict(value=float(np.mean(ys_a)) if len(ys) else math.nan),
+        column=dict(k=k),
+        linear=dict(intercept=mass_slope.get("intercept"), slope=mass_slope.get("slope")),
+    )
+    lines["constant"]["rms_residual"] = rms(ys_a - lines["constant"]["value"])
+    lines["column"]["rms_residual"] = rms(ys_a - k * cols)
+    if np.isfinite(mass_slope["slope"]):
+        lines["linear"]["rms_residual"] = rms(
+            ys_a - mass_slope["intercept"] - mass_slope["slope"] * np.asarray(xs)
+        )
+    return dict(
+        welch=welch_pairs,
+        constant_mass=dict(
+            mass_slope,
+            consistent=bool(mass_slope["p"] >= P_TEST) if np.isfinite(mass_slope["p"]) else None,
+            mean=lines["constant"]["value"],
+        ),
+        constant_over_column=dict(
+            col_slope,
+            consistent=bool(col_slope["p"] >= P_TEST) if np.isfinite(col_slope["p"]) else None,
+        ),
+        column_scaling_excluded=bool(np.isfinite(col_slope["p"]) and col_slope["p"] < P_TEST),
+        lines=lines,
+        single_bed_covers=[c for c, v in per.items() if len(v) == 1],
+        beds=len(ys),
+    )
+
+
 def depth_part(fams: dict, g, chosen: str | None, strict: bool = True) -> dict | None:
     covers = sorted(c for (p, c) in fams if p == "depth")
     if not covers:
         return None
+    ramps = fams.get(("ramps", None)) or {}
+    ramp_cover = next((r.cover_d for b in ramps.values() for r in b.ramps), None)
     rows = []
     for c in covers:
         beds = list(fams[("depth", c)].values())
+        source = f"the depth part's {len(beds)} beds"
+        if c == ramp_cover and len(ramps) > len(beds):
+            mags = {abs(r.acceleration) for b in beds for r in b.ramps}
+            beds = [
+                Bed(
+                    b.replica,
+                    b.refs,
+                    [r for r in b.ramps if abs(r.acceleration) in mags],
+                    b.fr_lo,
+                    b.fr_hi,
+                )
+                for b in ramps.values()
+            ]
+            source = (
+                f"the ramps part's {len(beds)} beds (the scale's own cover), its "
+                + ", ".join(f"+-{m:g}" for m in sorted(mags))
+                + " m/s2 ramps"
+            )
         refs, flagged = _refs(beds, g, strict)
         mf = model_free(beds, refs)
         r0 = next((r for b in beds for r in b.ramps), None)
@@ -1275,6 +2117,8 @@ def depth_part(fams: dict, g, chosen: str | None, strict: bool = True) -> dict |
         if chosen and refs:
             fitter = Fitter(beds, refs, noise_of([b for b in beds if b.replica in refs])["at"])
             law = fitted_law(fitter, chosen)
+            if law:
+                law.update(_identified(law))
         ma = {k: v["mass"] for k, v in mf.items()}
         rows.append(
             dict(
@@ -1287,27 +2131,22 @@ def depth_part(fams: dict, g, chosen: str | None, strict: bool = True) -> dict |
                 references=_references_summary(beds, strict),
                 not_steady=flagged,
                 beds=len(beds),
+                source=source,
             )
         )
-    verdict = {}
-    for mag in sorted({k for r in rows for k in r["model_free"]}):
-        pts = [
-            (r["cover_d"], r["model_free"][mag], r["overburden_column"])
-            for r in rows
-            if mag in r["model_free"]
-        ]
-        verdict[mag] = dict(
-            constant_mass=_constancy([p[1] for p in pts]),
-            constant_over_column=_constancy([_ratio(p[1], p[2]) for p in pts]),
-        )
+    verdict = {
+        mag: _depth_verdict(rows, mag) for mag in sorted({k for r in rows for k in r["model_free"]})
+    }
     return dict(
         rows=rows,
         verdict=verdict,
         column_rule="the overburden column: the grains above the intruder's top in a "
         "cylinder of its radius, phi rho_p pi R^2 c for a cover c, in units "
         "of the displaced mass phi rho_p V (= 0.75 c / R)",
-        test="chi^2 of a constant across covers with each cover's standard error over "
-        "beds; p > 0.05: consistent with scaling that way",
+        test="t-based, on the per-bed model-free masses (every bed at every cover, a cover "
+        "of one bed included): the slope of the mass, and of the mass per column, against "
+        f"cover (Student's t, n - 2 dof; p >= {P_TEST:g}: consistent with a constant), and "
+        "Welch's t between each pair of covers with two beds or more",
     )
 
 
@@ -1408,6 +2247,64 @@ def _rule(a: dict, b: dict) -> dict:
     )
 
 
+SERIES_BATCHES = 20  # batches of the recorded series' momentum check
+
+
+def series_check(r: Run, batches: int = SERIES_BATCHES) -> dict | None:
+    """The recorded series against the momentum balance (issue 34 item 1, its second
+    check): the change in the free grains' recorded momentum P over the series against
+    the integral of the recorded drag less the floor's load (with the weight and the gas),
+    int (F - F_floor) dt, trapezoids between the samples. The samples are instants, so the
+    two differ by a sampling error: per sample interval d_i = Delta P_i - trapezoid_i,
+    summed in ``batches`` consecutive batches; z = the sum / sqrt(sum of batch sums^2)
+    (independent batches: z ~ N(0, 1)) and p two-sided of Student's t (batches - 1 dof)."""
+    if r.P is None:
+        return None
+    ok = np.isfinite(r.P) & np.isfinite(r.F) & np.isfinite(r.F_floor)
+    if ok.sum() < 2 * batches + 1:
+        return None
+    t, P, f = r.t[ok], r.P[ok], (r.F - r.F_floor)[ok]
+    d = np.diff(P) - 0.5 * (f[1:] + f[:-1]) * np.diff(t)
+    sums = np.array([c.sum() for c in np.array_split(d, batches)])
+    total = float(d.sum())
+    err = float(np.sqrt(np.sum(sums**2)))
+    z = total / err if err > 0 else 0.0
+    tb = paired(sums)
+    impulse = float(np.sum(0.5 * (np.abs(f[1:]) + np.abs(f[:-1])) * np.diff(t)))
+    return dict(
+        delta_P=float(P[-1] - P[0]),
+        integral=float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t))),
+        discrepancy=total,
+        sampling_error=err,
+        z=float(z),
+        p=tb["p"],
+        relative_to_impulse=total / impulse if impulse > 0 else math.nan,
+        samples=int(ok.sum()),
+    )
+
+
+def series_summary(runs: list[Run]) -> dict:
+    per = {r.key: c for r in runs if (c := series_check(r)) is not None}
+    zs = np.array([v["z"] for v in per.values()], float)
+    ps = np.array([v["p"] for v in per.values()], float)
+    return dict(
+        per_run=per,
+        runs=len(per),
+        worst_abs_z=float(np.max(np.abs(zs))) if len(zs) else math.nan,
+        rms_z=float(np.sqrt(np.mean(zs**2))) if len(zs) else math.nan,
+        below_p05=int(np.sum(ps < 0.05)) if len(ps) else 0,
+        expected_below_p05=0.05 * len(ps),
+        worst_relative=float(np.max(np.abs([v["relative_to_impulse"] for v in per.values()])))
+        if per
+        else math.nan,
+        rule="per run: Delta P of the free grains over the recorded series against "
+        "int (F_drag - F_floor) dt (F_floor: the floor's load with the weight and the "
+        f"gas), trapezoids between samples; the difference over its sampling error from "
+        f"{SERIES_BATCHES} batches of consecutive sample intervals (z ~ N(0, 1) if the "
+        "records agree); rms z near 1 and about 5 % of runs with p < 0.05 is agreement",
+    )
+
+
 def momentum_balance(runs: list[Run]) -> dict:
     per = {
         r.key: dict(label=r.label, part=r.part, worst_residual_fraction=r.residual_worst)
@@ -1423,6 +2320,7 @@ def momentum_balance(runs: list[Run]) -> dict:
         per_run=per,
         worst=worst[0],
         worst_run=worst[1],
+        series_check=series_summary(runs),
         identity="drag = dP/dt . e + floor load (floor + weight + gas along -e); "
         "momentum_residual_fraction = |residual| / the largest force of the "
         "balance, per sample; the worst over the run in its attrs",
@@ -1495,12 +2393,26 @@ def summarize(study: StudyFolder, rs, plan: list) -> dict:
         "steady are left out of F')",
         beds_for_f_prime=sorted(refs),
     )
+    mfa = s["model_free_added_mass"]
+    mfa["linearity"] = linearity(mfa["by_magnitude"])
     if usable:
         fitter = Fitter(usable, refs, s["noise"]["at"])
-        s["response_models"] = compare_models(fitter)
-        s["response_models"]["noise_definition"] = NOISE_DEFINITION
+        rm = compare_models(fitter, linearity=mfa["linearity"])
+        s["response_models"] = rm
+        rm["noise_definition"] = NOISE_DEFINITION
         s["_fitter"] = fitter
-        chosen = s["response_models"]["selection"]["chosen"]
+        chosen = rm["selection"]["chosen"]
+        if mfa["linearity"]:
+            lin = linearity(mfa["by_magnitude"], rm["models"].get(CONSTANT))
+            mfa["linearity"].update(constant_fit=lin.get("constant_fit"))
+        pred = predicted_model_free(fitter, usable, refs, list(rm["models"]))
+        mfa["predicted_by_model"] = pred
+        mfa["predicted_by_chosen"] = pred.get(chosen)
+        rm["systematic_misfits"] = {
+            m: systematic_misfits(fitter, m, refs) for m in dict.fromkeys([chosen, CONSTANT]) if m
+        }
+        rm["design"] = design_confound(rm, fitter)
+        rm["answer_study"] = answer_comparison(rm, fitter)
         s["momentum_balance"]["mobilised"] = momentum_split(usable, refs)
         s["after_ramp"] = after_ramp(usable, refs)
         s["position_matching"] = position_matching(usable, refs, s, chosen)
@@ -1518,7 +2430,34 @@ def summarize(study: StudyFolder, rs, plan: list) -> dict:
         fams, g, s["model_free_added_mass"]["by_magnitude"], ramp_beds, strict
     )
     s["thesis_protocol"] = thesis_protocol(list(uniq.values()), refs, fr_range[1])
+    s["finite_size_95"] = finite_size_95()
+    cv = s["acceleration_convergence"]
+    converged = None if not cv else all(r.get("passes") for r in cv["rows"])
+    if usable:
+        cover = next((r.cover_d for r in s["_fitter"].runs), None)
+        s["response_models"]["chosen_law"] = chosen_law(
+            s["response_models"], s["_fitter"], cover, converged
+        )
     return s
+
+
+def finite_size_95(path: Path = FINITE_SIZE_SUMMARY) -> dict | None:
+    """The finite-size study's verdict on the standard bed under its 95 % rule (its
+    ``finite_size.standard_stands_95``, ``standard_95`` and ``drift_from_standard``): which
+    of the standard bed's dimensions stand, and the drift of the steady drag from it."""
+    try:
+        fs = json.loads(Path(path).read_text())["finite_size"]
+    except (OSError, KeyError, ValueError):
+        return None
+    stands = fs.get("standard_stands_95") or {}
+    return dict(
+        source="docs/studies/finite-size-standard/summary.json",
+        standard_stands_95=stands,
+        fails=sorted(k for k, v in stands.items() if v is False),
+        standard_95=fs.get("standard_95"),
+        drift_from_standard=fs.get("drift_from_standard"),
+        rule_95=fs.get("rule_95"),
+    )
 
 
 def position_matching(beds: list[Bed], refs: dict, s: dict, chosen: str | None) -> dict:
@@ -1587,6 +2526,7 @@ SUMMARY_KEYS = (
     "added_mass_vs_cover",
     "acceleration_convergence",
     "thesis_protocol",
+    "finite_size_95",
 )
 
 

@@ -2882,79 +2882,466 @@ def _param(p, spec=".3g"):
     return f"{p['value']:{spec}}" + (f" [{lo:{spec}}, {hi:{spec}}]" if np.isfinite(lo) else "")
 
 
-def _sections(s) -> tuple[list, list]:
-    lead, sec = [], []
+def _pv(d, spec=".3g") -> str:
+    """A paired or t-based difference: mean +- SE (t, p; beds sharing its sign)."""
+    if not d or d.get("mean") is None or not np.isfinite(d["mean"]):
+        return "n/a"
+    txt = (
+        f"{d['mean']:+{spec}} +- {d['se']:.2g}"
+        if np.isfinite(d.get("se") or math.nan)
+        else (f"{d['mean']:+{spec}}")
+    )
+    if d.get("t_stat") is not None and np.isfinite(d.get("t_stat") or math.nan):
+        txt += f" (t = {d['t_stat']:.2f}, p = {d['p']:.2g}"
+        if d.get("same_sign") is not None and d.get("n"):
+            txt += f"; {d['same_sign']} of {d['n']} beds"
+        txt += ")"
+    return txt
+
+
+def _lead_models(s) -> list:
     rm = s["response_models"]
     sel = rm.get("selection", {})
     ch = sel.get("chosen")
-    if ch:
-        row = rm["models"][ch]
-        v = rm["validity"]
-        lead.append(
-            f"<b>Response law chosen by prediction: {row['label']}</b> "
-            f"({_escape(row['formula'])}); "
-            + ", ".join(f"{k} = {_param(p)}" for k, p in row["parameters"].items())
-            + f" (masses in phi rho_p V, 95 % jackknife intervals over {rm['n_beds']} beds). "
-            f"Out-of-sample error {row['bed_folds']['error']:.3g} noise units over the bed "
-            f"folds, {row['magnitude_folds']['error']:.3g} leaving one |a| out (no response: "
-            f"{rm['no_response']['bed_folds']['error']:.3g}; constant m_a: "
-            f"{rm['models'][CONSTANT]['bed_folds']['error']:.3g}). Valid over Fr "
-            f"{v['froude'][0]:.3g}-{v['froude'][1]:.3g}, a/g in "
-            f"{', '.join(f'{x:+.3g}' for x in v['a_over_g'])}, travel since the ramp began "
-            f"0-{v['travel_since_ramp_start_D'][1]:.3g} D. Rule: {sel['rule']}; the model "
-            f"with the fewest parameters within one standard error of the best: "
-            f"{sel.get('simplest_within_one_se')}."
-        )
-    else:
-        lead.append(f"<b>No response law chosen</b>: {sel.get('rule', 'no ramps')}.")
-    mf = s["model_free_added_mass"]["by_magnitude"]
-    if mf:
-        lead.append(
-            "<b>Model-free added mass</b> (F_acc - F_dec)/(2|a|) at matched Fr, "
-            "phi rho_p V, mean over beds [95 % t interval]: "
+    if not ch:
+        return [f"<b>No response law chosen</b>: {sel.get('rule', 'no ramps')}."]
+    out = []
+    best = sel["smallest_error"]
+    ex = sel.get("response_exists") or {}
+    if ex.get("none_minus_best"):
+        out.append(
+            f"<b>A response exists</b>{'' if ex['established'] else ' (not established)'}: "
+            f"no response minus the best law ({best}) over the bed folds, per-bed errors "
+            f"paired over beds: {_pv(ex['none_minus_best'])} noise units. "
+            f"<b>The bed folds {'separate' if sel['bed_folds_separate_laws'] else 'do not separate'}"
+            " the response laws</b>: each minus the best, paired over beds: "
             + "; ".join(
-                f"|a| = {m:g} m/s2: {_ci(v['mass'])}, (F'_acc - F'_dec)/2 = "
-                f"{_ci(v['f_prime_half_difference'])}"
-                for m, v in mf.items()
+                f"{k} {_pv(v)}" for k, v in sel["paired_vs_best"].items() if k not in ("none", best)
+            )
+            + f" (not separated from the best at p &lt; {sel['level']:g}: "
+            + ", ".join(sel["not_separated_by_bed_folds"])
+            + ")."
+        )
+    mf = rm["models"]
+    mags = rm["magnitudes"]
+    if len(mags) > 1:
+        top = mags[-1]
+        fold = {
+            k: next((f for f in v["magnitude_folds"]["folds"] if f["test"] == top), None)
+            for k, v in mf.items()
+        }
+        out.append(
+            "<b>What discriminates</b>: leaving one |a| out (error per held-out |a|; at "
+            f"|a| = {top:g} m/s2: "
+            + ", ".join(f"{k} {f['error']:.3g}" for k, f in fold.items() if f)
+            + "; paired over beds against the best there, "
+            f"{sel['best_by_magnitude_folds']}: "
+            + "; ".join(
+                f"{k} {_pv(v)}"
+                for k, v in sel["paired_vs_best_magnitude"].items()
+                if k not in ("none", sel["best_by_magnitude_folds"])
+            )
+            + "), and the model-free non-linearity in a (below). Constant added mass: "
+            + (
+                "rejected: " + "; ".join(sel["constant_rejected_by"])
+                if sel["constant_rejected_by"]
+                else "not rejected by any test"
             )
             + "."
         )
-    sp = (s["momentum_balance"] or {}).get("mobilised") or {}
-    if sp:
-        txt = []
-        for a, v in sp.items():
-            i = v["impulse_mass"].get("total") or {}
-            if i:
-                txt.append(
-                    f"{a:+g} m/s2: {_ci(i['extra'])} of which grains' momentum "
-                    f"{_ci(i['momentum'])}, floor {_ci(i['floor'])}"
-                )
-        lead.append(
-            "<b>Where the extra force goes</b> (impulse of the extra drag over ramp and "
-            "hold per (v1 - v0), in phi rho_p V, mean over beds [95 %]): " + "; ".join(txt) + "."
+    row = mf[ch]
+    law = rm.get("chosen_law") or {}
+    txt = (
+        f"<b>Law reported: {row['label']}</b> ({_escape(row['formula'])}); "
+        + ", ".join(f"{k} = {_param(p)}" for k, p in row["parameters"].items())
+        + f" (masses in phi rho_p V, 95 % jackknife intervals over {rm['n_beds']} beds). "
+        f"By the rule: {sel['rule']}. Best predictor leaving one |a| out among the laws the "
+        f"bed folds leave: {sel['best_predictor']}; not separated from it: "
+        + ", ".join(sel["not_separated_from_best_predictor"])
+        + f"; not separated from {ch} by any paired test: "
+        + (", ".join(sel["not_separated_from_chosen"]) or "none")
+        + ". "
+    )
+    ls = law.get("length_scale")
+    if ls and ls["upper_bound"]:
+        txt += (
+            f"Its {ls['name']} = {ls['value']:.2g} (~{ls['in_grain_diameters'] or math.nan:.2g} d_p) "
+            f"is below the fits' {ls['bin_width']:g} bin width: an upper bound (the build-up "
+            "is complete within about one bin, not resolved). "
         )
-    th = s.get("thesis_protocol")
-    if th:
-        txt = []
-        for a, v in th["by_acceleration"].items():
-            fb = v["first_bin"]
-            txt.append(
-                f"a = {a:g} m/s2: F' = {_ci(fb['f_prime']) if fb else 'n/a'} in the "
-                f"first Fr bin ({fb['froude']:.3g})"
-                if fb
-                else f"a = {a:g}: no bin"
+    if law.get("includes_zero"):
+        txt += f"The interval of {', '.join(law['includes_zero'])} includes zero. "
+    lm = law.get("long_ramp_mass") or {}
+    if lm:
+        txt += (
+            "Long-ramp mass "
+            + ", ".join(f"{k} = {_param(v)}" for k, v in lm.items())
+            + " (jackknife 95 %). "
+        )
+    v = law.get("validity")
+    if v:
+        conv = {
+            None: "in a bed not (yet) shown converged (no convergence runs)",
+            True: "in a bed whose convergence test passes",
+            False: "in a bed whose convergence test fails",
+        }[v["converged"]]
+        txt += (
+            f"Valid for |a|/g = {v['a_over_g'][0]:.2f}-{v['a_over_g'][1]:.2f}, "
+            f"{'both signs' if len(v['signs']) == 2 else 'sign ' + v['signs'][0]}, ramps "
+            f"between Fr {v['froude'][0]:.2g} and {v['froude'][1]:.2g} of "
+            f"{v['ramp_travel_D'][0]:.2g}-{v['ramp_travel_D'][1]:.2g} D, travel since the ramp "
+            f"began up to {v['travel_since_ramp_start_D'][1]:.2g} D, cover "
+            f"{v['cover_d']:g} d_p, {conv}."
+        )
+    out.append(txt)
+    b, fl = rm["bins"], rm["error_floor"]
+    n = s["noise"]
+    mpg = s["_fitter"].runs[0].m_p_g
+    errs = "; ".join(
+        f"{k} {r['bed_folds']['error_ramp']:.3g} / {r['bed_folds']['error_hold']:.3g}"
+        for k, r in [("none", rm["no_response"])] + list(mf.items())
+    )
+    txt = (
+        f"<b>Errors, ramp and hold apart</b>: of the {b['ramp'] + b['hold']} fitted bins "
+        f"{b['hold']} ({100 * b['hold_fraction']:.0f} %) are hold bins, where every law "
+        "predicts little; bed-fold error on the ramp bins / the hold bins: " + errs + ". "
+        f"The noise unit is the bin-to-bin standard deviation of {n['width_D']:g} D bin means "
+        "within one steady reference (pooled over beds: "
+        + ", ".join(f"{float(x) / mpg:.3g} m_p g at Fr {k}" for k, x in n["at_ends_N"].items())
+        + "), not a run-to-run noise; F_steady's own error (SE "
+        f"{fl['f_steady_se_m_p_g'][0]:.3g}-{fl['f_steady_se_m_p_g'][1]:.3g} m_p g, an offset per "
+        f"bed) puts a floor of {fl['all']:.3g} (ramp {fl['ramp']:.3g}, hold {fl['hold']:.3g}) "
+        "under any law's error."
+    )
+    sm = (rm.get("systematic_misfits") or {}).get(ch)
+    if sm and sm["largest"]:
+        txt += (
+            f" Largest systematic misfits of {ch} (mean over beds, noise units of a bin "
+            "mean; F' data vs law): "
+            + "; ".join(
+                f"{r['acceleration']:+g} m/s2, Fr {r['froude'][0]:.2g}-{r['froude'][1]:.2g}: "
+                f"{r['misfit_noise_units']:+.2f} (t = {r['t_stat']:.1f}; F' {r['f_prime_data']:.2f} "
+                f"vs {r['f_prime_law']:.2f})"
+                for r in sm["largest"][:4]
             )
-            txt[-1] += (
-                f" (thesis F'(0.01) = {v['thesis_f_prime_at_001']:.3f})"
-                if v["thesis_f_prime_at_001"] is not None
+            + "."
+        )
+    out.append(txt)
+    return out
+
+
+def _lead_model_free(s) -> list:
+    mfa = s["model_free_added_mass"]
+    mf = mfa["by_magnitude"]
+    if not mf:
+        return []
+    out = [
+        "<b>Model-free added mass</b> (F_acc - F_dec)/(2|a|) at matched Fr, phi rho_p V, "
+        "mean over beds [95 % t interval]: "
+        + "; ".join(
+            f"|a| = {m:g} m/s2: {_ci(v['mass'])}, (F'_acc - F'_dec)/2 = "
+            f"{_ci(v['f_prime_half_difference'])}"
+            for m, v in mf.items()
+        )
+        + "."
+    ]
+    lin = mfa.get("linearity")
+    if lin:
+        pred = mfa.get("predicted_by_chosen") or {}
+        ch = s["response_models"]["selection"].get("chosen")
+        cf = lin.get("constant_fit") or {}
+        txt = (
+            "<b>It is not linear in a</b>" if lin["rejects_constant"] else "<b>Linearity in a</b>"
+        ) + (
+            ": (F'_acc - F'_dec)/2/|a| = "
+            + ", ".join(f"{v['mean']:.3g}" for v in lin["f_prime_half_difference_per_a"].values())
+            + " per m/s2 at |a| = "
+            + ", ".join(f"{m:g}" for m in lin["f_prime_half_difference_per_a"])
+            + "; paired over beds, mass(a_i) - mass(a_j): "
+            + "; ".join(
+                f"{r['magnitudes'][0]:g} - {r['magnitudes'][1]:g}: {_pv(r)}, Holm p = "
+                f"{r['p_holm']:.2g}"
+                for r in lin["pairs"]
+            )
+            + f"; slope against |a| {_pv(lin['slope_per_m_per_s2'])} per m/s2. "
+        )
+        if cf:
+            txt += (
+                f"The constant added mass's fit, m_a = {_param(cf['m_a'])}, lies outside the "
+                + (", ".join(f"|a| = {m:g}" for m in cf["outside"]) or "no")
+                + " interval(s)"
+                + (
+                    ": a model-free rejection of a constant added mass. "
+                    if lin["rejects_constant"]
+                    else ". "
+                )
+            )
+        if pred:
+            txt += (
+                f"The reported law ({ch}) predicts, through the same procedure over the actual "
+                "ramps: "
+                + ", ".join(
+                    f"{pred[m]:.3g} (measured {mf[m]['mass']['mean']:.3g})" for m in mf if m in pred
+                )
+                + ". "
+            )
+        dz = s["response_models"].get("design") or {}
+        if dz.get("travel_and_a_confounded"):
+            q = dz.get("quadratic")
+            txt += (
+                "The design confounds non-linearity in a with memory in travel: every ramp "
+                f"spans the same Fr range, so its travel is {dz['ramp_travel_D_times_a'][0]:.3g} "
+                "D / |a| (m/s2)"
+                + (
+                    f"; the quadratic law (c = {_param(q['c'])}) and the memory laws cannot be "
+                    "told apart with these ramps"
+                    if q
+                    else ""
+                )
+                + f"; what would: {dz['what_would_separate']}."
+            )
+        out.append(txt)
+    ans = s["response_models"].get("answer_study")
+    if ans:
+        pm = ans["constant_fit_per_magnitude"]
+        out.append(
+            f"<b>Beside the answer study</b>: constant m_a here {ans['here']['value']:.3g} "
+            f"[{ans['here']['ci95'][0]:.3g}, {ans['here']['ci95'][1]:.3g}], the standard answer "
+            f"study's {ans['answer_study']['value']:.3g} [{ans['answer_study']['ci95'][0]:.3g}, "
+            f"{ans['answer_study']['ci95'][1]:.3g}]: difference {ans['difference']:+.3g} +- "
+            f"{ans['difference_se']:.2g}. The constant fitted on each |a| alone here: "
+            + ", ".join(f"{m:g} m/s2: {v:.3g}" for m, v in pm.items())
+            + (
+                "; the answer study's own per-acceleration values: "
+                + ", ".join(
+                    f"{k}: {v:.3g}"
+                    for k, v in (ans["answer_study"]["by_acceleration"] or {}).items()
+                )
+            )
+            + f". Why they can differ: {ans['why']}."
+        )
+    return out
+
+
+def _lead_momentum(s) -> list:
+    mb = s["momentum_balance"] or {}
+    sp = mb.get("mobilised") or {}
+    out = []
+    if sp:
+        ramp = {
+            a: v["impulse_mass"].get("ramp") for a, v in sp.items() if v["impulse_mass"].get("ramp")
+        }
+        mom = [r["momentum"]["mean"] for r in ramp.values()]
+        sig = [
+            a
+            for a, r in ramp.items()
+            if np.isfinite(r["floor"]["ci95"][0])
+            and (r["floor"]["ci95"][0] > 0 or r["floor"]["ci95"][1] < 0)
+        ]
+        ar = s.get("after_ramp") or {}
+        com = [v["comoving_25_mass"]["mean"] for v in (ar.get("by_acceleration") or {}).values()]
+        out.append(
+            "<b>Where the extra force goes, over the ramp</b> (impulse of the extra drag over the "
+            "ramp per (v1 - v0), phi rho_p V, mean over beds [95 %]): "
+            + "; ".join(
+                f"{a:+g} m/s2: {_ci(r['extra'])}, grains' momentum {_ci(r['momentum'])}, floor "
+                f"{_ci(r['floor'])}"
+                for a, r in ramp.items()
+            )
+            + f". The grains' momentum takes {min(mom):.2g}-{max(mom):.2g} at every |a|, both signs"
+            + (
+                f" (the co-moving mass along the ramps: {min(com):.2g}-{max(com):.2g})"
+                if com
                 else ""
             )
-            txt[-1] += f", F' &lt; 1 over the first {_ci(v['travel_below_1_D'])} D from rest"
-        lead.append(
-            "<b>The thesis's protocol</b> (from rest, insertion by deletion): "
-            + "; ".join(txt)
-            + "."
+            + "; the floor's share is significant only at "
+            + (", ".join(f"{a:+g}" for a in sig) or "no acceleration")
+            + " m/s2. The hold terms (and the ramp + hold totals, in the table below) are not "
+            "resolved: the reference's error over the hold's time, divided by Delta v, swamps them."
         )
+    sc = mb.get("series_check") or {}
+    if sc.get("runs"):
+        out.append(
+            f"<b>Momentum balance</b>: the engine's per-step identity holds to {mb['worst']:.2g} of "
+            f"the largest force (worst run); over each recorded series, Delta P of the free "
+            f"grains against int (F - F_floor) dt agrees within its sampling error: rms z = "
+            f"{sc['rms_z']:.2f} over {sc['runs']} runs, worst |z| = {sc['worst_abs_z']:.2f}, "
+            f"{sc['below_p05']} with p &lt; 0.05 (about {sc['expected_below_p05']:.1f} expected by "
+            f"chance); largest |difference| {100 * sc['worst_relative']:.2g} % of the series' "
+            "impulse."
+        )
+    return out
+
+
+def _lead_thesis(s) -> list:
+    th = s.get("thesis_protocol")
+    if not th:
+        return []
+    txt = []
+    for a, v in th["by_acceleration"].items():
+        w = "; ".join(
+            f"{x['travel_D'][0]:g}-{x['travel_D'][1]:g} D: {_ci(x['f_prime'])}"
+            for x in v["windows"]
+        )
+        tb = v["travel_below_1_D"]
+        per = ", ".join(
+            f"bed {k}: "
+            + (f"{x:.2g}" if x is not None else f"&gt; {tb['censored_beyond_D'][k]:.2g}")
+            for k, x in tb["per_bed"].items()
+        )
+        txt.append(f"a = {a:g} m/s2 ({v['replicas']} beds): F' over {w}; F' &lt; 1 for {per} D")
+    col = th["collapse"]
+    at = col["at_travel"]
+    fr = col["at_froude_0_2"]
+    top = max(th["by_acceleration"])
+    v10 = th["by_acceleration"][top]
+    out = [
+        "<b>The thesis's protocol</b> (from rest, insertion by deletion): " + "; ".join(txt) + ". "
+        "Against travel F' collapses across a: "
+        + "; ".join(
+            f"at {s_:g} D F' = {r['range'][0]:.2f}-{r['range'][1]:.2f}"
+            for s_, r in at.items()
+            if r["range"]
+        )
+        + ". The thesis's trend with a at fixed Fr is reproduced (at Fr "
+        + ", ".join(
+            f"{v['froude']:.2g}: F' = {v['f_prime']:.2f} at a = {a:g}" for a, v in fr.items()
+        )
+        + ") and is what a travel-controlled start-up transient gives: at fixed Fr the travel "
+        "from rest scales as 1/a ("
+        + ", ".join(f"{v['travel_D']:.2g} D" for v in fr.values())
+        + "), and the other accelerations' F'(travel) at that travel predicts "
+        + ", ".join(
+            f"{v['travel_controlled']:.2f}"
+            for v in fr.values()
+            if v.get("travel_controlled") is not None
+        )
+        + f". At {top:g} m/s2 the deficit persists at constant speed after the ramp ends "
+        f"({v10['ramp_end_D']:.2g} D): F' = {_ci(v10['after_ramp_end']['f_prime'])} over the next "
+        f"{SPLIT_BIN_D:g} D. Caveat: {th['steady_reference_caveat']}."
+    ]
+    return out
+
+
+def _lead_depth_convergence(s) -> list:
+    out = []
+    dp = s.get("added_mass_vs_cover")
+    if dp:
+        for mag, v in dp["verdict"].items():
+            cm, cc = v["constant_mass"], v["constant_over_column"]
+            out.append(
+                f"<b>Depth</b> (|a| = {mag:g} m/s2, {v['beds']} beds over "
+                f"{len(dp['rows'])} covers"
+                + (
+                    f"; cover(s) {', '.join(f'{c:g}' for c in v['single_bed_covers'])} d_p of one bed"
+                    if v["single_bed_covers"]
+                    else ""
+                )
+                + "): the mass per overburden column falls with cover (slope "
+                f"{_pv(cc)} per d_p)"
+                + (": <b>excludes column scaling</b>" if v["column_scaling_excluded"] else "")
+                + f"; the mass's slope {_pv(cm)} per d_p"
+                + (
+                    ": <b>cannot yet tell a cover-independent mass from weak growth</b>"
+                    if cm.get("consistent")
+                    else ": it grows with cover"
+                )
+                + f" (a cover-independent mass would be {cm['mean']:.2g} x the displaced mass)."
+            )
+    cv = s.get("acceleration_convergence")
+    fs = s.get("finite_size_95") or {}
+    txt = "<b>Convergence</b>: "
+    if not cv:
+        txt += "no run of the convergence part is in: <b>the law is not shown converged</b> in bed size"
+    else:
+        ok = all(r.get("passes") for r in cv["rows"])
+        txt += f"the acceleration effect {'passes' if ok else 'does not pass'} the 95 % rule in the larger bed"
+    if fs:
+        txt += (
+            "; the finite-size study's 95 % rule (steady drag): the standard bed's "
+            + (
+                ", ".join(fs["fails"]) + " does not stand"
+                if fs["fails"]
+                else "dimensions all stand"
+            )
+            + " ("
+            + ", ".join(
+                f"{k} at {v['d']:g} d_p"
+                for k, v in (fs.get("standard_95") or {}).items()
+                if k in fs["fails"]
+            )
+            + " needed)"
+        )
+    out.append(txt + ".")
+    return out
+
+
+def _lead_in_text(c: dict) -> str:
+    if not c or not c.get("samples_compared"):
+        return "no lead-in sample shares a time with its reference"
+    return (
+        f"{c['samples_compared']} lead-in samples compared with their starting speed's "
+        f"reference at the same times, largest |difference| {c['worst_relative_difference']:.2g} "
+        "of the reference's mean (one settled state per bed)"
+    )
+
+
+def _comoving_text(ar: dict) -> str:
+    """Issue 34 item 8: the co-moving mass along the accelerating ramps against the steady
+    references', beside the drag."""
+    acc = {a: v for a, v in ar["by_acceleration"].items() if a > 0}
+    st = [v["mean"] for v in ar["comoving_25_mass_steady"].values() if np.isfinite(v["mean"])]
+    if not acc or not st:
+        return ""
+    m = [v["comoving_25_mass"]["mean"] for v in acc.values()]
+    lower = max(m) < min(st)
+    return (
+        f"While accelerating the co-moving mass is {min(m):.3g}-{max(m):.3g} phi rho_p V against "
+        f"{min(st):.3g}-{max(st):.3g} in the steady references"
+        + (
+            ", lower, yet the drag rises (the model-free mass is positive): fewer grains "
+            "moving with the intruder, the thesis's argument, does not imply a lower drag."
+            if lower
+            else "."
+        )
+    )
+
+
+def _g_monotone_text(g_on_range) -> str:
+    g = np.array([b for _, b in g_on_range], float)
+    if np.all(np.diff(g) >= 0):
+        return ""
+    i = int(np.argmin(g))
+    return (
+        f" The borrowed shape is not monotone: g({g_on_range[i][0]:.3g}) = {g[i]:.3f} &lt; 0 "
+        "(the answer study's steady law dips below its value at the range's start)."
+    )
+
+
+def _flagged_text(rows) -> str:
+    high = [r for r in rows if r["relative_error"] >= 0.02]
+    if not high:
+        return ""
+    return (
+        " References above the 2 % precision target (kept; marked in the table and in "
+        "figures 1-2): "
+        + ", ".join(
+            f"bed {r['replica']} at Fr {r['froude']:g} ({100 * r['relative_error']:.1f} %)"
+            for r in high
+        )
+        + "."
+    )
+
+
+def _sections(s) -> tuple[list, list]:
+    rm = s["response_models"]
+    sel = rm.get("selection", {})
+    lead, sec = [], []
+    lead += _lead_models(s)
+    lead += _lead_model_free(s)
+    lead += _lead_momentum(s)
+    lead += _lead_thesis(s)
+    lead += _lead_depth_convergence(s)
     if s["missing_runs"]:
         parts = ", ".join(f"{p}: {v['done']} of {v['planned']}" for p, v in s["parts"].items())
         lead.append(
@@ -2973,8 +3360,13 @@ def _sections(s) -> tuple[list, list]:
                     _escape(r["formula"]),
                     par or "-",
                     f"{r.get('in_sample_error', math.nan):.3g}",
-                    f"{r['bed_folds']['error']:.3g} +- {r['bed_folds']['se']:.2g}",
-                    f"{r['magnitude_folds']['error']:.3g}",
+                    f"{r['bed_folds']['error']:.3g} ({r['bed_folds']['error_ramp']:.3g} / "
+                    f"{r['bed_folds']['error_hold']:.3g})",
+                    _pv(sel.get("paired_vs_best", {}).get(name)),
+                    f"{r['magnitude_folds']['error']:.3g} ("
+                    + ", ".join(f"{f['error']:.3g}" for f in r["magnitude_folds"]["folds"])
+                    + ")",
+                    _pv(sel.get("paired_vs_best_magnitude", {}).get(name)),
                 ]
             )
         sec.append(
@@ -2997,8 +3389,12 @@ def _sections(s) -> tuple[list, list]:
                             "formula",
                             "parameters (fit on all beds) [95 %]",
                             "in sample",
-                            "bed folds (+- SE over beds)",
-                            "leave one |a| out",
+                            "bed folds (ramp / hold bins)",
+                            "bed folds: minus the best, paired over beds",
+                            "leave one |a| out (per held-out |a|: "
+                            + ", ".join(f"{m:g}" for m in rm["magnitudes"])
+                            + ")",
+                            "leave one |a| out: minus the best, paired",
                         ],
                         rows,
                     )
@@ -3011,7 +3407,12 @@ def _sections(s) -> tuple[list, list]:
             r["replica"],
             f"{r['froude']:g}",
             f"{r['fstar']:.4g} +- {r['se']:.2g}",
-            f"{100 * r['relative_error']:.1f} %",
+            f"{100 * r['relative_error']:.1f} %"
+            + (
+                " <span class='bad'>(above the 2 % target)</span>"
+                if r["relative_error"] >= 0.02
+                else ""
+            ),
             "yes"
             if r["mser_inside"]
             else "<span class='bad'>no: %s</span>"
@@ -3055,7 +3456,10 @@ def _sections(s) -> tuple[list, list]:
                 f"<p>{sr['rule']}; the law's source: {sr['source']}. {sr['policy']}. g over the "
                 "range: "
                 + ", ".join(f"g({a:.3g}) = {b:.3f}" for a, b in sr["g_on_range"])
-                + ".</p>"
+                + "."
+                + _g_monotone_text(sr["g_on_range"])
+                + _flagged_text(sr.get("per_bed", []))
+                + "</p>"
                 + _table(
                     [
                         "bed",
@@ -3120,7 +3524,11 @@ def _sections(s) -> tuple[list, list]:
                     + ", ".join(
                         f"Fr {k}: {_ci(v)}" for k, v in ar["comoving_25_mass_steady"].items()
                     )
-                    + f". Lead-in check: {s['lead_in_check']}.</p>"
+                    + ". Lead-in check: "
+                    + _lead_in_text(s["lead_in_check"])
+                    + ". "
+                    + _comoving_text(ar)
+                    + "</p>"
                     + _table(
                         [
                             "a (m/s2)",
@@ -3135,38 +3543,71 @@ def _sections(s) -> tuple[list, list]:
         )
     dp = s.get("added_mass_vs_cover")
     if dp:
+
+        def law_cell(law):
+            if not law:
+                return "-"
+            par = ", ".join(f"{k} = {_param(p)}" for k, p in law.get("parameters", {}).items())
+            if not law.get("identified", True):
+                return f"not identified ({_escape(law['why'])}): {par}"
+            return par
+
         rows = [
             [
                 f"{r['cover_d']:g}",
                 f"{r['overburden_column']:.3g}",
+                f"{r['beds']}"
+                + (
+                    " (n = 1 in the mass)"
+                    if any(v["n"] == 1 for v in r["model_free"].values())
+                    else ""
+                ),
                 "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["model_free"].items()),
                 "; ".join(f"{m:g}: {_ci(v)}" for m, v in r["mass_over_column"].items()),
-                ", ".join(
-                    f"{k} = {_param(p)}"
-                    for k, p in (r["chosen_law"] or {}).get("parameters", {}).items()
-                )
-                or "-",
+                law_cell(r["chosen_law"]),
+                _escape(r["source"]),
             ]
             for r in dp["rows"]
         ]
+        txt = []
+        for m, v in dp["verdict"].items():
+            w = "; ".join(
+                f"{x['covers'][0]:g} vs {x['covers'][1]:g} d_p: mass {_pv(_welch_as_pv(x['mass']))}, "
+                f"per column {_pv(_welch_as_pv(x['mass_over_column']))}"
+                for x in v["welch"]
+                if x["mass"]
+            )
+            ln = v["lines"]
+            txt.append(
+                f"|a| = {m:g}: slope of the mass against cover {_pv(v['constant_mass'])} per d_p, "
+                f"of the mass per column {_pv(v['constant_over_column'])} per d_p; Welch: "
+                + (w or "no pair of covers with two beds")
+                + f"; fitted lines: constant {ln['constant']['value']:.3g} (rms residual "
+                f"{ln['constant']['rms_residual']:.2g}), column {ln['column']['k']:.3g} x column "
+                f"(rms {ln['column']['rms_residual']:.2g})"
+                + (
+                    f", linear {ln['linear']['intercept']:.3g} + {ln['linear']['slope']:.3g} c "
+                    f"(rms {ln['linear']['rms_residual']:.2g})"
+                    if ln["linear"].get("slope") is not None and np.isfinite(ln["linear"]["slope"])
+                    else ""
+                )
+            )
         sec.append(
             dict(
                 title="Depth: added mass against cover",
                 html=(
-                    f"<p>{dp['column_rule']}. {dp['test']}: "
-                    + "; ".join(
-                        f"|a| = {m:g}: constant mass p = {v['constant_mass'].get('p', math.nan):.2g}, "
-                        f"constant per column p = {v['constant_over_column'].get('p', math.nan):.2g}"
-                        for m, v in dp["verdict"].items()
-                    )
+                    f"<p>{dp['column_rule']}. Test: {dp['test']}. "
+                    + "; ".join(txt)
                     + ".</p>"
                     + _table(
                         [
                             "cover (d_p)",
                             "column / (phi rho_p V)",
+                            "beds",
                             "model-free mass",
                             "mass / column",
                             "chosen law",
+                            "runs",
                         ],
                         rows,
                     )
@@ -3174,6 +3615,31 @@ def _sections(s) -> tuple[list, list]:
             )
         )
     cv = s.get("acceleration_convergence")
+    fs = s.get("finite_size_95") or {}
+    fs_txt = ""
+    if fs:
+        drift = fs.get("drift_from_standard") or {}
+        fs_txt = (
+            f"<p>The finite-size study under its 95 % rule ({fs['source']}, "
+            "finite_size.standard_stands_95): "
+            + ", ".join(
+                f"{k}: {'stands' if v else 'does not stand'}"
+                for k, v in fs["standard_stands_95"].items()
+            )
+            + "; the drift of the steady drag from the standard bed (drift_from_standard): "
+            + "; ".join(
+                f"Fr {fr}: "
+                + ", ".join(
+                    f"{k} {100 * d['change']:+.1f} +- {100 * d['change_se']:.1f} %"
+                    + ("" if d.get("passes_95") else " (fails)")
+                    for k, d in v.items()
+                )
+                for fr, v in drift.items()
+            )
+            + "; the dimensions it asks for (standard_95): "
+            + ", ".join(f"{k} {v['d']:g} d_p" for k, v in (fs.get("standard_95") or {}).items())
+            + ".</p>"
+        )
     if cv:
         rows = [
             [
@@ -3190,49 +3656,84 @@ def _sections(s) -> tuple[list, list]:
             ]
             for r in cv["rows"]
         ]
-        sec.append(
-            dict(
-                title="Convergence of the acceleration effect",
-                html=(
-                    f"<p>{cv['rule']}.</p>"
-                    + _table(
-                        [
-                            "quantity",
-                            "standard bed",
-                            "large bed",
-                            "change",
-                            "combined SE",
-                            "95 % rule",
-                        ],
-                        rows,
-                    )
-                ),
-            )
+        html = f"<p>{cv['rule']}.</p>" + _table(
+            ["quantity", "standard bed", "large bed", "change", "combined SE", "95 % rule"],
+            rows,
         )
+    else:
+        html = (
+            "<p><b>The response law is not shown converged</b>: no run of the convergence "
+            "part (the larger bed) is in, so every number above holds for the standard bed "
+            "only.</p>"
+        )
+    sec.append(dict(title="Convergence of the acceleration effect", html=html + fs_txt))
     th = s.get("thesis_protocol")
     if th:
         rows = []
         for a, v in th["by_acceleration"].items():
             fb = v["first_bin"]
+            tb = v["travel_below_1_D"]
             rows.append(
                 [
                     f"{a:g}",
                     v["replicas"],
                     f"{fb['froude']:.3g}: {_ci(fb['f_prime'])}" if fb else "n/a",
                     f"{fb['thesis']:.3f}" if fb and fb["thesis"] is not None else "-",
-                    f"{v['thesis_f_prime_at_001']:.3f}"
+                    f"{v['thesis_f_prime_at_001']:.3f} (literal Eqn 4.1: "
+                    f"{v['thesis_eqn_4_1_literal_at_001']:.3f})"
                     if v["thesis_f_prime_at_001"] is not None
                     else "-",
-                    _ci(v["travel_below_1_D"]),
-                    ", ".join(map(str, v["never_reached_1"])) or "-",
+                    "; ".join(
+                        f"{x['travel_D'][0]:g}-{x['travel_D'][1]:g} D: "
+                        + (
+                            _ci(x["f_prime"])
+                            if np.isfinite(x["f_prime"]["ci95"][0])
+                            else ", ".join(f"{y:.2f}" for y in x["f_prime"]["per_bed"].values())
+                            + " (per bed)"
+                        )
+                        for x in v["windows"]
+                    ),
+                    ", ".join(
+                        f"bed {k}: "
+                        + (
+                            f"{x:.2g}"
+                            if x is not None
+                            else f"&gt; {tb['censored_beyond_D'][k]:.2g}"
+                        )
+                        for k, x in tb["per_bed"].items()
+                    ),
+                    f"{v['never_reached_1_count']} of {v['replicas']}"
+                    + (
+                        f" (bed {', '.join(map(str, v['never_reached_1']))})"
+                        if v["never_reached_1"]
+                        else ""
+                    ),
                 ]
             )
+        col = th["collapse"]
         sec.append(
             dict(
                 title="The thesis's protocol in the standard bed",
                 html=(
                     f"<p>Insertion by deletion, from rest, no lead-in. {th['steady_reference']}. "
-                    f"Travel below F' = 1: {th['travel_rule']}. The thesis: {th['thesis_quoted']}.</p>"
+                    f"<span class='bad'>{th['steady_reference_caveat']}</span>. Travel below "
+                    f"F' = 1: {th['travel_rule']}. The thesis: {th['thesis_quoted']}. "
+                    f"{th['table_4_1_reading']}. Friction: {th['friction_case']}.</p>"
+                    "<p>F' by Fr (the thesis's Table 4-1 axis) is unfair to compare across a: at "
+                    "fixed Fr the travel from rest scales as 1/a. F' at fixed travel: "
+                    + "; ".join(
+                        f"{s_:g} D: "
+                        + ", ".join(f"a = {a:g}: {x:.2f}" for a, x in r["by_acceleration"].items())
+                        for s_, r in col["at_travel"].items()
+                    )
+                    + ". At the Fr bin nearest 0.2: "
+                    + "; ".join(
+                        f"a = {a:g}: F' = {v['f_prime']:.2f} at {v['travel_D']:.2g} D from rest, "
+                        f"travel-controlled prediction {v['travel_controlled']:.2f}"
+                        for a, v in col["at_froude_0_2"].items()
+                        if v.get("travel_controlled") is not None
+                    )
+                    + f" ({col['rule']}).</p>"
                     + _table(
                         [
                             "a (m/s2)",
@@ -3240,8 +3741,9 @@ def _sections(s) -> tuple[list, list]:
                             "first Fr bin: F' [95 %]",
                             "thesis Table 4-1 there",
                             "thesis F'(0.01)",
-                            "travel with F' < 1 from rest (D)",
-                            "beds never at 1",
+                            "F' over travel windows from rest",
+                            "travel with F' < 1 from rest (D; sustained, per bed)",
+                            "beds never at 1 (sustained)",
                         ],
                         rows,
                     )
@@ -3249,6 +3751,12 @@ def _sections(s) -> tuple[list, list]:
             )
         )
     return lead, sec
+
+
+def _welch_as_pv(w):
+    if not w:
+        return None
+    return dict(mean=w["difference"], se=w["se"], t_stat=w["t_stat"], p=w["p"])
 
 
 FIGURES = (  # (name, drawing function, caption; {chosen}: the chosen law)

@@ -72,8 +72,9 @@ NOISE_DEFINITION = (
     "beds (root mean square) at each end of the Froude range and interpolated linearly in "
     "Fr between them. An error in noise units is the root mean square over the predicted "
     "bins of (binned Delta F - binned prediction) / that noise at the bin's Fr: 1 is a "
-    "prediction as good as the run-to-run noise of the binned drag allows (the noise of "
-    "F_steady's two means adds a little more)"
+    "prediction as good as the bin-to-bin noise within one steady run allows (not a "
+    "run-to-run noise); F_steady's own error, an offset per bed, puts a floor above 1 "
+    "(error_floor)"
 )
 
 
@@ -1351,6 +1352,7 @@ def answer_comparison(rm: dict, fitter: Fitter, path: Path = ANSWER_SUMMARY) -> 
         f = fitter.fit(CONSTANT, [r for r in fitter.runs if abs(r.acceleration) == mag])
         if f:
             per_mag[mag] = float(f["coef"][0])
+    amax = max((abs(float(k)) for k in (am.get("by_acceleration") or {})), default=math.inf)
     return dict(
         here=dict(value=here["value"], ci95=here["ci95"], se=se_here),
         answer_study=dict(
@@ -1364,12 +1366,25 @@ def answer_comparison(rm: dict, fitter: Fitter, path: Path = ANSWER_SUMMARY) -> 
         difference_se=math.hypot(se_here, se_ans),
         constant_fit_per_magnitude=per_mag,
         why=(
-            "the answer study fits one constant to ramps of +-0.1, +-1 and +-10 m/s2 from Fr "
-            "~0.03 to 1.5 with no hold, against its ensemble steady law, weighted so that "
-            "the +-10 ramps carry it; here the ramps are of +-2.5 to 20 m/s2 between Fr 0.2 "
-            "and 1, each followed by a hold (whose bins the constant fits as Delta F = 0), "
-            "against per-bed references, and the mass falls with |a| (the model-free "
-            "linearity test), so that the +-20 ramps (largest weight, a^2) pull it down"
+            "the answer study fits one constant by least squares over its ramps' samples "
+            "(lead-ins left out) at "
+            + ", ".join(f"{k}" for k in (am.get("by_acceleration") or {}))
+            + " m/s2 over Fr "
+            + "-".join(f"{x:.2g}" for x in (am.get("froude_range") or []))
+            + " against its steady law F_steady(v), where a sample's weight grows as a^2 "
+            "(its largest |a| carries it); here the ramps are of "
+            + ", ".join(f"{m:g}" for m in per_mag)
+            + " m/s2 between Fr "
+            + "-".join(f"{x:.2g}" for x in rm["validity"]["froude"])
+            + ", each followed by a hold (bins the constant predicts as Delta F = 0), "
+            "against per-bed references; and the mass falls with |a| (the model-free test), "
+            "so a single constant depends on which |a| carry the fit: fitted on the "
+            f"largest |a| up to the answer study's own largest ({amax:g} m/s2) it is "
+            + (
+                f"{per_mag[max(k for k in per_mag if k <= amax)]:.3g}"
+                if any(k <= amax for k in per_mag)
+                else "n/a"
+            )
         ),
     )
 
@@ -2563,6 +2578,22 @@ def _binned_over_beds(fitter: Fitter, runs, what, model=None, fit=None, x="sigma
     return np.array(xs), ens
 
 
+def _mark_flagged(s, ax) -> None:
+    """Name on the figure the references above the 2 % precision target (kept)."""
+    high = [r for r in s["steady_reference"].get("per_bed", []) if r["relative_error"] >= 0.02]
+    if high:
+        ax.text(
+            0.02,
+            0.02,
+            "references above 2 %: "
+            + ", ".join(f"bed {r['replica']} Fr {r['froude']:g}" for r in high),
+            transform=ax.transAxes,
+            fontsize=5,
+            color="tab:red",
+            va="bottom",
+        )
+
+
 def fig_travel(s, out: Path):
     """F' against travel since the ramp began (bins), the hold visible, with the constant
     and the chosen law's predictions (fit on every bed)."""
@@ -2616,6 +2647,7 @@ def fig_travel(s, out: Path):
     axes[0][0].plot([], [], "k--", lw=1.1, label=r"constant $m_a$")
     if chosen != CONSTANT:
         axes[0][0].plot([], [], "k-", lw=1.1, label=f"chosen: {chosen.replace('_', ' ')}")
+    _mark_flagged(s, axes[0][0])
     axes[0][0].legend(fontsize=6)
     return _save(fig, out, "f_prime_travel")
 
@@ -2685,6 +2717,7 @@ def fig_froude(s, out: Path):
     axes[0][0].plot([], [], "k--", lw=1.1, label=r"constant $m_a$")
     if chosen != CONSTANT:
         axes[0][0].plot([], [], "k-", lw=1.1, label=f"chosen: {chosen.replace('_', ' ')}")
+    _mark_flagged(s, axes[0][0])
     axes[0][0].legend(fontsize=6)
     return _save(fig, out, "f_prime_froude")
 
@@ -2729,8 +2762,8 @@ def fig_split(s, out: Path):
         ("floor load", "tab:green"),
     ):
         axes[0][0].plot([], [], color=col, label=part)
-    axes[0][0].plot([], [], "k-", label="accelerating")
-    axes[0][0].plot([], [], "k--", label="decelerating")
+    axes[0][0].plot([], [], "-", color="0.55", label="accelerating (any colour)")
+    axes[0][0].plot([], [], "--", color="0.55", label="decelerating (any colour)")
     axes[0][0].legend(fontsize=6)
     return _save(fig, out, "momentum_split")
 
@@ -2753,10 +2786,11 @@ def fig_model_free(s, out: Path):
         rows = mf[mag]["by_froude"]
         x = np.array([np.mean(r["froude"]) for r in rows])
         m = np.array([r["f_prime_half_difference"]["mean"] for r in rows], float)
-        se = np.array([r["f_prime_half_difference"]["se"] for r in rows], float)
+        lo = np.array([r["f_prime_half_difference"]["ci95"][0] for r in rows], float)
+        hi = np.array([r["f_prime_half_difference"]["ci95"][1] for r in rows], float)
         a2.plot(x, m, "o-", ms=3, color=c, lw=1, label=rf"$|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$")
-        if np.isfinite(se).any():
-            a2.fill_between(x, m - se, m + se, color=c, alpha=0.2, lw=0)
+        if np.isfinite(lo).any():
+            a2.fill_between(x, lo, hi, color=c, alpha=0.2, lw=0)
     a1.axhline(0, color="k", lw=0.5)
     a1.set_xscale("log")
     a1.set_xlim(min(mags) / G / 1.5, max(mags) / G * 1.5)
@@ -2771,34 +2805,58 @@ def fig_model_free(s, out: Path):
 
 
 def fig_models(s, out: Path):
+    """Left: each model minus the best over the bed folds, paired over beds (mean +- SE of
+    the per-bed differences, the beds as dots); right: the leave-one-|a|-out error per
+    held-out |a|."""
     rm = s["response_models"]
     if not rm.get("models"):
         return None
     plt = _plt()
-    names = list(rm["models"])
-    fig, ax = plt.subplots(figsize=(6.2, 3.0), constrained_layout=True)
-    x = np.arange(len(names) + 1)
-    rows = [rm["no_response"]] + [rm["models"][n] for n in names]
-    e1 = [r["bed_folds"]["error"] for r in rows]
-    s1 = [r["bed_folds"]["se"] for r in rows]
-    e2 = [r["magnitude_folds"]["error"] for r in rows]
-    ax.errorbar(
-        x - 0.1,
-        e1,
-        yerr=[v if np.isfinite(v) else 0 for v in s1],
-        fmt="o",
-        color="k",
-        capsize=2,
-        label="bed folds (error bars: SE over beds)",
-    )
-    ax.plot(x + 0.1, e2, "s", color="tab:purple", ms=4, label="leave one |a| out")
-    ax.axhline(1, color="k", lw=0.5, ls=":")
-    ax.set_xticks(x, ["none"] + [n.replace("_", "\n") for n in names], fontsize=6)
-    ax.set_ylabel("out-of-sample error (noise units)")
-    ch = rm["selection"].get("chosen")
-    if ch:
-        ax.axvline(names.index(ch) + 1, color="tab:red", lw=0.8, alpha=0.5)
-    ax.legend(fontsize=6)
+    sel = rm["selection"]
+    names = ["none"] + list(rm["models"])
+    rows = dict(none=rm["no_response"], **rm["models"])
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.0, 3.2), constrained_layout=True)
+    x = np.arange(len(names))
+    for i, n in enumerate(names):
+        d = (sel.get("paired_vs_best") or {}).get(n)
+        if not d or not np.isfinite(d["mean"]):
+            continue
+        se = d["se"] if np.isfinite(d["se"]) else 0
+        a1.errorbar([i], [d["mean"]], yerr=[se], fmt="o", color="k", capsize=2)
+        a1.plot([i + 0.15] * len(d["per_bed"]), list(d["per_bed"].values()), ".", color="0.6", ms=3)
+    a1.axhline(0, color="k", lw=0.5)
+    a1.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=6)
+    a1.set_ylabel("bed-fold error minus the best's (noise units)")
+    a1.set_title(f"paired over beds (best: {sel.get('smallest_error')})", fontsize=8)
+    ch = sel.get("chosen")
+    for ax in (a1, a2):
+        if ch:
+            ax.axvline(names.index(ch), color="tab:red", lw=0.8, alpha=0.5)
+    mags = rm["magnitudes"]
+    for j, mag in enumerate(mags):
+        c = plt.cm.viridis(0.1 + 0.8 * j / max(len(mags) - 1, 1))
+        e = [
+            next(
+                (f["error"] for f in rows[n]["magnitude_folds"]["folds"] if f["test"] == mag),
+                np.nan,
+            )
+            for n in names
+        ]
+        a2.plot(
+            x + 0.08 * (j - len(mags) / 2),
+            e,
+            "s",
+            color=c,
+            ms=4,
+            label=rf"held out $|a| = {mag:g}\ \mathrm{{m\,s^{{-2}}}}$",
+        )
+    a2.plot(x, [rows[n]["magnitude_folds"]["error"] for n in names], "k_", ms=12, label="all |a|")
+    fl = (rm.get("error_floor") or {}).get("all")
+    if fl and np.isfinite(fl):
+        a2.axhline(fl, color="k", lw=0.5, ls=":", label="floor (F_steady's error)")
+    a2.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=6)
+    a2.set_ylabel("leave-one-|a|-out error (noise units)")
+    a2.legend(fontsize=6)
     return _save(fig, out, "model_errors")
 
 
@@ -2816,9 +2874,24 @@ def fig_thesis(s, out: Path):
         if b:
             x = np.array([r["froude"] for r in b])
             m, lo, hi = _ens_curve(b, "f_prime")
-            a1.plot(x, m, "o-", ms=3, color=c, lw=1, label=rf"$a = {a:g}\ \mathrm{{m\,s^{{-2}}}}$")
-            if np.isfinite(lo).any():
+            n = v["replicas"]
+            a1.plot(
+                x,
+                m,
+                "o-",
+                ms=3,
+                color=c,
+                lw=1,
+                label=rf"$a = {a:g}\ \mathrm{{m\,s^{{-2}}}}$ ({n} beds)",
+            )
+            if n >= 3 and np.isfinite(lo).any():
                 a1.fill_between(x, lo, hi, color=c, alpha=0.2, lw=0)
+            else:  # per-bed curves instead of a t(1 dof) band
+                reps = sorted({k for r in b for k in r["f_prime"]["per_bed"]})
+                for k in reps:
+                    a1.plot(
+                        x, [r["f_prime"]["per_bed"].get(k, np.nan) for r in b], ":", color=c, lw=0.7
+                    )
             if v["thesis_table_4_1"]:
                 t = v["thesis_table_4_1"]
                 xx = np.geomspace(max(x.min(), 0.01), x.max(), 100)
@@ -2832,10 +2905,22 @@ def fig_thesis(s, out: Path):
     for ax in (a1, a2):
         ax.axhline(1, color="k", lw=0.5)
     a1.set_xscale("log")
-    plain_log_ticks(a1)
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter  # drawing only
+
+    lo_, hi_ = a1.get_xlim()
+    ticks = [x for x in (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0) if lo_ <= x <= hi_]
+    a1.xaxis.set_major_locator(FixedLocator(ticks))
+    a1.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    a1.xaxis.set_minor_formatter(NullFormatter())
     a1.set_xlabel(r"$\mathrm{Fr}$")
     a1.set_ylabel(r"$F' = F / F_\mathrm{steady}(\mathrm{Fr})$")
     a1.legend(fontsize=6)
+    a2.set_xlim(0, 1.2)
+    for i, a in enumerate(accs):
+        c = plt.cm.viridis(0.1 + 0.8 * i / max(len(accs) - 1, 1))
+        a2.plot([], [], "-", color=c, label=rf"$a = {a:g}\ \mathrm{{m\,s^{{-2}}}}$")
+    a2.plot([], [], ":", color="0.4", label="ramp's end")
+    a2.legend(fontsize=6, loc="lower right")
     a2.set_xlabel(r"travel from rest, $s/D$")
     a2.set_ylabel(r"$F'$ (bins of %g $D$, one line per bed)" % TRAVEL_BIN_D)
     return _save(fig, out, "thesis_protocol")
@@ -2847,20 +2932,71 @@ def fig_depth(s, out: Path):
         return None
     plt = _plt()
     fig, ax = plt.subplots(figsize=(4.6, 3.2), constrained_layout=True)
-    for mag in sorted({k for r in dp["rows"] for k in r["model_free"]}):
-        pts = [(r["cover_d"], r["model_free"][mag]) for r in dp["rows"] if mag in r["model_free"]]
-        x = [p[0] for p in pts]
-        m = np.array([p[1]["mean"] for p in pts])
-        ci = np.array([p[1]["ci95"] for p in pts], float)
-        err = np.abs(ci.T - m) if np.isfinite(ci).all() else None
-        ax.errorbar(x, m, yerr=err, fmt="o", capsize=3, label=rf"model-free, $|a| = {mag:g}$")
     cs = np.array([r["cover_d"] for r in dp["rows"]])
-    ax.plot(
-        cs, [r["overburden_column"] for r in dp["rows"]], "k--", lw=1, label="overburden column"
-    )
-    ax.axhline(1, color="k", lw=0.6, ls=":", label="displaced mass")
+    cc = np.linspace(0, cs.max() * 1.05, 50)
+    col_per_d = np.mean([r["overburden_column"] / r["cover_d"] for r in dp["rows"]])
+    for mag in sorted({k for r in dp["rows"] for k in r["model_free"]}):
+        for r in dp["rows"]:
+            v = r["model_free"].get(mag)
+            if not v:
+                continue
+            one = v["n"] < 2
+            lo, hi = v["ci95"]
+            err = None if one or not np.isfinite(lo) else [[v["mean"] - lo], [hi - v["mean"]]]
+            ax.errorbar(
+                [r["cover_d"]],
+                [v["mean"]],
+                yerr=err,
+                fmt="o",
+                capsize=3,
+                color="k",
+                mfc="white" if one else "k",
+            )
+            if one:
+                ax.annotate(
+                    "n = 1",
+                    (r["cover_d"], v["mean"]),
+                    textcoords="offset points",
+                    xytext=(4, 4),
+                    fontsize=6,
+                )
+            ax.plot(
+                [r["cover_d"] + 0.25] * len(v["per_bed"]),
+                list(v["per_bed"].values()),
+                ".",
+                color="0.6",
+                ms=3,
+            )
+        ln = dp["verdict"][mag]["lines"]
+        ax.plot(
+            cc,
+            np.full_like(cc, ln["constant"]["value"]),
+            "-",
+            color="tab:blue",
+            lw=1,
+            label="cover-independent (mean)",
+        )
+        ax.plot(
+            cc,
+            ln["column"]["k"] * col_per_d * cc,
+            "--",
+            color="tab:red",
+            lw=1,
+            label=rf"column scaling, ${ln['column']['k']:.2g}\times$ column",
+        )
+        if ln["linear"].get("slope") is not None and np.isfinite(ln["linear"]["slope"]):
+            ax.plot(
+                cc,
+                ln["linear"]["intercept"] + ln["linear"]["slope"] * cc,
+                ":",
+                color="tab:green",
+                lw=1.2,
+                label="linear in cover",
+            )
+    ax.axhline(1, color="0.5", lw=0.6, ls="-.", label="displaced mass")
     ax.set_xlabel(r"cover above the intruder ($d_p$)")
-    ax.set_ylabel(r"added mass / $(\phi\rho_p V)$")
+    ax.set_ylabel(r"model-free added mass / $(\phi\rho_p V)$")
+    ax.set_xlim(0, cs.max() * 1.05)
     ax.legend(fontsize=6)
     return _save(fig, out, "added_mass_vs_cover")
 
@@ -3204,10 +3340,12 @@ def _lead_thesis(s) -> list:
             if r["range"]
         )
         + ". The thesis's trend with a at fixed Fr is reproduced (at Fr "
-        + ", ".join(
-            f"{v['froude']:.2g}: F' = {v['f_prime']:.2f} at a = {a:g}" for a, v in fr.items()
-        )
-        + ") and is what a travel-controlled start-up transient gives: at fixed Fr the travel "
+        + ", ".join(sorted({f"{v['froude']:.2g}" for v in fr.values()}))
+        + ": F' = "
+        + ", ".join(f"{v['f_prime']:.2f}" for v in fr.values())
+        + " at a = "
+        + ", ".join(f"{a:g}" for a in fr)
+        + " m/s2) and is what a travel-controlled start-up transient gives: at fixed Fr the travel "
         "from rest scales as 1/a ("
         + ", ".join(f"{v['travel_D']:.2g} D" for v in fr.values())
         + "), and the other accelerations' F'(travel) at that travel predicts "
@@ -3238,9 +3376,9 @@ def _lead_depth_convergence(s) -> list:
                     else ""
                 )
                 + "): the mass per overburden column falls with cover (slope "
-                f"{_pv(cc)} per d_p)"
+                f"{_pv(_slope_as_pv(cc))} per d_p)"
                 + (": <b>excludes column scaling</b>" if v["column_scaling_excluded"] else "")
-                + f"; the mass's slope {_pv(cm)} per d_p"
+                + f"; the mass's slope {_pv(_slope_as_pv(cm))} per d_p"
                 + (
                     ": <b>cannot yet tell a cover-independent mass from weak growth</b>"
                     if cm.get("consistent")
@@ -3579,8 +3717,8 @@ def _sections(s) -> tuple[list, list]:
             )
             ln = v["lines"]
             txt.append(
-                f"|a| = {m:g}: slope of the mass against cover {_pv(v['constant_mass'])} per d_p, "
-                f"of the mass per column {_pv(v['constant_over_column'])} per d_p; Welch: "
+                f"|a| = {m:g}: slope of the mass against cover {_pv(_slope_as_pv(v['constant_mass']))} per d_p, "
+                f"of the mass per column {_pv(_slope_as_pv(v['constant_over_column']))} per d_p; Welch: "
                 + (w or "no pair of covers with two beds")
                 + f"; fitted lines: constant {ln['constant']['value']:.3g} (rms residual "
                 f"{ln['constant']['rms_residual']:.2g}), column {ln['column']['k']:.3g} x column "
@@ -3753,6 +3891,12 @@ def _sections(s) -> tuple[list, list]:
     return lead, sec
 
 
+def _slope_as_pv(d):
+    if not d or d.get("slope") is None:
+        return None
+    return dict(mean=d["slope"], se=d["se"], t_stat=d.get("t_stat"), p=d.get("p"))
+
+
 def _welch_as_pv(w):
     if not w:
         return None
@@ -3766,54 +3910,84 @@ FIGURES = (  # (name, drawing function, caption; {chosen}: the chosen law)
         "F' = F/F_steady(Fr) along the ramps (ramp samples in Fr bins; red: accelerating, "
         "blue: decelerating), mean over beds, error bars: standard errors over beds; dashed: "
         "the constant added mass's prediction, solid: the chosen law's ({chosen}), both fitted "
-        "on every bed.",
+        "on every bed. References above the 2 % precision target are named on the figure "
+        "(kept in every number).",
     ),
     (
         "f_prime_travel",
         "fig_travel",
         "F' against travel since the ramp began (bins of %g D) through the ramp and the hold "
         "(dotted: the ramp's end), mean over beds, error bars: standard errors over beds; "
-        "dashed: constant added mass, solid: the chosen law." % TRAVEL_BIN_D,
+        "dashed: constant added mass, solid: the chosen law. References above the 2 %% target "
+        "are named on the figure." % TRAVEL_BIN_D,
     ),
     (
         "momentum_split",
         "fig_split",
         "The extra drag (against the position-matched steady reference) and its split into "
         "the grains' momentum change (dP/dt) and the floor's load, in bins of %g D of travel "
-        "since the ramp began (negative: the end of the lead-in), in units of one grain's "
-        "weight; the momentum part from the momentum record (Delta P / Delta t over each "
-        "bin); lines: mean over beds, bands: +- one standard error over beds; solid: "
-        "accelerating, dashed: decelerating." % SPLIT_BIN_D,
+        "through the hold and the ramp cut into at least 3 equal bins (a 20 m/s2 ramp is "
+        "shorter than one), against travel since the ramp began (negative: the end of the "
+        "lead-in), in units of one grain's weight; the momentum part from the momentum record "
+        "(Delta P / Delta t over each bin); lines: mean over beds, bands: +- one standard "
+        "error over beds; colour: the part (black: the extra drag), solid: accelerating, "
+        "dashed: decelerating. {first_hold}" % SPLIT_BIN_D,
     ),
     (
         "model_free_added_mass",
         "fig_model_free",
         "Left: the model-free added mass (F_acc - F_dec)/(2|a|) at matched Fr by |a|/g, mean "
         "over beds with its 95 % t interval (grey: the beds); right: (F'_acc - F'_dec)/2 by "
-        "Froude bin, bands: +- one standard error over beds.",
+        "Froude bin, bands: 95 % t intervals over beds (both panels 95 %).",
     ),
     (
         "model_errors",
         "fig_models",
-        "Each candidate's out-of-sample error in noise units (1: as good as the noise "
-        "allows): predicting held-out beds (error bars: standard error over the beds) and "
-        "a held-out |a|; red line: the chosen law.",
+        "Left: each candidate's bed-fold error minus the best's, paired over beds (mean, "
+        "error bars: standard error of the per-bed differences; grey: the beds). Right: "
+        "the error leaving one |a| out, per held-out |a| (squares) and over all (bars), in "
+        "noise units of the bin-to-bin noise of a steady run; dotted: the floor F_steady's "
+        "error sets. Red line: the reported law.",
     ),
     (
         "thesis_protocol",
         "fig_thesis",
         "The thesis's protocol: left, F' by Froude number from rest, mean over beds, bands: "
-        "95 % t intervals over beds (none with one bed); dotted: the thesis's Table 4-1 fit "
+        "95 % t intervals over beds where there are 3 beds or more, the beds' own curves "
+        "(thin dotted) below that; dotted: the thesis's Table 4-1 fit "
         "at the same a. Right: F' against travel from rest, one line per bed (dotted: the "
         "ramp's end, the hold after it).",
     ),
     (
         "added_mass_vs_cover",
         "fig_depth",
-        "Model-free added mass against the cover (error bars: 95 % t intervals over beds), "
-        "with the displaced mass and the overburden column.",
+        "Model-free added mass against the cover (error bars: 95 % t intervals over beds; "
+        "open marker: one bed, no interval; grey: the beds), with each scaling hypothesis "
+        "fitted to the per-bed values: a cover-independent mass, column scaling (k x the "
+        "overburden column) and a mass linear in cover; dash-dotted: the displaced mass.",
     ),
 )
+
+
+def _first_hold_text(s) -> str:
+    """Which part carries the extra drag in the first hold bin (issue 34's split), where
+    it is significant."""
+    sp = (s.get("momentum_balance") or {}).get("mobilised") or {}
+    txt = []
+    mpg = s["_fitter"].runs[0].m_p_g if s.get("_fitter") else 1.0
+    for a, v in sp.items():
+        b = v.get("first_hold_bin")
+        if not b or not np.isfinite(b["floor"]["ci95"][0]):
+            continue
+        fl, mo = b["floor"], b["momentum"]
+        sig = lambda e: e["ci95"][0] > 0 or e["ci95"][1] < 0  # noqa: E731
+        if sig(fl) and not sig(mo) and sig(b["extra"]):
+            txt.append(
+                f"at {a:+g} m/s2 the floor carries the extra drag in the first hold bin "
+                f"({fl['mean'] / mpg:.3g} m_p g [{fl['ci95'][0] / mpg:.3g}, "
+                f"{fl['ci95'][1] / mpg:.3g}], the grains' momentum {mo['mean'] / mpg:.3g})"
+            )
+    return ("In the data: " + "; ".join(txt) + ".") if txt else ""
 
 
 def figures(s, out) -> list:
@@ -3823,7 +3997,8 @@ def figures(s, out) -> list:
     for name, fn, cap in FIGURES:
         p = globals()[fn](s, Path(out))
         if p:
-            drawn.append((name, p, cap.replace("{chosen}", str(chosen))))
+            cap = cap.replace("{chosen}", str(chosen)).replace("{first_hold}", _first_hold_text(s))
+            drawn.append((name, p, cap))
     return drawn
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 from typer.testing import CliRunner
 
 from graindrag.cli import app
@@ -260,6 +261,108 @@ def test_the_steady_shape_runs_through_its_two_references():
     assert "fallback" in info2["source"] and g2(math.sqrt(0.2)) == pytest.approx(0.5)
 
 
+def test_the_paired_test_welch_and_holm_give_the_textbook_answers():
+    d = response_report.paired({0: 1.0, 1: 2.0, 2: 3.0})
+    assert d["mean"] == 2.0 and d["se"] == pytest.approx(1 / math.sqrt(3))
+    assert d["t_stat"] == pytest.approx(2 * math.sqrt(3))
+    assert d["p"] == pytest.approx(2 * stats.t.sf(2 * math.sqrt(3), 2)) and d["same_sign"] == 3
+    assert response_report.paired([0.5, 0.5])["p"] == 0.0  # shared by every bed exactly
+    assert response_report.paired([0.0, 0.0])["p"] == 1.0
+    w = response_report.welch([1.0, 2.0, 3.0], [2.0, 4.0, 6.0])
+    ref = stats.ttest_ind([2.0, 4.0, 6.0], [1.0, 2.0, 3.0], equal_var=False)
+    assert w["difference"] == 2.0 and w["p"] == pytest.approx(ref.pvalue)
+    assert response_report.welch([1.0], [2.0, 3.0]) is None
+    assert response_report.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+
+
+def test_the_model_free_test_rejects_a_mass_that_falls_with_a_and_keeps_a_constant():
+    """A mobilised mass that builds over 0.05 D of travel (m = 4): the short fast ramps
+    show less of it, so the model-free mass falls with |a| and a constant added mass is
+    rejected; the law's own prediction through the same procedure matches the data. A
+    constant added mass as the truth is kept (no pair of |a| differs)."""
+    truth = _model("mobilised", m=4.0, l_D=0.05)
+    beds, refs = synthetic_beds(truth, n_beds=5, mags=(2.5, 20.0), noise=5e-4)
+    mf = response_report.model_free(beds, refs)
+    lin = response_report.linearity(mf)
+    assert mf[2.5]["mass"]["mean"] > mf[20.0]["mass"]["mean"] + 0.5
+    assert lin["rejects_constant"] and lin["pairs"][0]["p_holm"] < 0.05
+    assert lin["pairs"][0]["same_sign"] == 5
+    fitter = response_report.Fitter(beds, refs, response_report.noise_of(beds)["at"])
+    pred = response_report.predicted_model_free(fitter, beds, refs, ["mobilised", "constant"])
+    for mag in (2.5, 20.0):
+        assert pred["mobilised"][mag] == pytest.approx(mf[mag]["mass"]["mean"], rel=0.05)
+        assert pred["constant"][mag] == pytest.approx(pred["constant"][2.5], rel=1e-3)
+    out = response_report.compare_models(fitter, models=["constant", "mobilised"], linearity=lin)
+    assert out["selection"]["chosen"] == "mobilised"
+    assert "the model-free test rejects" in out["selection"]["constant_rejected_by"][0]
+    beds, refs = synthetic_beds(_model("constant", m_a=2.0), n_beds=5, mags=(2.5, 20.0), seed=4)
+    lin = response_report.linearity(response_report.model_free(beds, refs))
+    assert not lin["rejects_constant"]
+
+
+def test_errors_are_split_into_ramp_and_hold_bins_above_the_floor_of_f_steady():
+    """No response where the truth is a constant added mass: the error is large on the
+    ramp bins and near the noise on the hold bins (the truth is 0 there); the floor is
+    sqrt(1 + (se_F_steady / noise)^2) for a known SE."""
+    beds, refs = synthetic_beds(_model("constant", m_a=3.0), n_beds=3)
+    for ref in refs.values():
+        ref.se_lo = ref.se_hi = 1e-3
+    fitter = response_report.Fitter(beds, refs, lambda fr: np.full_like(np.asarray(fr), 2e-3))
+    out = response_report.compare_models(fitter, models=["constant"])
+    none, const = out["no_response"]["bed_folds"], out["models"]["constant"]["bed_folds"]
+    assert none["error_ramp"] > 3 * none["error_hold"] and none["bins_hold"] > none["bins_ramp"]
+    assert const["error_ramp"] < 0.5 * none["error_ramp"]
+    assert out["bins"]["ramp"] + out["bins"]["hold"] == sum(
+        len(fitter.data[r.key]["y"]) for r in fitter.runs
+    )
+    assert out["error_floor"]["all"] == pytest.approx(math.sqrt(1 + 0.5**2 * 0.5), rel=0.2)
+    assert out["selection"]["response_exists"]["established"]
+
+
+def test_the_recorded_momentum_series_check_finds_a_record_that_is_off():
+    beds, _ = synthetic_beds(_model("constant", m_a=2.0), n_beds=1, noise=2e-3)
+    r = beds[0].ramps[0]
+    r.P = np.cumsum(
+        np.r_[0.0, 0.5 * ((r.F - r.F_floor)[1:] + (r.F - r.F_floor)[:-1]) * np.diff(r.t)]
+    )
+    ok = response_report.series_check(r)
+    assert abs(ok["discrepancy"]) < 1e-12 and abs(ok["z"]) < 1e-3
+    r.P = r.P + 1e-7 * np.arange(len(r.P))  # a momentum record drifting off the forces
+    bad = response_report.series_check(r)
+    assert abs(bad["z"]) > 3 and bad["p"] < 1e-3
+
+
+def test_the_thesis_travel_is_sustained_and_censored():
+    s = (np.arange(50) + 0.5) * 0.02
+    rise = np.minimum(s / 0.4, 1.05)
+    assert response_report._sustained(s, rise) == pytest.approx(0.34, abs=0.021)
+    spike = np.where(np.isclose(s, 0.05), 1.2, 0.5)  # one noisy bin at 1: no sustained rise
+    assert response_report._sustained(s, spike) is None
+    v = response_report._small_n({0: 0.5, 1: 0.7})
+    assert v["mean"] == pytest.approx(0.6) and not np.isfinite(v["ci95"][0])
+
+
+def test_the_depth_verdict_tells_column_scaling_from_a_constant_mass():
+    """Per-bed masses of 4.5 +- 0.1 at covers 5, 11.25 and 17 (one bed there): the mass per
+    column falls (column scaling excluded), the mass's slope is consistent with 0."""
+    rng = np.random.default_rng(1)
+    rows = []
+    for c, n in ((5.0, 3), (11.25, 6), (17.0, 1)):
+        per = {b: 4.5 + rng.normal(0, 0.1) for b in range(n)}
+        rows.append(
+            dict(
+                cover_d=c,
+                overburden_column=0.75 * c * 0.2 / 0.5,
+                model_free={10.0: dict(per_bed=per)},
+            )
+        )
+    v = response_report._depth_verdict(rows, 10.0)
+    assert v["column_scaling_excluded"] and v["constant_mass"]["consistent"]
+    assert v["single_bed_covers"] == [17.0] and v["beds"] == 10
+    assert v["lines"]["constant"]["value"] == pytest.approx(4.5, abs=0.1)
+    assert v["welch"][0]["mass"]["n"] == [3, 6] and v["welch"][1]["mass"] is None
+
+
 # ------------------------------------------------------------------ end to end
 
 
@@ -370,9 +473,9 @@ def test_the_depth_and_convergence_analyses_run_on_the_tiny_study_s_own_runs(tin
             for b, x in mf["per_bed"].items():
                 assert ratio["per_bed"][b] == pytest.approx(x / col)
         assert row["chosen_law"]["model"] == chosen
-    for mag, v in d["verdict"].items():
-        assert v["constant_mass"]["chi2"] == pytest.approx(0.0, abs=1e-12)
-        assert v["constant_mass"]["consistent"]
+    for mag, v in d["verdict"].items():  # the same beds at both covers: slope 0
+        assert v["constant_mass"]["slope"] == pytest.approx(0.0, abs=1e-9)
+        assert v["constant_mass"]["consistent"] and v["welch"][0]["mass"]["difference"] == 0
     ramp_beds = list(fams[("ramps", None)].values()) if ("ramps", None) in fams else None
     std_beds = list(response_report.families(runs, fr)[("ramps", None)].values())
     std_refs = response_report._refs(std_beds, g, False)[0]

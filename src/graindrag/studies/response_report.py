@@ -420,7 +420,10 @@ def paired(diffs) -> dict:
     out = dict(ti, per_bed=per, t_stat=math.nan, p=math.nan, same_sign=0)
     n, se = ti["n"], ti["se"]
     if n >= 2 and np.isfinite(se):
-        ts = ti["mean"] / se if se > 0 else math.copysign(math.inf, ti["mean"] or 1.0)
+        if se > 0:
+            ts = ti["mean"] / se
+        else:  # identical differences: none, or one the beds all share exactly
+            ts = 0.0 if ti["mean"] == 0 else math.copysign(math.inf, ti["mean"])
         out["t_stat"] = float(ts)
         out["p"] = float(2 * stats.t.sf(abs(ts), n - 1)) if np.isfinite(ts) else 0.0
     if n:

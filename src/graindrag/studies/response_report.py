@@ -3435,12 +3435,12 @@ def _comoving_text(ar: dict) -> str:
     if not acc or not st:
         return ""
     m = [v["comoving_25_mass"]["mean"] for v in acc.values()]
-    lower = max(m) < min(st)
+    lower = float(np.mean(m)) < float(np.mean(st))
     return (
         f"While accelerating the co-moving mass is {min(m):.3g}-{max(m):.3g} phi rho_p V against "
         f"{min(st):.3g}-{max(st):.3g} in the steady references"
         + (
-            ", lower, yet the drag rises (the model-free mass is positive): fewer grains "
+            " (lower on average), yet the drag rises (the model-free mass is positive): fewer grains "
             "moving with the intruder, the thesis's argument, does not imply a lower drag."
             if lower
             else "."

@@ -52,6 +52,11 @@ class Engine(Protocol):
         """Add forces (k, 3) to the bodies ``ids``."""
         ...
 
+    def apply_holds(self, fresh: bool) -> None:
+        """Set the held components of the held bodies' forces (``set_holds``) to 0, and
+        keep what that took as each hold's force (``fresh``: of a new evaluation)."""
+        ...
+
     def set_bodies(self, ids, pos, vel) -> None:
         """Driven bodies at their prescribed unwrapped positions and velocities."""
         ...
@@ -70,6 +75,15 @@ class Engine(Protocol):
     def set_radius(self, particle_id: int, radius_m: float) -> None: ...
 
     def set_forces(self, f_by_id, tau_by_id) -> None: ...
+
+    def set_holds(self, ids, mask, hold=None) -> None:
+        """Bodies (by id) whose translation is held along the axes of ``mask`` (k, 3),
+        with each hold's force of now (``hold``, default 0)."""
+        ...
+
+    def hold_forces(self) -> tuple:
+        """The held bodies' ids and each hold's force (k, 3), N."""
+        ...
 
     def seed_history(self, h) -> None:
         """Give the listed contacts the springs of a ``state.ContactHistory``."""

@@ -240,6 +240,8 @@ class DragRecorder:
         # smaller radius, the engine's last force evaluation) and the intruder's largest
         # overlap with a grain (m): ``OVERLAP_PARTS``
         self.overlap_rows = []
+        # a free motion with held axes: per sample the force the hold supplies (3)
+        self.hold_rows = []
 
     def sample(self, sim: Simulation):
         t = sim.time_s - self.t0
@@ -312,6 +314,8 @@ class DragRecorder:
             self.overlap_rows.append(
                 [d["max_overlap_fraction"], intruder_overlap_m(sim, self.sc, k)]
             )
+            if any(m.held):
+                self.hold_rows.append(list(sim.hold_force_N[k]))
 
     def latest(self) -> dict | None:
         """The last sample by column name (``results.COLUMNS``), or None before the first."""
@@ -337,6 +341,8 @@ class DragRecorder:
             out["overlap_rows"] = np.array(self.overlap_rows, np.float64).reshape(
                 len(self.overlap_rows), len(OVERLAP_PARTS)
             )
+            if any(self.sc.motion.held):
+                out["hold_rows"] = np.array(self.hold_rows, np.float64).reshape(-1, 3)
             if self.crater0 is not None:
                 out["crater_initial"] = np.array(True)
                 out.update(
@@ -351,7 +357,14 @@ class DragRecorder:
         """The samples of a checkpoint (``arrays``); an older checkpoint's missing
         series stay empty (those samples are NaN in the results)."""
         self.rows = [list(r) for r in saved["rows"]]
-        for name in ("intruder_rows", "balance_rows", "free_rows", "sleep_rows", "overlap_rows"):
+        for name in (
+            "intruder_rows",
+            "balance_rows",
+            "free_rows",
+            "sleep_rows",
+            "overlap_rows",
+            "hold_rows",
+        ):
             if name in saved:
                 setattr(self, name, [list(r) for r in saved[name]])
         if "crater_initial" in saved:
@@ -370,6 +383,7 @@ class DragRecorder:
                 res.dataset,
                 np.array(self.overlap_rows, float).reshape(-1, len(OVERLAP_PARTS)),
             )
+            add_hold_series(res.dataset, self.sc, np.array(self.hold_rows, float).reshape(-1, 3))
         if self.weight is None:
             self.weight = sim.momentum_balance()["weight"]
         add_momentum_balance(
@@ -514,6 +528,30 @@ def add_free_series(ds, sc: Scenario, a: np.ndarray) -> None:
         )
 
 
+def add_hold_series(ds, sc: Scenario, a: np.ndarray) -> None:
+    """The force the hold supplies per sample (``motion.held_axes``; ``a[sample, xyz]``,
+    a resumed run's samples from before it kept them NaN) into ``ds`` as
+    ``hold_force_N``; nothing where no axis is held."""
+    held = sc.motion.held
+    if not any(held):
+        return
+    n = ds.sizes["time"]
+    full = np.full((n, 3), np.nan)
+    if a.shape[0]:
+        full[n - a.shape[0] :] = a
+    ds["hold_force_N"] = (
+        ("time", "xyz"),
+        full,
+        {
+            "units": "N",
+            "long_name": "the force the hold supplies to the intruder (motion.held_axes "
+            f"{', '.join(a for a, h in zip('xyz', held) if h)}): minus the net force on "
+            "the held components (contacts, weight, applied force), what a rod holding it "
+            "carries; 0 on the free axes; not in fx_N, the contact force",
+        },
+    )
+
+
 def crater_profile(sim: Simulation, sc: Scenario, centre) -> tuple:
     """The free surface around the impact point now (``surface_grid`` of the grains)."""
     grains = ~sim.bodies_by_id
@@ -617,6 +655,12 @@ def free_report(sc: Scenario, rec: "DragRecorder", ended: str) -> dict:
         )
     if m.kind == "force":
         out.update(applied_force_N=list(m.applied_force_N), gravity=m.gravity_on_intruder)
+    if any(m.held):
+        hold = np.array(getattr(rec, "hold_rows", []), float).reshape(-1, 3)
+        out.update(
+            held_axes=list(m.held_axes),
+            mean_hold_force_N=np.nanmean(hold, axis=0).tolist() if len(hold) else None,
+        )
     if m.kind == "spring":
         ext = np.array(rec.free_rows, float).reshape(-1, len(FREE_PARTS))[:, 6]
         out.update(
@@ -647,8 +691,8 @@ def start_free_motion(
     """Release the intruder ``k`` (a run resumed after the release finds it free) at the
     start of a free motion, with its applied force: the constant force, or the spring to
     the puller (starting at x0 at time t0); its weight cancelled where
-    ``motion.intruder_gravity`` is false.  A free run keeps the crater's profile at the
-    release."""
+    ``motion.intruder_gravity`` is false; its translation held along
+    ``motion.held_axes``.  A free run keeps the crater's profile at the release."""
     m = sc.motion
     if sim.driven_by_id[k]:
         v0 = m.impact_velocity_m_per_s() * m.direction() if m.kind == "free" else None
@@ -674,6 +718,8 @@ def start_free_motion(
             return (free_load(sc, x[0], x0, t - t0) + cancel)[None]
 
         sim.apply_force([k], spring)
+    if any(m.held):  # after its applied force: a held component of it goes to the hold
+        sim.hold_axes([k], m.held_axes)
 
 
 def add_momentum_balance(ds, e, weight, b: np.ndarray, n_samples: int) -> None:

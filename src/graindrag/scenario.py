@@ -47,7 +47,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 import tomli_w
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from graindrag import __version__, kernels
 from graindrag import contact_models as CM
@@ -338,9 +338,11 @@ DEFAULT_MAX_TIME_S = 1.0  # free and force runs: the longest, unless max_time_s 
 DEFAULT_REST_SPEED_M_PER_S = 1e-3
 DEFAULT_REST_TIME_S = 5e-3
 # each kind-specific field of the free kinds, and the kinds that take it
+AXES = ("x", "y", "z")
 FREE_FIELDS = {
     "drop_height_m": ("free",),
     "hold_rotation": FREE_KINDS,
+    "held_axes": FREE_KINDS,
     "applied_force_N": ("force",),
     "intruder_gravity": ("force", "spring"),
     "spring_stiffness_N_per_m": ("spring",),
@@ -400,6 +402,15 @@ class MotionSpec(_Frozen):
         None,
         description="free, force, spring: hold the intruder's rotation (its spin "
         "stays 0; translation only); default false",
+    )
+    held_axes: tuple[str, ...] | None = Field(
+        None,
+        description="free, force, spring: the axes ('x', 'y', 'z') along which the "
+        "intruder's translation is held, as a rod holds a pulled sphere at its depth "
+        "(LAMMPS fix setforce 0 on those components): those components of its force are "
+        "set to 0 after all the others, so their velocity stays as at the release (0 for "
+        "force and spring) and their position fixed; what the hold supplies is recorded "
+        "as hold_force_N. Not along the motion's direction; default none",
     )
     applied_force_N: tuple[float, float, float] | None = Field(
         None,
@@ -528,6 +539,11 @@ class MotionSpec(_Frozen):
         description=("with steady_error_fraction: travel at least this far"),
     )
 
+    @field_validator("held_axes")
+    @classmethod
+    def _no_axes_held(cls, v):
+        return v or None  # none held: as if not given (the scenario's digest unchanged)
+
     @model_validator(mode="after")
     def _table(self):
         self._free_fields()
@@ -647,6 +663,33 @@ class MotionSpec(_Frozen):
                 )
         if self.kind == "free" and self.intruder_gravity is False:
             raise ConfigError("motion.intruder_gravity", False, "a free intruder falls")
+        self._held_axes()
+
+    def _held_axes(self):
+        """held_axes: known axis names, each once, none the motion goes along."""
+        held = self.held_axes
+        if not held:
+            return
+        for a in held:
+            if a not in AXES:
+                raise ConfigError(
+                    "motion.held_axes", list(held), f"unknown axis {a!r} (each 'x', 'y' or 'z')"
+                )
+            if held.count(a) > 1:
+                raise ConfigError("motion.held_axes", list(held), f"holds {a!r} twice")
+        e = self.direction()
+        along = [a for a in held if e[AXES.index(a)] != 0]
+        if along:
+            what = {
+                "free": "the intruder falls",
+                "force": "applied_force_N drives it",
+                "spring": "puller_velocity_m_per_s pulls it",
+            }[self.kind]
+            raise ConfigError(
+                "motion.held_axes",
+                list(held),
+                f"holds {along[0]!r}, along which {what} (the motion would be held)",
+            )
 
     @property
     def is_free(self) -> bool:
@@ -656,6 +699,12 @@ class MotionSpec(_Frozen):
     @property
     def holds_rotation(self) -> bool:
         return bool(self.hold_rotation)
+
+    @property
+    def held(self) -> tuple[bool, bool, bool]:
+        """Whether the intruder's translation is held along x, y, z (``held_axes``)."""
+        held = self.held_axes or ()
+        return tuple(a in held for a in AXES)
 
     @property
     def gravity_on_intruder(self) -> bool:

@@ -239,6 +239,8 @@ class Simulation:
         # the bodies that are not grains: the driven ones, and those released since
         self._bodies = state.driven.copy()
         self._held = np.zeros(n, bool)  # released bodies whose rotation is held
+        # released bodies whose translation is held along x, y, z (hold_axes)
+        self._held_axes = np.zeros((n, 3), bool)
         # applied forces (apply_force): (ids, force(t, x, v) or a constant (k, 3)), and the
         # total of them that the engine's f holds now, by body id
         self.loads = []
@@ -593,6 +595,58 @@ class Simulation:
             if np.any(delta != 0.0):
                 self.engine.add_forces(np.array([i]), delta[None])
         self._applied = totals
+        self.engine.apply_holds(fresh=False)  # a held component of it goes to the hold
+
+    def hold_axes(self, particle_ids, axes):
+        """Hold released bodies' translation along ``axes`` (some of "x", "y", "z"; none:
+        free again), as a rod holds a pulled sphere at its depth: LAMMPS ``fix setforce``
+        0 on those components.  At every step, after the contacts, gravity, the gas and
+        the applied forces, each held component of the body's force is set to 0, so its
+        velocity component stays as it is (0 for a body released at rest) and, under
+        either integrator, its position component fixed; what that took is the force the
+        hold supplies, :attr:`hold_force_N` (minus the net force on the held components,
+        what the rod carries).  The force of now is held at once (the next step's first
+        half kick uses it); apply forces before or after, either way."""
+        ids = self._ids(particle_ids)
+        if np.any(self._driven[ids]) or not np.all(self._bodies[ids]):
+            raise ConfigError(
+                "particle_ids",
+                ids.tolist(),
+                "only released bodies can be held along axes (release them first)",
+            )
+        names = list(axes)
+        bad = [a for a in names if a not in ("x", "y", "z")]
+        if bad or len(set(names)) != len(names):
+            raise ConfigError("axes", names, "must be distinct axes of 'x', 'y', 'z'")
+        held_ids, hold = self.engine.hold_forces()
+        if held_ids.size:  # the old holds undone: f as it was before them
+            self.engine.add_forces(held_ids, -hold)
+        self._held_axes[ids] = [[a in names for a in "xyz"]] * ids.size
+        self._set_holds()
+        self.engine.apply_holds(fresh=False)
+
+    def _set_holds(self, hold_by_id=None):
+        """Give the engine the held bodies and their axes (the holds' forces of now from
+        ``hold_by_id`` (n, 3), else 0)."""
+        ids = np.flatnonzero(self._held_axes.any(axis=1))
+        hold = None if hold_by_id is None else np.asarray(hold_by_id, np.float64)[ids]
+        self.engine.set_holds(ids, self._held_axes[ids], hold)
+
+    @property
+    def held_axes_by_id(self):
+        """Whether each particle's translation is held along x, y, z (n, 3; a copy)."""
+        return self._held_axes.copy()
+
+    @property
+    def hold_force_N(self):
+        """The force each hold (:meth:`hold_axes`) supplies now, by particle id (n, 3):
+        minus the net force on the held components at the last evaluation (what a rod
+        holding the body carries), 0 on the free components and the bodies not held."""
+        out = np.zeros((self.n, 3))
+        ids, hold = self.engine.hold_forces()
+        if ids.size:
+            out[ids] = hold
+        return out
 
     def _ids(self, particle_ids):
         ids = np.atleast_1d(np.asarray(particle_ids, dtype=np.int64))
@@ -677,16 +731,19 @@ class Simulation:
         if self.gas is not None:
             engine.add_gas_forces(self.gas, self._gas_grid, self.gas.velocity_at(self.time_s))
         self._add_loads(self.time_s)
+        engine.apply_holds(fresh=True)
 
-    def _refree(self):
-        """Give the engine the released bodies' inverse masses and inertias (after a
-        restore: the engine was built from the state's ``driven``)."""
+    def _refree(self, hold_by_id=None):
+        """Give the engine the released bodies' inverse masses and inertias, and the
+        holds with their forces (``hold_by_id``) (after a restore: the engine was built
+        from the state's ``driven``)."""
         ids = np.flatnonzero(self._bodies & ~self._driven)
         if ids.size:
             m, r = self._mass[ids], self.radius_m[ids]
             self.engine.set_free(
                 ids, 1.0 / m, np.where(self._held[ids], 0.0, 1.0 / (0.4 * m * r**2))
             )
+        self._set_holds(hold_by_id)
 
     @property
     def bodies_by_id(self):
@@ -708,11 +765,13 @@ class Simulation:
         (``row``: its :meth:`particle` of now, if read already)."""
         i = int(particle_id)
         row = self.engine.particle(i) if row is None else row
-        f = np.array(row["force_N"], np.float64)
+        f = np.array(row["force_N"], np.float64)  # held components: with the hold's force
         if not self._driven[i]:
             f -= self._mass[i] * self.gravity
         if i in self._applied:
             f -= self._applied[i]
+        if self._held_axes[i].any():
+            f -= self.hold_force_N[i]
         if self.gas is not None and not self._driven[i]:
             f -= self.gas_force_N[i]
         return f
@@ -732,6 +791,7 @@ class Simulation:
             engine.add_gas_forces(self.gas, self._gas_grid, self.gas.velocity_at(t_f))
         if self.loads:
             self._add_loads(t_f)
+        engine.apply_holds(fresh=True)  # after every other force (held: none)
         sleeping = self._sleep is not None
         if sleeping:  # a vibrated floor or a gas flow drives every grain: none sleeps
             driven_all = self.floor_motion is not None or self.gas is not None
@@ -813,6 +873,8 @@ class Simulation:
             portable_driven=self._driven.copy(),
             portable_bodies=self._bodies.copy(),
             portable_held_rotation=self._held.copy(),
+            portable_held_axes=self._held_axes.copy(),
+            portable_hold_force_N=self.hold_force_N,
             portable_applied_ids=np.array(applied, np.int64),
             portable_applied_force_N=np.array(
                 [self._applied[i] for i in applied], np.float64
@@ -861,6 +923,8 @@ class Simulation:
             self._driven = np.array(saved["portable_driven"], bool)
             self._bodies = np.array(saved["portable_bodies"], bool)
             self._held = np.array(saved["portable_held_rotation"], bool)
+            if "portable_held_axes" in saved:  # (a checkpoint from before holds: none)
+                self._held_axes = np.array(saved["portable_held_axes"], bool)
             self._applied = {
                 int(i): np.array(f, np.float64)
                 for i, f in zip(saved["portable_applied_ids"], saved["portable_applied_force_N"])
@@ -871,9 +935,10 @@ class Simulation:
             if "sleep_thresholds" in saved and self.device == "cpu"
             else None
         )
+        hold = saved.get("portable_hold_force_N")
         if exact and device == self.device and self.engine.has_exact(saved):
             self.engine.restore_exact(saved)
-            self._refree()
+            self._refree(hold)
             return
         if fmt is None:
             raise CorruptFile(
@@ -909,7 +974,7 @@ class Simulation:
                     np.ascontiguousarray(np.asarray(saved[f"portable_integrator_{k}"])[:, ids]),
                 )
             integ.head, integ.steps_done = (int(c) for c in saved["portable_integrator_counters"])
-        self._refree()
+        self._refree(hold)
         if self._sleep is not None and self.device == "cpu":  # frozen sums made anew
             engine.set_sleep(
                 self._sleep,
@@ -1011,6 +1076,10 @@ class Simulation:
         integrated = body & (h.inv_mass > 0)  # released: gravity on them
         loads = np.zeros(3)
         for i, f in self._applied.items():
+            if is_body[i]:
+                loads = loads + f
+        held_ids, hold = self.engine.hold_forces()  # the holds' forces are loads too
+        for i, f in zip(held_ids.tolist(), hold):
             if is_body[i]:
                 loads = loads + f
         arrays = (h.mass, h.v, h.f, floor_all, gas)

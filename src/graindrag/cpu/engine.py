@@ -113,6 +113,7 @@ class CpuEngine:
         n = state.n
         self.n = n
         self.__dict__.update(particle_arrays(state))
+        self.set_holds([], np.zeros((0, 3)))  # no translation held (set_holds)
         self.large = np.asarray(large, bool).copy()
         self._uniform = uniform_species(self.species, self.large)
         self.nthreads = numba.get_num_threads()
@@ -347,6 +348,31 @@ class CpuEngine:
     def add_forces(self, ids, forces):
         """Add forces (k, 3) to the bodies ``ids`` (applied forces, after the contacts)."""
         self.f[self.index_of()[np.asarray(ids, np.int64)]] += forces
+
+    def set_holds(self, ids, mask, hold=None):
+        """Bodies (by id) whose translation is held along the axes of ``mask`` (k, 3)
+        (LAMMPS ``fix setforce`` 0 on those components), with the force each hold
+        supplies now (``hold`` (k, 3), default 0); no ids: none held."""
+        self.hold_ids = np.asarray(ids, np.int64).reshape(-1)
+        self.hold_mask = np.asarray(mask, bool).reshape(-1, 3)
+        k = self.hold_ids.size
+        self.hold = np.zeros((k, 3)) if hold is None else np.array(hold, np.float64).reshape(k, 3)
+
+    def apply_holds(self, fresh: bool):
+        """Set the held components of the held bodies' forces to 0 and keep what that
+        took as the hold's force: -f of a new evaluation (``fresh``), or less the -f of a
+        force added since."""
+        if not self.hold_ids.size:
+            return
+        k = self.index_of()[self.hold_ids]
+        f = self.f[k]
+        took = np.where(self.hold_mask, f, 0.0)
+        self.hold = np.where(self.hold_mask, -f if fresh else self.hold - f, 0.0)
+        self.f[k] = f - took
+
+    def hold_forces(self):
+        """The held bodies' ids and the force each hold supplies now (k, 3), N."""
+        return self.hold_ids.copy(), self.hold.copy()
 
     def set_radius(self, particle_id: int, radius_m: float):
         self.radius[int(self.index_of()[particle_id])] = float(radius_m)

@@ -122,6 +122,7 @@ class CudaEngine:
         self.n = state.n
         # host copies (index = id), brought up to date from the device when read
         self.__dict__.update(particle_arrays(state))
+        self.hold_ids, self.hold_mask = np.zeros(0, np.int64), np.zeros((0, 3), bool)
         self.large = np.asarray(large, bool).copy()
         self.rmax_small = rmax_small
         self.skin = sim.skin
@@ -247,6 +248,38 @@ class CudaEngine:
                 self.dev["f"], int(i), float(f[0]), float(f[1]), float(f[2])
             )
         self._host_stale = True
+
+    def set_holds(self, ids, mask, hold=None):
+        """Bodies (by id = index) whose translation is held along the axes of ``mask``
+        (k, 3), with the force each hold supplies now (``hold`` (k, 3), default 0), kept
+        on the device; no ids: none held."""
+        self.hold_ids = np.asarray(ids, np.int64).reshape(-1)
+        self.hold_mask = np.asarray(mask, bool).reshape(-1, 3)
+        k = self.hold_ids.size
+        h = np.zeros((max(k, 1), 3))
+        if hold is not None and k:
+            h[:k] = np.asarray(hold, np.float64).reshape(k, 3)
+        self.dev["hold"] = self._cuda.to_device(h)
+
+    def apply_holds(self, fresh: bool):
+        """The held components of the held bodies' forces set to 0 on the device, what
+        that took kept as the hold's force (``kernels.cuda.k_hold_body_axes``): no copy,
+        no synchronisation."""
+        if not self.hold_ids.size:
+            return
+        from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
+
+        for q, (i, m) in enumerate(zip(self.hold_ids.tolist(), self.hold_mask.tolist())):
+            kernels.k_hold_body_axes[1, 3](
+                self.dev["f"], int(i), q, int(m[0]), int(m[1]), int(m[2]), int(fresh), self.dev["hold"]
+            )
+        self._host_stale = True
+
+    def hold_forces(self):
+        """The held bodies' ids and the force each hold supplies now (k, 3), N (one copy)."""
+        k = self.hold_ids.size
+        h = self.dev["hold"].copy_to_host()[:k] if k else np.zeros((0, 3))
+        return self.hold_ids.copy(), np.asarray(h, np.float64)
 
     def set_forces(self, f_by_id, tau_by_id):
         """The forces and torques of the last step (by id), as a continued run needs."""

@@ -627,6 +627,24 @@ def k_add_body_force(f, i, fx, fy, fz):
 
 
 @cuda.jit
+def k_hold_body_axes(f, i, q, hx, hy, hz, fresh, hold):
+    """Body i's translation held along the axes flagged (hx, hy, hz = 1), as LAMMPS
+    ``fix setforce`` 0 on those components: each held component of its force is set to
+    0, and what that took is the hold's force, kept in ``hold[q]``: -f (``fresh``, the
+    forces of a new evaluation) or less -f (a force added since).  No copy, no
+    synchronisation."""
+    d = cuda.grid(1)
+    if d < 3:
+        held = hx if d == 0 else (hy if d == 1 else hz)
+        if held != 0:
+            if fresh != 0:
+                hold[q, d] = -f[i, d]
+            else:
+                hold[q, d] -= f[i, d]
+            f[i, d] = 0.0
+
+
+@cuda.jit
 def k_set_rows(x, v, image, idx, posvel, lx, lz):
     """Many prescribed bodies: posvel[q] = (position, velocity) of body idx[q]."""
     q = cuda.grid(1)

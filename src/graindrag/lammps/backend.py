@@ -22,9 +22,11 @@ A motion the intruder's dynamics decide (``motion.is_free``: free, force, spring
 in two ``run`` commands: the settle with the intruder held (in no integrating fix), then
 its release: ``velocity ... set`` (a drop's speed at the surface), ``fix nve/sphere``
 (``fix nve`` with ``hold_rotation``), its own ``fix gravity`` (unless
-``intruder_gravity`` is false), its own ``fix wall/gran`` (the floor), and ``fix
+``intruder_gravity`` is false), its own ``fix wall/gran`` (the floor), ``fix
 addforce``, constant (force) or of equal-style variables k (p(t) - xcm) of the puller's
-position (spring).  The second run's set-up evaluates the forces again at the
+position (spring), and with ``motion.held_axes`` a last ``fix setforce`` (0.0 on the held
+components, NULL on the others; its vector, the force before it zeroed them, recorded:
+minus the hold's force).  The second run's set-up evaluates the forces again at the
 release, as ``Simulation.release`` does.  The intruder's unwrapped position, velocity
 and spin are recorded; the contact force is LAMMPS's total force on it less its weight
 and the applied force.  The deck runs ``max_time_s`` (a spring: the puller's travel)
@@ -58,6 +60,7 @@ from graindrag.experiment import (
     FREE_PARTS,
     add_crater,
     add_free_series,
+    add_hold_series,
     add_intruder_series,
     free_load,
     free_report,
@@ -76,6 +79,7 @@ from graindrag.state import minimum_image
 G = STANDARD_GRAVITY_M_PER_S2
 RECORD_FILE = "record.txt"
 INTRUDERS_FILE = "intruders.txt"  # several intruders: each one's force
+HOLD_FILE = "hold.txt"  # held axes: the intruder's force before fix setforce zeroed it
 FINAL_DUMP = "final.dump"
 RELEASE_DUMP = "release.dump"  # a free motion: every atom at the release
 
@@ -365,6 +369,7 @@ def prepare(sc: Scenario, workdir, ranks: int = 1, bed_progress=None) -> dict:
             f"run {n_settle}",
             f"write_dump all custom {RELEASE_DUMP} {dump}",
             *release_commands(sc, sim, centre),
+            *hold_record(sc, rec_every, start),
             f"run {n_motion}",
         ]
     else:
@@ -439,7 +444,22 @@ def release_commands(sc: Scenario, sim: Simulation, centre) -> list[str]:
                 f"variable fs{ax} equal {_num(k)}*(v_p{ax}-xcm(driven,{ax}))",
             ]
         cmds.append("fix push driven addforce v_fsx v_fsy v_fsz")
+    if any(m.held):  # the last of the post_force fixes: it sees every other force
+        comps = " ".join("0.0" if h else "NULL" for h in m.held)
+        cmds.append(f"fix hold driven setforce {comps}")
     return cmds
+
+
+def hold_record(sc: Scenario, every: int, start: int) -> list[str]:
+    """Held axes: ``fix setforce``'s vector (the intruder's force before it zeroed the
+    held components) every ``every`` steps from the motion's ``start``, at full
+    precision (defined after the fix, which ``release_commands`` defines)."""
+    if not any(sc.motion.held):
+        return []
+    return [
+        f"fix rech all ave/time {every} 1 {every} f_hold[1] f_hold[2] f_hold[3] "
+        f'start {start} file {HOLD_FILE} format " %.17g"'
+    ]
 
 
 def _intruder_wall(sim: Simulation) -> str:
@@ -536,18 +556,25 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     x0 = np.array(meta["centre_m"])
     m = sc.motion
     rows, free_rows = [], []
+    held = np.array(m.held if m.is_free else (False,) * 3)
+    if held.any():  # fix setforce's force before it zeroed them: -(the hold's force)
+        rec_h = _read_record(workdir / HOLD_FILE)
+        rec_h = rec_h[_sampled(rec_h, start, sc, meta["n_motion"])]
+        hold_rows = np.where(held, -rec_h[:, 1:4], 0.0)
     weight = (
         meta.get("intruder_mass_kg", 0.0) * np.array(meta.get("gravity_m_per_s2", 0.0))
         if m.is_free and m.gravity_on_intruder
         else np.zeros(3)
     )
-    for r in rec:
+    for j, r in enumerate(rec):
         t = r[0] * dt
         acc = 0.0 if m.is_free else m.acceleration(t)
         f, tq = r[1:4], r[4:7]
         if m.is_free:  # recorded: its unwrapped position, velocity, spin
             x, vel, w = r[11:14], r[14:17], r[17:20]
             applied = free_load(sc, x, x0, t)
+            if held.any():  # LAMMPS's force holds 0 there: with the hold's force
+                f = f - hold_rows[j]
             f = f - weight - applied  # the contact force
             v, s = float(vel @ e), float((x - x0) @ e)
             ext = float((spring_point(sc, x0, t) - x) @ e) if m.kind == "spring" else math.nan
@@ -581,7 +608,11 @@ def collect(workdir, sc: Scenario | None = None) -> Results:
     if m.is_free:
         free_rows = np.array(free_rows, float).reshape(-1, len(FREE_PARTS))
         add_free_series(res.dataset, sc, free_rows)
-        report = free_report(sc, SimpleNamespace(rows=rows, free_rows=free_rows), "time")
+        hold_rows = hold_rows if held.any() else np.zeros((0, 3))
+        add_hold_series(res.dataset, sc, hold_rows)
+        report = free_report(
+            sc, SimpleNamespace(rows=rows, free_rows=free_rows, hold_rows=hold_rows), "time"
+        )
         res.dataset.attrs["run_report"] = json.dumps(dict(free=report), default=float)
     if sc.companions:
         rec_i = _read_record(workdir / INTRUDERS_FILE)

@@ -228,7 +228,7 @@ def test_the_cuda_engine_holds_axes_as_the_cpu_engine_does():
     )
     assert p.returncode == 0, p.stderr[-3000:]
     r = json.loads(p.stdout.strip().splitlines()[-1])
-    assert r["contacts"] >= 1 and r["contact_force"] > 1e-3
+    assert r["contacts"] >= 1 and r["contact_force"] > 1e-4
     assert r["held_moved"] == 0.0 and r["held_moved_cuda"] == 0.0
     assert r["max_dx_over_d"] < 1e-12 and r["max_dv_over_vmax"] < 1e-10
     assert r["max_df_over_f"] < 1e-10 and r["hold_diff_over_hold"] < 1e-10

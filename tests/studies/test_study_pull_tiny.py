@@ -198,14 +198,17 @@ def test_the_history_as_segments_reproduces_the_response_models_on_a_ramp():
             assert got == pytest.approx(want[i], rel=1e-9, abs=1e-12), (model, i)
 
 
-def test_the_plan_cancels_the_weight_holds_the_rotation_and_shares_one_settle():
+def test_the_plan_holds_the_depth_and_the_rotation_and_shares_one_settle():
     runs = registry.runs("pull", "standard")
     kinds = {r.scenario.motion.kind for r in runs}
     assert kinds == {"force", "spring"}
     assert len(runs) == 3 * (5 + 3)
     for r in runs:
         m = r.scenario.motion
-        assert m.intruder_gravity is False and m.hold_rotation is True
+        # held in y and z (a rod), its weight on the rod (gravity on: held in y it
+        # does not change the motion)
+        assert m.held_axes == ("y", "z") and m.held == (False, True, True)
+        assert m.hold_rotation is True and m.gravity_on_intruder
         assert r.scenario.bed.length_x_m == pytest.approx(45 * r.scenario.grains.diameter_m)
         assert r.scenario.intruder.depth_m == pytest.approx(
             11.25 * r.scenario.grains.diameter_m + 0.5 * r.scenario.intruder.diameter_m
@@ -247,8 +250,13 @@ def test_pull_study_at_tiny_scale_writes_its_summary_and_figures(
         flagged = [x for x in term["not_steady"] if x["force_mpg"] == row["force_mpg"]]
         assert (row["steady_beds"] == 0) == bool(flagged)
         assert (row["measured_froude"]["mean"] is None) == bool(flagged)
-        # the weight cancelled, the rotation held: pushed along +x it moves forwards
+        # held in y and z, the rotation held: pushed along +x it moves forwards at its
+        # depth (no drift), the bed's lift on it reported over its weight
         assert row["final_froude"][0] > 0.1
+        assert row["drift_max_d"] == [0.0]
+        lift = row["lift_over_weight"]
+        assert len(lift["each"]) == 1 and math.isfinite(lift["each"][0])
+    assert term["not_held"] == [] and s["stick_slip"]["not_held"] == []
     # twice the force, faster (0.012 s from rest in the shallow bed: Fr 1.2 and 2.5)
     assert term["rows"][1]["final_froude"][0] > 1.3 * term["rows"][0]["final_froude"][0]
     rp = s["response_prediction"]
@@ -263,9 +271,11 @@ def test_pull_study_at_tiny_scale_writes_its_summary_and_figures(
     assert [row["stiffness_N_per_m"] for row in ss] == [100.0]
     assert ss[0]["beds"] == 1 and ss[0]["slips"][0] >= 1
     assert ss[0]["drops"]["n"] == ss[0]["slips"][0]
+    assert math.isfinite(ss[0]["lift_over_weight"]["each"][0])
     html = (out / "report.html").read_text()
     assert "Terminal speed under a constant force" in html
     assert "stick-slip" in html and "is not the laws' standard" in html
+    assert "mean lift / weight" in html and "Depth not held" not in html
     for name in ("terminal_speed", "transients", "stick_slip"):
         assert (out / "figures" / f"{name}.png").exists()
     # a response study's chosen law (a made-up one): predicted beside no response

@@ -269,10 +269,10 @@ class CudaEngine:
             return
         from graindrag.kernels import cuda as kernels  # lazily: numba.cuda is optional
 
+        d = self.dev
         for q, (i, m) in enumerate(zip(self.hold_ids.tolist(), self.hold_mask.tolist())):
-            kernels.k_hold_body_axes[1, 3](
-                self.dev["f"], int(i), q, int(m[0]), int(m[1]), int(m[2]), int(fresh), self.dev["hold"]
-            )
+            hx, hy, hz = (int(c) for c in m)
+            kernels.k_hold_body_axes[1, 3](d["f"], int(i), q, hx, hy, hz, int(fresh), d["hold"])
         self._host_stale = True
 
     def hold_forces(self):

@@ -23,15 +23,19 @@ the prescribed-motion laws.
   al. 2001 (PRE 64, 031307).
 
 What "a pull at fixed depth" means here. A laboratory pull holds the intruder on a rod:
-the rod carries its weight and holds its rotation. Both runs cancel the intruder's
-weight (``intruder_gravity = false``) and hold its rotation (``hold_rotation``, as
-the prescribed runs, whose intruder does not spin); its depth is not constrained (no
-motion kind holds one coordinate): under a constant force the intruder is free
-vertically and the lift of the moving bed (the prescribed runs' vertical contact force
-is ~3 times the weight, ~360 m_p g at Fr 0.2-1 in the response study's runs) may raise
-it. The study reports each run's vertical drift and flags runs whose centre moved by
-more than ``DRIFT_FLAG_D`` d_p. A spring with a fixed puller height holds the depth by
-its own stiffness (k dy).
+the rod holds it at its depth and across the pull, carries its weight and the bed's
+lift, and holds its rotation. Both runs hold its translation in y and z
+(``motion.held_axes = ["y", "z"]``: LAMMPS ``fix setforce NULL 0.0 0.0``; it moves
+along x only, its depth exactly the release's) and its rotation (``hold_rotation``, as
+the prescribed runs, whose intruder does not spin). Gravity stays on the intruder:
+with y held it does not change the motion (the held component of its force is set to
+0 whatever it holds; the path along x is the same bit for bit with the weight
+cancelled), only what the rod carries. (Free vertically, a pushed intruder rose 0.24 -
+0.40 d_p in 12 ms in this study's first runs: the lift of the moving bed is ~3 times
+its weight.) The study reports the bed's mean lift on each run's intruder, the
+vertical contact force fy_N = m_i g - the hold's y force (``hold_force_N``), over the
+intruder's weight m_i g, and flags a run whose depth was not held (one recorded
+without held_axes).
 
 Scales: ``tiny`` (CI: two forces and one spring, each ~0.01 s, in the smoke-test bed
 shared by the tiny studies) and ``standard`` (the issue's: the standard bed 45 x 37.5
@@ -85,7 +89,6 @@ NAME = "pull"
 DOCS = Path(__file__).resolve().parents[3] / "docs" / "studies"
 ANSWER_SUMMARY = DOCS / "answer-standard" / "summary.json"
 RESPONSE_SUMMARY = DOCS / "response-standard" / "summary.json"
-DRIFT_FLAG_D = 1.0  # a run whose centre rose or sank by more than this (d_p) is flagged
 STEADY_TARGET = 0.05  # the terminal speed's batch-means error over its mean, at most
 SLIP_SIGMAS = 5.0  # a slip: a fall beyond this many sigmas of a two-sample difference
 GRID_STEPS = 400  # the response integration's time steps over the compared window
@@ -134,8 +137,8 @@ SCALES = {
 def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
     """Per replica one bed (the scale's bed rules, seed = replica) settled around the
     intruder once for every run (to 10 % of the puller's speed); a constant-force run
-    per force and a spring run per stiffness, each with the intruder's weight cancelled
-    and its rotation held."""
+    per force and a spring run per stiffness, each held at its depth and across the pull
+    (y and z) with its rotation held, its weight on the rod."""
     sc = scale_of(SCALES, scale_name, NAME)
     rules = bed_rules(scale_name, NAME)
     tiny = preset("tiny")
@@ -151,7 +154,7 @@ def runs(scale_name: str, replicas: int | None = None) -> list[Run]:
             output={"record_every_steps": sc.record_every_steps}
         )
         room = base.bed.length_x_m - 2 * D
-        held = {"intruder_gravity": False, "hold_rotation": True}
+        held = {"hold_rotation": True, "held_axes": ["y", "z"]}
         info = dict(replica=rep, shape=rules.bed.describe())
         for f in sc.forces_mpg:
             s = base.with_changes(
@@ -415,14 +418,18 @@ def _series(ds, name):
 
 def motion_of(e) -> dict:
     """A free run's motion along the pull (+x) from its release: t (s from the first
-    sample), the travel s (m), v (m/s), Fr, the vertical drift of the centre (d_p), the
-    contact force along the pull (N) and the run report's ``free`` (how it ended)."""
+    sample), the travel s (m), v (m/s), Fr, the vertical drift of the centre (d_p: 0
+    where y is held), the contact force along the pull (N), the bed's lift on the
+    intruder over its weight (fy_N / (m_i g)), whether its depth was held
+    (``hold_force_N`` recorded) and the run report's ``free`` (how it ended)."""
     ds, sc = e.ds, e.scenario
     t = _series(ds, "time")
     s = _series(ds, "displacement_m")
     v = _series(ds, "vx_m_per_s")
     y = _series(ds, "y_m")
     return dict(
+        lift_over_weight=_series(ds, "fy_N") / _intruder_weight_N(e),
+        held=bool(sc.motion.held[1]) and "hold_force_N" in ds,
         t=t - t[0] if len(t) else t,
         s=s - s[0] if len(s) else s,
         v=v,
@@ -575,6 +582,34 @@ def _m_p_g(e) -> float:
     return e.scenario.grain_mass_kg * G
 
 
+def _intruder_weight_N(e) -> float:
+    """m_i g of the run's intruder."""
+    sc = e.scenario
+    return sc.intruder.density_kg_per_m3 * math.pi / 6 * sc.intruder.diameter_m**3 * G
+
+
+def _lift(each) -> dict:
+    """The beds' mean lift over the intruder's weight (each run's mean over its samples),
+    with its 95 % t interval over beds, and each bed's."""
+    per = [float(np.nanmean(x["motion"]["lift_over_weight"])) for x in each]
+    return dict(response_report.t_interval(per), each=per)
+
+
+def _not_held(variant, key, each) -> list:
+    """The runs whose depth was not held (recorded without held_axes: their centre free
+    to rise or sink), with their largest vertical drift (d_p)."""
+    return [
+        dict(
+            {key[0]: key[1]},
+            replica=x["replica"],
+            drift_d=float(np.nanmax(np.abs(x["motion"]["drift_d"]))),
+            variant=variant,
+        )
+        for x in each
+        if not x["motion"]["held"]
+    ]
+
+
 def _phi(entries) -> float:
     vals = [(run_report(e).get("bed") or {}).get("packing_fraction_bulk") for e in entries]
     vals = [v for v in vals if v]
@@ -584,12 +619,13 @@ def _phi(entries) -> float:
 def terminal_part(folder: StudyFolder, law: dict | None) -> dict | None:
     """Per force: the measured terminal Fr (mean over the steady beds, 95 % t interval)
     against the law's (its root, 95 % interval from the law's error), the steady runs'
-    mean contact force over the force (-1 at a terminal speed), the vertical drift; the
-    runs not steady (flagged, left out)."""
+    mean contact force over the force (-1 at a terminal speed), the bed's mean lift over
+    the intruder's weight; the runs not steady (flagged, left out) and those whose depth
+    was not held (flagged)."""
     es = uniq(folder.select(study=NAME, variant="force"))
     if not es:
         return None
-    rows, flagged, drifted = [], [], []
+    rows, flagged, not_held = [], [], []
     for f_mpg in sorted({e.params["force_mpg"] for e in es}):
         mine = sorted(
             (e for e in es if e.params["force_mpg"] == f_mpg), key=lambda e: e.params["replica"]
@@ -598,7 +634,6 @@ def terminal_part(folder: StudyFolder, law: dict | None) -> dict | None:
         for e in mine:
             m = motion_of(e)
             ts = terminal_speed(m["t"], m["v"], m["fr"])
-            drift = float(np.nanmax(np.abs(m["drift_d"]))) if len(m["drift_d"]) else math.nan
             ended = m["free"].get("ended")
             each.append(dict(replica=e.params["replica"], motion=m, terminal=ts, key=e.key))
             if ts["steady"]:
@@ -615,8 +650,7 @@ def terminal_part(folder: StudyFolder, law: dict | None) -> dict | None:
                         mser_inside=ts.get("mser_inside"),
                     )
                 )
-            if drift > DRIFT_FLAG_D:
-                drifted.append(dict(force_mpg=f_mpg, replica=e.params["replica"], drift_d=drift))
+        not_held += _not_held("force", ("force_mpg", f_mpg), each)
         sc0 = mine[0].scenario
         meas = response_report.t_interval(frs)
         pred = (
@@ -645,6 +679,7 @@ def terminal_part(folder: StudyFolder, law: dict | None) -> dict | None:
                 steady_beds=len(frs),
                 beds=len(mine),
                 contact_over_force=response_report.t_interval(balance),
+                lift_over_weight=_lift(each),
                 drift_max_d=[float(np.nanmax(np.abs(x["motion"]["drift_d"]))) for x in each],
                 final_froude=[float(x["motion"]["fr"][-1]) for x in each],
                 _each=each,
@@ -653,14 +688,17 @@ def terminal_part(folder: StudyFolder, law: dict | None) -> dict | None:
     return dict(
         rows=rows,
         not_steady=flagged,
-        drifted=drifted,
+        not_held=not_held,
         rule=(
             "terminal Fr: the mean of Fr(t) after its MSER-5 start, kept where that "
             "start lies inside its search range and the batch-means error is below "
             f"{100 * STEADY_TARGET:g} % of the mean (else flagged and left out); 95 % "
             "t intervals over the steady beds. The law's: the Fr where the answer "
             "study's ensemble F*_steady(Fr) (linear in log Fr) rises through F*, its "
-            "interval the roots at F* -+ 1.96 se of the law"
+            "interval the roots at F* -+ 1.96 se of the law. The lift: the bed's vertical "
+            "force on the intruder (fy_N; the rod carries it and the weight: hold_force_N y "
+            "= m_i g - fy_N), each run's mean over its samples, over m_i g; 95 % t "
+            "intervals over beds"
         ),
     )
 
@@ -831,7 +869,7 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
     es = uniq(folder.select(study=NAME, variant="spring"))
     if not es:
         return None
-    rows = []
+    rows, not_held = [], []
     for k in sorted({e.params["stiffness_N_per_m"] for e in es}):
         mine = sorted(
             (e for e in es if e.params["stiffness_N_per_m"] == k), key=lambda e: e.params["replica"]
@@ -854,6 +892,7 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
             each.append(
                 dict(
                     replica=e.params["replica"],
+                    motion=motion_of(e),
                     t=t,
                     f=f,
                     stick_slip=ss,
@@ -880,9 +919,11 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
                 mean_force_mpg=[x["mean_force_mpg"] for x in each],
                 law_mpg=float(law["law"](fr_p)) if law else math.nan,
                 mean_over_law=response_report.t_interval(ratios),
+                lift_over_weight=_lift(each),
                 _each=each,
             )
         )
+        not_held += _not_held("spring", ("stiffness_N_per_m", k), each)
     plateau = None
     if law:
         f = np.array([x for x, r in zip(law["fstar"], law["froude"]) if r <= 0.3])
@@ -890,6 +931,7 @@ def stick_slip_part(folder: StudyFolder, law: dict | None) -> dict | None:
             plateau = dict(froude=[min(law["froude"]), 0.3], spread=float(np.ptp(f) / f.mean()))
     return dict(
         rows=rows,
+        not_held=not_held,
         law_plateau=plateau,
         albert=albert_comparison(rows),
         rule=(
@@ -1200,7 +1242,7 @@ def terminal_section(s) -> tuple[str, list, list]:
                 ],
                 f"{r['steady_beds']} / {r['beds']}",
                 _ci(r["contact_over_force"]),
-                _f(max(r["drift_max_d"]), ".2f"),
+                _ci(r["lift_over_weight"], ".2f"),
             ]
         )
     ok = [r for r in term["rows"] if r["within_intervals"] is not None]
@@ -1232,16 +1274,7 @@ def terminal_section(s) -> tuple[str, list, list]:
             )
             + ".</p>"
         )
-    if term["drifted"]:
-        flag += (
-            f"<p class='bad'>Vertical drift beyond {DRIFT_FLAG_D:g} d_p (the depth is not "
-            "held): "
-            + "; ".join(
-                f"F* = {x['force_mpg']:g}, bed {x['replica']}: {x['drift_d']:.2f} d_p"
-                for x in term["drifted"]
-            )
-            + ".</p>"
-        )
+    flag += _not_held_html(term.get("not_held"), "F* = {force_mpg:g}")
     html = (
         f"<p>{escape(term['rule'])}.</p>"
         + report.table(
@@ -1253,13 +1286,26 @@ def terminal_section(s) -> tuple[str, list, list]:
                 "intervals overlap",
                 "steady beds",
                 "mean contact force / F",
-                "largest vertical drift (d_p)",
+                "mean lift / weight, 95 %",
             ],
             rows,
         )
         + flag
     )
     return html, lead, bad
+
+
+def _not_held_html(rows, label) -> str:
+    if not rows:
+        return ""
+    return (
+        "<p class='bad'>Depth not held (recorded without motion.held_axes; their centre "
+        "free to rise): "
+        + "; ".join(
+            f"{label.format(**x)}, bed {x['replica']}: drift {x['drift_d']:.2f} d_p" for x in rows
+        )
+        + ".</p>"
+    )
 
 
 def response_section(s) -> tuple[str, list]:
@@ -1349,6 +1395,7 @@ def stick_slip_section(s) -> tuple[str, list]:
                 _f(d.get("exponential_ks_p"), ".2g"),
                 f"{_f(r['interval_cv'], '.2f')} ({r['character']})",
                 _ci(r["mean_over_law"]),
+                _ci(r["lift_over_weight"], ".2f"),
             ]
         )
     with_slips = [r for r in ss["rows"] if sum(r["slips"])]
@@ -1405,9 +1452,11 @@ def stick_slip_section(s) -> tuple[str, list]:
                 "exponential KS p",
                 "interval CV",
                 "mean force / steady law, 95 %",
+                "mean lift / weight, 95 %",
             ],
             rows,
         )
+        + _not_held_html(ss.get("not_held"), "k = {stiffness_N_per_m:g} N/m")
     )
     return html, lead
 
@@ -1434,9 +1483,11 @@ def page(s, folder: StudyFolder) -> Page:
             "analysis.</p>"
         )
     notes.append(
-        "<p>A pull at fixed depth: the intruder's weight cancelled (a rod carries it) and "
-        "its rotation held; its depth is free (the tables give each run's vertical "
-        "drift).</p>"
+        "<p>A pull at fixed depth: the intruder held in y and z (motion.held_axes, as a rod "
+        "holds it; it moves along x only, its depth the release's) and its rotation held; "
+        "the rod carries its weight and the bed's lift (the tables give the mean lift "
+        "over the intruder's weight; gravity on the intruder does not change a motion "
+        "held in y).</p>"
     )
     part.sections.append(dict(title="The laws and the pull", html="".join(notes)))
     if s["terminal_speed"]:

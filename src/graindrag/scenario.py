@@ -408,8 +408,8 @@ class MotionSpec(_Frozen):
         description="free, force, spring: the axes ('x', 'y', 'z') along which the "
         "intruder's translation is held, as a rod holds a pulled sphere at its depth "
         "(LAMMPS fix setforce 0 on those components): those components of its force are "
-        "set to 0 after all the others, so their velocity stays as at the release (0 for "
-        "force and spring) and their position fixed; what the hold supplies is recorded "
+        "set to 0 after all the others, so those of its velocity stay 0 (as at the "
+        "release) and those of its position fixed; what the hold supplies is recorded "
         "as hold_force_N. Not along the motion's direction; default none",
     )
     applied_force_N: tuple[float, float, float] | None = Field(

@@ -257,7 +257,8 @@ def test_pull_study_at_tiny_scale_writes_its_summary_and_figures(
         lift = row["lift_over_weight"]
         assert len(lift["each"]) == 1 and math.isfinite(lift["each"][0])
     assert term["not_held"] == [] and s["stick_slip"]["not_held"] == []
-    # twice the force, faster (0.012 s from rest in the shallow bed: Fr 1.2 and 2.5)
+    # twice the force, faster (0.012 s from rest in the shallow bed, held at its depth:
+    # Fr 0.87 and 2.0; free in y it rose and reached 1.2 and 2.5)
     assert term["rows"][1]["final_froude"][0] > 1.3 * term["rows"][0]["final_froude"][0]
     rp = s["response_prediction"]
     assert rp["available"] == pull.RESPONSE_SUMMARY.exists()

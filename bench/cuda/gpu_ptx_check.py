@@ -98,6 +98,7 @@ for real in (np.float64, np.float32):
         "k_set_body": (P, X, I32, 3, 0.1, 0.1, 0.1, 0.0, 0.0, 0.0, 1.0, 1.0),
         "k_set_rows": (P, X, I32, i64, a(2, 6), 1.0, 1.0),
         "k_add_body_force": (X, 3, 0.1, 0.2, 0.3),
+        "k_hold_body_axes": (X, 3, 0, 0, 1, 1, 1, P),
         "k_nonfinite": (P, X, i64),
         "k_count_faster": (X, 1.0, 0.0, 0.0, f1, -1, i64),
         "k_body_rows": (P, X, X, X, I32, 3, f1),

@@ -256,10 +256,11 @@ class CudaEngine:
         self.hold_ids = np.asarray(ids, np.int64).reshape(-1)
         self.hold_mask = np.asarray(mask, bool).reshape(-1, 3)
         k = self.hold_ids.size
-        h = np.zeros((max(k, 1), 3))
-        if hold is not None and k:
-            h[:k] = np.asarray(hold, np.float64).reshape(k, 3)
-        self.dev["hold"] = self._cuda.to_device(h)
+        if not k:
+            self.dev.pop("hold", None)
+            return
+        h = np.zeros((k, 3)) if hold is None else np.asarray(hold, np.float64).reshape(k, 3)
+        self.dev["hold"] = self._cuda.to_device(np.ascontiguousarray(h))
 
     def apply_holds(self, fresh: bool):
         """The held components of the held bodies' forces set to 0 on the device, what

@@ -210,6 +210,39 @@ def test_in_a_bed_a_held_depth_stays_constant_where_it_drifts_without_the_hold(c
     assert held.attrs["momentum_residual_worst"] < 1e-9
 
 
+@pytest.mark.slow
+def test_a_held_run_resumed_from_its_checkpoint_equals_the_uninterrupted_one(cache, tmp_path):
+    """A spring run held in y and z stopped after its 5th sample and resumed: its path,
+    its contact force and the hold's force as the uninterrupted run's, bit for bit (the
+    holds and their forces in the checkpoint, the recorded hold series too)."""
+    sc = quick(
+        kind="spring",
+        spring_stiffness_N_per_m=10.0,
+        puller_velocity_m_per_s=0.2,
+        travel_m=0.3 * D,
+        held_axes=["y", "z"],
+    ).with_changes(output={"checkpoint_every_s": 1e-9})
+    ref = experiment.run(sc).dataset
+
+    class Stop(Exception):
+        pass
+
+    def stop(sim, rec, moved, n):
+        if len(rec.rows) == 5:
+            raise Stop
+
+    path = tmp_path / "run.ckpt.npz"
+    with pytest.raises(Stop):
+        experiment.run(sc, checkpoint_path=path, progress=stop)
+    res = experiment.run(sc, checkpoint_path=path, resume=True).dataset
+    for name in ("x_m", "y_m", "z_m", "vx_m_per_s", "fx_N", "fy_N", "hold_force_N"):
+        np.testing.assert_array_equal(res[name].values, ref[name].values, err_msg=name)
+    assert np.all(res["y_m"].values == res["y_m"].values[0])
+    assert (
+        json.loads(res.attrs["run_report"])["free"] == json.loads(ref.attrs["run_report"])["free"]
+    )
+
+
 # -------------------------------------------------------------- the CUDA engine
 @pytest.mark.slow
 def test_the_cuda_engine_holds_axes_as_the_cpu_engine_does():

@@ -249,7 +249,7 @@ def drag_simulation(state_npz, froude: float, sleep: bool):
 
 
 CHILD_DRAG = r"""
-import json, sys, time, numba, numpy as np
+import hashlib, json, sys, time, numba, numpy as np
 from graindrag.benchmark import drag_simulation
 args = json.loads(sys.argv[1])
 sim = drag_simulation(args["state"], args["froude"], args["sleep"])
@@ -260,21 +260,34 @@ asleep = []
 t0 = time.perf_counter()
 chunk = max(1, args["steps"] // 20)
 done = 0
-busy = 0.0
+busy = cpu = 0.0
 while done < args["steps"]:
     c = min(chunk, args["steps"] - done)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     sim.run(c)
     busy += time.perf_counter() - t1
+    cpu += time.process_time() - c1  # (on a loaded machine: the time it ran, not waited)
     done += c
     asleep.append(sim.asleep_count / sim.n)
-print(json.dumps(dict(seconds=busy, n=sim.n, builds=sim.n_builds - b0,
+# the run's end state by id: two codes that ran the same run bit for bit give one digest
+end = hashlib.sha256()
+for a in (sim.position_m, sim.velocity_m_per_s, sim.omega_rad_per_s):
+    end.update(np.ascontiguousarray(a).tobytes())
+print(json.dumps(dict(seconds=busy, cpu_seconds=cpu, n=sim.n, builds=sim.n_builds - b0,
                       asleep_share=float(np.mean(asleep)), asleep_last=asleep[-1],
-                      threads=numba.get_num_threads())))
+                      asleep_shares=asleep, threads=numba.get_num_threads(),
+                      end_state_sha256=end.hexdigest())))
 """
 
 
-def run_graindrag_drag(state_npz, froude, steps, warmup, sleep):
+def run_graindrag_drag(state_npz, froude, steps, warmup, sleep, src=None):
+    """One drag run timed in a child process (``CHILD_DRAG``); ``src``: with the package
+    found there (another checkout's ``src``: its code on the same run) instead of this
+    one."""
+    env = None
+    if src is not None:
+        env = dict(os.environ, PYTHONPATH=str(Path(src).resolve()))
+        env.pop("NUMBA_CACHE_DIR", None)  # (that code's own kernels' cache)
     out = subprocess.run(
         [
             sys.executable,
@@ -287,6 +300,7 @@ def run_graindrag_drag(state_npz, froude, steps, warmup, sleep):
         check=True,
         capture_output=True,
         text=True,
+        env=env,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -308,23 +322,41 @@ def run_lammps_drag(state_npz, froude, steps, warmup, ranks, workdir):
 
 def drag_rows(args):
     """The drag-run case: for each Froude number, interleaved ``--repeats`` times, the
-    engine without sleep, with sleep, and LAMMPS with each of ``--ranks``."""
-    state = drag_state(args.out.parent, args.drag_seed, args.drag_scenario)
+    engine without sleep, with sleep, with sleep in the code of ``--drag-baseline-src``
+    (if given: another checkout on the same run, e.g. the last release's), and LAMMPS
+    with each of ``--ranks``."""
+    if args.drag_state is not None:
+        state = args.drag_state
+    else:
+        state = drag_state(args.out.parent, args.drag_seed, args.drag_scenario)
+    base = args.drag_baseline_src
     rows = []
     for fr in args.froude:
         with tempfile.TemporaryDirectory() as tmp:
             times = {
                 "graindrag": [],
                 "graindrag_sleep": [],
+                **({"graindrag_sleep_baseline": []} if base else {}),
                 **{f"lammps_{r}": [] for r in args.ranks},
             }
-            share = []
+            cpu = {k: [] for k in times if k.startswith("graindrag")}
+            share, share_base, same_run = [], [], []
             for _ in range(args.repeats):
                 g = run_graindrag_drag(state, fr, args.drag_steps, args.drag_warmup, False)
                 times["graindrag"].append(g["seconds"])
+                cpu["graindrag"].append(g["cpu_seconds"])
                 gs = run_graindrag_drag(state, fr, args.drag_steps, args.drag_warmup, True)
                 times["graindrag_sleep"].append(gs["seconds"])
+                cpu["graindrag_sleep"].append(gs["cpu_seconds"])
                 share.append(gs["asleep_share"])
+                if base:
+                    gb = run_graindrag_drag(
+                        state, fr, args.drag_steps, args.drag_warmup, True, src=base
+                    )
+                    times["graindrag_sleep_baseline"].append(gb["seconds"])
+                    cpu["graindrag_sleep_baseline"].append(gb["cpu_seconds"])
+                    share_base.append(gb["asleep_share"])
+                    same_run.append(gb["end_state_sha256"] == gs["end_state_sha256"])
                 for r in args.ranks:
                     times[f"lammps_{r}"].append(
                         run_lammps_drag(state, fr, args.drag_steps, args.drag_warmup, r, tmp)[
@@ -348,6 +380,30 @@ def drag_rows(args):
                 row[f"{name}_pstep_per_s"] = n * args.drag_steps / float(np.min(ts))
                 row[f"{name}_seconds"] = ts
             row["sleep_gain"] = row["graindrag_sleep_pstep_per_s"] / row["graindrag_pstep_per_s"]
+            # per CPU second of the process (what the wall time is on an idle machine;
+            # on a loaded one the steadier measure, see bench/README.md)
+            for name, ts in cpu.items():
+                row[f"{name}_cpu_seconds"] = ts
+                row[f"{name}_pstep_per_cpu_s"] = n * args.drag_steps / float(np.min(ts))
+            row["sleep_gain_cpu"] = (
+                row["graindrag_sleep_pstep_per_cpu_s"] / row["graindrag_pstep_per_cpu_s"]
+            )
+            row["asleep_shares_last_run"] = gs["asleep_shares"]
+            if base:
+                row["baseline_src"] = str(base)
+                row["baseline_asleep_share"] = share_base
+                row["baseline_sleep_gain"] = (
+                    row["graindrag_sleep_baseline_pstep_per_s"] / row["graindrag_pstep_per_s"]
+                )
+                row["sleep_vs_baseline_sleep"] = (
+                    row["graindrag_sleep_pstep_per_s"] / row["graindrag_sleep_baseline_pstep_per_s"]
+                )
+                row["sleep_vs_baseline_sleep_cpu"] = (
+                    row["graindrag_sleep_pstep_per_cpu_s"]
+                    / row["graindrag_sleep_baseline_pstep_per_cpu_s"]
+                )
+                # the end states' digests equal: both codes ran the same run bit for bit
+                row["baseline_same_run_bit_for_bit"] = same_run
             if 2 in args.ranks:
                 row["ratio_vs_lammps_2"] = (
                     row["graindrag_pstep_per_s"] / row["lammps_2_pstep_per_s"]
@@ -429,6 +485,21 @@ def main(argv=None):
         "grains falling asleep)",
     )
     ap.add_argument("--drag-seed", type=int, default=0, help="the standard bed's seed")
+    ap.add_argument(
+        "--drag-state",
+        type=Path,
+        default=None,
+        help="the drag case's state (an npz of drag_state; default: made from the "
+        "scenario and cached beside --out)",
+    )
+    ap.add_argument(
+        "--drag-baseline-src",
+        type=Path,
+        default=None,
+        help="also time the drag case with sleep in the code of this other checkout's "
+        "src folder (e.g. main's), interleaved, and say whether its run was the same "
+        "bit for bit",
+    )
     ap.add_argument(
         "--drag-scenario",
         type=Path,
@@ -595,6 +666,16 @@ def print_table(rows):
                 f"{r.get('ratio_vs_lammps_2', float('nan')):>6.2f} "
                 f"{r.get('sleep_ratio_vs_lammps_2', float('nan')):>7.2f}"
             )
+            if "baseline_src" in r:
+                print(
+                    f"{'':>8} {'baseline':>11} {'':>5} {'':>11} "
+                    f"{r['graindrag_sleep_baseline_pstep_per_s']:>11.3e} "
+                    f"{np.mean(r['baseline_asleep_share']):>6.2f} "
+                    f"{r['baseline_sleep_gain']:>5.2f}  (this code / the baseline's, both "
+                    f"with sleep: {r['sleep_vs_baseline_sleep']:.2f}, per CPU second "
+                    f"{r['sleep_vs_baseline_sleep_cpu']:.2f}; the same run bit for "
+                    f"bit: {all(r['baseline_same_run_bit_for_bit'])})"
+                )
     if not rows:
         return
     print(

@@ -13,12 +13,14 @@ wrapped by a timer of the process's CPU time (on a loaded machine the time it ra
 the time it waited: run it with one Numba thread), and what is left of the step is the
 Python between them (the engine's and the Simulation's glue: the motions, the checks,
 the list builds' NumPy).  Prints one JSON line: CPU ms a step in all and per part, the
-share asleep, the rows skipped and the pairs the pair loop computes at the end.
+share asleep, the rows skipped and the pairs the pair loop computes at the end, and a
+digest of the end state (two codes that ran the same run bit for bit print the same).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import time
 from collections import defaultdict
@@ -93,6 +95,10 @@ def main(argv=None):
         asleep = eng.asleep != 0
         out["pairs_live_share_at_end"] = float(np.mean(~(asleep[rows] & asleep[cols])))
         out["asleep_at_end"] = float(np.mean(asleep))
+    end = hashlib.sha256()
+    for arr in (sim.position_m, sim.velocity_m_per_s, sim.omega_rad_per_s):
+        end.update(np.ascontiguousarray(arr).tobytes())
+    out["end_state_sha256"] = end.hexdigest()
     print(json.dumps(out), flush=True)
 
 

@@ -82,9 +82,9 @@ class VelocityVerlet:
 
     def before_forces(self, dt):
         s = self.sim
-        if getattr(s, "sleep", None) is not None:  # the awake particles only
-            KS.verlet_kick_drift_listed(
-                s.order, s.n_awake, s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt
+        if getattr(s, "sleep", None) is not None:  # sleeping grains are not integrated
+            KS.verlet_kick_drift_awake(
+                s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt, s.asleep
             )
             return dt
         integrate.verlet_kick_drift(s.x, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
@@ -93,9 +93,7 @@ class VelocityVerlet:
     def after_forces(self, dt):
         s = self.sim
         if getattr(s, "sleep", None) is not None:
-            KS.verlet_kick_listed(
-                s.order, s.n_awake, s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt
-            )
+            KS.verlet_kick_awake(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt, s.asleep)
             return
         integrate.verlet_kick(s.v, s.omega, s.f, s.tau, s.inv_mass, s.inv_inertia, dt)
 

@@ -7,14 +7,16 @@ sum of the frozen forces and torques of the grain's pairs with other sleeping gr
 exactly 0 for an awake grain) and ``row_skip`` (uint8: a sleeping grain whose listed
 partners all sleep, its row not visited by the pair loop).
 
-The per-grain passes (the kicks and the drift, the displacement check, the calm counts,
-the falls asleep) visit the awake grains only, and the wake test the sleeping ones only:
-``order`` (int64, n) holds every index once, the ``n_awake`` awake ones first (the
-bodies among them), the sleeping ones after (``partition_awake`` makes it; a wake or a
-fall asleep moves the grain across by one swap).  The order inside each part is free:
-each pass is per grain (a max for the displacement), and the grains that changed are
-handed on in ascending index order (``changed_idx``), as a scan over every grain lists
-them, so that the frozen sums are summed in one fixed order.
+The displacement check, the calm counts and the falls asleep visit the awake grains
+only, the wake test the sleeping ones only: ``order`` (int64, n) holds every index once,
+the ``n_awake`` awake ones first (the bodies among them), the sleeping ones after
+(``partition_awake`` makes it; a wake or a fall asleep moves the grain across by one
+swap).  The order inside each part is free: each pass is per grain (a max for the
+displacement), and the grains that changed are handed on in ascending index order
+(``changed_idx``), as a scan over every grain lists them, so that the frozen sums are
+summed in one fixed order.  The kicks and the drift scan every grain under the
+``asleep`` mask: at 50 % asleep on the standard bed that contiguous scan was measured
+faster than the loop over the list's gathers (``scripts/sleep_gain.py --passes``).
 
 Thresholds are squared here: ``v2`` (m^2/s^2) on |v|^2, ``w2`` (rad^2/s^2) on
 |omega|^2, and ``f_frac2 * g2`` on |f|^2 / m^2 (the net force as a fraction of the
@@ -377,16 +379,18 @@ def mark_skipped_rows(row_ptr, nbr, asleep, row_skip):
 
 
 @njit(parallel=True, cache=True)
-def verlet_kick_drift_listed(order, n_awake, x, v, omega, f, tau, inv_mass, inv_inertia, dt):
-    """``kernels.integrate.verlet_kick_drift`` of the awake particles ``order[:n_awake]``."""
-    for q in prange(n_awake):
-        i = order[q]
-        _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
-        _drift(i, x, v, dt)
+def verlet_kick_drift_awake(x, v, omega, f, tau, inv_mass, inv_inertia, dt, asleep):
+    """``kernels.integrate.verlet_kick_drift`` of the awake particles only (a scan under
+    the mask: measured faster than the loop over ``order[:n_awake]`` at 50 % asleep)."""
+    for i in prange(x.shape[0]):
+        if asleep[i] == 0:
+            _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
+            _drift(i, x, v, dt)
 
 
 @njit(parallel=True, cache=True)
-def verlet_kick_listed(order, n_awake, v, omega, f, tau, inv_mass, inv_inertia, dt):
-    """``kernels.integrate.verlet_kick`` of the awake particles ``order[:n_awake]``."""
-    for q in prange(n_awake):
-        _kick(order[q], v, omega, f, tau, inv_mass, inv_inertia, dt)
+def verlet_kick_awake(v, omega, f, tau, inv_mass, inv_inertia, dt, asleep):
+    """``kernels.integrate.verlet_kick`` of the awake particles only (under the mask)."""
+    for i in prange(v.shape[0]):
+        if asleep[i] == 0:
+            _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)

@@ -293,73 +293,33 @@ def test_sleep_is_refused_where_it_cannot_run(bed):
     )
 
 
-def test_the_awake_list_holds_exactly_the_awake_grains_through_wakes_and_falls(bed):
-    """The per-grain passes visit the awake part of ``order`` only: checked at every step
-    of a drop onto a sleeping bed (grains falling asleep, woken by the impact and falling
-    asleep again), with the displacement check over the awake grains equal to the one over
-    every grain, and the frozen sums equal to their pairs' forces throughout."""
-    state, box = bed
-    m = gd.thesis_grain()
-    sim = gd.Simulation(with_dropped_grain(state, height_d=1.0), box, [m], 1e-5, sleep=CALM)
-    eng = sim.engine
-    listed_due = eng.neighbours_due
-    checks = dict(due=0, due_true=0)
-
-    def due_both():  # the awake grains' check against every grain's, at every step
-        got = listed_due()
-        assert got == eng.neighbours.due(eng.x)
-        checks["due"] += 1
-        checks["due_true"] += got
-        return got
-
-    eng.neighbours_due = due_both
-    n_awake = [eng.n_awake]
-    for step in range(2400):
-        sim.step()
-        eng.check_sleep_lists()
-        assert eng.n_awake == sim.n - sim.asleep_count
-        n_awake.append(eng.n_awake)
-        if step % 200 == 199:
-            assert frozen_sum_error(sim) < 1e-9
-            assert internal_force_sum(sim) < 1e-12
-    d = np.diff(n_awake)
-    assert (d < 0).sum() >= 3 and (d > 0).sum() >= 3  # falls and wakes, several of each
-    assert min(n_awake) < 0.2 * sim.n and max(n_awake[100:]) > 0.5 * sim.n
-    assert checks["due"] == 2400 and checks["due_true"] >= 1  # (a rebuild was due)
-
-
-def test_an_awake_list_that_misses_a_woken_grain_is_detected(bed):
-    """A grain missing from the awake list would never be integrated again: the blow-up
-    check (every ``check_every`` steps) refuses the run, as it does an awake grain that
-    keeps a frozen force or a wake flag left set."""
+def test_a_woken_grain_that_keeps_a_frozen_force_is_refused_by_the_blow_up_check(bed):
+    """A woken grain whose pairs were not thawed would carry a stale force for ever: the
+    blow-up check (every ``check_every`` steps) refuses the run, as it does a wake flag
+    left set after the step's wakes; a healthy run with grains asleep and awake passes."""
     state, box = bed
     m = gd.thesis_grain()
     sim = gd.Simulation(with_dropped_grain(state, height_d=1.0), box, [m], 1e-5, sleep=CALM)
     for _ in range(60):
-        sim.run(50)
+        sim.run(50)  # (the check runs every 100 steps of it)
         if 0.1 * sim.n < sim.asleep_count < 0.9 * sim.n:
             break
+    assert 0.1 * sim.n < sim.asleep_count < 0.9 * sim.n
     eng = sim.engine
-    assert 0 < eng.n_awake < sim.n
-    eng.check_sleep_lists()
     sim.check()
-    good = (eng.order.copy(), eng.n_awake)
-
-    eng.n_awake -= 1  # the last awake grain moved over to the sleeping part, still awake
-    with pytest.raises(RuntimeError, match="awake part"):
-        sim.check()
-    eng.order[:], eng.n_awake = good
-    eng.order[0] = eng.order[1]  # a grain listed twice, another not at all
-    with pytest.raises(RuntimeError, match="permutation"):
-        eng.check_sleep_lists()
-    eng.order[:], eng.n_awake = good
-    awake_grain = eng.order[np.flatnonzero(~eng.large[eng.order[: eng.n_awake]])[0]]
-    eng.f_frozen[awake_grain, 1] = 1e-12  # a woken grain's stale frozen force
+    awake = np.flatnonzero((eng.asleep == 0) & ~eng.large)
+    asleep = np.flatnonzero(eng.asleep != 0)
+    eng.f_frozen[awake[0], 1] = 1e-12  # a woken grain's stale frozen force
     with pytest.raises(RuntimeError, match="frozen force"):
-        eng.check_sleep_lists()
-    eng.f_frozen[awake_grain, 1] = 0.0
-    eng.wake[eng.order[-1]] = 1
+        sim.check()
+    eng.f_frozen[awake[0], 1] = 0.0
+    eng.tau_frozen[awake[-1], 0] = -1e-15
+    with pytest.raises(RuntimeError, match="frozen force"):
+        sim.check()
+    eng.tau_frozen[awake[-1], 0] = 0.0
+    eng.wake[asleep[0]] = 1
     with pytest.raises(RuntimeError, match="wake flag"):
-        eng.check_sleep_lists()
+        sim.check()
     eng.wake[:] = 0
-    eng.check_sleep_lists()
+    sim.check()
+    sim.run(500)  # and the run goes on, checked

@@ -22,15 +22,6 @@ The step order (``Simulation.step``) with sleep: kick + drift (awake grains) -> 
 neighbours -> forces (frozen sums + live pairs) -> gas, loads -> wakes -> kick (awake
 grains) -> calm counts, and every ``every_steps`` steps the calm grains fall asleep.
 
-The per-grain passes work on what can change: the kicks, the drift, the neighbour list's
-displacement check (a sleeping grain has not moved since its last check awake), the calm
-counts and the falls asleep visit the awake grains only, the wake test the sleeping ones
-only (the engine's ``order``: the awake particles first, kept as grains fall asleep and
-wake; ``kernels.sleep``).  The grains that changed are handed on in index order, so a
-run is the same bit for bit as one whose passes visit every grain under a mask; the
-blow-up check refuses a run whose lists disagree with which grains sleep
-(``CpuEngine.check_sleep_lists``).
-
 Bodies never sleep; the CPU engine with velocity Verlet only (the CUDA engine, AB4 and
 the LAMMPS backend refuse it in one line).  Zero thresholds: nothing ever sleeps (every
 comparison is strict) and the run equals one without sleep to round-off

@@ -104,8 +104,7 @@ class CpuEngine:
     )
     # sleeping grains (``graindrag.sleep``): the thresholds, or None (sleep off); with
     # them, per grain, the arrays below (``kernels.sleep``), permuted and saved with the
-    # others, and ``order`` / ``n_awake`` (the awake particles first: the per-grain
-    # passes' lists, made anew from ``asleep`` after a permutation or a restore)
+    # others
     sleep = None
     _SLEEP_ARRAYS = ("asleep", "calm", "f_frozen", "tau_frozen")
 
@@ -132,8 +131,6 @@ class CpuEngine:
         """Put the particles in the order ``perm`` (new index -> old index)."""
         for name in self._PERMUTED + (self._SLEEP_ARRAYS if self.sleep is not None else ()):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
-        if self.sleep is not None:
-            self._partition()
         if getattr(self, "gas_force", None) is not None:
             self.gas_force = np.ascontiguousarray(self.gas_force[perm])
         self.integrator.permute(perm)
@@ -151,8 +148,6 @@ class CpuEngine:
         self.v[k] = vel
 
     def neighbours_due(self) -> bool:
-        if self.sleep is not None:  # sleeping grains have not moved since their last check
-            return self.neighbours.due(self.x, (self.order, self.n_awake))
         return self.neighbours.due(self.x)
 
     def rebuild(self):
@@ -313,7 +308,7 @@ class CpuEngine:
         if bad >= 0:
             raise SimulationBlowUp(step, int(self.ids[bad]), "non-finite position or velocity")
         if self.sleep is not None:
-            self.check_sleep_lists()
+            self.check_sleep_state()
         (worst, i, j, at), (fworst, fi, _, fat) = self._worst_pair, self._worst_floor
         self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         if worst > max_overlap_fraction:
@@ -395,14 +390,11 @@ class CpuEngine:
                 "changed_idx",
                 "row_skip",
                 "_cols",
-                "order",
-                "n_awake",
             ):
                 self.__dict__.pop(name, None)
             return
         if self.sleep is not None and asleep_ids is None:  # sleeping already: kept as is
             self.sleep = thresholds
-            self._thresholds_squared()
             return
         self._allocate_sleep(thresholds)
         self._transpose()
@@ -417,7 +409,6 @@ class CpuEngine:
             self.omega[k] = 0.0
             self.changed_idx[: k.size] = k
             self._refreeze(k.size)
-        self._partition()
         self._mark_rows(split=True)
 
     def _allocate_sleep(self, thresholds):
@@ -431,46 +422,15 @@ class CpuEngine:
             self.row_skip = np.zeros(n, np.uint8)
             self.frozen_contacts = 0
         self.sleep = thresholds
-        self._thresholds_squared()
         self.wake = np.zeros(self.n, np.uint8)
         self.changed = np.zeros(self.n, np.uint8)
         self.changed_idx = np.zeros(self.n, np.int64)
         self._hist_scratch = np.zeros((1, self.neighbours.width))
-        self.order = np.zeros(self.n, np.int64)
-        self._partition()
-
-    def _partition(self):
-        """The awake particles first in ``order`` (``n_awake`` of them), from ``asleep``."""
-        self.n_awake = int(KS.partition_awake(self.asleep, self.order))
-
-    def check_sleep_lists(self):
-        """Raise RuntimeError where the per-grain passes' lists disagree with ``asleep``
-        (a woken grain missing from the awake part would never be integrated again) or a
-        woken grain keeps a frozen force or a wake flag (the blow-up check runs this)."""
-        order, a = self.order, self.n_awake
-        problems = []
-        if order.shape[0] != self.n or np.any(np.bincount(order, minlength=self.n) != 1):
-            problems.append("the list is not a permutation of the particles")
-        else:
-            awake = order[:a]
-            if np.any(self.asleep[awake] != 0) or np.any(self.asleep[order[a:]] == 0):
-                problems.append("its awake part is not the awake particles")
-            elif np.any(self.f_frozen[awake] != 0.0) or np.any(self.tau_frozen[awake] != 0.0):
-                problems.append("an awake grain keeps a frozen force")
-            if np.any(self.wake != 0):
-                problems.append("a wake flag was left set")
-        if problems:
-            raise RuntimeError("sleeping grains' lists: " + "; ".join(problems))
 
     def _transpose(self):
         """The list by column (the rows each grain appears in), for the frozen sums."""
         nl = self.neighbours
         self._cols = KS.transpose(nl.row_ptr, nl.nbr, self.n)
-
-    def _thresholds_squared(self):
-        """The force thresholds as the kernels compare them (once, not per step)."""
-        self._sleep_fg2 = self._force_threshold_sq()
-        self._wake_fg2 = self._force_threshold_sq(wake=True)
 
     def _force_threshold_sq(self, wake: bool = False) -> float:
         g2 = float(np.dot(self.sim.gravity, self.sim.gravity))
@@ -523,21 +483,34 @@ class CpuEngine:
             if self.stats.shape[0] != nl.chunk_rows.shape[0]:
                 self.stats = np.zeros((nl.chunk_rows.shape[0], 4))
 
+    def check_sleep_state(self):
+        """Raise RuntimeError where an awake grain keeps a frozen force or torque (a woken
+        grain whose pairs were not thawed would carry a stale force for ever) or a wake
+        flag is left set after the step's wakes (the blow-up check runs this)."""
+        awake = self.asleep == 0
+        problems = []
+        if np.any(self.f_frozen[awake] != 0.0) or np.any(self.tau_frozen[awake] != 0.0):
+            problems.append("an awake grain keeps a frozen force")
+        if np.any(self.wake != 0):
+            problems.append("a wake flag was left set")
+        if problems:
+            raise RuntimeError("sleeping grains: " + "; ".join(problems))
+
     def wake_grains(self, wake_all: bool = False) -> int:
         """After the step's forces: wake the sleeping grains flagged by the pair loop or
         whose net force exceeds the threshold (all with ``wake_all``); returns how many."""
-        n, self.n_awake = KS.wake_asleep(
-            self.order,
-            self.n_awake,
-            self.f,
-            self.mass,
-            self.asleep,
-            self.wake,
-            self.calm,
-            self.changed,
-            self.changed_idx,
-            self._wake_fg2,
-            bool(wake_all),
+        n = int(
+            KS.wake_grains(
+                self.f,
+                self.mass,
+                self.asleep,
+                self.wake,
+                self.calm,
+                self.changed,
+                self.changed_idx,
+                self._force_threshold_sq(wake=True),
+                bool(wake_all),
+            )
         )
         if n:  # (refreeze marks the rows to visit again)
             self._refreeze(n)
@@ -548,32 +521,25 @@ class CpuEngine:
         ``every_steps``, put those calm for ``steps`` to sleep; returns how many fell
         asleep."""
         th = self.sleep
-        KS.count_calm_awake(
-            self.order,
-            self.n_awake,
+        KS.count_calm(
             self.v,
             self.omega,
             self.f,
             self.mass,
             self.inv_mass,
             self.large,
+            self.asleep,
             self.calm,
             th.speed_m_per_s**2,
             th.spin_rad_per_s**2,
-            self._sleep_fg2,
+            self._force_threshold_sq(),
         )
         if step % th.every_steps:
             return 0
-        n, self.n_awake = KS.fall_asleep_awake(
-            self.order,
-            self.n_awake,
-            self.v,
-            self.omega,
-            self.calm,
-            th.steps,
-            self.asleep,
-            self.changed,
-            self.changed_idx,
+        n = int(
+            KS.fall_asleep(
+                self.v, self.omega, self.calm, th.steps, self.asleep, self.changed, self.changed_idx
+            )
         )
         if n:
             self._refreeze(n)
@@ -755,4 +721,3 @@ class CpuEngine:
             nl.row_touch = np.array(saved["sim_sleep_row_touch"])
             self.frozen_contacts = int(saved["sim_sleep_frozen_contacts"])
             self._transpose()
-            self._partition()

@@ -17,7 +17,6 @@ import numpy as np
 from graindrag.errors import CapacityError
 from graindrag.kernels import forces as KF
 from graindrag.kernels import neighbours as KN
-from graindrag.kernels import sleep as KS
 
 
 def cell_grid(n: int, ymin: float, ymax: float, cutoff: float, lx: float, lz: float):
@@ -104,14 +103,9 @@ class NeighbourList:
         """(rows, cols): each listed pair once, in the engine's internal order."""
         return np.repeat(np.arange(self.n), np.diff(self.row_ptr)), self.nbr.astype(np.int64)
 
-    def due(self, x, awake=None) -> bool:
-        """Whether a particle moved more than skin / 2 since the last build (``awake``:
-        (order, n_awake), only the particles ``order[:n_awake]`` can have: the others
-        sleep, ``kernels.sleep``)."""
-        if awake is None:
-            d2 = KN.max_displacement_sq(x, self.x_ref, self.nthreads)
-        else:
-            d2 = KS.max_displacement_sq_awake(awake[0], awake[1], x, self.x_ref, self.nthreads)
+    def due(self, x) -> bool:
+        """Whether a particle moved more than skin / 2 since the last build."""
+        d2 = KN.max_displacement_sq(x, self.x_ref, self.nthreads)
         # x_ref is float32: allow for its rounding (relative 6e-8 of the coordinates)
         margin = 1.2e-7 * self.coord_scale
         return d2 > (0.5 * self.skin - margin) ** 2

@@ -7,17 +7,6 @@ sum of the frozen forces and torques of the grain's pairs with other sleeping gr
 exactly 0 for an awake grain) and ``row_skip`` (uint8: a sleeping grain whose listed
 partners all sleep, its row not visited by the pair loop).
 
-The displacement check, the calm counts and the falls asleep visit the awake grains
-only, the wake test the sleeping ones only: ``order`` (int64, n) holds every index once,
-the ``n_awake`` awake ones first (the bodies among them), the sleeping ones after
-(``partition_awake`` makes it; a wake or a fall asleep moves the grain across by one
-swap).  The order inside each part is free: each pass is per grain (a max for the
-displacement), and the grains that changed are handed on in ascending index order
-(``changed_idx``), as a scan over every grain lists them, so that the frozen sums are
-summed in one fixed order.  The kicks and the drift scan every grain under the
-``asleep`` mask: at 50 % asleep on the standard bed that contiguous scan was measured
-faster than the loop over the list's gathers (``scripts/sleep_gain.py --passes``).
-
 Thresholds are squared here: ``v2`` (m^2/s^2) on |v|^2, ``w2`` (rad^2/s^2) on
 |omega|^2, and ``f_frac2 * g2`` on |f|^2 / m^2 (the net force as a fraction of the
 grain's weight m |g|).  Every comparison is strict, so zero thresholds never let a grain
@@ -33,32 +22,12 @@ from graindrag.kernels.forces import FAST, _listed_pair
 from graindrag.kernels.integrate import _drift, _kick
 
 
-@njit(cache=True)
-def partition_awake(asleep, order):
-    """order[:n_awake] = the awake particles, order[n_awake:] the sleeping ones (each part
-    ascending); returns n_awake."""
-    n = asleep.shape[0]
-    a = 0
-    for i in range(n):
-        if asleep[i] == 0:
-            order[a] = i
-            a += 1
-    s = a
-    for i in range(n):
-        if asleep[i] != 0:
-            order[s] = i
-            s += 1
-    return a
-
-
 @njit(parallel=True, cache=True)
-def count_calm_awake(order, n_awake, v, omega, f, mass, inv_mass, large, calm, v2, w2, fg2):
-    """calm[i] += 1 for every awake (``order[:n_awake]``) free small grain whose speed,
-    spin and net force are below the thresholds (``fg2`` = (force fraction x |g|)^2),
-    else calm[i] = 0 (a sleeping grain's count is 0 from its fall asleep on)."""
-    for q in prange(n_awake):
-        i = order[q]
-        if large[i] or inv_mass[i] == 0.0:
+def count_calm(v, omega, f, mass, inv_mass, large, asleep, calm, v2, w2, fg2):
+    """calm[i] += 1 for every awake free small grain whose speed, spin and net force are
+    below the thresholds (``fg2`` = (force fraction x |g|)^2), else calm[i] = 0."""
+    for i in prange(v.shape[0]):
+        if asleep[i] or large[i] or inv_mass[i] == 0.0:
             calm[i] = 0
             continue
         vv = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
@@ -72,78 +41,40 @@ def count_calm_awake(order, n_awake, v, omega, f, mass, inv_mass, large, calm, v
 
 
 @njit(cache=True)
-def fall_asleep_awake(order, n_awake, v, omega, calm, steps, asleep, changed, changed_idx):
-    """Put every awake grain (``order[:n_awake]``) calm for ``steps`` steps or more to
-    sleep (v = omega = 0, its calm count 0), swap it into the sleeping part of ``order``,
-    mark it in ``changed`` and list it in ``changed_idx`` (ascending).  Returns (how many
-    fell asleep, the new n_awake)."""
+def fall_asleep(v, omega, calm, steps, asleep, changed, changed_idx):
+    """Put every grain calm for ``steps`` steps or more to sleep (v = omega = 0); mark it
+    in ``changed`` and list it in ``changed_idx``.  Returns how many fell asleep."""
     n_new = 0
-    a = n_awake
-    q = 0
-    while q < a:
-        i = order[q]
-        if calm[i] >= steps:
+    for i in range(v.shape[0]):
+        if asleep[i] == 0 and calm[i] >= steps:
             asleep[i] = 1
-            calm[i] = 0
             changed[i] = 1
             changed_idx[n_new] = i
             for d in range(3):
                 v[i, d] = 0.0
                 omega[i, d] = 0.0
             n_new += 1
-            a -= 1
-            order[q] = order[a]  # not yet looked at: look at it next
-            order[a] = i
-        else:
-            q += 1
-    changed_idx[:n_new] = np.sort(changed_idx[:n_new])
-    return n_new, a
+    return n_new
 
 
 @njit(cache=True)
-def wake_asleep(order, n_awake, f, mass, asleep, wake, calm, changed, changed_idx, fg2, wake_all):
-    """Wake every sleeping grain (``order[n_awake:]``) flagged in ``wake`` or whose net
-    force exceeds the threshold (all of them with ``wake_all``); clear ``wake`` (the pair
-    loop flags sleeping grains only); swap each woken grain into the awake part of
-    ``order``, mark it in ``changed`` and list it in ``changed_idx`` (ascending).  Returns
-    (how many woke, the new n_awake)."""
+def wake_grains(f, mass, asleep, wake, calm, changed, changed_idx, fg2, wake_all):
+    """Wake every sleeping grain flagged in ``wake`` or whose net force exceeds the
+    threshold (all of them with ``wake_all``); clear ``wake``; mark the woken in
+    ``changed`` and list them in ``changed_idx``.  Returns how many woke."""
     n_woken = 0
-    a = n_awake
-    for q in range(n_awake, order.shape[0]):
-        i = order[q]
-        ff = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2]
-        m = mass[i]
-        if wake_all or wake[i] or not (ff <= fg2 * m * m):
-            asleep[i] = 0
-            calm[i] = 0
-            changed[i] = 1
-            changed_idx[n_woken] = i
-            n_woken += 1
-            order[q] = order[a]  # a sleeping grain looked at already
-            order[a] = i
-            a += 1
+    for i in range(f.shape[0]):
+        if asleep[i]:
+            ff = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2]
+            m = mass[i]
+            if wake_all or wake[i] or not (ff <= fg2 * m * m):
+                asleep[i] = 0
+                calm[i] = 0
+                changed[i] = 1
+                changed_idx[n_woken] = i
+                n_woken += 1
         wake[i] = 0
-    changed_idx[:n_woken] = np.sort(changed_idx[:n_woken])
-    return n_woken, a
-
-
-@njit(parallel=True, cache=True)
-def max_displacement_sq_awake(order, n_awake, x, x_ref, nchunk):
-    """``kernels.neighbours.max_displacement_sq`` over the awake particles
-    ``order[:n_awake]``: a sleeping grain has not moved since its last check awake, which
-    found it within the bound (or since the build that set x_ref = x), so the largest
-    displacement that matters is the same."""
-    best = np.zeros(nchunk)
-    for c in prange(nchunk):
-        m = 0.0
-        for q in range(c * n_awake // nchunk, (c + 1) * n_awake // nchunk):
-            i = order[q]
-            dx = x[i, 0] - x_ref[i, 0]
-            dy = x[i, 1] - x_ref[i, 1]
-            dz = x[i, 2] - x_ref[i, 2]
-            m = max(m, dx * dx + dy * dy + dz * dz)
-        best[c] = m
-    return best.max()
+    return n_woken
 
 
 @njit(cache=True)
@@ -380,8 +311,7 @@ def mark_skipped_rows(row_ptr, nbr, asleep, row_skip):
 
 @njit(parallel=True, cache=True)
 def verlet_kick_drift_awake(x, v, omega, f, tau, inv_mass, inv_inertia, dt, asleep):
-    """``kernels.integrate.verlet_kick_drift`` of the awake particles only (a scan under
-    the mask: measured faster than the loop over ``order[:n_awake]`` at 50 % asleep)."""
+    """``kernels.integrate.verlet_kick_drift`` of the awake particles only."""
     for i in prange(x.shape[0]):
         if asleep[i] == 0:
             _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)
@@ -390,7 +320,7 @@ def verlet_kick_drift_awake(x, v, omega, f, tau, inv_mass, inv_inertia, dt, asle
 
 @njit(parallel=True, cache=True)
 def verlet_kick_awake(v, omega, f, tau, inv_mass, inv_inertia, dt, asleep):
-    """``kernels.integrate.verlet_kick`` of the awake particles only (under the mask)."""
+    """``kernels.integrate.verlet_kick`` of the awake particles only."""
     for i in prange(v.shape[0]):
         if asleep[i] == 0:
             _kick(i, v, omega, f, tau, inv_mass, inv_inertia, dt)

@@ -380,8 +380,9 @@ def drag_rows(args):
                 row[f"{name}_pstep_per_s"] = n * args.drag_steps / float(np.min(ts))
                 row[f"{name}_seconds"] = ts
             row["sleep_gain"] = row["graindrag_sleep_pstep_per_s"] / row["graindrag_pstep_per_s"]
-            # per CPU second of the process (what the wall time is on an idle machine;
-            # on a loaded one the steadier measure, see bench/README.md)
+            # per CPU second of the process (the time it ran, not waited; under heavy
+            # load still 20 % apart between repeats: scripts/sleep_gain.py compares within
+            # one process, bench/README.md)
             for name, ts in cpu.items():
                 row[f"{name}_cpu_seconds"] = ts
                 row[f"{name}_pstep_per_cpu_s"] = n * args.drag_steps / float(np.min(ts))

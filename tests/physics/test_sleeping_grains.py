@@ -291,3 +291,35 @@ def test_sleep_is_refused_where_it_cannot_run(bed):
     assert immersion_digest(sc.with_changes(numerics=on), None, "x") == immersion_digest(
         sc, None, "x"
     )
+
+
+def test_a_woken_grain_that_keeps_a_frozen_force_is_refused_by_the_blow_up_check(bed):
+    """A woken grain whose pairs were not thawed would carry a stale force for ever: the
+    blow-up check (every ``check_every`` steps) refuses the run, as it does a wake flag
+    left set after the step's wakes; a healthy run with grains asleep and awake passes."""
+    state, box = bed
+    m = gd.thesis_grain()
+    sim = gd.Simulation(with_dropped_grain(state, height_d=1.0), box, [m], 1e-5, sleep=CALM)
+    for _ in range(60):
+        sim.run(50)  # (the check runs every 100 steps of it)
+        if 0.1 * sim.n < sim.asleep_count < 0.9 * sim.n:
+            break
+    assert 0.1 * sim.n < sim.asleep_count < 0.9 * sim.n
+    eng = sim.engine
+    sim.check()
+    awake = np.flatnonzero((eng.asleep == 0) & ~eng.large)
+    asleep = np.flatnonzero(eng.asleep != 0)
+    eng.f_frozen[awake[0], 1] = 1e-12  # a woken grain's stale frozen force
+    with pytest.raises(RuntimeError, match="frozen force"):
+        sim.check()
+    eng.f_frozen[awake[0], 1] = 0.0
+    eng.tau_frozen[awake[-1], 0] = -1e-15
+    with pytest.raises(RuntimeError, match="frozen force"):
+        sim.check()
+    eng.tau_frozen[awake[-1], 0] = 0.0
+    eng.wake[asleep[0]] = 1
+    with pytest.raises(RuntimeError, match="wake flag"):
+        sim.check()
+    eng.wake[:] = 0
+    sim.check()
+    sim.run(500)  # and the run goes on, checked

@@ -308,6 +308,8 @@ class CpuEngine:
         bad = KF.first_nonfinite(self.x, self.v)
         if bad >= 0:
             raise SimulationBlowUp(step, int(self.ids[bad]), "non-finite position or velocity")
+        if self.sleep is not None:
+            self.check_sleep_state()
         (worst, i, j, at), (fworst, fi, _, fat) = self._worst_pair, self._worst_floor
         self._worst_pair = self._worst_floor = (0.0, -1, -1, -1)
         if worst > max_overlap_fraction:
@@ -506,6 +508,19 @@ class CpuEngine:
             nl.split_awake_rows(self, self.row_skip)
             if self.stats.shape[0] != nl.chunk_rows.shape[0]:
                 self.stats = np.zeros((nl.chunk_rows.shape[0], 4))
+
+    def check_sleep_state(self):
+        """Raise RuntimeError where an awake grain keeps a frozen force or torque (a woken
+        grain whose pairs were not thawed would carry a stale force for ever) or a wake
+        flag is left set after the step's wakes (the blow-up check runs this)."""
+        awake = self.asleep == 0
+        problems = []
+        if np.any(self.f_frozen[awake] != 0.0) or np.any(self.tau_frozen[awake] != 0.0):
+            problems.append("an awake grain keeps a frozen force")
+        if np.any(self.wake != 0):
+            problems.append("a wake flag was left set")
+        if problems:
+            raise RuntimeError("sleeping grains: " + "; ".join(problems))
 
     def wake_grains(self, wake_all: bool = False) -> int:
         """After the step's forces: wake the sleeping grains flagged by the pair loop or

@@ -214,6 +214,7 @@ def test_a_rerun_skips_finished_runs_and_redoes_only_the_missing_one(sweeps):
     np.testing.assert_array_equal(before["drag_N"].values, after["drag_N"].values)
 
 
+@pytest.mark.slow  # the sweeps fixture: two sweeps of four runs
 def test_a_sweep_stopped_part_way_keeps_its_wall_time_to_its_last_finished_run(
     tmp_path, sweeps, monkeypatch
 ):

@@ -22,6 +22,21 @@ D = 1.2e-3  # thesis grain diameter, m
 R = 0.5 * D
 
 
+def assert_groups_agree(ours, theirs, n, groups, rel=1e-6):
+    """Two runs' series (xarray datasets) agree over their first ``n`` samples: every
+    variable of each group within ``rel`` of the group's largest magnitude in ``ours``."""
+    for group in groups:
+        scale = max(np.abs(ours[c].values[:n]).max() for c in group)
+        for c in group:
+            np.testing.assert_allclose(
+                theirs[c].values[:n],
+                ours[c].values[:n],
+                rtol=0,
+                atol=rel * scale + 1e-300,
+                err_msg=c,
+            )
+
+
 # ------------------------------------------------------------- contact pairs
 
 

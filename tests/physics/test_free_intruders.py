@@ -18,7 +18,7 @@ import pytest
 import graindrag as gd
 from graindrag import experiment
 from graindrag.errors import ConfigError
-from helpers import ROOT, D, cache_at, micro
+from helpers import ROOT, D, assert_groups_agree, cache_at, micro
 
 G = 9.81
 BIG = 1.5 * D  # the body's radius (a 3 d sphere)
@@ -619,21 +619,17 @@ def test_free_motions_agree_with_lammps_over_the_first_thousand_steps(kind, cach
         assert np.abs(a - b).max() < 1e-8 * D, name
     moved = np.abs(ours["displacement_m"].values[:n]).max()
     assert moved > 0.5 * D  # it moved through the grains
-    for group in (
-        ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s"),
-        ("fx_N", "fy_N", "fz_N"),
-        ("spin_rad_per_s",),
-        ("applied_force_N",),
-    ):
-        scale = max(np.abs(ours[c].values[:n]).max() for c in group)
-        for c in group:
-            np.testing.assert_allclose(
-                theirs[c].values[:n],
-                ours[c].values[:n],
-                rtol=0,
-                atol=1e-6 * scale + 1e-300,
-                err_msg=c,
-            )
+    assert_groups_agree(
+        ours,
+        theirs,
+        n,
+        (
+            ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s"),
+            ("fx_N", "fy_N", "fz_N"),
+            ("spin_rad_per_s",),
+            ("applied_force_N",),
+        ),
+    )
     assert np.abs(ours["fx_N"].values[:n]).max() + np.abs(ours["fy_N"].values[:n]).max() > 1e-3
     for name in ("contacts", "grains_comoving_10", "grains_comoving_50"):
         np.testing.assert_array_equal(theirs[name].values[:n], ours[name].values[:n], name)

@@ -18,7 +18,7 @@ import pytest
 import graindrag as gd
 from graindrag import experiment
 from graindrag.errors import ConfigError
-from helpers import ROOT, D, cache_at, micro
+from helpers import ROOT, D, assert_groups_agree, cache_at, micro
 
 G = 9.81
 BIG = 1.5 * D  # the body's radius (a 3 d sphere)
@@ -324,21 +324,17 @@ def test_held_axes_agree_with_lammps_over_the_first_thousand_steps(kind, cache, 
         assert np.abs(a[:10] - b[:10]).max() < 1e-15, name
         assert np.abs(a - b).max() < 1e-8 * D, name
     assert np.abs(ours["displacement_m"].values[:n]).max() > 0.5 * D
-    for group in (
-        ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s"),
-        ("fx_N", "fy_N", "fz_N"),
-        ("hold_force_N",),
-        ("applied_force_N",),
-    ):
-        scale = max(np.abs(ours[c].values[:n]).max() for c in group)
-        for c in group:
-            np.testing.assert_allclose(
-                theirs[c].values[:n],
-                ours[c].values[:n],
-                rtol=0,
-                atol=1e-6 * scale + 1e-300,
-                err_msg=c,
-            )
+    assert_groups_agree(
+        ours,
+        theirs,
+        n,
+        (
+            ("vx_m_per_s", "vy_m_per_s", "vz_m_per_s"),
+            ("fx_N", "fy_N", "fz_N"),
+            ("hold_force_N",),
+            ("applied_force_N",),
+        ),
+    )
     lift = ours["hold_force_N"].values[:n, 1]
     assert np.abs(lift).max() > 0  # the rod carries something
     for name in ("contacts", "grains_comoving_10", "grains_comoving_50"):

@@ -2192,25 +2192,6 @@ def _ratio(e: dict, c: float) -> dict:
     return out
 
 
-def _constancy(es: list) -> dict:
-    m = np.array([e["mean"] for e in es], float)
-    s = np.array([e["se"] for e in es], float)
-    ok = np.isfinite(m) & np.isfinite(s) & (s > 0)
-    if ok.sum() < 2:
-        return dict(chi2=math.nan, dof=int(ok.sum()) - 1, p=math.nan)
-    w = 1 / s[ok] ** 2
-    mu = float(np.sum(w * m[ok]) / w.sum())
-    chi2 = float(np.sum(w * (m[ok] - mu) ** 2))
-    dof = int(ok.sum()) - 1
-    return dict(
-        weighted_mean=mu,
-        chi2=chi2,
-        dof=dof,
-        p=float(stats.chi2.sf(chi2, dof)),
-        consistent=bool(stats.chi2.sf(chi2, dof) > 0.05),
-    )
-
-
 def convergence_part(
     fams: dict, g, std_mf: dict, std_beds: list, strict: bool = True
 ) -> dict | None:
